@@ -1,0 +1,1 @@
+//! archive (skeleton; see issue 6).

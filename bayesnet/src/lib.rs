@@ -1,0 +1,1 @@
+//! bayesnet (skeleton; see the crate's issue).

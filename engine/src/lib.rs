@@ -1,0 +1,1 @@
+//! engine (skeleton; see the crate's issue).

@@ -1,0 +1,1 @@
+//! figures (skeleton; see the crate's issue).

@@ -1,0 +1,1 @@
+//! irl (skeleton; see the crate's issue).

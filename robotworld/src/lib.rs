@@ -1,0 +1,1 @@
+//! robotworld (skeleton; see the crate's issue).

@@ -1,0 +1,1 @@
+//! stages (skeleton; see the crate's issue).

@@ -1,0 +1,1 @@
+//! taskmodel (skeleton; see the crate's issue).
