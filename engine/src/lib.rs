@@ -1,1 +1,21 @@
-//! engine (skeleton; see the crate's issue).
+//! `engine`: a generic, declarative, content-addressed and seeded pipeline runner.
+//!
+//! It knows nothing of robots. Stage kinds (the [`StageKind`] / [`Stage`] traits) plug in
+//! through a [`Registry`]; a pipeline file (`pipeline.yaml`) wires stage instances into a
+//! DAG; the runner executes what is out of date, caches every result by content in the
+//! store, and records what it did in `pipeline.lock`.
+
+pub mod builtin;
+pub mod canonical;
+pub mod context;
+pub mod kind;
+pub mod registry;
+pub mod seed;
+pub mod testing;
+pub mod workspace;
+
+pub use canonical::{Digest, canonical_json};
+pub use context::{InputData, StageContext, StageError, StageOutputs};
+pub use kind::{InputSpec, OutputSpec, ParamError, Stage, StageKind, decode_params};
+pub use registry::Registry;
+pub use workspace::Workspace;

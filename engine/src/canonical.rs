@@ -1,0 +1,139 @@
+//! Canonical JSON and content digests: the byte forms that get hashed.
+//!
+//! Canonical JSON = compact, object keys sorted (serde_json's map is a BTreeMap here),
+//! shortest round-trip floats (ryu), one `'\n'` at the end. Non-finite floats become `null`
+//! (serde_json's rule), so stages should not emit them.
+
+use serde::Serialize;
+use std::fmt;
+
+/// Serializes `v` to canonical JSON bytes.
+pub fn canonical_json<T: Serialize + ?Sized>(v: &T) -> Result<Vec<u8>, serde_json::Error> {
+    // Going through Value sorts the keys of maps and structs alike.
+    let value = serde_json::to_value(v)?;
+    let mut out = serde_json::to_vec(&value)?;
+    out.push(b'\n');
+    Ok(out)
+}
+
+/// A BLAKE3 digest of some bytes, shown as 64 lowercase hex digits.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Digest(pub [u8; 32]);
+
+impl Digest {
+    pub fn of(bytes: &[u8]) -> Digest {
+        Digest(*blake3::hash(bytes).as_bytes())
+    }
+    pub fn hex(&self) -> String {
+        blake3::Hash::from_bytes(self.0).to_hex().to_string()
+    }
+    /// Parses 64 hex digits.
+    pub fn parse(s: &str) -> Option<Digest> {
+        blake3::Hash::from_hex(s)
+            .ok()
+            .map(|h| Digest(*h.as_bytes()))
+    }
+    /// Digest over an ordered list of digests (a matrix stage's items).
+    pub fn of_list<'a>(items: impl IntoIterator<Item = &'a Digest>) -> Digest {
+        let mut h = blake3::Hasher::new_derive_key("pipeline digest list v1");
+        for d in items {
+            h.update(&d.0);
+        }
+        Digest(*h.finalize().as_bytes())
+    }
+}
+
+impl fmt::Display for Digest {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.hex())
+    }
+}
+
+impl fmt::Debug for Digest {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Digest({})", &self.hex()[..12])
+    }
+}
+
+impl Serialize for Digest {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.hex())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Digest {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Digest::parse(&s)
+            .ok_or_else(|| serde::de::Error::custom(format!("`{s}` is not a 64-digit hex digest")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    #[test]
+    fn keys_are_sorted_whatever_the_insertion_order() {
+        let mut a = HashMap::new();
+        let mut b = HashMap::new();
+        for k in ["zeta", "alpha", "mid", "beta"] {
+            a.insert(k, 1);
+        }
+        for k in ["beta", "mid", "alpha", "zeta"] {
+            b.insert(k, 1);
+        }
+        assert_eq!(canonical_json(&a).unwrap(), canonical_json(&b).unwrap());
+        assert_eq!(
+            canonical_json(&a).unwrap(),
+            b"{\"alpha\":1,\"beta\":1,\"mid\":1,\"zeta\":1}\n"
+        );
+    }
+
+    #[test]
+    fn nested_struct_fields_are_sorted_and_compact() {
+        #[derive(Serialize)]
+        struct S {
+            z: Vec<f64>,
+            a: Inner,
+        }
+        #[derive(Serialize)]
+        struct Inner {
+            y: bool,
+            b: &'static str,
+        }
+        let s = S {
+            z: vec![0.1, 1.0, 1e-7],
+            a: Inner { y: true, b: "x" },
+        };
+        assert_eq!(
+            String::from_utf8(canonical_json(&s).unwrap()).unwrap(),
+            "{\"a\":{\"b\":\"x\",\"y\":true},\"z\":[0.1,1.0,1e-7]}\n"
+        );
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn floats_round_trip_exactly(x in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL | proptest::num::f64::ZERO) {
+            let bytes = canonical_json(&x).unwrap();
+            let back: f64 = serde_json::from_slice(&bytes).unwrap();
+            proptest::prop_assert_eq!(back.to_bits(), x.to_bits());
+        }
+
+        #[test]
+        fn digest_hex_round_trips(bytes in proptest::collection::vec(0u8..=255, 0..64)) {
+            let d = Digest::of(&bytes);
+            proptest::prop_assert_eq!(Digest::parse(&d.hex()), Some(d));
+        }
+    }
+
+    #[test]
+    fn digest_matches_blake3_reference() {
+        // BLAKE3 of the empty input, from the BLAKE3 specification's test vectors.
+        assert_eq!(
+            Digest::of(b"").hex(),
+            "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262"
+        );
+    }
+}

@@ -1,0 +1,291 @@
+//! What a running stage sees: its label, seed, input bytes, and where its outputs go.
+//!
+//! The context checks the kind's declarations as the stage uses them: reading an undeclared
+//! input or writing an undeclared output is an error that names the valid ones, and after
+//! `run` returns the engine checks that every declared output was written.
+
+use crate::canonical::canonical_json;
+use crate::kind::{OutputSpec, ParamError, StageKind};
+use rand::SeedableRng;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::sync::Arc;
+
+/// A stage failure, with a message for people.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StageError {
+    message: String,
+}
+
+impl StageError {
+    pub fn new(message: impl Into<String>) -> Self {
+        StageError {
+            message: message.into(),
+        }
+    }
+    /// Prefixes the message with what was being done ("reading trials: ...").
+    pub fn context(self, what: impl fmt::Display) -> Self {
+        StageError {
+            message: format!("{what}: {}", self.message),
+        }
+    }
+    pub fn message(&self) -> &str {
+        &self.message
+    }
+    /// Wraps any displayable error (for library errors without a `From` impl here).
+    pub fn from_display(e: impl fmt::Display) -> Self {
+        StageError::new(e.to_string())
+    }
+}
+
+impl fmt::Display for StageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for StageError {}
+
+macro_rules! stage_error_from {
+    ($($t:ty),*) => {$(
+        impl From<$t> for StageError {
+            fn from(e: $t) -> Self { StageError::new(e.to_string()) }
+        }
+    )*};
+}
+stage_error_from!(
+    std::io::Error,
+    serde_json::Error,
+    ParamError,
+    std::fmt::Error,
+    std::num::ParseFloatError,
+    std::num::ParseIntError,
+    std::str::Utf8Error,
+    std::string::FromUtf8Error,
+    String,
+    &str
+);
+
+/// The bytes of one connected input: a list of one, or all instances of a matrix stage.
+#[derive(Debug, Clone)]
+pub struct InputData {
+    /// "discretize.trials" or the file path as written in the pipeline file.
+    pub source: String,
+    /// Whether the source is a matrix stage (so the kind declared the input `many`).
+    pub items: Vec<Arc<[u8]>>,
+}
+
+/// The context handed to [`StageKind::run`].
+pub struct StageContext<'a> {
+    kind: &'a dyn StageKind,
+    label: &'a str,
+    seed: u64,
+    params: &'a serde_json::Value,
+    inputs: &'a BTreeMap<String, InputData>,
+    outputs: BTreeMap<String, Vec<u8>>,
+    metrics: BTreeMap<String, f64>,
+}
+
+impl<'a> StageContext<'a> {
+    /// Builds a context; the engine does this, and so can tests of a kind (see
+    /// [`crate::testing::run_kind`] for the one-call form).
+    pub fn new(
+        kind: &'a dyn StageKind,
+        label: &'a str,
+        seed: u64,
+        params: &'a serde_json::Value,
+        inputs: &'a BTreeMap<String, InputData>,
+    ) -> Self {
+        StageContext {
+            kind,
+            label,
+            seed,
+            params,
+            inputs,
+            outputs: BTreeMap::new(),
+            metrics: BTreeMap::new(),
+        }
+    }
+
+    /// Instance label, e.g. "fig9_trial[error_rate=0.1,trial=7]".
+    pub fn stage_name(&self) -> &str {
+        self.label
+    }
+    /// Derived seed of this instance.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// A fresh `ChaCha8Rng::seed_from_u64(seed)`; every call starts the same stream.
+    pub fn rng(&self) -> rand_chacha::ChaCha8Rng {
+        rand_chacha::ChaCha8Rng::seed_from_u64(self.seed)
+    }
+    /// The fully resolved params (what [`StageKind::check_params`] accepted).
+    pub fn params(&self) -> &serde_json::Value {
+        self.params
+    }
+
+    fn declared_input(&self, name: &str) -> Result<(), StageError> {
+        if self.kind.inputs().iter().any(|i| i.name == name) {
+            Ok(())
+        } else {
+            let valid: Vec<_> = self
+                .kind
+                .inputs()
+                .iter()
+                .map(|i| format!("`{}`", i.name))
+                .collect();
+            Err(StageError::new(format!(
+                "kind `{}` has no input `{name}` (declared: {})",
+                self.kind.name(),
+                if valid.is_empty() {
+                    "none".to_string()
+                } else {
+                    valid.join(", ")
+                }
+            )))
+        }
+    }
+
+    fn connected(&self, name: &str) -> Result<&InputData, StageError> {
+        self.declared_input(name)?;
+        self.inputs.get(name).ok_or_else(|| {
+            StageError::new(format!(
+                "input `{name}` is not connected in the pipeline file"
+            ))
+        })
+    }
+
+    /// A single input's bytes. For a `many` input holding several items, use [`Self::inputs`].
+    pub fn input(&self, name: &str) -> Result<&[u8], StageError> {
+        let data = self.connected(name)?;
+        match data.items.as_slice() {
+            [one] => Ok(one),
+            items => Err(StageError::new(format!(
+                "input `{name}` ({}) holds {} items; read it with inputs()",
+                data.source,
+                items.len()
+            ))),
+        }
+    }
+    /// All items of a `many` input, in matrix order (a list of one for a plain source).
+    pub fn inputs(&self, name: &str) -> Result<Vec<&[u8]>, StageError> {
+        Ok(self.connected(name)?.items.iter().map(|b| &b[..]).collect())
+    }
+    /// A single input parsed as JSON.
+    pub fn input_json<T: DeserializeOwned>(&self, name: &str) -> Result<T, StageError> {
+        let bytes = self.input(name)?;
+        parse_json(bytes)
+            .map_err(|e| e.context(format!("input `{name}` ({})", self.source_of(name))))
+    }
+    /// Every item of a `many` input parsed as JSON.
+    pub fn inputs_json<T: DeserializeOwned>(&self, name: &str) -> Result<Vec<T>, StageError> {
+        let source = self.source_of(name).to_string();
+        self.inputs(name)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, b)| {
+                parse_json(b).map_err(|e| e.context(format!("input `{name}` ({source}) item {i}")))
+            })
+            .collect()
+    }
+    /// Whether an (optional) input is connected.
+    pub fn has_input(&self, name: &str) -> bool {
+        self.inputs.contains_key(name)
+    }
+    /// "discretize.trials" or the file path, for messages.
+    pub fn input_source(&self, name: &str) -> Option<&str> {
+        self.inputs.get(name).map(|d| d.source.as_str())
+    }
+    fn source_of(&self, name: &str) -> &str {
+        self.input_source(name).unwrap_or("unconnected")
+    }
+
+    fn declared_output(&self, name: &str) -> Result<&'static OutputSpec, StageError> {
+        self.kind
+            .outputs()
+            .iter()
+            .find(|o| o.name == name)
+            .ok_or_else(|| {
+                let valid: Vec<_> = self
+                    .kind
+                    .outputs()
+                    .iter()
+                    .map(|o| format!("`{}`", o.name))
+                    .collect();
+                StageError::new(format!(
+                    "kind `{}` has no output `{name}` (declared: {})",
+                    self.kind.name(),
+                    if valid.is_empty() {
+                        "none".to_string()
+                    } else {
+                        valid.join(", ")
+                    }
+                ))
+            })
+    }
+
+    /// Writes a declared output. Writing the same output twice is an error.
+    pub fn output(&mut self, name: &str, bytes: Vec<u8>) -> Result<(), StageError> {
+        self.declared_output(name)?;
+        if self.outputs.contains_key(name) {
+            return Err(StageError::new(format!("output `{name}` written twice")));
+        }
+        self.outputs.insert(name.to_string(), bytes);
+        Ok(())
+    }
+    /// Writes a declared output as canonical JSON.
+    pub fn output_json<T: Serialize>(&mut self, name: &str, value: &T) -> Result<(), StageError> {
+        let bytes =
+            canonical_json(value).map_err(|e| StageError::new(format!("output `{name}`: {e}")))?;
+        self.output(name, bytes)
+    }
+    /// Records a metric (in the run record, `--json` and archives). Last write wins.
+    pub fn metric(&mut self, name: &str, value: f64) {
+        self.metrics.insert(name.to_string(), value);
+    }
+
+    /// Checks that every declared output was written and hands outputs and metrics over.
+    pub fn finish(self) -> Result<StageOutputs, StageError> {
+        let missing: Vec<_> = self
+            .kind
+            .outputs()
+            .iter()
+            .filter(|o| !self.outputs.contains_key(o.name))
+            .map(|o| format!("`{}`", o.name))
+            .collect();
+        if !missing.is_empty() {
+            return Err(StageError::new(format!(
+                "kind `{}` did not write declared output{} {}",
+                self.kind.name(),
+                if missing.len() > 1 { "s" } else { "" },
+                missing.join(", ")
+            )));
+        }
+        Ok(StageOutputs {
+            outputs: self.outputs,
+            metrics: self.metrics,
+        })
+    }
+}
+
+fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, StageError> {
+    serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_slice(bytes)).map_err(
+        |e| {
+            let path = e.path().to_string();
+            if path.is_empty() || path == "." {
+                StageError::new(e.inner().to_string())
+            } else {
+                StageError::new(format!("at `{path}`: {}", e.inner()))
+            }
+        },
+    )
+}
+
+/// What a stage produced: every declared output's bytes and its metrics.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StageOutputs {
+    pub outputs: BTreeMap<String, Vec<u8>>,
+    pub metrics: BTreeMap<String, f64>,
+}

@@ -1,0 +1,117 @@
+//! Stage kinds: the contract between the engine and the code that does the work.
+//!
+//! A kind declares its name, version, inputs and outputs, checks its params and runs. Most
+//! kinds implement the typed [`Stage`] trait; a blanket impl turns every `Stage` into a
+//! [`StageKind`], the object-safe form the engine stores in its [`crate::Registry`].
+
+use crate::context::{StageContext, StageError};
+use serde::de::DeserializeOwned;
+
+/// One named input of a stage kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InputSpec {
+    pub name: &'static str,
+    /// The input is a list: all instances of a matrix stage, in matrix order (a non-matrix
+    /// stage or a file gives a list of one). Wiring a matrix stage to a non-`many` input is a
+    /// pipeline-file error.
+    pub many: bool,
+    /// The pipeline file may leave this input unconnected.
+    pub optional: bool,
+    pub doc: &'static str,
+}
+
+/// One named output of a stage kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OutputSpec {
+    pub name: &'static str,
+    /// File name with extension (e.g. "table1.md"), used for `results/` and `show`. A plain
+    /// file name: no `/`, no `..`.
+    pub file: &'static str,
+    /// Copied to `results/<stage>/<file>` after a run (never for matrix instances).
+    pub publish: bool,
+    pub doc: &'static str,
+}
+
+/// A param block that does not fit the kind's typed params.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}{message}", if path.is_empty() || path == "." { String::new() } else { format!("param `{path}`: ") })]
+pub struct ParamError {
+    /// Dotted path of the offending param ("eta", "weights[2]"); empty for the whole block.
+    pub path: String,
+    /// What is wrong and what was expected, e.g. "invalid type: string \"x\", expected f64".
+    pub message: String,
+}
+
+impl ParamError {
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        ParamError {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Deserializes a resolved param block into `T`, naming the param path on failure.
+pub fn decode_params<T: DeserializeOwned>(params: &serde_json::Value) -> Result<T, ParamError> {
+    serde_path_to_error::deserialize(params).map_err(|e| {
+        let path = e.path().to_string();
+        ParamError {
+            path,
+            message: e.inner().to_string(),
+        }
+    })
+}
+
+/// The object-safe stage-kind interface the engine runs.
+pub trait StageKind: Send + Sync + 'static {
+    /// Kind name used in `uses:`, e.g. "learn_affordances".
+    fn name(&self) -> &'static str;
+    /// Bumped when the kind's semantics change; part of the cache key.
+    fn version(&self) -> u32;
+    /// One line, shown by `pipeline kinds`.
+    fn doc(&self) -> &'static str;
+    fn inputs(&self) -> &'static [InputSpec];
+    fn outputs(&self) -> &'static [OutputSpec];
+    /// Typed check of the fully resolved params (shared params and matrix values substituted).
+    fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError>;
+    fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
+}
+
+/// The typed form most kinds implement; the blanket impl below makes it a [`StageKind`].
+///
+/// `Params` should be a serde struct with `#[serde(deny_unknown_fields)]`.
+pub trait Stage: Send + Sync + 'static {
+    type Params: DeserializeOwned;
+    const NAME: &'static str;
+    const VERSION: u32;
+    const DOC: &'static str;
+    const INPUTS: &'static [InputSpec];
+    const OUTPUTS: &'static [OutputSpec];
+    fn run(&self, params: Self::Params, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
+}
+
+impl<S: Stage> StageKind for S {
+    fn name(&self) -> &'static str {
+        S::NAME
+    }
+    fn version(&self) -> u32 {
+        S::VERSION
+    }
+    fn doc(&self) -> &'static str {
+        S::DOC
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        S::INPUTS
+    }
+    fn outputs(&self) -> &'static [OutputSpec] {
+        S::OUTPUTS
+    }
+    fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
+        decode_params::<S::Params>(params).map(|_| ())
+    }
+    fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let params = decode_params::<S::Params>(ctx.params())
+            .map_err(|e| StageError::new(format!("bad params: {e}")))?;
+        Stage::run(self, params, ctx)
+    }
+}

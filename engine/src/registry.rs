@@ -1,0 +1,113 @@
+//! The registry of stage kinds the binary knows, looked up by the `uses:` name.
+
+use crate::kind::{Stage, StageKind};
+use std::collections::BTreeMap;
+
+/// Stage kinds by name.
+#[derive(Default)]
+pub struct Registry {
+    kinds: BTreeMap<&'static str, Box<dyn StageKind>>,
+}
+
+impl Registry {
+    /// An empty registry (see [`crate::builtin::register`] for the engine's own kinds).
+    pub fn new() -> Self {
+        Registry::default()
+    }
+
+    /// Adds a kind. Registering two kinds under one name, or a kind whose output file names
+    /// could escape `results/<stage>/`, is a programming error and panics with the name.
+    pub fn register(&mut self, kind: Box<dyn StageKind>) {
+        let name = kind.name();
+        assert!(
+            crate::workspace::is_identifier(name),
+            "stage kind name `{name}` must match [a-z][a-z0-9_]*"
+        );
+        for o in kind.outputs() {
+            assert!(
+                crate::workspace::is_plain_file_name(o.file),
+                "kind `{name}` output `{}` has file name `{}`: it must be a plain file name (no `/`, `\\`, `..`)",
+                o.name,
+                o.file
+            );
+        }
+        let previous = self.kinds.insert(name, kind);
+        assert!(previous.is_none(), "stage kind `{name}` registered twice");
+    }
+
+    /// Adds a typed [`Stage`].
+    pub fn register_stage<S: Stage>(&mut self, stage: S) {
+        self.register(Box::new(stage));
+    }
+
+    pub fn get(&self, name: &str) -> Option<&dyn StageKind> {
+        self.kinds.get(name).map(|k| k.as_ref())
+    }
+
+    /// All kind names, sorted.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.kinds.keys().copied().collect()
+    }
+
+    /// All kinds, sorted by name.
+    pub fn kinds(&self) -> impl Iterator<Item = &dyn StageKind> {
+        self.kinds.values().map(|k| k.as_ref())
+    }
+
+    /// The registered name closest to `name`, if it is close enough to be a likely typo.
+    pub fn nearest(&self, name: &str) -> Option<&'static str> {
+        nearest(name, self.kinds.keys().copied())
+    }
+}
+
+/// The candidate closest to `name` by edit distance, if within a third of its length (at
+/// least 2 edits) or if one is a prefix of the other.
+pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let mut best: Option<(usize, &'a str)> = None;
+    for c in candidates {
+        let d = edit_distance(name, c);
+        if best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, c));
+        }
+    }
+    let (d, c) = best?;
+    let limit = (name.chars().count().max(c.chars().count()) / 3).max(2);
+    (d <= limit || c.starts_with(name) || name.starts_with(c)).then_some(c)
+}
+
+/// Levenshtein distance over chars.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    let mut cur = vec![0; b.len() + 1];
+    for (i, ca) in a.chars().enumerate() {
+        cur[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distance_by_hand() {
+        assert_eq!(edit_distance("", ""), 0);
+        assert_eq!(edit_distance("lern", "learn"), 1);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("abc", ""), 3);
+    }
+
+    #[test]
+    fn nearest_suggests_typos_only() {
+        let names = ["learn", "combine", "random_vector"];
+        assert_eq!(nearest("lern", names), Some("learn"));
+        assert_eq!(nearest("random_vec", names), Some("random_vector"));
+        assert_eq!(nearest("zzzzzzzz", names), None);
+    }
+}

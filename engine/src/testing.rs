@@ -1,0 +1,36 @@
+//! Helpers for unit-testing a stage kind without a pipeline file or a store.
+
+use crate::context::{InputData, StageContext, StageError, StageOutputs};
+use crate::kind::StageKind;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// Runs `kind` once, in memory: checks `params`, connects each `(input name, items)` pair
+/// and returns the outputs and metrics (or the stage's error, or the param error as a
+/// StageError). The instance label is the kind name; `seed` is used as the derived seed.
+pub fn run_kind(
+    kind: &dyn StageKind,
+    seed: u64,
+    params: &serde_json::Value,
+    inputs: &[(&str, Vec<Vec<u8>>)],
+) -> Result<StageOutputs, StageError> {
+    kind.check_params(params)
+        .map_err(|e| StageError::new(format!("bad params: {e}")))?;
+    let data: BTreeMap<String, InputData> = inputs
+        .iter()
+        .map(|(name, items)| {
+            let items = items.iter().map(|b| Arc::from(b.as_slice())).collect();
+            (
+                name.to_string(),
+                InputData {
+                    source: format!("test.{name}"),
+                    items,
+                },
+            )
+        })
+        .collect();
+    let label = kind.name();
+    let mut ctx = StageContext::new(kind, label, seed, params, &data);
+    kind.run(&mut ctx)?;
+    ctx.finish()
+}
