@@ -1,1 +1,37 @@
-//! figures (skeleton; see the crate's issue).
+//! Deterministic figures for the pipeline: charts (SVG and PNG), graph drawings (our own
+//! layered and state-transition layouts, no Graphviz), tables (Markdown and CSV) and one-file
+//! HTML reports.
+//!
+//! The crate draws plain data structs and depends on no other project crate. Every output is
+//! byte-deterministic: the same input gives the same bytes on every run and at any thread
+//! count. Text metrics and glyphs come from the DejaVu Sans faces compiled into the binary
+//! (registered with plotters under the family name [`FONT_FAMILY`]); no system font is read.
+//!
+//! Entry points:
+//! * [`LineChart`], [`BarChart`], [`Heatmap`]: `render_svg()` and `render_png(w, h)`;
+//! * [`GraphDrawing`]: `render_dag_svg()` (layered drawing of a Bayesian network, as the
+//!   paper's Fig. 4), `render_transition_svg()` (state diagram, as Fig. 6), `to_dot()`;
+//! * [`markdown_to_html`] with an [`AssetResolver`]: a self-contained HTML report;
+//! * [`Table`]: rows rendered as aligned Markdown and RFC 4180 CSV.
+
+mod base64;
+mod chart;
+mod error;
+mod graph;
+mod raster;
+mod report;
+mod style;
+mod table;
+
+pub use crate::base64::encode as base64_encode;
+pub use chart::bar::{BarChart, BarGroup, TargetBand};
+pub use chart::heatmap::{Heatmap, ValueFormat};
+pub use chart::line::{Annotation, LineChart, LineStyle, Point, Series, SpreadStyle};
+pub use chart::{Figure, LegendPosition, Marker};
+pub use error::FigureError;
+//pub use graph::layered::{LayeredLayout, PlacedNode, RoutedEdge};
+//pub use graph::transition::{StateLayout, StatePlacement};
+//pub use graph::{Edge, GraphDrawing, Node};
+//pub use report::{Asset, AssetResolver, markdown_to_html, unresolved_images};
+pub use style::{FONT_FAMILY, Rgb, palette};
+//pub use table::{Align, Table, parse_csv};

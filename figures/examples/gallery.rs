@@ -1,0 +1,116 @@
+//! Renders one example of every figure kind into a directory (default: a fresh temporary
+//! directory; or the path given as the first argument) and prints the files written, so the
+//! drawings can be looked at. `cargo run -p figures --example gallery [-- DIR]`.
+
+use std::path::{Path, PathBuf};
+
+use figures::{
+    Annotation, BarChart, BarGroup, Heatmap, LineChart, Marker, Point, Series, SpreadStyle,
+};
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+    let path = dir.join(name);
+    std::fs::write(&path, bytes)?;
+    println!("{} ({} bytes)", path.display(), bytes.len());
+    Ok(())
+}
+
+fn fig9() -> LineChart {
+    // Shape of the paper's Fig. 9 (values of the kind domain.md §5.2 reports, for display only).
+    let eps = [
+        0.0, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50,
+    ];
+    let mean = [0.1, 0.5, 0.7, 1.7, 2.3, 4.3, 4.6, 7.0, 9.5, 13.0, 17.7];
+    let sd = [0.5, 1.4, 1.8, 2.9, 3.1, 4.5, 4.9, 6.0, 7.2, 8.5, 9.9];
+    let birl = Series::new(
+        "BIRL, η = 5",
+        eps.iter()
+            .zip(mean.iter().zip(sd))
+            .map(|(&e, (&m, s))| Point::with_sd(e * 100.0, m, s))
+            .collect(),
+    )
+    .spread(SpreadStyle::Band);
+    let other = Series::new(
+        "BIRL, η = 10",
+        eps.iter()
+            .zip(mean)
+            .map(|(&e, m)| Point::new(e * 100.0, m * 1.6))
+            .collect(),
+    )
+    .marker(Marker::Square)
+    .line(figures::LineStyle::Dashed);
+    LineChart::new(
+        "Fig. 9: wrong actions vs. recognition error",
+        "action recognition error (%)",
+        "wrong actions in learned policy (%)",
+    )
+    .with_series(birl)
+    .with_series(other)
+    .with_annotation(Annotation::Region {
+        x: (0.0, 15.0),
+        y: (0.0, 2.0),
+        label: "paper: ≈ 1 % at ≤ 15 %".into(),
+    })
+    .with_annotation(Annotation::VerticalLine {
+        x: 15.0,
+        label: "15 %".into(),
+    })
+    .with_annotation(Annotation::HorizontalLine {
+        y: 2.0,
+        label: "target ≤ 2 %".into(),
+    })
+    .with_annotation(Annotation::Points {
+        points: vec![(5.0, 1.0), (10.0, 1.0), (15.0, 1.0)],
+        label: "paper".into(),
+    })
+    .x_range(0.0, 50.0)
+    .y_range(0.0, 30.0)
+}
+
+fn recognition_bars() -> BarChart {
+    let actions = ["grasp", "tap", "touch"].map(String::from).to_vec();
+    BarChart::new(
+        "Recognition error per action",
+        "action",
+        "error (%)",
+        actions,
+    )
+    .with_group(BarGroup::new("own view", vec![1.2, 3.4, 0.0]))
+    .with_group(
+        BarGroup::new("external view", vec![12.5, 14.1, 10.8]).with_errors(vec![2.0, 2.5, 1.9]),
+    )
+    .with_group(BarGroup::new(
+        "external, fast demonstrator",
+        vec![16.0, 19.5, 11.0],
+    ))
+    .with_band(10.0, 15.0, "paper: 10–15 %")
+}
+
+fn confusion() -> Heatmap {
+    let actions = ["grasp", "tap", "touch"].map(String::from).to_vec();
+    Heatmap::confusion(
+        "Action recognition (external view)",
+        &actions,
+        &[vec![88, 9, 3], vec![7, 86, 7], vec![2, 9, 89]],
+    )
+    .axis_titles("recognised action", "performed action")
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let dir: PathBuf = match std::env::args().nth(1) {
+        Some(d) => PathBuf::from(d),
+        None => std::env::temp_dir().join("figures-gallery"),
+    };
+    std::fs::create_dir_all(&dir)?;
+    let line = fig9();
+    write(&dir, "fig9.svg", line.render_svg()?.as_bytes())?;
+    write(&dir, "fig9.png", &line.render_png(720, 480)?)?;
+    write(&dir, "fig9_2x.png", &line.render_png(1440, 960)?)?;
+    let bars = recognition_bars();
+    write(&dir, "recognition_bars.svg", bars.render_svg()?.as_bytes())?;
+    write(&dir, "recognition_bars.png", &bars.render_png(720, 480)?)?;
+    let heat = confusion();
+    write(&dir, "confusion.svg", heat.render_svg()?.as_bytes())?;
+    write(&dir, "confusion.png", &heat.render_png(560, 480)?)?;
+    Ok(())
+}

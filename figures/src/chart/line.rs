@@ -1,0 +1,631 @@
+//! Line charts: several series of points with optional spread (error bars or a shaded ±sd
+//! band), markers, a legend, axis titles and ranges, and annotations (reference lines,
+//! labelled shaded regions, labelled point sets) such as the paper's Fig. 9 statement
+//! "≈ 1 % wrong actions at ≤ 15 % recognition error".
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use serde::{Deserialize, Serialize};
+
+use super::{
+    ErrorBarElement, Figure, LegendGlyph, LegendPosition, Marker, MarkerElement, Paint,
+    check_range, draw_err, font, padded_bounds, png_of, px, svg_of,
+};
+use crate::FigureError;
+use crate::style::{ANNOTATION_GREY, Rgb, format_number, palette_color};
+
+/// (min, max) of one axis.
+type AxisRange = (f64, f64);
+
+/// One data point; `sd` is the spread drawn as error bar or band (ignored when the series'
+/// spread style is [`SpreadStyle::None`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// Abscissa.
+    pub x: f64,
+    /// Ordinate (e.g. the mean over trials).
+    pub y: f64,
+    /// Half-width of the spread (e.g. one standard deviation), non-negative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd: Option<f64>,
+}
+
+impl Point {
+    /// A point without spread.
+    pub fn new(x: f64, y: f64) -> Self {
+        Point { x, y, sd: None }
+    }
+
+    /// A point with spread `sd`.
+    pub fn with_sd(x: f64, y: f64, sd: f64) -> Self {
+        Point { x, y, sd: Some(sd) }
+    }
+}
+
+/// How a series' spread is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpreadStyle {
+    /// Spread not drawn.
+    None,
+    /// Vertical error bars y ± sd (the default).
+    #[default]
+    ErrorBars,
+    /// A translucent band between y − sd and y + sd.
+    Band,
+}
+
+/// How the points of a series are joined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LineStyle {
+    /// Solid line (the default).
+    #[default]
+    Solid,
+    /// Dashed line.
+    Dashed,
+    /// Markers only.
+    None,
+}
+
+/// One named series of a [`LineChart`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// Points, drawn in the given order.
+    pub points: Vec<Point>,
+    /// How `Point::sd` is drawn.
+    #[serde(default)]
+    pub spread: SpreadStyle,
+    /// Marker at each point.
+    #[serde(default)]
+    pub marker: Marker,
+    /// Line joining the points.
+    #[serde(default)]
+    pub line: LineStyle,
+    /// Colour; `None` takes the next palette colour by series index.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub color: Option<Rgb>,
+}
+
+impl Series {
+    /// A solid series with circle markers and error bars for points that carry an sd.
+    pub fn new(name: impl Into<String>, points: Vec<Point>) -> Self {
+        Series {
+            name: name.into(),
+            points,
+            spread: SpreadStyle::default(),
+            marker: Marker::default(),
+            line: LineStyle::default(),
+            color: None,
+        }
+    }
+
+    /// A series from (x, y) pairs.
+    pub fn from_xy(name: impl Into<String>, xy: &[(f64, f64)]) -> Self {
+        Series::new(name, xy.iter().map(|&(x, y)| Point::new(x, y)).collect())
+    }
+
+    /// Sets the spread style.
+    pub fn spread(mut self, spread: SpreadStyle) -> Self {
+        self.spread = spread;
+        self
+    }
+
+    /// Sets the marker.
+    pub fn marker(mut self, marker: Marker) -> Self {
+        self.marker = marker;
+        self
+    }
+
+    /// Sets the line style.
+    pub fn line(mut self, line: LineStyle) -> Self {
+        self.line = line;
+        self
+    }
+
+    /// Sets an explicit colour.
+    pub fn color(mut self, color: Rgb) -> Self {
+        self.color = Some(color);
+        self
+    }
+}
+
+/// Something drawn on a chart besides the data, in grey, with a label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Annotation {
+    /// A dashed horizontal line at `y` across the plot, labelled at its right end.
+    HorizontalLine {
+        /// Height of the line.
+        y: f64,
+        /// Label text.
+        label: String,
+    },
+    /// A dashed vertical line at `x`, labelled at its top.
+    VerticalLine {
+        /// Position of the line.
+        x: f64,
+        /// Label text.
+        label: String,
+    },
+    /// A shaded rectangle `x.0..x.1` × `y.0..y.1`, labelled inside its upper left corner.
+    Region {
+        /// Horizontal extent (min, max).
+        x: (f64, f64),
+        /// Vertical extent (min, max).
+        y: (f64, f64),
+        /// Label text.
+        label: String,
+    },
+    /// A set of marked points (e.g. published values), labelled next to the last one.
+    Points {
+        /// The points.
+        points: Vec<(f64, f64)>,
+        /// Label text.
+        label: String,
+    },
+}
+
+/// A chart of several series against a numeric x axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LineChart {
+    /// Caption above the plot.
+    pub title: String,
+    /// X axis title.
+    pub x_label: String,
+    /// Y axis title.
+    pub y_label: String,
+    /// X axis range; `None` fits the data and annotations with 5 % padding.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_range: Option<(f64, f64)>,
+    /// Y axis range; `None` fits the data (including spreads) and annotations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_range: Option<(f64, f64)>,
+    /// The data series.
+    pub series: Vec<Series>,
+    /// Reference lines, regions and point sets.
+    #[serde(default)]
+    pub annotations: Vec<Annotation>,
+    /// Legend placement.
+    #[serde(default)]
+    pub legend: LegendPosition,
+    /// Natural (SVG) size in pixels.
+    pub size: (u32, u32),
+}
+
+impl LineChart {
+    /// An empty 720×480 chart with the given caption and axis titles.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
+        LineChart {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            x_range: None,
+            y_range: None,
+            series: Vec::new(),
+            annotations: Vec::new(),
+            legend: LegendPosition::default(),
+            size: (720, 480),
+        }
+    }
+
+    /// Adds a series.
+    pub fn with_series(mut self, series: Series) -> Self {
+        self.series.push(series);
+        self
+    }
+
+    /// Adds an annotation.
+    pub fn with_annotation(mut self, annotation: Annotation) -> Self {
+        self.annotations.push(annotation);
+        self
+    }
+
+    /// Fixes the x axis range.
+    pub fn x_range(mut self, min: f64, max: f64) -> Self {
+        self.x_range = Some((min, max));
+        self
+    }
+
+    /// Fixes the y axis range.
+    pub fn y_range(mut self, min: f64, max: f64) -> Self {
+        self.y_range = Some((min, max));
+        self
+    }
+
+    /// SVG at `self.size`.
+    pub fn render_svg(&self) -> Result<String, FigureError> {
+        svg_of(self)
+    }
+
+    /// PNG of `width`×`height` pixels.
+    pub fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
+        png_of(self, width, height)
+    }
+
+    /// The x and y axis ranges actually drawn.
+    fn bounds(&self) -> Result<(AxisRange, AxisRange), FigureError> {
+        let name = self.figure_name();
+        let mut xs = Vec::new();
+        let mut ys = Vec::new();
+        for s in &self.series {
+            for p in &s.points {
+                xs.push(p.x);
+                ys.push(p.y);
+                if let (Some(sd), false) = (p.sd, s.spread == SpreadStyle::None) {
+                    ys.push(p.y - sd);
+                    ys.push(p.y + sd);
+                }
+            }
+        }
+        for a in &self.annotations {
+            match a {
+                Annotation::HorizontalLine { y, .. } => ys.push(*y),
+                Annotation::VerticalLine { x, .. } => xs.push(*x),
+                Annotation::Region { x, y, .. } => {
+                    xs.extend([x.0, x.1]);
+                    ys.extend([y.0, y.1]);
+                }
+                Annotation::Points { points, .. } => {
+                    for &(x, y) in points {
+                        xs.push(x);
+                        ys.push(y);
+                    }
+                }
+            }
+        }
+        let x = match self.x_range {
+            Some(r) => r,
+            None => padded_bounds(xs.into_iter()).ok_or_else(|| {
+                FigureError::data(
+                    &name,
+                    "x_range",
+                    "no data points or annotations to fit; give x_range or add points",
+                )
+            })?,
+        };
+        let y = match self.y_range {
+            Some(r) => r,
+            None => padded_bounds(ys.into_iter()).ok_or_else(|| {
+                FigureError::data(
+                    &name,
+                    "y_range",
+                    "no data points or annotations to fit; give y_range or add points",
+                )
+            })?,
+        };
+        Ok((x, y))
+    }
+}
+
+impl Figure for LineChart {
+    fn render_svg(&self) -> Result<String, FigureError> {
+        svg_of(self)
+    }
+    fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
+        png_of(self, width, height)
+    }
+}
+
+fn finite(name: &str, field: &str, v: f64) -> Result<(), FigureError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FigureError::data(
+            name,
+            field,
+            format!("{v} is not a finite number"),
+        ))
+    }
+}
+
+impl Paint for LineChart {
+    fn figure_name(&self) -> String {
+        format!("line chart \"{}\"", self.title)
+    }
+
+    fn natural_size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn validate(&self) -> Result<(), FigureError> {
+        let name = self.figure_name();
+        if let Some(r) = self.x_range {
+            check_range(&name, "x_range", r)?;
+        }
+        if let Some(r) = self.y_range {
+            check_range(&name, "y_range", r)?;
+        }
+        for s in &self.series {
+            for (i, p) in s.points.iter().enumerate() {
+                let field = format!("series \"{}\" point {i}", s.name);
+                finite(&name, &format!("{field} x"), p.x)?;
+                finite(&name, &format!("{field} y"), p.y)?;
+                if let Some(sd) = p.sd {
+                    finite(&name, &format!("{field} sd"), sd)?;
+                    if sd < 0.0 {
+                        return Err(FigureError::data(
+                            &name,
+                            format!("{field} sd"),
+                            format!("{sd} is negative; a spread must be >= 0"),
+                        ));
+                    }
+                }
+            }
+        }
+        for (i, a) in self.annotations.iter().enumerate() {
+            let field = format!("annotation {i}");
+            match a {
+                Annotation::HorizontalLine { y, .. } => finite(&name, &field, *y)?,
+                Annotation::VerticalLine { x, .. } => finite(&name, &field, *x)?,
+                Annotation::Region { x, y, .. } => {
+                    for v in [x.0, x.1, y.0, y.1] {
+                        finite(&name, &field, v)?;
+                    }
+                    if x.0 > x.1 || y.0 > y.1 {
+                        return Err(FigureError::data(
+                            &name,
+                            field,
+                            "region extents must be given as (min, max)",
+                        ));
+                    }
+                }
+                Annotation::Points { points, .. } => {
+                    for &(x, y) in points {
+                        finite(&name, &field, x)?;
+                        finite(&name, &field, y)?;
+                    }
+                }
+            }
+        }
+        self.bounds().map(|_| ())
+    }
+
+    fn paint<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        s: f64,
+    ) -> Result<(), FigureError> {
+        let name = self.figure_name();
+        let err = draw_err(&name);
+        let ((x0, x1), (y0, y1)) = self.bounds()?;
+        root.fill(&WHITE).map_err(&err)?;
+        let tick = |v: &f64| format_number(*v, 4);
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, font(23.0, s))
+            .margin(px(12.0, s, 2))
+            .margin_right(px(24.0, s, 2))
+            .x_label_area_size(px(48.0, s, 10))
+            .y_label_area_size(px(64.0, s, 10))
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .label_style(font(15.0, s))
+            .axis_desc_style(font(17.0, s))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(242, 242, 242))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .draw()
+            .map_err(&err)?;
+
+        let grey = ANNOTATION_GREY.to_plotters();
+        let label_font = || font(14.0, s).color(&grey);
+        let stroke = px(1.0, s, 1) as u32;
+        let dash = (px(6.0, s, 2), px(4.0, s, 2));
+        let clamp_x = |v: f64| v.clamp(x0, x1);
+        let clamp_y = |v: f64| v.clamp(y0, y1);
+        // Regions first so that data is drawn over them.
+        for a in &self.annotations {
+            if let Annotation::Region { x, y, label } = a {
+                let (xa, xb) = (clamp_x(x.0), clamp_x(x.1));
+                let (ya, yb) = (clamp_y(y.0), clamp_y(y.1));
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(xa, ya), (xb, yb)],
+                        grey.mix(0.14).filled(),
+                    )))
+                    .map_err(&err)?;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(xa, ya), (xb, yb)],
+                        grey.mix(0.6).stroke_width(1),
+                    )))
+                    .map_err(&err)?;
+                // Above the region: a region near the data would otherwise hide its label.
+                chart
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((xa, yb))
+                            + Text::new(
+                                label.clone(),
+                                (px(4.0, s, 1), -px(3.0, s, 1)),
+                                label_font().pos(Pos::new(HPos::Left, VPos::Bottom)),
+                            ),
+                    ))
+                    .map_err(&err)?;
+            }
+        }
+        for a in &self.annotations {
+            match a {
+                Annotation::HorizontalLine { y, label } => {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(x0, *y), (x1, *y)],
+                            dash.0,
+                            dash.1,
+                            grey.stroke_width(stroke),
+                        ))
+                        .map_err(&err)?;
+                    chart
+                        .draw_series(std::iter::once(
+                            EmptyElement::at((x1, *y))
+                                + Text::new(
+                                    label.clone(),
+                                    (-px(4.0, s, 1), -px(3.0, s, 1)),
+                                    label_font().pos(Pos::new(HPos::Right, VPos::Bottom)),
+                                ),
+                        ))
+                        .map_err(&err)?;
+                }
+                Annotation::VerticalLine { x, label } => {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(*x, y0), (*x, y1)],
+                            dash.0,
+                            dash.1,
+                            grey.stroke_width(stroke),
+                        ))
+                        .map_err(&err)?;
+                    chart
+                        .draw_series(std::iter::once(
+                            EmptyElement::at((*x, y1))
+                                + Text::new(
+                                    label.clone(),
+                                    (px(4.0, s, 1), px(4.0, s, 1)),
+                                    label_font().pos(Pos::new(HPos::Left, VPos::Top)),
+                                ),
+                        ))
+                        .map_err(&err)?;
+                }
+                Annotation::Points { points, label } => {
+                    chart
+                        .draw_series(points.iter().map(|&p| MarkerElement {
+                            at: p,
+                            shape: Marker::Cross,
+                            radius: px(5.0, s, 2),
+                            color: Rgb(0, 0, 0),
+                            stroke: px(2.0, s, 1) as u32,
+                        }))
+                        .map_err(&err)?;
+                    if let Some(&last) = points.last() {
+                        chart
+                            .draw_series(std::iter::once(
+                                EmptyElement::at(last)
+                                    + Text::new(
+                                        label.clone(),
+                                        (px(8.0, s, 1), -px(6.0, s, 1)),
+                                        font(14.0, s)
+                                            .color(&BLACK)
+                                            .pos(Pos::new(HPos::Left, VPos::Bottom)),
+                                    ),
+                            ))
+                            .map_err(&err)?;
+                    }
+                }
+                Annotation::Region { .. } => {}
+            }
+        }
+
+        let radius = px(3.5, s, 1);
+        let line_w = px(2.0, s, 1) as u32;
+        let legend_w = px(24.0, s, 6);
+        for (i, series) in self.series.iter().enumerate() {
+            let color = series.color.unwrap_or(palette_color(i));
+            let c = color.to_plotters();
+            let has_sd = series.points.iter().any(|p| p.sd.is_some());
+            if series.spread == SpreadStyle::Band && has_sd {
+                let upper = series
+                    .points
+                    .iter()
+                    .map(|p| (p.x, p.y + p.sd.unwrap_or(0.0)));
+                let lower = series
+                    .points
+                    .iter()
+                    .rev()
+                    .map(|p| (p.x, p.y - p.sd.unwrap_or(0.0)));
+                let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.2).filled())))
+                    .map_err(&err)?;
+            }
+            if series.spread == SpreadStyle::ErrorBars {
+                chart
+                    .draw_series(series.points.iter().filter_map(|p| {
+                        p.sd.map(|sd| {
+                            ErrorBarElement::new(
+                                p.x,
+                                p.y - sd,
+                                p.y + sd,
+                                px(8.0, s, 2),
+                                color,
+                                px(1.2, s, 1) as u32,
+                            )
+                        })
+                    }))
+                    .map_err(&err)?;
+            }
+            let xy: Vec<(f64, f64)> = series.points.iter().map(|p| (p.x, p.y)).collect();
+            match series.line {
+                LineStyle::Solid => {
+                    chart
+                        .draw_series(LineSeries::new(xy.clone(), c.stroke_width(line_w)))
+                        .map_err(&err)?;
+                }
+                LineStyle::Dashed => {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            xy.clone(),
+                            px(8.0, s, 2),
+                            px(5.0, s, 2),
+                            c.stroke_width(line_w),
+                        ))
+                        .map_err(&err)?;
+                }
+                LineStyle::None => {}
+            }
+            let inside = |&&(x, y): &&(f64, f64)| x >= x0 && x <= x1 && y >= y0 && y <= y1;
+            let anno = chart
+                .draw_series(xy.iter().filter(inside).map(|&p| MarkerElement {
+                    at: p,
+                    shape: series.marker,
+                    radius,
+                    color,
+                    stroke: px(2.0, s, 1) as u32,
+                }))
+                .map_err(&err)?;
+            let glyph_line = match series.line {
+                LineStyle::Solid => Some((line_w, false)),
+                LineStyle::Dashed => Some((line_w, true)),
+                LineStyle::None => None,
+            };
+            let swatch = (series.spread == SpreadStyle::Band && has_sd).then(|| color.lighten(0.8));
+            let marker = series.marker;
+            anno.label(series.name.clone())
+                .legend(move |at| LegendGlyph {
+                    at,
+                    color,
+                    swatch,
+                    line: glyph_line,
+                    marker,
+                    radius,
+                    width: legend_w,
+                });
+        }
+        if let Some(pos) = self.legend.to_plotters()
+            && !self.series.is_empty()
+        {
+            chart
+                .configure_series_labels()
+                .position(pos)
+                .margin(px(10.0, s, 2))
+                .legend_area_size(legend_w + px(6.0, s, 1))
+                .background_style(WHITE.mix(0.9))
+                .border_style(RGBColor(160, 160, 160))
+                .label_font(font(15.0, s))
+                .draw()
+                .map_err(&err)?;
+        }
+        Ok(())
+    }
+}

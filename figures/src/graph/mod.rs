@@ -1,0 +1,3 @@
+//! stub
+pub mod layered;
+pub mod transition;
