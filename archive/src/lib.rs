@@ -1,1 +1,43 @@
-//! archive (skeleton; see issue 6).
+//! `archive`: MCAP run archives and recorded demonstrations, as plain data in, bytes out.
+//!
+//! Two file formats, both standard MCAP that the Python `mcap` reader and Foxglove open
+//! (JSON-schema channels with JSON messages, full summary section, uncompressed chunks):
+//!
+//! * run archives ([`write_run_archive`], [`read_run_archive`], [`inspect`]): the pipeline
+//!   file as run, overrides, lock, environment, run events, metrics, and every artifact as an
+//!   attachment (or only its hash);
+//! * demonstrations ([`write_demonstrations`], [`read_demonstrations`]): per step the state,
+//!   the demonstrator's true action, the perceived effects, the recognised action with its
+//!   posterior, and the state transition; plus YAML and CSV forms that users write themselves
+//!   ([`parse_demonstrations_yaml`], [`parse_demonstrations_csv`], [`load_demonstrations`]).
+//!
+//! Writing is byte-deterministic. Reading goes through a strict scanner ([`scan`]) that
+//! checks every record, CRC and index, and reports damage as an [`ArchiveError`] naming the
+//! record kind and byte offset; no input makes it panic. `archive/README.md` documents the
+//! formats.
+
+mod demo_text;
+mod demonstrations;
+mod error;
+mod format;
+mod inspect;
+mod jsonnum;
+mod run_archive;
+pub mod scan;
+mod writer;
+
+pub use demo_text::{load_demonstrations, parse_demonstrations_csv, parse_demonstrations_yaml};
+pub use demonstrations::{
+    DemoStep, Demonstrations, EFFECTS_TOPIC, INFO_METADATA, PerceivedEffects, RECOGNITION_TOPIC,
+    Recognition, STATE_TOPIC, TRANSITION_TOPIC, TRUE_ACTION_TOPIC, Transition, read_demonstrations,
+    write_demonstrations,
+};
+pub use error::{ArchiveError, RecordKind};
+pub use format::{DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT};
+pub use inspect::{ArtifactCheck, InspectReport, RunFileCheck, StageSummary, inspect};
+pub use run_archive::{
+    ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
+    HashCheck, LOCK_ATTACHMENT, METRICS_TOPIC, Metric, OVERRIDES_METADATA, PIPELINE_ATTACHMENT,
+    RunArchive, RunEvent, ScanCounts, read_run_archive, write_run_archive,
+};
+pub use writer::{CHUNK_SIZE, LIBRARY};

@@ -1,0 +1,439 @@
+//! Demonstrations that users write themselves, as YAML or CSV (state, action, optional
+//! effects and next state), parsed into [`Demonstrations`] with line-numbered errors.
+//! `archive/README.md` documents both forms with examples.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+use serde_saphyr::Spanned;
+
+use crate::demonstrations::{DemoStep, Demonstrations, PerceivedEffects, Transition};
+use crate::error::ArchiveError;
+use crate::scan::MAGIC;
+
+fn text_error(source: &str, line: u64, column: Option<u64>, message: String) -> ArchiveError {
+    ArchiveError::DemoText {
+        source_name: source.to_string(),
+        line,
+        column,
+        message,
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct YamlFile {
+    #[serde(default)]
+    info: BTreeMap<String, String>,
+    steps: Vec<YamlStep>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct YamlStep {
+    state: Spanned<String>,
+    action: Spanned<String>,
+    #[serde(default)]
+    episode: u32,
+    #[serde(default)]
+    step: Option<u32>,
+    #[serde(default)]
+    effects: Option<YamlEffects>,
+    #[serde(default)]
+    next_state: Option<String>,
+    #[serde(default)]
+    outcome: Option<Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct YamlEffects {
+    #[serde(default)]
+    object: BTreeMap<String, String>,
+    #[serde(default)]
+    continuous: BTreeMap<String, Spanned<f64>>,
+    #[serde(default)]
+    discrete: BTreeMap<String, String>,
+}
+
+/// Assigns `step` numbers that the user left out: the position within the episode so far.
+struct StepCounter(BTreeMap<u32, u32>);
+
+impl StepCounter {
+    fn next(&mut self, episode: u32, given: Option<u32>) -> u32 {
+        let n = self.0.entry(episode).or_insert(0);
+        let s = given.unwrap_or(*n);
+        *n = s.saturating_add(1);
+        s
+    }
+}
+
+/// Parses the YAML form. `source_name` (usually the file name) prefixes every error.
+pub fn parse_demonstrations_yaml(
+    text: &str,
+    source_name: &str,
+) -> Result<Demonstrations, ArchiveError> {
+    let file: YamlFile = serde_saphyr::from_str(text).map_err(|e| {
+        let (line, column) = e
+            .location()
+            .map(|l| (l.line(), Some(l.column())))
+            .unwrap_or((1, None));
+        text_error(source_name, line, column, e.to_string())
+    })?;
+    let mut counter = StepCounter(BTreeMap::new());
+    let mut steps = Vec::with_capacity(file.steps.len());
+    for s in file.steps {
+        for (field, v) in [("state", &s.state), ("action", &s.action)] {
+            if v.value.trim().is_empty() {
+                return Err(text_error(
+                    source_name,
+                    v.referenced.line(),
+                    Some(v.referenced.column()),
+                    format!("'{field}' must not be empty"),
+                ));
+            }
+        }
+        let effects = match s.effects {
+            None => None,
+            Some(e) => {
+                let mut continuous = BTreeMap::new();
+                for (k, v) in e.continuous {
+                    if !v.value.is_finite() {
+                        return Err(text_error(
+                            source_name,
+                            v.referenced.line(),
+                            Some(v.referenced.column()),
+                            format!("continuous effect '{k}' must be a finite number"),
+                        ));
+                    }
+                    continuous.insert(k, v.value);
+                }
+                Some(PerceivedEffects {
+                    object: e.object,
+                    continuous,
+                    discrete: e.discrete,
+                })
+            }
+        };
+        let transition = match (s.next_state, s.outcome) {
+            (Some(next_state), outcome) => Some(Transition {
+                next_state,
+                outcome: outcome.map(|o| o.value),
+            }),
+            (None, Some(o)) => {
+                return Err(text_error(
+                    source_name,
+                    o.referenced.line(),
+                    Some(o.referenced.column()),
+                    "'outcome' needs 'next_state' in the same step".into(),
+                ));
+            }
+            (None, None) => None,
+        };
+        let step = counter.next(s.episode, s.step);
+        steps.push(DemoStep {
+            episode: s.episode,
+            step,
+            state: s.state.value,
+            action: s.action.value,
+            effects,
+            recognition: None,
+            transition,
+        });
+    }
+    Ok(Demonstrations {
+        info: file.info,
+        steps,
+    })
+}
+
+/// Splits one CSV line into fields (RFC 4180 quoting; a quoted field cannot span lines).
+fn split_csv_line(line: &str) -> Result<Vec<String>, (usize, String)> {
+    let mut fields = Vec::new();
+    let mut field = String::new();
+    let mut chars = line.char_indices().peekable();
+    let mut at_field_start = true;
+    let mut in_quotes = false;
+    let mut quote_col = 0;
+    while let Some((i, c)) = chars.next() {
+        if in_quotes {
+            if c == '"' {
+                if matches!(chars.peek(), Some((_, '"'))) {
+                    chars.next();
+                    field.push('"');
+                } else {
+                    in_quotes = false;
+                    match chars.peek() {
+                        None | Some((_, ',')) => {}
+                        Some((j, _)) => {
+                            return Err((
+                                *j + 1,
+                                "a closing quote must be followed by a comma or the end of the line"
+                                    .into(),
+                            ));
+                        }
+                    }
+                }
+            } else {
+                field.push(c);
+            }
+            continue;
+        }
+        match c {
+            ',' => {
+                fields.push(std::mem::take(&mut field));
+                at_field_start = true;
+                continue;
+            }
+            '"' if at_field_start => {
+                in_quotes = true;
+                quote_col = i + 1;
+            }
+            '"' => {
+                return Err((
+                    i + 1,
+                    "a quote inside an unquoted field (quote the whole field and double the quote)"
+                        .into(),
+                ));
+            }
+            _ => field.push(c),
+        }
+        at_field_start = false;
+    }
+    if in_quotes {
+        return Err((
+            quote_col,
+            "this quoted field is not closed on its line".into(),
+        ));
+    }
+    fields.push(field);
+    Ok(fields)
+}
+
+enum Column {
+    Episode,
+    Step,
+    State,
+    Action,
+    NextState,
+    Outcome,
+    Object(String),
+    Continuous(String),
+    Discrete(String),
+}
+
+const CSV_COLUMNS: &str = "episode, step, state, action, next_state, outcome, object.<feature>, \
+                           continuous.<effect>, discrete.<effect>";
+
+/// Parses the CSV form. `source_name` (usually the file name) prefixes every error.
+pub fn parse_demonstrations_csv(
+    text: &str,
+    source_name: &str,
+) -> Result<Demonstrations, ArchiveError> {
+    let err = |line: usize, col: Option<usize>, msg: String| {
+        text_error(source_name, line as u64, col.map(|c| c as u64), msg)
+    };
+    let mut columns: Option<Vec<Column>> = None;
+    let mut header_line = 0;
+    let mut counter = StepCounter(BTreeMap::new());
+    let mut steps = Vec::new();
+    for (i, raw) in text.split('\n').enumerate() {
+        let line_no = i + 1;
+        let line = raw.strip_suffix('\r').unwrap_or(raw);
+        let line = if line_no == 1 {
+            line.strip_prefix('\u{feff}').unwrap_or(line)
+        } else {
+            line
+        };
+        if line.trim().is_empty() || line.trim_start().starts_with('#') {
+            continue;
+        }
+        let fields = split_csv_line(line).map_err(|(c, m)| err(line_no, Some(c), m))?;
+        let Some(cols) = &columns else {
+            let mut cols = Vec::new();
+            let mut seen = std::collections::BTreeSet::new();
+            for name in &fields {
+                let name = name.trim();
+                if !seen.insert(name.to_string()) {
+                    return Err(err(line_no, None, format!("column '{name}' appears twice")));
+                }
+                let c = match name {
+                    "episode" => Column::Episode,
+                    "step" => Column::Step,
+                    "state" => Column::State,
+                    "action" => Column::Action,
+                    "next_state" => Column::NextState,
+                    "outcome" => Column::Outcome,
+                    _ => match name.split_once('.') {
+                        Some(("object", f)) if !f.is_empty() => Column::Object(f.to_string()),
+                        Some(("continuous", f)) if !f.is_empty() => {
+                            Column::Continuous(f.to_string())
+                        }
+                        Some(("discrete", f)) if !f.is_empty() => Column::Discrete(f.to_string()),
+                        _ => {
+                            return Err(err(
+                                line_no,
+                                None,
+                                format!("unknown column '{name}'; valid columns: {CSV_COLUMNS}"),
+                            ));
+                        }
+                    },
+                };
+                cols.push(c);
+            }
+            for required in ["state", "action"] {
+                if !seen.contains(required) {
+                    return Err(err(
+                        line_no,
+                        None,
+                        format!("the header lacks the required column '{required}'"),
+                    ));
+                }
+            }
+            if seen.contains("outcome") && !seen.contains("next_state") {
+                return Err(err(
+                    line_no,
+                    None,
+                    "column 'outcome' needs a 'next_state' column".into(),
+                ));
+            }
+            columns = Some(cols);
+            header_line = line_no;
+            continue;
+        };
+        if fields.len() != cols.len() {
+            return Err(err(
+                line_no,
+                None,
+                format!(
+                    "{} fields, but the header (line {header_line}) has {} columns",
+                    fields.len(),
+                    cols.len()
+                ),
+            ));
+        }
+        let mut episode = 0u32;
+        let mut step = None;
+        let mut state = String::new();
+        let mut action = String::new();
+        let mut next_state: Option<String> = None;
+        let mut outcome: Option<String> = None;
+        let mut effects = PerceivedEffects::default();
+        let mut has_effects = false;
+        for (c, v) in cols.iter().zip(&fields) {
+            let v = v.trim();
+            let parse_u32 = |name: &str| -> Result<u32, ArchiveError> {
+                v.parse::<u32>().map_err(|_| {
+                    err(
+                        line_no,
+                        None,
+                        format!(
+                            "column '{name}': '{v}' is not a whole number from 0 to {}",
+                            u32::MAX
+                        ),
+                    )
+                })
+            };
+            match c {
+                Column::Episode if !v.is_empty() => episode = parse_u32("episode")?,
+                Column::Step if !v.is_empty() => step = Some(parse_u32("step")?),
+                Column::State => state = v.to_string(),
+                Column::Action => action = v.to_string(),
+                Column::NextState if !v.is_empty() => next_state = Some(v.to_string()),
+                Column::Outcome if !v.is_empty() => outcome = Some(v.to_string()),
+                Column::Object(f) if !v.is_empty() => {
+                    effects.object.insert(f.clone(), v.to_string());
+                    has_effects = true;
+                }
+                Column::Discrete(f) if !v.is_empty() => {
+                    effects.discrete.insert(f.clone(), v.to_string());
+                    has_effects = true;
+                }
+                Column::Continuous(f) if !v.is_empty() => {
+                    let x: f64 =
+                        v.parse()
+                            .ok()
+                            .filter(|x: &f64| x.is_finite())
+                            .ok_or_else(|| {
+                                err(
+                                    line_no,
+                                    None,
+                                    format!(
+                                        "column 'continuous.{f}': '{v}' is not a finite number"
+                                    ),
+                                )
+                            })?;
+                    effects.continuous.insert(f.clone(), x);
+                    has_effects = true;
+                }
+                _ => {}
+            }
+        }
+        for (name, v) in [("state", &state), ("action", &action)] {
+            if v.is_empty() {
+                return Err(err(
+                    line_no,
+                    None,
+                    format!("column '{name}' must not be empty"),
+                ));
+            }
+        }
+        if outcome.is_some() && next_state.is_none() {
+            return Err(err(
+                line_no,
+                None,
+                "column 'outcome' is set but 'next_state' is empty".into(),
+            ));
+        }
+        let step = counter.next(episode, step);
+        steps.push(DemoStep {
+            episode,
+            step,
+            state,
+            action,
+            effects: has_effects.then_some(effects),
+            recognition: None,
+            transition: next_state.map(|next_state| Transition {
+                next_state,
+                outcome,
+            }),
+        });
+    }
+    if columns.is_none() {
+        return Err(err(
+            1,
+            None,
+            format!("no header line; the first non-comment line names the columns ({CSV_COLUMNS})"),
+        ));
+    }
+    Ok(Demonstrations {
+        info: BTreeMap::new(),
+        steps,
+    })
+}
+
+/// Reads demonstrations in any of the three forms: MCAP (by its magic bytes), CSV (by a
+/// `.csv` file name) or YAML (anything else).
+pub fn load_demonstrations(
+    bytes: &[u8],
+    source_name: &str,
+) -> Result<Demonstrations, ArchiveError> {
+    if bytes.starts_with(MAGIC) {
+        return crate::demonstrations::read_demonstrations(bytes);
+    }
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let upto = &bytes[..e.valid_up_to()];
+        let line = upto.iter().filter(|b| **b == b'\n').count() as u64 + 1;
+        text_error(
+            source_name,
+            line,
+            None,
+            "the file is not UTF-8 text (nor an MCAP file)".into(),
+        )
+    })?;
+    if source_name.to_ascii_lowercase().ends_with(".csv") {
+        parse_demonstrations_csv(text, source_name)
+    } else {
+        parse_demonstrations_yaml(text, source_name)
+    }
+}

@@ -1,0 +1,663 @@
+//! Run archives: one MCAP file that holds everything a reviewer needs to inspect and re-run a
+//! pipeline run (pipeline file, overrides, lock, environment, events, metrics, artifacts).
+//!
+//! Layout (format `pipeline-run-archive`, version 1; `archive/README.md` documents it in full):
+//! JSON-schema channels `/run/events` (one message per run event, log time = the event's
+//! sequence number), `/run/metrics` and `/run/artifacts` (the artifact manifest; log time = the
+//! last event's sequence number); attachments `run/pipeline.yaml`, `run/pipeline.lock` and one
+//! `artifacts/<stage>[<instance>]/<output>/<file>` per artifact whose bytes are kept; Metadata
+//! records `pipeline.format`, `pipeline.environment`, `pipeline.overrides` and
+//! `pipeline.attachment_hashes` (attachment name -> blake3 hex of its bytes).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ArchiveError, RecordKind};
+use crate::format::{
+    RUN_ARCHIVE_FORMAT, check_format, decode_json, expect_channels, format_marker,
+    require_complete_summary, single_metadata,
+};
+use crate::jsonnum::{NUM_SCHEMA, Num};
+use crate::scan::{AttachmentRec, ScannedMcap, scan};
+use crate::writer::{JsonMcapWriter, media_type_for};
+
+/// Topic of the run events.
+pub const EVENTS_TOPIC: &str = "/run/events";
+/// Topic of the metrics.
+pub const METRICS_TOPIC: &str = "/run/metrics";
+/// Topic of the artifact manifest.
+pub const ARTIFACTS_TOPIC: &str = "/run/artifacts";
+/// Attachment holding the pipeline file as run.
+pub const PIPELINE_ATTACHMENT: &str = "run/pipeline.yaml";
+/// Attachment holding the lock file.
+pub const LOCK_ATTACHMENT: &str = "run/pipeline.lock";
+/// Metadata record names.
+pub const ENVIRONMENT_METADATA: &str = "pipeline.environment";
+pub const OVERRIDES_METADATA: &str = "pipeline.overrides";
+pub const HASHES_METADATA: &str = "pipeline.attachment_hashes";
+
+const EVENT_SCHEMA_NAME: &str = "pipeline.RunEvent";
+const METRIC_SCHEMA_NAME: &str = "pipeline.Metric";
+const ARTIFACT_SCHEMA_NAME: &str = "pipeline.Artifact";
+
+const CHANNELS: [(&str, &str); 3] = [
+    (EVENTS_TOPIC, EVENT_SCHEMA_NAME),
+    (METRICS_TOPIC, METRIC_SCHEMA_NAME),
+    (ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME),
+];
+
+const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run; log time = seq","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
+
+fn metric_schema() -> String {
+    format!(
+        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.Metric","description":"A metric a stage reported","type":"object","properties":{{"stage":{{"type":"string"}},"instance":{{"type":["string","null"]}},"name":{{"type":"string"}},"value":{NUM_SCHEMA}}},"required":["stage","instance","name","value"],"additionalProperties":false}}"#
+    )
+}
+
+const ARTIFACT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.Artifact","description":"One artifact of the run; attachment is the name of the attachment holding its bytes, or null when only the hash was archived","type":"object","properties":{"stage":{"type":"string"},"instance":{"type":["string","null"]},"output":{"type":"string"},"file_name":{"type":"string"},"blake3":{"type":"string","pattern":"^[0-9a-f]{64}$"},"size":{"type":"integer","minimum":0},"attachment":{"type":["string","null"]}},"required":["stage","instance","output","file_name","blake3","size","attachment"],"additionalProperties":false}"#;
+
+/// Everything archived about one run, as plain data.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RunArchive {
+    /// The pipeline file as run.
+    pub pipeline_yaml: String,
+    /// `--set key=value` overrides, in the order given.
+    pub overrides: Vec<(String, String)>,
+    /// The lock file (`pipeline.lock`).
+    pub lock_yaml: String,
+    /// Tool version, git commit, OS, architecture, thread count, ...
+    pub environment: BTreeMap<String, String>,
+    /// The run's events, in order; `seq` strictly increasing.
+    pub events: Vec<RunEvent>,
+    /// Metrics, in the order the stages reported them.
+    pub metrics: Vec<Metric>,
+    /// Every artifact; `bytes: None` archives only the hash (`--no-artifacts`).
+    pub artifacts: Vec<ArtifactEntry>,
+}
+
+/// What happened to a stage (instance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventKind {
+    Planned,
+    Cached,
+    Started,
+    Finished,
+    Failed,
+}
+
+/// One run event.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunEvent {
+    /// Logical time: the event's sequence number in the run (used as the MCAP log time).
+    pub seq: u64,
+    pub stage: String,
+    /// Matrix point of a matrix stage (e.g. `error_rate=0.1,trial=3`), `None` otherwise.
+    pub instance: Option<String>,
+    pub kind: EventKind,
+    /// Wall-clock duration, for finished/failed events.
+    pub duration_ms: Option<u64>,
+    /// Free text, e.g. the error of a failed stage.
+    pub message: Option<String>,
+}
+
+/// One metric a stage reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metric {
+    pub stage: String,
+    pub instance: Option<String>,
+    pub name: String,
+    pub value: f64,
+}
+
+/// One artifact of the run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ArtifactEntry {
+    pub stage: String,
+    pub instance: Option<String>,
+    pub output: String,
+    pub file_name: String,
+    /// blake3 of the bytes, 64 lowercase hex digits.
+    pub blake3: String,
+    pub size: u64,
+    /// The bytes, or `None` to archive only the hash.
+    #[serde(skip)]
+    pub bytes: Option<Vec<u8>>,
+}
+
+impl ArtifactEntry {
+    /// The attachment name used for this artifact's bytes.
+    pub fn attachment_name(&self) -> String {
+        match &self.instance {
+            Some(i) => format!(
+                "artifacts/{}[{}]/{}/{}",
+                self.stage, i, self.output, self.file_name
+            ),
+            None => format!(
+                "artifacts/{}/{}/{}",
+                self.stage, self.output, self.file_name
+            ),
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MetricWire {
+    stage: String,
+    instance: Option<String>,
+    name: String,
+    value: Num,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArtifactWire {
+    stage: String,
+    instance: Option<String>,
+    output: String,
+    file_name: String,
+    blake3: String,
+    size: u64,
+    attachment: Option<String>,
+}
+
+fn invalid(what: impl Into<String>, reason: impl Into<String>) -> ArchiveError {
+    ArchiveError::InvalidInput {
+        what: what.into(),
+        reason: reason.into(),
+    }
+}
+
+fn is_blake3_hex(s: &str) -> bool {
+    s.len() == 64 && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+}
+
+fn blake3_hex(data: &[u8]) -> String {
+    blake3::hash(data).to_hex().to_string()
+}
+
+/// Key of the i-th override in the `pipeline.overrides` metadata record. Fixed-width so that
+/// the record's (sorted) map lists the overrides in order.
+fn override_key(i: usize, part: &str) -> String {
+    format!("{i:06}.{part}")
+}
+
+fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
+    for w in a.events.windows(2) {
+        if w[1].seq <= w[0].seq {
+            return Err(invalid(
+                format!("event seq {} (stage '{}')", w[1].seq, w[1].stage),
+                format!(
+                    "event sequence numbers must increase strictly; it follows seq {}",
+                    w[0].seq
+                ),
+            ));
+        }
+    }
+    let mut names = BTreeSet::new();
+    for e in &a.artifacts {
+        let what = || format!("artifact '{}'", e.attachment_name());
+        if !is_blake3_hex(&e.blake3) {
+            return Err(invalid(
+                what(),
+                format!("blake3 '{}' is not 64 lowercase hex digits", e.blake3),
+            ));
+        }
+        if let Some(bytes) = &e.bytes {
+            if bytes.len() as u64 != e.size {
+                return Err(invalid(
+                    what(),
+                    format!("size is {} but the bytes are {} long", e.size, bytes.len()),
+                ));
+            }
+            let actual = blake3_hex(bytes);
+            if actual != e.blake3 {
+                return Err(invalid(
+                    what(),
+                    format!("blake3 is {} but the bytes hash to {actual}", e.blake3),
+                ));
+            }
+        }
+        if !names.insert(e.attachment_name()) {
+            return Err(invalid(
+                what(),
+                "two artifacts with the same stage, instance and output".to_string(),
+            ));
+        }
+    }
+    if a.overrides.len() >= 1_000_000 {
+        return Err(invalid("overrides", "more than 999999 overrides"));
+    }
+    Ok(())
+}
+
+/// Writes a run archive. Identical input gives identical bytes.
+pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
+    check_for_writing(a)?;
+    let mut w = JsonMcapWriter::new()?;
+    let events = w.add_channel(EVENTS_TOPIC, EVENT_SCHEMA_NAME, EVENT_SCHEMA)?;
+    let metrics = w.add_channel(METRICS_TOPIC, METRIC_SCHEMA_NAME, &metric_schema())?;
+    let artifacts = w.add_channel(ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME, ARTIFACT_SCHEMA)?;
+    for (i, e) in a.events.iter().enumerate() {
+        w.write_json(events, i as u64, e.seq, e)?;
+    }
+    // Metrics and the manifest describe the run's end: they take the last event's time.
+    let end_time = a.events.last().map(|e| e.seq).unwrap_or(0);
+    for (i, m) in a.metrics.iter().enumerate() {
+        let wire = MetricWire {
+            stage: m.stage.clone(),
+            instance: m.instance.clone(),
+            name: m.name.clone(),
+            value: Num(m.value),
+        };
+        w.write_json(metrics, i as u64, end_time, &wire)?;
+    }
+    for (i, e) in a.artifacts.iter().enumerate() {
+        let wire = ArtifactWire {
+            stage: e.stage.clone(),
+            instance: e.instance.clone(),
+            output: e.output.clone(),
+            file_name: e.file_name.clone(),
+            blake3: e.blake3.clone(),
+            size: e.size,
+            attachment: e.bytes.as_ref().map(|_| e.attachment_name()),
+        };
+        w.write_json(artifacts, i as u64, end_time, &wire)?;
+    }
+    let mut hashes = BTreeMap::new();
+    w.attach(
+        PIPELINE_ATTACHMENT,
+        "application/yaml",
+        end_time,
+        a.pipeline_yaml.as_bytes(),
+    )?;
+    hashes.insert(
+        PIPELINE_ATTACHMENT.to_string(),
+        blake3_hex(a.pipeline_yaml.as_bytes()),
+    );
+    w.attach(
+        LOCK_ATTACHMENT,
+        "application/yaml",
+        end_time,
+        a.lock_yaml.as_bytes(),
+    )?;
+    hashes.insert(
+        LOCK_ATTACHMENT.to_string(),
+        blake3_hex(a.lock_yaml.as_bytes()),
+    );
+    for e in &a.artifacts {
+        if let Some(bytes) = &e.bytes {
+            let name = e.attachment_name();
+            w.attach(&name, media_type_for(&e.file_name), end_time, bytes)?;
+            hashes.insert(name, e.blake3.clone());
+        }
+    }
+    w.metadata(
+        crate::format::FORMAT_METADATA,
+        format_marker(RUN_ARCHIVE_FORMAT),
+    )?;
+    w.metadata(ENVIRONMENT_METADATA, a.environment.clone())?;
+    let mut overrides = BTreeMap::new();
+    for (i, (k, v)) in a.overrides.iter().enumerate() {
+        overrides.insert(override_key(i, "key"), k.clone());
+        overrides.insert(override_key(i, "value"), v.clone());
+    }
+    w.metadata(OVERRIDES_METADATA, overrides)?;
+    w.metadata(HASHES_METADATA, hashes)?;
+    w.finish()
+}
+
+/// Result of checking one attachment against its recorded hash.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum HashCheck {
+    /// The bytes are in the archive and hash to the recorded value.
+    Verified,
+    /// Only the hash was archived (`--no-artifacts`).
+    HashOnly,
+    /// The bytes are in the archive but hash to something else.
+    Mismatch { actual: String },
+}
+
+/// A decoded archive plus the per-attachment hash checks (shared by read and inspect).
+pub(crate) struct Decoded {
+    pub archive: RunArchive,
+    /// Per artifact (same order as `archive.artifacts`): check and attachment offset.
+    pub artifact_checks: Vec<(HashCheck, Option<u64>)>,
+    /// Checks of the pipeline file and the lock.
+    pub run_file_checks: Vec<(String, HashCheck, u64, String)>,
+    pub scanned_summary: ScanCounts,
+    pub library: String,
+}
+
+/// Record counts of the file.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct ScanCounts {
+    pub file_size: u64,
+    pub messages: u64,
+    pub chunks: u64,
+    pub attachments: u64,
+    pub metadata: u64,
+    pub schemas: u64,
+    pub channels: u64,
+}
+
+fn content(
+    what: impl Into<String>,
+    record: RecordKind,
+    offset: u64,
+    reason: impl Into<String>,
+) -> ArchiveError {
+    ArchiveError::Content {
+        what: what.into(),
+        record,
+        offset,
+        reason: reason.into(),
+    }
+}
+
+fn check_hash(a: &AttachmentRec<'_>, recorded: &str) -> HashCheck {
+    let actual = blake3_hex(a.data);
+    if actual == recorded {
+        HashCheck::Verified
+    } else {
+        HashCheck::Mismatch { actual }
+    }
+}
+
+pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
+    let s = scan(bytes)?;
+    check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
+    require_complete_summary(&s)?;
+    let topics = expect_channels(&s, &CHANNELS, "run archive")?;
+
+    let mut archive = RunArchive::default();
+    let mut manifest: Vec<(ArtifactWire, u64)> = Vec::new();
+    for m in &s.messages {
+        let Some(&pos) = topics.get(&m.channel_id) else {
+            continue; // unreachable: scan() checked every message's channel exists
+        };
+        let topic = CHANNELS[pos].0;
+        match pos {
+            0 => {
+                let e: RunEvent = decode_json(m, topic)?;
+                if e.seq != m.log_time {
+                    return Err(content(
+                        format!("message on '{topic}'"),
+                        RecordKind::MESSAGE,
+                        m.offset,
+                        format!(
+                            "event seq {} differs from the log time {}",
+                            e.seq, m.log_time
+                        ),
+                    ));
+                }
+                if let Some(prev) = archive.events.last()
+                    && e.seq <= prev.seq
+                {
+                    return Err(content(
+                        format!("message on '{topic}'"),
+                        RecordKind::MESSAGE,
+                        m.offset,
+                        format!("event seq {} does not follow seq {}", e.seq, prev.seq),
+                    ));
+                }
+                archive.events.push(e);
+            }
+            1 => {
+                let w: MetricWire = decode_json(m, topic)?;
+                archive.metrics.push(Metric {
+                    stage: w.stage,
+                    instance: w.instance,
+                    name: w.name,
+                    value: w.value.0,
+                });
+            }
+            _ => {
+                let w: ArtifactWire = decode_json(m, topic)?;
+                manifest.push((w, m.offset));
+            }
+        }
+    }
+
+    let env = single_metadata(&s, ENVIRONMENT_METADATA)?;
+    archive.environment = env.metadata.clone();
+    let ov = single_metadata(&s, OVERRIDES_METADATA)?;
+    archive.overrides = decode_overrides(&ov.metadata).map_err(|r| {
+        content(
+            format!("metadata '{OVERRIDES_METADATA}'"),
+            RecordKind::METADATA,
+            ov.offset,
+            r,
+        )
+    })?;
+    let hashes_rec = single_metadata(&s, HASHES_METADATA)?;
+    let hashes = &hashes_rec.metadata;
+
+    // Every attachment must be listed in the hash record, and the other way round.
+    let mut by_name: BTreeMap<&str, &AttachmentRec<'_>> = BTreeMap::new();
+    for a in &s.attachments {
+        if by_name.insert(a.name.as_str(), a).is_some() {
+            return Err(content(
+                format!("attachment '{}'", a.name),
+                RecordKind::ATTACHMENT,
+                a.offset,
+                "a second attachment with this name",
+            ));
+        }
+        let Some(h) = hashes.get(&a.name) else {
+            return Err(content(
+                format!("attachment '{}'", a.name),
+                RecordKind::ATTACHMENT,
+                a.offset,
+                format!("it has no entry in the '{HASHES_METADATA}' Metadata record"),
+            ));
+        };
+        if !is_blake3_hex(h) {
+            return Err(content(
+                format!("metadata '{HASHES_METADATA}'"),
+                RecordKind::METADATA,
+                hashes_rec.offset,
+                format!("hash '{h}' of '{}' is not 64 lowercase hex digits", a.name),
+            ));
+        }
+    }
+    for name in hashes.keys() {
+        if !by_name.contains_key(name.as_str()) {
+            return Err(content(
+                format!("metadata '{HASHES_METADATA}'"),
+                RecordKind::METADATA,
+                hashes_rec.offset,
+                format!("it lists '{name}', but no attachment has that name"),
+            ));
+        }
+    }
+
+    let mut run_file_checks = Vec::new();
+    for (name, slot) in [
+        (PIPELINE_ATTACHMENT, &mut archive.pipeline_yaml),
+        (LOCK_ATTACHMENT, &mut archive.lock_yaml),
+    ] {
+        let Some(a) = by_name.get(name) else {
+            return Err(ArchiveError::Corrupt {
+                record: RecordKind::FOOTER,
+                offset: s.footer_offset,
+                reason: format!("no attachment named '{name}' in the file"),
+            });
+        };
+        *slot = String::from_utf8(a.data.to_vec()).map_err(|e| {
+            content(
+                format!("attachment '{name}'"),
+                RecordKind::ATTACHMENT,
+                a.offset,
+                format!("not UTF-8 text ({e})"),
+            )
+        })?;
+        run_file_checks.push((
+            name.to_string(),
+            check_hash(a, &hashes[name]),
+            a.offset,
+            hashes[name].clone(),
+        ));
+    }
+
+    let mut artifact_checks = Vec::new();
+    let mut used = BTreeSet::new();
+    for (w, offset) in manifest {
+        let label = format!("artifact manifest entry for '{}'", w.file_name);
+        let what = || label.clone();
+        if !is_blake3_hex(&w.blake3) {
+            return Err(content(
+                what(),
+                RecordKind::MESSAGE,
+                offset,
+                format!("blake3 '{}' is not 64 lowercase hex digits", w.blake3),
+            ));
+        }
+        let mut entry = ArtifactEntry {
+            stage: w.stage,
+            instance: w.instance,
+            output: w.output,
+            file_name: w.file_name,
+            blake3: w.blake3,
+            size: w.size,
+            bytes: None,
+        };
+        let check = match &w.attachment {
+            None => (HashCheck::HashOnly, None),
+            Some(name) => {
+                if *name != entry.attachment_name() {
+                    return Err(content(
+                        what(),
+                        RecordKind::MESSAGE,
+                        offset,
+                        format!(
+                            "attachment is '{name}', expected '{}'",
+                            entry.attachment_name()
+                        ),
+                    ));
+                }
+                let Some(a) = by_name.get(name.as_str()) else {
+                    return Err(content(
+                        what(),
+                        RecordKind::MESSAGE,
+                        offset,
+                        format!("it names attachment '{name}', which the file does not hold"),
+                    ));
+                };
+                if !used.insert(name.clone()) {
+                    return Err(content(
+                        what(),
+                        RecordKind::MESSAGE,
+                        offset,
+                        format!("a second manifest entry for attachment '{name}'"),
+                    ));
+                }
+                if hashes[name.as_str()] != entry.blake3 || a.data.len() as u64 != entry.size {
+                    return Err(content(
+                        what(),
+                        RecordKind::MESSAGE,
+                        offset,
+                        format!(
+                            "it records blake3 {} and {} bytes, but '{HASHES_METADATA}' records {} and the attachment has {} bytes",
+                            entry.blake3,
+                            entry.size,
+                            hashes[name.as_str()],
+                            a.data.len()
+                        ),
+                    ));
+                }
+                entry.bytes = Some(a.data.to_vec());
+                (check_hash(a, &entry.blake3), Some(a.offset))
+            }
+        };
+        archive.artifacts.push(entry);
+        artifact_checks.push(check);
+    }
+    for a in &s.attachments {
+        if a.name != PIPELINE_ATTACHMENT && a.name != LOCK_ATTACHMENT && !used.contains(&a.name) {
+            return Err(content(
+                format!("attachment '{}'", a.name),
+                RecordKind::ATTACHMENT,
+                a.offset,
+                "no artifact manifest entry refers to it",
+            ));
+        }
+    }
+    Ok(Decoded {
+        archive,
+        artifact_checks,
+        run_file_checks,
+        scanned_summary: counts(&s),
+        library: s.header.library.clone(),
+    })
+}
+
+fn counts(s: &ScannedMcap<'_>) -> ScanCounts {
+    ScanCounts {
+        file_size: s.file_len,
+        messages: s.messages.len() as u64,
+        chunks: s.chunks.len() as u64,
+        attachments: s.attachments.len() as u64,
+        metadata: s.metadata.len() as u64,
+        schemas: s.schemas.len() as u64,
+        channels: s.channels.len() as u64,
+    }
+}
+
+fn decode_overrides(map: &BTreeMap<String, String>) -> Result<Vec<(String, String)>, String> {
+    let n = map.len() / 2;
+    if map.len() % 2 != 0 {
+        return Err(format!(
+            "{} entries, expected a key and a value per override",
+            map.len()
+        ));
+    }
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let k = map.get(&override_key(i, "key"));
+        let v = map.get(&override_key(i, "value"));
+        match (k, v) {
+            (Some(k), Some(v)) => out.push((k.clone(), v.clone())),
+            _ => {
+                return Err(format!(
+                    "entries '{}' and '{}' are expected (overrides are numbered from 0 without gaps)",
+                    override_key(i, "key"),
+                    override_key(i, "value")
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a run archive and checks every attachment against its recorded blake3 hash.
+pub fn read_run_archive(bytes: &[u8]) -> Result<RunArchive, ArchiveError> {
+    let d = decode(bytes)?;
+    for (name, check, offset, recorded) in &d.run_file_checks {
+        if let HashCheck::Mismatch { actual } = check {
+            return Err(ArchiveError::HashMismatch {
+                name: name.clone(),
+                record: RecordKind::ATTACHMENT,
+                offset: *offset,
+                recorded: recorded.clone(),
+                actual: actual.clone(),
+            });
+        }
+    }
+    for (e, (check, offset)) in d.archive.artifacts.iter().zip(&d.artifact_checks) {
+        if let HashCheck::Mismatch { actual } = check {
+            return Err(ArchiveError::HashMismatch {
+                name: e.attachment_name(),
+                record: RecordKind::ATTACHMENT,
+                offset: offset.unwrap_or(0),
+                recorded: e.blake3.clone(),
+                actual: actual.clone(),
+            });
+        }
+    }
+    Ok(d.archive)
+}
