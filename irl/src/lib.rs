@@ -1,1 +1,16 @@
-//! irl (skeleton; see the crate's issue).
+//! Finite MDPs and Bayesian inverse reinforcement learning for the `pipeline` project
+//! (Lopes, Melo, Montesano, IROS 2007, Sec. III): value and policy iteration, Q-values and
+//! optimal action sets, the Boltzmann demonstration likelihood, PolicyWalk MCMC with a MAP
+//! reward, and the `pipeline birl` file formats. Depends on no other project crate.
+
+pub mod birl;
+mod chain;
+pub mod mdp;
+pub mod reference;
+
+pub use birl::{
+    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Samples, log_likelihood,
+    log_likelihood_of_q, policy_walk,
+};
+pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution};
+pub use reference::reference_policy_walk;
