@@ -1,0 +1,181 @@
+//! Python interop: the reference Python `mcap` reader opens our run archives and
+//! demonstrations files, validates every CRC, and sees the channels, messages, attachments,
+//! metadata and summary we wrote. Skipped, with the reason printed, when `python3 -c "import
+//! mcap"` fails (CI pip-installs `mcap`).
+
+mod common;
+
+use std::process::Command;
+
+use archive::{write_demonstrations, write_run_archive};
+use common::*;
+
+fn python_with_mcap() -> Option<String> {
+    for exe in ["python3", "python"] {
+        match Command::new(exe)
+            .args(["-c", "import mcap.reader"])
+            .output()
+        {
+            Ok(o) if o.status.success() => return Some(exe.to_string()),
+            Ok(o) => eprintln!(
+                "SKIP reason: {exe} cannot import mcap: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
+            Err(e) => eprintln!("SKIP reason: cannot run {exe}: {e}"),
+        }
+    }
+    None
+}
+
+/// Reads the file with the seeking reader (summary-driven) and the stream reader (every
+/// record, CRCs validated), and prints a JSON summary of what Python saw.
+const PY: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+path = sys.argv[1]
+with open(path, "rb") as f:
+    r = make_reader(f, validate_crcs=True)
+    header = r.get_header()
+    msgs = []
+    for schema, channel, message in r.iter_messages(log_time_order=False):
+        assert schema.encoding == "jsonschema", schema.encoding
+        assert channel.message_encoding == "json", channel.message_encoding
+        json.loads(schema.data)
+        msgs.append({"topic": channel.topic, "schema": schema.name, "log_time": message.log_time,
+                     "sequence": message.sequence, "data": json.loads(message.data)})
+    atts = [{"name": a.name, "media_type": a.media_type, "size": len(a.data)} for a in r.iter_attachments()]
+    meta = {m.name: m.metadata for m in r.iter_metadata()}
+    st = r.get_summary().statistics
+with open(path, "rb") as f:
+    kinds = {}
+    for rec in StreamReader(f, validate_crcs=True).records:
+        kinds[type(rec).__name__] = kinds.get(type(rec).__name__, 0) + 1
+print(json.dumps({"library": header.library, "profile": header.profile, "messages": msgs,
+                  "attachments": atts, "metadata": meta, "records": kinds,
+                  "stats": {"messages": st.message_count, "attachments": st.attachment_count,
+                            "metadata": st.metadata_count, "chunks": st.chunk_count,
+                            "channels": st.channel_count}}))
+"#;
+
+fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("file.mcap");
+    std::fs::write(&path, bytes).unwrap();
+    let out = Command::new(python)
+        .args(["-c", PY])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn python_mcap_reads_a_run_archive() {
+    let Some(py) = python_with_mcap() else { return };
+    let a = sample_archive();
+    let v = python_read(&py, &write_run_archive(&a).unwrap());
+    assert_eq!(v["library"], archive::LIBRARY);
+    let msgs = v["messages"].as_array().unwrap();
+    let events: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/run/events")
+        .collect();
+    assert_eq!(events.len(), a.events.len());
+    for (m, e) in events.iter().zip(&a.events) {
+        assert_eq!(m["log_time"].as_u64(), Some(e.seq));
+        assert_eq!(m["data"]["stage"], e.stage.as_str());
+        assert_eq!(m["schema"], "pipeline.RunEvent");
+    }
+    let metrics: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/run/metrics")
+        .collect();
+    assert_eq!(metrics[0]["data"]["value"].as_f64(), Some(-1322.1));
+    assert_eq!(metrics[2]["data"]["value"], "NaN");
+    let manifest: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/run/artifacts")
+        .collect();
+    assert_eq!(manifest.len(), 4);
+    assert_eq!(manifest[3]["data"]["attachment"], serde_json::Value::Null);
+    assert_eq!(
+        manifest[0]["data"]["blake3"],
+        a.artifacts[0].blake3.as_str()
+    );
+    let atts = v["attachments"].as_array().unwrap();
+    assert_eq!(atts.len(), 5);
+    assert_eq!(atts[0]["name"], "run/pipeline.yaml");
+    assert_eq!(atts[2]["media_type"], "application/json");
+    assert_eq!(atts[3]["media_type"], "image/svg+xml");
+    assert_eq!(v["metadata"]["pipeline.environment"]["os"], "linux");
+    assert_eq!(v["metadata"]["pipeline.overrides"]["000002.value"], "2");
+    assert_eq!(
+        v["metadata"]["pipeline.format"]["format"],
+        "pipeline-run-archive"
+    );
+    assert_eq!(v["stats"]["messages"].as_u64(), Some(15));
+    assert_eq!(v["stats"]["attachments"].as_u64(), Some(5));
+    assert_eq!(v["stats"]["metadata"].as_u64(), Some(4));
+    for kind in [
+        "Header",
+        "Schema",
+        "Channel",
+        "Message",
+        "MessageIndex",
+        "Attachment",
+        "Metadata",
+        "DataEnd",
+        "Statistics",
+        "ChunkIndex",
+        "AttachmentIndex",
+        "MetadataIndex",
+        "SummaryOffset",
+        "Footer",
+    ] {
+        assert!(
+            v["records"][kind].as_u64().unwrap_or(0) > 0,
+            "no {kind} record: {}",
+            v["records"]
+        );
+    }
+}
+
+#[test]
+fn python_mcap_reads_a_demonstrations_file() {
+    let Some(py) = python_with_mcap() else { return };
+    let d = sample_demonstrations();
+    let v = python_read(&py, &write_demonstrations(&d).unwrap());
+    let msgs = v["messages"].as_array().unwrap();
+    let states: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/demo/state")
+        .collect();
+    assert_eq!(states.len(), d.steps.len());
+    assert_eq!(states[2]["data"]["state"], "(Ball, E)");
+    let rec: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/demo/recognition")
+        .collect();
+    assert_eq!(rec.len(), 3); // step 2 has no recognition
+    assert_eq!(
+        rec[0]["data"]["posterior"][0]["probability"].as_f64(),
+        Some(0.97)
+    );
+    assert_eq!(rec[2]["log_time"].as_u64(), Some(3));
+    let tr: Vec<_> = msgs
+        .iter()
+        .filter(|m| m["topic"] == "/demo/transition")
+        .collect();
+    assert_eq!(tr[1]["data"]["next_state"], "(E, E)");
+    assert_eq!(
+        v["metadata"]["pipeline.demonstrations"]["task"],
+        "recycling"
+    );
+    assert_eq!(v["stats"]["channels"].as_u64(), Some(5));
+}
