@@ -1,0 +1,462 @@
+//! Demonstration tables (`demos.yaml`, Table I of the paper): columns of action sets per
+//! state, some demonstrations and some the paper's learned policies, validated against a
+//! task. Turns demonstration columns into state-action pairs, gives the ground-truth optimal
+//! action sets per state, and scores policies by "greedy action in the set".
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_saphyr::{Location, Spanned};
+use thiserror::Error;
+
+use crate::task::Task;
+
+/// A demonstration file that could not be read, parsed or validated.
+#[derive(Debug, Error)]
+pub enum DemoError {
+    #[error("cannot read demonstration file {file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: not a valid demonstration file:\n{message}")]
+    Syntax { file: String, message: String },
+    #[error("{file}{}: {place}: {message}", at_line(.line))]
+    Invalid {
+        file: String,
+        line: Option<u64>,
+        /// e.g. `column Demo2, row 5 (Ball, Ball)` or `columns[1].of`.
+        place: String,
+        message: String,
+    },
+    #[error("no column `{column}` in the demonstration table; columns: {valid}")]
+    UnknownColumn { column: String, valid: String },
+    #[error("policy has {found} entries but the task has {expected} states")]
+    PolicyLength { found: usize, expected: usize },
+}
+
+fn at_line(line: &Option<u64>) -> String {
+    line.map(|l| format!(":{l}")).unwrap_or_default()
+}
+
+fn line_of(loc: &Location) -> Option<u64> {
+    match loc.line() {
+        0 => None,
+        l => Some(l),
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DemoFile {
+    task: Spanned<String>,
+    #[serde(default)]
+    source: String,
+    #[serde(default)]
+    notes: String,
+    ground_truth: Spanned<String>,
+    columns: Vec<ColumnFile>,
+    rows: Vec<BTreeMap<String, Spanned<CellFile>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColumnFile {
+    name: Spanned<String>,
+    kind: ColumnKind,
+    #[serde(default)]
+    of: Option<Spanned<String>>,
+    #[serde(default)]
+    description: String,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum CellFile {
+    Text(String),
+    Actions(Vec<String>),
+}
+
+/// Whether a column is a demonstration or a policy someone learned from one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ColumnKind {
+    Demonstration,
+    Learned,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DemoColumn {
+    pub name: String,
+    pub kind: ColumnKind,
+    /// For learned columns: the demonstration column it was learned from.
+    pub of: Option<String>,
+    pub description: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DemoRow {
+    pub state: usize,
+    pub state_name: String,
+    /// Action indices per column (same order as [`DemoTable::columns`]); empty means
+    /// "not demonstrated".
+    pub cells: Vec<Vec<usize>>,
+    pub note: String,
+    pub line: Option<u64>,
+}
+
+/// A validated demonstration table.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DemoTable {
+    pub task: String,
+    pub source: String,
+    pub notes: String,
+    /// Index of the column holding the optimal action sets.
+    pub ground_truth: usize,
+    pub columns: Vec<DemoColumn>,
+    pub rows: Vec<DemoRow>,
+    num_states: usize,
+}
+
+/// Action sets per state (indexed by state); `None` where the column says nothing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActionSets {
+    pub sets: Vec<Option<Vec<usize>>>,
+}
+
+/// How a policy fares against action sets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PolicyScore {
+    /// States with a set whose policy action is in it.
+    pub correct: usize,
+    /// States with a set.
+    pub total: usize,
+    /// States with a set whose policy action is not in it, ascending.
+    pub wrong_states: Vec<usize>,
+}
+
+impl PolicyScore {
+    /// Fraction of scored states where the policy is wrong (0 when nothing is scored).
+    pub fn fraction_wrong(&self) -> f64 {
+        if self.total == 0 {
+            0.0
+        } else {
+            self.wrong_states.len() as f64 / self.total as f64
+        }
+    }
+}
+
+impl ActionSets {
+    /// Whether `action` is in the set of `state` (false where there is no set).
+    pub fn contains(&self, state: usize, action: usize) -> bool {
+        self.sets
+            .get(state)
+            .and_then(|s| s.as_ref())
+            .is_some_and(|s| s.contains(&action))
+    }
+
+    /// "Policy in set" scoring: `policy[x]` is the action taken in state `x`.
+    pub fn score(&self, policy: &[usize]) -> Result<PolicyScore, DemoError> {
+        if policy.len() != self.sets.len() {
+            return Err(DemoError::PolicyLength {
+                found: policy.len(),
+                expected: self.sets.len(),
+            });
+        }
+        let mut score = PolicyScore {
+            correct: 0,
+            total: 0,
+            wrong_states: Vec::new(),
+        };
+        for (x, set) in self.sets.iter().enumerate() {
+            if let Some(set) = set {
+                score.total += 1;
+                if set.contains(&policy[x]) {
+                    score.correct += 1;
+                } else {
+                    score.wrong_states.push(x);
+                }
+            }
+        }
+        Ok(score)
+    }
+}
+
+impl DemoTable {
+    /// Parses and validates a demonstration table against `task`.
+    pub fn from_yaml(text: &str, file: &str, task: &Task) -> Result<DemoTable, DemoError> {
+        let raw: DemoFile = serde_saphyr::from_str(text).map_err(|e| DemoError::Syntax {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        validate(raw, file, task)
+    }
+
+    pub fn from_path(path: impl AsRef<Path>, task: &Task) -> Result<DemoTable, DemoError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| DemoError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        DemoTable::from_yaml(&text, &file, task)
+    }
+
+    pub fn column_index(&self, name: &str) -> Result<usize, DemoError> {
+        self.columns
+            .iter()
+            .position(|c| c.name == name)
+            .ok_or_else(|| DemoError::UnknownColumn {
+                column: name.to_string(),
+                valid: self
+                    .columns
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+
+    /// State-action pairs of a column: one pair per listed action, in row order.
+    pub fn pairs(&self, column: &str) -> Result<Vec<(usize, usize)>, DemoError> {
+        let c = self.column_index(column)?;
+        Ok(self
+            .rows
+            .iter()
+            .flat_map(|r| r.cells[c].iter().map(move |&a| (r.state, a)))
+            .collect())
+    }
+
+    /// The column's action set per state.
+    pub fn action_sets(&self, column: &str) -> Result<ActionSets, DemoError> {
+        let c = self.column_index(column)?;
+        Ok(self.sets_of(c))
+    }
+
+    /// The ground-truth optimal action sets per state (the `ground_truth` column).
+    pub fn optimal_sets(&self) -> ActionSets {
+        self.sets_of(self.ground_truth)
+    }
+
+    fn sets_of(&self, c: usize) -> ActionSets {
+        let mut sets = vec![None; self.num_states];
+        for r in &self.rows {
+            if !r.cells[c].is_empty() {
+                sets[r.state] = Some(r.cells[c].clone());
+            }
+        }
+        ActionSets { sets }
+    }
+}
+
+fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoError> {
+    let err = |line: Option<u64>, place: String, message: String| DemoError::Invalid {
+        file: file.to_string(),
+        line,
+        place,
+        message,
+    };
+    if raw.task.value != task.name() {
+        return Err(err(
+            line_of(&raw.task.referenced),
+            "task".into(),
+            format!(
+                "the table is for task `{}` but was checked against task `{}`",
+                raw.task.value,
+                task.name()
+            ),
+        ));
+    }
+    let mut columns: Vec<DemoColumn> = Vec::new();
+    for (i, c) in raw.columns.iter().enumerate() {
+        let line = line_of(&c.name.referenced);
+        let name = c.name.value.clone();
+        if ["state", "note"].contains(&name.as_str()) || name.trim().is_empty() {
+            return Err(err(
+                line,
+                format!("columns[{i}].name"),
+                format!("`{name}` cannot name a column (reserved or empty)"),
+            ));
+        }
+        if columns.iter().any(|d| d.name == name) {
+            return Err(err(
+                line,
+                format!("columns[{i}].name"),
+                format!("column `{name}` is declared twice"),
+            ));
+        }
+        let of = match (&c.kind, &c.of) {
+            (ColumnKind::Learned, Some(of)) => {
+                match columns.iter().find(|d| d.name == of.value) {
+                    Some(d) if d.kind == ColumnKind::Demonstration => {}
+                    _ => {
+                        return Err(err(
+                            line_of(&of.referenced),
+                            format!("columns[{i}].of"),
+                            format!(
+                                "`{}` is not a demonstration column declared before `{name}`",
+                                of.value
+                            ),
+                        ));
+                    }
+                }
+                Some(of.value.clone())
+            }
+            (ColumnKind::Learned, None) => None,
+            (ColumnKind::Demonstration, Some(of)) => {
+                return Err(err(
+                    line_of(&of.referenced),
+                    format!("columns[{i}].of"),
+                    "only learned columns name the demonstration they come from".into(),
+                ));
+            }
+            (ColumnKind::Demonstration, None) => None,
+        };
+        columns.push(DemoColumn {
+            name,
+            kind: c.kind,
+            of,
+            description: c.description.clone(),
+        });
+    }
+    let ground_truth = columns
+        .iter()
+        .position(|c| c.name == raw.ground_truth.value)
+        .ok_or_else(|| {
+            err(
+                line_of(&raw.ground_truth.referenced),
+                "ground_truth".into(),
+                format!(
+                    "`{}` is not a declared column; columns: {}",
+                    raw.ground_truth.value,
+                    columns
+                        .iter()
+                        .map(|c| c.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })?;
+
+    let actions = task.action_names().join(", ");
+    let mut rows: Vec<DemoRow> = Vec::new();
+    for (r, row) in raw.rows.iter().enumerate() {
+        let rownum = r + 1;
+        let first_line = row.values().filter_map(|v| line_of(&v.referenced)).min();
+        let state_cell = row.get("state").ok_or_else(|| {
+            err(
+                first_line,
+                format!("row {rownum}"),
+                "the row has no `state`".into(),
+            )
+        })?;
+        let state_text = match &state_cell.value {
+            CellFile::Text(s) => s.clone(),
+            CellFile::Actions(_) => {
+                return Err(err(
+                    line_of(&state_cell.referenced),
+                    format!("row {rownum}"),
+                    "`state` is one state name such as \"(E, Ball)\"".into(),
+                ));
+            }
+        };
+        let line = line_of(&state_cell.referenced);
+        let state = task.parse_state(&state_text).ok_or_else(|| {
+            err(
+                line,
+                format!("row {rownum}"),
+                format!(
+                    "unknown state `{state_text}`; expected {}",
+                    task.state_name_hint()
+                ),
+            )
+        })?;
+        let place = |col: &str| format!("column {col}, row {rownum} {}", task.state_name(state));
+        if let Some(prev) = rows.iter().position(|p| p.state == state) {
+            return Err(err(
+                line,
+                format!("row {rownum}"),
+                format!(
+                    "state {} already has row {}",
+                    task.state_name(state),
+                    prev + 1
+                ),
+            ));
+        }
+        for key in row.keys() {
+            if key != "state" && key != "note" && !columns.iter().any(|c| &c.name == key) {
+                return Err(err(
+                    line_of(&row[key].referenced),
+                    place(key),
+                    format!(
+                        "unknown column `{key}`; declared: {}",
+                        columns
+                            .iter()
+                            .map(|c| c.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+        }
+        let note = match row.get("note").map(|n| &n.value) {
+            None => String::new(),
+            Some(CellFile::Text(s)) => s.clone(),
+            Some(CellFile::Actions(_)) => {
+                return Err(err(line, format!("row {rownum}"), "`note` is text".into()));
+            }
+        };
+        let mut cells = Vec::new();
+        for c in &columns {
+            let cell = row.get(&c.name).ok_or_else(|| {
+                err(
+                    line,
+                    place(&c.name),
+                    "missing; write `[]` when the state was not demonstrated".into(),
+                )
+            })?;
+            let cell_line = line_of(&cell.referenced).or(line);
+            let names: Vec<String> = match &cell.value {
+                CellFile::Actions(v) => v.clone(),
+                CellFile::Text(s) => vec![s.clone()],
+            };
+            let mut ids = Vec::new();
+            for n in &names {
+                let a = task.action_index(n).ok_or_else(|| {
+                    err(
+                        cell_line,
+                        place(&c.name),
+                        format!("unknown action `{n}`; valid: {actions}"),
+                    )
+                })?;
+                if ids.contains(&a) {
+                    return Err(err(
+                        cell_line,
+                        place(&c.name),
+                        format!("action `{n}` is listed twice"),
+                    ));
+                }
+                ids.push(a);
+            }
+            cells.push(ids);
+        }
+        rows.push(DemoRow {
+            state,
+            state_name: task.state_name(state),
+            cells,
+            note,
+            line,
+        });
+    }
+    Ok(DemoTable {
+        task: raw.task.value,
+        source: raw.source,
+        notes: raw.notes,
+        ground_truth,
+        columns,
+        rows,
+        num_states: task.num_states(),
+    })
+}
