@@ -69,13 +69,15 @@ pub(crate) fn check_format(
     if found != format {
         let hint = match found {
             RUN_ARCHIVE_FORMAT => {
-                " (a run archive: read it with read_run_archive / `pipeline inspect`)"
+                "; it is a run archive (read it with read_run_archive or `pipeline inspect`)"
             }
-            DEMONSTRATIONS_FORMAT => " (a demonstrations file: read it with read_demonstrations)",
+            DEMONSTRATIONS_FORMAT => {
+                "; it is a demonstrations file (read it with read_demonstrations)"
+            }
             _ => "",
         };
         return Err(foreign(format!(
-            "its format is '{found}'{hint}, expected '{format}'"
+            "its format is '{found}', expected '{format}'{hint}"
         )));
     }
     let version = marker

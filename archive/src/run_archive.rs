@@ -610,7 +610,7 @@ fn counts(s: &ScannedMcap<'_>) -> ScanCounts {
 
 fn decode_overrides(map: &BTreeMap<String, String>) -> Result<Vec<(String, String)>, String> {
     let n = map.len() / 2;
-    if map.len() % 2 != 0 {
+    if !map.len().is_multiple_of(2) {
         return Err(format!(
             "{} entries, expected a key and a value per override",
             map.len()

@@ -812,7 +812,7 @@ impl<'a> Scanner<'a> {
         let mut b = Body::new(body, kind, offset);
         let channel_id = b.u16("channel_id")?;
         let entries = b.bytes_u32("records")?;
-        if entries.len() % 16 != 0 {
+        if !entries.len().is_multiple_of(16) {
             return Err(corrupt(
                 kind,
                 offset,
