@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use figures::{
-    Annotation, BarChart, BarGroup, Heatmap, LineChart, Marker, Point, Series, SpreadStyle,
+    Annotation, BarChart, BarGroup, GraphDrawing, Heatmap, LineChart, Marker, Point, Series,
+    SpreadStyle,
 };
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
@@ -96,6 +97,63 @@ fn confusion() -> Heatmap {
     .axis_titles("recognised action", "performed action")
 }
 
+/// Structure S2 of domain.md §2.3 (the S12 "learned" network), with edge posteriors shown
+/// as widths and labels. The posteriors are made-up display values.
+fn affordance_network() -> GraphDrawing {
+    let mut g = GraphDrawing::new("Affordance network (S2)")
+        .node("A", "Action", "action")
+        .node("C", "Color", "object feature")
+        .node("Sh", "Shape", "object feature")
+        .node("S", "Size", "object feature")
+        .node("V", "ObjVel", "effect")
+        .node("HV", "ObjHandVel", "effect")
+        .node("H", "HandVel", "effect")
+        .node("Ct", "Contact", "effect");
+    for (from, to, p) in [
+        ("A", "V", 1.0),
+        ("A", "HV", 0.97),
+        ("A", "H", 1.0),
+        ("A", "Ct", 0.88),
+        ("Sh", "V", 0.93),
+        ("Sh", "Ct", 0.61),
+        ("S", "V", 0.74),
+        ("V", "HV", 0.82),
+        ("HV", "Ct", 0.55),
+    ] {
+        g = g.edge_with(from, to, Some(format!("{p:.2}")), Some(p));
+    }
+    g
+}
+
+/// One slot/object diagram of the paper's Fig. 6: a Box under Grasp, with the outcome
+/// probabilities of domain.md §3.3 (removed 0.51, same 0.24, invalid 0.25).
+fn box_grasp() -> GraphDrawing {
+    GraphDrawing::new("Box, Grasp")
+        .node("box", "Box", "object")
+        .node("empty", "Empty", "removed")
+        .node("inv", "Invalid", "invalid")
+        .edge_with("box", "empty", Some("0.51".into()), None)
+        .edge_with("box", "box", Some("0.24".into()), None)
+        .edge_with("box", "inv", Some("0.25".into()), None)
+        .edge_with("empty", "empty", Some("1".into()), None)
+        .edge_with("inv", "inv", Some("1".into()), None)
+}
+
+/// A four-state chain with opposite arcs, to show bent arc pairs.
+fn chain() -> GraphDrawing {
+    GraphDrawing::new("Two-way arcs")
+        .node("a", "Ball", "s")
+        .node("b", "ball", "s")
+        .node("c", "Box", "s")
+        .node("d", "Empty", "s")
+        .edge_with("a", "b", Some("0.3".into()), None)
+        .edge_with("b", "a", Some("0.2".into()), None)
+        .edge_with("b", "c", Some("0.5".into()), None)
+        .edge_with("c", "d", Some("0.9".into()), None)
+        .edge_with("d", "a", Some("0.1".into()), None)
+        .edge_with("a", "a", Some("0.7".into()), None)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir: PathBuf = match std::env::args().nth(1) {
         Some(d) => PathBuf::from(d),
@@ -112,5 +170,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let heat = confusion();
     write(&dir, "confusion.svg", heat.render_svg()?.as_bytes())?;
     write(&dir, "confusion.png", &heat.render_png(560, 480)?)?;
+    let bn = affordance_network();
+    write(&dir, "network.svg", bn.render_dag_svg()?.as_bytes())?;
+    let lay = bn.layered_layout()?;
+    let (w, h) = (lay.width.ceil() as u32, lay.height.ceil() as u32);
+    write(&dir, "network.png", &bn.render_dag_png(w, h)?)?;
+    write(&dir, "network.dot", bn.to_dot().as_bytes())?;
+    for (file, g) in [("box_grasp", box_grasp()), ("chain", chain())] {
+        write(
+            &dir,
+            &format!("{file}.svg"),
+            g.render_transition_svg()?.as_bytes(),
+        )?;
+        let lay = g.state_layout()?;
+        let (w, h) = (lay.width.ceil() as u32, lay.height.ceil() as u32);
+        write(
+            &dir,
+            &format!("{file}.png"),
+            &g.render_transition_png(w, h)?,
+        )?;
+    }
     Ok(())
 }
