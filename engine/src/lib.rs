@@ -8,11 +8,21 @@
 pub mod builtin;
 pub mod canonical;
 pub mod context;
+pub mod error;
+pub mod events;
 pub mod kind;
+pub mod lockfile;
+pub mod pipeline_file;
+pub mod plan;
+pub mod record;
 pub mod registry;
+pub mod run;
+pub mod runner;
 pub mod seed;
+pub mod store;
 pub mod testing;
 pub mod workspace;
+pub mod wslock;
 
 pub use canonical::{Digest, canonical_json};
 pub use context::{InputData, StageContext, StageError, StageOutputs};

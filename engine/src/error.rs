@@ -1,0 +1,32 @@
+//! The engine's top-level error, with the exit code the CLI maps it to.
+
+use crate::pipeline_file::PipelineError;
+use crate::store::StoreError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The pipeline file (or an override) is wrong: exit 2.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// Bad command-line usage (unknown target, bad selector): exit 2.
+    #[error("{0}")]
+    Usage(String),
+    /// A declared input file cannot be read: exit 2.
+    #[error("{0}")]
+    Input(String),
+    /// The store could not be read or written: exit 1.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// Anything else that stops the command: exit 1.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl EngineError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            EngineError::Pipeline(_) | EngineError::Usage(_) | EngineError::Input(_) => 2,
+            EngineError::Store(_) | EngineError::Failed(_) => 1,
+        }
+    }
+}

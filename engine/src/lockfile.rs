@@ -1,0 +1,301 @@
+//! `pipeline.lock`: what the last run produced, one short block per stage, in stage order.
+//!
+//! A plain stage records its kind, version, seed, resolved params, input digests, cache key
+//! and output digests. A matrix stage records only its instance count, one digest per output
+//! (over all instances, in matrix order) and the digest of an *items* object in the store that
+//! holds the per-instance detail, so the lock stays a few lines per stage however large the
+//! sweep is, while `verify` can still name the first differing instance.
+
+use crate::canonical::{Digest, canonical_json};
+use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+pub const LOCK_VERSION: u32 = 1;
+
+/// Everything about one executed instance that decides its cache key, plus its outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceRecord {
+    pub label: String,
+    pub key: Digest,
+    pub seed: u64,
+    pub params: Value,
+    /// Input name → digest (an artifact's, or the list digest of a matrix stage's outputs).
+    pub inputs: BTreeMap<String, Digest>,
+    pub outputs: BTreeMap<String, Digest>,
+}
+
+/// The items object of a matrix stage (stored as canonical JSON in the store).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ItemsRecord {
+    pub stage: String,
+    pub kind: String,
+    pub version: u32,
+    pub items: Vec<InstanceRecord>,
+}
+
+impl ItemsRecord {
+    pub fn to_bytes(&self) -> Vec<u8> {
+        canonical_json(self).unwrap_or_default()
+    }
+}
+
+/// One stage block of the lock.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LockStage {
+    pub kind: String,
+    pub version: u32,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub params: Option<Value>,
+    #[serde(default)]
+    pub inputs: BTreeMap<String, Digest>,
+    #[serde(default)]
+    pub key: Option<Digest>,
+    /// Matrix stages: number of instances.
+    #[serde(default)]
+    pub count: Option<usize>,
+    /// Matrix stages: digest of the items object in the store.
+    #[serde(default)]
+    pub items: Option<Digest>,
+    pub outputs: BTreeMap<String, Digest>,
+}
+
+impl LockStage {
+    pub fn is_matrix(&self) -> bool {
+        self.count.is_some()
+    }
+    /// The instance record of a plain stage.
+    pub fn plain_record(&self, label: &str) -> Option<InstanceRecord> {
+        Some(InstanceRecord {
+            label: label.to_string(),
+            key: self.key?,
+            seed: self.seed?,
+            params: self.params.clone()?,
+            inputs: self.inputs.clone(),
+            outputs: self.outputs.clone(),
+        })
+    }
+}
+
+/// The whole lock.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lock {
+    pub file: String,
+    pub seed: u64,
+    pub overrides: Vec<String>,
+    pub stages: Vec<(String, LockStage)>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLock {
+    version: u32,
+    file: String,
+    seed: u64,
+    #[serde(default)]
+    overrides: Vec<String>,
+    #[serde(default)]
+    stages: OrderedMap<LockStage>,
+}
+
+impl Lock {
+    pub fn stage(&self, name: &str) -> Option<&LockStage> {
+        self.stages.iter().find(|(n, _)| n == name).map(|(_, s)| s)
+    }
+
+    pub fn parse(text: &str, file: &str) -> Result<Lock, PipelineError> {
+        let raw: RawLock = parse_yaml(text, file)?;
+        if raw.version != LOCK_VERSION {
+            return Err(PipelineError::new(
+                file,
+                None,
+                format!(
+                    "lock version {} is not supported (expected {LOCK_VERSION})",
+                    raw.version
+                ),
+            ));
+        }
+        Ok(Lock {
+            file: raw.file,
+            seed: raw.seed,
+            overrides: raw.overrides,
+            stages: raw.stages.0.into_iter().map(|e| (e.key, e.value)).collect(),
+        })
+    }
+
+    /// The lock's text: stable order, one block per stage, JSON flow values.
+    pub fn render(&self) -> String {
+        let json = |v: &Value| serde_json::to_string(v).unwrap_or_else(|_| "null".into());
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Written by `pipeline run`, checked by `pipeline verify`; do not edit by hand."
+        );
+        let _ = writeln!(s, "version: {LOCK_VERSION}");
+        let _ = writeln!(s, "file: {}", json(&Value::String(self.file.clone())));
+        let _ = writeln!(s, "seed: {}", self.seed);
+        let overrides: Vec<Value> = self.overrides.iter().cloned().map(Value::String).collect();
+        let _ = writeln!(s, "overrides: {}", json(&Value::Array(overrides)));
+        if self.stages.is_empty() {
+            let _ = writeln!(s, "stages: {{}}");
+        } else {
+            let _ = writeln!(s, "stages:");
+        }
+        for (name, st) in &self.stages {
+            let _ = writeln!(s, "  {name}:");
+            let _ = writeln!(s, "    kind: {}", json(&Value::String(st.kind.clone())));
+            let _ = writeln!(s, "    version: {}", st.version);
+            if let Some(c) = st.count {
+                let _ = writeln!(s, "    count: {c}");
+            }
+            if let Some(i) = st.items {
+                let _ = writeln!(s, "    items: {i}");
+            }
+            if let Some(seed) = st.seed {
+                let _ = writeln!(s, "    seed: {seed}");
+            }
+            if let Some(p) = &st.params {
+                let _ = writeln!(s, "    params: {}", json(p));
+            }
+            if !st.inputs.is_empty() {
+                let _ = writeln!(s, "    inputs:");
+                for (k, d) in &st.inputs {
+                    let _ = writeln!(s, "      {k}: {d}");
+                }
+            }
+            if let Some(k) = st.key {
+                let _ = writeln!(s, "    key: {k}");
+            }
+            let _ = writeln!(s, "    outputs:");
+            for (k, d) in &st.outputs {
+                let _ = writeln!(s, "      {k}: {d}");
+            }
+        }
+        s
+    }
+}
+
+/// The cache key of an instance: BLAKE3 over canonical JSON of the kind, its version, the
+/// resolved params, the derived seed and the input digests. Changing this function changes
+/// every key ever recorded; the golden test below guards it.
+pub fn cache_key(
+    kind: &str,
+    version: u32,
+    params: &Value,
+    seed: u64,
+    inputs: &BTreeMap<String, Digest>,
+) -> Digest {
+    let doc = serde_json::json!({
+        "scheme": "pipeline cache key v1",
+        "kind": kind,
+        "version": version,
+        "params": params,
+        "seed": seed,
+        "inputs": inputs,
+    });
+    Digest::of(&canonical_json(&doc).unwrap_or_default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn d(s: &str) -> Digest {
+        Digest::of(s.as_bytes())
+    }
+
+    fn sample() -> Lock {
+        Lock {
+            file: "pipeline.yaml".into(),
+            seed: 2007,
+            overrides: vec!["params.eta=10".into()],
+            stages: vec![
+                (
+                    "learn".into(),
+                    LockStage {
+                        kind: "learn_affordances".into(),
+                        version: 3,
+                        seed: Some(42),
+                        params: Some(
+                            json!({"eta": 5, "name": "a \"quoted\" string", "xs": [0.1, 1e-9]}),
+                        ),
+                        inputs: [("trials".to_string(), d("t"))].into(),
+                        key: Some(d("k")),
+                        count: None,
+                        items: None,
+                        outputs: [
+                            ("model".to_string(), d("m")),
+                            ("table".to_string(), d("t2")),
+                        ]
+                        .into(),
+                    },
+                ),
+                (
+                    "fig9_trial".into(),
+                    LockStage {
+                        kind: "birl_trial".into(),
+                        version: 1,
+                        seed: None,
+                        params: None,
+                        inputs: BTreeMap::new(),
+                        key: None,
+                        count: Some(1100),
+                        items: Some(d("items")),
+                        outputs: [("result".to_string(), d("r"))].into(),
+                    },
+                ),
+            ],
+        }
+    }
+
+    #[test]
+    fn render_parse_round_trip() {
+        let lock = sample();
+        let text = lock.render();
+        assert_eq!(Lock::parse(&text, "pipeline.lock").unwrap(), lock);
+        // Short: a matrix stage of 1100 instances takes a handful of lines.
+        assert!(text.lines().count() < 30, "{text}");
+    }
+
+    #[test]
+    fn golden_cache_key() {
+        // An accidental change of the key scheme (field names, canonical form, hash) fails here.
+        let inputs: BTreeMap<String, Digest> =
+            [("trials".to_string(), Digest::of(b"trials"))].into();
+        let key = cache_key(
+            "learn_affordances",
+            1,
+            &json!({"eta": 5, "beta": [0.5, 1.0]}),
+            2007,
+            &inputs,
+        );
+        // The canonical document, spelled out by hand:
+        let doc = format!(
+            "{{\"inputs\":{{\"trials\":\"{}\"}},\"kind\":\"learn_affordances\",\"params\":{{\"beta\":[0.5,1.0],\"eta\":5}},\"scheme\":\"pipeline cache key v1\",\"seed\":2007,\"version\":1}}\n",
+            Digest::of(b"trials")
+        );
+        assert_eq!(key, Digest::of(doc.as_bytes()));
+        assert_eq!(key.hex(), GOLDEN);
+    }
+    const GOLDEN: &str = "88df58bde886887067c6a5757dfc9ed84c8d91802bce6a4d729192898169095b";
+
+    #[test]
+    fn key_depends_on_every_part() {
+        let i: BTreeMap<String, Digest> = [("a".to_string(), d("a"))].into();
+        let base = cache_key("k", 1, &json!({"x": 1}), 7, &i);
+        assert_ne!(base, cache_key("k2", 1, &json!({"x": 1}), 7, &i));
+        assert_ne!(base, cache_key("k", 2, &json!({"x": 1}), 7, &i));
+        assert_ne!(base, cache_key("k", 1, &json!({"x": 2}), 7, &i));
+        assert_ne!(base, cache_key("k", 1, &json!({"x": 1}), 8, &i));
+        let j: BTreeMap<String, Digest> = [("a".to_string(), d("b"))].into();
+        assert_ne!(base, cache_key("k", 1, &json!({"x": 1}), 7, &j));
+    }
+}

@@ -1,0 +1,226 @@
+//! The pipeline file's syntax: YAML into position-carrying raw structs.
+//!
+//! Everything here keeps line:column positions so that later checks (unknown kinds, bad
+//! references, params that do not fit) can point at the offending spot. Unknown keys,
+//! duplicate keys and YAML syntax errors are reported by the parser with their positions.
+
+use serde::Deserialize;
+use serde::de::{MapAccess, Visitor};
+use serde_saphyr::Spanned;
+use std::fmt;
+use std::marker::PhantomData;
+
+/// A 1-based line:column position in the pipeline file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Pos {
+    pub line: u32,
+    pub col: u32,
+}
+
+impl Pos {
+    fn of<T>(s: &Spanned<T>) -> Pos {
+        Pos {
+            line: s.referenced.line() as u32,
+            col: s.referenced.column() as u32,
+        }
+    }
+}
+
+/// An error in the pipeline file (or in a `--set` override), with its position if known.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", self.render())]
+pub struct PipelineError {
+    pub file: String,
+    pub pos: Option<Pos>,
+    pub message: String,
+}
+
+impl PipelineError {
+    pub fn new(file: &str, pos: Option<Pos>, message: impl Into<String>) -> Self {
+        PipelineError {
+            file: file.to_string(),
+            pos: pos.filter(|p| p.line > 0),
+            message: message.into(),
+        }
+    }
+    fn render(&self) -> String {
+        match self.pos {
+            Some(p) => format!("{}:{}:{}: {}", self.file, p.line, p.col, self.message),
+            None => format!("{}: {}", self.file, self.message),
+        }
+    }
+}
+
+/// A YAML mapping that keeps declaration order and each key's and value's position.
+#[derive(Debug, Clone)]
+pub struct OrderedMap<V>(pub Vec<Entry<V>>);
+
+#[derive(Debug, Clone)]
+pub struct Entry<V> {
+    pub key: String,
+    pub key_pos: Pos,
+    pub value: V,
+    pub pos: Pos,
+}
+
+impl<V> Default for OrderedMap<V> {
+    fn default() -> Self {
+        OrderedMap(Vec::new())
+    }
+}
+
+impl<V> OrderedMap<V> {
+    pub fn get(&self, key: &str) -> Option<&Entry<V>> {
+        self.0.iter().find(|e| e.key == key)
+    }
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.0.iter().map(|e| e.key.as_str())
+    }
+}
+
+impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V2<V>(PhantomData<V>);
+        impl<'de, V: Deserialize<'de>> Visitor<'de> for V2<V> {
+            type Value = OrderedMap<V>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a mapping")
+            }
+            fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+                Ok(OrderedMap(Vec::new())) // `params:` with nothing after it
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some(key) = map.next_key::<Spanned<String>>()? {
+                    let value: Spanned<V> = map.next_value()?;
+                    out.push(Entry {
+                        key_pos: Pos::of(&key),
+                        key: key.value,
+                        pos: Pos::of(&value),
+                        value: value.value,
+                    });
+                }
+                Ok(OrderedMap(out))
+            }
+        }
+        d.deserialize_any(V2(PhantomData))
+    }
+}
+
+/// The pipeline file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPipeline {
+    pub version: Spanned<u32>,
+    pub seed: Spanned<u64>,
+    #[serde(default)]
+    pub params: OrderedMap<serde_json::Value>,
+    pub stages: OrderedMap<RawStage>,
+}
+
+/// One stage as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStage {
+    pub uses: Spanned<String>,
+    #[serde(default)]
+    pub params: OrderedMap<serde_json::Value>,
+    #[serde(default)]
+    pub inputs: OrderedMap<String>,
+    #[serde(default)]
+    pub matrix: OrderedMap<serde_json::Value>,
+    #[serde(default)]
+    pub seed: Option<Spanned<serde_json::Value>>,
+}
+
+/// Parses YAML text with positions; `file` names the file in messages.
+pub fn parse_yaml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    file: &str,
+) -> Result<T, PipelineError> {
+    let options = serde_saphyr::options! { with_snippet: false };
+    serde_saphyr::from_str_with_options::<T>(text, options).map_err(|e| {
+        let pos = e.location().map(|l| Pos {
+            line: l.line() as u32,
+            col: l.column() as u32,
+        });
+        let mut message = e.to_string();
+        if let Some(p) = pos {
+            let suffix = format!(" at line {}, column {}", p.line, p.col);
+            if let Some(stripped) = message.strip_suffix(&suffix) {
+                message = stripped.to_string();
+            }
+        }
+        PipelineError::new(file, pos, message)
+    })
+}
+
+/// Parses one `--set` value as a YAML scalar or flow value (`3`, `0.5`, `[1, 2]`, `abc`).
+pub fn parse_override_value(text: &str) -> serde_json::Value {
+    if text.trim().is_empty() {
+        return serde_json::Value::String(String::new());
+    }
+    parse_yaml::<serde_json::Value>(text, "--set")
+        .unwrap_or_else(|_| serde_json::Value::String(text.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn positions_and_order_are_kept() {
+        let text = "version: 1\nseed: 7\nstages:\n  zeta:\n    uses: a\n  alpha:\n    uses: b\n    params:\n      x: 1\n";
+        let p: RawPipeline = parse_yaml(text, "p.yaml").unwrap();
+        assert_eq!(p.stages.keys().collect::<Vec<_>>(), ["zeta", "alpha"]);
+        assert_eq!(p.stages.0[1].key_pos, Pos { line: 6, col: 3 });
+        assert_eq!(
+            p.stages.0[1].value.params.0[0].pos,
+            Pos { line: 9, col: 10 }
+        );
+    }
+
+    #[test]
+    fn unknown_keys_are_errors_with_positions() {
+        let text = "version: 1\nseed: 7\nstages:\n  a:\n    uses: a\n    parms: {}\n";
+        let e = parse_yaml::<RawPipeline>(text, "p.yaml").unwrap_err();
+        assert_eq!(e.pos, Some(Pos { line: 6, col: 5 }));
+        assert!(
+            e.to_string()
+                .starts_with("p.yaml:6:5: unknown field `parms`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn duplicate_stage_names_are_errors() {
+        let text = "version: 1\nseed: 7\nstages:\n  a:\n    uses: a\n  a:\n    uses: b\n";
+        let e = parse_yaml::<RawPipeline>(text, "p.yaml").unwrap_err();
+        assert!(e.message.contains("duplicate"), "{e}");
+        assert_eq!(e.pos.map(|p| p.line), Some(6));
+    }
+
+    #[test]
+    fn override_values_are_yaml() {
+        assert_eq!(parse_override_value("3"), serde_json::json!(3));
+        assert_eq!(parse_override_value("0.5"), serde_json::json!(0.5));
+        assert_eq!(parse_override_value("[1, 2]"), serde_json::json!([1, 2]));
+        assert_eq!(parse_override_value("abc"), serde_json::json!("abc"));
+        assert_eq!(parse_override_value("{a: 1}"), serde_json::json!({"a": 1}));
+    }
+}
+
+#[cfg(test)]
+mod json_in_yaml_tests {
+    #[test]
+    fn compact_json_is_yaml_flow() {
+        let v: serde_json::Value =
+            super::parse_yaml("{\"a\":1,\"b\":[1.5,\"x\"],\"c\":{\"d\":null}}", "t").unwrap();
+        assert_eq!(
+            v,
+            serde_json::json!({"a": 1, "b": [1.5, "x"], "c": {"d": null}})
+        );
+        let v: serde_json::Value = super::parse_yaml("\"a\\\"b\\\\c\\u00e9\\n\"", "t").unwrap();
+        assert_eq!(v, serde_json::json!("a\"b\\cé\n"));
+    }
+}

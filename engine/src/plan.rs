@@ -1,0 +1,939 @@
+//! From a parsed pipeline file to a plan: overrides applied, references substituted, matrix
+//! stages expanded into instances, inputs wired, params type-checked, seeds derived, and the
+//! stages put in a stable topological order (declaration order among ready stages).
+
+use crate::kind::StageKind;
+use crate::pipeline_file::{
+    OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
+};
+use crate::registry::{Registry, nearest};
+use crate::workspace::is_identifier;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// A fully resolved pipeline.
+pub struct Plan<'r> {
+    /// The pipeline file name, for messages.
+    pub file: String,
+    /// The pipeline file's text as read (for run records and archives).
+    pub text: String,
+    pub seed: u64,
+    /// `--set` overrides as given, in order.
+    pub overrides: Vec<String>,
+    /// Stages in topological order.
+    pub stages: Vec<PlanStage<'r>>,
+    /// All instances, grouped by stage in stage order, each group in matrix order.
+    pub instances: Vec<Instance>,
+}
+
+/// One stage of the plan.
+pub struct PlanStage<'r> {
+    pub name: String,
+    pub kind: &'r dyn StageKind,
+    /// Matrix keys and their values in declaration order; None for a plain stage.
+    pub matrix: Option<Vec<(String, Vec<Value>)>>,
+    /// Indices into [`Plan::instances`].
+    pub instances: Range<usize>,
+    /// Indices of the stages this one reads from, sorted.
+    pub deps: Vec<usize>,
+    /// Inputs as written (before substitution), for `dag`.
+    pub inputs_written: Vec<(String, String)>,
+    pub pos: Pos,
+}
+
+impl PlanStage<'_> {
+    pub fn is_matrix(&self) -> bool {
+        self.matrix.is_some()
+    }
+}
+
+/// One executable instance of a stage.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    pub stage: usize,
+    /// "learn", or "fig9_trial[error_rate=0.1,trial=7]".
+    pub label: String,
+    /// The matrix point (empty for a plain stage).
+    pub point: Vec<(String, Value)>,
+    /// Fully resolved params.
+    pub params: Value,
+    pub seed: u64,
+    /// Connected inputs, in the kind's declaration order.
+    pub inputs: Vec<PlanInput>,
+}
+
+#[derive(Debug, Clone)]
+pub struct PlanInput {
+    pub name: String,
+    pub source: Source,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// A file, as written and as resolved against the pipeline file's directory.
+    File { text: String, path: PathBuf },
+    /// An output of another stage (all its instances, in matrix order).
+    Stage { stage: usize, output: String },
+}
+
+impl Plan<'_> {
+    pub fn stage_index(&self, name: &str) -> Option<usize> {
+        self.stages.iter().position(|s| s.name == name)
+    }
+
+    /// "discretize.trials" or the file path, for messages.
+    pub fn source_text(&self, source: &Source) -> String {
+        match source {
+            Source::File { text, .. } => text.clone(),
+            Source::Stage { stage, output } => format!("{}.{output}", self.stages[*stage].name),
+        }
+    }
+
+    /// The stage indices needed to build `targets` (all stages when empty), sorted.
+    pub fn closure(&self, targets: &[usize]) -> Vec<usize> {
+        if targets.is_empty() {
+            return (0..self.stages.len()).collect();
+        }
+        let mut need = vec![false; self.stages.len()];
+        let mut stack: Vec<usize> = targets.to_vec();
+        while let Some(s) = stack.pop() {
+            if !need[s] {
+                need[s] = true;
+                stack.extend(&self.stages[s].deps);
+            }
+        }
+        (0..self.stages.len()).filter(|&s| need[s]).collect()
+    }
+
+    /// Resolves stage names given on the command line, suggesting the nearest on a typo.
+    pub fn resolve_targets(&self, names: &[String]) -> Result<Vec<usize>, String> {
+        names
+            .iter()
+            .map(|n| {
+                self.stage_index(n).ok_or_else(|| {
+                    let hint = nearest(n, self.stages.iter().map(|s| s.name.as_str()))
+                        .map(|c| format!(" (did you mean `{c}`?)"))
+                        .unwrap_or_default();
+                    format!("no stage `{n}` in {}{hint}", self.file)
+                })
+            })
+            .collect()
+    }
+}
+
+/// Reads, parses and resolves a pipeline file with `overrides` (`key=value` strings).
+pub fn load<'r>(
+    path: &Path,
+    registry: &'r Registry,
+    overrides: &[String],
+) -> Result<Plan<'r>, PipelineError> {
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string());
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        PipelineError::new(
+            &path.display().to_string(),
+            None,
+            format!("cannot read pipeline file: {e}"),
+        )
+    })?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    plan_from_text(&text, &file, base, registry, overrides)
+}
+
+/// Resolves pipeline-file text; relative file inputs are resolved against `base`.
+pub fn plan_from_text<'r>(
+    text: &str,
+    file: &str,
+    base: &Path,
+    registry: &'r Registry,
+    overrides: &[String],
+) -> Result<Plan<'r>, PipelineError> {
+    let mut raw: RawPipeline = parse_yaml(text, file)?;
+    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
+    if raw.version.value != 1 {
+        return Err(err(
+            pos_of(&raw.version),
+            format!(
+                "unsupported version {}; this pipeline understands version 1",
+                raw.version.value
+            ),
+        ));
+    }
+    let added = apply_overrides(&mut raw, overrides, file)?;
+
+    for e in &raw.params.0 {
+        if !is_identifier(&e.key) {
+            return Err(err(
+                e.key_pos,
+                format!("shared param name `{}` must match [a-z][a-z0-9_]*", e.key),
+            ));
+        }
+    }
+    let shared: BTreeMap<&str, &Value> = raw
+        .params
+        .0
+        .iter()
+        .map(|e| (e.key.as_str(), &e.value))
+        .collect();
+    let names: Vec<&str> = raw.stages.keys().collect();
+    if names.is_empty() {
+        return Err(PipelineError::new(
+            file,
+            None,
+            "no stages declared under `stages:`",
+        ));
+    }
+
+    // First pass: names, kinds, matrices; instances with params and seeds.
+    struct Draft<'r, 'a> {
+        raw: &'a RawStage,
+        kind: &'r dyn StageKind,
+        matrix: Option<Vec<(String, Vec<Value>)>>,
+        points: Vec<Vec<(String, Value)>>,
+    }
+    let mut drafts = Vec::new();
+    for entry in &raw.stages.0 {
+        let name = &entry.key;
+        if !is_identifier(name) {
+            return Err(err(
+                entry.key_pos,
+                format!("stage name `{name}` must match [a-z][a-z0-9_]*"),
+            ));
+        }
+        let st = &entry.value;
+        let kind = registry.get(&st.uses.value).ok_or_else(|| {
+            let hint = registry
+                .nearest(&st.uses.value)
+                .map(|c| format!(" (did you mean `{c}`?)"))
+                .unwrap_or_default();
+            err(
+                pos_of(&st.uses),
+                format!(
+                    "stage `{name}`: unknown stage kind `{}`{hint}; `pipeline kinds` lists them",
+                    st.uses.value
+                ),
+            )
+        })?;
+        let matrix = if st.matrix.0.is_empty() {
+            None
+        } else {
+            let mut axes = Vec::new();
+            for m in &st.matrix.0 {
+                if !is_identifier(&m.key) {
+                    return Err(err(
+                        m.key_pos,
+                        format!(
+                            "stage `{name}`: matrix key `{}` must match [a-z][a-z0-9_]*",
+                            m.key
+                        ),
+                    ));
+                }
+                let scope = Scope {
+                    shared: &shared,
+                    point: None,
+                    stage: name,
+                };
+                let v = substitute(&m.value, &scope)
+                    .map_err(|e| err(m.pos, format!("stage `{name}` matrix `{}`: {e}", m.key)))?;
+                let values = matrix_values(&v)
+                    .map_err(|e| err(m.pos, format!("stage `{name}` matrix `{}`: {e}", m.key)))?;
+                axes.push((m.key.clone(), values));
+            }
+            Some(axes)
+        };
+        let points = match &matrix {
+            None => vec![Vec::new()],
+            Some(axes) => expand_matrix(axes),
+        };
+        drafts.push(Draft {
+            raw: st,
+            kind,
+            matrix,
+            points,
+        });
+    }
+
+    // Second pass: per-instance params, seeds and inputs.
+    let mut stage_deps: Vec<Vec<usize>> = vec![Vec::new(); drafts.len()];
+    let mut by_decl: Vec<Vec<Instance>> = Vec::new();
+    for (si, d) in drafts.iter().enumerate() {
+        let name = names[si];
+        let st = d.raw;
+        let mut instances = Vec::with_capacity(d.points.len());
+        for point in &d.points {
+            let label = instance_label(name, point);
+            let scope = Scope {
+                shared: &shared,
+                point: Some(point).filter(|p| !p.is_empty()),
+                stage: name,
+            };
+            let mut params = serde_json::Map::new();
+            for p in &st.params.0 {
+                let v = substitute(&p.value, &scope)
+                    .map_err(|e| err(p.pos, format!("stage `{name}` param `{}`: {e}", p.key)))?;
+                params.insert(p.key.clone(), v);
+            }
+            let params = Value::Object(params);
+            d.kind.check_params(&params).map_err(|e| {
+                let which = if point.is_empty() {
+                    format!("stage `{name}`")
+                } else {
+                    format!("stage `{name}` instance `{label}`")
+                };
+                let pos = if e.path.is_empty() || e.path == "." {
+                    None
+                } else {
+                    st.params.get(e.path.split(['.', '[']).next().unwrap_or(""))
+                };
+                let via_set =
+                    pos.is_some_and(|p| added.contains(&(name.to_string(), p.key.clone())));
+                let hint = if via_set { " (set by --set)" } else { "" };
+                err(
+                    pos.map(|p| p.pos).unwrap_or(entry_pos(&raw.stages, name)),
+                    format!("{which} (kind `{}`): {e}{hint}", d.kind.name()),
+                )
+            })?;
+            let seed = match &st.seed {
+                None => crate::seed::derive(raw.seed.value, &label),
+                Some(s) => {
+                    let v = substitute(&s.value, &scope)
+                        .map_err(|e| err(pos_of(s), format!("stage `{name}` seed: {e}")))?;
+                    v.as_u64().ok_or_else(|| {
+                        err(
+                            pos_of(s),
+                            format!(
+                                "stage `{name}` seed: expected a non-negative integer, found {v}"
+                            ),
+                        )
+                    })?
+                }
+            };
+            let mut inputs = Vec::new();
+            for i in &st.inputs.0 {
+                let Some(spec) = d.kind.inputs().iter().find(|s| s.name == i.key) else {
+                    let valid: Vec<_> = d
+                        .kind
+                        .inputs()
+                        .iter()
+                        .map(|s| format!("`{}`", s.name))
+                        .collect();
+                    return Err(err(
+                        i.key_pos,
+                        format!(
+                            "stage `{name}`: kind `{}` has no input `{}` (its inputs: {})",
+                            d.kind.name(),
+                            i.key,
+                            if valid.is_empty() {
+                                "none".into()
+                            } else {
+                                valid.join(", ")
+                            }
+                        ),
+                    ));
+                };
+                let v = substitute(&Value::String(i.value.clone()), &scope)
+                    .map_err(|e| err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key)))?;
+                let Value::String(text) = v else {
+                    return Err(err(
+                        i.pos,
+                        format!(
+                            "stage `{name}` input `{}`: expected STAGE.OUTPUT or a file path, found {v}",
+                            i.key
+                        ),
+                    ));
+                };
+                let source = if text.contains('/') {
+                    Source::File {
+                        path: base.join(&text),
+                        text,
+                    }
+                } else {
+                    let Some((from, output)) = text.split_once('.') else {
+                        return Err(err(
+                            i.pos,
+                            format!(
+                                "stage `{name}` input `{}`: `{text}` is neither STAGE.OUTPUT nor a file path (file paths contain `/`, e.g. ./{text})",
+                                i.key
+                            ),
+                        ));
+                    };
+                    let Some(fi) = names.iter().position(|n| *n == from) else {
+                        let hint = nearest(from, names.iter().copied())
+                            .map(|c| format!(" (did you mean `{c}`?)"))
+                            .unwrap_or_default();
+                        return Err(err(
+                            i.pos,
+                            format!("stage `{name}` input `{}`: no stage `{from}`{hint}", i.key),
+                        ));
+                    };
+                    if fi == si {
+                        return Err(err(
+                            i.pos,
+                            format!(
+                                "stage `{name}` input `{}` reads its own output: cycle {name} -> {name}",
+                                i.key
+                            ),
+                        ));
+                    }
+                    let from_kind = drafts[fi].kind;
+                    if !from_kind.outputs().iter().any(|o| o.name == output) {
+                        let valid: Vec<_> = from_kind
+                            .outputs()
+                            .iter()
+                            .map(|o| format!("`{}`", o.name))
+                            .collect();
+                        return Err(err(
+                            i.pos,
+                            format!(
+                                "stage `{name}` input `{}`: stage `{from}` (kind `{}`) has no output `{output}` (its outputs: {})",
+                                i.key,
+                                from_kind.name(),
+                                valid.join(", ")
+                            ),
+                        ));
+                    }
+                    if drafts[fi].matrix.is_some() && !spec.many {
+                        return Err(err(
+                            i.pos,
+                            format!(
+                                "stage `{name}` input `{}`: `{from}` is a matrix stage ({} instances) but input `{}` of kind `{}` takes one artifact; wire it to a `many` input",
+                                i.key,
+                                drafts[fi].points.len(),
+                                i.key,
+                                d.kind.name()
+                            ),
+                        ));
+                    }
+                    if !stage_deps[si].contains(&fi) {
+                        stage_deps[si].push(fi);
+                    }
+                    Source::Stage {
+                        stage: fi,
+                        output: output.to_string(),
+                    }
+                };
+                inputs.push(PlanInput {
+                    name: i.key.clone(),
+                    source,
+                });
+            }
+            for spec in d.kind.inputs() {
+                if !spec.optional && !st.inputs.0.iter().any(|i| i.key == spec.name) {
+                    return Err(err(
+                        entry_pos(&raw.stages, name),
+                        format!(
+                            "stage `{name}`: required input `{}` of kind `{}` is not connected ({})",
+                            spec.name,
+                            d.kind.name(),
+                            spec.doc
+                        ),
+                    ));
+                }
+            }
+            // Kind declaration order, so that the cache key does not depend on YAML order.
+            inputs.sort_by_key(|i| d.kind.inputs().iter().position(|s| s.name == i.name));
+            instances.push(Instance {
+                stage: si,
+                label,
+                point: point.clone(),
+                params,
+                seed,
+                inputs,
+            });
+        }
+        by_decl.push(instances);
+    }
+
+    let order = topo_order(&stage_deps, &names).map_err(|cycle| {
+        PipelineError::new(
+            file,
+            Some(entry_pos(&raw.stages, &cycle[0])),
+            format!("cycle: {}", cycle.join(" -> ")),
+        )
+    })?;
+    let mut new_index = vec![0; order.len()];
+    for (ni, &oi) in order.iter().enumerate() {
+        new_index[oi] = ni;
+    }
+    let mut stages = Vec::new();
+    let mut all = Vec::new();
+    let mut by_decl: Vec<Option<Vec<Instance>>> = by_decl.into_iter().map(Some).collect();
+    for &oi in &order {
+        let d = &drafts[oi];
+        let start = all.len();
+        for mut inst in by_decl[oi].take().unwrap_or_default() {
+            inst.stage = new_index[oi];
+            for i in &mut inst.inputs {
+                if let Source::Stage { stage, .. } = &mut i.source {
+                    *stage = new_index[*stage];
+                }
+            }
+            all.push(inst);
+        }
+        let mut deps: Vec<usize> = stage_deps[oi].iter().map(|&s| new_index[s]).collect();
+        deps.sort_unstable();
+        stages.push(PlanStage {
+            name: names[oi].to_string(),
+            kind: d.kind,
+            matrix: d.matrix.clone(),
+            instances: start..all.len(),
+            deps,
+            inputs_written: d
+                .raw
+                .inputs
+                .0
+                .iter()
+                .map(|e| (e.key.clone(), e.value.clone()))
+                .collect(),
+            pos: raw.stages.0[oi].key_pos,
+        });
+    }
+    Ok(Plan {
+        file: file.to_string(),
+        text: text.to_string(),
+        seed: raw.seed.value,
+        overrides: overrides.to_vec(),
+        stages,
+        instances: all,
+    })
+}
+
+fn pos_of<T>(s: &serde_saphyr::Spanned<T>) -> Pos {
+    Pos {
+        line: s.referenced.line() as u32,
+        col: s.referenced.column() as u32,
+    }
+}
+
+fn entry_pos<V>(map: &OrderedMap<V>, key: &str) -> Pos {
+    map.get(key).map(|e| e.key_pos).unwrap_or_default()
+}
+
+/// Applies `--set` overrides; returns the (stage, param) pairs that were added rather than
+/// replaced (their errors say so).
+fn apply_overrides(
+    raw: &mut RawPipeline,
+    overrides: &[String],
+    file: &str,
+) -> Result<Vec<(String, String)>, PipelineError> {
+    let bad = |msg: String| PipelineError::new(file, None, msg);
+    let mut added = Vec::new();
+    for o in overrides {
+        let Some((key, value)) = o.split_once('=') else {
+            return Err(bad(format!(
+                "--set {o}: expected KEY=VALUE, e.g. --set params.eta=10 or --set learn.eta=10"
+            )));
+        };
+        let value = parse_override_value(value);
+        let parts: Vec<&str> = key.split('.').collect();
+        match parts.as_slice() {
+            ["seed"] => {
+                raw.seed.value = value.as_u64().ok_or_else(|| {
+                    bad(format!("--set {o}: seed must be a non-negative integer"))
+                })?;
+            }
+            ["params", name] => {
+                let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
+                let e = raw
+                    .params
+                    .0
+                    .iter_mut()
+                    .find(|e| e.key == *name)
+                    .ok_or_else(|| {
+                        bad(format!(
+                            "--set {o}: no shared param `{name}` (shared params: {})",
+                            if valid.is_empty() {
+                                "none".into()
+                            } else {
+                                valid.join(", ")
+                            }
+                        ))
+                    })?;
+                e.value = value;
+            }
+            [stage, param] => {
+                let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
+                let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {
+                    let hint = nearest(stage, stages.iter().map(String::as_str))
+                        .map(|c| format!(" (did you mean `{c}`?)"))
+                        .unwrap_or_default();
+                    return Err(bad(format!(
+                        "--set {o}: no stage `{stage}`{hint}; use params.NAME for shared params, STAGE.PARAM for a stage's"
+                    )));
+                };
+                match st.value.params.0.iter_mut().find(|e| e.key == *param) {
+                    Some(e) => e.value = value,
+                    None => {
+                        if !is_identifier(param) {
+                            return Err(bad(format!("--set {o}: `{param}` is not a param name")));
+                        }
+                        // Not written in the file: the kind's typed check decides whether it exists.
+                        let pos = st.key_pos;
+                        st.value.params.0.push(crate::pipeline_file::Entry {
+                            key: param.to_string(),
+                            key_pos: pos,
+                            value,
+                            pos,
+                        });
+                        added.push((stage.to_string(), param.to_string()));
+                    }
+                }
+            }
+            _ => {
+                return Err(bad(format!(
+                    "--set {o}: key must be params.NAME, STAGE.PARAM or seed"
+                )));
+            }
+        }
+    }
+    Ok(added)
+}
+
+struct Scope<'a> {
+    shared: &'a BTreeMap<&'a str, &'a Value>,
+    point: Option<&'a Vec<(String, Value)>>,
+    stage: &'a str,
+}
+
+impl Scope<'_> {
+    fn lookup(&self, reference: &str) -> Result<Value, String> {
+        match reference.split_once('.') {
+            Some(("params", name)) => {
+                self.shared.get(name).map(|v| (*v).clone()).ok_or_else(|| {
+                    let valid: Vec<_> = self.shared.keys().map(|k| format!("`{k}`")).collect();
+                    let hint = nearest(name, self.shared.keys().copied())
+                        .map(|c| format!(" (did you mean `{c}`?)"))
+                        .unwrap_or_default();
+                    format!(
+                        "unknown reference `${{{reference}}}`{hint}; shared params: {}",
+                        if valid.is_empty() {
+                            "none".into()
+                        } else {
+                            valid.join(", ")
+                        }
+                    )
+                })
+            }
+            Some(("matrix", name)) => {
+                let Some(point) = self.point else {
+                    return Err(format!(
+                        "`${{{reference}}}` used in stage `{}`, which has no matrix",
+                        self.stage
+                    ));
+                };
+                point
+                    .iter()
+                    .find(|(k, _)| k == name)
+                    .map(|(_, v)| v.clone())
+                    .ok_or_else(|| {
+                        let valid: Vec<_> = point.iter().map(|(k, _)| format!("`{k}`")).collect();
+                        format!(
+                            "unknown reference `${{{reference}}}`; matrix keys: {}",
+                            valid.join(", ")
+                        )
+                    })
+            }
+            _ => Err(format!(
+                "unknown reference `${{{reference}}}`; write ${{params.NAME}} or ${{matrix.KEY}}"
+            )),
+        }
+    }
+}
+
+/// Substitutes `${params.x}` / `${matrix.x}` references in strings inside `v`. A string that
+/// is exactly one reference takes the referenced value with its type; a reference inside a
+/// longer string substitutes its text.
+fn substitute(v: &Value, scope: &Scope) -> Result<Value, String> {
+    Ok(match v {
+        Value::String(s) => {
+            if !s.contains("${") {
+                return Ok(v.clone());
+            }
+            if let Some(inner) = s.strip_prefix("${").and_then(|r| r.strip_suffix('}'))
+                && !inner.contains(['{', '}', '$'])
+            {
+                return scope.lookup(inner.trim());
+            }
+            let mut out = String::new();
+            let mut rest = s.as_str();
+            while let Some(start) = rest.find("${") {
+                out.push_str(&rest[..start]);
+                let after = &rest[start + 2..];
+                let end = after
+                    .find('}')
+                    .ok_or_else(|| format!("unterminated reference in `{s}` (missing `}}`)"))?;
+                match scope.lookup(after[..end].trim())? {
+                    Value::String(t) => out.push_str(&t),
+                    other => out.push_str(&other.to_string()),
+                }
+                rest = &after[end + 1..];
+            }
+            out.push_str(rest);
+            Value::String(out)
+        }
+        Value::Array(a) => Value::Array(
+            a.iter()
+                .map(|x| substitute(x, scope))
+                .collect::<Result<_, _>>()?,
+        ),
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .map(|(k, x)| Ok((k.clone(), substitute(x, scope)?)))
+                .collect::<Result<_, String>>()?,
+        ),
+        _ => v.clone(),
+    })
+}
+
+/// A matrix axis: a list of values, or `{range: [start, end]}` / `{range: [start, end, step]}`
+/// (integers, end excluded).
+pub fn matrix_values(v: &Value) -> Result<Vec<Value>, String> {
+    let values = match v {
+        Value::Array(a) => a.clone(),
+        Value::Object(m) if m.len() == 1 && m.contains_key("range") => {
+            let r = m["range"]
+                .as_array()
+                .map(|a| a.iter().map(Value::as_i64).collect::<Option<Vec<_>>>());
+            let Some(Some(r)) = r else {
+                return Err(
+                    "range must be a list of integers [start, end] or [start, end, step]".into(),
+                );
+            };
+            let (start, end, step) = match r.as_slice() {
+                [a, b] => (*a, *b, 1),
+                [a, b, s] => (*a, *b, *s),
+                _ => return Err("range must be [start, end] or [start, end, step]".into()),
+            };
+            if step <= 0 {
+                return Err(format!("range step must be positive, found {step}"));
+            }
+            if end.saturating_sub(start) / step > 1_000_000 {
+                return Err("range has more than 1,000,000 values".into());
+            }
+            (start..end)
+                .step_by(step as usize)
+                .map(Value::from)
+                .collect()
+        }
+        _ => {
+            return Err(format!(
+                "expected a list of values or {{range: [start, end]}}, found {v}"
+            ));
+        }
+    };
+    if values.is_empty() {
+        return Err("no values".into());
+    }
+    for (i, x) in values.iter().enumerate() {
+        if values[..i].contains(x) {
+            return Err(format!("value {x} appears twice"));
+        }
+    }
+    Ok(values)
+}
+
+/// All points of the matrix, first key slowest.
+pub fn expand_matrix(axes: &[(String, Vec<Value>)]) -> Vec<Vec<(String, Value)>> {
+    let mut points: Vec<Vec<(String, Value)>> = vec![Vec::new()];
+    for (key, values) in axes {
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                values.iter().map(move |v| {
+                    let mut q = p.clone();
+                    q.push((key.clone(), v.clone()));
+                    q
+                })
+            })
+            .collect();
+    }
+    points
+}
+
+/// "stage" or "stage[k=v,k2=v2]"; values as compact JSON, strings bare.
+pub fn instance_label(stage: &str, point: &[(String, Value)]) -> String {
+    if point.is_empty() {
+        return stage.to_string();
+    }
+    let parts: Vec<String> = point
+        .iter()
+        .map(|(k, v)| match v {
+            Value::String(s) => format!("{k}={s}"),
+            other => format!("{k}={other}"),
+        })
+        .collect();
+    format!("{stage}[{}]", parts.join(","))
+}
+
+/// Kahn's algorithm taking the lowest declaration index among ready stages; on a cycle,
+/// returns the stage names along it (first repeated at the end).
+fn topo_order(deps: &[Vec<usize>], names: &[&str]) -> Result<Vec<usize>, Vec<String>> {
+    let n = deps.len();
+    let mut indegree: Vec<usize> = deps.iter().map(Vec::len).collect();
+    let mut users: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (s, ds) in deps.iter().enumerate() {
+        for &d in ds {
+            users[d].push(s);
+        }
+    }
+    let mut ready: std::collections::BTreeSet<usize> =
+        (0..n).filter(|&s| indegree[s] == 0).collect();
+    let mut order = Vec::with_capacity(n);
+    while let Some(s) = ready.pop_first() {
+        order.push(s);
+        for &u in &users[s] {
+            indegree[u] -= 1;
+            if indegree[u] == 0 {
+                ready.insert(u);
+            }
+        }
+    }
+    if order.len() == n {
+        return Ok(order);
+    }
+    // Walk dependencies among the unsorted stages until one repeats.
+    let left: Vec<bool> = (0..n).map(|s| indegree[s] > 0).collect();
+    let start = (0..n).find(|&s| left[s]).unwrap_or(0);
+    let mut path = vec![start];
+    let mut cur = start;
+    loop {
+        let next = deps[cur]
+            .iter()
+            .copied()
+            .find(|&d| left[d])
+            .unwrap_or(start);
+        if let Some(i) = path.iter().position(|&p| p == next) {
+            let mut cycle: Vec<String> = path[i..]
+                .iter()
+                .rev()
+                .map(|&s| names[s].to_string())
+                .collect();
+            cycle.push(cycle[0].clone());
+            return Err(cycle);
+        }
+        path.push(next);
+        cur = next;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn matrix_expands_first_key_slowest() {
+        let axes = vec![
+            ("a".to_string(), vec![json!(1), json!(2)]),
+            ("b".to_string(), vec![json!("x"), json!("y"), json!("z")]),
+        ];
+        let labels: Vec<String> = expand_matrix(&axes)
+            .iter()
+            .map(|p| instance_label("s", p))
+            .collect();
+        assert_eq!(
+            labels,
+            [
+                "s[a=1,b=x]",
+                "s[a=1,b=y]",
+                "s[a=1,b=z]",
+                "s[a=2,b=x]",
+                "s[a=2,b=y]",
+                "s[a=2,b=z]"
+            ]
+        );
+    }
+
+    #[test]
+    fn matrix_size_is_the_product_of_axis_lengths() {
+        let axes = vec![
+            (
+                "e".to_string(),
+                matrix_values(&json!([0.0, 0.05, 0.1])).unwrap(),
+            ),
+            (
+                "t".to_string(),
+                matrix_values(&json!({"range": [0, 100]})).unwrap(),
+            ),
+        ];
+        let points = expand_matrix(&axes);
+        assert_eq!(points.len(), 300);
+        assert_eq!(instance_label("f", &points[101]), "f[e=0.05,t=1]");
+        assert_eq!(instance_label("f", &points[299]), "f[e=0.1,t=99]");
+    }
+
+    #[test]
+    fn ranges() {
+        assert_eq!(
+            matrix_values(&json!({"range": [0, 3]})).unwrap(),
+            vec![json!(0), json!(1), json!(2)]
+        );
+        assert_eq!(
+            matrix_values(&json!({"range": [0, 10, 4]})).unwrap(),
+            vec![json!(0), json!(4), json!(8)]
+        );
+        assert!(matrix_values(&json!({"range": [3, 3]})).is_err());
+        assert!(matrix_values(&json!([1, 1])).is_err());
+        assert!(matrix_values(&json!({"range": [0, 3, 0]})).is_err());
+    }
+
+    #[test]
+    fn substitution_keeps_types_for_whole_values() {
+        let eta = json!(5);
+        let f = json!("datasets/a.tsv");
+        let shared: BTreeMap<&str, &Value> = [("eta", &eta), ("f", &f)].into_iter().collect();
+        let point = vec![("trial".to_string(), json!(7))];
+        let scope = Scope {
+            shared: &shared,
+            point: Some(&point),
+            stage: "s",
+        };
+        assert_eq!(
+            substitute(&json!("${params.eta}"), &scope).unwrap(),
+            json!(5)
+        );
+        assert_eq!(
+            substitute(&json!("${matrix.trial}"), &scope).unwrap(),
+            json!(7)
+        );
+        assert_eq!(
+            substitute(&json!("run-${matrix.trial}-${params.f}"), &scope).unwrap(),
+            json!("run-7-datasets/a.tsv")
+        );
+        assert_eq!(
+            substitute(&json!({"a": ["${params.eta}"]}), &scope).unwrap(),
+            json!({"a": [5]})
+        );
+        assert!(
+            substitute(&json!("${params.etaa}"), &scope)
+                .unwrap_err()
+                .contains("did you mean `eta`")
+        );
+        assert!(substitute(&json!("${x.y}"), &scope).is_err());
+        assert!(
+            substitute(&json!("a${params.eta"), &scope)
+                .unwrap_err()
+                .contains("unterminated")
+        );
+    }
+
+    #[test]
+    fn topological_order_is_stable_and_cycles_are_named() {
+        // 0 <- 2, 1 <- 2: declaration order among ready stages.
+        assert_eq!(
+            topo_order(&[vec![], vec![], vec![0, 1]], &["a", "b", "c"]).unwrap(),
+            vec![0, 1, 2]
+        );
+        assert_eq!(
+            topo_order(&[vec![1], vec![], vec![]], &["a", "b", "c"]).unwrap(),
+            vec![1, 0, 2]
+        );
+        let cycle = topo_order(&[vec![2], vec![0], vec![1]], &["a", "b", "c"]).unwrap_err();
+        assert_eq!(cycle.len(), 4);
+        assert_eq!(cycle.first(), cycle.last());
+    }
+}

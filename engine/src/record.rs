@@ -1,0 +1,169 @@
+//! The run record of the latest run (`artifacts/last-run/<stem>.json`) and the bundle of
+//! everything a run archive is built from.
+//!
+//! The record may hold wall-clock times: it is provenance, never an artifact, never hashed.
+
+use crate::canonical::Digest;
+use crate::error::EngineError;
+use crate::events::RunEvent;
+use crate::store::Store;
+use crate::workspace::Workspace;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One instance's outcome in the run record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordInstance {
+    pub stage: String,
+    pub instance: String,
+    pub kind: String,
+    /// "executed", "cached", "failed", "skipped".
+    pub status: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<Digest>,
+    /// Output name → (file name, digest, size in bytes).
+    #[serde(default)]
+    pub outputs: BTreeMap<String, RecordOutput>,
+    #[serde(default)]
+    pub metrics: BTreeMap<String, f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ms: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordOutput {
+    pub file: String,
+    pub digest: Digest,
+    pub size: u64,
+}
+
+/// The persisted record of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Engine version that ran.
+    pub tool: String,
+    pub pipeline_file: String,
+    /// The pipeline file's text as run.
+    pub pipeline_yaml: String,
+    pub overrides: Vec<String>,
+    pub targets: Vec<String>,
+    pub forced: Vec<String>,
+    pub jobs: usize,
+    pub ok: bool,
+    /// Wall clock (milliseconds since the Unix epoch) at the start; provenance only.
+    pub started_unix_ms: u64,
+    pub duration_ms: f64,
+    pub events: Vec<RecordEvent>,
+    pub instances: Vec<RecordInstance>,
+}
+
+/// A run event as stored (the same fields as [`RunEvent`], deserializable).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordEvent {
+    pub seq: u64,
+    pub stage: String,
+    pub instance: String,
+    pub kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ms: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub metrics: BTreeMap<String, f64>,
+}
+
+impl From<&RunEvent> for RecordEvent {
+    fn from(e: &RunEvent) -> Self {
+        RecordEvent {
+            seq: e.seq,
+            stage: e.stage.clone(),
+            instance: e.instance.clone(),
+            kind: e.kind.as_str().to_string(),
+            duration_ms: e.duration_ms,
+            message: e.message.clone(),
+            metrics: e.metrics.clone(),
+        }
+    }
+}
+
+pub fn record_path(ws: &Workspace) -> std::path::PathBuf {
+    ws.store_dir
+        .join("last-run")
+        .join(format!("{}.json", ws.stem()))
+}
+
+/// Reads the latest run record of the workspace's pipeline file.
+pub fn read_record(ws: &Workspace) -> Result<RunRecord, EngineError> {
+    let path = record_path(ws);
+    let bytes = std::fs::read(&path).map_err(|e| {
+        EngineError::Failed(format!(
+            "no run record at {} ({e}); run `pipeline run` first",
+            path.display()
+        ))
+    })?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| EngineError::Failed(format!("{}: unreadable run record: {e}", path.display())))
+}
+
+/// One artifact of the latest run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BundleArtifact {
+    pub stage: String,
+    pub instance: String,
+    pub output: String,
+    pub file: String,
+    pub digest: Digest,
+    pub size: u64,
+}
+
+/// Everything a run archive is built from: the pipeline file as run, the overrides, the lock,
+/// the run record (events, metrics) and the artifacts (read their bytes with
+/// [`RunBundle::read_artifact`], which re-hashes them).
+pub struct RunBundle {
+    pub pipeline_file: String,
+    pub pipeline_yaml: String,
+    pub overrides: Vec<String>,
+    /// The lock's text (empty if there is none).
+    pub lock_yaml: String,
+    pub record: RunRecord,
+    pub artifacts: Vec<BundleArtifact>,
+    store: Store,
+}
+
+impl RunBundle {
+    pub fn read_artifact(&self, digest: &Digest) -> Result<Vec<u8>, EngineError> {
+        Ok(self.store.get(digest)?)
+    }
+}
+
+/// The bundle of the latest run of the workspace's pipeline file.
+pub fn run_bundle(ws: &Workspace) -> Result<RunBundle, EngineError> {
+    let record = read_record(ws)?;
+    let lock_yaml = std::fs::read_to_string(&ws.lock_file).unwrap_or_default();
+    let mut artifacts = Vec::new();
+    for i in &record.instances {
+        for (name, o) in &i.outputs {
+            artifacts.push(BundleArtifact {
+                stage: i.stage.clone(),
+                instance: i.instance.clone(),
+                output: name.clone(),
+                file: o.file.clone(),
+                digest: o.digest,
+                size: o.size,
+            });
+        }
+    }
+    Ok(RunBundle {
+        pipeline_file: record.pipeline_file.clone(),
+        pipeline_yaml: record.pipeline_yaml.clone(),
+        overrides: record.overrides.clone(),
+        lock_yaml,
+        artifacts,
+        store: Store::open(&ws.store_dir),
+        record,
+    })
+}

@@ -1,0 +1,608 @@
+//! The scheduler: executes the out-of-date instances of a plan on N worker threads and
+//! reuses cached results for the rest.
+//!
+//! The coordinating thread walks stages in topological order as their dependencies finish,
+//! computes each instance's cache key from its input digests (so an upstream output that
+//! comes out byte-identical stops re-execution downstream), restores run-cache hits and
+//! sends the rest to the workers. What a stage computes depends only on its key, never on
+//! `-j` or timing; events are emitted as things happen.
+
+use crate::canonical::Digest;
+use crate::context::{InputData, StageContext};
+use crate::events::{EventKind, EventSink, RunEvent};
+use crate::lockfile::{InstanceRecord, cache_key};
+use crate::plan::{Plan, Source};
+use crate::store::{ObjectState, RunEntry, Store};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// What happened to one instance.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    /// Not needed by the targets of this run.
+    NotInRun,
+    Cached,
+    Executed,
+    Failed(String),
+    Skipped(String),
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::NotInRun => "not_in_run",
+            Status::Cached => "cached",
+            Status::Executed => "executed",
+            Status::Failed(_) => "failed",
+            Status::Skipped(_) => "skipped",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct InstanceResult {
+    pub status: Status,
+    /// Key, params, seed, inputs and outputs; present for Cached and Executed.
+    pub record: Option<InstanceRecord>,
+    pub metrics: BTreeMap<String, f64>,
+    pub duration_ms: Option<f64>,
+}
+
+/// The outcome of [`execute`].
+pub struct Execution {
+    /// Indexed like `plan.instances`.
+    pub results: Vec<InstanceResult>,
+    /// Things people should know (corrupt objects found and recomputed, ...).
+    pub notes: Vec<String>,
+    pub events: Vec<RunEvent>,
+}
+
+impl Execution {
+    pub fn count(&self, f: impl Fn(&Status) -> bool) -> usize {
+        self.results.iter().filter(|r| f(&r.status)).count()
+    }
+}
+
+/// Numbers events and forwards them to the sink, keeping a copy for the run record.
+struct Emitter<'s> {
+    sink: &'s mut dyn EventSink,
+    events: Vec<RunEvent>,
+}
+
+impl<'s> Emitter<'s> {
+    fn new(sink: &'s mut dyn EventSink) -> Self {
+        Emitter {
+            sink,
+            events: Vec::new(),
+        }
+    }
+    fn emit(
+        &mut self,
+        plan: &Plan,
+        inst: usize,
+        kind: EventKind,
+        duration_ms: Option<f64>,
+        message: Option<String>,
+        metrics: BTreeMap<String, f64>,
+    ) {
+        let i = &plan.instances[inst];
+        let e = RunEvent {
+            seq: self.events.len() as u64,
+            stage: plan.stages[i.stage].name.clone(),
+            instance: i.label.clone(),
+            kind,
+            duration_ms,
+            message,
+            metrics,
+        };
+        self.sink.event(&e);
+        self.events.push(e);
+    }
+}
+
+/// Digests of every file input of the given stages, through the stat cache. An unreadable
+/// file is an error naming the stage, the input and the path.
+pub fn hash_file_inputs(
+    plan: &Plan,
+    store: &Store,
+    stages: &[usize],
+) -> Result<HashMap<PathBuf, Digest>, String> {
+    let mut out = HashMap::new();
+    for &s in stages {
+        for inst in &plan.instances[plan.stages[s].instances.clone()] {
+            for input in &inst.inputs {
+                if let Source::File { text, path } = &input.source
+                    && !out.contains_key(path)
+                {
+                    let d = store.hash_file(path).map_err(|e| {
+                        format!(
+                            "stage `{}` input `{}`: cannot read file `{text}` ({}): {e}",
+                            inst.label,
+                            input.name,
+                            path.display()
+                        )
+                    })?;
+                    out.insert(path.clone(), d);
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Input name → digest, once every upstream instance has a record.
+pub fn input_digests(
+    plan: &Plan,
+    inst: usize,
+    files: &HashMap<PathBuf, Digest>,
+    results: &[InstanceResult],
+) -> Option<BTreeMap<String, Digest>> {
+    let mut out = BTreeMap::new();
+    for input in &plan.instances[inst].inputs {
+        let d = match &input.source {
+            Source::File { path, .. } => *files.get(path)?,
+            Source::Stage { stage, output } => {
+                let st = &plan.stages[*stage];
+                let ds: Vec<Digest> = st
+                    .instances
+                    .clone()
+                    .map(|u| {
+                        results[u]
+                            .record
+                            .as_ref()
+                            .and_then(|r| r.outputs.get(output).copied())
+                    })
+                    .collect::<Option<_>>()?;
+                if st.is_matrix() {
+                    Digest::of_list(&ds)
+                } else {
+                    ds[0]
+                }
+            }
+        };
+        out.insert(input.name.clone(), d);
+    }
+    Some(out)
+}
+
+/// Result of looking a key up in the run cache.
+pub enum CacheProbe {
+    Hit(RunEntry),
+    Miss,
+    /// An entry exists but an output object is missing or corrupt (described).
+    Damaged(String),
+}
+
+pub fn probe_cache(
+    plan: &Plan,
+    inst: usize,
+    key: &Digest,
+    store: &Store,
+    full_check: bool,
+) -> CacheProbe {
+    let kind = plan.stages[plan.instances[inst].stage].kind;
+    let Some(entry) = store.run_entry(key) else {
+        return CacheProbe::Miss;
+    };
+    if entry.kind != kind.name()
+        || entry.version != kind.version()
+        || kind
+            .outputs()
+            .iter()
+            .any(|o| !entry.outputs.contains_key(o.name))
+    {
+        return CacheProbe::Miss;
+    }
+    for (name, d) in &entry.outputs {
+        match store.check(d, full_check) {
+            ObjectState::Ok => {}
+            ObjectState::Missing => {
+                return CacheProbe::Damaged(format!(
+                    "output `{name}` ({}) is missing from the store",
+                    &d.hex()[..12]
+                ));
+            }
+            ObjectState::Corrupt => {
+                return CacheProbe::Damaged(format!(
+                    "output `{name}` ({}) was corrupt in the store (moved to artifacts/corrupt/)",
+                    &d.hex()[..12]
+                ));
+            }
+        }
+    }
+    CacheProbe::Hit(entry)
+}
+
+struct Job {
+    inst: usize,
+    key: Digest,
+    /// Stage inputs: name → the upstream output digests, in matrix order.
+    objects: BTreeMap<String, Vec<Digest>>,
+}
+
+enum Msg {
+    Started(usize),
+    Done(usize, Result<Produced, String>, f64),
+}
+
+struct Produced {
+    outputs: BTreeMap<String, Digest>,
+    metrics: BTreeMap<String, f64>,
+}
+
+/// Runs the instances of `stages` (a dependency-closed set) with `jobs` workers; instances of
+/// `force` stages execute even when cached.
+pub fn execute(
+    plan: &Plan,
+    store: &Store,
+    files: &HashMap<PathBuf, Digest>,
+    stages: &[usize],
+    force: &[usize],
+    jobs: usize,
+    sink: &mut dyn EventSink,
+) -> Execution {
+    let mut emitter = Emitter::new(sink);
+    let emitter = &mut emitter;
+    let n_inst = plan.instances.len();
+    let mut results: Vec<InstanceResult> = vec![
+        InstanceResult {
+            status: Status::NotInRun,
+            record: None,
+            metrics: BTreeMap::new(),
+            duration_ms: None
+        };
+        n_inst
+    ];
+    let mut notes = Vec::new();
+    let in_run: Vec<bool> = (0..plan.stages.len())
+        .map(|s| stages.contains(&s))
+        .collect();
+    let mut users: Vec<Vec<usize>> = vec![Vec::new(); plan.stages.len()];
+    for (s, st) in plan.stages.iter().enumerate() {
+        for &d in &st.deps {
+            users[d].push(s);
+        }
+    }
+    let mut waiting: Vec<usize> = plan.stages.iter().map(|st| st.deps.len()).collect();
+    let mut left: Vec<usize> = plan.stages.iter().map(|st| st.instances.len()).collect();
+    let mut broken = vec![false; plan.stages.len()];
+    let mut ready: BTreeSet<usize> = stages
+        .iter()
+        .copied()
+        .filter(|&s| waiting[s] == 0)
+        .collect();
+
+    for &s in stages {
+        for i in plan.stages[s].instances.clone() {
+            emitter.emit(plan, i, EventKind::Planned, None, None, BTreeMap::new());
+        }
+    }
+
+    let (job_tx, job_rx) = mpsc::channel::<Job>();
+    let job_rx = Arc::new(Mutex::new(job_rx));
+    let (msg_tx, msg_rx) = mpsc::channel::<Msg>();
+    let workers = jobs.max(1);
+
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            let job_rx = Arc::clone(&job_rx);
+            let msg_tx = msg_tx.clone();
+            scope.spawn(move || {
+                loop {
+                    let job = {
+                        let rx = job_rx.lock().unwrap_or_else(|p| p.into_inner());
+                        rx.recv()
+                    };
+                    let Ok(job) = job else { break };
+                    if msg_tx.send(Msg::Started(job.inst)).is_err() {
+                        break;
+                    }
+                    let start = Instant::now();
+                    let r = run_one(plan, store, files, &job);
+                    let ms = start.elapsed().as_secs_f64() * 1000.0;
+                    if msg_tx.send(Msg::Done(job.inst, r, ms)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(msg_tx);
+
+        let mut running = 0usize;
+        let mut pending: BTreeMap<usize, Job> = BTreeMap::new();
+        let mut meta: HashMap<usize, (Digest, BTreeMap<String, Digest>)> = HashMap::new();
+        let complete = |s: usize, waiting: &mut Vec<usize>, ready: &mut BTreeSet<usize>| {
+            for &u in &users[s] {
+                if in_run[u] {
+                    waiting[u] -= 1;
+                    if waiting[u] == 0 {
+                        ready.insert(u);
+                    }
+                }
+            }
+        };
+        loop {
+            while let Some(s) = ready.pop_first() {
+                let st = &plan.stages[s];
+                let dead_dep = st
+                    .deps
+                    .iter()
+                    .find(|&&d| broken[d])
+                    .map(|&d| plan.stages[d].name.clone());
+                for i in st.instances.clone() {
+                    if let Some(dep) = &dead_dep {
+                        let why = format!("`{dep}` failed or was skipped");
+                        emitter.emit(
+                            plan,
+                            i,
+                            EventKind::Skipped,
+                            None,
+                            Some(why.clone()),
+                            BTreeMap::new(),
+                        );
+                        results[i].status = Status::Skipped(why);
+                        left[s] -= 1;
+                        continue;
+                    }
+                    let Some(inputs) = input_digests(plan, i, files, &results) else {
+                        // Cannot happen: every dependency is complete and not broken.
+                        let why = "inputs unavailable".to_string();
+                        emitter.emit(
+                            plan,
+                            i,
+                            EventKind::Failed,
+                            None,
+                            Some(why.clone()),
+                            BTreeMap::new(),
+                        );
+                        results[i].status = Status::Failed(why);
+                        left[s] -= 1;
+                        continue;
+                    };
+                    let inst = &plan.instances[i];
+                    let key = cache_key(
+                        st.kind.name(),
+                        st.kind.version(),
+                        &inst.params,
+                        inst.seed,
+                        &inputs,
+                    );
+                    if !force.contains(&s) {
+                        match probe_cache(plan, i, &key, store, false) {
+                            CacheProbe::Hit(entry) => {
+                                emitter.emit(
+                                    plan,
+                                    i,
+                                    EventKind::Cached,
+                                    None,
+                                    None,
+                                    entry.metrics.clone(),
+                                );
+                                results[i] = InstanceResult {
+                                    status: Status::Cached,
+                                    record: Some(record(inst, key, inputs, entry.outputs)),
+                                    metrics: entry.metrics,
+                                    duration_ms: None,
+                                };
+                                left[s] -= 1;
+                                continue;
+                            }
+                            CacheProbe::Damaged(what) => {
+                                notes.push(format!("{}: {what}; recomputing", inst.label))
+                            }
+                            CacheProbe::Miss => {}
+                        }
+                    }
+                    let objects = stage_input_objects(plan, i, &results);
+                    meta.insert(i, (key, inputs));
+                    pending.insert(
+                        i,
+                        Job {
+                            inst: i,
+                            key,
+                            objects,
+                        },
+                    );
+                    running += 1;
+                }
+                // Send in instance order so that workers pick them up deterministically.
+                for (_, job) in std::mem::take(&mut pending) {
+                    let _ = job_tx.send(job);
+                }
+                if left[s] == 0 {
+                    broken[s] = st
+                        .instances
+                        .clone()
+                        .any(|i| !matches!(results[i].status, Status::Cached | Status::Executed));
+                    complete(s, &mut waiting, &mut ready);
+                }
+            }
+            if running == 0 {
+                break;
+            }
+            let Ok(msg) = msg_rx.recv() else { break };
+            match msg {
+                Msg::Started(i) => {
+                    emitter.emit(plan, i, EventKind::Started, None, None, BTreeMap::new())
+                }
+                Msg::Done(i, r, ms) => {
+                    running -= 1;
+                    let s = plan.instances[i].stage;
+                    match r {
+                        Ok(p) => {
+                            emitter.emit(
+                                plan,
+                                i,
+                                EventKind::Finished,
+                                Some(ms),
+                                None,
+                                p.metrics.clone(),
+                            );
+                            let (key, inputs) = meta
+                                .remove(&i)
+                                .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
+                            results[i] = InstanceResult {
+                                status: Status::Executed,
+                                record: Some(record(&plan.instances[i], key, inputs, p.outputs)),
+                                metrics: p.metrics,
+                                duration_ms: Some(ms),
+                            };
+                        }
+                        Err(message) => {
+                            emitter.emit(
+                                plan,
+                                i,
+                                EventKind::Failed,
+                                Some(ms),
+                                Some(message.clone()),
+                                BTreeMap::new(),
+                            );
+                            results[i].status = Status::Failed(message);
+                            results[i].duration_ms = Some(ms);
+                        }
+                    }
+                    left[s] -= 1;
+                    if left[s] == 0 {
+                        broken[s] = plan.stages[s].instances.clone().any(|i| {
+                            !matches!(results[i].status, Status::Cached | Status::Executed)
+                        });
+                        complete(s, &mut waiting, &mut ready);
+                    }
+                }
+            }
+        }
+        drop(job_tx);
+    });
+    Execution {
+        results,
+        notes,
+        events: std::mem::take(&mut emitter.events),
+    }
+}
+
+/// For each stage input of `inst`: the digests of the upstream outputs, in matrix order.
+fn stage_input_objects(
+    plan: &Plan,
+    inst: usize,
+    results: &[InstanceResult],
+) -> BTreeMap<String, Vec<Digest>> {
+    let mut out = BTreeMap::new();
+    for input in &plan.instances[inst].inputs {
+        if let Source::Stage { stage, output } = &input.source {
+            let ds = plan.stages[*stage]
+                .instances
+                .clone()
+                .filter_map(|u| {
+                    results[u]
+                        .record
+                        .as_ref()
+                        .and_then(|r| r.outputs.get(output).copied())
+                })
+                .collect();
+            out.insert(input.name.clone(), ds);
+        }
+    }
+    out
+}
+
+fn record(
+    inst: &crate::plan::Instance,
+    key: Digest,
+    inputs: BTreeMap<String, Digest>,
+    outputs: BTreeMap<String, Digest>,
+) -> InstanceRecord {
+    InstanceRecord {
+        label: inst.label.clone(),
+        key,
+        seed: inst.seed,
+        params: inst.params.clone(),
+        inputs,
+        outputs,
+    }
+}
+
+/// Loads the inputs of one job, runs its kind, stores the outputs and the run-cache entry.
+fn run_one(
+    plan: &Plan,
+    store: &Store,
+    files: &HashMap<PathBuf, Digest>,
+    job: &Job,
+) -> Result<Produced, String> {
+    let inst = &plan.instances[job.inst];
+    let kind = plan.stages[inst.stage].kind;
+    let mut data: BTreeMap<String, InputData> = BTreeMap::new();
+    for input in &inst.inputs {
+        let source = plan.source_text(&input.source);
+        let items: Vec<Arc<[u8]>> = match &input.source {
+            Source::File { path, text } => {
+                let bytes = std::fs::read(path)
+                    .map_err(|e| format!("input `{}`: cannot read `{text}`: {e}", input.name))?;
+                if Some(&Digest::of(&bytes)) != files.get(path) {
+                    return Err(format!(
+                        "input `{}`: file `{text}` changed during the run; run again",
+                        input.name
+                    ));
+                }
+                vec![Arc::from(bytes)]
+            }
+            Source::Stage { .. } => {
+                let digests = job
+                    .objects
+                    .get(&input.name)
+                    .map(Vec::as_slice)
+                    .unwrap_or_default();
+                let mut items = Vec::with_capacity(digests.len());
+                for d in digests {
+                    let bytes = store.get(d).map_err(|e| {
+                        format!(
+                            "input `{}` ({source}): {e}; run again to recompute it",
+                            input.name
+                        )
+                    })?;
+                    items.push(Arc::from(bytes));
+                }
+                items
+            }
+        };
+        data.insert(input.name.clone(), InputData { source, items });
+    }
+    let mut ctx = StageContext::new(kind, &inst.label, inst.seed, &inst.params, &data);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
+    match r {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(e.to_string()),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            return Err(format!("stage panicked: {msg}"));
+        }
+    }
+    let produced = ctx.finish().map_err(|e| e.to_string())?;
+    let mut outputs = BTreeMap::new();
+    for (name, bytes) in &produced.outputs {
+        let d = store
+            .put(bytes)
+            .map_err(|e| format!("storing output `{name}`: {e}"))?;
+        outputs.insert(name.clone(), d);
+    }
+    let entry = RunEntry {
+        kind: kind.name().to_string(),
+        version: kind.version(),
+        label: inst.label.clone(),
+        outputs: outputs.clone(),
+        metrics: produced.metrics.clone(),
+    };
+    store
+        .put_run_entry(&job.key, &entry)
+        .map_err(|e| format!("writing run-cache entry: {e}"))?;
+    Ok(Produced {
+        outputs,
+        metrics: produced.metrics,
+    })
+}

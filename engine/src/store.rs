@@ -1,0 +1,491 @@
+//! The content-addressed store under `<ws>/artifacts/`.
+//!
+//! - `objects/ab/cdef…`: artifact bytes by BLAKE3 digest, written to a temp file and renamed,
+//!   so a kill at any moment leaves either nothing or a complete object. Every read re-hashes;
+//!   a corrupt object is moved to `corrupt/` and reported, never used.
+//! - `runs/ab/cdef….json`: the run cache, cache key → output digests and metrics, for every
+//!   result ever computed (so reverting a param is a restore, not a recompute).
+//! - `statcache`: (dev, inode, size, mtime_ns) → digest for input files and objects, so a
+//!   no-op run costs a `stat` per file instead of a read.
+//! - `tmp/`: temp files of interrupted writes, cleared at the start of each run.
+
+use crate::canonical::{Digest, canonical_json};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("store object {digest} is missing ({path})")]
+    Missing { digest: Digest, path: PathBuf },
+    #[error(
+        "store object {digest} is corrupt (its bytes hash to {actual}); moved to {quarantined}"
+    )]
+    Corrupt {
+        digest: Digest,
+        actual: Digest,
+        quarantined: PathBuf,
+    },
+}
+
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// A run-cache entry: what one execution of a cache key produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunEntry {
+    pub kind: String,
+    pub version: u32,
+    /// The instance label that first produced it (informational).
+    pub label: String,
+    pub outputs: BTreeMap<String, Digest>,
+    #[serde(default)]
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// Identity of a file's current content as far as `stat` can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct StatKey {
+    dev: u64,
+    ino: u64,
+    size: u64,
+    mtime_ns: i128,
+}
+
+impl StatKey {
+    fn of(m: &std::fs::Metadata) -> StatKey {
+        StatKey {
+            dev: m.dev(),
+            ino: m.ino(),
+            size: m.size(),
+            mtime_ns: m.mtime() as i128 * 1_000_000_000 + m.mtime_nsec() as i128,
+        }
+    }
+}
+
+/// Content hashes remembered by stat identity.
+#[derive(Debug, Default)]
+pub struct StatCache {
+    entries: BTreeMap<PathBuf, (StatKey, Digest)>,
+    dirty: bool,
+}
+
+/// A file whose mtime is this close to "now" may still be written within the same
+/// timestamp tick, so its hash is not remembered (the "racy git" rule).
+const RACY_NS: i128 = 2_000_000_000;
+
+impl StatCache {
+    fn load(path: &Path) -> StatCache {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            return StatCache::default();
+        };
+        let mut entries = BTreeMap::new();
+        for line in text.lines() {
+            let mut it = line.splitn(6, ' ');
+            let (Some(h), Some(dev), Some(ino), Some(size), Some(mt), Some(p)) = (
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+            ) else {
+                continue;
+            };
+            let (Some(d), Ok(dev), Ok(ino), Ok(size), Ok(mtime_ns)) = (
+                Digest::parse(h),
+                dev.parse(),
+                ino.parse(),
+                size.parse(),
+                mt.parse(),
+            ) else {
+                continue;
+            };
+            entries.insert(
+                PathBuf::from(p),
+                (
+                    StatKey {
+                        dev,
+                        ino,
+                        size,
+                        mtime_ns,
+                    },
+                    d,
+                ),
+            );
+        }
+        StatCache {
+            entries,
+            dirty: false,
+        }
+    }
+
+    fn render(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.entries.len() * 180);
+        for (p, (k, d)) in &self.entries {
+            let _ = writeln!(
+                out,
+                "{} {} {} {} {} {}",
+                d,
+                k.dev,
+                k.ino,
+                k.size,
+                k.mtime_ns,
+                p.display()
+            );
+        }
+        out
+    }
+
+    fn lookup(&self, path: &Path, m: &std::fs::Metadata) -> Option<Digest> {
+        let (k, d) = self.entries.get(path)?;
+        (*k == StatKey::of(m)).then_some(*d)
+    }
+
+    fn remember(&mut self, path: &Path, m: &std::fs::Metadata, d: Digest, racy_check: bool) {
+        let key = StatKey::of(m);
+        if racy_check {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos() as i128)
+                .unwrap_or(0);
+            if now - key.mtime_ns < RACY_NS {
+                if self.entries.remove(path).is_some() {
+                    self.dirty = true;
+                }
+                return;
+            }
+        }
+        if self.entries.get(path) != Some(&(key, d)) {
+            self.entries.insert(path.to_path_buf(), (key, d));
+            self.dirty = true;
+        }
+    }
+
+    fn forget(&mut self, path: &Path) {
+        if self.entries.remove(path).is_some() {
+            self.dirty = true;
+        }
+    }
+}
+
+/// The state of a store object as far as a cheap check can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObjectState {
+    Ok,
+    Missing,
+    /// The object was re-hashed, did not match, and was quarantined.
+    Corrupt,
+}
+
+/// The store of one workspace (or a temporary one for `verify --rerun`).
+pub struct Store {
+    root: PathBuf,
+    stat: std::sync::Mutex<StatCache>,
+}
+
+impl Store {
+    /// Opens (without creating anything yet) the store rooted at `root`.
+    pub fn open(root: &Path) -> Store {
+        let stat = StatCache::load(&root.join("statcache"));
+        Store {
+            root: root.to_path_buf(),
+            stat: std::sync::Mutex::new(stat),
+        }
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn object_path(&self, d: &Digest) -> PathBuf {
+        let hex = d.hex();
+        self.root.join("objects").join(&hex[..2]).join(&hex[2..])
+    }
+
+    fn run_path(&self, key: &Digest) -> PathBuf {
+        let hex = key.hex();
+        self.root
+            .join("runs")
+            .join(&hex[..2])
+            .join(format!("{}.json", &hex[2..]))
+    }
+
+    fn stat_cache(&self) -> std::sync::MutexGuard<'_, StatCache> {
+        // A panic elsewhere cannot leave the cache logically broken; keep using it.
+        self.stat.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Writes `bytes` to `path` atomically (temp file in the store's tmp/, then rename).
+    pub fn write_atomic(&self, path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
+        let tmp_dir = self.root.join("tmp");
+        std::fs::create_dir_all(&tmp_dir).map_err(io_err(&tmp_dir))?;
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io_err(parent))?;
+        }
+        let mut tmp = tempfile::NamedTempFile::new_in(&tmp_dir).map_err(io_err(&tmp_dir))?;
+        tmp.write_all(bytes).map_err(io_err(tmp.path()))?;
+        tmp.persist(path).map_err(|e| StoreError::Io {
+            path: path.to_path_buf(),
+            source: e.error,
+        })?;
+        Ok(())
+    }
+
+    /// Stores `bytes`; returns their digest. An existing intact object is left alone.
+    pub fn put(&self, bytes: &[u8]) -> Result<Digest, StoreError> {
+        let d = Digest::of(bytes);
+        let path = self.object_path(&d);
+        if let Ok(m) = std::fs::metadata(&path)
+            && m.len() == bytes.len() as u64
+            && self.stat_cache().lookup(&path, &m) == Some(d)
+        {
+            return Ok(d);
+        }
+        self.write_atomic(&path, bytes)?;
+        if let Ok(m) = std::fs::metadata(&path) {
+            self.stat_cache().remember(&path, &m, d, false);
+        }
+        Ok(d)
+    }
+
+    /// Reads an object and re-hashes it; a corrupt object is quarantined and reported.
+    pub fn get(&self, d: &Digest) -> Result<Vec<u8>, StoreError> {
+        let path = self.object_path(d);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(StoreError::Missing { digest: *d, path });
+            }
+            Err(e) => return Err(StoreError::Io { path, source: e }),
+        };
+        let actual = Digest::of(&bytes);
+        if actual != *d {
+            let quarantined = self.quarantine(&path, d);
+            return Err(StoreError::Corrupt {
+                digest: *d,
+                actual,
+                quarantined,
+            });
+        }
+        if let Ok(m) = std::fs::metadata(&path) {
+            self.stat_cache().remember(&path, &m, *d, false);
+        }
+        Ok(bytes)
+    }
+
+    fn quarantine(&self, path: &Path, d: &Digest) -> PathBuf {
+        let dir = self.root.join("corrupt");
+        let target = dir.join(d.hex());
+        let _ = std::fs::create_dir_all(&dir);
+        if std::fs::rename(path, &target).is_err() {
+            let _ = std::fs::remove_file(path);
+        }
+        self.stat_cache().forget(path);
+        target
+    }
+
+    /// Cheap check: present, and either its stat identity matches the last verified one or a
+    /// re-hash succeeds. `full` always re-hashes.
+    pub fn check(&self, d: &Digest, full: bool) -> ObjectState {
+        let path = self.object_path(d);
+        let Ok(m) = std::fs::metadata(&path) else {
+            return ObjectState::Missing;
+        };
+        if !full && self.stat_cache().lookup(&path, &m) == Some(*d) {
+            return ObjectState::Ok;
+        }
+        match self.get(d) {
+            Ok(_) => ObjectState::Ok,
+            Err(StoreError::Corrupt { .. }) => ObjectState::Corrupt,
+            Err(_) => ObjectState::Missing,
+        }
+    }
+
+    pub fn contains(&self, d: &Digest) -> bool {
+        self.object_path(d).exists()
+    }
+
+    /// The run-cache entry for `key`; an unreadable or unparsable entry counts as absent.
+    pub fn run_entry(&self, key: &Digest) -> Option<RunEntry> {
+        let bytes = std::fs::read(self.run_path(key)).ok()?;
+        serde_json::from_slice(&bytes).ok()
+    }
+
+    pub fn put_run_entry(&self, key: &Digest, entry: &RunEntry) -> Result<(), StoreError> {
+        let bytes = canonical_json(entry).map_err(|e| StoreError::Io {
+            path: self.run_path(key),
+            source: e.into(),
+        })?;
+        self.write_atomic(&self.run_path(key), &bytes)
+    }
+
+    /// The content digest of a file outside the store (an input file or a published result),
+    /// through the stat cache.
+    pub fn hash_file(&self, path: &Path) -> Result<Digest, std::io::Error> {
+        let m = std::fs::metadata(path)?;
+        if !m.is_file() {
+            return Err(std::io::Error::other("not a regular file"));
+        }
+        if let Some(d) = self.stat_cache().lookup(path, &m) {
+            return Ok(d);
+        }
+        let bytes = std::fs::read(path)?;
+        let d = Digest::of(&bytes);
+        // Re-stat: remember only if nothing changed while we read.
+        if let Ok(m2) = std::fs::metadata(path)
+            && StatKey::of(&m2) == StatKey::of(&m)
+        {
+            self.stat_cache().remember(path, &m2, d, true);
+        }
+        Ok(d)
+    }
+
+    /// Persists the stat cache if it changed (atomically; losing it only costs re-hashing).
+    pub fn save_stat_cache(&self) -> Result<(), StoreError> {
+        let bytes = {
+            let mut c = self.stat_cache();
+            if !c.dirty {
+                return Ok(());
+            }
+            c.dirty = false;
+            c.render()
+        };
+        self.write_atomic(&self.root.join("statcache"), &bytes)
+    }
+
+    /// Removes temp files left by interrupted writes (call only while holding the workspace lock).
+    pub fn clear_tmp(&self) {
+        let dir = self.root.join("tmp");
+        if let Ok(rd) = std::fs::read_dir(&dir) {
+            for e in rd.flatten() {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+
+    /// Every object digest in the store.
+    pub fn list_objects(&self) -> Vec<(Digest, PathBuf, u64)> {
+        let mut out = Vec::new();
+        let dir = self.root.join("objects");
+        for sub in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let prefix = sub.file_name().to_string_lossy().into_owned();
+            for f in std::fs::read_dir(sub.path())
+                .into_iter()
+                .flatten()
+                .flatten()
+            {
+                let name = f.file_name().to_string_lossy().into_owned();
+                if let Some(d) = Digest::parse(&format!("{prefix}{name}")) {
+                    let size = f.metadata().map(|m| m.len()).unwrap_or(0);
+                    out.push((d, f.path(), size));
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
+    /// Every run-cache key in the store.
+    pub fn list_runs(&self) -> Vec<(Digest, PathBuf, u64)> {
+        let mut out = Vec::new();
+        let dir = self.root.join("runs");
+        for sub in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let prefix = sub.file_name().to_string_lossy().into_owned();
+            for f in std::fs::read_dir(sub.path())
+                .into_iter()
+                .flatten()
+                .flatten()
+            {
+                let name = f.file_name().to_string_lossy().into_owned();
+                if let Some(stem) = name.strip_suffix(".json")
+                    && let Some(d) = Digest::parse(&format!("{prefix}{stem}"))
+                {
+                    let size = f.metadata().map(|m| m.len()).unwrap_or(0);
+                    out.push((d, f.path(), size));
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
+    /// Removes a file of the store (for gc) and forgets its stat entry.
+    pub fn remove(&self, path: &Path) -> Result<(), StoreError> {
+        std::fs::remove_file(path).map_err(io_err(path))?;
+        self.stat_cache().forget(path);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn put_get_round_trip_and_corruption_is_caught() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let d = store.put(b"hello").unwrap();
+        assert_eq!(d, Digest::of(b"hello"));
+        assert_eq!(store.get(&d).unwrap(), b"hello");
+        assert_eq!(store.check(&d, false), ObjectState::Ok);
+        std::fs::write(store.object_path(&d), b"jello").unwrap();
+        assert_eq!(store.check(&d, false), ObjectState::Corrupt);
+        assert!(!store.contains(&d), "corrupt object must be moved away");
+        assert!(matches!(store.get(&d), Err(StoreError::Missing { .. })));
+        // Writing it again repairs it.
+        store.put(b"hello").unwrap();
+        assert_eq!(store.get(&d).unwrap(), b"hello");
+    }
+
+    #[test]
+    fn stat_cache_survives_a_reload_and_notices_changes() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("in.txt");
+        std::fs::write(&input, b"one").unwrap();
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(10);
+        std::fs::File::options()
+            .write(true)
+            .open(&input)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        let store = Store::open(&dir.path().join("artifacts"));
+        assert_eq!(store.hash_file(&input).unwrap(), Digest::of(b"one"));
+        store.save_stat_cache().unwrap();
+        let store = Store::open(&dir.path().join("artifacts"));
+        assert_eq!(store.stat_cache().entries.len(), 1);
+        std::fs::write(&input, b"two!").unwrap();
+        assert_eq!(store.hash_file(&input).unwrap(), Digest::of(b"two!"));
+    }
+
+    #[test]
+    fn run_entries_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let key = Digest::of(b"k");
+        assert!(store.run_entry(&key).is_none());
+        let e = RunEntry {
+            kind: "k".into(),
+            version: 1,
+            label: "s".into(),
+            outputs: [("o".to_string(), Digest::of(b"x"))].into(),
+            metrics: [("m".to_string(), 0.5)].into(),
+        };
+        store.put_run_entry(&key, &e).unwrap();
+        assert_eq!(store.run_entry(&key), Some(e));
+        assert_eq!(store.list_runs().len(), 1);
+    }
+}

@@ -1,0 +1,69 @@
+//! The workspace lock: one `pipeline run` (or `gc`) at a time per workspace.
+//!
+//! `<ws>/artifacts/lock` is locked with `flock` (std `File::lock`), which the kernel releases
+//! when the holder dies however it dies, so a stale lock can never block anyone: there is no
+//! `--unlock` ritual. The holder writes its PID and command line into the file so that a
+//! second run can say who it is waiting for.
+
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::Path;
+
+/// Held until dropped.
+pub struct WorkspaceLock {
+    file: File,
+}
+
+impl WorkspaceLock {
+    /// Takes the lock, waiting if another process holds it; `on_wait` is called once with a
+    /// description of the holder before waiting.
+    pub fn acquire(
+        store_dir: &Path,
+        on_wait: &mut dyn FnMut(&str),
+    ) -> std::io::Result<WorkspaceLock> {
+        std::fs::create_dir_all(store_dir)?;
+        let path = store_dir.join("lock");
+        let mut file = File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                let who = if holder.is_empty() {
+                    "another pipeline process".to_string()
+                } else {
+                    holder.to_string()
+                };
+                on_wait(&format!(
+                    "workspace {} is locked by {who}; waiting for it to finish",
+                    store_dir.parent().unwrap_or(store_dir).display()
+                ));
+                file.lock()?;
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(e),
+        }
+        // We hold it: record who we are (the previous holder's text may be stale).
+        let me = format!(
+            "pid {} ({})\n",
+            std::process::id(),
+            std::env::args().collect::<Vec<_>>().join(" ")
+        );
+        file.set_len(0)?;
+        file.seek(SeekFrom::Start(0))?;
+        file.write_all(me.as_bytes())?;
+        Ok(WorkspaceLock { file })
+    }
+}
+
+impl Drop for WorkspaceLock {
+    fn drop(&mut self) {
+        let _ = self.file.set_len(0);
+        let _ = self.file.unlock();
+    }
+}
