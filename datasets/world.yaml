@@ -12,24 +12,25 @@ hand:
   mass_kg: 0.6             # effective moving mass of hand and forearm in an impact
   radius_m: 0.03           # half-width of the striking face
   aperture_m: 0.1          # widest object the open hand can close around
-  capture_fraction: 0.7    # closes if |positioning error| <= 0.7 * half the object width
-  grip_force_n: 4.0
+  capture_fraction: 0.68   # closes if |positioning error| <= 0.68 * half the object width
+  grip_force_n: 4.9
   finger_mass_kg: 0.05
-  finger_speed_m_s: 0.4
+  finger_speed_m_s: 0.33
 
 grasp:
   reach_speed_m_s: 0.6     # the grasp reach is the only fast primitive
-  lift_speed_m_s: 0.06
+  lift_speed_m_s: 0.097
   hold_s: 2.0
-  position_sd_m: 0.012
+  position_sd_m: 0.0106
+  bump_speed_fraction: 0.77 # residual reach speed when the hand runs into a too-wide object
   bump_s: 0.08
   slip_min_s: 0.2
   slip_max_s: 0.6
 
 tap:
   hand_speed_m_s: 0.22
-  follow_through_s: 0.3
-  aim_sd_m: 0.02
+  follow_through_s: 0.257
+  aim_sd_m: 0.017
   impact_s: 0.03
   stall_s: 0.1
 
@@ -40,12 +41,12 @@ touch:
 # Physical properties by (shape, size). The dynamics read only these, never an object's colour.
 # friction: rolling resistance for balls, sliding friction for boxes.
 kinds:
-  - { shape: ball, size: small,  width_m: 0.055, mass_kg: 0.04, friction: 0.03, restitution: 0.7, grip_friction: 3.0, breakaway_m_s: 0.08 }
-  - { shape: ball, size: medium, width_m: 0.075, mass_kg: 0.08, friction: 0.03, restitution: 0.7, grip_friction: 3.0, breakaway_m_s: 0.10 }
-  - { shape: ball, size: big,    width_m: 0.16,  mass_kg: 0.35, friction: 0.10, restitution: 0.5, grip_friction: 3.0, breakaway_m_s: 0.15 }
-  - { shape: box,  size: small,  width_m: 0.05,  mass_kg: 0.05, friction: 0.40, restitution: 0.0, grip_friction: 0.4, breakaway_m_s: 0.10 }
-  - { shape: box,  size: medium, width_m: 0.075, mass_kg: 0.12, friction: 0.40, restitution: 0.0, grip_friction: 0.4, breakaway_m_s: 0.12 }
-  - { shape: box,  size: big,    width_m: 0.083, mass_kg: 0.30, friction: 0.50, restitution: 0.0, grip_friction: 0.4, breakaway_m_s: 0.30 }
+  - { shape: ball, size: small,  width_m: 0.050, mass_kg: 0.060, friction: 0.031, restitution: 0.67, grip_friction: 3.0, breakaway_m_s: 0.059 }
+  - { shape: ball, size: medium, width_m: 0.092, mass_kg: 0.082, friction: 0.030, restitution: 0.70, grip_friction: 3.0, breakaway_m_s: 0.180 }
+  - { shape: ball, size: big,    width_m: 0.335, mass_kg: 1.02,  friction: 0.051, restitution: 0.86, grip_friction: 3.0, breakaway_m_s: 0.126 }
+  - { shape: box,  size: small,  width_m: 0.030, mass_kg: 0.104, friction: 0.117, restitution: 0.0,  grip_friction: 0.40, breakaway_m_s: 0.058 }
+  - { shape: box,  size: medium, width_m: 0.075, mass_kg: 0.250, friction: 0.124, restitution: 0.0,  grip_friction: 0.38, breakaway_m_s: 0.128 }
+  - { shape: box,  size: big,    width_m: 0.080, mass_kg: 0.384, friction: 0.668, restitution: 0.0,  grip_friction: 0.50, breakaway_m_s: 0.881 }
 
 # The physical objects. Colour is a label tied to the object (as in the real data set, where
 # e.g. every big ball is yellow); weight = how often the design picks the object (here the
@@ -69,8 +70,9 @@ objects:
 
 noise:
   actuation_log_sd: 0.1    # trial-to-trial spread of the actor's speeds
-  grip_log_sd: 0.3
-  breakaway_log_sd: 0.5
+  grip_log_sd: 0.26
+  breakaway_log_sd: 0.74
+  restitution_sd: 0.3      # where the hand meets the object: bounce off or be carried
   velocity_sd_m_s: 0.008   # the robot's own tracking noise
   contact_sd_s: 0.05
 

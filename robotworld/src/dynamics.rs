@@ -25,7 +25,9 @@
 //! within centimetres while balls keep rolling: this is what makes taps on balls fast.
 //! An impact with object speed `u` moves the object only if `u` exceeds its breakaway speed
 //! `b = breakaway_m_s · exp(σ_b · N(0,1))` (static friction or the dent it rests in, which
-//! is why many taps move nothing).
+//! is why many taps move nothing). The restitution `e` of an impact varies from trial to
+//! trial, `e = clamp(restitution + σ_e N(0,1), 0, 1)`, because where the hand meets the object
+//! decides whether it bounces off or is carried along.
 //!
 //! **Grasp.** The hand reaches at `v = speed · reach · ε`, with lateral positioning error
 //! `e ~ N(0, position_sd)`. The object's width across the closing fingers is `w` for a ball
@@ -37,10 +39,13 @@
 //!   ObjHandVel ≈ 0) and contact lasts `hold · hold_s`. Slipping: the object rises with the
 //!   hand for `t_s ~ U(slip_min, slip_max)`, then falls freely from `h = v_lift t_s` and
 //!   rests; contact lasts `t_s` (short).
-//! * Not closed: the fingers bump the object, giving it `u = (1 + e) m_f / (m_f + m) ·
-//!   v_f · U(0,1)` along the table (`v_f` = finger speed times `speed · ε`), subject to the
-//!   breakaway test; the hand withdraws upward at `v_lift`, so ObjHandVel ≈ v_lift. Contact
-//!   lasts `bump_s · ε⁻¹`.
+//! * Not closed: the object is bumped along the table and then moves freely, subject to the
+//!   breakaway test. Too wide to enclose: the reaching hand itself runs into it at the
+//!   residual reach speed, `u = (1 + e) m_h / (m_h + m) · bump_speed_fraction · v · U(0,1)`
+//!   (so big balls roll away); misplaced: the closing fingers brush it,
+//!   `u = (1 + e) m_f / (m_f + m) · v_f · U(0,1)` (`v_f` = finger speed times `speed · ε`).
+//!   The hand withdraws upward at `v_lift`, so ObjHandVel ≈ v_lift. Contact lasts
+//!   `bump_s · ε⁻¹`.
 //!
 //! **Tap.** The hand sweeps at `v = speed · tap_speed · ε` and keeps sweeping for
 //! `T_f = follow_through_s / (speed · ε)` (a fixed sweep length). Aim offset
@@ -141,6 +146,14 @@ fn coast(u: f64, decel: f64, t: f64) -> f64 {
     (u - decel * t).max(0.0)
 }
 
+/// How an object of some kind responds to impacts in this trial.
+#[derive(Clone, Copy)]
+struct Impact {
+    breakaway: f64,
+    decel: f64,
+    restitution: f64,
+}
+
 /// What happened in the window, before measurement noise.
 struct Motion<H: Fn(f64) -> Vec2, O: Fn(f64) -> Vec2> {
     hand: H,
@@ -192,9 +205,16 @@ impl World {
         };
         let eps = log_normal(rng, self.noise.actuation_log_sd);
         let breakaway = kind.breakaway_m_s * log_normal(rng, self.noise.breakaway_log_sd);
+        let restitution =
+            (kind.restitution + self.noise.restitution_sd * standard_normal(rng)).clamp(0.0, 1.0);
+        let object = Impact {
+            breakaway,
+            decel,
+            restitution,
+        };
         let effects = match action {
-            Action::Grasp => self.grasp_motion(actor, kind, eps, breakaway, decel, rng),
-            Action::Tap => self.tap_motion(actor, kind, eps, breakaway, decel, rng),
+            Action::Grasp => self.grasp_motion(actor, kind, eps, &object, rng),
+            Action::Tap => self.tap_motion(actor, kind, eps, &object, rng),
             Action::Touch => self.touch_motion(actor, eps, rng),
         };
         self.measure(effects, rng)
@@ -205,10 +225,14 @@ impl World {
         actor: &Actor,
         kind: &Kind,
         eps: f64,
-        breakaway: f64,
-        decel: f64,
+        impact: &Impact,
         rng: &mut R,
     ) -> Effects {
+        let Impact {
+            breakaway,
+            decel,
+            restitution,
+        } = *impact;
         let p = &self.grasp;
         let hand = &self.hand;
         let g = self.physics.gravity_m_s2;
@@ -255,11 +279,20 @@ impl World {
                 contact: t_slip,
             });
         }
-        let finger_speed = actor.speed * hand.finger_speed_m_s * eps;
-        let u = (1.0 + kind.restitution) * hand.finger_mass_kg
-            / (hand.finger_mass_kg + kind.mass_kg)
-            * finger_speed
-            * bump_u;
+        let u = if width > hand.aperture_m {
+            // Too wide to enclose: the reaching hand itself runs into the object at the
+            // residual speed of the reach.
+            (1.0 + restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg)
+                * p.bump_speed_fraction
+                * v_reach
+                * bump_u
+        } else {
+            // Misplaced: the closing fingers brush the object.
+            let finger_speed = actor.speed * hand.finger_speed_m_s * eps;
+            (1.0 + restitution) * hand.finger_mass_kg / (hand.finger_mass_kg + kind.mass_kg)
+                * finger_speed
+                * bump_u
+        };
         let u = if u > breakaway { u } else { 0.0 };
         self.integrate(Motion {
             hand: lift,
@@ -274,10 +307,14 @@ impl World {
         actor: &Actor,
         kind: &Kind,
         eps: f64,
-        breakaway: f64,
-        decel: f64,
+        impact: &Impact,
         rng: &mut R,
     ) -> Effects {
+        let Impact {
+            breakaway,
+            decel,
+            restitution,
+        } = *impact;
         let p = &self.tap;
         let hand = &self.hand;
         let v = actor.speed * p.hand_speed_m_s * eps;
@@ -295,7 +332,7 @@ impl World {
         }
         let ratio = aim / half_width;
         let q = libm::sqrt(1.0 - ratio * ratio);
-        let u = q * (1.0 + kind.restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg) * v;
+        let u = q * (1.0 + restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg) * v;
         if u <= breakaway {
             // The object holds; the hand stalls against it.
             return self.integrate(Motion {
@@ -371,4 +408,10 @@ impl World {
             contact: (e.contact + sc * standard_normal(rng)).max(0.0),
         }
     }
+}
+
+/// A standard normal draw from `rng` (the generator the dynamics use), for tools and tests.
+#[doc(hidden)]
+pub fn standard_normal_for_tools<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    standard_normal(rng)
 }

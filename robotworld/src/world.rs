@@ -106,6 +106,10 @@ pub struct GraspParams {
     /// Standard deviation of the lateral positioning error of the reach.
     #[serde(deserialize_with = "positive")]
     pub position_sd_m: f64,
+    /// Fraction of the reach speed left when the hand runs into an object too wide to
+    /// enclose.
+    #[serde(deserialize_with = "fraction")]
+    pub bump_speed_fraction: f64,
     /// Contact duration when the closing fingers only bump the object.
     #[serde(deserialize_with = "positive")]
     pub bump_s: f64,
@@ -201,6 +205,9 @@ pub struct Noise {
     /// Log-normal spread of an object's breakaway speed.
     #[serde(deserialize_with = "non_negative")]
     pub breakaway_log_sd: f64,
+    /// Trial-to-trial spread of the restitution (where the object is hit; clamped to [0, 1]).
+    #[serde(deserialize_with = "non_negative")]
+    pub restitution_sd: f64,
     /// Additive Gaussian noise of the tracked velocities (clamped at zero).
     #[serde(deserialize_with = "non_negative")]
     pub velocity_sd_m_s: f64,

@@ -1,0 +1,106 @@
+//! Action recognition through the viewpoint model, checked with the crate's counting
+//! classifier fitted on the robot's own simulated trials (the lead's pipeline uses the
+//! learned Bayesian network instead): the robot recognises its own actions almost always,
+//! the default external viewpoint makes every action err about 10–15 %, and the knobs move
+//! the errors smoothly.
+
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use robotworld::{
+    Action, ClusterModel, Confusion, CountClassifier, DiscretizationSpec, Evidence, Viewpoint,
+    World, simulate_demonstrations, simulate_trials,
+};
+
+/// Mean per-action error over `seeds` robots, each trained on its own 254 trials and shown
+/// `n` demonstrations per action.
+fn external_errors(
+    world: &World,
+    view: &Viewpoint,
+    evidence: Evidence,
+    seeds: u64,
+    n: usize,
+) -> [f64; 3] {
+    let spec = DiscretizationSpec::default();
+    let mut sum = [0.0; 3];
+    for seed in 0..seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+        let own = simulate_trials(world, 254, &mut rng).unwrap();
+        let model = ClusterModel::fit(&own, &spec).unwrap();
+        let classifier = CountClassifier::fit(&model.discretize(&own), &spec, 1.0);
+        let demos = simulate_demonstrations(world, view, n, &mut rng).unwrap();
+        let confusion = Confusion::of(&classifier, &model.discretize(&demos), evidence);
+        for a in Action::ALL {
+            sum[a.index()] += confusion.error(a);
+        }
+    }
+    sum.map(|s| s / seeds as f64)
+}
+
+#[test]
+fn robot_recognises_its_own_actions() {
+    let world = World::default_world().unwrap();
+    let errors = external_errors(&world, &Viewpoint::SELF, Evidence::Effects, 4, 300);
+    for a in Action::ALL {
+        assert!(
+            errors[a.index()] <= 0.05,
+            "{}: {:.3}",
+            a.name(),
+            errors[a.index()]
+        );
+    }
+}
+
+#[test]
+fn default_viewpoint_errs_ten_to_fifteen_percent_for_every_action() {
+    let world = World::default_world().unwrap();
+    for evidence in [Evidence::Effects, Evidence::EffectsAndObject] {
+        let e = external_errors(&world, &world.viewpoint, evidence, 6, 500);
+        println!(
+            "{evidence:?}: grasp {:.1} %, tap {:.1} %, touch {:.1} %",
+            100.0 * e[0],
+            100.0 * e[1],
+            100.0 * e[2]
+        );
+        for a in Action::ALL {
+            let x = e[a.index()];
+            assert!(
+                (0.09..=0.16).contains(&x),
+                "{evidence:?} {}: {:.3}",
+                a.name(),
+                x
+            );
+        }
+    }
+}
+
+#[test]
+fn slower_demonstrator_errs_more_on_grasps_step_by_step() {
+    let world = World::default_world().unwrap();
+    let mut last = -1.0;
+    for speed in [1.3, 1.1, 0.9, 0.7] {
+        let mut view = world.viewpoint;
+        view.demonstrator.speed = speed;
+        let e = external_errors(&world, &view, Evidence::Effects, 2, 300)[Action::Grasp.index()];
+        assert!(
+            e > last,
+            "speed {speed}: grasp error {e:.3} not above {last:.3}"
+        );
+        last = e;
+    }
+}
+
+#[test]
+fn shorter_demonstrator_touches_err_more() {
+    let world = World::default_world().unwrap();
+    let mut last = -1.0;
+    for hold in [1.2, 0.8, 0.5, 0.3] {
+        let mut view = world.viewpoint;
+        view.demonstrator.hold = hold;
+        let e = external_errors(&world, &view, Evidence::Effects, 2, 300)[Action::Touch.index()];
+        assert!(
+            e > last,
+            "hold {hold}: touch error {e:.3} not above {last:.3}"
+        );
+        last = e;
+    }
+}
