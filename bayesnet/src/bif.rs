@@ -1,0 +1,624 @@
+//! BIF (Bayesian Interchange Format) in the dialect written by pgmpy and used
+//! by the bnlearn network repository: `network`, `variable` blocks with
+//! `type discrete [ n ] { states };`, and `probability ( child | parents )`
+//! blocks with labelled rows `(parent states) values;`, `table` and `default`
+//! entries. `table` with parents follows pgmpy: child states slowest, parent
+//! configurations fastest (last parent fastest). Numbers are written in Rust's
+//! shortest round-trip form, so reading what was written gives the same bits.
+
+use crate::dataset::Variable;
+use crate::error::{Error, Result, join_names};
+use crate::network::{Cpt, Network, describe_config};
+
+#[derive(Clone, Debug, PartialEq)]
+enum Tok {
+    Word(String),
+    Punct(char),
+}
+
+const PUNCT: &[char] = &['{', '}', '(', ')', '[', ']', ',', ';', '|'];
+
+fn tokenize(text: &str, origin: &str) -> Result<Vec<(Tok, usize)>> {
+    let mut out = Vec::new();
+    let mut line = 1;
+    let mut chars = text.chars().peekable();
+    while let Some(&c) = chars.peek() {
+        if c == '\n' {
+            line += 1;
+            chars.next();
+        } else if c.is_whitespace() {
+            chars.next();
+        } else if c == '/' {
+            chars.next();
+            match chars.peek() {
+                Some('/') => {
+                    while let Some(&d) = chars.peek() {
+                        if d == '\n' {
+                            break;
+                        }
+                        chars.next();
+                    }
+                }
+                Some('*') => {
+                    let start = line;
+                    chars.next();
+                    let mut prev = ' ';
+                    loop {
+                        match chars.next() {
+                            Some('\n') => {
+                                line += 1;
+                                prev = '\n';
+                            }
+                            Some('/') if prev == '*' => break,
+                            Some(d) => prev = d,
+                            None => {
+                                return Err(Error::Parse {
+                                    origin: origin.into(),
+                                    line: start,
+                                    message: "unterminated /* comment".into(),
+                                });
+                            }
+                        }
+                    }
+                }
+                _ => {
+                    // A lone '/' is part of a word (state names like "Asy/Patch").
+                    let mut w = String::from('/');
+                    while let Some(&d) = chars.peek() {
+                        if d.is_whitespace() || PUNCT.contains(&d) {
+                            break;
+                        }
+                        w.push(d);
+                        chars.next();
+                    }
+                    out.push((Tok::Word(w), line));
+                }
+            }
+        } else if PUNCT.contains(&c) {
+            out.push((Tok::Punct(c), line));
+            chars.next();
+        } else {
+            let mut w = String::new();
+            while let Some(&d) = chars.peek() {
+                if d.is_whitespace() || PUNCT.contains(&d) {
+                    break;
+                }
+                w.push(d);
+                chars.next();
+            }
+            out.push((Tok::Word(w), line));
+        }
+    }
+    Ok(out)
+}
+
+struct Parser<'a> {
+    toks: Vec<(Tok, usize)>,
+    pos: usize,
+    origin: &'a str,
+}
+
+impl Parser<'_> {
+    fn line(&self) -> usize {
+        self.toks
+            .get(self.pos)
+            .or(self.toks.last())
+            .map_or(1, |t| t.1)
+    }
+
+    fn err<T>(&self, message: impl Into<String>) -> Result<T> {
+        Err(Error::Parse {
+            origin: self.origin.into(),
+            line: self.line(),
+            message: message.into(),
+        })
+    }
+
+    fn peek(&self) -> Option<&Tok> {
+        self.toks.get(self.pos).map(|t| &t.0)
+    }
+
+    fn next(&mut self) -> Option<Tok> {
+        let t = self.toks.get(self.pos).map(|t| t.0.clone());
+        self.pos += 1;
+        t
+    }
+
+    fn word(&mut self, what: &str) -> Result<String> {
+        match self.peek() {
+            Some(Tok::Word(w)) => {
+                let w = w.clone();
+                self.pos += 1;
+                Ok(w)
+            }
+            Some(Tok::Punct(p)) => self.err(format!("expected {what}, found '{p}'")),
+            None => self.err(format!("expected {what}, found the end of the input")),
+        }
+    }
+
+    fn punct(&mut self, c: char) -> Result<()> {
+        match self.peek() {
+            Some(Tok::Punct(p)) if *p == c => {
+                self.pos += 1;
+                Ok(())
+            }
+            Some(Tok::Punct(p)) => self.err(format!("expected '{c}', found '{p}'")),
+            Some(Tok::Word(w)) => self.err(format!("expected '{c}', found '{w}'")),
+            None => self.err(format!("expected '{c}', found the end of the input")),
+        }
+    }
+
+    fn is_punct(&self, c: char) -> bool {
+        matches!(self.peek(), Some(Tok::Punct(p)) if *p == c)
+    }
+
+    /// Skips tokens up to and including the next ';'.
+    fn skip_statement(&mut self) -> Result<()> {
+        loop {
+            match self.next() {
+                Some(Tok::Punct(';')) => return Ok(()),
+                Some(_) => {}
+                None => return self.err("expected ';' before the end of the input"),
+            }
+        }
+    }
+
+    /// Skips a balanced `{ ... }` block (the opening brace is next).
+    fn skip_block(&mut self) -> Result<()> {
+        self.punct('{')?;
+        let mut depth = 1;
+        while depth > 0 {
+            match self.next() {
+                Some(Tok::Punct('{')) => depth += 1,
+                Some(Tok::Punct('}')) => depth -= 1,
+                Some(_) => {}
+                None => return self.err("unclosed '{' block"),
+            }
+        }
+        Ok(())
+    }
+
+    /// Numbers up to the next ';' (comma- or space-separated).
+    fn numbers(&mut self) -> Result<Vec<f64>> {
+        let mut out = Vec::new();
+        loop {
+            match self.peek() {
+                Some(Tok::Punct(';')) => {
+                    self.pos += 1;
+                    return Ok(out);
+                }
+                Some(Tok::Punct(',')) => self.pos += 1,
+                Some(Tok::Word(w)) => {
+                    let Ok(v) = w.parse::<f64>() else {
+                        return self.err(format!("'{w}' is not a number"));
+                    };
+                    out.push(v);
+                    self.pos += 1;
+                }
+                Some(Tok::Punct(p)) => return self.err(format!("expected a number, found '{p}'")),
+                None => return self.err("expected ';' after the numbers"),
+            }
+        }
+    }
+}
+
+struct ProbBlock {
+    line: usize,
+    child: String,
+    parents: Vec<String>,
+    /// Labelled rows: (parent states, values, line).
+    rows: Vec<(Vec<String>, Vec<f64>, usize)>,
+    table: Option<(Vec<f64>, usize)>,
+    default: Option<(Vec<f64>, usize)>,
+}
+
+/// Parses BIF text; `origin` names the input in error messages.
+pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
+    let mut p = Parser {
+        toks: tokenize(text, origin)?,
+        pos: 0,
+        origin,
+    };
+    let mut variables: Vec<(Variable, usize)> = Vec::new();
+    let mut blocks: Vec<ProbBlock> = Vec::new();
+    while let Some(tok) = p.peek().cloned() {
+        let line = p.line();
+        match tok {
+            Tok::Word(w) if w == "network" => {
+                p.pos += 1;
+                while !p.is_punct('{') {
+                    if p.next().is_none() {
+                        return p.err("expected '{' after 'network'");
+                    }
+                }
+                p.skip_block()?;
+            }
+            Tok::Word(w) if w == "variable" => {
+                p.pos += 1;
+                let name = p.word("a variable name")?;
+                p.punct('{')?;
+                let mut states: Option<Vec<String>> = None;
+                while !p.is_punct('}') {
+                    let key = p.word("'type' or 'property'")?;
+                    match key.as_str() {
+                        "type" => {
+                            let kind = p.word("'discrete'")?;
+                            if kind != "discrete" {
+                                return p.err(format!(
+                                    "variable '{name}' has type '{kind}'; only 'discrete' is supported"
+                                ));
+                            }
+                            p.punct('[')?;
+                            let count = p.word("the number of states")?;
+                            let Ok(count) = count.parse::<usize>() else {
+                                return p.err(format!("'{count}' is not a number of states"));
+                            };
+                            p.punct(']')?;
+                            p.punct('{')?;
+                            let mut s = Vec::new();
+                            while !p.is_punct('}') {
+                                if p.is_punct(',') {
+                                    p.pos += 1;
+                                    continue;
+                                }
+                                s.push(p.word("a state name")?);
+                            }
+                            p.punct('}')?;
+                            p.punct(';')?;
+                            if s.len() != count {
+                                return p.err(format!(
+                                    "variable '{name}' declares [ {count} ] states but lists {}",
+                                    s.len()
+                                ));
+                            }
+                            states = Some(s);
+                        }
+                        "property" => p.skip_statement()?,
+                        other => {
+                            return p.err(format!(
+                                "unexpected '{other}' in variable '{name}'; expected 'type' or 'property'"
+                            ));
+                        }
+                    }
+                }
+                p.punct('}')?;
+                let Some(states) = states else {
+                    return Err(Error::Parse {
+                        origin: origin.into(),
+                        line,
+                        message: format!("variable '{name}' has no 'type discrete' line"),
+                    });
+                };
+                if let Some((_, prev)) = variables.iter().find(|(v, _)| v.name == name) {
+                    return Err(Error::Parse {
+                        origin: origin.into(),
+                        line,
+                        message: format!(
+                            "variable '{name}' is declared twice (first on line {prev})"
+                        ),
+                    });
+                }
+                variables.push((Variable::new(name, states), line));
+            }
+            Tok::Word(w) if w == "probability" => {
+                p.pos += 1;
+                p.punct('(')?;
+                let child = p.word("the variable name")?;
+                let mut parents = Vec::new();
+                if p.is_punct('|') {
+                    p.pos += 1;
+                }
+                while !p.is_punct(')') {
+                    if p.is_punct(',') {
+                        p.pos += 1;
+                        continue;
+                    }
+                    parents.push(p.word("a parent name")?);
+                }
+                p.punct(')')?;
+                p.punct('{')?;
+                let mut block = ProbBlock {
+                    line,
+                    child,
+                    parents,
+                    rows: Vec::new(),
+                    table: None,
+                    default: None,
+                };
+                while !p.is_punct('}') {
+                    let row_line = p.line();
+                    if p.is_punct('(') {
+                        p.pos += 1;
+                        let mut states = Vec::new();
+                        while !p.is_punct(')') {
+                            if p.is_punct(',') {
+                                p.pos += 1;
+                                continue;
+                            }
+                            states.push(p.word("a parent state")?);
+                        }
+                        p.punct(')')?;
+                        let values = p.numbers()?;
+                        block.rows.push((states, values, row_line));
+                        continue;
+                    }
+                    let key = p.word("'(', 'table', 'default' or 'property'")?;
+                    match key.as_str() {
+                        "table" => block.table = Some((p.numbers()?, row_line)),
+                        "default" => block.default = Some((p.numbers()?, row_line)),
+                        "property" => p.skip_statement()?,
+                        other => {
+                            return p.err(format!(
+                                "unexpected '{other}' in probability block of '{}'",
+                                block.child
+                            ));
+                        }
+                    }
+                }
+                p.punct('}')?;
+                blocks.push(block);
+            }
+            Tok::Word(w) => {
+                return p.err(format!(
+                    "unexpected '{w}'; expected 'network', 'variable' or 'probability'"
+                ));
+            }
+            Tok::Punct(c) => return p.err(format!("unexpected '{c}'")),
+        }
+    }
+    build_network(variables, blocks, origin)
+}
+
+fn build_network(
+    variables: Vec<(Variable, usize)>,
+    blocks: Vec<ProbBlock>,
+    origin: &str,
+) -> Result<Network> {
+    let perr = |line: usize, message: String| Error::Parse {
+        origin: origin.into(),
+        line,
+        message,
+    };
+    let vars: Vec<Variable> = variables.into_iter().map(|(v, _)| v).collect();
+    if vars.is_empty() {
+        return Err(perr(1, "no variables are declared".into()));
+    }
+    let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
+    let index = |name: &str, line: usize, what: &str| -> Result<usize> {
+        vars.iter().position(|v| v.name == name).ok_or_else(|| {
+            perr(
+                line,
+                format!(
+                    "{what} '{name}' is not a declared variable; declared: {}",
+                    join_names(&names)
+                ),
+            )
+        })
+    };
+    let mut cpts: Vec<Option<(Cpt, usize)>> = vec![None; vars.len()];
+    for b in blocks {
+        let j = index(&b.child, b.line, "probability of")?;
+        if let Some((_, prev)) = &cpts[j] {
+            return Err(perr(
+                b.line,
+                format!(
+                    "'{}' has a second probability block (first on line {prev})",
+                    b.child
+                ),
+            ));
+        }
+        let parents: Vec<usize> = b
+            .parents
+            .iter()
+            .map(|p| index(p, b.line, "parent"))
+            .collect::<Result<_>>()?;
+        let r = vars[j].cardinality();
+        let q: usize = parents.iter().map(|&p| vars[p].cardinality()).product();
+        let mut values: Vec<Option<f64>> = vec![None; q * r];
+        if let Some((d, line)) = &b.default {
+            if d.len() != r {
+                return Err(perr(
+                    *line,
+                    format!(
+                        "default row of '{}' has {} values; it needs {r}",
+                        b.child,
+                        d.len()
+                    ),
+                ));
+            }
+            for (k, v) in values.iter_mut().enumerate() {
+                *v = Some(d[k % r]);
+            }
+        }
+        if let Some((t, line)) = &b.table {
+            if t.len() != q * r {
+                return Err(perr(
+                    *line,
+                    format!(
+                        "table of '{}' has {} values; with its parents it needs {}",
+                        b.child,
+                        t.len(),
+                        q * r
+                    ),
+                ));
+            }
+            // pgmpy layout: child state slowest, parent configuration fastest.
+            for k in 0..r {
+                for cfg in 0..q {
+                    values[cfg * r + k] = Some(t[k * q + cfg]);
+                }
+            }
+        }
+        let mut seen_rows = vec![0usize; q];
+        for (states, row, line) in &b.rows {
+            if states.len() != parents.len() {
+                return Err(perr(
+                    *line,
+                    format!(
+                        "row of '{}' names {} parent states; there are {} parents",
+                        b.child,
+                        states.len(),
+                        parents.len()
+                    ),
+                ));
+            }
+            let mut cfg = 0;
+            for (&pv, s) in parents.iter().zip(states) {
+                let si = vars[pv].state_index(s).ok_or_else(|| {
+                    perr(
+                        *line,
+                        format!(
+                            "'{s}' is not a state of '{}'; states: {}",
+                            vars[pv].name,
+                            join_names(&vars[pv].states)
+                        ),
+                    )
+                })?;
+                cfg = cfg * vars[pv].cardinality() + si;
+            }
+            if seen_rows[cfg] != 0 {
+                return Err(perr(
+                    *line,
+                    format!(
+                        "row ({}) of '{}' is given twice (first on line {})",
+                        states.join(", "),
+                        b.child,
+                        seen_rows[cfg]
+                    ),
+                ));
+            }
+            seen_rows[cfg] = *line;
+            if row.len() != r {
+                return Err(perr(
+                    *line,
+                    format!(
+                        "row of '{}' has {} values; it needs {r}",
+                        b.child,
+                        row.len()
+                    ),
+                ));
+            }
+            for (k, &v) in row.iter().enumerate() {
+                values[cfg * r + k] = Some(v);
+            }
+        }
+        let mut filled = Vec::with_capacity(q * r);
+        for (cell, v) in values.iter().enumerate() {
+            match v {
+                Some(v) => filled.push(*v),
+                None => {
+                    return Err(perr(
+                        b.line,
+                        format!(
+                            "'{}' has no values for the parent configuration ({}); add the row or a default",
+                            b.child,
+                            describe_config(&vars, &parents, cell / r)
+                        ),
+                    ));
+                }
+            }
+        }
+        cpts[j] = Some((Cpt::new(parents, filled), b.line));
+    }
+    let mut out = Vec::with_capacity(vars.len());
+    for (j, c) in cpts.into_iter().enumerate() {
+        match c {
+            Some((cpt, _)) => out.push(cpt),
+            None => {
+                return Err(perr(
+                    1,
+                    format!("variable '{}' has no probability block", vars[j].name),
+                ));
+            }
+        }
+    }
+    Network::new(vars, out).map_err(|e| Error::InvalidNetwork(format!("{origin}: {e}")))
+}
+
+/// Whether a name can be written as one BIF token.
+fn writable(name: &str) -> bool {
+    !name.is_empty()
+        && !name
+            .chars()
+            .any(|c| c.is_whitespace() || PUNCT.contains(&c))
+        && !name.starts_with("//")
+        && !name.starts_with("/*")
+}
+
+/// Writes BIF: variables and probability blocks in network order, rows in
+/// parent-configuration order (last parent fastest).
+pub fn write_bif(net: &Network, network_name: &str) -> Result<String> {
+    let vars = net.variables();
+    for v in vars {
+        for name in std::iter::once(&v.name).chain(&v.states) {
+            if !writable(name) {
+                return Err(Error::InvalidNetwork(format!(
+                    "'{name}' (variable '{}') cannot be written to BIF: names may not contain \
+                     spaces or any of {{ }} ( ) [ ] , ; |",
+                    v.name
+                )));
+            }
+        }
+    }
+    let name = if writable(network_name) {
+        network_name
+    } else {
+        "unknown"
+    };
+    let mut out = format!("network {name} {{\n}}\n");
+    for v in vars {
+        out.push_str(&format!(
+            "variable {} {{\n  type discrete [ {} ] {{ {} }};\n}}\n",
+            v.name,
+            v.cardinality(),
+            v.states.join(", ")
+        ));
+    }
+    for (j, v) in vars.iter().enumerate() {
+        let cpt = net.cpt(j);
+        let r = v.cardinality();
+        if cpt.parents().is_empty() {
+            out.push_str(&format!(
+                "probability ( {} ) {{\n  table {};\n}}\n",
+                v.name,
+                format_values(cpt.values())
+            ));
+            continue;
+        }
+        let parent_names: Vec<&str> = cpt
+            .parents()
+            .iter()
+            .map(|&p| vars[p].name.as_str())
+            .collect();
+        out.push_str(&format!(
+            "probability ( {} | {} ) {{\n",
+            v.name,
+            parent_names.join(", ")
+        ));
+        let q = cpt.values().len() / r;
+        for cfg in 0..q {
+            let mut states = vec![""; cpt.parents().len()];
+            let mut rest = cfg;
+            for (k, &p) in cpt.parents().iter().enumerate().rev() {
+                let c = vars[p].cardinality();
+                states[k] = &vars[p].states[rest % c];
+                rest /= c;
+            }
+            out.push_str(&format!(
+                "  ({}) {};\n",
+                states.join(", "),
+                format_values(cpt.row(cfg, r))
+            ));
+        }
+        out.push_str("}\n");
+    }
+    Ok(out)
+}
+
+fn format_values(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|v| format!("{v:?}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
