@@ -1,3 +1,88 @@
-fn main() {
-    println!("pipeline: under construction");
+//! `pipeline`: the command line of the reproducible pipeline. Parses flags, builds the
+//! registry of stage kinds, dispatches to one module per subcommand and maps errors to exit
+//! codes (0 ok; 1 a stage failed or verification found a difference; 2 bad usage or a bad
+//! pipeline file).
+
+mod cmd;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use engine::Registry;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Every stage kind this binary knows.
+fn registry() -> Registry {
+    let mut reg = Registry::new();
+    engine::builtin::register(&mut reg);
+    reg
+}
+
+#[derive(Parser)]
+#[command(
+    name = "pipeline",
+    version,
+    about = "Declarative, content-addressed, seeded pipeline runner",
+    propagate_version = true
+)]
+struct Cli {
+    #[command(flatten)]
+    global: Global,
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Flags every subcommand accepts.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Global {
+    /// The pipeline file; its directory is the workspace.
+    #[arg(
+        short = 'f',
+        long = "file",
+        global = true,
+        default_value = "pipeline.yaml"
+    )]
+    pub file: PathBuf,
+    /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE or seed=N (VALUE is YAML).
+    #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Machine-readable output (run, status, verify) on stdout.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// No progress or notices (errors still go to stderr).
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the targets (default: all stages) and whatever they need.
+    Run(cmd::run::Args),
+    /// What would run, and (with --why) the exact reason.
+    Status(cmd::status::Args),
+    /// Print the stage graph.
+    Dag(cmd::dag::Args),
+    /// Check the store and results/ against the lock (--rerun: recompute and compare).
+    Verify(cmd::verify::Args),
+    /// Print an artifact (STAGE[.OUTPUT], or STAGE[k=v,...].OUTPUT for a matrix item).
+    Show(cmd::show::Args),
+    /// Remove store objects that no lock refers to.
+    Gc(cmd::gc::Args),
+    /// List the stage kinds with their inputs and outputs.
+    Kinds(cmd::kinds::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let reg = registry();
+    let code = match cli.command {
+        Command::Run(a) => cmd::run::main(&cli.global, &reg, a),
+        Command::Status(a) => cmd::status::main(&cli.global, &reg, a),
+        Command::Dag(a) => cmd::dag::main(&cli.global, &reg, a),
+        Command::Verify(a) => cmd::verify::main(&cli.global, &reg, a),
+        Command::Show(a) => cmd::show::main(&cli.global, &reg, a),
+        Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
+        Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
+    };
+    ExitCode::from(code)
 }

@@ -1,0 +1,45 @@
+//! One module per subcommand; each exposes `Args` (clap) and `main(global, registry, args)
+//! -> exit code`.
+
+pub mod dag;
+pub mod gc;
+pub mod kinds;
+pub mod run;
+pub mod show;
+pub mod status;
+pub mod verify;
+
+use crate::Global;
+use engine::error::EngineError;
+use engine::plan::Plan;
+use engine::{Registry, Workspace};
+
+/// Prints an error for people and returns its exit code.
+pub fn fail(e: &EngineError) -> u8 {
+    eprintln!("error: {e}");
+    e.exit_code() as u8
+}
+
+/// Loads the pipeline file named by the global flags, with the overrides.
+pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+    let ws = Workspace::for_pipeline_file(&g.file);
+    match engine::plan::load(&ws.pipeline_file, reg, &g.set) {
+        Ok(plan) => Ok((ws, plan)),
+        Err(e) => Err(fail(&EngineError::Pipeline(e))),
+    }
+}
+
+/// Prints a serializable value as pretty JSON on stdout.
+pub fn print_json<T: serde::Serialize>(v: &T) {
+    match serde_json::to_string_pretty(v) {
+        Ok(s) => println!("{s}"),
+        Err(e) => eprintln!("error: cannot encode JSON: {e}"),
+    }
+}
+
+/// Default worker count: the machine's parallelism.
+pub fn default_jobs() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
