@@ -78,7 +78,7 @@ pub fn parse_demonstrations_yaml(
             .location()
             .map(|l| (l.line(), Some(l.column())))
             .unwrap_or((1, None));
-        text_error(source_name, line, column, e.to_string())
+        text_error(source_name, line, column, yaml_message(&e))
     })?;
     let mut counter = StepCounter(BTreeMap::new());
     let mut steps = Vec::with_capacity(file.steps.len());
@@ -436,4 +436,22 @@ pub fn load_demonstrations(
     } else {
         parse_demonstrations_yaml(text, source_name)
     }
+}
+
+/// The YAML error's message without the location (which our own prefix carries) and without
+/// the source snippet.
+fn yaml_message(e: &serde_saphyr::Error) -> String {
+    let text = e.without_snippet().to_string();
+    let text = text.strip_prefix("error: ").unwrap_or(&text);
+    // Drop a trailing " at line N, column M" that repeats our prefix.
+    if let Some(i) = text.rfind(" at line ") {
+        let loc = &text[i + " at line ".len()..];
+        let is_location = loc
+            .split(", column ")
+            .all(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+        if is_location {
+            return text[..i].to_string();
+        }
+    }
+    text.to_string()
 }
