@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use figures::{
-    Annotation, BarChart, BarGroup, GraphDrawing, Heatmap, LineChart, Marker, Point, Series,
-    SpreadStyle,
+    Align, Annotation, AssetResolver, BarChart, BarGroup, GraphDrawing, Heatmap, LineChart, Marker,
+    Point, Series, SpreadStyle, Table, markdown_to_html,
 };
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
@@ -190,5 +190,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &g.render_transition_png(w, h)?,
         )?;
     }
+    // A one-file report embedding some of the above.
+    let mut table = Table::new(["action", "own view (%)", "external view (%)"]).with_align(&[
+        Align::Left,
+        Align::Right,
+        Align::Right,
+    ])?;
+    for (a, own, ext) in [
+        ("grasp", "1.2", "12.5"),
+        ("tap", "3.4", "14.1"),
+        ("touch", "0.0", "10.8"),
+    ] {
+        table.push_row([a, own, ext])?;
+    }
+    write(&dir, "recognition.csv", table.to_csv().as_bytes())?;
+    let md = format!(
+        "# Gallery report\n\nRecognition error per action:\n\n{}\n![bars](recognition_bars.png)\n\n\
+         ## Fig. 9\n\n![fig 9](fig9.svg)\n\n## Network\n\n![network](network.svg)\n",
+        table.to_markdown()
+    );
+    write(&dir, "report.md", md.as_bytes())?;
+    let html = markdown_to_html(&md, "Gallery report", &AssetResolver::from_dir(&dir));
+    write(&dir, "report.html", html.as_bytes())?;
     Ok(())
 }
