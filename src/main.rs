@@ -15,6 +15,7 @@ use std::process::ExitCode;
 fn registry() -> Registry {
     let mut reg = Registry::new();
     engine::builtin::register(&mut reg);
+    stages::register(&mut reg);
     reg
 }
 

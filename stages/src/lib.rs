@@ -1,1 +1,19 @@
-//! stages (skeleton; see the crate's issue).
+//! The paper's pipeline stages: thin adapters from typed params and input artifacts to the
+//! science crates (`bayesnet`, `robotworld`, `taskmodel`, `irl`, `figures`, `archive`),
+//! returning artifacts. The engine knows nothing of robots; this crate is where the two meet.
+//!
+//! * [`affordance`]: the first half of the paper (Sec. II, IV, V): simulated or imported robot
+//!   trials, discretization, the learned affordance network, action recognition.
+//! * [`task`]: the second half (Sec. III–V): transition extraction for the recycling game,
+//!   Bayesian IRL, Table I, Fig. 9, the end-to-end experiment and the report.
+
+pub mod affordance;
+pub mod task;
+
+use engine::Registry;
+
+/// Registers every science stage kind.
+pub fn register(reg: &mut Registry) {
+    affordance::register(reg);
+    task::register(reg);
+}
