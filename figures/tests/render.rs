@@ -7,10 +7,10 @@ mod common;
 use common::*;
 use figures::{BarChart, BarGroup, Figure, FigureError, LineChart, Point, Series};
 
-fn all_figures() -> Vec<(
-    &'static str,
-    Box<dyn Fn() -> (String, Vec<u8>) + Send + Sync>,
-)> {
+/// Renders one figure to (SVG, PNG).
+type Renderer = Box<dyn Fn() -> (String, Vec<u8>) + Send + Sync>;
+
+fn all_figures() -> Vec<(&'static str, Renderer)> {
     vec![
         (
             "line",
