@@ -31,7 +31,7 @@ pub use chart::{Figure, LegendPosition, Marker};
 pub use error::FigureError;
 pub use graph::layered::{LayeredLayout, PlacedNode, RoutedEdge};
 pub use graph::transition::{StateLayout, StatePlacement};
-pub use graph::{Edge, GraphDrawing, Node};
+pub use graph::{DagView, Edge, GraphDrawing, Node, TransitionView};
 pub use report::{Asset, AssetResolver, markdown_to_html, unresolved_images};
 pub use style::{FONT_FAMILY, Rgb, palette};
 pub use table::{Align, Table, parse_csv};

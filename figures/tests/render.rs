@@ -242,12 +242,38 @@ fn undrawable_input_is_an_error_naming_the_field() {
 
 #[test]
 fn figure_trait_objects_render() {
-    let figs: Vec<Box<dyn Figure>> = vec![
+    let (g, s) = (affordance_network(), box_grasp());
+    let figs: Vec<Box<dyn Figure + '_>> = vec![
         Box::new(line_chart()),
         Box::new(bar_chart()),
         Box::new(heatmap()),
+        Box::new(figures::DagView(&g)),
+        Box::new(figures::TransitionView(&s)),
     ];
     for f in figs {
         assert!(f.render_svg().unwrap().starts_with("<svg"));
+        assert_eq!(decode_png(&f.render_png(120, 90).unwrap()).0, 120);
+    }
+}
+
+/// Tiny and lopsided sizes must give an image or an error, never a panic.
+#[test]
+fn extreme_sizes_do_not_panic() {
+    let (g, s) = (affordance_network(), box_grasp());
+    let figs: Vec<Box<dyn Figure + '_>> = vec![
+        Box::new(line_chart()),
+        Box::new(bar_chart()),
+        Box::new(heatmap()),
+        Box::new(figures::DagView(&g)),
+        Box::new(figures::TransitionView(&s)),
+    ];
+    for f in &figs {
+        for (w, h) in [(16, 16), (16, 2000), (2000, 16), (40, 30)] {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f.render_png(w, h)));
+            let r = r.unwrap_or_else(|_| panic!("render_png({w}, {h}) panicked"));
+            if let Ok(bytes) = r {
+                assert_eq!(decode_png(&bytes).0, w);
+            }
+        }
     }
 }

@@ -13,7 +13,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::{Deserialize, Serialize};
 
 use crate::FigureError;
-use crate::chart::{draw_err, font};
+use crate::chart::{Figure, draw_err, font};
 use crate::style::{Rgb, palette_color};
 
 /// A node of a drawing; `group` is its role (e.g. "action", "object feature", "effect"),
@@ -224,6 +224,33 @@ impl GraphDrawing {
     }
 }
 
+/// A [`GraphDrawing`] seen as a layered DAG [`Figure`] (for code that handles all figures
+/// alike).
+#[derive(Debug, Clone, Copy)]
+pub struct DagView<'a>(pub &'a GraphDrawing);
+
+/// A [`GraphDrawing`] seen as a state-transition [`Figure`].
+#[derive(Debug, Clone, Copy)]
+pub struct TransitionView<'a>(pub &'a GraphDrawing);
+
+impl Figure for DagView<'_> {
+    fn render_svg(&self) -> Result<String, FigureError> {
+        self.0.render_dag_svg()
+    }
+    fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
+        self.0.render_dag_png(width, height)
+    }
+}
+
+impl Figure for TransitionView<'_> {
+    fn render_svg(&self) -> Result<String, FigureError> {
+        self.0.render_transition_svg()
+    }
+    fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
+        self.0.render_transition_png(width, height)
+    }
+}
+
 fn dot_quote(s: &str) -> String {
     let mut out = String::from("\"");
     for c in s.chars() {
@@ -251,6 +278,9 @@ pub(crate) fn edge_width(weight: Option<f64>, max_w: f64) -> f64 {
     }
 }
 
+// Trigonometry goes through `libm` so that drawings, which are hashed artifacts, come out
+// bit-identical on every platform's maths library.
+
 /// A point or vector in layout units (natural pixels, y down).
 pub(crate) type P = (f64, f64);
 
@@ -264,7 +294,7 @@ pub(crate) fn mul(a: P, k: f64) -> P {
     (a.0 * k, a.1 * k)
 }
 pub(crate) fn norm(a: P) -> f64 {
-    a.0.hypot(a.1)
+    libm::hypot(a.0, a.1)
 }
 pub(crate) fn unit(a: P) -> P {
     let n = norm(a);
@@ -275,7 +305,7 @@ pub(crate) fn perp(a: P) -> P {
     (a.1, -a.0)
 }
 pub(crate) fn rotate(a: P, angle: f64) -> P {
-    let (s, c) = angle.sin_cos();
+    let (s, c) = (libm::sin(angle), libm::cos(angle));
     (a.0 * c - a.1 * s, a.0 * s + a.1 * c)
 }
 
@@ -396,7 +426,7 @@ pub(crate) fn rounded_rect(c: P, w: f64, h: f64, r: f64) -> Vec<P> {
     for (dx, dy, start) in corners {
         for k in 0..=4 {
             let a = (start + 22.5 * k as f64).to_radians();
-            out.push((c.0 + dx + r * a.cos(), c.1 + dy + r * a.sin()));
+            out.push((c.0 + dx + r * libm::cos(a), c.1 + dy + r * libm::sin(a)));
         }
     }
     out
@@ -407,7 +437,7 @@ pub(crate) fn ellipse(c: P, rx: f64, ry: f64) -> Vec<P> {
     (0..48)
         .map(|k| {
             let a = (k as f64 * 7.5).to_radians();
-            (c.0 + rx * a.cos(), c.1 + ry * a.sin())
+            (c.0 + rx * libm::cos(a), c.1 + ry * libm::sin(a))
         })
         .collect()
 }

@@ -89,7 +89,7 @@ impl GraphDrawing {
             _ => {
                 let chord = 2.0 * widest + 120.0;
                 (
-                    chord / (2.0 * (std::f64::consts::PI / n as f64).sin()),
+                    chord / (2.0 * libm::sin(std::f64::consts::PI / n as f64)),
                     std::f64::consts::PI,
                 )
             }
@@ -98,7 +98,7 @@ impl GraphDrawing {
             .map(|i| {
                 let a = start + 2.0 * std::f64::consts::PI * i as f64 / n as f64;
                 // y down: adding the angle turns clockwise on screen.
-                (radius * a.cos(), radius * a.sin())
+                (radius * libm::cos(a), radius * libm::sin(a))
             })
             .collect();
         let mut states: Vec<StatePlacement> = self
