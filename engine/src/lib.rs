@@ -8,8 +8,10 @@
 pub mod builtin;
 pub mod canonical;
 pub mod context;
+pub mod dag;
 pub mod error;
 pub mod events;
+pub mod gc;
 pub mod kind;
 pub mod lockfile;
 pub mod pipeline_file;
@@ -19,8 +21,11 @@ pub mod registry;
 pub mod run;
 pub mod runner;
 pub mod seed;
+pub mod show;
+pub mod status;
 pub mod store;
 pub mod testing;
+pub mod verify;
 pub mod workspace;
 pub mod wslock;
 

@@ -1,12 +1,31 @@
-//! `pipeline dag` (being built).
+//! `pipeline dag [--format text|dot|json]`.
 
+use super::{load, print_json};
 use crate::Global;
 use engine::Registry;
 
-#[derive(clap::Args)]
-pub struct Args {}
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Format {
+    Text,
+    Dot,
+    Json,
+}
 
-pub fn main(_g: &Global, _reg: &Registry, _a: Args) -> u8 {
-    eprintln!("error: `dag` is not implemented yet");
-    2
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, value_enum, default_value = "text")]
+    pub format: Format,
+}
+
+pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
+    let (_ws, plan) = match load(g, reg) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    match if g.json { Format::Json } else { a.format } {
+        Format::Text => print!("{}", engine::dag::text(&plan)),
+        Format::Dot => print!("{}", engine::dag::dot(&plan)),
+        Format::Json => print_json(&engine::dag::json(&plan)),
+    }
+    0
 }

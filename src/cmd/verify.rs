@@ -1,12 +1,67 @@
-//! `pipeline verify` (being built).
+//! `pipeline verify [--rerun] [-j N]`.
 
+use super::{default_jobs, fail, load, print_json};
 use crate::Global;
+use crate::progress::progress_sink;
 use engine::Registry;
 
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Recompute everything into a fresh temporary store and compare bit for bit.
+    #[arg(long)]
+    pub rerun: bool,
+    /// Worker threads for --rerun (default: number of CPUs).
+    #[arg(short, long)]
+    pub jobs: Option<usize>,
+}
 
-pub fn main(_g: &Global, _reg: &Registry, _a: Args) -> u8 {
-    eprintln!("error: `verify` is not implemented yet");
-    2
+pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
+    let (ws, plan) = match load(g, reg) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    let result = if a.rerun {
+        let mut sink = progress_sink(g);
+        engine::verify::verify_rerun(
+            &ws,
+            &plan,
+            a.jobs.unwrap_or_else(default_jobs),
+            sink.as_mut(),
+        )
+    } else {
+        engine::verify::verify(&ws, &plan)
+    };
+    let report = match result {
+        Ok(r) => r,
+        Err(e) => return fail(&e),
+    };
+    if g.json {
+        print_json(&report);
+    } else {
+        for (n, p) in report.problems.iter().enumerate() {
+            let lead = if n == 0 && report.rerun {
+                "first difference"
+            } else {
+                "problem"
+            };
+            eprintln!("{lead}: {p}");
+        }
+        if report.ok && !g.quiet {
+            let what = if report.rerun {
+                "recomputed and bit-identical to"
+            } else {
+                "consistent with"
+            };
+            eprintln!(
+                "ok: {} stages ({} instances) {what} {}",
+                report.stages,
+                report.instances,
+                ws.lock_file
+                    .file_name()
+                    .map(|f| f.to_string_lossy())
+                    .unwrap_or_default()
+            );
+        }
+    }
+    if report.ok { 0 } else { 1 }
 }

@@ -1,0 +1,361 @@
+//! `pipeline status [--why]`: what a run would do, and exactly why, without executing.
+
+use crate::canonical::Digest;
+use crate::error::EngineError;
+use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::plan::{Plan, Source};
+use crate::runner::{
+    CacheProbe, InstanceResult, Status, hash_file_inputs, input_digests, probe_cache,
+};
+use crate::store::Store;
+use crate::workspace::Workspace;
+use serde::Serialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// What a run would do with one instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Action {
+    /// Cached and recorded in the lock: nothing to do.
+    UpToDate,
+    /// A cached result exists for the current key, but the lock records another: a run
+    /// restores it without executing.
+    Restore,
+    /// Will execute.
+    Run,
+    /// Depends on something that will execute; it runs unless that output comes out unchanged.
+    Pending,
+}
+
+impl Action {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Action::UpToDate => "up to date",
+            Action::Restore => "restore",
+            Action::Run => "run",
+            Action::Pending => "pending",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StageStatus {
+    pub stage: String,
+    pub kind: String,
+    pub instances: usize,
+    /// The most significant action among the instances (run > pending > restore > up to date).
+    pub action: Action,
+    /// Instances per action.
+    pub counts: BTreeMap<String, usize>,
+    /// Distinct reasons, each with how many instances it applies to and the first of them.
+    pub reasons: Vec<Reason>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Reason {
+    pub text: String,
+    pub count: usize,
+    pub first: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StatusReport {
+    pub up_to_date: bool,
+    pub stages: Vec<StageStatus>,
+}
+
+/// The previous records of a stage's instances, by label (from the lock and, for matrix
+/// stages, the items object in the store).
+pub fn old_records(
+    lock: Option<&Lock>,
+    stage: &str,
+    store: &Store,
+) -> (Option<LockStage>, BTreeMap<String, InstanceRecord>) {
+    let Some(entry) = lock.and_then(|l| l.stage(stage)).cloned() else {
+        return (None, BTreeMap::new());
+    };
+    let mut map = BTreeMap::new();
+    if entry.is_matrix() {
+        if let Some(items) = entry
+            .items
+            .and_then(|d| store.get(&d).ok())
+            .and_then(|b| serde_json::from_slice::<ItemsRecord>(&b).ok())
+        {
+            for r in items.items {
+                map.insert(r.label.clone(), r);
+            }
+        }
+    } else if let Some(r) = entry.plain_record(stage) {
+        map.insert(stage.to_string(), r);
+    }
+    (Some(entry), map)
+}
+
+/// Why the current instance differs from its previous record.
+pub fn diff_reasons(
+    plan: &Plan,
+    inst: usize,
+    old_entry: Option<&LockStage>,
+    old: Option<&InstanceRecord>,
+    inputs: Option<&BTreeMap<String, Digest>>,
+) -> Vec<String> {
+    let i = &plan.instances[inst];
+    let kind = plan.stages[i.stage].kind;
+    let mut out = Vec::new();
+    let Some(entry) = old_entry else {
+        return vec!["no entry in the lock (never run)".into()];
+    };
+    if entry.kind != kind.name() {
+        out.push(format!("kind changed `{}` → `{}`", entry.kind, kind.name()));
+    } else if entry.version != kind.version() {
+        out.push(format!(
+            "kind `{}` version bumped {} → {}",
+            kind.name(),
+            entry.version,
+            kind.version()
+        ));
+    }
+    let Some(old) = old else {
+        out.push(if entry.is_matrix() {
+            "instance not in the previous run (new matrix point, or items detail missing)".into()
+        } else {
+            "no previous record".into()
+        });
+        return out;
+    };
+    let empty = serde_json::Map::new();
+    let (a, b) = (
+        old.params.as_object().unwrap_or(&empty),
+        i.params.as_object().unwrap_or(&empty),
+    );
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    for k in keys {
+        match (a.get(k), b.get(k)) {
+            (Some(x), Some(y)) if x != y => {
+                out.push(format!("param `{k}` changed {} → {}", short(x), short(y)))
+            }
+            (None, Some(y)) => out.push(format!("param `{k}` added ({})", short(y))),
+            (Some(x), None) => out.push(format!("param `{k}` removed (was {})", short(x))),
+            _ => {}
+        }
+    }
+    if old.seed != i.seed {
+        out.push(format!("seed changed {} → {}", old.seed, i.seed));
+    }
+    if let Some(inputs) = inputs {
+        for input in &i.inputs {
+            let src = plan.source_text(&input.source);
+            match (old.inputs.get(&input.name), inputs.get(&input.name)) {
+                (Some(x), Some(y)) if x != y => match &input.source {
+                    Source::File { .. } => out.push(format!("input `{src}` changed")),
+                    Source::Stage { .. } => {
+                        out.push(format!("input `{}` ({src}) changed", input.name))
+                    }
+                },
+                (None, Some(_)) => out.push(format!("input `{}` ({src}) connected", input.name)),
+                _ => {}
+            }
+        }
+        for name in old.inputs.keys() {
+            if !inputs.contains_key(name) {
+                out.push(format!("input `{name}` disconnected"));
+            }
+        }
+    }
+    out
+}
+
+fn short(v: &Value) -> String {
+    let s = v.to_string();
+    if s.chars().count() > 40 {
+        format!("{}…", s.chars().take(39).collect::<String>())
+    } else {
+        s
+    }
+}
+
+/// Computes the status of the targets' closure (all stages when `targets` is empty).
+pub fn status(
+    ws: &Workspace,
+    plan: &Plan,
+    targets: &[String],
+    force: &[String],
+) -> Result<StatusReport, EngineError> {
+    let targets = plan.resolve_targets(targets).map_err(EngineError::Usage)?;
+    let force = plan.resolve_targets(force).map_err(EngineError::Usage)?;
+    let stages = plan.closure(&targets);
+    let store = Store::open(&ws.store_dir);
+    let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
+    let lock = crate::run::read_lock(ws, &mut |_| {});
+    let mut results: Vec<InstanceResult> = vec![
+        InstanceResult {
+            status: Status::NotInRun,
+            record: None,
+            metrics: BTreeMap::new(),
+            duration_ms: None
+        };
+        plan.instances.len()
+    ];
+    let mut report = StatusReport {
+        up_to_date: true,
+        stages: Vec::new(),
+    };
+    for &s in &stages {
+        let st = &plan.stages[s];
+        let (old_entry, olds) = old_records(lock.as_ref(), &st.name, &store);
+        let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+        let mut reasons: Vec<Reason> = Vec::new();
+        let mut add_reason =
+            |text: String, label: &str| match reasons.iter_mut().find(|r| r.text == text) {
+                Some(r) => r.count += 1,
+                None => reasons.push(Reason {
+                    text,
+                    count: 1,
+                    first: label.to_string(),
+                }),
+            };
+        let mut worst = Action::UpToDate;
+        for i in st.instances.clone() {
+            let inst = &plan.instances[i];
+            let old = olds.get(&inst.label);
+            let action = match input_digests(plan, i, &files, &results) {
+                None => {
+                    let waits: Vec<String> = st
+                        .deps
+                        .iter()
+                        .filter(|&&d| {
+                            plan.stages[d]
+                                .instances
+                                .clone()
+                                .any(|u| results[u].record.is_none())
+                        })
+                        .map(|&d| format!("`{}`", plan.stages[d].name))
+                        .collect();
+                    add_reason(
+                        format!(
+                            "waits for {} (will be recomputed; early cutoff may spare this)",
+                            waits.join(", ")
+                        ),
+                        &inst.label,
+                    );
+                    Action::Pending
+                }
+                Some(inputs) => {
+                    let key = crate::lockfile::cache_key(
+                        st.kind.name(),
+                        st.kind.version(),
+                        &inst.params,
+                        inst.seed,
+                        &inputs,
+                    );
+                    let in_lock = old.is_some_and(|o| o.key == key);
+                    if force.contains(&s) {
+                        add_reason("forced (--force)".into(), &inst.label);
+                        Action::Run
+                    } else {
+                        match probe_cache(plan, i, &key, &store, false) {
+                            CacheProbe::Hit(entry) => {
+                                results[i].record = Some(InstanceRecord {
+                                    label: inst.label.clone(),
+                                    key,
+                                    seed: inst.seed,
+                                    params: inst.params.clone(),
+                                    inputs: inputs.clone(),
+                                    outputs: entry.outputs,
+                                });
+                                if in_lock {
+                                    Action::UpToDate
+                                } else {
+                                    let why = diff_reasons(
+                                        plan,
+                                        i,
+                                        old_entry.as_ref(),
+                                        old,
+                                        Some(&inputs),
+                                    );
+                                    add_reason(
+                                        format!(
+                                            "cached result restored from the run cache ({})",
+                                            if why.is_empty() {
+                                                "lock differs".into()
+                                            } else {
+                                                why.join("; ")
+                                            }
+                                        ),
+                                        &inst.label,
+                                    );
+                                    Action::Restore
+                                }
+                            }
+                            CacheProbe::Damaged(what) => {
+                                add_reason(what, &inst.label);
+                                Action::Run
+                            }
+                            CacheProbe::Miss => {
+                                let mut why =
+                                    diff_reasons(plan, i, old_entry.as_ref(), old, Some(&inputs));
+                                if why.is_empty() {
+                                    why.push("no cached result for this key in the store".into());
+                                }
+                                add_reason(why.join("; "), &inst.label);
+                                Action::Run
+                            }
+                        }
+                    }
+                }
+            };
+            *counts.entry(action.as_str().to_string()).or_default() += 1;
+            if rank(&action) > rank(&worst) {
+                worst = action;
+            }
+        }
+        // Published copies that a run would rewrite.
+        if !st.is_matrix()
+            && let Some(rec) = &results[st.instances.start].record
+        {
+            for o in st.kind.outputs().iter().filter(|o| o.publish) {
+                if let (Some(d), Some(path)) =
+                    (rec.outputs.get(o.name), ws.result_path(&st.name, o.file))
+                    && store.hash_file(&path).ok().as_ref() != Some(d)
+                {
+                    reasons.push(Reason {
+                        text: format!(
+                            "results/{}/{} is missing or differs; a run rewrites it",
+                            st.name, o.file
+                        ),
+                        count: 1,
+                        first: st.name.clone(),
+                    });
+                    if worst == Action::UpToDate {
+                        worst = Action::Restore;
+                    }
+                }
+            }
+        }
+        if worst != Action::UpToDate {
+            report.up_to_date = false;
+        }
+        report.stages.push(StageStatus {
+            stage: st.name.clone(),
+            kind: st.kind.name().to_string(),
+            instances: st.instances.len(),
+            action: worst,
+            counts,
+            reasons,
+        });
+    }
+    let _ = store.save_stat_cache();
+    Ok(report)
+}
+
+fn rank(a: &Action) -> u8 {
+    match a {
+        Action::UpToDate => 0,
+        Action::Restore => 1,
+        Action::Pending => 2,
+        Action::Run => 3,
+    }
+}

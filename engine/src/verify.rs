@@ -1,0 +1,455 @@
+//! `pipeline verify`: check the store and `results/` against the lock without executing;
+//! `pipeline verify --rerun`: recompute everything into a fresh temporary store and compare
+//! bit for bit with the lock, naming the first stage, output (and matrix item) that differ.
+
+use crate::canonical::Digest;
+use crate::error::EngineError;
+use crate::events::EventSink;
+use crate::lockfile::{InstanceRecord, Lock, LockStage, cache_key};
+use crate::plan::{Plan, Source};
+use crate::runner::{Status, execute, hash_file_inputs};
+use crate::status::{diff_reasons, old_records};
+use crate::store::{ObjectState, Store};
+use crate::workspace::Workspace;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Problem {
+    pub stage: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub instance: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub output: Option<String>,
+    pub message: String,
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut at = self.instance.clone().unwrap_or_else(|| self.stage.clone());
+        if let Some(o) = &self.output {
+            at = format!("{at}.{o}");
+        }
+        write!(f, "{at}: {}", self.message)
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VerifyReport {
+    pub ok: bool,
+    pub rerun: bool,
+    pub stages: usize,
+    pub instances: usize,
+    pub objects_checked: usize,
+    /// In stage order: the first one is the first difference.
+    pub problems: Vec<Problem>,
+}
+
+/// A stage's lock block and its previous instance records by label.
+type OldStage = (Option<LockStage>, BTreeMap<String, InstanceRecord>);
+
+fn problem(stage: &str, instance: Option<&str>, output: Option<&str>, message: String) -> Problem {
+    Problem {
+        stage: stage.into(),
+        instance: instance.map(Into::into),
+        output: output.map(Into::into),
+        message,
+    }
+}
+
+fn load_lock(ws: &Workspace) -> Result<Lock, EngineError> {
+    let name = ws
+        .lock_file
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let text = std::fs::read_to_string(&ws.lock_file).map_err(|e| {
+        EngineError::Failed(format!(
+            "cannot read {} ({e}); run `pipeline run` first",
+            ws.lock_file.display()
+        ))
+    })?;
+    Ok(Lock::parse(&text, &name)?)
+}
+
+/// Checks that the lock still describes the pipeline file: each instance's key, recomputed
+/// from the current params, seeds, file inputs and the lock's upstream outputs, equals the
+/// recorded one. Returns the previous records per stage for further checks.
+fn check_lock_matches(
+    ws: &Workspace,
+    plan: &Plan,
+    lock: &Lock,
+    store: &Store,
+    problems: &mut Vec<Problem>,
+) -> Result<Vec<OldStage>, EngineError> {
+    let all: Vec<usize> = (0..plan.stages.len()).collect();
+    let files = hash_file_inputs(plan, store, &all).map_err(EngineError::Input)?;
+    let hint = if lock.overrides != plan.overrides {
+        format!(
+            " (the lock was written with overrides {:?}, this check uses {:?})",
+            lock.overrides, plan.overrides
+        )
+    } else {
+        String::new()
+    };
+    let _ = ws;
+    let mut olds = Vec::new();
+    for st in &plan.stages {
+        let (entry, records) = old_records(Some(lock), &st.name, store);
+        let Some(e) = &entry else {
+            problems.push(problem(
+                &st.name,
+                None,
+                None,
+                "not in the lock; run `pipeline run`".into(),
+            ));
+            olds.push((entry, records));
+            continue;
+        };
+        if e.kind != st.kind.name() || e.version != st.kind.version() {
+            problems.push(problem(
+                &st.name,
+                None,
+                None,
+                format!(
+                    "lock has kind `{}` v{}, pipeline has `{}` v{}{hint}",
+                    e.kind,
+                    e.version,
+                    st.kind.name(),
+                    st.kind.version()
+                ),
+            ));
+            olds.push((entry, records));
+            continue;
+        }
+        if let Some(c) = e.count
+            && c != st.instances.len()
+        {
+            problems.push(problem(
+                &st.name,
+                None,
+                None,
+                format!(
+                    "lock has {c} instances, pipeline has {}{hint}",
+                    st.instances.len()
+                ),
+            ));
+        }
+        if e.is_matrix() && records.is_empty() {
+            problems.push(problem(
+                &st.name,
+                None,
+                None,
+                "per-item detail (items object) is missing from the store or corrupt".into(),
+            ));
+        }
+        let mut mismatched = 0usize;
+        let mut first: Option<Problem> = None;
+        for i in st.instances.clone() {
+            let inst = &plan.instances[i];
+            let Some(old) = records.get(&inst.label) else {
+                if e.is_matrix() && !records.is_empty() {
+                    mismatched += 1;
+                    first.get_or_insert_with(|| {
+                        problem(
+                            &st.name,
+                            Some(&inst.label),
+                            None,
+                            format!("instance not in the lock{hint}"),
+                        )
+                    });
+                }
+                continue;
+            };
+            let mut inputs = BTreeMap::new();
+            for input in &inst.inputs {
+                let d = match &input.source {
+                    Source::File { path, .. } => files.get(path).copied(),
+                    Source::Stage { stage, output } => lock
+                        .stage(&plan.stages[*stage].name)
+                        .and_then(|u| u.outputs.get(output).copied()),
+                };
+                if let Some(d) = d {
+                    inputs.insert(input.name.clone(), d);
+                }
+            }
+            let key = cache_key(
+                st.kind.name(),
+                st.kind.version(),
+                &inst.params,
+                inst.seed,
+                &inputs,
+            );
+            if key != old.key {
+                mismatched += 1;
+                if first.is_none() {
+                    let why = diff_reasons(plan, i, Some(e), Some(old), Some(&inputs));
+                    let why = if why.is_empty() {
+                        "cache key differs".to_string()
+                    } else {
+                        why.join("; ")
+                    };
+                    first = Some(problem(
+                        &st.name,
+                        Some(&inst.label)
+                            .filter(|_| st.is_matrix())
+                            .map(|s| s.as_str()),
+                        None,
+                        format!("lock no longer matches the pipeline file: {why}{hint}"),
+                    ));
+                }
+            }
+        }
+        if let Some(mut p) = first {
+            if mismatched > 1 {
+                p.message = format!(
+                    "{} ({mismatched} of {} instances differ)",
+                    p.message,
+                    st.instances.len()
+                );
+            }
+            problems.push(p);
+        }
+        olds.push((entry, records));
+    }
+    for (name, _) in &lock.stages {
+        if plan.stage_index(name).is_none() {
+            problems.push(problem(
+                name,
+                None,
+                None,
+                "in the lock but not in the pipeline file".into(),
+            ));
+        }
+    }
+    Ok(olds)
+}
+
+/// Verifies without executing: lock vs pipeline file, every object (re-hashed), results/.
+pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> {
+    let lock = load_lock(ws)?;
+    let store = Store::open(&ws.store_dir);
+    let mut problems = Vec::new();
+    let olds = check_lock_matches(ws, plan, &lock, &store, &mut problems)?;
+    let mut objects = 0;
+    for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
+        let Some(entry) = entry else { continue };
+        if entry.is_matrix() {
+            let expected: BTreeMap<String, Digest> = st
+                .kind
+                .outputs()
+                .iter()
+                .map(|o| {
+                    let ds: Vec<Digest> = st
+                        .instances
+                        .clone()
+                        .filter_map(|i| records.get(&plan.instances[i].label))
+                        .filter_map(|r| r.outputs.get(o.name).copied())
+                        .collect();
+                    (o.name.to_string(), Digest::of_list(&ds))
+                })
+                .collect();
+            if !records.is_empty() && expected != entry.outputs {
+                problems.push(problem(
+                    &st.name,
+                    None,
+                    None,
+                    "the lock's output digests do not match its items object".into(),
+                ));
+            }
+        }
+        let mut reported = 0;
+        for i in st.instances.clone() {
+            let label = &plan.instances[i].label;
+            let Some(r) = records.get(label) else {
+                continue;
+            };
+            for (name, d) in &r.outputs {
+                objects += 1;
+                let state = store.check(d, true);
+                if state != ObjectState::Ok && reported < 3 {
+                    reported += 1;
+                    let what = if state == ObjectState::Missing {
+                        "missing from the store"
+                    } else {
+                        "corrupt in the store (moved to artifacts/corrupt/)"
+                    };
+                    problems.push(problem(
+                        &st.name,
+                        Some(label).filter(|_| st.is_matrix()).map(|s| s.as_str()),
+                        Some(name),
+                        format!(
+                            "object {} is {what}; `pipeline run` recomputes it",
+                            &d.hex()[..12]
+                        ),
+                    ));
+                }
+            }
+        }
+        if !st.is_matrix()
+            && let Some(r) = records.get(&st.name)
+        {
+            for o in st.kind.outputs().iter().filter(|o| o.publish) {
+                let (Some(d), Some(path)) =
+                    (r.outputs.get(o.name), ws.result_path(&st.name, o.file))
+                else {
+                    continue;
+                };
+                match store.hash_file(&path) {
+                    Ok(h) if h == *d => {}
+                    Ok(_) => problems.push(problem(
+                        &st.name,
+                        None,
+                        Some(o.name),
+                        format!("results/{}/{} differs from the lock", st.name, o.file),
+                    )),
+                    Err(_) => problems.push(problem(
+                        &st.name,
+                        None,
+                        Some(o.name),
+                        format!("results/{}/{} is missing", st.name, o.file),
+                    )),
+                }
+            }
+        }
+    }
+    let _ = store.save_stat_cache();
+    Ok(VerifyReport {
+        ok: problems.is_empty(),
+        rerun: false,
+        stages: plan.stages.len(),
+        instances: plan.instances.len(),
+        objects_checked: objects,
+        problems,
+    })
+}
+
+/// Recomputes every stage into a fresh temporary store and compares with the lock.
+pub fn verify_rerun(
+    ws: &Workspace,
+    plan: &Plan,
+    jobs: usize,
+    sink: &mut dyn EventSink,
+) -> Result<VerifyReport, EngineError> {
+    let lock = load_lock(ws)?;
+    let ws_store = Store::open(&ws.store_dir);
+    let mut problems = Vec::new();
+    let olds = check_lock_matches(ws, plan, &lock, &ws_store, &mut problems)?;
+    if !problems.is_empty() {
+        // Comparing outputs of different computations would only add noise.
+        return Ok(VerifyReport {
+            ok: false,
+            rerun: true,
+            stages: plan.stages.len(),
+            instances: plan.instances.len(),
+            objects_checked: 0,
+            problems,
+        });
+    }
+    let tmp = tempfile::Builder::new()
+        .prefix("pipeline-verify-")
+        .tempdir()
+        .map_err(|e| EngineError::Failed(format!("cannot create a temporary store: {e}")))?;
+    let fresh = Store::open(tmp.path());
+    let all: Vec<usize> = (0..plan.stages.len()).collect();
+    let files = hash_file_inputs(plan, &fresh, &all).map_err(EngineError::Input)?;
+    let exec = execute(plan, &fresh, &files, &all, &[], jobs.max(1), sink);
+    let mut objects = 0;
+    for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
+        let Some(entry) = entry else { continue };
+        if let Some(i) = st
+            .instances
+            .clone()
+            .find(|&i| !matches!(exec.results[i].status, Status::Executed | Status::Cached))
+        {
+            let msg = match &exec.results[i].status {
+                Status::Failed(m) => format!("failed on rerun: {m}"),
+                Status::Skipped(m) => format!("not rerun: {m}"),
+                _ => "not rerun".into(),
+            };
+            problems.push(problem(
+                &st.name,
+                Some(&plan.instances[i].label)
+                    .filter(|_| st.is_matrix())
+                    .map(|s| s.as_str()),
+                None,
+                msg,
+            ));
+            continue;
+        }
+        let new: Vec<&InstanceRecord> = st
+            .instances
+            .clone()
+            .filter_map(|i| exec.results[i].record.as_ref())
+            .collect();
+        for o in st.kind.outputs() {
+            objects += new.len();
+            let ds: Vec<Digest> = new
+                .iter()
+                .filter_map(|r| r.outputs.get(o.name).copied())
+                .collect();
+            let got = if st.is_matrix() {
+                Digest::of_list(&ds)
+            } else {
+                ds.first().copied().unwrap_or(Digest([0; 32]))
+            };
+            let Some(want) = entry.outputs.get(o.name) else {
+                problems.push(problem(
+                    &st.name,
+                    None,
+                    Some(o.name),
+                    "output not in the lock".into(),
+                ));
+                continue;
+            };
+            if got == *want {
+                continue;
+            }
+            if !st.is_matrix() {
+                problems.push(problem(
+                    &st.name,
+                    None,
+                    Some(o.name),
+                    format!(
+                        "differs on rerun: lock {}, rerun {}",
+                        &want.hex()[..12],
+                        &got.hex()[..12]
+                    ),
+                ));
+                continue;
+            }
+            let first = new.iter().find(|r| {
+                records
+                    .get(&r.label)
+                    .and_then(|old| old.outputs.get(o.name))
+                    != r.outputs.get(o.name)
+            });
+            let differing = new
+                .iter()
+                .filter(|r| {
+                    records
+                        .get(&r.label)
+                        .and_then(|old| old.outputs.get(o.name))
+                        != r.outputs.get(o.name)
+                })
+                .count();
+            match first {
+                Some(r) if !records.is_empty() => problems.push(problem(
+                    &st.name,
+                    Some(&r.label),
+                    Some(o.name),
+                    format!("differs on rerun ({differing} of {} items differ; first shown)", new.len()),
+                )),
+                _ => problems.push(problem(&st.name, None, Some(o.name), "differs on rerun (per-item detail is not in this store, so the item cannot be named)".into())),
+            }
+        }
+    }
+    Ok(VerifyReport {
+        ok: problems.is_empty(),
+        rerun: true,
+        stages: plan.stages.len(),
+        instances: plan.instances.len(),
+        objects_checked: objects,
+        problems,
+    })
+}
