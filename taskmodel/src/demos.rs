@@ -2,6 +2,20 @@
 //! state, some demonstrations and some the paper's learned policies, validated against a
 //! task. Turns demonstration columns into state-action pairs, gives the ground-truth optimal
 //! action sets per state, and scores policies by "greedy action in the set".
+//!
+//! File format (YAML, unknown fields and unknown row keys rejected):
+//!
+//! ```yaml
+//! task: recycling             # must equal the task's name
+//! source: ...                 # optional
+//! notes: ...                  # optional
+//! ground_truth: Demo1         # the column holding the optimal action sets
+//! columns:
+//!   - {name: Demo1, kind: demonstration, description: ...}
+//!   - {name: Learned1, kind: learned, of: Demo1}
+//! rows:                       # one per state; every column present; [] = not demonstrated
+//!   - {state: "(E, Ball)", Demo1: [TcR], Learned1: [TcR], note: "optional text"}
+//! ```
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -8,6 +8,45 @@
 //! most significant, so for the recycling game `x = 4*i_Left + i_Right`), and the invalid
 //! state comes last (`x = n^k`). State names are `(E, Ball)`; the invalid state has its own
 //! name (`INV`).
+//!
+//! File format (YAML, unknown fields rejected; `datasets/recycling/task.yaml` is the
+//! annotated example):
+//!
+//! ```yaml
+//! name: recycling
+//! description: ...            # optional
+//! source: ...                 # optional
+//! slots: [Left, Right]        # order fixes the state index
+//! objects:                    # order fixes the state index; exactly one `empty: true`
+//!   - {name: E, label: empty, empty: true}
+//!   - {name: Ball, label: Large Ball, features: {Shape: circle, Size: big}}
+//! invalid_state: INV
+//! network:                    # the effect model's vocabulary, used to check everything
+//!   action_variable: Action
+//!   effects: [ObjVel, Contact]          # queried jointly, in this order
+//!   states: {Action: [grasp, tap, touch], Shape: [circle, box], ...}
+//! primitives: [{name: Grasp, network_action: grasp}, ...]
+//! actions: [{name: GrL, primitive: Grasp, slot: Left}, ...]   # order fixes the action index
+//! outcomes:                   # exactly one rule per (non-empty object, primitive)
+//!   - primitive: Grasp
+//!     objects: [Box]
+//!     cases:                  # first match wins; must cover every effect combination
+//!       - {when: {Contact: long}, then: removed}
+//!       - {when: {ObjVel: [slow]}, then: same}     # a state or a list of states
+//!       - {otherwise: invalid}
+//!   - {primitive: Touch, objects: [Ball], fixed: {removed: 1.0}}   # not from the network
+//! equalities:                 # optional; enforced by `projection: qp`
+//!   - {name: left-right mirror, mirror: {Left: Right, Right: Left}}
+//!   - name: ...
+//!     entries: [{action: TpR, from: "(Box, ball)", to: "(Box, E)"}, ...]   # all equal
+//! quirks:                     # optional; applied only by the simulated true world
+//!   - {name: ..., action: TpR, objects: [ball], occupied: [Left], empty: [], outcome: {same: 1.0}}
+//! ```
+//!
+//! Outcomes are `removed` (the slot becomes empty), `same` (alias `unchanged`) and `invalid`
+//! (the task goes to the invalid state). Rules are checked statically: every effect
+//! combination reaches a case, every case can fire, fixed distributions sum to 1, and the
+//! outcomes a rule can produce define the task's structural zeros.
 
 use std::collections::BTreeMap;
 use std::path::Path;
