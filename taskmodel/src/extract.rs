@@ -155,6 +155,15 @@ pub enum ExtractError {
         /// A row (`P[action][state]`) they force to all zeros, when that is the reason.
         empty_row: Option<String>,
     },
+    #[error(
+        "normalize: the raw estimate P[{action}][{from}][{to}] = {value} is negative; use `projection: qp` or fix the estimate"
+    )]
+    NegativeEntry {
+        action: String,
+        from: String,
+        to: String,
+        value: f64,
+    },
     #[error("qp: {0}")]
     Solver(String),
 }
@@ -414,6 +423,15 @@ pub fn project(
             ProjectionError::ZeroRow { row, sum } => {
                 let (action, state) = row_name(row);
                 ExtractError::ZeroRow { action, state, sum }
+            }
+            ProjectionError::NegativeEntry { row, col, value } => {
+                let (action, from) = row_name(row);
+                ExtractError::NegativeEntry {
+                    action,
+                    from,
+                    to: task.state_name(col),
+                    value,
+                }
             }
             other => ExtractError::Solver(other.to_string()),
         })?,

@@ -35,6 +35,11 @@ pub enum ProjectionError {
     /// Normalisation needs a positive row sum.
     #[error("projection: row {row} of the raw estimate sums to {sum}; it cannot be normalised")]
     ZeroRow { row: usize, sum: f64 },
+    /// Normalisation needs non-negative estimates (the QP accepts any finite values).
+    #[error(
+        "projection: entry ({row}, {col}) of the raw estimate is {value}; normalisation needs non-negative values"
+    )]
+    NegativeEntry { row: usize, col: usize, value: f64 },
     /// The listed groups (indices into the caller's groups, a minimal conflicting subset)
     /// cannot hold together with rows summing to 1, non-negativity and the structural zeros.
     /// `empty_row` is a row the groups force to all zeros, when that is the reason.
@@ -54,8 +59,19 @@ pub fn normalize_rows(raw: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, ProjectionError
     raw.iter()
         .enumerate()
         .map(|(r, row)| {
+            if let Some((c, &value)) = row
+                .iter()
+                .enumerate()
+                .find(|(_, v)| v.is_nan() || **v < 0.0)
+            {
+                return Err(ProjectionError::NegativeEntry {
+                    row: r,
+                    col: c,
+                    value,
+                });
+            }
             let sum: f64 = row.iter().sum();
-            if !(sum > 0.0 && sum.is_finite()) || row.iter().any(|v| *v < 0.0) {
+            if !(sum > 0.0 && sum.is_finite()) {
                 return Err(ProjectionError::ZeroRow { row: r, sum });
             }
             Ok(row.iter().map(|v| v / sum).collect())

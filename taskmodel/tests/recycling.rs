@@ -208,7 +208,14 @@ fn qp_with_mirror_equals_exact_projection_of_mirrored_averages() {
     );
     assert!(report.max_equality_violation < 1e-8);
 
-    // `normalize` keeps the asymmetry and says so.
+    // `normalize` refuses negative estimates, keeps the asymmetry and says so.
+    let err = project(&task, &raw, Projection::Normalize)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("normalize: the raw estimate P[") && err.contains("is negative"),
+        "{err}"
+    );
     let mut positive = raw.clone();
     for m in positive.p.iter_mut() {
         for row in m.iter_mut() {
