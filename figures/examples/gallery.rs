@@ -70,7 +70,7 @@ fn fig9() -> LineChart {
 
 fn recognition_bars() -> BarChart {
     let actions = ["grasp", "tap", "touch"].map(String::from).to_vec();
-    BarChart::new(
+    let mut chart = BarChart::new(
         "Recognition error per action",
         "action",
         "error (%)",
@@ -84,7 +84,9 @@ fn recognition_bars() -> BarChart {
         "external, fast demonstrator",
         vec![16.0, 19.5, 11.0],
     ))
-    .with_band(10.0, 15.0, "paper: 10–15 %")
+    .with_band(10.0, 15.0, "paper: 10–15 %");
+    chart.value_decimals = Some(1);
+    chart
 }
 
 fn confusion() -> Heatmap {
@@ -176,6 +178,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (w, h) = (lay.width.ceil() as u32, lay.height.ceil() as u32);
     write(&dir, "network.png", &bn.render_dag_png(w, h)?)?;
     write(&dir, "network.dot", bn.to_dot().as_bytes())?;
+    write(&dir, "network_wide.png", &bn.render_dag_png(1200, 600)?)?;
     for (file, g) in [("box_grasp", box_grasp()), ("chain", chain())] {
         write(
             &dir,

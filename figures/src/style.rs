@@ -15,15 +15,14 @@ pub const FONT_FAMILY: &str = "DejaVu Sans";
 
 static FONT_STATE: OnceLock<Result<(), String>> = OnceLock::new();
 
-/// Registers the two embedded DejaVu faces (regular, bold) exactly once per process.
+/// Registers the embedded DejaVu Sans regular face exactly once per process. Only this one
+/// face (~0.75 MB) is linked in: every figure uses regular text, and plotters falls back to
+/// the regular face for other styles.
 pub(crate) fn ensure_fonts() -> Result<(), FigureError> {
     FONT_STATE
         .get_or_init(|| {
             register_font(FONT_FAMILY, FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "DejaVu Sans regular is not a valid font".to_string())?;
-            register_font(FONT_FAMILY, FontStyle::Bold, dejavu::sans::bold())
-                .map_err(|_| "DejaVu Sans bold is not a valid font".to_string())?;
-            Ok(())
+                .map_err(|_| "DejaVu Sans regular is not a valid font".to_string())
         })
         .clone()
         .map_err(FigureError::Font)

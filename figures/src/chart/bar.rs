@@ -54,7 +54,7 @@ pub struct TargetBand {
     pub from: f64,
     /// Upper edge.
     pub to: f64,
-    /// Label, drawn inside the band at its left end.
+    /// Label, shown in the legend beside a swatch of the band.
     pub label: String,
 }
 
@@ -71,7 +71,7 @@ pub struct BarChart {
     pub categories: Vec<String>,
     /// Bar groups; each has one value per category.
     pub groups: Vec<BarGroup>,
-    /// Y range; `None` spans 0 (or the lowest value) to 10 % above the highest value, error
+    /// Y range; `None` spans 0 (or the lowest value) to 18 % above the highest value, error
     /// bar or band.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub y_range: Option<(f64, f64)>,
@@ -156,7 +156,7 @@ impl BarChart {
         if hi <= lo {
             hi = lo + 1.0;
         }
-        let pad = (hi - lo) * 0.1;
+        let pad = (hi - lo) * 0.18;
         (if lo < 0.0 { lo - pad } else { lo }, hi + pad)
     }
 }
@@ -277,34 +277,34 @@ impl Paint for BarChart {
             .draw()
             .map_err(&err)?;
 
-        let grey = ANNOTATION_GREY.to_plotters();
+        // Bands are explained in the legend: a label inside the band would collide with
+        // the value labels of the bars that end in it.
+        let legend_w = px(18.0, s, 5);
         for b in &self.bands {
             let (a, z) = (b.from.clamp(y0, y1), b.to.clamp(y0, y1));
+            let swatch = ANNOTATION_GREY.lighten(0.78);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(0.0, a), (n as f64, z)],
-                    grey.mix(0.14).filled(),
+                    swatch.to_plotters().filled(),
                 )))
-                .map_err(&err)?;
-            chart
-                .draw_series(std::iter::once(
-                    EmptyElement::at((0.0, z))
-                        + Text::new(
-                            b.label.clone(),
-                            (px(5.0, s, 1), px(3.0, s, 1)),
-                            font(14.0, s)
-                                .color(&grey)
-                                .pos(Pos::new(HPos::Left, VPos::Top)),
-                        ),
-                ))
-                .map_err(&err)?;
+                .map_err(&err)?
+                .label(b.label.clone())
+                .legend(move |at| LegendGlyph {
+                    at,
+                    color: swatch,
+                    swatch: Some(swatch),
+                    line: None,
+                    marker: Marker::None,
+                    radius: 0,
+                    width: legend_w,
+                });
         }
 
         let groups = self.groups.len().max(1) as f64;
         let inner = 0.76;
         let bar_w = inner / groups;
         let base = 0f64.clamp(y0, y1);
-        let legend_w = px(18.0, s, 5);
         for (j, g) in self.groups.iter().enumerate() {
             let color = g.color.unwrap_or(palette_color(j));
             let c = color.to_plotters();
@@ -358,7 +358,7 @@ impl Paint for BarChart {
                             + Text::new(
                                 format_number(v, decimals),
                                 (0, -px(3.0, s, 1)),
-                                font(11.0, s)
+                                font(12.5, s)
                                     .color(&BLACK)
                                     .pos(Pos::new(HPos::Center, VPos::Bottom)),
                             )
@@ -379,7 +379,7 @@ impl Paint for BarChart {
             .map_err(&err)?;
         }
         if let Some(pos) = self.legend.to_plotters()
-            && !self.groups.is_empty()
+            && !(self.groups.is_empty() && self.bands.is_empty())
         {
             chart
                 .configure_series_labels()
