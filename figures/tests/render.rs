@@ -277,3 +277,25 @@ fn extreme_sizes_do_not_panic() {
         }
     }
 }
+
+/// Figure specs are plain serde data: a stage may store one as JSON and render it later to
+/// the very same bytes.
+#[test]
+fn figure_specs_round_trip_through_json() {
+    let line = line_chart();
+    let back: figures::LineChart =
+        serde_json::from_str(&serde_json::to_string(&line).unwrap()).unwrap();
+    assert_eq!(back, line);
+    assert_eq!(back.render_svg().unwrap(), line.render_svg().unwrap());
+    let bar = bar_chart();
+    let back: BarChart = serde_json::from_str(&serde_json::to_string(&bar).unwrap()).unwrap();
+    assert_eq!(back, bar);
+    let heat = heatmap();
+    let back: figures::Heatmap =
+        serde_json::from_str(&serde_json::to_string(&heat).unwrap()).unwrap();
+    assert_eq!(back, heat);
+    let g = affordance_network();
+    let back: figures::GraphDrawing =
+        serde_json::from_str(&serde_json::to_string(&g).unwrap()).unwrap();
+    assert_eq!(back, g);
+}

@@ -16,6 +16,7 @@ use crate::style::{ANNOTATION_GREY, Rgb, format_number, palette_color};
 
 /// One group of bars: one value per category.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BarGroup {
     /// Legend text.
     pub name: String,
@@ -49,6 +50,7 @@ impl BarGroup {
 
 /// A shaded horizontal band `from..to` across the chart with a label.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TargetBand {
     /// Lower edge.
     pub from: f64,
@@ -60,6 +62,7 @@ pub struct TargetBand {
 
 /// A grouped bar chart.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BarChart {
     /// Caption above the plot.
     pub title: String,

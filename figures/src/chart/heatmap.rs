@@ -36,6 +36,7 @@ impl ValueFormat {
 
 /// A labelled matrix drawn as shaded cells.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Heatmap {
     /// Caption above the grid.
     pub title: String,

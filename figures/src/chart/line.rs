@@ -21,6 +21,7 @@ type AxisRange = (f64, f64);
 /// One data point; `sd` is the spread drawn as error bar or band (ignored when the series'
 /// spread style is [`SpreadStyle::None`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Point {
     /// Abscissa.
     pub x: f64,
@@ -71,6 +72,7 @@ pub enum LineStyle {
 
 /// One named series of a [`LineChart`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Series {
     /// Legend text.
     pub name: String,
@@ -171,6 +173,7 @@ pub enum Annotation {
 
 /// A chart of several series against a numeric x axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LineChart {
     /// Caption above the plot.
     pub title: String,

@@ -19,6 +19,7 @@ use crate::style::{Rgb, palette_color};
 /// A node of a drawing; `group` is its role (e.g. "action", "object feature", "effect"),
 /// which decides its colour and legend entry.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Node {
     /// Unique identifier used by edges.
     pub id: String,
@@ -31,6 +32,7 @@ pub struct Node {
 /// A directed edge with an optional label (drawn at its middle) and weight (drawn as line
 /// width, e.g. an edge posterior in [0, 1]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Edge {
     /// Source node id.
     pub from: String,
@@ -46,6 +48,7 @@ pub struct Edge {
 
 /// Nodes and edges to draw, with a title.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GraphDrawing {
     /// Caption drawn above the graph.
     pub title: String,
