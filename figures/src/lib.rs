@@ -34,4 +34,4 @@ pub use graph::transition::{StateLayout, StatePlacement};
 pub use graph::{DagView, Edge, GraphDrawing, Node, TransitionView};
 pub use report::{Asset, AssetResolver, markdown_to_html, unresolved_images};
 pub use style::{FONT_FAMILY, Rgb, palette};
-pub use table::{Align, Table, parse_csv};
+pub use table::{Align, Table, format_fixed, parse_csv};

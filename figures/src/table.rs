@@ -173,6 +173,21 @@ impl Table {
     }
 }
 
+/// A number with exactly `decimals` decimals for a table cell; "-0.00" becomes "0.00" so
+/// that a value that rounds to zero never shows a sign, and non-finite values print as
+/// "NaN", "inf" or "-inf".
+pub fn format_fixed(v: f64, decimals: usize) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let s = format!("{v:.decimals$}");
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s[1..].to_string()
+    } else {
+        s
+    }
+}
+
 fn md_cell(c: &str) -> String {
     c.replace('|', "\\|")
         .replace("\r\n", "<br>")
@@ -329,6 +344,15 @@ mod tests {
         assert_eq!(lines[3], "| tap    |         9 |  x   |");
         let widths: Vec<usize> = lines.iter().map(|l| l.chars().count()).collect();
         assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}");
+    }
+
+    #[test]
+    fn fixed_numbers_never_show_negative_zero() {
+        assert_eq!(format_fixed(-0.0001, 2), "0.00");
+        assert_eq!(format_fixed(-0.006, 2), "-0.01");
+        assert_eq!(format_fixed(12.345, 1), "12.3");
+        assert_eq!(format_fixed(-3.0, 0), "-3");
+        assert_eq!(format_fixed(f64::NAN, 2), "NaN");
     }
 
     #[test]
