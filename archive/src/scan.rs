@@ -974,7 +974,7 @@ impl<'a> Scanner<'a> {
             let compression = b.string("compression")?;
             let compressed_size = b.u64("compressed_size")?;
             let uncompressed_size = b.u64("uncompressed_size")?;
-            let Some(chunk) = self.out.chunks.iter().find(|c| c.offset == chunk_start) else {
+            let Some(chunk) = find_by_offset(&self.out.chunks, chunk_start, |c| c.offset) else {
                 return Err(corrupt(
                     kind,
                     offset,
@@ -1038,7 +1038,7 @@ impl<'a> Scanner<'a> {
             let data_size = b.u64("data_size")?;
             let name = b.string("name")?;
             let media_type = b.string("media_type")?;
-            let Some(a) = self.out.attachments.iter().find(|a| a.offset == at) else {
+            let Some(a) = find_by_offset(&self.out.attachments, at, |a| a.offset) else {
                 return Err(corrupt(
                     kind,
                     offset,
@@ -1073,7 +1073,7 @@ impl<'a> Scanner<'a> {
             let at = b.u64("offset")?;
             let length = b.u64("length")?;
             let name = b.string("name")?;
-            let Some(m) = self.out.metadata.iter().find(|m| m.offset == at) else {
+            let Some(m) = find_by_offset(&self.out.metadata, at, |m| m.offset) else {
                 return Err(corrupt(
                     kind,
                     offset,
@@ -1238,4 +1238,12 @@ fn corrupt(kind: RecordKind, offset: u64, reason: impl Into<String>) -> ArchiveE
         offset,
         reason: reason.into(),
     }
+}
+
+/// Records are collected in file order, so their offsets are sorted: binary search.
+fn find_by_offset<T>(items: &[T], offset: u64, key: impl Fn(&T) -> u64) -> Option<&T> {
+    items
+        .binary_search_by_key(&offset, key)
+        .ok()
+        .map(|i| &items[i])
 }

@@ -80,7 +80,11 @@ fn perceived() -> impl Strategy<Value = PerceivedEffects> {
         prop::collection::btree_map(text(), any_f64(), 0..3),
         prop::collection::btree_map(text(), text(), 0..3),
     )
-        .prop_map(|(object, continuous, discrete)| PerceivedEffects { object, continuous, discrete })
+        .prop_map(|(object, continuous, discrete)| PerceivedEffects {
+            object,
+            continuous,
+            discrete,
+        })
 }
 
 prop_compose! {
