@@ -27,6 +27,8 @@ pub struct McmcConfig {
     pub constraints: Constraints,
     /// Starting graph as arcs `[from, to]`; default: the required arcs only.
     pub init: Option<Vec<(String, String)>>,
+    /// How many of the most frequently sampled graphs to report in `top_dags`.
+    pub top_dags: usize,
 }
 
 impl Default for McmcConfig {
@@ -40,6 +42,7 @@ impl Default for McmcConfig {
             prior: StructurePrior::Uniform,
             constraints: Constraints::default(),
             init: None,
+            top_dags: 10,
         }
     }
 }
@@ -68,6 +71,9 @@ pub struct McmcResult {
     pub samples: u64,
     /// Number of different graphs among the samples.
     pub distinct_dags: usize,
+    /// The `config.top_dags` most sampled graphs with their sample counts,
+    /// most frequent first (ties: first sampled first).
+    pub top_dags: Vec<(Dag, u64)>,
 }
 
 /// Proposal slots tried before falling back to listing all legal moves.
@@ -214,12 +220,14 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     }
     flush(&state, &mut pending, first_pending_sample, &mut edge_counts);
 
-    // Most frequent graph: highest count, then earliest first sample.
-    let (most_frequent_count, _, most_frequent_dag) = freq
-        .values()
-        .min_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)))
-        .cloned()
-        .expect("at least one sample");
+    // Most frequent graphs: highest count, then earliest first sample.
+    let distinct_dags = freq.len();
+    let mut ranked: Vec<(u64, u64, Dag)> = freq.into_values().collect();
+    ranked.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    let (most_frequent_count, _, most_frequent_dag) =
+        ranked.first().cloned().expect("at least one sample");
+    ranked.truncate(config.top_dags);
+    let top_dags = ranked.into_iter().map(|(c, _, d)| (d, c)).collect();
     let edge_posterior = (0..n)
         .map(|i| {
             (0..n)
@@ -239,7 +247,8 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
         proposals,
         accepted,
         samples,
-        distinct_dags: freq.len(),
+        distinct_dags,
+        top_dags,
     })
 }
 
