@@ -166,7 +166,7 @@ fn constraints_and_arc_prior_give_the_restricted_posterior() {
             })
             .sum::<f64>()
     };
-    let (exact, _) = exact_edge_posterior(&d, score, &allowed, &log_prior);
+    let (exact, _) = exact_edge_posterior(&d, score, allowed, log_prior);
     let config = McmcConfig {
         steps: 120_000,
         burn_in: 500,
@@ -182,7 +182,7 @@ fn constraints_and_arc_prior_give_the_restricted_posterior() {
     assert_eq!(r.edge_posterior[0][1], 1.0);
     assert_eq!(r.edge_posterior[2][0], 0.0);
     assert_posteriors_close(&r.edge_posterior, &exact, 0.025);
-    let tv = total_variation(&r, &exact_dag_posterior(&d, score, &allowed, &log_prior));
+    let tv = total_variation(&r, &exact_dag_posterior(&d, score, allowed, log_prior));
     assert!(tv < 0.025, "total variation {tv}");
 }
 
