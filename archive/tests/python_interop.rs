@@ -179,3 +179,60 @@ fn python_mcap_reads_a_demonstrations_file() {
     );
     assert_eq!(v["stats"]["channels"].as_u64(), Some(5));
 }
+
+/// Every message validates against its channel's JSON Schema (checked with Python's
+/// `jsonschema` package, an independent validator; skipped when it is not installed).
+const PY_VALIDATE: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+from jsonschema import Draft202012Validator
+n = 0
+with open(sys.argv[1], "rb") as f:
+    for schema, channel, message in make_reader(f).iter_messages():
+        s = json.loads(schema.data)
+        Draft202012Validator.check_schema(s)
+        Draft202012Validator(s).validate(json.loads(message.data))
+        n += 1
+print(n)
+"#;
+
+#[test]
+fn every_message_validates_against_its_json_schema() {
+    let Some(py) = python_with_mcap() else { return };
+    if !Command::new(&py)
+        .args(["-c", "import jsonschema"])
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        eprintln!("SKIP reason: {py} cannot import jsonschema");
+        return;
+    }
+    let mut a = sample_archive();
+    a.metrics[0].value = f64::NEG_INFINITY;
+    let files = [
+        (write_run_archive(&a).unwrap(), 15),
+        (
+            write_demonstrations(&sample_demonstrations()).unwrap(),
+            3 * 5 + 2,
+        ),
+    ];
+    for (bytes, expected) in files {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("file.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let out = Command::new(&py)
+            .args(["-c", PY_VALIDATE])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "validation failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            expected.to_string()
+        );
+    }
+}
