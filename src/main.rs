@@ -71,6 +71,8 @@ enum Command {
     Gc(cmd::gc::Args),
     /// List the stage kinds with their inputs and outputs.
     Kinds(cmd::kinds::Args),
+    /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
+    BenchEngine(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -84,6 +86,7 @@ fn main() -> ExitCode {
         Command::Show(a) => cmd::show::main(&cli.global, &reg, a),
         Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
         Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
+        Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

@@ -1,6 +1,7 @@
 //! One module per subcommand; each exposes `Args` (clap) and `main(global, registry, args)
 //! -> exit code`.
 
+pub mod bench;
 pub mod dag;
 pub mod gc;
 pub mod kinds;
