@@ -68,6 +68,9 @@ fn time(exe: &Path, dir: &Path, args: &[&str]) -> Result<f64, String> {
     Ok(ms)
 }
 
+/// (scenario, make, Snakemake, DVC) medians in ms from the research notes.
+type PeerRow = (&'static str, &'static str, &'static str, &'static str);
+
 struct Row {
     scenario: &'static str,
     ms: Vec<f64>,
@@ -175,7 +178,7 @@ pub fn main(_g: &Global, _reg: &Registry, a: Args) -> u8 {
         ("(c) status", "80", "1,730", "3,280"),
         ("revert param (restore)", "68", "3,270", "10,500"),
     ];
-    let cases: [(String, String, &[(&str, &str, &str, &str)]); 3] = [
+    let cases: [(String, String, &[PeerRow]); 3] = [
         ("6 stages".into(), six_stages(), &peers6),
         (
             "200 stages (prep → 198-way matrix → agg)".into(),
