@@ -16,6 +16,7 @@
 //! record kind and byte offset; no input makes it panic. `archive/README.md` documents the
 //! formats.
 
+mod compare;
 mod demo_text;
 mod demonstrations;
 mod error;
@@ -26,6 +27,7 @@ mod run_archive;
 pub mod scan;
 mod writer;
 
+pub use compare::{ArtifactDifference, compare_artifacts};
 pub use demo_text::{load_demonstrations, parse_demonstrations_csv, parse_demonstrations_yaml};
 pub use demonstrations::{
     DemoStep, Demonstrations, EFFECTS_TOPIC, INFO_METADATA, PerceivedEffects, RECOGNITION_TOPIC,

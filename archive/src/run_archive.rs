@@ -224,7 +224,9 @@ fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
         if !names.insert(e.attachment_name()) {
             return Err(invalid(
                 what(),
-                "two artifacts with the same stage, instance and output".to_string(),
+                "another artifact has the same attachment name (same stage, instance, output \
+                 and file name)"
+                    .to_string(),
             ));
         }
     }

@@ -477,7 +477,7 @@ impl<'a> Scanner<'a> {
                     summary_offsets.push((offset, op, start, len));
                 }
                 (Section::Summary, RecordKind::FOOTER) => {
-                    self.footer(body, offset, end, data_end_seen_at, &summary_offsets)?;
+                    self.footer(body, offset, data_end_seen_at, &summary_offsets)?;
                     break;
                 }
                 (_, k) if k.0 >= 0x80 => {
@@ -913,7 +913,6 @@ impl<'a> Scanner<'a> {
         &mut self,
         body: &'a [u8],
         offset: u64,
-        end: u64,
         summary_start_actual: u64,
         summary_offsets: &[(u64, u8, u64, u64)],
     ) -> Result<(), ArchiveError> {
@@ -954,7 +953,6 @@ impl<'a> Scanner<'a> {
             summary_crc,
             &[&self.bytes[summary_start_actual as usize..covered_end]],
         )?;
-        let _ = end;
         self.out.summary.start = expected_start;
         self.out.summary.summary_offsets = summary_offsets.len();
         Ok(())

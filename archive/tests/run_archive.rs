@@ -237,7 +237,7 @@ fn inconsistent_input_is_refused_before_writing() {
         write_run_archive(&a)
             .unwrap_err()
             .to_string()
-            .contains("same stage, instance and output")
+            .contains("same attachment name")
     );
 }
 
@@ -248,4 +248,40 @@ fn event_kinds_are_written_in_lowercase() {
     assert!(text.contains(r#""kind":"cached""#));
     assert!(!text.contains("Cached"));
     let _ = EventKind::Cached;
+}
+
+#[test]
+fn compare_artifacts_names_every_difference() {
+    use archive::{ArtifactDifference, compare_artifacts};
+    let archived = read_run_archive(&write_run_archive(&sample_archive()).unwrap())
+        .unwrap()
+        .artifacts;
+    assert!(compare_artifacts(&archived, &archived).is_empty());
+    let mut rerun = archived.clone();
+    rerun[1].blake3 = "ab".repeat(32);
+    let extra = artifact("report", None, "html", "report.html", b"<html/>", false);
+    rerun.push(extra.clone());
+    rerun.remove(0);
+    let d = compare_artifacts(&archived, &rerun);
+    assert_eq!(d.len(), 3, "{d:?}");
+    assert!(
+        matches!(&d[0], ArtifactDifference::Missing { key, .. } if key == "bn.network (network.json)")
+    );
+    assert!(
+        matches!(&d[1], ArtifactDifference::HashDiffers { key, rerun_blake3, .. } if key == "bn.plot (edges.svg)" && *rerun_blake3 == "ab".repeat(32))
+    );
+    assert!(
+        matches!(&d[2], ArtifactDifference::Extra { key, .. } if key == "report.html (report.html)")
+    );
+    assert!(d[1].to_string().contains("re-run gives abab"));
+    // Hash-only archives compare just as well: bytes are not needed.
+    let hash_only: Vec<_> = archived
+        .iter()
+        .cloned()
+        .map(|mut e| {
+            e.bytes = None;
+            e
+        })
+        .collect();
+    assert!(compare_artifacts(&hash_only, &archived).is_empty());
 }
