@@ -937,3 +937,51 @@ mod tests {
         assert_eq!(cycle.first(), cycle.last());
     }
 }
+
+#[cfg(test)]
+mod plan_tests {
+    use super::*;
+
+    fn registry() -> Registry {
+        let mut r = Registry::new();
+        crate::builtin::register(&mut r);
+        r
+    }
+
+    const TEXT: &str = "version: 1\nseed: 2007\nparams:\n  n: 3\nstages:\n  sum:\n    uses: combine\n    params: {op: sum}\n    inputs: {parts: sweep.vector}\n  sweep:\n    uses: random_vector\n    matrix:\n      s: [1, 2]\n      t: {range: [0, 3]}\n    params: {n: \"${params.n}\", scale: \"${matrix.s}\"}\n  fixed:\n    uses: random_vector\n    seed: 42\n    params: {n: 1}\n";
+
+    #[test]
+    fn instances_seeds_and_order() {
+        let reg = registry();
+        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &[]).unwrap();
+        // sweep comes before sum although declared after it; fixed keeps its declaration slot.
+        let names: Vec<&str> = plan.stages.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["sweep", "sum", "fixed"]);
+        assert_eq!(plan.stages[0].instances, 0..6);
+        let i = &plan.instances[4];
+        assert_eq!(i.label, "sweep[s=2,t=1]");
+        assert_eq!(i.params, serde_json::json!({"n": 3, "scale": 2}));
+        assert_eq!(i.seed, crate::seed::derive(2007, "sweep[s=2,t=1]"));
+        assert_eq!(plan.instances[7].seed, 42, "explicit seed");
+        assert_eq!(plan.stages[1].deps, vec![0]);
+        assert_eq!(plan.instances[6].inputs[0].source, Source::Stage { stage: 0, output: "vector".into() });
+    }
+
+    #[test]
+    fn overrides_reach_every_reference() {
+        let reg = registry();
+        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &["params.n=5".into(), "fixed.n=2".into(), "seed=1".into()]).unwrap();
+        assert!(plan.instances[..6].iter().all(|i| i.params["n"] == 5));
+        assert_eq!(plan.instances[7].params["n"], 2);
+        assert_eq!(plan.instances[0].seed, crate::seed::derive(1, "sweep[s=1,t=0]"));
+    }
+
+    #[test]
+    fn closure_follows_dependencies() {
+        let reg = registry();
+        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &[]).unwrap();
+        assert_eq!(plan.closure(&[1]), vec![0, 1]);
+        assert_eq!(plan.closure(&[2]), vec![2]);
+        assert_eq!(plan.closure(&[]), vec![0, 1, 2]);
+    }
+}
