@@ -8,7 +8,7 @@
 
 use crate::dataset::Variable;
 use crate::error::{Error, Result, join_names};
-use crate::network::{Cpt, Network, describe_config};
+use crate::network::{Cpt, Network, ROW_SUM_TOLERANCE, describe_config};
 
 #[derive(Clone, Debug, PartialEq)]
 enum Tok {
@@ -415,6 +415,8 @@ fn build_network(
         let r = vars[j].cardinality();
         let q: usize = parents.iter().map(|&p| vars[p].cardinality()).product();
         let mut values: Vec<Option<f64>> = vec![None; q * r];
+        // Line each row's values came from, for error messages.
+        let mut row_line = vec![b.line; q];
         if let Some((d, line)) = &b.default {
             if d.len() != r {
                 return Err(perr(
@@ -429,6 +431,7 @@ fn build_network(
             for (k, v) in values.iter_mut().enumerate() {
                 *v = Some(d[k % r]);
             }
+            row_line.fill(*line);
         }
         if let Some((t, line)) = &b.table {
             if t.len() != q * r {
@@ -448,6 +451,7 @@ fn build_network(
                     values[cfg * r + k] = Some(t[k * q + cfg]);
                 }
             }
+            row_line.fill(*line);
         }
         let mut seen_rows = vec![0usize; q];
         for (states, row, line) in &b.rows {
@@ -501,6 +505,7 @@ fn build_network(
             for (k, &v) in row.iter().enumerate() {
                 values[cfg * r + k] = Some(v);
             }
+            row_line[cfg] = *line;
         }
         let mut filled = Vec::with_capacity(q * r);
         for (cell, v) in values.iter().enumerate() {
@@ -518,6 +523,28 @@ fn build_network(
                 }
             }
         }
+        for (cfg, row) in filled.chunks_exact(r).enumerate() {
+            let sum: f64 = row.iter().sum();
+            if row.iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return Err(perr(
+                    row_line[cfg],
+                    format!(
+                        "'{}': probabilities must be finite and non-negative, got {row:?}",
+                        b.child
+                    ),
+                ));
+            }
+            if (sum - 1.0).abs() > ROW_SUM_TOLERANCE {
+                return Err(perr(
+                    row_line[cfg],
+                    format!(
+                        "'{}' given ({}): the probabilities sum to {sum}, not 1",
+                        b.child,
+                        describe_config(&vars, &parents, cfg)
+                    ),
+                ));
+            }
+        }
         cpts[j] = Some((Cpt::new(parents, filled), b.line));
     }
     let mut out = Vec::with_capacity(vars.len());
@@ -532,7 +559,10 @@ fn build_network(
             }
         }
     }
-    Network::new(vars, out).map_err(|e| Error::InvalidNetwork(format!("{origin}: {e}")))
+    Network::new(vars, out).map_err(|e| match e {
+        Error::InvalidNetwork(m) => Error::InvalidNetwork(format!("{origin}: {m}")),
+        other => other,
+    })
 }
 
 /// Whether a name can be written as one BIF token.
