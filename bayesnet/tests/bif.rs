@@ -21,9 +21,11 @@ fn read(name: &str) -> (String, Network) {
     (text, Network::from_path(&path).unwrap())
 }
 
-/// An independent line-based reading of labelled rows and tables:
-/// (child, parents, parent states or none, values).
-fn raw_rows(text: &str) -> Vec<(String, Vec<String>, Option<Vec<String>>, Vec<f64>)> {
+/// (child, parents, parent states or none for a table, values).
+type RawRow = (String, Vec<String>, Option<Vec<String>>, Vec<f64>);
+
+/// An independent line-based reading of labelled rows and tables.
+fn raw_rows(text: &str) -> Vec<RawRow> {
     let mut out = Vec::new();
     let mut current: Option<(String, Vec<String>)> = None;
     for line in text.lines() {
@@ -47,8 +49,8 @@ fn raw_rows(text: &str) -> Vec<(String, Vec<String>, Option<Vec<String>>, Vec<f6
             };
             if let Some(rest) = l.strip_prefix("table") {
                 out.push((child.clone(), parents.clone(), None, nums(rest)));
-            } else if l.starts_with('(') {
-                let (label, values) = l[1..].split_once(')').unwrap();
+            } else if let Some(rest) = l.strip_prefix('(') {
+                let (label, values) = rest.split_once(')').unwrap();
                 let states = label.split(',').map(|s| s.trim().to_string()).collect();
                 out.push((child.clone(), parents.clone(), Some(states), nums(values)));
             } else if l == "}" {
@@ -162,12 +164,12 @@ fn alarm_heuristics_and_full_propagation_agree() {
     let weight = JunctionTree::compile_with(&net, Triangulation::MinWeight).unwrap();
     let e = Evidence::parse(net.variables(), "HRBP=HIGH,BP=LOW,SAO2=LOW").unwrap();
     let all = fill.posteriors(&e).unwrap();
-    for v in 0..net.n_vars() {
+    for (v, from_all) in all.iter().enumerate() {
         let a = fill.posterior(&e, v).unwrap();
         let b = weight.posterior(&e, v).unwrap();
         for k in 0..a.len() {
             assert!((a[k] - b[k]).abs() < 1e-12);
-            assert!((a[k] - all[v][k]).abs() < 1e-12);
+            assert!((a[k] - from_all[k]).abs() < 1e-12);
         }
     }
     assert!((fill.log_evidence(&e).unwrap() - weight.log_evidence(&e).unwrap()).abs() < 1e-10);
