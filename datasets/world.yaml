@@ -9,28 +9,28 @@ physics:
   quadrature_steps: 200    # midpoint-rule steps of the window averages
 
 hand:
-  mass_kg: 0.6             # effective moving mass of hand and forearm in an impact
-  radius_m: 0.03           # half-width of the striking face
-  aperture_m: 0.1          # widest object the open hand can close around
-  capture_fraction: 0.68   # closes if |positioning error| <= 0.68 * half the object width
-  grip_force_n: 4.9
+  mass_kg: 0.65            # effective moving mass of hand and forearm in an impact
+  radius_m: 0.028          # half-width of the striking face
+  aperture_m: 0.102        # widest object the open hand can close around
+  capture_fraction: 0.69   # closes if |positioning error| <= 0.69 * half the object width
+  grip_force_n: 2.75
   finger_mass_kg: 0.05
-  finger_speed_m_s: 0.33
+  finger_speed_m_s: 0.28
 
 grasp:
   reach_speed_m_s: 0.6     # the grasp reach is the only fast primitive
-  lift_speed_m_s: 0.097
+  lift_speed_m_s: 0.091
   hold_s: 2.0
-  position_sd_m: 0.0106
-  bump_speed_fraction: 0.77 # residual reach speed when the hand runs into a too-wide object
+  position_sd_m: 0.010
+  bump_speed_fraction: 0.61  # residual reach speed when the hand runs into a too-wide object
   bump_s: 0.08
-  slip_min_s: 0.2
-  slip_max_s: 0.6
+  slip_min_s: 0.88         # a slipping object leaves the hand late in the lift (or after the window)
+  slip_max_s: 1.05
 
 tap:
   hand_speed_m_s: 0.22
-  follow_through_s: 0.257
-  aim_sd_m: 0.017
+  follow_through_s: 0.266
+  aim_sd_m: 0.018
   impact_s: 0.03
   stall_s: 0.1
 
@@ -41,12 +41,12 @@ touch:
 # Physical properties by (shape, size). The dynamics read only these, never an object's colour.
 # friction: rolling resistance for balls, sliding friction for boxes.
 kinds:
-  - { shape: ball, size: small,  width_m: 0.050, mass_kg: 0.060, friction: 0.031, restitution: 0.67, grip_friction: 3.0, breakaway_m_s: 0.059 }
-  - { shape: ball, size: medium, width_m: 0.092, mass_kg: 0.082, friction: 0.030, restitution: 0.70, grip_friction: 3.0, breakaway_m_s: 0.180 }
-  - { shape: ball, size: big,    width_m: 0.335, mass_kg: 1.02,  friction: 0.051, restitution: 0.86, grip_friction: 3.0, breakaway_m_s: 0.126 }
-  - { shape: box,  size: small,  width_m: 0.030, mass_kg: 0.104, friction: 0.117, restitution: 0.0,  grip_friction: 0.40, breakaway_m_s: 0.058 }
-  - { shape: box,  size: medium, width_m: 0.075, mass_kg: 0.250, friction: 0.124, restitution: 0.0,  grip_friction: 0.38, breakaway_m_s: 0.128 }
-  - { shape: box,  size: big,    width_m: 0.080, mass_kg: 0.384, friction: 0.668, restitution: 0.0,  grip_friction: 0.50, breakaway_m_s: 0.881 }
+  - { shape: ball, size: small,  width_m: 0.041, mass_kg: 0.068, friction: 0.032, restitution: 0.60, grip_friction: 3.00, breakaway_m_s: 0.053 }
+  - { shape: ball, size: medium, width_m: 0.088, mass_kg: 0.077, friction: 0.018, restitution: 0.68, grip_friction: 3.00, breakaway_m_s: 0.194 }
+  - { shape: ball, size: big,    width_m: 0.420, mass_kg: 0.881, friction: 0.050, restitution: 0.99, grip_friction: 3.00, breakaway_m_s: 0.167 }
+  - { shape: box,  size: small,  width_m: 0.030, mass_kg: 0.155, friction: 0.118, restitution: 0.00, grip_friction: 0.76, breakaway_m_s: 0.067 }
+  - { shape: box,  size: medium, width_m: 0.075, mass_kg: 0.249, friction: 0.094, restitution: 0.00, grip_friction: 0.39, breakaway_m_s: 0.115 }
+  - { shape: box,  size: big,    width_m: 0.076, mass_kg: 0.435, friction: 0.668, restitution: 0.00, grip_friction: 0.40, breakaway_m_s: 1.011 }
 
 # The physical objects. Colour is a label tied to the object (as in the real data set, where
 # e.g. every big ball is yellow); weight = how often the design picks the object (here the
@@ -70,9 +70,9 @@ objects:
 
 noise:
   actuation_log_sd: 0.1    # trial-to-trial spread of the actor's speeds
-  grip_log_sd: 0.26
-  breakaway_log_sd: 0.74
-  restitution_sd: 0.3      # where the hand meets the object: bounce off or be carried
+  grip_log_sd: 0.43
+  breakaway_log_sd: 0.71
+  restitution_sd: 0.39      # where the hand meets the object: bounce off or be carried
   velocity_sd_m_s: 0.008   # the robot's own tracking noise
   contact_sd_s: 0.05
 
@@ -84,6 +84,10 @@ design:
 
 # A human demonstrator seen from the robot's head (paper Sec. V; robotworld/src/viewpoint.rs).
 viewpoint:
-  demonstrator: { speed: 0.8, hold: 0.6 }
+  # The human moves like the robot scaled by speed * action_speed and rests on objects
+  # `hold` times as long; these defaults were found by examples/tune_viewpoint.rs.
+  demonstrator: { speed: 0.9, action_speed: { grasp: 1.1, tap: 1.0, touch: 1.0 }, hold: 1.3 }
+  # perceived velocities scale by distance_ratio * cos(view angle), angle ~ N(25, 10) degrees
   perspective: { distance_ratio: 0.9, view_angle_deg: 25, angle_sd_deg: 10 }
-  noise: { velocity_log_sd: 0.15, velocity_sd_m_s: 0.01, contact_log_sd: 0.25, contact_sd_s: 0.1 }
+  # watching from outside: velocity jitter, and contact hard to see (occlusion)
+  noise: { velocity_log_sd: 0.105, velocity_sd_m_s: 0.01, contact_log_sd: 0.44, contact_sd_s: 0.73 }

@@ -54,6 +54,30 @@ fn knobs(world: &World) -> Vec<Knob> {
             f64::INFINITY,
         ),
         (
+            "grasp.slip_min_s".into(),
+            |w, _| &mut w.grasp.slip_min_s,
+            0,
+            f64::INFINITY,
+        ),
+        (
+            "grasp.slip_max_s".into(),
+            |w, _| &mut w.grasp.slip_max_s,
+            0,
+            f64::INFINITY,
+        ),
+        (
+            "hand.mass_kg".into(),
+            |w, _| &mut w.hand.mass_kg,
+            0,
+            f64::INFINITY,
+        ),
+        (
+            "hand.radius_m".into(),
+            |w, _| &mut w.hand.radius_m,
+            0,
+            f64::INFINITY,
+        ),
+        (
             "grasp.bump_speed_fraction".into(),
             |w, _| &mut w.grasp.bump_speed_fraction,
             0,
@@ -145,17 +169,30 @@ fn knobs(world: &World) -> Vec<Knob> {
 /// Plausibility: within a shape, width and mass do not decrease with size.
 fn plausible(world: &World) -> bool {
     use robotworld::{Shape, Size};
-    [Shape::Ball, Shape::Box].iter().all(|&shape| {
-        let k: Vec<_> = Size::ALL
-            .iter()
-            .filter_map(|&s| world.kind(shape, s))
-            .collect();
-        k.windows(2)
-            .all(|p| p[0].width_m <= p[1].width_m && p[0].mass_kg <= p[1].mass_kg)
-    })
+    world.grasp.slip_min_s <= world.grasp.slip_max_s
+        && world.grasp.slip_max_s < world.grasp.hold_s
+        && [Shape::Ball, Shape::Box].iter().all(|&shape| {
+            let k: Vec<_> = Size::ALL
+                .iter()
+                .filter_map(|&s| world.kind(shape, s))
+                .collect();
+            k.windows(2)
+                .all(|p| p[0].width_m <= p[1].width_m && p[0].mass_kg <= p[1].mass_kg)
+        })
 }
 
 fn score(
+    world: &World,
+    n: usize,
+    seed: u64,
+    real: &[DiscreteTrial],
+    spec: &DiscretizationSpec,
+) -> f64 {
+    // Two independent simulated data sets, so that the search does not fit one stream.
+    (score_one(world, n, seed, real, spec) + score_one(world, n, seed + 1000, real, spec)) / 2.0
+}
+
+fn score_one(
     world: &World,
     n: usize,
     seed: u64,
@@ -222,6 +259,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, get, i, _) in &knobs {
         println!("{name} = {:.4}", *get(&mut w, *i));
     }
+    println!("noise: {:?}", w.noise);
     println!("kinds:");
     for k in &w.kinds {
         println!(

@@ -17,7 +17,8 @@
 //! `noise.contact_sd_s`). The integrals use the midpoint rule with
 //! `physics.quadrature_steps` steps, in a fixed order.
 //!
-//! An actor scales all primitive speeds by `actor.speed` and dwell times by `actor.hold`;
+//! An actor scales the speeds of primitive `a` by `speed · action_speed[a]` (written
+//! `speed` below) and dwell times by `actor.hold`;
 //! each trial multiplies the speeds by a log-normal actuation factor
 //! `ε = exp(σ_act · N(0,1))`. A free object decelerates at `a = μ g` (a box sliding with
 //! friction μ) or `a = (5/7) c_rr g` (a ball rolling with rolling-resistance coefficient
@@ -78,17 +79,59 @@ pub struct Actor {
     /// Multiplies every primitive speed (1 = the robot).
     #[serde(deserialize_with = "crate::world::positive")]
     pub speed: f64,
+    /// Further per-primitive speed factors (a human's grasp reach and tap flick do not scale
+    /// alike); all 1 when absent.
+    #[serde(default)]
+    pub action_speed: ActionSpeeds,
     /// Multiplies dwell, hold and stall times (1 = the robot).
     #[serde(deserialize_with = "crate::world::positive")]
     pub hold: f64,
+}
+
+/// Per-primitive speed factors of an actor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSpeeds {
+    #[serde(deserialize_with = "crate::world::positive")]
+    pub grasp: f64,
+    #[serde(deserialize_with = "crate::world::positive")]
+    pub tap: f64,
+    #[serde(deserialize_with = "crate::world::positive")]
+    pub touch: f64,
+}
+
+impl ActionSpeeds {
+    /// All factors 1.
+    pub const ONES: ActionSpeeds = ActionSpeeds {
+        grasp: 1.0,
+        tap: 1.0,
+        touch: 1.0,
+    };
+}
+
+impl Default for ActionSpeeds {
+    fn default() -> Self {
+        ActionSpeeds::ONES
+    }
 }
 
 impl Actor {
     /// The robot itself.
     pub const ROBOT: Actor = Actor {
         speed: 1.0,
+        action_speed: ActionSpeeds::ONES,
         hold: 1.0,
     };
+
+    /// The speed factor of one primitive: `speed · action_speed[action]`.
+    pub fn speed_for(&self, action: Action) -> f64 {
+        self.speed
+            * match action {
+                Action::Grasp => self.action_speed.grasp,
+                Action::Tap => self.action_speed.tap,
+                Action::Touch => self.action_speed.touch,
+            }
+    }
 }
 
 /// The four continuous perceptions of one trial (m/s, m/s, m/s, s).
@@ -234,10 +277,11 @@ impl World {
             restitution,
         } = *impact;
         let p = &self.grasp;
+        let speed = actor.speed_for(Action::Grasp);
         let hand = &self.hand;
         let g = self.physics.gravity_m_s2;
-        let v_reach = actor.speed * p.reach_speed_m_s * eps;
-        let v_lift = actor.speed * p.lift_speed_m_s * eps;
+        let v_reach = speed * p.reach_speed_m_s * eps;
+        let v_lift = speed * p.lift_speed_m_s * eps;
         // Draw every random number in a fixed order, whatever branch is taken.
         let position_error = p.position_sd_m * standard_normal(rng);
         let yaw = std::f64::consts::FRAC_PI_2 * rng.random::<f64>();
@@ -288,7 +332,7 @@ impl World {
                 * bump_u
         } else {
             // Misplaced: the closing fingers brush the object.
-            let finger_speed = actor.speed * hand.finger_speed_m_s * eps;
+            let finger_speed = speed * hand.finger_speed_m_s * eps;
             (1.0 + restitution) * hand.finger_mass_kg / (hand.finger_mass_kg + kind.mass_kg)
                 * finger_speed
                 * bump_u
@@ -316,9 +360,10 @@ impl World {
             restitution,
         } = *impact;
         let p = &self.tap;
+        let speed = actor.speed_for(Action::Tap);
         let hand = &self.hand;
-        let v = actor.speed * p.hand_speed_m_s * eps;
-        let follow = p.follow_through_s / (actor.speed * eps);
+        let v = speed * p.hand_speed_m_s * eps;
+        let follow = p.follow_through_s / (speed * eps);
         let aim = p.aim_sd_m * standard_normal(rng);
         let sweep = move |t: f64| if t < follow { [v, 0.0] } else { [0.0, 0.0] };
         let half_width = kind.width_m / 2.0 + hand.radius_m;
@@ -367,7 +412,7 @@ impl World {
 
     fn touch_motion<R: Rng + ?Sized>(&self, actor: &Actor, eps: f64, rng: &mut R) -> Effects {
         let p = &self.touch;
-        let v = actor.speed * p.hand_speed_m_s * eps;
+        let v = actor.speed_for(Action::Touch) * p.hand_speed_m_s * eps;
         let dwell = actor.hold * p.dwell_s * log_normal(rng, self.noise.actuation_log_sd);
         self.integrate(Motion {
             hand: move |t: f64| if t < dwell { [0.0, 0.0] } else { [0.0, -v] },

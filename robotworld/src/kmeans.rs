@@ -84,8 +84,8 @@ fn solve_layer(
     let hi = ihi.min(j - 1);
     let mut best = f64::INFINITY;
     let mut best_i = lo;
-    for i in lo..=hi {
-        let c = prev[i] + seg.cost(i, j);
+    for (i, &before) in prev.iter().enumerate().take(hi + 1).skip(lo) {
+        let c = before + seg.cost(i, j);
         if c < best {
             best = c;
             best_i = i;

@@ -76,7 +76,7 @@ impl CountClassifier {
             Evidence::EffectsAndObject => vec![object_cell(shape, size)],
         };
         let mut log_post = [0.0; 3];
-        for a in 0..3 {
+        for (a, slot) in log_post.iter_mut().enumerate() {
             let n_a: f64 = cells.iter().map(|&o| self.action_counts[o][a]).sum();
             let n: f64 = cells
                 .iter()
@@ -97,7 +97,7 @@ impl CountClassifier {
                     .sum();
                 lp += libm::log((c + self.alpha) / (n_a + k as f64 * self.alpha));
             }
-            log_post[a] = lp;
+            *slot = lp;
         }
         let max = log_post.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let w = log_post.map(|l| libm::exp(l - max));

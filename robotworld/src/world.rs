@@ -332,8 +332,9 @@ impl World {
                     kind,
                     &format!("kinds[{i}]"),
                     format!(
-                        "a second kind for shape {:?} size {:?}; each (shape, size) has one kind",
-                        kind.value.shape, kind.value.size
+                        "a second kind for {} {}; each (shape, size) has one kind",
+                        kind.value.shape.name(),
+                        kind.value.size.name()
                     ),
                 ));
             }
@@ -361,8 +362,10 @@ impl World {
                     object,
                     &format!("objects[{i}]"),
                     format!(
-                        "object `{}` is a {:?} {:?} but no kind declares that shape and size",
-                        o.name, o.size, o.shape
+                        "object `{}` is a {} {} but no kind declares that shape and size",
+                        o.name,
+                        o.size.name(),
+                        o.shape.name()
                     ),
                 ));
             }

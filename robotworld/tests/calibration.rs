@@ -9,7 +9,7 @@ use robotworld::{
 };
 
 /// Declared closeness at 254 trials, means over 10 seeds (see robotworld/README.md).
-const MAX_WEIGHTED_CELL_TV: f64 = 0.20;
+const MAX_WEIGHTED_CELL_TV: f64 = 0.17;
 const MAX_MARGINAL_TV: f64 = 0.08;
 
 fn trial(action: Action, effects: [usize; 4]) -> DiscreteTrial {

@@ -34,10 +34,7 @@ fn default_world_parses_and_matches_the_design() {
 
 #[test]
 fn unknown_field_is_reported_with_its_line() {
-    let text = with(
-        "  grip_force_n: 4.0\n",
-        "  grip_force_n: 4.0\n  grip_strength: 3\n",
-    );
+    let text = with("  hold_s: 2.0\n", "  hold_s: 2.0\n  grip_strength: 3\n");
     let err = World::from_yaml(&text).unwrap_err();
     let msg = err.to_string();
     match err {
@@ -122,12 +119,12 @@ fn object_without_kind_is_an_error() {
 #[test]
 fn duplicate_kind_is_an_error() {
     let text = with(
-        "size: medium, width_m: 0.075",
-        "size: small, width_m: 0.075",
+        "{ shape: ball, size: medium,",
+        "{ shape: ball, size: small, ",
     );
     let err = World::from_yaml(&text).unwrap_err();
     assert!(
-        matches!(err, WorldError::Invalid { ref field, .. } if field == "kinds[1]"),
+        matches!(err, WorldError::Invalid { ref field, .. } if field == "kinds[1]" && err.to_string().contains("circle small")),
         "{err}"
     );
 }
