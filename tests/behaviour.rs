@@ -394,3 +394,44 @@ fn inputs_may_be_read_from_outside_the_workspace() {
     ws.ok(&["run"]);
     assert!(!outer.path().join("results").exists() && !outer.path().join("artifacts").exists());
 }
+
+/// A fresh clone: the pipeline file, its inputs and the committed lock, but no store.
+fn fresh_clone(ws: &Ws) -> Ws {
+    let clone = Ws::new(&ws.read("pipeline.yaml"));
+    if ws.file("data/offset.json").exists() {
+        clone.write("data/offset.json", &ws.read("data/offset.json"));
+    }
+    clone.write("pipeline.lock", &ws.read("pipeline.lock"));
+    clone
+}
+
+#[test]
+fn verify_rerun_works_on_a_fresh_clone_without_a_store() {
+    let ws = basic();
+    ws.ok(&["run"]);
+    let clone = fresh_clone(&ws);
+    let r = clone.ok(&["verify", "--rerun"]);
+    assert!(r.stderr.contains("bit-identical"), "{}", r.stderr);
+    // Without rerunning, the empty store is reported.
+    let v = clone.expect(&["verify"], 1);
+    assert!(v.stderr.contains("missing"), "{}", v.stderr);
+    // A lock that does not match the file is caught before recomputing.
+    let v = clone.expect(&["--set", "base.scale=9", "verify", "--rerun"], 1);
+    assert!(
+        v.stderr.contains("param `scale` changed 2 → 9"),
+        "{}",
+        v.stderr
+    );
+}
+
+#[test]
+fn verify_rerun_on_a_fresh_clone_names_the_differing_matrix_output() {
+    let ws = Ws::new(NONDET);
+    ws.ok(&["run"]);
+    let clone = fresh_clone(&ws);
+    let v = clone.expect(&["--json", "verify", "--rerun"], 1).json();
+    let problems = v["problems"].as_array().unwrap();
+    assert_eq!(problems[0]["stage"], "noisy", "{v}");
+    assert_eq!(problems[1]["stage"], "sweep", "{v}");
+    assert_eq!(problems[1]["output"], "noise", "{v}");
+}

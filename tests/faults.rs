@@ -30,13 +30,22 @@ fn kill_9_at_any_moment_then_rerun_gives_the_same_lock() {
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         let r = ws.ok(&["--json", "run", "-j", "1"]).json();
-        assert_eq!(ws.read("pipeline.lock"), expected, "killed after {kill_after_ms} ms");
+        assert_eq!(
+            ws.read("pipeline.lock"),
+            expected,
+            "killed after {kill_after_ms} ms"
+        );
         ws.ok(&["verify"]);
         if kill_after_ms >= 250 {
-            assert!(r["cached"].as_u64().unwrap() > 0, "finished stages are kept: {r}");
+            assert!(
+                r["cached"].as_u64().unwrap() > 0,
+                "finished stages are kept: {r}"
+            );
         }
         // No stray temp files survive the next run.
-        let tmp: Vec<_> = std::fs::read_dir(ws.file("artifacts/tmp")).map(|d| d.flatten().collect()).unwrap_or_default();
+        let tmp: Vec<_> = std::fs::read_dir(ws.file("artifacts/tmp"))
+            .map(|d| d.flatten().collect())
+            .unwrap_or_default();
         assert!(tmp.is_empty(), "{tmp:?}");
     }
 }
@@ -47,15 +56,36 @@ fn two_concurrent_runs_corrupt_nothing_and_the_second_says_who_it_waits_for() {
     clean.ok(&["run"]);
     let expected = clean.read("pipeline.lock");
     let ws = Ws::new(&chain());
-    let a = ws.cmd(&["--json", "run"]).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let a = ws
+        .cmd(&["--json", "run"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(100));
-    let b = ws.cmd(&["--json", "run"]).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let b = ws
+        .cmd(&["--json", "run"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
-    assert!(a.status.success() && b.status.success(), "{}\n{}", String::from_utf8_lossy(&a.stderr), String::from_utf8_lossy(&b.stderr));
+    assert!(
+        a.status.success() && b.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&a.stderr),
+        String::from_utf8_lossy(&b.stderr)
+    );
     let b_err = String::from_utf8_lossy(&b.stderr);
-    assert!(b_err.contains("is locked by pid") && b_err.contains("waiting"), "{b_err}");
+    assert!(
+        b_err.contains("is locked by pid") && b_err.contains("waiting"),
+        "{b_err}"
+    );
     let b_json: serde_json::Value = serde_json::from_slice(&b.stdout).unwrap();
-    assert_eq!(b_json["executed"], 0, "the second run finds everything done");
+    assert_eq!(
+        b_json["executed"], 0,
+        "the second run finds everything done"
+    );
     assert_eq!(ws.read("pipeline.lock"), expected);
     ws.ok(&["verify"]);
 }

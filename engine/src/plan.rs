@@ -964,16 +964,32 @@ mod plan_tests {
         assert_eq!(i.seed, crate::seed::derive(2007, "sweep[s=2,t=1]"));
         assert_eq!(plan.instances[7].seed, 42, "explicit seed");
         assert_eq!(plan.stages[1].deps, vec![0]);
-        assert_eq!(plan.instances[6].inputs[0].source, Source::Stage { stage: 0, output: "vector".into() });
+        assert_eq!(
+            plan.instances[6].inputs[0].source,
+            Source::Stage {
+                stage: 0,
+                output: "vector".into()
+            }
+        );
     }
 
     #[test]
     fn overrides_reach_every_reference() {
         let reg = registry();
-        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &["params.n=5".into(), "fixed.n=2".into(), "seed=1".into()]).unwrap();
+        let plan = plan_from_text(
+            TEXT,
+            "p.yaml",
+            Path::new("/ws"),
+            &reg,
+            &["params.n=5".into(), "fixed.n=2".into(), "seed=1".into()],
+        )
+        .unwrap();
         assert!(plan.instances[..6].iter().all(|i| i.params["n"] == 5));
         assert_eq!(plan.instances[7].params["n"], 2);
-        assert_eq!(plan.instances[0].seed, crate::seed::derive(1, "sweep[s=1,t=0]"));
+        assert_eq!(
+            plan.instances[0].seed,
+            crate::seed::derive(1, "sweep[s=1,t=0]")
+        );
     }
 
     #[test]

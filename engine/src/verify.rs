@@ -5,7 +5,7 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
-use crate::lockfile::{InstanceRecord, Lock, LockStage, cache_key};
+use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key};
 use crate::plan::{Plan, Source};
 use crate::runner::{Status, execute, hash_file_inputs};
 use crate::status::{diff_reasons, old_records};
@@ -81,6 +81,7 @@ fn check_lock_matches(
     lock: &Lock,
     store: &Store,
     problems: &mut Vec<Problem>,
+    items_required: bool,
 ) -> Result<Vec<OldStage>, EngineError> {
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, store, &all).map_err(EngineError::Input)?;
@@ -135,7 +136,7 @@ fn check_lock_matches(
                 ),
             ));
         }
-        if e.is_matrix() && records.is_empty() {
+        if e.is_matrix() && records.is_empty() && items_required {
             problems.push(problem(
                 &st.name,
                 None,
@@ -230,7 +231,7 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
     let lock = load_lock(ws)?;
     let store = Store::open(&ws.store_dir);
     let mut problems = Vec::new();
-    let olds = check_lock_matches(ws, plan, &lock, &store, &mut problems)?;
+    let olds = check_lock_matches(ws, plan, &lock, &store, &mut problems, true)?;
     let mut objects = 0;
     for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
         let Some(entry) = entry else { continue };
@@ -334,7 +335,9 @@ pub fn verify_rerun(
     let lock = load_lock(ws)?;
     let ws_store = Store::open(&ws.store_dir);
     let mut problems = Vec::new();
-    let olds = check_lock_matches(ws, plan, &lock, &ws_store, &mut problems)?;
+    // Without the workspace's store (a fresh clone in CI) matrix items cannot be checked one
+    // by one before the rerun; their detail is compared through the items digest after it.
+    let olds = check_lock_matches(ws, plan, &lock, &ws_store, &mut problems, false)?;
     if !problems.is_empty() {
         // Comparing outputs of different computations would only add noise.
         return Ok(VerifyReport {
@@ -382,6 +385,7 @@ pub fn verify_rerun(
             .clone()
             .filter_map(|i| exec.results[i].record.as_ref())
             .collect();
+        let problems_before = problems.len();
         for o in st.kind.outputs() {
             objects += new.len();
             let ds: Vec<Digest> = new
@@ -441,6 +445,23 @@ pub fn verify_rerun(
                     format!("differs on rerun ({differing} of {} items differ; first shown)", new.len()),
                 )),
                 _ => problems.push(problem(&st.name, None, Some(o.name), "differs on rerun (per-item detail is not in this store, so the item cannot be named)".into())),
+            }
+        }
+        if st.is_matrix() && problems.len() == problems_before {
+            // Same outputs; the items object also covers every instance's key, seed and params.
+            let items = ItemsRecord {
+                stage: st.name.clone(),
+                kind: st.kind.name().to_string(),
+                version: st.kind.version(),
+                items: new.iter().map(|r| (*r).clone()).collect(),
+            };
+            if entry.items != Some(Digest::of(&items.to_bytes())) {
+                problems.push(problem(
+                    &st.name,
+                    None,
+                    None,
+                    "outputs match but the per-instance detail (keys, params, seeds) differs from the lock; run `pipeline run` to rewrite it".into(),
+                ));
             }
         }
     }
