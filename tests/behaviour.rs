@@ -435,3 +435,35 @@ fn verify_rerun_on_a_fresh_clone_names_the_differing_matrix_output() {
     assert_eq!(problems[1]["stage"], "sweep", "{v}");
     assert_eq!(problems[1]["output"], "noise", "{v}");
 }
+
+#[test]
+fn a_many_input_takes_a_list_of_sources_in_order() {
+    let p = "version: 1\nseed: 5\nstages:\n  a:\n    uses: random_vector\n    params: {n: 2}\n  b:\n    uses: random_vector\n    matrix: {t: [1, 2]}\n    params: {n: 1}\n  both:\n    uses: combine\n    params: {op: concat}\n    inputs:\n      parts: [a.vector, b.vector, data/extra.json]\n";
+    let ws = Ws::new(p);
+    ws.write("data/extra.json", "[100]");
+    ws.ok(&["run"]);
+    let get =
+        |sel: &str| -> Vec<f64> { serde_json::from_str(&ws.ok(&["show", sel]).stdout).unwrap() };
+    let mut expected = get("a.vector");
+    expected.extend(get("b[t=1].vector"));
+    expected.extend(get("b[t=2].vector"));
+    expected.push(100.0);
+    assert_eq!(get("both"), expected);
+    ws.write("data/extra.json", "[200]");
+    let r = ws.ok(&["status", "--why"]);
+    assert!(
+        r.stdout
+            .contains("input `parts` (a.vector, b.vector, data/extra.json) changed"),
+        "{}",
+        r.stdout
+    );
+    let bad = Ws::new(
+        &p.replace(
+            "uses: combine\n    params: {op: concat}",
+            "uses: random_vector\n    params: {n: 2}",
+        )
+        .replace("parts:", "offset:"),
+    );
+    let r = bad.expect(&["run"], 2);
+    assert!(r.stderr.contains("`many` input"), "{}", r.stderr);
+}

@@ -8,8 +8,12 @@ fn edges(plan: &Plan) -> Vec<(String, String, String)> {
     let mut out = Vec::new();
     for st in &plan.stages {
         for inst in &plan.instances[st.instances.clone()] {
-            for i in &inst.inputs {
-                let e = match &i.source {
+            for (i, src) in inst
+                .inputs
+                .iter()
+                .flat_map(|i| i.sources.iter().map(move |s| (i, s)))
+            {
+                let e = match src {
                     Source::Stage { stage, output } => (
                         plan.stages[*stage].name.clone(),
                         st.name.clone(),

@@ -126,11 +126,35 @@ pub struct RawStage {
     #[serde(default)]
     pub params: OrderedMap<serde_json::Value>,
     #[serde(default)]
-    pub inputs: OrderedMap<String>,
+    pub inputs: OrderedMap<InputValue>,
     #[serde(default)]
     pub matrix: OrderedMap<serde_json::Value>,
     #[serde(default)]
     pub seed: Option<Spanned<serde_json::Value>>,
+}
+
+/// An input as written: one source, or a list of sources for a `many` input.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum InputValue {
+    One(String),
+    Many(Vec<String>),
+}
+
+impl InputValue {
+    pub fn texts(&self) -> Vec<&str> {
+        match self {
+            InputValue::One(s) => vec![s.as_str()],
+            InputValue::Many(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
+    /// As written, for `dag`: "a.x" or "[a.x, b.y]".
+    pub fn display(&self) -> String {
+        match self {
+            InputValue::One(s) => s.clone(),
+            InputValue::Many(v) => format!("[{}]", v.join(", ")),
+        }
+    }
 }
 
 /// Parses YAML text with positions; `file` names the file in messages.

@@ -67,7 +67,8 @@ pub struct Instance {
 #[derive(Debug, Clone)]
 pub struct PlanInput {
     pub name: String,
-    pub source: Source,
+    /// One source, or several for a `many` input (items concatenated in this order).
+    pub sources: Vec<Source>,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -81,6 +82,15 @@ pub enum Source {
 impl Plan<'_> {
     pub fn stage_index(&self, name: &str) -> Option<usize> {
         self.stages.iter().position(|s| s.name == name)
+    }
+
+    /// The sources of an input as text ("a.x" or "a.x, b.y"), for messages.
+    pub fn sources_text(&self, sources: &[Source]) -> String {
+        sources
+            .iter()
+            .map(|s| self.source_text(s))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 
     /// "discretize.trials" or the file path, for messages.
@@ -335,90 +345,125 @@ pub fn plan_from_text<'r>(
                         ),
                     ));
                 };
-                let v = substitute(&Value::String(i.value.clone()), &scope)
-                    .map_err(|e| err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key)))?;
-                let Value::String(text) = v else {
+                let texts = i.value.texts();
+                let many_sources = texts.len() != 1;
+                if texts.is_empty() {
                     return Err(err(
                         i.pos,
-                        format!(
-                            "stage `{name}` input `{}`: expected STAGE.OUTPUT or a file path, found {v}",
-                            i.key
-                        ),
+                        format!("stage `{name}` input `{}`: empty list of sources", i.key),
                     ));
-                };
-                let source = if text.contains('/') {
-                    Source::File {
-                        path: base.join(&text),
-                        text,
-                    }
-                } else {
-                    let Some((from, output)) = text.split_once('.') else {
+                }
+                let mut sources = Vec::with_capacity(texts.len());
+                for raw_text in texts {
+                    let v =
+                        substitute(&Value::String(raw_text.to_string()), &scope).map_err(|e| {
+                            err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key))
+                        })?;
+                    let Value::String(text) = v else {
                         return Err(err(
                             i.pos,
                             format!(
-                                "stage `{name}` input `{}`: `{text}` is neither STAGE.OUTPUT nor a file path (file paths contain `/`, e.g. ./{text})",
+                                "stage `{name}` input `{}`: expected STAGE.OUTPUT or a file path, found {v}",
                                 i.key
                             ),
                         ));
                     };
-                    let Some(fi) = names.iter().position(|n| *n == from) else {
-                        let hint = nearest(from, names.iter().copied())
-                            .map(|c| format!(" (did you mean `{c}`?)"))
-                            .unwrap_or_default();
-                        return Err(err(
-                            i.pos,
-                            format!("stage `{name}` input `{}`: no stage `{from}`{hint}", i.key),
-                        ));
+                    let source = if text.contains('/') {
+                        Source::File {
+                            path: base.join(&text),
+                            text,
+                        }
+                    } else {
+                        let Some((from, output)) = text.split_once('.') else {
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: `{text}` is neither STAGE.OUTPUT nor a file path (file paths contain `/`, e.g. ./{text})",
+                                    i.key
+                                ),
+                            ));
+                        };
+                        let Some(fi) = names.iter().position(|n| *n == from) else {
+                            let hint = nearest(from, names.iter().copied())
+                                .map(|c| format!(" (did you mean `{c}`?)"))
+                                .unwrap_or_default();
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: no stage `{from}`{hint}",
+                                    i.key
+                                ),
+                            ));
+                        };
+                        if fi == si {
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}` reads its own output: cycle {name} -> {name}",
+                                    i.key
+                                ),
+                            ));
+                        }
+                        let from_kind = drafts[fi].kind;
+                        if !from_kind.outputs().iter().any(|o| o.name == output) {
+                            let valid: Vec<_> = from_kind
+                                .outputs()
+                                .iter()
+                                .map(|o| format!("`{}`", o.name))
+                                .collect();
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: stage `{from}` (kind `{}`) has no output `{output}` (its outputs: {})",
+                                    i.key,
+                                    from_kind.name(),
+                                    valid.join(", ")
+                                ),
+                            ));
+                        }
+                        if (drafts[fi].matrix.is_some() || many_sources) && !spec.many {
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: {} but input `{}` of kind `{}` takes one artifact; wire it to a `many` input",
+                                    i.key,
+                                    if many_sources {
+                                        "a list of sources".to_string()
+                                    } else {
+                                        format!(
+                                            "`{from}` is a matrix stage ({} instances)",
+                                            drafts[fi].points.len()
+                                        )
+                                    },
+                                    i.key,
+                                    d.kind.name()
+                                ),
+                            ));
+                        }
+                        if !stage_deps[si].contains(&fi) {
+                            stage_deps[si].push(fi);
+                        }
+                        Source::Stage {
+                            stage: fi,
+                            output: output.to_string(),
+                        }
                     };
-                    if fi == si {
+                    if many_sources && !spec.many {
                         return Err(err(
                             i.pos,
                             format!(
-                                "stage `{name}` input `{}` reads its own output: cycle {name} -> {name}",
-                                i.key
-                            ),
-                        ));
-                    }
-                    let from_kind = drafts[fi].kind;
-                    if !from_kind.outputs().iter().any(|o| o.name == output) {
-                        let valid: Vec<_> = from_kind
-                            .outputs()
-                            .iter()
-                            .map(|o| format!("`{}`", o.name))
-                            .collect();
-                        return Err(err(
-                            i.pos,
-                            format!(
-                                "stage `{name}` input `{}`: stage `{from}` (kind `{}`) has no output `{output}` (its outputs: {})",
+                                "stage `{name}` input `{}`: a list of sources needs a `many` input, and input `{}` of kind `{}` takes one artifact",
                                 i.key,
-                                from_kind.name(),
-                                valid.join(", ")
-                            ),
-                        ));
-                    }
-                    if drafts[fi].matrix.is_some() && !spec.many {
-                        return Err(err(
-                            i.pos,
-                            format!(
-                                "stage `{name}` input `{}`: `{from}` is a matrix stage ({} instances) but input `{}` of kind `{}` takes one artifact; wire it to a `many` input",
-                                i.key,
-                                drafts[fi].points.len(),
                                 i.key,
                                 d.kind.name()
                             ),
                         ));
                     }
-                    if !stage_deps[si].contains(&fi) {
-                        stage_deps[si].push(fi);
-                    }
-                    Source::Stage {
-                        stage: fi,
-                        output: output.to_string(),
-                    }
-                };
+                    sources.push(source);
+                }
                 inputs.push(PlanInput {
                     name: i.key.clone(),
-                    source,
+                    sources,
                 });
             }
             for spec in d.kind.inputs() {
@@ -468,8 +513,10 @@ pub fn plan_from_text<'r>(
         for mut inst in by_decl[oi].take().unwrap_or_default() {
             inst.stage = new_index[oi];
             for i in &mut inst.inputs {
-                if let Source::Stage { stage, .. } = &mut i.source {
-                    *stage = new_index[*stage];
+                for src in &mut i.sources {
+                    if let Source::Stage { stage, .. } = src {
+                        *stage = new_index[*stage];
+                    }
                 }
             }
             all.push(inst);
@@ -487,7 +534,7 @@ pub fn plan_from_text<'r>(
                 .inputs
                 .0
                 .iter()
-                .map(|e| (e.key.clone(), e.value.clone()))
+                .map(|e| (e.key.clone(), e.value.display()))
                 .collect(),
             pos: raw.stages.0[oi].key_pos,
         });
@@ -965,7 +1012,7 @@ mod plan_tests {
         assert_eq!(plan.instances[7].seed, 42, "explicit seed");
         assert_eq!(plan.stages[1].deps, vec![0]);
         assert_eq!(
-            plan.instances[6].inputs[0].source,
+            plan.instances[6].inputs[0].sources[0],
             Source::Stage {
                 stage: 0,
                 output: "vector".into()

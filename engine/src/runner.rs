@@ -113,8 +113,12 @@ pub fn hash_file_inputs(
     let mut out = HashMap::new();
     for &s in stages {
         for inst in &plan.instances[plan.stages[s].instances.clone()] {
-            for input in &inst.inputs {
-                if let Source::File { text, path } = &input.source
+            for (input, src) in inst
+                .inputs
+                .iter()
+                .flat_map(|i| i.sources.iter().map(move |s| (i, s)))
+            {
+                if let Source::File { text, path } = src
                     && !out.contains_key(path)
                 {
                     let d = store.hash_file(path).map_err(|e| {
@@ -133,6 +137,37 @@ pub fn hash_file_inputs(
     Ok(out)
 }
 
+/// The digest of one source: a file's content digest, a plain stage's output digest, or the
+/// list digest over a matrix stage's outputs (in matrix order).
+pub fn source_digest(
+    plan: &Plan,
+    src: &Source,
+    files: &HashMap<PathBuf, Digest>,
+    results: &[InstanceResult],
+) -> Option<Digest> {
+    match src {
+        Source::File { path, .. } => files.get(path).copied(),
+        Source::Stage { stage, output } => {
+            let st = &plan.stages[*stage];
+            let ds: Vec<Digest> = st
+                .instances
+                .clone()
+                .map(|u| {
+                    results[u]
+                        .record
+                        .as_ref()
+                        .and_then(|r| r.outputs.get(output).copied())
+                })
+                .collect::<Option<_>>()?;
+            Some(if st.is_matrix() {
+                Digest::of_list(&ds)
+            } else {
+                ds[0]
+            })
+        }
+    }
+}
+
 /// Input name → digest, once every upstream instance has a record.
 pub fn input_digests(
     plan: &Plan,
@@ -142,26 +177,16 @@ pub fn input_digests(
 ) -> Option<BTreeMap<String, Digest>> {
     let mut out = BTreeMap::new();
     for input in &plan.instances[inst].inputs {
-        let d = match &input.source {
-            Source::File { path, .. } => *files.get(path)?,
-            Source::Stage { stage, output } => {
-                let st = &plan.stages[*stage];
-                let ds: Vec<Digest> = st
-                    .instances
-                    .clone()
-                    .map(|u| {
-                        results[u]
-                            .record
-                            .as_ref()
-                            .and_then(|r| r.outputs.get(output).copied())
-                    })
-                    .collect::<Option<_>>()?;
-                if st.is_matrix() {
-                    Digest::of_list(&ds)
-                } else {
-                    ds[0]
-                }
-            }
+        let ds: Vec<Digest> = input
+            .sources
+            .iter()
+            .map(|src| source_digest(plan, src, files, results))
+            .collect::<Option<_>>()?;
+        // One source: its digest; a list of sources: the digest over theirs.
+        let d = if ds.len() == 1 {
+            ds[0]
+        } else {
+            Digest::of_list(&ds)
         };
         out.insert(input.name.clone(), d);
     }
@@ -219,8 +244,14 @@ pub fn probe_cache(
 struct Job {
     inst: usize,
     key: Digest,
-    /// Stage inputs: name → the upstream output digests, in matrix order.
-    objects: BTreeMap<String, Vec<Digest>>,
+    /// Input name → its items, in order.
+    objects: BTreeMap<String, Vec<ItemRef>>,
+}
+
+/// One item of an input: a store object or a file.
+enum ItemRef {
+    Object(Digest),
+    File(PathBuf, String),
 }
 
 enum Msg {
@@ -396,7 +427,7 @@ pub fn execute(
                             CacheProbe::Miss => {}
                         }
                     }
-                    let objects = stage_input_objects(plan, i, &results);
+                    let objects = input_items(plan, i, &results);
                     meta.insert(i, (key, inputs));
                     pending.insert(
                         i,
@@ -483,27 +514,33 @@ pub fn execute(
     }
 }
 
-/// For each stage input of `inst`: the digests of the upstream outputs, in matrix order.
-fn stage_input_objects(
+/// For each input of `inst`: where each item comes from, in order (sources in the order
+/// written, a matrix stage's instances in matrix order).
+fn input_items(
     plan: &Plan,
     inst: usize,
     results: &[InstanceResult],
-) -> BTreeMap<String, Vec<Digest>> {
+) -> BTreeMap<String, Vec<ItemRef>> {
     let mut out = BTreeMap::new();
     for input in &plan.instances[inst].inputs {
-        if let Source::Stage { stage, output } = &input.source {
-            let ds = plan.stages[*stage]
-                .instances
-                .clone()
-                .filter_map(|u| {
-                    results[u]
-                        .record
-                        .as_ref()
-                        .and_then(|r| r.outputs.get(output).copied())
-                })
-                .collect();
-            out.insert(input.name.clone(), ds);
+        let mut items = Vec::new();
+        for src in &input.sources {
+            match src {
+                Source::File { path, text } => {
+                    items.push(ItemRef::File(path.clone(), text.clone()))
+                }
+                Source::Stage { stage, output } => {
+                    items.extend(plan.stages[*stage].instances.clone().filter_map(|u| {
+                        results[u]
+                            .record
+                            .as_ref()
+                            .and_then(|r| r.outputs.get(output).copied())
+                            .map(ItemRef::Object)
+                    }))
+                }
+            }
         }
+        out.insert(input.name.clone(), items);
     }
     out
 }
@@ -535,38 +572,36 @@ fn run_one(
     let kind = plan.stages[inst.stage].kind;
     let mut data: BTreeMap<String, InputData> = BTreeMap::new();
     for input in &inst.inputs {
-        let source = plan.source_text(&input.source);
-        let items: Vec<Arc<[u8]>> = match &input.source {
-            Source::File { path, text } => {
-                let bytes = std::fs::read(path)
-                    .map_err(|e| format!("input `{}`: cannot read `{text}`: {e}", input.name))?;
-                if Some(&Digest::of(&bytes)) != files.get(path) {
-                    return Err(format!(
-                        "input `{}`: file `{text}` changed during the run; run again",
-                        input.name
-                    ));
-                }
-                vec![Arc::from(bytes)]
-            }
-            Source::Stage { .. } => {
-                let digests = job
-                    .objects
-                    .get(&input.name)
-                    .map(Vec::as_slice)
-                    .unwrap_or_default();
-                let mut items = Vec::with_capacity(digests.len());
-                for d in digests {
-                    let bytes = store.get(d).map_err(|e| {
-                        format!(
-                            "input `{}` ({source}): {e}; run again to recompute it",
-                            input.name
-                        )
+        let source = plan.sources_text(&input.sources);
+        let refs = job
+            .objects
+            .get(&input.name)
+            .map(Vec::as_slice)
+            .unwrap_or_default();
+        let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(refs.len());
+        for item in refs {
+            let bytes = match item {
+                ItemRef::File(path, text) => {
+                    let bytes = std::fs::read(path).map_err(|e| {
+                        format!("input `{}`: cannot read `{text}`: {e}", input.name)
                     })?;
-                    items.push(Arc::from(bytes));
+                    if Some(&Digest::of(&bytes)) != files.get(path) {
+                        return Err(format!(
+                            "input `{}`: file `{text}` changed during the run; run again",
+                            input.name
+                        ));
+                    }
+                    bytes
                 }
-                items
-            }
-        };
+                ItemRef::Object(d) => store.get(d).map_err(|e| {
+                    format!(
+                        "input `{}` ({source}): {e}; run again to recompute it",
+                        input.name
+                    )
+                })?,
+            };
+            items.push(Arc::from(bytes));
+        }
         data.insert(input.name.clone(), InputData { source, items });
     }
     let mut ctx = StageContext::new(kind, &inst.label, inst.seed, &inst.params, &data);

@@ -147,13 +147,11 @@ pub fn diff_reasons(
     }
     if let Some(inputs) = inputs {
         for input in &i.inputs {
-            let src = plan.source_text(&input.source);
+            let src = plan.sources_text(&input.sources);
             match (old.inputs.get(&input.name), inputs.get(&input.name)) {
-                (Some(x), Some(y)) if x != y => match &input.source {
-                    Source::File { .. } => out.push(format!("input `{src}` changed")),
-                    Source::Stage { .. } => {
-                        out.push(format!("input `{}` ({src}) changed", input.name))
-                    }
+                (Some(x), Some(y)) if x != y => match input.sources.as_slice() {
+                    [Source::File { .. }] => out.push(format!("input `{src}` changed")),
+                    _ => out.push(format!("input `{}` ({src}) changed", input.name)),
                 },
                 (None, Some(_)) => out.push(format!("input `{}` ({src}) connected", input.name)),
                 _ => {}

@@ -164,12 +164,23 @@ fn check_lock_matches(
             };
             let mut inputs = BTreeMap::new();
             for input in &inst.inputs {
-                let d = match &input.source {
-                    Source::File { path, .. } => files.get(path).copied(),
-                    Source::Stage { stage, output } => lock
-                        .stage(&plan.stages[*stage].name)
-                        .and_then(|u| u.outputs.get(output).copied()),
-                };
+                let ds: Option<Vec<Digest>> = input
+                    .sources
+                    .iter()
+                    .map(|src| match src {
+                        Source::File { path, .. } => files.get(path).copied(),
+                        Source::Stage { stage, output } => lock
+                            .stage(&plan.stages[*stage].name)
+                            .and_then(|u| u.outputs.get(output).copied()),
+                    })
+                    .collect();
+                let d = ds.map(|ds| {
+                    if ds.len() == 1 {
+                        ds[0]
+                    } else {
+                        Digest::of_list(&ds)
+                    }
+                });
                 if let Some(d) = d {
                     inputs.insert(input.name.clone(), d);
                 }
