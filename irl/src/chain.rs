@@ -4,23 +4,48 @@
 //! coordinate i, the sensitivities `G[i][x][a] = gamma (P_a M)[x][i]` (how much Q(x, a)
 //! moves, beyond the common r(x) term, when r_i moves by 1). Under a fixed policy Q is linear
 //! in r, so a one-coordinate proposal updates every `Q(x, a) - Q(x, pi(x))` in O(|S||A|) and
-//! shows at once whether pi is still optimal. The softmax weights `exp(eta (Q - Q_pi))` of
-//! demonstrated states change by factors `exp(eta d (G[i][x][a] - G[i][x][pi x]))` that
-//! depend only on (i, direction, pi): they are tabulated lazily and reused until the policy
-//! changes. A step that keeps the policy therefore costs multiply-adds and one logarithm;
-//! only a proposal that changes the optimal policy runs policy iteration (warm-started) and
-//! rebuilds the cache.
+//! shows at once whether pi is still optimal.
+//!
+//! * Policy unchanged (the common case): the softmax weights `exp(eta (Q - Q_pi))` of the
+//!   demonstrated states change by factors `exp(eta d (G[i][x][a] - G[i][x][pi x]))` that
+//!   depend only on (i, direction, pi); they are tabulated lazily and reused until the policy
+//!   changes, so the step costs multiply-adds and one logarithm.
+//! * One state's action changes (typical when the policy does change): `I - gamma P_pi`
+//!   changes by a rank-one term, so the new policy's values follow by Sherman-Morrison in
+//!   O(|S|^2) and its Q-values in O(|S||A|); on acceptance M and G are updated in
+//!   O(|S|^2 |A|) instead of being rebuilt.
+//! * Anything else: warm-started policy iteration by LU and a full rebuild.
+//!
+//! M and G are rebuilt from scratch every [`REBUILD_EVERY`] rank-one updates, and the
+//! incrementally tracked values every [`REFRESH_EVERY`] accepted moves, so rounding drift
+//! stays negligible however long the chain runs.
 
 use crate::birl::{
     BirlConfig, BirlError, ChainOutcome, ChainStats, DemoCounts, Grid, Samples, accept, propose,
     random_start,
 };
+use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use rand::Rng;
 
-/// Recompute the incrementally updated quantities from scratch after this many accepted
-/// moves, so rounding drift stays at the 1e-13 level however long the chain runs.
+/// Accepted moves between recomputations of `rel`, `w`, `z` and the log-likelihood.
 const REFRESH_EVERY: usize = 1024;
+/// Low-rank policy updates between rebuilds of M and G by LU.
+const REBUILD_EVERY: usize = 128;
+/// Policies differing from the cached one in more states than this are solved by LU.
+const MAX_SWITCHES: usize = 8;
+/// Policy-iteration rounds tried with low-rank evaluations before falling back to LU.
+const MAX_LOW_RANK_ROUNDS: usize = 8;
+
+/// The demonstration restricted to its states: `states[j]`, `n[j]` pairs there, and the
+/// `[j][a]` counts.
+struct DemoTable {
+    states: Vec<usize>,
+    /// `index[x]`: the j with `states[j] == x`.
+    index: Vec<Option<usize>>,
+    n: Vec<u32>,
+    c: Vec<f64>,
+}
 
 /// Everything the sampler knows about the chain's current reward and policy.
 pub(crate) struct Chain<'m> {
@@ -31,13 +56,9 @@ pub(crate) struct Chain<'m> {
     grid: Grid,
     /// An action must beat the policy's by more than this to count as better.
     tol: f64,
+    demo: DemoTable,
 
-    /// Demonstrated states, their pair counts and their `[j][a]` counts.
-    demo_states: Vec<usize>,
-    demo_n: Vec<u32>,
-    demo_c: Vec<f64>,
-
-    /// Current grid point and reward.
+    /// Current grid point, reward and (optimal) policy.
     k: Vec<i32>,
     r: Vec<f64>,
     pi: Vec<usize>,
@@ -60,9 +81,27 @@ pub(crate) struct Chain<'m> {
     z: Vec<f64>,
     ll: f64,
 
+    // Scratch space for proposals, kept to avoid allocating per step.
     cand: Vec<f64>,
+    rel_new: Vec<f64>,
+    w_new: Vec<f64>,
     z_new: Vec<f64>,
+    r_new: Vec<f64>,
+    pi_new: Vec<usize>,
+    switched: Vec<usize>,
+    /// Low-rank (Woodbury) evaluation of the policy `pi_new`, which differs from pi in the
+    /// states `switched` (at most [`MAX_SWITCHES`]): rows `W_l = (P_new(x_l) - P_old(x_l))^T M`,
+    /// the small system `K = I - gamma W E`, and its solution for `[W r_new | W]`.
+    lr_w: Vec<f64>,
+    lr_k: Vec<f64>,
+    lr_rhs: Vec<f64>,
+    /// Old columns `M e_x_l` and old blocks `G[x_l]`, copied before an update.
+    lr_columns: Vec<f64>,
+    lr_blocks: Vec<f64>,
+    lr_lin: Vec<f64>,
+
     accepted_since_refresh: usize,
+    switches_since_rebuild: usize,
     stats: ChainStats,
 }
 
@@ -79,13 +118,21 @@ impl<'m> Chain<'m> {
         let k = random_start(n, grid, rng);
         let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
         let pi = mdp.policy_iteration(&r, None)?.policy;
-        let demo_states = counts.demonstrated_states();
-        let demo_n = demo_states.iter().map(|&x| counts.state_count(x)).collect();
-        let demo_c = demo_states
-            .iter()
-            .flat_map(|&x| (0..m).map(move |a| f64::from(counts.count(x, a))))
-            .collect();
-        let d = demo_states.len();
+        let states = counts.demonstrated_states();
+        let mut index = vec![None; n];
+        for (j, &x) in states.iter().enumerate() {
+            index[x] = Some(j);
+        }
+        let demo = DemoTable {
+            index,
+            n: states.iter().map(|&x| counts.state_count(x)).collect(),
+            c: states
+                .iter()
+                .flat_map(|&x| (0..m).map(move |a| f64::from(counts.count(x, a))))
+                .collect(),
+            states,
+        };
+        let d = demo.states.len();
         // The largest reward magnitude on the grid fixes the value scale for the tolerance.
         let tol = improvement_tol(mdp.gamma(), &[grid.value(grid.k_max)]);
         let mut chain = Self {
@@ -95,12 +142,10 @@ impl<'m> Chain<'m> {
             eta,
             grid,
             tol,
-            demo_states,
-            demo_n,
-            demo_c,
+            demo,
             k,
-            r,
-            pi,
+            r: r.clone(),
+            pi: pi.clone(),
             minv: vec![0.0; n * n],
             g: vec![0.0; n * n * m],
             lin: vec![0.0; n],
@@ -112,8 +157,20 @@ impl<'m> Chain<'m> {
             z: vec![0.0; d],
             ll: 0.0,
             cand: vec![0.0; n * m],
+            rel_new: vec![0.0; n * m],
+            w_new: vec![0.0; d * m],
             z_new: vec![0.0; d],
+            r_new: r,
+            pi_new: pi,
+            switched: Vec::with_capacity(n),
+            lr_w: vec![0.0; MAX_SWITCHES * n],
+            lr_k: vec![0.0; MAX_SWITCHES * MAX_SWITCHES],
+            lr_rhs: vec![0.0; MAX_SWITCHES * (n + 1)],
+            lr_columns: vec![0.0; MAX_SWITCHES * n],
+            lr_blocks: vec![0.0; MAX_SWITCHES * n * m],
+            lr_lin: vec![0.0; n],
             accepted_since_refresh: 0,
+            switches_since_rebuild: 0,
             stats: ChainStats::default(),
         };
         chain.build_cache()?;
@@ -122,7 +179,36 @@ impl<'m> Chain<'m> {
     }
 
     /// Runs `config.steps` proposals, tracking the MAP and, on request, samples and sums.
+    ///
+    /// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
+    /// (wider SIMD for the O(|S|^2 |A|) updates). Only element-wise IEEE operations are
+    /// vectorized and nothing is contracted into FMAs, so both versions give identical bits.
     pub fn run<R: Rng + ?Sized>(
+        &mut self,
+        config: &BirlConfig,
+        rng: &mut R,
+    ) -> Result<ChainOutcome, BirlError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.run_avx2(config, rng) };
+        }
+        self.run_portable(config, rng)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2<R: Rng + ?Sized>(
+        &mut self,
+        config: &BirlConfig,
+        rng: &mut R,
+    ) -> Result<ChainOutcome, BirlError> {
+        self.run_portable(config, rng)
+    }
+
+    #[inline(always)]
+    fn run_portable<R: Rng + ?Sized>(
         &mut self,
         config: &BirlConfig,
         rng: &mut R,
@@ -136,6 +222,7 @@ impl<'m> Chain<'m> {
     }
 
     /// One proposal; returns whether it was accepted.
+    #[inline(always)]
     fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<bool, BirlError> {
         self.stats.proposals += 1;
         let (i, dir) = propose(self.n, rng);
@@ -147,19 +234,23 @@ impl<'m> Chain<'m> {
         let d = f64::from(dir) * self.grid.delta;
         let m = self.m;
         let gi = &self.g[i * self.n * m..(i + 1) * self.n * m];
-        let mut most_improved = f64::NEG_INFINITY;
-        for x in 0..self.n {
-            let row = &gi[x * m..(x + 1) * m];
-            let base = row[self.pi[x]];
-            let rel = &self.rel[x * m..(x + 1) * m];
-            let cand = &mut self.cand[x * m..(x + 1) * m];
-            for a in 0..m {
-                let v = rel[a] + d * (row[a] - base);
-                cand[a] = v;
-                most_improved = most_improved.max(v);
+        // An OR of comparisons (not a running max) keeps the loop free of a serial dependency.
+        let tol = self.tol;
+        let mut improvable = false;
+        for (((cand, rel), row), &p) in self
+            .cand
+            .chunks_exact_mut(m)
+            .zip(self.rel.chunks_exact(m))
+            .zip(gi.chunks_exact(m))
+            .zip(&self.pi)
+        {
+            let base = row[p];
+            for ((c, &r), &g) in cand.iter_mut().zip(rel).zip(row) {
+                *c = r + d * (g - base);
+                improvable |= *c > tol;
             }
         }
-        let accepted = if most_improved > self.tol {
+        let accepted = if improvable {
             self.policy_changing_step(i, k_new, rng)?
         } else {
             self.same_policy_step(i, dir, k_new, rng)
@@ -171,6 +262,7 @@ impl<'m> Chain<'m> {
     }
 
     /// The policy stays optimal: the likelihood change follows from cached factors.
+    #[inline(always)]
     fn same_policy_step<R: Rng + ?Sized>(
         &mut self,
         i: usize,
@@ -181,13 +273,10 @@ impl<'m> Chain<'m> {
         let d = f64::from(dir) * self.grid.delta;
         let slot = self.ensure_factors(i, dir);
         let m = self.m;
-        let dm = self.demo_states.len() * m;
+        let dm = self.demo.states.len() * m;
         let f = &self.factors[slot * dm..(slot + 1) * dm];
-        // ln prod_j (z'_j / z_j)^{n_j}, folding the product into a sum of logs whenever it
-        // leaves a safe range, so one logarithm usually suffices.
-        let mut log_ratio = 0.0;
-        let mut prod = 1.0;
-        for j in 0..self.demo_states.len() {
+        let mut log_ratio = LogOfProduct::default();
+        for j in 0..self.demo.states.len() {
             let wj = &self.w[j * m..(j + 1) * m];
             let fj = &f[j * m..(j + 1) * m];
             let mut z_new = 0.0;
@@ -195,14 +284,9 @@ impl<'m> Chain<'m> {
                 z_new += wj[a] * fj[a];
             }
             self.z_new[j] = z_new;
-            prod *= pow_u32(z_new / self.z[j], self.demo_n[j]);
-            if !(1e-150..1e150).contains(&prod) {
-                log_ratio += libm::log(prod);
-                prod = 1.0;
-            }
+            log_ratio.push(z_new / self.z[j], self.demo.n[j]);
         }
-        log_ratio += libm::log(prod);
-        let delta_ll = self.eta * d * self.lin[i] - log_ratio;
+        let delta_ll = self.eta * d * self.lin[i] - log_ratio.finish();
         if !accept(delta_ll, rng) {
             return false;
         }
@@ -221,8 +305,10 @@ impl<'m> Chain<'m> {
         true
     }
 
-    /// Some action beats the policy under the proposed reward: warm-started policy
-    /// iteration from the improved policy, likelihood from scratch, cache rebuilt on accept.
+    /// Some action beats the policy under the proposed reward: find the new optimal policy
+    /// (one Sherman-Morrison evaluation when a single state switches, policy iteration
+    /// otherwise), compute the likelihood and, on acceptance, update the cache.
+    #[inline(always)]
     fn policy_changing_step<R: Rng + ?Sized>(
         &mut self,
         i: usize,
@@ -230,45 +316,245 @@ impl<'m> Chain<'m> {
         rng: &mut R,
     ) -> Result<bool, BirlError> {
         self.stats.policy_solves += 1;
-        let mut r_new = self.r.clone();
-        r_new[i] = self.grid.value(k_new);
-        let mut pi_new = self.pi.clone();
-        improve_from_relative(&self.cand, self.m, &mut pi_new, self.tol);
-        let q = loop {
-            let v = self.mdp.policy_values(&pi_new, &r_new)?;
-            let q = self.mdp.q_from_values_unchecked(&r_new, &v);
-            if !q.improve_policy(&mut pi_new, self.tol) {
-                break q;
-            }
-        };
-        let m = self.m;
-        let mut rel_new = vec![0.0; self.n * m];
-        for x in 0..self.n {
-            let row = q.row(x);
-            let base = row[pi_new[x]];
-            for a in 0..m {
-                rel_new[x * m + a] = row[a] - base;
+        self.r_new.copy_from_slice(&self.r);
+        self.r_new[i] = self.grid.value(k_new);
+        self.pi_new.copy_from_slice(&self.pi);
+        improve_from_relative(
+            &self.cand,
+            self.m,
+            &mut self.pi_new,
+            self.tol,
+            &mut self.switched,
+        );
+        let low_rank = self.evaluate_switches();
+        if !low_rank {
+            let sol = self.mdp.policy_iteration(&self.r_new, Some(&self.pi_new))?;
+            self.pi_new.copy_from_slice(&sol.policy);
+            let m = self.m;
+            for x in 0..self.n {
+                let row = sol.q.row(x);
+                let base = row[self.pi_new[x]];
+                for (rel, q) in self.rel_new[x * m..(x + 1) * m].iter_mut().zip(row) {
+                    *rel = q - base;
+                }
             }
         }
-        let (w_new, z_new, ll_new) = self.softmax_state(&rel_new);
+        let ll_new = softmax(
+            &self.demo,
+            self.m,
+            self.eta,
+            &self.rel_new,
+            &mut self.w_new,
+            &mut self.z_new,
+        );
         if !accept(ll_new - self.ll, rng) {
             return Ok(false);
         }
         self.k[i] = k_new;
-        self.r = r_new;
-        self.rel = rel_new;
-        self.w = w_new;
-        self.z = z_new;
+        std::mem::swap(&mut self.r, &mut self.r_new);
+        std::mem::swap(&mut self.rel, &mut self.rel_new);
+        std::mem::swap(&mut self.w, &mut self.w_new);
+        std::mem::swap(&mut self.z, &mut self.z_new);
         self.ll = ll_new;
-        if pi_new != self.pi {
+        if low_rank {
+            self.apply_switches();
             self.stats.policy_changes += 1;
-            self.pi = pi_new;
+            self.switches_since_rebuild += 1;
+            if self.switches_since_rebuild >= REBUILD_EVERY {
+                self.build_cache()?;
+                self.refresh_q();
+            }
+        } else if self.pi_new != self.pi {
+            self.stats.policy_changes += 1;
+            self.pi.copy_from_slice(&self.pi_new);
             self.build_cache()?;
         }
         Ok(true)
     }
 
-    /// `M`, `G` and the count slopes for the current policy; invalidates the factor tables.
+    /// Policy iteration from `pi_new` (pi improved once; `switched` lists where they differ)
+    /// under `r_new`, evaluating each policy by the Woodbury identity against the cached M:
+    /// `V_new = V + gamma M E K^-1 W r_new` with `K = I - gamma W E`, hence
+    /// `Q_new(x, a) = Q(x, a) + sum_l s_l G[x_l][x][a]` with `s = gamma K^-1 W r_new`.
+    /// Leaves the optimal policy's relative Q-values in `rel_new` and returns true, or returns
+    /// false when too many states switch (the caller then uses LU).
+    #[inline(always)]
+    fn evaluate_switches(&mut self) -> bool {
+        let (n, m) = (self.n, self.m);
+        let gamma = self.mdp.gamma();
+        for _ in 0..MAX_LOW_RANK_ROUNDS {
+            let k = self.switched.len();
+            if k == 0 || k > MAX_SWITCHES {
+                return false;
+            }
+            let stride = n + 1;
+            for (l, &x) in self.switched.iter().enumerate() {
+                let w = &mut self.lr_w[l * n..(l + 1) * n];
+                w.fill(0.0);
+                let (p_new, p_old) = (self.mdp.row(self.pi_new[x], x), self.mdp.row(self.pi[x], x));
+                for y in 0..n {
+                    let dp = p_new[y] - p_old[y];
+                    if dp != 0.0 {
+                        for (w, &mv) in w.iter_mut().zip(&self.minv[y * n..(y + 1) * n]) {
+                            *w += dp * mv;
+                        }
+                    }
+                }
+                for (l2, &x2) in self.switched.iter().enumerate() {
+                    let identity = if l == l2 { 1.0 } else { 0.0 };
+                    self.lr_k[l * k + l2] = identity - gamma * w[x2];
+                }
+                let rhs = &mut self.lr_rhs[l * stride..(l + 1) * stride];
+                rhs[0] = w.iter().zip(&self.r_new).map(|(a, b)| a * b).sum();
+                rhs[1..].copy_from_slice(w);
+            }
+            if !solve_small(
+                k,
+                &mut self.lr_k[..k * k],
+                &mut self.lr_rhs[..k * stride],
+                stride,
+            ) {
+                return false;
+            }
+            let tol = self.tol;
+            let mut improvable = false;
+            for (y, (out, cand)) in self
+                .rel_new
+                .chunks_exact_mut(m)
+                .zip(self.cand.chunks_exact(m))
+                .enumerate()
+            {
+                let b = self.pi_new[y];
+                for (o, &c) in out.iter_mut().zip(cand) {
+                    *o = c - cand[b];
+                }
+                for (l, &x) in self.switched.iter().enumerate() {
+                    let s = gamma * self.lr_rhs[l * stride];
+                    let gy = &self.g[(x * n + y) * m..(x * n + y + 1) * m];
+                    let base = gy[b];
+                    for (o, &g) in out.iter_mut().zip(gy) {
+                        *o += s * (g - base);
+                    }
+                }
+                for &v in out.iter() {
+                    improvable |= v > tol;
+                }
+            }
+            if !improvable {
+                return true;
+            }
+            // Another round of policy improvement, still measured against the cached pi.
+            self.switched.clear();
+            for x in 0..n {
+                let row = &self.rel_new[x * m..(x + 1) * m];
+                let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if best > row[self.pi_new[x]] + self.tol {
+                    self.pi_new[x] = row
+                        .iter()
+                        .position(|&v| v == best)
+                        .unwrap_or(self.pi_new[x]);
+                }
+                if self.pi_new[x] != self.pi[x] {
+                    self.switched.push(x);
+                }
+            }
+        }
+        false
+    }
+
+    /// Moves the cache from pi to `pi_new` after a successful [`Self::evaluate_switches`]:
+    /// `M += U Wt`, `G[i] += sum_l Wt[l][i] G_old[x_l]` with `U = M E`, `Wt = gamma K^-1 W`,
+    /// and the count slopes by the same low-rank terms.
+    #[inline(always)]
+    fn apply_switches(&mut self) {
+        let (n, m) = (self.n, self.m);
+        let gamma = self.mdp.gamma();
+        let k = self.switched.len();
+        let stride = n + 1;
+        for (l, &x) in self.switched.iter().enumerate() {
+            for y in 0..n {
+                self.lr_columns[l * n + y] = self.minv[y * n + x];
+            }
+            self.lr_blocks[l * n * m..(l + 1) * n * m]
+                .copy_from_slice(&self.g[x * n * m..(x + 1) * n * m]);
+            for v in &mut self.lr_rhs[l * stride + 1..(l + 1) * stride] {
+                *v *= gamma;
+            }
+        }
+        // Count slopes: lin[i] = sum_{j,a} c~(j,a) G[i][x_j][a], c~ = c - n_j [a = pi x_j].
+        self.lr_lin.fill(0.0);
+        for &x in &self.switched {
+            if let Some(j) = self.demo.index[x] {
+                let n_j = f64::from(self.demo.n[j]);
+                let (new, old) = (self.pi_new[x], self.pi[x]);
+                for (i, lin) in self.lr_lin.iter_mut().enumerate() {
+                    let row = &self.g[(i * n + x) * m..(i * n + x + 1) * m];
+                    *lin -= n_j * (row[new] - row[old]);
+                }
+            }
+        }
+        for l in 0..k {
+            let block = &self.lr_blocks[l * n * m..(l + 1) * n * m];
+            let mut beta = 0.0;
+            for (j, &x) in self.demo.states.iter().enumerate() {
+                let row = &block[x * m..(x + 1) * m];
+                let counts = &self.demo.c[j * m..(j + 1) * m];
+                for (c, g) in counts.iter().zip(row) {
+                    beta += c * g;
+                }
+                beta -= f64::from(self.demo.n[j]) * row[self.pi_new[x]];
+            }
+            let wt = &self.lr_rhs[l * stride + 1..(l + 1) * stride];
+            for (lin, &w) in self.lr_lin.iter_mut().zip(wt) {
+                *lin += w * beta;
+            }
+        }
+        for (lin, d) in self.lin.iter_mut().zip(&self.lr_lin) {
+            *lin += d;
+        }
+        for y in 0..n {
+            let row = &mut self.minv[y * n..(y + 1) * n];
+            for l in 0..k {
+                let u = self.lr_columns[l * n + y];
+                let wt = &self.lr_rhs[l * stride + 1..(l + 1) * stride];
+                for (mv, &w) in row.iter_mut().zip(wt) {
+                    *mv += u * w;
+                }
+            }
+        }
+        let nm = n * m;
+        for i in 0..n {
+            let gi = &mut self.g[i * nm..(i + 1) * nm];
+            let mut l = 0;
+            // Two blocks per pass halve the traffic on G; `(g + a) + b` rounds exactly like
+            // two separate passes.
+            while l + 1 < k {
+                let (c0, c1) = (
+                    self.lr_rhs[l * stride + 1 + i],
+                    self.lr_rhs[(l + 1) * stride + 1 + i],
+                );
+                let b0 = &self.lr_blocks[l * nm..(l + 1) * nm];
+                let b1 = &self.lr_blocks[(l + 1) * nm..(l + 2) * nm];
+                for ((g, &x0), &x1) in gi.iter_mut().zip(b0).zip(b1) {
+                    *g = (*g + c0 * x0) + c1 * x1;
+                }
+                l += 2;
+            }
+            if l < k {
+                let c0 = self.lr_rhs[l * stride + 1 + i];
+                let b0 = &self.lr_blocks[l * nm..(l + 1) * nm];
+                for (g, &x0) in gi.iter_mut().zip(b0) {
+                    *g += c0 * x0;
+                }
+            }
+        }
+        for &x in &self.switched {
+            self.pi[x] = self.pi_new[x];
+        }
+        self.generation += 1;
+    }
+
+    /// `M`, `G` and the count slopes for the current policy by LU; invalidates the factors.
     fn build_cache(&mut self) -> Result<(), MdpError> {
         let (n, m) = (self.n, self.m);
         let inverse = self
@@ -300,41 +586,49 @@ impl<'m> Chain<'m> {
                 }
             }
         }
+        self.recompute_lin();
+        self.switches_since_rebuild = 0;
+        self.generation += 1;
+        Ok(())
+    }
+
+    fn recompute_lin(&mut self) {
+        let (n, m) = (self.n, self.m);
         for i in 0..n {
             let gi = &self.g[i * n * m..(i + 1) * n * m];
             let mut slope = 0.0;
-            for (j, &x) in self.demo_states.iter().enumerate() {
+            for (j, &x) in self.demo.states.iter().enumerate() {
                 let row = &gi[x * m..(x + 1) * m];
                 let base = row[self.pi[x]];
-                let counts = &self.demo_c[j * m..(j + 1) * m];
+                let counts = &self.demo.c[j * m..(j + 1) * m];
                 for (c, g) in counts.iter().zip(row) {
                     slope += c * (g - base);
                 }
             }
             self.lin[i] = slope;
         }
-        self.generation += 1;
-        Ok(())
     }
 
     /// Returns the factor-table slot for (i, dir), filling it if stale.
+    #[inline(always)]
     fn ensure_factors(&mut self, i: usize, dir: i32) -> usize {
         let slot = 2 * i + usize::from(dir < 0);
         if self.factor_stamp[slot] == self.generation {
             return slot;
         }
         let (n, m) = (self.n, self.m);
-        let dm = self.demo_states.len() * m;
+        let dm = self.demo.states.len() * m;
         let scale = self.eta * f64::from(dir) * self.grid.delta;
         let gi = &self.g[i * n * m..(i + 1) * n * m];
         let table = &mut self.factors[slot * dm..(slot + 1) * dm];
-        for (j, &x) in self.demo_states.iter().enumerate() {
+        for (j, &x) in self.demo.states.iter().enumerate() {
             let row = &gi[x * m..(x + 1) * m];
             let base = row[self.pi[x]];
-            for a in 0..m {
-                table[j * m + a] = libm::exp(scale * (row[a] - base));
+            for (t, &g) in table[j * m..(j + 1) * m].iter_mut().zip(row) {
+                *t = scale * (g - base);
             }
         }
+        exp_in_place(table);
         self.factor_stamp[slot] = self.generation;
         slot
     }
@@ -359,45 +653,129 @@ impl<'m> Chain<'m> {
                 *rel = q - base;
             }
         }
-        let rel = std::mem::take(&mut self.rel);
-        let (w, z, ll) = self.softmax_state(&rel);
-        self.rel = rel;
-        self.w = w;
-        self.z = z;
-        self.ll = ll;
+        self.ll = softmax(&self.demo, m, self.eta, &self.rel, &mut self.w, &mut self.z);
         self.accepted_since_refresh = 0;
-    }
-
-    /// Softmax weights, their sums and the log-likelihood for relative Q-values `rel`.
-    fn softmax_state(&self, rel: &[f64]) -> (Vec<f64>, Vec<f64>, f64) {
-        let m = self.m;
-        let d = self.demo_states.len();
-        let mut w = vec![0.0; d * m];
-        let mut z = vec![0.0; d];
-        let mut ll = 0.0;
-        for (j, &x) in self.demo_states.iter().enumerate() {
-            let mut count_term = 0.0;
-            for a in 0..m {
-                let e = self.eta * rel[x * m + a];
-                w[j * m + a] = libm::exp(e);
-                z[j] += w[j * m + a];
-                count_term += self.demo_c[j * m + a] * e;
-            }
-            ll += count_term - f64::from(self.demo_n[j]) * libm::log(z[j]);
-        }
-        (w, z, ll)
     }
 }
 
-/// Policy improvement from values relative to the current policy (same argmax as from Q).
-fn improve_from_relative(rel: &[f64], m: usize, policy: &mut [usize], tol: f64) {
+/// Softmax weights `w = exp(eta rel)` of the demonstrated states, their row sums `z`, and
+/// the log-likelihood `sum_j [sum_a c(j,a) eta rel(x_j,a)] - n_j ln z_j`.
+#[inline(always)]
+fn softmax(demo: &DemoTable, m: usize, eta: f64, rel: &[f64], w: &mut [f64], z: &mut [f64]) -> f64 {
+    let mut count_term = 0.0;
+    for (j, &x) in demo.states.iter().enumerate() {
+        let counts = &demo.c[j * m..(j + 1) * m];
+        for ((w, &rel), &c) in w[j * m..(j + 1) * m]
+            .iter_mut()
+            .zip(&rel[x * m..(x + 1) * m])
+            .zip(counts)
+        {
+            *w = eta * rel;
+            count_term += c * *w;
+        }
+    }
+    exp_in_place(w);
+    let mut log_z = LogOfProduct::default();
+    for (j, z) in z.iter_mut().enumerate() {
+        *z = w[j * m..(j + 1) * m].iter().sum();
+        log_z.push(*z, demo.n[j]);
+    }
+    count_term - log_z.finish()
+}
+
+/// `ln prod base_j^{n_j}` with one logarithm for the whole product unless it would leave a
+/// safe range, in which case the partial product is folded into a running sum of logs.
+#[derive(Default)]
+struct LogOfProduct {
+    logs: f64,
+    product: Option<f64>,
+}
+
+impl LogOfProduct {
+    fn push(&mut self, base: f64, power: u32) {
+        // Bases here lie in [1/|A|, |A|]; a large power could overflow on its own.
+        if power > 32 {
+            self.logs += f64::from(power) * libm::log(base);
+            return;
+        }
+        let p = self.product.unwrap_or(1.0) * pow_u32(base, power);
+        if (1e-150..1e150).contains(&p) {
+            self.product = Some(p);
+        } else {
+            self.logs += libm::log(p);
+            self.product = None;
+        }
+    }
+
+    fn finish(self) -> f64 {
+        self.logs + self.product.map_or(0.0, libm::log)
+    }
+}
+
+/// Policy improvement from values relative to the current policy (same argmax as from Q);
+/// records the states that switched.
+fn improve_from_relative(
+    rel: &[f64],
+    m: usize,
+    policy: &mut [usize],
+    tol: f64,
+    switched: &mut Vec<usize>,
+) {
+    switched.clear();
     for (x, current) in policy.iter_mut().enumerate() {
         let row = &rel[x * m..(x + 1) * m];
         let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if best > row[*current] + tol {
             *current = row.iter().position(|&v| v == best).unwrap_or(*current);
+            switched.push(x);
         }
     }
+}
+
+/// Solves `A X = B` in place (A is k x k, B is k x `stride`, both row-major) by Gaussian
+/// elimination with partial pivoting; X replaces B. Returns false if A is singular.
+fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize) -> bool {
+    for col in 0..k {
+        let pivot = (col..k)
+            .max_by(|&p, &q| a[p * k + col].abs().total_cmp(&a[q * k + col].abs()))
+            .unwrap_or(col);
+        let p = a[pivot * k + col];
+        if !(p.abs() > 1e-300 && p.is_finite()) {
+            return false;
+        }
+        if pivot != col {
+            for c in 0..k {
+                a.swap(pivot * k + c, col * k + c);
+            }
+            for c in 0..stride {
+                b.swap(pivot * stride + c, col * stride + c);
+            }
+        }
+        for row in col + 1..k {
+            let f = a[row * k + col] / p;
+            if f != 0.0 {
+                for c in col..k {
+                    a[row * k + c] -= f * a[col * k + c];
+                }
+                for c in 0..stride {
+                    b[row * stride + c] -= f * b[col * stride + c];
+                }
+            }
+        }
+    }
+    for col in (0..k).rev() {
+        for later in col + 1..k {
+            let f = a[col * k + later];
+            for c in 0..stride {
+                b[col * stride + c] -= f * b[later * stride + c];
+            }
+        }
+        let d = a[col * k + col];
+        for c in 0..stride {
+            b[col * stride + c] /= d;
+        }
+    }
+    true
 }
 
 /// `base^n` by repeated squaring (deterministic, unlike `powi`, whose precision may vary
@@ -483,12 +861,33 @@ impl Recorder {
 
 #[cfg(test)]
 mod tests {
-    use super::pow_u32;
+    use super::{LogOfProduct, pow_u32, solve_small};
+
+    #[test]
+    fn small_solver_with_pivoting() {
+        // [[0, 2], [1, 1]] X = [[2, 4], [3, 5]]  =>  X = [[2, 3], [1, 2]]
+        let mut a = vec![0.0, 2.0, 1.0, 1.0];
+        let mut b = vec![2.0, 4.0, 3.0, 5.0];
+        assert!(solve_small(2, &mut a, &mut b, 2));
+        assert_eq!(b, vec![2.0, 3.0, 1.0, 2.0]);
+        let mut singular = vec![1.0, 2.0, 2.0, 4.0];
+        assert!(!solve_small(2, &mut singular, &mut [1.0, 1.0], 1));
+    }
 
     #[test]
     fn pow_by_squaring() {
         assert_eq!(pow_u32(2.0, 0), 1.0);
         assert_eq!(pow_u32(2.0, 10), 1024.0);
         assert_eq!(pow_u32(0.5, 3), 0.125);
+    }
+
+    #[test]
+    fn log_of_product_survives_overflow() {
+        let mut l = LogOfProduct::default();
+        for _ in 0..100 {
+            l.push(1e10, 3);
+        }
+        let expected = 3000.0 * 10f64.ln();
+        assert!((l.finish() - expected).abs() < 1e-9 * expected);
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod birl;
 mod chain;
+mod fastexp;
 pub mod mdp;
 pub mod reference;
 

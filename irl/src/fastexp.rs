@@ -1,0 +1,120 @@
+//! A portable, vectorizable `exp` for the sampler's softmax weights.
+//!
+//! The sampler evaluates about |S||A| exponentials whenever the policy changes, which on a
+//! dense random MDP is every few steps; scalar `libm::exp` (~7 ns) would then dominate. This
+//! is the same fdlibm algorithm `libm::exp` uses (Cody-Waite reduction by ln 2, the degree-5
+//! Remez rational form) written without branches, so loops over slices compile to SIMD code.
+//! It uses only IEEE-754 `+ - * /` and bit operations and Rust never contracts them into
+//! FMAs, so results are identical on every platform and for the SSE2 and AVX2 code paths;
+//! the tests check it against `libm::exp` bit for bit. Arguments with |x| beyond
+//! [`FAST_EXP_LIMIT`] (where 2^k would leave the normal range) go to `libm::exp` itself.
+
+/// Largest |x| the branch-free kernel handles.
+pub(crate) const FAST_EXP_LIMIT: f64 = 700.0;
+
+/// `e^x` for |x| <= [`FAST_EXP_LIMIT`] (fdlibm `e_exp.c`, without the special cases).
+#[inline(always)]
+#[allow(clippy::excessive_precision, reason = "fdlibm's constants, digit for digit")]
+fn exp_kernel(x: f64) -> f64 {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const P1: f64 = 1.666_666_666_666_660_190_37e-1;
+    const P2: f64 = -2.777_777_777_701_559_338_42e-3;
+    const P3: f64 = 6.613_756_321_437_934_361_17e-5;
+    const P4: f64 = -1.653_390_220_546_525_153_90e-6;
+    const P5: f64 = 4.138_136_797_057_238_460_39e-8;
+    // Adding 1.5 * 2^52 rounds to the nearest integer and leaves it in the low mantissa bits.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let t = x * LOG2_E + SHIFT;
+    let k_float = t - SHIFT;
+    let k_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    let hi = x - k_float * LN2_HI;
+    let lo = k_float * LN2_LO;
+    let r = hi - lo;
+    let rr = r * r;
+    let c = r - rr * (P1 + rr * (P2 + rr * (P3 + rr * (P4 + rr * P5))));
+    let e_r = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    e_r * f64::from_bits(k_bits.wrapping_add(1023).wrapping_shl(52))
+}
+
+#[inline(always)]
+fn kernel_loop(values: &mut [f64]) {
+    for v in values.iter_mut() {
+        *v = exp_kernel(*v);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kernel_loop_avx2(values: &mut [f64]) {
+    kernel_loop(values);
+}
+
+/// Replaces every element `x` of `values` by `e^x`.
+pub(crate) fn exp_in_place(values: &mut [f64]) {
+    if values.iter().all(|v| v.abs() <= FAST_EXP_LIMIT) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            unsafe { kernel_loop_avx2(values) };
+            return;
+        }
+        kernel_loop(values);
+    } else {
+        for v in values.iter_mut() {
+            *v = if v.abs() <= FAST_EXP_LIMIT {
+                exp_kernel(*v)
+            } else {
+                libm::exp(*v)
+            };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equals_libm_bit_for_bit() {
+        let mut args = Vec::new();
+        let mut x = -FAST_EXP_LIMIT;
+        while x <= FAST_EXP_LIMIT {
+            args.push(x);
+            x += 0.000_937_1;
+        }
+        // Small arguments, where the sampler's factors live, and reduction boundaries.
+        args.extend((-200_000..200_000).map(|i| f64::from(i) * 1.3e-6));
+        args.extend([
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e-9,
+            0.5 * std::f64::consts::LN_2,
+        ]);
+        let mut values = args.clone();
+        exp_in_place(&mut values);
+        let mut scalar = args.clone();
+        kernel_loop(&mut scalar);
+        for ((&x, &v), &s) in args.iter().zip(&values).zip(&scalar) {
+            assert_eq!(v.to_bits(), libm::exp(x).to_bits(), "exp({x})");
+            assert_eq!(v.to_bits(), s.to_bits(), "SIMD and scalar differ at {x}");
+        }
+    }
+
+    #[test]
+    fn out_of_range_falls_back_to_libm() {
+        let args = [-1000.0, 800.0, 1.0, f64::NEG_INFINITY, -745.5, f64::NAN];
+        let mut values = args;
+        exp_in_place(&mut values);
+        for (&x, &v) in args.iter().zip(&values).take(5) {
+            assert_eq!(v, libm::exp(x));
+        }
+        assert_eq!(values[0], 0.0);
+        assert!(values[1].is_infinite());
+        assert!(values[5].is_nan());
+    }
+}
