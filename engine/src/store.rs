@@ -12,6 +12,7 @@
 use crate::canonical::{Digest, canonical_json};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::ffi::OsString;
 use std::io::Write;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -77,7 +78,8 @@ impl StatKey {
 /// Content hashes remembered by stat identity.
 #[derive(Debug, Default)]
 pub struct StatCache {
-    entries: BTreeMap<PathBuf, (StatKey, Digest)>,
+    // Keyed by the raw path bytes: comparing `Path`s component-wise costs more than the stat.
+    entries: BTreeMap<OsString, (StatKey, Digest)>,
     dirty: bool,
 }
 
@@ -113,7 +115,7 @@ impl StatCache {
                 continue;
             };
             entries.insert(
-                PathBuf::from(p),
+                OsString::from(p),
                 (
                     StatKey {
                         dev,
@@ -149,7 +151,7 @@ impl StatCache {
     }
 
     fn lookup(&self, path: &Path, m: &std::fs::Metadata) -> Option<Digest> {
-        let (k, d) = self.entries.get(path)?;
+        let (k, d) = self.entries.get(path.as_os_str())?;
         (*k == StatKey::of(m)).then_some(*d)
     }
 
@@ -161,20 +163,21 @@ impl StatCache {
                 .map(|d| d.as_nanos() as i128)
                 .unwrap_or(0);
             if now - key.mtime_ns < RACY_NS {
-                if self.entries.remove(path).is_some() {
+                if self.entries.remove(path.as_os_str()).is_some() {
                     self.dirty = true;
                 }
                 return;
             }
         }
-        if self.entries.get(path) != Some(&(key, d)) {
-            self.entries.insert(path.to_path_buf(), (key, d));
+        if self.entries.get(path.as_os_str()) != Some(&(key, d)) {
+            self.entries
+                .insert(path.as_os_str().to_os_string(), (key, d));
             self.dirty = true;
         }
     }
 
     fn forget(&mut self, path: &Path) {
-        if self.entries.remove(path).is_some() {
+        if self.entries.remove(path.as_os_str()).is_some() {
             self.dirty = true;
         }
     }
