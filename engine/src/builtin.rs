@@ -328,4 +328,40 @@ mod tests {
             "{err}"
         );
     }
+
+    #[test]
+    fn an_unconnected_optional_many_input_reads_as_an_empty_list() {
+        struct Count;
+        impl Stage for Count {
+            type Params = serde_json::Value;
+            const NAME: &'static str = "count";
+            const VERSION: u32 = 1;
+            const DOC: &'static str = "";
+            const INPUTS: &'static [InputSpec] = &[InputSpec {
+                name: "xs",
+                many: true,
+                optional: true,
+                doc: "",
+            }];
+            const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
+                name: "n",
+                file: "n.json",
+                publish: false,
+                doc: "",
+            }];
+            fn run(
+                &self,
+                _: serde_json::Value,
+                ctx: &mut StageContext<'_>,
+            ) -> Result<(), StageError> {
+                let n = ctx.inputs("xs")?.len();
+                assert!(ctx.inputs("nope").is_err());
+                ctx.output_json("n", &n)
+            }
+        }
+        let out = run_kind(&Count, 0, &json!({}), &[]).unwrap();
+        assert_eq!(out.outputs["n"], b"0\n");
+        let out = run_kind(&Count, 0, &json!({}), &[("xs", vec![vec![1], vec![2]])]).unwrap();
+        assert_eq!(out.outputs["n"], b"2\n");
+    }
 }

@@ -169,8 +169,18 @@ impl<'a> StageContext<'a> {
             ))),
         }
     }
-    /// All items of a `many` input, in matrix order (a list of one for a plain source).
+    /// All items of a `many` input, in matrix order (a list of one for a plain source; an
+    /// empty list for an optional input left unconnected).
     pub fn inputs(&self, name: &str) -> Result<Vec<&[u8]>, StageError> {
+        self.declared_input(name)?;
+        let optional = self
+            .kind
+            .inputs()
+            .iter()
+            .any(|i| i.name == name && i.optional);
+        if optional && !self.inputs.contains_key(name) {
+            return Ok(Vec::new());
+        }
         Ok(self.connected(name)?.items.iter().map(|b| &b[..]).collect())
     }
     /// A single input parsed as JSON.
