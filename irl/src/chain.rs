@@ -10,11 +10,12 @@
 //!   demonstrated states change by factors `exp(eta d (G[i][x][a] - G[i][x][pi x]))` that
 //!   depend only on (i, direction, pi); they are tabulated lazily and reused until the policy
 //!   changes, so the step costs multiply-adds and one logarithm.
-//! * One state's action changes (typical when the policy does change): `I - gamma P_pi`
-//!   changes by a rank-one term, so the new policy's values follow by Sherman-Morrison in
-//!   O(|S|^2) and its Q-values in O(|S||A|); on acceptance M and G are updated in
-//!   O(|S|^2 |A|) instead of being rebuilt.
-//! * Anything else: warm-started policy iteration by LU and a full rebuild.
+//! * A few states' actions change (typical when the policy does change; on dense random
+//!   MDPs in a quarter to a third of all steps): `I - gamma P_pi` changes by a rank-k term,
+//!   so policy iteration evaluates each candidate policy by the Woodbury identity in
+//!   O(k |S| |A|) (the needed rows of `gamma (P_new - P_old) M` are differences of G
+//!   entries), and on acceptance M and G are updated in O(k |S|^2 |A|) instead of rebuilt.
+//! * More than [`MAX_SWITCHES`] states: warm-started policy iteration by LU and a rebuild.
 //!
 //! M and G are rebuilt from scratch every [`REBUILD_EVERY`] rank-one updates, and the
 //! incrementally tracked values every [`REFRESH_EVERY`] accepted moves, so rounding drift
@@ -90,8 +91,9 @@ pub(crate) struct Chain<'m> {
     pi_new: Vec<usize>,
     switched: Vec<usize>,
     /// Low-rank (Woodbury) evaluation of the policy `pi_new`, which differs from pi in the
-    /// states `switched` (at most [`MAX_SWITCHES`]): rows `W_l = (P_new(x_l) - P_old(x_l))^T M`,
-    /// the small system `K = I - gamma W E`, and its solution for `[W r_new | W]`.
+    /// states `switched` (at most [`MAX_SWITCHES`]): rows
+    /// `W_l = gamma (P_new(x_l) - P_old(x_l))^T M`, the small system `K = I - W E`, and its
+    /// solution `[s | Wt] = K^-1 [W r_new | W]`.
     lr_w: Vec<f64>,
     lr_k: Vec<f64>,
     lr_rhs: Vec<f64>,
@@ -374,14 +376,14 @@ impl<'m> Chain<'m> {
 
     /// Policy iteration from `pi_new` (pi improved once; `switched` lists where they differ)
     /// under `r_new`, evaluating each policy by the Woodbury identity against the cached M:
-    /// `V_new = V + gamma M E K^-1 W r_new` with `K = I - gamma W E`, hence
-    /// `Q_new(x, a) = Q(x, a) + sum_l s_l G[x_l][x][a]` with `s = gamma K^-1 W r_new`.
+    /// `V_new = V + M E K^-1 W r_new` with `W = gamma D^T M` (D the changed rows of P) and
+    /// `K = I - W E`, hence `Q_new(x, a) = Q(x, a) + sum_l s_l G[x_l][x][a]` with
+    /// `s = K^-1 W r_new`.
     /// Leaves the optimal policy's relative Q-values in `rel_new` and returns true, or returns
     /// false when too many states switch (the caller then uses LU).
     #[inline(always)]
     fn evaluate_switches(&mut self) -> bool {
         let (n, m) = (self.n, self.m);
-        let gamma = self.mdp.gamma();
         for _ in 0..MAX_LOW_RANK_ROUNDS {
             let k = self.switched.len();
             if k == 0 || k > MAX_SWITCHES {
@@ -389,20 +391,17 @@ impl<'m> Chain<'m> {
             }
             let stride = n + 1;
             for (l, &x) in self.switched.iter().enumerate() {
+                // gamma W_l = gamma (P_new(x) - P_old(x))^T M is a difference of two entries
+                // of G per coordinate: no O(|S|^2) product needed.
                 let w = &mut self.lr_w[l * n..(l + 1) * n];
-                w.fill(0.0);
-                let (p_new, p_old) = (self.mdp.row(self.pi_new[x], x), self.mdp.row(self.pi[x], x));
-                for y in 0..n {
-                    let dp = p_new[y] - p_old[y];
-                    if dp != 0.0 {
-                        for (w, &mv) in w.iter_mut().zip(&self.minv[y * n..(y + 1) * n]) {
-                            *w += dp * mv;
-                        }
-                    }
+                let (new, old) = (self.pi_new[x], self.pi[x]);
+                for (i, w) in w.iter_mut().enumerate() {
+                    let row = &self.g[(i * n + x) * m..(i * n + x + 1) * m];
+                    *w = row[new] - row[old];
                 }
                 for (l2, &x2) in self.switched.iter().enumerate() {
                     let identity = if l == l2 { 1.0 } else { 0.0 };
-                    self.lr_k[l * k + l2] = identity - gamma * w[x2];
+                    self.lr_k[l * k + l2] = identity - w[x2];
                 }
                 let rhs = &mut self.lr_rhs[l * stride..(l + 1) * stride];
                 rhs[0] = w.iter().zip(&self.r_new).map(|(a, b)| a * b).sum();
@@ -429,7 +428,7 @@ impl<'m> Chain<'m> {
                     *o = c - cand[b];
                 }
                 for (l, &x) in self.switched.iter().enumerate() {
-                    let s = gamma * self.lr_rhs[l * stride];
+                    let s = self.lr_rhs[l * stride];
                     let gy = &self.g[(x * n + y) * m..(x * n + y + 1) * m];
                     let base = gy[b];
                     for (o, &g) in out.iter_mut().zip(gy) {
@@ -463,12 +462,11 @@ impl<'m> Chain<'m> {
     }
 
     /// Moves the cache from pi to `pi_new` after a successful [`Self::evaluate_switches`]:
-    /// `M += U Wt`, `G[i] += sum_l Wt[l][i] G_old[x_l]` with `U = M E`, `Wt = gamma K^-1 W`,
+    /// `M += U Wt`, `G[i] += sum_l Wt[l][i] G_old[x_l]` with `U = M E`, `Wt = K^-1 W`,
     /// and the count slopes by the same low-rank terms.
     #[inline(always)]
     fn apply_switches(&mut self) {
         let (n, m) = (self.n, self.m);
-        let gamma = self.mdp.gamma();
         let k = self.switched.len();
         let stride = n + 1;
         for (l, &x) in self.switched.iter().enumerate() {
@@ -477,9 +475,6 @@ impl<'m> Chain<'m> {
             }
             self.lr_blocks[l * n * m..(l + 1) * n * m]
                 .copy_from_slice(&self.g[x * n * m..(x + 1) * n * m]);
-            for v in &mut self.lr_rhs[l * stride + 1..(l + 1) * stride] {
-                *v *= gamma;
-            }
         }
         // Count slopes: lin[i] = sum_{j,a} c~(j,a) G[i][x_j][a], c~ = c - n_j [a = pi x_j].
         self.lr_lin.fill(0.0);
@@ -692,6 +687,7 @@ struct LogOfProduct {
 }
 
 impl LogOfProduct {
+    #[inline(always)]
     fn push(&mut self, base: f64, power: u32) {
         // Bases here lie in [1/|A|, |A|]; a large power could overflow on its own.
         if power > 32 {
@@ -722,11 +718,16 @@ fn improve_from_relative(
     switched: &mut Vec<usize>,
 ) {
     switched.clear();
-    for (x, current) in policy.iter_mut().enumerate() {
-        let row = &rel[x * m..(x + 1) * m];
-        let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if best > row[*current] + tol {
-            *current = row.iter().position(|&v| v == best).unwrap_or(*current);
+    for (x, (row, current)) in rel.chunks_exact(m).zip(policy.iter_mut()).enumerate() {
+        // First index of the maximum, by strict comparisons.
+        let mut best = 0;
+        for a in 1..m {
+            if row[a] > row[best] {
+                best = a;
+            }
+        }
+        if row[best] > row[*current] + tol {
+            *current = best;
             switched.push(x);
         }
     }
@@ -780,7 +781,11 @@ fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize) -> bool {
 
 /// `base^n` by repeated squaring (deterministic, unlike `powi`, whose precision may vary
 /// between platforms).
+#[inline(always)]
 fn pow_u32(base: f64, mut n: u32) -> f64 {
+    if n == 1 {
+        return base;
+    }
     let mut result = 1.0;
     let mut b = base;
     while n > 0 {

@@ -14,7 +14,10 @@ pub(crate) const FAST_EXP_LIMIT: f64 = 700.0;
 
 /// `e^x` for |x| <= [`FAST_EXP_LIMIT`] (fdlibm `e_exp.c`, without the special cases).
 #[inline(always)]
-#[allow(clippy::excessive_precision, reason = "fdlibm's constants, digit for digit")]
+#[allow(
+    clippy::excessive_precision,
+    reason = "fdlibm's constants, digit for digit"
+)]
 fn exp_kernel(x: f64) -> f64 {
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
@@ -52,24 +55,35 @@ fn kernel_loop_avx2(values: &mut [f64]) {
 }
 
 /// Replaces every element `x` of `values` by `e^x`.
+#[inline(always)]
 pub(crate) fn exp_in_place(values: &mut [f64]) {
-    if values.iter().all(|v| v.abs() <= FAST_EXP_LIMIT) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
-            // `target_feature(enable = "avx2")` function.
-            unsafe { kernel_loop_avx2(values) };
-            return;
-        }
-        kernel_loop(values);
-    } else {
-        for v in values.iter_mut() {
-            *v = if v.abs() <= FAST_EXP_LIMIT {
-                exp_kernel(*v)
-            } else {
-                libm::exp(*v)
-            };
-        }
+    // A branch-free range check (vectorizes), then the kernel over the whole slice.
+    let mut in_range = true;
+    for v in values.iter() {
+        in_range &= v.abs() <= FAST_EXP_LIMIT;
+    }
+    if !in_range {
+        exp_with_fallback(values);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+        // `target_feature(enable = "avx2")` function.
+        unsafe { kernel_loop_avx2(values) };
+        return;
+    }
+    kernel_loop(values);
+}
+
+#[cold]
+fn exp_with_fallback(values: &mut [f64]) {
+    for v in values.iter_mut() {
+        *v = if v.abs() <= FAST_EXP_LIMIT {
+            exp_kernel(*v)
+        } else {
+            libm::exp(*v)
+        };
     }
 }
 
