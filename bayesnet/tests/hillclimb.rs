@@ -120,3 +120,38 @@ fn recovers_a_strong_structure_up_to_equivalence() {
     let r = hill_climb(&data, &HillClimbConfig::default()).unwrap();
     assert_eq!(r.dag.cpdag_shd(net.dag()).unwrap(), 0, "{:?}", r.dag.arcs());
 }
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow: run with --release")]
+fn alarm_structure_is_recovered_from_5000_rows() {
+    // The quality bar (CPDAG SHD <= 17 from the true network) on
+    // several independent samples, and a score at least that of the truth.
+    let path = common::fixture("alarm.bif");
+    let net = bayesnet::Network::from_path(path).unwrap();
+    for seed in [2, 5, 9] {
+        let data = common::sample(&net, 5_000, seed);
+        let config = HillClimbConfig::default();
+        let r = hill_climb(&data, &config).unwrap();
+        let shd = r.dag.cpdag_shd(net.dag()).unwrap();
+        let truth = config
+            .score
+            .log_marginal_likelihood(net.dag(), &data)
+            .unwrap();
+        println!(
+            "seed {seed}: SHD {shd}, score {:.1} (true network {truth:.1})",
+            r.score
+        );
+        assert!(shd <= 17, "seed {seed}: SHD {shd}");
+        assert!(r.score >= truth - 1.0, "seed {seed}: {} < {truth}", r.score);
+        // Plain tabu search is worse: the kicks are what gets there.
+        let plain = hill_climb(
+            &data,
+            &HillClimbConfig {
+                kick_rounds: 0,
+                ..config.clone()
+            },
+        )
+        .unwrap();
+        assert!(plain.score < r.score);
+    }
+}
