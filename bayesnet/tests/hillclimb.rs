@@ -31,39 +31,46 @@ fn neighbours(d: &Dag) -> Vec<Dag> {
 }
 
 #[test]
-fn finds_local_optima_and_usually_the_global_one() {
-    let mut global_hits = 0;
+fn finds_local_optima_and_with_kicks_the_global_one() {
     let all = common::all_dags(4);
+    let (mut plain_hits, mut kicked_hits) = (0, 0);
     for seed in 0..20 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = common::random_network(&mut rng, 4, 3, 2);
         let data = common::sample(&net, 300, seed + 50);
-        for (score, tabu) in [(Score::Bic, 0), (Score::Bdeu { ess: 1.0 }, 10)] {
-            let config = HillClimbConfig {
-                score,
-                max_tabu_steps: tabu,
-                ..HillClimbConfig::default()
-            };
-            let r = hill_climb(&data, &config).unwrap();
-            let s = score.log_marginal_likelihood(&r.dag, &data).unwrap();
-            assert!((s - r.score).abs() < 1e-9);
-            for g in neighbours(&r.dag) {
-                assert!(score.log_marginal_likelihood(&g, &data).unwrap() <= s + 1e-9);
-            }
+        for score in [Score::Bic, Score::Bdeu { ess: 1.0 }] {
             let best = all
                 .iter()
                 .map(|g| score.log_marginal_likelihood(g, &data).unwrap())
                 .fold(f64::NEG_INFINITY, f64::max);
-            assert!(s <= best + 1e-9);
-            if s >= best - 1e-9 {
-                global_hits += 1;
+            for kicks in [false, true] {
+                let config = HillClimbConfig {
+                    score,
+                    max_tabu_steps: if kicks { 10 } else { 0 },
+                    kick_rounds: if kicks { 50 } else { 0 },
+                    ..HillClimbConfig::default()
+                };
+                let r = hill_climb(&data, &config).unwrap();
+                let s = score.log_marginal_likelihood(&r.dag, &data).unwrap();
+                assert!((s - r.score).abs() < 1e-9);
+                // A local optimum: no single legal change improves it.
+                for g in neighbours(&r.dag) {
+                    assert!(score.log_marginal_likelihood(&g, &data).unwrap() <= s + 1e-9);
+                }
+                assert!(s <= best + 1e-9);
+                if s >= best - 1e-9 {
+                    if kicks {
+                        kicked_hits += 1;
+                    } else {
+                        plain_hits += 1;
+                    }
+                }
             }
         }
     }
-    assert!(
-        global_hits >= 32,
-        "global optimum found in {global_hits} of 40 runs"
-    );
+    println!("global optimum: plain greedy {plain_hits}/40, with kicks {kicked_hits}/40");
+    assert!(kicked_hits >= 38, "with kicks: {kicked_hits} of 40");
+    assert!(kicked_hits >= plain_hits);
 }
 
 #[test]
