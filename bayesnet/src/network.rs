@@ -76,7 +76,7 @@ impl Cpt {
     }
 
     /// The distribution of the child for parent configuration `config`.
-    pub fn row(&self, config: usize, child_card: usize) -> &[f64] {
+    pub(crate) fn row(&self, config: usize, child_card: usize) -> &[f64] {
         &self.values[config * child_card..(config + 1) * child_card]
     }
 }
@@ -279,8 +279,15 @@ impl Network {
         self
     }
 
+    /// The child distribution of row `config` of the CPT of `j` (rows run over
+    /// parent configurations in table order, last parent fastest), if both exist.
+    pub fn cpt_row(&self, j: usize, config: usize) -> Option<&[f64]> {
+        let r = self.variables.get(j)?.cardinality();
+        self.cpts[j].values.get(config * r..(config + 1) * r)
+    }
+
     /// Row index of the CPT of `j` for a full assignment of state indices.
-    pub fn config_index(&self, j: usize, assignment: &[usize]) -> usize {
+    pub(crate) fn config_index(&self, j: usize, assignment: &[usize]) -> usize {
         let mut cfg = 0;
         for &p in &self.cpts[j].parents {
             cfg = cfg * self.variables[p].cardinality() + assignment[p];

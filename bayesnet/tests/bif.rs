@@ -85,7 +85,6 @@ fn fixtures_read_with_the_printed_values() {
                 .map(|&p| net.variables()[p].name.clone())
                 .collect();
             assert_eq!(table_parents, parents, "{name}: parent order kept");
-            let r = net.variables()[j].cardinality();
             let cfg = match label {
                 None => 0,
                 Some(states) => {
@@ -98,7 +97,11 @@ fn fixtures_read_with_the_printed_values() {
                 }
             };
             // Printed numbers are parsed exactly (same f64 as the text).
-            assert_eq!(cpt.row(cfg, r), values.as_slice(), "{name}: {child}");
+            assert_eq!(
+                net.cpt_row(j, cfg).unwrap(),
+                values.as_slice(),
+                "{name}: {child}"
+            );
         }
     }
 }
