@@ -34,6 +34,10 @@ pub struct BirlConfig {
     pub keep_samples: bool,
     /// Return the mean of those rewards.
     pub posterior_mean: bool,
+    /// After the chain, climb from the best visited reward to a local maximum of the
+    /// likelihood over grid neighbours (coordinate ascent) and report that as the MAP.
+    /// Off by default: the paper-style MAP is the best visited sample (domain.md §4.4).
+    pub refine_map: bool,
 }
 
 impl Default for BirlConfig {
@@ -46,6 +50,7 @@ impl Default for BirlConfig {
             burn_in: 0,
             keep_samples: false,
             posterior_mean: false,
+            refine_map: false,
         }
     }
 }
@@ -108,7 +113,8 @@ pub struct ChainStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BirlResult {
     /// The visited reward with the highest posterior (= highest likelihood under the flat
-    /// prior); ties (within a relative 1e-9) go to the earliest visit.
+    /// prior); ties (within a relative 1e-9) go to the earliest visit. With
+    /// `refine_map`, the local likelihood maximum reached from it by coordinate ascent.
     pub map_reward: Vec<f64>,
     /// Greedy optimal policy for `map_reward` (first-index tie-break).
     pub map_policy: Vec<usize>,
@@ -308,7 +314,12 @@ pub fn policy_walk<R: Rng + ?Sized>(
     let grid = config.validate()?;
     let counts = DemoCounts::new(mdp, demos)?;
     let mut chain = Chain::start(mdp, &counts, config.eta, grid, rng)?;
-    let outcome = chain.run(config, rng)?;
+    let mut outcome = chain.run(config, rng)?;
+    if config.refine_map {
+        let mut climber = Chain::at(mdp, &counts, config.eta, grid, outcome.map_k)?;
+        climber.climb()?;
+        outcome.map_k = climber.position().to_vec();
+    }
     finish(mdp, &counts, config, outcome)
 }
 

@@ -48,6 +48,24 @@ struct DemoTable {
     c: Vec<f64>,
 }
 
+/// An evaluated proposal (see [`Chain::evaluate`]).
+enum Pending {
+    /// The policy stays: apply factor-table `slot` for the move of coordinate `i`.
+    SamePolicy {
+        i: usize,
+        k_new: i32,
+        slot: usize,
+        delta_ll: f64,
+    },
+    /// The policy changes to `pi_new`; `low_rank` says whether M and G can be updated.
+    NewPolicy {
+        i: usize,
+        k_new: i32,
+        low_rank: bool,
+        ll_new: f64,
+    },
+}
+
 /// Everything the sampler knows about the chain's current reward and policy.
 pub(crate) struct Chain<'m> {
     mdp: &'m Mdp,
@@ -116,8 +134,19 @@ impl<'m> Chain<'m> {
         grid: Grid,
         rng: &mut R,
     ) -> Result<Self, BirlError> {
+        let k = random_start(mdp.n_states(), grid, rng);
+        Self::at(mdp, counts, eta, grid, k)
+    }
+
+    /// A chain positioned at grid point `k`.
+    pub fn at(
+        mdp: &'m Mdp,
+        counts: &DemoCounts,
+        eta: f64,
+        grid: Grid,
+        k: Vec<i32>,
+    ) -> Result<Self, BirlError> {
         let (n, m) = (mdp.n_states(), mdp.n_actions());
-        let k = random_start(n, grid, rng);
         let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
         let pi = mdp.policy_iteration(&r, None)?.policy;
         let states = counts.demonstrated_states();
@@ -228,11 +257,54 @@ impl<'m> Chain<'m> {
     fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<bool, BirlError> {
         self.stats.proposals += 1;
         let (i, dir) = propose(self.n, rng);
-        let k_new = self.k[i] + dir;
-        if k_new.abs() > self.grid.k_max {
+        if (self.k[i] + dir).abs() > self.grid.k_max {
             self.stats.out_of_box += 1;
             return Ok(false);
         }
+        let (pending, delta_ll) = self.evaluate(i, dir)?;
+        if !accept(delta_ll, rng) {
+            return Ok(false);
+        }
+        self.commit(pending)?;
+        self.stats.accepted += 1;
+        Ok(true)
+    }
+
+    /// Coordinate ascent on the likelihood over grid neighbours: sweeps coordinates in order,
+    /// each +delta then -delta, taking every strict improvement, until a sweep changes
+    /// nothing. Deterministic; the likelihood rises at every move, so it terminates.
+    pub fn climb(&mut self) -> Result<(), BirlError> {
+        loop {
+            let mut improved = false;
+            for i in 0..self.n {
+                for dir in [1, -1] {
+                    if (self.k[i] + dir).abs() > self.grid.k_max {
+                        continue;
+                    }
+                    let (pending, delta_ll) = self.evaluate(i, dir)?;
+                    if delta_ll > MAP_TIE * (1.0 + self.ll.abs()) {
+                        self.commit(pending)?;
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                return Ok(());
+            }
+        }
+    }
+
+    /// The chain's current grid point.
+    pub fn position(&self) -> &[i32] {
+        &self.k
+    }
+
+    /// Evaluates moving coordinate `i` by `dir` grid steps (inside the box): returns the
+    /// log-likelihood change and what [`Self::commit`] needs, with the candidate's data left
+    /// in the scratch buffers (so commit must follow before the next evaluation).
+    #[inline(always)]
+    fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
+        let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let m = self.m;
         let gi = &self.g[i * self.n * m..(i + 1) * self.n * m];
@@ -252,26 +324,16 @@ impl<'m> Chain<'m> {
                 improvable |= *c > tol;
             }
         }
-        let accepted = if improvable {
-            self.policy_changing_step(i, k_new, rng)?
+        if improvable {
+            self.evaluate_new_policy(i, k_new)
         } else {
-            self.same_policy_step(i, dir, k_new, rng)
-        };
-        if accepted {
-            self.stats.accepted += 1;
+            Ok(self.evaluate_same_policy(i, dir, k_new))
         }
-        Ok(accepted)
     }
 
     /// The policy stays optimal: the likelihood change follows from cached factors.
     #[inline(always)]
-    fn same_policy_step<R: Rng + ?Sized>(
-        &mut self,
-        i: usize,
-        dir: i32,
-        k_new: i32,
-        rng: &mut R,
-    ) -> bool {
+    fn evaluate_same_policy(&mut self, i: usize, dir: i32, k_new: i32) -> (Pending, f64) {
         let d = f64::from(dir) * self.grid.delta;
         let slot = self.ensure_factors(i, dir);
         let m = self.m;
@@ -289,34 +351,22 @@ impl<'m> Chain<'m> {
             log_ratio.push(z_new / self.z[j], self.demo.n[j]);
         }
         let delta_ll = self.eta * d * self.lin[i] - log_ratio.finish();
-        if !accept(delta_ll, rng) {
-            return false;
-        }
-        std::mem::swap(&mut self.rel, &mut self.cand);
-        for (w, f) in self.w.iter_mut().zip(f) {
-            *w *= f;
-        }
-        std::mem::swap(&mut self.z, &mut self.z_new);
-        self.ll += delta_ll;
-        self.k[i] = k_new;
-        self.r[i] = self.grid.value(k_new);
-        self.accepted_since_refresh += 1;
-        if self.accepted_since_refresh >= REFRESH_EVERY {
-            self.refresh_q();
-        }
-        true
+        (
+            Pending::SamePolicy {
+                i,
+                k_new,
+                slot,
+                delta_ll,
+            },
+            delta_ll,
+        )
     }
 
     /// Some action beats the policy under the proposed reward: find the new optimal policy
-    /// (one Sherman-Morrison evaluation when a single state switches, policy iteration
-    /// otherwise), compute the likelihood and, on acceptance, update the cache.
+    /// (low-rank evaluations when few states switch, policy iteration by LU otherwise) and
+    /// the likelihood under it.
     #[inline(always)]
-    fn policy_changing_step<R: Rng + ?Sized>(
-        &mut self,
-        i: usize,
-        k_new: i32,
-        rng: &mut R,
-    ) -> Result<bool, BirlError> {
+    fn evaluate_new_policy(&mut self, i: usize, k_new: i32) -> Result<(Pending, f64), BirlError> {
         self.stats.policy_solves += 1;
         self.r_new.copy_from_slice(&self.r);
         self.r_new[i] = self.grid.value(k_new);
@@ -349,29 +399,70 @@ impl<'m> Chain<'m> {
             &mut self.w_new,
             &mut self.z_new,
         );
-        if !accept(ll_new - self.ll, rng) {
-            return Ok(false);
-        }
-        self.k[i] = k_new;
-        std::mem::swap(&mut self.r, &mut self.r_new);
-        std::mem::swap(&mut self.rel, &mut self.rel_new);
-        std::mem::swap(&mut self.w, &mut self.w_new);
-        std::mem::swap(&mut self.z, &mut self.z_new);
-        self.ll = ll_new;
-        if low_rank {
-            self.apply_switches();
-            self.stats.policy_changes += 1;
-            self.switches_since_rebuild += 1;
-            if self.switches_since_rebuild >= REBUILD_EVERY {
-                self.build_cache()?;
-                self.refresh_q();
+        Ok((
+            Pending::NewPolicy {
+                i,
+                k_new,
+                low_rank,
+                ll_new,
+            },
+            ll_new - self.ll,
+        ))
+    }
+
+    /// Moves the chain to the evaluated proposal.
+    #[inline(always)]
+    fn commit(&mut self, pending: Pending) -> Result<(), BirlError> {
+        match pending {
+            Pending::SamePolicy {
+                i,
+                k_new,
+                slot,
+                delta_ll,
+            } => {
+                let dm = self.demo.states.len() * self.m;
+                let f = &self.factors[slot * dm..(slot + 1) * dm];
+                std::mem::swap(&mut self.rel, &mut self.cand);
+                for (w, f) in self.w.iter_mut().zip(f) {
+                    *w *= f;
+                }
+                std::mem::swap(&mut self.z, &mut self.z_new);
+                self.ll += delta_ll;
+                self.k[i] = k_new;
+                self.r[i] = self.grid.value(k_new);
+                self.accepted_since_refresh += 1;
+                if self.accepted_since_refresh >= REFRESH_EVERY {
+                    self.refresh_q();
+                }
             }
-        } else if self.pi_new != self.pi {
-            self.stats.policy_changes += 1;
-            self.pi.copy_from_slice(&self.pi_new);
-            self.build_cache()?;
+            Pending::NewPolicy {
+                i,
+                k_new,
+                low_rank,
+                ll_new,
+            } => {
+                self.k[i] = k_new;
+                std::mem::swap(&mut self.r, &mut self.r_new);
+                std::mem::swap(&mut self.rel, &mut self.rel_new);
+                std::mem::swap(&mut self.w, &mut self.w_new);
+                std::mem::swap(&mut self.z, &mut self.z_new);
+                self.ll = ll_new;
+                if low_rank {
+                    self.apply_switches();
+                    self.stats.policy_changes += 1;
+                    self.switches_since_rebuild += 1;
+                    if self.switches_since_rebuild >= REBUILD_EVERY {
+                        self.build_cache()?;
+                        self.refresh_q();
+                    }
+                } else if self.pi_new != self.pi {
+                    self.stats.policy_changes += 1;
+                    self.pi.copy_from_slice(&self.pi_new);
+                    self.build_cache()?;
+                }
+            }
         }
-        Ok(true)
+        Ok(())
     }
 
     /// Policy iteration from `pi_new` (pi improved once; `switched` lists where they differ)
@@ -800,7 +891,7 @@ fn pow_u32(base: f64, mut n: u32) -> f64 {
 
 /// Relative margin by which a visit's log-likelihood must exceed the best so far to become
 /// the new MAP (see [`Recorder::record`]).
-const MAP_TIE: f64 = 1e-9;
+pub(crate) const MAP_TIE: f64 = 1e-9;
 
 /// Tracks what the caller asked to keep while a sampler runs: the MAP visit, the samples
 /// and their sums (as grid integers, so the mean has no rounding drift).

@@ -4,10 +4,10 @@
 //! to check the fast sampler's caches, and the benchmark to show what the caches buy.
 
 use crate::birl::{
-    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, accept, finish, log_likelihood_of_q,
-    propose, random_start,
+    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Grid, accept, finish,
+    log_likelihood_of_q, propose, random_start,
 };
-use crate::chain::Recorder;
+use crate::chain::{MAP_TIE, Recorder};
 use crate::mdp::Mdp;
 use rand::Rng;
 
@@ -58,5 +58,45 @@ pub fn reference_policy_walk<R: Rng + ?Sized>(
         }
         recorder.record(step, &k, ll, moved);
     }
-    finish(mdp, &counts, config, recorder.finish(stats))
+    let mut outcome = recorder.finish(stats);
+    if config.refine_map {
+        outcome.map_k = climb(mdp, &counts, config.eta, grid, outcome.map_k)?;
+    }
+    finish(mdp, &counts, config, outcome)
+}
+
+/// The plain coordinate ascent: same sweep order and improvement threshold as the fast one.
+fn climb(
+    mdp: &Mdp,
+    counts: &DemoCounts,
+    eta: f64,
+    grid: Grid,
+    mut k: Vec<i32>,
+) -> Result<Vec<i32>, BirlError> {
+    let likelihood = |k: &[i32]| -> Result<f64, BirlError> {
+        let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
+        Ok(log_likelihood_of_q(&mdp.q_values(&r)?, counts, eta))
+    };
+    let mut ll = likelihood(&k)?;
+    loop {
+        let mut improved = false;
+        for i in 0..k.len() {
+            for dir in [1, -1] {
+                if (k[i] + dir).abs() > grid.k_max {
+                    continue;
+                }
+                k[i] += dir;
+                let ll_new = likelihood(&k)?;
+                if ll_new - ll > MAP_TIE * (1.0 + ll.abs()) {
+                    ll = ll_new;
+                    improved = true;
+                } else {
+                    k[i] -= dir;
+                }
+            }
+        }
+        if !improved {
+            return Ok(k);
+        }
+    }
 }

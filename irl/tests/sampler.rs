@@ -60,6 +60,74 @@ fn fast_sampler_follows_reference_on_recycling_demos() {
     let mdp = recycling_mdp(0.9);
     assert_same_walk(&mdp, &demo1(), &config(3000), 1);
     assert_same_walk(&mdp, &demo2(), &config(3000), 2);
+    let refined = BirlConfig {
+        refine_map: true,
+        ..config(3000)
+    };
+    assert_same_walk(&mdp, &demo2(), &refined, 3);
+}
+
+/// A long chain on the benchmark shape (dense random 17 x 6 MDP): policy changes in
+/// about a quarter of the steps, so this exercises hundreds of low-rank cache updates and
+/// periodic rebuilds; the fast sampler must still follow the reference exactly.
+#[test]
+fn fast_sampler_follows_reference_through_many_policy_changes() {
+    let steps = if cfg!(debug_assertions) { 3000 } else { 30_000 };
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mdp = random_mdp(17, 6, 0.9, &mut rng);
+    let demos = random_demos(17, 6, 45, &mut rng);
+    let result = policy_walk(
+        &mdp,
+        &demos,
+        &config(steps),
+        &mut ChaCha8Rng::seed_from_u64(1),
+    )
+    .unwrap();
+    assert!(
+        result.stats.policy_changes > steps / 10,
+        "{:?}",
+        result.stats
+    );
+    assert_same_walk(&mdp, &demos, &config(steps), 1);
+}
+
+/// With `refine_map` the MAP is a local maximum over grid neighbours and at least as likely
+/// as the best visited reward.
+#[test]
+fn refined_map_is_a_local_maximum() {
+    let mdp = recycling_mdp(0.9);
+    let demos = demo2();
+    for seed in 0..3 {
+        let plain = policy_walk(
+            &mdp,
+            &demos,
+            &config(3000),
+            &mut ChaCha8Rng::seed_from_u64(seed),
+        )
+        .unwrap();
+        let cfg = BirlConfig {
+            refine_map: true,
+            ..config(3000)
+        };
+        let refined =
+            policy_walk(&mdp, &demos, &cfg, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
+        assert!(refined.map_log_likelihood >= plain.map_log_likelihood);
+        for x in 0..mdp.n_states() {
+            for d in [0.1, -0.1] {
+                let mut r = refined.map_reward.clone();
+                r[x] += d;
+                if r[x].abs() > 1.0 + 1e-9 {
+                    continue;
+                }
+                let ll = log_likelihood(&mdp, &r, &demos, 5.0).unwrap();
+                assert!(
+                    ll <= refined.map_log_likelihood + 1e-8,
+                    "seed {seed}: moving r[{x}] by {d} improves {} to {ll}",
+                    refined.map_log_likelihood
+                );
+            }
+        }
+    }
 }
 
 proptest! {
@@ -75,12 +143,13 @@ proptest! {
         gamma in 0.0f64..0.95,
         n_pairs in 0usize..20,
         eta in 0.5f64..20.0,
+        refine_map in any::<bool>(),
         seed in 0u64..1_000_000,
     ) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mdp = random_mdp(n_states, n_actions, gamma, &mut rng);
         let demos = random_demos(n_states, n_actions, n_pairs, &mut rng);
-        let cfg = BirlConfig { eta, delta: 0.25, ..config(400) };
+        let cfg = BirlConfig { eta, delta: 0.25, refine_map, ..config(400) };
         assert_same_walk(&mdp, &demos, &cfg, seed);
     }
 }
