@@ -382,38 +382,8 @@ impl World {
                 ),
             });
         }
-        let design = &file.design.value;
-        let total_action_weight: f64 = Action::ALL
-            .iter()
-            .map(|&a| design.action_weights.get(a))
-            .sum();
-        if total_action_weight <= 0.0 {
-            return Err(invalid(
-                &file.design,
-                "design.action_weights",
-                "all action weights are zero; give at least one a positive weight".into(),
-            ));
-        }
-        for action in Action::ALL {
-            if design.action_weights.get(action) > 0.0 {
-                let allowed: f64 = objects
-                    .iter()
-                    .filter(|o| !design.exclude.iter().any(|e| e.forbids(action, o)))
-                    .map(|o| o.weight)
-                    .sum();
-                if allowed <= 0.0 {
-                    return Err(invalid(
-                        &file.design,
-                        "design",
-                        format!(
-                            "action {} has a positive weight but the exclusions leave it no \
-                             object of positive weight",
-                            action.name()
-                        ),
-                    ));
-                }
-            }
-        }
+        check_design(&file.design.value, &objects)
+            .map_err(|(field, message)| invalid(&file.design, field, message))?;
         Ok(World {
             physics: file.physics,
             hand: file.hand,
@@ -449,6 +419,44 @@ impl World {
         })
     }
 
+    /// Replaces the trial design (and, with `object_weights`, the objects' weights by name),
+    /// checking it as [`World::from_yaml`] checks the file's: some action has a positive
+    /// weight, and every such action has an object of positive weight left by the exclusions.
+    pub fn with_design(
+        mut self,
+        design: Design,
+        object_weights: &[(String, f64)],
+    ) -> Result<World, WorldError> {
+        let bad = |field: &str, message: String| WorldError::Invalid {
+            line: 0,
+            field: field.to_string(),
+            message,
+        };
+        for (name, weight) in object_weights {
+            if !(weight.is_finite() && *weight >= 0.0) {
+                return Err(bad(
+                    &format!("object_weights.{name}"),
+                    format!("expected a finite number >= 0, found {weight}"),
+                ));
+            }
+            let names: Vec<String> = self.objects.iter().map(|o| o.name.clone()).collect();
+            let object = self
+                .objects
+                .iter_mut()
+                .find(|o| o.name == *name)
+                .ok_or_else(|| {
+                    bad(
+                        "object_weights",
+                        format!("no object `{name}`; the objects are {}", names.join(", ")),
+                    )
+                })?;
+            object.weight = *weight;
+        }
+        check_design(&design, &self.objects).map_err(|(field, message)| bad(field, message))?;
+        self.design = design;
+        Ok(self)
+    }
+
     /// The physical kind of a (shape, size), if declared.
     pub fn kind(&self, shape: Shape, size: Size) -> Option<&Kind> {
         self.kinds
@@ -460,6 +468,40 @@ impl World {
     pub fn object(&self, name: &str) -> Option<&Object> {
         self.objects.iter().find(|o| o.name == name)
     }
+}
+
+/// The design checks shared by the world file and [`World::with_design`]: (field, message).
+fn check_design(design: &Design, objects: &[Object]) -> Result<(), (&'static str, String)> {
+    let total_action_weight: f64 = Action::ALL
+        .iter()
+        .map(|&a| design.action_weights.get(a))
+        .sum();
+    if total_action_weight <= 0.0 {
+        return Err((
+            "design.action_weights",
+            "all action weights are zero; give at least one a positive weight".into(),
+        ));
+    }
+    for action in Action::ALL {
+        if design.action_weights.get(action) > 0.0 {
+            let allowed: f64 = objects
+                .iter()
+                .filter(|o| !design.exclude.iter().any(|e| e.forbids(action, o)))
+                .map(|o| o.weight)
+                .sum();
+            if allowed <= 0.0 {
+                return Err((
+                    "design",
+                    format!(
+                        "action {} has a positive weight but the exclusions leave it no \
+                         object of positive weight",
+                        action.name()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn invalid<T>(span: &Spanned<T>, field: &str, message: String) -> WorldError {

@@ -157,3 +157,63 @@ fn file_errors_name_the_file() {
     let missing = World::from_yaml_file(&dir.path().join("absent.yaml")).unwrap_err();
     assert!(matches!(missing, WorldError::Io { .. }), "{missing}");
 }
+
+#[test]
+fn a_replaced_design_is_checked_like_the_file() {
+    use robotworld::world::{ActionWeights, Design, Exclusion};
+    use robotworld::{Action, Size};
+    let w = World::default_world().unwrap();
+    // Grasps only, on the two green2 boxes that remain weighted.
+    let design = Design {
+        trials: 10,
+        action_weights: ActionWeights {
+            grasp: 1.0,
+            tap: 0.0,
+            touch: 0.0,
+        },
+        exclude: vec![],
+    };
+    let w2 = w
+        .clone()
+        .with_design(design.clone(), &[("big-green2-box".into(), 7.0)])
+        .unwrap();
+    assert_eq!(w2.design, design);
+    assert_eq!(w2.object("big-green2-box").unwrap().weight, 7.0);
+    // An exclusion that leaves touch nothing is refused, naming the action.
+    let none_left = Design {
+        exclude: vec![
+            Exclusion {
+                action: Action::Touch,
+                shape: None,
+                size: None,
+            },
+            Exclusion {
+                action: Action::Touch,
+                shape: None,
+                size: Some(Size::Big),
+            },
+        ],
+        ..w.design.clone()
+    };
+    let msg = w
+        .clone()
+        .with_design(none_left, &[])
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("touch") && msg.contains("design"), "{msg}");
+    // Unknown object names list the valid ones; negative weights are refused.
+    let msg = w
+        .clone()
+        .with_design(w.design.clone(), &[("red-cube".into(), 1.0)])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("red-cube") && msg.contains("big-yellow-ball"),
+        "{msg}"
+    );
+    assert!(
+        w.clone()
+            .with_design(w.design.clone(), &[("big-yellow-ball".into(), -1.0)])
+            .is_err()
+    );
+}

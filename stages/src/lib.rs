@@ -6,8 +6,10 @@
 //!   trials, discretization, the learned affordance network, action recognition.
 //! * [`task`]: the second half (Sec. III–V): transition extraction for the recycling game,
 //!   Bayesian IRL, Table I, Fig. 9, the end-to-end experiment and the report.
+//! * [`pairs`]: the recognised state-action pairs handed from the first half to the second.
 
 pub mod affordance;
+pub mod pairs;
 pub mod task;
 
 use engine::Registry;

@@ -1,0 +1,721 @@
+//! `learn_affordances`: the affordance network from discrete trials. Structure by
+//! constrained structure MCMC (`bayesnet::mcmc`, actions and object features forced to be
+//! root nodes, domain.md §2.3) or a fixed structure (S1, S2 or a list of arcs); parameters
+//! by the Dirichlet posterior mean (`bayesnet::Network::fit`). Writes the network (JSON and
+//! BIF), edge posteriors, a Fig. 4-style drawing (DOT and SVG), a summary and the table of
+//! the three uses of Fig. 2 for every object and action.
+
+use bayesnet::{
+    Constraints, Dag, Dataset, McmcConfig, McmcResult, Network, Prior, Score, Variable,
+};
+use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
+use figures::{GraphDrawing, Table};
+use serde::Deserialize;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use std::fmt;
+
+use super::common::{
+    ACTION, EFFECTS, OBJECT_FEATURES, figure_error, input_error, p3, read_clusters, read_trials,
+    trial_variables,
+};
+use super::infer::{Affordances, argmax};
+
+/// Where the structure comes from.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum StructureSpec {
+    /// Constrained structure MCMC.
+    #[default]
+    Mcmc,
+    /// S1 of domain.md §2.3 (the M08-era structure).
+    S1,
+    /// S2 of domain.md §2.3 (S12's "learned from data").
+    S2,
+    /// A list of arcs `[from, to]` by variable name.
+    Arcs(Vec<(String, String)>),
+}
+
+impl<'de> Deserialize<'de> for StructureSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        const EXPECTED: &str = "`mcmc`, `S1`, `S2` or a list of arcs [from, to]";
+        impl<'de> Visitor<'de> for V {
+            type Value = StructureSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(EXPECTED)
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<StructureSpec, E> {
+                match s {
+                    "mcmc" => Ok(StructureSpec::Mcmc),
+                    "S1" | "s1" => Ok(StructureSpec::S1),
+                    "S2" | "s2" => Ok(StructureSpec::S2),
+                    other => Err(E::custom(format!(
+                        "unknown structure `{other}`; expected {EXPECTED}"
+                    ))),
+                }
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<StructureSpec, A::Error> {
+                let mut arcs = Vec::new();
+                while let Some((a, b)) = seq.next_element::<(String, String)>()? {
+                    arcs.push((a, b));
+                }
+                Ok(StructureSpec::Arcs(arcs))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl StructureSpec {
+    fn label(&self) -> &'static str {
+        match self {
+            StructureSpec::Mcmc => "structure MCMC",
+            StructureSpec::S1 => "fixed structure S1",
+            StructureSpec::S2 => "fixed structure S2",
+            StructureSpec::Arcs(_) => "fixed structure (arcs given)",
+        }
+    }
+}
+
+/// Which sampled graph becomes the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Select {
+    /// The highest-scoring graph the chain visited.
+    #[default]
+    Map,
+    /// The graph sampled most often.
+    MostFrequent,
+}
+
+/// Structure-MCMC settings (domain.md §2.5 defaults).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct McmcParams {
+    pub steps: usize,
+    pub burn_in: usize,
+    pub thin: usize,
+    /// Structure score (default BDeu with ESS 1).
+    pub score: Score,
+    /// Default: Action, Color, Shape and Size are root nodes.
+    pub constraints: Constraints,
+    pub select: Select,
+}
+
+impl Default for McmcParams {
+    fn default() -> Self {
+        McmcParams {
+            steps: 20_000,
+            burn_in: 2_000,
+            thin: 1,
+            score: Score::Bdeu { ess: 1.0 },
+            constraints: bayesnet::affordance::root_constraints(),
+            select: Select::Map,
+        }
+    }
+}
+
+/// Params of `learn_affordances`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnParams {
+    /// `mcmc` (default), `S1`, `S2` or a list of arcs.
+    #[serde(default)]
+    pub structure: StructureSpec,
+    #[serde(default)]
+    pub mcmc: McmcParams,
+    /// Dirichlet prior of the parameters (default BDeu with ESS 1; or `{kind: k2}`).
+    #[serde(default)]
+    pub prior: Prior,
+}
+
+/// The structure learned or given, with what MCMC found.
+pub struct Learned {
+    pub dag: Dag,
+    pub mcmc: Option<McmcResult>,
+}
+
+/// Finds the structure the params ask for.
+pub fn learn_structure<R: rand::Rng + ?Sized>(
+    p: &LearnParams,
+    data: &Dataset,
+    rng: &mut R,
+) -> Result<Learned, StageError> {
+    let vars = data.variables();
+    let fixed = |r: bayesnet::Result<Dag>| {
+        r.map_err(|e| StageError::new(format!("param `structure`: {e}")))
+    };
+    Ok(match &p.structure {
+        StructureSpec::S1 => Learned {
+            dag: fixed(bayesnet::affordance::structure_s1(vars))?,
+            mcmc: None,
+        },
+        StructureSpec::S2 => Learned {
+            dag: fixed(bayesnet::affordance::structure_s2(vars))?,
+            mcmc: None,
+        },
+        StructureSpec::Arcs(arcs) => Learned {
+            dag: fixed(Dag::from_named_arcs(vars, arcs))?,
+            mcmc: None,
+        },
+        StructureSpec::Mcmc => {
+            let config = McmcConfig {
+                steps: p.mcmc.steps,
+                burn_in: p.mcmc.burn_in,
+                thin: p.mcmc.thin,
+                score: p.mcmc.score,
+                constraints: p.mcmc.constraints.clone(),
+                ..McmcConfig::default()
+            };
+            let r = bayesnet::mcmc(data, &config, rng)
+                .map_err(|e| StageError::new(format!("param `mcmc`: {e}")))?;
+            let dag = match p.mcmc.select {
+                Select::Map => r.map_dag.clone(),
+                Select::MostFrequent => r.most_frequent_dag.clone(),
+            };
+            Learned { dag, mcmc: Some(r) }
+        }
+    })
+}
+
+/// The stage kind.
+pub struct LearnAffordances;
+
+const OUTPUTS: &[OutputSpec] = &[
+    OutputSpec {
+        name: "network",
+        file: "network.json",
+        publish: true,
+        doc: "the network in the bayesnet::Network JSON form (with counts and prior: updatable)",
+    },
+    OutputSpec {
+        name: "bif",
+        file: "network.bif",
+        publish: true,
+        doc: "the network as BIF",
+    },
+    OutputSpec {
+        name: "edges",
+        file: "edge_posteriors.csv",
+        publish: true,
+        doc: "from,to,posterior,in_network for every ordered pair (fixed structures: 1/0)",
+    },
+    OutputSpec {
+        name: "dot",
+        file: "network.dot",
+        publish: true,
+        doc: "the network graph as Graphviz DOT, grouped as in Fig. 4",
+    },
+    OutputSpec {
+        name: "svg",
+        file: "network.svg",
+        publish: true,
+        doc: "layered drawing of the network in the manner of the paper's Fig. 4",
+    },
+    OutputSpec {
+        name: "summary",
+        file: "summary.md",
+        publish: true,
+        doc: "structure, log marginal likelihoods, Color isolated or not, MAP vs most frequent",
+    },
+    OutputSpec {
+        name: "uses_csv",
+        file: "uses.csv",
+        publish: true,
+        doc: "Fig. 2 uses per object and action: effect prediction, action recognition, object selection",
+    },
+    OutputSpec {
+        name: "uses_md",
+        file: "uses.md",
+        publish: true,
+        doc: "the same as Markdown tables",
+    },
+];
+
+impl Stage for LearnAffordances {
+    type Params = LearnParams;
+    const NAME: &'static str = "learn_affordances";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "affordance network from discrete trials: constrained structure MCMC or S1/S2/arcs, Dirichlet parameters";
+    const INPUTS: &'static [InputSpec] = &[
+        InputSpec {
+            name: "trials",
+            many: false,
+            optional: false,
+            doc: "discrete trials, Baltazar TSV (from discretize or import_trials)",
+        },
+        InputSpec {
+            name: "clusters",
+            many: false,
+            optional: true,
+            doc: "cluster model (from discretize): declares the effect states; default the Baltazar names",
+        },
+    ];
+    const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
+
+    fn run(&self, p: LearnParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let clusters = if ctx.has_input("clusters") {
+            Some(read_clusters(ctx, "clusters")?)
+        } else {
+            None
+        };
+        let variables = trial_variables(clusters.as_ref());
+        let data = read_trials(ctx, "trials", &variables)?;
+        if data.n_rows() == 0 {
+            return Err(input_error(ctx, "trials", "the table has no trials"));
+        }
+        let mut rng = ctx.rng();
+        let learned = learn_structure(&p, &data, &mut rng)?;
+        let net = Network::fit(&learned.dag, &data, p.prior)
+            .map_err(|e| StageError::new(format!("fitting the parameters: {e}")))?;
+        let posterior = edge_posterior(&learned);
+        let aff = Affordances::new(&net)?;
+
+        let score = p.mcmc.score;
+        let log_ml = score
+            .log_marginal_likelihood(&learned.dag, &data)
+            .map_err(|e| StageError::new(format!("scoring: {e}")))?;
+        let color = data
+            .var_index("Color")
+            .map_err(|e| StageError::new(e.to_string()))?;
+        let color_isolated =
+            learned.dag.parents(color).is_empty() && learned.dag.children(color).is_empty();
+        ctx.metric("log_marginal_likelihood", log_ml);
+        ctx.metric("color_isolated", if color_isolated { 1.0 } else { 0.0 });
+        ctx.metric("arcs", learned.dag.n_arcs() as f64);
+        if let Some(r) = &learned.mcmc {
+            ctx.metric("mcmc_acceptance", r.acceptance_rate);
+        }
+
+        let drawing = drawing(&net, &learned, &posterior, &p);
+        let svg = drawing
+            .render_dag_svg()
+            .map_err(figure_error("the network"))?;
+        let summary = summary(&p, &data, &learned, &posterior, log_ml, color_isolated)?;
+        let uses = uses_table(&aff, &data)?;
+
+        ctx.output_json("network", &net)?;
+        ctx.output(
+            "bif",
+            net.to_bif()
+                .map_err(|e| StageError::new(format!("writing BIF: {e}")))?
+                .into_bytes(),
+        )?;
+        ctx.output(
+            "edges",
+            edges_csv(data.variables(), &learned.dag, &posterior).into_bytes(),
+        )?;
+        ctx.output("dot", drawing.to_dot().into_bytes())?;
+        ctx.output("svg", svg.into_bytes())?;
+        ctx.output("summary", summary.into_bytes())?;
+        ctx.output("uses_csv", uses.csv.into_bytes())?;
+        ctx.output("uses_md", uses.markdown.into_bytes())
+    }
+}
+
+/// Edge posteriors: MCMC's sample frequencies, or 1/0 for a fixed structure.
+fn edge_posterior(learned: &Learned) -> Vec<Vec<f64>> {
+    match &learned.mcmc {
+        Some(r) => r.edge_posterior.clone(),
+        None => {
+            let n = learned.dag.n();
+            (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| if learned.dag.has_arc(i, j) { 1.0 } else { 0.0 })
+                        .collect()
+                })
+                .collect()
+        }
+    }
+}
+
+fn edges_csv(vars: &[Variable], dag: &Dag, posterior: &[Vec<f64>]) -> String {
+    let mut t = Table::new(["from", "to", "posterior", "in_network"]);
+    for (i, row) in posterior.iter().enumerate() {
+        for (j, &p) in row.iter().enumerate() {
+            if i != j {
+                // Pushing four cells into a four-column table cannot fail.
+                let _ = t.push_row([
+                    vars[i].name.clone(),
+                    vars[j].name.clone(),
+                    format!("{p}"),
+                    (dag.has_arc(i, j) as u8).to_string(),
+                ]);
+            }
+        }
+    }
+    t.to_csv()
+}
+
+/// The group of a variable in the Fig. 4 drawing.
+pub fn group_of(name: &str) -> &'static str {
+    if name == ACTION {
+        "action"
+    } else if OBJECT_FEATURES.contains(&name) {
+        "object features"
+    } else if EFFECTS.contains(&name) {
+        "effects"
+    } else {
+        "other"
+    }
+}
+
+fn drawing(
+    net: &Network,
+    learned: &Learned,
+    posterior: &[Vec<f64>],
+    p: &LearnParams,
+) -> GraphDrawing {
+    let title = match (&p.structure, &learned.mcmc) {
+        (StructureSpec::Mcmc, Some(_)) => format!(
+            "Affordance network ({} graph of structure MCMC; arcs labelled with their posterior)",
+            match p.mcmc.select {
+                Select::Map => "MAP",
+                Select::MostFrequent => "most frequent",
+            }
+        ),
+        _ => format!("Affordance network ({})", p.structure.label()),
+    };
+    let mut g = GraphDrawing::new(title);
+    // Actions first, then object features, then effects, as in Fig. 4.
+    let vars = net.variables();
+    for group in ["action", "object features", "effects", "other"] {
+        for v in vars.iter().filter(|v| group_of(&v.name) == group) {
+            g = g.node(v.name.clone(), v.name.clone(), group);
+        }
+    }
+    for (i, j) in learned.dag.arcs() {
+        let (label, weight) = if learned.mcmc.is_some() {
+            (
+                Some(figures::format_fixed(posterior[i][j], 2)),
+                Some(posterior[i][j]),
+            )
+        } else {
+            (None, None)
+        };
+        g = g.edge_with(vars[i].name.clone(), vars[j].name.clone(), label, weight);
+    }
+    g
+}
+
+fn arcs_text(dag: &Dag, vars: &[Variable]) -> String {
+    let arcs = dag.to_named_arcs(vars);
+    if arcs.is_empty() {
+        return "(no arcs)".to_string();
+    }
+    arcs.iter()
+        .map(|(a, b)| format!("{a} → {b}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn summary(
+    p: &LearnParams,
+    data: &Dataset,
+    learned: &Learned,
+    posterior: &[Vec<f64>],
+    log_ml: f64,
+    color_isolated: bool,
+) -> Result<String, StageError> {
+    let vars = data.variables();
+    let score = p.mcmc.score;
+    let score_name = match score {
+        Score::Bdeu { ess } => format!("BDeu, ESS {ess}"),
+        Score::K2 => "K2".to_string(),
+        Score::Bic => "BIC".to_string(),
+    };
+    let prior_name = match p.prior {
+        Prior::Bdeu { ess } => format!("BDeu, ESS {ess}"),
+        Prior::K2 => "K2 (all pseudo-counts 1)".to_string(),
+    };
+    let sc = |dag: &Dag| {
+        score
+            .log_marginal_likelihood(dag, data)
+            .map_err(|e| StageError::new(format!("scoring: {e}")))
+    };
+    let mut s = format!(
+        "# Affordance network\n\n{} trials; structure: {}; parameters: Dirichlet posterior mean ({prior_name}).\n\n",
+        data.n_rows(),
+        p.structure.label()
+    );
+    s.push_str(&format!(
+        "**Arcs** ({}): {}\n\n",
+        learned.dag.n_arcs(),
+        arcs_text(&learned.dag, vars)
+    ));
+    s.push_str(&format!(
+        "**Color isolated:** {} (domain.md §2.3: colour is tied to objects but affects no effect).\n\n",
+        if color_isolated { "yes" } else { "no" }
+    ));
+    s.push_str(&format!("## Log marginal likelihood ({score_name}, natural log)\n\n| structure | ln p(D \\| G) | arcs |\n|---|---:|---:|\n"));
+    s.push_str(&format!(
+        "| this network | {} | {} |\n",
+        figures::format_fixed(log_ml, 2),
+        learned.dag.n_arcs()
+    ));
+    let reference: [(&str, bayesnet::Result<Dag>); 3] = [
+        (
+            "S1 (domain.md §2.3)",
+            bayesnet::affordance::structure_s1(vars),
+        ),
+        (
+            "S2 (domain.md §2.3)",
+            bayesnet::affordance::structure_s2(vars),
+        ),
+        ("empty graph", Ok(Dag::empty(vars.len()))),
+    ];
+    for (name, dag) in reference {
+        if let Ok(dag) = dag {
+            s.push_str(&format!(
+                "| {name} | {} | {} |\n",
+                figures::format_fixed(sc(&dag)?, 2),
+                dag.n_arcs()
+            ));
+        }
+    }
+    if let Some(r) = &learned.mcmc {
+        let share = r.most_frequent_count as f64 / r.samples.max(1) as f64;
+        let same = r.map_dag == r.most_frequent_dag;
+        let shd = r
+            .map_dag
+            .cpdag_shd(&r.most_frequent_dag)
+            .map_err(|e| StageError::new(e.to_string()))?;
+        s.push_str(&format!(
+            "\n## Structure MCMC\n\n{} steps after {} burn-in, thinning {}, score {score_name}, root nodes {}. Acceptance rate {}; {} distinct graphs among {} samples.\n\n",
+            p.mcmc.steps,
+            p.mcmc.burn_in,
+            p.mcmc.thin,
+            if p.mcmc.constraints.root_nodes.is_empty() {
+                "none".to_string()
+            } else {
+                p.mcmc.constraints.root_nodes.join(", ")
+            },
+            p3(r.acceptance_rate),
+            r.distinct_dags,
+            r.samples
+        ));
+        s.push_str(&format!(
+            "| graph | ln p(D \\| G) | arcs | sampled |\n|---|---:|---:|---:|\n| MAP (highest score visited) | {} | {} | – |\n| most frequent | {} | {} | {} ({}) |\n\n",
+            figures::format_fixed(r.map_score, 2),
+            r.map_dag.n_arcs(),
+            figures::format_fixed(sc(&r.most_frequent_dag)?, 2),
+            r.most_frequent_dag.n_arcs(),
+            r.most_frequent_count,
+            p3(share)
+        ));
+        if same {
+            s.push_str("MAP and most frequent graph are the same graph.\n\n");
+        } else {
+            s.push_str(&format!(
+                "MAP and most frequent graph differ (CPDAG structural Hamming distance {shd}{}).\n\n- MAP: {}\n- most frequent: {}\n\n",
+                if shd == 0 { ": Markov equivalent" } else { "" },
+                arcs_text(&r.map_dag, vars),
+                arcs_text(&r.most_frequent_dag, vars)
+            ));
+        }
+        s.push_str("### Edge posteriors ≥ 0.05\n\n| arc | posterior |\n|---|---:|\n");
+        let mut arcs: Vec<(usize, usize, f64)> = Vec::new();
+        for (i, row) in posterior.iter().enumerate() {
+            for (j, &q) in row.iter().enumerate() {
+                if i != j && q >= 0.05 {
+                    arcs.push((i, j, q));
+                }
+            }
+        }
+        arcs.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.0, a.1).cmp(&(b.0, b.1))));
+        for (i, j, q) in arcs {
+            s.push_str(&format!(
+                "| {} → {} | {} |\n",
+                vars[i].name,
+                vars[j].name,
+                p3(q)
+            ));
+        }
+        let color = vars.iter().position(|v| v.name == "Color");
+        if let Some(c) = color {
+            let max_color = (0..vars.len())
+                .filter(|&v| v != c)
+                .map(|v| posterior[c][v].max(posterior[v][c]))
+                .fold(0.0, f64::max);
+            s.push_str(&format!(
+                "\nLargest posterior of any arc at Color: {}.\n",
+                p3(max_color)
+            ));
+        }
+    }
+    Ok(s)
+}
+
+/// The Fig. 2 table in both forms.
+pub struct UsesTable {
+    pub csv: String,
+    pub markdown: String,
+}
+
+/// For every object (Shape × Size) and action: effect prediction P(E | O, A) (marginals and
+/// the most likely effect tuple), action recognition P(A | O, E*) and object selection
+/// P(O | A, E*) for that most likely tuple E*.
+pub fn uses_table(aff: &Affordances<'_>, data: &Dataset) -> Result<UsesTable, StageError> {
+    let [_, shape, size] = aff.features;
+    let action = aff.action;
+    let mut header: Vec<String> = vec![
+        "shape".into(),
+        "size".into(),
+        "action".into(),
+        "trials".into(),
+    ];
+    for &e in &aff.effects {
+        for st in aff.states(e) {
+            header.push(format!("P({}={st}|O,A)", aff.net.variables()[e].name));
+        }
+    }
+    header.push("most_likely_effects".into());
+    header.push("P(E*|O,A)".into());
+    for st in aff.states(action) {
+        header.push(format!("P(A={st}|O,E*)"));
+    }
+    header.push("recognised".into());
+    let mut objects = Vec::new();
+    for sh in 0..aff.card(shape) {
+        for sz in 0..aff.card(size) {
+            objects.push((sh, sz));
+        }
+    }
+    for &(sh, sz) in &objects {
+        header.push(format!(
+            "P(O={}/{}|A,E*)",
+            aff.states(shape)[sh],
+            aff.states(size)[sz]
+        ));
+    }
+    header.push("selected_object".into());
+    let mut csv = Table::new(header);
+
+    let mut md_pred = Table::new([
+        "object",
+        "action",
+        "trials",
+        "ObjVel",
+        "ObjHandVel",
+        "HandVel",
+        "Contact",
+        "most likely E*",
+        "P(E* | O, A)",
+    ]);
+    let mut md_rec = Table::new(["object", "E*", "P(A | O, E*)", "recognised"]);
+    let mut md_sel = Table::new([
+        "action",
+        "E*",
+        "most likely objects P(O | A, E*)",
+        "selected",
+    ]);
+
+    let count = |a: usize, sh: usize, sz: usize| {
+        (0..data.n_rows())
+            .filter(|&r| {
+                data.value(r, action) == a
+                    && data.value(r, shape) == sh
+                    && data.value(r, size) == sz
+            })
+            .count()
+    };
+    let object_name =
+        |sh: usize, sz: usize| format!("{} {}", aff.states(size)[sz], aff.states(shape)[sh]);
+    let dist = |v: usize, p: &[f64]| {
+        aff.states(v)
+            .iter()
+            .zip(p)
+            .map(|(s, q)| format!("{s} {}", figures::format_fixed(*q, 2)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let table_err = |e: figures::FigureError| StageError::new(format!("uses table: {e}"));
+
+    for &(sh, sz) in &objects {
+        for a in 0..aff.card(action) {
+            let n = count(a, sh, sz);
+            let ev = [(action, a), (shape, sh), (size, sz)];
+            let mut row: Vec<String> = vec![
+                aff.states(shape)[sh].clone(),
+                aff.states(size)[sz].clone(),
+                aff.states(action)[a].clone(),
+                n.to_string(),
+            ];
+            let mut marg_text = Vec::new();
+            for &e in &aff.effects {
+                let m = aff.marginal(&ev, e)?;
+                row.extend(m.iter().map(|q| p3(*q)));
+                marg_text.push(dist(e, &m));
+            }
+            let joint = aff.effect_joint(&ev)?;
+            let best = argmax(&joint);
+            let tuple = aff.effect_tuple(best);
+            let tuple_text = aff.describe_effects(&tuple);
+            row.push(tuple_text.clone());
+            row.push(p3(joint[best]));
+            // Action recognition from the object and E*.
+            let pa = aff.action_posterior(&tuple, Some([None, Some(sh), Some(sz)]))?;
+            row.extend(pa.iter().map(|q| p3(*q)));
+            let rec = argmax(&pa);
+            row.push(aff.states(action)[rec].clone());
+            // Object selection given the action and E*.
+            let mut ev_sel: Vec<(usize, usize)> = vec![(action, a)];
+            ev_sel.extend(aff.effects.iter().copied().zip(tuple));
+            let po = aff.joint(&ev_sel, &[shape, size])?;
+            row.extend(po.iter().map(|q| p3(*q)));
+            let sel = argmax(&po);
+            let (ssh, ssz) = objects[sel];
+            row.push(object_name(ssh, ssz));
+            csv.push_row(row).map_err(table_err)?;
+
+            let mut md = vec![
+                object_name(sh, sz),
+                aff.states(action)[a].clone(),
+                n.to_string(),
+            ];
+            md.extend(marg_text);
+            md.push(tuple_text.clone());
+            md.push(p3(joint[best]));
+            md_pred.push_row(md).map_err(table_err)?;
+            md_rec
+                .push_row([
+                    object_name(sh, sz),
+                    format!("{tuple_text} (from {})", aff.states(action)[a]),
+                    dist(action, &pa),
+                    aff.states(action)[rec].clone(),
+                ])
+                .map_err(table_err)?;
+            let mut ranked: Vec<usize> = (0..po.len()).collect();
+            ranked.sort_by(|&x, &y| po[y].total_cmp(&po[x]).then(x.cmp(&y)));
+            let top: Vec<String> = ranked
+                .iter()
+                .take(3)
+                .map(|&k| {
+                    format!(
+                        "{} {}",
+                        object_name(objects[k].0, objects[k].1),
+                        figures::format_fixed(po[k], 2)
+                    )
+                })
+                .collect();
+            md_sel
+                .push_row([
+                    aff.states(action)[a].clone(),
+                    format!("{tuple_text} (from {})", object_name(sh, sz)),
+                    top.join(", "),
+                    object_name(ssh, ssz),
+                ])
+                .map_err(table_err)?;
+        }
+    }
+    let markdown = format!(
+        "# The three uses of the affordance network (paper Fig. 2)\n\nObjects are (shape, size) pairs; colour is marginalised. E* is the most likely effect tuple of the object and action. Junction-tree inference on the learned network.\n\n## Effect prediction P(E | O, A)\n\n{}\n## Action recognition P(A | O, E*)\n\n{}\n## Object selection P(O | A, E*)\n\n{}",
+        md_pred.to_markdown(),
+        md_rec.to_markdown(),
+        md_sel.to_markdown()
+    );
+    Ok(UsesTable {
+        csv: csv.to_csv(),
+        markdown,
+    })
+}

@@ -1,0 +1,604 @@
+//! `recognition`: action recognition with the learned affordance network (paper Sec. IV–V),
+//! `argmax_a P(A = a | effects [, object])`, in two conditions:
+//!
+//! * **own view**: the robot's own trials, leave-one-out (the parameters are refitted without
+//!   the held-out trial, the structure stays);
+//! * **external view**: a demonstrator simulated by `robotworld` performs each action on
+//!   objects drawn by the world's design; the viewpoint model distorts the perceived effects
+//!   (`robotworld::Viewpoint`), the robot discretizes them with its *own* cluster model and
+//!   recognises the action. Errors come from the viewpoint only: no label is ever flipped.
+//!
+//! Each condition is evaluated from the effects alone and from effects plus the object.
+
+use bayesnet::{Dataset, Network, Prior};
+use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
+use figures::{BarChart, BarGroup, Heatmap, Table};
+use rand::Rng;
+use robotworld::{ClusterModel, Perception, Viewpoint, World};
+use serde::Deserialize;
+
+use super::common::{figure_error, read_clusters, read_network, read_trials, read_world};
+use super::infer::{Affordances, RecognitionEvidence, argmax};
+
+/// Params of `recognition`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecognitionParams {
+    /// Demonstrations per action seen from the external view (default 500).
+    #[serde(default = "default_per_action")]
+    pub demonstrations_per_action: usize,
+    /// The demonstrator and viewpoint; default: the world's `viewpoint:` section.
+    #[serde(default)]
+    pub viewpoint: Option<Viewpoint>,
+    /// The evidence whose external-view errors are checked against `band` (default
+    /// effects_and_object; both are always reported).
+    #[serde(default = "default_primary")]
+    pub primary: RecognitionEvidence,
+    /// The paper's error band for the external view, as fractions (default [0.10, 0.15]).
+    #[serde(default = "default_band")]
+    pub band: [f64; 2],
+    /// Run the own-view leave-one-out (default true).
+    #[serde(default = "yes")]
+    pub leave_one_out: bool,
+}
+
+fn default_per_action() -> usize {
+    500
+}
+fn default_primary() -> RecognitionEvidence {
+    RecognitionEvidence::EffectsAndObject
+}
+fn default_band() -> [f64; 2] {
+    [0.10, 0.15]
+}
+fn yes() -> bool {
+    true
+}
+
+/// Maps the cluster model's state names onto the network's states, per perception.
+pub struct EffectStates {
+    map: Vec<Vec<usize>>,
+}
+
+impl EffectStates {
+    /// Every cluster state must be a state of the network's effect variable of that name.
+    pub fn new(aff: &Affordances<'_>, clusters: &ClusterModel) -> Result<Self, StageError> {
+        let mut map = Vec::with_capacity(4);
+        for (k, var) in clusters.variables.iter().enumerate() {
+            let v = aff.effects[k];
+            let mut m = Vec::with_capacity(var.states.len());
+            for s in &var.states {
+                m.push(aff.state(v, s, " (a state of the cluster model)").map_err(|e| {
+                    StageError::new(format!(
+                        "the cluster model does not fit the network: {e}; discretize and learn from the same trials"
+                    ))
+                })?);
+            }
+            map.push(m);
+        }
+        Ok(EffectStates { map })
+    }
+
+    /// Discretizes continuous effects with the robot's clusters, as network state indices.
+    pub fn discretize(&self, clusters: &ClusterModel, effects: &robotworld::Effects) -> [usize; 4] {
+        let d = clusters.assign(effects);
+        let mut out = [0; 4];
+        for p in Perception::ALL {
+            out[p.index()] = self.map[p.index()][d.get(p)];
+        }
+        out
+    }
+}
+
+/// The object's (Color, Shape, Size) as network states.
+pub fn object_states(
+    aff: &Affordances<'_>,
+    colour: robotworld::Colour,
+    shape: robotworld::Shape,
+    size: robotworld::Size,
+) -> Result<[usize; 3], StageError> {
+    let [c, sh, sz] = aff.features;
+    Ok([
+        aff.state(c, colour.name(), " (object colour)")?,
+        aff.state(sh, shape.name(), " (object shape)")?,
+        aff.state(sz, size.name(), " (object size)")?,
+    ])
+}
+
+/// A confusion matrix over the network's action states: `counts[true][recognised]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Confusion {
+    pub counts: Vec<Vec<u64>>,
+}
+
+impl Confusion {
+    pub fn new(k: usize) -> Self {
+        Confusion {
+            counts: vec![vec![0; k]; k],
+        }
+    }
+    pub fn add(&mut self, truth: usize, got: usize) {
+        self.counts[truth][got] += 1;
+    }
+    pub fn n(&self, a: usize) -> u64 {
+        self.counts[a].iter().sum()
+    }
+    /// Fraction of the trials of `a` recognised as something else (0 with no trials).
+    pub fn error(&self, a: usize) -> f64 {
+        let n = self.n(a);
+        if n == 0 {
+            0.0
+        } else {
+            (n - self.counts[a][a]) as f64 / n as f64
+        }
+    }
+    pub fn total_error(&self) -> f64 {
+        let n: u64 = self.counts.iter().flatten().sum();
+        let ok: u64 = (0..self.counts.len()).map(|a| self.counts[a][a]).sum();
+        if n == 0 {
+            0.0
+        } else {
+            (n - ok) as f64 / n as f64
+        }
+    }
+}
+
+/// Recognition results of one condition, one confusion matrix per evidence.
+pub struct Condition {
+    pub key: &'static str,
+    pub label: &'static str,
+    pub by_evidence: Vec<(RecognitionEvidence, Confusion)>,
+}
+
+/// Own-view leave-one-out: refit the parameters of `net`'s structure without each trial.
+pub fn leave_one_out(net: &Network, data: &Dataset) -> Result<Condition, StageError> {
+    let prior = net.prior().unwrap_or(Prior::Bdeu { ess: 1.0 });
+    let probe = Affordances::new(net)?;
+    let k = probe.card(probe.action);
+    let mut conf: Vec<(RecognitionEvidence, Confusion)> = RecognitionEvidence::ALL
+        .iter()
+        .map(|&e| (e, Confusion::new(k)))
+        .collect();
+    let n = data.n_rows();
+    let mut rows: Vec<usize> = Vec::with_capacity(n.saturating_sub(1));
+    for held in 0..n {
+        rows.clear();
+        rows.extend((0..n).filter(|&r| r != held));
+        let rest = data
+            .select_rows(&rows)
+            .map_err(|e| StageError::new(e.to_string()))?;
+        let fold = Network::fit(net.dag(), &rest, prior).map_err(|e| {
+            StageError::new(format!("leave-one-out fit without trial {}: {e}", held + 1))
+        })?;
+        let aff = Affordances::new(&fold)?;
+        let effects = aff.effects.map(|v| data.value(held, v));
+        let object = aff.features.map(|v| Some(data.value(held, v)));
+        let truth = data.value(held, aff.action);
+        for (ev, c) in conf.iter_mut() {
+            let post = match ev {
+                RecognitionEvidence::Effects => aff.action_posterior(&effects, None)?,
+                RecognitionEvidence::EffectsAndObject => {
+                    aff.action_posterior(&effects, Some(object))?
+                }
+            };
+            c.add(truth, argmax(&post));
+        }
+    }
+    Ok(Condition {
+        key: "own_view_loo",
+        label: "own view (leave-one-out)",
+        by_evidence: conf,
+    })
+}
+
+/// External view: `per_action` demonstrations of every action the design uses.
+pub fn external_view<R: Rng + ?Sized>(
+    aff: &Affordances<'_>,
+    clusters: &ClusterModel,
+    world: &World,
+    viewpoint: &Viewpoint,
+    per_action: usize,
+    rng: &mut R,
+) -> Result<Condition, StageError> {
+    let states = EffectStates::new(aff, clusters)?;
+    let demos = robotworld::simulate_demonstrations(world, viewpoint, per_action, rng)
+        .map_err(|e| StageError::new(format!("simulating demonstrations: {e}")))?;
+    let k = aff.card(aff.action);
+    let mut conf: Vec<(RecognitionEvidence, Confusion)> = RecognitionEvidence::ALL
+        .iter()
+        .map(|&e| (e, Confusion::new(k)))
+        .collect();
+    for d in &demos {
+        let effects = states.discretize(clusters, &d.effects);
+        let object = object_states(aff, d.colour, d.shape, d.size)?.map(Some);
+        let truth = aff.state(aff.action, d.action.name(), " (demonstrated action)")?;
+        for (ev, c) in conf.iter_mut() {
+            let post = match ev {
+                RecognitionEvidence::Effects => aff.action_posterior(&effects, None)?,
+                RecognitionEvidence::EffectsAndObject => {
+                    aff.action_posterior(&effects, Some(object))?
+                }
+            };
+            c.add(truth, argmax(&post));
+        }
+    }
+    Ok(Condition {
+        key: "external_view",
+        label: "external view (simulated demonstrator)",
+        by_evidence: conf,
+    })
+}
+
+/// The stage kind.
+pub struct Recognition;
+
+const OUTPUTS: &[OutputSpec] = &[
+    OutputSpec {
+        name: "confusion",
+        file: "confusion.csv",
+        publish: true,
+        doc: "condition,evidence,true_action,<recognised counts per action>,n,error",
+    },
+    OutputSpec {
+        name: "errors",
+        file: "errors.csv",
+        publish: true,
+        doc: "condition,evidence,action,n,errors,error,in_band",
+    },
+    OutputSpec {
+        name: "markdown",
+        file: "recognition.md",
+        publish: true,
+        doc: "confusion matrices and errors per action for every condition, the band check",
+    },
+    OutputSpec {
+        name: "error_svg",
+        file: "errors.svg",
+        publish: true,
+        doc: "bar chart of the error per action and condition with the paper's 10–15 % band",
+    },
+    OutputSpec {
+        name: "error_png",
+        file: "errors.png",
+        publish: true,
+        doc: "the same as PNG",
+    },
+    OutputSpec {
+        name: "external_svg",
+        file: "confusion_external.svg",
+        publish: true,
+        doc: "heatmap of the external-view confusion matrix (primary evidence)",
+    },
+    OutputSpec {
+        name: "external_png",
+        file: "confusion_external.png",
+        publish: true,
+        doc: "the same as PNG",
+    },
+    OutputSpec {
+        name: "own_svg",
+        file: "confusion_own.svg",
+        publish: true,
+        doc: "heatmap of the own-view leave-one-out confusion matrix (primary evidence)",
+    },
+    OutputSpec {
+        name: "own_png",
+        file: "confusion_own.png",
+        publish: true,
+        doc: "the same as PNG",
+    },
+];
+
+impl Stage for Recognition {
+    type Params = RecognitionParams;
+    const NAME: &'static str = "recognition";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "action recognition with the network: own trials leave-one-out, and a demonstrator seen from an external viewpoint";
+    const INPUTS: &'static [InputSpec] = &[
+        InputSpec {
+            name: "network",
+            many: false,
+            optional: false,
+            doc: "the learned network JSON (learn_affordances)",
+        },
+        InputSpec {
+            name: "trials",
+            many: false,
+            optional: false,
+            doc: "the robot's own discrete trials (the network's training set) for leave-one-out",
+        },
+        InputSpec {
+            name: "clusters",
+            many: false,
+            optional: false,
+            doc: "the robot's own cluster model (discretize)",
+        },
+        InputSpec {
+            name: "world",
+            many: false,
+            optional: false,
+            doc: "world declaration with the viewpoint section (datasets/world.yaml)",
+        },
+    ];
+    const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
+
+    fn run(&self, p: RecognitionParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        if p.demonstrations_per_action == 0 {
+            return Err(StageError::new(
+                "param `demonstrations_per_action` is 0; demonstrate each action at least once",
+            ));
+        }
+        if !(0.0 <= p.band[0] && p.band[0] <= p.band[1] && p.band[1] <= 1.0) {
+            return Err(StageError::new(format!(
+                "param `band`: [{}, {}] is not a range of fractions [low, high] within [0, 1]",
+                p.band[0], p.band[1]
+            )));
+        }
+        let net = read_network(ctx, "network")?;
+        let clusters = read_clusters(ctx, "clusters")?;
+        let world = read_world(ctx, "world")?;
+        let data = read_trials(ctx, "trials", net.variables())?;
+        let aff = Affordances::new(&net)?;
+        let viewpoint = p.viewpoint.unwrap_or(world.viewpoint);
+
+        let mut conditions = Vec::new();
+        if p.leave_one_out {
+            conditions.push(leave_one_out(&net, &data)?);
+        }
+        let mut rng = ctx.rng();
+        conditions.push(external_view(
+            &aff,
+            &clusters,
+            &world,
+            &viewpoint,
+            p.demonstrations_per_action,
+            &mut rng,
+        )?);
+
+        let actions: Vec<String> = aff.states(aff.action).to_vec();
+        let in_band = |e: f64| e >= p.band[0] - 1e-12 && e <= p.band[1] + 1e-12;
+        for c in &conditions {
+            for (ev, conf) in &c.by_evidence {
+                for (a, name) in actions.iter().enumerate() {
+                    ctx.metric(&format!("{}.{}.{name}", c.key, ev.name()), conf.error(a));
+                }
+                ctx.metric(
+                    &format!("{}.{}.total", c.key, ev.name()),
+                    conf.total_error(),
+                );
+            }
+        }
+        let external = conditions
+            .iter()
+            .find(|c| c.key == "external_view")
+            .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
+            .map(|(_, conf)| conf.clone())
+            .ok_or_else(|| StageError::new("internal: no external-view result"))?;
+        let demonstrated: Vec<usize> = (0..actions.len()).filter(|&a| external.n(a) > 0).collect();
+        let all_in_band = demonstrated.iter().all(|&a| in_band(external.error(a)));
+        ctx.metric("external_all_in_band", if all_in_band { 1.0 } else { 0.0 });
+
+        let (confusion_csv, errors_csv) = tables(&conditions, &actions, &in_band)?;
+        let markdown = markdown(
+            &conditions,
+            &actions,
+            &p,
+            &external,
+            all_in_band,
+            &viewpoint,
+        );
+        let bars = bar_chart(&conditions, &actions, &p);
+        let primary_of = |key: &str| {
+            conditions
+                .iter()
+                .find(|c| c.key == key)
+                .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
+                .map(|(_, conf)| conf.counts.clone())
+        };
+        let external_heat = Heatmap::confusion(
+            format!(
+                "External view, {} (n = {} per action)",
+                p.primary.label(),
+                p.demonstrations_per_action
+            ),
+            &actions,
+            &external.counts,
+        )
+        .axis_titles("recognised action", "demonstrated action");
+        let own_counts = primary_of("own_view_loo")
+            .unwrap_or_else(|| vec![vec![0; actions.len()]; actions.len()]);
+        let own_heat = Heatmap::confusion(
+            format!("Own view, leave-one-out, {}", p.primary.label()),
+            &actions,
+            &own_counts,
+        )
+        .axis_titles("recognised action", "performed action");
+
+        ctx.output("confusion", confusion_csv.into_bytes())?;
+        ctx.output("errors", errors_csv.into_bytes())?;
+        ctx.output("markdown", markdown.into_bytes())?;
+        ctx.output(
+            "error_svg",
+            bars.render_svg()
+                .map_err(figure_error("the error chart"))?
+                .into_bytes(),
+        )?;
+        ctx.output(
+            "error_png",
+            bars.render_png(720, 480)
+                .map_err(figure_error("the error chart"))?,
+        )?;
+        ctx.output(
+            "external_svg",
+            external_heat
+                .render_svg()
+                .map_err(figure_error("the external confusion matrix"))?
+                .into_bytes(),
+        )?;
+        ctx.output(
+            "external_png",
+            external_heat
+                .render_png(560, 480)
+                .map_err(figure_error("the external confusion matrix"))?,
+        )?;
+        ctx.output(
+            "own_svg",
+            own_heat
+                .render_svg()
+                .map_err(figure_error("the own-view confusion matrix"))?
+                .into_bytes(),
+        )?;
+        ctx.output(
+            "own_png",
+            own_heat
+                .render_png(560, 480)
+                .map_err(figure_error("the own-view confusion matrix"))?,
+        )
+    }
+}
+
+fn pct(e: f64) -> String {
+    format!("{} %", figures::format_fixed(100.0 * e, 1))
+}
+
+fn tables(
+    conditions: &[Condition],
+    actions: &[String],
+    in_band: &dyn Fn(f64) -> bool,
+) -> Result<(String, String), StageError> {
+    let mut header = vec![
+        "condition".to_string(),
+        "evidence".into(),
+        "true_action".into(),
+    ];
+    header.extend(actions.iter().map(|a| format!("recognised_{a}")));
+    header.push("n".into());
+    header.push("error".into());
+    let mut conf_t = Table::new(header);
+    let mut err_t = Table::new([
+        "condition",
+        "evidence",
+        "action",
+        "n",
+        "errors",
+        "error",
+        "in_band",
+    ]);
+    let te = |e: figures::FigureError| StageError::new(format!("recognition tables: {e}"));
+    for c in conditions {
+        for (ev, conf) in &c.by_evidence {
+            for (a, name) in actions.iter().enumerate() {
+                let mut row = vec![c.key.to_string(), ev.name().to_string(), name.clone()];
+                row.extend(conf.counts[a].iter().map(|k| k.to_string()));
+                row.push(conf.n(a).to_string());
+                row.push(format!("{}", conf.error(a)));
+                conf_t.push_row(row).map_err(te)?;
+                let n = conf.n(a);
+                err_t
+                    .push_row([
+                        c.key.to_string(),
+                        ev.name().to_string(),
+                        name.clone(),
+                        n.to_string(),
+                        (n - conf.counts[a][a]).to_string(),
+                        format!("{}", conf.error(a)),
+                        (in_band(conf.error(a)) as u8).to_string(),
+                    ])
+                    .map_err(te)?;
+            }
+        }
+    }
+    Ok((conf_t.to_csv(), err_t.to_csv()))
+}
+
+fn markdown(
+    conditions: &[Condition],
+    actions: &[String],
+    p: &RecognitionParams,
+    external: &Confusion,
+    all_in_band: bool,
+    viewpoint: &Viewpoint,
+) -> String {
+    let band = format!("{}–{} %", 100.0 * p.band[0], 100.0 * p.band[1]);
+    let mut s = String::from(
+        "# Action recognition with the affordance network\n\nRule: recognised action = argmax_a P(A = a | effects [, object]) (paper Sec. IV).\n\n",
+    );
+    let errs: Vec<String> = actions
+        .iter()
+        .enumerate()
+        .filter(|(a, _)| external.n(*a) > 0)
+        .map(|(a, name)| format!("{name} {}", pct(external.error(a))))
+        .collect();
+    s.push_str(&format!(
+        "**External view, {}:** {}. Paper: {band} for every action. All actions in the band: **{}**.\n\n",
+        p.primary.label(),
+        errs.join(", "),
+        if all_in_band { "yes" } else { "no" }
+    ));
+    let v = viewpoint;
+    s.push_str(&format!(
+        "Viewpoint: demonstrator speed {} (grasp × {}, tap × {}, touch × {}), hold × {}; perspective scale {} · cos(N({}°, {}°)); velocity noise log-sd {} + {} m/s; contact noise log-sd {} + {} s. No labels are flipped: every error comes from these distortions.\n\n",
+        v.demonstrator.speed,
+        v.demonstrator.action_speed.grasp,
+        v.demonstrator.action_speed.tap,
+        v.demonstrator.action_speed.touch,
+        v.demonstrator.hold,
+        v.perspective.distance_ratio,
+        v.perspective.view_angle_deg,
+        v.perspective.angle_sd_deg,
+        v.noise.velocity_log_sd,
+        v.noise.velocity_sd_m_s,
+        v.noise.contact_log_sd,
+        v.noise.contact_sd_s
+    ));
+    for c in conditions {
+        s.push_str(&format!("## {}\n\n", c.label));
+        for (ev, conf) in &c.by_evidence {
+            s.push_str(&format!("### {}\n\n| true \\ recognised |", ev.label()));
+            for a in actions {
+                s.push_str(&format!(" {a} |"));
+            }
+            s.push_str(" n | error |\n|---|");
+            for _ in actions {
+                s.push_str("---:|");
+            }
+            s.push_str("---:|---:|\n");
+            for (a, name) in actions.iter().enumerate() {
+                s.push_str(&format!("| {name} |"));
+                for k in &conf.counts[a] {
+                    s.push_str(&format!(" {k} |"));
+                }
+                s.push_str(&format!(" {} | {} |\n", conf.n(a), pct(conf.error(a))));
+            }
+            s.push_str(&format!("\nOverall error {}.\n\n", pct(conf.total_error())));
+        }
+    }
+    s
+}
+
+fn bar_chart(conditions: &[Condition], actions: &[String], p: &RecognitionParams) -> BarChart {
+    let mut chart = BarChart::new(
+        "Action recognition error per action",
+        "action",
+        "error (%)",
+        actions.to_vec(),
+    );
+    for c in conditions {
+        for (ev, conf) in &c.by_evidence {
+            let name = match c.key {
+                "own_view_loo" => format!("own view (LOO), {}", ev.label()),
+                _ => format!("external view, {}", ev.label()),
+            };
+            let values = (0..actions.len()).map(|a| 100.0 * conf.error(a)).collect();
+            chart = chart.with_group(BarGroup::new(name, values));
+        }
+    }
+    chart = chart.with_band(
+        100.0 * p.band[0],
+        100.0 * p.band[1],
+        format!("paper: {}–{} %", 100.0 * p.band[0], 100.0 * p.band[1]),
+    );
+    chart.value_decimals = Some(1);
+    chart.legend = figures::LegendPosition::UpperLeft;
+    chart
+}
