@@ -247,11 +247,18 @@ pub fn log_likelihood(
 pub(crate) struct Grid {
     pub delta: f64,
     pub k_max: i32,
+    /// `Some(rmax)` when rmax is a whole number of steps: values are then computed as
+    /// `k * rmax / k_max`, which rounds to the nearest double of the decimal grid point
+    /// (0.3, not 0.30000000000000004, for rmax 1 and delta 0.1).
+    pub rmax_on_grid: Option<f64>,
 }
 
 impl Grid {
     pub fn value(&self, k: i32) -> f64 {
-        f64::from(k) * self.delta
+        match self.rmax_on_grid {
+            Some(rmax) => f64::from(k) * rmax / f64::from(self.k_max),
+            None => f64::from(k) * self.delta,
+        }
     }
 }
 
@@ -292,9 +299,11 @@ impl BirlConfig {
                 expected: "expected burn_in < steps when samples or the posterior mean are requested",
             });
         }
+        let on_grid = (steps_per_side * self.delta - self.rmax).abs() <= 1e-9 * self.rmax;
         Ok(Grid {
             delta: self.delta,
             k_max: steps_per_side as i32,
+            rmax_on_grid: on_grid.then_some(self.rmax),
         })
     }
 }
@@ -344,9 +353,10 @@ pub(crate) fn finish(
     let map_q = mdp.q_values(&map_reward)?;
     let map_log_likelihood = log_likelihood_of_q(&map_q, counts, config.eta);
     let map_policy = map_q.greedy_policy();
+    let step = grid.value(1);
     let posterior_mean = outcome.k_sums.map(|sums| {
         sums.iter()
-            .map(|&s| s as f64 / outcome.n_summed as f64 * grid.delta)
+            .map(|&s| s as f64 / outcome.n_summed as f64 * step)
             .collect()
     });
     let stats = outcome.stats;

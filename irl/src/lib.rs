@@ -6,6 +6,7 @@
 pub mod birl;
 mod chain;
 mod fastexp;
+pub mod io;
 pub mod mdp;
 pub mod reference;
 
