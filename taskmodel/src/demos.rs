@@ -1,7 +1,8 @@
 //! Demonstration tables (`demos.yaml`, Table I of the paper): columns of action sets per
 //! state, some demonstrations and some the paper's learned policies, validated against a
 //! task. Turns demonstration columns into state-action pairs, gives the ground-truth optimal
-//! action sets per state, and scores policies by "greedy action in the set".
+//! action sets per state, scores policies by "greedy action in the set", and draws the
+//! noisy demonstrations of the Fig. 9 protocol from those sets.
 //!
 //! File format (YAML, unknown fields and unknown row keys rejected):
 //!
@@ -20,6 +21,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use serde_saphyr::{Location, Spanned};
 use thiserror::Error;
@@ -49,6 +51,12 @@ pub enum DemoError {
     UnknownColumn { column: String, valid: String },
     #[error("policy has {found} entries but the task has {expected} states")]
     PolicyLength { found: usize, expected: usize },
+    #[error("noisy demonstration: `{field}` = {value}: {expected}")]
+    Protocol {
+        field: &'static str,
+        value: String,
+        expected: String,
+    },
 }
 
 fn at_line(line: &Option<u64>) -> String {
@@ -140,6 +148,21 @@ pub struct ActionSets {
     pub sets: Vec<Option<Vec<usize>>>,
 }
 
+/// One pair of a simulated demonstration with recognition errors: the demonstrator meant
+/// `intended`, the learner is told `action` (equal unless a recognition error hit the pair).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NoisyPair {
+    pub state: usize,
+    pub action: usize,
+    pub intended: usize,
+}
+
+impl NoisyPair {
+    pub fn is_error(&self) -> bool {
+        self.action != self.intended
+    }
+}
+
 /// How a policy fares against action sets.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PolicyScore {
@@ -195,6 +218,71 @@ impl ActionSets {
             }
         }
         Ok(score)
+    }
+}
+
+impl ActionSets {
+    /// The Fig. 9 demonstration protocol (domain.md §5.2): `passes` times, a random optimal
+    /// deterministic policy (one action drawn uniformly from each state's set, states in
+    /// ascending order) is demonstrated once in every state that has a set; each pair's
+    /// action is then replaced, with probability `error_rate`, by one drawn uniformly from
+    /// the other `n_actions - 1` actions (a recognition error). Pairs come pass by pass.
+    ///
+    /// Draws per pair, in this order: the set index, one uniform number for the error, and
+    /// the replacement only when the error happens.
+    pub fn noisy_demonstration<R: Rng + ?Sized>(
+        &self,
+        passes: usize,
+        error_rate: f64,
+        n_actions: usize,
+        rng: &mut R,
+    ) -> Result<Vec<NoisyPair>, DemoError> {
+        if !(0.0..=1.0).contains(&error_rate) {
+            return Err(DemoError::Protocol {
+                field: "error_rate",
+                value: error_rate.to_string(),
+                expected: "expected a probability in [0, 1]".into(),
+            });
+        }
+        if error_rate > 0.0 && n_actions < 2 {
+            return Err(DemoError::Protocol {
+                field: "n_actions",
+                value: n_actions.to_string(),
+                expected: "expected at least 2 actions when errors can happen".into(),
+            });
+        }
+        for (x, set) in self.sets.iter().enumerate() {
+            if let Some(&a) = set
+                .as_ref()
+                .and_then(|s| s.iter().find(|&&a| a >= n_actions))
+            {
+                return Err(DemoError::Protocol {
+                    field: "n_actions",
+                    value: n_actions.to_string(),
+                    expected: format!("state {x}'s set holds action {a}; expected more actions"),
+                });
+            }
+        }
+        let mut pairs = Vec::new();
+        for _ in 0..passes {
+            for (state, set) in self.sets.iter().enumerate() {
+                let Some(set) = set.as_ref().filter(|s| !s.is_empty()) else {
+                    continue;
+                };
+                let intended = set[rng.random_range(0..set.len())];
+                let mut action = intended;
+                if rng.random::<f64>() < error_rate {
+                    let other = rng.random_range(0..n_actions - 1);
+                    action = if other >= intended { other + 1 } else { other };
+                }
+                pairs.push(NoisyPair {
+                    state,
+                    action,
+                    intended,
+                });
+            }
+        }
+        Ok(pairs)
     }
 }
 

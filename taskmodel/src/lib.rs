@@ -28,7 +28,9 @@ pub mod task;
 pub mod tensor;
 pub mod world;
 
-pub use demos::{ActionSets, ColumnKind, DemoColumn, DemoError, DemoRow, DemoTable, PolicyScore};
+pub use demos::{
+    ActionSets, ColumnKind, DemoColumn, DemoError, DemoRow, DemoTable, NoisyPair, PolicyScore,
+};
 pub use extract::{
     EffectModel, ExtractError, Extracted, NamedEntry, OutcomeEntry, OutcomeSource, OutcomeTable,
     Projection, ProjectionReport, equality_groups, extract, project, raw_tensor, slot_outcomes,

@@ -503,6 +503,23 @@ impl Task {
         Task::from_yaml(&text, &file)
     }
 
+    /// This task with more equality constraints for `projection: qp`, declared in the same
+    /// form as the task file's `equalities:` list (YAML or JSON text of a list). `origin`
+    /// names the declarations in error messages (e.g. `params.equalities`); a name that the
+    /// task already uses is an error.
+    pub fn with_equalities(&self, text: &str, origin: &str) -> Result<Task, TaskError> {
+        let raw: Vec<EqualityFile> =
+            serde_saphyr::from_str(text).map_err(|e| TaskError::Syntax {
+                file: origin.to_string(),
+                message: e.to_string(),
+            })?;
+        let ctx = Ctx { file: origin };
+        let extra = validate_equalities(&ctx, self, &raw, "equalities", &self.equalities)?;
+        let mut task = self.clone();
+        task.equalities.extend(extra);
+        Ok(task)
+    }
+
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -1030,82 +1047,7 @@ fn validate(raw: TaskFile, ctx: &Ctx) -> Result<Task, TaskError> {
     };
 
     // Equalities (need state parsing, hence the partly built task).
-    let mut equalities = Vec::new();
-    for (i, eq) in raw.equalities.iter().enumerate() {
-        let field = format!("equalities[{i}]");
-        check_name_free(ctx, &eq.name, &format!("{field}.name"))?;
-        if equalities
-            .iter()
-            .any(|e: &Equality| e.name == eq.name.value)
-        {
-            return Err(ctx.at(
-                &eq.name,
-                format!("{field}.name"),
-                format!("equality `{}` is declared twice", eq.name.value),
-            ));
-        }
-        let kind = match (&eq.mirror, &eq.entries) {
-            (Some(_), Some(_)) | (None, None) => {
-                return Err(ctx.at(&eq.name, &field, "give exactly one of `mirror` (a slot permutation) or `entries` (equal tensor entries)"));
-            }
-            (Some(m), None) => validate_mirror(ctx, &task, m, &eq.name, &field)?,
-            (None, Some(entries)) => {
-                if entries.len() < 2 {
-                    return Err(ctx.at(
-                        &eq.name,
-                        format!("{field}.entries"),
-                        "list at least two entries to be equal",
-                    ));
-                }
-                let mut out = Vec::new();
-                for (k, e) in entries.iter().enumerate() {
-                    let ef = format!("{field}.entries[{k}]");
-                    let action = task.action_index(&e.action.value).ok_or_else(|| {
-                        ctx.at(
-                            &e.action,
-                            format!("{ef}.action"),
-                            format!(
-                                "unknown action `{}`; declared: {}",
-                                e.action.value,
-                                list(&action_names)
-                            ),
-                        )
-                    })?;
-                    let from = task.parse_state(&e.from.value).ok_or_else(|| {
-                        ctx.at(
-                            &e.from,
-                            format!("{ef}.from"),
-                            format!(
-                                "unknown state `{}`; expected {}",
-                                e.from.value,
-                                task.state_name_hint()
-                            ),
-                        )
-                    })?;
-                    let to = task.parse_state(&e.to.value).ok_or_else(|| {
-                        ctx.at(
-                            &e.to,
-                            format!("{ef}.to"),
-                            format!(
-                                "unknown state `{}`; expected {}",
-                                e.to.value,
-                                task.state_name_hint()
-                            ),
-                        )
-                    })?;
-                    out.push(TransitionEntry { action, from, to });
-                }
-                EqualityKind::Entries(out)
-            }
-        };
-        equalities.push(Equality {
-            name: eq.name.value.clone(),
-            note: eq.note.clone(),
-            line: line_of(&eq.name.referenced),
-            kind,
-        });
-    }
-    task.equalities = equalities;
+    task.equalities = validate_equalities(ctx, &task, &raw.equalities, "equalities", &[])?;
 
     // Quirks.
     let mut quirks = Vec::new();
@@ -1341,6 +1283,95 @@ fn validate_cases(
     possible.sort();
     possible.dedup();
     Ok((OutcomeMapping::Cases(out), possible))
+}
+
+/// Validates equality declarations against a (partly) built task. `existing` are equalities
+/// already declared, whose names the new ones must not repeat.
+fn validate_equalities(
+    ctx: &Ctx,
+    task: &Task,
+    raw: &[EqualityFile],
+    prefix: &str,
+    existing: &[Equality],
+) -> Result<Vec<Equality>, TaskError> {
+    let action_names = task.action_names();
+    let mut equalities = Vec::new();
+    for (i, eq) in raw.iter().enumerate() {
+        let field = format!("{prefix}[{i}]");
+        check_name_free(ctx, &eq.name, &format!("{field}.name"))?;
+        if existing
+            .iter()
+            .chain(equalities.iter())
+            .any(|e: &Equality| e.name == eq.name.value)
+        {
+            return Err(ctx.at(
+                &eq.name,
+                format!("{field}.name"),
+                format!("equality `{}` is declared twice", eq.name.value),
+            ));
+        }
+        let kind = match (&eq.mirror, &eq.entries) {
+            (Some(_), Some(_)) | (None, None) => {
+                return Err(ctx.at(&eq.name, &field, "give exactly one of `mirror` (a slot permutation) or `entries` (equal tensor entries)"));
+            }
+            (Some(m), None) => validate_mirror(ctx, task, m, &eq.name, &field)?,
+            (None, Some(entries)) => {
+                if entries.len() < 2 {
+                    return Err(ctx.at(
+                        &eq.name,
+                        format!("{field}.entries"),
+                        "list at least two entries to be equal",
+                    ));
+                }
+                let mut out = Vec::new();
+                for (k, e) in entries.iter().enumerate() {
+                    let ef = format!("{field}.entries[{k}]");
+                    let action = task.action_index(&e.action.value).ok_or_else(|| {
+                        ctx.at(
+                            &e.action,
+                            format!("{ef}.action"),
+                            format!(
+                                "unknown action `{}`; declared: {}",
+                                e.action.value,
+                                list(&action_names)
+                            ),
+                        )
+                    })?;
+                    let from = task.parse_state(&e.from.value).ok_or_else(|| {
+                        ctx.at(
+                            &e.from,
+                            format!("{ef}.from"),
+                            format!(
+                                "unknown state `{}`; expected {}",
+                                e.from.value,
+                                task.state_name_hint()
+                            ),
+                        )
+                    })?;
+                    let to = task.parse_state(&e.to.value).ok_or_else(|| {
+                        ctx.at(
+                            &e.to,
+                            format!("{ef}.to"),
+                            format!(
+                                "unknown state `{}`; expected {}",
+                                e.to.value,
+                                task.state_name_hint()
+                            ),
+                        )
+                    })?;
+                    out.push(TransitionEntry { action, from, to });
+                }
+                EqualityKind::Entries(out)
+            }
+        };
+        equalities.push(Equality {
+            name: eq.name.value.clone(),
+            note: eq.note.clone(),
+            line: line_of(&eq.name.referenced),
+            kind,
+        });
+    }
+    Ok(equalities)
 }
 
 fn validate_mirror(

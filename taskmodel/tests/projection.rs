@@ -226,3 +226,58 @@ fn feasible_extra_equality_is_enforced() {
     );
     assert_eq!(ex.report.equalities.len(), 2);
 }
+
+#[test]
+fn equalities_declared_outside_the_task_file_are_enforced_like_declared_ones() {
+    let entries = "  - name: grasp removes boxes as often as a tap removes small balls
+    entries:
+      - {action: GrL, from: \"(Box, E)\", to: \"(E, E)\"}
+      - {action: TpL, from: \"(ball, E)\", to: \"(E, E)\"}
+";
+    let in_file = with_equalities(entries);
+    // The same declaration as JSON text (what a stage's params give), added afterwards.
+    let json = r#"[{"name": "grasp removes boxes as often as a tap removes small balls",
+        "entries": [{"action": "GrL", "from": "(Box, E)", "to": "(E, E)"},
+                    {"action": "TpL", "from": "(ball, E)", "to": "(E, E)"}]}]"#;
+    let added = common::recycling()
+        .with_equalities(json, "params.equalities")
+        .unwrap();
+    assert_eq!(added.equalities().len(), 2);
+    let a = extract(&in_file, &common::TableModel, Projection::Qp).unwrap();
+    let b = extract(&added, &common::TableModel, Projection::Qp).unwrap();
+    assert!(a.report.frobenius > 0.01, "the equality moves the estimate");
+    for (ma, mb) in a.tensor.p.iter().zip(&b.tensor.p) {
+        for (ra, rb) in ma.iter().zip(mb) {
+            for (va, vb) in ra.iter().zip(rb) {
+                assert!((va - vb).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn added_equalities_are_checked_and_named() {
+    let task = common::recycling();
+    let dup = r#"[{"name": "left-right mirror", "mirror": {"Left": "Right", "Right": "Left"}}]"#;
+    let e = task.with_equalities(dup, "params.equalities").unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("params.equalities") && msg.contains("declared twice"),
+        "{msg}"
+    );
+    let bad = r#"[{"name": "x", "entries": [{"action": "Kick", "from": "(E, E)", "to": "(E, E)"},
+        {"action": "TcL", "from": "(E, E)", "to": "(E, E)"}]}]"#;
+    let msg = task
+        .with_equalities(bad, "params.equalities")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("equalities[0].entries[0].action") && msg.contains("Kick"),
+        "{msg}"
+    );
+    let msg = task
+        .with_equalities("{not: a list}", "params.equalities")
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("params.equalities"), "{msg}");
+}

@@ -1,0 +1,106 @@
+//! The Fig. 9 demonstration protocol (domain.md §5.2) on Table I's Demo1 sets: shape of a
+//! trial, in-set actions without errors, and the error rate and the uniform choice of the
+//! replacement action checked by counting over many draws.
+
+mod common;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use taskmodel::*;
+
+fn sets() -> (Task, ActionSets) {
+    let task = common::recycling();
+    let demos = DemoTable::from_yaml(common::DEMOS_YAML, "demos.yaml", &task).unwrap();
+    let sets = demos.optimal_sets();
+    (task, sets)
+}
+
+#[test]
+fn error_free_trial_is_three_optimal_policies_over_the_fifteen_states() {
+    let (task, sets) = sets();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let pairs = sets.noisy_demonstration(3, 0.0, 6, &mut rng).unwrap();
+    assert_eq!(pairs.len(), 45);
+    let states: Vec<usize> = (0..task.num_states())
+        .filter(|&x| sets.sets[x].is_some())
+        .collect();
+    assert_eq!(states.len(), 15);
+    for (k, chunk) in pairs.chunks(15).enumerate() {
+        let seen: Vec<usize> = chunk.iter().map(|p| p.state).collect();
+        assert_eq!(seen, states, "pass {k} visits every state once, in order");
+    }
+    for p in &pairs {
+        assert!(!p.is_error());
+        assert!(sets.contains(p.state, p.action));
+    }
+}
+
+#[test]
+fn ties_are_broken_uniformly_and_errors_happen_at_the_declared_rate() {
+    let (task, sets) = sets();
+    let ball_ball = task.parse_state("(Ball, Ball)").unwrap();
+    let (tcl, tcr) = (
+        task.action_index("TcL").unwrap(),
+        task.action_index("TcR").unwrap(),
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut errors, mut total) = (0usize, 0usize);
+    let (mut left, mut right) = (0usize, 0usize);
+    let mut replacement = [0usize; 6];
+    let eps = 0.2;
+    for _ in 0..2000 {
+        for p in sets.noisy_demonstration(3, eps, 6, &mut rng).unwrap() {
+            total += 1;
+            if p.state == ball_ball {
+                if p.intended == tcl {
+                    left += 1;
+                } else if p.intended == tcr {
+                    right += 1;
+                } else {
+                    panic!("intended action outside the set");
+                }
+            }
+            if p.is_error() {
+                errors += 1;
+                if p.intended == tcl {
+                    replacement[p.action] += 1;
+                }
+            }
+        }
+    }
+    // Binomial standard errors: the rate over 90,000 pairs, the tie split over 6,000.
+    let rate = errors as f64 / total as f64;
+    assert!(
+        (rate - eps).abs() < 5.0 * (eps * (1.0 - eps) / total as f64).sqrt(),
+        "{rate}"
+    );
+    let split = left as f64 / (left + right) as f64;
+    assert!(
+        (split - 0.5).abs() < 5.0 * (0.25 / (left + right) as f64).sqrt(),
+        "{split}"
+    );
+    // Replacements of TcL never give TcL back and spread evenly over the other five.
+    assert_eq!(replacement[tcl], 0);
+    let n: usize = replacement.iter().sum();
+    for (a, &c) in replacement.iter().enumerate() {
+        if a != tcl {
+            let f = c as f64 / n as f64;
+            assert!(
+                (f - 0.2).abs() < 5.0 * (0.16 / n as f64).sqrt(),
+                "action {a}: {f}"
+            );
+        }
+    }
+}
+
+#[test]
+fn every_pair_is_an_error_at_rate_one_and_bad_settings_are_named() {
+    let (_, sets) = sets();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let pairs = sets.noisy_demonstration(2, 1.0, 6, &mut rng).unwrap();
+    assert!(pairs.iter().all(NoisyPair::is_error));
+    let e = sets.noisy_demonstration(1, 1.5, 6, &mut rng).unwrap_err();
+    assert!(e.to_string().contains("error_rate"), "{e}");
+    let e = sets.noisy_demonstration(1, 0.1, 3, &mut rng).unwrap_err();
+    assert!(e.to_string().contains("n_actions"), "{e}");
+}
