@@ -12,35 +12,79 @@ pub fn progress_sink(g: &Global) -> Box<dyn EventSink> {
     } else if std::io::stderr().is_terminal() {
         Box::new(BarSink::new())
     } else {
-        Box::new(LineSink)
+        Box::new(LineSink::default())
     }
 }
 
-/// One line per executed, failed or skipped instance, and per cached plain stage.
-pub struct LineSink;
+/// One line per executed, failed or skipped plain stage; for a matrix stage the first few
+/// executed items and then one summary line when its last instance is done (a sweep of a
+/// thousand items should not print a thousand lines).
+#[derive(Default)]
+pub struct LineSink {
+    /// Per stage: (planned, done, executed, cached, item lines printed).
+    stages: std::collections::BTreeMap<String, [usize; 5]>,
+}
+
+const ITEM_LINES: usize = 3;
 
 impl EventSink for LineSink {
     fn event(&mut self, e: &RunEvent) {
         let is_item = e.instance.contains('[');
+        let c = self.stages.entry(e.stage.clone()).or_default();
         match e.kind {
-            EventKind::Planned | EventKind::Started => {}
-            EventKind::Cached if is_item => {}
-            EventKind::Cached => eprintln!("cached   {}", e.instance),
-            EventKind::Finished => eprintln!(
-                "ran      {} ({:.1} ms)",
-                e.instance,
-                e.duration_ms.unwrap_or(0.0)
-            ),
-            EventKind::Failed => eprintln!(
-                "FAILED   {}: {}",
-                e.instance,
-                e.message.as_deref().unwrap_or("")
-            ),
-            EventKind::Skipped => eprintln!(
-                "skipped  {}: {}",
-                e.instance,
-                e.message.as_deref().unwrap_or("")
-            ),
+            EventKind::Planned => c[0] += 1,
+            EventKind::Started => {}
+            EventKind::Cached => {
+                c[1] += 1;
+                c[3] += 1;
+                if !is_item {
+                    eprintln!("cached   {}", e.instance);
+                }
+            }
+            EventKind::Finished => {
+                c[1] += 1;
+                c[2] += 1;
+                if !is_item || c[4] < ITEM_LINES {
+                    c[4] += usize::from(is_item);
+                    eprintln!(
+                        "ran      {} ({:.1} ms)",
+                        e.instance,
+                        e.duration_ms.unwrap_or(0.0)
+                    );
+                }
+            }
+            EventKind::Failed => {
+                c[1] += 1;
+                eprintln!(
+                    "FAILED   {}: {}",
+                    e.instance,
+                    e.message.as_deref().unwrap_or("")
+                );
+            }
+            EventKind::Skipped => {
+                c[1] += 1;
+                if !is_item {
+                    eprintln!(
+                        "skipped  {}: {}",
+                        e.instance,
+                        e.message.as_deref().unwrap_or("")
+                    );
+                }
+            }
+        }
+        if is_item
+            && c[1] == c[0]
+            && e.kind != EventKind::Planned
+            && (c[2] > ITEM_LINES || c[1] > c[2] + c[3])
+        {
+            eprintln!(
+                "done     {} ×{}: {} ran, {} cached, {} failed or skipped",
+                e.stage,
+                c[0],
+                c[2],
+                c[3],
+                c[0] - c[2] - c[3]
+            );
         }
     }
 }
