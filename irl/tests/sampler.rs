@@ -57,12 +57,13 @@ fn assert_same_walk(mdp: &Mdp, demos: &[(usize, usize)], cfg: &BirlConfig, seed:
 
 #[test]
 fn fast_sampler_follows_reference_on_recycling_demos() {
+    let steps = if cfg!(debug_assertions) { 800 } else { 3000 };
     let mdp = recycling_mdp(0.9);
-    assert_same_walk(&mdp, &demo1(), &config(3000), 1);
-    assert_same_walk(&mdp, &demo2(), &config(3000), 2);
+    assert_same_walk(&mdp, &demo1(), &config(steps), 1);
+    assert_same_walk(&mdp, &demo2(), &config(steps), 2);
     let refined = BirlConfig {
         refine_map: true,
-        ..config(3000)
+        ..config(steps)
     };
     assert_same_walk(&mdp, &demo2(), &refined, 3);
 }
@@ -97,7 +98,8 @@ fn fast_sampler_follows_reference_through_many_policy_changes() {
 fn refined_map_is_a_local_maximum() {
     let mdp = recycling_mdp(0.9);
     let demos = demo2();
-    for seed in 0..3 {
+    let seeds = if cfg!(debug_assertions) { 1 } else { 3 };
+    for seed in 0..seeds {
         let plain = policy_walk(
             &mdp,
             &demos,
