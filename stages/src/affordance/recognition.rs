@@ -310,14 +310,14 @@ impl Stage for Recognition {
         InputSpec {
             name: "clusters",
             many: false,
-            optional: false,
-            doc: "the robot's own cluster model (discretize)",
+            optional: true,
+            doc: "the robot's own cluster model (discretize); without it (and world) only the own view is evaluated",
         },
         InputSpec {
             name: "world",
             many: false,
-            optional: false,
-            doc: "world declaration with the viewpoint section (datasets/world.yaml)",
+            optional: true,
+            doc: "world declaration with the viewpoint section (datasets/world.yaml), for the external view",
         },
     ];
     const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
@@ -335,26 +335,46 @@ impl Stage for Recognition {
             )));
         }
         let net = read_network(ctx, "network")?;
-        let clusters = read_clusters(ctx, "clusters")?;
-        let world = read_world(ctx, "world")?;
         let data = read_trials(ctx, "trials", net.variables())?;
         let aff = Affordances::new(&net)?;
-        let viewpoint = p.viewpoint.unwrap_or(world.viewpoint);
+        let external_inputs = (ctx.has_input("clusters"), ctx.has_input("world"));
+        let simulated = match external_inputs {
+            (true, true) => {
+                let world = read_world(ctx, "world")?;
+                Some((
+                    read_clusters(ctx, "clusters")?,
+                    p.viewpoint.unwrap_or(world.viewpoint),
+                    world,
+                ))
+            }
+            (false, false) => None,
+            _ => {
+                return Err(StageError::new(
+                    "the external view needs both the `clusters` and the `world` input; connect both or neither",
+                ));
+            }
+        };
 
         let mut conditions = Vec::new();
         if p.leave_one_out {
             conditions.push(leave_one_out(&net, &data)?);
         }
-        let mut rng = ctx.rng();
-        conditions.push(external_view(
-            &aff,
-            &clusters,
-            &world,
-            &viewpoint,
-            p.demonstrations_per_action,
-            &mut rng,
-        )?);
-
+        if let Some((clusters, viewpoint, world)) = &simulated {
+            let mut rng = ctx.rng();
+            conditions.push(external_view(
+                &aff,
+                clusters,
+                world,
+                viewpoint,
+                p.demonstrations_per_action,
+                &mut rng,
+            )?);
+        }
+        if conditions.is_empty() {
+            return Err(StageError::new(
+                "nothing to evaluate: `leave_one_out` is false and the external view is not connected (clusters, world)",
+            ));
+        }
         let actions: Vec<String> = aff.states(aff.action).to_vec();
         let in_band = |e: f64| e >= p.band[0] - 1e-12 && e <= p.band[1] + 1e-12;
         for c in &conditions {
@@ -368,24 +388,25 @@ impl Stage for Recognition {
                 );
             }
         }
+        let k = actions.len();
         let external = conditions
             .iter()
             .find(|c| c.key == "external_view")
             .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
-            .map(|(_, conf)| conf.clone())
-            .ok_or_else(|| StageError::new("internal: no external-view result"))?;
-        let demonstrated: Vec<usize> = (0..actions.len()).filter(|&a| external.n(a) > 0).collect();
-        let all_in_band = demonstrated.iter().all(|&a| in_band(external.error(a)));
-        ctx.metric("external_all_in_band", if all_in_band { 1.0 } else { 0.0 });
-
+            .map(|(_, conf)| conf.clone());
+        if let Some(external) = &external {
+            let demonstrated: Vec<usize> = (0..k).filter(|&a| external.n(a) > 0).collect();
+            let all_in_band = demonstrated.iter().all(|&a| in_band(external.error(a)));
+            ctx.metric("external_all_in_band", if all_in_band { 1.0 } else { 0.0 });
+        }
         let (confusion_csv, errors_csv) = tables(&conditions, &actions, &in_band)?;
         let markdown = markdown(
             &conditions,
             &actions,
             &p,
-            &external,
-            all_in_band,
-            &viewpoint,
+            external.as_ref(),
+            simulated.as_ref().map(|s| &s.1),
+            &in_band,
         );
         let bars = bar_chart(&conditions, &actions, &p);
         let primary_of = |key: &str| {
@@ -395,22 +416,31 @@ impl Stage for Recognition {
                 .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
                 .map(|(_, conf)| conf.counts.clone())
         };
+        let empty = || vec![vec![0; k]; k];
         let external_heat = Heatmap::confusion(
-            format!(
-                "External view, {} (n = {} per action)",
-                p.primary.label(),
-                p.demonstrations_per_action
-            ),
+            match &external {
+                Some(_) => format!(
+                    "External view, {} (n = {} per action)",
+                    p.primary.label(),
+                    p.demonstrations_per_action
+                ),
+                None => {
+                    "External view: not evaluated (no clusters and world connected)".to_string()
+                }
+            },
             &actions,
-            &external.counts,
+            &external.as_ref().map_or_else(empty, |c| c.counts.clone()),
         )
         .axis_titles("recognised action", "demonstrated action");
-        let own_counts = primary_of("own_view_loo")
-            .unwrap_or_else(|| vec![vec![0; actions.len()]; actions.len()]);
+        let own = primary_of("own_view_loo");
         let own_heat = Heatmap::confusion(
-            format!("Own view, leave-one-out, {}", p.primary.label()),
+            if own.is_some() {
+                format!("Own view, leave-one-out, {}", p.primary.label())
+            } else {
+                "Own view: not evaluated (leave_one_out is false)".to_string()
+            },
             &actions,
-            &own_counts,
+            &own.unwrap_or_else(empty),
         )
         .axis_titles("recognised action", "performed action");
 
@@ -515,42 +545,45 @@ fn markdown(
     conditions: &[Condition],
     actions: &[String],
     p: &RecognitionParams,
-    external: &Confusion,
-    all_in_band: bool,
-    viewpoint: &Viewpoint,
+    external: Option<&Confusion>,
+    viewpoint: Option<&Viewpoint>,
+    in_band: &dyn Fn(f64) -> bool,
 ) -> String {
     let band = format!("{}–{} %", 100.0 * p.band[0], 100.0 * p.band[1]);
     let mut s = String::from(
         "# Action recognition with the affordance network\n\nRule: recognised action = argmax_a P(A = a | effects [, object]) (paper Sec. IV).\n\n",
     );
-    let errs: Vec<String> = actions
-        .iter()
-        .enumerate()
-        .filter(|(a, _)| external.n(*a) > 0)
-        .map(|(a, name)| format!("{name} {}", pct(external.error(a))))
-        .collect();
-    s.push_str(&format!(
-        "**External view, {}:** {}. Paper: {band} for every action. All actions in the band: **{}**.\n\n",
-        p.primary.label(),
-        errs.join(", "),
-        if all_in_band { "yes" } else { "no" }
-    ));
-    let v = viewpoint;
-    s.push_str(&format!(
-        "Viewpoint: demonstrator speed {} (grasp × {}, tap × {}, touch × {}), hold × {}; perspective scale {} · cos(N({}°, {}°)); velocity noise log-sd {} + {} m/s; contact noise log-sd {} + {} s. No labels are flipped: every error comes from these distortions.\n\n",
-        v.demonstrator.speed,
-        v.demonstrator.action_speed.grasp,
-        v.demonstrator.action_speed.tap,
-        v.demonstrator.action_speed.touch,
-        v.demonstrator.hold,
-        v.perspective.distance_ratio,
-        v.perspective.view_angle_deg,
-        v.perspective.angle_sd_deg,
-        v.noise.velocity_log_sd,
-        v.noise.velocity_sd_m_s,
-        v.noise.contact_log_sd,
-        v.noise.contact_sd_s
-    ));
+    if let (Some(external), Some(v)) = (external, viewpoint) {
+        let shown: Vec<usize> = (0..actions.len()).filter(|&a| external.n(a) > 0).collect();
+        let errs: Vec<String> = shown
+            .iter()
+            .map(|&a| format!("{} {}", actions[a], pct(external.error(a))))
+            .collect();
+        let all_in_band = shown.iter().all(|&a| in_band(external.error(a)));
+        s.push_str(&format!(
+            "**External view, {}:** {}. Paper: {band} for every action. All actions in the band: **{}**.\n\n",
+            p.primary.label(),
+            errs.join(", "),
+            if all_in_band { "yes" } else { "no" }
+        ));
+        s.push_str(&format!(
+            "Viewpoint: demonstrator speed {} (grasp × {}, tap × {}, touch × {}), hold × {}; perspective scale {} · cos(N({}°, {}°)); velocity noise log-sd {} + {} m/s; contact noise log-sd {} + {} s. No labels are flipped: every error comes from these distortions.\n\n",
+            v.demonstrator.speed,
+            v.demonstrator.action_speed.grasp,
+            v.demonstrator.action_speed.tap,
+            v.demonstrator.action_speed.touch,
+            v.demonstrator.hold,
+            v.perspective.distance_ratio,
+            v.perspective.view_angle_deg,
+            v.perspective.angle_sd_deg,
+            v.noise.velocity_log_sd,
+            v.noise.velocity_sd_m_s,
+            v.noise.contact_log_sd,
+            v.noise.contact_sd_s
+        ));
+    } else {
+        s.push_str("External view not evaluated (connect `clusters` and `world`).\n\n");
+    }
     for c in conditions {
         s.push_str(&format!("## {}\n\n", c.label));
         for (ev, conf) in &c.by_evidence {
