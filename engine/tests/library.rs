@@ -1,0 +1,143 @@
+//! The engine as a library: run a pipeline in a temp workspace, then read back what the run
+//! archive is built from; and the status reasons for a kind whose version was bumped.
+
+use engine::events::{CollectSink, EventKind};
+use engine::run::{RunOptions, run};
+use engine::{InputSpec, OutputSpec, Registry, Stage, StageContext, StageError, Workspace};
+
+const PIPELINE: &str = "version: 1\nseed: 11\nparams:\n  n: 4\nstages:\n  v:\n    uses: random_vector\n    params: {n: \"${params.n}\"}\n  m:\n    uses: random_vector\n    matrix: {k: [1, 2, 3]}\n    params: {n: 2, scale: \"${matrix.k}\"}\n  all:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: [v.vector, m.vector]}\n";
+
+fn registry() -> Registry {
+    let mut r = Registry::new();
+    engine::builtin::register(&mut r);
+    r
+}
+
+#[test]
+fn a_run_leaves_everything_an_archive_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pipeline.yaml");
+    std::fs::write(&file, PIPELINE).unwrap();
+    let ws = Workspace::for_pipeline_file(&file);
+    let reg = registry();
+    let overrides = vec!["params.n=5".to_string()];
+    let plan = engine::plan::load(&file, &reg, &overrides).unwrap();
+    let mut sink = CollectSink::default();
+    let report = run(
+        &ws,
+        &plan,
+        &RunOptions {
+            jobs: 2,
+            ..Default::default()
+        },
+        &mut sink,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(report.ok);
+    assert_eq!(report.executed, 5);
+    // Events: every instance planned, started and finished; sequence numbers count up.
+    let kinds: Vec<EventKind> = sink.0.iter().map(|e| e.kind).collect();
+    assert_eq!(
+        kinds.iter().filter(|k| **k == EventKind::Planned).count(),
+        5
+    );
+    assert_eq!(
+        kinds.iter().filter(|k| **k == EventKind::Finished).count(),
+        5
+    );
+    assert!(sink.0.iter().enumerate().all(|(i, e)| e.seq == i as u64));
+    assert!(
+        sink.0
+            .iter()
+            .filter(|e| e.kind == EventKind::Finished)
+            .all(|e| e.duration_ms.is_some())
+    );
+
+    let bundle = engine::record::run_bundle(&ws).unwrap();
+    assert_eq!(bundle.pipeline_yaml, PIPELINE);
+    assert_eq!(bundle.overrides, overrides);
+    assert_eq!(
+        bundle.lock_yaml,
+        std::fs::read_to_string(&ws.lock_file).unwrap()
+    );
+    assert_eq!(bundle.record.events.len(), sink.0.len());
+    assert_eq!(bundle.artifacts.len(), 5);
+    let v = bundle.artifacts.iter().find(|a| a.instance == "v").unwrap();
+    assert_eq!(v.file, "vector.json");
+    let bytes = bundle.read_artifact(&v.digest).unwrap();
+    assert_eq!(bytes.len() as u64, v.size);
+    let values: Vec<f64> = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(values.len(), 5, "the override reached the stage");
+    let metric = bundle
+        .record
+        .instances
+        .iter()
+        .find(|i| i.instance == "v")
+        .unwrap()
+        .metrics["sum"];
+    assert_eq!(metric, values.iter().sum::<f64>());
+    // The concatenation holds v's 5 values and then the 3 matrix items' 2 values each.
+    let all = bundle
+        .artifacts
+        .iter()
+        .find(|a| a.instance == "all")
+        .unwrap();
+    let all: Vec<f64> =
+        serde_json::from_slice(&bundle.read_artifact(&all.digest).unwrap()).unwrap();
+    assert_eq!(all.len(), 5 + 3 * 2);
+    assert_eq!(&all[..5], &values[..]);
+}
+
+struct Versioned<const V: u32>;
+impl<const V: u32> Stage for Versioned<V> {
+    type Params = serde_json::Value;
+    const NAME: &'static str = "versioned";
+    const VERSION: u32 = V;
+    const DOC: &'static str = "test";
+    const INPUTS: &'static [InputSpec] = &[];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
+        name: "x",
+        file: "x.json",
+        publish: false,
+        doc: "",
+    }];
+    fn run(&self, _: serde_json::Value, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        ctx.output_json("x", &V)
+    }
+}
+
+#[test]
+fn status_names_a_bumped_kind_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pipeline.yaml");
+    std::fs::write(
+        &file,
+        "version: 1\nseed: 1\nstages:\n  s:\n    uses: versioned\n",
+    )
+    .unwrap();
+    let ws = Workspace::for_pipeline_file(&file);
+    let mut v1 = Registry::new();
+    v1.register_stage(Versioned::<1>);
+    let plan = engine::plan::load(&file, &v1, &[]).unwrap();
+    run(
+        &ws,
+        &plan,
+        &RunOptions {
+            jobs: 1,
+            ..Default::default()
+        },
+        &mut CollectSink::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let mut v2 = Registry::new();
+    v2.register_stage(Versioned::<2>);
+    let plan = engine::plan::load(&file, &v2, &[]).unwrap();
+    let st = engine::status::status(&ws, &plan, &[], &[]).unwrap();
+    assert_eq!(st.stages[0].action, engine::status::Action::Run);
+    assert_eq!(
+        st.stages[0].reasons[0].text,
+        "kind `versioned` version bumped 1 → 2"
+    );
+}
