@@ -133,6 +133,9 @@ impl Plan<'_> {
     }
 }
 
+/// Names a stage cannot take: `--set params.x=..` and `--set seed=..` mean something else.
+const RESERVED_STAGE_NAMES: &[&str] = &["params", "seed", "matrix"];
+
 /// Reads, parses and resolves a pipeline file with `overrides` (`key=value` strings).
 pub fn load<'r>(
     path: &Path,
@@ -212,6 +215,12 @@ pub fn plan_from_text<'r>(
             return Err(err(
                 entry.key_pos,
                 format!("stage name `{name}` must match [a-z][a-z0-9_]*"),
+            ));
+        }
+        if RESERVED_STAGE_NAMES.contains(&name.as_str()) {
+            return Err(err(
+                entry.key_pos,
+                format!("stage name `{name}` is reserved (it would clash with `--set {name}...`)"),
             ));
         }
         let st = &entry.value;
