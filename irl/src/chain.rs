@@ -17,7 +17,13 @@
 //!   entries), and on acceptance M and G are updated in O(k |S|^2 |A|) instead of rebuilt.
 //! * More than [`MAX_SWITCHES`] states: warm-started policy iteration by LU and a rebuild.
 //!
-//! M and G are rebuilt from scratch every [`REBUILD_EVERY`] rank-one updates, and the
+//! Everything that depends on the policy alone (M, G, the count slopes, the factor tables)
+//! lives in a [`PolicyCache`]. The chain keeps the caches of the last few policies: on dense
+//! MDPs it often crosses a policy boundary and comes back, and about half of all policy
+//! changes then find their cache ready (low-rank updates are written out of place, so the
+//! old policy's cache stays intact for free).
+//!
+//! M and G are rebuilt from scratch every [`REBUILD_EVERY`] low-rank updates, and the
 //! incrementally tracked values every [`REFRESH_EVERY`] accepted moves, so rounding drift
 //! stays negligible however long the chain runs.
 
@@ -80,18 +86,12 @@ pub(crate) struct Chain<'m> {
     /// Current grid point, reward and (optimal) policy.
     k: Vec<i32>,
     r: Vec<f64>,
-    pi: Vec<usize>,
-
-    /// `(I - gamma P_pi)^-1`, row-major.
-    minv: Vec<f64>,
-    /// `[i][x][a]`: `gamma * (P_a M)[x][i]`.
-    g: Vec<f64>,
-    /// `[i]`: `sum_{x,a} c(x,a) (G[i][x][a] - G[i][x][pi x])`, the slope of the count term.
-    lin: Vec<f64>,
-    /// Lazily filled `[i][direction][j][a]` softmax factors, valid when the stamp matches.
-    factors: Vec<f64>,
-    factor_stamp: Vec<u64>,
-    generation: u64,
+    /// The current policy's cache (`cur.pi` is the chain's optimal policy) and those of
+    /// recently left policies, most recent first.
+    cur: PolicyCache,
+    recent: Vec<PolicyCache>,
+    max_recent: usize,
+    next_id: u64,
 
     /// `[x][a]`: `Q(x, a) - Q(x, pi x)` for the current reward.
     rel: Vec<f64>,
@@ -115,14 +115,34 @@ pub(crate) struct Chain<'m> {
     lr_w: Vec<f64>,
     lr_k: Vec<f64>,
     lr_rhs: Vec<f64>,
-    /// Old columns `M e_x_l` and old blocks `G[x_l]`, copied before an update.
-    lr_columns: Vec<f64>,
-    lr_blocks: Vec<f64>,
-    lr_lin: Vec<f64>,
 
     accepted_since_refresh: usize,
-    switches_since_rebuild: usize,
     stats: ChainStats,
+}
+
+/// Memory the caches of recent policies may use (each holds M, G and factor tables).
+const RECENT_CACHE_BYTES: usize = 4 << 20;
+/// At most this many recent policies are kept.
+const MAX_RECENT: usize = 8;
+
+/// Everything that depends on the policy alone, valid for any reward.
+struct PolicyCache {
+    pi: Vec<usize>,
+    /// `(I - gamma P_pi)^-1`, row-major.
+    minv: Vec<f64>,
+    /// `[i][x][a]`: `gamma * (P_a M)[x][i]`.
+    g: Vec<f64>,
+    /// `[i]`: `sum_{j,a} c(j,a) (G[i][x_j][a] - G[i][x_j][pi x_j])`, the slope of the count
+    /// term of the log-likelihood along coordinate i.
+    lin: Vec<f64>,
+    /// Lazily filled `[i][direction][j][a]` softmax factors; a slot is valid when its stamp
+    /// equals `id`.
+    factors: Vec<f64>,
+    factor_stamp: Vec<u64>,
+    /// Unique among all contents this chain's caches ever held (never 0).
+    id: u64,
+    /// Low-rank updates since the last rebuild by LU.
+    low_rank_updates: usize,
 }
 
 impl<'m> Chain<'m> {
@@ -176,13 +196,10 @@ impl<'m> Chain<'m> {
             demo,
             k,
             r: r.clone(),
-            pi: pi.clone(),
-            minv: vec![0.0; n * n],
-            g: vec![0.0; n * n * m],
-            lin: vec![0.0; n],
-            factors: vec![0.0; n * 2 * d * m],
-            factor_stamp: vec![0; 2 * n],
-            generation: 0,
+            cur: PolicyCache::new(n, m, d),
+            recent: Vec::new(),
+            max_recent: (RECENT_CACHE_BYTES / PolicyCache::bytes(n, m, d)).clamp(1, MAX_RECENT),
+            next_id: 1,
             rel: vec![0.0; n * m],
             w: vec![0.0; d * m],
             z: vec![0.0; d],
@@ -192,19 +209,16 @@ impl<'m> Chain<'m> {
             w_new: vec![0.0; d * m],
             z_new: vec![0.0; d],
             r_new: r,
-            pi_new: pi,
+            pi_new: pi.clone(),
             switched: Vec::with_capacity(n),
             lr_w: vec![0.0; MAX_SWITCHES * n],
             lr_k: vec![0.0; MAX_SWITCHES * MAX_SWITCHES],
             lr_rhs: vec![0.0; MAX_SWITCHES * (n + 1)],
-            lr_columns: vec![0.0; MAX_SWITCHES * n],
-            lr_blocks: vec![0.0; MAX_SWITCHES * n * m],
-            lr_lin: vec![0.0; n],
             accepted_since_refresh: 0,
-            switches_since_rebuild: 0,
             stats: ChainStats::default(),
         };
-        chain.build_cache()?;
+        chain.cur.pi.copy_from_slice(&pi);
+        chain.cur.build(mdp, &chain.demo, 1)?;
         chain.refresh_q();
         Ok(chain)
     }
@@ -307,7 +321,7 @@ impl<'m> Chain<'m> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let m = self.m;
-        let gi = &self.g[i * self.n * m..(i + 1) * self.n * m];
+        let gi = &self.cur.g[i * self.n * m..(i + 1) * self.n * m];
         // An OR of comparisons (not a running max) keeps the loop free of a serial dependency.
         let tol = self.tol;
         let mut improvable = false;
@@ -316,7 +330,7 @@ impl<'m> Chain<'m> {
             .chunks_exact_mut(m)
             .zip(self.rel.chunks_exact(m))
             .zip(gi.chunks_exact(m))
-            .zip(&self.pi)
+            .zip(&self.cur.pi)
         {
             let base = row[p];
             for ((c, &r), &g) in cand.iter_mut().zip(rel).zip(row) {
@@ -335,10 +349,15 @@ impl<'m> Chain<'m> {
     #[inline(always)]
     fn evaluate_same_policy(&mut self, i: usize, dir: i32, k_new: i32) -> (Pending, f64) {
         let d = f64::from(dir) * self.grid.delta;
-        let slot = self.ensure_factors(i, dir);
+        let slot = self.cur.ensure_factors(
+            i,
+            dir,
+            self.eta * f64::from(dir) * self.grid.delta,
+            &self.demo,
+        );
         let m = self.m;
         let dm = self.demo.states.len() * m;
-        let f = &self.factors[slot * dm..(slot + 1) * dm];
+        let f = &self.cur.factors[slot * dm..(slot + 1) * dm];
         let mut log_ratio = LogOfProduct::default();
         for j in 0..self.demo.states.len() {
             let wj = &self.w[j * m..(j + 1) * m];
@@ -350,7 +369,7 @@ impl<'m> Chain<'m> {
             self.z_new[j] = z_new;
             log_ratio.push(z_new / self.z[j], self.demo.n[j]);
         }
-        let delta_ll = self.eta * d * self.lin[i] - log_ratio.finish();
+        let delta_ll = self.eta * d * self.cur.lin[i] - log_ratio.finish();
         (
             Pending::SamePolicy {
                 i,
@@ -370,7 +389,7 @@ impl<'m> Chain<'m> {
         self.stats.policy_solves += 1;
         self.r_new.copy_from_slice(&self.r);
         self.r_new[i] = self.grid.value(k_new);
-        self.pi_new.copy_from_slice(&self.pi);
+        self.pi_new.copy_from_slice(&self.cur.pi);
         improve_from_relative(
             &self.cand,
             self.m,
@@ -421,7 +440,7 @@ impl<'m> Chain<'m> {
                 delta_ll,
             } => {
                 let dm = self.demo.states.len() * self.m;
-                let f = &self.factors[slot * dm..(slot + 1) * dm];
+                let f = &self.cur.factors[slot * dm..(slot + 1) * dm];
                 std::mem::swap(&mut self.rel, &mut self.cand);
                 for (w, f) in self.w.iter_mut().zip(f) {
                     *w *= f;
@@ -447,20 +466,51 @@ impl<'m> Chain<'m> {
                 std::mem::swap(&mut self.w, &mut self.w_new);
                 std::mem::swap(&mut self.z, &mut self.z_new);
                 self.ll = ll_new;
-                if low_rank {
-                    self.apply_switches();
+                if self.pi_new != self.cur.pi {
                     self.stats.policy_changes += 1;
-                    self.switches_since_rebuild += 1;
-                    if self.switches_since_rebuild >= REBUILD_EVERY {
-                        self.build_cache()?;
-                        self.refresh_q();
-                    }
-                } else if self.pi_new != self.pi {
-                    self.stats.policy_changes += 1;
-                    self.pi.copy_from_slice(&self.pi_new);
-                    self.build_cache()?;
+                    self.switch_cache(low_rank)?;
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// Makes `pi_new` the current policy: its cache from the recent ones if it is there,
+    /// else derived from the current cache by the pending low-rank update (written into the
+    /// least recently used buffer) or rebuilt by LU.
+    fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
+        if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
+            let entry = self.recent.remove(j);
+            let old = std::mem::replace(&mut self.cur, entry);
+            self.recent.insert(0, old);
+            return Ok(());
+        }
+        let (n, m, d) = (self.n, self.m, self.demo.states.len());
+        let mut dest = if self.recent.len() >= self.max_recent {
+            self.recent.pop()
+        } else {
+            None
+        }
+        .unwrap_or_else(|| PolicyCache::new(n, m, d));
+        self.next_id += 1;
+        let rebuild = !low_rank || self.cur.low_rank_updates + 1 >= REBUILD_EVERY;
+        if rebuild {
+            dest.pi.copy_from_slice(&self.pi_new);
+            dest.build(self.mdp, &self.demo, self.next_id)?;
+        } else {
+            dest.derive(
+                &self.cur,
+                &self.switched,
+                &self.pi_new,
+                &self.lr_rhs,
+                &self.demo,
+                self.next_id,
+            );
+        }
+        let old = std::mem::replace(&mut self.cur, dest);
+        self.recent.insert(0, old);
+        if rebuild {
+            self.refresh_q();
         }
         Ok(())
     }
@@ -485,9 +535,9 @@ impl<'m> Chain<'m> {
                 // gamma W_l = gamma (P_new(x) - P_old(x))^T M is a difference of two entries
                 // of G per coordinate: no O(|S|^2) product needed.
                 let w = &mut self.lr_w[l * n..(l + 1) * n];
-                let (new, old) = (self.pi_new[x], self.pi[x]);
+                let (new, old) = (self.pi_new[x], self.cur.pi[x]);
                 for (i, w) in w.iter_mut().enumerate() {
-                    let row = &self.g[(i * n + x) * m..(i * n + x + 1) * m];
+                    let row = &self.cur.g[(i * n + x) * m..(i * n + x + 1) * m];
                     *w = row[new] - row[old];
                 }
                 for (l2, &x2) in self.switched.iter().enumerate() {
@@ -520,7 +570,7 @@ impl<'m> Chain<'m> {
                 }
                 for (l, &x) in self.switched.iter().enumerate() {
                     let s = self.lr_rhs[l * stride];
-                    let gy = &self.g[(x * n + y) * m..(x * n + y + 1) * m];
+                    let gy = &self.cur.g[(x * n + y) * m..(x * n + y + 1) * m];
                     let base = gy[b];
                     for (o, &g) in out.iter_mut().zip(gy) {
                         *o += s * (g - base);
@@ -544,7 +594,7 @@ impl<'m> Chain<'m> {
                         .position(|&v| v == best)
                         .unwrap_or(self.pi_new[x]);
                 }
-                if self.pi_new[x] != self.pi[x] {
+                if self.pi_new[x] != self.cur.pi[x] {
                     self.switched.push(x);
                 }
             }
@@ -552,99 +602,54 @@ impl<'m> Chain<'m> {
         false
     }
 
-    /// Moves the cache from pi to `pi_new` after a successful [`Self::evaluate_switches`]:
-    /// `M += U Wt`, `G[i] += sum_l Wt[l][i] G_old[x_l]` with `U = M E`, `Wt = K^-1 W`,
-    /// and the count slopes by the same low-rank terms.
-    #[inline(always)]
-    fn apply_switches(&mut self) {
+    /// Recomputes `rel`, `w`, `z` and the log-likelihood from `M` and `r`.
+    fn refresh_q(&mut self) {
         let (n, m) = (self.n, self.m);
-        let k = self.switched.len();
-        let stride = n + 1;
-        for (l, &x) in self.switched.iter().enumerate() {
-            for y in 0..n {
-                self.lr_columns[l * n + y] = self.minv[y * n + x];
-            }
-            self.lr_blocks[l * n * m..(l + 1) * n * m]
-                .copy_from_slice(&self.g[x * n * m..(x + 1) * n * m]);
-        }
-        // Count slopes: lin[i] = sum_{j,a} c~(j,a) G[i][x_j][a], c~ = c - n_j [a = pi x_j].
-        self.lr_lin.fill(0.0);
-        for &x in &self.switched {
-            if let Some(j) = self.demo.index[x] {
-                let n_j = f64::from(self.demo.n[j]);
-                let (new, old) = (self.pi_new[x], self.pi[x]);
-                for (i, lin) in self.lr_lin.iter_mut().enumerate() {
-                    let row = &self.g[(i * n + x) * m..(i * n + x + 1) * m];
-                    *lin -= n_j * (row[new] - row[old]);
-                }
+        let v: Vec<f64> = (0..n)
+            .map(|y| {
+                self.cur.minv[y * n..(y + 1) * n]
+                    .iter()
+                    .zip(&self.r)
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect();
+        let q = self.mdp.q_from_values_unchecked(&self.r, &v);
+        for x in 0..n {
+            let row = q.row(x);
+            let base = row[self.cur.pi[x]];
+            for (rel, q) in self.rel[x * m..(x + 1) * m].iter_mut().zip(row) {
+                *rel = q - base;
             }
         }
-        for l in 0..k {
-            let block = &self.lr_blocks[l * n * m..(l + 1) * n * m];
-            let mut beta = 0.0;
-            for (j, &x) in self.demo.states.iter().enumerate() {
-                let row = &block[x * m..(x + 1) * m];
-                let counts = &self.demo.c[j * m..(j + 1) * m];
-                for (c, g) in counts.iter().zip(row) {
-                    beta += c * g;
-                }
-                beta -= f64::from(self.demo.n[j]) * row[self.pi_new[x]];
-            }
-            let wt = &self.lr_rhs[l * stride + 1..(l + 1) * stride];
-            for (lin, &w) in self.lr_lin.iter_mut().zip(wt) {
-                *lin += w * beta;
-            }
+        self.ll = softmax(&self.demo, m, self.eta, &self.rel, &mut self.w, &mut self.z);
+        self.accepted_since_refresh = 0;
+    }
+}
+
+impl PolicyCache {
+    fn new(n: usize, m: usize, d: usize) -> Self {
+        Self {
+            pi: vec![0; n],
+            minv: vec![0.0; n * n],
+            g: vec![0.0; n * n * m],
+            lin: vec![0.0; n],
+            factors: vec![0.0; n * 2 * d * m],
+            factor_stamp: vec![0; 2 * n],
+            id: 0,
+            low_rank_updates: 0,
         }
-        for (lin, d) in self.lin.iter_mut().zip(&self.lr_lin) {
-            *lin += d;
-        }
-        for y in 0..n {
-            let row = &mut self.minv[y * n..(y + 1) * n];
-            for l in 0..k {
-                let u = self.lr_columns[l * n + y];
-                let wt = &self.lr_rhs[l * stride + 1..(l + 1) * stride];
-                for (mv, &w) in row.iter_mut().zip(wt) {
-                    *mv += u * w;
-                }
-            }
-        }
-        let nm = n * m;
-        for i in 0..n {
-            let gi = &mut self.g[i * nm..(i + 1) * nm];
-            let mut l = 0;
-            // Two blocks per pass halve the traffic on G; `(g + a) + b` rounds exactly like
-            // two separate passes.
-            while l + 1 < k {
-                let (c0, c1) = (
-                    self.lr_rhs[l * stride + 1 + i],
-                    self.lr_rhs[(l + 1) * stride + 1 + i],
-                );
-                let b0 = &self.lr_blocks[l * nm..(l + 1) * nm];
-                let b1 = &self.lr_blocks[(l + 1) * nm..(l + 2) * nm];
-                for ((g, &x0), &x1) in gi.iter_mut().zip(b0).zip(b1) {
-                    *g = (*g + c0 * x0) + c1 * x1;
-                }
-                l += 2;
-            }
-            if l < k {
-                let c0 = self.lr_rhs[l * stride + 1 + i];
-                let b0 = &self.lr_blocks[l * nm..(l + 1) * nm];
-                for (g, &x0) in gi.iter_mut().zip(b0) {
-                    *g += c0 * x0;
-                }
-            }
-        }
-        for &x in &self.switched {
-            self.pi[x] = self.pi_new[x];
-        }
-        self.generation += 1;
     }
 
-    /// `M`, `G` and the count slopes for the current policy by LU; invalidates the factors.
-    fn build_cache(&mut self) -> Result<(), MdpError> {
-        let (n, m) = (self.n, self.m);
-        let inverse = self
-            .mdp
+    /// Approximate size of one cache in bytes.
+    fn bytes(n: usize, m: usize, d: usize) -> usize {
+        8 * (n * n + n * n * m + 2 * n * d * m + 5 * n)
+    }
+
+    /// M, G and the count slopes for `self.pi`, by LU.
+    fn build(&mut self, mdp: &Mdp, demo: &DemoTable, id: u64) -> Result<(), MdpError> {
+        let (n, m) = (mdp.n_states(), mdp.n_actions());
+        let inverse = mdp
             .policy_system(&self.pi)
             .lu()
             .try_inverse()
@@ -654,12 +659,12 @@ impl<'m> Chain<'m> {
                 self.minv[y * n + i] = inverse[(y, i)];
             }
         }
-        let gamma = self.mdp.gamma();
+        let gamma = mdp.gamma();
         let mut acc = vec![0.0; n];
         for a in 0..m {
             for x in 0..n {
                 acc.fill(0.0);
-                for (y, &p) in self.mdp.row(a, x).iter().enumerate() {
+                for (y, &p) in mdp.row(a, x).iter().enumerate() {
                     if p != 0.0 {
                         let my = &self.minv[y * n..(y + 1) * n];
                         for (acc, &mv) in acc.iter_mut().zip(my) {
@@ -672,42 +677,136 @@ impl<'m> Chain<'m> {
                 }
             }
         }
-        self.recompute_lin();
-        self.switches_since_rebuild = 0;
-        self.generation += 1;
-        Ok(())
-    }
-
-    fn recompute_lin(&mut self) {
-        let (n, m) = (self.n, self.m);
         for i in 0..n {
             let gi = &self.g[i * n * m..(i + 1) * n * m];
             let mut slope = 0.0;
-            for (j, &x) in self.demo.states.iter().enumerate() {
+            for (j, &x) in demo.states.iter().enumerate() {
                 let row = &gi[x * m..(x + 1) * m];
                 let base = row[self.pi[x]];
-                let counts = &self.demo.c[j * m..(j + 1) * m];
+                let counts = &demo.c[j * m..(j + 1) * m];
                 for (c, g) in counts.iter().zip(row) {
                     slope += c * (g - base);
                 }
             }
             self.lin[i] = slope;
         }
+        self.id = id;
+        self.low_rank_updates = 0;
+        Ok(())
     }
 
-    /// Returns the factor-table slot for (i, dir), filling it if stale.
+    /// Fills `self` with the cache of `pi_new`, which differs from `from.pi` in the states
+    /// `switched`, after a successful [`Chain::evaluate_switches`] left
+    /// `Wt = K^-1 W` in columns 1.. of `lr_rhs`:
+    /// `M' = M + U Wt` with `U = M E`, `G'[i] = G[i] + sum_l Wt[l][i] G[x_l]`, and the count
+    /// slopes by the same low-rank terms. Out of place, so `from` stays valid for `from.pi`.
     #[inline(always)]
-    fn ensure_factors(&mut self, i: usize, dir: i32) -> usize {
+    fn derive(
+        &mut self,
+        from: &PolicyCache,
+        switched: &[usize],
+        pi_new: &[usize],
+        lr_rhs: &[f64],
+        demo: &DemoTable,
+        id: u64,
+    ) {
+        let n = from.pi.len();
+        let nm = from.g.len() / n;
+        let m = nm / n;
+        let k = switched.len();
+        let stride = n + 1;
+        let wt = |l: usize| &lr_rhs[l * stride + 1..(l + 1) * stride];
+        // Count slopes: lin[i] = sum_{j,a} c~(j,a) G[i][x_j][a] with c~ = c - n_j [a = pi x_j];
+        // both c~ (at switched demonstrated states) and G change.
+        self.lin.copy_from_slice(&from.lin);
+        for &x in switched {
+            if let Some(j) = demo.index[x] {
+                let n_j = f64::from(demo.n[j]);
+                let (new, old) = (pi_new[x], from.pi[x]);
+                for (i, lin) in self.lin.iter_mut().enumerate() {
+                    let row = &from.g[(i * n + x) * m..(i * n + x + 1) * m];
+                    *lin -= n_j * (row[new] - row[old]);
+                }
+            }
+        }
+        for (l, &x_l) in switched.iter().enumerate() {
+            let block = &from.g[x_l * nm..(x_l + 1) * nm];
+            let mut beta = 0.0;
+            for (j, &x) in demo.states.iter().enumerate() {
+                let row = &block[x * m..(x + 1) * m];
+                let counts = &demo.c[j * m..(j + 1) * m];
+                for (c, g) in counts.iter().zip(row) {
+                    beta += c * g;
+                }
+                beta -= f64::from(demo.n[j]) * row[pi_new[x]];
+            }
+            for (lin, &w) in self.lin.iter_mut().zip(wt(l)) {
+                *lin += w * beta;
+            }
+        }
+        for y in 0..n {
+            let dst = &mut self.minv[y * n..(y + 1) * n];
+            dst.copy_from_slice(&from.minv[y * n..(y + 1) * n]);
+            for (l, &x) in switched.iter().enumerate() {
+                let u = from.minv[y * n + x];
+                for (d, &w) in dst.iter_mut().zip(wt(l)) {
+                    *d += u * w;
+                }
+            }
+        }
+        for i in 0..n {
+            let dst = &mut self.g[i * nm..(i + 1) * nm];
+            let src = &from.g[i * nm..(i + 1) * nm];
+            let coef = |l: usize| lr_rhs[l * stride + 1 + i];
+            let block = |l: usize| &from.g[switched[l] * nm..(switched[l] + 1) * nm];
+            // Two blocks per pass halve the traffic on G.
+            let mut l = if k >= 2 {
+                let (c0, c1, b0, b1) = (coef(0), coef(1), block(0), block(1));
+                for (((d, &s), &x0), &x1) in dst.iter_mut().zip(src).zip(b0).zip(b1) {
+                    *d = (s + c0 * x0) + c1 * x1;
+                }
+                2
+            } else {
+                let (c0, b0) = (coef(0), block(0));
+                for ((d, &s), &x0) in dst.iter_mut().zip(src).zip(b0) {
+                    *d = s + c0 * x0;
+                }
+                1
+            };
+            while l + 1 < k {
+                let (c0, c1, b0, b1) = (coef(l), coef(l + 1), block(l), block(l + 1));
+                for ((d, &x0), &x1) in dst.iter_mut().zip(b0).zip(b1) {
+                    *d = (*d + c0 * x0) + c1 * x1;
+                }
+                l += 2;
+            }
+            if l < k {
+                let (c0, b0) = (coef(l), block(l));
+                for (d, &x0) in dst.iter_mut().zip(b0) {
+                    *d += c0 * x0;
+                }
+            }
+        }
+        self.pi.copy_from_slice(pi_new);
+        self.id = id;
+        self.low_rank_updates = from.low_rank_updates + 1;
+    }
+
+    /// Returns the factor-table slot for (i, direction of `scale`), filling it if stale:
+    /// `exp(scale * (G[i][x_j][a] - G[i][x_j][pi x_j]))` with `scale = eta * d`.
+    #[inline(always)]
+    fn ensure_factors(&mut self, i: usize, dir: i32, scale: f64, demo: &DemoTable) -> usize {
         let slot = 2 * i + usize::from(dir < 0);
-        if self.factor_stamp[slot] == self.generation {
+        if self.factor_stamp[slot] == self.id {
             return slot;
         }
-        let (n, m) = (self.n, self.m);
-        let dm = self.demo.states.len() * m;
-        let scale = self.eta * f64::from(dir) * self.grid.delta;
-        let gi = &self.g[i * n * m..(i + 1) * n * m];
+        let n = self.pi.len();
+        let nm = self.g.len() / n;
+        let m = nm / n;
+        let dm = demo.states.len() * m;
+        let gi = &self.g[i * nm..(i + 1) * nm];
         let table = &mut self.factors[slot * dm..(slot + 1) * dm];
-        for (j, &x) in self.demo.states.iter().enumerate() {
+        for (j, &x) in demo.states.iter().enumerate() {
             let row = &gi[x * m..(x + 1) * m];
             let base = row[self.pi[x]];
             for (t, &g) in table[j * m..(j + 1) * m].iter_mut().zip(row) {
@@ -715,32 +814,8 @@ impl<'m> Chain<'m> {
             }
         }
         exp_in_place(table);
-        self.factor_stamp[slot] = self.generation;
+        self.factor_stamp[slot] = self.id;
         slot
-    }
-
-    /// Recomputes `rel`, `w`, `z` and the log-likelihood from `M` and `r`.
-    fn refresh_q(&mut self) {
-        let (n, m) = (self.n, self.m);
-        let v: Vec<f64> = (0..n)
-            .map(|y| {
-                self.minv[y * n..(y + 1) * n]
-                    .iter()
-                    .zip(&self.r)
-                    .map(|(a, b)| a * b)
-                    .sum()
-            })
-            .collect();
-        let q = self.mdp.q_from_values_unchecked(&self.r, &v);
-        for x in 0..n {
-            let row = q.row(x);
-            let base = row[self.pi[x]];
-            for (rel, q) in self.rel[x * m..(x + 1) * m].iter_mut().zip(row) {
-                *rel = q - base;
-            }
-        }
-        self.ll = softmax(&self.demo, m, self.eta, &self.rel, &mut self.w, &mut self.z);
-        self.accepted_since_refresh = 0;
     }
 }
 
