@@ -478,6 +478,7 @@ impl<'m> Chain<'m> {
     /// Makes `pi_new` the current policy: its cache from the recent ones if it is there,
     /// else derived from the current cache by the pending low-rank update (written into the
     /// least recently used buffer) or rebuilt by LU.
+    #[inline(always)]
     fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
         if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
             let entry = self.recent.remove(j);
@@ -876,6 +877,7 @@ impl LogOfProduct {
 
 /// Policy improvement from values relative to the current policy (same argmax as from Q);
 /// records the states that switched.
+#[inline(always)]
 fn improve_from_relative(
     rel: &[f64],
     m: usize,
