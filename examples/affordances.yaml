@@ -49,8 +49,8 @@ stages:
       clusters: discretize.clusters
       world: ${params.world}
     params:
-      demonstrations_per_action: 500
-      primary: effects_and_object
+      demonstrations_per_action: 1000
+      primary: effects             # the band check and heatmaps; both evidences are reported
   # Online update (item 7): a second batch of the robot's trials, discretized with the same
   # clusters, added to the learned network's counts.
   more_trials:

@@ -24,14 +24,15 @@ use super::infer::{Affordances, RecognitionEvidence, argmax};
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecognitionParams {
-    /// Demonstrations per action seen from the external view (default 500).
+    /// Demonstrations per action seen from the external view (default 1000).
     #[serde(default = "default_per_action")]
     pub demonstrations_per_action: usize,
     /// The demonstrator and viewpoint; default: the world's `viewpoint:` section.
     #[serde(default)]
     pub viewpoint: Option<Viewpoint>,
-    /// The evidence whose external-view errors are checked against `band` (default
-    /// effects_and_object; both are always reported).
+    /// The evidence whose external-view errors are checked against `band` and drawn as
+    /// heatmaps (default `effects`, as the paper: "classified ... according to the observed
+    /// effects"; both evidences are always reported).
     #[serde(default = "default_primary")]
     pub primary: RecognitionEvidence,
     /// The paper's error band for the external view, as fractions (default [0.10, 0.15]).
@@ -43,10 +44,10 @@ pub struct RecognitionParams {
 }
 
 fn default_per_action() -> usize {
-    500
+    1000
 }
 fn default_primary() -> RecognitionEvidence {
-    RecognitionEvidence::EffectsAndObject
+    RecognitionEvidence::Effects
 }
 fn default_band() -> [f64; 2] {
     [0.10, 0.15]

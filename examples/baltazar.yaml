@@ -1,0 +1,51 @@
+# The affordance stages on real robot data: the Baltazar trials (Salvi et al. 2012, the same
+# robot, primitives and variables as the paper; GPL, so never copied into this repository)
+# instead of the simulator. Name any discrete trial table in the Baltazar form:
+#
+#   pipeline run -f examples/baltazar.yaml
+#   pipeline run -f examples/baltazar.yaml --set params.trials_file=/path/to/affdata.tsv
+#
+# The default path is relative to this file's directory (examples/): the shared data folder
+# beside the repository. The imported table is not published to results/ (licence); the
+# network, its drawings, the Fig. 2 table and the recognition results are.
+version: 1
+seed: 2007
+params:
+  trials_file: ../../shared/data/baltazar/affdata.tsv
+stages:
+  trials:
+    uses: import_trials
+    inputs:
+      trials: ${params.trials_file}
+    params:
+      skip_columns: [Exp]
+  affordances:
+    uses: learn_affordances
+    inputs:
+      trials: trials.trials
+    params:
+      structure: mcmc
+  s1:
+    uses: learn_affordances
+    inputs:
+      trials: trials.trials
+    params:
+      structure: S1
+  s2:
+    uses: learn_affordances
+    inputs:
+      trials: trials.trials
+    params:
+      structure: S2
+  # Real trials have no continuous effects, so only the own view (leave-one-out) is
+  # evaluated here; the external view needs the simulator (examples/affordances.yaml).
+  recognition:
+    uses: recognition
+    inputs:
+      network: affordances.network
+      trials: trials.trials
+  recognition_s1:
+    uses: recognition
+    inputs:
+      network: s1.network
+      trials: trials.trials

@@ -1,0 +1,143 @@
+//! The example pipelines through the real `pipeline` binary, in temporary copies of the
+//! repository layout: `examples/affordances.yaml` runs, is deterministic (two workspaces give
+//! the same lock and results), reruns from the cache, and `examples/baltazar.yaml` runs on
+//! the real data when it is present.
+//!
+//! The binary is the one built beside this test (`target/<profile>/pipeline`, built by
+//! `cargo test --workspace` or `cargo build`); the tests skip, saying so, when it is missing
+//! or does not know the affordance kinds.
+
+mod affordance_common;
+
+use affordance_common::{baltazar_dir, repo};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let profile_dir = exe.parent()?.parent()?;
+    let bin = profile_dir.join(if cfg!(windows) {
+        "pipeline.exe"
+    } else {
+        "pipeline"
+    });
+    if !bin.is_file() {
+        println!(
+            "skipped: no pipeline binary at {} (run `cargo build` first)",
+            bin.display()
+        );
+        return None;
+    }
+    let kinds = Command::new(&bin).arg("kinds").output().ok()?;
+    let listing = String::from_utf8_lossy(&kinds.stdout);
+    if !listing.contains("record_demonstrations") || !listing.contains("learn_affordances") {
+        println!(
+            "skipped: {} does not know the affordance kinds (stale build?)",
+            bin.display()
+        );
+        return None;
+    }
+    Some(bin)
+}
+
+/// A temporary copy of the parts of the repository the example reads.
+fn layout() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let root = repo();
+    for rel in [
+        "examples/affordances.yaml",
+        "examples/baltazar.yaml",
+        "datasets/world.yaml",
+        "datasets/recycling/task.yaml",
+        "datasets/recycling/demos.yaml",
+    ] {
+        let to = dir.path().join(rel);
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(root.join(rel), &to).unwrap();
+    }
+    dir
+}
+
+fn pipeline(bin: &Path, file: &Path, args: &[&str]) -> String {
+    let o = Command::new(bin)
+        .arg("run")
+        .arg("-f")
+        .arg(file)
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "pipeline run failed:\n{stderr}");
+    format!("{}{stderr}", String::from_utf8_lossy(&o.stdout))
+}
+
+fn read(dir: &Path, rel: &str) -> Vec<u8> {
+    std::fs::read(dir.join(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
+}
+
+#[test]
+fn the_example_pipeline_runs_and_is_deterministic() {
+    let Some(bin) = binary() else { return };
+    let a = layout();
+    let b = layout();
+    let fa = a.path().join("examples/affordances.yaml");
+    let fb = b.path().join("examples/affordances.yaml");
+    pipeline(&bin, &fa, &["-j", "1"]);
+    pipeline(&bin, &fb, &["-j", "2"]);
+    let ex_a = a.path().join("examples");
+    let ex_b = b.path().join("examples");
+    assert_eq!(
+        read(&ex_a, "affordances.lock"),
+        read(&ex_b, "affordances.lock")
+    );
+    for rel in [
+        "results/trials/trials.csv",
+        "results/discretize/trials.tsv",
+        "results/affordances/network.json",
+        "results/affordances/network.svg",
+        "results/affordances/uses.md",
+        "results/recognition/errors.csv",
+        "results/recognition/errors.png",
+        "results/demonstrations/demonstrations.mcap",
+        "results/demonstrations/pairs.json",
+        "results/imported/pairs.json",
+        "results/updated/network.json",
+    ] {
+        assert_eq!(
+            read(&ex_a, rel),
+            read(&ex_b, rel),
+            "{rel} differs between runs"
+        );
+    }
+    // Imported pairs equal the recorded ones (the MCAP round trip inside the pipeline).
+    assert_eq!(
+        read(&ex_a, "results/imported/pairs.json"),
+        read(&ex_a, "results/demonstrations/pairs.json")
+    );
+    // A second run executes nothing.
+    let again = pipeline(&bin, &fa, &[]);
+    assert!(again.contains("0 executed"), "{again}");
+    // The default run's external-view errors are in the paper's band.
+    let errors = String::from_utf8(read(&ex_a, "results/recognition/errors.csv")).unwrap();
+    for line in errors.lines().filter(|l| l.starts_with("external_view,")) {
+        let f: Vec<&str> = line.split(',').collect();
+        let e: f64 = f[5].parse().unwrap();
+        assert!((0.10..=0.15).contains(&e), "{line}");
+    }
+}
+
+#[test]
+fn the_baltazar_example_runs_on_the_real_data() {
+    let Some(bin) = binary() else { return };
+    let Some(data) = baltazar_dir() else { return };
+    let a = layout();
+    let file = a.path().join("examples/baltazar.yaml");
+    let set = format!("params.trials_file={}", data.join("affdata.tsv").display());
+    pipeline(&bin, &file, &["--set", &set]);
+    let ex = a.path().join("examples");
+    let s1 = String::from_utf8(read(&ex, "results/s1/summary.md")).unwrap();
+    assert!(s1.contains("| this network | -1322.1"), "{s1}");
+    // The GPL table itself is never published.
+    assert!(!ex.join("results/trials/trials.tsv").exists());
+    assert!(ex.join("results/trials/summary.md").exists());
+}
