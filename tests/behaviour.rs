@@ -374,6 +374,12 @@ fn json_outputs_are_machine_readable() {
     let ws = basic();
     let r = ws.ok(&["--json", "run"]).json();
     assert_eq!(r["ok"], true);
+    let events = r["events"].as_array().unwrap();
+    assert_eq!(events.iter().filter(|e| e["kind"] == "planned").count(), 12);
+    assert_eq!(
+        events.iter().filter(|e| e["kind"] == "finished").count(),
+        12
+    );
     assert!(r["instances"][0]["metrics"]["sum"].is_number());
     let s = ws.ok(&["--json", "status"]).json();
     assert_eq!(s["up_to_date"], true);

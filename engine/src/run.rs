@@ -47,6 +47,8 @@ pub struct RunReport {
     /// Paths of results/ files written (relative to the workspace).
     pub published: Vec<String>,
     pub instances: Vec<RecordInstance>,
+    /// Every event of the run, in order (the same stream the progress display saw).
+    pub events: Vec<RecordEvent>,
     pub duration_ms: f64,
 }
 
@@ -128,6 +130,7 @@ pub fn run(
         lock_changed,
         published,
         instances,
+        events: exec.events.iter().map(RecordEvent::from).collect(),
         duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
     };
     let record = RunRecord {
@@ -141,7 +144,7 @@ pub fn run(
         ok: report.ok,
         started_unix_ms,
         duration_ms: report.duration_ms,
-        events: exec.events.iter().map(RecordEvent::from).collect(),
+        events: report.events.clone(),
         instances: report.instances.clone(),
     };
     let bytes =
