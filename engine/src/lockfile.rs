@@ -18,29 +18,36 @@ pub const LOCK_VERSION: u32 = 1;
 /// Everything about one executed instance that decides its cache key, plus its outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+// Fields in alphabetical order: serialized directly, this is already canonical JSON.
 pub struct InstanceRecord {
-    pub label: String,
-    pub key: Digest,
-    pub seed: u64,
-    pub params: Value,
     /// Input name → digest (an artifact's, or the list digest of a matrix stage's outputs).
     pub inputs: BTreeMap<String, Digest>,
+    pub key: Digest,
+    pub label: String,
     pub outputs: BTreeMap<String, Digest>,
+    pub params: Value,
+    pub seed: u64,
 }
 
 /// The items object of a matrix stage (stored as canonical JSON in the store).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+// Fields in alphabetical order, as for InstanceRecord.
 pub struct ItemsRecord {
-    pub stage: String,
-    pub kind: String,
-    pub version: u32,
     pub items: Vec<InstanceRecord>,
+    pub kind: String,
+    pub stage: String,
+    pub version: u32,
 }
 
 impl ItemsRecord {
+    /// Canonical JSON bytes, written without the intermediate `Value` tree (which costs
+    /// more than everything else on a no-op run of a large sweep); a test checks that they
+    /// equal `canonical_json`.
     pub fn to_bytes(&self) -> Vec<u8> {
-        canonical_json(self).unwrap_or_default()
+        let mut out = serde_json::to_vec(self).unwrap_or_default();
+        out.push(b'\n');
+        out
     }
 }
 
@@ -286,6 +293,25 @@ mod tests {
         assert_eq!(key.hex(), GOLDEN);
     }
     const GOLDEN: &str = "88df58bde886887067c6a5757dfc9ed84c8d91802bce6a4d729192898169095b";
+
+    #[test]
+    fn items_bytes_are_canonical_json() {
+        let r = |label: &str| InstanceRecord {
+            inputs: [("b".to_string(), d("x")), ("a".to_string(), d("y"))].into(),
+            key: d(label),
+            label: label.into(),
+            outputs: [("z".to_string(), d("o")), ("m".to_string(), d("p"))].into(),
+            params: json!({"zeta": [1, 2.5], "alpha": {"y": null, "b": "s"}}),
+            seed: 7,
+        };
+        let items = ItemsRecord {
+            items: vec![r("s[t=1]"), r("s[t=2]")],
+            kind: "k".into(),
+            stage: "s".into(),
+            version: 3,
+        };
+        assert_eq!(items.to_bytes(), canonical_json(&items).unwrap());
+    }
 
     #[test]
     fn key_depends_on_every_part() {

@@ -784,8 +784,10 @@ pub fn matrix_values(v: &Value) -> Result<Vec<Value>, String> {
     if values.is_empty() {
         return Err("no values".into());
     }
-    for (i, x) in values.iter().enumerate() {
-        if values[..i].contains(x) {
+    let mut seen = std::collections::HashSet::with_capacity(values.len());
+    for x in &values {
+        // Compact JSON text is unique per value (object keys are sorted).
+        if !seen.insert(x.to_string()) {
             return Err(format!("value {x} appears twice"));
         }
     }

@@ -119,20 +119,9 @@ pub fn run(
             _ => None,
         })
         .collect();
-    let report = RunReport {
-        ok: failures.is_empty() && exec.count(|s| matches!(s, Status::Skipped(_))) == 0,
-        executed: exec.count(|s| *s == Status::Executed),
-        cached: exec.count(|s| *s == Status::Cached),
-        failed: failures.len(),
-        skipped: exec.count(|s| matches!(s, Status::Skipped(_))),
-        failures,
-        notes: exec.notes.clone(),
-        lock_changed,
-        published,
-        instances,
-        events: exec.events.iter().map(RecordEvent::from).collect(),
-        duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
-    };
+    let skipped = exec.count(|s| matches!(s, Status::Skipped(_)));
+    let ok = failures.is_empty() && skipped == 0;
+    let duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
     let record = RunRecord {
         tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
         pipeline_file: plan.file.clone(),
@@ -141,16 +130,30 @@ pub fn run(
         targets: opts.targets.clone(),
         forced: opts.force.clone(),
         jobs: opts.jobs.max(1),
-        ok: report.ok,
+        ok,
         started_unix_ms,
-        duration_ms: report.duration_ms,
-        events: report.events.clone(),
-        instances: report.instances.clone(),
+        duration_ms,
+        events: exec.events.iter().map(RecordEvent::from).collect(),
+        instances,
     };
     let bytes =
         serde_json::to_vec(&record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
     store.write_atomic(&record_path(ws), &bytes)?;
     store.save_stat_cache()?;
+    let report = RunReport {
+        ok,
+        executed: exec.count(|s| *s == Status::Executed),
+        cached: exec.count(|s| *s == Status::Cached),
+        failed: failures.len(),
+        skipped,
+        failures,
+        notes: exec.notes.clone(),
+        lock_changed,
+        published,
+        instances: record.instances,
+        events: record.events,
+        duration_ms,
+    };
     Ok(report)
 }
 
