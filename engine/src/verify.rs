@@ -76,7 +76,6 @@ fn load_lock(ws: &Workspace) -> Result<Lock, EngineError> {
 /// from the current params, seeds, file inputs and the lock's upstream outputs, equals the
 /// recorded one. Returns the previous records per stage for further checks.
 fn check_lock_matches(
-    ws: &Workspace,
     plan: &Plan,
     lock: &Lock,
     store: &Store,
@@ -93,7 +92,6 @@ fn check_lock_matches(
     } else {
         String::new()
     };
-    let _ = ws;
     let mut olds = Vec::new();
     for st in &plan.stages {
         let (entry, records) = old_records(Some(lock), &st.name, store);
@@ -242,7 +240,7 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
     let lock = load_lock(ws)?;
     let store = Store::open(&ws.store_dir);
     let mut problems = Vec::new();
-    let olds = check_lock_matches(ws, plan, &lock, &store, &mut problems, true)?;
+    let olds = check_lock_matches(plan, &lock, &store, &mut problems, true)?;
     let mut objects = 0;
     for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
         let Some(entry) = entry else { continue };
@@ -348,7 +346,7 @@ pub fn verify_rerun(
     let mut problems = Vec::new();
     // Without the workspace's store (a fresh clone in CI) matrix items cannot be checked one
     // by one before the rerun; their detail is compared through the items digest after it.
-    let olds = check_lock_matches(ws, plan, &lock, &ws_store, &mut problems, false)?;
+    let olds = check_lock_matches(plan, &lock, &ws_store, &mut problems, false)?;
     if !problems.is_empty() {
         // Comparing outputs of different computations would only add noise.
         return Ok(VerifyReport {
