@@ -18,30 +18,48 @@ fn chain() -> String {
     p
 }
 
+/// Number of run-cache entries written so far (one per finished instance).
+fn finished(ws: &Ws) -> usize {
+    let mut n = 0;
+    for sub in std::fs::read_dir(ws.file("artifacts/runs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        n += std::fs::read_dir(sub.path())
+            .map(|d| d.count())
+            .unwrap_or(0);
+    }
+    n
+}
+
 #[test]
 fn kill_9_at_any_moment_then_rerun_gives_the_same_lock() {
     let clean = Ws::new(&chain());
     clean.ok(&["run", "-j", "1"]);
     let expected = clean.read("pipeline.lock");
-    for kill_after_ms in [5, 90, 250, 420] {
+    // Kill right away, then once 1, 3 and 6 instances have finished (polling the store, so
+    // a slow machine moves the moments rather than failing the test).
+    for after in [0usize, 1, 3, 6] {
         let ws = Ws::new(&chain());
         let mut child = ws.cmd(&["-q", "run", "-j", "1"]).spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(kill_after_ms));
+        let t0 = std::time::Instant::now();
+        while finished(&ws) < after && t0.elapsed() < Duration::from_secs(30) {
+            std::thread::sleep(Duration::from_millis(2));
+        }
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         let r = ws.ok(&["--json", "run", "-j", "1"]).json();
         assert_eq!(
             ws.read("pipeline.lock"),
             expected,
-            "killed after {kill_after_ms} ms"
+            "killed after {after} finished instances"
         );
         ws.ok(&["verify"]);
-        if kill_after_ms >= 250 {
-            assert!(
-                r["cached"].as_u64().unwrap() > 0,
-                "finished stages are kept: {r}"
-            );
-        }
+        assert!(
+            r["cached"].as_u64().unwrap() >= after as u64,
+            "finished stages are kept: {r}"
+        );
         // No stray temp files survive the next run.
         let tmp: Vec<_> = std::fs::read_dir(ws.file("artifacts/tmp"))
             .map(|d| d.flatten().collect())
@@ -62,7 +80,15 @@ fn two_concurrent_runs_corrupt_nothing_and_the_second_says_who_it_waits_for() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(100));
+    // Start the second run once the first holds the workspace lock (it writes its PID there).
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(ws.file("artifacts/lock"))
+        .unwrap_or_default()
+        .contains("pid")
+        && t0.elapsed() < Duration::from_secs(30)
+    {
+        std::thread::sleep(Duration::from_millis(2));
+    }
     let b = ws
         .cmd(&["--json", "run"])
         .stdout(std::process::Stdio::piped())
