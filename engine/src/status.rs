@@ -274,17 +274,17 @@ pub fn status(
                                         old,
                                         Some(&inputs),
                                     );
-                                    add_reason(
+                                    let text = if old_entry.is_none() {
+                                        "result already in the run cache; the lock does not record it yet".to_string()
+                                    } else if why.is_empty() {
+                                        "result in the run cache differs from the lock's; a run restores it".to_string()
+                                    } else {
                                         format!(
-                                            "cached result restored from the run cache ({})",
-                                            if why.is_empty() {
-                                                "lock differs".into()
-                                            } else {
-                                                why.join("; ")
-                                            }
-                                        ),
-                                        &inst.label,
-                                    );
+                                            "restored from the run cache, no execution ({})",
+                                            why.join("; ")
+                                        )
+                                    };
+                                    add_reason(text, &inst.label);
                                     Action::Restore
                                 }
                             }
