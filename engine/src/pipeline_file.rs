@@ -112,7 +112,8 @@ impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
 #[serde(deny_unknown_fields)]
 pub struct RawPipeline {
     pub version: Spanned<u32>,
-    pub seed: Spanned<u64>,
+    /// A non-negative integer (checked with a clear message when the plan is built).
+    pub seed: Spanned<serde_json::Value>,
     #[serde(default)]
     pub params: OrderedMap<serde_json::Value>,
     pub stages: OrderedMap<RawStage>,

@@ -177,6 +177,15 @@ pub fn plan_from_text<'r>(
         ));
     }
     let added = apply_overrides(&mut raw, overrides, file)?;
+    let pipeline_seed = raw.seed.value.as_u64().ok_or_else(|| {
+        err(
+            pos_of(&raw.seed),
+            format!(
+                "seed: expected a non-negative integer below 2^64, found {}",
+                raw.seed.value
+            ),
+        )
+    })?;
 
     for e in &raw.params.0 {
         if !is_identifier(&e.key) {
@@ -317,7 +326,7 @@ pub fn plan_from_text<'r>(
                 )
             })?;
             let seed = match &st.seed {
-                None => crate::seed::derive(raw.seed.value, &label),
+                None => crate::seed::derive(pipeline_seed, &label),
                 Some(s) => {
                     let v = substitute(&s.value, &scope)
                         .map_err(|e| err(pos_of(s), format!("stage `{name}` seed: {e}")))?;
@@ -551,7 +560,7 @@ pub fn plan_from_text<'r>(
     Ok(Plan {
         file: file.to_string(),
         text: text.to_string(),
-        seed: raw.seed.value,
+        seed: pipeline_seed,
         overrides: overrides.to_vec(),
         stages,
         instances: all,
@@ -588,9 +597,12 @@ fn apply_overrides(
         let parts: Vec<&str> = key.split('.').collect();
         match parts.as_slice() {
             ["seed"] => {
-                raw.seed.value = value.as_u64().ok_or_else(|| {
-                    bad(format!("--set {o}: seed must be a non-negative integer"))
-                })?;
+                if value.as_u64().is_none() {
+                    return Err(bad(format!(
+                        "--set {o}: seed must be a non-negative integer"
+                    )));
+                }
+                raw.seed.value = value;
             }
             ["params", name] => {
                 let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
