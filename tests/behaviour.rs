@@ -252,18 +252,17 @@ fn a_corrupt_object_read_as_input_is_never_used() {
         .unwrap()
         .set_modified(meta.modified().unwrap())
         .unwrap();
-    let r = ws.run(&["run", "--force", "total"]);
-    if r.code == 0 {
-        assert_eq!(
-            ws.read("results/total/combined.json"),
-            before,
-            "a corrupt input must never be used"
-        );
-    } else {
-        assert!(r.stderr.contains("corrupt"), "{}", r.stderr);
-        ws.ok(&["run", "--force", "total"]);
-        assert_eq!(ws.read("results/total/combined.json"), before);
-    }
+    // The forced stage reads the corrupt item: it is reported, quarantined and recomputed
+    // within the same run, and the result is the same as before.
+    let r = ws.ok(&["run", "--force", "total"]);
+    assert!(r.stderr.contains("corrupt"), "{}", r.stderr);
+    assert_eq!(
+        ws.read("results/total/combined.json"),
+        before,
+        "a corrupt input must never be used"
+    );
+    assert_ne!(std::fs::read(&path).unwrap(), bytes);
+    ws.ok(&["verify"]);
 }
 
 #[test]

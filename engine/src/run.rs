@@ -7,7 +7,7 @@ use crate::events::EventSink;
 use crate::lockfile::{ItemsRecord, Lock, LockStage};
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord, record_path};
-use crate::runner::{Execution, Status, execute, hash_file_inputs};
+use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
 use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
@@ -85,15 +85,34 @@ pub fn run(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     let old_lock = read_lock(ws, notice);
 
-    let exec = execute(
-        plan,
-        &store,
-        &files,
-        &stages,
-        &force,
-        opts.jobs.max(1),
-        sink,
-    );
+    let schedule = Schedule {
+        stages: &stages,
+        force: &force,
+        jobs: opts.jobs.max(1),
+        first_seq: 0,
+    };
+    let mut exec = execute(plan, &store, &files, &schedule, sink);
+    if exec.corrupt_inputs > 0 {
+        // A corrupt input object was found on read and quarantined: one more pass finds it
+        // missing, recomputes its producer and then the stages that failed on it.
+        notice(&format!(
+            "{} stage(s) found a corrupt input object; recomputing it",
+            exec.corrupt_inputs
+        ));
+        let mut first = exec.notes.clone();
+        let mut events = std::mem::take(&mut exec.events);
+        let next_seq = events.len() as u64;
+        let again = Schedule {
+            force: &[],
+            first_seq: next_seq,
+            ..schedule
+        };
+        exec = execute(plan, &store, &files, &again, sink);
+        first.append(&mut exec.notes);
+        exec.notes = first;
+        events.append(&mut exec.events);
+        exec.events = events;
+    }
     for n in &exec.notes {
         notice(n);
     }

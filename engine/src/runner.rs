@@ -12,7 +12,7 @@ use crate::context::{InputData, StageContext};
 use crate::events::{EventKind, EventSink, RunEvent};
 use crate::lockfile::{InstanceRecord, cache_key};
 use crate::plan::{Plan, Source};
-use crate::store::{ObjectState, RunEntry, Store};
+use crate::store::{ObjectState, RunEntry, Store, StoreError};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -58,6 +58,9 @@ pub struct Execution {
     /// Things people should know (corrupt objects found and recomputed, ...).
     pub notes: Vec<String>,
     pub events: Vec<RunEvent>,
+    /// Instances that failed because an input object turned out corrupt when read (it was
+    /// quarantined, so running again recomputes it).
+    pub corrupt_inputs: usize,
 }
 
 impl Execution {
@@ -69,13 +72,15 @@ impl Execution {
 /// Numbers events and forwards them to the sink, keeping a copy for the run record.
 struct Emitter<'s> {
     sink: &'s mut dyn EventSink,
+    first_seq: u64,
     events: Vec<RunEvent>,
 }
 
 impl<'s> Emitter<'s> {
-    fn new(sink: &'s mut dyn EventSink) -> Self {
+    fn new(sink: &'s mut dyn EventSink, first_seq: u64) -> Self {
         Emitter {
             sink,
+            first_seq,
             events: Vec::new(),
         }
     }
@@ -90,7 +95,7 @@ impl<'s> Emitter<'s> {
     ) {
         let i = &plan.instances[inst];
         let e = RunEvent {
-            seq: self.events.len() as u64,
+            seq: self.first_seq + self.events.len() as u64,
             stage: plan.stages[i.stage].name.clone(),
             instance: i.label.clone(),
             kind,
@@ -264,18 +269,35 @@ struct Produced {
     metrics: BTreeMap<String, f64>,
 }
 
+/// What to execute and how.
+#[derive(Debug, Clone, Copy)]
+pub struct Schedule<'a> {
+    /// A dependency-closed set of stage indices.
+    pub stages: &'a [usize],
+    /// Stages whose instances execute even when cached.
+    pub force: &'a [usize],
+    /// Worker threads (at least 1 is used).
+    pub jobs: usize,
+    /// Sequence number of the first event.
+    pub first_seq: u64,
+}
+
 /// Runs the instances of `stages` (a dependency-closed set) with `jobs` workers; instances of
-/// `force` stages execute even when cached.
+/// `force` stages execute even when cached. Events are numbered from `first_seq`.
 pub fn execute(
     plan: &Plan,
     store: &Store,
     files: &HashMap<PathBuf, Digest>,
-    stages: &[usize],
-    force: &[usize],
-    jobs: usize,
+    schedule: &Schedule<'_>,
     sink: &mut dyn EventSink,
 ) -> Execution {
-    let mut emitter = Emitter::new(sink);
+    let Schedule {
+        stages,
+        force,
+        jobs,
+        first_seq,
+    } = *schedule;
+    let mut emitter = Emitter::new(sink, first_seq);
     let emitter = &mut emitter;
     let n_inst = plan.instances.len();
     let mut results: Vec<InstanceResult> = vec![
@@ -316,6 +338,8 @@ pub fn execute(
     let job_rx = Arc::new(Mutex::new(job_rx));
     let (msg_tx, msg_rx) = mpsc::channel::<Msg>();
     let workers = jobs.max(1);
+    let corrupt = std::sync::atomic::AtomicUsize::new(0);
+    let corrupt = &corrupt;
 
     std::thread::scope(|scope| {
         for _ in 0..workers {
@@ -332,7 +356,7 @@ pub fn execute(
                         break;
                     }
                     let start = Instant::now();
-                    let r = run_one(plan, store, files, &job);
+                    let r = run_one(plan, store, files, &job, corrupt);
                     let ms = start.elapsed().as_secs_f64() * 1000.0;
                     if msg_tx.send(Msg::Done(job.inst, r, ms)).is_err() {
                         break;
@@ -511,6 +535,7 @@ pub fn execute(
         results,
         notes,
         events: std::mem::take(&mut emitter.events),
+        corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
     }
 }
 
@@ -567,6 +592,7 @@ fn run_one(
     store: &Store,
     files: &HashMap<PathBuf, Digest>,
     job: &Job,
+    corrupt: &std::sync::atomic::AtomicUsize,
 ) -> Result<Produced, String> {
     let inst = &plan.instances[job.inst];
     let kind = plan.stages[inst.stage].kind;
@@ -594,6 +620,9 @@ fn run_one(
                     bytes
                 }
                 ItemRef::Object(d) => store.get(d).map_err(|e| {
+                    if matches!(e, StoreError::Corrupt { .. }) {
+                        corrupt.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
                     format!(
                         "input `{}` ({source}): {e}; run again to recompute it",
                         input.name

@@ -7,7 +7,7 @@ use crate::error::EngineError;
 use crate::events::EventSink;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key};
 use crate::plan::{Plan, Source};
-use crate::runner::{Status, execute, hash_file_inputs};
+use crate::runner::{Schedule, Status, execute, hash_file_inputs};
 use crate::status::{diff_reasons, old_records};
 use crate::store::{ObjectState, Store};
 use crate::workspace::Workspace;
@@ -365,7 +365,18 @@ pub fn verify_rerun(
     let fresh = Store::open(tmp.path());
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, &fresh, &all).map_err(EngineError::Input)?;
-    let exec = execute(plan, &fresh, &files, &all, &[], jobs.max(1), sink);
+    let exec = execute(
+        plan,
+        &fresh,
+        &files,
+        &Schedule {
+            stages: &all,
+            force: &[],
+            jobs: jobs.max(1),
+            first_seq: 0,
+        },
+        sink,
+    );
     let mut objects = 0;
     for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
         let Some(entry) = entry else { continue };
