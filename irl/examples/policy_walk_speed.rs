@@ -86,6 +86,24 @@ fn report(name: &str, mdp: &Mdp, demos: &[(usize, usize)]) {
     );
 }
 
+/// CPU milliseconds per 3,000-step chain on the recycling MDP, with and without
+/// `refine_map` (the paper's setting; the refinement's cost is the difference).
+fn chain_millis(refine_map: bool) -> f64 {
+    let mdp = common::recycling_mdp(0.9);
+    let demos = common::demo2();
+    let config = BirlConfig {
+        refine_map,
+        ..BirlConfig::default()
+    };
+    let chains = 200;
+    let start = Instant::now();
+    for seed in 0..chains {
+        policy_walk(&mdp, &demos, &config, &mut ChaCha8Rng::seed_from_u64(seed))
+            .expect("valid input");
+    }
+    start.elapsed().as_secs_f64() * 1e3 / chains as f64
+}
+
 fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(2007);
     let mdp = common::random_mdp(17, 6, 0.9, &mut rng);
@@ -106,4 +124,11 @@ fn main() {
         &common::recycling_mdp(0.9),
         &common::demo1(),
     );
+    if std::env::args().nth(1).is_none() {
+        println!(
+            "recycling MDP, Demo2, one 3,000-step chain: {:.2} ms, {:.2} ms with refine_map (CPU time)",
+            chain_millis(false),
+            chain_millis(true)
+        );
+    }
 }

@@ -285,18 +285,36 @@ impl<'m> Chain<'m> {
     }
 
     /// Coordinate ascent on the likelihood over grid neighbours: sweeps coordinates in order,
-    /// each +delta then -delta, taking every strict improvement, until a sweep changes
-    /// nothing. Deterministic; the likelihood rises at every move, so it terminates.
+    /// moving each up by delta while that improves, then down while that improves, until a
+    /// sweep changes nothing. Deterministic; the likelihood rises at every move, so it terminates.
     pub fn climb(&mut self) -> Result<(), BirlError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.climb_avx2() };
+        }
+        self.climb_portable()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn climb_avx2(&mut self) -> Result<(), BirlError> {
+        self.climb_portable()
+    }
+
+    #[inline(always)]
+    fn climb_portable(&mut self) -> Result<(), BirlError> {
         loop {
             let mut improved = false;
             for i in 0..self.n {
                 for dir in [1, -1] {
-                    if (self.k[i] + dir).abs() > self.grid.k_max {
-                        continue;
-                    }
-                    let (pending, delta_ll) = self.evaluate(i, dir)?;
-                    if delta_ll > MAP_TIE * (1.0 + self.ll.abs()) {
+                    // Keep going while it pays (a line search along the coordinate).
+                    while (self.k[i] + dir).abs() <= self.grid.k_max {
+                        let (pending, delta_ll) = self.evaluate(i, dir)?;
+                        if delta_ll <= MAP_TIE * (1.0 + self.ll.abs()) {
+                            break;
+                        }
                         self.commit(pending)?;
                         improved = true;
                     }
@@ -1034,7 +1052,63 @@ impl Recorder {
 
 #[cfg(test)]
 mod tests {
-    use super::{LogOfProduct, pow_u32, solve_small};
+    use super::{Chain, LogOfProduct, pow_u32, solve_small};
+    use crate::birl::{BirlConfig, DemoCounts};
+    use crate::mdp::Mdp;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The AVX2 build of the sampler loop (used when the CPU has it) and the portable build
+    /// must give identical bits: same visits, same tracked log-likelihood, same caches.
+    #[test]
+    fn portable_and_dispatched_loops_agree_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (n, m) = (9, 4);
+        let p: Vec<Vec<Vec<f64>>> = (0..m)
+            .map(|_| {
+                (0..n)
+                    .map(|_| {
+                        let row: Vec<f64> = (0..n).map(|_| rng.random::<f64>()).collect();
+                        let sum: f64 = row.iter().sum();
+                        row.into_iter().map(|v| v / sum).collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let mdp = Mdp::new(0.9, p).unwrap();
+        let demos: Vec<(usize, usize)> = (0..30).map(|i| (i % n, (i * 7) % m)).collect();
+        let counts = DemoCounts::new(&mdp, &demos).unwrap();
+        let config = BirlConfig {
+            steps: 5000,
+            keep_samples: true,
+            ..BirlConfig::default()
+        };
+        let grid = config.validate().unwrap();
+        let run = |portable: bool| {
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            let mut chain = Chain::start(&mdp, &counts, config.eta, grid, &mut rng).unwrap();
+            let outcome = if portable {
+                chain.run_portable(&config, &mut rng).unwrap()
+            } else {
+                chain.run(&config, &mut rng).unwrap()
+            };
+            (
+                outcome.map_k,
+                outcome.samples,
+                chain.ll.to_bits(),
+                chain.cur.g.clone(),
+            )
+        };
+        let (a, b) = (run(true), run(false));
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert!(
+            a.3.iter()
+                .zip(&b.3)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+    }
 
     #[test]
     fn small_solver_with_pivoting() {

@@ -82,16 +82,16 @@ fn climb(
         let mut improved = false;
         for i in 0..k.len() {
             for dir in [1, -1] {
-                if (k[i] + dir).abs() > grid.k_max {
-                    continue;
-                }
-                k[i] += dir;
-                let ll_new = likelihood(&k)?;
-                if ll_new - ll > MAP_TIE * (1.0 + ll.abs()) {
-                    ll = ll_new;
-                    improved = true;
-                } else {
-                    k[i] -= dir;
+                while (k[i] + dir).abs() <= grid.k_max {
+                    k[i] += dir;
+                    let ll_new = likelihood(&k)?;
+                    if ll_new - ll > MAP_TIE * (1.0 + ll.abs()) {
+                        ll = ll_new;
+                        improved = true;
+                    } else {
+                        k[i] -= dir;
+                        break;
+                    }
                 }
             }
         }

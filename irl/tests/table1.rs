@@ -147,7 +147,7 @@ fn fig9_wrong_fraction_with(eps: f64, trial: u64, config: &BirlConfig) -> f64 {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "statistical; run with --release")]
 fn fig9_smoke_few_wrong_actions_at_low_error_rates() {
-    const TRIALS: u64 = 50;
+    const TRIALS: u64 = 100;
     let mean = |eps: f64, config: &BirlConfig| {
         (0..TRIALS)
             .map(|t| fig9_wrong_fraction_with(eps, t, config))
