@@ -83,11 +83,14 @@ design:
     - { action: touch, size: big }   # the real data has no touch on big objects
 
 # A human demonstrator seen from the robot's head (paper Sec. V; robotworld/src/viewpoint.rs).
+# The defaults put the error of every action in the paper's 10-15 % band when the robot
+# recognises with its learned affordance network (stages `recognition`; tuned over 20 robots
+# by a random search on these knobs, checked on 20 others: see stages/README-affordance.md).
 viewpoint:
   # The human moves like the robot scaled by speed * action_speed and rests on objects
-  # `hold` times as long; these defaults were found by examples/tune_viewpoint.rs.
-  demonstrator: { speed: 0.9, action_speed: { grasp: 1.1, tap: 1.0, touch: 1.0 }, hold: 1.3 }
-  # perceived velocities scale by distance_ratio * cos(view angle), angle ~ N(25, 10) degrees
-  perspective: { distance_ratio: 0.9, view_angle_deg: 25, angle_sd_deg: 10 }
+  # `hold` times as long.
+  demonstrator: { speed: 0.924, action_speed: { grasp: 1.1, tap: 1.0, touch: 1.0 }, hold: 1.365 }
+  # perceived velocities scale by distance_ratio * cos(view angle), angle ~ N(25, 10.734) degrees (values as the search left them)
+  perspective: { distance_ratio: 0.9, view_angle_deg: 25, angle_sd_deg: 10.734 }
   # watching from outside: velocity jitter, and contact hard to see (occlusion)
-  noise: { velocity_log_sd: 0.105, velocity_sd_m_s: 0.01, contact_log_sd: 0.44, contact_sd_s: 0.73 }
+  noise: { velocity_log_sd: 0.107, velocity_sd_m_s: 0.01, contact_log_sd: 0.44, contact_sd_s: 0.68 }

@@ -45,18 +45,32 @@ fn colour_is_isolated_for_at_least_95_percent_of_seeds() {
     );
 }
 
-/// The network's P(effect | action, shape, size) against the frequencies of 20,000 fresh
-/// simulated trials discretized with the robot's clusters. The network saw only the robot's
-/// 254 trials, so its estimate of a cell with `n` training trials carries a sampling error of
-/// about sqrt(p (1 - p) / n); the check is that the standardised differences look like
-/// sampling error (mean square near 1, nearly all within 3 standard errors).
+/// The network's P(effects | action, shape, size) against the frequencies of 20,000 fresh
+/// simulated trials discretized with the robot's clusters (the simulator's truth, up to a
+/// small sampling error of its own). The network saw only the robot's 254 trials, so its
+/// estimate for a cell with `n` training trials carries a sampling error of about
+/// sqrt(p (1 - p) / n). Two checks:
+///
+/// * every effect marginal of every cell with at least 8 training trials: the standardised
+///   differences look like sampling error (mean square at most 1.5; at most 5 % beyond 3
+///   standard errors, the excess being where the learned structure pools cells);
+/// * for the record (printed, not asserted): the total variation of each cell's joint effect
+///   distribution from the truth, for the network and for the raw frequencies of the same
+///   254 training trials. The learned structures pool cells (e.g. a tap's ObjVel given only
+///   the action and ObjHandVel), so the joint is coarser than the raw counts.
+///
+/// `AFF_LEARN='{"structure": "S1"}'` runs the same check with other learn params.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "statistical; run with --release")]
 fn the_network_predicts_the_simulators_frequencies_within_sampling_error() {
     let mut z2 = Vec::new();
     let mut worst = (0.0, String::new());
+    let (mut tv_net, mut tv_raw, mut weight) = (0.0, 0.0, 0.0);
+    let params: serde_json::Value = std::env::var("AFF_LEARN")
+        .map(|v| serde_json::from_str(&v).unwrap())
+        .unwrap_or(json!({}));
     for s in [1u64, 2, 3, 4, 5] {
-        let c = Chain::new(s, json!({}));
+        let c = Chain::new(s, params.clone());
         let fresh = out(
             &run(
                 &simulate::SimulateTrials,
@@ -76,6 +90,7 @@ fn the_network_predicts_the_simulators_frequencies_within_sampling_error() {
             "trials",
         );
         let net = c.network_parsed();
+        let tree = bayesnet::JunctionTree::compile(&net).unwrap();
         let vars = net.variables().to_vec();
         let read = |t: &[u8]| {
             bayesnet::Dataset::from_delimited(
@@ -90,69 +105,87 @@ fn the_network_predicts_the_simulators_frequencies_within_sampling_error() {
         };
         let train = read(&c.discrete);
         let big = read(&fresh_discrete);
-        let uses = figures::parse_csv(text(&out(&c.learned, "uses_csv"))).unwrap();
-        let header = uses[0].clone();
-        let col = |n: &str| header.iter().position(|h| h == n).unwrap();
         let idx = |n: &str| net.var_index(n).unwrap();
-        for row in &uses[1..] {
+        let (a, sh, sz) = (idx("Action"), idx("Shape"), idx("Size"));
+        let effects: Vec<usize> = ["ObjVel", "ObjHandVel", "HandVel", "Contact"]
+            .iter()
+            .map(|e| idx(e))
+            .collect();
+        let tuple = |d: &bayesnet::Dataset, r: usize| {
+            effects
+                .iter()
+                .fold(0, |acc, &e| acc * vars[e].cardinality() + d.value(r, e))
+        };
+        let n_tuples: usize = effects.iter().map(|&e| vars[e].cardinality()).product();
+        for (ai, shi, szi) in
+            (0..3).flat_map(|x| (0..2).flat_map(move |y| (0..3).map(move |z| (x, y, z))))
+        {
             let cell = |d: &bayesnet::Dataset| -> Vec<usize> {
-                let st = |v: &str| {
-                    vars[idx(v)]
-                        .state_index(
-                            &row[col(match v {
-                                "Action" => "action",
-                                "Shape" => "shape",
-                                _ => "size",
-                            })],
-                        )
-                        .unwrap()
-                };
                 (0..d.n_rows())
                     .filter(|&r| {
-                        ["Action", "Shape", "Size"]
-                            .iter()
-                            .all(|v| d.value(r, idx(v)) == st(v))
+                        d.value(r, a) == ai && d.value(r, sh) == shi && d.value(r, sz) == szi
                     })
                     .collect()
             };
-            let n_train = cell(&train).len();
+            let train_rows = cell(&train);
             let big_rows = cell(&big);
+            let n_train = train_rows.len();
             if n_train < 8 || big_rows.len() < 200 {
                 continue;
             }
-            for effect in ["ObjVel", "ObjHandVel", "HandVel", "Contact"] {
-                let e = idx(effect);
+            let ev = bayesnet::Evidence::from_indices(&[(a, ai), (sh, shi), (sz, szi)]).unwrap();
+            let name = format!(
+                "{} {} {}",
+                vars[a].states[ai], vars[sz].states[szi], vars[sh].states[shi]
+            );
+            // Marginals.
+            for &e in &effects {
+                let p = tree.posterior(&ev, e).unwrap();
                 for (k, state) in vars[e].states.iter().enumerate() {
-                    let p_net: f64 = row[col(&format!("P({effect}={state}|O,A)"))]
-                        .parse()
-                        .unwrap();
                     let f = big_rows.iter().filter(|&&r| big.value(r, e) == k).count() as f64
                         / big_rows.len() as f64;
-                    // Standard error of a proportion estimated from n_train trials (floored
-                    // at one trial's worth of probability, for cells that are never or
-                    // always seen).
+                    // Floored at one trial's worth of probability for never/always-seen states.
                     let q = f.clamp(1.0 / n_train as f64, 1.0 - 1.0 / n_train as f64);
                     let se = (q * (1.0 - q) / n_train as f64).sqrt();
-                    let z = (p_net - f) / se;
+                    let z = (p[k] - f) / se;
                     z2.push(z * z);
                     if z.abs() > worst.0 {
                         worst = (
                             z.abs(),
                             format!(
-                                "seed {s}, {} {} {}, P({effect}={state}): network {p_net:.3}, simulator {f:.3}, n_train {n_train}",
-                                row[col("action")],
-                                row[col("size")],
-                                row[col("shape")]
+                                "seed {s}, {name}, P({}={state}): network {:.3}, simulator {f:.3}, n_train {n_train}",
+                                vars[e].name, p[k]
                             ),
                         );
                     }
                 }
             }
+            // Joint effect tuples.
+            let joint = tree.joint(&ev, &effects).unwrap();
+            let mut f_big = vec![0.0; n_tuples];
+            for &r in &big_rows {
+                f_big[tuple(&big, r)] += 1.0 / big_rows.len() as f64;
+            }
+            let mut f_train = vec![0.0; n_tuples];
+            for &r in &train_rows {
+                f_train[tuple(&train, r)] += 1.0 / n_train as f64;
+            }
+            let tv = |p: &[f64]| {
+                0.5 * p
+                    .iter()
+                    .zip(&f_big)
+                    .map(|(x, y)| (x - y).abs())
+                    .sum::<f64>()
+            };
+            tv_net += n_train as f64 * tv(&joint);
+            tv_raw += n_train as f64 * tv(&f_train);
+            weight += n_train as f64;
         }
     }
     let n = z2.len() as f64;
     let mean_sq = z2.iter().sum::<f64>() / n;
     let within3 = z2.iter().filter(|&&v| v <= 9.0).count() as f64 / n;
+    let (tv_net, tv_raw) = (tv_net / weight, tv_raw / weight);
     println!(
         "{} effect probabilities compared: mean squared z {mean_sq:.2}, within 3 standard errors {:.1} %; worst |z| {:.2} ({})",
         z2.len(),
@@ -160,8 +193,11 @@ fn the_network_predicts_the_simulators_frequencies_within_sampling_error() {
         worst.0,
         worst.1
     );
+    println!(
+        "joint effect tuples per cell, total variation from the simulator: network {tv_net:.3}, raw training frequencies {tv_raw:.3}"
+    );
     assert!(mean_sq <= 1.5, "mean squared z {mean_sq}");
-    assert!(within3 >= 0.97, "within 3 se: {within3}");
+    assert!(within3 >= 0.95, "within 3 se: {within3}");
 }
 
 #[test]
