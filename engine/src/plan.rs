@@ -604,7 +604,7 @@ fn apply_overrides(
                 }
                 raw.seed.value = value;
             }
-            ["params", name] => {
+            ["params", name, rest @ ..] => {
                 let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
                 let e = raw
                     .params
@@ -621,9 +621,9 @@ fn apply_overrides(
                             }
                         ))
                     })?;
-                e.value = value;
+                set_path(&mut e.value, rest, value).map_err(|m| bad(format!("--set {o}: {m}")))?;
             }
-            [stage, param] => {
+            [stage, param, rest @ ..] => {
                 let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
                 let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {
                     let hint = nearest(stage, stages.iter().map(String::as_str))
@@ -634,7 +634,14 @@ fn apply_overrides(
                     )));
                 };
                 match st.value.params.0.iter_mut().find(|e| e.key == *param) {
-                    Some(e) => e.value = value,
+                    Some(e) => set_path(&mut e.value, rest, value)
+                        .map_err(|m| bad(format!("--set {o}: {m}")))?,
+                    None if !rest.is_empty() => {
+                        return Err(bad(format!(
+                            "--set {o}: stage `{stage}` has no param `{param}` in the pipeline file to set `{}` inside",
+                            rest.join(".")
+                        )));
+                    }
                     None => {
                         if !is_identifier(param) {
                             return Err(bad(format!("--set {o}: `{param}` is not a param name")));
@@ -659,6 +666,37 @@ fn apply_overrides(
         }
     }
     Ok(added)
+}
+
+/// Sets `value` at the dotted `path` inside `target` (`mcmc.steps`); missing keys of an
+/// existing mapping are added (the kind's typed check then decides whether they exist).
+fn set_path(target: &mut Value, path: &[&str], value: Value) -> Result<(), String> {
+    let Some((first, rest)) = path.split_first() else {
+        *target = value;
+        return Ok(());
+    };
+    match target {
+        Value::Object(m) => {
+            if !m.contains_key(*first) && !rest.is_empty() {
+                let valid: Vec<String> = m.keys().map(|k| format!("`{k}`")).collect();
+                return Err(format!(
+                    "no key `{first}` here (keys: {})",
+                    valid.join(", ")
+                ));
+            }
+            set_path(
+                m.entry(first.to_string()).or_insert(Value::Null),
+                rest,
+                value,
+            )
+        }
+        Value::String(s) if s.contains("${") => Err(format!(
+            "the value is the reference `{s}`; override what it refers to instead"
+        )),
+        other => Err(format!(
+            "cannot set `{first}` inside {other}: not a mapping"
+        )),
+    }
 }
 
 struct Scope<'a> {
@@ -1069,5 +1107,54 @@ mod plan_tests {
         assert_eq!(plan.closure(&[1]), vec![0, 1]);
         assert_eq!(plan.closure(&[2]), vec![2]);
         assert_eq!(plan.closure(&[]), vec![0, 1, 2]);
+    }
+}
+
+#[cfg(test)]
+mod override_tests {
+    use super::*;
+
+    #[test]
+    fn nested_overrides_reach_inside_mappings() {
+        let mut reg = Registry::new();
+        crate::builtin::register(&mut reg);
+        let text = "version: 1\nseed: 1\nparams:\n  opts: {a: {b: 1}}\nstages:\n  s:\n    uses: sleep\n    params: {ms: 0, tag: {x: 1, y: [1, 2]}}\n  t:\n    uses: sleep\n    params: {ms: 0, tag: \"${params.opts}\"}\n";
+        let plan = plan_from_text(
+            text,
+            "p.yaml",
+            Path::new("/"),
+            &reg,
+            &["s.tag.x=5".into(), "params.opts.a.b=2".into()],
+        )
+        .unwrap();
+        assert_eq!(
+            plan.instances[0].params["tag"],
+            serde_json::json!({"x": 5, "y": [1, 2]})
+        );
+        assert_eq!(
+            plan.instances[1].params["tag"],
+            serde_json::json!({"a": {"b": 2}})
+        );
+        let e = plan_from_text(
+            text,
+            "p.yaml",
+            Path::new("/"),
+            &reg,
+            &["s.tag.z.w=5".into()],
+        )
+        .err()
+        .unwrap();
+        assert!(
+            e.message.contains("no key `z` here (keys: `x`, `y`)"),
+            "{e}"
+        );
+        let e = plan_from_text(text, "p.yaml", Path::new("/"), &reg, &["t.tag.a=5".into()])
+            .err()
+            .unwrap();
+        assert!(e.message.contains("reference"), "{e}");
+        let e = plan_from_text(text, "p.yaml", Path::new("/"), &reg, &["s.ms.x=5".into()])
+            .err()
+            .unwrap();
+        assert!(e.message.contains("not a mapping"), "{e}");
     }
 }

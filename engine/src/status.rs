@@ -124,24 +124,7 @@ pub fn diff_reasons(
         });
         return out;
     };
-    let empty = serde_json::Map::new();
-    let (a, b) = (
-        old.params.as_object().unwrap_or(&empty),
-        i.params.as_object().unwrap_or(&empty),
-    );
-    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
-    keys.sort();
-    keys.dedup();
-    for k in keys {
-        match (a.get(k), b.get(k)) {
-            (Some(x), Some(y)) if x != y => {
-                out.push(format!("param `{k}` changed {} → {}", short(x), short(y)))
-            }
-            (None, Some(y)) => out.push(format!("param `{k}` added ({})", short(y))),
-            (Some(x), None) => out.push(format!("param `{k}` removed (was {})", short(x))),
-            _ => {}
-        }
-    }
+    param_diff("", &old.params, &i.params, &mut out);
     if old.seed != i.seed {
         out.push(format!("seed changed {} → {}", old.seed, i.seed));
     }
@@ -164,6 +147,36 @@ pub fn diff_reasons(
         }
     }
     out
+}
+
+/// Differences between two param trees, named by dotted path (`mcmc.steps`).
+fn param_diff(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => param_diff(&p, u, v, out),
+                    (None, Some(v)) => out.push(format!("param `{p}` added ({})", short(v))),
+                    (Some(u), None) => out.push(format!("param `{p}` removed (was {})", short(u))),
+                    (None, None) => {}
+                }
+            }
+        }
+        (u, v) if u != v => out.push(format!(
+            "param `{path}` changed {} → {}",
+            short(u),
+            short(v)
+        )),
+        _ => {}
+    }
 }
 
 fn short(v: &Value) -> String {
