@@ -2,7 +2,7 @@
 //! demonstrated (state, action) pairs, uniform prior on a reward grid, PolicyWalk MCMC
 //! (Ramachandran & Amir 2007) and the MAP reward.
 //!
-//! The public entry point is [`policy_walk`]. Its sampler ([`crate::chain`]) caches, for the
+//! The public entry point is [`policy_walk`]. Its sampler (module `chain`) caches, for the
 //! current policy, how every Q-value responds to each reward coordinate, so a step that
 //! keeps the policy costs O(|S||A|) multiply-adds and no transcendental function except one
 //! logarithm. [`crate::reference::reference_policy_walk`] is the plain algorithm (a full
@@ -56,7 +56,7 @@ impl Default for BirlConfig {
 }
 
 /// Chain rewards after each proposal (past burn-in), flat, one row of `n_states` per step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Samples {
     n_states: usize,
     rewards: Vec<f64>,
@@ -110,7 +110,7 @@ pub struct ChainStats {
 }
 
 /// What [`policy_walk`] found.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BirlResult {
     /// The visited reward with the highest posterior (= highest likelihood under the flat
     /// prior); ties (within a relative 1e-9) go to the earliest visit. With

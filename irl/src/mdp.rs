@@ -97,7 +97,7 @@ pub struct Mdp {
 }
 
 /// Q-values of every (state, action), stored row-major (`[state][action]`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QValues {
     n_states: usize,
     n_actions: usize,
