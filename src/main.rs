@@ -36,14 +36,10 @@ struct Cli {
 /// Flags every subcommand accepts.
 #[derive(clap::Args, Clone, Debug)]
 pub struct Global {
-    /// The pipeline file; its directory is the workspace.
-    #[arg(
-        short = 'f',
-        long = "file",
-        global = true,
-        default_value = "pipeline.yaml"
-    )]
-    pub file: PathBuf,
+    /// The pipeline file; its directory is the workspace [default: pipeline.yaml here or in
+    /// the nearest parent directory that has one].
+    #[arg(short = 'f', long = "file", global = true)]
+    pub file: Option<PathBuf>,
     /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE or seed=N (VALUE is YAML).
     #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -53,6 +49,22 @@ pub struct Global {
     /// No progress or notices (errors still go to stderr).
     #[arg(short, long, global = true)]
     pub quiet: bool,
+}
+
+impl Global {
+    /// The pipeline file: `-f FILE`, else the nearest `pipeline.yaml` from the current
+    /// directory upwards (like git finds its repository), else `./pipeline.yaml` (whose
+    /// absence is then reported by the command).
+    pub fn pipeline_file(&self) -> PathBuf {
+        if let Some(f) = &self.file {
+            return f.clone();
+        }
+        let here = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
+        here.ancestors()
+            .map(|d| d.join("pipeline.yaml"))
+            .find(|p| p.is_file())
+            .unwrap_or_else(|| here.join("pipeline.yaml"))
+    }
 }
 
 #[derive(Subcommand)]

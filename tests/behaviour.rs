@@ -472,3 +472,20 @@ fn a_many_input_takes_a_list_of_sources_in_order() {
     let r = bad.expect(&["run"], 2);
     assert!(r.stderr.contains("`many` input"), "{}", r.stderr);
 }
+
+#[test]
+fn the_pipeline_file_is_found_from_a_subdirectory() {
+    let ws = basic();
+    std::fs::create_dir_all(ws.file("data/deeper")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pipeline"))
+        .current_dir(ws.file("data/deeper"))
+        .args(["-q", "run"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(ws.file("pipeline.lock").exists() && !ws.file("data/deeper/pipeline.lock").exists());
+}

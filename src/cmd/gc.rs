@@ -12,7 +12,7 @@ pub struct Args {
 }
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    let ws = Workspace::for_pipeline_file(&g.file);
+    let ws = Workspace::for_pipeline_file(&g.pipeline_file());
     let quiet = g.quiet;
     let mut notice = |m: &str| {
         if !quiet {

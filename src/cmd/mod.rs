@@ -23,7 +23,7 @@ pub fn fail(e: &EngineError) -> u8 {
 
 /// Loads the pipeline file named by the global flags, with the overrides.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let ws = Workspace::for_pipeline_file(&g.file);
+    let ws = Workspace::for_pipeline_file(&g.pipeline_file());
     match engine::plan::load(&ws.pipeline_file, reg, &g.set) {
         Ok(plan) => Ok((ws, plan)),
         Err(e) => Err(fail(&EngineError::Pipeline(e))),
