@@ -344,8 +344,10 @@ impl Store {
         if let Some(d) = self.stat_cache().lookup(path, &m) {
             return Ok(d);
         }
-        let bytes = std::fs::read(path)?;
-        let d = Digest::of(&bytes);
+        // Streamed: a large dataset is hashed without being held in memory.
+        let mut hasher = blake3::Hasher::new();
+        hasher.update_reader(std::fs::File::open(path)?)?;
+        let d = Digest(*hasher.finalize().as_bytes());
         // Re-stat: remember only if nothing changed while we read.
         if let Ok(m2) = std::fs::metadata(path)
             && StatKey::of(&m2) == StatKey::of(&m)
