@@ -70,6 +70,11 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
                     .unwrap_or_default()
             );
         }
+        match report.published.len() {
+            0 => {}
+            1 => line += &format!("; wrote {}", report.published[0]),
+            n => line += &format!("; wrote {n} files under results/"),
+        }
         eprintln!("{line}");
     }
     for f in &report.failures {
