@@ -387,6 +387,13 @@ pub fn execute(
                     .iter()
                     .find(|&&d| broken[d])
                     .map(|&d| plan.stages[d].name.clone());
+                let forced = force.contains(&s);
+                let mut probes = if dead_dep.is_none() {
+                    probe_stage(plan, s, store, files, &results, forced, workers)
+                } else {
+                    Vec::new()
+                }
+                .into_iter();
                 for i in st.instances.clone() {
                     if let Some(dep) = &dead_dep {
                         let why = format!("`{dep}` failed or was skipped");
@@ -402,7 +409,7 @@ pub fn execute(
                         left[s] -= 1;
                         continue;
                     }
-                    let Some(inputs) = input_digests(plan, i, files, &results) else {
+                    let Some((inputs, key, probe)) = probes.next().flatten() else {
                         // Cannot happen: every dependency is complete and not broken.
                         let why = "inputs unavailable".to_string();
                         emitter.emit(
@@ -418,38 +425,29 @@ pub fn execute(
                         continue;
                     };
                     let inst = &plan.instances[i];
-                    let key = cache_key(
-                        st.kind.name(),
-                        st.kind.version(),
-                        &inst.params,
-                        inst.seed,
-                        &inputs,
-                    );
-                    if !force.contains(&s) {
-                        match probe_cache(plan, i, &key, store, false) {
-                            CacheProbe::Hit(entry) => {
-                                emitter.emit(
-                                    plan,
-                                    i,
-                                    EventKind::Cached,
-                                    None,
-                                    None,
-                                    entry.metrics.clone(),
-                                );
-                                results[i] = InstanceResult {
-                                    status: Status::Cached,
-                                    record: Some(record(inst, key, inputs, entry.outputs)),
-                                    metrics: entry.metrics,
-                                    duration_ms: None,
-                                };
-                                left[s] -= 1;
-                                continue;
-                            }
-                            CacheProbe::Damaged(what) => {
-                                notes.push(format!("{}: {what}; recomputing", inst.label))
-                            }
-                            CacheProbe::Miss => {}
+                    match probe {
+                        Some(CacheProbe::Hit(entry)) => {
+                            emitter.emit(
+                                plan,
+                                i,
+                                EventKind::Cached,
+                                None,
+                                None,
+                                entry.metrics.clone(),
+                            );
+                            results[i] = InstanceResult {
+                                status: Status::Cached,
+                                record: Some(record(inst, key, inputs, entry.outputs)),
+                                metrics: entry.metrics,
+                                duration_ms: None,
+                            };
+                            left[s] -= 1;
+                            continue;
                         }
+                        Some(CacheProbe::Damaged(what)) => {
+                            notes.push(format!("{}: {what}; recomputing", inst.label))
+                        }
+                        Some(CacheProbe::Miss) | None => {}
                     }
                     let objects = input_items(plan, i, &results);
                     meta.insert(i, (key, inputs));
@@ -537,6 +535,56 @@ pub fn execute(
         events: std::mem::take(&mut emitter.events),
         corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
     }
+}
+
+/// Input digests, cache key and cache probe (None when forced) of every instance of stage
+/// `s`, in instance order; None for an instance whose inputs are not all known. Large matrix
+/// stages are probed on several threads (the probe is mostly `stat` and small reads).
+type Probe = Option<(BTreeMap<String, Digest>, Digest, Option<CacheProbe>)>;
+
+fn probe_stage(
+    plan: &Plan,
+    s: usize,
+    store: &Store,
+    files: &HashMap<PathBuf, Digest>,
+    results: &[InstanceResult],
+    forced: bool,
+    threads: usize,
+) -> Vec<Probe> {
+    let st = &plan.stages[s];
+    let one = |i: usize| -> Probe {
+        let inputs = input_digests(plan, i, files, results)?;
+        let inst = &plan.instances[i];
+        let key = cache_key(
+            st.kind.name(),
+            st.kind.version(),
+            &inst.params,
+            inst.seed,
+            &inputs,
+        );
+        let probe = (!forced).then(|| probe_cache(plan, i, &key, store, false));
+        Some((inputs, key, probe))
+    };
+    let ids: Vec<usize> = st.instances.clone().collect();
+    if ids.len() < 64 || threads < 2 {
+        return ids.into_iter().map(one).collect();
+    }
+    let chunk = ids.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = ids
+            .chunks(chunk)
+            .map(|c| scope.spawn(move || c.iter().map(|&i| one(i)).collect::<Vec<_>>()))
+            .collect();
+        // A panicking probe thread (it cannot, short of a bug) yields unknown inputs.
+        handles
+            .into_iter()
+            .zip(ids.chunks(chunk))
+            .flat_map(|(h, c)| {
+                h.join()
+                    .unwrap_or_else(|_| c.iter().map(|_| None).collect())
+            })
+            .collect()
+    })
 }
 
 /// For each input of `inst`: where each item comes from, in order (sources in the order
