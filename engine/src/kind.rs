@@ -36,7 +36,7 @@ pub struct OutputSpec {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{}{message}", if path.is_empty() || path == "." { String::new() } else { format!("param `{path}`: ") })]
 pub struct ParamError {
-    /// Dotted path of the offending param ("eta", "weights[2]"); empty for the whole block.
+    /// Dotted path of the offending param (`eta`, `weights[2]`); empty for the whole block.
     pub path: String,
     /// What is wrong and what was expected, e.g. "invalid type: string \"x\", expected f64".
     pub message: String,
