@@ -41,7 +41,19 @@ pub fn text(plan: &Plan) -> String {
         };
         s.push_str(&format!("{} ({}){size}\n", st.name, st.kind.name()));
         for (name, from) in &st.inputs_written {
-            s.push_str(&format!("    {name} <- {from}\n"));
+            // Resolved for a plain stage (references substituted); as written for a matrix.
+            let resolved = match &plan.instances[st.instances.clone()] {
+                [one] => one
+                    .inputs
+                    .iter()
+                    .find(|i| &i.name == name)
+                    .map(|i| plan.sources_text(&i.sources)),
+                _ => None,
+            };
+            match resolved {
+                Some(r) if r != *from => s.push_str(&format!("    {name} <- {r} ({from})\n")),
+                _ => s.push_str(&format!("    {name} <- {from}\n")),
+            }
         }
     }
     s

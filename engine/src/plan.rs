@@ -578,8 +578,8 @@ fn entry_pos<V>(map: &OrderedMap<V>, key: &str) -> Pos {
     map.get(key).map(|e| e.key_pos).unwrap_or_default()
 }
 
-/// Applies `--set` overrides; returns the (stage, param) pairs that were added rather than
-/// replaced (their errors say so).
+/// Applies `--set` overrides; returns the (stage, param) pairs they touched (errors about
+/// those params say that the value came from `--set`).
 fn apply_overrides(
     raw: &mut RawPipeline,
     overrides: &[String],
@@ -634,8 +634,11 @@ fn apply_overrides(
                     )));
                 };
                 match st.value.params.0.iter_mut().find(|e| e.key == *param) {
-                    Some(e) => set_path(&mut e.value, rest, value)
-                        .map_err(|m| bad(format!("--set {o}: {m}")))?,
+                    Some(e) => {
+                        set_path(&mut e.value, rest, value)
+                            .map_err(|m| bad(format!("--set {o}: {m}")))?;
+                        added.push((stage.to_string(), param.to_string()));
+                    }
                     None if !rest.is_empty() => {
                         return Err(bad(format!(
                             "--set {o}: stage `{stage}` has no param `{param}` in the pipeline file to set `{}` inside",
