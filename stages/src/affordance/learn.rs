@@ -212,6 +212,12 @@ const OUTPUTS: &[OutputSpec] = &[
         doc: "layered drawing of the network in the manner of the paper's Fig. 4",
     },
     OutputSpec {
+        name: "png",
+        file: "network.png",
+        publish: true,
+        doc: "the same drawing as PNG",
+    },
+    OutputSpec {
         name: "summary",
         file: "summary.md",
         publish: true,
@@ -306,6 +312,13 @@ impl Stage for LearnAffordances {
         )?;
         ctx.output("dot", drawing.to_dot().into_bytes())?;
         ctx.output("svg", svg.into_bytes())?;
+        let layout = drawing
+            .layered_layout()
+            .map_err(figure_error("the network"))?;
+        let png = drawing
+            .render_dag_png(layout.width.ceil() as u32, layout.height.ceil() as u32)
+            .map_err(figure_error("the network"))?;
+        ctx.output("png", png)?;
         ctx.output("summary", summary.into_bytes())?;
         ctx.output("uses_csv", uses.csv.into_bytes())?;
         ctx.output("uses_md", uses.markdown.into_bytes())

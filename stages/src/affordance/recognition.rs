@@ -634,5 +634,12 @@ fn bar_chart(conditions: &[Condition], actions: &[String], p: &RecognitionParams
     );
     chart.value_decimals = Some(1);
     chart.legend = figures::LegendPosition::UpperLeft;
+    // Headroom so that the legend sits above the bars.
+    let highest = chart
+        .groups
+        .iter()
+        .flat_map(|g| g.values.iter().copied())
+        .fold(100.0 * p.band[1], f64::max);
+    chart.y_range = Some((0.0, (1.8 * highest).ceil()));
     chart
 }
