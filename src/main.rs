@@ -85,6 +85,10 @@ enum Command {
     Kinds(cmd::kinds::Args),
     /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
     BenchEngine(cmd::bench::Args),
+    /// Exact inference on a Bayesian network: posterior of a variable given evidence.
+    Query(cmd::query::Args),
+    /// Bayesian inverse reinforcement learning on a finite MDP given as JSON files.
+    Birl(cmd::birl::Args),
 }
 
 fn main() -> ExitCode {
@@ -99,6 +103,8 @@ fn main() -> ExitCode {
         Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
         Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
         Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
+        Command::Query(a) => cmd::query::main(&cli.global, &reg, a),
+        Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

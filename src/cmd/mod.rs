@@ -2,9 +2,11 @@
 //! -> exit code`.
 
 pub mod bench;
+pub mod birl;
 pub mod dag;
 pub mod gc;
 pub mod kinds;
+pub mod query;
 pub mod run;
 pub mod show;
 pub mod status;
