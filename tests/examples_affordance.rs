@@ -1,43 +1,32 @@
 //! The example pipelines through the real `pipeline` binary, in temporary copies of the
-//! repository layout: `examples/affordances.yaml` runs, is deterministic (two workspaces give
-//! the same lock and results), reruns from the cache, and `examples/baltazar.yaml` runs on
-//! the real data when it is present.
-//!
-//! The binary is the one built beside this test (`target/<profile>/pipeline`, built by
-//! `cargo test --workspace` or `cargo build`); the tests skip, saying so, when it is missing
-//! or does not know the affordance kinds.
+//! repository layout: `examples/affordances.yaml` runs, is deterministic (two workspaces at
+//! -j1 and -j2 give the same lock and results), reruns from the cache, and
+//! `examples/baltazar.yaml` runs on the real data when it is present.
 
-mod affordance_common;
-
-use affordance_common::{baltazar_dir, repo};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn binary() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let profile_dir = exe.parent()?.parent()?;
-    let bin = profile_dir.join(if cfg!(windows) {
-        "pipeline.exe"
+/// The repository root.
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The Baltazar data folder, or None (with a printed reason) when it is absent.
+fn baltazar_dir() -> Option<PathBuf> {
+    let dir = repo().join("../shared/data/baltazar");
+    if dir.join("affdata.tsv").is_file() {
+        Some(dir)
     } else {
-        "pipeline"
-    });
-    if !bin.is_file() {
         println!(
-            "skipped: no pipeline binary at {} (run `cargo build` first)",
-            bin.display()
+            "skipped: the real Baltazar trials are not at {} (they are GPL and never copied into the repository)",
+            dir.display()
         );
-        return None;
+        None
     }
-    let kinds = Command::new(&bin).arg("kinds").output().ok()?;
-    let listing = String::from_utf8_lossy(&kinds.stdout);
-    if !listing.contains("record_demonstrations") || !listing.contains("learn_affordances") {
-        println!(
-            "skipped: {} does not know the affordance kinds (stale build?)",
-            bin.display()
-        );
-        return None;
-    }
-    Some(bin)
+}
+
+fn binary() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_pipeline"))
 }
 
 /// A temporary copy of the parts of the repository the example reads.
@@ -77,7 +66,7 @@ fn read(dir: &Path, rel: &str) -> Vec<u8> {
 
 #[test]
 fn the_example_pipeline_runs_and_is_deterministic() {
-    let Some(bin) = binary() else { return };
+    let bin = binary();
     let a = layout();
     let b = layout();
     let fa = a.path().join("examples/affordances.yaml");
@@ -128,7 +117,7 @@ fn the_example_pipeline_runs_and_is_deterministic() {
 
 #[test]
 fn the_baltazar_example_runs_on_the_real_data() {
-    let Some(bin) = binary() else { return };
+    let bin = binary();
     let Some(data) = baltazar_dir() else { return };
     let a = layout();
     let file = a.path().join("examples/baltazar.yaml");
