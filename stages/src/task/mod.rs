@@ -1,6 +1,35 @@
-//! Task stages (issue 5).
+//! Task stages (issue 5): the second half of the paper (Sec. III–V) as pipeline stage kinds,
+//! thin adapters over `taskmodel`, `irl`, `bayesnet` and `figures`.
+//!
+//! | kind | job |
+//! |---|---|
+//! | `extract_transitions` | the affordance network's effect predictions → the task's `P[a][x][y]`, outcome table, projection report, Fig. 6 diagrams |
+//! | `table1` | Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, counts over seeds |
+//! | `fig9_trial` | one Fig. 9 trial: 45 noisy pairs from three optimal policies, BIRL, fraction of wrong actions |
+//! | `fig9` | all trials → mean and spread per error rate, table and plot with the paper's statement |
+//! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
+//! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
+//!
+//! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to domain.md §4.4 in
+//! every kind that learns; `pipeline.yaml` passes them from shared `params:`.
+
+pub mod common;
+pub mod effects;
+pub mod extract;
+pub mod fig9;
+pub mod imitate;
+pub mod paper;
+pub mod report;
+pub mod table1;
 
 use engine::Registry;
 
 /// Registers the task stage kinds.
-pub fn register(_reg: &mut Registry) {}
+pub fn register(reg: &mut Registry) {
+    reg.register_stage(extract::ExtractTransitions);
+    reg.register_stage(table1::Table1);
+    reg.register_stage(fig9::Fig9Trial);
+    reg.register_stage(fig9::Fig9);
+    reg.register_stage(imitate::Imitate);
+    reg.register_stage(report::Report);
+}

@@ -1,0 +1,464 @@
+//! `extract_transitions`: the task's transition model from the affordance network
+//! (domain.md §3.3). Queries the network for every object and primitive, maps the predicted
+//! effects to slot outcomes through the task's operator rules, builds `P[a][x][y]` and makes
+//! it row-stochastic (`projection: normalize | qp`). Publishes the tensor, the per-slot
+//! outcome table (with domain.md's reference numbers beside ours when the task is the
+//! paper's), the projection report and Fig. 6-style diagrams per slot and object.
+
+use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
+use figures::{Align, GraphDrawing, Table, format_fixed};
+use serde::{Deserialize, Serialize};
+use taskmodel::{
+    OutcomeSource, OutcomeTable, Projection, ProjectionReport, SlotDiagram, Task, TransitionTensor,
+    extract, slot_diagrams,
+};
+
+use super::common::{input_error, input_text, read_network, read_task};
+use super::effects::NetworkEffects;
+use super::paper::{OutcomeReference, PaperResults};
+
+pub struct ExtractTransitions;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExtractParams {
+    /// How the raw estimate becomes row-stochastic: `normalize` or `qp` (Clarabel).
+    #[serde(default = "default_projection")]
+    pub projection: Projection,
+    /// Extra equality constraints for `qp`, in the task file's `equalities:` form (a list of
+    /// `{name, mirror: {Left: Right, ...}}` or `{name, entries: [{action, from, to}, ...]}`),
+    /// for a task that does not declare them itself. Names must differ from the task's.
+    #[serde(default)]
+    pub equalities: Option<serde_json::Value>,
+}
+
+fn default_projection() -> Projection {
+    Projection::Qp
+}
+
+/// The projection report with the settings that produced it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProjectionSummary {
+    pub task: String,
+    pub projection: Projection,
+    pub report: ProjectionReport,
+    /// Largest |row sum - 1| of the published tensor.
+    pub max_row_sum_error: f64,
+    /// Number of (action, state) rows.
+    pub rows: usize,
+}
+
+impl Stage for ExtractTransitions {
+    type Params = ExtractParams;
+    const NAME: &'static str = "extract_transitions";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "affordance network + task -> transition tensor P[a][x][y] (normalize | qp), outcome table, projection report, Fig. 6 diagrams";
+    const INPUTS: &'static [InputSpec] = &[
+        InputSpec {
+            name: "network",
+            many: false,
+            optional: false,
+            doc: "affordance network (bayesnet::Network JSON, from learn_affordances)",
+        },
+        InputSpec {
+            name: "task",
+            many: false,
+            optional: false,
+            doc: "task declaration (datasets/recycling/task.yaml)",
+        },
+        InputSpec {
+            name: "paper",
+            many: false,
+            optional: true,
+            doc: "the paper's reported figures (datasets/paper/results.yaml): reference outcome numbers beside ours",
+        },
+    ];
+    const OUTPUTS: &'static [OutputSpec] = &[
+        OutputSpec {
+            name: "tensor",
+            file: "transitions.json",
+            publish: true,
+            doc: "row-stochastic P[a][x][y] with state and action names (taskmodel::TransitionTensor JSON)",
+        },
+        OutputSpec {
+            name: "table_md",
+            file: "outcomes.md",
+            publish: true,
+            doc: "per-slot outcome table (removed / same / invalid per object and primitive), reference beside",
+        },
+        OutputSpec {
+            name: "table_csv",
+            file: "outcomes.csv",
+            publish: true,
+            doc: "the same table, full precision, raw model mass and reference columns",
+        },
+        OutputSpec {
+            name: "projection",
+            file: "projection.json",
+            publish: true,
+            doc: "how far the projection moved the raw estimate, and the declared equalities",
+        },
+        OutputSpec {
+            name: "dot",
+            file: "fig6.dot",
+            publish: true,
+            doc: "Graphviz DOT, one digraph per slot and object",
+        },
+        OutputSpec {
+            name: "svg",
+            file: "fig6.svg",
+            publish: true,
+            doc: "Fig. 6-style transition diagrams, one panel per slot and object",
+        },
+    ];
+
+    fn run(&self, p: ExtractParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let mut task = read_task(ctx, "task")?;
+        if let Some(eq) = &p.equalities {
+            let text = serde_json::to_string(eq)?;
+            task = task
+                .with_equalities(&text, "param `equalities`")
+                .map_err(StageError::from_display)?;
+        }
+        let network = read_network(ctx, "network")?;
+        let model = NetworkEffects::new(&network).map_err(|e| input_error(ctx, "network", e))?;
+        let reference = if ctx.has_input("paper") {
+            let paper = PaperResults::from_yaml(
+                input_text(ctx, "paper")?,
+                ctx.input_source("paper").unwrap_or("paper"),
+            )
+            .map_err(|e| input_error(ctx, "paper", e))?;
+            (paper.task == task.name()).then_some(paper.outcome_table)
+        } else {
+            None
+        };
+
+        let ex = extract(&task, &model, p.projection)
+            .map_err(|e| StageError::new(format!("extracting `{}`: {e}", task.name())))?;
+        ex.tensor
+            .validate()
+            .map_err(|e| StageError::new(format!("extracted tensor: {e}")))?;
+
+        let diagrams = slot_diagrams(&task, &ex.tensor);
+        let summary = ProjectionSummary {
+            task: task.name().to_string(),
+            projection: p.projection,
+            report: ex.report.clone(),
+            max_row_sum_error: ex.tensor.max_row_sum_error(),
+            rows: task.actions().len() * task.num_states(),
+        };
+        ctx.metric("frobenius", ex.report.frobenius);
+        ctx.metric("max_row_sum_error", summary.max_row_sum_error);
+        ctx.output_json("tensor", &ex.tensor)?;
+        let (md, csv) = outcome_tables(&task, &ex.outcomes, reference.as_ref(), &summary)?;
+        ctx.output("table_md", md.into_bytes())?;
+        ctx.output("table_csv", csv.into_bytes())?;
+        ctx.output_json("projection", &summary)?;
+        let dot: String = diagrams.iter().map(SlotDiagram::to_dot).collect();
+        ctx.output("dot", dot.into_bytes())?;
+        ctx.output("svg", fig6_svg(&task, &diagrams)?.into_bytes())
+    }
+}
+
+fn reference_cells(r: Option<&super::paper::OutcomeReferenceRow>) -> [String; 3] {
+    match r {
+        Some(r) => [r.removed, r.same, r.invalid].map(|v| format_fixed(v, 2)),
+        None => ["".into(), "".into(), "".into()],
+    }
+}
+
+/// The outcome table as Markdown (2 decimals, reference beside) and CSV (full precision).
+pub fn outcome_tables(
+    task: &Task,
+    table: &OutcomeTable,
+    reference: Option<&OutcomeReference>,
+    summary: &ProjectionSummary,
+) -> Result<(String, String), StageError> {
+    let fig = |e: figures::FigureError| StageError::new(format!("outcome table: {e}"));
+    let mut headers = vec!["object", "action", "removed", "same", "invalid"];
+    if reference.is_some() {
+        headers.extend(["ref. removed", "ref. same", "ref. invalid"]);
+    }
+    let mut align = vec![Align::Left, Align::Left];
+    align.resize(headers.len(), Align::Right);
+    let mut md = Table::new(headers.clone())
+        .with_align(&align)
+        .map_err(fig)?;
+    let mut csv = Table::new([
+        "object",
+        "label",
+        "primitive",
+        "source",
+        "removed",
+        "same",
+        "invalid",
+        "raw_removed",
+        "raw_same",
+        "raw_invalid",
+        "ref_removed",
+        "ref_same",
+        "ref_invalid",
+    ]);
+    let mut max_diff: f64 = 0.0;
+    for e in &table.entries {
+        let d = e.probabilities;
+        let r = reference.and_then(|r| r.get(&e.object_name, &e.primitive_name));
+        if let Some(r) = r {
+            for (a, b) in [
+                (d.removed, r.removed),
+                (d.same, r.same),
+                (d.invalid, r.invalid),
+            ] {
+                max_diff = max_diff.max((a - b).abs());
+            }
+        }
+        let fixed = if e.source == OutcomeSource::Fixed {
+            " (fixed)"
+        } else {
+            ""
+        };
+        let mut row = vec![
+            e.object_label.clone(),
+            format!("{}{fixed}", e.primitive_name),
+            format_fixed(d.removed, 2),
+            format_fixed(d.same, 2),
+            format_fixed(d.invalid, 2),
+        ];
+        if reference.is_some() {
+            row.extend(reference_cells(r));
+        }
+        md.push_row(row).map_err(fig)?;
+        let refs = r.map(|r| [r.removed, r.same, r.invalid].map(|v| v.to_string()));
+        let [rr, rs, ri] = refs.unwrap_or_default();
+        csv.push_row([
+            e.object_name.clone(),
+            e.object_label.clone(),
+            e.primitive_name.clone(),
+            match e.source {
+                OutcomeSource::Network => "network".to_string(),
+                OutcomeSource::Fixed => "fixed".to_string(),
+            },
+            d.removed.to_string(),
+            d.same.to_string(),
+            d.invalid.to_string(),
+            e.raw.removed.to_string(),
+            e.raw.same.to_string(),
+            e.raw.invalid.to_string(),
+            rr,
+            rs,
+            ri,
+        ])
+        .map_err(fig)?;
+    }
+    let empty = &task.objects()[task.empty_object()];
+    let mut row = vec![
+        format!("{} ({})", empty.label, empty.name),
+        "any".to_string(),
+        "–".into(),
+        "1.00".into(),
+        "–".into(),
+    ];
+    if reference.is_some() {
+        row.extend(["–".into(), "1.00".into(), "–".into()]);
+    }
+    md.push_row(row).map_err(fig)?;
+
+    let r = &summary.report;
+    let mut text = format!(
+        "# Per-slot outcomes of the task `{}`\n\n\
+         P(outcome of the acted-on slot | object, primitive) from the affordance network's \
+         effect predictions through the operator's mapping (task file `outcomes:`). \
+         Projection `{}`: the estimate moved by {} (Frobenius), at most {} in one entry; \
+         raw row sums {}–{}; declared equalities: {} (largest spread after projection {}).\n\n",
+        task.name(),
+        match summary.projection {
+            Projection::Normalize => "normalize",
+            Projection::Qp => "qp",
+        },
+        sci(r.frobenius),
+        sci(r.max_abs),
+        format_fixed(r.raw_row_sum_min, 6),
+        format_fixed(r.raw_row_sum_max, 6),
+        if r.equalities.is_empty() {
+            "none".to_string()
+        } else {
+            r.equalities.join(", ")
+        },
+        sci(r.max_equality_violation),
+    );
+    text.push_str(&md.to_markdown());
+    if let Some(reference) = reference {
+        text.push_str(&format!(
+            "\nReference (`ref.`): {}. Largest difference from ours: {}.\n",
+            reference.source,
+            format_fixed(max_diff, 2)
+        ));
+    }
+    Ok((text, csv.to_csv()))
+}
+
+/// A small number in a readable form (`3.2e-9`, `0.012`).
+fn sci(v: f64) -> String {
+    if v == 0.0 {
+        "0".to_string()
+    } else if v.abs() < 1e-3 {
+        format!("{v:.1e}")
+    } else {
+        format_fixed(v, 3)
+    }
+}
+
+/// One transition drawing per slot diagram: the object, the emptied slot and the invalid
+/// state; arcs between the same two nodes are merged into one arc listing every action.
+pub fn diagram_drawing(d: &SlotDiagram) -> GraphDrawing {
+    let groups = ["object", "empty slot", "invalid state"];
+    let mut g = GraphDrawing::new(format!("{} slot: {}", d.slot, d.object_label));
+    // The empty slot first (drawn on the left), so that the object's long self-loop label
+    // has room on the far side.
+    for i in [1, 0, 2] {
+        let n = &d.nodes[i];
+        g = g.node(n.id.clone(), n.label.clone(), groups[i]);
+    }
+    // Fixed order: by target node, then by action order within the diagram.
+    for to in 0..d.nodes.len() {
+        let arcs: Vec<_> = d.edges.iter().filter(|e| e.to == to).collect();
+        if arcs.is_empty() {
+            continue;
+        }
+        let label = arcs
+            .iter()
+            .map(|e| format!("{} {}", e.action, short_probability(e.probability)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let weight = arcs.iter().map(|e| e.probability).fold(0.0, f64::max);
+        g = g.edge_with(
+            d.nodes[0].id.clone(),
+            d.nodes[to].id.clone(),
+            Some(label),
+            Some(weight),
+        );
+    }
+    // Both other nodes are absorbing from this slot's point of view.
+    for n in &d.nodes[1..] {
+        g = g.edge_with(n.id.clone(), n.id.clone(), Some("any 1".into()), Some(1.0));
+    }
+    g
+}
+
+/// `.51`, `1`, `.05`: two decimals without the leading zero, for compact arc labels.
+fn short_probability(p: f64) -> String {
+    let s = format_fixed(p, 2);
+    match s.strip_prefix('0') {
+        Some(rest) => rest.to_string(),
+        None if s == "1.00" => "1".to_string(),
+        None => s,
+    }
+}
+
+/// Width and height of an SVG from its root element's attributes.
+fn svg_size(svg: &str) -> Option<(f64, f64)> {
+    let start = svg.find("<svg")?;
+    let tag = &svg[start..start + svg[start..].find('>')?];
+    let attr = |name: &str| -> Option<f64> {
+        let key = format!(" {name}=\"");
+        let at = tag.find(&key)? + key.len();
+        let end = tag[at..].find('"')?;
+        tag[at..at + end].trim_end_matches("px").parse().ok()
+    };
+    Some((attr("width")?, attr("height")?))
+}
+
+/// Places SVG panels on a grid (row-major, `columns` wide) under a title, as nested `<svg>`
+/// elements of one document.
+pub fn compose_panels(
+    title: &str,
+    panels: &[String],
+    columns: usize,
+) -> Result<String, StageError> {
+    const GAP: f64 = 12.0;
+    const TITLE_H: f64 = 44.0;
+    let columns = columns.max(1);
+    let sizes: Vec<(f64, f64)> = panels
+        .iter()
+        .map(|s| svg_size(s).ok_or_else(|| StageError::new("a panel SVG has no width/height")))
+        .collect::<Result<_, _>>()?;
+    let rows = panels.len().div_ceil(columns);
+    let col_w: Vec<f64> = (0..columns)
+        .map(|c| {
+            (0..rows)
+                .filter_map(|r| sizes.get(r * columns + c).map(|s| s.0))
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let row_h: Vec<f64> = (0..rows)
+        .map(|r| {
+            (0..columns)
+                .filter_map(|c| sizes.get(r * columns + c).map(|s| s.1))
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let width = col_w.iter().sum::<f64>() + GAP * (columns as f64 + 1.0);
+    let height = TITLE_H + row_h.iter().sum::<f64>() + GAP * (rows as f64 + 1.0);
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">\n\
+         <rect x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" fill=\"#ffffff\"/>\n\
+         <text x=\"{cx}\" y=\"28\" text-anchor=\"middle\" font-family=\"{font}\" font-size=\"20\">{t}</text>\n",
+        w = width.ceil(),
+        h = height.ceil(),
+        cx = (width / 2.0).round(),
+        font = figures::FONT_FAMILY,
+        t = xml_escape(title),
+    );
+    for (i, svg) in panels.iter().enumerate() {
+        let (r, c) = (i / columns, i % columns);
+        let x = GAP * (c as f64 + 1.0) + col_w[..c].iter().sum::<f64>();
+        let y = TITLE_H + GAP * (r as f64 + 1.0) + row_h[..r].iter().sum::<f64>();
+        let body = match svg.find("<svg") {
+            Some(at) => &svg[at..],
+            None => svg.as_str(),
+        };
+        out.push_str(&format!(
+            "<svg x=\"{x}\" y=\"{y}\"{}",
+            &body["<svg".len()..]
+        ));
+        if !out.ends_with('\n') {
+            out.push('\n');
+        }
+    }
+    out.push_str("</svg>\n");
+    Ok(out)
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Fig. 6: a panel per slot (rows) and object (columns).
+pub fn fig6_svg(task: &Task, diagrams: &[SlotDiagram]) -> Result<String, StageError> {
+    let panels: Vec<String> = diagrams
+        .iter()
+        .map(|d| {
+            diagram_drawing(d)
+                .render_transition_svg()
+                .map_err(|e| StageError::new(format!("Fig. 6 panel {} {}: {e}", d.slot, d.object)))
+        })
+        .collect::<Result<_, _>>()?;
+    let columns = task.objects().len().saturating_sub(1).max(1);
+    compose_panels(
+        &format!(
+            "Transition diagrams per slot and object (task `{}`, as in the paper's Fig. 6)",
+            task.name()
+        ),
+        &panels,
+        columns,
+    )
+}
+
+/// The tensor of a finished extraction, re-read (for tests and other stages).
+pub fn parse_tensor(bytes: &[u8]) -> Result<TransitionTensor, StageError> {
+    let text = std::str::from_utf8(bytes).map_err(StageError::from_display)?;
+    TransitionTensor::from_json(text).map_err(StageError::from_display)
+}

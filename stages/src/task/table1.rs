@@ -1,0 +1,528 @@
+//! `table1`: the paper's Table I. Exp. 1 learns from the error-free demonstration (Demo1),
+//! Exp. 2 from the incomplete and inaccurate one (Demo2), each by BIRL on the extracted
+//! model. At the stage's own seed it shows the learned policy (ties within `tie_tol`)
+//! beside the paper's columns and counts the matching states; over `seeds` derived seeds it
+//! counts the seeds passing each criterion (Exp. 1: greedy action in the Demo1 set in every
+//! state; Exp. 2: equal to the paper's Learned2 in every state).
+
+use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
+use figures::{Align, Table};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
+
+use super::common::{
+    BirlSettings, Learned, action_list, check_gamma, default_delta, default_eta, default_gamma,
+    default_rmax, default_steps, default_tie_tol, learn, mdp_of, read_demos, read_task,
+    read_tensor, repetition_seed,
+};
+
+pub struct Table1;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table1Params {
+    #[serde(default = "default_eta")]
+    pub eta: f64,
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    #[serde(default = "default_rmax")]
+    pub rmax: f64,
+    #[serde(default = "default_delta")]
+    pub delta: f64,
+    #[serde(default = "default_steps")]
+    pub steps: usize,
+    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
+    #[serde(default)]
+    pub refine_map: bool,
+    /// Derived seeds over which the criteria are counted.
+    #[serde(default = "default_seeds")]
+    pub seeds: usize,
+    /// Actions within this of the best Q-value are listed as ties.
+    #[serde(default = "default_tie_tol")]
+    pub tie_tol: f64,
+    /// Demonstration column of Exp. 1 (its learned column is the paper's result).
+    #[serde(default = "default_exp1")]
+    pub exp1: String,
+    /// Demonstration column of Exp. 2.
+    #[serde(default = "default_exp2")]
+    pub exp2: String,
+}
+
+fn default_seeds() -> usize {
+    20
+}
+fn default_exp1() -> String {
+    "Demo1".into()
+}
+fn default_exp2() -> String {
+    "Demo2".into()
+}
+
+/// One experiment's result at one seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentRun {
+    pub seed: u64,
+    /// Greedy action names per state (`null` for states without a row in the table).
+    pub policy: Vec<String>,
+    pub ties: Vec<Vec<String>>,
+    /// States where the greedy action meets the experiment's criterion, and the number of
+    /// scored states.
+    pub matching: usize,
+    pub scored: usize,
+    /// Greedy action in the ground-truth (Demo1) set, per scored state.
+    pub optimal: usize,
+    /// `state: action` where the criterion does not hold.
+    pub failing: Vec<String>,
+    pub passes: bool,
+    pub reward: Vec<f64>,
+    pub log_likelihood: f64,
+    pub acceptance_rate: f64,
+}
+
+/// One experiment over the stage's seed and the derived seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentSummary {
+    /// Demonstration column and the paper's learned column.
+    pub demonstration: String,
+    pub paper_column: Option<String>,
+    /// "in the ground-truth set in every state" or "equal to <column> in every state".
+    pub criterion: String,
+    pub pairs: usize,
+    pub own: ExperimentRun,
+    /// The paper's learned column scored by the same criterion, when it has one.
+    pub paper_matching: Option<usize>,
+    pub seeds: usize,
+    pub seeds_passing: usize,
+    /// States meeting the criterion, per derived seed.
+    pub matching_per_seed: Vec<usize>,
+    /// Derived seeds that fail, with the states where the criterion does not hold.
+    pub failures: Vec<SeedFailure>,
+}
+
+/// A derived seed at which an experiment's criterion fails somewhere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedFailure {
+    pub seed: u64,
+    /// `(Ball, Ball): GrR` for each failing state.
+    pub states: Vec<String>,
+}
+
+/// The JSON summary of `table1`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Table1Summary {
+    pub task: String,
+    pub settings: BirlSettings,
+    pub tie_tol: f64,
+    pub exp1: ExperimentSummary,
+    pub exp2: ExperimentSummary,
+}
+
+/// What an experiment is scored against.
+enum Criterion {
+    /// The greedy action is in the ground-truth set.
+    InSet,
+    /// The greedy action equals the only action of this column's cell.
+    Equals(ActionSets),
+}
+
+impl Criterion {
+    fn holds(&self, truth: &ActionSets, state: usize, action: usize) -> Option<bool> {
+        match self {
+            Criterion::InSet => truth.sets[state].as_ref().map(|s| s.contains(&action)),
+            Criterion::Equals(target) => target.sets[state].as_ref().map(|s| s == &vec![action]),
+        }
+    }
+}
+
+fn learned_column(demos: &DemoTable, demonstration: &str) -> Option<String> {
+    demos
+        .columns
+        .iter()
+        .find(|c| c.kind == ColumnKind::Learned && c.of.as_deref() == Some(demonstration))
+        .map(|c| c.name.clone())
+}
+
+struct Experiment<'a> {
+    task: &'a Task,
+    mdp: &'a irl::Mdp,
+    truth: &'a ActionSets,
+    pairs: Vec<(usize, usize)>,
+    criterion: Criterion,
+    settings: BirlSettings,
+    tie_tol: f64,
+}
+
+impl Experiment<'_> {
+    fn run(&self, seed: u64) -> Result<ExperimentRun, StageError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let l: Learned = learn(
+            self.mdp,
+            &self.pairs,
+            &self.settings,
+            self.tie_tol,
+            &mut rng,
+        )?;
+        let names = |a: usize| self.task.actions()[a].name.clone();
+        let (mut matching, mut scored, mut optimal) = (0, 0, 0);
+        let mut failing = Vec::new();
+        for (x, &a) in l.policy.iter().enumerate() {
+            if let Some(ok) = self.criterion.holds(self.truth, x, a) {
+                scored += 1;
+                matching += usize::from(ok);
+                if !ok {
+                    failing.push(format!("{}: {}", self.task.state_name(x), names(a)));
+                }
+            }
+            optimal += usize::from(self.truth.contains(x, a));
+        }
+        Ok(ExperimentRun {
+            seed,
+            policy: l.policy.iter().map(|&a| names(a)).collect(),
+            ties: l
+                .ties
+                .iter()
+                .map(|t| t.iter().map(|&a| names(a)).collect())
+                .collect(),
+            matching,
+            scored,
+            optimal,
+            failing,
+            passes: scored > 0 && matching == scored,
+            reward: l.reward,
+            log_likelihood: l.log_likelihood,
+            acceptance_rate: l.acceptance_rate,
+        })
+    }
+}
+
+impl Stage for Table1 {
+    type Params = Table1Params;
+    const NAME: &'static str = "table1";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, criteria counted over derived seeds";
+    const INPUTS: &'static [InputSpec] = &[
+        InputSpec {
+            name: "tensor",
+            many: false,
+            optional: false,
+            doc: "the model P[a][x][y] (extract_transitions.tensor)",
+        },
+        InputSpec {
+            name: "task",
+            many: false,
+            optional: false,
+            doc: "task declaration (datasets/recycling/task.yaml)",
+        },
+        InputSpec {
+            name: "demos",
+            many: false,
+            optional: false,
+            doc: "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
+        },
+    ];
+    const OUTPUTS: &'static [OutputSpec] = &[
+        OutputSpec {
+            name: "markdown",
+            file: "table1.md",
+            publish: true,
+            doc: "Table I with the paper's columns beside ours, match counts and seed counts",
+        },
+        OutputSpec {
+            name: "csv",
+            file: "table1.csv",
+            publish: true,
+            doc: "one row per state: demonstrations, the paper's and our learned actions and ties",
+        },
+        OutputSpec {
+            name: "summary",
+            file: "table1.json",
+            publish: true,
+            doc: "settings, both experiments at the stage's seed and the per-seed counts",
+        },
+    ];
+
+    fn run(&self, p: Table1Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        check_gamma(p.gamma)?;
+        let task = read_task(ctx, "task")?;
+        let demos = read_demos(ctx, "demos", &task)?;
+        let tensor = read_tensor(ctx, "tensor", &task)?;
+        let mdp = mdp_of(&tensor, p.gamma)?;
+        let settings = BirlSettings {
+            eta: p.eta,
+            gamma: p.gamma,
+            rmax: p.rmax,
+            delta: p.delta,
+            steps: p.steps,
+            refine_map: p.refine_map,
+        };
+        let truth = demos.optimal_sets();
+        let demo_err = |e: taskmodel::DemoError| StageError::new(format!("demos: {e}"));
+        let mut summaries = Vec::new();
+        for (k, column) in [&p.exp1, &p.exp2].into_iter().enumerate() {
+            let paper_column = learned_column(&demos, column);
+            // Exp. 1 is judged by optimality, Exp. 2 by the paper's learned column.
+            let criterion = match (k, &paper_column) {
+                (1, Some(c)) => Criterion::Equals(demos.action_sets(c).map_err(demo_err)?),
+                _ => Criterion::InSet,
+            };
+            let criterion_text = match (&criterion, &paper_column) {
+                (Criterion::Equals(_), Some(c)) => {
+                    format!("equal to the paper's {c} in every state")
+                }
+                _ => format!(
+                    "greedy action in the {} set in every state",
+                    demos.columns[demos.ground_truth].name
+                ),
+            };
+            let exp = Experiment {
+                task: &task,
+                mdp: &mdp,
+                truth: &truth,
+                pairs: demos.pairs(column).map_err(demo_err)?,
+                criterion,
+                settings,
+                tie_tol: p.tie_tol,
+            };
+            let own = exp.run(ctx.seed())?;
+            let paper_matching = match &paper_column {
+                Some(c) => {
+                    let sets = demos.action_sets(c).map_err(demo_err)?;
+                    // The paper's column lists one action per state (ties as sets in
+                    // Learned1's (Ball, Ball)): it matches where any listed action does.
+                    let mut m = 0;
+                    for (x, set) in sets.sets.iter().enumerate() {
+                        if let Some(set) = set
+                            && set
+                                .iter()
+                                .any(|&a| exp.criterion.holds(&truth, x, a) == Some(true))
+                        {
+                            m += 1;
+                        }
+                    }
+                    Some(m)
+                }
+                None => None,
+            };
+            let mut matching_per_seed = Vec::with_capacity(p.seeds);
+            let mut failures = Vec::new();
+            for i in 0..p.seeds {
+                let run = exp.run(repetition_seed(ctx.seed(), i))?;
+                matching_per_seed.push(run.matching);
+                if !run.passes {
+                    failures.push(SeedFailure {
+                        seed: run.seed,
+                        states: run.failing,
+                    });
+                }
+            }
+            let seeds_passing = matching_per_seed
+                .iter()
+                .filter(|&&m| m == own.scored)
+                .count();
+            summaries.push(ExperimentSummary {
+                demonstration: column.clone(),
+                paper_column,
+                criterion: criterion_text,
+                pairs: exp.pairs.len(),
+                own,
+                paper_matching,
+                seeds: p.seeds,
+                seeds_passing,
+                matching_per_seed,
+                failures,
+            });
+        }
+        let exp2 = summaries.pop().expect("two experiments");
+        let exp1 = summaries.pop().expect("two experiments");
+        ctx.metric("exp1_seeds_passing", exp1.seeds_passing as f64);
+        ctx.metric("exp2_seeds_passing", exp2.seeds_passing as f64);
+        ctx.metric("exp1_matching", exp1.own.matching as f64);
+        ctx.metric("exp2_matching", exp2.own.matching as f64);
+        let summary = Table1Summary {
+            task: task.name().to_string(),
+            settings,
+            tie_tol: p.tie_tol,
+            exp1,
+            exp2,
+        };
+        let (md, csv) = render(&task, &demos, &summary)?;
+        ctx.output("markdown", md.into_bytes())?;
+        ctx.output("csv", csv.into_bytes())?;
+        ctx.output_json("summary", &summary)
+    }
+}
+
+fn cell(task: &Task, demos: &DemoTable, column: &str, state: usize) -> String {
+    demos
+        .action_sets(column)
+        .ok()
+        .and_then(|s| s.sets[state].clone())
+        .map(|s| action_list(task, &s))
+        .unwrap_or_else(|| "not demonstrated".into())
+}
+
+/// "**TcL**, TcR": the tie set with the scored greedy action in bold.
+fn ours(run: &ExperimentRun, state: usize) -> String {
+    let greedy = &run.policy[state];
+    run.ties[state]
+        .iter()
+        .map(|a| {
+            if a == greedy {
+                format!("**{a}**")
+            } else {
+                a.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn render(
+    task: &Task,
+    demos: &DemoTable,
+    s: &Table1Summary,
+) -> Result<(String, String), StageError> {
+    let fig = |e: figures::FigureError| StageError::new(format!("Table I: {e}"));
+    let (e1, e2) = (&s.exp1, &s.exp2);
+    let col = |c: &Option<String>| c.clone().unwrap_or_else(|| "–".into());
+    let headers = vec![
+        "state".to_string(),
+        e1.demonstration.clone(),
+        format!("{} (paper)", col(&e1.paper_column)),
+        "Exp. 1 (ours)".into(),
+        "ok".into(),
+        e2.demonstration.clone(),
+        format!("{} (paper)", col(&e2.paper_column)),
+        "Exp. 2 (ours)".into(),
+        "ok".into(),
+    ];
+    let mut md = Table::new(headers)
+        .with_align(&[Align::Left; 9])
+        .map_err(fig)?;
+    let mut csv = Table::new([
+        "state",
+        e1.demonstration.as_str(),
+        "paper_exp1",
+        "ours_exp1",
+        "ours_exp1_ties",
+        "exp1_ok",
+        e2.demonstration.as_str(),
+        "paper_exp2",
+        "ours_exp2",
+        "ours_exp2_ties",
+        "exp2_ok",
+    ]);
+    let truth = demos.optimal_sets();
+    let learned2 = e2
+        .paper_column
+        .as_ref()
+        .and_then(|c| demos.action_sets(c).ok());
+    let mark = |b: bool| if b { "✓" } else { "✗" };
+    for row in &demos.rows {
+        let x = row.state;
+        let a1 = task
+            .action_index(&e1.own.policy[x])
+            .expect("own action name");
+        let a2 = task
+            .action_index(&e2.own.policy[x])
+            .expect("own action name");
+        let ok1 = truth.contains(x, a1);
+        let ok2 = match &learned2 {
+            Some(l) => l.sets[x].as_ref() == Some(&vec![a2]),
+            None => truth.contains(x, a2),
+        };
+        let p1 = e1
+            .paper_column
+            .as_ref()
+            .map(|c| cell(task, demos, c, x))
+            .unwrap_or_default();
+        let p2 = e2
+            .paper_column
+            .as_ref()
+            .map(|c| cell(task, demos, c, x))
+            .unwrap_or_default();
+        md.push_row([
+            row.state_name.clone(),
+            cell(task, demos, &e1.demonstration, x),
+            p1.clone(),
+            ours(&e1.own, x),
+            mark(ok1).to_string(),
+            cell(task, demos, &e2.demonstration, x),
+            p2.clone(),
+            ours(&e2.own, x),
+            mark(ok2).to_string(),
+        ])
+        .map_err(fig)?;
+        csv.push_row([
+            row.state_name.clone(),
+            cell(task, demos, &e1.demonstration, x),
+            p1,
+            e1.own.policy[x].clone(),
+            e1.own.ties[x].join(" "),
+            ok1.to_string(),
+            cell(task, demos, &e2.demonstration, x),
+            p2,
+            e2.own.policy[x].clone(),
+            e2.own.ties[x].join(" "),
+            ok2.to_string(),
+        ])
+        .map_err(fig)?;
+    }
+    let st = &s.settings;
+    let mut text = format!(
+        "# Table I: learning the recycling task from demonstrations\n\n\
+         BIRL (PolicyWalk, MAP reward) on the extracted model: eta {}, gamma {}, rewards in \
+         [-{r}, {r}] on a grid of {}, {} steps, seed {}. Ours: the learned greedy action in \
+         **bold** (the one scored) among the actions whose Q-value is within {} of the best.\n\n",
+        st.eta,
+        st.gamma,
+        st.delta,
+        st.steps,
+        e1.own.seed,
+        s.tie_tol,
+        r = st.rmax,
+    );
+    text.push_str(&md.to_markdown());
+    text.push('\n');
+    let mut counts = Table::new([
+        "experiment",
+        "pairs",
+        "criterion",
+        "states (ours)",
+        "states (paper)",
+        "seeds passing",
+    ])
+    .with_align(&[
+        Align::Left,
+        Align::Right,
+        Align::Left,
+        Align::Right,
+        Align::Right,
+        Align::Right,
+    ])
+    .map_err(fig)?;
+    for (name, e) in [("Exp. 1", e1), ("Exp. 2", e2)] {
+        counts
+            .push_row([
+                format!("{name} ({})", e.demonstration),
+                e.pairs.to_string(),
+                e.criterion.clone(),
+                format!("{}/{}", e.own.matching, e.own.scored),
+                e.paper_matching
+                    .map(|m| format!("{m}/{}", e.own.scored))
+                    .unwrap_or_else(|| "–".into()),
+                format!("{}/{}", e.seeds_passing, e.seeds),
+            ])
+            .map_err(fig)?;
+    }
+    text.push_str(&counts.to_markdown());
+    text.push_str(&format!(
+        "\nSeeds passing: derived seeds (of {}) at which the criterion holds in every state \
+         (target ≥ 19/20). Exp. 2's learned policy is also optimal (in the {} set) in {}/{} \
+         states.\n",
+        e1.seeds, demos.columns[demos.ground_truth].name, e2.own.optimal, e2.own.scored
+    ));
+    Ok((text, csv.to_csv()))
+}
