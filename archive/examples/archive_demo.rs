@@ -5,8 +5,9 @@
 use std::collections::BTreeMap;
 
 use archive::{
-    ArtifactEntry, DemoStep, Demonstrations, EventKind, Metric, PerceivedEffects, Recognition,
-    RunArchive, RunEvent, Transition, inspect, write_demonstrations, write_run_archive,
+    ArtifactEntry, DemoStep, Demonstrations, EventKind, InputFile, Metric, PerceivedEffects,
+    Recognition, RunArchive, RunEvent, Transition, inspect, write_demonstrations,
+    write_run_archive,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -51,6 +52,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             size: network.len() as u64,
             bytes: Some(network),
         }],
+        inputs: vec![InputFile::new(
+            "datasets/world.yaml",
+            b"objects: 3\n".to_vec(),
+        )],
     };
     let bytes = write_run_archive(&run)?;
     std::fs::write(out.join("run.mcap"), &bytes)?;

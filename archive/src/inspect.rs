@@ -1,5 +1,5 @@
-//! `pipeline inspect`: a summary of a run archive (stages, artifacts with their hash checks,
-//! metrics, environment), for people (`Display`) and scripts (`Serialize`).
+//! `pipeline inspect`: a summary of a run archive (stages, artifacts and input files with their
+//! hash checks, metrics, environment), for people (`Display`) and scripts (`Serialize`).
 //!
 //! Unlike [`crate::read_run_archive`], a hash mismatch is reported per artifact instead of
 //! failing the whole read, so that a reviewer sees every bad attachment at once; structural
@@ -24,6 +24,8 @@ pub struct StageSummary {
     pub started: u64,
     pub finished: u64,
     pub failed: u64,
+    /// Instances not run because something they need failed.
+    pub skipped: u64,
     /// Sum of the durations of its finished and failed events.
     pub total_duration_ms: u64,
     /// Messages of its failed events.
@@ -50,6 +52,16 @@ pub struct RunFileCheck {
     pub check: HashCheck,
 }
 
+/// One input file of the pipeline and its check.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InputCheck {
+    /// The path as the pipeline names it.
+    pub path: String,
+    pub size: u64,
+    pub blake3: String,
+    pub check: HashCheck,
+}
+
 /// What `pipeline inspect` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InspectReport {
@@ -61,6 +73,8 @@ pub struct InspectReport {
     /// Stages in order of their first event.
     pub stages: Vec<StageSummary>,
     pub run_files: Vec<RunFileCheck>,
+    /// The pipeline's file inputs, in the order it first reads them.
+    pub inputs: Vec<InputCheck>,
     pub artifacts: Vec<ArtifactCheck>,
     pub metrics: Vec<Metric>,
     pub events: u64,
@@ -72,8 +86,36 @@ impl InspectReport {
         self.run_files
             .iter()
             .map(|f| &f.check)
+            .chain(self.inputs.iter().map(|i| &i.check))
             .chain(self.artifacts.iter().map(|a| &a.check))
             .all(|c| !matches!(c, HashCheck::Mismatch { .. }))
+    }
+
+    /// Names of every attachment whose bytes do not match their hash (run files, inputs,
+    /// artifacts), in the order the report lists them.
+    pub fn mismatched_attachments(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for r in &self.run_files {
+            if matches!(r.check, HashCheck::Mismatch { .. }) {
+                out.push(r.name.clone());
+            }
+        }
+        for i in &self.inputs {
+            if matches!(i.check, HashCheck::Mismatch { .. }) {
+                out.push(format!(
+                    "{}{}",
+                    crate::run_archive::INPUT_ATTACHMENT_PREFIX,
+                    i.path
+                ));
+            }
+        }
+        for a in self.mismatches() {
+            out.push(match &a.instance {
+                Some(i) => format!("artifacts/{}[{}]/{}/{}", a.stage, i, a.output, a.file_name),
+                None => format!("artifacts/{}/{}/{}", a.stage, a.output, a.file_name),
+            });
+        }
+        out
     }
 
     /// Artifacts whose bytes do not match their hash.
@@ -102,6 +144,7 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
                 started: 0,
                 finished: 0,
                 failed: 0,
+                skipped: 0,
                 total_duration_ms: 0,
                 failures: Vec::new(),
             });
@@ -121,6 +164,7 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
                 s.failed += 1;
                 s.failures.push(e.message.clone().unwrap_or_default());
             }
+            EventKind::Skipped => s.skipped += 1,
         }
         if matches!(e.kind, EventKind::Finished | EventKind::Failed) {
             s.total_duration_ms = s
@@ -156,6 +200,17 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
             check: check.clone(),
         })
         .collect();
+    let inputs = a
+        .inputs
+        .iter()
+        .zip(&d.input_checks)
+        .map(|(i, (check, _))| InputCheck {
+            path: i.path.clone(),
+            size: i.bytes.len() as u64,
+            blake3: i.blake3.clone(),
+            check: check.clone(),
+        })
+        .collect();
     Ok(InspectReport {
         library: d.library.clone(),
         counts: d.scanned_summary.clone(),
@@ -163,6 +218,7 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
         overrides: a.overrides.clone(),
         stages,
         run_files,
+        inputs,
         artifacts,
         metrics: a.metrics.clone(),
         events: a.events.len() as u64,
@@ -201,9 +257,13 @@ impl fmt::Display for InspectReport {
         for s in &self.stages {
             write!(
                 f,
-                "  {}: {} instance(s), {} finished, {} cached, {} failed, {} ms",
-                s.stage, s.instances, s.finished, s.cached, s.failed, s.total_duration_ms
+                "  {}: {} instance(s), {} finished, {} cached, {} failed",
+                s.stage, s.instances, s.finished, s.cached, s.failed
             )?;
+            if s.skipped > 0 {
+                write!(f, ", {} skipped", s.skipped)?;
+            }
+            write!(f, ", {} ms", s.total_duration_ms)?;
             for m in &s.failures {
                 write!(f, "\n    failed: {m}")?;
             }
@@ -212,6 +272,19 @@ impl fmt::Display for InspectReport {
         writeln!(f, "run files:")?;
         for r in &self.run_files {
             writeln!(f, "  {}  {}  {}", r.name, r.blake3, check_word(&r.check))?;
+        }
+        if !self.inputs.is_empty() {
+            writeln!(f, "inputs ({}):", self.inputs.len())?;
+            for i in &self.inputs {
+                writeln!(
+                    f,
+                    "  {}  {} bytes  blake3 {}  {}",
+                    i.path,
+                    i.size,
+                    i.blake3,
+                    check_word(&i.check)
+                )?;
+            }
         }
         writeln!(f, "artifacts ({}):", self.artifacts.len())?;
         for a in &self.artifacts {

@@ -4,8 +4,8 @@
 //! (JSON-schema channels with JSON messages, full summary section, uncompressed chunks):
 //!
 //! * run archives ([`write_run_archive`], [`read_run_archive`], [`inspect`]): the pipeline
-//!   file as run, overrides, lock, environment, run events, metrics, and every artifact as an
-//!   attachment (or only its hash);
+//!   file as run, overrides, lock, environment, run events, metrics, every file input as an
+//!   attachment, and every artifact as an attachment (or only its hash);
 //! * demonstrations ([`write_demonstrations`], [`read_demonstrations`]): per step the state,
 //!   the demonstrator's true action, the perceived effects, the recognised action with its
 //!   posterior, and the state transition; plus YAML and CSV forms that users write themselves
@@ -36,10 +36,11 @@ pub use demonstrations::{
 };
 pub use error::{ArchiveError, RecordKind};
 pub use format::{DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT};
-pub use inspect::{ArtifactCheck, InspectReport, RunFileCheck, StageSummary, inspect};
+pub use inspect::{ArtifactCheck, InputCheck, InspectReport, RunFileCheck, StageSummary, inspect};
 pub use run_archive::{
     ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
-    HashCheck, LOCK_ATTACHMENT, METRICS_TOPIC, Metric, OVERRIDES_METADATA, PIPELINE_ATTACHMENT,
-    RunArchive, RunEvent, ScanCounts, read_run_archive, write_run_archive,
+    HashCheck, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT, METRICS_TOPIC, Metric,
+    OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RunArchive, RunEvent, ScanCounts, read_run_archive,
+    write_run_archive,
 };
 pub use writer::{CHUNK_SIZE, LIBRARY};

@@ -5,7 +5,8 @@
 //! JSON-schema channels `/run/events` (one message per run event, log time = the event's
 //! sequence number), `/run/metrics` and `/run/artifacts` (the artifact manifest; log time = the
 //! last event's sequence number); attachments `run/pipeline.yaml`, `run/pipeline.lock` and one
-//! `artifacts/<stage>[<instance>]/<output>/<file>` per artifact whose bytes are kept; Metadata
+//! `artifacts/<stage>[<instance>]/<output>/<file>` per artifact whose bytes are kept, and one
+//! `inputs/<path>` per file the pipeline read (always with its bytes); Metadata
 //! records `pipeline.format`, `pipeline.environment`, `pipeline.overrides` and
 //! `pipeline.attachment_hashes` (attachment name -> blake3 hex of its bytes).
 
@@ -32,6 +33,8 @@ pub const ARTIFACTS_TOPIC: &str = "/run/artifacts";
 pub const PIPELINE_ATTACHMENT: &str = "run/pipeline.yaml";
 /// Attachment holding the lock file.
 pub const LOCK_ATTACHMENT: &str = "run/pipeline.lock";
+/// Prefix of the attachments holding the pipeline's file inputs (`inputs/<path>`).
+pub const INPUT_ATTACHMENT_PREFIX: &str = "inputs/";
 /// Metadata record names.
 pub const ENVIRONMENT_METADATA: &str = "pipeline.environment";
 pub const OVERRIDES_METADATA: &str = "pipeline.overrides";
@@ -47,7 +50,7 @@ const CHANNELS: [(&str, &str); 3] = [
     (ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME),
 ];
 
-const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run; log time = seq","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
+const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run; log time = seq","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed","skipped"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
 
 fn metric_schema() -> String {
     format!(
@@ -74,6 +77,9 @@ pub struct RunArchive {
     pub metrics: Vec<Metric>,
     /// Every artifact; `bytes: None` archives only the hash (`--no-artifacts`).
     pub artifacts: Vec<ArtifactEntry>,
+    /// The files the pipeline read (its file inputs), with their bytes, in the order the
+    /// pipeline first reads them.
+    pub inputs: Vec<InputFile>,
 }
 
 /// What happened to a stage (instance).
@@ -85,6 +91,8 @@ pub enum EventKind {
     Started,
     Finished,
     Failed,
+    /// Not run because something it needs failed.
+    Skipped,
 }
 
 /// One run event.
@@ -101,6 +109,36 @@ pub struct RunEvent {
     pub duration_ms: Option<u64>,
     /// Free text, e.g. the error of a failed stage.
     pub message: Option<String>,
+}
+
+/// One file input of the pipeline, archived with its bytes so that the archive re-executes
+/// elsewhere. Its size is the length of its bytes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// The path as the pipeline names it (after `${...}` substitution): relative to the
+    /// pipeline file's directory, e.g. `datasets/world.yaml` or `../shared/data/x.tsv`, or
+    /// absolute.
+    pub path: String,
+    /// blake3 of the bytes, 64 lowercase hex digits.
+    pub blake3: String,
+    #[serde(skip)]
+    pub bytes: Vec<u8>,
+}
+
+impl InputFile {
+    /// An input file with the hash of `bytes`.
+    pub fn new(path: impl Into<String>, bytes: Vec<u8>) -> InputFile {
+        InputFile {
+            path: path.into(),
+            blake3: blake3_hex(&bytes),
+            bytes,
+        }
+    }
+
+    /// The attachment name used for this input's bytes: `inputs/<path>`.
+    pub fn attachment_name(&self) -> String {
+        format!("{INPUT_ATTACHMENT_PREFIX}{}", self.path)
+    }
 }
 
 /// One metric a stage reported.
@@ -230,6 +268,26 @@ fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
             ));
         }
     }
+    let mut paths = BTreeSet::new();
+    for i in &a.inputs {
+        let what = || format!("input file '{}'", i.path);
+        if i.path.is_empty() || i.path.contains('\0') {
+            return Err(invalid(
+                what(),
+                "the path must be non-empty and free of NUL bytes",
+            ));
+        }
+        let actual = blake3_hex(&i.bytes);
+        if actual != i.blake3 {
+            return Err(invalid(
+                what(),
+                format!("blake3 is {} but the bytes hash to {actual}", i.blake3),
+            ));
+        }
+        if !paths.insert(i.path.as_str()) {
+            return Err(invalid(what(), "listed twice"));
+        }
+    }
     if a.overrides.len() >= 1_000_000 {
         return Err(invalid("overrides", "more than 999999 overrides"));
     }
@@ -297,6 +355,11 @@ pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
             hashes.insert(name, e.blake3.clone());
         }
     }
+    for i in &a.inputs {
+        let name = i.attachment_name();
+        w.attach(&name, media_type_for(&i.path), end_time, &i.bytes)?;
+        hashes.insert(name, i.blake3.clone());
+    }
     w.metadata(
         crate::format::FORMAT_METADATA,
         format_marker(RUN_ARCHIVE_FORMAT),
@@ -331,6 +394,8 @@ pub(crate) struct Decoded {
     pub artifact_checks: Vec<(HashCheck, Option<u64>)>,
     /// Checks of the pipeline file and the lock.
     pub run_file_checks: Vec<(String, HashCheck, u64, String)>,
+    /// Per input file (same order as `archive.inputs`): check and attachment offset.
+    pub input_checks: Vec<(HashCheck, u64)>,
     pub scanned_summary: ScanCounts,
     pub library: String,
 }
@@ -579,7 +644,26 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
         archive.artifacts.push(entry);
         artifact_checks.push(check);
     }
+    let mut input_checks = Vec::new();
     for a in &s.attachments {
+        if let Some(path) = a.name.strip_prefix(INPUT_ATTACHMENT_PREFIX) {
+            if path.is_empty() {
+                return Err(content(
+                    format!("attachment '{}'", a.name),
+                    RecordKind::ATTACHMENT,
+                    a.offset,
+                    "an input attachment needs a path after 'inputs/'",
+                ));
+            }
+            let recorded = hashes[a.name.as_str()].clone();
+            input_checks.push((check_hash(a, &recorded), a.offset));
+            archive.inputs.push(InputFile {
+                path: path.to_string(),
+                blake3: recorded,
+                bytes: a.data.to_vec(),
+            });
+            continue;
+        }
         if a.name != PIPELINE_ATTACHMENT && a.name != LOCK_ATTACHMENT && !used.contains(&a.name) {
             return Err(content(
                 format!("attachment '{}'", a.name),
@@ -593,6 +677,7 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
         archive,
         artifact_checks,
         run_file_checks,
+        input_checks,
         scanned_summary: counts(&s),
         library: s.header.library.clone(),
     })
@@ -646,6 +731,17 @@ pub fn read_run_archive(bytes: &[u8]) -> Result<RunArchive, ArchiveError> {
                 record: RecordKind::ATTACHMENT,
                 offset: *offset,
                 recorded: recorded.clone(),
+                actual: actual.clone(),
+            });
+        }
+    }
+    for (i, (check, offset)) in d.archive.inputs.iter().zip(&d.input_checks) {
+        if let HashCheck::Mismatch { actual } = check {
+            return Err(ArchiveError::HashMismatch {
+                name: i.attachment_name(),
+                record: RecordKind::ATTACHMENT,
+                offset: *offset,
+                recorded: i.blake3.clone(),
                 actual: actual.clone(),
             });
         }

@@ -213,7 +213,7 @@ fn cases() -> Vec<Case> {
         "wrong_message_count.mcap",
         b,
         all(format!(
-            "Statistics record (opcode 0x0B) at byte offset {}: message_count is 16 but the file holds 15",
+            "Statistics record (opcode 0x0B) at byte offset {}: message_count is 17 but the file holds 16",
             o.groups[&0x0B]
         )),
     );

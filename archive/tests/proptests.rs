@@ -8,9 +8,9 @@ mod common;
 use std::collections::BTreeMap;
 
 use archive::{
-    ArtifactEntry, DemoStep, Demonstrations, EventKind, Metric, PerceivedEffects, Recognition,
-    RunArchive, RunEvent, Transition, inspect, load_demonstrations, read_demonstrations,
-    read_run_archive, write_demonstrations, write_run_archive,
+    ArtifactEntry, DemoStep, Demonstrations, EventKind, InputFile, Metric, PerceivedEffects,
+    Recognition, RunArchive, RunEvent, Transition, inspect, load_demonstrations,
+    read_demonstrations, read_run_archive, write_demonstrations, write_run_archive,
 };
 use common::*;
 use proptest::prelude::*;
@@ -38,6 +38,7 @@ fn event_kind() -> impl Strategy<Value = EventKind> {
         Just(EventKind::Started),
         Just(EventKind::Finished),
         Just(EventKind::Failed),
+        Just(EventKind::Skipped),
     ]
 }
 
@@ -53,6 +54,7 @@ prop_compose! {
         ),
         metrics in prop::collection::vec((text(), prop::option::of(text()), text(), any_f64()), 0..5),
         artifacts in prop::collection::vec((text(), prop::option::of(text()), prop::collection::vec(any::<u8>(), 0..64), any::<bool>()), 0..5),
+        inputs in prop::collection::btree_map(text(), prop::collection::vec(any::<u8>(), 0..64), 0..3),
     ) -> RunArchive {
         let mut seq = 0u64;
         let events = raw_events.into_iter().map(|(gap, stage, instance, kind, duration_ms, message)| {
@@ -70,7 +72,9 @@ prop_compose! {
             size: bytes.len() as u64,
             bytes: keep.then_some(bytes),
         }).collect();
-        RunArchive { pipeline_yaml, overrides, lock_yaml, environment, events, metrics, artifacts }
+        // Distinct, non-empty paths (the map's keys, prefixed) keep attachment names unique.
+        let inputs = inputs.into_iter().map(|(path, bytes)| InputFile::new(format!("d/{path}"), bytes)).collect();
+        RunArchive { pipeline_yaml, overrides, lock_yaml, environment, events, metrics, artifacts, inputs }
     }
 }
 

@@ -109,18 +109,21 @@ fn python_mcap_reads_a_run_archive() {
         a.artifacts[0].blake3.as_str()
     );
     let atts = v["attachments"].as_array().unwrap();
-    assert_eq!(atts.len(), 5);
+    assert_eq!(atts.len(), 7);
     assert_eq!(atts[0]["name"], "run/pipeline.yaml");
     assert_eq!(atts[2]["media_type"], "application/json");
     assert_eq!(atts[3]["media_type"], "image/svg+xml");
+    assert_eq!(atts[5]["name"], "inputs/datasets/world.yaml");
+    assert_eq!(atts[5]["media_type"], "application/yaml");
+    assert_eq!(atts[6]["media_type"], "text/tab-separated-values");
     assert_eq!(v["metadata"]["pipeline.environment"]["os"], "linux");
     assert_eq!(v["metadata"]["pipeline.overrides"]["000002.value"], "2");
     assert_eq!(
         v["metadata"]["pipeline.format"]["format"],
         "pipeline-run-archive"
     );
-    assert_eq!(v["stats"]["messages"].as_u64(), Some(15));
-    assert_eq!(v["stats"]["attachments"].as_u64(), Some(5));
+    assert_eq!(v["stats"]["messages"].as_u64(), Some(16));
+    assert_eq!(v["stats"]["attachments"].as_u64(), Some(7));
     assert_eq!(v["stats"]["metadata"].as_u64(), Some(4));
     for kind in [
         "Header",
@@ -210,7 +213,7 @@ fn every_message_validates_against_its_json_schema() {
     let mut a = sample_archive();
     a.metrics[0].value = f64::NEG_INFINITY;
     let files = [
-        (write_run_archive(&a).unwrap(), 15),
+        (write_run_archive(&a).unwrap(), 16),
         (
             write_demonstrations(&sample_demonstrations()).unwrap(),
             3 * 5 + 2,

@@ -58,9 +58,11 @@ fn the_mcap_crate_reads_our_archive() {
     assert_eq!(events[7]["kind"], "failed");
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let stats = summary.stats.unwrap();
-    assert_eq!(stats.message_count, (8 + 3 + 4) as u64);
-    assert_eq!(stats.attachment_count, 2 + 3);
-    assert_eq!(summary.attachment_indexes.len(), 5);
+    // 9 events, 3 metrics, 4 manifest entries; the pipeline file, the lock, 3 artifacts with
+    // bytes and 2 input files.
+    assert_eq!(stats.message_count, (9 + 3 + 4) as u64);
+    assert_eq!(stats.attachment_count, 2 + 3 + 2);
+    assert_eq!(summary.attachment_indexes.len(), 7);
     let names: Vec<String> = summary
         .attachment_indexes
         .iter()
@@ -68,6 +70,10 @@ fn the_mcap_crate_reads_our_archive() {
         .collect();
     assert!(
         names.contains(&"artifacts/trial[eps=0.1]/result/result.json".to_string()),
+        "{names:?}"
+    );
+    assert!(
+        names.contains(&"inputs/../shared/data/trials.tsv".to_string()),
         "{names:?}"
     );
     let mut meta = Vec::new();
@@ -149,13 +155,55 @@ fn a_replaced_attachment_fails_its_hash_check() {
     assert!(r.to_string().contains("MISMATCH"));
 }
 
+/// An input file whose bytes were replaced (CRCs fixed) is refused by read and flagged by
+/// inspect under its attachment name.
+#[test]
+fn a_replaced_input_file_fails_its_hash_check() {
+    let a = sample_archive();
+    let mut bytes = write_run_archive(&a).unwrap();
+    let l = layout(&bytes);
+    // Attachments: pipeline.yaml, pipeline.lock, 3 kept artifacts, then the inputs.
+    let (off, len) = l.attachments[5];
+    let needle = b"objects: 3";
+    let pos = off
+        + bytes[off..off + len]
+            .windows(needle.len())
+            .position(|w| w == needle)
+            .unwrap();
+    bytes[pos + 9] = b'4';
+    fix_attachment_and_data_crc(&mut bytes, off, len, l.data_end);
+    match read_run_archive(&bytes) {
+        Err(ArchiveError::HashMismatch {
+            name,
+            offset,
+            recorded,
+            actual,
+            ..
+        }) => {
+            assert_eq!(name, "inputs/datasets/world.yaml");
+            assert_eq!(offset as usize, off);
+            assert_eq!(recorded, a.inputs[0].blake3);
+            assert_eq!(actual, blake3_hex(b"objects: 4\n"));
+        }
+        other => panic!("expected a hash mismatch, got {other:?}"),
+    }
+    let r = inspect(&bytes).unwrap();
+    assert!(!r.all_verified());
+    assert!(r.mismatches().is_empty(), "no artifact is affected");
+    assert_eq!(
+        r.mismatched_attachments(),
+        vec!["inputs/datasets/world.yaml".to_string()]
+    );
+    assert_eq!(r.inputs[1].check, HashCheck::Verified);
+}
+
 #[test]
 fn inspect_summarises_stages_artifacts_and_metrics() {
     let a = sample_archive();
     let bytes = write_run_archive(&a).unwrap();
     let r = inspect(&bytes).unwrap();
-    assert_eq!(r.events, 8);
-    assert_eq!(r.stages.len(), 2);
+    assert_eq!(r.events, 9);
+    assert_eq!(r.stages.len(), 3);
     let bn = &r.stages[0];
     assert_eq!(
         (
@@ -173,6 +221,13 @@ fn inspect_summarises_stages_artifacts_and_metrics() {
         trial.failures,
         vec!["BIRL diverged: \"eta\" too large".to_string()]
     );
+    let fig9 = &r.stages[2];
+    assert_eq!((fig9.planned, fig9.skipped, fig9.failed), (0, 1, 0));
+    assert_eq!(r.inputs.len(), 2);
+    assert_eq!(r.inputs[1].path, "../shared/data/trials.tsv");
+    assert_eq!(r.inputs[1].size, a.inputs[1].bytes.len() as u64);
+    assert_eq!(r.inputs[1].blake3, a.inputs[1].blake3);
+    assert!(r.inputs.iter().all(|i| i.check == HashCheck::Verified));
     assert_eq!(r.artifacts.len(), 4);
     assert_eq!(r.artifacts[3].check, HashCheck::HashOnly);
     assert!(
@@ -188,6 +243,9 @@ fn inspect_summarises_stages_artifacts_and_metrics() {
     for needle in [
         "--set params.eta=5",
         "trial: 2 instance(s)",
+        "fig9: 1 instance(s), 0 finished, 0 cached, 0 failed, 1 skipped",
+        "inputs (2):",
+        "datasets/world.yaml  11 bytes",
         "hash only",
         "log_ml = -1322.1",
         "all attachments match",
@@ -239,6 +297,25 @@ fn inconsistent_input_is_refused_before_writing() {
             .to_string()
             .contains("same attachment name")
     );
+
+    let mut a = base.clone();
+    a.inputs[0].bytes.push(b'!');
+    let e = write_run_archive(&a).unwrap_err().to_string();
+    assert!(
+        e.contains("input file 'datasets/world.yaml'") && e.contains("bytes hash to"),
+        "{e}"
+    );
+
+    let mut a = base.clone();
+    let dup = a.inputs[1].clone();
+    a.inputs.push(dup);
+    let e = write_run_archive(&a).unwrap_err().to_string();
+    assert!(e.contains("listed twice"), "{e}");
+
+    let mut a = base.clone();
+    a.inputs[0].path.clear();
+    let e = write_run_archive(&a).unwrap_err().to_string();
+    assert!(e.contains("non-empty"), "{e}");
 }
 
 #[test]

@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 
 use archive::{
-    ArtifactEntry, DemoStep, Demonstrations, EventKind, Metric, PerceivedEffects, Recognition,
-    RunArchive, RunEvent, Transition,
+    ArtifactEntry, DemoStep, Demonstrations, EventKind, InputFile, Metric, PerceivedEffects,
+    Recognition, RunArchive, RunEvent, Transition,
 };
 
 pub fn blake3_hex(b: &[u8]) -> String {
@@ -49,8 +49,9 @@ fn event(
     }
 }
 
-/// A small run: two plain stages, a matrix stage with two instances (one failed), metrics,
-/// artifacts with bytes and one hash-only artifact.
+/// A small run: two plain stages, a matrix stage with two instances (one failed) and a stage
+/// skipped because of it, metrics, artifacts with bytes, one hash-only artifact, and two input
+/// files (one outside the workspace).
 pub fn sample_archive() -> RunArchive {
     use EventKind::*;
     RunArchive {
@@ -83,6 +84,14 @@ pub fn sample_archive() -> RunArchive {
                 Failed,
                 Some(3),
                 Some("BIRL diverged: \"eta\" too large"),
+            ),
+            event(
+                8,
+                "fig9",
+                None,
+                Skipped,
+                None,
+                Some("needs trial[eps=0.2], which failed"),
             ),
         ],
         metrics: vec![
@@ -137,6 +146,13 @@ pub fn sample_archive() -> RunArchive {
                 "big.bin",
                 &[7u8; 300],
                 false,
+            ),
+        ],
+        inputs: vec![
+            InputFile::new("datasets/world.yaml", b"objects: 3\n".to_vec()),
+            InputFile::new(
+                "../shared/data/trials.tsv",
+                b"action\tshape\ngrasp\tbox\n".to_vec(),
             ),
         ],
     }
@@ -249,6 +265,7 @@ pub fn same_archive(a: &RunArchive, b: &RunArchive) -> bool {
         && a.environment == b.environment
         && a.events == b.events
         && a.artifacts == b.artifacts
+        && a.inputs == b.inputs
 }
 
 pub fn same_f64(x: f64, y: f64) -> bool {
