@@ -12,6 +12,7 @@ pub mod dag;
 pub mod error;
 pub mod events;
 pub mod gc;
+pub mod inputs;
 pub mod kind;
 pub mod lockfile;
 pub mod pipeline_file;
