@@ -151,6 +151,10 @@ pub enum ArchiveError {
     #[error("cannot write {what}: {reason}")]
     InvalidInput { what: String, reason: String },
 
+    /// An archived file cannot be laid out for restoring (see [`crate::restore_layout`]).
+    #[error("cannot restore input file '{path}': {reason}")]
+    Restore { path: String, reason: String },
+
     /// The underlying MCAP writer failed (should not happen when writing to memory).
     #[error("MCAP writer failed: {0}")]
     Writer(String),

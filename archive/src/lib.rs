@@ -11,6 +11,9 @@
 //!   posterior, and the state transition; plus YAML and CSV forms that users write themselves
 //!   ([`parse_demonstrations_yaml`], [`parse_demonstrations_csv`], [`load_demonstrations`]).
 //!
+//! [`restore_layout`] maps an archive's input paths to paths inside one restore directory,
+//! for re-executing an archived run elsewhere.
+//!
 //! Writing is byte-deterministic. Reading goes through a strict scanner ([`scan`]) that
 //! checks every record, CRC and index, and reports damage as an [`ArchiveError`] naming the
 //! record kind and byte offset; no input makes it panic. `archive/README.md` documents the
@@ -23,6 +26,7 @@ mod error;
 mod format;
 mod inspect;
 mod jsonnum;
+mod restore;
 mod run_archive;
 pub mod scan;
 mod writer;
@@ -37,6 +41,7 @@ pub use demonstrations::{
 pub use error::{ArchiveError, RecordKind};
 pub use format::{DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT};
 pub use inspect::{ArtifactCheck, InputCheck, InspectReport, RunFileCheck, StageSummary, inspect};
+pub use restore::{ABSOLUTE_DIR, RestoreLayout, UP_DIR, WORKSPACE_DIR, restore_layout};
 pub use run_archive::{
     ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
     HashCheck, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT, METRICS_TOPIC, Metric,
