@@ -291,7 +291,7 @@ impl Stage for Fig9 {
             name: "svg",
             file: "fig9.svg",
             publish: true,
-            doc: "the plot: mean ± sd per error rate, the paper's statement marked",
+            doc: "the plot: mean ± standard error per error rate, the paper's statement marked",
         },
         OutputSpec {
             name: "png",
@@ -346,21 +346,45 @@ impl Stage for Fig9 {
 }
 
 fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
+    // The band is the standard error of the mean (the sd over trials is in the table; a
+    // ±sd band would run below 0 %).
     let points: Vec<Point> = s
         .rates
         .iter()
-        .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, r.sd))
+        .map(|r| {
+            Point::with_sd(
+                100.0 * r.error_rate,
+                r.mean,
+                r.sd / (r.trials as f64).sqrt(),
+            )
+        })
         .collect();
     let per_rate = s.rates.first().map_or(0, |r| r.trials);
+    let top = s
+        .rates
+        .iter()
+        .map(|r| r.mean + r.sd / (r.trials as f64).sqrt())
+        .chain(paper.iter().flat_map(|p| {
+            p.fig9
+                .prototype
+                .points
+                .iter()
+                .map(|q| q.wrong_actions_percent)
+        }))
+        .fold(2.0, f64::max);
     let mut c = LineChart::new(
         "Fig. 9: wrong actions in the learned policy vs. recognition errors",
         "action recognition error rate (%)",
         "wrong actions in the learned policy (%)",
     )
+    .y_range(0.0, (1.3 * top).ceil())
     .with_series(
-        Series::new(format!("ours: mean ± sd over {per_rate} trials"), points)
-            .spread(SpreadStyle::Band)
-            .marker(Marker::Circle),
+        Series::new(
+            format!("this run: mean ± standard error, {per_rate} trials per rate"),
+            points,
+        )
+        .spread(SpreadStyle::Band)
+        .marker(Marker::Circle),
     );
     if let Some(p) = paper {
         let f = &p.fig9;
@@ -386,10 +410,7 @@ fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
                 .spread(SpreadStyle::None),
         );
     }
-    c.with_annotation(Annotation::HorizontalLine {
-        y: s.target_percent,
-        label: format!("target ≤ {} %", s.target_percent),
-    })
+    c
 }
 
 fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, String), StageError> {

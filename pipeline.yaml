@@ -1,0 +1,205 @@
+# The whole paper: Lopes, Melo & Montesano, "Affordance-based imitation learning in robots",
+# IROS 2007, as one reproducible pipeline. `pipeline run` (no arguments) runs it and writes
+# results/report/report.md and report.html; `pipeline verify --rerun` recomputes everything
+# and compares it bit for bit with pipeline.lock.
+#
+#   first half (Sec. II, IV): the robot's own trials in the simulated world, discretization,
+#     the affordance network (Fig. 4), action recognition from its own and an external view,
+#     the online update, demonstrations recorded from the simulated demonstrator;
+#   second half (Sec. III-V): the task's transition model from the network (Fig. 6),
+#     Table I (BIRL from Demo1 and Demo2), Fig. 9 (1,100 BIRL trials with recognition
+#     errors), the end-to-end imitation, and the report.
+#
+# Change a setting everywhere at once with e.g. `pipeline run --set params.eta=10`.
+version: 1
+seed: 2007
+params:
+  # Declared inputs.
+  world: datasets/world.yaml
+  task: datasets/recycling/task.yaml
+  demos: datasets/recycling/demos.yaml
+  paper: datasets/paper/results.yaml
+  # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (domain.md §4.4,
+  # except eta). eta is the user's confidence in the demonstrator (not stated in the paper;
+  # domain.md recommends 5 for the model extracted from the real Baltazar trials). On the
+  # model the simulated world gives here, eta 5 lets the MAP reward fit Demo2's wrong
+  # (Ball, Ball) -> GrR pair (the failure domain.md §4.4 describes for large eta): Exp. 2
+  # matches the paper's Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3.
+  # See stages/README-task.md for the measurements.
+  eta: 3
+  gamma: 0.9
+  rmax: 1
+  delta: 0.1
+  steps: 3000
+  # Climb from the best visited reward to the likelihood's local maximum (coordinate
+  # ascent on the grid). 3,000 steps from a random start often stop short of it in the
+  # directions no pair pins down, which makes Table I's Exp. 2 tie at (Ball, Ball)
+  # seed-dependent; see stages/README-task.md.
+  refine_map: true
+  # Derived seeds over which Table I and the end-to-end result are counted.
+  seeds: 20
+
+stages:
+  # ---------------------------------------------------------------- affordances (Sec. II)
+  trials:
+    uses: simulate_trials
+    inputs:
+      world: ${params.world}
+    params:
+      trials: 254                  # the size of the real Baltazar set
+  discretize:
+    uses: discretize
+    inputs:
+      trials: trials.trials
+    params:
+      k: {ObjVel: 3, ObjHandVel: 3, HandVel: 2, Contact: 2}
+  affordances:
+    uses: learn_affordances
+    inputs:
+      trials: discretize.trials
+      clusters: discretize.clusters
+    params:
+      structure: mcmc              # or S1, S2, or a list of arcs [[Action, HandVel], ...]
+      mcmc:
+        steps: 20000
+        burn_in: 2000
+        thin: 1
+        score: {kind: bdeu, ess: 1}
+        constraints: {root_nodes: [Action, Color, Shape, Size]}
+        select: map                # or most_frequent
+      prior: {kind: bdeu, ess: 1}  # or {kind: k2}
+  recognition:
+    uses: recognition
+    inputs:
+      network: affordances.network
+      trials: discretize.trials
+      clusters: discretize.clusters
+      world: ${params.world}
+    params:
+      demonstrations_per_action: 500
+      primary: effects_and_object
+  # Online update: a second batch of the robot's trials, discretized with the same clusters,
+  # added to the learned network's counts.
+  more_trials:
+    uses: simulate_trials
+    inputs:
+      world: ${params.world}
+    params:
+      trials: 100
+  more_discrete:
+    uses: discretize
+    inputs:
+      trials: more_trials.trials
+      clusters: discretize.clusters   # the robot's own clusters, not new ones
+  updated:
+    uses: update_affordances
+    inputs:
+      network: affordances.network
+      trials: more_discrete.trials
+  # The demonstrator performs Demo1 in the simulated world (which keeps the paper's quirk:
+  # a right tap with the left slot occupied leaves the ball in place); the robot sees it
+  # from outside and recognises each action with its network.
+  demonstrations:
+    uses: record_demonstrations
+    inputs:
+      world: ${params.world}
+      clusters: discretize.clusters
+      network: affordances.network
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      policy: Demo1
+      passes: 1
+      episodes: 0
+  imported:
+    uses: import_demonstrations
+    inputs:
+      demonstrations: demonstrations.demonstrations
+      task: ${params.task}
+
+  # ------------------------------------------------------------ the task (Sec. III-V)
+  transitions:
+    uses: extract_transitions
+    inputs:
+      network: affordances.network
+      task: ${params.task}
+      paper: ${params.paper}
+    params:
+      projection: qp               # or normalize
+  table1:
+    uses: table1
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      seeds: ${params.seeds}
+  fig9_trial:
+    uses: fig9_trial
+    matrix:
+      error_rate: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5]
+      trial: {range: [0, 100]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      error_rate: ${matrix.error_rate}
+      trial: ${matrix.trial}
+      policies: 3                  # 3 optimal policies x 15 states = 45 pairs
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  fig9:
+    uses: fig9
+    inputs:
+      trials: fig9_trial.result
+      paper: ${params.paper}
+    params:
+      target_percent: 2
+      target_max_rate: 0.15
+  imitate:
+    uses: imitate
+    inputs:
+      pairs: demonstrations.pairs
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      seeds: ${params.seeds}
+  report:
+    uses: report
+    inputs:
+      paper: ${params.paper}
+      network_summary: affordances.summary
+      network_svg: affordances.svg
+      recognition: recognition.markdown
+      recognition_errors: recognition.errors
+      recognition_svg: recognition.error_svg
+      outcomes: transitions.table_md
+      outcomes_csv: transitions.table_csv
+      projection: transitions.projection
+      fig6_svg: transitions.svg
+      table1: table1.markdown
+      table1_summary: table1.summary
+      fig9: fig9.markdown
+      fig9_summary: fig9.summary
+      fig9_svg: fig9.svg
+      demonstrations: demonstrations.summary
+      imitate: imitate.markdown
+      imitate_summary: imitate.summary
