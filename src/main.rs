@@ -89,6 +89,10 @@ enum Command {
     Query(cmd::query::Args),
     /// Bayesian inverse reinforcement learning on a finite MDP given as JSON files.
     Birl(cmd::birl::Args),
+    /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
+    Archive(cmd::archive::Args),
+    /// Summarise a run archive and check every attachment against its recorded hash.
+    Inspect(cmd::inspect::Args),
 }
 
 fn main() -> ExitCode {
@@ -105,6 +109,8 @@ fn main() -> ExitCode {
         Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
         Command::Query(a) => cmd::query::main(&cli.global, &reg, a),
         Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
+        Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
+        Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

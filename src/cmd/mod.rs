@@ -1,10 +1,12 @@
 //! One module per subcommand; each exposes `Args` (clap) and `main(global, registry, args)
 //! -> exit code`.
 
+pub mod archive;
 pub mod bench;
 pub mod birl;
 pub mod dag;
 pub mod gc;
+pub mod inspect;
 pub mod kinds;
 pub mod query;
 pub mod run;

@@ -1,4 +1,5 @@
-//! `pipeline run [STAGE...] [-j N] [--force STAGE]`.
+//! `pipeline run [STAGE...] [-j N] [--force STAGE]`, and `pipeline run --from-archive
+//! FILE.mcap [--keep DIR]` (in `cmd::archive`).
 
 use super::{default_jobs, fail, load, print_json};
 use crate::Global;
@@ -16,9 +17,19 @@ pub struct Args {
     /// Execute this stage even if its result is cached (repeatable).
     #[arg(long, value_name = "STAGE")]
     pub force: Vec<String>,
+    /// Re-execute the pipeline archived in FILE.mcap in a fresh temporary workspace and
+    /// compare its outputs with the archived hashes (exit 1 on any difference).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with_all = ["targets", "force"])]
+    pub from_archive: Option<std::path::PathBuf>,
+    /// With --from-archive: restore into DIR (new or empty) and keep it.
+    #[arg(long, value_name = "DIR", requires = "from_archive")]
+    pub keep: Option<std::path::PathBuf>,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
+    if let Some(file) = &a.from_archive {
+        return super::archive::run_from_archive(g, reg, file, a.jobs, a.keep.as_deref());
+    }
     let (ws, plan) = match load(g, reg) {
         Ok(x) => x,
         Err(code) => return code,
