@@ -747,3 +747,25 @@ fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
         std::env::consts::OS
     );
 }
+
+#[test]
+fn a_run_of_some_targets_is_re_run_with_the_same_targets() {
+    let ws = basic();
+    let report = ws.ok(&["run", "count", "--json"]).json();
+    assert_eq!(run_artifacts(&report).len(), 2, "base and count");
+    ws.ok(&["archive", "-q"]);
+    let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
+    let stages: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(stages, ["base", "count"]);
+    let r = ws.ok(&["run", "--from-archive", "pipeline.mcap", "--json"]);
+    let v = r.json();
+    assert_eq!(v["ok"], true);
+    assert_eq!(v["instances"], 2, "only the archived run's stages re-run");
+    assert_eq!(v["artifacts_compared"], 2);
+    assert_eq!(v["lock_matches"], true);
+}
