@@ -769,3 +769,36 @@ fn a_run_of_some_targets_is_re_run_with_the_same_targets() {
     assert_eq!(v["artifacts_compared"], 2);
     assert_eq!(v["lock_matches"], true);
 }
+
+#[test]
+fn absolute_input_paths_are_restored_below_absolute_and_read_from_there() {
+    let data = tempfile::tempdir().unwrap();
+    let offset = data.path().join("offset.json");
+    std::fs::write(&offset, "[4, 5, 6]\n").unwrap();
+    let ws = basic();
+    let set = format!("params.offset_file={}", offset.display());
+    ws.ok(&["run", "-q", "--set", &set]);
+    ws.ok(&["archive", "-q"]);
+    let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
+    assert_eq!(v["inputs"][0]["path"], offset.display().to_string());
+    drop(data); // the original is gone: only the restored copy can be read
+
+    let other = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
+        .current_dir(other.path())
+        .arg("run")
+        .arg("--from-archive")
+        .arg(ws.file("pipeline.mcap"))
+        .args(["--keep", "kept"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("names absolute input paths"), "{err}");
+    let restored = other
+        .path()
+        .join("kept/absolute")
+        .join(offset.strip_prefix("/").unwrap());
+    assert_eq!(std::fs::read_to_string(restored).unwrap(), "[4, 5, 6]\n");
+    assert!(!offset.exists());
+}
