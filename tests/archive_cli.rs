@@ -584,6 +584,10 @@ fn archive_refuses_what_it_cannot_record_faithfully() {
         "{}",
         r.stderr
     );
+    assert!(
+        !ws.file("artifacts").exists(),
+        "nothing written without a run"
+    );
 
     ws.ok(&["run", "-q", "--set", "seed=11"]);
     let r = ws.expect(&["archive", "--set", "seed=12"], 2);

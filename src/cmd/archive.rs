@@ -98,6 +98,8 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
             eprintln!("note: {m}");
         }
     };
+    // No run yet: say so before touching the workspace (taking the lock creates artifacts/).
+    engine::record::read_record(&ws)?;
     // Held while reading, so that the record, the lock and the store come from one run.
     let _lock = engine::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
         .map_err(|e| failed(format!("cannot lock workspace {}: {e}", ws.dir.display())))?;
