@@ -143,3 +143,35 @@ pub fn s1_network() -> Network {
 pub fn s1_network_json() -> Vec<u8> {
     s1_network().to_json().into_bytes()
 }
+
+/// The S1 model tensor (`extract_transitions` with default params on [`s1_network`]).
+pub fn s1_tensor_json() -> Vec<u8> {
+    let out = engine::testing::run_kind(
+        &stages::task::extract::ExtractTransitions,
+        1,
+        &serde_json::json!({}),
+        &[
+            ("network", vec![s1_network_json()]),
+            ("task", vec![TASK_YAML.as_bytes().to_vec()]),
+        ],
+    )
+    .unwrap();
+    out.outputs["tensor"].clone()
+}
+
+/// Inputs `tensor`, `task`, `demos` for the learning stages.
+pub fn learning_inputs(tensor: &[u8]) -> Vec<(&'static str, Vec<Vec<u8>>)> {
+    vec![
+        ("tensor", vec![tensor.to_vec()]),
+        ("task", vec![TASK_YAML.as_bytes().to_vec()]),
+        ("demos", vec![DEMOS_YAML.as_bytes().to_vec()]),
+    ]
+}
+
+pub fn task() -> taskmodel::Task {
+    taskmodel::Task::from_yaml(TASK_YAML, "datasets/recycling/task.yaml").unwrap()
+}
+
+pub fn demos() -> taskmodel::DemoTable {
+    taskmodel::DemoTable::from_yaml(DEMOS_YAML, "datasets/recycling/demos.yaml", &task()).unwrap()
+}
