@@ -76,7 +76,7 @@ stages:
       clusters: discretize.clusters
       world: ${params.world}
     params:
-      demonstrations_per_action: 500
+      demonstrations_per_action: 3000   # sampling sd of an error rate near 12.5 %: 0.6 points
       primary: effects_and_object
   # Online update: a second batch of the robot's trials, discretized with the same clusters,
   # added to the learned network's counts.

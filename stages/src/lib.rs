@@ -9,6 +9,7 @@
 //! * [`pairs`]: the recognised state-action pairs handed from the first half to the second.
 
 pub mod affordance;
+pub mod effects;
 pub mod pairs;
 pub mod task;
 

@@ -26,8 +26,9 @@ use taskmodel::{DemoTable, SlotOutcome, Task};
 use super::common::{
     EFFECTS, OBJECT_FEATURES, input_error, input_text, read_clusters, read_network, read_world,
 };
-use super::infer::{Affordances, NetworkEffects, RecognitionEvidence, argmax};
+use super::infer::{Affordances, RecognitionEvidence, argmax};
 use super::recognition::{EffectStates, object_states};
+use crate::effects::NetworkEffects;
 use crate::pairs::{NamedPair, StateActionPairs};
 
 fn read_task(ctx: &StageContext<'_>, name: &str) -> Result<Task, StageError> {
@@ -343,7 +344,8 @@ impl<'a> Recorder<'a> {
         viewpoint: Viewpoint,
         evidence: RecognitionEvidence,
     ) -> Result<Self, StageError> {
-        let effects = NetworkEffects::new(aff.net)?;
+        let effects = NetworkEffects::new(aff.net)
+            .map_err(|e| StageError::new(format!("compiling the junction tree: {e}")))?;
         let outcomes = taskmodel::slot_outcomes(task, &effects)
             .map_err(|e| StageError::new(format!("the true world's outcome table: {e}")))?;
         Ok(Recorder {

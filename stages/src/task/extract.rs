@@ -14,8 +14,8 @@ use taskmodel::{
 };
 
 use super::common::{input_error, input_text, read_network, read_task};
-use super::effects::NetworkEffects;
 use super::paper::{OutcomeReference, PaperResults};
+use crate::effects::NetworkEffects;
 
 pub struct ExtractTransitions;
 

@@ -14,7 +14,6 @@
 //! every kind that learns; `pipeline.yaml` passes them from shared `params:`.
 
 pub mod common;
-pub mod effects;
 pub mod extract;
 pub mod fig9;
 pub mod imitate;

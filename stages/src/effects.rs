@@ -1,5 +1,6 @@
 //! The affordance network as `taskmodel`'s effect model: a compiled junction tree answers
-//! `P(effects | action, object features)` for transition extraction.
+//! `P(effects | action, object features)` for transition extraction and for the simulated
+//! true world of recorded demonstrations.
 
 use bayesnet::{Evidence, JunctionTree, Network};
 use taskmodel::EffectModel;
