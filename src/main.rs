@@ -85,6 +85,8 @@ enum Command {
     Kinds(cmd::kinds::Args),
     /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
     BenchEngine(cmd::bench::Args),
+    /// Write the paper's pipeline.yaml and its datasets into a directory (default: here).
+    Init(cmd::init::Args),
     /// Exact inference on a Bayesian network: posterior of a variable given evidence.
     Query(cmd::query::Args),
     /// Bayesian inverse reinforcement learning on a finite MDP given as JSON files.
@@ -107,6 +109,7 @@ fn main() -> ExitCode {
         Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
         Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
         Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
+        Command::Init(a) => cmd::init::main(&cli.global, &reg, a),
         Command::Query(a) => cmd::query::main(&cli.global, &reg, a),
         Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
         Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),

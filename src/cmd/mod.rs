@@ -6,6 +6,7 @@ pub mod bench;
 pub mod birl;
 pub mod dag;
 pub mod gc;
+pub mod init;
 pub mod inspect;
 pub mod kinds;
 pub mod query;
@@ -27,7 +28,16 @@ pub fn fail(e: &EngineError) -> u8 {
 
 /// Loads the pipeline file named by the global flags, with the overrides.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let ws = Workspace::for_pipeline_file(&g.pipeline_file());
+    let file = g.pipeline_file();
+    if g.file.is_none() && !file.exists() {
+        eprintln!(
+            "error: no pipeline.yaml in {} or any parent directory; `pipeline init` writes the \
+             paper's pipeline and its datasets here, `-f FILE` names another pipeline file",
+            file.parent().unwrap_or(std::path::Path::new(".")).display()
+        );
+        return Err(2);
+    }
+    let ws = Workspace::for_pipeline_file(&file);
     match engine::plan::load(&ws.pipeline_file, reg, &g.set) {
         Ok(plan) => Ok((ws, plan)),
         Err(e) => Err(fail(&EngineError::Pipeline(e))),

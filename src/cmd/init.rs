@@ -1,0 +1,96 @@
+//! `pipeline init [DIR] [--force]`: writes the paper's pipeline (`pipeline.yaml`) and the
+//! datasets it reads into DIR, from copies embedded in the binary, so that `pipeline run`
+//! reproduces the paper anywhere — no checkout needed. Existing files are never overwritten
+//! without `--force`, and a file that already has the embedded content is left untouched.
+
+use crate::Global;
+use engine::Registry;
+use std::path::{Path, PathBuf};
+
+/// The paper's pipeline and every file it reads, as (path relative to the workspace, text).
+pub const EMBEDDED: &[(&str, &str)] = &[
+    ("pipeline.yaml", include_str!("../../pipeline.yaml")),
+    ("pipeline.lock", include_str!("../../pipeline.lock")),
+    (
+        "datasets/world.yaml",
+        include_str!("../../datasets/world.yaml"),
+    ),
+    (
+        "datasets/recycling/task.yaml",
+        include_str!("../../datasets/recycling/task.yaml"),
+    ),
+    (
+        "datasets/recycling/demos.yaml",
+        include_str!("../../datasets/recycling/demos.yaml"),
+    ),
+    (
+        "datasets/paper/results.yaml",
+        include_str!("../../datasets/paper/results.yaml"),
+    ),
+];
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The directory to write into (created if missing).
+    #[arg(default_value = ".")]
+    pub dir: PathBuf,
+    /// Overwrite files that exist with other content.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
+    let conflicts: Vec<&str> = EMBEDDED
+        .iter()
+        .filter(|(rel, text)| differs(&a.dir.join(rel), text))
+        .map(|(rel, _)| *rel)
+        .collect();
+    if !conflicts.is_empty() && !a.force {
+        eprintln!(
+            "error: {} already has {} with other content; nothing written (use --force to overwrite)",
+            a.dir.display(),
+            conflicts.join(", ")
+        );
+        return 2;
+    }
+    for (rel, text) in EMBEDDED {
+        let path = a.dir.join(rel);
+        if !differs(&path, text) && path.exists() {
+            continue;
+        }
+        if let Err(e) = write_atomic(&path, text) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return 2;
+        }
+        if !g.quiet {
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    if !g.quiet {
+        let cd = if a.dir == Path::new(".") {
+            String::new()
+        } else {
+            format!("cd {} && ", a.dir.display())
+        };
+        eprintln!("next: {cd}pipeline run   (then read results/report/report.md)");
+    }
+    0
+}
+
+/// Whether `path` exists with content other than `text`.
+fn differs(path: &Path, text: &str) -> bool {
+    match std::fs::read(path) {
+        Ok(bytes) => bytes != text.as_bytes(),
+        Err(_) => false,
+    }
+}
+
+/// Temp file in the same directory, then rename: a reader never sees half a file.
+fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}
