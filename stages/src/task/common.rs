@@ -225,3 +225,19 @@ pub fn action_list(task: &Task, actions: &[usize]) -> String {
 pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
     engine::seed::derive(stage_seed, &format!("repetition {index}"))
 }
+
+/// The `tensor` input every BIRL experiment takes: the extracted model.
+pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec {
+    name: "tensor",
+    many: false,
+    optional: false,
+    doc: "the model P[a][x][y] (extract_transitions.tensor)",
+};
+
+/// The `task` input every BIRL experiment takes.
+pub const TASK_INPUT: engine::InputSpec = engine::InputSpec {
+    name: "task",
+    many: false,
+    optional: false,
+    doc: "task declaration (datasets/recycling/task.yaml)",
+};

@@ -75,18 +75,8 @@ impl Stage for Fig9Trial {
     const VERSION: u32 = 1;
     const DOC: &'static str = "one Fig. 9 trial: noisy pairs from random optimal policies, BIRL, fraction of wrong actions";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "tensor",
-            many: false,
-            optional: false,
-            doc: "the model P[a][x][y] (extract_transitions.tensor)",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration",
-        },
+        super::common::TENSOR_INPUT,
+        super::common::TASK_INPUT,
         InputSpec {
             name: "demos",
             many: false,

@@ -86,18 +86,8 @@ impl Stage for Imitate {
             optional: false,
             doc: "recognised state-action pairs (record_demonstrations.pairs, stages::pairs JSON)",
         },
-        InputSpec {
-            name: "tensor",
-            many: false,
-            optional: false,
-            doc: "the model P[a][x][y] (extract_transitions.tensor)",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration",
-        },
+        super::common::TENSOR_INPUT,
+        super::common::TASK_INPUT,
         InputSpec {
             name: "demos",
             many: false,

@@ -203,18 +203,8 @@ impl Stage for Table1 {
     const VERSION: u32 = 1;
     const DOC: &'static str = "Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, criteria counted over derived seeds";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "tensor",
-            many: false,
-            optional: false,
-            doc: "the model P[a][x][y] (extract_transitions.tensor)",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration (datasets/recycling/task.yaml)",
-        },
+        super::common::TENSOR_INPUT,
+        super::common::TASK_INPUT,
         InputSpec {
             name: "demos",
             many: false,
