@@ -5,7 +5,7 @@
 //! `run` returns the engine checks that every declared output was written.
 
 use crate::canonical::canonical_json;
-use crate::kind::{OutputSpec, ParamError, StageKind};
+use crate::kind::{METRICS_OUTPUT, OutputSpec, ParamError, StageKind};
 use rand::SeedableRng;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -236,8 +236,14 @@ impl<'a> StageContext<'a> {
             })
     }
 
-    /// Writes a declared output. Writing the same output twice is an error.
+    /// Writes a declared output. Writing the same output twice is an error, and so is
+    /// writing `metrics` (the engine writes it from [`Self::metric`]).
     pub fn output(&mut self, name: &str, bytes: Vec<u8>) -> Result<(), StageError> {
+        if name == METRICS_OUTPUT.name {
+            return Err(StageError::new(
+                "output `metrics` is written by the engine; record metrics with ctx.metric()",
+            ));
+        }
         self.declared_output(name)?;
         if self.outputs.contains_key(name) {
             return Err(StageError::new(format!("output `{name}` written twice")));
@@ -256,8 +262,20 @@ impl<'a> StageContext<'a> {
         self.metrics.insert(name.to_string(), value);
     }
 
-    /// Checks that every declared output was written and hands outputs and metrics over.
-    pub fn finish(self) -> Result<StageOutputs, StageError> {
+    /// Checks that every declared output was written and hands outputs and metrics over. If
+    /// the kind declares the engine's `metrics` output (every registered kind does), it is
+    /// written here from the recorded metrics.
+    pub fn finish(mut self) -> Result<StageOutputs, StageError> {
+        if self
+            .kind
+            .outputs()
+            .iter()
+            .any(|o| o.name == METRICS_OUTPUT.name)
+        {
+            let bytes = canonical_json(&self.metrics)
+                .map_err(|e| StageError::new(format!("metrics: {e}")))?;
+            self.outputs.insert(METRICS_OUTPUT.name.to_string(), bytes);
+        }
         let missing: Vec<_> = self
             .kind
             .outputs()

@@ -4,8 +4,10 @@
 //! kinds implement the typed [`Stage`] trait; a blanket impl turns every `Stage` into a
 //! [`StageKind`], the object-safe form the engine stores in its [`crate::Registry`].
 
+use crate::canonical::Digest;
 use crate::context::{StageContext, StageError};
 use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
 
 /// One named input of a stage kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,6 +32,37 @@ pub struct OutputSpec {
     /// Copied to `results/<stage>/<file>` after a run (never for matrix instances).
     pub publish: bool,
     pub doc: &'static str,
+}
+
+/// The output every registered kind gets from the engine: the instance's metrics (name →
+/// number) as canonical JSON. A kind records metrics with [`StageContext::metric`] and never
+/// writes this output itself; the registry appends it to every kind's declared outputs, so
+/// metrics are content-hashed, cached, locked and compared by `verify --rerun` like any
+/// artifact, and `STAGE.metrics` can be wired into another stage.
+///
+/// [`StageContext::metric`]: crate::context::StageContext::metric
+pub const METRICS_OUTPUT: OutputSpec = OutputSpec {
+    name: "metrics",
+    file: "metrics.json",
+    publish: true,
+    doc: "the instance's metrics (name → number) as canonical JSON, written by the engine",
+};
+
+/// The canonical JSON of an empty metrics map (`{}` and a newline): a stage that records no
+/// metrics publishes no `metrics.json`.
+pub const EMPTY_METRICS: &[u8] = b"{}\n";
+
+/// The outputs of one instance that are copied to `results/<stage>/`: those declared
+/// `publish`, present in `outputs`, except an empty metrics object.
+pub fn published<'a>(
+    specs: &'a [OutputSpec],
+    outputs: &'a BTreeMap<String, Digest>,
+) -> impl Iterator<Item = (&'a OutputSpec, Digest)> + 'a {
+    let empty = Digest::of(EMPTY_METRICS);
+    specs.iter().filter(|o| o.publish).filter_map(move |o| {
+        let d = *outputs.get(o.name)?;
+        (o.name != METRICS_OUTPUT.name || d != empty).then_some((o, d))
+    })
 }
 
 /// A param block that does not fit the kind's typed params.

@@ -11,10 +11,12 @@ pub mod context;
 pub mod dag;
 pub mod error;
 pub mod events;
+pub mod experiment;
 pub mod gc;
 pub mod inputs;
 pub mod kind;
 pub mod lockfile;
+pub mod metrics;
 pub mod pipeline_file;
 pub mod plan;
 pub mod record;
@@ -25,6 +27,7 @@ pub mod seed;
 pub mod show;
 pub mod status;
 pub mod store;
+pub mod sweep;
 pub mod testing;
 pub mod verify;
 pub mod workspace;
@@ -32,6 +35,8 @@ pub mod wslock;
 
 pub use canonical::{Digest, canonical_json};
 pub use context::{InputData, StageContext, StageError, StageOutputs};
-pub use kind::{InputSpec, OutputSpec, ParamError, Stage, StageKind, decode_params};
+pub use kind::{
+    InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind, decode_params,
+};
 pub use registry::Registry;
 pub use workspace::Workspace;

@@ -5,6 +5,11 @@
 //! (over all instances, in matrix order) and the digest of an *items* object in the store that
 //! holds the per-instance detail, so the lock stays a few lines per stage however large the
 //! sweep is, while `verify` can still name the first differing instance.
+//!
+//! The stages that sweep members bring into a plan (see [`crate::sweep`]) are kept the same
+//! way: one block per sweep, `experiments.NAME`, with the number of member stages, a digest
+//! over all their outputs and the digest of a *group* object in the store holding their
+//! blocks. [`Lock::expand`] puts those blocks back in for the commands that need them.
 
 use crate::canonical::{Digest, canonical_json};
 use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
@@ -91,6 +96,55 @@ impl LockStage {
     }
 }
 
+/// The group object of a sweep's member stages (stored as canonical JSON in the store).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupRecord {
+    /// `experiments.NAME`.
+    pub group: String,
+    /// The member stages' blocks, by their plan names (`NAME/MEMBER/STAGE`), in plan order.
+    pub stages: Vec<(String, LockStage)>,
+}
+
+impl GroupRecord {
+    pub fn to_bytes(&self) -> Vec<u8> {
+        canonical_json(self).unwrap_or_default()
+    }
+    /// The digest over every output of every member stage, in order (the group block's
+    /// `outputs.all`).
+    pub fn outputs_digest(&self) -> Digest {
+        let all: Vec<Digest> = self
+            .stages
+            .iter()
+            .flat_map(|(_, st)| st.outputs.values().copied())
+            .collect();
+        Digest::of_list(&all)
+    }
+    /// The block that stands for this group in the lock, once its object is stored under
+    /// `items`.
+    pub fn block(&self, items: Digest) -> LockStage {
+        LockStage {
+            kind: GROUP_KIND.to_string(),
+            version: 1,
+            seed: None,
+            params: None,
+            inputs: BTreeMap::new(),
+            key: None,
+            count: Some(self.stages.len()),
+            items: Some(items),
+            outputs: [("all".to_string(), self.outputs_digest())].into(),
+        }
+    }
+}
+
+/// The `kind` of a group block.
+pub const GROUP_KIND: &str = "sweep";
+
+/// Whether a lock block name is a sweep group (`experiments.NAME`), not a stage.
+pub fn is_group(name: &str) -> bool {
+    name.starts_with("experiments.")
+}
+
 /// The whole lock.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lock {
@@ -115,6 +169,32 @@ struct RawLock {
 impl Lock {
     pub fn stage(&self, name: &str) -> Option<&LockStage> {
         self.stages.iter().find(|(n, _)| n == name).map(|(_, s)| s)
+    }
+
+    /// The lock with every sweep group's member blocks appended after the group block (read
+    /// from the store), and the names of the groups whose object is missing or unreadable.
+    pub fn expand(&self, store: &crate::store::Store) -> (Lock, Vec<String>) {
+        let mut out = self.clone();
+        let mut missing = Vec::new();
+        for (name, st) in &self.stages {
+            if !is_group(name) {
+                continue;
+            }
+            let record = st
+                .items
+                .and_then(|d| store.get(&d).ok())
+                .and_then(|b| serde_json::from_slice::<GroupRecord>(&b).ok());
+            match record {
+                Some(r) => out.stages.extend(r.stages),
+                None => missing.push(name.clone()),
+            }
+        }
+        (out, missing)
+    }
+
+    /// The stage blocks only (no group blocks).
+    pub fn plain_stages(&self) -> impl Iterator<Item = &(String, LockStage)> {
+        self.stages.iter().filter(|(n, _)| !is_group(n))
     }
 
     pub fn parse(text: &str, file: &str) -> Result<Lock, PipelineError> {

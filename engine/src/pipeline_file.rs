@@ -18,7 +18,7 @@ pub struct Pos {
 }
 
 impl Pos {
-    fn of<T>(s: &Spanned<T>) -> Pos {
+    pub fn of<T>(s: &Spanned<T>) -> Pos {
         Pos {
             line: s.referenced.line() as u32,
             col: s.referenced.column() as u32,
@@ -117,6 +117,33 @@ pub struct RawPipeline {
     #[serde(default)]
     pub params: OrderedMap<serde_json::Value>,
     pub stages: OrderedMap<RawStage>,
+    /// Declared sweeps: named grids of overrides (see [`RawExperiment`]).
+    #[serde(default)]
+    pub experiments: OrderedMap<RawExperiment>,
+}
+
+/// One declared sweep as written: every combination of the `grid` values (first key
+/// slowest) is a member experiment, run with those overrides (after `set`, which every
+/// member shares).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawExperiment {
+    /// One line for `pipeline exp list` and the report.
+    #[serde(default)]
+    pub doc: Option<String>,
+    /// Override key (as for `--set`: `params.NAME`, `STAGE.PARAM`, `STAGE.matrix.KEY`,
+    /// `seed`) → a list of values or `{range: [start, end(, step)]}`.
+    pub grid: OrderedMap<serde_json::Value>,
+    /// Overrides every member shares (`key: value`).
+    #[serde(default)]
+    pub set: OrderedMap<serde_json::Value>,
+    /// Metrics to tabulate, as `STAGE.METRIC`.
+    #[serde(default)]
+    pub metrics: Vec<Spanned<String>>,
+    /// Stages each member runs (with what they need); default: the stages of `metrics`, or
+    /// every stage when no metrics are named.
+    #[serde(default)]
+    pub stages: Vec<Spanned<String>>,
 }
 
 /// One stage as written.

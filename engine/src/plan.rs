@@ -7,9 +7,10 @@ use crate::pipeline_file::{
     OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
 use crate::registry::{Registry, nearest};
+use crate::sweep::{Sweep, SweepValues};
 use crate::workspace::is_identifier;
 use serde_json::Value;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -26,6 +27,9 @@ pub struct Plan<'r> {
     pub stages: Vec<PlanStage<'r>>,
     /// All instances, grouped by stage in stage order, each group in matrix order.
     pub instances: Vec<Instance>,
+    /// The sweeps declared under `experiments:`, in declaration order. A sweep that this
+    /// plan runs has, for each member, the plan index of every stage the member needs.
+    pub sweeps: Vec<Sweep>,
 }
 
 /// One stage of the plan.
@@ -41,11 +45,21 @@ pub struct PlanStage<'r> {
     /// Inputs as written (before substitution), for `dag`.
     pub inputs_written: Vec<(String, String)>,
     pub pos: Pos,
+    /// For a stage a sweep member brought in: the sweep, as `experiments.NAME` (the lock
+    /// groups such stages under it). None for the pipeline's own stages.
+    pub group: Option<String>,
+    /// For such a stage, the prefix of its name and instance labels (`NAME/MEMBER/`); empty
+    /// for the pipeline's own stages. The name without it is the stage's name in the file.
+    pub prefix: String,
 }
 
 impl PlanStage<'_> {
     pub fn is_matrix(&self) -> bool {
         self.matrix.is_some()
+    }
+    /// The stage's name in the pipeline file (without a sweep member's prefix).
+    pub fn local_name(&self) -> &str {
+        &self.name[self.prefix.len()..]
     }
 }
 
@@ -133,8 +147,9 @@ impl Plan<'_> {
     }
 }
 
-/// Names a stage cannot take: `--set params.x=..` and `--set seed=..` mean something else.
-const RESERVED_STAGE_NAMES: &[&str] = &["params", "seed", "matrix"];
+/// Names a stage cannot take: `--set params.x=..` and `--set seed=..` mean something else,
+/// `experiments.NAME...` is a sweep source and `baseline` names the pipeline in `pipeline exp`.
+const RESERVED_STAGE_NAMES: &[&str] = &["params", "seed", "matrix", "experiments", "baseline"];
 
 /// Reads, parses and resolves a pipeline file with `overrides` (`key=value` strings).
 pub fn load<'r>(
@@ -157,7 +172,9 @@ pub fn load<'r>(
     plan_from_text(&text, &file, base, registry, overrides)
 }
 
-/// Resolves pipeline-file text; relative file inputs are resolved against `base`.
+/// Resolves pipeline-file text; relative file inputs are resolved against `base`. Stages
+/// that read a sweep (`experiments.NAME.STAGE.OUTPUT`) bring the sweep's member stages into
+/// the plan (see [`crate::sweep`]).
 pub fn plan_from_text<'r>(
     text: &str,
     file: &str,
@@ -165,28 +182,366 @@ pub fn plan_from_text<'r>(
     registry: &'r Registry,
     overrides: &[String],
 ) -> Result<Plan<'r>, PipelineError> {
-    let mut raw: RawPipeline = parse_yaml(text, file)?;
-    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
+    build(text, file, base, registry, overrides, None)
+}
+
+/// The plan of every member of sweep `sweep` (the stages each member needs, shared where
+/// members compute the same thing), without the baseline's own stages.
+pub fn sweep_plan<'r>(
+    text: &str,
+    file: &str,
+    base: &Path,
+    registry: &'r Registry,
+    overrides: &[String],
+    sweep: &str,
+) -> Result<Plan<'r>, PipelineError> {
+    build(text, file, base, registry, overrides, Some(sweep))
+}
+
+/// A stage being built: like [`PlanStage`] with its own instances, stage indices referring
+/// to positions in the list being built.
+pub(crate) struct StageBuild<'r> {
+    pub name: String,
+    pub kind: &'r dyn StageKind,
+    pub matrix: Option<Vec<(String, Vec<Value>)>>,
+    pub deps: Vec<usize>,
+    pub inputs_written: Vec<(String, String)>,
+    pub pos: Pos,
+    pub group: Option<String>,
+    pub prefix: String,
+    pub instances: Vec<Instance>,
+}
+
+/// A placeholder for a sweep source (`experiments.NAME.STAGE.OUTPUT`) inside a stage being
+/// built: which instance, input and source position it fills.
+pub(crate) struct SweepRef {
+    pub build: usize,
+    pub instance: usize,
+    pub input: usize,
+    pub source: usize,
+    pub sweep: String,
+    pub stage: String,
+    pub output: String,
+    pub pos: Pos,
+}
+
+/// Marks a source still to be filled by a sweep (never left in a finished plan).
+const UNRESOLVED: usize = usize::MAX;
+
+fn build<'r>(
+    text: &str,
+    file: &str,
+    base: &Path,
+    registry: &'r Registry,
+    overrides: &[String],
+    only_sweep: Option<&str>,
+) -> Result<Plan<'r>, PipelineError> {
+    let mut raw = parse_checked(text, file)?;
+    let sweeps = crate::sweep::declared(&raw, file)?;
+    let added = apply_overrides(&mut raw, overrides, file)?;
+    let pipeline_seed = read_seed(&raw, file)?;
+    let values = crate::sweep::reference_values(&sweeps);
+    // The baseline is always resolved in full, so that a mistake anywhere in the file is
+    // reported whatever is run.
+    let (mut builds, mut refs) = resolve(
+        &raw,
+        file,
+        base,
+        registry,
+        &added,
+        pipeline_seed,
+        &values,
+        None,
+    )?;
+    let mut needed: Vec<(usize, BTreeSet<String>)> = Vec::new();
+    match only_sweep {
+        None => {
+            for r in &refs {
+                let si = sweeps
+                    .iter()
+                    .position(|s| s.name == r.sweep)
+                    .ok_or_else(|| {
+                        PipelineError::new(file, Some(r.pos), format!("no sweep `{}`", r.sweep))
+                    })?;
+                match needed.iter_mut().find(|(i, _)| *i == si) {
+                    Some((_, set)) => {
+                        set.insert(r.stage.clone());
+                    }
+                    None => needed.push((si, [r.stage.clone()].into())),
+                }
+            }
+        }
+        Some(name) => {
+            let si = sweeps.iter().position(|s| s.name == name).ok_or_else(|| {
+                let hint = nearest(name, sweeps.iter().map(|s| s.name.as_str()))
+                    .map(|c| format!(" (did you mean `{c}`?)"))
+                    .unwrap_or_default();
+                let valid: Vec<_> = sweeps.iter().map(|s| format!("`{}`", s.name)).collect();
+                PipelineError::new(
+                    file,
+                    None,
+                    format!(
+                        "no sweep `{name}` under `experiments:`{hint} (declared: {})",
+                        if valid.is_empty() {
+                            "none".into()
+                        } else {
+                            valid.join(", ")
+                        }
+                    ),
+                )
+            })?;
+            let targets = sweeps[si].targets(raw.stages.keys());
+            builds.clear();
+            refs.clear();
+            needed.push((si, targets.into_iter().collect()));
+        }
+    }
+    let mut sweeps = sweeps;
+    let mut sigs = crate::sweep::Signatures::default();
+    for i in 0..builds.len() {
+        if !refs.iter().any(|r| r.build == i) {
+            sigs.insert_existing(&builds, i);
+        }
+    }
+    for (si, stages) in &needed {
+        let sweep = &sweeps[*si];
+        let keep: Vec<String> = stages.iter().cloned().collect();
+        let mut member_maps = Vec::with_capacity(sweep.members.len());
+        for m in &sweep.members {
+            let mut member_overrides = overrides.to_vec();
+            member_overrides.extend(m.overrides.iter().cloned());
+            let ctx = |e: PipelineError| {
+                PipelineError::new(
+                    file,
+                    e.pos.or(Some(sweep.pos)),
+                    format!("experiment `{}`: {}", sweep.experiment_name(m), e.message),
+                )
+            };
+            let mut raw_m = parse_checked(text, file).map_err(ctx)?;
+            let added_m = apply_overrides(&mut raw_m, &member_overrides, file).map_err(ctx)?;
+            let seed_m = read_seed(&raw_m, file).map_err(ctx)?;
+            let (member_builds, member_refs) = resolve(
+                &raw_m,
+                file,
+                base,
+                registry,
+                &added_m,
+                seed_m,
+                &values,
+                Some(&keep),
+            )
+            .map_err(ctx)?;
+            if let Some(r) = member_refs.first() {
+                return Err(PipelineError::new(
+                    file,
+                    Some(r.pos),
+                    format!(
+                        "sweep `{}` needs stage `{}`, which reads sweep `{}`: sweeps cannot nest",
+                        sweep.name, member_builds[r.build].name, r.sweep
+                    ),
+                ));
+            }
+            let prefix = format!("{}/", sweep.experiment_name(m));
+            let group = format!("experiments.{}", sweep.name);
+            let map = sigs.merge(&mut builds, member_builds, &prefix, &group);
+            member_maps.push(map);
+        }
+        let sweep = &mut sweeps[*si];
+        for (m, map) in sweep.members.iter_mut().zip(member_maps) {
+            m.stages = map;
+        }
+    }
+    // Fill each sweep source with the referenced stage of every member, in grid order.
+    for r in &refs {
+        let sweep = sweeps
+            .iter()
+            .find(|s| s.name == r.sweep)
+            .expect("checked above");
+        let sources: Vec<Source> = sweep
+            .members
+            .iter()
+            .map(|m| Source::Stage {
+                stage: m.stages[&r.stage],
+                output: r.output.clone(),
+            })
+            .collect();
+        let deps: Vec<usize> = sources
+            .iter()
+            .filter_map(|s| match s {
+                Source::Stage { stage, .. } => Some(*stage),
+                Source::File { .. } => None,
+            })
+            .collect();
+        let b = &mut builds[r.build];
+        let list = &mut b.instances[r.instance].inputs[r.input].sources;
+        list.splice(r.source..=r.source, sources);
+        for d in deps {
+            if !b.deps.contains(&d) {
+                b.deps.push(d);
+            }
+        }
+    }
+    debug_assert!(
+        builds
+            .iter()
+            .all(|b| b.instances.iter().all(|i| i.inputs.iter().all(|inp| inp
+                .sources
+                .iter()
+                .all(|s| !matches!(
+                    s,
+                    Source::Stage { stage, .. } if *stage == UNRESOLVED
+                )))))
+    );
+    let names: Vec<&str> = builds.iter().map(|b| b.name.as_str()).collect();
+    let deps: Vec<Vec<usize>> = builds.iter().map(|b| b.deps.clone()).collect();
+    let order = topo_order(&deps, &names).map_err(|cycle| {
+        let pos = builds
+            .iter()
+            .find(|b| b.name == cycle[0])
+            .map(|b| b.pos)
+            .unwrap_or_default();
+        PipelineError::new(file, Some(pos), format!("cycle: {}", cycle.join(" -> ")))
+    })?;
+    let (stages, instances) = assemble(builds, &order);
+    // Member stage indices now refer to the assembled order.
+    let mut new_index = vec![0; order.len()];
+    for (ni, &oi) in order.iter().enumerate() {
+        new_index[oi] = ni;
+    }
+    for s in &mut sweeps {
+        for m in &mut s.members {
+            for v in m.stages.values_mut() {
+                *v = new_index[*v];
+            }
+        }
+    }
+    Ok(Plan {
+        file: file.to_string(),
+        text: text.to_string(),
+        seed: pipeline_seed,
+        overrides: overrides.to_vec(),
+        stages,
+        instances,
+        sweeps,
+    })
+}
+
+fn parse_checked(text: &str, file: &str) -> Result<RawPipeline, PipelineError> {
+    let raw: RawPipeline = parse_yaml(text, file)?;
     if raw.version.value != 1 {
-        return Err(err(
-            pos_of(&raw.version),
+        return Err(PipelineError::new(
+            file,
+            Some(pos_of(&raw.version)),
             format!(
                 "unsupported version {}; this pipeline understands version 1",
                 raw.version.value
             ),
         ));
     }
-    let added = apply_overrides(&mut raw, overrides, file)?;
-    let pipeline_seed = raw.seed.value.as_u64().ok_or_else(|| {
-        err(
-            pos_of(&raw.seed),
+    Ok(raw)
+}
+
+fn read_seed(raw: &RawPipeline, file: &str) -> Result<u64, PipelineError> {
+    raw.seed.value.as_u64().ok_or_else(|| {
+        PipelineError::new(
+            file,
+            Some(pos_of(&raw.seed)),
             format!(
                 "seed: expected a non-negative integer below 2^64, found {}",
                 raw.seed.value
             ),
         )
-    })?;
+    })
+}
 
+/// Puts built stages in `order`, renumbering stage indices, and lays their instances out
+/// one stage after another.
+fn assemble<'r>(
+    builds: Vec<StageBuild<'r>>,
+    order: &[usize],
+) -> (Vec<PlanStage<'r>>, Vec<Instance>) {
+    let mut new_index = vec![0; order.len()];
+    for (ni, &oi) in order.iter().enumerate() {
+        new_index[oi] = ni;
+    }
+    let mut builds: Vec<Option<StageBuild<'r>>> = builds.into_iter().map(Some).collect();
+    let mut stages = Vec::with_capacity(order.len());
+    let mut all = Vec::new();
+    for &oi in order {
+        let Some(b) = builds[oi].take() else { continue };
+        let start = all.len();
+        for mut inst in b.instances {
+            inst.stage = new_index[oi];
+            for i in &mut inst.inputs {
+                for src in &mut i.sources {
+                    if let Source::Stage { stage, .. } = src {
+                        *stage = new_index[*stage];
+                    }
+                }
+            }
+            all.push(inst);
+        }
+        let mut deps: Vec<usize> = b.deps.iter().map(|&s| new_index[s]).collect();
+        deps.sort_unstable();
+        stages.push(PlanStage {
+            name: b.name,
+            kind: b.kind,
+            matrix: b.matrix,
+            instances: start..all.len(),
+            deps,
+            inputs_written: b.inputs_written,
+            pos: b.pos,
+            group: b.group,
+            prefix: b.prefix,
+        });
+    }
+    (stages, all)
+}
+
+/// The names of the stages `stage` reads from directly, as far as its inputs can be read
+/// without a matrix point (inputs that need one count as files here; the full resolution
+/// checks them).
+fn raw_deps(st: &RawStage, shared: &BTreeMap<&str, &Value>, values: &SweepValues) -> Vec<String> {
+    let scope = Scope {
+        shared,
+        point: None,
+        stage: "",
+        sweeps: values,
+    };
+    let mut out = Vec::new();
+    for i in &st.inputs.0 {
+        for t in i.value.texts() {
+            let Ok(Value::String(text)) = substitute(&Value::String(t.to_string()), &scope) else {
+                continue;
+            };
+            if text.contains('/') {
+                continue;
+            }
+            if let Some((from, _)) = text.split_once('.')
+                && from != "experiments"
+            {
+                out.push(from.to_string());
+            }
+        }
+    }
+    out
+}
+
+/// Resolves the stages of `raw` (all, or the closure of `keep`), in declaration order:
+/// instances with params, seeds and inputs. Sweep sources are left as placeholders,
+/// returned beside the stages.
+#[allow(clippy::too_many_arguments)]
+fn resolve<'r>(
+    raw: &RawPipeline,
+    file: &str,
+    base: &Path,
+    registry: &'r Registry,
+    added: &[(String, String)],
+    pipeline_seed: u64,
+    values: &SweepValues,
+    keep: Option<&[String]>,
+) -> Result<(Vec<StageBuild<'r>>, Vec<SweepRef>), PipelineError> {
+    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
     for e in &raw.params.0 {
         if !is_identifier(&e.key) {
             return Err(err(
@@ -209,16 +564,43 @@ pub fn plan_from_text<'r>(
             "no stages declared under `stages:`",
         ));
     }
+    // Which stages to resolve: all, or the closure of `keep` by the inputs as written.
+    let wanted: Vec<bool> = match keep {
+        None => vec![true; names.len()],
+        Some(keep) => {
+            let mut want = vec![false; names.len()];
+            let mut stack: Vec<String> = keep.to_vec();
+            while let Some(n) = stack.pop() {
+                let Some(i) = names.iter().position(|x| *x == n) else {
+                    continue;
+                };
+                if !want[i] {
+                    want[i] = true;
+                    stack.extend(raw_deps(&raw.stages.0[i].value, &shared, values));
+                }
+            }
+            want
+        }
+    };
+    // Position of each wanted stage (by declaration index) in the list being built.
+    let mut build_index = vec![UNRESOLVED; names.len()];
+    let mut next = 0;
+    for (i, w) in wanted.iter().enumerate() {
+        if *w {
+            build_index[i] = next;
+            next += 1;
+        }
+    }
 
-    // First pass: names, kinds, matrices; instances with params and seeds.
+    // First pass: names, kinds, matrices.
     struct Draft<'r, 'a> {
         raw: &'a RawStage,
         kind: &'r dyn StageKind,
         matrix: Option<Vec<(String, Vec<Value>)>>,
         points: Vec<Vec<(String, Value)>>,
     }
-    let mut drafts = Vec::new();
-    for entry in &raw.stages.0 {
+    let mut drafts: Vec<Option<Draft>> = Vec::new();
+    for (di, entry) in raw.stages.0.iter().enumerate() {
         let name = &entry.key;
         if !is_identifier(name) {
             return Err(err(
@@ -246,6 +628,10 @@ pub fn plan_from_text<'r>(
                 ),
             )
         })?;
+        if !wanted[di] {
+            drafts.push(None);
+            continue;
+        }
         let matrix = if st.matrix.0.is_empty() {
             None
         } else {
@@ -264,6 +650,7 @@ pub fn plan_from_text<'r>(
                     shared: &shared,
                     point: None,
                     stage: name,
+                    sweeps: values,
                 };
                 let v = substitute(&m.value, &scope)
                     .map_err(|e| err(m.pos, format!("stage `{name}` matrix `{}`: {e}", m.key)))?;
@@ -277,20 +664,23 @@ pub fn plan_from_text<'r>(
             None => vec![Vec::new()],
             Some(axes) => expand_matrix(axes),
         };
-        drafts.push(Draft {
+        drafts.push(Some(Draft {
             raw: st,
             kind,
             matrix,
             points,
-        });
+        }));
     }
 
     // Second pass: per-instance params, seeds and inputs.
-    let mut stage_deps: Vec<Vec<usize>> = vec![Vec::new(); drafts.len()];
-    let mut by_decl: Vec<Vec<Instance>> = Vec::new();
+    let mut builds: Vec<StageBuild<'r>> = Vec::new();
+    let mut refs: Vec<SweepRef> = Vec::new();
     for (si, d) in drafts.iter().enumerate() {
+        let Some(d) = d else { continue };
         let name = names[si];
+        let bi = build_index[si];
         let st = d.raw;
+        let mut deps: Vec<usize> = Vec::new();
         let mut instances = Vec::with_capacity(d.points.len());
         for point in &d.points {
             let label = instance_label(name, point);
@@ -298,6 +688,7 @@ pub fn plan_from_text<'r>(
                 shared: &shared,
                 point: Some(point).filter(|p| !p.is_empty()),
                 stage: name,
+                sweeps: values,
             };
             let mut params = serde_json::Map::new();
             for p in &st.params.0 {
@@ -391,6 +782,37 @@ pub fn plan_from_text<'r>(
                             path: base.join(&text),
                             text,
                         }
+                    } else if let Some(rest) = text.strip_prefix("experiments.") {
+                        let sref = crate::sweep::parse_source(rest, raw, registry, values)
+                            .map_err(|e| {
+                                err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key))
+                            })?;
+                        if !spec.many {
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: `{text}` gives one artifact per member of sweep `{}`, but input `{}` of kind `{}` takes one artifact; wire it to a `many` input",
+                                    i.key,
+                                    sref.0,
+                                    i.key,
+                                    d.kind.name()
+                                ),
+                            ));
+                        }
+                        refs.push(SweepRef {
+                            build: bi,
+                            instance: instances.len(),
+                            input: inputs.len(),
+                            source: sources.len(),
+                            sweep: sref.0,
+                            stage: sref.1,
+                            output: sref.2,
+                            pos: i.pos,
+                        });
+                        Source::Stage {
+                            stage: UNRESOLVED,
+                            output: String::new(),
+                        }
                     } else {
                         let Some((from, output)) = text.split_once('.') else {
                             return Err(err(
@@ -422,7 +844,18 @@ pub fn plan_from_text<'r>(
                                 ),
                             ));
                         }
-                        let from_kind = drafts[fi].kind;
+                        let Some(from_draft) = &drafts[fi] else {
+                            // Outside the closure being resolved: cannot happen, since the
+                            // closure follows these very inputs.
+                            return Err(err(
+                                i.pos,
+                                format!(
+                                    "stage `{name}` input `{}`: stage `{from}` could not be resolved here",
+                                    i.key
+                                ),
+                            ));
+                        };
+                        let from_kind = from_draft.kind;
                         if !from_kind.outputs().iter().any(|o| o.name == output) {
                             let valid: Vec<_> = from_kind
                                 .outputs()
@@ -439,7 +872,7 @@ pub fn plan_from_text<'r>(
                                 ),
                             ));
                         }
-                        if (drafts[fi].matrix.is_some() || many_sources) && !spec.many {
+                        if (from_draft.matrix.is_some() || many_sources) && !spec.many {
                             return Err(err(
                                 i.pos,
                                 format!(
@@ -450,7 +883,7 @@ pub fn plan_from_text<'r>(
                                     } else {
                                         format!(
                                             "`{from}` is a matrix stage ({} instances)",
-                                            drafts[fi].points.len()
+                                            from_draft.points.len()
                                         )
                                     },
                                     i.key,
@@ -458,11 +891,12 @@ pub fn plan_from_text<'r>(
                                 ),
                             ));
                         }
-                        if !stage_deps[si].contains(&fi) {
-                            stage_deps[si].push(fi);
+                        let fb = build_index[fi];
+                        if !deps.contains(&fb) {
+                            deps.push(fb);
                         }
                         Source::Stage {
-                            stage: fi,
+                            stage: fb,
                             output: output.to_string(),
                         }
                     };
@@ -498,9 +932,28 @@ pub fn plan_from_text<'r>(
                 }
             }
             // Kind declaration order, so that the cache key does not depend on YAML order.
-            inputs.sort_by_key(|i| d.kind.inputs().iter().position(|s| s.name == i.name));
+            // (Sweep placeholders recorded their input position before this sort.)
+            let order: Vec<usize> = {
+                let mut idx: Vec<usize> = (0..inputs.len()).collect();
+                idx.sort_by_key(|&k| {
+                    d.kind
+                        .inputs()
+                        .iter()
+                        .position(|s| s.name == inputs[k].name)
+                });
+                idx
+            };
+            let n_inst = instances.len();
+            for r in refs
+                .iter_mut()
+                .filter(|r| r.build == bi && r.instance == n_inst)
+            {
+                r.input = order.iter().position(|&k| k == r.input).unwrap_or(r.input);
+            }
+            let mut slots: Vec<Option<PlanInput>> = inputs.into_iter().map(Some).collect();
+            let inputs: Vec<PlanInput> = order.iter().filter_map(|&k| slots[k].take()).collect();
             instances.push(Instance {
-                stage: si,
+                stage: bi,
                 label,
                 point: point.clone(),
                 params,
@@ -508,63 +961,31 @@ pub fn plan_from_text<'r>(
                 inputs,
             });
         }
-        by_decl.push(instances);
-    }
-
-    let order = topo_order(&stage_deps, &names).map_err(|cycle| {
-        PipelineError::new(
-            file,
-            Some(entry_pos(&raw.stages, &cycle[0])),
-            format!("cycle: {}", cycle.join(" -> ")),
-        )
-    })?;
-    let mut new_index = vec![0; order.len()];
-    for (ni, &oi) in order.iter().enumerate() {
-        new_index[oi] = ni;
-    }
-    let mut stages = Vec::new();
-    let mut all = Vec::new();
-    let mut by_decl: Vec<Option<Vec<Instance>>> = by_decl.into_iter().map(Some).collect();
-    for &oi in &order {
-        let d = &drafts[oi];
-        let start = all.len();
-        for mut inst in by_decl[oi].take().unwrap_or_default() {
-            inst.stage = new_index[oi];
-            for i in &mut inst.inputs {
-                for src in &mut i.sources {
-                    if let Source::Stage { stage, .. } = src {
-                        *stage = new_index[*stage];
-                    }
-                }
-            }
-            all.push(inst);
-        }
-        let mut deps: Vec<usize> = stage_deps[oi].iter().map(|&s| new_index[s]).collect();
-        deps.sort_unstable();
-        stages.push(PlanStage {
-            name: names[oi].to_string(),
+        builds.push(StageBuild {
+            name: name.to_string(),
             kind: d.kind,
             matrix: d.matrix.clone(),
-            instances: start..all.len(),
             deps,
-            inputs_written: d
-                .raw
+            inputs_written: st
                 .inputs
                 .0
                 .iter()
                 .map(|e| (e.key.clone(), e.value.display()))
                 .collect(),
-            pos: raw.stages.0[oi].key_pos,
+            pos: raw.stages.0[si].key_pos,
+            group: None,
+            prefix: String::new(),
+            instances,
         });
     }
-    Ok(Plan {
-        file: file.to_string(),
-        text: text.to_string(),
-        seed: pipeline_seed,
-        overrides: overrides.to_vec(),
-        stages,
-        instances: all,
-    })
+    // Placeholders within one input are spliced from the last to the first, so that the
+    // earlier source positions stay valid.
+    refs.sort_by(|a, b| {
+        (a.build, a.instance, a.input)
+            .cmp(&(b.build, b.instance, b.input))
+            .then(b.source.cmp(&a.source))
+    });
+    Ok((builds, refs))
 }
 
 fn pos_of<T>(s: &serde_saphyr::Spanned<T>) -> Pos {
@@ -633,6 +1054,48 @@ fn apply_overrides(
                         "--set {o}: no stage `{stage}`{hint}; use params.NAME for shared params, STAGE.PARAM for a stage's"
                     )));
                 };
+                if *param == "matrix" {
+                    // A matrix axis is replaced as a whole: `STAGE.matrix.AXIS=[...]`.
+                    let axes: Vec<String> =
+                        st.value.matrix.keys().map(|k| format!("`{k}`")).collect();
+                    let [axis] = rest else {
+                        return Err(bad(format!(
+                            "--set {o}: write STAGE.matrix.AXIS=VALUES, e.g. --set '{stage}.matrix.{}=[0.1, 0.2]'",
+                            st.value.matrix.keys().next().unwrap_or("AXIS")
+                        )));
+                    };
+                    let Some(e) = st.value.matrix.0.iter_mut().find(|e| e.key == *axis) else {
+                        return Err(bad(format!(
+                            "--set {o}: stage `{stage}` has no matrix axis `{axis}` ({})",
+                            if axes.is_empty() {
+                                "it has no matrix".to_string()
+                            } else {
+                                format!("axes: {}", axes.join(", "))
+                            }
+                        )));
+                    };
+                    e.value = value;
+                    continue;
+                }
+                if let Some(e) = st.value.params.0.iter().find(|e| e.key == *param)
+                    && let Some(reference) = matrix_binding(&e.value, rest)
+                {
+                    let axis = reference
+                        .split("${matrix.")
+                        .nth(1)
+                        .and_then(|r| r.split('}').next())
+                        .unwrap_or("AXIS")
+                        .trim()
+                        .to_string();
+                    return Err(bad(format!(
+                        "--set {o}: param `{}` of stage `{stage}` is bound to its matrix (`{reference}`), so one value would run under every matrix label; change the matrix axis instead, e.g. --set '{stage}.matrix.{axis}=[{}]'",
+                        std::iter::once(*param)
+                            .chain(rest.iter().copied())
+                            .collect::<Vec<_>>()
+                            .join("."),
+                        serde_json::to_string(&value).unwrap_or_default()
+                    )));
+                }
                 match st.value.params.0.iter_mut().find(|e| e.key == *param) {
                     Some(e) => {
                         set_path(&mut e.value, rest, value)
@@ -663,12 +1126,27 @@ fn apply_overrides(
             }
             _ => {
                 return Err(bad(format!(
-                    "--set {o}: key must be params.NAME, STAGE.PARAM or seed"
+                    "--set {o}: key must be params.NAME, STAGE.PARAM, STAGE.matrix.AXIS or seed"
                 )));
             }
         }
     }
     Ok(added)
+}
+
+/// The `${matrix.…}` reference that the value at `path` inside `v` is (or lies under), if
+/// any: such a param takes each instance's matrix value and cannot be overridden alone.
+fn matrix_binding(v: &Value, path: &[&str]) -> Option<String> {
+    match v {
+        Value::String(s) if s.contains("${matrix.") => Some(s.clone()),
+        Value::Object(m) => match path.split_first() {
+            Some((first, rest)) => m.get(*first).and_then(|x| matrix_binding(x, rest)),
+            // The whole mapping is replaced: refuse if anything inside it is bound.
+            None => m.values().find_map(|x| matrix_binding(x, &[])),
+        },
+        Value::Array(a) if path.is_empty() => a.iter().find_map(|x| matrix_binding(x, &[])),
+        _ => None,
+    }
 }
 
 /// Sets `value` at the dotted `path` inside `target` (`mcmc.steps`); missing keys of an
@@ -706,6 +1184,8 @@ struct Scope<'a> {
     shared: &'a BTreeMap<&'a str, &'a Value>,
     point: Option<&'a Vec<(String, Value)>>,
     stage: &'a str,
+    /// `${experiments.NAME.FIELD}` values.
+    sweeps: &'a SweepValues,
 }
 
 impl Scope<'_> {
@@ -746,8 +1226,10 @@ impl Scope<'_> {
                         )
                     })
             }
+            Some(("experiments", rest)) => crate::sweep::lookup(self.sweeps, rest)
+                .map_err(|e| format!("`${{{reference}}}`: {e}")),
             _ => Err(format!(
-                "unknown reference `${{{reference}}}`; write ${{params.NAME}} or ${{matrix.KEY}}"
+                "unknown reference `${{{reference}}}`; write ${{params.NAME}}, ${{matrix.KEY}} or ${{experiments.SWEEP.FIELD}}"
             )),
         }
     }
@@ -882,7 +1364,7 @@ pub fn instance_label(stage: &str, point: &[(String, Value)]) -> String {
 
 /// Kahn's algorithm taking the lowest declaration index among ready stages; on a cycle,
 /// returns the stage names along it (first repeated at the end).
-fn topo_order(deps: &[Vec<usize>], names: &[&str]) -> Result<Vec<usize>, Vec<String>> {
+pub(crate) fn topo_order(deps: &[Vec<usize>], names: &[&str]) -> Result<Vec<usize>, Vec<String>> {
     let n = deps.len();
     let mut indegree: Vec<usize> = deps.iter().map(Vec::len).collect();
     let mut users: Vec<Vec<usize>> = vec![Vec::new(); n];
@@ -998,10 +1480,12 @@ mod tests {
         let f = json!("datasets/a.tsv");
         let shared: BTreeMap<&str, &Value> = [("eta", &eta), ("f", &f)].into_iter().collect();
         let point = vec![("trial".to_string(), json!(7))];
+        let sweeps = SweepValues::new();
         let scope = Scope {
             shared: &shared,
             point: Some(&point),
             stage: "s",
+            sweeps: &sweeps,
         };
         assert_eq!(
             substitute(&json!("${params.eta}"), &scope).unwrap(),

@@ -59,6 +59,9 @@ pub struct RunRecord {
     pub duration_ms: f64,
     pub events: Vec<RecordEvent>,
     pub instances: Vec<RecordInstance>,
+    /// Per stage: its metrics (a matrix stage's summarised, see [`crate::metrics`]).
+    #[serde(default)]
+    pub stage_metrics: crate::metrics::StageMetrics,
 }
 
 /// A run event as stored (the same fields as [`RunEvent`], deserializable).
@@ -91,9 +94,7 @@ impl From<&RunEvent> for RecordEvent {
 }
 
 pub fn record_path(ws: &Workspace) -> std::path::PathBuf {
-    ws.store_dir
-        .join("last-run")
-        .join(format!("{}.json", ws.stem()))
+    ws.record_file.clone()
 }
 
 /// Reads the latest run record of the workspace's pipeline file.

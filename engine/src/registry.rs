@@ -1,6 +1,7 @@
 //! The registry of stage kinds the binary knows, looked up by the `uses:` name.
 
-use crate::kind::{Stage, StageKind};
+use crate::context::{StageContext, StageError};
+use crate::kind::{InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind};
 use std::collections::BTreeMap;
 
 /// Stage kinds by name.
@@ -15,8 +16,10 @@ impl Registry {
         Registry::default()
     }
 
-    /// Adds a kind. Registering two kinds under one name, or a kind whose output file names
-    /// could escape `results/<stage>/`, is a programming error and panics with the name.
+    /// Adds a kind, with the engine's `metrics` output appended to its outputs (see
+    /// [`METRICS_OUTPUT`]). Registering two kinds under one name, a kind that declares an
+    /// output named `metrics` itself, or one whose output file names could escape
+    /// `results/<stage>/`, is a programming error and panics with the name.
     pub fn register(&mut self, kind: Box<dyn StageKind>) {
         let name = kind.name();
         assert!(
@@ -31,6 +34,21 @@ impl Registry {
                 o.file
             );
         }
+        assert!(
+            !kind
+                .outputs()
+                .iter()
+                .any(|o| o.name == METRICS_OUTPUT.name || o.file == METRICS_OUTPUT.file),
+            "kind `{name}` declares an output named `metrics` (or file `metrics.json`): the engine writes that one"
+        );
+        let mut outputs = kind.outputs().to_vec();
+        outputs.push(METRICS_OUTPUT);
+        // Leaked once per registered kind (a registry lives as long as the process).
+        let outputs: &'static [OutputSpec] = Box::leak(outputs.into_boxed_slice());
+        let kind: Box<dyn StageKind> = Box::new(WithMetrics {
+            inner: kind,
+            outputs,
+        });
         let previous = self.kinds.insert(name, kind);
         assert!(previous.is_none(), "stage kind `{name}` registered twice");
     }
@@ -57,6 +75,37 @@ impl Registry {
     /// The registered name closest to `name`, if it is close enough to be a likely typo.
     pub fn nearest(&self, name: &str) -> Option<&'static str> {
         nearest(name, self.kinds.keys().copied())
+    }
+}
+
+/// A registered kind: the kind itself, with the engine's `metrics` output declared after its
+/// own (the context writes it when the kind finishes).
+struct WithMetrics {
+    inner: Box<dyn StageKind>,
+    outputs: &'static [OutputSpec],
+}
+
+impl StageKind for WithMetrics {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn version(&self) -> u32 {
+        self.inner.version()
+    }
+    fn doc(&self) -> &'static str {
+        self.inner.doc()
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        self.inner.inputs()
+    }
+    fn outputs(&self) -> &'static [OutputSpec] {
+        self.outputs
+    }
+    fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
+        self.inner.check_params(params)
+    }
+    fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        self.inner.run(ctx)
     }
 }
 

@@ -4,9 +4,12 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
-use crate::lockfile::{ItemsRecord, Lock, LockStage};
+use crate::experiment::{ExperimentMeta, RunState};
+use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
+use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::metrics::StageMetrics;
 use crate::plan::Plan;
-use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord, record_path};
+use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
 use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
 use crate::workspace::Workspace;
@@ -37,6 +40,8 @@ pub struct Failure {
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
     pub ok: bool,
+    /// The experiment this run wrote (None: the baseline).
+    pub experiment: Option<String>,
     pub executed: usize,
     pub cached: usize,
     pub failed: usize,
@@ -44,15 +49,20 @@ pub struct RunReport {
     pub failures: Vec<Failure>,
     pub notes: Vec<String>,
     pub lock_changed: bool,
-    /// Paths of results/ files written (relative to the workspace).
+    /// Paths of results/ files written (relative to the workspace, or to the experiment's
+    /// directory).
     pub published: Vec<String>,
+    /// The metrics of the pipeline's stages that completed, by stage.
+    pub metrics: StageMetrics,
     pub instances: Vec<RecordInstance>,
     /// Every event of the run, in order (the same stream the progress display saw).
     pub events: Vec<RecordEvent>,
     pub duration_ms: f64,
 }
 
-/// Runs the pipeline in its workspace. `notice` receives human notices (waiting for the
+/// Runs the pipeline in its workspace (the baseline's, or an experiment's view of it: then
+/// the lock, results and run record are the experiment's, and `experiment.yaml` and
+/// `metrics.json` are written too). `notice` receives human notices (waiting for the
 /// workspace lock, corrupt objects found).
 pub fn run(
     ws: &Workspace,
@@ -62,10 +72,7 @@ pub fn run(
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunReport, EngineError> {
     let t0 = Instant::now();
-    let started_unix_ms = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_millis() as u64)
-        .unwrap_or(0);
+    let started_unix_ms = unix_ms();
     let targets = plan
         .resolve_targets(&opts.targets)
         .map_err(EngineError::Usage)?;
@@ -73,73 +80,36 @@ pub fn run(
         .resolve_targets(&opts.force)
         .map_err(EngineError::Usage)?;
     let stages = plan.closure(&targets);
+    if let Some(name) = &ws.experiment {
+        crate::experiment::check_reuse(ws, name, &plan.overrides)?;
+    }
 
-    let _lock = WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
-        EngineError::Failed(format!(
-            "cannot lock workspace {}: {e}",
-            ws.store_dir.display()
-        ))
-    })?;
+    let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     let old_lock = read_lock(ws, notice);
-
-    let schedule = Schedule {
-        stages: &stages,
-        force: &force,
-        jobs: opts.jobs.max(1),
-        first_seq: 0,
-    };
-    let mut exec = execute(plan, &store, &files, &schedule, sink);
-    if exec.corrupt_inputs > 0 {
-        // A corrupt input object was found on read and quarantined: one more pass finds it
-        // missing, recomputes its producer and then the stages that failed on it.
-        notice(&format!(
-            "{} stage(s) found a corrupt input object; recomputing it",
-            exec.corrupt_inputs
-        ));
-        let mut first = exec.notes.clone();
-        let mut events = std::mem::take(&mut exec.events);
-        let next_seq = events.len() as u64;
-        let again = Schedule {
-            force: &[],
-            first_seq: next_seq,
-            ..schedule
-        };
-        exec = execute(plan, &store, &files, &again, sink);
-        first.append(&mut exec.notes);
-        exec.notes = first;
-        events.append(&mut exec.events);
-        exec.events = events;
-    }
-    for n in &exec.notes {
-        notice(n);
-    }
+    let exec = execute_with_retry(plan, &store, &files, &stages, &force, opts, sink, notice);
 
     let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
-    let text = lock.render();
-    let lock_changed =
-        std::fs::read_to_string(&ws.lock_file).ok().as_deref() != Some(text.as_str());
-    if lock_changed {
-        write_beside(&ws.lock_file, text.as_bytes())?;
-    }
+    let lock_changed = write_lock(&ws.lock_file, &lock)?;
     let published = publish(ws, plan, &exec, &store)?;
-    let instances = record_instances(plan, &exec, &store);
-    let failures: Vec<Failure> = plan
-        .instances
-        .iter()
-        .zip(&exec.results)
-        .filter_map(|(i, r)| match &r.status {
-            Status::Failed(m) => Some(Failure {
-                instance: i.label.clone(),
-                message: m.clone(),
-            }),
-            _ => None,
-        })
-        .collect();
-    let skipped = exec.count(|s| matches!(s, Status::Skipped(_)));
+    let (failures, skipped) = failures(plan, &exec, |_| true);
     let ok = failures.is_empty() && skipped == 0;
+    let metrics = plan_metrics(plan, &exec, |st| st.group.is_none());
+    if let Some(name) = &ws.experiment {
+        let state = run_state(ok, plan, &lock, &targets);
+        let meta = ExperimentMeta {
+            name: name.clone(),
+            pipeline: ws.pipeline_file_name(),
+            overrides: plan.overrides.clone(),
+            targets: opts.targets.clone(),
+            sweep: None,
+            point: None,
+            state,
+        };
+        crate::experiment::write(ws, &meta, &metrics)?;
+    }
     let duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
     let record = RunRecord {
         tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
@@ -153,14 +123,14 @@ pub fn run(
         started_unix_ms,
         duration_ms,
         events: exec.events.iter().map(RecordEvent::from).collect(),
-        instances,
+        instances: record_instances(plan, &exec, &store),
+        stage_metrics: metrics.clone(),
     };
-    let bytes =
-        serde_json::to_vec(&record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
-    store.write_atomic(&record_path(ws), &bytes)?;
+    save_record(&store, &ws.record_file, &record)?;
     store.save_stat_cache()?;
-    let report = RunReport {
+    Ok(RunReport {
         ok,
+        experiment: ws.experiment.clone(),
         executed: exec.count(|s| *s == Status::Executed),
         cached: exec.count(|s| *s == Status::Cached),
         failed: failures.len(),
@@ -169,11 +139,448 @@ pub fn run(
         notes: exec.notes.clone(),
         lock_changed,
         published,
+        metrics,
         instances: record.instances,
         events: record.events,
         duration_ms,
+    })
+}
+
+fn unix_ms() -> u64 {
+    // Provenance only (run records); never reaches an artifact.
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
+}
+
+fn lock_workspace(
+    ws: &Workspace,
+    notice: &mut dyn FnMut(&str),
+) -> Result<WorkspaceLock, EngineError> {
+    WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
+        EngineError::Failed(format!(
+            "cannot lock workspace {}: {e}",
+            ws.store_dir.display()
+        ))
+    })
+}
+
+/// Executes `stages`; if a corrupt input object was found on read (and quarantined), one
+/// more pass finds it missing, recomputes its producer and then the stages that failed on it.
+#[allow(clippy::too_many_arguments)]
+fn execute_with_retry(
+    plan: &Plan,
+    store: &Store,
+    files: &std::collections::HashMap<std::path::PathBuf, Digest>,
+    stages: &[usize],
+    force: &[usize],
+    opts: &RunOptions,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Execution {
+    let schedule = Schedule {
+        stages,
+        force,
+        jobs: opts.jobs.max(1),
+        first_seq: 0,
     };
-    Ok(report)
+    let mut exec = execute(plan, store, files, &schedule, sink);
+    if exec.corrupt_inputs > 0 {
+        notice(&format!(
+            "{} stage(s) found a corrupt input object; recomputing it",
+            exec.corrupt_inputs
+        ));
+        let mut first = exec.notes.clone();
+        let mut events = std::mem::take(&mut exec.events);
+        let next_seq = events.len() as u64;
+        let again = Schedule {
+            force: &[],
+            first_seq: next_seq,
+            ..schedule
+        };
+        exec = execute(plan, store, files, &again, sink);
+        first.append(&mut exec.notes);
+        exec.notes = first;
+        events.append(&mut exec.events);
+        exec.events = events;
+    }
+    for n in &exec.notes {
+        notice(n);
+    }
+    exec
+}
+
+/// Writes the lock if its text changed; returns whether it did.
+fn write_lock(path: &Path, lock: &Lock) -> Result<bool, EngineError> {
+    let text = lock.render();
+    let changed = std::fs::read_to_string(path).ok().as_deref() != Some(text.as_str());
+    if changed {
+        write_beside(path, text.as_bytes())?;
+    }
+    Ok(changed)
+}
+
+fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<(), EngineError> {
+    let bytes =
+        serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
+    store.write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+/// The failed instances among those `keep` selects (by plan index), and how many were
+/// skipped.
+fn failures(plan: &Plan, exec: &Execution, keep: impl Fn(usize) -> bool) -> (Vec<Failure>, usize) {
+    let mut out = Vec::new();
+    let mut skipped = 0;
+    for (i, (inst, r)) in plan.instances.iter().zip(&exec.results).enumerate() {
+        if !keep(i) {
+            continue;
+        }
+        match &r.status {
+            Status::Failed(m) => out.push(Failure {
+                instance: inst.label.clone(),
+                message: m.clone(),
+            }),
+            Status::Skipped(_) => skipped += 1,
+            _ => {}
+        }
+    }
+    (out, skipped)
+}
+
+/// The metrics of the stages `keep` selects that completed in this run, by stage name.
+fn plan_metrics(
+    plan: &Plan,
+    exec: &Execution,
+    keep: impl Fn(&crate::plan::PlanStage) -> bool,
+) -> StageMetrics {
+    let mut out = StageMetrics::new();
+    for st in plan.stages.iter().filter(|s| keep(s)) {
+        let rs: Vec<&BTreeMap<String, f64>> = st
+            .instances
+            .clone()
+            .filter(|&i| matches!(exec.results[i].status, Status::Executed | Status::Cached))
+            .map(|i| &exec.results[i].metrics)
+            .collect();
+        if rs.len() == st.instances.len() {
+            out.insert(
+                st.local_name().to_string(),
+                crate::metrics::summarise(&rs, st.is_matrix()),
+            );
+        }
+    }
+    out
+}
+
+/// `done` if the run was clean and the lock holds every stage of `targets`' closure,
+/// `failed` if anything failed or was skipped, `partial` otherwise.
+fn run_state(ok: bool, plan: &Plan, lock: &Lock, targets: &[usize]) -> RunState {
+    if !ok {
+        return RunState::Failed;
+    }
+    let all = plan
+        .closure(targets)
+        .into_iter()
+        .filter(|&s| plan.stages[s].group.is_none())
+        .all(|s| lock.stage(&plan.stages[s].name).is_some());
+    if all {
+        RunState::Done
+    } else {
+        RunState::Partial
+    }
+}
+
+/// What `pipeline exp run SWEEP` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReport {
+    pub ok: bool,
+    pub sweep: String,
+    pub members: Vec<SweepMemberReport>,
+    pub executed: usize,
+    pub cached: usize,
+    pub failed: usize,
+    pub skipped: usize,
+    pub failures: Vec<Failure>,
+    pub notes: Vec<String>,
+    pub duration_ms: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepMemberReport {
+    pub name: String,
+    pub state: RunState,
+    /// The sweep's declared metrics (`STAGE.METRIC`) this member has.
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// The summary of a sweep run, `experiments/SWEEP/sweep.json`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SweepSummary {
+    pub sweep: String,
+    pub pipeline: String,
+    pub grid: Vec<(String, Vec<serde_json::Value>)>,
+    pub metrics: Vec<String>,
+    pub members: Vec<SweepSummaryMember>,
+}
+
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SweepSummaryMember {
+    pub name: String,
+    pub point: BTreeMap<String, serde_json::Value>,
+    pub state: RunState,
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// Runs every member of sweep `sweep` in one plan (see [`crate::plan::sweep_plan`]): shared
+/// store, shared upstream work, one event stream. Each member is written as an experiment
+/// (`experiments/SWEEP/MEMBER/`: lock, `experiment.yaml`, `metrics.json`, its run record,
+/// and with `publish` its results), and the sweep's summary as `experiments/SWEEP/sweep.json`.
+pub fn run_sweep(
+    ws: &Workspace,
+    plan: &Plan,
+    sweep: &str,
+    opts: &RunOptions,
+    publish_members: bool,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Result<SweepReport, EngineError> {
+    let t0 = Instant::now();
+    let started_unix_ms = unix_ms();
+    let sw = plan
+        .sweeps
+        .iter()
+        .find(|s| s.name == sweep)
+        .ok_or_else(|| EngineError::Usage(format!("no sweep `{sweep}` in {}", plan.file)))?;
+    let force = plan
+        .resolve_targets(&opts.force)
+        .map_err(EngineError::Usage)?;
+    let stages: Vec<usize> = (0..plan.stages.len()).collect();
+    let _lock = lock_workspace(ws, notice)?;
+    let store = Store::open(&ws.store_dir);
+    store.clear_tmp();
+    let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
+    let exec = execute_with_retry(plan, &store, &files, &stages, &force, opts, sink, notice);
+
+    let mut members = Vec::new();
+    let mut summary = Vec::new();
+    for m in &sw.members {
+        let name = sw.experiment_name(m);
+        let mws = ws.for_experiment(&name).ok_or_else(|| {
+            EngineError::Usage(format!(
+                "sweep member `{name}` is not a valid experiment name"
+            ))
+        })?;
+        let mut overrides = plan.overrides.clone();
+        overrides.extend(m.overrides.iter().cloned());
+        // The member's stages in plan order, under their names in the file.
+        let mut own: Vec<(String, usize)> = m.stages.iter().map(|(n, &i)| (n.clone(), i)).collect();
+        own.sort_by_key(|(_, i)| *i);
+        let mut lock_stages = Vec::new();
+        let mut metrics = StageMetrics::new();
+        let mut complete = true;
+        let mut failed = false;
+        for (local, si) in &own {
+            let st = &plan.stages[*si];
+            let records: Option<Vec<InstanceRecord>> = st
+                .instances
+                .clone()
+                .map(|i| {
+                    exec.results[i].record.clone().map(|mut r| {
+                        r.label = r.label[st.prefix.len()..].to_string();
+                        r
+                    })
+                })
+                .collect();
+            failed |= st.instances.clone().any(|i| {
+                matches!(
+                    exec.results[i].status,
+                    Status::Failed(_) | Status::Skipped(_)
+                )
+            });
+            match records {
+                Some(records) => {
+                    let block = lock_stage(st, local, records, &store)?;
+                    lock_stages.push((local.clone(), block));
+                    let rs: Vec<&BTreeMap<String, f64>> = st
+                        .instances
+                        .clone()
+                        .map(|i| &exec.results[i].metrics)
+                        .collect();
+                    metrics.insert(
+                        local.clone(),
+                        crate::metrics::summarise(&rs, st.is_matrix()),
+                    );
+                }
+                None => complete = false,
+            }
+        }
+        let seed = member_seed(plan.seed, &overrides);
+        let lock = Lock {
+            file: plan.file.clone(),
+            seed,
+            overrides: overrides.clone(),
+            stages: lock_stages,
+        };
+        write_lock(&mws.lock_file, &lock)?;
+        if publish_members {
+            publish_member(&mws, plan, &own, &exec, &store)?;
+        }
+        let state = if failed {
+            RunState::Failed
+        } else if complete {
+            RunState::Done
+        } else {
+            RunState::Partial
+        };
+        let meta = ExperimentMeta {
+            name: name.clone(),
+            pipeline: ws.pipeline_file_name(),
+            overrides: overrides.clone(),
+            targets: sw.targets(std::iter::empty()),
+            sweep: Some(sw.name.clone()),
+            point: Some(m.point.iter().cloned().collect()),
+            state,
+        };
+        crate::experiment::write(ws, &meta, &metrics)?;
+        let record = RunRecord {
+            tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
+            pipeline_file: plan.file.clone(),
+            pipeline_yaml: plan.text.clone(),
+            overrides: overrides.clone(),
+            targets: meta.targets.clone(),
+            forced: opts.force.clone(),
+            jobs: opts.jobs.max(1),
+            ok: !failed,
+            started_unix_ms,
+            duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
+            events: exec
+                .events
+                .iter()
+                .filter(|e| {
+                    plan.stage_index(&e.stage)
+                        .is_some_and(|s| own.iter().any(|(_, o)| *o == s))
+                })
+                .map(|e| {
+                    let mut r = RecordEvent::from(e);
+                    strip_prefix(&mut r.stage, &mut r.instance, plan);
+                    r
+                })
+                .collect(),
+            instances: record_instances(plan, &exec, &store)
+                .into_iter()
+                .filter(|r| {
+                    plan.stage_index(&r.stage)
+                        .is_some_and(|s| own.iter().any(|(_, o)| *o == s))
+                })
+                .map(|mut r| {
+                    strip_prefix(&mut r.stage, &mut r.instance, plan);
+                    r
+                })
+                .collect(),
+            stage_metrics: metrics.clone(),
+        };
+        save_record(&store, &mws.record_file, &record)?;
+        let flat = crate::metrics::flatten(&metrics);
+        let chosen: BTreeMap<String, f64> = if sw.metrics.is_empty() {
+            flat.clone()
+        } else {
+            sw.metrics
+                .iter()
+                .filter_map(|k| flat.get(k).map(|v| (k.clone(), *v)))
+                .collect()
+        };
+        members.push(SweepMemberReport {
+            name: name.clone(),
+            state,
+            metrics: chosen.clone(),
+        });
+        summary.push(SweepSummaryMember {
+            name,
+            point: m.point.iter().cloned().collect(),
+            state,
+            metrics: chosen,
+        });
+    }
+    let sweep_summary = SweepSummary {
+        sweep: sw.name.clone(),
+        pipeline: ws.pipeline_file_name(),
+        grid: sw.grid.clone(),
+        metrics: sw.metrics.clone(),
+        members: summary,
+    };
+    let dir = ws
+        .experiment_dir(&sw.name)
+        .ok_or_else(|| EngineError::Usage(format!("`{}` is not an experiment name", sw.name)))?;
+    let mut json = serde_json::to_vec_pretty(&sweep_summary)
+        .map_err(|e| EngineError::Failed(format!("sweep summary: {e}")))?;
+    json.push(b'\n');
+    write_beside(&dir.join(crate::experiment::SWEEP_FILE), &json)?;
+    store.save_stat_cache()?;
+    let (failures, skipped) = failures(plan, &exec, |_| true);
+    Ok(SweepReport {
+        ok: failures.is_empty() && skipped == 0,
+        sweep: sw.name.clone(),
+        members,
+        executed: exec.count(|s| *s == Status::Executed),
+        cached: exec.count(|s| *s == Status::Cached),
+        failed: failures.len(),
+        skipped,
+        failures,
+        notes: exec.notes.clone(),
+        duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
+    })
+}
+
+/// A member's pipeline seed: the last `seed=` override, else the pipeline's.
+fn member_seed(seed: u64, overrides: &[String]) -> u64 {
+    overrides
+        .iter()
+        .rev()
+        .find_map(|o| o.strip_prefix("seed="))
+        .and_then(|v| crate::pipeline_file::parse_override_value(v).as_u64())
+        .unwrap_or(seed)
+}
+
+/// Turns a member stage's plan name and label back into the names of the file.
+fn strip_prefix(stage: &mut String, instance: &mut String, plan: &Plan) {
+    if let Some(i) = plan.stage_index(stage) {
+        let p = &plan.stages[i].prefix;
+        if let Some(s) = stage.strip_prefix(p.as_str()) {
+            *stage = s.to_string();
+        }
+        if let Some(s) = instance.strip_prefix(p.as_str()) {
+            *instance = s.to_string();
+        }
+    }
+}
+
+/// Publishes a sweep member's plain stages into its experiment's `results/`.
+fn publish_member(
+    mws: &Workspace,
+    plan: &Plan,
+    own: &[(String, usize)],
+    exec: &Execution,
+    store: &Store,
+) -> Result<Vec<String>, EngineError> {
+    let mut written = Vec::new();
+    for (local, si) in own {
+        let st = &plan.stages[*si];
+        if st.is_matrix() {
+            continue;
+        }
+        let Some(rec) = &exec.results[st.instances.start].record else {
+            continue;
+        };
+        written.extend(publish_stage(
+            mws,
+            local,
+            st.kind.outputs(),
+            &rec.outputs,
+            store,
+        )?);
+    }
+    Ok(written)
 }
 
 /// The workspace's lock, if present and readable (an unreadable one is reported and replaced).
@@ -194,27 +601,67 @@ pub fn read_lock(ws: &Workspace, notice: &mut dyn FnMut(&str)) -> Option<Lock> {
 }
 
 /// The new lock: fresh blocks for stages completed in this run, the old blocks for stages
-/// this run did not complete (not targeted, or failed), in plan order.
+/// this run did not complete (not targeted, or failed), in plan order; the stages of sweep
+/// members grouped into one block per sweep, after the pipeline's own.
 pub fn build_lock(
     plan: &Plan,
     exec: &Execution,
     old: Option<&Lock>,
     store: &Store,
 ) -> Result<Lock, EngineError> {
+    let old_expanded = old.map(|l| l.expand(store).0);
     let mut stages = Vec::new();
+    // Group name → (member stage blocks, whether any was completed in this run).
+    type Group = (String, Vec<(String, LockStage)>, bool);
+    let mut groups: Vec<Group> = Vec::new();
     for st in &plan.stages {
         let records: Option<Vec<_>> = st
             .instances
             .clone()
             .map(|i| exec.results[i].record.clone())
             .collect();
+        let fresh = records.is_some();
         let entry = match records {
-            Some(records) => Some(lock_stage(st, records, store)?),
-            None => old.and_then(|l| l.stage(&st.name).cloned()),
+            Some(records) => Some(lock_stage(st, &st.name, records, store)?),
+            None => old_expanded
+                .as_ref()
+                .and_then(|l| l.stage(&st.name).cloned()),
         };
-        if let Some(e) = entry {
-            stages.push((st.name.clone(), e));
+        match &st.group {
+            None => {
+                if let Some(e) = entry {
+                    stages.push((st.name.clone(), e));
+                }
+            }
+            Some(g) => {
+                let at = match groups.iter().position(|(n, _, _)| n == g) {
+                    Some(at) => at,
+                    None => {
+                        groups.push((g.clone(), Vec::new(), false));
+                        groups.len() - 1
+                    }
+                };
+                groups[at].2 |= fresh;
+                if let Some(e) = entry {
+                    groups[at].1.push((st.name.clone(), e));
+                }
+            }
         }
+    }
+    for (g, members, fresh) in groups {
+        if !fresh && let Some(b) = old.and_then(|l| l.stage(&g)) {
+            stages.push((g, b.clone()));
+            continue;
+        }
+        if members.is_empty() {
+            continue;
+        }
+        let record = GroupRecord {
+            group: g.clone(),
+            stages: members,
+        };
+        let d = store.put(&record.to_bytes())?;
+        stages.push((g, record.block(d)));
     }
     Ok(Lock {
         file: plan.file.clone(),
@@ -224,9 +671,12 @@ pub fn build_lock(
     })
 }
 
+/// The lock block of a stage whose every instance has a record; `name` is the name it is
+/// recorded under (a sweep member's stage in its own lock: its name in the file).
 fn lock_stage(
     st: &crate::plan::PlanStage,
-    mut records: Vec<crate::lockfile::InstanceRecord>,
+    name: &str,
+    mut records: Vec<InstanceRecord>,
     store: &Store,
 ) -> Result<LockStage, EngineError> {
     let kind = st.kind.name().to_string();
@@ -258,7 +708,7 @@ fn lock_stage(
         })
         .collect();
     let items = ItemsRecord {
-        stage: st.name.clone(),
+        stage: name.to_string(),
         kind: kind.clone(),
         version,
         items: records,
@@ -278,7 +728,7 @@ fn lock_stage(
     })
 }
 
-/// Copies the published outputs of the plain stages this run completed to
+/// Copies the published outputs of the pipeline's own plain stages this run completed to
 /// `results/<stage>/<file>`, rewriting only files whose content differs.
 fn publish(
     ws: &Workspace,
@@ -287,27 +737,56 @@ fn publish(
     store: &Store,
 ) -> Result<Vec<String>, EngineError> {
     let mut written = Vec::new();
-    for st in plan.stages.iter().filter(|s| !s.is_matrix()) {
+    for st in plan
+        .stages
+        .iter()
+        .filter(|s| !s.is_matrix() && s.group.is_none())
+    {
         let Some(rec) = &exec.results[st.instances.start].record else {
             continue;
         };
-        for o in st.kind.outputs().iter().filter(|o| o.publish) {
-            let Some(d) = rec.outputs.get(o.name) else {
-                continue;
-            };
-            let Some(path) = ws.result_path(&st.name, o.file) else {
-                return Err(EngineError::Failed(format!(
-                    "refusing to publish `{}`/`{}`: not a plain name",
-                    st.name, o.file
-                )));
-            };
-            if store.hash_file(&path).ok().as_ref() == Some(d) {
-                continue;
-            }
-            let bytes = store.get(d)?;
-            write_beside(&path, &bytes)?;
-            written.push(format!("results/{}/{}", st.name, o.file));
+        written.extend(publish_stage(
+            ws,
+            &st.name,
+            st.kind.outputs(),
+            &rec.outputs,
+            store,
+        )?);
+    }
+    Ok(written)
+}
+
+/// Publishes one plain stage's outputs under `results/<stage>/`; returns the paths written
+/// (relative to the workspace view: `results/...`).
+pub fn publish_stage(
+    ws: &Workspace,
+    stage: &str,
+    specs: &[crate::kind::OutputSpec],
+    outputs: &BTreeMap<String, Digest>,
+    store: &Store,
+) -> Result<Vec<String>, EngineError> {
+    let mut written = Vec::new();
+    // A stage whose metrics became empty leaves no stale metrics.json behind.
+    if outputs.get(METRICS_OUTPUT.name) == Some(&Digest::of(EMPTY_METRICS))
+        && let Some(path) = ws.result_path(stage, METRICS_OUTPUT.file)
+        && path.exists()
+    {
+        std::fs::remove_file(&path)
+            .map_err(|e| EngineError::Failed(format!("removing stale {}: {e}", path.display())))?;
+    }
+    for (o, d) in published(specs, outputs) {
+        let Some(path) = ws.result_path(stage, o.file) else {
+            return Err(EngineError::Failed(format!(
+                "refusing to publish `{stage}`/`{}`: not a plain name",
+                o.file
+            )));
+        };
+        if store.hash_file(&path).ok().as_ref() == Some(&d) {
+            continue;
         }
+        let bytes = store.get(&d)?;
+        write_beside(&path, &bytes)?;
+        written.push(format!("results/{stage}/{}", o.file));
     }
     Ok(written)
 }

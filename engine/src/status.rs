@@ -2,6 +2,7 @@
 
 use crate::canonical::Digest;
 use crate::error::EngineError;
+use crate::kind::published;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage};
 use crate::plan::{Plan, Source};
 use crate::runner::{
@@ -327,10 +328,9 @@ pub fn status(
         if !st.is_matrix()
             && let Some(rec) = &results[st.instances.start].record
         {
-            for o in st.kind.outputs().iter().filter(|o| o.publish) {
-                if let (Some(d), Some(path)) =
-                    (rec.outputs.get(o.name), ws.result_path(&st.name, o.file))
-                    && store.hash_file(&path).ok().as_ref() != Some(d)
+            for (o, d) in published(st.kind.outputs(), &rec.outputs) {
+                if let Some(path) = ws.result_path(&st.name, o.file)
+                    && store.hash_file(&path).ok() != Some(d)
                 {
                     reasons.push(Reason {
                         text: format!(

@@ -5,6 +5,7 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
+use crate::kind::published;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key};
 use crate::plan::{Plan, Source};
 use crate::runner::{Schedule, Status, execute, hash_file_inputs};
@@ -299,10 +300,9 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
         if !st.is_matrix()
             && let Some(r) = records.get(&st.name)
         {
-            for o in st.kind.outputs().iter().filter(|o| o.publish) {
-                let (Some(d), Some(path)) =
-                    (r.outputs.get(o.name), ws.result_path(&st.name, o.file))
-                else {
+            for (o, d) in published(st.kind.outputs(), &r.outputs) {
+                let d = &d;
+                let Some(path) = ws.result_path(&st.name, o.file) else {
                     continue;
                 };
                 match store.hash_file(&path) {

@@ -1,7 +1,10 @@
 //! The workspace: the pipeline file's directory, and the rules that keep every write inside it.
 //!
 //! Layout: `<ws>/artifacts/` (the store, git-ignored), `<ws>/results/<stage>/<file>`
-//! (published outputs) and `<ws>/<stem>.lock` (the lock of `<stem>.yaml`).
+//! (published outputs) and `<ws>/<stem>.lock` (the lock of `<stem>.yaml`): the *baseline*,
+//! the pipeline as written. A run with overrides is an *experiment*: it shares the store and
+//! keeps its lock and results in `<ws>/experiments/NAME/` (`<ws>/<stem>.experiments/NAME/`
+//! for a pipeline file other than `pipeline.yaml`), so it never touches the baseline's.
 
 use std::path::{Component, Path, PathBuf};
 
@@ -22,6 +25,24 @@ pub fn is_plain_file_name(s: &str) -> bool {
         && matches!(Path::new(s).components().next(), Some(Component::Normal(_)))
 }
 
+/// Whether `name` can name an experiment: one or two `/`-separated parts (a sweep member is
+/// `SWEEP/MEMBER`), each of `[A-Za-z0-9._=,+~-]`, not starting with `.` and at most 100
+/// characters, and not `baseline` (which names the pipeline as written).
+pub fn is_experiment_name(name: &str) -> bool {
+    let parts: Vec<&str> = name.split('/').collect();
+    name != "baseline"
+        && parts.len() <= 2
+        && parts.iter().all(|p| {
+            !p.is_empty()
+                && p.len() <= 100
+                && !p.starts_with('.')
+                && p.chars().all(|c| {
+                    c.is_ascii_alphanumeric()
+                        || matches!(c, '.' | '_' | '=' | ',' | '+' | '~' | '-')
+                })
+        })
+}
+
 /// Where a pipeline file's state lives.
 #[derive(Debug, Clone)]
 pub struct Workspace {
@@ -33,8 +54,13 @@ pub struct Workspace {
     pub lock_file: PathBuf,
     /// `<dir>/artifacts`.
     pub store_dir: PathBuf,
-    /// `<dir>/results`.
+    /// `<dir>/results`, or the experiment's `results/`.
     pub results_dir: PathBuf,
+    /// The latest run record: `artifacts/last-run/<stem>.json`, or
+    /// `artifacts/last-run/<stem>.experiments/NAME.json` for an experiment.
+    pub record_file: PathBuf,
+    /// The experiment this workspace view belongs to (None: the baseline).
+    pub experiment: Option<String>,
 }
 
 impl Workspace {
@@ -59,9 +85,55 @@ impl Workspace {
             lock_file: dir.join(format!("{stem}.lock")),
             store_dir: dir.join("artifacts"),
             results_dir: dir.join("results"),
+            record_file: dir
+                .join("artifacts")
+                .join("last-run")
+                .join(format!("{stem}.json")),
+            experiment: None,
             pipeline_file,
             dir,
         }
+    }
+
+    /// Where the experiments of this pipeline file live: `experiments/` for
+    /// `pipeline.yaml`, `<stem>.experiments/` for another file.
+    pub fn experiments_dir(&self) -> PathBuf {
+        let stem = self.stem();
+        if stem == "pipeline" {
+            self.dir.join("experiments")
+        } else {
+            self.dir.join(format!("{stem}.experiments"))
+        }
+    }
+
+    /// The directory of experiment `name` (`SWEEP/MEMBER` for a sweep member), if the name
+    /// is valid (see [`is_experiment_name`]).
+    pub fn experiment_dir(&self, name: &str) -> Option<PathBuf> {
+        is_experiment_name(name).then(|| self.experiments_dir().join(name))
+    }
+
+    /// The view of this workspace for experiment `name`: the same store, its own lock,
+    /// results and run record. None if the name is not valid.
+    pub fn for_experiment(&self, name: &str) -> Option<Workspace> {
+        let dir = self.experiment_dir(name)?;
+        let base = self.for_baseline();
+        let stem = base.stem();
+        Some(Workspace {
+            lock_file: dir.join(format!("{stem}.lock")),
+            results_dir: dir.join("results"),
+            record_file: base
+                .store_dir
+                .join("last-run")
+                .join(format!("{stem}.experiments"))
+                .join(format!("{name}.json")),
+            experiment: Some(name.to_string()),
+            ..base
+        })
+    }
+
+    /// The baseline view of this workspace.
+    pub fn for_baseline(&self) -> Workspace {
+        Workspace::for_pipeline_file(&self.pipeline_file)
     }
 
     /// The pipeline file's name relative to the workspace (for messages and the lock).
@@ -106,6 +178,31 @@ mod tests {
         for bad in ["", ".", "..", "../x", "a/b", "/etc/passwd", "a\\b"] {
             assert!(!is_plain_file_name(bad), "{bad}");
         }
+    }
+
+    #[test]
+    fn experiments_live_beside_the_baseline() {
+        let ws = Workspace::for_pipeline_file(Path::new("/tmp/x/pipeline.yaml"));
+        let e = ws.for_experiment("eta=5").unwrap();
+        assert_eq!(
+            e.lock_file,
+            Path::new("/tmp/x/experiments/eta=5/pipeline.lock")
+        );
+        assert_eq!(e.results_dir, Path::new("/tmp/x/experiments/eta=5/results"));
+        assert_eq!(e.store_dir, ws.store_dir);
+        assert_ne!(e.record_file, ws.record_file);
+        let o = Workspace::for_pipeline_file(Path::new("/tmp/x/other.yaml"));
+        assert_eq!(
+            o.for_experiment("s/m").unwrap().lock_file,
+            Path::new("/tmp/x/other.experiments/s/m/other.lock")
+        );
+        for bad in [
+            "", "baseline", "../x", "a/b/c", ".hidden", "a b", "a/", "x\\y",
+        ] {
+            assert!(ws.for_experiment(bad).is_none(), "{bad}");
+        }
+        assert!(is_experiment_name("eta=5,refine_map=true"));
+        assert!(is_experiment_name("eta_sensitivity/eta=1,seed=3"));
     }
 
     #[test]

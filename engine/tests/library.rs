@@ -62,8 +62,21 @@ fn a_run_leaves_everything_an_archive_needs() {
         std::fs::read_to_string(&ws.lock_file).unwrap()
     );
     assert_eq!(bundle.record.events.len(), sink.0.len());
-    assert_eq!(bundle.artifacts.len(), 5);
-    let v = bundle.artifacts.iter().find(|a| a.instance == "v").unwrap();
+    // Five instances, each with its declared output and the engine's `metrics` output.
+    assert_eq!(bundle.artifacts.len(), 10);
+    assert_eq!(
+        bundle
+            .artifacts
+            .iter()
+            .filter(|a| a.output == "metrics")
+            .count(),
+        5
+    );
+    let v = bundle
+        .artifacts
+        .iter()
+        .find(|a| a.instance == "v" && a.output == "vector")
+        .unwrap();
     assert_eq!(v.file, "vector.json");
     let bytes = bundle.read_artifact(&v.digest).unwrap();
     assert_eq!(bytes.len() as u64, v.size);
