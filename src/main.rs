@@ -40,9 +40,16 @@ pub struct Global {
     /// the nearest parent directory that has one].
     #[arg(short = 'f', long = "file", global = true)]
     pub file: Option<PathBuf>,
-    /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE or seed=N (VALUE is YAML).
+    /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE, STAGE.matrix.AXIS=VALUES or
+    /// seed=N (VALUE is YAML). A run with overrides is an experiment: it writes under
+    /// experiments/NAME/, never pipeline.lock or results/.
     #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Work on experiment NAME (its lock and results under experiments/NAME/; with --set, the
+    /// overrides it runs with; without, the ones it recorded) [default with --set: a name
+    /// made from the overrides, e.g. eta=5].
+    #[arg(long = "exp", global = true, value_name = "NAME")]
+    pub exp: Option<String>,
     /// Machine-readable output (run, status, verify) on stdout.
     #[arg(long, global = true)]
     pub json: bool,
@@ -95,9 +102,26 @@ enum Command {
     Archive(cmd::archive::Args),
     /// Summarise a run archive and check every attachment against its recorded hash.
     Inspect(cmd::inspect::Args),
+    /// Experiments and sweeps: run, list, show, diff, plot, remove, promote.
+    #[command(subcommand)]
+    Exp(cmd::exp::Command),
+    /// The metrics of the baseline (or of --exp NAME), as STAGE.METRIC.
+    Metrics(cmd::metrics::Args),
+}
+
+/// Restores the default action of SIGPIPE (Rust ignores it, which turns a closed stdout pipe,
+/// as in `pipeline dag | head -1`, into a panic on the next write): the process then ends
+/// quietly, as other command-line tools do. Every file write is atomic, so ending there never
+/// leaves a partial artifact.
+fn default_sigpipe() {
+    // SAFETY: setting a signal disposition to SIG_DFL at startup, before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }
 
 fn main() -> ExitCode {
+    default_sigpipe();
     let cli = Cli::parse();
     let reg = registry();
     let code = match cli.command {
@@ -114,6 +138,8 @@ fn main() -> ExitCode {
         Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
         Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
         Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
+        Command::Exp(c) => cmd::exp::main(&cli.global, &reg, c),
+        Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

@@ -19,6 +19,7 @@ pub mod lockfile;
 pub mod metrics;
 pub mod pipeline_file;
 pub mod plan;
+pub mod promote;
 pub mod record;
 pub mod registry;
 pub mod run;

@@ -157,6 +157,16 @@ pub fn load<'r>(
     registry: &'r Registry,
     overrides: &[String],
 ) -> Result<Plan<'r>, PipelineError> {
+    load_scope(path, registry, overrides, PlanScope::All)
+}
+
+/// [`load`] of a part of the pipeline (see [`PlanScope`]).
+pub fn load_scope<'r>(
+    path: &Path,
+    registry: &'r Registry,
+    overrides: &[String],
+    mode: PlanScope,
+) -> Result<Plan<'r>, PipelineError> {
     let file = path
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
@@ -169,7 +179,19 @@ pub fn load<'r>(
         )
     })?;
     let base = path.parent().unwrap_or(Path::new("."));
-    plan_from_text(&text, &file, base, registry, overrides)
+    build(&text, &file, base, registry, overrides, &mode)
+}
+
+/// What part of a pipeline file a plan holds.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum PlanScope {
+    /// Every stage (and the sweep members that stages reading sweeps need).
+    #[default]
+    All,
+    /// Only these stages and what they need (an experiment run for some targets).
+    Targets(Vec<String>),
+    /// Every member of this sweep (the stages each needs), without the pipeline's own.
+    Sweep(String),
 }
 
 /// Resolves pipeline-file text; relative file inputs are resolved against `base`. Stages
@@ -182,7 +204,7 @@ pub fn plan_from_text<'r>(
     registry: &'r Registry,
     overrides: &[String],
 ) -> Result<Plan<'r>, PipelineError> {
-    build(text, file, base, registry, overrides, None)
+    build(text, file, base, registry, overrides, &PlanScope::All)
 }
 
 /// The plan of every member of sweep `sweep` (the stages each member needs, shared where
@@ -195,7 +217,14 @@ pub fn sweep_plan<'r>(
     overrides: &[String],
     sweep: &str,
 ) -> Result<Plan<'r>, PipelineError> {
-    build(text, file, base, registry, overrides, Some(sweep))
+    build(
+        text,
+        file,
+        base,
+        registry,
+        overrides,
+        &PlanScope::Sweep(sweep.to_string()),
+    )
 }
 
 /// A stage being built: like [`PlanStage`] with its own instances, stage indices referring
@@ -234,7 +263,7 @@ fn build<'r>(
     base: &Path,
     registry: &'r Registry,
     overrides: &[String],
-    only_sweep: Option<&str>,
+    mode: &PlanScope,
 ) -> Result<Plan<'r>, PipelineError> {
     let mut raw = parse_checked(text, file)?;
     let sweeps = crate::sweep::declared(&raw, file)?;
@@ -254,6 +283,37 @@ fn build<'r>(
         None,
     )?;
     let mut needed: Vec<(usize, BTreeSet<String>)> = Vec::new();
+    if let PlanScope::Targets(targets) = mode {
+        // Only the targets' closure: resolve again with those stages kept (the full
+        // resolution above has checked the whole file).
+        let names: Vec<&str> = raw.stages.keys().collect();
+        for t in targets {
+            if !names.contains(&t.as_str()) {
+                let hint = nearest(t, names.iter().copied())
+                    .map(|c| format!(" (did you mean `{c}`?)"))
+                    .unwrap_or_default();
+                return Err(PipelineError::new(
+                    file,
+                    None,
+                    format!("no stage `{t}`{hint}"),
+                ));
+            }
+        }
+        (builds, refs) = resolve(
+            &raw,
+            file,
+            base,
+            registry,
+            &added,
+            pipeline_seed,
+            &values,
+            Some(targets),
+        )?;
+    }
+    let only_sweep = match mode {
+        PlanScope::Sweep(s) => Some(s.as_str()),
+        _ => None,
+    };
     match only_sweep {
         None => {
             for r in &refs {

@@ -796,8 +796,11 @@ pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
     let io = |e: std::io::Error| EngineError::Failed(format!("writing {}: {e}", path.display()));
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io)?;
+    // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
+    // would make every result private).
     let mut tmp = tempfile::Builder::new()
         .prefix(".pipeline-tmp-")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
         .tempfile_in(dir)
         .map_err(io)?;
     tmp.write_all(bytes).map_err(io)?;

@@ -50,19 +50,22 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
             )));
         }
     };
-    let lock = crate::run::read_lock(ws, &mut |_| {}).ok_or_else(|| {
-        EngineError::Failed(format!(
-            "no {}; run `pipeline run` first",
-            ws.lock_file.display()
-        ))
-    })?;
+    let store = Store::open(&ws.store_dir);
+    let lock = crate::run::read_lock(ws, &mut |_| {})
+        .ok_or_else(|| {
+            EngineError::Failed(format!(
+                "no {}; run `pipeline run` first",
+                ws.lock_file.display()
+            ))
+        })?
+        .expand(&store)
+        .0;
     let entry = lock.stage(&st.name).ok_or_else(|| {
         EngineError::Failed(format!(
             "stage `{}` is not in the lock; run `pipeline run {}` first",
             st.name, st.name
         ))
     })?;
-    let store = Store::open(&ws.store_dir);
     let (instance, digest) = if entry.is_matrix() {
         let Some(item) = item else {
             let examples: Vec<_> = plan.instances[st.instances.clone()]
@@ -134,7 +137,8 @@ fn split_selector(s: &str) -> (&str, Option<&str>, Option<&str>) {
         let rest = &s[close + 1..];
         return (&s[..open], Some(&s[open..=close]), rest.strip_prefix('.'));
     }
-    match s.split_once('.') {
+    // Output names have no `.`, a sweep member's stage name may (`sw/eta=0.5/table1`).
+    match s.rsplit_once('.') {
         Some((a, b)) => (a, None, Some(b)),
         None => (s, None, None),
     }
@@ -156,6 +160,10 @@ mod tests {
         assert_eq!(
             super::split_selector("f[a=0.1]"),
             ("f", Some("[a=0.1]"), None)
+        );
+        assert_eq!(
+            super::split_selector("sw/eta=0.5/table1.summary"),
+            ("sw/eta=0.5/table1", None, Some("summary"))
         );
     }
 }

@@ -151,7 +151,7 @@ pub fn diff_reasons(
 }
 
 /// Differences between two param trees, named by dotted path (`mcmc.steps`).
-fn param_diff(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
+pub fn param_diff(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
             let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
@@ -201,7 +201,7 @@ pub fn status(
     let stages = plan.closure(&targets);
     let store = Store::open(&ws.store_dir);
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
-    let lock = crate::run::read_lock(ws, &mut |_| {});
+    let lock = crate::run::read_lock(ws, &mut |_| {}).map(|l| l.expand(&store).0);
     let mut results: Vec<InstanceResult> = vec![
         InstanceResult {
             status: Status::NotInRun,

@@ -6,7 +6,7 @@ use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
 use crate::kind::published;
-use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key};
+use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key, is_group};
 use crate::plan::{Plan, Source};
 use crate::runner::{Schedule, Status, execute, hash_file_inputs};
 use crate::status::{diff_reasons, old_records};
@@ -82,6 +82,7 @@ fn check_lock_matches(
     store: &Store,
     problems: &mut Vec<Problem>,
     items_required: bool,
+    unexpanded: &[String],
 ) -> Result<Vec<OldStage>, EngineError> {
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, store, &all).map_err(EngineError::Input)?;
@@ -95,6 +96,12 @@ fn check_lock_matches(
     };
     let mut olds = Vec::new();
     for st in &plan.stages {
+        if st.group.as_ref().is_some_and(|g| unexpanded.contains(g)) {
+            // A sweep group without its detail in this store: checked as a whole after a
+            // rerun (see `verify_rerun`).
+            olds.push((None, BTreeMap::new()));
+            continue;
+        }
         let (entry, records) = old_records(Some(lock), &st.name, store);
         let Some(e) = &entry else {
             problems.push(problem(
@@ -224,6 +231,17 @@ fn check_lock_matches(
         olds.push((entry, records));
     }
     for (name, _) in &lock.stages {
+        if is_group(name) {
+            if !plan.stages.iter().any(|s| s.group.as_deref() == Some(name)) {
+                problems.push(problem(
+                    name,
+                    None,
+                    None,
+                    "a sweep group in the lock that no stage of the pipeline file reads".into(),
+                ));
+            }
+            continue;
+        }
         if plan.stage_index(name).is_none() {
             problems.push(problem(
                 name,
@@ -236,12 +254,30 @@ fn check_lock_matches(
     Ok(olds)
 }
 
+/// Whether `lock` still describes `plan` (recomputed keys equal the recorded ones), without
+/// reading any artifact: the problems found, empty if it does. `pipeline exp show` calls an
+/// experiment whose lock no longer matches the pipeline file *stale*.
+pub fn lock_matches(plan: &Plan, lock: &Lock, store: &Store) -> Result<Vec<Problem>, EngineError> {
+    let (lock, unexpanded) = lock.expand(store);
+    let mut problems = Vec::new();
+    check_lock_matches(plan, &lock, store, &mut problems, false, &unexpanded)?;
+    Ok(problems)
+}
+
 /// Verifies without executing: lock vs pipeline file, every object (re-hashed), results/.
 pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> {
-    let lock = load_lock(ws)?;
     let store = Store::open(&ws.store_dir);
+    let (lock, unexpanded) = load_lock(ws)?.expand(&store);
     let mut problems = Vec::new();
-    let olds = check_lock_matches(plan, &lock, &store, &mut problems, true)?;
+    for g in &unexpanded {
+        problems.push(problem(
+            g,
+            None,
+            None,
+            "the sweep group's object is missing from the store or corrupt; `pipeline run` rewrites it (or `verify --rerun` checks it)".into(),
+        ));
+    }
+    let olds = check_lock_matches(plan, &lock, &store, &mut problems, true, &unexpanded)?;
     let mut objects = 0;
     for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
         let Some(entry) = entry else { continue };
@@ -341,12 +377,13 @@ pub fn verify_rerun(
     jobs: usize,
     sink: &mut dyn EventSink,
 ) -> Result<VerifyReport, EngineError> {
-    let lock = load_lock(ws)?;
     let ws_store = Store::open(&ws.store_dir);
+    let (lock, unexpanded) = load_lock(ws)?.expand(&ws_store);
     let mut problems = Vec::new();
-    // Without the workspace's store (a fresh clone in CI) matrix items cannot be checked one
-    // by one before the rerun; their detail is compared through the items digest after it.
-    let olds = check_lock_matches(plan, &lock, &ws_store, &mut problems, false)?;
+    // Without the workspace's store (a fresh clone in CI) matrix items and sweep groups
+    // cannot be checked one by one before the rerun; their detail is compared through the
+    // items and group digests after it.
+    let olds = check_lock_matches(plan, &lock, &ws_store, &mut problems, false, &unexpanded)?;
     if !problems.is_empty() {
         // Comparing outputs of different computations would only add noise.
         return Ok(VerifyReport {
@@ -481,6 +518,35 @@ pub fn verify_rerun(
                     None,
                     None,
                     "outputs match but the per-instance detail (keys, params, seeds) differs from the lock; run `pipeline run` to rewrite it".into(),
+                ));
+            }
+        }
+    }
+    // Sweep groups as a whole: the rerun's group blocks against the lock's (this also
+    // covers groups whose detail was not in the workspace's store).
+    if plan.stages.iter().any(|s| s.group.is_some()) {
+        let fresh_lock = crate::run::build_lock(plan, &exec, None, &fresh)?;
+        for (name, want) in lock.stages.iter().filter(|(n, _)| is_group(n)) {
+            let Some(got) = fresh_lock.stage(name) else {
+                continue;
+            };
+            if got.outputs != want.outputs {
+                problems.push(problem(
+                    name,
+                    None,
+                    None,
+                    if unexpanded.contains(name) {
+                        "the sweep's outputs differ on rerun (its per-stage detail is not in this store, so the stage cannot be named)".into()
+                    } else {
+                        "the sweep's outputs differ on rerun".into()
+                    },
+                ));
+            } else if got.items != want.items {
+                problems.push(problem(
+                    name,
+                    None,
+                    None,
+                    "outputs match but the sweep's per-stage detail (keys, params, seeds) differs from the lock; run `pipeline run` to rewrite it".into(),
                 ));
             }
         }

@@ -91,7 +91,11 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 }
 
 fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdError> {
-    let ws = Workspace::for_pipeline_file(&g.pipeline_file());
+    // The baseline, or with --exp (or --set) an experiment's latest run.
+    let (ws, _, _) = super::view(g).map_err(|code| CmdError {
+        code,
+        message: "cannot select the workspace".into(),
+    })?;
     let quiet = g.quiet;
     let mut notice = |m: &str| {
         if !quiet {
@@ -117,7 +121,11 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
 
     let path = match &a.output {
         Some(p) => p.clone(),
-        None => ws.dir.join(format!("{}.mcap", ws.stem())),
+        None => ws
+            .lock_file
+            .parent()
+            .unwrap_or(&ws.dir)
+            .join(format!("{}.mcap", ws.stem())),
     };
     engine::run::write_beside(&path, &bytes)?;
 

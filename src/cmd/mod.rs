@@ -5,10 +5,12 @@ pub mod archive;
 pub mod bench;
 pub mod birl;
 pub mod dag;
+pub mod exp;
 pub mod gc;
 pub mod init;
 pub mod inspect;
 pub mod kinds;
+pub mod metrics;
 pub mod query;
 pub mod run;
 pub mod show;
@@ -17,7 +19,8 @@ pub mod verify;
 
 use crate::Global;
 use engine::error::EngineError;
-use engine::plan::Plan;
+use engine::experiment::ExperimentMeta;
+use engine::plan::{Plan, PlanScope};
 use engine::{Registry, Workspace};
 
 /// Prints an error for people and returns its exit code.
@@ -26,8 +29,9 @@ pub fn fail(e: &EngineError) -> u8 {
     e.exit_code() as u8
 }
 
-/// Loads the pipeline file named by the global flags, with the overrides.
-pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+/// The pipeline file named by the global flags, or exit code 2 with a message saying how to
+/// get one.
+pub fn pipeline_file(g: &Global) -> Result<std::path::PathBuf, u8> {
     let file = g.pipeline_file();
     if g.file.is_none() && !file.exists() {
         eprintln!(
@@ -37,8 +41,56 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
         );
         return Err(2);
     }
-    let ws = Workspace::for_pipeline_file(&file);
-    match engine::plan::load(&ws.pipeline_file, reg, &g.set) {
+    Ok(file)
+}
+
+/// The workspace view the global flags select and the overrides to plan with: the baseline
+/// (no `--set`, no `--exp`), or an experiment (`--exp NAME`, or a name made from `--set`).
+/// With `--exp NAME` and no `--set`, an existing experiment's recorded overrides.
+pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta>), u8> {
+    let base = Workspace::for_pipeline_file(&pipeline_file(g)?);
+    let name = match (&g.exp, g.set.is_empty()) {
+        (None, true) => return Ok((base, Vec::new(), None)),
+        (None, false) => engine::sweep::overrides_name(&g.set),
+        (Some(n), _) => n.clone(),
+    };
+    let Some(ws) = base.for_experiment(&name) else {
+        eprintln!(
+            "error: `{name}` is not an experiment name: use letters, digits and ._=,+~- (at \
+             most 100 characters, `SWEEP/MEMBER` for a sweep member), not `baseline`"
+        );
+        return Err(2);
+    };
+    let meta = engine::experiment::read(&base, &name).ok().map(|e| e.meta);
+    let overrides = if !g.set.is_empty() {
+        g.set.clone()
+    } else {
+        meta.as_ref()
+            .map(|m| m.overrides.clone())
+            .unwrap_or_default()
+    };
+    Ok((ws, overrides, meta))
+}
+
+/// Loads the pipeline file named by the global flags, with the overrides of the selected
+/// view (see [`view`]): the whole pipeline.
+pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+    let (ws, overrides, _) = view(g)?;
+    match engine::plan::load(&ws.pipeline_file, reg, &overrides) {
+        Ok(plan) => Ok((ws, plan)),
+        Err(e) => Err(fail(&EngineError::Pipeline(e))),
+    }
+}
+
+/// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
+/// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
+pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+    let (ws, overrides, meta) = view(g)?;
+    let scope = match meta {
+        Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
+        _ => PlanScope::All,
+    };
+    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope) {
         Ok(plan) => Ok((ws, plan)),
         Err(e) => Err(fail(&EngineError::Pipeline(e))),
     }
@@ -50,6 +102,14 @@ pub fn print_json<T: serde::Serialize>(v: &T) {
         Ok(s) => println!("{s}"),
         Err(e) => eprintln!("error: cannot encode JSON: {e}"),
     }
+}
+
+/// Writes text to stdout (locked, flushed).
+pub fn write_stdout(text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()
 }
 
 /// Default worker count: the machine's parallelism.

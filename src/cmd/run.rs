@@ -72,21 +72,32 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             line += &format!(", {} skipped", report.skipped);
         }
         line += &format!(" in {:.0} ms", report.duration_ms);
+        let rel = |p: &std::path::Path| p.strip_prefix(&ws.dir).unwrap_or(p).display().to_string();
         if report.lock_changed {
-            line += &format!(
-                "; {} updated",
-                ws.lock_file
-                    .file_name()
-                    .map(|f| f.to_string_lossy())
-                    .unwrap_or_default()
-            );
+            line += &format!("; {} updated", rel(&ws.lock_file));
         }
+        let results = rel(&ws.results_dir);
         match report.published.len() {
             0 => {}
-            1 => line += &format!("; wrote {}", report.published[0]),
-            n => line += &format!("; wrote {n} files under results/"),
+            1 => {
+                let f = report.published[0].trim_start_matches("results/");
+                line += &format!("; wrote {results}/{f}");
+            }
+            n => line += &format!("; wrote {n} files under {results}/"),
         }
         eprintln!("{line}");
+        if let Some(name) = &report.experiment {
+            let dir = ws.lock_file.parent().map(rel).unwrap_or_default();
+            eprintln!(
+                "experiment `{name}` ({}): lock, metrics and results in {dir}/; {} and results/ are the baseline's and were not touched",
+                if plan.overrides.is_empty() {
+                    "no overrides".to_string()
+                } else {
+                    plan.overrides.join(" ")
+                },
+                rel(&ws.for_baseline().lock_file)
+            );
+        }
     }
     for f in &report.failures {
         eprintln!("error: stage {} failed: {}", f.instance, f.message);

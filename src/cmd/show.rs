@@ -1,6 +1,6 @@
 //! `pipeline show STAGE[.OUTPUT] [--path]`: print an artifact recorded in the lock.
 
-use super::{fail, load};
+use super::{fail, load_recorded as load};
 use crate::Global;
 use engine::Registry;
 use std::io::{IsTerminal, Write};

@@ -1,6 +1,6 @@
 //! `pipeline status [STAGE...] [--why]`: what a run would do, without executing.
 
-use super::{fail, load, print_json};
+use super::{fail, load_recorded as load, print_json};
 use crate::Global;
 use engine::Registry;
 use engine::status::Action;

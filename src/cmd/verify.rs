@@ -1,6 +1,6 @@
 //! `pipeline verify [--rerun] [-j N]`.
 
-use super::{default_jobs, fail, load, print_json};
+use super::{default_jobs, fail, load_recorded as load, print_json};
 use crate::Global;
 use crate::progress::progress_sink;
 use engine::Registry;

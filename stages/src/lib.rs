@@ -7,10 +7,13 @@
 //! * [`task`]: the second half (Sec. III–V): transition extraction for the recycling game,
 //!   Bayesian IRL, Table I, Fig. 9, the end-to-end experiment and the report.
 //! * [`pairs`]: the recognised state-action pairs handed from the first half to the second.
+//! * [`sweep`]: summaries of a sweep's members (tables and heat maps over grid keys), for the
+//!   report and `pipeline exp plot`.
 
 pub mod affordance;
 pub mod effects;
 pub mod pairs;
+pub mod sweep;
 pub mod task;
 
 use engine::Registry;
@@ -19,4 +22,5 @@ use engine::Registry;
 pub fn register(reg: &mut Registry) {
     affordance::register(reg);
     task::register(reg);
+    reg.register_stage(sweep::SweepSummary);
 }
