@@ -182,6 +182,30 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       seeds: ${params.seeds}
+  # ---------------------------------------------------- sensitivity (beyond the paper)
+  # Table I over the sweep `eta_sensitivity` below: the sweep's members are this pipeline
+  # with those overrides; this stage reads Table I's metrics of every member.
+  table1_sensitivity:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.eta_sensitivity.table1.metrics
+    params:
+      sweep: eta_sensitivity
+      points: ${experiments.eta_sensitivity.points}
+      stage: table1
+      about: >-
+        The paper does not state the BIRL confidence eta; this pipeline uses eta = 3 with
+        refine_map, a value chosen by looking at Exp. 2. Every member reruns the whole
+        upstream pipeline (trials, network, transition model) at another pipeline seed and
+        counts, over 20 derived BIRL seeds, how often Exp. 1 is optimal in all 15 states and
+        Exp. 2 equals the paper's Learned2.
+      columns: [exp1_seeds_passing, exp2_seeds_passing]
+      heatmap:
+        metric: exp2_seeds_passing
+        x: params.eta
+        y: params.refine_map
+        aggregate: {at_least: 19}
+        title: "Table I, Exp. 2: pipeline seeds (of 11) passing at >= 19/20 BIRL seeds"
   report:
     uses: report
     inputs:
@@ -203,3 +227,17 @@ stages:
       demonstrations: demonstrations.summary
       imitate: imitate.markdown
       imitate_summary: imitate.summary
+
+# Sweeps (`pipeline exp run NAME`, `pipeline exp show NAME`): every combination of the grid
+# is a member experiment, the pipeline run with those overrides, kept under
+# experiments/NAME/MEMBER/ (never in pipeline.lock or results/). Members share the store and
+# every stage they compute alike. A stage above may read a sweep
+# (`experiments.NAME.STAGE.OUTPUT`): then the members' stages it needs run with the pipeline.
+experiments:
+  eta_sensitivity:
+    doc: Table I and Fig. 9 against the BIRL confidence eta, refine_map and the pipeline seed
+    grid:
+      params.eta: [1, 2, 3, 4, 5, 10]
+      params.refine_map: [true, false]
+      seed: {range: [1, 12]}
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig9.worst_mean_within]

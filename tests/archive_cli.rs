@@ -45,12 +45,17 @@ fn an_archive_holds_every_stage_artifact_input_and_override_of_the_run() {
         .ok(&["run", "--json", "-j", "2", "--set", "seed=11"])
         .json();
     let expected = run_artifacts(&report);
-    assert_eq!(expected.len(), 12);
+    // 12 instances, each with its output and its metrics.
+    assert_eq!(expected.len(), 24);
     let r = ws.ok(&["archive", "--set", "seed=11"]);
     assert!(r.stderr.contains("wrote "), "{}", r.stderr);
-    assert!(ws.file("pipeline.mcap").is_file(), "default output");
+    let mcap = "experiments/seed=11/pipeline.mcap";
+    assert!(
+        ws.file(mcap).is_file(),
+        "default output: beside the experiment's lock"
+    );
 
-    let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
+    let v = ws.ok(&["inspect", mcap, "--json"]).json();
     // Stages in plan order, as the run report lists its instances.
     let mut plan_stages: Vec<String> = Vec::new();
     for i in report["instances"].as_array().unwrap() {
@@ -104,7 +109,7 @@ fn an_archive_holds_every_stage_artifact_input_and_override_of_the_run() {
     );
     assert_eq!(
         files["run/pipeline.lock"],
-        blake3_hex(ws.read("pipeline.lock").as_bytes())
+        blake3_hex(ws.read("experiments/seed=11/pipeline.lock").as_bytes())
     );
     let inputs = v["inputs"].as_array().unwrap();
     assert_eq!(inputs.len(), 1);
@@ -153,7 +158,7 @@ fn an_archive_holds_every_stage_artifact_input_and_override_of_the_run() {
         .collect();
     assert_eq!(got_metrics, want_metrics);
 
-    let text = ws.ok(&["inspect", "pipeline.mcap"]).stdout;
+    let text = ws.ok(&["inspect", mcap]).stdout;
     for needle in [
         "stages (5; 36 events):",
         "sweep: 8 instance(s), 8 finished",
@@ -301,9 +306,13 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     let (code, _, err) = pipeline(&ws_dir, &["run", "-q", "--set", set]);
     assert_eq!(code, 0, "{err}");
     let out = root.path().join("out/run.mcap");
-    let (code, _, err) = pipeline(&ws_dir, &["archive", "-q", "-o", out.to_str().unwrap()]);
+    let (code, _, err) = pipeline(
+        &ws_dir,
+        &["archive", "-q", "--set", set, "-o", out.to_str().unwrap()],
+    );
     assert_eq!(code, 0, "{err}");
-    let lock = std::fs::read_to_string(ws_dir.join("pipeline.lock")).unwrap();
+    let exp_lock = "experiments/offset_file=.._shared_offset.json/pipeline.lock";
+    let lock = std::fs::read_to_string(ws_dir.join(exp_lock)).unwrap();
 
     // Elsewhere, with the original workspace and its input gone.
     let other = tempfile::tempdir().unwrap();
@@ -328,7 +337,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     );
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains("all 12 archived artifacts reproduced bit for bit"),
+        err.contains("all 24 archived artifacts reproduced bit for bit"),
         "{err}"
     );
     let kept = other.path().join("kept");
@@ -341,9 +350,9 @@ fn an_archive_restores_and_verifies_in_another_directory() {
         BASIC
     );
     assert_eq!(
-        std::fs::read_to_string(kept.join("up/workspace/pipeline.lock")).unwrap(),
+        std::fs::read_to_string(kept.join("up/workspace").join(exp_lock)).unwrap(),
         lock,
-        "the re-run's lock is the original's"
+        "the re-run's lock is the original's (an experiment's, as the run was)"
     );
     // The kept workspace is an ordinary one (used with the archived overrides).
     assert!(err.contains(&format!("used --set {set}")), "{err}");
@@ -526,7 +535,7 @@ fn hash_only_archives_inspect_and_re_execute() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(
-        err.contains("all 12 archived artifacts reproduced"),
+        err.contains("all 24 archived artifacts reproduced"),
         "{err}"
     );
 }
@@ -589,13 +598,15 @@ fn archive_refuses_what_it_cannot_record_faithfully() {
         "nothing written without a run"
     );
 
+    // With --set, archive packs that experiment's latest run: one that never ran is refused.
     ws.ok(&["run", "-q", "--set", "seed=11"]);
-    let r = ws.expect(&["archive", "--set", "seed=12"], 2);
+    let r = ws.expect(&["archive", "--set", "seed=12"], 1);
     assert!(
-        r.stderr.contains("the last run used --set seed=11"),
+        r.stderr.contains("seed=12") && r.stderr.contains("run `pipeline run"),
         "{}",
         r.stderr
     );
+    ws.ok(&["run", "-q"]);
 
     // An input edited after the run: the archive would not be the run's.
     ws.write("data/offset.json", "[3, 2, 1]\n");
@@ -717,20 +728,20 @@ fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
     let Some(py) = python_with_mcap() else { return };
     let ws = basic();
     ws.ok(&["run", "-q", "--set", "seed=11"]);
-    ws.ok(&["archive", "-q"]);
+    ws.ok(&["archive", "-q", "--set", "seed=11"]);
     let o = Command::new(py)
         .args(["-c", PY_READ])
-        .arg(ws.file("pipeline.mcap"))
+        .arg(ws.file("experiments/seed=11/pipeline.mcap"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["library"], "pipeline-archive/1");
     assert_eq!(v["topics"]["/run/events"], 36);
-    assert_eq!(v["topics"]["/run/artifacts"], 12);
+    assert_eq!(v["topics"]["/run/artifacts"], 24);
     assert_eq!(
         v["messages"],
-        36 + 12 + v["topics"]["/run/metrics"].as_u64().unwrap()
+        36 + 24 + v["topics"]["/run/metrics"].as_u64().unwrap()
     );
     assert_eq!(
         v["attachments"]["inputs/data/offset.json"],
@@ -740,7 +751,7 @@ fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
         v["attachments"]["run/pipeline.yaml"],
         ws.read("pipeline.yaml").len()
     );
-    assert_eq!(v["attachments"].as_object().unwrap().len(), 2 + 12 + 1);
+    assert_eq!(v["attachments"].as_object().unwrap().len(), 2 + 24 + 1);
     assert_eq!(v["metadata"]["pipeline.overrides"]["000000.key"], "seed");
     assert_eq!(
         v["metadata"]["pipeline.format"]["format"],
@@ -756,7 +767,11 @@ fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
 fn a_run_of_some_targets_is_re_run_with_the_same_targets() {
     let ws = basic();
     let report = ws.ok(&["run", "count", "--json"]).json();
-    assert_eq!(run_artifacts(&report).len(), 2, "base and count");
+    assert_eq!(
+        run_artifacts(&report).len(),
+        4,
+        "base and count, and their metrics"
+    );
     ws.ok(&["archive", "-q"]);
     let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
     let stages: Vec<&str> = v["stages"]
@@ -770,7 +785,7 @@ fn a_run_of_some_targets_is_re_run_with_the_same_targets() {
     let v = r.json();
     assert_eq!(v["ok"], true);
     assert_eq!(v["instances"], 2, "only the archived run's stages re-run");
-    assert_eq!(v["artifacts_compared"], 2);
+    assert_eq!(v["artifacts_compared"], 4);
     assert_eq!(v["lock_matches"], true);
 }
 
@@ -781,8 +796,8 @@ fn absolute_input_paths_are_restored_below_absolute_and_read_from_there() {
     std::fs::write(&offset, "[4, 5, 6]\n").unwrap();
     let ws = basic();
     let set = format!("params.offset_file={}", offset.display());
-    ws.ok(&["run", "-q", "--set", &set]);
-    ws.ok(&["archive", "-q"]);
+    ws.ok(&["run", "-q", "--exp", "abs", "--set", &set]);
+    ws.ok(&["archive", "-q", "--exp", "abs", "-o", "pipeline.mcap"]);
     let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
     assert_eq!(v["inputs"][0]["path"], offset.display().to_string());
     drop(data); // the original is gone: only the restored copy can be read

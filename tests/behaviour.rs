@@ -89,16 +89,33 @@ fn reverting_a_param_is_a_restore_not_a_recompute() {
     let ws = basic();
     ws.ok(&["run"]);
     let lock1 = ws.read("pipeline.lock");
-    let r = ws.ok(&["--json", "--set", "sweep.n=5", "run"]).json();
-    assert_eq!(r["executed"], 9);
-    assert!(
-        ws.read("pipeline.lock").contains("sweep.n=5"),
-        "overrides are recorded in the lock"
+    let original = ws.read("pipeline.yaml");
+    ws.write(
+        "pipeline.yaml",
+        &original.replace(
+            "params: {n: \"${params.n}\", scale: \"${matrix.scale}\"}",
+            "params: {n: 5, scale: \"${matrix.scale}\"}",
+        ),
     );
+    let r = ws.ok(&["--json", "run"]).json();
+    assert_eq!(r["executed"], 9);
+    ws.write("pipeline.yaml", &original);
     let st = ws.ok(&["--json", "status"]).json();
     assert_eq!(st["up_to_date"], false);
     let r = ws.ok(&["--json", "run"]).json();
     assert_eq!(r["executed"], 0);
+    assert_eq!(ws.read("pipeline.lock"), lock1);
+    // The same variant as an experiment: computed once more nowhere, the baseline untouched.
+    let r = ws.ok(&["--json", "--set", "sweep.n=5", "run"]).json();
+    assert_eq!(
+        r["executed"], 0,
+        "the variant's results are in the store already"
+    );
+    assert!(
+        ws.read("experiments/sweep.n=5/pipeline.lock")
+            .contains("sweep.n=5"),
+        "overrides are recorded in the experiment's lock"
+    );
     assert_eq!(ws.read("pipeline.lock"), lock1);
 }
 
@@ -270,12 +287,15 @@ fn verify_finds_a_lock_that_no_longer_matches() {
     let ws = basic();
     ws.ok(&["run"]);
     ws.ok(&["verify"]);
-    let v = ws.expect(&["--set", "params.n=4", "verify"], 1);
+    let original = ws.read("pipeline.yaml");
+    ws.write("pipeline.yaml", &original.replace("  n: 3\n", "  n: 4\n"));
+    let v = ws.expect(&["verify"], 1);
     assert!(
         v.stderr.contains("lock no longer matches") && v.stderr.contains("param `n` changed 3 → 4"),
         "{}",
         v.stderr
     );
+    ws.write("pipeline.yaml", &original);
     std::fs::remove_file(ws.file("results/total/combined.json")).unwrap();
     let v = ws.expect(&["--json", "verify"], 1).json();
     assert!(
@@ -339,6 +359,10 @@ fn gc_removes_only_what_no_lock_refers_to() {
     ws.ok(&["run"]);
     let lock = ws.read("pipeline.lock");
     ws.ok(&["--set", "sweep.n=4", "run"]);
+    // What an experiment's lock names is kept; once it is removed, gc may take it.
+    let kept = ws.ok(&["--json", "gc", "--dry-run"]).json();
+    assert_eq!(kept["objects_removed"], 0, "{kept}");
+    ws.ok(&["exp", "rm", "sweep.n=4"]);
     ws.ok(&["run"]);
     let before = ws.objects().len();
     let dry = ws.ok(&["--json", "gc", "--dry-run"]).json();
@@ -421,7 +445,13 @@ fn verify_rerun_works_on_a_fresh_clone_without_a_store() {
     let v = clone.expect(&["verify"], 1);
     assert!(v.stderr.contains("missing"), "{}", v.stderr);
     // A lock that does not match the file is caught before recomputing.
-    let v = clone.expect(&["--set", "base.scale=9", "verify", "--rerun"], 1);
+    clone.write(
+        "pipeline.yaml",
+        &clone
+            .read("pipeline.yaml")
+            .replace("scale: 2}", "scale: 9}"),
+    );
+    let v = clone.expect(&["verify", "--rerun"], 1);
     assert!(
         v.stderr.contains("param `scale` changed 2 → 9"),
         "{}",

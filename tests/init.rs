@@ -68,13 +68,25 @@ fn init_writes_the_repository_copies_and_never_clobbers() {
 fn the_embedded_paper_runs_elsewhere_and_matches_the_committed_lock() {
     let dir = tempfile::tempdir().unwrap();
     assert_eq!(pipeline(dir.path(), &["init", "-q"]).code, 0);
-    let lock = std::fs::read(dir.path().join("pipeline.lock")).unwrap();
+    let lock = std::fs::read_to_string(dir.path().join("pipeline.lock")).unwrap();
     let r = pipeline(dir.path(), &["run", "-q", "-j", "2"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
+    let after = std::fs::read_to_string(dir.path().join("pipeline.lock")).unwrap();
+    if let Some((n, (a, b))) = lock
+        .lines()
+        .zip(after.lines())
+        .enumerate()
+        .find(|(_, (a, b))| a != b)
+    {
+        panic!(
+            "the run changed the committed lock at line {}: `{a}` became `{b}`; regenerate it with `pipeline run` and commit",
+            n + 1
+        );
+    }
     assert_eq!(
-        std::fs::read(dir.path().join("pipeline.lock")).unwrap(),
-        lock,
-        "the run changed the committed lock: regenerate it with `pipeline run` and commit"
+        lock.len(),
+        after.len(),
+        "the run changed the committed lock's length"
     );
     let report = std::fs::read_to_string(dir.path().join("results/report/report.md")).unwrap();
     assert!(report.contains("Table I"), "{report}");

@@ -100,11 +100,15 @@ pub fn record_path(ws: &Workspace) -> std::path::PathBuf {
 /// Reads the latest run record of the workspace's pipeline file.
 pub fn read_record(ws: &Workspace) -> Result<RunRecord, EngineError> {
     let path = record_path(ws);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        EngineError::Failed(format!(
+    let bytes = std::fs::read(&path).map_err(|e| match &ws.experiment {
+        Some(name) => EngineError::Failed(format!(
+            "no run of experiment `{name}` recorded at {} ({e}); run `pipeline run --exp {name}` (with its --set flags) first",
+            path.display()
+        )),
+        None => EngineError::Failed(format!(
             "no run record at {} ({e}); run `pipeline run` first",
             path.display()
-        ))
+        )),
     })?;
     serde_json::from_slice(&bytes)
         .map_err(|e| EngineError::Failed(format!("{}: unreadable run record: {e}", path.display())))

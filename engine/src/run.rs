@@ -334,8 +334,8 @@ pub struct SweepSummaryMember {
 
 /// Runs every member of sweep `sweep` in one plan (see [`crate::plan::sweep_plan`]): shared
 /// store, shared upstream work, one event stream. Each member is written as an experiment
-/// (`experiments/SWEEP/MEMBER/`: lock, `experiment.yaml`, `metrics.json`, its run record,
-/// and with `publish` its results), and the sweep's summary as `experiments/SWEEP/sweep.json`.
+/// (`experiments/SWEEP/MEMBER/`: lock, `experiment.yaml`, `metrics.json`, and with `publish`
+/// its results), and the sweep's summary as `experiments/SWEEP/sweep.json`.
 pub fn run_sweep(
     ws: &Workspace,
     plan: &Plan,
@@ -346,7 +346,6 @@ pub fn run_sweep(
     notice: &mut dyn FnMut(&str),
 ) -> Result<SweepReport, EngineError> {
     let t0 = Instant::now();
-    let started_unix_ms = unix_ms();
     let sw = plan
         .sweeps
         .iter()
@@ -443,44 +442,10 @@ pub fn run_sweep(
             state,
         };
         crate::experiment::write(ws, &meta, &metrics)?;
-        let record = RunRecord {
-            tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
-            pipeline_file: plan.file.clone(),
-            pipeline_yaml: plan.text.clone(),
-            overrides: overrides.clone(),
-            targets: meta.targets.clone(),
-            forced: opts.force.clone(),
-            jobs: opts.jobs.max(1),
-            ok: !failed,
-            started_unix_ms,
-            duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
-            events: exec
-                .events
-                .iter()
-                .filter(|e| {
-                    plan.stage_index(&e.stage)
-                        .is_some_and(|s| own.iter().any(|(_, o)| *o == s))
-                })
-                .map(|e| {
-                    let mut r = RecordEvent::from(e);
-                    strip_prefix(&mut r.stage, &mut r.instance, plan);
-                    r
-                })
-                .collect(),
-            instances: record_instances(plan, &exec, &store)
-                .into_iter()
-                .filter(|r| {
-                    plan.stage_index(&r.stage)
-                        .is_some_and(|s| own.iter().any(|(_, o)| *o == s))
-                })
-                .map(|mut r| {
-                    strip_prefix(&mut r.stage, &mut r.instance, plan);
-                    r
-                })
-                .collect(),
-            stage_metrics: metrics.clone(),
-        };
-        save_record(&store, &mws.record_file, &record)?;
+        // No run record per member: a sweep's members share most of their instances, and
+        // the member locks and sweep.json are its record. (`pipeline run --exp SWEEP/MEMBER`
+        // runs one member alone, with a run record that `pipeline archive --exp` can pack.)
+        let _ = std::fs::remove_file(&mws.record_file);
         let flat = crate::metrics::flatten(&metrics);
         let chosen: BTreeMap<String, f64> = if sw.metrics.is_empty() {
             flat.clone()
@@ -540,19 +505,6 @@ fn member_seed(seed: u64, overrides: &[String]) -> u64 {
         .find_map(|o| o.strip_prefix("seed="))
         .and_then(|v| crate::pipeline_file::parse_override_value(v).as_u64())
         .unwrap_or(seed)
-}
-
-/// Turns a member stage's plan name and label back into the names of the file.
-fn strip_prefix(stage: &mut String, instance: &mut String, plan: &Plan) {
-    if let Some(i) = plan.stage_index(stage) {
-        let p = &plan.stages[i].prefix;
-        if let Some(s) = stage.strip_prefix(p.as_str()) {
-            *stage = s.to_string();
-        }
-        if let Some(s) = instance.strip_prefix(p.as_str()) {
-            *instance = s.to_string();
-        }
-    }
 }
 
 /// Publishes a sweep member's plain stages into its experiment's `results/`.

@@ -3,6 +3,7 @@
 
 use crate::canonical::Digest;
 use crate::error::EngineError;
+use crate::kind::METRICS_OUTPUT;
 use crate::lockfile::ItemsRecord;
 use crate::plan::Plan;
 use crate::store::Store;
@@ -37,7 +38,19 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
                 valid.join(", ")
             ))
         })?,
-        None if outputs.len() == 1 => &outputs[0],
+        // The engine's `metrics` output does not count: `show STAGE` of a one-output kind
+        // prints that output.
+        None if outputs
+            .iter()
+            .filter(|o| o.name != METRICS_OUTPUT.name)
+            .count()
+            == 1 =>
+        {
+            outputs
+                .iter()
+                .find(|o| o.name != METRICS_OUTPUT.name)
+                .expect("counted")
+        }
         None => {
             let valid: Vec<_> = outputs
                 .iter()

@@ -43,6 +43,9 @@ impl Action {
 #[derive(Debug, Clone, Serialize)]
 pub struct StageStatus {
     pub stage: String,
+    /// The sweep a member stage belongs to (`experiments.NAME`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
     pub kind: String,
     pub instances: usize,
     /// The most significant action among the instances (run > pending > restore > up to date).
@@ -201,7 +204,15 @@ pub fn status(
     let stages = plan.closure(&targets);
     let store = Store::open(&ws.store_dir);
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
-    let lock = crate::run::read_lock(ws, &mut |_| {}).map(|l| l.expand(&store).0);
+    // An experiment that has not run yet is compared with the baseline: what it would
+    // compute differently from the pipeline as written.
+    let lock = crate::run::read_lock(ws, &mut |_| {})
+        .or_else(|| {
+            ws.experiment
+                .as_ref()
+                .and_then(|_| crate::run::read_lock(&ws.for_baseline(), &mut |_| {}))
+        })
+        .map(|l| l.expand(&store).0);
     let mut results: Vec<InstanceResult> = vec![
         InstanceResult {
             status: Status::NotInRun,
@@ -351,6 +362,7 @@ pub fn status(
         }
         report.stages.push(StageStatus {
             stage: st.name.clone(),
+            group: st.group.clone(),
             kind: st.kind.name().to_string(),
             instances: st.instances.len(),
             action: worst,

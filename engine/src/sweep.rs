@@ -280,6 +280,30 @@ pub fn check_key(raw: &RawPipeline, key: &str) -> Result<(), String> {
     }
 }
 
+/// The value the file writes for override key `key` (before any override): a shared param,
+/// a stage's param (also inside a mapping), a matrix axis, or the seed. None if the file
+/// does not write it.
+pub fn written_value(raw: &RawPipeline, key: &str) -> Option<Value> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let dig = |mut v: &Value, rest: &[&str]| -> Option<Value> {
+        for k in rest {
+            v = v.get(k)?;
+        }
+        Some(v.clone())
+    };
+    match parts.as_slice() {
+        ["seed"] => Some(raw.seed.value.clone()),
+        ["params", name, rest @ ..] => dig(&raw.params.get(name)?.value, rest),
+        [stage, "matrix", axis] => {
+            Some(raw.stages.get(stage)?.value.matrix.get(axis)?.value.clone())
+        }
+        [stage, param, rest @ ..] => {
+            dig(&raw.stages.get(stage)?.value.params.get(param)?.value, rest)
+        }
+        _ => None,
+    }
+}
+
 /// `KEY=VALUE` with the value as compact JSON (which `--set` reads back as YAML).
 pub fn override_text(key: &str, value: &Value) -> String {
     format!(

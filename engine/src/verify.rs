@@ -168,6 +168,14 @@ fn check_lock_matches(
                 }
                 continue;
             };
+            // Reads a sweep member whose group's detail is not in this store: its key can
+            // only be checked by a rerun (which compares its outputs).
+            if inst.inputs.iter().flat_map(|i| &i.sources).any(|src| {
+                matches!(src, Source::Stage { stage, .. }
+                    if plan.stages[*stage].group.as_ref().is_some_and(|g| unexpanded.contains(g)))
+            }) {
+                continue;
+            }
             let mut inputs = BTreeMap::new();
             for input in &inst.inputs {
                 let ds: Option<Vec<Digest>> = input
@@ -333,7 +341,12 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
                 }
             }
         }
+        // An experiment that did not publish its results (a sweep member run without
+        // --publish) has no results/ to check.
+        let unpublished = ws.experiment.is_some() && !ws.results_dir.exists();
         if !st.is_matrix()
+            && st.group.is_none()
+            && !unpublished
             && let Some(r) = records.get(&st.name)
         {
             for (o, d) in published(st.kind.outputs(), &r.outputs) {

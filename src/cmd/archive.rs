@@ -560,12 +560,24 @@ fn rerun(
         restored.insert(text.clone(), abs);
     }
 
-    let ws = Workspace::for_pipeline_file(&root.join(&layout.pipeline_file));
     let overrides: Vec<String> = run
         .overrides
         .iter()
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
+    // A run with overrides was an experiment: it re-runs as one (under the name its
+    // overrides give), so that the kept workspace answers to the same --set flags.
+    let base = Workspace::for_pipeline_file(&root.join(&layout.pipeline_file));
+    let ws = if overrides.is_empty() {
+        base
+    } else {
+        let name = engine::sweep::overrides_name(&overrides);
+        base.for_experiment(&name).ok_or_else(|| {
+            usage(format!(
+                "{shown}: its overrides do not make an experiment name (`{name}`)"
+            ))
+        })?
+    };
     let mut plan = engine::plan::load(&ws.pipeline_file, reg, &overrides).map_err(|e| {
         usage(format!(
             "{shown}: the archived pipeline does not load in this version of pipeline: {e}"

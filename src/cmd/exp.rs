@@ -606,15 +606,21 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     let sb = side(&ws, &a.b)?;
     // Overrides, by key.
     let (ma, mb) = (override_map(&sa.overrides), override_map(&sb.overrides));
+    // A key one side does not override has the value the file writes.
+    let text = std::fs::read_to_string(&ws.pipeline_file)
+        .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.pipeline_file.display())))?;
+    let raw: engine::pipeline_file::RawPipeline =
+        engine::pipeline_file::parse_yaml(&text, &ws.pipeline_file_name())?;
+    let written = |k: &str| engine::sweep::written_value(&raw, k);
     let keys: BTreeSet<&String> = ma.keys().chain(mb.keys()).collect();
     let overrides: Vec<ParamChange> = keys
         .into_iter()
-        .filter(|k| ma.get(*k) != mb.get(*k))
         .map(|k| ParamChange {
             key: k.clone(),
-            a: ma.get(k).cloned(),
-            b: mb.get(k).cloned(),
+            a: ma.get(k).cloned().or_else(|| written(k)),
+            b: mb.get(k).cloned().or_else(|| written(k)),
         })
+        .filter(|c| c.a != c.b)
         .collect();
     // Resolved params of the stages both plans hold.
     let plan_of = |s: &Side| -> Result<Plan<'_>, EngineError> {

@@ -30,13 +30,30 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         print_json(&report);
         return 0;
     }
-    let width = report
+    // A sweep's member stages are summed up in one line per sweep unless --why asks.
+    let shown: Vec<&engine::status::StageStatus> = report
         .stages
         .iter()
+        .filter(|s| s.group.is_none() || (a.why && s.action != Action::UpToDate))
+        .collect();
+    let mut groups: Vec<(String, usize, std::collections::BTreeMap<&str, usize>)> = Vec::new();
+    for s in report.stages.iter().filter(|s| s.group.is_some()) {
+        let g = s.group.clone().unwrap_or_default();
+        if !groups.iter().any(|(n, _, _)| *n == g) {
+            groups.push((g.clone(), 0, Default::default()));
+        }
+        if let Some(e) = groups.iter_mut().find(|(n, _, _)| *n == g) {
+            e.1 += 1;
+            *e.2.entry(s.action.as_str()).or_default() += 1;
+        }
+    }
+    let width = shown
+        .iter()
         .map(|s| s.stage.len())
+        .chain(groups.iter().map(|(n, _, _)| n.len()))
         .max()
         .unwrap_or(5);
-    for s in &report.stages {
+    for s in shown {
         let counts = if s.instances > 1 {
             let parts: Vec<String> = s.counts.iter().map(|(k, n)| format!("{n} {k}")).collect();
             format!(" ({} instances: {})", s.instances, parts.join(", "))
@@ -63,6 +80,10 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
                 );
             }
         }
+    }
+    for (name, n, counts) in &groups {
+        let parts: Vec<String> = counts.iter().map(|(k, c)| format!("{c} {k}")).collect();
+        println!("{name:width$}  {n} member stages: {}", parts.join(", "));
     }
     if report.up_to_date && !g.quiet {
         eprintln!("everything is up to date");

@@ -237,7 +237,9 @@ impl Grid2 {
             },
             shade_by_row_share: false,
             size: (
-                (160 + 90 * self.x_values.len() as u32).max(420),
+                (160 + 90 * self.x_values.len() as u32)
+                    .max(420)
+                    .max(40 + 10 * title.chars().count() as u32),
                 (140 + 60 * self.y_values.len() as u32).max(300),
             ),
         }
@@ -465,6 +467,33 @@ impl Stage for SweepSummary {
         ));
         md.push_str(&table.to_markdown());
         md.push_str(&format!("\n![{title}](heatmap.svg)\n\n"));
+        // The other tabulated metrics, aggregated the same way.
+        for c in p.columns.iter().filter(|c| **c != p.heatmap.metric) {
+            let vals: Vec<MemberValue> = p
+                .points
+                .iter()
+                .zip(&metrics)
+                .map(|(pt, m)| MemberValue {
+                    point: pt.clone(),
+                    value: m.get(c).copied(),
+                })
+                .collect();
+            if vals.iter().all(|v| v.value.is_none()) {
+                continue;
+            }
+            let g = aggregate(
+                &vals,
+                &p.heatmap.x,
+                p.heatmap.y.as_deref(),
+                p.heatmap.aggregate,
+            )
+            .map_err(StageError::new)?;
+            md.push_str(&format!(
+                "Cells: {}.\n\n{}\n",
+                g.describe(&format!("`{}.{c}`", p.stage)),
+                g.table(p.decimals).map_err(StageError::new)?.to_markdown()
+            ));
+        }
         md.push_str(&format!(
             "<details><summary>Every member ({} of them)</summary>\n\n{}\n</details>\n",
             p.points.len(),
