@@ -17,6 +17,7 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(Combine);
     reg.register_stage(Sleep);
     reg.register_stage(Fail);
+    reg.register(crate::command::registered());
     if std::env::var("PIPELINE_TEST_KINDS").as_deref() == Ok("1") {
         reg.register_stage(Nondeterministic);
     }

@@ -73,8 +73,12 @@ stage_error_from!(
 pub struct InputData {
     /// "discretize.trials" or the file path as written in the pipeline file.
     pub source: String,
-    /// Whether the source is a matrix stage (so the kind declared the input `many`).
+    /// The items' bytes: one, or all instances of a matrix stage (then the kind declared the
+    /// input `many`).
     pub items: Vec<Arc<[u8]>>,
+    /// A file name for each item (the upstream output's declared file, or the input file's
+    /// base name), for kinds that hand inputs to programs as files; may be empty.
+    pub names: Vec<String>,
 }
 
 /// The context handed to [`StageKind::run`].
@@ -86,6 +90,7 @@ pub struct StageContext<'a> {
     inputs: &'a BTreeMap<String, InputData>,
     outputs: BTreeMap<String, Vec<u8>>,
     metrics: BTreeMap<String, f64>,
+    log: Option<String>,
 }
 
 impl<'a> StageContext<'a> {
@@ -106,6 +111,7 @@ impl<'a> StageContext<'a> {
             inputs,
             outputs: BTreeMap::new(),
             metrics: BTreeMap::new(),
+            log: None,
         }
     }
 
@@ -200,6 +206,13 @@ impl<'a> StageContext<'a> {
             })
             .collect()
     }
+    /// The file names of an input's items (see [`InputData::names`]); empty if unknown.
+    pub fn input_names(&self, name: &str) -> Vec<String> {
+        self.inputs
+            .get(name)
+            .map(|d| d.names.clone())
+            .unwrap_or_default()
+    }
     /// Whether an (optional) input is connected.
     pub fn has_input(&self, name: &str) -> bool {
         self.inputs.contains_key(name)
@@ -257,6 +270,11 @@ impl<'a> StageContext<'a> {
             canonical_json(value).map_err(|e| StageError::new(format!("output `{name}`: {e}")))?;
         self.output(name, bytes)
     }
+    /// Keeps a log of the execution (a program's stdout and stderr) in the run record. It is
+    /// never an artifact: it may hold timings and other things that differ between runs.
+    pub fn log(&mut self, text: String) {
+        self.log = Some(text);
+    }
     /// Records a metric (in the run record, `--json` and archives). Last write wins.
     pub fn metric(&mut self, name: &str, value: f64) {
         self.metrics.insert(name.to_string(), value);
@@ -294,6 +312,7 @@ impl<'a> StageContext<'a> {
         Ok(StageOutputs {
             outputs: self.outputs,
             metrics: self.metrics,
+            log: self.log,
         })
     }
 }
@@ -316,4 +335,6 @@ fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, StageError> {
 pub struct StageOutputs {
     pub outputs: BTreeMap<String, Vec<u8>>,
     pub metrics: BTreeMap<String, f64>,
+    /// The execution's log (see [`StageContext::log`]).
+    pub log: Option<String>,
 }

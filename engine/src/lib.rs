@@ -7,6 +7,7 @@
 
 pub mod builtin;
 pub mod canonical;
+pub mod command;
 pub mod context;
 pub mod dag;
 pub mod error;

@@ -159,6 +159,15 @@ pub struct RawStage {
     pub matrix: OrderedMap<serde_json::Value>,
     #[serde(default)]
     pub seed: Option<Spanned<serde_json::Value>>,
+    /// `uses: command` only: the command line (see [`crate::command`]).
+    #[serde(default)]
+    pub run: Option<Spanned<String>>,
+    /// `uses: command` only: run `run` with `sh -c` instead of splitting it into arguments.
+    #[serde(default)]
+    pub shell: Option<Spanned<bool>>,
+    /// `uses: command` only: output name → the file the command writes under `outputs/`.
+    #[serde(default)]
+    pub outputs: OrderedMap<String>,
 }
 
 /// An input as written: one source, or a list of sources for a `many` input.

@@ -688,6 +688,7 @@ fn resolve<'r>(
                 ),
             )
         })?;
+        check_command_fields(name, st, file)?;
         if !wanted[di] {
             drafts.push(None);
             continue;
@@ -731,6 +732,50 @@ fn resolve<'r>(
             points,
         }));
     }
+    // A `command` stage declares its own inputs and outputs: its kind is made for it, once
+    // every stage's matrix is known (an input fed by a matrix stage is a list).
+    for di in 0..drafts.len() {
+        let Some(d) = &drafts[di] else { continue };
+        if d.raw.uses.value != crate::command::NAME {
+            continue;
+        }
+        let mut ins = Vec::new();
+        for i in &d.raw.inputs.0 {
+            let texts = i.value.texts();
+            let many = texts.len() != 1
+                || texts.iter().any(|t| {
+                    let scope = Scope {
+                        shared: &shared,
+                        point: None,
+                        stage: "",
+                        sweeps: values,
+                    };
+                    match substitute(&Value::String(t.to_string()), &scope) {
+                        Ok(Value::String(text)) if !text.contains('/') => {
+                            text.starts_with("experiments.")
+                                || text.split_once('.').is_some_and(|(from, _)| {
+                                    names.iter().position(|n| *n == from).is_some_and(|fi| {
+                                        drafts[fi].as_ref().is_some_and(|f| f.matrix.is_some())
+                                    })
+                                })
+                        }
+                        _ => false,
+                    }
+                });
+            ins.push((i.key.clone(), many));
+        }
+        let outs: BTreeMap<String, String> = d
+            .raw
+            .outputs
+            .0
+            .iter()
+            .map(|e| (e.key.clone(), e.value.clone()))
+            .collect();
+        let kind = crate::command::CommandKind::for_stage(&ins, &outs);
+        if let Some(d) = &mut drafts[di] {
+            d.kind = kind;
+        }
+    }
 
     // Second pass: per-instance params, seeds and inputs.
     let mut builds: Vec<StageBuild<'r>> = Vec::new();
@@ -755,6 +800,9 @@ fn resolve<'r>(
                 let v = substitute(&p.value, &scope)
                     .map_err(|e| err(p.pos, format!("stage `{name}` param `{}`: {e}", p.key)))?;
                 params.insert(p.key.clone(), v);
+            }
+            if d.raw.uses.value == crate::command::NAME {
+                command_params(name, st, &scope, &mut params, file)?;
             }
             let params = Value::Object(params);
             d.kind.check_params(&params).map_err(|e| {
@@ -991,6 +1039,27 @@ fn resolve<'r>(
                     ));
                 }
             }
+            if d.raw.uses.value == crate::command::NAME {
+                // The program itself is an input: a new interpreter or tool reruns the stage.
+                let run = params["run"].as_str().unwrap_or_default();
+                let shell = params["shell"].as_bool().unwrap_or(false);
+                let program = crate::command::resolve_program(run, shell, base).map_err(|m| {
+                    err(
+                        st.run
+                            .as_ref()
+                            .map(pos_of)
+                            .unwrap_or(entry_pos(&raw.stages, name)),
+                        format!("stage `{name}`: {m}"),
+                    )
+                })?;
+                inputs.push(PlanInput {
+                    name: crate::command::PROGRAM_INPUT.to_string(),
+                    sources: vec![Source::File {
+                        text: program.display().to_string(),
+                        path: program,
+                    }],
+                });
+            }
             // Kind declaration order, so that the cache key does not depend on YAML order.
             // (Sweep placeholders recorded their input position before this sort.)
             let order: Vec<usize> = {
@@ -1046,6 +1115,152 @@ fn resolve<'r>(
             .then(b.source.cmp(&a.source))
     });
     Ok((builds, refs))
+}
+
+/// `run:`, `shell:` and `outputs:` belong to `command` stages, which need the first and
+/// the last.
+fn check_command_fields(name: &str, st: &RawStage, file: &str) -> Result<(), PipelineError> {
+    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
+    let is_command = st.uses.value == crate::command::NAME;
+    if !is_command {
+        let stray = st
+            .run
+            .as_ref()
+            .map(|r| ("run", pos_of(r)))
+            .or_else(|| st.shell.as_ref().map(|r| ("shell", pos_of(r))))
+            .or_else(|| st.outputs.0.first().map(|e| ("outputs", e.key_pos)));
+        if let Some((field, pos)) = stray {
+            return Err(err(
+                pos,
+                format!(
+                    "stage `{name}`: `{field}:` is for `uses: command` stages; kind `{}` declares its own outputs and takes its settings under `params:`",
+                    st.uses.value
+                ),
+            ));
+        }
+        return Ok(());
+    }
+    if st.run.is_none() {
+        return Err(err(
+            pos_of(&st.uses),
+            format!("stage `{name}`: a `command` stage needs `run:` (the command line)"),
+        ));
+    }
+    if st.outputs.0.is_empty() {
+        return Err(err(
+            pos_of(&st.uses),
+            format!(
+                "stage `{name}`: a `command` stage needs `outputs:` (output name: file it writes under outputs/)"
+            ),
+        ));
+    }
+    for e in &st.outputs.0 {
+        if !is_identifier(&e.key) || e.key == crate::kind::METRICS_OUTPUT.name {
+            return Err(err(
+                e.key_pos,
+                format!(
+                    "stage `{name}`: output name `{}` must match [a-z][a-z0-9_]* and not be `metrics`",
+                    e.key
+                ),
+            ));
+        }
+        if !crate::workspace::is_plain_file_name(&e.value)
+            || e.value == crate::kind::METRICS_OUTPUT.file
+        {
+            return Err(err(
+                e.pos,
+                format!(
+                    "stage `{name}` output `{}`: `{}` must be a plain file name (no `/`, `..`), not metrics.json",
+                    e.key, e.value
+                ),
+            ));
+        }
+    }
+    for i in &st.inputs.0 {
+        if !is_identifier(&i.key) || i.key == crate::command::PROGRAM_INPUT {
+            return Err(err(
+                i.key_pos,
+                format!(
+                    "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{}` (the program is an input of its own)",
+                    i.key,
+                    crate::command::PROGRAM_INPUT
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A `command` stage's params: `run`, `shell` and `outputs` from the stage, and `env:` (a
+/// list of variable names) turned into name → digest of the value now (the values never
+/// reach the lock; a change of value reruns the stage).
+fn command_params(
+    name: &str,
+    st: &RawStage,
+    scope: &Scope,
+    params: &mut serde_json::Map<String, Value>,
+    file: &str,
+) -> Result<(), PipelineError> {
+    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
+    for reserved in ["run", "shell", "outputs"] {
+        if let Some(p) = st.params.get(reserved) {
+            return Err(err(
+                p.key_pos,
+                format!("stage `{name}`: write `{reserved}:` beside `uses:`, not under `params:`"),
+            ));
+        }
+    }
+    let run = st.run.as_ref().expect("checked by check_command_fields");
+    let text = substitute(&Value::String(run.value.clone()), scope)
+        .map_err(|e| err(pos_of(run), format!("stage `{name}` run: {e}")))?;
+    params.insert("run".into(), text);
+    params.insert(
+        "shell".into(),
+        Value::Bool(st.shell.as_ref().is_some_and(|s| s.value)),
+    );
+    params.insert(
+        "outputs".into(),
+        Value::Object(
+            st.outputs
+                .0
+                .iter()
+                .map(|e| (e.key.clone(), Value::String(e.value.clone())))
+                .collect(),
+        ),
+    );
+    if let Some(env) = params.get("env").cloned() {
+        let pos = st.params.get("env").map(|e| e.pos).unwrap_or_default();
+        let Value::Array(list) = env else {
+            return Err(err(
+                pos,
+                format!("stage `{name}` param `env`: a list of variable names, e.g. [MPLBACKEND]"),
+            ));
+        };
+        let mut map = serde_json::Map::new();
+        for v in list {
+            let Some(var) = v.as_str().filter(|n| {
+                !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+            }) else {
+                return Err(err(
+                    pos,
+                    format!("stage `{name}` param `env`: `{v}` is not a variable name"),
+                ));
+            };
+            if matches!(var, "PATH" | "HOME" | "PIPELINE_SEED") {
+                return Err(err(
+                    pos,
+                    format!("stage `{name}` param `env`: `{var}` is set by the engine"),
+                ));
+            }
+            let digest = std::env::var(var)
+                .ok()
+                .map(|val| Value::String(crate::command::env_digest(&val)))
+                .unwrap_or(Value::Null);
+            map.insert(var.to_string(), digest);
+        }
+        params.insert("env".into(), Value::Object(map));
+    }
+    Ok(())
 }
 
 fn pos_of<T>(s: &serde_saphyr::Spanned<T>) -> Pos {

@@ -806,6 +806,7 @@ fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordI
             outputs,
             metrics: r.metrics.clone(),
             duration_ms: r.duration_ms,
+            log: r.log.clone(),
         });
     }
     out

@@ -49,6 +49,8 @@ pub struct InstanceResult {
     pub record: Option<InstanceRecord>,
     pub metrics: BTreeMap<String, f64>,
     pub duration_ms: Option<f64>,
+    /// The execution's log (a command's stdout and stderr), if the kind kept one.
+    pub log: Option<String>,
 }
 
 /// The outcome of [`execute`].
@@ -267,6 +269,7 @@ enum Msg {
 struct Produced {
     outputs: BTreeMap<String, Digest>,
     metrics: BTreeMap<String, f64>,
+    log: Option<String>,
 }
 
 /// What to execute and how.
@@ -305,7 +308,8 @@ pub fn execute(
             status: Status::NotInRun,
             record: None,
             metrics: BTreeMap::new(),
-            duration_ms: None
+            duration_ms: None,
+            log: None,
         };
         n_inst
     ];
@@ -440,6 +444,7 @@ pub fn execute(
                                 record: Some(record(inst, key, inputs, entry.outputs)),
                                 metrics: entry.metrics,
                                 duration_ms: None,
+                                log: None,
                             };
                             left[s] -= 1;
                             continue;
@@ -502,6 +507,7 @@ pub fn execute(
                                 record: Some(record(&plan.instances[i], key, inputs, p.outputs)),
                                 metrics: p.metrics,
                                 duration_ms: Some(ms),
+                                log: p.log,
                             };
                         }
                         Err(message) => {
@@ -634,6 +640,33 @@ fn record(
     }
 }
 
+/// A file name for each item of an input: the producing output's declared file name (one
+/// per instance of its stage), or an input file's base name.
+pub fn item_names(plan: &Plan, sources: &[Source]) -> Vec<String> {
+    let mut out = Vec::new();
+    for src in sources {
+        match src {
+            Source::File { path, text } => out.push(
+                path.file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| text.clone()),
+            ),
+            Source::Stage { stage, output } => {
+                let st = &plan.stages[*stage];
+                let file = st
+                    .kind
+                    .outputs()
+                    .iter()
+                    .find(|o| o.name == output)
+                    .map(|o| o.file)
+                    .unwrap_or("item");
+                out.extend(st.instances.clone().map(|_| file.to_string()));
+            }
+        }
+    }
+    out
+}
+
 /// Loads the inputs of one job, runs its kind, stores the outputs and the run-cache entry.
 fn run_one(
     plan: &Plan,
@@ -679,7 +712,14 @@ fn run_one(
             };
             items.push(Arc::from(bytes));
         }
-        data.insert(input.name.clone(), InputData { source, items });
+        data.insert(
+            input.name.clone(),
+            InputData {
+                source,
+                items,
+                names: item_names(plan, &input.sources),
+            },
+        );
     }
     let mut ctx = StageContext::new(kind, &inst.label, inst.seed, &inst.params, &data);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
@@ -716,5 +756,6 @@ fn run_one(
     Ok(Produced {
         outputs,
         metrics: produced.metrics,
+        log: produced.log,
     })
 }

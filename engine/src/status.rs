@@ -218,7 +218,8 @@ pub fn status(
             status: Status::NotInRun,
             record: None,
             metrics: BTreeMap::new(),
-            duration_ms: None
+            duration_ms: None,
+            log: None,
         };
         plan.instances.len()
     ];

@@ -25,6 +25,7 @@ pub fn run_kind(
                 InputData {
                     source: format!("test.{name}"),
                     items,
+                    names: Vec::new(),
                 },
             )
         })

@@ -1,0 +1,807 @@
+//! The `command` kind: any program as a stage.
+//!
+//! ```yaml
+//! fig9_python:
+//!   uses: command
+//!   run: python3 scripts/plot_fig9.py {inputs.csv} {outputs.plot}
+//!   inputs: {csv: fig9.csv, script: scripts/plot_fig9.py}
+//!   outputs: {plot: fig9_alt.png}
+//!   params: {timeout: 60s, env: [MPLBACKEND]}
+//! ```
+//!
+//! The stage declares its own inputs and outputs; the plan turns `run`, `shell` and `outputs`
+//! into params (so they are part of the cache key and the lock), resolves the program on a
+//! fixed `PATH` and hashes it as an implicit file input (`program`), and replaces the names
+//! listed under `env:` by digests of their values (the values never reach the lock).
+//!
+//! A run happens in a fresh scratch directory that holds only the declared inputs, as
+//! read-only copies: a file input at its path as written (when it is a relative path inside
+//! the workspace) or under `inputs/NAME/`, a stage's output under `inputs/NAME/FILE`. Outputs
+//! are read from `outputs/FILE`; a missing one, or any other file under `outputs/`, fails the
+//! stage naming it. The command line is split into arguments before substitution, so a value
+//! cannot inject arguments or shell syntax; `shell: true` runs it with `sh -c`, each
+//! substituted value single-quoted. Placeholders: `{inputs.NAME}` (several items give several
+//! arguments), `{outputs.NAME}`, `{params.NAME}`, `{seed}`; `{{` and `}}` are braces. The
+//! environment is empty but for `PATH` (fixed), `HOME` (the scratch directory),
+//! `PIPELINE_SEED` (the derived seed) and the variables listed under `env:`. stdout and
+//! stderr are kept (their last 16 KiB) in the run record, and their tail is shown when the
+//! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
+//! its own process group, which is killed on timeout and on Ctrl-C.
+
+use crate::canonical::Digest;
+use crate::context::{StageContext, StageError};
+use crate::kind::{InputSpec, OutputSpec, ParamError, StageKind};
+use serde::Deserialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The kind name.
+pub const NAME: &str = "command";
+
+/// The `PATH` a command sees, and where its program is looked up.
+pub const FIXED_PATH: &str = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin";
+
+/// The implicit input holding the program's bytes (so that a new interpreter reruns).
+pub const PROGRAM_INPUT: &str = "program";
+
+/// How much of stdout and stderr is kept.
+const LOG_TAIL: usize = 16 * 1024;
+
+/// The params a `command` instance runs with (after the plan has added `run`, `shell`,
+/// `outputs` and the digests of `env`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct CommandParams {
+    pub run: String,
+    #[serde(default)]
+    pub shell: bool,
+    /// Output name → file name under `outputs/`.
+    pub outputs: BTreeMap<String, String>,
+    /// Seconds, or a duration like `90s`, `5m`, `1h` (default 10 minutes).
+    #[serde(default)]
+    pub timeout: Option<Value>,
+    /// Variable name → digest of its value when planned (null: unset).
+    #[serde(default)]
+    pub env: BTreeMap<String, Option<String>>,
+    /// Anything else, for `{params.NAME}`.
+    #[serde(flatten)]
+    pub rest: BTreeMap<String, Value>,
+}
+
+/// Parses a timeout: a number of seconds, or `N`, `Ns`, `Nm`, `Nh`.
+pub fn parse_timeout(v: &Value) -> Result<Duration, String> {
+    let secs = match v {
+        Value::Number(n) => n.as_f64().unwrap_or(-1.0),
+        Value::String(s) => {
+            let s = s.trim();
+            let (num, mul) = if let Some(x) = s.strip_suffix("ms") {
+                (x, 0.001)
+            } else if let Some(x) = s.strip_suffix('s') {
+                (x, 1.0)
+            } else if let Some(x) = s.strip_suffix('m') {
+                (x, 60.0)
+            } else if let Some(x) = s.strip_suffix('h') {
+                (x, 3600.0)
+            } else {
+                (s, 1.0)
+            };
+            num.trim().parse::<f64>().map(|n| n * mul).unwrap_or(-1.0)
+        }
+        _ => -1.0,
+    };
+    if !(secs > 0.0 && secs.is_finite()) {
+        return Err(format!(
+            "timeout {v}: expected seconds or a duration like 90s, 5m, 1h"
+        ));
+    }
+    Ok(Duration::from_secs_f64(secs))
+}
+
+/// The digest recorded for an environment variable's value.
+pub fn env_digest(value: &str) -> String {
+    Digest::of(value.as_bytes()).hex()[..16].to_string()
+}
+
+/// Splits a command line into words: whitespace separates, single quotes keep everything,
+/// double quotes keep everything but `\"` and `\\`, a backslash outside quotes escapes the
+/// next character.
+pub fn split_words(line: &str) -> Result<Vec<String>, String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut in_word = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '\'' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('\'') => break,
+                        Some(x) => cur.push(x),
+                        None => return Err(format!("unterminated ' in `{line}`")),
+                    }
+                }
+            }
+            '"' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('"') => break,
+                        Some('\\') => match chars.next() {
+                            Some(x @ ('"' | '\\')) => cur.push(x),
+                            Some(x) => {
+                                cur.push('\\');
+                                cur.push(x);
+                            }
+                            None => return Err(format!("unterminated \" in `{line}`")),
+                        },
+                        Some(x) => cur.push(x),
+                        None => return Err(format!("unterminated \" in `{line}`")),
+                    }
+                }
+            }
+            '\\' => {
+                in_word = true;
+                match chars.next() {
+                    Some(x) => cur.push(x),
+                    None => return Err(format!("`{line}` ends with a backslash")),
+                }
+            }
+            c if c.is_whitespace() => {
+                if in_word {
+                    out.push(std::mem::take(&mut cur));
+                    in_word = false;
+                }
+            }
+            c => {
+                in_word = true;
+                cur.push(c);
+            }
+        }
+    }
+    if in_word {
+        out.push(cur);
+    }
+    if out.is_empty() {
+        return Err("`run` is empty".into());
+    }
+    Ok(out)
+}
+
+/// One piece of a word: text, or a placeholder (`inputs.csv`, `outputs.plot`, `params.x`,
+/// `seed`).
+#[derive(Debug, Clone, PartialEq)]
+enum Piece {
+    Text(String),
+    Hole(String),
+}
+
+fn pieces(word: &str) -> Result<Vec<Piece>, String> {
+    let mut out = Vec::new();
+    let mut text = String::new();
+    let mut chars = word.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '{' if chars.peek() == Some(&'{') => {
+                chars.next();
+                text.push('{');
+            }
+            '}' if chars.peek() == Some(&'}') => {
+                chars.next();
+                text.push('}');
+            }
+            '{' => {
+                let mut name = String::new();
+                loop {
+                    match chars.next() {
+                        Some('}') => break,
+                        Some(x) => name.push(x),
+                        None => {
+                            return Err(format!(
+                                "unterminated `{{` in `{word}` (write `{{{{` for a brace)"
+                            ));
+                        }
+                    }
+                }
+                if !text.is_empty() {
+                    out.push(Piece::Text(std::mem::take(&mut text)));
+                }
+                out.push(Piece::Hole(name.trim().to_string()));
+            }
+            '}' => {
+                return Err(format!(
+                    "unmatched `}}` in `{word}` (write `}}}}` for a brace)"
+                ));
+            }
+            c => text.push(c),
+        }
+    }
+    if !text.is_empty() {
+        out.push(Piece::Text(text));
+    }
+    Ok(out)
+}
+
+/// What placeholders stand for.
+pub struct Bindings {
+    /// Input name → paths relative to the scratch directory.
+    pub inputs: BTreeMap<String, Vec<String>>,
+    /// Output name → path relative to the scratch directory.
+    pub outputs: BTreeMap<String, String>,
+    pub params: BTreeMap<String, Value>,
+    pub seed: u64,
+}
+
+impl Bindings {
+    fn lookup(&self, hole: &str) -> Result<Vec<String>, String> {
+        let scalar = |v: &Value| match v {
+            Value::String(s) => Ok(s.clone()),
+            Value::Number(_) | Value::Bool(_) => Ok(v.to_string()),
+            other => Err(format!(
+                "`{{{hole}}}` is {other}: only strings, numbers and booleans can be substituted"
+            )),
+        };
+        if hole == "seed" {
+            return Ok(vec![self.seed.to_string()]);
+        }
+        let (ns, name) = hole.split_once('.').unwrap_or((hole, ""));
+        let names = |m: Vec<&String>| {
+            m.iter()
+                .map(|k| format!("{{{ns}.{k}}}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match ns {
+            "inputs" => self.inputs.get(name).cloned().ok_or_else(|| {
+                format!(
+                    "unknown placeholder `{{{hole}}}` (inputs: {})",
+                    names(self.inputs.keys().collect())
+                )
+            }),
+            "outputs" => self
+                .outputs
+                .get(name)
+                .map(|p| vec![p.clone()])
+                .ok_or_else(|| {
+                    format!(
+                        "unknown placeholder `{{{hole}}}` (outputs: {})",
+                        names(self.outputs.keys().collect())
+                    )
+                }),
+            "params" => self
+                .params
+                .get(name)
+                .ok_or_else(|| {
+                    format!(
+                        "unknown placeholder `{{{hole}}}` (params: {})",
+                        names(self.params.keys().collect())
+                    )
+                })
+                .and_then(|v| scalar(v).map(|s| vec![s])),
+            _ => Err(format!(
+                "unknown placeholder `{{{hole}}}`; write {{inputs.NAME}}, {{outputs.NAME}}, {{params.NAME}} or {{seed}}"
+            )),
+        }
+    }
+
+    /// The argument vector of a shell-free command: each word of the template with its
+    /// placeholders filled; a word that is exactly one placeholder of several items becomes
+    /// several arguments.
+    pub fn argv(&self, template: &str) -> Result<Vec<String>, String> {
+        let mut out = Vec::new();
+        for word in split_words(template)? {
+            let ps = pieces(&word)?;
+            if let [Piece::Hole(h)] = ps.as_slice() {
+                out.extend(self.lookup(h)?);
+                continue;
+            }
+            let mut w = String::new();
+            for p in ps {
+                match p {
+                    Piece::Text(t) => w.push_str(&t),
+                    Piece::Hole(h) => w.push_str(&self.lookup(&h)?.join(" ")),
+                }
+            }
+            out.push(w);
+        }
+        Ok(out)
+    }
+
+    /// The script for `sh -c`: the template with each value single-quoted.
+    pub fn shell_script(&self, template: &str) -> Result<String, String> {
+        let mut out = String::new();
+        for p in pieces(template)? {
+            match p {
+                Piece::Text(t) => out.push_str(&t),
+                Piece::Hole(h) => {
+                    let quoted: Vec<String> =
+                        self.lookup(&h)?.iter().map(|v| sh_quote(v)).collect();
+                    out.push_str(&quoted.join(" "));
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn sh_quote(v: &str) -> String {
+    format!("'{}'", v.replace('\'', "'\\''"))
+}
+
+/// The program of a command line (its first word, or `sh` with `shell: true`) as found on
+/// [`FIXED_PATH`] (a word with a `/` is taken as a path relative to `base`).
+pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, String> {
+    let first = if shell {
+        "sh".to_string()
+    } else {
+        split_words(run)?.remove(0)
+    };
+    if first.contains('{') {
+        return Err(format!(
+            "the program `{first}` cannot be a placeholder: name it, and pass the script as an input"
+        ));
+    }
+    if first.contains('/') {
+        let p = base.join(&first);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(format!("program `{first}` not found ({})", p.display()))
+        };
+    }
+    for dir in FIXED_PATH.split(':') {
+        let p = Path::new(dir).join(&first);
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    Err(format!(
+        "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
+    ))
+}
+
+/// Process groups of running commands, killed on Ctrl-C (see [`kill_running`]).
+static RUNNING: Mutex<Vec<i32>> = Mutex::new(Vec::new());
+
+/// Kills the process group of every command still running (called from the CLI's
+/// interrupt handler, so that no child outlives an interrupted run).
+pub fn kill_running() {
+    let groups = RUNNING.lock().map(|g| g.clone()).unwrap_or_default();
+    for pgid in groups {
+        // SAFETY: kill(2) on a process group we created; failure (already gone) is harmless.
+        unsafe {
+            libc::kill(-pgid, libc::SIGKILL);
+        }
+    }
+}
+
+/// A stage kind whose inputs and outputs are declared by one stage of the pipeline file.
+pub struct CommandKind {
+    inputs: &'static [InputSpec],
+    outputs: &'static [OutputSpec],
+}
+
+/// One kind per distinct (inputs, outputs) declaration; leaked once, since `StageKind`
+/// hands out `'static` specs and plans are built a few times per process.
+static INTERNED: Mutex<Vec<(String, &'static CommandKind)>> = Mutex::new(Vec::new());
+
+fn intern_str(s: &str) -> &'static str {
+    static STRS: Mutex<Vec<&'static str>> = Mutex::new(Vec::new());
+    let mut g = STRS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(x) = g.iter().find(|x| **x == s) {
+        return x;
+    }
+    let x: &'static str = Box::leak(s.to_string().into_boxed_str());
+    g.push(x);
+    x
+}
+
+impl CommandKind {
+    /// The kind for a stage declaring `inputs` (names, whether each is a list) and `outputs`
+    /// (name → file name). The engine's `metrics` output is appended, as for every
+    /// registered kind.
+    pub fn for_stage(
+        inputs: &[(String, bool)],
+        outputs: &BTreeMap<String, String>,
+    ) -> &'static CommandKind {
+        let key = format!("{inputs:?}|{outputs:?}");
+        let mut g = INTERNED.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, k)) = g.iter().find(|(k, _)| *k == key) {
+            return k;
+        }
+        let mut ins: Vec<InputSpec> = inputs
+            .iter()
+            .map(|(n, many)| InputSpec {
+                name: intern_str(n),
+                many: *many,
+                optional: false,
+                doc: "declared by the stage",
+            })
+            .collect();
+        ins.push(InputSpec {
+            name: PROGRAM_INPUT,
+            many: false,
+            optional: true,
+            doc: "the program run (resolved on the fixed PATH), hashed so a new interpreter reruns",
+        });
+        let mut outs: Vec<OutputSpec> = outputs
+            .iter()
+            .map(|(n, f)| OutputSpec {
+                name: intern_str(n),
+                file: intern_str(f),
+                publish: true,
+                doc: "declared by the stage",
+            })
+            .collect();
+        outs.push(crate::kind::METRICS_OUTPUT);
+        let k: &'static CommandKind = Box::leak(Box::new(CommandKind {
+            inputs: Box::leak(ins.into_boxed_slice()),
+            outputs: Box::leak(outs.into_boxed_slice()),
+        }));
+        g.push((key, k));
+        k
+    }
+}
+
+/// The kind registered under `command` (no declared inputs or outputs): `pipeline kinds`
+/// lists it, and the plan replaces it per stage with [`CommandKind::for_stage`].
+pub fn registered() -> Box<dyn StageKind> {
+    Box::new(CommandKind {
+        inputs: &[],
+        outputs: &[],
+    })
+}
+
+/// Whether `p` is a relative path that stays inside its directory.
+fn inside(p: &str) -> bool {
+    let path = Path::new(p);
+    !p.is_empty()
+        && path.is_relative()
+        && path
+            .components()
+            .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+}
+
+/// Reads a pipe to its end, keeping the last [`LOG_TAIL`] bytes.
+fn drain(mut r: impl Read) -> Vec<u8> {
+    let mut tail: Vec<u8> = Vec::new();
+    let mut buf = [0u8; 8192];
+    while let Ok(n) = r.read(&mut buf) {
+        if n == 0 {
+            break;
+        }
+        tail.extend_from_slice(&buf[..n]);
+        if tail.len() > 2 * LOG_TAIL {
+            tail.drain(..tail.len() - LOG_TAIL);
+        }
+    }
+    if tail.len() > LOG_TAIL {
+        tail.drain(..tail.len() - LOG_TAIL);
+    }
+    tail
+}
+
+fn tail_text(b: &[u8], lines: usize) -> String {
+    let s = String::from_utf8_lossy(b);
+    let v: Vec<&str> = s.lines().collect();
+    v[v.len().saturating_sub(lines)..].join("\n")
+}
+
+fn write_read_only(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
+    use std::os::unix::fs::PermissionsExt;
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)
+            .map_err(|e| StageError::new(format!("scratch {}: {e}", d.display())))?;
+    }
+    std::fs::write(path, bytes)
+        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))?;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o444))
+        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))
+}
+
+/// Every file under `dir`, as paths relative to it.
+fn files_under(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if let Ok(r) = p.strip_prefix(dir) {
+                out.push(r.display().to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+impl StageKind for CommandKind {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+    fn version(&self) -> u32 {
+        1
+    }
+    fn doc(&self) -> &'static str {
+        "any program: `run:` with {inputs.X} {outputs.Y} {params.Z} {seed}, in a scratch directory holding only the declared inputs; `outputs:` declares what it writes under outputs/"
+    }
+    fn inputs(&self) -> &'static [InputSpec] {
+        self.inputs
+    }
+    fn outputs(&self) -> &'static [OutputSpec] {
+        self.outputs
+    }
+    fn check_params(&self, params: &Value) -> Result<(), ParamError> {
+        let p: CommandParams = crate::kind::decode_params(params)?;
+        if let Some(t) = &p.timeout {
+            parse_timeout(t).map_err(|m| ParamError::new("timeout", m))?;
+        }
+        split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
+        for (n, f) in &p.outputs {
+            if !crate::workspace::is_plain_file_name(f) {
+                return Err(ParamError::new(
+                    format!("outputs.{n}"),
+                    format!("`{f}` must be a plain file name (no `/`, `..`)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let p: CommandParams = crate::kind::decode_params(ctx.params())
+            .map_err(|e| StageError::new(format!("bad params: {e}")))?;
+        let timeout = match &p.timeout {
+            Some(t) => parse_timeout(t).map_err(StageError::new)?,
+            None => Duration::from_secs(600),
+        };
+        let scratch = tempfile::Builder::new()
+            .prefix("pipeline-command-")
+            .tempdir()
+            .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
+        let root = scratch.path();
+        // Inputs, read-only, where the placeholders say.
+        let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();
+        for spec in self.inputs.iter().filter(|s| s.name != PROGRAM_INPUT) {
+            let source = ctx.input_source(spec.name).unwrap_or("").to_string();
+            let names = ctx.input_names(spec.name);
+            let items = ctx.inputs(spec.name)?;
+            let mut paths = Vec::new();
+            for (i, bytes) in items.iter().enumerate() {
+                let rel = if items.len() == 1 && source.contains('/') && inside(&source) {
+                    source.clone()
+                } else {
+                    let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
+                    if items.len() == 1 {
+                        format!("inputs/{}/{file}", spec.name)
+                    } else {
+                        format!("inputs/{}/{i:04}-{file}", spec.name)
+                    }
+                };
+                write_read_only(&root.join(&rel), bytes)?;
+                paths.push(rel);
+            }
+            inputs.insert(spec.name.to_string(), paths);
+        }
+        std::fs::create_dir_all(root.join("outputs"))
+            .map_err(|e| StageError::new(format!("scratch outputs/: {e}")))?;
+        let outputs: BTreeMap<String, String> = p
+            .outputs
+            .iter()
+            .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
+            .collect();
+        let b = Bindings {
+            inputs,
+            outputs,
+            params: p.rest.clone(),
+            seed: ctx.seed(),
+        };
+        let (program, args) = if p.shell {
+            let script = b.shell_script(&p.run).map_err(StageError::new)?;
+            ("sh".to_string(), vec!["-c".to_string(), script])
+        } else {
+            let mut argv = b.argv(&p.run).map_err(StageError::new)?;
+            let program = argv.remove(0);
+            (program, argv)
+        };
+        let mut cmd = std::process::Command::new(&program);
+        cmd.args(&args)
+            .current_dir(root)
+            .env_clear()
+            .env("PATH", FIXED_PATH)
+            .env("HOME", root)
+            .env("PIPELINE_SEED", ctx.seed().to_string())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        for (name, want) in &p.env {
+            let now = std::env::var(name).ok();
+            if now.as_deref().map(env_digest) != *want {
+                return Err(StageError::new(format!(
+                    "environment variable `{name}` changed since the plan was made; run again"
+                )));
+            }
+            if let Some(v) = now {
+                cmd.env(name, v);
+            }
+        }
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let start = Instant::now();
+        let mut child = cmd.spawn().map_err(|e| {
+            StageError::new(format!(
+                "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
+            ))
+        })?;
+        let pgid = child.id() as i32;
+        if let Ok(mut g) = RUNNING.lock() {
+            g.push(pgid);
+        }
+        let out = child
+            .stdout
+            .take()
+            .map(|o| std::thread::spawn(move || drain(o)));
+        let err = child
+            .stderr
+            .take()
+            .map(|e| std::thread::spawn(move || drain(e)));
+        let status = loop {
+            match child.try_wait() {
+                Ok(Some(s)) => break Ok(s),
+                Ok(None) if start.elapsed() >= timeout => {
+                    // SAFETY: kill(2) on the process group created for this child.
+                    unsafe {
+                        libc::kill(-pgid, libc::SIGKILL);
+                    }
+                    let _ = child.wait();
+                    break Err(());
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+                Err(e) => {
+                    if let Ok(mut g) = RUNNING.lock() {
+                        g.retain(|x| *x != pgid);
+                    }
+                    return Err(StageError::new(format!("waiting for `{program}`: {e}")));
+                }
+            }
+        };
+        if let Ok(mut g) = RUNNING.lock() {
+            g.retain(|x| *x != pgid);
+        }
+        let stdout = out.and_then(|h| h.join().ok()).unwrap_or_default();
+        let stderr = err.and_then(|h| h.join().ok()).unwrap_or_default();
+        ctx.log(format!(
+            "$ {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
+            std::iter::once(program.as_str())
+                .chain(args.iter().map(String::as_str))
+                .collect::<Vec<_>>()
+                .join(" "),
+            String::from_utf8_lossy(&stdout),
+            String::from_utf8_lossy(&stderr)
+        ));
+        let tail = || {
+            let t = tail_text(&stderr, 12);
+            if t.trim().is_empty() {
+                String::from("(stderr empty)")
+            } else {
+                format!("stderr ends:\n{t}")
+            }
+        };
+        let status = match status {
+            Ok(s) => s,
+            Err(()) => {
+                return Err(StageError::new(format!(
+                    "`{program}` ran past its timeout of {:.0} s and was killed; {}",
+                    timeout.as_secs_f64(),
+                    tail()
+                )));
+            }
+        };
+        if !status.success() {
+            use std::os::unix::process::ExitStatusExt;
+            let how = match (status.code(), status.signal()) {
+                (Some(c), _) => format!("exited with status {c}"),
+                (None, Some(s)) => format!("was killed by signal {s}"),
+                _ => "failed".to_string(),
+            };
+            return Err(StageError::new(format!("`{program}` {how}; {}", tail())));
+        }
+        // Outputs: each declared file, and nothing else.
+        let declared: Vec<&String> = p.outputs.values().collect();
+        let extra: Vec<String> = files_under(&root.join("outputs"))
+            .into_iter()
+            .filter(|f| !declared.iter().any(|d| *d == f))
+            .collect();
+        if !extra.is_empty() {
+            return Err(StageError::new(format!(
+                "`{program}` wrote undeclared output{} under outputs/: {} (declared: {}); declare {} under `outputs:` or write elsewhere",
+                if extra.len() > 1 { "s" } else { "" },
+                extra.join(", "),
+                declared
+                    .iter()
+                    .map(|d| d.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if extra.len() > 1 { "them" } else { "it" }
+            )));
+        }
+        for (name, file) in &p.outputs {
+            let path = root.join("outputs").join(file);
+            let bytes = std::fs::read(&path).map_err(|_| {
+                StageError::new(format!(
+                    "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
+                    tail()
+                ))
+            })?;
+            ctx.output(name, bytes)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn words_split_like_a_shell_without_one() {
+        assert_eq!(
+            split_words(r#"python3 'a b' "c \"d\"" e\ f  {inputs.x}"#).unwrap(),
+            ["python3", "a b", "c \"d\"", "e f", "{inputs.x}"]
+        );
+        assert!(split_words("a 'b").is_err());
+        assert!(split_words("   ").is_err());
+    }
+
+    #[test]
+    fn placeholders_fill_words_without_injection() {
+        let b = Bindings {
+            inputs: [(
+                "csv".to_string(),
+                vec!["inputs/csv/a.csv".into(), "inputs/csv/b.csv".into()],
+            )]
+            .into(),
+            outputs: [("plot".to_string(), "outputs/p.png".to_string())].into(),
+            params: [
+                ("title".to_string(), json!("x; rm -rf /")),
+                ("n".to_string(), json!(3)),
+            ]
+            .into(),
+            seed: 7,
+        };
+        assert_eq!(
+            b.argv("plot {inputs.csv} --out={outputs.plot} -t {params.title} -n {params.n} -s {seed} {{lit}}").unwrap(),
+            [
+                "plot", "inputs/csv/a.csv", "inputs/csv/b.csv", "--out=outputs/p.png", "-t", "x; rm -rf /", "-n", "3", "-s", "7", "{lit}"
+            ]
+        );
+        assert_eq!(
+            b.shell_script("echo {params.title} > {outputs.plot}")
+                .unwrap(),
+            "echo 'x; rm -rf /' > 'outputs/p.png'"
+        );
+        let e = b.argv("x {inputs.nope}").unwrap_err();
+        assert!(e.contains("inputs: {inputs.csv}"), "{e}");
+        assert!(b.argv("x {other}").is_err());
+    }
+
+    #[test]
+    fn timeouts() {
+        assert_eq!(parse_timeout(&json!(60)).unwrap(), Duration::from_secs(60));
+        assert_eq!(
+            parse_timeout(&json!("90s")).unwrap(),
+            Duration::from_secs(90)
+        );
+        assert_eq!(
+            parse_timeout(&json!("2m")).unwrap(),
+            Duration::from_secs(120)
+        );
+        assert!(parse_timeout(&json!("soon")).is_err());
+        assert!(parse_timeout(&json!(0)).is_err());
+    }
+}
