@@ -714,7 +714,7 @@ impl StageKind for CommandKind {
         let declared: Vec<&String> = p.outputs.values().collect();
         let extra: Vec<String> = files_under(&root.join("outputs"))
             .into_iter()
-            .filter(|f| !declared.iter().any(|d| *d == f))
+            .filter(|f| !declared.contains(&f))
             .collect();
         if !extra.is_empty() {
             return Err(StageError::new(format!(
