@@ -20,6 +20,10 @@ pub enum EngineError {
     /// Anything else that stops the command: exit 1.
     #[error("{0}")]
     Failed(String),
+    /// Stopped by Ctrl-C (SIGINT/SIGTERM) before it could finish: exit 130. The text says
+    /// what was cleaned up (cancelled cluster jobs), if anything.
+    #[error("interrupted{}", if .0.is_empty() { String::new() } else { format!(" ({})", .0) })]
+    Interrupted(String),
 }
 
 impl EngineError {
@@ -27,6 +31,7 @@ impl EngineError {
         match self {
             EngineError::Pipeline(_) | EngineError::Usage(_) | EngineError::Input(_) => 2,
             EngineError::Store(_) | EngineError::Failed(_) => 1,
+            EngineError::Interrupted(_) => 130,
         }
     }
 }

@@ -132,6 +132,10 @@ pub struct RawStage {
     pub matrix: OrderedMap<serde_json::Value>,
     #[serde(default)]
     pub seed: Option<Spanned<serde_json::Value>>,
+    /// Where and how the stage's jobs run on a cluster (see [`crate::resources`]); never
+    /// part of the cache key.
+    #[serde(default)]
+    pub resources: OrderedMap<serde_json::Value>,
 }
 
 /// An input as written: one source, or a list of sources for a `many` input.

@@ -7,6 +7,7 @@ use crate::pipeline_file::{
     OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
 use crate::registry::{Registry, nearest};
+use crate::resources::Resources;
 use crate::workspace::is_identifier;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -40,6 +41,8 @@ pub struct PlanStage<'r> {
     pub deps: Vec<usize>,
     /// Inputs as written (before substitution), for `dag`.
     pub inputs_written: Vec<(String, String)>,
+    /// The stage's `resources:` (cluster executors only; not part of any key).
+    pub resources: Resources,
     pub pos: Pos,
 }
 
@@ -216,6 +219,7 @@ pub fn plan_from_text<'r>(
         kind: &'r dyn StageKind,
         matrix: Option<Vec<(String, Vec<Value>)>>,
         points: Vec<Vec<(String, Value)>>,
+        resources: Resources,
     }
     let mut drafts = Vec::new();
     for entry in &raw.stages.0 {
@@ -277,11 +281,29 @@ pub fn plan_from_text<'r>(
             None => vec![Vec::new()],
             Some(axes) => expand_matrix(axes),
         };
+        let mut resources = Resources::default();
+        for r in &st.resources.0 {
+            let scope = Scope {
+                shared: &shared,
+                point: None,
+                stage: name,
+            };
+            // An unknown key is reported at the key, a bad value at the value.
+            let pos = if crate::resources::KEYS.contains(&r.key.as_str()) {
+                r.pos
+            } else {
+                r.key_pos
+            };
+            substitute(&r.value, &scope)
+                .and_then(|v| resources.set(&r.key, &v))
+                .map_err(|e| err(pos, format!("stage `{name}` resources: {e}")))?;
+        }
         drafts.push(Draft {
             raw: st,
             kind,
             matrix,
             points,
+            resources,
         });
     }
 
@@ -554,6 +576,7 @@ pub fn plan_from_text<'r>(
                 .iter()
                 .map(|e| (e.key.clone(), e.value.display()))
                 .collect(),
+            resources: d.resources.clone(),
             pos: raw.stages.0[oi].key_pos,
         });
     }

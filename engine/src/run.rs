@@ -4,6 +4,7 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
+use crate::executor::{ExecutorChoice, Interrupt};
 use crate::lockfile::{ItemsRecord, Lock, LockStage};
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord, record_path};
@@ -23,8 +24,12 @@ pub struct RunOptions {
     pub targets: Vec<String>,
     /// Stages to execute even if cached.
     pub force: Vec<String>,
-    /// Worker threads (at least 1).
+    /// Worker threads (at least 1) of the local executor.
     pub jobs: usize,
+    /// Where instances execute: here (`jobs` threads) or on a SLURM cluster.
+    pub executor: ExecutorChoice,
+    /// Set by a signal handler to stop the run in an orderly way (see [`Interrupt`]).
+    pub interrupt: Interrupt,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -44,6 +49,8 @@ pub struct RunReport {
     pub failures: Vec<Failure>,
     pub notes: Vec<String>,
     pub lock_changed: bool,
+    /// Stopped by Ctrl-C (SIGINT/SIGTERM): what had not finished was not run.
+    pub interrupted: bool,
     /// Paths of results/ files written (relative to the workspace).
     pub published: Vec<String>,
     pub instances: Vec<RecordInstance>,
@@ -90,9 +97,11 @@ pub fn run(
         force: &force,
         jobs: opts.jobs.max(1),
         first_seq: 0,
+        executor: &opts.executor,
+        interrupt: &opts.interrupt,
     };
     let mut exec = execute(plan, &store, &files, &schedule, sink);
-    if exec.corrupt_inputs > 0 {
+    if exec.corrupt_inputs > 0 && !exec.interrupted {
         // A corrupt input object was found on read and quarantined: one more pass finds it
         // missing, recomputes its producer and then the stages that failed on it.
         notice(&format!(
@@ -168,6 +177,7 @@ pub fn run(
         failures,
         notes: exec.notes.clone(),
         lock_changed,
+        interrupted: exec.interrupted,
         published,
         instances: record.instances,
         events: record.events,

@@ -8,16 +8,15 @@
 //! `-j` or timing; events are emitted as things happen.
 
 use crate::canonical::Digest;
-use crate::context::{InputData, StageContext};
 use crate::events::{EventKind, EventSink, RunEvent};
+use crate::executor::local::LocalExecutor;
+use crate::executor::slurm::SlurmExecutor;
+use crate::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
 use crate::lockfile::{InstanceRecord, cache_key};
 use crate::plan::{Plan, Source};
-use crate::store::{ObjectState, RunEntry, Store, StoreError};
+use crate::store::{ObjectState, RunEntry, Store};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
-use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
 
 /// What happened to one instance.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,6 +60,8 @@ pub struct Execution {
     /// Instances that failed because an input object turned out corrupt when read (it was
     /// quarantined, so running again recomputes it).
     pub corrupt_inputs: usize,
+    /// The run was interrupted (Ctrl-C); what did not finish is `Skipped`.
+    pub interrupted: bool,
 }
 
 impl Execution {
@@ -246,29 +247,6 @@ pub fn probe_cache(
     CacheProbe::Hit(entry)
 }
 
-struct Job {
-    inst: usize,
-    key: Digest,
-    /// Input name → its items, in order.
-    objects: BTreeMap<String, Vec<ItemRef>>,
-}
-
-/// One item of an input: a store object or a file.
-enum ItemRef {
-    Object(Digest),
-    File(PathBuf, String),
-}
-
-enum Msg {
-    Started(usize),
-    Done(usize, Result<Produced, String>, f64),
-}
-
-struct Produced {
-    outputs: BTreeMap<String, Digest>,
-    metrics: BTreeMap<String, f64>,
-}
-
 /// What to execute and how.
 #[derive(Debug, Clone, Copy)]
 pub struct Schedule<'a> {
@@ -280,6 +258,11 @@ pub struct Schedule<'a> {
     pub jobs: usize,
     /// Sequence number of the first event.
     pub first_seq: u64,
+    /// Where instances execute (`jobs` threads here, or a cluster).
+    pub executor: &'a ExecutorChoice,
+    /// Checked between waits: when requested, outstanding work is cancelled and the
+    /// instances not finished are reported as not run.
+    pub interrupt: &'a Interrupt,
 }
 
 /// Runs the instances of `stages` (a dependency-closed set) with `jobs` workers; instances of
@@ -296,6 +279,8 @@ pub fn execute(
         force,
         jobs,
         first_seq,
+        executor,
+        interrupt,
     } = *schedule;
     let mut emitter = Emitter::new(sink, first_seq);
     let emitter = &mut emitter;
@@ -310,6 +295,7 @@ pub fn execute(
         n_inst
     ];
     let mut notes = Vec::new();
+    let mut interrupted = false;
     let in_run: Vec<bool> = (0..plan.stages.len())
         .map(|s| stages.contains(&s))
         .collect();
@@ -334,38 +320,20 @@ pub fn execute(
         }
     }
 
-    let (job_tx, job_rx) = mpsc::channel::<Job>();
-    let job_rx = Arc::new(Mutex::new(job_rx));
-    let (msg_tx, msg_rx) = mpsc::channel::<Msg>();
     let workers = jobs.max(1);
     let corrupt = std::sync::atomic::AtomicUsize::new(0);
-    let corrupt = &corrupt;
+    let ctx = ExecContext {
+        plan,
+        store,
+        files,
+        corrupt: &corrupt,
+    };
 
     std::thread::scope(|scope| {
-        for _ in 0..workers {
-            let job_rx = Arc::clone(&job_rx);
-            let msg_tx = msg_tx.clone();
-            scope.spawn(move || {
-                loop {
-                    let job = {
-                        let rx = job_rx.lock().unwrap_or_else(|p| p.into_inner());
-                        rx.recv()
-                    };
-                    let Ok(job) = job else { break };
-                    if msg_tx.send(Msg::Started(job.inst)).is_err() {
-                        break;
-                    }
-                    let start = Instant::now();
-                    let r = run_one(plan, store, files, &job, corrupt);
-                    let ms = start.elapsed().as_secs_f64() * 1000.0;
-                    if msg_tx.send(Msg::Done(job.inst, r, ms)).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(msg_tx);
-
+        let mut exec: Box<dyn Executor + '_> = match executor {
+            ExecutorChoice::Local => Box::new(LocalExecutor::start(scope, workers, ctx)),
+            ExecutorChoice::Slurm(o) => Box::new(SlurmExecutor::new(ctx, o.clone(), interrupt)),
+        };
         let mut running = 0usize;
         let mut pending: BTreeMap<usize, Job> = BTreeMap::new();
         let mut meta: HashMap<usize, (Digest, BTreeMap<String, Digest>)> = HashMap::new();
@@ -461,9 +429,10 @@ pub fn execute(
                     );
                     running += 1;
                 }
-                // Send in instance order so that workers pick them up deterministically.
-                for (_, job) in std::mem::take(&mut pending) {
-                    let _ = job_tx.send(job);
+                // In instance order, so that workers pick them up deterministically.
+                let batch: Vec<Job> = std::mem::take(&mut pending).into_values().collect();
+                if !batch.is_empty() {
+                    exec.submit(batch);
                 }
                 if left[s] == 0 {
                     broken[s] = st
@@ -476,64 +445,99 @@ pub fn execute(
             if running == 0 {
                 break;
             }
-            let Ok(msg) = msg_rx.recv() else { break };
-            match msg {
-                Msg::Started(i) => {
-                    emitter.emit(plan, i, EventKind::Started, None, None, BTreeMap::new())
-                }
-                Msg::Done(i, r, ms) => {
-                    running -= 1;
-                    let s = plan.instances[i].stage;
-                    match r {
-                        Ok(p) => {
-                            emitter.emit(
-                                plan,
-                                i,
-                                EventKind::Finished,
-                                Some(ms),
-                                None,
-                                p.metrics.clone(),
-                            );
-                            let (key, inputs) = meta
-                                .remove(&i)
-                                .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
-                            results[i] = InstanceResult {
-                                status: Status::Executed,
-                                record: Some(record(&plan.instances[i], key, inputs, p.outputs)),
-                                metrics: p.metrics,
-                                duration_ms: Some(ms),
-                            };
-                        }
-                        Err(message) => {
-                            emitter.emit(
-                                plan,
-                                i,
-                                EventKind::Failed,
-                                Some(ms),
-                                Some(message.clone()),
-                                BTreeMap::new(),
-                            );
-                            results[i].status = Status::Failed(message);
-                            results[i].duration_ms = Some(ms);
-                        }
+            let updates = if interrupt.is_requested() {
+                interrupted = true;
+                exec.cancel()
+            } else {
+                exec.wait()
+            };
+            for update in updates {
+                match update {
+                    Update::Started(i) => {
+                        emitter.emit(plan, i, EventKind::Started, None, None, BTreeMap::new())
                     }
-                    left[s] -= 1;
-                    if left[s] == 0 {
-                        broken[s] = plan.stages[s].instances.clone().any(|i| {
-                            !matches!(results[i].status, Status::Cached | Status::Executed)
-                        });
-                        complete(s, &mut waiting, &mut ready);
+                    Update::Done(i, r, ms) => {
+                        running -= 1;
+                        let s = plan.instances[i].stage;
+                        match r {
+                            Ok(p) => {
+                                emitter.emit(
+                                    plan,
+                                    i,
+                                    EventKind::Finished,
+                                    Some(ms),
+                                    None,
+                                    p.metrics.clone(),
+                                );
+                                let (key, inputs) = meta
+                                    .remove(&i)
+                                    .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
+                                results[i] = InstanceResult {
+                                    status: Status::Executed,
+                                    record: Some(record(
+                                        &plan.instances[i],
+                                        key,
+                                        inputs,
+                                        p.outputs,
+                                    )),
+                                    metrics: p.metrics,
+                                    duration_ms: Some(ms),
+                                };
+                            }
+                            Err(message) => {
+                                emitter.emit(
+                                    plan,
+                                    i,
+                                    EventKind::Failed,
+                                    Some(ms),
+                                    Some(message.clone()),
+                                    BTreeMap::new(),
+                                );
+                                results[i].status = Status::Failed(message);
+                                results[i].duration_ms = Some(ms);
+                            }
+                        }
+                        left[s] -= 1;
+                        if left[s] == 0 {
+                            broken[s] = plan.stages[s].instances.clone().any(|i| {
+                                !matches!(results[i].status, Status::Cached | Status::Executed)
+                            });
+                            complete(s, &mut waiting, &mut ready);
+                        }
                     }
                 }
             }
+            if interrupted {
+                break;
+            }
         }
-        drop(job_tx);
+        notes.extend(exec.take_notes());
     });
+    if interrupted {
+        // Everything of the run that did not finish, submitted or not, was not run.
+        for &s in stages {
+            for i in plan.stages[s].instances.clone() {
+                if results[i].status == Status::NotInRun {
+                    let why = "the run was interrupted".to_string();
+                    emitter.emit(
+                        plan,
+                        i,
+                        EventKind::Skipped,
+                        None,
+                        Some(why.clone()),
+                        BTreeMap::new(),
+                    );
+                    results[i].status = Status::Skipped(why);
+                }
+            }
+        }
+    }
     Execution {
         results,
         notes,
         events: std::mem::take(&mut emitter.events),
         corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
+        interrupted,
     }
 }
 
@@ -632,89 +636,4 @@ fn record(
         inputs,
         outputs,
     }
-}
-
-/// Loads the inputs of one job, runs its kind, stores the outputs and the run-cache entry.
-fn run_one(
-    plan: &Plan,
-    store: &Store,
-    files: &HashMap<PathBuf, Digest>,
-    job: &Job,
-    corrupt: &std::sync::atomic::AtomicUsize,
-) -> Result<Produced, String> {
-    let inst = &plan.instances[job.inst];
-    let kind = plan.stages[inst.stage].kind;
-    let mut data: BTreeMap<String, InputData> = BTreeMap::new();
-    for input in &inst.inputs {
-        let source = plan.sources_text(&input.sources);
-        let refs = job
-            .objects
-            .get(&input.name)
-            .map(Vec::as_slice)
-            .unwrap_or_default();
-        let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(refs.len());
-        for item in refs {
-            let bytes = match item {
-                ItemRef::File(path, text) => {
-                    let bytes = std::fs::read(path).map_err(|e| {
-                        format!("input `{}`: cannot read `{text}`: {e}", input.name)
-                    })?;
-                    if Some(&Digest::of(&bytes)) != files.get(path) {
-                        return Err(format!(
-                            "input `{}`: file `{text}` changed during the run; run again",
-                            input.name
-                        ));
-                    }
-                    bytes
-                }
-                ItemRef::Object(d) => store.get(d).map_err(|e| {
-                    if matches!(e, StoreError::Corrupt { .. }) {
-                        corrupt.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    }
-                    format!(
-                        "input `{}` ({source}): {e}; run again to recompute it",
-                        input.name
-                    )
-                })?,
-            };
-            items.push(Arc::from(bytes));
-        }
-        data.insert(input.name.clone(), InputData { source, items });
-    }
-    let mut ctx = StageContext::new(kind, &inst.label, inst.seed, &inst.params, &data);
-    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
-    match r {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => return Err(e.to_string()),
-        Err(panic) => {
-            let msg = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
-            return Err(format!("stage panicked: {msg}"));
-        }
-    }
-    let produced = ctx.finish().map_err(|e| e.to_string())?;
-    let mut outputs = BTreeMap::new();
-    for (name, bytes) in &produced.outputs {
-        let d = store
-            .put(bytes)
-            .map_err(|e| format!("storing output `{name}`: {e}"))?;
-        outputs.insert(name.clone(), d);
-    }
-    let entry = RunEntry {
-        kind: kind.name().to_string(),
-        version: kind.version(),
-        label: inst.label.clone(),
-        outputs: outputs.clone(),
-        metrics: produced.metrics.clone(),
-    };
-    store
-        .put_run_entry(&job.key, &entry)
-        .map_err(|e| format!("writing run-cache entry: {e}"))?;
-    Ok(Produced {
-        outputs,
-        metrics: produced.metrics,
-    })
 }

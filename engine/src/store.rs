@@ -217,7 +217,8 @@ impl Store {
         self.root.join("objects").join(&hex[..2]).join(&hex[2..])
     }
 
-    fn run_path(&self, key: &Digest) -> PathBuf {
+    /// Where the run-cache entry of `key` lives (whether or not it exists).
+    pub fn run_path(&self, key: &Digest) -> PathBuf {
         let hex = key.hex();
         self.root
             .join("runs")

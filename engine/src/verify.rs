@@ -5,8 +5,10 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
+use crate::executor::ExecutorChoice;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key};
 use crate::plan::{Plan, Source};
+use crate::run::RunOptions;
 use crate::runner::{Schedule, Status, execute, hash_file_inputs};
 use crate::status::{diff_reasons, old_records};
 use crate::store::{ObjectState, Store};
@@ -341,6 +343,22 @@ pub fn verify_rerun(
     jobs: usize,
     sink: &mut dyn EventSink,
 ) -> Result<VerifyReport, EngineError> {
+    let opts = RunOptions {
+        jobs,
+        ..Default::default()
+    };
+    verify_rerun_with(ws, plan, &opts, sink)
+}
+
+/// [`verify_rerun`] on the executor of `opts` (its `jobs`, `executor` and `interrupt`; the
+/// targets and forced stages are ignored: everything is recomputed). On a cluster the
+/// scratch store lies inside the workspace's store directory, which every node sees.
+pub fn verify_rerun_with(
+    ws: &Workspace,
+    plan: &Plan,
+    opts: &RunOptions,
+    sink: &mut dyn EventSink,
+) -> Result<VerifyReport, EngineError> {
     let lock = load_lock(ws)?;
     let ws_store = Store::open(&ws.store_dir);
     let mut problems = Vec::new();
@@ -358,10 +376,15 @@ pub fn verify_rerun(
             problems,
         });
     }
-    let tmp = tempfile::Builder::new()
-        .prefix("pipeline-verify-")
-        .tempdir()
-        .map_err(|e| EngineError::Failed(format!("cannot create a temporary store: {e}")))?;
+    let mut tmp = tempfile::Builder::new();
+    tmp.prefix("pipeline-verify-");
+    let tmp = match opts.executor {
+        ExecutorChoice::Local => tmp.tempdir(),
+        ExecutorChoice::Slurm(_) => {
+            std::fs::create_dir_all(&ws.store_dir).and_then(|()| tmp.tempdir_in(&ws.store_dir))
+        }
+    }
+    .map_err(|e| EngineError::Failed(format!("cannot create a temporary store: {e}")))?;
     let fresh = Store::open(tmp.path());
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, &fresh, &all).map_err(EngineError::Input)?;
@@ -372,11 +395,16 @@ pub fn verify_rerun(
         &Schedule {
             stages: &all,
             force: &[],
-            jobs: jobs.max(1),
+            jobs: opts.jobs.max(1),
             first_seq: 0,
+            executor: &opts.executor,
+            interrupt: &opts.interrupt,
         },
         sink,
     );
+    if exec.interrupted {
+        return Err(EngineError::Interrupted(exec.notes.join("; ")));
+    }
     let mut objects = 0;
     for (st, (entry, records)) in plan.stages.iter().zip(&olds) {
         let Some(entry) = entry else { continue };

@@ -1,0 +1,312 @@
+//! Running one stage instance: the single code path behind every executor.
+//!
+//! An [`InstanceSpec`] says everything an execution needs (kind, label, seed, resolved
+//! params, cache key, and each input's items as store objects or files with their expected
+//! digests); it is serializable, so a SLURM job receives exactly what a local thread does.
+//! [`run_instance`] loads the inputs (re-hashing every byte), runs the kind, stores the outputs
+//! with the store's atomic writes and then writes the run-cache entry, in that order: an
+//! entry only ever names complete objects, so the entry is the completion signal. A failure
+//! writes nothing of the instance's own.
+
+use super::{ItemRef, Job, Produced};
+use crate::canonical::Digest;
+use crate::context::{InputData, StageContext};
+use crate::kind::StageKind;
+use crate::plan::Plan;
+use crate::store::{RunEntry, Store, StoreError};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Everything one execution of an instance needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceSpec {
+    pub kind: String,
+    pub version: u32,
+    /// "fig9_trial[error_rate=0.1,trial=7]".
+    pub label: String,
+    pub seed: u64,
+    /// Fully resolved params.
+    pub params: serde_json::Value,
+    pub key: Digest,
+    /// Connected inputs, in the kind's declaration order.
+    pub inputs: Vec<InputItems>,
+}
+
+/// One connected input: where its items come from, in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputItems {
+    pub name: String,
+    /// The sources as written ("discretize.trials", a file path), for messages.
+    pub source: String,
+    pub items: Vec<Item>,
+}
+
+/// One item of an input.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Item {
+    /// A store object.
+    Object { digest: Digest },
+    /// A file: its absolute path, the path as written, and the digest the run hashed.
+    File {
+        path: PathBuf,
+        text: String,
+        digest: Digest,
+    },
+}
+
+/// Why an instance did not produce its outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    pub message: String,
+    /// An input object was corrupt (it was quarantined; running again recomputes it).
+    #[serde(default)]
+    pub corrupt_input: bool,
+}
+
+impl Failure {
+    fn new(message: impl Into<String>) -> Self {
+        Failure {
+            message: message.into(),
+            corrupt_input: false,
+        }
+    }
+}
+
+impl InstanceSpec {
+    /// The spec of a coordinator's job. A file item without a digest in `files` (which the
+    /// coordinator filled for every file input of the run) gets the zero digest, which no
+    /// file matches, so it fails as "changed during the run".
+    pub fn of_job(plan: &Plan, files: &HashMap<PathBuf, Digest>, job: &Job) -> InstanceSpec {
+        let inst = &plan.instances[job.inst];
+        let kind = plan.stages[inst.stage].kind;
+        let inputs = inst
+            .inputs
+            .iter()
+            .map(|input| InputItems {
+                name: input.name.clone(),
+                source: plan.sources_text(&input.sources),
+                items: job
+                    .objects
+                    .get(&input.name)
+                    .map(Vec::as_slice)
+                    .unwrap_or_default()
+                    .iter()
+                    .map(|item| match item {
+                        ItemRef::Object(d) => Item::Object { digest: *d },
+                        ItemRef::File(path, text) => Item::File {
+                            path: path.clone(),
+                            text: text.clone(),
+                            digest: files.get(path).copied().unwrap_or(Digest([0; 32])),
+                        },
+                    })
+                    .collect(),
+            })
+            .collect();
+        InstanceSpec {
+            kind: kind.name().to_string(),
+            version: kind.version(),
+            label: inst.label.clone(),
+            seed: inst.seed,
+            params: inst.params.clone(),
+            key: job.key,
+            inputs,
+        }
+    }
+}
+
+/// Loads the inputs of `spec`, runs `kind`, stores the outputs and then the run-cache entry.
+pub fn run_instance(
+    kind: &dyn StageKind,
+    spec: &InstanceSpec,
+    store: &Store,
+) -> Result<Produced, Failure> {
+    if kind.name() != spec.kind || kind.version() != spec.version {
+        return Err(Failure::new(format!(
+            "this pipeline binary has kind `{}` version {}, the instance needs `{}` version {} \
+             (run every node with the same build of pipeline)",
+            kind.name(),
+            kind.version(),
+            spec.kind,
+            spec.version
+        )));
+    }
+    let mut data: BTreeMap<String, InputData> = BTreeMap::new();
+    for input in &spec.inputs {
+        let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(input.items.len());
+        for item in &input.items {
+            let bytes = match item {
+                Item::File { path, text, digest } => {
+                    let bytes = std::fs::read(path).map_err(|e| {
+                        Failure::new(format!(
+                            "input `{}`: cannot read `{text}` ({}): {e}",
+                            input.name,
+                            path.display()
+                        ))
+                    })?;
+                    if Digest::of(&bytes) != *digest {
+                        return Err(Failure::new(format!(
+                            "input `{}`: file `{text}` changed during the run; run again",
+                            input.name
+                        )));
+                    }
+                    bytes
+                }
+                Item::Object { digest } => store.get(digest).map_err(|e| Failure {
+                    corrupt_input: matches!(e, StoreError::Corrupt { .. }),
+                    message: format!(
+                        "input `{}` ({}): {e}; run again to recompute it",
+                        input.name, input.source
+                    ),
+                })?,
+            };
+            items.push(Arc::from(bytes));
+        }
+        data.insert(
+            input.name.clone(),
+            InputData {
+                source: input.source.clone(),
+                items,
+            },
+        );
+    }
+    let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
+    match r {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(Failure::new(e.to_string())),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            return Err(Failure::new(format!("stage panicked: {msg}")));
+        }
+    }
+    let produced = ctx.finish().map_err(|e| Failure::new(e.to_string()))?;
+    let mut outputs = BTreeMap::new();
+    for (name, bytes) in &produced.outputs {
+        let d = store
+            .put(bytes)
+            .map_err(|e| Failure::new(format!("storing output `{name}`: {e}")))?;
+        outputs.insert(name.clone(), d);
+    }
+    let entry = RunEntry {
+        kind: kind.name().to_string(),
+        version: kind.version(),
+        label: spec.label.clone(),
+        outputs: outputs.clone(),
+        metrics: produced.metrics.clone(),
+    };
+    store
+        .put_run_entry(&spec.key, &entry)
+        .map_err(|e| Failure::new(format!("writing run-cache entry: {e}")))?;
+    Ok(Produced {
+        outputs,
+        metrics: produced.metrics,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin::{Fail, RandomVector};
+
+    fn spec(kind: &str, params: serde_json::Value, inputs: Vec<InputItems>) -> InstanceSpec {
+        InstanceSpec {
+            kind: kind.into(),
+            version: 1,
+            label: "s".into(),
+            seed: 7,
+            params,
+            key: Digest::of(kind.as_bytes()),
+            inputs,
+        }
+    }
+
+    #[test]
+    fn a_spec_survives_json_and_runs_to_the_same_entry() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let offset = store.put(b"[1.0,2.0]\n").unwrap();
+        let s = spec(
+            "random_vector",
+            serde_json::json!({"n": 2, "scale": 0.1}),
+            vec![InputItems {
+                name: "offset".into(),
+                source: "base.vector".into(),
+                items: vec![Item::Object { digest: offset }],
+            }],
+        );
+        let back: InstanceSpec = serde_json::from_slice(&serde_json::to_vec(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+        let a = run_instance(&RandomVector, &s, &store).unwrap();
+        let b = run_instance(&RandomVector, &back, &store).unwrap();
+        assert_eq!(a, b);
+        let entry = store.run_entry(&s.key).unwrap();
+        assert_eq!(entry.outputs, a.outputs);
+        let v: Vec<f64> =
+            serde_json::from_slice(&store.get(&a.outputs["vector"]).unwrap()).unwrap();
+        assert!(
+            v[0] > 0.8 && v[0] < 1.2 && v[1] > 1.8 && v[1] < 2.2,
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn a_failure_writes_no_entry_and_a_changed_file_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("store"));
+        let s = spec("fail", serde_json::json!({"message": "no"}), vec![]);
+        let e = run_instance(&Fail, &s, &store).unwrap_err();
+        assert_eq!(e.message, "no");
+        assert!(store.run_entry(&s.key).is_none());
+        let file = dir.path().join("offset.json");
+        std::fs::write(&file, "[1, 2]").unwrap();
+        let s = spec(
+            "random_vector",
+            serde_json::json!({"n": 2}),
+            vec![InputItems {
+                name: "offset".into(),
+                source: "data/offset.json".into(),
+                items: vec![Item::File {
+                    path: file,
+                    text: "data/offset.json".into(),
+                    digest: Digest::of(b"[1, 3]"),
+                }],
+            }],
+        );
+        let e = run_instance(&RandomVector, &s, &store).unwrap_err();
+        assert!(e.message.contains("changed during the run"), "{e:?}");
+        let e = run_instance(&Fail, &s, &store).unwrap_err();
+        assert!(
+            e.message
+                .contains("version 1, the instance needs `random_vector`"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_corrupt_input_is_flagged() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let d = store.put(b"[1.0]\n").unwrap();
+        std::fs::write(store.object_path(&d), b"[9.0]\n").unwrap();
+        let s = spec(
+            "random_vector",
+            serde_json::json!({"n": 1}),
+            vec![InputItems {
+                name: "offset".into(),
+                source: "a.vector".into(),
+                items: vec![Item::Object { digest: d }],
+            }],
+        );
+        let e = run_instance(&RandomVector, &s, &store).unwrap_err();
+        assert!(e.corrupt_input, "{e:?}");
+    }
+}

@@ -1,0 +1,150 @@
+//! Executors: where the ready, uncached instances of a run execute.
+//!
+//! The coordinator ([`crate::runner::execute`]) plans, computes cache keys, probes the run
+//! cache and decides what must run; an [`Executor`] only runs it and reports back.
+//! [`local::LocalExecutor`] runs instances on threads of this process;
+//! [`slurm::SlurmExecutor`] submits them to a SLURM cluster as batch jobs that run
+//! `pipeline worker` against the shared store. Both end in [`instance::run_instance`], so an
+//! instance produces the same bytes wherever it runs, and the run-cache entry it writes is
+//! the one record of its result.
+
+pub mod instance;
+pub mod local;
+pub mod slurm;
+pub mod slurm_cli;
+pub mod worker;
+
+use crate::canonical::Digest;
+use crate::plan::Plan;
+use crate::resources::Resources;
+use crate::store::Store;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// One ready, uncached instance the coordinator hands to an executor.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// Index into `plan.instances`.
+    pub inst: usize,
+    pub key: Digest,
+    /// Input name → its items, in order.
+    pub objects: BTreeMap<String, Vec<ItemRef>>,
+}
+
+/// One item of an input: a store object or a file (absolute path, and the text written).
+#[derive(Debug, Clone)]
+pub enum ItemRef {
+    Object(Digest),
+    File(PathBuf, String),
+}
+
+/// What an instance produced, as recorded in its run-cache entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Produced {
+    pub outputs: BTreeMap<String, Digest>,
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// Progress an executor reports.
+#[derive(Debug)]
+pub enum Update {
+    Started(usize),
+    /// The instance, its result (or a message for people), and its wall-clock milliseconds.
+    Done(usize, Result<Produced, String>, f64),
+}
+
+/// Runs jobs somewhere and reports their progress.
+pub trait Executor {
+    /// Starts executing `jobs`: the ready instances of one stage, in instance order.
+    fn submit(&mut self, jobs: Vec<Job>);
+    /// Waits a short while (at most a fraction of a second) for progress and returns what
+    /// happened, possibly nothing, so that the caller can notice an interrupt.
+    fn wait(&mut self) -> Vec<Update>;
+    /// Stops whatever was submitted and has not finished. Returns the instances that
+    /// finished in the meantime (their results are kept); the others never report.
+    fn cancel(&mut self) -> Vec<Update>;
+    /// Things people should know (jobs cancelled, jobs left by an earlier run), drained.
+    fn take_notes(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+/// What an executor may read: the plan, the store, the file inputs' digests (as hashed at
+/// the start of the run), and a counter of instances that found a corrupt input object.
+#[derive(Clone, Copy)]
+pub struct ExecContext<'a> {
+    pub plan: &'a Plan<'a>,
+    pub store: &'a Store,
+    pub files: &'a HashMap<PathBuf, Digest>,
+    pub corrupt: &'a AtomicUsize,
+}
+
+/// Which executor a run uses (`pipeline run --executor`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum ExecutorChoice {
+    /// Threads of this process (`-j` of them).
+    #[default]
+    Local,
+    /// Batch jobs on a SLURM cluster that shares the workspace's filesystem.
+    Slurm(SlurmOptions),
+}
+
+/// `--executor slurm` settings.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SlurmOptions {
+    /// Defaults for every stage (`--partition`, `--account`, `--time`, `--mem`, `--chunk`);
+    /// a stage's `resources:` block overrides them field by field.
+    pub defaults: Resources,
+    /// At most this many of our jobs queued or running at once; None: the partition's CPU
+    /// count (at most 100).
+    pub max_jobs: Option<usize>,
+    /// The `pipeline` binary the jobs run (default: this one); it must be visible on every
+    /// node.
+    pub worker_exe: Option<PathBuf>,
+}
+
+/// A request to stop a run in an orderly way (Ctrl-C), shared between a signal handler and
+/// the run.
+///
+/// The run reads it between waits; an executor that holds remote work (SLURM jobs) marks
+/// the run as *deferring* while it does, so that the handler knows a signal should cancel
+/// those jobs rather than end the process at once (which is safe for local work: every write
+/// is atomic).
+#[derive(Debug, Clone, Default)]
+pub struct Interrupt(Arc<InterruptState>);
+
+#[derive(Debug, Default)]
+struct InterruptState {
+    requested: AtomicBool,
+    deferring: AtomicUsize,
+}
+
+impl Interrupt {
+    pub fn request(&self) {
+        self.0.requested.store(true, Ordering::SeqCst);
+    }
+    pub fn is_requested(&self) -> bool {
+        self.0.requested.load(Ordering::SeqCst)
+    }
+    /// Whether some part of the run wants a signal to become an orderly stop.
+    pub fn is_deferring(&self) -> bool {
+        self.0.deferring.load(Ordering::SeqCst) > 0
+    }
+    /// Marks the run as deferring until the guard is dropped.
+    pub fn defer(&self) -> DeferGuard {
+        self.0.deferring.fetch_add(1, Ordering::SeqCst);
+        DeferGuard(self.clone())
+    }
+}
+
+/// Ends a [`Interrupt::defer`] when dropped.
+#[derive(Debug)]
+pub struct DeferGuard(Interrupt);
+
+impl Drop for DeferGuard {
+    fn drop(&mut self) {
+        (self.0).0.deferring.fetch_sub(1, Ordering::SeqCst);
+    }
+}

@@ -1,0 +1,844 @@
+//! The SLURM executor: ready instances become batch jobs on a SLURM cluster whose nodes share
+//! the workspace's filesystem.
+//!
+//! A stage's ready instances are split into chunks (`chunk` instances per job; by default a
+//! stage's instances spread evenly over `max_jobs` jobs), each written as a job file under
+//! `artifacts/slurm/<job dir>/` and submitted with `sbatch`; at most `max_jobs` of our jobs are
+//! queued or running at once. A job runs `pipeline worker`, which executes its instances in
+//! order against the shared store ([`super::worker`]).
+//!
+//! The coordinator learns an instance's result from its run-cache entry (written last, after
+//! the outputs, by an atomic rename; a new entry is recognised by its changed file identity, so
+//! a forced re-execution is not mistaken for the old result) or its failure from the failure
+//! record beside the job file. `squeue` (and `sacct`, once squeue has forgotten a job) tell
+//! when a job ended and how; for every instance a job did not finish, that state (FAILED,
+//! TIMEOUT, OUT_OF_MEMORY, CANCELLED, NODE_FAIL, ...) and the tail of the job's stderr become
+//! the instance's error. `cancel` runs `scancel` on all our jobs and waits until SLURM reports
+//! them ended.
+//!
+//! `artifacts/slurm/jobs` lists our unfinished job ids while a run lasts, so that the next
+//! run after a coordinator that died mid-run cancels the jobs it left behind; whatever those
+//! jobs finished is in the run cache and is reused.
+
+use super::instance::InstanceSpec;
+use super::slurm_cli::{self, JobInfo, JobState};
+use super::worker::{FailureRecord, JOB_FILE_FORMAT, JobFile, failure_path};
+use super::{DeferGuard, ExecContext, Executor, Interrupt, Job, Produced, SlurmOptions, Update};
+use crate::canonical::{Digest, canonical_json};
+use crate::resources::Resources;
+use std::collections::VecDeque;
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// How often job states are asked of the controller.
+const STATE_POLL: Duration = Duration::from_millis(1000);
+/// How often the store is looked at for results.
+const RESULT_POLL: Duration = Duration::from_millis(50);
+/// The longest [`Executor::wait`] blocks.
+const WAIT: Duration = Duration::from_millis(250);
+/// After a job ended, how long its results may take to show on a shared filesystem (NFS
+/// caches directory entries): longer when the job says it completed, shorter otherwise.
+const GRACE_COMPLETED: Duration = Duration::from_secs(30);
+const GRACE_ENDED: Duration = Duration::from_secs(5);
+/// How long `cancel` waits for SLURM to report cancelled jobs ended (KillWait is 30 s by
+/// default).
+const CANCEL_WAIT: Duration = Duration::from_secs(90);
+/// The most jobs a run keeps in the queue when `max_jobs` is not given.
+const DEFAULT_MAX_JOBS_CAP: usize = 100;
+/// Consecutive failed `squeue` calls after which the jobs are given up.
+const STATE_FAILURES_LIMIT: usize = 30;
+
+/// A file's identity as far as `stat` tells; a rename always changes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Stamp {
+    ino: u64,
+    size: u64,
+    mtime_ns: i128,
+}
+
+impl Stamp {
+    fn of(path: &Path) -> Option<Stamp> {
+        let m = std::fs::metadata(path).ok()?;
+        Some(Stamp {
+            ino: m.ino(),
+            size: m.size(),
+            mtime_ns: m.mtime() as i128 * 1_000_000_000 + m.mtime_nsec() as i128,
+        })
+    }
+}
+
+struct ChunkItem {
+    inst: usize,
+    key: Digest,
+    /// The run-cache entry's identity before submission (a cached entry whose outputs were
+    /// damaged, or a forced stage's).
+    before: Option<Stamp>,
+    spec: InstanceSpec,
+}
+
+struct Chunk {
+    stage: String,
+    /// Position of the first item within its stage, for the job name.
+    first: usize,
+    resources: Resources,
+    items: Vec<ChunkItem>,
+}
+
+struct ActiveJob {
+    id: String,
+    dir: PathBuf,
+    chunk: Chunk,
+    /// The first item without a result (a job runs its items in order).
+    next: usize,
+    /// When `Started` was emitted for `next`.
+    next_started: Option<Instant>,
+    submitted: Instant,
+    running: bool,
+    /// The final state and when it was first seen.
+    ended: Option<(JobInfo, Instant)>,
+    any_failed: bool,
+}
+
+/// What is decided once, at the first submission.
+struct Setup {
+    exe: PathBuf,
+    partitions: Vec<slurm_cli::Partition>,
+    max_jobs: usize,
+}
+
+pub struct SlurmExecutor<'a> {
+    ctx: ExecContext<'a>,
+    opts: SlurmOptions,
+    interrupt: Interrupt,
+    _defer: DeferGuard,
+    /// `<store>/slurm`.
+    dir: PathBuf,
+    setup: Option<Result<Setup, String>>,
+    queue: VecDeque<Chunk>,
+    jobs: Vec<ActiveJob>,
+    /// Updates produced outside `wait` (refused submissions).
+    pending_updates: Vec<Update>,
+    last_state_poll: Option<Instant>,
+    state_failures: usize,
+    notes: Vec<String>,
+    /// Directories of jobs whose every instance succeeded, removed when the executor is.
+    finished_dirs: Vec<PathBuf>,
+}
+
+impl<'a> SlurmExecutor<'a> {
+    /// Nothing touches the cluster until something is submitted (a run whose every instance
+    /// is cached needs no cluster).
+    pub fn new(ctx: ExecContext<'a>, opts: SlurmOptions, interrupt: &Interrupt) -> Self {
+        SlurmExecutor {
+            dir: ctx.store.root().join("slurm"),
+            ctx,
+            opts,
+            _defer: interrupt.defer(),
+            interrupt: interrupt.clone(),
+            setup: None,
+            queue: VecDeque::new(),
+            jobs: Vec::new(),
+            pending_updates: Vec::new(),
+            last_state_poll: None,
+            state_failures: 0,
+            notes: Vec::new(),
+            finished_dirs: Vec::new(),
+        }
+    }
+
+    fn ledger(&self) -> PathBuf {
+        self.dir.join("jobs")
+    }
+
+    /// Records our unfinished job ids (for the run after a coordinator crash).
+    fn write_ledger(&self) {
+        let mut text = String::new();
+        for j in &self.jobs {
+            text += &j.id;
+            text.push('\n');
+        }
+        let _ = self.ctx.store.write_atomic(&self.ledger(), text.as_bytes());
+    }
+
+    fn setup(&mut self) -> Result<&Setup, String> {
+        if self.setup.is_none() {
+            let s = self.do_setup();
+            self.setup = Some(s);
+        }
+        match self.setup.as_ref() {
+            Some(Ok(s)) => Ok(s),
+            Some(Err(e)) => Err(e.clone()),
+            None => Err("internal: setup missing".into()),
+        }
+    }
+
+    fn do_setup(&mut self) -> Result<Setup, String> {
+        let exe = match &self.opts.worker_exe {
+            Some(p) => p.clone(),
+            None => std::env::current_exe().map_err(|e| {
+                format!("cannot tell which pipeline binary the jobs should run: {e}")
+            })?,
+        };
+        let partitions = slurm_cli::partitions().map_err(|e| e.to_string())?;
+        if partitions.is_empty() {
+            return Err("the SLURM cluster lists no partitions (`sinfo` printed none)".into());
+        }
+        if let Some(p) = &self.opts.defaults.partition {
+            check_partition(p, &partitions)?;
+        }
+        let max_jobs = self.opts.max_jobs.unwrap_or_else(|| {
+            let chosen = self.opts.defaults.partition.as_deref();
+            partitions
+                .iter()
+                .find(|p| match chosen {
+                    Some(c) => c.split(',').any(|c| c == p.name),
+                    None => p.default,
+                })
+                .or(partitions.first())
+                .map(|p| p.cpus)
+                .unwrap_or(1)
+                .clamp(1, DEFAULT_MAX_JOBS_CAP)
+        });
+        std::fs::create_dir_all(&self.dir)
+            .map_err(|e| format!("cannot create {}: {e}", self.dir.display()))?;
+        self.cancel_leftovers();
+        Ok(Setup {
+            exe,
+            partitions,
+            max_jobs: max_jobs.max(1),
+        })
+    }
+
+    /// Cancels the jobs an earlier coordinator left in the queue (it was killed before it
+    /// could), and removes earlier runs' job directories.
+    fn cancel_leftovers(&mut self) {
+        let ids: Vec<String> = std::fs::read_to_string(self.ledger())
+            .unwrap_or_default()
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && l.bytes().all(|b| b.is_ascii_digit()))
+            .map(String::from)
+            .collect();
+        if !ids.is_empty()
+            && let Ok(known) = slurm_cli::squeue(&ids)
+        {
+            let alive: Vec<String> = known
+                .into_iter()
+                .filter(|(_, info)| !info.state.is_finished())
+                .map(|(id, _)| id)
+                .collect();
+            if !alive.is_empty() {
+                match slurm_cli::scancel(&alive) {
+                    Ok(()) => self.notes.push(format!(
+                        "cancelled {} SLURM job(s) left running by an earlier run that stopped abruptly ({}); what they finished is reused",
+                        alive.len(),
+                        alive.join(", ")
+                    )),
+                    Err(e) => self.notes.push(format!(
+                        "could not cancel SLURM job(s) {} left by an earlier run: {e}",
+                        alive.join(", ")
+                    )),
+                }
+                wait_until_ended(&alive, Duration::from_secs(30));
+            }
+        }
+        let _ = std::fs::remove_file(self.ledger());
+        for e in std::fs::read_dir(&self.dir).into_iter().flatten().flatten() {
+            if e.path().is_dir() {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+
+    fn fail_chunk(&mut self, chunk: Chunk, message: &str) {
+        for item in chunk.items {
+            self.pending_updates
+                .push(Update::Done(item.inst, Err(message.to_string()), 0.0));
+        }
+    }
+
+    /// Submits queued chunks while fewer than `max_jobs` of ours are in SLURM.
+    fn fill(&mut self) {
+        while !self.queue.is_empty() {
+            let (max_jobs, exe, partitions) = match self.setup() {
+                Ok(s) => (s.max_jobs, s.exe.clone(), s.partitions.clone()),
+                Err(e) => {
+                    let message = format!("cannot submit to SLURM: {e}");
+                    while let Some(c) = self.queue.pop_front() {
+                        self.fail_chunk(c, &message);
+                    }
+                    return;
+                }
+            };
+            if self.jobs.len() >= max_jobs {
+                return;
+            }
+            let Some(chunk) = self.queue.pop_front() else {
+                return;
+            };
+            if let Some(p) = &chunk.resources.partition
+                && let Err(e) = check_partition(p, &partitions)
+            {
+                self.fail_chunk(chunk, &format!("cannot submit to SLURM: {e}"));
+                continue;
+            }
+            match self.submit_chunk(&chunk, &exe) {
+                Ok((id, dir)) => {
+                    self.jobs.push(ActiveJob {
+                        id,
+                        dir,
+                        chunk,
+                        next: 0,
+                        next_started: None,
+                        submitted: Instant::now(),
+                        running: false,
+                        ended: None,
+                        any_failed: false,
+                    });
+                    self.write_ledger();
+                }
+                Err(e) => self.fail_chunk(chunk, &format!("cannot submit to SLURM: {e}")),
+            }
+        }
+    }
+
+    /// Writes the job file and batch script of `chunk` and runs `sbatch`.
+    fn submit_chunk(&self, chunk: &Chunk, exe: &Path) -> Result<(String, PathBuf), String> {
+        let last = chunk.first + chunk.items.len() - 1;
+        let dir = tempfile::Builder::new()
+            .prefix(&format!("{}.{}-{}.", chunk.stage, chunk.first, last))
+            .tempdir_in(&self.dir)
+            .map_err(|e| {
+                format!(
+                    "cannot create a job directory in {}: {e}",
+                    self.dir.display()
+                )
+            })?
+            .keep();
+        let job = JobFile {
+            format: JOB_FILE_FORMAT,
+            stage: chunk.stage.clone(),
+            instances: chunk.items.iter().map(|i| i.spec.clone()).collect(),
+        };
+        let job_file = dir.join("jobs.json");
+        let bytes = canonical_json(&job).map_err(|e| format!("encoding the job file: {e}"))?;
+        let store = self.ctx.store;
+        store
+            .write_atomic(&job_file, &bytes)
+            .map_err(|e| e.to_string())?;
+        let script = format!(
+            "#!/bin/sh\n# Written by `pipeline run --executor slurm`: {} instance(s) of stage `{}` \
+             (items {}-{}).\nexec {} worker --store {} {}\n",
+            chunk.items.len(),
+            chunk.stage,
+            chunk.first,
+            last,
+            shell_quote(&exe.display().to_string()),
+            shell_quote(&store.root().display().to_string()),
+            shell_quote(&job_file.display().to_string()),
+        );
+        let script_path = dir.join("job.sh");
+        store
+            .write_atomic(&script_path, script.as_bytes())
+            .map_err(|e| e.to_string())?;
+        let r = &chunk.resources;
+        let mut args = vec![
+            format!(
+                "--job-name=pipeline:{}:{}-{}",
+                chunk.stage, chunk.first, last
+            ),
+            format!("--output={}", dir.join("slurm-%j.out").display()),
+            format!("--error={}", dir.join("slurm-%j.err").display()),
+            format!("--chdir={}", dir.display()),
+            "--nodes=1".into(),
+            "--ntasks=1".into(),
+            "--cpus-per-task=1".into(),
+        ];
+        if let Some(p) = &r.partition {
+            args.push(format!("--partition={p}"));
+        }
+        if let Some(a) = &r.account {
+            args.push(format!("--account={a}"));
+        }
+        if let Some(t) = &r.time {
+            args.push(format!("--time={t}"));
+        }
+        if let Some(m) = &r.mem {
+            args.push(format!("--mem={m}"));
+        }
+        let id = slurm_cli::sbatch(&args, &script_path).map_err(|e| e.to_string())?;
+        Ok((id, dir))
+    }
+
+    /// The result of `item`, if the store or the job directory has one.
+    fn result_of(&self, dir: &Path, item: &ChunkItem) -> Option<Result<Produced, String>> {
+        let store = self.ctx.store;
+        let stamp = Stamp::of(&store.run_path(&item.key));
+        if stamp.is_some() && stamp != item.before {
+            let kind = self.ctx.plan.stages[self.ctx.plan.instances[item.inst].stage].kind;
+            return Some(match store.run_entry(&item.key) {
+                Some(e) if e.kind == kind.name() && e.version == kind.version() => Ok(Produced {
+                    outputs: e.outputs,
+                    metrics: e.metrics,
+                }),
+                _ => Err(format!(
+                    "the job wrote a run-cache entry that cannot be read ({})",
+                    store.run_path(&item.key).display()
+                )),
+            });
+        }
+        let bytes = std::fs::read(failure_path(dir, &item.key)).ok()?;
+        Some(Err(match serde_json::from_slice::<FailureRecord>(&bytes) {
+            Ok(rec) => {
+                if rec.corrupt_input {
+                    self.ctx.corrupt.fetch_add(1, Ordering::Relaxed);
+                }
+                rec.message
+            }
+            Err(e) => format!("the job's failure record cannot be read: {e}"),
+        }))
+    }
+
+    /// Reports every result that has landed, in each job's order.
+    fn scan(&mut self, out: &mut Vec<Update>) {
+        for j in 0..self.jobs.len() {
+            loop {
+                let job = &self.jobs[j];
+                let Some(item) = job.chunk.items.get(job.next) else {
+                    break;
+                };
+                let Some(result) = self.result_of(&job.dir, item) else {
+                    break;
+                };
+                let inst = item.inst;
+                let job = &mut self.jobs[j];
+                let since = match job.next_started {
+                    Some(t) => t,
+                    None => {
+                        out.push(Update::Started(inst));
+                        job.submitted
+                    }
+                };
+                job.any_failed |= result.is_err();
+                out.push(Update::Done(
+                    inst,
+                    result,
+                    since.elapsed().as_secs_f64() * 1000.0,
+                ));
+                job.next += 1;
+                job.next_started = None;
+                if job.ended.is_none()
+                    && let Some(n) = job.chunk.items.get(job.next)
+                {
+                    out.push(Update::Started(n.inst));
+                    job.next_started = Some(Instant::now());
+                }
+            }
+        }
+    }
+
+    /// Asks SLURM how our jobs are doing; notes starts and ends.
+    fn poll_states(&mut self, out: &mut Vec<Update>) {
+        let ids: Vec<String> = self
+            .jobs
+            .iter()
+            .filter(|j| j.ended.is_none())
+            .map(|j| j.id.clone())
+            .collect();
+        if ids.is_empty() {
+            return;
+        }
+        let mut known = match slurm_cli::squeue(&ids) {
+            Ok(k) => {
+                self.state_failures = 0;
+                k
+            }
+            Err(e) => {
+                self.state_failures += 1;
+                if self.state_failures < STATE_FAILURES_LIMIT {
+                    return;
+                }
+                // The controller stays unreachable: give the jobs up (and say why).
+                let info = JobInfo {
+                    state: JobState::Ended("UNKNOWN".into()),
+                    nodes: String::new(),
+                    exit_code: Some(format!("lost track of the job: {e}")),
+                };
+                for j in self.jobs.iter_mut().filter(|j| j.ended.is_none()) {
+                    j.ended = Some((info.clone(), Instant::now()));
+                }
+                return;
+            }
+        };
+        // Jobs squeue no longer shows, and finished ones (for their exit code), from sacct.
+        let ask: Vec<String> = ids
+            .iter()
+            .filter(|id| known.get(*id).is_none_or(|i| i.state.is_finished()))
+            .cloned()
+            .collect();
+        if !ask.is_empty()
+            && let Ok(acct) = slurm_cli::sacct(&ask)
+        {
+            for (id, info) in acct {
+                if info.state.is_finished() || !known.contains_key(&id) {
+                    known.insert(id, info);
+                }
+            }
+        }
+        for job in self.jobs.iter_mut().filter(|j| j.ended.is_none()) {
+            match known.remove(&job.id) {
+                Some(info) if info.state.is_finished() => job.ended = Some((info, Instant::now())),
+                Some(info) if info.state == JobState::Running && !job.running => {
+                    job.running = true;
+                    if job.next_started.is_none()
+                        && let Some(item) = job.chunk.items.get(job.next)
+                    {
+                        out.push(Update::Started(item.inst));
+                        job.next_started = Some(Instant::now());
+                    }
+                }
+                Some(_) => {}
+                // Neither squeue nor sacct knows it (accounting off and MinJobAge passed).
+                None if job.submitted.elapsed() > Duration::from_secs(10) => {
+                    job.ended = Some((
+                        JobInfo {
+                            state: JobState::Ended("UNKNOWN".into()),
+                            nodes: String::new(),
+                            exit_code: Some("neither squeue nor sacct knows the job".into()),
+                        },
+                        Instant::now(),
+                    ))
+                }
+                None => {}
+            }
+        }
+    }
+
+    /// Fails what ended jobs did not finish (after the grace period) and retires them.
+    fn retire(&mut self, out: &mut Vec<Update>) {
+        let mut changed = false;
+        let mut i = 0;
+        while i < self.jobs.len() {
+            let job = &self.jobs[i];
+            let all_done = job.next >= job.chunk.items.len();
+            let retire = match &job.ended {
+                _ if all_done => true,
+                None => false,
+                Some((info, seen)) => {
+                    let grace = if info.state == JobState::Completed {
+                        GRACE_COMPLETED
+                    } else {
+                        GRACE_ENDED
+                    };
+                    seen.elapsed() >= grace
+                }
+            };
+            if !retire {
+                i += 1;
+                continue;
+            }
+            let job = self.jobs.remove(i);
+            changed = true;
+            if !all_done {
+                let message = job_error(&job);
+                for item in &job.chunk.items[job.next..] {
+                    out.push(Update::Done(item.inst, Err(message.clone()), 0.0));
+                }
+            } else if !job.any_failed {
+                // Nothing to look at later. A failed job's directory stays until the next run
+                // (its error names the stderr file).
+                self.finished_dirs.push(job.dir);
+            }
+        }
+        if changed {
+            self.write_ledger();
+        }
+    }
+}
+
+impl Executor for SlurmExecutor<'_> {
+    fn submit(&mut self, jobs: Vec<Job>) {
+        let Some(first) = jobs.first() else { return };
+        let plan = self.ctx.plan;
+        let st_index = plan.instances[first.inst].stage;
+        let st = &plan.stages[st_index];
+        let resources = st.resources.or(&self.opts.defaults);
+        let chunk = match resources.chunk {
+            Some(c) => c,
+            None => {
+                let max_jobs = self.setup().map(|s| s.max_jobs).unwrap_or(1);
+                jobs.len().div_ceil(max_jobs)
+            }
+        }
+        .max(1);
+        let store = self.ctx.store;
+        let mut items: Vec<(usize, ChunkItem)> = jobs
+            .into_iter()
+            .map(|job| {
+                let spec = InstanceSpec::of_job(plan, self.ctx.files, &job);
+                (
+                    job.inst - st.instances.start,
+                    ChunkItem {
+                        inst: job.inst,
+                        key: job.key,
+                        before: Stamp::of(&store.run_path(&job.key)),
+                        spec,
+                    },
+                )
+            })
+            .collect();
+        while !items.is_empty() {
+            let rest = items.split_off(chunk.min(items.len()));
+            let first = items[0].0;
+            self.queue.push_back(Chunk {
+                stage: st.name.clone(),
+                first,
+                resources: resources.clone(),
+                items: std::mem::replace(&mut items, rest)
+                    .into_iter()
+                    .map(|(_, i)| i)
+                    .collect(),
+            });
+        }
+        self.fill();
+    }
+
+    fn wait(&mut self) -> Vec<Update> {
+        let deadline = Instant::now() + WAIT;
+        loop {
+            let mut out = std::mem::take(&mut self.pending_updates);
+            self.scan(&mut out);
+            if self
+                .last_state_poll
+                .is_none_or(|t| t.elapsed() >= STATE_POLL)
+            {
+                self.last_state_poll = Some(Instant::now());
+                self.poll_states(&mut out);
+                // Results that landed just before the job ended.
+                self.scan(&mut out);
+            }
+            self.retire(&mut out);
+            self.fill();
+            out.append(&mut self.pending_updates);
+            if !out.is_empty() || Instant::now() >= deadline || self.interrupt.is_requested() {
+                return out;
+            }
+            std::thread::sleep(RESULT_POLL);
+        }
+    }
+
+    fn cancel(&mut self) -> Vec<Update> {
+        self.queue.clear();
+        let mut out = std::mem::take(&mut self.pending_updates);
+        let ids: Vec<String> = self.jobs.iter().map(|j| j.id.clone()).collect();
+        if !ids.is_empty() {
+            match slurm_cli::scancel(&ids) {
+                Ok(()) => {
+                    let gone = wait_until_ended(&ids, CANCEL_WAIT);
+                    self.notes.push(format!(
+                        "interrupted: cancelled {} SLURM job(s) ({}){}",
+                        ids.len(),
+                        ids.join(", "),
+                        if gone {
+                            ""
+                        } else {
+                            "; SLURM still lists some of them as ending"
+                        }
+                    ));
+                }
+                Err(e) => self.notes.push(format!(
+                    "interrupted, but could not cancel SLURM job(s) {}: {e}",
+                    ids.join(", ")
+                )),
+            }
+        }
+        // Whatever finished before the jobs died is kept.
+        for job in &mut self.jobs {
+            job.ended.get_or_insert_with(|| {
+                (
+                    JobInfo {
+                        state: JobState::Ended("CANCELLED".into()),
+                        nodes: String::new(),
+                        exit_code: None,
+                    },
+                    Instant::now(),
+                )
+            });
+        }
+        self.scan(&mut out);
+        // The instances left are not reported: the run marks them not run.
+        self.jobs.clear();
+        let _ = std::fs::remove_file(self.ledger());
+        out
+    }
+
+    fn take_notes(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notes)
+    }
+}
+
+impl Drop for SlurmExecutor<'_> {
+    fn drop(&mut self) {
+        // Normally every job has been retired; never leave one running behind us.
+        let ids: Vec<String> = self
+            .jobs
+            .iter()
+            .filter(|j| j.ended.is_none())
+            .map(|j| j.id.clone())
+            .collect();
+        if !ids.is_empty() {
+            let _ = slurm_cli::scancel(&ids);
+        }
+        if self.setup.is_some() {
+            let _ = std::fs::remove_file(self.ledger());
+        }
+        for dir in &self.finished_dirs {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+/// Polls until none of `ids` is queued or running any more (or `limit` passes); true if so.
+fn wait_until_ended(ids: &[String], limit: Duration) -> bool {
+    let t0 = Instant::now();
+    loop {
+        match slurm_cli::squeue(ids) {
+            Ok(known) if known.values().all(|i| i.state.is_finished()) => return true,
+            _ if t0.elapsed() >= limit => return false,
+            _ => std::thread::sleep(Duration::from_millis(250)),
+        }
+    }
+}
+
+fn check_partition(p: &str, partitions: &[slurm_cli::Partition]) -> Result<(), String> {
+    for name in p.split(',') {
+        if !partitions.iter().any(|q| q.name == name) {
+            let valid: Vec<&str> = partitions.iter().map(|q| q.name.as_str()).collect();
+            return Err(format!(
+                "the cluster has no partition `{name}` (its partitions: {})",
+                valid.join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Single-quotes `s` for sh.
+fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// The error of an instance that `job` ended without finishing: how SLURM says the job
+/// ended, what to change, and the tail of its stderr.
+fn job_error(job: &ActiveJob) -> String {
+    let (info, _) = job.ended.clone().unwrap_or((
+        JobInfo {
+            state: JobState::Ended("UNKNOWN".into()),
+            nodes: String::new(),
+            exit_code: None,
+        },
+        Instant::now(),
+    ));
+    let r = &job.chunk.resources;
+    let state = info.state.name().to_string();
+    let exit = info
+        .exit_code
+        .as_deref()
+        .map(|c| format!(", exit code {c}"))
+        .unwrap_or_default();
+    let what = match state.as_str() {
+        "TIMEOUT" => format!(
+            "was killed at its time limit ({}); raise `time:` under the stage's `resources:` or pass --time",
+            r.time
+                .as_deref()
+                .map(|t| format!("--time={t}"))
+                .unwrap_or_else(|| "the partition's default".into())
+        ),
+        "OUT_OF_MEMORY" => format!(
+            "was killed for using more memory than it asked for ({}); raise `mem:` under the stage's `resources:` or pass --mem",
+            r.mem
+                .as_deref()
+                .map(|m| format!("--mem={m}"))
+                .unwrap_or_else(|| "the partition's default".into())
+        ),
+        "CANCELLED" => "was cancelled (scancel, or an administrator)".to_string(),
+        "NODE_FAIL" => "lost its node (NODE_FAIL)".to_string(),
+        "PREEMPTED" => "was preempted by other work".to_string(),
+        "COMPLETED" => "completed without this instance's result appearing in the store; is the workspace on a filesystem that every node shares?".to_string(),
+        "FAILED" => format!("failed{exit}"),
+        "UNKNOWN" => format!("could not be followed{exit}"),
+        other => format!("ended {other}{exit}"),
+    };
+    let on = if info.nodes.is_empty() || info.nodes == "None assigned" {
+        String::new()
+    } else {
+        format!(" on {}", info.nodes)
+    };
+    let err_path = job.dir.join(format!("slurm-{}.err", job.id));
+    let tail = tail_of(&err_path);
+    format!(
+        "SLURM job {} ({state}{on}) {what}; it did not finish this instance. stderr ({}): {}",
+        job.id,
+        err_path.display(),
+        if tail.is_empty() {
+            "empty".to_string()
+        } else {
+            tail
+        }
+    )
+}
+
+/// The last lines of a log, at most 10 lines and 1,500 characters.
+fn tail_of(path: &Path) -> String {
+    let text = std::fs::read(path)
+        .map(|b| String::from_utf8_lossy(&b).into_owned())
+        .unwrap_or_default();
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let mut tail = lines[lines.len().saturating_sub(10)..].join(" | ");
+    if tail.len() > 1500 {
+        let cut = tail.len() - 1500;
+        let cut = (cut..tail.len())
+            .find(|&i| tail.is_char_boundary(i))
+            .unwrap_or(0);
+        tail = format!("...{}", &tail[cut..]);
+    }
+    tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quoting_survives_any_path() {
+        assert_eq!(shell_quote("/a b/c"), "'/a b/c'");
+        assert_eq!(shell_quote("it's"), "'it'\\''s'");
+    }
+
+    #[test]
+    fn the_tail_of_a_log_is_short_and_ends_with_the_last_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("err");
+        let text: String = (0..50).map(|i| format!("line {i}\n\n")).collect();
+        std::fs::write(&p, text).unwrap();
+        let t = tail_of(&p);
+        assert!(t.starts_with("line 40 |") && t.ends_with("line 49"), "{t}");
+        std::fs::write(&p, "é".repeat(2000)).unwrap();
+        let t = tail_of(&p);
+        assert!(t.starts_with("...") && t.len() <= 1504, "{}", t.len());
+        assert_eq!(tail_of(&dir.path().join("none")), "");
+    }
+
+    #[test]
+    fn unknown_partitions_name_the_valid_ones() {
+        let ps = slurm_cli::parse_partitions("debug*|0/2/0/2|up\nlong|0/4/0/4|up\n");
+        assert!(check_partition("debug,long", &ps).is_ok());
+        let e = check_partition("gpu", &ps).unwrap_err();
+        assert!(
+            e.contains("no partition `gpu` (its partitions: debug, long)"),
+            "{e}"
+        );
+    }
+}
