@@ -95,6 +95,9 @@ enum Command {
     Archive(cmd::archive::Args),
     /// Summarise a run archive and check every attachment against its recorded hash.
     Inspect(cmd::inspect::Args),
+    /// Run the instances of one SLURM job against the shared store (what the batch scripts
+    /// of `run --executor slurm` call).
+    Worker(cmd::worker::Args),
 }
 
 fn main() -> ExitCode {
@@ -114,6 +117,7 @@ fn main() -> ExitCode {
         Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
         Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
         Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
+        Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

@@ -453,8 +453,8 @@ pub fn execute(
             };
             for update in updates {
                 match update {
-                    Update::Started(i) => {
-                        emitter.emit(plan, i, EventKind::Started, None, None, BTreeMap::new())
+                    Update::Started(i, message) => {
+                        emitter.emit(plan, i, EventKind::Started, None, message, BTreeMap::new())
                     }
                     Update::Done(i, r, ms) => {
                         running -= 1;

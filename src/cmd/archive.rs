@@ -598,6 +598,7 @@ fn rerun(
         targets,
         force: Vec::new(),
         jobs: jobs.unwrap_or_else(default_jobs).max(1),
+        ..Default::default()
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;

@@ -5,6 +5,7 @@ pub mod archive;
 pub mod bench;
 pub mod birl;
 pub mod dag;
+pub mod executor;
 pub mod gc;
 pub mod init;
 pub mod inspect;
@@ -14,6 +15,7 @@ pub mod run;
 pub mod show;
 pub mod status;
 pub mod verify;
+pub mod worker;
 
 use crate::Global;
 use engine::error::EngineError;

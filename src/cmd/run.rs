@@ -1,10 +1,13 @@
-//! `pipeline run [STAGE...] [-j N] [--force STAGE]`, and `pipeline run --from-archive
-//! FILE.mcap [--keep DIR]` (in `cmd::archive`).
+//! `pipeline run [STAGE...] [-j N] [--force STAGE] [--executor slurm ...]`, and `pipeline run
+//! --from-archive FILE.mcap [--keep DIR]` (in `cmd::archive`).
 
+use super::executor::ExecutorArgs;
 use super::{default_jobs, fail, load, print_json};
 use crate::Global;
 use crate::progress::progress_sink;
 use engine::Registry;
+use engine::error::EngineError;
+use engine::executor::Interrupt;
 use engine::run::RunOptions;
 
 #[derive(clap::Args)]
@@ -24,6 +27,8 @@ pub struct Args {
     /// With --from-archive: restore into DIR (new or empty) and keep it.
     #[arg(long, value_name = "DIR", requires = "from_archive")]
     pub keep: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub executor: ExecutorArgs,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
@@ -34,10 +39,17 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
+    let interrupt = Interrupt::default();
+    let executor = match a.executor.choice(&interrupt) {
+        Ok(e) => e,
+        Err(m) => return fail(&EngineError::Usage(m)),
+    };
     let opts = RunOptions {
         targets: a.targets,
         force: a.force,
         jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+        executor,
+        interrupt,
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;
@@ -90,6 +102,13 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     }
     for f in &report.failures {
         eprintln!("error: stage {} failed: {}", f.instance, f.message);
+    }
+    if report.interrupted {
+        eprintln!(
+            "interrupted: {} instance(s) not run; `pipeline run` resumes from what finished",
+            report.skipped
+        );
+        return 130;
     }
     if report.ok { 0 } else { 1 }
 }

@@ -1,9 +1,13 @@
-//! `pipeline verify [--rerun] [-j N]`.
+//! `pipeline verify [--rerun] [-j N] [--executor slurm ...]`.
 
+use super::executor::ExecutorArgs;
 use super::{default_jobs, fail, load, print_json};
 use crate::Global;
 use crate::progress::progress_sink;
 use engine::Registry;
+use engine::error::EngineError;
+use engine::executor::{ExecutorChoice, Interrupt};
+use engine::run::RunOptions;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -13,6 +17,8 @@ pub struct Args {
     /// Worker threads for --rerun (default: number of CPUs).
     #[arg(short, long)]
     pub jobs: Option<usize>,
+    #[command(flatten)]
+    pub executor: ExecutorArgs,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
@@ -20,14 +26,25 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
+    let interrupt = Interrupt::default();
+    let executor = match a.executor.choice(&interrupt) {
+        Ok(e) => e,
+        Err(m) => return fail(&EngineError::Usage(m)),
+    };
+    if !a.rerun && executor != ExecutorChoice::Local {
+        return fail(&EngineError::Usage(
+            "--executor slurm applies to `verify --rerun` (plain `verify` executes nothing)".into(),
+        ));
+    }
     let result = if a.rerun {
         let mut sink = progress_sink(g);
-        engine::verify::verify_rerun(
-            &ws,
-            &plan,
-            a.jobs.unwrap_or_else(default_jobs),
-            sink.as_mut(),
-        )
+        let opts = RunOptions {
+            jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+            executor,
+            interrupt,
+            ..Default::default()
+        };
+        engine::verify::verify_rerun_with(&ws, &plan, &opts, sink.as_mut())
     } else {
         engine::verify::verify(&ws, &plan)
     };

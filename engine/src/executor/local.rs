@@ -44,7 +44,7 @@ impl LocalExecutor {
                     if cancelled.load(Ordering::SeqCst) {
                         continue;
                     }
-                    if msg_tx.send(Update::Started(job.inst)).is_err() {
+                    if msg_tx.send(Update::Started(job.inst, None)).is_err() {
                         break;
                     }
                     let start = Instant::now();

@@ -50,7 +50,9 @@ pub struct Produced {
 /// Progress an executor reports.
 #[derive(Debug)]
 pub enum Update {
-    Started(usize),
+    /// The instance started; the message says where, if that is worth knowing ("SLURM job
+    /// 123").
+    Started(usize, Option<String>),
     /// The instance, its result (or a message for people), and its wall-clock milliseconds.
     Done(usize, Result<Produced, String>, f64),
 }

@@ -96,9 +96,22 @@ struct ActiveJob {
     next_started: Option<Instant>,
     submitted: Instant,
     running: bool,
+    /// Where it runs, once squeue said.
+    nodes: String,
     /// The final state and when it was first seen.
     ended: Option<(JobInfo, Instant)>,
     any_failed: bool,
+}
+
+impl ActiveJob {
+    /// "SLURM job 123 on vm", for the Started event.
+    fn where_(&self) -> String {
+        if self.nodes.is_empty() {
+            format!("SLURM job {}", self.id)
+        } else {
+            format!("SLURM job {} on {}", self.id, self.nodes)
+        }
+    }
 }
 
 /// What is decided once, at the first submission.
@@ -294,6 +307,7 @@ impl<'a> SlurmExecutor<'a> {
                         next_started: None,
                         submitted: Instant::now(),
                         running: false,
+                        nodes: String::new(),
                         ended: None,
                         any_failed: false,
                     });
@@ -417,7 +431,7 @@ impl<'a> SlurmExecutor<'a> {
                 let since = match job.next_started {
                     Some(t) => t,
                     None => {
-                        out.push(Update::Started(inst));
+                        out.push(Update::Started(inst, Some(job.where_())));
                         job.submitted
                     }
                 };
@@ -432,7 +446,7 @@ impl<'a> SlurmExecutor<'a> {
                 if job.ended.is_none()
                     && let Some(n) = job.chunk.items.get(job.next)
                 {
-                    out.push(Update::Started(n.inst));
+                    out.push(Update::Started(n.inst, Some(job.where_())));
                     job.next_started = Some(Instant::now());
                 }
             }
@@ -492,10 +506,11 @@ impl<'a> SlurmExecutor<'a> {
                 Some(info) if info.state.is_finished() => job.ended = Some((info, Instant::now())),
                 Some(info) if info.state == JobState::Running && !job.running => {
                     job.running = true;
+                    job.nodes = info.nodes;
                     if job.next_started.is_none()
                         && let Some(item) = job.chunk.items.get(job.next)
                     {
-                        out.push(Update::Started(item.inst));
+                        out.push(Update::Started(item.inst, Some(job.where_())));
                         job.next_started = Some(Instant::now());
                     }
                 }
@@ -748,28 +763,33 @@ fn job_error(job: &ActiveJob) -> String {
         .as_deref()
         .map(|c| format!(", exit code {c}"))
         .unwrap_or_default();
-    let what = match state.as_str() {
-        "TIMEOUT" => format!(
-            "was killed at its time limit ({}); raise `time:` under the stage's `resources:` or pass --time",
-            r.time
-                .as_deref()
-                .map(|t| format!("--time={t}"))
-                .unwrap_or_else(|| "the partition's default".into())
+    let limit = |v: &Option<String>, flag: &str| {
+        v.as_deref()
+            .map(|x| format!("--{flag}={x}"))
+            .unwrap_or_else(|| "the partition's default".into())
+    };
+    let (what, hint) = match state.as_str() {
+        "TIMEOUT" => (
+            format!("was killed at its time limit ({})", limit(&r.time, "time")),
+            "; raise `time:` under the stage's `resources:` or pass --time",
         ),
-        "OUT_OF_MEMORY" => format!(
-            "was killed for using more memory than it asked for ({}); raise `mem:` under the stage's `resources:` or pass --mem",
-            r.mem
-                .as_deref()
-                .map(|m| format!("--mem={m}"))
-                .unwrap_or_else(|| "the partition's default".into())
+        "OUT_OF_MEMORY" => (
+            format!(
+                "was killed for using more memory than it asked for ({})",
+                limit(&r.mem, "mem")
+            ),
+            "; raise `mem:` under the stage's `resources:` or pass --mem",
         ),
-        "CANCELLED" => "was cancelled (scancel, or an administrator)".to_string(),
-        "NODE_FAIL" => "lost its node (NODE_FAIL)".to_string(),
-        "PREEMPTED" => "was preempted by other work".to_string(),
-        "COMPLETED" => "completed without this instance's result appearing in the store; is the workspace on a filesystem that every node shares?".to_string(),
-        "FAILED" => format!("failed{exit}"),
-        "UNKNOWN" => format!("could not be followed{exit}"),
-        other => format!("ended {other}{exit}"),
+        "CANCELLED" => ("was cancelled (scancel, or an administrator)".into(), ""),
+        "NODE_FAIL" => ("lost its node".into(), "; run again"),
+        "PREEMPTED" => ("was preempted by other work".into(), "; run again"),
+        "COMPLETED" => (
+            "completed without this instance's result appearing in the store".into(),
+            "; is the workspace on a filesystem that every node shares?",
+        ),
+        "FAILED" => (format!("failed{exit}"), ""),
+        "UNKNOWN" => (format!("could not be followed{exit}"), ""),
+        other => (format!("ended {other}{exit}"), ""),
     };
     let on = if info.nodes.is_empty() || info.nodes == "None assigned" {
         String::new()
@@ -779,7 +799,7 @@ fn job_error(job: &ActiveJob) -> String {
     let err_path = job.dir.join(format!("slurm-{}.err", job.id));
     let tail = tail_of(&err_path);
     format!(
-        "SLURM job {} ({state}{on}) {what}; it did not finish this instance. stderr ({}): {}",
+        "SLURM job {} ({state}{on}) {what} before this instance finished{hint}. stderr ({}): {}",
         job.id,
         err_path.display(),
         if tail.is_empty() {

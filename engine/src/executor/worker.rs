@@ -80,12 +80,12 @@ pub fn node_name() -> String {
 }
 
 /// Runs every instance of `job_file` against the store at `store_dir`; `log` receives one
-/// line per instance.
+/// line per instance (and whether it is about a failure).
 pub fn run_job_file(
     registry: &Registry,
     store_dir: &Path,
     job_file: &Path,
-    log: &mut dyn FnMut(&str),
+    log: &mut dyn FnMut(bool, &str),
 ) -> Result<WorkerSummary, WorkerError> {
     let node = node_name();
     if !store_dir.is_dir() {
@@ -130,11 +130,11 @@ pub fn run_job_file(
         match result {
             Ok(_) => {
                 summary.ok += 1;
-                log(&format!("ran      {} ({ms:.1} ms)", spec.label));
+                log(false, &format!("ran      {} ({ms:.1} ms)", spec.label));
             }
             Err(f) => {
                 summary.failed += 1;
-                log(&format!("FAILED   {}: {}", spec.label, f.message));
+                log(true, &format!("FAILED   {}: {}", spec.label, f.message));
                 let record = FailureRecord {
                     label: spec.label.clone(),
                     key: spec.key,
@@ -151,10 +151,10 @@ pub fn run_job_file(
                     });
                 if let Err(e) = written {
                     // The coordinator then reports the job's exit state and this log.
-                    log(&format!(
-                        "cannot write the failure record of {}: {e}",
-                        spec.label
-                    ));
+                    log(
+                        true,
+                        &format!("cannot write the failure record of {}: {e}", spec.label),
+                    );
                 }
             }
         }
@@ -202,7 +202,7 @@ mod tests {
         let file = job_dir.join("jobs.json");
         std::fs::write(&file, serde_json::to_vec(&job).unwrap()).unwrap();
         let mut lines = Vec::new();
-        let s = run_job_file(&registry(), &store_dir, &file, &mut |l| {
+        let s = run_job_file(&registry(), &store_dir, &file, &mut |_, l| {
             lines.push(l.to_string())
         })
         .unwrap();
@@ -235,7 +235,7 @@ mod tests {
             &registry(),
             &missing,
             &missing.join("slurm/j/jobs.json"),
-            &mut |_| {},
+            &mut |_, _| {},
         )
         .unwrap_err();
         let m = e.to_string();
@@ -247,7 +247,7 @@ mod tests {
             &registry(),
             &store_dir,
             &store_dir.join("slurm/x.json"),
-            &mut |_| {},
+            &mut |_, _| {},
         )
         .unwrap_err();
         assert!(e.to_string().contains("cannot read the job file"), "{e}");
