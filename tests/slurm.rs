@@ -101,6 +101,16 @@ fn assert_store_consistent(ws: &Ws) {
     }
 }
 
+/// How many run-cache entries the store holds (one per finished instance).
+fn run_entries(ws: &Ws) -> usize {
+    std::fs::read_dir(ws.file("artifacts/runs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|d| std::fs::read_dir(d.path()).map(|r| r.count()).unwrap_or(0))
+        .sum()
+}
+
 /// The distinct SLURM job ids that ran instances of `stage`, from a run's `--json` events.
 fn job_ids(report: &serde_json::Value, stage: &str) -> Vec<String> {
     let mut ids: Vec<String> = report["events"]
@@ -411,16 +421,8 @@ fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
         .spawn()
         .unwrap();
     // Interrupt once the first nap finished (its run-cache entry is there) while the others run.
-    let runs = || {
-        std::fs::read_dir(ws.file("artifacts/runs"))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .map(|d| std::fs::read_dir(d.path()).map(|r| r.count()).unwrap_or(0))
-            .sum::<usize>()
-    };
     let t0 = Instant::now();
-    while runs() < 2 {
+    while run_entries(&ws) < 2 {
         assert!(t0.elapsed() < Duration::from_secs(180), "no nap finished");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -455,6 +457,50 @@ fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
         .map(|d| d.flatten().collect())
         .unwrap_or_default();
     assert!(tmp.is_empty(), "{tmp:?}");
+}
+
+#[test]
+fn after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results() {
+    if !cluster("after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results")
+    {
+        return;
+    }
+    // The same shape as the SIGINT test, under other names (the two run at once).
+    let text = NAPS.replace("naps", "dozes");
+    let reference = {
+        let text = text.clone();
+        std::thread::spawn(move || {
+            let ws = Ws::new(&text);
+            ws.ok(&["-q", "run", "-j", "4"]);
+            ws.read("pipeline.lock")
+        })
+    };
+    let ws = Ws::new(&text);
+    let mut child = ws
+        .cmd(&["-q", "run", "--executor", "slurm"])
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while run_entries(&ws) < 2 {
+        assert!(t0.elapsed() < Duration::from_secs(180), "no nap finished");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL: no chance to cancel anything
+    child.wait().unwrap();
+    assert!(
+        !queued("dozes").is_empty(),
+        "its jobs outlive the coordinator"
+    );
+    let r = ws.ok(&["--json", "run", "--executor", "slurm"]);
+    assert!(
+        r.stderr
+            .contains("left running by an earlier run that stopped abruptly"),
+        "{}",
+        r.stderr
+    );
+    assert!(r.json()["cached"].as_u64().unwrap() >= 2, "{}", r.stdout);
+    assert_eq!(queued("dozes"), Vec::<String>::new());
+    assert_eq!(ws.read("pipeline.lock"), reference.join().unwrap());
 }
 
 #[test]
