@@ -55,11 +55,16 @@ impl EventSink for LineSink {
             }
             EventKind::Failed => {
                 c[1] += 1;
-                eprintln!(
-                    "FAILED   {}: {}",
-                    e.instance,
-                    e.message.as_deref().unwrap_or("")
-                );
+                // A matrix stage's failures are shown like its executions: the first few,
+                // then the summary line (a cluster job that died fails all of its items).
+                if !is_item || c[4] < ITEM_LINES {
+                    c[4] += usize::from(is_item);
+                    eprintln!(
+                        "FAILED   {}: {}",
+                        e.instance,
+                        e.message.as_deref().unwrap_or("")
+                    );
+                }
             }
             EventKind::Skipped => {
                 c[1] += 1;

@@ -210,6 +210,23 @@ fn a_worker_that_cannot_see_the_store_says_so_and_what_to_do() {
     assert!(err.contains("filesystem shared by all nodes"), "{err}");
 }
 
+#[test]
+fn a_matrix_failing_with_one_message_is_reported_once_and_counted() {
+    // What a chunk killed at its time limit looks like; shown here with the local executor.
+    let ws = Ws::new(
+        "version: 1\nseed: 1\nstages:\n  f:\n    uses: fail\n    matrix: {i: [1, 2, 3, 4, 5, 6]}\n    params: {message: same}\n",
+    );
+    let r = ws.expect(&["run", "-j", "2"], 1);
+    assert!(r.stderr.contains("error: stage f[i=1] failed: same\nerror: and 5 more instance(s) of stage f failed with the same message"), "{}", r.stderr);
+    assert_eq!(r.stderr.matches("FAILED   f[").count(), 3, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("done     f ×6: 0 ran, 0 cached, 6 failed or skipped"),
+        "{}",
+        r.stderr
+    );
+}
+
 // --- on the cluster -------------------------------------------------------------------------
 
 #[test]

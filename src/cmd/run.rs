@@ -100,9 +100,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         }
         eprintln!("{line}");
     }
-    for f in &report.failures {
-        eprintln!("error: stage {} failed: {}", f.instance, f.message);
-    }
+    print_failures(&report.failures);
     if report.interrupted {
         eprintln!(
             "interrupted: {} instance(s) not run; `pipeline run` resumes from what finished",
@@ -111,4 +109,26 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         return 130;
     }
     if report.ok { 0 } else { 1 }
+}
+
+/// One line per failure, except that a run of failures of one stage with the same message
+/// (the instances of one cluster job that hit its time limit) is shown once and counted.
+fn print_failures(failures: &[engine::run::Failure]) {
+    let stage = |label: &str| label.split('[').next().unwrap_or(label).to_string();
+    let mut i = 0;
+    while i < failures.len() {
+        let f = &failures[i];
+        eprintln!("error: stage {} failed: {}", f.instance, f.message);
+        let same = failures[i + 1..]
+            .iter()
+            .take_while(|g| g.message == f.message && stage(&g.instance) == stage(&f.instance))
+            .count();
+        if same > 0 {
+            eprintln!(
+                "error: and {same} more instance(s) of stage {} failed with the same message",
+                stage(&f.instance)
+            );
+        }
+        i += 1 + same;
+    }
 }

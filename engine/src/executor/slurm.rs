@@ -235,11 +235,15 @@ impl<'a> SlurmExecutor<'a> {
             .map(String::from)
             .collect();
         if !ids.is_empty()
-            && let Ok(known) = slurm_cli::squeue(&ids)
+            && let Ok(known) = slurm_cli::squeue_workdirs(&ids)
         {
+            // Ours: still queued or running, in a job directory of this store (an id may have
+            // been reused by someone else's job if the controller lost its state).
             let alive: Vec<String> = known
                 .into_iter()
-                .filter(|(_, info)| !info.state.is_finished())
+                .filter(|(_, (state, dir))| {
+                    !state.is_finished() && Path::new(dir).starts_with(&self.dir)
+                })
                 .map(|(id, _)| id)
                 .collect();
             if !alive.is_empty() {

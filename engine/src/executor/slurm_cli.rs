@@ -265,6 +265,39 @@ pub fn squeue(ids: &[String]) -> Result<BTreeMap<String, JobInfo>, SlurmError> {
     Ok(parse_job_lines(&out.stdout, false))
 }
 
+/// The state and working directory of the jobs among `ids` that the controller knows (for
+/// telling our own jobs from others that reuse an id after the controller lost its state).
+pub fn squeue_workdirs(ids: &[String]) -> Result<BTreeMap<String, (JobState, String)>, SlurmError> {
+    if ids.is_empty() {
+        return Ok(BTreeMap::new());
+    }
+    let args = vec![
+        "-h".to_string(),
+        "-t".into(),
+        "all".into(),
+        "-j".into(),
+        ids.join(","),
+        "-o".into(),
+        "%i|%T|%Z".into(),
+    ];
+    let out = run("squeue", &args, QUICK)?;
+    if !out.ok {
+        if out.stderr.contains("Invalid job id") {
+            return Ok(BTreeMap::new());
+        }
+        return Err(failed("squeue", &out));
+    }
+    Ok(out
+        .stdout
+        .lines()
+        .filter_map(|l| {
+            let mut f = l.trim().splitn(3, '|');
+            let (id, state, dir) = (f.next()?, f.next()?, f.next()?);
+            Some((id.to_string(), (JobState::parse(state), dir.to_string())))
+        })
+        .collect())
+}
+
 /// Accounting records of `ids` (`sacct`); empty when accounting is not configured.
 pub fn sacct(ids: &[String]) -> Result<BTreeMap<String, JobInfo>, SlurmError> {
     if ids.is_empty() {
