@@ -1,11 +1,11 @@
-//! The scheduler: executes the out-of-date instances of a plan on N worker threads and
-//! reuses cached results for the rest.
+//! The scheduler: executes the out-of-date instances of a plan through an executor (N worker
+//! threads, or SLURM jobs: see [`crate::executor`]) and reuses cached results for the rest.
 //!
 //! The coordinating thread walks stages in topological order as their dependencies finish,
 //! computes each instance's cache key from its input digests (so an upstream output that
 //! comes out byte-identical stops re-execution downstream), restores run-cache hits and
-//! sends the rest to the workers. What a stage computes depends only on its key, never on
-//! `-j` or timing; events are emitted as things happen.
+//! hands the rest to the executor. What a stage computes depends only on its key, never on
+//! `-j`, the executor or timing; events are emitted as things happen.
 
 use crate::canonical::Digest;
 use crate::events::{EventKind, EventSink, RunEvent};
@@ -335,6 +335,7 @@ pub fn execute(
             ExecutorChoice::Slurm(o) => Box::new(SlurmExecutor::new(ctx, o.clone(), interrupt)),
         };
         let mut running = 0usize;
+        let mut updates: std::collections::VecDeque<Update> = std::collections::VecDeque::new();
         let mut pending: BTreeMap<usize, Job> = BTreeMap::new();
         let mut meta: HashMap<usize, (Digest, BTreeMap<String, Digest>)> = HashMap::new();
         let complete = |s: usize, waiting: &mut Vec<usize>, ready: &mut BTreeSet<usize>| {
@@ -348,7 +349,7 @@ pub fn execute(
             }
         };
         loop {
-            while let Some(s) = ready.pop_first() {
+            while !interrupted && let Some(s) = ready.pop_first() {
                 let st = &plan.stages[s];
                 let dead_dep = st
                     .deps
@@ -445,70 +446,67 @@ pub fn execute(
             if running == 0 {
                 break;
             }
-            let updates = if interrupt.is_requested() {
-                interrupted = true;
-                exec.cancel()
-            } else {
-                exec.wait()
+            let Some(update) = updates.pop_front() else {
+                if interrupted {
+                    break;
+                }
+                if interrupt.is_requested() {
+                    // Cancel what is out; keep what finished meanwhile; then stop.
+                    interrupted = true;
+                    updates.extend(exec.cancel());
+                } else {
+                    updates.extend(exec.wait());
+                }
+                continue;
             };
-            for update in updates {
-                match update {
-                    Update::Started(i, message) => {
-                        emitter.emit(plan, i, EventKind::Started, None, message, BTreeMap::new())
+            match update {
+                Update::Started(i, message) => {
+                    emitter.emit(plan, i, EventKind::Started, None, message, BTreeMap::new())
+                }
+                Update::Done(i, r, ms) => {
+                    running -= 1;
+                    let s = plan.instances[i].stage;
+                    match r {
+                        Ok(p) => {
+                            emitter.emit(
+                                plan,
+                                i,
+                                EventKind::Finished,
+                                Some(ms),
+                                None,
+                                p.metrics.clone(),
+                            );
+                            let (key, inputs) = meta
+                                .remove(&i)
+                                .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
+                            results[i] = InstanceResult {
+                                status: Status::Executed,
+                                record: Some(record(&plan.instances[i], key, inputs, p.outputs)),
+                                metrics: p.metrics,
+                                duration_ms: Some(ms),
+                            };
+                        }
+                        Err(message) => {
+                            emitter.emit(
+                                plan,
+                                i,
+                                EventKind::Failed,
+                                Some(ms),
+                                Some(message.clone()),
+                                BTreeMap::new(),
+                            );
+                            results[i].status = Status::Failed(message);
+                            results[i].duration_ms = Some(ms);
+                        }
                     }
-                    Update::Done(i, r, ms) => {
-                        running -= 1;
-                        let s = plan.instances[i].stage;
-                        match r {
-                            Ok(p) => {
-                                emitter.emit(
-                                    plan,
-                                    i,
-                                    EventKind::Finished,
-                                    Some(ms),
-                                    None,
-                                    p.metrics.clone(),
-                                );
-                                let (key, inputs) = meta
-                                    .remove(&i)
-                                    .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
-                                results[i] = InstanceResult {
-                                    status: Status::Executed,
-                                    record: Some(record(
-                                        &plan.instances[i],
-                                        key,
-                                        inputs,
-                                        p.outputs,
-                                    )),
-                                    metrics: p.metrics,
-                                    duration_ms: Some(ms),
-                                };
-                            }
-                            Err(message) => {
-                                emitter.emit(
-                                    plan,
-                                    i,
-                                    EventKind::Failed,
-                                    Some(ms),
-                                    Some(message.clone()),
-                                    BTreeMap::new(),
-                                );
-                                results[i].status = Status::Failed(message);
-                                results[i].duration_ms = Some(ms);
-                            }
-                        }
-                        left[s] -= 1;
-                        if left[s] == 0 {
-                            broken[s] = plan.stages[s].instances.clone().any(|i| {
-                                !matches!(results[i].status, Status::Cached | Status::Executed)
-                            });
-                            complete(s, &mut waiting, &mut ready);
-                        }
+                    left[s] -= 1;
+                    if left[s] == 0 {
+                        broken[s] = plan.stages[s].instances.clone().any(|i| {
+                            !matches!(results[i].status, Status::Cached | Status::Executed)
+                        });
+                        complete(s, &mut waiting, &mut ready);
                     }
                 }
-            }
-            if interrupted {
-                break;
             }
         }
         notes.extend(exec.take_notes());
