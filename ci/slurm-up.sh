@@ -53,6 +53,8 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 HOST=$(hostname -s)
+# slurmctld and slurmd find each other by this name.
+getent hosts "$HOST" >/dev/null || echo "127.0.0.1 $HOST" >>/etc/hosts
 CPUS=$(nproc)
 [ "$CPUS" -gt 2 ] && CPUS=2
 MEM_MB=$(awk '/MemTotal/ {print int($2 / 1024)}' /proc/meminfo)
@@ -166,6 +168,7 @@ mysql -e "CREATE USER IF NOT EXISTS 'slurm'@'localhost' IDENTIFIED BY 'slurm-ci-
 if [ "$changed_dbd" = 1 ] && alive /run/slurmdbd.pid; then
   log "configuration changed: restarting slurmdbd"
   kill "$(cat /run/slurmdbd.pid)"
+  # shellcheck disable=SC2016 # the inner shell expands it, at each probe
   wait_for 20 sh -c '! kill -0 $(cat /run/slurmdbd.pid) 2>/dev/null' || true
 fi
 if ! alive /run/slurmdbd.pid; then
