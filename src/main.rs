@@ -107,6 +107,9 @@ enum Command {
     Exp(cmd::exp::Command),
     /// The metrics of the baseline (or of --exp NAME), as STAGE.METRIC.
     Metrics(cmd::metrics::Args),
+    /// Run the instances of one SLURM job against the shared store (what the batch scripts
+    /// of `run --executor slurm` call).
+    Worker(cmd::worker::Args),
 }
 
 /// Restores the default action of SIGPIPE (Rust ignores it, which turns a closed stdout pipe,
@@ -140,6 +143,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
         Command::Exp(c) => cmd::exp::main(&cli.global, &reg, c),
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
+        Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
     ExitCode::from(code)
 }

@@ -168,6 +168,10 @@ pub struct RawStage {
     /// `uses: command` only: output name → the file the command writes under `outputs/`.
     #[serde(default)]
     pub outputs: OrderedMap<String>,
+    /// Where and how the stage's jobs run on a cluster (see [`crate::resources`]); never
+    /// part of the cache key.
+    #[serde(default)]
+    pub resources: OrderedMap<serde_json::Value>,
 }
 
 /// An input as written: one source, or a list of sources for a `many` input.

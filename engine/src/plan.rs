@@ -7,6 +7,7 @@ use crate::pipeline_file::{
     OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
 use crate::registry::{Registry, nearest};
+use crate::resources::Resources;
 use crate::sweep::{Sweep, SweepValues};
 use crate::workspace::is_identifier;
 use serde_json::Value;
@@ -44,6 +45,8 @@ pub struct PlanStage<'r> {
     pub deps: Vec<usize>,
     /// Inputs as written (before substitution), for `dag`.
     pub inputs_written: Vec<(String, String)>,
+    /// The stage's `resources:` (cluster executors only; not part of any key).
+    pub resources: Resources,
     pub pos: Pos,
     /// For a stage a sweep member brought in: the sweep, as `experiments.NAME` (the lock
     /// groups such stages under it). None for the pipeline's own stages.
@@ -235,6 +238,7 @@ pub(crate) struct StageBuild<'r> {
     pub matrix: Option<Vec<(String, Vec<Value>)>>,
     pub deps: Vec<usize>,
     pub inputs_written: Vec<(String, String)>,
+    pub resources: Resources,
     pub pos: Pos,
     pub group: Option<String>,
     pub prefix: String,
@@ -550,6 +554,7 @@ fn assemble<'r>(
             instances: start..all.len(),
             deps,
             inputs_written: b.inputs_written,
+            resources: b.resources,
             pos: b.pos,
             group: b.group,
             prefix: b.prefix,
@@ -658,6 +663,7 @@ fn resolve<'r>(
         kind: &'r dyn StageKind,
         matrix: Option<Vec<(String, Vec<Value>)>>,
         points: Vec<Vec<(String, Value)>>,
+        resources: Resources,
     }
     let mut drafts: Vec<Option<Draft>> = Vec::new();
     for (di, entry) in raw.stages.0.iter().enumerate() {
@@ -725,11 +731,30 @@ fn resolve<'r>(
             None => vec![Vec::new()],
             Some(axes) => expand_matrix(axes),
         };
+        let mut resources = Resources::default();
+        for r in &st.resources.0 {
+            let scope = Scope {
+                shared: &shared,
+                point: None,
+                stage: name,
+                sweeps: values,
+            };
+            // An unknown key is reported at the key, a bad value at the value.
+            let pos = if crate::resources::KEYS.contains(&r.key.as_str()) {
+                r.pos
+            } else {
+                r.key_pos
+            };
+            substitute(&r.value, &scope)
+                .and_then(|v| resources.set(&r.key, &v))
+                .map_err(|e| err(pos, format!("stage `{name}` resources: {e}")))?;
+        }
         drafts.push(Some(Draft {
             raw: st,
             kind,
             matrix,
             points,
+            resources,
         }));
     }
     // A `command` stage declares its own inputs and outputs: its kind is made for it, once
@@ -1101,6 +1126,7 @@ fn resolve<'r>(
                 .iter()
                 .map(|e| (e.key.clone(), e.value.display()))
                 .collect(),
+            resources: d.resources.clone(),
             pos: raw.stages.0[si].key_pos,
             group: None,
             prefix: String::new(),

@@ -4,6 +4,7 @@
 use crate::canonical::Digest;
 use crate::error::EngineError;
 use crate::events::EventSink;
+use crate::executor::{ExecutorChoice, Interrupt};
 use crate::experiment::{ExperimentMeta, RunState};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
 use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
@@ -26,8 +27,12 @@ pub struct RunOptions {
     pub targets: Vec<String>,
     /// Stages to execute even if cached.
     pub force: Vec<String>,
-    /// Worker threads (at least 1).
+    /// Worker threads (at least 1) of the local executor.
     pub jobs: usize,
+    /// Where instances execute: here (`jobs` threads) or on a SLURM cluster.
+    pub executor: ExecutorChoice,
+    /// Set by a signal handler to stop the run in an orderly way (see [`Interrupt`]).
+    pub interrupt: Interrupt,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -49,6 +54,8 @@ pub struct RunReport {
     pub failures: Vec<Failure>,
     pub notes: Vec<String>,
     pub lock_changed: bool,
+    /// Stopped by Ctrl-C (SIGINT/SIGTERM): what had not finished was not run.
+    pub interrupted: bool,
     /// Paths of results/ files written (relative to the workspace, or to the experiment's
     /// directory).
     pub published: Vec<String>,
@@ -138,6 +145,7 @@ pub fn run(
         failures,
         notes: exec.notes.clone(),
         lock_changed,
+        interrupted: exec.interrupted,
         published,
         metrics,
         instances: record.instances,
@@ -184,9 +192,11 @@ fn execute_with_retry(
         force,
         jobs: opts.jobs.max(1),
         first_seq: 0,
+        executor: &opts.executor,
+        interrupt: &opts.interrupt,
     };
     let mut exec = execute(plan, store, files, &schedule, sink);
-    if exec.corrupt_inputs > 0 {
+    if exec.corrupt_inputs > 0 && !exec.interrupted {
         notice(&format!(
             "{} stage(s) found a corrupt input object; recomputing it",
             exec.corrupt_inputs

@@ -60,6 +60,8 @@ pub struct RunArgs {
     /// Also publish each member's results under experiments/SWEEP/MEMBER/results/.
     #[arg(long)]
     pub publish: bool,
+    #[command(flatten)]
+    pub executor: super::executor::ExecutorArgs,
 }
 
 #[derive(clap::Args)]
@@ -160,10 +162,14 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
         &[],
         PlanScope::Sweep(a.sweep.clone()),
     )?;
+    let interrupt = engine::executor::Interrupt::default();
+    let executor = a.executor.choice(&interrupt).map_err(EngineError::Usage)?;
     let opts = RunOptions {
         targets: Vec::new(),
         force: a.force,
         jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+        executor,
+        interrupt,
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;
