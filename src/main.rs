@@ -81,6 +81,10 @@ enum Command {
     Show(cmd::show::Args),
     /// Remove store objects that no lock refers to.
     Gc(cmd::gc::Args),
+    /// Upload what the lock refers to and a remote cache lacks (resumable).
+    Push(cmd::push::Args),
+    /// Download what the lock refers to from a remote cache into the local store.
+    Pull(cmd::pull::Args),
     /// List the stage kinds with their inputs and outputs.
     Kinds(cmd::kinds::Args),
     /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
@@ -107,6 +111,8 @@ fn main() -> ExitCode {
         Command::Verify(a) => cmd::verify::main(&cli.global, &reg, a),
         Command::Show(a) => cmd::show::main(&cli.global, &reg, a),
         Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
+        Command::Push(a) => cmd::push::main(&cli.global, &reg, a),
+        Command::Pull(a) => cmd::pull::main(&cli.global, &reg, a),
         Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
         Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
         Command::Init(a) => cmd::init::main(&cli.global, &reg, a),

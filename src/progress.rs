@@ -130,3 +130,177 @@ impl Drop for BarSink {
         self.bar.finish_and_clear();
     }
 }
+
+/// Transfer progress for `push` and `pull`: a bar (entries, bytes, rate) on a terminal,
+/// a plain line per phase and every few seconds otherwise, nothing with --quiet or --json.
+pub fn transfer_progress(g: &Global, verb: &'static str) -> Box<dyn engine::transfer::Progress> {
+    if g.quiet || g.json {
+        Box::new(engine::transfer::NoProgress)
+    } else if std::io::stderr().is_terminal() {
+        Box::new(TransferBar::new(verb))
+    } else {
+        Box::new(TransferLines::new(verb))
+    }
+}
+
+/// `12.3 MiB`.
+pub fn human_bytes(b: u64) -> String {
+    const UNITS: [&str; 4] = ["B", "KiB", "MiB", "GiB"];
+    let mut x = b as f64;
+    let mut u = 0;
+    while x >= 1024.0 && u + 1 < UNITS.len() {
+        x /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b} B")
+    } else {
+        format!("{x:.1} {}", UNITS[u])
+    }
+}
+
+/// Bytes moved so far in a phase and since when.
+struct Tally {
+    phase: String,
+    total: u64,
+    done: u64,
+    bytes: u64,
+    start: std::time::Instant,
+    last_line: std::time::Instant,
+}
+
+impl Tally {
+    fn new() -> Self {
+        let now = std::time::Instant::now();
+        Tally {
+            phase: String::new(),
+            total: 0,
+            done: 0,
+            bytes: 0,
+            start: now,
+            last_line: now,
+        }
+    }
+    fn rate(&self) -> String {
+        let s = self.start.elapsed().as_secs_f64().max(1e-3);
+        format!("{}/s", human_bytes((self.bytes as f64 / s) as u64))
+    }
+}
+
+struct TransferBar {
+    verb: &'static str,
+    bar: indicatif::ProgressBar,
+    tally: std::sync::Mutex<Tally>,
+}
+
+impl TransferBar {
+    fn new(verb: &'static str) -> Self {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{prefix} {bar:30} {pos}/{len} {wide_msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        TransferBar {
+            verb,
+            bar,
+            tally: std::sync::Mutex::new(Tally::new()),
+        }
+    }
+}
+
+impl engine::transfer::Progress for TransferBar {
+    fn begin(&self, phase: &str, total: u64) {
+        let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        *t = Tally::new();
+        t.phase = phase.to_string();
+        t.total = total;
+        self.bar.reset();
+        self.bar.set_length(total);
+        self.bar.set_prefix(format!("{} {phase}", self.verb));
+    }
+    fn advance(&self, n: u64, bytes: u64) {
+        let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        t.done += n;
+        t.bytes += bytes;
+        self.bar.inc(n);
+        self.bar
+            .set_message(format!("{}, {}", human_bytes(t.bytes), t.rate()));
+    }
+    fn end(&self) {
+        let t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        if t.total > 0 || t.done > 0 {
+            self.bar.println(format!(
+                "{} {}: {} checked, {} moved ({})",
+                self.verb,
+                t.phase,
+                t.done,
+                human_bytes(t.bytes),
+                t.rate()
+            ));
+        }
+        self.bar.set_length(0);
+    }
+}
+
+impl Drop for TransferBar {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+struct TransferLines {
+    verb: &'static str,
+    tally: std::sync::Mutex<Tally>,
+}
+
+impl TransferLines {
+    fn new(verb: &'static str) -> Self {
+        TransferLines {
+            verb,
+            tally: std::sync::Mutex::new(Tally::new()),
+        }
+    }
+}
+
+/// A plain progress line at most this often.
+const LINE_EVERY: std::time::Duration = std::time::Duration::from_secs(2);
+
+impl engine::transfer::Progress for TransferLines {
+    fn begin(&self, phase: &str, total: u64) {
+        let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        *t = Tally::new();
+        t.phase = phase.to_string();
+        t.total = total;
+    }
+    fn advance(&self, n: u64, bytes: u64) {
+        let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        t.done += n;
+        t.bytes += bytes;
+        if t.last_line.elapsed() >= LINE_EVERY && t.done < t.total {
+            t.last_line = std::time::Instant::now();
+            eprintln!(
+                "{} {}: {}/{}, {}, {}",
+                self.verb,
+                t.phase,
+                t.done,
+                t.total,
+                human_bytes(t.bytes),
+                t.rate()
+            );
+        }
+    }
+    fn end(&self) {
+        let t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        if t.total > 0 {
+            eprintln!(
+                "{} {}: {}/{} checked, {} moved ({})",
+                self.verb,
+                t.phase,
+                t.done,
+                t.total,
+                human_bytes(t.bytes),
+                t.rate()
+            );
+        }
+    }
+}

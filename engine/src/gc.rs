@@ -1,5 +1,6 @@
 //! `pipeline gc [--dry-run]`: remove store objects and run-cache entries that no lock in the
-//! workspace refers to (every `*.lock` beside the pipeline file counts).
+//! workspace refers to (every `*.lock` beside the pipeline file counts). [`referenced`] is the
+//! one walk of "what do these locks refer to"; `push` and `pull` use it too.
 
 use crate::canonical::Digest;
 use crate::error::EngineError;
@@ -8,7 +9,8 @@ use crate::store::Store;
 use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct GcReport {
@@ -21,6 +23,106 @@ pub struct GcReport {
     pub bytes_removed: u64,
 }
 
+/// Every store object and run-cache key that some locks refer to: stage outputs, the items
+/// objects of matrix stages, and every instance key and output an items object names.
+#[derive(Debug, Clone, Default)]
+pub struct References {
+    /// Every object (outputs and items objects).
+    pub objects: BTreeSet<Digest>,
+    /// The items objects among them (a puller needs these before it can see the rest).
+    pub items: BTreeSet<Digest>,
+    /// Every run-cache key, with the outputs the lock records for it.
+    pub runs: BTreeMap<Digest, BTreeMap<String, Digest>>,
+    /// A name for every object and key, for messages: `stage.output`, `label.output`, `label`.
+    pub names: BTreeMap<Digest, String>,
+    /// Items objects that could not be read, as `lock: stage: why`; what they name is missing
+    /// above. gc refuses to work with any; a pull reports them.
+    pub unresolved: Vec<String>,
+}
+
+/// The objects and run keys that `locks` (each with its file name, for messages) refer to.
+/// `items_object` returns the bytes of an items object (from the local store, or for a pull
+/// from the remote), or why it cannot.
+pub fn referenced(
+    locks: &[(String, Lock)],
+    items_object: &mut dyn FnMut(&Digest) -> Result<Vec<u8>, String>,
+) -> References {
+    let mut r = References::default();
+    for (name, lock) in locks {
+        for (stage, st) in &lock.stages {
+            if let Some(items) = st.items {
+                r.objects.insert(items);
+                r.items.insert(items);
+                r.names
+                    .entry(items)
+                    .or_insert_with(|| format!("{stage} (items)"));
+                let detail = items_object(&items).and_then(|b| {
+                    serde_json::from_slice::<ItemsRecord>(&b)
+                        .map_err(|e| format!("not an items record: {e}"))
+                });
+                let detail = match detail {
+                    Ok(d) => d,
+                    Err(why) => {
+                        r.unresolved.push(format!(
+                            "{name}: stage `{stage}`: items object {}: {why}",
+                            &items.hex()[..12]
+                        ));
+                        continue;
+                    }
+                };
+                for rec in detail.items {
+                    for (o, d) in &rec.outputs {
+                        r.objects.insert(*d);
+                        r.names
+                            .entry(*d)
+                            .or_insert_with(|| format!("{}.{o}", rec.label));
+                    }
+                    r.names.entry(rec.key).or_insert_with(|| rec.label.clone());
+                    r.runs.insert(rec.key, rec.outputs);
+                }
+            } else {
+                for (o, d) in &st.outputs {
+                    r.objects.insert(*d);
+                    r.names.entry(*d).or_insert_with(|| format!("{stage}.{o}"));
+                }
+                if let Some(k) = st.key {
+                    r.names.entry(k).or_insert_with(|| stage.clone());
+                    r.runs.insert(k, st.outputs.clone());
+                }
+            }
+        }
+    }
+    r
+}
+
+/// Every `*.lock` beside the pipeline file, parsed, in name order. An unreadable lock is an
+/// error: callers (gc above all) must not guess what it refers to.
+pub fn workspace_locks(ws: &Workspace) -> Result<Vec<(String, Lock)>, EngineError> {
+    let mut paths: Vec<_> = std::fs::read_dir(&ws.dir)
+        .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.dir.display())))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("lock") && p.is_file())
+        .collect();
+    paths.sort();
+    read_locks(&paths)
+}
+
+/// Parses the given lock files; the name of each is its file name.
+pub fn read_locks(paths: &[PathBuf]) -> Result<Vec<(String, Lock)>, EngineError> {
+    let mut out = Vec::new();
+    for path in paths {
+        let name = path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| EngineError::Failed(format!("{}: {e}", path.display())))?;
+        out.push((name.clone(), Lock::parse(&text, &name)?));
+    }
+    Ok(out)
+}
+
 pub fn gc(
     ws: &Workspace,
     dry_run: bool,
@@ -29,54 +131,19 @@ pub fn gc(
     let _lock = WorkspaceLock::acquire(&ws.store_dir, notice)
         .map_err(|e| EngineError::Failed(format!("cannot lock workspace: {e}")))?;
     let store = Store::open(&ws.store_dir);
-    let mut objects: BTreeSet<Digest> = BTreeSet::new();
-    let mut keys: BTreeSet<Digest> = BTreeSet::new();
-    let mut locks = Vec::new();
-    let mut entries: Vec<_> = std::fs::read_dir(&ws.dir)
-        .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.dir.display())))?
-        .flatten()
-        .map(|e| e.path())
-        .collect();
-    entries.sort();
-    for path in entries {
-        if path.extension().and_then(|e| e.to_str()) != Some("lock") {
-            continue;
-        }
-        let name = path
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            continue;
-        };
-        let lock = match Lock::parse(&text, &name) {
-            Ok(l) => l,
-            Err(e) => {
-                // Refuse to guess: deleting what an unreadable lock refers to loses work.
-                return Err(EngineError::Failed(format!(
-                    "{e}\ngc stops: fix or remove this lock first"
-                )));
-            }
-        };
-        locks.push(name.clone());
-        for (_, st) in &lock.stages {
-            if let Some(items) = st.items {
-                objects.insert(items);
-                let detail = store
-                    .get(&items)
-                    .ok()
-                    .and_then(|b| serde_json::from_slice::<ItemsRecord>(&b).ok())
-                    .ok_or_else(|| EngineError::Failed(format!("{name}: stage items object {} is missing or corrupt; gc stops rather than guess", &items.hex()[..12])))?;
-                for r in detail.items {
-                    keys.insert(r.key);
-                    objects.extend(r.outputs.values().copied());
-                }
-            } else {
-                objects.extend(st.outputs.values().copied());
-                keys.extend(st.key);
-            }
-        }
+    // Refuse to guess: deleting what an unreadable lock refers to loses work.
+    let named = workspace_locks(ws).map_err(|e| {
+        EngineError::Failed(format!("{e}\ngc stops: fix or remove this lock first"))
+    })?;
+    let refs = referenced(&named, &mut |d| store.get(d).map_err(|e| e.to_string()));
+    if let Some(first) = refs.unresolved.first() {
+        return Err(EngineError::Failed(format!(
+            "{first}; gc stops rather than guess"
+        )));
     }
+    let locks: Vec<String> = named.into_iter().map(|(n, _)| n).collect();
+    let objects = refs.objects;
+    let keys: BTreeSet<Digest> = refs.runs.into_keys().collect();
     let mut report = GcReport {
         dry_run,
         locks,

@@ -117,6 +117,9 @@ pub struct RawPipeline {
     #[serde(default)]
     pub params: OrderedMap<serde_json::Value>,
     pub stages: OrderedMap<RawStage>,
+    /// Named remote caches and a default (see `remote_config`); never part of a cache key.
+    #[serde(default)]
+    pub remotes: OrderedMap<String>,
 }
 
 /// One stage as written.

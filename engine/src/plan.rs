@@ -7,6 +7,7 @@ use crate::pipeline_file::{
     OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
 use crate::registry::{Registry, nearest};
+use crate::remote_config::Remotes;
 use crate::workspace::is_identifier;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -26,6 +27,8 @@ pub struct Plan<'r> {
     pub stages: Vec<PlanStage<'r>>,
     /// All instances, grouped by stage in stage order, each group in matrix order.
     pub instances: Vec<Instance>,
+    /// The `remotes:` section (where to share results; it decides nothing about them).
+    pub remotes: Remotes,
 }
 
 /// One stage of the plan.
@@ -176,6 +179,7 @@ pub fn plan_from_text<'r>(
             ),
         ));
     }
+    let remotes = Remotes::from_section(&raw.remotes, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = raw.seed.value.as_u64().ok_or_else(|| {
         err(
@@ -564,6 +568,7 @@ pub fn plan_from_text<'r>(
         overrides: overrides.to_vec(),
         stages,
         instances: all,
+        remotes,
     })
 }
 

@@ -7,8 +7,10 @@ use crate::events::EventSink;
 use crate::lockfile::{ItemsRecord, Lock, LockStage};
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord, record_path};
+use crate::remote::{ReadThrough, ReadThroughReport, Remote};
 use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
+use crate::transfer::{TransferReport, push_computed};
 use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
@@ -25,6 +27,10 @@ pub struct RunOptions {
     pub force: Vec<String>,
     /// Worker threads (at least 1).
     pub jobs: usize,
+    /// A remote cache to read through: a local miss is looked up there before it executes.
+    pub remote: Option<Remote>,
+    /// With `remote`: upload what this run computed (write-through).
+    pub push: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -50,6 +56,19 @@ pub struct RunReport {
     /// Every event of the run, in order (the same stream the progress display saw).
     pub events: Vec<RecordEvent>,
     pub duration_ms: f64,
+    /// What the remote did (`run --remote`), if there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remote: Option<RemoteRunReport>,
+}
+
+/// Read-through and write-through of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RemoteRunReport {
+    #[serde(flatten)]
+    pub read: ReadThroughReport,
+    /// The write-through upload (`--push`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pushed: Option<TransferReport>,
 }
 
 /// Runs the pipeline in its workspace. `notice` receives human notices (waiting for the
@@ -85,11 +104,13 @@ pub fn run(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     let old_lock = read_lock(ws, notice);
 
+    let read_through = opts.remote.clone().map(ReadThrough::new);
     let schedule = Schedule {
         stages: &stages,
         force: &force,
         jobs: opts.jobs.max(1),
         first_seq: 0,
+        read_through: read_through.as_ref(),
     };
     let mut exec = execute(plan, &store, &files, &schedule, sink);
     if exec.corrupt_inputs > 0 {
@@ -113,11 +134,31 @@ pub fn run(
         events.append(&mut exec.events);
         exec.events = events;
     }
+    if let Some(rt) = &read_through {
+        exec.notes.append(&mut rt.take_notes());
+    }
     for n in &exec.notes {
         notice(n);
     }
 
     let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
+    let remote_report = match (&opts.remote, &read_through) {
+        (Some(remote), Some(rt)) => {
+            let pushed = opts
+                .push
+                .then(|| write_through(plan, &exec, &lock, &store, remote));
+            if let Some(p) = &pushed {
+                for line in write_through_notices(p) {
+                    notice(&line);
+                }
+            }
+            Some(RemoteRunReport {
+                read: rt.report(),
+                pushed,
+            })
+        }
+        _ => None,
+    };
     let text = lock.render();
     let lock_changed =
         std::fs::read_to_string(&ws.lock_file).ok().as_deref() != Some(text.as_str());
@@ -172,8 +213,47 @@ pub fn run(
         instances: record.instances,
         events: record.events,
         duration_ms,
+        remote: remote_report,
     };
     Ok(report)
+}
+
+/// Uploads the outputs and run-cache entries of the instances this run executed, and the
+/// new lock's items objects, to the remote.
+fn write_through(
+    plan: &Plan,
+    exec: &Execution,
+    lock: &Lock,
+    store: &Store,
+    remote: &Remote,
+) -> TransferReport {
+    let computed: Vec<_> = plan
+        .instances
+        .iter()
+        .zip(&exec.results)
+        .filter(|(_, r)| r.status == Status::Executed)
+        .filter_map(|(i, r)| {
+            r.record
+                .as_ref()
+                .map(|rec| (rec.key, i.label.clone(), rec.outputs.clone()))
+        })
+        .collect();
+    let items: Vec<Digest> = lock.stages.iter().filter_map(|(_, s)| s.items).collect();
+    push_computed(store, remote.cache(), &computed, &items)
+}
+
+/// What people should hear about a write-through that did not finish.
+fn write_through_notices(p: &TransferReport) -> Vec<String> {
+    if p.complete {
+        return Vec::new();
+    }
+    let mut out: Vec<String> = p.problems.clone();
+    out.push(format!(
+        "--push uploaded {} of {} objects and {} of {} run-cache entries to {}; \
+         `pipeline push` uploads the rest",
+        p.objects.transferred, p.objects.total, p.entries.transferred, p.entries.total, p.remote
+    ));
+    out
 }
 
 /// The workspace's lock, if present and readable (an unreadable one is reported and replaced).

@@ -12,6 +12,7 @@ use crate::context::{InputData, StageContext};
 use crate::events::{EventKind, EventSink, RunEvent};
 use crate::lockfile::{InstanceRecord, cache_key};
 use crate::plan::{Plan, Source};
+use crate::remote::{ReadThrough, entry_fits};
 use crate::store::{ObjectState, RunEntry, Store, StoreError};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
@@ -217,13 +218,7 @@ pub fn probe_cache(
     let Some(entry) = store.run_entry(key) else {
         return CacheProbe::Miss;
     };
-    if entry.kind != kind.name()
-        || entry.version != kind.version()
-        || kind
-            .outputs()
-            .iter()
-            .any(|o| !entry.outputs.contains_key(o.name))
-    {
+    if !entry_fits(kind, &entry) {
         return CacheProbe::Miss;
     }
     for (name, d) in &entry.outputs {
@@ -280,6 +275,8 @@ pub struct Schedule<'a> {
     pub jobs: usize,
     /// Sequence number of the first event.
     pub first_seq: u64,
+    /// Look local cache misses up on a remote before executing them (`run --remote`).
+    pub read_through: Option<&'a ReadThrough>,
 }
 
 /// Runs the instances of `stages` (a dependency-closed set) with `jobs` workers; instances of
@@ -296,6 +293,7 @@ pub fn execute(
         force,
         jobs,
         first_seq,
+        read_through,
     } = *schedule;
     let mut emitter = Emitter::new(sink, first_seq);
     let emitter = &mut emitter;
@@ -389,7 +387,16 @@ pub fn execute(
                     .map(|&d| plan.stages[d].name.clone());
                 let forced = force.contains(&s);
                 let mut probes = if dead_dep.is_none() {
-                    probe_stage(plan, s, store, files, &results, forced, workers)
+                    probe_stage(
+                        plan,
+                        s,
+                        store,
+                        files,
+                        &results,
+                        forced,
+                        workers,
+                        read_through,
+                    )
                 } else {
                     Vec::new()
                 }
@@ -542,7 +549,41 @@ pub fn execute(
 /// stages are probed on several threads (the probe is mostly `stat` and small reads).
 type Probe = Option<(BTreeMap<String, Digest>, Digest, Option<CacheProbe>)>;
 
+#[allow(clippy::too_many_arguments)]
 fn probe_stage(
+    plan: &Plan,
+    s: usize,
+    store: &Store,
+    files: &HashMap<PathBuf, Digest>,
+    results: &[InstanceResult],
+    forced: bool,
+    threads: usize,
+    read_through: Option<&ReadThrough>,
+) -> Vec<Probe> {
+    let mut probes = probe_stage_locally(plan, s, store, files, results, forced, threads);
+    // Local misses (and damaged entries) are looked up on the remote, all of the stage's at
+    // once, in parallel; what comes back verified is a hit like a local one.
+    if let Some(rt) = read_through {
+        let misses: Vec<(usize, Digest)> = plan.stages[s]
+            .instances
+            .clone()
+            .zip(&probes)
+            .filter_map(|(i, p)| match p {
+                Some((_, key, Some(CacheProbe::Miss | CacheProbe::Damaged(_)))) => Some((i, *key)),
+                _ => None,
+            })
+            .collect();
+        let first = plan.stages[s].instances.start;
+        for ((i, _), found) in misses.iter().zip(rt.lookup(plan, store, &misses)) {
+            if let (Some(entry), Some((_, _, probe))) = (found, &mut probes[i - first]) {
+                *probe = Some(CacheProbe::Hit(entry));
+            }
+        }
+    }
+    probes
+}
+
+fn probe_stage_locally(
     plan: &Plan,
     s: usize,
     store: &Store,

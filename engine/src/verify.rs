@@ -374,6 +374,8 @@ pub fn verify_rerun(
             force: &[],
             jobs: jobs.max(1),
             first_seq: 0,
+            // Recomputing is the point: nothing is read from a remote.
+            read_through: None,
         },
         sink,
     );

@@ -49,11 +49,17 @@ impl WorkspaceLock {
             Err(std::fs::TryLockError::Error(e)) => return Err(e),
         }
         // We hold it: record who we are (the previous holder's text may be stale).
-        let me = format!(
-            "pid {} ({})\n",
-            std::process::id(),
-            std::env::args().collect::<Vec<_>>().join(" ")
-        );
+        // Others print this; a `--remote https://user:pw@...` must not reach them.
+        let args: Vec<String> = std::env::args()
+            .map(|a| {
+                if a.contains("://") {
+                    crate::remote::redact_url(&a)
+                } else {
+                    a
+                }
+            })
+            .collect();
+        let me = format!("pid {} ({})\n", std::process::id(), args.join(" "));
         file.set_len(0)?;
         file.seek(SeekFrom::Start(0))?;
         file.write_all(me.as_bytes())?;

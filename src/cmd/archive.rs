@@ -598,6 +598,8 @@ fn rerun(
         targets,
         force: Vec::new(),
         jobs: jobs.unwrap_or_else(default_jobs).max(1),
+        // Re-executing is the point of --from-archive: nothing is read from a remote.
+        ..Default::default()
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;

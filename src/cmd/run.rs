@@ -1,10 +1,11 @@
-//! `pipeline run [STAGE...] [-j N] [--force STAGE]`, and `pipeline run --from-archive
+//! `pipeline run [STAGE...] [-j N] [--force STAGE] [--remote R [--push]]`, and `pipeline run --from-archive
 //! FILE.mcap [--keep DIR]` (in `cmd::archive`).
 
-use super::{default_jobs, fail, load, print_json};
+use super::{default_jobs, fail, load, print_json, remotes};
 use crate::Global;
-use crate::progress::progress_sink;
+use crate::progress::{human_bytes, progress_sink};
 use engine::Registry;
+use engine::error::EngineError;
 use engine::run::RunOptions;
 
 #[derive(clap::Args)]
@@ -24,6 +25,17 @@ pub struct Args {
     /// With --from-archive: restore into DIR (new or empty) and keep it.
     #[arg(long, value_name = "DIR", requires = "from_archive")]
     pub keep: Option<std::path::PathBuf>,
+    /// Read through a remote cache: a result missing locally is fetched (and verified) from
+    /// it before it would execute. A URL or a name declared under `remotes:` [default:
+    /// PIPELINE_REMOTE, else the declared default, else none].
+    #[arg(long, value_name = "URL|NAME", conflicts_with = "from_archive")]
+    pub remote: Option<String>,
+    /// Use no remote, even a declared default or PIPELINE_REMOTE.
+    #[arg(long, conflicts_with_all = ["remote", "push"])]
+    pub no_remote: bool,
+    /// Also upload what this run computes to the remote (write-through).
+    #[arg(long)]
+    pub push: bool,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
@@ -34,10 +46,29 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
+    let remote = if a.no_remote {
+        None
+    } else {
+        match remotes::chosen(&ws, &plan, a.remote.as_deref())
+            .and_then(|c| c.as_ref().map(remotes::open).transpose())
+        {
+            Ok(r) => r,
+            Err(e) => return fail(&e),
+        }
+    };
+    if a.push && remote.is_none() {
+        return fail(&EngineError::Usage(
+            "--push needs a remote: --remote URL|NAME, PIPELINE_REMOTE, or a default under \
+             `remotes:`"
+                .into(),
+        ));
+    }
     let opts = RunOptions {
         targets: a.targets,
         force: a.force,
         jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+        remote,
+        push: a.push,
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;
@@ -71,7 +102,26 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         if report.skipped > 0 {
             line += &format!(", {} skipped", report.skipped);
         }
+        if let Some(r) = &report.remote
+            && r.read.hits > 0
+        {
+            line += &format!(
+                " ({} from {}, {} objects, {})",
+                r.read.hits,
+                r.read.url,
+                r.read.objects_fetched,
+                human_bytes(r.read.bytes_fetched)
+            );
+        }
         line += &format!(" in {:.0} ms", report.duration_ms);
+        if let Some(p) = report.remote.as_ref().and_then(|r| r.pushed.as_ref()) {
+            line += &format!(
+                "; pushed {} objects and {} run-cache entries ({})",
+                p.objects.transferred,
+                p.entries.transferred,
+                human_bytes(p.bytes)
+            );
+        }
         if report.lock_changed {
             line += &format!(
                 "; {} updated",

@@ -1,0 +1,297 @@
+//! Which remote a command uses, and where remotes are declared.
+//!
+//! Remotes are named in the pipeline file's `remotes:` section (shared with everyone who has
+//! the file) and in the workspace's own `.pipeline/config.yaml` (this checkout only; its
+//! entries win), in the same form:
+//!
+//! ```yaml
+//! remotes:
+//!   default: lab                           # the remote used when none is named
+//!   lab: https://cache.lab.example/pipeline
+//!   archive: s3://lab-results/pipeline
+//! ```
+//!
+//! The remote of a command is `--remote NAME|URL`, else `PIPELINE_REMOTE` (a name or a URL),
+//! else the config file's default, else the pipeline file's default, else none. A URL in a
+//! file never carries credentials (the pipeline file is committed and archived): those come
+//! from the environment. Remotes are not part of any cache key or of the lock.
+
+use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
+use crate::remote::{has_userinfo, redact_url};
+use crate::workspace::is_identifier;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The remotes one file declares.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Remotes {
+    /// The declaring file, for messages.
+    pub file: String,
+    /// Name → URL, in declaration order.
+    pub entries: Vec<(String, String)>,
+    /// The `default:` entry: a name among `entries`, or a URL.
+    pub default: Option<String>,
+}
+
+/// Whether `s` looks like `scheme://rest`.
+pub fn is_url(s: &str) -> bool {
+    match s.split_once("://") {
+        Some((scheme, rest)) => {
+            !rest.is_empty()
+                && scheme.starts_with(|c: char| c.is_ascii_alphabetic())
+                && scheme
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c))
+        }
+        None => false,
+    }
+}
+
+impl Remotes {
+    /// Checks a `remotes:` mapping as written in `file`.
+    pub fn from_section(
+        section: &OrderedMap<String>,
+        file: &str,
+    ) -> Result<Remotes, PipelineError> {
+        let mut r = Remotes {
+            file: file.to_string(),
+            ..Default::default()
+        };
+        for e in &section.0 {
+            let err = |m: String| PipelineError::new(file, Some(e.pos), m);
+            if has_userinfo(&e.value) {
+                return Err(err(format!(
+                    "remote `{}`: `{}` carries credentials; a file must not (it is shared and \
+                     archived): set them in the environment instead (see docs/remote.md)",
+                    e.key,
+                    redact_url(&e.value)
+                )));
+            }
+            if e.key == "default" {
+                r.default = Some(e.value.clone());
+                continue;
+            }
+            if !is_identifier(&e.key) {
+                return Err(PipelineError::new(
+                    file,
+                    Some(e.key_pos),
+                    format!("remote name `{}` must match [a-z][a-z0-9_]*", e.key),
+                ));
+            }
+            if !is_url(&e.value) {
+                return Err(err(format!(
+                    "remote `{}`: `{}` is not a URL (e.g. https://host/path, s3://bucket/prefix, \
+                     file:///dir)",
+                    e.key, e.value
+                )));
+            }
+            r.entries.push((e.key.clone(), e.value.clone()));
+        }
+        if let Some(d) = &r.default
+            && !is_url(d)
+            && r.url_of(d).is_none()
+        {
+            let pos = section.get("default").map(|e| e.pos);
+            return Err(PipelineError::new(
+                file,
+                pos,
+                format!(
+                    "remotes: default `{d}` is neither a URL nor a remote declared here ({})",
+                    r.names()
+                ),
+            ));
+        }
+        Ok(r)
+    }
+
+    pub fn url_of(&self, name: &str) -> Option<&str> {
+        self.entries
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, u)| u.as_str())
+    }
+
+    fn names(&self) -> String {
+        if self.entries.is_empty() {
+            "none".into()
+        } else {
+            self.entries
+                .iter()
+                .map(|(n, _)| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    #[serde(default)]
+    remotes: OrderedMap<String>,
+}
+
+/// `<workspace>/.pipeline/config.yaml`.
+pub fn config_path(ws_dir: &Path) -> PathBuf {
+    ws_dir.join(".pipeline").join("config.yaml")
+}
+
+/// The remotes of the workspace's config file, if it has one.
+pub fn load_config(ws_dir: &Path) -> Result<Option<Remotes>, PipelineError> {
+    let path = config_path(ws_dir);
+    let shown = ".pipeline/config.yaml";
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(PipelineError::new(shown, None, format!("cannot read: {e}"))),
+    };
+    if text.trim().is_empty() {
+        return Ok(None);
+    }
+    let raw: RawConfig = parse_yaml(&text, shown)?;
+    Remotes::from_section(&raw.remotes, shown).map(Some)
+}
+
+/// The remote a command uses, and where that choice came from (for messages).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Chosen {
+    /// The URL (it may carry credentials when it came from the command line or the
+    /// environment; print it only through `redact_url`).
+    pub url: String,
+    /// `--remote`, `PIPELINE_REMOTE`, `.pipeline/config.yaml` or the pipeline file's name,
+    /// with the remote's name if it has one.
+    pub from: String,
+}
+
+/// Picks the remote: `flag`, else `env`, else the config file's default, else the pipeline
+/// file's default. A name is looked up in the config file first, then in the pipeline file.
+pub fn choose(
+    flag: Option<&str>,
+    env: Option<&str>,
+    config: Option<&Remotes>,
+    pipeline: &Remotes,
+) -> Result<Option<Chosen>, String> {
+    let files: Vec<&Remotes> = config.into_iter().chain([pipeline]).collect();
+    let resolve = |value: &str, from: &str| -> Result<Chosen, String> {
+        if is_url(value) {
+            return Ok(Chosen {
+                url: value.to_string(),
+                from: from.to_string(),
+            });
+        }
+        for f in &files {
+            if let Some(u) = f.url_of(value) {
+                return Ok(Chosen {
+                    url: u.to_string(),
+                    from: format!("{from}: remote `{value}` of {}", f.file),
+                });
+            }
+        }
+        let known: Vec<String> = files
+            .iter()
+            .flat_map(|f| f.entries.iter().map(|(n, _)| format!("`{n}`")))
+            .collect();
+        Err(format!(
+            "{from}: `{value}` is neither a URL nor a declared remote (declared: {}); remotes \
+             are declared under `remotes:` in the pipeline file or .pipeline/config.yaml",
+            if known.is_empty() {
+                "none".to_string()
+            } else {
+                known.join(", ")
+            }
+        ))
+    };
+    if let Some(v) = flag.filter(|v| !v.is_empty()) {
+        return resolve(v, "--remote").map(Some);
+    }
+    if let Some(v) = env.filter(|v| !v.trim().is_empty()) {
+        return resolve(v.trim(), "PIPELINE_REMOTE").map(Some);
+    }
+    for f in &files {
+        if let Some(d) = &f.default {
+            let from = format!("{} (default)", f.file);
+            return resolve(d, &from).map(Some);
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn section(yaml: &str, file: &str) -> Result<Remotes, PipelineError> {
+        #[derive(Deserialize)]
+        struct W {
+            remotes: OrderedMap<String>,
+        }
+        let w: W = parse_yaml(yaml, file).unwrap();
+        Remotes::from_section(&w.remotes, file)
+    }
+
+    #[test]
+    fn sections_parse_and_check() {
+        let r = section(
+            "remotes:\n  default: lab\n  lab: http://h/c\n  s3: s3://b/p\n",
+            "pipeline.yaml",
+        )
+        .unwrap();
+        assert_eq!(r.default.as_deref(), Some("lab"));
+        assert_eq!(r.url_of("s3"), Some("s3://b/p"));
+        let e = section("remotes:\n  lab: http://u:pw@h/c\n", "pipeline.yaml").unwrap_err();
+        assert!(e.to_string().starts_with("pipeline.yaml:2:8:"), "{e}");
+        assert!(e.to_string().contains("environment"), "{e}");
+        assert!(!e.to_string().contains("pw"), "{e}");
+        let e = section("remotes:\n  lab: somewhere\n", "p.yaml").unwrap_err();
+        assert!(e.to_string().contains("not a URL"), "{e}");
+        let e = section("remotes:\n  default: nowhere\n  lab: http://h\n", "p.yaml").unwrap_err();
+        assert!(e.to_string().contains("`lab`"), "{e}");
+        let e = section("remotes:\n  Lab: http://h\n", "p.yaml").unwrap_err();
+        assert!(e.to_string().contains("[a-z]"), "{e}");
+    }
+
+    #[test]
+    fn the_choice_follows_flag_env_config_pipeline() {
+        let pipeline = section(
+            "remotes:\n  default: lab\n  lab: http://lab/c\n  other: http://other/c\n",
+            "pipeline.yaml",
+        )
+        .unwrap();
+        let config = section(
+            "remotes:\n  default: mine\n  mine: file:///tmp/x\n  lab: http://lab2/c\n",
+            ".pipeline/config.yaml",
+        )
+        .unwrap();
+        let url = |c: Result<Option<Chosen>, String>| c.unwrap().map(|c| c.url);
+        assert_eq!(
+            url(choose(
+                Some("http://f"),
+                Some("other"),
+                Some(&config),
+                &pipeline
+            ))
+            .as_deref(),
+            Some("http://f")
+        );
+        assert_eq!(
+            url(choose(None, Some("other"), Some(&config), &pipeline)).as_deref(),
+            Some("http://other/c")
+        );
+        // The config file's entry of the same name wins.
+        assert_eq!(
+            url(choose(Some("lab"), None, Some(&config), &pipeline)).as_deref(),
+            Some("http://lab2/c")
+        );
+        assert_eq!(
+            url(choose(None, None, Some(&config), &pipeline)).as_deref(),
+            Some("file:///tmp/x")
+        );
+        assert_eq!(
+            url(choose(None, None, None, &pipeline)).as_deref(),
+            Some("http://lab/c")
+        );
+        assert_eq!(url(choose(None, None, None, &Remotes::default())), None);
+        let e = choose(Some("nope"), None, None, &pipeline).unwrap_err();
+        assert!(e.contains("`lab`, `other`"), "{e}");
+    }
+}

@@ -1,0 +1,545 @@
+//! `pipeline push` and `pipeline pull`: copy what locks refer to between the local store and
+//! a remote ([`crate::remote`]), and the upload behind `pipeline run --push`.
+//!
+//! Both directions take the set of [`crate::gc::referenced`] (the same walk gc keeps), move
+//! only what the other side lacks, in parallel (at most [`RemoteCache::parallelism`] requests
+//! in flight), and can be interrupted at any moment and run again to finish:
+//! - push asks first (`HEAD`), uploads objects before run-cache entries, and uploads an entry
+//!   only once every object it names is on the remote, so a remote never holds an entry whose
+//!   outputs it lacks; local objects are re-hashed on the way out (a corrupt one is not sent);
+//! - pull fetches the items objects of matrix stages first (they name the rest), then the
+//!   objects, re-hashing every one and refusing a mismatch (named, counted, never stored),
+//!   then the run-cache entries whose outputs are all present and equal what the lock records.
+//!   Everything lands through the store's atomic writes, under the workspace lock.
+
+use crate::canonical::{Digest, canonical_json};
+use crate::error::EngineError;
+use crate::gc::{References, referenced};
+use crate::lockfile::Lock;
+use crate::remote::{
+    Breaker, FetchError, Fetched, RemoteCache, RemoteError, RemoteKey, fetch_object, parallel_map,
+};
+use crate::store::{ObjectState, RunEntry, Store, StoreError};
+use crate::workspace::Workspace;
+use crate::wslock::WorkspaceLock;
+use serde::Serialize;
+use std::collections::BTreeSet;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Progress of a transfer, called from several threads. Phases are `objects` and `entries`
+/// (and `items` for a pull).
+pub trait Progress: Sync {
+    /// A phase starts with this many entries to look at.
+    fn begin(&self, phase: &str, total: u64);
+    /// `n` more entries were looked at, `bytes` of them were transferred.
+    fn advance(&self, n: u64, bytes: u64);
+    /// The phase is over.
+    fn end(&self);
+}
+
+/// No progress display.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn begin(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64, _: u64) {}
+    fn end(&self) {}
+}
+
+/// Counts for one kind of entry (objects or run-cache entries).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    /// Entries the locks refer to.
+    pub total: usize,
+    /// Already on the receiving side.
+    pub present: usize,
+    /// Copied now.
+    pub transferred: usize,
+    /// Refused: a hash mismatch, or an entry that disagrees with the lock.
+    pub refused: usize,
+    /// The sending side does not have it.
+    pub missing: usize,
+    /// The transfer failed (an error, or the remote was given up).
+    pub failed: usize,
+    /// Bytes copied.
+    pub bytes: u64,
+}
+
+/// What a push, a pull or a write-through did (`--json` prints this).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TransferReport {
+    /// `push` or `pull`.
+    pub direction: String,
+    /// The remote, redacted.
+    pub remote: String,
+    /// The locks whose references were transferred.
+    pub locks: Vec<String>,
+    pub objects: Counts,
+    pub entries: Counts,
+    /// Objects plus entries.
+    pub bytes: u64,
+    pub seconds: f64,
+    /// What was refused, named (`stage.output (cas/ab12…): the remote's bytes hash to …`).
+    pub refused: Vec<String>,
+    /// Everything else worth saying (missing entries, local corruption, failed requests).
+    pub problems: Vec<String>,
+    /// Why the remote was given up, if it was (the transfer stopped there; run it again).
+    pub unavailable: Option<String>,
+    /// Everything the locks refer to is now on the receiving side.
+    pub complete: bool,
+}
+
+/// The outcome of one entry.
+enum Outcome {
+    Present,
+    Transferred(u64),
+    Refused(String),
+    Missing(String),
+    Failed(String),
+}
+
+struct Tally<'a> {
+    breaker: &'a Breaker,
+    remote: &'a dyn RemoteCache,
+    problems: Mutex<Vec<String>>,
+}
+
+impl Tally<'_> {
+    /// Maps a remote error to a failed outcome, giving the remote up when it should be.
+    fn remote_failed(&self, what: &str, e: &RemoteError) -> Outcome {
+        if self.breaker.record(e) {
+            self.problems
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .push(format!(
+                    "remote {} is not usable ({e}); stopped",
+                    self.remote.url()
+                ));
+        }
+        Outcome::Failed(format!("{what}: {e}"))
+    }
+}
+
+/// Runs `f` over `items` in parallel with progress, and adds the outcomes to `counts`.
+fn phase<T: Sync>(
+    name: &str,
+    items: &[T],
+    remote: &dyn RemoteCache,
+    breaker: &Breaker,
+    progress: &dyn Progress,
+    counts: &mut Counts,
+    report: &mut TransferReport,
+    f: impl Fn(&T) -> Outcome + Sync,
+) -> Vec<bool> {
+    progress.begin(name, items.len() as u64);
+    let outcomes = parallel_map(items, remote.parallelism(), |item| {
+        let o = if breaker.is_down() {
+            Outcome::Failed("remote given up".into())
+        } else {
+            f(item)
+        };
+        let bytes = match &o {
+            Outcome::Transferred(b) => *b,
+            _ => 0,
+        };
+        progress.advance(1, bytes);
+        o
+    });
+    progress.end();
+    counts.total += items.len();
+    let mut done = Vec::with_capacity(items.len());
+    let mut failures = 0usize;
+    for o in outcomes {
+        done.push(matches!(o, Outcome::Present | Outcome::Transferred(_)));
+        match o {
+            Outcome::Present => counts.present += 1,
+            Outcome::Transferred(b) => {
+                counts.transferred += 1;
+                counts.bytes += b;
+            }
+            Outcome::Refused(why) => {
+                counts.refused += 1;
+                report.refused.push(why);
+            }
+            Outcome::Missing(why) => {
+                counts.missing += 1;
+                report.problems.push(why);
+            }
+            Outcome::Failed(why) => {
+                counts.failed += 1;
+                // One line per failure would bury the message when a remote dies mid-way.
+                if failures < 3 && !breaker.is_down() {
+                    report.problems.push(why);
+                }
+                failures += 1;
+            }
+        }
+    }
+    done
+}
+
+fn finish(report: &mut TransferReport, tally: Tally<'_>, t0: Instant) {
+    report.problems.extend(
+        tally
+            .problems
+            .into_inner()
+            .unwrap_or_else(|p| p.into_inner()),
+    );
+    report.unavailable = tally.breaker.reason();
+    report.bytes = report.objects.bytes + report.entries.bytes;
+    report.seconds = t0.elapsed().as_secs_f64();
+    let c = |c: &Counts| c.present + c.transferred == c.total;
+    report.complete = c(&report.objects) && c(&report.entries) && report.unavailable.is_none();
+}
+
+fn lock_names(locks: &[(String, Lock)]) -> Vec<String> {
+    locks.iter().map(|(n, _)| n.clone()).collect()
+}
+
+/// Uploads every object and run-cache entry that `locks` refer to and the remote lacks.
+/// The locks' items objects must be in the local store (they are after any run that wrote
+/// the lock); a missing one is reported and what it names is skipped.
+pub fn push(
+    store: &Store,
+    remote: &dyn RemoteCache,
+    locks: &[(String, Lock)],
+    progress: &dyn Progress,
+) -> TransferReport {
+    let t0 = Instant::now();
+    let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
+    let mut report = TransferReport {
+        direction: "push".into(),
+        remote: remote.url().to_string(),
+        locks: lock_names(locks),
+        ..Default::default()
+    };
+    report.problems.extend(
+        refs.unresolved
+            .iter()
+            .map(|u| format!("{u}; its stage is not pushed (run `pipeline run` to restore it)")),
+    );
+    let objects: Vec<Digest> = refs.objects.iter().copied().collect();
+    let runs: Vec<Digest> = refs.runs.keys().copied().collect();
+    upload(
+        store, remote, &refs, &objects, &runs, true, progress, t0, report,
+    )
+}
+
+/// Uploads `objects`, then those of the `runs` entries whose outputs all made it. With
+/// `ask_first`, a `HEAD` skips what the remote has (resumable); without it (the write-through
+/// of freshly computed results, which the remote rarely has), everything is `PUT`.
+#[allow(clippy::too_many_arguments)]
+fn upload(
+    store: &Store,
+    remote: &dyn RemoteCache,
+    refs: &References,
+    objects: &[Digest],
+    runs: &[Digest],
+    ask_first: bool,
+    progress: &dyn Progress,
+    t0: Instant,
+    mut report: TransferReport,
+) -> TransferReport {
+    let breaker = Breaker::default();
+    let tally = Tally {
+        breaker: &breaker,
+        remote,
+        problems: Mutex::new(Vec::new()),
+    };
+    let name = |d: &Digest| {
+        refs.names
+            .get(d)
+            .cloned()
+            .unwrap_or_else(|| d.hex()[..12].into())
+    };
+    let mut counts = Counts::default();
+    let ok = phase(
+        "objects",
+        objects,
+        remote,
+        &breaker,
+        progress,
+        &mut counts,
+        &mut report,
+        |d| {
+            let key = RemoteKey::Object(*d);
+            if ask_first {
+                match remote.contains(&key) {
+                    Ok(true) => return Outcome::Present,
+                    Ok(false) => {}
+                    Err(e) => return tally.remote_failed(&key.short(), &e),
+                }
+            }
+            let bytes = match store.get(d) {
+                Ok(b) => b,
+                Err(StoreError::Corrupt { .. }) => {
+                    return Outcome::Missing(format!(
+                        "{} ({}) is corrupt in the local store (moved to artifacts/corrupt/); not sent; \
+                     `pipeline run` recomputes it",
+                        name(d),
+                        key.short()
+                    ));
+                }
+                Err(e) => return Outcome::Missing(format!("{}: {e}", name(d))),
+            };
+            match remote.put(&key, &bytes) {
+                Ok(()) => Outcome::Transferred(bytes.len() as u64),
+                Err(e) => tally.remote_failed(&key.short(), &e),
+            }
+        },
+    );
+    report.objects = counts;
+    let on_remote: BTreeSet<Digest> = objects
+        .iter()
+        .zip(ok)
+        .filter_map(|(d, ok)| ok.then_some(*d))
+        .collect();
+    let mut counts = Counts::default();
+    phase(
+        "entries",
+        runs,
+        remote,
+        &breaker,
+        progress,
+        &mut counts,
+        &mut report,
+        |k| {
+            let key = RemoteKey::Run(*k);
+            let outputs = refs.runs.get(k);
+            if let Some(missing) = outputs
+                .into_iter()
+                .flat_map(|o| o.values())
+                .find(|d| !on_remote.contains(d))
+            {
+                return Outcome::Failed(format!(
+                    "{}: not pushed, its output {} is not on the remote",
+                    name(k),
+                    RemoteKey::Object(*missing).short()
+                ));
+            }
+            if ask_first {
+                match remote.contains(&key) {
+                    Ok(true) => return Outcome::Present,
+                    Ok(false) => {}
+                    Err(e) => return tally.remote_failed(&key.short(), &e),
+                }
+            }
+            let Some(entry) = store.run_entry(k) else {
+                return Outcome::Missing(format!(
+                    "{} ({}): no run-cache entry in the local store",
+                    name(k),
+                    key.short()
+                ));
+            };
+            let bytes = match canonical_json(&entry) {
+                Ok(b) => b,
+                Err(e) => return Outcome::Failed(format!("{}: {e}", name(k))),
+            };
+            match remote.put(&key, &bytes) {
+                Ok(()) => Outcome::Transferred(bytes.len() as u64),
+                Err(e) => tally.remote_failed(&key.short(), &e),
+            }
+        },
+    );
+    report.entries = counts;
+    finish(&mut report, tally, t0);
+    report
+}
+
+/// The write-through of `pipeline run --push`: uploads what this run computed (each key with
+/// its outputs) and the lock's items objects, without asking first.
+pub fn push_computed(
+    store: &Store,
+    remote: &dyn RemoteCache,
+    computed: &[(Digest, String, std::collections::BTreeMap<String, Digest>)],
+    items: &[Digest],
+) -> TransferReport {
+    let t0 = Instant::now();
+    let mut refs = References::default();
+    for (key, label, outputs) in computed {
+        for (o, d) in outputs {
+            refs.objects.insert(*d);
+            refs.names
+                .entry(*d)
+                .or_insert_with(|| format!("{label}.{o}"));
+        }
+        refs.names.insert(*key, label.clone());
+        refs.runs.insert(*key, outputs.clone());
+    }
+    refs.objects.extend(items.iter().copied());
+    let objects: Vec<Digest> = refs.objects.iter().copied().collect();
+    let runs: Vec<Digest> = refs.runs.keys().copied().collect();
+    let report = TransferReport {
+        direction: "push".into(),
+        remote: remote.url().to_string(),
+        ..Default::default()
+    };
+    upload(
+        store,
+        remote,
+        &refs,
+        &objects,
+        &runs,
+        false,
+        &NoProgress,
+        t0,
+        report,
+    )
+}
+
+/// Downloads into the workspace's store every object and run-cache entry that `locks` refer
+/// to and the store lacks, so that the next `pipeline run` restores instead of computing.
+pub fn pull(
+    ws: &Workspace,
+    remote: &dyn RemoteCache,
+    locks: &[(String, Lock)],
+    progress: &dyn Progress,
+    notice: &mut dyn FnMut(&str),
+) -> Result<TransferReport, EngineError> {
+    let _lock = WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
+        EngineError::Failed(format!(
+            "cannot lock workspace {}: {e}",
+            ws.store_dir.display()
+        ))
+    })?;
+    let store = Store::open(&ws.store_dir);
+    store.clear_tmp();
+    let t0 = Instant::now();
+    let mut report = TransferReport {
+        direction: "pull".into(),
+        remote: remote.url().to_string(),
+        locks: lock_names(locks),
+        ..Default::default()
+    };
+    let breaker = Breaker::default();
+    let tally = Tally {
+        breaker: &breaker,
+        remote,
+        problems: Mutex::new(Vec::new()),
+    };
+    let fetch = |d: &Digest, name: &str| -> Outcome {
+        if store.check(d, false) == ObjectState::Ok {
+            return Outcome::Present;
+        }
+        let key = RemoteKey::Object(*d);
+        match fetch_object(remote, &store, d) {
+            Ok(Fetched::Stored(n)) => Outcome::Transferred(n),
+            Ok(Fetched::Absent) => {
+                Outcome::Missing(format!("{name} ({}): not on the remote", key.short()))
+            }
+            Ok(Fetched::Refused { actual }) => Outcome::Refused(format!(
+                "{name} ({}): the remote's bytes hash to {}",
+                key.short(),
+                &actual.hex()[..12]
+            )),
+            Err(FetchError::Remote(e)) => tally.remote_failed(&key.short(), &e),
+            Err(FetchError::Store(e)) => Outcome::Failed(format!("{name}: {e}")),
+        }
+    };
+
+    // Items objects first: they name the matrix instances.
+    let items: Vec<(Digest, String)> = locks
+        .iter()
+        .flat_map(|(_, l)| l.stages.iter())
+        .filter_map(|(stage, st)| st.items.map(|d| (d, format!("{stage} (items)"))))
+        .collect::<std::collections::BTreeMap<_, _>>()
+        .into_iter()
+        .collect();
+    let mut counts = Counts::default();
+    phase(
+        "items",
+        &items,
+        remote,
+        &breaker,
+        progress,
+        &mut counts,
+        &mut report,
+        |(d, n)| fetch(d, n),
+    );
+    let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
+    report.problems.extend(
+        refs.unresolved
+            .iter()
+            .map(|u| format!("{u}; its stage is not pulled")),
+    );
+    let objects: Vec<(Digest, String)> = refs
+        .objects
+        .iter()
+        .filter(|d| !refs.items.contains(d))
+        .map(|d| (*d, refs.names.get(d).cloned().unwrap_or_default()))
+        .collect();
+    phase(
+        "objects",
+        &objects,
+        remote,
+        &breaker,
+        progress,
+        &mut counts,
+        &mut report,
+        |(d, n)| fetch(d, n),
+    );
+    report.objects = counts;
+
+    let runs: Vec<(&Digest, &std::collections::BTreeMap<String, Digest>)> =
+        refs.runs.iter().collect();
+    let mut counts = Counts::default();
+    phase(
+        "entries",
+        &runs,
+        remote,
+        &breaker,
+        progress,
+        &mut counts,
+        &mut report,
+        |(k, outputs)| {
+            let name = refs.names.get(*k).cloned().unwrap_or_default();
+            let key = RemoteKey::Run(**k);
+            if store.run_entry(k).is_some_and(|e| e.outputs == **outputs) {
+                return Outcome::Present;
+            }
+            if let Some(d) = outputs
+                .values()
+                .find(|d| store.check(d, false) != ObjectState::Ok)
+            {
+                return Outcome::Failed(format!(
+                    "{name}: entry not pulled, its output {} is not in the local store",
+                    RemoteKey::Object(*d).short()
+                ));
+            }
+            let bytes = match remote.get(&key) {
+                Ok(Some(b)) => b,
+                Ok(None) => {
+                    return Outcome::Missing(format!(
+                        "{name} ({}): not on the remote",
+                        key.short()
+                    ));
+                }
+                Err(e) => return tally.remote_failed(&key.short(), &e),
+            };
+            let entry = match serde_json::from_slice::<RunEntry>(&bytes) {
+                Ok(e) => e,
+                Err(e) => {
+                    return Outcome::Refused(format!(
+                        "{name} ({}): not a run-cache entry ({e})",
+                        key.short()
+                    ));
+                }
+            };
+            if entry.outputs != **outputs {
+                return Outcome::Refused(format!(
+                    "{name} ({}): the remote's entry names other outputs than the lock",
+                    key.short()
+                ));
+            }
+            match store.put_run_entry(k, &entry) {
+                Ok(()) => Outcome::Transferred(bytes.len() as u64),
+                Err(e) => Outcome::Failed(format!("{name}: {e}")),
+            }
+        },
+    );
+    report.entries = counts;
+    store.save_stat_cache()?;
+    finish(&mut report, tally, t0);
+    Ok(report)
+}

@@ -1,0 +1,226 @@
+//! S3, GCS, Azure and `file://` remotes through the `object_store` crate, in the same layout
+//! (`<prefix>/cas/<hex>`, `<prefix>/ac/<hex>`).
+//!
+//! Each provider's builder reads its usual environment (`AWS_ACCESS_KEY_ID`, `AWS_REGION`,
+//! `AWS_ENDPOINT` for an S3-compatible server, `AWS_ALLOW_HTTP`, `AWS_PROFILE` and
+//! `~/.aws/credentials` through the default chain, `GOOGLE_APPLICATION_CREDENTIALS`,
+//! `AZURE_STORAGE_ACCOUNT_NAME`, ...). Timeouts and bounded retries with backoff come from
+//! [`Settings`]. Errors are classified by what `object_store` reports: not found, permission
+//! denied or unauthenticated (→ [`RemoteError::Forbidden`]), a transport failure anywhere in
+//! the error's causes (→ [`RemoteError::Unreachable`]), anything else.
+
+use crate::runtime::runtime;
+use crate::{OpenError, Settings, scrub};
+use engine::remote::{RemoteCache, RemoteError, RemoteKey, redact_url};
+use object_store::path::Path as StorePath;
+use object_store::prefix::PrefixStore;
+use object_store::{BackoffConfig, ClientConfigKey, ObjectStore, ObjectStoreExt, RetryConfig};
+use std::sync::Arc;
+
+/// A remote cache in an object store.
+pub struct ObjectCache {
+    store: Arc<dyn ObjectStore>,
+    shown: String,
+    settings: Settings,
+}
+
+impl ObjectCache {
+    pub fn new(url: &str, settings: Settings) -> Result<ObjectCache, OpenError> {
+        let shown = redact_url(url);
+        let invalid = |message: String| OpenError::Invalid {
+            url: shown.clone(),
+            message: scrub(&message),
+        };
+        let parsed = url::Url::parse(url).map_err(|e| invalid(format!("not a URL: {e}")))?;
+        if parsed.query().is_some() || parsed.password().is_some() {
+            return Err(invalid(
+                "credentials and options come from the environment (AWS_*, GOOGLE_*, AZURE_*), \
+                 not from the URL"
+                    .into(),
+            ));
+        }
+        let retry = RetryConfig {
+            backoff: BackoffConfig {
+                init_backoff: settings.backoff,
+                max_backoff: std::time::Duration::from_secs(5),
+                base: 2.0,
+            },
+            max_retries: settings.retries as usize,
+            retry_timeout: settings.timeout * (settings.retries + 1) * 2,
+        };
+        let timeout = format!("{}ms", settings.timeout.as_millis());
+        // The request timeout bounds a whole transfer: generous, the connect timeout is short.
+        let total = format!("{}ms", settings.timeout.as_millis() * 6);
+        let scheme = parsed.scheme().to_ascii_lowercase();
+        let prefix = parsed.path().trim_matches('/').to_string();
+        let store: Arc<dyn ObjectStore> = match scheme.as_str() {
+            "file" => {
+                let dir = parsed.to_file_path().map_err(|_| {
+                    invalid("a file:// URL names an absolute local directory".into())
+                })?;
+                std::fs::create_dir_all(&dir)
+                    .map_err(|e| invalid(format!("cannot create {}: {e}", dir.display())))?;
+                let fs = object_store::local::LocalFileSystem::new_with_prefix(&dir)
+                    .map_err(|e| invalid(e.to_string()))?;
+                return Ok(ObjectCache {
+                    store: Arc::new(fs),
+                    shown,
+                    settings,
+                });
+            }
+            "s3" | "s3a" => {
+                use object_store::aws::{AmazonS3Builder, AmazonS3ConfigKey as K};
+                let s = AmazonS3Builder::from_env()
+                    .with_url(url)
+                    .with_retry(retry)
+                    .with_config(K::Client(ClientConfigKey::ConnectTimeout), &timeout)
+                    .with_config(K::Client(ClientConfigKey::Timeout), &total)
+                    .build()
+                    .map_err(|e| invalid(e.to_string()))?;
+                Arc::new(s)
+            }
+            "gs" => {
+                use object_store::gcp::{GoogleCloudStorageBuilder, GoogleConfigKey as K};
+                let s = GoogleCloudStorageBuilder::from_env()
+                    .with_url(url)
+                    .with_retry(retry)
+                    .with_config(K::Client(ClientConfigKey::ConnectTimeout), &timeout)
+                    .with_config(K::Client(ClientConfigKey::Timeout), &total)
+                    .build()
+                    .map_err(|e| invalid(e.to_string()))?;
+                Arc::new(s)
+            }
+            _ => {
+                use object_store::azure::{AzureConfigKey as K, MicrosoftAzureBuilder};
+                let s = MicrosoftAzureBuilder::from_env()
+                    .with_url(url)
+                    .with_retry(retry)
+                    .with_config(K::Client(ClientConfigKey::ConnectTimeout), &timeout)
+                    .with_config(K::Client(ClientConfigKey::Timeout), &total)
+                    .build()
+                    .map_err(|e| invalid(e.to_string()))?;
+                Arc::new(s)
+            }
+        };
+        // Azure's abfs URLs carry the container in the user part and the path after it; for
+        // the others the path below the bucket is the prefix.
+        let store: Arc<dyn ObjectStore> = if prefix.is_empty() || scheme.starts_with("abfs") {
+            store
+        } else {
+            Arc::new(PrefixStore::new(store, StorePath::from(prefix)))
+        };
+        Ok(ObjectCache {
+            store,
+            shown,
+            settings,
+        })
+    }
+
+    fn classify(&self, op: &str, key: &RemoteKey, e: object_store::Error) -> RemoteError {
+        let what = format!("{op} {}/{}", self.shown.trim_end_matches('/'), key.short());
+        match &e {
+            object_store::Error::PermissionDenied { .. }
+            | object_store::Error::Unauthenticated { .. } => {
+                return RemoteError::Forbidden(scrub(&format!(
+                    "{what}: {e} (check the credentials in the environment; a read-only \
+                     remote refuses uploads)"
+                )));
+            }
+            _ => {}
+        }
+        let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(&e);
+        while let Some(c) = cause {
+            if c.downcast_ref::<object_store::client::HttpError>()
+                .is_some()
+            {
+                return RemoteError::Unreachable(scrub(&format!("{what}: {e}")));
+            }
+            if let Some(io) = c.downcast_ref::<std::io::Error>()
+                && matches!(
+                    io.kind(),
+                    std::io::ErrorKind::PermissionDenied | std::io::ErrorKind::ReadOnlyFilesystem
+                )
+            {
+                return RemoteError::Forbidden(scrub(&format!("{what}: {e}")));
+            }
+            cause = c.source();
+        }
+        RemoteError::Other(scrub(&format!("{what}: {e}")))
+    }
+}
+
+impl RemoteCache for ObjectCache {
+    fn url(&self) -> &str {
+        &self.shown
+    }
+
+    fn get(&self, key: &RemoteKey) -> Result<Option<Vec<u8>>, RemoteError> {
+        let rt = runtime().map_err(RemoteError::Other)?;
+        let path = StorePath::from(key.path());
+        let r = rt.block_on(async {
+            let got = self.store.get(&path).await?;
+            got.bytes().await
+        });
+        match r {
+            Ok(b) => Ok(Some(b.to_vec())),
+            Err(object_store::Error::NotFound { .. }) => Ok(None),
+            Err(e) => Err(self.classify("GET", key, e)),
+        }
+    }
+
+    fn contains(&self, key: &RemoteKey) -> Result<bool, RemoteError> {
+        let rt = runtime().map_err(RemoteError::Other)?;
+        let path = StorePath::from(key.path());
+        match rt.block_on(self.store.head(&path)) {
+            Ok(_) => Ok(true),
+            Err(object_store::Error::NotFound { .. }) => Ok(false),
+            Err(e) => Err(self.classify("HEAD", key, e)),
+        }
+    }
+
+    fn put(&self, key: &RemoteKey, bytes: &[u8]) -> Result<(), RemoteError> {
+        let rt = runtime().map_err(RemoteError::Other)?;
+        let path = StorePath::from(key.path());
+        let payload = object_store::PutPayload::from(bytes.to_vec());
+        match rt.block_on(self.store.put(&path, payload)) {
+            Ok(_) => Ok(()),
+            Err(e) => Err(self.classify("PUT", key, e)),
+        }
+    }
+
+    fn parallelism(&self) -> usize {
+        self.settings.parallelism
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use engine::Digest;
+
+    #[test]
+    fn file_remote_round_trip_and_absence() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("file://{}/cache", dir.path().display());
+        let c = ObjectCache::new(&url, Settings::default()).unwrap();
+        let k = RemoteKey::Object(Digest::of(b"bytes"));
+        assert_eq!(c.get(&k).unwrap(), None);
+        assert!(!c.contains(&k).unwrap());
+        c.put(&k, b"bytes").unwrap();
+        assert!(c.contains(&k).unwrap());
+        assert_eq!(c.get(&k).unwrap().as_deref(), Some(&b"bytes"[..]));
+        // The layout on disk is the Bazel one.
+        let on_disk = dir.path().join("cache").join(k.path());
+        assert_eq!(std::fs::read(on_disk).unwrap(), b"bytes");
+    }
+
+    #[test]
+    fn credentials_in_object_store_urls_are_refused() {
+        let e = ObjectCache::new("s3://key:secret@bucket/p", Settings::default())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("environment"), "{e}");
+        assert!(!e.contains("secret"), "{e}");
+    }
+}
