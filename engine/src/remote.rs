@@ -161,7 +161,7 @@ pub fn parallel_map<T: Sync, R: Send>(
 #[derive(Default)]
 pub struct Breaker {
     down: AtomicBool,
-    reason: Mutex<Option<String>>,
+    reason: Mutex<Option<RemoteError>>,
     others: AtomicUsize,
 }
 
@@ -181,13 +181,13 @@ impl Breaker {
             }
         };
         if trip && !self.down.swap(true, Ordering::Relaxed) {
-            *self.reason.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+            *self.reason.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.clone());
             return true;
         }
         false
     }
     /// Why the remote was given up, if it was.
-    pub fn reason(&self) -> Option<String> {
+    pub fn reason(&self) -> Option<RemoteError> {
         self.reason
             .lock()
             .unwrap_or_else(|p| p.into_inner())
@@ -440,7 +440,7 @@ impl ReadThrough {
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
                 .clone(),
-            unavailable: self.breaker.reason(),
+            unavailable: self.breaker.reason().map(|e| e.to_string()),
             lookup_ms: self.lookup_us.load(Ordering::Relaxed) as f64 / 1000.0,
         }
     }
@@ -488,7 +488,7 @@ mod tests {
         assert!(!b.is_down());
         assert!(b.record(&RemoteError::Unreachable("refused".into())));
         assert!(!b.record(&RemoteError::Unreachable("again".into())));
-        assert_eq!(b.reason().as_deref(), Some("refused"));
+        assert_eq!(b.reason(), Some(RemoteError::Unreachable("refused".into())));
         let b = Breaker::default();
         for _ in 0..MAX_OTHER_ERRORS - 1 {
             assert!(!b.record(&RemoteError::Other("odd".into())));

@@ -86,6 +86,8 @@ pub struct TransferReport {
     pub problems: Vec<String>,
     /// Why the remote was given up, if it was (the transfer stopped there; run it again).
     pub unavailable: Option<String>,
+    /// The remote refused us (credentials, or a read-only remote), rather than not answering.
+    pub forbidden: bool,
     /// Everything the locks refer to is now on the receiving side.
     pub complete: bool,
 }
@@ -186,7 +188,9 @@ fn finish(report: &mut TransferReport, tally: Tally<'_>, t0: Instant) {
             .into_inner()
             .unwrap_or_else(|p| p.into_inner()),
     );
-    report.unavailable = tally.breaker.reason();
+    let reason = tally.breaker.reason();
+    report.forbidden = matches!(reason, Some(RemoteError::Forbidden(_)));
+    report.unavailable = reason.map(|e| e.to_string());
     report.bytes = report.objects.bytes + report.entries.bytes;
     report.seconds = t0.elapsed().as_secs_f64();
     let c = |c: &Counts| c.present + c.transferred == c.total;

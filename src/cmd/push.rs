@@ -40,7 +40,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 }
 
 /// Prints a transfer report (or its JSON) and returns the exit code: 0 when everything the
-/// locks refer to is on the receiving side and nothing was refused, 1 otherwise.
+/// locks refer to is on the receiving side and nothing was refused, 1 otherwise. Errors go to
+/// stderr with or without --json.
 pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &str) -> u8 {
     if g.json {
         print_json(r);
@@ -68,14 +69,17 @@ pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &s
                 r.seconds
             );
         }
-        if let Some(why) = &r.unavailable {
-            eprintln!(
-                "error: the remote stopped answering ({why}); what moved is complete on both \
-                 sides: run `{again}` again to finish"
-            );
-        } else if !r.complete || !r.refused.is_empty() {
-            eprintln!("error: not everything the lock refers to was transferred (see above)");
+    }
+    match &r.unavailable {
+        Some(why) if r.forbidden => eprintln!("error: the remote refused: {why}"),
+        Some(why) => eprintln!(
+            "error: the remote stopped answering ({why}); what was transferred is complete on \
+             both sides: run `{again}` again to finish"
+        ),
+        None if !r.complete || !r.refused.is_empty() => {
+            eprintln!("error: not everything the lock refers to was transferred (see above)")
         }
+        None => {}
     }
     if r.complete && r.refused.is_empty() {
         0

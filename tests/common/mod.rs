@@ -1,6 +1,8 @@
 //! Helpers for the end-to-end tests: a temp workspace and a way to run the real binary in it.
 #![allow(dead_code)]
 
+pub mod servers;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,0 +1,90 @@
+//! End to end against a real S3-compatible server on 127.0.0.1 (moto's server from PyPI,
+//! started through `ci/remote-servers.sh`): the paper pushed from one clone to
+//! `s3://cache/paper`, pulled into another that then executes nothing and verifies; a
+//! read-through run; and an object damaged on the server, refused and recomputed.
+
+mod common;
+use common::servers::{self, Kind, clone_of, paper};
+
+fn n(v: &serde_json::Value) -> u64 {
+    v.as_u64()
+        .unwrap_or_else(|| panic!("expected a count, found {v}"))
+}
+
+#[test]
+fn the_paper_round_trips_through_an_s3_compatible_server() {
+    let Some(server) = servers::start(Kind::S3) else {
+        return;
+    };
+    let url = server.url();
+    let a = paper();
+    let run = a.ok(&["--json", "run", "-j", "2"]).json();
+    let instances = n(&run["executed"]) + n(&run["cached"]);
+
+    let p = server
+        .expect(&a, &["--json", "push", "--remote", &url], 0)
+        .json();
+    assert_eq!(p["complete"], true, "{p}");
+    assert_eq!(n(&p["entries"]["transferred"]), instances);
+    assert_eq!(p["objects"]["transferred"], p["objects"]["total"]);
+    eprintln!(
+        "push of the paper to S3: {} objects, {} entries, {} bytes, {:.2} s",
+        p["objects"]["total"], p["entries"]["total"], p["bytes"], p["seconds"]
+    );
+    let again = server
+        .expect(&a, &["--json", "push", "--remote", &url], 0)
+        .json();
+    assert_eq!(n(&again["objects"]["transferred"]), 0, "{again}");
+
+    let b = clone_of(&a);
+    let pulled = server
+        .expect(&b, &["--json", "pull", "--remote", &url], 0)
+        .json();
+    assert_eq!(pulled["complete"], true, "{pulled}");
+    assert_eq!(pulled["bytes"], p["bytes"]);
+    eprintln!(
+        "pull of the paper from S3: {} objects, {} entries, {} bytes, {:.2} s",
+        pulled["objects"]["total"], pulled["entries"]["total"], pulled["bytes"], pulled["seconds"]
+    );
+    let rerun = b.ok(&["--json", "run", "-j", "2"]).json();
+    assert_eq!(n(&rerun["executed"]), 0);
+    b.ok(&["verify"]);
+    assert_eq!(b.read("pipeline.lock"), a.read("pipeline.lock"));
+
+    // Read-through from S3 into a third clone, with one object damaged on the server
+    // (moto takes an unsigned PUT, so the test can overwrite it directly).
+    let path = a
+        .ok(&[
+            "show",
+            "fig9_trial[error_rate=0.1,trial=7].result",
+            "--path",
+        ])
+        .stdout;
+    let p = std::path::Path::new(path.trim());
+    let hex = format!(
+        "{}{}",
+        p.parent().unwrap().file_name().unwrap().to_string_lossy(),
+        p.file_name().unwrap().to_string_lossy()
+    );
+    let (status, _) = servers::http(
+        server.port,
+        "PUT",
+        &format!("/cache/paper/cas/{hex}"),
+        b"{\"damaged\": true}\n",
+    );
+    assert_eq!(status, 200);
+    let c = clone_of(&a);
+    let r = server
+        .expect(&c, &["--json", "run", "-j", "2", "--remote", &url], 0)
+        .json();
+    let rt = &r["remote"];
+    assert_eq!(n(&r["executed"]), 1, "{rt}");
+    assert_eq!(n(&rt["hits"]), instances - 1, "{rt}");
+    let refused = rt["refused"][0].as_str().unwrap();
+    assert!(
+        refused.contains("fig9_trial[error_rate=0.1,trial=7].result"),
+        "{refused}"
+    );
+    c.ok(&["verify"]);
+    assert_eq!(c.read("pipeline.lock"), a.read("pipeline.lock"));
+}
