@@ -52,7 +52,7 @@ fn the_paper_round_trips_through_an_s3_compatible_server() {
     assert_eq!(b.read("pipeline.lock"), a.read("pipeline.lock"));
 
     // Read-through from S3 into a third clone, with one object damaged on the server
-    // (moto takes an unsigned PUT, so the test can overwrite it directly).
+    // (overwritten with boto3, which moto[server] brings).
     let path = a
         .ok(&[
             "show",
@@ -66,13 +66,21 @@ fn the_paper_round_trips_through_an_s3_compatible_server() {
         p.parent().unwrap().file_name().unwrap().to_string_lossy(),
         p.file_name().unwrap().to_string_lossy()
     );
-    let (status, _) = servers::http(
-        server.port,
-        "PUT",
-        &format!("/cache/paper/cas/{hex}"),
-        b"{\"damaged\": true}\n",
+    let put = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(format!(
+            "import boto3; boto3.client('s3', endpoint_url='http://127.0.0.1:{}', \
+             aws_access_key_id='test', aws_secret_access_key='test', region_name='us-east-1')\
+             .put_object(Bucket='cache', Key='paper/cas/{hex}', Body=b'{{\"damaged\": true}}\\n')",
+            server.port
+        ))
+        .output()
+        .unwrap();
+    assert!(
+        put.status.success(),
+        "{}",
+        String::from_utf8_lossy(&put.stderr)
     );
-    assert_eq!(status, 200);
     let c = clone_of(&a);
     let r = server
         .expect(&c, &["--json", "run", "-j", "2", "--remote", &url], 0)

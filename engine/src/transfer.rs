@@ -114,10 +114,7 @@ impl Tally<'_> {
             self.problems
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
-                .push(format!(
-                    "remote {} is not usable ({e}); stopped",
-                    self.remote.url()
-                ));
+                .push(format!("gave up on remote {}: {e}", self.remote.url()));
         }
         Outcome::Failed(format!("{what}: {e}"))
     }
