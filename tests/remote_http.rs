@@ -207,7 +207,7 @@ fn a_server_stopped_during_a_push_leaves_both_stores_consistent_and_a_second_pus
     let url = server.url();
     let a = Ws::new(&sweep(1500));
     a.ok(&["-q", "run"]);
-    let mut child = a
+    let child = a
         .cmd(&["--json", "push", "--remote", &url])
         .env("PIPELINE_REMOTE_JOBS", "1")
         .stdout(std::process::Stdio::piped())

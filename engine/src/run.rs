@@ -248,11 +248,17 @@ fn write_through_notices(p: &TransferReport) -> Vec<String> {
         return Vec::new();
     }
     let mut out: Vec<String> = p.problems.clone();
-    out.push(format!(
-        "--push uploaded {} of {} objects and {} of {} run-cache entries to {}; \
-         `pipeline push` uploads the rest",
+    let done = format!(
+        "--push uploaded {} of {} objects and {} of {} run-cache entries to {}",
         p.objects.transferred, p.objects.total, p.entries.transferred, p.entries.total, p.remote
-    ));
+    );
+    out.push(match &p.unavailable {
+        Some(why) if p.forbidden => format!("{done}: the remote refused ({why})"),
+        Some(why) => {
+            format!("{done}: it stopped answering ({why}); `pipeline push` uploads the rest")
+        }
+        None => format!("{done}; `pipeline push` uploads the rest"),
+    });
     out
 }
 

@@ -24,7 +24,6 @@ use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
 use std::collections::BTreeSet;
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// Progress of a transfer, called from several threads. Phases are `objects` and `entries`
@@ -101,97 +100,87 @@ enum Outcome {
     Failed(String),
 }
 
-struct Tally<'a> {
-    breaker: &'a Breaker,
+/// One transfer's shared state: the remote, the breaker that gives it up, the display.
+struct Session<'a> {
     remote: &'a dyn RemoteCache,
-    problems: Mutex<Vec<String>>,
+    breaker: Breaker,
+    progress: &'a dyn Progress,
 }
 
-impl Tally<'_> {
-    /// Maps a remote error to a failed outcome, giving the remote up when it should be.
+impl Session<'_> {
+    /// Maps a remote error to a failed outcome; the breaker keeps the first one that gave the
+    /// remote up, for the report.
     fn remote_failed(&self, what: &str, e: &RemoteError) -> Outcome {
-        if self.breaker.record(e) {
-            self.problems
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .push(format!("gave up on remote {}: {e}", self.remote.url()));
-        }
+        self.breaker.record(e);
         Outcome::Failed(format!("{what}: {e}"))
     }
-}
 
-/// Runs `f` over `items` in parallel with progress, and adds the outcomes to `counts`.
-fn phase<T: Sync>(
-    name: &str,
-    items: &[T],
-    remote: &dyn RemoteCache,
-    breaker: &Breaker,
-    progress: &dyn Progress,
-    counts: &mut Counts,
-    report: &mut TransferReport,
-    f: impl Fn(&T) -> Outcome + Sync,
-) -> Vec<bool> {
-    progress.begin(name, items.len() as u64);
-    let outcomes = parallel_map(items, remote.parallelism(), |item| {
-        let o = if breaker.is_down() {
-            Outcome::Failed("remote given up".into())
-        } else {
-            f(item)
-        };
-        let bytes = match &o {
-            Outcome::Transferred(b) => *b,
-            _ => 0,
-        };
-        progress.advance(1, bytes);
-        o
-    });
-    progress.end();
-    counts.total += items.len();
-    let mut done = Vec::with_capacity(items.len());
-    let mut failures = 0usize;
-    for o in outcomes {
-        done.push(matches!(o, Outcome::Present | Outcome::Transferred(_)));
-        match o {
-            Outcome::Present => counts.present += 1,
-            Outcome::Transferred(b) => {
-                counts.transferred += 1;
-                counts.bytes += b;
-            }
-            Outcome::Refused(why) => {
-                counts.refused += 1;
-                report.refused.push(why);
-            }
-            Outcome::Missing(why) => {
-                counts.missing += 1;
-                report.problems.push(why);
-            }
-            Outcome::Failed(why) => {
-                counts.failed += 1;
-                // One line per failure would bury the message when a remote dies mid-way.
-                if failures < 3 && !breaker.is_down() {
+    /// Runs `f` over `items` in parallel with progress and adds the outcomes to `counts`;
+    /// returns which items are now on the receiving side.
+    fn phase<T: Sync>(
+        &self,
+        name: &str,
+        items: &[T],
+        counts: &mut Counts,
+        report: &mut TransferReport,
+        f: impl Fn(&T) -> Outcome + Sync,
+    ) -> Vec<bool> {
+        self.progress.begin(name, items.len() as u64);
+        let outcomes = parallel_map(items, self.remote.parallelism(), |item| {
+            let o = if self.breaker.is_down() {
+                Outcome::Failed("remote given up".into())
+            } else {
+                f(item)
+            };
+            let bytes = match &o {
+                Outcome::Transferred(b) => *b,
+                _ => 0,
+            };
+            self.progress.advance(1, bytes);
+            o
+        });
+        self.progress.end();
+        counts.total += items.len();
+        let mut done = Vec::with_capacity(items.len());
+        let mut failures = 0usize;
+        for o in outcomes {
+            done.push(matches!(o, Outcome::Present | Outcome::Transferred(_)));
+            match o {
+                Outcome::Present => counts.present += 1,
+                Outcome::Transferred(b) => {
+                    counts.transferred += 1;
+                    counts.bytes += b;
+                }
+                Outcome::Refused(why) => {
+                    counts.refused += 1;
+                    report.refused.push(why);
+                }
+                Outcome::Missing(why) => {
+                    counts.missing += 1;
                     report.problems.push(why);
                 }
-                failures += 1;
+                Outcome::Failed(why) => {
+                    counts.failed += 1;
+                    // One line per failure would bury the message when a remote dies mid-way.
+                    if failures < 3 && !self.breaker.is_down() {
+                        report.problems.push(why);
+                    }
+                    failures += 1;
+                }
             }
         }
+        done
     }
-    done
-}
 
-fn finish(report: &mut TransferReport, tally: Tally<'_>, t0: Instant) {
-    report.problems.extend(
-        tally
-            .problems
-            .into_inner()
-            .unwrap_or_else(|p| p.into_inner()),
-    );
-    let reason = tally.breaker.reason();
-    report.forbidden = matches!(reason, Some(RemoteError::Forbidden(_)));
-    report.unavailable = reason.map(|e| e.to_string());
-    report.bytes = report.objects.bytes + report.entries.bytes;
-    report.seconds = t0.elapsed().as_secs_f64();
-    let c = |c: &Counts| c.present + c.transferred == c.total;
-    report.complete = c(&report.objects) && c(&report.entries) && report.unavailable.is_none();
+    fn finish(&self, report: &mut TransferReport, t0: Instant) {
+        let reason = self.breaker.reason();
+        report.forbidden = matches!(reason, Some(RemoteError::Forbidden(_)));
+        report.unavailable = reason.map(|e| e.to_string());
+        report.bytes = report.objects.bytes + report.entries.bytes;
+        report.seconds = t0.elapsed().as_secs_f64();
+        let c = |c: &Counts| c.present + c.transferred == c.total;
+        report.complete = c(&report.objects) && c(&report.entries) && report.unavailable.is_none();
+    }
 }
 
 fn lock_names(locks: &[(String, Lock)]) -> Vec<String> {
@@ -242,11 +231,10 @@ fn upload(
     t0: Instant,
     mut report: TransferReport,
 ) -> TransferReport {
-    let breaker = Breaker::default();
-    let tally = Tally {
-        breaker: &breaker,
+    let s = Session {
         remote,
-        problems: Mutex::new(Vec::new()),
+        breaker: Breaker::default(),
+        progress,
     };
     let name = |d: &Digest| {
         refs.names
@@ -255,21 +243,14 @@ fn upload(
             .unwrap_or_else(|| d.hex()[..12].into())
     };
     let mut counts = Counts::default();
-    let ok = phase(
-        "objects",
-        objects,
-        remote,
-        &breaker,
-        progress,
-        &mut counts,
-        &mut report,
+    let ok = s.phase("objects", objects, &mut counts, &mut report,
         |d| {
             let key = RemoteKey::Object(*d);
             if ask_first {
                 match remote.contains(&key) {
                     Ok(true) => return Outcome::Present,
                     Ok(false) => {}
-                    Err(e) => return tally.remote_failed(&key.short(), &e),
+                    Err(e) => return s.remote_failed(&key.short(), &e),
                 }
             }
             let bytes = match store.get(d) {
@@ -286,7 +267,7 @@ fn upload(
             };
             match remote.put(&key, &bytes) {
                 Ok(()) => Outcome::Transferred(bytes.len() as u64),
-                Err(e) => tally.remote_failed(&key.short(), &e),
+                Err(e) => s.remote_failed(&key.short(), &e),
             }
         },
     );
@@ -297,54 +278,45 @@ fn upload(
         .filter_map(|(d, ok)| ok.then_some(*d))
         .collect();
     let mut counts = Counts::default();
-    phase(
-        "entries",
-        runs,
-        remote,
-        &breaker,
-        progress,
-        &mut counts,
-        &mut report,
-        |k| {
-            let key = RemoteKey::Run(*k);
-            let outputs = refs.runs.get(k);
-            if let Some(missing) = outputs
-                .into_iter()
-                .flat_map(|o| o.values())
-                .find(|d| !on_remote.contains(d))
-            {
-                return Outcome::Failed(format!(
-                    "{}: not pushed, its output {} is not on the remote",
-                    name(k),
-                    RemoteKey::Object(*missing).short()
-                ));
+    s.phase("entries", runs, &mut counts, &mut report, |k| {
+        let key = RemoteKey::Run(*k);
+        let outputs = refs.runs.get(k);
+        if let Some(missing) = outputs
+            .into_iter()
+            .flat_map(|o| o.values())
+            .find(|d| !on_remote.contains(d))
+        {
+            return Outcome::Failed(format!(
+                "{}: not pushed, its output {} is not on the remote",
+                name(k),
+                RemoteKey::Object(*missing).short()
+            ));
+        }
+        if ask_first {
+            match remote.contains(&key) {
+                Ok(true) => return Outcome::Present,
+                Ok(false) => {}
+                Err(e) => return s.remote_failed(&key.short(), &e),
             }
-            if ask_first {
-                match remote.contains(&key) {
-                    Ok(true) => return Outcome::Present,
-                    Ok(false) => {}
-                    Err(e) => return tally.remote_failed(&key.short(), &e),
-                }
-            }
-            let Some(entry) = store.run_entry(k) else {
-                return Outcome::Missing(format!(
-                    "{} ({}): no run-cache entry in the local store",
-                    name(k),
-                    key.short()
-                ));
-            };
-            let bytes = match canonical_json(&entry) {
-                Ok(b) => b,
-                Err(e) => return Outcome::Failed(format!("{}: {e}", name(k))),
-            };
-            match remote.put(&key, &bytes) {
-                Ok(()) => Outcome::Transferred(bytes.len() as u64),
-                Err(e) => tally.remote_failed(&key.short(), &e),
-            }
-        },
-    );
+        }
+        let Some(entry) = store.run_entry(k) else {
+            return Outcome::Missing(format!(
+                "{} ({}): no run-cache entry in the local store",
+                name(k),
+                key.short()
+            ));
+        };
+        let bytes = match canonical_json(&entry) {
+            Ok(b) => b,
+            Err(e) => return Outcome::Failed(format!("{}: {e}", name(k))),
+        };
+        match remote.put(&key, &bytes) {
+            Ok(()) => Outcome::Transferred(bytes.len() as u64),
+            Err(e) => s.remote_failed(&key.short(), &e),
+        }
+    });
     report.entries = counts;
-    finish(&mut report, tally, t0);
+    s.finish(&mut report, t0);
     report
 }
 
@@ -413,11 +385,10 @@ pub fn pull(
         locks: lock_names(locks),
         ..Default::default()
     };
-    let breaker = Breaker::default();
-    let tally = Tally {
-        breaker: &breaker,
+    let s = Session {
         remote,
-        problems: Mutex::new(Vec::new()),
+        breaker: Breaker::default(),
+        progress,
     };
     let fetch = |d: &Digest, name: &str| -> Outcome {
         if store.check(d, false) == ObjectState::Ok {
@@ -434,7 +405,7 @@ pub fn pull(
                 key.short(),
                 &actual.hex()[..12]
             )),
-            Err(FetchError::Remote(e)) => tally.remote_failed(&key.short(), &e),
+            Err(FetchError::Remote(e)) => s.remote_failed(&key.short(), &e),
             Err(FetchError::Store(e)) => Outcome::Failed(format!("{name}: {e}")),
         }
     };
@@ -448,16 +419,9 @@ pub fn pull(
         .into_iter()
         .collect();
     let mut counts = Counts::default();
-    phase(
-        "items",
-        &items,
-        remote,
-        &breaker,
-        progress,
-        &mut counts,
-        &mut report,
-        |(d, n)| fetch(d, n),
-    );
+    s.phase("items", &items, &mut counts, &mut report, |(d, n)| {
+        fetch(d, n)
+    });
     let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
     report.problems.extend(
         refs.unresolved
@@ -470,27 +434,17 @@ pub fn pull(
         .filter(|d| !refs.items.contains(d))
         .map(|d| (*d, refs.names.get(d).cloned().unwrap_or_default()))
         .collect();
-    phase(
-        "objects",
-        &objects,
-        remote,
-        &breaker,
-        progress,
-        &mut counts,
-        &mut report,
-        |(d, n)| fetch(d, n),
-    );
+    s.phase("objects", &objects, &mut counts, &mut report, |(d, n)| {
+        fetch(d, n)
+    });
     report.objects = counts;
 
     let runs: Vec<(&Digest, &std::collections::BTreeMap<String, Digest>)> =
         refs.runs.iter().collect();
     let mut counts = Counts::default();
-    phase(
+    s.phase(
         "entries",
         &runs,
-        remote,
-        &breaker,
-        progress,
         &mut counts,
         &mut report,
         |(k, outputs)| {
@@ -516,7 +470,7 @@ pub fn pull(
                         key.short()
                     ));
                 }
-                Err(e) => return tally.remote_failed(&key.short(), &e),
+                Err(e) => return s.remote_failed(&key.short(), &e),
             };
             let entry = match serde_json::from_slice::<RunEntry>(&bytes) {
                 Ok(e) => e,
@@ -541,6 +495,6 @@ pub fn pull(
     );
     report.entries = counts;
     store.save_stat_cache()?;
-    finish(&mut report, tally, t0);
+    s.finish(&mut report, t0);
     Ok(report)
 }

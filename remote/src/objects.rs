@@ -2,9 +2,10 @@
 //! (`<prefix>/cas/<hex>`, `<prefix>/ac/<hex>`).
 //!
 //! Each provider's builder reads its usual environment (`AWS_ACCESS_KEY_ID`, `AWS_REGION`,
-//! `AWS_ENDPOINT` for an S3-compatible server, `AWS_ALLOW_HTTP`, `AWS_PROFILE` and
-//! `~/.aws/credentials` through the default chain, `GOOGLE_APPLICATION_CREDENTIALS`,
-//! `AZURE_STORAGE_ACCOUNT_NAME`, ...). Timeouts and bounded retries with backoff come from
+//! `AWS_ENDPOINT` for an S3-compatible server, `AWS_ALLOW_HTTP`, web identity and instance
+//! metadata; `GOOGLE_APPLICATION_CREDENTIALS`; `AZURE_STORAGE_ACCOUNT_NAME`, ...). For S3 the
+//! shared files `~/.aws/credentials` and `~/.aws/config` (profile `AWS_PROFILE`, else
+//! `default`) fill in keys and region that the environment does not set ([`AwsProfile`]). Timeouts and bounded retries with backoff come from
 //! [`Settings`]. Errors are classified by what `object_store` reports: not found, permission
 //! denied or unauthenticated (→ [`RemoteError::Forbidden`]), a transport failure anywhere in
 //! the error's causes (→ [`RemoteError::Unreachable`]), anything else.
@@ -70,7 +71,24 @@ impl ObjectCache {
             }
             "s3" | "s3a" => {
                 use object_store::aws::{AmazonS3Builder, AmazonS3ConfigKey as K};
-                let s = AmazonS3Builder::from_env()
+                let mut b = AmazonS3Builder::from_env();
+                let env_set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+                let profile = AwsProfile::from_files();
+                if !env_set("AWS_ACCESS_KEY_ID")
+                    && let (Some(id), Some(secret)) = (profile.key_id, profile.secret)
+                {
+                    b = b.with_access_key_id(id).with_secret_access_key(secret);
+                    if let Some(t) = profile.token {
+                        b = b.with_token(t);
+                    }
+                }
+                if !env_set("AWS_REGION")
+                    && !env_set("AWS_DEFAULT_REGION")
+                    && let Some(r) = profile.region
+                {
+                    b = b.with_region(r);
+                }
+                let s = b
                     .with_url(url)
                     .with_retry(retry)
                     .with_config(K::Client(ClientConfigKey::ConnectTimeout), &timeout)
@@ -193,6 +211,74 @@ impl RemoteCache for ObjectCache {
     }
 }
 
+/// Keys and region of one profile of the AWS shared files: `AWS_SHARED_CREDENTIALS_FILE`
+/// (default `~/.aws/credentials`, sections `[NAME]`) and `AWS_CONFIG_FILE` (default
+/// `~/.aws/config`, sections `[default]` and `[profile NAME]`), profile `AWS_PROFILE` or
+/// `default`. Missing files or keys are simply absent.
+#[derive(Debug, Default, PartialEq, Eq)]
+pub struct AwsProfile {
+    pub key_id: Option<String>,
+    pub secret: Option<String>,
+    pub token: Option<String>,
+    pub region: Option<String>,
+}
+
+impl AwsProfile {
+    pub fn from_files() -> AwsProfile {
+        let home = std::env::var_os("HOME").map(std::path::PathBuf::from);
+        let file = |var: &str, default: &str| {
+            std::env::var_os(var)
+                .map(std::path::PathBuf::from)
+                .or_else(|| home.as_ref().map(|h| h.join(".aws").join(default)))
+                .and_then(|p| std::fs::read_to_string(p).ok())
+                .unwrap_or_default()
+        };
+        let profile = std::env::var("AWS_PROFILE").unwrap_or_else(|_| "default".into());
+        AwsProfile::parse(
+            &file("AWS_SHARED_CREDENTIALS_FILE", "credentials"),
+            &file("AWS_CONFIG_FILE", "config"),
+            &profile,
+        )
+    }
+
+    /// The profile's values from the two files' texts.
+    pub fn parse(credentials: &str, config: &str, profile: &str) -> AwsProfile {
+        let creds = ini_section(credentials, profile);
+        let config_section = if profile == "default" {
+            "default".to_string()
+        } else {
+            format!("profile {profile}")
+        };
+        let conf = ini_section(config, &config_section);
+        AwsProfile {
+            key_id: creds.get("aws_access_key_id").cloned(),
+            secret: creds.get("aws_secret_access_key").cloned(),
+            token: creds.get("aws_session_token").cloned(),
+            region: conf.get("region").cloned(),
+        }
+    }
+}
+
+/// `key = value` pairs of section `[name]` of an INI text (comments `#`/`;`).
+fn ini_section(text: &str, name: &str) -> std::collections::BTreeMap<String, String> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut inside = false;
+    for line in text.lines() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') || line.starts_with(';') {
+            continue;
+        }
+        if let Some(section) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            inside = section.trim() == name;
+            continue;
+        }
+        if inside && let Some((k, v)) = line.split_once('=') {
+            out.insert(k.trim().to_ascii_lowercase(), v.trim().to_string());
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +298,27 @@ mod tests {
         // The layout on disk is the Bazel one.
         let on_disk = dir.path().join("cache").join(k.path());
         assert_eq!(std::fs::read(on_disk).unwrap(), b"bytes");
+    }
+
+    #[test]
+    fn aws_shared_files_give_the_profile_keys_and_region() {
+        let creds = "[default]\naws_access_key_id = AKIA1\naws_secret_access_key = s1\n\n\
+                     # the lab's\n[lab]\naws_access_key_id=AKIA2\naws_secret_access_key=s2\n\
+                     aws_session_token = t2\n";
+        let config = "[default]\nregion = eu-west-1\n[profile lab]\nregion=us-east-2\n";
+        assert_eq!(
+            AwsProfile::parse(creds, config, "default"),
+            AwsProfile {
+                key_id: Some("AKIA1".into()),
+                secret: Some("s1".into()),
+                token: None,
+                region: Some("eu-west-1".into())
+            }
+        );
+        let lab = AwsProfile::parse(creds, config, "lab");
+        assert_eq!(lab.token.as_deref(), Some("t2"));
+        assert_eq!(lab.region.as_deref(), Some("us-east-2"));
+        assert_eq!(AwsProfile::parse("", "", "x"), AwsProfile::default());
     }
 
     #[test]
