@@ -38,6 +38,8 @@ impl HttpCache {
     /// the URL, else `PIPELINE_HTTP_TOKEN` (a bearer token), else `PIPELINE_HTTP_USER` and
     /// `PIPELINE_HTTP_PASSWORD` (basic).
     pub fn new(url: &str, settings: Settings) -> Result<HttpCache, OpenError> {
+        // reqwest panics when it builds a TLS client with no crypto provider installed.
+        crate::runtime::install_crypto();
         let shown = redact_url(url);
         let invalid = |message: String| OpenError::Invalid {
             url: shown.clone(),
@@ -291,7 +293,7 @@ mod tests {
     fn bad_urls_are_refused_with_reasons() {
         for (url, why) in [
             ("http://h/x?token=1", "no query"),
-            ("http:///x", "host"),
+            ("http://:8080/x", "not a URL"),
             ("http://[::1", "not a URL"),
         ] {
             let e = HttpCache::new(url, Settings::default())

@@ -27,6 +27,7 @@ pub struct ObjectCache {
 
 impl ObjectCache {
     pub fn new(url: &str, settings: Settings) -> Result<ObjectCache, OpenError> {
+        crate::runtime::install_crypto();
         let shown = redact_url(url);
         let invalid = |message: String| OpenError::Invalid {
             url: shown.clone(),
