@@ -100,6 +100,9 @@ enum Outcome {
     Failed(String),
 }
 
+/// Missing entries named one by one in the report (a clone that never ran lacks them all).
+const MISSING_NAMED: usize = 5;
+
 /// One transfer's shared state: the remote, the breaker that gives it up, the display.
 struct Session<'a> {
     remote: &'a dyn RemoteCache,
@@ -143,6 +146,7 @@ impl Session<'_> {
         counts.total += items.len();
         let mut done = Vec::with_capacity(items.len());
         let mut failures = 0usize;
+        let mut missing = 0usize;
         for o in outcomes {
             done.push(matches!(o, Outcome::Present | Outcome::Transferred(_)));
             match o {
@@ -157,7 +161,10 @@ impl Session<'_> {
                 }
                 Outcome::Missing(why) => {
                     counts.missing += 1;
-                    report.problems.push(why);
+                    missing += 1;
+                    if missing <= MISSING_NAMED {
+                        report.problems.push(why);
+                    }
                 }
                 Outcome::Failed(why) => {
                     counts.failed += 1;
@@ -168,6 +175,12 @@ impl Session<'_> {
                     failures += 1;
                 }
             }
+        }
+        if missing > MISSING_NAMED {
+            report.problems.push(format!(
+                "… and {} more {name} missing (the counts are exact)",
+                missing - MISSING_NAMED
+            ));
         }
         done
     }
