@@ -514,3 +514,48 @@ fn declared_remotes_choose_the_remote_and_never_change_the_lock() {
         r.stderr
     );
 }
+
+#[test]
+fn push_all_exp_and_lock_select_which_locks_move() {
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
+    let url = server.url();
+    let a = Ws::new(&sweep(3));
+    a.write("other.yaml", &sweep(4).replace("seed: 11", "seed: 12"));
+    a.ok(&["-q", "run"]);
+    a.ok(&["-q", "-f", "other.yaml", "run"]);
+    let r = server
+        .expect(
+            &a,
+            &["--json", "push", "--remote", &url, "--lock", "other.lock"],
+            0,
+        )
+        .json();
+    assert_eq!(r["locks"], serde_json::json!(["other.lock"]));
+    assert_eq!(n(&r["entries"]["total"]), 6);
+    let r = server
+        .expect(&a, &["--json", "push", "--remote", &url, "--all"], 0)
+        .json();
+    assert_eq!(
+        r["locks"],
+        serde_json::json!(["other.lock", "pipeline.lock"])
+    );
+    assert_eq!(n(&r["entries"]["total"]), 11);
+    assert_eq!(
+        n(&r["entries"]["transferred"]),
+        5,
+        "other.lock's were there already"
+    );
+    let r = server.expect(&a, &["push", "--remote", &url, "--exp", "x"], 2);
+    assert!(r.stderr.contains("experiments/x/"), "{}", r.stderr);
+    a.write("experiments/x/pipeline.lock", &a.read("other.lock"));
+    let r = server
+        .expect(&a, &["--json", "push", "--remote", &url, "--exp", "x"], 0)
+        .json();
+    assert_eq!(
+        r["locks"],
+        serde_json::json!(["experiments/x/pipeline.lock"])
+    );
+    assert_eq!(n(&r["entries"]["present"]), 6);
+}

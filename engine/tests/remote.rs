@@ -170,6 +170,15 @@ fn push_then_pull_moves_exactly_what_the_lock_refers_to() {
     assert_eq!(again.objects.present, refs.objects.len());
 
     let b = a.second();
+    // Pushing from a clone that never ran: nothing to send, said briefly.
+    let empty = push(&b.store(), remote.as_ref(), &b.locks(), &NoProgress);
+    assert!(!empty.complete);
+    assert!(
+        empty.problems.iter().any(|p| p.contains("items object")),
+        "{:?}",
+        empty.problems
+    );
+    assert!(empty.problems.len() <= 7, "{:?}", empty.problems);
     let p = pull(&b.ws, remote.as_ref(), &b.locks(), &NoProgress, &mut |_| {}).unwrap();
     assert!(p.complete, "{p:?}");
     assert_eq!(p.objects.transferred, refs.objects.len());
