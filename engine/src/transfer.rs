@@ -224,9 +224,12 @@ pub fn push(
     );
     let objects: Vec<Digest> = refs.objects.iter().copied().collect();
     let runs: Vec<Digest> = refs.runs.keys().copied().collect();
-    upload(
+    let mut report = upload(
         store, remote, &refs, &objects, &runs, true, progress, t0, report,
-    )
+    );
+    // What an unreadable items object names was not even looked at.
+    report.complete &= refs.unresolved.is_empty();
+    report
 }
 
 /// Uploads `objects`, then those of the `runs` entries whose outputs all made it. With
@@ -509,5 +512,6 @@ pub fn pull(
     report.entries = counts;
     store.save_stat_cache()?;
     s.finish(&mut report, t0);
+    report.complete &= refs.unresolved.is_empty();
     Ok(report)
 }

@@ -171,7 +171,8 @@ fn push_then_pull_moves_exactly_what_the_lock_refers_to() {
 
     let b = a.second();
     // Pushing from a clone that never ran: nothing to send, said briefly.
-    let empty = push(&b.store(), remote.as_ref(), &b.locks(), &NoProgress);
+    let elsewhere = MemoryRemote::default();
+    let empty = push(&b.store(), &elsewhere, &b.locks(), &NoProgress);
     assert!(!empty.complete);
     assert!(
         empty.problems.iter().any(|p| p.contains("items object")),
