@@ -1,6 +1,7 @@
 //! `pipeline gc [--dry-run]`: remove store objects and run-cache entries that no lock in the
 //! workspace refers to (every `*.lock` beside the pipeline file counts, and every
-//! experiment's lock under `experiments/` or `<stem>.experiments/`).
+//! experiment's lock under `experiments/` or `<stem>.experiments/`). [`referenced`] is the
+//! one walk of "what do these locks refer to"; `push` and `pull` use it too.
 
 use crate::canonical::Digest;
 use crate::error::EngineError;
@@ -9,7 +10,8 @@ use crate::store::Store;
 use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct GcReport {
@@ -22,6 +24,119 @@ pub struct GcReport {
     pub bytes_removed: u64,
 }
 
+/// Every store object and run-cache key that some locks refer to: stage outputs, the items
+/// objects of matrix stages and the objects of sweep groups, and every instance key and
+/// output those name.
+#[derive(Debug, Clone, Default)]
+pub struct References {
+    /// Every object (outputs and items objects).
+    pub objects: BTreeSet<Digest>,
+    /// The items and group objects among them (a puller needs these before it can see the
+    /// rest; a group names items objects of its own, so a puller reads in rounds).
+    pub items: BTreeSet<Digest>,
+    /// Every run-cache key, with the outputs the lock records for it.
+    pub runs: BTreeMap<Digest, BTreeMap<String, Digest>>,
+    /// A name for every object and key, for messages: `stage.output`, `label.output`, `label`.
+    pub names: BTreeMap<Digest, String>,
+    /// Items objects that could not be read, as `lock: stage: why`; what they name is missing
+    /// above. gc refuses to work with any; a pull reports them.
+    pub unresolved: Vec<String>,
+}
+
+/// The objects and run keys that `locks` (each with its file name, for messages) refer to.
+/// `items_object` returns the bytes of an items object (from the local store, or for a pull
+/// from the remote), or why it cannot.
+pub fn referenced(
+    locks: &[(String, Lock)],
+    items_object: &mut dyn FnMut(&Digest) -> Result<Vec<u8>, String>,
+) -> References {
+    let mut r = References::default();
+    for (name, lock) in locks {
+        // A sweep group's block stands for its member stages' blocks, held in its object.
+        let mut blocks: Vec<(String, LockStage)> = Vec::new();
+        for (stage, st) in &lock.stages {
+            if !is_group(stage) {
+                blocks.push((stage.clone(), st.clone()));
+                continue;
+            }
+            let Some(d) = st.items else { continue };
+            r.objects.insert(d);
+            r.items.insert(d);
+            r.names
+                .entry(d)
+                .or_insert_with(|| format!("{stage} (group)"));
+            match items_object(&d).and_then(|b| {
+                serde_json::from_slice::<GroupRecord>(&b)
+                    .map_err(|e| format!("not a sweep group record: {e}"))
+            }) {
+                Ok(g) => blocks.extend(g.stages),
+                Err(why) => r.unresolved.push(format!(
+                    "{name}: sweep group `{stage}`: object {}: {why}",
+                    &d.hex()[..12]
+                )),
+            }
+        }
+        for (stage, st) in &blocks {
+            if let Some(items) = st.items {
+                r.objects.insert(items);
+                r.items.insert(items);
+                r.names
+                    .entry(items)
+                    .or_insert_with(|| format!("{stage} (items)"));
+                let detail = items_object(&items).and_then(|b| {
+                    serde_json::from_slice::<ItemsRecord>(&b)
+                        .map_err(|e| format!("not an items record: {e}"))
+                });
+                let detail = match detail {
+                    Ok(d) => d,
+                    Err(why) => {
+                        r.unresolved.push(format!(
+                            "{name}: stage `{stage}`: items object {}: {why}",
+                            &items.hex()[..12]
+                        ));
+                        continue;
+                    }
+                };
+                for rec in detail.items {
+                    for (o, d) in &rec.outputs {
+                        r.objects.insert(*d);
+                        r.names
+                            .entry(*d)
+                            .or_insert_with(|| format!("{}.{o}", rec.label));
+                    }
+                    r.names.entry(rec.key).or_insert_with(|| rec.label.clone());
+                    r.runs.insert(rec.key, rec.outputs);
+                }
+            } else {
+                for (o, d) in &st.outputs {
+                    r.objects.insert(*d);
+                    r.names.entry(*d).or_insert_with(|| format!("{stage}.{o}"));
+                }
+                if let Some(k) = st.key {
+                    r.names.entry(k).or_insert_with(|| stage.clone());
+                    r.runs.insert(k, st.outputs.clone());
+                }
+            }
+        }
+    }
+    r
+}
+
+/// Parses the given lock files; the name of each is its file name.
+pub fn read_locks(paths: &[PathBuf]) -> Result<Vec<(String, Lock)>, EngineError> {
+    let mut out = Vec::new();
+    for path in paths {
+        let name = path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| EngineError::Failed(format!("{}: {e}", path.display())))?;
+        out.push((name.clone(), Lock::parse(&text, &name)?));
+    }
+    Ok(out)
+}
+
 pub fn gc(
     ws: &Workspace,
     dry_run: bool,
@@ -30,9 +145,19 @@ pub fn gc(
     let _lock = WorkspaceLock::acquire(&ws.store_dir, notice)
         .map_err(|e| EngineError::Failed(format!("cannot lock workspace: {e}")))?;
     let store = Store::open(&ws.store_dir);
-    let locks = workspace_locks(ws)?;
-    let Referenced { objects, keys } = referenced(&locks, &store)?;
-    let locks: Vec<String> = locks.into_iter().map(|(n, _)| n).collect();
+    // Refuse to guess: deleting what an unreadable lock refers to loses work.
+    let named = workspace_locks(ws).map_err(|e| {
+        EngineError::Failed(format!("{e}\ngc stops: fix or remove this lock first"))
+    })?;
+    let refs = referenced(&named, &mut |d| store.get(d).map_err(|e| e.to_string()));
+    if let Some(first) = refs.unresolved.first() {
+        return Err(EngineError::Failed(format!(
+            "{first}; gc stops rather than guess"
+        )));
+    }
+    let locks: Vec<String> = named.into_iter().map(|(n, _)| n).collect();
+    let objects = refs.objects;
+    let keys: BTreeSet<Digest> = refs.runs.into_keys().collect();
     let mut report = GcReport {
         dry_run,
         locks,
@@ -70,61 +195,6 @@ pub fn gc(
         store.save_stat_cache()?;
     }
     Ok(report)
-}
-
-/// Every object and run-cache key that some locks refer to.
-#[derive(Debug, Default)]
-pub struct Referenced {
-    pub objects: BTreeSet<Digest>,
-    pub keys: BTreeSet<Digest>,
-}
-
-/// What `locks` refer to: each stage's outputs and key, a matrix stage's items object and
-/// every item's outputs and key, a sweep group's object and everything its member stages
-/// refer to. An items or group object that is missing or unreadable is an error naming the
-/// lock: callers that delete (gc) must not guess.
-pub fn referenced(locks: &[(String, Lock)], store: &Store) -> Result<Referenced, EngineError> {
-    let mut r = Referenced::default();
-    for (name, lock) in locks {
-        let mut blocks: Vec<LockStage> = Vec::new();
-        for (stage, st) in &lock.stages {
-            if is_group(stage) {
-                let Some(d) = st.items else { continue };
-                r.objects.insert(d);
-                let group = store
-                    .get(&d)
-                    .ok()
-                    .and_then(|b| serde_json::from_slice::<GroupRecord>(&b).ok())
-                    .ok_or_else(|| {
-                        EngineError::Failed(format!(
-                            "{name}: sweep group `{stage}`: its object {} is missing or corrupt; gc stops rather than guess",
-                            &d.hex()[..12]
-                        ))
-                    })?;
-                blocks.extend(group.stages.into_iter().map(|(_, s)| s));
-            } else {
-                blocks.push(st.clone());
-            }
-        }
-        for st in &blocks {
-            if let Some(items) = st.items {
-                r.objects.insert(items);
-                let detail = store
-                    .get(&items)
-                    .ok()
-                    .and_then(|b| serde_json::from_slice::<ItemsRecord>(&b).ok())
-                    .ok_or_else(|| EngineError::Failed(format!("{name}: stage items object {} is missing or corrupt; gc stops rather than guess", &items.hex()[..12])))?;
-                for rec in detail.items {
-                    r.keys.insert(rec.key);
-                    r.objects.extend(rec.outputs.values().copied());
-                }
-            } else {
-                r.objects.extend(st.outputs.values().copied());
-                r.keys.extend(st.key);
-            }
-        }
-    }
-    Ok(r)
 }
 
 /// Every lock of the workspace: `*.lock` beside the pipeline file, then every experiment's

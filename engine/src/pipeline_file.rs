@@ -120,6 +120,9 @@ pub struct RawPipeline {
     /// Declared sweeps: named grids of overrides (see [`RawExperiment`]).
     #[serde(default)]
     pub experiments: OrderedMap<RawExperiment>,
+    /// Named remote caches and a default (see `remote_config`); never part of a cache key.
+    #[serde(default)]
+    pub remotes: OrderedMap<String>,
 }
 
 /// One declared sweep as written: every combination of the `grid` values (first key

@@ -7,6 +7,7 @@ use crate::pipeline_file::{
     OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
 use crate::registry::{Registry, nearest};
+use crate::remote_config::Remotes;
 use crate::resources::Resources;
 use crate::sweep::{Sweep, SweepValues};
 use crate::workspace::is_identifier;
@@ -31,6 +32,8 @@ pub struct Plan<'r> {
     /// The sweeps declared under `experiments:`, in declaration order. A sweep that this
     /// plan runs has, for each member, the plan index of every stage the member needs.
     pub sweeps: Vec<Sweep>,
+    /// The `remotes:` section (where to share results; it decides nothing about them).
+    pub remotes: Remotes,
 }
 
 /// One stage of the plan.
@@ -270,6 +273,7 @@ fn build<'r>(
     mode: &PlanScope,
 ) -> Result<Plan<'r>, PipelineError> {
     let mut raw = parse_checked(text, file)?;
+    let remotes = Remotes::from_section(&raw.remotes, file)?;
     let sweeps = crate::sweep::declared(&raw, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = read_seed(&raw, file)?;
@@ -487,6 +491,7 @@ fn build<'r>(
         stages,
         instances,
         sweeps,
+        remotes,
     })
 }
 

@@ -11,8 +11,10 @@ use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage}
 use crate::metrics::StageMetrics;
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
+use crate::remote::{ReadThrough, ReadThroughReport, Remote};
 use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
+use crate::transfer::{TransferReport, push_computed};
 use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
@@ -33,6 +35,10 @@ pub struct RunOptions {
     pub executor: ExecutorChoice,
     /// Set by a signal handler to stop the run in an orderly way (see [`Interrupt`]).
     pub interrupt: Interrupt,
+    /// A remote cache to read through: a local miss is looked up there before it executes.
+    pub remote: Option<Remote>,
+    /// With `remote`: upload what this run computed (write-through).
+    pub push: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -65,6 +71,19 @@ pub struct RunReport {
     /// Every event of the run, in order (the same stream the progress display saw).
     pub events: Vec<RecordEvent>,
     pub duration_ms: f64,
+    /// What the remote did (`run --remote`), if there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub remote: Option<RemoteRunReport>,
+}
+
+/// Read-through and write-through of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RemoteRunReport {
+    #[serde(flatten)]
+    pub read: ReadThroughReport,
+    /// The write-through upload (`--push`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pushed: Option<TransferReport>,
 }
 
 /// Runs the pipeline in its workspace (the baseline's, or an experiment's view of it: then
@@ -96,9 +115,37 @@ pub fn run(
     store.clear_tmp();
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     let old_lock = read_lock(ws, notice);
-    let exec = execute_with_retry(plan, &store, &files, &stages, &force, opts, sink, notice);
+    let read_through = opts.remote.clone().map(ReadThrough::new);
+    let exec = execute_with_retry(
+        plan,
+        &store,
+        &files,
+        &stages,
+        &force,
+        opts,
+        read_through.as_ref(),
+        sink,
+        notice,
+    );
 
     let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
+    let remote_report = match (&opts.remote, &read_through) {
+        (Some(remote), Some(rt)) => {
+            let pushed = opts
+                .push
+                .then(|| write_through(plan, &exec, &lock, &store, remote));
+            if let Some(p) = &pushed {
+                for line in write_through_notices(p) {
+                    notice(&line);
+                }
+            }
+            Some(RemoteRunReport {
+                read: rt.report(),
+                pushed,
+            })
+        }
+        _ => None,
+    };
     let lock_changed = write_lock(&ws.lock_file, &lock)?;
     let published = publish(ws, plan, &exec, &store)?;
     let (failures, skipped) = failures(plan, &exec, |_| true);
@@ -151,6 +198,7 @@ pub fn run(
         instances: record.instances,
         events: record.events,
         duration_ms,
+        remote: remote_report,
     })
 }
 
@@ -184,6 +232,7 @@ fn execute_with_retry(
     stages: &[usize],
     force: &[usize],
     opts: &RunOptions,
+    read_through: Option<&ReadThrough>,
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Execution {
@@ -194,6 +243,7 @@ fn execute_with_retry(
         first_seq: 0,
         executor: &opts.executor,
         interrupt: &opts.interrupt,
+        read_through,
     };
     let mut exec = execute(plan, store, files, &schedule, sink);
     if exec.corrupt_inputs > 0 && !exec.interrupted {
@@ -214,6 +264,9 @@ fn execute_with_retry(
         exec.notes = first;
         events.append(&mut exec.events);
         exec.events = events;
+    }
+    if let Some(rt) = read_through {
+        exec.notes.append(&mut rt.take_notes());
     }
     for n in &exec.notes {
         notice(n);
@@ -369,7 +422,19 @@ pub fn run_sweep(
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
-    let exec = execute_with_retry(plan, &store, &files, &stages, &force, opts, sink, notice);
+    // A remote is read through; what the sweep computed is pushed with `pipeline push --exp`.
+    let read_through = opts.remote.clone().map(ReadThrough::new);
+    let exec = execute_with_retry(
+        plan,
+        &store,
+        &files,
+        &stages,
+        &force,
+        opts,
+        read_through.as_ref(),
+        sink,
+        notice,
+    );
 
     let mut members = Vec::new();
     let mut summary = Vec::new();
@@ -543,6 +608,50 @@ fn publish_member(
         )?);
     }
     Ok(written)
+}
+
+/// Uploads the outputs and run-cache entries of the instances this run executed, and the
+/// new lock's items objects, to the remote.
+fn write_through(
+    plan: &Plan,
+    exec: &Execution,
+    lock: &Lock,
+    store: &Store,
+    remote: &Remote,
+) -> TransferReport {
+    let computed: Vec<_> = plan
+        .instances
+        .iter()
+        .zip(&exec.results)
+        .filter(|(_, r)| r.status == Status::Executed)
+        .filter_map(|(i, r)| {
+            r.record
+                .as_ref()
+                .map(|rec| (rec.key, i.label.clone(), rec.outputs.clone()))
+        })
+        .collect();
+    let items: Vec<Digest> = lock.stages.iter().filter_map(|(_, s)| s.items).collect();
+    push_computed(store, remote.cache(), &computed, &items)
+}
+
+/// What people should hear about a write-through that did not finish.
+fn write_through_notices(p: &TransferReport) -> Vec<String> {
+    if p.complete {
+        return Vec::new();
+    }
+    let mut out: Vec<String> = p.problems.clone();
+    let done = format!(
+        "--push uploaded {} of {} objects and {} of {} run-cache entries to {}",
+        p.objects.transferred, p.objects.total, p.entries.transferred, p.entries.total, p.remote
+    );
+    out.push(match &p.unavailable {
+        Some(why) if p.forbidden => format!("{done}: the remote refused ({why})"),
+        Some(why) => {
+            format!("{done}: it stopped answering ({why}); `pipeline push` uploads the rest")
+        }
+        None => format!("{done}; `pipeline push` uploads the rest"),
+    });
+    out
 }
 
 /// The workspace's lock, if present and readable (an unreadable one is reported and replaced).

@@ -449,6 +449,8 @@ pub fn verify_rerun_with(
             first_seq: 0,
             executor: &opts.executor,
             interrupt: &opts.interrupt,
+            // Recomputing is the point: nothing is read from a remote.
+            read_through: None,
         },
         sink,
     );

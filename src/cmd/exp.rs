@@ -62,6 +62,13 @@ pub struct RunArgs {
     pub publish: bool,
     #[command(flatten)]
     pub executor: super::executor::ExecutorArgs,
+    /// Read through a remote cache (a URL or a name under `remotes:`) [default:
+    /// PIPELINE_REMOTE, else the declared default]; `pipeline push --exp SWEEP` uploads.
+    #[arg(long, value_name = "URL|NAME")]
+    pub remote: Option<String>,
+    /// Use no remote, even a declared default or PIPELINE_REMOTE.
+    #[arg(long, conflicts_with = "remote")]
+    pub no_remote: bool,
 }
 
 #[derive(clap::Args)]
@@ -164,12 +171,20 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
     )?;
     let interrupt = engine::executor::Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(EngineError::Usage)?;
+    let remote = if a.no_remote {
+        None
+    } else {
+        super::remotes::chosen(&ws, &plan, a.remote.as_deref())
+            .and_then(|c| c.as_ref().map(super::remotes::open).transpose())?
+    };
     let opts = RunOptions {
         targets: Vec::new(),
         force: a.force,
         jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
         executor,
         interrupt,
+        remote,
+        push: false,
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;
