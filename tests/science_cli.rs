@@ -169,3 +169,94 @@ fn birl_input_errors_name_the_file_and_the_pair() {
     let r = ws.expect(&["birl", "--mdp", "mdp.json", "--demos", "d.json"], 2);
     assert!(r.stderr.contains("mdp.json"), "{}", r.stderr);
 }
+
+#[test]
+fn birl_gives_the_posterior_mean_and_writes_the_samples_on_request() {
+    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let mdp = std::fs::read_to_string(repo("irl/examples/birl/recycling_mdp.json")).unwrap();
+    let demo1 = repo("irl/examples/birl/recycling_demo1.json");
+    // The paper writes the tensor P: the same file with `P` gives the same report.
+    let upper = mdp.replacen("\"p\":", "\"P\":", 1).replacen(
+        "\"steps\": 3000",
+        "\"steps\": 3000, \"burn_in\": 1000",
+        1,
+    );
+    assert_ne!(upper, mdp);
+    ws.write("upper.json", &upper);
+    let v = ws
+        .ok(&[
+            "birl",
+            "--mdp",
+            "upper.json",
+            "--demos",
+            &demo1,
+            "--samples",
+            "out/samples.csv",
+            "--json",
+        ])
+        .json();
+    let mean: Vec<f64> = v["posterior_mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(mean.len(), 17);
+    assert_eq!(v["burn_in"], 1000);
+    let csv = ws.read("out/samples.csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 2000, "header + the proposals past burn-in");
+    // State names with commas are quoted (RFC 4180).
+    assert!(
+        lines[0].starts_with(r#"proposal,"(E, E)","(E, Ball)""#),
+        "{}",
+        lines[0]
+    );
+    assert!(lines[0].ends_with(",INV"), "{}", lines[0]);
+    assert!(lines[1].starts_with("1001,"), "{}", lines[1]);
+    // The reported mean is the mean of the written samples.
+    for x in [1, 5, 16] {
+        let sum: f64 = lines[1..]
+            .iter()
+            .map(|l| l.split(',').nth(x + 1).unwrap().parse::<f64>().unwrap())
+            .sum();
+        assert!((sum / 2000.0 - mean[x]).abs() < 1e-9, "state {x}");
+    }
+    let text = ws
+        .ok(&["birl", "--mdp", "upper.json", "--demos", &demo1])
+        .stdout;
+    assert!(
+        text.contains("posterior mean over the 2000 proposals past burn-in 1000"),
+        "{text}"
+    );
+
+    ws.write(
+        "both.json",
+        &mdp.replacen("\"p\":", "\"P\": [[[1]]], \"p\":", 1),
+    );
+    let r = ws.expect(&["birl", "--mdp", "both.json", "--demos", &demo1], 2);
+    assert!(
+        r.stderr
+            .contains("both.json: P: the transition tensor is given twice"),
+        "{}",
+        r.stderr
+    );
+    let r = ws.expect(
+        &[
+            "birl",
+            "--mdp",
+            "upper.json",
+            "--demos",
+            &demo1,
+            "--samples",
+            "upper.json/x.csv",
+        ],
+        2,
+    );
+    assert!(
+        r.stderr
+            .contains("--samples upper.json/x.csv: cannot write"),
+        "{}",
+        r.stderr
+    );
+}

@@ -1,9 +1,11 @@
 //! The `pipeline birl --mdp FILE.json --demos FILE.json` face: reads and validates the MDP
 //! file and the demonstration file, runs PolicyWalk with `ChaCha8Rng::seed_from_u64(seed)`,
-//! and renders the result as a serde report (for `--json`) or as text. Every error names
-//! the file and the field or pair at fault. Both formats are documented in `irl/README.md`.
+//! and renders the result as a serde report (for `--json`) or as text: the MAP reward and
+//! its policy, and the posterior mean of the chain's rewards past `burn_in`; the chain's
+//! samples on request ([`run_files_with_samples`], [`samples_csv`]). Every error names the
+//! file and the field or pair at fault. Both formats are documented in `irl/README.md`.
 
-use crate::birl::{BirlConfig, BirlError, policy_walk};
+use crate::birl::{BirlConfig, BirlError, Samples, policy_walk};
 use crate::mdp::{Mdp, MdpError};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -13,7 +15,7 @@ use std::path::Path;
 use thiserror::Error;
 
 /// Actions whose Q-value is within this of the best are listed as optimal in the report
-/// (domain.md §6, item 18).
+/// (a tolerance for ties that are exact in exact arithmetic; docs/modelling.md).
 pub const OPTIMAL_SET_TOL: f64 = 1e-6;
 
 /// A problem with the input files; the message starts with the file name.
@@ -33,9 +35,11 @@ pub enum InputError {
         field: &'static str,
         message: String,
     },
-    #[error("{file}: p: {source}")]
+    #[error("{file}: {field}: {source}")]
     Mdp {
         file: String,
+        /// `p` or `P`, as the file spells the tensor.
+        field: &'static str,
         #[source]
         source: MdpError,
     },
@@ -47,11 +51,15 @@ pub enum InputError {
     },
 }
 
-/// The MDP file as written; every field but `p` is optional.
+/// The MDP file as written; every field but the tensor (`p`, or `P` as the paper writes
+/// it) is optional.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MdpFile {
     p: Vec<Vec<Vec<f64>>>,
+    /// Proposals before the chain's rewards count towards the posterior mean and samples.
+    #[serde(default)]
+    burn_in: usize,
     #[serde(default = "default_gamma")]
     gamma: f64,
     eta: Option<f64>,
@@ -66,7 +74,7 @@ struct MdpFile {
     actions: Option<Vec<String>>,
 }
 
-/// Discount used when the MDP file gives none (domain.md §4.4).
+/// Discount used when the MDP file gives none (docs/modelling.md, BIRL settings).
 pub const DEFAULT_GAMMA: f64 = 0.9;
 
 fn default_gamma() -> f64 {
@@ -81,6 +89,8 @@ pub struct BirlProblem {
     pub seed: u64,
     pub state_names: Option<Vec<String>>,
     pub action_names: Option<Vec<String>>,
+    /// The name the file gave the tensor (`p` or `P`), for messages.
+    pub tensor_field: &'static str,
 }
 
 /// What `pipeline birl` prints (`--json` serializes this struct, fields in this order).
@@ -92,10 +102,16 @@ pub struct BirlReport {
     pub policy: Vec<usize>,
     /// Every action within [`OPTIMAL_SET_TOL`] of the best, per state.
     pub optimal_actions: Vec<Vec<usize>>,
+    /// Mean of the chain's rewards after each proposal past `burn_in` (absent when the
+    /// chain has no step past it, e.g. `steps` 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posterior_mean: Option<Vec<f64>>,
     pub acceptance_rate: f64,
     /// Log-likelihood of the demonstration under `map_reward`.
     pub log_likelihood: f64,
     pub steps: usize,
+    #[serde(default)]
+    pub burn_in: usize,
     pub seed: u64,
     pub gamma: f64,
     pub eta: f64,
@@ -118,10 +134,43 @@ fn read(path: &Path) -> Result<String, InputError> {
 
 /// Parses and validates an MDP file's text; `file` is the name used in messages.
 pub fn parse_mdp(file: &str, text: &str) -> Result<BirlProblem, InputError> {
-    let raw: MdpFile = serde_json::from_str(text).map_err(|e| InputError::Json {
+    let json_error = |message: String| InputError::Json {
         file: file.to_string(),
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let mut value: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| json_error(e.to_string()))?;
+    // The paper writes the tensor P; accept either spelling, never both.
+    let tensor_field = match value.as_object_mut() {
+        Some(object) => match (object.contains_key("p"), object.remove("P")) {
+            (true, Some(_)) => {
+                return Err(InputError::Field {
+                    file: file.to_string(),
+                    field: "P",
+                    message: "the transition tensor is given twice, as `p` and as `P`; keep one"
+                        .into(),
+                });
+            }
+            (false, Some(tensor)) => {
+                object.insert("p".into(), tensor);
+                "P"
+            }
+            (true, None) => "p",
+            (false, None) => {
+                return Err(json_error(
+                    "missing field `p`: the transition tensor [action][state][next state] (also accepted as `P`)"
+                        .into(),
+                ));
+            }
+        },
+        None => {
+            return Err(json_error(format!(
+                "expected a JSON object with the transition tensor `p`, got {}",
+                short(&value)
+            )));
+        }
+    };
+    let raw: MdpFile = serde_json::from_value(value).map_err(|e| json_error(e.to_string()))?;
     if !(0.0..1.0).contains(&raw.gamma) {
         return Err(InputError::Field {
             file: file.to_string(),
@@ -131,15 +180,29 @@ pub fn parse_mdp(file: &str, text: &str) -> Result<BirlProblem, InputError> {
     }
     let mdp = Mdp::new(raw.gamma, raw.p).map_err(|source| InputError::Mdp {
         file: file.to_string(),
+        field: tensor_field,
         source,
     })?;
+    let steps = raw.steps.unwrap_or(BirlConfig::default().steps);
+    if raw.burn_in > 0 && raw.burn_in >= steps {
+        return Err(InputError::Field {
+            file: file.to_string(),
+            field: "burn_in",
+            message: format!(
+                "{} proposals skipped of {steps}; expected burn_in < steps",
+                raw.burn_in
+            ),
+        });
+    }
     let defaults = BirlConfig::default();
     let config = BirlConfig {
         eta: raw.eta.unwrap_or(defaults.eta),
         rmax: raw.rmax.unwrap_or(defaults.rmax),
         delta: raw.delta.unwrap_or(defaults.delta),
-        steps: raw.steps.unwrap_or(defaults.steps),
+        steps,
         refine_map: raw.refine_map,
+        burn_in: raw.burn_in,
+        posterior_mean: steps > raw.burn_in,
         ..defaults
     };
     config.validate().map_err(|source| InputError::Birl {
@@ -165,6 +228,7 @@ pub fn parse_mdp(file: &str, text: &str) -> Result<BirlProblem, InputError> {
         seed: raw.seed,
         state_names: raw.states,
         action_names: raw.actions,
+        tensor_field,
     })
 }
 
@@ -236,16 +300,31 @@ fn short(value: &serde_json::Value) -> String {
 
 /// Runs BIRL on a parsed problem: `ChaCha8Rng::seed_from_u64(problem.seed)`.
 pub fn run(problem: &BirlProblem, demos: &[(usize, usize)]) -> Result<BirlReport, BirlError> {
+    run_with_samples(problem, demos, false).map(|(report, _)| report)
+}
+
+/// [`run`], also returning the chain's rewards after every proposal past `burn_in` when
+/// `keep_samples` (the same chain: keeping samples draws no random number).
+pub fn run_with_samples(
+    problem: &BirlProblem,
+    demos: &[(usize, usize)],
+    keep_samples: bool,
+) -> Result<(BirlReport, Option<Samples>), BirlError> {
     let mut rng = ChaCha8Rng::seed_from_u64(problem.seed);
-    let result = policy_walk(&problem.mdp, demos, &problem.config, &mut rng)?;
-    let config = &problem.config;
-    Ok(BirlReport {
+    let config = BirlConfig {
+        keep_samples: keep_samples && problem.config.steps > problem.config.burn_in,
+        ..problem.config.clone()
+    };
+    let result = policy_walk(&problem.mdp, demos, &config, &mut rng)?;
+    let report = BirlReport {
         optimal_actions: result.map_q.optimal_action_sets(OPTIMAL_SET_TOL),
+        posterior_mean: result.posterior_mean,
         map_reward: result.map_reward,
         policy: result.map_policy,
         acceptance_rate: result.acceptance_rate,
         log_likelihood: result.map_log_likelihood,
         steps: config.steps,
+        burn_in: config.burn_in,
         seed: problem.seed,
         gamma: problem.mdp.gamma(),
         eta: config.eta,
@@ -255,11 +334,21 @@ pub fn run(problem: &BirlProblem, demos: &[(usize, usize)]) -> Result<BirlReport
         n_pairs: demos.len(),
         state_names: problem.state_names.clone(),
         action_names: problem.action_names.clone(),
-    })
+    };
+    Ok((report, result.samples))
 }
 
 /// Reads both files, validates them, and runs BIRL: the whole `pipeline birl` command.
 pub fn run_files(mdp_path: &Path, demos_path: &Path) -> Result<BirlReport, InputError> {
+    run_files_with_samples(mdp_path, demos_path, false).map(|(report, _)| report)
+}
+
+/// [`run_files`], with the chain's samples when `keep_samples` (see [`run_with_samples`]).
+pub fn run_files_with_samples(
+    mdp_path: &Path,
+    demos_path: &Path,
+    keep_samples: bool,
+) -> Result<(BirlReport, Option<Samples>), InputError> {
     let mdp_file = mdp_path.display().to_string();
     let problem = parse_mdp(&mdp_file, &read(mdp_path)?)?;
     let demos = parse_demos(
@@ -268,10 +357,41 @@ pub fn run_files(mdp_path: &Path, demos_path: &Path) -> Result<BirlReport, Input
         problem.mdp.n_states(),
         problem.mdp.n_actions(),
     )?;
-    run(&problem, &demos).map_err(|source| InputError::Birl {
+    run_with_samples(&problem, &demos, keep_samples).map_err(|source| InputError::Birl {
         file: mdp_file,
         source,
     })
+}
+
+/// The chain's samples as CSV: a header `proposal,<state names or r0, r1, ...>`, then one
+/// row per proposal past `burn_in` (numbered from `burn_in + 1`), shortest round-trip floats.
+pub fn samples_csv(samples: &Samples, burn_in: usize, state_names: Option<&[String]>) -> String {
+    let quote = |s: &str| {
+        if s.contains([',', '"', '\n', '\r']) {
+            format!("\"{}\"", s.replace('"', "\"\""))
+        } else {
+            s.to_string()
+        }
+    };
+    let mut out = String::from("proposal");
+    for x in 0..samples.n_states() {
+        out.push(',');
+        match state_names {
+            Some(names) => out.push_str(&quote(&names[x])),
+            None => {
+                let _ = write!(out, "r{x}");
+            }
+        }
+    }
+    out.push('\n');
+    for (i, reward) in samples.iter().enumerate() {
+        let _ = write!(out, "{}", burn_in + i + 1);
+        for v in reward {
+            let _ = write!(out, ",{v}");
+        }
+        out.push('\n');
+    }
+    out
 }
 
 impl BirlReport {
@@ -317,22 +437,36 @@ impl BirlReport {
             .max()
             .unwrap_or(0)
             .max(5);
+        let mean = self.posterior_mean.as_deref();
         let _ = writeln!(
             out,
-            "{:<width$}  {:>7}  {:<8}  optimal actions (within {OPTIMAL_SET_TOL:e})",
-            "state", "reward", "policy"
+            "{:<width$}  {:>7}  {}{:<8}  optimal actions (within {OPTIMAL_SET_TOL:e})",
+            "state",
+            "reward",
+            if mean.is_some() { "   mean  " } else { "" },
+            "policy"
         );
         for (x, label) in labels.iter().enumerate() {
             let set: Vec<String> = self.optimal_actions[x]
                 .iter()
                 .map(|&a| self.action_label(a))
                 .collect();
+            let mean_cell = mean.map_or(String::new(), |m| format!("{:>7.3}  ", m[x]));
             let _ = writeln!(
                 out,
-                "{label:<width$}  {:>7.3}  {:<8}  {}",
+                "{label:<width$}  {:>7.3}  {mean_cell}{:<8}  {}",
                 self.map_reward[x],
                 self.action_label(self.policy[x]),
                 set.join(", ")
+            );
+        }
+        if mean.is_some() {
+            let _ = writeln!(
+                out,
+                "reward: the MAP (best visited{}); mean: the posterior mean over the {} proposals past burn-in {}",
+                if self.refine_map { ", refined" } else { "" },
+                self.steps - self.burn_in,
+                self.burn_in
             );
         }
         let _ = writeln!(
@@ -355,7 +489,14 @@ mod tests {
     fn parses_minimal_file_with_defaults() {
         let problem = parse_mdp("m.json", r#"{"p": [[[1.0]]]}"#).unwrap();
         assert_eq!(problem.mdp.gamma(), 0.9);
-        assert_eq!(problem.config, BirlConfig::default());
+        // The posterior mean is always reported; everything else is the library default.
+        assert_eq!(
+            problem.config,
+            BirlConfig {
+                posterior_mean: true,
+                ..BirlConfig::default()
+            }
+        );
         assert_eq!(problem.seed, 0);
         let problem = parse_mdp("m.json", TWO_STATES).unwrap();
         assert_eq!((problem.config.steps, problem.seed), (500, 7));
@@ -475,6 +616,90 @@ mod tests {
         let text = report.to_text();
         assert!(text.contains("500 steps, seed 7"), "{text}");
         assert!(text.lines().nth(2).unwrap().contains("move"), "{text}");
+    }
+
+    #[test]
+    fn the_tensor_may_be_called_p_or_capital_p_but_not_both() {
+        let upper = parse_mdp("m.json", r#"{"P": [[[1, 0], [0, 1]], [[0, 1], [1, 0]]]}"#).unwrap();
+        let lower = parse_mdp(
+            "m.json",
+            &TWO_STATES.replace(r#", "steps": 500, "seed": 7"#, ""),
+        )
+        .unwrap();
+        assert_eq!(upper.mdp, lower.mdp);
+        assert_eq!((upper.tensor_field, lower.tensor_field), ("P", "p"));
+        let both = parse_mdp("m.json", r#"{"p": [[[1]]], "P": [[[1]]]}"#).unwrap_err();
+        assert_eq!(
+            both.to_string(),
+            "m.json: P: the transition tensor is given twice, as `p` and as `P`; keep one"
+        );
+        // A bad tensor is reported under the name the file used.
+        let bad = parse_mdp("m.json", r#"{"P": [[[0.5, 0.4], [0, 1]]]}"#).unwrap_err();
+        assert!(
+            bad.to_string()
+                .starts_with("m.json: P: P[action 0][state 0] sums to 0.9"),
+            "{bad}"
+        );
+        let none = parse_mdp("m.json", "[1, 2]").unwrap_err();
+        assert!(
+            none.to_string().contains("expected a JSON object"),
+            "{none}"
+        );
+    }
+
+    #[test]
+    fn burn_in_must_leave_proposals() {
+        let err = parse_mdp("m.json", r#"{"p": [[[1]]], "steps": 10, "burn_in": 10}"#)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "m.json: burn_in: 10 proposals skipped of 10; expected burn_in < steps"
+        );
+    }
+
+    #[test]
+    fn posterior_mean_is_the_mean_of_the_samples_past_burn_in() {
+        let text = TWO_STATES.replace(r#""seed": 7"#, r#""seed": 7, "burn_in": 100"#);
+        let problem = parse_mdp("m.json", &text).unwrap();
+        let demos = [(0, 1), (1, 0)];
+        let (report, samples) = run_with_samples(&problem, &demos, true).unwrap();
+        let samples = samples.expect("samples were requested");
+        assert_eq!(samples.len(), 400, "500 steps, 100 of them burn-in");
+        let mean = report.posterior_mean.clone().expect("a posterior mean");
+        for x in 0..2 {
+            let by_hand = samples.iter().map(|r| r[x]).sum::<f64>() / samples.len() as f64;
+            assert!(
+                (mean[x] - by_hand).abs() < 1e-12,
+                "{} vs {by_hand}",
+                mean[x]
+            );
+        }
+        // Keeping samples changes nothing else: same chain, same report.
+        assert_eq!(report, run(&problem, &demos).unwrap());
+        let csv = samples_csv(&samples, 100, Some(&["a,b".to_string(), "c".to_string()]));
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 401);
+        assert_eq!(lines[0], r#"proposal,"a,b",c"#);
+        assert!(lines[1].starts_with("101,"), "{}", lines[1]);
+        let row: Vec<f64> = lines[400]
+            .split(',')
+            .skip(1)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert_eq!(row, samples.get(399));
+        assert!(
+            report
+                .to_text()
+                .contains("posterior mean over the 400 proposals")
+        );
+        // The JSON report carries the mean right after the optimal actions.
+        let json = report.to_json();
+        let at = |k: &str| json.find(&format!("\"{k}\"")).unwrap();
+        assert!(
+            at("optimal_actions") < at("posterior_mean")
+                && at("posterior_mean") < at("acceptance_rate")
+        );
     }
 
     #[test]

@@ -1,34 +1,64 @@
-//! `pipeline birl --mdp FILE.json --demos FILE.json [--json]`: Bayesian inverse
-//! reinforcement learning (PolicyWalk, MAP reward) on any finite MDP. The file formats are
-//! documented in `irl/README.md` and the top-level README.
+//! `pipeline birl --mdp FILE.json --demos FILE.json [--samples FILE.csv] [--json]`: Bayesian
+//! inverse reinforcement learning (PolicyWalk) on any finite MDP: the MAP reward, its policy
+//! and the posterior mean; with `--samples`, every reward the chain visited past burn-in as
+//! CSV. The file formats are documented in `irl/README.md` and the top-level README.
 
 use crate::Global;
 use engine::Registry;
+use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The MDP: `{"p": [action][state][next state], "gamma", "eta", "rmax", "delta", "steps", "seed", ...}`.
+    /// The MDP: `{"p" (or "P"): [action][state][next state], "gamma", "eta", "rmax", "delta", "steps", "burn_in", "seed", ...}`.
     #[arg(long, value_name = "FILE.json")]
     pub mdp: PathBuf,
     /// The demonstration: `[[state, action], ...]`.
     #[arg(long, value_name = "FILE.json")]
     pub demos: PathBuf,
+    /// Also write the chain's rewards after every proposal past burn-in to this CSV file
+    /// (header `proposal,<state names>`; one row per proposal).
+    #[arg(long, value_name = "FILE.csv")]
+    pub samples: Option<PathBuf>,
 }
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    match irl::io::run_files(&a.mdp, &a.demos) {
-        Ok(report) if g.json => {
-            print!("{}", report.to_json());
-            0
+    let (report, samples) =
+        match irl::io::run_files_with_samples(&a.mdp, &a.demos, a.samples.is_some()) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return 2;
+            }
+        };
+    if let Some(path) = &a.samples {
+        let Some(samples) = samples else {
+            eprintln!(
+                "error: --samples {}: the chain has no proposal past burn-in ({} steps, burn-in {}); nothing written",
+                path.display(),
+                report.steps,
+                report.burn_in
+            );
+            return 2;
+        };
+        let csv = irl::io::samples_csv(&samples, report.burn_in, report.state_names.as_deref());
+        if let Err(e) = super::init::write_atomic(path, &csv) {
+            eprintln!("error: --samples {}: cannot write: {e}", path.display());
+            return 2;
         }
-        Ok(report) => {
-            print!("{}", report.to_text());
-            0
-        }
+    }
+    let text = if g.json {
+        report.to_json()
+    } else {
+        report.to_text()
+    };
+    // A closed stdout (e.g. `| head`) is not an error of the computation.
+    match std::io::stdout().write_all(text.as_bytes()) {
+        Ok(()) => 0,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
         Err(e) => {
-            eprintln!("error: {e}");
-            2
+            eprintln!("error: writing the report: {e}");
+            1
         }
     }
 }
