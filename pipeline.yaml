@@ -167,6 +167,37 @@ stages:
     params:
       target_percent: 2
       target_max_rate: 0.15
+  # Fig. 9 again with the other reading of "recognition error": the wrong primitive is one
+  # the recognition stage's own external-view confusion matrix confuses it with, on the same
+  # slot (the uniform model above may move an action to the other slot). Same rates and
+  # trials; fig9_models draws both curves on one plot.
+  fig9_confusion_trial:
+    uses: fig9_trial
+    matrix:
+      error_rate: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5]
+      trial: {range: [0, 100]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+      confusion: recognition.confusion
+    params:
+      error_rate: ${matrix.error_rate}
+      trial: ${matrix.trial}
+      error_model: confusion
+      policies: 3
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  fig9_models:
+    uses: fig9_models
+    inputs:
+      uniform: fig9_trial.result
+      confusion: fig9_confusion_trial.result
+      paper: ${params.paper}
   imitate:
     uses: imitate
     inputs:

@@ -1,12 +1,16 @@
-//! `fig9_trial` and `fig9` through the stage API: a trial's bookkeeping, the per-rate
-//! statistics against hand-computed values, the target check, and (release) the Fig. 9
-//! target on a reduced matrix over the model of domain.md §3.3.
+//! `fig9_trial`, `fig9` and `fig9_models` through the stage API: a trial's bookkeeping, the
+//! confusion error model (the recognition table lifted to task actions, errors only where
+//! the recogniser errs), the per-rate statistics against hand-computed values, the target
+//! check, both curves side by side, and (release) the Fig. 9 target on a reduced matrix
+//! over the model of S1 fitted to the Baltazar counts.
 
 mod task_common;
 
 use engine::testing::run_kind;
 use serde_json::json;
-use stages::task::fig9::{Fig9, Fig9Summary, Fig9Trial, TrialResult, summarize};
+use stages::task::confusion::RecognitionConfusion;
+use stages::task::fig9::{ErrorModelKind, Fig9, Fig9Summary, Fig9Trial, TrialResult, summarize};
+use stages::task::fig9_models::{Fig9Models, Fig9ModelsSummary};
 use task_common::*;
 
 fn trial(tensor: &[u8], params: serde_json::Value, seed: u64) -> TrialResult {
@@ -50,6 +54,7 @@ fn a_trial_reports_45_pairs_its_injected_errors_and_its_wrong_states() {
 
 fn result(rate: f64, wrong: usize) -> TrialResult {
     TrialResult {
+        error_model: Default::default(),
         error_rate: rate,
         trial: 0,
         pairs: 45,
@@ -163,4 +168,162 @@ fn fig9_target_holds_on_a_reduced_matrix() {
             s.worst_mean_within
         );
     }
+}
+
+/// A confusion table in the recognition stage's CSV form: external view, effects and object:
+/// grasp and tap are never mistaken, touch is taken for tap 40 times and never for grasp.
+const CONFUSION_CSV: &str = "condition,evidence,true_action,recognised_grasp,recognised_tap,recognised_touch,n,error\n\
+own_view_loo,effects_and_object,grasp,9,1,0,10,0.1\n\
+own_view_loo,effects_and_object,tap,0,10,0,10,0\n\
+own_view_loo,effects_and_object,touch,0,0,10,10,0\n\
+external_view,effects_and_object,grasp,100,0,0,100,0\n\
+external_view,effects_and_object,tap,0,100,0,100,0\n\
+external_view,effects_and_object,touch,0,40,60,100,0.4\n";
+
+#[test]
+fn the_confusion_table_becomes_same_slot_replacement_weights() {
+    let task = task();
+    let c = RecognitionConfusion::from_csv(CONFUSION_CSV, "external_view", "effects_and_object")
+        .unwrap();
+    assert_eq!(c.actions, ["grasp", "tap", "touch"]);
+    let w = c.task_weights(&task).unwrap();
+    let a = |n: &str| task.action_index(n).unwrap();
+    // TcL is mistaken for TpL (40) only; nothing else is ever replaced.
+    for x in 0..6 {
+        for y in 0..6 {
+            let want = if (x, y) == (a("TcL"), a("TpL")) || (x, y) == (a("TcR"), a("TpR")) {
+                40.0
+            } else {
+                0.0
+            };
+            assert_eq!(w[x][y], want, "{x} -> {y}");
+        }
+    }
+    let e = RecognitionConfusion::from_csv(CONFUSION_CSV, "external_view", "effects").unwrap_err();
+    assert!(
+        e.contains("no row for condition `external_view`, evidence `effects`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn confusion_errors_only_hit_primitives_the_recogniser_confuses() {
+    let tensor = s1_tensor_json();
+    let mut inputs = learning_inputs(&tensor);
+    inputs.push(("confusion", vec![CONFUSION_CSV.as_bytes().to_vec()]));
+    let demos = demos();
+    let task = task();
+    let sets = demos.optimal_sets();
+    // States where every optimal action is a touch, and states where some are.
+    let touch = |a: &usize| task.primitives()[task.actions()[*a].primitive].name == "Touch";
+    let (mut only, mut some) = (0, 0);
+    for set in sets.sets.iter().flatten() {
+        if set.iter().all(touch) {
+            only += 1;
+        } else if set.iter().any(touch) {
+            some += 1;
+        }
+    }
+    for seed in 0..5 {
+        let out = run_kind(
+            &Fig9Trial,
+            seed,
+            &json!({"error_rate": 1.0, "trial": 0, "steps": 300, "error_model": "confusion"}),
+            &inputs,
+        )
+        .unwrap();
+        let t: TrialResult = serde_json::from_slice(&out.outputs["result"]).unwrap();
+        assert_eq!(t.error_model, ErrorModelKind::Confusion);
+        // Three passes: every touch is replaced, nothing else is.
+        assert!(
+            (3 * only..=3 * (only + some)).contains(&t.recognition_errors),
+            "seed {seed}: {} errors, {only} touch-only and {some} mixed states",
+            t.recognition_errors
+        );
+        let json = std::str::from_utf8(&out.outputs["result"]).unwrap();
+        assert!(json.contains("\"error_model\":\"confusion\""), "{json}");
+    }
+    // The uniform model's files do not mention the model (unchanged by its introduction).
+    let out = run_kind(
+        &Fig9Trial,
+        1,
+        &json!({"error_rate": 0.1, "trial": 0, "steps": 300}),
+        &learning_inputs(&tensor),
+    )
+    .unwrap();
+    assert!(
+        !std::str::from_utf8(&out.outputs["result"])
+            .unwrap()
+            .contains("error_model")
+    );
+    // Mismatched wiring is named both ways.
+    let e = run_kind(
+        &Fig9Trial,
+        1,
+        &json!({"error_rate": 0.1, "trial": 0, "error_model": "confusion"}),
+        &learning_inputs(&tensor),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("input `confusion` (recognition.confusion) is not connected"),
+        "{e}"
+    );
+    let e = run_kind(
+        &Fig9Trial,
+        1,
+        &json!({"error_rate": 0.1, "trial": 0}),
+        &inputs,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("param `error_model` is uniform"), "{e}");
+}
+
+#[test]
+fn fig9_models_puts_both_curves_side_by_side() {
+    let uniform: Vec<Vec<u8>> = [result(0.1, 0), result(0.1, 3)]
+        .iter()
+        .map(|t| serde_json::to_vec(t).unwrap())
+        .collect();
+    let confusion: Vec<Vec<u8>> = [result(0.1, 3), result(0.1, 6)]
+        .iter()
+        .map(|t| {
+            let mut t = t.clone();
+            t.error_model = ErrorModelKind::Confusion;
+            serde_json::to_vec(&t).unwrap()
+        })
+        .collect();
+    let run = |u: Vec<Vec<u8>>, c: Vec<Vec<u8>>| {
+        run_kind(
+            &Fig9Models,
+            1,
+            &json!({}),
+            &[
+                ("uniform", u),
+                ("confusion", c),
+                ("paper", vec![PAPER_YAML.as_bytes().to_vec()]),
+            ],
+        )
+    };
+    let out = run(uniform.clone(), confusion.clone()).unwrap();
+    let s: Fig9ModelsSummary = serde_json::from_slice(&out.outputs["summary"]).unwrap();
+    let u = s.model(ErrorModelKind::Uniform).unwrap();
+    let c = s.model(ErrorModelKind::Confusion).unwrap();
+    // 0 and 20 % -> mean 10; 20 and 40 % -> mean 30; sd sqrt(200) both, s.e. 10.
+    assert!((u.rates[0].mean - 10.0).abs() < 1e-12 && (c.rates[0].mean - 30.0).abs() < 1e-12);
+    assert!((u.worst_mean_within - 10.0).abs() < 1e-12);
+    let md = std::str::from_utf8(&out.outputs["markdown"]).unwrap();
+    assert!(
+        md.contains("10.00 ± 10.00") && md.contains("30.00 ± 10.00"),
+        "{md}"
+    );
+    let svg = std::str::from_utf8(&out.outputs["svg"]).unwrap();
+    assert!(svg.contains("uniform: any of the other 5 actions") && svg.contains("confusion:"));
+    // Trials of the wrong model in an input are refused.
+    let e = run(confusion, uniform).unwrap_err().to_string();
+    assert!(
+        e.contains("used error model `confusion`, expected `uniform`"),
+        "{e}"
+    );
 }

@@ -221,12 +221,26 @@ impl ActionSets {
     }
 }
 
+/// How a recognition error picks the action the learner is told instead of the intended one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ErrorModel<'a> {
+    /// Uniformly one of the other `n_actions - 1` actions (any primitive, any slot).
+    Uniform,
+    /// `weights[intended][told]`: the told action is drawn with probability proportional to
+    /// its weight, the intended one excluded (its weight is ignored). For recognition
+    /// errors this is a confusion matrix lifted to the task's actions: a primitive is
+    /// mistaken for those the recogniser confuses it with, on the same slot. An intended
+    /// action whose row has no weight off the diagonal is never replaced.
+    Weighted(&'a [Vec<f64>]),
+}
+
 impl ActionSets {
-    /// The Fig. 9 demonstration protocol (domain.md §5.2): `passes` times, a random optimal
-    /// deterministic policy (one action drawn uniformly from each state's set, states in
-    /// ascending order) is demonstrated once in every state that has a set; each pair's
-    /// action is then replaced, with probability `error_rate`, by one drawn uniformly from
-    /// the other `n_actions - 1` actions (a recognition error). Pairs come pass by pass.
+    /// The Fig. 9 demonstration protocol (docs/modelling.md, Fig. 9): `passes` times, a
+    /// random optimal deterministic policy (one action drawn uniformly from each state's
+    /// set, states in ascending order) is demonstrated once in every state that has a set;
+    /// each pair's action is then replaced, with probability `error_rate`, by one drawn
+    /// uniformly from the other `n_actions - 1` actions (a recognition error). Pairs come
+    /// pass by pass.
     ///
     /// Draws per pair, in this order: the set index, one uniform number for the error, and
     /// the replacement only when the error happens.
@@ -237,6 +251,24 @@ impl ActionSets {
         n_actions: usize,
         rng: &mut R,
     ) -> Result<Vec<NoisyPair>, DemoError> {
+        self.noisy_demonstration_with(passes, error_rate, n_actions, ErrorModel::Uniform, rng)
+    }
+
+    /// [`ActionSets::noisy_demonstration`] with the replacement drawn by `model`. With
+    /// [`ErrorModel::Uniform`] the draws (and so the pairs) are exactly those of
+    /// `noisy_demonstration`; with [`ErrorModel::Weighted`] the replacement takes one
+    /// uniform number, and an intended action that cannot be replaced takes none.
+    pub fn noisy_demonstration_with<R: Rng + ?Sized>(
+        &self,
+        passes: usize,
+        error_rate: f64,
+        n_actions: usize,
+        model: ErrorModel<'_>,
+        rng: &mut R,
+    ) -> Result<Vec<NoisyPair>, DemoError> {
+        if let ErrorModel::Weighted(weights) = model {
+            check_weights(weights, n_actions)?;
+        }
         if !(0.0..=1.0).contains(&error_rate) {
             return Err(DemoError::Protocol {
                 field: "error_rate",
@@ -272,8 +304,15 @@ impl ActionSets {
                 let intended = set[rng.random_range(0..set.len())];
                 let mut action = intended;
                 if rng.random::<f64>() < error_rate {
-                    let other = rng.random_range(0..n_actions - 1);
-                    action = if other >= intended { other + 1 } else { other };
+                    action = match model {
+                        ErrorModel::Uniform => {
+                            let other = rng.random_range(0..n_actions - 1);
+                            if other >= intended { other + 1 } else { other }
+                        }
+                        ErrorModel::Weighted(weights) => {
+                            weighted_other(&weights[intended], intended, rng)
+                        }
+                    };
                 }
                 pairs.push(NoisyPair {
                     state,
@@ -284,6 +323,62 @@ impl ActionSets {
         }
         Ok(pairs)
     }
+}
+
+/// A replacement matrix is `n_actions` rows of `n_actions` finite, non-negative weights.
+fn check_weights(weights: &[Vec<f64>], n_actions: usize) -> Result<(), DemoError> {
+    let bad = |value: String, expected: String| DemoError::Protocol {
+        field: "error_model",
+        value,
+        expected,
+    };
+    if weights.len() != n_actions {
+        return Err(bad(
+            format!("{} rows", weights.len()),
+            format!("expected one row of replacement weights per action ({n_actions})"),
+        ));
+    }
+    for (a, row) in weights.iter().enumerate() {
+        if row.len() != n_actions {
+            return Err(bad(
+                format!("row {a} has {} weights", row.len()),
+                format!("expected one weight per action ({n_actions})"),
+            ));
+        }
+        if let Some(w) = row.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+            return Err(bad(
+                format!("row {a} holds weight {w}"),
+                "expected finite weights >= 0".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One action other than `intended`, with probability proportional to its weight (one
+/// uniform number); `intended` itself when no other action has weight (no number drawn).
+fn weighted_other<R: Rng + ?Sized>(row: &[f64], intended: usize, rng: &mut R) -> usize {
+    let total: f64 = (0..row.len())
+        .filter(|&b| b != intended)
+        .map(|b| row[b])
+        .sum();
+    if total <= 0.0 {
+        return intended;
+    }
+    let u = rng.random::<f64>() * total;
+    let mut acc = 0.0;
+    let mut last = intended;
+    for (b, &w) in row.iter().enumerate() {
+        if b == intended || w <= 0.0 {
+            continue;
+        }
+        acc += w;
+        last = b;
+        if u < acc {
+            return b;
+        }
+    }
+    last
 }
 
 impl DemoTable {

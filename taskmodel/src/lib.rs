@@ -29,7 +29,8 @@ pub mod tensor;
 pub mod world;
 
 pub use demos::{
-    ActionSets, ColumnKind, DemoColumn, DemoError, DemoRow, DemoTable, NoisyPair, PolicyScore,
+    ActionSets, ColumnKind, DemoColumn, DemoError, DemoRow, DemoTable, ErrorModel, NoisyPair,
+    PolicyScore,
 };
 pub use extract::{
     EffectModel, ExtractError, Extracted, NamedEntry, OutcomeEntry, OutcomeSource, OutcomeTable,

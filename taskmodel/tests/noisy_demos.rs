@@ -1,4 +1,4 @@
-//! The Fig. 9 demonstration protocol (domain.md §5.2) on Table I's Demo1 sets: shape of a
+//! The Fig. 9 demonstration protocol (docs/modelling.md) on Table I's Demo1 sets: shape of a
 //! trial, in-set actions without errors, and the error rate and the uniform choice of the
 //! replacement action checked by counting over many draws.
 
@@ -103,4 +103,102 @@ fn every_pair_is_an_error_at_rate_one_and_bad_settings_are_named() {
     assert!(e.to_string().contains("error_rate"), "{e}");
     let e = sets.noisy_demonstration(1, 0.1, 3, &mut rng).unwrap_err();
     assert!(e.to_string().contains("n_actions"), "{e}");
+}
+
+#[test]
+fn the_uniform_error_model_draws_exactly_the_pairs_of_the_plain_protocol() {
+    let (_, sets) = sets();
+    for seed in 0..20 {
+        let plain = sets
+            .noisy_demonstration(3, 0.3, 6, &mut ChaCha8Rng::seed_from_u64(seed))
+            .unwrap();
+        let with = sets
+            .noisy_demonstration_with(
+                3,
+                0.3,
+                6,
+                ErrorModel::Uniform,
+                &mut ChaCha8Rng::seed_from_u64(seed),
+            )
+            .unwrap();
+        assert_eq!(plain, with);
+    }
+}
+
+#[test]
+fn weighted_errors_follow_the_weights_and_never_pick_an_unweighted_action() {
+    let (task, sets) = sets();
+    // Touch is mistaken for Tap 3 times as often as for Grasp, on the same slot; Tap and
+    // Grasp are never mistaken (their rows have no weight off the diagonal).
+    let n = 6;
+    let mut weights = vec![vec![0.0; n]; n];
+    for a in 0..n {
+        let act = &task.actions()[a];
+        if task.primitives()[act.primitive].name != "Touch" {
+            weights[a][a] = 5.0; // the diagonal is ignored
+            continue;
+        }
+        for (b, other) in task.actions().iter().enumerate() {
+            if other.slot == act.slot {
+                match task.primitives()[other.primitive].name.as_str() {
+                    "Tap" => weights[a][b] = 3.0,
+                    "Grasp" => weights[a][b] = 1.0,
+                    _ => {}
+                }
+            }
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut touches, mut errors, mut to_tap) = (0usize, 0usize, 0usize);
+    for _ in 0..3000 {
+        for p in sets
+            .noisy_demonstration_with(3, 0.25, n, ErrorModel::Weighted(&weights), &mut rng)
+            .unwrap()
+        {
+            let intended = &task.actions()[p.intended];
+            let is_touch = task.primitives()[intended.primitive].name == "Touch";
+            if !is_touch {
+                assert!(!p.is_error(), "only touches can be replaced here");
+                continue;
+            }
+            touches += 1;
+            if p.is_error() {
+                errors += 1;
+                let told = &task.actions()[p.action];
+                assert_eq!(told.slot, intended.slot, "errors stay on the slot");
+                if task.primitives()[told.primitive].name == "Tap" {
+                    to_tap += 1;
+                }
+            }
+        }
+    }
+    let rate = errors as f64 / touches as f64;
+    assert!(
+        (rate - 0.25).abs() < 5.0 * (0.25 * 0.75 / touches as f64).sqrt(),
+        "{rate}"
+    );
+    let tap_share = to_tap as f64 / errors as f64;
+    assert!(
+        (tap_share - 0.75).abs() < 5.0 * (0.75 * 0.25 / errors as f64).sqrt(),
+        "{tap_share}"
+    );
+}
+
+#[test]
+fn a_malformed_replacement_matrix_is_named() {
+    let (_, sets) = sets();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let short = vec![vec![0.0; 6]; 5];
+    let e = sets
+        .noisy_demonstration_with(1, 0.1, 6, ErrorModel::Weighted(&short), &mut rng)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("error_model") && e.contains("5 rows"), "{e}");
+    let mut negative = vec![vec![0.0; 6]; 6];
+    negative[2][3] = -1.0;
+    let e = sets
+        .noisy_demonstration_with(1, 0.1, 6, ErrorModel::Weighted(&negative), &mut rng)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("row 2 holds weight -1"), "{e}");
 }

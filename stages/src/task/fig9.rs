@@ -1,10 +1,12 @@
 //! `fig9_trial` and `fig9`: the paper's Fig. 9, sensitivity of the learned policy to action
-//! recognition errors (domain.md §5.2). A trial demonstrates three random optimal
-//! deterministic policies over the states of the ground-truth sets (45 pairs for the
-//! recycling game), replaces each action with probability `error_rate` by a uniformly chosen
-//! other action, learns by BIRL and scores the fraction of states whose greedy action is
-//! outside the ground-truth set. `fig9` gathers every trial into mean and spread per error
-//! rate, a table and the plot with the paper's statement marked.
+//! recognition errors (protocol in docs/modelling.md). A trial demonstrates three random
+//! optimal deterministic policies over the states of the ground-truth sets (45 pairs for the
+//! recycling game), replaces each action with probability `error_rate` by another one, learns
+//! by BIRL and scores the fraction of states whose greedy action is outside the ground-truth
+//! set. The replacement follows `error_model`: `uniform` (any of the other actions, the
+//! default) or `confusion` (a primitive the recognition stage's own external-view confusion
+//! matrix confuses it with, on the same slot). `fig9` gathers every trial into mean and
+//! spread per error rate, a table and the plot with the paper's statement marked.
 
 use std::collections::BTreeMap;
 
@@ -18,7 +20,9 @@ use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
     default_steps, input_error, input_text, learn, mdp_of, read_demos, read_task, read_tensor,
 };
+use super::confusion::RecognitionConfusion;
 use super::paper::PaperResults;
+use taskmodel::ErrorModel;
 
 pub struct Fig9Trial;
 
@@ -45,16 +49,53 @@ pub struct Fig9TrialParams {
     /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
     #[serde(default)]
     pub refine_map: bool,
+    /// How an erroneous action is chosen (default `uniform`).
+    #[serde(default)]
+    pub error_model: ErrorModelKind,
+    /// With `confusion`: the evidence whose external-view confusion rows are used (default
+    /// `effects_and_object`, the pipeline's primary recognition).
+    #[serde(default = "default_confusion_evidence")]
+    pub confusion_evidence: String,
 }
 
 fn default_policies() -> usize {
     3
+}
+fn default_confusion_evidence() -> String {
+    "effects_and_object".into()
+}
+
+/// Fig. 9's error models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorModelKind {
+    /// Any of the other actions, uniformly (it may change the slot).
+    #[default]
+    Uniform,
+    /// Drawn from the recognition stage's confusion matrix, on the same slot.
+    Confusion,
+}
+
+impl ErrorModelKind {
+    pub fn is_uniform(&self) -> bool {
+        *self == ErrorModelKind::Uniform
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorModelKind::Uniform => "uniform",
+            ErrorModelKind::Confusion => "confusion",
+        }
+    }
 }
 
 /// What one trial found (`fig9_trial`'s output).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrialResult {
+    /// Absent for `uniform` (the files of the default protocol are unchanged by its
+    /// introduction).
+    #[serde(default, skip_serializing_if = "ErrorModelKind::is_uniform")]
+    pub error_model: ErrorModelKind,
     pub error_rate: f64,
     pub trial: usize,
     pub pairs: usize,
@@ -83,6 +124,12 @@ impl Stage for Fig9Trial {
             optional: false,
             doc: "demonstration table; its ground-truth column gives the optimal sets",
         },
+        InputSpec {
+            name: "confusion",
+            many: false,
+            optional: true,
+            doc: "the recognition stage's confusion.csv (recognition.confusion), for error_model: confusion",
+        },
     ];
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "result",
@@ -106,9 +153,41 @@ impl Stage for Fig9Trial {
             steps: p.steps,
             refine_map: p.refine_map,
         };
+        let weights = match (p.error_model, ctx.has_input("confusion")) {
+            (ErrorModelKind::Uniform, false) => None,
+            (ErrorModelKind::Confusion, true) => Some(
+                RecognitionConfusion::from_csv(
+                    input_text(ctx, "confusion")?,
+                    "external_view",
+                    &p.confusion_evidence,
+                )
+                .and_then(|c| c.task_weights(&task))
+                .map_err(|e| input_error(ctx, "confusion", e))?,
+            ),
+            (ErrorModelKind::Confusion, false) => {
+                return Err(StageError::new(
+                    "param `error_model` is confusion but input `confusion` (recognition.confusion) is not connected",
+                ));
+            }
+            (ErrorModelKind::Uniform, true) => {
+                return Err(StageError::new(
+                    "input `confusion` is connected but param `error_model` is uniform; set `error_model: confusion` or disconnect it",
+                ));
+            }
+        };
+        let model = match &weights {
+            Some(w) => ErrorModel::Weighted(w),
+            None => ErrorModel::Uniform,
+        };
         let mut rng = ctx.rng();
         let noisy = truth
-            .noisy_demonstration(p.policies, p.error_rate, task.actions().len(), &mut rng)
+            .noisy_demonstration_with(
+                p.policies,
+                p.error_rate,
+                task.actions().len(),
+                model,
+                &mut rng,
+            )
             .map_err(|e| StageError::new(format!("param: {e}")))?;
         let pairs: Vec<(usize, usize)> = noisy.iter().map(|q| (q.state, q.action)).collect();
         let learned = learn(&mdp, &pairs, &settings, 0.0, &mut rng)?;
@@ -116,6 +195,7 @@ impl Stage for Fig9Trial {
             .score(&learned.policy)
             .map_err(|e| StageError::new(format!("scoring: {e}")))?;
         let result = TrialResult {
+            error_model: p.error_model,
             error_rate: p.error_rate,
             trial: p.trial,
             pairs: pairs.len(),
@@ -394,10 +474,13 @@ fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
             .map(|q| (100.0 * q.error_rate, q.wrong_actions_percent))
             .collect();
         c = c.with_series(
-            Series::from_xy("numpy prototype (domain.md §5.2)", &proto)
-                .marker(Marker::Square)
-                .line(figures::LineStyle::Dashed)
-                .spread(SpreadStyle::None),
+            Series::from_xy(
+                "reference: an independent numpy run of this protocol (η 5), not the paper's data",
+                &proto,
+            )
+            .marker(Marker::Square)
+            .line(figures::LineStyle::Dashed)
+            .spread(SpreadStyle::None),
         );
     }
     c
@@ -431,7 +514,7 @@ fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, Stri
         "perfect trials",
     ];
     if paper.is_some() {
-        headers.push("prototype mean % (domain.md)");
+        headers.push("independent numpy run, mean %");
     }
     let mut align = vec![Align::Right; headers.len()];
     align[0] = Align::Left;

@@ -7,6 +7,7 @@
 //! | `table1` | Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, counts over seeds |
 //! | `fig9_trial` | one Fig. 9 trial: 45 noisy pairs from three optimal policies, BIRL, fraction of wrong actions |
 //! | `fig9` | all trials → mean and spread per error rate, table and plot with the paper's statement |
+//! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
 //! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
@@ -14,8 +15,10 @@
 //! every kind that learns; `pipeline.yaml` passes them from shared `params:`.
 
 pub mod common;
+pub mod confusion;
 pub mod extract;
 pub mod fig9;
+pub mod fig9_models;
 pub mod imitate;
 pub mod paper;
 pub mod report;
@@ -29,6 +32,7 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(table1::Table1);
     reg.register_stage(fig9::Fig9Trial);
     reg.register_stage(fig9::Fig9);
+    reg.register_stage(fig9_models::Fig9Models);
     reg.register_stage(imitate::Imitate);
     reg.register_stage(report::Report);
 }
