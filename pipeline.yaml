@@ -78,6 +78,34 @@ stages:
     params:
       demonstrations_per_action: 3000   # sampling sd of an error rate near 12.5 %: 0.6 points
       primary: effects_and_object
+  # How much the external-view error depends on the calibrated viewpoint: the viewpoint's
+  # random terms scaled 0.25x..2x, and the demonstrator's speed 0.5x..1.5x, one knob at a
+  # time (the band is calibrated, not reproduced: see recognition_sensitivity's table).
+  recognition_noise:
+    uses: recognition_point
+    matrix:
+      noise_scale: [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0]
+    inputs:
+      network: affordances.network
+      clusters: discretize.clusters
+      world: ${params.world}
+    params:
+      noise_scale: ${matrix.noise_scale}
+  recognition_speed:
+    uses: recognition_point
+    matrix:
+      speed_scale: [0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5]
+    inputs:
+      network: affordances.network
+      clusters: discretize.clusters
+      world: ${params.world}
+    params:
+      speed_scale: ${matrix.speed_scale}
+  recognition_sensitivity:
+    uses: recognition_sensitivity
+    inputs:
+      noise: recognition_noise.point
+      speed: recognition_speed.point
   # Online update: a second batch of the robot's trials, discretized with the same clusters,
   # added to the learned network's counts.
   more_trials:

@@ -80,6 +80,29 @@ impl Viewpoint {
         },
     };
 
+    /// The same viewpoint with every random term multiplied by `k`: the four measurement
+    /// noise terms and the spread of the view angle. The systematic terms (distance ratio,
+    /// mean view angle) and the demonstrator stay as they are. `k` = 0 removes the noise.
+    pub fn with_noise_scaled(&self, k: f64) -> Viewpoint {
+        let mut v = *self;
+        v.perspective.angle_sd_deg *= k;
+        v.noise = ViewNoise {
+            velocity_log_sd: k * self.noise.velocity_log_sd,
+            velocity_sd_m_s: k * self.noise.velocity_sd_m_s,
+            contact_log_sd: k * self.noise.contact_log_sd,
+            contact_sd_s: k * self.noise.contact_sd_s,
+        };
+        v
+    }
+
+    /// The same viewpoint watching a demonstrator `k` times as fast (every primitive; the
+    /// per-primitive factors and the hold time stay as they are).
+    pub fn with_speed_scaled(&self, k: f64) -> Viewpoint {
+        let mut v = *self;
+        v.demonstrator.speed *= k;
+        v
+    }
+
     /// Distorts effects that happened into effects the robot perceives from outside.
     pub fn perceive<R: Rng + ?Sized>(&self, effects: &Effects, rng: &mut R) -> Effects {
         let p = &self.perspective;

@@ -107,3 +107,49 @@ fn shorter_demonstrator_touches_err_more() {
         last = e;
     }
 }
+
+#[test]
+fn scaling_the_noise_scales_exactly_the_random_terms() {
+    let world = World::default_world().unwrap();
+    let v = world.viewpoint;
+    let half = v.with_noise_scaled(0.5);
+    assert_eq!(half.noise.velocity_log_sd, 0.5 * v.noise.velocity_log_sd);
+    assert_eq!(half.noise.velocity_sd_m_s, 0.5 * v.noise.velocity_sd_m_s);
+    assert_eq!(half.noise.contact_log_sd, 0.5 * v.noise.contact_log_sd);
+    assert_eq!(half.noise.contact_sd_s, 0.5 * v.noise.contact_sd_s);
+    assert_eq!(
+        half.perspective.angle_sd_deg,
+        0.5 * v.perspective.angle_sd_deg
+    );
+    // Systematic terms and the demonstrator are untouched; scale 1 is the identity.
+    assert_eq!(
+        half.perspective.distance_ratio,
+        v.perspective.distance_ratio
+    );
+    assert_eq!(
+        half.perspective.view_angle_deg,
+        v.perspective.view_angle_deg
+    );
+    assert_eq!(half.demonstrator, v.demonstrator);
+    assert_eq!(v.with_noise_scaled(1.0), v);
+    let fast = v.with_speed_scaled(1.5);
+    assert_eq!(fast.demonstrator.speed, 1.5 * v.demonstrator.speed);
+    assert_eq!((fast.noise, fast.perspective), (v.noise, v.perspective));
+    assert_eq!(v.with_speed_scaled(1.0), v);
+}
+
+#[test]
+fn more_viewpoint_noise_means_more_recognition_errors() {
+    let world = World::default_world().unwrap();
+    let mut last = -1.0;
+    for k in [0.0, 0.5, 1.0, 2.0] {
+        let view = world.viewpoint.with_noise_scaled(k);
+        let e = external_errors(&world, &view, Evidence::Effects, 2, 300);
+        let mean = e.iter().sum::<f64>() / 3.0;
+        assert!(
+            mean > last,
+            "noise x{k}: mean error {mean:.3} not above {last:.3}"
+        );
+        last = mean;
+    }
+}

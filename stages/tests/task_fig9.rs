@@ -319,7 +319,7 @@ fn fig9_models_puts_both_curves_side_by_side() {
         "{md}"
     );
     let svg = std::str::from_utf8(&out.outputs["svg"]).unwrap();
-    assert!(svg.contains("uniform: any of the other 5 actions") && svg.contains("confusion:"));
+    assert!(svg.contains("uniform: any other action") && svg.contains("confusion:"));
     // Trials of the wrong model in an input are refused.
     let e = run(confusion, uniform).unwrap_err().to_string();
     assert!(

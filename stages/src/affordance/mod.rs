@@ -10,6 +10,8 @@
 //! | `learn_affordances` | constrained structure MCMC or S1/S2/arcs; network JSON/BIF, Fig. 4, Fig. 2 uses |
 //! | `update_affordances` | online update of a learned network with new trials |
 //! | `recognition` | own-view leave-one-out and external-view recognition, confusion and errors |
+//! | `recognition_point` | external-view errors with the viewpoint noise / demonstrator speed scaled |
+//! | `recognition_sensitivity` | those points as a table and charts, band and calibrated default marked |
 //! | `record_demonstrations` | a simulated demonstrator performs a task policy; MCAP + recognised pairs |
 //! | `import_demonstrations` | a user's demonstrations (MCAP, YAML, CSV) as recognised pairs |
 
@@ -20,6 +22,7 @@ pub mod import;
 pub mod infer;
 pub mod learn;
 pub mod recognition;
+pub mod recognition_sweep;
 pub mod simulate;
 pub mod update;
 
@@ -33,6 +36,8 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(learn::LearnAffordances);
     reg.register_stage(update::UpdateAffordances);
     reg.register_stage(recognition::Recognition);
+    reg.register_stage(recognition_sweep::RecognitionPointStage);
+    reg.register_stage(recognition_sweep::RecognitionSensitivity);
     reg.register_stage(demonstrations::RecordDemonstrations);
     reg.register_stage(demonstrations::ImportDemonstrations);
 }

@@ -187,8 +187,8 @@ fn standard_error(r: &RateSummary) -> f64 {
 
 fn label(kind: ErrorModelKind) -> &'static str {
     match kind {
-        ErrorModelKind::Uniform => "uniform: any of the other 5 actions",
-        ErrorModelKind::Confusion => "confusion: a primitive the recogniser confuses, same slot",
+        ErrorModelKind::Uniform => "uniform: any other action",
+        ErrorModelKind::Confusion => "confusion: a confused primitive, same slot",
     }
 }
 
@@ -198,8 +198,13 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
         .iter()
         .flat_map(|m| m.rates.iter().map(|r| r.mean + standard_error(r)))
         .fold(2.0, f64::max);
+    let per_rate = s
+        .models
+        .first()
+        .and_then(|m| m.rates.first())
+        .map_or(0, |r| r.trials);
     let mut c = LineChart::new(
-        "Fig. 9 under two error models: wrong actions vs. recognition errors",
+        format!("Fig. 9 under two error models (mean ± s.e., {per_rate} trials per rate)"),
         "action recognition error rate (%)",
         "wrong actions in the learned policy (%)",
     )
@@ -211,17 +216,10 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
             .iter()
             .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, standard_error(r)))
             .collect();
-        let per_rate = m.rates.first().map_or(0, |r| r.trials);
         c = c.with_series(
-            Series::new(
-                format!(
-                    "{} (mean ± s.e., {per_rate} trials per rate)",
-                    label(m.error_model)
-                ),
-                points,
-            )
-            .spread(SpreadStyle::Band)
-            .marker(marker),
+            Series::new(label(m.error_model), points)
+                .spread(SpreadStyle::Band)
+                .marker(marker),
         );
     }
     if let Some(p) = paper {
