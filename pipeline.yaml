@@ -168,6 +168,16 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       seeds: ${params.seeds}
+  # Fig. 7: Table I's Exp. 1 policy executed in the simulated world from (Box, ball).
+  fig7:
+    uses: fig7
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      table1: table1.summary
+    params:
+      start: "(Box, ball)"
+      rollouts: 1000
   fig9_trial:
     uses: fig9_trial
     matrix:

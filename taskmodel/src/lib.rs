@@ -3,7 +3,8 @@
 //! extraction of its transition model `P[a][x][y]` from an effect model (the affordance
 //! network, reached through [`EffectModel`]), the normalisation or Clarabel QP projection that
 //! makes it row-stochastic, the simulated true world with the declared quirks, tables and
-//! Fig. 6-style diagrams, and the Table I demonstrations.
+//! Fig. 6-style diagrams, the Table I demonstrations, and policies executed in a world
+//! (sampled rollouts and the exact time-to-goal distribution).
 //!
 //! ```no_run
 //! use taskmodel::{Task, DemoTable, Projection, extract};
@@ -24,6 +25,7 @@ pub mod extract;
 pub mod outcome;
 pub mod projection;
 pub mod report;
+pub mod rollout;
 pub mod task;
 pub mod tensor;
 pub mod world;
@@ -44,6 +46,9 @@ pub use projection::{
 pub use report::{
     DiagramEdge, DiagramNode, DiagramNodeKind, SlotDiagram, outcome_table_csv,
     outcome_table_markdown, slot_diagrams,
+};
+pub use rollout::{
+    GoalTime, Rollout, RolloutEnd, RolloutStep, goal_state, goal_time, rollout, step_outcome,
 };
 pub use task::{
     EffectCase, Equality, EqualityKind, NetworkVocabulary, OutcomeMapping, OutcomeRule, Primitive,

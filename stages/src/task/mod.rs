@@ -5,6 +5,7 @@
 //! |---|---|
 //! | `extract_transitions` | the affordance network's effect predictions → the task's `P[a][x][y]`, outcome table, projection report, Fig. 6 diagrams |
 //! | `table1` | Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, counts over seeds |
+//! | `fig7` | Fig. 7: Table I's learned policy executed in the simulated world: strip, MCAP, success over rollouts |
 //! | `fig9_trial` | one Fig. 9 trial: 45 noisy pairs from three optimal policies, BIRL, fraction of wrong actions |
 //! | `fig9` | all trials → mean and spread per error rate, table and plot with the paper's statement |
 //! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
@@ -17,6 +18,7 @@
 pub mod common;
 pub mod confusion;
 pub mod extract;
+pub mod fig7;
 pub mod fig9;
 pub mod fig9_models;
 pub mod imitate;
@@ -30,6 +32,7 @@ use engine::Registry;
 pub fn register(reg: &mut Registry) {
     reg.register_stage(extract::ExtractTransitions);
     reg.register_stage(table1::Table1);
+    reg.register_stage(fig7::Fig7);
     reg.register_stage(fig9::Fig9Trial);
     reg.register_stage(fig9::Fig9);
     reg.register_stage(fig9_models::Fig9Models);
