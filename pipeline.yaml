@@ -168,6 +168,21 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       seeds: ${params.seeds}
+  # What is learned in a state nobody demonstrated: each state of Demo1 left out in turn.
+  undemonstrated:
+    uses: undemonstrated
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      seeds: 10
   # Fig. 7: Table I's Exp. 1 policy executed in the simulated world from (Box, ball).
   fig7:
     uses: fig7

@@ -10,6 +10,7 @@
 //! | `fig9` | all trials → mean and spread per error rate, table and plot with the paper's statement |
 //! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
 //! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
+//! | `undemonstrated` | each demonstrated state left out in turn: what is learned there, optimal or not, over seeds |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
 //! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to domain.md §4.4 in
@@ -25,6 +26,7 @@ pub mod imitate;
 pub mod paper;
 pub mod report;
 pub mod table1;
+pub mod undemonstrated;
 
 use engine::Registry;
 
@@ -37,5 +39,6 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(fig9::Fig9);
     reg.register_stage(fig9_models::Fig9Models);
     reg.register_stage(imitate::Imitate);
+    reg.register_stage(undemonstrated::Undemonstrated);
     reg.register_stage(report::Report);
 }
