@@ -183,6 +183,32 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       seeds: 10
+  # Experimentation (Sec. III, beyond what the paper reports): BIRL on a deliberately
+  # inaccurate model, then acting in the simulated world with the learned reward and
+  # replanning on the re-estimated model after every episode.
+  experimentation_run:
+    uses: experimentation_run
+    matrix:
+      level: [0.0, 0.25, 0.5, 1.0]
+      repetition: {range: [0, 20]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      level: ${matrix.level}
+      repetition: ${matrix.repetition}
+      episodes: 200
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  experimentation:
+    uses: experimentation
+    inputs:
+      runs: experimentation_run.result
   # Fig. 7: Table I's Exp. 1 policy executed in the simulated world from (Box, ball).
   fig7:
     uses: fig7

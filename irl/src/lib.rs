@@ -1,10 +1,12 @@
 //! Finite MDPs and Bayesian inverse reinforcement learning for the `pipeline` project
 //! (Lopes, Melo, Montesano, IROS 2007, Sec. III): value and policy iteration, Q-values and
 //! optimal action sets, the Boltzmann demonstration likelihood, PolicyWalk MCMC with a MAP
-//! reward, and the `pipeline birl` file formats. Depends on no other project crate.
+//! reward, experimentation (improving a policy by acting and re-estimating the model), and
+//! the `pipeline birl` file formats. Depends on no other project crate.
 
 pub mod birl;
 mod chain;
+pub mod explore;
 mod fastexp;
 pub mod io;
 pub mod mdp;
@@ -13,6 +15,9 @@ pub mod reference;
 pub use birl::{
     BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Samples, log_likelihood,
     log_likelihood_of_q, policy_walk,
+};
+pub use explore::{
+    CountModel, ExperimentConfig, ExperimentLog, ExploreError, experiment, value_loss,
 };
 pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution};
 pub use reference::reference_policy_walk;

@@ -23,6 +23,7 @@
 pub mod demos;
 pub mod extract;
 pub mod outcome;
+pub mod perturb;
 pub mod projection;
 pub mod report;
 pub mod rollout;
@@ -40,6 +41,7 @@ pub use extract::{
     structural_support, successor, tensor_from_probabilities,
 };
 pub use outcome::{OutcomeDist, SlotOutcome};
+pub use perturb::perturb_model;
 pub use projection::{
     EqualityGroup, ProjectionError, normalize_rows, project_rows_qp, project_simplex_exact,
 };

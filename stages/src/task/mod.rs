@@ -11,6 +11,8 @@
 //! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
 //! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
 //! | `undemonstrated` | each demonstrated state left out in turn: what is learned there, optimal or not, over seeds |
+//! | `experimentation_run` | BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning |
+//! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
 //! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to domain.md §4.4 in
@@ -18,6 +20,7 @@
 
 pub mod common;
 pub mod confusion;
+pub mod experimentation;
 pub mod extract;
 pub mod fig7;
 pub mod fig9;
@@ -40,5 +43,7 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(fig9_models::Fig9Models);
     reg.register_stage(imitate::Imitate);
     reg.register_stage(undemonstrated::Undemonstrated);
+    reg.register_stage(experimentation::ExperimentationRun);
+    reg.register_stage(experimentation::Experimentation);
     reg.register_stage(report::Report);
 }

@@ -1,0 +1,604 @@
+//! `experimentation_run` and `experimentation`: the paper's Sec. III remark that with an
+//! inaccurate model the robot "may only be able to determine a sub-optimal policy and will
+//! need to resort to experimentation to improve this policy", which the paper does not
+//! test. Here it is tested:
+//!
+//! 1. the robot's model is the extracted one made deliberately inaccurate
+//!    (`taskmodel::perturb_model` at a declared `level`);
+//! 2. it learns the task from the error-free demonstration by BIRL on that model: a reward
+//!    and the optimal policy for it, which the inaccurate model may make sub-optimal;
+//! 3. it then acts in the simulated true world (`taskmodel::true_world`) with that reward
+//!    fixed, counts the transitions it sees and replans after every episode
+//!    (`irl::experiment`: Dirichlet posterior-mean model, ε-greedy actions).
+//!
+//! After every episode the policy is scored twice: states where its action is in the
+//! demonstration's optimal set, and the value it loses against the optimal policy for the
+//! same reward in the true world (mean over the scored states, exact). Experimentation can
+//! fix what the model got wrong, not what the reward got wrong: the two scores tell these
+//! apart. `experimentation` averages the runs per level and plots both against episodes.
+
+use std::collections::BTreeMap;
+
+use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
+use figures::format_fixed;
+use figures::{Align, LegendPosition, LineChart, Marker, Point, Series, SpreadStyle, Table};
+use irl::{ExperimentConfig, Mdp};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use taskmodel::{goal_state, perturb_model, true_world};
+
+use super::common::{
+    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
+    default_steps, learn, mdp_of, read_demos, read_task, read_tensor,
+};
+
+pub struct ExperimentationRun;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunParams {
+    /// How inaccurate the robot's model is: the weight of the random outcome distributions
+    /// mixed into it, in [0, 1].
+    pub level: f64,
+    /// Repetition number (a label: the randomness comes from the instance's seed).
+    pub repetition: usize,
+    /// Episodes of experimentation (default 200).
+    #[serde(default = "default_episodes")]
+    pub episodes: usize,
+    /// Actions per episode at most (default 10).
+    #[serde(default = "default_max_steps")]
+    pub max_steps: usize,
+    /// Probability of a random action (default 0.1).
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+    /// Pseudo-observations the initial model is worth per state and action (default 5).
+    #[serde(default = "default_strength")]
+    pub prior_strength: f64,
+    /// The demonstration the reward is learned from (default Demo1).
+    #[serde(default = "default_column")]
+    pub demonstration: String,
+    #[serde(default = "default_eta")]
+    pub eta: f64,
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    #[serde(default = "default_rmax")]
+    pub rmax: f64,
+    #[serde(default = "default_delta")]
+    pub delta: f64,
+    #[serde(default = "default_steps")]
+    pub steps: usize,
+    #[serde(default)]
+    pub refine_map: bool,
+}
+
+fn default_episodes() -> usize {
+    200
+}
+fn default_max_steps() -> usize {
+    10
+}
+fn default_epsilon() -> f64 {
+    0.1
+}
+fn default_strength() -> f64 {
+    5.0
+}
+fn default_column() -> String {
+    "Demo1".into()
+}
+
+/// One run: the scores after every episode (index 0: the BIRL policy, before acting).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunResult {
+    pub level: f64,
+    pub repetition: usize,
+    pub scored: usize,
+    /// States whose action is in the demonstration's optimal set.
+    pub correct: Vec<usize>,
+    /// Mean over the scored states of V*(x) − V^π(x) in the true world, for the learned
+    /// reward.
+    pub value_loss: Vec<f64>,
+    /// Actions taken per episode.
+    pub actions: Vec<usize>,
+    /// Largest |P_robot − P_true| over all entries at the start (how wrong the model was).
+    pub model_error: f64,
+    /// The settings the run used.
+    pub demonstration: String,
+    pub max_steps: usize,
+    pub epsilon: f64,
+    pub prior_strength: f64,
+}
+
+impl Stage for ExperimentationRun {
+    type Params = RunParams;
+    const NAME: &'static str = "experimentation_run";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "one run of experimentation: BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning";
+    const INPUTS: &'static [InputSpec] = &[
+        super::common::TENSOR_INPUT,
+        super::common::TASK_INPUT,
+        InputSpec {
+            name: "demos",
+            many: false,
+            optional: false,
+            doc: "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+        },
+    ];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
+        name: "result",
+        file: "run.json",
+        publish: false,
+        doc: "the states correct and the value loss after every episode",
+    }];
+
+    fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        check_gamma(p.gamma)?;
+        let task = read_task(ctx, "task")?;
+        let demos = read_demos(ctx, "demos", &task)?;
+        let model = read_tensor(ctx, "tensor", &task)?;
+        let pairs = demos
+            .pairs(&p.demonstration)
+            .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
+        let truth = demos.optimal_sets();
+        let scored: Vec<usize> = (0..task.num_states())
+            .filter(|&x| truth.sets[x].is_some())
+            .collect();
+        let seed = ctx.seed();
+        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, name));
+        let robot_model = perturb_model(&task, &model, p.level, &mut stream("perturbation"))
+            .map_err(|e| StageError::new(format!("param `level`: {e}")))?;
+        let world_tensor = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
+        let robot = mdp_of(&robot_model, p.gamma)?;
+        let world = mdp_of(&world_tensor, p.gamma)?;
+        let settings = BirlSettings {
+            eta: p.eta,
+            gamma: p.gamma,
+            rmax: p.rmax,
+            delta: p.delta,
+            steps: p.steps,
+            refine_map: p.refine_map,
+        };
+        let learned = learn(&robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
+        let reward = learned.reward;
+        let mut terminal = vec![false; task.num_states()];
+        terminal[goal_state(&task)] = true;
+        terminal[task.invalid_state()] = true;
+        let config = ExperimentConfig {
+            episodes: p.episodes,
+            max_steps: p.max_steps,
+            epsilon: p.epsilon,
+            prior_strength: p.prior_strength,
+        };
+        let log = irl::experiment(
+            &world,
+            &robot,
+            &reward,
+            &terminal,
+            &scored,
+            &config,
+            &mut stream("acting"),
+        )
+        .map_err(|e| StageError::new(format!("param: {e}")))?;
+        let scores = Scorer::new(&world, &reward, &scored)?;
+        let mut correct = Vec::with_capacity(log.policies.len());
+        let mut value_loss = Vec::with_capacity(log.policies.len());
+        let mut cache: BTreeMap<Vec<usize>, f64> = BTreeMap::new();
+        for policy in &log.policies {
+            correct.push(
+                scored
+                    .iter()
+                    .filter(|&&x| truth.contains(x, policy[x]))
+                    .count(),
+            );
+            let loss = match cache.get(policy) {
+                Some(&l) => l,
+                None => {
+                    let l = scores.loss(policy)?;
+                    cache.insert(policy.clone(), l);
+                    l
+                }
+            };
+            value_loss.push(loss);
+        }
+        let model_error = robot_model
+            .p
+            .iter()
+            .flatten()
+            .flatten()
+            .zip(world_tensor.p.iter().flatten().flatten())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let result = RunResult {
+            level: p.level,
+            repetition: p.repetition,
+            scored: scored.len(),
+            correct,
+            value_loss,
+            actions: log.steps,
+            model_error,
+            demonstration: p.demonstration.clone(),
+            max_steps: p.max_steps,
+            epsilon: p.epsilon,
+            prior_strength: p.prior_strength,
+        };
+        ctx.metric("correct_before", result.correct[0] as f64);
+        ctx.metric("correct_after", *result.correct.last().unwrap_or(&0) as f64);
+        ctx.output_json("result", &result)
+    }
+}
+
+/// The optimal values of the true world for the learned reward, computed once.
+struct Scorer<'a> {
+    world: &'a Mdp,
+    reward: &'a [f64],
+    scored: &'a [usize],
+    best: Vec<f64>,
+}
+
+impl<'a> Scorer<'a> {
+    fn new(world: &'a Mdp, reward: &'a [f64], scored: &'a [usize]) -> Result<Self, StageError> {
+        let best = world
+            .policy_iteration(reward, None)
+            .map_err(|e| StageError::new(format!("true world: {e}")))?
+            .values;
+        Ok(Scorer {
+            world,
+            reward,
+            scored,
+            best,
+        })
+    }
+
+    fn loss(&self, policy: &[usize]) -> Result<f64, StageError> {
+        let v = self
+            .world
+            .policy_values(policy, self.reward)
+            .map_err(|e| StageError::new(format!("true world: {e}")))?;
+        Ok(self
+            .scored
+            .iter()
+            .map(|&x| (self.best[x] - v[x]).max(0.0))
+            .sum::<f64>()
+            / self.scored.len().max(1) as f64)
+    }
+}
+
+pub struct Experimentation;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentationParams {
+    /// Episodes shown in the table (the curves show all).
+    #[serde(default = "default_shown")]
+    pub table_episodes: Vec<usize>,
+}
+
+fn default_shown() -> Vec<usize> {
+    vec![0, 1, 10, 25, 50, 100, 200]
+}
+
+/// One level's curves, averaged over its runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LevelCurve {
+    pub level: f64,
+    pub runs: usize,
+    pub scored: usize,
+    pub mean_correct: Vec<f64>,
+    /// Share of runs with every scored state correct, per episode.
+    pub all_correct: Vec<f64>,
+    pub mean_value_loss: Vec<f64>,
+    pub mean_model_error: f64,
+    pub mean_actions_per_episode: f64,
+}
+
+/// `experimentation`'s JSON output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentationSummary {
+    pub episodes: usize,
+    /// The first run's settings (every run is checked to share them).
+    pub demonstration: String,
+    pub max_steps: usize,
+    pub epsilon: f64,
+    pub prior_strength: f64,
+    pub levels: Vec<LevelCurve>,
+}
+
+impl Stage for Experimentation {
+    type Params = ExperimentationParams;
+    const NAME: &'static str = "experimentation";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "experimentation runs -> policy optimality (states correct, value loss) against episodes, per inaccuracy level";
+    const INPUTS: &'static [InputSpec] = &[InputSpec {
+        name: "runs",
+        many: true,
+        optional: false,
+        doc: "every experimentation_run result",
+    }];
+    const OUTPUTS: &'static [OutputSpec] = &[
+        OutputSpec {
+            name: "markdown",
+            file: "experimentation.md",
+            publish: true,
+            doc: "per level: states correct, runs all correct and value loss at selected episodes",
+        },
+        OutputSpec {
+            name: "csv",
+            file: "experimentation.csv",
+            publish: true,
+            doc: "level,episode,mean_correct,all_correct,mean_value_loss",
+        },
+        OutputSpec {
+            name: "summary",
+            file: "experimentation.json",
+            publish: true,
+            doc: "the averaged curves per level",
+        },
+        OutputSpec {
+            name: "correct_svg",
+            file: "correct.svg",
+            publish: true,
+            doc: "mean states correct against episodes, one curve per level",
+        },
+        OutputSpec {
+            name: "correct_png",
+            file: "correct.png",
+            publish: true,
+            doc: "the same as PNG",
+        },
+        OutputSpec {
+            name: "loss_svg",
+            file: "value_loss.svg",
+            publish: true,
+            doc: "mean value loss against episodes, one curve per level",
+        },
+        OutputSpec {
+            name: "loss_png",
+            file: "value_loss.png",
+            publish: true,
+            doc: "the same as PNG",
+        },
+    ];
+
+    fn run(&self, p: ExperimentationParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let runs: Vec<RunResult> = ctx.inputs_json("runs")?;
+        if runs.is_empty() {
+            return Err(StageError::new("input `runs` holds no results"));
+        }
+        let first = &runs[0];
+        let episodes = first.correct.len().saturating_sub(1);
+        let same = |r: &RunResult| {
+            r.correct.len() == episodes + 1
+                && r.demonstration == first.demonstration
+                && r.max_steps == first.max_steps
+                && r.epsilon == first.epsilon
+                && r.prior_strength == first.prior_strength
+        };
+        if let Some(r) = runs.iter().find(|r| !same(r)) {
+            return Err(StageError::new(format!(
+                "run at level {} repetition {} has other settings than the first run                  ({} episodes, {}, max_steps {}, epsilon {}, prior_strength {} against {episodes}, {}, {}, {}, {})",
+                r.level,
+                r.repetition,
+                r.correct.len().saturating_sub(1),
+                r.demonstration,
+                r.max_steps,
+                r.epsilon,
+                r.prior_strength,
+                first.demonstration,
+                first.max_steps,
+                first.epsilon,
+                first.prior_strength
+            )));
+        }
+        let mut by_level: BTreeMap<u64, Vec<&RunResult>> = BTreeMap::new();
+        for r in &runs {
+            by_level.entry(r.level.to_bits()).or_default().push(r);
+        }
+        let mut levels: Vec<LevelCurve> = by_level
+            .values()
+            .map(|rs| {
+                let n = rs.len() as f64;
+                let mean = |f: &dyn Fn(&RunResult, usize) -> f64| -> Vec<f64> {
+                    (0..=episodes)
+                        .map(|k| rs.iter().map(|r| f(r, k)).sum::<f64>() / n)
+                        .collect()
+                };
+                let total_actions: usize = rs.iter().map(|r| r.actions.iter().sum::<usize>()).sum();
+                LevelCurve {
+                    level: rs[0].level,
+                    runs: rs.len(),
+                    scored: rs[0].scored,
+                    mean_correct: mean(&|r, k| r.correct[k] as f64),
+                    all_correct: mean(&|r, k| f64::from(u8::from(r.correct[k] == r.scored))),
+                    mean_value_loss: mean(&|r, k| r.value_loss[k]),
+                    mean_model_error: rs.iter().map(|r| r.model_error).sum::<f64>() / n,
+                    mean_actions_per_episode: total_actions as f64 / (n * episodes.max(1) as f64),
+                }
+            })
+            .collect();
+        levels.sort_by(|a, b| a.level.total_cmp(&b.level));
+        let summary = ExperimentationSummary {
+            episodes,
+            demonstration: first.demonstration.clone(),
+            max_steps: first.max_steps,
+            epsilon: first.epsilon,
+            prior_strength: first.prior_strength,
+            levels,
+        };
+        let fig = |e: figures::FigureError| StageError::new(format!("experimentation: {e}"));
+        let (md, csv) = tables(&summary, &p.table_episodes).map_err(fig)?;
+        ctx.output("markdown", md.into_bytes())?;
+        ctx.output("csv", csv.into_bytes())?;
+        ctx.output_json("summary", &summary)?;
+        for (name, chart) in [
+            ("correct", chart(&summary, Metric::Correct)),
+            ("loss", chart(&summary, Metric::Loss)),
+        ] {
+            ctx.output(
+                &format!("{name}_svg"),
+                chart.render_svg().map_err(fig)?.into_bytes(),
+            )?;
+            ctx.output(
+                &format!("{name}_png"),
+                chart.render_png(1080, 720).map_err(fig)?,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Metric {
+    Correct,
+    Loss,
+}
+
+fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
+    let scored = s.levels.first().map_or(0, |l| l.scored);
+    let (title, y) = match metric {
+        Metric::Correct => (
+            "Experimentation: states whose action is optimal (mean over runs)",
+            format!("states correct (of {scored})"),
+        ),
+        Metric::Loss => (
+            "Experimentation: value lost against the optimal policy (mean over runs)",
+            "mean value loss per state (reward units)".to_string(),
+        ),
+    };
+    let mut c = LineChart::new(title, "episodes of experimentation", y);
+    c.legend = match metric {
+        Metric::Correct => LegendPosition::LowerRight,
+        Metric::Loss => LegendPosition::UpperRight,
+    };
+    if let (Metric::Correct, Some(l)) = (metric, s.levels.first()) {
+        c = c.y_range(0.0, l.scored as f64 + 0.5);
+    }
+    let markers = [
+        Marker::Circle,
+        Marker::Square,
+        Marker::Triangle,
+        Marker::Diamond,
+        Marker::Cross,
+    ];
+    for (i, l) in s.levels.iter().enumerate() {
+        let values = match metric {
+            Metric::Correct => &l.mean_correct,
+            Metric::Loss => &l.mean_value_loss,
+        };
+        let points = values
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| Point::new(k as f64, v))
+            .collect();
+        c = c.with_series(
+            Series::new(
+                format!("inaccuracy level {} ({} runs)", l.level, l.runs),
+                points,
+            )
+            .spread(SpreadStyle::None)
+            .marker(if values.len() > 25 {
+                Marker::None
+            } else {
+                markers[i % markers.len()]
+            }),
+        );
+    }
+    c
+}
+
+fn tables(
+    s: &ExperimentationSummary,
+    shown: &[usize],
+) -> Result<(String, String), figures::FigureError> {
+    let mut csv = Table::new([
+        "level",
+        "episode",
+        "mean_correct",
+        "all_correct",
+        "mean_value_loss",
+    ]);
+    for l in &s.levels {
+        for k in 0..=s.episodes {
+            csv.push_row([
+                l.level.to_string(),
+                k.to_string(),
+                l.mean_correct[k].to_string(),
+                l.all_correct[k].to_string(),
+                l.mean_value_loss[k].to_string(),
+            ])?;
+        }
+    }
+    let shown: Vec<usize> = shown.iter().copied().filter(|&k| k <= s.episodes).collect();
+    let mut headers = vec![
+        "level".to_string(),
+        "model error".to_string(),
+        "".to_string(),
+    ];
+    headers.extend(shown.iter().map(|k| format!("episode {k}")));
+    let mut align = vec![Align::Right; headers.len()];
+    align[2] = Align::Left;
+    let mut md = Table::new(headers).with_align(&align)?;
+    for l in &s.levels {
+        for (what, values, digits) in [
+            ("states correct (mean)", &l.mean_correct, 2),
+            ("runs all correct", &l.all_correct, 0),
+            ("value loss (mean)", &l.mean_value_loss, 3),
+        ] {
+            let mut row = vec![
+                if what.starts_with("states") {
+                    format!("{}", l.level)
+                } else {
+                    String::new()
+                },
+                if what.starts_with("states") {
+                    format_fixed(l.mean_model_error, 2)
+                } else {
+                    String::new()
+                },
+                what.to_string(),
+            ];
+            row.extend(shown.iter().map(|&k| {
+                if what == "runs all correct" {
+                    format!("{} %", format_fixed(100.0 * values[k], digits))
+                } else {
+                    format_fixed(values[k], digits)
+                }
+            }));
+            md.push_row(row)?;
+        }
+    }
+    let mut text = format!(
+        "# Experimentation: improving a policy learned on an inaccurate model\n\n\
+         **Beyond what the paper reports.** The paper (Sec. III) says that with an \
+         inaccurate model the robot may learn a sub-optimal policy and \"will need to \
+         resort to experimentation to improve this policy\", without testing it. Here the \
+         robot's model is the extracted one with every (object, primitive) outcome \
+         distribution mixed with a random one at the given **inaccuracy level** (0: the \
+         extracted model; 1: random; outcomes the task rules out stay impossible). It \
+         learns a reward from {demo} by BIRL on that model, then acts in the simulated true \
+         world with that reward fixed: ε-greedy (ε = {eps}) on its current policy, episodes \
+         from a random demonstrated state until the goal, the invalid state or {max} \
+         actions, the model re-estimated from its counts (Dirichlet posterior mean whose \
+         prior is its initial model worth {strength} observations per state and action) \
+         and the policy replanned after every episode. Episode 0 is the BIRL policy before \
+         any experimentation. \"Model error\" is the largest difference between the \
+         robot's initial model and the true world, averaged over runs (at level 0 it is the \
+         quirk the extracted model lacks). The value loss is the learned reward's value lost \
+         against its optimal policy in the true world; it can reach 0 while some states \
+         stay wrong, when the reward itself was learned wrong.\n\n",
+        demo = s.demonstration,
+        eps = s.epsilon,
+        max = s.max_steps,
+        strength = s.prior_strength,
+    );
+    text.push_str(&md.to_markdown());
+    if let Some(l) = s.levels.last() {
+        text.push_str(&format!(
+            "\n{} episodes; about {} actions per episode.\n",
+            s.episodes,
+            format_fixed(l.mean_actions_per_episode, 1)
+        ));
+    }
+    Ok((text, csv.to_csv()))
+}
