@@ -313,3 +313,19 @@ stages:
       demonstrations: demonstrations.summary
       imitate: imitate.markdown
       imitate_summary: imitate.summary
+      recognition_sensitivity: recognition_sensitivity.markdown
+      recognition_sensitivity_summary: recognition_sensitivity.summary
+      recognition_noise_svg: recognition_sensitivity.noise_svg
+      recognition_speed_svg: recognition_sensitivity.speed_svg
+      undemonstrated: undemonstrated.markdown
+      undemonstrated_summary: undemonstrated.summary
+      fig7: fig7.markdown
+      fig7_summary: fig7.summary
+      fig7_svg: fig7.svg
+      fig9_models: fig9_models.markdown
+      fig9_models_summary: fig9_models.summary
+      fig9_models_svg: fig9_models.svg
+      experimentation: experimentation.markdown
+      experimentation_summary: experimentation.summary
+      experimentation_correct_svg: experimentation.correct_svg
+      experimentation_loss_svg: experimentation.loss_svg

@@ -6,11 +6,18 @@ mod task_common;
 
 use engine::testing::run_kind;
 use serde_json::json;
+use stages::affordance::recognition_sweep::{
+    EvidenceErrors, RecognitionPoint, RecognitionSensitivity,
+};
+use stages::task::experimentation::{Experimentation, ExperimentationRun};
 use stages::task::extract::ExtractTransitions;
+use stages::task::fig7::Fig7;
 use stages::task::fig9::{Fig9, Fig9Trial};
+use stages::task::fig9_models::Fig9Models;
 use stages::task::imitate::Imitate;
 use stages::task::report::{Report, demote_headings};
 use stages::task::table1::Table1;
+use stages::task::undemonstrated::Undemonstrated;
 use task_common::*;
 
 const SVG: &str =
@@ -59,7 +66,7 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
         4,
         &json!({}),
         &[
-            ("trials", trials),
+            ("trials", trials.clone()),
             ("paper", vec![PAPER_YAML.as_bytes().to_vec()]),
         ],
     )
@@ -75,6 +82,103 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     let im = run_kind(&Imitate, 5, &json!({"steps": 300, "seeds": 1}), &im_inputs)
         .unwrap()
         .outputs;
+    let confusion: Vec<Vec<u8>> = trials
+        .iter()
+        .map(|t| {
+            let mut v: serde_json::Value = serde_json::from_slice(t).unwrap();
+            v["error_model"] = json!("confusion");
+            serde_json::to_vec(&v).unwrap()
+        })
+        .collect();
+    let f9m = run_kind(
+        &Fig9Models,
+        4,
+        &json!({}),
+        &[
+            ("uniform", trials.clone()),
+            ("confusion", confusion),
+            ("paper", vec![PAPER_YAML.as_bytes().to_vec()]),
+        ],
+    )
+    .unwrap()
+    .outputs;
+    let f7 = run_kind(
+        &Fig7,
+        6,
+        &json!({"rollouts": 50, "rollouts_per_state": 5}),
+        &[
+            ("tensor", vec![tensor.clone()]),
+            ("task", vec![TASK_YAML.as_bytes().to_vec()]),
+            ("table1", vec![t1["summary"].clone()]),
+        ],
+    )
+    .unwrap()
+    .outputs;
+    let un = run_kind(
+        &Undemonstrated,
+        7,
+        &json!({"steps": 300, "seeds": 1}),
+        &learning_inputs(&tensor),
+    )
+    .unwrap()
+    .outputs;
+    let runs: Vec<Vec<u8>> = [0.0, 1.0]
+        .iter()
+        .map(|&level| {
+            run_kind(
+                &ExperimentationRun,
+                8,
+                &json!({"level": level, "repetition": 0, "episodes": 3, "steps": 300}),
+                &learning_inputs(&tensor),
+            )
+            .unwrap()
+            .outputs["result"]
+                .clone()
+        })
+        .collect();
+    let ex8 = run_kind(&Experimentation, 9, &json!({}), &[("runs", runs)])
+        .unwrap()
+        .outputs;
+    let point = |noise: f64, speed: f64, e: f64| {
+        serde_json::to_vec(&RecognitionPoint {
+            noise_scale: noise,
+            speed_scale: speed,
+            demonstrations_per_action: 10,
+            by_evidence: vec![EvidenceErrors {
+                evidence: "effects_and_object".into(),
+                actions: vec!["grasp".into(), "tap".into()],
+                errors: vec![e, e / 2.0],
+                n: vec![10, 10],
+                confusion: vec![vec![9, 1], vec![0, 10]],
+            }],
+        })
+        .unwrap()
+    };
+    let sens = run_kind(
+        &RecognitionSensitivity,
+        10,
+        &json!({}),
+        &[
+            (
+                "noise",
+                vec![
+                    point(0.75, 1.0, 0.07),
+                    point(1.0, 1.0, 0.12),
+                    point(1.25, 1.0, 0.2),
+                ],
+            ),
+            (
+                "speed",
+                vec![
+                    point(1.0, 0.75, 0.5),
+                    point(1.0, 1.0, 0.12),
+                    point(1.0, 1.25, 0.03),
+                ],
+            ),
+        ],
+    )
+    .unwrap()
+    .outputs;
     let errors_csv = "condition,evidence,action,n,errors,error,in_band\n\
         external_view,effects,grasp,100,12,0.12,1\nexternal_view,effects,tap,100,11,0.11,1\n\
         external_view,effects_and_object,grasp,100,13,0.13,1\n";
@@ -107,17 +211,50 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
         ),
         ("imitate", vec![im["markdown"].clone()]),
         ("imitate_summary", vec![im["summary"].clone()]),
+        ("recognition_sensitivity", vec![sens["markdown"].clone()]),
+        (
+            "recognition_sensitivity_summary",
+            vec![sens["summary"].clone()],
+        ),
+        ("recognition_noise_svg", vec![sens["noise_svg"].clone()]),
+        ("recognition_speed_svg", vec![sens["speed_svg"].clone()]),
+        (
+            "table1_sweep",
+            b("# Table I sweep\n\nExp. 2 passes at eta 3 with refine_map.\n"),
+        ),
+        ("table1_sweep_svg", b(&SVG.replace("net", "sweep"))),
+        ("undemonstrated", vec![un["markdown"].clone()]),
+        ("undemonstrated_summary", vec![un["summary"].clone()]),
+        ("fig7", vec![f7["markdown"].clone()]),
+        ("fig7_summary", vec![f7["summary"].clone()]),
+        ("fig7_svg", vec![f7["svg"].clone()]),
+        ("fig9_models", vec![f9m["markdown"].clone()]),
+        ("fig9_models_summary", vec![f9m["summary"].clone()]),
+        ("fig9_models_svg", vec![f9m["svg"].clone()]),
+        ("experimentation", vec![ex8["markdown"].clone()]),
+        ("experimentation_summary", vec![ex8["summary"].clone()]),
+        (
+            "experimentation_correct_svg",
+            vec![ex8["correct_svg"].clone()],
+        ),
+        ("experimentation_loss_svg", vec![ex8["loss_svg"].clone()]),
     ]
 }
 
-const SECTIONS: [&str; 8] = [
+const SECTIONS: [&str; 14] = [
     "## Summary: the paper beside this run",
     "## 1. Affordance network",
     "## 2. Action recognition",
+    "### 2.1 Sensitivity to the calibrated viewpoint",
     "## 3. World model: extracted transitions",
     "## 4. Table I",
-    "## 5. Fig. 9: sensitivity to recognition errors",
-    "## 6. End to end: imitation from recognised demonstrations",
+    "### 4.2 Table I over η, refine_map and pipeline seed",
+    "### 4.3 Undemonstrated states",
+    "## 5. Fig. 7: the learned policy executed",
+    "## 6. Fig. 9: sensitivity to recognition errors",
+    "### 6.1 Fig. 9 under both error models",
+    "## 7. End to end: imitation from recognised demonstrations",
+    "## 8. Experimentation: improving a policy by acting (beyond the paper)",
     "## Artifacts shown",
 ];
 
@@ -128,7 +265,7 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     let md = std::str::from_utf8(&out["markdown"]).unwrap();
     let html = std::str::from_utf8(&out["html"]).unwrap();
     for s in SECTIONS {
-        assert!(md.contains(&format!("\n{s}\n")), "missing section {s}");
+        assert!(md.contains(&format!("\n{s}")), "missing section {s}");
     }
     assert!(!md.contains("not connected"), "every input is connected");
     for (name, items) in &inputs {
@@ -151,11 +288,45 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     );
     // Upstream headings become subsections.
     assert!(md.contains("\n### Affordance network\n") && md.contains("\n### Table I"));
+    // Every row says what kind of agreement it is.
+    let header = md.lines().find(|l| l.starts_with("| result")).unwrap();
+    let cells: Vec<&str> = header.split('|').map(str::trim).collect();
+    assert_eq!(
+        cells,
+        ["", "result", "paper", "this run", "status", ""],
+        "{header}"
+    );
+    for needle in [
+        "**calibrated**: the viewpoint's noise terms",
+        "with the noise ×0.75 the errors are 3.5–7.0 %, ×1.25 10.0–20.0 %",
+        "**chosen**: η = 5",
+        "**reproduced** under the uniform error model",
+        "beyond the paper (section 8)",
+        "(E, Ball) left out",
+    ] {
+        assert!(md.contains(needle), "missing `{needle}`");
+    }
     // Figures: referenced beside the Markdown, embedded in the HTML.
-    for f in ["network.svg", "recognition.svg", "fig6.svg", "fig9.svg"] {
+    let figures = [
+        "network.svg",
+        "recognition.svg",
+        "recognition_noise.svg",
+        "recognition_speed.svg",
+        "fig6.svg",
+        "table1_sweep.svg",
+        "fig7.svg",
+        "fig9.svg",
+        "fig9_models.svg",
+        "experimentation_correct.svg",
+        "experimentation_loss.svg",
+    ];
+    for f in figures {
         assert!(md.contains(&format!("]({f})")), "{f} not shown");
     }
-    assert_eq!(html.matches("src=\"data:image/svg+xml;base64,").count(), 4);
+    assert_eq!(
+        html.matches("src=\"data:image/svg+xml;base64,").count(),
+        figures.len()
+    );
     assert!(!html.contains("missing-asset\""), "every image resolved");
     assert_eq!(out["network_svg"], SVG.as_bytes());
 }

@@ -1,8 +1,13 @@
 //! `report`: every result and figure of the pipeline in one Markdown and one self-contained
-//! HTML report (`figures::markdown_to_html`): the affordance network, action recognition, the
-//! extracted world model (outcome table and Fig. 6), Table I, Fig. 9 and the end-to-end
-//! experiment, a headline table with the paper's numbers beside ours
-//! (`datasets/paper/results.yaml`), and the BLAKE3 hash of every artifact it shows.
+//! HTML report (`figures::markdown_to_html`): the affordance network, action recognition and
+//! its sensitivity to the calibrated viewpoint, the extracted world model (outcome table and
+//! Fig. 6), Table I (and, when connected, its sweep over η, refine_map and pipeline seed),
+//! the undemonstrated states, Fig. 7, Fig. 9 under both error models, the end-to-end
+//! experiment and experimentation; a headline table with the paper's numbers beside ours
+//! (`datasets/paper/results.yaml`) and, per row, whether the result is *reproduced*
+//! (computed, matches the paper), *calibrated* (a parameter was set to land on the paper's
+//! figure) or *chosen* (a value the paper does not give, with its sensitivity); and the
+//! BLAKE3 hash of every artifact it shows.
 //!
 //! Every input is optional, so the report also renders a partial pipeline: a section whose
 //! inputs are not connected says so. The figures the report shows are also written as its
@@ -13,10 +18,15 @@ use engine::{Digest, InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, AssetResolver, Table, format_fixed, markdown_to_html, parse_csv};
 use serde::Deserialize;
 
-use super::fig9::Fig9Summary;
+use super::experimentation::ExperimentationSummary;
+use super::fig7::Fig7Summary;
+use super::fig9::{ErrorModelKind, Fig9Summary};
+use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
 use super::paper::PaperResults;
 use super::table1::Table1Summary;
+use super::undemonstrated::UndemonstratedSummary;
+use crate::affordance::recognition_sweep::SensitivitySummary;
 
 pub struct Report;
 
@@ -41,19 +51,36 @@ const fn input(name: &'static str, doc: &'static str) -> InputSpec {
     }
 }
 
-/// The figures the report shows, as (input, output file name) pairs.
-const FIGURES: [(&str, &str); 4] = [
+/// The figures the report shows, as (input, output file name) pairs; the report's output
+/// of each figure is named like its input.
+const FIGURES: [(&str, &str); 11] = [
     ("network_svg", "network.svg"),
     ("recognition_svg", "recognition.svg"),
+    ("recognition_noise_svg", "recognition_noise.svg"),
+    ("recognition_speed_svg", "recognition_speed.svg"),
     ("fig6_svg", "fig6.svg"),
+    ("table1_sweep_svg", "table1_sweep.svg"),
+    ("fig7_svg", "fig7.svg"),
     ("fig9_svg", "fig9.svg"),
+    ("fig9_models_svg", "fig9_models.svg"),
+    ("experimentation_correct_svg", "experimentation_correct.svg"),
+    ("experimentation_loss_svg", "experimentation_loss.svg"),
 ];
+
+const fn figure_output(name: &'static str, file: &'static str) -> OutputSpec {
+    OutputSpec {
+        name,
+        file,
+        publish: true,
+        doc: "copy of a figure the report shows (a placeholder when its input is not connected)",
+    }
+}
 
 impl Stage for Report {
     type Params = ReportParams;
     const NAME: &'static str = "report";
-    const VERSION: u32 = 1;
-    const DOC: &'static str = "every result and figure in one Markdown and one self-contained HTML report, the paper's numbers beside ours, BLAKE3 of every artifact shown";
+    const VERSION: u32 = 2;
+    const DOC: &'static str = "every result and figure in one Markdown and one self-contained HTML report, the paper's numbers beside ours (reproduced / calibrated / chosen), BLAKE3 of every artifact shown";
     const INPUTS: &'static [InputSpec] = &[
         input(
             "paper",
@@ -103,6 +130,66 @@ impl Stage for Report {
         ),
         input("imitate", "end-to-end result (imitate.markdown)"),
         input("imitate_summary", "end-to-end summary (imitate.summary)"),
+        input(
+            "recognition_sensitivity",
+            "recognition error against the viewpoint (recognition_sensitivity.markdown)",
+        ),
+        input(
+            "recognition_sensitivity_summary",
+            "the same as JSON (recognition_sensitivity.summary)",
+        ),
+        input(
+            "recognition_noise_svg",
+            "error against the noise scale (recognition_sensitivity.noise_svg)",
+        ),
+        input(
+            "recognition_speed_svg",
+            "error against the speed scale (recognition_sensitivity.speed_svg)",
+        ),
+        input(
+            "table1_sweep",
+            "Table I over eta, refine_map and pipeline seed (the sweep's Markdown)",
+        ),
+        input("table1_sweep_svg", "the sweep's heat map (SVG)"),
+        input(
+            "undemonstrated",
+            "states left out of the demonstration (undemonstrated.markdown)",
+        ),
+        input(
+            "undemonstrated_summary",
+            "the same as JSON (undemonstrated.summary)",
+        ),
+        input(
+            "fig7",
+            "Fig. 7: the learned policy executed (fig7.markdown)",
+        ),
+        input("fig7_summary", "Fig. 7 statistics (fig7.summary)"),
+        input("fig7_svg", "Fig. 7 strip (fig7.svg)"),
+        input(
+            "fig9_models",
+            "Fig. 9 under both error models (fig9_models.markdown)",
+        ),
+        input(
+            "fig9_models_summary",
+            "the same as JSON (fig9_models.summary)",
+        ),
+        input("fig9_models_svg", "both curves (fig9_models.svg)"),
+        input(
+            "experimentation",
+            "experimentation on an inaccurate model (experimentation.markdown)",
+        ),
+        input(
+            "experimentation_summary",
+            "the same as JSON (experimentation.summary)",
+        ),
+        input(
+            "experimentation_correct_svg",
+            "states correct against episodes (experimentation.correct_svg)",
+        ),
+        input(
+            "experimentation_loss_svg",
+            "value loss against episodes (experimentation.loss_svg)",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
         OutputSpec {
@@ -117,30 +204,17 @@ impl Stage for Report {
             publish: true,
             doc: "the report as one self-contained HTML file (figures embedded)",
         },
-        OutputSpec {
-            name: "network_svg",
-            file: "network.svg",
-            publish: true,
-            doc: "copy of the affordance network drawing shown",
-        },
-        OutputSpec {
-            name: "recognition_svg",
-            file: "recognition.svg",
-            publish: true,
-            doc: "copy of the recognition plot shown",
-        },
-        OutputSpec {
-            name: "fig6_svg",
-            file: "fig6.svg",
-            publish: true,
-            doc: "copy of the Fig. 6 diagrams shown",
-        },
-        OutputSpec {
-            name: "fig9_svg",
-            file: "fig9.svg",
-            publish: true,
-            doc: "copy of the Fig. 9 plot shown",
-        },
+        figure_output("network_svg", "network.svg"),
+        figure_output("recognition_svg", "recognition.svg"),
+        figure_output("recognition_noise_svg", "recognition_noise.svg"),
+        figure_output("recognition_speed_svg", "recognition_speed.svg"),
+        figure_output("fig6_svg", "fig6.svg"),
+        figure_output("table1_sweep_svg", "table1_sweep.svg"),
+        figure_output("fig7_svg", "fig7.svg"),
+        figure_output("fig9_svg", "fig9.svg"),
+        figure_output("fig9_models_svg", "fig9_models.svg"),
+        figure_output("experimentation_correct_svg", "experimentation_correct.svg"),
+        figure_output("experimentation_loss_svg", "experimentation_loss.svg"),
     ];
 
     fn run(&self, p: ReportParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -227,9 +301,19 @@ fn not_connected(names: &[&str]) -> String {
 }
 
 fn section(out: &mut String, ctx: &StageContext<'_>, name: &str) -> Result<bool, StageError> {
+    section_at(out, ctx, name, 2)
+}
+
+/// A connected input's Markdown with its headings moved down by `levels`.
+fn section_at(
+    out: &mut String,
+    ctx: &StageContext<'_>,
+    name: &str,
+    levels: usize,
+) -> Result<bool, StageError> {
     match text(ctx, name)? {
         Some(t) => {
-            out.push_str(&demote_headings(t, 2));
+            out.push_str(&demote_headings(t, levels));
             out.push('\n');
             Ok(true)
         }
@@ -316,36 +400,64 @@ fn pct(v: f64) -> String {
     format!("{} %", format_fixed(100.0 * v, 1))
 }
 
-fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
-    let paper: Option<PaperResults> = match text(ctx, "paper")? {
-        None => None,
-        Some(t) => Some(
-            PaperResults::from_yaml(t, ctx.input_source("paper").unwrap_or("paper"))
-                .map_err(|e| StageError::new(format!("input `paper`: {e}")))?,
-        ),
-    };
+/// Per-action errors of the primary evidence at `scale` on `axis`, as "a–b %".
+fn error_span(s: &SensitivitySummary, axis: &str, scale: f64) -> Option<String> {
+    let r = s
+        .rows
+        .iter()
+        .find(|r| r.axis == axis && r.evidence == s.primary && r.scale == scale)?;
+    let lo = r.errors.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = r.errors.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Some(format!(
+        "{}–{} %",
+        format_fixed(100.0 * lo, 1),
+        format_fixed(100.0 * hi, 1)
+    ))
+}
+
+/// The error of one action at `scale` on `axis` (primary evidence).
+fn action_error(s: &SensitivitySummary, axis: &str, scale: f64, action: &str) -> Option<f64> {
+    let r = s
+        .rows
+        .iter()
+        .find(|r| r.axis == axis && r.evidence == s.primary && r.scale == scale)?;
+    let i = r.actions.iter().position(|a| a == action)?;
+    Some(r.errors[i])
+}
+
+/// The headline table: one row per result, the paper's figure, ours, and what kind of
+/// agreement it is.
+struct Headline<'a> {
+    ctx: &'a StageContext<'a>,
+    paper: Option<&'a PaperResults>,
+    table: Table,
+}
+
+impl Headline<'_> {
+    fn row(&mut self, cells: [String; 4]) -> Result<(), StageError> {
+        self.table
+            .push_row(cells)
+            .map_err(|e| StageError::new(format!("summary table: {e}")))
+    }
+}
+
+fn dash() -> String {
+    "–".to_string()
+}
+
+fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
+    let ctx = h.ctx;
+    let paper = h.paper;
     let table1: Option<Table1Summary> = json(ctx, "table1_summary")?;
     let fig9: Option<Fig9Summary> = json(ctx, "fig9_summary")?;
+    let fig9_models: Option<Fig9ModelsSummary> = json(ctx, "fig9_models_summary")?;
     let imitate: Option<ImitateSummary> = json(ctx, "imitate_summary")?;
+    let sensitivity: Option<SensitivitySummary> = json(ctx, "recognition_sensitivity_summary")?;
+    let fig7: Option<Fig7Summary> = json(ctx, "fig7_summary")?;
+    let undemonstrated: Option<UndemonstratedSummary> = json(ctx, "undemonstrated_summary")?;
+    let experimentation: Option<ExperimentationSummary> = json(ctx, "experimentation_summary")?;
 
-    let mut out = format!("# {title}\n\n");
-    out.push_str(&match &paper {
-        Some(p) => format!(
-            "A re-implementation of {} as a declarative, reproducible pipeline: every number \
-             and figure below was computed by this run, with the paper's reported figures \
-             beside ours.\n\n",
-            p.paper
-        ),
-        None => "Every number and figure below was computed by this run.\n\n".to_string(),
-    });
-
-    // Headline: the paper's numbers beside ours.
-    out.push_str("## Summary: the paper beside this run\n\n");
-    let fig = |e: figures::FigureError| StageError::new(format!("summary table: {e}"));
-    let mut summary = Table::new(["result", "paper", "this run"])
-        .with_align(&[Align::Left, Align::Left, Align::Left])
-        .map_err(fig)?;
-    let dash = || "–".to_string();
+    // Recognition from an external view: calibrated.
     let recognition_row = match text(ctx, "recognition_errors")? {
         Some(csv) => {
             let per = |ev: &str| -> Result<String, StageError> {
@@ -363,22 +475,43 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         }
         None => dash(),
     };
-    summary
-        .push_row([
-            "Action recognition from an external view, error per action".to_string(),
-            paper
-                .as_ref()
-                .map(|p| {
-                    format!(
-                        "{}–{} % for every action",
-                        format_fixed(100.0 * p.recognition.error_rate_min, 0),
-                        format_fixed(100.0 * p.recognition.error_rate_max, 0)
-                    )
-                })
-                .unwrap_or_else(dash),
-            recognition_row,
-        ])
-        .map_err(fig)?;
+    let mut calibrated = "**calibrated**: the viewpoint's noise terms and the demonstrator's \
+                          speed (`datasets/world.yaml`) were set by a search aiming at 12.5 %"
+        .to_string();
+    if let Some(s) = &sensitivity {
+        if let (Some(lo), Some(hi)) = (error_span(s, "noise", 0.75), error_span(s, "noise", 1.25)) {
+            calibrated.push_str(&format!(
+                "; with the noise ×0.75 the errors are {lo}, ×1.25 {hi}"
+            ));
+        }
+        if let (Some(slow), Some(fast)) = (
+            action_error(s, "speed", 0.75, "grasp"),
+            action_error(s, "speed", 1.25, "grasp"),
+        ) {
+            calibrated.push_str(&format!(
+                "; a demonstrator 25 % slower / faster makes grasps err {} / {}",
+                pct(slow),
+                pct(fast)
+            ));
+        }
+        calibrated.push_str(" (section 2.1)");
+    }
+    h.row([
+        "Action recognition from an external view, error per action".to_string(),
+        paper
+            .map(|p| {
+                format!(
+                    "{}–{} % for every action",
+                    format_fixed(100.0 * p.recognition.error_rate_min, 0),
+                    format_fixed(100.0 * p.recognition.error_rate_max, 0)
+                )
+            })
+            .unwrap_or_else(dash),
+        recognition_row,
+        calibrated,
+    ])?;
+
+    // World model: the operator mapping is chosen.
     let outcome_row = match text(ctx, "outcomes_csv")? {
         Some(csv) => match outcome_difference(csv)? {
             Some(d) => format!(
@@ -389,45 +522,142 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         },
         None => dash(),
     };
-    summary
-        .push_row([
-            "World model: per-slot outcome probabilities (Fig. 6)".to_string(),
-            "Fig. 6 numbers not available; reference: domain.md §3.3 (S1 on the Baltazar trials)"
-                .to_string(),
-            outcome_row,
-        ])
-        .map_err(fig)?;
+    h.row([
+        "World model: per-slot outcome probabilities (Fig. 6)".to_string(),
+        "Fig. 6's numbers are not available; reference: the same extraction from structure \
+         S1 fitted to the real Baltazar trials (docs/modelling.md)"
+            .to_string(),
+        outcome_row,
+        "**chosen**: the operator's mapping from predicted effects to slot outcomes \
+         (`datasets/recycling/task.yaml`) is this project's reading of the paper; the \
+         simulated trials were calibrated to the real trials' statistics"
+            .to_string(),
+    ])?;
+
+    // Table I.
+    let sweep = "section 4.2";
     if let Some(t) = &table1 {
-        for (name, e, paper_states) in [
+        for (k, (name, e, paper_states)) in [
             (
                 "Table I, Exp. 1 (error-free demonstration)",
                 &t.exp1,
-                paper.as_ref().map(|p| p.table1.exp1_states_optimal),
+                paper.map(|p| p.table1.exp1_states_optimal),
             ),
             (
                 "Table I, Exp. 2 (incomplete and inaccurate demonstration)",
                 &t.exp2,
-                paper.as_ref().map(|p| p.table1.exp2_states_matching),
+                paper.map(|p| p.table1.exp2_states_matching),
             ),
-        ] {
-            summary
-                .push_row([
-                    format!("{name}: {}", e.criterion),
-                    paper_states
-                        .map(|s| format!("{s}/{} states", e.own.scored))
-                        .unwrap_or_else(dash),
-                    format!(
-                        "{}/{} states at the stage seed; all states at {}/{} derived seeds",
-                        e.own.matching, e.own.scored, e.seeds_passing, e.seeds
-                    ),
-                ])
-                .map_err(fig)?;
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let status = if k == 0 {
+                format!(
+                    "**reproduced** at η = {} (its dependence on η and refine_map: {sweep})",
+                    t.settings.eta
+                )
+            } else {
+                format!(
+                    "**chosen**: η = {} (the paper gives none) and {} were chosen by looking \
+                     at Exp. 2; how Exp. 2 depends on them is in {sweep}",
+                    t.settings.eta,
+                    if t.settings.refine_map {
+                        "the refined MAP (refine_map)"
+                    } else {
+                        "the best visited sample as MAP"
+                    }
+                )
+            };
+            h.row([
+                format!("{name}: {}", e.criterion),
+                paper_states
+                    .map(|s| format!("{s}/{} states", e.own.scored))
+                    .unwrap_or_else(dash),
+                format!(
+                    "{}/{} states at the stage seed; all states at {}/{} derived seeds",
+                    e.own.matching, e.own.scored, e.seeds_passing, e.seeds
+                ),
+                status,
+            ])?;
         }
     } else {
-        summary
-            .push_row(["Table I".to_string(), dash(), "not in this run".to_string()])
-            .map_err(fig)?;
+        h.row([
+            "Table I".to_string(),
+            dash(),
+            "not in this run".to_string(),
+            dash(),
+        ])?;
     }
+
+    // Undemonstrated states.
+    if let Some(u) = &undemonstrated {
+        let paper_state = u.rows.iter().find(|r| r.state == "(E, Ball)");
+        let two: Vec<_> = u.rows.iter().filter(|r| r.objects >= 2).collect();
+        let (ok2, n2) = two
+            .iter()
+            .fold((0, 0), |(a, b), r| (a + r.seeds_optimal, b + r.seeds));
+        let worst = u
+            .rows
+            .iter()
+            .min_by_key(|r| (r.seeds_optimal, std::cmp::Reverse(r.objects)));
+        let mut ours = String::new();
+        if let Some(r) = paper_state {
+            ours.push_str(&format!(
+                "(E, Ball) left out: optimal at {}/{} seeds; ",
+                r.seeds_optimal, r.seeds
+            ));
+        }
+        ours.push_str(&format!(
+            "two-object states left out one at a time: optimal at {ok2}/{n2} seed runs"
+        ));
+        if let Some(w) = worst {
+            ours.push_str(&format!(
+                "; hardest: {} ({}/{}, learned {})",
+                w.state, w.seeds_optimal, w.seeds, w.learned
+            ));
+        }
+        let easy = paper_state.is_some_and(|r| {
+            let rate = r.seeds_optimal as f64 / r.seeds.max(1) as f64;
+            rate >= ok2 as f64 / n2.max(1) as f64
+        });
+        h.row([
+            "Undemonstrated states: what is learned where nobody demonstrated".to_string(),
+            "Exp. 2 leaves out (E, Ball); TcR is learned there".to_string(),
+            ours,
+            if easy {
+                "**reproduced** for (E, Ball), which is an easy case: a single Large Ball, \
+                 removed with certainty by one touch; the other states are beyond the paper \
+                 (section 4.3)"
+                    .to_string()
+            } else {
+                "**reproduced** for (E, Ball); the other states are beyond the paper \
+                 (section 4.3)"
+                    .to_string()
+            },
+        ])?;
+    }
+
+    // Fig. 7.
+    if let Some(f) = &fig7 {
+        let s = &f.from_start;
+        h.row([
+            format!("Fig. 7: the learned policy executed from {}", f.start),
+            "one successful execution on the robot (photographs); no rate".to_string(),
+            format!(
+                "goal in {}/{} rollouts in the simulated world (exact {}), {} actions on \
+                 average when it succeeds",
+                s.successes,
+                s.rollouts,
+                pct(s.exact_success),
+                s.mean_steps.map_or(dash(), |m| format_fixed(m, 2))
+            ),
+            "**reproduced** (the execution, section 5); the success rate is beyond the paper"
+                .to_string(),
+        ])?;
+    }
+
+    // Fig. 9.
     if let Some(f) = &fig9 {
         let within: Vec<String> = f
             .rates
@@ -441,44 +671,126 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
                 )
             })
             .collect();
-        summary
-            .push_row([
-                format!(
-                    "Fig. 9: wrong actions in the learned policy at recognition error rates ≤ {} %",
-                    format_fixed(100.0 * f.target_max_rate, 0)
-                ),
-                paper
-                    .as_ref()
-                    .map(|p| {
-                        format!(
-                            "≈ {} % (\"{}\")",
-                            p.fig9.wrong_actions_percent, p.fig9.statement
-                        )
-                    })
-                    .unwrap_or_else(dash),
-                format!(
-                    "mean {} ({} trials); target ≤ {} %: {}",
-                    within.join(", "),
-                    f.trials,
-                    f.target_percent,
-                    if f.target_met { "met" } else { "not met" }
-                ),
-            ])
-            .map_err(fig)?;
+        let mut status = "**reproduced** under the uniform error model".to_string();
+        if let Some(m) = fig9_models
+            .as_ref()
+            .and_then(|m| m.model(ErrorModelKind::Confusion))
+        {
+            status.push_str(&format!(
+                "; the error model is **chosen** (the paper gives none): with errors drawn \
+                 from the recogniser's own confusions the mean reaches {} % at ≤ {} % \
+                 (section 6.1)",
+                format_fixed(m.worst_mean_within, 2),
+                format_fixed(100.0 * f.target_max_rate, 0)
+            ));
+        }
+        h.row([
+            format!(
+                "Fig. 9: wrong actions in the learned policy at recognition error rates ≤ {} %",
+                format_fixed(100.0 * f.target_max_rate, 0)
+            ),
+            paper
+                .map(|p| {
+                    format!(
+                        "≈ {} % (\"{}\")",
+                        p.fig9.wrong_actions_percent, p.fig9.statement
+                    )
+                })
+                .unwrap_or_else(dash),
+            format!(
+                "mean {} ({} trials); target ≤ {} %: {}",
+                within.join(", "),
+                f.trials,
+                f.target_percent,
+                if f.target_met { "met" } else { "not met" }
+            ),
+            status,
+        ])?;
     }
+
+    // End to end.
     if let Some(m) = &imitate {
-        summary
-            .push_row([
-                "End to end: policy learned from demonstrations recognised by the network".to_string(),
-                "not reported (the paper's demonstrations were given as pairs)".to_string(),
-                format!(
-                    "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
-                    m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
-                ),
-            ])
-            .map_err(fig)?;
+        h.row([
+            "End to end: policy learned from demonstrations recognised by the network".to_string(),
+            "not reported (the paper's demonstrations were given as pairs)".to_string(),
+            format!(
+                "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
+                m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
+            ),
+            "beyond the paper".to_string(),
+        ])?;
     }
-    out.push_str(&summary.to_markdown());
+
+    // Experimentation.
+    if let Some(e) = &experimentation {
+        let parts: Vec<String> = e
+            .levels
+            .iter()
+            .map(|l| {
+                let last = e.episodes;
+                format!(
+                    "level {}: states correct {} → {}, value loss {} → {}",
+                    l.level,
+                    format_fixed(l.mean_correct[0], 2),
+                    format_fixed(l.mean_correct[last], 2),
+                    format_fixed(l.mean_value_loss[0], 3),
+                    format_fixed(l.mean_value_loss[last], 3)
+                )
+            })
+            .collect();
+        h.row([
+            format!(
+                "Experimentation: a policy learned on an inaccurate model improved by acting ({} episodes)",
+                e.episodes
+            ),
+            "suggested (Sec. III), not tested".to_string(),
+            parts.join("; "),
+            "beyond the paper (section 8)".to_string(),
+        ])?;
+    }
+    Ok(())
+}
+
+fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
+    let paper: Option<PaperResults> = match text(ctx, "paper")? {
+        None => None,
+        Some(t) => Some(
+            PaperResults::from_yaml(t, ctx.input_source("paper").unwrap_or("paper"))
+                .map_err(|e| StageError::new(format!("input `paper`: {e}")))?,
+        ),
+    };
+
+    let mut out = format!("# {title}\n\n");
+    out.push_str(&match &paper {
+        Some(p) => format!(
+            "A re-implementation of {} as a declarative, reproducible pipeline: every number \
+             and figure below was computed by this run, with the paper's reported figures \
+             beside ours.\n\n",
+            p.paper
+        ),
+        None => "Every number and figure below was computed by this run.\n\n".to_string(),
+    });
+
+    // Headline: the paper's numbers beside ours, and what kind of agreement each is.
+    out.push_str("## Summary: the paper beside this run\n\n");
+    out.push_str(
+        "Status: **reproduced** = computed by the pipeline and in agreement with the paper; \
+         **calibrated** = a parameter was set so that the result lands on the paper's \
+         figure (which one is said); **chosen** = the result depends on a value the paper \
+         does not give (which one, and where its sensitivity is shown). The modelling \
+         decisions behind every row are in `docs/modelling.md`.\n\n",
+    );
+    let fig = |e: figures::FigureError| StageError::new(format!("summary table: {e}"));
+    let table = Table::new(["result", "paper", "this run", "status"])
+        .with_align(&[Align::Left, Align::Left, Align::Left, Align::Left])
+        .map_err(fig)?;
+    let mut h = Headline {
+        ctx,
+        paper: paper.as_ref(),
+        table,
+    };
+    headline(&mut h)?;
+    out.push_str(&h.table.to_markdown());
     out.push('\n');
 
     out.push_str("## 1. Affordance network\n\n");
@@ -499,6 +811,20 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "Recognition error per action",
     );
     section(&mut out, ctx, "recognition")?;
+    out.push_str("### 2.1 Sensitivity to the calibrated viewpoint\n\n");
+    figure(
+        &mut out,
+        ctx,
+        "recognition_noise_svg",
+        "Recognition error against the viewpoint noise scale",
+    );
+    figure(
+        &mut out,
+        ctx,
+        "recognition_speed_svg",
+        "Recognition error against the demonstrator speed scale",
+    );
+    section_at(&mut out, ctx, "recognition_sensitivity", 3)?;
 
     out.push_str("## 3. World model: extracted transitions\n\n");
     section(&mut out, ctx, "outcomes")?;
@@ -523,14 +849,62 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         ));
     }
     section(&mut out, ctx, "table1")?;
+    out.push_str("### 4.2 Table I over η, refine_map and pipeline seed\n\n");
+    out.push_str(
+        "η (the confidence in the demonstrator) and refine_map are not given by the paper; \
+         η = 3 was chosen by looking at Exp. 2. Their effect on Table I is computed by the \
+         Table I sweep (η × refine_map × pipeline seed) and shown here when it is \
+         connected.\n\n",
+    );
+    figure(
+        &mut out,
+        ctx,
+        "table1_sweep_svg",
+        "Table I pass counts over η, refine_map and pipeline seed",
+    );
+    section_at(&mut out, ctx, "table1_sweep", 3)?;
+    out.push_str("### 4.3 Undemonstrated states\n\n");
+    section_at(&mut out, ctx, "undemonstrated", 3)?;
 
-    out.push_str("## 5. Fig. 9: sensitivity to recognition errors\n\n");
+    out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
+    figure(
+        &mut out,
+        ctx,
+        "fig7_svg",
+        "Fig. 7: the learned policy executed from (Box, ball)",
+    );
+    section(&mut out, ctx, "fig7")?;
+
+    out.push_str("## 6. Fig. 9: sensitivity to recognition errors\n\n");
     figure(&mut out, ctx, "fig9_svg", "Fig. 9");
     section(&mut out, ctx, "fig9")?;
+    out.push_str("### 6.1 Fig. 9 under both error models\n\n");
+    figure(
+        &mut out,
+        ctx,
+        "fig9_models_svg",
+        "Fig. 9 under the uniform and the confusion error model",
+    );
+    section_at(&mut out, ctx, "fig9_models", 3)?;
 
-    out.push_str("## 6. End to end: imitation from recognised demonstrations\n\n");
+    out.push_str("## 7. End to end: imitation from recognised demonstrations\n\n");
     section(&mut out, ctx, "imitate")?;
     section(&mut out, ctx, "demonstrations")?;
+
+    out.push_str("## 8. Experimentation: improving a policy by acting (beyond the paper)\n\n");
+    figure(
+        &mut out,
+        ctx,
+        "experimentation_correct_svg",
+        "Experimentation: states correct against episodes",
+    );
+    figure(
+        &mut out,
+        ctx,
+        "experimentation_loss_svg",
+        "Experimentation: value loss against episodes",
+    );
+    section(&mut out, ctx, "experimentation")?;
 
     // Provenance.
     out.push_str("## Artifacts shown\n\nBLAKE3 of the bytes of every input this report shows.\n\n");
