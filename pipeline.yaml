@@ -19,13 +19,13 @@ params:
   task: datasets/recycling/task.yaml
   demos: datasets/recycling/demos.yaml
   paper: datasets/paper/results.yaml
-  # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (domain.md §4.4,
-  # except eta). eta is the user's confidence in the demonstrator (not stated in the paper;
-  # domain.md recommends 5 for the model extracted from the real Baltazar trials). On the
-  # model the simulated world gives here, eta 5 lets the MAP reward fit Demo2's wrong
-  # (Ball, Ball) -> GrR pair (the failure domain.md §4.4 describes for large eta): Exp. 2
-  # matches the paper's Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3.
-  # See stages/README-task.md for the measurements.
+  # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (docs/modelling.md §5).
+  # eta is the user's confidence in the demonstrator; the paper gives no value, and 3 was
+  # CHOSEN by looking at Table I's Exp. 2 (an independent implementation on the model from
+  # the real trials suggested 5). On the model the simulated world gives here, eta 5 lets the
+  # MAP reward fit Demo2's wrong (Ball, Ball) -> GrR pair: Exp. 2 matches the paper's
+  # Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3. The report's section 4.2
+  # (the Table I sweep) shows how Table I depends on eta and refine_map.
   eta: 3
   gamma: 0.9
   rmax: 1

@@ -2,16 +2,18 @@
 # robot, primitives and variables as the paper; GPL, so never copied into this repository)
 # instead of the simulator. Name any discrete trial table in the Baltazar form:
 #
-#   pipeline run -f examples/baltazar.yaml
 #   pipeline run -f examples/baltazar.yaml --set params.trials_file=/path/to/affdata.tsv
+#   pipeline run -f examples/baltazar.yaml      # reads data/baltazar/affdata.tsv (git-ignored)
 #
-# The default path is relative to this file's directory (examples/): the shared data folder
-# beside the repository. The imported table is not published to results/ (licence); the
-# network, its drawings, the Fig. 2 table and the recognition results are.
+# The file is bayesian_net/config/affdata.txt of github.com/giampierosalvi/AffordancesAndSpeech
+# (docs/modelling.md). The default path is relative to this file's directory (examples/): the
+# git-ignored data/ folder of the repository, where you may put your copy. The imported table
+# is not published to results/ (licence); the network, its drawings, the Fig. 2 table and the
+# recognition results are.
 version: 1
 seed: 2007
 params:
-  trials_file: ../../shared/data/baltazar/affdata.tsv
+  trials_file: ../data/baltazar/affdata.tsv
 stages:
   trials:
     uses: import_trials

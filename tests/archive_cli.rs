@@ -282,9 +282,9 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     let root = tempfile::tempdir().unwrap();
     let ws_dir = root.path().join("ws");
     std::fs::create_dir_all(&ws_dir).unwrap();
-    std::fs::create_dir_all(root.path().join("shared")).unwrap();
+    std::fs::create_dir_all(root.path().join("outside")).unwrap();
     std::fs::write(ws_dir.join("pipeline.yaml"), BASIC).unwrap();
-    std::fs::write(root.path().join("shared/offset.json"), "[1, 2, 3]\n").unwrap();
+    std::fs::write(root.path().join("outside/offset.json"), "[1, 2, 3]\n").unwrap();
     let pipeline = |dir: &Path, args: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
             .current_dir(dir)
@@ -297,7 +297,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
             String::from_utf8_lossy(&o.stderr).into_owned(),
         )
     };
-    let set = "params.offset_file=../shared/offset.json";
+    let set = "params.offset_file=../outside/offset.json";
     let (code, _, err) = pipeline(&ws_dir, &["run", "-q", "--set", set]);
     assert_eq!(code, 0, "{err}");
     let out = root.path().join("out/run.mcap");
@@ -311,7 +311,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     std::fs::remove_dir_all(root.path()).unwrap();
     let (code, stdout, err) = pipeline(other.path(), &["inspect", "run.mcap"]);
     assert_eq!(code, 0, "{err}");
-    assert!(stdout.contains("../shared/offset.json"), "{stdout}");
+    assert!(stdout.contains("../outside/offset.json"), "{stdout}");
     assert!(stdout.contains(&format!("--set {set}")), "{stdout}");
 
     let (code, _, err) = pipeline(
@@ -333,7 +333,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     );
     let kept = other.path().join("kept");
     assert_eq!(
-        std::fs::read_to_string(kept.join("up/shared/offset.json")).unwrap(),
+        std::fs::read_to_string(kept.join("up/outside/offset.json")).unwrap(),
         "[1, 2, 3]\n"
     );
     assert_eq!(

@@ -11,14 +11,20 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The Baltazar data folder, or None (with a printed reason) when it is absent.
+/// The Baltazar data folder named by `BALTAZAR_DATA`, or None (with a printed reason) when it
+/// is not set or lacks the trials.
 fn baltazar_dir() -> Option<PathBuf> {
-    let dir = repo().join("../shared/data/baltazar");
+    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
+        eprintln!(
+            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        );
+        return None;
+    };
     if dir.join("affdata.tsv").is_file() {
         Some(dir)
     } else {
-        println!(
-            "skipped: the real Baltazar trials are not at {} (they are GPL and never copied into the repository)",
+        eprintln!(
+            "SKIPPED: BALTAZAR_DATA={} has no affdata.tsv",
             dir.display()
         );
         None

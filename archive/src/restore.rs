@@ -1,10 +1,10 @@
 //! Where an archived run's files go when it is restored for re-execution: a pure, lexical
-//! mapping from the paths the pipeline names (`datasets/world.yaml`, `../shared/data/x.tsv`,
+//! mapping from the paths the pipeline names (`datasets/world.yaml`, `../outside/data/x.tsv`,
 //! `/data/trials.tsv`) to paths below one restore directory, so that nothing is ever written
 //! outside it.
 //!
 //! The workspace is nested `up/` directories deep, one per level that a relative input climbs
-//! above the workspace (`DIR/up/workspace` for `../shared/...`), so relative inputs keep their
+//! above the workspace (`DIR/up/workspace` for `../outside/...`), so relative inputs keep their
 //! path text: the restored pipeline file reads them exactly as the original did, and
 //! `pipeline run` works in a kept restore. Absolute inputs go below `DIR/absolute/`, where no
 //! relative input can reach (every relative input lands below `DIR/up` or

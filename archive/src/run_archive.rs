@@ -116,7 +116,7 @@ pub struct RunEvent {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InputFile {
     /// The path as the pipeline names it (after `${...}` substitution): relative to the
-    /// pipeline file's directory, e.g. `datasets/world.yaml` or `../shared/data/x.tsv`, or
+    /// pipeline file's directory, e.g. `datasets/world.yaml` or `../outside/data/x.tsv`, or
     /// absolute.
     pub path: String,
     /// blake3 of the bytes, 64 lowercase hex digits.

@@ -43,7 +43,7 @@ fn inputs_inside_the_workspace_keep_their_place() {
 #[test]
 fn inputs_above_the_workspace_nest_it_deeper() {
     let l = layout(&[
-        "../shared/data/x.tsv",
+        "../outside/data/x.tsv",
         "../../top.json",
         "data/../../y",
         "d/z",
@@ -53,7 +53,7 @@ fn inputs_above_the_workspace_nest_it_deeper() {
     assert_eq!(
         files(&l),
         [
-            "up/up/shared/data/x.tsv",
+            "up/up/outside/data/x.tsv",
             "up/top.json",
             "up/up/y",
             "up/up/workspace/d/z"

@@ -73,7 +73,7 @@ fn the_mcap_crate_reads_our_archive() {
         "{names:?}"
     );
     assert!(
-        names.contains(&"inputs/../shared/data/trials.tsv".to_string()),
+        names.contains(&"inputs/../outside/data/trials.tsv".to_string()),
         "{names:?}"
     );
     let mut meta = Vec::new();
@@ -224,7 +224,7 @@ fn inspect_summarises_stages_artifacts_and_metrics() {
     let fig9 = &r.stages[2];
     assert_eq!((fig9.planned, fig9.skipped, fig9.failed), (0, 1, 0));
     assert_eq!(r.inputs.len(), 2);
-    assert_eq!(r.inputs[1].path, "../shared/data/trials.tsv");
+    assert_eq!(r.inputs[1].path, "../outside/data/trials.tsv");
     assert_eq!(r.inputs[1].size, a.inputs[1].bytes.len() as u64);
     assert_eq!(r.inputs[1].blake3, a.inputs[1].blake3);
     assert!(r.inputs.iter().all(|i| i.check == HashCheck::Verified));

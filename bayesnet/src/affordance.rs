@@ -1,4 +1,4 @@
-//! The affordance network of the paper as data (domain.md §2.1 and §2.3): the
+//! The affordance network of the paper as data (docs/modelling.md §1): the
 //! eight variables with their states in the declared order of the Baltazar
 //! data set, the two published candidate structures S1 and S2, and the root
 //! constraint under which structure MCMC leaves Color isolated. The same
@@ -22,7 +22,7 @@ pub const VARIABLES: &[(&str, &[&str])] = &[
     ("Contact", &["short", "long"]),
 ];
 
-/// S1, the older (M08-era) structure of S12's `BNSetDefaults.m` (domain.md §2.3).
+/// S1, the older (M08-era) structure of S12's `BNSetDefaults.m` (docs/modelling.md §1).
 pub const S1_ARCS: &[(&str, &str)] = &[
     ("Action", "HandVel"),
     ("Action", "ObjHandVel"),
@@ -36,7 +36,7 @@ pub const S1_ARCS: &[(&str, &str)] = &[
     ("Contact", "ObjVel"),
 ];
 
-/// S2, the structure "learned from data" in S12's `BNSetDefaults.m` (domain.md §2.3).
+/// S2, the structure "learned from data" in S12's `BNSetDefaults.m` (docs/modelling.md §1).
 pub const S2_ARCS: &[(&str, &str)] = &[
     ("Action", "ObjVel"),
     ("Action", "ObjHandVel"),
@@ -70,7 +70,7 @@ pub fn structure_s2(variables: &[Variable]) -> Result<Dag> {
     Dag::from_named_arcs(variables, S2_ARCS)
 }
 
-/// The root constraint of domain.md §2.3 (no arcs into actions or object features).
+/// The root constraint of docs/modelling.md §1 (no arcs into actions or object features).
 pub fn root_constraints() -> Constraints {
     Constraints {
         root_nodes: ROOT_NODES.iter().map(|s| s.to_string()).collect(),

@@ -32,7 +32,7 @@ pub struct McmcConfig {
 }
 
 impl Default for McmcConfig {
-    /// domain.md §2.5: BDeu with ESS 1, uniform prior, 20,000 steps, 2,000 burn-in.
+    /// docs/modelling.md §1: BDeu with ESS 1, uniform prior, 20,000 steps, 2,000 burn-in.
     fn default() -> Self {
         McmcConfig {
             steps: 20_000,

@@ -1,6 +1,6 @@
-//! Oracles on the real Baltazar robot trials (domain.md §2.2, §2.3 and §7).
-//! The data is GPL and is read from `../shared/data/baltazar/`; each test
-//! skips, saying why, when it is absent.
+//! Oracles on the real Baltazar robot trials (docs/modelling.md §1).
+//! The data is GPL and is read from the directory `BALTAZAR_DATA` names; each test
+//! skips, saying SKIPPED and why, when it is not set.
 
 mod common;
 
@@ -36,7 +36,7 @@ fn loads_with_declared_states() {
     assert_eq!(d.n_rows(), 254);
     // The declared states are the ones of the affordance module, in its order.
     assert_eq!(d.variables(), affordance::variables().as_slice());
-    // Counts of domain.md §2.2.
+    // Counts of docs/modelling.md §1.
     assert_eq!(count(&d, "Action", "tap"), 107);
     assert_eq!(count(&d, "Action", "grasp"), 105);
     assert_eq!(count(&d, "Action", "touch"), 42);
@@ -94,13 +94,14 @@ fn constrained_mcmc_leaves_color_isolated() {
         );
         assert!(r.edge_posterior[v][color] == 0.0, "Color is a root");
     }
-    // domain.md §2.3: Action is a parent of HandVel and Contact (posterior 1.0
-    // in PROTO). Other arcs, e.g. Shape -> ObjHandVel, shift between
+    // docs/modelling.md §1: Action is a parent of HandVel and Contact (posterior 1.0
+    // in an independent numpy implementation). Other arcs, e.g. Shape -> ObjHandVel, shift between
     // Markov-equivalent orientations and depend on the run.
     let p = |a: &str, b: &str| r.edge_posterior[d.var_index(a).unwrap()][d.var_index(b).unwrap()];
     assert!(p("Action", "HandVel") > 0.95);
     assert!(p("Action", "Contact") > 0.95);
-    // PROTO's most frequent constrained sample reached -1313.3; S1 has -1322.1.
+    // An independent numpy implementation's most frequent constrained sample reached
+    // -1313.3; S1 has -1322.1.
     let bdeu1 = Score::Bdeu { ess: 1.0 };
     let mf = bdeu1
         .log_marginal_likelihood(&r.most_frequent_dag, &d)
@@ -244,7 +245,7 @@ fn structure_fixture_matches_the_module() {
         .map(|x| x.as_str().unwrap())
         .collect();
     assert_eq!(roots, affordance::ROOT_NODES);
-    // CPT shapes of domain.md §2.4 (parents in index order).
+    // CPT shapes of docs/modelling.md §1 (parents in index order).
     let s1 = affordance::structure_s1(&vars).unwrap();
     let s2 = affordance::structure_s2(&vars).unwrap();
     let idx = |n: &str| vars.iter().position(|v| v.name == n).unwrap();

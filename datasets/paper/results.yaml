@@ -1,11 +1,12 @@
 # What Lopes, Melo & Montesano, "Affordance-based imitation learning in robots", IROS 2007
-# (text in ../shared/paper/) report, for side-by-side comparison with the pipeline's
+# (DOI 10.1109/IROS.2007.4399517) report, for side-by-side comparison with the pipeline's
 # results. Read by the `extract_transitions` and `report` stage kinds
 # (stages/src/task/paper.rs); unknown fields are rejected.
 #
-# Tags as in ../shared/docs/domain.md: [S] stated in the paper, [I] inferred or computed by
-# the domain note's numpy prototype (PROTO), [G] guessed. Only [S] entries are the paper's
-# own numbers; the others are reference values where the paper prints none.
+# Tags as in docs/modelling.md: [S] stated in the paper, [I] inferred or computed from public
+# data or by an independent implementation (the computation is named), [G] chosen. Only [S]
+# entries are the paper's own numbers; the others are reference values where the paper
+# prints none.
 
 paper: "Lopes, Melo, Montesano, Affordance-based imitation learning in robots, IROS 2007, pp. 1015-1021"
 task: recycling
@@ -17,10 +18,11 @@ recognition:
   error_rate_max: 0.15
 
 # The paper's Fig. 6 (per-slot transition diagrams) is not available; these are the numbers
-# domain.md §3.3 computed by exact queries of structure S1 (BDeu ESS 1) trained on the 254
-# Baltazar trials, through the operator mapping of datasets/recycling/task.yaml.
+# that exact queries of structure S1 (BDeu ESS 1) fitted to the 254 public Baltazar trials
+# give through the operator mapping of datasets/recycling/task.yaml (docs/modelling.md §4;
+# stages/tests/task_extract.rs recomputes them).
 outcome_table:
-  source: "[I] domain.md §3.3 (Fig. 6 of the paper is not available): S1, BDeu ESS 1, 254 Baltazar trials"
+  source: "[I] S1 (BDeu ESS 1) fitted to the 254 public Baltazar trials, through this task's operator mapping (Fig. 6 of the paper is not available)"
   rows:
     - {object: Box, primitive: Grasp, removed: 0.51, same: 0.24, invalid: 0.25}
     - {object: Box, primitive: Tap, removed: 0.0, same: 0.51, invalid: 0.49}
@@ -48,10 +50,13 @@ fig9:
   policies_per_trial: 3
   max_error_rate: 0.15
   wrong_actions_percent: 1.0
-  # The figure's curve is not available; domain.md §5.2's prototype (eta 5, 100 trials) is
-  # the reference shape: flat near 0 up to about 15 %, then a steep rise.
+  # The figure's curve is not available. These points are not the paper's: an independent
+  # numpy implementation of the same reconstructed protocol (eta 5, gamma 0.9, 3,000 steps,
+  # 100 trials per rate, on the model of S1 and the real trials; its code is not part of this
+  # repository, docs/modelling.md §8) gave them; kept as a reference shape: flat near 0 up
+  # to about 15 %, then a steep rise.
   prototype:
-    source: "[I] domain.md §5.2, numpy prototype, eta 5, gamma 0.9, 3,000 steps, 100 trials"
+    source: "[I] an independent numpy implementation of the reconstructed protocol (not the paper's data): eta 5, gamma 0.9, 3,000 steps, 100 trials per rate"
     points:
       - {error_rate: 0.0, wrong_actions_percent: 0.1}
       - {error_rate: 0.05, wrong_actions_percent: 0.5}
@@ -63,8 +68,8 @@ fig9:
       - {error_rate: 0.40, wrong_actions_percent: 9.5}
       - {error_rate: 0.50, wrong_actions_percent: 17.7}
 
-# Peers on the same kind of machine (issue 5, speed section).
+# Peers on the same kind of machine.
 speed:
-  source: "[I] issue 5: an independent numpy PolicyWalk and the numpy Fig. 9 protocol"
+  source: "[I] an independent numpy PolicyWalk and the numpy Fig. 9 protocol, timed on the project's machine"
   numpy_policy_walk_steps_per_s: 11500
   numpy_protocol_seconds: 360

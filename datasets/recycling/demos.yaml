@@ -1,5 +1,5 @@
 # Table I of Lopes, Melo & Montesano, "Affordance-based imitation learning in robots",
-# IROS 2007 (Sec. V), transcribed as in ../shared/docs/domain.md §5.1.
+# IROS 2007 (Sec. V), transcribed as in docs/modelling.md §6.
 #
 # Read by `taskmodel::DemoTable::from_yaml`, which checks every state and action name
 # against datasets/recycling/task.yaml. States are (Left, Right) with E = empty (the paper's
@@ -11,7 +11,7 @@ task: recycling
 source: "Lopes, Melo, Montesano, IROS 2007, Table I"
 notes: >-
   Row 13 is printed "(ball, ball) TpL, TcR" in the paper; it must be (ball, Ball), because
-  (ball, ball) appears again in row 15 and (ball, Ball) is otherwise missing (domain.md §5.1,
+  (ball, ball) appears again in row 15 and (ball, Ball) is otherwise missing (docs/modelling.md §6,
   [I]). The paper's Learned columns are the authors' results, kept for side-by-side
   comparison; ties such as "TcL, TcR" are listed as sets.
 ground_truth: Demo1

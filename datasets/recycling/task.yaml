@@ -1,6 +1,6 @@
 # The recycling game of Lopes, Melo & Montesano, "Affordance-based imitation learning in
 # robots", IROS 2007, Sec. V (Fig. 5, Fig. 6, Table I), as rebuilt in
-# ../shared/docs/domain.md §3. Tags: [S] stated in the paper, [I] inferred, [G] our choice.
+# docs/modelling.md §4. Tags: [S] stated in the paper, [I] inferred, [G] our choice.
 #
 # Read by `taskmodel::Task::from_yaml`. Unknown fields are rejected. The order of `objects`
 # and `slots` fixes the state index: x = 4*i_Left + i_Right over objects [E, Ball, Box, ball]
@@ -12,11 +12,11 @@ description: >-
   Two slots (Left, Right) hold a Large Ball, a small ball, a Box or nothing. Boxes are
   grasped and dropped in a container, small balls are tapped off the table, large balls are
   touched and a human then removes them.
-source: "Lopes, Melo, Montesano, IROS 2007, Sec. V; domain.md §3"
+source: "Lopes, Melo, Montesano, IROS 2007, Sec. V; docs/modelling.md §4"
 
 slots: [Left, Right]                               # [S]
 
-objects:                                           # [S] kinds; feature mapping [G] (domain.md §6 q9)
+objects:                                           # [S] kinds; feature mapping [G] (docs/modelling.md §4)
   - name: E
     label: empty
     empty: true
@@ -32,7 +32,7 @@ objects:                                           # [S] kinds; feature mapping 
 
 invalid_state: INV                                 # [S] "the robot's actions do not succeed"
 
-# The affordance network's variables this task refers to (domain.md §2.1, S12 data).
+# The affordance network's variables this task refers to (docs/modelling.md §1, S12 data).
 network:
   action_variable: Action
   effects: [ObjVel, Contact]                       # queried jointly: P(ObjVel, Contact | Action, Shape, Size)
@@ -48,7 +48,7 @@ primitives:                                        # [S]
   - {name: Tap, network_action: tap}
   - {name: Grasp, network_action: grasp}
 
-actions:                                           # [S] names; index order [G] (domain.md §3.2)
+actions:                                           # [S] names; index order [G] (docs/modelling.md §4)
   - {name: TcL, primitive: Touch, slot: Left}
   - {name: TcR, primitive: Touch, slot: Right}
   - {name: TpL, primitive: Tap, slot: Left}
@@ -57,7 +57,7 @@ actions:                                           # [S] names; index order [G] 
   - {name: GrR, primitive: Grasp, slot: Right}
 
 # The human operator's mapping from predicted effects to the acted-on slot's outcome
-# (domain.md §3.3, [G]). Within a rule the first matching case wins; together the cases must
+# (docs/modelling.md §4, [G]). Within a rule the first matching case wins; together the cases must
 # cover every combination of effect states. Outcomes: removed (slot becomes E), same,
 # invalid (the task goes to INV).
 outcomes:

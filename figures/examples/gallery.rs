@@ -17,7 +17,7 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 fn fig9() -> LineChart {
-    // Shape of the paper's Fig. 9 (values of the kind domain.md §5.2 reports, for display only).
+    // Shape of the paper's Fig. 9 (values of the kind docs/modelling.md §8 reports, for display only).
     let eps = [
         0.0, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50,
     ];
@@ -99,7 +99,7 @@ fn confusion() -> Heatmap {
     .axis_titles("recognised action", "performed action")
 }
 
-/// Structure S2 of domain.md §2.3 (the S12 "learned" network), with edge posteriors shown
+/// Structure S2 of docs/modelling.md §1 (the S12 "learned" network), with edge posteriors shown
 /// as widths and labels. The posteriors are made-up display values.
 fn affordance_network() -> GraphDrawing {
     let mut g = GraphDrawing::new("Affordance network (S2)")
@@ -128,7 +128,7 @@ fn affordance_network() -> GraphDrawing {
 }
 
 /// One slot/object diagram of the paper's Fig. 6: a Box under Grasp, with the outcome
-/// probabilities of domain.md §3.3 (removed 0.51, same 0.24, invalid 0.25).
+/// probabilities of docs/modelling.md §4 (removed 0.51, same 0.24, invalid 0.25).
 fn box_grasp() -> GraphDrawing {
     GraphDrawing::new("Box, Grasp")
         .node("box", "Box", "object")

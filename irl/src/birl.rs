@@ -14,7 +14,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// Settings of the sampler. Defaults are domain.md §4.4: eta 5, Rmax 1, delta 0.1,
+/// Settings of the sampler. Defaults are docs/modelling.md §5: eta 5, Rmax 1, delta 0.1,
 /// 3,000 steps, no burn-in (the MAP needs none).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -36,7 +36,7 @@ pub struct BirlConfig {
     pub posterior_mean: bool,
     /// After the chain, climb from the best visited reward to a local maximum of the
     /// likelihood over grid neighbours (coordinate ascent) and report that as the MAP.
-    /// Off by default: the paper-style MAP is the best visited sample (domain.md §4.4).
+    /// Off by default: the paper-style MAP is the best visited sample (docs/modelling.md §5).
     pub refine_map: bool,
 }
 
@@ -308,7 +308,7 @@ impl BirlConfig {
     }
 }
 
-/// PolicyWalk (domain.md §4.2): start at a uniformly random grid reward, propose a uniformly
+/// PolicyWalk (docs/modelling.md §5): start at a uniformly random grid reward, propose a uniformly
 /// chosen grid neighbour (one coordinate +/- delta), re-solve the policy (warm-started
 /// policy iteration) only when the current one stops being optimal, and accept by
 /// Metropolis-Hastings on the likelihood (flat prior; leaving the box is rejected).

@@ -54,7 +54,7 @@ proptest! {
     }
 }
 
-/// The recycling MDP's structure (domain.md §7): rows sum to 1, (E, E) and INV absorb,
+/// The recycling MDP's structure (docs/modelling.md §1): rows sum to 1, (E, E) and INV absorb,
 /// acting on an empty slot is a self-loop; and under a goal-only reward every single-object
 /// state has the demonstrated action as its unique optimum (§3.3).
 #[test]

@@ -1,5 +1,5 @@
 //! The paper's Table I (Exp. 1 and Exp. 2) and a smoke version of Fig. 9, reproduced with
-//! this crate alone on the recycling MDP of domain.md §3 with the §4.4 defaults.
+//! this crate alone on the recycling MDP of docs/modelling.md §4 with the §5 defaults.
 
 mod common;
 
@@ -115,7 +115,7 @@ fn exp2_incomplete_inaccurate_demo_matches_learned2() {
     }
 }
 
-/// domain.md §5.2: a trial is 45 pairs (3 random optimal deterministic policies over the 15
+/// docs/modelling.md §8: a trial is 45 pairs (3 random optimal deterministic policies over the 15
 /// states), each action replaced with probability eps by a uniform other action; the score
 /// is the fraction of the 15 states whose learned action is outside the Demo1 set.
 fn fig9_wrong_fraction_with(eps: f64, trial: u64, config: &BirlConfig) -> f64 {

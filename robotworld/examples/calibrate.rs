@@ -22,12 +22,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seeds: u64 = args.get(2).map_or(Ok(10), |s| s.parse())?;
     let n: usize = args.get(3).map_or(Ok(254), |s| s.parse())?;
     let spec = DiscretizationSpec::default();
-    let real_path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/affdata.tsv"
-    );
-    let real = std::fs::read_to_string(real_path)
-        .ok()
+    // The real trials, when BALTAZAR_DATA names their directory (docs/modelling.md).
+    let real = std::env::var_os("BALTAZAR_DATA")
+        .map(|d| std::path::Path::new(&d).join("affdata.tsv"))
+        .and_then(|p| std::fs::read_to_string(p).ok())
         .map(|t| read_baltazar(&t, &spec))
         .transpose()?;
     let mut tvs = Vec::new();

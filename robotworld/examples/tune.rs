@@ -4,7 +4,8 @@
 //! for copying into the file by hand.
 //!
 //! Usage: `cargo run -p robotworld --release --example tune [-- ITERATIONS [N [SEED]]]`.
-//! Needs `../shared/data/baltazar/affdata.tsv`.
+//! Needs the real trials: `BALTAZAR_DATA` names the directory holding `affdata.tsv`
+//! (docs/modelling.md says where to get it).
 
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -216,11 +217,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = args.get(2).map_or(Ok(3000), |s| s.parse())?;
     let seed: u64 = args.get(3).map_or(Ok(1), |s| s.parse())?;
     let spec = DiscretizationSpec::default();
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/affdata.tsv"
-    );
-    let real = read_baltazar(&std::fs::read_to_string(path)?, &spec)?;
+    let dir = std::env::var_os("BALTAZAR_DATA")
+        .ok_or("set BALTAZAR_DATA to the directory holding the real trials' affdata.tsv")?;
+    let path = std::path::Path::new(&dir).join("affdata.tsv");
+    let real = read_baltazar(&std::fs::read_to_string(&path)?, &spec)?;
     let mut world = World::default_world()?;
     let knobs = knobs(&world);
     if !plausible(&world) {

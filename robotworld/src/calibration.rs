@@ -188,7 +188,7 @@ impl Comparison {
     }
 }
 
-/// Compact code of discrete effects as in domain.md §2.2 (`msfL`), valid for the default
+/// Compact code of discrete effects as in docs/modelling.md §1 (`msfL`), valid for the default
 /// state names (first letter of each state, upper case for Contact).
 pub fn effect_code(
     effects: &DiscreteEffects,

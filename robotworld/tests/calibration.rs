@@ -1,4 +1,4 @@
-//! How close the simulated world comes to the real Baltazar trials (domain.md §2.2), and the
+//! How close the simulated world comes to the real Baltazar trials (docs/modelling.md §1), and the
 //! comparison function itself.
 
 use rand_chacha::ChaCha8Rng;
@@ -54,12 +54,15 @@ fn comparison_is_zero_for_equal_and_one_for_disjoint_sets() {
 
 #[test]
 fn simulation_resembles_the_real_trials() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/affdata.tsv"
-    );
-    let Ok(text) = std::fs::read_to_string(path) else {
-        eprintln!("skipped: {path} is absent (the real Baltazar data is not shipped)");
+    let Some(dir) = std::env::var_os("BALTAZAR_DATA") else {
+        eprintln!(
+            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        );
+        return;
+    };
+    let path = std::path::Path::new(&dir).join("affdata.tsv");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!("SKIPPED: {} is absent", path.display());
         return;
     };
     let spec = DiscretizationSpec::default();

@@ -257,12 +257,15 @@ fn baltazar_table_and_cluster_model_round_trip() {
 
 #[test]
 fn state_names_match_the_real_variables_file() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/variables.tsv"
-    );
-    let Ok(text) = std::fs::read_to_string(path) else {
-        eprintln!("skipped: {path} is absent (the real Baltazar data is not shipped)");
+    let Some(dir) = std::env::var_os("BALTAZAR_DATA") else {
+        eprintln!(
+            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        );
+        return;
+    };
+    let path = std::path::Path::new(&dir).join("variables.tsv");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!("SKIPPED: {} is absent", path.display());
         return;
     };
     let spec = DiscretizationSpec::default();

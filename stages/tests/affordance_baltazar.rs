@@ -1,6 +1,6 @@
-//! The affordance stages on the real Baltazar trials (`../shared/data/baltazar/`, GPL, read
-//! where it lies and never copied): import, the published log marginal likelihoods of S1
-//! and S2 through `learn_affordances` (domain.md §7), constrained MCMC leaving Color
+//! The affordance stages on the real Baltazar trials (GPL, read from the directory that
+//! `BALTAZAR_DATA` names and never copied): import, the published log marginal likelihoods of S1
+//! and S2 through `learn_affordances` (docs/modelling.md §1), constrained MCMC leaving Color
 //! isolated, and own-view leave-one-out recognition. Each test skips, saying why, when the
 //! data is absent.
 
@@ -26,7 +26,7 @@ fn import_reads_the_254_real_trials() {
     let o = run(&import::ImportTrials, 0, json!({}), &[("trials", raw)]);
     assert_eq!(o.metrics["trials"], 254.0);
     let summary = String::from_utf8(out(&o, "summary")).unwrap();
-    // Counts of domain.md §2.2.
+    // Counts of docs/modelling.md §1.
     for line in [
         "| Action | grasp | 105 |",
         "| Action | tap | 107 |",
@@ -59,7 +59,7 @@ fn s1_and_s2_log_marginal_likelihoods_through_the_stage() {
             &[("trials", trials.clone())],
         );
         let l = o.metrics["log_marginal_likelihood"];
-        println!("ln p(D | {structure}) = {l:.3} (domain.md: {expected})");
+        println!("ln p(D | {structure}) = {l:.3} (expected {expected})");
         assert!((l - expected).abs() < 0.05, "{structure}: {l}");
         assert_eq!(o.metrics["color_isolated"], 1.0);
     }
@@ -77,7 +77,8 @@ fn constrained_mcmc_on_real_data_leaves_color_isolated() {
     let summary = String::from_utf8(out(&o, "summary")).unwrap();
     println!("{summary}");
     assert_eq!(o.metrics["color_isolated"], 1.0);
-    // PROTO's most frequent constrained sample reached -1313.3; S1 has -1322.1.
+    // An independent numpy implementation's most frequent constrained sample reached
+    // -1313.3; S1 has -1322.1.
     assert!(o.metrics["log_marginal_likelihood"] > -1322.1);
 }
 
@@ -103,7 +104,7 @@ fn own_view_recognition_on_real_data() {
             100.0 * e
         );
         if ev == "effects" {
-            // domain.md §7: leave-one-out recognition from effects under S1 is 254/254.
+            // docs/modelling.md §1: leave-one-out recognition from effects under S1 is 254/254.
             assert_eq!(e, 0.0, "{action}");
         } else {
             assert!(e <= 0.05, "{action}: {e}");

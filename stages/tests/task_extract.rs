@@ -1,4 +1,4 @@
-//! `extract_transitions` through the stage API: rows sum to 1, domain.md §3.3's table is
+//! `extract_transitions` through the stage API: rows sum to 1, docs/modelling.md §4's table is
 //! reproduced from the S1 network, the QP projection equals the exact simplex projection
 //! where no equality touches a row, and bad declarations are reported.
 
@@ -69,7 +69,7 @@ fn the_s1_network_reproduces_the_reference_outcome_table() {
             // The reference is printed with two decimals.
             assert!(
                 (ours - reference).abs() <= 0.005 + 1e-9,
-                "{} {} {o}: ours {ours}, domain.md {reference}",
+                "{} {} {o}: ours {ours}, reference {reference}",
                 r[0],
                 r[2]
             );
@@ -77,7 +77,7 @@ fn the_s1_network_reproduces_the_reference_outcome_table() {
     }
     let md = std::str::from_utf8(&out.outputs["table_md"]).unwrap();
     assert!(
-        md.contains("ref. removed") && md.contains("domain.md §3.3"),
+        md.contains("ref. removed") && md.contains("fitted to the 254 public Baltazar trials"),
         "{md}"
     );
     assert!(md.contains("Largest difference from ours: 0.00"), "{md}");

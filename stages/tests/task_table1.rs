@@ -1,6 +1,6 @@
 //! `table1` through the stage API: its claims re-checked against the demonstration table
 //! and value iteration, determinism under the seed, and (release) the Table I targets over
-//! 20 derived seeds on the model of domain.md §3.3.
+//! 20 derived seeds on the model of docs/modelling.md §4.
 
 mod task_common;
 
@@ -112,7 +112,7 @@ fn a_tensor_of_another_task_is_rejected() {
 
 /// Table I's targets: Exp. 1 optimal in all 15 states, Exp. 2 equal to the paper's Learned2
 /// in all 15 states, each at >= 19 of 20 derived seeds, at the pipeline's settings (eta 3,
-/// refined MAP) and at domain.md §4.4's eta 5.
+/// refined MAP) and at docs/modelling.md §5's eta 5.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "statistical; run with --release")]
 fn table1_targets_hold_at_19_of_20_seeds() {

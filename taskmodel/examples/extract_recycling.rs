@@ -1,4 +1,4 @@
-//! Extracts the recycling game's model from domain.md §3.3's table (the test fixture's
+//! Extracts the recycling game's model from docs/modelling.md §4's table (the test fixture's
 //! effect model), prints the outcome table, one Fig. 6-style diagram, the projection
 //! reports and how long extraction takes with each projection.
 //!

@@ -1,4 +1,4 @@
-//! Extraction of the task's transition model from an effect model (domain.md §3.3): for every
+//! Extraction of the task's transition model from an effect model (docs/modelling.md §4): for every
 //! (object, primitive) the predicted effects are mapped to a slot-outcome distribution; the
 //! per-slot outcomes are combined into `P[a][x][y]` over all states (any number of slots);
 //! the raw estimate is made row-stochastic by normalisation or by the QP projection with the
@@ -283,7 +283,7 @@ pub fn successor(task: &Task, x: usize, a: usize, outcome: SlotOutcome) -> usize
     }
 }
 
-/// Builds `P[a][x][y]` from per-slot outcome masses (domain.md §3.3 pseudo-code, any number
+/// Builds `P[a][x][y]` from per-slot outcome masses (docs/modelling.md §4 pseudo-code, any number
 /// of slots). With `use_raw` the unnormalised masses are used, else the probabilities.
 fn tensor_from_outcomes(task: &Task, table: &OutcomeTable, use_raw: bool) -> TransitionTensor {
     let mut t = TransitionTensor::zeros(task.state_names(), task.action_names());

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// The effect of one action on the slot it acts on, as the task's operator defines it
-/// (domain.md §3.3): the object leaves the table the intended way (`removed`, the slot becomes
+/// (docs/modelling.md §4): the object leaves the table the intended way (`removed`, the slot becomes
 /// empty), nothing changes (`same`), or the action goes wrong (`invalid`, the whole task goes
 /// to the invalid state).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]

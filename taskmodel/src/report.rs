@@ -1,5 +1,5 @@
 //! Human-facing views of the extracted model: the per-slot outcome table (Markdown and CSV,
-//! object x action: removed / same / invalid, as in domain.md §3.3) and one transition
+//! object x action: removed / same / invalid, as in docs/modelling.md §4) and one transition
 //! diagram per slot and object in the manner of the paper's Fig. 6, as a plain graph struct
 //! (for the `figures` crate to draw) and as Graphviz DOT.
 

@@ -1,6 +1,6 @@
 //! Coherence of the task model with Table I: a demonstrator who maximises reaching (E, E)
 //! in the true world (the extracted model plus the right-tap quirk) picks exactly Demo1's
-//! action sets (domain.md §3.3: single-object states have a unique optimum, two-object
+//! action sets (docs/modelling.md §4: single-object states have a unique optimum, two-object
 //! states tie on the clearing order, and the quirk rules out TpR with the left slot occupied).
 #![allow(clippy::needless_range_loop)]
 

@@ -1,5 +1,5 @@
 //! The recycling game end to end: task file, state enumeration, extraction against a hand
-//! construction from domain.md §3.3's table, outputs, and the true world.
+//! construction from docs/modelling.md §4's table, outputs, and the true world.
 // Index loops mirror the P[a][x][y] notation of the hand construction.
 #![allow(clippy::needless_range_loop)]
 

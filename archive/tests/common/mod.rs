@@ -151,7 +151,7 @@ pub fn sample_archive() -> RunArchive {
         inputs: vec![
             InputFile::new("datasets/world.yaml", b"objects: 3\n".to_vec()),
             InputFile::new(
-                "../shared/data/trials.tsv",
+                "../outside/data/trials.tsv",
                 b"action\tshape\ngrasp\tbox\n".to_vec(),
             ),
         ],

@@ -161,17 +161,20 @@ pub fn sample(net: &Network, rows: usize, seed: u64) -> Dataset {
     net.sample(rows, &mut rng)
 }
 
-/// The Baltazar data directory, or `None` (with a printed reason) if absent.
+/// The Baltazar data directory named by `BALTAZAR_DATA`, or `None` (with a printed reason)
+/// when it is not set or lacks the files.
 pub fn baltazar_dir() -> Option<std::path::PathBuf> {
-    let dir = std::path::PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/"
-    ));
+    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(std::path::PathBuf::from) else {
+        eprintln!(
+            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        );
+        return None;
+    };
     if dir.join("affdata.tsv").is_file() && dir.join("variables.tsv").is_file() {
         Some(dir)
     } else {
         eprintln!(
-            "SKIPPED: the Baltazar data ({}) is absent; this test needs affdata.tsv and variables.tsv there",
+            "SKIPPED: BALTAZAR_DATA={} lacks affdata.tsv or variables.tsv",
             dir.display()
         );
         None

@@ -1,11 +1,11 @@
-//! Test fixtures: the paper's recycling MDP (domain.md §3), the Table I demonstrations
+//! Test fixtures: the paper's recycling MDP (docs/modelling.md §4), the Table I demonstrations
 //! (§5.1) and random MDPs. Shared by the integration tests and the speed example.
 #![allow(dead_code)]
 
 use irl::Mdp;
 use rand::RngExt;
 
-/// Slot contents, indexed as in domain.md §3.1: `OBJ = [E, Ball, Box, ball]`.
+/// Slot contents, indexed as in docs/modelling.md §4: `OBJ = [E, Ball, Box, ball]`.
 pub const E: usize = 0;
 pub const BIG: usize = 1;
 pub const BOX: usize = 2;
@@ -34,7 +34,7 @@ pub fn state_name(x: usize) -> String {
     }
 }
 
-/// domain.md §3.3: (removed, same, invalid) for (object, primitive), primitives in the order
+/// docs/modelling.md §4: (removed, same, invalid) for (object, primitive), primitives in the order
 /// Touch, Tap, Grasp (the action index divided by 2).
 fn outcome(object: usize, primitive: usize) -> [f64; 3] {
     match (object, primitive) {

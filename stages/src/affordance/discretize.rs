@@ -135,7 +135,7 @@ pub struct Discretize;
 impl Stage for Discretize {
     type Params = DiscretizeParams;
     const NAME: &'static str = "discretize";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const DOC: &'static str = "k-means per perception on the robot's own trials: discrete trials (Baltazar TSV), cluster model, summary";
     const INPUTS: &'static [InputSpec] = &[
         InputSpec {
@@ -244,7 +244,7 @@ fn summary(
             ));
         }
     }
-    // Effect tuples per (action, shape, size), as domain.md §2.2 lists them for the real set.
+    // Effect tuples per (action, shape, size), as docs/modelling.md §1 lists them for the real set.
     let spec = model.spec();
     let mut cells: BTreeMap<(usize, usize, usize), BTreeMap<String, usize>> = BTreeMap::new();
     for d in discrete {
@@ -255,7 +255,7 @@ fn summary(
             .entry(code)
             .or_default() += 1;
     }
-    s.push_str("\n## Effect tuples per (action, shape, size)\n\nCode: first letters of ObjVel, ObjHandVel, HandVel, Contact (Contact upper case), as in domain.md §2.2.\n\n| action | shape | size | n | effect tuple counts |\n|---|---|---|---:|---|\n");
+    s.push_str("\n## Effect tuples per (action, shape, size)\n\nCode: first letters of ObjVel, ObjHandVel, HandVel, Contact (Contact upper case), e.g. msfL = ObjVel medium, ObjHandVel slow, HandVel fast, Contact long.\n\n| action | shape | size | n | effect tuple counts |\n|---|---|---|---:|---|\n");
     for ((a, sh, sz), counts) in &cells {
         let n: usize = counts.values().sum();
         let mut list: Vec<(&String, &usize)> = counts.iter().collect();

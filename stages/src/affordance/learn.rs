@@ -1,6 +1,6 @@
 //! `learn_affordances`: the affordance network from discrete trials. Structure by
 //! constrained structure MCMC (`bayesnet::mcmc`, actions and object features forced to be
-//! root nodes, domain.md §2.3) or a fixed structure (S1, S2 or a list of arcs); parameters
+//! root nodes, docs/modelling.md §1) or a fixed structure (S1, S2 or a list of arcs); parameters
 //! by the Dirichlet posterior mean (`bayesnet::Network::fit`). Writes the network (JSON and
 //! BIF), edge posteriors, a Fig. 4-style drawing (DOT and SVG), a summary and the table of
 //! the three uses of Fig. 2 for every object and action.
@@ -26,9 +26,9 @@ pub enum StructureSpec {
     /// Constrained structure MCMC.
     #[default]
     Mcmc,
-    /// S1 of domain.md §2.3 (the M08-era structure).
+    /// S1 of docs/modelling.md §1 (the M08-era structure).
     S1,
-    /// S2 of domain.md §2.3 (S12's "learned from data").
+    /// S2 of docs/modelling.md §1 (S12's "learned from data").
     S2,
     /// A list of arcs `[from, to]` by variable name.
     Arcs(Vec<(String, String)>),
@@ -87,7 +87,7 @@ pub enum Select {
     MostFrequent,
 }
 
-/// Structure-MCMC settings (domain.md §2.5 defaults).
+/// Structure-MCMC settings (docs/modelling.md §1 defaults).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct McmcParams {
@@ -240,7 +240,7 @@ const OUTPUTS: &[OutputSpec] = &[
 impl Stage for LearnAffordances {
     type Params = LearnParams;
     const NAME: &'static str = "learn_affordances";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const DOC: &'static str = "affordance network from discrete trials: constrained structure MCMC or S1/S2/arcs, Dirichlet parameters";
     const INPUTS: &'static [InputSpec] = &[
         InputSpec {
@@ -457,7 +457,7 @@ fn summary(
         arcs_text(&learned.dag, vars)
     ));
     s.push_str(&format!(
-        "**Color isolated:** {} (domain.md §2.3: colour is tied to objects but affects no effect).\n\n",
+        "**Color isolated:** {} (docs/modelling.md §1: in the real trials colour is tied to the objects; in the simulated world it has no effect by construction, so this checks the structure learner).\n\n",
         if color_isolated { "yes" } else { "no" }
     ));
     s.push_str(&format!("## Log marginal likelihood ({score_name}, natural log)\n\n| structure | ln p(D \\| G) | arcs |\n|---|---:|---:|\n"));
@@ -468,11 +468,11 @@ fn summary(
     ));
     let reference: [(&str, bayesnet::Result<Dag>); 3] = [
         (
-            "S1 (domain.md §2.3)",
+            "S1 (docs/modelling.md §1)",
             bayesnet::affordance::structure_s1(vars),
         ),
         (
-            "S2 (domain.md §2.3)",
+            "S2 (docs/modelling.md §1)",
             bayesnet::affordance::structure_s2(vars),
         ),
         ("empty graph", Ok(Dag::empty(vars.len()))),

@@ -10,7 +10,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{DemoTable, Task, TransitionTensor};
 
-/// Actions whose Q-value is within this of the best count as tied (domain.md §6 item 18).
+/// Actions whose Q-value is within this of the best count as tied (docs/modelling.md §5, ties).
 pub const DEFAULT_TIE_TOL: f64 = 1e-6;
 
 pub(crate) fn default_eta() -> f64 {
@@ -32,7 +32,7 @@ pub(crate) fn default_tie_tol() -> f64 {
     DEFAULT_TIE_TOL
 }
 
-/// The BIRL settings of domain.md §4.4, as every learning stage records them in its outputs.
+/// The BIRL settings of docs/modelling.md §5, as every learning stage records them in its outputs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BirlSettings {

@@ -1,8 +1,8 @@
 //! `extract_transitions`: the task's transition model from the affordance network
-//! (domain.md §3.3). Queries the network for every object and primitive, maps the predicted
+//! (docs/modelling.md §4). Queries the network for every object and primitive, maps the predicted
 //! effects to slot outcomes through the task's operator rules, builds `P[a][x][y]` and makes
 //! it row-stochastic (`projection: normalize | qp`). Publishes the tensor, the per-slot
-//! outcome table (with domain.md's reference numbers beside ours when the task is the
+//! outcome table (with the reference numbers of `datasets/paper/results.yaml` beside ours when the task is the
 //! paper's), the projection report and Fig. 6-style diagrams per slot and object.
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};

@@ -15,7 +15,7 @@
 //! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
-//! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to domain.md §4.4 in
+//! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to docs/modelling.md §5 in
 //! every kind that learns; `pipeline.yaml` passes them from shared `params:`.
 
 pub mod common;

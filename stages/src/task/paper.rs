@@ -26,7 +26,7 @@ pub struct RecognitionReported {
     pub error_rate_max: f64,
 }
 
-/// Reference per-slot outcome probabilities (domain.md §3.3; the paper's Fig. 6 is missing).
+/// Reference per-slot outcome probabilities (docs/modelling.md §4; the paper's Fig. 6 is missing).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutcomeReference {

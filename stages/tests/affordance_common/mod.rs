@@ -20,17 +20,20 @@ pub fn file(rel: &str) -> Vec<u8> {
     std::fs::read(repo().join(rel)).unwrap_or_else(|e| panic!("reading {rel}: {e}"))
 }
 
-/// The Baltazar data folder, or None (with a printed reason) when it is absent.
+/// The Baltazar data folder named by `BALTAZAR_DATA`, or None (with a printed reason) when it
+/// is not set or lacks the trials.
 pub fn baltazar_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/baltazar/"
-    ));
+    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
+        eprintln!(
+            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        );
+        return None;
+    };
     if dir.join("affdata.tsv").is_file() {
         Some(dir)
     } else {
-        println!(
-            "skipped: the real Baltazar trials are not at {} (they are GPL and never copied into the repository)",
+        eprintln!(
+            "SKIPPED: BALTAZAR_DATA={} has no affdata.tsv",
             dir.display()
         );
         None

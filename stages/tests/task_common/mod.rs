@@ -9,7 +9,7 @@ pub const DEMOS_YAML: &str = include_str!("../../../datasets/recycling/demos.yam
 pub const PAPER_YAML: &str = include_str!("../../../datasets/paper/results.yaml");
 
 /// The joint effect-tuple counts per (Action, Shape, Size) of the Baltazar trials as
-/// published in domain.md §2.2 (a summary table, not the GPL data). A code is ObjVel,
+/// published in docs/modelling.md §1 (a summary table, not the GPL data). A code is ObjVel,
 /// ObjHandVel, HandVel (s/m/f), Contact (S/L).
 /// (Action, Shape, Size, [(effect code, count)]).
 type EffectCounts = (
@@ -105,7 +105,7 @@ fn speed(c: u8) -> usize {
     }
 }
 
-/// 254 trials with domain.md §2.2's joint counts over (Action, Shape, Size, effects); Color
+/// 254 trials with docs/modelling.md §1's joint counts over (Action, Shape, Size, effects); Color
 /// is constant (it is isolated in S1, so it changes no effect prediction).
 pub fn synthetic_trials() -> Dataset {
     let vars = affordance::variables();
@@ -133,7 +133,7 @@ pub fn synthetic_trials() -> Dataset {
 }
 
 /// Structure S1 with BDeu ESS 1 parameters on [`synthetic_trials`]: the network behind
-/// domain.md §3.3's outcome table.
+/// docs/modelling.md §4's outcome table.
 pub fn s1_network() -> Network {
     let data = synthetic_trials();
     let dag = affordance::structure_s1(data.variables()).unwrap();

@@ -1,5 +1,5 @@
 //! Shared test fixtures: the recycling task file and a hand-written effect model that returns
-//! the numbers of domain.md §3.3's table.
+//! the numbers of docs/modelling.md §4's table.
 #![allow(dead_code, clippy::needless_range_loop)]
 
 use taskmodel::{EffectModel, Task};
@@ -13,7 +13,7 @@ pub fn recycling() -> Task {
 }
 
 /// Joint P(ObjVel, Contact | Action, Shape, Size) chosen so that the task's operator mapping
-/// yields domain.md §3.3's table (removed / same / invalid):
+/// yields docs/modelling.md §4's table (removed / same / invalid):
 /// Box Grasp .51/.24/.25, Tap 0/.51/.49, Touch 0/.99/.01; small ball Grasp 0/.11/.89,
 /// Tap .48/.05/.47, Touch 0/.99/.01; Large Ball Grasp 0/.71/.29, Tap 0/.27/.73.
 /// Touch on a Large Ball is not in the data; the model refuses it (the task fixes it).
@@ -80,7 +80,7 @@ impl EffectModel for TableModel {
     }
 }
 
-/// domain.md §3.3's table as (removed, same, invalid), indexed [object][primitive] with
+/// docs/modelling.md §4's table as (removed, same, invalid), indexed [object][primitive] with
 /// objects [E, Ball, Box, ball] and primitives [Touch, Tap, Grasp].
 pub const OUT: [[[f64; 3]; 3]; 4] = [
     [[0.0; 3]; 3], // E: unused
@@ -89,7 +89,7 @@ pub const OUT: [[[f64; 3]; 3]; 4] = [
     [[0.0, 0.99, 0.01], [0.48, 0.05, 0.47], [0.0, 0.11, 0.89]],
 ];
 
-/// The 17-state tensor built by hand from [`OUT`] with domain.md's pseudo-code:
+/// The 17-state tensor built by hand from [`OUT`] as docs/modelling.md §4 describes it:
 /// x = 4*iL + iR, INV = 16, actions [TcL, TcR, TpL, TpR, GrL, GrR].
 pub fn hand_tensor() -> Vec<Vec<Vec<f64>>> {
     let mut p = vec![vec![vec![0.0; 17]; 17]; 6];
