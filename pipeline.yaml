@@ -248,13 +248,13 @@ stages:
       target_max_rate: 0.15
   # Fig. 9 again with the other reading of "recognition error": the wrong primitive is one
   # the recognition stage's own external-view confusion matrix confuses it with, on the same
-  # slot (the uniform model above may move an action to the other slot). Same rates and
-  # trials; fig9_models draws both curves on one plot.
+  # slot (the uniform model above may move an action to the other slot). Same rates, 50
+  # trials per rate (to keep the whole run short); fig9_models draws both curves on one plot.
   fig9_confusion_trial:
     uses: fig9_trial
     matrix:
       error_rate: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5]
-      trial: {range: [0, 100]}
+      trial: {range: [0, 50]}
     inputs:
       tensor: transitions.tensor
       task: ${params.task}

@@ -397,7 +397,7 @@ fn chart(s: &SensitivitySummary, p: &SensitivityParams, axis: &str, x_label: &st
         .fold(p.band[1], f64::max);
     let mut c = LineChart::new(
         format!(
-            "External-view recognition error vs. {} ({})",
+            "Recognition error vs. {} ({})",
             if axis == "noise" {
                 "viewpoint noise"
             } else {
@@ -410,7 +410,12 @@ fn chart(s: &SensitivitySummary, p: &SensitivityParams, axis: &str, x_label: &st
     )
     .x_range(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
     .y_range(0.0, (110.0 * top).ceil().max(20.0));
-    c.legend = LegendPosition::UpperLeft;
+    // Errors grow with noise (left is free) and fall with speed (right is free).
+    c.legend = if axis == "noise" {
+        LegendPosition::UpperLeft
+    } else {
+        LegendPosition::UpperRight
+    };
     let actions = rows.first().map(|r| r.actions.clone()).unwrap_or_default();
     let markers = [
         Marker::Circle,

@@ -458,12 +458,12 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
     let scored = s.levels.first().map_or(0, |l| l.scored);
     let (title, y) = match metric {
         Metric::Correct => (
-            "Experimentation: states whose action is optimal (mean over runs)",
+            "Experimentation: states correct (mean over runs)",
             format!("states correct (of {scored})"),
         ),
         Metric::Loss => (
-            "Experimentation: value lost against the optimal policy (mean over runs)",
-            "mean value loss per state (reward units)".to_string(),
+            "Experimentation: value loss (mean over runs)",
+            "value lost against the optimal policy, per state".to_string(),
         ),
     };
     let mut c = LineChart::new(title, "episodes of experimentation", y);

@@ -198,13 +198,8 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
         .iter()
         .flat_map(|m| m.rates.iter().map(|r| r.mean + standard_error(r)))
         .fold(2.0, f64::max);
-    let per_rate = s
-        .models
-        .first()
-        .and_then(|m| m.rates.first())
-        .map_or(0, |r| r.trials);
     let mut c = LineChart::new(
-        format!("Fig. 9 under two error models (mean ± s.e., {per_rate} trials per rate)"),
+        "Fig. 9 under two error models (mean ± standard error)",
         "action recognition error rate (%)",
         "wrong actions in the learned policy (%)",
     )
@@ -216,10 +211,14 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
             .iter()
             .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, standard_error(r)))
             .collect();
+        let per_rate = m.rates.first().map_or(0, |r| r.trials);
         c = c.with_series(
-            Series::new(label(m.error_model), points)
-                .spread(SpreadStyle::Band)
-                .marker(marker),
+            Series::new(
+                format!("{} ({per_rate} per rate)", label(m.error_model)),
+                points,
+            )
+            .spread(SpreadStyle::Band)
+            .marker(marker),
         );
     }
     if let Some(p) = paper {
@@ -268,7 +267,8 @@ fn tables(
     let mut headers = vec!["error rate".to_string()];
     for m in &s.models {
         let n = m.error_model.name();
-        headers.push(format!("{n}: mean % ± s.e."));
+        let per_rate = m.rates.first().map_or(0, |r| r.trials);
+        headers.push(format!("{n}: mean % ± s.e. ({per_rate} trials)"));
         headers.push(format!("{n}: perfect trials"));
     }
     let mut align = vec![Align::Right; headers.len()];
