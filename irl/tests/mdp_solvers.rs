@@ -56,7 +56,7 @@ proptest! {
 
 /// The recycling MDP's structure (docs/modelling.md §1): rows sum to 1, (E, E) and INV absorb,
 /// acting on an empty slot is a self-loop; and under a goal-only reward every single-object
-/// state has the demonstrated action as its unique optimum (§3.3).
+/// state has the demonstrated action as its unique optimum (docs/modelling.md §4).
 #[test]
 fn recycling_mdp_structure_and_goal_only_optimum() {
     let mdp = recycling_mdp(0.9);

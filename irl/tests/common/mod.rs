@@ -1,5 +1,5 @@
 //! Test fixtures: the paper's recycling MDP (docs/modelling.md §4), the Table I demonstrations
-//! (§5.1) and random MDPs. Shared by the integration tests and the speed example.
+//! (docs/modelling.md §6) and random MDPs. Shared by the integration tests and the speed example.
 #![allow(dead_code)]
 
 use irl::Mdp;
