@@ -189,14 +189,14 @@ fn the_confusion_table_becomes_same_slot_replacement_weights() {
     let w = c.task_weights(&task).unwrap();
     let a = |n: &str| task.action_index(n).unwrap();
     // TcL is mistaken for TpL (40) only; nothing else is ever replaced.
-    for x in 0..6 {
-        for y in 0..6 {
+    for (x, row) in w.iter().enumerate() {
+        for (y, &weight) in row.iter().enumerate() {
             let want = if (x, y) == (a("TcL"), a("TpL")) || (x, y) == (a("TcR"), a("TpR")) {
                 40.0
             } else {
                 0.0
             };
-            assert_eq!(w[x][y], want, "{x} -> {y}");
+            assert_eq!(weight, want, "{x} -> {y}");
         }
     }
     let e = RecognitionConfusion::from_csv(CONFUSION_CSV, "external_view", "effects").unwrap_err();

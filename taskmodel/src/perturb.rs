@@ -41,7 +41,7 @@ pub fn perturb_model<R: Rng + ?Sized>(
     let support = structural_support(task);
     let mut out = model.clone();
     for (a, action) in task.actions().iter().enumerate() {
-        for x in 0..task.num_states() {
+        for (x, allowed_from_x) in support[a].iter().enumerate() {
             let Some(slots) = task.state_slots(x) else {
                 continue;
             };
@@ -60,7 +60,7 @@ pub fn perturb_model<R: Rng + ?Sized>(
                     task.state_name(x)
                 ));
             }
-            let allowed = succ.map(|y| support[a][x][y]);
+            let allowed = succ.map(|y| allowed_from_x[y]);
             let mut u = mix[o * n_primitives + action.primitive];
             for k in 0..3 {
                 if !allowed[k] {

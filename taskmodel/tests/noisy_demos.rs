@@ -132,17 +132,17 @@ fn weighted_errors_follow_the_weights_and_never_pick_an_unweighted_action() {
     // Grasp are never mistaken (their rows have no weight off the diagonal).
     let n = 6;
     let mut weights = vec![vec![0.0; n]; n];
-    for a in 0..n {
+    for (a, row) in weights.iter_mut().enumerate() {
         let act = &task.actions()[a];
         if task.primitives()[act.primitive].name != "Touch" {
-            weights[a][a] = 5.0; // the diagonal is ignored
+            row[a] = 5.0; // the diagonal is ignored
             continue;
         }
         for (b, other) in task.actions().iter().enumerate() {
             if other.slot == act.slot {
                 match task.primitives()[other.primitive].name.as_str() {
-                    "Tap" => weights[a][b] = 3.0,
-                    "Grasp" => weights[a][b] = 1.0,
+                    "Tap" => row[b] = 3.0,
+                    "Grasp" => row[b] = 1.0,
                     _ => {}
                 }
             }

@@ -2,6 +2,8 @@
 //! distribution over the same three successors, one random outcome distribution per object
 //! and primitive is shared by both slots, and the mixture has the declared weight.
 
+#![allow(clippy::needless_range_loop)] // tensors are read by (action, state, next) indices
+
 mod common;
 
 use common::TableModel;

@@ -543,8 +543,8 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
          quirks (a right tap with the left slot occupied leaves the ball in place), in which \
          every action may fail. An episode ends in the goal {goal}, in {inv} (failed), or \
          after {max} actions.\n\n\
-         **From {start}: goal in {succ}/{n} rollouts ({pct} ± {se_pct}); the Markov chain of \
-         the policy in the same world gives {exact}. Mean actions to the goal (successful \
+         **From {start}: goal in {succ}/{n} rollouts ({pct} % ± {se_pct}); the Markov chain \
+         of the policy in the same world gives {exact} %. Mean actions to the goal (successful \
          rollouts): {mean}; exact {exact_mean}.** Failures: {invalid} in {inv}, {oos} out of \
          steps. Rollout `i` uses `ChaCha8Rng::seed_from_u64(seeds[i])`, the seeds listed in \
          `fig7.json`; the first {rec} are in `fig7.mcap`.\n\n",
@@ -564,9 +564,9 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
         max = s.max_steps,
         succ = f.successes,
         n = f.rollouts,
-        pct = format!("{} %", format_fixed(100.0 * rate, 1)),
+        pct = format_fixed(100.0 * rate, 1),
         se_pct = format_fixed(100.0 * se, 1),
-        exact = format!("{} %", format_fixed(100.0 * f.exact_success, 1)),
+        exact = format_fixed(100.0 * f.exact_success, 1),
         mean = opt(f.mean_steps, 2),
         exact_mean = opt(f.exact_mean_steps, 2),
         invalid = f.invalid,
