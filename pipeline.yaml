@@ -19,13 +19,13 @@ params:
   task: datasets/recycling/task.yaml
   demos: datasets/recycling/demos.yaml
   paper: datasets/paper/results.yaml
-  # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (domain.md §4.4,
-  # except eta). eta is the user's confidence in the demonstrator (not stated in the paper;
-  # domain.md recommends 5 for the model extracted from the real Baltazar trials). On the
-  # model the simulated world gives here, eta 5 lets the MAP reward fit Demo2's wrong
-  # (Ball, Ball) -> GrR pair (the failure domain.md §4.4 describes for large eta): Exp. 2
-  # matches the paper's Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3.
-  # See stages/README-task.md for the measurements.
+  # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (docs/modelling.md §5).
+  # eta is the user's confidence in the demonstrator; the paper gives no value, and 3 was
+  # CHOSEN by looking at Table I's Exp. 2 (an independent implementation on the model from
+  # the real trials suggested 5). On the model the simulated world gives here, eta 5 lets the
+  # MAP reward fit Demo2's wrong (Ball, Ball) -> GrR pair: Exp. 2 matches the paper's
+  # Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3. The report's section 4.2
+  # (the Table I sweep) shows how Table I depends on eta and refine_map.
   eta: 3
   gamma: 0.9
   rmax: 1
@@ -78,6 +78,34 @@ stages:
     params:
       demonstrations_per_action: 3000   # sampling sd of an error rate near 12.5 %: 0.6 points
       primary: effects_and_object
+  # How much the external-view error depends on the calibrated viewpoint: the viewpoint's
+  # random terms scaled 0.25x..2x, and the demonstrator's speed 0.5x..1.5x, one knob at a
+  # time (the band is calibrated, not reproduced: see recognition_sensitivity's table).
+  recognition_noise:
+    uses: recognition_point
+    matrix:
+      noise_scale: [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0]
+    inputs:
+      network: affordances.network
+      clusters: discretize.clusters
+      world: ${params.world}
+    params:
+      noise_scale: ${matrix.noise_scale}
+  recognition_speed:
+    uses: recognition_point
+    matrix:
+      speed_scale: [0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5]
+    inputs:
+      network: affordances.network
+      clusters: discretize.clusters
+      world: ${params.world}
+    params:
+      speed_scale: ${matrix.speed_scale}
+  recognition_sensitivity:
+    uses: recognition_sensitivity
+    inputs:
+      noise: recognition_noise.point
+      speed: recognition_speed.point
   # Online update: a second batch of the robot's trials, discretized with the same clusters,
   # added to the learned network's counts.
   more_trials:
@@ -140,6 +168,57 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       seeds: ${params.seeds}
+  # What is learned in a state nobody demonstrated: each state of Demo1 left out in turn.
+  undemonstrated:
+    uses: undemonstrated
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      seeds: 10
+  # Experimentation (Sec. III, beyond what the paper reports): BIRL on a deliberately
+  # inaccurate model, then acting in the simulated world with the learned reward and
+  # replanning on the re-estimated model after every episode.
+  experimentation_run:
+    uses: experimentation_run
+    matrix:
+      level: [0.0, 0.25, 0.5, 1.0]
+      repetition: {range: [0, 20]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      level: ${matrix.level}
+      repetition: ${matrix.repetition}
+      episodes: 200
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  experimentation:
+    uses: experimentation
+    inputs:
+      runs: experimentation_run.result
+  # Fig. 7: Table I's Exp. 1 policy executed in the simulated world from (Box, ball).
+  fig7:
+    uses: fig7
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      table1: table1.summary
+    params:
+      start: "(Box, ball)"
+      rollouts: 1000
   fig9_trial:
     uses: fig9_trial
     matrix:
@@ -167,6 +246,37 @@ stages:
     params:
       target_percent: 2
       target_max_rate: 0.15
+  # Fig. 9 again with the other reading of "recognition error": the wrong primitive is one
+  # the recognition stage's own external-view confusion matrix confuses it with, on the same
+  # slot (the uniform model above may move an action to the other slot). Same rates, 50
+  # trials per rate (to keep the whole run short); fig9_models draws both curves on one plot.
+  fig9_confusion_trial:
+    uses: fig9_trial
+    matrix:
+      error_rate: [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5]
+      trial: {range: [0, 50]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+      confusion: recognition.confusion
+    params:
+      error_rate: ${matrix.error_rate}
+      trial: ${matrix.trial}
+      error_model: confusion
+      policies: 3
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  fig9_models:
+    uses: fig9_models
+    inputs:
+      uniform: fig9_trial.result
+      confusion: fig9_confusion_trial.result
+      paper: ${params.paper}
   imitate:
     uses: imitate
     inputs:
@@ -227,6 +337,24 @@ stages:
       demonstrations: demonstrations.summary
       imitate: imitate.markdown
       imitate_summary: imitate.summary
+      recognition_sensitivity: recognition_sensitivity.markdown
+      recognition_sensitivity_summary: recognition_sensitivity.summary
+      recognition_noise_svg: recognition_sensitivity.noise_svg
+      recognition_speed_svg: recognition_sensitivity.speed_svg
+      undemonstrated: undemonstrated.markdown
+      undemonstrated_summary: undemonstrated.summary
+      fig7: fig7.markdown
+      fig7_summary: fig7.summary
+      fig7_svg: fig7.svg
+      fig9_models: fig9_models.markdown
+      fig9_models_summary: fig9_models.summary
+      fig9_models_svg: fig9_models.svg
+      experimentation: experimentation.markdown
+      experimentation_summary: experimentation.summary
+      experimentation_correct_svg: experimentation.correct_svg
+      experimentation_loss_svg: experimentation.loss_svg
+      table1_sweep: table1_sensitivity.markdown
+      table1_sweep_svg: table1_sensitivity.heatmap_svg
 
 # Sweeps (`pipeline exp run NAME`, `pipeline exp show NAME`): every combination of the grid
 # is a member experiment, the pipeline run with those overrides, kept under

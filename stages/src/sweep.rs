@@ -466,7 +466,9 @@ impl Stage for SweepSummary {
             grid.describe(&format!("`{label}`"))
         ));
         md.push_str(&table.to_markdown());
-        md.push_str(&format!("\n![{title}](heatmap.svg)\n\n"));
+        // The heat map (heatmap.svg, published beside this file) is placed by whoever shows
+        // this text: the report puts it above.
+        md.push('\n');
         // The other tabulated metrics, aggregated the same way.
         for c in p.columns.iter().filter(|c| **c != p.heatmap.metric) {
             let vals: Vec<MemberValue> = p

@@ -5,21 +5,31 @@
 //! |---|---|
 //! | `extract_transitions` | the affordance network's effect predictions → the task's `P[a][x][y]`, outcome table, projection report, Fig. 6 diagrams |
 //! | `table1` | Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, counts over seeds |
+//! | `fig7` | Fig. 7: Table I's learned policy executed in the simulated world: strip, MCAP, success over rollouts |
 //! | `fig9_trial` | one Fig. 9 trial: 45 noisy pairs from three optimal policies, BIRL, fraction of wrong actions |
 //! | `fig9` | all trials → mean and spread per error rate, table and plot with the paper's statement |
+//! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
 //! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
+//! | `undemonstrated` | each demonstrated state left out in turn: what is learned there, optimal or not, over seeds |
+//! | `experimentation_run` | BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning |
+//! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
-//! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to domain.md §4.4 in
+//! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to docs/modelling.md §5 in
 //! every kind that learns; `pipeline.yaml` passes them from shared `params:`.
 
 pub mod common;
+pub mod confusion;
+pub mod experimentation;
 pub mod extract;
+pub mod fig7;
 pub mod fig9;
+pub mod fig9_models;
 pub mod imitate;
 pub mod paper;
 pub mod report;
 pub mod table1;
+pub mod undemonstrated;
 
 use engine::Registry;
 
@@ -27,8 +37,13 @@ use engine::Registry;
 pub fn register(reg: &mut Registry) {
     reg.register_stage(extract::ExtractTransitions);
     reg.register_stage(table1::Table1);
+    reg.register_stage(fig7::Fig7);
     reg.register_stage(fig9::Fig9Trial);
     reg.register_stage(fig9::Fig9);
+    reg.register_stage(fig9_models::Fig9Models);
     reg.register_stage(imitate::Imitate);
+    reg.register_stage(undemonstrated::Undemonstrated);
+    reg.register_stage(experimentation::ExperimentationRun);
+    reg.register_stage(experimentation::Experimentation);
     reg.register_stage(report::Report);
 }
