@@ -311,7 +311,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
         &["archive", "-q", "--set", set, "-o", out.to_str().unwrap()],
     );
     assert_eq!(code, 0, "{err}");
-    let exp_lock = "experiments/offset_file=.._shared_offset.json/pipeline.lock";
+    let exp_lock = "experiments/offset_file=.._outside_offset.json/pipeline.lock";
     let lock = std::fs::read_to_string(ws_dir.join(exp_lock)).unwrap();
 
     // Elsewhere, with the original workspace and its input gone.

@@ -49,6 +49,7 @@ impl Stage for RandomVector {
         optional: true,
         doc: "JSON vector of length n added elementwise",
     }];
+    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "vector",
         file: "vector.json",
@@ -106,6 +107,7 @@ impl Stage for Combine {
         optional: false,
         doc: "JSON vectors (all instances of a matrix stage, in matrix order)",
     }];
+    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "combined",
         file: "combined.json",
@@ -163,6 +165,7 @@ impl Stage for Sleep {
         optional: true,
         doc: "anything; only orders the stages",
     }];
+    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "done",
         file: "done.json",
@@ -196,6 +199,7 @@ impl Stage for Fail {
         optional: true,
         doc: "anything; only orders the stages",
     }];
+    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "never",
         file: "never.json",
@@ -227,6 +231,7 @@ impl Stage for Nondeterministic {
         optional: true,
         doc: "anything; only orders the stages",
     }];
+    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
         name: "noise",
         file: "noise.json",

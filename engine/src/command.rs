@@ -536,6 +536,11 @@ impl StageKind for CommandKind {
     fn outputs(&self) -> &'static [OutputSpec] {
         self.outputs
     }
+    fn code(&self) -> &'static [(&'static str, &'static str)] {
+        // How programs are run (scratch layout, placeholders, environment) is this file; the
+        // program and its scripts are inputs.
+        crate::code::COMMAND
+    }
     fn check_params(&self, params: &Value) -> Result<(), ParamError> {
         let p: CommandParams = crate::kind::decode_params(params)?;
         if let Some(t) = &p.timeout {

@@ -105,6 +105,12 @@ pub trait StageKind: Send + Sync + 'static {
     fn doc(&self) -> &'static str;
     fn inputs(&self) -> &'static [InputSpec];
     fn outputs(&self) -> &'static [OutputSpec];
+    /// The code this kind runs, as (component, BLAKE3 hex of its source) pairs: part of
+    /// every cache key, so that a change of that code reruns the stages that run it (and
+    /// `status --why` names the component). Empty for a kind that declares none.
+    fn code(&self) -> &'static [(&'static str, &'static str)] {
+        &[]
+    }
     /// Typed check of the fully resolved params (shared params and matrix values substituted).
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError>;
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
@@ -120,6 +126,8 @@ pub trait Stage: Send + Sync + 'static {
     const DOC: &'static str;
     const INPUTS: &'static [InputSpec];
     const OUTPUTS: &'static [OutputSpec];
+    /// See [`StageKind::code`].
+    const CODE: &'static [(&'static str, &'static str)] = &[];
     fn run(&self, params: Self::Params, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
 }
 
@@ -138,6 +146,9 @@ impl<S: Stage> StageKind for S {
     }
     fn outputs(&self) -> &'static [OutputSpec] {
         S::OUTPUTS
+    }
+    fn code(&self) -> &'static [(&'static str, &'static str)] {
+        S::CODE
     }
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
         decode_params::<S::Params>(params).map(|_| ())

@@ -7,6 +7,10 @@
 
 pub mod builtin;
 pub mod canonical;
+/// Digests of the engine's own kinds' source, written by `build.rs`.
+pub mod code {
+    include!(concat!(env!("OUT_DIR"), "/engine_code.rs"));
+}
 pub mod command;
 pub mod context;
 pub mod dag;

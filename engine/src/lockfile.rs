@@ -62,6 +62,9 @@ impl ItemsRecord {
 pub struct LockStage {
     pub kind: String,
     pub version: u32,
+    /// The code the kind ran: component → digest prefix (see [`code_record`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub code: Option<BTreeMap<String, String>>,
     #[serde(default)]
     pub seed: Option<u64>,
     #[serde(default)]
@@ -126,6 +129,7 @@ impl GroupRecord {
         LockStage {
             kind: GROUP_KIND.to_string(),
             version: 1,
+            code: None,
             seed: None,
             params: None,
             inputs: BTreeMap::new(),
@@ -239,6 +243,13 @@ impl Lock {
             let _ = writeln!(s, "  {name}:");
             let _ = writeln!(s, "    kind: {}", json(&Value::String(st.kind.clone())));
             let _ = writeln!(s, "    version: {}", st.version);
+            if let Some(code) = &st.code {
+                let _ = writeln!(
+                    s,
+                    "    code: {}",
+                    serde_json::to_string(code).unwrap_or_else(|_| "{}".into())
+                );
+            }
             if let Some(c) = st.count {
                 let _ = writeln!(s, "    count: {c}");
             }
@@ -270,24 +281,37 @@ impl Lock {
 }
 
 /// The cache key of an instance: BLAKE3 over canonical JSON of the kind, its version, the
-/// resolved params, the derived seed and the input digests. Changing this function changes
-/// every key ever recorded; the golden test below guards it.
+/// digests of the code it runs, the resolved params, the derived seed and the input digests.
+/// Changing this function changes every key ever recorded; the golden test below guards it.
 pub fn cache_key(
     kind: &str,
     version: u32,
+    code: &[(&str, &str)],
     params: &Value,
     seed: u64,
     inputs: &BTreeMap<String, Digest>,
 ) -> Digest {
+    let code: BTreeMap<&str, &str> = code.iter().copied().collect();
     let doc = serde_json::json!({
-        "scheme": "pipeline cache key v1",
+        "scheme": "pipeline cache key v2",
         "kind": kind,
         "version": version,
+        "code": code,
         "params": params,
         "seed": seed,
         "inputs": inputs,
     });
     Digest::of(&canonical_json(&doc).unwrap_or_default())
+}
+
+/// How a lock block records a kind's code: each component with the first 12 hex digits of
+/// its digest (enough to say which changed; the key holds the whole digests).
+pub fn code_record(code: &[(&str, &str)]) -> Option<BTreeMap<String, String>> {
+    (!code.is_empty()).then(|| {
+        code.iter()
+            .map(|(c, d)| (c.to_string(), d.chars().take(12).collect()))
+            .collect()
+    })
 }
 
 #[cfg(test)]
@@ -310,6 +334,7 @@ mod tests {
                     LockStage {
                         kind: "learn_affordances".into(),
                         version: 3,
+                        code: Some([("irl".to_string(), "0123456789ab".to_string())].into()),
                         seed: Some(42),
                         params: Some(
                             json!({"eta": 5, "name": "a \"quoted\" string", "xs": [0.1, 1e-9]}),
@@ -330,6 +355,7 @@ mod tests {
                     LockStage {
                         kind: "birl_trial".into(),
                         version: 1,
+                        code: None,
                         seed: None,
                         params: None,
                         inputs: BTreeMap::new(),
@@ -357,22 +383,24 @@ mod tests {
         // An accidental change of the key scheme (field names, canonical form, hash) fails here.
         let inputs: BTreeMap<String, Digest> =
             [("trials".to_string(), Digest::of(b"trials"))].into();
+        let code = [("irl", "ab12"), ("bayesnet", "cd34")];
         let key = cache_key(
             "learn_affordances",
             1,
+            &code,
             &json!({"eta": 5, "beta": [0.5, 1.0]}),
             2007,
             &inputs,
         );
         // The canonical document, spelled out by hand:
         let doc = format!(
-            "{{\"inputs\":{{\"trials\":\"{}\"}},\"kind\":\"learn_affordances\",\"params\":{{\"beta\":[0.5,1.0],\"eta\":5}},\"scheme\":\"pipeline cache key v1\",\"seed\":2007,\"version\":1}}\n",
+            "{{\"code\":{{\"bayesnet\":\"cd34\",\"irl\":\"ab12\"}},\"inputs\":{{\"trials\":\"{}\"}},\"kind\":\"learn_affordances\",\"params\":{{\"beta\":[0.5,1.0],\"eta\":5}},\"scheme\":\"pipeline cache key v2\",\"seed\":2007,\"version\":1}}\n",
             Digest::of(b"trials")
         );
         assert_eq!(key, Digest::of(doc.as_bytes()));
         assert_eq!(key.hex(), GOLDEN);
     }
-    const GOLDEN: &str = "88df58bde886887067c6a5757dfc9ed84c8d91802bce6a4d729192898169095b";
+    const GOLDEN: &str = "233e66dde86c564aaceb35c7fabc8e4d46881bce9a1aa050e75d20fd4a3eddee";
 
     #[test]
     fn items_bytes_are_canonical_json() {
@@ -396,12 +424,25 @@ mod tests {
     #[test]
     fn key_depends_on_every_part() {
         let i: BTreeMap<String, Digest> = [("a".to_string(), d("a"))].into();
-        let base = cache_key("k", 1, &json!({"x": 1}), 7, &i);
-        assert_ne!(base, cache_key("k2", 1, &json!({"x": 1}), 7, &i));
-        assert_ne!(base, cache_key("k", 2, &json!({"x": 1}), 7, &i));
-        assert_ne!(base, cache_key("k", 1, &json!({"x": 2}), 7, &i));
-        assert_ne!(base, cache_key("k", 1, &json!({"x": 1}), 8, &i));
+        let c: &[(&str, &str)] = &[("irl", "01")];
+        let base = cache_key("k", 1, c, &json!({"x": 1}), 7, &i);
+        assert_ne!(base, cache_key("k2", 1, c, &json!({"x": 1}), 7, &i));
+        assert_ne!(base, cache_key("k", 2, c, &json!({"x": 1}), 7, &i));
+        assert_ne!(
+            base,
+            cache_key("k", 1, &[("irl", "02")], &json!({"x": 1}), 7, &i)
+        );
+        assert_ne!(base, cache_key("k", 1, &[], &json!({"x": 1}), 7, &i));
+        assert_ne!(base, cache_key("k", 1, c, &json!({"x": 2}), 7, &i));
+        assert_ne!(base, cache_key("k", 1, c, &json!({"x": 1}), 8, &i));
         let j: BTreeMap<String, Digest> = [("a".to_string(), d("b"))].into();
-        assert_ne!(base, cache_key("k", 1, &json!({"x": 1}), 7, &j));
+        assert_ne!(base, cache_key("k", 1, c, &json!({"x": 1}), 7, &j));
+    }
+
+    #[test]
+    fn code_is_recorded_by_digest_prefix() {
+        assert_eq!(code_record(&[]), None);
+        let r = code_record(&[("irl", "0123456789abcdef")]).unwrap();
+        assert_eq!(r["irl"], "0123456789ab");
     }
 }

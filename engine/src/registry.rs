@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 /// Stage kinds by name.
 #[derive(Default)]
 pub struct Registry {
-    kinds: BTreeMap<&'static str, Box<dyn StageKind>>,
+    kinds: BTreeMap<&'static str, WithMetrics>,
 }
 
 impl Registry {
@@ -45,10 +45,12 @@ impl Registry {
         outputs.push(METRICS_OUTPUT);
         // Leaked once per registered kind (a registry lives as long as the process).
         let outputs: &'static [OutputSpec] = Box::leak(outputs.into_boxed_slice());
-        let kind: Box<dyn StageKind> = Box::new(WithMetrics {
+        let code = kind.code();
+        let kind = WithMetrics {
             inner: kind,
             outputs,
-        });
+            code,
+        };
         let previous = self.kinds.insert(name, kind);
         assert!(previous.is_none(), "stage kind `{name}` registered twice");
     }
@@ -59,7 +61,16 @@ impl Registry {
     }
 
     pub fn get(&self, name: &str) -> Option<&dyn StageKind> {
-        self.kinds.get(name).map(|k| k.as_ref())
+        self.kinds.get(name).map(|k| k as &dyn StageKind)
+    }
+
+    /// Sets the code identity of a registered kind (see [`StageKind::code`]): the crate that
+    /// registers kinds knows what code they run (the `stages` crate digests it at build
+    /// time). Unknown names are ignored.
+    pub fn set_code(&mut self, name: &str, code: &'static [(&'static str, &'static str)]) {
+        if let Some(k) = self.kinds.get_mut(name) {
+            k.code = code;
+        }
     }
 
     /// All kind names, sorted.
@@ -69,7 +80,7 @@ impl Registry {
 
     /// All kinds, sorted by name.
     pub fn kinds(&self) -> impl Iterator<Item = &dyn StageKind> {
-        self.kinds.values().map(|k| k.as_ref())
+        self.kinds.values().map(|k| k as &dyn StageKind)
     }
 
     /// The registered name closest to `name`, if it is close enough to be a likely typo.
@@ -79,10 +90,11 @@ impl Registry {
 }
 
 /// A registered kind: the kind itself, with the engine's `metrics` output declared after its
-/// own (the context writes it when the kind finishes).
+/// own (the context writes it when the kind finishes) and its code identity.
 struct WithMetrics {
     inner: Box<dyn StageKind>,
     outputs: &'static [OutputSpec],
+    code: &'static [(&'static str, &'static str)],
 }
 
 impl StageKind for WithMetrics {
@@ -100,6 +112,9 @@ impl StageKind for WithMetrics {
     }
     fn outputs(&self) -> &'static [OutputSpec] {
         self.outputs
+    }
+    fn code(&self) -> &'static [(&'static str, &'static str)] {
+        self.code
     }
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
         self.inner.check_params(params)

@@ -7,7 +7,7 @@ use crate::events::EventSink;
 use crate::executor::{ExecutorChoice, Interrupt};
 use crate::experiment::{ExperimentMeta, RunState};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
-use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage, code_record};
 use crate::metrics::StageMetrics;
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
@@ -757,6 +757,7 @@ fn lock_stage(
         return Ok(LockStage {
             kind,
             version,
+            code: code_record(st.kind.code()),
             seed: Some(r.seed),
             params: Some(r.params),
             inputs: r.inputs,
@@ -789,6 +790,7 @@ fn lock_stage(
     Ok(LockStage {
         kind,
         version,
+        code: code_record(st.kind.code()),
         seed: None,
         params: None,
         inputs: BTreeMap::new(),

@@ -606,6 +606,7 @@ fn probe_stage_locally(
         let key = cache_key(
             st.kind.name(),
             st.kind.version(),
+            st.kind.code(),
             &inst.params,
             inst.seed,
             &inputs,

@@ -120,6 +120,26 @@ pub fn diff_reasons(
             kind.version()
         ));
     }
+    // The code the kind runs, component by component.
+    let now = crate::lockfile::code_record(kind.code()).unwrap_or_default();
+    let then = entry.code.clone().unwrap_or_default();
+    if now != then {
+        let mut changed: Vec<String> = now
+            .iter()
+            .filter(|(c, d)| then.get(*c) != Some(d))
+            .map(|(c, _)| format!("`{c}`"))
+            .collect();
+        changed.extend(
+            then.keys()
+                .filter(|c| !now.contains_key(*c))
+                .map(|c| format!("`{c}` (no longer run)")),
+        );
+        if then.is_empty() {
+            out.push("code not recorded in the lock (written before code identity)".into());
+        } else {
+            out.push(format!("code of {} changed", changed.join(", ")));
+        }
+    }
     let Some(old) = old else {
         out.push(if entry.is_matrix() {
             "instance not in the previous run (new matrix point, or items detail missing)".into()
@@ -271,6 +291,7 @@ pub fn status(
                     let key = crate::lockfile::cache_key(
                         st.kind.name(),
                         st.kind.version(),
+                        st.kind.code(),
                         &inst.params,
                         inst.seed,
                         &inputs,

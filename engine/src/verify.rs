@@ -204,6 +204,7 @@ fn check_lock_matches(
             let key = cache_key(
                 st.kind.name(),
                 st.kind.version(),
+                st.kind.code(),
                 &inst.params,
                 inst.seed,
                 &inputs,

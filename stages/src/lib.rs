@@ -11,6 +11,7 @@
 //!   report and `pipeline exp plot`.
 
 pub mod affordance;
+pub mod code;
 pub mod effects;
 pub mod pairs;
 pub mod sweep;
@@ -23,4 +24,10 @@ pub fn register(reg: &mut Registry) {
     affordance::register(reg);
     task::register(reg);
     reg.register_stage(sweep::SweepSummary);
+    // Every kind's code digest (build.rs): a change of the code a kind runs changes its keys.
+    for name in reg.names() {
+        if let Some(code) = code::of(name) {
+            reg.set_code(name, code);
+        }
+    }
 }
