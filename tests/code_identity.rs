@@ -166,10 +166,10 @@ fn an_edit_of_irl_reruns_exactly_the_stages_that_run_birl() {
     let mut moved = BTreeSet::new();
     let mut stage = String::new();
     for (x, y) in b.iter().zip(&a) {
-        if let Some(name) = x.strip_prefix("  ").and_then(|l| l.strip_suffix(':')) {
-            if !name.starts_with(' ') {
-                stage = name.trim_matches('"').to_string();
-            }
+        if let Some(name) = x.strip_prefix("  ").and_then(|l| l.strip_suffix(':'))
+            && !name.starts_with(' ')
+        {
+            stage = name.trim_matches('"').to_string();
         }
         if x != y {
             let t = x.trim_start();
