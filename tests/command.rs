@@ -307,3 +307,64 @@ fn the_example_script_stage_checks_the_published_fig9() {
     let o = run(&["run"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 executed"));
 }
+
+/// Pids of processes whose command line is exactly `argv`.
+fn pids_running(argv: &[&str]) -> Vec<i32> {
+    let want: Vec<u8> = argv
+        .iter()
+        .flat_map(|a| [a.as_bytes(), b"\0"].concat())
+        .collect();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        if std::fs::read(e.path().join("cmdline")).is_ok_and(|c| c == want) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn ctrl_c_kills_the_command_and_every_process_it_started() {
+    // The shell starts a background sleep and waits on another: three processes in the
+    // command's group, none of which may outlive the interrupted run.
+    let stage = "  slow:\n    uses: command\n    shell: true\n    run: \"sleep 987 & sleep 988; wait\"\n    outputs: {o: o.txt}\n";
+    let w = Ws::new(&pipeline(stage));
+    let mut child = w.cmd(&["run", "-q"]).spawn().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while pids_running(&["sleep", "988"]).is_empty() || pids_running(&["sleep", "987"]).is_empty() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the command's processes never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    // SAFETY: kill(2) on the child we spawned.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let left = loop {
+        let left = [
+            pids_running(&["sleep", "987"]),
+            pids_running(&["sleep", "988"]),
+        ]
+        .concat();
+        if left.is_empty() || std::time::Instant::now() > deadline {
+            break left;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    for pid in &left {
+        // SAFETY: clean up after a failure, so no sleep outlives the test.
+        unsafe {
+            libc::kill(*pid, libc::SIGKILL);
+        }
+    }
+    assert!(left.is_empty(), "processes outlived the run: {left:?}");
+    assert!(!w.file("results/slow").exists());
+}
