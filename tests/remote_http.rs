@@ -426,25 +426,20 @@ fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let closed = listener.local_addr().unwrap().port();
     drop(listener);
-    let r = b
-        .cmd(&["push"])
-        .env(
-            "PIPELINE_REMOTE",
-            format!("http://bob:{secret}@127.0.0.1:{closed}/c"),
-        )
-        .output()
-        .unwrap();
+    let push = || {
+        b.cmd(&["push"])
+            .env(
+                "PIPELINE_REMOTE",
+                format!("http://bob:{secret}@127.0.0.1:{closed}/c"),
+            )
+            .output()
+            .unwrap()
+    };
+    let r = push();
     let text = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "no lock yet: {text}");
     b.ok(&["-q", "run"]);
-    let r = b
-        .cmd(&["push"])
-        .env(
-            "PIPELINE_REMOTE",
-            format!("http://bob:{secret}@127.0.0.1:{closed}/c"),
-        )
-        .output()
-        .unwrap();
+    let r = push();
     let text = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(1), "{text}");
     assert!(text.contains("http://***@127.0.0.1"), "{text}");
