@@ -50,7 +50,9 @@ pub struct Global {
     /// made from the overrides, e.g. eta=5].
     #[arg(long = "exp", global = true, value_name = "NAME")]
     pub exp: Option<String>,
-    /// Machine-readable output (run, status, verify) on stdout.
+    /// Machine-readable output on stdout, as JSON, for run, status, verify, dag, gc, push,
+    /// pull, kinds, query, birl, archive, inspect, metrics and every exp subcommand; show,
+    /// init, bench-engine and worker ignore it.
     #[arg(long, global = true)]
     pub json: bool,
     /// No progress or notices (errors still go to stderr).

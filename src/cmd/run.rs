@@ -146,6 +146,13 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             }
             n => line += &format!("; wrote {n} files under {results}/"),
         }
+        if let Some(p) = report_file(&ws, &plan, &report) {
+            if report.published.len() > 1 {
+                line += &format!(" (report: {})", rel(&p));
+            } else {
+                line += &format!("; results in {results}/ (report: {})", rel(&p));
+            }
+        }
         eprintln!("{line}");
         if let Some(name) = &report.experiment {
             let dir = ws.lock_file.parent().map(rel).unwrap_or_default();
@@ -169,6 +176,43 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         return 130;
     }
     if report.ok { 0 } else { 1 }
+}
+
+/// The file to read first after a run: the published Markdown output of the pipeline's last
+/// declared sink (a plain stage of its own that no other stage reads, such as a report that
+/// reads everything), when this run completed that stage and the file is in results/.
+fn report_file(
+    ws: &engine::workspace::Workspace,
+    plan: &engine::plan::Plan,
+    report: &engine::run::RunReport,
+) -> Option<std::path::PathBuf> {
+    if !report.ok {
+        return None;
+    }
+    let read: std::collections::BTreeSet<usize> = plan
+        .stages
+        .iter()
+        .flat_map(|s| s.deps.iter().copied())
+        .collect();
+    plan.stages
+        .iter()
+        .enumerate()
+        .rev()
+        .filter(|(i, s)| !s.is_matrix() && s.group.is_none() && !read.contains(i))
+        .filter(|(_, s)| {
+            report
+                .instances
+                .iter()
+                .any(|r| r.stage == s.name && (r.status == "executed" || r.status == "cached"))
+        })
+        .find_map(|(_, s)| {
+            let o = s
+                .kind
+                .outputs()
+                .iter()
+                .find(|o| o.publish && o.file.ends_with(".md"))?;
+            ws.result_path(&s.name, o.file).filter(|p| p.is_file())
+        })
 }
 
 /// One line per failure, except that a run of failures of one stage with the same message

@@ -27,7 +27,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(b) => b,
         Err(e) => return fail(&e),
     };
-    let binary = std::str::from_utf8(&bytes).is_err();
+    // Not text: invalid UTF-8, or a NUL byte (valid UTF-8, but no text file has one).
+    let binary = bytes.contains(&0) || std::str::from_utf8(&bytes).is_err();
     if a.path || (binary && std::io::stdout().is_terminal()) {
         let p = t.result_path.filter(|p| p.exists()).unwrap_or(t.path);
         println!("{}", p.display());
