@@ -10,7 +10,7 @@
 #
 # A server runs under `timeout` (PIPELINE_SERVER_TTL seconds, default 1800), so it stops by
 # itself even if whoever started it dies; SIGTERM to this process stops it at once.
-# Exit 3: the server is not installed (the tests then say SKIPPED, or fail under CI=true).
+# Exit 3: the server is not installed (the tests, run with --ignored, then fail saying so).
 set -euo pipefail
 
 ttl="${PIPELINE_SERVER_TTL:-1800}"

@@ -685,23 +685,19 @@ fn a_failed_run_is_archived_and_its_re_run_reports_the_failure() {
     );
 }
 
-fn python_with_mcap() -> Option<&'static str> {
+/// `python3`, after checking that it imports `mcap` (the test that calls this is
+/// `#[ignore]`d, so a missing package fails it, saying what to install).
+fn python_with_mcap() -> &'static str {
     match Command::new("python3")
         .args(["-c", "import mcap.reader"])
         .output()
     {
-        Ok(o) if o.status.success() => Some("python3"),
-        Ok(o) => {
-            eprintln!(
-                "SKIP reason: python3 cannot import mcap: {}",
-                String::from_utf8_lossy(&o.stderr).trim()
-            );
-            None
-        }
-        Err(e) => {
-            eprintln!("SKIP reason: cannot run python3: {e}");
-            None
-        }
+        Ok(o) if o.status.success() => "python3",
+        Ok(o) => panic!(
+            "python3 cannot import mcap (`python3 -m pip install mcap`): {}",
+            String::from_utf8_lossy(&o.stderr).trim()
+        ),
+        Err(e) => panic!("cannot run python3: {e}"),
     }
 }
 
@@ -724,8 +720,9 @@ print(json.dumps({"library": library, "topics": topics, "attachments": atts,
 "#;
 
 #[test]
+#[ignore = "needs python3 with the mcap package (pip); run with --ignored"]
 fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
-    let Some(py) = python_with_mcap() else { return };
+    let py = python_with_mcap();
     let ws = basic();
     ws.ok(&["run", "-q", "--set", "seed=11"]);
     ws.ok(&["archive", "-q", "--set", "seed=11"]);

@@ -41,7 +41,8 @@ fn the_test_build_resolves_the_binary_s_libraries_with_the_same_features() {
     let test = features(&["--workspace", "-e", "normal,build,dev"]);
     assert!(run.len() > 100, "{run:?}");
     assert!(
-        test.keys().any(|k| k.starts_with("criterion ")) && !run.keys().any(|k| k.starts_with("criterion ")),
+        test.keys().any(|k| k.starts_with("criterion "))
+            && !run.keys().any(|k| k.starts_with("criterion ")),
         "the test graph has the dev-dependencies, the run graph not"
     );
     let mut differ = Vec::new();

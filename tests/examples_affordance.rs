@@ -1,7 +1,7 @@
 //! The example pipelines through the real `pipeline` binary, in temporary copies of the
 //! repository layout: `examples/affordances.yaml` runs, is deterministic (two workspaces at
 //! -j1 and -j2 give the same lock and results), reruns from the cache, and
-//! `examples/baltazar.yaml` runs on the real data when it is present.
+//! `examples/baltazar.yaml` runs on the real data (an ignored test: it needs `BALTAZAR_DATA`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -11,24 +11,21 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The Baltazar data folder named by `BALTAZAR_DATA`, or None (with a printed reason) when it
-/// is not set or lacks the trials.
-fn baltazar_dir() -> Option<PathBuf> {
+/// The Baltazar data folder named by `BALTAZAR_DATA`. The tests that call this are
+/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing folder is a failure
+/// that says what to provide, never a silent pass.
+fn baltazar_dir() -> PathBuf {
     let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
-        eprintln!(
-            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        panic!(
+            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
         );
-        return None;
     };
-    if dir.join("affdata.tsv").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIPPED: BALTAZAR_DATA={} has no affdata.tsv",
-            dir.display()
-        );
-        None
-    }
+    assert!(
+        dir.join("affdata.tsv").is_file(),
+        "BALTAZAR_DATA={} has no affdata.tsv",
+        dir.display()
+    );
+    dir
 }
 
 fn binary() -> PathBuf {
@@ -122,9 +119,10 @@ fn the_example_pipeline_runs_and_is_deterministic() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn the_baltazar_example_runs_on_the_real_data() {
     let bin = binary();
-    let Some(data) = baltazar_dir() else { return };
+    let data = baltazar_dir();
     let a = layout();
     let file = a.path().join("examples/baltazar.yaml");
     let set = format!("params.trials_file={}", data.join("affdata.tsv").display());

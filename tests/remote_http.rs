@@ -2,6 +2,8 @@
 //! paper pushed from one clone and pulled into another, read-through and write-through runs,
 //! a corrupted object on the server, the server stopped in the middle of a push and of a run,
 //! a stalled server, a read-only server, credentials, and where the remote is declared.
+//! `#[ignore]`d, as they need nginx: `bash ci/remote-servers.sh install`, then `cargo test
+//! --release --test remote_http -- --ignored` (`.ci/run` does both).
 
 mod common;
 use common::Ws;
@@ -33,10 +35,9 @@ fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = paper();
     let run = a.ok(&["--json", "run", "-j", "2"]).json();
@@ -96,10 +97,9 @@ fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes()
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_read_through_run_restores_what_another_clone_pushed_and_write_through_uploads() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let url = server.url();
     // Clone A computes and uploads as it goes (write-through).
     let a = Ws::new(&sweep(300));
@@ -138,10 +138,9 @@ fn a_read_through_run_restores_what_another_clone_pushed_and_write_through_uploa
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_corrupted_object_on_the_server_is_refused_on_pull_and_recomputed_on_run() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(20));
     a.ok(&["run"]);
@@ -203,10 +202,9 @@ fn a_corrupted_object_on_the_server_is_refused_on_pull_and_recomputed_on_run() {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_server_stopped_during_a_push_leaves_both_stores_consistent_and_a_second_push_finishes() {
-    let Some(mut server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let mut server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(1500));
     a.ok(&["-q", "run"]);
@@ -259,10 +257,9 @@ fn a_server_stopped_during_a_push_leaves_both_stores_consistent_and_a_second_pus
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_server_stopped_during_a_read_through_run_degrades_to_local_computation() {
-    let Some(mut server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let mut server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(1500));
     a.ok(&["-q", "run"]);
@@ -308,10 +305,9 @@ fn a_server_stopped_during_a_read_through_run_degrades_to_local_computation() {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn an_unreachable_or_stalled_remote_costs_one_timeout_and_a_later_push_finishes() {
-    let Some(mut server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let mut server = servers::start(Kind::WebDav);
     let url = server.url();
     server.stop();
     // Nothing listens: the run computes everything, says so once, and --push says what to do.
@@ -371,10 +367,9 @@ fn an_unreachable_or_stalled_remote_costs_one_timeout_and_a_later_push_finishes(
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_read_only_remote_serves_pulls_and_refuses_uploads_clearly() {
-    let Some(mut server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let mut server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(10));
     a.ok(&["-q", "run"]);
@@ -400,10 +395,9 @@ fn a_read_only_remote_serves_pulls_and_refuses_uploads_clearly() {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let secret = "s3cr3t-pw";
     let url = format!("http://alice:{secret}@127.0.0.1:{}/cache", server.port);
     let a = Ws::new(&sweep(5));
@@ -456,10 +450,9 @@ fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn declared_remotes_choose_the_remote_and_never_change_the_lock() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(5));
     a.ok(&["-q", "run"]);
@@ -514,10 +507,9 @@ fn declared_remotes_choose_the_remote_and_never_change_the_lock() {
 }
 
 #[test]
+#[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn push_all_exp_and_lock_select_which_locks_move() {
-    let Some(server) = servers::start(Kind::WebDav) else {
-        return;
-    };
+    let server = servers::start(Kind::WebDav);
     let url = server.url();
     let a = Ws::new(&sweep(3));
     a.write("other.yaml", &sweep(4).replace("seed: 11", "seed: 12"));

@@ -3,8 +3,9 @@
 //! chunked jobs (sacct); a failing stage, a job killed at its time limit, a run interrupted by
 //! SIGINT (its jobs cancelled, a rerun completes) and `verify --rerun --executor slurm`.
 //!
-//! Where no cluster answers `sinfo` these tests print SKIPPED; under `CI=true` that is a
-//! failure. The first tests of this file need no cluster (flags, the worker's refusal).
+//! The tests that need a cluster are `#[ignore]`d: `cargo test --release --test slurm --
+//! --ignored` runs them and fails, saying how to start one, where no cluster answers `sinfo`
+//! (`.ci/run` does). The first tests of this file need no cluster (flags, the worker's refusal).
 
 mod common;
 use common::Ws;
@@ -32,20 +33,16 @@ fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
     child.wait_with_output().ok()
 }
 
-/// Whether a SLURM cluster answers. Outside CI a missing one skips the test loudly; under
-/// `CI=true` it fails it.
-fn cluster(test: &str) -> bool {
+/// Checks that a SLURM cluster answers. The tests that call this are `#[ignore]`d (`cargo
+/// test --release --test slurm -- --ignored` runs them), so a missing cluster fails them,
+/// saying how to start one, instead of passing silently.
+fn cluster(test: &str) {
     let answered = run_for(Command::new("sinfo").arg("-h"), Duration::from_secs(20))
         .is_some_and(|o| o.status.success() && !o.stdout.is_empty());
-    if answered {
-        return true;
-    }
-    let why = "no SLURM cluster answers `sinfo` (start one on this machine with `bash ci/slurm-up.sh` as root)";
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("{test}: {why}");
-    }
-    eprintln!("SKIPPED: {test}: {why}");
-    false
+    assert!(
+        answered,
+        "{test}: no SLURM cluster answers `sinfo` (start one on this machine with `bash ci/slurm-up.sh` as root)"
+    );
 }
 
 fn slurm_text(program: &str, args: &[&str]) -> String {
@@ -230,10 +227,9 @@ fn a_matrix_failing_with_one_message_is_reported_once_and_counted() {
 // --- on the cluster -------------------------------------------------------------------------
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs() {
-    if !cluster("the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs") {
-        return;
-    }
+    cluster("the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs");
     let local = tempfile::tempdir().unwrap();
     let remote = tempfile::tempdir().unwrap();
     let pipeline = |dir: &Path, args: &[&str]| {
@@ -322,10 +318,9 @@ fn the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs()
 }
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn a_failing_stage_reports_its_message_and_the_rest_is_kept() {
-    if !cluster("a_failing_stage_reports_its_message_and_the_rest_is_kept") {
-        return;
-    }
+    cluster("a_failing_stage_reports_its_message_and_the_rest_is_kept");
     let ws = Ws::new(
         "version: 1\nseed: 1\nstages:\n  good:\n    uses: random_vector\n    matrix: {t: [1, 2, 3]}\n    params: {n: 2}\n  broken:\n    uses: fail\n    params: {message: the model diverged}\n    inputs: {after: good.vector}\n  after:\n    uses: sleep\n    params: {ms: 0}\n    inputs: {after: broken.never}\n",
     );
@@ -392,10 +387,9 @@ fn a_failing_stage_reports_its_message_and_the_rest_is_kept() {
 }
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn a_job_killed_at_its_time_limit_says_timeout() {
-    if !cluster("a_job_killed_at_its_time_limit_says_timeout") {
-        return;
-    }
+    cluster("a_job_killed_at_its_time_limit_says_timeout");
     // SLURM's shortest limit is a minute, checked every 30 s: this test takes 1-2 minutes.
     let ws = Ws::new(
         "version: 1\nseed: 1\nstages:\n  slow:\n    uses: sleep\n    params: {ms: 600000}\n    resources: {time: 1}\n",
@@ -427,10 +421,9 @@ fn a_job_killed_at_its_time_limit_says_timeout() {
 const NAPS: &str = "version: 1\nseed: 5\nstages:\n  first:\n    uses: random_vector\n    params: {n: 2}\n  naps:\n    uses: sleep\n    matrix: {i: [0, 1, 2, 3]}\n    params: {ms: 4000, tag: \"${matrix.i}\"}\n    inputs: {after: first.vector}\n    resources: {chunk: 2}\n  last:\n    uses: sleep\n    params: {ms: 0}\n    inputs: {after: naps.done}\n";
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
-    if !cluster("sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished") {
-        return;
-    }
+    cluster("sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished");
     let reference = std::thread::spawn(|| {
         let ws = Ws::new(NAPS);
         ws.ok(&["-q", "run", "-j", "4"]);
@@ -483,11 +476,9 @@ fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
 }
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results() {
-    if !cluster("after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results")
-    {
-        return;
-    }
+    cluster("after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results");
     // The same shape as the SIGINT test, under other names (the two run at once).
     let text = NAPS.replace("naps", "dozes");
     let reference = {
@@ -527,10 +518,9 @@ fn after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_res
 }
 
 #[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn verify_rerun_through_slurm_recomputes_and_compares() {
-    if !cluster("verify_rerun_through_slurm_recomputes_and_compares") {
-        return;
-    }
+    cluster("verify_rerun_through_slurm_recomputes_and_compares");
     let ws = common::basic();
     ws.ok(&["run", "-j", "2"]);
     let r = ws.ok(&["verify", "--rerun", "--executor", "slurm"]);

@@ -1,7 +1,8 @@
 //! Python interop: the reference Python `mcap` reader opens our run archives and
 //! demonstrations files, validates every CRC, and sees the channels, messages, attachments,
-//! metadata and summary we wrote. Skipped, with the reason printed, when `python3 -c "import
-//! mcap"` fails (CI pip-installs `mcap`).
+//! metadata and summary we wrote. `#[ignore]`d, as they need Python's `mcap` and `jsonschema`
+//! packages: `cargo test --release -p archive --test python_interop -- --ignored` runs them
+//! (and fails, saying what to install, without them); `.ci/run` pip-installs both and does.
 
 mod common;
 
@@ -10,21 +11,28 @@ use std::process::Command;
 use archive::{write_demonstrations, write_run_archive};
 use common::*;
 
-fn python_with_mcap() -> Option<String> {
+/// The Python that imports `mcap`. The tests that call this are `#[ignore]`d (`cargo test
+/// ... -- --ignored` runs them), so a Python without it is a failure that says what to
+/// install, never a silent pass.
+fn python_with_mcap() -> String {
+    let mut why = Vec::new();
     for exe in ["python3", "python"] {
         match Command::new(exe)
             .args(["-c", "import mcap.reader"])
             .output()
         {
-            Ok(o) if o.status.success() => return Some(exe.to_string()),
-            Ok(o) => eprintln!(
-                "SKIP reason: {exe} cannot import mcap: {}",
+            Ok(o) if o.status.success() => return exe.to_string(),
+            Ok(o) => why.push(format!(
+                "{exe} cannot import mcap: {}",
                 String::from_utf8_lossy(&o.stderr).trim()
-            ),
-            Err(e) => eprintln!("SKIP reason: cannot run {exe}: {e}"),
+            )),
+            Err(e) => why.push(format!("cannot run {exe}: {e}")),
         }
     }
-    None
+    panic!(
+        "these tests need Python's mcap reader (`python3 -m pip install mcap jsonschema`): {}",
+        why.join("; ")
+    )
 }
 
 /// Reads the file with the seeking reader (summary-driven) and the stream reader (every
@@ -76,8 +84,9 @@ fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
 }
 
 #[test]
+#[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn python_mcap_reads_a_run_archive() {
-    let Some(py) = python_with_mcap() else { return };
+    let py = python_with_mcap();
     let a = sample_archive();
     let v = python_read(&py, &write_run_archive(&a).unwrap());
     assert_eq!(v["library"], archive::LIBRARY);
@@ -150,8 +159,9 @@ fn python_mcap_reads_a_run_archive() {
 }
 
 #[test]
+#[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn python_mcap_reads_a_demonstrations_file() {
-    let Some(py) = python_with_mcap() else { return };
+    let py = python_with_mcap();
     let d = sample_demonstrations();
     let v = python_read(&py, &write_demonstrations(&d).unwrap());
     let msgs = v["messages"].as_array().unwrap();
@@ -184,7 +194,7 @@ fn python_mcap_reads_a_demonstrations_file() {
 }
 
 /// Every message validates against its channel's JSON Schema (checked with Python's
-/// `jsonschema` package, an independent validator; skipped when it is not installed).
+/// `jsonschema` package, an independent validator).
 const PY_VALIDATE: &str = r#"
 import json, sys
 from mcap.reader import make_reader
@@ -200,15 +210,15 @@ print(n)
 "#;
 
 #[test]
+#[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn every_message_validates_against_its_json_schema() {
-    let Some(py) = python_with_mcap() else { return };
+    let py = python_with_mcap();
     if !Command::new(&py)
         .args(["-c", "import jsonschema"])
         .status()
         .is_ok_and(|s| s.success())
     {
-        eprintln!("SKIP reason: {py} cannot import jsonschema");
-        return;
+        panic!("{py} cannot import jsonschema (`python3 -m pip install jsonschema`)");
     }
     let mut a = sample_archive();
     a.metrics[0].value = f64::NEG_INFINITY;

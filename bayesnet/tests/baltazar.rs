@@ -1,6 +1,7 @@
 //! Oracles on the real Baltazar robot trials (docs/modelling.md §1).
-//! The data is GPL and is read from the directory `BALTAZAR_DATA` names; each test
-//! skips, saying SKIPPED and why, when it is not set.
+//! The data is GPL and is read from the directory `BALTAZAR_DATA` names; the tests that need
+//! it are `#[ignore]`d: `BALTAZAR_DATA=DIR cargo test --workspace --release --test baltazar --
+//! --ignored` runs them (and fails, saying what is missing, without it).
 
 mod common;
 
@@ -12,8 +13,8 @@ use bayesnet::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-fn load() -> Option<Dataset> {
-    let dir = common::baltazar_dir()?;
+fn load() -> Dataset {
+    let dir = common::baltazar_dir();
     let decl_text = std::fs::read_to_string(dir.join("variables.tsv")).unwrap();
     let states = parse_state_declarations(&decl_text, "variables.tsv").unwrap();
     let options = ReadOptions {
@@ -21,7 +22,7 @@ fn load() -> Option<Dataset> {
         states: Some(states),
         ..ReadOptions::default()
     };
-    Some(Dataset::from_path(dir.join("affdata.tsv"), &options).unwrap())
+    Dataset::from_path(dir.join("affdata.tsv"), &options).unwrap()
 }
 
 fn count(d: &Dataset, var: &str, state: &str) -> usize {
@@ -31,8 +32,9 @@ fn count(d: &Dataset, var: &str, state: &str) -> usize {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn loads_with_declared_states() {
-    let Some(d) = load() else { return };
+    let d = load();
     assert_eq!(d.n_rows(), 254);
     // The declared states are the ones of the affordance module, in its order.
     assert_eq!(d.variables(), affordance::variables().as_slice());
@@ -46,8 +48,9 @@ fn loads_with_declared_states() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn log_marginal_likelihoods_of_s1_and_s2() {
-    let Some(d) = load() else { return };
+    let d = load();
     let bdeu1 = Score::Bdeu { ess: 1.0 };
     let s1 = affordance::structure_s1(d.variables()).unwrap();
     let s2 = affordance::structure_s2(d.variables()).unwrap();
@@ -61,8 +64,9 @@ fn log_marginal_likelihoods_of_s1_and_s2() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn constrained_mcmc_leaves_color_isolated() {
-    let Some(d) = load() else { return };
+    let d = load();
     let config = McmcConfig {
         steps: 20_000,
         burn_in: 2_000,
@@ -120,8 +124,9 @@ fn s1_network(d: &Dataset) -> Network {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn query_examples_of_section_7() {
-    let Some(d) = load() else { return };
+    let d = load();
     let net = s1_network(&d);
     let tree = JunctionTree::compile(&net).unwrap();
     let cases = [
@@ -166,8 +171,9 @@ fn query_examples_of_section_7() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn leave_one_out_action_recognition_from_effects_is_perfect_under_s1() {
-    let Some(d) = load() else { return };
+    let d = load();
     let effects = ["ObjVel", "ObjHandVel", "HandVel", "Contact"];
     let action = d.var_index("Action").unwrap();
     let s1 = affordance::structure_s1(d.variables()).unwrap();

@@ -1,8 +1,9 @@
 //! The affordance stages on the real Baltazar trials (GPL, read from the directory that
 //! `BALTAZAR_DATA` names and never copied): import, the published log marginal likelihoods of S1
 //! and S2 through `learn_affordances` (docs/modelling.md §1), constrained MCMC leaving Color
-//! isolated, and own-view leave-one-out recognition. Each test skips, saying why, when the
-//! data is absent.
+//! isolated, and own-view leave-one-out recognition. Each test is `#[ignore]`d (the data is
+//! not in the repository): `BALTAZAR_DATA=DIR cargo test --release -p stages --test
+//! affordance_baltazar -- --ignored` runs them, and fails, saying what is missing, without it.
 
 mod affordance_common;
 
@@ -10,18 +11,18 @@ use affordance_common::{baltazar_dir, errors, out, run};
 use serde_json::json;
 use stages::affordance::{import, learn, recognition};
 
-fn imported() -> Option<Vec<u8>> {
-    let dir = baltazar_dir()?;
-    let raw = std::fs::read(dir.join("affdata.tsv")).unwrap();
-    Some(out(
+fn imported() -> Vec<u8> {
+    let raw = std::fs::read(baltazar_dir().join("affdata.tsv")).unwrap();
+    out(
         &run(&import::ImportTrials, 0, json!({}), &[("trials", raw)]),
         "trials",
-    ))
+    )
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn import_reads_the_254_real_trials() {
-    let Some(dir) = baltazar_dir() else { return };
+    let dir = baltazar_dir();
     let raw = std::fs::read(dir.join("affdata.tsv")).unwrap();
     let o = run(&import::ImportTrials, 0, json!({}), &[("trials", raw)]);
     assert_eq!(o.metrics["trials"], 254.0);
@@ -49,8 +50,9 @@ fn import_reads_the_254_real_trials() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn s1_and_s2_log_marginal_likelihoods_through_the_stage() {
-    let Some(trials) = imported() else { return };
+    let trials = imported();
     for (structure, expected) in [("S1", -1322.1), ("S2", -1356.5)] {
         let o = run(
             &learn::LearnAffordances,
@@ -66,8 +68,9 @@ fn s1_and_s2_log_marginal_likelihoods_through_the_stage() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn constrained_mcmc_on_real_data_leaves_color_isolated() {
-    let Some(trials) = imported() else { return };
+    let trials = imported();
     let o = run(
         &learn::LearnAffordances,
         2007,
@@ -83,8 +86,9 @@ fn constrained_mcmc_on_real_data_leaves_color_isolated() {
 }
 
 #[test]
+#[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn own_view_recognition_on_real_data() {
-    let Some(trials) = imported() else { return };
+    let trials = imported();
     let s1 = run(
         &learn::LearnAffordances,
         0,

@@ -1,7 +1,7 @@
 //! Real servers for the remote-cache tests, started through `ci/remote-servers.sh` on
 //! 127.0.0.1: nginx with WebDAV, and moto's S3-compatible server. Each test starts its own on
 //! a free port and stops it when dropped (and the script's `timeout` stops it anyway).
-//! A server that is not installed makes the test say SKIPPED; under `CI=true` it fails.
+//! The tests are `#[ignore]`d; run with `--ignored`, a server that cannot start fails them.
 
 use super::{Run, Ws};
 use std::path::{Path, PathBuf};
@@ -27,20 +27,15 @@ pub struct Server {
     child: Option<Child>,
 }
 
-/// Says SKIPPED (or fails under CI=true) and returns None when `kind` cannot start.
-pub fn start(kind: Kind) -> Option<Server> {
-    match Server::start(kind) {
-        Ok(s) => Some(s),
-        Err(why) => {
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("{kind:?} server cannot start under CI=true: {why}");
-            }
-            eprintln!(
-                "SKIPPED: {kind:?} server unavailable: {why} (`ci/remote-servers.sh install`)"
-            );
-            None
-        }
-    }
+/// Starts `kind`, or fails the test saying why and how to install it. The tests that call
+/// this are `#[ignore]`d (`cargo test --release --test remote_http -- --ignored` runs them),
+/// so a missing server is a failure, never a silent pass.
+pub fn start(kind: Kind) -> Server {
+    Server::start(kind).unwrap_or_else(|why| {
+        panic!(
+            "{kind:?} server unavailable: {why} (install with `bash ci/remote-servers.sh install`)"
+        )
+    })
 }
 
 fn free_port() -> u16 {

@@ -161,24 +161,21 @@ pub fn sample(net: &Network, rows: usize, seed: u64) -> Dataset {
     net.sample(rows, &mut rng)
 }
 
-/// The Baltazar data directory named by `BALTAZAR_DATA`, or `None` (with a printed reason)
-/// when it is not set or lacks the files.
-pub fn baltazar_dir() -> Option<std::path::PathBuf> {
+/// The Baltazar data directory named by `BALTAZAR_DATA`. The tests that call this are
+/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing directory is a failure
+/// that says what to provide, never a silent pass.
+pub fn baltazar_dir() -> std::path::PathBuf {
     let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(std::path::PathBuf::from) else {
-        eprintln!(
-            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        panic!(
+            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
         );
-        return None;
     };
-    if dir.join("affdata.tsv").is_file() && dir.join("variables.tsv").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIPPED: BALTAZAR_DATA={} lacks affdata.tsv or variables.tsv",
-            dir.display()
-        );
-        None
-    }
+    assert!(
+        dir.join("affdata.tsv").is_file() && dir.join("variables.tsv").is_file(),
+        "BALTAZAR_DATA={} lacks affdata.tsv or variables.tsv",
+        dir.display()
+    );
+    dir
 }
 
 /// Path of a committed fixture.

@@ -20,24 +20,21 @@ pub fn file(rel: &str) -> Vec<u8> {
     std::fs::read(repo().join(rel)).unwrap_or_else(|e| panic!("reading {rel}: {e}"))
 }
 
-/// The Baltazar data folder named by `BALTAZAR_DATA`, or None (with a printed reason) when it
-/// is not set or lacks the trials.
-pub fn baltazar_dir() -> Option<PathBuf> {
+/// The Baltazar data folder named by `BALTAZAR_DATA`. The tests that call this are
+/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing folder is a failure
+/// that says what to provide, never a silent pass.
+pub fn baltazar_dir() -> PathBuf {
     let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
-        eprintln!(
-            "SKIPPED: set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
+        panic!(
+            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
         );
-        return None;
     };
-    if dir.join("affdata.tsv").is_file() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIPPED: BALTAZAR_DATA={} has no affdata.tsv",
-            dir.display()
-        );
-        None
-    }
+    assert!(
+        dir.join("affdata.tsv").is_file(),
+        "BALTAZAR_DATA={} has no affdata.tsv",
+        dir.display()
+    );
+    dir
 }
 
 /// Runs `kind` and returns its outputs, panicking with the stage's message on failure.
