@@ -179,8 +179,9 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 }
 
 /// The file to read first after a run: the published Markdown output of the pipeline's last
-/// declared sink (a plain stage of its own that no other stage reads, such as a report that
-/// reads everything), when this run completed that stage and the file is in results/.
+/// declared sink that has one (a plain stage of its own that no other stage reads, such as a
+/// report that reads everything), when this run completed that stage and the file is in
+/// results/.
 fn report_file(
     ws: &engine::workspace::Workspace,
     plan: &engine::plan::Plan,
@@ -194,25 +195,28 @@ fn report_file(
         .iter()
         .flat_map(|s| s.deps.iter().copied())
         .collect();
-    plan.stages
+    let (stage, file) = plan
+        .stages
         .iter()
         .enumerate()
         .rev()
         .filter(|(i, s)| !s.is_matrix() && s.group.is_none() && !read.contains(i))
-        .filter(|(_, s)| {
-            report
-                .instances
-                .iter()
-                .any(|r| r.stage == s.name && (r.status == "executed" || r.status == "cached"))
-        })
         .find_map(|(_, s)| {
             let o = s
                 .kind
                 .outputs()
                 .iter()
                 .find(|o| o.publish && o.file.ends_with(".md"))?;
-            ws.result_path(&s.name, o.file).filter(|p| p.is_file())
-        })
+            Some((&s.name, o.file))
+        })?;
+    let completed = report
+        .instances
+        .iter()
+        .any(|r| &r.stage == stage && (r.status == "executed" || r.status == "cached"));
+    completed
+        .then(|| ws.result_path(stage, file))
+        .flatten()
+        .filter(|p| p.is_file())
 }
 
 /// One line per failure, except that a run of failures of one stage with the same message
