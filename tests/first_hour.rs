@@ -52,7 +52,8 @@ fn run_names_the_report_whenever_it_completed_it() {
         r.stderr
     );
 
-    // A run of other targets did not make the report: it is not named.
+    // A run of other targets (here `notes`, a sink declared before `summary`) did not make
+    // the report: it is not named.
     let r = ws.ok(&["run", "notes"]);
     assert!(!r.stderr.contains("report:"), "{}", r.stderr);
 
@@ -196,7 +197,11 @@ fn help_lists_every_command_json_changes() {
         .lines()
         .filter_map(|l| {
             let rest = l.strip_prefix("  ")?;
-            (!rest.starts_with(' ')).then(|| rest.split_whitespace().next())?
+            if rest.starts_with(' ') {
+                None
+            } else {
+                rest.split_whitespace().next()
+            }
         })
         .filter(|c| *c != "help")
         .collect();
