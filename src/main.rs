@@ -56,6 +56,11 @@ pub struct Global {
     /// No progress or notices (errors still go to stderr).
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// Accept sizes over the limits (trials, MCMC steps, clusters, matrix instances, BIRL
+    /// steps, network tables...); without it, a size over a limit is refused at plan time
+    /// with the estimated cost (README, Limits).
+    #[arg(long = "allow-large", global = true)]
+    pub allow_large: bool,
 }
 
 impl Global {
@@ -130,6 +135,7 @@ fn default_sigpipe() {
 fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
+    engine::limits::set_allow_large(cli.global.allow_large);
     let reg = registry();
     let code = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),

@@ -412,7 +412,46 @@ fn build_network(
             .iter()
             .map(|p| index(p, b.line, "parent"))
             .collect::<Result<_>>()?;
+        if let Some(&p) = parents.iter().find(|&&p| p == j) {
+            return Err(perr(
+                b.line,
+                format!("'{}' is listed as its own parent", vars[p].name),
+            ));
+        }
+        for (k, &p) in parents.iter().enumerate() {
+            if parents[..k].contains(&p) {
+                return Err(perr(
+                    b.line,
+                    format!("'{}' lists parent '{}' twice", b.child, vars[p].name),
+                ));
+            }
+        }
         let r = vars[j].cardinality();
+        // Bounded before anything is allocated: a row naming 40 binary parents asks for 2^41
+        // cells.
+        let mut cells: Option<usize> = Some(r);
+        for &p in &parents {
+            cells = cells
+                .and_then(|c| c.checked_mul(vars[p].cardinality()))
+                .filter(|&c| c <= crate::network::MAX_CPT_CELLS);
+        }
+        if cells.is_none() {
+            let exact: f64 = parents
+                .iter()
+                .map(|&p| vars[p].cardinality() as f64)
+                .product::<f64>()
+                * r as f64;
+            return Err(perr(
+                b.line,
+                format!(
+                    "the table of '{}' with its {} parents would have {exact:.3e} cells (about {:.1} GiB while parsed); at most {} cells are allowed",
+                    b.child,
+                    parents.len(),
+                    exact * 16.0 / f64::from(1u32 << 30),
+                    crate::network::MAX_CPT_CELLS
+                ),
+            ));
+        }
         let q: usize = parents.iter().map(|&p| vars[p].cardinality()).product();
         let mut values: Vec<Option<f64>> = vec![None; q * r];
         // Line each row's values came from, for error messages.

@@ -209,6 +209,7 @@ fn clean_field(field: &str) -> &str {
 /// states in index order, separated by tabs (or, if a line has no tab, by
 /// whitespace). Blank lines and lines starting with `#` are skipped.
 pub fn parse_state_declarations(text: &str, origin: &str) -> Result<Vec<Variable>> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out: Vec<Variable> = Vec::new();
     let mut first_line: HashMap<String, usize> = HashMap::new();
     for (line_no, line) in numbered_lines(text) {
@@ -344,6 +345,8 @@ impl Dataset {
     }
 
     fn parse_delimited(text: &str, options: &ReadOptions, origin: &str) -> Result<Self> {
+        // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first name.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let err = |line: usize, message: String| Error::Parse {
             origin: origin.to_string(),
             line,

@@ -154,10 +154,16 @@ impl Network {
             }
             parent_lists.push(sorted);
         }
+        let cycle = find_cycle(&parent_lists);
         let dag = Dag::from_parents(parent_lists).map_err(|e| match e {
-            Error::Cycle(_) => {
-                Error::InvalidNetwork("the CPTs' parents form a directed cycle".into())
-            }
+            Error::Cycle(_) => Error::InvalidNetwork(format!(
+                "the CPTs' parents form a directed cycle: {}",
+                cycle
+                    .iter()
+                    .map(|&v| variables[v].name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" -> ")
+            )),
             other => other,
         })?;
         Ok(Network {
@@ -413,15 +419,58 @@ impl Network {
 }
 
 /// Number of cells of the CPT of `j` with `parents`.
+/// The most cells a CPT may have (16,777,216: 128 MiB of probabilities); a BIF row naming
+/// 40 binary parents would ask for 2^41.
+pub const MAX_CPT_CELLS: usize = 1 << 24;
+
+/// A directed cycle in `parents` (node, its parent, ..., node), as parent -> child order;
+/// empty if there is none.
+fn find_cycle(parents: &[Vec<usize>]) -> Vec<usize> {
+    // 0 unvisited, 1 on the stack, 2 done; iterative DFS along parent links.
+    let n = parents.len();
+    let mut state = vec![0u8; n];
+    for start in 0..n {
+        if state[start] != 0 {
+            continue;
+        }
+        let mut stack: Vec<(usize, usize)> = vec![(start, 0)];
+        state[start] = 1;
+        while let Some(&mut (v, ref mut k)) = stack.last_mut() {
+            if let Some(&p) = parents[v].get(*k) {
+                *k += 1;
+                if p >= n {
+                    continue;
+                }
+                if state[p] == 1 {
+                    // The stack from p to v, then p again: each is a child of the next.
+                    let from = stack.iter().position(|&(u, _)| u == p).unwrap_or(0);
+                    let mut cycle: Vec<usize> = stack[from..].iter().map(|&(u, _)| u).collect();
+                    cycle.push(p);
+                    cycle.reverse();
+                    return cycle;
+                }
+                if state[p] == 0 {
+                    state[p] = 1;
+                    stack.push((p, 0));
+                }
+            } else {
+                state[v] = 2;
+                stack.pop();
+            }
+        }
+    }
+    Vec::new()
+}
+
 fn table_size(variables: &[Variable], j: usize, parents: &[usize]) -> Result<usize> {
     let mut size = variables[j].cardinality();
     for &p in parents {
         size = size
             .checked_mul(variables[p].cardinality())
-            .filter(|&s| s <= 1 << 28)
+            .filter(|&s| s <= MAX_CPT_CELLS)
             .ok_or_else(|| {
                 Error::TooLarge(format!(
-                    "the CPT of '{}' would have more than 2^28 cells",
+                    "the CPT of '{}' would have more than {MAX_CPT_CELLS} cells",
                     variables[j].name
                 ))
             })?;

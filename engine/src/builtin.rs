@@ -57,6 +57,14 @@ impl Stage for RandomVector {
         doc: "JSON array of n numbers",
     }];
 
+    fn validate(&self, p: &RandomVectorParams) -> Vec<crate::ParamError> {
+        let mut e = Vec::new();
+        crate::kind::check_size(&mut e, "n", p.n as u64, 100_000_000, |n| {
+            format!("{} of numbers as JSON text", crate::limits::bytes(n * 20.0))
+        });
+        e
+    }
+
     fn run(&self, p: RandomVectorParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let mut rng = ctx.rng();
         let mut v: Vec<f64> = (0..p.n)

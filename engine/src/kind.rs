@@ -73,6 +73,9 @@ pub struct ParamError {
     pub path: String,
     /// What is wrong and what was expected, e.g. "invalid type: string \"x\", expected f64".
     pub message: String,
+    /// The value is valid but over a size limit (see [`crate::limits`]): `--allow-large`
+    /// accepts it.
+    pub over_limit: bool,
 }
 
 impl ParamError {
@@ -80,7 +83,41 @@ impl ParamError {
         ParamError {
             path: path.into(),
             message: message.into(),
+            over_limit: false,
         }
+    }
+
+    /// A size over a limit: `param `PATH` = VALUE is over the limit of LIMIT (COST)`. `cost`
+    /// estimates what the value would take (memory, time), e.g. "about 93 TiB of trials".
+    pub fn over_limit(path: &str, value: impl std::fmt::Display, limit: u64, cost: &str) -> Self {
+        ParamError {
+            path: path.to_string(),
+            message: format!(
+                "{value} is over the limit of {} ({cost}); {}",
+                crate::limits::grouped(limit),
+                crate::limits::LIFT_HINT
+            ),
+            over_limit: true,
+        }
+    }
+}
+
+/// Checks a size `value` of `path` against `limit`: an [`ParamError::over_limit`] with the
+/// cost `cost(value)` when over it. Limits are lifted by `--allow-large` in the plan, not here.
+pub fn check_size(
+    errors: &mut Vec<ParamError>,
+    path: &str,
+    value: u64,
+    limit: u64,
+    cost: impl FnOnce(f64) -> String,
+) {
+    if value > limit {
+        errors.push(ParamError::over_limit(
+            path,
+            crate::limits::grouped(value),
+            limit,
+            &cost(value as f64),
+        ));
     }
 }
 
@@ -91,6 +128,7 @@ pub fn decode_params<T: DeserializeOwned>(params: &serde_json::Value) -> Result<
         ParamError {
             path,
             message: e.inner().to_string(),
+            over_limit: false,
         }
     })
 }
@@ -113,6 +151,12 @@ pub trait StageKind: Send + Sync + 'static {
     }
     /// Typed check of the fully resolved params (shared params and matrix values substituted).
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError>;
+    /// Range and size checks of params that [`StageKind::check_params`] accepted, run at plan
+    /// time before anything runs: every problem found (empty if none). Sizes over a limit are
+    /// [`ParamError::over_limit`] (see [`crate::limits`]).
+    fn validate_params(&self, _params: &serde_json::Value) -> Vec<ParamError> {
+        Vec::new()
+    }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
 }
 
@@ -128,6 +172,11 @@ pub trait Stage: Send + Sync + 'static {
     const OUTPUTS: &'static [OutputSpec];
     /// See [`StageKind::code`].
     const CODE: &'static [(&'static str, &'static str)] = &[];
+    /// Range and size checks of decoded params at plan time (see
+    /// [`StageKind::validate_params`]): every problem, empty if none.
+    fn validate(&self, _params: &Self::Params) -> Vec<ParamError> {
+        Vec::new()
+    }
     fn run(&self, params: Self::Params, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
 }
 
@@ -152,6 +201,12 @@ impl<S: Stage> StageKind for S {
     }
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
         decode_params::<S::Params>(params).map(|_| ())
+    }
+    fn validate_params(&self, params: &serde_json::Value) -> Vec<ParamError> {
+        match decode_params::<S::Params>(params) {
+            Ok(p) => Stage::validate(self, &p),
+            Err(e) => vec![e],
+        }
     }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let params = decode_params::<S::Params>(ctx.params())

@@ -21,6 +21,7 @@ pub mod experiment;
 pub mod gc;
 pub mod inputs;
 pub mod kind;
+pub mod limits;
 pub mod lockfile;
 pub mod metrics;
 pub mod pipeline_file;

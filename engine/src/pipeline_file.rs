@@ -178,11 +178,38 @@ pub struct RawStage {
 }
 
 /// An input as written: one source, or a list of sources for a `many` input.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone)]
 pub enum InputValue {
     One(String),
     Many(Vec<String>),
+}
+
+impl<'de> Deserialize<'de> for InputValue {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = InputValue;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(
+                    "an input source: STAGE.OUTPUT, a file path (with `/`), or a list of them",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<InputValue, E> {
+                Ok(InputValue::One(s.to_string()))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<InputValue, A::Error> {
+                let mut v = Vec::new();
+                while let Some(s) = seq.next_element::<String>()? {
+                    v.push(s);
+                }
+                Ok(InputValue::Many(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl InputValue {
@@ -224,12 +251,20 @@ pub fn parse_yaml<T: serde::de::DeserializeOwned>(
 }
 
 /// Parses one `--set` value as a YAML scalar or flow value (`3`, `0.5`, `[1, 2]`, `abc`).
-pub fn parse_override_value(text: &str) -> serde_json::Value {
+/// Text that does not parse is a plain string, except text that opens a flow list or
+/// mapping (`[`, `{`) or a quote: that is meant as YAML, and its syntax error is returned.
+pub fn parse_override_value(text: &str) -> Result<serde_json::Value, String> {
     if text.trim().is_empty() {
-        return serde_json::Value::String(String::new());
+        return Ok(serde_json::Value::String(String::new()));
     }
-    parse_yaml::<serde_json::Value>(text, "--set")
-        .unwrap_or_else(|_| serde_json::Value::String(text.to_string()))
+    match parse_yaml::<serde_json::Value>(text, "--set") {
+        Ok(v) => Ok(v),
+        Err(e) if text.trim_start().starts_with(['[', '{', '"', '\'']) => Err(format!(
+            "the value `{text}` is not valid YAML: {}",
+            e.message
+        )),
+        Err(_) => Ok(serde_json::Value::String(text.to_string())),
+    }
 }
 
 #[cfg(test)]
@@ -270,11 +305,14 @@ mod tests {
 
     #[test]
     fn override_values_are_yaml() {
-        assert_eq!(parse_override_value("3"), serde_json::json!(3));
-        assert_eq!(parse_override_value("0.5"), serde_json::json!(0.5));
-        assert_eq!(parse_override_value("[1, 2]"), serde_json::json!([1, 2]));
-        assert_eq!(parse_override_value("abc"), serde_json::json!("abc"));
-        assert_eq!(parse_override_value("{a: 1}"), serde_json::json!({"a": 1}));
+        let v = |t| parse_override_value(t).unwrap();
+        assert_eq!(v("3"), serde_json::json!(3));
+        assert_eq!(v("0.5"), serde_json::json!(0.5));
+        assert_eq!(v("[1, 2]"), serde_json::json!([1, 2]));
+        assert_eq!(v("abc"), serde_json::json!("abc"));
+        assert_eq!(v("{a: 1}"), serde_json::json!({"a": 1}));
+        let e = parse_override_value("[1,").unwrap_err();
+        assert!(e.contains("`[1,` is not valid YAML"), "{e}");
     }
 }
 

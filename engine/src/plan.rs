@@ -732,6 +732,28 @@ fn resolve<'r>(
             }
             Some(axes)
         };
+        if let Some(axes) = &matrix {
+            let n = axes
+                .iter()
+                .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
+            if n > crate::limits::MAX_STAGE_INSTANCES && !crate::limits::allow_large() {
+                let sizes: Vec<String> = axes
+                    .iter()
+                    .map(|(k, v)| format!("{k} {}", crate::limits::grouped(v.len() as u64)))
+                    .collect();
+                return Err(err(
+                    st.matrix.0[0].key_pos,
+                    format!(
+                        "stage `{name}` matrix: {} instances ({}) are over the limit of {} per stage (planning them alone takes about {}); {}",
+                        crate::limits::grouped(n),
+                        sizes.join(" x "),
+                        crate::limits::grouped(crate::limits::MAX_STAGE_INSTANCES),
+                        crate::limits::bytes(n as f64 * crate::limits::BYTES_PER_INSTANCE as f64),
+                        crate::limits::LIFT_HINT
+                    ),
+                ));
+            }
+        }
         let points = match &matrix {
             None => vec![Vec::new()],
             Some(axes) => expand_matrix(axes),
@@ -807,7 +829,19 @@ fn resolve<'r>(
         }
     }
 
-    // Second pass: per-instance params, seeds and inputs.
+    // Second pass: per-instance params, seeds and inputs. Range and size problems found by
+    // the kinds' `validate_params` are collected (once per stage, path and message, however
+    // many matrix instances share it) and reported together after the pass.
+    struct Problem {
+        pos: Pos,
+        key: (String, String, String),
+        which: String,
+        kind: &'static str,
+        text: String,
+        instances: usize,
+        of: usize,
+    }
+    let mut problems: Vec<Problem> = Vec::new();
     let mut builds: Vec<StageBuild<'r>> = Vec::new();
     let mut refs: Vec<SweepRef> = Vec::new();
     for (si, d) in drafts.iter().enumerate() {
@@ -854,6 +888,33 @@ fn resolve<'r>(
                     format!("{which} (kind `{}`): {e}{hint}", d.kind.name()),
                 )
             })?;
+            for e in d.kind.validate_params(&params) {
+                if e.over_limit && crate::limits::allow_large() {
+                    continue;
+                }
+                let key = (name.to_string(), e.path.clone(), e.message.clone());
+                if let Some(p) = problems.iter_mut().find(|p| p.key == key) {
+                    p.instances += 1;
+                    continue;
+                }
+                let pos = if e.path.is_empty() || e.path == "." {
+                    None
+                } else {
+                    st.params.get(e.path.split(['.', '[']).next().unwrap_or(""))
+                };
+                let via_set =
+                    pos.is_some_and(|p| added.contains(&(name.to_string(), p.key.clone())));
+                let hint = if via_set { " (set by --set)" } else { "" };
+                problems.push(Problem {
+                    pos: pos.map(|p| p.pos).unwrap_or(entry_pos(&raw.stages, name)),
+                    key,
+                    which: label.clone(),
+                    kind: d.kind.name(),
+                    text: format!("{e}{hint}"),
+                    instances: 1,
+                    of: d.points.len(),
+                });
+            }
             let seed = match &st.seed {
                 None => crate::seed::derive(pipeline_seed, &label),
                 Some(s) => {
@@ -1138,6 +1199,38 @@ fn resolve<'r>(
             instances,
         });
     }
+    if !problems.is_empty() {
+        let lines: Vec<PipelineError> = problems
+            .iter()
+            .map(|p| {
+                let stage = &p.key.0;
+                let which = if p.of <= 1 {
+                    format!("stage `{stage}`")
+                } else if p.instances == 1 {
+                    format!("stage `{stage}` instance `{}`", p.which)
+                } else if p.instances == p.of {
+                    format!(
+                        "stage `{stage}` (all {} instances)",
+                        crate::limits::grouped(p.instances as u64)
+                    )
+                } else {
+                    format!(
+                        "stage `{stage}` ({} of {} instances, e.g. `{}`)",
+                        crate::limits::grouped(p.instances as u64),
+                        crate::limits::grouped(p.of as u64),
+                        p.which
+                    )
+                };
+                err(p.pos, format!("{which} (kind `{}`): {}", p.kind, p.text))
+            })
+            .collect();
+        let mut message = lines[0].message.clone();
+        for l in &lines[1..] {
+            message.push_str("\nerror: ");
+            message.push_str(&l.to_string());
+        }
+        return Err(PipelineError::new(file, lines[0].pos, message));
+    }
     // Placeholders within one input are spliced from the last to the first, so that the
     // earlier source positions stay valid.
     refs.sort_by(|a, b| {
@@ -1320,7 +1413,7 @@ fn apply_overrides(
                 "--set {o}: expected KEY=VALUE, e.g. --set params.eta=10 or --set learn.eta=10"
             )));
         };
-        let value = parse_override_value(value);
+        let value = parse_override_value(value).map_err(|m| bad(format!("--set {o}: {m}")))?;
         let parts: Vec<&str> = key.split('.').collect();
         match parts.as_slice() {
             ["seed"] => {
@@ -1498,6 +1591,15 @@ impl Scope<'_> {
     fn lookup(&self, reference: &str) -> Result<Value, String> {
         match reference.split_once('.') {
             Some(("params", name)) => {
+                if let Some(v) = self.shared.get(name)
+                    && let Some(start) = v.to_string().find("${")
+                {
+                    let text = v.to_string();
+                    let inner = text[start..].split('}').next().unwrap_or("");
+                    return Err(format!(
+                        "shared param `{name}` holds `{inner}}}`, which is not substituted: shared params are literal values (and a pipeline file does not read environment variables); give the value with `--set params.{name}=...`"
+                    ));
+                }
                 self.shared.get(name).map(|v| (*v).clone()).ok_or_else(|| {
                     let valid: Vec<_> = self.shared.keys().map(|k| format!("`{k}`")).collect();
                     let hint = nearest(name, self.shared.keys().copied())
@@ -1534,6 +1636,9 @@ impl Scope<'_> {
             }
             Some(("experiments", rest)) => crate::sweep::lookup(self.sweeps, rest)
                 .map_err(|e| format!("`${{{reference}}}`: {e}")),
+            Some(("env", var)) => Err(format!(
+                "`${{{reference}}}`: a pipeline file does not read environment variables (its results would depend on the machine); declare a shared param and give the value with `--set params.NAME=...`, or list `{var}` under a command stage's `env:`"
+            )),
             _ => Err(format!(
                 "unknown reference `${{{reference}}}`; write ${{params.NAME}}, ${{matrix.KEY}} or ${{experiments.SWEEP.FIELD}}"
             )),

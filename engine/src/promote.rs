@@ -160,8 +160,10 @@ fn edits(text: &str, raw: &RawPipeline, overrides: &[String]) -> Result<Vec<Edit
                 "`{key}`: its value (line {line_no}) is not a one-line scalar or flow value, so it cannot be rewritten in place exactly"
             )
         })?;
-        let new = serde_json::to_string(&parse_override_value(value))
-            .map_err(|e| format!("`{key}`: {e}"))?;
+        let new = serde_json::to_string(
+            &parse_override_value(value).map_err(|e| format!("`{key}`: {e}"))?,
+        )
+        .map_err(|e| format!("`{key}`: {e}"))?;
         out.retain(|e| e.key != key);
         out.push(Edit {
             key: key.to_string(),

@@ -119,6 +119,9 @@ impl StageKind for WithMetrics {
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError> {
         self.inner.check_params(params)
     }
+    fn validate_params(&self, params: &serde_json::Value) -> Vec<ParamError> {
+        self.inner.validate_params(params)
+    }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         self.inner.run(ctx)
     }

@@ -67,6 +67,12 @@ impl Remotes {
                     redact_url(&e.value)
                 )));
             }
+            if e.value.contains("${") {
+                return Err(err(format!(
+                    "remote `{}`: `{}` holds a `${{...}}` reference, which remotes do not substitute (it would be taken literally as part of the URL); write the URL out, or give it with `--remote URL` or PIPELINE_REMOTE",
+                    e.key, e.value
+                )));
+            }
             if e.key == "default" {
                 r.default = Some(e.value.clone());
                 continue;

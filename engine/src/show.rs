@@ -137,8 +137,22 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
 }
 
 /// Reads the artifact (re-hashing it).
+/// A missing object (removed by `gc`, a store copied without it, never pulled) says how to get
+/// it back.
 pub fn read(ws: &Workspace, t: &ShowTarget) -> Result<Vec<u8>, EngineError> {
-    Ok(Store::open(&ws.store_dir).get(&t.digest)?)
+    match Store::open(&ws.store_dir).get(&t.digest) {
+        Err(crate::store::StoreError::Missing { digest, .. }) => {
+            let stage = t.instance.split('[').next().unwrap_or(&t.instance);
+            Err(EngineError::Failed(format!(
+                "`{}.{}` is recorded in the lock (object {}) but is not in the store {}; run `pipeline run {stage}` first (or `pipeline pull` it from a remote cache)",
+                t.instance,
+                t.output,
+                &digest.hex()[..12],
+                ws.store_dir.display()
+            )))
+        }
+        r => Ok(r?),
+    }
 }
 
 /// "fig9[a=1,b=2].out" → ("fig9", Some("[a=1,b=2]"), Some("out")); "learn.model" → ("learn", None, Some("model")).

@@ -184,6 +184,20 @@ pub fn declared(raw: &RawPipeline, file: &str) -> Result<Vec<Sweep>, PipelineErr
                 .map_err(|e| err(Pos::of(s), format!("experiment `{name}` stages: {e}")))?;
             stages.push(s.value.clone());
         }
+        let n = grid
+            .iter()
+            .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
+        if n > crate::limits::MAX_SWEEP_MEMBERS && !crate::limits::allow_large() {
+            return Err(err(
+                e.key_pos,
+                format!(
+                    "experiment `{name}` grid: {} members are over the limit of {} per sweep (each is a whole pipeline run); {}",
+                    crate::limits::grouped(n),
+                    crate::limits::grouped(crate::limits::MAX_SWEEP_MEMBERS),
+                    crate::limits::LIFT_HINT
+                ),
+            ));
+        }
         let mut members: Vec<Member> = Vec::new();
         for point in crate::plan::expand_matrix(&grid) {
             let mname = point_name(&point);

@@ -152,6 +152,23 @@ pub enum BirlError {
     },
     #[error(transparent)]
     Mdp(#[from] MdpError),
+    /// A result that is not a finite number (an overflow of the likelihood, e.g. by a huge
+    /// `eta`): never reported as a result.
+    #[error("BIRL result `{what}` is {value}, not a finite number (eta = {}); a smaller eta keeps the Boltzmann likelihood in range", short_number(*eta))]
+    NonFinite {
+        what: &'static str,
+        value: f64,
+        eta: f64,
+    },
+}
+
+/// A number for messages: as written for ordinary sizes, in exponent form (`1e308`) beyond.
+fn short_number(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
 }
 
 /// A demonstration aggregated into counts per (state, action): the likelihood depends on
@@ -263,6 +280,47 @@ impl Grid {
 }
 
 impl BirlConfig {
+    /// Every problem of the settings, each as [`BirlError::Config`] (empty when they are
+    /// valid): what `policy_walk` would refuse, found before it runs.
+    pub fn problems(&self) -> Vec<BirlError> {
+        let mut out = Vec::new();
+        let fields = [
+            (
+                self.eta,
+                "eta",
+                self.eta >= 0.0,
+                "expected a finite number >= 0",
+            ),
+            (
+                self.rmax,
+                "rmax",
+                self.rmax > 0.0,
+                "expected a finite number > 0",
+            ),
+            (
+                self.delta,
+                "delta",
+                self.delta > 0.0,
+                "expected a finite number > 0",
+            ),
+        ];
+        for (value, field, ok, expected) in fields {
+            if !(value.is_finite() && ok) {
+                out.push(BirlError::Config {
+                    field,
+                    value: value.to_string(),
+                    expected,
+                });
+            }
+        }
+        if out.is_empty()
+            && let Err(e) = self.validate()
+        {
+            out.push(e);
+        }
+        out
+    }
+
     pub(crate) fn validate(&self) -> Result<Grid, BirlError> {
         let bad = |field, value: f64, expected| {
             Err(BirlError::Config {
@@ -352,6 +410,13 @@ pub(crate) fn finish(
     let map_reward: Vec<f64> = outcome.map_k.iter().map(|&k| grid.value(k)).collect();
     let map_q = mdp.q_values(&map_reward)?;
     let map_log_likelihood = log_likelihood_of_q(&map_q, counts, config.eta);
+    if !map_log_likelihood.is_finite() {
+        return Err(BirlError::NonFinite {
+            what: "map_log_likelihood",
+            value: map_log_likelihood,
+            eta: config.eta,
+        });
+    }
     let map_policy = map_q.greedy_policy();
     let step = grid.value(1);
     let posterior_mean = outcome.k_sums.map(|sums| {

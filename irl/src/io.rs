@@ -349,6 +349,18 @@ pub fn run_files_with_samples(
     demos_path: &Path,
     keep_samples: bool,
 ) -> Result<(BirlReport, Option<Samples>), InputError> {
+    let (problem, demos) = load_files(mdp_path, demos_path)?;
+    run_with_samples(&problem, &demos, keep_samples).map_err(|source| InputError::Birl {
+        file: mdp_path.display().to_string(),
+        source,
+    })
+}
+
+/// Reads and validates both files of [`run_files`] without running anything.
+pub fn load_files(
+    mdp_path: &Path,
+    demos_path: &Path,
+) -> Result<(BirlProblem, Vec<(usize, usize)>), InputError> {
     let mdp_file = mdp_path.display().to_string();
     let problem = parse_mdp(&mdp_file, &read(mdp_path)?)?;
     let demos = parse_demos(
@@ -357,10 +369,7 @@ pub fn run_files_with_samples(
         problem.mdp.n_states(),
         problem.mdp.n_actions(),
     )?;
-    run_with_samples(&problem, &demos, keep_samples).map_err(|source| InputError::Birl {
-        file: mdp_file,
-        source,
-    })
+    Ok((problem, demos))
 }
 
 /// The chain's samples as CSV: a header `proposal,<state names or r0, r1, ...>`, then one

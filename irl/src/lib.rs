@@ -19,5 +19,5 @@ pub use birl::{
 pub use explore::{
     CountModel, ExperimentConfig, ExperimentLog, ExploreError, experiment, value_loss,
 };
-pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution};
+pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution, check_gamma};
 pub use reference::reference_policy_walk;

@@ -131,6 +131,15 @@ pub struct PolicySolution {
 /// guards against a non-terminating loop on pathological input).
 const MAX_POLICY_ITERATIONS: usize = 10_000;
 
+/// A discount is a number in [0, 1).
+pub fn check_gamma(gamma: f64) -> Result<(), MdpError> {
+    if (0.0..1.0).contains(&gamma) {
+        Ok(())
+    } else {
+        Err(MdpError::Gamma { gamma })
+    }
+}
+
 impl Mdp {
     /// Builds and validates an MDP from P as nested vectors `[action][state][next state]`.
     pub fn new(gamma: f64, p: Vec<Vec<Vec<f64>>>) -> Result<Self, MdpError> {
@@ -179,9 +188,7 @@ impl Mdp {
                 n_states,
             });
         }
-        if !(0.0..1.0).contains(&gamma) {
-            return Err(MdpError::Gamma { gamma });
-        }
+        check_gamma(gamma)?;
         let expected = n_actions * n_states * n_states;
         if p.len() != expected {
             return Err(MdpError::FlatLength {

@@ -174,6 +174,8 @@ fn names(all: impl Iterator<Item = &'static str>) -> String {
 
 /// Reads trials written by [`trials_to_csv`] (a trailing `\r` on a line is tolerated).
 pub fn trials_from_csv(text: &str) -> Result<Vec<Trial>, TrialsError> {
+    // A UTF-8 byte-order mark (spreadsheets write one) is not part of the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate();
     let (_, header) = lines.next().ok_or(TrialsError::Empty)?;
     let header = header.trim_end_matches('\r');

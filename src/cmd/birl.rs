@@ -23,14 +23,47 @@ pub struct Args {
 }
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    let (report, samples) =
-        match irl::io::run_files_with_samples(&a.mdp, &a.demos, a.samples.is_some()) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return 2;
-            }
+    let (problem, demos) = match irl::io::load_files(&a.mdp, &a.demos) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    // Bounded before the chain starts: it shows no progress, and `--samples` keeps every step.
+    let steps = problem.config.steps as u64;
+    let n_states = problem.mdp.n_states() as f64;
+    let limit = stages::limits::MAX_BIRL_STEPS;
+    if steps > limit && !engine::limits::allow_large() {
+        let samples = if a.samples.is_some() {
+            format!(
+                ", and {} of samples in memory",
+                engine::limits::bytes(steps as f64 * n_states * 8.0)
+            )
+        } else {
+            String::new()
         };
+        eprintln!(
+            "error: {}: `steps` = {} is over the limit of {} (roughly {} of sampling on the recycling model's scale{samples}); {}",
+            a.mdp.display(),
+            engine::limits::grouped(steps),
+            engine::limits::grouped(limit),
+            engine::limits::duration(steps as f64 * stages::limits::SECS_PER_PROPOSAL),
+            engine::limits::LIFT_HINT
+        );
+        return 2;
+    }
+    let (report, samples) = match irl::io::run_with_samples(&problem, &demos, a.samples.is_some()) {
+        Ok(r) => r,
+        Err(e @ irl::BirlError::NonFinite { .. }) => {
+            eprintln!("error: {}: {e}", a.mdp.display());
+            return 1;
+        }
+        Err(e) => {
+            eprintln!("error: {}: {e}", a.mdp.display());
+            return 2;
+        }
+    };
     if let Some(path) = &a.samples {
         let Some(samples) = samples else {
             eprintln!(

@@ -52,7 +52,7 @@ pub struct RunArgs {
     /// The sweep (a name under `experiments:`).
     pub sweep: String,
     /// Worker threads (default: number of CPUs).
-    #[arg(short, long)]
+    #[arg(short, long, value_parser = super::parse_jobs)]
     pub jobs: Option<usize>,
     /// Execute this stage even if cached (repeatable).
     #[arg(long, value_name = "STAGE")]
@@ -268,7 +268,8 @@ fn override_map(overrides: &[String]) -> BTreeMap<String, Value> {
             let (k, v) = o.split_once('=')?;
             Some((
                 k.trim().to_string(),
-                engine::pipeline_file::parse_override_value(v),
+                engine::pipeline_file::parse_override_value(v)
+                    .unwrap_or_else(|_| serde_json::Value::String(v.to_string())),
             ))
         })
         .collect()

@@ -123,3 +123,27 @@ pub fn default_jobs() -> usize {
         .map(|n| n.get())
         .unwrap_or(1)
 }
+
+/// The most worker threads `-j` accepts: beyond this, threads only add memory and switching.
+pub const MAX_JOBS: usize = 1024;
+
+/// Parses `-j N`: 1 to [`MAX_JOBS`], with a message naming the machine's parallelism.
+pub fn parse_jobs(text: &str) -> Result<usize, String> {
+    let n: usize = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number of parallel jobs (1 to {MAX_JOBS})"))?;
+    if n == 0 {
+        return Err(format!(
+            "0 parallel jobs would run nothing: give 1 to {MAX_JOBS} (default: this machine's {} cores)",
+            default_jobs()
+        ));
+    }
+    if n > MAX_JOBS {
+        return Err(format!(
+            "{n} parallel jobs is over the limit of {MAX_JOBS} (this machine has {} cores; more threads than cores only add memory)",
+            default_jobs()
+        ));
+    }
+    Ok(n)
+}

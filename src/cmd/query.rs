@@ -50,6 +50,12 @@ fn load_network(g: &Global, reg: &Registry, source: &str) -> Result<bayesnet::Ne
             2
         });
     }
+    if path.is_dir() {
+        eprintln!(
+            "error: --network {source}: is a directory, not a network file (give a .bif or .json file, or a pipeline artifact STAGE.OUTPUT such as affordances.network)"
+        );
+        return Err(2);
+    }
     let looks_like_artifact = !source.contains('/') && source.contains('.');
     if !looks_like_artifact {
         eprintln!(

@@ -15,7 +15,7 @@ pub struct Args {
     /// Stages to build (default: all).
     pub targets: Vec<String>,
     /// Worker threads (default: number of CPUs).
-    #[arg(short, long)]
+    #[arg(short, long, value_parser = super::parse_jobs)]
     pub jobs: Option<usize>,
     /// Execute this stage even if its result is cached (repeatable).
     #[arg(long, value_name = "STAGE")]

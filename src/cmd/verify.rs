@@ -15,7 +15,7 @@ pub struct Args {
     #[arg(long)]
     pub rerun: bool,
     /// Worker threads for --rerun (default: number of CPUs).
-    #[arg(short, long)]
+    #[arg(short, long, value_parser = super::parse_jobs)]
     pub jobs: Option<usize>,
     #[command(flatten)]
     pub executor: ExecutorArgs,

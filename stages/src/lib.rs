@@ -13,6 +13,7 @@
 pub mod affordance;
 pub mod code;
 pub mod effects;
+pub mod limits;
 pub mod pairs;
 pub mod sweep;
 pub mod task;

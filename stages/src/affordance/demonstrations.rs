@@ -11,6 +11,7 @@
 //! transition, drawn from `taskmodel`'s true world (the extracted model plus the task's
 //! quirks, e.g. a right tap blocked by a left object).
 
+use engine::ParamError;
 use std::collections::BTreeMap;
 
 use archive::{
@@ -203,6 +204,14 @@ impl Stage for RecordDemonstrations {
             doc: "every step with its recognition, and the recognition error",
         },
     ];
+
+    fn validate(&self, p: &RecordParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::repetitions(&mut e, "passes", p.passes, "passes over the demonstration");
+        crate::limits::repetitions(&mut e, "episodes", p.episodes, "episodes");
+        crate::limits::repetitions(&mut e, "max_steps", p.max_steps, "steps per episode");
+        e
+    }
 
     fn run(&self, p: RecordParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let world = read_world(ctx, "world")?;

@@ -4,6 +4,7 @@
 //! discretized with the robot's own clusters) and a Markdown summary. With a `clusters`
 //! input the given model is applied instead of fitted (new trials, the robot's own clusters).
 
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use robotworld::{ClusterModel, DiscretizationSpec, Perception};
 use serde::Deserialize;
@@ -171,6 +172,21 @@ impl Stage for Discretize {
             doc: "centroids, cluster sizes and effect-tuple counts per (action, shape, size)",
         },
     ];
+
+    fn validate(&self, p: &DiscretizeParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        for (name, k) in [
+            ("k.ObjVel", p.k.obj_vel),
+            ("k.ObjHandVel", p.k.obj_hand_vel),
+            ("k.HandVel", p.k.hand_vel),
+            ("k.Contact", p.k.contact),
+        ] {
+            if let Some(k) = k {
+                crate::limits::clusters(&mut e, name, k);
+            }
+        }
+        e
+    }
 
     fn run(&self, p: DiscretizeParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let spec = spec_of(&p)?;

@@ -8,6 +8,7 @@
 use bayesnet::{
     Constraints, Dag, Dataset, McmcConfig, McmcResult, Network, Prior, Score, Variable,
 };
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{GraphDrawing, Table};
 use serde::Deserialize;
@@ -257,6 +258,20 @@ impl Stage for LearnAffordances {
         },
     ];
     const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
+
+    fn validate(&self, p: &LearnParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        match &p.structure {
+            StructureSpec::Mcmc => crate::limits::mcmc(&mut e, p.mcmc.steps, p.mcmc.thin),
+            StructureSpec::Arcs(arcs) => {
+                if let Err(err) = Dag::from_named_arcs(&bayesnet::affordance::variables(), arcs) {
+                    e.push(ParamError::new("structure", err.to_string()));
+                }
+            }
+            StructureSpec::S1 | StructureSpec::S2 => {}
+        }
+        e
+    }
 
     fn run(&self, p: LearnParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let clusters = if ctx.has_input("clusters") {

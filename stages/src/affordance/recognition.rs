@@ -11,6 +11,7 @@
 //! Each condition is evaluated from the effects alone and from effects plus the object.
 
 use bayesnet::{Dataset, Network, Prior};
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{BarChart, BarGroup, Heatmap, Table};
 use rand::Rng;
@@ -322,6 +323,19 @@ impl Stage for Recognition {
         },
     ];
     const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
+
+    fn validate(&self, p: &RecognitionParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::repetitions(
+            &mut e,
+            "demonstrations_per_action",
+            p.demonstrations_per_action,
+            "simulated demonstrations per action",
+        );
+        crate::limits::probability(&mut e, "band[0]", p.band[0]);
+        crate::limits::probability(&mut e, "band[1]", p.band[1]);
+        e
+    }
 
     fn run(&self, p: RecognitionParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         if p.demonstrations_per_action == 0 {

@@ -10,6 +10,7 @@
 //! `speed_scale`; `recognition_sensitivity` gathers the points into a table and two charts
 //! (error against each scale, the band shaded, the calibrated default marked).
 
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Annotation, LegendPosition, LineChart, Marker, Point, Series, Table};
 use figures::{SpreadStyle, format_fixed};
@@ -99,6 +100,24 @@ impl Stage for RecognitionPointStage {
         publish: false,
         doc: "the scales, and per evidence the error, count and confusion row of every action",
     }];
+
+    fn validate(&self, p: &PointParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        if !(p.noise_scale.is_finite() && p.noise_scale >= 0.0) {
+            e.push(ParamError::new(
+                "noise_scale",
+                format!("{}: expected a finite number >= 0", p.noise_scale),
+            ));
+        }
+        crate::limits::positive(&mut e, "speed_scale", p.speed_scale);
+        crate::limits::repetitions(
+            &mut e,
+            "demonstrations_per_action",
+            p.demonstrations_per_action,
+            "simulated demonstrations per action",
+        );
+        e
+    }
 
     fn run(&self, p: PointParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         for (name, v) in [

@@ -2,6 +2,7 @@
 //! (`robotworld::simulate_trials`), drawn by the world's design or by a design given in the
 //! params, written as continuous trials CSV.
 
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use robotworld::world::{ActionWeights, Design, Exclusion};
 use serde::Deserialize;
@@ -52,6 +53,12 @@ impl Stage for SimulateTrials {
         publish: true,
         doc: "continuous trials: Action,Color,Shape,Size,ObjVel,ObjHandVel,HandVel,Contact (m/s, m/s, m/s, s)",
     }];
+
+    fn validate(&self, p: &SimulateParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::trials(&mut e, "trials", p.trials);
+        e
+    }
 
     fn run(&self, p: SimulateParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         if p.trials == 0 {

@@ -17,6 +17,7 @@
 //! fix what the model got wrong, not what the reward got wrong: the two scores tell these
 //! apart. `experimentation` averages the runs per level and plots both against episodes.
 
+use engine::ParamError;
 use std::collections::BTreeMap;
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
@@ -132,6 +133,29 @@ impl Stage for ExperimentationRun {
         publish: false,
         doc: "the states correct and the value loss after every episode",
     }];
+
+    fn validate(&self, p: &RunParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::probability(&mut e, "level", p.level);
+        crate::limits::probability(&mut e, "epsilon", p.epsilon);
+        crate::limits::positive(&mut e, "prior_strength", p.prior_strength);
+        crate::limits::repetitions(&mut e, "episodes", p.episodes, "episodes");
+        crate::limits::repetitions(&mut e, "max_steps", p.max_steps, "steps per episode");
+        crate::limits::birl(
+            &mut e,
+            &BirlSettings {
+                eta: p.eta,
+                gamma: p.gamma,
+                rmax: p.rmax,
+                delta: p.delta,
+                steps: p.steps,
+                refine_map: p.refine_map,
+            },
+            1,
+            None,
+        );
+        e
+    }
 
     fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;

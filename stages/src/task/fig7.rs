@@ -7,6 +7,7 @@
 //! as the performer), and counts success and steps to the goal over many rollouts, beside
 //! the exact values of the Markov chain the policy induces in the same world.
 
+use engine::ParamError;
 use std::collections::BTreeMap;
 
 use archive::{DemoStep, Demonstrations, Transition};
@@ -169,6 +170,19 @@ impl Stage for Fig7 {
             doc: "the first rollouts as MCAP (archive's demonstration channels; the robot performs)",
         },
     ];
+
+    fn validate(&self, p: &Fig7Params) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::repetitions(&mut e, "rollouts", p.rollouts, "rollouts");
+        crate::limits::repetitions(
+            &mut e,
+            "rollouts_per_state",
+            p.rollouts_per_state,
+            "rollouts per state",
+        );
+        crate::limits::repetitions(&mut e, "max_steps", p.max_steps, "steps per rollout");
+        e
+    }
 
     fn run(&self, p: Fig7Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         if p.rollouts == 0 {

@@ -8,6 +8,7 @@
 //! matrix confuses it with, on the same slot). `fig9` gathers every trial into mean and
 //! spread per error rate, a table and the plot with the paper's statement marked.
 
+use engine::ParamError;
 use std::collections::BTreeMap;
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
@@ -137,6 +138,26 @@ impl Stage for Fig9Trial {
         publish: false,
         doc: "error rate, trial, recognition errors injected, states learned wrong",
     }];
+
+    fn validate(&self, p: &Fig9TrialParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::probability(&mut e, "error_rate", p.error_rate);
+        crate::limits::repetitions(&mut e, "policies", p.policies, "demonstrated policies");
+        crate::limits::birl(
+            &mut e,
+            &BirlSettings {
+                eta: p.eta,
+                gamma: p.gamma,
+                rmax: p.rmax,
+                delta: p.delta,
+                steps: p.steps,
+                refine_map: p.refine_map,
+            },
+            1,
+            None,
+        );
+        e
+    }
 
     fn run(&self, p: Fig9TrialParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
@@ -370,6 +391,12 @@ impl Stage for Fig9 {
             doc: "the same plot as PNG (1440 x 960)",
         },
     ];
+
+    fn validate(&self, p: &Fig9Params) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::probability(&mut e, "target_max_rate", p.target_max_rate);
+        e
+    }
 
     fn run(&self, p: Fig9Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let trials: Vec<TrialResult> = ctx.inputs_json("trials")?;

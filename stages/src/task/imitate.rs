@@ -4,6 +4,7 @@
 //! model gives the policy, shown beside what was demonstrated, what was recognised (errors
 //! marked) and the optimal (ground-truth) sets it is scored against.
 
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Table, format_fixed};
 use rand::SeedableRng;
@@ -115,6 +116,24 @@ impl Stage for Imitate {
             doc: "counts, the learned policy and its score over derived seeds",
         },
     ];
+
+    fn validate(&self, p: &ImitateParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::birl(
+            &mut e,
+            &BirlSettings {
+                eta: p.eta,
+                gamma: p.gamma,
+                rmax: p.rmax,
+                delta: p.delta,
+                steps: p.steps,
+                refine_map: p.refine_map,
+            },
+            p.seeds as u64,
+            Some("seeds"),
+        );
+        e
+    }
 
     fn run(&self, p: ImitateParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;

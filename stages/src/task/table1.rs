@@ -5,6 +5,7 @@
 //! counts the seeds passing each criterion (Exp. 1: greedy action in the Demo1 set in every
 //! state; Exp. 2: equal to the paper's Learned2 in every state).
 
+use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Table};
 use rand::SeedableRng;
@@ -232,6 +233,24 @@ impl Stage for Table1 {
             doc: "settings, both experiments at the stage's seed and the per-seed counts",
         },
     ];
+
+    fn validate(&self, p: &Table1Params) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::birl(
+            &mut e,
+            &BirlSettings {
+                eta: p.eta,
+                gamma: p.gamma,
+                rmax: p.rmax,
+                delta: p.delta,
+                steps: p.steps,
+                refine_map: p.refine_map,
+            },
+            2 * p.seeds as u64,
+            Some("seeds"),
+        );
+        e
+    }
 
     fn run(&self, p: Table1Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;

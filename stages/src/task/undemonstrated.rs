@@ -7,6 +7,7 @@
 //! the seeds, and what the learned action does there according to the model (removed /
 //! same / invalid), so that "does nothing" is visible as what it is.
 
+use engine::ParamError;
 use std::collections::BTreeMap;
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
@@ -131,6 +132,24 @@ impl Stage for Undemonstrated {
             doc: "every row with the learned-action counts",
         },
     ];
+
+    fn validate(&self, p: &UndemonstratedParams) -> Vec<ParamError> {
+        let mut e = Vec::new();
+        crate::limits::birl(
+            &mut e,
+            &BirlSettings {
+                eta: p.eta,
+                gamma: p.gamma,
+                rmax: p.rmax,
+                delta: p.delta,
+                steps: p.steps,
+                refine_map: p.refine_map,
+            },
+            p.seeds as u64,
+            Some("seeds"),
+        );
+        e
+    }
 
     fn run(&self, p: UndemonstratedParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
