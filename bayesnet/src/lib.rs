@@ -7,6 +7,9 @@
 //!   constraints; [`hill_climb()`]: greedy search with tabu;
 //! - [`Network`]: CPTs by Dirichlet posterior mean, online update, JSON, BIF, DOT;
 //! - [`JunctionTree`]: exact inference reused across queries;
+//! - [`PrunedInference`]: exact inference per query on the relevant
+//!   sub-network only (barren nodes and d-separated parts dropped, variable
+//!   elimination on factored CPTs), for networks too large to compile whole;
 //! - [`query_report`]: the `pipeline query` command's answer.
 //!
 //! No part of this crate depends on the pipeline engine.
@@ -25,6 +28,7 @@ pub mod network;
 pub mod query;
 pub mod score;
 pub mod search;
+pub mod ve;
 
 pub use dag::{Cpdag, Dag, EdgeMark};
 pub use dataset::{Dataset, Delimiter, ReadOptions, Variable, parse_state_declarations};
@@ -34,6 +38,10 @@ pub use hillclimb::{HillClimbConfig, HillClimbResult, hill_climb};
 pub use jtree::{Evidence, JunctionTree, Triangulation, VarRef};
 pub use mcmc::{McmcConfig, McmcResult, mcmc, mcmc_with_cache};
 pub use network::{Cpt, Network, Prior};
-pub use query::{QueryReport, query_report, query_report_from_text, query_report_with};
+pub use query::{
+    BatchQuery, QueryReport, parse_batch, query_report, query_report_from_text, query_report_with,
+    report_pruned,
+};
 pub use score::{FamilyScoreCache, Score, family_counts};
 pub use search::{Constraints, StructurePrior};
+pub use ve::{Answer, MAX_FACTOR_CELLS, PrunedInference, Relevance};

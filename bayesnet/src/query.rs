@@ -1,13 +1,18 @@
 //! The command-line face of inference: `pipeline query --network FILE --target
 //! VAR [--evidence VAR=state,...] [--json]` prints the posterior of the target
 //! and the log probability of the evidence, as text or as the JSON object
-//! `{"target", "states", "probabilities", "log_evidence"}`.
+//! `{"target", "states", "probabilities", "log_evidence"}`; `pipeline query
+//! --batch FILE.json` answers a list of queries (see [`parse_batch`]) with one
+//! such object per line. Both use [`PrunedInference`], which touches only the
+//! part of the network a query needs.
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
+use crate::dataset::find_variable;
+use crate::error::{Error, Result, join_names};
 use crate::jtree::{Evidence, JunctionTree};
 use crate::network::Network;
+use crate::ve::PrunedInference;
 
 /// The answer to one query; serializes to exactly the four documented fields.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -25,8 +30,108 @@ pub struct QueryReport {
 
 /// Posterior of `target` given `evidence` and log P(evidence).
 pub fn query_report(net: &Network, target: &str, evidence: &Evidence) -> Result<QueryReport> {
-    let tree = JunctionTree::compile(net)?;
-    query_report_with(&tree, target, evidence)
+    let t = crate::dataset::find_variable(net.variables(), target, " (query target)")?;
+    report_pruned(&PrunedInference::new(net), t, evidence)
+}
+
+/// Answers one query by pruned variable elimination.
+pub fn report_pruned(
+    engine: &PrunedInference<'_>,
+    target: usize,
+    evidence: &Evidence,
+) -> Result<QueryReport> {
+    let vars = engine.network().variables();
+    let answer = engine.query(target, evidence)?;
+    Ok(QueryReport {
+        target: vars[target].name.clone(),
+        states: vars[target].states.clone(),
+        probabilities: answer.posterior,
+        log_evidence: answer.log_evidence,
+        evidence: evidence
+            .items()
+            .iter()
+            .map(|&(v, s)| (vars[v].name.clone(), vars[v].states[s].clone()))
+            .collect(),
+    })
+}
+
+/// One entry of a batch file, resolved against the network.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BatchQuery {
+    pub target: usize,
+    pub evidence: Evidence,
+}
+
+/// Parses a batch file: a JSON array of objects `{"target": "VAR",
+/// "evidence": {"VAR": "state", ...}}` (`evidence` optional). Every entry is
+/// checked before any is answered; an error names the origin, the 0-based
+/// query index and the field.
+pub fn parse_batch(net: &Network, text: &str, origin: &str) -> Result<Vec<BatchQuery>> {
+    let bad = |message: String| Error::InvalidConfig(format!("{origin}: {message}"));
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|source| Error::Json {
+        origin: origin.to_string(),
+        source,
+    })?;
+    let serde_json::Value::Array(items) = value else {
+        return Err(bad(
+            "a batch must be a JSON array of {\"target\": \"VAR\", \"evidence\": {\"VAR\": \"state\"}} objects"
+                .into(),
+        ));
+    };
+    let vars = net.variables();
+    let mut out = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let serde_json::Value::Object(obj) = item else {
+            return Err(bad(format!(
+                "query {i}: must be an object with fields \"target\" and \"evidence\", got {item}"
+            )));
+        };
+        if let Some(k) = obj.keys().find(|k| *k != "target" && *k != "evidence") {
+            return Err(bad(format!(
+                "query {i}: unknown field \"{k}\" (valid fields: target, evidence)"
+            )));
+        }
+        let target = match obj.get("target") {
+            Some(serde_json::Value::String(t)) => {
+                find_variable(vars, t, "").map_err(|e| bad(format!("query {i}, field target: {e}")))?
+            }
+            Some(other) => {
+                return Err(bad(format!(
+                    "query {i}, field target: must be a variable name (a string), got {other}"
+                )));
+            }
+            None => return Err(bad(format!("query {i}: missing field \"target\""))),
+        };
+        let mut evidence = Evidence::none();
+        match obj.get("evidence") {
+            None | Some(serde_json::Value::Null) => {}
+            Some(serde_json::Value::Object(ev)) => {
+                for (name, state) in ev {
+                    let field = format!("query {i}, field evidence.{name}");
+                    let v = find_variable(vars, name, "").map_err(|e| bad(format!("{field}: {e}")))?;
+                    let serde_json::Value::String(state) = state else {
+                        return Err(bad(format!(
+                            "{field}: must be a state name (a string), got {state}; valid states: {}",
+                            join_names(&vars[v].states)
+                        )));
+                    };
+                    let s = vars[v]
+                        .require_state(state, "")
+                        .map_err(|e| bad(format!("{field}: {e}")))?;
+                    evidence
+                        .insert(v, s)
+                        .map_err(|_| bad(format!("{field}: the variable is given twice")))?;
+                }
+            }
+            Some(other) => {
+                return Err(bad(format!(
+                    "query {i}, field evidence: must be an object {{\"VAR\": \"state\", ...}}, got {other}"
+                )));
+            }
+        }
+        out.push(BatchQuery { target, evidence });
+    }
+    Ok(out)
 }
 
 /// Like [`query_report`] on a compiled tree (for many queries).

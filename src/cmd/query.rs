@@ -1,6 +1,9 @@
 //! `pipeline query --network NET --target VAR [--evidence VAR=state,...] [--json]`: exact
 //! inference on a Bayesian network, from a BIF or JSON file or from a network artifact of the
 //! pipeline (`STAGE.OUTPUT`, e.g. `affordances.network`, resolved through the lock).
+//! `pipeline query --network NET --batch FILE.json` answers many queries in one process,
+//! one JSON line each (`{"target", "states", "probabilities", "log_evidence"}`), in the
+//! file's order; the file is a JSON array of `{"target": "VAR", "evidence": {"VAR": "state"}}`.
 
 use super::{fail, load};
 use crate::Global;
@@ -13,11 +16,15 @@ pub struct Args {
     #[arg(long, value_name = "FILE|STAGE.OUTPUT")]
     pub network: String,
     /// The variable whose posterior is printed.
-    #[arg(long, value_name = "VAR")]
-    pub target: String,
+    #[arg(long, value_name = "VAR", required_unless_present = "batch")]
+    pub target: Option<String>,
     /// Hard evidence, e.g. `Action=grasp,Shape=circle`.
-    #[arg(long, value_name = "VAR=state,...", default_value = "")]
+    #[arg(long, value_name = "VAR=state,...", default_value = "", conflicts_with = "batch")]
     pub evidence: String,
+    /// A JSON array of queries `{"target": "VAR", "evidence": {"VAR": "state", ...}}`;
+    /// prints one JSON line per query, in order.
+    #[arg(long, value_name = "FILE.json", conflicts_with = "target")]
+    pub batch: Option<std::path::PathBuf>,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
@@ -25,7 +32,11 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(n) => n,
         Err(code) => return code,
     };
-    match bayesnet::query_report_from_text(&net, &a.target, &a.evidence) {
+    if let Some(batch) = &a.batch {
+        return run_batch(&net, &a.network, batch);
+    }
+    let target = a.target.as_deref().unwrap_or_default();
+    match bayesnet::query_report_from_text(&net, target, &a.evidence) {
         Ok(report) if g.json => {
             println!("{}", report.to_json());
             0
@@ -39,6 +50,46 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             2
         }
     }
+}
+
+/// Answers every query of the batch file, one JSON line each, on stdout.
+fn run_batch(net: &bayesnet::Network, network: &str, batch: &Path) -> u8 {
+    use std::io::Write;
+    let text = match std::fs::read_to_string(batch) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: --batch {}: {e}", batch.display());
+            return 2;
+        }
+    };
+    let queries = match bayesnet::parse_batch(net, &text, &batch.display().to_string()) {
+        Ok(q) => q,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 2;
+        }
+    };
+    let engine = bayesnet::PrunedInference::new(net);
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    for (i, q) in queries.iter().enumerate() {
+        match bayesnet::report_pruned(&engine, q.target, &q.evidence) {
+            Ok(r) => {
+                if writeln!(out, "{}", r.to_json()).is_err() {
+                    return 1;
+                }
+            }
+            Err(e) => {
+                let _ = out.flush();
+                eprintln!("error: {}: query {i} on {network}: {e}", batch.display());
+                return 2;
+            }
+        }
+    }
+    if out.flush().is_err() {
+        return 1;
+    }
+    0
 }
 
 /// Reads the network from a file, or from the artifact the lock records for `STAGE.OUTPUT`.

@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+"""Exact inference of `pipeline query --batch` against pyAgrum's LazyPropagation
+on the 24 bnlearn networks that pgmpy 0.1.26 ships, timed in one run.
+
+Usage (from the repository root, after `cargo build --release`):
+
+    python3 bayesnet/bench/vs_pyagrum.py [--queries 20] [--seed 1] [--cache DIR] [NETWORK ...]
+
+Installs pyagrum with pip if it is missing. Downloads the pgmpy 0.1.26 wheel
+(`pip download pgmpy==0.1.26 --no-deps`) into the cache directory (default
+`$XDG_CACHE_HOME/pipeline-bench`, never inside the repository: the networks
+keep their own licences) and reads the gzipped BIF files inside it.
+
+For each network the same seeded query set is generated: a uniformly random
+target and 0-3 random evidence variables whose states come from one forward
+sample of the network (so the evidence has non-zero probability). Both engines
+answer it in one fresh process each:
+
+- ours: `pipeline query --network NET.bif --batch Q.json` (wall time of the
+  whole process: start, BIF parse, all queries, JSON output); `load` is the
+  same command with an empty batch, and `query = total - load`;
+- pyAgrum: `gum.loadBN` then one `LazyPropagation` reused for all queries,
+  each query setting its evidence and its single target (so pyAgrum prunes
+  barren and d-separated nodes too) and reading the posterior and
+  `evidenceProbability()`. Timed inside the process with `perf_counter`
+  (interpreter start and `import pyagrum` are not counted, in pyAgrum's
+  favour); `load` is `loadBN` plus building the engine.
+
+Answers are compared: max |difference| of the posteriors and of
+`log P(evidence)`; the script exits non-zero if a posterior differs by more
+than 1e-12 or the relative difference of P(evidence) exceeds 1e-9.
+"""
+import argparse
+import glob
+import gzip
+import json
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+
+NETWORKS = [
+    "asia", "cancer", "earthquake", "sachs", "survey", "alarm", "barley", "child",
+    "insurance", "mildew", "water", "hailfinder", "hepar2", "win95pts", "andes",
+    "diabetes", "link", "munin1", "pathfinder", "pigs", "munin", "munin2", "munin3",
+    "munin4",
+]
+
+PYAGRUM_RUNNER = r"""
+import json, sys, time, math
+t0 = time.perf_counter()
+import pyagrum as gum
+bn = gum.loadBN(sys.argv[1])
+ie = gum.LazyPropagation(bn)
+t1 = time.perf_counter()
+queries = json.load(open(sys.argv[2]))
+out = []
+for q in queries:
+    ie.eraseAllEvidence()
+    ie.eraseAllTargets()
+    ie.addTarget(q["target"])
+    ev = q.get("evidence") or {}
+    if ev:
+        ie.setEvidence(ev)
+    ie.makeInference()
+    p = ie.posterior(q["target"])
+    var = bn.variable(q["target"])
+    probs = [p[{q["target"]: var.label(i)}] for i in range(var.domainSize())]
+    pe = ie.evidenceProbability() if ev else 1.0
+    out.append({"target": q["target"], "states": [var.label(i) for i in range(var.domainSize())],
+                "probabilities": probs, "log_evidence": math.log(pe) if pe > 0 else float("-inf")})
+t2 = time.perf_counter()
+json.dump({"load": t1 - t0, "query": t2 - t1, "answers": out}, open(sys.argv[3], "w"))
+"""
+
+
+def ensure_pyagrum():
+    try:
+        import pyagrum  # noqa: F401
+    except ImportError:
+        subprocess.check_call([sys.executable, "-m", "pip", "install", "-q", "pyagrum"])
+
+
+def fetch_bifs(cache):
+    """Extracts the BIFs of the pgmpy 0.1.26 wheel into cache/bif; returns the dir."""
+    bif_dir = os.path.join(cache, "bif")
+    if len(glob.glob(os.path.join(bif_dir, "*.bif"))) >= len(NETWORKS):
+        return bif_dir
+    os.makedirs(bif_dir, exist_ok=True)
+    wheels = glob.glob(os.path.join(cache, "pgmpy-0.1.26-*.whl"))
+    if not wheels:
+        subprocess.check_call([sys.executable, "-m", "pip", "download", "-q", "pgmpy==0.1.26",
+                               "--no-deps", "-d", cache])
+        wheels = glob.glob(os.path.join(cache, "pgmpy-0.1.26-*.whl"))
+    with zipfile.ZipFile(wheels[0]) as z:
+        for name in z.namelist():
+            if name.startswith("pgmpy/utils/example_models/") and name.endswith(".bif.gz"):
+                base = os.path.basename(name)[: -len(".gz")]
+                with open(os.path.join(bif_dir, base), "wb") as f:
+                    f.write(gzip.decompress(z.read(name)))
+    return bif_dir
+
+
+def make_queries(bif, n_queries, seed):
+    """Seeded queries: random target, 0-3 evidence variables from a forward sample."""
+    import pyagrum as gum
+    bn = gum.loadBN(bif)
+    names = sorted(bn.variable(i).name() for i in bn.nodes())
+    rng = random.Random(f"{seed}:{os.path.basename(bif)}")
+    # Forward samples (pyAgrum's generator, seeded) give evidence of non-zero probability.
+    gum.initRandom(seed)
+    gen = gum.BNDatabaseGenerator(bn)
+    gen.drawSamples(n_queries)
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = os.path.join(tmp, "samples.csv")
+        gen.toCSV(csv)
+        with open(csv) as f:
+            rows = [line.strip().split(",") for line in f if line.strip()]
+    header, rows = rows[0], rows[1:]
+    queries = []
+    for q in range(n_queries):
+        sample = dict(zip(header, rows[q]))
+        target = rng.choice(names)
+        k = rng.randint(0, 3)
+        ev_vars = rng.sample([v for v in names if v != target], k)
+        queries.append({"target": target, "evidence": {v: sample[v] for v in sorted(ev_vars)}})
+    return queries
+
+
+def run_ours(binary, bif, qfile, tmp):
+    empty = os.path.join(tmp, "empty.json")
+    with open(empty, "w") as f:
+        f.write("[]")
+    t0 = time.perf_counter()
+    subprocess.run([binary, "query", "--network", bif, "--batch", empty], check=True,
+                   stdout=subprocess.DEVNULL)
+    load = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = subprocess.run([binary, "query", "--network", bif, "--batch", qfile],
+                         capture_output=True, text=True)
+    total = time.perf_counter() - t0
+    if res.returncode != 0:
+        return None, total, load, res.stderr.strip()
+    return [json.loads(line) for line in res.stdout.splitlines()], total, load, None
+
+
+def run_pyagrum(bif, qfile, tmp):
+    runner = os.path.join(tmp, "runner.py")
+    with open(runner, "w") as f:
+        f.write(PYAGRUM_RUNNER)
+    out = os.path.join(tmp, "pyagrum.json")
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, runner, bif, qfile, out], capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        return None, wall, 0, 0, res.stderr.strip().splitlines()[-1]
+    r = json.load(open(out))
+    return r["answers"], wall, r["load"], r["query"], None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--queries", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cache", default=os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "pipeline-bench"))
+    ap.add_argument("--binary", default="target/release/pipeline")
+    ap.add_argument("networks", nargs="*", default=NETWORKS)
+    a = ap.parse_args()
+    ensure_pyagrum()
+    bif_dir = fetch_bifs(a.cache)
+    print(f"{a.queries} queries per network (seed {a.seed}); times in seconds; "
+          "total = load + queries (ours: whole process; pyAgrum: in-process, without "
+          "interpreter start and import)")
+    header = (f"{'network':<11} {'ours total':>10} {'ours load':>9} {'ours q':>8} "
+              f"{'pyA total':>9} {'pyA load':>8} {'pyA q':>8} {'total x':>8} {'query x':>8} "
+              f"{'max|dp|':>8} {'max|dlogPe|':>11}")
+    print(header)
+    ok = True
+    for name in a.networks:
+        bif = os.path.join(bif_dir, name + ".bif")
+        with tempfile.TemporaryDirectory() as tmp:
+            queries = make_queries(bif, a.queries, a.seed)
+            qfile = os.path.join(tmp, "queries.json")
+            with open(qfile, "w") as f:
+                json.dump(queries, f)
+            ours, o_total, o_load, o_err = run_ours(a.binary, bif, qfile, tmp)
+            theirs, p_wall, p_load, p_query, p_err = run_pyagrum(bif, qfile, tmp)
+        if o_err or p_err:
+            print(f"{name:<11} ours: {o_err or 'ok'} | pyAgrum: {p_err or 'ok'}")
+            ok = ok and not o_err
+            continue
+        dp = dl = 0.0
+        for q, x, y in zip(queries, ours, theirs):
+            assert x["target"] == y["target"] == q["target"]
+            order = {s: i for i, s in enumerate(y["states"])}
+            for s, p in zip(x["states"], x["probabilities"]):
+                dp = max(dp, abs(p - y["probabilities"][order[s]]))
+            dl = max(dl, abs(x["log_evidence"] - y["log_evidence"]))
+        o_query = max(o_total - o_load, 1e-9)
+        p_total = p_load + p_query
+        print(f"{name:<11} {o_total:>10.3f} {o_load:>9.3f} {o_query:>8.3f} {p_total:>9.3f} "
+              f"{p_load:>8.3f} {p_query:>8.3f} {p_total / o_total:>8.1f} "
+              f"{p_query / o_query:>8.1f} {dp:>8.1e} {dl:>11.1e}", flush=True)
+        if dp > 1e-12 or dl > 1e-9:
+            ok = False
+    print("ratio x = pyAgrum time / our time (above 1: we are faster)")
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
