@@ -260,3 +260,104 @@ fn birl_gives_the_posterior_mean_and_writes_the_samples_on_request() {
         r.stderr
     );
 }
+
+#[test]
+fn query_batch_answers_every_query_as_one_json_line_in_order() {
+    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let asia = repo("bayesnet/fixtures/asia.bif");
+    ws.write(
+        "q.json",
+        r#"[{"target": "lung", "evidence": {"smoke": "yes"}},
+            {"target": "tub", "evidence": {"asia": "yes"}},
+            {"target": "either"},
+            {"target": "smoke", "evidence": {"smoke": "no", "asia": "no"}}]"#,
+    );
+    let q = ws.file("q.json");
+    let r = ws.ok(&["query", "--network", &asia, "--batch", q.to_str().unwrap()]);
+    let lines: Vec<serde_json::Value> = r
+        .stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4, "{}", r.stdout);
+    // Straight from asia's CPTs: P(lung | smoke=yes) = 0.1, P(tub | asia=yes) = 0.05,
+    // P(either=yes) = 1 - (1 - 0.055) (1 - 0.0104), P(asia=no, smoke=no) = 0.99 * 0.5.
+    let expect = [
+        ("lung", 0.1, 0.5f64.ln()),
+        ("tub", 0.05, 0.01f64.ln()),
+        ("either", 1.0 - 0.945 * 0.9896, 0.0),
+        ("smoke", 0.0, (0.99f64 * 0.5).ln()),
+    ];
+    for (line, (target, p0, le)) in lines.iter().zip(expect) {
+        assert_eq!(line["target"], target);
+        assert_eq!(line["states"], serde_json::json!(["yes", "no"]));
+        let p = line["probabilities"].as_array().unwrap();
+        assert!((p[0].as_f64().unwrap() - p0).abs() < 1e-12, "{line}");
+        assert!(
+            (p[1].as_f64().unwrap() - (1.0 - p0)).abs() < 1e-12,
+            "{line}"
+        );
+        assert!(
+            (line["log_evidence"].as_f64().unwrap() - le).abs() < 1e-12,
+            "{line}"
+        );
+        assert_eq!(line.as_object().unwrap().len(), 4, "{line}");
+    }
+}
+
+#[test]
+fn query_batch_errors_name_the_query_and_field() {
+    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let asia = repo("bayesnet/fixtures/asia.bif");
+    let cases = [
+        (
+            r#"[{"target": "lung"}, {"target": "lung", "evidence": {"smoke": "often"}}]"#,
+            &[
+                "query 1, field evidence.smoke",
+                "often",
+                "valid states: yes, no",
+            ][..],
+        ),
+        (
+            r#"[{"target": "lungs"}]"#,
+            &["query 0, field target", "unknown variable 'lungs'"][..],
+        ),
+        (
+            r#"[{"evidence": {}}]"#,
+            &["query 0: missing field \"target\""][..],
+        ),
+        (
+            r#"[{"target": "lung", "evidnce": {}}]"#,
+            &["query 0: unknown field \"evidnce\""][..],
+        ),
+        (r#"{"target": "lung"}"#, &["must be a JSON array"][..]),
+        (r#"[{"target": "lung"}"#, &["q.json: JSON"][..]),
+        (
+            r#"[{"target": "asia"}, {"target": "lung", "evidence": {"either": "no", "lung": "yes"}}]"#,
+            &["query 1", "probability zero", "either=no"][..],
+        ),
+    ];
+    for (text, needles) in cases {
+        ws.write("q.json", text);
+        let q = ws.file("q.json");
+        let r = ws.expect(
+            &["query", "--network", &asia, "--batch", q.to_str().unwrap()],
+            2,
+        );
+        for n in needles {
+            assert!(r.stderr.contains(n), "{text}: want {n:?} in {}", r.stderr);
+        }
+        assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    }
+    // The first, valid query of the impossible case was answered before the error.
+    let r = ws.run(&[
+        "query",
+        "--network",
+        &asia,
+        "--batch",
+        ws.file("q.json").to_str().unwrap(),
+    ]);
+    assert_eq!(r.stdout.lines().count(), 1, "{}", r.stdout);
+    let r = ws.expect(&["query", "--network", &asia, "--batch", "no/such.json"], 2);
+    assert!(r.stderr.contains("no/such.json"), "{}", r.stderr);
+}

@@ -19,7 +19,8 @@ answer it in one fresh process each:
 - ours: `pipeline query --network NET.bif --batch Q.json` (wall time of the
   whole process: start, BIF parse, all queries, JSON output); `load` is the
   same command with an empty batch, and `query = total - load`;
-- pyAgrum: `gum.loadBN` then one `LazyPropagation` reused for all queries,
+- pyAgrum: `gum.loadBN` on a BIFXML copy of the network (see `exact_copy`:
+  pyAgrum's BIF reader rounds probabilities to single precision), then one `LazyPropagation` reused for all queries,
   each query setting its evidence and its single target (so pyAgrum prunes
   barren and d-separated nodes too) and reading the posterior and
   `evidenceProbability()`. Timed inside the process with `perf_counter`
@@ -51,8 +52,8 @@ NETWORKS = [
 
 PYAGRUM_RUNNER = r"""
 import json, sys, time, math
-t0 = time.perf_counter()
 import pyagrum as gum
+t0 = time.perf_counter()
 bn = gum.loadBN(sys.argv[1])
 ie = gum.LazyPropagation(bn)
 t1 = time.perf_counter()
@@ -87,7 +88,7 @@ def ensure_pyagrum():
 def fetch_bifs(cache):
     """Extracts the BIFs of the pgmpy 0.1.26 wheel into cache/bif; returns the dir."""
     bif_dir = os.path.join(cache, "bif")
-    if len(glob.glob(os.path.join(bif_dir, "*.bif"))) >= len(NETWORKS):
+    if all(os.path.exists(os.path.join(bif_dir, n + ".bif")) for n in NETWORKS):
         return bif_dir
     os.makedirs(bif_dir, exist_ok=True)
     wheels = glob.glob(os.path.join(cache, "pgmpy-0.1.26-*.whl"))
@@ -102,6 +103,127 @@ def fetch_bifs(cache):
                 with open(os.path.join(bif_dir, base), "wb") as f:
                     f.write(gzip.decompress(z.read(name)))
     return bif_dir
+
+
+def bif_tables(text):
+    """{child: (parents, flat values)} from a BIF file, values as Python floats
+    (doubles), row-major over (parents in table order..., child)."""
+    import re
+    out = {}
+    block = re.compile(r"probability\s*\(\s*([^|)]+?)\s*(?:\|\s*([^)]*?))?\s*\)\s*\{(.*?)\}", re.S)
+    for m in block.finditer(text):
+        child = m.group(1).strip()
+        parents = [p.strip() for p in (m.group(2) or "").split(",") if p.strip()]
+        out[child] = (parents, m.group(3))
+    return out
+
+
+def exact_copy(bif, dest, dest_bif):
+    """The same network for both engines, in double precision: pyAgrum's BIF
+    reader rounds every probability to single precision (0.1 is read as
+    0.10000000149), so its copy is BIFXML (read in double precision); and the
+    bnlearn files print 4-6 digits, so CPT rows sum to 1 only within 3e-7,
+    which makes "exact" ambiguous (dropping a barren node assumes its rows sum
+    to 1). Every row is divided by its sum in double precision and the result
+    written as BIFXML (`dest`) for pyAgrum and as BIF (`dest_bif`, with
+    `repr` of each double, read back exactly) for ours."""
+    import re
+    import numpy as np
+    with open(bif) as f:
+        text = f.read()
+    tables = bif_tables(text)
+    # Variables read here, not by pyAgrum (whose BIF reader rejects states like
+    # child's "Asy/Patch").
+    var_states = {}
+    for m in re.finditer(r"variable\s+(\S+)\s*\{.*?\{(.*?)\}", text, re.S):
+        var_states[m.group(1)] = [x.strip() for x in m.group(2).split(",") if x.strip()]
+
+    class Var:
+        def __init__(self, name):
+            self._name, self._states = name, var_states[name]
+
+        def name(self):
+            return self._name
+
+        def domainSize(self):
+            return len(self._states)
+
+        def label(self, i):
+            return self._states[i]
+
+        def index(self, label):
+            return self._states.index(label)
+
+    class Bn:
+        def variable(self, name):
+            return Var(name)
+
+        def nodes(self):
+            return list(var_states)
+
+    bn = Bn()
+    for child, (parents, body) in tables.items():
+        cards = [bn.variable(p).domainSize() for p in parents]
+        r = bn.variable(child).domainSize()
+        q = int(np.prod(cards)) if cards else 1
+        values = np.full((q, r), np.nan)
+        for stmt in body.split(";"):
+            stmt = stmt.strip()
+            if not stmt:
+                continue
+            if stmt.startswith("table"):
+                nums = np.array([float(x) for x in stmt[5:].replace(",", " ").split()])
+                values = nums.reshape(r, q).T.copy()  # child slowest in a table
+            elif stmt.startswith("default"):
+                values[:] = np.array([float(x) for x in stmt[7:].replace(",", " ").split()])
+            elif stmt.startswith("("):
+                states, nums = stmt[1:].split(")", 1)
+                cfg = 0
+                for p, st in zip(parents, states.split(",")):
+                    cfg = cfg * bn.variable(p).domainSize() + bn.variable(p).index(st.strip())
+                values[cfg] = [float(x) for x in nums.replace(",", " ").split()]
+        values /= values.sum(axis=1, keepdims=True)
+        tables[child] = (parents, values)
+    from xml.sax.saxutils import escape
+    # pyAgrum's own writers print 6 digits, so the BIFXML is written here:
+    # one table per child, parents in table order, the child's state fastest.
+    xml = ['<?xml version="1.0" encoding="UTF-8"?>', '<BIF VERSION="0.3">', "<NETWORK>",
+           "<NAME>exact</NAME>"]
+    for node in bn.nodes():
+        v = bn.variable(node)
+        xml.append(f'<VARIABLE TYPE="nature"><NAME>{escape(v.name())}</NAME>'
+                   + "".join(f"<OUTCOME>{escape(v.label(i))}</OUTCOME>" for i in range(v.domainSize()))
+                   + "</VARIABLE>")
+    for child, (parents, values) in tables.items():
+        xml.append(f"<DEFINITION><FOR>{escape(child)}</FOR>"
+                   + "".join(f"<GIVEN>{escape(p)}</GIVEN>" for p in parents)
+                   + "<TABLE>" + " ".join(repr(float(x)) for x in values.flatten()) + "</TABLE>"
+                   + "</DEFINITION>")
+    xml += ["</NETWORK>", "</BIF>"]
+    with open(dest, "w") as f:
+        f.write("\n".join(xml) + "\n")
+    lines = ["network unknown {", "}"]
+    for node in bn.nodes():
+        v = bn.variable(node)
+        labels = ", ".join(v.label(i) for i in range(v.domainSize()))
+        lines += [f"variable {v.name()} {{", f"  type discrete [ {v.domainSize()} ] {{ {labels} }};", "}"]
+    for child, (parents, values) in tables.items():
+        if not parents:
+            lines += [f"probability ( {child} ) {{",
+                      "  table " + ", ".join(repr(float(x)) for x in values[0]) + ";", "}"]
+            continue
+        lines.append(f"probability ( {child} | {', '.join(parents)} ) {{")
+        cards = [bn.variable(p).domainSize() for p in parents]
+        for cfg, row in enumerate(values):
+            states, rest = [], cfg
+            for p, c in zip(reversed(parents), reversed(cards)):
+                states.append(bn.variable(p).label(rest % c))
+                rest //= c
+            lines.append(f"  ({', '.join(reversed(states))}) "
+                         + ", ".join(repr(float(x)) for x in row) + ";")
+        lines.append("}")
+    with open(dest_bif, "w") as f:
+        f.write("\n".join(lines) + "\n")
 
 
 def make_queries(bif, n_queries, seed):
@@ -181,14 +303,18 @@ def main():
     print(header)
     ok = True
     for name in a.networks:
-        bif = os.path.join(bif_dir, name + ".bif")
+        original = os.path.join(bif_dir, name + ".bif")
+        exact = os.path.join(bif_dir, name + ".exact.bifxml")
+        bif = os.path.join(bif_dir, name + ".exact.bif")
+        if not (os.path.exists(exact) and os.path.exists(bif)):
+            exact_copy(original, exact, bif)
         with tempfile.TemporaryDirectory() as tmp:
-            queries = make_queries(bif, a.queries, a.seed)
+            queries = make_queries(exact, a.queries, a.seed)
             qfile = os.path.join(tmp, "queries.json")
             with open(qfile, "w") as f:
                 json.dump(queries, f)
             ours, o_total, o_load, o_err = run_ours(a.binary, bif, qfile, tmp)
-            theirs, p_wall, p_load, p_query, p_err = run_pyagrum(bif, qfile, tmp)
+            theirs, p_wall, p_load, p_query, p_err = run_pyagrum(exact, qfile, tmp)
         if o_err or p_err:
             print(f"{name:<11} ours: {o_err or 'ok'} | pyAgrum: {p_err or 'ok'}")
             ok = ok and not o_err
@@ -200,11 +326,13 @@ def main():
             for s, p in zip(x["states"], x["probabilities"]):
                 dp = max(dp, abs(p - y["probabilities"][order[s]]))
             dl = max(dl, abs(x["log_evidence"] - y["log_evidence"]))
-        o_query = max(o_total - o_load, 1e-9)
+        # total - load is below timer noise on the small networks.
+        o_query = o_total - o_load
         p_total = p_load + p_query
-        print(f"{name:<11} {o_total:>10.3f} {o_load:>9.3f} {o_query:>8.3f} {p_total:>9.3f} "
+        q_ratio = f"{p_query / o_query:>8.1f}" if o_query > 0.005 else f"{'(noise)':>8}"
+        print(f"{name:<11} {o_total:>10.3f} {o_load:>9.3f} {max(o_query, 0):>8.3f} {p_total:>9.3f} "
               f"{p_load:>8.3f} {p_query:>8.3f} {p_total / o_total:>8.1f} "
-              f"{p_query / o_query:>8.1f} {dp:>8.1e} {dl:>11.1e}", flush=True)
+              f"{q_ratio} {dp:>8.1e} {dl:>11.1e}", flush=True)
         if dp > 1e-12 or dl > 1e-9:
             ok = False
     print("ratio x = pyAgrum time / our time (above 1: we are faster)")

@@ -92,9 +92,8 @@ pub fn parse_batch(net: &Network, text: &str, origin: &str) -> Result<Vec<BatchQ
             )));
         }
         let target = match obj.get("target") {
-            Some(serde_json::Value::String(t)) => {
-                find_variable(vars, t, "").map_err(|e| bad(format!("query {i}, field target: {e}")))?
-            }
+            Some(serde_json::Value::String(t)) => find_variable(vars, t, "")
+                .map_err(|e| bad(format!("query {i}, field target: {e}")))?,
             Some(other) => {
                 return Err(bad(format!(
                     "query {i}, field target: must be a variable name (a string), got {other}"
@@ -108,7 +107,8 @@ pub fn parse_batch(net: &Network, text: &str, origin: &str) -> Result<Vec<BatchQ
             Some(serde_json::Value::Object(ev)) => {
                 for (name, state) in ev {
                     let field = format!("query {i}, field evidence.{name}");
-                    let v = find_variable(vars, name, "").map_err(|e| bad(format!("{field}: {e}")))?;
+                    let v =
+                        find_variable(vars, name, "").map_err(|e| bad(format!("{field}: {e}")))?;
                     let serde_json::Value::String(state) = state else {
                         return Err(bad(format!(
                             "{field}: must be a state name (a string), got {state}; valid states: {}",

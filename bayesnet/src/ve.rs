@@ -126,7 +126,14 @@ impl<'a> PrunedInference<'a> {
                 continue;
             }
             in_anc[v] = true;
-            stack.extend(self.net.cpt(v).parents().iter().copied().filter(|&p| !in_anc[p]));
+            stack.extend(
+                self.net
+                    .cpt(v)
+                    .parents()
+                    .iter()
+                    .copied()
+                    .filter(|&p| !in_anc[p]),
+            );
         }
         let ancestral: Vec<usize> = (0..n).filter(|&v| in_anc[v]).collect();
         // Components: union-find over the free (non-evidence) variables of each CPT.
@@ -171,7 +178,10 @@ impl<'a> PrunedInference<'a> {
         let mut groups: Vec<(usize, Vec<usize>, bool)> = Vec::new(); // (root, cpts, has evidence)
         let mut constants = Vec::new();
         for &c in &ancestral {
-            let root = self.family(c).find(|&v| free(v)).map(|v| find(&mut parent, v));
+            let root = self
+                .family(c)
+                .find(|&v| free(v))
+                .map(|v| find(&mut parent, v));
             match root {
                 None => constants.push(c),
                 Some(r) if Some(r) == target_root => requisite.push(c),
@@ -187,11 +197,8 @@ impl<'a> PrunedInference<'a> {
                 }
             }
         }
-        let mut evidence_only: Vec<Vec<usize>> = groups
-            .into_iter()
-            .filter(|g| g.2)
-            .map(|g| g.1)
-            .collect();
+        let mut evidence_only: Vec<Vec<usize>> =
+            groups.into_iter().filter(|g| g.2).map(|g| g.1).collect();
         if !constants.is_empty() {
             if target_root.is_none() {
                 requisite.extend(constants);
@@ -309,7 +316,10 @@ impl<'a> PrunedInference<'a> {
     ) -> Result<(Vec<f64>, f64)> {
         let factors: Vec<Factor> = cpts.iter().map(|&c| self.restricted(c, evidence)).collect();
         // Local indices of the free variables.
-        let mut vars: Vec<usize> = factors.iter().flat_map(|f| f.vars.iter().copied()).collect();
+        let mut vars: Vec<usize> = factors
+            .iter()
+            .flat_map(|f| f.vars.iter().copied())
+            .collect();
         vars.sort_unstable();
         vars.dedup();
         let order = self.order(&vars, &factors, keep, evidence, target)?;
@@ -398,8 +408,14 @@ impl<'a> PrunedInference<'a> {
         let (_, max_log, order, max_clique) = best.expect("two heuristics ran");
         if max_log > (MAX_FACTOR_CELLS as f64).ln() + 1e-9 {
             let names = self.net.variables();
-            let clique: Vec<&str> = max_clique.iter().map(|&l| names[vars[l]].name.as_str()).collect();
-            let cells: f64 = max_clique.iter().map(|&l| self.cards[vars[l]] as f64).product();
+            let clique: Vec<&str> = max_clique
+                .iter()
+                .map(|&l| names[vars[l]].name.as_str())
+                .collect();
+            let cells: f64 = max_clique
+                .iter()
+                .map(|&l| self.cards[vars[l]] as f64)
+                .product();
             return Err(Error::TooLarge(format!(
                 "exact inference of '{}' given {{{}}} needs a factor over {} variables ({}) of {:.0} cells, more than the limit of {MAX_FACTOR_CELLS} cells ({} MiB); this holds for the best of the min-fill and min-weight orders on the pruned network",
                 names[target].name,

@@ -19,7 +19,12 @@ pub struct Args {
     #[arg(long, value_name = "VAR", required_unless_present = "batch")]
     pub target: Option<String>,
     /// Hard evidence, e.g. `Action=grasp,Shape=circle`.
-    #[arg(long, value_name = "VAR=state,...", default_value = "", conflicts_with = "batch")]
+    #[arg(
+        long,
+        value_name = "VAR=state,...",
+        default_value = "",
+        conflicts_with = "batch"
+    )]
     pub evidence: String,
     /// A JSON array of queries `{"target": "VAR", "evidence": {"VAR": "state", ...}}`;
     /// prints one JSON line per query, in order.
