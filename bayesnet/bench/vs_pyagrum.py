@@ -27,6 +27,9 @@ answer it in one fresh process each:
   (interpreter start and `import pyagrum` are not counted, in pyAgrum's
   favour); `load` is `loadBN` plus building the engine.
 
+CPU time (user + sys, load and queries) is reported beside wall time: on a
+shared machine it is the steadier of the two.
+
 Answers are compared: max |difference| of the posteriors and of
 `log P(evidence)`; the script exits non-zero if a posterior differs by more
 than 1e-12 or the relative difference of P(evidence) exceeds 1e-9.
@@ -54,9 +57,11 @@ PYAGRUM_RUNNER = r"""
 import json, sys, time, math
 import pyagrum as gum
 t0 = time.perf_counter()
+c0 = time.process_time()
 bn = gum.loadBN(sys.argv[1])
 ie = gum.LazyPropagation(bn)
 t1 = time.perf_counter()
+c1 = time.process_time()
 queries = json.load(open(sys.argv[2]))
 out = []
 for q in queries:
@@ -74,7 +79,9 @@ for q in queries:
     out.append({"target": q["target"], "states": [var.label(i) for i in range(var.domainSize())],
                 "probabilities": probs, "log_evidence": math.log(pe) if pe > 0 else float("-inf")})
 t2 = time.perf_counter()
-json.dump({"load": t1 - t0, "query": t2 - t1, "answers": out}, open(sys.argv[3], "w"))
+c2 = time.process_time()
+json.dump({"load": t1 - t0, "query": t2 - t1, "cpu_load": c1 - c0, "cpu_query": c2 - c1,
+           "answers": out}, open(sys.argv[3], "w"))
 """
 
 
@@ -252,21 +259,29 @@ def make_queries(bif, n_queries, seed):
     return queries
 
 
+def timed(cmd, out_path):
+    """Runs cmd with stdout to out_path; returns (exit code, wall s, CPU s of the child)."""
+    with open(out_path, "w") as out, open(out_path + ".err", "w") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+    return os.waitstatus_to_exitcode(status), wall, usage.ru_utime + usage.ru_stime
+
+
 def run_ours(binary, bif, qfile, tmp):
+    """Returns (answers, wall, load wall, cpu, load cpu, error)."""
     empty = os.path.join(tmp, "empty.json")
     with open(empty, "w") as f:
         f.write("[]")
-    t0 = time.perf_counter()
-    subprocess.run([binary, "query", "--network", bif, "--batch", empty], check=True,
-                   stdout=subprocess.DEVNULL)
-    load = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = subprocess.run([binary, "query", "--network", bif, "--batch", qfile],
-                         capture_output=True, text=True)
-    total = time.perf_counter() - t0
-    if res.returncode != 0:
-        return None, total, load, res.stderr.strip()
-    return [json.loads(line) for line in res.stdout.splitlines()], total, load, None
+    out = os.path.join(tmp, "ours.jsonl")
+    code, load, cpu_load = timed([binary, "query", "--network", bif, "--batch", empty], out)
+    code, total, cpu = timed([binary, "query", "--network", bif, "--batch", qfile], out)
+    if code != 0:
+        return None, total, load, cpu, cpu_load, open(out + ".err").read().strip()
+    with open(out) as f:
+        answers = [json.loads(line) for line in f]
+    return answers, total, load, cpu, cpu_load, None
 
 
 def run_pyagrum(bif, qfile, tmp):
@@ -278,9 +293,9 @@ def run_pyagrum(bif, qfile, tmp):
     res = subprocess.run([sys.executable, runner, bif, qfile, out], capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if res.returncode != 0:
-        return None, wall, 0, 0, res.stderr.strip().splitlines()[-1]
+        return None, wall, 0, 0, 0, 0, res.stderr.strip().splitlines()[-1]
     r = json.load(open(out))
-    return r["answers"], wall, r["load"], r["query"], None
+    return r["answers"], wall, r["load"], r["query"], r["cpu_load"], r["cpu_query"], None
 
 
 def main():
@@ -299,7 +314,7 @@ def main():
           "interpreter start and import)")
     header = (f"{'network':<11} {'ours total':>10} {'ours load':>9} {'ours q':>8} "
               f"{'pyA total':>9} {'pyA load':>8} {'pyA q':>8} {'total x':>8} {'query x':>8} "
-              f"{'max|dp|':>8} {'max|dlogPe|':>11}")
+              f"{'ours CPU':>8} {'pyA CPU':>8} {'CPU x':>7} {'max|dp|':>8} {'max|dlogPe|':>11}")
     print(header)
     ok = True
     for name in a.networks:
@@ -313,8 +328,9 @@ def main():
             qfile = os.path.join(tmp, "queries.json")
             with open(qfile, "w") as f:
                 json.dump(queries, f)
-            ours, o_total, o_load, o_err = run_ours(a.binary, bif, qfile, tmp)
-            theirs, p_wall, p_load, p_query, p_err = run_pyagrum(exact, qfile, tmp)
+            ours, o_total, o_load, o_cpu, o_cpu_load, o_err = run_ours(a.binary, bif, qfile, tmp)
+            theirs, p_wall, p_load, p_query, p_cpu_load, p_cpu_query, p_err = run_pyagrum(
+                exact, qfile, tmp)
         if o_err or p_err:
             print(f"{name:<11} ours: {o_err or 'ok'} | pyAgrum: {p_err or 'ok'}")
             ok = ok and not o_err
@@ -332,10 +348,13 @@ def main():
         q_ratio = f"{p_query / o_query:>8.1f}" if o_query > 0.005 else f"{'(noise)':>8}"
         print(f"{name:<11} {o_total:>10.3f} {o_load:>9.3f} {max(o_query, 0):>8.3f} {p_total:>9.3f} "
               f"{p_load:>8.3f} {p_query:>8.3f} {p_total / o_total:>8.1f} "
-              f"{q_ratio} {dp:>8.1e} {dl:>11.1e}", flush=True)
+              f"{q_ratio} {o_cpu:>8.3f} {p_cpu_load + p_cpu_query:>8.3f} "
+              f"{(p_cpu_load + p_cpu_query) / max(o_cpu, 1e-3):>7.1f} {dp:>8.1e} {dl:>11.1e}",
+              flush=True)
         if dp > 1e-12 or dl > 1e-9:
             ok = False
-    print("ratio x = pyAgrum time / our time (above 1: we are faster)")
+    print("ratio x = pyAgrum time / our time (above 1: we are faster); CPU = user + sys "
+          "seconds of load and all queries (ours: the whole process, at least 1 ms)")
     sys.exit(0 if ok else 1)
 
 
