@@ -9,6 +9,8 @@
 # copied into the top-level pipeline.yaml (there, drop the leading `../`).
 version: 1
 seed: 2007
+# Inputs outside this file's directory are read only from the places listed here.
+allow_paths: [../datasets]
 params:
   world: ../datasets/world.yaml
   task: ../datasets/recycling/task.yaml

@@ -12,6 +12,9 @@
 # recognition results are.
 version: 1
 seed: 2007
+# Inputs outside this file's directory are read only from the places listed here (data
+# elsewhere, as with --set params.trials_file=/path/affdata.tsv, needs --allow-outside).
+allow_paths: [../data/baltazar]
 params:
   trials_file: ../data/baltazar/affdata.tsv
 stages:

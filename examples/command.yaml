@@ -6,6 +6,8 @@
 #   pipeline run -f examples/command.yaml       # results: examples/results/fig9_check/
 version: 1
 seed: 1
+# Inputs outside this file's directory are read only from the places listed here.
+allow_paths: [../results]
 params:
   threshold_percent: 2
   max_rate: 0.15

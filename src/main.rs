@@ -56,6 +56,10 @@ pub struct Global {
     /// No progress or notices (errors still go to stderr).
     #[arg(short, long, global = true)]
     pub quiet: bool,
+    /// Let file inputs name files outside the workspace (the pipeline file's directory and
+    /// the places its `allow_paths:` lists); `archive` then embeds them.
+    #[arg(long, global = true)]
+    pub allow_outside: bool,
 }
 
 impl Global {
@@ -130,6 +134,7 @@ fn default_sigpipe() {
 fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
+    engine::inputs::set_allow_outside_default(cli.global.allow_outside);
     let reg = registry();
     let code = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),
@@ -151,5 +156,12 @@ fn main() -> ExitCode {
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
         Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
+    if engine::scratch::interrupted() {
+        // The command finished while the interrupt handler was cleaning up (a killed
+        // `command` stage ends its instance at once): wait for the cleanup, end as
+        // interrupted.
+        engine::scratch::remove_all();
+        return ExitCode::from(130);
+    }
     ExitCode::from(code)
 }

@@ -303,12 +303,20 @@ fn an_archive_restores_and_verifies_in_another_directory() {
         )
     };
     let set = "params.offset_file=../outside/offset.json";
-    let (code, _, err) = pipeline(&ws_dir, &["run", "-q", "--set", set]);
+    let (code, _, err) = pipeline(&ws_dir, &["run", "-q", "--set", set, "--allow-outside"]);
     assert_eq!(code, 0, "{err}");
     let out = root.path().join("out/run.mcap");
     let (code, _, err) = pipeline(
         &ws_dir,
-        &["archive", "-q", "--set", set, "-o", out.to_str().unwrap()],
+        &[
+            "archive",
+            "-q",
+            "--set",
+            set,
+            "-o",
+            out.to_str().unwrap(),
+            "--allow-outside",
+        ],
     );
     assert_eq!(code, 0, "{err}");
     let exp_lock = "experiments/offset_file=.._outside_offset.json/pipeline.lock";
@@ -796,8 +804,24 @@ fn absolute_input_paths_are_restored_below_absolute_and_read_from_there() {
     std::fs::write(&offset, "[4, 5, 6]\n").unwrap();
     let ws = basic();
     let set = format!("params.offset_file={}", offset.display());
-    ws.ok(&["run", "-q", "--exp", "abs", "--set", &set]);
-    ws.ok(&["archive", "-q", "--exp", "abs", "-o", "pipeline.mcap"]);
+    ws.ok(&[
+        "run",
+        "-q",
+        "--exp",
+        "abs",
+        "--set",
+        &set,
+        "--allow-outside",
+    ]);
+    ws.ok(&[
+        "archive",
+        "-q",
+        "--exp",
+        "abs",
+        "-o",
+        "pipeline.mcap",
+        "--allow-outside",
+    ]);
     let v = ws.ok(&["inspect", "pipeline.mcap", "--json"]).json();
     assert_eq!(v["inputs"][0]["path"], offset.display().to_string());
     drop(data); // the original is gone: only the restored copy can be read

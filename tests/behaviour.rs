@@ -413,14 +413,20 @@ fn json_outputs_are_machine_readable() {
 }
 
 #[test]
-fn inputs_may_be_read_from_outside_the_workspace() {
+fn inputs_may_be_read_from_outside_the_workspace_when_allowed() {
     let outer = tempfile::tempdir().unwrap();
     std::fs::write(outer.path().join("shared.json"), "[5, 5, 5]").unwrap();
     let ws = Ws::new(&common::BASIC.replace(
         "data/offset.json",
         &format!("{}/shared.json", outer.path().display()),
     ));
-    ws.ok(&["run"]);
+    let r = ws.expect(&["run"], 2);
+    assert!(
+        r.stderr.contains("is outside the workspace"),
+        "{}",
+        r.stderr
+    );
+    ws.ok(&["run", "--allow-outside"]);
     assert!(!outer.path().join("results").exists() && !outer.path().join("artifacts").exists());
 }
 

@@ -130,7 +130,11 @@ fn the_baltazar_example_runs_on_the_real_data() {
     let set = format!("params.trials_file={}", data.join("affdata.tsv").display());
     // Pointing the pipeline at other data with --set is an experiment: its results are kept
     // beside the example's own, under examples/baltazar.experiments/real/.
-    pipeline(&bin, &file, &["--exp", "real", "--set", &set]);
+    pipeline(
+        &bin,
+        &file,
+        &["--exp", "real", "--set", &set, "--allow-outside"],
+    );
     let ex = a.path().join("examples/baltazar.experiments/real");
     let s1 = String::from_utf8(read(&ex, "results/s1/summary.md")).unwrap();
     assert!(s1.contains("| this network | -1322.1"), "{s1}");

@@ -569,6 +569,7 @@ impl StageKind for CommandKind {
             .prefix("pipeline-command-")
             .tempdir()
             .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
+        let _registered = crate::scratch::register(scratch.path());
         let root = scratch.path();
         // Inputs, read-only, where the placeholders say.
         let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();

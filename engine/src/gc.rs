@@ -1,6 +1,7 @@
 //! `pipeline gc [--dry-run]`: remove store objects and run-cache entries that no lock in the
-//! workspace refers to (every `*.lock` beside the pipeline file counts, and every
-//! experiment's lock under `experiments/` or `<stem>.experiments/`). [`referenced`] is the
+//! workspace refers to (the lock of every pipeline file beside this one counts, and every
+//! experiment's lock under `experiments/` or `<stem>.experiments/`; other tools' `*.lock`
+//! files, such as `Cargo.lock`, are not read). [`referenced`] is the
 //! one walk of "what do these locks refer to"; `push` and `pull` use it too.
 
 use crate::canonical::Digest;
@@ -197,9 +198,60 @@ pub fn gc(
     Ok(report)
 }
 
-/// Every lock of the workspace: `*.lock` beside the pipeline file, then every experiment's
-/// lock (`experiments/NAME/*.lock`, `experiments/SWEEP/MEMBER/*.lock`, and the same under
-/// `<stem>.experiments/`), each with a name for messages. An unreadable lock is an error.
+/// Whether `path` (named `fname`, `depth` directories below the workspace) is a lock the
+/// engine writes: beside the pipeline files, `STEM.lock` of a pipeline file `STEM.yaml` (or
+/// `.yml`) there, or any `.lock` that starts with the line every pipeline lock starts with
+/// (the lock of a pipeline file since removed); in an experiment's directory, the lock of
+/// the pipeline file the experiments belong to. Other tools' locks (`Cargo.lock`,
+/// `yarn.lock`, ...) are not the pipeline's and are never read.
+fn is_pipeline_lock(path: &std::path::Path, fname: &str, depth: usize) -> bool {
+    let Some(stem) = fname.strip_suffix(".lock") else {
+        return false;
+    };
+    if stem.is_empty() {
+        return false;
+    }
+    if depth == 0 {
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        return ["yaml", "yml"]
+            .iter()
+            .any(|x| dir.join(format!("{stem}.{x}")).is_file())
+            || starts_with_lock_header(path);
+    }
+    // experiments/NAME/pipeline.lock, OTHER.experiments/NAME/OTHER.lock (and one level
+    // deeper for sweep members).
+    let Some(top) = path
+        .ancestors()
+        .nth(depth)
+        .and_then(|p| p.file_name())
+        .and_then(|n| n.to_str())
+    else {
+        return false;
+    };
+    let owner = if top == "experiments" {
+        "pipeline"
+    } else {
+        top.strip_suffix(".experiments").unwrap_or("")
+    };
+    stem == owner
+}
+
+/// Whether the file's first line is the one [`Lock::render`] writes.
+fn starts_with_lock_header(path: &std::path::Path) -> bool {
+    use std::io::Read;
+    let header = crate::lockfile::LOCK_HEADER.as_bytes();
+    let mut head = vec![0u8; header.len()];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && head == header
+}
+
+/// Every lock of the workspace: the pipeline locks beside the pipeline file, then every
+/// experiment's lock (`experiments/NAME/pipeline.lock`, `experiments/SWEEP/MEMBER/`, and the
+/// same under `<stem>.experiments/`), each with a name for messages (see
+/// [`is_pipeline_lock`]: other tools' `*.lock` files are left alone). An unreadable pipeline
+/// lock is an error.
 pub fn workspace_locks(ws: &Workspace) -> Result<Vec<(String, Lock)>, EngineError> {
     let mut paths: Vec<std::path::PathBuf> = Vec::new();
     let mut dirs = vec![(ws.dir.clone(), 0usize)];
@@ -222,7 +274,7 @@ pub fn workspace_locks(ws: &Workspace) -> Result<Vec<(String, Lock)>, EngineErro
                 if experiments || (1..=2).contains(&depth) {
                     dirs.push((path, depth + 1));
                 }
-            } else if path.extension().and_then(|x| x.to_str()) == Some("lock") {
+            } else if is_pipeline_lock(&path, &fname, depth) {
                 paths.push(path);
             }
         }

@@ -1,14 +1,133 @@
 //! The files a run reads: the file inputs of a plan, the digests the lock recorded for them,
 //! and re-pointing them at other copies. Run archives use this to carry a pipeline's input
 //! files along and to re-execute the archived pipeline against restored copies elsewhere.
+//!
+//! File inputs are confined to the workspace ([`check_confined`]): a pipeline file, which
+//! may come from someone else, cannot make a run read (and an archive embed) `/etc/passwd`
+//! or `~/.ssh/id_rsa` unless the pipeline declares the place under `allow_paths:` or the
+//! user passes `--allow-outside`.
 
 use crate::canonical::Digest;
 use crate::lockfile::Lock;
+use crate::pipeline_file::{PipelineError, Pos, RawPipeline};
 use crate::plan::{Plan, Source};
 use crate::status::old_records;
 use crate::store::Store;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Component, Path, PathBuf};
+
+static ALLOW_OUTSIDE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Makes every plan this process builds from now on accept file inputs outside the
+/// workspace (`Plan::allow_outside`); the CLI calls it once for `--allow-outside`.
+pub fn set_allow_outside_default(allow: bool) {
+    ALLOW_OUTSIDE.store(allow, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The value new plans start with for `Plan::allow_outside` (false unless set).
+pub fn allow_outside_default() -> bool {
+    ALLOW_OUTSIDE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// The `allow_paths:` entries of a pipeline file, resolved against `base`.
+pub fn allow_paths(
+    raw: &RawPipeline,
+    file: &str,
+    base: &Path,
+) -> Result<Vec<PathBuf>, PipelineError> {
+    let mut out = Vec::new();
+    for p in &raw.allow_paths {
+        if p.value.trim().is_empty() || p.value.contains('\0') {
+            let pos = Pos {
+                line: p.referenced.line() as u32,
+                col: p.referenced.column() as u32,
+            };
+            return Err(PipelineError::new(
+                file,
+                Some(pos),
+                "allow_paths: an empty path; give a directory or file that inputs outside the \
+                 workspace may read (relative to the pipeline file's directory, or absolute)",
+            ));
+        }
+        out.push(base.join(&p.value));
+    }
+    Ok(out)
+}
+
+/// `path` made absolute with `.` and `..` resolved and, as far as it exists, symlinks
+/// followed: where reading it really reads.
+fn real_path(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    // The longest existing ancestor, resolved, then the rest as written.
+    let mut rest = Vec::new();
+    let mut head = out.as_path();
+    while let Some(parent) = head.parent() {
+        if let Ok(real) = head.canonicalize() {
+            let mut p = real;
+            p.extend(rest.iter().rev());
+            return p;
+        }
+        rest.push(head.file_name().map(PathBuf::from).unwrap_or_default());
+        head = parent;
+    }
+    out
+}
+
+/// Refuses file inputs outside the workspace (`plan.base`), after resolving `..` and
+/// symlinks, unless they lie under an `allow_paths:` entry or `plan.allow_outside` is set.
+/// The program of a `command` stage is not a data input and is not checked here. The
+/// message names the stage, the input and the path, never the file's content.
+pub fn check_confined(plan: &Plan) -> Result<(), String> {
+    if plan.allow_outside {
+        return Ok(());
+    }
+    let base = real_path(&plan.base);
+    let allowed: Vec<PathBuf> = plan.allow_paths.iter().map(|p| real_path(p)).collect();
+    let mut checked = std::collections::BTreeSet::new();
+    for inst in &plan.instances {
+        for input in inst
+            .inputs
+            .iter()
+            .filter(|i| i.name != crate::command::PROGRAM_INPUT)
+        {
+            for src in &input.sources {
+                let Source::File { text, path } = src else {
+                    continue;
+                };
+                if !checked.insert(path.clone()) {
+                    continue;
+                }
+                let real = real_path(path);
+                if real.starts_with(&base) || allowed.iter().any(|a| real.starts_with(a)) {
+                    continue;
+                }
+                return Err(format!(
+                    "stage `{}` input `{}`: file `{text}` ({}) is outside the workspace {}; a \
+                     pipeline file reads only files inside its own directory unless it lists \
+                     the place under `allow_paths:` in {} or you pass --allow-outside",
+                    inst.label,
+                    input.name,
+                    real.display(),
+                    base.display(),
+                    plan.file
+                ));
+            }
+        }
+    }
+    Ok(())
+}
 
 /// One file a plan reads.
 #[derive(Debug, Clone, PartialEq, Eq)]

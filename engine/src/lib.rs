@@ -33,6 +33,7 @@ pub mod remote_config;
 pub mod resources;
 pub mod run;
 pub mod runner;
+pub mod scratch;
 pub mod seed;
 pub mod show;
 pub mod status;

@@ -18,6 +18,11 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
+/// The first line of every lock the engine writes (how `gc` tells a pipeline lock from
+/// other tools' `*.lock` files).
+pub const LOCK_HEADER: &str =
+    "# Written by `pipeline run`, checked by `pipeline verify`; do not edit by hand.";
+
 pub const LOCK_VERSION: u32 = 1;
 
 /// Everything about one executed instance that decides its cache key, plus its outputs.
@@ -225,10 +230,7 @@ impl Lock {
     pub fn render(&self) -> String {
         let json = |v: &Value| serde_json::to_string(v).unwrap_or_else(|_| "null".into());
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "# Written by `pipeline run`, checked by `pipeline verify`; do not edit by hand."
-        );
+        let _ = writeln!(s, "{LOCK_HEADER}");
         let _ = writeln!(s, "version: {LOCK_VERSION}");
         let _ = writeln!(s, "file: {}", json(&Value::String(self.file.clone())));
         let _ = writeln!(s, "seed: {}", self.seed);

@@ -123,6 +123,11 @@ pub struct RawPipeline {
     /// Named remote caches and a default (see `remote_config`); never part of a cache key.
     #[serde(default)]
     pub remotes: OrderedMap<String>,
+    /// Directories (or files) outside the workspace that file inputs may read, relative to
+    /// the pipeline file's directory or absolute (see `inputs::check_confined`); never part
+    /// of a cache key.
+    #[serde(default)]
+    pub allow_paths: Vec<Spanned<String>>,
 }
 
 /// One declared sweep as written: every combination of the `grid` values (first key

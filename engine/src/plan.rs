@@ -34,6 +34,13 @@ pub struct Plan<'r> {
     pub sweeps: Vec<Sweep>,
     /// The `remotes:` section (where to share results; it decides nothing about them).
     pub remotes: Remotes,
+    /// The directory relative file inputs are resolved against (the workspace).
+    pub base: PathBuf,
+    /// The `allow_paths:` entries, resolved: where file inputs outside `base` may be read.
+    pub allow_paths: Vec<PathBuf>,
+    /// File inputs may be read anywhere (the CLI's `--allow-outside`); starts as
+    /// [`crate::inputs::allow_outside_default`], which is false unless the process set it.
+    pub allow_outside: bool,
 }
 
 /// One stage of the plan.
@@ -274,6 +281,7 @@ fn build<'r>(
 ) -> Result<Plan<'r>, PipelineError> {
     let mut raw = parse_checked(text, file)?;
     let remotes = Remotes::from_section(&raw.remotes, file)?;
+    let allow_paths = crate::inputs::allow_paths(&raw, file, base)?;
     let sweeps = crate::sweep::declared(&raw, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = read_seed(&raw, file)?;
@@ -492,6 +500,9 @@ fn build<'r>(
         instances,
         sweeps,
         remotes,
+        base: base.to_path_buf(),
+        allow_paths,
+        allow_outside: crate::inputs::allow_outside_default(),
     })
 }
 

@@ -116,7 +116,7 @@ pub fn run(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     let old_lock = read_lock(ws, notice);
     let read_through = opts.remote.clone().map(ReadThrough::new);
-    let exec = execute_with_retry(
+    let mut exec = execute_with_retry(
         plan,
         &store,
         &files,
@@ -124,9 +124,45 @@ pub fn run(
         &force,
         opts,
         read_through.as_ref(),
+        0,
         sink,
         notice,
     );
+    // A cached output whose results/ copy is gone is read only to publish it, after the
+    // run: check those objects now, so that a corrupt one (quarantined by the check) is
+    // recomputed in this run rather than failing the publish.
+    let corrupt = if exec.interrupted {
+        Vec::new()
+    } else {
+        corrupt_to_publish(ws, plan, &exec, &store)
+    };
+    if !corrupt.is_empty() {
+        notice(&format!(
+            "{} was corrupt in the store (moved to {}); recomputing",
+            corrupt.join(", "),
+            ws.store_dir.join("corrupt").display()
+        ));
+        let first_seq = exec.events.len() as u64;
+        let mut again = execute_with_retry(
+            plan,
+            &store,
+            &files,
+            &stages,
+            &[],
+            opts,
+            read_through.as_ref(),
+            first_seq,
+            sink,
+            notice,
+        );
+        let mut events = std::mem::take(&mut exec.events);
+        events.append(&mut again.events);
+        again.events = events;
+        let mut notes = std::mem::take(&mut exec.notes);
+        notes.append(&mut again.notes);
+        again.notes = notes;
+        exec = again;
+    }
 
     let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
     let remote_report = match (&opts.remote, &read_through) {
@@ -233,6 +269,7 @@ fn execute_with_retry(
     force: &[usize],
     opts: &RunOptions,
     read_through: Option<&ReadThrough>,
+    first_seq: u64,
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Execution {
@@ -240,7 +277,7 @@ fn execute_with_retry(
         stages,
         force,
         jobs: opts.jobs.max(1),
-        first_seq: 0,
+        first_seq,
         executor: &opts.executor,
         interrupt: &opts.interrupt,
         read_through,
@@ -253,7 +290,7 @@ fn execute_with_retry(
         ));
         let mut first = exec.notes.clone();
         let mut events = std::mem::take(&mut exec.events);
-        let next_seq = events.len() as u64;
+        let next_seq = first_seq + events.len() as u64;
         let again = Schedule {
             force: &[],
             first_seq: next_seq,
@@ -432,6 +469,7 @@ pub fn run_sweep(
         &force,
         opts,
         read_through.as_ref(),
+        0,
         sink,
         notice,
     );
@@ -799,6 +837,33 @@ fn lock_stage(
         items: Some(items_digest),
         outputs,
     })
+}
+
+/// The outputs [`publish`] would read from the store (those whose results/ copy is missing
+/// or differs) that fail a full re-hash, as `stage.output`; the check quarantines them, so
+/// that executing again recomputes them.
+fn corrupt_to_publish(ws: &Workspace, plan: &Plan, exec: &Execution, store: &Store) -> Vec<String> {
+    let mut out = Vec::new();
+    for st in plan
+        .stages
+        .iter()
+        .filter(|s| !s.is_matrix() && s.group.is_none())
+    {
+        let Some(rec) = &exec.results[st.instances.start].record else {
+            continue;
+        };
+        for (o, d) in published(st.kind.outputs(), &rec.outputs) {
+            let Some(path) = ws.result_path(&st.name, o.file) else {
+                continue;
+            };
+            if store.hash_file(&path).ok().as_ref() != Some(&d)
+                && store.check(&d, true) == crate::store::ObjectState::Corrupt
+            {
+                out.push(format!("{}.{} ({})", st.name, o.name, &d.hex()[..12]));
+            }
+        }
+    }
+    out
 }
 
 /// Copies the published outputs of the pipeline's own plain stages this run completed to

@@ -119,6 +119,7 @@ pub fn hash_file_inputs(
     store: &Store,
     stages: &[usize],
 ) -> Result<HashMap<PathBuf, Digest>, String> {
+    crate::inputs::check_confined(plan)?;
     let mut out = HashMap::new();
     for &s in stages {
         for inst in &plan.instances[plan.stages[s].instances.clone()] {

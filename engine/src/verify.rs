@@ -436,6 +436,8 @@ pub fn verify_rerun_with(
         }
     }
     .map_err(|e| EngineError::Failed(format!("cannot create a temporary store: {e}")))?;
+    // Removed by the interrupt handler too (dropped before `tmp`, declared after it).
+    let _registered = crate::scratch::register(tmp.path());
     let fresh = Store::open(tmp.path());
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, &fresh, &all).map_err(EngineError::Input)?;

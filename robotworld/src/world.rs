@@ -520,7 +520,8 @@ fn yaml_error(e: serde_saphyr::Error) -> WorldError {
     WorldError::Yaml {
         line,
         column,
-        message: e.to_string(),
+        // Without the source snippet: an error never quotes the file's lines.
+        message: e.without_snippet().to_string(),
     }
 }
 

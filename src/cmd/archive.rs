@@ -33,6 +33,10 @@ pub struct Args {
     /// Record only the artifacts' hashes, not their bytes (input files are always kept).
     #[arg(long)]
     pub no_artifacts: bool,
+    /// Replace an existing file at -o (never the workspace's own files: pipeline file,
+    /// locks, declared inputs, results/ and the store).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A command failure: the message for people and the exit code.
@@ -119,14 +123,13 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
     let bytes = archive::write_run_archive(&run)
         .map_err(|e| failed(format!("cannot write the archive: {e}")))?;
 
-    let path = match &a.output {
-        Some(p) => p.clone(),
-        None => ws
-            .lock_file
-            .parent()
-            .unwrap_or(&ws.dir)
-            .join(format!("{}.mcap", ws.stem())),
-    };
+    let default_path = ws
+        .lock_file
+        .parent()
+        .unwrap_or(&ws.dir)
+        .join(format!("{}.mcap", ws.stem()));
+    let path = a.output.clone().unwrap_or_else(|| default_path.clone());
+    check_output(&ws, &run, &path, a.force, a.output.is_none())?;
     engine::run::write_beside(&path, &bytes)?;
 
     let stages = run
@@ -171,6 +174,110 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
         );
     }
     Ok(())
+}
+
+/// Refuses an archive path that would destroy something: any of the workspace's own files
+/// (its pipeline files and locks, the run's declared input files, anything under results/,
+/// experiments/ or the store), even with `force`; and any other existing file unless `force`
+/// or it is the previous archive at the default path (a file there that is not an MCAP
+/// archive is refused too).
+fn check_output(
+    ws: &Workspace,
+    run: &RunArchive,
+    path: &Path,
+    force: bool,
+    default: bool,
+) -> Result<(), CmdError> {
+    let shown = path.display().to_string();
+    let target = resolved(path);
+    let base = ws.for_baseline();
+    let ws_dir = resolved(&ws.dir);
+    let mut own: Vec<PathBuf> = vec![
+        resolved(&ws.pipeline_file),
+        resolved(&ws.lock_file),
+        resolved(&base.lock_file),
+    ];
+    for i in &run.inputs {
+        own.push(resolved(&ws.dir.join(&i.path)));
+    }
+    // Every pipeline file and lock beside this one (other pipelines sharing the workspace).
+    for e in std::fs::read_dir(&ws.dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if matches!(
+            p.extension().and_then(|x| x.to_str()),
+            Some("yaml" | "yml" | "lock")
+        ) {
+            own.push(resolved(&p));
+        }
+    }
+    let own_dirs = [
+        resolved(&ws.store_dir),
+        resolved(&base.results_dir),
+        resolved(&ws.results_dir),
+        resolved(&base.experiments_dir()),
+    ];
+    // The default path is the archive's own place (an experiment's lies in its directory).
+    if !default && (own.contains(&target) || own_dirs.iter().any(|d| target.starts_with(d))) {
+        let what = if target.parent() == Some(ws_dir.as_path()) || own.contains(&target) {
+            "one of the workspace's own files (pipeline file, lock or input of the run)"
+        } else {
+            "inside the workspace's store, results/ or experiments/"
+        };
+        return Err(usage(format!(
+            "{shown}: refusing to write the archive there: it is {what}, which --force never \
+             replaces; choose another path with -o"
+        )));
+    }
+    let meta = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(_) => return Ok(()),
+    };
+    if meta.is_dir() {
+        return Err(usage(format!(
+            "{shown}: is a directory; give a file name with -o"
+        )));
+    }
+    let is_archive = || {
+        let mut head = [0u8; 8];
+        std::fs::File::open(path)
+            .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+            .is_ok()
+            && &head == b"\x89MCAP0\r\n"
+    };
+    if !force && !(default && meta.is_file() && is_archive()) {
+        let what = if default {
+            "exists and is not a previous run archive"
+        } else {
+            "exists"
+        };
+        return Err(usage(format!(
+            "{shown}: the file {what}; refusing to overwrite it (add --force to replace it, or \
+             choose another path with -o)"
+        )));
+    }
+    Ok(())
+}
+
+/// `path` with its directory resolved (symlinks, `..`), and itself resolved when it exists:
+/// two names of one file compare equal.
+fn resolved(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let abs = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map(|d| d.join(path))
+            .unwrap_or_else(|_| path.to_path_buf())
+    };
+    match (abs.parent(), abs.file_name()) {
+        (Some(dir), Some(name)) => dir
+            .canonicalize()
+            .map(|d| d.join(name))
+            .unwrap_or_else(|_| abs.clone()),
+        _ => abs,
+    }
 }
 
 fn describe_overrides(o: &[String]) -> String {
@@ -323,6 +430,9 @@ fn build_archive(
         ))
     })?;
     let in_run = stages_in_record(&plan, &record.instances);
+    // An archive is made to be shared: embed nothing from outside the workspace without
+    // the same consent the run needed.
+    engine::inputs::check_confined(&plan).map_err(usage)?;
     let mut inputs = Vec::new();
     for f in engine::inputs::file_inputs(&plan, &in_run) {
         let bytes = std::fs::read(&f.path).map_err(|e| {
@@ -505,6 +615,7 @@ fn rerun(
     // The restore directory: a fresh temporary directory, or the --keep directory (new or
     // empty). Everything below is written inside it.
     let temp;
+    let mut _registered = None;
     let root: PathBuf = match keep {
         Some(dir) => {
             if dir.exists() {
@@ -529,6 +640,9 @@ fn rerun(
                 .prefix("pipeline-from-archive-")
                 .tempdir()
                 .map_err(|e| failed(format!("cannot create a temporary directory: {e}")))?;
+            // An interrupt removes it too.
+            super::executor::install_interrupt_handler(&engine::executor::Interrupt::default());
+            _registered = Some(engine::scratch::register(temp.path()));
             temp.path().to_path_buf()
         }
     };
@@ -595,6 +709,9 @@ fn rerun(
         }
     }
     engine::inputs::remap_file_inputs(&mut plan, &restored);
+    // Every file input now reads a restored copy below the restore directory (an absolute
+    // or `../` path of the original included).
+    plan.allow_paths.push(root.clone());
 
     // The archived run's stages are the targets (a run of a subset re-runs that subset).
     let mut targets = Vec::new();

@@ -386,7 +386,7 @@ impl DemoTable {
     pub fn from_yaml(text: &str, file: &str, task: &Task) -> Result<DemoTable, DemoError> {
         let raw: DemoFile = serde_saphyr::from_str(text).map_err(|e| DemoError::Syntax {
             file: file.to_string(),
-            message: e.to_string(),
+            message: e.without_snippet().to_string(),
         })?;
         validate(raw, file, task)
     }

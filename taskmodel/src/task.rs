@@ -487,7 +487,7 @@ impl Task {
     pub fn from_yaml(text: &str, file: &str) -> Result<Task, TaskError> {
         let raw: TaskFile = serde_saphyr::from_str(text).map_err(|e| TaskError::Syntax {
             file: file.to_string(),
-            message: e.to_string(),
+            message: e.without_snippet().to_string(),
         })?;
         validate(raw, &Ctx { file })
     }
@@ -511,7 +511,7 @@ impl Task {
         let raw: Vec<EqualityFile> =
             serde_saphyr::from_str(text).map_err(|e| TaskError::Syntax {
                 file: origin.to_string(),
-                message: e.to_string(),
+                message: e.without_snippet().to_string(),
             })?;
         let ctx = Ctx { file: origin };
         let extra = validate_equalities(&ctx, self, &raw, "equalities", &self.equalities)?;

@@ -106,6 +106,7 @@ pub struct SpeedReported {
 impl PaperResults {
     /// Parses the YAML; `origin` names the file in messages.
     pub fn from_yaml(text: &str, origin: &str) -> Result<PaperResults, String> {
-        serde_saphyr::from_str(text).map_err(|e| format!("{origin}: {e}"))
+        // Without the source snippet: an error never quotes the file's lines.
+        serde_saphyr::from_str(text).map_err(|e| format!("{origin}: {}", e.without_snippet()))
     }
 }
