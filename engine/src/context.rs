@@ -4,8 +4,10 @@
 //! input or writing an undeclared output is an error that names the valid ones, and after
 //! `run` returns the engine checks that every declared output was written.
 
+use crate::canonical::Digest;
 use crate::canonical::canonical_json;
 use crate::kind::{METRICS_OUTPUT, OutputSpec, ParamError, StageKind};
+use crate::memo::DecodeCache;
 use rand::SeedableRng;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -91,6 +93,7 @@ pub struct StageContext<'a> {
     outputs: BTreeMap<String, Vec<u8>>,
     metrics: BTreeMap<String, f64>,
     log: Option<String>,
+    decode_cache: Option<&'a DecodeCache>,
 }
 
 impl<'a> StageContext<'a> {
@@ -112,7 +115,43 @@ impl<'a> StageContext<'a> {
             outputs: BTreeMap::new(),
             metrics: BTreeMap::new(),
             log: None,
+            decode_cache: None,
         }
+    }
+
+    /// Lets [`Self::decoded`] share decoded inputs through `cache` (the executors pass one
+    /// cache per run; without one, every call decodes).
+    pub fn with_decode_cache(mut self, cache: &'a DecodeCache) -> Self {
+        self.decode_cache = Some(cache);
+        self
+    }
+
+    /// `decode(self)`, memoised per run: an instance whose inputs `inputs` hold the same
+    /// bytes as an earlier one's gets the value that one decoded (see [`crate::memo`]). `D`
+    /// names the decoding (a marker type of the kind's own); the value must depend on
+    /// nothing but those inputs' bytes (not on params, the seed or the label), so the
+    /// result is the same with and without a cache. Errors are not kept.
+    pub fn decoded<D: 'static, T: Send + Sync + 'static>(
+        &self,
+        inputs: &[&str],
+        decode: impl FnOnce(&Self) -> Result<T, StageError>,
+    ) -> Result<Arc<T>, StageError> {
+        let Some(cache) = self.decode_cache else {
+            return decode(self).map(Arc::new);
+        };
+        let mut digests = Vec::with_capacity(inputs.len());
+        for name in inputs {
+            let items = self.inputs(name)?;
+            // One digest per input over its item count and items, so that items cannot
+            // move between inputs unnoticed.
+            let mut h = blake3::Hasher::new();
+            h.update(&(items.len() as u64).to_le_bytes());
+            for item in items {
+                h.update(&Digest::of(item).0);
+            }
+            digests.push(Digest(*h.finalize().as_bytes()));
+        }
+        cache.get_or_decode::<D, T, StageError>(digests, || decode(self))
     }
 
     /// Instance label, e.g. "fig9_trial[error_rate=0.1,trial=7]".

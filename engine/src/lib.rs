@@ -22,6 +22,7 @@ pub mod gc;
 pub mod inputs;
 pub mod kind;
 pub mod lockfile;
+pub mod memo;
 pub mod metrics;
 pub mod pipeline_file;
 pub mod plan;
@@ -49,5 +50,6 @@ pub use context::{InputData, StageContext, StageError, StageOutputs};
 pub use kind::{
     InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind, decode_params,
 };
+pub use memo::DecodeCache;
 pub use registry::Registry;
 pub use workspace::Workspace;

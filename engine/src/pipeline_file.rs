@@ -108,7 +108,7 @@ impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
 }
 
 /// The pipeline file as written.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawPipeline {
     pub version: Spanned<u32>,
@@ -128,7 +128,7 @@ pub struct RawPipeline {
 /// One declared sweep as written: every combination of the `grid` values (first key
 /// slowest) is a member experiment, run with those overrides (after `set`, which every
 /// member shares).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawExperiment {
     /// One line for `pipeline exp list` and the report.
@@ -150,7 +150,7 @@ pub struct RawExperiment {
 }
 
 /// One stage as written.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawStage {
     pub uses: Spanned<String>,

@@ -273,6 +273,9 @@ fn build<'r>(
     mode: &PlanScope,
 ) -> Result<Plan<'r>, PipelineError> {
     let mut raw = parse_checked(text, file)?;
+    // Sweep members start from the file as written (parsed once: a sweep of 132 members
+    // would otherwise parse the pipeline file 133 times on every run and status).
+    let pristine = (!raw.experiments.0.is_empty()).then(|| raw.clone());
     let remotes = Remotes::from_section(&raw.remotes, file)?;
     let sweeps = crate::sweep::declared(&raw, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
@@ -385,7 +388,10 @@ fn build<'r>(
                     format!("experiment `{}`: {}", sweep.experiment_name(m), e.message),
                 )
             };
-            let mut raw_m = parse_checked(text, file).map_err(ctx)?;
+            let mut raw_m = match &pristine {
+                Some(p) => p.clone(),
+                None => parse_checked(text, file).map_err(ctx)?,
+            };
             let added_m = apply_overrides(&mut raw_m, &member_overrides, file).map_err(ctx)?;
             let seed_m = read_seed(&raw_m, file).map_err(ctx)?;
             let (member_builds, member_refs) = resolve(

@@ -12,6 +12,7 @@ use super::{ItemRef, Job, Produced};
 use crate::canonical::Digest;
 use crate::context::{InputData, StageContext};
 use crate::kind::StageKind;
+use crate::memo::DecodeCache;
 use crate::plan::Plan;
 use crate::store::{RunEntry, Store, StoreError};
 use serde::{Deserialize, Serialize};
@@ -129,6 +130,16 @@ pub fn run_instance(
     spec: &InstanceSpec,
     store: &Store,
 ) -> Result<Produced, Failure> {
+    run_instance_with(kind, spec, store, None)
+}
+
+/// [`run_instance`] with the run's cache of decoded inputs (see [`crate::memo`]).
+pub fn run_instance_with(
+    kind: &dyn StageKind,
+    spec: &InstanceSpec,
+    store: &Store,
+    decode_cache: Option<&DecodeCache>,
+) -> Result<Produced, Failure> {
     if kind.name() != spec.kind || kind.version() != spec.version {
         return Err(Failure::new(format!(
             "this pipeline binary has kind `{}` version {}, the instance needs `{}` version {} \
@@ -180,6 +191,9 @@ pub fn run_instance(
         );
     }
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
+    if let Some(cache) = decode_cache {
+        ctx = ctx.with_decode_cache(cache);
+    }
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
     match r {
         Ok(Ok(())) => {}

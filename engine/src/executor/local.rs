@@ -1,8 +1,10 @@
 //! The local executor: `-j N` worker threads of this process, fed through a channel in the
-//! order the coordinator submits (instance order), each running [`run_instance`].
+//! order the coordinator submits (instance order), each running [`run_instance_with`] with
+//! one [`DecodeCache`] per run.
 
-use super::instance::{InstanceSpec, run_instance};
+use super::instance::{InstanceSpec, run_instance_with};
 use super::{ExecContext, Executor, Job, Update};
+use crate::memo::DecodeCache;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -30,7 +32,10 @@ impl LocalExecutor {
         let job_rx = Arc::new(Mutex::new(job_rx));
         let (msg_tx, msg_rx) = mpsc::channel::<Update>();
         let cancelled = Arc::new(AtomicBool::new(false));
+        // Decoded inputs shared by this run's instances (kinds opt in, see crate::memo).
+        let decode_cache = Arc::new(DecodeCache::new());
         for _ in 0..threads.max(1) {
+            let decode_cache = Arc::clone(&decode_cache);
             let job_rx = Arc::clone(&job_rx);
             let msg_tx = msg_tx.clone();
             let cancelled = Arc::clone(&cancelled);
@@ -51,12 +56,14 @@ impl LocalExecutor {
                     let inst = &ctx.plan.instances[job.inst];
                     let kind = ctx.plan.stages[inst.stage].kind;
                     let spec = InstanceSpec::of_job(ctx.plan, ctx.files, &job);
-                    let r = run_instance(kind, &spec, ctx.store).map_err(|f| {
-                        if f.corrupt_input {
-                            ctx.corrupt.fetch_add(1, Ordering::Relaxed);
-                        }
-                        f.message
-                    });
+                    let r = run_instance_with(kind, &spec, ctx.store, Some(&decode_cache)).map_err(
+                        |f| {
+                            if f.corrupt_input {
+                                ctx.corrupt.fetch_add(1, Ordering::Relaxed);
+                            }
+                            f.message
+                        },
+                    );
                     let ms = start.elapsed().as_secs_f64() * 1000.0;
                     if msg_tx.send(Update::Done(job.inst, r, ms)).is_err() {
                         break;

@@ -2,14 +2,15 @@
 //! inside a batch job.
 //!
 //! A job file lists the instances of one chunk (one stage); the worker runs them in order
-//! with [`run_instance`], against the shared store, so every object and run-cache entry is
+//! with [`run_instance_with`], against the shared store, so every object and run-cache entry is
 //! written with the same atomic rename a local run uses. The coordinator learns each result
 //! by reading the run-cache entry under the instance's key; an instance that fails leaves a
 //! small [`FailureRecord`] beside the job file instead, and never a partial artifact. A worker
 //! that cannot see the store refuses with a message naming the path it looked for.
 
-use super::instance::{Failure, InstanceSpec, run_instance};
+use super::instance::{Failure, InstanceSpec, run_instance_with};
 use crate::canonical::{Digest, canonical_json};
+use crate::memo::DecodeCache;
 use crate::registry::Registry;
 use crate::store::Store;
 use serde::{Deserialize, Serialize};
@@ -114,10 +115,11 @@ pub fn run_job_file(
     let job_dir = job_file.parent().unwrap_or(Path::new("."));
     let store = Store::open(store_dir);
     let mut summary = WorkerSummary::default();
+    let decode_cache = DecodeCache::new();
     for spec in &job.instances {
         let t0 = Instant::now();
         let result = match registry.get(&spec.kind) {
-            Some(kind) => run_instance(kind, spec, &store),
+            Some(kind) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
             None => Err(Failure {
                 message: format!(
                     "this pipeline binary has no stage kind `{}` (run every node with the same build of pipeline)",

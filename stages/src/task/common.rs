@@ -8,6 +8,7 @@ use engine::{StageContext, StageError};
 use irl::{BirlConfig, Mdp, policy_walk};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use taskmodel::{DemoTable, Task, TransitionTensor};
 
 /// Actions whose Q-value is within this of the best count as tied (docs/modelling.md §5, ties).
@@ -115,6 +116,41 @@ pub(crate) fn read_demos(
     let source = ctx.input_source(name).unwrap_or(name).to_string();
     DemoTable::from_yaml(input_text(ctx, name)?, &source, task)
         .map_err(|e| input_error(ctx, name, e))
+}
+
+/// Marker types naming the decodings below in the run's cache of decoded inputs.
+struct TaskYaml;
+struct DemosYaml;
+struct TensorJson;
+
+/// [`read_task`], decoded once per run for every instance whose input holds the same bytes
+/// (see `engine::memo`).
+pub(crate) fn shared_task(ctx: &StageContext<'_>, name: &str) -> Result<Arc<Task>, StageError> {
+    ctx.decoded::<TaskYaml, _>(&[name], |ctx| read_task(ctx, name))
+}
+
+/// [`read_demos`] checked against the task of input `task`, decoded once per run.
+pub(crate) fn shared_demos(
+    ctx: &StageContext<'_>,
+    name: &str,
+    task: &str,
+) -> Result<Arc<DemoTable>, StageError> {
+    ctx.decoded::<DemosYaml, _>(&[name, task], |ctx| {
+        let task: Arc<Task> = shared_task(ctx, task)?;
+        read_demos(ctx, name, &task)
+    })
+}
+
+/// [`read_tensor`] checked against the task of input `task`, decoded once per run.
+pub(crate) fn shared_tensor(
+    ctx: &StageContext<'_>,
+    name: &str,
+    task: &str,
+) -> Result<Arc<TransitionTensor>, StageError> {
+    ctx.decoded::<TensorJson, _>(&[name, task], |ctx| {
+        let task: Arc<Task> = shared_task(ctx, task)?;
+        read_tensor(ctx, name, &task)
+    })
 }
 
 /// A network in the `bayesnet::Network` JSON form.

@@ -30,7 +30,7 @@ use taskmodel::{goal_state, perturb_model, true_world};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn, mdp_of, read_demos, read_task, read_tensor,
+    default_steps, learn, mdp_of, shared_demos, shared_task, shared_tensor,
 };
 
 pub struct ExperimentationRun;
@@ -135,9 +135,9 @@ impl Stage for ExperimentationRun {
 
     fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
-        let task = read_task(ctx, "task")?;
-        let demos = read_demos(ctx, "demos", &task)?;
-        let model = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let demos = shared_demos(ctx, "demos", "task")?;
+        let model = shared_tensor(ctx, "tensor", "task")?;
         let pairs = demos
             .pairs(&p.demonstration)
             .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{Rollout, RolloutEnd, Task, goal_time, rollout, true_world};
 
-use super::common::{input_error, input_text, read_task, read_tensor};
+use super::common::{input_error, input_text, shared_task, shared_tensor};
 use super::table1::Table1Summary;
 
 pub struct Fig7;
@@ -174,8 +174,8 @@ impl Stage for Fig7 {
         if p.rollouts == 0 {
             return Err(StageError::new("param `rollouts` is 0; run at least one"));
         }
-        let task = read_task(ctx, "task")?;
-        let model = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let model = shared_tensor(ctx, "tensor", "task")?;
         let world = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
         let table1: Table1Summary = serde_json::from_str(input_text(ctx, "table1")?)
             .map_err(|e| input_error(ctx, "table1", e))?;

@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, input_error, input_text, learn, mdp_of, read_demos, read_task, read_tensor,
+    default_steps, input_error, input_text, learn, mdp_of, shared_demos, shared_task,
+    shared_tensor,
 };
 use super::confusion::RecognitionConfusion;
 use super::paper::PaperResults;
@@ -140,9 +141,9 @@ impl Stage for Fig9Trial {
 
     fn run(&self, p: Fig9TrialParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
-        let task = read_task(ctx, "task")?;
-        let demos = read_demos(ctx, "demos", &task)?;
-        let tensor = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let demos = shared_demos(ctx, "demos", "task")?;
+        let tensor = shared_tensor(ctx, "tensor", "task")?;
         let mdp = mdp_of(&tensor, p.gamma)?;
         let truth = demos.optimal_sets();
         let settings = BirlSettings {

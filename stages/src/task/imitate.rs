@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{
     BirlSettings, action_list, check_gamma, default_delta, default_eta, default_gamma,
     default_rmax, default_steps, default_tie_tol, input_error, input_text, learn, mdp_of,
-    read_demos, read_task, read_tensor, repetition_seed,
+    repetition_seed, shared_demos, shared_task, shared_tensor,
 };
 use crate::pairs::StateActionPairs;
 
@@ -118,9 +118,9 @@ impl Stage for Imitate {
 
     fn run(&self, p: ImitateParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
-        let task = read_task(ctx, "task")?;
-        let demos = read_demos(ctx, "demos", &task)?;
-        let tensor = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let demos = shared_demos(ctx, "demos", "task")?;
+        let tensor = shared_tensor(ctx, "tensor", "task")?;
         let (named, indexed) = StateActionPairs::load(input_text(ctx, "pairs")?, &task)
             .map_err(|e| input_error(ctx, "pairs", e))?;
         if indexed.is_empty() {

@@ -14,8 +14,8 @@ use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
 
 use super::common::{
     BirlSettings, Learned, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, learn, mdp_of, read_demos, read_task,
-    read_tensor, repetition_seed,
+    default_rmax, default_steps, default_tie_tol, learn, mdp_of, repetition_seed, shared_demos,
+    shared_task, shared_tensor,
 };
 
 pub struct Table1;
@@ -235,9 +235,9 @@ impl Stage for Table1 {
 
     fn run(&self, p: Table1Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
-        let task = read_task(ctx, "task")?;
-        let demos = read_demos(ctx, "demos", &task)?;
-        let tensor = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let demos = shared_demos(ctx, "demos", "task")?;
+        let tensor = shared_tensor(ctx, "tensor", "task")?;
         let mdp = mdp_of(&tensor, p.gamma)?;
         let settings = BirlSettings {
             eta: p.eta,

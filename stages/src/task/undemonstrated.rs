@@ -18,8 +18,8 @@ use taskmodel::{SlotOutcome, Task, TransitionTensor, successor};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, default_tie_tol, learn, mdp_of, read_demos, read_task, read_tensor,
-    repetition_seed,
+    default_steps, default_tie_tol, learn, mdp_of, repetition_seed, shared_demos, shared_task,
+    shared_tensor,
 };
 
 pub struct Undemonstrated;
@@ -134,9 +134,9 @@ impl Stage for Undemonstrated {
 
     fn run(&self, p: UndemonstratedParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         check_gamma(p.gamma)?;
-        let task = read_task(ctx, "task")?;
-        let demos = read_demos(ctx, "demos", &task)?;
-        let tensor = read_tensor(ctx, "tensor", &task)?;
+        let task = shared_task(ctx, "task")?;
+        let demos = shared_demos(ctx, "demos", "task")?;
+        let tensor = shared_tensor(ctx, "tensor", "task")?;
         let mdp = mdp_of(&tensor, p.gamma)?;
         let settings = BirlSettings {
             eta: p.eta,
