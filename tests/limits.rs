@@ -6,15 +6,21 @@
 mod common;
 use common::{Run, Ws, servers::paper};
 
-/// The command was refused at plan time: exit 2, nothing computed, nothing written.
+/// The command was refused at plan time: exit 2, nothing computed, no lock written or
+/// changed (`pipeline init` writes the paper's lock), no experiment recorded.
 fn refused(ws: &Ws, args: &[&str]) -> Run {
+    let lock = std::fs::read(ws.file("pipeline.lock")).ok();
     let r = ws.expect(args, 2);
     assert!(
         ws.objects().is_empty(),
         "nothing may run before a plan-time refusal: {:?}",
         ws.objects()
     );
-    assert!(!ws.file("pipeline.lock").exists());
+    assert_eq!(std::fs::read(ws.file("pipeline.lock")).ok(), lock);
+    assert!(
+        !ws.file("experiments").exists(),
+        "no experiment may be recorded"
+    );
     r
 }
 
