@@ -423,7 +423,7 @@ impl<'a> PrunedInference<'a> {
                 clique.len(),
                 join_names(&clique),
                 cells,
-                MAX_FACTOR_CELLS * 8 >> 20,
+                (MAX_FACTOR_CELLS * 8) >> 20,
             )));
         }
         Ok(order.into_iter().map(|l| vars[l]).collect())
@@ -485,13 +485,13 @@ fn greedy(
     let mut max_log = f64::NEG_INFINITY;
     let mut max_clique = Vec::new();
     for _ in 0..m - usize::from(keep.is_some()) {
-        let mut best = usize::MAX;
-        for v in 0..m {
-            if !done[v] && (best == usize::MAX || scores[v] < scores[best]) {
-                best = v;
+        let mut best: Option<usize> = None;
+        for (v, score) in scores.iter().enumerate() {
+            if !done[v] && best.is_none_or(|b| *score < scores[b]) {
+                best = Some(v);
             }
         }
-        let v = best;
+        let v = best.expect("a variable remains");
         let nb = row(&adj, v);
         let weight = logc[v] + nb.iter().map(|&u| logc[u]).sum::<f64>();
         total += weight.exp();
@@ -521,9 +521,9 @@ fn greedy(
                 touched[b] = true;
             }
         }
-        for u in 0..m {
+        for (u, s) in scores.iter_mut().enumerate() {
             if touched[u] && !done[u] {
-                scores[u] = score(&adj, u);
+                *s = score(&adj, u);
             }
         }
     }
@@ -567,22 +567,22 @@ fn sum_out(fs: &[Factor], x: usize, cards: &[usize]) -> Factor {
         let mut sum = 0.0;
         for s in 0..cx {
             let mut p = 1.0;
-            for f in 0..nf {
-                p *= fs[f].values[idx[f] + s * sx[f]];
+            for ((fac, &i), &sxf) in fs.iter().zip(&idx).zip(&sx) {
+                p *= fac.values[i + s * sxf];
             }
             sum += p;
         }
         values.push(sum);
         for k in (0..nv).rev() {
             counter[k] += 1;
-            for f in 0..nf {
-                idx[f] += st[f * nv + k];
+            for (f, i) in idx.iter_mut().enumerate() {
+                *i += st[f * nv + k];
             }
             if counter[k] < ocards[k] {
                 break;
             }
-            for f in 0..nf {
-                idx[f] -= st[f * nv + k] * ocards[k];
+            for (f, i) in idx.iter_mut().enumerate() {
+                *i -= st[f * nv + k] * ocards[k];
             }
             counter[k] = 0;
         }

@@ -191,10 +191,28 @@ fn dropped_cpts_do_not_matter_and_pruning_matches_the_full_junction_tree() {
     );
 }
 
+/// `net` with every CPT row divided by its sum (the bnlearn files print 4-6
+/// digits, so their rows sum to 1 only within 3e-7, and dropping a barren
+/// node, which assumes a sum of 1, would then change answers by ~1e-9).
+fn normalised(net: &Network) -> Network {
+    let cpts: Vec<Cpt> = (0..net.n_vars())
+        .map(|j| {
+            let r = net.variables()[j].cardinality();
+            let mut values = net.cpt(j).values().to_vec();
+            for row in values.chunks_exact_mut(r) {
+                let z: f64 = row.iter().sum();
+                row.iter_mut().for_each(|x| *x /= z);
+            }
+            Cpt::new(net.cpt(j).parents().to_vec(), values)
+        })
+        .collect();
+    Network::new(net.variables().to_vec(), cpts).unwrap()
+}
+
 #[test]
 fn pruned_inference_matches_the_junction_tree_on_alarm() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/alarm.bif");
-    let net = Network::from_path(path).unwrap();
+    let net = normalised(&Network::from_path(path).unwrap());
     let tree = JunctionTree::compile(&net).unwrap();
     let engine = PrunedInference::new(&net);
     let mut rng = ChaCha8Rng::seed_from_u64(37);
