@@ -364,7 +364,11 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     );
     // The kept workspace is an ordinary one (used with the archived overrides).
     assert!(err.contains(&format!("used --set {set}")), "{err}");
-    let (code, _, err) = pipeline(&kept.join("up/workspace"), &["verify", "--set", set]);
+    // Its input lies outside it, as the original's did: the same consent is needed.
+    let (code, _, err) = pipeline(
+        &kept.join("up/workspace"),
+        &["verify", "--set", set, "--allow-outside"],
+    );
     assert_eq!(code, 0, "{err}");
 
     // Without --keep: a temporary directory, removed afterwards; nothing else is written.
