@@ -321,6 +321,7 @@ stages:
     inputs:
       paper: ${params.paper}
       network_summary: affordances.summary
+      network_edges: affordances.edges
       network_svg: affordances.svg
       recognition: recognition.markdown
       recognition_errors: recognition.errors

@@ -10,7 +10,8 @@
 //! Entry points:
 //! * [`LineChart`], [`BarChart`], [`Heatmap`]: `render_svg()` and `render_png(w, h)`;
 //! * [`GraphDrawing`]: `render_dag_svg()` (layered drawing of a Bayesian network, as the
-//!   paper's Fig. 4), `render_transition_svg()` (state diagram, as Fig. 6), `to_dot()`;
+//!   paper's Fig. 4), `render_transition_svg()` (state diagram), `to_dot()`;
+//! * [`TransitionPanels`]: state diagrams on a grid with one title and legend (as Fig. 6);
 //! * [`EpisodeStrip`]: a policy executed step by step as rows of frames (as Fig. 7);
 //! * [`markdown_to_html`] with an [`AssetResolver`]: a self-contained HTML report;
 //! * [`Table`]: rows rendered as aligned Markdown and RFC 4180 CSV.
@@ -32,9 +33,10 @@ pub use chart::line::{Annotation, LineChart, LineStyle, Point, Series, SpreadSty
 pub use chart::{Figure, LegendPosition, Marker};
 pub use error::FigureError;
 pub use graph::layered::{LayeredLayout, PlacedNode, RoutedEdge};
+pub use graph::panels::TransitionPanels;
 pub use graph::transition::{StateLayout, StatePlacement};
 pub use graph::{DagView, Edge, GraphDrawing, Node, TransitionView};
-pub use report::{Asset, AssetResolver, markdown_to_html, unresolved_images};
+pub use report::{Asset, AssetResolver, heading_ids, markdown_to_html, slug, unresolved_images};
 pub use strip::{EpisodeStrip, Glyph, GlyphShape, StripFrame, StripRow, StripStep};
 pub use style::{FONT_FAMILY, Rgb, palette};
 pub use table::{Align, Table, format_fixed, parse_csv};

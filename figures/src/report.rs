@@ -148,7 +148,7 @@ fn markdown_options() -> Options {
 }
 
 /// GitHub-like slug: lower case, alphanumerics kept, runs of anything else become one '-'.
-fn slug(text: &str) -> String {
+pub fn slug(text: &str) -> String {
     let mut out = String::new();
     for c in text.chars().flat_map(char::to_lowercase) {
         if c.is_alphanumeric() {
@@ -163,6 +163,48 @@ fn slug(text: &str) -> String {
     } else {
         trimmed
     }
+}
+
+/// Every heading of `md` in document order as (level, text, id), with the ids that
+/// [`markdown_to_html`] gives them (explicit `{#id}` attributes kept, repeats numbered), so
+/// that a table of contents can link to them.
+pub fn heading_ids(md: &str) -> Vec<(usize, String, String)> {
+    let events: Vec<Event> = Parser::new_ext(md, markdown_options()).collect();
+    let mut used_ids: BTreeSet<String> = BTreeSet::new();
+    for e in &events {
+        if let Event::Start(Tag::Heading { id: Some(id), .. }) = e {
+            used_ids.insert(id.to_string());
+        }
+    }
+    let mut out = Vec::new();
+    for (i, e) in events.iter().enumerate() {
+        if let Event::Start(Tag::Heading { level, id, .. }) = e {
+            let text: String = events[i + 1..]
+                .iter()
+                .take_while(|e| !matches!(e, Event::End(TagEnd::Heading(_))))
+                .filter_map(|e| match e {
+                    Event::Text(t) | Event::Code(t) => Some(t.as_ref()),
+                    _ => None,
+                })
+                .collect();
+            let id = match id {
+                Some(id) => id.to_string(),
+                None => {
+                    let base = slug(&text);
+                    let mut id = base.clone();
+                    let mut n = 1;
+                    while used_ids.contains(&id) {
+                        id = format!("{base}-{n}");
+                        n += 1;
+                    }
+                    used_ids.insert(id.clone());
+                    id
+                }
+            };
+            out.push((*level as usize, text, id));
+        }
+    }
+    out
 }
 
 /// Image targets of `md` that `assets` cannot resolve, each with the reason, in document

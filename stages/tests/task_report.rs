@@ -189,6 +189,12 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
             "network_summary",
             b("# Affordance network\n\nColor isolated: yes\n"),
         ),
+        (
+            "network_edges",
+            b(
+                "from,to,posterior,in_network\nAction,Contact,1,1\nColor,Contact,0.02,0\nShape,Contact,0.7,1\n",
+            ),
+        ),
         ("network_svg", b(SVG)),
         (
             "recognition",
@@ -286,14 +292,55 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
         md.contains("grasp 12.0 %, tap 11.0 %"),
         "recognition errors from the CSV"
     );
-    // Upstream headings become subsections.
-    assert!(md.contains("\n### Affordance network\n") && md.contains("\n### Table I"));
+    // The upstream titles are dropped under the report's own section headings (no
+    // "## 1. Affordance network" followed by "### Affordance network").
+    assert!(
+        !md.contains("\n### Affordance network\n"),
+        "doubled heading"
+    );
+    assert!(!md.contains("\n### Table I: learning"), "doubled heading");
+    assert!(
+        !md.contains("\n#### Undemonstrated states\n"),
+        "doubled heading"
+    );
+    assert_no_doubled_headings(md);
+    // A second document in a section keeps its title.
+    assert!(md.contains("\n### Recorded demonstrations\n"));
+    // A table of contents linking to every numbered section by the HTML's ids.
+    let toc_at = md.find("\n## Contents\n").expect("a table of contents");
+    assert!(toc_at < md.find("\n## Summary").unwrap());
+    for (link, id) in [
+        (
+            "[1. Affordance network](#1-affordance-network)",
+            "1-affordance-network",
+        ),
+        (
+            "[6.1 Fig. 9 under both error models](#6-1-fig-9-under-both-error-models)",
+            "6-1-fig-9-under-both-error-models",
+        ),
+        ("[Artifacts shown](#artifacts-shown)", "artifacts-shown"),
+    ] {
+        assert!(md.contains(link), "toc lacks {link}");
+        assert!(
+            html.contains(&format!(" id=\"{id}\"")),
+            "html has no id {id}"
+        );
+    }
+    // The projection report is a table, not a line of JSON.
+    assert!(!md.contains("```json"), "raw JSON in the report");
+    assert!(md.contains("| `report.frobenius`"), "projection table");
+    // Fig. 4 in the summary, judged against its target.
+    assert!(md.contains("Fig. 4: affordance network"), "Fig. 4 row");
+    assert!(
+        md.contains("largest posterior of an arc at Color 0.020"),
+        "{md}"
+    );
     // Every row says what kind of agreement it is.
     let header = md.lines().find(|l| l.starts_with("| result")).unwrap();
     let cells: Vec<&str> = header.split('|').map(str::trim).collect();
     assert_eq!(
         cells,
-        ["", "result", "paper", "this run", "status", ""],
+        ["", "result", "paper", "this run", "target", "status", ""],
         "{header}"
     );
     for needle in [
@@ -329,6 +376,112 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     );
     assert!(!html.contains("missing-asset\""), "every image resolved");
     assert_eq!(out["network_svg"], SVG.as_bytes());
+}
+
+/// No heading is followed (after blank lines) by a deeper heading with the same words.
+fn assert_no_doubled_headings(md: &str) {
+    let headings: Vec<(usize, &str)> = md
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.starts_with('#'))
+        .collect();
+    let words = |l: &str| -> String {
+        l.trim_start_matches('#')
+            .trim()
+            .trim_start_matches(|c: char| c.is_ascii_digit() || c == '.')
+            .trim()
+            .to_lowercase()
+    };
+    for w in headings.windows(2) {
+        let between = md.lines().skip(w[0].0 + 1).take(w[1].0 - w[0].0 - 1);
+        let only_blank_or_figures = between
+            .clone()
+            .all(|l| l.trim().is_empty() || l.starts_with("!["));
+        if only_blank_or_figures {
+            let (a, b) = (words(w[0].1), words(w[1].1));
+            assert!(
+                !(b.starts_with(&a) || a.starts_with(&b)),
+                "doubled heading: `{}` then `{}`",
+                w[0].1,
+                w[1].1
+            );
+        }
+    }
+}
+
+/// Replaces the JSON input `name` with `edit` applied to it.
+fn edited(
+    mut inputs: Vec<(&'static str, Vec<Vec<u8>>)>,
+    name: &str,
+    edit: impl Fn(&mut serde_json::Value),
+) -> Vec<(&'static str, Vec<Vec<u8>>)> {
+    let item = &mut inputs.iter_mut().find(|(n, _)| *n == name).unwrap().1[0];
+    let mut v: serde_json::Value = serde_json::from_slice(item).unwrap();
+    edit(&mut v);
+    *item = serde_json::to_vec(&v).unwrap();
+    inputs
+}
+
+fn summary_row<'a>(md: &'a str, starts: &str) -> &'a str {
+    md.lines()
+        .find(|l| l.starts_with(&format!("| {starts}")))
+        .unwrap_or_else(|| panic!("no summary row `{starts}`"))
+}
+
+#[test]
+fn a_summary_row_flags_a_missed_target() {
+    let base = all_inputs();
+    // Exp. 1 holds in every state at every derived seed: met.
+    let inputs = edited(base.clone(), "table1_summary", |v| {
+        v["exp1"]["seeds_passing"] = v["exp1"]["seeds"].clone();
+        v["exp1"]["own"]["matching"] = v["exp1"]["own"]["scored"].clone();
+    });
+    let out = run_kind(&Report, 1, &json!({}), &inputs).unwrap().outputs;
+    let md = String::from_utf8(out["markdown"].clone()).unwrap();
+    let row = summary_row(&md, "Table I, Exp. 1");
+    assert!(
+        row.contains("✓ met") && !row.contains("not reproduced"),
+        "{row}"
+    );
+
+    // Exp. 1 fails at every derived seed: the row must say so.
+    let inputs = edited(base.clone(), "table1_summary", |v| {
+        v["exp1"]["seeds_passing"] = json!(0);
+        v["exp2"]["seeds_passing"] = v["exp2"]["seeds"].clone();
+        v["exp2"]["own"]["matching"] = v["exp2"]["own"]["scored"].clone();
+    });
+    let out = run_kind(&Report, 1, &json!({}), &inputs).unwrap().outputs;
+    let md = String::from_utf8(out["markdown"].clone()).unwrap();
+    let row = summary_row(&md, "Table I, Exp. 1");
+    assert!(row.contains("✗ **missed**"), "{row}");
+    assert!(row.contains("**not reproduced**"), "{row}");
+    let other = summary_row(&md, "Table I, Exp. 2");
+    assert!(other.contains("✓ met"), "{other}");
+
+    // Fig. 9 above its target at a rate within the paper's range.
+    let inputs = edited(base.clone(), "fig9_summary", |v| {
+        v["target_met"] = json!(false);
+        v["worst_mean_within"] = json!(7.5);
+    });
+    let out = run_kind(&Report, 1, &json!({}), &inputs).unwrap().outputs;
+    let md = String::from_utf8(out["markdown"].clone()).unwrap();
+    let row = summary_row(&md, "Fig. 9");
+    assert!(
+        row.contains("✗ **missed**") && row.contains("**not reproduced**"),
+        "{row}"
+    );
+
+    // An arc at Color misses Fig. 4's target.
+    let mut inputs = base;
+    inputs
+        .iter_mut()
+        .find(|(n, _)| *n == "network_edges")
+        .unwrap()
+        .1[0] = b"from,to,posterior,in_network\nColor,Contact,0.9,1\n".to_vec();
+    let out = run_kind(&Report, 1, &json!({}), &inputs).unwrap().outputs;
+    let md = String::from_utf8(out["markdown"].clone()).unwrap();
+    let row = summary_row(&md, "Fig. 4");
+    assert!(row.contains("✗ **missed**"), "{row}");
 }
 
 #[test]

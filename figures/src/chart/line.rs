@@ -253,6 +253,45 @@ impl LineChart {
         png_of(self, width, height)
     }
 
+    /// `bounds` widened where a marker lies on an edge of the plot (e.g. a mean of 0 on a
+    /// y axis starting at 0), by the marker's radius and stroke, so that it is drawn whole.
+    fn marker_room(
+        &self,
+        ((x0, x1), (y0, y1)): (AxisRange, AxisRange),
+        (w, h): (u32, u32),
+        s: f64,
+    ) -> (AxisRange, AxisRange) {
+        // The plot area is the canvas less the caption, margins and label areas (as in
+        // `paint`); a lower estimate only gives a little more room.
+        let plot_w = (f64::from(w) - (12.0 + 24.0 + 64.0) * s).max(1.0);
+        let plot_h = (f64::from(h) - (12.0 * 2.0 + 48.0 + 40.0) * s).max(1.0);
+        let room = (3.5 + 2.0 + 1.5) * s;
+        let (dx, dy) = (room / plot_w * (x1 - x0), room / plot_h * (y1 - y0));
+        let marked = self
+            .series
+            .iter()
+            .filter(|s| s.marker != Marker::None)
+            .flat_map(|s| s.points.iter());
+        let (mut lo_x, mut hi_x, mut lo_y, mut hi_y) = (false, false, false, false);
+        for p in marked {
+            let near = |a: f64, b: f64, d: f64| (a - b).abs() < d;
+            lo_x |= near(p.x, x0, dx) && p.x >= x0;
+            hi_x |= near(p.x, x1, dx) && p.x <= x1;
+            lo_y |= near(p.y, y0, dy) && p.y >= y0;
+            hi_y |= near(p.y, y1, dy) && p.y <= y1;
+        }
+        (
+            (
+                if lo_x { x0 - dx } else { x0 },
+                if hi_x { x1 + dx } else { x1 },
+            ),
+            (
+                if lo_y { y0 - dy } else { y0 },
+                if hi_y { y1 + dy } else { y1 },
+            ),
+        )
+    }
+
     /// The x and y axis ranges actually drawn.
     fn bounds(&self) -> Result<(AxisRange, AxisRange), FigureError> {
         let name = self.figure_name();
@@ -398,7 +437,7 @@ impl Paint for LineChart {
     ) -> Result<(), FigureError> {
         let name = self.figure_name();
         let err = draw_err(&name);
-        let ((x0, x1), (y0, y1)) = self.bounds()?;
+        let ((x0, x1), (y0, y1)) = self.marker_room(self.bounds()?, root.dim_in_pixel(), s);
         root.fill(&WHITE).map_err(&err)?;
         let tick = |v: &f64| format_number(*v, 4);
         let mut chart = ChartBuilder::on(root)
@@ -446,17 +485,21 @@ impl Paint for LineChart {
                         grey.mix(0.6).stroke_width(1),
                     )))
                     .map_err(&err)?;
-                // Above the region: a region near the data would otherwise hide its label.
-                chart
-                    .draw_series(std::iter::once(
-                        EmptyElement::at((xa, yb))
-                            + Text::new(
-                                label.clone(),
-                                (px(4.0, s, 1), -px(3.0, s, 1)),
-                                label_font().pos(Pos::new(HPos::Left, VPos::Bottom)),
-                            ),
-                    ))
-                    .map_err(&err)?;
+                // The region is named in the legend (or, without one, above the plot's
+                // top left corner): a label beside the region would run through the data
+                // that the region is about.
+                if self.legend == LegendPosition::Hidden {
+                    chart
+                        .draw_series(std::iter::once(
+                            EmptyElement::at((x0, y1))
+                                + Text::new(
+                                    label.clone(),
+                                    (px(4.0, s, 1), -px(3.0, s, 1)),
+                                    label_font().pos(Pos::new(HPos::Left, VPos::Bottom)),
+                                ),
+                        ))
+                        .map_err(&err)?;
+                }
             }
         }
         for a in &self.annotations {
@@ -533,7 +576,9 @@ impl Paint for LineChart {
         let radius = px(3.5, s, 1);
         let line_w = px(2.0, s, 1) as u32;
         let legend_w = px(24.0, s, 6);
-        for (i, series) in self.series.iter().enumerate() {
+        // Drawn last to first, so that the first series (this run's result, by
+        // convention) lies on top of the references drawn after it in the legend.
+        for (i, series) in self.series.iter().enumerate().rev() {
             let color = series.color.unwrap_or(palette_color(i));
             let c = color.to_plotters();
             let has_sd = series.points.iter().any(|p| p.sd.is_some());
@@ -588,7 +633,7 @@ impl Paint for LineChart {
                 LineStyle::None => {}
             }
             let inside = |&&(x, y): &&(f64, f64)| x >= x0 && x <= x1 && y >= y0 && y <= y1;
-            let anno = chart
+            chart
                 .draw_series(xy.iter().filter(inside).map(|&p| MarkerElement {
                     at: p,
                     shape: series.marker,
@@ -596,6 +641,13 @@ impl Paint for LineChart {
                     color,
                     stroke: px(2.0, s, 1) as u32,
                 }))
+                .map_err(&err)?;
+        }
+        for (i, series) in self.series.iter().enumerate() {
+            let color = series.color.unwrap_or(palette_color(i));
+            let has_sd = series.points.iter().any(|p| p.sd.is_some());
+            let anno = chart
+                .draw_series(std::iter::empty::<MarkerElement<(f64, f64)>>())
                 .map_err(&err)?;
             let glyph_line = match series.line {
                 LineStyle::Solid => Some((line_w, false)),
@@ -614,6 +666,23 @@ impl Paint for LineChart {
                     radius,
                     width: legend_w,
                 });
+        }
+        for a in &self.annotations {
+            if let Annotation::Region { label, .. } = a {
+                let anno = chart
+                    .draw_series(std::iter::empty::<MarkerElement<(f64, f64)>>())
+                    .map_err(&err)?;
+                let swatch = Some(ANNOTATION_GREY.lighten(0.78));
+                anno.label(label.clone()).legend(move |at| LegendGlyph {
+                    at,
+                    color: ANNOTATION_GREY,
+                    swatch,
+                    line: None,
+                    marker: Marker::None,
+                    radius,
+                    width: legend_w,
+                });
+            }
         }
         if let Some(pos) = self.legend.to_plotters()
             && !self.series.is_empty()

@@ -3,6 +3,7 @@
 //! DAG layout ([`layered`]) and the state-transition layout ([`transition`]).
 
 pub mod layered;
+pub mod panels;
 pub mod transition;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -544,41 +545,12 @@ impl<DB: DrawingBackend> Pen<'_, DB> {
 
     /// A polyline ending in a filled arrowhead at its last point.
     pub fn arrow(&self, points: &[P], color: Rgb, width: f64) -> Result<(), FigureError> {
-        if points.len() < 2 {
-            return Ok(());
-        }
-        let tip = points[points.len() - 1];
-        let len = 9.0 + 1.6 * width;
-        // Direction from the last sample at least `len` back, so curves point the right way.
-        let back = points
-            .iter()
-            .rev()
-            .find(|p| norm(sub(tip, **p)) >= len)
-            .copied()
-            .unwrap_or(points[0]);
-        let d = unit(sub(tip, back));
-        let n = perp(d);
-        let base = sub(tip, mul(d, len));
-        let head = [
-            tip,
-            add(base, mul(n, len * 0.42)),
-            add(base, mul(n, -len * 0.42)),
-        ];
-        let mut shaft: Vec<P> = points
-            .iter()
-            .copied()
-            .take_while(|p| norm(sub(tip, *p)) > len * 0.7)
-            .collect();
-        shaft.push(sub(tip, mul(d, len * 0.7)));
-        self.line(&shaft, color, width)?;
-        self.fill(&head, color)
+        panels::arrow(self, points, color, width)
     }
 
     /// Text on a white rounded background (edge labels).
     pub fn boxed_label(&self, text: &str, at: P, size: f64) -> Result<(), FigureError> {
-        let (w, h) = text_size(text, size)?;
-        self.fill(&rounded_rect(at, w + 8.0, h + 4.0, 3.0), Rgb(255, 255, 255))?;
-        self.text(text, at, size, Rgb(40, 40, 40), HPos::Center, VPos::Center)
+        panels::boxed_label(self, text, at, size)
     }
 }
 

@@ -5,25 +5,25 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, VPos};
 use serde::{Deserialize, Serialize};
 
 use super::layered::fit;
 use super::{
-    GraphDrawing, P, Pen, add, cubic, edge_width, ellipse, legend_row, legend_width, max_weight,
-    midpoint, mul, norm, perp, rotate, sub, text_size, trim, unit,
+    GraphDrawing, P, Pen, add, cubic, legend_width, midpoint, mul, norm, perp, rotate, sub,
+    text_size, trim, unit,
 };
 use crate::FigureError;
 use crate::chart::{Paint, draw_err, png_of, svg_of};
 use crate::style::{Rgb, ensure_fonts};
 
-const STATE_FONT: f64 = 15.0;
+pub(crate) const STATE_FONT: f64 = 15.0;
 const RY: f64 = 24.0;
-const MARGIN: f64 = 20.0;
+pub(crate) const MARGIN: f64 = 20.0;
 const TITLE_H: f64 = 40.0;
-const LEGEND_H: f64 = 36.0;
+pub(crate) const LEGEND_H: f64 = 36.0;
 const LOOP_REACH: f64 = 52.0;
-const LABEL_FONT: f64 = 13.0;
+pub(crate) const LABEL_FONT: f64 = 13.0;
+pub(crate) const TITLE_FONT: f64 = 19.0;
 
 /// Where a state went (ellipse centre and radii, natural pixels).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,9 +52,9 @@ pub struct StateLayout {
 }
 
 /// One edge's drawable geometry.
-struct Arc {
-    path: Vec<P>,
-    label_at: P,
+pub(crate) struct Arc {
+    pub path: Vec<P>,
+    pub label_at: P,
 }
 
 fn inside_ellipse(s: &StatePlacement) -> impl Fn(P) -> bool + '_ {
@@ -68,6 +68,11 @@ fn inside_ellipse(s: &StatePlacement) -> impl Fn(P) -> bool + '_ {
 impl GraphDrawing {
     /// Places the states; arcs are routed when drawing.
     pub fn state_layout(&self) -> Result<StateLayout, FigureError> {
+        self.state_layout_with(true)
+    }
+
+    /// [`Self::state_layout`] with or without room for the legend row.
+    pub(crate) fn state_layout_with(&self, with_legend: bool) -> Result<StateLayout, FigureError> {
         ensure_fonts()?;
         self.index()?;
         let n = self.nodes.len();
@@ -145,7 +150,11 @@ impl GraphDrawing {
         }
         let top = MARGIN + if self.title.is_empty() { 0.0 } else { TITLE_H };
         let title_w = text_size(&self.title, 19.0)?.0;
-        let legend = self.legend_groups_for_states();
+        let legend = if with_legend {
+            self.legend_groups_for_states()
+        } else {
+            Vec::new()
+        };
         let legend_w = legend_width(&legend)?;
         let content_w = hi.0 - lo.0;
         let width = content_w.max(title_w).max(legend_w) + 2.0 * MARGIN;
@@ -170,7 +179,7 @@ impl GraphDrawing {
         })
     }
 
-    fn legend_groups_for_states(&self) -> Vec<(String, Rgb)> {
+    pub(crate) fn legend_groups_for_states(&self) -> Vec<(String, Rgb)> {
         let groups = self.groups();
         if groups.len() < 2 {
             return Vec::new();
@@ -182,7 +191,7 @@ impl GraphDrawing {
     }
 
     /// Geometry of every edge for the given placements.
-    fn arcs(&self, states: &[StatePlacement]) -> Result<Vec<Arc>, FigureError> {
+    pub(crate) fn arcs(&self, states: &[StatePlacement]) -> Result<Vec<Arc>, FigureError> {
         let index = self.index()?;
         let centroid = {
             let n = states.len() as f64;
@@ -299,49 +308,6 @@ impl Paint for StatePainter<'_> {
             offset,
             figure: name,
         };
-        if !self.graph.title.is_empty() {
-            pen.text(
-                &self.graph.title,
-                (lay.width / 2.0, MARGIN),
-                19.0,
-                Rgb(0, 0, 0),
-                HPos::Center,
-                VPos::Top,
-            )?;
-        }
-        let arcs = self.graph.arcs(&lay.states)?;
-        let max_w = max_weight(&self.graph.edges);
-        for (arc, e) in arcs.iter().zip(&self.graph.edges) {
-            pen.arrow(&arc.path, Rgb(60, 60, 60), edge_width(e.weight, max_w))?;
-        }
-        for (arc, e) in arcs.iter().zip(&self.graph.edges) {
-            if let Some(l) = &e.label {
-                pen.boxed_label(l, arc.label_at, LABEL_FONT)?;
-            }
-        }
-        for (node, s) in self.graph.nodes.iter().zip(&lay.states) {
-            let color = self.graph.group_color(&node.group);
-            let outline = ellipse((s.x, s.y), s.rx, s.ry);
-            pen.fill(&outline, color.lighten(0.72))?;
-            pen.closed(&outline, color, 1.8)?;
-            pen.text(
-                &node.label,
-                (s.x, s.y),
-                STATE_FONT,
-                Rgb(20, 20, 20),
-                HPos::Center,
-                VPos::Center,
-            )?;
-        }
-        let legend = self.graph.legend_groups_for_states();
-        if !legend.is_empty() {
-            let w = legend_width(&legend)?;
-            legend_row(
-                &pen,
-                &legend,
-                ((lay.width - w) / 2.0, lay.height - MARGIN - LEGEND_H / 2.0),
-            )?;
-        }
-        Ok(())
+        super::panels::draw_diagram(&pen, self.graph, lay, true)
     }
 }

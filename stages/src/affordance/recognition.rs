@@ -585,6 +585,14 @@ fn markdown(
     } else {
         s.push_str("External view not evaluated (connect `clusters` and `world`).\n\n");
     }
+    let undrawn = undrawn_conditions(conditions);
+    if !undrawn.is_empty() {
+        s.push_str(&format!(
+            "The error chart leaves out the {}: its errors are 0 for every action and \
+             evidence (tables below).\n\n",
+            undrawn.join(" and the ")
+        ));
+    }
     for c in conditions {
         s.push_str(&format!("## {}\n\n", c.label));
         for (ev, conf) in &c.by_evidence {
@@ -610,6 +618,35 @@ fn markdown(
     s
 }
 
+/// The conditions the error chart draws: a condition whose errors are all 0 (the own view,
+/// leave-one-out, on noise-free trials) would add only empty bars; it is left out (and said
+/// so in the Markdown, see [`undrawn_conditions`]) unless it is the only one.
+fn drawn_conditions(conditions: &[Condition]) -> Vec<&Condition> {
+    let nonzero: Vec<&Condition> = conditions
+        .iter()
+        .filter(|c| {
+            c.by_evidence
+                .iter()
+                .any(|(_, conf)| conf.total_error() > 0.0)
+        })
+        .collect();
+    if nonzero.is_empty() {
+        conditions.iter().collect()
+    } else {
+        nonzero
+    }
+}
+
+/// Labels of the conditions the error chart leaves out.
+fn undrawn_conditions(conditions: &[Condition]) -> Vec<&'static str> {
+    let drawn = drawn_conditions(conditions);
+    conditions
+        .iter()
+        .filter(|c| !drawn.iter().any(|d| d.key == c.key))
+        .map(|c| c.label)
+        .collect()
+}
+
 fn bar_chart(conditions: &[Condition], actions: &[String], p: &RecognitionParams) -> BarChart {
     let mut chart = BarChart::new(
         "Action recognition error per action",
@@ -617,7 +654,7 @@ fn bar_chart(conditions: &[Condition], actions: &[String], p: &RecognitionParams
         "error (%)",
         actions.to_vec(),
     );
-    for c in conditions {
+    for c in drawn_conditions(conditions) {
         for (ev, conf) in &c.by_evidence {
             let name = match c.key {
                 "own_view_loo" => format!("own view (LOO), {}", ev.label()),

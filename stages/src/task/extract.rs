@@ -6,7 +6,7 @@
 //! paper's), the projection report and Fig. 6-style diagrams per slot and object.
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
-use figures::{Align, GraphDrawing, Table, format_fixed};
+use figures::{Align, GraphDrawing, Table, TransitionPanels, format_fixed};
 use serde::{Deserialize, Serialize};
 use taskmodel::{
     OutcomeSource, OutcomeTable, Projection, ProjectionReport, SlotDiagram, Task, TransitionTensor,
@@ -110,6 +110,12 @@ impl Stage for ExtractTransitions {
             publish: true,
             doc: "Fig. 6-style transition diagrams, one panel per slot and object",
         },
+        OutputSpec {
+            name: "png",
+            file: "fig6.png",
+            publish: true,
+            doc: "the same diagrams as PNG (twice the SVG's size)",
+        },
     ];
 
     fn run(&self, p: ExtractParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -156,7 +162,8 @@ impl Stage for ExtractTransitions {
         ctx.output_json("projection", &summary)?;
         let dot: String = diagrams.iter().map(SlotDiagram::to_dot).collect();
         ctx.output("dot", dot.into_bytes())?;
-        ctx.output("svg", fig6_svg(&task, &diagrams)?.into_bytes())
+        ctx.output("svg", fig6_svg(&task, &diagrams)?.into_bytes())?;
+        ctx.output("png", fig6_png(&task, &diagrams)?)
     }
 }
 
@@ -287,6 +294,34 @@ pub fn outcome_tables(
         sci(r.max_equality_violation),
     );
     text.push_str(&md.to_markdown());
+    let fixed: Vec<String> = task
+        .outcome_rules()
+        .iter()
+        .filter(|r| matches!(r.mapping, taskmodel::OutcomeMapping::Fixed(_)))
+        .map(|r| {
+            let objects: Vec<&str> = r
+                .objects
+                .iter()
+                .map(|&o| task.objects()[o].label.as_str())
+                .collect();
+            let mut s = format!(
+                "{} on {}",
+                task.primitives()[r.primitive].name,
+                objects.join(", ")
+            );
+            if !r.note.is_empty() {
+                s.push_str(&format!(" ({})", r.note));
+            }
+            s
+        })
+        .collect();
+    if !fixed.is_empty() {
+        text.push_str(&format!(
+            "\n(fixed): the outcome is declared in the task file (`fixed:` under \
+             `outcomes:`) instead of predicted by the affordance network: {}.\n",
+            fixed.join("; ")
+        ));
+    }
     if let Some(reference) = reference {
         text.push_str(&format!(
             "\nReference (`ref.`): {}. Largest difference from ours: {}.\n",
@@ -355,106 +390,50 @@ fn short_probability(p: f64) -> String {
     }
 }
 
-/// Width and height of an SVG from its root element's attributes.
-fn svg_size(svg: &str) -> Option<(f64, f64)> {
-    let start = svg.find("<svg")?;
-    let tag = &svg[start..start + svg[start..].find('>')?];
-    let attr = |name: &str| -> Option<f64> {
-        let key = format!(" {name}=\"");
-        let at = tag.find(&key)? + key.len();
-        let end = tag[at..].find('"')?;
-        tag[at..at + end].trim_end_matches("px").parse().ok()
-    };
-    Some((attr("width")?, attr("height")?))
-}
-
-/// Places SVG panels on a grid (row-major, `columns` wide) under a title, as nested `<svg>`
-/// elements of one document.
-pub fn compose_panels(
-    title: &str,
-    panels: &[String],
-    columns: usize,
-) -> Result<String, StageError> {
-    const GAP: f64 = 12.0;
-    const TITLE_H: f64 = 44.0;
-    let columns = columns.max(1);
-    let sizes: Vec<(f64, f64)> = panels
-        .iter()
-        .map(|s| svg_size(s).ok_or_else(|| StageError::new("a panel SVG has no width/height")))
-        .collect::<Result<_, _>>()?;
-    let rows = panels.len().div_ceil(columns);
-    let col_w: Vec<f64> = (0..columns)
-        .map(|c| {
-            (0..rows)
-                .filter_map(|r| sizes.get(r * columns + c).map(|s| s.0))
-                .fold(0.0, f64::max)
-        })
-        .collect();
-    let row_h: Vec<f64> = (0..rows)
-        .map(|r| {
-            (0..columns)
-                .filter_map(|c| sizes.get(r * columns + c).map(|s| s.1))
-                .fold(0.0, f64::max)
-        })
-        .collect();
-    let width = col_w.iter().sum::<f64>() + GAP * (columns as f64 + 1.0);
-    let height = TITLE_H + row_h.iter().sum::<f64>() + GAP * (rows as f64 + 1.0);
-    let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">\n\
-         <rect x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" fill=\"#ffffff\"/>\n\
-         <text x=\"{cx}\" y=\"28\" text-anchor=\"middle\" font-family=\"{font}\" font-size=\"20\">{t}</text>\n",
-        w = width.ceil(),
-        h = height.ceil(),
-        cx = (width / 2.0).round(),
-        font = figures::FONT_FAMILY,
-        t = xml_escape(title),
-    );
-    for (i, svg) in panels.iter().enumerate() {
-        let (r, c) = (i / columns, i % columns);
-        let x = GAP * (c as f64 + 1.0) + col_w[..c].iter().sum::<f64>();
-        let y = TITLE_H + GAP * (r as f64 + 1.0) + row_h[..r].iter().sum::<f64>();
-        let body = match svg.find("<svg") {
-            Some(at) => &svg[at..],
-            None => svg.as_str(),
-        };
-        out.push_str(&format!(
-            "<svg x=\"{x}\" y=\"{y}\"{}",
-            &body["<svg".len()..]
-        ));
-        if !out.ends_with('\n') {
-            out.push('\n');
+/// Fig. 6 as one figure: a row per object, a column per slot (so a row is the object's two
+/// mirror-image diagrams side by side), one title and one legend.
+pub fn fig6_panels(task: &Task, diagrams: &[SlotDiagram]) -> TransitionPanels {
+    let mut slots: Vec<&str> = Vec::new();
+    let mut objects: Vec<&str> = Vec::new();
+    for d in diagrams {
+        if !slots.contains(&d.slot.as_str()) {
+            slots.push(&d.slot);
+        }
+        if !objects.contains(&d.object.as_str()) {
+            objects.push(&d.object);
         }
     }
-    out.push_str("</svg>\n");
-    Ok(out)
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// Fig. 6: a panel per slot (rows) and object (columns).
-pub fn fig6_svg(task: &Task, diagrams: &[SlotDiagram]) -> Result<String, StageError> {
-    let panels: Vec<String> = diagrams
-        .iter()
-        .map(|d| {
-            diagram_drawing(d)
-                .render_transition_svg()
-                .map_err(|e| StageError::new(format!("Fig. 6 panel {} {}: {e}", d.slot, d.object)))
-        })
-        .collect::<Result<_, _>>()?;
-    let columns = task.objects().len().saturating_sub(1).max(1);
-    compose_panels(
-        &format!(
-            "Transition diagrams per slot and object (task `{}`, as in the paper's Fig. 6)",
+    let mut panels = Vec::with_capacity(diagrams.len());
+    for o in &objects {
+        for sl in &slots {
+            if let Some(d) = diagrams.iter().find(|d| d.object == *o && d.slot == *sl) {
+                panels.push(diagram_drawing(d));
+            }
+        }
+    }
+    TransitionPanels::new(
+        format!(
+            "Transition diagrams per slot and object (the {} task, as in the paper's Fig. 6)",
             task.name()
         ),
-        &panels,
-        columns,
+        panels,
+        slots.len().max(1),
     )
+}
+
+/// Fig. 6 as SVG.
+pub fn fig6_svg(task: &Task, diagrams: &[SlotDiagram]) -> Result<String, StageError> {
+    fig6_panels(task, diagrams)
+        .render_svg()
+        .map_err(|e| StageError::new(format!("Fig. 6: {e}")))
+}
+
+/// Fig. 6 as PNG at twice the natural size.
+pub fn fig6_png(task: &Task, diagrams: &[SlotDiagram]) -> Result<Vec<u8>, StageError> {
+    let f = fig6_panels(task, diagrams);
+    let fig = |e: figures::FigureError| StageError::new(format!("Fig. 6: {e}"));
+    let (w, h) = f.natural_size().map_err(fig)?;
+    f.render_png(2 * w, 2 * h).map_err(fig)
 }
 
 /// The tensor of a finished extraction, re-read (for tests and other stages).

@@ -91,6 +91,10 @@ impl Stage for Report {
             "affordance network summary (learn_affordances.summary)",
         ),
         input(
+            "network_edges",
+            "edge posteriors of the structure search (learn_affordances.edges CSV)",
+        ),
+        input(
             "network_svg",
             "affordance network drawing, Fig. 4 (learn_affordances.svg)",
         ),
@@ -300,11 +304,82 @@ fn not_connected(names: &[&str]) -> String {
     )
 }
 
-fn section(out: &mut String, ctx: &StageContext<'_>, name: &str) -> Result<bool, StageError> {
-    section_at(out, ctx, name, 2)
+/// Moves every ATX heading outside fenced code by `shift` levels (negative: up), kept
+/// within 1..=6.
+fn shift_headings(md: &str, shift: isize) -> String {
+    let mut out = String::with_capacity(md.len() + 64);
+    let mut fenced = false;
+    for line in md.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with("```") || trimmed.starts_with("~~~") {
+            fenced = !fenced;
+        }
+        let hashes = line.chars().take_while(|&c| c == '#').count();
+        if !fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
+            let level = (hashes as isize + shift).clamp(1, 6) as usize;
+            out.push_str(&"#".repeat(level));
+            out.push_str(&line[hashes..]);
+        } else {
+            out.push_str(line);
+        }
+        out.push('\n');
+    }
+    out
 }
 
-/// A connected input's Markdown with its headings moved down by `levels`.
+/// An upstream Markdown document as the body of a report section at heading `level`: its
+/// own title (a leading heading) is dropped, because the report's section heading names it,
+/// and its other headings are moved so that the shallowest becomes level `level + 1`.
+pub fn section_body(md: &str, level: usize) -> String {
+    let mut lines = md.lines().skip_while(|l| l.trim().is_empty()).peekable();
+    let body: Vec<&str> = match lines.peek() {
+        Some(first) if first.starts_with('#') && first.trim_start_matches('#').starts_with(' ') => {
+            lines.skip(1).skip_while(|l| l.trim().is_empty()).collect()
+        }
+        _ => lines.collect(),
+    };
+    let body = body.join("\n");
+    let mut fenced = false;
+    let mut shallowest: Option<usize> = None;
+    for line in body.lines() {
+        let t = line.trim_start();
+        if t.starts_with("```") || t.starts_with("~~~") {
+            fenced = !fenced;
+        }
+        let hashes = line.chars().take_while(|&c| c == '#').count();
+        if !fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
+            shallowest = Some(shallowest.map_or(hashes, |s| s.min(hashes)));
+        }
+    }
+    match shallowest {
+        Some(s) => shift_headings(&body, (level + 1) as isize - s as isize),
+        None => format!("{body}\n"),
+    }
+}
+
+/// A connected input's Markdown as the body of the section at heading `level` (its title
+/// dropped, see [`section_body`]).
+fn section(
+    out: &mut String,
+    ctx: &StageContext<'_>,
+    name: &str,
+    level: usize,
+) -> Result<bool, StageError> {
+    match text(ctx, name)? {
+        Some(t) => {
+            out.push_str(&section_body(t, level));
+            out.push('\n');
+            Ok(true)
+        }
+        None => {
+            out.push_str(&not_connected(&[name]));
+            Ok(false)
+        }
+    }
+}
+
+/// A connected input's Markdown kept whole, its headings moved down by `levels` (a second
+/// document in one section, whose title is not the section's).
 fn section_at(
     out: &mut String,
     ctx: &StageContext<'_>,
@@ -322,6 +397,56 @@ fn section_at(
             Ok(false)
         }
     }
+}
+
+/// The projection report (JSON) as a two-column table, nested fields flattened to dotted
+/// names in the JSON's own (sorted) key order.
+fn projection_table(json: &str) -> Result<String, StageError> {
+    let v: serde_json::Value = serde_json::from_str(json)
+        .map_err(|e| StageError::new(format!("input `projection`: {e}")))?;
+    fn flatten(prefix: &str, v: &serde_json::Value, rows: &mut Vec<(String, String)>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    let name = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    flatten(&name, x, rows);
+                }
+            }
+            serde_json::Value::Array(a) => rows.push((
+                prefix.to_string(),
+                a.iter()
+                    .map(|x| match x {
+                        serde_json::Value::String(s) => s.clone(),
+                        other => other.to_string(),
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            )),
+            serde_json::Value::String(s) => rows.push((prefix.to_string(), s.clone())),
+            serde_json::Value::Number(n) => rows.push((
+                prefix.to_string(),
+                match n.as_f64() {
+                    Some(f) if n.is_f64() => format!("{f:.3e}"),
+                    _ => n.to_string(),
+                },
+            )),
+            other => rows.push((prefix.to_string(), other.to_string())),
+        }
+    }
+    let mut rows = Vec::new();
+    flatten("", &v, &mut rows);
+    let fig = |e: figures::FigureError| StageError::new(format!("projection table: {e}"));
+    let mut t = Table::new(["field", "value"])
+        .with_align(&[Align::Left, Align::Left])
+        .map_err(fig)?;
+    for (k, x) in rows {
+        t.push_row([format!("`{k}`"), x]).map_err(fig)?;
+    }
+    Ok(t.to_markdown())
 }
 
 fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
@@ -434,11 +559,123 @@ struct Headline<'a> {
 }
 
 impl Headline<'_> {
-    fn row(&mut self, cells: [String; 4]) -> Result<(), StageError> {
+    /// One row: result, the paper's figure, ours, the row's target with whether this run
+    /// meets it, and the status. A missed target overrides the status: the row then says
+    /// **not reproduced** before what the status would otherwise be.
+    fn row(
+        &mut self,
+        result: String,
+        paper: String,
+        ours: String,
+        target: Target,
+        status: String,
+    ) -> Result<(), StageError> {
+        let status = if target.met == Some(false) {
+            format!("**not reproduced**: the target is missed in this run; otherwise {status}")
+        } else {
+            status
+        };
         self.table
-            .push_row(cells)
+            .push_row([result, paper, ours, target.cell(), status])
             .map_err(|e| StageError::new(format!("summary table: {e}")))
     }
+}
+
+/// A summary row's target and whether this run meets it (`None`: no target, or nothing to
+/// judge it by in this run).
+pub struct Target {
+    pub what: String,
+    pub met: Option<bool>,
+}
+
+impl Target {
+    fn none() -> Self {
+        Target {
+            what: String::new(),
+            met: None,
+        }
+    }
+
+    fn new(what: impl Into<String>, met: bool) -> Self {
+        Target {
+            what: what.into(),
+            met: Some(met),
+        }
+    }
+
+    /// "what: ✓ met" / "what: ✗ **missed**" / "–".
+    pub fn cell(&self) -> String {
+        match self.met {
+            None if self.what.is_empty() => dash(),
+            None => format!("{}: not judged in this run", self.what),
+            Some(true) => format!("{}: ✓ met", self.what),
+            Some(false) => format!("{}: ✗ **missed**", self.what),
+        }
+    }
+}
+
+/// Derived seeds at which a criterion must hold: 95 % of them, rounded up (19 of 20).
+fn seeds_needed(seeds: usize) -> usize {
+    (seeds * 19).div_ceil(20)
+}
+
+/// Arcs at Color in the edge-posterior CSV (`from,to,posterior,in_network`).
+struct ColorArcs {
+    arcs: usize,
+    in_network: usize,
+    max_posterior: f64,
+}
+
+fn color_arcs(csv: &str) -> Result<ColorArcs, StageError> {
+    let bad = |m: String| StageError::new(format!("input `network_edges`: {m}"));
+    let rows = parse_csv(csv).map_err(|e| bad(e.to_string()))?;
+    let Some(header) = rows.first() else {
+        return Err(bad(
+            "empty CSV; expected the header from,to,posterior,in_network".into(),
+        ));
+    };
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("no column `{name}` (header: {})", header.join(","))))
+    };
+    let (f, t, p, n) = (
+        col("from")?,
+        col("to")?,
+        col("posterior")?,
+        col("in_network")?,
+    );
+    let mut c = ColorArcs {
+        arcs: 0,
+        in_network: 0,
+        max_posterior: 0.0,
+    };
+    for (i, r) in rows[1..].iter().enumerate() {
+        let num = |k: usize| -> Result<f64, StageError> {
+            let v = r.get(k).map(String::as_str).unwrap_or("");
+            v.parse::<f64>().map_err(|e| {
+                bad(format!(
+                    "line {}: `{v}` in column `{}` is not a number: {e}",
+                    i + 2,
+                    header[k]
+                ))
+            })
+        };
+        let inside = num(n)? > 0.5;
+        let at_color =
+            r.get(f).is_some_and(|x| x == "Color") || r.get(t).is_some_and(|x| x == "Color");
+        if inside {
+            c.arcs += 1;
+        }
+        if at_color {
+            c.max_posterior = c.max_posterior.max(num(p)?);
+            if inside {
+                c.in_network += 1;
+            }
+        }
+    }
+    Ok(c)
 }
 
 fn dash() -> String {
@@ -457,7 +694,54 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
     let undemonstrated: Option<UndemonstratedSummary> = json(ctx, "undemonstrated_summary")?;
     let experimentation: Option<ExperimentationSummary> = json(ctx, "experimentation_summary")?;
 
+    // Fig. 4: the affordance network's structure.
+    if let Some(csv) = text(ctx, "network_edges")? {
+        let c = color_arcs(csv)?;
+        h.row(
+            "Fig. 4: affordance network, the irrelevant feature separated (\"feature \
+             selecting\")"
+                .to_string(),
+            "Color not linked to the effects (Fig. 4)".to_string(),
+            format!(
+                "{} arcs in the network, {} of them at Color; largest posterior of an arc at \
+                 Color {}",
+                c.arcs,
+                c.in_network,
+                format_fixed(c.max_posterior, 3)
+            ),
+            Target::new(
+                "no arc at Color, every arc at Color with posterior < 0.5",
+                c.in_network == 0 && c.max_posterior < 0.5,
+            ),
+            "**reproduced**; in the simulated world colour has no effect by construction, so \
+             this tests the structure learner (section 1)"
+                .to_string(),
+        )?;
+    }
+
     // Recognition from an external view: calibrated.
+    let band = paper.map(|p| (p.recognition.error_rate_min, p.recognition.error_rate_max));
+    let primary = sensitivity
+        .as_ref()
+        .map_or("effects_and_object".to_string(), |s| s.primary.clone());
+    let recognition_target = match (text(ctx, "recognition_errors")?, band) {
+        (Some(csv), Some((lo, hi))) => {
+            let errors = external_errors(csv, &primary)?;
+            Target::new(
+                format!(
+                    "every action in {}–{} % ({})",
+                    format_fixed(100.0 * lo, 0),
+                    format_fixed(100.0 * hi, 0),
+                    primary.replace('_', " ")
+                ),
+                !errors.is_empty()
+                    && errors
+                        .iter()
+                        .all(|(_, e)| *e >= lo - 1e-12 && *e <= hi + 1e-12),
+            )
+        }
+        _ => Target::none(),
+    };
     let recognition_row = match text(ctx, "recognition_errors")? {
         Some(csv) => {
             let per = |ev: &str| -> Result<String, StageError> {
@@ -496,7 +780,7 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
         }
         calibrated.push_str(" (section 2.1)");
     }
-    h.row([
+    h.row(
         "Action recognition from an external view, error per action".to_string(),
         paper
             .map(|p| {
@@ -508,8 +792,9 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
             })
             .unwrap_or_else(dash),
         recognition_row,
+        recognition_target,
         calibrated,
-    ])?;
+    )?;
 
     // World model: the operator mapping is chosen.
     let outcome_row = match text(ctx, "outcomes_csv")? {
@@ -522,17 +807,18 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
         },
         None => dash(),
     };
-    h.row([
+    h.row(
         "World model: per-slot outcome probabilities (Fig. 6)".to_string(),
         "Fig. 6's numbers are not available; reference: the same extraction from structure \
          S1 fitted to the real Baltazar trials (docs/modelling.md)"
             .to_string(),
         outcome_row,
+        Target::none(),
         "**chosen**: the operator's mapping from predicted effects to slot outcomes \
          (`datasets/recycling/task.yaml`) is this project's reading of the paper; the \
          simulated trials were calibrated to the real trials' statistics"
             .to_string(),
-    ])?;
+    )?;
 
     // Table I.
     let sweep = "section 4.2";
@@ -569,7 +855,16 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                     }
                 )
             };
-            h.row([
+            let need = seeds_needed(e.seeds);
+            let states = paper_states.unwrap_or(e.own.scored);
+            let target = Target::new(
+                format!(
+                    "{states}/{} states at the stage seed and all states at ≥ {need}/{} seeds",
+                    e.own.scored, e.seeds
+                ),
+                e.own.matching >= states && e.seeds_passing >= need,
+            );
+            h.row(
                 format!("{name}: {}", e.criterion),
                 paper_states
                     .map(|s| format!("{s}/{} states", e.own.scored))
@@ -578,16 +873,18 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                     "{}/{} states at the stage seed; all states at {}/{} derived seeds",
                     e.own.matching, e.own.scored, e.seeds_passing, e.seeds
                 ),
+                target,
                 status,
-            ])?;
+            )?;
         }
     } else {
-        h.row([
+        h.row(
             "Table I".to_string(),
             dash(),
             "not in this run".to_string(),
+            Target::none(),
             dash(),
-        ])?;
+        )?;
     }
 
     // Undemonstrated states.
@@ -621,10 +918,22 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
             let rate = r.seeds_optimal as f64 / r.seeds.max(1) as f64;
             rate >= ok2 as f64 / n2.max(1) as f64
         });
-        h.row([
+        let target = match paper_state {
+            Some(r) => Target::new(
+                format!(
+                    "optimal at (E, Ball) at ≥ {}/{} seeds",
+                    seeds_needed(r.seeds),
+                    r.seeds
+                ),
+                r.seeds_optimal >= seeds_needed(r.seeds),
+            ),
+            None => Target::new("(E, Ball) left out", false),
+        };
+        h.row(
             "Undemonstrated states: what is learned where nobody demonstrated".to_string(),
             "Exp. 2 leaves out (E, Ball); TcR is learned there".to_string(),
             ours,
+            target,
             if easy {
                 "**reproduced** for (E, Ball), which is an easy case: a single Large Ball, \
                  removed with certainty by one touch; the other states are beyond the paper \
@@ -635,13 +944,13 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                  (section 4.3)"
                     .to_string()
             },
-        ])?;
+        )?;
     }
 
     // Fig. 7.
     if let Some(f) = &fig7 {
         let s = &f.from_start;
-        h.row([
+        h.row(
             format!("Fig. 7: the learned policy executed from {}", f.start),
             "one successful execution on the robot (photographs); no rate".to_string(),
             format!(
@@ -652,9 +961,10 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                 pct(s.exact_success),
                 s.mean_steps.map_or(dash(), |m| format_fixed(m, 2))
             ),
+            Target::new("the goal reached in at least one rollout", s.successes > 0),
             "**reproduced** (the execution, section 5); the success rate is beyond the paper"
                 .to_string(),
-        ])?;
+        )?;
     }
 
     // Fig. 9.
@@ -684,7 +994,7 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                 format_fixed(100.0 * f.target_max_rate, 0)
             ));
         }
-        h.row([
+        h.row(
             format!(
                 "Fig. 9: wrong actions in the learned policy at recognition error rates ≤ {} %",
                 format_fixed(100.0 * f.target_max_rate, 0)
@@ -697,28 +1007,31 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                     )
                 })
                 .unwrap_or_else(dash),
-            format!(
-                "mean {} ({} trials); target ≤ {} %: {}",
-                within.join(", "),
-                f.trials,
-                f.target_percent,
-                if f.target_met { "met" } else { "not met" }
+            format!("mean {} ({} trials)", within.join(", "), f.trials),
+            Target::new(
+                format!(
+                    "mean ≤ {} % at every rate ≤ {} %",
+                    f.target_percent,
+                    format_fixed(100.0 * f.target_max_rate, 0)
+                ),
+                f.target_met && f.worst_mean_within <= f.target_percent + 1e-12,
             ),
             status,
-        ])?;
+        )?;
     }
 
     // End to end.
     if let Some(m) = &imitate {
-        h.row([
+        h.row(
             "End to end: policy learned from demonstrations recognised by the network".to_string(),
             "not reported (the paper's demonstrations were given as pairs)".to_string(),
             format!(
                 "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
                 m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
             ),
+            Target::none(),
             "beyond the paper".to_string(),
-        ])?;
+        )?;
     }
 
     // Experimentation.
@@ -738,15 +1051,16 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
                 )
             })
             .collect();
-        h.row([
+        h.row(
             format!(
                 "Experimentation: a policy learned on an inaccurate model improved by acting ({} episodes)",
                 e.episodes
             ),
             "suggested (Sec. III), not tested".to_string(),
             parts.join("; "),
+            Target::none(),
             "beyond the paper (section 8)".to_string(),
-        ])?;
+        )?;
     }
     Ok(())
 }
@@ -760,8 +1074,8 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         ),
     };
 
-    let mut out = format!("# {title}\n\n");
-    out.push_str(&match &paper {
+    let mut head = format!("# {title}\n\n");
+    head.push_str(&match &paper {
         Some(p) => format!(
             "A re-implementation of {} as a declarative, reproducible pipeline: every number \
              and figure below was computed by this run, with the paper's reported figures \
@@ -772,17 +1086,25 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
     });
 
     // Headline: the paper's numbers beside ours, and what kind of agreement each is.
-    out.push_str("## Summary: the paper beside this run\n\n");
+    let mut out = String::from("## Summary: the paper beside this run\n\n");
     out.push_str(
         "Status: **reproduced** = computed by the pipeline and in agreement with the paper; \
          **calibrated** = a parameter was set so that the result lands on the paper's \
          figure (which one is said); **chosen** = the result depends on a value the paper \
-         does not give (which one, and where its sensitivity is shown). The modelling \
-         decisions behind every row are in `docs/modelling.md`.\n\n",
+         does not give (which one, and where its sensitivity is shown). The **target** \
+         column is what the row is judged against and whether this run meets it; a missed \
+         target makes the row **not reproduced**, whatever its status would otherwise be. \
+         The modelling decisions behind every row are in `docs/modelling.md`.\n\n",
     );
     let fig = |e: figures::FigureError| StageError::new(format!("summary table: {e}"));
-    let table = Table::new(["result", "paper", "this run", "status"])
-        .with_align(&[Align::Left, Align::Left, Align::Left, Align::Left])
+    let table = Table::new(["result", "paper", "this run", "target", "status"])
+        .with_align(&[
+            Align::Left,
+            Align::Left,
+            Align::Left,
+            Align::Left,
+            Align::Left,
+        ])
         .map_err(fig)?;
     let mut h = Headline {
         ctx,
@@ -795,7 +1117,7 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
 
     out.push_str("## 1. Affordance network\n\n");
     figure(&mut out, ctx, "network_svg", "Affordance network (Fig. 4)");
-    section(&mut out, ctx, "network_summary")?;
+    section(&mut out, ctx, "network_summary", 2)?;
 
     out.push_str("## 2. Action recognition\n\n");
     if let Some(p) = &paper {
@@ -810,7 +1132,7 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "recognition_svg",
         "Recognition error per action",
     );
-    section(&mut out, ctx, "recognition")?;
+    section(&mut out, ctx, "recognition", 2)?;
     out.push_str("### 2.1 Sensitivity to the calibrated viewpoint\n\n");
     figure(
         &mut out,
@@ -824,15 +1146,17 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "recognition_speed_svg",
         "Recognition error against the demonstrator speed scale",
     );
-    section_at(&mut out, ctx, "recognition_sensitivity", 3)?;
+    section(&mut out, ctx, "recognition_sensitivity", 3)?;
 
     out.push_str("## 3. World model: extracted transitions\n\n");
-    section(&mut out, ctx, "outcomes")?;
+    section(&mut out, ctx, "outcomes", 2)?;
     if let Some(t) = text(ctx, "projection")? {
-        out.push_str(&format!(
-            "Projection report:\n\n```json\n{}\n```\n\n",
-            t.trim_end()
-        ));
+        out.push_str(
+            "Projection report (`results/transitions/projection.json`): how far the \
+             projection onto row-stochastic matrices moved the estimate.\n\n",
+        );
+        out.push_str(&projection_table(t)?);
+        out.push('\n');
     }
     figure(
         &mut out,
@@ -848,7 +1172,7 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
             p.table1.source, p.table1.exp1, p.table1.exp2
         ));
     }
-    section(&mut out, ctx, "table1")?;
+    section(&mut out, ctx, "table1", 2)?;
     out.push_str("### 4.2 Table I over η, refine_map and pipeline seed\n\n");
     out.push_str(
         "η (the confidence in the demonstrator) and refine_map are not given by the paper; \
@@ -862,9 +1186,9 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "table1_sweep_svg",
         "Table I pass counts over η, refine_map and pipeline seed",
     );
-    section_at(&mut out, ctx, "table1_sweep", 3)?;
+    section(&mut out, ctx, "table1_sweep", 3)?;
     out.push_str("### 4.3 Undemonstrated states\n\n");
-    section_at(&mut out, ctx, "undemonstrated", 3)?;
+    section(&mut out, ctx, "undemonstrated", 3)?;
 
     out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
     figure(
@@ -873,11 +1197,11 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "fig7_svg",
         "Fig. 7: the learned policy executed from (Box, ball)",
     );
-    section(&mut out, ctx, "fig7")?;
+    section(&mut out, ctx, "fig7", 2)?;
 
     out.push_str("## 6. Fig. 9: sensitivity to recognition errors\n\n");
     figure(&mut out, ctx, "fig9_svg", "Fig. 9");
-    section(&mut out, ctx, "fig9")?;
+    section(&mut out, ctx, "fig9", 2)?;
     out.push_str("### 6.1 Fig. 9 under both error models\n\n");
     figure(
         &mut out,
@@ -885,11 +1209,11 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "fig9_models_svg",
         "Fig. 9 under the uniform and the confusion error model",
     );
-    section_at(&mut out, ctx, "fig9_models", 3)?;
+    section(&mut out, ctx, "fig9_models", 3)?;
 
     out.push_str("## 7. End to end: imitation from recognised demonstrations\n\n");
-    section(&mut out, ctx, "imitate")?;
-    section(&mut out, ctx, "demonstrations")?;
+    section(&mut out, ctx, "imitate", 2)?;
+    section_at(&mut out, ctx, "demonstrations", 2)?;
 
     out.push_str("## 8. Experimentation: improving a policy by acting (beyond the paper)\n\n");
     figure(
@@ -904,7 +1228,7 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         "experimentation_loss_svg",
         "Experimentation: value loss against episodes",
     );
-    section(&mut out, ctx, "experimentation")?;
+    section(&mut out, ctx, "experimentation", 2)?;
 
     // Provenance.
     out.push_str("## Artifacts shown\n\nBLAKE3 of the bytes of every input this report shows.\n\n");
@@ -924,5 +1248,25 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         }
     }
     out.push_str(&hashes.to_markdown());
-    Ok(out)
+    Ok(with_contents(&head, &out))
+}
+
+/// `head`, a table of contents of `body`'s sections (level 2, and the numbered level-3
+/// subsections) linking to the ids the HTML gives them, then `body`.
+pub fn with_contents(head: &str, body: &str) -> String {
+    let toc_heading = "## Contents\n\n";
+    let doc = format!("{head}{toc_heading}{body}");
+    let mut toc = String::new();
+    for (level, text, id) in figures::heading_ids(&doc) {
+        let numbered = text.chars().next().is_some_and(|c| c.is_ascii_digit());
+        if text == "Contents" && level == 2 {
+            continue;
+        }
+        if level == 2 {
+            toc.push_str(&format!("- [{text}](#{id})\n"));
+        } else if level == 3 && numbered {
+            toc.push_str(&format!("  - [{text}](#{id})\n"));
+        }
+    }
+    format!("{head}{toc_heading}{toc}\n{body}")
 }
