@@ -102,6 +102,8 @@ enum Command {
     Query(cmd::query::Args),
     /// Bayesian inverse reinforcement learning on a finite MDP given as JSON files.
     Birl(cmd::birl::Args),
+    /// Learn a Bayesian network (structure and parameters) from a CSV file; write BIF.
+    Learn(cmd::learn::Args),
     /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
     Archive(cmd::archive::Args),
     /// Summarise a run archive and check every attachment against its recorded hash.
@@ -145,6 +147,7 @@ fn main() -> ExitCode {
         Command::Init(a) => cmd::init::main(&cli.global, &reg, a),
         Command::Query(a) => cmd::query::main(&cli.global, &reg, a),
         Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
+        Command::Learn(a) => cmd::learn::main(&cli.global, &reg, a),
         Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
         Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
         Command::Exp(c) => cmd::exp::main(&cli.global, &reg, c),

@@ -420,9 +420,18 @@ impl Dataset {
                 return Err(err(
                     line_no,
                     format!(
-                        "{} fields, but the header (line {header_line}) has {} columns",
+                        "{} fields, but the header (line {header_line}) has {} columns{}",
                         fields.len(),
-                        names.len()
+                        names.len(),
+                        if fields.len() > names.len() {
+                            format!("; the extra field starts at column {}", names.len() + 1)
+                        } else {
+                            format!(
+                                "; column {} ('{}') and after are missing",
+                                fields.len() + 1,
+                                names[fields.len()]
+                            )
+                        }
                     ),
                 ));
             }
@@ -432,7 +441,9 @@ impl Dataset {
                     return Err(err(
                         line_no,
                         format!(
-                            "column '{}' is empty; missing values are not supported",
+                            "column {} ('{}') is empty; missing values are not supported, \
+                             every field needs a state name",
+                            col + 1,
                             names[col]
                         ),
                     ));
@@ -474,7 +485,8 @@ impl Dataset {
                         return Err(err(
                             header_line,
                             format!(
-                                "column '{}' has {} distinct values; at most {MAX_STATES} are allowed",
+                                "column {} ('{}') has {} distinct values; at most {MAX_STATES} are allowed",
+                                col + 1,
                                 names[col],
                                 states.len()
                             ),

@@ -11,6 +11,7 @@ pub mod gc;
 pub mod init;
 pub mod inspect;
 pub mod kinds;
+pub mod learn;
 pub mod metrics;
 pub mod pull;
 pub mod push;
