@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# The paper pipeline's speed against a baseline binary, measured in the same run: both
+# binaries run the same scenarios, interleaved (baseline, new, baseline, new, ...), each in its
+# own scratch workspace (a copy of pipeline.yaml and datasets/; its store is that copy's
+# artifacts/), so that load from other work on the machine falls on both alike. Prints wall
+# and CPU (user + sys) medians with ranges, and the ratio new / baseline of the medians.
+#
+# Scenarios:
+#   cold paper run      `pipeline run -j 2` into an empty store: all 1,940 instances, the
+#                       eta sweep's 176 member stages (132 Table I runs) included
+#   cold, no eta sweep  the same without the sweep: every stage but table1_sensitivity and
+#                       report (1,764 instances)
+#   no-op rerun         `pipeline run` with everything cached
+#   status              `pipeline status`
+#
+# Usage: bash examples/bench-speed.sh BASELINE_BINARY [COLD_RUNS [WARM_RUNS]]
+#   (defaults 3 and 15; the new binary is $PIPELINE or target/release/pipeline).
+# Keep a baseline before changing anything: cp target/release/pipeline /tmp/pipeline-base
+set -euo pipefail
+cd "$(dirname "$0")/.."
+NEW=${PIPELINE:-$PWD/target/release/pipeline}
+BASE=${1:?usage: bash examples/bench-speed.sh BASELINE_BINARY [COLD_RUNS [WARM_RUNS]]}
+COLD=${2:-3}
+WARM=${3:-15}
+for b in "$BASE" "$NEW"; do
+  [ -x "$b" ] || { echo "not an executable: $b (build first: cargo build --release)" >&2; exit 2; }
+done
+NO_SWEEP=(trials discretize affordances recognition recognition_noise recognition_speed
+  recognition_sensitivity more_trials more_discrete updated demonstrations imported transitions
+  table1 undemonstrated experimentation_run experimentation fig7 fig9_trial fig9
+  fig9_confusion_trial fig9_models imitate)
+
+work=$(mktemp -d "${TMPDIR:-/tmp}/pipeline-bench-speed.XXXXXX")
+trap 'rm -rf "$work"' EXIT
+
+fresh() { rm -rf "$1"; mkdir -p "$1"; cp -r datasets pipeline.yaml "$1/"; }
+
+# measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/NAME
+measure() {
+  local name=$1 bin=$2 dir=$3
+  shift 3
+  (cd "$dir" && /usr/bin/time -f "%e %U %S" -o "$work/time" "$bin" -q "$@" >/dev/null 2>"$work/err") || {
+    echo "\`$bin $*\` failed in $dir:" >&2
+    cat "$work/err" >&2
+    exit 1
+  }
+  awk '{ printf "%.4f %.4f\n", $1, $2 + $3 }' "$work/time" >>"$work/$name"
+}
+
+# stat FILE COLUMN SCALE: "MEDIAN<tab>median (min–max)" of column 1 (wall s) or 2 (CPU s),
+# times SCALE
+stat() {
+  sort -g -k"$2","$2" "$1" | awk -v c="$2" -v s="$3" '{ v[NR] = $c * s } END {
+    m = (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2
+    printf "%.6f\t%.1f (%.1f–%.1f)\n", m, m, v[1], v[NR] }'
+}
+
+# row SCENARIO UNIT SCALE: one table row each for wall and CPU
+row() {
+  local label=$1 unit=$2 scale=$3 col what mb sb mn sn
+  [ -s "$work/base-$label" ] || return 0
+  for col in 1 2; do
+    what=$([ "$col" = 1 ] && echo wall || echo CPU)
+    IFS=$'\t' read -r mb sb < <(stat "$work/base-$label" "$col" "$scale")
+    IFS=$'\t' read -r mn sn < <(stat "$work/new-$label" "$col" "$scale")
+    printf "| %-14s | %-4s | %-24s | %-24s | %5.2f |\n" "$label" "$what" "$sb $unit" "$sn $unit" \
+      "$(awk -v a="$mn" -v b="$mb" 'BEGIN { print (b > 0) ? a / b : 0 }')"
+  done
+}
+
+echo "machine: $(nproc) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "baseline: $BASE"
+echo "new:      $NEW"
+
+for ((i = 0; i < COLD; i++)); do
+  for v in base new; do
+    bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
+    fresh "$work/$v-cold"
+    measure "$v-cold" "$bin" "$work/$v-cold" run -j 2
+    fresh "$work/$v-cold"
+    measure "$v-cold-no-sweep" "$bin" "$work/$v-cold" run -j 2 "${NO_SWEEP[@]}"
+  done
+done
+
+# Warm workspaces: one per binary (their code digests, hence their keys, differ).
+for v in base new; do
+  bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
+  fresh "$work/$v-warm"
+  (cd "$work/$v-warm" && "$bin" -q run -j 2)
+done
+for ((i = 0; i < WARM; i++)); do
+  for v in base new; do
+    bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
+    measure "$v-noop" "$bin" "$work/$v-warm" run
+    measure "$v-status" "$bin" "$work/$v-warm" status
+  done
+done
+echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo
+echo "| scenario       |      | baseline, median (range) | new, median (range)      | new/base |"
+echo "|---|---|---|---|---|"
+row cold s 1
+row cold-no-sweep s 1
+row noop ms 1000
+row status ms 1000
+echo
+echo "cold: $COLD runs each at -j 2 into an empty store; no-op and status: $WARM runs each."
