@@ -244,7 +244,8 @@ fn check_output(
             .is_ok()
             && &head == b"\x89MCAP0\r\n"
     };
-    if !force && !(default && meta.is_file() && is_archive()) {
+    let replaceable = force || (default && meta.is_file() && is_archive());
+    if !replaceable {
         let what = if default {
             "exists and is not a previous run archive"
         } else {
