@@ -51,7 +51,7 @@ pub struct Global {
     #[arg(long = "exp", global = true, value_name = "NAME")]
     pub exp: Option<String>,
     /// Machine-readable output on stdout, as JSON, for run, status, verify, dag, gc, push,
-    /// pull, kinds, query, birl, archive, inspect, metrics and every exp subcommand; show,
+    /// pull, kinds, query, birl, learn, archive, inspect, metrics and every exp subcommand; show,
     /// init, bench-engine and worker ignore it.
     #[arg(long, global = true)]
     pub json: bool,
