@@ -149,7 +149,10 @@ mod tests {
         let pair = cache
             .get_or_decode::<Upper, String, ()>(vec![d(b"a"), d(b"b")], || Ok("AB".into()))
             .unwrap();
-        assert_eq!((&*a, &*b, &*lower, *len, &*pair), ("A", "B", "a", 1, "AB"));
+        assert_eq!(
+            (a.as_str(), b.as_str(), lower.as_str(), *len, pair.as_str()),
+            ("A", "B", "a", 1, "AB")
+        );
         assert_eq!((cache.decodes(), cache.hits()), (5, 0));
     }
 
