@@ -11,7 +11,7 @@ use engine::store::Store;
 use engine::{Registry, Workspace};
 use std::collections::BTreeMap;
 
-const PIPELINE: &str = "version: 1\nseed: 3\nparams:\n  off: data/offset.json\nstages:\n  a:\n    uses: random_vector\n    params: {n: 2}\n    inputs: {offset: \"${params.off}\"}\n  m:\n    uses: random_vector\n    matrix: {k: [1, 2]}\n    params: {n: 2, scale: \"${matrix.k}\"}\n    inputs: {offset: ../outside/b.json}\n  all:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: [a.vector, m.vector, data/offset.json]}\n";
+const PIPELINE: &str = "version: 1\nseed: 3\nallow_paths: [../outside]\nparams:\n  off: data/offset.json\nstages:\n  a:\n    uses: random_vector\n    params: {n: 2}\n    inputs: {offset: \"${params.off}\"}\n  m:\n    uses: random_vector\n    matrix: {k: [1, 2]}\n    params: {n: 2, scale: \"${matrix.k}\"}\n    inputs: {offset: ../outside/b.json}\n  all:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: [a.vector, m.vector, data/offset.json]}\n";
 
 fn registry() -> Registry {
     let mut r = Registry::new();

@@ -190,10 +190,18 @@ fn conflicting_or_unknown_equalities_are_errors_naming_them() {
 fn diagrams_have_a_panel_per_slot_and_object() {
     let out = run(json!({}), TASK_YAML);
     let svg = std::str::from_utf8(&out.outputs["svg"]).unwrap();
+    // One document (the panels are drawn on one canvas), one titled panel per slot and
+    // object.
+    assert_eq!(svg.matches("<svg").count(), 1, "one SVG document");
     assert_eq!(
-        svg.matches("<svg").count(),
-        1 + 6,
-        "outer document + 2 slots x 3 objects"
+        svg.matches("Left slot: ").count(),
+        3,
+        "3 objects in the left slot"
+    );
+    assert_eq!(
+        svg.matches("Right slot: ").count(),
+        3,
+        "3 objects in the right slot"
     );
     assert!(svg.contains("Left slot: Box") && svg.contains("Right slot: small ball"));
     let dot = std::str::from_utf8(&out.outputs["dot"]).unwrap();
