@@ -156,9 +156,13 @@ fn query_examples_of_section_7() {
             "{target} | {evidence}: {}",
             post[s]
         );
-        // The command-line report agrees and has the documented JSON shape.
+        // The command-line report (pruned variable elimination, another order of the same
+        // sums) agrees to rounding and has the documented JSON shape.
         let report = bayesnet::query_report_from_text(&net, target, evidence).unwrap();
-        assert_eq!(report.probabilities, post);
+        assert_eq!(report.probabilities.len(), post.len());
+        for (r, p) in report.probabilities.iter().zip(&post) {
+            assert!((r - p).abs() <= 1e-12, "{target} | {evidence}: {r} vs {p}");
+        }
         let json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
         let keys: Vec<&str> = json
             .as_object()
