@@ -5,7 +5,7 @@
 //! by the plot's edge.
 
 use figures::{
-    Annotation, Figure, GraphDrawing, LineChart, LineStyle, Marker, Point, Series, SpreadStyle,
+    Annotation, GraphDrawing, LineChart, LineStyle, Marker, Point, Series, SpreadStyle,
     TransitionPanels, palette,
 };
 
@@ -248,7 +248,7 @@ fn markers_at_zero_are_inside_the_plot_and_the_first_series_is_on_top() {
     // hide them.
     let orange = hex(palette()[1]);
     let first_orange = svg.find(&format!("fill=\"{orange}\"")).unwrap();
-    let first_blue_marker = svg.find(&format!("<circle")).expect("markers are circles");
+    let first_blue_marker = svg.find("<circle").expect("markers are circles");
     assert!(
         first_orange < first_blue_marker,
         "this run's markers come after the reference's"
