@@ -16,6 +16,8 @@
 # Usage: bash examples/bench-speed.sh BASELINE_BINARY [COLD_RUNS [WARM_RUNS]]
 #   (defaults 3 and 15; the new binary is $PIPELINE or target/release/pipeline).
 # Keep a baseline before changing anything: cp target/release/pipeline /tmp/pipeline-base
+# A baseline from an older commit runs that commit's pipeline file and datasets: check the
+# commit out (git worktree add /tmp/base-src COMMIT) and pass BASE_SRC=/tmp/base-src.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 NEW=${PIPELINE:-$PWD/target/release/pipeline}
@@ -33,7 +35,16 @@ NO_SWEEP=(trials discretize affordances recognition recognition_noise recognitio
 work=$(mktemp -d "${TMPDIR:-/tmp}/pipeline-bench-speed.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 
-fresh() { rm -rf "$1"; mkdir -p "$1"; cp -r datasets pipeline.yaml "$1/"; }
+BASE_SRC=${BASE_SRC:-$PWD}
+# fresh DIR VARIANT: an empty workspace with the pipeline file and datasets of VARIANT
+# (base: $BASE_SRC; new: this checkout)
+fresh() {
+  local src=$PWD
+  [ "${2:-new}" = base ] && src=$BASE_SRC
+  rm -rf "$1"
+  mkdir -p "$1"
+  cp -r "$src/datasets" "$src/pipeline.yaml" "$1/"
+}
 
 # measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/NAME
 measure() {
@@ -69,15 +80,15 @@ row() {
 }
 
 echo "machine: $(nproc) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
-echo "baseline: $BASE"
+echo "baseline: $BASE (pipeline file and datasets: $BASE_SRC)"
 echo "new:      $NEW"
 
 for ((i = 0; i < COLD; i++)); do
   for v in base new; do
     bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
-    fresh "$work/$v-cold"
+    fresh "$work/$v-cold" "$v"
     measure "$v-cold" "$bin" "$work/$v-cold" run -j 2
-    fresh "$work/$v-cold"
+    fresh "$work/$v-cold" "$v"
     measure "$v-cold-no-sweep" "$bin" "$work/$v-cold" run -j 2 "${NO_SWEEP[@]}"
   done
 done
@@ -85,7 +96,7 @@ done
 # Warm workspaces: one per binary (their code digests, hence their keys, differ).
 for v in base new; do
   bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
-  fresh "$work/$v-warm"
+  fresh "$work/$v-warm" "$v"
   (cd "$work/$v-warm" && "$bin" -q run -j 2)
 done
 for ((i = 0; i < WARM; i++)); do

@@ -42,6 +42,7 @@ pub mod status;
 pub mod store;
 pub mod sweep;
 pub mod testing;
+pub mod timing;
 pub mod transfer;
 pub mod verify;
 pub mod workspace;

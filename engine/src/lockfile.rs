@@ -293,7 +293,57 @@ pub fn cache_key(
     seed: u64,
     inputs: &BTreeMap<String, Digest>,
 ) -> Digest {
+    // The canonical JSON of {"scheme", "kind", "version", "code", "params", "seed",
+    // "inputs"} (keys sorted, compact, a final newline), streamed into the hash: no copy of
+    // the parameters, no intermediate tree. `cache_key_reference` builds the same bytes
+    // the slow way, and a test holds the two equal.
+    struct Hash(blake3::Hasher);
+    impl std::io::Write for Hash {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.update(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
     let code: BTreeMap<&str, &str> = code.iter().copied().collect();
+    let mut h = Hash(blake3::Hasher::new());
+    let mut write = || -> Result<(), serde_json::Error> {
+        use std::io::Write;
+        h.write_all(b"{\"code\":").map_err(serde_json::Error::io)?;
+        serde_json::to_writer(&mut h, &code)?;
+        h.write_all(b",\"inputs\":")
+            .map_err(serde_json::Error::io)?;
+        serde_json::to_writer(&mut h, inputs)?;
+        h.write_all(b",\"kind\":").map_err(serde_json::Error::io)?;
+        serde_json::to_writer(&mut h, kind)?;
+        h.write_all(b",\"params\":")
+            .map_err(serde_json::Error::io)?;
+        serde_json::to_writer(&mut h, params)?;
+        writeln!(
+            h,
+            ",\"scheme\":\"pipeline cache key v2\",\"seed\":{seed},\"version\":{version}}}"
+        )
+        .map_err(serde_json::Error::io)
+    };
+    match write() {
+        Ok(()) => Digest(*h.0.finalize().as_bytes()),
+        // Serializing a JSON value and string maps cannot fail; stay correct if it ever does.
+        Err(_) => cache_key_reference(kind, version, &code, params, seed, inputs),
+    }
+}
+
+/// [`cache_key`] built through a `serde_json::Value` tree and [`canonical_json`]: the
+/// definition of the key's bytes.
+fn cache_key_reference(
+    kind: &str,
+    version: u32,
+    code: &BTreeMap<&str, &str>,
+    params: &Value,
+    seed: u64,
+    inputs: &BTreeMap<String, Digest>,
+) -> Digest {
     let doc = serde_json::json!({
         "scheme": "pipeline cache key v2",
         "kind": kind,
@@ -323,6 +373,34 @@ mod tests {
 
     fn d(s: &str) -> Digest {
         Digest::of(s.as_bytes())
+    }
+
+    #[test]
+    fn streamed_cache_key_equals_the_canonical_json_definition() {
+        let inputs: BTreeMap<String, Digest> =
+            [("b".to_string(), d("1")), ("a \"q\"".to_string(), d("2"))].into();
+        let params = [
+            json!({}),
+            json!({"eta": 3, "gamma": 0.9, "nested": {"z": [1, 2.5e-300, null], "a": "\u{e9}\n\u{1}"}}),
+            json!({"k": {"Contact": 2, "HandVel": 2}, "neg": -7, "big": 18446744073709551615u64}),
+            json!([1, "two", true]),
+        ];
+        for (code, p) in [
+            (vec![], &params[0]),
+            (vec![("irl", "ab"), ("bayesnet", "cd")], &params[1]),
+        ]
+        .into_iter()
+        .chain(params[2..].iter().map(|p| (vec![("x", "\"y\"")], p)))
+        {
+            let sorted: BTreeMap<&str, &str> = code.iter().copied().collect();
+            for (seed, version) in [(0u64, 1u32), (u64::MAX, 7)] {
+                assert_eq!(
+                    cache_key("simulate_trials", version, &code, p, seed, &inputs),
+                    cache_key_reference("simulate_trials", version, &sorted, p, seed, &inputs),
+                    "{p}"
+                );
+            }
+        }
     }
 
     fn sample() -> Lock {

@@ -279,7 +279,9 @@ fn build<'r>(
     overrides: &[String],
     mode: &PlanScope,
 ) -> Result<Plan<'r>, PipelineError> {
+    let mut phases = crate::timing::Phases::start();
     let mut raw = parse_checked(text, file)?;
+    phases.mark("plan: parse");
     // Sweep members start from the file as written (parsed once: a sweep of 132 members
     // would otherwise parse the pipeline file 133 times on every run and status).
     let pristine = (!raw.experiments.0.is_empty()).then(|| raw.clone());
@@ -301,6 +303,7 @@ fn build<'r>(
         &values,
         None,
     )?;
+    phases.mark("plan: resolve");
     let mut needed: Vec<(usize, BTreeSet<String>)> = Vec::new();
     if let PlanScope::Targets(targets) = mode {
         // Only the targets' closure: resolve again with those stages kept (the full
@@ -433,6 +436,7 @@ fn build<'r>(
             m.stages = map;
         }
     }
+    phases.mark("plan: sweep members");
     // Fill each sweep source with the referenced stage of every member, in grid order.
     for r in &refs {
         let sweep = sweeps
@@ -497,6 +501,7 @@ fn build<'r>(
             }
         }
     }
+    phases.mark("plan: assemble");
     Ok(Plan {
         file: file.to_string(),
         text: text.to_string(),

@@ -98,6 +98,7 @@ pub fn run(
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunReport, EngineError> {
     let t0 = Instant::now();
+    let mut phases = crate::timing::Phases::start();
     let started_unix_ms = unix_ms();
     let targets = plan
         .resolve_targets(&opts.targets)
@@ -113,8 +114,9 @@ pub fn run(
     let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
+    phases.mark("open");
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
-    let old_lock = read_lock(ws, notice);
+    phases.mark("hash file inputs");
     let read_through = opts.remote.clone().map(ReadThrough::new);
     let mut exec = execute_with_retry(
         plan,
@@ -131,6 +133,7 @@ pub fn run(
     // A cached output whose results/ copy is gone is read only to publish it, after the
     // run: check those objects now, so that a corrupt one (quarantined by the check) is
     // recomputed in this run rather than failing the publish.
+    phases.mark("execute");
     let corrupt = if exec.interrupted {
         Vec::new()
     } else {
@@ -164,7 +167,22 @@ pub fn run(
         exec = again;
     }
 
+    phases.mark("check published");
+    // The old lock only supplies the blocks of stages this run did not complete; when it
+    // completed them all (every no-op rerun), it is not even parsed.
+    let incomplete = plan.stages.iter().any(|st| {
+        st.instances
+            .clone()
+            .any(|i| exec.results[i].record.is_none())
+    });
+    let old_lock = if incomplete {
+        read_lock(ws, notice)
+    } else {
+        None
+    };
+    phases.mark("read lock");
     let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
+    phases.mark("build lock");
     let remote_report = match (&opts.remote, &read_through) {
         (Some(remote), Some(rt)) => {
             let pushed = opts
@@ -183,7 +201,9 @@ pub fn run(
         _ => None,
     };
     let lock_changed = write_lock(&ws.lock_file, &lock)?;
+    phases.mark("write lock");
     let published = publish(ws, plan, &exec, &store)?;
+    phases.mark("publish");
     let (failures, skipped) = failures(plan, &exec, |_| true);
     let ok = failures.is_empty() && skipped == 0;
     let metrics = plan_metrics(plan, &exec, |st| st.group.is_none());
@@ -216,8 +236,11 @@ pub fn run(
         instances: record_instances(plan, &exec, &store),
         stage_metrics: metrics.clone(),
     };
+    phases.mark("build record");
     save_record(&store, &ws.record_file, &record)?;
+    phases.mark("save record");
     store.save_stat_cache()?;
+    phases.mark("save stat cache");
     Ok(RunReport {
         ok,
         experiment: ws.experiment.clone(),
@@ -965,9 +988,7 @@ fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordI
                     .map(|o| o.file)
                     .unwrap_or("")
                     .to_string();
-                let size = std::fs::metadata(store.object_path(d))
-                    .map(|m| m.len())
-                    .unwrap_or(0);
+                let size = store.object_size(d).unwrap_or(0);
                 (
                     name.clone(),
                     RecordOutput {

@@ -196,6 +196,8 @@ pub enum ObjectState {
 pub struct Store {
     root: PathBuf,
     stat: std::sync::Mutex<StatCache>,
+    /// Object sizes seen in this process (objects are immutable: a digest has one size).
+    sizes: std::sync::Mutex<std::collections::HashMap<Digest, u64>>,
 }
 
 impl Store {
@@ -205,6 +207,7 @@ impl Store {
         Store {
             root: root.to_path_buf(),
             stat: std::sync::Mutex::new(stat),
+            sizes: Default::default(),
         }
     }
 
@@ -259,9 +262,11 @@ impl Store {
             && m.len() == bytes.len() as u64
             && self.stat_cache().lookup(&path, &m) == Some(d)
         {
+            self.remember_size(&d, m.len());
             return Ok(d);
         }
         self.write_atomic(&path, bytes)?;
+        self.remember_size(&d, bytes.len() as u64);
         if let Ok(m) = std::fs::metadata(&path) {
             self.stat_cache().remember(&path, &m, d, false);
         }
@@ -311,6 +316,7 @@ impl Store {
         let Ok(m) = std::fs::metadata(&path) else {
             return ObjectState::Missing;
         };
+        self.remember_size(d, m.len());
         if !full && self.stat_cache().lookup(&path, &m) == Some(*d) {
             return ObjectState::Ok;
         }
@@ -319,6 +325,26 @@ impl Store {
             Err(StoreError::Corrupt { .. }) => ObjectState::Corrupt,
             Err(_) => ObjectState::Missing,
         }
+    }
+
+    /// The size of object `d` in bytes: as last seen by [`Store::check`] or [`Store::put`]
+    /// in this process (a run record lists thousands of outputs, each checked moments
+    /// before), else from the file system; `None` if it is not there.
+    pub fn object_size(&self, d: &Digest) -> Option<u64> {
+        let known = self
+            .sizes
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .get(d)
+            .copied();
+        known.or_else(|| std::fs::metadata(self.object_path(d)).ok().map(|m| m.len()))
+    }
+
+    fn remember_size(&self, d: &Digest, size: u64) {
+        self.sizes
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .insert(*d, size);
     }
 
     pub fn contains(&self, d: &Digest) -> bool {

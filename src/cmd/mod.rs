@@ -81,9 +81,14 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
 /// Loads the pipeline file named by the global flags, with the overrides of the selected
 /// view (see [`view`]): the whole pipeline.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+    let mut phases = engine::timing::Phases::start();
     let (ws, overrides, _) = view(g)?;
+    phases.mark("workspace");
     match engine::plan::load(&ws.pipeline_file, reg, &overrides) {
-        Ok(plan) => Ok((ws, plan)),
+        Ok(plan) => {
+            phases.mark("plan");
+            Ok((ws, plan))
+        }
         Err(e) => Err(fail(&EngineError::Pipeline(e))),
     }
 }

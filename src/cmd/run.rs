@@ -50,6 +50,9 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
+    // The process ends after this command: freeing a plan (and the report below) of
+    // thousands of instances would only add to its time.
+    let plan = std::mem::ManuallyDrop::new(plan);
     let interrupt = Interrupt::default();
     let executor = match a.executor.choice(&interrupt) {
         Ok(e) => e,
@@ -89,12 +92,12 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         }
     };
     let report = match engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
-        Ok(r) => r,
+        Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
     drop(sink);
     if g.json {
-        print_json(&report);
+        print_json(&*report);
     } else if !g.quiet {
         let mut line = format!(
             "{} instance{}: {} executed, {} cached",

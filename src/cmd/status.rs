@@ -22,12 +22,15 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
+    // The process ends after this command: freeing a plan of thousands of instances
+    // would only add to its time.
+    let plan = std::mem::ManuallyDrop::new(plan);
     let report = match engine::status::status(&ws, &plan, &a.targets, &a.force) {
-        Ok(r) => r,
+        Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
     if g.json {
-        print_json(&report);
+        print_json(&*report);
         return 0;
     }
     // A sweep's member stages are summed up in one line per sweep unless --why asks.
