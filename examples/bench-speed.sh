@@ -46,7 +46,7 @@ fresh() {
   cp -r "$src/datasets" "$src/pipeline.yaml" "$1/"
 }
 
-# measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/NAME
+# measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/t-NAME
 measure() {
   local name=$1 bin=$2 dir=$3
   shift 3
@@ -55,7 +55,7 @@ measure() {
     cat "$work/err" >&2
     exit 1
   }
-  awk '{ printf "%.4f %.4f\n", $1, $2 + $3 }' "$work/time" >>"$work/$name"
+  awk '{ printf "%.4f %.4f\n", $1, $2 + $3 }' "$work/time" >>"$work/t-$name"
 }
 
 # stat FILE COLUMN SCALE: "MEDIAN<tab>median (min–max)" of column 1 (wall s) or 2 (CPU s),
@@ -69,11 +69,11 @@ stat() {
 # row SCENARIO UNIT SCALE: one table row each for wall and CPU
 row() {
   local label=$1 unit=$2 scale=$3 col what mb sb mn sn
-  [ -s "$work/base-$label" ] || return 0
+  [ -s "$work/t-base-$label" ] || return 0
   for col in 1 2; do
     what=$([ "$col" = 1 ] && echo wall || echo CPU)
-    IFS=$'\t' read -r mb sb < <(stat "$work/base-$label" "$col" "$scale")
-    IFS=$'\t' read -r mn sn < <(stat "$work/new-$label" "$col" "$scale")
+    IFS=$'\t' read -r mb sb < <(stat "$work/t-base-$label" "$col" "$scale")
+    IFS=$'\t' read -r mn sn < <(stat "$work/t-new-$label" "$col" "$scale")
     printf "| %-14s | %-4s | %-24s | %-24s | %5.2f |\n" "$label" "$what" "$sb $unit" "$sn $unit" \
       "$(awk -v a="$mn" -v b="$mb" 'BEGIN { print (b > 0) ? a / b : 0 }')"
   done
