@@ -389,23 +389,27 @@ fn build<'r>(
         let sweep = &sweeps[*si];
         let keep: Vec<String> = stages.iter().cloned().collect();
         let mut member_maps = Vec::with_capacity(sweep.members.len());
-        for m in &sweep.members {
+        let ctx = |m: &crate::sweep::Member, e: PipelineError| {
+            PipelineError::new(
+                file,
+                e.pos.or(Some(sweep.pos)),
+                format!("experiment `{}`: {}", sweep.experiment_name(m), e.message),
+            )
+        };
+        // Each member is resolved on its own (the members are independent, so this runs
+        // on all cores); merging them into the plan stays sequential, in member order,
+        // so the plan and the first error reported are those of a sequential build.
+        let resolve_member = |m: &crate::sweep::Member| {
             let mut member_overrides = overrides.to_vec();
             member_overrides.extend(m.overrides.iter().cloned());
-            let ctx = |e: PipelineError| {
-                PipelineError::new(
-                    file,
-                    e.pos.or(Some(sweep.pos)),
-                    format!("experiment `{}`: {}", sweep.experiment_name(m), e.message),
-                )
-            };
             let mut raw_m = match &pristine {
                 Some(p) => p.clone(),
-                None => parse_checked(text, file).map_err(ctx)?,
+                None => parse_checked(text, file).map_err(|e| ctx(m, e))?,
             };
-            let added_m = apply_overrides(&mut raw_m, &member_overrides, file).map_err(ctx)?;
-            let seed_m = read_seed(&raw_m, file).map_err(ctx)?;
-            let (member_builds, member_refs) = resolve(
+            let added_m =
+                apply_overrides(&mut raw_m, &member_overrides, file).map_err(|e| ctx(m, e))?;
+            let seed_m = read_seed(&raw_m, file).map_err(|e| ctx(m, e))?;
+            resolve(
                 &raw_m,
                 file,
                 base,
@@ -415,7 +419,14 @@ fn build<'r>(
                 &values,
                 Some(&keep),
             )
-            .map_err(ctx)?;
+            .map_err(|e| ctx(m, e))
+        };
+        for (m, resolved) in sweep
+            .members
+            .iter()
+            .zip(parallel_map(&sweep.members, resolve_member))
+        {
+            let (member_builds, member_refs) = resolved?;
             if let Some(r) = member_refs.first() {
                 return Err(PipelineError::new(
                     file,
@@ -514,6 +525,35 @@ fn build<'r>(
         base: base.to_path_buf(),
         allow_paths,
         allow_outside: crate::inputs::allow_outside_default(),
+    })
+}
+
+/// `f` over `items` on up to the machine's parallelism in threads, results in item order
+/// (a short list stays on this thread).
+fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(items.len() / 8)
+        .max(1);
+    if threads == 1 {
+        return items.iter().map(f).collect();
+    }
+    let chunk = items.len().div_ceil(threads);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .chunks(chunk)
+            .map(|c| scope.spawn(move || c.iter().map(f).collect::<Vec<R>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| match h.join() {
+                Ok(v) => v,
+                // Resolving a member does not panic short of a bug; surface it unchanged.
+                Err(p) => std::panic::resume_unwind(p),
+            })
+            .collect()
     })
 }
 

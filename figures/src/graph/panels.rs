@@ -592,7 +592,7 @@ mod tests {
     fn numbers_keep_two_decimals_without_trailing_zeros() {
         assert_eq!(num(12.0), "12");
         assert_eq!(num(12.5), "12.5");
-        assert_eq!(num(3.14159), "3.14");
+        assert_eq!(num(1.23456), "1.23");
         assert_eq!(num(-0.001), "0");
         assert_eq!(num(-2.25), "-2.25");
     }
