@@ -10,19 +10,34 @@ use crate::dataset::Variable;
 use crate::error::{Error, Result, join_names};
 use crate::network::{Cpt, Network, ROW_SUM_TOLERANCE, describe_config};
 
-#[derive(Clone, Debug, PartialEq)]
-enum Tok {
-    Word(String),
+/// A token, borrowing its text from the input (a 1.6 MB network is some 200,000 numbers:
+/// no allocation per token).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Tok<'a> {
+    Word(&'a str),
     Punct(char),
 }
 
-const PUNCT: &[char] = &['{', '}', '(', ')', '[', ']', ',', ';', '|'];
+fn is_punct(c: char) -> bool {
+    matches!(c, '{' | '}' | '(' | ')' | '[' | ']' | ',' | ';' | '|')
+}
 
-fn tokenize(text: &str, origin: &str) -> Result<Vec<(Tok, usize)>> {
-    let mut out = Vec::new();
+fn tokenize<'a>(text: &'a str, origin: &str) -> Result<Vec<(Tok<'a>, usize)>> {
+    let mut out = Vec::with_capacity(text.len() / 8);
     let mut line = 1;
-    let mut chars = text.chars().peekable();
-    while let Some(&c) = chars.peek() {
+    let mut chars = text.char_indices().peekable();
+    // The end (byte index) of the word that starts at `start`: up to whitespace or
+    // punctuation.
+    let word_end = |chars: &mut std::iter::Peekable<std::str::CharIndices<'a>>| {
+        while let Some(&(_, d)) = chars.peek() {
+            if d.is_whitespace() || is_punct(d) {
+                break;
+            }
+            chars.next();
+        }
+        chars.peek().map_or(text.len(), |&(j, _)| j)
+    };
+    while let Some(&(i, c)) = chars.peek() {
         if c == '\n' {
             line += 1;
             chars.next();
@@ -30,9 +45,9 @@ fn tokenize(text: &str, origin: &str) -> Result<Vec<(Tok, usize)>> {
             chars.next();
         } else if c == '/' {
             chars.next();
-            match chars.peek() {
+            match chars.peek().map(|&(_, d)| d) {
                 Some('/') => {
-                    while let Some(&d) = chars.peek() {
+                    while let Some(&(_, d)) = chars.peek() {
                         if d == '\n' {
                             break;
                         }
@@ -44,7 +59,7 @@ fn tokenize(text: &str, origin: &str) -> Result<Vec<(Tok, usize)>> {
                     chars.next();
                     let mut prev = ' ';
                     loop {
-                        match chars.next() {
+                        match chars.next().map(|(_, d)| d) {
                             Some('\n') => {
                                 line += 1;
                                 prev = '\n';
@@ -63,42 +78,28 @@ fn tokenize(text: &str, origin: &str) -> Result<Vec<(Tok, usize)>> {
                 }
                 _ => {
                     // A lone '/' is part of a word (state names like "Asy/Patch").
-                    let mut w = String::from('/');
-                    while let Some(&d) = chars.peek() {
-                        if d.is_whitespace() || PUNCT.contains(&d) {
-                            break;
-                        }
-                        w.push(d);
-                        chars.next();
-                    }
-                    out.push((Tok::Word(w), line));
+                    let end = word_end(&mut chars);
+                    out.push((Tok::Word(&text[i..end]), line));
                 }
             }
-        } else if PUNCT.contains(&c) {
+        } else if is_punct(c) {
             out.push((Tok::Punct(c), line));
             chars.next();
         } else {
-            let mut w = String::new();
-            while let Some(&d) = chars.peek() {
-                if d.is_whitespace() || PUNCT.contains(&d) {
-                    break;
-                }
-                w.push(d);
-                chars.next();
-            }
-            out.push((Tok::Word(w), line));
+            let end = word_end(&mut chars);
+            out.push((Tok::Word(&text[i..end]), line));
         }
     }
     Ok(out)
 }
 
 struct Parser<'a> {
-    toks: Vec<(Tok, usize)>,
+    toks: Vec<(Tok<'a>, usize)>,
     pos: usize,
     origin: &'a str,
 }
 
-impl Parser<'_> {
+impl<'a> Parser<'a> {
     fn line(&self) -> usize {
         self.toks
             .get(self.pos)
@@ -114,20 +115,23 @@ impl Parser<'_> {
         })
     }
 
-    fn peek(&self) -> Option<&Tok> {
+    fn peek(&self) -> Option<&Tok<'a>> {
         self.toks.get(self.pos).map(|t| &t.0)
     }
 
-    fn next(&mut self) -> Option<Tok> {
-        let t = self.toks.get(self.pos).map(|t| t.0.clone());
+    fn next(&mut self) -> Option<Tok<'a>> {
+        let t = self.toks.get(self.pos).map(|t| t.0);
         self.pos += 1;
         t
     }
 
     fn word(&mut self, what: &str) -> Result<String> {
-        match self.peek() {
+        self.word_str(what).map(str::to_string)
+    }
+
+    fn word_str(&mut self, what: &str) -> Result<&'a str> {
+        match self.peek().copied() {
             Some(Tok::Word(w)) => {
-                let w = w.clone();
                 self.pos += 1;
                 Ok(w)
             }
@@ -202,12 +206,12 @@ impl Parser<'_> {
     }
 }
 
-struct ProbBlock {
+struct ProbBlock<'a> {
     line: usize,
     child: String,
     parents: Vec<String>,
     /// Labelled rows: (parent states, values, line).
-    rows: Vec<(Vec<String>, Vec<f64>, usize)>,
+    rows: Vec<(Vec<&'a str>, Vec<f64>, usize)>,
     table: Option<(Vec<f64>, usize)>,
     default: Option<(Vec<f64>, usize)>,
 }
@@ -221,7 +225,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
     };
     let mut variables: Vec<(Variable, usize)> = Vec::new();
     let mut blocks: Vec<ProbBlock> = Vec::new();
-    while let Some(tok) = p.peek().cloned() {
+    while let Some(tok) = p.peek().copied() {
         let line = p.line();
         match tok {
             Tok::Word(w) if w == "network" => {
@@ -335,7 +339,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
                                 p.pos += 1;
                                 continue;
                             }
-                            states.push(p.word("a parent state")?);
+                            states.push(p.word_str("a parent state")?);
                         }
                         p.punct(')')?;
                         let values = p.numbers()?;
@@ -371,7 +375,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
 
 fn build_network(
     variables: Vec<(Variable, usize)>,
-    blocks: Vec<ProbBlock>,
+    blocks: Vec<ProbBlock<'_>>,
     origin: &str,
 ) -> Result<Network> {
     let perr = |line: usize, message: String| Error::Parse {
@@ -607,9 +611,7 @@ fn build_network(
 /// Whether a name can be written as one BIF token.
 fn writable(name: &str) -> bool {
     !name.is_empty()
-        && !name
-            .chars()
-            .any(|c| c.is_whitespace() || PUNCT.contains(&c))
+        && !name.chars().any(|c| c.is_whitespace() || is_punct(c))
         && !name.starts_with("//")
         && !name.starts_with("/*")
 }
