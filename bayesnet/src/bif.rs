@@ -228,7 +228,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
     while let Some(tok) = p.peek().copied() {
         let line = p.line();
         match tok {
-            Tok::Word(w) if w == "network" => {
+            Tok::Word("network") => {
                 p.pos += 1;
                 while !p.is_punct('{') {
                     if p.next().is_none() {
@@ -237,7 +237,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
                 }
                 p.skip_block()?;
             }
-            Tok::Word(w) if w == "variable" => {
+            Tok::Word("variable") => {
                 p.pos += 1;
                 let name = p.word("a variable name")?;
                 p.punct('{')?;
@@ -304,7 +304,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
                 }
                 variables.push((Variable::new(name, states), line));
             }
-            Tok::Word(w) if w == "probability" => {
+            Tok::Word("probability") => {
                 p.pos += 1;
                 p.punct('(')?;
                 let child = p.word("the variable name")?;
