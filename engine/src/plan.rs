@@ -421,12 +421,22 @@ fn build<'r>(
             )
             .map_err(|e| ctx(m, e))
         };
-        for (m, resolved) in sweep
-            .members
-            .iter()
-            .zip(parallel_map(&sweep.members, resolve_member))
-        {
-            let (member_builds, member_refs) = resolved?;
+        let threads = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .min(sweep.members.len() / 8);
+        for (m, resolved) in sweep.members.iter().zip(crate::par::ordered_map(
+            &sweep.members,
+            threads,
+            resolve_member,
+        )) {
+            // A resolution lost to a panic (a bug) is reported, not propagated.
+            let (member_builds, member_refs) = resolved.unwrap_or_else(|| {
+                Err(ctx(
+                    m,
+                    PipelineError::new(file, None, "internal error while resolving this member (a bug in pipeline, not in the file: please report it with this pipeline file)"),
+                ))
+            })?;
             if let Some(r) = member_refs.first() {
                 return Err(PipelineError::new(
                     file,
@@ -525,35 +535,6 @@ fn build<'r>(
         base: base.to_path_buf(),
         allow_paths,
         allow_outside: crate::inputs::allow_outside_default(),
-    })
-}
-
-/// `f` over `items` on up to the machine's parallelism in threads, results in item order
-/// (a short list stays on this thread).
-fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-        .min(items.len() / 8)
-        .max(1);
-    if threads == 1 {
-        return items.iter().map(f).collect();
-    }
-    let chunk = items.len().div_ceil(threads);
-    let f = &f;
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = items
-            .chunks(chunk)
-            .map(|c| scope.spawn(move || c.iter().map(f).collect::<Vec<R>>()))
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| match h.join() {
-                Ok(v) => v,
-                // Resolving a member does not panic short of a bug; surface it unchanged.
-                Err(p) => std::panic::resume_unwind(p),
-            })
-            .collect()
     })
 }
 

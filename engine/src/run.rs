@@ -170,11 +170,7 @@ pub fn run(
     phases.mark("check published");
     // The old lock only supplies the blocks of stages this run did not complete; when it
     // completed them all (every no-op rerun), it is not even parsed.
-    let incomplete = plan.stages.iter().any(|st| {
-        st.instances
-            .clone()
-            .any(|i| exec.results[i].record.is_none())
-    });
+    let incomplete = exec.results.iter().any(|r| r.record.is_none());
     let old_lock = if incomplete {
         read_lock(ws, notice)
     } else {

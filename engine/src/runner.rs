@@ -616,25 +616,12 @@ fn probe_stage_locally(
         Some((inputs, key, probe))
     };
     let ids: Vec<usize> = st.instances.clone().collect();
-    if ids.len() < 64 || threads < 2 {
-        return ids.into_iter().map(one).collect();
-    }
-    let chunk = ids.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = ids
-            .chunks(chunk)
-            .map(|c| scope.spawn(move || c.iter().map(|&i| one(i)).collect::<Vec<_>>()))
-            .collect();
-        // A panicking probe thread (it cannot, short of a bug) yields unknown inputs.
-        handles
-            .into_iter()
-            .zip(ids.chunks(chunk))
-            .flat_map(|(h, c)| {
-                h.join()
-                    .unwrap_or_else(|_| c.iter().map(|_| None).collect())
-            })
-            .collect()
-    })
+    let threads = if ids.len() < 64 { 1 } else { threads };
+    // A panicking probe thread (it cannot, short of a bug) yields unknown inputs.
+    crate::par::ordered_map(&ids, threads, |&i| one(i))
+        .into_iter()
+        .map(Option::flatten)
+        .collect()
 }
 
 /// For each input of `inst`: where each item comes from, in order (sources in the order
