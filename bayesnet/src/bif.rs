@@ -26,8 +26,8 @@ fn tokenize<'a>(text: &'a str, origin: &str) -> Result<Vec<(Tok<'a>, usize)>> {
     let mut out = Vec::with_capacity(text.len() / 8);
     let mut line = 1;
     let mut chars = text.char_indices().peekable();
-    // The end (byte index) of the word that starts at `start`: up to whitespace or
-    // punctuation.
+    // Consumes the rest of the current word (up to whitespace or punctuation) and returns
+    // the byte index where it ends.
     let word_end = |chars: &mut std::iter::Peekable<std::str::CharIndices<'a>>| {
         while let Some(&(_, d)) = chars.peek() {
             if d.is_whitespace() || is_punct(d) {
