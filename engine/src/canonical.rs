@@ -63,9 +63,20 @@ impl Serialize for Digest {
 
 impl<'de> serde::Deserialize<'de> for Digest {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        Digest::parse(&s)
-            .ok_or_else(|| serde::de::Error::custom(format!("`{s}` is not a 64-digit hex digest")))
+        // A visitor, so that a digest read from a byte slice borrows its text instead of
+        // allocating a string (run records and caches hold thousands of them).
+        struct Hex;
+        impl serde::de::Visitor<'_> for Hex {
+            type Value = Digest;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a 64-digit hex digest")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Digest, E> {
+                Digest::parse(s)
+                    .ok_or_else(|| E::custom(format!("`{s}` is not a 64-digit hex digest")))
+            }
+        }
+        d.deserialize_str(Hex)
     }
 }
 
@@ -73,6 +84,24 @@ impl<'de> serde::Deserialize<'de> for Digest {
 mod tests {
     use super::*;
     use std::collections::HashMap;
+
+    #[test]
+    fn a_digest_reads_back_from_its_hex_and_a_bad_one_is_named() {
+        let d = Digest::of(b"x");
+        let json = serde_json::to_string(&d).unwrap();
+        assert_eq!(serde_json::from_str::<Digest>(&json).unwrap(), d);
+        // From a reader too (no borrowed text there).
+        assert_eq!(
+            serde_json::from_reader::<_, Digest>(json.as_bytes()).unwrap(),
+            d
+        );
+        let e = serde_json::from_str::<Digest>("\"abc\"").unwrap_err();
+        assert!(
+            e.to_string().contains("`abc` is not a 64-digit hex digest"),
+            "{e}"
+        );
+        assert!(serde_json::from_str::<Digest>("12").is_err());
+    }
 
     #[test]
     fn keys_are_sorted_whatever_the_insertion_order() {

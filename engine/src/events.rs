@@ -29,6 +29,20 @@ impl EventKind {
             EventKind::Skipped => "skipped",
         }
     }
+
+    pub const ALL: [EventKind; 6] = [
+        EventKind::Planned,
+        EventKind::Cached,
+        EventKind::Started,
+        EventKind::Finished,
+        EventKind::Failed,
+        EventKind::Skipped,
+    ];
+
+    /// The kind [`EventKind::as_str`] names.
+    pub fn parse(name: &str) -> Option<EventKind> {
+        EventKind::ALL.into_iter().find(|k| k.as_str() == name)
+    }
 }
 
 /// One event of a run.
@@ -75,5 +89,22 @@ impl EventSink for Tee<'_, '_> {
     fn event(&mut self, e: &RunEvent) {
         self.0.event(e);
         self.1.event(e);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_kind_parses_from_its_name() {
+        for k in EventKind::ALL {
+            assert_eq!(EventKind::parse(k.as_str()), Some(k));
+            assert_eq!(
+                serde_json::to_string(&k).unwrap(),
+                format!("\"{}\"", k.as_str())
+            );
+        }
+        assert_eq!(EventKind::parse("done"), None);
     }
 }

@@ -56,7 +56,7 @@ pub fn allow_paths(
 
 /// `path` made absolute with `.` and `..` resolved and, as far as it exists, symlinks
 /// followed: where reading it really reads.
-fn real_path(path: &Path) -> PathBuf {
+pub(crate) fn real_path(path: &Path) -> PathBuf {
     if let Ok(p) = path.canonicalize() {
         return p;
     }

@@ -25,6 +25,7 @@ pub mod limits;
 pub mod lockfile;
 pub mod memo;
 pub mod metrics;
+pub mod noop;
 pub mod par;
 pub mod pipeline_file;
 pub mod plan;

@@ -39,6 +39,9 @@ pub struct RunOptions {
     pub remote: Option<Remote>,
     /// With `remote`: upload what this run computed (write-through).
     pub push: bool,
+    /// The request as [`crate::noop::request`] made it: a run that turns out a no-op
+    /// writes its no-op record for it. None: no record is written.
+    pub noop: Option<crate::noop::Request>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -74,6 +77,9 @@ pub struct RunReport {
     /// What the remote did (`run --remote`), if there was one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub remote: Option<RemoteRunReport>,
+    /// The file to read first (see [`summary_file`]), for the summary line people see.
+    #[serde(skip)]
+    pub report_file: Option<std::path::PathBuf>,
 }
 
 /// Read-through and write-through of one run.
@@ -235,6 +241,37 @@ pub fn run(
     phases.mark("build record");
     save_record(&store, &ws.record_file, &record)?;
     phases.mark("save record");
+    let report_file = summary_file(ws, plan, &exec, ok);
+    let noop_run = ws.experiment.is_none()
+        && force.is_empty()
+        && matches!(opts.executor, ExecutorChoice::Local)
+        && opts.remote.is_none()
+        && ok
+        && !exec.interrupted
+        && exec.notes.is_empty()
+        && corrupt.is_empty()
+        && !lock_changed
+        && published.is_empty()
+        && exec.count(|s| *s == Status::Executed) == 0
+        && crate::noop::replayable(plan);
+    if let (Some(req), true) = (opts.noop, noop_run)
+        && let Err(e) = crate::noop::save_run(
+            &crate::noop::Seen {
+                ws,
+                plan,
+                results: &exec.results,
+                files: &files,
+                store: &store,
+            },
+            req,
+            &record,
+            report_file.as_deref(),
+        )
+    {
+        // Only the next rerun's speed depends on it.
+        notice(&format!("could not write the no-op record: {e}"));
+    }
+    phases.mark("save no-op record");
     store.save_stat_cache()?;
     phases.mark("save stat cache");
     Ok(RunReport {
@@ -254,10 +291,53 @@ pub fn run(
         events: record.events,
         duration_ms,
         remote: remote_report,
+        report_file,
     })
 }
 
-fn unix_ms() -> u64 {
+/// The file to read first after a run: the published Markdown output of the pipeline's last
+/// declared sink that has one (a plain stage of its own that no other stage reads, such as a
+/// report that reads everything), when the run was clean, completed that stage and the file
+/// is in results/.
+fn summary_file(
+    ws: &Workspace,
+    plan: &Plan,
+    exec: &Execution,
+    ok: bool,
+) -> Option<std::path::PathBuf> {
+    if !ok {
+        return None;
+    }
+    let read: std::collections::BTreeSet<usize> = plan
+        .stages
+        .iter()
+        .flat_map(|s| s.deps.iter().copied())
+        .collect();
+    let (st, file) = plan
+        .stages
+        .iter()
+        .enumerate()
+        .rev()
+        .filter(|(i, s)| !s.is_matrix() && s.group.is_none() && !read.contains(i))
+        .find_map(|(_, s)| {
+            let o = s
+                .kind
+                .outputs()
+                .iter()
+                .find(|o| o.publish && o.file.ends_with(".md"))?;
+            Some((s, o.file))
+        })?;
+    let completed = st
+        .instances
+        .clone()
+        .any(|i| matches!(exec.results[i].status, Status::Executed | Status::Cached));
+    completed
+        .then(|| ws.result_path(&st.name, file))
+        .flatten()
+        .filter(|p| p.is_file())
+}
+
+pub(crate) fn unix_ms() -> u64 {
     // Provenance only (run records); never reaches an artifact.
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -265,7 +345,7 @@ fn unix_ms() -> u64 {
         .unwrap_or(0)
 }
 
-fn lock_workspace(
+pub(crate) fn lock_workspace(
     ws: &Workspace,
     notice: &mut dyn FnMut(&str),
 ) -> Result<WorkspaceLock, EngineError> {
@@ -340,7 +420,11 @@ fn write_lock(path: &Path, lock: &Lock) -> Result<bool, EngineError> {
     Ok(changed)
 }
 
-fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<(), EngineError> {
+pub(crate) fn save_record(
+    store: &Store,
+    path: &Path,
+    record: &RunRecord,
+) -> Result<(), EngineError> {
     let bytes =
         serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
     store.write_atomic(path, &bytes)?;
@@ -894,23 +978,31 @@ fn publish(
     store: &Store,
 ) -> Result<Vec<String>, EngineError> {
     let mut written = Vec::new();
-    for st in plan
-        .stages
-        .iter()
-        .filter(|s| !s.is_matrix() && s.group.is_none())
-    {
-        let Some(rec) = &exec.results[st.instances.start].record else {
-            continue;
-        };
+    for (st, outputs) in publishing(plan, &exec.results) {
         written.extend(publish_stage(
             ws,
             &st.name,
             st.kind.outputs(),
-            &rec.outputs,
+            outputs,
             store,
         )?);
     }
     Ok(written)
+}
+
+/// The stages whose outputs a run publishes (the plain stages of the pipeline itself that
+/// have a result), with those outputs.
+pub(crate) fn publishing<'p>(
+    plan: &'p Plan,
+    results: &'p [crate::runner::InstanceResult],
+) -> impl Iterator<Item = (&'p crate::plan::PlanStage<'p>, &'p BTreeMap<String, Digest>)> {
+    plan.stages
+        .iter()
+        .filter(|s| !s.is_matrix() && s.group.is_none())
+        .filter_map(|st| {
+            let rec = results[st.instances.start].record.as_ref()?;
+            Some((st, &rec.outputs))
+        })
 }
 
 /// Publishes one plain stage's outputs under `results/<stage>/`; returns the paths written
@@ -923,13 +1015,53 @@ pub fn publish_stage(
     store: &Store,
 ) -> Result<Vec<String>, EngineError> {
     let mut written = Vec::new();
-    // A stage whose metrics became empty leaves no stale metrics.json behind.
+    for want in wanted_results(ws, stage, specs, outputs)? {
+        match want.digest {
+            // A stage whose metrics became empty leaves no stale metrics.json behind.
+            None => {
+                if want.path.exists() {
+                    std::fs::remove_file(&want.path).map_err(|e| {
+                        EngineError::Failed(format!("removing stale {}: {e}", want.path.display()))
+                    })?;
+                }
+            }
+            Some(d) => {
+                if store.hash_file(&want.path).ok().as_ref() == Some(&d) {
+                    continue;
+                }
+                let bytes = store.get(&d)?;
+                write_beside(&want.path, &bytes)?;
+                written.push(format!("results/{stage}/{}", want.file));
+            }
+        }
+    }
+    Ok(written)
+}
+
+/// One file of `results/` as a run leaves it: holding `digest`, or absent (`None`).
+#[derive(Debug, Clone)]
+pub(crate) struct WantedResult {
+    pub path: std::path::PathBuf,
+    pub file: &'static str,
+    pub digest: Option<Digest>,
+}
+
+/// What publishing one plain stage's outputs leaves under `results/<stage>/`.
+pub(crate) fn wanted_results(
+    ws: &Workspace,
+    stage: &str,
+    specs: &[crate::kind::OutputSpec],
+    outputs: &BTreeMap<String, Digest>,
+) -> Result<Vec<WantedResult>, EngineError> {
+    let mut out = Vec::new();
     if outputs.get(METRICS_OUTPUT.name) == Some(&Digest::of(EMPTY_METRICS))
         && let Some(path) = ws.result_path(stage, METRICS_OUTPUT.file)
-        && path.exists()
     {
-        std::fs::remove_file(&path)
-            .map_err(|e| EngineError::Failed(format!("removing stale {}: {e}", path.display())))?;
+        out.push(WantedResult {
+            path,
+            file: METRICS_OUTPUT.file,
+            digest: None,
+        });
     }
     for (o, d) in published(specs, outputs) {
         let Some(path) = ws.result_path(stage, o.file) else {
@@ -938,17 +1070,15 @@ pub fn publish_stage(
                 o.file
             )));
         };
-        if store.hash_file(&path).ok().as_ref() == Some(&d) {
-            continue;
-        }
-        let bytes = store.get(&d)?;
-        write_beside(&path, &bytes)?;
-        written.push(format!("results/{stage}/{}", o.file));
+        out.push(WantedResult {
+            path,
+            file: o.file,
+            digest: Some(d),
+        });
     }
-    Ok(written)
+    Ok(out)
 }
 
-/// Writes `bytes` to `path` through a temp file in the same directory and a rename.
 pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
     let io = |e: std::io::Error| EngineError::Failed(format!("writing {}: {e}", path.display()));
     let dir = path.parent().unwrap_or(Path::new("."));

@@ -10,12 +10,12 @@ use crate::runner::{
 };
 use crate::store::Store;
 use crate::workspace::Workspace;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
 /// What a run would do with one instance.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Action {
     /// Cached and recorded in the lock: nothing to do.
@@ -40,7 +40,7 @@ impl Action {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StageStatus {
     pub stage: String,
     /// The sweep a member stage belongs to (`experiments.NAME`).
@@ -56,14 +56,14 @@ pub struct StageStatus {
     pub reasons: Vec<Reason>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Reason {
     pub text: String,
     pub count: usize,
     pub first: String,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StatusReport {
     pub up_to_date: bool,
     pub stages: Vec<StageStatus>,
@@ -218,6 +218,18 @@ pub fn status(
     plan: &Plan,
     targets: &[String],
     force: &[String],
+) -> Result<StatusReport, EngineError> {
+    status_with(ws, plan, targets, force, None)
+}
+
+/// [`status`]; with `noop` (the request as [`crate::noop::request`] made it), a report
+/// that finds everything up to date is recorded for [`crate::noop::replay_status`].
+pub fn status_with(
+    ws: &Workspace,
+    plan: &Plan,
+    targets: &[String],
+    force: &[String],
+    noop: Option<crate::noop::Request>,
 ) -> Result<StatusReport, EngineError> {
     let targets = plan.resolve_targets(targets).map_err(EngineError::Usage)?;
     let force = plan.resolve_targets(force).map_err(EngineError::Usage)?;
@@ -391,6 +403,22 @@ pub fn status(
             counts,
             reasons,
         });
+    }
+    if let Some(req) = noop
+        && report.up_to_date
+        && force.is_empty()
+        && ws.experiment.is_none()
+        && crate::noop::replayable(plan)
+    {
+        // Only the next status's speed depends on it.
+        let seen = crate::noop::Seen {
+            ws,
+            plan,
+            results: &results,
+            files: &files,
+            store: &store,
+        };
+        let _ = crate::noop::save_status(&seen, req, &report);
     }
     let _ = store.save_stat_cache();
     Ok(report)

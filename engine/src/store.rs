@@ -55,16 +55,81 @@ pub struct RunEntry {
     pub metrics: BTreeMap<String, f64>,
 }
 
-/// Identity of a file's current content as far as `stat` can tell.
+/// Identity of a file's current content as far as `stat` can tell. Stored (in no-op
+/// records) as the array `[dev, ino, size, mtime_ns]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct StatKey {
+pub(crate) struct StatKey {
     dev: u64,
     ino: u64,
     size: u64,
     mtime_ns: i128,
 }
 
+impl Serialize for StatKey {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        (self.dev, self.ino, self.size, self.mtime_ns).serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for StatKey {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let (dev, ino, size, mtime_ns) = <(u64, u64, u64, i128)>::deserialize(d)?;
+        Ok(StatKey {
+            dev,
+            ino,
+            size,
+            mtime_ns,
+        })
+    }
+}
+
+/// A directory held open, to stat the files under it by relative path: the kernel then
+/// walks only the relative part (the store's thousands of objects share a long prefix).
+pub(crate) struct StatDir(std::fs::File);
+
+impl StatDir {
+    pub(crate) fn open(dir: &Path) -> Option<StatDir> {
+        std::fs::File::open(dir).ok().map(StatDir)
+    }
+
+    /// The stat identity of `dir/rel` (following symlinks), as [`StatKey::of_path`] gives it.
+    pub(crate) fn stat(&self, rel: &str) -> Option<StatKey> {
+        use std::os::fd::AsRawFd;
+        let rel = std::ffi::CString::new(rel).ok()?;
+        let mut st = std::mem::MaybeUninit::<libc::stat>::uninit();
+        // SAFETY: the descriptor is open for the life of `self`, `rel` is NUL-terminated,
+        // and fstatat writes a whole `stat` into `st` when it returns 0.
+        let st = unsafe {
+            if libc::fstatat(self.0.as_raw_fd(), rel.as_ptr(), st.as_mut_ptr(), 0) != 0 {
+                return None;
+            }
+            st.assume_init()
+        };
+        Some(StatKey {
+            dev: st.st_dev,
+            ino: st.st_ino,
+            size: st.st_size as u64,
+            mtime_ns: st.st_mtime as i128 * 1_000_000_000 + st.st_mtime_nsec as i128,
+        })
+    }
+}
+
 impl StatKey {
+    /// The stat identity of the file at `path` (following symlinks), if it can be read.
+    pub(crate) fn of_path(path: &Path) -> Option<StatKey> {
+        std::fs::metadata(path).ok().map(|m| StatKey::of(&m))
+    }
+
+    /// Whether a file of this identity may still change within its mtime tick (see
+    /// [`RACY_NS`]): what is remembered of it by stat alone could be wrong.
+    pub(crate) fn is_racy(&self) -> bool {
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as i128)
+            .unwrap_or(0);
+        now - self.mtime_ns < RACY_NS
+    }
+
     fn of(m: &std::fs::Metadata) -> StatKey {
         StatKey {
             dev: m.dev(),
@@ -157,17 +222,11 @@ impl StatCache {
 
     fn remember(&mut self, path: &Path, m: &std::fs::Metadata, d: Digest, racy_check: bool) {
         let key = StatKey::of(m);
-        if racy_check {
-            let now = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as i128)
-                .unwrap_or(0);
-            if now - key.mtime_ns < RACY_NS {
-                if self.entries.remove(path.as_os_str()).is_some() {
-                    self.dirty = true;
-                }
-                return;
+        if racy_check && key.is_racy() {
+            if self.entries.remove(path.as_os_str()).is_some() {
+                self.dirty = true;
             }
+            return;
         }
         if self.entries.get(path.as_os_str()) != Some(&(key, d)) {
             self.entries
@@ -195,18 +254,19 @@ pub enum ObjectState {
 /// The store of one workspace (or a temporary one for `verify --rerun`).
 pub struct Store {
     root: PathBuf,
-    stat: std::sync::Mutex<StatCache>,
-    /// Object sizes seen in this process (objects are immutable: a digest has one size).
+    /// Loaded on first use: a command that needs no content hash never reads it.
+    stat: std::sync::OnceLock<std::sync::Mutex<StatCache>>,
+    /// Object sizes seen in this process (objects are immutable: a digest has one size);
+    /// its keys are also the objects a command's outcome rested on (see `crate::noop`).
     sizes: std::sync::Mutex<std::collections::HashMap<Digest, u64>>,
 }
 
 impl Store {
     /// Opens (without creating anything yet) the store rooted at `root`.
     pub fn open(root: &Path) -> Store {
-        let stat = StatCache::load(&root.join("statcache"));
         Store {
             root: root.to_path_buf(),
-            stat: std::sync::Mutex::new(stat),
+            stat: std::sync::OnceLock::new(),
             sizes: Default::default(),
         }
     }
@@ -222,16 +282,28 @@ impl Store {
 
     /// Where the run-cache entry of `key` lives (whether or not it exists).
     pub fn run_path(&self, key: &Digest) -> PathBuf {
+        self.root.join("runs").join(Store::run_rel(key))
+    }
+
+    /// [`Store::run_path`] relative to `runs/`.
+    pub(crate) fn run_rel(key: &Digest) -> String {
         let hex = key.hex();
-        self.root
-            .join("runs")
-            .join(&hex[..2])
-            .join(format!("{}.json", &hex[2..]))
+        format!("{}/{}.json", &hex[..2], &hex[2..])
+    }
+
+    /// [`Store::object_path`] relative to `objects/`.
+    pub(crate) fn object_rel(d: &Digest) -> String {
+        let mut hex = d.hex();
+        hex.insert(2, '/');
+        hex
     }
 
     fn stat_cache(&self) -> std::sync::MutexGuard<'_, StatCache> {
         // A panic elsewhere cannot leave the cache logically broken; keep using it.
-        self.stat.lock().unwrap_or_else(|p| p.into_inner())
+        self.stat
+            .get_or_init(|| std::sync::Mutex::new(StatCache::load(&self.root.join("statcache"))))
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
     }
 
     /// Writes `bytes` to `path` atomically (temp file in the store's tmp/, then rename).
@@ -292,6 +364,7 @@ impl Store {
                 quarantined,
             });
         }
+        self.remember_size(d, bytes.len() as u64);
         if let Ok(m) = std::fs::metadata(&path) {
             self.stat_cache().remember(&path, &m, *d, false);
         }
@@ -327,6 +400,15 @@ impl Store {
         }
     }
 
+    /// The stat identity of object `d` if it is present with the identity it was last
+    /// verified at (no re-hash, no quarantine: anything else is for [`Store::check`] to
+    /// judge).
+    pub(crate) fn verified_stat(&self, d: &Digest) -> Option<StatKey> {
+        let path = self.object_path(d);
+        let m = std::fs::metadata(&path).ok()?;
+        (self.stat_cache().lookup(&path, &m) == Some(*d)).then(|| StatKey::of(&m))
+    }
+
     /// The size of object `d` in bytes: as last seen by [`Store::check`] or [`Store::put`]
     /// in this process (a run record lists thousands of outputs, each checked moments
     /// before), else from the file system; `None` if it is not there.
@@ -338,6 +420,19 @@ impl Store {
             .get(d)
             .copied();
         known.or_else(|| std::fs::metadata(self.object_path(d)).ok().map(|m| m.len()))
+    }
+
+    /// Every object this process has checked, read or stored through this store, sorted.
+    pub(crate) fn seen_objects(&self) -> Vec<Digest> {
+        let mut out: Vec<Digest> = self
+            .sizes
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .keys()
+            .copied()
+            .collect();
+        out.sort();
+        out
     }
 
     fn remember_size(&self, d: &Digest, size: u64) {
@@ -365,6 +460,13 @@ impl Store {
         self.write_atomic(&self.run_path(key), &bytes)
     }
 
+    /// The stat identity of a file outside the store whose content the stat cache knows to
+    /// be `d` (None: absent, changed since, or never hashed).
+    pub(crate) fn known_stat(&self, path: &Path, d: &Digest) -> Option<StatKey> {
+        let m = std::fs::metadata(path).ok()?;
+        (self.stat_cache().lookup(path, &m) == Some(*d)).then(|| StatKey::of(&m))
+    }
+
     /// The content digest of a file outside the store (an input file or a published result),
     /// through the stat cache.
     pub fn hash_file(&self, path: &Path) -> Result<Digest, std::io::Error> {
@@ -390,6 +492,9 @@ impl Store {
 
     /// Persists the stat cache if it changed (atomically; losing it only costs re-hashing).
     pub fn save_stat_cache(&self) -> Result<(), StoreError> {
+        if self.stat.get().is_none() {
+            return Ok(());
+        }
         let bytes = {
             let mut c = self.stat_cache();
             if !c.dirty {
@@ -505,6 +610,27 @@ mod tests {
         assert_eq!(store.stat_cache().entries.len(), 1);
         std::fs::write(&input, b"two!").unwrap();
         assert_eq!(store.hash_file(&input).unwrap(), Digest::of(b"two!"));
+    }
+
+    #[test]
+    fn a_stat_relative_to_an_open_directory_is_the_stat_of_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let d = store.put(b"some bytes").unwrap();
+        let objects = StatDir::open(&dir.path().join("objects")).unwrap();
+        let at = objects.stat(&Store::object_rel(&d));
+        assert!(at.is_some());
+        assert_eq!(at, StatKey::of_path(&store.object_path(&d)));
+        assert_eq!(at, store.verified_stat(&d), "put verified it");
+        assert_eq!(objects.stat("no/such-file"), None);
+        // Stored as an array, and read back the same.
+        let json = serde_json::to_string(&at.unwrap()).unwrap();
+        assert!(json.starts_with('[') && json.ends_with(']'), "{json}");
+        assert_eq!(serde_json::from_str::<StatKey>(&json).ok(), at);
+        assert_eq!(
+            dir.path().join("runs").join(Store::run_rel(&d)),
+            store.run_path(&d)
+        );
     }
 
     #[test]

@@ -185,6 +185,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
         interrupt,
         remote,
         push: false,
+        noop: None,
     };
     let mut sink = progress_sink(g);
     let quiet = g.quiet;

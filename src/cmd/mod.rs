@@ -96,13 +96,18 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
 /// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
 /// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
 pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+    let mut phases = engine::timing::Phases::start();
     let (ws, overrides, meta) = view(g)?;
+    phases.mark("workspace");
     let scope = match meta {
         Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
         _ => PlanScope::All,
     };
     match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope) {
-        Ok(plan) => Ok((ws, plan)),
+        Ok(plan) => {
+            phases.mark("plan");
+            Ok((ws, plan))
+        }
         Err(e) => Err(fail(&EngineError::Pipeline(e))),
     }
 }

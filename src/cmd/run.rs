@@ -46,6 +46,51 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     if let Some(file) = &a.from_archive {
         return super::archive::run_from_archive(g, reg, file, a.jobs, a.keep.as_deref());
     }
+    let interrupt = Interrupt::default();
+    let executor = match a.executor.choice(&interrupt) {
+        Ok(e) => e,
+        Err(m) => return fail(&EngineError::Usage(m)),
+    };
+    let jobs = a.jobs.unwrap_or_else(default_jobs).max(1);
+    let mut sink = progress_sink(g);
+    let quiet = g.quiet;
+    let mut notice = |m: &str| {
+        if !quiet {
+            eprintln!("note: {m}");
+        }
+    };
+    // A rerun of the baseline with nothing to do is replayed from its no-op record, without
+    // planning, when every fact it rested on still holds (engine::noop).
+    let no_remote =
+        a.no_remote || (a.remote.is_none() && std::env::var_os("PIPELINE_REMOTE").is_none());
+    let noop = (g.set.is_empty()
+        && g.exp.is_none()
+        && a.force.is_empty()
+        && !a.push
+        && no_remote
+        && matches!(executor, engine::executor::ExecutorChoice::Local))
+    .then(|| super::pipeline_file(g).ok())
+    .flatten()
+    .and_then(|file| {
+        let ws = engine::Workspace::for_pipeline_file(&file);
+        let req = engine::noop::request(
+            reg,
+            &ws,
+            engine::noop::Command::Run,
+            &a.targets,
+            a.no_remote,
+        )?;
+        Some((ws, req))
+    });
+    if let Some((ws, req)) = &noop
+        && let Some(result) = engine::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
+    {
+        drop(sink);
+        return match result {
+            Ok(report) => print_report(g, ws, &report, &[]),
+            Err(e) => fail(&e),
+        };
+    }
     let (ws, plan) = match load(g, reg) {
         Ok(x) => x,
         Err(code) => return code,
@@ -53,11 +98,6 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The process ends after this command: freeing a plan (and the report below) of
     // thousands of instances would only add to its time.
     let plan = std::mem::ManuallyDrop::new(plan);
-    let interrupt = Interrupt::default();
-    let executor = match a.executor.choice(&interrupt) {
-        Ok(e) => e,
-        Err(m) => return fail(&EngineError::Usage(m)),
-    };
     let remote = if a.no_remote {
         None
     } else {
@@ -78,26 +118,31 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     let opts = RunOptions {
         targets: a.targets,
         force: a.force,
-        jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+        jobs,
         executor,
         interrupt,
         remote,
         push: a.push,
-    };
-    let mut sink = progress_sink(g);
-    let quiet = g.quiet;
-    let mut notice = |m: &str| {
-        if !quiet {
-            eprintln!("note: {m}");
-        }
+        noop: noop.map(|(_, req)| req),
     };
     let report = match engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
     drop(sink);
+    print_report(g, &ws, &report, &plan.overrides)
+}
+
+/// Prints what a run did (its JSON with --json, else a summary line, the experiment it
+/// wrote and its failures); returns the exit code.
+fn print_report(
+    g: &Global,
+    ws: &engine::workspace::Workspace,
+    report: &engine::run::RunReport,
+    overrides: &[String],
+) -> u8 {
     if g.json {
-        print_json(&*report);
+        print_json(report);
     } else if !g.quiet {
         let mut line = format!(
             "{} instance{}: {} executed, {} cached",
@@ -149,11 +194,11 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             }
             n => line += &format!("; wrote {n} files under {results}/"),
         }
-        if let Some(p) = report_file(&ws, &plan, &report) {
+        if let Some(p) = &report.report_file {
             if report.published.len() > 1 {
-                line += &format!(" (report: {})", rel(&p));
+                line += &format!(" (report: {})", rel(p));
             } else {
-                line += &format!("; results in {results}/ (report: {})", rel(&p));
+                line += &format!("; results in {results}/ (report: {})", rel(p));
             }
         }
         eprintln!("{line}");
@@ -161,10 +206,10 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             let dir = ws.lock_file.parent().map(rel).unwrap_or_default();
             eprintln!(
                 "experiment `{name}` ({}): lock, metrics and results in {dir}/; {} and results/ are the baseline's and were not touched",
-                if plan.overrides.is_empty() {
+                if overrides.is_empty() {
                     "no overrides".to_string()
                 } else {
-                    plan.overrides.join(" ")
+                    overrides.join(" ")
                 },
                 rel(&ws.for_baseline().lock_file)
             );
@@ -179,47 +224,6 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         return 130;
     }
     if report.ok { 0 } else { 1 }
-}
-
-/// The file to read first after a run: the published Markdown output of the pipeline's last
-/// declared sink that has one (a plain stage of its own that no other stage reads, such as a
-/// report that reads everything), when this run completed that stage and the file is in
-/// results/.
-fn report_file(
-    ws: &engine::workspace::Workspace,
-    plan: &engine::plan::Plan,
-    report: &engine::run::RunReport,
-) -> Option<std::path::PathBuf> {
-    if !report.ok {
-        return None;
-    }
-    let read: std::collections::BTreeSet<usize> = plan
-        .stages
-        .iter()
-        .flat_map(|s| s.deps.iter().copied())
-        .collect();
-    let (stage, file) = plan
-        .stages
-        .iter()
-        .enumerate()
-        .rev()
-        .filter(|(i, s)| !s.is_matrix() && s.group.is_none() && !read.contains(i))
-        .find_map(|(_, s)| {
-            let o = s
-                .kind
-                .outputs()
-                .iter()
-                .find(|o| o.publish && o.file.ends_with(".md"))?;
-            Some((&s.name, o.file))
-        })?;
-    let completed = report
-        .instances
-        .iter()
-        .any(|r| &r.stage == stage && (r.status == "executed" || r.status == "cached"));
-    completed
-        .then(|| ws.result_path(stage, file))
-        .flatten()
-        .filter(|p| p.is_file())
 }
 
 /// One line per failure, except that a run of failures of one stage with the same message

@@ -18,6 +18,22 @@ pub struct Args {
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
+    // The baseline found up to date is answered from its no-op record, without planning,
+    // when every fact it rested on still holds (engine::noop).
+    let noop = (g.set.is_empty() && g.exp.is_none() && a.force.is_empty())
+        .then(|| super::pipeline_file(g).ok())
+        .flatten()
+        .and_then(|file| {
+            let ws = engine::Workspace::for_pipeline_file(&file);
+            let req =
+                engine::noop::request(reg, &ws, engine::noop::Command::Status, &a.targets, false)?;
+            Some((ws, req))
+        });
+    if let Some((ws, req)) = &noop
+        && let Some(report) = engine::noop::replay_status(ws, *req)
+    {
+        return print_report(g, &a, &report);
+    }
     let (ws, plan) = match load(g, reg) {
         Ok(x) => x,
         Err(code) => return code,
@@ -25,12 +41,18 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The process ends after this command: freeing a plan of thousands of instances
     // would only add to its time.
     let plan = std::mem::ManuallyDrop::new(plan);
-    let report = match engine::status::status(&ws, &plan, &a.targets, &a.force) {
+    let req = noop.map(|(_, r)| r);
+    let report = match engine::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
+    print_report(g, &a, &report)
+}
+
+/// Prints a status report (JSON with --json); returns the exit code.
+fn print_report(g: &Global, a: &Args, report: &engine::status::StatusReport) -> u8 {
     if g.json {
-        print_json(&*report);
+        print_json(report);
         return 0;
     }
     // A sweep's member stages are summed up in one line per sweep unless --why asks.

@@ -1,0 +1,520 @@
+//! The no-op record: a configuration cache for reruns that have nothing to do.
+//!
+//! A rerun that finds every instance cached spends its time re-deriving what it already
+//! knew: it plans every instance, computes each cache key, reads each run-cache entry and
+//! checks each output, to conclude that nothing changed. When a run of the baseline ends that
+//! way, it writes down what the conclusion rested on (`artifacts/noop/<stem>.run.json`); the
+//! next run of the same request checks those facts directly ([`replay`]) and, when every one
+//! still holds, replays the run without planning: the same events, the same report, the same
+//! run record (with its own start time, duration and `-j`). `pipeline status` does the same
+//! with a report that found everything up to date (`<stem>.status.json`, [`replay_status`]).
+//!
+//! What the conclusion rests on, and how each fact is checked:
+//! - the request: the binary (its stat identity: a rebuild is a new file), the registry
+//!   (kinds, versions, code digests), the pipeline file's path and bytes, the targets, and
+//!   the flags that change a plan (`--allow-large`, `--allow-outside`, `--no-remote`), hashed
+//!   into one identity;
+//! - each input file: its stat identity (as the stat cache judges it; a file modified within
+//!   the last two seconds is never trusted by stat, and then no record is written) and its
+//!   real path (what the confinement check reads);
+//! - each run-cache entry the run read: its stat identity (entries are replaced by rename,
+//!   so a rewrite is a new inode);
+//! - each object the command checked, read or stored (outputs, the lock's item lists and
+//!   sweep records): present with the stat identity at which the store had verified it (any
+//!   other state is left to the ordinary path, which re-hashes, quarantines and repairs);
+//! - `pipeline.lock`: its bytes, as the run left them;
+//! - `results/`: each published file with the stat identity at which the stat cache knew it
+//!   to hold its output, and the absence of a stale metrics file that publishing would
+//!   remove.
+//!
+//! Replaying reads neither the stat cache nor any content but the lock's and the record's.
+//!
+//! Anything else takes the ordinary path, which writes a fresh record if it ends as a no-op:
+//! an experiment, `--force`, a remote, a cluster executor, and a plan that reads the
+//! environment (a `command` stage resolves its program on `PATH` and hashes the variables
+//! listed under `env:`), for which no record is written at all. A fact that no longer holds
+//! costs only the check; the record never decides what is computed, only that nothing is.
+
+use crate::canonical::Digest;
+use crate::error::EngineError;
+use crate::events::{EventKind, EventSink, RunEvent};
+use crate::plan::Plan;
+use crate::record::RunRecord;
+use crate::registry::Registry;
+use crate::run::{RunReport, WantedResult};
+use crate::runner::{InstanceResult, Status};
+use crate::status::StatusReport;
+use crate::store::{StatDir, StatKey, Store};
+use crate::workspace::Workspace;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::os::unix::ffi::OsStrExt;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Bumped whenever what a record holds, or how it is checked, changes.
+const FORMAT: u32 = 1;
+
+/// The command a record replays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Command {
+    Run,
+    Status,
+}
+
+impl Command {
+    fn as_str(self) -> &'static str {
+        match self {
+            Command::Run => "run",
+            Command::Status => "status",
+        }
+    }
+}
+
+/// What a command was asked to do, as far as that decides its plan, except the pipeline
+/// file's text (which writing and replaying each hash in from what they read).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Request {
+    command: Command,
+    digest: Digest,
+}
+
+/// The request of `command` on the baseline of `ws` with `targets` (`no_remote`: the run
+/// was told to use no remote). None for an experiment, or when the binary cannot be
+/// identified.
+pub fn request(
+    reg: &Registry,
+    ws: &Workspace,
+    command: Command,
+    targets: &[String],
+    no_remote: bool,
+) -> Option<Request> {
+    if ws.experiment.is_some() {
+        return None;
+    }
+    let exe = std::env::current_exe().ok()?;
+    let exe_stat = serde_json::to_vec(&StatKey::of_path(&exe)?).ok()?;
+    let mut h = blake3::Hasher::new_derive_key("pipeline no-op request v1");
+    let mut field = |b: &[u8]| {
+        h.update(&(b.len() as u64).to_le_bytes());
+        h.update(b);
+    };
+    field(command.as_str().as_bytes());
+    field(exe.as_os_str().as_bytes());
+    field(&exe_stat);
+    for k in reg.kinds() {
+        field(k.name().as_bytes());
+        field(&k.version().to_le_bytes());
+        for (component, digest) in k.code() {
+            field(component.as_bytes());
+            field(digest.as_bytes());
+        }
+    }
+    field(ws.pipeline_file.as_os_str().as_bytes());
+    field(&(targets.len() as u64).to_le_bytes());
+    for t in targets {
+        field(t.as_bytes());
+    }
+    field(&[
+        no_remote as u8,
+        crate::limits::allow_large() as u8,
+        crate::inputs::allow_outside_default() as u8,
+    ]);
+    Some(Request {
+        command,
+        digest: Digest(*h.finalize().as_bytes()),
+    })
+}
+
+fn identity(req: Request, pipeline_text: &[u8]) -> Digest {
+    let mut h = blake3::Hasher::new_derive_key("pipeline no-op identity v1");
+    h.update(&req.digest.0);
+    h.update(pipeline_text);
+    Digest(*h.finalize().as_bytes())
+}
+
+/// Where the record of `command` on the baseline of `ws` lives.
+pub fn record_path(ws: &Workspace, command: Command) -> PathBuf {
+    ws.store_dir
+        .join("noop")
+        .join(format!("{}.{}.json", ws.stem(), command.as_str()))
+}
+
+/// What a no-op conclusion rested on (see the module doc).
+#[derive(Debug, Serialize, Deserialize)]
+struct Facts {
+    /// The digest of the lock file's bytes.
+    lock: Digest,
+    files: Vec<FileFact>,
+    /// Run-cache entries by key.
+    entries: Vec<(Digest, StatKey)>,
+    /// Output objects, each with the stat identity the store had verified it at.
+    objects: Vec<(Digest, StatKey)>,
+    results: Vec<ResultFact>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct FileFact {
+    path: PathBuf,
+    real: PathBuf,
+    stat: StatKey,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct ResultFact {
+    path: PathBuf,
+    /// The stat identity at which the stat cache knew the file to hold its output; None: the
+    /// file must be absent.
+    stat: Option<StatKey>,
+}
+
+/// The first line of a run's no-op record; the second is the run record of the no-op run
+/// (replayed with its own start time, duration and `-j`), on its own line so that it is
+/// parsed while the facts are checked.
+#[derive(Debug, Serialize, Deserialize)]
+struct RunNoop {
+    format: u32,
+    identity: Digest,
+    facts: Facts,
+    /// The run's file to read first (one of `facts.results`).
+    report_file: Option<PathBuf>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct StatusNoop {
+    format: u32,
+    identity: Digest,
+    facts: Facts,
+    report: StatusReport,
+}
+
+/// Whether a plan may be replayed at all: one that reads the environment may not.
+pub(crate) fn replayable(plan: &Plan) -> bool {
+    plan.stages
+        .iter()
+        .all(|s| s.kind.name() != crate::command::NAME)
+}
+
+impl Facts {
+    /// The facts of a state in which every instance with a record in `seen.results` was
+    /// found in the run cache (the caller knows that); None when one cannot be pinned down by stat
+    /// (an input file modified in the last two seconds, an entry or the lock gone).
+    fn gather(seen: &Seen) -> Result<Option<Facts>, EngineError> {
+        let Seen {
+            ws,
+            plan,
+            results,
+            files,
+            store,
+        } = *seen;
+        let mut file_facts = Vec::with_capacity(files.len());
+        for path in files.keys() {
+            let Some(stat) = StatKey::of_path(path).filter(|s| !s.is_racy()) else {
+                return Ok(None);
+            };
+            file_facts.push(FileFact {
+                path: path.clone(),
+                real: crate::inputs::real_path(path),
+                stat,
+            });
+        }
+        file_facts.sort_by(|a, b| a.path.cmp(&b.path));
+        let mut entries = Vec::new();
+        // Every object the command checked, read or stored: the outputs it found, and the
+        // lock's item lists and sweep records (which a planned no-op stores again, so that a
+        // damaged one is repaired, and `status` reads).
+        let mut objects = store.seen_objects();
+        for rec in results.iter().filter_map(|r| r.record.as_ref()) {
+            let Some(stat) = StatKey::of_path(&store.run_path(&rec.key)) else {
+                return Ok(None);
+            };
+            entries.push((rec.key, stat));
+            objects.extend(rec.outputs.values().copied());
+        }
+        objects.sort();
+        objects.dedup();
+        let mut object_facts = Vec::with_capacity(objects.len());
+        for d in objects {
+            let Some(stat) = store.verified_stat(&d) else {
+                return Ok(None);
+            };
+            object_facts.push((d, stat));
+        }
+        let mut wanted = Vec::new();
+        for (st, outputs) in crate::run::publishing(plan, results) {
+            for WantedResult { path, digest, .. } in
+                crate::run::wanted_results(ws, &st.name, st.kind.outputs(), outputs)?
+            {
+                let stat = match digest {
+                    Some(d) => match store.known_stat(&path, &d) {
+                        Some(k) => Some(k),
+                        None => return Ok(None),
+                    },
+                    None if path.exists() => return Ok(None),
+                    None => None,
+                };
+                wanted.push(ResultFact { path, stat });
+            }
+        }
+        let Ok(lock) = std::fs::read(&ws.lock_file) else {
+            return Ok(None);
+        };
+        Ok(Some(Facts {
+            lock: Digest::of(&lock),
+            files: file_facts,
+            entries,
+            objects: object_facts,
+            results: wanted,
+        }))
+    }
+
+    /// Whether every fact still holds; the bulk (entries, objects) is checked on up to
+    /// `threads` threads.
+    fn hold(&self, ws: &Workspace, store: &Store, threads: usize) -> bool {
+        let lock_ok = std::fs::read(&ws.lock_file).is_ok_and(|b| Digest::of(&b) == self.lock);
+        let files_ok = || {
+            self.files.iter().all(|f| {
+                StatKey::of_path(&f.path) == Some(f.stat)
+                    && crate::inputs::real_path(&f.path) == f.real
+            })
+        };
+        let results_ok = || {
+            self.results.iter().all(|r| match r.stat {
+                Some(k) => StatKey::of_path(&r.path) == Some(k),
+                None => !r.path.exists(),
+            })
+        };
+        let threads = threads.clamp(1, 8);
+        let entries_ok = || {
+            all_hold_under(
+                &store.root().join("runs"),
+                &self.entries,
+                threads,
+                |dir, (k, st)| dir.stat(&Store::run_rel(k)) == Some(*st),
+            )
+        };
+        let objects_ok = || {
+            all_hold_under(
+                &store.root().join("objects"),
+                &self.objects,
+                threads,
+                |dir, (d, st)| dir.stat(&Store::object_rel(d)) == Some(*st),
+            )
+        };
+        lock_ok && files_ok() && results_ok() && entries_ok() && objects_ok()
+    }
+}
+
+/// Whether `holds` is true of every fact, each checked against the directory `dir` held
+/// open, on up to `threads` threads.
+fn all_hold_under<T: Sync>(
+    dir: &Path,
+    facts: &[T],
+    threads: usize,
+    holds: impl Fn(&StatDir, &T) -> bool + Sync,
+) -> bool {
+    let Some(dir) = StatDir::open(dir) else {
+        return false;
+    };
+    crate::par::ordered_map(facts, threads, |f| holds(&dir, f))
+        .into_iter()
+        .all(|ok| ok == Some(true))
+}
+
+/// Reads the record at `path` if it is of this format and identity.
+fn read_record<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    ident: impl FnOnce(&T) -> (u32, Digest),
+    want: Digest,
+) -> Option<T> {
+    let bytes = std::fs::read(path).ok()?;
+    let rec: T = serde_json::from_slice(&bytes).ok()?;
+    (ident(&rec) == (FORMAT, want)).then_some(rec)
+}
+
+/// What a command found, for its no-op record: the plan, each instance's result (a record
+/// for every instance found in the run cache), the input files' digests and the store.
+pub(crate) struct Seen<'a> {
+    pub ws: &'a Workspace,
+    pub plan: &'a Plan<'a>,
+    pub results: &'a [InstanceResult],
+    pub files: &'a HashMap<PathBuf, Digest>,
+    pub store: &'a Store,
+}
+
+/// Writes the record of a run that completed every instance of its closure from the cache
+/// and changed nothing (the caller decides that); writes nothing when a fact cannot be
+/// pinned down by stat.
+pub(crate) fn save_run(
+    seen: &Seen,
+    req: Request,
+    record: &RunRecord,
+    report_file: Option<&Path>,
+) -> Result<(), EngineError> {
+    debug_assert_eq!(req.command, Command::Run);
+    save(seen, req, |facts, identity| {
+        let head = RunNoop {
+            format: FORMAT,
+            identity,
+            facts,
+            report_file: report_file.map(PathBuf::from),
+        };
+        // serde_json writes no raw newline, so the two documents split at the first one.
+        let mut bytes = serde_json::to_vec(&head)?;
+        bytes.push(b'\n');
+        serde_json::to_writer(&mut bytes, record)?;
+        Ok(bytes)
+    })
+}
+
+/// Writes the record of a status that found everything up to date (the caller decides
+/// that); writes nothing when a fact cannot be pinned down by stat.
+pub(crate) fn save_status(
+    seen: &Seen,
+    req: Request,
+    report: &StatusReport,
+) -> Result<(), EngineError> {
+    debug_assert_eq!(req.command, Command::Status);
+    save(seen, req, |facts, identity| {
+        serde_json::to_vec(&StatusNoop {
+            format: FORMAT,
+            identity,
+            facts,
+            report: report.clone(),
+        })
+    })
+}
+
+fn save(
+    seen: &Seen,
+    req: Request,
+    encode: impl FnOnce(Facts, Digest) -> serde_json::Result<Vec<u8>>,
+) -> Result<(), EngineError> {
+    let Some(facts) = Facts::gather(seen)? else {
+        return Ok(());
+    };
+    let bytes = encode(facts, identity(req, seen.plan.text.as_bytes()))
+        .map_err(|e| EngineError::Failed(format!("no-op record: {e}")))?;
+    seen.store
+        .write_atomic(&record_path(seen.ws, req.command), &bytes)?;
+    Ok(())
+}
+
+/// Replays the recorded no-op run of the baseline of `ws` if every fact it rested on still
+/// holds: emits its events, writes the run record and returns the report. None: there is no
+/// record for this request, or something changed; the caller runs the ordinary way.
+pub fn replay(
+    ws: &Workspace,
+    req: Request,
+    jobs: usize,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Option<Result<RunReport, EngineError>> {
+    let t0 = Instant::now();
+    let mut phases = crate::timing::Phases::start();
+    let started_unix_ms = crate::run::unix_ms();
+    let text = std::fs::read(&ws.pipeline_file).ok()?;
+    let bytes = std::fs::read(record_path(ws, Command::Run)).ok()?;
+    let split = bytes.iter().position(|&b| b == b'\n')?;
+    let saved: RunNoop = serde_json::from_slice(&bytes[..split]).ok()?;
+    if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
+        return None;
+    }
+    phases.mark("no-op: read facts");
+    let _lock = match crate::run::lock_workspace(ws, notice) {
+        Ok(l) => l,
+        Err(e) => return Some(Err(e)),
+    };
+    let store = Store::open(&ws.store_dir);
+    store.clear_tmp();
+    // The run record is decoded on a second thread while the facts are checked.
+    let (holds, decoded) = std::thread::scope(|scope| {
+        let decoding = scope.spawn(|| decode_record(&bytes[split + 1..], &text));
+        let holds = saved.facts.hold(ws, &store, jobs);
+        (holds, decoding.join().ok().flatten())
+    });
+    if !holds {
+        return None;
+    }
+    let (mut record, events) = decoded?;
+    phases.mark("no-op: check facts");
+    for e in &events {
+        sink.event(e);
+    }
+    record.jobs = jobs.max(1);
+    record.started_unix_ms = started_unix_ms;
+    record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
+    if let Err(e) = crate::run::save_record(&store, &ws.record_file, &record) {
+        return Some(Err(e));
+    }
+    phases.mark("no-op: save run record");
+    let cached = record
+        .instances
+        .iter()
+        .filter(|i| i.status == Status::Cached.as_str())
+        .count();
+    Some(Ok(RunReport {
+        ok: true,
+        experiment: None,
+        executed: 0,
+        cached,
+        failed: 0,
+        skipped: 0,
+        failures: Vec::new(),
+        notes: Vec::new(),
+        lock_changed: false,
+        interrupted: false,
+        published: Vec::new(),
+        metrics: record.stage_metrics,
+        instances: record.instances,
+        events: record.events,
+        duration_ms: record.duration_ms,
+        remote: None,
+        report_file: saved.report_file,
+    }))
+}
+
+/// The run record of a run's no-op record, and its events as the sink takes them; None if
+/// it does not parse or is not of the pipeline file `text`.
+fn decode_record(json: &[u8], text: &[u8]) -> Option<(RunRecord, Vec<RunEvent>)> {
+    let record: RunRecord = serde_json::from_slice(json).ok()?;
+    if record.pipeline_yaml.as_bytes() != text {
+        return None;
+    }
+    let events = record
+        .events
+        .iter()
+        .map(|e| {
+            Some(RunEvent {
+                seq: e.seq,
+                stage: e.stage.clone(),
+                instance: e.instance.clone(),
+                kind: EventKind::parse(&e.kind)?,
+                duration_ms: e.duration_ms,
+                message: e.message.clone(),
+                metrics: e.metrics.clone(),
+            })
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some((record, events))
+}
+
+/// The recorded up-to-date status of the baseline of `ws`, if every fact it rested on
+/// still holds. None: there is none for this request, or something changed.
+pub fn replay_status(ws: &Workspace, req: Request) -> Option<StatusReport> {
+    let mut phases = crate::timing::Phases::start();
+    let text = std::fs::read(&ws.pipeline_file).ok()?;
+    let saved: StatusNoop = read_record(
+        &record_path(ws, Command::Status),
+        |r: &StatusNoop| (r.format, r.identity),
+        identity(req, &text),
+    )?;
+    phases.mark("no-op: read facts");
+    let store = Store::open(&ws.store_dir);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if !saved.facts.hold(ws, &store, threads) {
+        return None;
+    }
+    phases.mark("no-op: check facts");
+    Some(saved.report)
+}
