@@ -10,8 +10,11 @@
 #                       eta sweep's 176 member stages (132 Table I runs) included
 #   cold, no eta sweep  the same without the sweep: every stage but table1_sensitivity and
 #                       report (1,764 instances)
-#   no-op rerun         `pipeline run` with everything cached
-#   status              `pipeline status`
+#   no-op rerun         `pipeline run` with everything cached (replayed from the no-op record
+#                       that the planned rerun before it wrote, where the binary has one)
+#   status              `pipeline status` (likewise)
+#   no-op, planned      the same with the no-op records removed first: the first rerun after
+#   status, planned     any change, which plans in full (and writes the record)
 #
 # Usage: bash examples/bench-speed.sh BASELINE_BINARY [COLD_RUNS [WARM_RUNS]]
 #   (defaults 3 and 15; the new binary is $PIPELINE or target/release/pipeline).
@@ -46,16 +49,19 @@ fresh() {
   cp -r "$src/datasets" "$src/pipeline.yaml" "$1/"
 }
 
-# measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/t-NAME
+# measure NAME BIN DIR ARGS...: appends "wall cpu" to $work/t-NAME (wall from the shell's
+# microsecond clock: /usr/bin/time's %e has 10 ms steps; CPU from /usr/bin/time)
 measure() {
-  local name=$1 bin=$2 dir=$3
+  local name=$1 bin=$2 dir=$3 t0 t1
   shift 3
-  (cd "$dir" && /usr/bin/time -f "%e %U %S" -o "$work/time" "$bin" -q "$@" >/dev/null 2>"$work/err") || {
+  t0=$EPOCHREALTIME
+  (cd "$dir" && /usr/bin/time -f "%U %S" -o "$work/time" "$bin" -q "$@" >/dev/null 2>"$work/err") || {
     echo "\`$bin $*\` failed in $dir:" >&2
     cat "$work/err" >&2
     exit 1
   }
-  awk '{ printf "%.4f %.4f\n", $1, $2 + $3 }' "$work/time" >>"$work/t-$name"
+  t1=$EPOCHREALTIME
+  awk -v a="$t0" -v b="$t1" '{ printf "%.4f %.4f\n", b - a, $1 + $2 }' "$work/time" >>"$work/t-$name"
 }
 
 # stat FILE COLUMN SCALE: "MEDIAN<tab>median (min–max)" of column 1 (wall s) or 2 (CPU s),
@@ -74,7 +80,7 @@ row() {
     what=$([ "$col" = 1 ] && echo wall || echo CPU)
     IFS=$'\t' read -r mb sb < <(stat "$work/t-base-$label" "$col" "$scale")
     IFS=$'\t' read -r mn sn < <(stat "$work/t-new-$label" "$col" "$scale")
-    printf "| %-14s | %-4s | %-24s | %-24s | %5.2f |\n" "$label" "$what" "$sb $unit" "$sn $unit" \
+    printf "| %-16s | %-4s | %-24s | %-24s | %5.2f |\n" "$label" "$what" "$sb $unit" "$sn $unit" \
       "$(awk -v a="$mn" -v b="$mb" 'BEGIN { print (b > 0) ? a / b : 0 }')"
   done
 }
@@ -99,20 +105,28 @@ for v in base new; do
   fresh "$work/$v-warm" "$v"
   (cd "$work/$v-warm" && "$bin" -q run -j 2)
 done
+# A file younger than two seconds is not trusted by its stat identity, so the results the
+# warm-up just published would keep the first reruns from writing a no-op record.
+sleep 2.5
 for ((i = 0; i < WARM; i++)); do
   for v in base new; do
     bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
+    rm -rf "$work/$v-warm/artifacts/noop"
+    measure "$v-noop-planned" "$bin" "$work/$v-warm" run
+    measure "$v-status-planned" "$bin" "$work/$v-warm" status
     measure "$v-noop" "$bin" "$work/$v-warm" run
     measure "$v-status" "$bin" "$work/$v-warm" status
   done
 done
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 echo
-echo "| scenario       |      | baseline, median (range) | new, median (range)      | new/base |"
+echo "| scenario         |      | baseline, median (range) | new, median (range)      | new/base |"
 echo "|---|---|---|---|---|"
 row cold s 1
 row cold-no-sweep s 1
 row noop ms 1000
 row status ms 1000
+row noop-planned ms 1000
+row status-planned ms 1000
 echo
 echo "cold: $COLD runs each at -j 2 into an empty store; no-op and status: $WARM runs each."

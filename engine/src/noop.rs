@@ -179,6 +179,7 @@ struct RunNoop {
     /// The run's file to read first (one of `facts.results`).
     report_file: Option<PathBuf>,
 }
+// The run record itself is the second line, as `run::save_record` wrote it.
 
 #[derive(Debug, Serialize, Deserialize)]
 struct StatusNoop {
@@ -219,27 +220,31 @@ impl Facts {
             });
         }
         file_facts.sort_by(|a, b| a.path.cmp(&b.path));
-        let mut entries = Vec::new();
         // Every object the command checked, read or stored: the outputs it found, and the
         // lock's item lists and sweep records (which a planned no-op stores again, so that a
         // damaged one is repaired, and `status` reads).
         let mut objects = store.seen_objects();
+        let mut keys = Vec::new();
         for rec in results.iter().filter_map(|r| r.record.as_ref()) {
-            let Some(stat) = StatKey::of_path(&store.run_path(&rec.key)) else {
-                return Ok(None);
-            };
-            entries.push((rec.key, stat));
+            keys.push(rec.key);
             objects.extend(rec.outputs.values().copied());
         }
         objects.sort();
         objects.dedup();
-        let mut object_facts = Vec::with_capacity(objects.len());
-        for d in objects {
-            let Some(stat) = store.verified_stat(&d) else {
-                return Ok(None);
-            };
-            object_facts.push((d, stat));
-        }
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+        let Some(runs) = StatDir::open(&store.root().join("runs")) else {
+            return Ok(None);
+        };
+        let Some(entries) = each(&keys, threads, |k| {
+            runs.stat(&Store::run_rel(k)).map(|st| (*k, st))
+        }) else {
+            return Ok(None);
+        };
+        let Some(object_facts) = each(&objects, threads, |d| {
+            store.verified_stat(d).map(|st| (*d, st))
+        }) else {
+            return Ok(None);
+        };
         let mut wanted = Vec::new();
         for (st, outputs) in crate::run::publishing(plan, results) {
             for WantedResult { path, digest, .. } in
@@ -305,6 +310,18 @@ impl Facts {
     }
 }
 
+/// `f` of every item on up to `threads` threads, in item order; None if any is None.
+fn each<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> Option<R> + Sync,
+) -> Option<Vec<R>> {
+    crate::par::ordered_map(items, threads, f)
+        .into_iter()
+        .map(Option::flatten)
+        .collect()
+}
+
 /// Whether `holds` is true of every fact, each checked against the directory `dir` held
 /// open, on up to `threads` threads.
 fn all_hold_under<T: Sync>(
@@ -348,7 +365,7 @@ pub(crate) struct Seen<'a> {
 pub(crate) fn save_run(
     seen: &Seen,
     req: Request,
-    record: &RunRecord,
+    record_json: &[u8],
     report_file: Option<&Path>,
 ) -> Result<(), EngineError> {
     debug_assert_eq!(req.command, Command::Run);
@@ -362,7 +379,7 @@ pub(crate) fn save_run(
         // serde_json writes no raw newline, so the two documents split at the first one.
         let mut bytes = serde_json::to_vec(&head)?;
         bytes.push(b'\n');
-        serde_json::to_writer(&mut bytes, record)?;
+        bytes.extend_from_slice(record_json);
         Ok(bytes)
     })
 }

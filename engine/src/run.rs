@@ -239,7 +239,7 @@ pub fn run(
         stage_metrics: metrics.clone(),
     };
     phases.mark("build record");
-    save_record(&store, &ws.record_file, &record)?;
+    let record_json = save_record(&store, &ws.record_file, &record)?;
     phases.mark("save record");
     let report_file = summary_file(ws, plan, &exec, ok);
     let noop_run = ws.experiment.is_none()
@@ -264,7 +264,7 @@ pub fn run(
                 store: &store,
             },
             req,
-            &record,
+            &record_json,
             report_file.as_deref(),
         )
     {
@@ -420,15 +420,16 @@ fn write_lock(path: &Path, lock: &Lock) -> Result<bool, EngineError> {
     Ok(changed)
 }
 
+/// Writes the run record; returns its bytes.
 pub(crate) fn save_record(
     store: &Store,
     path: &Path,
     record: &RunRecord,
-) -> Result<(), EngineError> {
+) -> Result<Vec<u8>, EngineError> {
     let bytes =
         serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
     store.write_atomic(path, &bytes)?;
-    Ok(())
+    Ok(bytes)
 }
 
 /// The failed instances among those `keep` selects (by plan index), and how many were

@@ -232,7 +232,9 @@ fn write(dir: &Path, file: &str, text: &str) -> Result<(), String> {
 const FIRST: &str = "first full run (-j1)";
 const FORCE: &str = "force rerun of every stage (-j1)";
 const NOOP: &str = "(a) no-op rerun";
+const NOOP_PLANNED: &str = "(a) no-op rerun, planned (no no-op record)";
 const STATUS: &str = "(c) status";
+const STATUS_PLANNED: &str = "(c) status, planned (no no-op record)";
 const PARAM: &str = "(b) change late param";
 const REVERT: &str = "revert param (restore)";
 
@@ -257,7 +259,20 @@ fn bench_pipeline(exe: &Path, shape: &Shape, runs: usize) -> Result<(Rows, f64),
         FIRST,
         time(exe, d, &["-q", "run", "-j", "1"], &[])?,
     );
+    // A result younger than two seconds is not trusted by its stat identity, so a no-op
+    // rerun right after the first run would not write its no-op record.
+    std::thread::sleep(std::time::Duration::from_millis(2100));
+    let records = d.join("artifacts").join("noop");
     for r in 0..runs {
+        // Without the no-op records: the first rerun after any change, which plans.
+        let _ = std::fs::remove_dir_all(&records);
+        push(&mut rows, NOOP_PLANNED, time(exe, d, &["-q", "run"], &[])?);
+        push(
+            &mut rows,
+            STATUS_PLANNED,
+            time(exe, d, &["-q", "status"], &[])?,
+        );
+        // Replayed from the records those two wrote.
         push(&mut rows, NOOP, time(exe, d, &["-q", "run"], &[])?);
         push(&mut rows, STATUS, time(exe, d, &["-q", "status"], &[])?);
         let k = format!("params.late_k={}", 1000 + r); // never seen before
@@ -283,7 +298,8 @@ fn bench_pipeline(exe: &Path, shape: &Shape, runs: usize) -> Result<(Rows, f64),
         push(&mut rows, FORCE, time(exe, d, &args, &[])?);
     }
     let med = |s: &str| median(&rows.iter().find(|r| r.0 == s).expect("measured").1);
-    let per_stage = (med(FORCE) - med(NOOP)) / shape.stages.len() as f64;
+    // A forced run plans, so its overhead is counted from the planned no-op.
+    let per_stage = (med(FORCE) - med(NOOP_PLANNED)) / shape.stages.len() as f64;
     Ok((rows, per_stage))
 }
 
@@ -461,7 +477,7 @@ pub fn main(_g: &Global, _reg: &Registry, a: Args) -> u8 {
             println!("{line}");
         }
         println!(
-            "\noverhead per executed trivial stage (forced -j1 run minus no-op, per stage): pipeline {:.3} ms{}\n",
+            "\noverhead per executed trivial stage (forced -j1 run minus the planned no-op, per stage): pipeline {:.3} ms{}\n",
             per_stage,
             columns
                 .iter()
