@@ -27,7 +27,8 @@
 //!   to hold its output, and the absence of a stale metrics file that publishing would
 //!   remove.
 //!
-//! Replaying reads neither the stat cache nor any content but the lock's and the record's.
+//! Replaying reads neither the stat cache nor any content but the pipeline file's, the
+//! lock's and the record's.
 //!
 //! Anything else takes the ordinary path, which writes a fresh record if it ends as a no-op:
 //! an experiment, `--force`, a remote, a cluster executor, and a plan that reads the
