@@ -358,3 +358,23 @@ fn a_missing_item_list_of_the_lock_is_stored_again_by_the_planned_run() {
     let (_, replayed) = timed(&ws, &["run"], 0);
     assert!(replayed);
 }
+
+#[test]
+fn a_missing_pipeline_file_is_reported_once() {
+    // Looking for a record must not speak: the ordinary path says what is wrong.
+    let dir = tempfile::tempdir().unwrap();
+    for cmd in ["run", "status"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_pipeline"))
+            .current_dir(dir.path())
+            .arg(cmd)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            stderr.matches("error: no pipeline.yaml").count(),
+            1,
+            "{cmd}: {stderr}"
+        );
+    }
+}

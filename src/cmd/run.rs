@@ -69,8 +69,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         && !a.push
         && no_remote
         && matches!(executor, engine::executor::ExecutorChoice::Local))
-    .then(|| super::pipeline_file(g).ok())
-    .flatten()
+    .then(|| g.pipeline_file())
+    .filter(|f| f.is_file())
     .and_then(|file| {
         let ws = engine::Workspace::for_pipeline_file(&file);
         let req = engine::noop::request(

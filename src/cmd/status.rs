@@ -21,8 +21,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The baseline found up to date is answered from its no-op record, without planning,
     // when every fact it rested on still holds (engine::noop).
     let noop = (g.set.is_empty() && g.exp.is_none() && a.force.is_empty())
-        .then(|| super::pipeline_file(g).ok())
-        .flatten()
+        .then(|| g.pipeline_file())
+        .filter(|f| f.is_file())
         .and_then(|file| {
             let ws = engine::Workspace::for_pipeline_file(&file);
             let req =
