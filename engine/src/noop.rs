@@ -149,7 +149,8 @@ struct Facts {
     files: Vec<FileFact>,
     /// Run-cache entries by key.
     entries: Vec<(Digest, StatKey)>,
-    /// Output objects, each with the stat identity the store had verified it at.
+    /// Every object the command checked, read or stored, with the stat identity the store
+    /// had verified it at.
     objects: Vec<(Digest, StatKey)>,
     results: Vec<ResultFact>,
 }
@@ -180,7 +181,6 @@ struct RunNoop {
     /// The run's file to read first (one of `facts.results`).
     report_file: Option<PathBuf>,
 }
-// The run record itself is the second line, as `run::save_record` wrote it.
 
 #[derive(Debug, Serialize, Deserialize)]
 struct StatusNoop {
@@ -191,7 +191,7 @@ struct StatusNoop {
 }
 
 /// Whether a plan may be replayed at all: one that reads the environment may not.
-pub(crate) fn replayable(plan: &Plan) -> bool {
+fn replayable(plan: &Plan) -> bool {
     plan.stages
         .iter()
         .all(|s| s.kind.name() != crate::command::NAME)
@@ -199,8 +199,9 @@ pub(crate) fn replayable(plan: &Plan) -> bool {
 
 impl Facts {
     /// The facts of a state in which every instance with a record in `seen.results` was
-    /// found in the run cache (the caller knows that); None when one cannot be pinned down by stat
-    /// (an input file modified in the last two seconds, an entry or the lock gone).
+    /// found in the run cache (the caller knows that); None for a plan that may not be
+    /// replayed, or when a fact cannot be pinned down by stat (an input file modified in the
+    /// last two seconds, an entry or the lock gone).
     fn gather(seen: &Seen) -> Result<Option<Facts>, EngineError> {
         let Seen {
             ws,
@@ -209,6 +210,9 @@ impl Facts {
             files,
             store,
         } = *seen;
+        if !replayable(plan) {
+            return Ok(None);
+        }
         let mut file_facts = Vec::with_capacity(files.len());
         for path in files.keys() {
             let Some(stat) = StatKey::of_path(path).filter(|s| !s.is_racy()) else {
@@ -331,23 +335,8 @@ fn all_hold_under<T: Sync>(
     threads: usize,
     holds: impl Fn(&StatDir, &T) -> bool + Sync,
 ) -> bool {
-    let Some(dir) = StatDir::open(dir) else {
-        return false;
-    };
-    crate::par::ordered_map(facts, threads, |f| holds(&dir, f))
-        .into_iter()
-        .all(|ok| ok == Some(true))
-}
-
-/// Reads the record at `path` if it is of this format and identity.
-fn read_record<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    ident: impl FnOnce(&T) -> (u32, Digest),
-    want: Digest,
-) -> Option<T> {
-    let bytes = std::fs::read(path).ok()?;
-    let rec: T = serde_json::from_slice(&bytes).ok()?;
-    (ident(&rec) == (FORMAT, want)).then_some(rec)
+    StatDir::open(dir)
+        .is_some_and(|dir| each(facts, threads, |f| holds(&dir, f).then_some(())).is_some())
 }
 
 /// What a command found, for its no-op record: the plan, each instance's result (a record
@@ -522,11 +511,11 @@ fn decode_record(json: &[u8], text: &[u8]) -> Option<(RunRecord, Vec<RunEvent>)>
 pub fn replay_status(ws: &Workspace, req: Request) -> Option<StatusReport> {
     let mut phases = crate::timing::Phases::start();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
-    let saved: StatusNoop = read_record(
-        &record_path(ws, Command::Status),
-        |r: &StatusNoop| (r.format, r.identity),
-        identity(req, &text),
-    )?;
+    let bytes = std::fs::read(record_path(ws, Command::Status)).ok()?;
+    let saved: StatusNoop = serde_json::from_slice(&bytes).ok()?;
+    if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
+        return None;
+    }
     phases.mark("no-op: read facts");
     let store = Store::open(&ws.store_dir);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -252,8 +252,7 @@ pub fn run(
         && corrupt.is_empty()
         && !lock_changed
         && published.is_empty()
-        && exec.count(|s| *s == Status::Executed) == 0
-        && crate::noop::replayable(plan);
+        && exec.count(|s| *s == Status::Executed) == 0;
     if let (Some(req), true) = (opts.noop, noop_run)
         && let Err(e) = crate::noop::save_run(
             &crate::noop::Seen {
@@ -1080,6 +1079,7 @@ pub(crate) fn wanted_results(
     Ok(out)
 }
 
+/// Writes `bytes` to `path` through a temp file in the same directory and a rename.
 pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
     let io = |e: std::io::Error| EngineError::Failed(format!("writing {}: {e}", path.display()));
     let dir = path.parent().unwrap_or(Path::new("."));

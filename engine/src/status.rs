@@ -408,7 +408,6 @@ pub fn status_with(
         && report.up_to_date
         && force.is_empty()
         && ws.experiment.is_none()
-        && crate::noop::replayable(plan)
     {
         // Only the next status's speed depends on it.
         let seen = crate::noop::Seen {

@@ -93,6 +93,28 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
     }
 }
 
+/// The baseline's workspace and the no-op record request of `command` (see
+/// `engine::noop`), when the global flags select the baseline and its pipeline file exists;
+/// silent otherwise (planning then says what is wrong).
+pub fn noop_request(
+    g: &Global,
+    reg: &Registry,
+    command: engine::noop::Command,
+    targets: &[String],
+    no_remote: bool,
+) -> Option<(Workspace, engine::noop::Request)> {
+    if !g.set.is_empty() || g.exp.is_some() {
+        return None;
+    }
+    let file = g.pipeline_file();
+    if !file.is_file() {
+        return None;
+    }
+    let ws = Workspace::for_pipeline_file(&file);
+    let req = engine::noop::request(reg, &ws, command, targets, no_remote)?;
+    Some((ws, req))
+}
+
 /// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
 /// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
 pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {

@@ -63,25 +63,12 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // planning, when every fact it rested on still holds (engine::noop).
     let no_remote =
         a.no_remote || (a.remote.is_none() && std::env::var_os("PIPELINE_REMOTE").is_none());
-    let noop = (g.set.is_empty()
-        && g.exp.is_none()
-        && a.force.is_empty()
+    let noop = (a.force.is_empty()
         && !a.push
         && no_remote
         && matches!(executor, engine::executor::ExecutorChoice::Local))
-    .then(|| g.pipeline_file())
-    .filter(|f| f.is_file())
-    .and_then(|file| {
-        let ws = engine::Workspace::for_pipeline_file(&file);
-        let req = engine::noop::request(
-            reg,
-            &ws,
-            engine::noop::Command::Run,
-            &a.targets,
-            a.no_remote,
-        )?;
-        Some((ws, req))
-    });
+    .then(|| super::noop_request(g, reg, engine::noop::Command::Run, &a.targets, a.no_remote))
+    .flatten();
     if let Some((ws, req)) = &noop
         && let Some(result) = engine::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
     {

@@ -20,15 +20,11 @@ pub struct Args {
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The baseline found up to date is answered from its no-op record, without planning,
     // when every fact it rested on still holds (engine::noop).
-    let noop = (g.set.is_empty() && g.exp.is_none() && a.force.is_empty())
-        .then(|| g.pipeline_file())
-        .filter(|f| f.is_file())
-        .and_then(|file| {
-            let ws = engine::Workspace::for_pipeline_file(&file);
-            let req =
-                engine::noop::request(reg, &ws, engine::noop::Command::Status, &a.targets, false)?;
-            Some((ws, req))
-        });
+    let noop = a
+        .force
+        .is_empty()
+        .then(|| super::noop_request(g, reg, engine::noop::Command::Status, &a.targets, false))
+        .flatten();
     if let Some((ws, req)) = &noop
         && let Some(report) = engine::noop::replay_status(ws, *req)
     {
