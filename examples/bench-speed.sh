@@ -9,7 +9,14 @@
 #   cold paper run      `pipeline run -j 2` into an empty store: all 1,940 instances, the
 #                       eta sweep's 176 member stages (132 Table I runs) included
 #   cold, no eta sweep  the same without the sweep: every stage but table1_sensitivity and
-#                       report (1,764 instances)
+#                       report (1,764 instances); skipped for a baseline from before the
+#                       sweep (its pipeline file lacks those stages)
+#   cold, paper only    the pipeline file and datasets of commit 67cc74c (2026-12-13), the
+#                       same for both binaries: the paper's own experiments (recognition,
+#                       Table I, the 1,100 Fig. 9 trials, imitation, report; 1,114 instances)
+#                       before the studies beyond the paper were added; the run the <= 2 s
+#                       cold-run target was set on. Skipped when git cannot read that commit
+#                       (a shallow clone)
 #   no-op rerun         `pipeline run` with everything cached (replayed from the no-op record
 #                       that the planned rerun before it wrote, where the binary has one)
 #   status              `pipeline status` (likewise)
@@ -39,11 +46,20 @@ work=$(mktemp -d "${TMPDIR:-/tmp}/pipeline-bench-speed.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 
 BASE_SRC=${BASE_SRC:-$PWD}
+# The paper-only pipeline (see Scenarios), unpacked once from git.
+PAPER_ONLY=67cc74c
+if git cat-file -e "$PAPER_ONLY^{commit}" 2>/dev/null; then
+  mkdir "$work/paper-only-src"
+  git archive "$PAPER_ONLY" pipeline.yaml datasets | tar -x -C "$work/paper-only-src"
+else
+  echo "note: commit $PAPER_ONLY is not in this clone (shallow?): the paper-only scenario is skipped" >&2
+fi
 # fresh DIR VARIANT: an empty workspace with the pipeline file and datasets of VARIANT
-# (base: $BASE_SRC; new: this checkout)
+# (base: $BASE_SRC; new: this checkout; paper-only: commit $PAPER_ONLY's)
 fresh() {
   local src=$PWD
   [ "${2:-new}" = base ] && src=$BASE_SRC
+  [ "${2:-new}" = paper-only ] && src=$work/paper-only-src
   rm -rf "$1"
   mkdir -p "$1"
   cp -r "$src/datasets" "$src/pipeline.yaml" "$1/"
@@ -85,6 +101,13 @@ row() {
   done
 }
 
+# The no-sweep scenario names stages that a baseline from before the sweep does not have.
+NO_SWEEP_BOTH=yes
+grep -q '^  table1_sensitivity:' "$BASE_SRC/pipeline.yaml" || {
+  NO_SWEEP_BOTH=
+  echo "note: the baseline's pipeline file has no eta sweep: the no-sweep scenario is skipped" >&2
+}
+
 echo "machine: $(nproc) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "baseline: $BASE (pipeline file and datasets: $BASE_SRC)"
 echo "new:      $NEW"
@@ -94,8 +117,14 @@ for ((i = 0; i < COLD; i++)); do
     bin=$([ "$v" = base ] && echo "$BASE" || echo "$NEW")
     fresh "$work/$v-cold" "$v"
     measure "$v-cold" "$bin" "$work/$v-cold" run -j 2
-    fresh "$work/$v-cold" "$v"
-    measure "$v-cold-no-sweep" "$bin" "$work/$v-cold" run -j 2 "${NO_SWEEP[@]}"
+    if [ -n "$NO_SWEEP_BOTH" ]; then
+      fresh "$work/$v-cold" "$v"
+      measure "$v-cold-no-sweep" "$bin" "$work/$v-cold" run -j 2 "${NO_SWEEP[@]}"
+    fi
+    if [ -d "$work/paper-only-src" ]; then
+      fresh "$work/$v-cold" paper-only
+      measure "$v-cold-paper-only" "$bin" "$work/$v-cold" run -j 2
+    fi
   done
 done
 
@@ -124,6 +153,7 @@ echo "| scenario         |      | baseline, median (range) | new, median (range)
 echo "|---|---|---|---|---|"
 row cold s 1
 row cold-no-sweep s 1
+row cold-paper-only s 1
 row noop ms 1000
 row status ms 1000
 row noop-planned ms 1000

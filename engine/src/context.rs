@@ -154,6 +154,61 @@ impl<'a> StageContext<'a> {
         cache.get_or_decode::<D, T, StageError>(digests, || decode(self))
     }
 
+    /// A value that is a pure function of `key`, computed once per run and shared by every
+    /// instance that asks for the same `D` and `key` (see [`crate::memo`]); without a cache,
+    /// computed every time. `key` must encode everything the value depends on (the content of
+    /// what it reads, the params and seed it uses), so the result is the same with and without
+    /// the cache. For work that instances with different params have in common, e.g. a
+    /// sampler's chain that two settings post-process differently. `D` names the computation
+    /// (a marker type of the kind's own). Errors are not kept.
+    pub fn memo<D: 'static, T: Send + Sync + 'static>(
+        &self,
+        key: &[u8],
+        compute: impl FnOnce() -> Result<T, StageError>,
+    ) -> Result<Arc<T>, StageError> {
+        match self.decode_cache {
+            Some(cache) => cache.get_or_decode::<D, T, StageError>(vec![Digest::of(key)], compute),
+            None => compute().map(Arc::new),
+        }
+    }
+
+    /// [`Self::memo`] of several values, `compute(i)` being the value of `keys[i]`, in the
+    /// order of `keys`. The values no other instance is computing at that moment are computed
+    /// (or found) first, then the rest are waited for: two instances that need the same
+    /// values at the same time split the work instead of one waiting for the other. On an
+    /// error the values are computed in order, so the error is the first key's whatever the
+    /// threads did.
+    pub fn memo_all<D: 'static, T: Send + Sync + 'static>(
+        &self,
+        keys: &[Vec<u8>],
+        compute: impl Fn(usize) -> Result<T, StageError>,
+    ) -> Result<Vec<Arc<T>>, StageError> {
+        let Some(cache) = self.decode_cache else {
+            return (0..keys.len()).map(|i| compute(i).map(Arc::new)).collect();
+        };
+        let digest = |i: usize| vec![Digest::of(&keys[i])];
+        let mut values: Vec<Option<Arc<T>>> = vec![None; keys.len()];
+        let mut failed = false;
+        for (i, value) in values.iter_mut().enumerate() {
+            match cache.try_get_or_decode::<D, T, StageError>(digest(i), || compute(i)) {
+                Some(Ok(v)) => *value = Some(v),
+                Some(Err(_)) => {
+                    failed = true;
+                    break;
+                }
+                None => {}
+            }
+        }
+        let mut out = Vec::with_capacity(keys.len());
+        for (i, value) in values.into_iter().enumerate() {
+            out.push(match value {
+                Some(v) if !failed => v,
+                _ => cache.get_or_decode::<D, T, StageError>(digest(i), || compute(i))?,
+            });
+        }
+        Ok(out)
+    }
+
     /// Instance label, e.g. "fig9_trial[error_rate=0.1,trial=7]".
     pub fn stage_name(&self) -> &str {
         self.label
@@ -376,4 +431,115 @@ pub struct StageOutputs {
     pub metrics: BTreeMap<String, f64>,
     /// The execution's log (see [`StageContext::log`]).
     pub log: Option<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::mpsc::channel;
+    use std::time::Duration;
+
+    struct Squares;
+
+    fn keys(n: usize) -> Vec<Vec<u8>> {
+        (0..n).map(|i| format!("square {i}").into_bytes()).collect()
+    }
+
+    fn with_context<R>(cache: Option<&DecodeCache>, f: impl FnOnce(&StageContext<'_>) -> R) -> R {
+        let kind = crate::builtin::RandomVector;
+        let (params, inputs) = (serde_json::json!({}), BTreeMap::new());
+        let mut ctx = StageContext::new(&kind, "test", 0, &params, &inputs);
+        if let Some(cache) = cache {
+            ctx = ctx.with_decode_cache(cache);
+        }
+        f(&ctx)
+    }
+
+    fn values(v: Vec<Arc<usize>>) -> Vec<usize> {
+        v.into_iter().map(|v| *v).collect()
+    }
+
+    #[test]
+    fn memo_all_computes_each_key_once_per_cache() {
+        let cache = DecodeCache::new();
+        let calls = AtomicUsize::new(0);
+        let square = |i: usize| {
+            calls.fetch_add(1, Ordering::SeqCst);
+            Ok(i * i)
+        };
+        for _ in 0..3 {
+            let v = with_context(Some(&cache), |ctx| {
+                ctx.memo_all::<Squares, _>(&keys(5), square)
+            });
+            assert_eq!(values(v.unwrap()), [0, 1, 4, 9, 16]);
+        }
+        assert_eq!(calls.load(Ordering::SeqCst), 5);
+        // Without a cache every call computes.
+        let v = with_context(None, |ctx| ctx.memo_all::<Squares, _>(&keys(5), square));
+        assert_eq!(values(v.unwrap()), [0, 1, 4, 9, 16]);
+        assert_eq!(calls.load(Ordering::SeqCst), 10);
+    }
+
+    /// Two instances needing the same values at once: the second skips the value the first
+    /// is computing and computes the next one itself (it does not wait), and each value is
+    /// computed once.
+    #[test]
+    fn memo_all_splits_the_work_between_threads() {
+        let cache = DecodeCache::new();
+        let calls = AtomicUsize::new(0);
+        let (first_inside_tx, first_inside_rx) = channel();
+        let (second_done_tx, second_done_rx) = channel();
+        let k = keys(4);
+        let (cache, calls, k) = (&cache, &calls, &k);
+        std::thread::scope(|s| {
+            let first = s.spawn(move || {
+                with_context(Some(cache), |ctx| {
+                    ctx.memo_all::<Squares, _>(k, |i| {
+                        calls.fetch_add(1, Ordering::SeqCst);
+                        if i == 0 {
+                            first_inside_tx.send(()).unwrap();
+                            // Holds value 0 until the second thread has computed one.
+                            second_done_rx
+                                .recv_timeout(Duration::from_secs(30))
+                                .unwrap();
+                        }
+                        Ok(i * i)
+                    })
+                })
+            });
+            first_inside_rx
+                .recv_timeout(Duration::from_secs(30))
+                .unwrap();
+            let second = with_context(Some(cache), |ctx| {
+                ctx.memo_all::<Squares, _>(k, |i| {
+                    calls.fetch_add(1, Ordering::SeqCst);
+                    assert_ne!(i, 0, "value 0 is the first thread's");
+                    let _ = second_done_tx.send(i);
+                    Ok(i * i)
+                })
+            });
+            assert_eq!(values(second.unwrap()), [0, 1, 4, 9]);
+            assert_eq!(values(first.join().unwrap().unwrap()), [0, 1, 4, 9]);
+        });
+        assert_eq!(calls.load(Ordering::SeqCst), 4);
+    }
+
+    #[test]
+    fn memo_all_reports_the_first_failing_key() {
+        let cache = DecodeCache::new();
+        let r = with_context(Some(&cache), |ctx| {
+            ctx.memo_all::<Squares, usize>(&keys(5), |i| {
+                if i == 1 || i == 3 {
+                    Err(StageError::new(format!("key {i} fails")))
+                } else {
+                    Ok(i)
+                }
+            })
+        });
+        assert_eq!(r.unwrap_err().message(), "key 1 fails");
+        // Errors are not kept: the same keys succeed once they can.
+        let v = with_context(Some(&cache), |ctx| ctx.memo_all::<Squares, _>(&keys(5), Ok));
+        assert_eq!(values(v.unwrap()), [0, 1, 2, 3, 4]);
+    }
 }

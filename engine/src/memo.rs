@@ -9,6 +9,10 @@
 //! result is the same with and without the cache; only successful decodings are kept (a
 //! failing one is decoded again by the next instance, which reports its own error).
 //!
+//! The same cache holds [`StageContext::memo`](crate::StageContext::memo) values: results
+//! of a pure computation keyed by the digest of bytes the kind writes down (everything the
+//! computation depends on), for work that instances with different params share.
+//!
 //! The cache lives as long as one executor (one run, or one SLURM job in `pipeline worker`)
 //! and holds only what kinds put in it. Two threads asking for the same entry at once decode
 //! it once: the second waits for the first.
@@ -58,17 +62,45 @@ impl DecodeCache {
         digests: Vec<Digest>,
         decode: impl FnOnce() -> Result<T, E>,
     ) -> Result<Arc<T>, E> {
+        let slot = self.slot::<D, T>(digests);
+        // Only this entry is held while decoding: a decoder may read other entries.
+        let mut value = slot.lock().unwrap_or_else(|p| p.into_inner());
+        self.fill(&mut value, decode)
+    }
+
+    /// [`Self::get_or_decode`], unless another thread holds the entry at this moment (it is
+    /// decoding it, or reading it): then `None` at once, and nothing is decoded.
+    pub fn try_get_or_decode<D: 'static, T: Send + Sync + 'static, E>(
+        &self,
+        digests: Vec<Digest>,
+        decode: impl FnOnce() -> Result<T, E>,
+    ) -> Option<Result<Arc<T>, E>> {
+        let slot = self.slot::<D, T>(digests);
+        let mut value = match slot.try_lock() {
+            Ok(value) => value,
+            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(std::sync::TryLockError::WouldBlock) => return None,
+        };
+        Some(self.fill(&mut value, decode))
+    }
+
+    /// The entry of decoder `D`, value type `T` and these digests (created empty).
+    fn slot<D: 'static, T: 'static>(&self, digests: Vec<Digest>) -> Slot {
         let key = Key {
             decoder: TypeId::of::<D>(),
             value: TypeId::of::<T>(),
             digests,
         };
-        let slot = {
-            let mut slots = self.slots.lock().unwrap_or_else(|p| p.into_inner());
-            Arc::clone(slots.entry(key).or_default())
-        };
-        // Only this entry is held while decoding: a decoder may read other entries.
-        let mut value = slot.lock().unwrap_or_else(|p| p.into_inner());
+        let mut slots = self.slots.lock().unwrap_or_else(|p| p.into_inner());
+        Arc::clone(slots.entry(key).or_default())
+    }
+
+    /// The value in a locked slot, decoding it first if the slot is empty.
+    fn fill<T: Send + Sync + 'static, E>(
+        &self,
+        value: &mut Option<Value>,
+        decode: impl FnOnce() -> Result<T, E>,
+    ) -> Result<Arc<T>, E> {
         if let Some(v) = value.as_ref() {
             self.hits.fetch_add(1, Ordering::Relaxed);
             return Ok(Arc::clone(v)
@@ -200,5 +232,41 @@ mod tests {
             })
             .unwrap();
         assert_eq!(*outer, "Oi");
+    }
+
+    #[test]
+    fn try_returns_none_while_another_thread_decodes() {
+        use std::sync::mpsc::channel;
+        use std::time::Duration;
+        let cache = DecodeCache::new();
+        let (inside_tx, inside_rx) = channel();
+        let (release_tx, release_rx) = channel::<()>();
+        let cache = &cache;
+        std::thread::scope(|s| {
+            let holder = s.spawn(move || {
+                cache
+                    .get_or_decode::<Upper, u64, ()>(vec![d(b"k")], || {
+                        inside_tx.send(()).unwrap();
+                        release_rx.recv_timeout(Duration::from_secs(30)).unwrap();
+                        Ok(7)
+                    })
+                    .unwrap()
+            });
+            inside_rx.recv_timeout(Duration::from_secs(30)).unwrap();
+            let busy = cache.try_get_or_decode::<Upper, u64, ()>(vec![d(b"k")], || Ok(8));
+            assert!(busy.is_none(), "the entry being decoded is reported busy");
+            // Another entry is free meanwhile.
+            let other = cache.try_get_or_decode::<Upper, u64, ()>(vec![d(b"j")], || Ok(9));
+            assert_eq!(*other.unwrap().unwrap(), 9);
+            release_tx.send(()).unwrap();
+            assert_eq!(*holder.join().unwrap(), 7);
+        });
+        let done = cache.try_get_or_decode::<Upper, u64, ()>(vec![d(b"k")], || Ok(8));
+        assert_eq!(
+            *done.unwrap().unwrap(),
+            7,
+            "a decoded entry is found, not decoded again"
+        );
+        assert_eq!((cache.decodes(), cache.hits()), (2, 1));
     }
 }

@@ -372,25 +372,81 @@ impl BirlConfig {
 /// Metropolis-Hastings on the likelihood (flat prior; leaving the box is rejected).
 /// Returns the MAP visited reward and, on request, the posterior mean and samples.
 /// The result depends only on the inputs and the RNG stream.
+///
+/// The same as `walk(mdp, demos, config, rng)?.into_result(mdp, demos, config.refine_map)`.
 pub fn policy_walk<R: Rng + ?Sized>(
     mdp: &Mdp,
     demos: &[(usize, usize)],
     config: &BirlConfig,
     rng: &mut R,
 ) -> Result<BirlResult, BirlError> {
+    walk(mdp, demos, config, rng)?.into_result(mdp, demos, config.refine_map)
+}
+
+/// The PolicyWalk chain of [`policy_walk`] run to its end, before the MAP is refined and the
+/// result assembled. `config.refine_map` is not used here: the refinement is a deterministic
+/// climb that draws no random number, so one walk serves both settings (a sweep over
+/// `refine_map` runs each chain once; see [`Walk::result`]).
+pub fn walk<R: Rng + ?Sized>(
+    mdp: &Mdp,
+    demos: &[(usize, usize)],
+    config: &BirlConfig,
+    rng: &mut R,
+) -> Result<Walk, BirlError> {
     let grid = config.validate()?;
     let counts = DemoCounts::new(mdp, demos)?;
     let mut chain = Chain::start(mdp, &counts, config.eta, grid, rng)?;
-    let mut outcome = chain.run(config, rng)?;
-    if config.refine_map {
-        let mut climber = Chain::at(mdp, &counts, config.eta, grid, outcome.map_k)?;
-        climber.climb()?;
-        outcome.map_k = climber.position().to_vec();
+    let outcome = chain.run(config, rng)?;
+    Ok(Walk {
+        config: config.clone(),
+        outcome,
+    })
+}
+
+/// A finished PolicyWalk chain (see [`walk`]): what it visited, without the MDP and the
+/// demonstration it ran on (the caller passes those again).
+#[derive(Debug, Clone)]
+pub struct Walk {
+    config: BirlConfig,
+    outcome: ChainOutcome,
+}
+
+impl Walk {
+    /// The [`BirlResult`] of this walk, its MAP refined by coordinate ascent if `refine_map`:
+    /// equal to `policy_walk` with the walk's config, that `refine_map` and the same RNG
+    /// stream. `mdp` and `demos` must be the ones the walk ran on.
+    pub fn result(
+        &self,
+        mdp: &Mdp,
+        demos: &[(usize, usize)],
+        refine_map: bool,
+    ) -> Result<BirlResult, BirlError> {
+        self.clone().into_result(mdp, demos, refine_map)
     }
-    finish(mdp, &counts, config, outcome)
+
+    /// [`Self::result`] without copying the walk (its samples can be large).
+    pub fn into_result(
+        self,
+        mdp: &Mdp,
+        demos: &[(usize, usize)],
+        refine_map: bool,
+    ) -> Result<BirlResult, BirlError> {
+        let Walk {
+            config,
+            mut outcome,
+        } = self;
+        let counts = DemoCounts::new(mdp, demos)?;
+        if refine_map {
+            let mut climber = Chain::at(mdp, &counts, config.eta, outcome.grid, outcome.map_k)?;
+            climber.climb()?;
+            outcome.map_k = climber.position().to_vec();
+        }
+        finish(mdp, &counts, &config, outcome)
+    }
 }
 
 /// What a sampler hands over at the end: everything else is recomputed from scratch.
+#[derive(Debug, Clone)]
 pub(crate) struct ChainOutcome {
     pub map_k: Vec<i32>,
     pub grid: Grid,

@@ -13,8 +13,8 @@ pub mod mdp;
 pub mod reference;
 
 pub use birl::{
-    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Samples, log_likelihood,
-    log_likelihood_of_q, policy_walk,
+    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Samples, Walk, log_likelihood,
+    log_likelihood_of_q, policy_walk, walk,
 };
 pub use explore::{
     CountModel, ExperimentConfig, ExperimentLog, ExploreError, experiment, value_loss,

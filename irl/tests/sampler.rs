@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use irl::{BirlConfig, BirlError, Mdp, log_likelihood, policy_walk, reference_policy_walk};
+use irl::{BirlConfig, BirlError, Mdp, log_likelihood, policy_walk, reference_policy_walk, walk};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -130,6 +130,56 @@ fn refined_map_is_a_local_maximum() {
             }
         }
     }
+}
+
+/// One walk gives `policy_walk`'s result under both `refine_map` settings, whichever the
+/// walk was started with, and leaves the random stream where `policy_walk` leaves it.
+#[test]
+fn one_walk_serves_both_refine_settings() {
+    let mdp = recycling_mdp(0.9);
+    let mut moved = false;
+    for (demos, seed) in [(demo1(), 0), (demo2(), 1), (demo2(), 2)] {
+        for start_refined in [false, true] {
+            let cfg = BirlConfig {
+                refine_map: start_refined,
+                ..config(3000)
+            };
+            let mut stream = ChaCha8Rng::seed_from_u64(seed);
+            let w = walk(&mdp, &demos, &cfg, &mut stream).unwrap();
+            for refine_map in [false, true] {
+                let direct_cfg = BirlConfig {
+                    refine_map,
+                    ..cfg.clone()
+                };
+                let mut direct_stream = ChaCha8Rng::seed_from_u64(seed);
+                let direct = policy_walk(&mdp, &demos, &direct_cfg, &mut direct_stream).unwrap();
+                assert_eq!(w.result(&mdp, &demos, refine_map).unwrap(), direct);
+                assert_eq!(
+                    stream.clone().random::<u64>(),
+                    direct_stream.random::<u64>(),
+                    "the stream continues where policy_walk leaves it"
+                );
+            }
+        }
+        let plain = w_result(&mdp, &demos, seed, false);
+        let refined = w_result(&mdp, &demos, seed, true);
+        assert!(refined.map_log_likelihood >= plain.map_log_likelihood);
+        moved |= refined.map_reward != plain.map_reward;
+    }
+    // Otherwise the test would not show that the refinement is applied after the walk.
+    assert!(moved, "the climb moves the MAP for some seed");
+}
+
+fn w_result(mdp: &Mdp, demos: &[(usize, usize)], seed: u64, refine_map: bool) -> irl::BirlResult {
+    walk(
+        mdp,
+        demos,
+        &config(3000),
+        &mut ChaCha8Rng::seed_from_u64(seed),
+    )
+    .unwrap()
+    .into_result(mdp, demos, refine_map)
+    .unwrap()
 }
 
 proptest! {

@@ -4,7 +4,8 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::DecodeCache;
+use engine::testing::{run_kind, run_kind_with_cache};
 use serde_json::json;
 use stages::task::table1::{Table1, Table1Summary};
 use task_common::*;
@@ -90,6 +91,30 @@ fn the_result_is_a_function_of_the_seed() {
     assert_eq!(a.outputs, b.outputs);
     let c = run(params, 6, &tensor);
     assert_ne!(a.outputs["summary"], c.outputs["summary"]);
+}
+
+/// Instances differing only in `refine_map` share their chains through the run's memo
+/// (each chain runs once), and each gives what it gives alone.
+#[test]
+fn refine_settings_share_chains_and_results_equal_unshared_ones() {
+    let tensor = s1_tensor_json();
+    let params = |refine_map: bool| json!({"steps": 300, "seeds": 3, "refine_map": refine_map});
+    let cache = DecodeCache::new();
+    let inputs = learning_inputs(&tensor);
+    let shared: Vec<_> = [true, false]
+        .map(|r| run_kind_with_cache(&Table1, 9, &params(r), &inputs, &cache).unwrap())
+        .into();
+    // 2 experiments x (the own seed + 3 derived) chains, run by the first instance only.
+    assert_eq!(
+        cache.len(),
+        3 + 8,
+        "the task, demos and tensor, then 8 chains"
+    );
+    assert!(cache.hits() >= 8, "the second instance found every chain");
+    for (out, r) in shared.iter().zip([true, false]) {
+        assert_eq!(out.outputs, run(params(r), 9, &tensor).outputs);
+    }
+    assert_ne!(shared[0].outputs["summary"], shared[1].outputs["summary"]);
 }
 
 #[test]

@@ -1,12 +1,14 @@
 //! Shared plumbing of the task stages: typed inputs (task, demonstration table, transition
 //! tensor, affordance network) read with errors that name the input and its source, the
 //! BIRL settings every learning stage shares, one BIRL run turned into a learned policy with
-//! its tie sets, and the names used in tables.
+//! its tie sets (its chain shared by the run's instances that run the same one), and the
+//! names used in tables.
 
 use bayesnet::Network;
 use engine::{StageContext, StageError};
-use irl::{BirlConfig, Mdp, policy_walk};
-use rand::Rng;
+use irl::{BirlConfig, Mdp, Walk, policy_walk, walk};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use taskmodel::{DemoTable, Task, TransitionTensor};
@@ -218,20 +220,163 @@ pub fn learn<R: Rng + ?Sized>(
     tie_tol: f64,
     rng: &mut R,
 ) -> Result<Learned, StageError> {
-    if !(tie_tol.is_finite() && tie_tol >= 0.0) {
-        return Err(StageError::new(format!(
-            "param `tie_tol` = {tie_tol}: expected a finite number >= 0"
-        )));
+    check_tie_tol(tie_tol)?;
+    let result = policy_walk(mdp, pairs, &settings.config(), rng).map_err(birl_error)?;
+    Ok(Learned::from_result(result, tie_tol))
+}
+
+/// Marker type naming the PolicyWalk chains in the run's memo.
+struct WalkMemo;
+
+/// A chain from the memo, and where it left the random stream.
+struct SharedWalk {
+    walk: Walk,
+    word_pos: u128,
+}
+
+impl SharedWalk {
+    fn run(
+        mdp: &Mdp,
+        pairs: &[(usize, usize)],
+        config: &BirlConfig,
+        mut stream: ChaCha8Rng,
+    ) -> Result<Self, StageError> {
+        let walk = walk(mdp, pairs, config, &mut stream).map_err(birl_error)?;
+        Ok(SharedWalk {
+            walk,
+            word_pos: stream.get_word_pos(),
+        })
     }
-    let result = policy_walk(mdp, pairs, &settings.config(), rng)
-        .map_err(|e| StageError::new(format!("BIRL: {e}")))?;
-    Ok(Learned {
-        policy: result.map_policy,
-        ties: result.map_q.optimal_action_sets(tie_tol),
-        reward: result.map_reward,
-        log_likelihood: result.map_log_likelihood,
-        acceptance_rate: result.acceptance_rate,
-    })
+
+    /// The learned policy under `config`'s `refine_map`.
+    fn learned(
+        &self,
+        mdp: &Mdp,
+        pairs: &[(usize, usize)],
+        config: &BirlConfig,
+        tie_tol: f64,
+    ) -> Result<Learned, StageError> {
+        let result = self
+            .walk
+            .result(mdp, pairs, config.refine_map)
+            .map_err(birl_error)?;
+        Ok(Learned::from_result(result, tie_tol))
+    }
+}
+
+/// [`learn`], with the chain shared across the run's instances through the engine's memo
+/// ([`StageContext::memo`]): instances that run the same chain (the same MDP, pairs,
+/// settings but `refine_map`, and position in the same random stream) run it once. The MAP
+/// refinement is a climb that draws no random number, so the members of a sweep over
+/// `refine_map` pay for each chain once. `rng` ends where the chain left it either way, and
+/// the result equals [`learn`]'s bit for bit.
+pub fn learn_shared(
+    ctx: &StageContext<'_>,
+    mdp: &Mdp,
+    pairs: &[(usize, usize)],
+    settings: &BirlSettings,
+    tie_tol: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<Learned, StageError> {
+    check_tie_tol(tie_tol)?;
+    let config = settings.config();
+    let shared = ctx.memo::<WalkMemo, SharedWalk>(&walk_key(mdp, pairs, &config, rng), || {
+        SharedWalk::run(mdp, pairs, &config, rng.clone())
+    })?;
+    rng.set_word_pos(shared.word_pos);
+    shared.learned(mdp, pairs, &config, tie_tol)
+}
+
+/// [`learn_shared`] for PolicyWalk runs on `pairs`, run `i` from a fresh stream
+/// `ChaCha8Rng::seed_from_u64(seeds[i])`: the learned policies in the order of `seeds`.
+/// Through [`StageContext::memo_all`]: two instances that need the same chains at the same
+/// time (the members of a sweep over `refine_map` become ready together) split them.
+pub fn learn_all(
+    ctx: &StageContext<'_>,
+    mdp: &Mdp,
+    pairs: &[(usize, usize)],
+    settings: &BirlSettings,
+    tie_tol: f64,
+    seeds: &[u64],
+) -> Result<Vec<Learned>, StageError> {
+    check_tie_tol(tie_tol)?;
+    let config = settings.config();
+    let keys: Vec<Vec<u8>> = seeds
+        .iter()
+        .map(|&seed| walk_key(mdp, pairs, &config, &ChaCha8Rng::seed_from_u64(seed)))
+        .collect();
+    let walks = ctx.memo_all::<WalkMemo, SharedWalk>(&keys, |i| {
+        SharedWalk::run(mdp, pairs, &config, ChaCha8Rng::seed_from_u64(seeds[i]))
+    })?;
+    walks
+        .iter()
+        .map(|shared| shared.learned(mdp, pairs, &config, tie_tol))
+        .collect()
+}
+
+/// Everything a PolicyWalk chain depends on, as bytes: the MDP's discount and every
+/// transition probability (bits), the pairs, the settings with `refine_map` left out, and the
+/// random stream's seed, stream and position.
+fn walk_key(mdp: &Mdp, pairs: &[(usize, usize)], config: &BirlConfig, rng: &ChaCha8Rng) -> Vec<u8> {
+    let (n, m) = (mdp.n_states(), mdp.n_actions());
+    let mut key = Vec::with_capacity(64 + 8 * n * n * m + 16 * pairs.len());
+    key.extend_from_slice(b"irl::walk\0");
+    for v in [n as u64, m as u64, mdp.gamma().to_bits()] {
+        key.extend_from_slice(&v.to_le_bytes());
+    }
+    for a in 0..m {
+        for x in 0..n {
+            for p in mdp.row(a, x) {
+                key.extend_from_slice(&p.to_bits().to_le_bytes());
+            }
+        }
+    }
+    key.extend_from_slice(&(pairs.len() as u64).to_le_bytes());
+    for &(x, a) in pairs {
+        key.extend_from_slice(&(x as u64).to_le_bytes());
+        key.extend_from_slice(&(a as u64).to_le_bytes());
+    }
+    let chain = BirlConfig {
+        refine_map: false,
+        ..config.clone()
+    };
+    // serde_json writes every f64 so that it reads back to the same bits.
+    key.extend_from_slice(
+        serde_json::to_string(&chain)
+            .expect("a BirlConfig serializes")
+            .as_bytes(),
+    );
+    key.push(0);
+    key.extend_from_slice(&rng.get_seed());
+    key.extend_from_slice(&rng.get_stream().to_le_bytes());
+    key.extend_from_slice(&rng.get_word_pos().to_le_bytes());
+    key
+}
+
+fn check_tie_tol(tie_tol: f64) -> Result<(), StageError> {
+    if tie_tol.is_finite() && tie_tol >= 0.0 {
+        Ok(())
+    } else {
+        Err(StageError::new(format!(
+            "param `tie_tol` = {tie_tol}: expected a finite number >= 0"
+        )))
+    }
+}
+
+fn birl_error(e: irl::BirlError) -> StageError {
+    StageError::new(format!("BIRL: {e}"))
+}
+
+impl Learned {
+    fn from_result(result: irl::BirlResult, tie_tol: f64) -> Self {
+        Learned {
+            policy: result.map_policy,
+            ties: result.map_q.optimal_action_sets(tie_tol),
+            reward: result.map_reward,
+            log_likelihood: result.map_log_likelihood,
+            acceptance_rate: result.acceptance_rate,
+        }
+    }
 }
 
 /// Checks the discount before anything is built from it.

@@ -31,7 +31,7 @@ use taskmodel::{goal_state, perturb_model, true_world};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn, mdp_of, shared_demos, shared_task, shared_tensor,
+    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
 };
 
 pub struct ExperimentationRun;
@@ -184,7 +184,7 @@ impl Stage for ExperimentationRun {
             steps: p.steps,
             refine_map: p.refine_map,
         };
-        let learned = learn(&robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
+        let learned = learn_shared(ctx, &robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
         let reward = learned.reward;
         let mut terminal = vec![false; task.num_states()];
         terminal[goal_state(&task)] = true;

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, input_error, input_text, learn, mdp_of, shared_demos, shared_task,
+    default_steps, input_error, input_text, learn_shared, mdp_of, shared_demos, shared_task,
     shared_tensor,
 };
 use super::confusion::RecognitionConfusion;
@@ -212,7 +212,7 @@ impl Stage for Fig9Trial {
             )
             .map_err(|e| StageError::new(format!("param: {e}")))?;
         let pairs: Vec<(usize, usize)> = noisy.iter().map(|q| (q.state, q.action)).collect();
-        let learned = learn(&mdp, &pairs, &settings, 0.0, &mut rng)?;
+        let learned = learn_shared(ctx, &mdp, &pairs, &settings, 0.0, &mut rng)?;
         let score = truth
             .score(&learned.policy)
             .map_err(|e| StageError::new(format!("scoring: {e}")))?;

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{
     BirlSettings, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, input_error, input_text, learn, mdp_of,
+    default_rmax, default_steps, default_tie_tol, input_error, input_text, learn_shared, mdp_of,
     repetition_seed, shared_demos, shared_task, shared_tensor,
 };
 use crate::pairs::StateActionPairs;
@@ -166,13 +166,13 @@ impl Stage for Imitate {
                 .map_err(|e| StageError::new(format!("scoring: {e}")))
         };
         let mut rng = ChaCha8Rng::seed_from_u64(ctx.seed());
-        let learned = learn(&mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
+        let learned = learn_shared(ctx, &mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
         let own = score(&learned.policy)?;
         let mut all_correct = 0;
         let mut correct_sum = 0usize;
         for i in 0..p.seeds {
             let mut rng = ChaCha8Rng::seed_from_u64(repetition_seed(ctx.seed(), i));
-            let l = learn(&mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
+            let l = learn_shared(ctx, &mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
             let s = score(&l.policy)?;
             correct_sum += s.correct;
             all_correct += usize::from(s.correct == s.total);

@@ -8,14 +8,12 @@
 use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Table};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
 
 use super::common::{
     BirlSettings, Learned, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, learn, mdp_of, repetition_seed, shared_demos,
+    default_rmax, default_steps, default_tie_tol, learn_all, mdp_of, repetition_seed, shared_demos,
     shared_task, shared_tensor,
 };
 
@@ -156,15 +154,24 @@ struct Experiment<'a> {
 }
 
 impl Experiment<'_> {
-    fn run(&self, seed: u64) -> Result<ExperimentRun, StageError> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let l: Learned = learn(
+    /// The experiment at each of `seeds` (each run from a fresh stream with that seed).
+    fn run(&self, ctx: &StageContext<'_>, seeds: &[u64]) -> Result<Vec<ExperimentRun>, StageError> {
+        let learned = learn_all(
+            ctx,
             self.mdp,
             &self.pairs,
             &self.settings,
             self.tie_tol,
-            &mut rng,
+            seeds,
         )?;
+        Ok(seeds
+            .iter()
+            .zip(learned)
+            .map(|(&seed, l)| self.score(seed, l))
+            .collect())
+    }
+
+    fn score(&self, seed: u64, l: Learned) -> ExperimentRun {
         let names = |a: usize| self.task.actions()[a].name.clone();
         let (mut matching, mut scored, mut optimal) = (0, 0, 0);
         let mut failing = Vec::new();
@@ -178,7 +185,7 @@ impl Experiment<'_> {
             }
             optimal += usize::from(self.truth.contains(x, a));
         }
-        Ok(ExperimentRun {
+        ExperimentRun {
             seed,
             policy: l.policy.iter().map(|&a| names(a)).collect(),
             ties: l
@@ -194,7 +201,7 @@ impl Experiment<'_> {
             reward: l.reward,
             log_likelihood: l.log_likelihood,
             acceptance_rate: l.acceptance_rate,
-        })
+        }
     }
 }
 
@@ -294,7 +301,12 @@ impl Stage for Table1 {
                 settings,
                 tie_tol: p.tie_tol,
             };
-            let own = exp.run(ctx.seed())?;
+            // The stage's own seed, then the derived ones.
+            let seeds: Vec<u64> = std::iter::once(ctx.seed())
+                .chain((0..p.seeds).map(|i| repetition_seed(ctx.seed(), i)))
+                .collect();
+            let mut runs = exp.run(ctx, &seeds)?.into_iter();
+            let own = runs.next().expect("the own seed is run");
             let paper_matching = match &paper_column {
                 Some(c) => {
                     let sets = demos.action_sets(c).map_err(demo_err)?;
@@ -316,8 +328,7 @@ impl Stage for Table1 {
             };
             let mut matching_per_seed = Vec::with_capacity(p.seeds);
             let mut failures = Vec::new();
-            for i in 0..p.seeds {
-                let run = exp.run(repetition_seed(ctx.seed(), i))?;
+            for run in runs {
                 matching_per_seed.push(run.matching);
                 if !run.passes {
                     failures.push(SeedFailure {

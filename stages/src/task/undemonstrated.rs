@@ -19,8 +19,8 @@ use taskmodel::{SlotOutcome, Task, TransitionTensor, successor};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, default_tie_tol, learn, mdp_of, repetition_seed, shared_demos, shared_task,
-    shared_tensor,
+    default_steps, default_tie_tol, learn_shared, mdp_of, repetition_seed, shared_demos,
+    shared_task, shared_tensor,
 };
 
 pub struct Undemonstrated;
@@ -185,7 +185,8 @@ impl Stage for Undemonstrated {
                     .filter(|(y, s)| *y != x && s.is_some())
                     .all(|(y, _)| truth.contains(y, policy[y]))
             };
-            let own = learn(
+            let own = learn_shared(
+                ctx,
                 &mdp,
                 &kept,
                 &settings,
@@ -196,7 +197,8 @@ impl Stage for Undemonstrated {
             let (mut seeds_optimal, mut seeds_rest) = (0, 0);
             for i in 0..p.seeds {
                 let seed = repetition_seed(ctx.seed(), i);
-                let l = learn(
+                let l = learn_shared(
+                    ctx,
                     &mdp,
                     &kept,
                     &settings,
