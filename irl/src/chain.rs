@@ -132,6 +132,11 @@ struct PolicyCache {
     minv: Vec<f64>,
     /// `[i][x][a]`: `gamma * (P_a M)[x][i]`.
     g: Vec<f64>,
+    /// Lazily filled `[i][x][a]`: `G[i][x][a] - G[i][x][pi x]`, how much `Q(x, a) - Q(x, pi x)`
+    /// moves per unit of r_i (one flat block per coordinate, so a proposal's update is one
+    /// vectorizable multiply-add); block i is valid when `relative_stamp[i]` equals `id`.
+    relative: Vec<f64>,
+    relative_stamp: Vec<u64>,
     /// `[i]`: `sum_{j,a} c(j,a) (G[i][x_j][a] - G[i][x_j][pi x_j])`, the slope of the count
     /// term of the log-likelihood along coordinate i.
     lin: Vec<f64>,
@@ -338,23 +343,13 @@ impl<'m> Chain<'m> {
     fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
-        let m = self.m;
-        let gi = &self.cur.g[i * self.n * m..(i + 1) * self.n * m];
+        let gi = self.cur.relative(i);
         // An OR of comparisons (not a running max) keeps the loop free of a serial dependency.
         let tol = self.tol;
         let mut improvable = false;
-        for (((cand, rel), row), &p) in self
-            .cand
-            .chunks_exact_mut(m)
-            .zip(self.rel.chunks_exact(m))
-            .zip(gi.chunks_exact(m))
-            .zip(&self.cur.pi)
-        {
-            let base = row[p];
-            for ((c, &r), &g) in cand.iter_mut().zip(rel).zip(row) {
-                *c = r + d * (g - base);
-                improvable |= *c > tol;
-            }
+        for ((c, &r), &g) in self.cand.iter_mut().zip(&self.rel).zip(gi) {
+            *c = r + d * g;
+            improvable |= *c > tol;
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)
@@ -652,6 +647,8 @@ impl PolicyCache {
             pi: vec![0; n],
             minv: vec![0.0; n * n],
             g: vec![0.0; n * n * m],
+            relative: vec![0.0; n * n * m],
+            relative_stamp: vec![0; n],
             lin: vec![0.0; n],
             factors: vec![0.0; n * 2 * d * m],
             factor_stamp: vec![0; 2 * n],
@@ -662,7 +659,7 @@ impl PolicyCache {
 
     /// Approximate size of one cache in bytes.
     fn bytes(n: usize, m: usize, d: usize) -> usize {
-        8 * (n * n + n * n * m + 2 * n * d * m + 5 * n)
+        8 * (n * n + 2 * n * n * m + 2 * n * d * m + 6 * n)
     }
 
     /// M, G and the count slopes for `self.pi`, by LU.
@@ -811,6 +808,30 @@ impl PolicyCache {
         self.low_rank_updates = from.low_rank_updates + 1;
     }
 
+    /// Block i of `relative`, computed from G if stale. The same subtraction as writing
+    /// `G[i][x][a] - G[i][x][pi x]` where it is used, so the bits are the same.
+    #[inline(always)]
+    fn relative(&mut self, i: usize) -> &[f64] {
+        let n = self.pi.len();
+        let nm = self.g.len() / n;
+        let m = nm / n;
+        let block = i * nm..(i + 1) * nm;
+        if self.relative_stamp[i] != self.id {
+            for ((out, row), &p) in self.relative[block.clone()]
+                .chunks_exact_mut(m)
+                .zip(self.g[block.clone()].chunks_exact(m))
+                .zip(&self.pi)
+            {
+                let base = row[p];
+                for (o, &g) in out.iter_mut().zip(row) {
+                    *o = g - base;
+                }
+            }
+            self.relative_stamp[i] = self.id;
+        }
+        &self.relative[block]
+    }
+
     /// Returns the factor-table slot for (i, direction of `scale`), filling it if stale:
     /// `exp(scale * (G[i][x_j][a] - G[i][x_j][pi x_j]))` with `scale = eta * d`.
     #[inline(always)]
@@ -820,16 +841,17 @@ impl PolicyCache {
             return slot;
         }
         let n = self.pi.len();
-        let nm = self.g.len() / n;
-        let m = nm / n;
+        let m = self.g.len() / (n * n);
         let dm = demo.states.len() * m;
-        let gi = &self.g[i * nm..(i + 1) * nm];
+        self.relative(i);
+        let gi = &self.relative[i * n * m..(i + 1) * n * m];
         let table = &mut self.factors[slot * dm..(slot + 1) * dm];
         for (j, &x) in demo.states.iter().enumerate() {
-            let row = &gi[x * m..(x + 1) * m];
-            let base = row[self.pi[x]];
-            for (t, &g) in table[j * m..(j + 1) * m].iter_mut().zip(row) {
-                *t = scale * (g - base);
+            for (t, &g) in table[j * m..(j + 1) * m]
+                .iter_mut()
+                .zip(&gi[x * m..(x + 1) * m])
+            {
+                *t = scale * g;
             }
         }
         exp_in_place(table);
