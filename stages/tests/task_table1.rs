@@ -114,7 +114,14 @@ fn refine_settings_share_chains_and_results_equal_unshared_ones() {
     for (out, r) in shared.iter().zip([true, false]) {
         assert_eq!(out.outputs, run(params(r), 9, &tensor).outputs);
     }
-    assert_ne!(shared[0].outputs["summary"], shared[1].outputs["summary"]);
+    // The summaries differ in their settings anyway; the refinement must also have moved a
+    // learned reward, or sharing could hide a refinement that is never applied.
+    let (refined, plain) = (summary(&shared[0]), summary(&shared[1]));
+    assert!(
+        refined.exp1.own.reward != plain.exp1.own.reward
+            || refined.exp2.own.reward != plain.exp2.own.reward,
+        "the climb moves a MAP reward at these settings"
+    );
 }
 
 #[test]
