@@ -43,19 +43,16 @@ impl Stage for RandomVector {
     const VERSION: u32 = 1;
     const DOC: &'static str =
         "n seeded uniform values in [-scale, scale), plus `offset` elementwise if connected";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "offset",
-        many: false,
-        optional: true,
-        doc: "JSON vector of length n added elementwise",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::optional(
+        "offset",
+        "JSON vector of length n added elementwise",
+    )];
     const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "vector",
-        file: "vector.json",
-        publish: false,
-        doc: "JSON array of n numbers",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "vector",
+        "vector.json",
+        "JSON array of n numbers",
+    )];
 
     fn validate(&self, p: &RandomVectorParams) -> Vec<crate::ParamError> {
         let mut e = Vec::new();
@@ -109,19 +106,16 @@ impl Stage for Combine {
     const VERSION: u32 = 1;
     const DOC: &'static str =
         "combines JSON vectors in order: op = sum (elementwise) | concat | length";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "parts",
-        many: true,
-        optional: false,
-        doc: "JSON vectors (all instances of a matrix stage, in matrix order)",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::many(
+        "parts",
+        "JSON vectors (all instances of a matrix stage, in matrix order)",
+    )];
     const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "combined",
-        file: "combined.json",
-        publish: true,
-        doc: "JSON array",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
+        "combined",
+        "combined.json",
+        "JSON array",
+    )];
 
     fn run(&self, p: CombineParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let parts: Vec<Vec<f64>> = ctx.inputs_json("parts")?;
@@ -167,19 +161,16 @@ impl Stage for Sleep {
     const VERSION: u32 = 1;
     const DOC: &'static str =
         "sleeps ms milliseconds, then writes {\"slept_ms\": ms, \"tag\": tag}";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "after",
-        many: true,
-        optional: true,
-        doc: "anything; only orders the stages",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::optional_many(
+        "after",
+        "anything; only orders the stages",
+    )];
     const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "done",
-        file: "done.json",
-        publish: false,
-        doc: "{\"slept_ms\": ms, \"tag\": tag}",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "done",
+        "done.json",
+        "{\"slept_ms\": ms, \"tag\": tag}",
+    )];
 
     fn run(&self, p: SleepParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         std::thread::sleep(std::time::Duration::from_millis(p.ms));
@@ -201,19 +192,16 @@ impl Stage for Fail {
     const NAME: &'static str = "fail";
     const VERSION: u32 = 1;
     const DOC: &'static str = "always fails with `message` (for tests)";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "after",
-        many: true,
-        optional: true,
-        doc: "anything; only orders the stages",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::optional_many(
+        "after",
+        "anything; only orders the stages",
+    )];
     const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "never",
-        file: "never.json",
-        publish: true,
-        doc: "never written",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
+        "never",
+        "never.json",
+        "never written",
+    )];
 
     fn run(&self, p: FailParams, _ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         Err(StageError::new(p.message))
@@ -233,19 +221,16 @@ impl Stage for Nondeterministic {
     const NAME: &'static str = "test_nondeterministic";
     const VERSION: u32 = 1;
     const DOC: &'static str = "TEST ONLY: writes a different value on every execution";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "after",
-        many: true,
-        optional: true,
-        doc: "anything; only orders the stages",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::optional_many(
+        "after",
+        "anything; only orders the stages",
+    )];
     const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "noise",
-        file: "noise.json",
-        publish: false,
-        doc: "a different number every run",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "noise",
+        "noise.json",
+        "a different number every run",
+    )];
 
     fn run(
         &self,
@@ -321,12 +306,7 @@ mod tests {
             const VERSION: u32 = 1;
             const DOC: &'static str = "";
             const INPUTS: &'static [InputSpec] = &[];
-            const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-                name: "a",
-                file: "a.txt",
-                publish: false,
-                doc: "",
-            }];
+            const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished("a", "a.txt", "")];
             fn run(
                 &self,
                 _: serde_json::Value,
@@ -351,18 +331,8 @@ mod tests {
             const NAME: &'static str = "count";
             const VERSION: u32 = 1;
             const DOC: &'static str = "";
-            const INPUTS: &'static [InputSpec] = &[InputSpec {
-                name: "xs",
-                many: true,
-                optional: true,
-                doc: "",
-            }];
-            const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-                name: "n",
-                file: "n.json",
-                publish: false,
-                doc: "",
-            }];
+            const INPUTS: &'static [InputSpec] = &[InputSpec::optional_many("xs", "")];
+            const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished("n", "n.json", "")];
             fn run(
                 &self,
                 _: serde_json::Value,

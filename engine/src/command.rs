@@ -418,22 +418,21 @@ impl CommandKind {
                 name: intern_str(n),
                 many: *many,
                 optional: false,
+                program: false,
                 doc: "declared by the stage",
             })
             .collect();
-        ins.push(InputSpec {
-            name: PROGRAM_INPUT,
-            many: false,
-            optional: true,
-            doc: "the program run (resolved on the fixed PATH), hashed so a new interpreter reruns",
-        });
+        ins.push(
+            InputSpec::optional(
+                PROGRAM_INPUT,
+                "the program run (resolved on the fixed PATH), hashed so a new interpreter reruns",
+            )
+            .as_program(),
+        );
         let mut outs: Vec<OutputSpec> = outputs
             .iter()
-            .map(|(n, f)| OutputSpec {
-                name: intern_str(n),
-                file: intern_str(f),
-                publish: true,
-                doc: "declared by the stage",
+            .map(|(n, f)| {
+                OutputSpec::published(intern_str(n), intern_str(f), "declared by the stage")
             })
             .collect();
         outs.push(crate::kind::METRICS_OUTPUT);

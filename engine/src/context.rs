@@ -318,6 +318,20 @@ impl<'a> StageContext<'a> {
     fn source_of(&self, name: &str) -> &str {
         self.input_source(name).unwrap_or("unconnected")
     }
+    /// `input `NAME` (SOURCE)`, the way messages about an input name it.
+    pub fn describe_input(&self, name: &str) -> String {
+        format!("input `{name}` ({})", self.source_of(name))
+    }
+    /// A stage error about one input: `input `NAME` (SOURCE): WHAT`.
+    pub fn input_error(&self, name: &str, what: impl fmt::Display) -> StageError {
+        StageError::new(format!("{}: {what}", self.describe_input(name)))
+    }
+    /// A single input as UTF-8 text.
+    pub fn input_text(&self, name: &str) -> Result<&str, StageError> {
+        let bytes = self.input(name)?;
+        std::str::from_utf8(bytes)
+            .map_err(|e| self.input_error(name, format!("not UTF-8 text: {e}")))
+    }
 
     fn declared_output(&self, name: &str) -> Result<&'static OutputSpec, StageError> {
         self.kind

@@ -19,7 +19,53 @@ pub struct InputSpec {
     pub many: bool,
     /// The pipeline file may leave this input unconnected.
     pub optional: bool,
+    /// The input is the program a kind runs, not data it reads: hashed into the cache key
+    /// like data (a new interpreter reruns the stage) but never listed among the stage's
+    /// data files nor confined like them.
+    pub program: bool,
     pub doc: &'static str,
+}
+
+impl InputSpec {
+    /// A required input of one item.
+    pub const fn one(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            name,
+            many: false,
+            optional: false,
+            program: false,
+            doc,
+        }
+    }
+    /// An input of one item that the pipeline file may leave unconnected.
+    pub const fn optional(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            optional: true,
+            ..InputSpec::one(name, doc)
+        }
+    }
+    /// A required list input (see [`InputSpec::many`]).
+    pub const fn many(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            many: true,
+            ..InputSpec::one(name, doc)
+        }
+    }
+    /// A list input that the pipeline file may leave unconnected (an empty list then).
+    pub const fn optional_many(name: &'static str, doc: &'static str) -> Self {
+        InputSpec {
+            many: true,
+            optional: true,
+            ..InputSpec::one(name, doc)
+        }
+    }
+    /// The same input, marked as the program the kind runs.
+    pub const fn as_program(self) -> Self {
+        InputSpec {
+            program: true,
+            ..self
+        }
+    }
 }
 
 /// One named output of a stage kind.
@@ -32,6 +78,25 @@ pub struct OutputSpec {
     /// Copied to `results/<stage>/<file>` after a run (never for matrix instances).
     pub publish: bool,
     pub doc: &'static str,
+}
+
+impl OutputSpec {
+    /// An output copied to `results/<stage>/<file>` after a run.
+    pub const fn published(name: &'static str, file: &'static str, doc: &'static str) -> Self {
+        OutputSpec {
+            name,
+            file,
+            publish: true,
+            doc,
+        }
+    }
+    /// An output kept in the store only (wired to other stages, shown by `show`).
+    pub const fn unpublished(name: &'static str, file: &'static str, doc: &'static str) -> Self {
+        OutputSpec {
+            publish: false,
+            ..OutputSpec::published(name, file, doc)
+        }
+    }
 }
 
 /// The output every registered kind gets from the engine: the instance's metrics (name →

@@ -109,12 +109,7 @@ impl<const V: u32> Stage for Versioned<V> {
     const VERSION: u32 = V;
     const DOC: &'static str = "test";
     const INPUTS: &'static [InputSpec] = &[];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "x",
-        file: "x.json",
-        publish: false,
-        doc: "",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished("x", "x.json", "")];
     fn run(&self, _: serde_json::Value, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         ctx.output_json("x", &V)
     }

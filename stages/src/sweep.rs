@@ -341,43 +341,32 @@ impl Stage for SweepSummary {
     const NAME: &'static str = "sweep_summary";
     const VERSION: u32 = 1;
     const DOC: &'static str = "a sweep's member metrics → a table per member, one metric aggregated over two grid keys as a table and a heat map";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "metrics",
-        many: true,
-        optional: false,
-        doc: "one metrics object per member, in grid order (experiments.SWEEP.STAGE.metrics)",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::many(
+        "metrics",
+        "one metrics object per member, in grid order (experiments.SWEEP.STAGE.metrics)",
+    )];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "summary.md",
-            publish: true,
-            doc: "the aggregated table and every member's metrics, Markdown",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "members.csv",
-            publish: true,
-            doc: "every member's grid point and metrics",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "summary.json",
-            publish: true,
-            doc: "members, metrics and the aggregated grid, JSON",
-        },
-        OutputSpec {
-            name: "heatmap_svg",
-            file: "heatmap.svg",
-            publish: true,
-            doc: "the aggregated metric over two grid keys",
-        },
-        OutputSpec {
-            name: "heatmap_png",
-            file: "heatmap.png",
-            publish: true,
-            doc: "the same, PNG",
-        },
+        OutputSpec::published(
+            "markdown",
+            "summary.md",
+            "the aggregated table and every member's metrics, Markdown",
+        ),
+        OutputSpec::published(
+            "csv",
+            "members.csv",
+            "every member's grid point and metrics",
+        ),
+        OutputSpec::published(
+            "summary",
+            "summary.json",
+            "members, metrics and the aggregated grid, JSON",
+        ),
+        OutputSpec::published(
+            "heatmap_svg",
+            "heatmap.svg",
+            "the aggregated metric over two grid keys",
+        ),
+        OutputSpec::published("heatmap_png", "heatmap.png", "the same, PNG"),
     ];
 
     fn run(&self, p: SweepSummaryParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {

@@ -11,32 +11,9 @@ pub(crate) const ACTION: &str = "Action";
 pub(crate) const OBJECT_FEATURES: [&str; 3] = ["Color", "Shape", "Size"];
 pub(crate) const EFFECTS: [&str; 4] = ["ObjVel", "ObjHandVel", "HandVel", "Contact"];
 
-/// `input `name` (source)` for messages.
-pub(crate) fn describe_input(ctx: &StageContext<'_>, name: &str) -> String {
-    format!(
-        "input `{name}` ({})",
-        ctx.input_source(name).unwrap_or("unconnected")
-    )
-}
-
-/// Wraps an error with the input it came from.
-pub(crate) fn input_error(
-    ctx: &StageContext<'_>,
-    name: &str,
-    e: impl std::fmt::Display,
-) -> StageError {
-    StageError::new(format!("{}: {e}", describe_input(ctx, name)))
-}
-
-/// A single input as UTF-8 text.
-pub(crate) fn input_text<'a>(ctx: &'a StageContext<'_>, name: &str) -> Result<&'a str, StageError> {
-    let bytes = ctx.input(name)?;
-    std::str::from_utf8(bytes).map_err(|e| input_error(ctx, name, format!("not UTF-8 text: {e}")))
-}
-
 /// The world declaration (`datasets/world.yaml`).
 pub(crate) fn read_world(ctx: &StageContext<'_>, name: &str) -> Result<World, StageError> {
-    World::from_yaml(input_text(ctx, name)?).map_err(|e| input_error(ctx, name, e))
+    World::from_yaml(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))
 }
 
 /// The robot's own cluster model (from `discretize`).
@@ -44,12 +21,12 @@ pub(crate) fn read_clusters(
     ctx: &StageContext<'_>,
     name: &str,
 ) -> Result<ClusterModel, StageError> {
-    ClusterModel::from_json(input_text(ctx, name)?).map_err(|e| input_error(ctx, name, e))
+    ClusterModel::from_json(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))
 }
 
 /// A network in the `bayesnet::Network` JSON form.
 pub(crate) fn read_network(ctx: &StageContext<'_>, name: &str) -> Result<Network, StageError> {
-    Network::from_json(input_text(ctx, name)?).map_err(|e| input_error(ctx, name, e))
+    Network::from_json(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))
 }
 
 /// The eight variables of a discrete trial table: action and object features with the
@@ -120,10 +97,10 @@ pub(crate) fn read_trials(
     name: &str,
     variables: &[Variable],
 ) -> Result<Dataset, StageError> {
-    let text = input_text(ctx, name)?;
+    let text = ctx.input_text(name)?;
     parse_trials(
         text,
-        &describe_input(ctx, name),
+        &ctx.describe_input(name),
         variables,
         &["Exp".to_string()],
     )

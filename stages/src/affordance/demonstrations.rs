@@ -24,9 +24,7 @@ use robotworld::{ClusterModel, Perception, Viewpoint, World};
 use serde::Deserialize;
 use taskmodel::{DemoTable, SlotOutcome, Task};
 
-use super::common::{
-    EFFECTS, OBJECT_FEATURES, input_error, input_text, read_clusters, read_network, read_world,
-};
+use super::common::{EFFECTS, OBJECT_FEATURES, read_clusters, read_network, read_world};
 use super::infer::{Affordances, RecognitionEvidence, argmax};
 use super::recognition::{EffectStates, object_states};
 use crate::effects::NetworkEffects;
@@ -34,7 +32,7 @@ use crate::pairs::{NamedPair, StateActionPairs};
 
 fn read_task(ctx: &StageContext<'_>, name: &str) -> Result<Task, StageError> {
     let source = ctx.input_source(name).unwrap_or("task").to_string();
-    Task::from_yaml(input_text(ctx, name)?, &source).map_err(|e| input_error(ctx, name, e))
+    Task::from_yaml(ctx.input_text(name)?, &source).map_err(|e| ctx.input_error(name, e))
 }
 
 /// Maps recognised network actions to task actions on a known slot.
@@ -153,56 +151,34 @@ impl Stage for RecordDemonstrations {
     const VERSION: u32 = 1;
     const DOC: &'static str = "a simulated demonstrator performs a task policy; the robot perceives and recognises it: MCAP + recognised pairs";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "world",
-            many: false,
-            optional: false,
-            doc: "world declaration with the viewpoint (datasets/world.yaml)",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: false,
-            doc: "the robot's own cluster model (discretize)",
-        },
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: false,
-            doc: "the learned affordance network JSON",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration (datasets/recycling/task.yaml)",
-        },
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "demonstration table (datasets/recycling/demos.yaml)",
-        },
+        InputSpec::one(
+            "world",
+            "world declaration with the viewpoint (datasets/world.yaml)",
+        ),
+        InputSpec::one("clusters", "the robot's own cluster model (discretize)"),
+        InputSpec::one("network", "the learned affordance network JSON"),
+        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
+        InputSpec::one(
+            "demos",
+            "demonstration table (datasets/recycling/demos.yaml)",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "demonstrations",
-            file: "demonstrations.mcap",
-            publish: true,
-            doc: "MCAP (jsonschema channels): state, true action, effects, recognition, transition per step",
-        },
-        OutputSpec {
-            name: "pairs",
-            file: "pairs.json",
-            publish: true,
-            doc: "recognised state-action pairs (stages::pairs form)",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "summary.md",
-            publish: true,
-            doc: "every step with its recognition, and the recognition error",
-        },
+        OutputSpec::published(
+            "demonstrations",
+            "demonstrations.mcap",
+            "MCAP (jsonschema channels): state, true action, effects, recognition, transition per step",
+        ),
+        OutputSpec::published(
+            "pairs",
+            "pairs.json",
+            "recognised state-action pairs (stages::pairs form)",
+        ),
+        OutputSpec::published(
+            "summary",
+            "summary.md",
+            "every step with its recognition, and the recognition error",
+        ),
     ];
 
     fn validate(&self, p: &RecordParams) -> Vec<ParamError> {
@@ -219,8 +195,8 @@ impl Stage for RecordDemonstrations {
         let net = read_network(ctx, "network")?;
         let task = read_task(ctx, "task")?;
         let demos_source = ctx.input_source("demos").unwrap_or("demos").to_string();
-        let demos = DemoTable::from_yaml(input_text(ctx, "demos")?, &demos_source, &task)
-            .map_err(|e| input_error(ctx, "demos", e))?;
+        let demos = DemoTable::from_yaml(ctx.input_text("demos")?, &demos_source, &task)
+            .map_err(|e| ctx.input_error("demos", e))?;
         let plan = demos
             .pairs(&p.policy)
             .map_err(|e| StageError::new(format!("param `policy`: {e}")))?;
@@ -634,37 +610,25 @@ impl Stage for ImportDemonstrations {
     const DOC: &'static str =
         "a user's recorded demonstrations (MCAP, YAML or CSV) as recognised state-action pairs";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "demonstrations",
-            many: false,
-            optional: false,
-            doc: "demonstrations: MCAP from record_demonstrations, or archive's YAML/CSV forms",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration (datasets/recycling/task.yaml)",
-        },
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: true,
-            doc: "affordance network, to recognise actions from recorded effects",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: true,
-            doc: "cluster model, to discretize continuous effects that have no discrete form",
-        },
+        InputSpec::one(
+            "demonstrations",
+            "demonstrations: MCAP from record_demonstrations, or archive's YAML/CSV forms",
+        ),
+        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
+        InputSpec::optional(
+            "network",
+            "affordance network, to recognise actions from recorded effects",
+        ),
+        InputSpec::optional(
+            "clusters",
+            "cluster model, to discretize continuous effects that have no discrete form",
+        ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "pairs",
-        file: "pairs.json",
-        publish: true,
-        doc: "recognised state-action pairs (stages::pairs form)",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
+        "pairs",
+        "pairs.json",
+        "recognised state-action pairs (stages::pairs form)",
+    )];
 
     fn run(&self, p: ImportDemoParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let task = read_task(ctx, "task")?;
@@ -679,14 +643,13 @@ impl Stage for ImportDemonstrations {
             DemoFormat::Yaml | DemoFormat::Mcap => format!("{source}.yaml"),
         };
         if p.format == DemoFormat::Mcap && !bytes.starts_with(b"\x89MCAP0\r\n") {
-            return Err(input_error(
-                ctx,
+            return Err(ctx.input_error(
                 "demonstrations",
                 "param `format` is mcap but the file does not start with the MCAP magic",
             ));
         }
         let demos = archive::load_demonstrations(bytes, &name_for_format)
-            .map_err(|e| input_error(ctx, "demonstrations", e))?;
+            .map_err(|e| ctx.input_error("demonstrations", e))?;
         let net = if ctx.has_input("network") {
             Some(read_network(ctx, "network")?)
         } else {

@@ -10,7 +10,7 @@ use robotworld::{ClusterModel, DiscretizationSpec, Perception};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
-use super::common::{input_error, input_text, read_clusters};
+use super::common::read_clusters;
 
 /// Number of clusters per perception; absent entries keep the Baltazar counts.
 #[derive(Debug, Default, Deserialize)]
@@ -139,38 +139,28 @@ impl Stage for Discretize {
     const VERSION: u32 = 2;
     const DOC: &'static str = "k-means per perception on the robot's own trials: discrete trials (Baltazar TSV), cluster model, summary";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "trials",
-            many: false,
-            optional: false,
-            doc: "continuous trials CSV (from simulate_trials)",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: true,
-            doc: "an existing cluster model to apply instead of fitting one (e.g. new trials with the robot's own clusters)",
-        },
+        InputSpec::one("trials", "continuous trials CSV (from simulate_trials)"),
+        InputSpec::optional(
+            "clusters",
+            "an existing cluster model to apply instead of fitting one (e.g. new trials with the robot's own clusters)",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "trials",
-            file: "trials.tsv",
-            publish: true,
-            doc: "discrete trials, Baltazar table (Exp Action Color Shape Size ObjVel ObjHandVel HandVel Contact)",
-        },
-        OutputSpec {
-            name: "clusters",
-            file: "clusters.json",
-            publish: true,
-            doc: "the cluster model: states and ascending centroids per perception",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "summary.md",
-            publish: true,
-            doc: "centroids, cluster sizes and effect-tuple counts per (action, shape, size)",
-        },
+        OutputSpec::published(
+            "trials",
+            "trials.tsv",
+            "discrete trials, Baltazar table (Exp Action Color Shape Size ObjVel ObjHandVel HandVel Contact)",
+        ),
+        OutputSpec::published(
+            "clusters",
+            "clusters.json",
+            "the cluster model: states and ascending centroids per perception",
+        ),
+        OutputSpec::published(
+            "summary",
+            "summary.md",
+            "centroids, cluster sizes and effect-tuple counts per (action, shape, size)",
+        ),
     ];
 
     fn validate(&self, p: &DiscretizeParams) -> Vec<ParamError> {
@@ -190,13 +180,13 @@ impl Stage for Discretize {
 
     fn run(&self, p: DiscretizeParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let spec = spec_of(&p)?;
-        let trials = robotworld::trials_from_csv(input_text(ctx, "trials")?)
-            .map_err(|e| input_error(ctx, "trials", e))?;
+        let trials = robotworld::trials_from_csv(ctx.input_text("trials")?)
+            .map_err(|e| ctx.input_error("trials", e))?;
         let model = if ctx.has_input("clusters") {
             // Applying a given model: its state names win over the params.
             read_clusters(ctx, "clusters")?
         } else {
-            ClusterModel::fit(&trials, &spec).map_err(|e| input_error(ctx, "trials", e))?
+            ClusterModel::fit(&trials, &spec).map_err(|e| ctx.input_error("trials", e))?
         };
         let spec = model.spec();
         let discrete = model.discretize(&trials);

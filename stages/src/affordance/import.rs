@@ -9,7 +9,7 @@
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use serde::Deserialize;
 
-use super::common::{describe_input, input_text, parse_trials, trials_tsv};
+use super::common::{parse_trials, trials_tsv};
 use super::discretize::StateNames;
 
 /// Params of `import_trials`.
@@ -37,25 +37,17 @@ impl Stage for ImportTrials {
     const VERSION: u32 = 1;
     const DOC: &'static str =
         "real discrete trials (Baltazar table) in place of simulation, in discretize's output form";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "trials",
-        many: false,
-        optional: false,
-        doc: "a discrete trial table: Exp Action Color Shape Size ObjVel ObjHandVel HandVel Contact",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::one(
+        "trials",
+        "a discrete trial table: Exp Action Color Shape Size ObjVel ObjHandVel HandVel Contact",
+    )];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "trials",
-            file: "trials.tsv",
-            publish: false,
-            doc: "the trials in discretize's Baltazar TSV form (not published: real data may be licensed)",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "summary.md",
-            publish: true,
-            doc: "state counts of every variable",
-        },
+        OutputSpec::unpublished(
+            "trials",
+            "trials.tsv",
+            "the trials in discretize's Baltazar TSV form (not published: real data may be licensed)",
+        ),
+        OutputSpec::published("summary", "summary.md", "state counts of every variable"),
     ];
 
     fn run(&self, p: ImportParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -72,9 +64,9 @@ impl Stage for ImportTrials {
                 v.states = states.clone();
             }
         }
-        let origin = describe_input(ctx, "trials");
+        let origin = ctx.describe_input("trials");
         let data = parse_trials(
-            input_text(ctx, "trials")?,
+            ctx.input_text("trials")?,
             &origin,
             &variables,
             &p.skip_columns,

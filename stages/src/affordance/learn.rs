@@ -16,8 +16,7 @@ use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use std::fmt;
 
 use super::common::{
-    ACTION, EFFECTS, OBJECT_FEATURES, figure_error, input_error, p3, read_clusters, read_trials,
-    trial_variables,
+    ACTION, EFFECTS, OBJECT_FEATURES, figure_error, p3, read_clusters, read_trials, trial_variables,
 };
 use super::infer::{Affordances, argmax};
 
@@ -182,60 +181,39 @@ pub fn learn_structure<R: rand::Rng + ?Sized>(
 pub struct LearnAffordances;
 
 const OUTPUTS: &[OutputSpec] = &[
-    OutputSpec {
-        name: "network",
-        file: "network.json",
-        publish: true,
-        doc: "the network in the bayesnet::Network JSON form (with counts and prior: updatable)",
-    },
-    OutputSpec {
-        name: "bif",
-        file: "network.bif",
-        publish: true,
-        doc: "the network as BIF",
-    },
-    OutputSpec {
-        name: "edges",
-        file: "edge_posteriors.csv",
-        publish: true,
-        doc: "from,to,posterior,in_network for every ordered pair (fixed structures: 1/0)",
-    },
-    OutputSpec {
-        name: "dot",
-        file: "network.dot",
-        publish: true,
-        doc: "the network graph as Graphviz DOT, grouped as in Fig. 4",
-    },
-    OutputSpec {
-        name: "svg",
-        file: "network.svg",
-        publish: true,
-        doc: "layered drawing of the network in the manner of the paper's Fig. 4",
-    },
-    OutputSpec {
-        name: "png",
-        file: "network.png",
-        publish: true,
-        doc: "the same drawing as PNG",
-    },
-    OutputSpec {
-        name: "summary",
-        file: "summary.md",
-        publish: true,
-        doc: "structure, log marginal likelihoods, Color isolated or not, MAP vs most frequent",
-    },
-    OutputSpec {
-        name: "uses_csv",
-        file: "uses.csv",
-        publish: true,
-        doc: "Fig. 2 uses per object and action: effect prediction, action recognition, object selection",
-    },
-    OutputSpec {
-        name: "uses_md",
-        file: "uses.md",
-        publish: true,
-        doc: "the same as Markdown tables",
-    },
+    OutputSpec::published(
+        "network",
+        "network.json",
+        "the network in the bayesnet::Network JSON form (with counts and prior: updatable)",
+    ),
+    OutputSpec::published("bif", "network.bif", "the network as BIF"),
+    OutputSpec::published(
+        "edges",
+        "edge_posteriors.csv",
+        "from,to,posterior,in_network for every ordered pair (fixed structures: 1/0)",
+    ),
+    OutputSpec::published(
+        "dot",
+        "network.dot",
+        "the network graph as Graphviz DOT, grouped as in Fig. 4",
+    ),
+    OutputSpec::published(
+        "svg",
+        "network.svg",
+        "layered drawing of the network in the manner of the paper's Fig. 4",
+    ),
+    OutputSpec::published("png", "network.png", "the same drawing as PNG"),
+    OutputSpec::published(
+        "summary",
+        "summary.md",
+        "structure, log marginal likelihoods, Color isolated or not, MAP vs most frequent",
+    ),
+    OutputSpec::published(
+        "uses_csv",
+        "uses.csv",
+        "Fig. 2 uses per object and action: effect prediction, action recognition, object selection",
+    ),
+    OutputSpec::published("uses_md", "uses.md", "the same as Markdown tables"),
 ];
 
 impl Stage for LearnAffordances {
@@ -244,18 +222,14 @@ impl Stage for LearnAffordances {
     const VERSION: u32 = 2;
     const DOC: &'static str = "affordance network from discrete trials: constrained structure MCMC or S1/S2/arcs, Dirichlet parameters";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "trials",
-            many: false,
-            optional: false,
-            doc: "discrete trials, Baltazar TSV (from discretize or import_trials)",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: true,
-            doc: "cluster model (from discretize): declares the effect states; default the Baltazar names",
-        },
+        InputSpec::one(
+            "trials",
+            "discrete trials, Baltazar TSV (from discretize or import_trials)",
+        ),
+        InputSpec::optional(
+            "clusters",
+            "cluster model (from discretize): declares the effect states; default the Baltazar names",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
 
@@ -282,7 +256,7 @@ impl Stage for LearnAffordances {
         let variables = trial_variables(clusters.as_ref());
         let data = read_trials(ctx, "trials", &variables)?;
         if data.n_rows() == 0 {
-            return Err(input_error(ctx, "trials", "the table has no trials"));
+            return Err(ctx.input_error("trials", "the table has no trials"));
         }
         let mut rng = ctx.rng();
         let learned = learn_structure(&p, &data, &mut rng)?;

@@ -235,60 +235,39 @@ pub fn external_view<R: Rng + ?Sized>(
 pub struct Recognition;
 
 const OUTPUTS: &[OutputSpec] = &[
-    OutputSpec {
-        name: "confusion",
-        file: "confusion.csv",
-        publish: true,
-        doc: "condition,evidence,true_action,<recognised counts per action>,n,error",
-    },
-    OutputSpec {
-        name: "errors",
-        file: "errors.csv",
-        publish: true,
-        doc: "condition,evidence,action,n,errors,error,in_band",
-    },
-    OutputSpec {
-        name: "markdown",
-        file: "recognition.md",
-        publish: true,
-        doc: "confusion matrices and errors per action for every condition, the band check",
-    },
-    OutputSpec {
-        name: "error_svg",
-        file: "errors.svg",
-        publish: true,
-        doc: "bar chart of the error per action and condition with the paper's 10–15 % band",
-    },
-    OutputSpec {
-        name: "error_png",
-        file: "errors.png",
-        publish: true,
-        doc: "the same as PNG",
-    },
-    OutputSpec {
-        name: "external_svg",
-        file: "confusion_external.svg",
-        publish: true,
-        doc: "heatmap of the external-view confusion matrix (primary evidence)",
-    },
-    OutputSpec {
-        name: "external_png",
-        file: "confusion_external.png",
-        publish: true,
-        doc: "the same as PNG",
-    },
-    OutputSpec {
-        name: "own_svg",
-        file: "confusion_own.svg",
-        publish: true,
-        doc: "heatmap of the own-view leave-one-out confusion matrix (primary evidence)",
-    },
-    OutputSpec {
-        name: "own_png",
-        file: "confusion_own.png",
-        publish: true,
-        doc: "the same as PNG",
-    },
+    OutputSpec::published(
+        "confusion",
+        "confusion.csv",
+        "condition,evidence,true_action,<recognised counts per action>,n,error",
+    ),
+    OutputSpec::published(
+        "errors",
+        "errors.csv",
+        "condition,evidence,action,n,errors,error,in_band",
+    ),
+    OutputSpec::published(
+        "markdown",
+        "recognition.md",
+        "confusion matrices and errors per action for every condition, the band check",
+    ),
+    OutputSpec::published(
+        "error_svg",
+        "errors.svg",
+        "bar chart of the error per action and condition with the paper's 10–15 % band",
+    ),
+    OutputSpec::published("error_png", "errors.png", "the same as PNG"),
+    OutputSpec::published(
+        "external_svg",
+        "confusion_external.svg",
+        "heatmap of the external-view confusion matrix (primary evidence)",
+    ),
+    OutputSpec::published("external_png", "confusion_external.png", "the same as PNG"),
+    OutputSpec::published(
+        "own_svg",
+        "confusion_own.svg",
+        "heatmap of the own-view leave-one-out confusion matrix (primary evidence)",
+    ),
+    OutputSpec::published("own_png", "confusion_own.png", "the same as PNG"),
 ];
 
 impl Stage for Recognition {
@@ -297,30 +276,19 @@ impl Stage for Recognition {
     const VERSION: u32 = 1;
     const DOC: &'static str = "action recognition with the network: own trials leave-one-out, and a demonstrator seen from an external viewpoint";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: false,
-            doc: "the learned network JSON (learn_affordances)",
-        },
-        InputSpec {
-            name: "trials",
-            many: false,
-            optional: false,
-            doc: "the robot's own discrete trials (the network's training set) for leave-one-out",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: true,
-            doc: "the robot's own cluster model (discretize); without it (and world) only the own view is evaluated",
-        },
-        InputSpec {
-            name: "world",
-            many: false,
-            optional: true,
-            doc: "world declaration with the viewpoint section (datasets/world.yaml), for the external view",
-        },
+        InputSpec::one("network", "the learned network JSON (learn_affordances)"),
+        InputSpec::one(
+            "trials",
+            "the robot's own discrete trials (the network's training set) for leave-one-out",
+        ),
+        InputSpec::optional(
+            "clusters",
+            "the robot's own cluster model (discretize); without it (and world) only the own view is evaluated",
+        ),
+        InputSpec::optional(
+            "world",
+            "world declaration with the viewpoint section (datasets/world.yaml), for the external view",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = OUTPUTS;
 

@@ -75,31 +75,18 @@ impl Stage for RecognitionPointStage {
     const VERSION: u32 = 1;
     const DOC: &'static str = "external-view recognition error with the viewpoint's noise and the demonstrator's speed scaled";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: false,
-            doc: "the learned network JSON (learn_affordances)",
-        },
-        InputSpec {
-            name: "clusters",
-            many: false,
-            optional: false,
-            doc: "the robot's own cluster model (discretize)",
-        },
-        InputSpec {
-            name: "world",
-            many: false,
-            optional: false,
-            doc: "world declaration with the viewpoint section (datasets/world.yaml)",
-        },
+        InputSpec::one("network", "the learned network JSON (learn_affordances)"),
+        InputSpec::one("clusters", "the robot's own cluster model (discretize)"),
+        InputSpec::one(
+            "world",
+            "world declaration with the viewpoint section (datasets/world.yaml)",
+        ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "point",
-        file: "point.json",
-        publish: false,
-        doc: "the scales, and per evidence the error, count and confusion row of every action",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "point",
+        "point.json",
+        "the scales, and per evidence the error, count and confusion row of every action",
+    )];
 
     fn validate(&self, p: &PointParams) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -244,62 +231,43 @@ impl Stage for RecognitionSensitivity {
     const VERSION: u32 = 1;
     const DOC: &'static str = "external-view recognition error against the viewpoint noise and the demonstrator speed: table and charts with the band and the calibrated default";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "noise",
-            many: true,
-            optional: false,
-            doc: "recognition_point results over noise_scale (speed_scale 1)",
-        },
-        InputSpec {
-            name: "speed",
-            many: true,
-            optional: false,
-            doc: "recognition_point results over speed_scale (noise_scale 1)",
-        },
+        InputSpec::many(
+            "noise",
+            "recognition_point results over noise_scale (speed_scale 1)",
+        ),
+        InputSpec::many(
+            "speed",
+            "recognition_point results over speed_scale (noise_scale 1)",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "sensitivity.md",
-            publish: true,
-            doc: "error per action at every scale, both evidences, the band check",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "sensitivity.csv",
-            publish: true,
-            doc: "axis,scale,evidence,action,error,in_band",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "sensitivity.json",
-            publish: true,
-            doc: "every row and the scales at which all actions are in the band",
-        },
-        OutputSpec {
-            name: "noise_svg",
-            file: "noise.svg",
-            publish: true,
-            doc: "error per action against the noise scale, band and default marked",
-        },
-        OutputSpec {
-            name: "noise_png",
-            file: "noise.png",
-            publish: true,
-            doc: "the same as PNG",
-        },
-        OutputSpec {
-            name: "speed_svg",
-            file: "speed.svg",
-            publish: true,
-            doc: "error per action against the speed scale, band and default marked",
-        },
-        OutputSpec {
-            name: "speed_png",
-            file: "speed.png",
-            publish: true,
-            doc: "the same as PNG",
-        },
+        OutputSpec::published(
+            "markdown",
+            "sensitivity.md",
+            "error per action at every scale, both evidences, the band check",
+        ),
+        OutputSpec::published(
+            "csv",
+            "sensitivity.csv",
+            "axis,scale,evidence,action,error,in_band",
+        ),
+        OutputSpec::published(
+            "summary",
+            "sensitivity.json",
+            "every row and the scales at which all actions are in the band",
+        ),
+        OutputSpec::published(
+            "noise_svg",
+            "noise.svg",
+            "error per action against the noise scale, band and default marked",
+        ),
+        OutputSpec::published("noise_png", "noise.png", "the same as PNG"),
+        OutputSpec::published(
+            "speed_svg",
+            "speed.svg",
+            "error per action against the speed scale, band and default marked",
+        ),
+        OutputSpec::published("speed_png", "speed.png", "the same as PNG"),
     ];
 
     fn run(&self, p: SensitivityParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {

@@ -8,7 +8,7 @@ use robotworld::world::{ActionWeights, Design, Exclusion};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
-use super::common::{input_error, read_world};
+use super::common::read_world;
 
 /// Params of `simulate_trials`.
 #[derive(Debug, Deserialize)]
@@ -41,18 +41,15 @@ impl Stage for SimulateTrials {
     const VERSION: u32 = 1;
     const DOC: &'static str =
         "the robot's own trials in the simulated world (world.yaml), as continuous CSV";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "world",
-        many: false,
-        optional: false,
-        doc: "world declaration (datasets/world.yaml)",
-    }];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "trials",
-        file: "trials.csv",
-        publish: true,
-        doc: "continuous trials: Action,Color,Shape,Size,ObjVel,ObjHandVel,HandVel,Contact (m/s, m/s, m/s, s)",
-    }];
+    const INPUTS: &'static [InputSpec] = &[InputSpec::one(
+        "world",
+        "world declaration (datasets/world.yaml)",
+    )];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
+        "trials",
+        "trials.csv",
+        "continuous trials: Action,Color,Shape,Size,ObjVel,ObjHandVel,HandVel,Contact (m/s, m/s, m/s, s)",
+    )];
 
     fn validate(&self, p: &SimulateParams) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -80,7 +77,7 @@ impl Stage for SimulateTrials {
             .map_err(|e| StageError::new(format!("params: {e}")))?;
         let mut rng = ctx.rng();
         let trials = robotworld::simulate_trials(&world, p.trials, &mut rng)
-            .map_err(|e| input_error(ctx, "world", e))?;
+            .map_err(|e| ctx.input_error("world", e))?;
         for a in robotworld::Action::ALL {
             let n = trials.iter().filter(|t| t.action == a).count();
             ctx.metric(&format!("trials_{}", a.name()), n as f64);

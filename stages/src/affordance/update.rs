@@ -22,32 +22,19 @@ impl Stage for UpdateAffordances {
     const VERSION: u32 = 1;
     const DOC: &'static str = "online update: add new trials' counts to a learned network (equals batch learning on all trials)";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: false,
-            doc: "a learned network JSON (from learn_affordances; it carries its counts and prior)",
-        },
-        InputSpec {
-            name: "trials",
-            many: false,
-            optional: false,
-            doc: "new discrete trials, Baltazar TSV",
-        },
+        InputSpec::one(
+            "network",
+            "a learned network JSON (from learn_affordances; it carries its counts and prior)",
+        ),
+        InputSpec::one("trials", "new discrete trials, Baltazar TSV"),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "network",
-            file: "network.json",
-            publish: true,
-            doc: "the updated network (bayesnet::Network JSON)",
-        },
-        OutputSpec {
-            name: "bif",
-            file: "network.bif",
-            publish: true,
-            doc: "the updated network as BIF",
-        },
+        OutputSpec::published(
+            "network",
+            "network.json",
+            "the updated network (bayesnet::Network JSON)",
+        ),
+        OutputSpec::published("bif", "network.bif", "the updated network as BIF"),
     ];
 
     fn run(&self, _p: UpdateParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {

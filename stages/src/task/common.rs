@@ -81,32 +81,10 @@ impl Default for BirlSettings {
     }
 }
 
-/// `input `name` (source)` for messages.
-pub(crate) fn describe_input(ctx: &StageContext<'_>, name: &str) -> String {
-    format!(
-        "input `{name}` ({})",
-        ctx.input_source(name).unwrap_or("unconnected")
-    )
-}
-
-pub(crate) fn input_error(
-    ctx: &StageContext<'_>,
-    name: &str,
-    e: impl std::fmt::Display,
-) -> StageError {
-    StageError::new(format!("{}: {e}", describe_input(ctx, name)))
-}
-
-/// A single input as UTF-8 text.
-pub(crate) fn input_text<'a>(ctx: &'a StageContext<'_>, name: &str) -> Result<&'a str, StageError> {
-    let bytes = ctx.input(name)?;
-    std::str::from_utf8(bytes).map_err(|e| input_error(ctx, name, format!("not UTF-8 text: {e}")))
-}
-
 /// The task declaration (`datasets/recycling/task.yaml`).
 pub(crate) fn read_task(ctx: &StageContext<'_>, name: &str) -> Result<Task, StageError> {
     let source = ctx.input_source(name).unwrap_or(name).to_string();
-    Task::from_yaml(input_text(ctx, name)?, &source).map_err(|e| input_error(ctx, name, e))
+    Task::from_yaml(ctx.input_text(name)?, &source).map_err(|e| ctx.input_error(name, e))
 }
 
 /// The demonstration table (`datasets/recycling/demos.yaml`), checked against `task`.
@@ -116,8 +94,7 @@ pub(crate) fn read_demos(
     task: &Task,
 ) -> Result<DemoTable, StageError> {
     let source = ctx.input_source(name).unwrap_or(name).to_string();
-    DemoTable::from_yaml(input_text(ctx, name)?, &source, task)
-        .map_err(|e| input_error(ctx, name, e))
+    DemoTable::from_yaml(ctx.input_text(name)?, &source, task).map_err(|e| ctx.input_error(name, e))
 }
 
 /// Marker types naming the decodings below in the run's cache of decoded inputs.
@@ -157,7 +134,7 @@ pub(crate) fn shared_tensor(
 
 /// A network in the `bayesnet::Network` JSON form.
 pub(crate) fn read_network(ctx: &StageContext<'_>, name: &str) -> Result<Network, StageError> {
-    Network::from_json(input_text(ctx, name)?).map_err(|e| input_error(ctx, name, e))
+    Network::from_json(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))
 }
 
 /// The transition tensor written by `extract_transitions`, checked to belong to `task`.
@@ -166,9 +143,9 @@ pub(crate) fn read_tensor(
     name: &str,
     task: &Task,
 ) -> Result<TransitionTensor, StageError> {
-    let tensor = TransitionTensor::from_json(input_text(ctx, name)?)
-        .map_err(|e| input_error(ctx, name, e))?;
-    check_tensor(&tensor, task).map_err(|e| input_error(ctx, name, e))?;
+    let tensor =
+        TransitionTensor::from_json(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))?;
+    check_tensor(&tensor, task).map_err(|e| ctx.input_error(name, e))?;
     Ok(tensor)
 }
 
@@ -408,17 +385,11 @@ pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
 }
 
 /// The `tensor` input every BIRL experiment takes: the extracted model.
-pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec {
-    name: "tensor",
-    many: false,
-    optional: false,
-    doc: "the model P[a][x][y] (extract_transitions.tensor)",
-};
+pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec::one(
+    "tensor",
+    "the model P[a][x][y] (extract_transitions.tensor)",
+);
 
 /// The `task` input every BIRL experiment takes.
-pub const TASK_INPUT: engine::InputSpec = engine::InputSpec {
-    name: "task",
-    many: false,
-    optional: false,
-    doc: "task declaration (datasets/recycling/task.yaml)",
-};
+pub const TASK_INPUT: engine::InputSpec =
+    engine::InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)");

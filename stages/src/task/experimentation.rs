@@ -120,19 +120,16 @@ impl Stage for ExperimentationRun {
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-        },
+        InputSpec::one(
+            "demos",
+            "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+        ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "result",
-        file: "run.json",
-        publish: false,
-        doc: "the states correct and the value loss after every episode",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "result",
+        "run.json",
+        "the states correct and the value loss after every episode",
+    )];
 
     fn validate(&self, p: &RunParams) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -334,55 +331,36 @@ impl Stage for Experimentation {
     const NAME: &'static str = "experimentation";
     const VERSION: u32 = 1;
     const DOC: &'static str = "experimentation runs -> policy optimality (states correct, value loss) against episodes, per inaccuracy level";
-    const INPUTS: &'static [InputSpec] = &[InputSpec {
-        name: "runs",
-        many: true,
-        optional: false,
-        doc: "every experimentation_run result",
-    }];
+    const INPUTS: &'static [InputSpec] =
+        &[InputSpec::many("runs", "every experimentation_run result")];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "experimentation.md",
-            publish: true,
-            doc: "per level: states correct, runs all correct and value loss at selected episodes",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "experimentation.csv",
-            publish: true,
-            doc: "level,episode,mean_correct,all_correct,mean_value_loss",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "experimentation.json",
-            publish: true,
-            doc: "the averaged curves per level",
-        },
-        OutputSpec {
-            name: "correct_svg",
-            file: "correct.svg",
-            publish: true,
-            doc: "mean states correct against episodes, one curve per level",
-        },
-        OutputSpec {
-            name: "correct_png",
-            file: "correct.png",
-            publish: true,
-            doc: "the same as PNG",
-        },
-        OutputSpec {
-            name: "loss_svg",
-            file: "value_loss.svg",
-            publish: true,
-            doc: "mean value loss against episodes, one curve per level",
-        },
-        OutputSpec {
-            name: "loss_png",
-            file: "value_loss.png",
-            publish: true,
-            doc: "the same as PNG",
-        },
+        OutputSpec::published(
+            "markdown",
+            "experimentation.md",
+            "per level: states correct, runs all correct and value loss at selected episodes",
+        ),
+        OutputSpec::published(
+            "csv",
+            "experimentation.csv",
+            "level,episode,mean_correct,all_correct,mean_value_loss",
+        ),
+        OutputSpec::published(
+            "summary",
+            "experimentation.json",
+            "the averaged curves per level",
+        ),
+        OutputSpec::published(
+            "correct_svg",
+            "correct.svg",
+            "mean states correct against episodes, one curve per level",
+        ),
+        OutputSpec::published("correct_png", "correct.png", "the same as PNG"),
+        OutputSpec::published(
+            "loss_svg",
+            "value_loss.svg",
+            "mean value loss against episodes, one curve per level",
+        ),
+        OutputSpec::published("loss_png", "value_loss.png", "the same as PNG"),
     ];
 
     fn run(&self, p: ExperimentationParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {

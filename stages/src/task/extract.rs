@@ -13,7 +13,7 @@ use taskmodel::{
     extract, slot_diagrams,
 };
 
-use super::common::{input_error, input_text, read_network, read_task};
+use super::common::{read_network, read_task};
 use super::paper::{OutcomeReference, PaperResults};
 use crate::effects::NetworkEffects;
 
@@ -54,68 +54,52 @@ impl Stage for ExtractTransitions {
     const VERSION: u32 = 1;
     const DOC: &'static str = "affordance network + task -> transition tensor P[a][x][y] (normalize | qp), outcome table, projection report, Fig. 6 diagrams";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "network",
-            many: false,
-            optional: false,
-            doc: "affordance network (bayesnet::Network JSON, from learn_affordances)",
-        },
-        InputSpec {
-            name: "task",
-            many: false,
-            optional: false,
-            doc: "task declaration (datasets/recycling/task.yaml)",
-        },
-        InputSpec {
-            name: "paper",
-            many: false,
-            optional: true,
-            doc: "the paper's reported figures (datasets/paper/results.yaml): reference outcome numbers beside ours",
-        },
+        InputSpec::one(
+            "network",
+            "affordance network (bayesnet::Network JSON, from learn_affordances)",
+        ),
+        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
+        InputSpec::optional(
+            "paper",
+            "the paper's reported figures (datasets/paper/results.yaml): reference outcome numbers beside ours",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "tensor",
-            file: "transitions.json",
-            publish: true,
-            doc: "row-stochastic P[a][x][y] with state and action names (taskmodel::TransitionTensor JSON)",
-        },
-        OutputSpec {
-            name: "table_md",
-            file: "outcomes.md",
-            publish: true,
-            doc: "per-slot outcome table (removed / same / invalid per object and primitive), reference beside",
-        },
-        OutputSpec {
-            name: "table_csv",
-            file: "outcomes.csv",
-            publish: true,
-            doc: "the same table, full precision, raw model mass and reference columns",
-        },
-        OutputSpec {
-            name: "projection",
-            file: "projection.json",
-            publish: true,
-            doc: "how far the projection moved the raw estimate, and the declared equalities",
-        },
-        OutputSpec {
-            name: "dot",
-            file: "fig6.dot",
-            publish: true,
-            doc: "Graphviz DOT, one digraph per slot and object",
-        },
-        OutputSpec {
-            name: "svg",
-            file: "fig6.svg",
-            publish: true,
-            doc: "Fig. 6-style transition diagrams, one panel per slot and object",
-        },
-        OutputSpec {
-            name: "png",
-            file: "fig6.png",
-            publish: true,
-            doc: "the same diagrams as PNG (twice the SVG's size)",
-        },
+        OutputSpec::published(
+            "tensor",
+            "transitions.json",
+            "row-stochastic P[a][x][y] with state and action names (taskmodel::TransitionTensor JSON)",
+        ),
+        OutputSpec::published(
+            "table_md",
+            "outcomes.md",
+            "per-slot outcome table (removed / same / invalid per object and primitive), reference beside",
+        ),
+        OutputSpec::published(
+            "table_csv",
+            "outcomes.csv",
+            "the same table, full precision, raw model mass and reference columns",
+        ),
+        OutputSpec::published(
+            "projection",
+            "projection.json",
+            "how far the projection moved the raw estimate, and the declared equalities",
+        ),
+        OutputSpec::published(
+            "dot",
+            "fig6.dot",
+            "Graphviz DOT, one digraph per slot and object",
+        ),
+        OutputSpec::published(
+            "svg",
+            "fig6.svg",
+            "Fig. 6-style transition diagrams, one panel per slot and object",
+        ),
+        OutputSpec::published(
+            "png",
+            "fig6.png",
+            "the same diagrams as PNG (twice the SVG's size)",
+        ),
     ];
 
     fn run(&self, p: ExtractParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -127,13 +111,13 @@ impl Stage for ExtractTransitions {
                 .map_err(StageError::from_display)?;
         }
         let network = read_network(ctx, "network")?;
-        let model = NetworkEffects::new(&network).map_err(|e| input_error(ctx, "network", e))?;
+        let model = NetworkEffects::new(&network).map_err(|e| ctx.input_error("network", e))?;
         let reference = if ctx.has_input("paper") {
             let paper = PaperResults::from_yaml(
-                input_text(ctx, "paper")?,
+                ctx.input_text("paper")?,
                 ctx.input_source("paper").unwrap_or("paper"),
             )
-            .map_err(|e| input_error(ctx, "paper", e))?;
+            .map_err(|e| ctx.input_error("paper", e))?;
             (paper.task == task.name()).then_some(paper.outcome_table)
         } else {
             None

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{Rollout, RolloutEnd, Task, goal_time, rollout, true_world};
 
-use super::common::{input_error, input_text, shared_task, shared_tensor};
+use super::common::{shared_task, shared_tensor};
 use super::table1::Table1Summary;
 
 pub struct Fig7;
@@ -131,44 +131,33 @@ impl Stage for Fig7 {
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "table1",
-            many: false,
-            optional: false,
-            doc: "Table I's summary (table1.summary): the learned policy at the stage seed",
-        },
+        InputSpec::one(
+            "table1",
+            "Table I's summary (table1.summary): the learned policy at the stage seed",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "svg",
-            file: "fig7.svg",
-            publish: true,
-            doc: "the first rollouts from the start state as a strip of states, actions and outcomes",
-        },
-        OutputSpec {
-            name: "png",
-            file: "fig7.png",
-            publish: true,
-            doc: "the same strip as PNG",
-        },
-        OutputSpec {
-            name: "markdown",
-            file: "fig7.md",
-            publish: true,
-            doc: "the drawn rollouts step by step, success and steps against the exact values, per start state",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "fig7.json",
-            publish: true,
-            doc: "the policy, the statistics, every rollout's seed, the drawn rollouts",
-        },
-        OutputSpec {
-            name: "mcap",
-            file: "fig7.mcap",
-            publish: true,
-            doc: "the first rollouts as MCAP (archive's demonstration channels; the robot performs)",
-        },
+        OutputSpec::published(
+            "svg",
+            "fig7.svg",
+            "the first rollouts from the start state as a strip of states, actions and outcomes",
+        ),
+        OutputSpec::published("png", "fig7.png", "the same strip as PNG"),
+        OutputSpec::published(
+            "markdown",
+            "fig7.md",
+            "the drawn rollouts step by step, success and steps against the exact values, per start state",
+        ),
+        OutputSpec::published(
+            "summary",
+            "fig7.json",
+            "the policy, the statistics, every rollout's seed, the drawn rollouts",
+        ),
+        OutputSpec::published(
+            "mcap",
+            "fig7.mcap",
+            "the first rollouts as MCAP (archive's demonstration channels; the robot performs)",
+        ),
     ];
 
     fn validate(&self, p: &Fig7Params) -> Vec<ParamError> {
@@ -191,8 +180,8 @@ impl Stage for Fig7 {
         let task = shared_task(ctx, "task")?;
         let model = shared_tensor(ctx, "tensor", "task")?;
         let world = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
-        let table1: Table1Summary = serde_json::from_str(input_text(ctx, "table1")?)
-            .map_err(|e| input_error(ctx, "table1", e))?;
+        let table1: Table1Summary = serde_json::from_str(ctx.input_text("table1")?)
+            .map_err(|e| ctx.input_error("table1", e))?;
         let run = match p.experiment.as_str() {
             "exp1" => &table1.exp1.own,
             "exp2" => &table1.exp2.own,
@@ -207,8 +196,7 @@ impl Stage for Fig7 {
             .iter()
             .map(|name| {
                 task.action_index(name).ok_or_else(|| {
-                    input_error(
-                        ctx,
+                    ctx.input_error(
                         "table1",
                         format!("the policy names action `{name}`, not one of the task's"),
                     )
@@ -216,8 +204,7 @@ impl Stage for Fig7 {
             })
             .collect::<Result<_, _>>()?;
         if policy.len() != task.num_states() {
-            return Err(input_error(
-                ctx,
+            return Err(ctx.input_error(
                 "table1",
                 format!(
                     "the policy has {} states, the task {}",

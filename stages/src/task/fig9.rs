@@ -19,8 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{
     BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, input_error, input_text, learn_shared, mdp_of, shared_demos, shared_task,
-    shared_tensor,
+    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
 };
 use super::confusion::RecognitionConfusion;
 use super::paper::PaperResults;
@@ -120,25 +119,20 @@ impl Stage for Fig9Trial {
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "demonstration table; its ground-truth column gives the optimal sets",
-        },
-        InputSpec {
-            name: "confusion",
-            many: false,
-            optional: true,
-            doc: "the recognition stage's confusion.csv (recognition.confusion), for error_model: confusion",
-        },
+        InputSpec::one(
+            "demos",
+            "demonstration table; its ground-truth column gives the optimal sets",
+        ),
+        InputSpec::optional(
+            "confusion",
+            "the recognition stage's confusion.csv (recognition.confusion), for error_model: confusion",
+        ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec {
-        name: "result",
-        file: "trial.json",
-        publish: false,
-        doc: "error rate, trial, recognition errors injected, states learned wrong",
-    }];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
+        "result",
+        "trial.json",
+        "error rate, trial, recognition errors injected, states learned wrong",
+    )];
 
     fn validate(&self, p: &Fig9TrialParams) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -179,12 +173,12 @@ impl Stage for Fig9Trial {
             (ErrorModelKind::Uniform, false) => None,
             (ErrorModelKind::Confusion, true) => Some(
                 RecognitionConfusion::from_csv(
-                    input_text(ctx, "confusion")?,
+                    ctx.input_text("confusion")?,
                     "external_view",
                     &p.confusion_evidence,
                 )
                 .and_then(|c| c.task_weights(&task))
-                .map_err(|e| input_error(ctx, "confusion", e))?,
+                .map_err(|e| ctx.input_error("confusion", e))?,
             ),
             (ErrorModelKind::Confusion, false) => {
                 return Err(StageError::new(
@@ -347,50 +341,34 @@ impl Stage for Fig9 {
     const VERSION: u32 = 1;
     const DOC: &'static str = "Fig. 9: every trial -> mean and spread of wrong actions per error rate, table, plot with the paper's statement";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "trials",
-            many: true,
-            optional: false,
-            doc: "every fig9_trial result (the matrix stage)",
-        },
-        InputSpec {
-            name: "paper",
-            many: false,
-            optional: true,
-            doc: "the paper's reported figures (datasets/paper/results.yaml): statement and reference curve",
-        },
+        InputSpec::many("trials", "every fig9_trial result (the matrix stage)"),
+        InputSpec::optional(
+            "paper",
+            "the paper's reported figures (datasets/paper/results.yaml): statement and reference curve",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "csv",
-            file: "fig9.csv",
-            publish: true,
-            doc: "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
-        },
-        OutputSpec {
-            name: "markdown",
-            file: "fig9.md",
-            publish: true,
-            doc: "the same as a table, the paper's statement and the target check",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "fig9.json",
-            publish: true,
-            doc: "the per-rate summaries and the target check",
-        },
-        OutputSpec {
-            name: "svg",
-            file: "fig9.svg",
-            publish: true,
-            doc: "the plot: mean ± standard error per error rate, the paper's statement marked",
-        },
-        OutputSpec {
-            name: "png",
-            file: "fig9.png",
-            publish: true,
-            doc: "the same plot as PNG (1440 x 960)",
-        },
+        OutputSpec::published(
+            "csv",
+            "fig9.csv",
+            "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
+        ),
+        OutputSpec::published(
+            "markdown",
+            "fig9.md",
+            "the same as a table, the paper's statement and the target check",
+        ),
+        OutputSpec::published(
+            "summary",
+            "fig9.json",
+            "the per-rate summaries and the target check",
+        ),
+        OutputSpec::published(
+            "svg",
+            "fig9.svg",
+            "the plot: mean ± standard error per error rate, the paper's statement marked",
+        ),
+        OutputSpec::published("png", "fig9.png", "the same plot as PNG (1440 x 960)"),
     ];
 
     fn validate(&self, p: &Fig9Params) -> Vec<ParamError> {
@@ -407,10 +385,10 @@ impl Stage for Fig9 {
         let paper = if ctx.has_input("paper") {
             Some(
                 PaperResults::from_yaml(
-                    input_text(ctx, "paper")?,
+                    ctx.input_text("paper")?,
                     ctx.input_source("paper").unwrap_or("paper"),
                 )
-                .map_err(|e| input_error(ctx, "paper", e))?,
+                .map_err(|e| ctx.input_error("paper", e))?,
             )
         } else {
             None

@@ -12,7 +12,6 @@ use figures::{Align, Annotation, LineChart, Marker, Point, Series, SpreadStyle, 
 use figures::{LegendPosition, format_fixed};
 use serde::{Deserialize, Serialize};
 
-use super::common::{input_error, input_text};
 use super::fig9::{ErrorModelKind, RateSummary, TrialResult, summarize};
 use super::paper::PaperResults;
 
@@ -65,56 +64,39 @@ impl Stage for Fig9Models {
     const VERSION: u32 = 1;
     const DOC: &'static str = "Fig. 9 under the uniform and the confusion error model: both curves on one plot and in one table";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "uniform",
-            many: true,
-            optional: false,
-            doc: "fig9_trial results with error_model uniform",
-        },
-        InputSpec {
-            name: "confusion",
-            many: true,
-            optional: false,
-            doc: "fig9_trial results with error_model confusion",
-        },
-        InputSpec {
-            name: "paper",
-            many: false,
-            optional: true,
-            doc: "the paper's reported figures (datasets/paper/results.yaml): its statement",
-        },
+        InputSpec::many("uniform", "fig9_trial results with error_model uniform"),
+        InputSpec::many("confusion", "fig9_trial results with error_model confusion"),
+        InputSpec::optional(
+            "paper",
+            "the paper's reported figures (datasets/paper/results.yaml): its statement",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "csv",
-            file: "fig9_models.csv",
-            publish: true,
-            doc: "per error model and rate: trials, mean, sd, standard error, perfect trials, realised error rate",
-        },
-        OutputSpec {
-            name: "markdown",
-            file: "fig9_models.md",
-            publish: true,
-            doc: "both curves side by side, and what each error model is",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "fig9_models.json",
-            publish: true,
-            doc: "the per-rate summaries of both models",
-        },
-        OutputSpec {
-            name: "svg",
-            file: "fig9_models.svg",
-            publish: true,
-            doc: "both curves (mean ± standard error) with the paper's statement",
-        },
-        OutputSpec {
-            name: "png",
-            file: "fig9_models.png",
-            publish: true,
-            doc: "the same plot as PNG (1440 x 960)",
-        },
+        OutputSpec::published(
+            "csv",
+            "fig9_models.csv",
+            "per error model and rate: trials, mean, sd, standard error, perfect trials, realised error rate",
+        ),
+        OutputSpec::published(
+            "markdown",
+            "fig9_models.md",
+            "both curves side by side, and what each error model is",
+        ),
+        OutputSpec::published(
+            "summary",
+            "fig9_models.json",
+            "the per-rate summaries of both models",
+        ),
+        OutputSpec::published(
+            "svg",
+            "fig9_models.svg",
+            "both curves (mean ± standard error) with the paper's statement",
+        ),
+        OutputSpec::published(
+            "png",
+            "fig9_models.png",
+            "the same plot as PNG (1440 x 960)",
+        ),
     ];
 
     fn run(&self, p: Fig9ModelsParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -127,8 +109,7 @@ impl Stage for Fig9Models {
                 )));
             }
             if let Some(t) = trials.iter().find(|t| t.error_model != kind) {
-                return Err(input_error(
-                    ctx,
+                return Err(ctx.input_error(
                     name,
                     format!(
                         "trial {} at error rate {} used error model `{}`, expected `{}`",
@@ -156,10 +137,10 @@ impl Stage for Fig9Models {
         let paper = if ctx.has_input("paper") {
             Some(
                 PaperResults::from_yaml(
-                    input_text(ctx, "paper")?,
+                    ctx.input_text("paper")?,
                     ctx.input_source("paper").unwrap_or("paper"),
                 )
-                .map_err(|e| input_error(ctx, "paper", e))?,
+                .map_err(|e| ctx.input_error("paper", e))?,
             )
         } else {
             None

@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{
     BirlSettings, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, input_error, input_text, learn_shared, mdp_of,
-    repetition_seed, shared_demos, shared_task, shared_tensor,
+    default_rmax, default_steps, default_tie_tol, learn_shared, mdp_of, repetition_seed,
+    shared_demos, shared_task, shared_tensor,
 };
 use crate::pairs::StateActionPairs;
 
@@ -81,40 +81,29 @@ impl Stage for Imitate {
     const VERSION: u32 = 1;
     const DOC: &'static str = "end to end: pairs recognised from the simulated demonstrator -> BIRL -> policy, recognition errors shown, scored against the optimal sets";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec {
-            name: "pairs",
-            many: false,
-            optional: false,
-            doc: "recognised state-action pairs (record_demonstrations.pairs, stages::pairs JSON)",
-        },
+        InputSpec::one(
+            "pairs",
+            "recognised state-action pairs (record_demonstrations.pairs, stages::pairs JSON)",
+        ),
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "demonstration table: its ground-truth column scores the learned policy",
-        },
+        InputSpec::one(
+            "demos",
+            "demonstration table: its ground-truth column scores the learned policy",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "imitate.md",
-            publish: true,
-            doc: "per state: demonstrated, recognised (errors marked), learned, optimal set",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "imitate.csv",
-            publish: true,
-            doc: "the same table as CSV",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "imitate.json",
-            publish: true,
-            doc: "counts, the learned policy and its score over derived seeds",
-        },
+        OutputSpec::published(
+            "markdown",
+            "imitate.md",
+            "per state: demonstrated, recognised (errors marked), learned, optimal set",
+        ),
+        OutputSpec::published("csv", "imitate.csv", "the same table as CSV"),
+        OutputSpec::published(
+            "summary",
+            "imitate.json",
+            "counts, the learned policy and its score over derived seeds",
+        ),
     ];
 
     fn validate(&self, p: &ImitateParams) -> Vec<ParamError> {
@@ -140,14 +129,10 @@ impl Stage for Imitate {
         let task = shared_task(ctx, "task")?;
         let demos = shared_demos(ctx, "demos", "task")?;
         let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let (named, indexed) = StateActionPairs::load(input_text(ctx, "pairs")?, &task)
-            .map_err(|e| input_error(ctx, "pairs", e))?;
+        let (named, indexed) = StateActionPairs::load(ctx.input_text("pairs")?, &task)
+            .map_err(|e| ctx.input_error("pairs", e))?;
         if indexed.is_empty() {
-            return Err(input_error(
-                ctx,
-                "pairs",
-                "no state-action pairs to learn from",
-            ));
+            return Err(ctx.input_error("pairs", "no state-action pairs to learn from"));
         }
         let mdp = mdp_of(&tensor, p.gamma)?;
         let settings = BirlSettings {

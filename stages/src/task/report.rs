@@ -43,12 +43,7 @@ fn default_title() -> String {
 }
 
 const fn input(name: &'static str, doc: &'static str) -> InputSpec {
-    InputSpec {
-        name,
-        many: false,
-        optional: true,
-        doc,
-    }
+    InputSpec::optional(name, doc)
 }
 
 /// The figures the report shows, as (input, output file name) pairs; the report's output
@@ -68,12 +63,11 @@ const FIGURES: [(&str, &str); 11] = [
 ];
 
 const fn figure_output(name: &'static str, file: &'static str) -> OutputSpec {
-    OutputSpec {
+    OutputSpec::published(
         name,
         file,
-        publish: true,
-        doc: "copy of a figure the report shows (a placeholder when its input is not connected)",
-    }
+        "copy of a figure the report shows (a placeholder when its input is not connected)",
+    )
 }
 
 impl Stage for Report {
@@ -196,18 +190,16 @@ impl Stage for Report {
         ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "report.md",
-            publish: true,
-            doc: "the report as Markdown (figures beside it in results/report/)",
-        },
-        OutputSpec {
-            name: "html",
-            file: "report.html",
-            publish: true,
-            doc: "the report as one self-contained HTML file (figures embedded)",
-        },
+        OutputSpec::published(
+            "markdown",
+            "report.md",
+            "the report as Markdown (figures beside it in results/report/)",
+        ),
+        OutputSpec::published(
+            "html",
+            "report.html",
+            "the report as one self-contained HTML file (figures embedded)",
+        ),
         figure_output("network_svg", "network.svg"),
         figure_output("recognition_svg", "recognition.svg"),
         figure_output("recognition_noise_svg", "recognition_noise.svg"),

@@ -213,32 +213,27 @@ impl Stage for Table1 {
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
-        },
+        InputSpec::one(
+            "demos",
+            "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "table1.md",
-            publish: true,
-            doc: "Table I with the paper's columns beside ours, match counts and seed counts",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "table1.csv",
-            publish: true,
-            doc: "one row per state: demonstrations, the paper's and our learned actions and ties",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "table1.json",
-            publish: true,
-            doc: "settings, both experiments at the stage's seed and the per-seed counts",
-        },
+        OutputSpec::published(
+            "markdown",
+            "table1.md",
+            "Table I with the paper's columns beside ours, match counts and seed counts",
+        ),
+        OutputSpec::published(
+            "csv",
+            "table1.csv",
+            "one row per state: demonstrations, the paper's and our learned actions and ties",
+        ),
+        OutputSpec::published(
+            "summary",
+            "table1.json",
+            "settings, both experiments at the stage's seed and the per-seed counts",
+        ),
     ];
 
     fn validate(&self, p: &Table1Params) -> Vec<ParamError> {

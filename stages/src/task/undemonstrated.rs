@@ -105,32 +105,27 @@ impl Stage for Undemonstrated {
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
         super::common::TASK_INPUT,
-        InputSpec {
-            name: "demos",
-            many: false,
-            optional: false,
-            doc: "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-        },
+        InputSpec::one(
+            "demos",
+            "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+        ),
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec {
-            name: "markdown",
-            file: "undemonstrated.md",
-            publish: true,
-            doc: "per left-out state: optimal set, learned action, what it does, seeds optimal",
-        },
-        OutputSpec {
-            name: "csv",
-            file: "undemonstrated.csv",
-            publish: true,
-            doc: "the same, one row per left-out state",
-        },
-        OutputSpec {
-            name: "summary",
-            file: "undemonstrated.json",
-            publish: true,
-            doc: "every row with the learned-action counts",
-        },
+        OutputSpec::published(
+            "markdown",
+            "undemonstrated.md",
+            "per left-out state: optimal set, learned action, what it does, seeds optimal",
+        ),
+        OutputSpec::published(
+            "csv",
+            "undemonstrated.csv",
+            "the same, one row per left-out state",
+        ),
+        OutputSpec::published(
+            "summary",
+            "undemonstrated.json",
+            "every row with the learned-action counts",
+        ),
     ];
 
     fn validate(&self, p: &UndemonstratedParams) -> Vec<ParamError> {
