@@ -407,12 +407,7 @@ impl DemoTable {
             .position(|c| c.name == name)
             .ok_or_else(|| DemoError::UnknownColumn {
                 column: name.to_string(),
-                valid: self
-                    .columns
-                    .iter()
-                    .map(|c| c.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                valid: column_list(&self.columns),
             })
     }
 
@@ -448,15 +443,25 @@ impl DemoTable {
     }
 }
 
+/// Validation context: the file named in messages and the task the table is checked against.
+struct Checker<'a> {
+    file: &'a str,
+    task: &'a Task,
+}
+
+/// The declared column names, for messages.
+fn column_list(columns: &[DemoColumn]) -> String {
+    columns
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoError> {
-    let err = |line: Option<u64>, place: String, message: String| DemoError::Invalid {
-        file: file.to_string(),
-        line,
-        place,
-        message,
-    };
+    let check = Checker { file, task };
     if raw.task.value != task.name() {
-        return Err(err(
+        return Err(check.err(
             line_of(&raw.task.referenced),
             "task".into(),
             format!(
@@ -468,17 +473,67 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
     }
     let mut columns: Vec<DemoColumn> = Vec::new();
     for (i, c) in raw.columns.iter().enumerate() {
+        let column = check.column(i, c, &columns)?;
+        columns.push(column);
+    }
+    let ground_truth = columns
+        .iter()
+        .position(|c| c.name == raw.ground_truth.value)
+        .ok_or_else(|| {
+            check.err(
+                line_of(&raw.ground_truth.referenced),
+                "ground_truth".into(),
+                format!(
+                    "`{}` is not a declared column; columns: {}",
+                    raw.ground_truth.value,
+                    column_list(&columns)
+                ),
+            )
+        })?;
+    let mut rows: Vec<DemoRow> = Vec::new();
+    for (r, row) in raw.rows.iter().enumerate() {
+        let row = check.row(r + 1, row, &columns, &rows)?;
+        rows.push(row);
+    }
+    Ok(DemoTable {
+        task: raw.task.value,
+        source: raw.source,
+        notes: raw.notes,
+        ground_truth,
+        columns,
+        rows,
+        num_states: task.num_states(),
+    })
+}
+
+impl Checker<'_> {
+    fn err(&self, line: Option<u64>, place: String, message: String) -> DemoError {
+        DemoError::Invalid {
+            file: self.file.to_string(),
+            line,
+            place,
+            message,
+        }
+    }
+
+    /// Column `i`, checked against the columns declared before it.
+    fn column(
+        &self,
+        i: usize,
+        c: &ColumnFile,
+        columns: &[DemoColumn],
+    ) -> Result<DemoColumn, DemoError> {
         let line = line_of(&c.name.referenced);
         let name = c.name.value.clone();
         if ["state", "note"].contains(&name.as_str()) || name.trim().is_empty() {
-            return Err(err(
+            return Err(self.err(
                 line,
                 format!("columns[{i}].name"),
                 format!("`{name}` cannot name a column (reserved or empty)"),
             ));
         }
         if columns.iter().any(|d| d.name == name) {
-            return Err(err(
+            return Err(self.err(
                 line,
                 format!("columns[{i}].name"),
                 format!("column `{name}` is declared twice"),
@@ -489,7 +544,7 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
                 match columns.iter().find(|d| d.name == of.value) {
                     Some(d) if d.kind == ColumnKind::Demonstration => {}
                     _ => {
-                        return Err(err(
+                        return Err(self.err(
                             line_of(&of.referenced),
                             format!("columns[{i}].of"),
                             format!(
@@ -503,7 +558,7 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
             }
             (ColumnKind::Learned, None) => None,
             (ColumnKind::Demonstration, Some(of)) => {
-                return Err(err(
+                return Err(self.err(
                     line_of(&of.referenced),
                     format!("columns[{i}].of"),
                     "only learned columns name the demonstration they come from".into(),
@@ -511,68 +566,27 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
             }
             (ColumnKind::Demonstration, None) => None,
         };
-        columns.push(DemoColumn {
+        Ok(DemoColumn {
             name,
             kind: c.kind,
             of,
             description: c.description.clone(),
-        });
+        })
     }
-    let ground_truth = columns
-        .iter()
-        .position(|c| c.name == raw.ground_truth.value)
-        .ok_or_else(|| {
-            err(
-                line_of(&raw.ground_truth.referenced),
-                "ground_truth".into(),
-                format!(
-                    "`{}` is not a declared column; columns: {}",
-                    raw.ground_truth.value,
-                    columns
-                        .iter()
-                        .map(|c| c.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            )
-        })?;
 
-    let actions = task.action_names().join(", ");
-    let mut rows: Vec<DemoRow> = Vec::new();
-    for (r, row) in raw.rows.iter().enumerate() {
-        let rownum = r + 1;
-        let first_line = row.values().filter_map(|v| line_of(&v.referenced)).min();
-        let state_cell = row.get("state").ok_or_else(|| {
-            err(
-                first_line,
-                format!("row {rownum}"),
-                "the row has no `state`".into(),
-            )
-        })?;
-        let state_text = match &state_cell.value {
-            CellFile::Text(s) => s.clone(),
-            CellFile::Actions(_) => {
-                return Err(err(
-                    line_of(&state_cell.referenced),
-                    format!("row {rownum}"),
-                    "`state` is one state name such as \"(E, Ball)\"".into(),
-                ));
-            }
-        };
-        let line = line_of(&state_cell.referenced);
-        let state = task.parse_state(&state_text).ok_or_else(|| {
-            err(
-                line,
-                format!("row {rownum}"),
-                format!(
-                    "unknown state `{state_text}`; expected {}",
-                    task.state_name_hint()
-                ),
-            )
-        })?;
+    /// Row number `rownum` (1-based), checked against the columns and the rows before it.
+    fn row(
+        &self,
+        rownum: usize,
+        row: &BTreeMap<String, Spanned<CellFile>>,
+        columns: &[DemoColumn],
+        rows: &[DemoRow],
+    ) -> Result<DemoRow, DemoError> {
+        let (state, line) = self.row_state(rownum, row)?;
+        let task = self.task;
         let place = |col: &str| format!("column {col}, row {rownum} {}", task.state_name(state));
         if let Some(prev) = rows.iter().position(|p| p.state == state) {
-            return Err(err(
+            return Err(self.err(
                 line,
                 format!("row {rownum}"),
                 format!(
@@ -584,17 +598,10 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
         }
         for key in row.keys() {
             if key != "state" && key != "note" && !columns.iter().any(|c| &c.name == key) {
-                return Err(err(
+                return Err(self.err(
                     line_of(&row[key].referenced),
                     place(key),
-                    format!(
-                        "unknown column `{key}`; declared: {}",
-                        columns
-                            .iter()
-                            .map(|c| c.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
+                    format!("unknown column `{key}`; declared: {}", column_list(columns)),
                 ));
             }
         }
@@ -602,58 +609,100 @@ fn validate(raw: DemoFile, file: &str, task: &Task) -> Result<DemoTable, DemoErr
             None => String::new(),
             Some(CellFile::Text(s)) => s.clone(),
             Some(CellFile::Actions(_)) => {
-                return Err(err(line, format!("row {rownum}"), "`note` is text".into()));
+                return Err(self.err(line, format!("row {rownum}"), "`note` is text".into()));
             }
         };
         let mut cells = Vec::new();
-        for c in &columns {
+        for c in columns {
             let cell = row.get(&c.name).ok_or_else(|| {
-                err(
+                self.err(
                     line,
                     place(&c.name),
                     "missing; write `[]` when the state was not demonstrated".into(),
                 )
             })?;
-            let cell_line = line_of(&cell.referenced).or(line);
-            let names: Vec<String> = match &cell.value {
-                CellFile::Actions(v) => v.clone(),
-                CellFile::Text(s) => vec![s.clone()],
-            };
-            let mut ids = Vec::new();
-            for n in &names {
-                let a = task.action_index(n).ok_or_else(|| {
-                    err(
-                        cell_line,
-                        place(&c.name),
-                        format!("unknown action `{n}`; valid: {actions}"),
-                    )
-                })?;
-                if ids.contains(&a) {
-                    return Err(err(
-                        cell_line,
-                        place(&c.name),
-                        format!("action `{n}` is listed twice"),
-                    ));
-                }
-                ids.push(a);
-            }
-            cells.push(ids);
+            cells.push(self.cell_actions(cell, line, &place(&c.name))?);
         }
-        rows.push(DemoRow {
+        Ok(DemoRow {
             state,
             state_name: task.state_name(state),
             cells,
             note,
             line,
-        });
+        })
     }
-    Ok(DemoTable {
-        task: raw.task.value,
-        source: raw.source,
-        notes: raw.notes,
-        ground_truth,
-        columns,
-        rows,
-        num_states: task.num_states(),
-    })
+
+    /// The state a row is about, with the line of its `state` cell.
+    fn row_state(
+        &self,
+        rownum: usize,
+        row: &BTreeMap<String, Spanned<CellFile>>,
+    ) -> Result<(usize, Option<u64>), DemoError> {
+        let first_line = row.values().filter_map(|v| line_of(&v.referenced)).min();
+        let state_cell = row.get("state").ok_or_else(|| {
+            self.err(
+                first_line,
+                format!("row {rownum}"),
+                "the row has no `state`".into(),
+            )
+        })?;
+        let state_text = match &state_cell.value {
+            CellFile::Text(s) => s.clone(),
+            CellFile::Actions(_) => {
+                return Err(self.err(
+                    line_of(&state_cell.referenced),
+                    format!("row {rownum}"),
+                    "`state` is one state name such as \"(E, Ball)\"".into(),
+                ));
+            }
+        };
+        let line = line_of(&state_cell.referenced);
+        let state = self.task.parse_state(&state_text).ok_or_else(|| {
+            self.err(
+                line,
+                format!("row {rownum}"),
+                format!(
+                    "unknown state `{state_text}`; expected {}",
+                    self.task.state_name_hint()
+                ),
+            )
+        })?;
+        Ok((state, line))
+    }
+
+    /// The action indices of one cell (a name or a list of names), at `place`.
+    fn cell_actions(
+        &self,
+        cell: &Spanned<CellFile>,
+        row_line: Option<u64>,
+        place: &str,
+    ) -> Result<Vec<usize>, DemoError> {
+        let cell_line = line_of(&cell.referenced).or(row_line);
+        let names: Vec<String> = match &cell.value {
+            CellFile::Actions(v) => v.clone(),
+            CellFile::Text(s) => vec![s.clone()],
+        };
+        let mut ids = Vec::new();
+        for n in &names {
+            let a = self.task.action_index(n).ok_or_else(|| {
+                self.err(
+                    cell_line,
+                    place.to_string(),
+                    format!(
+                        "unknown action `{n}`; valid: {}",
+                        self.task.action_names().join(", ")
+                    ),
+                )
+            })?;
+            if ids.contains(&a) {
+                return Err(self.err(
+                    cell_line,
+                    place.to_string(),
+                    format!("action `{n}` is listed twice"),
+                ));
+            }
+            ids.push(a);
+        }
+        Ok(ids)
+    }
 }
