@@ -14,8 +14,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 use serde::{Deserialize, Serialize};
 
 use crate::FigureError;
-use crate::chart::{Figure, Paint, draw_err, png_of, svg_of};
-use crate::graph::layered::fit;
+use crate::chart::{Figure, Paint, png_of, svg_of};
 use crate::graph::{Pen, rounded_rect, text_size};
 use crate::style::Rgb;
 
@@ -234,16 +233,8 @@ impl Paint for EpisodeStrip {
         root: &DrawingArea<DB, Shift>,
         _scale: f64,
     ) -> Result<(), FigureError> {
-        let name = self.figure_name();
-        root.fill(&WHITE).map_err(draw_err(&name))?;
         let (w, h) = self.size();
-        let (scale, offset) = fit(root.dim_in_pixel(), (w, h));
-        let pen = Pen {
-            area: root,
-            scale,
-            offset,
-            figure: name,
-        };
+        let pen = Pen::fitted(root, (w, h), self.figure_name())?;
         let ink = Rgb(30, 30, 30);
         let grey = Rgb(110, 110, 110);
         pen.text(

@@ -3,13 +3,14 @@
 //! values and shaded target bands (e.g. the paper's 10–15 % recognition error).
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::{Deserialize, Serialize};
 
 use super::{
     ErrorBarElement, Figure, LegendGlyph, LegendPosition, Marker, Paint, check_range, draw_err,
-    font, png_of, px, svg_of,
+    draw_legend, font, png_of, px, style_mesh, svg_of,
 };
 use crate::FigureError;
 use crate::style::{ANNOTATION_GREY, Rgb, format_number, palette_color};
@@ -264,110 +265,28 @@ impl Paint for BarChart {
             .map_err(&err)?;
         let no_labels = |_: &f64| String::new();
         let tick = |v: &f64| format_number(*v, 4);
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n + 1)
-            .x_label_formatter(&no_labels)
-            .x_desc(&self.x_label)
-            .y_desc(&self.y_label)
-            .y_label_formatter(&tick)
-            .label_style(font(15.0, s))
-            .axis_desc_style(font(17.0, s))
-            .max_light_lines(1)
-            .light_line_style(RGBColor(242, 242, 242))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()
-            .map_err(&err)?;
-
-        // Bands are explained in the legend: a label inside the band would collide with
-        // the value labels of the bars that end in it.
-        let legend_w = px(18.0, s, 5);
-        for b in &self.bands {
-            let (a, z) = (b.from.clamp(y0, y1), b.to.clamp(y0, y1));
-            let swatch = ANNOTATION_GREY.lighten(0.78);
+        style_mesh(
             chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(0.0, a), (n as f64, z)],
-                    swatch.to_plotters().filled(),
-                )))
-                .map_err(&err)?
-                .label(b.label.clone())
-                .legend(move |at| LegendGlyph {
-                    at,
-                    color: swatch,
-                    swatch: Some(swatch),
-                    line: None,
-                    marker: Marker::None,
-                    radius: 0,
-                    width: legend_w,
-                });
-        }
-
-        let groups = self.groups.len().max(1) as f64;
-        let inner = 0.76;
-        let bar_w = inner / groups;
-        let base = 0f64.clamp(y0, y1);
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_labels(n + 1)
+                .x_label_formatter(&no_labels)
+                .x_desc(&self.x_label)
+                .y_desc(&self.y_label)
+                .y_label_formatter(&tick),
+            s,
+        )
+        .draw()
+        .map_err(&err)?;
+        let pass = Pass {
+            name: &name,
+            s,
+            y: (y0, y1),
+            legend_w: px(18.0, s, 5),
+        };
+        self.draw_bands(&mut chart, &pass)?;
         for (j, g) in self.groups.iter().enumerate() {
-            let color = g.color.unwrap_or(palette_color(j));
-            let c = color.to_plotters();
-            let left = |i: usize| i as f64 + (1.0 - inner) / 2.0 + j as f64 * bar_w;
-            let anno = chart
-                .draw_series(g.values.iter().enumerate().map(|(i, &v)| {
-                    let x = left(i);
-                    Rectangle::new(
-                        [
-                            (x + bar_w * 0.05, base),
-                            (x + bar_w * 0.95, v.clamp(y0, y1)),
-                        ],
-                        c.filled(),
-                    )
-                }))
-                .map_err(&err)?;
-            anno.label(g.name.clone()).legend(move |at| LegendGlyph {
-                at,
-                color,
-                swatch: Some(color),
-                line: None,
-                marker: Marker::None,
-                radius: 0,
-                width: legend_w,
-            });
-            if let Some(errors) = &g.errors {
-                chart
-                    .draw_series(
-                        g.values
-                            .iter()
-                            .zip(errors)
-                            .enumerate()
-                            .map(|(i, (&v, &e))| {
-                                ErrorBarElement::new(
-                                    left(i) + bar_w / 2.0,
-                                    v - e,
-                                    v + e,
-                                    px(6.0, s, 2),
-                                    Rgb(0, 0, 0),
-                                    px(1.2, s, 1) as u32,
-                                )
-                            }),
-                    )
-                    .map_err(&err)?;
-            }
-            if let Some(decimals) = self.value_decimals {
-                chart
-                    .draw_series(g.values.iter().enumerate().map(|(i, &v)| {
-                        let top = g.errors.as_ref().map_or(v, |e| v + e[i]);
-                        EmptyElement::at((left(i) + bar_w / 2.0, top.clamp(y0, y1)))
-                            + Text::new(
-                                format_number(v, decimals),
-                                (0, -px(3.0, s, 1)),
-                                font(12.5, s)
-                                    .color(&BLACK)
-                                    .pos(Pos::new(HPos::Center, VPos::Bottom)),
-                            )
-                    }))
-                    .map_err(&err)?;
-            }
+            self.draw_group(&mut chart, &pass, j, g)?;
         }
         // Category labels centred under each cluster, in pixels below the x axis.
         for (i, cat) in self.categories.iter().enumerate() {
@@ -384,15 +303,133 @@ impl Paint for BarChart {
         if let Some(pos) = self.legend.to_plotters()
             && !(self.groups.is_empty() && self.bands.is_empty())
         {
+            draw_legend(&mut chart, pos, pass.legend_w, s).map_err(&err)?;
+        }
+        Ok(())
+    }
+}
+
+/// The plot area of a bar chart: categories at x = 0, 1, ... and numeric values.
+type Plot<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What every drawing step of a bar chart needs besides the plot: the figure's name for
+/// errors, the scale, the drawn value range and the width of a legend glyph.
+struct Pass<'n> {
+    name: &'n str,
+    s: f64,
+    y: (f64, f64),
+    legend_w: i32,
+}
+
+/// Share of a category's width that its cluster of bars takes.
+const CLUSTER_WIDTH: f64 = 0.76;
+
+impl BarChart {
+    /// The shaded bands behind the bars. Bands are explained in the legend: a label inside
+    /// the band would collide with the value labels of the bars that end in it.
+    fn draw_bands<DB: DrawingBackend>(
+        &self,
+        chart: &mut Plot<'_, DB>,
+        pass: &Pass,
+    ) -> Result<(), FigureError> {
+        let (y0, y1) = pass.y;
+        let n = self.categories.len();
+        let legend_w = pass.legend_w;
+        for b in &self.bands {
+            let (a, z) = (b.from.clamp(y0, y1), b.to.clamp(y0, y1));
+            let swatch = ANNOTATION_GREY.lighten(0.78);
             chart
-                .configure_series_labels()
-                .position(pos)
-                .margin(px(10.0, s, 2))
-                .legend_area_size(legend_w + px(6.0, s, 1))
-                .background_style(WHITE.mix(0.9))
-                .border_style(RGBColor(160, 160, 160))
-                .label_font(font(15.0, s))
-                .draw()
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, a), (n as f64, z)],
+                    swatch.to_plotters().filled(),
+                )))
+                .map_err(draw_err(pass.name))?
+                .label(b.label.clone())
+                .legend(move |at| LegendGlyph {
+                    at,
+                    color: swatch,
+                    swatch: Some(swatch),
+                    line: None,
+                    marker: Marker::None,
+                    radius: 0,
+                    width: legend_w,
+                });
+        }
+        Ok(())
+    }
+
+    /// Group `j`: its bar in every category (with its legend entry), error bars and value
+    /// labels.
+    fn draw_group<DB: DrawingBackend>(
+        &self,
+        chart: &mut Plot<'_, DB>,
+        pass: &Pass,
+        j: usize,
+        g: &BarGroup,
+    ) -> Result<(), FigureError> {
+        let err = draw_err(pass.name);
+        let (s, (y0, y1)) = (pass.s, pass.y);
+        let bar_w = CLUSTER_WIDTH / self.groups.len().max(1) as f64;
+        let base = 0f64.clamp(y0, y1);
+        let color = g.color.unwrap_or(palette_color(j));
+        let c = color.to_plotters();
+        let left = |i: usize| i as f64 + (1.0 - CLUSTER_WIDTH) / 2.0 + j as f64 * bar_w;
+        let anno = chart
+            .draw_series(g.values.iter().enumerate().map(|(i, &v)| {
+                let x = left(i);
+                Rectangle::new(
+                    [
+                        (x + bar_w * 0.05, base),
+                        (x + bar_w * 0.95, v.clamp(y0, y1)),
+                    ],
+                    c.filled(),
+                )
+            }))
+            .map_err(&err)?;
+        let legend_w = pass.legend_w;
+        anno.label(g.name.clone()).legend(move |at| LegendGlyph {
+            at,
+            color,
+            swatch: Some(color),
+            line: None,
+            marker: Marker::None,
+            radius: 0,
+            width: legend_w,
+        });
+        let centre = |i: usize| left(i) + bar_w / 2.0;
+        if let Some(errors) = &g.errors {
+            chart
+                .draw_series(
+                    g.values
+                        .iter()
+                        .zip(errors)
+                        .enumerate()
+                        .map(|(i, (&v, &e))| {
+                            ErrorBarElement::new(
+                                centre(i),
+                                v - e,
+                                v + e,
+                                px(6.0, s, 2),
+                                Rgb(0, 0, 0),
+                                px(1.2, s, 1) as u32,
+                            )
+                        }),
+                )
+                .map_err(&err)?;
+        }
+        if let Some(decimals) = self.value_decimals {
+            chart
+                .draw_series(g.values.iter().enumerate().map(|(i, &v)| {
+                    let top = g.errors.as_ref().map_or(v, |e| v + e[i]);
+                    EmptyElement::at((centre(i), top.clamp(y0, y1)))
+                        + Text::new(
+                            format_number(v, decimals),
+                            (0, -px(3.0, s, 1)),
+                            font(12.5, s)
+                                .color(&BLACK)
+                                .pos(Pos::new(HPos::Center, VPos::Bottom)),
+                        )
+                }))
                 .map_err(&err)?;
         }
         Ok(())

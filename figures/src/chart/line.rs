@@ -4,13 +4,14 @@
 //! "≈ 1 % wrong actions at ≤ 15 % recognition error".
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::{Deserialize, Serialize};
 
 use super::{
     ErrorBarElement, Figure, LegendGlyph, LegendPosition, Marker, MarkerElement, Paint,
-    check_range, draw_err, font, padded_bounds, png_of, px, svg_of,
+    check_range, draw_err, draw_legend, font, padded_bounds, png_of, px, style_mesh, svg_of,
 };
 use crate::FigureError;
 use crate::style::{ANNOTATION_GREY, Rgb, format_number, palette_color};
@@ -437,7 +438,7 @@ impl Paint for LineChart {
     ) -> Result<(), FigureError> {
         let name = self.figure_name();
         let err = draw_err(&name);
-        let ((x0, x1), (y0, y1)) = self.marker_room(self.bounds()?, root.dim_in_pixel(), s);
+        let (x, y) = self.marker_room(self.bounds()?, root.dim_in_pixel(), s);
         root.fill(&WHITE).map_err(&err)?;
         let tick = |v: &f64| format_number(*v, 4);
         let mut chart = ChartBuilder::on(root)
@@ -446,209 +447,158 @@ impl Paint for LineChart {
             .margin_right(px(24.0, s, 2))
             .x_label_area_size(px(48.0, s, 10))
             .y_label_area_size(px(64.0, s, 10))
-            .build_cartesian_2d(x0..x1, y0..y1)
+            .build_cartesian_2d(x.0..x.1, y.0..y.1)
             .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_desc(&self.x_label)
-            .y_desc(&self.y_label)
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .label_style(font(15.0, s))
-            .axis_desc_style(font(17.0, s))
-            .max_light_lines(1)
-            .light_line_style(RGBColor(242, 242, 242))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()
-            .map_err(&err)?;
-
-        let grey = ANNOTATION_GREY.to_plotters();
-        let label_font = || font(14.0, s).color(&grey);
-        let stroke = px(1.0, s, 1) as u32;
-        let dash = (px(6.0, s, 2), px(4.0, s, 2));
-        let clamp_x = |v: f64| v.clamp(x0, x1);
-        let clamp_y = |v: f64| v.clamp(y0, y1);
+        style_mesh(
+            chart
+                .configure_mesh()
+                .x_desc(&self.x_label)
+                .y_desc(&self.y_label)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick),
+            s,
+        )
+        .draw()
+        .map_err(&err)?;
+        let pass = Pass {
+            name: &name,
+            s,
+            x,
+            y,
+            legend_w: px(24.0, s, 6),
+        };
         // Regions first so that data is drawn over them.
         for a in &self.annotations {
             if let Annotation::Region { x, y, label } = a {
-                let (xa, xb) = (clamp_x(x.0), clamp_x(x.1));
-                let (ya, yb) = (clamp_y(y.0), clamp_y(y.1));
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(xa, ya), (xb, yb)],
-                        grey.mix(0.14).filled(),
-                    )))
-                    .map_err(&err)?;
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(xa, ya), (xb, yb)],
-                        grey.mix(0.6).stroke_width(1),
-                    )))
-                    .map_err(&err)?;
-                // The region is named in the legend (or, without one, above the plot's
-                // top left corner): a label beside the region would run through the data
-                // that the region is about.
-                if self.legend == LegendPosition::Hidden {
-                    chart
-                        .draw_series(std::iter::once(
-                            EmptyElement::at((x0, y1))
-                                + Text::new(
-                                    label.clone(),
-                                    (px(4.0, s, 1), -px(3.0, s, 1)),
-                                    label_font().pos(Pos::new(HPos::Left, VPos::Bottom)),
-                                ),
-                        ))
-                        .map_err(&err)?;
-                }
+                self.draw_region(&mut chart, &pass, (*x, *y), label)?;
             }
         }
         for a in &self.annotations {
-            match a {
-                Annotation::HorizontalLine { y, label } => {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            [(x0, *y), (x1, *y)],
-                            dash.0,
-                            dash.1,
-                            grey.stroke_width(stroke),
-                        ))
-                        .map_err(&err)?;
-                    chart
-                        .draw_series(std::iter::once(
-                            EmptyElement::at((x1, *y))
-                                + Text::new(
-                                    label.clone(),
-                                    (-px(4.0, s, 1), -px(3.0, s, 1)),
-                                    label_font().pos(Pos::new(HPos::Right, VPos::Bottom)),
-                                ),
-                        ))
-                        .map_err(&err)?;
-                }
-                Annotation::VerticalLine { x, label } => {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            [(*x, y0), (*x, y1)],
-                            dash.0,
-                            dash.1,
-                            grey.stroke_width(stroke),
-                        ))
-                        .map_err(&err)?;
-                    chart
-                        .draw_series(std::iter::once(
-                            EmptyElement::at((*x, y1))
-                                + Text::new(
-                                    label.clone(),
-                                    (px(4.0, s, 1), px(4.0, s, 1)),
-                                    label_font().pos(Pos::new(HPos::Left, VPos::Top)),
-                                ),
-                        ))
-                        .map_err(&err)?;
-                }
-                Annotation::Points { points, label } => {
-                    chart
-                        .draw_series(points.iter().map(|&p| MarkerElement {
-                            at: p,
-                            shape: Marker::Cross,
-                            radius: px(5.0, s, 2),
-                            color: Rgb(0, 0, 0),
-                            stroke: px(2.0, s, 1) as u32,
-                        }))
-                        .map_err(&err)?;
-                    if let Some(&last) = points.last() {
-                        chart
-                            .draw_series(std::iter::once(
-                                EmptyElement::at(last)
-                                    + Text::new(
-                                        label.clone(),
-                                        (px(8.0, s, 1), -px(6.0, s, 1)),
-                                        font(14.0, s)
-                                            .color(&BLACK)
-                                            .pos(Pos::new(HPos::Left, VPos::Bottom)),
-                                    ),
-                            ))
-                            .map_err(&err)?;
-                    }
-                }
-                Annotation::Region { .. } => {}
-            }
+            draw_mark(&mut chart, &pass, a)?;
         }
-
-        let radius = px(3.5, s, 1);
-        let line_w = px(2.0, s, 1) as u32;
-        let legend_w = px(24.0, s, 6);
         // Drawn last to first, so that the first series (this run's result, by
         // convention) lies on top of the references drawn after it in the legend.
         for (i, series) in self.series.iter().enumerate().rev() {
-            let color = series.color.unwrap_or(palette_color(i));
-            let c = color.to_plotters();
-            let has_sd = series.points.iter().any(|p| p.sd.is_some());
-            if series.spread == SpreadStyle::Band && has_sd {
-                let upper = series
-                    .points
-                    .iter()
-                    .map(|p| (p.x, p.y + p.sd.unwrap_or(0.0)));
-                let lower = series
-                    .points
-                    .iter()
-                    .rev()
-                    .map(|p| (p.x, p.y - p.sd.unwrap_or(0.0)));
-                let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
-                chart
-                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.2).filled())))
-                    .map_err(&err)?;
-            }
-            if series.spread == SpreadStyle::ErrorBars {
-                chart
-                    .draw_series(series.points.iter().filter_map(|p| {
-                        p.sd.map(|sd| {
-                            ErrorBarElement::new(
-                                p.x,
-                                p.y - sd,
-                                p.y + sd,
-                                px(8.0, s, 2),
-                                color,
-                                px(1.2, s, 1) as u32,
-                            )
-                        })
-                    }))
-                    .map_err(&err)?;
-            }
-            let xy: Vec<(f64, f64)> = series.points.iter().map(|p| (p.x, p.y)).collect();
-            match series.line {
-                LineStyle::Solid => {
-                    chart
-                        .draw_series(LineSeries::new(xy.clone(), c.stroke_width(line_w)))
-                        .map_err(&err)?;
-                }
-                LineStyle::Dashed => {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            xy.clone(),
-                            px(8.0, s, 2),
-                            px(5.0, s, 2),
-                            c.stroke_width(line_w),
-                        ))
-                        .map_err(&err)?;
-                }
-                LineStyle::None => {}
-            }
-            let inside = |&&(x, y): &&(f64, f64)| x >= x0 && x <= x1 && y >= y0 && y <= y1;
-            chart
-                .draw_series(xy.iter().filter(inside).map(|&p| MarkerElement {
-                    at: p,
-                    shape: series.marker,
-                    radius,
-                    color,
-                    stroke: px(2.0, s, 1) as u32,
-                }))
-                .map_err(&err)?;
+            draw_data(&mut chart, &pass, i, series)?;
         }
+        self.legend_entries(&mut chart, &pass)?;
+        if let Some(pos) = self.legend.to_plotters()
+            && !self.series.is_empty()
+        {
+            draw_legend(&mut chart, pos, pass.legend_w, s).map_err(&err)?;
+        }
+        Ok(())
+    }
+}
+
+/// The plot area of a line chart: numeric coordinates on both axes.
+type Plot<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What every drawing step of a line chart needs besides the plot: the figure's name for
+/// errors, the scale, the drawn axis ranges and the width of a legend glyph.
+struct Pass<'n> {
+    name: &'n str,
+    s: f64,
+    x: AxisRange,
+    y: AxisRange,
+    legend_w: i32,
+}
+
+impl Pass<'_> {
+    fn grey(&self) -> RGBColor {
+        ANNOTATION_GREY.to_plotters()
+    }
+
+    /// The grey font of annotation labels.
+    fn label_font(&self) -> TextStyle<'static> {
+        font(14.0, self.s).color(&self.grey())
+    }
+
+    /// Marker radius of the data series (drawn and in the legend).
+    fn radius(&self) -> i32 {
+        px(3.5, self.s, 1)
+    }
+
+    /// Line width of the data series (drawn and in the legend).
+    fn line_w(&self) -> u32 {
+        px(2.0, self.s, 1) as u32
+    }
+}
+
+/// Text `label` anchored at data point `at`, shifted by `offset` pixels.
+fn draw_label<DB: DrawingBackend>(
+    chart: &mut Plot<'_, DB>,
+    pass: &Pass,
+    at: (f64, f64),
+    label: &str,
+    offset: (i32, i32),
+    style: TextStyle<'static>,
+) -> Result<(), FigureError> {
+    chart
+        .draw_series(std::iter::once(
+            EmptyElement::at(at) + Text::new(label.to_string(), offset, style),
+        ))
+        .map_err(draw_err(pass.name))?;
+    Ok(())
+}
+
+impl LineChart {
+    /// A shaded region, named in the legend (or, without one, above the plot's top left
+    /// corner): a label beside the region would run through the data that the region is
+    /// about.
+    fn draw_region<DB: DrawingBackend>(
+        &self,
+        chart: &mut Plot<'_, DB>,
+        pass: &Pass,
+        (x, y): (AxisRange, AxisRange),
+        label: &str,
+    ) -> Result<(), FigureError> {
+        let err = draw_err(pass.name);
+        let grey = pass.grey();
+        let clamp_x = |v: f64| v.clamp(pass.x.0, pass.x.1);
+        let clamp_y = |v: f64| v.clamp(pass.y.0, pass.y.1);
+        let corners = [(clamp_x(x.0), clamp_y(y.0)), (clamp_x(x.1), clamp_y(y.1))];
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                corners,
+                grey.mix(0.14).filled(),
+            )))
+            .map_err(&err)?;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                corners,
+                grey.mix(0.6).stroke_width(1),
+            )))
+            .map_err(&err)?;
+        if self.legend == LegendPosition::Hidden {
+            let s = pass.s;
+            draw_label(
+                chart,
+                pass,
+                (pass.x.0, pass.y.1),
+                label,
+                (px(4.0, s, 1), -px(3.0, s, 1)),
+                pass.label_font().pos(Pos::new(HPos::Left, VPos::Bottom)),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The legend entries: one per series, then one per region (drawing nothing).
+    fn legend_entries<DB: DrawingBackend>(
+        &self,
+        chart: &mut Plot<'_, DB>,
+        pass: &Pass,
+    ) -> Result<(), FigureError> {
+        let err = draw_err(pass.name);
+        let (radius, width) = (pass.radius(), pass.legend_w);
         for (i, series) in self.series.iter().enumerate() {
             let color = series.color.unwrap_or(palette_color(i));
             let has_sd = series.points.iter().any(|p| p.sd.is_some());
             let anno = chart
                 .draw_series(std::iter::empty::<MarkerElement<(f64, f64)>>())
                 .map_err(&err)?;
+            let line_w = pass.line_w();
             let glyph_line = match series.line {
                 LineStyle::Solid => Some((line_w, false)),
                 LineStyle::Dashed => Some((line_w, true)),
@@ -664,7 +614,7 @@ impl Paint for LineChart {
                     line: glyph_line,
                     marker,
                     radius,
-                    width: legend_w,
+                    width,
                 });
         }
         for a in &self.annotations {
@@ -680,24 +630,184 @@ impl Paint for LineChart {
                     line: None,
                     marker: Marker::None,
                     radius,
-                    width: legend_w,
+                    width,
                 });
             }
         }
-        if let Some(pos) = self.legend.to_plotters()
-            && !self.series.is_empty()
-        {
-            chart
-                .configure_series_labels()
-                .position(pos)
-                .margin(px(10.0, s, 2))
-                .legend_area_size(legend_w + px(6.0, s, 1))
-                .background_style(WHITE.mix(0.9))
-                .border_style(RGBColor(160, 160, 160))
-                .label_font(font(15.0, s))
-                .draw()
-                .map_err(&err)?;
-        }
         Ok(())
     }
+}
+
+/// A reference line or a marked point set (regions are drawn before the data).
+fn draw_mark<DB: DrawingBackend>(
+    chart: &mut Plot<'_, DB>,
+    pass: &Pass,
+    annotation: &Annotation,
+) -> Result<(), FigureError> {
+    let s = pass.s;
+    let ((x0, x1), (y0, y1)) = (pass.x, pass.y);
+    match annotation {
+        Annotation::HorizontalLine { y, label } => draw_reference_line(
+            chart,
+            pass,
+            [(x0, *y), (x1, *y)],
+            label,
+            (-px(4.0, s, 1), -px(3.0, s, 1)),
+            Pos::new(HPos::Right, VPos::Bottom),
+        ),
+        Annotation::VerticalLine { x, label } => draw_reference_line(
+            chart,
+            pass,
+            [(*x, y0), (*x, y1)],
+            label,
+            (px(4.0, s, 1), px(4.0, s, 1)),
+            Pos::new(HPos::Left, VPos::Top),
+        ),
+        Annotation::Points { points, label } => {
+            chart
+                .draw_series(points.iter().map(|&p| MarkerElement {
+                    at: p,
+                    shape: Marker::Cross,
+                    radius: px(5.0, s, 2),
+                    color: Rgb(0, 0, 0),
+                    stroke: px(2.0, s, 1) as u32,
+                }))
+                .map_err(draw_err(pass.name))?;
+            match points.last() {
+                Some(&last) => draw_label(
+                    chart,
+                    pass,
+                    last,
+                    label,
+                    (px(8.0, s, 1), -px(6.0, s, 1)),
+                    font(14.0, s)
+                        .color(&BLACK)
+                        .pos(Pos::new(HPos::Left, VPos::Bottom)),
+                ),
+                None => Ok(()),
+            }
+        }
+        Annotation::Region { .. } => Ok(()),
+    }
+}
+
+/// A dashed grey line from `ends[0]` to `ends[1]`, labelled at its second end.
+fn draw_reference_line<DB: DrawingBackend>(
+    chart: &mut Plot<'_, DB>,
+    pass: &Pass,
+    ends: [(f64, f64); 2],
+    label: &str,
+    offset: (i32, i32),
+    anchor: Pos,
+) -> Result<(), FigureError> {
+    let s = pass.s;
+    chart
+        .draw_series(DashedLineSeries::new(
+            ends,
+            px(6.0, s, 2),
+            px(4.0, s, 2),
+            pass.grey().stroke_width(px(1.0, s, 1) as u32),
+        ))
+        .map_err(draw_err(pass.name))?;
+    draw_label(
+        chart,
+        pass,
+        ends[1],
+        label,
+        offset,
+        pass.label_font().pos(anchor),
+    )
+}
+
+/// One data series: its spread (band or error bars), its line and its markers.
+fn draw_data<DB: DrawingBackend>(
+    chart: &mut Plot<'_, DB>,
+    pass: &Pass,
+    i: usize,
+    series: &Series,
+) -> Result<(), FigureError> {
+    let err = draw_err(pass.name);
+    let s = pass.s;
+    let color = series.color.unwrap_or(palette_color(i));
+    let c = color.to_plotters();
+    draw_spread(chart, pass, series, color)?;
+    let xy: Vec<(f64, f64)> = series.points.iter().map(|p| (p.x, p.y)).collect();
+    let line_w = pass.line_w();
+    match series.line {
+        LineStyle::Solid => {
+            chart
+                .draw_series(LineSeries::new(xy.clone(), c.stroke_width(line_w)))
+                .map_err(&err)?;
+        }
+        LineStyle::Dashed => {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    xy.clone(),
+                    px(8.0, s, 2),
+                    px(5.0, s, 2),
+                    c.stroke_width(line_w),
+                ))
+                .map_err(&err)?;
+        }
+        LineStyle::None => {}
+    }
+    let ((x0, x1), (y0, y1)) = (pass.x, pass.y);
+    let inside = |&&(x, y): &&(f64, f64)| x >= x0 && x <= x1 && y >= y0 && y <= y1;
+    chart
+        .draw_series(xy.iter().filter(inside).map(|&p| MarkerElement {
+            at: p,
+            shape: series.marker,
+            radius: pass.radius(),
+            color,
+            stroke: px(2.0, s, 1) as u32,
+        }))
+        .map_err(&err)?;
+    Ok(())
+}
+
+/// A series' spread: a translucent band or error bars, as its style says.
+fn draw_spread<DB: DrawingBackend>(
+    chart: &mut Plot<'_, DB>,
+    pass: &Pass,
+    series: &Series,
+    color: Rgb,
+) -> Result<(), FigureError> {
+    let err = draw_err(pass.name);
+    let has_sd = series.points.iter().any(|p| p.sd.is_some());
+    if series.spread == SpreadStyle::Band && has_sd {
+        let upper = series
+            .points
+            .iter()
+            .map(|p| (p.x, p.y + p.sd.unwrap_or(0.0)));
+        let lower = series
+            .points
+            .iter()
+            .rev()
+            .map(|p| (p.x, p.y - p.sd.unwrap_or(0.0)));
+        let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                color.to_plotters().mix(0.2).filled(),
+            )))
+            .map_err(&err)?;
+    }
+    if series.spread == SpreadStyle::ErrorBars {
+        let s = pass.s;
+        chart
+            .draw_series(series.points.iter().filter_map(|p| {
+                p.sd.map(|sd| {
+                    ErrorBarElement::new(
+                        p.x,
+                        p.y - sd,
+                        p.y + sd,
+                        px(8.0, s, 2),
+                        color,
+                        px(1.2, s, 1) as u32,
+                    )
+                })
+            }))
+            .map_err(&err)?;
+    }
+    Ok(())
 }

@@ -157,6 +157,47 @@ pub(crate) fn check_range(figure: &str, field: &str, r: (f64, f64)) -> Result<()
     Ok(())
 }
 
+/// The grid and axis-label style every chart shares, applied to a mesh whose labels the
+/// chart has configured.
+pub(crate) fn style_mesh<'m, 'a, 'b, X, Y, DB>(
+    mesh: &'m mut plotters::chart::MeshStyle<'a, 'b, X, Y, DB>,
+    s: f64,
+) -> &'m mut plotters::chart::MeshStyle<'a, 'b, X, Y, DB>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    DB: DrawingBackend,
+{
+    mesh.label_style(font(15.0, s))
+        .axis_desc_style(font(17.0, s))
+        .max_light_lines(1)
+        .light_line_style(RGBColor(242, 242, 242))
+        .bold_line_style(RGBColor(215, 215, 215))
+}
+
+/// Draws the legend box of the series labelled so far at `pos`; `legend_w` is the width of
+/// a legend glyph.
+pub(crate) fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    pos: SeriesLabelPosition,
+    legend_w: i32,
+    s: f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .margin(px(10.0, s, 2))
+        .legend_area_size(legend_w + px(6.0, s, 1))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font(font(15.0, s))
+        .draw()
+}
+
 /// Shape drawn at each data point of a series.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

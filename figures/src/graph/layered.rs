@@ -5,17 +5,17 @@
 //! (isotonic regression), isolated nodes shown apart in a dashed box. Deterministic: all
 //! ties are broken by input order.
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use serde::{Deserialize, Serialize};
 
+use super::panels::legend;
 use super::{
-    GraphDrawing, P, Pen, along, edge_width, legend_row, legend_width, max_weight, midpoint,
+    Fitted, GraphDrawing, Laid, P, Pen, along, edge_width, legend_width, max_weight, midpoint,
     rounded_rect, smooth_through, text_size, trim,
 };
 use crate::FigureError;
-use crate::chart::{Paint, png_of, svg_of};
+use crate::chart::{png_of, svg_of};
 use crate::style::{ANNOTATION_GREY, Rgb, ensure_fonts};
 
 const NODE_FONT: f64 = 15.0;
@@ -84,7 +84,208 @@ struct Layering {
     chains: Vec<Vec<usize>>,
     /// Edges between adjacent layers (upper, lower).
     segments: Vec<(usize, usize)>,
+    /// Per vertex, the vertices one layer up (`preds`) and down (`succs`) it is joined to.
+    preds: Vec<Vec<usize>>,
+    succs: Vec<Vec<usize>>,
     layers: Vec<Vec<usize>>,
+}
+
+impl Layering {
+    /// Connected real nodes keep their index; every edge gets a dummy vertex per layer it
+    /// passes through. `ends` are the (source, target) node indices of the edges.
+    fn new(node_rank: &[usize], node_w: &[f64], ends: &[(usize, usize)]) -> Layering {
+        let mut lay = Layering {
+            rank: node_rank.to_vec(),
+            width: node_w.to_vec(),
+            chains: Vec::new(),
+            segments: Vec::new(),
+            preds: Vec::new(),
+            succs: Vec::new(),
+            layers: Vec::new(),
+        };
+        for &(a, b) in ends {
+            let mut chain = vec![a];
+            for r in node_rank[a] + 1..node_rank[b] {
+                lay.rank.push(r);
+                lay.width.push(DUMMY_W);
+                chain.push(lay.rank.len() - 1);
+            }
+            chain.push(b);
+            for w in chain.windows(2) {
+                lay.segments.push((w[0], w[1]));
+            }
+            lay.chains.push(chain);
+        }
+        lay.preds = vec![Vec::new(); lay.rank.len()];
+        lay.succs = vec![Vec::new(); lay.rank.len()];
+        for &(a, b) in &lay.segments {
+            lay.succs[a].push(b);
+            lay.preds[b].push(a);
+        }
+        lay
+    }
+
+    /// The first ordering of each layer: `real` nodes (connected, sorted as they should
+    /// start), then the dummies, into `max_rank + 1` layers.
+    fn assign_layers(&mut self, max_rank: usize, real: &[usize], n: usize) {
+        self.layers = vec![Vec::new(); max_rank + 1];
+        for &v in real {
+            self.layers[self.rank[v]].push(v);
+        }
+        for v in n..self.rank.len() {
+            self.layers[self.rank[v]].push(v);
+        }
+    }
+
+    /// Crossing reduction: alternate down and up barycentre sweeps, keep the best ordering
+    /// seen. Returns its number of crossings.
+    fn reduce_crossings(&mut self) -> usize {
+        let mut best = self.layers.clone();
+        let mut best_cross = crossings(&self.layers, &self.segments, &self.rank);
+        let mut pos = vec![0f64; self.rank.len()];
+        for _ in 0..16 {
+            if best_cross == 0 {
+                break;
+            }
+            for down in [true, false] {
+                self.sweep(down, &mut pos);
+                let c = crossings(&self.layers, &self.segments, &self.rank);
+                if c < best_cross {
+                    best_cross = c;
+                    best = self.layers.clone();
+                }
+            }
+        }
+        self.layers = best;
+        best_cross
+    }
+
+    /// One barycentre sweep, down (each layer ordered by its predecessors) or up (by its
+    /// successors); `pos` is scratch space for positions within layers.
+    fn sweep(&mut self, down: bool, pos: &mut [f64]) {
+        for layer in &self.layers {
+            for (i, &v) in layer.iter().enumerate() {
+                pos[v] = i as f64;
+            }
+        }
+        let order: Vec<usize> = if down {
+            (1..self.layers.len()).collect()
+        } else {
+            (0..self.layers.len().saturating_sub(1)).rev().collect()
+        };
+        let nbrs = if down { &self.preds } else { &self.succs };
+        for r in order {
+            let mut keyed: Vec<(f64, usize)> = self.layers[r]
+                .iter()
+                .map(|&v| {
+                    let k = if nbrs[v].is_empty() {
+                        pos[v]
+                    } else {
+                        nbrs[v].iter().map(|&u| pos[u]).sum::<f64>() / nbrs[v].len() as f64
+                    };
+                    (k, v)
+                })
+                .collect();
+            keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+            self.layers[r] = keyed.into_iter().map(|(_, v)| v).collect();
+            for (i, &v) in self.layers[r].iter().enumerate() {
+                pos[v] = i as f64;
+            }
+        }
+    }
+
+    /// Width of a layer packed at the minimum spacing.
+    fn packed_width(&self, layer: &[usize]) -> f64 {
+        layer.iter().map(|&v| self.width[v]).sum::<f64>()
+            + NODE_SEP * layer.len().saturating_sub(1) as f64
+    }
+
+    /// x placement: start packed and centred, then pull towards neighbours (down and up
+    /// sweeps, the last rounds towards both), then shift so the leftmost box is at the margin.
+    fn place_x(&self) -> Vec<f64> {
+        let mut x = vec![0f64; self.rank.len()];
+        let widest = self
+            .layers
+            .iter()
+            .map(|l| self.packed_width(l))
+            .fold(0.0, f64::max);
+        for layer in &self.layers {
+            let mut acc = (widest - self.packed_width(layer)) / 2.0;
+            for &v in layer {
+                x[v] = acc + self.width[v] / 2.0;
+                acc += self.width[v] + NODE_SEP;
+            }
+        }
+        for round in 0..12 {
+            self.pull_towards_neighbours(&mut x, round % 2 == 0, round >= 8);
+        }
+        let min_left = self
+            .layers
+            .iter()
+            .flatten()
+            .map(|&v| x[v] - self.width[v] / 2.0)
+            .fold(f64::INFINITY, f64::min);
+        let shift = if min_left.is_finite() {
+            MARGIN - min_left
+        } else {
+            0.0
+        };
+        for v in x.iter_mut() {
+            *v += shift;
+        }
+        x
+    }
+
+    /// One placement round over the layers, top down or bottom up: each vertex is pulled
+    /// towards the mean x of its neighbours above (down), below (up) or both.
+    fn pull_towards_neighbours(&self, x: &mut [f64], down: bool, both: bool) {
+        let order: Vec<usize> = if down {
+            (0..self.layers.len()).collect()
+        } else {
+            (0..self.layers.len()).rev().collect()
+        };
+        for r in order {
+            let layer = &self.layers[r];
+            let desired: Vec<f64> = layer
+                .iter()
+                .map(|&v| {
+                    let nb: Vec<usize> = if both {
+                        self.preds[v]
+                            .iter()
+                            .chain(&self.succs[v])
+                            .copied()
+                            .collect()
+                    } else if down {
+                        self.preds[v].clone()
+                    } else {
+                        self.succs[v].clone()
+                    };
+                    if nb.is_empty() {
+                        x[v]
+                    } else {
+                        nb.iter().map(|&u| x[u]).sum::<f64>() / nb.len() as f64
+                    }
+                })
+                .collect();
+            for (v, xv) in layer.iter().zip(place_layer(layer, &self.width, &desired)) {
+                x[*v] = xv;
+            }
+        }
+    }
+}
+
+/// Where the layers of the drawing sit: the top of the first, and the right edge of the
+/// widest (isolated nodes go to its right).
+struct Frame {
+    top: f64,
+    main_right: f64,
+}
+
+impl Frame {
+    /// Centre y of layer `r`.
+    fn y_of(&self, r: usize) -> f64 {
+        self.top + r as f64 * (NODE_H + RANK_SEP) + NODE_H / 2.0
+    }
 }
 
 fn crossings(layers: &[Vec<usize>], segments: &[(usize, usize)], rank: &[usize]) -> usize {
@@ -242,221 +443,55 @@ impl GraphDrawing {
         let index = self.index()?;
         let node_rank = self.ranks(&index)?;
         let n = self.nodes.len();
+        let ends: Vec<(usize, usize)> = self
+            .edges
+            .iter()
+            .map(|e| (index[e.from.as_str()], index[e.to.as_str()]))
+            .collect();
         let mut has_edge = vec![false; n];
-        for e in &self.edges {
-            has_edge[index[e.from.as_str()]] = true;
-            has_edge[index[e.to.as_str()]] = true;
+        for &(a, b) in &ends {
+            has_edge[a] = true;
+            has_edge[b] = true;
         }
         let mut node_w = Vec::with_capacity(n);
         for node in &self.nodes {
             node_w.push((text_size(&node.label, NODE_FONT)?.0 + 2.0 * PAD_X).max(64.0));
         }
-
-        // Vertices: connected real nodes keep their index; dummies are appended.
-        let mut lay = Layering {
-            rank: node_rank.clone(),
-            width: node_w.clone(),
-            chains: Vec::new(),
-            segments: Vec::new(),
-            layers: Vec::new(),
-        };
-        for e in &self.edges {
-            let (a, b) = (index[e.from.as_str()], index[e.to.as_str()]);
-            let mut chain = vec![a];
-            for r in node_rank[a] + 1..node_rank[b] {
-                lay.rank.push(r);
-                lay.width.push(DUMMY_W);
-                chain.push(lay.rank.len() - 1);
-            }
-            chain.push(b);
-            for w in chain.windows(2) {
-                lay.segments.push((w[0], w[1]));
-            }
-            lay.chains.push(chain);
-        }
+        let mut lay = Layering::new(&node_rank, &node_w, &ends);
         let max_rank = (0..n).filter(|&v| has_edge[v]).map(|v| node_rank[v]).max();
-        let groups = self.groups();
-        let group_of = |v: usize| {
-            groups
-                .iter()
-                .position(|g| *g == self.nodes[v].group)
-                .unwrap_or(0)
-        };
         if let Some(max_rank) = max_rank {
-            lay.layers = vec![Vec::new(); max_rank + 1];
+            let groups = self.groups();
+            let group_of = |v: usize| {
+                groups
+                    .iter()
+                    .position(|g| *g == self.nodes[v].group)
+                    .unwrap_or(0)
+            };
             let mut real: Vec<usize> = (0..n).filter(|&v| has_edge[v]).collect();
             real.sort_by_key(|&v| (group_of(v), v));
-            for v in real {
-                lay.layers[node_rank[v]].push(v);
-            }
-            for v in n..lay.rank.len() {
-                lay.layers[lay.rank[v]].push(v);
-            }
+            lay.assign_layers(max_rank, &real, n);
         }
-        let mut preds: Vec<Vec<usize>> = vec![Vec::new(); lay.rank.len()];
-        let mut succs: Vec<Vec<usize>> = vec![Vec::new(); lay.rank.len()];
-        for &(a, b) in &lay.segments {
-            succs[a].push(b);
-            preds[b].push(a);
-        }
-
-        // Crossing reduction: alternate down and up barycentre sweeps, keep the best.
-        let mut best = lay.layers.clone();
-        let mut best_cross = crossings(&lay.layers, &lay.segments, &lay.rank);
-        let mut pos = vec![0f64; lay.rank.len()];
-        let set_pos = |layers: &[Vec<usize>], pos: &mut Vec<f64>| {
-            for layer in layers {
-                for (i, &v) in layer.iter().enumerate() {
-                    pos[v] = i as f64;
-                }
-            }
+        let crossings = lay.reduce_crossings();
+        let x = lay.place_x();
+        let frame = Frame {
+            top: MARGIN + if self.title.is_empty() { 0.0 } else { TITLE_H },
+            main_right: lay
+                .layers
+                .iter()
+                .flatten()
+                .map(|&v| x[v] + lay.width[v] / 2.0)
+                .fold(MARGIN, f64::max),
         };
-        for _ in 0..16 {
-            if best_cross == 0 {
-                break;
-            }
-            for down in [true, false] {
-                set_pos(&lay.layers, &mut pos);
-                let order: Vec<usize> = if down {
-                    (1..lay.layers.len()).collect()
-                } else {
-                    (0..lay.layers.len().saturating_sub(1)).rev().collect()
-                };
-                for r in order {
-                    let nbrs = if down { &preds } else { &succs };
-                    let mut keyed: Vec<(f64, usize)> = lay.layers[r]
-                        .iter()
-                        .map(|&v| {
-                            let k = if nbrs[v].is_empty() {
-                                pos[v]
-                            } else {
-                                nbrs[v].iter().map(|&u| pos[u]).sum::<f64>() / nbrs[v].len() as f64
-                            };
-                            (k, v)
-                        })
-                        .collect();
-                    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    lay.layers[r] = keyed.into_iter().map(|(_, v)| v).collect();
-                    for (i, &v) in lay.layers[r].iter().enumerate() {
-                        pos[v] = i as f64;
-                    }
-                }
-                let c = crossings(&lay.layers, &lay.segments, &lay.rank);
-                if c < best_cross {
-                    best_cross = c;
-                    best = lay.layers.clone();
-                }
-            }
-        }
-        lay.layers = best;
-
-        // x placement: start packed and centred, then pull towards neighbours.
-        let mut x = vec![0f64; lay.rank.len()];
-        let widest = lay
-            .layers
-            .iter()
-            .map(|l| {
-                l.iter().map(|&v| lay.width[v]).sum::<f64>()
-                    + NODE_SEP * l.len().saturating_sub(1) as f64
-            })
-            .fold(0.0, f64::max);
-        for layer in &lay.layers {
-            let total: f64 = layer.iter().map(|&v| lay.width[v]).sum::<f64>()
-                + NODE_SEP * layer.len().saturating_sub(1) as f64;
-            let mut acc = (widest - total) / 2.0;
-            for &v in layer {
-                x[v] = acc + lay.width[v] / 2.0;
-                acc += lay.width[v] + NODE_SEP;
-            }
-        }
-        for round in 0..12 {
-            let both = round >= 8;
-            let down = round % 2 == 0;
-            let order: Vec<usize> = if down {
-                (0..lay.layers.len()).collect()
-            } else {
-                (0..lay.layers.len()).rev().collect()
-            };
-            for r in order {
-                let layer = lay.layers[r].clone();
-                let desired: Vec<f64> = layer
-                    .iter()
-                    .map(|&v| {
-                        let nb: Vec<usize> = if both {
-                            preds[v].iter().chain(&succs[v]).copied().collect()
-                        } else if down {
-                            preds[v].clone()
-                        } else {
-                            succs[v].clone()
-                        };
-                        if nb.is_empty() {
-                            x[v]
-                        } else {
-                            nb.iter().map(|&u| x[u]).sum::<f64>() / nb.len() as f64
-                        }
-                    })
-                    .collect();
-                for (v, xv) in layer.iter().zip(place_layer(&layer, &lay.width, &desired)) {
-                    x[*v] = xv;
-                }
-            }
-        }
-        let min_left = lay
-            .layers
-            .iter()
-            .flatten()
-            .map(|&v| x[v] - lay.width[v] / 2.0)
-            .fold(f64::INFINITY, f64::min);
-        let shift = if min_left.is_finite() {
-            MARGIN - min_left
-        } else {
-            0.0
-        };
-        for v in x.iter_mut() {
-            *v += shift;
-        }
-        let top = MARGIN + if self.title.is_empty() { 0.0 } else { TITLE_H };
-        let y_of = |r: usize| top + r as f64 * (NODE_H + RANK_SEP) + NODE_H / 2.0;
-        let main_right = lay
-            .layers
-            .iter()
-            .flatten()
-            .map(|&v| x[v] + lay.width[v] / 2.0)
-            .fold(MARGIN, f64::max);
-
-        // Isolated nodes: a column to the right of the drawing.
-        let isolated: Vec<usize> = (0..n).filter(|&v| !has_edge[v]).collect();
-        let iso_w = isolated.iter().map(|&v| node_w[v]).fold(0.0, f64::max);
-        let iso_cx = if max_rank.is_some() {
-            main_right + ISOLATED_GAP + 12.0 + iso_w / 2.0
-        } else {
-            MARGIN + 12.0 + iso_w / 2.0
-        };
-        let mut nodes = Vec::with_capacity(n);
-        for v in 0..n {
-            let (xv, yv, rank, order, iso) = if has_edge[v] {
-                let r = node_rank[v];
-                let order = lay.layers[r].iter().position(|&u| u == v).unwrap_or(0);
-                (x[v], y_of(r), r, order, false)
-            } else {
-                let k = isolated.iter().position(|&u| u == v).unwrap_or(0);
-                (iso_cx, y_of(k) + 14.0, 0, k, true)
-            };
-            nodes.push(PlacedNode {
-                id: self.nodes[v].id.clone(),
-                rank,
-                order,
-                x: xv,
-                y: yv,
-                width: node_w[v],
-                height: NODE_H,
-                isolated: iso,
-            });
-        }
+        let nodes = self.placed_nodes(&lay, &x, &has_edge, &frame, max_rank.is_some());
         let mut routes: Vec<Vec<P>> = lay
             .chains
             .iter()
-            .map(|chain| chain.iter().map(|&v| (x[v], y_of(lay.rank[v]))).collect())
+            .map(|chain| {
+                chain
+                    .iter()
+                    .map(|&v| (x[v], frame.y_of(lay.rank[v])))
+                    .collect()
+            })
             .collect();
         spread_ports(&mut routes, &lay.chains, &node_w, n);
         let edges = self
@@ -469,26 +504,80 @@ impl GraphDrawing {
                 points,
             })
             .collect();
+        let (width, height) = self.canvas_size(&nodes, &frame)?;
+        Ok(LayeredLayout {
+            nodes,
+            edges,
+            crossings,
+            width: width.ceil(),
+            height: height.ceil(),
+        })
+    }
+
+    /// Every input node placed: connected ones at their layer and x, isolated ones in a
+    /// column to the right of the drawing (`has_layers`: whether there is a drawing).
+    fn placed_nodes(
+        &self,
+        lay: &Layering,
+        x: &[f64],
+        has_edge: &[bool],
+        frame: &Frame,
+        has_layers: bool,
+    ) -> Vec<PlacedNode> {
+        let n = self.nodes.len();
+        let isolated: Vec<usize> = (0..n).filter(|&v| !has_edge[v]).collect();
+        let iso_w = isolated.iter().map(|&v| lay.width[v]).fold(0.0, f64::max);
+        let iso_cx = if has_layers {
+            frame.main_right + ISOLATED_GAP + 12.0 + iso_w / 2.0
+        } else {
+            MARGIN + 12.0 + iso_w / 2.0
+        };
+        let mut nodes = Vec::with_capacity(n);
+        for v in 0..n {
+            let (xv, yv, rank, order, iso) = if has_edge[v] {
+                let r = lay.rank[v];
+                let order = lay.layers[r].iter().position(|&u| u == v).unwrap_or(0);
+                (x[v], frame.y_of(r), r, order, false)
+            } else {
+                let k = isolated.iter().position(|&u| u == v).unwrap_or(0);
+                (iso_cx, frame.y_of(k) + 14.0, 0, k, true)
+            };
+            nodes.push(PlacedNode {
+                id: self.nodes[v].id.clone(),
+                rank,
+                order,
+                x: xv,
+                y: yv,
+                width: lay.width[v],
+                height: NODE_H,
+                isolated: iso,
+            });
+        }
+        nodes
+    }
+
+    /// Canvas width and height (before rounding up) around the placed nodes, the title and
+    /// the legend.
+    fn canvas_size(&self, nodes: &[PlacedNode], frame: &Frame) -> Result<(f64, f64), FigureError> {
         let right = nodes
             .iter()
             .map(|p| p.x + p.width / 2.0 + if p.isolated { 12.0 } else { 0.0 })
-            .fold(main_right, f64::max);
+            .fold(frame.main_right, f64::max);
         let bottom = nodes
             .iter()
             .map(|p| p.y + p.height / 2.0 + if p.isolated { 12.0 } else { 0.0 })
-            .fold(top, f64::max);
+            .fold(frame.top, f64::max);
         let legend_w = legend_width(&self.legend_groups())?;
         let width = (right + MARGIN)
             .max(legend_w + 2.0 * MARGIN)
             .max(text_size(&self.title, 19.0)?.0 + 2.0 * MARGIN);
-        let height = bottom + 16.0 + if groups.len() > 1 { LEGEND_H } else { 0.0 } + MARGIN;
-        Ok(LayeredLayout {
-            nodes,
-            edges,
-            crossings: best_cross,
-            width: width.ceil(),
-            height: height.ceil(),
-        })
+        let legend_h = if self.groups().len() > 1 {
+            LEGEND_H
+        } else {
+            0.0
+        };
+        let height = bottom + 16.0 + legend_h + MARGIN;
+        Ok((width, height))
     }
 
     fn legend_groups(&self) -> Vec<(String, Rgb)> {
@@ -504,22 +593,19 @@ impl GraphDrawing {
 
     /// SVG of the layered drawing at its natural size (computed from the layout).
     pub fn render_dag_svg(&self) -> Result<String, FigureError> {
-        svg_of(&DagPainter {
-            graph: self,
-            layout: self.layered_layout()?,
-        })
+        svg_of(&self.dag_painter()?)
     }
 
     /// PNG of the layered drawing, scaled uniformly to fit `width`×`height` and centred.
     pub fn render_dag_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
-        png_of(
-            &DagPainter {
-                graph: self,
-                layout: self.layered_layout()?,
-            },
-            width,
-            height,
-        )
+        png_of(&self.dag_painter()?, width, height)
+    }
+
+    fn dag_painter(&self) -> Result<Fitted<DagPainter<'_>>, FigureError> {
+        Ok(Fitted(DagPainter {
+            graph: self,
+            layout: self.layered_layout()?,
+        }))
     }
 }
 
@@ -528,41 +614,17 @@ struct DagPainter<'a> {
     layout: LayeredLayout,
 }
 
-/// Uniform scale and centring offset that fit a `natural` canvas into the root area.
-pub(crate) fn fit(root_dim: (u32, u32), natural: (f64, f64)) -> (f64, P) {
-    let (w, h) = (f64::from(root_dim.0), f64::from(root_dim.1));
-    let s = (w / natural.0).min(h / natural.1);
-    (s, ((w - natural.0 * s) / 2.0, (h - natural.1 * s) / 2.0))
-}
-
-impl Paint for DagPainter<'_> {
+impl Laid for DagPainter<'_> {
     fn figure_name(&self) -> String {
         format!("graph drawing \"{}\"", self.graph.title)
     }
 
-    fn natural_size(&self) -> (u32, u32) {
-        (self.layout.width as u32, self.layout.height as u32)
+    fn extent(&self) -> (f64, f64) {
+        (self.layout.width, self.layout.height)
     }
 
-    fn validate(&self) -> Result<(), FigureError> {
-        Ok(())
-    }
-
-    fn paint<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        _s: f64,
-    ) -> Result<(), FigureError> {
-        let name = self.figure_name();
-        root.fill(&WHITE).map_err(crate::chart::draw_err(&name))?;
+    fn draw<DB: DrawingBackend>(&self, pen: &Pen<'_, DB>) -> Result<(), FigureError> {
         let lay = &self.layout;
-        let (scale, offset) = fit(root.dim_in_pixel(), (lay.width, lay.height));
-        let pen = Pen {
-            area: root,
-            scale,
-            offset,
-            figure: name,
-        };
         if !self.graph.title.is_empty() {
             pen.text(
                 &self.graph.title,
@@ -573,17 +635,59 @@ impl Paint for DagPainter<'_> {
                 VPos::Top,
             )?;
         }
+        let labels = self.draw_edges(pen)?;
+        self.draw_edge_labels(pen, labels)?;
+        self.draw_isolated_box(pen)?;
+        for (node, placed) in self.graph.nodes.iter().zip(&lay.nodes) {
+            let color = self.graph.group_color(&node.group);
+            let outline = rounded_rect((placed.x, placed.y), placed.width, placed.height, 9.0);
+            pen.fill(&outline, color.lighten(0.72))?;
+            pen.closed(&outline, color, 1.8)?;
+            pen.text(
+                &node.label,
+                (placed.x, placed.y),
+                NODE_FONT,
+                Rgb(20, 20, 20),
+                HPos::Center,
+                VPos::Center,
+            )?;
+        }
+        let groups = self.graph.legend_groups();
+        if !groups.is_empty() {
+            let w = legend_width(&groups)?;
+            legend(
+                pen,
+                &groups,
+                ((lay.width - w) / 2.0, lay.height - MARGIN - LEGEND_H / 2.0),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The corners (low, high) of a box around centre `c` of size `w` × `h`.
+fn corners(c: P, w: f64, h: f64) -> (P, P) {
+    (
+        (c.0 - w / 2.0, c.1 - h / 2.0),
+        (c.0 + w / 2.0, c.1 + h / 2.0),
+    )
+}
+
+impl DagPainter<'_> {
+    /// Every edge as a smoothed arrow from box to box; returns the labels to place with
+    /// the path of their edge.
+    fn draw_edges<DB: DrawingBackend>(
+        &self,
+        pen: &Pen<'_, DB>,
+    ) -> Result<Vec<(String, Vec<P>)>, FigureError> {
+        let lay = &self.layout;
         let max_w = max_weight(&self.graph.edges);
         let edge_color = Rgb(70, 70, 70);
-        let boxes: Vec<(P, f64, f64)> = lay
-            .nodes
-            .iter()
-            .map(|p| ((p.x, p.y), p.width, p.height))
-            .collect();
         let find = |id: &str| lay.nodes.iter().position(|p| p.id == id).unwrap_or(0);
         let inside = |i: usize| {
-            let ((cx, cy), w, h) = boxes[i];
-            move |p: P| (p.0 - cx).abs() <= w / 2.0 + 2.0 && (p.1 - cy).abs() <= h / 2.0 + 2.0
+            let p = &lay.nodes[i];
+            let ((cx, cy), w, h) = ((p.x, p.y), p.width, p.height);
+            move |q: P| (q.0 - cx).abs() <= w / 2.0 + 2.0 && (q.1 - cy).abs() <= h / 2.0 + 2.0
         };
         let mut labels = Vec::new();
         for (e, routed) in self.graph.edges.iter().zip(&lay.edges) {
@@ -595,17 +699,21 @@ impl Paint for DagPainter<'_> {
                 labels.push((l.clone(), path));
             }
         }
-        // Labels after all edges so that no line crosses over a label's background; each
-        // slides along its edge to the first spot that overlaps no node and no other label.
-        let mut taken: Vec<(P, P)> = lay
+        Ok(labels)
+    }
+
+    /// Labels after all edges so that no line crosses over a label's background; each
+    /// slides along its edge to the first spot that overlaps no node and no other label.
+    fn draw_edge_labels<DB: DrawingBackend>(
+        &self,
+        pen: &Pen<'_, DB>,
+        labels: Vec<(String, Vec<P>)>,
+    ) -> Result<(), FigureError> {
+        let mut taken: Vec<(P, P)> = self
+            .layout
             .nodes
             .iter()
-            .map(|p| {
-                (
-                    (p.x - p.width / 2.0, p.y - p.height / 2.0),
-                    (p.x + p.width / 2.0, p.y + p.height / 2.0),
-                )
-            })
+            .map(|p| corners((p.x, p.y), p.width, p.height))
             .collect();
         for (text, path) in labels {
             let (w, h) = text_size(&text, 12.0)?;
@@ -624,68 +732,35 @@ impl Paint for DagPainter<'_> {
                 .map(|&f| along(&path, f))
                 .find(|&c| !overlaps(c, &taken))
                 .unwrap_or_else(|| midpoint(&path).0);
-            taken.push((
-                (at.0 - w / 2.0, at.1 - h / 2.0),
-                (at.0 + w / 2.0, at.1 + h / 2.0),
-            ));
+            taken.push(corners(at, w, h));
             pen.boxed_label(&text, at, 12.0)?;
         }
-        let isolated: Vec<&PlacedNode> = lay.nodes.iter().filter(|p| p.isolated).collect();
-        if !isolated.is_empty() {
-            let l = isolated
-                .iter()
-                .map(|p| p.x - p.width / 2.0)
-                .fold(f64::INFINITY, f64::min)
-                - 10.0;
-            let r = isolated
-                .iter()
-                .map(|p| p.x + p.width / 2.0)
-                .fold(0.0, f64::max)
-                + 10.0;
-            let t = isolated
-                .iter()
-                .map(|p| p.y - p.height / 2.0)
-                .fold(f64::INFINITY, f64::min)
-                - 10.0;
-            let b = isolated
-                .iter()
-                .map(|p| p.y + p.height / 2.0)
-                .fold(0.0, f64::max)
-                + 10.0;
-            pen.dashed(&[(l, t), (r, t), (r, b), (l, b)], ANNOTATION_GREY, 1.0, 5.0)?;
-            pen.text(
-                "isolated",
-                ((l + r) / 2.0, t - 3.0),
-                12.0,
-                ANNOTATION_GREY,
-                HPos::Center,
-                VPos::Bottom,
-            )?;
-        }
-        for (node, placed) in self.graph.nodes.iter().zip(&lay.nodes) {
-            let color = self.graph.group_color(&node.group);
-            let outline = rounded_rect((placed.x, placed.y), placed.width, placed.height, 9.0);
-            pen.fill(&outline, color.lighten(0.72))?;
-            pen.closed(&outline, color, 1.8)?;
-            pen.text(
-                &node.label,
-                (placed.x, placed.y),
-                NODE_FONT,
-                Rgb(20, 20, 20),
-                HPos::Center,
-                VPos::Center,
-            )?;
-        }
-        let legend = self.graph.legend_groups();
-        if !legend.is_empty() {
-            let w = legend_width(&legend)?;
-            legend_row(
-                &pen,
-                &legend,
-                ((lay.width - w) / 2.0, lay.height - MARGIN - LEGEND_H / 2.0),
-            )?;
-        }
         Ok(())
+    }
+
+    /// A dashed box, titled "isolated", around the nodes without edges (if any).
+    fn draw_isolated_box<DB: DrawingBackend>(&self, pen: &Pen<'_, DB>) -> Result<(), FigureError> {
+        let isolated: Vec<&PlacedNode> = self.layout.nodes.iter().filter(|p| p.isolated).collect();
+        if isolated.is_empty() {
+            return Ok(());
+        }
+        let (mut l, mut t) = (f64::INFINITY, f64::INFINITY);
+        let (mut r, mut b) = (0.0, 0.0);
+        for p in &isolated {
+            let (lo, hi) = corners((p.x, p.y), p.width, p.height);
+            (l, t) = (l.min(lo.0), t.min(lo.1));
+            (r, b) = (f64::max(r, hi.0), f64::max(b, hi.1));
+        }
+        let (l, r, t, b) = (l - 10.0, r + 10.0, t - 10.0, b + 10.0);
+        pen.dashed(&[(l, t), (r, t), (r, b), (l, b)], ANNOTATION_GREY, 1.0, 5.0)?;
+        pen.text(
+            "isolated",
+            ((l + r) / 2.0, t - 3.0),
+            12.0,
+            ANNOTATION_GREY,
+            HPos::Center,
+            VPos::Bottom,
+        )
     }
 }
 

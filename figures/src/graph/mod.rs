@@ -14,7 +14,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::{Deserialize, Serialize};
 
 use crate::FigureError;
-use crate::chart::{Figure, draw_err, font};
+use crate::chart::{Figure, Paint, draw_err, font};
 use crate::style::{Rgb, palette_color};
 
 /// A node of a drawing; `group` is its role (e.g. "action", "object feature", "effect"),
@@ -462,6 +462,70 @@ pub(crate) struct Pen<'a, DB: DrawingBackend> {
     pub figure: String,
 }
 
+/// A drawing computed in layout units (natural pixels) before painting: the graph
+/// figures' painters, which share their [`Paint`] through [`Fitted`].
+pub(crate) trait Laid {
+    /// E.g. "graph drawing \"title\"", used in error messages.
+    fn figure_name(&self) -> String;
+    /// Width and height of the layout.
+    fn extent(&self) -> (f64, f64);
+    /// Draws the layout with `pen`, which maps layout units onto the root area.
+    fn draw<DB: DrawingBackend>(&self, pen: &Pen<'_, DB>) -> Result<(), FigureError>;
+}
+
+/// Paints a [`Laid`] drawing at its natural size, or scaled uniformly to fit and centred.
+pub(crate) struct Fitted<L>(pub L);
+
+impl<L: Laid> Paint for Fitted<L> {
+    fn figure_name(&self) -> String {
+        self.0.figure_name()
+    }
+
+    fn natural_size(&self) -> (u32, u32) {
+        let (w, h) = self.0.extent();
+        (w as u32, h as u32)
+    }
+
+    fn validate(&self) -> Result<(), FigureError> {
+        Ok(())
+    }
+
+    fn paint<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        _scale: f64,
+    ) -> Result<(), FigureError> {
+        let pen = Pen::fitted(root, self.0.extent(), self.0.figure_name())?;
+        self.0.draw(&pen)
+    }
+}
+
+/// Uniform scale and centring offset that fit a `natural` canvas into the root area.
+pub(crate) fn fit(root_dim: (u32, u32), natural: (f64, f64)) -> (f64, P) {
+    let (w, h) = (f64::from(root_dim.0), f64::from(root_dim.1));
+    let s = (w / natural.0).min(h / natural.1);
+    (s, ((w - natural.0 * s) / 2.0, (h - natural.1 * s) / 2.0))
+}
+
+impl<'a, DB: DrawingBackend> Pen<'a, DB> {
+    /// Whitens `root` and returns a pen that draws a `natural`-sized layout into it, scaled
+    /// uniformly to fit and centred.
+    pub(crate) fn fitted(
+        root: &'a DrawingArea<DB, Shift>,
+        natural: (f64, f64),
+        figure: String,
+    ) -> Result<Self, FigureError> {
+        root.fill(&WHITE).map_err(draw_err(&figure))?;
+        let (scale, offset) = fit(root.dim_in_pixel(), natural);
+        Ok(Pen {
+            area: root,
+            scale,
+            offset,
+            figure,
+        })
+    }
+}
+
 impl<DB: DrawingBackend> Pen<'_, DB> {
     fn px(&self, p: P) -> (i32, i32) {
         (
@@ -554,31 +618,7 @@ impl<DB: DrawingBackend> Pen<'_, DB> {
     }
 }
 
-/// Draws a legend row (swatch + group name) starting at `at`; returns its width.
-pub(crate) fn legend_row<DB: DrawingBackend>(
-    pen: &Pen<'_, DB>,
-    groups: &[(String, Rgb)],
-    at: P,
-) -> Result<(), FigureError> {
-    let mut x = at.0;
-    for (name, color) in groups {
-        let sw = rounded_rect((x + 9.0, at.1), 18.0, 14.0, 3.0);
-        pen.fill(&sw, color.lighten(0.72))?;
-        pen.closed(&sw, *color, 1.5)?;
-        pen.text(
-            name,
-            (x + 24.0, at.1),
-            14.0,
-            Rgb(30, 30, 30),
-            HPos::Left,
-            VPos::Center,
-        )?;
-        x += 24.0 + text_size(name, 14.0)?.0 + 22.0;
-    }
-    Ok(())
-}
-
-/// Width of the legend row drawn by [`legend_row`].
+/// Width of the legend row drawn by [`panels::legend`].
 pub(crate) fn legend_width(groups: &[(String, Rgb)]) -> Result<f64, FigureError> {
     let mut w = 0.0;
     for (name, _) in groups {

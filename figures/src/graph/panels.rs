@@ -9,18 +9,16 @@
 use std::cell::RefCell;
 use std::fmt::Write as _;
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
-use super::layered::fit;
 use super::transition::{LABEL_FONT, LEGEND_H, MARGIN, STATE_FONT, StateLayout, TITLE_FONT};
 use super::{
-    GraphDrawing, P, Pen, add, edge_width, ellipse, legend_width, max_weight, mul, norm, perp,
-    rounded_rect, sub, text_size, unit,
+    Fitted, GraphDrawing, Laid, P, Pen, add, edge_width, ellipse, legend_width, max_weight, mul,
+    norm, perp, rounded_rect, sub, text_size, unit,
 };
 use crate::FigureError;
-use crate::chart::{Paint, draw_err, png_of};
+use crate::chart::png_of;
 use crate::style::{FONT_FAMILY, Rgb, ensure_fonts, scale_for};
 
 /// Font size of the whole figure's title.
@@ -519,10 +517,10 @@ impl TransitionPanels {
     /// PNG of `width`×`height` pixels, scaled uniformly to fit and centred.
     pub fn render_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
         png_of(
-            &GridPainter {
+            &Fitted(GridPainter {
                 figure: self,
                 grid: self.grid()?,
-            },
+            }),
             width,
             height,
         )
@@ -544,40 +542,23 @@ struct GridPainter<'a> {
     grid: Grid,
 }
 
-impl Paint for GridPainter<'_> {
+impl Laid for GridPainter<'_> {
     fn figure_name(&self) -> String {
         self.figure.figure_name()
     }
 
-    fn natural_size(&self) -> (u32, u32) {
-        (self.grid.width as u32, self.grid.height as u32)
+    fn extent(&self) -> (f64, f64) {
+        (self.grid.width, self.grid.height)
     }
 
-    fn validate(&self) -> Result<(), FigureError> {
-        Ok(())
-    }
-
-    fn paint<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        _s: f64,
-    ) -> Result<(), FigureError> {
-        let name = self.figure_name();
-        root.fill(&WHITE).map_err(draw_err(&name))?;
-        let (scale, offset) = fit(root.dim_in_pixel(), (self.grid.width, self.grid.height));
-        let whole = Pen {
-            area: root,
-            scale,
-            offset,
-            figure: name.clone(),
-        };
+    fn draw<DB: DrawingBackend>(&self, whole: &Pen<'_, DB>) -> Result<(), FigureError> {
         self.figure.draw_all(
-            &whole,
+            whole,
             |origin| Pen {
-                area: root,
-                scale,
-                offset: add(offset, mul(origin, scale)),
-                figure: name.clone(),
+                area: whole.area,
+                scale: whole.scale,
+                offset: add(whole.offset, mul(origin, whole.scale)),
+                figure: whole.figure.clone(),
             },
             &self.grid,
         )

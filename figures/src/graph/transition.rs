@@ -3,17 +3,15 @@
 //! fanned out clockwise), arcs labelled with probabilities, a pair of opposite arcs bent
 //! apart, and self-loops drawn as loops pointing away from the diagram's centre.
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::layered::fit;
 use super::{
-    GraphDrawing, P, Pen, add, cubic, legend_width, midpoint, mul, norm, perp, rotate, sub,
-    text_size, trim, unit,
+    Fitted, GraphDrawing, Laid, P, Pen, add, cubic, legend_width, midpoint, mul, norm, perp,
+    rotate, sub, text_size, trim, unit,
 };
 use crate::FigureError;
-use crate::chart::{Paint, draw_err, png_of, svg_of};
+use crate::chart::{png_of, svg_of};
 use crate::style::{Rgb, ensure_fonts};
 
 pub(crate) const STATE_FONT: f64 = 15.0;
@@ -256,22 +254,19 @@ impl GraphDrawing {
 
     /// SVG of the state-transition diagram at its natural size.
     pub fn render_transition_svg(&self) -> Result<String, FigureError> {
-        svg_of(&StatePainter {
-            graph: self,
-            layout: self.state_layout()?,
-        })
+        svg_of(&self.state_painter()?)
     }
 
     /// PNG of the state-transition diagram, scaled uniformly to fit and centred.
     pub fn render_transition_png(&self, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
-        png_of(
-            &StatePainter {
-                graph: self,
-                layout: self.state_layout()?,
-            },
-            width,
-            height,
-        )
+        png_of(&self.state_painter()?, width, height)
+    }
+
+    fn state_painter(&self) -> Result<Fitted<StatePainter<'_>>, FigureError> {
+        Ok(Fitted(StatePainter {
+            graph: self,
+            layout: self.state_layout()?,
+        }))
     }
 }
 
@@ -280,34 +275,16 @@ struct StatePainter<'a> {
     layout: StateLayout,
 }
 
-impl Paint for StatePainter<'_> {
+impl Laid for StatePainter<'_> {
     fn figure_name(&self) -> String {
         format!("transition diagram \"{}\"", self.graph.title)
     }
 
-    fn natural_size(&self) -> (u32, u32) {
-        (self.layout.width as u32, self.layout.height as u32)
+    fn extent(&self) -> (f64, f64) {
+        (self.layout.width, self.layout.height)
     }
 
-    fn validate(&self) -> Result<(), FigureError> {
-        Ok(())
-    }
-
-    fn paint<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        _s: f64,
-    ) -> Result<(), FigureError> {
-        let name = self.figure_name();
-        root.fill(&WHITE).map_err(draw_err(&name))?;
-        let lay = &self.layout;
-        let (scale, offset) = fit(root.dim_in_pixel(), (lay.width, lay.height));
-        let pen = Pen {
-            area: root,
-            scale,
-            offset,
-            figure: name,
-        };
-        super::panels::draw_diagram(&pen, self.graph, lay, true)
+    fn draw<DB: DrawingBackend>(&self, pen: &Pen<'_, DB>) -> Result<(), FigureError> {
+        super::panels::draw_diagram(pen, self.graph, &self.layout, true)
     }
 }
