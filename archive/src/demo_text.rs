@@ -230,17 +230,17 @@ pub fn parse_demonstrations_csv(
     text: &str,
     source_name: &str,
 ) -> Result<Demonstrations, ArchiveError> {
-    let err = |line: usize, col: Option<usize>, msg: String| {
-        text_error(source_name, line as u64, col.map(|c| c as u64), msg)
-    };
     let mut columns: Option<Vec<Column>> = None;
     let mut header_line = 0;
     let mut counter = StepCounter(BTreeMap::new());
     let mut steps = Vec::new();
     for (i, raw) in text.split('\n').enumerate() {
-        let line_no = i + 1;
+        let at = CsvLine {
+            source: source_name,
+            line_no: i + 1,
+        };
         let line = raw.strip_suffix('\r').unwrap_or(raw);
-        let line = if line_no == 1 {
+        let line = if at.line_no == 1 {
             line.strip_prefix('\u{feff}').unwrap_or(line)
         } else {
             line
@@ -248,159 +248,25 @@ pub fn parse_demonstrations_csv(
         if line.trim().is_empty() || line.trim_start().starts_with('#') {
             continue;
         }
-        let fields = split_csv_line(line).map_err(|(c, m)| err(line_no, Some(c), m))?;
+        let fields = split_csv_line(line)
+            .map_err(|(c, m)| text_error(source_name, at.line_no as u64, Some(c as u64), m))?;
         let Some(cols) = &columns else {
-            let mut cols = Vec::new();
-            let mut seen = std::collections::BTreeSet::new();
-            for name in &fields {
-                let name = name.trim();
-                if !seen.insert(name.to_string()) {
-                    return Err(err(line_no, None, format!("column '{name}' appears twice")));
-                }
-                let c = match name {
-                    "episode" => Column::Episode,
-                    "step" => Column::Step,
-                    "state" => Column::State,
-                    "action" => Column::Action,
-                    "next_state" => Column::NextState,
-                    "outcome" => Column::Outcome,
-                    _ => match name.split_once('.') {
-                        Some(("object", f)) if !f.is_empty() => Column::Object(f.to_string()),
-                        Some(("continuous", f)) if !f.is_empty() => {
-                            Column::Continuous(f.to_string())
-                        }
-                        Some(("discrete", f)) if !f.is_empty() => Column::Discrete(f.to_string()),
-                        _ => {
-                            return Err(err(
-                                line_no,
-                                None,
-                                format!("unknown column '{name}'; valid columns: {CSV_COLUMNS}"),
-                            ));
-                        }
-                    },
-                };
-                cols.push(c);
-            }
-            for required in ["state", "action"] {
-                if !seen.contains(required) {
-                    return Err(err(
-                        line_no,
-                        None,
-                        format!("the header lacks the required column '{required}'"),
-                    ));
-                }
-            }
-            if seen.contains("outcome") && !seen.contains("next_state") {
-                return Err(err(
-                    line_no,
-                    None,
-                    "column 'outcome' needs a 'next_state' column".into(),
-                ));
-            }
-            columns = Some(cols);
-            header_line = line_no;
+            columns = Some(at.header(&fields)?);
+            header_line = at.line_no;
             continue;
         };
         if fields.len() != cols.len() {
-            return Err(err(
-                line_no,
-                None,
-                format!(
-                    "{} fields, but the header (line {header_line}) has {} columns",
-                    fields.len(),
-                    cols.len()
-                ),
-            ));
+            return Err(at.err(format!(
+                "{} fields, but the header (line {header_line}) has {} columns",
+                fields.len(),
+                cols.len()
+            )));
         }
-        let mut episode = 0u32;
-        let mut step = None;
-        let mut state = String::new();
-        let mut action = String::new();
-        let mut next_state: Option<String> = None;
-        let mut outcome: Option<String> = None;
-        let mut effects = PerceivedEffects::default();
-        let mut has_effects = false;
-        for (c, v) in cols.iter().zip(&fields) {
-            let v = v.trim();
-            let parse_u32 = |name: &str| -> Result<u32, ArchiveError> {
-                v.parse::<u32>().map_err(|_| {
-                    err(
-                        line_no,
-                        None,
-                        format!(
-                            "column '{name}': '{v}' is not a whole number from 0 to {}",
-                            u32::MAX
-                        ),
-                    )
-                })
-            };
-            match c {
-                Column::Episode if !v.is_empty() => episode = parse_u32("episode")?,
-                Column::Step if !v.is_empty() => step = Some(parse_u32("step")?),
-                Column::State => state = v.to_string(),
-                Column::Action => action = v.to_string(),
-                Column::NextState if !v.is_empty() => next_state = Some(v.to_string()),
-                Column::Outcome if !v.is_empty() => outcome = Some(v.to_string()),
-                Column::Object(f) if !v.is_empty() => {
-                    effects.object.insert(f.clone(), v.to_string());
-                    has_effects = true;
-                }
-                Column::Discrete(f) if !v.is_empty() => {
-                    effects.discrete.insert(f.clone(), v.to_string());
-                    has_effects = true;
-                }
-                Column::Continuous(f) if !v.is_empty() => {
-                    let x: f64 =
-                        v.parse()
-                            .ok()
-                            .filter(|x: &f64| x.is_finite())
-                            .ok_or_else(|| {
-                                err(
-                                    line_no,
-                                    None,
-                                    format!(
-                                        "column 'continuous.{f}': '{v}' is not a finite number"
-                                    ),
-                                )
-                            })?;
-                    effects.continuous.insert(f.clone(), x);
-                    has_effects = true;
-                }
-                _ => {}
-            }
-        }
-        for (name, v) in [("state", &state), ("action", &action)] {
-            if v.is_empty() {
-                return Err(err(
-                    line_no,
-                    None,
-                    format!("column '{name}' must not be empty"),
-                ));
-            }
-        }
-        if outcome.is_some() && next_state.is_none() {
-            return Err(err(
-                line_no,
-                None,
-                "column 'outcome' is set but 'next_state' is empty".into(),
-            ));
-        }
-        let step = counter.next(episode, step);
-        steps.push(DemoStep {
-            episode,
-            step,
-            state,
-            action,
-            effects: has_effects.then_some(effects),
-            recognition: None,
-            transition: next_state.map(|next_state| Transition {
-                next_state,
-                outcome,
-            }),
-        });
+        steps.push(at.row(cols, &fields, &mut counter)?);
     }
     if columns.is_none() {
-        return Err(err(
+        return Err(text_error(
+            source_name,
             1,
             None,
             format!("no header line; the first non-comment line names the columns ({CSV_COLUMNS})"),
@@ -410,6 +276,151 @@ pub fn parse_demonstrations_csv(
         info: BTreeMap::new(),
         steps,
     })
+}
+
+/// One line of a CSV file, for its errors.
+struct CsvLine<'a> {
+    source: &'a str,
+    line_no: usize,
+}
+
+impl CsvLine<'_> {
+    fn err(&self, message: String) -> ArchiveError {
+        text_error(self.source, self.line_no as u64, None, message)
+    }
+
+    /// The header line: the columns, each once, `state` and `action` among them.
+    fn header(&self, fields: &[String]) -> Result<Vec<Column>, ArchiveError> {
+        let mut cols = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for name in fields {
+            let name = name.trim();
+            if !seen.insert(name.to_string()) {
+                return Err(self.err(format!("column '{name}' appears twice")));
+            }
+            cols.push(self.column(name)?);
+        }
+        for required in ["state", "action"] {
+            if !seen.contains(required) {
+                return Err(self.err(format!("the header lacks the required column '{required}'")));
+            }
+        }
+        if seen.contains("outcome") && !seen.contains("next_state") {
+            return Err(self.err("column 'outcome' needs a 'next_state' column".into()));
+        }
+        Ok(cols)
+    }
+
+    fn column(&self, name: &str) -> Result<Column, ArchiveError> {
+        Ok(match name {
+            "episode" => Column::Episode,
+            "step" => Column::Step,
+            "state" => Column::State,
+            "action" => Column::Action,
+            "next_state" => Column::NextState,
+            "outcome" => Column::Outcome,
+            _ => match name.split_once('.') {
+                Some(("object", f)) if !f.is_empty() => Column::Object(f.to_string()),
+                Some(("continuous", f)) if !f.is_empty() => Column::Continuous(f.to_string()),
+                Some(("discrete", f)) if !f.is_empty() => Column::Discrete(f.to_string()),
+                _ => {
+                    return Err(self.err(format!(
+                        "unknown column '{name}'; valid columns: {CSV_COLUMNS}"
+                    )));
+                }
+            },
+        })
+    }
+
+    /// A data line with one field per column; `counter` numbers steps left out.
+    fn row(
+        &self,
+        cols: &[Column],
+        fields: &[String],
+        counter: &mut StepCounter,
+    ) -> Result<DemoStep, ArchiveError> {
+        let mut row = CsvRow::default();
+        for (c, v) in cols.iter().zip(fields) {
+            self.cell(&mut row, c, v.trim())?;
+        }
+        for (name, v) in [("state", &row.state), ("action", &row.action)] {
+            if v.is_empty() {
+                return Err(self.err(format!("column '{name}' must not be empty")));
+            }
+        }
+        if row.outcome.is_some() && row.next_state.is_none() {
+            return Err(self.err("column 'outcome' is set but 'next_state' is empty".into()));
+        }
+        let step = counter.next(row.episode, row.step);
+        Ok(DemoStep {
+            episode: row.episode,
+            step,
+            state: row.state,
+            action: row.action,
+            effects: row.has_effects.then_some(row.effects),
+            recognition: None,
+            transition: row.next_state.map(|next_state| Transition {
+                next_state,
+                outcome: row.outcome,
+            }),
+        })
+    }
+
+    /// One (trimmed) field `v` of column `c` into `row`; empty optional fields are left out.
+    fn cell(&self, row: &mut CsvRow, c: &Column, v: &str) -> Result<(), ArchiveError> {
+        let parse_u32 = |name: &str| -> Result<u32, ArchiveError> {
+            v.parse::<u32>().map_err(|_| {
+                self.err(format!(
+                    "column '{name}': '{v}' is not a whole number from 0 to {}",
+                    u32::MAX
+                ))
+            })
+        };
+        match c {
+            Column::Episode if !v.is_empty() => row.episode = parse_u32("episode")?,
+            Column::Step if !v.is_empty() => row.step = Some(parse_u32("step")?),
+            Column::State => row.state = v.to_string(),
+            Column::Action => row.action = v.to_string(),
+            Column::NextState if !v.is_empty() => row.next_state = Some(v.to_string()),
+            Column::Outcome if !v.is_empty() => row.outcome = Some(v.to_string()),
+            Column::Object(f) if !v.is_empty() => {
+                row.effects.object.insert(f.clone(), v.to_string());
+                row.has_effects = true;
+            }
+            Column::Discrete(f) if !v.is_empty() => {
+                row.effects.discrete.insert(f.clone(), v.to_string());
+                row.has_effects = true;
+            }
+            Column::Continuous(f) if !v.is_empty() => {
+                let x: f64 = v
+                    .parse()
+                    .ok()
+                    .filter(|x: &f64| x.is_finite())
+                    .ok_or_else(|| {
+                        self.err(format!(
+                            "column 'continuous.{f}': '{v}' is not a finite number"
+                        ))
+                    })?;
+                row.effects.continuous.insert(f.clone(), x);
+                row.has_effects = true;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// The values of one data line, as its fields are read.
+#[derive(Default)]
+struct CsvRow {
+    episode: u32,
+    step: Option<u32>,
+    state: String,
+    action: String,
+    next_state: Option<String>,
+    outcome: Option<String>,
+    effects: PerceivedEffects,
+    has_effects: bool,
 }
 
 /// Reads demonstrations in any of the three forms: MCAP (by its magic bytes), CSV (by a

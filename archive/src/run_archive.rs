@@ -20,7 +20,7 @@ use crate::format::{
     require_complete_summary, single_metadata,
 };
 use crate::jsonnum::{NUM_SCHEMA, Num};
-use crate::scan::{AttachmentRec, ScannedMcap, scan};
+use crate::scan::{AttachmentRec, MessageRec, ScannedMcap, scan};
 use crate::writer::{JsonMcapWriter, media_type_for};
 
 /// Topic of the run events.
@@ -440,9 +440,47 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
     check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
     require_complete_summary(&s)?;
     let topics = expect_channels(&s, &CHANNELS, "run archive")?;
-
     let mut archive = RunArchive::default();
-    let mut manifest: Vec<(ArtifactWire, u64)> = Vec::new();
+    let manifest = read_messages(&s, &topics, &mut archive)?;
+    let env = single_metadata(&s, ENVIRONMENT_METADATA)?;
+    archive.environment = env.metadata.clone();
+    let ov = single_metadata(&s, OVERRIDES_METADATA)?;
+    archive.overrides = decode_overrides(&ov.metadata).map_err(|r| {
+        content(
+            format!("metadata '{OVERRIDES_METADATA}'"),
+            RecordKind::METADATA,
+            ov.offset,
+            r,
+        )
+    })?;
+    let d = Attachments::index(&s)?;
+    let run_file_checks = d.run_files(&mut archive)?;
+    let mut artifact_checks = Vec::new();
+    let mut used = BTreeSet::new();
+    for (w, offset) in manifest {
+        let (entry, check) = d.manifest_entry(w, offset, &mut used)?;
+        archive.artifacts.push(entry);
+        artifact_checks.push(check);
+    }
+    let input_checks = d.inputs(&used, &mut archive)?;
+    Ok(Decoded {
+        archive,
+        artifact_checks,
+        run_file_checks,
+        input_checks,
+        scanned_summary: counts(&s),
+        library: s.header.library.clone(),
+    })
+}
+
+/// Reads the events and metrics into `archive`; returns the artifact manifest entries with
+/// their message offsets, checked later against the attachments.
+fn read_messages(
+    s: &ScannedMcap<'_>,
+    topics: &BTreeMap<u16, usize>,
+    archive: &mut RunArchive,
+) -> Result<Vec<(ArtifactWire, u64)>, ArchiveError> {
+    let mut manifest = Vec::new();
     for m in &s.messages {
         let Some(&pos) = topics.get(&m.channel_id) else {
             continue; // unreachable: scan() checked every message's channel exists
@@ -450,28 +488,7 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
         let topic = CHANNELS[pos].0;
         match pos {
             0 => {
-                let e: RunEvent = decode_json(m, topic)?;
-                if e.seq != m.log_time {
-                    return Err(content(
-                        format!("message on '{topic}'"),
-                        RecordKind::MESSAGE,
-                        m.offset,
-                        format!(
-                            "event seq {} differs from the log time {}",
-                            e.seq, m.log_time
-                        ),
-                    ));
-                }
-                if let Some(prev) = archive.events.last()
-                    && e.seq <= prev.seq
-                {
-                    return Err(content(
-                        format!("message on '{topic}'"),
-                        RecordKind::MESSAGE,
-                        m.offset,
-                        format!("event seq {} does not follow seq {}", e.seq, prev.seq),
-                    ));
-                }
+                let e = read_event(m, topic, archive.events.last())?;
                 archive.events.push(e);
             }
             1 => {
@@ -489,100 +506,148 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
             }
         }
     }
+    Ok(manifest)
+}
 
-    let env = single_metadata(&s, ENVIRONMENT_METADATA)?;
-    archive.environment = env.metadata.clone();
-    let ov = single_metadata(&s, OVERRIDES_METADATA)?;
-    archive.overrides = decode_overrides(&ov.metadata).map_err(|r| {
+/// One event message: its seq is its log time and follows the previous event's.
+fn read_event(
+    m: &MessageRec<'_>,
+    topic: &str,
+    prev: Option<&RunEvent>,
+) -> Result<RunEvent, ArchiveError> {
+    let e: RunEvent = decode_json(m, topic)?;
+    let bad = |reason: String| {
         content(
-            format!("metadata '{OVERRIDES_METADATA}'"),
-            RecordKind::METADATA,
-            ov.offset,
-            r,
+            format!("message on '{topic}'"),
+            RecordKind::MESSAGE,
+            m.offset,
+            reason,
         )
-    })?;
-    let hashes_rec = single_metadata(&s, HASHES_METADATA)?;
-    let hashes = &hashes_rec.metadata;
-
-    // Every attachment must be listed in the hash record, and the other way round.
-    let mut by_name: BTreeMap<&str, &AttachmentRec<'_>> = BTreeMap::new();
-    for a in &s.attachments {
-        if by_name.insert(a.name.as_str(), a).is_some() {
-            return Err(content(
-                format!("attachment '{}'", a.name),
-                RecordKind::ATTACHMENT,
-                a.offset,
-                "a second attachment with this name",
-            ));
-        }
-        let Some(h) = hashes.get(&a.name) else {
-            return Err(content(
-                format!("attachment '{}'", a.name),
-                RecordKind::ATTACHMENT,
-                a.offset,
-                format!("it has no entry in the '{HASHES_METADATA}' Metadata record"),
-            ));
-        };
-        if !is_blake3_hex(h) {
-            return Err(content(
-                format!("metadata '{HASHES_METADATA}'"),
-                RecordKind::METADATA,
-                hashes_rec.offset,
-                format!("hash '{h}' of '{}' is not 64 lowercase hex digits", a.name),
-            ));
-        }
+    };
+    if e.seq != m.log_time {
+        return Err(bad(format!(
+            "event seq {} differs from the log time {}",
+            e.seq, m.log_time
+        )));
     }
-    for name in hashes.keys() {
-        if !by_name.contains_key(name.as_str()) {
-            return Err(content(
-                format!("metadata '{HASHES_METADATA}'"),
-                RecordKind::METADATA,
-                hashes_rec.offset,
-                format!("it lists '{name}', but no attachment has that name"),
-            ));
-        }
+    if let Some(prev) = prev
+        && e.seq <= prev.seq
+    {
+        return Err(bad(format!(
+            "event seq {} does not follow seq {}",
+            e.seq, prev.seq
+        )));
     }
+    Ok(e)
+}
 
-    let mut run_file_checks = Vec::new();
-    for (name, slot) in [
-        (PIPELINE_ATTACHMENT, &mut archive.pipeline_yaml),
-        (LOCK_ATTACHMENT, &mut archive.lock_yaml),
-    ] {
-        let Some(a) = by_name.get(name) else {
-            return Err(ArchiveError::Corrupt {
-                record: RecordKind::FOOTER,
-                offset: s.footer_offset,
-                reason: format!("no attachment named '{name}' in the file"),
-            });
-        };
-        *slot = String::from_utf8(a.data.to_vec()).map_err(|e| {
+/// The attachments of a scanned archive by name, with the hash record that lists them.
+struct Attachments<'s, 'b> {
+    s: &'s ScannedMcap<'b>,
+    /// The `pipeline.attachment_hashes` record: name -> blake3 hex.
+    hashes: &'s BTreeMap<String, String>,
+    by_name: BTreeMap<&'s str, &'s AttachmentRec<'b>>,
+}
+
+impl<'s, 'b> Attachments<'s, 'b> {
+    /// Every attachment must be listed in the hash record, and the other way round.
+    fn index(s: &'s ScannedMcap<'b>) -> Result<Self, ArchiveError> {
+        let hashes_rec = single_metadata(s, HASHES_METADATA)?;
+        let hashes = &hashes_rec.metadata;
+        let bad_record = |reason: String| {
             content(
-                format!("attachment '{name}'"),
-                RecordKind::ATTACHMENT,
-                a.offset,
-                format!("not UTF-8 text ({e})"),
+                format!("metadata '{HASHES_METADATA}'"),
+                RecordKind::METADATA,
+                hashes_rec.offset,
+                reason,
             )
-        })?;
-        run_file_checks.push((
-            name.to_string(),
-            check_hash(a, &hashes[name]),
-            a.offset,
-            hashes[name].clone(),
-        ));
+        };
+        let mut by_name: BTreeMap<&str, &AttachmentRec<'_>> = BTreeMap::new();
+        for a in &s.attachments {
+            let bad = |reason: String| {
+                content(
+                    format!("attachment '{}'", a.name),
+                    RecordKind::ATTACHMENT,
+                    a.offset,
+                    reason,
+                )
+            };
+            if by_name.insert(a.name.as_str(), a).is_some() {
+                return Err(bad("a second attachment with this name".into()));
+            }
+            let Some(h) = hashes.get(&a.name) else {
+                return Err(bad(format!(
+                    "it has no entry in the '{HASHES_METADATA}' Metadata record"
+                )));
+            };
+            if !is_blake3_hex(h) {
+                return Err(bad_record(format!(
+                    "hash '{h}' of '{}' is not 64 lowercase hex digits",
+                    a.name
+                )));
+            }
+        }
+        for name in hashes.keys() {
+            if !by_name.contains_key(name.as_str()) {
+                return Err(bad_record(format!(
+                    "it lists '{name}', but no attachment has that name"
+                )));
+            }
+        }
+        Ok(Attachments { s, hashes, by_name })
     }
 
-    let mut artifact_checks = Vec::new();
-    let mut used = BTreeSet::new();
-    for (w, offset) in manifest {
-        let label = format!("artifact manifest entry for '{}'", w.file_name);
-        let what = || label.clone();
-        if !is_blake3_hex(&w.blake3) {
-            return Err(content(
-                what(),
-                RecordKind::MESSAGE,
-                offset,
-                format!("blake3 '{}' is not 64 lowercase hex digits", w.blake3),
+    /// The pipeline file and the lock, as text into `archive`, with their hash checks.
+    fn run_files(
+        &self,
+        archive: &mut RunArchive,
+    ) -> Result<Vec<(String, HashCheck, u64, String)>, ArchiveError> {
+        let mut checks = Vec::new();
+        for (name, slot) in [
+            (PIPELINE_ATTACHMENT, &mut archive.pipeline_yaml),
+            (LOCK_ATTACHMENT, &mut archive.lock_yaml),
+        ] {
+            let Some(a) = self.by_name.get(name) else {
+                return Err(ArchiveError::Corrupt {
+                    record: RecordKind::FOOTER,
+                    offset: self.s.footer_offset,
+                    reason: format!("no attachment named '{name}' in the file"),
+                });
+            };
+            *slot = String::from_utf8(a.data.to_vec()).map_err(|e| {
+                content(
+                    format!("attachment '{name}'"),
+                    RecordKind::ATTACHMENT,
+                    a.offset,
+                    format!("not UTF-8 text ({e})"),
+                )
+            })?;
+            let recorded = &self.hashes[name];
+            checks.push((
+                name.to_string(),
+                check_hash(a, recorded),
+                a.offset,
+                recorded.clone(),
             ));
+        }
+        Ok(checks)
+    }
+
+    /// One artifact manifest entry (at message `offset`) with its hash check and the offset
+    /// of its attachment; `used` collects the attachments entries refer to.
+    fn manifest_entry(
+        &self,
+        w: ArtifactWire,
+        offset: u64,
+        used: &mut BTreeSet<String>,
+    ) -> Result<(ArtifactEntry, (HashCheck, Option<u64>)), ArchiveError> {
+        let label = format!("artifact manifest entry for '{}'", w.file_name);
+        let bad = |reason: String| content(label.clone(), RecordKind::MESSAGE, offset, reason);
+        if !is_blake3_hex(&w.blake3) {
+            return Err(bad(format!(
+                "blake3 '{}' is not 64 lowercase hex digits",
+                w.blake3
+            )));
         }
         let mut entry = ArtifactEntry {
             stage: w.stage,
@@ -593,94 +658,77 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
             size: w.size,
             bytes: None,
         };
-        let check = match &w.attachment {
-            None => (HashCheck::HashOnly, None),
-            Some(name) => {
-                if *name != entry.attachment_name() {
-                    return Err(content(
-                        what(),
-                        RecordKind::MESSAGE,
-                        offset,
-                        format!(
-                            "attachment is '{name}', expected '{}'",
-                            entry.attachment_name()
-                        ),
-                    ));
-                }
-                let Some(a) = by_name.get(name.as_str()) else {
-                    return Err(content(
-                        what(),
-                        RecordKind::MESSAGE,
-                        offset,
-                        format!("it names attachment '{name}', which the file does not hold"),
-                    ));
-                };
-                if !used.insert(name.clone()) {
-                    return Err(content(
-                        what(),
-                        RecordKind::MESSAGE,
-                        offset,
-                        format!("a second manifest entry for attachment '{name}'"),
-                    ));
-                }
-                if hashes[name.as_str()] != entry.blake3 || a.data.len() as u64 != entry.size {
-                    return Err(content(
-                        what(),
-                        RecordKind::MESSAGE,
-                        offset,
-                        format!(
-                            "it records blake3 {} and {} bytes, but '{HASHES_METADATA}' records {} and the attachment has {} bytes",
-                            entry.blake3,
-                            entry.size,
-                            hashes[name.as_str()],
-                            a.data.len()
-                        ),
-                    ));
-                }
-                entry.bytes = Some(a.data.to_vec());
-                (check_hash(a, &entry.blake3), Some(a.offset))
-            }
+        let Some(name) = &w.attachment else {
+            return Ok((entry, (HashCheck::HashOnly, None)));
         };
-        archive.artifacts.push(entry);
-        artifact_checks.push(check);
+        if *name != entry.attachment_name() {
+            return Err(bad(format!(
+                "attachment is '{name}', expected '{}'",
+                entry.attachment_name()
+            )));
+        }
+        let Some(a) = self.by_name.get(name.as_str()) else {
+            return Err(bad(format!(
+                "it names attachment '{name}', which the file does not hold"
+            )));
+        };
+        if !used.insert(name.clone()) {
+            return Err(bad(format!(
+                "a second manifest entry for attachment '{name}'"
+            )));
+        }
+        let recorded = &self.hashes[name.as_str()];
+        if *recorded != entry.blake3 || a.data.len() as u64 != entry.size {
+            return Err(bad(format!(
+                "it records blake3 {} and {} bytes, but '{HASHES_METADATA}' records {} and the attachment has {} bytes",
+                entry.blake3,
+                entry.size,
+                recorded,
+                a.data.len()
+            )));
+        }
+        entry.bytes = Some(a.data.to_vec());
+        let check = (check_hash(a, &entry.blake3), Some(a.offset));
+        Ok((entry, check))
     }
-    let mut input_checks = Vec::new();
-    for a in &s.attachments {
-        if let Some(path) = a.name.strip_prefix(INPUT_ATTACHMENT_PREFIX) {
-            if path.is_empty() {
-                return Err(content(
+
+    /// The input files into `archive`, with their hash checks; every other attachment must
+    /// be a run file or `used` by a manifest entry.
+    fn inputs(
+        &self,
+        used: &BTreeSet<String>,
+        archive: &mut RunArchive,
+    ) -> Result<Vec<(HashCheck, u64)>, ArchiveError> {
+        let mut checks = Vec::new();
+        for a in &self.s.attachments {
+            let bad = |reason: &str| {
+                content(
                     format!("attachment '{}'", a.name),
                     RecordKind::ATTACHMENT,
                     a.offset,
-                    "an input attachment needs a path after 'inputs/'",
-                ));
+                    reason,
+                )
+            };
+            if let Some(path) = a.name.strip_prefix(INPUT_ATTACHMENT_PREFIX) {
+                if path.is_empty() {
+                    return Err(bad("an input attachment needs a path after 'inputs/'"));
+                }
+                let recorded = self.hashes[a.name.as_str()].clone();
+                checks.push((check_hash(a, &recorded), a.offset));
+                archive.inputs.push(InputFile {
+                    path: path.to_string(),
+                    blake3: recorded,
+                    bytes: a.data.to_vec(),
+                });
+                continue;
             }
-            let recorded = hashes[a.name.as_str()].clone();
-            input_checks.push((check_hash(a, &recorded), a.offset));
-            archive.inputs.push(InputFile {
-                path: path.to_string(),
-                blake3: recorded,
-                bytes: a.data.to_vec(),
-            });
-            continue;
+            if a.name != PIPELINE_ATTACHMENT && a.name != LOCK_ATTACHMENT && !used.contains(&a.name)
+            {
+                return Err(bad("no artifact manifest entry refers to it"));
+            }
         }
-        if a.name != PIPELINE_ATTACHMENT && a.name != LOCK_ATTACHMENT && !used.contains(&a.name) {
-            return Err(content(
-                format!("attachment '{}'", a.name),
-                RecordKind::ATTACHMENT,
-                a.offset,
-                "no artifact manifest entry refers to it",
-            ));
-        }
+        Ok(checks)
     }
-    Ok(Decoded {
-        archive,
-        artifact_checks,
-        run_file_checks,
-        input_checks,
-        scanned_summary: counts(&s),
-        library: s.header.library.clone(),
-    })
 }
 
 fn counts(s: &ScannedMcap<'_>) -> ScanCounts {

@@ -388,11 +388,146 @@ fn hex_preview(b: &[u8]) -> String {
         .join(" ")
 }
 
+/// Keeps the first definition of an id (a Schema or Channel record may repeat in the
+/// summary section); a later one must define the same thing (`same`).
+fn define_once<R>(
+    defined: &mut BTreeMap<u16, R>,
+    (id, rec): (u16, R),
+    offset_of: impl Fn(&R) -> u64,
+    same: impl Fn(&R, &R) -> bool,
+    kind: RecordKind,
+    what: &str,
+) -> Result<(), ArchiveError> {
+    match defined.get(&id) {
+        Some(prev) if !same(prev, &rec) => Err(corrupt(
+            kind,
+            offset_of(&rec),
+            format!(
+                "{what} id {id} was defined differently at offset {}",
+                offset_of(prev)
+            ),
+        )),
+        Some(_) => Ok(()),
+        None => {
+            defined.insert(id, rec);
+            Ok(())
+        }
+    }
+}
+
+/// One record of the file: its opcode, body and where it starts and ends.
+struct Record<'a> {
+    kind: RecordKind,
+    body: &'a [u8],
+    offset: u64,
+    end: u64,
+}
+
+/// What a section's record handler did with a record.
+enum Step {
+    /// Read it; go on with the next record.
+    Next,
+    /// Read the Footer record: the records end here.
+    Footer,
+    /// Not a record this section reads (see [`other_record`]).
+    Other,
+}
+
+/// Where the scan is and what the summary section has shown so far.
+struct Pass<'a> {
+    section: Section,
+    /// (kind, start, end) of each summary-section record, for the summary offsets.
+    summary_records: Vec<(RecordKind, u64, u64)>,
+    /// (record offset, group opcode, group start, group length) of each SummaryOffset.
+    summary_offsets: Vec<(u64, u8, u64, u64)>,
+    pending_indexes: PendingIndexes<'a>,
+    data_end_seen_at: u64,
+}
+
+/// A record neither section reads: private records (allowed anywhere by the specification)
+/// are skipped; anything else is an error saying why it cannot stand here.
+fn other_record(pass: &mut Pass<'_>, r: &Record<'_>) -> Result<(), ArchiveError> {
+    let (kind, offset) = (r.kind, r.offset);
+    if kind.0 >= 0x80 {
+        if pass.section == Section::Summary {
+            pass.summary_records.push((kind, offset, r.end));
+        }
+        return Ok(());
+    }
+    Err(match (pass.section, kind) {
+        (Section::Data, RecordKind::FOOTER) => corrupt(
+            kind,
+            offset,
+            "a Footer record before the DataEnd record (the DataEnd record is \
+             missing or damaged)",
+        ),
+        (Section::Data, k) if is_known(k) => corrupt(
+            kind,
+            offset,
+            format!("a {} record is not allowed in the data section", k.name()),
+        ),
+        (Section::Summary, k) if is_known(k) => corrupt(
+            kind,
+            offset,
+            format!(
+                "a {} record is not allowed in the summary section",
+                k.name()
+            ),
+        ),
+        _ => corrupt(
+            kind,
+            offset,
+            "reserved opcode that no MCAP writer emits (a damaged byte?)",
+        ),
+    })
+}
+
 impl<'a> Scanner<'a> {
     fn run(&mut self) -> Result<(), ArchiveError> {
-        let bytes = self.bytes;
-        // Header first.
-        let (kind, body, mut pos) = record_at(bytes, HEADER_OFFSET)?;
+        let mut pos = self.header()?;
+        let mut pass = Pass {
+            section: Section::Data,
+            summary_records: Vec::new(),
+            summary_offsets: Vec::new(),
+            pending_indexes: PendingIndexes::default(),
+            data_end_seen_at: 0,
+        };
+        loop {
+            let offset = pos;
+            let (kind, body, end) = record_at(self.bytes, offset)?;
+            pos = end;
+            if kind.0 != RecordKind::MESSAGE_INDEX.0 {
+                self.open_chunk = None;
+            }
+            if kind == RecordKind::HEADER {
+                return Err(corrupt(kind, offset, "a second Header record"));
+            }
+            let record = Record {
+                kind,
+                body,
+                offset,
+                end,
+            };
+            let step = match pass.section {
+                Section::Data => self.data_record(&mut pass, &record)?,
+                Section::Summary => self.summary_record(&mut pass, &record)?,
+            };
+            match step {
+                Step::Next => {}
+                Step::Footer => break,
+                Step::Other => other_record(&mut pass, &record)?,
+            }
+        }
+        self.closing_magic(pos)?;
+        self.check_indexes(&pass.pending_indexes)?;
+        self.check_statistics()?;
+        self.check_summary_offsets(&pass.summary_offsets, &pass.summary_records)?;
+        Ok(())
+    }
+
+    /// The Header record, which must come first; returns the offset after it.
+    fn header(&mut self) -> Result<u64, ArchiveError> {
+        let (kind, body, pos) = record_at(self.bytes, HEADER_OFFSET)?;
         if kind != RecordKind::HEADER {
             return Err(ArchiveError::Corrupt {
                 record: kind,
@@ -405,123 +540,92 @@ impl<'a> Scanner<'a> {
             profile: b.string("profile")?,
             library: b.string("library")?,
         };
+        Ok(pos)
+    }
 
-        let mut section = Section::Data;
-        let mut summary_records: Vec<(RecordKind, u64, u64)> = Vec::new();
-        let mut summary_offsets: Vec<(u64, u8, u64, u64)> = Vec::new();
-        let mut pending_indexes = PendingIndexes::default();
-        let mut data_end_seen_at = 0u64;
-        loop {
-            let offset = pos;
-            let (kind, body, end) = record_at(bytes, offset)?;
-            pos = end;
-            if kind.0 != RecordKind::MESSAGE_INDEX.0 {
-                self.open_chunk = None;
+    /// A record of the data section, up to and including the DataEnd record.
+    fn data_record(&mut self, pass: &mut Pass<'a>, r: &Record<'a>) -> Result<Step, ArchiveError> {
+        let (body, offset, end) = (r.body, r.offset, r.end);
+        match r.kind {
+            RecordKind::SCHEMA => self.schema(body, offset, None)?,
+            RecordKind::CHANNEL => self.channel(body, offset, None)?,
+            RecordKind::MESSAGE => self.message(body, offset, None)?,
+            RecordKind::CHUNK => self.chunk(body, offset, end)?,
+            RecordKind::MESSAGE_INDEX => self.message_index(body, offset)?,
+            RecordKind::ATTACHMENT => self.attachment(body, offset, end)?,
+            RecordKind::METADATA => self.metadata_rec(body, offset, end)?,
+            RecordKind::DATA_END => {
+                let mut b = Body::new(body, r.kind, offset);
+                let crc = b.u32("data_section_crc")?;
+                check_crc(
+                    r.kind,
+                    offset,
+                    "the data section (file start to this record)",
+                    crc,
+                    &[&self.bytes[..offset as usize]],
+                )?;
+                pass.section = Section::Summary;
+                pass.data_end_seen_at = end;
             }
-            match (section, kind) {
-                (_, RecordKind::HEADER) => {
-                    return Err(corrupt(kind, offset, "a second Header record"));
-                }
-                (Section::Data, RecordKind::SCHEMA) => self.schema(body, offset, None)?,
-                (Section::Data, RecordKind::CHANNEL) => self.channel(body, offset, None)?,
-                (Section::Data, RecordKind::MESSAGE) => self.message(body, offset, None)?,
-                (Section::Data, RecordKind::CHUNK) => self.chunk(body, offset, end)?,
-                (Section::Data, RecordKind::MESSAGE_INDEX) => self.message_index(body, offset)?,
-                (Section::Data, RecordKind::ATTACHMENT) => self.attachment(body, offset, end)?,
-                (Section::Data, RecordKind::METADATA) => self.metadata_rec(body, offset, end)?,
-                (Section::Data, RecordKind::DATA_END) => {
-                    let mut b = Body::new(body, kind, offset);
-                    let crc = b.u32("data_section_crc")?;
-                    check_crc(
-                        kind,
-                        offset,
-                        "the data section (file start to this record)",
-                        crc,
-                        &[&bytes[..offset as usize]],
-                    )?;
-                    section = Section::Summary;
-                    data_end_seen_at = end;
-                }
-                (Section::Summary, RecordKind::SCHEMA) => {
-                    self.schema(body, offset, Some(&mut summary_records))?;
-                    self.out.summary.repeated_schemas += 1;
-                }
-                (Section::Summary, RecordKind::CHANNEL) => {
-                    self.channel(body, offset, Some(&mut summary_records))?;
-                    self.out.summary.repeated_channels += 1;
-                }
-                (Section::Summary, RecordKind::STATISTICS) => {
-                    if self.out.summary.statistics.is_some() {
-                        return Err(corrupt(kind, offset, "a second Statistics record"));
-                    }
-                    self.out.summary.statistics = Some(statistics(body, offset)?);
-                    summary_records.push((kind, offset, end));
-                }
-                (Section::Summary, RecordKind::CHUNK_INDEX) => {
-                    pending_indexes.chunk.push((body, offset));
-                    summary_records.push((kind, offset, end));
-                }
-                (Section::Summary, RecordKind::ATTACHMENT_INDEX) => {
-                    pending_indexes.attachment.push((body, offset));
-                    summary_records.push((kind, offset, end));
-                }
-                (Section::Summary, RecordKind::METADATA_INDEX) => {
-                    pending_indexes.metadata.push((body, offset));
-                    summary_records.push((kind, offset, end));
-                }
-                (Section::Summary, RecordKind::SUMMARY_OFFSET) => {
-                    let mut b = Body::new(body, kind, offset);
-                    let op = b.u8("group_opcode")?;
-                    let start = b.u64("group_start")?;
-                    let len = b.u64("group_length")?;
-                    summary_offsets.push((offset, op, start, len));
-                }
-                (Section::Summary, RecordKind::FOOTER) => {
-                    self.footer(body, offset, data_end_seen_at, &summary_offsets)?;
-                    break;
-                }
-                (_, k) if k.0 >= 0x80 => {
-                    // Private records are allowed anywhere by the specification; skip them.
-                    if section == Section::Summary {
-                        summary_records.push((kind, offset, end));
-                    }
-                }
-                (Section::Data, RecordKind::FOOTER) => {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        "a Footer record before the DataEnd record (the DataEnd record is \
-                         missing or damaged)",
-                    ));
-                }
-                (Section::Data, k) if is_known(k) => {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        format!("a {} record is not allowed in the data section", k.name()),
-                    ));
-                }
-                (Section::Summary, k) if is_known(k) => {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        format!(
-                            "a {} record is not allowed in the summary section",
-                            k.name()
-                        ),
-                    ));
-                }
-                _ => {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        "reserved opcode that no MCAP writer emits (a damaged byte?)",
-                    ));
-                }
-            }
+            _ => return Ok(Step::Other),
         }
-        // Closing magic right after the footer, and nothing after it.
-        let rest = &bytes[pos as usize..];
+        Ok(Step::Next)
+    }
+
+    /// A record of the summary section, up to and including the Footer record.
+    fn summary_record(
+        &mut self,
+        pass: &mut Pass<'a>,
+        r: &Record<'a>,
+    ) -> Result<Step, ArchiveError> {
+        let (kind, body, offset, end) = (r.kind, r.body, r.offset, r.end);
+        match kind {
+            RecordKind::SCHEMA => {
+                self.schema(body, offset, Some(&mut pass.summary_records))?;
+                self.out.summary.repeated_schemas += 1;
+            }
+            RecordKind::CHANNEL => {
+                self.channel(body, offset, Some(&mut pass.summary_records))?;
+                self.out.summary.repeated_channels += 1;
+            }
+            RecordKind::STATISTICS => {
+                if self.out.summary.statistics.is_some() {
+                    return Err(corrupt(kind, offset, "a second Statistics record"));
+                }
+                self.out.summary.statistics = Some(statistics(body, offset)?);
+                pass.summary_records.push((kind, offset, end));
+            }
+            RecordKind::CHUNK_INDEX => {
+                pass.pending_indexes.chunk.push((body, offset));
+                pass.summary_records.push((kind, offset, end));
+            }
+            RecordKind::ATTACHMENT_INDEX => {
+                pass.pending_indexes.attachment.push((body, offset));
+                pass.summary_records.push((kind, offset, end));
+            }
+            RecordKind::METADATA_INDEX => {
+                pass.pending_indexes.metadata.push((body, offset));
+                pass.summary_records.push((kind, offset, end));
+            }
+            RecordKind::SUMMARY_OFFSET => {
+                let mut b = Body::new(body, kind, offset);
+                let op = b.u8("group_opcode")?;
+                let start = b.u64("group_start")?;
+                let len = b.u64("group_length")?;
+                pass.summary_offsets.push((offset, op, start, len));
+            }
+            RecordKind::FOOTER => {
+                self.footer(body, offset, pass.data_end_seen_at, &pass.summary_offsets)?;
+                return Ok(Step::Footer);
+            }
+            _ => return Ok(Step::Other),
+        }
+        Ok(Step::Next)
+    }
+
+    /// Closing magic right after the footer (at `pos`), and nothing after it.
+    fn closing_magic(&self, pos: u64) -> Result<(), ArchiveError> {
+        let rest = &self.bytes[pos as usize..];
         if rest.len() < 8 && rest == &MAGIC[..rest.len()] {
             return Err(ArchiveError::Truncated {
                 record: "closing magic".into(),
@@ -548,9 +652,6 @@ impl<'a> Scanner<'a> {
                 ),
             });
         }
-        self.check_indexes(&pending_indexes)?;
-        self.check_statistics()?;
-        self.check_summary_offsets(&summary_offsets, &summary_records)?;
         Ok(())
     }
 
@@ -583,24 +684,17 @@ impl<'a> Scanner<'a> {
         if let Some(records) = in_summary {
             records.push((kind, offset, offset + RECORD_PREFIX + body.len() as u64));
         }
-        match self.out.schemas.get(&id) {
-            Some(prev) => {
-                if prev.name != rec.name || prev.encoding != rec.encoding || prev.data != rec.data {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        format!(
-                            "schema id {id} was defined differently at offset {}",
-                            prev.offset
-                        ),
-                    ));
-                }
-            }
-            None => {
-                self.out.schemas.insert(id, rec);
-            }
-        }
-        Ok(())
+        let same = |a: &SchemaRec, b: &SchemaRec| {
+            a.name == b.name && a.encoding == b.encoding && a.data == b.data
+        };
+        define_once(
+            &mut self.out.schemas,
+            (id, rec),
+            |r| r.offset,
+            same,
+            kind,
+            "schema",
+        )
     }
 
     fn channel(
@@ -636,28 +730,20 @@ impl<'a> Scanner<'a> {
         if let Some(records) = in_summary {
             records.push((kind, offset, offset + RECORD_PREFIX + body.len() as u64));
         }
-        match self.out.channels.get(&id) {
-            Some(prev) => {
-                if prev.schema_id != rec.schema_id
-                    || prev.topic != rec.topic
-                    || prev.message_encoding != rec.message_encoding
-                    || prev.metadata != rec.metadata
-                {
-                    return Err(corrupt(
-                        kind,
-                        offset,
-                        format!(
-                            "channel id {id} was defined differently at offset {}",
-                            prev.offset
-                        ),
-                    ));
-                }
-            }
-            None => {
-                self.out.channels.insert(id, rec);
-            }
-        }
-        Ok(())
+        let same = |a: &ChannelRec, b: &ChannelRec| {
+            a.schema_id == b.schema_id
+                && a.topic == b.topic
+                && a.message_encoding == b.message_encoding
+                && a.metadata == b.metadata
+        };
+        define_once(
+            &mut self.out.channels,
+            (id, rec),
+            |r| r.offset,
+            same,
+            kind,
+            "channel",
+        )
     }
 
     /// `chunk`: (chunk number, offset of the message relative to the chunk's records).
