@@ -239,128 +239,22 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
             }
             Tok::Word("variable") => {
                 p.pos += 1;
-                let name = p.word("a variable name")?;
-                p.punct('{')?;
-                let mut states: Option<Vec<String>> = None;
-                while !p.is_punct('}') {
-                    let key = p.word("'type' or 'property'")?;
-                    match key.as_str() {
-                        "type" => {
-                            let kind = p.word("'discrete'")?;
-                            if kind != "discrete" {
-                                return p.err(format!(
-                                    "variable '{name}' has type '{kind}'; only 'discrete' is supported"
-                                ));
-                            }
-                            p.punct('[')?;
-                            let count = p.word("the number of states")?;
-                            let Ok(count) = count.parse::<usize>() else {
-                                return p.err(format!("'{count}' is not a number of states"));
-                            };
-                            p.punct(']')?;
-                            p.punct('{')?;
-                            let mut s = Vec::new();
-                            while !p.is_punct('}') {
-                                if p.is_punct(',') {
-                                    p.pos += 1;
-                                    continue;
-                                }
-                                s.push(p.word("a state name")?);
-                            }
-                            p.punct('}')?;
-                            p.punct(';')?;
-                            if s.len() != count {
-                                return p.err(format!(
-                                    "variable '{name}' declares [ {count} ] states but lists {}",
-                                    s.len()
-                                ));
-                            }
-                            states = Some(s);
-                        }
-                        "property" => p.skip_statement()?,
-                        other => {
-                            return p.err(format!(
-                                "unexpected '{other}' in variable '{name}'; expected 'type' or 'property'"
-                            ));
-                        }
-                    }
-                }
-                p.punct('}')?;
-                let Some(states) = states else {
-                    return Err(Error::Parse {
-                        origin: origin.into(),
-                        line,
-                        message: format!("variable '{name}' has no 'type discrete' line"),
-                    });
-                };
-                if let Some((_, prev)) = variables.iter().find(|(v, _)| v.name == name) {
+                let variable = p.variable_block(line)?;
+                if let Some((_, prev)) = variables.iter().find(|(v, _)| v.name == variable.name) {
                     return Err(Error::Parse {
                         origin: origin.into(),
                         line,
                         message: format!(
-                            "variable '{name}' is declared twice (first on line {prev})"
+                            "variable '{}' is declared twice (first on line {prev})",
+                            variable.name
                         ),
                     });
                 }
-                variables.push((Variable::new(name, states), line));
+                variables.push((variable, line));
             }
             Tok::Word("probability") => {
                 p.pos += 1;
-                p.punct('(')?;
-                let child = p.word("the variable name")?;
-                let mut parents = Vec::new();
-                if p.is_punct('|') {
-                    p.pos += 1;
-                }
-                while !p.is_punct(')') {
-                    if p.is_punct(',') {
-                        p.pos += 1;
-                        continue;
-                    }
-                    parents.push(p.word("a parent name")?);
-                }
-                p.punct(')')?;
-                p.punct('{')?;
-                let mut block = ProbBlock {
-                    line,
-                    child,
-                    parents,
-                    rows: Vec::new(),
-                    table: None,
-                    default: None,
-                };
-                while !p.is_punct('}') {
-                    let row_line = p.line();
-                    if p.is_punct('(') {
-                        p.pos += 1;
-                        let mut states = Vec::new();
-                        while !p.is_punct(')') {
-                            if p.is_punct(',') {
-                                p.pos += 1;
-                                continue;
-                            }
-                            states.push(p.word_str("a parent state")?);
-                        }
-                        p.punct(')')?;
-                        let values = p.numbers()?;
-                        block.rows.push((states, values, row_line));
-                        continue;
-                    }
-                    let key = p.word("'(', 'table', 'default' or 'property'")?;
-                    match key.as_str() {
-                        "table" => block.table = Some((p.numbers()?, row_line)),
-                        "default" => block.default = Some((p.numbers()?, row_line)),
-                        "property" => p.skip_statement()?,
-                        other => {
-                            return p.err(format!(
-                                "unexpected '{other}' in probability block of '{}'",
-                                block.child
-                            ));
-                        }
-                    }
-                }
-                p.punct('}')?;
-                blocks.push(block);
+                blocks.push(p.probability_block(line)?);
             }
             Tok::Word(w) => {
                 return p.err(format!(
@@ -373,37 +267,145 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
     build_network(variables, blocks, origin)
 }
 
+impl<'a> Parser<'a> {
+    /// Words up to the `close` punctuation (not consumed), commas between them skipped.
+    fn words_until(&mut self, close: char, what: &str) -> Result<Vec<&'a str>> {
+        let mut out = Vec::new();
+        while !self.is_punct(close) {
+            if self.is_punct(',') {
+                self.pos += 1;
+                continue;
+            }
+            out.push(self.word_str(what)?);
+        }
+        Ok(out)
+    }
+
+    /// `name { type discrete [ n ] { states }; property ...; }` after the `variable`
+    /// keyword, which stood on `line`.
+    fn variable_block(&mut self, line: usize) -> Result<Variable> {
+        let name = self.word("a variable name")?;
+        self.punct('{')?;
+        let mut states: Option<Vec<String>> = None;
+        while !self.is_punct('}') {
+            let key = self.word("'type' or 'property'")?;
+            match key.as_str() {
+                "type" => states = Some(self.discrete_states(&name)?),
+                "property" => self.skip_statement()?,
+                other => {
+                    return self.err(format!(
+                        "unexpected '{other}' in variable '{name}'; expected 'type' or 'property'"
+                    ));
+                }
+            }
+        }
+        self.punct('}')?;
+        let Some(states) = states else {
+            return Err(Error::Parse {
+                origin: self.origin.into(),
+                line,
+                message: format!("variable '{name}' has no 'type discrete' line"),
+            });
+        };
+        Ok(Variable::new(name, states))
+    }
+
+    /// `discrete [ n ] { states };` after `type`: the states, as many as declared.
+    fn discrete_states(&mut self, name: &str) -> Result<Vec<String>> {
+        let kind = self.word("'discrete'")?;
+        if kind != "discrete" {
+            return self.err(format!(
+                "variable '{name}' has type '{kind}'; only 'discrete' is supported"
+            ));
+        }
+        self.punct('[')?;
+        let count = self.word("the number of states")?;
+        let Ok(count) = count.parse::<usize>() else {
+            return self.err(format!("'{count}' is not a number of states"));
+        };
+        self.punct(']')?;
+        self.punct('{')?;
+        let states: Vec<String> = self
+            .words_until('}', "a state name")?
+            .into_iter()
+            .map(str::to_string)
+            .collect();
+        self.punct('}')?;
+        self.punct(';')?;
+        if states.len() != count {
+            return self.err(format!(
+                "variable '{name}' declares [ {count} ] states but lists {}",
+                states.len()
+            ));
+        }
+        Ok(states)
+    }
+
+    /// `( child | parents ) { rows, table, default, property }` after the `probability`
+    /// keyword, which stood on `line`.
+    fn probability_block(&mut self, line: usize) -> Result<ProbBlock<'a>> {
+        self.punct('(')?;
+        let child = self.word("the variable name")?;
+        if self.is_punct('|') {
+            self.pos += 1;
+        }
+        let parents = self.words_until(')', "a parent name")?;
+        self.punct(')')?;
+        self.punct('{')?;
+        let mut block = ProbBlock {
+            line,
+            child,
+            parents: parents.into_iter().map(str::to_string).collect(),
+            rows: Vec::new(),
+            table: None,
+            default: None,
+        };
+        while !self.is_punct('}') {
+            let row_line = self.line();
+            if self.is_punct('(') {
+                self.pos += 1;
+                let states = self.words_until(')', "a parent state")?;
+                self.punct(')')?;
+                let values = self.numbers()?;
+                block.rows.push((states, values, row_line));
+                continue;
+            }
+            let key = self.word("'(', 'table', 'default' or 'property'")?;
+            match key.as_str() {
+                "table" => block.table = Some((self.numbers()?, row_line)),
+                "default" => block.default = Some((self.numbers()?, row_line)),
+                "property" => self.skip_statement()?,
+                other => {
+                    return self.err(format!(
+                        "unexpected '{other}' in probability block of '{}'",
+                        block.child
+                    ));
+                }
+            }
+        }
+        self.punct('}')?;
+        Ok(block)
+    }
+}
+
 fn build_network(
     variables: Vec<(Variable, usize)>,
     blocks: Vec<ProbBlock<'_>>,
     origin: &str,
 ) -> Result<Network> {
-    let perr = |line: usize, message: String| Error::Parse {
-        origin: origin.into(),
-        line,
-        message,
-    };
     let vars: Vec<Variable> = variables.into_iter().map(|(v, _)| v).collect();
-    if vars.is_empty() {
-        return Err(perr(1, "no variables are declared".into()));
-    }
-    let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
-    let index = |name: &str, line: usize, what: &str| -> Result<usize> {
-        vars.iter().position(|v| v.name == name).ok_or_else(|| {
-            perr(
-                line,
-                format!(
-                    "{what} '{name}' is not a declared variable; declared: {}",
-                    join_names(&names)
-                ),
-            )
-        })
+    let builder = Builder {
+        vars: &vars,
+        origin,
     };
+    if vars.is_empty() {
+        return Err(builder.perr(1, "no variables are declared".into()));
+    }
     let mut cpts: Vec<Option<(Cpt, usize)>> = vec![None; vars.len()];
     for b in blocks {
-        let j = index(&b.child, b.line, "probability of")?;
+        let j = builder.index(&b.child, b.line, "probability of")?;
         if let Some((_, prev)) = &cpts[j] {
-            return Err(perr(
+            return Err(builder.perr(
                 b.line,
                 format!(
                     "'{}' has a second probability block (first on line {prev})",
@@ -411,58 +413,149 @@ fn build_network(
                 ),
             ));
         }
+        cpts[j] = Some((builder.cpt(&b, j)?, b.line));
+    }
+    let mut out = Vec::with_capacity(vars.len());
+    for (j, c) in cpts.into_iter().enumerate() {
+        match c {
+            Some((cpt, _)) => out.push(cpt),
+            None => {
+                return Err(builder.perr(
+                    1,
+                    format!("variable '{}' has no probability block", vars[j].name),
+                ));
+            }
+        }
+    }
+    Network::new(vars, out).map_err(|e| match e {
+        Error::InvalidNetwork(m) => Error::InvalidNetwork(format!("{origin}: {m}")),
+        other => other,
+    })
+}
+
+/// Turns probability blocks into CPTs of the declared variables.
+struct Builder<'v> {
+    vars: &'v [Variable],
+    origin: &'v str,
+}
+
+/// One block's cells as they are filled: a value per (parent configuration, child state),
+/// and the line each configuration's values came from.
+struct Cells {
+    values: Vec<Option<f64>>,
+    row_line: Vec<usize>,
+}
+
+impl Builder<'_> {
+    fn perr(&self, line: usize, message: String) -> Error {
+        Error::Parse {
+            origin: self.origin.into(),
+            line,
+            message,
+        }
+    }
+
+    fn index(&self, name: &str, line: usize, what: &str) -> Result<usize> {
+        self.vars
+            .iter()
+            .position(|v| v.name == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.vars.iter().map(|v| v.name.as_str()).collect();
+                self.perr(
+                    line,
+                    format!(
+                        "{what} '{name}' is not a declared variable; declared: {}",
+                        join_names(&names)
+                    ),
+                )
+            })
+    }
+
+    /// The CPT of variable `j` from its block.
+    fn cpt(&self, b: &ProbBlock<'_>, j: usize) -> Result<Cpt> {
+        let parents = self.parents(b, j)?;
+        let r = self.vars[j].cardinality();
+        self.check_size(b, &parents, r)?;
+        let q: usize = parents
+            .iter()
+            .map(|&p| self.vars[p].cardinality())
+            .product();
+        let mut cells = Cells {
+            values: vec![None; q * r],
+            row_line: vec![b.line; q],
+        };
+        self.fill_default_and_table(b, &mut cells, q, r)?;
+        self.fill_rows(b, &parents, &mut cells, r)?;
+        let filled = self.checked_rows(b, &parents, &cells, r)?;
+        Ok(Cpt::new(parents, filled))
+    }
+
+    /// The parents of variable `j`: declared, not `j` itself, none twice.
+    fn parents(&self, b: &ProbBlock<'_>, j: usize) -> Result<Vec<usize>> {
+        let vars = self.vars;
         let parents: Vec<usize> = b
             .parents
             .iter()
-            .map(|p| index(p, b.line, "parent"))
+            .map(|p| self.index(p, b.line, "parent"))
             .collect::<Result<_>>()?;
         if let Some(&p) = parents.iter().find(|&&p| p == j) {
-            return Err(perr(
+            return Err(self.perr(
                 b.line,
                 format!("'{}' is listed as its own parent", vars[p].name),
             ));
         }
         for (k, &p) in parents.iter().enumerate() {
             if parents[..k].contains(&p) {
-                return Err(perr(
+                return Err(self.perr(
                     b.line,
                     format!("'{}' lists parent '{}' twice", b.child, vars[p].name),
                 ));
             }
         }
-        let r = vars[j].cardinality();
-        // Bounded before anything is allocated: a row naming 40 binary parents asks for 2^41
-        // cells.
+        Ok(parents)
+    }
+
+    /// Bounded before anything is allocated: a row naming 40 binary parents asks for 2^41
+    /// cells.
+    fn check_size(&self, b: &ProbBlock<'_>, parents: &[usize], r: usize) -> Result<()> {
+        let vars = self.vars;
         let mut cells: Option<usize> = Some(r);
-        for &p in &parents {
+        for &p in parents {
             cells = cells
                 .and_then(|c| c.checked_mul(vars[p].cardinality()))
                 .filter(|&c| c <= crate::network::MAX_CPT_CELLS);
         }
-        if cells.is_none() {
-            let exact: f64 = parents
-                .iter()
-                .map(|&p| vars[p].cardinality() as f64)
-                .product::<f64>()
-                * r as f64;
-            return Err(perr(
-                b.line,
-                format!(
-                    "the table of '{}' with its {} parents would have {exact:.3e} cells (about {:.1} GiB while parsed); at most {} cells are allowed",
-                    b.child,
-                    parents.len(),
-                    exact * 16.0 / f64::from(1u32 << 30),
-                    crate::network::MAX_CPT_CELLS
-                ),
-            ));
+        if cells.is_some() {
+            return Ok(());
         }
-        let q: usize = parents.iter().map(|&p| vars[p].cardinality()).product();
-        let mut values: Vec<Option<f64>> = vec![None; q * r];
-        // Line each row's values came from, for error messages.
-        let mut row_line = vec![b.line; q];
+        let exact: f64 = parents
+            .iter()
+            .map(|&p| vars[p].cardinality() as f64)
+            .product::<f64>()
+            * r as f64;
+        Err(self.perr(
+            b.line,
+            format!(
+                "the table of '{}' with its {} parents would have {exact:.3e} cells (about {:.1} GiB while parsed); at most {} cells are allowed",
+                b.child,
+                parents.len(),
+                exact * 16.0 / f64::from(1u32 << 30),
+                crate::network::MAX_CPT_CELLS
+            ),
+        ))
+    }
+
+    /// The `default` row into every configuration, then the `table` over all of them.
+    fn fill_default_and_table(
+        &self,
+        b: &ProbBlock<'_>,
+        cells: &mut Cells,
+        q: usize,
+        r: usize,
+    ) -> Result<()> {
         if let Some((d, line)) = &b.default {
             if d.len() != r {
-                return Err(perr(
+                return Err(self.perr(
                     *line,
                     format!(
                         "default row of '{}' has {} values; it needs {r}",
@@ -471,14 +564,14 @@ fn build_network(
                     ),
                 ));
             }
-            for (k, v) in values.iter_mut().enumerate() {
+            for (k, v) in cells.values.iter_mut().enumerate() {
                 *v = Some(d[k % r]);
             }
-            row_line.fill(*line);
+            cells.row_line.fill(*line);
         }
         if let Some((t, line)) = &b.table {
             if t.len() != q * r {
-                return Err(perr(
+                return Err(self.perr(
                     *line,
                     format!(
                         "table of '{}' has {} values; with its parents it needs {}",
@@ -491,40 +584,27 @@ fn build_network(
             // pgmpy layout: child state slowest, parent configuration fastest.
             for k in 0..r {
                 for cfg in 0..q {
-                    values[cfg * r + k] = Some(t[k * q + cfg]);
+                    cells.values[cfg * r + k] = Some(t[k * q + cfg]);
                 }
             }
-            row_line.fill(*line);
+            cells.row_line.fill(*line);
         }
-        let mut seen_rows = vec![0usize; q];
+        Ok(())
+    }
+
+    /// The labelled rows, each over its parent configuration (at most once each).
+    fn fill_rows(
+        &self,
+        b: &ProbBlock<'_>,
+        parents: &[usize],
+        cells: &mut Cells,
+        r: usize,
+    ) -> Result<()> {
+        let mut seen_rows = vec![0usize; cells.row_line.len()];
         for (states, row, line) in &b.rows {
-            if states.len() != parents.len() {
-                return Err(perr(
-                    *line,
-                    format!(
-                        "row of '{}' names {} parent states; there are {} parents",
-                        b.child,
-                        states.len(),
-                        parents.len()
-                    ),
-                ));
-            }
-            let mut cfg = 0;
-            for (&pv, s) in parents.iter().zip(states) {
-                let si = vars[pv].state_index(s).ok_or_else(|| {
-                    perr(
-                        *line,
-                        format!(
-                            "'{s}' is not a state of '{}'; states: {}",
-                            vars[pv].name,
-                            join_names(&vars[pv].states)
-                        ),
-                    )
-                })?;
-                cfg = cfg * vars[pv].cardinality() + si;
-            }
+            let cfg = self.row_config(b, parents, states, *line)?;
             if seen_rows[cfg] != 0 {
-                return Err(perr(
+                return Err(self.perr(
                     *line,
                     format!(
                         "row ({}) of '{}' is given twice (first on line {})",
@@ -536,7 +616,7 @@ fn build_network(
             }
             seen_rows[cfg] = *line;
             if row.len() != r {
-                return Err(perr(
+                return Err(self.perr(
                     *line,
                     format!(
                         "row of '{}' has {} values; it needs {r}",
@@ -546,21 +626,69 @@ fn build_network(
                 ));
             }
             for (k, &v) in row.iter().enumerate() {
-                values[cfg * r + k] = Some(v);
+                cells.values[cfg * r + k] = Some(v);
             }
-            row_line[cfg] = *line;
+            cells.row_line[cfg] = *line;
         }
-        let mut filled = Vec::with_capacity(q * r);
-        for (cell, v) in values.iter().enumerate() {
+        Ok(())
+    }
+
+    /// The parent configuration a labelled row names (last parent fastest).
+    fn row_config(
+        &self,
+        b: &ProbBlock<'_>,
+        parents: &[usize],
+        states: &[&str],
+        line: usize,
+    ) -> Result<usize> {
+        if states.len() != parents.len() {
+            return Err(self.perr(
+                line,
+                format!(
+                    "row of '{}' names {} parent states; there are {} parents",
+                    b.child,
+                    states.len(),
+                    parents.len()
+                ),
+            ));
+        }
+        let mut cfg = 0;
+        for (&pv, s) in parents.iter().zip(states) {
+            let v = &self.vars[pv];
+            let si = v.state_index(s).ok_or_else(|| {
+                self.perr(
+                    line,
+                    format!(
+                        "'{s}' is not a state of '{}'; states: {}",
+                        v.name,
+                        join_names(&v.states)
+                    ),
+                )
+            })?;
+            cfg = cfg * v.cardinality() + si;
+        }
+        Ok(cfg)
+    }
+
+    /// Every cell filled, every row a probability distribution.
+    fn checked_rows(
+        &self,
+        b: &ProbBlock<'_>,
+        parents: &[usize],
+        cells: &Cells,
+        r: usize,
+    ) -> Result<Vec<f64>> {
+        let mut filled = Vec::with_capacity(cells.values.len());
+        for (cell, v) in cells.values.iter().enumerate() {
             match v {
                 Some(v) => filled.push(*v),
                 None => {
-                    return Err(perr(
+                    return Err(self.perr(
                         b.line,
                         format!(
                             "'{}' has no values for the parent configuration ({}); add the row or a default",
                             b.child,
-                            describe_config(&vars, &parents, cell / r)
+                            describe_config(self.vars, parents, cell / r)
                         ),
                     ));
                 }
@@ -569,8 +697,8 @@ fn build_network(
         for (cfg, row) in filled.chunks_exact(r).enumerate() {
             let sum: f64 = row.iter().sum();
             if row.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return Err(perr(
-                    row_line[cfg],
+                return Err(self.perr(
+                    cells.row_line[cfg],
                     format!(
                         "'{}': probabilities must be finite and non-negative, got {row:?}",
                         b.child
@@ -578,34 +706,18 @@ fn build_network(
                 ));
             }
             if (sum - 1.0).abs() > ROW_SUM_TOLERANCE {
-                return Err(perr(
-                    row_line[cfg],
+                return Err(self.perr(
+                    cells.row_line[cfg],
                     format!(
                         "'{}' given ({}): the probabilities sum to {sum}, not 1",
                         b.child,
-                        describe_config(&vars, &parents, cfg)
+                        describe_config(self.vars, parents, cfg)
                     ),
                 ));
             }
         }
-        cpts[j] = Some((Cpt::new(parents, filled), b.line));
+        Ok(filled)
     }
-    let mut out = Vec::with_capacity(vars.len());
-    for (j, c) in cpts.into_iter().enumerate() {
-        match c {
-            Some((cpt, _)) => out.push(cpt),
-            None => {
-                return Err(perr(
-                    1,
-                    format!("variable '{}' has no probability block", vars[j].name),
-                ));
-            }
-        }
-    }
-    Network::new(vars, out).map_err(|e| match e {
-        Error::InvalidNetwork(m) => Error::InvalidNetwork(format!("{origin}: {m}")),
-        other => other,
-    })
 }
 
 /// Whether a name can be written as one BIF token.

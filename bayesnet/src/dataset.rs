@@ -260,6 +260,192 @@ pub fn parse_state_declarations(text: &str, origin: &str) -> Result<Vec<Variable
     Ok(out)
 }
 
+fn parse_error(origin: &str, line: usize, message: String) -> Error {
+    Error::Parse {
+        origin: origin.to_string(),
+        line,
+        message,
+    }
+}
+
+/// The header of a delimited text: the column names, the columns kept (not skipped) and,
+/// for each kept column, its declared variable (if any).
+struct Columns<'t, 'o> {
+    origin: &'o str,
+    header_line: usize,
+    names: Vec<&'t str>,
+    kept: Vec<usize>,
+    declared: Vec<Option<&'o Variable>>,
+}
+
+/// The values read so far, per kept column: state indices, and for undeclared columns the
+/// index each state name was given when first seen (re-indexed in sorted order at the end).
+struct ColumnValues {
+    interned: Vec<HashMap<String, u32>>,
+    raw: Vec<Vec<u32>>,
+}
+
+impl<'t, 'o> Columns<'t, 'o> {
+    fn err(&self, line: usize, message: String) -> Error {
+        parse_error(self.origin, line, message)
+    }
+
+    fn from_header(
+        header: &'t str,
+        delim: char,
+        header_line: usize,
+        options: &'o ReadOptions,
+        origin: &'o str,
+    ) -> Result<Self> {
+        let err = |message: String| parse_error(origin, header_line, message);
+        let names: Vec<&str> = header.split(delim).map(clean_field).collect();
+        let mut seen: HashMap<&str, usize> = HashMap::new();
+        for (i, name) in names.iter().enumerate() {
+            if name.is_empty() {
+                return Err(err(format!("header column {} has an empty name", i + 1)));
+            }
+            if let Some(prev) = seen.insert(name, i) {
+                return Err(err(format!(
+                    "duplicate column '{name}' (columns {} and {})",
+                    prev + 1,
+                    i + 1
+                )));
+            }
+        }
+        for skip in &options.skip_columns {
+            if !names.contains(&skip.as_str()) {
+                return Err(Error::UnknownVariable {
+                    name: skip.clone(),
+                    context: format!(" in skip_columns ({origin} header, line {header_line})"),
+                    known: join_names(&names),
+                });
+            }
+        }
+        let kept: Vec<usize> = (0..names.len())
+            .filter(|&i| !options.skip_columns.iter().any(|s| s == names[i]))
+            .collect();
+        if kept.is_empty() {
+            return Err(err("no columns are left after skip_columns".into()));
+        }
+        if let Some(decl) = &options.states {
+            validate_variables(decl)?;
+        }
+        let declared: Vec<Option<&Variable>> = kept
+            .iter()
+            .map(|&i| {
+                options
+                    .states
+                    .as_ref()
+                    .and_then(|d| d.iter().find(|v| v.name == names[i]))
+            })
+            .collect();
+        Ok(Columns {
+            origin,
+            header_line,
+            names,
+            kept,
+            declared,
+        })
+    }
+
+    /// One data line's fields into `values`.
+    fn read_row(&self, line_no: usize, fields: &[&str], values: &mut ColumnValues) -> Result<()> {
+        let names = &self.names;
+        if fields.len() != names.len() {
+            return Err(self.err(
+                line_no,
+                format!(
+                    "{} fields, but the header (line {}) has {} columns{}",
+                    fields.len(),
+                    self.header_line,
+                    names.len(),
+                    if fields.len() > names.len() {
+                        format!("; the extra field starts at column {}", names.len() + 1)
+                    } else {
+                        format!(
+                            "; column {} ('{}') and after are missing",
+                            fields.len() + 1,
+                            names[fields.len()]
+                        )
+                    }
+                ),
+            ));
+        }
+        for (k, &col) in self.kept.iter().enumerate() {
+            let value = fields[col];
+            if value.is_empty() {
+                return Err(self.err(
+                    line_no,
+                    format!(
+                        "column {} ('{}') is empty; missing values are not supported, \
+                         every field needs a state name",
+                        col + 1,
+                        names[col]
+                    ),
+                ));
+            }
+            let index = match self.declared[k] {
+                Some(var) => var.state_index(value).ok_or_else(|| {
+                    self.err(
+                        line_no,
+                        format!(
+                            "column '{}': unknown state '{value}'; declared states: {}",
+                            names[col],
+                            join_names(&var.states)
+                        ),
+                    )
+                })? as u32,
+                None => {
+                    let map = &mut values.interned[k];
+                    let next = map.len() as u32;
+                    *map.entry(value.to_string()).or_insert(next)
+                }
+            };
+            values.raw[k].push(index);
+        }
+        Ok(())
+    }
+
+    /// The variables and state-index columns: declared columns as read, undeclared ones
+    /// with their states sorted by name.
+    fn finish(&self, values: ColumnValues) -> Result<(Vec<Variable>, Vec<Vec<u8>>)> {
+        let mut variables = Vec::with_capacity(self.kept.len());
+        let mut columns = Vec::with_capacity(self.kept.len());
+        for (k, &col) in self.kept.iter().enumerate() {
+            let raw = &values.raw[k];
+            if let Some(var) = self.declared[k] {
+                variables.push(var.clone());
+                columns.push(raw.iter().map(|&s| s as u8).collect());
+                continue;
+            }
+            let mut states: Vec<(&String, u32)> =
+                values.interned[k].iter().map(|(s, &i)| (s, i)).collect();
+            states.sort();
+            if states.len() > MAX_STATES {
+                return Err(self.err(
+                    self.header_line,
+                    format!(
+                        "column {} ('{}') has {} distinct values; at most {MAX_STATES} are allowed",
+                        col + 1,
+                        self.names[col],
+                        states.len()
+                    ),
+                ));
+            }
+            let mut remap = vec![0u8; states.len()];
+            for (new, (_, old)) in states.iter().enumerate() {
+                remap[*old as usize] = new as u8;
+            }
+            variables.push(Variable::new(
+                self.names[col],
+                states.iter().map(|(s, _)| s.as_str()),
+            ));
+            columns.push(raw.iter().map(|&s| remap[s as usize]).collect());
+        }
+        Ok((variables, columns))
+    }
+}
+
 impl Dataset {
     /// Builds a data set from variables and one column of state indices each.
     pub fn from_columns(variables: Vec<Variable>, columns: Vec<Vec<u8>>) -> Result<Self> {
@@ -347,169 +533,30 @@ impl Dataset {
     fn parse_delimited(text: &str, options: &ReadOptions, origin: &str) -> Result<Self> {
         // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first name.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let err = |line: usize, message: String| Error::Parse {
-            origin: origin.to_string(),
-            line,
-            message,
-        };
         let mut lines = numbered_lines(text).filter(|(_, l)| !l.trim().is_empty());
         let Some((header_line, header)) = lines.next() else {
-            return Err(err(
+            return Err(parse_error(
+                origin,
                 1,
                 "the input is empty; expected a header line naming the columns".into(),
             ));
         };
         let delim = options.delimiter.resolve(header);
-        let names: Vec<&str> = header.split(delim).map(clean_field).collect();
-        let mut seen: HashMap<&str, usize> = HashMap::new();
-        for (i, name) in names.iter().enumerate() {
-            if name.is_empty() {
-                return Err(err(
-                    header_line,
-                    format!("header column {} has an empty name", i + 1),
-                ));
-            }
-            if let Some(prev) = seen.insert(name, i) {
-                return Err(err(
-                    header_line,
-                    format!(
-                        "duplicate column '{name}' (columns {} and {})",
-                        prev + 1,
-                        i + 1
-                    ),
-                ));
-            }
-        }
-        for skip in &options.skip_columns {
-            if !names.contains(&skip.as_str()) {
-                return Err(Error::UnknownVariable {
-                    name: skip.clone(),
-                    context: format!(" in skip_columns ({origin} header, line {header_line})"),
-                    known: join_names(&names),
-                });
-            }
-        }
-        // Kept columns and, for each, its declared variable (if any).
-        let kept: Vec<usize> = (0..names.len())
-            .filter(|&i| !options.skip_columns.iter().any(|s| s == names[i]))
-            .collect();
-        if kept.is_empty() {
-            return Err(err(
-                header_line,
-                "no columns are left after skip_columns".into(),
-            ));
-        }
-        if let Some(decl) = &options.states {
-            validate_variables(decl)?;
-        }
-        let declared: Vec<Option<&Variable>> = kept
-            .iter()
-            .map(|&i| {
-                options
-                    .states
-                    .as_ref()
-                    .and_then(|d| d.iter().find(|v| v.name == names[i]))
-            })
-            .collect();
-
-        // Undeclared columns are interned first and re-indexed in sorted order at the end.
-        let mut interned: Vec<HashMap<String, u32>> = vec![HashMap::new(); kept.len()];
-        let mut raw: Vec<Vec<u32>> = vec![Vec::new(); kept.len()];
-        let mut fields: Vec<&str> = Vec::with_capacity(names.len());
+        let cols = Columns::from_header(header, delim, header_line, options, origin)?;
+        let mut values = ColumnValues {
+            interned: vec![HashMap::new(); cols.kept.len()],
+            raw: vec![Vec::new(); cols.kept.len()],
+        };
+        let mut fields: Vec<&str> = Vec::with_capacity(cols.names.len());
         for (line_no, line) in lines {
             fields.clear();
             fields.extend(line.split(delim).map(clean_field));
-            if fields.len() != names.len() {
-                return Err(err(
-                    line_no,
-                    format!(
-                        "{} fields, but the header (line {header_line}) has {} columns{}",
-                        fields.len(),
-                        names.len(),
-                        if fields.len() > names.len() {
-                            format!("; the extra field starts at column {}", names.len() + 1)
-                        } else {
-                            format!(
-                                "; column {} ('{}') and after are missing",
-                                fields.len() + 1,
-                                names[fields.len()]
-                            )
-                        }
-                    ),
-                ));
-            }
-            for (k, &col) in kept.iter().enumerate() {
-                let value = fields[col];
-                if value.is_empty() {
-                    return Err(err(
-                        line_no,
-                        format!(
-                            "column {} ('{}') is empty; missing values are not supported, \
-                             every field needs a state name",
-                            col + 1,
-                            names[col]
-                        ),
-                    ));
-                }
-                let index = match declared[k] {
-                    Some(var) => var.state_index(value).ok_or_else(|| {
-                        err(
-                            line_no,
-                            format!(
-                                "column '{}': unknown state '{value}'; declared states: {}",
-                                names[col],
-                                join_names(&var.states)
-                            ),
-                        )
-                    })? as u32,
-                    None => {
-                        let map = &mut interned[k];
-                        let next = map.len() as u32;
-                        *map.entry(value.to_string()).or_insert(next)
-                    }
-                };
-                raw[k].push(index);
-            }
+            cols.read_row(line_no, &fields, &mut values)?;
         }
-
-        let mut variables = Vec::with_capacity(kept.len());
-        let mut columns = Vec::with_capacity(kept.len());
-        for (k, &col) in kept.iter().enumerate() {
-            match declared[k] {
-                Some(var) => {
-                    variables.push(var.clone());
-                    columns.push(raw[k].iter().map(|&s| s as u8).collect());
-                }
-                None => {
-                    let mut states: Vec<(&String, u32)> =
-                        interned[k].iter().map(|(s, &i)| (s, i)).collect();
-                    states.sort();
-                    if states.len() > MAX_STATES {
-                        return Err(err(
-                            header_line,
-                            format!(
-                                "column {} ('{}') has {} distinct values; at most {MAX_STATES} are allowed",
-                                col + 1,
-                                names[col],
-                                states.len()
-                            ),
-                        ));
-                    }
-                    let mut remap = vec![0u8; states.len()];
-                    for (new, (_, old)) in states.iter().enumerate() {
-                        remap[*old as usize] = new as u8;
-                    }
-                    variables.push(Variable::new(
-                        names[col],
-                        states.iter().map(|(s, _)| s.as_str()),
-                    ));
-                    columns.push(raw[k].iter().map(|&s| remap[s as usize]).collect());
-                }
-            }
-        }
+        let (variables, columns) = cols.finish(values)?;
         // A column with no rows and no declaration has no states: say so clearly.
         if let Some(v) = variables.iter().find(|v| v.states.is_empty()) {
-            return Err(err(
+            return Err(cols.err(
                 header_line,
                 format!(
                     "column '{}' has no values and no declared states, so its states are unknown",

@@ -226,6 +226,187 @@ struct Message {
     log_scale: f64,
 }
 
+/// The moral graph as an adjacency matrix: each family is made a clique.
+fn moral_graph(net: &Network) -> Vec<Vec<bool>> {
+    let n = net.variables().len();
+    let mut adj = vec![vec![false; n]; n];
+    for j in 0..n {
+        let fam: Vec<usize> = net.cpt(j).parents().iter().copied().chain([j]).collect();
+        connect_all(&mut adj, &fam);
+    }
+    adj
+}
+
+/// Joins every two distinct vertices of `vs`.
+fn connect_all(adj: &mut [Vec<bool>], vs: &[usize]) {
+    for &a in vs {
+        for &b in vs {
+            if a != b {
+                adj[a][b] = true;
+            }
+        }
+    }
+}
+
+/// Greedy elimination on the moral graph `adj`; each eliminated variable yields a clique
+/// (sorted), in elimination order.
+fn eliminate(
+    mut adj: Vec<Vec<bool>>,
+    cards: &[usize],
+    heuristic: Triangulation,
+) -> Vec<Vec<usize>> {
+    let n = cards.len();
+    let mut eliminated = vec![false; n];
+    let mut elim_cliques: Vec<Vec<usize>> = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut best: Option<(usize, (u128, u128))> = None;
+        for v in (0..n).filter(|&v| !eliminated[v]) {
+            let key = elimination_key(&adj, &eliminated, cards, v, heuristic);
+            if best.is_none_or(|(_, k)| key < k) {
+                best = Some((v, key));
+            }
+        }
+        let (v, _) = best.expect("a variable remains");
+        let nbrs: Vec<usize> = (0..n).filter(|&u| !eliminated[u] && adj[v][u]).collect();
+        connect_all(&mut adj, &nbrs);
+        let mut clique = nbrs;
+        clique.push(v);
+        clique.sort_unstable();
+        eliminated[v] = true;
+        elim_cliques.push(clique);
+    }
+    elim_cliques
+}
+
+/// How good a choice `v` is to eliminate next (smaller is better): (fill-in edges, clique
+/// weight) for min-fill, the other way round for min-weight.
+fn elimination_key(
+    adj: &[Vec<bool>],
+    eliminated: &[bool],
+    cards: &[usize],
+    v: usize,
+    heuristic: Triangulation,
+) -> (u128, u128) {
+    let n = cards.len();
+    let nbrs: Vec<usize> = (0..n).filter(|&u| !eliminated[u] && adj[v][u]).collect();
+    let mut fill = 0u128;
+    for (x, &a) in nbrs.iter().enumerate() {
+        for &b in &nbrs[x + 1..] {
+            if !adj[a][b] {
+                fill += 1;
+            }
+        }
+    }
+    let weight = nbrs
+        .iter()
+        .fold(cards[v] as u128, |w, &u| w.saturating_mul(cards[u] as u128));
+    match heuristic {
+        Triangulation::MinFill => (fill, weight),
+        Triangulation::MinWeight => (weight, fill),
+    }
+}
+
+/// The maximal cliques among the elimination cliques, in elimination order.
+fn maximal_cliques(elim_cliques: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let mut clique_vars: Vec<Vec<usize>> = Vec::new();
+    for (k, c) in elim_cliques.iter().enumerate() {
+        let contained = elim_cliques
+            .iter()
+            .enumerate()
+            .any(|(m, d)| m != k && is_subset(c, d) && (c.len() < d.len() || m < k));
+        if !contained {
+            clique_vars.push(c.clone());
+        }
+    }
+    clique_vars
+}
+
+/// A clique over `vars` with a table of ones, or an error when the table is too large.
+fn new_clique(vars: Vec<usize>, cards: &[usize], variables: &[Variable]) -> Result<Clique> {
+    let ccards: Vec<usize> = vars.iter().map(|&v| cards[v]).collect();
+    let size = ccards
+        .iter()
+        .try_fold(1usize, |s, &c| {
+            s.checked_mul(c).filter(|&s| s <= MAX_CLIQUE_CELLS)
+        })
+        .ok_or_else(|| {
+            Error::TooLarge(format!(
+                "a junction-tree clique over {} needs more than {MAX_CLIQUE_CELLS} table cells",
+                join_names(
+                    &vars
+                        .iter()
+                        .map(|&v| variables[v].name.as_str())
+                        .collect::<Vec<_>>()
+                )
+            ))
+        })?;
+    let mut strides = vec![1; vars.len()];
+    for k in (0..vars.len().saturating_sub(1)).rev() {
+        strides[k] = strides[k + 1] * ccards[k + 1];
+    }
+    Ok(Clique {
+        vars,
+        cards: ccards,
+        strides,
+        base: vec![1.0; size],
+    })
+}
+
+/// The root of `x` in a union-find forest, compressing the path.
+fn find_root(comp: &mut [usize], x: usize) -> usize {
+    let mut r = x;
+    while comp[r] != r {
+        r = comp[r];
+    }
+    let mut y = x;
+    while comp[y] != r {
+        let next = comp[y];
+        comp[y] = r;
+        y = next;
+    }
+    r
+}
+
+/// Maximum-weight spanning tree on separator sizes (Kruskal; ties by index): the tree
+/// edges and, per clique, its `(neighbour, edge)` pairs.
+fn spanning_tree(cliques: &[Clique], cards: &[usize]) -> (Vec<TreeEdge>, Vec<Vec<(usize, usize)>>) {
+    let k = cliques.len();
+    let mut candidates: Vec<(usize, usize, usize)> = Vec::new();
+    for a in 0..k {
+        for b in a + 1..k {
+            let w = intersection(&cliques[a].vars, &cliques[b].vars).len();
+            candidates.push((w, a, b));
+        }
+    }
+    candidates.sort_by(|x, y| y.0.cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let mut comp: Vec<usize> = (0..k).collect();
+    let mut edges = Vec::with_capacity(k.saturating_sub(1));
+    let mut adjacency = vec![Vec::new(); k];
+    for (_, a, b) in candidates {
+        let (ra, rb) = (find_root(&mut comp, a), find_root(&mut comp, b));
+        if ra == rb {
+            continue;
+        }
+        comp[ra] = rb;
+        let sep = intersection(&cliques[a].vars, &cliques[b].vars);
+        let sep_cards: Vec<usize> = sep.iter().map(|&v| cards[v]).collect();
+        let sep_size = sep_cards.iter().product::<usize>();
+        let maps = [
+            entry_map(&cliques[a], &sep, &sep_cards),
+            entry_map(&cliques[b], &sep, &sep_cards),
+        ];
+        let e = edges.len();
+        edges.push(TreeEdge {
+            ends: [a, b],
+            sep_size,
+            maps,
+        });
+        adjacency[a].push((b, e));
+        adjacency[b].push((a, e));
+    }
+    (edges, adjacency)
+}
+
 /// A compiled junction tree for one network.
 #[derive(Clone, Debug)]
 pub struct JunctionTree {
@@ -249,102 +430,14 @@ impl JunctionTree {
     /// Compiles with the given triangulation heuristic.
     pub fn compile_with(net: &Network, heuristic: Triangulation) -> Result<Self> {
         let variables = net.variables().to_vec();
-        let n = variables.len();
         let cards: Vec<usize> = variables.iter().map(Variable::cardinality).collect();
-
-        // Moral graph: each family is made a clique.
-        let mut adj = vec![vec![false; n]; n];
-        for j in 0..n {
-            let fam: Vec<usize> = net.cpt(j).parents().iter().copied().chain([j]).collect();
-            for &a in &fam {
-                for &b in &fam {
-                    if a != b {
-                        adj[a][b] = true;
-                    }
-                }
-            }
-        }
-
-        // Greedy elimination; each eliminated variable yields a clique.
-        let mut eliminated = vec![false; n];
-        let mut elim_cliques: Vec<Vec<usize>> = Vec::with_capacity(n);
-        for _ in 0..n {
-            let mut best: Option<(usize, (u128, u128))> = None;
-            for v in (0..n).filter(|&v| !eliminated[v]) {
-                let nbrs: Vec<usize> = (0..n).filter(|&u| !eliminated[u] && adj[v][u]).collect();
-                let mut fill = 0u128;
-                for (x, &a) in nbrs.iter().enumerate() {
-                    for &b in &nbrs[x + 1..] {
-                        if !adj[a][b] {
-                            fill += 1;
-                        }
-                    }
-                }
-                let weight = nbrs
-                    .iter()
-                    .fold(cards[v] as u128, |w, &u| w.saturating_mul(cards[u] as u128));
-                let key = match heuristic {
-                    Triangulation::MinFill => (fill, weight),
-                    Triangulation::MinWeight => (weight, fill),
-                };
-                if best.is_none_or(|(_, k)| key < k) {
-                    best = Some((v, key));
-                }
-            }
-            let (v, _) = best.expect("a variable remains");
-            let nbrs: Vec<usize> = (0..n).filter(|&u| !eliminated[u] && adj[v][u]).collect();
-            for &a in &nbrs {
-                for &b in &nbrs {
-                    if a != b {
-                        adj[a][b] = true;
-                    }
-                }
-            }
-            let mut clique = nbrs;
-            clique.push(v);
-            clique.sort_unstable();
-            eliminated[v] = true;
-            elim_cliques.push(clique);
-        }
-
-        // Keep maximal cliques, in elimination order.
-        let mut clique_vars: Vec<Vec<usize>> = Vec::new();
-        for (k, c) in elim_cliques.iter().enumerate() {
-            let contained = elim_cliques
-                .iter()
-                .enumerate()
-                .any(|(m, d)| m != k && is_subset(c, d) && (c.len() < d.len() || m < k));
-            if !contained {
-                clique_vars.push(c.clone());
-            }
-        }
-
-        let mut cliques = Vec::with_capacity(clique_vars.len());
-        for vars in clique_vars {
-            let ccards: Vec<usize> = vars.iter().map(|&v| cards[v]).collect();
-            let size = ccards
-                .iter()
-                .try_fold(1usize, |s, &c| s.checked_mul(c).filter(|&s| s <= MAX_CLIQUE_CELLS))
-                .ok_or_else(|| {
-                    Error::TooLarge(format!(
-                        "a junction-tree clique over {} needs more than {MAX_CLIQUE_CELLS} table cells",
-                        join_names(&vars.iter().map(|&v| variables[v].name.as_str()).collect::<Vec<_>>())
-                    ))
-                })?;
-            let mut strides = vec![1; vars.len()];
-            for k in (0..vars.len().saturating_sub(1)).rev() {
-                strides[k] = strides[k + 1] * ccards[k + 1];
-            }
-            cliques.push(Clique {
-                vars,
-                cards: ccards,
-                strides,
-                base: vec![1.0; size],
-            });
-        }
-
+        let elim_cliques = eliminate(moral_graph(net), &cards, heuristic);
+        let mut cliques = maximal_cliques(&elim_cliques)
+            .into_iter()
+            .map(|vars| new_clique(vars, &cards, &variables))
+            .collect::<Result<Vec<_>>>()?;
         // Assign each CPT to the smallest clique holding its family.
-        for j in 0..n {
+        for j in 0..variables.len() {
             let mut fam: Vec<usize> = net.cpt(j).parents().iter().copied().chain([j]).collect();
             fam.sort_unstable();
             let target = (0..cliques.len())
@@ -353,8 +446,7 @@ impl JunctionTree {
                 .expect("triangulation keeps every family inside a clique");
             multiply_cpt(&mut cliques[target], net, j);
         }
-
-        let home: Vec<usize> = (0..n)
+        let home: Vec<usize> = (0..variables.len())
             .map(|v| {
                 (0..cliques.len())
                     .filter(|&c| cliques[c].position(v).is_some())
@@ -362,56 +454,7 @@ impl JunctionTree {
                     .expect("every variable is in a clique")
             })
             .collect();
-
-        // Maximum-weight spanning tree on separator sizes (Kruskal; ties by index).
-        let k = cliques.len();
-        let mut candidates: Vec<(usize, usize, usize)> = Vec::new();
-        for a in 0..k {
-            for b in a + 1..k {
-                let w = intersection(&cliques[a].vars, &cliques[b].vars).len();
-                candidates.push((w, a, b));
-            }
-        }
-        candidates.sort_by(|x, y| y.0.cmp(&x.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
-        let mut comp: Vec<usize> = (0..k).collect();
-        fn find(comp: &mut [usize], x: usize) -> usize {
-            let mut r = x;
-            while comp[r] != r {
-                r = comp[r];
-            }
-            let mut y = x;
-            while comp[y] != r {
-                let next = comp[y];
-                comp[y] = r;
-                y = next;
-            }
-            r
-        }
-        let mut edges = Vec::with_capacity(k.saturating_sub(1));
-        let mut adjacency = vec![Vec::new(); k];
-        for (_, a, b) in candidates {
-            let (ra, rb) = (find(&mut comp, a), find(&mut comp, b));
-            if ra == rb {
-                continue;
-            }
-            comp[ra] = rb;
-            let sep = intersection(&cliques[a].vars, &cliques[b].vars);
-            let sep_cards: Vec<usize> = sep.iter().map(|&v| cards[v]).collect();
-            let sep_size = sep_cards.iter().product::<usize>();
-            let maps = [
-                entry_map(&cliques[a], &sep, &sep_cards),
-                entry_map(&cliques[b], &sep, &sep_cards),
-            ];
-            let e = edges.len();
-            edges.push(TreeEdge {
-                ends: [a, b],
-                sep_size,
-                maps,
-            });
-            adjacency[a].push((b, e));
-            adjacency[b].push((a, e));
-        }
-
+        let (edges, adjacency) = spanning_tree(&cliques, &cards);
         let mut tree = JunctionTree {
             variables,
             cliques,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use rand::RngExt;
 
-use crate::bits::FxHashMap;
+use crate::bits::{BitRows, FxHashMap};
 use crate::dag::Dag;
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
@@ -114,142 +114,242 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     let n = variables.len();
     let c = Resolved::new(variables, &config.constraints, &config.prior)?;
     let init = c.initial_dag(variables, config.init.as_deref())?;
-    let mut state = SearchState::from_dag(&init);
-
-    // Per-family score (data term + prior term); the total is summed in node order.
-    let mut family = vec![0.0; n];
-    for (j, f) in family.iter_mut().enumerate() {
-        *f = cache.family_score(j, state.parents(j))? + c.family_prior(j, state.parents(j));
-    }
-    let total = |family: &[f64]| family.iter().sum::<f64>();
-
-    let mut current = total(&family);
-    let mut map_score = current;
-    let mut map_dag = init.clone();
-    let mut neighbours = state.count_neighbours(&c);
-    let mut saved_desc = state.desc().clone();
-
-    // Samples are credited lazily: `pending` samples of the current graph are
-    // added to the edge counts and the frequency table when the graph changes.
-    let mut edge_counts = vec![0u64; n * n];
-    let mut freq: FxHashMap<Box<[u64]>, (u64, u64, Dag)> = FxHashMap::default();
-    let mut pending: u64 = 0;
-    let mut first_pending_sample: u64 = 0;
-    let mut samples: u64 = 0;
-    let mut flush =
-        |state: &SearchState, pending: &mut u64, first: u64, edge_counts: &mut [u64]| {
-            if *pending == 0 {
-                return;
-            }
-            state.for_each_arc(|i, j| edge_counts[i * n + j] += *pending);
-            let entry = freq
-                .entry(state.fingerprint().to_vec().into_boxed_slice())
-                .or_insert_with(|| (0, first, state.to_dag()));
-            entry.0 += *pending;
-            *pending = 0;
-        };
-
+    let mut chain = Chain::start(cache, &c, init, n)?;
+    let mut tally = Tally::new(n);
     let total_iterations = config.burn_in + config.steps;
     let mut score_trace = Vec::with_capacity(total_iterations / config.thin);
     let mut proposals: u64 = 0;
-    let mut accepted: u64 = 0;
-    let slots = state.slot_count();
-
     for t in 0..total_iterations {
         proposals += 1;
-        if neighbours > 0 {
-            let mv = propose(&state, &c, neighbours, slots, rng);
-            let (delta, new_a, new_b) = match mv {
-                Move::Add(i, j) => {
-                    let f = cache.family_score_with(j, state.parents(j), i)?
-                        + c.family_prior(j, state.parents(j))
-                        + c.arc_log_odds(i, j);
-                    (f - family[j], (j, f), None)
-                }
-                Move::Delete(i, j) => {
-                    let f = cache.family_score_without(j, state.parents(j), i)?
-                        + c.family_prior(j, state.parents(j))
-                        - c.arc_log_odds(i, j);
-                    (f - family[j], (j, f), None)
-                }
-                Move::Reverse(i, j) => {
-                    let fj = cache.family_score_without(j, state.parents(j), i)?
-                        + c.family_prior(j, state.parents(j))
-                        - c.arc_log_odds(i, j);
-                    let fi = cache.family_score_with(i, state.parents(i), j)?
-                        + c.family_prior(i, state.parents(i))
-                        + c.arc_log_odds(j, i);
-                    (fj - family[j] + fi - family[i], (j, fj), Some((i, fi)))
-                }
-            };
-            saved_desc.copy_from(state.desc());
-            state.apply(mv);
-            let new_neighbours = state.count_neighbours(&c);
-            let log_ratio = delta + libm::log(neighbours as f64) - libm::log(new_neighbours as f64);
-            let accept = log_ratio >= 0.0 || rng.random::<f64>() < libm::exp(log_ratio);
-            if accept {
-                // Credit the samples of the old graph before it changes.
-                state.undo(mv, &saved_desc);
-                flush(&state, &mut pending, first_pending_sample, &mut edge_counts);
-                state.apply(mv);
-                accepted += 1;
-                neighbours = new_neighbours;
-                family[new_a.0] = new_a.1;
-                if let Some((i, f)) = new_b {
-                    family[i] = f;
-                }
-                current = total(&family);
-                if current > map_score {
-                    map_score = current;
-                    map_dag = state.to_dag();
-                }
-            } else {
-                state.undo(mv, &saved_desc);
-            }
+        if chain.neighbours > 0 {
+            chain.step(cache, &mut tally, rng)?;
         }
         if (t + 1).is_multiple_of(config.thin) {
-            score_trace.push(current);
+            score_trace.push(chain.current);
         }
         if t >= config.burn_in && (t - config.burn_in + 1).is_multiple_of(config.thin) {
-            if pending == 0 {
-                first_pending_sample = samples;
-            }
-            pending += 1;
-            samples += 1;
+            tally.sample();
         }
     }
-    flush(&state, &mut pending, first_pending_sample, &mut edge_counts);
-
-    // Most frequent graphs: highest count, then earliest first sample.
-    let distinct_dags = freq.len();
-    let mut ranked: Vec<(u64, u64, Dag)> = freq.into_values().collect();
-    ranked.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+    tally.flush(&chain.state);
+    let samples = tally.samples;
+    let (edge_posterior, distinct_dags, ranked) = tally.finish();
     let (most_frequent_count, _, most_frequent_dag) =
         ranked.first().cloned().expect("at least one sample");
-    ranked.truncate(config.top_dags);
-    let top_dags = ranked.into_iter().map(|(c, _, d)| (d, c)).collect();
-    let edge_posterior = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| edge_counts[i * n + j] as f64 / samples as f64)
-                .collect()
-        })
+    let top_dags = ranked
+        .into_iter()
+        .take(config.top_dags)
+        .map(|(c, _, d)| (d, c))
         .collect();
     Ok(McmcResult {
         variables: variables.iter().map(|v| v.name.clone()).collect(),
-        map_dag,
-        map_score,
+        map_dag: chain.map_dag,
+        map_score: chain.map_score,
         most_frequent_dag,
         most_frequent_count,
         edge_posterior,
         score_trace,
-        acceptance_rate: accepted as f64 / proposals as f64,
+        acceptance_rate: chain.accepted as f64 / proposals as f64,
         proposals,
-        accepted,
+        accepted: chain.accepted,
         samples,
         distinct_dags,
         top_dags,
     })
+}
+
+/// The state of the Markov chain: the current graph with its per-family scores, its
+/// number of legal neighbours, and the best graph visited.
+struct Chain<'c> {
+    c: &'c Resolved,
+    state: SearchState,
+    /// Per-family score (data term + prior term); the total is summed in node order.
+    family: Vec<f64>,
+    current: f64,
+    map_score: f64,
+    map_dag: Dag,
+    neighbours: usize,
+    /// Scratch copy of the descendant sets, to undo a proposal.
+    saved_desc: BitRows,
+    slots: u64,
+    accepted: u64,
+}
+
+impl<'c> Chain<'c> {
+    /// The chain at `init`, a graph over `n` variables.
+    fn start(
+        cache: &mut FamilyScoreCache<'_>,
+        c: &'c Resolved,
+        init: Dag,
+        n: usize,
+    ) -> Result<Self> {
+        let state = SearchState::from_dag(&init);
+        let mut family = vec![0.0; n];
+        for (j, f) in family.iter_mut().enumerate() {
+            *f = cache.family_score(j, state.parents(j))? + c.family_prior(j, state.parents(j));
+        }
+        let current = total(&family);
+        let neighbours = state.count_neighbours(c);
+        let saved_desc = state.desc().clone();
+        let slots = state.slot_count();
+        Ok(Chain {
+            c,
+            state,
+            family,
+            current,
+            map_score: current,
+            map_dag: init,
+            neighbours,
+            saved_desc,
+            slots,
+            accepted: 0,
+        })
+    }
+
+    /// One Metropolis-Hastings step: propose, score, accept or undo. Samples of the old
+    /// graph are credited to `tally` before an accepted move changes it.
+    fn step<R: rand::Rng + ?Sized>(
+        &mut self,
+        cache: &mut FamilyScoreCache<'_>,
+        tally: &mut Tally,
+        rng: &mut R,
+    ) -> Result<()> {
+        let mv = propose(&self.state, self.c, self.neighbours, self.slots, rng);
+        let (delta, new_a, new_b) = self.rescored(cache, mv)?;
+        self.saved_desc.copy_from(self.state.desc());
+        self.state.apply(mv);
+        let new_neighbours = self.state.count_neighbours(self.c);
+        let log_ratio =
+            delta + libm::log(self.neighbours as f64) - libm::log(new_neighbours as f64);
+        let accept = log_ratio >= 0.0 || rng.random::<f64>() < libm::exp(log_ratio);
+        if !accept {
+            self.state.undo(mv, &self.saved_desc);
+            return Ok(());
+        }
+        // Credit the samples of the old graph before it changes.
+        self.state.undo(mv, &self.saved_desc);
+        tally.flush(&self.state);
+        self.state.apply(mv);
+        self.accepted += 1;
+        self.neighbours = new_neighbours;
+        self.family[new_a.0] = new_a.1;
+        if let Some((i, f)) = new_b {
+            self.family[i] = f;
+        }
+        self.current = total(&self.family);
+        if self.current > self.map_score {
+            self.map_score = self.current;
+            self.map_dag = self.state.to_dag();
+        }
+        Ok(())
+    }
+
+    /// The score change of `mv` and the new scores of the families it changes.
+    #[allow(clippy::type_complexity)]
+    fn rescored(
+        &self,
+        cache: &mut FamilyScoreCache<'_>,
+        mv: Move,
+    ) -> Result<(f64, (usize, f64), Option<(usize, f64)>)> {
+        let (c, state, family) = (self.c, &self.state, &self.family);
+        Ok(match mv {
+            Move::Add(i, j) => {
+                let f = cache.family_score_with(j, state.parents(j), i)?
+                    + c.family_prior(j, state.parents(j))
+                    + c.arc_log_odds(i, j);
+                (f - family[j], (j, f), None)
+            }
+            Move::Delete(i, j) => {
+                let f = cache.family_score_without(j, state.parents(j), i)?
+                    + c.family_prior(j, state.parents(j))
+                    - c.arc_log_odds(i, j);
+                (f - family[j], (j, f), None)
+            }
+            Move::Reverse(i, j) => {
+                let fj = cache.family_score_without(j, state.parents(j), i)?
+                    + c.family_prior(j, state.parents(j))
+                    - c.arc_log_odds(i, j);
+                let fi = cache.family_score_with(i, state.parents(i), j)?
+                    + c.family_prior(i, state.parents(i))
+                    + c.arc_log_odds(j, i);
+                (fj - family[j] + fi - family[i], (j, fj), Some((i, fi)))
+            }
+        })
+    }
+}
+
+/// The total score: the family scores summed in node order.
+fn total(family: &[f64]) -> f64 {
+    family.iter().sum::<f64>()
+}
+
+/// The samples taken so far. Samples are credited lazily: `pending` samples of the current
+/// graph are added to the edge counts and the frequency table when the graph changes.
+struct Tally {
+    n: usize,
+    edge_counts: Vec<u64>,
+    /// Per sampled graph: (count, index of its first sample, the graph).
+    freq: FxHashMap<Box<[u64]>, (u64, u64, Dag)>,
+    pending: u64,
+    first_pending_sample: u64,
+    samples: u64,
+}
+
+impl Tally {
+    fn new(n: usize) -> Self {
+        Tally {
+            n,
+            edge_counts: vec![0u64; n * n],
+            freq: FxHashMap::default(),
+            pending: 0,
+            first_pending_sample: 0,
+            samples: 0,
+        }
+    }
+
+    /// One more sample of the current graph.
+    fn sample(&mut self) {
+        if self.pending == 0 {
+            self.first_pending_sample = self.samples;
+        }
+        self.pending += 1;
+        self.samples += 1;
+    }
+
+    /// Credits the pending samples to `state`, the graph they were taken of.
+    fn flush(&mut self, state: &SearchState) {
+        if self.pending == 0 {
+            return;
+        }
+        let (n, pending) = (self.n, self.pending);
+        let edge_counts = &mut self.edge_counts;
+        state.for_each_arc(|i, j| edge_counts[i * n + j] += pending);
+        let first = self.first_pending_sample;
+        let entry = self
+            .freq
+            .entry(state.fingerprint().to_vec().into_boxed_slice())
+            .or_insert_with(|| (0, first, state.to_dag()));
+        entry.0 += pending;
+        self.pending = 0;
+    }
+
+    /// Edge posteriors, the number of distinct graphs, and the graphs ranked by count,
+    /// then earliest first sample, as (count, first sample, graph).
+    #[allow(clippy::type_complexity)]
+    fn finish(self) -> (Vec<Vec<f64>>, usize, Vec<(u64, u64, Dag)>) {
+        let (n, samples) = (self.n, self.samples);
+        let edge_posterior = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| self.edge_counts[i * n + j] as f64 / samples as f64)
+                    .collect()
+            })
+            .collect();
+        let distinct_dags = self.freq.len();
+        let mut ranked: Vec<(u64, u64, Dag)> = self.freq.into_values().collect();
+        ranked.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        (edge_posterior, distinct_dags, ranked)
+    }
 }
 
 /// A uniformly random legal move (there is at least one).
