@@ -5,13 +5,12 @@
 //! the `pipeline birl` file formats. Depends on no other project crate.
 
 pub mod birl;
-mod chain;
 pub mod explore;
 mod fastexp;
 pub mod io;
 pub mod mdp;
-pub mod reference;
 
+pub use birl::reference::{self, reference_policy_walk};
 pub use birl::{
     BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Samples, Walk, log_likelihood,
     log_likelihood_of_q, policy_walk, walk,
@@ -20,4 +19,3 @@ pub use explore::{
     CountModel, ExperimentConfig, ExperimentLog, ExploreError, experiment, value_loss,
 };
 pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution, check_gamma};
-pub use reference::reference_policy_walk;

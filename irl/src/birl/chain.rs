@@ -1,4 +1,4 @@
-//! The fast PolicyWalk sampler behind [`crate::birl::policy_walk`].
+//! The fast PolicyWalk sampler behind [`super::policy_walk`].
 //!
 //! For the current policy pi it caches `M = (I - gamma P_pi)^-1` and, for every reward
 //! coordinate i, the sensitivities `G[i][x][a] = gamma (P_a M)[x][i]` (how much Q(x, a)
@@ -27,10 +27,10 @@
 //! incrementally tracked values every [`REFRESH_EVERY`] accepted moves, so rounding drift
 //! stays negligible however long the chain runs.
 
-use crate::birl::{
-    BirlConfig, BirlError, ChainOutcome, ChainStats, DemoCounts, Grid, Samples, accept, propose,
-    random_start,
-};
+use super::likelihood::DemoCounts;
+use super::result::ChainStats;
+use super::settings::{BirlConfig, BirlError, Grid};
+use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_start};
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use rand::Rng;
@@ -1006,76 +1006,11 @@ fn pow_u32(base: f64, mut n: u32) -> f64 {
     result
 }
 
-/// Relative margin by which a visit's log-likelihood must exceed the best so far to become
-/// the new MAP (see [`Recorder::record`]).
-pub(crate) const MAP_TIE: f64 = 1e-9;
-
-/// Tracks what the caller asked to keep while a sampler runs: the MAP visit, the samples
-/// and their sums (as grid integers, so the mean has no rounding drift).
-pub(crate) struct Recorder {
-    grid: Grid,
-    burn_in: usize,
-    best_ll: f64,
-    map_k: Vec<i32>,
-    k_sums: Option<Vec<i64>>,
-    n_summed: usize,
-    samples: Option<Samples>,
-}
-
-impl Recorder {
-    pub fn new(config: &BirlConfig, grid: Grid, k_start: &[i32], ll_start: f64) -> Self {
-        let n = k_start.len();
-        let kept = config.steps.saturating_sub(config.burn_in);
-        Self {
-            grid,
-            burn_in: config.burn_in,
-            best_ll: ll_start,
-            map_k: k_start.to_vec(),
-            k_sums: config.posterior_mean.then(|| vec![0; n]),
-            n_summed: 0,
-            samples: config.keep_samples.then(|| Samples::new(n, kept)),
-        }
-    }
-
-    /// Called after proposal `step` with the chain's (possibly unchanged) position.
-    pub fn record(&mut self, step: usize, k: &[i32], ll: f64, moved: bool) {
-        // Rewards that differ by a constant have exactly the same likelihood, so near-ties are
-        // common: a later visit must beat the best by more than rounding error to replace it.
-        if moved && ll > self.best_ll + MAP_TIE * (1.0 + self.best_ll.abs()) {
-            self.best_ll = ll;
-            self.map_k.copy_from_slice(k);
-        }
-        if step < self.burn_in {
-            return;
-        }
-        if let Some(sums) = &mut self.k_sums {
-            for (s, &k) in sums.iter_mut().zip(k) {
-                *s += i64::from(k);
-            }
-            self.n_summed += 1;
-        }
-        if let Some(samples) = &mut self.samples {
-            let grid = self.grid;
-            samples.push(k.iter().map(|&k| grid.value(k)));
-        }
-    }
-
-    pub fn finish(self, stats: ChainStats) -> ChainOutcome {
-        ChainOutcome {
-            map_k: self.map_k,
-            grid: self.grid,
-            stats,
-            k_sums: self.k_sums,
-            n_summed: self.n_summed,
-            samples: self.samples,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::{Chain, LogOfProduct, pow_u32, solve_small};
-    use crate::birl::{BirlConfig, DemoCounts};
+    use crate::birl::likelihood::DemoCounts;
+    use crate::birl::settings::BirlConfig;
     use crate::mdp::Mdp;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;

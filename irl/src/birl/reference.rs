@@ -3,15 +3,14 @@
 //! like the fast sampler, so for the same RNG the two visit the same rewards; tests use it
 //! to check the fast sampler's caches, and the benchmark to show what the caches buy.
 
-use crate::birl::{
-    BirlConfig, BirlError, BirlResult, ChainStats, DemoCounts, Grid, accept, finish,
-    log_likelihood_of_q, propose, random_start,
-};
-use crate::chain::{MAP_TIE, Recorder};
+use super::likelihood::{DemoCounts, log_likelihood_of_q};
+use super::result::{BirlResult, ChainStats};
+use super::settings::{BirlConfig, BirlError, Grid};
+use super::steps::{MAP_TIE, Recorder, accept, finish, propose, random_start};
 use crate::mdp::Mdp;
 use rand::Rng;
 
-/// Same contract and same output as [`crate::birl::policy_walk`] (up to rounding in the
+/// Same contract and same output as [`super::policy_walk`] (up to rounding in the
 /// tracked log-likelihood), roughly 50-100 times slower.
 pub fn reference_policy_walk<R: Rng + ?Sized>(
     mdp: &Mdp,

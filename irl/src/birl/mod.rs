@@ -1,0 +1,111 @@
+//! Bayesian inverse reinforcement learning as used by the paper: Boltzmann likelihood of
+//! demonstrated (state, action) pairs, uniform prior on a reward grid, PolicyWalk MCMC
+//! (Ramachandran & Amir 2007) and the MAP reward.
+//!
+//! The public entry point is [`policy_walk`]. Its sampler (module `chain`) caches, for the
+//! current policy, how every Q-value responds to each reward coordinate, so a step that
+//! keeps the policy costs O(|S||A|) multiply-adds and no transcendental function except one
+//! logarithm. [`reference::reference_policy_walk`] is the plain algorithm (a full
+//! policy iteration per step) that the fast sampler is checked against.
+//!
+//! The module's files: `settings` (the configuration, its validation, the errors),
+//! `likelihood` (demonstration counts, the Boltzmann likelihood), `result` (what a walk
+//! returns), `steps` (start, proposal, acceptance and recording, shared by both samplers),
+//! `chain` (the fast sampler) and `reference` (the plain one).
+
+mod chain;
+mod likelihood;
+pub mod reference;
+mod result;
+mod settings;
+mod steps;
+
+pub use likelihood::{DemoCounts, log_likelihood, log_likelihood_of_q};
+pub use reference::reference_policy_walk;
+pub use result::{BirlResult, ChainStats, Samples};
+pub use settings::{BirlConfig, BirlError};
+
+use chain::Chain;
+use rand::Rng;
+use steps::{ChainOutcome, finish};
+
+use crate::mdp::Mdp;
+
+/// PolicyWalk (docs/modelling.md §5): start at a uniformly random grid reward, propose a uniformly
+/// chosen grid neighbour (one coordinate +/- delta), re-solve the policy (warm-started
+/// policy iteration) only when the current one stops being optimal, and accept by
+/// Metropolis-Hastings on the likelihood (flat prior; leaving the box is rejected).
+/// Returns the MAP visited reward and, on request, the posterior mean and samples.
+/// The result depends only on the inputs and the RNG stream.
+///
+/// The same as `walk(mdp, demos, config, rng)?.into_result(mdp, demos, config.refine_map)`.
+pub fn policy_walk<R: Rng + ?Sized>(
+    mdp: &Mdp,
+    demos: &[(usize, usize)],
+    config: &BirlConfig,
+    rng: &mut R,
+) -> Result<BirlResult, BirlError> {
+    walk(mdp, demos, config, rng)?.into_result(mdp, demos, config.refine_map)
+}
+
+/// The PolicyWalk chain of [`policy_walk`] run to its end, before the MAP is refined and the
+/// result assembled. `config.refine_map` is not used here: the refinement is a deterministic
+/// climb that draws no random number, so one walk serves both settings (a sweep over
+/// `refine_map` runs each chain once; see [`Walk::result`]).
+pub fn walk<R: Rng + ?Sized>(
+    mdp: &Mdp,
+    demos: &[(usize, usize)],
+    config: &BirlConfig,
+    rng: &mut R,
+) -> Result<Walk, BirlError> {
+    let grid = config.validate()?;
+    let counts = DemoCounts::new(mdp, demos)?;
+    let mut chain = Chain::start(mdp, &counts, config.eta, grid, rng)?;
+    let outcome = chain.run(config, rng)?;
+    Ok(Walk {
+        config: config.clone(),
+        outcome,
+    })
+}
+
+/// A finished PolicyWalk chain (see [`walk`]): what it visited, without the MDP and the
+/// demonstration it ran on (the caller passes those again).
+#[derive(Debug, Clone)]
+pub struct Walk {
+    config: BirlConfig,
+    outcome: ChainOutcome,
+}
+
+impl Walk {
+    /// The [`BirlResult`] of this walk, its MAP refined by coordinate ascent if `refine_map`:
+    /// equal to `policy_walk` with the walk's config, that `refine_map` and the same RNG
+    /// stream. `mdp` and `demos` must be the ones the walk ran on.
+    pub fn result(
+        &self,
+        mdp: &Mdp,
+        demos: &[(usize, usize)],
+        refine_map: bool,
+    ) -> Result<BirlResult, BirlError> {
+        self.clone().into_result(mdp, demos, refine_map)
+    }
+
+    /// [`Self::result`] without copying the walk (its samples can be large).
+    pub fn into_result(
+        self,
+        mdp: &Mdp,
+        demos: &[(usize, usize)],
+        refine_map: bool,
+    ) -> Result<BirlResult, BirlError> {
+        let Walk {
+            config,
+            mut outcome,
+        } = self;
+        let counts = DemoCounts::new(mdp, demos)?;
+        if refine_map {
+            let mut climber = Chain::at(mdp, &counts, config.eta, outcome.grid, outcome.map_k)?;
+            climber.climb()?;
+            outcome.map_k = climber.position().to_vec();
+        }
+        finish(mdp, &counts, &config, outcome)
+    }
+}
