@@ -74,6 +74,22 @@ fn cell(t: &DiscreteTrial) -> Cell {
     (t.action, t.shape, t.size)
 }
 
+/// The TV between the marginals of one variable, `value` of a trial.
+fn marginal<K: Ord + Clone>(
+    variable: &'static str,
+    sim: &[DiscreteTrial],
+    reference: &[DiscreteTrial],
+    value: impl Fn(&DiscreteTrial) -> K,
+) -> MarginalComparison {
+    MarginalComparison {
+        variable,
+        tv: tv(
+            &histogram(sim.iter().map(&value)),
+            &histogram(reference.iter().map(&value)),
+        ),
+    }
+}
+
 /// Compares a simulated data set with a reference one.
 pub fn compare(sim: &[DiscreteTrial], reference: &[DiscreteTrial]) -> Comparison {
     let mut cells = Vec::new();
@@ -109,43 +125,13 @@ pub fn compare(sim: &[DiscreteTrial], reference: &[DiscreteTrial]) -> Comparison
         &histogram(reference.iter().map(cell)),
     );
     let mut marginals = vec![
-        MarginalComparison {
-            variable: "Action",
-            tv: tv(
-                &histogram(sim.iter().map(|t| t.action)),
-                &histogram(reference.iter().map(|t| t.action)),
-            ),
-        },
-        MarginalComparison {
-            variable: "Color",
-            tv: tv(
-                &histogram(sim.iter().map(|t| t.colour)),
-                &histogram(reference.iter().map(|t| t.colour)),
-            ),
-        },
-        MarginalComparison {
-            variable: "Shape",
-            tv: tv(
-                &histogram(sim.iter().map(|t| t.shape)),
-                &histogram(reference.iter().map(|t| t.shape)),
-            ),
-        },
-        MarginalComparison {
-            variable: "Size",
-            tv: tv(
-                &histogram(sim.iter().map(|t| t.size)),
-                &histogram(reference.iter().map(|t| t.size)),
-            ),
-        },
+        marginal("Action", sim, reference, |t| t.action),
+        marginal("Color", sim, reference, |t| t.colour),
+        marginal("Shape", sim, reference, |t| t.shape),
+        marginal("Size", sim, reference, |t| t.size),
     ];
     for p in Perception::ALL {
-        marginals.push(MarginalComparison {
-            variable: p.name(),
-            tv: tv(
-                &histogram(sim.iter().map(|t| t.effects.get(p))),
-                &histogram(reference.iter().map(|t| t.effects.get(p))),
-            ),
-        });
+        marginals.push(marginal(p.name(), sim, reference, |t| t.effects.get(p)));
     }
     Comparison {
         cells,
