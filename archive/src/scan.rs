@@ -1044,137 +1044,153 @@ impl<'a> Scanner<'a> {
         Ok(())
     }
 
+    /// The summary section's index records against the records they index.
     fn check_indexes(&mut self, p: &PendingIndexes<'a>) -> Result<(), ArchiveError> {
-        for (body, offset) in &p.chunk {
-            let kind = RecordKind::CHUNK_INDEX;
-            let offset = *offset;
-            let mut b = Body::new(body, kind, offset);
-            let start = b.u64("message_start_time")?;
-            let end = b.u64("message_end_time")?;
-            let chunk_start = b.u64("chunk_start_offset")?;
-            let chunk_length = b.u64("chunk_length")?;
-            let mi_offsets = b.u16_u64_map("message_index_offsets")?;
-            let mi_length = b.u64("message_index_length")?;
-            let compression = b.string("compression")?;
-            let compressed_size = b.u64("compressed_size")?;
-            let uncompressed_size = b.u64("uncompressed_size")?;
-            let Some(chunk) = find_by_offset(&self.out.chunks, chunk_start, |c| c.offset) else {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!("chunk_start_offset {chunk_start} is not the offset of a Chunk record"),
-                ));
-            };
-            let mut problems = Vec::new();
-            if chunk.length != chunk_length {
-                problems.push(format!(
-                    "chunk_length {chunk_length} (the chunk is {} bytes)",
-                    chunk.length
-                ));
-            }
-            if chunk.message_start_time != start || chunk.message_end_time != end {
-                problems.push(format!(
-                    "time range {start}..={end} (the chunk says {}..={})",
-                    chunk.message_start_time, chunk.message_end_time
-                ));
-            }
-            if chunk.message_index_offsets != mi_offsets {
-                problems.push(format!(
-                    "message_index_offsets {mi_offsets:?} (found {:?})",
-                    chunk.message_index_offsets
-                ));
-            }
-            if chunk.message_index_length != mi_length {
-                problems.push(format!(
-                    "message_index_length {mi_length} (found {})",
-                    chunk.message_index_length
-                ));
-            }
-            if !compression.is_empty()
-                || compressed_size != chunk.uncompressed_size
-                || uncompressed_size != chunk.uncompressed_size
-            {
-                problems.push(format!(
-                    "compression '{compression}', sizes {compressed_size}/{uncompressed_size} (the chunk is uncompressed, {} bytes)",
-                    chunk.uncompressed_size
-                ));
-            }
-            if !problems.is_empty() {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!(
-                        "disagrees with the Chunk record at offset {chunk_start}: {}",
-                        problems.join("; ")
-                    ),
-                ));
-            }
+        for &(body, offset) in &p.chunk {
+            self.check_chunk_index(body, offset)?;
             self.out.summary.chunk_indexes += 1;
         }
-        for (body, offset) in &p.attachment {
-            let kind = RecordKind::ATTACHMENT_INDEX;
-            let offset = *offset;
-            let mut b = Body::new(body, kind, offset);
-            let at = b.u64("offset")?;
-            let length = b.u64("length")?;
-            let log_time = b.u64("log_time")?;
-            let create_time = b.u64("create_time")?;
-            let data_size = b.u64("data_size")?;
-            let name = b.string("name")?;
-            let media_type = b.string("media_type")?;
-            let Some(a) = find_by_offset(&self.out.attachments, at, |a| a.offset) else {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!("offset {at} is not the offset of an Attachment record"),
-                ));
-            };
-            if a.length != length
-                || a.log_time != log_time
-                || a.create_time != create_time
-                || a.data.len() as u64 != data_size
-                || a.name != name
-                || a.media_type != media_type
-            {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!(
-                        "disagrees with the Attachment record at offset {at}: index says '{name}' ({media_type}), {data_size} data bytes, record length {length}; the record is '{}' ({}), {} data bytes, length {}",
-                        a.name,
-                        a.media_type,
-                        a.data.len(),
-                        a.length
-                    ),
-                ));
-            }
+        for &(body, offset) in &p.attachment {
+            self.check_attachment_index(body, offset)?;
             self.out.summary.attachment_indexes += 1;
         }
-        for (body, offset) in &p.metadata {
-            let kind = RecordKind::METADATA_INDEX;
-            let offset = *offset;
-            let mut b = Body::new(body, kind, offset);
-            let at = b.u64("offset")?;
-            let length = b.u64("length")?;
-            let name = b.string("name")?;
-            let Some(m) = find_by_offset(&self.out.metadata, at, |m| m.offset) else {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!("offset {at} is not the offset of a Metadata record"),
-                ));
-            };
-            if m.length != length || m.name != name {
-                return Err(corrupt(
-                    kind,
-                    offset,
-                    format!(
-                        "disagrees with the Metadata record at offset {at}: index says '{name}', length {length}; the record is '{}', length {}",
-                        m.name, m.length
-                    ),
-                ));
-            }
+        for &(body, offset) in &p.metadata {
+            self.check_metadata_index(body, offset)?;
             self.out.summary.metadata_indexes += 1;
+        }
+        Ok(())
+    }
+
+    /// A ChunkIndex record agrees with the Chunk record it points at.
+    fn check_chunk_index(&self, body: &[u8], offset: u64) -> Result<(), ArchiveError> {
+        let kind = RecordKind::CHUNK_INDEX;
+        let mut b = Body::new(body, kind, offset);
+        let start = b.u64("message_start_time")?;
+        let end = b.u64("message_end_time")?;
+        let chunk_start = b.u64("chunk_start_offset")?;
+        let chunk_length = b.u64("chunk_length")?;
+        let mi_offsets = b.u16_u64_map("message_index_offsets")?;
+        let mi_length = b.u64("message_index_length")?;
+        let compression = b.string("compression")?;
+        let compressed_size = b.u64("compressed_size")?;
+        let uncompressed_size = b.u64("uncompressed_size")?;
+        let Some(chunk) = find_by_offset(&self.out.chunks, chunk_start, |c| c.offset) else {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!("chunk_start_offset {chunk_start} is not the offset of a Chunk record"),
+            ));
+        };
+        let mut problems = Vec::new();
+        if chunk.length != chunk_length {
+            problems.push(format!(
+                "chunk_length {chunk_length} (the chunk is {} bytes)",
+                chunk.length
+            ));
+        }
+        if chunk.message_start_time != start || chunk.message_end_time != end {
+            problems.push(format!(
+                "time range {start}..={end} (the chunk says {}..={})",
+                chunk.message_start_time, chunk.message_end_time
+            ));
+        }
+        if chunk.message_index_offsets != mi_offsets {
+            problems.push(format!(
+                "message_index_offsets {mi_offsets:?} (found {:?})",
+                chunk.message_index_offsets
+            ));
+        }
+        if chunk.message_index_length != mi_length {
+            problems.push(format!(
+                "message_index_length {mi_length} (found {})",
+                chunk.message_index_length
+            ));
+        }
+        if !compression.is_empty()
+            || compressed_size != chunk.uncompressed_size
+            || uncompressed_size != chunk.uncompressed_size
+        {
+            problems.push(format!(
+                "compression '{compression}', sizes {compressed_size}/{uncompressed_size} (the chunk is uncompressed, {} bytes)",
+                chunk.uncompressed_size
+            ));
+        }
+        if !problems.is_empty() {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!(
+                    "disagrees with the Chunk record at offset {chunk_start}: {}",
+                    problems.join("; ")
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// An AttachmentIndex record agrees with the Attachment record it points at.
+    fn check_attachment_index(&self, body: &[u8], offset: u64) -> Result<(), ArchiveError> {
+        let kind = RecordKind::ATTACHMENT_INDEX;
+        let mut b = Body::new(body, kind, offset);
+        let at = b.u64("offset")?;
+        let length = b.u64("length")?;
+        let log_time = b.u64("log_time")?;
+        let create_time = b.u64("create_time")?;
+        let data_size = b.u64("data_size")?;
+        let name = b.string("name")?;
+        let media_type = b.string("media_type")?;
+        let Some(a) = find_by_offset(&self.out.attachments, at, |a| a.offset) else {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!("offset {at} is not the offset of an Attachment record"),
+            ));
+        };
+        if a.length != length
+            || a.log_time != log_time
+            || a.create_time != create_time
+            || a.data.len() as u64 != data_size
+            || a.name != name
+            || a.media_type != media_type
+        {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!(
+                    "disagrees with the Attachment record at offset {at}: index says '{name}' ({media_type}), {data_size} data bytes, record length {length}; the record is '{}' ({}), {} data bytes, length {}",
+                    a.name,
+                    a.media_type,
+                    a.data.len(),
+                    a.length
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A MetadataIndex record agrees with the Metadata record it points at.
+    fn check_metadata_index(&self, body: &[u8], offset: u64) -> Result<(), ArchiveError> {
+        let kind = RecordKind::METADATA_INDEX;
+        let mut b = Body::new(body, kind, offset);
+        let at = b.u64("offset")?;
+        let length = b.u64("length")?;
+        let name = b.string("name")?;
+        let Some(m) = find_by_offset(&self.out.metadata, at, |m| m.offset) else {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!("offset {at} is not the offset of a Metadata record"),
+            ));
+        };
+        if m.length != length || m.name != name {
+            return Err(corrupt(
+                kind,
+                offset,
+                format!(
+                    "disagrees with the Metadata record at offset {at}: index says '{name}', length {length}; the record is '{}', length {}",
+                    m.name, m.length
+                ),
+            ));
         }
         Ok(())
     }

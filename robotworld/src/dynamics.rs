@@ -271,11 +271,6 @@ impl World {
         impact: &Impact,
         rng: &mut R,
     ) -> Effects {
-        let Impact {
-            breakaway,
-            decel,
-            restitution,
-        } = *impact;
         let p = &self.grasp;
         let speed = actor.speed_for(Action::Grasp);
         let hand = &self.hand;
@@ -326,21 +321,21 @@ impl World {
         let u = if width > hand.aperture_m {
             // Too wide to enclose: the reaching hand itself runs into the object at the
             // residual speed of the reach.
-            (1.0 + restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg)
+            (1.0 + impact.restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg)
                 * p.bump_speed_fraction
                 * v_reach
                 * bump_u
         } else {
             // Misplaced: the closing fingers brush the object.
             let finger_speed = speed * hand.finger_speed_m_s * eps;
-            (1.0 + restitution) * hand.finger_mass_kg / (hand.finger_mass_kg + kind.mass_kg)
+            (1.0 + impact.restitution) * hand.finger_mass_kg / (hand.finger_mass_kg + kind.mass_kg)
                 * finger_speed
                 * bump_u
         };
-        let u = if u > breakaway { u } else { 0.0 };
+        let u = if u > impact.breakaway { u } else { 0.0 };
         self.integrate(Motion {
             hand: lift,
-            object: move |t: f64| [coast(u, decel, t), 0.0],
+            object: move |t: f64| [coast(u, impact.decel, t), 0.0],
             peak_hand_speed: v_reach,
             contact: p.bump_s / eps,
         })
@@ -354,11 +349,6 @@ impl World {
         impact: &Impact,
         rng: &mut R,
     ) -> Effects {
-        let Impact {
-            breakaway,
-            decel,
-            restitution,
-        } = *impact;
         let p = &self.tap;
         let speed = actor.speed_for(Action::Tap);
         let hand = &self.hand;
@@ -377,8 +367,8 @@ impl World {
         }
         let ratio = aim / half_width;
         let q = libm::sqrt(1.0 - ratio * ratio);
-        let u = q * (1.0 + restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg) * v;
-        if u <= breakaway {
+        let u = q * (1.0 + impact.restitution) * hand.mass_kg / (hand.mass_kg + kind.mass_kg) * v;
+        if u <= impact.breakaway {
             // The object holds; the hand stalls against it.
             return self.integrate(Motion {
                 hand: |_t: f64| [0.0, 0.0],
@@ -390,7 +380,7 @@ impl World {
         if u > q * v {
             return self.integrate(Motion {
                 hand: sweep,
-                object: move |t: f64| [coast(u, decel, t), 0.0],
+                object: move |t: f64| [coast(u, impact.decel, t), 0.0],
                 peak_hand_speed: v,
                 contact: p.impact_s,
             });
@@ -402,7 +392,7 @@ impl World {
                 if t < follow {
                     [pushed, 0.0]
                 } else {
-                    [coast(pushed, decel, t - follow), 0.0]
+                    [coast(pushed, impact.decel, t - follow), 0.0]
                 }
             },
             peak_hand_speed: v,
