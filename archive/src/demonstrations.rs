@@ -305,75 +305,97 @@ pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError>
     require_complete_summary(&s)?;
     let topics = expect_channels(&s, &CHANNELS, "demonstrations file")?;
     let info = single_metadata(&s, INFO_METADATA)?.metadata.clone();
-
-    // Steps by index; a step is opened by its state message.
-    let mut steps: Vec<DemoStep> = Vec::new();
-    let mut has_action: Vec<bool> = Vec::new();
-    let mut transition_check: Vec<Option<(String, String, u64, String)>> = Vec::new();
+    let mut reader = StepReader::default();
     for m in &s.messages {
         let Some(&pos) = topics.get(&m.channel_id) else {
             continue; // unreachable: scan() checked every message's channel exists
         };
+        reader.read(m, pos)?;
+    }
+    let steps = reader.finish(s.footer_offset)?;
+    Ok(Demonstrations { info, steps })
+}
+
+/// The steps read so far, by index; a step is opened by its state message.
+#[derive(Default)]
+struct StepReader {
+    steps: Vec<DemoStep>,
+    has_action: Vec<bool>,
+    /// Per step with a transition: its (state, action) as the transition message gives
+    /// them, with that message's offset and topic, checked once the step is complete.
+    transition_check: Vec<Option<(String, String, u64, String)>>,
+}
+
+impl StepReader {
+    /// Every message's index must equal its log time; non-state messages (`pos` > 0) must
+    /// refer to a step already opened by its state message.
+    fn check_index(
+        &self,
+        m: &MessageRec<'_>,
+        topic: &str,
+        pos: usize,
+        index: u64,
+    ) -> Result<usize, ArchiveError> {
+        if index != m.log_time {
+            return Err(bad(
+                m,
+                topic,
+                format!("index {index} differs from the log time {}", m.log_time),
+            ));
+        }
+        if pos == 0 {
+            if index != self.steps.len() as u64 {
+                return Err(bad(
+                    m,
+                    topic,
+                    format!(
+                        "state of step {index} where step {} was expected (steps are numbered from 0 in file order)",
+                        self.steps.len()
+                    ),
+                ));
+            }
+        } else if index + 1 != self.steps.len() as u64 {
+            return Err(bad(
+                m,
+                topic,
+                format!("message for step {index} does not follow that step's state message"),
+            ));
+        }
+        Ok(index as usize)
+    }
+
+    /// One message on the channel of topic `CHANNELS[pos]`.
+    fn read(&mut self, m: &MessageRec<'_>, pos: usize) -> Result<(), ArchiveError> {
         let topic = CHANNELS[pos].0;
-        // Every message's index must equal its log time; non-state messages must refer to a
-        // step already opened by its state message.
-        let check_index = |index: u64| -> Result<usize, ArchiveError> {
-            if index != m.log_time {
-                return Err(bad(
-                    m,
-                    topic,
-                    format!("index {index} differs from the log time {}", m.log_time),
-                ));
-            }
-            if pos == 0 {
-                if index != steps.len() as u64 {
-                    return Err(bad(
-                        m,
-                        topic,
-                        format!(
-                            "state of step {index} where step {} was expected (steps are numbered from 0 in file order)",
-                            steps.len()
-                        ),
-                    ));
-                }
-            } else if index + 1 != steps.len() as u64 {
-                return Err(bad(
-                    m,
-                    topic,
-                    format!("message for step {index} does not follow that step's state message"),
-                ));
-            }
-            Ok(index as usize)
-        };
         match pos {
             0 => {
                 let w: StateWire = decode_json(m, topic)?;
-                check_index(w.index)?;
-                steps.push(DemoStep {
+                self.check_index(m, topic, pos, w.index)?;
+                self.steps.push(DemoStep {
                     episode: w.episode,
                     step: w.step,
                     state: w.state,
                     ..DemoStep::default()
                 });
-                has_action.push(false);
-                transition_check.push(None);
+                self.has_action.push(false);
+                self.transition_check.push(None);
             }
             1 => {
                 let w: ActionWire = decode_json(m, topic)?;
-                let i = check_index(w.index)?;
-                if has_action[i] {
+                let i = self.check_index(m, topic, pos, w.index)?;
+                if self.has_action[i] {
                     return Err(bad(m, topic, format!("a second true action for step {i}")));
                 }
-                has_action[i] = true;
-                steps[i].action = w.action;
+                self.has_action[i] = true;
+                self.steps[i].action = w.action;
             }
             2 => {
                 let w: EffectsWire = decode_json(m, topic)?;
-                let i = check_index(w.index)?;
-                if steps[i].effects.is_some() {
+                let i = self.check_index(m, topic, pos, w.index)?;
+                if self.steps[i].effects.is_some() {
                     return Err(bad(m, topic, format!("second effects for step {i}")));
                 }
-                steps[i].effects = Some(PerceivedEffects {
+                self.steps[i].effects = Some(PerceivedEffects {
                     object: w.object,
                     continuous: w.continuous.into_iter().map(|(k, v)| (k, v.0)).collect(),
                     discrete: w.discrete,
@@ -381,11 +403,11 @@ pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError>
             }
             3 => {
                 let w: RecognitionWire = decode_json(m, topic)?;
-                let i = check_index(w.index)?;
-                if steps[i].recognition.is_some() {
+                let i = self.check_index(m, topic, pos, w.index)?;
+                if self.steps[i].recognition.is_some() {
                     return Err(bad(m, topic, format!("a second recognition for step {i}")));
                 }
-                steps[i].recognition = Some(Recognition {
+                self.steps[i].recognition = Some(Recognition {
                     action: w.action,
                     posterior: w
                         .posterior
@@ -394,42 +416,56 @@ pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError>
                         .collect(),
                 });
             }
-            _ => {
-                let w: TransitionWire = decode_json(m, topic)?;
-                let i = check_index(w.index)?;
-                if steps[i].transition.is_some() {
-                    return Err(bad(m, topic, format!("a second transition for step {i}")));
-                }
-                steps[i].transition = Some(Transition {
-                    next_state: w.next_state,
-                    outcome: w.outcome,
+            _ => self.read_transition(m, topic, pos)?,
+        }
+        Ok(())
+    }
+
+    fn read_transition(
+        &mut self,
+        m: &MessageRec<'_>,
+        topic: &str,
+        pos: usize,
+    ) -> Result<(), ArchiveError> {
+        let w: TransitionWire = decode_json(m, topic)?;
+        let i = self.check_index(m, topic, pos, w.index)?;
+        if self.steps[i].transition.is_some() {
+            return Err(bad(m, topic, format!("a second transition for step {i}")));
+        }
+        self.steps[i].transition = Some(Transition {
+            next_state: w.next_state,
+            outcome: w.outcome,
+        });
+        self.transition_check[i] = Some((w.state, w.action, m.offset, topic.to_string()));
+        Ok(())
+    }
+
+    /// The steps, once every step has its true action and every transition starts from its
+    /// step's (state, action).
+    fn finish(self, footer_offset: u64) -> Result<Vec<DemoStep>, ArchiveError> {
+        for (i, step) in self.steps.iter().enumerate() {
+            if !self.has_action[i] {
+                return Err(ArchiveError::Content {
+                    what: format!("step {i}"),
+                    record: RecordKind::FOOTER,
+                    offset: footer_offset,
+                    reason: format!("it has no message on '{TRUE_ACTION_TOPIC}'"),
                 });
-                transition_check[i] = Some((w.state, w.action, m.offset, topic.to_string()));
+            }
+            if let Some((state, action, offset, topic)) = &self.transition_check[i]
+                && (*state != step.state || *action != step.action)
+            {
+                return Err(ArchiveError::Content {
+                    what: format!("message on '{topic}'"),
+                    record: RecordKind::MESSAGE,
+                    offset: *offset,
+                    reason: format!(
+                        "transition of step {i} starts from ({state}, {action}), but the step is ({}, {})",
+                        step.state, step.action
+                    ),
+                });
             }
         }
+        Ok(self.steps)
     }
-    for (i, step) in steps.iter().enumerate() {
-        if !has_action[i] {
-            return Err(ArchiveError::Content {
-                what: format!("step {i}"),
-                record: RecordKind::FOOTER,
-                offset: s.footer_offset,
-                reason: format!("it has no message on '{TRUE_ACTION_TOPIC}'"),
-            });
-        }
-        if let Some((state, action, offset, topic)) = &transition_check[i]
-            && (*state != step.state || *action != step.action)
-        {
-            return Err(ArchiveError::Content {
-                what: format!("message on '{topic}'"),
-                record: RecordKind::MESSAGE,
-                offset: *offset,
-                reason: format!(
-                    "transition of step {i} starts from ({state}, {action}), but the step is ({}, {})",
-                    step.state, step.action
-                ),
-            });
-        }
-    }
-    Ok(Demonstrations { info, steps })
 }

@@ -196,7 +196,69 @@ impl Paint for Heatmap {
         let name = self.figure_name();
         let err = draw_err(&name);
         root.fill(&WHITE).map_err(&err)?;
-        let (w, h) = root.dim_in_pixel();
+        let g = self.geometry(root.dim_in_pixel(), s, &name)?;
+        root.draw(&Text::new(
+            self.title.clone(),
+            (g.width / 2, g.margin),
+            font(23.0, s)
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(&err)?;
+        self.draw_cells(root, &g, s, &name)?;
+        // Thin white separators, then a frame around the grid.
+        let sep = WHITE.stroke_width(px(1.0, s, 1) as u32);
+        for c in 1..g.cols {
+            let x = g.left + c * g.cell_w;
+            root.draw(&PathElement::new(
+                vec![(x, g.top), (x, g.top + g.grid_h())],
+                sep,
+            ))
+            .map_err(&err)?;
+        }
+        for r in 1..g.rows {
+            let y = g.top + r * g.cell_h;
+            root.draw(&PathElement::new(
+                vec![(g.left, y), (g.left + g.grid_w(), y)],
+                sep,
+            ))
+            .map_err(&err)?;
+        }
+        root.draw(&Rectangle::new(
+            [(g.left, g.top), (g.left + g.grid_w(), g.top + g.grid_h())],
+            RGBColor(120, 120, 120).stroke_width(1),
+        ))
+        .map_err(&err)?;
+        self.draw_labels(root, &g, s, &name)
+    }
+}
+
+/// Where a heatmap's grid goes on the canvas, in pixels.
+struct Geometry {
+    width: i32,
+    margin: i32,
+    left: i32,
+    top: i32,
+    rows: i32,
+    cols: i32,
+    cell_w: i32,
+    cell_h: i32,
+}
+
+impl Geometry {
+    fn grid_w(&self) -> i32 {
+        self.cell_w * self.cols
+    }
+
+    fn grid_h(&self) -> i32 {
+        self.cell_h * self.rows
+    }
+}
+
+impl Heatmap {
+    /// The grid's place on a `(w, h)` canvas at scale `s`: right of the widest row label,
+    /// below the title, above the column labels and the x axis title.
+    fn geometry(&self, (w, h): (u32, u32), s: f64, name: &str) -> Result<Geometry, FigureError> {
         let (w, h) = (w as i32, h as i32);
         let label_font = font(15.0, s);
         let widest_row = self
@@ -204,7 +266,7 @@ impl Paint for Heatmap {
             .iter()
             .map(|l| label_font.box_size(l).map(|b| b.0 as i32))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(draw_err(&name))?
+            .map_err(draw_err(name))?
             .into_iter()
             .max()
             .unwrap_or(0);
@@ -213,35 +275,43 @@ impl Paint for Heatmap {
         let left = margin + px(24.0, s, 4) + widest_row + px(8.0, s, 2);
         let bottom = px(56.0, s, 10);
         let (rows, cols) = (self.values.len() as i32, self.col_labels.len() as i32);
-        let cell_w = ((w - left - margin) / cols).max(4);
-        let cell_h = ((h - top - bottom) / rows).max(4);
-        let grid_w = cell_w * cols;
-        let grid_h = cell_h * rows;
+        Ok(Geometry {
+            width: w,
+            margin,
+            left,
+            top,
+            rows,
+            cols,
+            cell_w: ((w - left - margin) / cols).max(4),
+            cell_h: ((h - top - bottom) / rows).max(4),
+        })
+    }
 
-        root.draw(&Text::new(
-            self.title.clone(),
-            (w / 2, margin),
-            font(23.0, s)
-                .color(&BLACK)
-                .pos(Pos::new(HPos::Center, VPos::Top)),
-        ))
-        .map_err(&err)?;
+    /// Every cell shaded by its intensity, with its value printed in it.
+    fn draw_cells<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        g: &Geometry,
+        s: f64,
+        name: &str,
+    ) -> Result<(), FigureError> {
+        let err = draw_err(name);
         let shades = self.intensities();
         let value_font = font(17.0, s);
         for (r, row) in self.values.iter().enumerate() {
             for (c, &v) in row.iter().enumerate() {
-                let x = left + c as i32 * cell_w;
-                let y = top + r as i32 * cell_h;
+                let x = g.left + c as i32 * g.cell_w;
+                let y = g.top + r as i32 * g.cell_h;
                 let t = shades[r][c];
                 root.draw(&Rectangle::new(
-                    [(x, y), (x + cell_w, y + cell_h)],
+                    [(x, y), (x + g.cell_w, y + g.cell_h)],
                     shade(t).to_plotters().filled(),
                 ))
                 .map_err(&err)?;
                 let ink = if t > 0.55 { WHITE } else { BLACK };
                 root.draw(&Text::new(
                     self.value_format.format(v),
-                    (x + cell_w / 2, y + cell_h / 2),
+                    (x + g.cell_w / 2, y + g.cell_h / 2),
                     value_font
                         .color(&ink)
                         .pos(Pos::new(HPos::Center, VPos::Center)),
@@ -249,27 +319,27 @@ impl Paint for Heatmap {
                 .map_err(&err)?;
             }
         }
-        // Thin white separators, then a frame around the grid.
-        let sep = WHITE.stroke_width(px(1.0, s, 1) as u32);
-        for c in 1..cols {
-            let x = left + c * cell_w;
-            root.draw(&PathElement::new(vec![(x, top), (x, top + grid_h)], sep))
-                .map_err(&err)?;
-        }
-        for r in 1..rows {
-            let y = top + r * cell_h;
-            root.draw(&PathElement::new(vec![(left, y), (left + grid_w, y)], sep))
-                .map_err(&err)?;
-        }
-        root.draw(&Rectangle::new(
-            [(left, top), (left + grid_w, top + grid_h)],
-            RGBColor(120, 120, 120).stroke_width(1),
-        ))
-        .map_err(&err)?;
+        Ok(())
+    }
+
+    /// Row and column labels, then the axis titles.
+    fn draw_labels<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        g: &Geometry,
+        s: f64,
+        name: &str,
+    ) -> Result<(), FigureError> {
+        let err = draw_err(name);
+        let label_font = font(15.0, s);
+        let (left, top, grid_w, grid_h) = (g.left, g.top, g.grid_w(), g.grid_h());
         for (r, l) in self.row_labels.iter().enumerate() {
             root.draw(&Text::new(
                 l.clone(),
-                (left - px(6.0, s, 1), top + r as i32 * cell_h + cell_h / 2),
+                (
+                    left - px(6.0, s, 1),
+                    top + r as i32 * g.cell_h + g.cell_h / 2,
+                ),
                 label_font
                     .color(&BLACK)
                     .pos(Pos::new(HPos::Right, VPos::Center)),
@@ -280,7 +350,7 @@ impl Paint for Heatmap {
             root.draw(&Text::new(
                 l.clone(),
                 (
-                    left + c as i32 * cell_w + cell_w / 2,
+                    left + c as i32 * g.cell_w + g.cell_w / 2,
                     top + grid_h + px(6.0, s, 1),
                 ),
                 label_font
@@ -300,7 +370,7 @@ impl Paint for Heatmap {
         .map_err(&err)?;
         root.draw(&Text::new(
             self.y_label.clone(),
-            (margin, top + grid_h / 2),
+            (g.margin, top + grid_h / 2),
             title_font
                 .transform(FontTransform::Rotate270)
                 .color(&BLACK)
