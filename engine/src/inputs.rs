@@ -97,7 +97,11 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
     let allowed: Vec<PathBuf> = plan.allow_paths.iter().map(|p| real_path(p)).collect();
     let mut checked = std::collections::BTreeSet::new();
     for inst in &plan.instances {
-        for input in inst.inputs.iter().filter(|i| i.name != crate::command::PROGRAM_INPUT) {
+        for input in inst
+            .inputs
+            .iter()
+            .filter(|i| i.name != crate::command::PROGRAM_INPUT)
+        {
             for src in &input.sources {
                 let Source::File { text, path } = src else {
                     continue;
