@@ -5,7 +5,7 @@
 //! names used in tables.
 
 use bayesnet::Network;
-use engine::{StageContext, StageError};
+use engine::{ParamError, StageContext, StageError};
 use irl::{BirlConfig, Mdp, Walk, policy_walk, walk};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -36,6 +36,7 @@ pub(crate) fn default_tie_tol() -> f64 {
 }
 
 /// The BIRL settings of docs/modelling.md §5, as every learning stage records them in its outputs.
+/// The params a user writes for them are declared once, by [`birl_params!`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BirlSettings {
@@ -55,6 +56,66 @@ pub struct BirlSettings {
     pub refine_map: bool,
 }
 
+/// Declares the params struct of a stage that learns by BIRL: the stage's own fields as
+/// written, with the BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`, `refine_map`:
+/// their names, defaults and docs, declared here once) in place of the line
+/// `..BirlSettings,`, and `fn birl(&self) -> BirlSettings` that gathers them.
+///
+/// The settings are spelled out as flat fields rather than a `#[serde(flatten)]` member
+/// because flattening does not combine with `deny_unknown_fields`: a misspelt param stays
+/// an error naming it, and serde's message lists the fields in the order written here.
+macro_rules! birl_params {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $( $(#[$before_meta:meta])* pub $before:ident : $before_ty:ty, )*
+            ..BirlSettings,
+            $( $(#[$after_meta:meta])* pub $after:ident : $after_ty:ty, )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name {
+            $( $(#[$before_meta])* pub $before: $before_ty, )*
+            /// Confidence in the demonstrator (softmax inverse temperature on Q).
+            #[serde(default = "crate::task::common::default_eta")]
+            pub eta: f64,
+            /// Discount.
+            #[serde(default = "crate::task::common::default_gamma")]
+            pub gamma: f64,
+            /// Rewards live in `[-rmax, rmax]^|X|`.
+            #[serde(default = "crate::task::common::default_rmax")]
+            pub rmax: f64,
+            /// Reward grid step.
+            #[serde(default = "crate::task::common::default_delta")]
+            pub delta: f64,
+            /// PolicyWalk proposals.
+            #[serde(default = "crate::task::common::default_steps")]
+            pub steps: usize,
+            /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
+            #[serde(default)]
+            pub refine_map: bool,
+            $( $(#[$after_meta])* pub $after: $after_ty, )*
+        }
+
+        impl $name {
+            /// The BIRL settings among these params.
+            pub fn birl(&self) -> $crate::task::common::BirlSettings {
+                $crate::task::common::BirlSettings {
+                    eta: self.eta,
+                    gamma: self.gamma,
+                    rmax: self.rmax,
+                    delta: self.delta,
+                    steps: self.steps,
+                    refine_map: self.refine_map,
+                }
+            }
+        }
+    };
+}
+pub(crate) use birl_params;
+
 impl BirlSettings {
     pub fn config(&self) -> BirlConfig {
         BirlConfig {
@@ -65,6 +126,14 @@ impl BirlSettings {
             refine_map: self.refine_map,
             ..BirlConfig::default()
         }
+    }
+
+    /// The plan-time checks of the settings (see [`crate::limits::birl`]) for a stage that
+    /// runs `runs` BIRL runs, counted by the param at `runs_path` if any.
+    pub fn validate(&self, runs: u64, runs_path: Option<&str>) -> Vec<ParamError> {
+        let mut errors = Vec::new();
+        crate::limits::birl(&mut errors, self, runs, runs_path);
+        errors
     }
 }
 
@@ -78,6 +147,34 @@ impl Default for BirlSettings {
             steps: default_steps(),
             refine_map: false,
         }
+    }
+}
+
+/// The inputs every stage that learns from the demonstration table reads: `task`, `demos`
+/// and `tensor`, each checked against the task and decoded once per run.
+pub(crate) struct LearningInputs {
+    pub task: Arc<Task>,
+    pub demos: Arc<DemoTable>,
+    pub tensor: Arc<TransitionTensor>,
+}
+
+impl LearningInputs {
+    /// Checks the settings' discount, then reads the inputs.
+    pub(crate) fn read(
+        ctx: &StageContext<'_>,
+        settings: &BirlSettings,
+    ) -> Result<Self, StageError> {
+        check_gamma(settings.gamma)?;
+        Ok(LearningInputs {
+            task: shared_task(ctx, "task")?,
+            demos: shared_demos(ctx, "demos", "task")?,
+            tensor: shared_tensor(ctx, "tensor", "task")?,
+        })
+    }
+
+    /// The MDP the learner plans in: the model with the settings' discount.
+    pub(crate) fn mdp(&self, settings: &BirlSettings) -> Result<Mdp, StageError> {
+        mdp_of(&self.tensor, settings.gamma)
     }
 }
 
@@ -382,6 +479,48 @@ pub fn action_list(task: &Task, actions: &[usize]) -> String {
 /// A seed per repetition, derived from the stage's own seed (independent streams).
 pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
     engine::seed::derive(stage_seed, &format!("repetition {index}"))
+}
+
+/// The stage's own seed, then `derived` seeds derived from it ([`repetition_seed`]): the
+/// seeds of a stage that learns at its own seed and scores that again over repetitions.
+pub fn own_and_derived_seeds(stage_seed: u64, derived: usize) -> Vec<u64> {
+    std::iter::once(stage_seed)
+        .chain((0..derived).map(|i| repetition_seed(stage_seed, i)))
+        .collect()
+}
+
+/// The name of each action in `actions`.
+pub fn action_names(task: &Task, actions: &[usize]) -> Vec<String> {
+    actions
+        .iter()
+        .map(|&a| task.actions()[a].name.clone())
+        .collect()
+}
+
+/// "**TcL**, TcR": a state's tie set with the greedy action, the one that is scored, in bold.
+pub fn ties_with_greedy(ties: &[String], greedy: &str) -> String {
+    ties.iter()
+        .map(|a| {
+            if a == greedy {
+                format!("**{a}**")
+            } else {
+                a.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Writes the `markdown`, `csv` and `summary` outputs a task stage's result is published as.
+pub(crate) fn output_tables<T: Serialize>(
+    ctx: &mut StageContext<'_>,
+    markdown: String,
+    csv: String,
+    summary: &T,
+) -> Result<(), StageError> {
+    ctx.output("markdown", markdown.into_bytes())?;
+    ctx.output("csv", csv.into_bytes())?;
+    ctx.output_json("summary", summary)
 }
 
 /// The `tensor` input every BIRL experiment takes: the extracted model.

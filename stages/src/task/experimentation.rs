@@ -29,48 +29,34 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{goal_state, perturb_model, true_world};
 
-use super::common::{
-    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
-};
+use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
 
 pub struct ExperimentationRun;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunParams {
-    /// How inaccurate the robot's model is: the weight of the random outcome distributions
-    /// mixed into it, in [0, 1].
-    pub level: f64,
-    /// Repetition number (a label: the randomness comes from the instance's seed).
-    pub repetition: usize,
-    /// Episodes of experimentation (default 200).
-    #[serde(default = "default_episodes")]
-    pub episodes: usize,
-    /// Actions per episode at most (default 10).
-    #[serde(default = "default_max_steps")]
-    pub max_steps: usize,
-    /// Probability of a random action (default 0.1).
-    #[serde(default = "default_epsilon")]
-    pub epsilon: f64,
-    /// Pseudo-observations the initial model is worth per state and action (default 5).
-    #[serde(default = "default_strength")]
-    pub prior_strength: f64,
-    /// The demonstration the reward is learned from (default Demo1).
-    #[serde(default = "default_column")]
-    pub demonstration: String,
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    #[serde(default)]
-    pub refine_map: bool,
+birl_params! {
+    pub struct RunParams {
+        /// How inaccurate the robot's model is: the weight of the random outcome distributions
+        /// mixed into it, in [0, 1].
+        pub level: f64,
+        /// Repetition number (a label: the randomness comes from the instance's seed).
+        pub repetition: usize,
+        /// Episodes of experimentation (default 200).
+        #[serde(default = "default_episodes")]
+        pub episodes: usize,
+        /// Actions per episode at most (default 10).
+        #[serde(default = "default_max_steps")]
+        pub max_steps: usize,
+        /// Probability of a random action (default 0.1).
+        #[serde(default = "default_epsilon")]
+        pub epsilon: f64,
+        /// Pseudo-observations the initial model is worth per state and action (default 5).
+        #[serde(default = "default_strength")]
+        pub prior_strength: f64,
+        /// The demonstration the reward is learned from (default Demo1).
+        #[serde(default = "default_column")]
+        pub demonstration: String,
+        ..BirlSettings,
+    }
 }
 
 fn default_episodes() -> usize {
@@ -138,27 +124,17 @@ impl Stage for ExperimentationRun {
         crate::limits::positive(&mut e, "prior_strength", p.prior_strength);
         crate::limits::repetitions(&mut e, "episodes", p.episodes, "episodes");
         crate::limits::repetitions(&mut e, "max_steps", p.max_steps, "steps per episode");
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            1,
-            None,
-        );
+        e.extend(p.birl().validate(1, None));
         e
     }
 
     fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let model = shared_tensor(ctx, "tensor", "task")?;
+        let settings = p.birl();
+        let LearningInputs {
+            task,
+            demos,
+            tensor: model,
+        } = LearningInputs::read(ctx, &settings)?;
         let pairs = demos
             .pairs(&p.demonstration)
             .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
@@ -173,14 +149,6 @@ impl Stage for ExperimentationRun {
         let world_tensor = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
         let robot = mdp_of(&robot_model, p.gamma)?;
         let world = mdp_of(&world_tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
         let learned = learn_shared(ctx, &robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
         let reward = learned.reward;
         let mut terminal = vec![false; task.num_states()];

@@ -17,46 +17,31 @@ use figures::{
 };
 use serde::{Deserialize, Serialize};
 
-use super::common::{
-    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
-};
+use super::common::{LearningInputs, birl_params, learn_shared};
 use super::confusion::RecognitionConfusion;
 use super::paper::PaperResults;
 use taskmodel::ErrorModel;
 
 pub struct Fig9Trial;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fig9TrialParams {
-    /// Probability that a demonstrated action is replaced by another one.
-    pub error_rate: f64,
-    /// Trial number (a label: the randomness comes from the instance's seed).
-    pub trial: usize,
-    /// Optimal deterministic policies demonstrated per trial.
-    #[serde(default = "default_policies")]
-    pub policies: usize,
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
-    #[serde(default)]
-    pub refine_map: bool,
-    /// How an erroneous action is chosen (default `uniform`).
-    #[serde(default)]
-    pub error_model: ErrorModelKind,
-    /// With `confusion`: the evidence whose external-view confusion rows are used (default
-    /// `effects_and_object`, the pipeline's primary recognition).
-    #[serde(default = "default_confusion_evidence")]
-    pub confusion_evidence: String,
+birl_params! {
+    pub struct Fig9TrialParams {
+        /// Probability that a demonstrated action is replaced by another one.
+        pub error_rate: f64,
+        /// Trial number (a label: the randomness comes from the instance's seed).
+        pub trial: usize,
+        /// Optimal deterministic policies demonstrated per trial.
+        #[serde(default = "default_policies")]
+        pub policies: usize,
+        ..BirlSettings,
+        /// How an erroneous action is chosen (default `uniform`).
+        #[serde(default)]
+        pub error_model: ErrorModelKind,
+        /// With `confusion`: the evidence whose external-view confusion rows are used (default
+        /// `effects_and_object`, the pipeline's primary recognition).
+        #[serde(default = "default_confusion_evidence")]
+        pub confusion_evidence: String,
+    }
 }
 
 fn default_policies() -> usize {
@@ -138,37 +123,16 @@ impl Stage for Fig9Trial {
         let mut e = Vec::new();
         crate::limits::probability(&mut e, "error_rate", p.error_rate);
         crate::limits::repetitions(&mut e, "policies", p.policies, "demonstrated policies");
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            1,
-            None,
-        );
+        e.extend(p.birl().validate(1, None));
         e
     }
 
     fn run(&self, p: Fig9TrialParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let truth = demos.optimal_sets();
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let task = &inputs.task;
+        let mdp = inputs.mdp(&settings)?;
+        let truth = inputs.demos.optimal_sets();
         let weights = match (p.error_model, ctx.has_input("confusion")) {
             (ErrorModelKind::Uniform, false) => None,
             (ErrorModelKind::Confusion, true) => Some(
@@ -177,7 +141,7 @@ impl Stage for Fig9Trial {
                     "external_view",
                     &p.confusion_evidence,
                 )
-                .and_then(|c| c.task_weights(&task))
+                .and_then(|c| c.task_weights(task))
                 .map_err(|e| ctx.input_error("confusion", e))?,
             ),
             (ErrorModelKind::Confusion, false) => {

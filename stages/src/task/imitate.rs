@@ -7,40 +7,26 @@
 use engine::ParamError;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Table, format_fixed};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use taskmodel::{ActionSets, Task};
 
 use super::common::{
-    BirlSettings, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, learn_shared, mdp_of, repetition_seed,
-    shared_demos, shared_task, shared_tensor,
+    BirlSettings, Learned, LearningInputs, action_list, action_names, birl_params, default_tie_tol,
+    learn_all, output_tables, own_and_derived_seeds, ties_with_greedy,
 };
-use crate::pairs::StateActionPairs;
+use crate::pairs::{IndexedPair, StateActionPairs};
 
 pub struct Imitate;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImitateParams {
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
-    #[serde(default)]
-    pub refine_map: bool,
-    /// Derived seeds over which the learned policy is scored again.
-    #[serde(default = "default_seeds")]
-    pub seeds: usize,
-    #[serde(default = "default_tie_tol")]
-    pub tie_tol: f64,
+birl_params! {
+    pub struct ImitateParams {
+        ..BirlSettings,
+        /// Derived seeds over which the learned policy is scored again.
+        #[serde(default = "default_seeds")]
+        pub seeds: usize,
+        #[serde(default = "default_tie_tol")]
+        pub tie_tol: f64,
+    }
 }
 
 fn default_seeds() -> usize {
@@ -107,107 +93,125 @@ impl Stage for Imitate {
     ];
 
     fn validate(&self, p: &ImitateParams) -> Vec<ParamError> {
-        let mut e = Vec::new();
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            p.seeds as u64,
-            Some("seeds"),
-        );
-        e
+        p.birl().validate(p.seeds as u64, Some("seeds"))
     }
 
     fn run(&self, p: ImitateParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let (named, indexed) = StateActionPairs::load(ctx.input_text("pairs")?, &task)
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let task = &inputs.task;
+        let (named, indexed) = StateActionPairs::load(ctx.input_text("pairs")?, task)
             .map_err(|e| ctx.input_error("pairs", e))?;
         if indexed.is_empty() {
             return Err(ctx.input_error("pairs", "no state-action pairs to learn from"));
         }
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
+        let mdp = inputs.mdp(&settings)?;
         let pairs: Vec<(usize, usize)> = indexed.iter().map(|q| (q.state, q.action)).collect();
-        let truth = demos.optimal_sets();
-        let score = |policy: &[usize]| {
-            truth
-                .score(policy)
-                .map_err(|e| StageError::new(format!("scoring: {e}")))
+        let seeds = own_and_derived_seeds(ctx.seed(), p.seeds);
+        let learned = learn_all(ctx, &mdp, &pairs, &settings, p.tie_tol, &seeds)?;
+        let imitation = Imitation {
+            task,
+            indexed: &indexed,
+            recognition_errors: named.recognition_errors(),
+            truth: inputs.demos.optimal_sets(),
+            truth_name: inputs.demos.columns[inputs.demos.ground_truth].name.clone(),
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(ctx.seed());
-        let learned = learn_shared(ctx, &mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
-        let own = score(&learned.policy)?;
-        let mut all_correct = 0;
-        let mut correct_sum = 0usize;
-        for i in 0..p.seeds {
-            let mut rng = ChaCha8Rng::seed_from_u64(repetition_seed(ctx.seed(), i));
-            let l = learn_shared(ctx, &mdp, &pairs, &settings, p.tie_tol, &mut rng)?;
-            let s = score(&l.policy)?;
+        let summary = imitation.summary(&learned[0], &learned[1..], settings, ctx.seed())?;
+        ctx.metric("correct", summary.correct as f64);
+        ctx.metric("recognition_errors", summary.recognition_errors as f64);
+        ctx.metric("seeds_all_correct", summary.seeds_all_correct as f64);
+        let (md, csv) = imitation.tables(&learned[0], &summary)?;
+        output_tables(ctx, imitation.markdown(&summary, &md), csv, &summary)
+    }
+}
+
+/// What the policy is learned from and scored against.
+struct Imitation<'a> {
+    task: &'a Task,
+    /// The recognised pairs, and how many of them differ from the demonstrated action.
+    indexed: &'a [IndexedPair],
+    recognition_errors: usize,
+    /// The demonstration table's ground-truth sets, and the name of their column.
+    truth: ActionSets,
+    truth_name: String,
+}
+
+impl Imitation<'_> {
+    fn score(&self, policy: &[usize]) -> Result<taskmodel::PolicyScore, StageError> {
+        self.truth
+            .score(policy)
+            .map_err(|e| StageError::new(format!("scoring: {e}")))
+    }
+
+    /// The summary of the policy learned at the stage's `seed` (`own`) and at the derived
+    /// seeds.
+    fn summary(
+        &self,
+        own: &Learned,
+        derived: &[Learned],
+        settings: BirlSettings,
+        seed: u64,
+    ) -> Result<ImitateSummary, StageError> {
+        let task = self.task;
+        let score = self.score(&own.policy)?;
+        let (mut all_correct, mut correct_sum) = (0, 0usize);
+        for l in derived {
+            let s = self.score(&l.policy)?;
             correct_sum += s.correct;
             all_correct += usize::from(s.correct == s.total);
         }
-        let names = |a: usize| task.actions()[a].name.clone();
-        let mut demonstrated_states: Vec<usize> = indexed.iter().map(|q| q.state).collect();
+        let mut demonstrated_states: Vec<usize> = self.indexed.iter().map(|q| q.state).collect();
         demonstrated_states.sort_unstable();
         demonstrated_states.dedup();
-        let summary = ImitateSummary {
+        let seeds = derived.len();
+        Ok(ImitateSummary {
             task: task.name().to_string(),
             settings,
-            seed: ctx.seed(),
-            pairs: pairs.len(),
-            recognition_errors: named.recognition_errors(),
-            pairs_with_truth: indexed.iter().filter(|q| q.demonstrated.is_some()).count(),
-            states_demonstrated: demonstrated_states.len(),
-            policy: learned.policy.iter().map(|&a| names(a)).collect(),
-            ties: learned
-                .ties
+            seed,
+            pairs: self.indexed.len(),
+            recognition_errors: self.recognition_errors,
+            pairs_with_truth: self
+                .indexed
                 .iter()
-                .map(|t| t.iter().map(|&a| names(a)).collect())
-                .collect(),
-            scored: own.total,
-            correct: own.correct,
-            wrong: own
+                .filter(|q| q.demonstrated.is_some())
+                .count(),
+            states_demonstrated: demonstrated_states.len(),
+            policy: action_names(task, &own.policy),
+            ties: own.ties.iter().map(|t| action_names(task, t)).collect(),
+            scored: score.total,
+            correct: score.correct,
+            wrong: score
                 .wrong_states
                 .iter()
-                .map(|&x| format!("{}: {}", task.state_name(x), names(learned.policy[x])))
+                .map(|&x| {
+                    let a = &task.actions()[own.policy[x]].name;
+                    format!("{}: {a}", task.state_name(x))
+                })
                 .collect(),
-            seeds: p.seeds,
+            seeds,
             seeds_all_correct: all_correct,
-            mean_correct: if p.seeds == 0 {
+            mean_correct: if seeds == 0 {
                 0.0
             } else {
-                correct_sum as f64 / p.seeds as f64
+                correct_sum as f64 / seeds as f64
             },
-        };
-        ctx.metric("correct", summary.correct as f64);
-        ctx.metric("recognition_errors", summary.recognition_errors as f64);
-        ctx.metric("seeds_all_correct", all_correct as f64);
+        })
+    }
 
-        // The per-state table.
+    /// The per-state table as Markdown (the text's body) and as CSV.
+    fn tables(
+        &self,
+        own: &Learned,
+        summary: &ImitateSummary,
+    ) -> Result<(Table, String), StageError> {
         let fig = |e: figures::FigureError| StageError::new(format!("imitation table: {e}"));
-        let truth_name = demos.columns[demos.ground_truth].name.clone();
+        let task = self.task;
         let mut md = Table::new([
             "state",
             "demonstrated",
             "recognised",
             "learned (ours)",
-            &format!("optimal ({truth_name})"),
+            &format!("optimal ({})", self.truth_name),
             "ok",
         ])
         .with_align(&[Align::Left; 6])
@@ -223,78 +227,32 @@ impl Stage for Imitate {
             "ok",
         ]);
         for x in 0..task.num_states() {
-            let here: Vec<_> = indexed.iter().filter(|q| q.state == x).collect();
-            let set = truth.sets[x].as_ref();
+            let here: Vec<IndexedPair> = self
+                .indexed
+                .iter()
+                .copied()
+                .filter(|q| q.state == x)
+                .collect();
+            let set = self.truth.sets[x].as_ref();
             if here.is_empty() && set.is_none() {
                 continue;
             }
-            let demonstrated: Vec<String> = here
-                .iter()
-                .map(|q| q.demonstrated.map(names).unwrap_or_else(|| "?".into()))
-                .collect();
-            let recognised: Vec<String> = here
-                .iter()
-                .map(|q| match q.demonstrated {
-                    Some(d) if d != q.action => format!("{} ✗", names(q.action)),
-                    _ => names(q.action),
-                })
-                .collect();
-            let errors = here
-                .iter()
-                .filter(|q| q.demonstrated.is_some_and(|d| d != q.action))
-                .count();
-            let greedy = names(learned.policy[x]);
-            let ties = &summary.ties[x];
-            let shown = ties
-                .iter()
-                .map(|a| {
-                    if *a == greedy {
-                        format!("**{a}**")
-                    } else {
-                        a.clone()
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join(", ");
-            let ok = set.map(|s| s.contains(&learned.policy[x]));
-            let join = |v: &[String]| {
-                if v.is_empty() {
-                    "–".to_string()
-                } else {
-                    v.join(", ")
-                }
+            let row = StateRow {
+                state: x,
+                pairs: &here,
+                set,
+                greedy: own.policy[x],
+                ties: &summary.ties[x],
             };
-            md.push_row([
-                task.state_name(x),
-                join(&demonstrated),
-                join(&recognised),
-                shown,
-                set.map(|s| action_list(&task, s))
-                    .unwrap_or_else(|| "–".into()),
-                match ok {
-                    Some(true) => "✓".into(),
-                    Some(false) => "✗".into(),
-                    None => "".into(),
-                },
-            ])
-            .map_err(fig)?;
-            csv.push_row([
-                task.state_name(x),
-                demonstrated.join(" "),
-                here.iter()
-                    .map(|q| names(q.action))
-                    .collect::<Vec<_>>()
-                    .join(" "),
-                errors.to_string(),
-                greedy.clone(),
-                ties.join(" "),
-                set.map(|s| action_list(&task, s).replace(", ", " "))
-                    .unwrap_or_default(),
-                ok.map(|b| b.to_string()).unwrap_or_default(),
-            ])
-            .map_err(fig)?;
+            md.push_row(row.markdown(task)).map_err(fig)?;
+            csv.push_row(row.csv(task)).map_err(fig)?;
         }
-        let st = &settings;
+        Ok((md, csv.to_csv()))
+    }
+
+    /// The stage's Markdown: what was learned from, the per-state table `md`, the score.
+    fn markdown(&self, summary: &ImitateSummary, md: &Table) -> String {
+        let st = &summary.settings;
         let mut text = format!(
             "# End to end: imitation from recognised demonstrations\n\n\
              {} state–action pairs over {} states, recognised by the affordance network from \
@@ -319,9 +277,10 @@ impl Stage for Imitate {
         );
         text.push_str(&md.to_markdown());
         text.push_str(&format!(
-            "\nLearned policy optimal (greedy action in the {truth_name} set) in **{}/{}** \
+            "\nLearned policy optimal (greedy action in the {} set) in **{}/{}** \
              states{}. Over {} derived seeds: optimal in every state at {} seeds, {} correct \
              states on average.\n",
+            self.truth_name,
             summary.correct,
             summary.scored,
             if summary.wrong.is_empty() {
@@ -333,8 +292,88 @@ impl Stage for Imitate {
             summary.seeds_all_correct,
             format_fixed(summary.mean_correct, 2),
         ));
-        ctx.output("markdown", text.into_bytes())?;
-        ctx.output("csv", csv.to_csv().into_bytes())?;
-        ctx.output_json("summary", &summary)
+        text
     }
+}
+
+/// One state of the per-state table: its pairs, the learned action and the optimal set.
+struct StateRow<'a> {
+    state: usize,
+    /// The state's recognised pairs.
+    pairs: &'a [IndexedPair],
+    set: Option<&'a Vec<usize>>,
+    greedy: usize,
+    /// The learned tie set, by name.
+    ties: &'a [String],
+}
+
+impl StateRow<'_> {
+    fn demonstrated(&self, task: &Task) -> Vec<String> {
+        self.pairs
+            .iter()
+            .map(|q| q.demonstrated.map_or_else(|| "?".into(), |d| name(task, d)))
+            .collect()
+    }
+
+    /// Whether the greedy action is in the optimal set (`None`: the state has none).
+    fn ok(&self) -> Option<bool> {
+        self.set.map(|s| s.contains(&self.greedy))
+    }
+
+    fn markdown(&self, task: &Task) -> [String; 6] {
+        let recognised: Vec<String> = self
+            .pairs
+            .iter()
+            .map(|q| match q.demonstrated {
+                Some(d) if d != q.action => format!("{} ✗", name(task, q.action)),
+                _ => name(task, q.action),
+            })
+            .collect();
+        let join = |v: &[String]| {
+            if v.is_empty() {
+                "–".to_string()
+            } else {
+                v.join(", ")
+            }
+        };
+        [
+            task.state_name(self.state),
+            join(&self.demonstrated(task)),
+            join(&recognised),
+            ties_with_greedy(self.ties, &name(task, self.greedy)),
+            self.set
+                .map(|s| action_list(task, s))
+                .unwrap_or_else(|| "–".into()),
+            match self.ok() {
+                Some(true) => "✓".into(),
+                Some(false) => "✗".into(),
+                None => "".into(),
+            },
+        ]
+    }
+
+    fn csv(&self, task: &Task) -> [String; 8] {
+        let errors = self
+            .pairs
+            .iter()
+            .filter(|q| q.demonstrated.is_some_and(|d| d != q.action))
+            .count();
+        let recognised: Vec<String> = self.pairs.iter().map(|q| name(task, q.action)).collect();
+        [
+            task.state_name(self.state),
+            self.demonstrated(task).join(" "),
+            recognised.join(" "),
+            errors.to_string(),
+            name(task, self.greedy),
+            self.ties.join(" "),
+            self.set
+                .map(|s| action_list(task, s).replace(", ", " "))
+                .unwrap_or_default(),
+            self.ok().map(|b| b.to_string()).unwrap_or_default(),
+        ]
+    }
+}
+
+fn name(task: &Task, action: usize) -> String {
+    task.actions()[action].name.clone()
 }

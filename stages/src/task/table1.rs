@@ -12,41 +12,28 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
 
 use super::common::{
-    BirlSettings, Learned, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, learn_all, mdp_of, repetition_seed, shared_demos,
-    shared_task, shared_tensor,
+    BirlSettings, Learned, LearningInputs, action_list, action_names, birl_params, default_tie_tol,
+    learn_all, output_tables, own_and_derived_seeds, ties_with_greedy,
 };
 
 pub struct Table1;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Table1Params {
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
-    #[serde(default)]
-    pub refine_map: bool,
-    /// Derived seeds over which the criteria are counted.
-    #[serde(default = "default_seeds")]
-    pub seeds: usize,
-    /// Actions within this of the best Q-value are listed as ties.
-    #[serde(default = "default_tie_tol")]
-    pub tie_tol: f64,
-    /// Demonstration column of Exp. 1 (its learned column is the paper's result).
-    #[serde(default = "default_exp1")]
-    pub exp1: String,
-    /// Demonstration column of Exp. 2.
-    #[serde(default = "default_exp2")]
-    pub exp2: String,
+birl_params! {
+    pub struct Table1Params {
+        ..BirlSettings,
+        /// Derived seeds over which the criteria are counted.
+        #[serde(default = "default_seeds")]
+        pub seeds: usize,
+        /// Actions within this of the best Q-value are listed as ties.
+        #[serde(default = "default_tie_tol")]
+        pub tie_tol: f64,
+        /// Demonstration column of Exp. 1 (its learned column is the paper's result).
+        #[serde(default = "default_exp1")]
+        pub exp1: String,
+        /// Demonstration column of Exp. 2.
+        #[serde(default = "default_exp2")]
+        pub exp2: String,
+    }
 }
 
 fn default_seeds() -> usize {
@@ -171,6 +158,22 @@ impl Experiment<'_> {
             .collect())
     }
 
+    /// States where the paper's column (`sets`) meets the criterion. The column lists one
+    /// action per state (ties as sets in Learned1's (Ball, Ball)): it matches where any
+    /// listed action does.
+    fn paper_matching(&self, sets: &ActionSets) -> usize {
+        sets.sets
+            .iter()
+            .enumerate()
+            .filter(|(x, set)| {
+                set.as_ref().is_some_and(|set| {
+                    set.iter()
+                        .any(|&a| self.criterion.holds(self.truth, *x, a) == Some(true))
+                })
+            })
+            .count()
+    }
+
     fn score(&self, seed: u64, l: Learned) -> ExperimentRun {
         let names = |a: usize| self.task.actions()[a].name.clone();
         let (mut matching, mut scored, mut optimal) = (0, 0, 0);
@@ -187,12 +190,8 @@ impl Experiment<'_> {
         }
         ExperimentRun {
             seed,
-            policy: l.policy.iter().map(|&a| names(a)).collect(),
-            ties: l
-                .ties
-                .iter()
-                .map(|t| t.iter().map(|&a| names(a)).collect())
-                .collect(),
+            policy: action_names(self.task, &l.policy),
+            ties: l.ties.iter().map(|t| action_names(self.task, t)).collect(),
             matching,
             scored,
             optimal,
@@ -237,135 +236,120 @@ impl Stage for Table1 {
     ];
 
     fn validate(&self, p: &Table1Params) -> Vec<ParamError> {
-        let mut e = Vec::new();
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            2 * p.seeds as u64,
-            Some("seeds"),
-        );
-        e
+        p.birl().validate(2 * p.seeds as u64, Some("seeds"))
     }
 
     fn run(&self, p: Table1Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let mdp = inputs.mdp(&settings)?;
+        let setup = Setup {
+            inputs: &inputs,
+            mdp: &mdp,
+            truth: inputs.demos.optimal_sets(),
+            settings,
+            tie_tol: p.tie_tol,
+            seeds: own_and_derived_seeds(ctx.seed(), p.seeds),
         };
-        let truth = demos.optimal_sets();
-        let demo_err = |e: taskmodel::DemoError| StageError::new(format!("demos: {e}"));
-        let mut summaries = Vec::new();
-        for (k, column) in [&p.exp1, &p.exp2].into_iter().enumerate() {
-            let paper_column = learned_column(&demos, column);
-            // Exp. 1 is judged by optimality, Exp. 2 by the paper's learned column.
-            let criterion = match (k, &paper_column) {
-                (1, Some(c)) => Criterion::Equals(demos.action_sets(c).map_err(demo_err)?),
-                _ => Criterion::InSet,
-            };
-            let criterion_text = match (&criterion, &paper_column) {
-                (Criterion::Equals(_), Some(c)) => {
-                    format!("equal to the paper's {c} in every state")
-                }
-                _ => format!(
-                    "greedy action in the {} set in every state",
-                    demos.columns[demos.ground_truth].name
-                ),
-            };
-            let exp = Experiment {
-                task: &task,
-                mdp: &mdp,
-                truth: &truth,
-                pairs: demos.pairs(column).map_err(demo_err)?,
-                criterion,
-                settings,
-                tie_tol: p.tie_tol,
-            };
-            // The stage's own seed, then the derived ones.
-            let seeds: Vec<u64> = std::iter::once(ctx.seed())
-                .chain((0..p.seeds).map(|i| repetition_seed(ctx.seed(), i)))
-                .collect();
-            let mut runs = exp.run(ctx, &seeds)?.into_iter();
-            let own = runs.next().expect("the own seed is run");
-            let paper_matching = match &paper_column {
-                Some(c) => {
-                    let sets = demos.action_sets(c).map_err(demo_err)?;
-                    // The paper's column lists one action per state (ties as sets in
-                    // Learned1's (Ball, Ball)): it matches where any listed action does.
-                    let mut m = 0;
-                    for (x, set) in sets.sets.iter().enumerate() {
-                        if let Some(set) = set
-                            && set
-                                .iter()
-                                .any(|&a| exp.criterion.holds(&truth, x, a) == Some(true))
-                        {
-                            m += 1;
-                        }
-                    }
-                    Some(m)
-                }
-                None => None,
-            };
-            let mut matching_per_seed = Vec::with_capacity(p.seeds);
-            let mut failures = Vec::new();
-            for run in runs {
-                matching_per_seed.push(run.matching);
-                if !run.passes {
-                    failures.push(SeedFailure {
-                        seed: run.seed,
-                        states: run.failing,
-                    });
-                }
-            }
-            let seeds_passing = matching_per_seed
-                .iter()
-                .filter(|&&m| m == own.scored)
-                .count();
-            summaries.push(ExperimentSummary {
-                demonstration: column.clone(),
-                paper_column,
-                criterion: criterion_text,
-                pairs: exp.pairs.len(),
-                own,
-                paper_matching,
-                seeds: p.seeds,
-                seeds_passing,
-                matching_per_seed,
-                failures,
-            });
-        }
-        let exp2 = summaries.pop().expect("two experiments");
-        let exp1 = summaries.pop().expect("two experiments");
+        let exp1 = setup.experiment(ctx, &p.exp1, false)?;
+        let exp2 = setup.experiment(ctx, &p.exp2, true)?;
         ctx.metric("exp1_seeds_passing", exp1.seeds_passing as f64);
         ctx.metric("exp2_seeds_passing", exp2.seeds_passing as f64);
         ctx.metric("exp1_matching", exp1.own.matching as f64);
         ctx.metric("exp2_matching", exp2.own.matching as f64);
         let summary = Table1Summary {
-            task: task.name().to_string(),
+            task: inputs.task.name().to_string(),
             settings,
             tie_tol: p.tie_tol,
             exp1,
             exp2,
         };
-        let (md, csv) = render(&task, &demos, &summary)?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)
+        let (md, csv) = render(&inputs.task, &inputs.demos, &summary)?;
+        output_tables(ctx, md, csv, &summary)
+    }
+}
+
+/// What both experiments share: the inputs, the model's MDP, the settings and the seeds.
+struct Setup<'a> {
+    inputs: &'a LearningInputs,
+    mdp: &'a irl::Mdp,
+    truth: ActionSets,
+    settings: BirlSettings,
+    tie_tol: f64,
+    /// The stage's own seed, then the derived ones.
+    seeds: Vec<u64>,
+}
+
+fn demo_error(e: taskmodel::DemoError) -> StageError {
+    StageError::new(format!("demos: {e}"))
+}
+
+impl Setup<'_> {
+    /// The experiment learning from the demonstration `column`, judged by optimality, or
+    /// with `by_paper` (Exp. 2) by the paper's learned column when the table has one.
+    fn experiment(
+        &self,
+        ctx: &StageContext<'_>,
+        column: &str,
+        by_paper: bool,
+    ) -> Result<ExperimentSummary, StageError> {
+        let demos = &self.inputs.demos;
+        let paper_column = learned_column(demos, column);
+        let (criterion, criterion_text) = match (by_paper, &paper_column) {
+            (true, Some(c)) => (
+                Criterion::Equals(demos.action_sets(c).map_err(demo_error)?),
+                format!("equal to the paper's {c} in every state"),
+            ),
+            _ => (
+                Criterion::InSet,
+                format!(
+                    "greedy action in the {} set in every state",
+                    demos.columns[demos.ground_truth].name
+                ),
+            ),
+        };
+        let exp = Experiment {
+            task: &self.inputs.task,
+            mdp: self.mdp,
+            truth: &self.truth,
+            pairs: demos.pairs(column).map_err(demo_error)?,
+            criterion,
+            settings: self.settings,
+            tie_tol: self.tie_tol,
+        };
+        let mut runs = exp.run(ctx, &self.seeds)?.into_iter();
+        let own = runs.next().expect("the own seed is run");
+        let paper_matching = match &paper_column {
+            Some(c) => Some(exp.paper_matching(&demos.action_sets(c).map_err(demo_error)?)),
+            None => None,
+        };
+        let mut matching_per_seed = Vec::with_capacity(self.seeds.len() - 1);
+        let mut failures = Vec::new();
+        for run in runs {
+            matching_per_seed.push(run.matching);
+            if !run.passes {
+                failures.push(SeedFailure {
+                    seed: run.seed,
+                    states: run.failing,
+                });
+            }
+        }
+        let seeds_passing = matching_per_seed
+            .iter()
+            .filter(|&&m| m == own.scored)
+            .count();
+        Ok(ExperimentSummary {
+            demonstration: column.to_string(),
+            paper_column,
+            criterion: criterion_text,
+            pairs: exp.pairs.len(),
+            own,
+            paper_matching,
+            seeds: matching_per_seed.len(),
+            seeds_passing,
+            matching_per_seed,
+            failures,
+        })
     }
 }
 
@@ -378,20 +362,9 @@ fn cell(task: &Task, demos: &DemoTable, column: &str, state: usize) -> String {
         .unwrap_or_else(|| "not demonstrated".into())
 }
 
-/// "**TcL**, TcR": the tie set with the scored greedy action in bold.
+/// Our learned cell at `state`: the tie set, the scored greedy action in bold.
 fn ours(run: &ExperimentRun, state: usize) -> String {
-    let greedy = &run.policy[state];
-    run.ties[state]
-        .iter()
-        .map(|a| {
-            if a == greedy {
-                format!("**{a}**")
-            } else {
-                a.clone()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
+    ties_with_greedy(&run.ties[state], &run.policy[state])
 }
 
 fn render(

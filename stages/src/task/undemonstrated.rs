@@ -12,42 +12,28 @@ use std::collections::BTreeMap;
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Table, format_fixed};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use taskmodel::{SlotOutcome, Task, TransitionTensor, successor};
+use taskmodel::{ActionSets, SlotOutcome, Task, TransitionTensor, successor};
 
 use super::common::{
-    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, default_tie_tol, learn_shared, mdp_of, repetition_seed, shared_demos,
-    shared_task, shared_tensor,
+    BirlSettings, Learned, LearningInputs, action_names, birl_params, default_tie_tol, learn_all,
+    output_tables, own_and_derived_seeds,
 };
 
 pub struct Undemonstrated;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct UndemonstratedParams {
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    #[serde(default)]
-    pub refine_map: bool,
-    /// Derived seeds per left-out state, besides the stage's own (default 10).
-    #[serde(default = "default_seeds")]
-    pub seeds: usize,
-    #[serde(default = "default_tie_tol")]
-    pub tie_tol: f64,
-    /// The demonstration states are left out of (default Demo1, the error-free one).
-    #[serde(default = "default_column")]
-    pub demonstration: String,
+birl_params! {
+    pub struct UndemonstratedParams {
+        ..BirlSettings,
+        /// Derived seeds per left-out state, besides the stage's own (default 10).
+        #[serde(default = "default_seeds")]
+        pub seeds: usize,
+        #[serde(default = "default_tie_tol")]
+        pub tie_tol: f64,
+        /// The demonstration states are left out of (default Demo1, the error-free one).
+        #[serde(default = "default_column")]
+        pub demonstration: String,
+    }
 }
 
 fn default_seeds() -> usize {
@@ -129,101 +115,28 @@ impl Stage for Undemonstrated {
     ];
 
     fn validate(&self, p: &UndemonstratedParams) -> Vec<ParamError> {
-        let mut e = Vec::new();
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            p.seeds as u64,
-            Some("seeds"),
-        );
-        e
+        p.birl().validate(p.seeds as u64, Some("seeds"))
     }
 
     fn run(&self, p: UndemonstratedParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
-        let pairs = demos
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let mdp = inputs.mdp(&settings)?;
+        let pairs = inputs
+            .demos
             .pairs(&p.demonstration)
             .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
-        let truth = demos.optimal_sets();
-        let name = |a: usize| task.actions()[a].name.clone();
+        let truth = inputs.demos.optimal_sets();
+        let seeds = own_and_derived_seeds(ctx.seed(), p.seeds);
         let mut states: Vec<usize> = pairs.iter().map(|&(x, _)| x).collect();
         states.dedup();
         let mut rows = Vec::new();
         for &x in &states {
             let kept: Vec<(usize, usize)> =
                 pairs.iter().copied().filter(|&(y, _)| y != x).collect();
-            let optimal_at = |policy: &[usize]| truth.contains(x, policy[x]);
-            let rest_optimal = |policy: &[usize]| {
-                truth
-                    .sets
-                    .iter()
-                    .enumerate()
-                    .filter(|(y, s)| *y != x && s.is_some())
-                    .all(|(y, _)| truth.contains(y, policy[y]))
-            };
-            let own = learn_shared(
-                ctx,
-                &mdp,
-                &kept,
-                &settings,
-                p.tie_tol,
-                &mut ChaCha8Rng::seed_from_u64(ctx.seed()),
-            )?;
-            let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-            let (mut seeds_optimal, mut seeds_rest) = (0, 0);
-            for i in 0..p.seeds {
-                let seed = repetition_seed(ctx.seed(), i);
-                let l = learn_shared(
-                    ctx,
-                    &mdp,
-                    &kept,
-                    &settings,
-                    p.tie_tol,
-                    &mut ChaCha8Rng::seed_from_u64(seed),
-                )?;
-                *counts.entry(name(l.policy[x])).or_default() += 1;
-                seeds_optimal += usize::from(optimal_at(&l.policy));
-                seeds_rest += usize::from(rest_optimal(&l.policy));
-            }
-            let objects = task.state_slots(x).map_or(0, |s| {
-                s.iter().filter(|&&o| o != task.empty_object()).count()
-            });
-            rows.push(LeftOut {
-                state: task.state_name(x),
-                objects,
-                optimal: truth.sets[x]
-                    .as_ref()
-                    .map(|s| s.iter().map(|&a| name(a)).collect())
-                    .unwrap_or_default(),
-                pairs_removed: pairs.len() - kept.len(),
-                learned: name(own.policy[x]),
-                ties: own.ties[x].iter().map(|&a| name(a)).collect(),
-                learned_optimal: optimal_at(&own.policy),
-                effect: effect(&task, &tensor, x, own.policy[x]),
-                seeds: p.seeds,
-                seeds_optimal,
-                learned_counts: counts,
-                seeds_rest_optimal: seeds_rest,
-            });
+            let learned = learn_all(ctx, &mdp, &kept, &settings, p.tie_tol, &seeds)?;
+            let removed = pairs.len() - kept.len();
+            rows.push(left_out(&inputs, &truth, x, removed, &learned));
         }
         // Two-object states first (the question), then the single-object ones.
         rows.sort_by_key(|r| std::cmp::Reverse(r.objects));
@@ -239,9 +152,57 @@ impl Stage for Undemonstrated {
         };
         let (md, csv) =
             render(&summary).map_err(|e| StageError::new(format!("undemonstrated states: {e}")))?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)
+        output_tables(ctx, md, csv, &summary)
+    }
+}
+
+/// The row of state `x`, its `pairs_removed` pairs left out, from what was learned without
+/// them: at the stage's seed, then at the derived seeds.
+fn left_out(
+    inputs: &LearningInputs,
+    truth: &ActionSets,
+    x: usize,
+    pairs_removed: usize,
+    learned: &[Learned],
+) -> LeftOut {
+    let task = &inputs.task;
+    let name = |a: usize| task.actions()[a].name.clone();
+    let optimal_at = |policy: &[usize]| truth.contains(x, policy[x]);
+    let rest_optimal = |policy: &[usize]| {
+        truth
+            .sets
+            .iter()
+            .enumerate()
+            .filter(|(y, s)| *y != x && s.is_some())
+            .all(|(y, _)| truth.contains(y, policy[y]))
+    };
+    let (own, derived) = (&learned[0], &learned[1..]);
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    let (mut seeds_optimal, mut seeds_rest) = (0, 0);
+    for l in derived {
+        *counts.entry(name(l.policy[x])).or_default() += 1;
+        seeds_optimal += usize::from(optimal_at(&l.policy));
+        seeds_rest += usize::from(rest_optimal(&l.policy));
+    }
+    let objects = task.state_slots(x).map_or(0, |s| {
+        s.iter().filter(|&&o| o != task.empty_object()).count()
+    });
+    LeftOut {
+        state: task.state_name(x),
+        objects,
+        optimal: truth.sets[x]
+            .as_ref()
+            .map(|s| action_names(task, s))
+            .unwrap_or_default(),
+        pairs_removed,
+        learned: name(own.policy[x]),
+        ties: action_names(task, &own.ties[x]),
+        learned_optimal: optimal_at(&own.policy),
+        effect: effect(task, &inputs.tensor, x, own.policy[x]),
+        seeds: derived.len(),
+        seeds_optimal,
+        learned_counts: counts,
+        seeds_rest_optimal: seeds_rest,
     }
 }
 
