@@ -532,3 +532,61 @@ pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec::one(
 /// The `task` input every BIRL experiment takes.
 pub const TASK_INPUT: engine::InputSpec =
     engine::InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)");
+
+#[cfg(test)]
+mod tests {
+    use super::BirlSettings;
+    use crate::task::experimentation::RunParams;
+    use crate::task::fig9::Fig9TrialParams;
+    use crate::task::imitate::ImitateParams;
+    use engine::kind::decode_params;
+    use serde_json::json;
+
+    #[test]
+    fn a_misspelt_param_is_rejected_naming_it_and_the_fields_as_declared() {
+        // The field order of the declaration before the settings were declared once.
+        let e =
+            decode_params::<Fig9TrialParams>(&json!({"error_rate": 0.1, "trial": 0, "etta": 3}))
+                .unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown field `etta`, expected one of `error_rate`, `trial`, `policies`, `eta`, \
+             `gamma`, `rmax`, `delta`, `steps`, `refine_map`, `error_model`, `confusion_evidence`"
+        );
+        let e = decode_params::<ImitateParams>(&json!({"refine": true})).unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown field `refine`, expected one of `eta`, `gamma`, `rmax`, `delta`, `steps`, \
+             `refine_map`, `seeds`, `tie_tol`"
+        );
+    }
+
+    #[test]
+    fn the_settings_default_to_modelling_md_and_are_gathered_field_by_field() {
+        let p = decode_params::<ImitateParams>(&json!({})).unwrap();
+        let paper = BirlSettings {
+            eta: 5.0,
+            gamma: 0.9,
+            rmax: 1.0,
+            delta: 0.1,
+            steps: 3000,
+            refine_map: false,
+        };
+        assert_eq!(p.birl(), paper);
+        assert_eq!(BirlSettings::default(), paper);
+        let p = decode_params::<RunParams>(&json!({
+            "level": 0.2, "repetition": 1, "eta": 3, "gamma": 0.8, "rmax": 2, "delta": 0.25,
+            "steps": 10, "refine_map": true
+        }))
+        .unwrap();
+        let set = BirlSettings {
+            eta: 3.0,
+            gamma: 0.8,
+            rmax: 2.0,
+            delta: 0.25,
+            steps: 10,
+            refine_map: true,
+        };
+        assert_eq!((p.birl(), p.level, p.repetition), (set, 0.2, 1));
+    }
+}
