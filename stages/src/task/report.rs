@@ -24,7 +24,7 @@ use super::fig9::{ErrorModelKind, Fig9Summary};
 use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
 use super::paper::PaperResults;
-use super::table1::Table1Summary;
+use super::table1::{ExperimentSummary, Table1Summary};
 use super::undemonstrated::UndemonstratedSummary;
 use crate::affordance::recognition_sweep::SensitivitySummary;
 
@@ -264,24 +264,18 @@ fn json<T: serde::de::DeserializeOwned>(
 /// Shifts every ATX heading outside fenced code down by `levels` (so an upstream `# Title`
 /// becomes a subsection), capped at level 6.
 pub fn demote_headings(md: &str, levels: usize) -> String {
-    let mut out = String::with_capacity(md.len() + 64);
-    let mut fenced = false;
-    for line in md.lines() {
-        let trimmed = line.trim_start();
-        if trimmed.starts_with("```") || trimmed.starts_with("~~~") {
-            fenced = !fenced;
-        }
-        let hashes = line.chars().take_while(|&c| c == '#').count();
-        if !fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
-            let level = (hashes + levels).min(6);
-            out.push_str(&"#".repeat(level));
-            out.push_str(&line[hashes..]);
-        } else {
-            out.push_str(line);
-        }
-        out.push('\n');
+    shift_headings(md, levels as isize)
+}
+
+/// The ATX heading level of `line` (`## x`: 2), `None` for any other line and for every
+/// line inside fenced code; `fenced` carries whether a fence is open from line to line.
+fn heading_level(line: &str, fenced: &mut bool) -> Option<usize> {
+    let trimmed = line.trim_start();
+    if trimmed.starts_with("```") || trimmed.starts_with("~~~") {
+        *fenced = !*fenced;
     }
-    out
+    let hashes = line.chars().take_while(|&c| c == '#').count();
+    (!*fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ')).then_some(hashes)
 }
 
 fn not_connected(names: &[&str]) -> String {
@@ -302,17 +296,13 @@ fn shift_headings(md: &str, shift: isize) -> String {
     let mut out = String::with_capacity(md.len() + 64);
     let mut fenced = false;
     for line in md.lines() {
-        let trimmed = line.trim_start();
-        if trimmed.starts_with("```") || trimmed.starts_with("~~~") {
-            fenced = !fenced;
-        }
-        let hashes = line.chars().take_while(|&c| c == '#').count();
-        if !fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
-            let level = (hashes as isize + shift).clamp(1, 6) as usize;
-            out.push_str(&"#".repeat(level));
-            out.push_str(&line[hashes..]);
-        } else {
-            out.push_str(line);
+        match heading_level(line, &mut fenced) {
+            Some(hashes) => {
+                let level = (hashes as isize + shift).clamp(1, 6) as usize;
+                out.push_str(&"#".repeat(level));
+                out.push_str(&line[hashes..]);
+            }
+            None => out.push_str(line),
         }
         out.push('\n');
     }
@@ -332,17 +322,10 @@ pub fn section_body(md: &str, level: usize) -> String {
     };
     let body = body.join("\n");
     let mut fenced = false;
-    let mut shallowest: Option<usize> = None;
-    for line in body.lines() {
-        let t = line.trim_start();
-        if t.starts_with("```") || t.starts_with("~~~") {
-            fenced = !fenced;
-        }
-        let hashes = line.chars().take_while(|&c| c == '#').count();
-        if !fenced && (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
-            shallowest = Some(shallowest.map_or(hashes, |s| s.min(hashes)));
-        }
-    }
+    let shallowest = body
+        .lines()
+        .filter_map(|line| heading_level(line, &mut fenced))
+        .min();
     match shallowest {
         Some(s) => shift_headings(&body, (level + 1) as isize - s as isize),
         None => format!("{body}\n"),
@@ -356,18 +339,8 @@ fn section(
     ctx: &StageContext<'_>,
     name: &str,
     level: usize,
-) -> Result<bool, StageError> {
-    match text(ctx, name)? {
-        Some(t) => {
-            out.push_str(&section_body(t, level));
-            out.push('\n');
-            Ok(true)
-        }
-        None => {
-            out.push_str(&not_connected(&[name]));
-            Ok(false)
-        }
-    }
+) -> Result<(), StageError> {
+    place(out, ctx, name, |t| section_body(t, level))
 }
 
 /// A connected input's Markdown kept whole, its headings moved down by `levels` (a second
@@ -377,18 +350,25 @@ fn section_at(
     ctx: &StageContext<'_>,
     name: &str,
     levels: usize,
-) -> Result<bool, StageError> {
+) -> Result<(), StageError> {
+    place(out, ctx, name, |t| demote_headings(t, levels))
+}
+
+/// A connected input's Markdown as `shape` makes it, or a note that it is not connected.
+fn place(
+    out: &mut String,
+    ctx: &StageContext<'_>,
+    name: &str,
+    shape: impl Fn(&str) -> String,
+) -> Result<(), StageError> {
     match text(ctx, name)? {
         Some(t) => {
-            out.push_str(&demote_headings(t, levels));
+            out.push_str(&shape(t));
             out.push('\n');
-            Ok(true)
         }
-        None => {
-            out.push_str(&not_connected(&[name]));
-            Ok(false)
-        }
+        None => out.push_str(&not_connected(&[name])),
     }
+    Ok(())
 }
 
 /// The projection report (JSON) as a two-column table, nested fields flattened to dotted
@@ -569,7 +549,7 @@ impl Headline<'_> {
         };
         self.table
             .push_row([result, paper, ours, target.cell(), status])
-            .map_err(|e| StageError::new(format!("summary table: {e}")))
+            .map_err(summary_table_error)
     }
 }
 
@@ -674,67 +654,98 @@ fn dash() -> String {
     "–".to_string()
 }
 
-fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
-    let ctx = h.ctx;
-    let paper = h.paper;
-    let table1: Option<Table1Summary> = json(ctx, "table1_summary")?;
-    let fig9: Option<Fig9Summary> = json(ctx, "fig9_summary")?;
-    let fig9_models: Option<Fig9ModelsSummary> = json(ctx, "fig9_models_summary")?;
-    let imitate: Option<ImitateSummary> = json(ctx, "imitate_summary")?;
-    let sensitivity: Option<SensitivitySummary> = json(ctx, "recognition_sensitivity_summary")?;
-    let fig7: Option<Fig7Summary> = json(ctx, "fig7_summary")?;
-    let undemonstrated: Option<UndemonstratedSummary> = json(ctx, "undemonstrated_summary")?;
-    let experimentation: Option<ExperimentationSummary> = json(ctx, "experimentation_summary")?;
+/// The upstream summaries the headline rows are computed from, each `None` when its input
+/// is not connected; read before any row, in this order (a malformed one is named first).
+struct Summaries {
+    table1: Option<Table1Summary>,
+    fig9: Option<Fig9Summary>,
+    fig9_models: Option<Fig9ModelsSummary>,
+    imitate: Option<ImitateSummary>,
+    sensitivity: Option<SensitivitySummary>,
+    fig7: Option<Fig7Summary>,
+    undemonstrated: Option<UndemonstratedSummary>,
+    experimentation: Option<ExperimentationSummary>,
+}
 
-    // Fig. 4: the affordance network's structure.
-    if let Some(csv) = text(ctx, "network_edges")? {
-        let c = color_arcs(csv)?;
-        h.row(
-            "Fig. 4: affordance network, the irrelevant feature separated (\"feature \
-             selecting\")"
-                .to_string(),
-            "Color not linked to the effects (Fig. 4)".to_string(),
-            format!(
-                "{} arcs in the network, {} of them at Color; largest posterior of an arc at \
-                 Color {}",
-                c.arcs,
-                c.in_network,
-                format_fixed(c.max_posterior, 3)
-            ),
-            Target::new(
-                "no arc at Color, every arc at Color with posterior < 0.5",
-                c.in_network == 0 && c.max_posterior < 0.5,
-            ),
-            "**reproduced**; in the simulated world colour has no effect by construction, so \
-             this tests the structure learner (section 1)"
-                .to_string(),
-        )?;
+impl Summaries {
+    fn read(ctx: &StageContext<'_>) -> Result<Self, StageError> {
+        Ok(Summaries {
+            table1: json(ctx, "table1_summary")?,
+            fig9: json(ctx, "fig9_summary")?,
+            fig9_models: json(ctx, "fig9_models_summary")?,
+            imitate: json(ctx, "imitate_summary")?,
+            sensitivity: json(ctx, "recognition_sensitivity_summary")?,
+            fig7: json(ctx, "fig7_summary")?,
+            undemonstrated: json(ctx, "undemonstrated_summary")?,
+            experimentation: json(ctx, "experimentation_summary")?,
+        })
     }
+}
 
-    // Recognition from an external view: calibrated.
-    let band = paper.map(|p| (p.recognition.error_rate_min, p.recognition.error_rate_max));
-    let primary = sensitivity
-        .as_ref()
-        .map_or("effects_and_object".to_string(), |s| s.primary.clone());
-    let recognition_target = match (text(ctx, "recognition_errors")?, band) {
-        (Some(csv), Some((lo, hi))) => {
-            let errors = external_errors(csv, &primary)?;
-            Target::new(
-                format!(
-                    "every action in {}–{} % ({})",
-                    format_fixed(100.0 * lo, 0),
-                    format_fixed(100.0 * hi, 0),
-                    primary.replace('_', " ")
-                ),
-                !errors.is_empty()
-                    && errors
-                        .iter()
-                        .all(|(_, e)| *e >= lo - 1e-12 && *e <= hi + 1e-12),
-            )
-        }
-        _ => Target::none(),
+/// The headline rows, in the report's order: each computed by its own function from the
+/// inputs it needs, a row whose inputs are not connected left out (Table I says so).
+fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
+    let s = Summaries::read(h.ctx)?;
+    network_row(h)?;
+    recognition_row(h, s.sensitivity.as_ref())?;
+    world_model_row(h)?;
+    table1_rows(h, s.table1.as_ref())?;
+    if let Some(u) = &s.undemonstrated {
+        undemonstrated_row(h, u)?;
+    }
+    if let Some(f) = &s.fig7 {
+        fig7_row(h, f)?;
+    }
+    if let Some(f) = &s.fig9 {
+        fig9_row(h, f, s.fig9_models.as_ref())?;
+    }
+    if let Some(m) = &s.imitate {
+        imitate_row(h, m)?;
+    }
+    if let Some(e) = &s.experimentation {
+        experimentation_row(h, e)?;
+    }
+    Ok(())
+}
+
+/// Fig. 4: the affordance network's structure, from the edge posteriors.
+fn network_row(h: &mut Headline<'_>) -> Result<(), StageError> {
+    let Some(csv) = text(h.ctx, "network_edges")? else {
+        return Ok(());
     };
-    let recognition_row = match text(ctx, "recognition_errors")? {
+    let c = color_arcs(csv)?;
+    h.row(
+        "Fig. 4: affordance network, the irrelevant feature separated (\"feature \
+         selecting\")"
+            .to_string(),
+        "Color not linked to the effects (Fig. 4)".to_string(),
+        format!(
+            "{} arcs in the network, {} of them at Color; largest posterior of an arc at \
+             Color {}",
+            c.arcs,
+            c.in_network,
+            format_fixed(c.max_posterior, 3)
+        ),
+        Target::new(
+            "no arc at Color, every arc at Color with posterior < 0.5",
+            c.in_network == 0 && c.max_posterior < 0.5,
+        ),
+        "**reproduced**; in the simulated world colour has no effect by construction, so \
+         this tests the structure learner (section 1)"
+            .to_string(),
+    )
+}
+
+/// Recognition from an external view: calibrated.
+fn recognition_row(
+    h: &mut Headline<'_>,
+    sensitivity: Option<&SensitivitySummary>,
+) -> Result<(), StageError> {
+    let ctx = h.ctx;
+    let primary = sensitivity.map_or("effects_and_object".to_string(), |s| s.primary.clone());
+    let errors = text(ctx, "recognition_errors")?;
+    let target = recognition_target(h.paper, errors, &primary)?;
+    let ours = match errors {
         Some(csv) => {
             let per = |ev: &str| -> Result<String, StageError> {
                 Ok(external_errors(csv, ev)?
@@ -751,10 +762,54 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
         }
         None => dash(),
     };
+    h.row(
+        "Action recognition from an external view, error per action".to_string(),
+        h.paper
+            .map(|p| {
+                format!(
+                    "{}–{} % for every action",
+                    format_fixed(100.0 * p.recognition.error_rate_min, 0),
+                    format_fixed(100.0 * p.recognition.error_rate_max, 0)
+                )
+            })
+            .unwrap_or_else(dash),
+        ours,
+        target,
+        calibrated_status(sensitivity),
+    )
+}
+
+/// Every action's external-view error (`errors` CSV, `primary` evidence) in the paper's band.
+fn recognition_target(
+    paper: Option<&PaperResults>,
+    errors: Option<&str>,
+    primary: &str,
+) -> Result<Target, StageError> {
+    let band = paper.map(|p| (p.recognition.error_rate_min, p.recognition.error_rate_max));
+    let (Some(csv), Some((lo, hi))) = (errors, band) else {
+        return Ok(Target::none());
+    };
+    let errors = external_errors(csv, primary)?;
+    Ok(Target::new(
+        format!(
+            "every action in {}–{} % ({})",
+            format_fixed(100.0 * lo, 0),
+            format_fixed(100.0 * hi, 0),
+            primary.replace('_', " ")
+        ),
+        !errors.is_empty()
+            && errors
+                .iter()
+                .all(|(_, e)| *e >= lo - 1e-12 && *e <= hi + 1e-12),
+    ))
+}
+
+/// The recognition row's status: what was calibrated, and how the errors move around it.
+fn calibrated_status(sensitivity: Option<&SensitivitySummary>) -> String {
     let mut calibrated = "**calibrated**: the viewpoint's noise terms and the demonstrator's \
                           speed (`datasets/world.yaml`) were set by a search aiming at 12.5 %"
         .to_string();
-    if let Some(s) = &sensitivity {
+    if let Some(s) = sensitivity {
         if let (Some(lo), Some(hi)) = (error_span(s, "noise", 0.75), error_span(s, "noise", 1.25)) {
             calibrated.push_str(&format!(
                 "; with the noise ×0.75 the errors are {lo}, ×1.25 {hi}"
@@ -772,24 +827,12 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
         }
         calibrated.push_str(" (section 2.1)");
     }
-    h.row(
-        "Action recognition from an external view, error per action".to_string(),
-        paper
-            .map(|p| {
-                format!(
-                    "{}–{} % for every action",
-                    format_fixed(100.0 * p.recognition.error_rate_min, 0),
-                    format_fixed(100.0 * p.recognition.error_rate_max, 0)
-                )
-            })
-            .unwrap_or_else(dash),
-        recognition_row,
-        recognition_target,
-        calibrated,
-    )?;
+    calibrated
+}
 
-    // World model: the operator mapping is chosen.
-    let outcome_row = match text(ctx, "outcomes_csv")? {
+/// World model: the operator mapping is chosen.
+fn world_model_row(h: &mut Headline<'_>) -> Result<(), StageError> {
+    let ours = match text(h.ctx, "outcomes_csv")? {
         Some(csv) => match outcome_difference(csv)? {
             Some(d) => format!(
                 "largest difference from the reference: {}",
@@ -804,257 +847,265 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
         "Fig. 6's numbers are not available; reference: the same extraction from structure \
          S1 fitted to the real Baltazar trials (docs/modelling.md)"
             .to_string(),
-        outcome_row,
+        ours,
         Target::none(),
         "**chosen**: the operator's mapping from predicted effects to slot outcomes \
          (`datasets/recycling/task.yaml`) is this project's reading of the paper; the \
          simulated trials were calibrated to the real trials' statistics"
             .to_string(),
-    )?;
+    )
+}
 
-    // Table I.
-    let sweep = "section 4.2";
-    if let Some(t) = &table1 {
-        for (k, (name, e, paper_states)) in [
-            (
-                "Table I, Exp. 1 (error-free demonstration)",
-                &t.exp1,
-                paper.map(|p| p.table1.exp1_states_optimal),
-            ),
-            (
-                "Table I, Exp. 2 (incomplete and inaccurate demonstration)",
-                &t.exp2,
-                paper.map(|p| p.table1.exp2_states_matching),
-            ),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let status = if k == 0 {
-                format!(
-                    "**reproduced** at η = {} (its dependence on η and refine_map: {sweep})",
-                    t.settings.eta
-                )
-            } else {
-                format!(
-                    "**chosen**: η = {} (the paper gives none) and {} were chosen by looking \
-                     at Exp. 2; how Exp. 2 depends on them is in {sweep}",
-                    t.settings.eta,
-                    if t.settings.refine_map {
-                        "the refined MAP (refine_map)"
-                    } else {
-                        "the best visited sample as MAP"
-                    }
-                )
-            };
-            let need = seeds_needed(e.seeds);
-            let states = paper_states.unwrap_or(e.own.scored);
-            let target = Target::new(
-                format!(
-                    "{states}/{} states at the stage seed and all states at ≥ {need}/{} seeds",
-                    e.own.scored, e.seeds
-                ),
-                e.own.matching >= states && e.seeds_passing >= need,
-            );
-            h.row(
-                format!("{name}: {}", e.criterion),
-                paper_states
-                    .map(|s| format!("{s}/{} states", e.own.scored))
-                    .unwrap_or_else(dash),
-                format!(
-                    "{}/{} states at the stage seed; all states at {}/{} derived seeds",
-                    e.own.matching, e.own.scored, e.seeds_passing, e.seeds
-                ),
-                target,
-                status,
-            )?;
-        }
-    } else {
-        h.row(
+/// Table I: one row per experiment, or one saying it is not in this run.
+fn table1_rows(h: &mut Headline<'_>, table1: Option<&Table1Summary>) -> Result<(), StageError> {
+    let Some(t) = table1 else {
+        return h.row(
             "Table I".to_string(),
             dash(),
             "not in this run".to_string(),
             Target::none(),
             dash(),
-        )?;
-    }
-
-    // Undemonstrated states.
-    if let Some(u) = &undemonstrated {
-        let paper_state = u.rows.iter().find(|r| r.state == "(E, Ball)");
-        let two: Vec<_> = u.rows.iter().filter(|r| r.objects >= 2).collect();
-        let (ok2, n2) = two
-            .iter()
-            .fold((0, 0), |(a, b), r| (a + r.seeds_optimal, b + r.seeds));
-        let worst = u
-            .rows
-            .iter()
-            .min_by_key(|r| (r.seeds_optimal, std::cmp::Reverse(r.objects)));
-        let mut ours = String::new();
-        if let Some(r) = paper_state {
-            ours.push_str(&format!(
-                "(E, Ball) left out: optimal at {}/{} seeds; ",
-                r.seeds_optimal, r.seeds
-            ));
+        );
+    };
+    let sweep = "section 4.2";
+    let exp1_status = format!(
+        "**reproduced** at η = {} (its dependence on η and refine_map: {sweep})",
+        t.settings.eta
+    );
+    let exp2_status = format!(
+        "**chosen**: η = {} (the paper gives none) and {} were chosen by looking \
+         at Exp. 2; how Exp. 2 depends on them is in {sweep}",
+        t.settings.eta,
+        if t.settings.refine_map {
+            "the refined MAP (refine_map)"
+        } else {
+            "the best visited sample as MAP"
         }
+    );
+    let paper = h.paper;
+    table1_row(
+        h,
+        "Table I, Exp. 1 (error-free demonstration)",
+        &t.exp1,
+        paper.map(|p| p.table1.exp1_states_optimal),
+        exp1_status,
+    )?;
+    table1_row(
+        h,
+        "Table I, Exp. 2 (incomplete and inaccurate demonstration)",
+        &t.exp2,
+        paper.map(|p| p.table1.exp2_states_matching),
+        exp2_status,
+    )
+}
+
+/// One Table I experiment `e`: the states matching at the stage seed and the seeds passing,
+/// against the paper's `paper_states`.
+fn table1_row(
+    h: &mut Headline<'_>,
+    name: &str,
+    e: &ExperimentSummary,
+    paper_states: Option<usize>,
+    status: String,
+) -> Result<(), StageError> {
+    let need = seeds_needed(e.seeds);
+    let states = paper_states.unwrap_or(e.own.scored);
+    let target = Target::new(
+        format!(
+            "{states}/{} states at the stage seed and all states at ≥ {need}/{} seeds",
+            e.own.scored, e.seeds
+        ),
+        e.own.matching >= states && e.seeds_passing >= need,
+    );
+    h.row(
+        format!("{name}: {}", e.criterion),
+        paper_states
+            .map(|s| format!("{s}/{} states", e.own.scored))
+            .unwrap_or_else(dash),
+        format!(
+            "{}/{} states at the stage seed; all states at {}/{} derived seeds",
+            e.own.matching, e.own.scored, e.seeds_passing, e.seeds
+        ),
+        target,
+        status,
+    )
+}
+
+/// Undemonstrated states: (E, Ball), the paper's, and the two-object states beyond it.
+fn undemonstrated_row(h: &mut Headline<'_>, u: &UndemonstratedSummary) -> Result<(), StageError> {
+    let paper_state = u.rows.iter().find(|r| r.state == "(E, Ball)");
+    let two: Vec<_> = u.rows.iter().filter(|r| r.objects >= 2).collect();
+    let (ok2, n2) = two
+        .iter()
+        .fold((0, 0), |(a, b), r| (a + r.seeds_optimal, b + r.seeds));
+    let worst = u
+        .rows
+        .iter()
+        .min_by_key(|r| (r.seeds_optimal, std::cmp::Reverse(r.objects)));
+    let mut ours = String::new();
+    if let Some(r) = paper_state {
         ours.push_str(&format!(
-            "two-object states left out one at a time: optimal at {ok2}/{n2} seed runs"
+            "(E, Ball) left out: optimal at {}/{} seeds; ",
+            r.seeds_optimal, r.seeds
         ));
-        if let Some(w) = worst {
-            ours.push_str(&format!(
-                "; hardest: {} ({}/{}, learned {})",
-                w.state, w.seeds_optimal, w.seeds, w.learned
-            ));
-        }
-        let easy = paper_state.is_some_and(|r| {
-            let rate = r.seeds_optimal as f64 / r.seeds.max(1) as f64;
-            rate >= ok2 as f64 / n2.max(1) as f64
-        });
-        let target = match paper_state {
-            Some(r) => Target::new(
-                format!(
-                    "optimal at (E, Ball) at ≥ {}/{} seeds",
-                    seeds_needed(r.seeds),
-                    r.seeds
-                ),
-                r.seeds_optimal >= seeds_needed(r.seeds),
-            ),
-            None => Target::new("(E, Ball) left out", false),
-        };
-        h.row(
-            "Undemonstrated states: what is learned where nobody demonstrated".to_string(),
-            "Exp. 2 leaves out (E, Ball); TcR is learned there".to_string(),
-            ours,
-            target,
-            if easy {
-                "**reproduced** for (E, Ball), which is an easy case: a single Large Ball, \
-                 removed with certainty by one touch; the other states are beyond the paper \
-                 (section 4.3)"
-                    .to_string()
-            } else {
-                "**reproduced** for (E, Ball); the other states are beyond the paper \
-                 (section 4.3)"
-                    .to_string()
-            },
-        )?;
     }
-
-    // Fig. 7.
-    if let Some(f) = &fig7 {
-        let s = &f.from_start;
-        h.row(
-            format!("Fig. 7: the learned policy executed from {}", f.start),
-            "one successful execution on the robot (photographs); no rate".to_string(),
+    ours.push_str(&format!(
+        "two-object states left out one at a time: optimal at {ok2}/{n2} seed runs"
+    ));
+    if let Some(w) = worst {
+        ours.push_str(&format!(
+            "; hardest: {} ({}/{}, learned {})",
+            w.state, w.seeds_optimal, w.seeds, w.learned
+        ));
+    }
+    let easy = paper_state.is_some_and(|r| {
+        let rate = r.seeds_optimal as f64 / r.seeds.max(1) as f64;
+        rate >= ok2 as f64 / n2.max(1) as f64
+    });
+    let target = match paper_state {
+        Some(r) => Target::new(
             format!(
-                "goal in {}/{} rollouts in the simulated world (exact {}), {} actions on \
-                 average when it succeeds",
-                s.successes,
-                s.rollouts,
-                pct(s.exact_success),
-                s.mean_steps.map_or(dash(), |m| format_fixed(m, 2))
+                "optimal at (E, Ball) at ≥ {}/{} seeds",
+                seeds_needed(r.seeds),
+                r.seeds
             ),
-            Target::new("the goal reached in at least one rollout", s.successes > 0),
-            "**reproduced** (the execution, section 5); the success rate is beyond the paper"
-                .to_string(),
-        )?;
-    }
+            r.seeds_optimal >= seeds_needed(r.seeds),
+        ),
+        None => Target::new("(E, Ball) left out", false),
+    };
+    h.row(
+        "Undemonstrated states: what is learned where nobody demonstrated".to_string(),
+        "Exp. 2 leaves out (E, Ball); TcR is learned there".to_string(),
+        ours,
+        target,
+        if easy {
+            "**reproduced** for (E, Ball), which is an easy case: a single Large Ball, \
+             removed with certainty by one touch; the other states are beyond the paper \
+             (section 4.3)"
+                .to_string()
+        } else {
+            "**reproduced** for (E, Ball); the other states are beyond the paper \
+             (section 4.3)"
+                .to_string()
+        },
+    )
+}
 
-    // Fig. 9.
-    if let Some(f) = &fig9 {
-        let within: Vec<String> = f
-            .rates
-            .iter()
-            .filter(|r| r.error_rate <= f.target_max_rate + 1e-12)
-            .map(|r| {
+/// Fig. 7: the learned policy executed.
+fn fig7_row(h: &mut Headline<'_>, f: &Fig7Summary) -> Result<(), StageError> {
+    let s = &f.from_start;
+    h.row(
+        format!("Fig. 7: the learned policy executed from {}", f.start),
+        "one successful execution on the robot (photographs); no rate".to_string(),
+        format!(
+            "goal in {}/{} rollouts in the simulated world (exact {}), {} actions on \
+             average when it succeeds",
+            s.successes,
+            s.rollouts,
+            pct(s.exact_success),
+            s.mean_steps.map_or(dash(), |m| format_fixed(m, 2))
+        ),
+        Target::new("the goal reached in at least one rollout", s.successes > 0),
+        "**reproduced** (the execution, section 5); the success rate is beyond the paper"
+            .to_string(),
+    )
+}
+
+/// Fig. 9: wrong actions at low error rates, the confusion error model beside.
+fn fig9_row(
+    h: &mut Headline<'_>,
+    f: &Fig9Summary,
+    models: Option<&Fig9ModelsSummary>,
+) -> Result<(), StageError> {
+    let within: Vec<String> = f
+        .rates
+        .iter()
+        .filter(|r| r.error_rate <= f.target_max_rate + 1e-12)
+        .map(|r| {
+            format!(
+                "{} % at {} %",
+                format_fixed(r.mean, 2),
+                format_fixed(100.0 * r.error_rate, 0)
+            )
+        })
+        .collect();
+    let mut status = "**reproduced** under the uniform error model".to_string();
+    if let Some(m) = models.and_then(|m| m.model(ErrorModelKind::Confusion)) {
+        status.push_str(&format!(
+            "; the error model is **chosen** (the paper gives none): with errors drawn \
+             from the recogniser's own confusions the mean reaches {} % at ≤ {} % \
+             (section 6.1)",
+            format_fixed(m.worst_mean_within, 2),
+            format_fixed(100.0 * f.target_max_rate, 0)
+        ));
+    }
+    h.row(
+        format!(
+            "Fig. 9: wrong actions in the learned policy at recognition error rates ≤ {} %",
+            format_fixed(100.0 * f.target_max_rate, 0)
+        ),
+        h.paper
+            .map(|p| {
                 format!(
-                    "{} % at {} %",
-                    format_fixed(r.mean, 2),
-                    format_fixed(100.0 * r.error_rate, 0)
+                    "≈ {} % (\"{}\")",
+                    p.fig9.wrong_actions_percent, p.fig9.statement
                 )
             })
-            .collect();
-        let mut status = "**reproduced** under the uniform error model".to_string();
-        if let Some(m) = fig9_models
-            .as_ref()
-            .and_then(|m| m.model(ErrorModelKind::Confusion))
-        {
-            status.push_str(&format!(
-                "; the error model is **chosen** (the paper gives none): with errors drawn \
-                 from the recogniser's own confusions the mean reaches {} % at ≤ {} % \
-                 (section 6.1)",
-                format_fixed(m.worst_mean_within, 2),
-                format_fixed(100.0 * f.target_max_rate, 0)
-            ));
-        }
-        h.row(
+            .unwrap_or_else(dash),
+        format!("mean {} ({} trials)", within.join(", "), f.trials),
+        Target::new(
             format!(
-                "Fig. 9: wrong actions in the learned policy at recognition error rates ≤ {} %",
+                "mean ≤ {} % at every rate ≤ {} %",
+                f.target_percent,
                 format_fixed(100.0 * f.target_max_rate, 0)
             ),
-            paper
-                .map(|p| {
-                    format!(
-                        "≈ {} % (\"{}\")",
-                        p.fig9.wrong_actions_percent, p.fig9.statement
-                    )
-                })
-                .unwrap_or_else(dash),
-            format!("mean {} ({} trials)", within.join(", "), f.trials),
-            Target::new(
-                format!(
-                    "mean ≤ {} % at every rate ≤ {} %",
-                    f.target_percent,
-                    format_fixed(100.0 * f.target_max_rate, 0)
-                ),
-                f.target_met && f.worst_mean_within <= f.target_percent + 1e-12,
-            ),
-            status,
-        )?;
-    }
+            f.target_met && f.worst_mean_within <= f.target_percent + 1e-12,
+        ),
+        status,
+    )
+}
 
-    // End to end.
-    if let Some(m) = &imitate {
-        h.row(
-            "End to end: policy learned from demonstrations recognised by the network".to_string(),
-            "not reported (the paper's demonstrations were given as pairs)".to_string(),
-            format!(
-                "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
-                m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
-            ),
-            Target::none(),
-            "beyond the paper".to_string(),
-        )?;
-    }
+/// End to end: imitation from recognised demonstrations.
+fn imitate_row(h: &mut Headline<'_>, m: &ImitateSummary) -> Result<(), StageError> {
+    h.row(
+        "End to end: policy learned from demonstrations recognised by the network".to_string(),
+        "not reported (the paper's demonstrations were given as pairs)".to_string(),
+        format!(
+            "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
+            m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
+        ),
+        Target::none(),
+        "beyond the paper".to_string(),
+    )
+}
 
-    // Experimentation.
-    if let Some(e) = &experimentation {
-        let parts: Vec<String> = e
-            .levels
-            .iter()
-            .map(|l| {
-                let last = e.episodes;
-                format!(
-                    "level {}: states correct {} → {}, value loss {} → {}",
-                    l.level,
-                    format_fixed(l.mean_correct[0], 2),
-                    format_fixed(l.mean_correct[last], 2),
-                    format_fixed(l.mean_value_loss[0], 3),
-                    format_fixed(l.mean_value_loss[last], 3)
-                )
-            })
-            .collect();
-        h.row(
+/// Experimentation: states correct and value loss before and after acting, per level.
+fn experimentation_row(h: &mut Headline<'_>, e: &ExperimentationSummary) -> Result<(), StageError> {
+    let parts: Vec<String> = e
+        .levels
+        .iter()
+        .map(|l| {
+            let last = e.episodes;
             format!(
-                "Experimentation: a policy learned on an inaccurate model improved by acting ({} episodes)",
-                e.episodes
-            ),
-            "suggested (Sec. III), not tested".to_string(),
-            parts.join("; "),
-            Target::none(),
-            "beyond the paper (section 8)".to_string(),
-        )?;
-    }
-    Ok(())
+                "level {}: states correct {} → {}, value loss {} → {}",
+                l.level,
+                format_fixed(l.mean_correct[0], 2),
+                format_fixed(l.mean_correct[last], 2),
+                format_fixed(l.mean_value_loss[0], 3),
+                format_fixed(l.mean_value_loss[last], 3)
+            )
+        })
+        .collect();
+    h.row(
+        format!(
+            "Experimentation: a policy learned on an inaccurate model improved by acting ({} episodes)",
+            e.episodes
+        ),
+        "suggested (Sec. III), not tested".to_string(),
+        parts.join("; "),
+        Target::none(),
+        "beyond the paper (section 8)".to_string(),
+    )
 }
 
 fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
@@ -1065,9 +1116,9 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
                 .map_err(|e| StageError::new(format!("input `paper`: {e}")))?,
         ),
     };
-
+    let paper = paper.as_ref();
     let mut head = format!("# {title}\n\n");
-    head.push_str(&match &paper {
+    head.push_str(&match paper {
         Some(p) => format!(
             "A re-implementation of {} as a declarative, reproducible pipeline: every number \
              and figure below was computed by this run, with the paper's reported figures \
@@ -1076,8 +1127,22 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         ),
         None => "Every number and figure below was computed by this run.\n\n".to_string(),
     });
+    let mut out = summary_section(ctx, paper)?;
+    first_half_sections(&mut out, ctx, paper)?;
+    second_half_sections(&mut out, ctx, paper)?;
+    artifacts_section(&mut out, ctx)?;
+    Ok(with_contents(&head, &out))
+}
 
-    // Headline: the paper's numbers beside ours, and what kind of agreement each is.
+fn summary_table_error(e: figures::FigureError) -> StageError {
+    StageError::new(format!("summary table: {e}"))
+}
+
+/// The headline: the paper's numbers beside ours, and what kind of agreement each is.
+fn summary_section(
+    ctx: &StageContext<'_>,
+    paper: Option<&PaperResults>,
+) -> Result<String, StageError> {
     let mut out = String::from("## Summary: the paper beside this run\n\n");
     out.push_str(
         "Status: **reproduced** = computed by the pipeline and in agreement with the paper; \
@@ -1088,60 +1153,53 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
          target makes the row **not reproduced**, whatever its status would otherwise be. \
          The modelling decisions behind every row are in `docs/modelling.md`.\n\n",
     );
-    let fig = |e: figures::FigureError| StageError::new(format!("summary table: {e}"));
     let table = Table::new(["result", "paper", "this run", "target", "status"])
-        .with_align(&[
-            Align::Left,
-            Align::Left,
-            Align::Left,
-            Align::Left,
-            Align::Left,
-        ])
-        .map_err(fig)?;
-    let mut h = Headline {
-        ctx,
-        paper: paper.as_ref(),
-        table,
-    };
+        .with_align(&[Align::Left; 5])
+        .map_err(summary_table_error)?;
+    let mut h = Headline { ctx, paper, table };
     headline(&mut h)?;
     out.push_str(&h.table.to_markdown());
     out.push('\n');
+    Ok(out)
+}
 
+/// Sections 1–3, the first half of the paper: the affordance network, action recognition
+/// and the world model extracted from the network.
+fn first_half_sections(
+    out: &mut String,
+    ctx: &StageContext<'_>,
+    paper: Option<&PaperResults>,
+) -> Result<(), StageError> {
     out.push_str("## 1. Affordance network\n\n");
-    figure(&mut out, ctx, "network_svg", "Affordance network (Fig. 4)");
-    section(&mut out, ctx, "network_summary", 2)?;
+    figure(out, ctx, "network_svg", "Affordance network (Fig. 4)");
+    section(out, ctx, "network_summary", 2)?;
 
     out.push_str("## 2. Action recognition\n\n");
-    if let Some(p) = &paper {
+    if let Some(p) = paper {
         out.push_str(&format!(
             "Paper ({}): \"{}\".\n\n",
             p.recognition.source, p.recognition.statement
         ));
     }
-    figure(
-        &mut out,
-        ctx,
-        "recognition_svg",
-        "Recognition error per action",
-    );
-    section(&mut out, ctx, "recognition", 2)?;
+    figure(out, ctx, "recognition_svg", "Recognition error per action");
+    section(out, ctx, "recognition", 2)?;
     out.push_str("### 2.1 Sensitivity to the calibrated viewpoint\n\n");
     figure(
-        &mut out,
+        out,
         ctx,
         "recognition_noise_svg",
         "Recognition error against the viewpoint noise scale",
     );
     figure(
-        &mut out,
+        out,
         ctx,
         "recognition_speed_svg",
         "Recognition error against the demonstrator speed scale",
     );
-    section(&mut out, ctx, "recognition_sensitivity", 3)?;
+    section(out, ctx, "recognition_sensitivity", 3)?;
 
     out.push_str("## 3. World model: extracted transitions\n\n");
-    section(&mut out, ctx, "outcomes", 2)?;
+    section(out, ctx, "outcomes", 2)?;
     if let Some(t) = text(ctx, "projection")? {
         out.push_str(
             "Projection report (`results/transitions/projection.json`): how far the \
@@ -1151,20 +1209,29 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
         out.push('\n');
     }
     figure(
-        &mut out,
+        out,
         ctx,
         "fig6_svg",
         "Transition diagrams per slot and object (Fig. 6)",
     );
+    Ok(())
+}
 
+/// Sections 4–8, the second half: Table I and what it leads to, Fig. 7, Fig. 9, the end to
+/// end experiment and experimentation.
+fn second_half_sections(
+    out: &mut String,
+    ctx: &StageContext<'_>,
+    paper: Option<&PaperResults>,
+) -> Result<(), StageError> {
     out.push_str("## 4. Table I\n\n");
-    if let Some(p) = &paper {
+    if let Some(p) = paper {
         out.push_str(&format!(
             "Paper ({}): Exp. 1: {}. Exp. 2: {}.\n\n",
             p.table1.source, p.table1.exp1, p.table1.exp2
         ));
     }
-    section(&mut out, ctx, "table1", 2)?;
+    section(out, ctx, "table1", 2)?;
     out.push_str("### 4.2 Table I over η, refine_map and pipeline seed\n\n");
     out.push_str(
         "η (the confidence in the demonstrator) and refine_map are not given by the paper; \
@@ -1173,60 +1240,63 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
          connected.\n\n",
     );
     figure(
-        &mut out,
+        out,
         ctx,
         "table1_sweep_svg",
         "Table I pass counts over η, refine_map and pipeline seed",
     );
-    section(&mut out, ctx, "table1_sweep", 3)?;
+    section(out, ctx, "table1_sweep", 3)?;
     out.push_str("### 4.3 Undemonstrated states\n\n");
-    section(&mut out, ctx, "undemonstrated", 3)?;
+    section(out, ctx, "undemonstrated", 3)?;
 
     out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
     figure(
-        &mut out,
+        out,
         ctx,
         "fig7_svg",
         "Fig. 7: the learned policy executed from (Box, ball)",
     );
-    section(&mut out, ctx, "fig7", 2)?;
+    section(out, ctx, "fig7", 2)?;
 
     out.push_str("## 6. Fig. 9: sensitivity to recognition errors\n\n");
-    figure(&mut out, ctx, "fig9_svg", "Fig. 9");
-    section(&mut out, ctx, "fig9", 2)?;
+    figure(out, ctx, "fig9_svg", "Fig. 9");
+    section(out, ctx, "fig9", 2)?;
     out.push_str("### 6.1 Fig. 9 under both error models\n\n");
     figure(
-        &mut out,
+        out,
         ctx,
         "fig9_models_svg",
         "Fig. 9 under the uniform and the confusion error model",
     );
-    section(&mut out, ctx, "fig9_models", 3)?;
+    section(out, ctx, "fig9_models", 3)?;
 
     out.push_str("## 7. End to end: imitation from recognised demonstrations\n\n");
-    section(&mut out, ctx, "imitate", 2)?;
-    section_at(&mut out, ctx, "demonstrations", 2)?;
+    section(out, ctx, "imitate", 2)?;
+    section_at(out, ctx, "demonstrations", 2)?;
 
     out.push_str("## 8. Experimentation: improving a policy by acting (beyond the paper)\n\n");
     figure(
-        &mut out,
+        out,
         ctx,
         "experimentation_correct_svg",
         "Experimentation: states correct against episodes",
     );
     figure(
-        &mut out,
+        out,
         ctx,
         "experimentation_loss_svg",
         "Experimentation: value loss against episodes",
     );
-    section(&mut out, ctx, "experimentation", 2)?;
+    section(out, ctx, "experimentation", 2)?;
+    Ok(())
+}
 
-    // Provenance.
+/// Provenance: the BLAKE3 of every input the report shows.
+fn artifacts_section(out: &mut String, ctx: &StageContext<'_>) -> Result<(), StageError> {
     out.push_str("## Artifacts shown\n\nBLAKE3 of the bytes of every input this report shows.\n\n");
     let mut hashes = Table::new(["input", "source", "bytes", "blake3"])
         .with_align(&[Align::Left, Align::Left, Align::Right, Align::Left])
-        .map_err(fig)?;
+        .map_err(summary_table_error)?;
     for spec in Report::INPUTS {
         if let Some(bytes) = ctx.inputs(spec.name)?.first() {
             hashes
@@ -1236,11 +1306,11 @@ fn build(ctx: &StageContext<'_>, title: &str) -> Result<String, StageError> {
                     bytes.len().to_string(),
                     format!("`{}`", Digest::of(bytes).hex()),
                 ])
-                .map_err(fig)?;
+                .map_err(summary_table_error)?;
         }
     }
     out.push_str(&hashes.to_markdown());
-    Ok(with_contents(&head, &out))
+    Ok(())
 }
 
 /// `head`, a table of contents of `body`'s sections (level 2, and the numbered level-3
