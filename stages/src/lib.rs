@@ -13,6 +13,7 @@
 pub mod affordance;
 pub mod code;
 pub mod effects;
+mod figure;
 pub mod limits;
 pub mod pairs;
 pub mod sweep;

@@ -554,170 +554,240 @@ pub struct UsesTable {
     pub markdown: String,
 }
 
-/// For every object (Shape × Size) and action: effect prediction P(E | O, A) (marginals and
-/// the most likely effect tuple), action recognition P(A | O, E*) and object selection
-/// P(O | A, E*) for that most likely tuple E*.
-pub fn uses_table(aff: &Affordances<'_>, data: &Dataset) -> Result<UsesTable, StageError> {
-    let [_, shape, size] = aff.features;
-    let action = aff.action;
-    let mut header: Vec<String> = vec![
-        "shape".into(),
-        "size".into(),
-        "action".into(),
-        "trials".into(),
-    ];
-    for &e in &aff.effects {
-        for st in aff.states(e) {
-            header.push(format!("P({}={st}|O,A)", aff.net.variables()[e].name));
-        }
-    }
-    header.push("most_likely_effects".into());
-    header.push("P(E*|O,A)".into());
-    for st in aff.states(action) {
-        header.push(format!("P(A={st}|O,E*)"));
-    }
-    header.push("recognised".into());
-    let mut objects = Vec::new();
-    for sh in 0..aff.card(shape) {
-        for sz in 0..aff.card(size) {
-            objects.push((sh, sz));
-        }
-    }
-    for &(sh, sz) in &objects {
-        header.push(format!(
-            "P(O={}/{}|A,E*)",
-            aff.states(shape)[sh],
-            aff.states(size)[sz]
-        ));
-    }
-    header.push("selected_object".into());
-    let mut csv = Table::new(header);
+/// The three uses of the network at one object (shape, size) and action.
+struct Uses {
+    object: (usize, usize),
+    action: usize,
+    /// Trials of the action on the object.
+    trials: usize,
+    /// Effect prediction: P(E | O, A) per effect variable, and the most likely tuple E*.
+    marginals: Vec<Vec<f64>>,
+    tuple: [usize; 4],
+    p_tuple: f64,
+    /// Action recognition P(A | O, E*) and its argmax.
+    recognition: Vec<f64>,
+    recognised: usize,
+    /// Object selection P(O | A, E*) over `objects` and its argmax.
+    selection: Vec<f64>,
+    selected: usize,
+}
 
-    let mut md_pred = Table::new([
-        "object",
-        "action",
-        "trials",
-        "ObjVel",
-        "ObjHandVel",
-        "HandVel",
-        "Contact",
-        "most likely E*",
-        "P(E* | O, A)",
-    ]);
-    let mut md_rec = Table::new(["object", "E*", "P(A | O, E*)", "recognised"]);
-    let mut md_sel = Table::new([
-        "action",
-        "E*",
-        "most likely objects P(O | A, E*)",
-        "selected",
-    ]);
-
-    let count = |a: usize, sh: usize, sz: usize| {
-        (0..data.n_rows())
+impl Uses {
+    fn infer(
+        aff: &Affordances<'_>,
+        data: &Dataset,
+        (sh, sz): (usize, usize),
+        a: usize,
+    ) -> Result<Self, StageError> {
+        let [_, shape, size] = aff.features;
+        let action = aff.action;
+        let trials = (0..data.n_rows())
             .filter(|&r| {
                 data.value(r, action) == a
                     && data.value(r, shape) == sh
                     && data.value(r, size) == sz
             })
-            .count()
-    };
-    let object_name =
-        |sh: usize, sz: usize| format!("{} {}", aff.states(size)[sz], aff.states(shape)[sh]);
-    let dist = |v: usize, p: &[f64]| {
-        aff.states(v)
+            .count();
+        let ev = [(action, a), (shape, sh), (size, sz)];
+        let marginals = aff
+            .effects
+            .iter()
+            .map(|&e| aff.marginal(&ev, e))
+            .collect::<Result<Vec<_>, _>>()?;
+        let joint = aff.effect_joint(&ev)?;
+        let best = argmax(&joint);
+        let tuple = aff.effect_tuple(best);
+        let recognition = aff.action_posterior(&tuple, Some([None, Some(sh), Some(sz)]))?;
+        let mut ev_sel: Vec<(usize, usize)> = vec![(action, a)];
+        ev_sel.extend(aff.effects.iter().copied().zip(tuple));
+        let selection = aff.joint(&ev_sel, &[shape, size])?;
+        Ok(Uses {
+            object: (sh, sz),
+            action: a,
+            trials,
+            marginals,
+            tuple,
+            p_tuple: joint[best],
+            recognised: argmax(&recognition),
+            recognition,
+            selected: argmax(&selection),
+            selection,
+        })
+    }
+}
+
+/// The CSV and the three Markdown tables of the uses, a row per object and action.
+struct UsesTables<'a> {
+    aff: &'a Affordances<'a>,
+    /// Every (shape, size), in the order of the object-selection columns.
+    objects: Vec<(usize, usize)>,
+    csv: Table,
+    prediction: Table,
+    recognition: Table,
+    selection: Table,
+}
+
+fn uses_table_error(e: figures::FigureError) -> StageError {
+    StageError::new(format!("uses table: {e}"))
+}
+
+impl<'a> UsesTables<'a> {
+    fn new(aff: &'a Affordances<'a>) -> Self {
+        let [_, shape, size] = aff.features;
+        let mut objects = Vec::new();
+        for sh in 0..aff.card(shape) {
+            for sz in 0..aff.card(size) {
+                objects.push((sh, sz));
+            }
+        }
+        let mut header: Vec<String> = vec![
+            "shape".into(),
+            "size".into(),
+            "action".into(),
+            "trials".into(),
+        ];
+        for &e in &aff.effects {
+            for st in aff.states(e) {
+                header.push(format!("P({}={st}|O,A)", aff.net.variables()[e].name));
+            }
+        }
+        header.push("most_likely_effects".into());
+        header.push("P(E*|O,A)".into());
+        for st in aff.states(aff.action) {
+            header.push(format!("P(A={st}|O,E*)"));
+        }
+        header.push("recognised".into());
+        for &(sh, sz) in &objects {
+            header.push(format!(
+                "P(O={}/{}|A,E*)",
+                aff.states(shape)[sh],
+                aff.states(size)[sz]
+            ));
+        }
+        header.push("selected_object".into());
+        UsesTables {
+            aff,
+            objects,
+            csv: Table::new(header),
+            prediction: Table::new([
+                "object",
+                "action",
+                "trials",
+                "ObjVel",
+                "ObjHandVel",
+                "HandVel",
+                "Contact",
+                "most likely E*",
+                "P(E* | O, A)",
+            ]),
+            recognition: Table::new(["object", "E*", "P(A | O, E*)", "recognised"]),
+            selection: Table::new([
+                "action",
+                "E*",
+                "most likely objects P(O | A, E*)",
+                "selected",
+            ]),
+        }
+    }
+
+    fn object_name(&self, (sh, sz): (usize, usize)) -> String {
+        let [_, shape, size] = self.aff.features;
+        format!(
+            "{} {}",
+            self.aff.states(size)[sz],
+            self.aff.states(shape)[sh]
+        )
+    }
+
+    /// "state p, ..." of variable `v`'s distribution `p`.
+    fn dist(&self, v: usize, p: &[f64]) -> String {
+        self.aff
+            .states(v)
             .iter()
             .zip(p)
             .map(|(s, q)| format!("{s} {}", figures::format_fixed(*q, 2)))
             .collect::<Vec<_>>()
             .join(", ")
-    };
-    let table_err = |e: figures::FigureError| StageError::new(format!("uses table: {e}"));
+    }
 
-    for &(sh, sz) in &objects {
-        for a in 0..aff.card(action) {
-            let n = count(a, sh, sz);
-            let ev = [(action, a), (shape, sh), (size, sz)];
-            let mut row: Vec<String> = vec![
-                aff.states(shape)[sh].clone(),
-                aff.states(size)[sz].clone(),
-                aff.states(action)[a].clone(),
-                n.to_string(),
-            ];
-            let mut marg_text = Vec::new();
-            for &e in &aff.effects {
-                let m = aff.marginal(&ev, e)?;
-                row.extend(m.iter().map(|q| p3(*q)));
-                marg_text.push(dist(e, &m));
-            }
-            let joint = aff.effect_joint(&ev)?;
-            let best = argmax(&joint);
-            let tuple = aff.effect_tuple(best);
-            let tuple_text = aff.describe_effects(&tuple);
-            row.push(tuple_text.clone());
-            row.push(p3(joint[best]));
-            // Action recognition from the object and E*.
-            let pa = aff.action_posterior(&tuple, Some([None, Some(sh), Some(sz)]))?;
-            row.extend(pa.iter().map(|q| p3(*q)));
-            let rec = argmax(&pa);
-            row.push(aff.states(action)[rec].clone());
-            // Object selection given the action and E*.
-            let mut ev_sel: Vec<(usize, usize)> = vec![(action, a)];
-            ev_sel.extend(aff.effects.iter().copied().zip(tuple));
-            let po = aff.joint(&ev_sel, &[shape, size])?;
-            row.extend(po.iter().map(|q| p3(*q)));
-            let sel = argmax(&po);
-            let (ssh, ssz) = objects[sel];
-            row.push(object_name(ssh, ssz));
-            csv.push_row(row).map_err(table_err)?;
+    fn push(&mut self, u: &Uses) -> Result<(), StageError> {
+        let aff = self.aff;
+        let [_, shape, size] = aff.features;
+        let action_name = aff.states(aff.action)[u.action].clone();
+        let recognised = aff.states(aff.action)[u.recognised].clone();
+        let object = self.object_name(u.object);
+        let selected = self.object_name(self.objects[u.selected]);
+        let tuple_text = aff.describe_effects(&u.tuple);
+        let mut row: Vec<String> = vec![
+            aff.states(shape)[u.object.0].clone(),
+            aff.states(size)[u.object.1].clone(),
+            action_name.clone(),
+            u.trials.to_string(),
+        ];
+        row.extend(u.marginals.iter().flatten().map(|q| p3(*q)));
+        row.extend([tuple_text.clone(), p3(u.p_tuple)]);
+        row.extend(u.recognition.iter().map(|q| p3(*q)));
+        row.push(recognised.clone());
+        row.extend(u.selection.iter().map(|q| p3(*q)));
+        row.push(selected.clone());
+        self.csv.push_row(row).map_err(uses_table_error)?;
 
-            let mut md = vec![
-                object_name(sh, sz),
-                aff.states(action)[a].clone(),
-                n.to_string(),
-            ];
-            md.extend(marg_text);
-            md.push(tuple_text.clone());
-            md.push(p3(joint[best]));
-            md_pred.push_row(md).map_err(table_err)?;
-            md_rec
-                .push_row([
-                    object_name(sh, sz),
-                    format!("{tuple_text} (from {})", aff.states(action)[a]),
-                    dist(action, &pa),
-                    aff.states(action)[rec].clone(),
-                ])
-                .map_err(table_err)?;
-            let mut ranked: Vec<usize> = (0..po.len()).collect();
-            ranked.sort_by(|&x, &y| po[y].total_cmp(&po[x]).then(x.cmp(&y)));
-            let top: Vec<String> = ranked
+        let mut md = vec![object.clone(), action_name.clone(), u.trials.to_string()];
+        md.extend(
+            aff.effects
                 .iter()
-                .take(3)
-                .map(|&k| {
-                    format!(
-                        "{} {}",
-                        object_name(objects[k].0, objects[k].1),
-                        figures::format_fixed(po[k], 2)
-                    )
-                })
-                .collect();
-            md_sel
-                .push_row([
-                    aff.states(action)[a].clone(),
-                    format!("{tuple_text} (from {})", object_name(sh, sz)),
-                    top.join(", "),
-                    object_name(ssh, ssz),
-                ])
-                .map_err(table_err)?;
+                .zip(&u.marginals)
+                .map(|(&e, m)| self.dist(e, m)),
+        );
+        md.extend([tuple_text.clone(), p3(u.p_tuple)]);
+        self.prediction.push_row(md).map_err(uses_table_error)?;
+        self.recognition
+            .push_row([
+                object.clone(),
+                format!("{tuple_text} (from {action_name})"),
+                self.dist(aff.action, &u.recognition),
+                recognised,
+            ])
+            .map_err(uses_table_error)?;
+        let mut ranked: Vec<usize> = (0..u.selection.len()).collect();
+        ranked.sort_by(|&x, &y| u.selection[y].total_cmp(&u.selection[x]).then(x.cmp(&y)));
+        let top: Vec<String> = ranked
+            .iter()
+            .take(3)
+            .map(|&k| {
+                let p = figures::format_fixed(u.selection[k], 2);
+                format!("{} {p}", self.object_name(self.objects[k]))
+            })
+            .collect();
+        self.selection
+            .push_row([
+                action_name,
+                format!("{tuple_text} (from {object})"),
+                top.join(", "),
+                selected,
+            ])
+            .map_err(uses_table_error)
+    }
+}
+
+/// For every object (Shape × Size) and action: effect prediction P(E | O, A) (marginals and
+/// the most likely effect tuple), action recognition P(A | O, E*) and object selection
+/// P(O | A, E*) for that most likely tuple E*.
+pub fn uses_table(aff: &Affordances<'_>, data: &Dataset) -> Result<UsesTable, StageError> {
+    let mut tables = UsesTables::new(aff);
+    for object in tables.objects.clone() {
+        for a in 0..aff.card(aff.action) {
+            tables.push(&Uses::infer(aff, data, object, a)?)?;
         }
     }
     let markdown = format!(
         "# The three uses of the affordance network (paper Fig. 2)\n\nObjects are (shape, size) pairs; colour is marginalised. E* is the most likely effect tuple of the object and action. Junction-tree inference on the learned network.\n\n## Effect prediction P(E | O, A)\n\n{}\n## Action recognition P(A | O, E*)\n\n{}\n## Object selection P(O | A, E*)\n\n{}",
-        md_pred.to_markdown(),
-        md_rec.to_markdown(),
-        md_sel.to_markdown()
+        tables.prediction.to_markdown(),
+        tables.recognition.to_markdown(),
+        tables.selection.to_markdown()
     );
     Ok(UsesTable {
-        csv: csv.to_csv(),
+        csv: tables.csv.to_csv(),
         markdown,
     })
 }

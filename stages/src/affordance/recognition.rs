@@ -20,6 +20,7 @@ use serde::Deserialize;
 
 use super::common::{figure_error, read_clusters, read_network, read_trials, read_world};
 use super::infer::{Affordances, RecognitionEvidence, argmax};
+use crate::figure::output_figure;
 
 /// Params of `recognition`.
 #[derive(Debug, Clone, Deserialize)]
@@ -306,38 +307,11 @@ impl Stage for Recognition {
     }
 
     fn run(&self, p: RecognitionParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        if p.demonstrations_per_action == 0 {
-            return Err(StageError::new(
-                "param `demonstrations_per_action` is 0; demonstrate each action at least once",
-            ));
-        }
-        if !(0.0 <= p.band[0] && p.band[0] <= p.band[1] && p.band[1] <= 1.0) {
-            return Err(StageError::new(format!(
-                "param `band`: [{}, {}] is not a range of fractions [low, high] within [0, 1]",
-                p.band[0], p.band[1]
-            )));
-        }
+        check_params(&p)?;
         let net = read_network(ctx, "network")?;
         let data = read_trials(ctx, "trials", net.variables())?;
         let aff = Affordances::new(&net)?;
-        let external_inputs = (ctx.has_input("clusters"), ctx.has_input("world"));
-        let simulated = match external_inputs {
-            (true, true) => {
-                let world = read_world(ctx, "world")?;
-                Some((
-                    read_clusters(ctx, "clusters")?,
-                    p.viewpoint.unwrap_or(world.viewpoint),
-                    world,
-                ))
-            }
-            (false, false) => None,
-            _ => {
-                return Err(StageError::new(
-                    "the external view needs both the `clusters` and the `world` input; connect both or neither",
-                ));
-            }
-        };
-
+        let simulated = external_setup(ctx, &p)?;
         let mut conditions = Vec::new();
         if p.leave_one_out {
             conditions.push(leave_one_out(&net, &data)?);
@@ -360,28 +334,15 @@ impl Stage for Recognition {
         }
         let actions: Vec<String> = aff.states(aff.action).to_vec();
         let in_band = |e: f64| e >= p.band[0] - 1e-12 && e <= p.band[1] + 1e-12;
-        for c in &conditions {
-            for (ev, conf) in &c.by_evidence {
-                for (a, name) in actions.iter().enumerate() {
-                    ctx.metric(&format!("{}.{}.{name}", c.key, ev.name()), conf.error(a));
-                }
-                ctx.metric(
-                    &format!("{}.{}.total", c.key, ev.name()),
-                    conf.total_error(),
-                );
-            }
-        }
-        let k = actions.len();
-        let external = conditions
-            .iter()
-            .find(|c| c.key == "external_view")
-            .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
-            .map(|(_, conf)| conf.clone());
-        if let Some(external) = &external {
-            let demonstrated: Vec<usize> = (0..k).filter(|&a| external.n(a) > 0).collect();
-            let all_in_band = demonstrated.iter().all(|&a| in_band(external.error(a)));
-            ctx.metric("external_all_in_band", if all_in_band { 1.0 } else { 0.0 });
-        }
+        let primary = |key: &str| {
+            conditions
+                .iter()
+                .find(|c| c.key == key)
+                .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
+                .map(|(_, conf)| conf.clone())
+        };
+        let (external, own) = (primary("external_view"), primary("own_view_loo"));
+        error_metrics(ctx, &conditions, &actions, external.as_ref(), &in_band);
         let (confusion_csv, errors_csv) = tables(&conditions, &actions, &in_band)?;
         let markdown = markdown(
             &conditions,
@@ -392,82 +353,135 @@ impl Stage for Recognition {
             &in_band,
         );
         let bars = bar_chart(&conditions, &actions, &p);
-        let primary_of = |key: &str| {
-            conditions
-                .iter()
-                .find(|c| c.key == key)
-                .and_then(|c| c.by_evidence.iter().find(|(e, _)| *e == p.primary))
-                .map(|(_, conf)| conf.counts.clone())
-        };
-        let empty = || vec![vec![0; k]; k];
-        let external_heat = Heatmap::confusion(
-            match &external {
-                Some(_) => format!(
-                    "External view, {} (n = {} per action)",
-                    p.primary.label(),
-                    p.demonstrations_per_action
-                ),
-                None => {
-                    "External view: not evaluated (no clusters and world connected)".to_string()
-                }
-            },
-            &actions,
-            &external.as_ref().map_or_else(empty, |c| c.counts.clone()),
-        )
-        .axis_titles("recognised action", "demonstrated action");
-        let own = primary_of("own_view_loo");
-        let own_heat = Heatmap::confusion(
-            if own.is_some() {
-                format!("Own view, leave-one-out, {}", p.primary.label())
-            } else {
-                "Own view: not evaluated (leave_one_out is false)".to_string()
-            },
-            &actions,
-            &own.unwrap_or_else(empty),
-        )
-        .axis_titles("recognised action", "performed action");
-
+        let [external_heat, own_heat] =
+            confusion_heatmaps(&actions, &p, external.as_ref(), own.as_ref());
         ctx.output("confusion", confusion_csv.into_bytes())?;
         ctx.output("errors", errors_csv.into_bytes())?;
         ctx.output("markdown", markdown.into_bytes())?;
-        ctx.output(
+        let size = (560, 480);
+        let chart_error = figure_error("the error chart");
+        output_figure(
+            ctx,
             "error_svg",
-            bars.render_svg()
-                .map_err(figure_error("the error chart"))?
-                .into_bytes(),
-        )?;
-        ctx.output(
             "error_png",
-            bars.render_png(720, 480)
-                .map_err(figure_error("the error chart"))?,
+            &bars,
+            (720, 480),
+            chart_error,
         )?;
-        ctx.output(
+        let error = figure_error("the external confusion matrix");
+        output_figure(
+            ctx,
             "external_svg",
-            external_heat
-                .render_svg()
-                .map_err(figure_error("the external confusion matrix"))?
-                .into_bytes(),
-        )?;
-        ctx.output(
             "external_png",
-            external_heat
-                .render_png(560, 480)
-                .map_err(figure_error("the external confusion matrix"))?,
+            &external_heat,
+            size,
+            error,
         )?;
-        ctx.output(
-            "own_svg",
-            own_heat
-                .render_svg()
-                .map_err(figure_error("the own-view confusion matrix"))?
-                .into_bytes(),
-        )?;
-        ctx.output(
-            "own_png",
-            own_heat
-                .render_png(560, 480)
-                .map_err(figure_error("the own-view confusion matrix"))?,
-        )
+        let error = figure_error("the own-view confusion matrix");
+        output_figure(ctx, "own_svg", "own_png", &own_heat, size, error)
     }
+}
+
+/// The run-time checks of the params the evaluation depends on.
+fn check_params(p: &RecognitionParams) -> Result<(), StageError> {
+    if p.demonstrations_per_action == 0 {
+        return Err(StageError::new(
+            "param `demonstrations_per_action` is 0; demonstrate each action at least once",
+        ));
+    }
+    if !(0.0 <= p.band[0] && p.band[0] <= p.band[1] && p.band[1] <= 1.0) {
+        return Err(StageError::new(format!(
+            "param `band`: [{}, {}] is not a range of fractions [low, high] within [0, 1]",
+            p.band[0], p.band[1]
+        )));
+    }
+    Ok(())
+}
+
+/// The external view's setup when `clusters` and `world` are connected: the robot's
+/// cluster model, the viewpoint (the params' or the world's) and the world.
+fn external_setup(
+    ctx: &StageContext<'_>,
+    p: &RecognitionParams,
+) -> Result<Option<(ClusterModel, Viewpoint, World)>, StageError> {
+    match (ctx.has_input("clusters"), ctx.has_input("world")) {
+        (true, true) => {
+            let world = read_world(ctx, "world")?;
+            Ok(Some((
+                read_clusters(ctx, "clusters")?,
+                p.viewpoint.unwrap_or(world.viewpoint),
+                world,
+            )))
+        }
+        (false, false) => Ok(None),
+        _ => Err(StageError::new(
+            "the external view needs both the `clusters` and the `world` input; connect both or neither",
+        )),
+    }
+}
+
+/// The error per action and in total of every condition and evidence, and whether every
+/// demonstrated action of the external view (primary evidence) is in the band.
+fn error_metrics(
+    ctx: &mut StageContext<'_>,
+    conditions: &[Condition],
+    actions: &[String],
+    external: Option<&Confusion>,
+    in_band: &dyn Fn(f64) -> bool,
+) {
+    for c in conditions {
+        for (ev, conf) in &c.by_evidence {
+            for (a, name) in actions.iter().enumerate() {
+                ctx.metric(&format!("{}.{}.{name}", c.key, ev.name()), conf.error(a));
+            }
+            ctx.metric(
+                &format!("{}.{}.total", c.key, ev.name()),
+                conf.total_error(),
+            );
+        }
+    }
+    if let Some(external) = external {
+        let demonstrated: Vec<usize> = (0..actions.len()).filter(|&a| external.n(a) > 0).collect();
+        let all_in_band = demonstrated.iter().all(|&a| in_band(external.error(a)));
+        ctx.metric("external_all_in_band", if all_in_band { 1.0 } else { 0.0 });
+    }
+}
+
+/// The heat maps of the external-view and the own-view confusion matrix (primary
+/// evidence), empty where the condition was not evaluated.
+fn confusion_heatmaps(
+    actions: &[String],
+    p: &RecognitionParams,
+    external: Option<&Confusion>,
+    own: Option<&Confusion>,
+) -> [Heatmap; 2] {
+    let k = actions.len();
+    let counts =
+        |c: Option<&Confusion>| c.map_or_else(|| vec![vec![0; k]; k], |c| c.counts.clone());
+    let external_heat = Heatmap::confusion(
+        match external {
+            Some(_) => format!(
+                "External view, {} (n = {} per action)",
+                p.primary.label(),
+                p.demonstrations_per_action
+            ),
+            None => "External view: not evaluated (no clusters and world connected)".to_string(),
+        },
+        actions,
+        &counts(external),
+    )
+    .axis_titles("recognised action", "demonstrated action");
+    let own_heat = Heatmap::confusion(
+        if own.is_some() {
+            format!("Own view, leave-one-out, {}", p.primary.label())
+        } else {
+            "Own view: not evaluated (leave_one_out is false)".to_string()
+        },
+        actions,
+        &counts(own),
+    )
+    .axis_titles("recognised action", "performed action");
+    [external_heat, own_heat]
 }
 
 fn pct(e: f64) -> String {

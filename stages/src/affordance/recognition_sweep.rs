@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{figure_error, read_clusters, read_network, read_world};
 use super::infer::{Affordances, RecognitionEvidence};
 use super::recognition::external_view;
+use crate::figure::output_figure;
 
 /// Params of `recognition_point`.
 #[derive(Debug, Clone, Deserialize)]
@@ -341,17 +342,8 @@ impl Stage for RecognitionSensitivity {
         for (axis, x_label) in AXES {
             let chart = chart(&summary, &p, axis, x_label);
             let what = format!("the {axis} sensitivity chart");
-            ctx.output(
-                &format!("{axis}_svg"),
-                chart
-                    .render_svg()
-                    .map_err(figure_error(&what))?
-                    .into_bytes(),
-            )?;
-            ctx.output(
-                &format!("{axis}_png"),
-                chart.render_png(1080, 720).map_err(figure_error(&what))?,
-            )?;
+            let (svg, png) = (format!("{axis}_svg"), format!("{axis}_png"));
+            output_figure(ctx, &svg, &png, &chart, (1080, 720), figure_error(&what))?;
         }
         Ok(())
     }

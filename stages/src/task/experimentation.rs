@@ -30,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{goal_state, perturb_model, true_world};
 
 use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
+use crate::figure::output_figure;
 
 pub struct ExperimentationRun;
 
@@ -405,14 +406,8 @@ impl Stage for Experimentation {
             ("correct", chart(&summary, Metric::Correct)),
             ("loss", chart(&summary, Metric::Loss)),
         ] {
-            ctx.output(
-                &format!("{name}_svg"),
-                chart.render_svg().map_err(fig)?.into_bytes(),
-            )?;
-            ctx.output(
-                &format!("{name}_png"),
-                chart.render_png(1080, 720).map_err(fig)?,
-            )?;
+            let (svg, png) = (format!("{name}_svg"), format!("{name}_png"));
+            output_figure(ctx, &svg, &png, &chart, (1080, 720), fig)?;
         }
         Ok(())
     }

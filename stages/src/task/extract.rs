@@ -165,7 +165,60 @@ pub fn outcome_tables(
     reference: Option<&OutcomeReference>,
     summary: &ProjectionSummary,
 ) -> Result<(String, String), StageError> {
-    let fig = |e: figures::FigureError| StageError::new(format!("outcome table: {e}"));
+    let (md, csv, max_diff) = outcome_rows(task, table, reference)?;
+    let r = &summary.report;
+    let mut text = format!(
+        "# Per-slot outcomes of the task `{}`\n\n\
+         P(outcome of the acted-on slot | object, primitive) from the affordance network's \
+         effect predictions through the operator's mapping (task file `outcomes:`). \
+         Projection `{}`: the estimate moved by {} (Frobenius), at most {} in one entry; \
+         raw row sums {}–{}; declared equalities: {} (largest spread after projection {}).\n\n",
+        task.name(),
+        match summary.projection {
+            Projection::Normalize => "normalize",
+            Projection::Qp => "qp",
+        },
+        sci(r.frobenius),
+        sci(r.max_abs),
+        format_fixed(r.raw_row_sum_min, 6),
+        format_fixed(r.raw_row_sum_max, 6),
+        if r.equalities.is_empty() {
+            "none".to_string()
+        } else {
+            r.equalities.join(", ")
+        },
+        sci(r.max_equality_violation),
+    );
+    text.push_str(&md.to_markdown());
+    let fixed = fixed_outcomes(task);
+    if !fixed.is_empty() {
+        text.push_str(&format!(
+            "\n(fixed): the outcome is declared in the task file (`fixed:` under \
+             `outcomes:`) instead of predicted by the affordance network: {}.\n",
+            fixed.join("; ")
+        ));
+    }
+    if let Some(reference) = reference {
+        text.push_str(&format!(
+            "\nReference (`ref.`): {}. Largest difference from ours: {}.\n",
+            reference.source,
+            format_fixed(max_diff, 2)
+        ));
+    }
+    Ok((text, csv))
+}
+
+fn outcome_table_error(e: figures::FigureError) -> StageError {
+    StageError::new(format!("outcome table: {e}"))
+}
+
+/// The table's rows as Markdown (the empty object's row last) and as CSV, and the largest
+/// difference from the reference.
+fn outcome_rows(
+    task: &Task,
+    table: &OutcomeTable,
+    reference: Option<&OutcomeReference>,
+) -> Result<(Table, String, f64), StageError> {
     let mut headers = vec!["object", "action", "removed", "same", "invalid"];
     if reference.is_some() {
         headers.extend(["ref. removed", "ref. same", "ref. invalid"]);
@@ -174,7 +227,7 @@ pub fn outcome_tables(
     align.resize(headers.len(), Align::Right);
     let mut md = Table::new(headers.clone())
         .with_align(&align)
-        .map_err(fig)?;
+        .map_err(outcome_table_error)?;
     let mut csv = Table::new([
         "object",
         "label",
@@ -218,28 +271,9 @@ pub fn outcome_tables(
         if reference.is_some() {
             row.extend(reference_cells(r));
         }
-        md.push_row(row).map_err(fig)?;
-        let refs = r.map(|r| [r.removed, r.same, r.invalid].map(|v| v.to_string()));
-        let [rr, rs, ri] = refs.unwrap_or_default();
-        csv.push_row([
-            e.object_name.clone(),
-            e.object_label.clone(),
-            e.primitive_name.clone(),
-            match e.source {
-                OutcomeSource::Network => "network".to_string(),
-                OutcomeSource::Fixed => "fixed".to_string(),
-            },
-            d.removed.to_string(),
-            d.same.to_string(),
-            d.invalid.to_string(),
-            e.raw.removed.to_string(),
-            e.raw.same.to_string(),
-            e.raw.invalid.to_string(),
-            rr,
-            rs,
-            ri,
-        ])
-        .map_err(fig)?;
+        md.push_row(row).map_err(outcome_table_error)?;
+        csv.push_row(outcome_csv_row(e, r))
+            .map_err(outcome_table_error)?;
     }
     let empty = &task.objects()[task.empty_object()];
     let mut row = vec![
@@ -252,34 +286,41 @@ pub fn outcome_tables(
     if reference.is_some() {
         row.extend(["–".into(), "1.00".into(), "–".into()]);
     }
-    md.push_row(row).map_err(fig)?;
+    md.push_row(row).map_err(outcome_table_error)?;
+    Ok((md, csv.to_csv(), max_diff))
+}
 
-    let r = &summary.report;
-    let mut text = format!(
-        "# Per-slot outcomes of the task `{}`\n\n\
-         P(outcome of the acted-on slot | object, primitive) from the affordance network's \
-         effect predictions through the operator's mapping (task file `outcomes:`). \
-         Projection `{}`: the estimate moved by {} (Frobenius), at most {} in one entry; \
-         raw row sums {}–{}; declared equalities: {} (largest spread after projection {}).\n\n",
-        task.name(),
-        match summary.projection {
-            Projection::Normalize => "normalize",
-            Projection::Qp => "qp",
+/// One entry as a CSV row at full precision, its raw mass and the reference `r` beside.
+fn outcome_csv_row(
+    e: &taskmodel::OutcomeEntry,
+    r: Option<&super::paper::OutcomeReferenceRow>,
+) -> [String; 13] {
+    let d = e.probabilities;
+    let refs = r.map(|r| [r.removed, r.same, r.invalid].map(|v| v.to_string()));
+    let [rr, rs, ri] = refs.unwrap_or_default();
+    [
+        e.object_name.clone(),
+        e.object_label.clone(),
+        e.primitive_name.clone(),
+        match e.source {
+            OutcomeSource::Network => "network".to_string(),
+            OutcomeSource::Fixed => "fixed".to_string(),
         },
-        sci(r.frobenius),
-        sci(r.max_abs),
-        format_fixed(r.raw_row_sum_min, 6),
-        format_fixed(r.raw_row_sum_max, 6),
-        if r.equalities.is_empty() {
-            "none".to_string()
-        } else {
-            r.equalities.join(", ")
-        },
-        sci(r.max_equality_violation),
-    );
-    text.push_str(&md.to_markdown());
-    let fixed: Vec<String> = task
-        .outcome_rules()
+        d.removed.to_string(),
+        d.same.to_string(),
+        d.invalid.to_string(),
+        e.raw.removed.to_string(),
+        e.raw.same.to_string(),
+        e.raw.invalid.to_string(),
+        rr,
+        rs,
+        ri,
+    ]
+}
+
+/// "tap on Ball (why)" for every outcome the task file fixes instead of the network.
+fn fixed_outcomes(task: &Task) -> Vec<String> {
+    task.outcome_rules()
         .iter()
         .filter(|r| matches!(r.mapping, taskmodel::OutcomeMapping::Fixed(_)))
         .map(|r| {
@@ -298,22 +339,7 @@ pub fn outcome_tables(
             }
             s
         })
-        .collect();
-    if !fixed.is_empty() {
-        text.push_str(&format!(
-            "\n(fixed): the outcome is declared in the task file (`fixed:` under \
-             `outcomes:`) instead of predicted by the affordance network: {}.\n",
-            fixed.join("; ")
-        ));
-    }
-    if let Some(reference) = reference {
-        text.push_str(&format!(
-            "\nReference (`ref.`): {}. Largest difference from ours: {}.\n",
-            reference.source,
-            format_fixed(max_diff, 2)
-        ));
-    }
-    Ok((text, csv.to_csv()))
+        .collect()
 }
 
 /// A small number in a readable form (`3.2e-9`, `0.012`).

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{LearningInputs, birl_params, learn_shared};
 use super::confusion::RecognitionConfusion;
 use super::paper::PaperResults;
+use crate::figure::output_figure;
 use taskmodel::ErrorModel;
 
 pub struct Fig9Trial;
@@ -374,14 +375,11 @@ impl Stage for Fig9 {
         ctx.metric("worst_mean_within", worst);
         let fig = |e: figures::FigureError| StageError::new(format!("Fig. 9: {e}"));
         let chart = chart(&summary, paper.as_ref());
-        let svg = chart.render_svg().map_err(fig)?;
-        let png = chart.render_png(1440, 960).map_err(fig)?;
         let (md, csv) = tables(&summary, paper.as_ref())?;
         ctx.output("csv", csv.into_bytes())?;
         ctx.output("markdown", md.into_bytes())?;
         ctx.output_json("summary", &summary)?;
-        ctx.output("svg", svg.into_bytes())?;
-        ctx.output("png", png)
+        output_figure(ctx, "svg", "png", &chart, (1440, 960), fig)
     }
 }
 

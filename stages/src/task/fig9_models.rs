@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::fig9::{ErrorModelKind, RateSummary, TrialResult, summarize};
 use super::paper::PaperResults;
+use crate::figure::output_figure;
 
 pub struct Fig9Models;
 
@@ -151,14 +152,11 @@ impl Stage for Fig9Models {
         };
         let fig = |e: figures::FigureError| StageError::new(format!("Fig. 9 error models: {e}"));
         let chart = chart(&summary, paper.as_ref());
-        let svg = chart.render_svg().map_err(fig)?;
-        let png = chart.render_png(1440, 960).map_err(fig)?;
         let (md, csv) = tables(&summary, paper.as_ref()).map_err(fig)?;
         ctx.output("csv", csv.into_bytes())?;
         ctx.output("markdown", md.into_bytes())?;
         ctx.output_json("summary", &summary)?;
-        ctx.output("svg", svg.into_bytes())?;
-        ctx.output("png", png)
+        output_figure(ctx, "svg", "png", &chart, (1440, 960), fig)
     }
 }
 
