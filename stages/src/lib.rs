@@ -13,8 +13,8 @@
 pub mod affordance;
 pub mod code;
 pub mod effects;
-mod figure;
 pub mod limits;
+pub mod outputs;
 pub mod pairs;
 pub mod sweep;
 pub mod task;

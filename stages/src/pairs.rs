@@ -18,8 +18,16 @@
 //!
 //! Unknown fields are rejected, so a typo in a hand-written file is an error, not silence.
 
+use engine::OutputSpec;
 use serde::{Deserialize, Serialize};
 use taskmodel::Task;
+
+/// The output a demonstration stage publishes its pairs as (this JSON form).
+pub const PAIRS_OUTPUT: OutputSpec = OutputSpec::published(
+    "pairs",
+    "pairs.json",
+    "recognised state-action pairs (stages::pairs form)",
+);
 
 /// One state–action pair, by name.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

@@ -3,7 +3,7 @@
 //! variables of the affordance network as the trial tables declare them.
 
 use bayesnet::{Dataset, Network, ReadOptions, Variable};
-use engine::{StageContext, StageError};
+use engine::{InputSpec, StageContext, StageError};
 use robotworld::{ClusterModel, World};
 
 /// The object-feature and action variables of the Baltazar data, in table order.
@@ -23,6 +23,14 @@ pub(crate) fn read_clusters(
 ) -> Result<ClusterModel, StageError> {
     ClusterModel::from_json(ctx.input_text(name)?).map_err(|e| ctx.input_error(name, e))
 }
+
+/// The `network` input of a stage that recognises with the learned network.
+pub(crate) const NETWORK_INPUT: InputSpec =
+    InputSpec::one("network", "the learned network JSON (learn_affordances)");
+
+/// The `clusters` input of a stage that discretizes what it perceives as the robot does.
+pub(crate) const OWN_CLUSTERS_INPUT: InputSpec =
+    InputSpec::one("clusters", "the robot's own cluster model (discretize)");
 
 /// A network in the `bayesnet::Network` JSON form.
 pub(crate) fn read_network(ctx: &StageContext<'_>, name: &str) -> Result<Network, StageError> {

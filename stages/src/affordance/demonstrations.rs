@@ -28,7 +28,11 @@ use super::common::{EFFECTS, OBJECT_FEATURES, read_clusters, read_network, read_
 use super::infer::{Affordances, RecognitionEvidence, argmax};
 use super::recognition::{EffectStates, object_states};
 use crate::effects::NetworkEffects;
-use crate::pairs::{NamedPair, StateActionPairs};
+use crate::pairs::{NamedPair, PAIRS_OUTPUT, StateActionPairs};
+
+/// The `task` input of both demonstration kinds.
+const TASK_INPUT: InputSpec =
+    InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)");
 
 fn read_task(ctx: &StageContext<'_>, name: &str) -> Result<Task, StageError> {
     let source = ctx.input_source(name).unwrap_or("task").to_string();
@@ -155,9 +159,9 @@ impl Stage for RecordDemonstrations {
             "world",
             "world declaration with the viewpoint (datasets/world.yaml)",
         ),
-        InputSpec::one("clusters", "the robot's own cluster model (discretize)"),
+        super::common::OWN_CLUSTERS_INPUT,
         InputSpec::one("network", "the learned affordance network JSON"),
-        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
+        TASK_INPUT,
         InputSpec::one(
             "demos",
             "demonstration table (datasets/recycling/demos.yaml)",
@@ -169,11 +173,7 @@ impl Stage for RecordDemonstrations {
             "demonstrations.mcap",
             "MCAP (jsonschema channels): state, true action, effects, recognition, transition per step",
         ),
-        OutputSpec::published(
-            "pairs",
-            "pairs.json",
-            "recognised state-action pairs (stages::pairs form)",
-        ),
+        PAIRS_OUTPUT,
         OutputSpec::published(
             "summary",
             "summary.md",
@@ -614,7 +614,7 @@ impl Stage for ImportDemonstrations {
             "demonstrations",
             "demonstrations: MCAP from record_demonstrations, or archive's YAML/CSV forms",
         ),
-        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
+        TASK_INPUT,
         InputSpec::optional(
             "network",
             "affordance network, to recognise actions from recorded effects",
@@ -624,11 +624,7 @@ impl Stage for ImportDemonstrations {
             "cluster model, to discretize continuous effects that have no discrete form",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
-        "pairs",
-        "pairs.json",
-        "recognised state-action pairs (stages::pairs form)",
-    )];
+    const OUTPUTS: &'static [OutputSpec] = &[PAIRS_OUTPUT];
 
     fn run(&self, p: ImportDemoParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let task = read_task(ctx, "task")?;

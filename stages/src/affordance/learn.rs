@@ -19,6 +19,7 @@ use super::common::{
     ACTION, EFFECTS, OBJECT_FEATURES, figure_error, p3, read_clusters, read_trials, trial_variables,
 };
 use super::infer::{Affordances, argmax};
+use crate::outputs::{described_figure_outputs, joined};
 
 /// Where the structure comes from.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -180,41 +181,47 @@ pub fn learn_structure<R: rand::Rng + ?Sized>(
 /// The stage kind.
 pub struct LearnAffordances;
 
-const OUTPUTS: &[OutputSpec] = &[
-    OutputSpec::published(
-        "network",
-        "network.json",
-        "the network in the bayesnet::Network JSON form (with counts and prior: updatable)",
+const OUTPUTS: &[OutputSpec] = &joined::<_, 9>(&[
+    &[
+        OutputSpec::published(
+            "network",
+            "network.json",
+            "the network in the bayesnet::Network JSON form (with counts and prior: updatable)",
+        ),
+        OutputSpec::published("bif", "network.bif", "the network as BIF"),
+        OutputSpec::published(
+            "edges",
+            "edge_posteriors.csv",
+            "from,to,posterior,in_network for every ordered pair (fixed structures: 1/0)",
+        ),
+        OutputSpec::published(
+            "dot",
+            "network.dot",
+            "the network graph as Graphviz DOT, grouped as in Fig. 4",
+        ),
+    ],
+    &described_figure_outputs(
+        ["svg", "png"],
+        ["network.svg", "network.png"],
+        [
+            "layered drawing of the network in the manner of the paper's Fig. 4",
+            "the same drawing as PNG",
+        ],
     ),
-    OutputSpec::published("bif", "network.bif", "the network as BIF"),
-    OutputSpec::published(
-        "edges",
-        "edge_posteriors.csv",
-        "from,to,posterior,in_network for every ordered pair (fixed structures: 1/0)",
-    ),
-    OutputSpec::published(
-        "dot",
-        "network.dot",
-        "the network graph as Graphviz DOT, grouped as in Fig. 4",
-    ),
-    OutputSpec::published(
-        "svg",
-        "network.svg",
-        "layered drawing of the network in the manner of the paper's Fig. 4",
-    ),
-    OutputSpec::published("png", "network.png", "the same drawing as PNG"),
-    OutputSpec::published(
-        "summary",
-        "summary.md",
-        "structure, log marginal likelihoods, Color isolated or not, MAP vs most frequent",
-    ),
-    OutputSpec::published(
-        "uses_csv",
-        "uses.csv",
-        "Fig. 2 uses per object and action: effect prediction, action recognition, object selection",
-    ),
-    OutputSpec::published("uses_md", "uses.md", "the same as Markdown tables"),
-];
+    &[
+        OutputSpec::published(
+            "summary",
+            "summary.md",
+            "structure, log marginal likelihoods, Color isolated or not, MAP vs most frequent",
+        ),
+        OutputSpec::published(
+            "uses_csv",
+            "uses.csv",
+            "Fig. 2 uses per object and action: effect prediction, action recognition, object selection",
+        ),
+        OutputSpec::published("uses_md", "uses.md", "the same as Markdown tables"),
+    ],
+]);
 
 impl Stage for LearnAffordances {
     type Params = LearnParams;

@@ -20,7 +20,7 @@ use serde::Deserialize;
 
 use super::common::{figure_error, read_clusters, read_network, read_trials, read_world};
 use super::infer::{Affordances, RecognitionEvidence, argmax};
-use crate::figure::output_figure;
+use crate::outputs::{figure_outputs, joined, output_figure};
 
 /// Params of `recognition`.
 #[derive(Debug, Clone, Deserialize)]
@@ -153,15 +153,50 @@ pub struct Condition {
     pub by_evidence: Vec<(RecognitionEvidence, Confusion)>,
 }
 
+impl Condition {
+    /// No trial recognised yet, over `actions` action states.
+    fn new(key: &'static str, label: &'static str, actions: usize) -> Self {
+        Condition {
+            key,
+            label,
+            by_evidence: RecognitionEvidence::ALL
+                .iter()
+                .map(|&e| (e, Confusion::new(actions)))
+                .collect(),
+        }
+    }
+
+    /// Counts one trial of action `truth` as `aff` recognises it from `effects`, and from
+    /// `effects` with the `object`, under every evidence.
+    fn recognise(
+        &mut self,
+        aff: &Affordances<'_>,
+        effects: &[usize; 4],
+        object: [Option<usize>; 3],
+        truth: usize,
+    ) -> Result<(), StageError> {
+        for (ev, c) in self.by_evidence.iter_mut() {
+            let post = match ev {
+                RecognitionEvidence::Effects => aff.action_posterior(effects, None)?,
+                RecognitionEvidence::EffectsAndObject => {
+                    aff.action_posterior(effects, Some(object))?
+                }
+            };
+            c.add(truth, argmax(&post));
+        }
+        Ok(())
+    }
+}
+
 /// Own-view leave-one-out: refit the parameters of `net`'s structure without each trial.
 pub fn leave_one_out(net: &Network, data: &Dataset) -> Result<Condition, StageError> {
     let prior = net.prior().unwrap_or(Prior::Bdeu { ess: 1.0 });
     let probe = Affordances::new(net)?;
-    let k = probe.card(probe.action);
-    let mut conf: Vec<(RecognitionEvidence, Confusion)> = RecognitionEvidence::ALL
-        .iter()
-        .map(|&e| (e, Confusion::new(k)))
-        .collect();
+    let mut condition = Condition::new(
+        "own_view_loo",
+        "own view (leave-one-out)",
+        probe.card(probe.action),
+    );
     let n = data.n_rows();
     let mut rows: Vec<usize> = Vec::with_capacity(n.saturating_sub(1));
     for held in 0..n {
@@ -176,22 +211,9 @@ pub fn leave_one_out(net: &Network, data: &Dataset) -> Result<Condition, StageEr
         let aff = Affordances::new(&fold)?;
         let effects = aff.effects.map(|v| data.value(held, v));
         let object = aff.features.map(|v| Some(data.value(held, v)));
-        let truth = data.value(held, aff.action);
-        for (ev, c) in conf.iter_mut() {
-            let post = match ev {
-                RecognitionEvidence::Effects => aff.action_posterior(&effects, None)?,
-                RecognitionEvidence::EffectsAndObject => {
-                    aff.action_posterior(&effects, Some(object))?
-                }
-            };
-            c.add(truth, argmax(&post));
-        }
+        condition.recognise(&aff, &effects, object, data.value(held, aff.action))?;
     }
-    Ok(Condition {
-        key: "own_view_loo",
-        label: "own view (leave-one-out)",
-        by_evidence: conf,
-    })
+    Ok(condition)
 }
 
 /// External view: `per_action` demonstrations of every action the design uses.
@@ -206,70 +228,57 @@ pub fn external_view<R: Rng + ?Sized>(
     let states = EffectStates::new(aff, clusters)?;
     let demos = robotworld::simulate_demonstrations(world, viewpoint, per_action, rng)
         .map_err(|e| StageError::new(format!("simulating demonstrations: {e}")))?;
-    let k = aff.card(aff.action);
-    let mut conf: Vec<(RecognitionEvidence, Confusion)> = RecognitionEvidence::ALL
-        .iter()
-        .map(|&e| (e, Confusion::new(k)))
-        .collect();
+    let mut condition = Condition::new(
+        "external_view",
+        "external view (simulated demonstrator)",
+        aff.card(aff.action),
+    );
     for d in &demos {
         let effects = states.discretize(clusters, &d.effects);
         let object = object_states(aff, d.colour, d.shape, d.size)?.map(Some);
         let truth = aff.state(aff.action, d.action.name(), " (demonstrated action)")?;
-        for (ev, c) in conf.iter_mut() {
-            let post = match ev {
-                RecognitionEvidence::Effects => aff.action_posterior(&effects, None)?,
-                RecognitionEvidence::EffectsAndObject => {
-                    aff.action_posterior(&effects, Some(object))?
-                }
-            };
-            c.add(truth, argmax(&post));
-        }
+        condition.recognise(aff, &effects, object, truth)?;
     }
-    Ok(Condition {
-        key: "external_view",
-        label: "external view (simulated demonstrator)",
-        by_evidence: conf,
-    })
+    Ok(condition)
 }
 
 /// The stage kind.
 pub struct Recognition;
 
-const OUTPUTS: &[OutputSpec] = &[
-    OutputSpec::published(
-        "confusion",
-        "confusion.csv",
-        "condition,evidence,true_action,<recognised counts per action>,n,error",
-    ),
-    OutputSpec::published(
-        "errors",
-        "errors.csv",
-        "condition,evidence,action,n,errors,error,in_band",
-    ),
-    OutputSpec::published(
-        "markdown",
-        "recognition.md",
-        "confusion matrices and errors per action for every condition, the band check",
-    ),
-    OutputSpec::published(
-        "error_svg",
-        "errors.svg",
+const OUTPUTS: &[OutputSpec] = &joined::<_, 9>(&[
+    &[
+        OutputSpec::published(
+            "confusion",
+            "confusion.csv",
+            "condition,evidence,true_action,<recognised counts per action>,n,error",
+        ),
+        OutputSpec::published(
+            "errors",
+            "errors.csv",
+            "condition,evidence,action,n,errors,error,in_band",
+        ),
+        OutputSpec::published(
+            "markdown",
+            "recognition.md",
+            "confusion matrices and errors per action for every condition, the band check",
+        ),
+    ],
+    &figure_outputs(
+        ["error_svg", "error_png"],
+        ["errors.svg", "errors.png"],
         "bar chart of the error per action and condition with the paper's 10–15 % band",
     ),
-    OutputSpec::published("error_png", "errors.png", "the same as PNG"),
-    OutputSpec::published(
-        "external_svg",
-        "confusion_external.svg",
+    &figure_outputs(
+        ["external_svg", "external_png"],
+        ["confusion_external.svg", "confusion_external.png"],
         "heatmap of the external-view confusion matrix (primary evidence)",
     ),
-    OutputSpec::published("external_png", "confusion_external.png", "the same as PNG"),
-    OutputSpec::published(
-        "own_svg",
-        "confusion_own.svg",
+    &figure_outputs(
+        ["own_svg", "own_png"],
+        ["confusion_own.svg", "confusion_own.png"],
         "heatmap of the own-view leave-one-out confusion matrix (primary evidence)",
     ),
-    OutputSpec::published("own_png", "confusion_own.png", "the same as PNG"),
-];
+]);
 
 impl Stage for Recognition {
     type Params = RecognitionParams;
@@ -277,7 +286,7 @@ impl Stage for Recognition {
     const VERSION: u32 = 1;
     const DOC: &'static str = "action recognition with the network: own trials leave-one-out, and a demonstrator seen from an external viewpoint";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec::one("network", "the learned network JSON (learn_affordances)"),
+        super::common::NETWORK_INPUT,
         InputSpec::one(
             "trials",
             "the robot's own discrete trials (the network's training set) for leave-one-out",

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{figure_error, read_clusters, read_network, read_world};
 use super::infer::{Affordances, RecognitionEvidence};
 use super::recognition::external_view;
-use crate::figure::output_figure;
+use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
 /// Params of `recognition_point`.
 #[derive(Debug, Clone, Deserialize)]
@@ -76,8 +76,8 @@ impl Stage for RecognitionPointStage {
     const VERSION: u32 = 1;
     const DOC: &'static str = "external-view recognition error with the viewpoint's noise and the demonstrator's speed scaled";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec::one("network", "the learned network JSON (learn_affordances)"),
-        InputSpec::one("clusters", "the robot's own cluster model (discretize)"),
+        super::common::NETWORK_INPUT,
+        super::common::OWN_CLUSTERS_INPUT,
         InputSpec::one(
             "world",
             "world declaration with the viewpoint section (datasets/world.yaml)",
@@ -241,35 +241,32 @@ impl Stage for RecognitionSensitivity {
             "recognition_point results over speed_scale (noise_scale 1)",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
-            "sensitivity.md",
-            "error per action at every scale, both evidences, the band check",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 7>(&[
+        &table_outputs(
+            (
+                "sensitivity.md",
+                "error per action at every scale, both evidences, the band check",
+            ),
+            (
+                "sensitivity.csv",
+                "axis,scale,evidence,action,error,in_band",
+            ),
+            (
+                "sensitivity.json",
+                "every row and the scales at which all actions are in the band",
+            ),
         ),
-        OutputSpec::published(
-            "csv",
-            "sensitivity.csv",
-            "axis,scale,evidence,action,error,in_band",
-        ),
-        OutputSpec::published(
-            "summary",
-            "sensitivity.json",
-            "every row and the scales at which all actions are in the band",
-        ),
-        OutputSpec::published(
-            "noise_svg",
-            "noise.svg",
+        &figure_outputs(
+            ["noise_svg", "noise_png"],
+            ["noise.svg", "noise.png"],
             "error per action against the noise scale, band and default marked",
         ),
-        OutputSpec::published("noise_png", "noise.png", "the same as PNG"),
-        OutputSpec::published(
-            "speed_svg",
-            "speed.svg",
+        &figure_outputs(
+            ["speed_svg", "speed_png"],
+            ["speed.svg", "speed.png"],
             "error per action against the speed scale, band and default marked",
         ),
-        OutputSpec::published("speed_png", "speed.png", "the same as PNG"),
-    ];
+    ]);
 
     fn run(&self, p: SensitivityParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         if !(0.0 <= p.band[0] && p.band[0] <= p.band[1] && p.band[1] <= 1.0) {
@@ -336,9 +333,7 @@ impl Stage for RecognitionSensitivity {
         };
         let md = markdown(&summary, &p);
         let csv = csv(&summary, &in_band).map_err(figure_error("the sensitivity table"))?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)?;
+        output_tables(ctx, md, csv, &summary)?;
         for (axis, x_label) in AXES {
             let chart = chart(&summary, &p, axis, x_label);
             let what = format!("the {axis} sensitivity chart");

@@ -5,7 +5,7 @@
 //! names used in tables.
 
 use bayesnet::Network;
-use engine::{ParamError, StageContext, StageError};
+use engine::{InputSpec, ParamError, StageContext, StageError};
 use irl::{BirlConfig, Mdp, Walk, policy_walk, walk};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -159,6 +159,11 @@ pub(crate) struct LearningInputs {
 }
 
 impl LearningInputs {
+    /// The specs of the inputs [`LearningInputs::read`] reads, `demos` with the stage's doc.
+    pub const fn specs(demos_doc: &'static str) -> [InputSpec; 3] {
+        [TENSOR_INPUT, TASK_INPUT, InputSpec::one("demos", demos_doc)]
+    }
+
     /// Checks the settings' discount, then reads the inputs.
     pub(crate) fn read(
         ctx: &StageContext<'_>,
@@ -509,18 +514,6 @@ pub fn ties_with_greedy(ties: &[String], greedy: &str) -> String {
         })
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-/// Writes the `markdown`, `csv` and `summary` outputs a task stage's result is published as.
-pub(crate) fn output_tables<T: Serialize>(
-    ctx: &mut StageContext<'_>,
-    markdown: String,
-    csv: String,
-    summary: &T,
-) -> Result<(), StageError> {
-    ctx.output("markdown", markdown.into_bytes())?;
-    ctx.output("csv", csv.into_bytes())?;
-    ctx.output_json("summary", summary)
 }
 
 /// The `tensor` input every BIRL experiment takes: the extracted model.

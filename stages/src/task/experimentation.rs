@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{goal_state, perturb_model, true_world};
 
 use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
-use crate::figure::output_figure;
+use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
 pub struct ExperimentationRun;
 
@@ -104,14 +104,9 @@ impl Stage for ExperimentationRun {
     const NAME: &'static str = "experimentation_run";
     const VERSION: u32 = 1;
     const DOC: &'static str = "one run of experimentation: BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
-            "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-        ),
-    ];
+    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
+        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+    );
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "result",
         "run.json",
@@ -302,35 +297,29 @@ impl Stage for Experimentation {
     const DOC: &'static str = "experimentation runs -> policy optimality (states correct, value loss) against episodes, per inaccuracy level";
     const INPUTS: &'static [InputSpec] =
         &[InputSpec::many("runs", "every experimentation_run result")];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
-            "experimentation.md",
-            "per level: states correct, runs all correct and value loss at selected episodes",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 7>(&[
+        &table_outputs(
+            (
+                "experimentation.md",
+                "per level: states correct, runs all correct and value loss at selected episodes",
+            ),
+            (
+                "experimentation.csv",
+                "level,episode,mean_correct,all_correct,mean_value_loss",
+            ),
+            ("experimentation.json", "the averaged curves per level"),
         ),
-        OutputSpec::published(
-            "csv",
-            "experimentation.csv",
-            "level,episode,mean_correct,all_correct,mean_value_loss",
-        ),
-        OutputSpec::published(
-            "summary",
-            "experimentation.json",
-            "the averaged curves per level",
-        ),
-        OutputSpec::published(
-            "correct_svg",
-            "correct.svg",
+        &figure_outputs(
+            ["correct_svg", "correct_png"],
+            ["correct.svg", "correct.png"],
             "mean states correct against episodes, one curve per level",
         ),
-        OutputSpec::published("correct_png", "correct.png", "the same as PNG"),
-        OutputSpec::published(
-            "loss_svg",
-            "value_loss.svg",
+        &figure_outputs(
+            ["loss_svg", "loss_png"],
+            ["value_loss.svg", "value_loss.png"],
             "mean value loss against episodes, one curve per level",
         ),
-        OutputSpec::published("loss_png", "value_loss.png", "the same as PNG"),
-    ];
+    ]);
 
     fn run(&self, p: ExperimentationParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let runs: Vec<RunResult> = ctx.inputs_json("runs")?;
@@ -399,9 +388,7 @@ impl Stage for Experimentation {
         };
         let fig = |e: figures::FigureError| StageError::new(format!("experimentation: {e}"));
         let (md, csv) = tables(&summary, &p.table_episodes).map_err(fig)?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)?;
+        output_tables(ctx, md, csv, &summary)?;
         for (name, chart) in [
             ("correct", chart(&summary, Metric::Correct)),
             ("loss", chart(&summary, Metric::Loss)),

@@ -14,8 +14,9 @@ use taskmodel::{
 };
 
 use super::common::{read_network, read_task};
-use super::paper::{OutcomeReference, PaperResults};
+use super::paper::{OutcomeReference, PaperResults, paper_input};
 use crate::effects::NetworkEffects;
+use crate::outputs::{described_figure_outputs, joined};
 
 pub struct ExtractTransitions;
 
@@ -58,49 +59,48 @@ impl Stage for ExtractTransitions {
             "network",
             "affordance network (bayesnet::Network JSON, from learn_affordances)",
         ),
-        InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)"),
-        InputSpec::optional(
-            "paper",
+        super::common::TASK_INPUT,
+        paper_input(
             "the paper's reported figures (datasets/paper/results.yaml): reference outcome numbers beside ours",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "tensor",
-            "transitions.json",
-            "row-stochastic P[a][x][y] with state and action names (taskmodel::TransitionTensor JSON)",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 7>(&[
+        &[
+            OutputSpec::published(
+                "tensor",
+                "transitions.json",
+                "row-stochastic P[a][x][y] with state and action names (taskmodel::TransitionTensor JSON)",
+            ),
+            OutputSpec::published(
+                "table_md",
+                "outcomes.md",
+                "per-slot outcome table (removed / same / invalid per object and primitive), reference beside",
+            ),
+            OutputSpec::published(
+                "table_csv",
+                "outcomes.csv",
+                "the same table, full precision, raw model mass and reference columns",
+            ),
+            OutputSpec::published(
+                "projection",
+                "projection.json",
+                "how far the projection moved the raw estimate, and the declared equalities",
+            ),
+            OutputSpec::published(
+                "dot",
+                "fig6.dot",
+                "Graphviz DOT, one digraph per slot and object",
+            ),
+        ],
+        &described_figure_outputs(
+            ["svg", "png"],
+            ["fig6.svg", "fig6.png"],
+            [
+                "Fig. 6-style transition diagrams, one panel per slot and object",
+                "the same diagrams as PNG (twice the SVG's size)",
+            ],
         ),
-        OutputSpec::published(
-            "table_md",
-            "outcomes.md",
-            "per-slot outcome table (removed / same / invalid per object and primitive), reference beside",
-        ),
-        OutputSpec::published(
-            "table_csv",
-            "outcomes.csv",
-            "the same table, full precision, raw model mass and reference columns",
-        ),
-        OutputSpec::published(
-            "projection",
-            "projection.json",
-            "how far the projection moved the raw estimate, and the declared equalities",
-        ),
-        OutputSpec::published(
-            "dot",
-            "fig6.dot",
-            "Graphviz DOT, one digraph per slot and object",
-        ),
-        OutputSpec::published(
-            "svg",
-            "fig6.svg",
-            "Fig. 6-style transition diagrams, one panel per slot and object",
-        ),
-        OutputSpec::published(
-            "png",
-            "fig6.png",
-            "the same diagrams as PNG (twice the SVG's size)",
-        ),
-    ];
+    ]);
 
     fn run(&self, p: ExtractParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let mut task = read_task(ctx, "task")?;
@@ -112,16 +112,8 @@ impl Stage for ExtractTransitions {
         }
         let network = read_network(ctx, "network")?;
         let model = NetworkEffects::new(&network).map_err(|e| ctx.input_error("network", e))?;
-        let reference = if ctx.has_input("paper") {
-            let paper = PaperResults::from_yaml(
-                ctx.input_text("paper")?,
-                ctx.input_source("paper").unwrap_or("paper"),
-            )
-            .map_err(|e| ctx.input_error("paper", e))?;
-            (paper.task == task.name()).then_some(paper.outcome_table)
-        } else {
-            None
-        };
+        let reference = PaperResults::read_input(ctx)?
+            .and_then(|paper| (paper.task == task.name()).then_some(paper.outcome_table));
 
         let ex = extract(&task, &model, p.projection)
             .map_err(|e| StageError::new(format!("extracting `{}`: {e}", task.name())))?;

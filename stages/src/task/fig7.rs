@@ -21,6 +21,7 @@ use taskmodel::{Rollout, RolloutEnd, Task, goal_time, rollout, true_world};
 
 use super::common::{shared_task, shared_tensor};
 use super::table1::Table1Summary;
+use crate::outputs::{described_figure_outputs, joined};
 
 pub struct Fig7;
 
@@ -136,29 +137,33 @@ impl Stage for Fig7 {
             "Table I's summary (table1.summary): the learned policy at the stage seed",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "svg",
-            "fig7.svg",
-            "the first rollouts from the start state as a strip of states, actions and outcomes",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 5>(&[
+        &described_figure_outputs(
+            ["svg", "png"],
+            ["fig7.svg", "fig7.png"],
+            [
+                "the first rollouts from the start state as a strip of states, actions and outcomes",
+                "the same strip as PNG",
+            ],
         ),
-        OutputSpec::published("png", "fig7.png", "the same strip as PNG"),
-        OutputSpec::published(
-            "markdown",
-            "fig7.md",
-            "the drawn rollouts step by step, success and steps against the exact values, per start state",
-        ),
-        OutputSpec::published(
-            "summary",
-            "fig7.json",
-            "the policy, the statistics, every rollout's seed, the drawn rollouts",
-        ),
-        OutputSpec::published(
-            "mcap",
-            "fig7.mcap",
-            "the first rollouts as MCAP (archive's demonstration channels; the robot performs)",
-        ),
-    ];
+        &[
+            OutputSpec::published(
+                "markdown",
+                "fig7.md",
+                "the drawn rollouts step by step, success and steps against the exact values, per start state",
+            ),
+            OutputSpec::published(
+                "summary",
+                "fig7.json",
+                "the policy, the statistics, every rollout's seed, the drawn rollouts",
+            ),
+            OutputSpec::published(
+                "mcap",
+                "fig7.mcap",
+                "the first rollouts as MCAP (archive's demonstration channels; the robot performs)",
+            ),
+        ],
+    ]);
 
     fn validate(&self, p: &Fig7Params) -> Vec<ParamError> {
         let mut e = Vec::new();

@@ -19,8 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use super::common::{LearningInputs, birl_params, learn_shared};
 use super::confusion::RecognitionConfusion;
-use super::paper::PaperResults;
-use crate::figure::output_figure;
+use super::paper::{PaperResults, paper_input};
+use crate::outputs::joined;
+use crate::outputs::{described_figure_outputs, output_figure};
 use taskmodel::ErrorModel;
 
 pub struct Fig9Trial;
@@ -102,18 +103,15 @@ impl Stage for Fig9Trial {
     const NAME: &'static str = "fig9_trial";
     const VERSION: u32 = 1;
     const DOC: &'static str = "one Fig. 9 trial: noisy pairs from random optimal policies, BIRL, fraction of wrong actions";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
+    const INPUTS: &'static [InputSpec] = &joined::<_, 4>(&[
+        &LearningInputs::specs(
             "demonstration table; its ground-truth column gives the optimal sets",
         ),
-        InputSpec::optional(
+        &[InputSpec::optional(
             "confusion",
             "the recognition stage's confusion.csv (recognition.confusion), for error_model: confusion",
-        ),
-    ];
+        )],
+    ]);
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "result",
         "trial.json",
@@ -307,34 +305,37 @@ impl Stage for Fig9 {
     const DOC: &'static str = "Fig. 9: every trial -> mean and spread of wrong actions per error rate, table, plot with the paper's statement";
     const INPUTS: &'static [InputSpec] = &[
         InputSpec::many("trials", "every fig9_trial result (the matrix stage)"),
-        InputSpec::optional(
-            "paper",
+        paper_input(
             "the paper's reported figures (datasets/paper/results.yaml): statement and reference curve",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "csv",
-            "fig9.csv",
-            "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 5>(&[
+        &[
+            OutputSpec::published(
+                "csv",
+                "fig9.csv",
+                "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
+            ),
+            OutputSpec::published(
+                "markdown",
+                "fig9.md",
+                "the same as a table, the paper's statement and the target check",
+            ),
+            OutputSpec::published(
+                "summary",
+                "fig9.json",
+                "the per-rate summaries and the target check",
+            ),
+        ],
+        &described_figure_outputs(
+            ["svg", "png"],
+            ["fig9.svg", "fig9.png"],
+            [
+                "the plot: mean ± standard error per error rate, the paper's statement marked",
+                "the same plot as PNG (1440 x 960)",
+            ],
         ),
-        OutputSpec::published(
-            "markdown",
-            "fig9.md",
-            "the same as a table, the paper's statement and the target check",
-        ),
-        OutputSpec::published(
-            "summary",
-            "fig9.json",
-            "the per-rate summaries and the target check",
-        ),
-        OutputSpec::published(
-            "svg",
-            "fig9.svg",
-            "the plot: mean ± standard error per error rate, the paper's statement marked",
-        ),
-        OutputSpec::published("png", "fig9.png", "the same plot as PNG (1440 x 960)"),
-    ];
+    ]);
 
     fn validate(&self, p: &Fig9Params) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -347,17 +348,7 @@ impl Stage for Fig9 {
         if trials.is_empty() {
             return Err(StageError::new("input `trials` holds no trial results"));
         }
-        let paper = if ctx.has_input("paper") {
-            Some(
-                PaperResults::from_yaml(
-                    ctx.input_text("paper")?,
-                    ctx.input_source("paper").unwrap_or("paper"),
-                )
-                .map_err(|e| ctx.input_error("paper", e))?,
-            )
-        } else {
-            None
-        };
+        let paper = PaperResults::read_input(ctx)?;
         let rates = summarize(&trials);
         let within: Vec<&RateSummary> = rates
             .iter()

@@ -13,8 +13,8 @@ use figures::{LegendPosition, format_fixed};
 use serde::{Deserialize, Serialize};
 
 use super::fig9::{ErrorModelKind, RateSummary, TrialResult, summarize};
-use super::paper::PaperResults;
-use crate::figure::output_figure;
+use super::paper::{PaperResults, paper_input};
+use crate::outputs::{described_figure_outputs, joined, output_figure};
 
 pub struct Fig9Models;
 
@@ -67,38 +67,35 @@ impl Stage for Fig9Models {
     const INPUTS: &'static [InputSpec] = &[
         InputSpec::many("uniform", "fig9_trial results with error_model uniform"),
         InputSpec::many("confusion", "fig9_trial results with error_model confusion"),
-        InputSpec::optional(
-            "paper",
-            "the paper's reported figures (datasets/paper/results.yaml): its statement",
-        ),
+        paper_input("the paper's reported figures (datasets/paper/results.yaml): its statement"),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "csv",
-            "fig9_models.csv",
-            "per error model and rate: trials, mean, sd, standard error, perfect trials, realised error rate",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 5>(&[
+        &[
+            OutputSpec::published(
+                "csv",
+                "fig9_models.csv",
+                "per error model and rate: trials, mean, sd, standard error, perfect trials, realised error rate",
+            ),
+            OutputSpec::published(
+                "markdown",
+                "fig9_models.md",
+                "both curves side by side, and what each error model is",
+            ),
+            OutputSpec::published(
+                "summary",
+                "fig9_models.json",
+                "the per-rate summaries of both models",
+            ),
+        ],
+        &described_figure_outputs(
+            ["svg", "png"],
+            ["fig9_models.svg", "fig9_models.png"],
+            [
+                "both curves (mean ± standard error) with the paper's statement",
+                "the same plot as PNG (1440 x 960)",
+            ],
         ),
-        OutputSpec::published(
-            "markdown",
-            "fig9_models.md",
-            "both curves side by side, and what each error model is",
-        ),
-        OutputSpec::published(
-            "summary",
-            "fig9_models.json",
-            "the per-rate summaries of both models",
-        ),
-        OutputSpec::published(
-            "svg",
-            "fig9_models.svg",
-            "both curves (mean ± standard error) with the paper's statement",
-        ),
-        OutputSpec::published(
-            "png",
-            "fig9_models.png",
-            "the same plot as PNG (1440 x 960)",
-        ),
-    ];
+    ]);
 
     fn run(&self, p: Fig9ModelsParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let mut models = Vec::new();
@@ -135,17 +132,7 @@ impl Stage for Fig9Models {
                 worst_mean_within: worst,
             });
         }
-        let paper = if ctx.has_input("paper") {
-            Some(
-                PaperResults::from_yaml(
-                    ctx.input_text("paper")?,
-                    ctx.input_source("paper").unwrap_or("paper"),
-                )
-                .map_err(|e| ctx.input_error("paper", e))?,
-            )
-        } else {
-            None
-        };
+        let paper = PaperResults::read_input(ctx)?;
         let summary = Fig9ModelsSummary {
             within_rate: p.within_rate,
             models,

@@ -12,8 +12,9 @@ use taskmodel::{ActionSets, Task};
 
 use super::common::{
     BirlSettings, Learned, LearningInputs, action_list, action_names, birl_params, default_tie_tol,
-    learn_all, output_tables, own_and_derived_seeds, ties_with_greedy,
+    learn_all, own_and_derived_seeds, ties_with_greedy,
 };
+use crate::outputs::{joined, output_tables, table_outputs};
 use crate::pairs::{IndexedPair, StateActionPairs};
 
 pub struct Imitate;
@@ -66,31 +67,26 @@ impl Stage for Imitate {
     const NAME: &'static str = "imitate";
     const VERSION: u32 = 1;
     const DOC: &'static str = "end to end: pairs recognised from the simulated demonstrator -> BIRL -> policy, recognition errors shown, scored against the optimal sets";
-    const INPUTS: &'static [InputSpec] = &[
-        InputSpec::one(
+    const INPUTS: &'static [InputSpec] = &joined::<_, 4>(&[
+        &[InputSpec::one(
             "pairs",
             "recognised state-action pairs (record_demonstrations.pairs, stages::pairs JSON)",
-        ),
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
+        )],
+        &LearningInputs::specs(
             "demonstration table: its ground-truth column scores the learned policy",
         ),
-    ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
+    ]);
+    const OUTPUTS: &'static [OutputSpec] = &table_outputs(
+        (
             "imitate.md",
             "per state: demonstrated, recognised (errors marked), learned, optimal set",
         ),
-        OutputSpec::published("csv", "imitate.csv", "the same table as CSV"),
-        OutputSpec::published(
-            "summary",
+        ("imitate.csv", "the same table as CSV"),
+        (
             "imitate.json",
             "counts, the learned policy and its score over derived seeds",
         ),
-    ];
+    );
 
     fn validate(&self, p: &ImitateParams) -> Vec<ParamError> {
         p.birl().validate(p.seeds as u64, Some("seeds"))

@@ -1,7 +1,15 @@
 //! The paper's reported figures (`datasets/paper/results.yaml`) as typed data, for the
-//! side-by-side columns of the task stages' tables and the report.
+//! side-by-side columns of the task stages' tables and the report, and the optional
+//! `paper` input they are read from.
 
+use engine::{InputSpec, StageContext, StageError};
 use serde::{Deserialize, Serialize};
+
+/// The optional `paper` input of a stage that shows the paper's figures beside its own,
+/// `doc` saying which.
+pub const fn paper_input(doc: &'static str) -> InputSpec {
+    InputSpec::optional("paper", doc)
+}
 
 /// `datasets/paper/results.yaml`. Unknown fields are rejected.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -105,6 +113,17 @@ pub struct SpeedReported {
 
 impl PaperResults {
     /// Parses the YAML; `origin` names the file in messages.
+    /// The [`paper_input`], `None` when it is not connected.
+    pub(crate) fn read_input(ctx: &StageContext<'_>) -> Result<Option<Self>, StageError> {
+        if !ctx.has_input("paper") {
+            return Ok(None);
+        }
+        let source = ctx.input_source("paper").unwrap_or("paper");
+        PaperResults::from_yaml(ctx.input_text("paper")?, source)
+            .map(Some)
+            .map_err(|e| ctx.input_error("paper", e))
+    }
+
     pub fn from_yaml(text: &str, origin: &str) -> Result<PaperResults, String> {
         // Without the source snippet: an error never quotes the file's lines.
         serde_saphyr::from_str(text).map_err(|e| format!("{origin}: {}", e.without_snippet()))

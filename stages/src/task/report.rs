@@ -23,7 +23,7 @@ use super::fig7::Fig7Summary;
 use super::fig9::{ErrorModelKind, Fig9Summary};
 use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
-use super::paper::PaperResults;
+use super::paper::{PaperResults, paper_input};
 use super::table1::{ExperimentSummary, Table1Summary};
 use super::undemonstrated::UndemonstratedSummary;
 use crate::affordance::recognition_sweep::SensitivitySummary;
@@ -76,10 +76,7 @@ impl Stage for Report {
     const VERSION: u32 = 2;
     const DOC: &'static str = "every result and figure in one Markdown and one self-contained HTML report, the paper's numbers beside ours (reproduced / calibrated / chosen), BLAKE3 of every artifact shown";
     const INPUTS: &'static [InputSpec] = &[
-        input(
-            "paper",
-            "the paper's reported figures (datasets/paper/results.yaml)",
-        ),
+        paper_input("the paper's reported figures (datasets/paper/results.yaml)"),
         input(
             "network_summary",
             "affordance network summary (learn_affordances.summary)",

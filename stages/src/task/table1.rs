@@ -13,8 +13,9 @@ use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
 
 use super::common::{
     BirlSettings, Learned, LearningInputs, action_list, action_names, birl_params, default_tie_tol,
-    learn_all, output_tables, own_and_derived_seeds, ties_with_greedy,
+    learn_all, own_and_derived_seeds, ties_with_greedy,
 };
+use crate::outputs::{output_tables, table_outputs};
 
 pub struct Table1;
 
@@ -209,31 +210,23 @@ impl Stage for Table1 {
     const NAME: &'static str = "table1";
     const VERSION: u32 = 1;
     const DOC: &'static str = "Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, criteria counted over derived seeds";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
-            "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
-        ),
-    ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
+    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
+        "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
+    );
+    const OUTPUTS: &'static [OutputSpec] = &table_outputs(
+        (
             "table1.md",
             "Table I with the paper's columns beside ours, match counts and seed counts",
         ),
-        OutputSpec::published(
-            "csv",
+        (
             "table1.csv",
             "one row per state: demonstrations, the paper's and our learned actions and ties",
         ),
-        OutputSpec::published(
-            "summary",
+        (
             "table1.json",
             "settings, both experiments at the stage's seed and the per-seed counts",
         ),
-    ];
+    );
 
     fn validate(&self, p: &Table1Params) -> Vec<ParamError> {
         p.birl().validate(2 * p.seeds as u64, Some("seeds"))

@@ -17,8 +17,9 @@ use taskmodel::{ActionSets, SlotOutcome, Task, TransitionTensor, successor};
 
 use super::common::{
     BirlSettings, Learned, LearningInputs, action_names, birl_params, default_tie_tol, learn_all,
-    output_tables, own_and_derived_seeds,
+    own_and_derived_seeds,
 };
+use crate::outputs::{output_tables, table_outputs};
 
 pub struct Undemonstrated;
 
@@ -88,31 +89,20 @@ impl Stage for Undemonstrated {
     const NAME: &'static str = "undemonstrated";
     const VERSION: u32 = 1;
     const DOC: &'static str = "each demonstrated state left out of the demonstration in turn: what BIRL learns there, whether it is optimal, over seeds";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
-            "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-        ),
-    ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
+    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
+        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+    );
+    const OUTPUTS: &'static [OutputSpec] = &table_outputs(
+        (
             "undemonstrated.md",
             "per left-out state: optimal set, learned action, what it does, seeds optimal",
         ),
-        OutputSpec::published(
-            "csv",
-            "undemonstrated.csv",
-            "the same, one row per left-out state",
-        ),
-        OutputSpec::published(
-            "summary",
+        ("undemonstrated.csv", "the same, one row per left-out state"),
+        (
             "undemonstrated.json",
             "every row with the learned-action counts",
         ),
-    ];
+    );
 
     fn validate(&self, p: &UndemonstratedParams) -> Vec<ParamError> {
         p.birl().validate(p.seeds as u64, Some("seeds"))
