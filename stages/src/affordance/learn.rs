@@ -483,76 +483,96 @@ fn summary(
         }
     }
     if let Some(r) = &learned.mcmc {
-        let share = r.most_frequent_count as f64 / r.samples.max(1) as f64;
-        let same = r.map_dag == r.most_frequent_dag;
-        let shd = r
-            .map_dag
-            .cpdag_shd(&r.most_frequent_dag)
-            .map_err(|e| StageError::new(e.to_string()))?;
-        s.push_str(&format!(
-            "\n## Structure MCMC\n\n{} steps after {} burn-in, thinning {}, score {score_name}, root nodes {}. Acceptance rate {}; {} distinct graphs among {} samples.\n\n",
-            p.mcmc.steps,
-            p.mcmc.burn_in,
-            p.mcmc.thin,
-            if p.mcmc.constraints.root_nodes.is_empty() {
-                "none".to_string()
-            } else {
-                p.mcmc.constraints.root_nodes.join(", ")
-            },
-            p3(r.acceptance_rate),
-            r.distinct_dags,
-            r.samples
-        ));
-        s.push_str(&format!(
-            "| graph | ln p(D \\| G) | arcs | sampled |\n|---|---:|---:|---:|\n| MAP (highest score visited) | {} | {} | – |\n| most frequent | {} | {} | {} ({}) |\n\n",
-            figures::format_fixed(r.map_score, 2),
-            r.map_dag.n_arcs(),
-            figures::format_fixed(sc(&r.most_frequent_dag)?, 2),
-            r.most_frequent_dag.n_arcs(),
-            r.most_frequent_count,
-            p3(share)
-        ));
-        if same {
-            s.push_str("MAP and most frequent graph are the same graph.\n\n");
-        } else {
-            s.push_str(&format!(
-                "MAP and most frequent graph differ (CPDAG structural Hamming distance {shd}{}).\n\n- MAP: {}\n- most frequent: {}\n\n",
-                if shd == 0 { ": Markov equivalent" } else { "" },
-                arcs_text(&r.map_dag, vars),
-                arcs_text(&r.most_frequent_dag, vars)
-            ));
-        }
-        s.push_str("### Edge posteriors ≥ 0.05\n\n| arc | posterior |\n|---|---:|\n");
-        let mut arcs: Vec<(usize, usize, f64)> = Vec::new();
-        for (i, row) in posterior.iter().enumerate() {
-            for (j, &q) in row.iter().enumerate() {
-                if i != j && q >= 0.05 {
-                    arcs.push((i, j, q));
-                }
-            }
-        }
-        arcs.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.0, a.1).cmp(&(b.0, b.1))));
-        for (i, j, q) in arcs {
-            s.push_str(&format!(
-                "| {} → {} | {} |\n",
-                vars[i].name,
-                vars[j].name,
-                p3(q)
-            ));
-        }
-        let color = vars.iter().position(|v| v.name == "Color");
-        if let Some(c) = color {
-            let max_color = (0..vars.len())
-                .filter(|&v| v != c)
-                .map(|v| posterior[c][v].max(posterior[v][c]))
-                .fold(0.0, f64::max);
-            s.push_str(&format!(
-                "\nLargest posterior of any arc at Color: {}.\n",
-                p3(max_color)
-            ));
-        }
+        s.push_str(&mcmc_section(p, vars, r, &score_name, &sc)?);
+        s.push_str(&edge_posterior_section(vars, posterior));
     }
     Ok(s)
+}
+
+/// The structure MCMC: its settings and acceptance, MAP beside the most frequent graph.
+fn mcmc_section(
+    p: &LearnParams,
+    vars: &[Variable],
+    r: &McmcResult,
+    score_name: &str,
+    sc: &dyn Fn(&Dag) -> Result<f64, StageError>,
+) -> Result<String, StageError> {
+    let mut s = String::new();
+    let share = r.most_frequent_count as f64 / r.samples.max(1) as f64;
+    let same = r.map_dag == r.most_frequent_dag;
+    let shd = r
+        .map_dag
+        .cpdag_shd(&r.most_frequent_dag)
+        .map_err(|e| StageError::new(e.to_string()))?;
+    s.push_str(&format!(
+        "\n## Structure MCMC\n\n{} steps after {} burn-in, thinning {}, score {score_name}, root nodes {}. Acceptance rate {}; {} distinct graphs among {} samples.\n\n",
+        p.mcmc.steps,
+        p.mcmc.burn_in,
+        p.mcmc.thin,
+        if p.mcmc.constraints.root_nodes.is_empty() {
+            "none".to_string()
+        } else {
+            p.mcmc.constraints.root_nodes.join(", ")
+        },
+        p3(r.acceptance_rate),
+        r.distinct_dags,
+        r.samples
+    ));
+    s.push_str(&format!(
+        "| graph | ln p(D \\| G) | arcs | sampled |\n|---|---:|---:|---:|\n| MAP (highest score visited) | {} | {} | – |\n| most frequent | {} | {} | {} ({}) |\n\n",
+        figures::format_fixed(r.map_score, 2),
+        r.map_dag.n_arcs(),
+        figures::format_fixed(sc(&r.most_frequent_dag)?, 2),
+        r.most_frequent_dag.n_arcs(),
+        r.most_frequent_count,
+        p3(share)
+    ));
+    if same {
+        s.push_str("MAP and most frequent graph are the same graph.\n\n");
+    } else {
+        s.push_str(&format!(
+            "MAP and most frequent graph differ (CPDAG structural Hamming distance {shd}{}).\n\n- MAP: {}\n- most frequent: {}\n\n",
+            if shd == 0 { ": Markov equivalent" } else { "" },
+            arcs_text(&r.map_dag, vars),
+            arcs_text(&r.most_frequent_dag, vars)
+        ));
+    }
+    Ok(s)
+}
+
+/// The edge posteriors of the sampled graphs (≥ 0.05), and the largest one at Color.
+fn edge_posterior_section(vars: &[Variable], posterior: &[Vec<f64>]) -> String {
+    let mut s = String::new();
+    s.push_str("### Edge posteriors ≥ 0.05\n\n| arc | posterior |\n|---|---:|\n");
+    let mut arcs: Vec<(usize, usize, f64)> = Vec::new();
+    for (i, row) in posterior.iter().enumerate() {
+        for (j, &q) in row.iter().enumerate() {
+            if i != j && q >= 0.05 {
+                arcs.push((i, j, q));
+            }
+        }
+    }
+    arcs.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.0, a.1).cmp(&(b.0, b.1))));
+    for (i, j, q) in arcs {
+        s.push_str(&format!(
+            "| {} → {} | {} |\n",
+            vars[i].name,
+            vars[j].name,
+            p3(q)
+        ));
+    }
+    let color = vars.iter().position(|v| v.name == "Color");
+    if let Some(c) = color {
+        let max_color = (0..vars.len())
+            .filter(|&v| v != c)
+            .map(|v| posterior[c][v].max(posterior[v][c]))
+            .fold(0.0, f64::max);
+        s.push_str(&format!(
+            "\nLargest posterior of any arc at Color: {}.\n",
+            p3(max_color)
+        ));
+    }
+    s
 }
 
 /// The Fig. 2 table in both forms.

@@ -196,81 +196,18 @@ impl Stage for Fig7 {
                 )));
             }
         };
-        let policy: Vec<usize> = run
-            .policy
-            .iter()
-            .map(|name| {
-                task.action_index(name).ok_or_else(|| {
-                    ctx.input_error(
-                        "table1",
-                        format!("the policy names action `{name}`, not one of the task's"),
-                    )
-                })
-            })
-            .collect::<Result<_, _>>()?;
-        if policy.len() != task.num_states() {
-            return Err(ctx.input_error(
-                "table1",
-                format!(
-                    "the policy has {} states, the task {}",
-                    policy.len(),
-                    task.num_states()
-                ),
-            ));
-        }
-        let start = task.parse_state(&p.start).ok_or_else(|| {
-            StageError::new(format!(
-                "param `start` = `{}`: unknown state; expected {}",
-                p.start,
-                task.state_name_hint()
-            ))
-        })?;
-        let goal = taskmodel::goal_state(&task);
-        if start == goal || start == task.invalid_state() {
-            return Err(StageError::new(format!(
-                "param `start` = `{}` is terminal; start where there is something to do",
-                p.start
-            )));
-        }
+        let execution = Execution {
+            task: &task,
+            world: &world,
+            policy: policy_indices(ctx, &task, &run.policy)?,
+            max_steps: p.max_steps,
+        };
+        let start = start_state(&task, &p.start)?;
         let stage_seed = ctx.seed();
         let seeds: Vec<u64> = (0..p.rollouts)
             .map(|i| engine::seed::derive(stage_seed, &format!("rollout {i}")))
             .collect();
-        let runs: Vec<Rollout> = seeds
-            .iter()
-            .map(|&s| {
-                rollout(
-                    &task,
-                    &world,
-                    &policy,
-                    start,
-                    p.max_steps,
-                    &mut ChaCha8Rng::seed_from_u64(s),
-                )
-            })
-            .collect();
-        let from_start = stats(&task, &world, &policy, start, p.max_steps, &runs);
-        let mut by_start = Vec::new();
-        for x in 0..task.num_states() {
-            if x == goal || x == task.invalid_state() {
-                continue;
-            }
-            let label = task.state_name(x);
-            let rs: Vec<Rollout> = (0..p.rollouts_per_state)
-                .map(|i| {
-                    let s = engine::seed::derive(stage_seed, &format!("start {label} rollout {i}"));
-                    rollout(
-                        &task,
-                        &world,
-                        &policy,
-                        x,
-                        p.max_steps,
-                        &mut ChaCha8Rng::seed_from_u64(s),
-                    )
-                })
-                .collect();
-            by_start.push(stats(&task, &world, &policy, x, p.max_steps, &rs));
-        }
+        let runs = execution.rollouts(start, &seeds);
         let shown: Vec<ShownRollout> = runs
             .iter()
             .zip(&seeds)
@@ -288,11 +225,11 @@ impl Stage for Fig7 {
             policy: run.policy.clone(),
             start: p.start.clone(),
             max_steps: p.max_steps,
-            from_start,
+            from_start: execution.stats(start, &runs),
             seeds: seeds.clone(),
             recorded: p.recorded.min(p.rollouts),
             shown,
-            by_start,
+            by_start: execution.by_start(stage_seed, p.rollouts_per_state),
         };
         ctx.metric(
             "success_rate",
@@ -311,6 +248,113 @@ impl Stage for Fig7 {
         ctx.output("markdown", md.into_bytes())?;
         ctx.output_json("summary", &summary)?;
         ctx.output("mcap", mcap)
+    }
+}
+
+/// The policy of `table1`'s summary (action names) as the task's action indices, one per
+/// state.
+fn policy_indices(
+    ctx: &StageContext<'_>,
+    task: &Task,
+    names: &[String],
+) -> Result<Vec<usize>, StageError> {
+    let policy: Vec<usize> = names
+        .iter()
+        .map(|name| {
+            task.action_index(name).ok_or_else(|| {
+                ctx.input_error(
+                    "table1",
+                    format!("the policy names action `{name}`, not one of the task's"),
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    if policy.len() != task.num_states() {
+        return Err(ctx.input_error(
+            "table1",
+            format!(
+                "the policy has {} states, the task {}",
+                policy.len(),
+                task.num_states()
+            ),
+        ));
+    }
+    Ok(policy)
+}
+
+/// The param `start` as a state where there is something to do.
+fn start_state(task: &Task, start: &str) -> Result<usize, StageError> {
+    let x = task.parse_state(start).ok_or_else(|| {
+        StageError::new(format!(
+            "param `start` = `{start}`: unknown state; expected {}",
+            task.state_name_hint()
+        ))
+    })?;
+    if is_terminal(task, x) {
+        return Err(StageError::new(format!(
+            "param `start` = `{start}` is terminal; start where there is something to do"
+        )));
+    }
+    Ok(x)
+}
+
+fn is_terminal(task: &Task, x: usize) -> bool {
+    x == taskmodel::goal_state(task) || x == task.invalid_state()
+}
+
+/// The learned policy acting in the simulated true world.
+struct Execution<'a> {
+    task: &'a Task,
+    world: &'a taskmodel::TransitionTensor,
+    policy: Vec<usize>,
+    max_steps: usize,
+}
+
+impl Execution<'_> {
+    /// One rollout from `start` per seed, rollout `i` from a fresh stream of `seeds[i]`.
+    fn rollouts(&self, start: usize, seeds: &[u64]) -> Vec<Rollout> {
+        seeds
+            .iter()
+            .map(|&s| {
+                rollout(
+                    self.task,
+                    self.world,
+                    &self.policy,
+                    start,
+                    self.max_steps,
+                    &mut ChaCha8Rng::seed_from_u64(s),
+                )
+            })
+            .collect()
+    }
+
+    fn stats(&self, start: usize, runs: &[Rollout]) -> StartStats {
+        stats(
+            self.task,
+            self.world,
+            &self.policy,
+            start,
+            self.max_steps,
+            runs,
+        )
+    }
+
+    /// The statistics from every non-terminal state, `rollouts` each (seeds derived from
+    /// the stage's and the state's name).
+    fn by_start(&self, stage_seed: u64, rollouts: usize) -> Vec<StartStats> {
+        let task = self.task;
+        (0..task.num_states())
+            .filter(|&x| !is_terminal(task, x))
+            .map(|x| {
+                let label = task.state_name(x);
+                let seeds: Vec<u64> = (0..rollouts)
+                    .map(|i| {
+                        engine::seed::derive(stage_seed, &format!("start {label} rollout {i}"))
+                    })
+                    .collect();
+                self.stats(x, &self.rollouts(x, &seeds))
+            })
+            .collect()
     }
 }
 

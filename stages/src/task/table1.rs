@@ -360,12 +360,50 @@ fn ours(run: &ExperimentRun, state: usize) -> String {
     ties_with_greedy(&run.ties[state], &run.policy[state])
 }
 
+fn table_error(e: figures::FigureError) -> StageError {
+    StageError::new(format!("Table I: {e}"))
+}
+
 fn render(
     task: &Task,
     demos: &DemoTable,
     s: &Table1Summary,
 ) -> Result<(String, String), StageError> {
-    let fig = |e: figures::FigureError| StageError::new(format!("Table I: {e}"));
+    let (e1, e2) = (&s.exp1, &s.exp2);
+    let (md, csv) = state_tables(task, demos, s)?;
+    let st = &s.settings;
+    let mut text = format!(
+        "# Table I: learning the recycling task from demonstrations\n\n\
+         BIRL (PolicyWalk, MAP reward) on the extracted model: eta {}, gamma {}, rewards in \
+         [-{r}, {r}] on a grid of {}, {} steps, seed {}. Ours: the learned greedy action in \
+         **bold** (the one scored) among the actions whose Q-value is within {} of the best.\n\n",
+        st.eta,
+        st.gamma,
+        st.delta,
+        st.steps,
+        e1.own.seed,
+        s.tie_tol,
+        r = st.rmax,
+    );
+    text.push_str(&md.to_markdown());
+    text.push('\n');
+    text.push_str(&counts_table(s)?.to_markdown());
+    text.push_str(&format!(
+        "\nSeeds passing: derived seeds (of {}) at which the criterion holds in every state \
+         (target ≥ 19/20). Exp. 2's learned policy is also optimal (in the {} set) in {}/{} \
+         states.\n",
+        e1.seeds, demos.columns[demos.ground_truth].name, e2.own.optimal, e2.own.scored
+    ));
+    Ok((text, csv))
+}
+
+/// Table I proper, a row per state of the table: both demonstrations, the paper's learned
+/// columns and ours, whether ours passes; as Markdown and as CSV.
+fn state_tables(
+    task: &Task,
+    demos: &DemoTable,
+    s: &Table1Summary,
+) -> Result<(Table, String), StageError> {
     let (e1, e2) = (&s.exp1, &s.exp2);
     let col = |c: &Option<String>| c.clone().unwrap_or_else(|| "–".into());
     let headers = vec![
@@ -381,7 +419,7 @@ fn render(
     ];
     let mut md = Table::new(headers)
         .with_align(&[Align::Left; 9])
-        .map_err(fig)?;
+        .map_err(table_error)?;
     let mut csv = Table::new([
         "state",
         e1.demonstration.as_str(),
@@ -401,29 +439,25 @@ fn render(
         .as_ref()
         .and_then(|c| demos.action_sets(c).ok());
     let mark = |b: bool| if b { "✓" } else { "✗" };
+    let paper = |e: &ExperimentSummary, x: usize| {
+        e.paper_column
+            .as_ref()
+            .map(|c| cell(task, demos, c, x))
+            .unwrap_or_default()
+    };
     for row in &demos.rows {
         let x = row.state;
-        let a1 = task
-            .action_index(&e1.own.policy[x])
-            .expect("own action name");
-        let a2 = task
-            .action_index(&e2.own.policy[x])
-            .expect("own action name");
+        let action = |e: &ExperimentSummary| {
+            task.action_index(&e.own.policy[x])
+                .expect("own action name")
+        };
+        let (a1, a2) = (action(e1), action(e2));
         let ok1 = truth.contains(x, a1);
         let ok2 = match &learned2 {
             Some(l) => l.sets[x].as_ref() == Some(&vec![a2]),
             None => truth.contains(x, a2),
         };
-        let p1 = e1
-            .paper_column
-            .as_ref()
-            .map(|c| cell(task, demos, c, x))
-            .unwrap_or_default();
-        let p2 = e2
-            .paper_column
-            .as_ref()
-            .map(|c| cell(task, demos, c, x))
-            .unwrap_or_default();
+        let (p1, p2) = (paper(e1, x), paper(e2, x));
         md.push_row([
             row.state_name.clone(),
             cell(task, demos, &e1.demonstration, x),
@@ -435,7 +469,7 @@ fn render(
             ours(&e2.own, x),
             mark(ok2).to_string(),
         ])
-        .map_err(fig)?;
+        .map_err(table_error)?;
         csv.push_row([
             row.state_name.clone(),
             cell(task, demos, &e1.demonstration, x),
@@ -449,24 +483,13 @@ fn render(
             e2.own.ties[x].join(" "),
             ok2.to_string(),
         ])
-        .map_err(fig)?;
+        .map_err(table_error)?;
     }
-    let st = &s.settings;
-    let mut text = format!(
-        "# Table I: learning the recycling task from demonstrations\n\n\
-         BIRL (PolicyWalk, MAP reward) on the extracted model: eta {}, gamma {}, rewards in \
-         [-{r}, {r}] on a grid of {}, {} steps, seed {}. Ours: the learned greedy action in \
-         **bold** (the one scored) among the actions whose Q-value is within {} of the best.\n\n",
-        st.eta,
-        st.gamma,
-        st.delta,
-        st.steps,
-        e1.own.seed,
-        s.tie_tol,
-        r = st.rmax,
-    );
-    text.push_str(&md.to_markdown());
-    text.push('\n');
+    Ok((md, csv.to_csv()))
+}
+
+/// Per experiment: pairs, criterion, states matching (ours and the paper's), seeds passing.
+fn counts_table(s: &Table1Summary) -> Result<Table, StageError> {
     let mut counts = Table::new([
         "experiment",
         "pairs",
@@ -483,8 +506,8 @@ fn render(
         Align::Right,
         Align::Right,
     ])
-    .map_err(fig)?;
-    for (name, e) in [("Exp. 1", e1), ("Exp. 2", e2)] {
+    .map_err(table_error)?;
+    for (name, e) in [("Exp. 1", &s.exp1), ("Exp. 2", &s.exp2)] {
         counts
             .push_row([
                 format!("{name} ({})", e.demonstration),
@@ -496,14 +519,7 @@ fn render(
                     .unwrap_or_else(|| "–".into()),
                 format!("{}/{}", e.seeds_passing, e.seeds),
             ])
-            .map_err(fig)?;
+            .map_err(table_error)?;
     }
-    text.push_str(&counts.to_markdown());
-    text.push_str(&format!(
-        "\nSeeds passing: derived seeds (of {}) at which the criterion holds in every state \
-         (target ≥ 19/20). Exp. 2's learned policy is also optimal (in the {} set) in {}/{} \
-         states.\n",
-        e1.seeds, demos.columns[demos.ground_truth].name, e2.own.optimal, e2.own.scored
-    ));
-    Ok((text, csv.to_csv()))
+    Ok(counts)
 }

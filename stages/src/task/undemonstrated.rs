@@ -235,7 +235,8 @@ fn describe(e: &ActionEffect) -> String {
     )
 }
 
-fn render(s: &UndemonstratedSummary) -> Result<(String, String), figures::FigureError> {
+/// A row per left-out state, as Markdown and as CSV.
+fn tables(s: &UndemonstratedSummary) -> Result<(Table, String), figures::FigureError> {
     let mut md = Table::new([
         "left out",
         "objects",
@@ -309,6 +310,11 @@ fn render(s: &UndemonstratedSummary) -> Result<(String, String), figures::Figure
             r.seeds_rest_optimal.to_string(),
         ])?;
     }
+    Ok((md, csv.to_csv()))
+}
+
+fn render(s: &UndemonstratedSummary) -> Result<(String, String), figures::FigureError> {
+    let (md, csv) = tables(s)?;
     let two: Vec<&LeftOut> = s.rows.iter().filter(|r| r.objects == 2).collect();
     let one: Vec<&LeftOut> = s.rows.iter().filter(|r| r.objects == 1).collect();
     let seed_share = |rs: &[&LeftOut]| {
@@ -354,5 +360,5 @@ fn render(s: &UndemonstratedSummary) -> Result<(String, String), figures::Figure
             describe(&paper.effect)
         ));
     }
-    Ok((text, csv.to_csv()))
+    Ok((text, csv))
 }
