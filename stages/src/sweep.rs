@@ -12,6 +12,10 @@ use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, Heatmap, Table, ValueFormat, format_fixed};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+
+use crate::outputs::{
+    described_figure_outputs, joined, output_figure, output_tables, table_outputs,
+};
 use std::collections::BTreeMap;
 
 /// How the members in one cell are combined.
@@ -345,29 +349,24 @@ impl Stage for SweepSummary {
         "metrics",
         "one metrics object per member, in grid order (experiments.SWEEP.STAGE.metrics)",
     )];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
-            "summary.md",
-            "the aggregated table and every member's metrics, Markdown",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 5>(&[
+        &table_outputs(
+            (
+                "summary.md",
+                "the aggregated table and every member's metrics, Markdown",
+            ),
+            ("members.csv", "every member's grid point and metrics"),
+            (
+                "summary.json",
+                "members, metrics and the aggregated grid, JSON",
+            ),
         ),
-        OutputSpec::published(
-            "csv",
-            "members.csv",
-            "every member's grid point and metrics",
+        &described_figure_outputs(
+            ["heatmap_svg", "heatmap_png"],
+            ["heatmap.svg", "heatmap.png"],
+            ["the aggregated metric over two grid keys", "the same, PNG"],
         ),
-        OutputSpec::published(
-            "summary",
-            "summary.json",
-            "members, metrics and the aggregated grid, JSON",
-        ),
-        OutputSpec::published(
-            "heatmap_svg",
-            "heatmap.svg",
-            "the aggregated metric over two grid keys",
-        ),
-        OutputSpec::published("heatmap_png", "heatmap.png", "the same, PNG"),
-    ];
+    ]);
 
     fn run(&self, p: SweepSummaryParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let metrics: Vec<BTreeMap<String, f64>> = ctx.inputs_json("metrics")?;
@@ -380,44 +379,8 @@ impl Stage for SweepSummary {
                 p.sweep
             )));
         }
-        let keys: Vec<String> = p
-            .points
-            .first()
-            .map(|pt| pt.keys().cloned().collect())
-            .unwrap_or_default();
-        let mut headers: Vec<String> = keys.clone();
-        headers.extend(p.columns.iter().cloned());
-        let align: Vec<Align> = headers.iter().map(|_| Align::Right).collect();
-        let mut members = Table::new(headers)
-            .with_align(&align)
-            .map_err(StageError::from_display)?;
-        for (pt, m) in p.points.iter().zip(&metrics) {
-            let mut row: Vec<String> = keys
-                .iter()
-                .map(|k| pt.get(k).map(text).unwrap_or_default())
-                .collect();
-            row.extend(p.columns.iter().map(|c| {
-                m.get(c)
-                    .map(|v| {
-                        if v.fract() == 0.0 {
-                            trim_number(*v)
-                        } else {
-                            format_fixed(*v, p.decimals)
-                        }
-                    })
-                    .unwrap_or_else(|| "–".into())
-            }));
-            members.push_row(row).map_err(StageError::from_display)?;
-        }
-        let values: Vec<MemberValue> = p
-            .points
-            .iter()
-            .zip(&metrics)
-            .map(|(pt, m)| MemberValue {
-                point: pt.clone(),
-                value: m.get(&p.heatmap.metric).copied(),
-            })
-            .collect();
+        let members = members_table(&p, &metrics)?;
+        let values = member_values(&p, &metrics, &p.heatmap.metric);
         if values.iter().all(|v| v.value.is_none()) {
             return Err(StageError::new(format!(
                 "no member has metric `{}` (stage `{}` records: {})",
@@ -429,72 +392,15 @@ impl Stage for SweepSummary {
                     .unwrap_or_default()
             )));
         }
-        let grid = aggregate(
-            &values,
-            &p.heatmap.x,
-            p.heatmap.y.as_deref(),
-            p.heatmap.aggregate,
-        )
-        .map_err(StageError::new)?;
+        let grid = aggregate_over_keys(&p, &values)?;
         let label = format!("{}.{}", p.stage, p.heatmap.metric);
         let title = p
             .heatmap
             .title
             .clone()
             .unwrap_or_else(|| format!("{}: {}", p.sweep, grid.describe(&label)));
-        let table = grid.table(p.decimals).map_err(StageError::new)?;
-        let mut md = String::new();
-        md.push_str(&format!("### Sweep `{}`\n\n", p.sweep));
-        if !p.about.is_empty() {
-            md.push_str(p.about.trim());
-            md.push_str("\n\n");
-        }
-        md.push_str(&format!(
-            "{} members; cells: {}, over the members that share the two values.\n\n",
-            p.points.len(),
-            grid.describe(&format!("`{label}`"))
-        ));
-        md.push_str(&table.to_markdown());
-        // The heat map (heatmap.svg, published beside this file) is placed by whoever shows
-        // this text: the report puts it above.
-        md.push('\n');
-        // The other tabulated metrics, aggregated the same way.
-        for c in p.columns.iter().filter(|c| **c != p.heatmap.metric) {
-            let vals: Vec<MemberValue> = p
-                .points
-                .iter()
-                .zip(&metrics)
-                .map(|(pt, m)| MemberValue {
-                    point: pt.clone(),
-                    value: m.get(c).copied(),
-                })
-                .collect();
-            if vals.iter().all(|v| v.value.is_none()) {
-                continue;
-            }
-            let g = aggregate(
-                &vals,
-                &p.heatmap.x,
-                p.heatmap.y.as_deref(),
-                p.heatmap.aggregate,
-            )
-            .map_err(StageError::new)?;
-            md.push_str(&format!(
-                "Cells: {}.\n\n{}\n",
-                g.describe(&format!("`{}.{c}`", p.stage)),
-                g.table(p.decimals).map_err(StageError::new)?.to_markdown()
-            ));
-        }
-        md.push_str(&format!(
-            "<details><summary>Every member ({} of them)</summary>\n\n{}\n</details>\n",
-            p.points.len(),
-            members.to_markdown()
-        ));
+        let md = markdown(&p, &metrics, &grid, &label, &members)?;
         let heat = grid.heatmap(&title, &label, p.decimals);
-        let svg = heat.render_svg().map_err(StageError::from_display)?;
-        let png = heat
-            .render_png(heat.size.0, heat.size.1)
-            .map_err(StageError::from_display)?;
         let doc = SummaryDoc {
             sweep: p.sweep.clone(),
             stage: p.stage.clone(),
@@ -507,13 +413,123 @@ impl Stage for SweepSummary {
             heatmap_metric: p.heatmap.metric.clone(),
             grid,
         };
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", members.to_csv().into_bytes())?;
-        ctx.output_json("summary", &doc)?;
-        ctx.output("heatmap_svg", svg.into_bytes())?;
-        ctx.output("heatmap_png", png)?;
-        Ok(())
+        output_tables(ctx, md, members.to_csv(), &doc)?;
+        let (svg, png) = ("heatmap_svg", "heatmap_png");
+        output_figure(ctx, svg, png, &heat, heat.size, StageError::from_display)
     }
+}
+
+/// Every member's grid point and the tabulated metrics (`decimals` places, whole numbers
+/// without them, "–" where a member lacks one).
+fn members_table(
+    p: &SweepSummaryParams,
+    metrics: &[BTreeMap<String, f64>],
+) -> Result<Table, StageError> {
+    let keys: Vec<String> = p
+        .points
+        .first()
+        .map(|pt| pt.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut headers: Vec<String> = keys.clone();
+    headers.extend(p.columns.iter().cloned());
+    let align: Vec<Align> = headers.iter().map(|_| Align::Right).collect();
+    let mut members = Table::new(headers)
+        .with_align(&align)
+        .map_err(StageError::from_display)?;
+    for (pt, m) in p.points.iter().zip(metrics) {
+        let mut row: Vec<String> = keys
+            .iter()
+            .map(|k| pt.get(k).map(text).unwrap_or_default())
+            .collect();
+        row.extend(p.columns.iter().map(|c| {
+            m.get(c)
+                .map(|v| {
+                    if v.fract() == 0.0 {
+                        trim_number(*v)
+                    } else {
+                        format_fixed(*v, p.decimals)
+                    }
+                })
+                .unwrap_or_else(|| "–".into())
+        }));
+        members.push_row(row).map_err(StageError::from_display)?;
+    }
+    Ok(members)
+}
+
+/// Each member's grid point with its value of `metric`.
+fn member_values(
+    p: &SweepSummaryParams,
+    metrics: &[BTreeMap<String, f64>],
+    metric: &str,
+) -> Vec<MemberValue> {
+    p.points
+        .iter()
+        .zip(metrics)
+        .map(|(pt, m)| MemberValue {
+            point: pt.clone(),
+            value: m.get(metric).copied(),
+        })
+        .collect()
+}
+
+/// `values` aggregated over the heat map's grid keys.
+fn aggregate_over_keys(
+    p: &SweepSummaryParams,
+    values: &[MemberValue],
+) -> Result<Grid2, StageError> {
+    aggregate(
+        values,
+        &p.heatmap.x,
+        p.heatmap.y.as_deref(),
+        p.heatmap.aggregate,
+    )
+    .map_err(StageError::new)
+}
+
+/// The summary: the heat map's metric aggregated, the other tabulated metrics aggregated
+/// the same way, every member.
+fn markdown(
+    p: &SweepSummaryParams,
+    metrics: &[BTreeMap<String, f64>],
+    grid: &Grid2,
+    label: &str,
+    members: &Table,
+) -> Result<String, StageError> {
+    let table = grid.table(p.decimals).map_err(StageError::new)?;
+    let mut md = String::new();
+    md.push_str(&format!("### Sweep `{}`\n\n", p.sweep));
+    if !p.about.is_empty() {
+        md.push_str(p.about.trim());
+        md.push_str("\n\n");
+    }
+    md.push_str(&format!(
+        "{} members; cells: {}, over the members that share the two values.\n\n",
+        p.points.len(),
+        grid.describe(&format!("`{label}`"))
+    ));
+    md.push_str(&table.to_markdown());
+    // The heat map (heatmap.svg, published beside this file) is placed by whoever shows
+    // this text: the report puts it above.
+    md.push('\n');
+    for c in p.columns.iter().filter(|c| **c != p.heatmap.metric) {
+        let vals = member_values(p, metrics, c);
+        if vals.iter().all(|v| v.value.is_none()) {
+            continue;
+        }
+        let g = aggregate_over_keys(p, &vals)?;
+        md.push_str(&format!(
+            "Cells: {}.\n\n{}\n",
+            g.describe(&format!("`{}.{c}`", p.stage)),
+            g.table(p.decimals).map_err(StageError::new)?.to_markdown()
+        ));
+    }
+    md.push_str(&format!(
+        "<details><summary>Every member ({} of them)</summary>\n\n{}\n</details>\n",
+        p.points.len(),
+        members.to_markdown()
+    ));
+    Ok(md)
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robotworld::{ClusterModel, Perception, Viewpoint, World};
 use serde::Deserialize;
-use taskmodel::{DemoTable, SlotOutcome, Task};
+use taskmodel::{ActionSets, DemoTable, SlotOutcome, Task};
 
 use super::common::{EFFECTS, OBJECT_FEATURES, read_clusters, read_network, read_world};
 use super::infer::{Affordances, RecognitionEvidence, argmax};
@@ -38,6 +38,9 @@ fn read_task(ctx: &StageContext<'_>, name: &str) -> Result<Task, StageError> {
     let source = ctx.input_source(name).unwrap_or("task").to_string();
     Task::from_yaml(ctx.input_text(name)?, &source).map_err(|e| ctx.input_error(name, e))
 }
+
+/// A recognised task action, and the posterior over the task actions on its slot.
+pub type Recognised = (usize, Vec<(usize, f64)>);
 
 /// Maps recognised network actions to task actions on a known slot.
 pub struct ActionMapper<'t> {
@@ -77,7 +80,7 @@ impl<'t> ActionMapper<'t> {
 
     /// The most probable network action that the task can perform on `slot`, as a task
     /// action, with the posterior renormalised over those actions (network action order).
-    pub fn recognise(&self, posterior: &[f64], slot: usize) -> Option<(usize, Vec<(usize, f64)>)> {
+    pub fn recognise(&self, posterior: &[f64], slot: usize) -> Option<Recognised> {
         let usable: Vec<(usize, usize)> = (0..posterior.len())
             .filter_map(|k| {
                 let p = self.primitive_of.get(k).copied().flatten()?;
@@ -220,68 +223,28 @@ impl Stage for RecordDemonstrations {
         )?;
 
         let seed = ctx.seed();
-        let mut rng_demo = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "demonstrator"));
-        let mut rng_world = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "world"));
-        let mut rng_policy = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "policy"));
-
+        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, name));
+        let mut streams = Streams {
+            demonstrator: stream("demonstrator"),
+            world: stream("world"),
+            policy: stream("policy"),
+        };
         let mut steps = Vec::new();
         for pass in 0..p.passes {
             for (k, &(x, a)) in plan.iter().enumerate() {
-                steps.push(recorder.step(
-                    pass as u32,
-                    k as u32,
-                    x,
-                    a,
-                    &mut rng_demo,
-                    &mut rng_world,
-                )?);
+                steps.push(recorder.step(pass as u32, k as u32, x, a, &mut streams)?);
             }
         }
         let starts: Vec<usize> = (0..task.num_states())
             .filter(|&x| sets.sets[x].as_ref().is_some_and(|s| !s.is_empty()))
             .collect();
         for e in 0..p.episodes {
-            let mut x = starts[e % starts.len()];
-            for k in 0..p.max_steps {
-                let Some(set) = sets.sets[x].as_ref().filter(|s| !s.is_empty()) else {
-                    break;
-                };
-                let a = set[rng_policy.random_range(0..set.len())];
-                let (step, next) = {
-                    let s = recorder.step(
-                        (p.passes + e) as u32,
-                        k as u32,
-                        x,
-                        a,
-                        &mut rng_demo,
-                        &mut rng_world,
-                    )?;
-                    let next = s
-                        .record
-                        .transition
-                        .as_ref()
-                        .and_then(|t| task.parse_state(&t.next_state))
-                        .unwrap_or(x);
-                    (s, next)
-                };
-                steps.push(step);
-                x = next;
-            }
+            let (episode, start) = ((p.passes + e) as u32, starts[e % starts.len()]);
+            let run = recorder.episode(&sets, episode, start, p.max_steps, &mut streams)?;
+            steps.extend(run);
         }
-
-        let mut info = BTreeMap::new();
-        info.insert("task".to_string(), task.name().to_string());
-        info.insert("policy".to_string(), p.policy.clone());
-        info.insert(
-            "demonstrator".to_string(),
-            "simulated (robotworld, external viewpoint)".to_string(),
-        );
-        info.insert("evidence".to_string(), p.evidence.name().to_string());
-        info.insert("passes".to_string(), p.passes.to_string());
-        info.insert("episodes".to_string(), p.episodes.to_string());
-        info.insert("seed".to_string(), seed.to_string());
         let demonstrations = Demonstrations {
-            info,
+            info: record_info(&p, &task, seed),
             steps: steps.iter().map(|s| s.record.clone()).collect(),
         };
         let mcap = archive::write_demonstrations(&demonstrations)
@@ -299,6 +262,31 @@ impl Stage for RecordDemonstrations {
         ctx.output_json("pairs", &pairs)?;
         ctx.output("summary", summary.into_bytes())
     }
+}
+
+/// The random streams of a recording: the demonstrator's motion and the world's outcomes
+/// (one stream each over the passes and then the episodes), and the episodes' choices
+/// among the optimal actions.
+struct Streams {
+    demonstrator: ChaCha8Rng,
+    world: ChaCha8Rng,
+    policy: ChaCha8Rng,
+}
+
+/// The MCAP file's info: what was demonstrated, by whom, how, and the seed.
+fn record_info(p: &RecordParams, task: &Task, seed: u64) -> BTreeMap<String, String> {
+    let mut info = BTreeMap::new();
+    info.insert("task".to_string(), task.name().to_string());
+    info.insert("policy".to_string(), p.policy.clone());
+    info.insert(
+        "demonstrator".to_string(),
+        "simulated (robotworld, external viewpoint)".to_string(),
+    );
+    info.insert("evidence".to_string(), p.evidence.name().to_string());
+    info.insert("passes".to_string(), p.passes.to_string());
+    info.insert("episodes".to_string(), p.episodes.to_string());
+    info.insert("seed".to_string(), seed.to_string());
+    info
 }
 
 /// One recorded step and its pair (none when the robot perceived nothing to recognise).
@@ -395,14 +383,102 @@ impl<'a> Recorder<'a> {
         Ok(candidates[candidates.len() - 1])
     }
 
+    /// The demonstrator performs action `a` on object `o` as the viewpoint distorts it:
+    /// the effects and object the robot perceives, and the task action it recognises with
+    /// its posterior (none when the recognised primitive has no task action on the slot).
+    fn perceive(
+        &self,
+        o: usize,
+        a: usize,
+        rng_demo: &mut ChaCha8Rng,
+    ) -> Result<(PerceivedEffects, Option<Recognised>), StageError> {
+        let action = &self.task.actions()[a];
+        let network_action = self.mapper.network_action(a).ok_or_else(|| {
+            StageError::new(format!(
+                "task action `{}` has no primitive the network knows",
+                action.name
+            ))
+        })?;
+        let primitive =
+            robotworld::Action::from_name(&self.aff.states(self.aff.action)[network_action])
+                .ok_or_else(|| {
+                    StageError::new(format!(
+                        "the simulator has no primitive `{}`",
+                        self.aff.states(self.aff.action)[network_action]
+                    ))
+                })?;
+        let wobj = self.world_object(o, rng_demo)?;
+        let seen = self
+            .viewpoint
+            .demonstrate(self.world, primitive, wobj, rng_demo)
+            .map_err(|e| StageError::new(format!("simulating the demonstrator: {e}")))?;
+        let effects = self.states.discretize(self.clusters, &seen);
+        let obj = object_states(self.aff, wobj.colour, wobj.shape, wobj.size)?;
+        let posterior = match self.evidence {
+            RecognitionEvidence::Effects => self.aff.action_posterior(&effects, None)?,
+            RecognitionEvidence::EffectsAndObject => {
+                self.aff.action_posterior(&effects, Some(obj.map(Some)))?
+            }
+        };
+        let mut perceived = PerceivedEffects::default();
+        for (k, f) in OBJECT_FEATURES.iter().enumerate() {
+            perceived.object.insert(
+                f.to_string(),
+                self.aff.states(self.aff.features[k])[obj[k]].clone(),
+            );
+        }
+        for p in Perception::ALL {
+            perceived
+                .continuous
+                .insert(p.name().to_string(), seen.get(p));
+            let v = self.aff.effects[p.index()];
+            perceived.discrete.insert(
+                EFFECTS[p.index()].to_string(),
+                self.aff.states(v)[effects[p.index()]].clone(),
+            );
+        }
+        let recognised = self.mapper.recognise(&posterior, action.slot);
+        Ok((perceived, recognised))
+    }
+
+    /// One episode from `start`: up to `max_steps` steps, each an action of the state's
+    /// optimal set drawn from the policy stream, until a state without one.
+    fn episode(
+        &self,
+        sets: &ActionSets,
+        episode: u32,
+        start: usize,
+        max_steps: usize,
+        streams: &mut Streams,
+    ) -> Result<Vec<RecordedStep>, StageError> {
+        let mut steps = Vec::new();
+        let mut x = start;
+        for k in 0..max_steps {
+            let Some(set) = sets.sets[x].as_ref().filter(|s| !s.is_empty()) else {
+                break;
+            };
+            let a = set[streams.policy.random_range(0..set.len())];
+            let step = self.step(episode, k as u32, x, a, streams)?;
+            x = step
+                .record
+                .transition
+                .as_ref()
+                .and_then(|t| self.task.parse_state(&t.next_state))
+                .unwrap_or(x);
+            steps.push(step);
+        }
+        Ok(steps)
+    }
+
+    /// The demonstrator performs action `a` in state `x`: what the robot perceives and
+    /// recognises (when the action touches an object), and where the world goes.
     fn step(
         &self,
         episode: u32,
         step: u32,
         x: usize,
         a: usize,
-        rng_demo: &mut ChaCha8Rng,
-        rng_world: &mut ChaCha8Rng,
+        streams: &mut Streams,
     ) -> Result<RecordedStep, StageError> {
         let task = self.task;
         let action = &task.actions()[a];
@@ -417,52 +493,9 @@ impl<'a> Recorder<'a> {
         let object = task.state_slots(x).map(|s| s[action.slot]);
         let mut pair = None;
         if let Some(o) = object.filter(|&o| o != task.empty_object()) {
-            let network_action = self.mapper.network_action(a).ok_or_else(|| {
-                StageError::new(format!(
-                    "task action `{}` has no primitive the network knows",
-                    action.name
-                ))
-            })?;
-            let primitive =
-                robotworld::Action::from_name(&self.aff.states(self.aff.action)[network_action])
-                    .ok_or_else(|| {
-                        StageError::new(format!(
-                            "the simulator has no primitive `{}`",
-                            self.aff.states(self.aff.action)[network_action]
-                        ))
-                    })?;
-            let wobj = self.world_object(o, rng_demo)?;
-            let seen = self
-                .viewpoint
-                .demonstrate(self.world, primitive, wobj, rng_demo)
-                .map_err(|e| StageError::new(format!("simulating the demonstrator: {e}")))?;
-            let effects = self.states.discretize(self.clusters, &seen);
-            let obj = object_states(self.aff, wobj.colour, wobj.shape, wobj.size)?;
-            let posterior = match self.evidence {
-                RecognitionEvidence::Effects => self.aff.action_posterior(&effects, None)?,
-                RecognitionEvidence::EffectsAndObject => {
-                    self.aff.action_posterior(&effects, Some(obj.map(Some)))?
-                }
-            };
-            let mut perceived = PerceivedEffects::default();
-            for (k, f) in OBJECT_FEATURES.iter().enumerate() {
-                perceived.object.insert(
-                    f.to_string(),
-                    self.aff.states(self.aff.features[k])[obj[k]].clone(),
-                );
-            }
-            for p in Perception::ALL {
-                perceived
-                    .continuous
-                    .insert(p.name().to_string(), seen.get(p));
-                let v = self.aff.effects[p.index()];
-                perceived.discrete.insert(
-                    EFFECTS[p.index()].to_string(),
-                    self.aff.states(v)[effects[p.index()]].clone(),
-                );
-            }
+            let (perceived, recognised) = self.perceive(o, a, &mut streams.demonstrator)?;
             record.effects = Some(perceived);
-            if let Some((recognised, post)) = self.mapper.recognise(&posterior, action.slot) {
+            if let Some((recognised, post)) = recognised {
                 record.recognition = Some(RecognitionRecord {
                     action: task.actions()[recognised].name.clone(),
                     posterior: post
@@ -477,7 +510,7 @@ impl<'a> Recorder<'a> {
                 });
             }
         }
-        let next = taskmodel::sample_true_step(task, &self.outcomes, x, a, rng_world);
+        let next = taskmodel::sample_true_step(task, &self.outcomes, x, a, &mut streams.world);
         let outcome =
             if x == task.invalid_state() || object.is_none_or(|o| o == task.empty_object()) {
                 None
@@ -628,24 +661,7 @@ impl Stage for ImportDemonstrations {
 
     fn run(&self, p: ImportDemoParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let task = read_task(ctx, "task")?;
-        let source = ctx
-            .input_source("demonstrations")
-            .unwrap_or("demonstrations")
-            .to_string();
-        let bytes = ctx.input("demonstrations")?;
-        let name_for_format = match p.format {
-            DemoFormat::Auto => source.clone(),
-            DemoFormat::Csv => format!("{source}.csv"),
-            DemoFormat::Yaml | DemoFormat::Mcap => format!("{source}.yaml"),
-        };
-        if p.format == DemoFormat::Mcap && !bytes.starts_with(b"\x89MCAP0\r\n") {
-            return Err(ctx.input_error(
-                "demonstrations",
-                "param `format` is mcap but the file does not start with the MCAP magic",
-            ));
-        }
-        let demos = archive::load_demonstrations(bytes, &name_for_format)
-            .map_err(|e| ctx.input_error("demonstrations", e))?;
+        let (source, demos) = load_demonstrations(ctx, p.format)?;
         let net = if ctx.has_input("network") {
             Some(read_network(ctx, "network")?)
         } else {
@@ -665,76 +681,19 @@ impl Stage for ImportDemonstrations {
             (Some(a), Some(c)) => Some(EffectStates::new(a, c)?),
             _ => None,
         };
-        let mut pairs = Vec::with_capacity(demos.steps.len());
-        for (i, step) in demos.steps.iter().enumerate() {
-            let at = |m: String| {
-                StageError::new(format!(
-                    "{source}, step {i} (state {}, action {}): {m}",
-                    step.state, step.action
-                ))
-            };
-            let x = task.parse_state(&step.state).ok_or_else(|| {
-                at(format!(
-                    "unknown state; expected {}",
-                    task.state_name_hint()
-                ))
-            })?;
-            let a = task.action_index(&step.action).ok_or_else(|| {
-                at(format!(
-                    "unknown action; the task's actions are {}",
-                    task.action_names().join(", ")
-                ))
-            })?;
-            let recorded = step.recognition.as_ref().map(|r| r.action.clone());
-            let recognise = || -> Result<Option<String>, StageError> {
-                let (Some(aff), Some(mapper)) = (&aff, &mapper) else {
-                    return Ok(None);
-                };
-                let Some(effects) = &step.effects else {
-                    return Ok(None);
-                };
-                let Some(e) =
-                    step_effects(aff, states.as_ref(), clusters.as_ref(), effects).map_err(&at)?
-                else {
-                    return Ok(None);
-                };
-                let object = step_object(aff, &task, x, a, effects).map_err(&at)?;
-                let post = match p.evidence {
-                    RecognitionEvidence::Effects => aff.action_posterior(&e, None)?,
-                    RecognitionEvidence::EffectsAndObject => {
-                        aff.action_posterior(&e, Some(object))?
-                    }
-                };
-                Ok(mapper
-                    .recognise(&post, task.actions()[a].slot)
-                    .map(|(t, _)| task.actions()[t].name.clone()))
-            };
-            let action = match p.action {
-                ImportAction::Demonstrated => step.action.clone(),
-                ImportAction::Recorded => recorded.ok_or_else(|| at("the file records no recognition for this step; use `action: recognise` or `demonstrated`".into()))?,
-                ImportAction::Recognise => recognise()?.ok_or_else(|| {
-                    at(if aff.is_none() {
-                        "`action: recognise` needs the `network` input".into()
-                    } else {
-                        "the step has no usable effects (discrete, or continuous with the `clusters` input)".into()
-                    })
-                })?,
-                ImportAction::Auto => match recorded {
-                    Some(r) => r,
-                    None => recognise()?.unwrap_or_else(|| step.action.clone()),
-                },
-            };
-            if task.action_index(&action).is_none() {
-                return Err(at(format!(
-                    "recognised action `{action}` is not an action of the task"
-                )));
-            }
-            pairs.push(NamedPair {
-                state: step.state.clone(),
-                action,
-                demonstrated: Some(step.action.clone()),
-            });
-        }
+        let importer = Importer {
+            task: &task,
+            recogniser: aff.as_ref().zip(mapper.as_ref()),
+            states: states.as_ref(),
+            clusters: clusters.as_ref(),
+            params: &p,
+        };
+        let pairs = demos
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(i, step)| importer.pair(step, &source, i))
+            .collect::<Result<Vec<_>, _>>()?;
         let out = StateActionPairs {
             task: task.name().to_string(),
             pairs,
@@ -742,6 +701,125 @@ impl Stage for ImportDemonstrations {
         ctx.metric("pairs", out.pairs.len() as f64);
         ctx.metric("recognition_errors", out.recognition_errors() as f64);
         ctx.output_json("pairs", &out)
+    }
+}
+
+/// The `demonstrations` input in `format`, and the name it comes by.
+fn load_demonstrations(
+    ctx: &StageContext<'_>,
+    format: DemoFormat,
+) -> Result<(String, Demonstrations), StageError> {
+    let source = ctx
+        .input_source("demonstrations")
+        .unwrap_or("demonstrations")
+        .to_string();
+    let bytes = ctx.input("demonstrations")?;
+    let name_for_format = match format {
+        DemoFormat::Auto => source.clone(),
+        DemoFormat::Csv => format!("{source}.csv"),
+        DemoFormat::Yaml | DemoFormat::Mcap => format!("{source}.yaml"),
+    };
+    if format == DemoFormat::Mcap && !bytes.starts_with(b"\x89MCAP0\r\n") {
+        return Err(ctx.input_error(
+            "demonstrations",
+            "param `format` is mcap but the file does not start with the MCAP magic",
+        ));
+    }
+    let demos = archive::load_demonstrations(bytes, &name_for_format)
+        .map_err(|e| ctx.input_error("demonstrations", e))?;
+    Ok((source, demos))
+}
+
+/// What turns an imported step into a pair: the task, and the network that recognises
+/// actions from recorded effects (with the cluster model for continuous ones) when given.
+struct Importer<'a> {
+    task: &'a Task,
+    recogniser: Option<(&'a Affordances<'a>, &'a ActionMapper<'a>)>,
+    states: Option<&'a EffectStates>,
+    clusters: Option<&'a ClusterModel>,
+    params: &'a ImportDemoParams,
+}
+
+impl Importer<'_> {
+    /// Step `i` of the file `source` as a pair: its state, the action `params.action` says
+    /// (demonstrated, recorded or recognised), the demonstrated one beside.
+    fn pair(&self, step: &DemoStep, source: &str, i: usize) -> Result<NamedPair, StageError> {
+        let task = self.task;
+        let at = |m: String| {
+            StageError::new(format!(
+                "{source}, step {i} (state {}, action {}): {m}",
+                step.state, step.action
+            ))
+        };
+        let x = task.parse_state(&step.state).ok_or_else(|| {
+            at(format!(
+                "unknown state; expected {}",
+                task.state_name_hint()
+            ))
+        })?;
+        let a = task.action_index(&step.action).ok_or_else(|| {
+            at(format!(
+                "unknown action; the task's actions are {}",
+                task.action_names().join(", ")
+            ))
+        })?;
+        let recorded = step.recognition.as_ref().map(|r| r.action.clone());
+        let recognise = || self.recognise(step, x, a, &at);
+        let action = match self.params.action {
+            ImportAction::Demonstrated => step.action.clone(),
+            ImportAction::Recorded => recorded.ok_or_else(|| at("the file records no recognition for this step; use `action: recognise` or `demonstrated`".into()))?,
+            ImportAction::Recognise => recognise()?.ok_or_else(|| {
+                at(if self.recogniser.is_none() {
+                    "`action: recognise` needs the `network` input".into()
+                } else {
+                    "the step has no usable effects (discrete, or continuous with the `clusters` input)".into()
+                })
+            })?,
+            ImportAction::Auto => match recorded {
+                Some(r) => r,
+                None => recognise()?.unwrap_or_else(|| step.action.clone()),
+            },
+        };
+        if task.action_index(&action).is_none() {
+            return Err(at(format!(
+                "recognised action `{action}` is not an action of the task"
+            )));
+        }
+        Ok(NamedPair {
+            state: step.state.clone(),
+            action,
+            demonstrated: Some(step.action.clone()),
+        })
+    }
+
+    /// The task action the network recognises from the step's recorded effects (action `a`
+    /// in state `x`), `None` without a network or usable effects; `at` places an error in
+    /// the file.
+    fn recognise(
+        &self,
+        step: &DemoStep,
+        x: usize,
+        a: usize,
+        at: &dyn Fn(String) -> StageError,
+    ) -> Result<Option<String>, StageError> {
+        let task = self.task;
+        let Some((aff, mapper)) = self.recogniser else {
+            return Ok(None);
+        };
+        let Some(effects) = &step.effects else {
+            return Ok(None);
+        };
+        let Some(e) = step_effects(aff, self.states, self.clusters, effects).map_err(at)? else {
+            return Ok(None);
+        };
+        let object = step_object(aff, task, x, a, effects).map_err(at)?;
+        let post = match self.params.evidence {
+            RecognitionEvidence::Effects => aff.action_posterior(&e, None)?,
+            RecognitionEvidence::EffectsAndObject => aff.action_posterior(&e, Some(object))?,
+        };
+        Ok(mapper
+            .recognise(&post, task.actions()[a].slot)
+            .map(|(t, _)| task.actions()[t].name.clone()))
     }
 }
 
