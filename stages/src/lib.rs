@@ -21,10 +21,36 @@ pub mod task;
 
 use engine::Registry;
 
-/// Registers every science stage kind.
+/// Registers every science stage kind (the tables of [`affordance`] and [`task`] say what
+/// each does).
 pub fn register(reg: &mut Registry) {
-    affordance::register(reg);
-    task::register(reg);
+    use affordance::{demonstrations, discretize, import, learn, recognition};
+    use affordance::{recognition_sweep, simulate, update};
+    use task::{experimentation, extract, fig7, fig9, fig9_models, imitate};
+    use task::{report, table1, undemonstrated};
+    // The first half: trials, the affordance network, recognition, demonstrations.
+    reg.register_stage(simulate::SimulateTrials);
+    reg.register_stage(discretize::Discretize);
+    reg.register_stage(import::ImportTrials);
+    reg.register_stage(learn::LearnAffordances);
+    reg.register_stage(update::UpdateAffordances);
+    reg.register_stage(recognition::Recognition);
+    reg.register_stage(recognition_sweep::RecognitionPointStage);
+    reg.register_stage(recognition_sweep::RecognitionSensitivity);
+    reg.register_stage(demonstrations::RecordDemonstrations);
+    reg.register_stage(demonstrations::ImportDemonstrations);
+    // The second half: the task model, BIRL and its experiments, the report.
+    reg.register_stage(extract::ExtractTransitions);
+    reg.register_stage(table1::Table1);
+    reg.register_stage(fig7::Fig7);
+    reg.register_stage(fig9::Fig9Trial);
+    reg.register_stage(fig9::Fig9);
+    reg.register_stage(fig9_models::Fig9Models);
+    reg.register_stage(imitate::Imitate);
+    reg.register_stage(undemonstrated::Undemonstrated);
+    reg.register_stage(experimentation::ExperimentationRun);
+    reg.register_stage(experimentation::Experimentation);
+    reg.register_stage(report::Report);
     reg.register_stage(sweep::SweepSummary);
     // Every kind's code digest (build.rs): a change of the code a kind runs changes its keys.
     for name in reg.names() {

@@ -25,19 +25,3 @@ pub mod recognition;
 pub mod recognition_sweep;
 pub mod simulate;
 pub mod update;
-
-use engine::Registry;
-
-/// Registers the affordance stage kinds.
-pub fn register(reg: &mut Registry) {
-    reg.register_stage(simulate::SimulateTrials);
-    reg.register_stage(discretize::Discretize);
-    reg.register_stage(import::ImportTrials);
-    reg.register_stage(learn::LearnAffordances);
-    reg.register_stage(update::UpdateAffordances);
-    reg.register_stage(recognition::Recognition);
-    reg.register_stage(recognition_sweep::RecognitionPointStage);
-    reg.register_stage(recognition_sweep::RecognitionSensitivity);
-    reg.register_stage(demonstrations::RecordDemonstrations);
-    reg.register_stage(demonstrations::ImportDemonstrations);
-}

@@ -30,20 +30,3 @@ pub mod paper;
 pub mod report;
 pub mod table1;
 pub mod undemonstrated;
-
-use engine::Registry;
-
-/// Registers the task stage kinds.
-pub fn register(reg: &mut Registry) {
-    reg.register_stage(extract::ExtractTransitions);
-    reg.register_stage(table1::Table1);
-    reg.register_stage(fig7::Fig7);
-    reg.register_stage(fig9::Fig9Trial);
-    reg.register_stage(fig9::Fig9);
-    reg.register_stage(fig9_models::Fig9Models);
-    reg.register_stage(imitate::Imitate);
-    reg.register_stage(undemonstrated::Undemonstrated);
-    reg.register_stage(experimentation::ExperimentationRun);
-    reg.register_stage(experimentation::Experimentation);
-    reg.register_stage(report::Report);
-}
