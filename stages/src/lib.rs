@@ -7,6 +7,8 @@
 //! * [`task`]: the second half (Sec. III–V): transition extraction for the recycling game,
 //!   Bayesian IRL, Table I, Fig. 9, the end-to-end experiment and the report.
 //! * [`pairs`]: the recognised state-action pairs handed from the first half to the second.
+//! * [`outputs`]: the two conventions of published outputs (a result as Markdown, CSV and a
+//!   JSON summary; a drawing as SVG and PNG), each as its spec and its writer.
 //! * [`sweep`]: summaries of a sweep's members (tables and heat maps over grid keys), for the
 //!   report and `pipeline exp plot`.
 
