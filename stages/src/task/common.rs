@@ -5,7 +5,7 @@
 //! names used in tables.
 
 use bayesnet::Network;
-use engine::{StageContext, StageError};
+use engine::{InputSpec, ParamError, StageContext, StageError};
 use irl::{BirlConfig, Mdp, Walk, policy_walk, walk};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -36,6 +36,7 @@ pub(crate) fn default_tie_tol() -> f64 {
 }
 
 /// The BIRL settings of docs/modelling.md §5, as every learning stage records them in its outputs.
+/// The params a user writes for them are declared once, by [`birl_params!`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BirlSettings {
@@ -55,6 +56,66 @@ pub struct BirlSettings {
     pub refine_map: bool,
 }
 
+/// Declares the params struct of a stage that learns by BIRL: the stage's own fields as
+/// written, with the BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`, `refine_map`:
+/// their names, defaults and docs, declared here once) in place of the line
+/// `..BirlSettings,`, and `fn birl(&self) -> BirlSettings` that gathers them.
+///
+/// The settings are spelled out as flat fields rather than a `#[serde(flatten)]` member
+/// because flattening does not combine with `deny_unknown_fields`: a misspelt param stays
+/// an error naming it, and serde's message lists the fields in the order written here.
+macro_rules! birl_params {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident {
+            $( $(#[$before_meta:meta])* pub $before:ident : $before_ty:ty, )*
+            ..BirlSettings,
+            $( $(#[$after_meta:meta])* pub $after:ident : $after_ty:ty, )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name {
+            $( $(#[$before_meta])* pub $before: $before_ty, )*
+            /// Confidence in the demonstrator (softmax inverse temperature on Q).
+            #[serde(default = "crate::task::common::default_eta")]
+            pub eta: f64,
+            /// Discount.
+            #[serde(default = "crate::task::common::default_gamma")]
+            pub gamma: f64,
+            /// Rewards live in `[-rmax, rmax]^|X|`.
+            #[serde(default = "crate::task::common::default_rmax")]
+            pub rmax: f64,
+            /// Reward grid step.
+            #[serde(default = "crate::task::common::default_delta")]
+            pub delta: f64,
+            /// PolicyWalk proposals.
+            #[serde(default = "crate::task::common::default_steps")]
+            pub steps: usize,
+            /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
+            #[serde(default)]
+            pub refine_map: bool,
+            $( $(#[$after_meta])* pub $after: $after_ty, )*
+        }
+
+        impl $name {
+            /// The BIRL settings among these params.
+            pub fn birl(&self) -> $crate::task::common::BirlSettings {
+                $crate::task::common::BirlSettings {
+                    eta: self.eta,
+                    gamma: self.gamma,
+                    rmax: self.rmax,
+                    delta: self.delta,
+                    steps: self.steps,
+                    refine_map: self.refine_map,
+                }
+            }
+        }
+    };
+}
+pub(crate) use birl_params;
+
 impl BirlSettings {
     pub fn config(&self) -> BirlConfig {
         BirlConfig {
@@ -65,6 +126,14 @@ impl BirlSettings {
             refine_map: self.refine_map,
             ..BirlConfig::default()
         }
+    }
+
+    /// The plan-time checks of the settings (see [`crate::limits::birl`]) for a stage that
+    /// runs `runs` BIRL runs, counted by the param at `runs_path` if any.
+    pub fn validate(&self, runs: u64, runs_path: Option<&str>) -> Vec<ParamError> {
+        let mut errors = Vec::new();
+        crate::limits::birl(&mut errors, self, runs, runs_path);
+        errors
     }
 }
 
@@ -78,6 +147,39 @@ impl Default for BirlSettings {
             steps: default_steps(),
             refine_map: false,
         }
+    }
+}
+
+/// The inputs every stage that learns from the demonstration table reads: `task`, `demos`
+/// and `tensor`, each checked against the task and decoded once per run.
+pub(crate) struct LearningInputs {
+    pub task: Arc<Task>,
+    pub demos: Arc<DemoTable>,
+    pub tensor: Arc<TransitionTensor>,
+}
+
+impl LearningInputs {
+    /// The specs of the inputs [`LearningInputs::read`] reads, `demos` with the stage's doc.
+    pub const fn specs(demos_doc: &'static str) -> [InputSpec; 3] {
+        [TENSOR_INPUT, TASK_INPUT, InputSpec::one("demos", demos_doc)]
+    }
+
+    /// Checks the settings' discount, then reads the inputs.
+    pub(crate) fn read(
+        ctx: &StageContext<'_>,
+        settings: &BirlSettings,
+    ) -> Result<Self, StageError> {
+        check_gamma(settings.gamma)?;
+        Ok(LearningInputs {
+            task: shared_task(ctx, "task")?,
+            demos: shared_demos(ctx, "demos", "task")?,
+            tensor: shared_tensor(ctx, "tensor", "task")?,
+        })
+    }
+
+    /// The MDP the learner plans in: the model with the settings' discount.
+    pub(crate) fn mdp(&self, settings: &BirlSettings) -> Result<Mdp, StageError> {
+        mdp_of(&self.tensor, settings.gamma)
     }
 }
 
@@ -384,6 +486,36 @@ pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
     engine::seed::derive(stage_seed, &format!("repetition {index}"))
 }
 
+/// The stage's own seed, then `derived` seeds derived from it ([`repetition_seed`]): the
+/// seeds of a stage that learns at its own seed and scores that again over repetitions.
+pub fn own_and_derived_seeds(stage_seed: u64, derived: usize) -> Vec<u64> {
+    std::iter::once(stage_seed)
+        .chain((0..derived).map(|i| repetition_seed(stage_seed, i)))
+        .collect()
+}
+
+/// The name of each action in `actions`.
+pub fn action_names(task: &Task, actions: &[usize]) -> Vec<String> {
+    actions
+        .iter()
+        .map(|&a| task.actions()[a].name.clone())
+        .collect()
+}
+
+/// "**TcL**, TcR": a state's tie set with the greedy action, the one that is scored, in bold.
+pub fn ties_with_greedy(ties: &[String], greedy: &str) -> String {
+    ties.iter()
+        .map(|a| {
+            if a == greedy {
+                format!("**{a}**")
+            } else {
+                a.clone()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The `tensor` input every BIRL experiment takes: the extracted model.
 pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec::one(
     "tensor",
@@ -393,3 +525,61 @@ pub const TENSOR_INPUT: engine::InputSpec = engine::InputSpec::one(
 /// The `task` input every BIRL experiment takes.
 pub const TASK_INPUT: engine::InputSpec =
     engine::InputSpec::one("task", "task declaration (datasets/recycling/task.yaml)");
+
+#[cfg(test)]
+mod tests {
+    use super::BirlSettings;
+    use crate::task::experimentation::RunParams;
+    use crate::task::fig9::Fig9TrialParams;
+    use crate::task::imitate::ImitateParams;
+    use engine::kind::decode_params;
+    use serde_json::json;
+
+    #[test]
+    fn a_misspelt_param_is_rejected_naming_it_and_the_fields_as_declared() {
+        // The field order of the declaration before the settings were declared once.
+        let e =
+            decode_params::<Fig9TrialParams>(&json!({"error_rate": 0.1, "trial": 0, "etta": 3}))
+                .unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown field `etta`, expected one of `error_rate`, `trial`, `policies`, `eta`, \
+             `gamma`, `rmax`, `delta`, `steps`, `refine_map`, `error_model`, `confusion_evidence`"
+        );
+        let e = decode_params::<ImitateParams>(&json!({"refine": true})).unwrap_err();
+        assert_eq!(
+            e.message,
+            "unknown field `refine`, expected one of `eta`, `gamma`, `rmax`, `delta`, `steps`, \
+             `refine_map`, `seeds`, `tie_tol`"
+        );
+    }
+
+    #[test]
+    fn the_settings_default_to_modelling_md_and_are_gathered_field_by_field() {
+        let p = decode_params::<ImitateParams>(&json!({})).unwrap();
+        let paper = BirlSettings {
+            eta: 5.0,
+            gamma: 0.9,
+            rmax: 1.0,
+            delta: 0.1,
+            steps: 3000,
+            refine_map: false,
+        };
+        assert_eq!(p.birl(), paper);
+        assert_eq!(BirlSettings::default(), paper);
+        let p = decode_params::<RunParams>(&json!({
+            "level": 0.2, "repetition": 1, "eta": 3, "gamma": 0.8, "rmax": 2, "delta": 0.25,
+            "steps": 10, "refine_map": true
+        }))
+        .unwrap();
+        let set = BirlSettings {
+            eta: 3.0,
+            gamma: 0.8,
+            rmax: 2.0,
+            delta: 0.25,
+            steps: 10,
+            refine_map: true,
+        };
+        assert_eq!((p.birl(), p.level, p.repetition), (set, 0.2, 1));
+    }
+}

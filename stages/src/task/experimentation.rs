@@ -29,48 +29,35 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{goal_state, perturb_model, true_world};
 
-use super::common::{
-    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
-};
+use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
+use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
 pub struct ExperimentationRun;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunParams {
-    /// How inaccurate the robot's model is: the weight of the random outcome distributions
-    /// mixed into it, in [0, 1].
-    pub level: f64,
-    /// Repetition number (a label: the randomness comes from the instance's seed).
-    pub repetition: usize,
-    /// Episodes of experimentation (default 200).
-    #[serde(default = "default_episodes")]
-    pub episodes: usize,
-    /// Actions per episode at most (default 10).
-    #[serde(default = "default_max_steps")]
-    pub max_steps: usize,
-    /// Probability of a random action (default 0.1).
-    #[serde(default = "default_epsilon")]
-    pub epsilon: f64,
-    /// Pseudo-observations the initial model is worth per state and action (default 5).
-    #[serde(default = "default_strength")]
-    pub prior_strength: f64,
-    /// The demonstration the reward is learned from (default Demo1).
-    #[serde(default = "default_column")]
-    pub demonstration: String,
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    #[serde(default)]
-    pub refine_map: bool,
+birl_params! {
+    pub struct RunParams {
+        /// How inaccurate the robot's model is: the weight of the random outcome distributions
+        /// mixed into it, in [0, 1].
+        pub level: f64,
+        /// Repetition number (a label: the randomness comes from the instance's seed).
+        pub repetition: usize,
+        /// Episodes of experimentation (default 200).
+        #[serde(default = "default_episodes")]
+        pub episodes: usize,
+        /// Actions per episode at most (default 10).
+        #[serde(default = "default_max_steps")]
+        pub max_steps: usize,
+        /// Probability of a random action (default 0.1).
+        #[serde(default = "default_epsilon")]
+        pub epsilon: f64,
+        /// Pseudo-observations the initial model is worth per state and action (default 5).
+        #[serde(default = "default_strength")]
+        pub prior_strength: f64,
+        /// The demonstration the reward is learned from (default Demo1).
+        #[serde(default = "default_column")]
+        pub demonstration: String,
+        ..BirlSettings,
+    }
 }
 
 fn default_episodes() -> usize {
@@ -117,14 +104,9 @@ impl Stage for ExperimentationRun {
     const NAME: &'static str = "experimentation_run";
     const VERSION: u32 = 1;
     const DOC: &'static str = "one run of experimentation: BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
-            "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-        ),
-    ];
+    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
+        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+    );
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "result",
         "run.json",
@@ -138,27 +120,17 @@ impl Stage for ExperimentationRun {
         crate::limits::positive(&mut e, "prior_strength", p.prior_strength);
         crate::limits::repetitions(&mut e, "episodes", p.episodes, "episodes");
         crate::limits::repetitions(&mut e, "max_steps", p.max_steps, "steps per episode");
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            1,
-            None,
-        );
+        e.extend(p.birl().validate(1, None));
         e
     }
 
     fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let model = shared_tensor(ctx, "tensor", "task")?;
+        let settings = p.birl();
+        let LearningInputs {
+            task,
+            demos,
+            tensor: model,
+        } = LearningInputs::read(ctx, &settings)?;
         let pairs = demos
             .pairs(&p.demonstration)
             .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
@@ -173,14 +145,6 @@ impl Stage for ExperimentationRun {
         let world_tensor = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
         let robot = mdp_of(&robot_model, p.gamma)?;
         let world = mdp_of(&world_tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
         let learned = learn_shared(ctx, &robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
         let reward = learned.reward;
         let mut terminal = vec![false; task.num_states()];
@@ -333,35 +297,29 @@ impl Stage for Experimentation {
     const DOC: &'static str = "experimentation runs -> policy optimality (states correct, value loss) against episodes, per inaccuracy level";
     const INPUTS: &'static [InputSpec] =
         &[InputSpec::many("runs", "every experimentation_run result")];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
-            "experimentation.md",
-            "per level: states correct, runs all correct and value loss at selected episodes",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 7>(&[
+        &table_outputs(
+            (
+                "experimentation.md",
+                "per level: states correct, runs all correct and value loss at selected episodes",
+            ),
+            (
+                "experimentation.csv",
+                "level,episode,mean_correct,all_correct,mean_value_loss",
+            ),
+            ("experimentation.json", "the averaged curves per level"),
         ),
-        OutputSpec::published(
-            "csv",
-            "experimentation.csv",
-            "level,episode,mean_correct,all_correct,mean_value_loss",
-        ),
-        OutputSpec::published(
-            "summary",
-            "experimentation.json",
-            "the averaged curves per level",
-        ),
-        OutputSpec::published(
-            "correct_svg",
-            "correct.svg",
+        &figure_outputs(
+            ["correct_svg", "correct_png"],
+            ["correct.svg", "correct.png"],
             "mean states correct against episodes, one curve per level",
         ),
-        OutputSpec::published("correct_png", "correct.png", "the same as PNG"),
-        OutputSpec::published(
-            "loss_svg",
-            "value_loss.svg",
+        &figure_outputs(
+            ["loss_svg", "loss_png"],
+            ["value_loss.svg", "value_loss.png"],
             "mean value loss against episodes, one curve per level",
         ),
-        OutputSpec::published("loss_png", "value_loss.png", "the same as PNG"),
-    ];
+    ]);
 
     fn run(&self, p: ExperimentationParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let runs: Vec<RunResult> = ctx.inputs_json("runs")?;
@@ -430,21 +388,13 @@ impl Stage for Experimentation {
         };
         let fig = |e: figures::FigureError| StageError::new(format!("experimentation: {e}"));
         let (md, csv) = tables(&summary, &p.table_episodes).map_err(fig)?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)?;
+        output_tables(ctx, md, csv, &summary)?;
         for (name, chart) in [
             ("correct", chart(&summary, Metric::Correct)),
             ("loss", chart(&summary, Metric::Loss)),
         ] {
-            ctx.output(
-                &format!("{name}_svg"),
-                chart.render_svg().map_err(fig)?.into_bytes(),
-            )?;
-            ctx.output(
-                &format!("{name}_png"),
-                chart.render_png(1080, 720).map_err(fig)?,
-            )?;
+            let (svg, png) = (format!("{name}_svg"), format!("{name}_png"));
+            output_figure(ctx, &svg, &png, &chart, (1080, 720), fig)?;
         }
         Ok(())
     }

@@ -17,46 +17,33 @@ use figures::{
 };
 use serde::{Deserialize, Serialize};
 
-use super::common::{
-    BirlSettings, check_gamma, default_delta, default_eta, default_gamma, default_rmax,
-    default_steps, learn_shared, mdp_of, shared_demos, shared_task, shared_tensor,
-};
+use super::common::{LearningInputs, birl_params, learn_shared};
 use super::confusion::RecognitionConfusion;
-use super::paper::PaperResults;
+use super::paper::{PaperResults, paper_input};
+use crate::outputs::joined;
+use crate::outputs::{described_figure_outputs, output_figure};
 use taskmodel::ErrorModel;
 
 pub struct Fig9Trial;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fig9TrialParams {
-    /// Probability that a demonstrated action is replaced by another one.
-    pub error_rate: f64,
-    /// Trial number (a label: the randomness comes from the instance's seed).
-    pub trial: usize,
-    /// Optimal deterministic policies demonstrated per trial.
-    #[serde(default = "default_policies")]
-    pub policies: usize,
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
-    #[serde(default)]
-    pub refine_map: bool,
-    /// How an erroneous action is chosen (default `uniform`).
-    #[serde(default)]
-    pub error_model: ErrorModelKind,
-    /// With `confusion`: the evidence whose external-view confusion rows are used (default
-    /// `effects_and_object`, the pipeline's primary recognition).
-    #[serde(default = "default_confusion_evidence")]
-    pub confusion_evidence: String,
+birl_params! {
+    pub struct Fig9TrialParams {
+        /// Probability that a demonstrated action is replaced by another one.
+        pub error_rate: f64,
+        /// Trial number (a label: the randomness comes from the instance's seed).
+        pub trial: usize,
+        /// Optimal deterministic policies demonstrated per trial.
+        #[serde(default = "default_policies")]
+        pub policies: usize,
+        ..BirlSettings,
+        /// How an erroneous action is chosen (default `uniform`).
+        #[serde(default)]
+        pub error_model: ErrorModelKind,
+        /// With `confusion`: the evidence whose external-view confusion rows are used (default
+        /// `effects_and_object`, the pipeline's primary recognition).
+        #[serde(default = "default_confusion_evidence")]
+        pub confusion_evidence: String,
+    }
 }
 
 fn default_policies() -> usize {
@@ -116,18 +103,15 @@ impl Stage for Fig9Trial {
     const NAME: &'static str = "fig9_trial";
     const VERSION: u32 = 1;
     const DOC: &'static str = "one Fig. 9 trial: noisy pairs from random optimal policies, BIRL, fraction of wrong actions";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
+    const INPUTS: &'static [InputSpec] = &joined::<_, 4>(&[
+        &LearningInputs::specs(
             "demonstration table; its ground-truth column gives the optimal sets",
         ),
-        InputSpec::optional(
+        &[InputSpec::optional(
             "confusion",
             "the recognition stage's confusion.csv (recognition.confusion), for error_model: confusion",
-        ),
-    ];
+        )],
+    ]);
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "result",
         "trial.json",
@@ -138,37 +122,16 @@ impl Stage for Fig9Trial {
         let mut e = Vec::new();
         crate::limits::probability(&mut e, "error_rate", p.error_rate);
         crate::limits::repetitions(&mut e, "policies", p.policies, "demonstrated policies");
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            1,
-            None,
-        );
+        e.extend(p.birl().validate(1, None));
         e
     }
 
     fn run(&self, p: Fig9TrialParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let truth = demos.optimal_sets();
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
-        };
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let task = &inputs.task;
+        let mdp = inputs.mdp(&settings)?;
+        let truth = inputs.demos.optimal_sets();
         let weights = match (p.error_model, ctx.has_input("confusion")) {
             (ErrorModelKind::Uniform, false) => None,
             (ErrorModelKind::Confusion, true) => Some(
@@ -177,7 +140,7 @@ impl Stage for Fig9Trial {
                     "external_view",
                     &p.confusion_evidence,
                 )
-                .and_then(|c| c.task_weights(&task))
+                .and_then(|c| c.task_weights(task))
                 .map_err(|e| ctx.input_error("confusion", e))?,
             ),
             (ErrorModelKind::Confusion, false) => {
@@ -342,34 +305,37 @@ impl Stage for Fig9 {
     const DOC: &'static str = "Fig. 9: every trial -> mean and spread of wrong actions per error rate, table, plot with the paper's statement";
     const INPUTS: &'static [InputSpec] = &[
         InputSpec::many("trials", "every fig9_trial result (the matrix stage)"),
-        InputSpec::optional(
-            "paper",
+        paper_input(
             "the paper's reported figures (datasets/paper/results.yaml): statement and reference curve",
         ),
     ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "csv",
-            "fig9.csv",
-            "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
+    const OUTPUTS: &'static [OutputSpec] = &joined::<_, 5>(&[
+        &[
+            OutputSpec::published(
+                "csv",
+                "fig9.csv",
+                "per error rate: trials, mean, sd, quartiles, extremes of the percentage of wrong actions",
+            ),
+            OutputSpec::published(
+                "markdown",
+                "fig9.md",
+                "the same as a table, the paper's statement and the target check",
+            ),
+            OutputSpec::published(
+                "summary",
+                "fig9.json",
+                "the per-rate summaries and the target check",
+            ),
+        ],
+        &described_figure_outputs(
+            ["svg", "png"],
+            ["fig9.svg", "fig9.png"],
+            [
+                "the plot: mean ± standard error per error rate, the paper's statement marked",
+                "the same plot as PNG (1440 x 960)",
+            ],
         ),
-        OutputSpec::published(
-            "markdown",
-            "fig9.md",
-            "the same as a table, the paper's statement and the target check",
-        ),
-        OutputSpec::published(
-            "summary",
-            "fig9.json",
-            "the per-rate summaries and the target check",
-        ),
-        OutputSpec::published(
-            "svg",
-            "fig9.svg",
-            "the plot: mean ± standard error per error rate, the paper's statement marked",
-        ),
-        OutputSpec::published("png", "fig9.png", "the same plot as PNG (1440 x 960)"),
-    ];
+    ]);
 
     fn validate(&self, p: &Fig9Params) -> Vec<ParamError> {
         let mut e = Vec::new();
@@ -382,17 +348,7 @@ impl Stage for Fig9 {
         if trials.is_empty() {
             return Err(StageError::new("input `trials` holds no trial results"));
         }
-        let paper = if ctx.has_input("paper") {
-            Some(
-                PaperResults::from_yaml(
-                    ctx.input_text("paper")?,
-                    ctx.input_source("paper").unwrap_or("paper"),
-                )
-                .map_err(|e| ctx.input_error("paper", e))?,
-            )
-        } else {
-            None
-        };
+        let paper = PaperResults::read_input(ctx)?;
         let rates = summarize(&trials);
         let within: Vec<&RateSummary> = rates
             .iter()
@@ -410,14 +366,11 @@ impl Stage for Fig9 {
         ctx.metric("worst_mean_within", worst);
         let fig = |e: figures::FigureError| StageError::new(format!("Fig. 9: {e}"));
         let chart = chart(&summary, paper.as_ref());
-        let svg = chart.render_svg().map_err(fig)?;
-        let png = chart.render_png(1440, 960).map_err(fig)?;
         let (md, csv) = tables(&summary, paper.as_ref())?;
         ctx.output("csv", csv.into_bytes())?;
         ctx.output("markdown", md.into_bytes())?;
         ctx.output_json("summary", &summary)?;
-        ctx.output("svg", svg.into_bytes())?;
-        ctx.output("png", png)
+        output_figure(ctx, "svg", "png", &chart, (1440, 960), fig)
     }
 }
 
