@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real servers for the remote-cache tests (tests/remote_*.rs), on 127.0.0.1 only.
+# Real servers for the remote-cache tests (tests/cli/remote_*.rs), on 127.0.0.1 only.
 #
 #   ci/remote-servers.sh install            install nginx (Debian's nginx-light, with WebDAV)
 #                                           and moto's S3 server (PyPI `moto[server]`); idempotent

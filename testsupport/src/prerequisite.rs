@@ -5,6 +5,8 @@
 //! `#[ignore]`d with a reason, so the README's test command counts them as ignored, not
 //! passed; `-- --ignored` runs them.
 //!
+//! The helpers are `#[track_caller]`: a failure points at the test that asked.
+//!
 //! A prerequisite that is present but wrong (`BALTAZAR_DATA` naming a directory without the
 //! trials) fails the test everywhere: it was asked for.
 
@@ -22,6 +24,7 @@ pub fn on_ci() -> bool {
 /// this fails the test with that message; elsewhere it writes `skipped <test>: <what>` to
 /// the terminal (past libtest's capture of `eprintln!`, so it is seen) and returns `None`,
 /// for `let Some(x) = … else { return };`.
+#[track_caller]
 pub fn missing<T>(what: impl Display) -> Option<T> {
     let current = std::thread::current();
     let test = current.name().unwrap_or("a test");
@@ -34,12 +37,17 @@ pub fn missing<T>(what: impl Display) -> Option<T> {
 }
 
 /// `check`'s value, or [`missing`] with its reason.
+#[track_caller]
 pub fn require<T>(check: Result<T, String>) -> Option<T> {
-    check.map_or_else(missing, Some)
+    match check {
+        Ok(v) => Some(v),
+        Err(why) => missing(why),
+    }
 }
 
 /// The real Baltazar trials: the directory `BALTAZAR_DATA` names, holding `affdata.tsv` and
 /// `variables.tsv`. Unset, it is [`missing`]; set to a directory without them, the test fails.
+#[track_caller]
 pub fn baltazar_dir() -> Option<PathBuf> {
     let Some(dir) = std::env::var_os("BALTAZAR_DATA").filter(|d| !d.is_empty()) else {
         return missing(
@@ -59,6 +67,7 @@ pub fn baltazar_dir() -> Option<PathBuf> {
 
 /// `python3`, if it runs and imports every module of `modules` (e.g. `mcap.reader`); else
 /// [`missing`], naming the pip packages (each module's first component) to install.
+#[track_caller]
 pub fn python3_with(modules: &[&str]) -> Option<&'static str> {
     let script: String = modules.iter().map(|m| format!("import {m}\n")).collect();
     let mut packages: Vec<&str> = modules

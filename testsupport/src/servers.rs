@@ -48,6 +48,7 @@ impl From<String> for StartError {
 
 /// Starts `kind`. Not installed, it is [`missing`] (saying how to install it); installed but
 /// unable to start, it fails the test saying why.
+#[track_caller]
 pub fn start(kind: Kind) -> Option<Server> {
     match Server::start(kind) {
         Ok(s) => Some(s),

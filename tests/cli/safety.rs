@@ -5,35 +5,24 @@
 //! interrupted `verify --rerun` leaves no temporary store; a corrupt published object is
 //! recomputed in the same run; a closed stdout pipe never makes a command panic.
 
-mod common;
-
-use common::{Ws, basic};
+use crate::common::{basic, workspace};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_pipeline")
+/// The binary's path, for the shell commands that run it.
+fn bin() -> String {
+    crate::common::pipeline().path().display().to_string()
 }
 
-/// Every regular file below `dir`, relative to it, sorted.
+/// Every file below `dir`, relative to it, sorted.
 fn files_below(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut todo = vec![dir.to_path_buf()];
-    while let Some(d) = todo.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let t = e.file_type().unwrap();
-            if t.is_dir() {
-                todo.push(e.path());
-            } else if t.is_file() {
-                out.push(e.path().strip_prefix(dir).unwrap().to_path_buf());
-            }
-        }
-    }
-    out.sort();
-    out
+    testsupport::files::files_below(dir)
+        .into_iter()
+        .map(|f| f.strip_prefix(dir).unwrap().to_path_buf())
+        .collect()
 }
 
 fn mode(path: &Path) -> u32 {
@@ -172,13 +161,13 @@ fn inputs_outside_the_workspace_need_consent_and_errors_never_quote_them() {
     assert_eq!(v["inputs"][0]["path"], secret.display().to_string());
 
     // A pipeline file may declare the places it reads outside the workspace.
-    let declared = Ws::new(&format!(
+    let declared = workspace(&format!(
         "allow_paths: [{}]\n{}",
         outside.path().display(),
-        common::BASIC
+        crate::common::BASIC
     ));
     declared.ok(&["run", "-q", "--set", &set]);
-    let bad = Ws::new(&format!("allow_paths: ['']\n{}", common::BASIC));
+    let bad = workspace(&format!("allow_paths: ['']\n{}", crate::common::BASIC));
     let r = bad.expect(&["status"], 2);
     assert!(
         r.stderr.contains("pipeline.yaml:1:") && r.stderr.contains("allow_paths: an empty path"),
@@ -190,25 +179,16 @@ fn inputs_outside_the_workspace_need_consent_and_errors_never_quote_them() {
 #[test]
 fn parse_errors_name_the_line_and_never_quote_the_input() {
     let root = tempfile::tempdir().unwrap();
-    let o = Command::new(bin())
-        .current_dir(root.path())
-        .args(["init", "ws"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pipeline = crate::common::pipeline();
+    pipeline.expect(root.path(), &["init", "ws"], 0);
     let ws = root.path().join("ws");
     std::fs::write(
         ws.join("datasets/bad.yaml"),
         "token: TOPSECRET-1\npassword: TOPSECRET-2\n  nested: [TOPSECRET-3\n",
     )
     .unwrap();
-    let o = Command::new(bin())
-        .current_dir(&ws)
-        .args(["run", "trials", "--set", "params.world=datasets/bad.yaml"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    let args = ["run", "trials", "--set", "params.world=datasets/bad.yaml"];
+    let err = pipeline.expect(&ws, &args, 1).stderr;
     assert!(err.contains("line 1") || err.contains("line 3"), "{err}");
     assert!(!err.contains("TOPSECRET"), "{err}");
 }
@@ -301,7 +281,7 @@ fn gc_reads_only_the_pipelines_own_locks() {
 
 #[test]
 fn an_interrupted_verify_rerun_removes_its_temporary_store() {
-    let w = Ws::new(
+    let w = workspace(
         "version: 1\nseed: 1\nstages:\n  slow:\n    uses: command\n    shell: true\n    run: \"sleep 4; echo done > {outputs.o}\"\n    outputs: {o: o.txt}\n",
     );
     w.ok(&["run", "-q"]);

@@ -3,8 +3,7 @@
 //! gives; every fact it rests on, changed, sends the run back to the ordinary path, which
 //! then does what it always did.
 
-mod common;
-use common::{Ws, basic};
+use crate::common::{Run, Ws, basic, pipeline, workspace};
 use std::time::{Duration, SystemTime};
 
 /// Sets the mtime of every file under the workspace's `data/` and `results/` a minute back,
@@ -29,18 +28,9 @@ fn backdate(ws: &Ws) {
 
 /// Runs `args` with phase timings on; returns the run and whether it was replayed from the
 /// no-op record (the replay's last phase is printed only when every fact held).
-fn timed(ws: &Ws, args: &[&str], code: i32) -> (common::Run, bool) {
-    let out = ws.cmd(args).env("PIPELINE_TIMINGS", "1").output().unwrap();
-    let r = common::Run {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    };
-    assert_eq!(
-        r.code, code,
-        "pipeline {args:?}\nstdout:\n{}\nstderr:\n{}",
-        r.stdout, r.stderr
-    );
+fn timed(ws: &Ws, args: &[&str], code: i32) -> (Run, bool) {
+    let r = Run::of(ws.cmd(args).env("PIPELINE_TIMINGS", "1"))
+        .expect_code(code, format_args!("pipeline {args:?}"));
     let replayed = r.stderr.contains("timing: no-op: check facts");
     assert_eq!(
         replayed,
@@ -314,7 +304,7 @@ fn status_is_replayed_only_while_everything_is_up_to_date() {
 fn a_command_stage_never_writes_a_record() {
     // Its program is resolved on PATH and hashed at plan time: a plan that reads the
     // machine is never skipped.
-    let ws = Ws::new(
+    let ws = workspace(
         r#"version: 1
 seed: 1
 stages:
@@ -364,13 +354,7 @@ fn a_missing_pipeline_file_is_reported_once() {
     // Looking for a record must not speak: the ordinary path says what is wrong.
     let dir = tempfile::tempdir().unwrap();
     for cmd in ["run", "status"] {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_pipeline"))
-            .current_dir(dir.path())
-            .arg(cmd)
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(2));
-        let stderr = String::from_utf8_lossy(&out.stderr);
+        let stderr = pipeline().expect(dir.path(), &[cmd], 2).stderr;
         assert_eq!(
             stderr.matches("error: no pipeline.yaml").count(),
             1,

@@ -3,15 +3,16 @@
 //! chunked jobs (sacct); a failing stage, a job killed at its time limit, a run interrupted by
 //! SIGINT (its jobs cancelled, a rerun completes) and `verify --rerun --executor slurm`.
 //!
-//! The tests that need a cluster are `#[ignore]`d: `cargo test --release --test slurm --
-//! --ignored` runs them and fails, saying how to start one, where no cluster answers `sinfo`
-//! (`.ci/run` does). The first tests of this file need no cluster (flags, the worker's refusal).
+//! The tests that need a cluster are `#[ignore]`d: `cargo test --release --test cli slurm::
+//! -- --ignored` runs them; where no cluster answers `sinfo` they fail under `CI=true`
+//! (`.ci/run` starts one), saying how to start one, and are reported and skipped elsewhere.
+//! The first tests of this module need no cluster (flags, the worker's refusal).
 
-mod common;
-use common::Ws;
+use crate::common::{Ws, pipeline, workspace};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use testsupport::prerequisite::{missing, on_ci};
 
 /// Runs a command with a time limit; None if it cannot start or does not finish.
 fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
@@ -33,16 +34,18 @@ fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
     child.wait_with_output().ok()
 }
 
-/// Checks that a SLURM cluster answers. The tests that call this are `#[ignore]`d (`cargo
-/// test --release --test slurm -- --ignored` runs them), so a missing cluster fails them,
-/// saying how to start one, instead of passing silently.
-fn cluster(test: &str) {
+/// Whether a SLURM cluster answers `sinfo`. The tests that call this are `#[ignore]`d
+/// (`cargo test --release --test cli slurm:: -- --ignored` runs them); without a cluster
+/// they fail under `CI=true`, saying how to start one, and are reported and skipped
+/// elsewhere (`testsupport::prerequisite`).
+fn cluster() -> bool {
     let answered = run_for(Command::new("sinfo").arg("-h"), Duration::from_secs(20))
         .is_some_and(|o| o.status.success() && !o.stdout.is_empty());
-    assert!(
-        answered,
-        "{test}: no SLURM cluster answers `sinfo` (start one on this machine with `bash ci/slurm-up.sh` as root)"
-    );
+    answered
+        || missing::<()>(
+            "no SLURM cluster answers `sinfo` (start one on this machine with `bash ci/slurm-up.sh` as root)",
+        )
+        .is_some()
 }
 
 fn slurm_text(program: &str, args: &[&str]) -> String {
@@ -128,7 +131,7 @@ fn job_ids(report: &serde_json::Value, stage: &str) -> Vec<String> {
 
 #[test]
 fn slurm_flags_need_the_slurm_executor_and_bad_values_are_refused() {
-    let ws = common::basic();
+    let ws = crate::common::basic();
     let r = ws.expect(&["run", "--partition", "debug"], 2);
     assert!(
         r.stderr
@@ -148,12 +151,12 @@ fn slurm_flags_need_the_slurm_executor_and_bad_values_are_refused() {
 
 #[test]
 fn resources_are_checked_with_their_position_and_never_change_the_lock() {
-    let plain = common::basic();
+    let plain = crate::common::basic();
     plain.ok(&["run", "-j", "2"]);
-    let with = common::basic();
+    let with = crate::common::basic();
     with.write(
         "pipeline.yaml",
-        &common::BASIC.replace(
+        &crate::common::BASIC.replace(
             "    params: {n: \"${params.n}\", scale: \"${matrix.scale}\"}\n",
             "    params: {n: \"${params.n}\", scale: \"${matrix.scale}\"}\n    resources: {partition: debug, time: \"1:00:00\", mem: 1G, chunk: 3}\n",
         ),
@@ -177,7 +180,7 @@ fn resources_are_checked_with_their_position_and_never_change_the_lock() {
     ] {
         with.write(
             "pipeline.yaml",
-            &common::BASIC.replace(
+            &crate::common::BASIC.replace(
                 "    params: {n: \"${params.n}\", scale: \"${matrix.scale}\"}\n",
                 &format!("    params: {{n: \"${{params.n}}\", scale: \"${{matrix.scale}}\"}}\n    {bad}\n"),
             ),
@@ -191,15 +194,14 @@ fn resources_are_checked_with_their_position_and_never_change_the_lock() {
 fn a_worker_that_cannot_see_the_store_says_so_and_what_to_do() {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("not-shared/artifacts");
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .arg("worker")
-        .arg("--store")
-        .arg(&store)
-        .arg(store.join("slurm/x/jobs.json"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let jobs = store.join("slurm/x/jobs.json");
+    let args = [
+        "worker",
+        "--store",
+        store.to_str().unwrap(),
+        jobs.to_str().unwrap(),
+    ];
+    let err = pipeline().expect(dir.path(), &args, 2).stderr;
     assert!(
         err.contains(&format!("{} does not exist here", store.display())),
         "{err}"
@@ -210,7 +212,7 @@ fn a_worker_that_cannot_see_the_store_says_so_and_what_to_do() {
 #[test]
 fn a_matrix_failing_with_one_message_is_reported_once_and_counted() {
     // What a chunk killed at its time limit looks like; shown here with the local executor.
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  f:\n    uses: fail\n    matrix: {i: [1, 2, 3, 4, 5, 6]}\n    params: {message: same}\n",
     );
     let r = ws.expect(&["run", "-j", "2"], 1);
@@ -229,19 +231,13 @@ fn a_matrix_failing_with_one_message_is_reported_once_and_counted() {
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs() {
-    cluster("the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs");
+    if !cluster() {
+        return;
+    }
     let local = tempfile::tempdir().unwrap();
     let remote = tempfile::tempdir().unwrap();
-    let pipeline = |dir: &Path, args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-            .current_dir(dir)
-            .args(args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert_eq!(o.status.code(), Some(0), "pipeline {args:?}:\n{err}");
-        String::from_utf8_lossy(&o.stdout).into_owned()
-    };
+    let bin = pipeline();
+    let pipeline = |dir: &Path, args: &[&str]| bin.expect(dir, args, 0).stdout;
     for d in [local.path(), remote.path()] {
         pipeline(d, &["init"]);
         std::fs::remove_file(d.join("pipeline.lock")).unwrap();
@@ -283,7 +279,7 @@ fn the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs()
             "JobID,JobName,State",
         ],
     );
-    if acct.trim().is_empty() && std::env::var("CI").as_deref() != Ok("true") {
+    if acct.trim().is_empty() && !on_ci() {
         eprintln!(
             "note: sacct knows no jobs (accounting is not configured); job names not checked"
         );
@@ -320,8 +316,10 @@ fn the_paper_through_slurm_locks_the_same_bytes_as_a_local_run_in_chunked_jobs()
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn a_failing_stage_reports_its_message_and_the_rest_is_kept() {
-    cluster("a_failing_stage_reports_its_message_and_the_rest_is_kept");
-    let ws = Ws::new(
+    if !cluster() {
+        return;
+    }
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  good:\n    uses: random_vector\n    matrix: {t: [1, 2, 3]}\n    params: {n: 2}\n  broken:\n    uses: fail\n    params: {message: the model diverged}\n    inputs: {after: good.vector}\n  after:\n    uses: sleep\n    params: {ms: 0}\n    inputs: {after: broken.never}\n",
     );
     let r = ws.expect(&["run", "--executor", "slurm"], 1);
@@ -389,9 +387,11 @@ fn a_failing_stage_reports_its_message_and_the_rest_is_kept() {
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn a_job_killed_at_its_time_limit_says_timeout() {
-    cluster("a_job_killed_at_its_time_limit_says_timeout");
+    if !cluster() {
+        return;
+    }
     // SLURM's shortest limit is a minute, checked every 30 s: this test takes 1-2 minutes.
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  slow:\n    uses: sleep\n    params: {ms: 600000}\n    resources: {time: 1}\n",
     );
     let t0 = Instant::now();
@@ -423,13 +423,15 @@ const NAPS: &str = "version: 1\nseed: 5\nstages:\n  first:\n    uses: random_vec
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
-    cluster("sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished");
+    if !cluster() {
+        return;
+    }
     let reference = std::thread::spawn(|| {
-        let ws = Ws::new(NAPS);
+        let ws = workspace(NAPS);
         ws.ok(&["-q", "run", "-j", "4"]);
         ws.read("pipeline.lock")
     });
-    let ws = Ws::new(NAPS);
+    let ws = workspace(NAPS);
     let child = ws
         .cmd(&["run", "--executor", "slurm"])
         .stdout(Stdio::piped())
@@ -478,18 +480,20 @@ fn sigint_cancels_the_jobs_and_a_rerun_completes_from_what_finished() {
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results() {
-    cluster("after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_results");
+    if !cluster() {
+        return;
+    }
     // The same shape as the SIGINT test, under other names (the two run at once).
     let text = NAPS.replace("naps", "dozes");
     let reference = {
         let text = text.clone();
         std::thread::spawn(move || {
-            let ws = Ws::new(&text);
+            let ws = workspace(&text);
             ws.ok(&["-q", "run", "-j", "4"]);
             ws.read("pipeline.lock")
         })
     };
-    let ws = Ws::new(&text);
+    let ws = workspace(&text);
     let mut child = ws
         .cmd(&["-q", "run", "--executor", "slurm"])
         .spawn()
@@ -520,8 +524,10 @@ fn after_kill_9_of_the_coordinator_a_rerun_cancels_its_jobs_and_reuses_their_res
 #[test]
 #[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
 fn verify_rerun_through_slurm_recomputes_and_compares() {
-    cluster("verify_rerun_through_slurm_recomputes_and_compares");
-    let ws = common::basic();
+    if !cluster() {
+        return;
+    }
+    let ws = crate::common::basic();
     ws.ok(&["run", "-j", "2"]);
     let r = ws.ok(&["verify", "--rerun", "--executor", "slurm"]);
     assert!(
@@ -541,7 +547,7 @@ fn verify_rerun_through_slurm_recomputes_and_compares() {
     assert!(left.is_empty(), "the scratch store is removed: {left:?}");
     // It really recomputes on the cluster: a nondeterministic stage differs.
     let noisy =
-        Ws::new("version: 1\nseed: 1\nstages:\n  noisy:\n    uses: test_nondeterministic\n");
+        workspace("version: 1\nseed: 1\nstages:\n  noisy:\n    uses: test_nondeterministic\n");
     noisy.ok(&["run"]);
     let r = noisy.expect(&["verify", "--rerun", "--executor", "slurm"], 1);
     assert!(

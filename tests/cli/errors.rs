@@ -1,11 +1,10 @@
 //! End to end: every kind of bad input gives a clear message and exit code 2 (or 1 for a
 //! failing stage), and nothing is written.
 
-mod common;
-use common::{Ws, basic};
+use crate::common::{basic, workspace};
 
 fn bad(pipeline: &str, expected: &[&str]) {
-    let ws = Ws::new(pipeline);
+    let ws = workspace(pipeline);
     let r = ws.expect(&["run"], 2);
     for e in expected {
         assert!(r.stderr.contains(e), "expected `{e}` in:\n{}", r.stderr);
@@ -115,7 +114,7 @@ fn a_cycle_is_printed() {
     let p = format!(
         "{HEAD}  a:\n    uses: combine\n    params: {{op: sum}}\n    inputs: {{parts: b.combined}}\n  b:\n    uses: combine\n    params: {{op: sum}}\n    inputs: {{parts: a.combined}}\n"
     );
-    let ws = Ws::new(&p);
+    let ws = workspace(&p);
     let r = ws.expect(&["run"], 2);
     assert!(
         r.stderr.contains("cycle: a -> b -> a") || r.stderr.contains("cycle: b -> a -> b"),
@@ -204,7 +203,7 @@ fn unknown_target_is_usage_error() {
 #[test]
 fn a_failing_stage_is_named_leaves_no_artifact_and_keeps_the_others() {
     let p = "version: 1\nseed: 1\nstages:\n  good:\n    uses: random_vector\n    params: {n: 2}\n  bad:\n    uses: fail\n    params: {message: \"deliberate failure\"}\n  after:\n    uses: sleep\n    params: {ms: 0}\n    inputs: {after: bad.never}\n";
-    let ws = Ws::new(p);
+    let ws = workspace(p);
     let r = ws.expect(&["run"], 1);
     assert!(
         r.stderr.contains("stage bad failed: deliberate failure"),

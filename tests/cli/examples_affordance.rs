@@ -4,32 +4,12 @@
 //! `examples/baltazar.yaml` runs on the real data (an ignored test: it needs `BALTAZAR_DATA`).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use testsupport::Binary;
+use testsupport::prerequisite::baltazar_dir;
 
 /// The repository root.
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The Baltazar data folder named by `BALTAZAR_DATA`. The tests that call this are
-/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing folder is a failure
-/// that says what to provide, never a silent pass.
-fn baltazar_dir() -> PathBuf {
-    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
-        panic!(
-            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
-        );
-    };
-    assert!(
-        dir.join("affdata.tsv").is_file(),
-        "BALTAZAR_DATA={} has no affdata.tsv",
-        dir.display()
-    );
-    dir
-}
-
-fn binary() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_pipeline"))
 }
 
 /// A temporary copy of the parts of the repository the example reads.
@@ -50,17 +30,11 @@ fn layout() -> tempfile::TempDir {
     dir
 }
 
-fn pipeline(bin: &Path, file: &Path, args: &[&str]) -> String {
-    let o = Command::new(bin)
-        .arg("run")
-        .arg("-f")
-        .arg(file)
-        .args(args)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.success(), "pipeline run failed:\n{stderr}");
-    format!("{}{stderr}", String::from_utf8_lossy(&o.stdout))
+/// `pipeline run -f FILE ARGS` from the repository root; its stdout and stderr together.
+fn pipeline(bin: &Binary, file: &Path, args: &[&str]) -> String {
+    let file = file.to_str().unwrap();
+    let r = bin.expect(&repo(), &[&["run", "-f", file], args].concat(), 0);
+    format!("{}{}", r.stdout, r.stderr)
 }
 
 fn read(dir: &Path, rel: &str) -> Vec<u8> {
@@ -69,7 +43,7 @@ fn read(dir: &Path, rel: &str) -> Vec<u8> {
 
 #[test]
 fn the_example_pipeline_runs_and_is_deterministic() {
-    let bin = binary();
+    let bin = crate::common::pipeline();
     let a = layout();
     let b = layout();
     let fa = a.path().join("examples/affordances.yaml");
@@ -121,8 +95,10 @@ fn the_example_pipeline_runs_and_is_deterministic() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn the_baltazar_example_runs_on_the_real_data() {
-    let bin = binary();
-    let data = baltazar_dir();
+    let bin = crate::common::pipeline();
+    let Some(data) = baltazar_dir() else {
+        return;
+    };
     let a = layout();
     let file = a.path().join("examples/baltazar.yaml");
     let set = format!("params.trials_file={}", data.join("affdata.tsv").display());

@@ -1,8 +1,7 @@
 //! End to end: caching, early cutoff, restore, -j invariance, status --why, show, gc,
 //! corrupt objects, verify and verify --rerun.
 
-mod common;
-use common::{Ws, basic};
+use crate::common::{Ws, basic, pipeline, workspace};
 
 #[test]
 fn a_second_run_is_a_no_op_and_leaves_the_lock_untouched() {
@@ -313,7 +312,7 @@ const NONDET: &str = "version: 1\nseed: 1\nstages:\n  fine:\n    uses: random_ve
 
 #[test]
 fn verify_rerun_catches_a_nondeterministic_stage() {
-    let ws = Ws::new(NONDET);
+    let ws = workspace(NONDET);
     ws.ok(&["run"]);
     ws.ok(&["verify"]);
     let v = ws.expect(&["--json", "verify", "--rerun"], 1).json();
@@ -338,7 +337,7 @@ fn verify_rerun_catches_a_nondeterministic_stage() {
 
 #[test]
 fn test_kinds_are_hidden_without_the_environment_variable() {
-    let ws = Ws::new(NONDET);
+    let ws = workspace(NONDET);
     let out = ws
         .cmd(&["run"])
         .env_remove("PIPELINE_TEST_KINDS")
@@ -385,7 +384,7 @@ fn another_pipeline_file_has_its_own_lock() {
     let ws = basic();
     ws.write(
         "other.yaml",
-        &common::BASIC.replace("seed: 2007", "seed: 1"),
+        &crate::common::BASIC.replace("seed: 2007", "seed: 1"),
     );
     ws.ok(&["-f", "other.yaml", "run"]);
     assert!(ws.file("other.lock").exists() && !ws.file("pipeline.lock").exists());
@@ -416,7 +415,7 @@ fn json_outputs_are_machine_readable() {
 fn inputs_may_be_read_from_outside_the_workspace_when_allowed() {
     let outer = tempfile::tempdir().unwrap();
     std::fs::write(outer.path().join("shared.json"), "[5, 5, 5]").unwrap();
-    let ws = Ws::new(&common::BASIC.replace(
+    let ws = workspace(&crate::common::BASIC.replace(
         "data/offset.json",
         &format!("{}/shared.json", outer.path().display()),
     ));
@@ -432,7 +431,7 @@ fn inputs_may_be_read_from_outside_the_workspace_when_allowed() {
 
 /// A fresh clone: the pipeline file, its inputs and the committed lock, but no store.
 fn fresh_clone(ws: &Ws) -> Ws {
-    let clone = Ws::new(&ws.read("pipeline.yaml"));
+    let clone = workspace(&ws.read("pipeline.yaml"));
     if ws.file("data/offset.json").exists() {
         clone.write("data/offset.json", &ws.read("data/offset.json"));
     }
@@ -467,7 +466,7 @@ fn verify_rerun_works_on_a_fresh_clone_without_a_store() {
 
 #[test]
 fn verify_rerun_on_a_fresh_clone_names_the_differing_matrix_output() {
-    let ws = Ws::new(NONDET);
+    let ws = workspace(NONDET);
     ws.ok(&["run"]);
     let clone = fresh_clone(&ws);
     let v = clone.expect(&["--json", "verify", "--rerun"], 1).json();
@@ -480,7 +479,7 @@ fn verify_rerun_on_a_fresh_clone_names_the_differing_matrix_output() {
 #[test]
 fn a_many_input_takes_a_list_of_sources_in_order() {
     let p = "version: 1\nseed: 5\nstages:\n  a:\n    uses: random_vector\n    params: {n: 2}\n  b:\n    uses: random_vector\n    matrix: {t: [1, 2]}\n    params: {n: 1}\n  both:\n    uses: combine\n    params: {op: concat}\n    inputs:\n      parts: [a.vector, b.vector, data/extra.json]\n";
-    let ws = Ws::new(p);
+    let ws = workspace(p);
     ws.write("data/extra.json", "[100]");
     ws.ok(&["run"]);
     let get =
@@ -498,7 +497,7 @@ fn a_many_input_takes_a_list_of_sources_in_order() {
         "{}",
         r.stdout
     );
-    let bad = Ws::new(
+    let bad = workspace(
         &p.replace(
             "uses: combine\n    params: {op: concat}",
             "uses: random_vector\n    params: {n: 2}",
@@ -513,15 +512,6 @@ fn a_many_input_takes_a_list_of_sources_in_order() {
 fn the_pipeline_file_is_found_from_a_subdirectory() {
     let ws = basic();
     std::fs::create_dir_all(ws.file("data/deeper")).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(ws.file("data/deeper"))
-        .args(["-q", "run"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    pipeline().expect(&ws.file("data/deeper"), &["-q", "run"], 0);
     assert!(ws.file("pipeline.lock").exists() && !ws.file("data/deeper/pipeline.lock").exists());
 }

@@ -2,8 +2,7 @@
 //! inference on a BIF file or on a network artifact of a pipeline) and `pipeline birl` (BIRL
 //! on MDP and demonstration files).
 
-mod common;
-use common::Ws;
+use crate::common::workspace;
 
 fn repo(rel: &str) -> String {
     format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))
@@ -11,7 +10,7 @@ fn repo(rel: &str) -> String {
 
 #[test]
 fn query_on_a_bif_file_prints_the_posterior_and_log_evidence() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let asia = repo("bayesnet/fixtures/asia.bif");
     let r = ws.ok(&[
         "query",
@@ -44,7 +43,7 @@ fn query_on_a_bif_file_prints_the_posterior_and_log_evidence() {
 
 #[test]
 fn query_errors_name_the_problem_and_exit_2() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let asia = repo("bayesnet/fixtures/asia.bif");
     let r = ws.expect(&["query", "--network", &asia, "--target", "lungs"], 2);
     assert!(
@@ -71,7 +70,7 @@ fn query_errors_name_the_problem_and_exit_2() {
 
 #[test]
 fn query_reads_a_network_artifact_of_the_pipeline() {
-    let ws = Ws::new(
+    let ws = workspace(
         r#"version: 1
 seed: 7
 stages:
@@ -131,7 +130,7 @@ stages:
 
 #[test]
 fn birl_on_the_recycling_files_recovers_the_papers_learned2_column() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let mdp = repo("irl/examples/birl/recycling_mdp.json");
     let demo2 = repo("irl/examples/birl/recycling_demo2.json");
     let v = ws
@@ -155,7 +154,7 @@ fn birl_on_the_recycling_files_recovers_the_papers_learned2_column() {
 
 #[test]
 fn birl_input_errors_name_the_file_and_the_pair() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let mdp = repo("irl/examples/birl/recycling_mdp.json");
     ws.write("bad.json", "[[1, 0], [2, 9]]");
     let r = ws.expect(&["birl", "--mdp", &mdp, "--demos", "bad.json"], 2);
@@ -172,7 +171,7 @@ fn birl_input_errors_name_the_file_and_the_pair() {
 
 #[test]
 fn birl_gives_the_posterior_mean_and_writes_the_samples_on_request() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let mdp = std::fs::read_to_string(repo("irl/examples/birl/recycling_mdp.json")).unwrap();
     let demo1 = repo("irl/examples/birl/recycling_demo1.json");
     // The paper writes the tensor P: the same file with `P` gives the same report.
@@ -263,7 +262,7 @@ fn birl_gives_the_posterior_mean_and_writes_the_samples_on_request() {
 
 #[test]
 fn query_batch_answers_every_query_as_one_json_line_in_order() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let asia = repo("bayesnet/fixtures/asia.bif");
     ws.write(
         "q.json",
@@ -307,7 +306,7 @@ fn query_batch_answers_every_query_as_one_json_line_in_order() {
 
 #[test]
 fn query_batch_errors_name_the_query_and_field() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let asia = repo("bayesnet/fixtures/asia.bif");
     let cases = [
         (

@@ -2,37 +2,13 @@
 //! workspace in `../datasets/`) archived, then restored and verified in another directory
 //! after the original copy is gone.
 
+use crate::common::pipeline;
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
+use testsupport::blake3_hex;
+use testsupport::files::copy_tree;
 
 const REPO: &str = env!("CARGO_MANIFEST_DIR");
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
-}
-
-fn pipeline(dir: &Path, args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn the_affordance_example_archives_and_re_executes_elsewhere() {
@@ -43,23 +19,24 @@ fn the_affordance_example_archives_and_re_executes_elsewhere() {
         root.path().join("examples/affordances.yaml"),
     )
     .unwrap();
-    copy_dir(
+    copy_tree(
         &Path::new(REPO).join("datasets"),
         &root.path().join("datasets"),
+        &[],
     );
     let f = ["-f", "examples/affordances.yaml"];
-    let (code, _, err) = pipeline(root.path(), &[&f[..], &["run", "-q"]].concat());
-    assert_eq!(code, 0, "{err}");
-    let (code, _, err) = pipeline(root.path(), &[&f[..], &["archive", "-q"]].concat());
-    assert_eq!(code, 0, "{err}");
+    let pipeline = pipeline();
+    pipeline.expect(root.path(), &[&f[..], &["run", "-q"]].concat(), 0);
+    pipeline.expect(root.path(), &[&f[..], &["archive", "-q"]].concat(), 0);
     let lock = std::fs::read_to_string(root.path().join("examples/affordances.lock")).unwrap();
 
-    let (code, stdout, err) = pipeline(
-        root.path(),
-        &["inspect", "--json", "examples/affordances.mcap"],
-    );
-    assert_eq!(code, 0, "{err}");
-    let v: Value = serde_json::from_str(&stdout).unwrap();
+    let v: Value = pipeline
+        .expect(
+            root.path(),
+            &["inspect", "--json", "examples/affordances.mcap"],
+            0,
+        )
+        .json();
     // Every stage the example declares (from the lock, which lists them all).
     let locked: Vec<&str> = lock
         .lines()
@@ -80,11 +57,7 @@ fn the_affordance_example_archives_and_re_executes_elsewhere() {
         let path = i["path"].as_str().unwrap();
         assert!(path.starts_with("../datasets/"), "{path}");
         let bytes = std::fs::read(root.path().join("examples").join(path)).unwrap();
-        assert_eq!(
-            i["blake3"],
-            blake3::hash(&bytes).to_hex().as_str(),
-            "{path}"
-        );
+        assert_eq!(i["blake3"], blake3_hex(&bytes), "{path}");
         assert_eq!(i["check"]["status"], "verified");
     }
     assert!(
@@ -103,17 +76,19 @@ fn the_affordance_example_archives_and_re_executes_elsewhere() {
     )
     .unwrap();
     drop(root);
-    let (code, _, err) = pipeline(
-        other.path(),
-        &[
-            "run",
-            "--from-archive",
-            "affordances.mcap",
-            "--keep",
-            "kept",
-        ],
-    );
-    assert_eq!(code, 0, "{err}");
+    let err = pipeline
+        .expect(
+            other.path(),
+            &[
+                "run",
+                "--from-archive",
+                "affordances.mcap",
+                "--keep",
+                "kept",
+            ],
+            0,
+        )
+        .stderr;
     assert!(
         err.contains("archived artifacts reproduced bit for bit"),
         "{err}"

@@ -1,7 +1,6 @@
 //! End to end: kill -9 at any moment, then rerun; two concurrent runs in one workspace.
 
-mod common;
-use common::Ws;
+use crate::common::{Ws, workspace};
 use std::time::Duration;
 
 /// Ten chained 60 ms sleeps plus a 4-item matrix: long enough to be killed mid-run.
@@ -35,13 +34,13 @@ fn finished(ws: &Ws) -> usize {
 
 #[test]
 fn kill_9_at_any_moment_then_rerun_gives_the_same_lock() {
-    let clean = Ws::new(&chain());
+    let clean = workspace(&chain());
     clean.ok(&["run", "-j", "1"]);
     let expected = clean.read("pipeline.lock");
     // Kill right away, then once 1, 3 and 6 instances have finished (polling the store, so
     // a slow machine moves the moments rather than failing the test).
     for after in [0usize, 1, 3, 6] {
-        let ws = Ws::new(&chain());
+        let ws = workspace(&chain());
         let mut child = ws.cmd(&["-q", "run", "-j", "1"]).spawn().unwrap();
         let t0 = std::time::Instant::now();
         while finished(&ws) < after && t0.elapsed() < Duration::from_secs(30) {
@@ -70,10 +69,10 @@ fn kill_9_at_any_moment_then_rerun_gives_the_same_lock() {
 
 #[test]
 fn two_concurrent_runs_corrupt_nothing_and_the_second_says_who_it_waits_for() {
-    let clean = Ws::new(&chain());
+    let clean = workspace(&chain());
     clean.ok(&["run"]);
     let expected = clean.read("pipeline.lock");
-    let ws = Ws::new(&chain());
+    let ws = workspace(&chain());
     let a = ws
         .cmd(&["--json", "run"])
         .stdout(std::process::Stdio::piped())

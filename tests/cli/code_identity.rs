@@ -11,6 +11,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use testsupport::Binary;
 
 /// The kinds that call BIRL, written down from the code (stages/src/task): Table I, a Fig. 9
 /// trial, imitation, the undemonstrated-states study and one experimentation run.
@@ -73,18 +74,9 @@ fn build(ws: &Path, target: &Path) -> PathBuf {
     target.join("release/pipeline")
 }
 
+/// The copy's binary with `args` in `ws`, which must succeed; its stdout.
 fn pipeline(bin: &Path, ws: &Path, args: &[&str]) -> String {
-    let out = Command::new(bin)
-        .args(args)
-        .current_dir(ws)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "pipeline {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
+    Binary::new(bin).expect(ws, args, 0).stdout
 }
 
 #[test]

@@ -4,9 +4,8 @@
 //! to Markov equivalence, which is all that data can tell). Bad inputs get messages naming
 //! the file, line and column.
 
-mod common;
+use crate::common::{Ws, workspace};
 use bayesnet::{Dag, Delimiter, Network};
-use common::Ws;
 use rand::SeedableRng;
 
 fn repo(rel: &str) -> String {
@@ -35,7 +34,7 @@ fn learned_dag(ws: &Ws, file: &str, truth: &Network) -> Dag {
 
 #[test]
 fn every_method_recovers_a_small_network_from_its_samples() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let truth = sample_to_csv(&ws, "cancer", 20_000, 7);
     for (method, extra) in [
         ("hc", vec![]),
@@ -75,7 +74,7 @@ fn every_method_recovers_a_small_network_from_its_samples() {
 
 #[test]
 fn every_score_is_accepted_and_the_summary_is_json_with_global_json() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let truth = sample_to_csv(&ws, "cancer", 20_000, 11);
     for score in ["bdeu", "bic", "k2"] {
         let out = format!("{score}.bif");
@@ -135,7 +134,7 @@ fn every_score_is_accepted_and_the_summary_is_json_with_global_json() {
 
 #[test]
 fn an_existing_output_is_kept_without_force_and_replaced_with_it() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     ws.write("d.csv", "A,B\nx,u\ny,v\nx,u\ny,v\n");
     ws.write("out.bif", "mine\n");
     let r = ws.expect(&["learn", "--data", "d.csv", "-o", "out.bif"], 2);
@@ -158,7 +157,7 @@ fn an_existing_output_is_kept_without_force_and_replaced_with_it() {
 
 #[test]
 fn bad_data_is_named_by_file_line_and_column() {
-    let ws = Ws::new("version: 1\nseed: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nseed: 1\nstages: {}\n");
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         (
             "ragged.csv",

@@ -2,21 +2,7 @@
 //! binary, so `pipeline run` reproduces the paper outside a checkout; and the hint a run gives
 //! where there is no pipeline file.
 
-mod common;
-use std::process::Command;
-
-fn pipeline(dir: &std::path::Path, args: &[&str]) -> common::Run {
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap();
-    common::Run {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    }
-}
+use crate::common::pipeline;
 
 const FILES: &[&str] = &[
     "pipeline.yaml",
@@ -30,7 +16,7 @@ const FILES: &[&str] = &[
 #[test]
 fn a_run_without_a_pipeline_file_says_how_to_get_one() {
     let dir = tempfile::tempdir().unwrap();
-    let r = pipeline(dir.path(), &["run"]);
+    let r = pipeline().run(dir.path(), &["run"]);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(r.stderr.contains("pipeline init"), "{}", r.stderr);
 }
@@ -38,7 +24,7 @@ fn a_run_without_a_pipeline_file_says_how_to_get_one() {
 #[test]
 fn init_writes_the_repository_copies_and_never_clobbers() {
     let dir = tempfile::tempdir().unwrap();
-    let r = pipeline(dir.path(), &["init", "paper"]);
+    let r = pipeline().run(dir.path(), &["init", "paper"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     for rel in FILES {
@@ -49,15 +35,20 @@ fn init_writes_the_repository_copies_and_never_clobbers() {
         );
     }
     // Again: nothing differs, nothing to do.
-    assert_eq!(pipeline(dir.path(), &["init", "paper"]).code, 0);
+    assert_eq!(pipeline().run(dir.path(), &["init", "paper"]).code, 0);
     // A file edited by the user is not overwritten without --force.
     let world = dir.path().join("paper/datasets/world.yaml");
     std::fs::write(&world, "# mine\n").unwrap();
-    let r = pipeline(dir.path(), &["init", "paper"]);
+    let r = pipeline().run(dir.path(), &["init", "paper"]);
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("datasets/world.yaml"), "{}", r.stderr);
     assert_eq!(std::fs::read_to_string(&world).unwrap(), "# mine\n");
-    assert_eq!(pipeline(dir.path(), &["init", "paper", "--force"]).code, 0);
+    assert_eq!(
+        pipeline()
+            .run(dir.path(), &["init", "paper", "--force"])
+            .code,
+        0
+    );
     assert_ne!(std::fs::read_to_string(&world).unwrap(), "# mine\n");
 }
 
@@ -67,9 +58,9 @@ fn init_writes_the_repository_copies_and_never_clobbers() {
 #[cfg_attr(debug_assertions, ignore = "runs the whole paper; run with --release")]
 fn the_embedded_paper_runs_elsewhere_and_matches_the_committed_lock() {
     let dir = tempfile::tempdir().unwrap();
-    assert_eq!(pipeline(dir.path(), &["init", "-q"]).code, 0);
+    assert_eq!(pipeline().run(dir.path(), &["init", "-q"]).code, 0);
     let lock = std::fs::read_to_string(dir.path().join("pipeline.lock")).unwrap();
-    let r = pipeline(dir.path(), &["run", "-q", "-j", "2"]);
+    let r = pipeline().run(dir.path(), &["run", "-q", "-j", "2"]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let after = std::fs::read_to_string(dir.path().join("pipeline.lock")).unwrap();
     if let Some((n, (a, b))) = lock

@@ -1,8 +1,7 @@
 //! End to end: experiments never touch the baseline; sweeps run in one plan and share work;
 //! `exp show/diff/plot/rm/promote`, `metrics`, `--exp` for verify and archive; refusals.
 
-mod common;
-use common::Ws;
+use crate::common::{Ws, workspace};
 use std::path::Path;
 
 /// A small pipeline with a shared param, a matrix stage, a stage reading a sweep, and the
@@ -43,7 +42,7 @@ experiments:
 "#;
 
 fn ws() -> Ws {
-    Ws::new(EXP)
+    workspace(EXP)
 }
 
 /// Every file under `dir` (relative path → bytes), for before/after comparisons.
@@ -254,7 +253,7 @@ fn verify_rerun_checks_a_sweep_group_without_the_store() {
     let w = ws();
     w.ok(&["run"]);
     // A fresh clone: the pipeline, its lock and results, no store.
-    let c = Ws::new(EXP);
+    let c = workspace(EXP);
     c.write("pipeline.lock", &w.read("pipeline.lock"));
     let r = c.ok(&["verify", "--rerun", "-j", "2"]);
     assert!(r.stderr.contains("bit-identical"), "{}", r.stderr);
@@ -398,7 +397,7 @@ fn archive_and_names_of_experiments() {
 
 #[test]
 fn bad_sweep_declarations_point_at_the_line() {
-    let w = Ws::new(&EXP.replace(
+    let w = workspace(&EXP.replace(
         "grid: {params.scale: [1, 2], seed: [1, 2, 3]}",
         "grid: {params.scael: [1, 2]}",
     ));
@@ -408,7 +407,7 @@ fn bad_sweep_declarations_point_at_the_line() {
         "{}",
         r.stderr
     );
-    let w = Ws::new(&EXP.replace(
+    let w = workspace(&EXP.replace(
         "experiments.grid.base.metrics",
         "experiments.grdi.base.metrics",
     ));
@@ -424,7 +423,7 @@ fn bad_sweep_declarations_point_at_the_line() {
 fn writes_respect_the_umask_and_a_closed_pipe_ends_quietly() {
     use std::os::unix::fs::PermissionsExt;
     let w = ws();
-    let bin = env!("CARGO_BIN_EXE_pipeline");
+    let bin = crate::common::pipeline().path().display().to_string();
     let out = std::process::Command::new("sh")
         .current_dir(w.path())
         .arg("-c")

@@ -2,8 +2,7 @@
 //! file to read first, `show` of a binary artifact on a terminal prints its path rather than
 //! its bytes (and the bytes when piped), and `--help` says which commands `--json` changes.
 
-mod common;
-use common::Ws;
+use crate::common::{Ws, workspace};
 use std::process::Command;
 
 /// Two sinks with Markdown outputs (`notes`, declared first, and `summary`, declared last and
@@ -31,7 +30,7 @@ stages:
 
 #[test]
 fn run_names_the_report_whenever_it_completed_it() {
-    let ws = Ws::new(REPORTING);
+    let ws = workspace(REPORTING);
     let r = ws.ok(&["run", "-j", "1"]);
     let last = r.stderr.lines().last().unwrap_or_default();
     assert!(
@@ -66,7 +65,7 @@ fn run_names_the_report_whenever_it_completed_it() {
 
 #[test]
 fn a_pipeline_without_a_markdown_sink_names_no_report() {
-    let ws = Ws::new(
+    let ws = workspace(
         r#"version: 1
 seed: 1
 stages:
@@ -105,7 +104,7 @@ stages:
 /// Runs `pipeline ARGS` in `ws` with stdout on a pseudo-terminal (util-linux `script`) and
 /// returns what the terminal showed.
 fn on_a_terminal(ws: &Ws, args: &str) -> String {
-    let cmd = format!("{} {args}", env!("CARGO_BIN_EXE_pipeline"));
+    let cmd = format!("{} {args}", crate::common::pipeline().path().display());
     let o = Command::new("script")
         .current_dir(ws.path())
         .args(["-qec", &cmd, "/dev/null"])
@@ -117,7 +116,7 @@ fn on_a_terminal(ws: &Ws, args: &str) -> String {
 
 #[test]
 fn show_prints_the_path_of_a_binary_artifact_on_a_terminal_and_its_bytes_into_a_pipe() {
-    let ws = Ws::new(BINARY);
+    let ws = workspace(BINARY);
     ws.ok(&["run"]);
     for (sel, file, bytes) in [
         ("nul", "results/nul/nul.bin", &b"ab\0cd"[..]),
@@ -146,14 +145,14 @@ fn show_prints_the_path_of_a_binary_artifact_on_a_terminal_and_its_bytes_into_a_
         );
     }
     // Text still prints on a terminal.
-    let ws = Ws::new(REPORTING);
+    let ws = workspace(REPORTING);
     ws.ok(&["run"]);
     assert_eq!(on_a_terminal(&ws, "show notes").trim_end(), "notes");
 }
 
 /// The commands `--help` says `--json` changes, and the ones it says ignore it.
 fn json_help() -> (Vec<String>, Vec<String>) {
-    let ws = Ws::new("version: 1\nstages: {}\n");
+    let ws = workspace("version: 1\nstages: {}\n");
     let help = ws.ok(&["--help"]).stdout;
     // The flag's line and its continuation lines, up to the next option.
     let mut lines = help
@@ -185,7 +184,7 @@ fn json_help() -> (Vec<String>, Vec<String>) {
 fn help_lists_every_command_json_changes() {
     let (listed, ignored) = json_help();
     // Every command of `--help` is classified, one way or the other.
-    let ws = common::basic();
+    let ws = crate::common::basic();
     let help = ws.ok(&["--help"]).stdout;
     let commands: Vec<&str> = help
         .split("Commands:")

@@ -4,17 +4,13 @@
 //! restoring and verifying elsewhere, damaged archives, hash-only archives, nondeterminism,
 //! refusals, and the Python `mcap` reader.
 
-mod common;
-
-use common::*;
+use crate::common::{BASIC, Run, Ws, basic, pipeline, workspace};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
-
-fn blake3_hex(b: &[u8]) -> String {
-    blake3::hash(b).to_hex().to_string()
-}
+use testsupport::blake3_hex;
+use testsupport::prerequisite::{answers, python3_with, require};
 
 /// The run report's artifacts: (instance label, output) -> digest.
 fn run_artifacts(report: &Value) -> BTreeMap<(String, String), String> {
@@ -171,19 +167,9 @@ fn an_archive_holds_every_stage_artifact_input_and_override_of_the_run() {
     }
 }
 
-fn git_available() -> bool {
-    match Command::new("git").arg("--version").output() {
-        Ok(o) if o.status.success() => true,
-        _ => {
-            eprintln!("SKIP reason: git is not available");
-            false
-        }
-    }
-}
-
 #[test]
 fn the_git_commit_of_the_workspace_is_recorded() {
-    if !git_available() {
+    if require(answers(Command::new("git").arg("--version"))).is_none() {
         return;
     }
     let ws = basic();
@@ -214,7 +200,7 @@ fn the_git_commit_of_the_workspace_is_recorded() {
 
 /// BASIC plus two sleeps that finish in the opposite order of their start under -j2.
 fn scheduled() -> Ws {
-    let ws = Ws::new(&format!(
+    let ws = workspace(&format!(
         "{BASIC}  slow:\n    uses: sleep\n    params: {{ms: 300, tag: slow}}\n  quick:\n    uses: sleep\n    params: {{ms: 1, tag: quick}}\n"
     ));
     ws.write("data/offset.json", "[1, 2, 3]\n");
@@ -290,17 +276,10 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     std::fs::create_dir_all(root.path().join("outside")).unwrap();
     std::fs::write(ws_dir.join("pipeline.yaml"), BASIC).unwrap();
     std::fs::write(root.path().join("outside/offset.json"), "[1, 2, 3]\n").unwrap();
+    let bin = pipeline();
     let pipeline = |dir: &Path, args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-            .current_dir(dir)
-            .args(args)
-            .output()
-            .unwrap();
-        (
-            o.status.code().unwrap_or(-1),
-            String::from_utf8_lossy(&o.stdout).into_owned(),
-            String::from_utf8_lossy(&o.stderr).into_owned(),
-        )
+        let r = bin.run(dir, args);
+        (r.code, r.stdout, r.stderr)
     };
     let set = "params.offset_file=../outside/offset.json";
     let (code, _, err) = pipeline(&ws_dir, &["run", "-q", "--set", set, "--allow-outside"]);
@@ -373,18 +352,11 @@ fn an_archive_restores_and_verifies_in_another_directory() {
 
     // Without --keep: a temporary directory, removed afterwards; nothing else is written.
     let tmp = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(other.path())
-        .env("TMPDIR", tmp.path())
-        .args(["run", "--from-archive", "run.mcap", "-q"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    Run::of(
+        bin.command(other.path(), &["run", "--from-archive", "run.mcap", "-q"])
+            .env("TMPDIR", tmp.path()),
+    )
+    .expect_code(0, "run --from-archive with TMPDIR");
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
     let mut names: Vec<String> = std::fs::read_dir(other.path())
         .unwrap()
@@ -539,13 +511,9 @@ fn hash_only_archives_inspect_and_re_execute() {
 
     let other = tempfile::tempdir().unwrap();
     std::fs::copy(ws.file("hashes.mcap"), other.path().join("h.mcap")).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(other.path())
-        .args(["run", "--from-archive", "h.mcap"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(0), "{err}");
+    let err = pipeline()
+        .expect(other.path(), &["run", "--from-archive", "h.mcap"], 0)
+        .stderr;
     assert!(
         err.contains("all 24 archived artifacts reproduced"),
         "{err}"
@@ -556,7 +524,7 @@ const NONDETERMINISTIC: &str = "version: 1\nseed: 1\nstages:\n  v:\n    uses: ra
 
 #[test]
 fn from_archive_names_the_first_differing_item_of_a_nondeterministic_stage() {
-    let ws = Ws::new(NONDETERMINISTIC);
+    let ws = workspace(NONDETERMINISTIC);
     ws.ok(&["run", "-q"]);
     ws.ok(&["archive", "-q"]);
     let r = ws.expect(&["run", "--from-archive", "pipeline.mcap"], 1);
@@ -668,7 +636,7 @@ fn archive_refuses_what_it_cannot_record_faithfully() {
 
 #[test]
 fn a_failed_run_is_archived_and_its_re_run_reports_the_failure() {
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  v:\n    uses: random_vector\n    params: {n: 2}\n  broken:\n    uses: fail\n    params: {message: deliberately broken}\n    inputs: {after: v.vector}\n  after:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: broken.never}\n",
     );
     ws.expect(&["run", "-q"], 1);
@@ -697,22 +665,6 @@ fn a_failed_run_is_archived_and_its_re_run_reports_the_failure() {
     );
 }
 
-/// `python3`, after checking that it imports `mcap` (the test that calls this is
-/// `#[ignore]`d, so a missing package fails it, saying what to install).
-fn python_with_mcap() -> &'static str {
-    match Command::new("python3")
-        .args(["-c", "import mcap.reader"])
-        .output()
-    {
-        Ok(o) if o.status.success() => "python3",
-        Ok(o) => panic!(
-            "python3 cannot import mcap (`python3 -m pip install mcap`): {}",
-            String::from_utf8_lossy(&o.stderr).trim()
-        ),
-        Err(e) => panic!("cannot run python3: {e}"),
-    }
-}
-
 const PY_READ: &str = r#"
 import json, sys
 from mcap.reader import make_reader
@@ -734,7 +686,9 @@ print(json.dumps({"library": library, "topics": topics, "attachments": atts,
 #[test]
 #[ignore = "needs python3 with the mcap package (pip); run with --ignored"]
 fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
-    let py = python_with_mcap();
+    let Some(py) = python3_with(&["mcap.reader"]) else {
+        return;
+    };
     let ws = basic();
     ws.ok(&["run", "-q", "--set", "seed=11"]);
     ws.ok(&["archive", "-q", "--set", "seed=11"]);
@@ -828,16 +782,15 @@ fn absolute_input_paths_are_restored_below_absolute_and_read_from_there() {
     drop(data); // the original is gone: only the restored copy can be read
 
     let other = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_pipeline"))
-        .current_dir(other.path())
-        .arg("run")
-        .arg("--from-archive")
-        .arg(ws.file("pipeline.mcap"))
-        .args(["--keep", "kept"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(0), "{err}");
+    let archive = ws.file("pipeline.mcap");
+    let args = [
+        "run",
+        "--from-archive",
+        archive.to_str().unwrap(),
+        "--keep",
+        "kept",
+    ];
+    let err = pipeline().expect(other.path(), &args, 0).stderr;
     assert!(err.contains("names absolute input paths"), "{err}");
     let restored = other
         .path()

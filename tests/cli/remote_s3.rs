@@ -3,10 +3,10 @@
 //! `s3://cache/paper`, pulled into another that then executes nothing and verifies; a
 //! read-through run; and an object damaged on the server, refused and recomputed.
 //! `#[ignore]`d, as it needs moto: `bash ci/remote-servers.sh install`, then `cargo test
-//! --release --test remote_s3 -- --ignored` (`.ci/run` does both).
+//! --release --test cli remote_s3:: -- --ignored` (`.ci/run` does both).
 
-mod common;
-use common::servers::{self, Kind, clone_of, paper};
+use crate::common::{clone_of, paper};
+use testsupport::servers::{self, Kind};
 
 fn n(v: &serde_json::Value) -> u64 {
     v.as_u64()
@@ -16,7 +16,9 @@ fn n(v: &serde_json::Value) -> u64 {
 #[test]
 #[ignore = "needs moto[server] (bash ci/remote-servers.sh install); run with --ignored"]
 fn the_paper_round_trips_through_an_s3_compatible_server() {
-    let server = servers::start(Kind::S3);
+    let Some(server) = servers::start(Kind::S3) else {
+        return;
+    };
     let url = server.url();
     let a = paper();
     let run = a.ok(&["--json", "run", "-j", "2"]).json();

@@ -1,8 +1,8 @@
 //! End to end: the `command` kind runs any program in a scratch directory holding only its
 //! declared inputs, caches and reruns like any stage, and fails clearly.
 
-mod common;
-use common::Ws;
+use crate::common::{Ws, workspace};
+use testsupport::prerequisite::python3_with;
 
 const SUM_PY: &str = r#"import json, os, sys
 vec, out, scale = sys.argv[1], sys.argv[2], float(sys.argv[3])
@@ -38,30 +38,17 @@ const SUM_STAGE: &str = r#"  total:
 "#;
 
 fn ws() -> Ws {
-    let w = Ws::new(&pipeline(SUM_STAGE));
+    let w = workspace(&pipeline(SUM_STAGE));
     w.write("scripts/sum.py", SUM_PY);
     w
-}
-
-/// Checks that `python3` runs. The tests that call this are `#[ignore]`d (`cargo test
-/// --release --test command -- --ignored` runs them), so a missing python3 fails them,
-/// saying so, instead of passing silently.
-fn python() {
-    let ok = std::process::Command::new("python3")
-        .arg("-c")
-        .arg("pass")
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(
-        ok,
-        "python3 not found: these command-kind tests run Python scripts"
-    );
 }
 
 #[test]
 #[ignore = "needs python3; run with --ignored"]
 fn a_command_stage_runs_caches_and_reruns_when_its_script_changes() {
-    python();
+    if python3_with(&[]).is_none() {
+        return;
+    }
     let w = ws();
     let r = w.ok(&["--json", "run"]).json();
     assert_eq!(r["executed"], 2);
@@ -132,7 +119,9 @@ fn a_command_stage_runs_caches_and_reruns_when_its_script_changes() {
 #[test]
 #[ignore = "needs python3; run with --ignored"]
 fn failures_name_the_cause_and_leave_no_artifact() {
-    python();
+    if python3_with(&[]).is_none() {
+        return;
+    }
     let cases: [(&str, &str, &str); 4] = [
         (
             "exit",
@@ -157,7 +146,7 @@ fn failures_name_the_cause_and_leave_no_artifact() {
     ];
     for (name, run, needle) in cases {
         let stage = format!("  {name}:\n    uses: command\n    {run}\n    outputs: {{o: o.txt}}\n");
-        let w = Ws::new(&pipeline(&stage));
+        let w = workspace(&pipeline(&stage));
         let r = w.expect(&["run"], 1);
         assert!(r.stderr.contains(needle), "{name}: {}", r.stderr);
         assert!(
@@ -166,7 +155,7 @@ fn failures_name_the_cause_and_leave_no_artifact() {
         );
     }
     // Bad declarations are pipeline-file errors with positions.
-    let w = Ws::new(&pipeline(
+    let w = workspace(&pipeline(
         "  c:\n    uses: command\n    outputs: {o: o.txt}\n",
     ));
     let r = w.expect(&["status"], 2);
@@ -176,7 +165,7 @@ fn failures_name_the_cause_and_leave_no_artifact() {
         "{}",
         r.stderr
     );
-    let w = Ws::new(&pipeline(
+    let w = workspace(&pipeline(
         "  c:\n    uses: command\n    run: nosuchprogram-xyz\n    outputs: {o: o.txt}\n",
     ));
     let r = w.expect(&["status"], 2);
@@ -186,14 +175,14 @@ fn failures_name_the_cause_and_leave_no_artifact() {
         "{}",
         r.stderr
     );
-    let w = Ws::new(&pipeline("  c:\n    uses: combine\n    run: ls\n"));
+    let w = workspace(&pipeline("  c:\n    uses: combine\n    run: ls\n"));
     let r = w.expect(&["status"], 2);
     assert!(
         r.stderr.contains("`run:` is for `uses: command` stages"),
         "{}",
         r.stderr
     );
-    let w = Ws::new(&pipeline(
+    let w = workspace(&pipeline(
         "  c:\n    uses: command\n    run: echo {params.nope}\n    outputs: {o: o.txt}\n",
     ));
     let r = w.expect(&["run"], 1);
@@ -206,7 +195,7 @@ fn failures_name_the_cause_and_leave_no_artifact() {
 
 #[test]
 fn values_cannot_inject_arguments_and_shell_is_opt_in() {
-    let w = Ws::new(&pipeline(
+    let w = workspace(&pipeline(
         r#"  safe:
     uses: command
     run: sh -c 'printf "%s" "$0" > outputs/o.txt' {params.v}
@@ -234,7 +223,7 @@ fn values_cannot_inject_arguments_and_shell_is_opt_in() {
 
 #[test]
 fn matrix_command_stages_and_a_nondeterministic_command_named_by_verify() {
-    let w = Ws::new(&pipeline(
+    let w = workspace(&pipeline(
         r#"  each:
     uses: command
     matrix: {k: [1, 2, 3]}
@@ -263,7 +252,9 @@ fn matrix_command_stages_and_a_nondeterministic_command_named_by_verify() {
 #[test]
 #[ignore = "needs python3; run with --ignored"]
 fn the_example_script_stage_checks_the_published_fig9() {
-    python();
+    if python3_with(&[]).is_none() {
+        return;
+    }
     let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     for rel in [
@@ -275,10 +266,9 @@ fn the_example_script_stage_checks_the_published_fig9() {
         std::fs::create_dir_all(to.parent().unwrap()).unwrap();
         std::fs::copy(repo.join(rel), &to).unwrap();
     }
+    let bin = crate::common::pipeline();
     let run = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_pipeline"))
-            .current_dir(dir.path())
-            .args(["-f", "examples/command.yaml"])
+        bin.command(dir.path(), &["-f", "examples/command.yaml"])
             .args(args)
             .output()
             .unwrap()
@@ -327,7 +317,7 @@ fn ctrl_c_kills_the_command_and_every_process_it_started() {
     // The shell starts a background sleep and waits on another: three processes in the
     // command's group, none of which may outlive the interrupted run.
     let stage = "  slow:\n    uses: command\n    shell: true\n    run: \"sleep 987 & sleep 988; wait\"\n    outputs: {o: o.txt}\n";
-    let w = Ws::new(&pipeline(stage));
+    let w = workspace(&pipeline(stage));
     let mut child = w.cmd(&["run", "-q"]).spawn().unwrap();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
     while pids_running(&["sleep", "988"]).is_empty() || pids_running(&["sleep", "987"]).is_empty() {

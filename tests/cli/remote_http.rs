@@ -3,12 +3,44 @@
 //! a corrupted object on the server, the server stopped in the middle of a push and of a run,
 //! a stalled server, a read-only server, credentials, and where the remote is declared.
 //! `#[ignore]`d, as they need nginx: `bash ci/remote-servers.sh install`, then `cargo test
-//! --release --test remote_http -- --ignored` (`.ci/run` does both).
+//! --release --test cli remote_http:: -- --ignored` (`.ci/run` does both).
 
-mod common;
-use common::Ws;
-use common::servers::{self, Kind, check_remote_consistent, clone_of, files_below, paper};
+use crate::common::{clone_of, paper, workspace};
+use std::path::Path;
 use std::time::{Duration, Instant};
+use testsupport::blake3_hex;
+use testsupport::files::files_below;
+use testsupport::servers::{self, Kind};
+
+/// Checks a WebDAV remote's files: every `cas/<hex>` hashes to `<hex>`, and every `ac/<hex>`
+/// is a run-cache entry whose outputs are all in `cas/`. Returns (objects, entries).
+fn check_remote_consistent(data: &Path) -> (usize, usize) {
+    let objects = files_below(&data.join("cas"));
+    for f in &objects {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(f).unwrap();
+        assert_eq!(
+            blake3_hex(&bytes),
+            name,
+            "remote object {} does not hash to its name",
+            f.display()
+        );
+    }
+    let entries = files_below(&data.join("ac"));
+    for f in &entries {
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(f).unwrap())
+            .unwrap_or_else(|e| panic!("{}: not JSON: {e}", f.display()));
+        for d in v["outputs"].as_object().unwrap().values() {
+            let d = d.as_str().unwrap();
+            assert!(
+                data.join("cas").join(d).is_file(),
+                "remote entry {} names {d}, which the remote lacks",
+                f.display()
+            );
+        }
+    }
+    (objects.len(), entries.len())
+}
 
 /// A plain stage, an N-item matrix and a combiner over it: N + 2 instances.
 fn sweep(n: usize) -> String {
@@ -37,7 +69,9 @@ fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
     let a = paper();
     let run = a.ok(&["--json", "run", "-j", "2"]).json();
@@ -99,10 +133,12 @@ fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes()
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_read_through_run_restores_what_another_clone_pushed_and_write_through_uploads() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
     // Clone A computes and uploads as it goes (write-through).
-    let a = Ws::new(&sweep(300));
+    let a = workspace(&sweep(300));
     let r = server
         .expect(&a, &["--json", "run", "--remote", &url, "--push"], 0)
         .json();
@@ -140,9 +176,11 @@ fn a_read_through_run_restores_what_another_clone_pushed_and_write_through_uploa
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_corrupted_object_on_the_server_is_refused_on_pull_and_recomputed_on_run() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(20));
+    let a = workspace(&sweep(20));
     a.ok(&["run"]);
     server.expect(&a, &["-q", "push", "--remote", &url], 0);
     // The object of one matrix item, damaged on the server.
@@ -204,9 +242,11 @@ fn a_corrupted_object_on_the_server_is_refused_on_pull_and_recomputed_on_run() {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_server_stopped_during_a_push_leaves_both_stores_consistent_and_a_second_push_finishes() {
-    let mut server = servers::start(Kind::WebDav);
+    let Some(mut server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(1500));
+    let a = workspace(&sweep(1500));
     a.ok(&["-q", "run"]);
     let child = a
         .cmd(&["--json", "push", "--remote", &url])
@@ -259,9 +299,11 @@ fn a_server_stopped_during_a_push_leaves_both_stores_consistent_and_a_second_pus
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_server_stopped_during_a_read_through_run_degrades_to_local_computation() {
-    let mut server = servers::start(Kind::WebDav);
+    let Some(mut server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(1500));
+    let a = workspace(&sweep(1500));
     a.ok(&["-q", "run"]);
     server.expect(&a, &["-q", "push", "--remote", &url], 0);
 
@@ -307,11 +349,13 @@ fn a_server_stopped_during_a_read_through_run_degrades_to_local_computation() {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn an_unreachable_or_stalled_remote_costs_one_timeout_and_a_later_push_finishes() {
-    let mut server = servers::start(Kind::WebDav);
+    let Some(mut server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
     server.stop();
     // Nothing listens: the run computes everything, says so once, and --push says what to do.
-    let a = Ws::new(&sweep(50));
+    let a = workspace(&sweep(50));
     let t0 = Instant::now();
     let r = a.ok(&["--json", "run", "--remote", &url, "--push"]);
     assert!(t0.elapsed() < Duration::from_secs(30), "{:?}", t0.elapsed());
@@ -345,7 +389,7 @@ fn an_unreachable_or_stalled_remote_costs_one_timeout_and_a_later_push_finishes(
             std::thread::sleep(Duration::from_millis(5));
         }
     });
-    let b = Ws::new(&sweep(50));
+    let b = workspace(&sweep(50));
     let t0 = Instant::now();
     let r = b
         .cmd(&[
@@ -369,9 +413,11 @@ fn an_unreachable_or_stalled_remote_costs_one_timeout_and_a_later_push_finishes(
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn a_read_only_remote_serves_pulls_and_refuses_uploads_clearly() {
-    let mut server = servers::start(Kind::WebDav);
+    let Some(mut server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(10));
+    let a = workspace(&sweep(10));
     a.ok(&["-q", "run"]);
     server.expect(&a, &["-q", "push", "--remote", &url], 0);
     server.restart_as(Kind::ReadOnly);
@@ -381,14 +427,14 @@ fn a_read_only_remote_serves_pulls_and_refuses_uploads_clearly() {
     assert_eq!(n(&b.ok(&["--json", "run"]).json()["executed"]), 0);
 
     // New results cannot be uploaded: one clear error, exit 1.
-    let c = Ws::new(&sweep(12));
+    let c = workspace(&sweep(12));
     c.ok(&["-q", "run"]);
     let r = server.expect(&c, &["push", "--remote", &url], 1);
     assert!(r.stderr.contains("405 Method Not Allowed"), "{}", r.stderr);
     assert!(r.stderr.contains("read-only"), "{}", r.stderr);
     assert!(r.stderr.lines().count() < 10, "{}", r.stderr);
     // Write-through to it: the run succeeds, and says why nothing was uploaded.
-    let d = Ws::new(&sweep(13));
+    let d = workspace(&sweep(13));
     let r = server.expect(&d, &["--json", "run", "--remote", &url, "--push"], 0);
     assert!(r.stderr.contains("read-only"), "{}", r.stderr);
     assert_eq!(r.json()["remote"]["pushed"]["complete"], false);
@@ -397,10 +443,12 @@ fn a_read_only_remote_serves_pulls_and_refuses_uploads_clearly() {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let secret = "s3cr3t-pw";
     let url = format!("http://alice:{secret}@127.0.0.1:{}/cache", server.port);
-    let a = Ws::new(&sweep(5));
+    let a = workspace(&sweep(5));
     let r = server.expect(&a, &["--json", "run", "--remote", &url, "--push"], 0);
     assert!(!r.stdout.contains(secret) && !r.stderr.contains(secret));
     assert!(r.stdout.contains("http://***@127.0.0.1"), "{}", r.stdout);
@@ -416,7 +464,7 @@ fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
         );
     }
     // From the environment, against a closed port: the error names the remote, redacted.
-    let b = Ws::new(&sweep(5));
+    let b = workspace(&sweep(5));
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let closed = listener.local_addr().unwrap().port();
     drop(listener);
@@ -439,7 +487,7 @@ fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
     assert!(text.contains("http://***@127.0.0.1"), "{text}");
     assert!(!text.contains(secret), "{text}");
     // A pipeline file may not carry them at all.
-    let c = Ws::new(&format!(
+    let c = workspace(&format!(
         "{}remotes:\n  lab: http://alice:{secret}@example.org/c\n",
         sweep(2)
     ));
@@ -452,9 +500,11 @@ fn credentials_are_never_printed_or_stored_and_files_refuse_them() {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn declared_remotes_choose_the_remote_and_never_change_the_lock() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(5));
+    let a = workspace(&sweep(5));
     a.ok(&["-q", "run"]);
     let lock = a.read("pipeline.lock");
     // The pipeline file declares the lab's remote as its default.
@@ -509,9 +559,11 @@ fn declared_remotes_choose_the_remote_and_never_change_the_lock() {
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn push_all_exp_and_lock_select_which_locks_move() {
-    let server = servers::start(Kind::WebDav);
+    let Some(server) = servers::start(Kind::WebDav) else {
+        return;
+    };
     let url = server.url();
-    let a = Ws::new(&sweep(3));
+    let a = workspace(&sweep(3));
     a.write("other.yaml", &sweep(4).replace("seed: 11", "seed: 12"));
     a.ok(&["-q", "run"]);
     a.ok(&["-q", "-f", "other.yaml", "run"]);

@@ -3,8 +3,7 @@
 //! range are refused before anything runs (exit 2, one message per problem), non-finite
 //! results are errors, and messages name what people wrote rather than internals.
 
-mod common;
-use common::{Run, Ws, servers::paper};
+use crate::common::{Run, Ws, paper, workspace};
 
 /// The command was refused at plan time: exit 2, nothing computed, no lock written or
 /// changed (`pipeline init` writes the paper's lock), no experiment recorded.
@@ -163,7 +162,7 @@ fn a_bad_structure_is_refused_before_the_trials_are_simulated() {
 
 #[test]
 fn a_huge_matrix_is_refused_before_it_is_expanded() {
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  a:\n    uses: random_vector\n    matrix:\n      x: {range: [0, 10000]}\n      y: {range: [0, 10000]}\n    params: {n: 1}\n",
     );
     let r = refused(&ws, &["status"]);
@@ -177,7 +176,7 @@ fn a_huge_matrix_is_refused_before_it_is_expanded() {
             "--allow-large",
         ],
     );
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  a:\n    uses: random_vector\n    params: {n: 1000000000000}\n",
     );
     let r = refused(&ws, &["run"]);
@@ -186,7 +185,7 @@ fn a_huge_matrix_is_refused_before_it_is_expanded() {
 
 #[test]
 fn job_counts_are_checked() {
-    let ws = common::basic();
+    let ws = crate::common::basic();
     let r = refused(&ws, &["run", "-j", "0"]);
     has(&r, &["0 parallel jobs would run nothing", "1 to 1024"]);
     let r = refused(&ws, &["run", "-j", "1000000"]);
@@ -203,7 +202,7 @@ const TWO_STATES: &str =
 
 #[test]
 fn birl_refuses_endless_chains_and_non_finite_results() {
-    let ws = Ws::new("");
+    let ws = workspace("");
     ws.write("demos.json", "[[0, 0], [1, 0], [0, 0]]\n");
     ws.write(
         "huge.json",
@@ -250,7 +249,7 @@ fn wide_bif(n: usize) -> String {
 
 #[test]
 fn bif_tables_are_bounded_and_cycles_and_self_parents_are_named() {
-    let ws = Ws::new("");
+    let ws = workspace("");
     ws.write("wide.bif", &wide_bif(41));
     let r = ws.expect(&["query", "--network", "wide.bif", "--target", "X0"], 2);
     // Line 126: after 41 variable blocks of 3 lines and the 2-line network block.
@@ -289,13 +288,13 @@ fn bif_tables_are_bounded_and_cycles_and_self_parents_are_named() {
 
 #[test]
 fn messages_name_what_was_written() {
-    let ws = common::basic();
+    let ws = crate::common::basic();
     // A --set value that opens a flow list but does not close it.
     let r = refused(&ws, &["run", "--set", "params.eta=[1,"]);
     has(&r, &["--set params.eta=[1,", "is not valid YAML"]);
 
     // An input that is neither a source nor a list of them.
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  a:\n    uses: random_vector\n    params: {n: 1}\n    inputs: {offset: {x: 1}}\n",
     );
     let r = refused(&ws, &["run"]);
@@ -309,7 +308,7 @@ fn messages_name_what_was_written() {
     assert!(!r.stderr.contains("untagged"), "{}", r.stderr);
 
     // A reference inside a shared param, or in a remote's URL, is not taken literally.
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nparams:\n  f: ${env.HOME}/x.json\nstages:\n  a:\n    uses: random_vector\n    params: {n: 3}\n    inputs:\n      offset: ${params.f}\n",
     );
     let r = refused(&ws, &["run"]);
@@ -322,12 +321,12 @@ fn messages_name_what_was_written() {
         ],
     );
     assert!(!r.stderr.contains("cannot read file"), "{}", r.stderr);
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nremotes:\n  cache: file://${env.HOME}/cache\nstages:\n  a:\n    uses: random_vector\n    params: {n: 3}\n",
     );
     let r = ws.expect(&["push", "--remote", "cache"], 2);
     has(&r, &["remote `cache`", "holds a `${...}` reference"]);
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  a:\n    uses: random_vector\n    params: {n: 3}\n    inputs:\n      offset: ${env.HOME}/x.json\n",
     );
     let r = refused(&ws, &["run"]);
@@ -337,7 +336,7 @@ fn messages_name_what_was_written() {
     );
 
     // A directory is not a missing file.
-    let ws = Ws::new("");
+    let ws = workspace("");
     std::fs::create_dir(ws.file("net.bif")).unwrap();
     let r = ws.expect(&["query", "--network", "net.bif", "--target", "A"], 2);
     has(&r, &["net.bif: is a directory"]);
@@ -346,7 +345,7 @@ fn messages_name_what_was_written() {
 
 #[test]
 fn a_missing_store_object_says_which_stage_to_run() {
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  a:\n    uses: random_vector\n    params: {n: 3}\n",
     );
     ws.ok(&["run", "-q"]);
@@ -376,7 +375,7 @@ fn a_byte_order_mark_does_not_hide_the_first_column() {
         "\u{feff}Exp\tAction\tColor\tShape\tSize\tObjVel\tObjHandVel\tHandVel\tContact\n{}\n",
         rows.join("\n")
     );
-    let ws = Ws::new(
+    let ws = workspace(
         "version: 1\nseed: 1\nstages:\n  trials:\n    uses: import_trials\n    inputs: {trials: data/affdata.tsv}\n",
     );
     ws.write("data/affdata.tsv", &table);

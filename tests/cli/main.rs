@@ -1,0 +1,28 @@
+//! The `pipeline` binary end to end: one test binary for the package, one module per area
+//! (each was a test binary of its own; the module keeps the file's name, so a test is
+//! `slurm::verify_rerun_through_slurm_recomputes_and_compares`). Run one area with
+//! `cargo test --release --test cli slurm::`, the ignored tests of one with
+//! `cargo test --release --test cli slurm:: -- --ignored`.
+
+mod common;
+
+mod archive_affordances;
+mod archive_cli;
+mod behaviour;
+mod build_once;
+mod code_identity;
+mod command;
+mod errors;
+mod examples_affordance;
+mod experiments;
+mod faults;
+mod first_hour;
+mod init;
+mod learn_cli;
+mod limits;
+mod noop;
+mod remote_http;
+mod remote_s3;
+mod safety;
+mod science_cli;
+mod slurm;
