@@ -1,7 +1,5 @@
 //! Structure MCMC against the exact posterior over all DAGs of small problems.
 
-mod common;
-
 use bayesnet::{
     Constraints, Dag, Dataset, McmcConfig, Network, Score, StructurePrior, Variable, mcmc,
 };
@@ -12,8 +10,8 @@ use rand_chacha::ChaCha8Rng;
 /// spreads over several structures.
 fn data(n: usize, rows: usize, seed: u64) -> Dataset {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let net: Network = common::random_network(&mut rng, n, 2, 2);
-    common::sample(&net, rows, seed + 100)
+    let net: Network = crate::common::random_network(&mut rng, n, 2, 2);
+    crate::common::sample(&net, rows, seed + 100)
 }
 
 /// Exact posterior over the DAGs accepted by `allowed`, with `log_prior`.
@@ -23,7 +21,7 @@ fn exact_dag_posterior(
     allowed: impl Fn(&Dag) -> bool,
     log_prior: impl Fn(&Dag) -> f64,
 ) -> Vec<(Dag, f64)> {
-    let dags: Vec<Dag> = common::all_dags(data.n_vars())
+    let dags: Vec<Dag> = crate::common::all_dags(data.n_vars())
         .into_iter()
         .filter(|d| allowed(d))
         .collect();
@@ -63,7 +61,7 @@ fn exact_edge_posterior(
     log_prior: impl Fn(&Dag) -> f64,
 ) -> (Vec<Vec<f64>>, Dag) {
     let n = data.n_vars();
-    let dags: Vec<Dag> = common::all_dags(n)
+    let dags: Vec<Dag> = crate::common::all_dags(n)
         .into_iter()
         .filter(|d| allowed(d))
         .collect();

@@ -1,20 +1,11 @@
 //! Junction-tree inference against brute-force enumeration of the joint.
 
-mod common;
-
+use crate::common::{
+    TOL, assert_close, brute_force_joint, brute_force_query, random_network, reference_state,
+};
 use bayesnet::{Cpt, Error, Evidence, JunctionTree, Network, Triangulation, Variable};
-use common::{brute_force_joint, brute_force_query, random_network};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const TOL: f64 = 1e-12;
-
-fn assert_close(a: &[f64], b: &[f64], what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: lengths");
-    for (x, y) in a.iter().zip(b) {
-        assert!((x - y).abs() <= TOL, "{what}: {a:?} vs {b:?}");
-    }
-}
 
 /// Random evidence on 0..=3 variables: half the time consistent with a
 /// sampled joint state (so possible), else arbitrary (possibly impossible).
@@ -28,22 +19,7 @@ fn random_evidence(rng: &mut ChaCha8Rng, net: &Network, joint: &[f64]) -> Vec<(u
         vars.swap(i, j);
     }
     vars.truncate(k);
-    let reference = if rng.random_bool(0.5) {
-        // A state drawn from the joint.
-        let u: f64 = rng.random();
-        let mut acc = 0.0;
-        let mut idx = joint.len() - 1;
-        for (x, &p) in joint.iter().enumerate() {
-            acc += p;
-            if u < acc {
-                idx = x;
-                break;
-            }
-        }
-        common::decode(idx, &cards)
-    } else {
-        cards.iter().map(|&c| rng.random_range(0..c)).collect()
-    };
+    let reference = reference_state(rng, joint, &cards);
     vars.iter().map(|&v| (v, reference[v])).collect()
 }
 

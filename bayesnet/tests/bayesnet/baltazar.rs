@@ -1,9 +1,8 @@
 //! Oracles on the real Baltazar robot trials (docs/modelling.md §1).
 //! The data is GPL and is read from the directory `BALTAZAR_DATA` names; the tests that need
-//! it are `#[ignore]`d: `BALTAZAR_DATA=DIR cargo test --workspace --release --test baltazar --
-//! --ignored` runs them (and fails, saying what is missing, without it).
-
-mod common;
+//! it are `#[ignore]`d: `BALTAZAR_DATA=DIR cargo test --release -p bayesnet --test bayesnet
+//! baltazar:: -- --ignored` runs them (without it they fail under `CI=true`, saying what is
+//! missing, and are reported and skipped elsewhere).
 
 use bayesnet::affordance;
 use bayesnet::{
@@ -12,9 +11,11 @@ use bayesnet::{
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use testsupport::prerequisite::baltazar_dir;
 
-fn load() -> Dataset {
-    let dir = common::baltazar_dir();
+/// The real trials, or `None` when `BALTAZAR_DATA` is missing (see `testsupport::prerequisite`).
+fn load() -> Option<Dataset> {
+    let dir = baltazar_dir()?;
     let decl_text = std::fs::read_to_string(dir.join("variables.tsv")).unwrap();
     let states = parse_state_declarations(&decl_text, "variables.tsv").unwrap();
     let options = ReadOptions {
@@ -22,7 +23,7 @@ fn load() -> Dataset {
         states: Some(states),
         ..ReadOptions::default()
     };
-    Dataset::from_path(dir.join("affdata.tsv"), &options).unwrap()
+    Some(Dataset::from_path(dir.join("affdata.tsv"), &options).unwrap())
 }
 
 fn count(d: &Dataset, var: &str, state: &str) -> usize {
@@ -34,7 +35,9 @@ fn count(d: &Dataset, var: &str, state: &str) -> usize {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn loads_with_declared_states() {
-    let d = load();
+    let Some(d) = load() else {
+        return;
+    };
     assert_eq!(d.n_rows(), 254);
     // The declared states are the ones of the affordance module, in its order.
     assert_eq!(d.variables(), affordance::variables().as_slice());
@@ -50,7 +53,9 @@ fn loads_with_declared_states() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn log_marginal_likelihoods_of_s1_and_s2() {
-    let d = load();
+    let Some(d) = load() else {
+        return;
+    };
     let bdeu1 = Score::Bdeu { ess: 1.0 };
     let s1 = affordance::structure_s1(d.variables()).unwrap();
     let s2 = affordance::structure_s2(d.variables()).unwrap();
@@ -66,7 +71,9 @@ fn log_marginal_likelihoods_of_s1_and_s2() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn constrained_mcmc_leaves_color_isolated() {
-    let d = load();
+    let Some(d) = load() else {
+        return;
+    };
     let config = McmcConfig {
         steps: 20_000,
         burn_in: 2_000,
@@ -126,7 +133,9 @@ fn s1_network(d: &Dataset) -> Network {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn query_examples_of_section_7() {
-    let d = load();
+    let Some(d) = load() else {
+        return;
+    };
     let net = s1_network(&d);
     let tree = JunctionTree::compile(&net).unwrap();
     let cases = [
@@ -177,7 +186,9 @@ fn query_examples_of_section_7() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn leave_one_out_action_recognition_from_effects_is_perfect_under_s1() {
-    let d = load();
+    let Some(d) = load() else {
+        return;
+    };
     let effects = ["ObjVel", "ObjHandVel", "HandVel", "Contact"];
     let action = d.var_index("Action").unwrap();
     let s1 = affordance::structure_s1(d.variables()).unwrap();

@@ -3,23 +3,14 @@
 //! pruning itself: CPTs it drops can be replaced by anything without changing
 //! the answer.
 
-mod common;
-
+use crate::common::{
+    TOL, assert_close, brute_force_joint, brute_force_query, random_network, reference_state,
+};
 use bayesnet::{
     Cpt, Error, Evidence, JunctionTree, MAX_FACTOR_CELLS, Network, PrunedInference, Variable,
 };
-use common::{brute_force_joint, brute_force_query, random_network};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const TOL: f64 = 1e-12;
-
-fn assert_close(a: &[f64], b: &[f64], what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: lengths");
-    for (x, y) in a.iter().zip(b) {
-        assert!((x - y).abs() <= TOL, "{what}: {a:?} vs {b:?}");
-    }
-}
 
 /// 0..=3 evidence variables (not `target`), states from a sampled joint state
 /// half the time (possible), else arbitrary (possibly impossible).
@@ -39,21 +30,7 @@ fn random_evidence(
         vars.swap(i, j);
     }
     vars.truncate(rng.random_range(0..=3.min(vars.len())));
-    let reference = if rng.random_bool(0.5) {
-        let u: f64 = rng.random();
-        let mut acc = 0.0;
-        let mut idx = joint.len() - 1;
-        for (x, &p) in joint.iter().enumerate() {
-            acc += p;
-            if u < acc {
-                idx = x;
-                break;
-            }
-        }
-        common::decode(idx, &cards)
-    } else {
-        cards.iter().map(|&c| rng.random_range(0..c)).collect()
-    };
+    let reference = reference_state(rng, joint, &cards);
     vars.iter().map(|&v| (v, reference[v])).collect()
 }
 

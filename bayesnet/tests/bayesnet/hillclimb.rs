@@ -1,7 +1,5 @@
 //! Hill climbing: local optimality, constraints, and exhaustive search on four nodes.
 
-mod common;
-
 use bayesnet::{Constraints, Dag, HillClimbConfig, Score, hill_climb};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,12 +30,12 @@ fn neighbours(d: &Dag) -> Vec<Dag> {
 
 #[test]
 fn finds_local_optima_and_with_kicks_the_global_one() {
-    let all = common::all_dags(4);
+    let all = crate::common::all_dags(4);
     let (mut plain_hits, mut kicked_hits) = (0, 0);
     for seed in 0..20 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let net = common::random_network(&mut rng, 4, 3, 2);
-        let data = common::sample(&net, 300, seed + 50);
+        let net = crate::common::random_network(&mut rng, 4, 3, 2);
+        let data = crate::common::sample(&net, 300, seed + 50);
         for score in [Score::Bic, Score::Bdeu { ess: 1.0 }] {
             let best = all
                 .iter()
@@ -76,8 +74,8 @@ fn finds_local_optima_and_with_kicks_the_global_one() {
 #[test]
 fn respects_constraints() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let net = common::random_network(&mut rng, 6, 3, 3);
-    let data = common::sample(&net, 500, 4);
+    let net = crate::common::random_network(&mut rng, 6, 3, 3);
+    let data = crate::common::sample(&net, 500, 4);
     let names: Vec<String> = data
         .variable_names()
         .iter()
@@ -123,7 +121,7 @@ fn recovers_a_strong_structure_up_to_equivalence() {
         ],
     )
     .unwrap();
-    let data = common::sample(&net, 5_000, 1);
+    let data = crate::common::sample(&net, 5_000, 1);
     let r = hill_climb(&data, &HillClimbConfig::default()).unwrap();
     assert_eq!(r.dag.cpdag_shd(net.dag()).unwrap(), 0, "{:?}", r.dag.arcs());
 }
@@ -133,10 +131,10 @@ fn recovers_a_strong_structure_up_to_equivalence() {
 fn alarm_structure_is_recovered_from_5000_rows() {
     // The quality bar (CPDAG SHD <= 17 from the true network) on
     // several independent samples, and a score at least that of the truth.
-    let path = common::fixture("alarm.bif");
+    let path = crate::common::fixture("alarm.bif");
     let net = bayesnet::Network::from_path(path).unwrap();
     for seed in [2, 5, 9] {
-        let data = common::sample(&net, 5_000, seed);
+        let data = crate::common::sample(&net, 5_000, seed);
         let config = HillClimbConfig::default();
         let r = hill_climb(&data, &config).unwrap();
         let shd = r.dag.cpdag_shd(net.dag()).unwrap();

@@ -1,7 +1,5 @@
 //! BIF reading and writing on the bnlearn repository networks, plus DOT export.
 
-mod common;
-
 use bayesnet::{Evidence, JunctionTree, Network, Triangulation};
 
 const FIXTURES: &[(&str, usize)] = &[
@@ -16,7 +14,7 @@ const FIXTURES: &[(&str, usize)] = &[
 ];
 
 fn read(name: &str) -> (String, Network) {
-    let path = common::fixture(&format!("{name}.bif"));
+    let path = crate::common::fixture(&format!("{name}.bif"));
     let text = std::fs::read_to_string(&path).unwrap();
     (text, Network::from_path(&path).unwrap())
 }
@@ -122,7 +120,7 @@ fn write_then_read_is_exact() {
 #[test]
 fn learned_networks_round_trip_through_bif() {
     let (_, asia) = read("asia");
-    let data = common::sample(&asia, 500, 1);
+    let data = crate::common::sample(&asia, 500, 1);
     let learned = Network::fit(asia.dag(), &data, bayesnet::Prior::Bdeu { ess: 1.0 }).unwrap();
     let back = Network::from_bif(&learned.to_bif().unwrap()).unwrap();
     // BIF has no counts, so compare the tables.
@@ -132,7 +130,7 @@ fn learned_networks_round_trip_through_bif() {
 #[test]
 fn asia_inference_matches_brute_force() {
     let (_, net) = read("asia");
-    let joint = common::brute_force_joint(&net);
+    let joint = crate::common::brute_force_joint(&net);
     let tree = JunctionTree::compile(&net).unwrap();
     let cases = [
         "",
@@ -144,13 +142,13 @@ fn asia_inference_matches_brute_force() {
     for text in cases {
         let e = Evidence::parse(net.variables(), text).unwrap();
         let pairs = e.items().to_vec();
-        let (pe, _) = common::brute_force_query(&net, &joint, &pairs, &[]);
+        let (pe, _) = crate::common::brute_force_query(&net, &joint, &pairs, &[]);
         if pe == 0.0 {
             assert!(tree.posterior(&e, "lung").is_err(), "{text}");
             continue;
         }
         for v in 0..net.n_vars() {
-            let (_, expected) = common::brute_force_query(&net, &joint, &pairs, &[v]);
+            let (_, expected) = crate::common::brute_force_query(&net, &joint, &pairs, &[v]);
             let got = tree.posterior(&e, v).unwrap();
             for (a, b) in got.iter().zip(&expected) {
                 assert!((a - b).abs() < 1e-12, "{text}: {got:?} vs {expected:?}");

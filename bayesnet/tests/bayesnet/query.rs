@@ -1,11 +1,9 @@
 //! The `pipeline query` face: JSON shape, text rendering, errors.
 
-mod common;
-
 use bayesnet::{Network, QueryReport, query_report_from_text};
 
 fn asia() -> Network {
-    Network::from_path(common::fixture("asia.bif")).unwrap()
+    Network::from_path(crate::common::fixture("asia.bif")).unwrap()
 }
 
 #[test]
@@ -22,13 +20,13 @@ fn json_has_exactly_the_documented_fields() {
     let p: Vec<f64> = serde_json::from_value(v["probabilities"].clone()).unwrap();
     assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     // Brute force: P(xray=yes, smoke=yes) and P(lung | ...).
-    let joint = common::brute_force_joint(&net);
+    let joint = crate::common::brute_force_joint(&net);
     let ev = [
         (net.var_index("xray").unwrap(), 0),
         (net.var_index("smoke").unwrap(), 0),
     ];
     let (pe, post) =
-        common::brute_force_query(&net, &joint, &ev, &[net.var_index("lung").unwrap()]);
+        crate::common::brute_force_query(&net, &joint, &ev, &[net.var_index("lung").unwrap()]);
     assert!((v["log_evidence"].as_f64().unwrap() - pe.ln()).abs() < 1e-12);
     assert!((p[0] - post[0]).abs() < 1e-12);
     // The JSON reads back (the evidence, used only for the text, is not part of it).

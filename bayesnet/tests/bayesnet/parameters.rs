@@ -1,7 +1,5 @@
 //! Dirichlet parameter learning, online update, sampling and JSON round trips.
 
-mod common;
-
 use bayesnet::{Cpt, Dag, Dataset, Network, Prior, Variable};
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -96,10 +94,10 @@ fn update_without_counts_is_an_error() {
 #[test]
 fn json_round_trip_is_exact() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let net = common::random_network(&mut rng, 6, 3, 3);
+    let net = crate::common::random_network(&mut rng, 6, 3, 3);
     let back = Network::from_json(&net.to_json()).unwrap();
     assert_eq!(back, net);
-    let data = common::sample(&net, 300, 2);
+    let data = crate::common::sample(&net, 300, 2);
     let learned = Network::fit(net.dag(), &data, Prior::Bdeu { ess: 1.0 }).unwrap();
     let text = learned.to_json();
     let back = Network::from_json(&text).unwrap();
@@ -115,9 +113,9 @@ fn json_round_trip_is_exact() {
 #[test]
 fn sampling_reproduces_the_distribution() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let net = common::random_network(&mut rng, 4, 3, 2);
-    let joint = common::brute_force_joint(&net);
-    let data = common::sample(&net, 40_000, 3);
+    let net = crate::common::random_network(&mut rng, 4, 3, 2);
+    let joint = crate::common::brute_force_joint(&net);
+    let data = crate::common::sample(&net, 40_000, 3);
     let cards: Vec<usize> = net.variables().iter().map(|v| v.cardinality()).collect();
     let mut freq = vec![0.0; joint.len()];
     for r in 0..data.n_rows() {
@@ -136,7 +134,10 @@ fn sampling_reproduces_the_distribution() {
         }
     }
     // Same seed, same data.
-    assert_eq!(common::sample(&net, 100, 3), common::sample(&net, 100, 3));
+    assert_eq!(
+        crate::common::sample(&net, 100, 3),
+        crate::common::sample(&net, 100, 3)
+    );
 }
 
 proptest! {
@@ -144,8 +145,8 @@ proptest! {
     #[test]
     fn online_update_equals_batch_fit_on_the_union(seed in 0u64..10_000, split in 0usize..=80, ess in 0.1f64..20.0, k2 in any::<bool>()) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let net = common::random_network(&mut rng, 5, 3, 3);
-        let data = common::sample(&net, 80, seed + 1);
+        let net = crate::common::random_network(&mut rng, 5, 3, 3);
+        let data = crate::common::sample(&net, 80, seed + 1);
         let first: Vec<usize> = (0..split).collect();
         let second: Vec<usize> = (split..80).collect();
         let prior = if k2 { Prior::K2 } else { Prior::Bdeu { ess } };

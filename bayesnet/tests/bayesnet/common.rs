@@ -1,8 +1,7 @@
 //! Test oracles shared by the integration tests: random networks, brute-force
 //! enumeration of the joint distribution (written independently of the
 //! library's inference code, from the documented CPT layout), enumeration of
-//! all DAGs on a few nodes, and the location of the Baltazar data.
-#![allow(dead_code)]
+//! all DAGs on a few nodes, and the committed fixtures.
 
 use bayesnet::{Cpt, Dag, Dataset, Network, Variable};
 use rand::RngExt;
@@ -105,6 +104,37 @@ pub fn decode(mut index: usize, cards: &[usize]) -> Vec<usize> {
     a
 }
 
+/// A joint state for evidence: half the time one drawn from `joint` (so possible), else
+/// every variable's state drawn uniformly from its `cards` (possibly impossible).
+pub fn reference_state(rng: &mut ChaCha8Rng, joint: &[f64], cards: &[usize]) -> Vec<usize> {
+    if rng.random_bool(0.5) {
+        let u: f64 = rng.random();
+        let mut acc = 0.0;
+        let mut idx = joint.len() - 1;
+        for (x, &p) in joint.iter().enumerate() {
+            acc += p;
+            if u < acc {
+                idx = x;
+                break;
+            }
+        }
+        decode(idx, cards)
+    } else {
+        cards.iter().map(|&c| rng.random_range(0..c)).collect()
+    }
+}
+
+/// Agreement of probabilities computed two ways, up to rounding.
+pub const TOL: f64 = 1e-12;
+
+/// `a` and `b` agree entry by entry within [`TOL`].
+pub fn assert_close(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    for (x, y) in a.iter().zip(b) {
+        assert!((x - y).abs() <= TOL, "{what}: {a:?} vs {b:?}");
+    }
+}
+
 /// Brute-force P(evidence) and P(vars | evidence) (row-major over vars, unnormalised
 /// entries are divided by P(evidence) unless it is 0).
 pub fn brute_force_query(
@@ -159,23 +189,6 @@ pub fn sample(net: &Network, rows: usize, seed: u64) -> Dataset {
     use rand::SeedableRng;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     net.sample(rows, &mut rng)
-}
-
-/// The Baltazar data directory named by `BALTAZAR_DATA`. The tests that call this are
-/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing directory is a failure
-/// that says what to provide, never a silent pass.
-pub fn baltazar_dir() -> std::path::PathBuf {
-    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(std::path::PathBuf::from) else {
-        panic!(
-            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
-        );
-    };
-    assert!(
-        dir.join("affdata.tsv").is_file() && dir.join("variables.tsv").is_file(),
-        "BALTAZAR_DATA={} lacks affdata.tsv or variables.tsv",
-        dir.display()
-    );
-    dir
 }
 
 /// Path of a committed fixture.

@@ -1,7 +1,5 @@
 //! DAG operations and CPDAGs, checked against enumeration of all DAGs on four nodes.
 
-mod common;
-
 use std::collections::BTreeMap;
 
 use bayesnet::{Dag, EdgeMark, Error, Variable};
@@ -9,10 +7,10 @@ use bayesnet::{Dag, EdgeMark, Error, Variable};
 #[test]
 fn counts_of_dags_match_the_known_sequence() {
     // OEIS A003024: 1, 3, 25, 543 labelled DAGs on 1..4 nodes.
-    assert_eq!(common::all_dags(1).len(), 1);
-    assert_eq!(common::all_dags(2).len(), 3);
-    assert_eq!(common::all_dags(3).len(), 25);
-    assert_eq!(common::all_dags(4).len(), 543);
+    assert_eq!(crate::common::all_dags(1).len(), 1);
+    assert_eq!(crate::common::all_dags(2).len(), 3);
+    assert_eq!(crate::common::all_dags(3).len(), 25);
+    assert_eq!(crate::common::all_dags(4).len(), 543);
 }
 
 #[test]
@@ -50,7 +48,7 @@ fn building_and_editing() {
 
 #[test]
 fn topological_order_puts_parents_first() {
-    for d in common::all_dags(4) {
+    for d in crate::common::all_dags(4) {
         let order = d.topological_order();
         let pos = |v: usize| order.iter().position(|&x| x == v).unwrap();
         for (i, j) in d.arcs() {
@@ -87,7 +85,7 @@ fn pattern(d: &Dag) -> Pattern {
 
 #[test]
 fn cpdag_marks_exactly_the_arcs_shared_by_the_whole_class() {
-    let dags = common::all_dags(4);
+    let dags = crate::common::all_dags(4);
     let mut classes: BTreeMap<_, Vec<Dag>> = BTreeMap::new();
     for d in dags {
         classes.entry(pattern(&d)).or_default().push(d);

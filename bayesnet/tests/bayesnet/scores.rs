@@ -1,8 +1,6 @@
 //! Scores against direct evaluation of their formulas, with counts gathered
 //! row by row into a map (a different path from the library's counting).
 
-mod common;
-
 use std::collections::BTreeMap;
 
 use bayesnet::{Dag, Dataset, FamilyScoreCache, Score, Variable, family_counts};
