@@ -4,7 +4,7 @@
 //! the default external viewpoint makes every action err about 10 %, and the knobs move
 //! the errors smoothly. The viewpoint defaults are tuned so that the pipeline's recogniser,
 //! the learned affordance network, errs 10–15 % per action (checked in
-//! `stages/tests/affordance_statistics.rs`); this naive-Bayes yardstick, which ignores the
+//! `stages/tests/stages/affordance_statistics.rs`); this naive-Bayes yardstick, which ignores the
 //! dependencies between effects, errs slightly less, so its band here is 7–16 %.
 
 use rand_chacha::ChaCha8Rng;

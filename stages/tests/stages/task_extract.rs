@@ -4,12 +4,10 @@
 
 #![allow(clippy::needless_range_loop)] // tensors are indexed [action][state][next]
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::task::extract::{ExtractTransitions, ProjectionSummary};
-use task_common::*;
 use taskmodel::{Task, TransitionTensor, project_simplex_exact, structural_support};
 
 fn run(params: serde_json::Value, task_yaml: &str) -> engine::StageOutputs {

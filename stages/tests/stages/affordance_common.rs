@@ -2,8 +2,6 @@
 //! in memory through `engine::testing::run_kind`, with the seeds the engine would derive
 //! for the stage names of `examples/affordances.yaml`.
 
-#![allow(dead_code)]
-
 use engine::StageKind;
 use engine::testing::run_kind;
 use serde_json::{Value, json};
@@ -18,23 +16,6 @@ pub fn repo() -> PathBuf {
 /// A file of the repository.
 pub fn file(rel: &str) -> Vec<u8> {
     std::fs::read(repo().join(rel)).unwrap_or_else(|e| panic!("reading {rel}: {e}"))
-}
-
-/// The Baltazar data folder named by `BALTAZAR_DATA`. The tests that call this are
-/// `#[ignore]`d (`cargo test ... -- --ignored` runs them), so a missing folder is a failure
-/// that says what to provide, never a silent pass.
-pub fn baltazar_dir() -> PathBuf {
-    let Some(dir) = std::env::var_os("BALTAZAR_DATA").map(PathBuf::from) else {
-        panic!(
-            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
-        );
-    };
-    assert!(
-        dir.join("affdata.tsv").is_file(),
-        "BALTAZAR_DATA={} has no affdata.tsv",
-        dir.display()
-    );
-    dir
 }
 
 /// Runs `kind` and returns its outputs, panicking with the stage's message on failure.
@@ -61,7 +42,6 @@ pub fn out(o: &engine::StageOutputs, name: &str) -> Vec<u8> {
 /// The chain of `examples/affordances.yaml` for one pipeline seed.
 pub struct Chain {
     pub world: Vec<u8>,
-    pub trials_csv: Vec<u8>,
     pub discrete: Vec<u8>,
     pub clusters: Vec<u8>,
     pub learned: engine::StageOutputs,
@@ -96,7 +76,7 @@ impl Chain {
             &discretize::Discretize,
             seed("discretize"),
             json!({}),
-            &[("trials", trials_csv.clone())],
+            &[("trials", trials_csv)],
         );
         let discrete = out(&disc, "trials");
         let clusters = out(&disc, "clusters");
@@ -108,7 +88,6 @@ impl Chain {
         );
         Chain {
             world,
-            trials_csv,
             discrete,
             clusters,
             learned,

@@ -2,9 +2,7 @@
 //! under the seed, params and their errors, the Fig. 2 table against brute-force
 //! enumeration, online update equal to batch learning, and the demonstrations round trip.
 
-mod affordance_common;
-
-use affordance_common::{Chain, file, out, run};
+use crate::affordance_common::{Chain, file, out, run};
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::affordance::{
@@ -455,7 +453,7 @@ fn own_view_recognition_by_leave_one_out() {
         .map(|l| l.split(',').nth(6).unwrap().parse::<u64>().unwrap())
         .sum();
     assert_eq!(n, 254);
-    for (cond, _, action, e) in affordance_common::errors(&o) {
+    for (cond, _, action, e) in crate::affordance_common::errors(&o) {
         if cond == "own_view_loo" {
             assert!(e <= 0.05, "own view {action}: {e}");
         }

@@ -4,14 +4,12 @@
 //! check, both curves side by side, and (release) the Fig. 9 target on a reduced matrix
 //! over the model of S1 fitted to the Baltazar counts.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::task::confusion::RecognitionConfusion;
 use stages::task::fig9::{ErrorModelKind, Fig9, Fig9Summary, Fig9Trial, TrialResult, summarize};
 use stages::task::fig9_models::{Fig9Models, Fig9ModelsSummary};
-use task_common::*;
 
 fn trial(tensor: &[u8], params: serde_json::Value, seed: u64) -> TrialResult {
     let out = run_kind(&Fig9Trial, seed, &params, &learning_inputs(tensor)).unwrap();

@@ -1,5 +1,5 @@
 //! Statistical checks of the affordance stages over many seeds (release only: run with
-//! `cargo test -p stages --release --test affordance_statistics -- --nocapture` to see the
+//! `cargo test -p stages --release --test stages affordance_statistics:: -- --nocapture` to see the
 //! figures). The chain is the one of `examples/affordances.yaml` with its stage names, so
 //! seed 2007 is the example pipeline's default run.
 //!
@@ -8,9 +8,7 @@
 //! * recognition from the robot's own view is at least 95 % correct;
 //! * from the external view, the defaults put every action's error in 10–15 %.
 
-mod affordance_common;
-
-use affordance_common::{Chain, errors, out, run};
+use crate::affordance_common::{Chain, errors, out, run};
 use serde_json::json;
 use stages::affordance::{discretize, simulate};
 

@@ -3,9 +3,7 @@
 //! view (same seed, same demonstrations); no noise gives fewer errors than twice the noise;
 //! the aggregate copies the points, checks the band and refuses points of the wrong axis.
 
-mod affordance_common;
-
-use affordance_common::*;
+use crate::affordance_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::affordance::recognition_sweep::{

@@ -3,15 +3,13 @@
 //! optimality and counts agree with the Demo1 sets; the model effects are the tensor's rows;
 //! the learned action at the stage seed is what BIRL on the reduced demonstration gives.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use stages::task::common::{BirlSettings, learn, mdp_of};
 use stages::task::undemonstrated::{Undemonstrated, UndemonstratedSummary};
-use task_common::*;
 use taskmodel::TransitionTensor;
 
 #[test]

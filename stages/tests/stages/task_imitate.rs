@@ -1,13 +1,11 @@
 //! `imitate` through the stage API: recognised pairs with known recognition errors, the
 //! counts and the table it reports re-checked against the pairs and the Demo1 sets.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::pairs::{NamedPair, StateActionPairs};
 use stages::task::imitate::{Imitate, ImitateSummary};
-use task_common::*;
 
 /// Demo1's 21 pairs with the recognised action replaced in two of them.
 fn recognised_demo1() -> StateActionPairs {

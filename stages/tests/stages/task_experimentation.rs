@@ -4,8 +4,7 @@
 //! (not the stage's LU solves); the averages per level are checked by hand; runs with other
 //! settings are refused.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -14,7 +13,6 @@ use stages::task::common::{BirlSettings, learn, mdp_of};
 use stages::task::experimentation::{
     Experimentation, ExperimentationRun, ExperimentationSummary, RunResult,
 };
-use task_common::*;
 use taskmodel::{TransitionTensor, perturb_model, true_world};
 
 /// V^π by iterating the fixed policy's Bellman operator.

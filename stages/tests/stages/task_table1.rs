@@ -2,13 +2,11 @@
 //! and value iteration, determinism under the seed, and (release) the Table I targets over
 //! 20 derived seeds on the model of docs/modelling.md §4.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::DecodeCache;
 use engine::testing::{run_kind, run_kind_with_cache};
 use serde_json::json;
 use stages::task::table1::{Table1, Table1Summary};
-use task_common::*;
 
 fn run(params: serde_json::Value, seed: u64, tensor: &[u8]) -> engine::StageOutputs {
     run_kind(&Table1, seed, &params, &learning_inputs(tensor)).unwrap()

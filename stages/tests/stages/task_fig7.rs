@@ -4,13 +4,11 @@
 //! `taskmodel::goal_time`), the strip and the MCAP record the same rollouts, and bad params
 //! are named.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::task::fig7::{Fig7, Fig7Summary};
 use stages::task::table1::{Table1, Table1Summary};
-use task_common::*;
 use taskmodel::{TransitionTensor, true_world};
 
 fn table1(tensor: &[u8]) -> Vec<u8> {

@@ -2,8 +2,7 @@
 //! paper's numbers, the BLAKE3 of every input and the figures embedded in the HTML; with
 //! some inputs missing it says which.
 
-mod task_common;
-
+use crate::task_common::*;
 use engine::testing::run_kind;
 use serde_json::json;
 use stages::affordance::recognition_sweep::{
@@ -18,7 +17,6 @@ use stages::task::imitate::Imitate;
 use stages::task::report::{Report, demote_headings};
 use stages::task::table1::Table1;
 use stages::task::undemonstrated::Undemonstrated;
-use task_common::*;
 
 const SVG: &str =
     "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"><text>net</text></svg>\n";
@@ -275,7 +273,7 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     }
     assert!(!md.contains("not connected"), "every input is connected");
     for (name, items) in &inputs {
-        let hash = blake3::hash(&items[0]).to_hex().to_string();
+        let hash = testsupport::blake3_hex(&items[0]);
         assert!(md.contains(&hash), "markdown lacks the hash of `{name}`");
         assert!(html.contains(&hash), "html lacks the hash of `{name}`");
     }

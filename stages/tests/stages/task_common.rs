@@ -1,6 +1,5 @@
 //! Shared fixtures of the task-stage tests: the shipped task, demonstration table and paper
 //! figures, and affordance networks built here from the science crates.
-#![allow(dead_code)]
 
 use bayesnet::{Dataset, Network, Prior, affordance};
 

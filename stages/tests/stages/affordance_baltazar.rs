@@ -2,27 +2,30 @@
 //! `BALTAZAR_DATA` names and never copied): import, the published log marginal likelihoods of S1
 //! and S2 through `learn_affordances` (docs/modelling.md §1), constrained MCMC leaving Color
 //! isolated, and own-view leave-one-out recognition. Each test is `#[ignore]`d (the data is
-//! not in the repository): `BALTAZAR_DATA=DIR cargo test --release -p stages --test
-//! affordance_baltazar -- --ignored` runs them, and fails, saying what is missing, without it.
+//! not in the repository): `BALTAZAR_DATA=DIR cargo test --release -p stages --test stages
+//! affordance_baltazar:: -- --ignored` runs them; without it they fail under `CI=true`,
+//! saying what is missing, and are reported and skipped elsewhere.
 
-mod affordance_common;
-
-use affordance_common::{baltazar_dir, errors, out, run};
+use crate::affordance_common::{errors, out, run};
 use serde_json::json;
 use stages::affordance::{import, learn, recognition};
+use testsupport::prerequisite::baltazar_dir;
 
-fn imported() -> Vec<u8> {
-    let raw = std::fs::read(baltazar_dir().join("affdata.tsv")).unwrap();
-    out(
+/// The real trials through `import_trials`, or `None` when `BALTAZAR_DATA` is missing.
+fn imported() -> Option<Vec<u8>> {
+    let raw = std::fs::read(baltazar_dir()?.join("affdata.tsv")).unwrap();
+    Some(out(
         &run(&import::ImportTrials, 0, json!({}), &[("trials", raw)]),
         "trials",
-    )
+    ))
 }
 
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn import_reads_the_254_real_trials() {
-    let dir = baltazar_dir();
+    let Some(dir) = baltazar_dir() else {
+        return;
+    };
     let raw = std::fs::read(dir.join("affdata.tsv")).unwrap();
     let o = run(&import::ImportTrials, 0, json!({}), &[("trials", raw)]);
     assert_eq!(o.metrics["trials"], 254.0);
@@ -52,7 +55,9 @@ fn import_reads_the_254_real_trials() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn s1_and_s2_log_marginal_likelihoods_through_the_stage() {
-    let trials = imported();
+    let Some(trials) = imported() else {
+        return;
+    };
     for (structure, expected) in [("S1", -1322.1), ("S2", -1356.5)] {
         let o = run(
             &learn::LearnAffordances,
@@ -70,7 +75,9 @@ fn s1_and_s2_log_marginal_likelihoods_through_the_stage() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn constrained_mcmc_on_real_data_leaves_color_isolated() {
-    let trials = imported();
+    let Some(trials) = imported() else {
+        return;
+    };
     let o = run(
         &learn::LearnAffordances,
         2007,
@@ -88,7 +95,9 @@ fn constrained_mcmc_on_real_data_leaves_color_isolated() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn own_view_recognition_on_real_data() {
-    let trials = imported();
+    let Some(trials) = imported() else {
+        return;
+    };
     let s1 = run(
         &learn::LearnAffordances,
         0,
