@@ -4,7 +4,7 @@
 //!
 //! `cargo run -p taskmodel --release --example extract_recycling`
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/taskmodel/common.rs"]
 mod common;
 
 use std::time::Instant;

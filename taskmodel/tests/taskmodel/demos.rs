@@ -1,17 +1,20 @@
 //! Table I as data: pair counts, the inaccurate Demo2 entry, ground-truth sets, scoring and
 //! error messages naming the demonstration and row.
 
-mod common;
-
 use taskmodel::{DemoError, DemoTable};
 
 fn table() -> DemoTable {
-    DemoTable::from_yaml(common::DEMOS_YAML, "demos.yaml", &common::recycling()).unwrap()
+    DemoTable::from_yaml(
+        crate::common::DEMOS_YAML,
+        "demos.yaml",
+        &crate::common::recycling(),
+    )
+    .unwrap()
 }
 
 #[test]
 fn pair_counts_and_states() {
-    let task = common::recycling();
+    let task = crate::common::recycling();
     let t = table();
     assert_eq!(t.rows.len(), 15);
     let demo1 = t.pairs("Demo1").unwrap();
@@ -40,7 +43,7 @@ fn pair_counts_and_states() {
 
 #[test]
 fn ground_truth_sets_and_scoring() {
-    let task = common::recycling();
+    let task = crate::common::recycling();
     let t = table();
     let truth = t.optimal_sets();
     assert_eq!(truth.sets.iter().filter(|s| s.is_some()).count(), 15);
@@ -85,17 +88,17 @@ fn ground_truth_sets_and_scoring() {
 
 fn variant(from: &str, to: &str) -> String {
     assert!(
-        common::DEMOS_YAML.contains(from),
+        crate::common::DEMOS_YAML.contains(from),
         "fixture text `{from}` not found"
     );
-    let text = common::DEMOS_YAML.replacen(from, to, 1);
-    DemoTable::from_yaml(&text, "demos.yaml", &common::recycling())
+    let text = crate::common::DEMOS_YAML.replacen(from, to, 1);
+    DemoTable::from_yaml(&text, "demos.yaml", &crate::common::recycling())
         .unwrap_err()
         .to_string()
 }
 
 fn line_of(needle: &str) -> usize {
-    common::DEMOS_YAML
+    crate::common::DEMOS_YAML
         .lines()
         .position(|l| l.contains(needle))
         .unwrap()
@@ -151,7 +154,7 @@ fn from_path_reads_the_shipped_file() {
         "/../datasets/recycling/demos.yaml"
     );
     assert_eq!(
-        DemoTable::from_path(path, &common::recycling()).unwrap(),
+        DemoTable::from_path(path, &crate::common::recycling()).unwrap(),
         table()
     );
 }

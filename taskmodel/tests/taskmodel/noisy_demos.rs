@@ -2,15 +2,13 @@
 //! trial, in-set actions without errors, and the error rate and the uniform choice of the
 //! replacement action checked by counting over many draws.
 
-mod common;
-
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use taskmodel::*;
 
 fn sets() -> (Task, ActionSets) {
-    let task = common::recycling();
-    let demos = DemoTable::from_yaml(common::DEMOS_YAML, "demos.yaml", &task).unwrap();
+    let task = crate::common::recycling();
+    let demos = DemoTable::from_yaml(crate::common::DEMOS_YAML, "demos.yaml", &task).unwrap();
     let sets = demos.optimal_sets();
     (task, sets)
 }

@@ -1,20 +1,18 @@
 //! Task files that are wrong say where and what would be valid.
 
-mod common;
-
 use taskmodel::{Task, TaskError};
 
 /// The shipped task file with one substring replaced (which must occur).
 fn variant(from: &str, to: &str) -> Result<Task, TaskError> {
     assert!(
-        common::TASK_YAML.contains(from),
+        crate::common::TASK_YAML.contains(from),
         "fixture text `{from}` not found"
     );
-    Task::from_yaml(&common::TASK_YAML.replacen(from, to, 1), "task.yaml")
+    Task::from_yaml(&crate::common::TASK_YAML.replacen(from, to, 1), "task.yaml")
 }
 
 fn line_of(needle: &str) -> u64 {
-    common::TASK_YAML
+    crate::common::TASK_YAML
         .lines()
         .position(|l| l.contains(needle))
         .unwrap() as u64
@@ -158,7 +156,7 @@ fn mirror_needs_matching_actions() {
 
 #[test]
 fn equality_entry_with_unknown_state() {
-    let text = common::TASK_YAML.replace(
+    let text = crate::common::TASK_YAML.replace(
         "\nequalities:\n",
         "\nequalities:\n  - name: oops\n    entries:\n      - {action: TpR, from: \"(Box, bal)\", to: INV}\n      - {action: TpR, from: INV, to: INV}\n",
     );
@@ -218,5 +216,5 @@ fn from_path_reads_the_shipped_file() {
         "/../datasets/recycling/task.yaml"
     );
     let task = Task::from_path(path).unwrap();
-    assert_eq!(task, common::recycling());
+    assert_eq!(task, crate::common::recycling());
 }

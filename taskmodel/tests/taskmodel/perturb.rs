@@ -4,15 +4,13 @@
 
 #![allow(clippy::needless_range_loop)] // tensors are read by (action, state, next) indices
 
-mod common;
-
-use common::TableModel;
+use crate::common::TableModel;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use taskmodel::*;
 
 fn model() -> (Task, TransitionTensor) {
-    let task = common::recycling();
+    let task = crate::common::recycling();
     let ex = extract(&task, &TableModel, Projection::Normalize).unwrap();
     (task, ex.tensor)
 }

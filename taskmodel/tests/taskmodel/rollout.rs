@@ -2,18 +2,16 @@
 //! time-to-goal distribution of the Markov chain the policy induces, and that distribution
 //! against a closed form (two geometric stages) on the model of the hand-made effect table.
 
-mod common;
-
-use common::TableModel;
+use crate::common::TableModel;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use taskmodel::*;
 
 fn setup() -> (Task, TransitionTensor, Vec<usize>) {
-    let task = common::recycling();
+    let task = crate::common::recycling();
     let ex = extract(&task, &TableModel, Projection::Normalize).unwrap();
     let world = true_world(&task, &ex.tensor).unwrap();
-    let demos = DemoTable::from_yaml(common::DEMOS_YAML, "demos.yaml", &task).unwrap();
+    let demos = DemoTable::from_yaml(crate::common::DEMOS_YAML, "demos.yaml", &task).unwrap();
     // The first Demo1 action in every state that has one; TcL elsewhere.
     let sets = demos.optimal_sets();
     let policy = (0..task.num_states())

@@ -1,8 +1,6 @@
 //! The Clarabel QP projection against the exact sort-based simplex projection, and the
 //! naming of declared equalities that cannot hold.
 
-mod common;
-
 use proptest::prelude::*;
 use taskmodel::*;
 
@@ -141,7 +139,8 @@ fn generic_conflict_is_minimal() {
 
 /// The recycling task with extra equalities appended to its `equalities:` list.
 fn with_equalities(extra: &str) -> Task {
-    let text = common::TASK_YAML.replace("\nequalities:\n", &format!("\nequalities:\n{extra}"));
+    let text =
+        crate::common::TASK_YAML.replace("\nequalities:\n", &format!("\nequalities:\n{extra}"));
     Task::from_yaml(&text, "task.yaml").unwrap()
 }
 
@@ -161,7 +160,7 @@ fn infeasible_declared_equalities_are_named() {
       - {action: GrL, from: \"(Box, E)\", to: \"(Box, E)\"}
 ",
     );
-    let err = extract(&task, &common::TableModel, Projection::Qp).unwrap_err();
+    let err = extract(&task, &crate::common::TableModel, Projection::Qp).unwrap_err();
     let ExtractError::Infeasible {
         constraints,
         empty_row,
@@ -183,7 +182,7 @@ fn infeasible_declared_equalities_are_named() {
     );
     assert!(msg.contains("cannot all hold"), "{msg}");
     // `normalize` does not enforce equalities, so it still works and reports the violation.
-    let ok = extract(&task, &common::TableModel, Projection::Normalize).unwrap();
+    let ok = extract(&task, &crate::common::TableModel, Projection::Normalize).unwrap();
     assert!(ok.report.max_equality_violation > 0.2);
 }
 
@@ -198,7 +197,7 @@ fn equality_with_a_structural_zero_names_the_emptied_row() {
       - {action: TcL, from: \"(Ball, E)\", to: \"(E, E)\"}
 ",
     );
-    let err = extract(&task, &common::TableModel, Projection::Qp)
+    let err = extract(&task, &crate::common::TableModel, Projection::Qp)
         .unwrap_err()
         .to_string();
     assert!(
@@ -218,7 +217,7 @@ fn feasible_extra_equality_is_enforced() {
       - {action: TpR, from: \"(E, ball)\", to: \"(E, E)\"}
 ",
     );
-    let ex = extract(&task, &common::TableModel, Projection::Qp).unwrap();
+    let ex = extract(&task, &crate::common::TableModel, Projection::Qp).unwrap();
     assert!(
         ex.report.frobenius < 1e-7 && ex.report.max_equality_violation < 1e-9,
         "{:?}",
@@ -239,12 +238,12 @@ fn equalities_declared_outside_the_task_file_are_enforced_like_declared_ones() {
     let json = r#"[{"name": "grasp removes boxes as often as a tap removes small balls",
         "entries": [{"action": "GrL", "from": "(Box, E)", "to": "(E, E)"},
                     {"action": "TpL", "from": "(ball, E)", "to": "(E, E)"}]}]"#;
-    let added = common::recycling()
+    let added = crate::common::recycling()
         .with_equalities(json, "params.equalities")
         .unwrap();
     assert_eq!(added.equalities().len(), 2);
-    let a = extract(&in_file, &common::TableModel, Projection::Qp).unwrap();
-    let b = extract(&added, &common::TableModel, Projection::Qp).unwrap();
+    let a = extract(&in_file, &crate::common::TableModel, Projection::Qp).unwrap();
+    let b = extract(&added, &crate::common::TableModel, Projection::Qp).unwrap();
     assert!(a.report.frobenius > 0.01, "the equality moves the estimate");
     for (ma, mb) in a.tensor.p.iter().zip(&b.tensor.p) {
         for (ra, rb) in ma.iter().zip(mb) {
@@ -257,7 +256,7 @@ fn equalities_declared_outside_the_task_file_are_enforced_like_declared_ones() {
 
 #[test]
 fn added_equalities_are_checked_and_named() {
-    let task = common::recycling();
+    let task = crate::common::recycling();
     let dup = r#"[{"name": "left-right mirror", "mirror": {"Left": "Right", "Right": "Left"}}]"#;
     let e = task.with_equalities(dup, "params.equalities").unwrap_err();
     let msg = e.to_string();

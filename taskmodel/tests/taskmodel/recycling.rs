@@ -3,9 +3,7 @@
 // Index loops mirror the P[a][x][y] notation of the hand construction.
 #![allow(clippy::needless_range_loop)]
 
-mod common;
-
-use common::{OUT, TableModel, hand_tensor, recycling};
+use crate::common::{OUT, TableModel, hand_tensor, recycling};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use taskmodel::*;

@@ -4,8 +4,6 @@
 //! states tie on the clearing order, and the quirk rules out TpR with the left slot occupied).
 #![allow(clippy::needless_range_loop)]
 
-mod common;
-
 use taskmodel::*;
 
 /// Optimal actions (within `tol` of the best Q) for reward 1 in `goal`, 0 elsewhere.
@@ -36,9 +34,9 @@ fn optimal_sets(p: &TransitionTensor, goal: usize, gamma: f64, tol: f64) -> Vec<
 
 #[test]
 fn true_world_optimum_is_demo1() {
-    let task = common::recycling();
-    let demos = DemoTable::from_yaml(common::DEMOS_YAML, "demos.yaml", &task).unwrap();
-    let ex = extract(&task, &common::TableModel, Projection::Qp).unwrap();
+    let task = crate::common::recycling();
+    let demos = DemoTable::from_yaml(crate::common::DEMOS_YAML, "demos.yaml", &task).unwrap();
+    let ex = extract(&task, &crate::common::TableModel, Projection::Qp).unwrap();
     let truth = true_world(&task, &ex.tensor).unwrap();
     let sets = optimal_sets(&truth, 0, 0.9, 1e-9);
     let demo1 = demos.optimal_sets();
