@@ -5,7 +5,7 @@
 //! demonstration of 45 pairs taken from the optimal policy of a random reward, and with 45
 //! uniformly random pairs; and the paper's recycling MDP with Demo1.
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/irl/common.rs"]
 mod common;
 
 use irl::{BirlConfig, BirlResult, Mdp, policy_walk, reference_policy_walk};

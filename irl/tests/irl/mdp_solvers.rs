@@ -2,9 +2,7 @@
 //! iteration on random MDPs, from cold and warm starts, and its policy is greedy for its
 //! own values.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -2,9 +2,7 @@
 //! to the test fixtures (regenerate with `IRL_WRITE_EXAMPLES=1 cargo test -p irl --test
 //! io_files`), parse, and give Table I's results through the file interface.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use irl::io::{BirlReport, run_files};
 use std::path::PathBuf;
 

@@ -1,9 +1,7 @@
 //! The paper's Table I (Exp. 1 and Exp. 2) and a smoke version of Fig. 9, reproduced with
 //! this crate alone on the recycling MDP of docs/modelling.md §4 with the §5 defaults.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use irl::{BirlConfig, policy_walk};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -2,9 +2,7 @@
 //! frequencies match a posterior enumerated exactly over the whole reward grid, and its
 //! inputs are validated.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use irl::{BirlConfig, BirlError, Mdp, log_likelihood, policy_walk, reference_policy_walk, walk};
 use proptest::prelude::*;
 use rand::SeedableRng;
