@@ -55,12 +55,10 @@ fn comparison_is_zero_for_equal_and_one_for_disjoint_sets() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn simulation_resembles_the_real_trials() {
-    let Some(dir) = std::env::var_os("BALTAZAR_DATA") else {
-        panic!(
-            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
-        );
+    let Some(dir) = testsupport::prerequisite::baltazar_dir() else {
+        return;
     };
-    let path = std::path::Path::new(&dir).join("affdata.tsv");
+    let path = dir.join("affdata.tsv");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("BALTAZAR_DATA: reading {}: {e}", path.display()));
     let spec = DiscretizationSpec::default();

@@ -258,12 +258,10 @@ fn baltazar_table_and_cluster_model_round_trip() {
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn state_names_match_the_real_variables_file() {
-    let Some(dir) = std::env::var_os("BALTAZAR_DATA") else {
-        panic!(
-            "set BALTAZAR_DATA to a directory holding affdata.tsv and variables.tsv (the Baltazar trials of github.com/giampierosalvi/AffordancesAndSpeech, bayesian_net/config/; GPL, never copied into this repository; docs/modelling.md)"
-        );
+    let Some(dir) = testsupport::prerequisite::baltazar_dir() else {
+        return;
     };
-    let path = std::path::Path::new(&dir).join("variables.tsv");
+    let path = dir.join("variables.tsv");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("BALTAZAR_DATA: reading {}: {e}", path.display()));
     let spec = DiscretizationSpec::default();
