@@ -1,13 +1,11 @@
 //! Demonstrations: MCAP round trip and determinism, and the user-facing YAML and CSV forms
 //! with their line-numbered errors.
 
-mod common;
-
+use crate::common::*;
 use archive::{
     ArchiveError, DemoStep, Demonstrations, load_demonstrations, parse_demonstrations_csv,
     parse_demonstrations_yaml, read_demonstrations, write_demonstrations,
 };
-use common::*;
 
 #[test]
 fn mcap_round_trip_and_determinism() {

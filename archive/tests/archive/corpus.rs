@@ -5,17 +5,15 @@
 //! taken from the `mcap` crate's summary and from the raw footer, not from our own scanner.
 //!
 //! Regenerate the files after a format change with `UPDATE_CORPUS=1 cargo test -p archive
-//! --test corpus`; the Python-written files come from `tests/corpus/make_python_files.py`.
-
-mod common;
+//! --test archive corpus::`; the Python-written files come from `tests/corpus/make_python_files.py`.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use crate::common::*;
 use archive::{
     inspect, read_demonstrations, read_run_archive, write_demonstrations, write_run_archive,
 };
-use common::*;
 
 fn corpus_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/corpus"))
@@ -401,7 +399,7 @@ fn committed_corpus_files_match_the_generator() {
     }
     assert!(
         stale.is_empty(),
-        "corpus files out of date: {stale:?}; regenerate with UPDATE_CORPUS=1 cargo test -p archive --test corpus"
+        "corpus files out of date: {stale:?}; regenerate with UPDATE_CORPUS=1 cargo test -p archive --test archive corpus::"
     );
 }
 

@@ -1,39 +1,15 @@
 //! Python interop: the reference Python `mcap` reader opens our run archives and
 //! demonstrations files, validates every CRC, and sees the channels, messages, attachments,
 //! metadata and summary we wrote. `#[ignore]`d, as they need Python's `mcap` and `jsonschema`
-//! packages: `cargo test --release -p archive --test python_interop -- --ignored` runs them
-//! (and fails, saying what to install, without them); `.ci/run` pip-installs both and does.
-
-mod common;
+//! packages: `cargo test --release -p archive --test archive python_interop:: -- --ignored`
+//! runs them (without them they fail under `CI=true`, saying what to install, and are
+//! reported and skipped elsewhere); `.ci/run` pip-installs both and runs them.
 
 use std::process::Command;
 
+use crate::common::*;
 use archive::{write_demonstrations, write_run_archive};
-use common::*;
-
-/// The Python that imports `mcap`. The tests that call this are `#[ignore]`d (`cargo test
-/// ... -- --ignored` runs them), so a Python without it is a failure that says what to
-/// install, never a silent pass.
-fn python_with_mcap() -> String {
-    let mut why = Vec::new();
-    for exe in ["python3", "python"] {
-        match Command::new(exe)
-            .args(["-c", "import mcap.reader"])
-            .output()
-        {
-            Ok(o) if o.status.success() => return exe.to_string(),
-            Ok(o) => why.push(format!(
-                "{exe} cannot import mcap: {}",
-                String::from_utf8_lossy(&o.stderr).trim()
-            )),
-            Err(e) => why.push(format!("cannot run {exe}: {e}")),
-        }
-    }
-    panic!(
-        "these tests need Python's mcap reader (`python3 -m pip install mcap jsonschema`): {}",
-        why.join("; ")
-    )
-}
+use testsupport::prerequisite::python3_with;
 
 /// Reads the file with the seeking reader (summary-driven) and the stream reader (every
 /// record, CRCs validated), and prints a JSON summary of what Python saw.
@@ -86,9 +62,11 @@ fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
 #[test]
 #[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn python_mcap_reads_a_run_archive() {
-    let py = python_with_mcap();
+    let Some(py) = python3_with(&["mcap.reader"]) else {
+        return;
+    };
     let a = sample_archive();
-    let v = python_read(&py, &write_run_archive(&a).unwrap());
+    let v = python_read(py, &write_run_archive(&a).unwrap());
     assert_eq!(v["library"], archive::LIBRARY);
     let msgs = v["messages"].as_array().unwrap();
     let events: Vec<_> = msgs
@@ -161,9 +139,11 @@ fn python_mcap_reads_a_run_archive() {
 #[test]
 #[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn python_mcap_reads_a_demonstrations_file() {
-    let py = python_with_mcap();
+    let Some(py) = python3_with(&["mcap.reader"]) else {
+        return;
+    };
     let d = sample_demonstrations();
-    let v = python_read(&py, &write_demonstrations(&d).unwrap());
+    let v = python_read(py, &write_demonstrations(&d).unwrap());
     let msgs = v["messages"].as_array().unwrap();
     let states: Vec<_> = msgs
         .iter()
@@ -212,14 +192,9 @@ print(n)
 #[test]
 #[ignore = "needs python3 with the mcap and jsonschema packages (pip); run with --ignored"]
 fn every_message_validates_against_its_json_schema() {
-    let py = python_with_mcap();
-    if !Command::new(&py)
-        .args(["-c", "import jsonschema"])
-        .status()
-        .is_ok_and(|s| s.success())
-    {
-        panic!("{py} cannot import jsonschema (`python3 -m pip install jsonschema`)");
-    }
+    let Some(py) = python3_with(&["mcap.reader", "jsonschema"]) else {
+        return;
+    };
     let mut a = sample_archive();
     a.metrics[0].value = f64::NEG_INFINITY;
     let files = [
@@ -233,7 +208,7 @@ fn every_message_validates_against_its_json_schema() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("file.mcap");
         std::fs::write(&path, bytes).unwrap();
-        let out = Command::new(&py)
+        let out = Command::new(py)
             .args(["-c", PY_VALIDATE])
             .arg(&path)
             .output()

@@ -1,5 +1,4 @@
 //! Sample inputs and byte-patching helpers shared by the integration tests.
-#![allow(dead_code)]
 
 use std::collections::BTreeMap;
 
@@ -8,9 +7,7 @@ use archive::{
     Recognition, RunArchive, RunEvent, Transition,
 };
 
-pub fn blake3_hex(b: &[u8]) -> String {
-    blake3::hash(b).to_hex().to_string()
-}
+pub use testsupport::blake3_hex;
 
 pub fn artifact(
     stage: &str,

@@ -2,13 +2,11 @@
 //! and demonstrations file is rejected with an error (never a panic, never a silent success),
 //! and the error names a record kind and a byte offset inside the file.
 
-mod common;
-
+use crate::common::*;
 use archive::{
     ArchiveError, inspect, read_demonstrations, read_run_archive, write_demonstrations,
     write_run_archive,
 };
-use common::*;
 
 /// The byte offset an error reports, if it reports one.
 fn offset_of(e: &ArchiveError) -> Option<u64> {

@@ -1,12 +1,10 @@
 //! Run archives: round trip, determinism, independent reading with the `mcap` crate, hash
 //! checks, inspect, and refusal of inconsistent input.
 
-mod common;
-
+use crate::common::*;
 use archive::{
     ArchiveError, EventKind, HashCheck, RunArchive, inspect, read_run_archive, write_run_archive,
 };
-use common::*;
 
 #[test]
 fn round_trip_gives_back_the_same_archive() {

@@ -3,16 +3,14 @@
 //! gives the same bytes, and random damage to a valid file never panics a reader. The same
 //! damage generator stands in for the cargo-fuzz targets on machines without nightly.
 
-mod common;
-
 use std::collections::BTreeMap;
 
+use crate::common::*;
 use archive::{
     ArtifactEntry, DemoStep, Demonstrations, EventKind, InputFile, Metric, PerceivedEffects,
     Recognition, RunArchive, RunEvent, Transition, inspect, load_demonstrations,
     read_demonstrations, read_run_archive, write_demonstrations, write_run_archive,
 };
-use common::*;
 use proptest::prelude::*;
 
 fn text() -> impl Strategy<Value = String> {
