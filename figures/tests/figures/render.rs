@@ -2,9 +2,7 @@
 //! SVG that parses as XML and carries the labels, PNG that decodes to the requested size,
 //! and errors (not panics) for undrawable input.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use figures::{BarChart, BarGroup, Figure, FigureError, LineChart, Point, Series};
 
 /// Renders one figure to (SVG, PNG).

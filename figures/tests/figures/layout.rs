@@ -2,8 +2,6 @@
 //! here by brute force, every edge goes down the layers, no two node boxes overlap, trees
 //! are drawn without crossings, and state diagrams keep their ellipses apart.
 
-mod common;
-
 use std::collections::BTreeSet;
 
 use figures::{GraphDrawing, PlacedNode};
@@ -109,7 +107,7 @@ proptest! {
 
 #[test]
 fn affordance_network_layout_has_color_apart_and_roots_on_top() {
-    let g = common::affordance_network();
+    let g = crate::common::affordance_network();
     let lay = g.layered_layout().unwrap();
     let get = |id: &str| lay.nodes.iter().find(|p| p.id == id).unwrap();
     assert!(get("C").isolated);
@@ -174,7 +172,7 @@ fn state_layout_keeps_states_apart_and_on_canvas() {
 
 #[test]
 fn dot_export_names_every_node_and_edge() {
-    let g = common::affordance_network();
+    let g = crate::common::affordance_network();
     let dot = g.to_dot();
     for n in &g.nodes {
         assert!(

@@ -1,8 +1,6 @@
 //! Figures shared by the integration tests, and checks that do not trust the crate: an XML
 //! parse of the SVG (roxmltree) and a PNG decode (png crate).
 
-#![allow(dead_code)]
-
 use figures::{
     Annotation, BarChart, BarGroup, GraphDrawing, Heatmap, LineChart, Marker, Point, Series,
     SpreadStyle,

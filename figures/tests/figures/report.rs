@@ -1,8 +1,6 @@
 //! The HTML report: one file, tables rendered, images embedded as data URIs whose base64
 //! decodes back to the very bytes given, missing images flagged, output deterministic.
 
-mod common;
-
 use figures::{AssetResolver, Table, base64_encode, markdown_to_html, unresolved_images};
 
 /// Independent base64 decoder (RFC 4648 alphabet), to check what the report embedded.
@@ -42,8 +40,8 @@ fn data_uri_payload<'a>(html: &'a str, media: &str) -> &'a str {
 
 #[test]
 fn report_embeds_images_and_renders_tables() {
-    let png = common::bar_chart().render_png(300, 200).unwrap();
-    let svg = common::line_chart().render_svg().unwrap();
+    let png = crate::common::bar_chart().render_png(300, 200).unwrap();
+    let svg = crate::common::line_chart().render_svg().unwrap();
     let mut table = Table::new(["action", "error (%)"]);
     table.push_row(["grasp", "12.0"]).unwrap();
     table.push_row(["tap", "14.5"]).unwrap();
@@ -86,7 +84,7 @@ fn report_embeds_images_and_renders_tables() {
 #[test]
 fn images_resolve_from_a_directory() {
     let dir = tempfile::tempdir().unwrap();
-    let png = common::heatmap().render_png(200, 160).unwrap();
+    let png = crate::common::heatmap().render_png(200, 160).unwrap();
     std::fs::write(dir.path().join("confusion.png"), &png).unwrap();
     let assets = AssetResolver::from_dir(dir.path());
     let md = "![c](confusion.png) ![gone](nothing.png) ![doc](notes.txt)";
