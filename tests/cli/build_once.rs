@@ -3,8 +3,8 @@
 //! --workspace --release` resolves them with (every member, dev-dependencies included), so
 //! the test command reuses the first command's build and only compiles the tests and the
 //! crates only tests use. A dev-dependency or a member that asks a shared crate for another
-//! feature makes this fail, naming the crate; the fix is to ask for the same feature from the
-//! root package (Cargo.toml, "Build once").
+//! feature makes this fail, naming the crate; the fix is to drop that request or to ask for
+//! the same feature from the root package's `[dependencies]` (with a comment saying why).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
@@ -41,8 +41,8 @@ fn the_test_build_resolves_the_binary_s_libraries_with_the_same_features() {
     let test = features(&["--workspace", "-e", "normal,build,dev"]);
     assert!(run.len() > 100, "{run:?}");
     assert!(
-        test.keys().any(|k| k.starts_with("criterion "))
-            && !run.keys().any(|k| k.starts_with("criterion ")),
+        test.keys().any(|k| k.starts_with("proptest "))
+            && !run.keys().any(|k| k.starts_with("proptest ")),
         "the test graph has the dev-dependencies, the run graph not"
     );
     let mut differ = Vec::new();
@@ -57,6 +57,6 @@ fn the_test_build_resolves_the_binary_s_libraries_with_the_same_features() {
         "these crates would compile twice (and everything above them):\n{}",
         differ.join("\n")
     );
-    // The test build adds crates (criterion, proptest and theirs), never removes one.
+    // The test build adds crates (proptest, testsupport and theirs), never removes one.
     assert!(test.len() > run.len());
 }
