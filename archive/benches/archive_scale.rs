@@ -1,5 +1,5 @@
 //! Prints how long writing, reading and inspecting a large run archive takes (a benchmark,
-//! not a test): `cargo run --release -p archive --example archive_scale -- [INSTANCES]`.
+//! not a test): `cargo bench -p archive --bench archive_scale [-- INSTANCES]`.
 //! Each matrix instance gets four events, one metric and a 1 KiB artifact.
 
 use std::time::Instant;
@@ -10,8 +10,10 @@ use archive::{
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // The first argument that is not the `--bench` that `cargo bench` appends.
     let n: u64 = std::env::args()
-        .nth(1)
+        .skip(1)
+        .find(|a| a != "--bench")
         .and_then(|s| s.parse().ok())
         .unwrap_or(1200);
     let mut a = RunArchive {

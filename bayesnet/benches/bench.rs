@@ -3,7 +3,7 @@
 //! tree, structure-MCMC proposals per second on 5,000 sampled rows, and greedy
 //! hill climbing on the same rows with the CPDAG SHD to the true network.
 //!
-//! Run: `cargo run --release -p bayesnet --example bench [-- --repeats 5]`.
+//! Run: `cargo bench -p bayesnet --bench bench [-- --repeats 5]`.
 //! Each figure is measured `repeats` times; the range (min-max) is printed,
 //! because the machine is shared.
 

@@ -1,5 +1,6 @@
 //! Prints PolicyWalk throughput (proposals per CPU-second of one thread) for the fast sampler and
-//! the plain reference sampler. Run: `cargo run -p irl --release --example policy_walk_speed`.
+//! the plain reference sampler. Run: `cargo bench -p irl --bench policy_walk_speed [-- WORD
+//! [fast-only]]` (WORD selects the scenarios whose name holds it).
 //!
 //! Scenarios: a random 17-state, 6-action MDP with dense rows (the benchmark), with a
 //! demonstration of 45 pairs taken from the optimal policy of a random reward, and with 45
@@ -54,13 +55,13 @@ fn measure(
 
 fn report(name: &str, mdp: &Mdp, demos: &[(usize, usize)]) {
     // An optional argument selects scenarios by a word in their name (e.g. for profiling).
-    if let Some(filter) = std::env::args().nth(1)
-        && !name.contains(&filter)
+    if let Some(filter) = args().first()
+        && !name.contains(filter.as_str())
     {
         return;
     }
     let (long, result) = measure(policy_walk, mdp, demos, 1_000_000, 3);
-    if std::env::args().nth(2).is_some_and(|a| a == "fast-only") {
+    if args().get(1).is_some_and(|a| a == "fast-only") {
         println!("{name}: fast {:.2} M steps/s", long / 1e6);
         return;
     }
@@ -104,6 +105,15 @@ fn chain_millis(refine_map: bool) -> f64 {
     start.elapsed().as_secs_f64() * 1e3 / chains as f64
 }
 
+/// The command-line arguments without the program and the `--bench` that `cargo bench`
+/// appends.
+fn args() -> Vec<String> {
+    std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect()
+}
+
 fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(2007);
     let mdp = common::random_mdp(17, 6, 0.9, &mut rng);
@@ -124,7 +134,7 @@ fn main() {
         &common::recycling_mdp(0.9),
         &common::demo1(),
     );
-    if std::env::args().nth(1).is_none() {
+    if args().is_empty() {
         println!(
             "recycling MDP, Demo2, one 3,000-step chain: {:.2} ms, {:.2} ms with refine_map (CPU time)",
             chain_millis(false),
