@@ -52,9 +52,8 @@ impl From<String> for StartError {
 pub fn start(kind: Kind) -> Option<Server> {
     match Server::start(kind) {
         Ok(s) => Some(s),
-        Err(StartError::NotInstalled(why)) => missing(format!(
-            "no {kind:?} server: {why} (install with `bash ci/remote-servers.sh install`)"
-        )),
+        // The script's message names what is missing and `ci/remote-servers.sh install`.
+        Err(StartError::NotInstalled(why)) => missing(format!("no {kind:?} server: {why}")),
         Err(StartError::Failed(why)) => panic!("{kind:?} server did not start: {why}"),
     }
 }
