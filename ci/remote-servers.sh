@@ -10,7 +10,8 @@
 #
 # A server runs under `timeout` (PIPELINE_SERVER_TTL seconds, default 1800), so it stops by
 # itself even if whoever started it dies; SIGTERM to this process stops it at once.
-# Exit 3: the server is not installed (the tests, run with --ignored, then fail saying so).
+# Exit 3: the server is not installed (the tests, run with --ignored, then fail under CI=true
+# saying so, and elsewhere note it and return; testsupport/src/servers.rs).
 set -euo pipefail
 
 ttl="${PIPELINE_SERVER_TTL:-1800}"
