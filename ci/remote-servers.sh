@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real servers for the remote-cache tests (tests/remote_*.rs), on 127.0.0.1 only.
+# Real servers for the remote-cache tests (tests/cli/remote_*.rs), on 127.0.0.1 only.
 #
 #   ci/remote-servers.sh install            install nginx (Debian's nginx-light, with WebDAV)
 #                                           and moto's S3 server (PyPI `moto[server]`); idempotent
@@ -10,7 +10,8 @@
 #
 # A server runs under `timeout` (PIPELINE_SERVER_TTL seconds, default 1800), so it stops by
 # itself even if whoever started it dies; SIGTERM to this process stops it at once.
-# Exit 3: the server is not installed (the tests, run with --ignored, then fail saying so).
+# Exit 3: the server is not installed (the tests, run with --ignored, then fail under CI=true
+# saying so, and elsewhere note it and return; testsupport/src/servers.rs).
 set -euo pipefail
 
 ttl="${PIPELINE_SERVER_TTL:-1800}"
