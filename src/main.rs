@@ -143,7 +143,7 @@ fn default_sigpipe() {
 fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
-    engine::limits::set_allow_large(cli.global.allow_large);
+    engine::base::limits::set_allow_large(cli.global.allow_large);
     engine::inputs::set_allow_outside_default(cli.global.allow_outside);
     let reg = registry();
     let code = match cli.command {
@@ -167,11 +167,11 @@ fn main() -> ExitCode {
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
         Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
-    if engine::scratch::interrupted() {
+    if engine::base::scratch::interrupted() {
         // The command finished while the interrupt handler was cleaning up (a killed
         // `command` stage ends its instance at once): wait for the cleanup, end as
         // interrupted.
-        engine::scratch::remove_all();
+        engine::base::scratch::remove_all();
         return ExitCode::from(130);
     }
     ExitCode::from(code)

@@ -2,7 +2,7 @@
 //! nothing with --quiet or --json. Both are [`EventSink`]s fed by the engine's run events.
 
 use crate::Global;
-use engine::events::{EventKind, EventSink, NullSink, RunEvent};
+use engine::base::events::{EventKind, EventSink, NullSink, RunEvent};
 use std::io::IsTerminal;
 
 /// The sink that fits the global flags and stderr.

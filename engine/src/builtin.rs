@@ -57,7 +57,10 @@ impl Stage for RandomVector {
     fn validate(&self, p: &RandomVectorParams) -> Vec<crate::ParamError> {
         let mut e = Vec::new();
         crate::kind::check_size(&mut e, "n", p.n as u64, 100_000_000, |n| {
-            format!("{} of numbers as JSON text", crate::limits::bytes(n * 20.0))
+            format!(
+                "{} of numbers as JSON text",
+                crate::base::limits::bytes(n * 20.0)
+            )
         });
         e
     }

@@ -28,7 +28,7 @@
 //! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
 //! its own process group, which is killed on timeout and on Ctrl-C.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::context::{StageContext, StageError};
 use crate::kind::{InputSpec, OutputSpec, ParamError, StageKind};
 use serde::Deserialize;
@@ -547,7 +547,7 @@ impl StageKind for CommandKind {
         }
         split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
         for (n, f) in &p.outputs {
-            if !crate::workspace::is_plain_file_name(f) {
+            if !crate::base::names::is_plain_file_name(f) {
                 return Err(ParamError::new(
                     format!("outputs.{n}"),
                     format!("`{f}` must be a plain file name (no `/`, `..`)"),
@@ -568,7 +568,7 @@ impl StageKind for CommandKind {
             .prefix("pipeline-command-")
             .tempdir()
             .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
-        let _registered = crate::scratch::register(scratch.path());
+        let _registered = crate::base::scratch::register(scratch.path());
         let root = scratch.path();
         // Inputs, read-only, where the placeholders say.
         let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();

@@ -4,8 +4,8 @@
 //! input or writing an undeclared output is an error that names the valid ones, and after
 //! `run` returns the engine checks that every declared output was written.
 
-use crate::canonical::Digest;
-use crate::canonical::canonical_json;
+use crate::base::canonical::Digest;
+use crate::base::canonical::canonical_json;
 use crate::kind::{METRICS_OUTPUT, OutputSpec, ParamError, StageKind};
 use crate::memo::DecodeCache;
 use rand::SeedableRng;

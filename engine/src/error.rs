@@ -17,6 +17,10 @@ pub enum EngineError {
     /// The store could not be read or written: exit 1.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// A workspace file (a lock, `results/`, an experiment's files) could not be written:
+    /// exit 1.
+    #[error(transparent)]
+    Write(#[from] crate::base::atomic::WriteError),
     /// Anything else that stops the command: exit 1.
     #[error("{0}")]
     Failed(String),
@@ -30,7 +34,7 @@ impl EngineError {
     pub fn exit_code(&self) -> i32 {
         match self {
             EngineError::Pipeline(_) | EngineError::Usage(_) | EngineError::Input(_) => 2,
-            EngineError::Store(_) | EngineError::Failed(_) => 1,
+            EngineError::Store(_) | EngineError::Write(_) | EngineError::Failed(_) => 1,
             EngineError::Interrupted(_) => 130,
         }
     }

@@ -15,10 +15,10 @@
 //! `experiments/SWEEP/sweep.json`. Experiments share the store, so whatever they have in
 //! common with the baseline or with each other is computed once.
 
+use crate::base::atomic::write_beside;
 use crate::error::EngineError;
 use crate::metrics::StageMetrics;
 use crate::pipeline_file::parse_yaml;
-use crate::run::write_beside;
 use crate::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -129,7 +129,7 @@ pub fn read(ws: &Workspace, name: &str) -> Result<Experiment, EngineError> {
     })?;
     if !dir.join(META_FILE).is_file() {
         let names: Vec<String> = list(ws)?.into_iter().map(|e| e.meta.name).collect();
-        let hint = crate::registry::nearest(name, names.iter().map(String::as_str))
+        let hint = crate::base::names::nearest(name, names.iter().map(String::as_str))
             .map(|c| format!(" (did you mean `{c}`?)"))
             .unwrap_or_default();
         return Err(EngineError::Usage(format!(
@@ -201,7 +201,8 @@ pub fn write(
     let mut json = serde_json::to_vec_pretty(metrics)
         .map_err(|e| EngineError::Failed(format!("metrics: {e}")))?;
     json.push(b'\n');
-    write_beside(&dir.join(METRICS_FILE), &json)
+    write_beside(&dir.join(METRICS_FILE), &json)?;
+    Ok(())
 }
 
 /// Before a run writes experiment `name`: refuses if it exists with other overrides (a

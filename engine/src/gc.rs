@@ -4,7 +4,7 @@
 //! files, such as `Cargo.lock`, are not read). [`referenced`] is the
 //! one walk of "what do these locks refer to"; `push` and `pull` use it too.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::error::EngineError;
 use crate::lockfile::{GroupRecord, ItemsRecord, Lock, LockStage, is_group};
 use crate::store::Store;

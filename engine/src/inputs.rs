@@ -7,9 +7,10 @@
 //! or `~/.ssh/id_rsa` unless the pipeline declares the place under `allow_paths:` or the
 //! user passes `--allow-outside`.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
+use crate::base::pos::Pos;
 use crate::lockfile::Lock;
-use crate::pipeline_file::{PipelineError, Pos, RawPipeline};
+use crate::pipeline_file::{PipelineError, RawPipeline};
 use crate::plan::{Plan, Source};
 use crate::status::old_records;
 use crate::store::Store;
@@ -97,7 +98,11 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
     let allowed: Vec<PathBuf> = plan.allow_paths.iter().map(|p| real_path(p)).collect();
     let mut checked = std::collections::BTreeSet::new();
     for inst in &plan.instances {
-        for input in inst.inputs.iter().filter(|i| i.name != crate::command::PROGRAM_INPUT) {
+        for input in inst
+            .inputs
+            .iter()
+            .filter(|i| i.name != crate::command::PROGRAM_INPUT)
+        {
             for src in &input.sources {
                 let Source::File { text, path } = src else {
                     continue;

@@ -4,7 +4,7 @@
 //! kinds implement the typed [`Stage`] trait; a blanket impl turns every `Stage` into a
 //! [`StageKind`], the object-safe form the engine stores in its [`crate::Registry`].
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::context::{StageContext, StageError};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
@@ -138,7 +138,7 @@ pub struct ParamError {
     pub path: String,
     /// What is wrong and what was expected, e.g. "invalid type: string \"x\", expected f64".
     pub message: String,
-    /// The value is valid but over a size limit (see [`crate::limits`]): `--allow-large`
+    /// The value is valid but over a size limit (see [`crate::base::limits`]): `--allow-large`
     /// accepts it.
     pub over_limit: bool,
 }
@@ -159,8 +159,8 @@ impl ParamError {
             path: path.to_string(),
             message: format!(
                 "{value} is over the limit of {} ({cost}); {}",
-                crate::limits::grouped(limit),
-                crate::limits::LIFT_HINT
+                crate::base::limits::grouped(limit),
+                crate::base::limits::LIFT_HINT
             ),
             over_limit: true,
         }
@@ -179,7 +179,7 @@ pub fn check_size(
     if value > limit {
         errors.push(ParamError::over_limit(
             path,
-            crate::limits::grouped(value),
+            crate::base::limits::grouped(value),
             limit,
             &cost(value as f64),
         ));
@@ -218,7 +218,7 @@ pub trait StageKind: Send + Sync + 'static {
     fn check_params(&self, params: &serde_json::Value) -> Result<(), ParamError>;
     /// Range and size checks of params that [`StageKind::check_params`] accepted, run at plan
     /// time before anything runs: every problem found (empty if none). Sizes over a limit are
-    /// [`ParamError::over_limit`] (see [`crate::limits`]).
+    /// [`ParamError::over_limit`] (see [`crate::base::limits`]).
     fn validate_params(&self, _params: &serde_json::Value) -> Vec<ParamError> {
         Vec::new()
     }

@@ -5,8 +5,8 @@
 //! DAG; the runner executes what is out of date, caches every result by content in the
 //! store, and records what it did in `pipeline.lock`.
 
+pub mod base;
 pub mod builtin;
-pub mod canonical;
 /// Digests of the engine's own kinds' source, written by `build.rs`.
 pub mod code {
     include!(concat!(env!("OUT_DIR"), "/engine_code.rs"));
@@ -15,18 +15,15 @@ pub mod command;
 pub mod context;
 pub mod dag;
 pub mod error;
-pub mod events;
 pub mod executor;
 pub mod experiment;
 pub mod gc;
 pub mod inputs;
 pub mod kind;
-pub mod limits;
 pub mod lockfile;
 pub mod memo;
 pub mod metrics;
 pub mod noop;
-pub mod par;
 pub mod pipeline_file;
 pub mod plan;
 pub mod promote;
@@ -37,20 +34,17 @@ pub mod remote_config;
 pub mod resources;
 pub mod run;
 pub mod runner;
-pub mod scratch;
-pub mod seed;
 pub mod show;
 pub mod status;
 pub mod store;
 pub mod sweep;
 pub mod testing;
-pub mod timing;
 pub mod transfer;
 pub mod verify;
 pub mod workspace;
 pub mod wslock;
 
-pub use canonical::{Digest, canonical_json};
+pub use base::canonical::{Digest, canonical_json};
 pub use context::{InputData, StageContext, StageError, StageOutputs};
 pub use kind::{
     InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind, decode_params,

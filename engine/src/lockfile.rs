@@ -11,7 +11,7 @@
 //! over all their outputs and the digest of a *group* object in the store holding their
 //! blocks. [`Lock::expand`] puts those blocks back in for the commands that need them.
 
-use crate::canonical::{Digest, canonical_json};
+use crate::base::canonical::{Digest, canonical_json};
 use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;

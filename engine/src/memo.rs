@@ -17,7 +17,7 @@
 //! and holds only what kinds put in it. Two threads asking for the same entry at once decode
 //! it once: the second waits for the first.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use std::any::{Any, TypeId};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};

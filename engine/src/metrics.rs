@@ -6,7 +6,7 @@
 //! instances, in matrix order: `METRIC.mean`, `METRIC.min`, `METRIC.max` (and `METRIC.n`, the
 //! number of instances that recorded it).
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT};
 use crate::lockfile::{ItemsRecord, Lock, LockStage};
 use crate::store::Store;

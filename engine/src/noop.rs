@@ -36,9 +36,9 @@
 //! listed under `env:`), for which no record is written at all. A fact that no longer holds
 //! costs only the check; the record never decides what is computed, only that nothing is.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
+use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::error::EngineError;
-use crate::events::{EventKind, EventSink, RunEvent};
 use crate::plan::Plan;
 use crate::record::RunRecord;
 use crate::registry::Registry;
@@ -118,7 +118,7 @@ pub fn request(
     }
     field(&[
         no_remote as u8,
-        crate::limits::allow_large() as u8,
+        crate::base::limits::allow_large() as u8,
         crate::inputs::allow_outside_default() as u8,
     ]);
     Some(Request {
@@ -321,7 +321,7 @@ fn each<T: Sync, R: Send>(
     threads: usize,
     f: impl Fn(&T) -> Option<R> + Sync,
 ) -> Option<Vec<R>> {
-    crate::par::ordered_map(items, threads, f)
+    crate::base::par::ordered_map(items, threads, f)
         .into_iter()
         .map(Option::flatten)
         .collect()
@@ -418,8 +418,8 @@ pub fn replay(
     notice: &mut dyn FnMut(&str),
 ) -> Option<Result<RunReport, EngineError>> {
     let t0 = Instant::now();
-    let mut phases = crate::timing::Phases::start();
-    let started_unix_ms = crate::run::unix_ms();
+    let mut phases = crate::base::timing::Phases::start();
+    let started_unix_ms = crate::base::clock::unix_ms();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
     let bytes = std::fs::read(record_path(ws, Command::Run)).ok()?;
     let split = bytes.iter().position(|&b| b == b'\n')?;
@@ -509,7 +509,7 @@ fn decode_record(json: &[u8], text: &[u8]) -> Option<(RunRecord, Vec<RunEvent>)>
 /// The recorded up-to-date status of the baseline of `ws`, if every fact it rested on
 /// still holds. None: there is none for this request, or something changed.
 pub fn replay_status(ws: &Workspace, req: Request) -> Option<StatusReport> {
-    let mut phases = crate::timing::Phases::start();
+    let mut phases = crate::base::timing::Phases::start();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
     let bytes = std::fs::read(record_path(ws, Command::Status)).ok()?;
     let saved: StatusNoop = serde_json::from_slice(&bytes).ok()?;

@@ -4,27 +4,12 @@
 //! references, params that do not fit) can point at the offending spot. Unknown keys,
 //! duplicate keys and YAML syntax errors are reported by the parser with their positions.
 
+use crate::base::pos::Pos;
 use serde::Deserialize;
 use serde::de::{MapAccess, Visitor};
 use serde_saphyr::Spanned;
 use std::fmt;
 use std::marker::PhantomData;
-
-/// A 1-based line:column position in the pipeline file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Pos {
-    pub line: u32,
-    pub col: u32,
-}
-
-impl Pos {
-    pub fn of<T>(s: &Spanned<T>) -> Pos {
-        Pos {
-            line: s.referenced.line() as u32,
-            col: s.referenced.column() as u32,
-        }
-    }
-}
 
 /// An error in the pipeline file (or in a `--set` override), with its position if known.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -2,15 +2,17 @@
 //! stages expanded into instances, inputs wired, params type-checked, seeds derived, and the
 //! stages put in a stable topological order (declaration order among ready stages).
 
+use crate::base::names::is_identifier;
+use crate::base::names::nearest;
+use crate::base::pos::Pos;
 use crate::kind::StageKind;
 use crate::pipeline_file::{
-    OrderedMap, PipelineError, Pos, RawPipeline, RawStage, parse_override_value, parse_yaml,
+    OrderedMap, PipelineError, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
-use crate::registry::{Registry, nearest};
+use crate::registry::Registry;
 use crate::remote_config::Remotes;
 use crate::resources::Resources;
 use crate::sweep::{Sweep, SweepValues};
-use crate::workspace::is_identifier;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
@@ -279,7 +281,7 @@ fn build<'r>(
     overrides: &[String],
     mode: &PlanScope,
 ) -> Result<Plan<'r>, PipelineError> {
-    let mut phases = crate::timing::Phases::start();
+    let mut phases = crate::base::timing::Phases::start();
     let mut raw = parse_checked(text, file)?;
     phases.mark("plan: parse");
     // Sweep members start from the file as written (parsed once: a sweep of 132 members
@@ -425,7 +427,7 @@ fn build<'r>(
             .map(|n| n.get())
             .unwrap_or(1)
             .min(sweep.members.len() / 8);
-        for (m, resolved) in sweep.members.iter().zip(crate::par::ordered_map(
+        for (m, resolved) in sweep.members.iter().zip(crate::base::par::ordered_map(
             &sweep.members,
             threads,
             resolve_member,
@@ -779,20 +781,22 @@ fn resolve<'r>(
             let n = axes
                 .iter()
                 .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
-            if n > crate::limits::MAX_STAGE_INSTANCES && !crate::limits::allow_large() {
+            if n > crate::base::limits::MAX_STAGE_INSTANCES && !crate::base::limits::allow_large() {
                 let sizes: Vec<String> = axes
                     .iter()
-                    .map(|(k, v)| format!("{k} {}", crate::limits::grouped(v.len() as u64)))
+                    .map(|(k, v)| format!("{k} {}", crate::base::limits::grouped(v.len() as u64)))
                     .collect();
                 return Err(err(
                     st.matrix.0[0].key_pos,
                     format!(
                         "stage `{name}` matrix: {} instances ({}) are over the limit of {} per stage (planning them alone takes about {}); {}",
-                        crate::limits::grouped(n),
+                        crate::base::limits::grouped(n),
                         sizes.join(" x "),
-                        crate::limits::grouped(crate::limits::MAX_STAGE_INSTANCES),
-                        crate::limits::bytes(n as f64 * crate::limits::BYTES_PER_INSTANCE as f64),
-                        crate::limits::LIFT_HINT
+                        crate::base::limits::grouped(crate::base::limits::MAX_STAGE_INSTANCES),
+                        crate::base::limits::bytes(
+                            n as f64 * crate::base::limits::BYTES_PER_INSTANCE as f64
+                        ),
+                        crate::base::limits::LIFT_HINT
                     ),
                 ));
             }
@@ -932,7 +936,7 @@ fn resolve<'r>(
                 )
             })?;
             for e in d.kind.validate_params(&params) {
-                if e.over_limit && crate::limits::allow_large() {
+                if e.over_limit && crate::base::limits::allow_large() {
                     continue;
                 }
                 let key = (name.to_string(), e.path.clone(), e.message.clone());
@@ -959,7 +963,7 @@ fn resolve<'r>(
                 });
             }
             let seed = match &st.seed {
-                None => crate::seed::derive(pipeline_seed, &label),
+                None => crate::base::seed::derive(pipeline_seed, &label),
                 Some(s) => {
                     let v = substitute(&s.value, &scope)
                         .map_err(|e| err(pos_of(s), format!("stage `{name}` seed: {e}")))?;
@@ -1254,13 +1258,13 @@ fn resolve<'r>(
                 } else if p.instances == p.of {
                     format!(
                         "stage `{stage}` (all {} instances)",
-                        crate::limits::grouped(p.instances as u64)
+                        crate::base::limits::grouped(p.instances as u64)
                     )
                 } else {
                     format!(
                         "stage `{stage}` ({} of {} instances, e.g. `{}`)",
-                        crate::limits::grouped(p.instances as u64),
-                        crate::limits::grouped(p.of as u64),
+                        crate::base::limits::grouped(p.instances as u64),
+                        crate::base::limits::grouped(p.of as u64),
                         p.which
                     )
                 };
@@ -1331,7 +1335,7 @@ fn check_command_fields(name: &str, st: &RawStage, file: &str) -> Result<(), Pip
                 ),
             ));
         }
-        if !crate::workspace::is_plain_file_name(&e.value)
+        if !crate::base::names::is_plain_file_name(&e.value)
             || e.value == crate::kind::METRICS_OUTPUT.file
         {
             return Err(err(
@@ -2010,7 +2014,7 @@ mod plan_tests {
         let i = &plan.instances[4];
         assert_eq!(i.label, "sweep[s=2,t=1]");
         assert_eq!(i.params, serde_json::json!({"n": 3, "scale": 2}));
-        assert_eq!(i.seed, crate::seed::derive(2007, "sweep[s=2,t=1]"));
+        assert_eq!(i.seed, crate::base::seed::derive(2007, "sweep[s=2,t=1]"));
         assert_eq!(plan.instances[7].seed, 42, "explicit seed");
         assert_eq!(plan.stages[1].deps, vec![0]);
         assert_eq!(
@@ -2037,7 +2041,7 @@ mod plan_tests {
         assert_eq!(plan.instances[7].params["n"], 2);
         assert_eq!(
             plan.instances[0].seed,
-            crate::seed::derive(1, "sweep[s=1,t=0]")
+            crate::base::seed::derive(1, "sweep[s=1,t=0]")
         );
     }
 

@@ -10,13 +10,15 @@
 //! mapping param (`affordances.mcmc.steps`), a param that the file does not write (it was
 //! added by `--set`), a value written over several lines.
 
+use crate::base::atomic::write_beside;
+use crate::base::pos::Pos;
 use crate::error::EngineError;
 use crate::experiment::ExperimentMeta;
 use crate::lockfile::{Lock, is_group};
-use crate::pipeline_file::{PipelineError, Pos, RawPipeline, parse_override_value, parse_yaml};
+use crate::pipeline_file::{PipelineError, RawPipeline, parse_override_value, parse_yaml};
 use crate::plan::{Plan, plan_from_text};
 use crate::registry::Registry;
-use crate::run::{publish_stage, read_lock, write_beside};
+use crate::run::{publish_stage, read_lock};
 use crate::store::Store;
 use crate::workspace::Workspace;
 use serde::Serialize;

@@ -3,9 +3,9 @@
 //!
 //! The record may hold wall-clock times: it is provenance, never an artifact, never hashed.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
+use crate::base::events::RunEvent;
 use crate::error::EngineError;
-use crate::events::RunEvent;
 use crate::store::Store;
 use crate::workspace::Workspace;
 use serde::{Deserialize, Serialize};

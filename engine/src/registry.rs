@@ -1,5 +1,6 @@
 //! The registry of stage kinds the binary knows, looked up by the `uses:` name.
 
+use crate::base::names::{is_identifier, is_plain_file_name, nearest};
 use crate::context::{StageContext, StageError};
 use crate::kind::{InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind};
 use std::collections::BTreeMap;
@@ -23,12 +24,12 @@ impl Registry {
     pub fn register(&mut self, kind: Box<dyn StageKind>) {
         let name = kind.name();
         assert!(
-            crate::workspace::is_identifier(name),
+            is_identifier(name),
             "stage kind name `{name}` must match [a-z][a-z0-9_]*"
         );
         for o in kind.outputs() {
             assert!(
-                crate::workspace::is_plain_file_name(o.file),
+                is_plain_file_name(o.file),
                 "kind `{name}` output `{}` has file name `{}`: it must be a plain file name (no `/`, `\\`, `..`)",
                 o.name,
                 o.file
@@ -124,57 +125,5 @@ impl StageKind for WithMetrics {
     }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         self.inner.run(ctx)
-    }
-}
-
-/// The candidate closest to `name` by edit distance, if within a third of its length (at
-/// least 2 edits) or if one is a prefix of the other.
-pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let mut best: Option<(usize, &'a str)> = None;
-    for c in candidates {
-        let d = edit_distance(name, c);
-        if best.is_none_or(|(bd, _)| d < bd) {
-            best = Some((d, c));
-        }
-    }
-    let (d, c) = best?;
-    let limit = (name.chars().count().max(c.chars().count()) / 3).max(2);
-    (d <= limit || c.starts_with(name) || name.starts_with(c)).then_some(c)
-}
-
-/// Levenshtein distance over chars.
-pub fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != *cb);
-            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn edit_distance_by_hand() {
-        assert_eq!(edit_distance("", ""), 0);
-        assert_eq!(edit_distance("lern", "learn"), 1);
-        assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(edit_distance("abc", ""), 3);
-    }
-
-    #[test]
-    fn nearest_suggests_typos_only() {
-        let names = ["learn", "combine", "random_vector"];
-        assert_eq!(nearest("lern", names), Some("learn"));
-        assert_eq!(nearest("random_vec", names), Some("random_vector"));
-        assert_eq!(nearest("zzzzzzzz", names), None);
     }
 }

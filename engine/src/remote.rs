@@ -12,7 +12,8 @@
 //! cache key, a lock or a run record. A remote that stops answering is given up for the rest
 //! of the command with one notice ([`Breaker`]); the run then computes locally.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
+use crate::base::par::parallel_map;
 use crate::plan::Plan;
 use crate::store::{ObjectState, RunEntry, Store, StoreError};
 use std::sync::Arc;
@@ -66,7 +67,7 @@ pub enum RemoteError {
 /// A shared cache in the Bazel HTTP remote-cache layout. Calls block; they may be made from
 /// many threads at once (the engine bounds how many, see [`RemoteCache::parallelism`]).
 pub trait RemoteCache: Send + Sync {
-    /// The remote's address for messages, with credentials removed (see [`redact_url`]).
+    /// The remote's address for messages, with credentials removed (see [`redact_url`](crate::base::url::redact_url)).
     fn url(&self) -> &str;
     /// The entry's bytes, or `None` when the remote does not have it.
     fn get(&self, key: &RemoteKey) -> Result<Option<Vec<u8>>, RemoteError>;
@@ -97,63 +98,6 @@ impl std::fmt::Debug for Remote {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "Remote({})", self.0.url())
     }
-}
-
-/// The URL with any `user:password@` replaced by `***@` and any query string (which may hold a
-/// signature or token) replaced by `?***`, so that it can be printed.
-pub fn redact_url(url: &str) -> String {
-    let (scheme, rest) = match url.find("://") {
-        Some(i) => (&url[..i + 3], &url[i + 3..]),
-        None => ("", url),
-    };
-    let authority_end = rest.find(['/', '?', '#']).unwrap_or(rest.len());
-    let (authority, tail) = rest.split_at(authority_end);
-    let authority = match authority.rfind('@') {
-        Some(i) => format!("***@{}", &authority[i + 1..]),
-        None => authority.to_string(),
-    };
-    let tail = match tail.find('?') {
-        Some(i) => format!("{}?***", &tail[..i]),
-        None => tail.to_string(),
-    };
-    format!("{scheme}{authority}{tail}")
-}
-
-/// Whether the URL carries credentials (`user:password@` or a user name).
-pub fn has_userinfo(url: &str) -> bool {
-    let rest = url.split_once("://").map(|(_, r)| r).unwrap_or(url);
-    let authority = &rest[..rest.find(['/', '?', '#']).unwrap_or(rest.len())];
-    authority.contains('@')
-}
-
-/// `f` over every item on at most `limit` threads; results in the items' order.
-pub fn parallel_map<T: Sync, R: Send>(
-    items: &[T],
-    limit: usize,
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    let threads = limit.clamp(1, items.len().max(1));
-    if threads == 1 {
-        return items.iter().map(f).collect();
-    }
-    let next = AtomicUsize::new(0);
-    let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
-    let slots = Mutex::new(&mut out);
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(item) = items.get(i) else { break };
-                    let r = f(item);
-                    slots.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(r);
-                }
-            });
-        }
-    });
-    // Every index below len was taken by exactly one thread; a panicking `f` propagates out of
-    // the scope above, so every slot is filled here.
-    out.into_iter().flatten().collect()
 }
 
 /// Gives a remote up for the rest of a command after it failed to answer (or refused us),
@@ -449,37 +393,6 @@ impl ReadThrough {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn credentials_and_queries_are_redacted() {
-        assert_eq!(
-            redact_url("https://alice:s3cret@cache.example/p/x?sig=abc"),
-            "https://***@cache.example/p/x?***"
-        );
-        assert_eq!(redact_url("s3://bucket/prefix"), "s3://bucket/prefix");
-        assert_eq!(redact_url("http://u@h:8080"), "http://***@h:8080");
-        // An @ in the path is not userinfo.
-        assert_eq!(redact_url("http://h/a@b"), "http://h/a@b");
-        assert!(has_userinfo("https://alice:pw@h/x"));
-        assert!(!has_userinfo("https://h/a@b"));
-    }
-
-    #[test]
-    fn parallel_map_keeps_order_and_bounds_threads() {
-        let items: Vec<u64> = (0..1000).collect();
-        let live = AtomicUsize::new(0);
-        let peak = AtomicUsize::new(0);
-        let out = parallel_map(&items, 7, |&x| {
-            let n = live.fetch_add(1, Ordering::SeqCst) + 1;
-            peak.fetch_max(n, Ordering::SeqCst);
-            std::thread::yield_now();
-            live.fetch_sub(1, Ordering::SeqCst);
-            x * 2
-        });
-        assert_eq!(out, items.iter().map(|x| x * 2).collect::<Vec<_>>());
-        assert!(peak.load(Ordering::SeqCst) <= 7);
-        assert!(parallel_map(&[] as &[u8], 4, |_| 0).is_empty());
-    }
 
     #[test]
     fn breaker_trips_once_on_unreachable_and_after_repeated_oddities() {

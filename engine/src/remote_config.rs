@@ -16,9 +16,9 @@
 //! file never carries credentials (the pipeline file is committed and archived): those come
 //! from the environment. Remotes are not part of any cache key or of the lock.
 
+use crate::base::names::is_identifier;
+use crate::base::url::{has_userinfo, is_url, redact_url};
 use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
-use crate::remote::{has_userinfo, redact_url};
-use crate::workspace::is_identifier;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -31,20 +31,6 @@ pub struct Remotes {
     pub entries: Vec<(String, String)>,
     /// The `default:` entry: a name among `entries`, or a URL.
     pub default: Option<String>,
-}
-
-/// Whether `s` looks like `scheme://rest`.
-pub fn is_url(s: &str) -> bool {
-    match s.split_once("://") {
-        Some((scheme, rest)) => {
-            !rest.is_empty()
-                && scheme.starts_with(|c: char| c.is_ascii_alphabetic())
-                && scheme
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c))
-        }
-        None => false,
-    }
 }
 
 impl Remotes {

@@ -1,9 +1,11 @@
 //! `pipeline run`: lock the workspace, execute what is out of date, then write the lock,
 //! publish `results/` and save the run record.
 
-use crate::canonical::Digest;
+use crate::base::atomic::write_beside;
+use crate::base::canonical::Digest;
+use crate::base::clock::unix_ms;
+use crate::base::events::EventSink;
 use crate::error::EngineError;
-use crate::events::EventSink;
 use crate::executor::{ExecutorChoice, Interrupt};
 use crate::experiment::{ExperimentMeta, RunState};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
@@ -19,7 +21,6 @@ use crate::workspace::Workspace;
 use crate::wslock::WorkspaceLock;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
@@ -104,7 +105,7 @@ pub fn run(
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunReport, EngineError> {
     let t0 = Instant::now();
-    let mut phases = crate::timing::Phases::start();
+    let mut phases = crate::base::timing::Phases::start();
     let started_unix_ms = unix_ms();
     let targets = plan
         .resolve_targets(&opts.targets)
@@ -334,14 +335,6 @@ fn summary_file(
         .then(|| ws.result_path(&st.name, file))
         .flatten()
         .filter(|p| p.is_file())
-}
-
-pub(crate) fn unix_ms() -> u64 {
-    // Provenance only (run records); never reaches an artifact.
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_millis() as u64)
-        .unwrap_or(0)
 }
 
 pub(crate) fn lock_workspace(
@@ -1077,23 +1070,6 @@ pub(crate) fn wanted_results(
         });
     }
     Ok(out)
-}
-
-/// Writes `bytes` to `path` through a temp file in the same directory and a rename.
-pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
-    let io = |e: std::io::Error| EngineError::Failed(format!("writing {}: {e}", path.display()));
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
-    // would make every result private).
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".pipeline-tmp-")
-        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
 }
 
 fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordInstance> {

@@ -7,8 +7,8 @@
 //! hands the rest to the executor. What a stage computes depends only on its key, never on
 //! `-j`, the executor or timing; events are emitted as things happen.
 
-use crate::canonical::Digest;
-use crate::events::{EventKind, EventSink, RunEvent};
+use crate::base::canonical::Digest;
+use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::executor::local::LocalExecutor;
 use crate::executor::slurm::SlurmExecutor;
 use crate::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
@@ -618,7 +618,7 @@ fn probe_stage_locally(
     let ids: Vec<usize> = st.instances.clone().collect();
     let threads = if ids.len() < 64 { 1 } else { threads };
     // A panicking probe thread (it cannot, short of a bug) yields unknown inputs.
-    crate::par::ordered_map(&ids, threads, |&i| one(i))
+    crate::base::par::ordered_map(&ids, threads, |&i| one(i))
         .into_iter()
         .map(Option::flatten)
         .collect()

@@ -1,7 +1,7 @@
 //! `pipeline show STAGE[.OUTPUT]`: find the artifact the lock records for a stage output
 //! (or a matrix item's: `STAGE[k=v,...].OUTPUT`).
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::error::EngineError;
 use crate::kind::METRICS_OUTPUT;
 use crate::lockfile::ItemsRecord;

@@ -1,6 +1,6 @@
 //! `pipeline status [--why]`: what a run would do, and exactly why, without executing.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::error::EngineError;
 use crate::kind::published;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage};

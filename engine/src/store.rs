@@ -9,7 +9,7 @@
 //!   no-op run costs a `stat` per file instead of a read.
 //! - `tmp/`: temp files of interrupted writes, cleared at the start of each run.
 
-use crate::canonical::{Digest, canonical_json};
+use crate::base::canonical::{Digest, canonical_json};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::ffi::OsString;

@@ -20,11 +20,13 @@
 //! gives the member points to its params. The member stages such a source needs are part of
 //! the baseline's plan and lock (grouped under `experiments.NAME`).
 
-use crate::canonical::Digest;
-use crate::pipeline_file::{PipelineError, Pos, RawPipeline};
+use crate::base::canonical::Digest;
+use crate::base::names::is_identifier;
+use crate::base::names::nearest;
+use crate::base::pos::Pos;
+use crate::pipeline_file::{PipelineError, RawPipeline};
 use crate::plan::{Source, StageBuild, matrix_values, topo_order};
-use crate::registry::{Registry, nearest};
-use crate::workspace::is_identifier;
+use crate::registry::Registry;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
@@ -187,14 +189,14 @@ pub fn declared(raw: &RawPipeline, file: &str) -> Result<Vec<Sweep>, PipelineErr
         let n = grid
             .iter()
             .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
-        if n > crate::limits::MAX_SWEEP_MEMBERS && !crate::limits::allow_large() {
+        if n > crate::base::limits::MAX_SWEEP_MEMBERS && !crate::base::limits::allow_large() {
             return Err(err(
                 e.key_pos,
                 format!(
                     "experiment `{name}` grid: {} members are over the limit of {} per sweep (each is a whole pipeline run); {}",
-                    crate::limits::grouped(n),
-                    crate::limits::grouped(crate::limits::MAX_SWEEP_MEMBERS),
-                    crate::limits::LIFT_HINT
+                    crate::base::limits::grouped(n),
+                    crate::base::limits::grouped(crate::base::limits::MAX_SWEEP_MEMBERS),
+                    crate::base::limits::LIFT_HINT
                 ),
             ));
         }

@@ -12,12 +12,13 @@
 //!   then the run-cache entries whose outputs are all present and equal what the lock records.
 //!   Everything lands through the store's atomic writes, under the workspace lock.
 
-use crate::canonical::{Digest, canonical_json};
+use crate::base::canonical::{Digest, canonical_json};
+use crate::base::par::parallel_map;
 use crate::error::EngineError;
 use crate::gc::{References, referenced};
 use crate::lockfile::Lock;
 use crate::remote::{
-    Breaker, FetchError, Fetched, RemoteCache, RemoteError, RemoteKey, fetch_object, parallel_map,
+    Breaker, FetchError, Fetched, RemoteCache, RemoteError, RemoteKey, fetch_object,
 };
 use crate::store::{ObjectState, RunEntry, Store, StoreError};
 use crate::workspace::Workspace;

@@ -2,9 +2,9 @@
 //! `pipeline verify --rerun`: recompute everything into a fresh temporary store and compare
 //! bit for bit with the lock, naming the first stage, output (and matrix item) that differ.
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
+use crate::base::events::EventSink;
 use crate::error::EngineError;
-use crate::events::EventSink;
 use crate::executor::ExecutorChoice;
 use crate::kind::published;
 use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key, is_group};
@@ -437,7 +437,7 @@ pub fn verify_rerun_with(
     }
     .map_err(|e| EngineError::Failed(format!("cannot create a temporary store: {e}")))?;
     // Removed by the interrupt handler too (dropped before `tmp`, declared after it).
-    let _registered = crate::scratch::register(tmp.path());
+    let _registered = crate::base::scratch::register(tmp.path());
     let fresh = Store::open(tmp.path());
     let all: Vec<usize> = (0..plan.stages.len()).collect();
     let files = hash_file_inputs(plan, &fresh, &all).map_err(EngineError::Input)?;

@@ -6,42 +6,8 @@
 //! keeps its lock and results in `<ws>/experiments/NAME/` (`<ws>/<stem>.experiments/NAME/`
 //! for a pipeline file other than `pipeline.yaml`), so it never touches the baseline's.
 
-use std::path::{Component, Path, PathBuf};
-
-/// Whether `s` matches `[a-z][a-z0-9_]*` (stage names, kind names, param and matrix keys).
-pub fn is_identifier(s: &str) -> bool {
-    let mut chars = s.chars();
-    matches!(chars.next(), Some('a'..='z'))
-        && chars.all(|c| matches!(c, 'a'..='z' | '0'..='9' | '_'))
-}
-
-/// Whether `s` is a plain file name that cannot leave its directory.
-pub fn is_plain_file_name(s: &str) -> bool {
-    !s.is_empty()
-        && s != "."
-        && s != ".."
-        && !s.contains(['/', '\\', '\0'])
-        && Path::new(s).components().count() == 1
-        && matches!(Path::new(s).components().next(), Some(Component::Normal(_)))
-}
-
-/// Whether `name` can name an experiment: one or two `/`-separated parts (a sweep member is
-/// `SWEEP/MEMBER`), each of `[A-Za-z0-9._=,+~-]`, not starting with `.` and at most 100
-/// characters, and not `baseline` (which names the pipeline as written).
-pub fn is_experiment_name(name: &str) -> bool {
-    let parts: Vec<&str> = name.split('/').collect();
-    name != "baseline"
-        && parts.len() <= 2
-        && parts.iter().all(|p| {
-            !p.is_empty()
-                && p.len() <= 100
-                && !p.starts_with('.')
-                && p.chars().all(|c| {
-                    c.is_ascii_alphanumeric()
-                        || matches!(c, '.' | '_' | '=' | ',' | '+' | '~' | '-')
-                })
-        })
-}
+use crate::base::names::{is_experiment_name, is_identifier, is_plain_file_name};
+use std::path::{Path, PathBuf};
 
 /// Where a pipeline file's state lives.
 #[derive(Debug, Clone)]
@@ -162,23 +128,6 @@ impl Workspace {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn identifiers() {
-        assert!(is_identifier("fig9_trial"));
-        assert!(is_identifier("a"));
-        for bad in ["", "9a", "A", "a-b", "a.b", "_a", "a b", "é"] {
-            assert!(!is_identifier(bad), "{bad}");
-        }
-    }
-
-    #[test]
-    fn file_names_cannot_escape() {
-        assert!(is_plain_file_name("table1.md"));
-        for bad in ["", ".", "..", "../x", "a/b", "/etc/passwd", "a\\b"] {
-            assert!(!is_plain_file_name(bad), "{bad}");
-        }
-    }
 
     #[test]
     fn experiments_live_beside_the_baseline() {

@@ -53,7 +53,7 @@ impl WorkspaceLock {
         let args: Vec<String> = std::env::args()
             .map(|a| {
                 if a.contains("://") {
-                    crate::remote::redact_url(&a)
+                    crate::base::url::redact_url(&a)
                 } else {
                     a
                 }

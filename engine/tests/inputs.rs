@@ -2,8 +2,8 @@
 //! content hash (plain and matrix stages), and a plan re-pointed at copies in another
 //! directory reproduces the same lock.
 
-use engine::canonical::Digest;
-use engine::events::NullSink;
+use engine::base::canonical::Digest;
+use engine::base::events::NullSink;
 use engine::inputs::{file_inputs, locked_file_digests, remap_file_inputs};
 use engine::lockfile::Lock;
 use engine::run::{RunOptions, run};

@@ -1,7 +1,7 @@
 //! The engine as a library: run a pipeline in a temp workspace, then read back what the run
 //! archive is built from; and the status reasons for a kind whose version was bumped.
 
-use engine::events::{CollectSink, EventKind};
+use engine::base::events::{CollectSink, EventKind};
 use engine::run::{RunOptions, run};
 use engine::{InputSpec, OutputSpec, Registry, Stage, StageContext, StageError, Workspace};
 

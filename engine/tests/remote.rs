@@ -5,8 +5,8 @@
 //! exercised by the root tests (`tests/remote_*.rs`).
 
 use engine::Workspace;
-use engine::canonical::Digest;
-use engine::events::NullSink;
+use engine::base::canonical::Digest;
+use engine::base::events::NullSink;
 use engine::remote::{Remote, RemoteCache, RemoteError, RemoteKey};
 use engine::run::{RunOptions, RunReport, run};
 use engine::transfer::{NoProgress, pull, push};

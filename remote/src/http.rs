@@ -11,7 +11,8 @@
 
 use crate::runtime::runtime;
 use crate::{OpenError, Settings, scrub, unreachable};
-use engine::remote::{RemoteCache, RemoteError, RemoteKey, redact_url};
+use engine::base::url::redact_url;
+use engine::remote::{RemoteCache, RemoteError, RemoteKey};
 use reqwest::{Method, StatusCode};
 
 /// How requests authenticate.

@@ -10,7 +10,7 @@
 //! (`AWS_*` and `~/.aws/`, `GOOGLE_APPLICATION_CREDENTIALS`, `AZURE_*`; for HTTP,
 //! `PIPELINE_HTTP_TOKEN` or `PIPELINE_HTTP_USER`/`PIPELINE_HTTP_PASSWORD`, or `user:pw@` in a
 //! URL given on the command line or in `PIPELINE_REMOTE`). They are never printed: every
-//! URL in a message is redacted ([`engine::remote::redact_url`]).
+//! URL in a message is redacted ([`engine::base::url::redact_url`]).
 //!
 //! Every request has a connect and a read timeout and is retried a bounded number of times
 //! with exponential backoff ([`Settings`]); then it fails as
@@ -20,7 +20,8 @@ pub mod http;
 pub mod objects;
 mod runtime;
 
-use engine::remote::{Remote, RemoteCache, RemoteError, redact_url};
+use engine::base::url::redact_url;
+use engine::remote::{Remote, RemoteCache, RemoteError};
 use std::sync::Arc;
 use std::time::Duration;
 

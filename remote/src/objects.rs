@@ -12,7 +12,8 @@
 
 use crate::runtime::runtime;
 use crate::{OpenError, Settings, scrub};
-use engine::remote::{RemoteCache, RemoteError, RemoteKey, redact_url};
+use engine::base::url::redact_url;
+use engine::remote::{RemoteCache, RemoteError, RemoteKey};
 use object_store::path::Path as StorePath;
 use object_store::prefix::PrefixStore;
 use object_store::{BackoffConfig, ClientConfigKey, ObjectStore, ObjectStoreExt, RetryConfig};

@@ -14,12 +14,12 @@ use crate::progress::progress_sink;
 use archive::{
     ArtifactDifference, ArtifactEntry, EventKind, InputFile, Metric, RunArchive, RunEvent,
 };
+use engine::base::names::is_plain_file_name;
 use engine::error::EngineError;
 use engine::lockfile::Lock;
 use engine::record::{RecordEvent, RecordInstance, RunBundle};
 use engine::run::RunOptions;
 use engine::store::Store;
-use engine::workspace::is_plain_file_name;
 use engine::{Registry, Workspace};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -130,7 +130,7 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
         .join(format!("{}.mcap", ws.stem()));
     let path = a.output.clone().unwrap_or_else(|| default_path.clone());
     check_output(&ws, &run, &path, a.force, a.output.is_none())?;
-    engine::run::write_beside(&path, &bytes)?;
+    engine::base::atomic::write_beside(&path, &bytes).map_err(EngineError::from)?;
 
     let stages = run
         .events
@@ -643,7 +643,7 @@ fn rerun(
                 .map_err(|e| failed(format!("cannot create a temporary directory: {e}")))?;
             // An interrupt removes it too.
             super::executor::install_interrupt_handler(&engine::executor::Interrupt::default());
-            _registered = Some(engine::scratch::register(temp.path()));
+            _registered = Some(engine::base::scratch::register(temp.path()));
             temp.path().to_path_buf()
         }
     };

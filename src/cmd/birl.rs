@@ -34,11 +34,11 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     let steps = problem.config.steps as u64;
     let n_states = problem.mdp.n_states() as f64;
     let limit = stages::limits::MAX_BIRL_STEPS;
-    if steps > limit && !engine::limits::allow_large() {
+    if steps > limit && !engine::base::limits::allow_large() {
         let samples = if a.samples.is_some() {
             format!(
                 ", and {} of samples in memory",
-                engine::limits::bytes(steps as f64 * n_states * 8.0)
+                engine::base::limits::bytes(steps as f64 * n_states * 8.0)
             )
         } else {
             String::new()
@@ -46,10 +46,10 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         eprintln!(
             "error: {}: `steps` = {} is over the limit of {} (roughly {} of sampling on the recycling model's scale{samples}); {}",
             a.mdp.display(),
-            engine::limits::grouped(steps),
-            engine::limits::grouped(limit),
-            engine::limits::duration(steps as f64 * stages::limits::SECS_PER_PROPOSAL),
-            engine::limits::LIFT_HINT
+            engine::base::limits::grouped(steps),
+            engine::base::limits::grouped(limit),
+            engine::base::limits::duration(steps as f64 * stages::limits::SECS_PER_PROPOSAL),
+            engine::base::limits::LIFT_HINT
         );
         return 2;
     }

@@ -81,7 +81,7 @@ impl ExecutorArgs {
 /// SIGINT/SIGTERM: the process groups of running `command` stages are killed; while the run
 /// holds SLURM jobs it is asked to cancel them and stop (a second signal exits at once); at
 /// any other moment it exits at once, which is safe (every write is atomic; the next run
-/// resumes) once the temporary directories in use (`engine::scratch`) are removed.
+/// resumes) once the temporary directories in use (`engine::base::scratch`) are removed.
 /// Installed once per process.
 pub(crate) fn install_interrupt_handler(interrupt: &Interrupt) {
     static INSTALLED: std::sync::Once = std::sync::Once::new();
@@ -94,18 +94,18 @@ pub(crate) fn install_interrupt_handler(interrupt: &Interrupt) {
     let r = ctrlc::set_handler(move || {
         // Programs of `command` stages run in process groups of their own (so a timeout
         // can kill all of them): no child outlives the run.
-        engine::scratch::mark_interrupted();
+        engine::base::scratch::mark_interrupted();
         engine::command::kill_running();
         if !i.is_deferring() {
             // Exiting skips destructors: remove the temporary directories in use first.
-            engine::scratch::remove_all();
+            engine::base::scratch::remove_all();
             std::process::exit(130);
         }
         if i.is_requested() {
             eprintln!(
                 "interrupted again: exiting now; this run's SLURM jobs may still be queued (the next run cancels them)"
             );
-            engine::scratch::remove_all();
+            engine::base::scratch::remove_all();
             std::process::exit(130);
         }
         eprintln!("interrupted: cancelling this run's SLURM jobs (Ctrl-C again to exit at once)");

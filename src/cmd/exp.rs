@@ -978,7 +978,7 @@ fn plot_overlay(
         (dir.join(format!("{stem}.csv")), csv.into_bytes()),
     ];
     for (p, b) in &files {
-        engine::run::write_beside(p, b)?;
+        engine::base::atomic::write_beside(p, b)?;
     }
     report_files(
         g,
@@ -1092,7 +1092,7 @@ fn plot_heatmap(
         (dir.join(format!("{stem}.md")), md.clone().into_bytes()),
     ];
     for (p, b) in &files {
-        engine::run::write_beside(p, b)?;
+        engine::base::atomic::write_beside(p, b)?;
     }
     if !g.json && !g.quiet {
         let _ = write_stdout(&md);

@@ -33,7 +33,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     for s in &a.stages {
         if lock.stage(s).is_none() {
             let names: Vec<&str> = lock.plain_stages().map(|(n, _)| n.as_str()).collect();
-            let hint = engine::registry::nearest(s, names.iter().copied())
+            let hint = engine::base::names::nearest(s, names.iter().copied())
                 .map(|c| format!(" (did you mean `{c}`?)"))
                 .unwrap_or_default();
             return fail(&EngineError::Usage(format!(

@@ -81,7 +81,7 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
 /// Loads the pipeline file named by the global flags, with the overrides of the selected
 /// view (see [`view`]): the whole pipeline.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let mut phases = engine::timing::Phases::start();
+    let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, _) = view(g)?;
     phases.mark("workspace");
     match engine::plan::load(&ws.pipeline_file, reg, &overrides) {
@@ -118,7 +118,7 @@ pub fn noop_request(
 /// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
 /// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
 pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let mut phases = engine::timing::Phases::start();
+    let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, meta) = view(g)?;
     phases.mark("workspace");
     let scope = match meta {

@@ -36,7 +36,7 @@ fn open_url(url: &str) -> Result<Remote, String> {
     Err(format!(
         "cannot use remote {}: this pipeline was built without remote caches (cargo feature \
          `remote`, on by default); rebuild with `cargo install --path . --features remote`",
-        engine::remote::redact_url(url)
+        engine::base::url::redact_url(url)
     ))
 }
 

@@ -1,12 +1,12 @@
 //! Plan-time checks of the stages' params: ranges (a discount in [0, 1), a rate in [0, 1],
 //! a structure that is a DAG over the network's variables) and sizes that scale memory or
-//! time, bounded with the estimated cost (see `engine::limits`; `--allow-large` lifts the
+//! time, bounded with the estimated cost (see `engine::base::limits`; `--allow-large` lifts the
 //! size limits, never the ranges). The defaults are 10 to 1,000 times what the paper's
 //! pipeline asks for (README, Limits).
 
 use engine::ParamError;
+use engine::base::limits::{bytes, duration};
 use engine::kind::check_size;
-use engine::limits::{bytes, duration};
 
 /// Trials simulated by one stage (the paper: 254 and 100).
 pub const MAX_TRIALS: u64 = 1_000_000;

@@ -29,7 +29,7 @@ fn point(chain: &Chain, seed: u64, params: serde_json::Value) -> RecognitionPoin
 #[test]
 fn the_default_point_is_the_recognition_stage_and_noise_raises_the_error() {
     let chain = Chain::new(2007, json!({"mcmc": {"steps": 3000, "burn_in": 300}}));
-    let seed = engine::seed::derive(2007, "recognition");
+    let seed = engine::base::seed::derive(2007, "recognition");
     let p = point(&chain, seed, json!({"demonstrations_per_action": 300}));
     let rec = chain.recognition(
         2007,

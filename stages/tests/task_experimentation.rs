@@ -58,7 +58,7 @@ fn a_run_starts_from_birl_on_the_perturbed_model_and_scores_it_in_the_true_world
     let task = task();
     let demos = demos();
     let model = TransitionTensor::from_json(std::str::from_utf8(&tensor).unwrap()).unwrap();
-    let stream = |n: &str| ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, n));
+    let stream = |n: &str| ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, n));
     let robot = perturb_model(&task, &model, 0.5, &mut stream("perturbation")).unwrap();
     let settings = BirlSettings {
         eta: 3.0,

@@ -147,7 +147,7 @@ fn fig9_target_holds_on_a_reduced_matrix() {
         let mut trials = Vec::new();
         for rate in [0.0, 0.05, 0.10, 0.15] {
             for t in 0..40 {
-                let seed = engine::seed::derive(2007, &format!("fig9 {rate} {t}"));
+                let seed = engine::base::seed::derive(2007, &format!("fig9 {rate} {t}"));
                 trials.push(trial(
                     &tensor,
                     json!({"error_rate": rate, "trial": t, "eta": eta, "refine_map": true}),

@@ -9,7 +9,7 @@
 //! writes nothing of the instance's own.
 
 use super::{ItemRef, Job, Produced};
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::context::{InputData, StageContext};
 use crate::kind::StageKind;
 use crate::memo::DecodeCache;

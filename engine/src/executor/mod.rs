@@ -14,7 +14,7 @@ pub mod slurm;
 pub mod slurm_cli;
 pub mod worker;
 
-use crate::canonical::Digest;
+use crate::base::canonical::Digest;
 use crate::plan::Plan;
 use crate::resources::Resources;
 use crate::store::Store;

@@ -9,7 +9,7 @@
 //! that cannot see the store refuses with a message naming the path it looked for.
 
 use super::instance::{Failure, InstanceSpec, run_instance_with};
-use crate::canonical::{Digest, canonical_json};
+use crate::base::canonical::{Digest, canonical_json};
 use crate::memo::DecodeCache;
 use crate::registry::Registry;
 use crate::store::Store;

@@ -220,9 +220,10 @@ impl Stage for RecordDemonstrations {
         )?;
 
         let seed = ctx.seed();
-        let mut rng_demo = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "demonstrator"));
-        let mut rng_world = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "world"));
-        let mut rng_policy = ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, "policy"));
+        let mut rng_demo =
+            ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, "demonstrator"));
+        let mut rng_world = ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, "world"));
+        let mut rng_policy = ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, "policy"));
 
         let mut steps = Vec::new();
         for pass in 0..p.passes {

@@ -381,7 +381,7 @@ pub fn action_list(task: &Task, actions: &[usize]) -> String {
 
 /// A seed per repetition, derived from the stage's own seed (independent streams).
 pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
-    engine::seed::derive(stage_seed, &format!("repetition {index}"))
+    engine::base::seed::derive(stage_seed, &format!("repetition {index}"))
 }
 
 /// The `tensor` input every BIRL experiment takes: the extracted model.

@@ -167,7 +167,7 @@ impl Stage for ExperimentationRun {
             .filter(|&x| truth.sets[x].is_some())
             .collect();
         let seed = ctx.seed();
-        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, name));
+        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, name));
         let robot_model = perturb_model(&task, &model, p.level, &mut stream("perturbation"))
             .map_err(|e| StageError::new(format!("param `level`: {e}")))?;
         let world_tensor = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;

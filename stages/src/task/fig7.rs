@@ -229,7 +229,7 @@ impl Stage for Fig7 {
         }
         let stage_seed = ctx.seed();
         let seeds: Vec<u64> = (0..p.rollouts)
-            .map(|i| engine::seed::derive(stage_seed, &format!("rollout {i}")))
+            .map(|i| engine::base::seed::derive(stage_seed, &format!("rollout {i}")))
             .collect();
         let runs: Vec<Rollout> = seeds
             .iter()
@@ -253,7 +253,10 @@ impl Stage for Fig7 {
             let label = task.state_name(x);
             let rs: Vec<Rollout> = (0..p.rollouts_per_state)
                 .map(|i| {
-                    let s = engine::seed::derive(stage_seed, &format!("start {label} rollout {i}"));
+                    let s = engine::base::seed::derive(
+                        stage_seed,
+                        &format!("start {label} rollout {i}"),
+                    );
                     rollout(
                         &task,
                         &world,

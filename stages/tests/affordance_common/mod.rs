@@ -84,7 +84,7 @@ impl Chain {
         world: Vec<u8>,
         trials: usize,
     ) -> Chain {
-        let seed = |name: &str| engine::seed::derive(pipeline_seed, name);
+        let seed = |name: &str| engine::base::seed::derive(pipeline_seed, name);
         let sim = run(
             &simulate::SimulateTrials,
             seed("trials"),
@@ -127,7 +127,7 @@ impl Chain {
     pub fn recognition(&self, pipeline_seed: u64, params: Value) -> engine::StageOutputs {
         run(
             &recognition::Recognition,
-            engine::seed::derive(pipeline_seed, "recognition"),
+            engine::base::seed::derive(pipeline_seed, "recognition"),
             params,
             &[
                 ("network", self.network()),

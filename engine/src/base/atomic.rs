@@ -1,0 +1,55 @@
+//! Atomic writes of workspace files (`results/`, locks, experiment files): the bytes go to a
+//! temp file in the same directory, which is then renamed over the target, so a reader (or a
+//! kill at any moment) sees the old file or the new one, never a part.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A file could not be written; the message names it.
+#[derive(Debug, thiserror::Error)]
+#[error("writing {}: {source}", path.display())]
+pub struct WriteError {
+    pub path: PathBuf,
+    pub source: std::io::Error,
+}
+
+/// Writes `bytes` to `path` through a temp file in the same directory and a rename.
+pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let io = |source: std::io::Error| WriteError {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
+    // would make every result private).
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".pipeline-tmp-")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+        .tempfile_in(dir)
+        .map_err(io)?;
+    tmp.write_all(bytes).map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_write_replaces_the_file_and_leaves_no_temp_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub").join("x.txt");
+        write_beside(&path, b"one").unwrap();
+        write_beside(&path, b"two").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(dir.path().join("sub"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["x.txt"]);
+        let e = write_beside(&dir.path().join("sub/x.txt/y"), b"z").unwrap_err();
+        assert!(e.to_string().starts_with("writing "), "{e}");
+    }
+}

@@ -1,0 +1,108 @@
+//! Names: what may name a stage, a kind, a file or an experiment, and the nearest valid name
+//! to suggest when one is mistyped.
+
+use std::path::{Component, Path};
+
+/// Whether `s` matches `[a-z][a-z0-9_]*` (stage names, kind names, param and matrix keys).
+pub fn is_identifier(s: &str) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some('a'..='z'))
+        && chars.all(|c| matches!(c, 'a'..='z' | '0'..='9' | '_'))
+}
+
+/// Whether `s` is a plain file name that cannot leave its directory.
+pub fn is_plain_file_name(s: &str) -> bool {
+    !s.is_empty()
+        && s != "."
+        && s != ".."
+        && !s.contains(['/', '\\', '\0'])
+        && Path::new(s).components().count() == 1
+        && matches!(Path::new(s).components().next(), Some(Component::Normal(_)))
+}
+
+/// Whether `name` can name an experiment: one or two `/`-separated parts (a sweep member is
+/// `SWEEP/MEMBER`), each of `[A-Za-z0-9._=,+~-]`, not starting with `.` and at most 100
+/// characters, and not `baseline` (which names the pipeline as written).
+pub fn is_experiment_name(name: &str) -> bool {
+    let parts: Vec<&str> = name.split('/').collect();
+    name != "baseline"
+        && parts.len() <= 2
+        && parts.iter().all(|p| {
+            !p.is_empty()
+                && p.len() <= 100
+                && !p.starts_with('.')
+                && p.chars().all(|c| {
+                    c.is_ascii_alphanumeric()
+                        || matches!(c, '.' | '_' | '=' | ',' | '+' | '~' | '-')
+                })
+        })
+}
+
+/// The candidate closest to `name` by edit distance, if within a third of its length (at
+/// least 2 edits) or if one is a prefix of the other.
+pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let mut best: Option<(usize, &'a str)> = None;
+    for c in candidates {
+        let d = edit_distance(name, c);
+        if best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, c));
+        }
+    }
+    let (d, c) = best?;
+    let limit = (name.chars().count().max(c.chars().count()) / 3).max(2);
+    (d <= limit || c.starts_with(name) || name.starts_with(c)).then_some(c)
+}
+
+/// Levenshtein distance over chars.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    let mut cur = vec![0; b.len() + 1];
+    for (i, ca) in a.chars().enumerate() {
+        cur[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identifiers() {
+        assert!(is_identifier("fig9_trial"));
+        assert!(is_identifier("a"));
+        for bad in ["", "9a", "A", "a-b", "a.b", "_a", "a b", "é"] {
+            assert!(!is_identifier(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn file_names_cannot_escape() {
+        assert!(is_plain_file_name("table1.md"));
+        for bad in ["", ".", "..", "../x", "a/b", "/etc/passwd", "a\\b"] {
+            assert!(!is_plain_file_name(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn edit_distance_by_hand() {
+        assert_eq!(edit_distance("", ""), 0);
+        assert_eq!(edit_distance("lern", "learn"), 1);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("abc", ""), 3);
+    }
+
+    #[test]
+    fn nearest_suggests_typos_only() {
+        let names = ["learn", "combine", "random_vector"];
+        assert_eq!(nearest("lern", names), Some("learn"));
+        assert_eq!(nearest("random_vec", names), Some("random_vector"));
+        assert_eq!(nearest("zzzzzzzz", names), None);
+    }
+}
