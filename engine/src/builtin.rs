@@ -4,9 +4,9 @@
 //! nondeterministic `test_nondeterministic` (for testing `verify --rerun`) is registered only
 //! when the environment variable `PIPELINE_TEST_KINDS=1` is set.
 
-use crate::context::{StageContext, StageError};
+use crate::kind::context::{StageContext, StageError};
+use crate::kind::registry::Registry;
 use crate::kind::{InputSpec, OutputSpec, Stage};
-use crate::registry::Registry;
 use rand::RngExt;
 use serde::Deserialize;
 
@@ -257,7 +257,7 @@ impl Stage for Nondeterministic {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::run_kind;
+    use crate::kind::testing::run_kind;
     use serde_json::json;
 
     #[test]

@@ -29,7 +29,7 @@
 //! its own process group, which is killed on timeout and on Ctrl-C.
 
 use crate::base::canonical::Digest;
-use crate::context::{StageContext, StageError};
+use crate::kind::context::{StageContext, StageError};
 use crate::kind::{InputSpec, OutputSpec, ParamError, StageKind};
 use serde::Deserialize;
 use serde_json::Value;

@@ -12,7 +12,6 @@ pub mod code {
     include!(concat!(env!("OUT_DIR"), "/engine_code.rs"));
 }
 pub mod command;
-pub mod context;
 pub mod dag;
 pub mod error;
 pub mod executor;
@@ -21,14 +20,12 @@ pub mod gc;
 pub mod inputs;
 pub mod kind;
 pub mod lockfile;
-pub mod memo;
 pub mod metrics;
 pub mod noop;
 pub mod pipeline_file;
 pub mod plan;
 pub mod promote;
 pub mod record;
-pub mod registry;
 pub mod remote;
 pub mod remote_config;
 pub mod resources;
@@ -38,17 +35,16 @@ pub mod show;
 pub mod status;
 pub mod store;
 pub mod sweep;
-pub mod testing;
 pub mod transfer;
 pub mod verify;
 pub mod workspace;
 pub mod wslock;
 
 pub use base::canonical::{Digest, canonical_json};
-pub use context::{InputData, StageContext, StageError, StageOutputs};
+pub use kind::context::{InputData, StageContext, StageError, StageOutputs};
+pub use kind::memo::DecodeCache;
+pub use kind::registry::Registry;
 pub use kind::{
     InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind, decode_params,
 };
-pub use memo::DecodeCache;
-pub use registry::Registry;
 pub use workspace::Workspace;

@@ -39,9 +39,9 @@
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::error::EngineError;
+use crate::kind::registry::Registry;
 use crate::plan::Plan;
 use crate::record::RunRecord;
-use crate::registry::Registry;
 use crate::run::{RunReport, WantedResult};
 use crate::runner::{InstanceResult, Status};
 use crate::status::StatusReport;

@@ -6,10 +6,10 @@ use crate::base::names::is_identifier;
 use crate::base::names::nearest;
 use crate::base::pos::Pos;
 use crate::kind::StageKind;
+use crate::kind::registry::Registry;
 use crate::pipeline_file::{
     OrderedMap, PipelineError, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
-use crate::registry::Registry;
 use crate::remote_config::Remotes;
 use crate::resources::Resources;
 use crate::sweep::{Sweep, SweepValues};

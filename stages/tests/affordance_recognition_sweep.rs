@@ -6,7 +6,7 @@
 mod affordance_common;
 
 use affordance_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::affordance::recognition_sweep::{
     RecognitionPoint, RecognitionPointStage, RecognitionSensitivity, SensitivitySummary,

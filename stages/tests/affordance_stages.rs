@@ -1,11 +1,11 @@
-//! The affordance stage kinds one by one, through `engine::testing::run_kind`: determinism
+//! The affordance stage kinds one by one, through `engine::kind::testing::run_kind`: determinism
 //! under the seed, params and their errors, the Fig. 2 table against brute-force
 //! enumeration, online update equal to batch learning, and the demonstrations round trip.
 
 mod affordance_common;
 
 use affordance_common::{Chain, file, out, run};
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::affordance::{
     demonstrations, discretize, import, learn, recognition, simulate, update,

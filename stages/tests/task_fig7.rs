@@ -6,7 +6,7 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::task::fig7::{Fig7, Fig7Summary};
 use stages::task::table1::{Table1, Table1Summary};

@@ -6,7 +6,7 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::task::confusion::RecognitionConfusion;
 use stages::task::fig9::{ErrorModelKind, Fig9, Fig9Summary, Fig9Trial, TrialResult, summarize};

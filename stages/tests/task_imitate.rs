@@ -3,7 +3,7 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::pairs::{NamedPair, StateActionPairs};
 use stages::task::imitate::{Imitate, ImitateSummary};

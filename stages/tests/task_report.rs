@@ -4,7 +4,7 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::affordance::recognition_sweep::{
     EvidenceErrors, RecognitionPoint, RecognitionSensitivity,

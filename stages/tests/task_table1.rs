@@ -5,7 +5,7 @@
 mod task_common;
 
 use engine::DecodeCache;
-use engine::testing::{run_kind, run_kind_with_cache};
+use engine::kind::testing::{run_kind, run_kind_with_cache};
 use serde_json::json;
 use stages::task::table1::{Table1, Table1Summary};
 use task_common::*;

@@ -5,7 +5,7 @@
 
 mod task_common;
 
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;

@@ -10,9 +10,9 @@
 
 use super::{ItemRef, Job, Produced};
 use crate::base::canonical::Digest;
-use crate::context::{InputData, StageContext};
 use crate::kind::StageKind;
-use crate::memo::DecodeCache;
+use crate::kind::context::{InputData, StageContext};
+use crate::kind::memo::DecodeCache;
 use crate::plan::Plan;
 use crate::store::{RunEntry, Store, StoreError};
 use serde::{Deserialize, Serialize};
@@ -133,7 +133,7 @@ pub fn run_instance(
     run_instance_with(kind, spec, store, None)
 }
 
-/// [`run_instance`] with the run's cache of decoded inputs (see [`crate::memo`]).
+/// [`run_instance`] with the run's cache of decoded inputs (see [`crate::kind::memo`]).
 pub fn run_instance_with(
     kind: &dyn StageKind,
     spec: &InstanceSpec,

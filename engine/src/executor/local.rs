@@ -4,7 +4,7 @@
 
 use super::instance::{InstanceSpec, run_instance_with};
 use super::{ExecContext, Executor, Job, Update};
-use crate::memo::DecodeCache;
+use crate::kind::memo::DecodeCache;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -32,7 +32,7 @@ impl LocalExecutor {
         let job_rx = Arc::new(Mutex::new(job_rx));
         let (msg_tx, msg_rx) = mpsc::channel::<Update>();
         let cancelled = Arc::new(AtomicBool::new(false));
-        // Decoded inputs shared by this run's instances (kinds opt in, see crate::memo).
+        // Decoded inputs shared by this run's instances (kinds opt in, see crate::kind::memo).
         let decode_cache = Arc::new(DecodeCache::new());
         for _ in 0..threads.max(1) {
             let decode_cache = Arc::clone(&decode_cache);

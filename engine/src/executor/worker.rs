@@ -10,8 +10,8 @@
 
 use super::instance::{Failure, InstanceSpec, run_instance_with};
 use crate::base::canonical::{Digest, canonical_json};
-use crate::memo::DecodeCache;
-use crate::registry::Registry;
+use crate::kind::memo::DecodeCache;
+use crate::kind::registry::Registry;
 use crate::store::Store;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -103,7 +103,7 @@ struct DemosYaml;
 struct TensorJson;
 
 /// [`read_task`], decoded once per run for every instance whose input holds the same bytes
-/// (see `engine::memo`).
+/// (see `engine::kind::memo`).
 pub(crate) fn shared_task(ctx: &StageContext<'_>, name: &str) -> Result<Arc<Task>, StageError> {
     ctx.decoded::<TaskYaml, _>(&[name], |ctx| read_task(ctx, name))
 }

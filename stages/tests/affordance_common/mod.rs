@@ -1,11 +1,11 @@
 //! Shared helpers of the affordance stage tests: the example pipeline's chain of stages run
-//! in memory through `engine::testing::run_kind`, with the seeds the engine would derive
+//! in memory through `engine::kind::testing::run_kind`, with the seeds the engine would derive
 //! for the stage names of `examples/affordances.yaml`.
 
 #![allow(dead_code)]
 
 use engine::StageKind;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::{Value, json};
 use stages::affordance::{discretize, learn, recognition, simulate};
 use std::path::PathBuf;

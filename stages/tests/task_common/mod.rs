@@ -146,7 +146,7 @@ pub fn s1_network_json() -> Vec<u8> {
 
 /// The S1 model tensor (`extract_transitions` with default params on [`s1_network`]).
 pub fn s1_tensor_json() -> Vec<u8> {
-    let out = engine::testing::run_kind(
+    let out = engine::kind::testing::run_kind(
         &stages::task::extract::ExtractTransitions,
         1,
         &serde_json::json!({}),

@@ -1,7 +1,7 @@
 //! The registry of stage kinds the binary knows, looked up by the `uses:` name.
 
 use crate::base::names::{is_identifier, is_plain_file_name, nearest};
-use crate::context::{StageContext, StageError};
+use crate::kind::context::{StageContext, StageError};
 use crate::kind::{InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind};
 use std::collections::BTreeMap;
 

@@ -6,8 +6,8 @@
 
 use crate::base::canonical::Digest;
 use crate::base::canonical::canonical_json;
+use crate::kind::memo::DecodeCache;
 use crate::kind::{METRICS_OUTPUT, OutputSpec, ParamError, StageKind};
-use crate::memo::DecodeCache;
 use rand::SeedableRng;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -98,7 +98,7 @@ pub struct StageContext<'a> {
 
 impl<'a> StageContext<'a> {
     /// Builds a context; the engine does this, and so can tests of a kind (see
-    /// [`crate::testing::run_kind`] for the one-call form).
+    /// [`crate::kind::testing::run_kind`] for the one-call form).
     pub fn new(
         kind: &'a dyn StageKind,
         label: &'a str,
@@ -127,7 +127,7 @@ impl<'a> StageContext<'a> {
     }
 
     /// `decode(self)`, memoised per run: an instance whose inputs `inputs` hold the same
-    /// bytes as an earlier one's gets the value that one decoded (see [`crate::memo`]). `D`
+    /// bytes as an earlier one's gets the value that one decoded (see [`crate::kind::memo`]). `D`
     /// names the decoding (a marker type of the kind's own); the value must depend on
     /// nothing but those inputs' bytes (not on params, the seed or the label), so the
     /// result is the same with and without a cache. Errors are not kept.
@@ -155,7 +155,7 @@ impl<'a> StageContext<'a> {
     }
 
     /// A value that is a pure function of `key`, computed once per run and shared by every
-    /// instance that asks for the same `D` and `key` (see [`crate::memo`]); without a cache,
+    /// instance that asks for the same `D` and `key` (see [`crate::kind::memo`]); without a cache,
     /// computed every time. `key` must encode everything the value depends on (the content of
     /// what it reads, the params and seed it uses), so the result is the same with and without
     /// the cache. For work that instances with different params have in common, e.g. a
@@ -456,12 +456,26 @@ mod tests {
 
     struct Squares;
 
+    /// A kind with nothing declared: the memo tests need a context, not a kind.
+    struct Nothing;
+    impl crate::kind::Stage for Nothing {
+        type Params = serde_json::Value;
+        const NAME: &'static str = "nothing";
+        const VERSION: u32 = 1;
+        const DOC: &'static str = "";
+        const INPUTS: &'static [crate::kind::InputSpec] = &[];
+        const OUTPUTS: &'static [OutputSpec] = &[];
+        fn run(&self, _: serde_json::Value, _: &mut StageContext<'_>) -> Result<(), StageError> {
+            Ok(())
+        }
+    }
+
     fn keys(n: usize) -> Vec<Vec<u8>> {
         (0..n).map(|i| format!("square {i}").into_bytes()).collect()
     }
 
     fn with_context<R>(cache: Option<&DecodeCache>, f: impl FnOnce(&StageContext<'_>) -> R) -> R {
-        let kind = crate::builtin::RandomVector;
+        let kind = Nothing;
         let (params, inputs) = (serde_json::json!({}), BTreeMap::new());
         let mut ctx = StageContext::new(&kind, "test", 0, &params, &inputs);
         if let Some(cache) = cache {

@@ -1,11 +1,18 @@
-//! Stage kinds: the contract between the engine and the code that does the work.
+//! The stage-author API: the contract between the engine and the code that does the work.
 //!
 //! A kind declares its name, version, inputs and outputs, checks its params and runs. Most
 //! kinds implement the typed [`Stage`] trait; a blanket impl turns every `Stage` into a
-//! [`StageKind`], the object-safe form the engine stores in its [`crate::Registry`].
+//! [`StageKind`], the object-safe form the engine stores in its [`registry::Registry`]. A
+//! running instance sees its [`context::StageContext`]; work that instances share goes
+//! through [`memo`]; [`testing`] runs a kind without a pipeline.
+
+pub mod context;
+pub mod memo;
+pub mod registry;
+pub mod testing;
 
 use crate::base::canonical::Digest;
-use crate::context::{StageContext, StageError};
+use context::{StageContext, StageError};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 
@@ -105,7 +112,7 @@ impl OutputSpec {
 /// metrics are content-hashed, cached, locked and compared by `verify --rerun` like any
 /// artifact, and `STAGE.metrics` can be wired into another stage.
 ///
-/// [`StageContext::metric`]: crate::context::StageContext::metric
+/// [`StageContext::metric`]: crate::kind::context::StageContext::metric
 pub const METRICS_OUTPUT: OutputSpec = OutputSpec {
     name: "metrics",
     file: "metrics.json",

@@ -1,8 +1,8 @@
 //! Helpers for unit-testing a stage kind without a pipeline file or a store.
 
-use crate::context::{InputData, StageContext, StageError, StageOutputs};
 use crate::kind::StageKind;
-use crate::memo::DecodeCache;
+use crate::kind::context::{InputData, StageContext, StageError, StageOutputs};
+use crate::kind::memo::DecodeCache;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
