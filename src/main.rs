@@ -14,7 +14,7 @@ use std::process::ExitCode;
 /// Every stage kind this binary knows.
 fn registry() -> Registry {
     let mut reg = Registry::new();
-    engine::builtin::register(&mut reg);
+    engine::kinds::register(&mut reg);
     stages::register(&mut reg);
     reg
 }

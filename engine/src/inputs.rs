@@ -101,7 +101,7 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
         for input in inst
             .inputs
             .iter()
-            .filter(|i| i.name != crate::command::PROGRAM_INPUT)
+            .filter(|i| i.name != crate::kinds::command::PROGRAM_INPUT)
         {
             for src in &input.sources {
                 let Source::File { text, path } = src else {

@@ -6,12 +6,6 @@
 //! store, and records what it did in `pipeline.lock`.
 
 pub mod base;
-pub mod builtin;
-/// Digests of the engine's own kinds' source, written by `build.rs`.
-pub mod code {
-    include!(concat!(env!("OUT_DIR"), "/engine_code.rs"));
-}
-pub mod command;
 pub mod dag;
 pub mod error;
 pub mod executor;
@@ -19,6 +13,7 @@ pub mod experiment;
 pub mod gc;
 pub mod inputs;
 pub mod kind;
+pub mod kinds;
 pub mod lockfile;
 pub mod metrics;
 pub mod noop;

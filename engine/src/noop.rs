@@ -194,7 +194,7 @@ struct StatusNoop {
 fn replayable(plan: &Plan) -> bool {
     plan.stages
         .iter()
-        .all(|s| s.kind.name() != crate::command::NAME)
+        .all(|s| s.kind.name() != crate::kinds::command::NAME)
 }
 
 impl Facts {

@@ -152,7 +152,7 @@ pub struct RawStage {
     pub matrix: OrderedMap<serde_json::Value>,
     #[serde(default)]
     pub seed: Option<Spanned<serde_json::Value>>,
-    /// `uses: command` only: the command line (see [`crate::command`]).
+    /// `uses: command` only: the command line (see [`crate::kinds::command`]).
     #[serde(default)]
     pub run: Option<Spanned<String>>,
     /// `uses: command` only: run `run` with `sh -c` instead of splitting it into arguments.

@@ -835,7 +835,7 @@ fn resolve<'r>(
     // every stage's matrix is known (an input fed by a matrix stage is a list).
     for di in 0..drafts.len() {
         let Some(d) = &drafts[di] else { continue };
-        if d.raw.uses.value != crate::command::NAME {
+        if d.raw.uses.value != crate::kinds::command::NAME {
             continue;
         }
         let mut ins = Vec::new();
@@ -870,7 +870,7 @@ fn resolve<'r>(
             .iter()
             .map(|e| (e.key.clone(), e.value.clone()))
             .collect();
-        let kind = crate::command::CommandKind::for_stage(&ins, &outs);
+        let kind = crate::kinds::command::CommandKind::for_stage(&ins, &outs);
         if let Some(d) = &mut drafts[di] {
             d.kind = kind;
         }
@@ -912,7 +912,7 @@ fn resolve<'r>(
                     .map_err(|e| err(p.pos, format!("stage `{name}` param `{}`: {e}", p.key)))?;
                 params.insert(p.key.clone(), v);
             }
-            if d.raw.uses.value == crate::command::NAME {
+            if d.raw.uses.value == crate::kinds::command::NAME {
                 command_params(name, st, &scope, &mut params, file)?;
             }
             let params = Value::Object(params);
@@ -1177,21 +1177,22 @@ fn resolve<'r>(
                     ));
                 }
             }
-            if d.raw.uses.value == crate::command::NAME {
+            if d.raw.uses.value == crate::kinds::command::NAME {
                 // The program itself is an input: a new interpreter or tool reruns the stage.
                 let run = params["run"].as_str().unwrap_or_default();
                 let shell = params["shell"].as_bool().unwrap_or(false);
-                let program = crate::command::resolve_program(run, shell, base).map_err(|m| {
-                    err(
-                        st.run
-                            .as_ref()
-                            .map(pos_of)
-                            .unwrap_or(entry_pos(&raw.stages, name)),
-                        format!("stage `{name}`: {m}"),
-                    )
-                })?;
+                let program =
+                    crate::kinds::command::resolve_program(run, shell, base).map_err(|m| {
+                        err(
+                            st.run
+                                .as_ref()
+                                .map(pos_of)
+                                .unwrap_or(entry_pos(&raw.stages, name)),
+                            format!("stage `{name}`: {m}"),
+                        )
+                    })?;
                 inputs.push(PlanInput {
-                    name: crate::command::PROGRAM_INPUT.to_string(),
+                    name: crate::kinds::command::PROGRAM_INPUT.to_string(),
                     sources: vec![Source::File {
                         text: program.display().to_string(),
                         path: program,
@@ -1292,7 +1293,7 @@ fn resolve<'r>(
 /// the last.
 fn check_command_fields(name: &str, st: &RawStage, file: &str) -> Result<(), PipelineError> {
     let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
-    let is_command = st.uses.value == crate::command::NAME;
+    let is_command = st.uses.value == crate::kinds::command::NAME;
     if !is_command {
         let stray = st
             .run
@@ -1348,13 +1349,13 @@ fn check_command_fields(name: &str, st: &RawStage, file: &str) -> Result<(), Pip
         }
     }
     for i in &st.inputs.0 {
-        if !is_identifier(&i.key) || i.key == crate::command::PROGRAM_INPUT {
+        if !is_identifier(&i.key) || i.key == crate::kinds::command::PROGRAM_INPUT {
             return Err(err(
                 i.key_pos,
                 format!(
                     "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{}` (the program is an input of its own)",
                     i.key,
-                    crate::command::PROGRAM_INPUT
+                    crate::kinds::command::PROGRAM_INPUT
                 ),
             ));
         }
@@ -1425,7 +1426,7 @@ fn command_params(
             }
             let digest = std::env::var(var)
                 .ok()
-                .map(|val| Value::String(crate::command::env_digest(&val)))
+                .map(|val| Value::String(crate::kinds::command::env_digest(&val)))
                 .unwrap_or(Value::Null);
             map.insert(var.to_string(), digest);
         }
@@ -1997,7 +1998,7 @@ mod plan_tests {
 
     fn registry() -> Registry {
         let mut r = Registry::new();
-        crate::builtin::register(&mut r);
+        crate::kinds::register(&mut r);
         r
     }
 
@@ -2062,7 +2063,7 @@ mod override_tests {
     #[test]
     fn nested_overrides_reach_inside_mappings() {
         let mut reg = Registry::new();
-        crate::builtin::register(&mut reg);
+        crate::kinds::register(&mut reg);
         let text = "version: 1\nseed: 1\nparams:\n  opts: {a: {b: 1}}\nstages:\n  s:\n    uses: sleep\n    params: {ms: 0, tag: {x: 1, y: [1, 2]}}\n  t:\n    uses: sleep\n    params: {ms: 0, tag: \"${params.opts}\"}\n";
         let plan = plan_from_text(
             text,

@@ -15,7 +15,7 @@ const PIPELINE: &str = "version: 1\nseed: 3\nallow_paths: [../outside]\nparams:\
 
 fn registry() -> Registry {
     let mut r = Registry::new();
-    engine::builtin::register(&mut r);
+    engine::kinds::register(&mut r);
     r
 }
 

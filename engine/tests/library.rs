@@ -9,7 +9,7 @@ const PIPELINE: &str = "version: 1\nseed: 11\nparams:\n  n: 4\nstages:\n  v:\n  
 
 fn registry() -> Registry {
     let mut r = Registry::new();
-    engine::builtin::register(&mut r);
+    engine::kinds::register(&mut r);
     r
 }
 

@@ -89,7 +89,7 @@ impl RemoteCache for MemoryRemote {
 
 fn registry() -> engine::Registry {
     let mut r = engine::Registry::new();
-    engine::builtin::register(&mut r);
+    engine::kinds::register(&mut r);
     r
 }
 

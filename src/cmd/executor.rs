@@ -95,7 +95,7 @@ pub(crate) fn install_interrupt_handler(interrupt: &Interrupt) {
         // Programs of `command` stages run in process groups of their own (so a timeout
         // can kill all of them): no child outlives the run.
         engine::base::scratch::mark_interrupted();
-        engine::command::kill_running();
+        engine::kinds::command::kill_running();
         if !i.is_deferring() {
             // Exiting skips destructors: remove the temporary directories in use first.
             engine::base::scratch::remove_all();

@@ -235,7 +235,7 @@ pub fn run_instance_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::builtin::{Fail, RandomVector};
+    use crate::kinds::builtin::{Fail, RandomVector};
 
     fn spec(kind: &str, params: serde_json::Value, inputs: Vec<InputItems>) -> InstanceSpec {
         InstanceSpec {

@@ -170,7 +170,7 @@ mod tests {
 
     fn registry() -> Registry {
         let mut r = Registry::new();
-        crate::builtin::register(&mut r);
+        crate::kinds::register(&mut r);
         r
     }
 

@@ -12,7 +12,7 @@ pub struct Registry {
 }
 
 impl Registry {
-    /// An empty registry (see [`crate::builtin::register`] for the engine's own kinds).
+    /// An empty registry (see [`crate::kinds::register`] for the engine's own kinds).
     pub fn new() -> Self {
         Registry::default()
     }

@@ -1,27 +1,11 @@
-//! The engine's own small stage kinds, for tests, demos and benchmarks.
-//!
-//! `random_vector`, `combine`, `sleep` and `fail` are always registered. The deliberately
-//! nondeterministic `test_nondeterministic` (for testing `verify --rerun`) is registered only
-//! when the environment variable `PIPELINE_TEST_KINDS=1` is set.
+//! The engine's own small stage kinds, for tests, demos and benchmarks: `random_vector`,
+//! `combine`, `sleep`, `fail`, and the deliberately nondeterministic `test_nondeterministic`
+//! (for testing `verify --rerun`; see [`super::register`]).
 
 use crate::kind::context::{StageContext, StageError};
-use crate::kind::registry::Registry;
 use crate::kind::{InputSpec, OutputSpec, Stage};
 use rand::RngExt;
 use serde::Deserialize;
-
-/// Registers the always-on engine kinds, plus the test-only kinds when
-/// `PIPELINE_TEST_KINDS=1`.
-pub fn register(reg: &mut Registry) {
-    reg.register_stage(RandomVector);
-    reg.register_stage(Combine);
-    reg.register_stage(Sleep);
-    reg.register_stage(Fail);
-    reg.register(crate::command::registered());
-    if std::env::var("PIPELINE_TEST_KINDS").as_deref() == Ok("1") {
-        reg.register_stage(Nondeterministic);
-    }
-}
 
 /// Writes `n` seeded uniform values in `[-scale, scale)`, plus an optional input vector.
 pub struct RandomVector;
@@ -47,7 +31,7 @@ impl Stage for RandomVector {
         "offset",
         "JSON vector of length n added elementwise",
     )];
-    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
+    const CODE: &'static [(&'static str, &'static str)] = crate::kinds::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "vector",
         "vector.json",
@@ -113,7 +97,7 @@ impl Stage for Combine {
         "parts",
         "JSON vectors (all instances of a matrix stage, in matrix order)",
     )];
-    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
+    const CODE: &'static [(&'static str, &'static str)] = crate::kinds::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
         "combined",
         "combined.json",
@@ -168,7 +152,7 @@ impl Stage for Sleep {
         "after",
         "anything; only orders the stages",
     )];
-    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
+    const CODE: &'static [(&'static str, &'static str)] = crate::kinds::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "done",
         "done.json",
@@ -199,7 +183,7 @@ impl Stage for Fail {
         "after",
         "anything; only orders the stages",
     )];
-    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
+    const CODE: &'static [(&'static str, &'static str)] = crate::kinds::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::published(
         "never",
         "never.json",
@@ -228,7 +212,7 @@ impl Stage for Nondeterministic {
         "after",
         "anything; only orders the stages",
     )];
-    const CODE: &'static [(&'static str, &'static str)] = crate::code::BUILTIN;
+    const CODE: &'static [(&'static str, &'static str)] = crate::kinds::code::BUILTIN;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "noise",
         "noise.json",

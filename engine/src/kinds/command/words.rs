@@ -1,0 +1,280 @@
+//! The command line of a `command` stage: split into words like a shell would, without one,
+//! and its placeholders (`{inputs.NAME}`, `{outputs.NAME}`, `{params.NAME}`, `{seed}`) filled
+//! after splitting, so that a value cannot inject arguments or shell syntax.
+
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// Splits a command line into words: whitespace separates, single quotes keep everything,
+/// double quotes keep everything but `\"` and `\\`, a backslash outside quotes escapes the
+/// next character.
+pub fn split_words(line: &str) -> Result<Vec<String>, String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut in_word = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '\'' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('\'') => break,
+                        Some(x) => cur.push(x),
+                        None => return Err(format!("unterminated ' in `{line}`")),
+                    }
+                }
+            }
+            '"' => {
+                in_word = true;
+                loop {
+                    match chars.next() {
+                        Some('"') => break,
+                        Some('\\') => match chars.next() {
+                            Some(x @ ('"' | '\\')) => cur.push(x),
+                            Some(x) => {
+                                cur.push('\\');
+                                cur.push(x);
+                            }
+                            None => return Err(format!("unterminated \" in `{line}`")),
+                        },
+                        Some(x) => cur.push(x),
+                        None => return Err(format!("unterminated \" in `{line}`")),
+                    }
+                }
+            }
+            '\\' => {
+                in_word = true;
+                match chars.next() {
+                    Some(x) => cur.push(x),
+                    None => return Err(format!("`{line}` ends with a backslash")),
+                }
+            }
+            c if c.is_whitespace() => {
+                if in_word {
+                    out.push(std::mem::take(&mut cur));
+                    in_word = false;
+                }
+            }
+            c => {
+                in_word = true;
+                cur.push(c);
+            }
+        }
+    }
+    if in_word {
+        out.push(cur);
+    }
+    if out.is_empty() {
+        return Err("`run` is empty".into());
+    }
+    Ok(out)
+}
+
+/// One piece of a word: text, or a placeholder (`inputs.csv`, `outputs.plot`, `params.x`,
+/// `seed`).
+#[derive(Debug, Clone, PartialEq)]
+enum Piece {
+    Text(String),
+    Hole(String),
+}
+
+fn pieces(word: &str) -> Result<Vec<Piece>, String> {
+    let mut out = Vec::new();
+    let mut text = String::new();
+    let mut chars = word.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '{' if chars.peek() == Some(&'{') => {
+                chars.next();
+                text.push('{');
+            }
+            '}' if chars.peek() == Some(&'}') => {
+                chars.next();
+                text.push('}');
+            }
+            '{' => {
+                let mut name = String::new();
+                loop {
+                    match chars.next() {
+                        Some('}') => break,
+                        Some(x) => name.push(x),
+                        None => {
+                            return Err(format!(
+                                "unterminated `{{` in `{word}` (write `{{{{` for a brace)"
+                            ));
+                        }
+                    }
+                }
+                if !text.is_empty() {
+                    out.push(Piece::Text(std::mem::take(&mut text)));
+                }
+                out.push(Piece::Hole(name.trim().to_string()));
+            }
+            '}' => {
+                return Err(format!(
+                    "unmatched `}}` in `{word}` (write `}}}}` for a brace)"
+                ));
+            }
+            c => text.push(c),
+        }
+    }
+    if !text.is_empty() {
+        out.push(Piece::Text(text));
+    }
+    Ok(out)
+}
+
+/// What placeholders stand for.
+pub struct Bindings {
+    /// Input name → paths relative to the scratch directory.
+    pub inputs: BTreeMap<String, Vec<String>>,
+    /// Output name → path relative to the scratch directory.
+    pub outputs: BTreeMap<String, String>,
+    pub params: BTreeMap<String, Value>,
+    pub seed: u64,
+}
+
+impl Bindings {
+    fn lookup(&self, hole: &str) -> Result<Vec<String>, String> {
+        let scalar = |v: &Value| match v {
+            Value::String(s) => Ok(s.clone()),
+            Value::Number(_) | Value::Bool(_) => Ok(v.to_string()),
+            other => Err(format!(
+                "`{{{hole}}}` is {other}: only strings, numbers and booleans can be substituted"
+            )),
+        };
+        if hole == "seed" {
+            return Ok(vec![self.seed.to_string()]);
+        }
+        let (ns, name) = hole.split_once('.').unwrap_or((hole, ""));
+        let names = |m: Vec<&String>| {
+            m.iter()
+                .map(|k| format!("{{{ns}.{k}}}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match ns {
+            "inputs" => self.inputs.get(name).cloned().ok_or_else(|| {
+                format!(
+                    "unknown placeholder `{{{hole}}}` (inputs: {})",
+                    names(self.inputs.keys().collect())
+                )
+            }),
+            "outputs" => self
+                .outputs
+                .get(name)
+                .map(|p| vec![p.clone()])
+                .ok_or_else(|| {
+                    format!(
+                        "unknown placeholder `{{{hole}}}` (outputs: {})",
+                        names(self.outputs.keys().collect())
+                    )
+                }),
+            "params" => self
+                .params
+                .get(name)
+                .ok_or_else(|| {
+                    format!(
+                        "unknown placeholder `{{{hole}}}` (params: {})",
+                        names(self.params.keys().collect())
+                    )
+                })
+                .and_then(|v| scalar(v).map(|s| vec![s])),
+            _ => Err(format!(
+                "unknown placeholder `{{{hole}}}`; write {{inputs.NAME}}, {{outputs.NAME}}, {{params.NAME}} or {{seed}}"
+            )),
+        }
+    }
+
+    /// The argument vector of a shell-free command: each word of the template with its
+    /// placeholders filled; a word that is exactly one placeholder of several items becomes
+    /// several arguments.
+    pub fn argv(&self, template: &str) -> Result<Vec<String>, String> {
+        let mut out = Vec::new();
+        for word in split_words(template)? {
+            let ps = pieces(&word)?;
+            if let [Piece::Hole(h)] = ps.as_slice() {
+                out.extend(self.lookup(h)?);
+                continue;
+            }
+            let mut w = String::new();
+            for p in ps {
+                match p {
+                    Piece::Text(t) => w.push_str(&t),
+                    Piece::Hole(h) => w.push_str(&self.lookup(&h)?.join(" ")),
+                }
+            }
+            out.push(w);
+        }
+        Ok(out)
+    }
+
+    /// The script for `sh -c`: the template with each value single-quoted.
+    pub fn shell_script(&self, template: &str) -> Result<String, String> {
+        let mut out = String::new();
+        for p in pieces(template)? {
+            match p {
+                Piece::Text(t) => out.push_str(&t),
+                Piece::Hole(h) => {
+                    let quoted: Vec<String> =
+                        self.lookup(&h)?.iter().map(|v| sh_quote(v)).collect();
+                    out.push_str(&quoted.join(" "));
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn sh_quote(v: &str) -> String {
+    format!("'{}'", v.replace('\'', "'\\''"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn words_split_like_a_shell_without_one() {
+        assert_eq!(
+            split_words(r#"python3 'a b' "c \"d\"" e\ f  {inputs.x}"#).unwrap(),
+            ["python3", "a b", "c \"d\"", "e f", "{inputs.x}"]
+        );
+        assert!(split_words("a 'b").is_err());
+        assert!(split_words("   ").is_err());
+    }
+
+    #[test]
+    fn placeholders_fill_words_without_injection() {
+        let b = Bindings {
+            inputs: [(
+                "csv".to_string(),
+                vec!["inputs/csv/a.csv".into(), "inputs/csv/b.csv".into()],
+            )]
+            .into(),
+            outputs: [("plot".to_string(), "outputs/p.png".to_string())].into(),
+            params: [
+                ("title".to_string(), json!("x; rm -rf /")),
+                ("n".to_string(), json!(3)),
+            ]
+            .into(),
+            seed: 7,
+        };
+        assert_eq!(
+            b.argv("plot {inputs.csv} --out={outputs.plot} -t {params.title} -n {params.n} -s {seed} {{lit}}").unwrap(),
+            [
+                "plot", "inputs/csv/a.csv", "inputs/csv/b.csv", "--out=outputs/p.png", "-t", "x; rm -rf /", "-n", "3", "-s", "7", "{lit}"
+            ]
+        );
+        assert_eq!(
+            b.shell_script("echo {params.title} > {outputs.plot}")
+                .unwrap(),
+            "echo 'x; rm -rf /' > 'outputs/p.png'"
+        );
+        let e = b.argv("x {inputs.nope}").unwrap_err();
+        assert!(e.contains("inputs: {inputs.csv}"), "{e}");
+        assert!(b.argv("x {other}").is_err());
+    }
+}
