@@ -1,6 +1,6 @@
 //! The engine's top-level error, with the exit code the CLI maps it to.
 
-use crate::pipeline_file::PipelineError;
+use crate::file::PipelineError;
 use crate::store::StoreError;
 
 #[derive(Debug, thiserror::Error)]

@@ -17,8 +17,8 @@
 
 use crate::base::atomic::write_beside;
 use crate::error::EngineError;
+use crate::file::parse_yaml;
 use crate::metrics::StageMetrics;
-use crate::pipeline_file::parse_yaml;
 use crate::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;

@@ -8,9 +8,7 @@
 //! user passes `--allow-outside`.
 
 use crate::base::canonical::Digest;
-use crate::base::pos::Pos;
 use crate::lockfile::Lock;
-use crate::pipeline_file::{PipelineError, RawPipeline};
 use crate::plan::{Plan, Source};
 use crate::status::old_records;
 use crate::store::Store;
@@ -28,31 +26,6 @@ pub fn set_allow_outside_default(allow: bool) {
 /// The value new plans start with for `Plan::allow_outside` (false unless set).
 pub fn allow_outside_default() -> bool {
     ALLOW_OUTSIDE.load(std::sync::atomic::Ordering::Relaxed)
-}
-
-/// The `allow_paths:` entries of a pipeline file, resolved against `base`.
-pub fn allow_paths(
-    raw: &RawPipeline,
-    file: &str,
-    base: &Path,
-) -> Result<Vec<PathBuf>, PipelineError> {
-    let mut out = Vec::new();
-    for p in &raw.allow_paths {
-        if p.value.trim().is_empty() || p.value.contains('\0') {
-            let pos = Pos {
-                line: p.referenced.line() as u32,
-                col: p.referenced.column() as u32,
-            };
-            return Err(PipelineError::new(
-                file,
-                Some(pos),
-                "allow_paths: an empty path; give a directory or file that inputs outside the \
-                 workspace may read (relative to the pipeline file's directory, or absolute)",
-            ));
-        }
-        out.push(base.join(&p.value));
-    }
-    Ok(out)
 }
 
 /// `path` made absolute with `.` and `..` resolved and, as far as it exists, symlinks

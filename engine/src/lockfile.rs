@@ -12,7 +12,7 @@
 //! blocks. [`Lock::expand`] puts those blocks back in for the commands that need them.
 
 use crate::base::canonical::{Digest, canonical_json};
-use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
+use crate::file::{OrderedMap, PipelineError, parse_yaml};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;

@@ -5,13 +5,13 @@
 use crate::base::names::is_identifier;
 use crate::base::names::nearest;
 use crate::base::pos::Pos;
-use crate::kind::StageKind;
-use crate::kind::registry::Registry;
-use crate::pipeline_file::{
+use crate::file::remotes::Remotes;
+use crate::file::resources::Resources;
+use crate::file::{
     OrderedMap, PipelineError, RawPipeline, RawStage, parse_override_value, parse_yaml,
 };
-use crate::remote_config::Remotes;
-use crate::resources::Resources;
+use crate::kind::StageKind;
+use crate::kind::registry::Registry;
 use crate::sweep::{Sweep, SweepValues};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
@@ -288,7 +288,7 @@ fn build<'r>(
     // would otherwise parse the pipeline file 133 times on every run and status).
     let pristine = (!raw.experiments.0.is_empty()).then(|| raw.clone());
     let remotes = Remotes::from_section(&raw.remotes, file)?;
-    let allow_paths = crate::inputs::allow_paths(&raw, file, base)?;
+    let allow_paths = crate::file::allow_paths::allow_paths(&raw, file, base)?;
     let sweeps = crate::sweep::declared(&raw, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = read_seed(&raw, file)?;
@@ -814,7 +814,7 @@ fn resolve<'r>(
                 sweeps: values,
             };
             // An unknown key is reported at the key, a bad value at the value.
-            let pos = if crate::resources::KEYS.contains(&r.key.as_str()) {
+            let pos = if crate::file::resources::KEYS.contains(&r.key.as_str()) {
                 r.pos
             } else {
                 r.key_pos
@@ -1561,7 +1561,7 @@ fn apply_overrides(
                         }
                         // Not written in the file: the kind's typed check decides whether it exists.
                         let pos = st.key_pos;
-                        st.value.params.0.push(crate::pipeline_file::Entry {
+                        st.value.params.0.push(crate::file::Entry {
                             key: param.to_string(),
                             key_pos: pos,
                             value,

@@ -16,105 +16,11 @@
 //! file never carries credentials (the pipeline file is committed and archived): those come
 //! from the environment. Remotes are not part of any cache key or of the lock.
 
-use crate::base::names::is_identifier;
-use crate::base::url::{has_userinfo, is_url, redact_url};
-use crate::pipeline_file::{OrderedMap, PipelineError, parse_yaml};
+use crate::base::url::is_url;
+use crate::file::remotes::Remotes;
+use crate::file::{OrderedMap, PipelineError, parse_yaml};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-
-/// The remotes one file declares.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Remotes {
-    /// The declaring file, for messages.
-    pub file: String,
-    /// Name → URL, in declaration order.
-    pub entries: Vec<(String, String)>,
-    /// The `default:` entry: a name among `entries`, or a URL.
-    pub default: Option<String>,
-}
-
-impl Remotes {
-    /// Checks a `remotes:` mapping as written in `file`.
-    pub fn from_section(
-        section: &OrderedMap<String>,
-        file: &str,
-    ) -> Result<Remotes, PipelineError> {
-        let mut r = Remotes {
-            file: file.to_string(),
-            ..Default::default()
-        };
-        for e in &section.0 {
-            let err = |m: String| PipelineError::new(file, Some(e.pos), m);
-            if has_userinfo(&e.value) {
-                return Err(err(format!(
-                    "remote `{}`: `{}` carries credentials; a file must not (it is shared and \
-                     archived): set them in the environment instead (see docs/remote.md)",
-                    e.key,
-                    redact_url(&e.value)
-                )));
-            }
-            if e.value.contains("${") {
-                return Err(err(format!(
-                    "remote `{}`: `{}` holds a `${{...}}` reference, which remotes do not substitute (it would be taken literally as part of the URL); write the URL out, or give it with `--remote URL` or PIPELINE_REMOTE",
-                    e.key, e.value
-                )));
-            }
-            if e.key == "default" {
-                r.default = Some(e.value.clone());
-                continue;
-            }
-            if !is_identifier(&e.key) {
-                return Err(PipelineError::new(
-                    file,
-                    Some(e.key_pos),
-                    format!("remote name `{}` must match [a-z][a-z0-9_]*", e.key),
-                ));
-            }
-            if !is_url(&e.value) {
-                return Err(err(format!(
-                    "remote `{}`: `{}` is not a URL (e.g. https://host/path, s3://bucket/prefix, \
-                     file:///dir)",
-                    e.key, e.value
-                )));
-            }
-            r.entries.push((e.key.clone(), e.value.clone()));
-        }
-        if let Some(d) = &r.default
-            && !is_url(d)
-            && r.url_of(d).is_none()
-        {
-            let pos = section.get("default").map(|e| e.pos);
-            return Err(PipelineError::new(
-                file,
-                pos,
-                format!(
-                    "remotes: default `{d}` is neither a URL nor a remote declared here ({})",
-                    r.names()
-                ),
-            ));
-        }
-        Ok(r)
-    }
-
-    pub fn url_of(&self, name: &str) -> Option<&str> {
-        self.entries
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, u)| u.as_str())
-    }
-
-    fn names(&self) -> String {
-        if self.entries.is_empty() {
-            "none".into()
-        } else {
-            self.entries
-                .iter()
-                .map(|(n, _)| format!("`{n}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        }
-    }
-}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -219,27 +125,6 @@ mod tests {
         }
         let w: W = parse_yaml(yaml, file).unwrap();
         Remotes::from_section(&w.remotes, file)
-    }
-
-    #[test]
-    fn sections_parse_and_check() {
-        let r = section(
-            "remotes:\n  default: lab\n  lab: http://h/c\n  s3: s3://b/p\n",
-            "pipeline.yaml",
-        )
-        .unwrap();
-        assert_eq!(r.default.as_deref(), Some("lab"));
-        assert_eq!(r.url_of("s3"), Some("s3://b/p"));
-        let e = section("remotes:\n  lab: http://u:pw@h/c\n", "pipeline.yaml").unwrap_err();
-        assert!(e.to_string().starts_with("pipeline.yaml:2:8:"), "{e}");
-        assert!(e.to_string().contains("environment"), "{e}");
-        assert!(!e.to_string().contains("pw"), "{e}");
-        let e = section("remotes:\n  lab: somewhere\n", "p.yaml").unwrap_err();
-        assert!(e.to_string().contains("not a URL"), "{e}");
-        let e = section("remotes:\n  default: nowhere\n  lab: http://h\n", "p.yaml").unwrap_err();
-        assert!(e.to_string().contains("`lab`"), "{e}");
-        let e = section("remotes:\n  Lab: http://h\n", "p.yaml").unwrap_err();
-        assert!(e.to_string().contains("[a-z]"), "{e}");
     }
 
     #[test]

@@ -712,7 +712,7 @@ fn member_seed(seed: u64, overrides: &[String]) -> u64 {
         .iter()
         .rev()
         .find_map(|o| o.strip_prefix("seed="))
-        .and_then(|v| crate::pipeline_file::parse_override_value(v).ok()?.as_u64())
+        .and_then(|v| crate::file::parse_override_value(v).ok()?.as_u64())
         .unwrap_or(seed)
 }
 

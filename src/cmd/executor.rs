@@ -2,7 +2,7 @@
 //! Ctrl-C handler of a SLURM run (SIGINT/SIGTERM cancel the run's jobs, then it exits).
 
 use engine::executor::{ExecutorChoice, Interrupt, SlurmOptions};
-use engine::resources::{Resources, parse_mem, parse_name, parse_time};
+use engine::file::resources::{Resources, parse_mem, parse_name, parse_time};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {

@@ -269,7 +269,7 @@ fn override_map(overrides: &[String]) -> BTreeMap<String, Value> {
             let (k, v) = o.split_once('=')?;
             Some((
                 k.trim().to_string(),
-                engine::pipeline_file::parse_override_value(v)
+                engine::file::parse_override_value(v)
                     .unwrap_or_else(|_| serde_json::Value::String(v.to_string())),
             ))
         })
@@ -632,8 +632,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     // A key one side does not override has the value the file writes.
     let text = std::fs::read_to_string(&ws.pipeline_file)
         .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.pipeline_file.display())))?;
-    let raw: engine::pipeline_file::RawPipeline =
-        engine::pipeline_file::parse_yaml(&text, &ws.pipeline_file_name())?;
+    let raw: engine::file::RawPipeline = engine::file::parse_yaml(&text, &ws.pipeline_file_name())?;
     let written = |k: &str| engine::sweep::written_value(&raw, k);
     let keys: BTreeSet<&String> = ma.keys().chain(mb.keys()).collect();
     let overrides: Vec<ParamChange> = keys

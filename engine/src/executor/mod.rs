@@ -15,8 +15,8 @@ pub mod slurm_cli;
 pub mod worker;
 
 use crate::base::canonical::Digest;
+use crate::file::resources::Resources;
 use crate::plan::Plan;
-use crate::resources::Resources;
 use crate::store::Store;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;

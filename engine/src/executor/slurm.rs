@@ -25,7 +25,7 @@ use super::slurm_cli::{self, JobInfo, JobState};
 use super::worker::{FailureRecord, JOB_FILE_FORMAT, JobFile, failure_path};
 use super::{DeferGuard, ExecContext, Executor, Interrupt, Job, Produced, SlurmOptions, Update};
 use crate::base::canonical::{Digest, canonical_json};
-use crate::resources::Resources;
+use crate::file::resources::Resources;
 use std::collections::VecDeque;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};

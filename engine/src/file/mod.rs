@@ -1,8 +1,14 @@
-//! The pipeline file's syntax: YAML into position-carrying raw structs.
+//! The pipeline file's syntax: YAML into position-carrying raw structs, and the sections
+//! checked on their own (`resources:`, `remotes:`, `allow_paths:`; the `experiments:`
+//! section's raw form is [`RawExperiment`]).
 //!
 //! Everything here keeps line:column positions so that later checks (unknown kinds, bad
 //! references, params that do not fit) can point at the offending spot. Unknown keys,
 //! duplicate keys and YAML syntax errors are reported by the parser with their positions.
+
+pub mod allow_paths;
+pub mod remotes;
+pub mod resources;
 
 use crate::base::pos::Pos;
 use serde::Deserialize;
@@ -161,7 +167,7 @@ pub struct RawStage {
     /// `uses: command` only: output name → the file the command writes under `outputs/`.
     #[serde(default)]
     pub outputs: OrderedMap<String>,
-    /// Where and how the stage's jobs run on a cluster (see [`crate::resources`]); never
+    /// Where and how the stage's jobs run on a cluster (see [`crate::file::resources`]); never
     /// part of the cache key.
     #[serde(default)]
     pub resources: OrderedMap<serde_json::Value>,
