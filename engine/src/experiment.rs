@@ -2,7 +2,7 @@
 //!
 //! The baseline (`pipeline.lock`, `results/`) belongs to the pipeline file as written. A run
 //! with overrides (or `--exp NAME`) is an experiment `NAME`, kept in
-//! `experiments/NAME/` (see [`crate::workspace::Workspace::for_experiment`]):
+//! `experiments/NAME/` (see [`crate::store::workspace::Workspace::for_experiment`]):
 //!
 //! - `experiment.yaml`: its name, pipeline file, overrides, targets, sweep and grid point,
 //!   and the state of its last run (`done`, `partial`, `failed`);
@@ -16,10 +16,10 @@
 //! common with the baseline or with each other is computed once.
 
 use crate::base::atomic::write_beside;
-use crate::error::EngineError;
 use crate::file::parse_yaml;
 use crate::metrics::StageMetrics;
-use crate::workspace::Workspace;
+use crate::store::error::EngineError;
+use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;

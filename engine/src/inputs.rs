@@ -8,10 +8,10 @@
 //! user passes `--allow-outside`.
 
 use crate::base::canonical::Digest;
-use crate::lockfile::Lock;
 use crate::plan::{Plan, Source};
-use crate::status::old_records;
 use crate::store::Store;
+use crate::store::lock::Lock;
+use crate::store::locks::old_records;
 use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
 

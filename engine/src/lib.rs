@@ -7,7 +7,6 @@
 
 pub mod base;
 pub mod dag;
-pub mod error;
 pub mod executor;
 pub mod experiment;
 pub mod file;
@@ -15,7 +14,6 @@ pub mod gc;
 pub mod inputs;
 pub mod kind;
 pub mod kinds;
-pub mod lockfile;
 pub mod metrics;
 pub mod noop;
 pub mod plan;
@@ -31,8 +29,6 @@ pub mod store;
 pub mod sweep;
 pub mod transfer;
 pub mod verify;
-pub mod workspace;
-pub mod wslock;
 
 pub use base::canonical::{Digest, canonical_json};
 pub use kind::context::{InputData, StageContext, StageError, StageOutputs};
@@ -41,4 +37,5 @@ pub use kind::registry::Registry;
 pub use kind::{
     InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind, decode_params,
 };
-pub use workspace::Workspace;
+pub use store::error::EngineError;
+pub use store::workspace::Workspace;

@@ -8,8 +8,8 @@
 
 use crate::base::canonical::Digest;
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT};
-use crate::lockfile::{ItemsRecord, Lock, LockStage};
 use crate::store::Store;
+use crate::store::lock::{ItemsRecord, Lock, LockStage};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;

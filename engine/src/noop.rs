@@ -38,15 +38,16 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
-use crate::error::EngineError;
 use crate::kind::registry::Registry;
 use crate::plan::Plan;
 use crate::record::RunRecord;
 use crate::run::{RunReport, WantedResult};
 use crate::runner::{InstanceResult, Status};
 use crate::status::StatusReport;
-use crate::store::{StatDir, StatKey, Store};
-use crate::workspace::Workspace;
+use crate::store::Store;
+use crate::store::error::EngineError;
+use crate::store::statcache::{StatDir, StatKey};
+use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::os::unix::ffi::OsStrExt;
@@ -428,7 +429,7 @@ pub fn replay(
         return None;
     }
     phases.mark("no-op: read facts");
-    let _lock = match crate::run::lock_workspace(ws, notice) {
+    let _lock = match crate::store::wslock::lock_workspace(ws, notice) {
         Ok(l) => l,
         Err(e) => return Some(Err(e)),
     };

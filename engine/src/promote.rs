@@ -12,15 +12,16 @@
 
 use crate::base::atomic::write_beside;
 use crate::base::pos::Pos;
-use crate::error::EngineError;
 use crate::experiment::ExperimentMeta;
 use crate::file::{PipelineError, RawPipeline, parse_override_value, parse_yaml};
 use crate::kind::registry::Registry;
-use crate::lockfile::{Lock, is_group};
 use crate::plan::{Plan, plan_from_text};
-use crate::run::{publish_stage, read_lock};
+use crate::run::publish_stage;
 use crate::store::Store;
-use crate::workspace::Workspace;
+use crate::store::error::EngineError;
+use crate::store::lock::{Lock, is_group};
+use crate::store::locks::read_lock;
+use crate::store::workspace::Workspace;
 use serde::Serialize;
 use std::path::Path;
 

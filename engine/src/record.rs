@@ -5,9 +5,9 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::RunEvent;
-use crate::error::EngineError;
 use crate::store::Store;
-use crate::workspace::Workspace;
+use crate::store::error::EngineError;
+use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -15,7 +15,8 @@
 use crate::base::canonical::Digest;
 use crate::base::par::parallel_map;
 use crate::plan::Plan;
-use crate::store::{ObjectState, RunEntry, Store, StoreError};
+use crate::store::runs::RunEntry;
+use crate::store::{ObjectState, Store, StoreError};
 use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};

@@ -5,20 +5,22 @@ use crate::base::atomic::write_beside;
 use crate::base::canonical::Digest;
 use crate::base::clock::unix_ms;
 use crate::base::events::EventSink;
-use crate::error::EngineError;
 use crate::executor::{ExecutorChoice, Interrupt};
 use crate::experiment::{ExperimentMeta, RunState};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
-use crate::lockfile::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage, code_record};
 use crate::metrics::StageMetrics;
 use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
 use crate::remote::{ReadThrough, ReadThroughReport, Remote};
 use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
+use crate::store::error::EngineError;
+use crate::store::key::code_record;
+use crate::store::lock::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::store::locks::{read_lock, write_lock};
+use crate::store::workspace::Workspace;
+use crate::store::wslock::lock_workspace;
 use crate::transfer::{TransferReport, push_computed};
-use crate::workspace::Workspace;
-use crate::wslock::WorkspaceLock;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -337,18 +339,6 @@ fn summary_file(
         .filter(|p| p.is_file())
 }
 
-pub(crate) fn lock_workspace(
-    ws: &Workspace,
-    notice: &mut dyn FnMut(&str),
-) -> Result<WorkspaceLock, EngineError> {
-    WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
-        EngineError::Failed(format!(
-            "cannot lock workspace {}: {e}",
-            ws.store_dir.display()
-        ))
-    })
-}
-
 /// Executes `stages`; if a corrupt input object was found on read (and quarantined), one
 /// more pass finds it missing, recomputes its producer and then the stages that failed on it.
 #[allow(clippy::too_many_arguments)]
@@ -400,16 +390,6 @@ fn execute_with_retry(
         notice(n);
     }
     exec
-}
-
-/// Writes the lock if its text changed; returns whether it did.
-fn write_lock(path: &Path, lock: &Lock) -> Result<bool, EngineError> {
-    let text = lock.render();
-    let changed = std::fs::read_to_string(path).ok().as_deref() != Some(text.as_str());
-    if changed {
-        write_beside(path, text.as_bytes())?;
-    }
-    Ok(changed)
 }
 
 /// Writes the run record; returns its bytes.
@@ -786,23 +766,6 @@ fn write_through_notices(p: &TransferReport) -> Vec<String> {
         None => format!("{done}; `pipeline push` uploads the rest"),
     });
     out
-}
-
-/// The workspace's lock, if present and readable (an unreadable one is reported and replaced).
-pub fn read_lock(ws: &Workspace, notice: &mut dyn FnMut(&str)) -> Option<Lock> {
-    let text = std::fs::read_to_string(&ws.lock_file).ok()?;
-    let name = ws
-        .lock_file
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    match Lock::parse(&text, &name) {
-        Ok(l) => Some(l),
-        Err(e) => {
-            notice(&format!("ignoring unreadable lock: {e}"));
-            None
-        }
-    }
 }
 
 /// The new lock: fresh blocks for stages completed in this run, the old blocks for stages

@@ -12,10 +12,12 @@ use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::executor::local::LocalExecutor;
 use crate::executor::slurm::SlurmExecutor;
 use crate::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
-use crate::lockfile::{InstanceRecord, cache_key};
 use crate::plan::{Plan, Source};
 use crate::remote::{ReadThrough, entry_fits};
-use crate::store::{ObjectState, RunEntry, Store};
+use crate::store::key::cache_key;
+use crate::store::lock::InstanceRecord;
+use crate::store::runs::RunEntry;
+use crate::store::{ObjectState, Store};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
 

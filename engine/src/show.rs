@@ -2,12 +2,12 @@
 //! (or a matrix item's: `STAGE[k=v,...].OUTPUT`).
 
 use crate::base::canonical::Digest;
-use crate::error::EngineError;
 use crate::kind::METRICS_OUTPUT;
-use crate::lockfile::ItemsRecord;
 use crate::plan::Plan;
 use crate::store::Store;
-use crate::workspace::Workspace;
+use crate::store::error::EngineError;
+use crate::store::lock::ItemsRecord;
+use crate::store::workspace::Workspace;
 use std::path::PathBuf;
 
 pub struct ShowTarget {
@@ -64,7 +64,7 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
         }
     };
     let store = Store::open(&ws.store_dir);
-    let lock = crate::run::read_lock(ws, &mut |_| {})
+    let lock = crate::store::locks::read_lock(ws, &mut |_| {})
         .ok_or_else(|| {
             EngineError::Failed(format!(
                 "no {}; run `pipeline run` first",

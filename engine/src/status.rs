@@ -1,15 +1,16 @@
 //! `pipeline status [--why]`: what a run would do, and exactly why, without executing.
 
 use crate::base::canonical::Digest;
-use crate::error::EngineError;
 use crate::kind::published;
-use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage};
 use crate::plan::{Plan, Source};
 use crate::runner::{
     CacheProbe, InstanceResult, Status, hash_file_inputs, input_digests, probe_cache,
 };
 use crate::store::Store;
-use crate::workspace::Workspace;
+use crate::store::error::EngineError;
+use crate::store::lock::{InstanceRecord, LockStage};
+use crate::store::locks::old_records;
+use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -69,33 +70,6 @@ pub struct StatusReport {
     pub stages: Vec<StageStatus>,
 }
 
-/// The previous records of a stage's instances, by label (from the lock and, for matrix
-/// stages, the items object in the store).
-pub fn old_records(
-    lock: Option<&Lock>,
-    stage: &str,
-    store: &Store,
-) -> (Option<LockStage>, BTreeMap<String, InstanceRecord>) {
-    let Some(entry) = lock.and_then(|l| l.stage(stage)).cloned() else {
-        return (None, BTreeMap::new());
-    };
-    let mut map = BTreeMap::new();
-    if entry.is_matrix() {
-        if let Some(items) = entry
-            .items
-            .and_then(|d| store.get(&d).ok())
-            .and_then(|b| serde_json::from_slice::<ItemsRecord>(&b).ok())
-        {
-            for r in items.items {
-                map.insert(r.label.clone(), r);
-            }
-        }
-    } else if let Some(r) = entry.plain_record(stage) {
-        map.insert(stage.to_string(), r);
-    }
-    (Some(entry), map)
-}
-
 /// Why the current instance differs from its previous record.
 pub fn diff_reasons(
     plan: &Plan,
@@ -121,7 +95,7 @@ pub fn diff_reasons(
         ));
     }
     // The code the kind runs, component by component.
-    let now = crate::lockfile::code_record(kind.code()).unwrap_or_default();
+    let now = crate::store::key::code_record(kind.code()).unwrap_or_default();
     let then = entry.code.clone().unwrap_or_default();
     if now != then {
         let mut changed: Vec<String> = now
@@ -238,11 +212,11 @@ pub fn status_with(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     // An experiment that has not run yet is compared with the baseline: what it would
     // compute differently from the pipeline as written.
-    let lock = crate::run::read_lock(ws, &mut |_| {})
+    let lock = crate::store::locks::read_lock(ws, &mut |_| {})
         .or_else(|| {
             ws.experiment
                 .as_ref()
-                .and_then(|_| crate::run::read_lock(&ws.for_baseline(), &mut |_| {}))
+                .and_then(|_| crate::store::locks::read_lock(&ws.for_baseline(), &mut |_| {}))
         })
         .map(|l| l.expand(&store).0);
     let mut results: Vec<InstanceResult> = vec![
@@ -300,7 +274,7 @@ pub fn status_with(
                     Action::Pending
                 }
                 Some(inputs) => {
-                    let key = crate::lockfile::cache_key(
+                    let key = crate::store::key::cache_key(
                         st.kind.name(),
                         st.kind.version(),
                         st.kind.code(),

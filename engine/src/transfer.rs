@@ -1,7 +1,7 @@
 //! `pipeline push` and `pipeline pull`: copy what locks refer to between the local store and
 //! a remote ([`crate::remote`]), and the upload behind `pipeline run --push`.
 //!
-//! Both directions take the set of [`crate::gc::referenced`] (the same walk gc keeps), move
+//! Both directions take the set of [`crate::store::references::referenced`] (the same walk gc keeps), move
 //! only what the other side lacks, in parallel (at most [`RemoteCache::parallelism`] requests
 //! in flight), and can be interrupted at any moment and run again to finish:
 //! - push asks first (`HEAD`), uploads objects before run-cache entries, and uploads an entry
@@ -14,15 +14,16 @@
 
 use crate::base::canonical::{Digest, canonical_json};
 use crate::base::par::parallel_map;
-use crate::error::EngineError;
-use crate::gc::{References, referenced};
-use crate::lockfile::Lock;
 use crate::remote::{
     Breaker, FetchError, Fetched, RemoteCache, RemoteError, RemoteKey, fetch_object,
 };
-use crate::store::{ObjectState, RunEntry, Store, StoreError};
-use crate::workspace::Workspace;
-use crate::wslock::WorkspaceLock;
+use crate::store::error::EngineError;
+use crate::store::lock::Lock;
+use crate::store::references::{References, referenced};
+use crate::store::runs::RunEntry;
+use crate::store::workspace::Workspace;
+use crate::store::wslock::WorkspaceLock;
+use crate::store::{ObjectState, Store, StoreError};
 use serde::Serialize;
 use std::collections::BTreeSet;
 use std::time::Instant;

@@ -4,16 +4,18 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::EventSink;
-use crate::error::EngineError;
 use crate::executor::ExecutorChoice;
 use crate::kind::published;
-use crate::lockfile::{InstanceRecord, ItemsRecord, Lock, LockStage, cache_key, is_group};
 use crate::plan::{Plan, Source};
 use crate::run::RunOptions;
 use crate::runner::{Schedule, Status, execute, hash_file_inputs};
-use crate::status::{diff_reasons, old_records};
+use crate::status::diff_reasons;
+use crate::store::error::EngineError;
+use crate::store::key::cache_key;
+use crate::store::lock::{InstanceRecord, ItemsRecord, Lock, LockStage, is_group};
+use crate::store::locks::old_records;
+use crate::store::workspace::Workspace;
 use crate::store::{ObjectState, Store};
-use crate::workspace::Workspace;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

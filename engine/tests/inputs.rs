@@ -5,9 +5,9 @@
 use engine::base::canonical::Digest;
 use engine::base::events::NullSink;
 use engine::inputs::{file_inputs, locked_file_digests, remap_file_inputs};
-use engine::lockfile::Lock;
 use engine::run::{RunOptions, run};
 use engine::store::Store;
+use engine::store::lock::Lock;
 use engine::{Registry, Workspace};
 use std::collections::BTreeMap;
 

@@ -130,8 +130,8 @@ impl Clone {
         };
         run(&self.ws, &plan, &opts, &mut NullSink, &mut |_| {}).unwrap()
     }
-    fn locks(&self) -> Vec<(String, engine::lockfile::Lock)> {
-        engine::gc::read_locks(std::slice::from_ref(&self.ws.lock_file)).unwrap()
+    fn locks(&self) -> Vec<(String, engine::store::lock::Lock)> {
+        engine::store::locks::read_locks(std::slice::from_ref(&self.ws.lock_file)).unwrap()
     }
     fn lock_text(&self) -> String {
         std::fs::read_to_string(&self.ws.lock_file).unwrap()
@@ -155,7 +155,9 @@ fn push_then_pull_moves_exactly_what_the_lock_refers_to() {
     let locks = a.locks();
     let r = push(&a.store(), remote.as_ref(), &locks, &NoProgress);
     assert!(r.complete, "{r:?}");
-    let refs = engine::gc::referenced(&locks, &mut |d| a.store().get(d).map_err(|e| e.to_string()));
+    let refs = engine::store::references::referenced(&locks, &mut |d| {
+        a.store().get(d).map_err(|e| e.to_string())
+    });
     // Every output of the 32 instances plus the matrix's items object, and every key.
     assert_eq!(refs.runs.len(), 32);
     assert_eq!(remote.paths("cas/").len(), refs.objects.len());
@@ -233,7 +235,7 @@ fn damaged_objects_are_refused_never_stored_and_recomputed() {
     a.run(Some(&remote), true);
     // Damage every object of one matrix item on the remote.
     let items = a.locks()[0].1.stage("sweep").unwrap().items.unwrap();
-    let record: engine::lockfile::ItemsRecord =
+    let record: engine::store::lock::ItemsRecord =
         serde_json::from_slice(&a.store().get(&items).unwrap()).unwrap();
     let victim = &record.items[4];
     let d = victim.outputs["vector"];
@@ -266,7 +268,7 @@ fn an_entry_is_pushed_only_after_every_object_it_names() {
     a.run(None, false);
     let remote = Arc::new(MemoryRemote::default());
     let items = a.locks()[0].1.stage("sweep").unwrap().items.unwrap();
-    let record: engine::lockfile::ItemsRecord =
+    let record: engine::store::lock::ItemsRecord =
         serde_json::from_slice(&a.store().get(&items).unwrap()).unwrap();
     let victim = &record.items[2];
     *remote.fail_put.lock().unwrap() = Some(format!("cas/{}", victim.outputs["vector"]));
@@ -277,7 +279,7 @@ fn an_entry_is_pushed_only_after_every_object_it_names() {
     // Every entry the remote holds names only objects it holds.
     let e = remote.entries.lock().unwrap().clone();
     for (path, bytes) in e.iter().filter(|(p, _)| p.starts_with("ac/")) {
-        let entry: engine::store::RunEntry = serde_json::from_slice(bytes).unwrap();
+        let entry: engine::store::runs::RunEntry = serde_json::from_slice(bytes).unwrap();
         for d in entry.outputs.values() {
             assert!(e.contains_key(&format!("cas/{d}")), "{path} names {d}");
         }

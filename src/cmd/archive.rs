@@ -14,12 +14,12 @@ use crate::progress::progress_sink;
 use archive::{
     ArtifactDifference, ArtifactEntry, EventKind, InputFile, Metric, RunArchive, RunEvent,
 };
+use engine::EngineError;
 use engine::base::names::is_plain_file_name;
-use engine::error::EngineError;
-use engine::lockfile::Lock;
 use engine::record::{RecordEvent, RecordInstance, RunBundle};
 use engine::run::RunOptions;
 use engine::store::Store;
+use engine::store::lock::Lock;
 use engine::{Registry, Workspace};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -109,7 +109,7 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
     // No run yet: say so before touching the workspace (taking the lock creates artifacts/).
     engine::record::read_record(&ws)?;
     // Held while reading, so that the record, the lock and the store come from one run.
-    let _lock = engine::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
+    let _lock = engine::store::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
         .map_err(|e| failed(format!("cannot lock workspace {}: {e}", ws.dir.display())))?;
     let bundle = engine::record::run_bundle(&ws)?;
     if !g.set.is_empty() && g.set != bundle.overrides {

@@ -14,13 +14,13 @@ use super::metrics::format_value;
 use super::{default_jobs, fail, pipeline_file, print_json, write_stdout};
 use crate::Global;
 use crate::progress::progress_sink;
-use engine::error::EngineError;
+use engine::EngineError;
 use engine::experiment::{Experiment, RunState};
-use engine::lockfile::{Lock, is_group};
 use engine::metrics::StageMetrics;
 use engine::plan::{Plan, PlanScope};
 use engine::run::RunOptions;
 use engine::store::Store;
+use engine::store::lock::{Lock, is_group};
 use engine::{Registry, Workspace};
 use serde::Serialize;
 use serde_json::Value;
@@ -282,7 +282,7 @@ fn baseline_row(
     reg: &Registry,
     store: &Store,
 ) -> Result<(Row, StageMetrics), EngineError> {
-    let Some(lock) = engine::run::read_lock(ws, &mut |_| {}) else {
+    let Some(lock) = engine::store::locks::read_lock(ws, &mut |_| {}) else {
         return Ok((
             Row {
                 name: "baseline".into(),
@@ -332,7 +332,7 @@ fn experiment_state(
     let Some(ews) = ws.for_experiment(&e.meta.name) else {
         return Ok("invalid".into());
     };
-    let Some(lock) = engine::run::read_lock(&ews, &mut |_| {}) else {
+    let Some(lock) = engine::store::locks::read_lock(&ews, &mut |_| {}) else {
         return Ok("partial".into());
     };
     let scope = if e.meta.targets.is_empty() {
@@ -546,7 +546,7 @@ struct Side {
 fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
     let store = Store::open(&ws.store_dir);
     if name == "baseline" {
-        let lock = engine::run::read_lock(ws, &mut |_| {}).ok_or_else(|| {
+        let lock = engine::store::locks::read_lock(ws, &mut |_| {}).ok_or_else(|| {
             EngineError::Failed(format!(
                 "no {}; run `pipeline run` first",
                 ws.lock_file.display()
@@ -565,7 +565,7 @@ fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
     let ews = ws
         .for_experiment(name)
         .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?;
-    let lock = engine::run::read_lock(&ews, &mut |_| {}).ok_or_else(|| {
+    let lock = engine::store::locks::read_lock(&ews, &mut |_| {}).ok_or_else(|| {
         EngineError::Failed(format!(
             "experiment `{name}` has no lock ({}); run it again",
             ews.lock_file.display()
@@ -905,7 +905,7 @@ fn plot_overlay(
             ws.for_experiment(name)
                 .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?
         };
-        let Some(lock) = engine::run::read_lock(&view, &mut |_| {}) else {
+        let Some(lock) = engine::store::locks::read_lock(&view, &mut |_| {}) else {
             continue;
         };
         let Some(block) = lock.stage(stage) else {

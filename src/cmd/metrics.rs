@@ -5,8 +5,8 @@
 
 use super::{fail, print_json, view};
 use crate::Global;
+use engine::EngineError;
 use engine::Registry;
-use engine::error::EngineError;
 use engine::store::Store;
 
 #[derive(clap::Args)]
@@ -20,7 +20,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
-    let Some(lock) = engine::run::read_lock(&ws, &mut |m| eprintln!("note: {m}")) else {
+    let Some(lock) = engine::store::locks::read_lock(&ws, &mut |m| eprintln!("note: {m}")) else {
         return fail(&EngineError::Failed(format!(
             "no {}; run `pipeline run{}` first",
             ws.lock_file.display(),

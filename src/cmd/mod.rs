@@ -24,7 +24,7 @@ pub mod verify;
 pub mod worker;
 
 use crate::Global;
-use engine::error::EngineError;
+use engine::EngineError;
 use engine::experiment::ExperimentMeta;
 use engine::plan::{Plan, PlanScope};
 use engine::{Registry, Workspace};

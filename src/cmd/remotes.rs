@@ -1,12 +1,12 @@
 //! What `push`, `pull` and `run --remote` share: choosing and opening the remote
 //! (`engine::remote_config`), and choosing the locks whose references move.
 
+use engine::EngineError;
 use engine::Workspace;
-use engine::error::EngineError;
-use engine::lockfile::Lock;
 use engine::plan::Plan;
 use engine::remote::Remote;
 use engine::remote_config::{Chosen, choose, load_config};
+use engine::store::lock::Lock;
 use std::path::PathBuf;
 
 /// The remote of this command: `--remote`, else `PIPELINE_REMOTE`, else a default declared in
@@ -75,9 +75,9 @@ pub fn selected_locks(
     sel: &LockSelection,
 ) -> Result<Vec<(String, Lock)>, EngineError> {
     if sel.all {
-        let mut locks = engine::gc::workspace_locks(&ws.for_baseline())?;
+        let mut locks = engine::store::locks::workspace_locks(&ws.for_baseline())?;
         for p in &sel.lock {
-            locks.extend(engine::gc::read_locks(std::slice::from_ref(p))?);
+            locks.extend(engine::store::locks::read_locks(std::slice::from_ref(p))?);
         }
         if locks.is_empty() {
             return Err(EngineError::Usage(format!(
@@ -124,7 +124,7 @@ pub fn selected_locks(
             )));
         }
     }
-    let mut locks = engine::gc::read_locks(&paths)?;
+    let mut locks = engine::store::locks::read_locks(&paths)?;
     // Name experiment locks by their path, so that messages tell them apart.
     for ((name, _), path) in locks.iter_mut().zip(&paths) {
         if let Ok(rel) = path.strip_prefix(&ws.dir) {

@@ -5,8 +5,8 @@ use super::executor::ExecutorArgs;
 use super::{default_jobs, fail, load, print_json, remotes};
 use crate::Global;
 use crate::progress::{human_bytes, progress_sink};
+use engine::EngineError;
 use engine::Registry;
-use engine::error::EngineError;
 use engine::executor::Interrupt;
 use engine::run::RunOptions;
 
@@ -124,7 +124,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 /// wrote and its failures); returns the exit code.
 fn print_report(
     g: &Global,
-    ws: &engine::workspace::Workspace,
+    ws: &engine::store::workspace::Workspace,
     report: &engine::run::RunReport,
     overrides: &[String],
 ) -> u8 {

@@ -4,8 +4,8 @@ use super::executor::ExecutorArgs;
 use super::{default_jobs, fail, load_recorded as load, print_json};
 use crate::Global;
 use crate::progress::progress_sink;
+use engine::EngineError;
 use engine::Registry;
-use engine::error::EngineError;
 use engine::executor::{ExecutorChoice, Interrupt};
 use engine::run::RunOptions;
 

@@ -1,4 +1,10 @@
-//! The content-addressed store under `<ws>/artifacts/`.
+//! What a workspace keeps on disk, below everything that plans or runs: the content-addressed
+//! store of objects (this module), the run cache ([`runs`]), the stat cache ([`statcache`]),
+//! the lock's format ([`lock`], [`key`]) and the lock files ([`locks`], [`references`]), the
+//! workspace's layout ([`workspace`]) and its lock ([`wslock`]), and [`error::EngineError`],
+//! the error every operation from here up ends with.
+//!
+//! The store under `<ws>/artifacts/`:
 //!
 //! - `objects/ab/cdef…`: artifact bytes by BLAKE3 digest, written to a temp file and renamed,
 //!   so a kill at any moment leaves either nothing or a complete object. Every read re-hashes;
@@ -9,12 +15,19 @@
 //!   no-op run costs a `stat` per file instead of a read.
 //! - `tmp/`: temp files of interrupted writes, cleared at the start of each run.
 
-use crate::base::canonical::{Digest, canonical_json};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::ffi::OsString;
+pub mod error;
+pub mod key;
+pub mod lock;
+pub mod locks;
+pub mod references;
+pub mod runs;
+pub mod statcache;
+pub mod workspace;
+pub mod wslock;
+
+use crate::base::canonical::Digest;
+use statcache::{StatCache, StatKey};
 use std::io::Write;
-use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -40,205 +53,6 @@ pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError +
     move |source| StoreError::Io {
         path: path.to_path_buf(),
         source,
-    }
-}
-
-/// A run-cache entry: what one execution of a cache key produced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunEntry {
-    pub kind: String,
-    pub version: u32,
-    /// The instance label that first produced it (informational).
-    pub label: String,
-    pub outputs: BTreeMap<String, Digest>,
-    #[serde(default)]
-    pub metrics: BTreeMap<String, f64>,
-}
-
-/// Identity of a file's current content as far as `stat` can tell. Stored (in no-op
-/// records) as the array `[dev, ino, size, mtime_ns]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct StatKey {
-    dev: u64,
-    ino: u64,
-    size: u64,
-    mtime_ns: i128,
-}
-
-impl Serialize for StatKey {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        (self.dev, self.ino, self.size, self.mtime_ns).serialize(s)
-    }
-}
-
-impl<'de> Deserialize<'de> for StatKey {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let (dev, ino, size, mtime_ns) = <(u64, u64, u64, i128)>::deserialize(d)?;
-        Ok(StatKey {
-            dev,
-            ino,
-            size,
-            mtime_ns,
-        })
-    }
-}
-
-/// A directory held open, to stat the files under it by relative path: the kernel then
-/// walks only the relative part (the store's thousands of objects share a long prefix).
-pub(crate) struct StatDir(std::fs::File);
-
-impl StatDir {
-    pub(crate) fn open(dir: &Path) -> Option<StatDir> {
-        std::fs::File::open(dir).ok().map(StatDir)
-    }
-
-    /// The stat identity of `dir/rel` (following symlinks), as [`StatKey::of_path`] gives it.
-    pub(crate) fn stat(&self, rel: &str) -> Option<StatKey> {
-        use std::os::fd::AsRawFd;
-        let rel = std::ffi::CString::new(rel).ok()?;
-        let mut st = std::mem::MaybeUninit::<libc::stat>::uninit();
-        // SAFETY: the descriptor is open for the life of `self`, `rel` is NUL-terminated,
-        // and fstatat writes a whole `stat` into `st` when it returns 0.
-        let st = unsafe {
-            if libc::fstatat(self.0.as_raw_fd(), rel.as_ptr(), st.as_mut_ptr(), 0) != 0 {
-                return None;
-            }
-            st.assume_init()
-        };
-        Some(StatKey {
-            dev: st.st_dev,
-            ino: st.st_ino,
-            size: st.st_size as u64,
-            mtime_ns: st.st_mtime as i128 * 1_000_000_000 + st.st_mtime_nsec as i128,
-        })
-    }
-}
-
-impl StatKey {
-    /// The stat identity of the file at `path` (following symlinks), if it can be read.
-    pub(crate) fn of_path(path: &Path) -> Option<StatKey> {
-        std::fs::metadata(path).ok().map(|m| StatKey::of(&m))
-    }
-
-    /// Whether a file of this identity may still change within its mtime tick (see
-    /// [`RACY_NS`]): what is remembered of it by stat alone could be wrong.
-    pub(crate) fn is_racy(&self) -> bool {
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() as i128)
-            .unwrap_or(0);
-        now - self.mtime_ns < RACY_NS
-    }
-
-    fn of(m: &std::fs::Metadata) -> StatKey {
-        StatKey {
-            dev: m.dev(),
-            ino: m.ino(),
-            size: m.size(),
-            mtime_ns: m.mtime() as i128 * 1_000_000_000 + m.mtime_nsec() as i128,
-        }
-    }
-}
-
-/// Content hashes remembered by stat identity.
-#[derive(Debug, Default)]
-pub struct StatCache {
-    // Keyed by the raw path bytes: comparing `Path`s component-wise costs more than the stat.
-    entries: BTreeMap<OsString, (StatKey, Digest)>,
-    dirty: bool,
-}
-
-/// A file whose mtime is this close to "now" may still be written within the same
-/// timestamp tick, so its hash is not remembered (the "racy git" rule).
-const RACY_NS: i128 = 2_000_000_000;
-
-impl StatCache {
-    fn load(path: &Path) -> StatCache {
-        let Ok(text) = std::fs::read_to_string(path) else {
-            return StatCache::default();
-        };
-        let mut entries = BTreeMap::new();
-        for line in text.lines() {
-            let mut it = line.splitn(6, ' ');
-            let (Some(h), Some(dev), Some(ino), Some(size), Some(mt), Some(p)) = (
-                it.next(),
-                it.next(),
-                it.next(),
-                it.next(),
-                it.next(),
-                it.next(),
-            ) else {
-                continue;
-            };
-            let (Some(d), Ok(dev), Ok(ino), Ok(size), Ok(mtime_ns)) = (
-                Digest::parse(h),
-                dev.parse(),
-                ino.parse(),
-                size.parse(),
-                mt.parse(),
-            ) else {
-                continue;
-            };
-            entries.insert(
-                OsString::from(p),
-                (
-                    StatKey {
-                        dev,
-                        ino,
-                        size,
-                        mtime_ns,
-                    },
-                    d,
-                ),
-            );
-        }
-        StatCache {
-            entries,
-            dirty: false,
-        }
-    }
-
-    fn render(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.entries.len() * 180);
-        for (p, (k, d)) in &self.entries {
-            let _ = writeln!(
-                out,
-                "{} {} {} {} {} {}",
-                d,
-                k.dev,
-                k.ino,
-                k.size,
-                k.mtime_ns,
-                p.display()
-            );
-        }
-        out
-    }
-
-    fn lookup(&self, path: &Path, m: &std::fs::Metadata) -> Option<Digest> {
-        let (k, d) = self.entries.get(path.as_os_str())?;
-        (*k == StatKey::of(m)).then_some(*d)
-    }
-
-    fn remember(&mut self, path: &Path, m: &std::fs::Metadata, d: Digest, racy_check: bool) {
-        let key = StatKey::of(m);
-        if racy_check && key.is_racy() {
-            if self.entries.remove(path.as_os_str()).is_some() {
-                self.dirty = true;
-            }
-            return;
-        }
-        if self.entries.get(path.as_os_str()) != Some(&(key, d)) {
-            self.entries
-                .insert(path.as_os_str().to_os_string(), (key, d));
-            self.dirty = true;
-        }
-    }
-
-    fn forget(&mut self, path: &Path) {
-        if self.entries.remove(path.as_os_str()).is_some() {
-            self.dirty = true;
-        }
     }
 }
 
@@ -278,17 +92,6 @@ impl Store {
     pub fn object_path(&self, d: &Digest) -> PathBuf {
         let hex = d.hex();
         self.root.join("objects").join(&hex[..2]).join(&hex[2..])
-    }
-
-    /// Where the run-cache entry of `key` lives (whether or not it exists).
-    pub fn run_path(&self, key: &Digest) -> PathBuf {
-        self.root.join("runs").join(Store::run_rel(key))
-    }
-
-    /// [`Store::run_path`] relative to `runs/`.
-    pub(crate) fn run_rel(key: &Digest) -> String {
-        let hex = key.hex();
-        format!("{}/{}.json", &hex[..2], &hex[2..])
     }
 
     /// [`Store::object_path`] relative to `objects/`.
@@ -446,20 +249,6 @@ impl Store {
         self.object_path(d).exists()
     }
 
-    /// The run-cache entry for `key`; an unreadable or unparsable entry counts as absent.
-    pub fn run_entry(&self, key: &Digest) -> Option<RunEntry> {
-        let bytes = std::fs::read(self.run_path(key)).ok()?;
-        serde_json::from_slice(&bytes).ok()
-    }
-
-    pub fn put_run_entry(&self, key: &Digest, entry: &RunEntry) -> Result<(), StoreError> {
-        let bytes = canonical_json(entry).map_err(|e| StoreError::Io {
-            path: self.run_path(key),
-            source: e.into(),
-        })?;
-        self.write_atomic(&self.run_path(key), &bytes)
-    }
-
     /// The stat identity of a file outside the store whose content the stat cache knows to
     /// be `d` (None: absent, changed since, or never hashed).
     pub(crate) fn known_stat(&self, path: &Path, d: &Digest) -> Option<StatKey> {
@@ -538,30 +327,6 @@ impl Store {
         out
     }
 
-    /// Every run-cache key in the store.
-    pub fn list_runs(&self) -> Vec<(Digest, PathBuf, u64)> {
-        let mut out = Vec::new();
-        let dir = self.root.join("runs");
-        for sub in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let prefix = sub.file_name().to_string_lossy().into_owned();
-            for f in std::fs::read_dir(sub.path())
-                .into_iter()
-                .flatten()
-                .flatten()
-            {
-                let name = f.file_name().to_string_lossy().into_owned();
-                if let Some(stem) = name.strip_suffix(".json")
-                    && let Some(d) = Digest::parse(&format!("{prefix}{stem}"))
-                {
-                    let size = f.metadata().map(|m| m.len()).unwrap_or(0);
-                    out.push((d, f.path(), size));
-                }
-            }
-        }
-        out.sort();
-        out
-    }
-
     /// Removes a file of the store (for gc) and forgets its stat entry.
     pub fn remove(&self, path: &Path) -> Result<(), StoreError> {
         std::fs::remove_file(path).map_err(io_err(path))?;
@@ -573,6 +338,7 @@ impl Store {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use statcache::StatDir;
 
     #[test]
     fn put_get_round_trip_and_corruption_is_caught() {
@@ -631,23 +397,5 @@ mod tests {
             dir.path().join("runs").join(Store::run_rel(&d)),
             store.run_path(&d)
         );
-    }
-
-    #[test]
-    fn run_entries_round_trip() {
-        let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(dir.path());
-        let key = Digest::of(b"k");
-        assert!(store.run_entry(&key).is_none());
-        let e = RunEntry {
-            kind: "k".into(),
-            version: 1,
-            label: "s".into(),
-            outputs: [("o".to_string(), Digest::of(b"x"))].into(),
-            metrics: [("m".to_string(), 0.5)].into(),
-        };
-        store.put_run_entry(&key, &e).unwrap();
-        assert_eq!(store.run_entry(&key), Some(e));
-        assert_eq!(store.list_runs().len(), 1);
     }
 }

@@ -1,4 +1,6 @@
-//! The engine's top-level error, with the exit code the CLI maps it to.
+//! The engine's top-level error, with the exit code the CLI maps it to. It lives in the store
+//! phase, the first whose errors it wraps (a pipeline-file error, a store error, a failed
+//! write); every phase from here up returns it.
 
 use crate::file::PipelineError;
 use crate::store::StoreError;

@@ -5,6 +5,8 @@
 //! `--unlock` ritual. The holder writes its PID and command line into the file so that a
 //! second run can say who it is waiting for.
 
+use super::error::EngineError;
+use super::workspace::Workspace;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -72,4 +74,17 @@ impl Drop for WorkspaceLock {
         let _ = self.file.set_len(0);
         let _ = self.file.unlock();
     }
+}
+
+/// Takes the workspace lock of `ws` (see [`WorkspaceLock::acquire`]), as an engine error.
+pub fn lock_workspace(
+    ws: &Workspace,
+    notice: &mut dyn FnMut(&str),
+) -> Result<WorkspaceLock, EngineError> {
+    WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
+        EngineError::Failed(format!(
+            "cannot lock workspace {}: {e}",
+            ws.store_dir.display()
+        ))
+    })
 }

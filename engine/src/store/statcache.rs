@@ -1,0 +1,204 @@
+//! The stat cache (`artifacts/statcache`): content digests remembered by stat identity
+//! (dev, inode, size, mtime_ns), so that a no-op run costs a `stat` per file instead of a
+//! read, and the stat identities no-op records pin down.
+
+use crate::base::canonical::Digest;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::ffi::OsString;
+use std::io::Write;
+use std::os::unix::fs::MetadataExt;
+use std::path::Path;
+
+/// Identity of a file's current content as far as `stat` can tell. Stored (in no-op
+/// records) as the array `[dev, ino, size, mtime_ns]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct StatKey {
+    dev: u64,
+    ino: u64,
+    size: u64,
+    mtime_ns: i128,
+}
+
+impl Serialize for StatKey {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        (self.dev, self.ino, self.size, self.mtime_ns).serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for StatKey {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let (dev, ino, size, mtime_ns) = <(u64, u64, u64, i128)>::deserialize(d)?;
+        Ok(StatKey {
+            dev,
+            ino,
+            size,
+            mtime_ns,
+        })
+    }
+}
+
+/// A directory held open, to stat the files under it by relative path: the kernel then
+/// walks only the relative part (the store's thousands of objects share a long prefix).
+pub(crate) struct StatDir(std::fs::File);
+
+impl StatDir {
+    pub(crate) fn open(dir: &Path) -> Option<StatDir> {
+        std::fs::File::open(dir).ok().map(StatDir)
+    }
+
+    /// The stat identity of `dir/rel` (following symlinks), as [`StatKey::of_path`] gives it.
+    pub(crate) fn stat(&self, rel: &str) -> Option<StatKey> {
+        use std::os::fd::AsRawFd;
+        let rel = std::ffi::CString::new(rel).ok()?;
+        let mut st = std::mem::MaybeUninit::<libc::stat>::uninit();
+        // SAFETY: the descriptor is open for the life of `self`, `rel` is NUL-terminated,
+        // and fstatat writes a whole `stat` into `st` when it returns 0.
+        let st = unsafe {
+            if libc::fstatat(self.0.as_raw_fd(), rel.as_ptr(), st.as_mut_ptr(), 0) != 0 {
+                return None;
+            }
+            st.assume_init()
+        };
+        Some(StatKey {
+            dev: st.st_dev,
+            ino: st.st_ino,
+            size: st.st_size as u64,
+            mtime_ns: st.st_mtime as i128 * 1_000_000_000 + st.st_mtime_nsec as i128,
+        })
+    }
+}
+
+impl StatKey {
+    /// The stat identity of the file at `path` (following symlinks), if it can be read.
+    pub(crate) fn of_path(path: &Path) -> Option<StatKey> {
+        std::fs::metadata(path).ok().map(|m| StatKey::of(&m))
+    }
+
+    /// Whether a file of this identity may still change within its mtime tick (see
+    /// [`RACY_NS`]): what is remembered of it by stat alone could be wrong.
+    pub(crate) fn is_racy(&self) -> bool {
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as i128)
+            .unwrap_or(0);
+        now - self.mtime_ns < RACY_NS
+    }
+
+    pub(super) fn of(m: &std::fs::Metadata) -> StatKey {
+        StatKey {
+            dev: m.dev(),
+            ino: m.ino(),
+            size: m.size(),
+            mtime_ns: m.mtime() as i128 * 1_000_000_000 + m.mtime_nsec() as i128,
+        }
+    }
+}
+
+/// Content hashes remembered by stat identity.
+#[derive(Debug, Default)]
+pub struct StatCache {
+    // Keyed by the raw path bytes: comparing `Path`s component-wise costs more than the stat.
+    pub(super) entries: BTreeMap<OsString, (StatKey, Digest)>,
+    pub(super) dirty: bool,
+}
+
+/// A file whose mtime is this close to "now" may still be written within the same
+/// timestamp tick, so its hash is not remembered (the "racy git" rule).
+const RACY_NS: i128 = 2_000_000_000;
+
+impl StatCache {
+    pub(super) fn load(path: &Path) -> StatCache {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            return StatCache::default();
+        };
+        let mut entries = BTreeMap::new();
+        for line in text.lines() {
+            let mut it = line.splitn(6, ' ');
+            let (Some(h), Some(dev), Some(ino), Some(size), Some(mt), Some(p)) = (
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+                it.next(),
+            ) else {
+                continue;
+            };
+            let (Some(d), Ok(dev), Ok(ino), Ok(size), Ok(mtime_ns)) = (
+                Digest::parse(h),
+                dev.parse(),
+                ino.parse(),
+                size.parse(),
+                mt.parse(),
+            ) else {
+                continue;
+            };
+            entries.insert(
+                OsString::from(p),
+                (
+                    StatKey {
+                        dev,
+                        ino,
+                        size,
+                        mtime_ns,
+                    },
+                    d,
+                ),
+            );
+        }
+        StatCache {
+            entries,
+            dirty: false,
+        }
+    }
+
+    pub(super) fn render(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.entries.len() * 180);
+        for (p, (k, d)) in &self.entries {
+            let _ = writeln!(
+                out,
+                "{} {} {} {} {} {}",
+                d,
+                k.dev,
+                k.ino,
+                k.size,
+                k.mtime_ns,
+                p.display()
+            );
+        }
+        out
+    }
+
+    pub(super) fn lookup(&self, path: &Path, m: &std::fs::Metadata) -> Option<Digest> {
+        let (k, d) = self.entries.get(path.as_os_str())?;
+        (*k == StatKey::of(m)).then_some(*d)
+    }
+
+    pub(super) fn remember(
+        &mut self,
+        path: &Path,
+        m: &std::fs::Metadata,
+        d: Digest,
+        racy_check: bool,
+    ) {
+        let key = StatKey::of(m);
+        if racy_check && key.is_racy() {
+            if self.entries.remove(path.as_os_str()).is_some() {
+                self.dirty = true;
+            }
+            return;
+        }
+        if self.entries.get(path.as_os_str()) != Some(&(key, d)) {
+            self.entries
+                .insert(path.as_os_str().to_os_string(), (key, d));
+            self.dirty = true;
+        }
+    }
+
+    pub(super) fn forget(&mut self, path: &Path) {
+        if self.entries.remove(path.as_os_str()).is_some() {
+            self.dirty = true;
+        }
+    }
+}
