@@ -144,7 +144,7 @@ fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
     engine::base::limits::set_allow_large(cli.global.allow_large);
-    engine::inputs::set_allow_outside_default(cli.global.allow_outside);
+    engine::plan::inputs::set_allow_outside_default(cli.global.allow_outside);
     let reg = registry();
     let code = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),

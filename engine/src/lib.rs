@@ -11,7 +11,6 @@ pub mod executor;
 pub mod experiment;
 pub mod file;
 pub mod gc;
-pub mod inputs;
 pub mod kind;
 pub mod kinds;
 pub mod metrics;
@@ -26,7 +25,6 @@ pub mod runner;
 pub mod show;
 pub mod status;
 pub mod store;
-pub mod sweep;
 pub mod transfer;
 pub mod verify;
 

@@ -120,7 +120,7 @@ pub fn request(
     field(&[
         no_remote as u8,
         crate::base::limits::allow_large() as u8,
-        crate::inputs::allow_outside_default() as u8,
+        crate::plan::inputs::allow_outside_default() as u8,
     ]);
     Some(Request {
         command,
@@ -221,7 +221,7 @@ impl Facts {
             };
             file_facts.push(FileFact {
                 path: path.clone(),
-                real: crate::inputs::real_path(path),
+                real: crate::plan::inputs::real_path(path),
                 stat,
             });
         }
@@ -286,7 +286,7 @@ impl Facts {
         let files_ok = || {
             self.files.iter().all(|f| {
                 StatKey::of_path(&f.path) == Some(f.stat)
-                    && crate::inputs::real_path(&f.path) == f.real
+                    && crate::plan::inputs::real_path(&f.path) == f.real
             })
         };
         let results_ok = || {

@@ -121,7 +121,7 @@ pub fn hash_file_inputs(
     store: &Store,
     stages: &[usize],
 ) -> Result<HashMap<PathBuf, Digest>, String> {
-    crate::inputs::check_confined(plan)?;
+    crate::plan::inputs::check_confined(plan)?;
     let mut out = HashMap::new();
     for &s in stages {
         for inst in &plan.instances[plan.stages[s].instances.clone()] {
@@ -671,31 +671,4 @@ fn record(
         inputs,
         outputs,
     }
-}
-
-/// A file name for each item of an input: the producing output's declared file name (one
-/// per instance of its stage), or an input file's base name.
-pub fn item_names(plan: &Plan, sources: &[Source]) -> Vec<String> {
-    let mut out = Vec::new();
-    for src in sources {
-        match src {
-            Source::File { path, text } => out.push(
-                path.file_name()
-                    .map(|f| f.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| text.clone()),
-            ),
-            Source::Stage { stage, output } => {
-                let st = &plan.stages[*stage];
-                let file = st
-                    .kind
-                    .outputs()
-                    .iter()
-                    .find(|o| o.name == output)
-                    .map(|o| o.file)
-                    .unwrap_or("item");
-                out.extend(st.instances.clone().map(|_| file.to_string()));
-            }
-        }
-    }
-    out
 }

@@ -4,7 +4,7 @@
 
 use engine::base::canonical::Digest;
 use engine::base::events::NullSink;
-use engine::inputs::{file_inputs, locked_file_digests, remap_file_inputs};
+use engine::plan::inputs::{file_inputs, locked_file_digests, remap_file_inputs};
 use engine::run::{RunOptions, run};
 use engine::store::Store;
 use engine::store::lock::Lock;

@@ -3,7 +3,7 @@
 //! workspace and compares the outputs with the archived hashes (the reviewer's check).
 //!
 //! The archive is built from the run record and the lock (`engine::record::run_bundle`), the
-//! pipeline's file inputs (`engine::inputs`) and the environment. Nothing that depends on
+//! pipeline's file inputs (`engine::plan::inputs`) and the environment. Nothing that depends on
 //! thread scheduling reaches it: events are stored in a canonical order (every `planned`
 //! event, then each instance's events in plan order), so two workspaces that run the same
 //! pipeline get the same bytes except for the environment and the durations.
@@ -433,9 +433,9 @@ fn build_archive(
     let in_run = stages_in_record(&plan, &record.instances);
     // An archive is made to be shared: embed nothing from outside the workspace without
     // the same consent the run needed.
-    engine::inputs::check_confined(&plan).map_err(usage)?;
+    engine::plan::inputs::check_confined(&plan).map_err(usage)?;
     let mut inputs = Vec::new();
-    for f in engine::inputs::file_inputs(&plan, &in_run) {
+    for f in engine::plan::inputs::file_inputs(&plan, &in_run) {
         let bytes = std::fs::read(&f.path).map_err(|e| {
             usage(format!(
                 "cannot read input file `{}` ({}): {e}",
@@ -463,7 +463,7 @@ fn build_archive(
             })
             .collect();
         let store = Store::open(&ws.store_dir);
-        let locked = engine::inputs::locked_file_digests(&plan, &lock, &store, &completed);
+        let locked = engine::plan::inputs::locked_file_digests(&plan, &lock, &store, &completed);
         for i in &inputs {
             if let Some(d) = locked.get(&i.path)
                 && d.hex() != i.blake3
@@ -686,7 +686,7 @@ fn rerun(
     let ws = if overrides.is_empty() {
         base
     } else {
-        let name = engine::sweep::overrides_name(&overrides);
+        let name = engine::plan::sweep::overrides_name(&overrides);
         base.for_experiment(&name).ok_or_else(|| {
             usage(format!(
                 "{shown}: its overrides do not make an experiment name (`{name}`)"
@@ -701,7 +701,7 @@ fn rerun(
     // Every file the plan reads must come from the archive, and is read from its restored
     // copy (this also covers absolute paths, which the restored pipeline file still names).
     let all: Vec<usize> = (0..plan.stages.len()).collect();
-    for f in engine::inputs::file_inputs(&plan, &all) {
+    for f in engine::plan::inputs::file_inputs(&plan, &all) {
         if !restored.contains_key(&f.text) {
             return Err(usage(format!(
                 "{shown}: the archived pipeline reads `{}`, which the archive does not hold",
@@ -709,7 +709,7 @@ fn rerun(
             )));
         }
     }
-    engine::inputs::remap_file_inputs(&mut plan, &restored);
+    engine::plan::inputs::remap_file_inputs(&mut plan, &restored);
     // Every file input now reads a restored copy below the restore directory (an absolute
     // or `../` path of the original included).
     plan.allow_paths.push(root.clone());

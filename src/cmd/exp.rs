@@ -633,7 +633,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     let text = std::fs::read_to_string(&ws.pipeline_file)
         .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.pipeline_file.display())))?;
     let raw: engine::file::RawPipeline = engine::file::parse_yaml(&text, &ws.pipeline_file_name())?;
-    let written = |k: &str| engine::sweep::written_value(&raw, k);
+    let written = |k: &str| engine::plan::sweep::written_value(&raw, k);
     let keys: BTreeSet<&String> = ma.keys().chain(mb.keys()).collect();
     let overrides: Vec<ParamChange> = keys
         .into_iter()

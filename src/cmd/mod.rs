@@ -57,7 +57,7 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
     let base = Workspace::for_pipeline_file(&pipeline_file(g)?);
     let name = match (&g.exp, g.set.is_empty()) {
         (None, true) => return Ok((base, Vec::new(), None)),
-        (None, false) => engine::sweep::overrides_name(&g.set),
+        (None, false) => engine::plan::sweep::overrides_name(&g.set),
         (Some(n), _) => n.clone(),
     };
     let Some(ws) = base.for_experiment(&name) else {

@@ -1,5 +1,5 @@
 //! Sweep summaries: one metric of every member of a sweep (a declared grid of overrides, see
-//! `engine::sweep`), aggregated over the grid keys that are not shown, as a table and as a
+//! `engine::plan::sweep`), aggregated over the grid keys that are not shown, as a table and as a
 //! heat map over two grid keys. The `sweep_summary` kind puts such a summary into the
 //! pipeline (and so into the report); `pipeline exp plot SWEEP` draws the same from the
 //! experiments a `pipeline exp run` wrote.

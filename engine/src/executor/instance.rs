@@ -95,7 +95,7 @@ impl InstanceSpec {
             .map(|input| InputItems {
                 name: input.name.clone(),
                 source: plan.sources_text(&input.sources),
-                names: crate::runner::item_names(plan, &input.sources),
+                names: plan.item_names(&input.sources),
                 items: job
                     .objects
                     .get(&input.name)

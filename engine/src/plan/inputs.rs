@@ -7,8 +7,8 @@
 //! or `~/.ssh/id_rsa` unless the pipeline declares the place under `allow_paths:` or the
 //! user passes `--allow-outside`.
 
+use super::{Plan, Source};
 use crate::base::canonical::Digest;
-use crate::plan::{Plan, Source};
 use crate::store::Store;
 use crate::store::lock::Lock;
 use crate::store::locks::old_records;

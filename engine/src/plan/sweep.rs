@@ -20,13 +20,15 @@
 //! gives the member points to its params. The member stages such a source needs are part of
 //! the baseline's plan and lock (grouped under `experiments.NAME`).
 
+use super::matrix::{expand_matrix, matrix_values};
+use super::order::topo_order;
+use super::{Source, StageBuild};
 use crate::base::canonical::Digest;
 use crate::base::names::is_identifier;
 use crate::base::names::nearest;
 use crate::base::pos::Pos;
 use crate::file::{PipelineError, RawPipeline};
 use crate::kind::registry::Registry;
-use crate::plan::{Source, StageBuild, matrix_values, topo_order};
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
@@ -201,7 +203,7 @@ pub fn declared(raw: &RawPipeline, file: &str) -> Result<Vec<Sweep>, PipelineErr
             ));
         }
         let mut members: Vec<Member> = Vec::new();
-        for point in crate::plan::expand_matrix(&grid) {
+        for point in expand_matrix(&grid) {
             let mname = point_name(&point);
             if let Some(other) = members.iter().find(|m| m.name == mname) {
                 return Err(err(

@@ -2,21 +2,30 @@
 //! stages expanded into instances, inputs wired, params type-checked, seeds derived, and the
 //! stages put in a stable topological order (declaration order among ready stages).
 
+pub mod inputs;
+pub mod matrix;
+pub mod order;
+pub mod overrides;
+pub mod substitute;
+pub mod sweep;
+
 use crate::base::names::is_identifier;
 use crate::base::names::nearest;
 use crate::base::pos::Pos;
 use crate::file::remotes::Remotes;
 use crate::file::resources::Resources;
-use crate::file::{
-    OrderedMap, PipelineError, RawPipeline, RawStage, parse_override_value, parse_yaml,
-};
+use crate::file::{OrderedMap, PipelineError, RawPipeline, RawStage, parse_yaml};
 use crate::kind::StageKind;
 use crate::kind::registry::Registry;
-use crate::sweep::{Sweep, SweepValues};
+use matrix::{expand_matrix, instance_label, matrix_values};
+use order::topo_order;
+use overrides::apply_overrides;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use substitute::{Scope, substitute};
+use sweep::{Sweep, SweepValues};
 
 /// A fully resolved pipeline.
 pub struct Plan<'r> {
@@ -41,7 +50,7 @@ pub struct Plan<'r> {
     /// The `allow_paths:` entries, resolved: where file inputs outside `base` may be read.
     pub allow_paths: Vec<PathBuf>,
     /// File inputs may be read anywhere (the CLI's `--allow-outside`); starts as
-    /// [`crate::inputs::allow_outside_default`], which is false unless the process set it.
+    /// [`inputs::allow_outside_default`], which is false unless the process set it.
     pub allow_outside: bool,
 }
 
@@ -146,6 +155,33 @@ impl Plan<'_> {
         (0..self.stages.len()).filter(|&s| need[s]).collect()
     }
 
+    /// A file name for each item of an input: the producing output's declared file name (one
+    /// per instance of its stage), or an input file's base name.
+    pub fn item_names(&self, sources: &[Source]) -> Vec<String> {
+        let mut out = Vec::new();
+        for src in sources {
+            match src {
+                Source::File { path, text } => out.push(
+                    path.file_name()
+                        .map(|f| f.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| text.clone()),
+                ),
+                Source::Stage { stage, output } => {
+                    let st = &self.stages[*stage];
+                    let file = st
+                        .kind
+                        .outputs()
+                        .iter()
+                        .find(|o| o.name == output)
+                        .map(|o| o.file)
+                        .unwrap_or("item");
+                    out.extend(st.instances.clone().map(|_| file.to_string()));
+                }
+            }
+        }
+        out
+    }
+
     /// Resolves stage names given on the command line, suggesting the nearest on a typo.
     pub fn resolve_targets(&self, names: &[String]) -> Result<Vec<usize>, String> {
         names
@@ -211,7 +247,7 @@ pub enum PlanScope {
 
 /// Resolves pipeline-file text; relative file inputs are resolved against `base`. Stages
 /// that read a sweep (`experiments.NAME.STAGE.OUTPUT`) bring the sweep's member stages into
-/// the plan (see [`crate::sweep`]).
+/// the plan (see [`crate::plan::sweep`]).
 pub fn plan_from_text<'r>(
     text: &str,
     file: &str,
@@ -289,10 +325,10 @@ fn build<'r>(
     let pristine = (!raw.experiments.0.is_empty()).then(|| raw.clone());
     let remotes = Remotes::from_section(&raw.remotes, file)?;
     let allow_paths = crate::file::allow_paths::allow_paths(&raw, file, base)?;
-    let sweeps = crate::sweep::declared(&raw, file)?;
+    let sweeps = sweep::declared(&raw, file)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = read_seed(&raw, file)?;
-    let values = crate::sweep::reference_values(&sweeps);
+    let values = sweep::reference_values(&sweeps);
     // The baseline is always resolved in full, so that a mistake anywhere in the file is
     // reported whatever is run.
     let (mut builds, mut refs) = resolve(
@@ -381,7 +417,7 @@ fn build<'r>(
         }
     }
     let mut sweeps = sweeps;
-    let mut sigs = crate::sweep::Signatures::default();
+    let mut sigs = sweep::Signatures::default();
     for i in 0..builds.len() {
         if !refs.iter().any(|r| r.build == i) {
             sigs.insert_existing(&builds, i);
@@ -391,7 +427,7 @@ fn build<'r>(
         let sweep = &sweeps[*si];
         let keep: Vec<String> = stages.iter().cloned().collect();
         let mut member_maps = Vec::with_capacity(sweep.members.len());
-        let ctx = |m: &crate::sweep::Member, e: PipelineError| {
+        let ctx = |m: &sweep::Member, e: PipelineError| {
             PipelineError::new(
                 file,
                 e.pos.or(Some(sweep.pos)),
@@ -401,7 +437,7 @@ fn build<'r>(
         // Each member is resolved on its own (the members are independent, so this runs
         // on all cores); merging them into the plan stays sequential, in member order,
         // so the plan and the first error reported are those of a sequential build.
-        let resolve_member = |m: &crate::sweep::Member| {
+        let resolve_member = |m: &sweep::Member| {
             let mut member_overrides = overrides.to_vec();
             member_overrides.extend(m.overrides.iter().cloned());
             let mut raw_m = match &pristine {
@@ -536,7 +572,7 @@ fn build<'r>(
         remotes,
         base: base.to_path_buf(),
         allow_paths,
-        allow_outside: crate::inputs::allow_outside_default(),
+        allow_outside: inputs::allow_outside_default(),
     })
 }
 
@@ -1029,8 +1065,8 @@ fn resolve<'r>(
                             text,
                         }
                     } else if let Some(rest) = text.strip_prefix("experiments.") {
-                        let sref = crate::sweep::parse_source(rest, raw, registry, values)
-                            .map_err(|e| {
+                        let sref =
+                            sweep::parse_source(rest, raw, registry, values).map_err(|e| {
                                 err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key))
                             })?;
                         if !spec.many {
@@ -1444,552 +1480,6 @@ fn pos_of<T>(s: &serde_saphyr::Spanned<T>) -> Pos {
 
 fn entry_pos<V>(map: &OrderedMap<V>, key: &str) -> Pos {
     map.get(key).map(|e| e.key_pos).unwrap_or_default()
-}
-
-/// Applies `--set` overrides; returns the (stage, param) pairs they touched (errors about
-/// those params say that the value came from `--set`).
-fn apply_overrides(
-    raw: &mut RawPipeline,
-    overrides: &[String],
-    file: &str,
-) -> Result<Vec<(String, String)>, PipelineError> {
-    let bad = |msg: String| PipelineError::new(file, None, msg);
-    let mut added = Vec::new();
-    for o in overrides {
-        let Some((key, value)) = o.split_once('=') else {
-            return Err(bad(format!(
-                "--set {o}: expected KEY=VALUE, e.g. --set params.eta=10 or --set learn.eta=10"
-            )));
-        };
-        let value = parse_override_value(value).map_err(|m| bad(format!("--set {o}: {m}")))?;
-        let parts: Vec<&str> = key.split('.').collect();
-        match parts.as_slice() {
-            ["seed"] => {
-                if value.as_u64().is_none() {
-                    return Err(bad(format!(
-                        "--set {o}: seed must be a non-negative integer"
-                    )));
-                }
-                raw.seed.value = value;
-            }
-            ["params", name, rest @ ..] => {
-                let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
-                let e = raw
-                    .params
-                    .0
-                    .iter_mut()
-                    .find(|e| e.key == *name)
-                    .ok_or_else(|| {
-                        bad(format!(
-                            "--set {o}: no shared param `{name}` (shared params: {})",
-                            if valid.is_empty() {
-                                "none".into()
-                            } else {
-                                valid.join(", ")
-                            }
-                        ))
-                    })?;
-                set_path(&mut e.value, rest, value).map_err(|m| bad(format!("--set {o}: {m}")))?;
-            }
-            [stage, param, rest @ ..] => {
-                let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
-                let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {
-                    let hint = nearest(stage, stages.iter().map(String::as_str))
-                        .map(|c| format!(" (did you mean `{c}`?)"))
-                        .unwrap_or_default();
-                    return Err(bad(format!(
-                        "--set {o}: no stage `{stage}`{hint}; use params.NAME for shared params, STAGE.PARAM for a stage's"
-                    )));
-                };
-                if *param == "matrix" {
-                    // A matrix axis is replaced as a whole: `STAGE.matrix.AXIS=[...]`.
-                    let axes: Vec<String> =
-                        st.value.matrix.keys().map(|k| format!("`{k}`")).collect();
-                    let [axis] = rest else {
-                        return Err(bad(format!(
-                            "--set {o}: write STAGE.matrix.AXIS=VALUES, e.g. --set '{stage}.matrix.{}=[0.1, 0.2]'",
-                            st.value.matrix.keys().next().unwrap_or("AXIS")
-                        )));
-                    };
-                    let Some(e) = st.value.matrix.0.iter_mut().find(|e| e.key == *axis) else {
-                        return Err(bad(format!(
-                            "--set {o}: stage `{stage}` has no matrix axis `{axis}` ({})",
-                            if axes.is_empty() {
-                                "it has no matrix".to_string()
-                            } else {
-                                format!("axes: {}", axes.join(", "))
-                            }
-                        )));
-                    };
-                    e.value = value;
-                    continue;
-                }
-                if let Some(e) = st.value.params.0.iter().find(|e| e.key == *param)
-                    && let Some(reference) = matrix_binding(&e.value, rest)
-                {
-                    let axis = reference
-                        .split("${matrix.")
-                        .nth(1)
-                        .and_then(|r| r.split('}').next())
-                        .unwrap_or("AXIS")
-                        .trim()
-                        .to_string();
-                    return Err(bad(format!(
-                        "--set {o}: param `{}` of stage `{stage}` is bound to its matrix (`{reference}`), so one value would run under every matrix label; change the matrix axis instead, e.g. --set '{stage}.matrix.{axis}=[{}]'",
-                        std::iter::once(*param)
-                            .chain(rest.iter().copied())
-                            .collect::<Vec<_>>()
-                            .join("."),
-                        serde_json::to_string(&value).unwrap_or_default()
-                    )));
-                }
-                match st.value.params.0.iter_mut().find(|e| e.key == *param) {
-                    Some(e) => {
-                        set_path(&mut e.value, rest, value)
-                            .map_err(|m| bad(format!("--set {o}: {m}")))?;
-                        added.push((stage.to_string(), param.to_string()));
-                    }
-                    None if !rest.is_empty() => {
-                        return Err(bad(format!(
-                            "--set {o}: stage `{stage}` has no param `{param}` in the pipeline file to set `{}` inside",
-                            rest.join(".")
-                        )));
-                    }
-                    None => {
-                        if !is_identifier(param) {
-                            return Err(bad(format!("--set {o}: `{param}` is not a param name")));
-                        }
-                        // Not written in the file: the kind's typed check decides whether it exists.
-                        let pos = st.key_pos;
-                        st.value.params.0.push(crate::file::Entry {
-                            key: param.to_string(),
-                            key_pos: pos,
-                            value,
-                            pos,
-                        });
-                        added.push((stage.to_string(), param.to_string()));
-                    }
-                }
-            }
-            _ => {
-                return Err(bad(format!(
-                    "--set {o}: key must be params.NAME, STAGE.PARAM, STAGE.matrix.AXIS or seed"
-                )));
-            }
-        }
-    }
-    Ok(added)
-}
-
-/// The `${matrix.…}` reference that the value at `path` inside `v` is (or lies under), if
-/// any: such a param takes each instance's matrix value and cannot be overridden alone.
-fn matrix_binding(v: &Value, path: &[&str]) -> Option<String> {
-    match v {
-        Value::String(s) if s.contains("${matrix.") => Some(s.clone()),
-        Value::Object(m) => match path.split_first() {
-            Some((first, rest)) => m.get(*first).and_then(|x| matrix_binding(x, rest)),
-            // The whole mapping is replaced: refuse if anything inside it is bound.
-            None => m.values().find_map(|x| matrix_binding(x, &[])),
-        },
-        Value::Array(a) if path.is_empty() => a.iter().find_map(|x| matrix_binding(x, &[])),
-        _ => None,
-    }
-}
-
-/// Sets `value` at the dotted `path` inside `target` (`mcmc.steps`); missing keys of an
-/// existing mapping are added (the kind's typed check then decides whether they exist).
-fn set_path(target: &mut Value, path: &[&str], value: Value) -> Result<(), String> {
-    let Some((first, rest)) = path.split_first() else {
-        *target = value;
-        return Ok(());
-    };
-    match target {
-        Value::Object(m) => {
-            if !m.contains_key(*first) && !rest.is_empty() {
-                let valid: Vec<String> = m.keys().map(|k| format!("`{k}`")).collect();
-                return Err(format!(
-                    "no key `{first}` here (keys: {})",
-                    valid.join(", ")
-                ));
-            }
-            set_path(
-                m.entry(first.to_string()).or_insert(Value::Null),
-                rest,
-                value,
-            )
-        }
-        Value::String(s) if s.contains("${") => Err(format!(
-            "the value is the reference `{s}`; override what it refers to instead"
-        )),
-        other => Err(format!(
-            "cannot set `{first}` inside {other}: not a mapping"
-        )),
-    }
-}
-
-struct Scope<'a> {
-    shared: &'a BTreeMap<&'a str, &'a Value>,
-    point: Option<&'a Vec<(String, Value)>>,
-    stage: &'a str,
-    /// `${experiments.NAME.FIELD}` values.
-    sweeps: &'a SweepValues,
-}
-
-impl Scope<'_> {
-    fn lookup(&self, reference: &str) -> Result<Value, String> {
-        match reference.split_once('.') {
-            Some(("params", name)) => {
-                if let Some(v) = self.shared.get(name)
-                    && let Some(start) = v.to_string().find("${")
-                {
-                    let text = v.to_string();
-                    let inner = text[start..].split('}').next().unwrap_or("");
-                    return Err(format!(
-                        "shared param `{name}` holds `{inner}}}`, which is not substituted: shared params are literal values (and a pipeline file does not read environment variables); give the value with `--set params.{name}=...`"
-                    ));
-                }
-                self.shared.get(name).map(|v| (*v).clone()).ok_or_else(|| {
-                    let valid: Vec<_> = self.shared.keys().map(|k| format!("`{k}`")).collect();
-                    let hint = nearest(name, self.shared.keys().copied())
-                        .map(|c| format!(" (did you mean `{c}`?)"))
-                        .unwrap_or_default();
-                    format!(
-                        "unknown reference `${{{reference}}}`{hint}; shared params: {}",
-                        if valid.is_empty() {
-                            "none".into()
-                        } else {
-                            valid.join(", ")
-                        }
-                    )
-                })
-            }
-            Some(("matrix", name)) => {
-                let Some(point) = self.point else {
-                    return Err(format!(
-                        "`${{{reference}}}` used in stage `{}`, which has no matrix",
-                        self.stage
-                    ));
-                };
-                point
-                    .iter()
-                    .find(|(k, _)| k == name)
-                    .map(|(_, v)| v.clone())
-                    .ok_or_else(|| {
-                        let valid: Vec<_> = point.iter().map(|(k, _)| format!("`{k}`")).collect();
-                        format!(
-                            "unknown reference `${{{reference}}}`; matrix keys: {}",
-                            valid.join(", ")
-                        )
-                    })
-            }
-            Some(("experiments", rest)) => crate::sweep::lookup(self.sweeps, rest)
-                .map_err(|e| format!("`${{{reference}}}`: {e}")),
-            Some(("env", var)) => Err(format!(
-                "`${{{reference}}}`: a pipeline file does not read environment variables (its results would depend on the machine); declare a shared param and give the value with `--set params.NAME=...`, or list `{var}` under a command stage's `env:`"
-            )),
-            _ => Err(format!(
-                "unknown reference `${{{reference}}}`; write ${{params.NAME}}, ${{matrix.KEY}} or ${{experiments.SWEEP.FIELD}}"
-            )),
-        }
-    }
-}
-
-/// Substitutes `${params.x}` / `${matrix.x}` references in strings inside `v`. A string that
-/// is exactly one reference takes the referenced value with its type; a reference inside a
-/// longer string substitutes its text.
-fn substitute(v: &Value, scope: &Scope) -> Result<Value, String> {
-    Ok(match v {
-        Value::String(s) => {
-            if !s.contains("${") {
-                return Ok(v.clone());
-            }
-            if let Some(inner) = s.strip_prefix("${").and_then(|r| r.strip_suffix('}'))
-                && !inner.contains(['{', '}', '$'])
-            {
-                return scope.lookup(inner.trim());
-            }
-            let mut out = String::new();
-            let mut rest = s.as_str();
-            while let Some(start) = rest.find("${") {
-                out.push_str(&rest[..start]);
-                let after = &rest[start + 2..];
-                let end = after
-                    .find('}')
-                    .ok_or_else(|| format!("unterminated reference in `{s}` (missing `}}`)"))?;
-                match scope.lookup(after[..end].trim())? {
-                    Value::String(t) => out.push_str(&t),
-                    other => out.push_str(&other.to_string()),
-                }
-                rest = &after[end + 1..];
-            }
-            out.push_str(rest);
-            Value::String(out)
-        }
-        Value::Array(a) => Value::Array(
-            a.iter()
-                .map(|x| substitute(x, scope))
-                .collect::<Result<_, _>>()?,
-        ),
-        Value::Object(m) => Value::Object(
-            m.iter()
-                .map(|(k, x)| Ok((k.clone(), substitute(x, scope)?)))
-                .collect::<Result<_, String>>()?,
-        ),
-        _ => v.clone(),
-    })
-}
-
-/// A matrix axis: a list of values, or `{range: [start, end]}` / `{range: [start, end, step]}`
-/// (integers, end excluded).
-pub fn matrix_values(v: &Value) -> Result<Vec<Value>, String> {
-    let values = match v {
-        Value::Array(a) => a.clone(),
-        Value::Object(m) if m.len() == 1 && m.contains_key("range") => {
-            let r = m["range"]
-                .as_array()
-                .map(|a| a.iter().map(Value::as_i64).collect::<Option<Vec<_>>>());
-            let Some(Some(r)) = r else {
-                return Err(
-                    "range must be a list of integers [start, end] or [start, end, step]".into(),
-                );
-            };
-            let (start, end, step) = match r.as_slice() {
-                [a, b] => (*a, *b, 1),
-                [a, b, s] => (*a, *b, *s),
-                _ => return Err("range must be [start, end] or [start, end, step]".into()),
-            };
-            if step <= 0 {
-                return Err(format!("range step must be positive, found {step}"));
-            }
-            if end.saturating_sub(start) / step > 1_000_000 {
-                return Err("range has more than 1,000,000 values".into());
-            }
-            (start..end)
-                .step_by(step as usize)
-                .map(Value::from)
-                .collect()
-        }
-        _ => {
-            return Err(format!(
-                "expected a list of values or {{range: [start, end]}}, found {v}"
-            ));
-        }
-    };
-    if values.is_empty() {
-        return Err("no values".into());
-    }
-    let mut seen = std::collections::HashSet::with_capacity(values.len());
-    for x in &values {
-        // Compact JSON text is unique per value (object keys are sorted).
-        if !seen.insert(x.to_string()) {
-            return Err(format!("value {x} appears twice"));
-        }
-    }
-    Ok(values)
-}
-
-/// All points of the matrix, first key slowest.
-pub fn expand_matrix(axes: &[(String, Vec<Value>)]) -> Vec<Vec<(String, Value)>> {
-    let mut points: Vec<Vec<(String, Value)>> = vec![Vec::new()];
-    for (key, values) in axes {
-        points = points
-            .into_iter()
-            .flat_map(|p| {
-                values.iter().map(move |v| {
-                    let mut q = p.clone();
-                    q.push((key.clone(), v.clone()));
-                    q
-                })
-            })
-            .collect();
-    }
-    points
-}
-
-/// "stage" or "stage[k=v,k2=v2]"; values as compact JSON, strings bare.
-pub fn instance_label(stage: &str, point: &[(String, Value)]) -> String {
-    if point.is_empty() {
-        return stage.to_string();
-    }
-    let parts: Vec<String> = point
-        .iter()
-        .map(|(k, v)| match v {
-            Value::String(s) => format!("{k}={s}"),
-            other => format!("{k}={other}"),
-        })
-        .collect();
-    format!("{stage}[{}]", parts.join(","))
-}
-
-/// Kahn's algorithm taking the lowest declaration index among ready stages; on a cycle,
-/// returns the stage names along it (first repeated at the end).
-pub(crate) fn topo_order(deps: &[Vec<usize>], names: &[&str]) -> Result<Vec<usize>, Vec<String>> {
-    let n = deps.len();
-    let mut indegree: Vec<usize> = deps.iter().map(Vec::len).collect();
-    let mut users: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (s, ds) in deps.iter().enumerate() {
-        for &d in ds {
-            users[d].push(s);
-        }
-    }
-    let mut ready: std::collections::BTreeSet<usize> =
-        (0..n).filter(|&s| indegree[s] == 0).collect();
-    let mut order = Vec::with_capacity(n);
-    while let Some(s) = ready.pop_first() {
-        order.push(s);
-        for &u in &users[s] {
-            indegree[u] -= 1;
-            if indegree[u] == 0 {
-                ready.insert(u);
-            }
-        }
-    }
-    if order.len() == n {
-        return Ok(order);
-    }
-    // Walk dependencies among the unsorted stages until one repeats.
-    let left: Vec<bool> = (0..n).map(|s| indegree[s] > 0).collect();
-    let start = (0..n).find(|&s| left[s]).unwrap_or(0);
-    let mut path = vec![start];
-    let mut cur = start;
-    loop {
-        let next = deps[cur]
-            .iter()
-            .copied()
-            .find(|&d| left[d])
-            .unwrap_or(start);
-        if let Some(i) = path.iter().position(|&p| p == next) {
-            let mut cycle: Vec<String> = path[i..]
-                .iter()
-                .rev()
-                .map(|&s| names[s].to_string())
-                .collect();
-            cycle.push(cycle[0].clone());
-            return Err(cycle);
-        }
-        path.push(next);
-        cur = next;
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use serde_json::json;
-
-    #[test]
-    fn matrix_expands_first_key_slowest() {
-        let axes = vec![
-            ("a".to_string(), vec![json!(1), json!(2)]),
-            ("b".to_string(), vec![json!("x"), json!("y"), json!("z")]),
-        ];
-        let labels: Vec<String> = expand_matrix(&axes)
-            .iter()
-            .map(|p| instance_label("s", p))
-            .collect();
-        assert_eq!(
-            labels,
-            [
-                "s[a=1,b=x]",
-                "s[a=1,b=y]",
-                "s[a=1,b=z]",
-                "s[a=2,b=x]",
-                "s[a=2,b=y]",
-                "s[a=2,b=z]"
-            ]
-        );
-    }
-
-    #[test]
-    fn matrix_size_is_the_product_of_axis_lengths() {
-        let axes = vec![
-            (
-                "e".to_string(),
-                matrix_values(&json!([0.0, 0.05, 0.1])).unwrap(),
-            ),
-            (
-                "t".to_string(),
-                matrix_values(&json!({"range": [0, 100]})).unwrap(),
-            ),
-        ];
-        let points = expand_matrix(&axes);
-        assert_eq!(points.len(), 300);
-        assert_eq!(instance_label("f", &points[101]), "f[e=0.05,t=1]");
-        assert_eq!(instance_label("f", &points[299]), "f[e=0.1,t=99]");
-    }
-
-    #[test]
-    fn ranges() {
-        assert_eq!(
-            matrix_values(&json!({"range": [0, 3]})).unwrap(),
-            vec![json!(0), json!(1), json!(2)]
-        );
-        assert_eq!(
-            matrix_values(&json!({"range": [0, 10, 4]})).unwrap(),
-            vec![json!(0), json!(4), json!(8)]
-        );
-        assert!(matrix_values(&json!({"range": [3, 3]})).is_err());
-        assert!(matrix_values(&json!([1, 1])).is_err());
-        assert!(matrix_values(&json!({"range": [0, 3, 0]})).is_err());
-    }
-
-    #[test]
-    fn substitution_keeps_types_for_whole_values() {
-        let eta = json!(5);
-        let f = json!("datasets/a.tsv");
-        let shared: BTreeMap<&str, &Value> = [("eta", &eta), ("f", &f)].into_iter().collect();
-        let point = vec![("trial".to_string(), json!(7))];
-        let sweeps = SweepValues::new();
-        let scope = Scope {
-            shared: &shared,
-            point: Some(&point),
-            stage: "s",
-            sweeps: &sweeps,
-        };
-        assert_eq!(
-            substitute(&json!("${params.eta}"), &scope).unwrap(),
-            json!(5)
-        );
-        assert_eq!(
-            substitute(&json!("${matrix.trial}"), &scope).unwrap(),
-            json!(7)
-        );
-        assert_eq!(
-            substitute(&json!("run-${matrix.trial}-${params.f}"), &scope).unwrap(),
-            json!("run-7-datasets/a.tsv")
-        );
-        assert_eq!(
-            substitute(&json!({"a": ["${params.eta}"]}), &scope).unwrap(),
-            json!({"a": [5]})
-        );
-        assert!(
-            substitute(&json!("${params.etaa}"), &scope)
-                .unwrap_err()
-                .contains("did you mean `eta`")
-        );
-        assert!(substitute(&json!("${x.y}"), &scope).is_err());
-        assert!(
-            substitute(&json!("a${params.eta"), &scope)
-                .unwrap_err()
-                .contains("unterminated")
-        );
-    }
-
-    #[test]
-    fn topological_order_is_stable_and_cycles_are_named() {
-        // 0 <- 2, 1 <- 2: declaration order among ready stages.
-        assert_eq!(
-            topo_order(&[vec![], vec![], vec![0, 1]], &["a", "b", "c"]).unwrap(),
-            vec![0, 1, 2]
-        );
-        assert_eq!(
-            topo_order(&[vec![1], vec![], vec![]], &["a", "b", "c"]).unwrap(),
-            vec![1, 0, 2]
-        );
-        let cycle = topo_order(&[vec![2], vec![0], vec![1]], &["a", "b", "c"]).unwrap_err();
-        assert_eq!(cycle.len(), 4);
-        assert_eq!(cycle.first(), cycle.last());
-    }
 }
 
 #[cfg(test)]
