@@ -19,7 +19,6 @@ pub mod plan;
 pub mod promote;
 pub mod record;
 pub mod remote;
-pub mod remote_config;
 pub mod run;
 pub mod runner;
 pub mod show;

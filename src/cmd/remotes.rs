@@ -1,11 +1,11 @@
 //! What `push`, `pull` and `run --remote` share: choosing and opening the remote
-//! (`engine::remote_config`), and choosing the locks whose references move.
+//! (`engine::remote::config`), and choosing the locks whose references move.
 
 use engine::EngineError;
 use engine::Workspace;
 use engine::plan::Plan;
 use engine::remote::Remote;
-use engine::remote_config::{Chosen, choose, load_config};
+use engine::remote::config::{Chosen, choose, load_config};
 use engine::store::lock::Lock;
 use std::path::PathBuf;
 
