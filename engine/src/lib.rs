@@ -7,7 +7,7 @@
 
 pub mod base;
 pub mod dag;
-pub mod executor;
+pub mod exec;
 pub mod experiment;
 pub mod file;
 pub mod gc;
@@ -20,7 +20,6 @@ pub mod promote;
 pub mod record;
 pub mod remote;
 pub mod run;
-pub mod runner;
 pub mod show;
 pub mod status;
 pub mod store;

@@ -38,11 +38,11 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
+use crate::exec::{InstanceResult, Status};
 use crate::kind::registry::Registry;
 use crate::plan::Plan;
 use crate::record::RunRecord;
 use crate::run::{RunReport, WantedResult};
-use crate::runner::{InstanceResult, Status};
 use crate::status::StatusReport;
 use crate::store::Store;
 use crate::store::error::EngineError;

@@ -5,7 +5,10 @@ use crate::base::atomic::write_beside;
 use crate::base::canonical::Digest;
 use crate::base::clock::unix_ms;
 use crate::base::events::EventSink;
-use crate::executor::{ExecutorChoice, Interrupt};
+use crate::exec::Status;
+use crate::exec::executor::{ExecutorChoice, Interrupt};
+use crate::exec::probe::hash_file_inputs;
+use crate::exec::runner::{Execution, Schedule, execute};
 use crate::experiment::{ExperimentMeta, RunState};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
 use crate::metrics::StageMetrics;
@@ -13,7 +16,6 @@ use crate::plan::Plan;
 use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
 use crate::remote::Remote;
 use crate::remote::read_through::{ReadThrough, ReadThroughReport};
-use crate::runner::{Execution, Schedule, Status, execute, hash_file_inputs};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::key::code_record;
@@ -951,7 +953,7 @@ fn publish(
 /// have a result), with those outputs.
 pub(crate) fn publishing<'p>(
     plan: &'p Plan,
-    results: &'p [crate::runner::InstanceResult],
+    results: &'p [crate::exec::InstanceResult],
 ) -> impl Iterator<Item = (&'p crate::plan::PlanStage<'p>, &'p BTreeMap<String, Digest>)> {
     plan.stages
         .iter()

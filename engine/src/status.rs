@@ -1,11 +1,10 @@
 //! `pipeline status [--why]`: what a run would do, and exactly why, without executing.
 
 use crate::base::canonical::Digest;
+use crate::exec::probe::{CacheProbe, hash_file_inputs, input_digests, probe_cache};
+use crate::exec::{InstanceResult, Status};
 use crate::kind::published;
 use crate::plan::{Plan, Source};
-use crate::runner::{
-    CacheProbe, InstanceResult, Status, hash_file_inputs, input_digests, probe_cache,
-};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::lock::{InstanceRecord, LockStage};

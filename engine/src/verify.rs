@@ -4,11 +4,13 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::EventSink;
-use crate::executor::ExecutorChoice;
+use crate::exec::Status;
+use crate::exec::executor::ExecutorChoice;
+use crate::exec::probe::hash_file_inputs;
+use crate::exec::runner::{Schedule, execute};
 use crate::kind::published;
 use crate::plan::{Plan, Source};
 use crate::run::RunOptions;
-use crate::runner::{Schedule, Status, execute, hash_file_inputs};
 use crate::status::diff_reasons;
 use crate::store::error::EngineError;
 use crate::store::key::cache_key;

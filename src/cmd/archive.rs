@@ -642,7 +642,9 @@ fn rerun(
                 .tempdir()
                 .map_err(|e| failed(format!("cannot create a temporary directory: {e}")))?;
             // An interrupt removes it too.
-            super::executor::install_interrupt_handler(&engine::executor::Interrupt::default());
+            super::executor::install_interrupt_handler(
+                &engine::exec::executor::Interrupt::default(),
+            );
             _registered = Some(engine::base::scratch::register(temp.path()));
             temp.path().to_path_buf()
         }

@@ -1,7 +1,7 @@
 //! `--executor local|slurm` and the SLURM flags that `run` and `verify --rerun` share, and the
 //! Ctrl-C handler of a SLURM run (SIGINT/SIGTERM cancel the run's jobs, then it exits).
 
-use engine::executor::{ExecutorChoice, Interrupt, SlurmOptions};
+use engine::exec::executor::{ExecutorChoice, Interrupt, SlurmOptions};
 use engine::file::resources::{Resources, parse_mem, parse_name, parse_time};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

@@ -169,7 +169,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
         &[],
         PlanScope::Sweep(a.sweep.clone()),
     )?;
-    let interrupt = engine::executor::Interrupt::default();
+    let interrupt = engine::exec::executor::Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(EngineError::Usage)?;
     let remote = if a.no_remote {
         None

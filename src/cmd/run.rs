@@ -7,7 +7,7 @@ use crate::Global;
 use crate::progress::{human_bytes, progress_sink};
 use engine::EngineError;
 use engine::Registry;
-use engine::executor::Interrupt;
+use engine::exec::executor::Interrupt;
 use engine::run::RunOptions;
 
 #[derive(clap::Args)]
@@ -66,7 +66,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     let noop = (a.force.is_empty()
         && !a.push
         && no_remote
-        && matches!(executor, engine::executor::ExecutorChoice::Local))
+        && matches!(executor, engine::exec::executor::ExecutorChoice::Local))
     .then(|| super::noop_request(g, reg, engine::noop::Command::Run, &a.targets, a.no_remote))
     .flatten();
     if let Some((ws, req)) = &noop

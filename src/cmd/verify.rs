@@ -6,7 +6,7 @@ use crate::Global;
 use crate::progress::progress_sink;
 use engine::EngineError;
 use engine::Registry;
-use engine::executor::{ExecutorChoice, Interrupt};
+use engine::exec::executor::{ExecutorChoice, Interrupt};
 use engine::run::RunOptions;
 
 #[derive(clap::Args)]

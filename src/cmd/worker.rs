@@ -5,7 +5,7 @@
 
 use crate::Global;
 use engine::Registry;
-use engine::executor::worker::run_job_file;
+use engine::exec::worker::run_job_file;
 use std::io::Write;
 use std::path::PathBuf;
 

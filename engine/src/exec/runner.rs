@@ -1,5 +1,5 @@
 //! The scheduler: executes the out-of-date instances of a plan through an executor (N worker
-//! threads, or SLURM jobs: see [`crate::executor`]) and reuses cached results for the rest.
+//! threads, or SLURM jobs: see [`crate::exec::executor`]) and reuses cached results for the rest.
 //!
 //! The coordinating thread walks stages in topological order as their dependencies finish,
 //! computes each instance's cache key from its input digests (so an upstream output that
@@ -7,54 +7,19 @@
 //! hands the rest to the executor. What a stage computes depends only on its key, never on
 //! `-j`, the executor or timing; events are emitted as things happen.
 
+use super::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
+use super::local::LocalExecutor;
+use super::probe::{CacheProbe, probe_stage};
+use super::slurm::SlurmExecutor;
+use super::{InstanceResult, Status};
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
-use crate::executor::local::LocalExecutor;
-use crate::executor::slurm::SlurmExecutor;
-use crate::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
 use crate::plan::{Plan, Source};
-use crate::remote::entry_fits;
 use crate::remote::read_through::ReadThrough;
-use crate::store::key::cache_key;
+use crate::store::Store;
 use crate::store::lock::InstanceRecord;
-use crate::store::runs::RunEntry;
-use crate::store::{ObjectState, Store};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
-
-/// What happened to one instance.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Status {
-    /// Not needed by the targets of this run.
-    NotInRun,
-    Cached,
-    Executed,
-    Failed(String),
-    Skipped(String),
-}
-
-impl Status {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Status::NotInRun => "not_in_run",
-            Status::Cached => "cached",
-            Status::Executed => "executed",
-            Status::Failed(_) => "failed",
-            Status::Skipped(_) => "skipped",
-        }
-    }
-}
-
-#[derive(Debug, Clone)]
-pub struct InstanceResult {
-    pub status: Status,
-    /// Key, params, seed, inputs and outputs; present for Cached and Executed.
-    pub record: Option<InstanceRecord>,
-    pub metrics: BTreeMap<String, f64>,
-    pub duration_ms: Option<f64>,
-    /// The execution's log (a command's stdout and stderr), if the kind kept one.
-    pub log: Option<String>,
-}
 
 /// The outcome of [`execute`].
 pub struct Execution {
@@ -113,139 +78,6 @@ impl<'s> Emitter<'s> {
         self.sink.event(&e);
         self.events.push(e);
     }
-}
-
-/// Digests of every file input of the given stages, through the stat cache. An unreadable
-/// file is an error naming the stage, the input and the path.
-pub fn hash_file_inputs(
-    plan: &Plan,
-    store: &Store,
-    stages: &[usize],
-) -> Result<HashMap<PathBuf, Digest>, String> {
-    crate::plan::inputs::check_confined(plan)?;
-    let mut out = HashMap::new();
-    for &s in stages {
-        for inst in &plan.instances[plan.stages[s].instances.clone()] {
-            for (input, src) in inst
-                .inputs
-                .iter()
-                .flat_map(|i| i.sources.iter().map(move |s| (i, s)))
-            {
-                if let Source::File { text, path } = src
-                    && !out.contains_key(path)
-                {
-                    let d = store.hash_file(path).map_err(|e| {
-                        format!(
-                            "stage `{}` input `{}`: cannot read file `{text}` ({}): {e}",
-                            inst.label,
-                            input.name,
-                            path.display()
-                        )
-                    })?;
-                    out.insert(path.clone(), d);
-                }
-            }
-        }
-    }
-    Ok(out)
-}
-
-/// The digest of one source: a file's content digest, a plain stage's output digest, or the
-/// list digest over a matrix stage's outputs (in matrix order).
-pub fn source_digest(
-    plan: &Plan,
-    src: &Source,
-    files: &HashMap<PathBuf, Digest>,
-    results: &[InstanceResult],
-) -> Option<Digest> {
-    match src {
-        Source::File { path, .. } => files.get(path).copied(),
-        Source::Stage { stage, output } => {
-            let st = &plan.stages[*stage];
-            let ds: Vec<Digest> = st
-                .instances
-                .clone()
-                .map(|u| {
-                    results[u]
-                        .record
-                        .as_ref()
-                        .and_then(|r| r.outputs.get(output).copied())
-                })
-                .collect::<Option<_>>()?;
-            Some(if st.is_matrix() {
-                Digest::of_list(&ds)
-            } else {
-                ds[0]
-            })
-        }
-    }
-}
-
-/// Input name → digest, once every upstream instance has a record.
-pub fn input_digests(
-    plan: &Plan,
-    inst: usize,
-    files: &HashMap<PathBuf, Digest>,
-    results: &[InstanceResult],
-) -> Option<BTreeMap<String, Digest>> {
-    let mut out = BTreeMap::new();
-    for input in &plan.instances[inst].inputs {
-        let ds: Vec<Digest> = input
-            .sources
-            .iter()
-            .map(|src| source_digest(plan, src, files, results))
-            .collect::<Option<_>>()?;
-        // One source: its digest; a list of sources: the digest over theirs.
-        let d = if ds.len() == 1 {
-            ds[0]
-        } else {
-            Digest::of_list(&ds)
-        };
-        out.insert(input.name.clone(), d);
-    }
-    Some(out)
-}
-
-/// Result of looking a key up in the run cache.
-pub enum CacheProbe {
-    Hit(RunEntry),
-    Miss,
-    /// An entry exists but an output object is missing or corrupt (described).
-    Damaged(String),
-}
-
-pub fn probe_cache(
-    plan: &Plan,
-    inst: usize,
-    key: &Digest,
-    store: &Store,
-    full_check: bool,
-) -> CacheProbe {
-    let kind = plan.stages[plan.instances[inst].stage].kind;
-    let Some(entry) = store.run_entry(key) else {
-        return CacheProbe::Miss;
-    };
-    if !entry_fits(kind, &entry) {
-        return CacheProbe::Miss;
-    }
-    for (name, d) in &entry.outputs {
-        match store.check(d, full_check) {
-            ObjectState::Ok => {}
-            ObjectState::Missing => {
-                return CacheProbe::Damaged(format!(
-                    "output `{name}` ({}) is missing from the store",
-                    &d.hex()[..12]
-                ));
-            }
-            ObjectState::Corrupt => {
-                return CacheProbe::Damaged(format!(
-                    "output `{name}` ({}) was corrupt in the store (moved to artifacts/corrupt/)",
-                    &d.hex()[..12]
-                ));
-            }
-        }
-    }
-    CacheProbe::Hit(entry)
 }
 
 /// What to execute and how.
@@ -553,78 +385,6 @@ pub fn execute(
         corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
         interrupted,
     }
-}
-
-/// Input digests, cache key and cache probe (None when forced) of every instance of stage
-/// `s`, in instance order; None for an instance whose inputs are not all known. Large matrix
-/// stages are probed on several threads (the probe is mostly `stat` and small reads).
-type Probe = Option<(BTreeMap<String, Digest>, Digest, Option<CacheProbe>)>;
-
-#[allow(clippy::too_many_arguments)]
-fn probe_stage(
-    plan: &Plan,
-    s: usize,
-    store: &Store,
-    files: &HashMap<PathBuf, Digest>,
-    results: &[InstanceResult],
-    forced: bool,
-    threads: usize,
-    read_through: Option<&ReadThrough>,
-) -> Vec<Probe> {
-    let mut probes = probe_stage_locally(plan, s, store, files, results, forced, threads);
-    // Local misses (and damaged entries) are looked up on the remote, all of the stage's at
-    // once, in parallel; what comes back verified is a hit like a local one.
-    if let Some(rt) = read_through {
-        let misses: Vec<(usize, Digest)> = plan.stages[s]
-            .instances
-            .clone()
-            .zip(&probes)
-            .filter_map(|(i, p)| match p {
-                Some((_, key, Some(CacheProbe::Miss | CacheProbe::Damaged(_)))) => Some((i, *key)),
-                _ => None,
-            })
-            .collect();
-        let first = plan.stages[s].instances.start;
-        for ((i, _), found) in misses.iter().zip(rt.lookup(plan, store, &misses)) {
-            if let (Some(entry), Some((_, _, probe))) = (found, &mut probes[i - first]) {
-                *probe = Some(CacheProbe::Hit(entry));
-            }
-        }
-    }
-    probes
-}
-
-fn probe_stage_locally(
-    plan: &Plan,
-    s: usize,
-    store: &Store,
-    files: &HashMap<PathBuf, Digest>,
-    results: &[InstanceResult],
-    forced: bool,
-    threads: usize,
-) -> Vec<Probe> {
-    let st = &plan.stages[s];
-    let one = |i: usize| -> Probe {
-        let inputs = input_digests(plan, i, files, results)?;
-        let inst = &plan.instances[i];
-        let key = cache_key(
-            st.kind.name(),
-            st.kind.version(),
-            st.kind.code(),
-            &inst.params,
-            inst.seed,
-            &inputs,
-        );
-        let probe = (!forced).then(|| probe_cache(plan, i, &key, store, false));
-        Some((inputs, key, probe))
-    };
-    let ids: Vec<usize> = st.instances.clone().collect();
-    let threads = if ids.len() < 64 { 1 } else { threads };
-    // A panicking probe thread (it cannot, short of a bug) yields unknown inputs.
-    crate::base::par::ordered_map(&ids, threads, |&i| one(i))
-        .into_iter()
-        .map(Option::flatten)
-        .collect()
 }
 
 /// For each input of `inst`: where each item comes from, in order (sources in the order

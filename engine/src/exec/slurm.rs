@@ -20,10 +20,12 @@
 //! run after a coordinator that died mid-run cancels the jobs it left behind; whatever those
 //! jobs finished is in the run cache and is reused.
 
+use super::executor::{
+    DeferGuard, ExecContext, Executor, Interrupt, Job, Produced, SlurmOptions, Update,
+};
 use super::instance::InstanceSpec;
 use super::slurm_cli::{self, JobInfo, JobState};
 use super::worker::{FailureRecord, JOB_FILE_FORMAT, JobFile, failure_path};
-use super::{DeferGuard, ExecContext, Executor, Interrupt, Job, Produced, SlurmOptions, Update};
 use crate::base::canonical::{Digest, canonical_json};
 use crate::file::resources::Resources;
 use std::collections::VecDeque;

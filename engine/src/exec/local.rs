@@ -2,8 +2,8 @@
 //! order the coordinator submits (instance order), each running [`run_instance_with`] with
 //! one [`DecodeCache`] per run.
 
+use super::executor::{ExecContext, Executor, Job, Update};
 use super::instance::{InstanceSpec, run_instance_with};
-use super::{ExecContext, Executor, Job, Update};
 use crate::kind::memo::DecodeCache;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;

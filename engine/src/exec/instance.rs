@@ -8,7 +8,7 @@
 //! entry only ever names complete objects, so the entry is the completion signal. A failure
 //! writes nothing of the instance's own.
 
-use super::{ItemRef, Job, Produced};
+use super::executor::{ItemRef, Job, Produced};
 use crate::base::canonical::Digest;
 use crate::kind::StageKind;
 use crate::kind::context::{InputData, StageContext};

@@ -1,18 +1,13 @@
 //! Executors: where the ready, uncached instances of a run execute.
 //!
-//! The coordinator ([`crate::runner::execute`]) plans, computes cache keys, probes the run
+//! The coordinator ([`super::runner::execute`]) plans, computes cache keys, probes the run
 //! cache and decides what must run; an [`Executor`] only runs it and reports back.
-//! [`local::LocalExecutor`] runs instances on threads of this process;
-//! [`slurm::SlurmExecutor`] submits them to a SLURM cluster as batch jobs that run
-//! `pipeline worker` against the shared store. Both end in [`instance::run_instance`], so an
+//! [`LocalExecutor`](super::local::LocalExecutor) runs instances on threads of this process;
+//! [`SlurmExecutor`](super::slurm::SlurmExecutor) submits them to a SLURM cluster as batch
+//! jobs that run `pipeline worker` against the shared store. Both end in
+//! [`run_instance`](super::instance::run_instance), so an
 //! instance produces the same bytes wherever it runs, and the run-cache entry it writes is
 //! the one record of its result.
-
-pub mod instance;
-pub mod local;
-pub mod slurm;
-pub mod slurm_cli;
-pub mod worker;
 
 use crate::base::canonical::Digest;
 use crate::file::resources::Resources;
