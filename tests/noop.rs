@@ -1,4 +1,4 @@
-//! End to end: the no-op record (engine::noop). A rerun of the baseline with nothing to do
+//! End to end: the no-op record (engine::record::noop). A rerun of the baseline with nothing to do
 //! is replayed from it without planning, with the report and run record the ordinary path
 //! gives; every fact it rests on, changed, sends the run back to the ordinary path, which
 //! then does what it always did.

@@ -8,13 +8,11 @@
 pub mod base;
 pub mod dag;
 pub mod exec;
-pub mod experiment;
 pub mod file;
 pub mod gc;
 pub mod kind;
 pub mod kinds;
-pub mod metrics;
-pub mod noop;
+pub mod ops;
 pub mod plan;
 pub mod promote;
 pub mod record;

@@ -12,11 +12,11 @@
 
 use crate::base::atomic::write_beside;
 use crate::base::pos::Pos;
-use crate::experiment::ExperimentMeta;
 use crate::file::{PipelineError, RawPipeline, parse_override_value, parse_yaml};
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, plan_from_text};
-use crate::run::publish_stage;
+use crate::record::experiment::ExperimentMeta;
+use crate::record::publish::publish_stage;
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::lock::{Lock, is_group};

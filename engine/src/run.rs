@@ -9,24 +9,24 @@ use crate::exec::Status;
 use crate::exec::executor::{ExecutorChoice, Interrupt};
 use crate::exec::probe::hash_file_inputs;
 use crate::exec::runner::{Execution, Schedule, execute};
-use crate::experiment::{ExperimentMeta, RunState};
-use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT, published};
-use crate::metrics::StageMetrics;
 use crate::plan::Plan;
-use crate::record::{RecordEvent, RecordInstance, RecordOutput, RunRecord};
+use crate::record::experiment::{ExperimentMeta, RunState};
+use crate::record::lock::{build_lock, lock_stage};
+use crate::record::metrics::StageMetrics;
+use crate::record::publish::{corrupt_to_publish, publish, publish_stage};
+use crate::record::run_record::{RecordEvent, RecordInstance, RunRecord};
+use crate::record::run_record::{record_instances, save_record};
 use crate::remote::Remote;
 use crate::remote::read_through::{ReadThrough, ReadThroughReport};
 use crate::store::Store;
 use crate::store::error::EngineError;
-use crate::store::key::code_record;
-use crate::store::lock::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::store::lock::{InstanceRecord, Lock};
 use crate::store::locks::{read_lock, write_lock};
 use crate::store::workspace::Workspace;
 use crate::store::wslock::lock_workspace;
 use crate::transfer::{TransferReport, push_computed};
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::time::Instant;
 
 #[derive(Debug, Clone, Default)]
@@ -45,9 +45,9 @@ pub struct RunOptions {
     pub remote: Option<Remote>,
     /// With `remote`: upload what this run computed (write-through).
     pub push: bool,
-    /// The request as [`crate::noop::request`] made it: a run that turns out a no-op
+    /// The request as [`crate::record::noop::request`] made it: a run that turns out a no-op
     /// writes its no-op record for it. None: no record is written.
-    pub noop: Option<crate::noop::Request>,
+    pub noop: Option<crate::record::noop::Request>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -120,7 +120,7 @@ pub fn run(
         .map_err(EngineError::Usage)?;
     let stages = plan.closure(&targets);
     if let Some(name) = &ws.experiment {
-        crate::experiment::check_reuse(ws, name, &plan.overrides)?;
+        crate::record::experiment::check_reuse(ws, name, &plan.overrides)?;
     }
 
     let _lock = lock_workspace(ws, notice)?;
@@ -226,7 +226,7 @@ pub fn run(
             point: None,
             state,
         };
-        crate::experiment::write(ws, &meta, &metrics)?;
+        crate::record::experiment::write(ws, &meta, &metrics)?;
     }
     let duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
     let record = RunRecord {
@@ -260,8 +260,8 @@ pub fn run(
         && published.is_empty()
         && exec.count(|s| *s == Status::Executed) == 0;
     if let (Some(req), true) = (opts.noop, noop_run)
-        && let Err(e) = crate::noop::save_run(
-            &crate::noop::Seen {
+        && let Err(e) = crate::record::noop::save_run(
+            &crate::record::noop::Seen {
                 ws,
                 plan,
                 results: &exec.results,
@@ -395,18 +395,6 @@ fn execute_with_retry(
     exec
 }
 
-/// Writes the run record; returns its bytes.
-pub(crate) fn save_record(
-    store: &Store,
-    path: &Path,
-    record: &RunRecord,
-) -> Result<Vec<u8>, EngineError> {
-    let bytes =
-        serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
-    store.write_atomic(path, &bytes)?;
-    Ok(bytes)
-}
-
 /// The failed instances among those `keep` selects (by plan index), and how many were
 /// skipped.
 fn failures(plan: &Plan, exec: &Execution, keep: impl Fn(usize) -> bool) -> (Vec<Failure>, usize) {
@@ -445,7 +433,7 @@ fn plan_metrics(
         if rs.len() == st.instances.len() {
             out.insert(
                 st.local_name().to_string(),
-                crate::metrics::summarise(&rs, st.is_matrix()),
+                crate::record::metrics::summarise(&rs, st.is_matrix()),
             );
         }
     }
@@ -600,7 +588,7 @@ pub fn run_sweep(
                         .collect();
                     metrics.insert(
                         local.clone(),
-                        crate::metrics::summarise(&rs, st.is_matrix()),
+                        crate::record::metrics::summarise(&rs, st.is_matrix()),
                     );
                 }
                 None => complete = false,
@@ -633,12 +621,12 @@ pub fn run_sweep(
             point: Some(m.point.iter().cloned().collect()),
             state,
         };
-        crate::experiment::write(ws, &meta, &metrics)?;
+        crate::record::experiment::write(ws, &meta, &metrics)?;
         // No run record per member: a sweep's members share most of their instances, and
         // the member locks and sweep.json are its record. (`pipeline run --exp SWEEP/MEMBER`
         // runs one member alone, with a run record that `pipeline archive --exp` can pack.)
         let _ = std::fs::remove_file(&mws.record_file);
-        let flat = crate::metrics::flatten(&metrics);
+        let flat = crate::record::metrics::flatten(&metrics);
         let chosen: BTreeMap<String, f64> = if sw.metrics.is_empty() {
             flat.clone()
         } else {
@@ -672,7 +660,7 @@ pub fn run_sweep(
     let mut json = serde_json::to_vec_pretty(&sweep_summary)
         .map_err(|e| EngineError::Failed(format!("sweep summary: {e}")))?;
     json.push(b'\n');
-    write_beside(&dir.join(crate::experiment::SWEEP_FILE), &json)?;
+    write_beside(&dir.join(crate::record::experiment::SWEEP_FILE), &json)?;
     store.save_stat_cache()?;
     let (failures, skipped) = failures(plan, &exec, |_| true);
     Ok(SweepReport {
@@ -768,322 +756,5 @@ fn write_through_notices(p: &TransferReport) -> Vec<String> {
         }
         None => format!("{done}; `pipeline push` uploads the rest"),
     });
-    out
-}
-
-/// The new lock: fresh blocks for stages completed in this run, the old blocks for stages
-/// this run did not complete (not targeted, or failed), in plan order; the stages of sweep
-/// members grouped into one block per sweep, after the pipeline's own.
-pub fn build_lock(
-    plan: &Plan,
-    exec: &Execution,
-    old: Option<&Lock>,
-    store: &Store,
-) -> Result<Lock, EngineError> {
-    let old_expanded = old.map(|l| l.expand(store).0);
-    let mut stages = Vec::new();
-    // Group name → (member stage blocks, whether any was completed in this run).
-    type Group = (String, Vec<(String, LockStage)>, bool);
-    let mut groups: Vec<Group> = Vec::new();
-    for st in &plan.stages {
-        let records: Option<Vec<_>> = st
-            .instances
-            .clone()
-            .map(|i| exec.results[i].record.clone())
-            .collect();
-        let fresh = records.is_some();
-        let entry = match records {
-            Some(records) => Some(lock_stage(st, &st.name, records, store)?),
-            None => old_expanded
-                .as_ref()
-                .and_then(|l| l.stage(&st.name).cloned()),
-        };
-        match &st.group {
-            None => {
-                if let Some(e) = entry {
-                    stages.push((st.name.clone(), e));
-                }
-            }
-            Some(g) => {
-                let at = match groups.iter().position(|(n, _, _)| n == g) {
-                    Some(at) => at,
-                    None => {
-                        groups.push((g.clone(), Vec::new(), false));
-                        groups.len() - 1
-                    }
-                };
-                groups[at].2 |= fresh;
-                if let Some(e) = entry {
-                    groups[at].1.push((st.name.clone(), e));
-                }
-            }
-        }
-    }
-    for (g, members, fresh) in groups {
-        if !fresh && let Some(b) = old.and_then(|l| l.stage(&g)) {
-            stages.push((g, b.clone()));
-            continue;
-        }
-        if members.is_empty() {
-            continue;
-        }
-        let record = GroupRecord {
-            group: g.clone(),
-            stages: members,
-        };
-        let d = store.put(&record.to_bytes())?;
-        stages.push((g, record.block(d)));
-    }
-    Ok(Lock {
-        file: plan.file.clone(),
-        seed: plan.seed,
-        overrides: plan.overrides.clone(),
-        stages,
-    })
-}
-
-/// The lock block of a stage whose every instance has a record; `name` is the name it is
-/// recorded under (a sweep member's stage in its own lock: its name in the file).
-fn lock_stage(
-    st: &crate::plan::PlanStage,
-    name: &str,
-    mut records: Vec<InstanceRecord>,
-    store: &Store,
-) -> Result<LockStage, EngineError> {
-    let kind = st.kind.name().to_string();
-    let version = st.kind.version();
-    if !st.is_matrix() {
-        let r = records.remove(0);
-        return Ok(LockStage {
-            kind,
-            version,
-            code: code_record(st.kind.code()),
-            seed: Some(r.seed),
-            params: Some(r.params),
-            inputs: r.inputs,
-            key: Some(r.key),
-            count: None,
-            items: None,
-            outputs: r.outputs,
-        });
-    }
-    let outputs: BTreeMap<String, Digest> = st
-        .kind
-        .outputs()
-        .iter()
-        .map(|o| {
-            let ds: Vec<Digest> = records
-                .iter()
-                .filter_map(|r| r.outputs.get(o.name).copied())
-                .collect();
-            (o.name.to_string(), Digest::of_list(&ds))
-        })
-        .collect();
-    let items = ItemsRecord {
-        stage: name.to_string(),
-        kind: kind.clone(),
-        version,
-        items: records,
-    };
-    let count = items.items.len();
-    let items_digest = store.put(&items.to_bytes())?;
-    Ok(LockStage {
-        kind,
-        version,
-        code: code_record(st.kind.code()),
-        seed: None,
-        params: None,
-        inputs: BTreeMap::new(),
-        key: None,
-        count: Some(count),
-        items: Some(items_digest),
-        outputs,
-    })
-}
-
-/// The outputs [`publish`] would read from the store (those whose results/ copy is missing
-/// or differs) that fail a full re-hash, as `stage.output`; the check quarantines them, so
-/// that executing again recomputes them.
-fn corrupt_to_publish(ws: &Workspace, plan: &Plan, exec: &Execution, store: &Store) -> Vec<String> {
-    let mut out = Vec::new();
-    for st in plan
-        .stages
-        .iter()
-        .filter(|s| !s.is_matrix() && s.group.is_none())
-    {
-        let Some(rec) = &exec.results[st.instances.start].record else {
-            continue;
-        };
-        for (o, d) in published(st.kind.outputs(), &rec.outputs) {
-            let Some(path) = ws.result_path(&st.name, o.file) else {
-                continue;
-            };
-            if store.hash_file(&path).ok().as_ref() != Some(&d)
-                && store.check(&d, true) == crate::store::ObjectState::Corrupt
-            {
-                out.push(format!("{}.{} ({})", st.name, o.name, &d.hex()[..12]));
-            }
-        }
-    }
-    out
-}
-
-/// Copies the published outputs of the pipeline's own plain stages this run completed to
-/// `results/<stage>/<file>`, rewriting only files whose content differs.
-fn publish(
-    ws: &Workspace,
-    plan: &Plan,
-    exec: &Execution,
-    store: &Store,
-) -> Result<Vec<String>, EngineError> {
-    let mut written = Vec::new();
-    for (st, outputs) in publishing(plan, &exec.results) {
-        written.extend(publish_stage(
-            ws,
-            &st.name,
-            st.kind.outputs(),
-            outputs,
-            store,
-        )?);
-    }
-    Ok(written)
-}
-
-/// The stages whose outputs a run publishes (the plain stages of the pipeline itself that
-/// have a result), with those outputs.
-pub(crate) fn publishing<'p>(
-    plan: &'p Plan,
-    results: &'p [crate::exec::InstanceResult],
-) -> impl Iterator<Item = (&'p crate::plan::PlanStage<'p>, &'p BTreeMap<String, Digest>)> {
-    plan.stages
-        .iter()
-        .filter(|s| !s.is_matrix() && s.group.is_none())
-        .filter_map(|st| {
-            let rec = results[st.instances.start].record.as_ref()?;
-            Some((st, &rec.outputs))
-        })
-}
-
-/// Publishes one plain stage's outputs under `results/<stage>/`; returns the paths written
-/// (relative to the workspace view: `results/...`).
-pub fn publish_stage(
-    ws: &Workspace,
-    stage: &str,
-    specs: &[crate::kind::OutputSpec],
-    outputs: &BTreeMap<String, Digest>,
-    store: &Store,
-) -> Result<Vec<String>, EngineError> {
-    let mut written = Vec::new();
-    for want in wanted_results(ws, stage, specs, outputs)? {
-        match want.digest {
-            // A stage whose metrics became empty leaves no stale metrics.json behind.
-            None => {
-                if want.path.exists() {
-                    std::fs::remove_file(&want.path).map_err(|e| {
-                        EngineError::Failed(format!("removing stale {}: {e}", want.path.display()))
-                    })?;
-                }
-            }
-            Some(d) => {
-                if store.hash_file(&want.path).ok().as_ref() == Some(&d) {
-                    continue;
-                }
-                let bytes = store.get(&d)?;
-                write_beside(&want.path, &bytes)?;
-                written.push(format!("results/{stage}/{}", want.file));
-            }
-        }
-    }
-    Ok(written)
-}
-
-/// One file of `results/` as a run leaves it: holding `digest`, or absent (`None`).
-#[derive(Debug, Clone)]
-pub(crate) struct WantedResult {
-    pub path: std::path::PathBuf,
-    pub file: &'static str,
-    pub digest: Option<Digest>,
-}
-
-/// What publishing one plain stage's outputs leaves under `results/<stage>/`.
-pub(crate) fn wanted_results(
-    ws: &Workspace,
-    stage: &str,
-    specs: &[crate::kind::OutputSpec],
-    outputs: &BTreeMap<String, Digest>,
-) -> Result<Vec<WantedResult>, EngineError> {
-    let mut out = Vec::new();
-    if outputs.get(METRICS_OUTPUT.name) == Some(&Digest::of(EMPTY_METRICS))
-        && let Some(path) = ws.result_path(stage, METRICS_OUTPUT.file)
-    {
-        out.push(WantedResult {
-            path,
-            file: METRICS_OUTPUT.file,
-            digest: None,
-        });
-    }
-    for (o, d) in published(specs, outputs) {
-        let Some(path) = ws.result_path(stage, o.file) else {
-            return Err(EngineError::Failed(format!(
-                "refusing to publish `{stage}`/`{}`: not a plain name",
-                o.file
-            )));
-        };
-        out.push(WantedResult {
-            path,
-            file: o.file,
-            digest: Some(d),
-        });
-    }
-    Ok(out)
-}
-
-fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordInstance> {
-    let mut out = Vec::new();
-    for (inst, r) in plan.instances.iter().zip(&exec.results) {
-        if r.status == Status::NotInRun {
-            continue;
-        }
-        let kind = plan.stages[inst.stage].kind;
-        let outputs = r
-            .record
-            .iter()
-            .flat_map(|rec| rec.outputs.iter())
-            .map(|(name, d)| {
-                let file = kind
-                    .outputs()
-                    .iter()
-                    .find(|o| o.name == name)
-                    .map(|o| o.file)
-                    .unwrap_or("")
-                    .to_string();
-                let size = store.object_size(d).unwrap_or(0);
-                (
-                    name.clone(),
-                    RecordOutput {
-                        file,
-                        digest: *d,
-                        size,
-                    },
-                )
-            })
-            .collect();
-        out.push(RecordInstance {
-            stage: plan.stages[inst.stage].name.clone(),
-            instance: inst.label.clone(),
-            kind: kind.name().to_string(),
-            status: r.status.as_str().to_string(),
-            message: match &r.status {
-                Status::Failed(m) | Status::Skipped(m) => Some(m.clone()),
-                _ => None,
-            },
-            seed: Some(inst.seed),
-            key: r.record.as_ref().map(|rec| rec.key),
-            outputs,
-            metrics: r.metrics.clone(),
-            duration_ms: r.duration_ms,
-            log: r.log.clone(),
-        });
-    }
     out
 }

@@ -195,14 +195,14 @@ pub fn status(
     status_with(ws, plan, targets, force, None)
 }
 
-/// [`status`]; with `noop` (the request as [`crate::noop::request`] made it), a report
-/// that finds everything up to date is recorded for [`crate::noop::replay_status`].
+/// [`status`]; with `noop` (the request as [`crate::record::noop::request`] made it), a report
+/// that finds everything up to date is recorded for [`crate::ops::noop::replay_status`].
 pub fn status_with(
     ws: &Workspace,
     plan: &Plan,
     targets: &[String],
     force: &[String],
-    noop: Option<crate::noop::Request>,
+    noop: Option<crate::record::noop::Request>,
 ) -> Result<StatusReport, EngineError> {
     let targets = plan.resolve_targets(targets).map_err(EngineError::Usage)?;
     let force = plan.resolve_targets(force).map_err(EngineError::Usage)?;
@@ -383,14 +383,14 @@ pub fn status_with(
         && ws.experiment.is_none()
     {
         // Only the next status's speed depends on it.
-        let seen = crate::noop::Seen {
+        let seen = crate::record::noop::Seen {
             ws,
             plan,
             results: &results,
             files: &files,
             store: &store,
         };
-        let _ = crate::noop::save_status(&seen, req, &report);
+        let _ = crate::record::noop::save_status(&seen, req, &report);
     }
     let _ = store.save_stat_cache();
     Ok(report)

@@ -575,7 +575,7 @@ pub fn verify_rerun_with(
     // Sweep groups as a whole: the rerun's group blocks against the lock's (this also
     // covers groups whose detail was not in the workspace's store).
     if plan.stages.iter().any(|s| s.group.is_some()) {
-        let fresh_lock = crate::run::build_lock(plan, &exec, None, &fresh)?;
+        let fresh_lock = crate::record::lock::build_lock(plan, &exec, None, &fresh)?;
         for (name, want) in lock.stages.iter().filter(|(n, _)| is_group(n)) {
             let Some(got) = fresh_lock.stage(name) else {
                 continue;

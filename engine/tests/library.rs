@@ -54,7 +54,7 @@ fn a_run_leaves_everything_an_archive_needs() {
             .all(|e| e.duration_ms.is_some())
     );
 
-    let bundle = engine::record::run_bundle(&ws).unwrap();
+    let bundle = engine::record::run_record::run_bundle(&ws).unwrap();
     assert_eq!(bundle.pipeline_yaml, PIPELINE);
     assert_eq!(bundle.overrides, overrides);
     assert_eq!(

@@ -2,7 +2,7 @@
 //! archive, and `pipeline run --from-archive FILE.mcap` re-executes an archive in a fresh
 //! workspace and compares the outputs with the archived hashes (the reviewer's check).
 //!
-//! The archive is built from the run record and the lock (`engine::record::run_bundle`), the
+//! The archive is built from the run record and the lock (`engine::record::run_record::run_bundle`), the
 //! pipeline's file inputs (`engine::plan::inputs`) and the environment. Nothing that depends on
 //! thread scheduling reaches it: events are stored in a canonical order (every `planned`
 //! event, then each instance's events in plan order), so two workspaces that run the same
@@ -16,7 +16,7 @@ use archive::{
 };
 use engine::EngineError;
 use engine::base::names::is_plain_file_name;
-use engine::record::{RecordEvent, RecordInstance, RunBundle};
+use engine::record::run_record::{RecordEvent, RecordInstance, RunBundle};
 use engine::run::RunOptions;
 use engine::store::Store;
 use engine::store::lock::Lock;
@@ -107,11 +107,11 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
         }
     };
     // No run yet: say so before touching the workspace (taking the lock creates artifacts/).
-    engine::record::read_record(&ws)?;
+    engine::record::run_record::read_record(&ws)?;
     // Held while reading, so that the record, the lock and the store come from one run.
     let _lock = engine::store::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
         .map_err(|e| failed(format!("cannot lock workspace {}: {e}", ws.dir.display())))?;
-    let bundle = engine::record::run_bundle(&ws)?;
+    let bundle = engine::record::run_record::run_bundle(&ws)?;
     if !g.set.is_empty() && g.set != bundle.overrides {
         return Err(usage(format!(
             "the last run used {}; `pipeline archive` records that run as it was, so --set must \

@@ -15,9 +15,9 @@ use super::{default_jobs, fail, pipeline_file, print_json, write_stdout};
 use crate::Global;
 use crate::progress::progress_sink;
 use engine::EngineError;
-use engine::experiment::{Experiment, RunState};
-use engine::metrics::StageMetrics;
 use engine::plan::{Plan, PlanScope};
+use engine::record::experiment::{Experiment, RunState};
+use engine::record::metrics::StageMetrics;
 use engine::run::RunOptions;
 use engine::store::Store;
 use engine::store::lock::{Lock, is_group};
@@ -301,7 +301,7 @@ fn baseline_row(
         .iter()
         .filter(|s| s.group.is_none())
         .all(|s| lock.stage(&s.name).is_some());
-    let (metrics, _) = engine::metrics::from_lock(&lock, store, &ws.results_dir);
+    let (metrics, _) = engine::record::metrics::from_lock(&lock, store, &ws.results_dir);
     Ok((
         Row {
             name: "baseline".into(),
@@ -353,7 +353,7 @@ fn experiment_state(
 
 /// The experiments named (sweeps expand to their members); all when `names` is empty.
 fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineError> {
-    let all = engine::experiment::list(ws)?;
+    let all = engine::record::experiment::list(ws)?;
     if names.is_empty() {
         return Ok(all);
     }
@@ -367,7 +367,7 @@ fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineErr
             .filter(|e| e.meta.name == *n || e.meta.name.starts_with(&format!("{n}/")))
             .collect();
         if hits.is_empty() {
-            engine::experiment::read(ws, n)?;
+            engine::record::experiment::read(ws, n)?;
         }
         for h in hits {
             if !out.iter().any(|e: &Experiment| e.meta.name == h.meta.name) {
@@ -418,7 +418,7 @@ fn rows(
     let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
     if want_baseline {
         let (mut row, metrics) = baseline_row(&ws, reg, &store)?;
-        let flat = engine::metrics::flatten(&metrics);
+        let flat = engine::record::metrics::flatten(&metrics);
         row.metrics = chosen
             .iter()
             .map(|m| (m.clone(), flat.get(m).copied()))
@@ -426,7 +426,7 @@ fn rows(
         out.push(row);
     }
     for e in &exps {
-        let flat = engine::metrics::flatten(&e.metrics);
+        let flat = engine::record::metrics::flatten(&e.metrics);
         out.push(Row {
             name: e.meta.name.clone(),
             state: experiment_state(&ws, reg, &store, e)?,
@@ -552,7 +552,7 @@ fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
                 ws.lock_file.display()
             ))
         })?;
-        let (metrics, _) = engine::metrics::from_lock(&lock, &store, &ws.results_dir);
+        let (metrics, _) = engine::record::metrics::from_lock(&lock, &store, &ws.results_dir);
         return Ok(Side {
             name: name.into(),
             overrides: Vec::new(),
@@ -561,7 +561,7 @@ fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
             targets: Vec::new(),
         });
     }
-    let e = engine::experiment::read(ws, name)?;
+    let e = engine::record::experiment::read(ws, name)?;
     let ews = ws
         .for_experiment(name)
         .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?;
@@ -688,8 +688,8 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     }
     // Metrics, by STAGE.METRIC.
     let (fa, fb) = (
-        engine::metrics::flatten(&sa.metrics),
-        engine::metrics::flatten(&sb.metrics),
+        engine::record::metrics::flatten(&sa.metrics),
+        engine::record::metrics::flatten(&sb.metrics),
     );
     let keys: BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
     let metrics: Vec<MetricChange> = keys
@@ -845,7 +845,7 @@ fn rm(g: &Global, a: RmArgs) -> Result<u8, EngineError> {
                 "the baseline is the pipeline file as written; it cannot be removed (`pipeline exp promote NAME` replaces it)".into(),
             ));
         }
-        removed.extend(engine::experiment::remove(&ws, n)?);
+        removed.extend(engine::record::experiment::remove(&ws, n)?);
     }
     if g.json {
         print_json(&serde_json::json!({"removed": removed}));
@@ -919,7 +919,7 @@ fn plot_overlay(
                 "stage `{stage}` is not a matrix stage; --by needs one of its matrix axes"
             )));
         }
-        let Some(items) = engine::metrics::instance_metrics(block, &store) else {
+        let Some(items) = engine::record::metrics::instance_metrics(block, &store) else {
             eprintln!(
                 "note: {name}: the per-instance metrics of `{stage}` are not in the store (run it again); left out"
             );
@@ -1048,10 +1048,12 @@ fn plot_heatmap(
     let mut found = 0;
     for m in &sweep.members {
         let name = sweep.experiment_name(m);
-        let e = engine::experiment::read(ws, &name).ok();
-        let value = e
-            .as_ref()
-            .and_then(|e| engine::metrics::flatten(&e.metrics).get(&a.metric).copied());
+        let e = engine::record::experiment::read(ws, &name).ok();
+        let value = e.as_ref().and_then(|e| {
+            engine::record::metrics::flatten(&e.metrics)
+                .get(&a.metric)
+                .copied()
+        });
         found += usize::from(value.is_some());
         values.push(stages::sweep::MemberValue {
             point: m.point.iter().cloned().collect(),
@@ -1108,7 +1110,7 @@ fn plot_heatmap(
 fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> Result<u8, EngineError> {
     no_overrides(g, "promote")?;
     let ws = base_workspace(g)?;
-    let e = engine::experiment::read(&ws, &a.name)?;
+    let e = engine::record::experiment::read(&ws, &a.name)?;
     if !e.meta.targets.is_empty() || e.meta.state != RunState::Done {
         return Err(EngineError::Usage(format!(
             "experiment `{}` is {} (targets: {}); promote needs a complete run of the whole pipeline: `pipeline run --exp {}`",

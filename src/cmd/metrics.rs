@@ -43,7 +43,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         }
     }
     let store = Store::open(&ws.store_dir);
-    let (mut metrics, missing) = engine::metrics::from_lock(&lock, &store, &ws.results_dir);
+    let (mut metrics, missing) = engine::record::metrics::from_lock(&lock, &store, &ws.results_dir);
     if !a.stages.is_empty() {
         metrics.retain(|s, _| a.stages.contains(s));
     }
@@ -51,12 +51,12 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         print_json(&serde_json::json!({
             "experiment": ws.experiment,
             "metrics": metrics,
-            "flat": engine::metrics::flatten(&metrics),
+            "flat": engine::record::metrics::flatten(&metrics),
             "unavailable": missing.stages,
         }));
         return 0;
     }
-    let flat = engine::metrics::flatten(&metrics);
+    let flat = engine::record::metrics::flatten(&metrics);
     let width = flat.keys().map(|k| k.chars().count()).max().unwrap_or(0);
     let mut out = String::new();
     for (k, v) in &flat {

@@ -25,8 +25,8 @@ pub mod worker;
 
 use crate::Global;
 use engine::EngineError;
-use engine::experiment::ExperimentMeta;
 use engine::plan::{Plan, PlanScope};
+use engine::record::experiment::ExperimentMeta;
 use engine::{Registry, Workspace};
 
 /// Prints an error for people and returns its exit code.
@@ -67,7 +67,9 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
         );
         return Err(2);
     };
-    let meta = engine::experiment::read(&base, &name).ok().map(|e| e.meta);
+    let meta = engine::record::experiment::read(&base, &name)
+        .ok()
+        .map(|e| e.meta);
     let overrides = if !g.set.is_empty() {
         g.set.clone()
     } else {
@@ -94,15 +96,15 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
 }
 
 /// The baseline's workspace and the no-op record request of `command` (see
-/// `engine::noop`), when the global flags select the baseline and its pipeline file exists;
+/// `engine::record::noop`), when the global flags select the baseline and its pipeline file exists;
 /// silent otherwise (planning then says what is wrong).
 pub fn noop_request(
     g: &Global,
     reg: &Registry,
-    command: engine::noop::Command,
+    command: engine::record::noop::Command,
     targets: &[String],
     no_remote: bool,
-) -> Option<(Workspace, engine::noop::Request)> {
+) -> Option<(Workspace, engine::record::noop::Request)> {
     if !g.set.is_empty() || g.exp.is_some() {
         return None;
     }
@@ -111,7 +113,7 @@ pub fn noop_request(
         return None;
     }
     let ws = Workspace::for_pipeline_file(&file);
-    let req = engine::noop::request(reg, &ws, command, targets, no_remote)?;
+    let req = engine::record::noop::request(reg, &ws, command, targets, no_remote)?;
     Some((ws, req))
 }
 

@@ -90,13 +90,13 @@ pub fn selected_locks(
     let mut paths: Vec<PathBuf> = Vec::new();
     for name in &sel.exp {
         let base = ws.for_baseline();
-        let members: Vec<String> = engine::experiment::list(&base)?
+        let members: Vec<String> = engine::record::experiment::list(&base)?
             .into_iter()
             .map(|e| e.meta.name)
             .filter(|n| n == name || n.starts_with(&format!("{name}/")))
             .collect();
         if members.is_empty() {
-            engine::experiment::read(&base, name)?;
+            engine::record::experiment::read(&base, name)?;
         }
         for m in members {
             if let Some(e) = base.for_experiment(&m)

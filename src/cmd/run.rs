@@ -60,17 +60,25 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         }
     };
     // A rerun of the baseline with nothing to do is replayed from its no-op record, without
-    // planning, when every fact it rested on still holds (engine::noop).
+    // planning, when every fact it rested on still holds (engine::record::noop).
     let no_remote =
         a.no_remote || (a.remote.is_none() && std::env::var_os("PIPELINE_REMOTE").is_none());
     let noop = (a.force.is_empty()
         && !a.push
         && no_remote
         && matches!(executor, engine::exec::executor::ExecutorChoice::Local))
-    .then(|| super::noop_request(g, reg, engine::noop::Command::Run, &a.targets, a.no_remote))
+    .then(|| {
+        super::noop_request(
+            g,
+            reg,
+            engine::record::noop::Command::Run,
+            &a.targets,
+            a.no_remote,
+        )
+    })
     .flatten();
     if let Some((ws, req)) = &noop
-        && let Some(result) = engine::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
+        && let Some(result) = engine::ops::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
     {
         drop(sink);
         return match result {

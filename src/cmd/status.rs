@@ -19,14 +19,22 @@ pub struct Args {
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The baseline found up to date is answered from its no-op record, without planning,
-    // when every fact it rested on still holds (engine::noop).
+    // when every fact it rested on still holds (engine::record::noop).
     let noop = a
         .force
         .is_empty()
-        .then(|| super::noop_request(g, reg, engine::noop::Command::Status, &a.targets, false))
+        .then(|| {
+            super::noop_request(
+                g,
+                reg,
+                engine::record::noop::Command::Status,
+                &a.targets,
+                false,
+            )
+        })
         .flatten();
     if let Some((ws, req)) = &noop
-        && let Some(report) = engine::noop::replay_status(ws, *req)
+        && let Some(report) = engine::ops::noop::replay_status(ws, *req)
     {
         return print_report(g, &a, &report);
     }

@@ -71,7 +71,7 @@ pub struct Store {
     /// Loaded on first use: a command that needs no content hash never reads it.
     stat: std::sync::OnceLock<std::sync::Mutex<StatCache>>,
     /// Object sizes seen in this process (objects are immutable: a digest has one size);
-    /// its keys are also the objects a command's outcome rested on (see `crate::noop`).
+    /// its keys are also the objects a command's outcome rested on (see `crate::record::noop`).
     sizes: std::sync::Mutex<std::collections::HashMap<Digest, u64>>,
 }
 

@@ -5,11 +5,15 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::RunEvent;
+use crate::exec::Status;
+use crate::exec::runner::Execution;
+use crate::plan::Plan;
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::Path;
 
 /// One instance's outcome in the run record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,9 +66,9 @@ pub struct RunRecord {
     pub duration_ms: f64,
     pub events: Vec<RecordEvent>,
     pub instances: Vec<RecordInstance>,
-    /// Per stage: its metrics (a matrix stage's summarised, see [`crate::metrics`]).
+    /// Per stage: its metrics (a matrix stage's summarised, see [`crate::record::metrics`]).
     #[serde(default)]
-    pub stage_metrics: crate::metrics::StageMetrics,
+    pub stage_metrics: crate::record::metrics::StageMetrics,
 }
 
 /// A run event as stored (the same fields as [`RunEvent`], deserializable).
@@ -115,6 +119,66 @@ pub fn read_record(ws: &Workspace) -> Result<RunRecord, EngineError> {
     })?;
     serde_json::from_slice(&bytes)
         .map_err(|e| EngineError::Failed(format!("{}: unreadable run record: {e}", path.display())))
+}
+
+/// Writes the run record; returns its bytes.
+pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec<u8>, EngineError> {
+    let bytes =
+        serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
+    store.write_atomic(path, &bytes)?;
+    Ok(bytes)
+}
+
+/// The run record's instances: every instance of the run with its outcome, outputs (file
+/// names and sizes) and metrics.
+pub fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordInstance> {
+    let mut out = Vec::new();
+    for (inst, r) in plan.instances.iter().zip(&exec.results) {
+        if r.status == Status::NotInRun {
+            continue;
+        }
+        let kind = plan.stages[inst.stage].kind;
+        let outputs = r
+            .record
+            .iter()
+            .flat_map(|rec| rec.outputs.iter())
+            .map(|(name, d)| {
+                let file = kind
+                    .outputs()
+                    .iter()
+                    .find(|o| o.name == name)
+                    .map(|o| o.file)
+                    .unwrap_or("")
+                    .to_string();
+                let size = store.object_size(d).unwrap_or(0);
+                (
+                    name.clone(),
+                    RecordOutput {
+                        file,
+                        digest: *d,
+                        size,
+                    },
+                )
+            })
+            .collect();
+        out.push(RecordInstance {
+            stage: plan.stages[inst.stage].name.clone(),
+            instance: inst.label.clone(),
+            kind: kind.name().to_string(),
+            status: r.status.as_str().to_string(),
+            message: match &r.status {
+                Status::Failed(m) | Status::Skipped(m) => Some(m.clone()),
+                _ => None,
+            },
+            seed: Some(inst.seed),
+            key: r.record.as_ref().map(|rec| rec.key),
+            outputs,
+            metrics: r.metrics.clone(),
+            duration_ms: r.duration_ms,
+            log: r.log.clone(),
+        });
+    }
+    out
 }
 
 /// One artifact of the latest run.

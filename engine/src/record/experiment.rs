@@ -8,7 +8,7 @@
 //!   and the state of its last run (`done`, `partial`, `failed`);
 //! - `pipeline.lock`: its lock, in the same format as the baseline's;
 //! - `metrics.json`: `STAGE` → metric → value (matrix stages summarised, see
-//!   [`crate::metrics`]);
+//!   [`crate::record::metrics`]);
 //! - `results/<stage>/<file>`: its published outputs (for a sweep member only on request).
 //!
 //! A sweep keeps its members in `experiments/SWEEP/MEMBER/` and a summary of all of them in
@@ -17,7 +17,7 @@
 
 use crate::base::atomic::write_beside;
 use crate::file::parse_yaml;
-use crate::metrics::StageMetrics;
+use crate::record::metrics::StageMetrics;
 use crate::store::error::EngineError;
 use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};

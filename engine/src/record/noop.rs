@@ -4,10 +4,11 @@
 //! knew: it plans every instance, computes each cache key, reads each run-cache entry and
 //! checks each output, to conclude that nothing changed. When a run of the baseline ends that
 //! way, it writes down what the conclusion rested on (`artifacts/noop/<stem>.run.json`); the
-//! next run of the same request checks those facts directly ([`replay`]) and, when every one
+//! next run of the same request checks those facts directly ([`replay_run`]) and, when every one
 //! still holds, replays the run without planning: the same events, the same report, the same
 //! run record (with its own start time, duration and `-j`). `pipeline status` does the same
 //! with a report that found everything up to date (`<stem>.status.json`, [`replay_status`]).
+//! Which report type is stored and replayed is the operations' business (`ops::noop`).
 //!
 //! What the conclusion rests on, and how each fact is checked:
 //! - the request: the binary (its stat identity: a rebuild is a new file), the registry
@@ -38,16 +39,16 @@
 
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
-use crate::exec::{InstanceResult, Status};
+use crate::exec::InstanceResult;
 use crate::kind::registry::Registry;
 use crate::plan::Plan;
-use crate::record::RunRecord;
-use crate::run::{RunReport, WantedResult};
-use crate::status::StatusReport;
+use crate::record::publish::{WantedResult, publishing, wanted_results};
+use crate::record::run_record::{RunRecord, save_record};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::statcache::{StatDir, StatKey};
 use crate::store::workspace::Workspace;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::os::unix::ffi::OsStrExt;
@@ -183,12 +184,14 @@ struct RunNoop {
     report_file: Option<PathBuf>,
 }
 
+/// A status's no-op record: the facts, and the report to replay (the status operation's
+/// report type; this module only stores it).
 #[derive(Debug, Serialize, Deserialize)]
-struct StatusNoop {
+struct StatusNoop<R> {
     format: u32,
     identity: Digest,
     facts: Facts,
-    report: StatusReport,
+    report: R,
 }
 
 /// Whether a plan may be replayed at all: one that reads the environment may not.
@@ -252,9 +255,9 @@ impl Facts {
             return Ok(None);
         };
         let mut wanted = Vec::new();
-        for (st, outputs) in crate::run::publishing(plan, results) {
+        for (st, outputs) in publishing(plan, results) {
             for WantedResult { path, digest, .. } in
-                crate::run::wanted_results(ws, &st.name, st.kind.outputs(), outputs)?
+                wanted_results(ws, &st.name, st.kind.outputs(), outputs)?
             {
                 let stat = match digest {
                     Some(d) => match store.known_stat(&path, &d) {
@@ -377,10 +380,10 @@ pub(crate) fn save_run(
 
 /// Writes the record of a status that found everything up to date (the caller decides
 /// that); writes nothing when a fact cannot be pinned down by stat.
-pub(crate) fn save_status(
+pub(crate) fn save_status<R: Serialize>(
     seen: &Seen,
     req: Request,
-    report: &StatusReport,
+    report: &R,
 ) -> Result<(), EngineError> {
     debug_assert_eq!(req.command, Command::Status);
     save(seen, req, |facts, identity| {
@@ -388,7 +391,7 @@ pub(crate) fn save_status(
             format: FORMAT,
             identity,
             facts,
-            report: report.clone(),
+            report,
         })
     })
 }
@@ -408,16 +411,23 @@ fn save(
     Ok(())
 }
 
+/// What replaying a no-op run gives back: its run record (events, instances, metrics, with
+/// this run's start time, duration and `-j`) and the file it pointed people to.
+pub struct Replayed {
+    pub record: RunRecord,
+    pub report_file: Option<PathBuf>,
+}
+
 /// Replays the recorded no-op run of the baseline of `ws` if every fact it rested on still
-/// holds: emits its events, writes the run record and returns the report. None: there is no
-/// record for this request, or something changed; the caller runs the ordinary way.
-pub fn replay(
+/// holds: emits its events, writes the run record and returns it. None: there is no record
+/// for this request, or something changed; the caller runs the ordinary way.
+pub fn replay_run(
     ws: &Workspace,
     req: Request,
     jobs: usize,
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
-) -> Option<Result<RunReport, EngineError>> {
+) -> Option<Result<Replayed, EngineError>> {
     let t0 = Instant::now();
     let mut phases = crate::base::timing::Phases::start();
     let started_unix_ms = crate::base::clock::unix_ms();
@@ -452,32 +462,12 @@ pub fn replay(
     record.jobs = jobs.max(1);
     record.started_unix_ms = started_unix_ms;
     record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
-    if let Err(e) = crate::run::save_record(&store, &ws.record_file, &record) {
+    if let Err(e) = save_record(&store, &ws.record_file, &record) {
         return Some(Err(e));
     }
     phases.mark("no-op: save run record");
-    let cached = record
-        .instances
-        .iter()
-        .filter(|i| i.status == Status::Cached.as_str())
-        .count();
-    Some(Ok(RunReport {
-        ok: true,
-        experiment: None,
-        executed: 0,
-        cached,
-        failed: 0,
-        skipped: 0,
-        failures: Vec::new(),
-        notes: Vec::new(),
-        lock_changed: false,
-        interrupted: false,
-        published: Vec::new(),
-        metrics: record.stage_metrics,
-        instances: record.instances,
-        events: record.events,
-        duration_ms: record.duration_ms,
-        remote: None,
+    Some(Ok(Replayed {
+        record,
         report_file: saved.report_file,
     }))
 }
@@ -507,13 +497,13 @@ fn decode_record(json: &[u8], text: &[u8]) -> Option<(RunRecord, Vec<RunEvent>)>
     Some((record, events))
 }
 
-/// The recorded up-to-date status of the baseline of `ws`, if every fact it rested on
+/// The recorded up-to-date status report of the baseline of `ws`, if every fact it rested on
 /// still holds. None: there is none for this request, or something changed.
-pub fn replay_status(ws: &Workspace, req: Request) -> Option<StatusReport> {
+pub fn replay_status<R: DeserializeOwned>(ws: &Workspace, req: Request) -> Option<R> {
     let mut phases = crate::base::timing::Phases::start();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
     let bytes = std::fs::read(record_path(ws, Command::Status)).ok()?;
-    let saved: StatusNoop = serde_json::from_slice(&bytes).ok()?;
+    let saved: StatusNoop<R> = serde_json::from_slice(&bytes).ok()?;
     if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
         return None;
     }
