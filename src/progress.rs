@@ -138,9 +138,12 @@ impl Drop for BarSink {
 
 /// Transfer progress for `push` and `pull`: a bar (entries, bytes, rate) on a terminal,
 /// a plain line per phase and every few seconds otherwise, nothing with --quiet or --json.
-pub fn transfer_progress(g: &Global, verb: &'static str) -> Box<dyn engine::transfer::Progress> {
+pub fn transfer_progress(
+    g: &Global,
+    verb: &'static str,
+) -> Box<dyn engine::ops::transfer::Progress> {
     if g.quiet || g.json {
-        Box::new(engine::transfer::NoProgress)
+        Box::new(engine::ops::transfer::NoProgress)
     } else if std::io::stderr().is_terminal() {
         Box::new(TransferBar::new(verb))
     } else {
@@ -213,7 +216,7 @@ impl TransferBar {
     }
 }
 
-impl engine::transfer::Progress for TransferBar {
+impl engine::ops::transfer::Progress for TransferBar {
     fn begin(&self, phase: &str, total: u64) {
         let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
         *t = Tally::new();
@@ -270,7 +273,7 @@ impl TransferLines {
 /// A plain progress line at most this often.
 const LINE_EVERY: std::time::Duration = std::time::Duration::from_secs(2);
 
-impl engine::transfer::Progress for TransferLines {
+impl engine::ops::transfer::Progress for TransferLines {
     fn begin(&self, phase: &str, total: u64) {
         let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
         *t = Tally::new();

@@ -4,25 +4,40 @@
 //! through a [`Registry`]; a pipeline file (`pipeline.yaml`) wires stage instances into a
 //! DAG; the runner executes what is out of date, caches every result by content in the
 //! store, and records what it did in `pipeline.lock`.
+//!
+//! The phase map: the folders below, in the order data flows through a run. A module imports
+//! only from its own folder and the folders declared before it (`tests/layering.rs` reads
+//! this list and checks every `crate::` path against it).
 
+/// Foundations: digests, canonical JSON, seeds, parallel maps, timing, limits, events, names.
 pub mod base;
-pub mod dag;
-pub mod exec;
-pub mod file;
-pub mod gc;
+
+/// The stage-author API: StageKind, StageContext, memo, registry, testing helpers.
 pub mod kind;
+
+/// The engine's own kinds: command, random_vector, combine, sleep, fail.
 pub mod kinds;
-pub mod ops;
-pub mod plan;
-pub mod promote;
-pub mod record;
-pub mod remote;
-pub mod run;
-pub mod show;
-pub mod status;
+
+/// The pipeline file's syntax: raw structs with positions, and its checked sections.
+pub mod file;
+
+/// What a workspace keeps: objects, run cache, stat cache, locks, workspace and its lock.
 pub mod store;
-pub mod transfer;
-pub mod verify;
+
+/// From a pipeline file to a plan: overrides, substitution, matrices, sweeps, inputs, order.
+pub mod plan;
+
+/// Remote caches: the cache trait, read-through, which remote a command uses.
+pub mod remote;
+
+/// Execution: the runner (input digests, keys, cache probes, scheduling) and the executors.
+pub mod exec;
+
+/// What a run leaves: the lock, results/, the run record, metrics, experiments, no-op record.
+pub mod record;
+
+/// Operations: one module per command, each returning a typed report.
+pub mod ops;
 
 pub use base::canonical::{Digest, canonical_json};
 pub use kind::context::{InputData, StageContext, StageError, StageOutputs};

@@ -4,8 +4,8 @@
 
 use engine::base::canonical::Digest;
 use engine::base::events::NullSink;
+use engine::ops::run::{RunOptions, run};
 use engine::plan::inputs::{file_inputs, locked_file_digests, remap_file_inputs};
-use engine::run::{RunOptions, run};
 use engine::store::Store;
 use engine::store::lock::Lock;
 use engine::{Registry, Workspace};

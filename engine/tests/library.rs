@@ -2,7 +2,7 @@
 //! archive is built from; and the status reasons for a kind whose version was bumped.
 
 use engine::base::events::{CollectSink, EventKind};
-use engine::run::{RunOptions, run};
+use engine::ops::run::{RunOptions, run};
 use engine::{InputSpec, OutputSpec, Registry, Stage, StageContext, StageError, Workspace};
 
 const PIPELINE: &str = "version: 1\nseed: 11\nparams:\n  n: 4\nstages:\n  v:\n    uses: random_vector\n    params: {n: \"${params.n}\"}\n  m:\n    uses: random_vector\n    matrix: {k: [1, 2, 3]}\n    params: {n: 2, scale: \"${matrix.k}\"}\n  all:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: [v.vector, m.vector]}\n";
@@ -142,8 +142,8 @@ fn status_names_a_bumped_kind_version() {
     let mut v2 = Registry::new();
     v2.register_stage(Versioned::<2>);
     let plan = engine::plan::load(&file, &v2, &[]).unwrap();
-    let st = engine::status::status(&ws, &plan, &[], &[]).unwrap();
-    assert_eq!(st.stages[0].action, engine::status::Action::Run);
+    let st = engine::ops::status::status(&ws, &plan, &[], &[]).unwrap();
+    assert_eq!(st.stages[0].action, engine::ops::status::Action::Run);
     assert_eq!(
         st.stages[0].reasons[0].text,
         "kind `versioned` version bumped 1 → 2"

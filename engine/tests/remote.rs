@@ -7,9 +7,9 @@
 use engine::Workspace;
 use engine::base::canonical::Digest;
 use engine::base::events::NullSink;
+use engine::ops::run::{RunOptions, RunReport, run};
+use engine::ops::transfer::{NoProgress, pull, push};
 use engine::remote::{Remote, RemoteCache, RemoteError, RemoteKey};
-use engine::run::{RunOptions, RunReport, run};
-use engine::transfer::{NoProgress, pull, push};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::Mutex;

@@ -16,8 +16,8 @@ use archive::{
 };
 use engine::EngineError;
 use engine::base::names::is_plain_file_name;
+use engine::ops::run::RunOptions;
 use engine::record::run_record::{RecordEvent, RecordInstance, RunBundle};
-use engine::run::RunOptions;
 use engine::store::Store;
 use engine::store::lock::Lock;
 use engine::{Registry, Workspace};
@@ -546,7 +546,7 @@ struct RerunSummary {
     executed: usize,
     artifacts_compared: usize,
     differences: Vec<ArtifactDifference>,
-    failures: Vec<engine::run::Failure>,
+    failures: Vec<engine::ops::run::Failure>,
     lock_matches: bool,
 }
 
@@ -748,7 +748,7 @@ fn rerun(
             eprintln!("note: {m}");
         }
     };
-    let report = engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice)?;
+    let report = engine::ops::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice)?;
     drop(sink);
 
     let rerun_artifacts: Vec<ArtifactEntry> = report

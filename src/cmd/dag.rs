@@ -23,9 +23,9 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Err(code) => return code,
     };
     match if g.json { Format::Json } else { a.format } {
-        Format::Text => print!("{}", engine::dag::text(&plan)),
-        Format::Dot => print!("{}", engine::dag::dot(&plan)),
-        Format::Json => print_json(&engine::dag::json(&plan)),
+        Format::Text => print!("{}", engine::ops::dag::text(&plan)),
+        Format::Dot => print!("{}", engine::ops::dag::dot(&plan)),
+        Format::Json => print_json(&engine::ops::dag::json(&plan)),
     }
     0
 }

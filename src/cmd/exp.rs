@@ -15,10 +15,10 @@ use super::{default_jobs, fail, pipeline_file, print_json, write_stdout};
 use crate::Global;
 use crate::progress::progress_sink;
 use engine::EngineError;
+use engine::ops::run::RunOptions;
 use engine::plan::{Plan, PlanScope};
 use engine::record::experiment::{Experiment, RunState};
 use engine::record::metrics::StageMetrics;
-use engine::run::RunOptions;
 use engine::store::Store;
 use engine::store::lock::{Lock, is_group};
 use engine::{Registry, Workspace};
@@ -194,7 +194,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
             eprintln!("note: {m}");
         }
     };
-    let report = engine::run::run_sweep(
+    let report = engine::ops::sweep::run_sweep(
         &ws,
         &plan,
         &a.sweep,
@@ -295,7 +295,7 @@ fn baseline_row(
         ));
     };
     let plan = engine::plan::load(&ws.pipeline_file, reg, &[])?;
-    let stale = !engine::verify::lock_matches(&plan, &lock, store)?.is_empty();
+    let stale = !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty();
     let complete = plan
         .stages
         .iter()
@@ -345,7 +345,7 @@ fn experiment_state(
         // Overrides the pipeline file no longer accepts: certainly stale.
         Err(_) => return Ok("stale".into()),
     };
-    if !engine::verify::lock_matches(&plan, &lock, store)?.is_empty() {
+    if !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty() {
         return Ok("stale".into());
     }
     Ok(e.meta.state.as_str().into())
@@ -674,7 +674,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
             changes.push(format!("{} → {} instances", ia.len(), ib.len()));
         }
         if let (Some(x), Some(y)) = (ia.first(), ib.first()) {
-            engine::status::param_diff("", &x.params, &y.params, &mut changes);
+            engine::ops::status::param_diff("", &x.params, &y.params, &mut changes);
             if x.seed != y.seed && !st.is_matrix() {
                 changes.push(format!("seed {} → {}", x.seed, y.seed));
             }
@@ -1124,7 +1124,7 @@ fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> Result<u8, EngineError
             a.name
         )));
     }
-    let report = engine::promote::promote(&ws, reg, &e.meta)?;
+    let report = engine::ops::promote::promote(&ws, reg, &e.meta)?;
     if g.json {
         print_json(&report);
     } else if !g.quiet {

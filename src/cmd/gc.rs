@@ -19,7 +19,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
             eprintln!("note: {m}");
         }
     };
-    let r = match engine::gc::gc(&ws, a.dry_run, &mut notice) {
+    let r = match engine::ops::gc::gc(&ws, a.dry_run, &mut notice) {
         Ok(r) => r,
         Err(e) => return fail(&e),
     };

@@ -1,6 +1,6 @@
 //! `pipeline pull [--remote R] [--all|--exp NAME|--lock FILE]`: downloads what the selected
 //! locks refer to into the local store, re-hashing every object and refusing a mismatch, so
-//! that the next `pipeline run` executes nothing (`engine::transfer`).
+//! that the next `pipeline run` executes nothing (`engine::ops::transfer`).
 
 use super::push::finish;
 use super::remotes::{LockSelection, required, selected_locks};
@@ -39,11 +39,16 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         }
     };
     let progress = transfer_progress(g, "pull");
-    let report =
-        match engine::transfer::pull(&ws, remote.cache(), &locks, progress.as_ref(), &mut notice) {
-            Ok(r) => r,
-            Err(e) => return fail(&e),
-        };
+    let report = match engine::ops::transfer::pull(
+        &ws,
+        remote.cache(),
+        &locks,
+        progress.as_ref(),
+        &mut notice,
+    ) {
+        Ok(r) => r,
+        Err(e) => return fail(&e),
+    };
     drop(progress);
     finish(g, &report, "pulled from", "downloaded", "pipeline pull")
 }

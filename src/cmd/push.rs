@@ -1,13 +1,13 @@
 //! `pipeline push [--remote R] [--all|--exp NAME|--lock FILE]`: uploads every object and
-//! run-cache entry the selected locks refer to and the remote lacks (`engine::transfer`).
+//! run-cache entry the selected locks refer to and the remote lacks (`engine::ops::transfer`).
 
 use super::remotes::{LockSelection, required, selected_locks};
 use super::{fail, load, print_json};
 use crate::Global;
 use crate::progress::{human_bytes, transfer_progress};
 use engine::Registry;
+use engine::ops::transfer::TransferReport;
 use engine::store::Store;
-use engine::transfer::TransferReport;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -34,7 +34,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     };
     let store = Store::open(&ws.store_dir);
     let progress = transfer_progress(g, "push");
-    let report = engine::transfer::push(&store, remote.cache(), &locks, progress.as_ref());
+    let report = engine::ops::transfer::push(&store, remote.cache(), &locks, progress.as_ref());
     drop(progress);
     finish(g, &report, "pushed to", "uploaded", "pipeline push")
 }
@@ -88,7 +88,7 @@ pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &s
     }
 }
 
-fn others(c: &engine::transfer::Counts) -> String {
+fn others(c: &engine::ops::transfer::Counts) -> String {
     let mut s = String::new();
     for (n, what) in [
         (c.refused, "refused"),

@@ -121,8 +121,8 @@ fn load_network(g: &Global, reg: &Registry, source: &str) -> Result<bayesnet::Ne
         return Err(2);
     }
     let (ws, plan) = load(g, reg)?;
-    let target = engine::show::find(&ws, &plan, source).map_err(|e| fail(&e))?;
-    let bytes = engine::show::read(&ws, &target).map_err(|e| fail(&e))?;
+    let target = engine::ops::show::find(&ws, &plan, source).map_err(|e| fail(&e))?;
+    let bytes = engine::ops::show::read(&ws, &target).map_err(|e| fail(&e))?;
     let text = String::from_utf8(bytes).map_err(|_| {
         eprintln!("error: {source}: the artifact is not text, so not a network");
         2

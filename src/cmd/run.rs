@@ -8,7 +8,7 @@ use crate::progress::{human_bytes, progress_sink};
 use engine::EngineError;
 use engine::Registry;
 use engine::exec::executor::Interrupt;
-use engine::run::RunOptions;
+use engine::ops::run::RunOptions;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -120,7 +120,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         push: a.push,
         noop: noop.map(|(_, req)| req),
     };
-    let report = match engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
+    let report = match engine::ops::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
@@ -133,7 +133,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 fn print_report(
     g: &Global,
     ws: &engine::store::workspace::Workspace,
-    report: &engine::run::RunReport,
+    report: &engine::ops::run::RunReport,
     overrides: &[String],
 ) -> u8 {
     if g.json {
@@ -223,7 +223,7 @@ fn print_report(
 
 /// One line per failure, except that a run of failures of one stage with the same message
 /// (the instances of one cluster job that hit its time limit) is shown once and counted.
-fn print_failures(failures: &[engine::run::Failure]) {
+fn print_failures(failures: &[engine::ops::run::Failure]) {
     let stage = |label: &str| label.split('[').next().unwrap_or(label).to_string();
     let mut i = 0;
     while i < failures.len() {

@@ -19,11 +19,11 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
-    let t = match engine::show::find(&ws, &plan, &a.selector) {
+    let t = match engine::ops::show::find(&ws, &plan, &a.selector) {
         Ok(t) => t,
         Err(e) => return fail(&e),
     };
-    let bytes = match engine::show::read(&ws, &t) {
+    let bytes = match engine::ops::show::read(&ws, &t) {
         Ok(b) => b,
         Err(e) => return fail(&e),
     };

@@ -3,7 +3,7 @@
 use super::{fail, load_recorded as load, print_json};
 use crate::Global;
 use engine::Registry;
-use engine::status::Action;
+use engine::ops::status::Action;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -46,7 +46,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // would only add to its time.
     let plan = std::mem::ManuallyDrop::new(plan);
     let req = noop.map(|(_, r)| r);
-    let report = match engine::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
+    let report = match engine::ops::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
@@ -54,13 +54,13 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 }
 
 /// Prints a status report (JSON with --json); returns the exit code.
-fn print_report(g: &Global, a: &Args, report: &engine::status::StatusReport) -> u8 {
+fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport) -> u8 {
     if g.json {
         print_json(report);
         return 0;
     }
     // A sweep's member stages are summed up in one line per sweep unless --why asks.
-    let shown: Vec<&engine::status::StageStatus> = report
+    let shown: Vec<&engine::ops::status::StageStatus> = report
         .stages
         .iter()
         .filter(|s| s.group.is_none() || (a.why && s.action != Action::UpToDate))

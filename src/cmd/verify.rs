@@ -7,7 +7,7 @@ use crate::progress::progress_sink;
 use engine::EngineError;
 use engine::Registry;
 use engine::exec::executor::{ExecutorChoice, Interrupt};
-use engine::run::RunOptions;
+use engine::ops::run::RunOptions;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -44,9 +44,9 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             interrupt,
             ..Default::default()
         };
-        engine::verify::verify_rerun_with(&ws, &plan, &opts, sink.as_mut())
+        engine::ops::verify::verify_rerun_with(&ws, &plan, &opts, sink.as_mut())
     } else {
-        engine::verify::verify(&ws, &plan)
+        engine::ops::verify::verify(&ws, &plan)
     };
     let report = match result {
         Ok(r) => r,

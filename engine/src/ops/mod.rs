@@ -1,4 +1,15 @@
 //! Operations: one module per command, each returning a typed report that the CLI renders
-//! (text or `--json`).
+//! (text or `--json`): [`run`], [`sweep`] (`exp run SWEEP`), [`status`], [`verify`],
+//! [`show`], [`dag`], [`gc`], [`transfer`] (push, pull), [`promote`] (`exp promote`) and
+//! [`noop`] (the no-op fast path of run and status).
 
+pub mod dag;
+pub mod gc;
 pub mod noop;
+pub mod promote;
+pub mod run;
+pub mod show;
+pub mod status;
+pub mod sweep;
+pub mod transfer;
+pub mod verify;

@@ -4,9 +4,9 @@
 
 use crate::base::events::EventSink;
 use crate::exec::Status;
+use crate::ops::run::RunReport;
+use crate::ops::status::StatusReport;
 use crate::record::noop::{Replayed, Request, replay_run};
-use crate::run::RunReport;
-use crate::status::StatusReport;
 use crate::store::error::EngineError;
 use crate::store::workspace::Workspace;
 

@@ -1,0 +1,282 @@
+//! `pipeline exp run SWEEP`: every member of a declared sweep in one plan, one execution and
+//! one event stream, each member written as an experiment (`experiments/SWEEP/MEMBER/`) and
+//! the sweep's summary as `experiments/SWEEP/sweep.json`.
+
+use super::run::{Failure, RunOptions, execute_with_retry, failures};
+use crate::base::atomic::write_beside;
+use crate::base::events::EventSink;
+use crate::exec::Status;
+use crate::exec::probe::hash_file_inputs;
+use crate::exec::runner::Execution;
+use crate::plan::Plan;
+use crate::record::experiment::{ExperimentMeta, RunState};
+use crate::record::lock::lock_stage;
+use crate::record::metrics::StageMetrics;
+use crate::record::publish::publish_stage;
+use crate::remote::read_through::ReadThrough;
+use crate::store::Store;
+use crate::store::error::EngineError;
+use crate::store::lock::{InstanceRecord, Lock};
+use crate::store::locks::write_lock;
+use crate::store::workspace::Workspace;
+use crate::store::wslock::lock_workspace;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// What `pipeline exp run SWEEP` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReport {
+    pub ok: bool,
+    pub sweep: String,
+    pub members: Vec<SweepMemberReport>,
+    pub executed: usize,
+    pub cached: usize,
+    pub failed: usize,
+    pub skipped: usize,
+    pub failures: Vec<Failure>,
+    pub notes: Vec<String>,
+    pub duration_ms: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepMemberReport {
+    pub name: String,
+    pub state: RunState,
+    /// The sweep's declared metrics (`STAGE.METRIC`) this member has.
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// The summary of a sweep run, `experiments/SWEEP/sweep.json`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SweepSummary {
+    pub sweep: String,
+    pub pipeline: String,
+    pub grid: Vec<(String, Vec<serde_json::Value>)>,
+    pub metrics: Vec<String>,
+    pub members: Vec<SweepSummaryMember>,
+}
+
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SweepSummaryMember {
+    pub name: String,
+    pub point: BTreeMap<String, serde_json::Value>,
+    pub state: RunState,
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// Runs every member of sweep `sweep` in one plan (see [`crate::plan::sweep_plan`]): shared
+/// store, shared upstream work, one event stream. Each member is written as an experiment
+/// (`experiments/SWEEP/MEMBER/`: lock, `experiment.yaml`, `metrics.json`, and with `publish`
+/// its results), and the sweep's summary as `experiments/SWEEP/sweep.json`.
+pub fn run_sweep(
+    ws: &Workspace,
+    plan: &Plan,
+    sweep: &str,
+    opts: &RunOptions,
+    publish_members: bool,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Result<SweepReport, EngineError> {
+    let t0 = Instant::now();
+    let sw = plan
+        .sweeps
+        .iter()
+        .find(|s| s.name == sweep)
+        .ok_or_else(|| EngineError::Usage(format!("no sweep `{sweep}` in {}", plan.file)))?;
+    let force = plan
+        .resolve_targets(&opts.force)
+        .map_err(EngineError::Usage)?;
+    let stages: Vec<usize> = (0..plan.stages.len()).collect();
+    let _lock = lock_workspace(ws, notice)?;
+    let store = Store::open(&ws.store_dir);
+    store.clear_tmp();
+    let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
+    // A remote is read through; what the sweep computed is pushed with `pipeline push --exp`.
+    let read_through = opts.remote.clone().map(ReadThrough::new);
+    let exec = execute_with_retry(
+        plan,
+        &store,
+        &files,
+        &stages,
+        &force,
+        opts,
+        read_through.as_ref(),
+        0,
+        sink,
+        notice,
+    );
+
+    let mut members = Vec::new();
+    let mut summary = Vec::new();
+    for m in &sw.members {
+        let name = sw.experiment_name(m);
+        let mws = ws.for_experiment(&name).ok_or_else(|| {
+            EngineError::Usage(format!(
+                "sweep member `{name}` is not a valid experiment name"
+            ))
+        })?;
+        let mut overrides = plan.overrides.clone();
+        overrides.extend(m.overrides.iter().cloned());
+        // The member's stages in plan order, under their names in the file.
+        let mut own: Vec<(String, usize)> = m.stages.iter().map(|(n, &i)| (n.clone(), i)).collect();
+        own.sort_by_key(|(_, i)| *i);
+        let mut lock_stages = Vec::new();
+        let mut metrics = StageMetrics::new();
+        let mut complete = true;
+        let mut failed = false;
+        for (local, si) in &own {
+            let st = &plan.stages[*si];
+            let records: Option<Vec<InstanceRecord>> = st
+                .instances
+                .clone()
+                .map(|i| {
+                    exec.results[i].record.clone().map(|mut r| {
+                        r.label = r.label[st.prefix.len()..].to_string();
+                        r
+                    })
+                })
+                .collect();
+            failed |= st.instances.clone().any(|i| {
+                matches!(
+                    exec.results[i].status,
+                    Status::Failed(_) | Status::Skipped(_)
+                )
+            });
+            match records {
+                Some(records) => {
+                    let block = lock_stage(st, local, records, &store)?;
+                    lock_stages.push((local.clone(), block));
+                    let rs: Vec<&BTreeMap<String, f64>> = st
+                        .instances
+                        .clone()
+                        .map(|i| &exec.results[i].metrics)
+                        .collect();
+                    metrics.insert(
+                        local.clone(),
+                        crate::record::metrics::summarise(&rs, st.is_matrix()),
+                    );
+                }
+                None => complete = false,
+            }
+        }
+        let seed = member_seed(plan.seed, &overrides);
+        let lock = Lock {
+            file: plan.file.clone(),
+            seed,
+            overrides: overrides.clone(),
+            stages: lock_stages,
+        };
+        write_lock(&mws.lock_file, &lock)?;
+        if publish_members {
+            publish_member(&mws, plan, &own, &exec, &store)?;
+        }
+        let state = if failed {
+            RunState::Failed
+        } else if complete {
+            RunState::Done
+        } else {
+            RunState::Partial
+        };
+        let meta = ExperimentMeta {
+            name: name.clone(),
+            pipeline: ws.pipeline_file_name(),
+            overrides: overrides.clone(),
+            targets: sw.targets(std::iter::empty()),
+            sweep: Some(sw.name.clone()),
+            point: Some(m.point.iter().cloned().collect()),
+            state,
+        };
+        crate::record::experiment::write(ws, &meta, &metrics)?;
+        // No run record per member: a sweep's members share most of their instances, and
+        // the member locks and sweep.json are its record. (`pipeline run --exp SWEEP/MEMBER`
+        // runs one member alone, with a run record that `pipeline archive --exp` can pack.)
+        let _ = std::fs::remove_file(&mws.record_file);
+        let flat = crate::record::metrics::flatten(&metrics);
+        let chosen: BTreeMap<String, f64> = if sw.metrics.is_empty() {
+            flat.clone()
+        } else {
+            sw.metrics
+                .iter()
+                .filter_map(|k| flat.get(k).map(|v| (k.clone(), *v)))
+                .collect()
+        };
+        members.push(SweepMemberReport {
+            name: name.clone(),
+            state,
+            metrics: chosen.clone(),
+        });
+        summary.push(SweepSummaryMember {
+            name,
+            point: m.point.iter().cloned().collect(),
+            state,
+            metrics: chosen,
+        });
+    }
+    let sweep_summary = SweepSummary {
+        sweep: sw.name.clone(),
+        pipeline: ws.pipeline_file_name(),
+        grid: sw.grid.clone(),
+        metrics: sw.metrics.clone(),
+        members: summary,
+    };
+    let dir = ws
+        .experiment_dir(&sw.name)
+        .ok_or_else(|| EngineError::Usage(format!("`{}` is not an experiment name", sw.name)))?;
+    let mut json = serde_json::to_vec_pretty(&sweep_summary)
+        .map_err(|e| EngineError::Failed(format!("sweep summary: {e}")))?;
+    json.push(b'\n');
+    write_beside(&dir.join(crate::record::experiment::SWEEP_FILE), &json)?;
+    store.save_stat_cache()?;
+    let (failures, skipped) = failures(plan, &exec, |_| true);
+    Ok(SweepReport {
+        ok: failures.is_empty() && skipped == 0,
+        sweep: sw.name.clone(),
+        members,
+        executed: exec.count(|s| *s == Status::Executed),
+        cached: exec.count(|s| *s == Status::Cached),
+        failed: failures.len(),
+        skipped,
+        failures,
+        notes: exec.notes.clone(),
+        duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
+    })
+}
+
+/// A member's pipeline seed: the last `seed=` override, else the pipeline's.
+fn member_seed(seed: u64, overrides: &[String]) -> u64 {
+    overrides
+        .iter()
+        .rev()
+        .find_map(|o| o.strip_prefix("seed="))
+        .and_then(|v| crate::file::parse_override_value(v).ok()?.as_u64())
+        .unwrap_or(seed)
+}
+
+/// Publishes a sweep member's plain stages into its experiment's `results/`.
+fn publish_member(
+    mws: &Workspace,
+    plan: &Plan,
+    own: &[(String, usize)],
+    exec: &Execution,
+    store: &Store,
+) -> Result<Vec<String>, EngineError> {
+    let mut written = Vec::new();
+    for (local, si) in own {
+        let st = &plan.stages[*si];
+        if st.is_matrix() {
+            continue;
+        }
+        let Some(rec) = &exec.results[st.instances.start].record else {
+            continue;
+        };
+        written.extend(publish_stage(
+            mws,
+            local,
+            st.kind.outputs(),
+            &rec.outputs,
+            store,
+        )?);
+    }
+    Ok(written)
+}
