@@ -8,11 +8,13 @@
 
 pub mod context;
 pub mod memo;
+pub mod planning;
 pub mod registry;
 pub mod testing;
 
 use crate::base::canonical::Digest;
 use context::{StageContext, StageError};
+use planning::PlanHook;
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 
@@ -228,6 +230,11 @@ pub trait StageKind: Send + Sync + 'static {
     /// [`ParamError::over_limit`] (see [`crate::base::limits`]).
     fn validate_params(&self, _params: &serde_json::Value) -> Vec<ParamError> {
         Vec::new()
+    }
+    /// How this kind takes part in planning beyond its params (see [`planning`]): None, the
+    /// default, for a kind the planner uses as registered.
+    fn planning(&self) -> Option<&dyn PlanHook> {
+        None
     }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
 }

@@ -2,6 +2,7 @@
 
 use crate::base::names::{is_identifier, is_plain_file_name, nearest};
 use crate::kind::context::{StageContext, StageError};
+use crate::kind::planning::PlanHook;
 use crate::kind::{InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind};
 use std::collections::BTreeMap;
 
@@ -122,6 +123,9 @@ impl StageKind for WithMetrics {
     }
     fn validate_params(&self, params: &serde_json::Value) -> Vec<ParamError> {
         self.inner.validate_params(params)
+    }
+    fn planning(&self) -> Option<&dyn PlanHook> {
+        self.inner.planning()
     }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         self.inner.run(ctx)

@@ -38,7 +38,7 @@ impl Stage for RandomVector {
         "JSON array of n numbers",
     )];
 
-    fn validate(&self, p: &RandomVectorParams) -> Vec<crate::ParamError> {
+    fn validate(&self, p: &RandomVectorParams) -> Vec<crate::kind::ParamError> {
         let mut e = Vec::new();
         crate::kind::check_size(&mut e, "n", p.n as u64, 100_000_000, |n| {
             format!(

@@ -61,8 +61,9 @@ pub(crate) fn real_path(path: &Path) -> PathBuf {
 
 /// Refuses file inputs outside the workspace (`plan.base`), after resolving `..` and
 /// symlinks, unless they lie under an `allow_paths:` entry or `plan.allow_outside` is set.
-/// The program of a `command` stage is not a data input and is not checked here. The
-/// message names the stage, the input and the path, never the file's content.
+/// An input its kind declares as its program (`InputSpec::program`: the interpreter a
+/// `command` stage runs) is not data and is not checked here. The message names the stage,
+/// the input and the path, never the file's content.
 pub fn check_confined(plan: &Plan) -> Result<(), String> {
     if plan.allow_outside {
         return Ok(());
@@ -71,11 +72,9 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
     let allowed: Vec<PathBuf> = plan.allow_paths.iter().map(|p| real_path(p)).collect();
     let mut checked = std::collections::BTreeSet::new();
     for inst in &plan.instances {
-        for input in inst
-            .inputs
-            .iter()
-            .filter(|i| i.name != crate::kinds::command::PROGRAM_INPUT)
-        {
+        let kind = plan.stages[inst.stage].kind;
+        let program = |name: &str| kind.inputs().iter().any(|s| s.name == name && s.program);
+        for input in inst.inputs.iter().filter(|i| !program(&i.name)) {
             for src in &input.sources {
                 let Source::File { text, path } = src else {
                     continue;

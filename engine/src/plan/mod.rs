@@ -16,6 +16,7 @@ use crate::file::remotes::Remotes;
 use crate::file::resources::Resources;
 use crate::file::{OrderedMap, PipelineError, RawPipeline, RawStage, parse_yaml};
 use crate::kind::StageKind;
+use crate::kind::planning::{DeclEntry, DeclError, StageDecl};
 use crate::kind::registry::Registry;
 use matrix::{expand_matrix, instance_label, matrix_values};
 use order::topo_order;
@@ -746,6 +747,7 @@ fn resolve<'r>(
     // First pass: names, kinds, matrices.
     struct Draft<'r, 'a> {
         raw: &'a RawStage,
+        decl: StageDecl<'a>,
         kind: &'r dyn StageKind,
         matrix: Option<Vec<(String, Vec<Value>)>>,
         points: Vec<Vec<(String, Value)>>,
@@ -780,7 +782,8 @@ fn resolve<'r>(
                 ),
             )
         })?;
-        check_command_fields(name, st, file)?;
+        let decl = declaration(name, entry.key_pos, st);
+        check_declaration(&decl, &st.uses.value, kind, registry, file)?;
         if !wanted[di] {
             drafts.push(None);
             continue;
@@ -861,19 +864,21 @@ fn resolve<'r>(
         }
         drafts.push(Some(Draft {
             raw: st,
+            decl,
             kind,
             matrix,
             points,
             resources,
         }));
     }
-    // A `command` stage declares its own inputs and outputs: its kind is made for it, once
-    // every stage's matrix is known (an input fed by a matrix stage is a list).
+    // A kind with a planning hook may make a kind for each stage (one that declares its own
+    // inputs and outputs), once every stage's matrix is known (an input fed by a matrix stage
+    // is a list).
     for di in 0..drafts.len() {
         let Some(d) = &drafts[di] else { continue };
-        if d.raw.uses.value != crate::kinds::command::NAME {
+        let Some(hook) = d.kind.planning() else {
             continue;
-        }
+        };
         let mut ins = Vec::new();
         for i in &d.raw.inputs.0 {
             let texts = i.value.texts();
@@ -899,14 +904,7 @@ fn resolve<'r>(
                 });
             ins.push((i.key.clone(), many));
         }
-        let outs: BTreeMap<String, String> = d
-            .raw
-            .outputs
-            .0
-            .iter()
-            .map(|e| (e.key.clone(), e.value.clone()))
-            .collect();
-        let kind = crate::kinds::command::CommandKind::for_stage(&ins, &outs);
+        let kind = hook.kind_for_stage(&d.decl, &ins);
         if let Some(d) = &mut drafts[di] {
             d.kind = kind;
         }
@@ -948,8 +946,9 @@ fn resolve<'r>(
                     .map_err(|e| err(p.pos, format!("stage `{name}` param `{}`: {e}", p.key)))?;
                 params.insert(p.key.clone(), v);
             }
-            if d.raw.uses.value == crate::kinds::command::NAME {
-                command_params(name, st, &scope, &mut params, file)?;
+            if let Some(hook) = d.kind.planning() {
+                hook.instance_params(&d.decl, &|v| substitute(v, &scope), &mut params)
+                    .map_err(|e| decl_error(file, e))?;
             }
             let params = Value::Object(params);
             d.kind.check_params(&params).map_err(|e| {
@@ -1213,27 +1212,19 @@ fn resolve<'r>(
                     ));
                 }
             }
-            if d.raw.uses.value == crate::kinds::command::NAME {
-                // The program itself is an input: a new interpreter or tool reruns the stage.
-                let run = params["run"].as_str().unwrap_or_default();
-                let shell = params["shell"].as_bool().unwrap_or(false);
-                let program =
-                    crate::kinds::command::resolve_program(run, shell, base).map_err(|m| {
-                        err(
-                            st.run
-                                .as_ref()
-                                .map(pos_of)
-                                .unwrap_or(entry_pos(&raw.stages, name)),
-                            format!("stage `{name}`: {m}"),
-                        )
-                    })?;
-                inputs.push(PlanInput {
-                    name: crate::kinds::command::PROGRAM_INPUT.to_string(),
-                    sources: vec![Source::File {
-                        text: program.display().to_string(),
-                        path: program,
-                    }],
-                });
+            if let Some(hook) = d.kind.planning() {
+                let implicit = hook
+                    .implicit_inputs(&d.decl, &params, base)
+                    .map_err(|e| decl_error(file, e))?;
+                for (name, path) in implicit {
+                    inputs.push(PlanInput {
+                        name,
+                        sources: vec![Source::File {
+                            text: path.display().to_string(),
+                            path,
+                        }],
+                    });
+                }
             }
             // Kind declaration order, so that the cache key does not depend on YAML order.
             // (Sweep placeholders recorded their input position before this sort.)
@@ -1325,150 +1316,86 @@ fn resolve<'r>(
     Ok((builds, refs))
 }
 
-/// `run:`, `shell:` and `outputs:` belong to `command` stages, which need the first and
-/// the last.
-fn check_command_fields(name: &str, st: &RawStage, file: &str) -> Result<(), PipelineError> {
-    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
-    let is_command = st.uses.value == crate::kinds::command::NAME;
-    if !is_command {
-        let stray = st
-            .run
-            .as_ref()
-            .map(|r| ("run", pos_of(r)))
-            .or_else(|| st.shell.as_ref().map(|r| ("shell", pos_of(r))))
-            .or_else(|| st.outputs.0.first().map(|e| ("outputs", e.key_pos)));
-        if let Some((field, pos)) = stray {
-            return Err(err(
-                pos,
-                format!(
-                    "stage `{name}`: `{field}:` is for `uses: command` stages; kind `{}` declares its own outputs and takes its settings under `params:`",
-                    st.uses.value
-                ),
-            ));
-        }
-        return Ok(());
+/// A stage's declaration as its kind's planning hook sees it.
+fn declaration<'a>(name: &'a str, pos: Pos, st: &'a RawStage) -> StageDecl<'a> {
+    StageDecl {
+        name,
+        pos,
+        uses_pos: pos_of(&st.uses),
+        run: st.run.as_ref().map(|r| (r.value.as_str(), pos_of(r))),
+        shell: st.shell.as_ref().map(|s| (s.value, pos_of(s))),
+        outputs: st
+            .outputs
+            .0
+            .iter()
+            .map(|e| DeclEntry {
+                key: e.key.as_str(),
+                key_pos: e.key_pos,
+                value: e.value.as_str(),
+                pos: e.pos,
+            })
+            .collect(),
+        inputs: st
+            .inputs
+            .0
+            .iter()
+            .map(|e| DeclEntry {
+                key: e.key.as_str(),
+                key_pos: e.key_pos,
+                value: (),
+                pos: e.pos,
+            })
+            .collect(),
+        params: st
+            .params
+            .0
+            .iter()
+            .map(|e| DeclEntry {
+                key: e.key.as_str(),
+                key_pos: e.key_pos,
+                value: &e.value,
+                pos: e.pos,
+            })
+            .collect(),
     }
-    if st.run.is_none() {
-        return Err(err(
-            pos_of(&st.uses),
-            format!("stage `{name}`: a `command` stage needs `run:` (the command line)"),
-        ));
-    }
-    if st.outputs.0.is_empty() {
-        return Err(err(
-            pos_of(&st.uses),
+}
+
+/// The stage fields beside `uses:` (`run:`, `shell:`, `outputs:`) belong to the kinds whose
+/// planning hook reads them; such a hook checks the rest of the declaration.
+fn check_declaration(
+    decl: &StageDecl,
+    uses: &str,
+    kind: &dyn StageKind,
+    registry: &Registry,
+    file: &str,
+) -> Result<(), PipelineError> {
+    let hook = kind.planning();
+    let takes = hook.map_or(&[][..], |h| h.fields());
+    if let Some((field, pos)) = decl.fields().into_iter().find(|(f, _)| !takes.contains(f)) {
+        let owner = registry
+            .kinds()
+            .find(|k| k.planning().is_some_and(|h| h.fields().contains(&field)))
+            .map_or_else(
+                || "no kind this pipeline knows".to_string(),
+                |k| format!("`uses: {}` stages", k.name()),
+            );
+        return Err(PipelineError::new(
+            file,
+            Some(pos),
             format!(
-                "stage `{name}`: a `command` stage needs `outputs:` (output name: file it writes under outputs/)"
+                "stage `{}`: `{field}:` is for {owner}; kind `{uses}` declares its own outputs and takes its settings under `params:`",
+                decl.name
             ),
         ));
     }
-    for e in &st.outputs.0 {
-        if !is_identifier(&e.key) || e.key == crate::kind::METRICS_OUTPUT.name {
-            return Err(err(
-                e.key_pos,
-                format!(
-                    "stage `{name}`: output name `{}` must match [a-z][a-z0-9_]* and not be `metrics`",
-                    e.key
-                ),
-            ));
-        }
-        if !crate::base::names::is_plain_file_name(&e.value)
-            || e.value == crate::kind::METRICS_OUTPUT.file
-        {
-            return Err(err(
-                e.pos,
-                format!(
-                    "stage `{name}` output `{}`: `{}` must be a plain file name (no `/`, `..`), not metrics.json",
-                    e.key, e.value
-                ),
-            ));
-        }
+    match hook {
+        Some(h) => h.check(decl).map_err(|e| decl_error(file, e)),
+        None => Ok(()),
     }
-    for i in &st.inputs.0 {
-        if !is_identifier(&i.key) || i.key == crate::kinds::command::PROGRAM_INPUT {
-            return Err(err(
-                i.key_pos,
-                format!(
-                    "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{}` (the program is an input of its own)",
-                    i.key,
-                    crate::kinds::command::PROGRAM_INPUT
-                ),
-            ));
-        }
-    }
-    Ok(())
 }
 
-/// A `command` stage's params: `run`, `shell` and `outputs` from the stage, and `env:` (a
-/// list of variable names) turned into name → digest of the value now (the values never
-/// reach the lock; a change of value reruns the stage).
-fn command_params(
-    name: &str,
-    st: &RawStage,
-    scope: &Scope,
-    params: &mut serde_json::Map<String, Value>,
-    file: &str,
-) -> Result<(), PipelineError> {
-    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
-    for reserved in ["run", "shell", "outputs"] {
-        if let Some(p) = st.params.get(reserved) {
-            return Err(err(
-                p.key_pos,
-                format!("stage `{name}`: write `{reserved}:` beside `uses:`, not under `params:`"),
-            ));
-        }
-    }
-    let run = st.run.as_ref().expect("checked by check_command_fields");
-    let text = substitute(&Value::String(run.value.clone()), scope)
-        .map_err(|e| err(pos_of(run), format!("stage `{name}` run: {e}")))?;
-    params.insert("run".into(), text);
-    params.insert(
-        "shell".into(),
-        Value::Bool(st.shell.as_ref().is_some_and(|s| s.value)),
-    );
-    params.insert(
-        "outputs".into(),
-        Value::Object(
-            st.outputs
-                .0
-                .iter()
-                .map(|e| (e.key.clone(), Value::String(e.value.clone())))
-                .collect(),
-        ),
-    );
-    if let Some(env) = params.get("env").cloned() {
-        let pos = st.params.get("env").map(|e| e.pos).unwrap_or_default();
-        let Value::Array(list) = env else {
-            return Err(err(
-                pos,
-                format!("stage `{name}` param `env`: a list of variable names, e.g. [MPLBACKEND]"),
-            ));
-        };
-        let mut map = serde_json::Map::new();
-        for v in list {
-            let Some(var) = v.as_str().filter(|n| {
-                !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-            }) else {
-                return Err(err(
-                    pos,
-                    format!("stage `{name}` param `env`: `{v}` is not a variable name"),
-                ));
-            };
-            if matches!(var, "PATH" | "HOME" | "PIPELINE_SEED") {
-                return Err(err(
-                    pos,
-                    format!("stage `{name}` param `env`: `{var}` is set by the engine"),
-                ));
-            }
-            let digest = std::env::var(var)
-                .ok()
-                .map(|val| Value::String(crate::kinds::command::env_digest(&val)))
-                .unwrap_or(Value::Null);
-            map.insert(var.to_string(), digest);
-        }
-        params.insert("env".into(), Value::Object(map));
-    }
-    Ok(())
+fn decl_error(file: &str, e: DeclError) -> PipelineError {
+    PipelineError::new(file, Some(e.pos), e.message)
 }
 
 fn pos_of<T>(s: &serde_saphyr::Spanned<T>) -> Pos {

@@ -194,11 +194,12 @@ struct StatusNoop<R> {
     report: R,
 }
 
-/// Whether a plan may be replayed at all: one that reads the environment may not.
+/// Whether a plan may be replayed at all: one with a stage whose planning reads the
+/// environment (a `command` stage) may not.
 fn replayable(plan: &Plan) -> bool {
     plan.stages
         .iter()
-        .all(|s| s.kind.name() != crate::kinds::command::NAME)
+        .all(|s| !s.kind.planning().is_some_and(|h| h.reads_environment()))
 }
 
 impl Facts {

@@ -180,7 +180,7 @@ pub fn fetch_object(
 
 /// Whether a run-cache entry is one that `kind` (at its version) could have written: the
 /// same check the local cache applies (see `runner::probe_cache`).
-pub fn entry_fits(kind: &dyn crate::StageKind, entry: &RunEntry) -> bool {
+pub fn entry_fits(kind: &dyn crate::kind::StageKind, entry: &RunEntry) -> bool {
     entry.kind == kind.name()
         && entry.version == kind.version()
         && kind

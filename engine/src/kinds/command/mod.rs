@@ -9,10 +9,11 @@
 //!   params: {timeout: 60s, env: [MPLBACKEND]}
 //! ```
 //!
-//! The stage declares its own inputs and outputs; the plan turns `run`, `shell` and `outputs`
-//! into params (so they are part of the cache key and the lock), resolves the program on a
-//! fixed `PATH` and hashes it as an implicit file input (`program`), and replaces the names
-//! listed under `env:` by digests of their values (the values never reach the lock).
+//! The stage declares its own inputs and outputs; the plan (through this kind's planning
+//! hook, [`planning`]) turns `run`, `shell` and `outputs` into params (so they are part of
+//! the cache key and the lock), resolves the program on a fixed `PATH` and hashes it as an
+//! implicit file input (`program`), and replaces the names listed under `env:` by digests of
+//! their values (the values never reach the lock).
 //!
 //! A run happens in a fresh scratch directory that holds only the declared inputs, as
 //! read-only copies: a file input at its path as written (when it is a relative path inside
@@ -28,16 +29,18 @@
 //! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
 //! its own process group, which is killed on timeout and on Ctrl-C.
 
+pub mod planning;
 pub mod words;
 
 use crate::base::canonical::Digest;
 use crate::kind::context::{StageContext, StageError};
+use crate::kind::planning::PlanHook;
 use crate::kind::{InputSpec, OutputSpec, ParamError, StageKind};
 use serde::Deserialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::io::Read;
-use std::path::{Component, Path, PathBuf};
+use std::path::{Component, Path};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use words::{Bindings, split_words};
@@ -106,38 +109,6 @@ pub fn parse_timeout(v: &Value) -> Result<Duration, String> {
 /// The digest recorded for an environment variable's value.
 pub fn env_digest(value: &str) -> String {
     Digest::of(value.as_bytes()).hex()[..16].to_string()
-}
-
-/// The program of a command line (its first word, or `sh` with `shell: true`) as found on
-/// [`FIXED_PATH`] (a word with a `/` is taken as a path relative to `base`).
-pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, String> {
-    let first = if shell {
-        "sh".to_string()
-    } else {
-        split_words(run)?.remove(0)
-    };
-    if first.contains('{') {
-        return Err(format!(
-            "the program `{first}` cannot be a placeholder: name it, and pass the script as an input"
-        ));
-    }
-    if first.contains('/') {
-        let p = base.join(&first);
-        return if p.is_file() {
-            Ok(p)
-        } else {
-            Err(format!("program `{first}` not found ({})", p.display()))
-        };
-    }
-    for dir in FIXED_PATH.split(':') {
-        let p = Path::new(dir).join(&first);
-        if p.is_file() {
-            return Ok(p);
-        }
-    }
-    Err(format!(
-        "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
-    ))
 }
 
 /// Process groups of running commands, killed on Ctrl-C (see [`kill_running`]).
@@ -313,9 +284,12 @@ impl StageKind for CommandKind {
         self.outputs
     }
     fn code(&self) -> &'static [(&'static str, &'static str)] {
-        // How programs are run (scratch layout, placeholders, environment) is this file; the
-        // program and its scripts are inputs.
+        // How programs are planned and run (scratch layout, placeholders, environment) is
+        // this folder; the program and its scripts are inputs.
         crate::kinds::code::COMMAND
+    }
+    fn planning(&self) -> Option<&dyn PlanHook> {
+        Some(&planning::CommandPlanning)
     }
     fn check_params(&self, params: &Value) -> Result<(), ParamError> {
         let p: CommandParams = crate::kind::decode_params(params)?;

@@ -1,0 +1,125 @@
+//! How a kind takes part in planning beyond its params: the planning hook.
+//!
+//! Most kinds are used as registered: the planner type-checks their params and wires their
+//! declared inputs. A kind whose stages declare their own inputs and outputs (the engine's
+//! `command` kind) implements [`PlanHook`] and returns it from
+//! [`StageKind::planning`](super::StageKind::planning): the planner hands it the stage's
+//! declaration ([`StageDecl`]) and asks it for the stage's kind, its params and the files
+//! it reads beyond its declared inputs, without knowing which kind it is talking to.
+
+use super::StageKind;
+use crate::base::pos::Pos;
+use serde_json::{Map, Value};
+use std::path::{Path, PathBuf};
+
+/// One `key: value` entry of a stage's declaration, with where key and value were written.
+#[derive(Debug, Clone, Copy)]
+pub struct DeclEntry<'a, V> {
+    pub key: &'a str,
+    pub key_pos: Pos,
+    pub value: V,
+    pub pos: Pos,
+}
+
+/// A stage's declaration as the planner hands it to the stage's kind: what was written
+/// beside `uses:`, before any `${...}` substitution, with positions.
+#[derive(Debug, Clone)]
+pub struct StageDecl<'a> {
+    /// The stage's name in the pipeline file.
+    pub name: &'a str,
+    /// Where the stage's name is (for problems with the stage as a whole).
+    pub pos: Pos,
+    /// Where the `uses:` value is.
+    pub uses_pos: Pos,
+    /// `run:` (the command line), if written.
+    pub run: Option<(&'a str, Pos)>,
+    /// `shell:`, if written.
+    pub shell: Option<(bool, Pos)>,
+    /// `outputs:` (output name → file name), in declaration order.
+    pub outputs: Vec<DeclEntry<'a, &'a str>>,
+    /// `inputs:` (the sources are the planner's business: only the names are here).
+    pub inputs: Vec<DeclEntry<'a, ()>>,
+    /// `params:` as written.
+    pub params: Vec<DeclEntry<'a, &'a Value>>,
+}
+
+impl StageDecl<'_> {
+    /// The stage fields beside `uses:` that are written, with their positions: `run`,
+    /// `shell`, `outputs` (the first entry), in that order.
+    pub fn fields(&self) -> Vec<(&'static str, Pos)> {
+        let mut out = Vec::new();
+        if let Some((_, pos)) = self.run {
+            out.push(("run", pos));
+        }
+        if let Some((_, pos)) = self.shell {
+            out.push(("shell", pos));
+        }
+        if let Some(e) = self.outputs.first() {
+            out.push(("outputs", e.key_pos));
+        }
+        out
+    }
+
+    /// The param written under `key`, if any.
+    pub fn param(&self, key: &str) -> Option<&DeclEntry<'_, &Value>> {
+        self.params.iter().find(|p| p.key == key)
+    }
+}
+
+/// A problem with a stage's declaration, at a position in the pipeline file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeclError {
+    pub pos: Pos,
+    pub message: String,
+}
+
+impl DeclError {
+    pub fn new(pos: Pos, message: impl Into<String>) -> Self {
+        DeclError {
+            pos,
+            message: message.into(),
+        }
+    }
+}
+
+/// Substitutes the pipeline file's `${...}` references in a value, as the planner resolves
+/// them for the instance being planned; the error says what is wrong with the reference.
+pub type Substitute<'s> = dyn Fn(&Value) -> Result<Value, String> + 's;
+
+/// The planning needs of a kind whose stages declare more than params (see the module doc).
+/// The planner calls, per stage: [`PlanHook::check`]; once every stage's matrix is known,
+/// [`PlanHook::kind_for_stage`]; and per instance [`PlanHook::instance_params`] and, after
+/// the declared inputs are wired, [`PlanHook::implicit_inputs`].
+pub trait PlanHook: Send + Sync {
+    /// The stage fields beside `uses:` this kind reads (of `run`, `shell`, `outputs`); a
+    /// stage of another kind that writes one of them is an error naming this kind.
+    fn fields(&self) -> &'static [&'static str];
+    /// Checks the declaration of one stage (required fields, names).
+    fn check(&self, decl: &StageDecl) -> Result<(), DeclError>;
+    /// The kind that runs this stage, built from its declaration; `many` says, for each
+    /// input in declaration order, whether it receives a list (several sources, a matrix
+    /// stage or a sweep).
+    fn kind_for_stage(&self, decl: &StageDecl, many: &[(String, bool)]) -> &'static dyn StageKind;
+    /// Adds to `params` (the instance's params as written, substituted) what the declaration
+    /// contributes, so that it is part of the cache key and the lock.
+    fn instance_params(
+        &self,
+        decl: &StageDecl,
+        substitute: &Substitute,
+        params: &mut Map<String, Value>,
+    ) -> Result<(), DeclError>;
+    /// Files an instance reads beyond its declared inputs, as (input name, path): hashed into
+    /// its key like any input. `params` are the instance's resolved params; relative paths
+    /// are resolved against `base`.
+    fn implicit_inputs(
+        &self,
+        decl: &StageDecl,
+        params: &Value,
+        base: &Path,
+    ) -> Result<Vec<(String, PathBuf)>, DeclError>;
+    /// Whether planning a stage of this kind reads the environment (the `PATH`, variables),
+    /// so that no no-op record may stand for a plan that has one.
+    fn reads_environment(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,219 @@
+//! How the planner builds a `command` stage ([`PlanHook`]): the stage declares its inputs and
+//! outputs beside `uses:`, so its kind is made for it; `run`, `shell` and `outputs` become
+//! params (part of the cache key and the lock) and the names under `env:` become digests of
+//! their values; the program is resolved on the fixed `PATH` and hashed as an implicit
+//! input (a new interpreter reruns the stage). Planning reads the environment, so a plan
+//! with a `command` stage is never replayed from a no-op record.
+
+use super::words::split_words;
+use super::{CommandKind, FIXED_PATH, PROGRAM_INPUT, env_digest};
+use crate::base::names::{is_identifier, is_plain_file_name};
+use crate::kind::METRICS_OUTPUT;
+use crate::kind::StageKind;
+use crate::kind::planning::{DeclError, PlanHook, StageDecl, Substitute};
+use serde_json::{Map, Value};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The `command` kind's planning (see the module doc).
+pub struct CommandPlanning;
+
+impl PlanHook for CommandPlanning {
+    fn fields(&self) -> &'static [&'static str] {
+        &["run", "shell", "outputs"]
+    }
+
+    /// A `command` stage needs `run:` and `outputs:`, with plain output names and files, and
+    /// input names other than `program`.
+    fn check(&self, decl: &StageDecl) -> Result<(), DeclError> {
+        let name = decl.name;
+        if decl.run.is_none() {
+            return Err(DeclError::new(
+                decl.uses_pos,
+                format!("stage `{name}`: a `command` stage needs `run:` (the command line)"),
+            ));
+        }
+        if decl.outputs.is_empty() {
+            return Err(DeclError::new(
+                decl.uses_pos,
+                format!(
+                    "stage `{name}`: a `command` stage needs `outputs:` (output name: file it writes under outputs/)"
+                ),
+            ));
+        }
+        for e in &decl.outputs {
+            if !is_identifier(e.key) || e.key == METRICS_OUTPUT.name {
+                return Err(DeclError::new(
+                    e.key_pos,
+                    format!(
+                        "stage `{name}`: output name `{}` must match [a-z][a-z0-9_]* and not be `metrics`",
+                        e.key
+                    ),
+                ));
+            }
+            if !is_plain_file_name(e.value) || e.value == METRICS_OUTPUT.file {
+                return Err(DeclError::new(
+                    e.pos,
+                    format!(
+                        "stage `{name}` output `{}`: `{}` must be a plain file name (no `/`, `..`), not metrics.json",
+                        e.key, e.value
+                    ),
+                ));
+            }
+        }
+        for i in &decl.inputs {
+            if !is_identifier(i.key) || i.key == PROGRAM_INPUT {
+                return Err(DeclError::new(
+                    i.key_pos,
+                    format!(
+                        "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{PROGRAM_INPUT}` (the program is an input of its own)",
+                        i.key
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn kind_for_stage(&self, decl: &StageDecl, many: &[(String, bool)]) -> &'static dyn StageKind {
+        let outputs: BTreeMap<String, String> = decl
+            .outputs
+            .iter()
+            .map(|e| (e.key.to_string(), e.value.to_string()))
+            .collect();
+        CommandKind::for_stage(many, &outputs)
+    }
+
+    /// `run`, `shell` and `outputs` from the stage, and `env:` (a list of variable names)
+    /// turned into name → digest of the value now (the values never reach the lock; a change
+    /// of value reruns the stage).
+    fn instance_params(
+        &self,
+        decl: &StageDecl,
+        substitute: &Substitute,
+        params: &mut Map<String, Value>,
+    ) -> Result<(), DeclError> {
+        let name = decl.name;
+        for reserved in ["run", "shell", "outputs"] {
+            if let Some(p) = decl.param(reserved) {
+                return Err(DeclError::new(
+                    p.key_pos,
+                    format!(
+                        "stage `{name}`: write `{reserved}:` beside `uses:`, not under `params:`"
+                    ),
+                ));
+            }
+        }
+        let (run, run_pos) = decl.run.unwrap_or(("", decl.uses_pos));
+        let text = substitute(&Value::String(run.to_string()))
+            .map_err(|e| DeclError::new(run_pos, format!("stage `{name}` run: {e}")))?;
+        params.insert("run".into(), text);
+        params.insert(
+            "shell".into(),
+            Value::Bool(decl.shell.is_some_and(|(s, _)| s)),
+        );
+        params.insert(
+            "outputs".into(),
+            Value::Object(
+                decl.outputs
+                    .iter()
+                    .map(|e| (e.key.to_string(), Value::String(e.value.to_string())))
+                    .collect(),
+            ),
+        );
+        if let Some(env) = params.get("env").cloned() {
+            let pos = decl.param("env").map(|e| e.pos).unwrap_or_default();
+            params.insert(
+                "env".into(),
+                env_digests(name, &env).map_err(|m| DeclError::new(pos, m))?,
+            );
+        }
+        Ok(())
+    }
+
+    /// The program itself: a new interpreter or tool reruns the stage.
+    fn implicit_inputs(
+        &self,
+        decl: &StageDecl,
+        params: &Value,
+        base: &Path,
+    ) -> Result<Vec<(String, PathBuf)>, DeclError> {
+        let run = params["run"].as_str().unwrap_or_default();
+        let shell = params["shell"].as_bool().unwrap_or(false);
+        let program = resolve_program(run, shell, base).map_err(|m| {
+            DeclError::new(
+                decl.run.map(|(_, pos)| pos).unwrap_or(decl.pos),
+                format!("stage `{}`: {m}", decl.name),
+            )
+        })?;
+        Ok(vec![(PROGRAM_INPUT.to_string(), program)])
+    }
+
+    fn reads_environment(&self) -> bool {
+        true
+    }
+}
+
+/// The `env:` param (a list of variable names) as name → digest of the value now (null:
+/// unset); the error says what is wrong with the list.
+fn env_digests(stage: &str, env: &Value) -> Result<Value, String> {
+    let Value::Array(list) = env else {
+        return Err(format!(
+            "stage `{stage}` param `env`: a list of variable names, e.g. [MPLBACKEND]"
+        ));
+    };
+    let mut map = Map::new();
+    for v in list {
+        let Some(var) = v
+            .as_str()
+            .filter(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        else {
+            return Err(format!(
+                "stage `{stage}` param `env`: `{v}` is not a variable name"
+            ));
+        };
+        if matches!(var, "PATH" | "HOME" | "PIPELINE_SEED") {
+            return Err(format!(
+                "stage `{stage}` param `env`: `{var}` is set by the engine"
+            ));
+        }
+        let digest = std::env::var(var)
+            .ok()
+            .map(|val| Value::String(env_digest(&val)))
+            .unwrap_or(Value::Null);
+        map.insert(var.to_string(), digest);
+    }
+    Ok(Value::Object(map))
+}
+
+/// The program of a command line (its first word, or `sh` with `shell: true`) as found on
+/// [`FIXED_PATH`] (a word with a `/` is taken as a path relative to `base`).
+pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, String> {
+    let first = if shell {
+        "sh".to_string()
+    } else {
+        split_words(run)?.remove(0)
+    };
+    if first.contains('{') {
+        return Err(format!(
+            "the program `{first}` cannot be a placeholder: name it, and pass the script as an input"
+        ));
+    }
+    if first.contains('/') {
+        let p = base.join(&first);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(format!("program `{first}` not found ({})", p.display()))
+        };
+    }
+    for dir in FIXED_PATH.split(':') {
+        let p = Path::new(dir).join(&first);
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    Err(format!(
+        "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
+    ))
+}
