@@ -70,6 +70,15 @@ pub struct Global {
 }
 
 impl Global {
+    /// What every plan this command builds may accept (`--allow-large`, `--allow-outside`):
+    /// passed down to the engine, which keeps no global of its own.
+    pub fn plan_options(&self) -> engine::plan::PlanOptions {
+        engine::plan::PlanOptions {
+            allow_large: self.allow_large,
+            allow_outside: self.allow_outside,
+        }
+    }
+
     /// The pipeline file: `-f FILE`, else the nearest `pipeline.yaml` from the current
     /// directory upwards (like git finds its repository), else `./pipeline.yaml` (whose
     /// absence is then reported by the command).
@@ -143,8 +152,6 @@ fn default_sigpipe() {
 fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
-    engine::base::limits::set_allow_large(cli.global.allow_large);
-    engine::plan::inputs::set_allow_outside_default(cli.global.allow_outside);
     let reg = registry();
     let code = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),

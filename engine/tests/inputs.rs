@@ -40,7 +40,7 @@ fn file_inputs_their_lock_digests_and_remapping() {
     let reg = registry();
     let file = wsdir.join("pipeline.yaml");
     let ws = Workspace::for_pipeline_file(&file);
-    let plan = engine::plan::load(&file, &reg, &[]).unwrap();
+    let plan = engine::plan::load(&file, &reg, &[], engine::plan::PlanOptions::default()).unwrap();
     let all: Vec<usize> = (0..plan.stages.len()).collect();
 
     let inputs = file_inputs(&plan, &all);
@@ -70,7 +70,8 @@ fn file_inputs_their_lock_digests_and_remapping() {
     std::fs::write(other.path().join("y.json"), "[10, 20]").unwrap();
     let file2 = other.path().join("pipeline.yaml");
     let ws2 = Workspace::for_pipeline_file(&file2);
-    let mut plan2 = engine::plan::load(&file2, &reg, &[]).unwrap();
+    let mut plan2 =
+        engine::plan::load(&file2, &reg, &[], engine::plan::PlanOptions::default()).unwrap();
     let map = BTreeMap::from([
         ("data/offset.json".to_string(), other.path().join("x.json")),
         ("../outside/b.json".to_string(), other.path().join("y.json")),

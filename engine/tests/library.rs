@@ -21,7 +21,13 @@ fn a_run_leaves_everything_an_archive_needs() {
     let ws = Workspace::for_pipeline_file(&file);
     let reg = registry();
     let overrides = vec!["params.n=5".to_string()];
-    let plan = engine::plan::load(&file, &reg, &overrides).unwrap();
+    let plan = engine::plan::load(
+        &file,
+        &reg,
+        &overrides,
+        engine::plan::PlanOptions::default(),
+    )
+    .unwrap();
     let mut sink = CollectSink::default();
     let report = run(
         &ws,
@@ -127,7 +133,7 @@ fn status_names_a_bumped_kind_version() {
     let ws = Workspace::for_pipeline_file(&file);
     let mut v1 = Registry::new();
     v1.register_stage(Versioned::<1>);
-    let plan = engine::plan::load(&file, &v1, &[]).unwrap();
+    let plan = engine::plan::load(&file, &v1, &[], engine::plan::PlanOptions::default()).unwrap();
     run(
         &ws,
         &plan,
@@ -141,7 +147,7 @@ fn status_names_a_bumped_kind_version() {
     .unwrap();
     let mut v2 = Registry::new();
     v2.register_stage(Versioned::<2>);
-    let plan = engine::plan::load(&file, &v2, &[]).unwrap();
+    let plan = engine::plan::load(&file, &v2, &[], engine::plan::PlanOptions::default()).unwrap();
     let st = engine::ops::status::status(&ws, &plan, &[], &[]).unwrap();
     assert_eq!(st.stages[0].action, engine::ops::status::Action::Run);
     assert_eq!(

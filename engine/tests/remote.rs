@@ -119,9 +119,15 @@ fn clone(text: &str) -> Clone {
 impl Clone {
     fn run(&self, remote: Option<&Arc<MemoryRemote>>, push: bool) -> RunReport {
         let reg = registry();
-        let plan =
-            engine::plan::plan_from_text(&self.text, "pipeline.yaml", &self.ws.dir, &reg, &[])
-                .unwrap();
+        let plan = engine::plan::plan_from_text(
+            &self.text,
+            "pipeline.yaml",
+            &self.ws.dir,
+            &reg,
+            &[],
+            engine::plan::PlanOptions::default(),
+        )
+        .unwrap();
         let opts = RunOptions {
             jobs: 2,
             remote: remote.map(|r| Remote(r.clone() as Arc<dyn RemoteCache>)),

@@ -119,7 +119,7 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
             describe_overrides(&bundle.overrides)
         )));
     }
-    let run = build_archive(&ws, reg, &bundle, !a.no_artifacts)?;
+    let run = build_archive(&ws, reg, g.plan_options(), &bundle, !a.no_artifacts)?;
     let bytes = archive::write_run_archive(&run)
         .map_err(|e| failed(format!("cannot write the archive: {e}")))?;
 
@@ -412,6 +412,7 @@ fn stages_in_record(plan: &engine::plan::Plan, instances: &[RecordInstance]) -> 
 fn build_archive(
     ws: &Workspace,
     reg: &Registry,
+    options: engine::plan::PlanOptions,
     bundle: &RunBundle,
     with_bytes: bool,
 ) -> Result<RunArchive, CmdError> {
@@ -424,6 +425,7 @@ fn build_archive(
         &ws.dir,
         reg,
         &bundle.overrides,
+        options,
     )
     .map_err(|e| {
         usage(format!(
@@ -695,11 +697,12 @@ fn rerun(
             ))
         })?
     };
-    let mut plan = engine::plan::load(&ws.pipeline_file, reg, &overrides).map_err(|e| {
-        usage(format!(
-            "{shown}: the archived pipeline does not load in this version of pipeline: {e}"
-        ))
-    })?;
+    let mut plan = engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options())
+        .map_err(|e| {
+            usage(format!(
+                "{shown}: the archived pipeline does not load in this version of pipeline: {e}"
+            ))
+        })?;
     // Every file the plan reads must come from the archive, and is read from its restored
     // copy (this also covers absolute paths, which the restored pipeline file still names).
     let all: Vec<usize> = (0..plan.stages.len()).collect();

@@ -34,7 +34,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     let steps = problem.config.steps as u64;
     let n_states = problem.mdp.n_states() as f64;
     let limit = stages::limits::MAX_BIRL_STEPS;
-    if steps > limit && !engine::base::limits::allow_large() {
+    if steps > limit && !g.allow_large {
         let samples = if a.samples.is_some() {
             format!(
                 ", and {} of samples in memory",

@@ -16,7 +16,7 @@ use crate::Global;
 use crate::progress::progress_sink;
 use engine::EngineError;
 use engine::ops::run::RunOptions;
-use engine::plan::{Plan, PlanScope};
+use engine::plan::{Plan, PlanOptions, PlanScope};
 use engine::record::experiment::{Experiment, RunState};
 use engine::record::metrics::StageMetrics;
 use engine::store::Store;
@@ -168,6 +168,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
         reg,
         &[],
         PlanScope::Sweep(a.sweep.clone()),
+        g.plan_options(),
     )?;
     let interrupt = engine::exec::executor::Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(EngineError::Usage)?;
@@ -280,6 +281,7 @@ fn override_map(overrides: &[String]) -> BTreeMap<String, Value> {
 fn baseline_row(
     ws: &Workspace,
     reg: &Registry,
+    options: PlanOptions,
     store: &Store,
 ) -> Result<(Row, StageMetrics), EngineError> {
     let Some(lock) = engine::store::locks::read_lock(ws, &mut |_| {}) else {
@@ -294,7 +296,7 @@ fn baseline_row(
             StageMetrics::new(),
         ));
     };
-    let plan = engine::plan::load(&ws.pipeline_file, reg, &[])?;
+    let plan = engine::plan::load(&ws.pipeline_file, reg, &[], options)?;
     let stale = !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty();
     let complete = plan
         .stages
@@ -326,6 +328,7 @@ fn baseline_row(
 fn experiment_state(
     ws: &Workspace,
     reg: &Registry,
+    options: PlanOptions,
     store: &Store,
     e: &Experiment,
 ) -> Result<String, EngineError> {
@@ -340,11 +343,12 @@ fn experiment_state(
     } else {
         PlanScope::Targets(e.meta.targets.clone())
     };
-    let plan = match engine::plan::load_scope(&ws.pipeline_file, reg, &e.meta.overrides, scope) {
-        Ok(p) => p,
-        // Overrides the pipeline file no longer accepts: certainly stale.
-        Err(_) => return Ok("stale".into()),
-    };
+    let plan =
+        match engine::plan::load_scope(&ws.pipeline_file, reg, &e.meta.overrides, scope, options) {
+            Ok(p) => p,
+            // Overrides the pipeline file no longer accepts: certainly stale.
+            Err(_) => return Ok("stale".into()),
+        };
     if !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty() {
         return Ok("stale".into());
     }
@@ -378,10 +382,19 @@ fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineErr
     Ok(out)
 }
 
-fn declared_metrics(ws: &Workspace, reg: &Registry, names: &[String]) -> Vec<String> {
-    let Ok(plan) =
-        engine::plan::load_scope(&ws.pipeline_file, reg, &[], PlanScope::Targets(Vec::new()))
-    else {
+fn declared_metrics(
+    ws: &Workspace,
+    reg: &Registry,
+    options: PlanOptions,
+    names: &[String],
+) -> Vec<String> {
+    let Ok(plan) = engine::plan::load_scope(
+        &ws.pipeline_file,
+        reg,
+        &[],
+        PlanScope::Targets(Vec::new()),
+        options,
+    ) else {
         return Vec::new();
     };
     let mut out: Vec<String> = Vec::new();
@@ -412,12 +425,12 @@ fn rows(
     let exps = select(&ws, names)?;
     let mut chosen: Vec<String> = metric_names.to_vec();
     if chosen.is_empty() {
-        chosen = declared_metrics(&ws, reg, names);
+        chosen = declared_metrics(&ws, reg, g.plan_options(), names);
     }
     let mut out = Vec::new();
     let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
     if want_baseline {
-        let (mut row, metrics) = baseline_row(&ws, reg, &store)?;
+        let (mut row, metrics) = baseline_row(&ws, reg, g.plan_options(), &store)?;
         let flat = engine::record::metrics::flatten(&metrics);
         row.metrics = chosen
             .iter()
@@ -429,7 +442,7 @@ fn rows(
         let flat = engine::record::metrics::flatten(&e.metrics);
         out.push(Row {
             name: e.meta.name.clone(),
-            state: experiment_state(&ws, reg, &store, e)?,
+            state: experiment_state(&ws, reg, g.plan_options(), &store, e)?,
             sweep: e.meta.sweep.clone(),
             params: override_map(&e.meta.overrides),
             metrics: chosen
@@ -656,6 +669,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
             reg,
             &s.overrides,
             scope,
+            g.plan_options(),
         )?)
     };
     let (pa, pb) = (plan_of(&sa)?, plan_of(&sb)?);
@@ -1020,8 +1034,13 @@ fn plot_heatmap(
             "name one sweep for a heat map (`pipeline exp plot SWEEP --metric STAGE.METRIC`), or give --by AXIS to overlay a matrix stage's metric across experiments".into(),
         ));
     };
-    let plan =
-        engine::plan::load_scope(&ws.pipeline_file, reg, &[], PlanScope::Targets(Vec::new()))?;
+    let plan = engine::plan::load_scope(
+        &ws.pipeline_file,
+        reg,
+        &[],
+        PlanScope::Targets(Vec::new()),
+        g.plan_options(),
+    )?;
     let sweep = plan
         .sweeps
         .iter()
@@ -1124,7 +1143,7 @@ fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> Result<u8, EngineError
             a.name
         )));
     }
-    let report = engine::ops::promote::promote(&ws, reg, &e.meta)?;
+    let report = engine::ops::promote::promote(&ws, reg, &e.meta, g.plan_options())?;
     if g.json {
         print_json(&report);
     } else if !g.quiet {

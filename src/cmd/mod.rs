@@ -86,7 +86,7 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
     let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, _) = view(g)?;
     phases.mark("workspace");
-    match engine::plan::load(&ws.pipeline_file, reg, &overrides) {
+    match engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options()) {
         Ok(plan) => {
             phases.mark("plan");
             Ok((ws, plan))
@@ -113,7 +113,8 @@ pub fn noop_request(
         return None;
     }
     let ws = Workspace::for_pipeline_file(&file);
-    let req = engine::record::noop::request(reg, &ws, command, targets, no_remote)?;
+    let req =
+        engine::record::noop::request(reg, &ws, command, targets, no_remote, g.plan_options())?;
     Some((ws, req))
 }
 
@@ -127,7 +128,7 @@ pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Pl
         Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
         _ => PlanScope::All,
     };
-    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope) {
+    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope, g.plan_options()) {
         Ok(plan) => {
             phases.mark("plan");
             Ok((ws, plan))

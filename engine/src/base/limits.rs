@@ -6,12 +6,10 @@
 //! stage kinds bound their own sizes in [`crate::Stage::validate`] with
 //! [`ParamError::over_limit`]. An error over a limit names the field, the value, the limit
 //! and the estimated cost; deliberately large work stays possible: the CLI's `--allow-large`
-//! calls [`set_allow_large`], and the plan then accepts every size a kind marked as over a
-//! limit (range errors are never lifted).
+//! sets `PlanOptions::allow_large` for the plan, which then accepts every size a kind marked
+//! as over a limit (range errors are never lifted).
 //!
 //! [`ParamError::over_limit`]: crate::ParamError::over_limit
-
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Instances of one matrix stage (the paper's largest has 1,100).
 pub const MAX_STAGE_INSTANCES: u64 = 100_000;
@@ -19,18 +17,6 @@ pub const MAX_STAGE_INSTANCES: u64 = 100_000;
 pub const MAX_SWEEP_MEMBERS: u64 = 10_000;
 /// A rough planning cost of one instance (its label, params, seed and key), for messages.
 pub const BYTES_PER_INSTANCE: u64 = 2_000;
-
-static ALLOW_LARGE: AtomicBool = AtomicBool::new(false);
-
-/// Lifts every size limit for the rest of the process (`--allow-large`).
-pub fn set_allow_large(on: bool) {
-    ALLOW_LARGE.store(on, Ordering::Relaxed);
-}
-
-/// Whether size limits are lifted.
-pub fn allow_large() -> bool {
-    ALLOW_LARGE.load(Ordering::Relaxed)
-}
 
 /// How to lift a limit, for messages.
 pub const LIFT_HINT: &str = "pass --allow-large to run it anyway";

@@ -14,7 +14,7 @@ use crate::base::atomic::write_beside;
 use crate::base::pos::Pos;
 use crate::file::{PipelineError, RawPipeline, parse_override_value, parse_yaml};
 use crate::kind::registry::Registry;
-use crate::plan::{Plan, plan_from_text};
+use crate::plan::{Plan, PlanOptions, plan_from_text};
 use crate::record::experiment::ExperimentMeta;
 use crate::record::publish::publish_stage;
 use crate::store::Store;
@@ -217,11 +217,13 @@ fn same_plan(a: &Plan, b: &Plan) -> Result<(), String> {
     Ok(())
 }
 
-/// Promotes experiment `meta` of workspace `ws` (the baseline view).
+/// Promotes experiment `meta` of workspace `ws` (the baseline view); both plans are built
+/// with `options`.
 pub fn promote(
     ws: &Workspace,
     registry: &Registry,
     meta: &ExperimentMeta,
+    options: PlanOptions,
 ) -> Result<PromoteReport, EngineError> {
     let file = ws.pipeline_file_name();
     let text = std::fs::read_to_string(&ws.pipeline_file)
@@ -230,8 +232,8 @@ pub fn promote(
     let edits = edits(&text, &raw, &meta.overrides).map_err(refuse)?;
     let new_text = apply(&text, &edits);
     let base: &Path = &ws.dir;
-    let wanted = plan_from_text(&text, &file, base, registry, &meta.overrides)?;
-    let got = plan_from_text(&new_text, &file, base, registry, &[])
+    let wanted = plan_from_text(&text, &file, base, registry, &meta.overrides, options)?;
+    let got = plan_from_text(&new_text, &file, base, registry, &[], options)
         .map_err(|e: PipelineError| refuse(format!("the rewritten file does not load: {e}")))?;
     same_plan(&wanted, &got).map_err(refuse)?;
 

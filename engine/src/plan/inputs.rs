@@ -15,19 +15,6 @@ use crate::store::locks::old_records;
 use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
 
-static ALLOW_OUTSIDE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// Makes every plan this process builds from now on accept file inputs outside the
-/// workspace (`Plan::allow_outside`); the CLI calls it once for `--allow-outside`.
-pub fn set_allow_outside_default(allow: bool) {
-    ALLOW_OUTSIDE.store(allow, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// The value new plans start with for `Plan::allow_outside` (false unless set).
-pub fn allow_outside_default() -> bool {
-    ALLOW_OUTSIDE.load(std::sync::atomic::Ordering::Relaxed)
-}
-
 /// `path` made absolute with `.` and `..` resolved and, as far as it exists, symlinks
 /// followed: where reading it really reads.
 pub(crate) fn real_path(path: &Path) -> PathBuf {
@@ -60,12 +47,12 @@ pub(crate) fn real_path(path: &Path) -> PathBuf {
 }
 
 /// Refuses file inputs outside the workspace (`plan.base`), after resolving `..` and
-/// symlinks, unless they lie under an `allow_paths:` entry or `plan.allow_outside` is set.
+/// symlinks, unless they lie under an `allow_paths:` entry or `plan.options.allow_outside` is set.
 /// An input its kind declares as its program (`InputSpec::program`: the interpreter a
 /// `command` stage runs) is not data and is not checked here. The message names the stage,
 /// the input and the path, never the file's content.
 pub fn check_confined(plan: &Plan) -> Result<(), String> {
-    if plan.allow_outside {
+    if plan.options.allow_outside {
         return Ok(());
     }
     let base = real_path(&plan.base);

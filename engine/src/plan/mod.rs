@@ -50,8 +50,21 @@ pub struct Plan<'r> {
     pub base: PathBuf,
     /// The `allow_paths:` entries, resolved: where file inputs outside `base` may be read.
     pub allow_paths: Vec<PathBuf>,
-    /// File inputs may be read anywhere (the CLI's `--allow-outside`); starts as
-    /// [`inputs::allow_outside_default`], which is false unless the process set it.
+    /// What the caller allowed the plan to accept (`--allow-large`, `--allow-outside`).
+    pub options: PlanOptions,
+}
+
+/// What the person running a command allows a plan to accept beyond what the pipeline file
+/// asks for: passed in by the caller (the CLI's flags), never read from the environment or a
+/// global. Part of no cache key: it decides what is accepted, never what is computed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanOptions {
+    /// Accept sizes over the limits (`--allow-large`): matrix instances and sweep members
+    /// over the engine's limits, and params a kind marked as over a limit (range errors are
+    /// never lifted).
+    pub allow_large: bool,
+    /// Accept file inputs outside the workspace and its `allow_paths:` (`--allow-outside`;
+    /// see [`inputs::check_confined`]).
     pub allow_outside: bool,
 }
 
@@ -208,8 +221,9 @@ pub fn load<'r>(
     path: &Path,
     registry: &'r Registry,
     overrides: &[String],
+    options: PlanOptions,
 ) -> Result<Plan<'r>, PipelineError> {
-    load_scope(path, registry, overrides, PlanScope::All)
+    load_scope(path, registry, overrides, PlanScope::All, options)
 }
 
 /// [`load`] of a part of the pipeline (see [`PlanScope`]).
@@ -218,6 +232,7 @@ pub fn load_scope<'r>(
     registry: &'r Registry,
     overrides: &[String],
     mode: PlanScope,
+    options: PlanOptions,
 ) -> Result<Plan<'r>, PipelineError> {
     let file = path
         .file_name()
@@ -231,7 +246,7 @@ pub fn load_scope<'r>(
         )
     })?;
     let base = path.parent().unwrap_or(Path::new("."));
-    build(&text, &file, base, registry, overrides, &mode)
+    build(&text, &file, base, registry, overrides, &mode, options)
 }
 
 /// What part of a pipeline file a plan holds.
@@ -255,8 +270,17 @@ pub fn plan_from_text<'r>(
     base: &Path,
     registry: &'r Registry,
     overrides: &[String],
+    options: PlanOptions,
 ) -> Result<Plan<'r>, PipelineError> {
-    build(text, file, base, registry, overrides, &PlanScope::All)
+    build(
+        text,
+        file,
+        base,
+        registry,
+        overrides,
+        &PlanScope::All,
+        options,
+    )
 }
 
 /// The plan of every member of sweep `sweep` (the stages each member needs, shared where
@@ -268,6 +292,7 @@ pub fn sweep_plan<'r>(
     registry: &'r Registry,
     overrides: &[String],
     sweep: &str,
+    options: PlanOptions,
 ) -> Result<Plan<'r>, PipelineError> {
     build(
         text,
@@ -276,6 +301,7 @@ pub fn sweep_plan<'r>(
         registry,
         overrides,
         &PlanScope::Sweep(sweep.to_string()),
+        options,
     )
 }
 
@@ -317,6 +343,7 @@ fn build<'r>(
     registry: &'r Registry,
     overrides: &[String],
     mode: &PlanScope,
+    options: PlanOptions,
 ) -> Result<Plan<'r>, PipelineError> {
     let mut phases = crate::base::timing::Phases::start();
     let mut raw = parse_checked(text, file)?;
@@ -326,7 +353,7 @@ fn build<'r>(
     let pristine = (!raw.experiments.0.is_empty()).then(|| raw.clone());
     let remotes = Remotes::from_section(&raw.remotes, file)?;
     let allow_paths = crate::file::allow_paths::allow_paths(&raw, file, base)?;
-    let sweeps = sweep::declared(&raw, file)?;
+    let sweeps = sweep::declared(&raw, file, options)?;
     let added = apply_overrides(&mut raw, overrides, file)?;
     let pipeline_seed = read_seed(&raw, file)?;
     let values = sweep::reference_values(&sweeps);
@@ -341,6 +368,7 @@ fn build<'r>(
         pipeline_seed,
         &values,
         None,
+        options,
     )?;
     phases.mark("plan: resolve");
     let mut needed: Vec<(usize, BTreeSet<String>)> = Vec::new();
@@ -369,6 +397,7 @@ fn build<'r>(
             pipeline_seed,
             &values,
             Some(targets),
+            options,
         )?;
     }
     let only_sweep = match mode {
@@ -457,6 +486,7 @@ fn build<'r>(
                 seed_m,
                 &values,
                 Some(&keep),
+                options,
             )
             .map_err(|e| ctx(m, e))
         };
@@ -573,7 +603,7 @@ fn build<'r>(
         remotes,
         base: base.to_path_buf(),
         allow_paths,
-        allow_outside: inputs::allow_outside_default(),
+        options,
     })
 }
 
@@ -692,6 +722,7 @@ fn resolve<'r>(
     pipeline_seed: u64,
     values: &SweepValues,
     keep: Option<&[String]>,
+    options: PlanOptions,
 ) -> Result<(Vec<StageBuild<'r>>, Vec<SweepRef>), PipelineError> {
     let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
     for e in &raw.params.0 {
@@ -820,7 +851,7 @@ fn resolve<'r>(
             let n = axes
                 .iter()
                 .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
-            if n > crate::base::limits::MAX_STAGE_INSTANCES && !crate::base::limits::allow_large() {
+            if n > crate::base::limits::MAX_STAGE_INSTANCES && !options.allow_large {
                 let sizes: Vec<String> = axes
                     .iter()
                     .map(|(k, v)| format!("{k} {}", crate::base::limits::grouped(v.len() as u64)))
@@ -971,7 +1002,7 @@ fn resolve<'r>(
                 )
             })?;
             for e in d.kind.validate_params(&params) {
-                if e.over_limit && crate::base::limits::allow_large() {
+                if e.over_limit && options.allow_large {
                     continue;
                 }
                 let key = (name.to_string(), e.path.clone(), e.message.clone());
@@ -1424,7 +1455,15 @@ mod plan_tests {
     #[test]
     fn instances_seeds_and_order() {
         let reg = registry();
-        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &[]).unwrap();
+        let plan = plan_from_text(
+            TEXT,
+            "p.yaml",
+            Path::new("/ws"),
+            &reg,
+            &[],
+            PlanOptions::default(),
+        )
+        .unwrap();
         // sweep comes before sum although declared after it; fixed keeps its declaration slot.
         let names: Vec<&str> = plan.stages.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["sweep", "sum", "fixed"]);
@@ -1453,6 +1492,7 @@ mod plan_tests {
             Path::new("/ws"),
             &reg,
             &["params.n=5".into(), "fixed.n=2".into(), "seed=1".into()],
+            PlanOptions::default(),
         )
         .unwrap();
         assert!(plan.instances[..6].iter().all(|i| i.params["n"] == 5));
@@ -1466,7 +1506,15 @@ mod plan_tests {
     #[test]
     fn closure_follows_dependencies() {
         let reg = registry();
-        let plan = plan_from_text(TEXT, "p.yaml", Path::new("/ws"), &reg, &[]).unwrap();
+        let plan = plan_from_text(
+            TEXT,
+            "p.yaml",
+            Path::new("/ws"),
+            &reg,
+            &[],
+            PlanOptions::default(),
+        )
+        .unwrap();
         assert_eq!(plan.closure(&[1]), vec![0, 1]);
         assert_eq!(plan.closure(&[2]), vec![2]);
         assert_eq!(plan.closure(&[]), vec![0, 1, 2]);
@@ -1488,6 +1536,7 @@ mod override_tests {
             Path::new("/"),
             &reg,
             &["s.tag.x=5".into(), "params.opts.a.b=2".into()],
+            PlanOptions::default(),
         )
         .unwrap();
         assert_eq!(
@@ -1504,6 +1553,7 @@ mod override_tests {
             Path::new("/"),
             &reg,
             &["s.tag.z.w=5".into()],
+            PlanOptions::default(),
         )
         .err()
         .unwrap();
@@ -1511,13 +1561,27 @@ mod override_tests {
             e.message.contains("no key `z` here (keys: `x`, `y`)"),
             "{e}"
         );
-        let e = plan_from_text(text, "p.yaml", Path::new("/"), &reg, &["t.tag.a=5".into()])
-            .err()
-            .unwrap();
+        let e = plan_from_text(
+            text,
+            "p.yaml",
+            Path::new("/"),
+            &reg,
+            &["t.tag.a=5".into()],
+            PlanOptions::default(),
+        )
+        .err()
+        .unwrap();
         assert!(e.message.contains("reference"), "{e}");
-        let e = plan_from_text(text, "p.yaml", Path::new("/"), &reg, &["s.ms.x=5".into()])
-            .err()
-            .unwrap();
+        let e = plan_from_text(
+            text,
+            "p.yaml",
+            Path::new("/"),
+            &reg,
+            &["s.ms.x=5".into()],
+            PlanOptions::default(),
+        )
+        .err()
+        .unwrap();
         assert!(e.message.contains("not a mapping"), "{e}");
     }
 }

@@ -22,7 +22,7 @@
 
 use super::matrix::{expand_matrix, matrix_values};
 use super::order::topo_order;
-use super::{Source, StageBuild};
+use super::{PlanOptions, Source, StageBuild};
 use crate::base::canonical::Digest;
 use crate::base::names::is_identifier;
 use crate::base::names::nearest;
@@ -102,8 +102,13 @@ impl Sweep {
 }
 
 /// The sweeps of a parsed pipeline file, checked: names, override keys, metric and stage
-/// names, and distinct member names.
-pub fn declared(raw: &RawPipeline, file: &str) -> Result<Vec<Sweep>, PipelineError> {
+/// names, distinct member names, and (unless `options` allow large work) the number of
+/// members.
+pub fn declared(
+    raw: &RawPipeline,
+    file: &str,
+    options: PlanOptions,
+) -> Result<Vec<Sweep>, PipelineError> {
     let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
     let stage_names: Vec<&str> = raw.stages.keys().collect();
     let mut out = Vec::new();
@@ -191,7 +196,7 @@ pub fn declared(raw: &RawPipeline, file: &str) -> Result<Vec<Sweep>, PipelineErr
         let n = grid
             .iter()
             .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
-        if n > crate::base::limits::MAX_SWEEP_MEMBERS && !crate::base::limits::allow_large() {
+        if n > crate::base::limits::MAX_SWEEP_MEMBERS && !options.allow_large {
             return Err(err(
                 e.key_pos,
                 format!(

@@ -41,7 +41,7 @@ use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::exec::InstanceResult;
 use crate::kind::registry::Registry;
-use crate::plan::Plan;
+use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
 use crate::record::run_record::{RunRecord, save_record};
 use crate::store::Store;
@@ -83,14 +83,15 @@ pub struct Request {
 }
 
 /// The request of `command` on the baseline of `ws` with `targets` (`no_remote`: the run
-/// was told to use no remote). None for an experiment, or when the binary cannot be
-/// identified.
+/// was told to use no remote; `options`: what the plan is allowed to accept). None for an
+/// experiment, or when the binary cannot be identified.
 pub fn request(
     reg: &Registry,
     ws: &Workspace,
     command: Command,
     targets: &[String],
     no_remote: bool,
+    options: PlanOptions,
 ) -> Option<Request> {
     if ws.experiment.is_some() {
         return None;
@@ -120,8 +121,8 @@ pub fn request(
     }
     field(&[
         no_remote as u8,
-        crate::base::limits::allow_large() as u8,
-        crate::plan::inputs::allow_outside_default() as u8,
+        options.allow_large as u8,
+        options.allow_outside as u8,
     ]);
     Some(Request {
         command,
