@@ -53,6 +53,14 @@ pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
     (d <= limit || c.starts_with(name) || name.starts_with(c)).then_some(c)
 }
 
+/// ` (did you mean `NAME`?)` for the candidate [`nearest`] to `name`, or nothing: the hint
+/// every "no such name" message ends with.
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    nearest(name, candidates)
+        .map(|c| format!(" (did you mean `{c}`?)"))
+        .unwrap_or_default()
+}
+
 /// Levenshtein distance over chars.
 pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
@@ -104,5 +112,7 @@ mod tests {
         assert_eq!(nearest("lern", names), Some("learn"));
         assert_eq!(nearest("random_vec", names), Some("random_vector"));
         assert_eq!(nearest("zzzzzzzz", names), None);
+        assert_eq!(did_you_mean("lern", names), " (did you mean `learn`?)");
+        assert_eq!(did_you_mean("zzzzzzzz", names), "");
     }
 }

@@ -3,6 +3,9 @@
 
 use serde_json::Value;
 
+/// A matrix: each key with its values, in declaration order.
+pub type Axes = Vec<(String, Vec<Value>)>;
+
 /// A matrix axis: a list of values, or `{range: [start, end]}` / `{range: [start, end, step]}`
 /// (integers, end excluded).
 pub fn matrix_values(v: &Value) -> Result<Vec<Value>, String> {

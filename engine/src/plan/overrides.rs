@@ -2,8 +2,8 @@
 //! resolved: a shared param, a stage's param (or a key inside a mapping param), a matrix axis
 //! or the seed.
 
-use crate::base::names::{is_identifier, nearest};
-use crate::file::{Entry, PipelineError, RawPipeline, parse_override_value};
+use crate::base::names::{did_you_mean, is_identifier};
+use crate::file::{Entry, PipelineError, RawPipeline, RawStage, parse_override_value};
 use serde_json::Value;
 
 /// Applies `--set` overrides; returns the (stage, param) pairs they touched (errors about
@@ -13,132 +13,150 @@ pub(super) fn apply_overrides(
     overrides: &[String],
     file: &str,
 ) -> Result<Vec<(String, String)>, PipelineError> {
-    let bad = |msg: String| PipelineError::new(file, None, msg);
     let mut added = Vec::new();
     for o in overrides {
-        let Some((key, value)) = o.split_once('=') else {
-            return Err(bad(format!(
-                "--set {o}: expected KEY=VALUE, e.g. --set params.eta=10 or --set learn.eta=10"
-            )));
-        };
-        let value = parse_override_value(value).map_err(|m| bad(format!("--set {o}: {m}")))?;
-        let parts: Vec<&str> = key.split('.').collect();
-        match parts.as_slice() {
-            ["seed"] => {
-                if value.as_u64().is_none() {
-                    return Err(bad(format!(
-                        "--set {o}: seed must be a non-negative integer"
-                    )));
-                }
-                raw.seed.value = value;
-            }
-            ["params", name, rest @ ..] => {
-                let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
-                let e = raw
-                    .params
-                    .0
-                    .iter_mut()
-                    .find(|e| e.key == *name)
-                    .ok_or_else(|| {
-                        bad(format!(
-                            "--set {o}: no shared param `{name}` (shared params: {})",
-                            if valid.is_empty() {
-                                "none".into()
-                            } else {
-                                valid.join(", ")
-                            }
-                        ))
-                    })?;
-                set_path(&mut e.value, rest, value).map_err(|m| bad(format!("--set {o}: {m}")))?;
-            }
-            [stage, param, rest @ ..] => {
-                let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
-                let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {
-                    let hint = nearest(stage, stages.iter().map(String::as_str))
-                        .map(|c| format!(" (did you mean `{c}`?)"))
-                        .unwrap_or_default();
-                    return Err(bad(format!(
-                        "--set {o}: no stage `{stage}`{hint}; use params.NAME for shared params, STAGE.PARAM for a stage's"
-                    )));
-                };
-                if *param == "matrix" {
-                    // A matrix axis is replaced as a whole: `STAGE.matrix.AXIS=[...]`.
-                    let axes: Vec<String> =
-                        st.value.matrix.keys().map(|k| format!("`{k}`")).collect();
-                    let [axis] = rest else {
-                        return Err(bad(format!(
-                            "--set {o}: write STAGE.matrix.AXIS=VALUES, e.g. --set '{stage}.matrix.{}=[0.1, 0.2]'",
-                            st.value.matrix.keys().next().unwrap_or("AXIS")
-                        )));
-                    };
-                    let Some(e) = st.value.matrix.0.iter_mut().find(|e| e.key == *axis) else {
-                        return Err(bad(format!(
-                            "--set {o}: stage `{stage}` has no matrix axis `{axis}` ({})",
-                            if axes.is_empty() {
-                                "it has no matrix".to_string()
-                            } else {
-                                format!("axes: {}", axes.join(", "))
-                            }
-                        )));
-                    };
-                    e.value = value;
-                    continue;
-                }
-                if let Some(e) = st.value.params.0.iter().find(|e| e.key == *param)
-                    && let Some(reference) = matrix_binding(&e.value, rest)
-                {
-                    let axis = reference
-                        .split("${matrix.")
-                        .nth(1)
-                        .and_then(|r| r.split('}').next())
-                        .unwrap_or("AXIS")
-                        .trim()
-                        .to_string();
-                    return Err(bad(format!(
-                        "--set {o}: param `{}` of stage `{stage}` is bound to its matrix (`{reference}`), so one value would run under every matrix label; change the matrix axis instead, e.g. --set '{stage}.matrix.{axis}=[{}]'",
-                        std::iter::once(*param)
-                            .chain(rest.iter().copied())
-                            .collect::<Vec<_>>()
-                            .join("."),
-                        serde_json::to_string(&value).unwrap_or_default()
-                    )));
-                }
-                match st.value.params.0.iter_mut().find(|e| e.key == *param) {
-                    Some(e) => {
-                        set_path(&mut e.value, rest, value)
-                            .map_err(|m| bad(format!("--set {o}: {m}")))?;
-                        added.push((stage.to_string(), param.to_string()));
-                    }
-                    None if !rest.is_empty() => {
-                        return Err(bad(format!(
-                            "--set {o}: stage `{stage}` has no param `{param}` in the pipeline file to set `{}` inside",
-                            rest.join(".")
-                        )));
-                    }
-                    None => {
-                        if !is_identifier(param) {
-                            return Err(bad(format!("--set {o}: `{param}` is not a param name")));
-                        }
-                        // Not written in the file: the kind's typed check decides whether it exists.
-                        let pos = st.key_pos;
-                        st.value.params.0.push(Entry {
-                            key: param.to_string(),
-                            key_pos: pos,
-                            value,
-                            pos,
-                        });
-                        added.push((stage.to_string(), param.to_string()));
-                    }
-                }
-            }
-            _ => {
-                return Err(bad(format!(
-                    "--set {o}: key must be params.NAME, STAGE.PARAM, STAGE.matrix.AXIS or seed"
-                )));
-            }
-        }
+        apply(raw, o, &mut added)
+            .map_err(|m| PipelineError::new(file, None, format!("--set {o}: {m}")))?;
     }
     Ok(added)
+}
+
+/// One override `KEY=VALUE`; the error says what is wrong with it.
+fn apply(raw: &mut RawPipeline, o: &str, added: &mut Vec<(String, String)>) -> Result<(), String> {
+    let Some((key, value)) = o.split_once('=') else {
+        return Err(
+            "expected KEY=VALUE, e.g. --set params.eta=10 or --set learn.eta=10".to_string(),
+        );
+    };
+    let value = parse_override_value(value)?;
+    let parts: Vec<&str> = key.split('.').collect();
+    match parts.as_slice() {
+        ["seed"] => {
+            if value.as_u64().is_none() {
+                return Err("seed must be a non-negative integer".to_string());
+            }
+            raw.seed.value = value;
+            Ok(())
+        }
+        ["params", name, rest @ ..] => set_shared(raw, name, rest, value),
+        [stage, param, rest @ ..] => {
+            let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
+            let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {
+                let hint = did_you_mean(stage, stages.iter().map(String::as_str));
+                return Err(format!(
+                    "no stage `{stage}`{hint}; use params.NAME for shared params, STAGE.PARAM for a stage's"
+                ));
+            };
+            if *param == "matrix" {
+                return set_axis(st, rest, value);
+            }
+            set_stage_param(st, param, rest, value)?;
+            added.push((stage.to_string(), param.to_string()));
+            Ok(())
+        }
+        _ => Err("key must be params.NAME, STAGE.PARAM, STAGE.matrix.AXIS or seed".to_string()),
+    }
+}
+
+/// `params.NAME[.KEY...]=VALUE`: a shared param, or a key inside one.
+fn set_shared(
+    raw: &mut RawPipeline,
+    name: &str,
+    rest: &[&str],
+    value: Value,
+) -> Result<(), String> {
+    let valid: Vec<String> = raw.params.keys().map(|k| format!("`{k}`")).collect();
+    let e = raw
+        .params
+        .0
+        .iter_mut()
+        .find(|e| e.key == name)
+        .ok_or_else(|| {
+            format!(
+                "no shared param `{name}` (shared params: {})",
+                if valid.is_empty() {
+                    "none".into()
+                } else {
+                    valid.join(", ")
+                }
+            )
+        })?;
+    set_path(&mut e.value, rest, value)
+}
+
+/// `STAGE.matrix.AXIS=VALUES`: a matrix axis is replaced as a whole.
+fn set_axis(st: &mut Entry<RawStage>, rest: &[&str], value: Value) -> Result<(), String> {
+    let stage = &st.key;
+    let axes: Vec<String> = st.value.matrix.keys().map(|k| format!("`{k}`")).collect();
+    let [axis] = rest else {
+        return Err(format!(
+            "write STAGE.matrix.AXIS=VALUES, e.g. --set '{stage}.matrix.{}=[0.1, 0.2]'",
+            st.value.matrix.keys().next().unwrap_or("AXIS")
+        ));
+    };
+    let Some(e) = st.value.matrix.0.iter_mut().find(|e| e.key == *axis) else {
+        return Err(format!(
+            "stage `{stage}` has no matrix axis `{axis}` ({})",
+            if axes.is_empty() {
+                "it has no matrix".to_string()
+            } else {
+                format!("axes: {}", axes.join(", "))
+            }
+        ));
+    };
+    e.value = value;
+    Ok(())
+}
+
+/// `STAGE.PARAM[.KEY...]=VALUE`: a stage's param (added if the file does not write it; the
+/// kind's typed check then decides whether it exists), or a key inside a mapping param. A
+/// param bound to the stage's matrix cannot be set alone.
+fn set_stage_param(
+    st: &mut Entry<RawStage>,
+    param: &str,
+    rest: &[&str],
+    value: Value,
+) -> Result<(), String> {
+    let stage = st.key.clone();
+    if let Some(e) = st.value.params.0.iter().find(|e| e.key == param)
+        && let Some(reference) = matrix_binding(&e.value, rest)
+    {
+        let axis = reference
+            .split("${matrix.")
+            .nth(1)
+            .and_then(|r| r.split('}').next())
+            .unwrap_or("AXIS")
+            .trim()
+            .to_string();
+        return Err(format!(
+            "param `{}` of stage `{stage}` is bound to its matrix (`{reference}`), so one value would run under every matrix label; change the matrix axis instead, e.g. --set '{stage}.matrix.{axis}=[{}]'",
+            std::iter::once(param)
+                .chain(rest.iter().copied())
+                .collect::<Vec<_>>()
+                .join("."),
+            serde_json::to_string(&value).unwrap_or_default()
+        ));
+    }
+    match st.value.params.0.iter_mut().find(|e| e.key == param) {
+        Some(e) => set_path(&mut e.value, rest, value),
+        None if !rest.is_empty() => Err(format!(
+            "stage `{stage}` has no param `{param}` in the pipeline file to set `{}` inside",
+            rest.join(".")
+        )),
+        None => {
+            if !is_identifier(param) {
+                return Err(format!("`{param}` is not a param name"));
+            }
+            let pos = st.key_pos;
+            st.value.params.0.push(Entry {
+                key: param.to_string(),
+                key_pos: pos,
+                value,
+                pos,
+            });
+            Ok(())
+        }
+    }
 }
 
 /// The `${matrix.…}` reference that the value at `path` inside `v` is (or lies under), if

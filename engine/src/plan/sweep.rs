@@ -24,10 +24,10 @@ use super::matrix::{expand_matrix, matrix_values};
 use super::order::topo_order;
 use super::{PlanOptions, Source, StageBuild};
 use crate::base::canonical::Digest;
-use crate::base::names::is_identifier;
-use crate::base::names::nearest;
+use crate::base::limits::{LIFT_HINT, MAX_SWEEP_MEMBERS, grouped};
+use crate::base::names::{is_identifier, nearest};
 use crate::base::pos::Pos;
-use crate::file::{PipelineError, RawPipeline};
+use crate::file::{Entry, PipelineError, RawExperiment, RawPipeline};
 use crate::kind::registry::Registry;
 use serde::Serialize;
 use serde_json::Value;
@@ -109,13 +109,42 @@ pub fn declared(
     file: &str,
     options: PlanOptions,
 ) -> Result<Vec<Sweep>, PipelineError> {
-    let err = |pos: Pos, msg: String| PipelineError::new(file, Some(pos), msg);
     let stage_names: Vec<&str> = raw.stages.keys().collect();
     let mut out = Vec::new();
     for e in &raw.experiments.0 {
-        let name = &e.key;
+        let d = Declaring {
+            raw,
+            file,
+            name: &e.key,
+            stage_names: &stage_names,
+        };
+        out.push(d.sweep(e, options)?);
+    }
+    Ok(out)
+}
+
+/// One sweep being checked: what its checks read.
+struct Declaring<'a> {
+    raw: &'a RawPipeline,
+    file: &'a str,
+    /// The sweep's name.
+    name: &'a str,
+    stage_names: &'a [&'a str],
+}
+
+impl Declaring<'_> {
+    fn err(&self, pos: Pos, message: String) -> PipelineError {
+        PipelineError::new(self.file, Some(pos), message)
+    }
+
+    fn sweep(
+        &self,
+        e: &Entry<RawExperiment>,
+        options: PlanOptions,
+    ) -> Result<Sweep, PipelineError> {
+        let name = self.name;
         if !is_identifier(name) || name == "baseline" {
-            return Err(err(
+            return Err(self.err(
                 e.key_pos,
                 format!(
                     "experiment name `{name}` must match [a-z][a-z0-9_]* and not be `baseline`"
@@ -124,17 +153,55 @@ pub fn declared(
         }
         let x = &e.value;
         if x.grid.0.is_empty() {
-            return Err(err(
+            return Err(self.err(
                 e.pos,
                 format!("experiment `{name}`: `grid:` needs at least one key"),
             ));
         }
+        let grid = self.grid(x)?;
+        let set = self.set(x)?;
+        let metrics = self.metrics(x)?;
+        let mut stages = Vec::new();
+        for s in &x.stages {
+            check_stage(self.stage_names, &s.value)
+                .map_err(|m| self.err(Pos::of(s), format!("experiment `{name}` stages: {m}")))?;
+            stages.push(s.value.clone());
+        }
+        let n = grid
+            .iter()
+            .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
+        if n > MAX_SWEEP_MEMBERS && !options.allow_large {
+            return Err(self.err(
+                e.key_pos,
+                format!(
+                    "experiment `{name}` grid: {} members are over the limit of {} per sweep (each is a whole pipeline run); {LIFT_HINT}",
+                    grouped(n),
+                    grouped(MAX_SWEEP_MEMBERS),
+                ),
+            ));
+        }
+        let members = self.members(e.key_pos, &grid, &set)?;
+        Ok(Sweep {
+            name: name.to_string(),
+            doc: x.doc.clone(),
+            grid,
+            set,
+            metrics,
+            stages,
+            members,
+            pos: e.key_pos,
+        })
+    }
+
+    /// `grid:`: override keys with literal lists of values (or ranges).
+    fn grid(&self, x: &RawExperiment) -> Result<Vec<(String, Vec<Value>)>, PipelineError> {
+        let name = self.name;
         let mut grid = Vec::new();
         for g in &x.grid.0 {
-            check_key(raw, &g.key)
-                .map_err(|m| err(g.key_pos, format!("experiment `{name}` grid: {m}")))?;
+            check_key(self.raw, &g.key)
+                .map_err(|m| self.err(g.key_pos, format!("experiment `{name}` grid: {m}")))?;
             if g.value.to_string().contains("${") {
-                return Err(err(
+                return Err(self.err(
                     g.pos,
                     format!(
                         "experiment `{name}` grid `{}`: values are literal (no ${{...}} references)",
@@ -142,16 +209,23 @@ pub fn declared(
                     ),
                 ));
             }
-            let values = matrix_values(&g.value)
-                .map_err(|m| err(g.pos, format!("experiment `{name}` grid `{}`: {m}", g.key)))?;
+            let values = matrix_values(&g.value).map_err(|m| {
+                self.err(g.pos, format!("experiment `{name}` grid `{}`: {m}", g.key))
+            })?;
             grid.push((g.key.clone(), values));
         }
+        Ok(grid)
+    }
+
+    /// `set:`: overrides every member shares (none of them also in the grid).
+    fn set(&self, x: &RawExperiment) -> Result<Vec<String>, PipelineError> {
+        let name = self.name;
         let mut set = Vec::new();
         for s in &x.set.0 {
-            check_key(raw, &s.key)
-                .map_err(|m| err(s.key_pos, format!("experiment `{name}` set: {m}")))?;
+            check_key(self.raw, &s.key)
+                .map_err(|m| self.err(s.key_pos, format!("experiment `{name}` set: {m}")))?;
             if x.grid.get(&s.key).is_some() {
-                return Err(err(
+                return Err(self.err(
                     s.key_pos,
                     format!(
                         "experiment `{name}`: `{}` is both in `set:` and in `grid:`",
@@ -161,11 +235,17 @@ pub fn declared(
             }
             set.push(override_text(&s.key, &s.value));
         }
+        Ok(set)
+    }
+
+    /// `metrics:`: `STAGE.METRIC` of stages the file declares.
+    fn metrics(&self, x: &RawExperiment) -> Result<Vec<String>, PipelineError> {
+        let name = self.name;
         let mut metrics = Vec::new();
         for m in &x.metrics {
             let pos = Pos::of(m);
             let Some((stage, metric)) = m.value.split_once('.') else {
-                return Err(err(
+                return Err(self.err(
                     pos,
                     format!(
                         "experiment `{name}` metric `{}`: write STAGE.METRIC, e.g. table1.exp2_seeds_passing",
@@ -173,54 +253,45 @@ pub fn declared(
                     ),
                 ));
             };
-            check_stage(&stage_names, stage).map_err(|e| {
-                err(
+            check_stage(self.stage_names, stage).map_err(|e| {
+                self.err(
                     pos,
                     format!("experiment `{name}` metric `{}`: {e}", m.value),
                 )
             })?;
             if metric.is_empty() {
-                return Err(err(
+                return Err(self.err(
                     pos,
                     format!("experiment `{name}` metric `{}`: no metric name", m.value),
                 ));
             }
             metrics.push(m.value.clone());
         }
-        let mut stages = Vec::new();
-        for s in &x.stages {
-            check_stage(&stage_names, &s.value)
-                .map_err(|e| err(Pos::of(s), format!("experiment `{name}` stages: {e}")))?;
-            stages.push(s.value.clone());
-        }
-        let n = grid
-            .iter()
-            .fold(1u64, |n, (_, v)| n.saturating_mul(v.len() as u64));
-        if n > crate::base::limits::MAX_SWEEP_MEMBERS && !options.allow_large {
-            return Err(err(
-                e.key_pos,
-                format!(
-                    "experiment `{name}` grid: {} members are over the limit of {} per sweep (each is a whole pipeline run); {}",
-                    crate::base::limits::grouped(n),
-                    crate::base::limits::grouped(crate::base::limits::MAX_SWEEP_MEMBERS),
-                    crate::base::limits::LIFT_HINT
-                ),
-            ));
-        }
+        Ok(metrics)
+    }
+
+    /// One member per grid point (first key slowest), each with a distinct name.
+    fn members(
+        &self,
+        pos: Pos,
+        grid: &[(String, Vec<Value>)],
+        set: &[String],
+    ) -> Result<Vec<Member>, PipelineError> {
         let mut members: Vec<Member> = Vec::new();
-        for point in expand_matrix(&grid) {
+        for point in expand_matrix(grid) {
             let mname = point_name(&point);
             if let Some(other) = members.iter().find(|m| m.name == mname) {
-                return Err(err(
-                    e.key_pos,
+                return Err(self.err(
+                    pos,
                     format!(
-                        "experiment `{name}`: two grid points are both named `{mname}` ({} and {}); make the values distinct as text",
+                        "experiment `{}`: two grid points are both named `{mname}` ({} and {}); make the values distinct as text",
+                        self.name,
                         show_point(&other.point),
                         show_point(&point)
                     ),
                 ));
             }
-            let mut overrides = set.clone();
+            let mut overrides = set.to_vec();
             overrides.extend(point.iter().map(|(k, v)| override_text(k, v)));
             members.push(Member {
                 name: mname,
@@ -229,18 +300,8 @@ pub fn declared(
                 stages: BTreeMap::new(),
             });
         }
-        out.push(Sweep {
-            name: name.clone(),
-            doc: x.doc.clone(),
-            grid,
-            set,
-            metrics,
-            stages,
-            members,
-            pos: e.key_pos,
-        });
+        Ok(members)
     }
-    Ok(out)
 }
 
 fn check_stage(names: &[&str], stage: &str) -> Result<(), String> {
