@@ -11,7 +11,7 @@
 use super::executor::{ItemRef, Job, Produced};
 use crate::base::canonical::Digest;
 use crate::kind::StageKind;
-use crate::kind::context::{InputData, StageContext};
+use crate::kind::context::{InputData, StageContext, StageOutputs};
 use crate::kind::memo::DecodeCache;
 use crate::plan::Plan;
 use crate::store::runs::RunEntry;
@@ -151,46 +151,7 @@ pub fn run_instance_with(
             spec.version
         )));
     }
-    let mut data: BTreeMap<String, InputData> = BTreeMap::new();
-    for input in &spec.inputs {
-        let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(input.items.len());
-        for item in &input.items {
-            let bytes = match item {
-                Item::File { path, text, digest } => {
-                    let bytes = std::fs::read(path).map_err(|e| {
-                        Failure::new(format!(
-                            "input `{}`: cannot read `{text}` ({}): {e}",
-                            input.name,
-                            path.display()
-                        ))
-                    })?;
-                    if Digest::of(&bytes) != *digest {
-                        return Err(Failure::new(format!(
-                            "input `{}`: file `{text}` changed during the run; run again",
-                            input.name
-                        )));
-                    }
-                    bytes
-                }
-                Item::Object { digest } => store.get(digest).map_err(|e| Failure {
-                    corrupt_input: matches!(e, StoreError::Corrupt { .. }),
-                    message: format!(
-                        "input `{}` ({}): {e}; run again to recompute it",
-                        input.name, input.source
-                    ),
-                })?,
-            };
-            items.push(Arc::from(bytes));
-        }
-        data.insert(
-            input.name.clone(),
-            InputData {
-                source: input.source.clone(),
-                items,
-                names: input.names.clone(),
-            },
-        );
-    }
+    let data = load_inputs(spec, store)?;
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
     if let Some(cache) = decode_cache {
         ctx = ctx.with_decode_cache(cache);
@@ -209,6 +170,66 @@ pub fn run_instance_with(
         }
     }
     let produced = ctx.finish().map_err(|e| Failure::new(e.to_string()))?;
+    store_outputs(kind, spec, store, produced)
+}
+
+/// Every input's items, read and checked: a file must still hash to the digest the run
+/// recorded, an object is re-hashed by the store (a corrupt one is flagged).
+fn load_inputs(spec: &InstanceSpec, store: &Store) -> Result<BTreeMap<String, InputData>, Failure> {
+    let mut data: BTreeMap<String, InputData> = BTreeMap::new();
+    for input in &spec.inputs {
+        let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(input.items.len());
+        for item in &input.items {
+            items.push(Arc::from(load_item(input, item, store)?));
+        }
+        data.insert(
+            input.name.clone(),
+            InputData {
+                source: input.source.clone(),
+                items,
+                names: input.names.clone(),
+            },
+        );
+    }
+    Ok(data)
+}
+
+fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, Failure> {
+    match item {
+        Item::File { path, text, digest } => {
+            let bytes = std::fs::read(path).map_err(|e| {
+                Failure::new(format!(
+                    "input `{}`: cannot read `{text}` ({}): {e}",
+                    input.name,
+                    path.display()
+                ))
+            })?;
+            if Digest::of(&bytes) != *digest {
+                return Err(Failure::new(format!(
+                    "input `{}`: file `{text}` changed during the run; run again",
+                    input.name
+                )));
+            }
+            Ok(bytes)
+        }
+        Item::Object { digest } => store.get(digest).map_err(|e| Failure {
+            corrupt_input: matches!(e, StoreError::Corrupt { .. }),
+            message: format!(
+                "input `{}` ({}): {e}; run again to recompute it",
+                input.name, input.source
+            ),
+        }),
+    }
+}
+
+/// Stores the outputs, then the run-cache entry that names them (in that order: an entry
+/// only ever names complete objects).
+fn store_outputs(
+    kind: &dyn StageKind,
+    spec: &InstanceSpec,
+    store: &Store,
+    produced: StageOutputs,
+) -> Result<Produced, Failure> {
     let mut outputs = BTreeMap::new();
     for (name, bytes) in &produced.outputs {
         let d = store

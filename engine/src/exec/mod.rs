@@ -48,3 +48,17 @@ pub struct InstanceResult {
     /// The execution's log (a command's stdout and stderr), if the kind kept one.
     pub log: Option<String>,
 }
+
+impl InstanceResult {
+    /// The result of an instance nothing has been decided about (or that the run does not
+    /// need).
+    pub fn not_in_run() -> Self {
+        InstanceResult {
+            status: Status::NotInRun,
+            record: None,
+            metrics: BTreeMap::new(),
+            duration_ms: None,
+            log: None,
+        }
+    }
+}

@@ -18,7 +18,8 @@ use crate::plan::{Plan, Source};
 use crate::remote::read_through::ReadThrough;
 use crate::store::Store;
 use crate::store::lock::InstanceRecord;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use crate::store::runs::RunEntry;
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::path::PathBuf;
 
 /// The outcome of [`execute`].
@@ -109,55 +110,8 @@ pub fn execute(
     schedule: &Schedule<'_>,
     sink: &mut dyn EventSink,
 ) -> Execution {
-    let Schedule {
-        stages,
-        force,
-        jobs,
-        first_seq,
-        executor,
-        interrupt,
-        read_through,
-    } = *schedule;
-    let mut emitter = Emitter::new(sink, first_seq);
-    let emitter = &mut emitter;
-    let n_inst = plan.instances.len();
-    let mut results: Vec<InstanceResult> = vec![
-        InstanceResult {
-            status: Status::NotInRun,
-            record: None,
-            metrics: BTreeMap::new(),
-            duration_ms: None,
-            log: None,
-        };
-        n_inst
-    ];
-    let mut notes = Vec::new();
-    let mut interrupted = false;
-    let in_run: Vec<bool> = (0..plan.stages.len())
-        .map(|s| stages.contains(&s))
-        .collect();
-    let mut users: Vec<Vec<usize>> = vec![Vec::new(); plan.stages.len()];
-    for (s, st) in plan.stages.iter().enumerate() {
-        for &d in &st.deps {
-            users[d].push(s);
-        }
-    }
-    let mut waiting: Vec<usize> = plan.stages.iter().map(|st| st.deps.len()).collect();
-    let mut left: Vec<usize> = plan.stages.iter().map(|st| st.instances.len()).collect();
-    let mut broken = vec![false; plan.stages.len()];
-    let mut ready: BTreeSet<usize> = stages
-        .iter()
-        .copied()
-        .filter(|&s| waiting[s] == 0)
-        .collect();
-
-    for &s in stages {
-        for i in plan.stages[s].instances.clone() {
-            emitter.emit(plan, i, EventKind::Planned, None, None, BTreeMap::new());
-        }
-    }
-
-    let workers = jobs.max(1);
+    let mut walk = Walk::new(plan, store, files, *schedule, sink);
+    walk.emit_planned();
     let corrupt = std::sync::atomic::AtomicUsize::new(0);
     let ctx = ExecContext {
         plan,
@@ -165,225 +119,327 @@ pub fn execute(
         files,
         corrupt: &corrupt,
     };
-
+    let workers = walk.workers();
     std::thread::scope(|scope| {
-        let mut exec: Box<dyn Executor + '_> = match executor {
+        let mut exec: Box<dyn Executor + '_> = match schedule.executor {
             ExecutorChoice::Local => Box::new(LocalExecutor::start(scope, workers, ctx)),
-            ExecutorChoice::Slurm(o) => Box::new(SlurmExecutor::new(ctx, o.clone(), interrupt)),
-        };
-        let mut running = 0usize;
-        let mut updates: std::collections::VecDeque<Update> = std::collections::VecDeque::new();
-        let mut pending: BTreeMap<usize, Job> = BTreeMap::new();
-        let mut meta: HashMap<usize, (Digest, BTreeMap<String, Digest>)> = HashMap::new();
-        let complete = |s: usize, waiting: &mut Vec<usize>, ready: &mut BTreeSet<usize>| {
-            for &u in &users[s] {
-                if in_run[u] {
-                    waiting[u] -= 1;
-                    if waiting[u] == 0 {
-                        ready.insert(u);
-                    }
-                }
+            ExecutorChoice::Slurm(o) => {
+                Box::new(SlurmExecutor::new(ctx, o.clone(), schedule.interrupt))
             }
         };
+        walk.drive(exec.as_mut());
+        walk.notes.extend(exec.take_notes());
+    });
+    if walk.interrupted {
+        walk.skip_unfinished();
+    }
+    Execution {
+        results: walk.results,
+        notes: walk.notes,
+        events: walk.emitter.events,
+        corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
+        interrupted: walk.interrupted,
+    }
+}
+
+/// The coordinator's walk over the plan: stages start as their dependencies complete, each
+/// instance is restored from the cache or handed to the executor, and what the executor
+/// reports completes instances and stages in turn.
+struct Walk<'p, 's> {
+    plan: &'p Plan<'p>,
+    store: &'p Store,
+    files: &'p HashMap<PathBuf, Digest>,
+    schedule: Schedule<'p>,
+    emitter: Emitter<'s>,
+    results: Vec<InstanceResult>,
+    notes: Vec<String>,
+    interrupted: bool,
+    /// Whether each stage is part of this run.
+    in_run: Vec<bool>,
+    /// The stages that read each stage.
+    users: Vec<Vec<usize>>,
+    /// Per stage: dependencies not yet complete, instances not yet done, and whether an
+    /// instance of it failed or was skipped.
+    waiting: Vec<usize>,
+    left: Vec<usize>,
+    broken: Vec<bool>,
+    /// Stages whose dependencies are all complete, lowest index first.
+    ready: BTreeSet<usize>,
+    /// Instances handed to the executor and not reported done yet.
+    running: usize,
+    updates: VecDeque<Update>,
+    /// The key and input digests of every instance handed to the executor.
+    submitted: HashMap<usize, (Digest, BTreeMap<String, Digest>)>,
+}
+
+impl<'p, 's> Walk<'p, 's> {
+    fn new(
+        plan: &'p Plan<'p>,
+        store: &'p Store,
+        files: &'p HashMap<PathBuf, Digest>,
+        schedule: Schedule<'p>,
+        sink: &'s mut dyn EventSink,
+    ) -> Self {
+        let n_stages = plan.stages.len();
+        let mut users: Vec<Vec<usize>> = vec![Vec::new(); n_stages];
+        for (s, st) in plan.stages.iter().enumerate() {
+            for &d in &st.deps {
+                users[d].push(s);
+            }
+        }
+        let waiting: Vec<usize> = plan.stages.iter().map(|st| st.deps.len()).collect();
+        let ready = schedule
+            .stages
+            .iter()
+            .copied()
+            .filter(|&s| waiting[s] == 0)
+            .collect();
+        Walk {
+            plan,
+            store,
+            files,
+            emitter: Emitter::new(sink, schedule.first_seq),
+            results: vec![InstanceResult::not_in_run(); plan.instances.len()],
+            notes: Vec::new(),
+            interrupted: false,
+            in_run: (0..n_stages)
+                .map(|s| schedule.stages.contains(&s))
+                .collect(),
+            users,
+            waiting,
+            left: plan.stages.iter().map(|st| st.instances.len()).collect(),
+            broken: vec![false; n_stages],
+            ready,
+            running: 0,
+            updates: VecDeque::new(),
+            submitted: HashMap::new(),
+            schedule,
+        }
+    }
+
+    fn workers(&self) -> usize {
+        self.schedule.jobs.max(1)
+    }
+
+    fn emit(
+        &mut self,
+        inst: usize,
+        kind: EventKind,
+        duration_ms: Option<f64>,
+        message: Option<String>,
+        metrics: BTreeMap<String, f64>,
+    ) {
+        self.emitter
+            .emit(self.plan, inst, kind, duration_ms, message, metrics);
+    }
+
+    /// Every instance of the run is planned before anything starts.
+    fn emit_planned(&mut self) {
+        for &s in self.schedule.stages {
+            for i in self.plan.stages[s].instances.clone() {
+                self.emit(i, EventKind::Planned, None, None, BTreeMap::new());
+            }
+        }
+    }
+
+    /// Starts ready stages and takes in what the executor reports until nothing runs (or,
+    /// interrupted, until what was out is cancelled).
+    fn drive(&mut self, exec: &mut dyn Executor) {
         loop {
-            while !interrupted && let Some(s) = ready.pop_first() {
-                let st = &plan.stages[s];
-                let dead_dep = st
-                    .deps
-                    .iter()
-                    .find(|&&d| broken[d])
-                    .map(|&d| plan.stages[d].name.clone());
-                let forced = force.contains(&s);
-                let mut probes = if dead_dep.is_none() {
-                    probe_stage(
-                        plan,
-                        s,
-                        store,
-                        files,
-                        &results,
-                        forced,
-                        workers,
-                        read_through,
-                    )
-                } else {
-                    Vec::new()
-                }
-                .into_iter();
-                for i in st.instances.clone() {
-                    if let Some(dep) = &dead_dep {
-                        let why = format!("`{dep}` failed or was skipped");
-                        emitter.emit(
-                            plan,
-                            i,
-                            EventKind::Skipped,
-                            None,
-                            Some(why.clone()),
-                            BTreeMap::new(),
-                        );
-                        results[i].status = Status::Skipped(why);
-                        left[s] -= 1;
-                        continue;
-                    }
-                    let Some((inputs, key, probe)) = probes.next().flatten() else {
-                        // Cannot happen: every dependency is complete and not broken.
-                        let why = "inputs unavailable".to_string();
-                        emitter.emit(
-                            plan,
-                            i,
-                            EventKind::Failed,
-                            None,
-                            Some(why.clone()),
-                            BTreeMap::new(),
-                        );
-                        results[i].status = Status::Failed(why);
-                        left[s] -= 1;
-                        continue;
-                    };
-                    let inst = &plan.instances[i];
-                    match probe {
-                        Some(CacheProbe::Hit(entry)) => {
-                            emitter.emit(
-                                plan,
-                                i,
-                                EventKind::Cached,
-                                None,
-                                None,
-                                entry.metrics.clone(),
-                            );
-                            results[i] = InstanceResult {
-                                status: Status::Cached,
-                                record: Some(record(inst, key, inputs, entry.outputs)),
-                                metrics: entry.metrics,
-                                duration_ms: None,
-                                log: None,
-                            };
-                            left[s] -= 1;
-                            continue;
-                        }
-                        Some(CacheProbe::Damaged(what)) => {
-                            notes.push(format!("{}: {what}; recomputing", inst.label))
-                        }
-                        Some(CacheProbe::Miss) | None => {}
-                    }
-                    let objects = input_items(plan, i, &results);
-                    meta.insert(i, (key, inputs));
-                    pending.insert(
-                        i,
-                        Job {
-                            inst: i,
-                            key,
-                            objects,
-                        },
-                    );
-                    running += 1;
-                }
-                // In instance order, so that workers pick them up deterministically.
-                let batch: Vec<Job> = std::mem::take(&mut pending).into_values().collect();
-                if !batch.is_empty() {
-                    exec.submit(batch);
-                }
-                if left[s] == 0 {
-                    broken[s] = st
-                        .instances
-                        .clone()
-                        .any(|i| !matches!(results[i].status, Status::Cached | Status::Executed));
-                    complete(s, &mut waiting, &mut ready);
-                }
+            while !self.interrupted
+                && let Some(s) = self.ready.pop_first()
+            {
+                self.start_stage(s, exec);
             }
-            if running == 0 {
+            if self.running == 0 {
                 break;
             }
-            let Some(update) = updates.pop_front() else {
-                if interrupted {
+            let Some(update) = self.updates.pop_front() else {
+                if self.interrupted {
                     break;
                 }
-                if interrupt.is_requested() {
+                if self.schedule.interrupt.is_requested() {
                     // Cancel what is out; keep what finished meanwhile; then stop.
-                    interrupted = true;
-                    updates.extend(exec.cancel());
+                    self.interrupted = true;
+                    self.updates.extend(exec.cancel());
                 } else {
-                    updates.extend(exec.wait());
+                    self.updates.extend(exec.wait());
                 }
                 continue;
             };
-            match update {
-                Update::Started(i, message) => {
-                    emitter.emit(plan, i, EventKind::Started, None, message, BTreeMap::new())
+            self.on_update(update);
+        }
+    }
+
+    /// A stage whose dependencies are complete: each instance is skipped (a dependency
+    /// failed), restored from the cache, or submitted, in instance order.
+    fn start_stage(&mut self, s: usize, exec: &mut dyn Executor) {
+        let plan = self.plan;
+        let st = &plan.stages[s];
+        let dead_dep = st
+            .deps
+            .iter()
+            .find(|&&d| self.broken[d])
+            .map(|&d| plan.stages[d].name.clone());
+        let forced = self.schedule.force.contains(&s);
+        let mut probes = match dead_dep {
+            None => probe_stage(
+                plan,
+                s,
+                self.store,
+                self.files,
+                &self.results,
+                forced,
+                self.workers(),
+                self.schedule.read_through,
+            ),
+            Some(_) => Vec::new(),
+        }
+        .into_iter();
+        let mut batch = Vec::new();
+        for i in st.instances.clone() {
+            if let Some(dep) = &dead_dep {
+                self.not_run(
+                    i,
+                    EventKind::Skipped,
+                    format!("`{dep}` failed or was skipped"),
+                );
+                self.left[s] -= 1;
+                continue;
+            }
+            let Some((inputs, key, probe)) = probes.next().flatten() else {
+                // Cannot happen: every dependency is complete and not broken.
+                self.not_run(i, EventKind::Failed, "inputs unavailable".to_string());
+                self.left[s] -= 1;
+                continue;
+            };
+            match probe {
+                Some(CacheProbe::Hit(entry)) => {
+                    self.restore(i, key, inputs, entry);
+                    self.left[s] -= 1;
+                    continue;
                 }
-                Update::Done(i, r, ms) => {
-                    running -= 1;
-                    let s = plan.instances[i].stage;
-                    match r {
-                        Ok(p) => {
-                            emitter.emit(
-                                plan,
-                                i,
-                                EventKind::Finished,
-                                Some(ms),
-                                None,
-                                p.metrics.clone(),
-                            );
-                            let (key, inputs) = meta
-                                .remove(&i)
-                                .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
-                            results[i] = InstanceResult {
-                                status: Status::Executed,
-                                record: Some(record(&plan.instances[i], key, inputs, p.outputs)),
-                                metrics: p.metrics,
-                                duration_ms: Some(ms),
-                                log: p.log,
-                            };
-                        }
-                        Err(message) => {
-                            emitter.emit(
-                                plan,
-                                i,
-                                EventKind::Failed,
-                                Some(ms),
-                                Some(message.clone()),
-                                BTreeMap::new(),
-                            );
-                            results[i].status = Status::Failed(message);
-                            results[i].duration_ms = Some(ms);
-                        }
-                    }
-                    left[s] -= 1;
-                    if left[s] == 0 {
-                        broken[s] = plan.stages[s].instances.clone().any(|i| {
-                            !matches!(results[i].status, Status::Cached | Status::Executed)
-                        });
-                        complete(s, &mut waiting, &mut ready);
-                    }
-                }
+                Some(CacheProbe::Damaged(what)) => self
+                    .notes
+                    .push(format!("{}: {what}; recomputing", plan.instances[i].label)),
+                Some(CacheProbe::Miss) | None => {}
+            }
+            batch.push(Job {
+                inst: i,
+                key,
+                objects: input_items(plan, i, &self.results),
+            });
+            self.submitted.insert(i, (key, inputs));
+            self.running += 1;
+        }
+        // In instance order, so that workers pick them up deterministically.
+        if !batch.is_empty() {
+            exec.submit(batch);
+        }
+        if self.left[s] == 0 {
+            self.complete(s);
+        }
+    }
+
+    /// An instance that does not run: skipped (`Skipped`) or failed before it could start.
+    fn not_run(&mut self, i: usize, kind: EventKind, why: String) {
+        self.emit(i, kind, None, Some(why.clone()), BTreeMap::new());
+        self.results[i].status = match kind {
+            EventKind::Skipped => Status::Skipped(why),
+            _ => Status::Failed(why),
+        };
+    }
+
+    /// An instance whose result the run cache holds.
+    fn restore(
+        &mut self,
+        i: usize,
+        key: Digest,
+        inputs: BTreeMap<String, Digest>,
+        entry: RunEntry,
+    ) {
+        self.emit(i, EventKind::Cached, None, None, entry.metrics.clone());
+        self.results[i] = InstanceResult {
+            status: Status::Cached,
+            record: Some(record(&self.plan.instances[i], key, inputs, entry.outputs)),
+            metrics: entry.metrics,
+            duration_ms: None,
+            log: None,
+        };
+    }
+
+    /// What the executor reports: an instance started, or finished (its outputs stored and
+    /// its run-cache entry written) or failed.
+    fn on_update(&mut self, update: Update) {
+        let (i, r, ms) = match update {
+            Update::Started(i, message) => {
+                self.emit(i, EventKind::Started, None, message, BTreeMap::new());
+                return;
+            }
+            Update::Done(i, r, ms) => (i, r, ms),
+        };
+        self.running -= 1;
+        match r {
+            Ok(p) => {
+                self.emit(i, EventKind::Finished, Some(ms), None, p.metrics.clone());
+                let (key, inputs) = self
+                    .submitted
+                    .remove(&i)
+                    .unwrap_or_else(|| (Digest([0; 32]), BTreeMap::new()));
+                self.results[i] = InstanceResult {
+                    status: Status::Executed,
+                    record: Some(record(&self.plan.instances[i], key, inputs, p.outputs)),
+                    metrics: p.metrics,
+                    duration_ms: Some(ms),
+                    log: p.log,
+                };
+            }
+            Err(message) => {
+                self.emit(
+                    i,
+                    EventKind::Failed,
+                    Some(ms),
+                    Some(message.clone()),
+                    BTreeMap::new(),
+                );
+                self.results[i].status = Status::Failed(message);
+                self.results[i].duration_ms = Some(ms);
             }
         }
-        notes.extend(exec.take_notes());
-    });
-    if interrupted {
-        // Everything of the run that did not finish, submitted or not, was not run.
-        for &s in stages {
-            for i in plan.stages[s].instances.clone() {
-                if results[i].status == Status::NotInRun {
-                    let why = "the run was interrupted".to_string();
-                    emitter.emit(
-                        plan,
-                        i,
-                        EventKind::Skipped,
-                        None,
-                        Some(why.clone()),
-                        BTreeMap::new(),
-                    );
-                    results[i].status = Status::Skipped(why);
+        let s = self.plan.instances[i].stage;
+        self.left[s] -= 1;
+        if self.left[s] == 0 {
+            self.complete(s);
+        }
+    }
+
+    /// Every instance of stage `s` is done: it is broken if one of them did not complete,
+    /// and the stages of the run that read it have one dependency less to wait for.
+    fn complete(&mut self, s: usize) {
+        self.broken[s] = self.plan.stages[s]
+            .instances
+            .clone()
+            .any(|i| !matches!(self.results[i].status, Status::Cached | Status::Executed));
+        for &u in &self.users[s] {
+            if self.in_run[u] {
+                self.waiting[u] -= 1;
+                if self.waiting[u] == 0 {
+                    self.ready.insert(u);
                 }
             }
         }
     }
-    Execution {
-        results,
-        notes,
-        events: std::mem::take(&mut emitter.events),
-        corrupt_inputs: corrupt.load(std::sync::atomic::Ordering::Relaxed),
-        interrupted,
+
+    /// After an interrupt: everything of the run that did not finish, submitted or not,
+    /// was not run.
+    fn skip_unfinished(&mut self) {
+        for &s in self.schedule.stages {
+            for i in self.plan.stages[s].instances.clone() {
+                if self.results[i].status == Status::NotInRun {
+                    self.not_run(i, EventKind::Skipped, "the run was interrupted".to_string());
+                }
+            }
+        }
     }
 }
 

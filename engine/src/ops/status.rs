@@ -1,8 +1,8 @@
 //! `pipeline status [--why]`: what a run would do, and exactly why, without executing.
 
 use crate::base::canonical::Digest;
+use crate::exec::InstanceResult;
 use crate::exec::probe::{CacheProbe, hash_file_inputs, input_digests, probe_cache};
-use crate::exec::{InstanceResult, Status};
 use crate::kind::published;
 use crate::plan::{Plan, Source};
 use crate::store::Store;
@@ -218,16 +218,7 @@ pub fn status_with(
                 .and_then(|_| crate::store::locks::read_lock(&ws.for_baseline(), &mut |_| {}))
         })
         .map(|l| l.expand(&store).0);
-    let mut results: Vec<InstanceResult> = vec![
-        InstanceResult {
-            status: Status::NotInRun,
-            record: None,
-            metrics: BTreeMap::new(),
-            duration_ms: None,
-            log: None,
-        };
-        plan.instances.len()
-    ];
+    let mut results = vec![InstanceResult::not_in_run(); plan.instances.len()];
     let mut report = StatusReport {
         up_to_date: true,
         stages: Vec::new(),
