@@ -321,9 +321,48 @@ impl StageKind for CommandKind {
             .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
         let _registered = crate::base::scratch::register(scratch.path());
         let root = scratch.path();
-        // Inputs, read-only, where the placeholders say.
+        let b = Bindings {
+            inputs: self.place_inputs(ctx, root)?,
+            outputs: output_paths(&p, root)?,
+            params: p.rest.clone(),
+            seed: ctx.seed(),
+        };
+        let (program, args) = if p.shell {
+            let script = b.shell_script(&p.run).map_err(StageError::new)?;
+            ("sh".to_string(), vec!["-c".to_string(), script])
+        } else {
+            let mut argv = b.argv(&p.run).map_err(StageError::new)?;
+            let program = argv.remove(0);
+            (program, argv)
+        };
+        let cmd = command(ctx, &p, root, &program, &args)?;
+        let ran = run_child(cmd, &program, timeout)?;
+        ctx.log(format!(
+            "$ {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
+            std::iter::once(program.as_str())
+                .chain(args.iter().map(String::as_str))
+                .collect::<Vec<_>>()
+                .join(" "),
+            String::from_utf8_lossy(&ran.stdout),
+            String::from_utf8_lossy(&ran.stderr)
+        ));
+        ran.check(&program, timeout)?;
+        collect_outputs(ctx, &p, root, &program, &ran)
+    }
+}
+
+impl CommandKind {
+    /// Writes each declared input's items into the scratch directory `root`, read-only,
+    /// where the placeholders say: a file input at its path as written (a relative path
+    /// inside the workspace), anything else under `inputs/NAME/`. Returns each input's
+    /// paths, relative to `root`.
+    fn place_inputs(
+        &self,
+        ctx: &StageContext<'_>,
+        root: &Path,
+    ) -> Result<BTreeMap<String, Vec<String>>, StageError> {
         let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();
-        for spec in self.inputs.iter().filter(|s| s.name != PROGRAM_INPUT) {
+        for spec in self.inputs.iter().filter(|s| !s.program) {
             let source = ctx.input_source(spec.name).unwrap_or("").to_string();
             let names = ctx.input_names(spec.name);
             let items = ctx.inputs(spec.name)?;
@@ -344,159 +383,190 @@ impl StageKind for CommandKind {
             }
             inputs.insert(spec.name.to_string(), paths);
         }
-        std::fs::create_dir_all(root.join("outputs"))
-            .map_err(|e| StageError::new(format!("scratch outputs/: {e}")))?;
-        let outputs: BTreeMap<String, String> = p
-            .outputs
-            .iter()
-            .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
-            .collect();
-        let b = Bindings {
-            inputs,
-            outputs,
-            params: p.rest.clone(),
-            seed: ctx.seed(),
-        };
-        let (program, args) = if p.shell {
-            let script = b.shell_script(&p.run).map_err(StageError::new)?;
-            ("sh".to_string(), vec!["-c".to_string(), script])
-        } else {
-            let mut argv = b.argv(&p.run).map_err(StageError::new)?;
-            let program = argv.remove(0);
-            (program, argv)
-        };
-        let mut cmd = std::process::Command::new(&program);
-        cmd.args(&args)
-            .current_dir(root)
-            .env_clear()
-            .env("PATH", FIXED_PATH)
-            .env("HOME", root)
-            .env("PIPELINE_SEED", ctx.seed().to_string())
-            .stdin(std::process::Stdio::null())
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped());
-        for (name, want) in &p.env {
-            let now = std::env::var(name).ok();
-            if now.as_deref().map(env_digest) != *want {
-                return Err(StageError::new(format!(
-                    "environment variable `{name}` changed since the plan was made; run again"
-                )));
-            }
-            if let Some(v) = now {
-                cmd.env(name, v);
-            }
-        }
-        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-        let start = Instant::now();
-        let mut child = cmd.spawn().map_err(|e| {
-            StageError::new(format!(
-                "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
-            ))
-        })?;
-        let pgid = child.id() as i32;
-        if let Ok(mut g) = RUNNING.lock() {
-            g.push(pgid);
-        }
-        let out = child
-            .stdout
-            .take()
-            .map(|o| std::thread::spawn(move || drain(o)));
-        let err = child
-            .stderr
-            .take()
-            .map(|e| std::thread::spawn(move || drain(e)));
-        let status = loop {
-            match child.try_wait() {
-                Ok(Some(s)) => break Ok(s),
-                Ok(None) if start.elapsed() >= timeout => {
-                    // SAFETY: kill(2) on the process group created for this child.
-                    unsafe {
-                        libc::kill(-pgid, libc::SIGKILL);
-                    }
-                    let _ = child.wait();
-                    break Err(());
-                }
-                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-                Err(e) => {
-                    if let Ok(mut g) = RUNNING.lock() {
-                        g.retain(|x| *x != pgid);
-                    }
-                    return Err(StageError::new(format!("waiting for `{program}`: {e}")));
-                }
-            }
-        };
-        if let Ok(mut g) = RUNNING.lock() {
-            g.retain(|x| *x != pgid);
-        }
-        let stdout = out.and_then(|h| h.join().ok()).unwrap_or_default();
-        let stderr = err.and_then(|h| h.join().ok()).unwrap_or_default();
-        ctx.log(format!(
-            "$ {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-            std::iter::once(program.as_str())
-                .chain(args.iter().map(String::as_str))
-                .collect::<Vec<_>>()
-                .join(" "),
-            String::from_utf8_lossy(&stdout),
-            String::from_utf8_lossy(&stderr)
-        ));
-        let tail = || {
-            let t = tail_text(&stderr, 12);
-            if t.trim().is_empty() {
-                String::from("(stderr empty)")
-            } else {
-                format!("stderr ends:\n{t}")
-            }
-        };
-        let status = match status {
-            Ok(s) => s,
-            Err(()) => {
-                return Err(StageError::new(format!(
-                    "`{program}` ran past its timeout of {:.0} s and was killed; {}",
-                    timeout.as_secs_f64(),
-                    tail()
-                )));
-            }
-        };
-        if !status.success() {
-            use std::os::unix::process::ExitStatusExt;
-            let how = match (status.code(), status.signal()) {
-                (Some(c), _) => format!("exited with status {c}"),
-                (None, Some(s)) => format!("was killed by signal {s}"),
-                _ => "failed".to_string(),
-            };
-            return Err(StageError::new(format!("`{program}` {how}; {}", tail())));
-        }
-        // Outputs: each declared file, and nothing else.
-        let declared: Vec<&String> = p.outputs.values().collect();
-        let extra: Vec<String> = files_under(&root.join("outputs"))
-            .into_iter()
-            .filter(|f| !declared.contains(&f))
-            .collect();
-        if !extra.is_empty() {
+        Ok(inputs)
+    }
+}
+
+/// `outputs/` made in the scratch directory, and each output's path under it.
+fn output_paths(p: &CommandParams, root: &Path) -> Result<BTreeMap<String, String>, StageError> {
+    std::fs::create_dir_all(root.join("outputs"))
+        .map_err(|e| StageError::new(format!("scratch outputs/: {e}")))?;
+    Ok(p.outputs
+        .iter()
+        .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
+        .collect())
+}
+
+/// The child process: in `root`, an empty environment but for the fixed `PATH`, `HOME`,
+/// `PIPELINE_SEED` and the variables under `env:` (each still holding the value planned),
+/// its own process group.
+fn command(
+    ctx: &StageContext<'_>,
+    p: &CommandParams,
+    root: &Path,
+    program: &str,
+    args: &[String],
+) -> Result<std::process::Command, StageError> {
+    let mut cmd = std::process::Command::new(program);
+    cmd.args(args)
+        .current_dir(root)
+        .env_clear()
+        .env("PATH", FIXED_PATH)
+        .env("HOME", root)
+        .env("PIPELINE_SEED", ctx.seed().to_string())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    for (name, want) in &p.env {
+        let now = std::env::var(name).ok();
+        if now.as_deref().map(env_digest) != *want {
             return Err(StageError::new(format!(
-                "`{program}` wrote undeclared output{} under outputs/: {} (declared: {}); declare {} under `outputs:` or write elsewhere",
-                if extra.len() > 1 { "s" } else { "" },
-                extra.join(", "),
-                declared
-                    .iter()
-                    .map(|d| d.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                if extra.len() > 1 { "them" } else { "it" }
+                "environment variable `{name}` changed since the plan was made; run again"
             )));
         }
-        for (name, file) in &p.outputs {
-            let path = root.join("outputs").join(file);
-            let bytes = std::fs::read(&path).map_err(|_| {
-                StageError::new(format!(
-                    "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
-                    tail()
-                ))
-            })?;
-            ctx.output(name, bytes)?;
+        if let Some(v) = now {
+            cmd.env(name, v);
         }
-        Ok(())
     }
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    Ok(cmd)
+}
+
+/// How a child ended: its status (None: killed at its timeout) and the tails of its output.
+struct Ran {
+    status: Option<std::process::ExitStatus>,
+    stdout: Vec<u8>,
+    stderr: Vec<u8>,
+}
+
+impl Ran {
+    /// `stderr ends: ...` (its last lines), for messages.
+    fn tail(&self) -> String {
+        let t = tail_text(&self.stderr, 12);
+        if t.trim().is_empty() {
+            String::from("(stderr empty)")
+        } else {
+            format!("stderr ends:\n{t}")
+        }
+    }
+
+    /// An error unless the child exited with status 0.
+    fn check(&self, program: &str, timeout: Duration) -> Result<(), StageError> {
+        let Some(status) = self.status else {
+            return Err(StageError::new(format!(
+                "`{program}` ran past its timeout of {:.0} s and was killed; {}",
+                timeout.as_secs_f64(),
+                self.tail()
+            )));
+        };
+        if status.success() {
+            return Ok(());
+        }
+        use std::os::unix::process::ExitStatusExt;
+        let how = match (status.code(), status.signal()) {
+            (Some(c), _) => format!("exited with status {c}"),
+            (None, Some(s)) => format!("was killed by signal {s}"),
+            _ => "failed".to_string(),
+        };
+        Err(StageError::new(format!(
+            "`{program}` {how}; {}",
+            self.tail()
+        )))
+    }
+}
+
+/// Starts the child and waits for it, killing its process group at `timeout` (and on
+/// Ctrl-C, through [`RUNNING`]); its stdout and stderr are drained on threads of their own.
+fn run_child(
+    mut cmd: std::process::Command,
+    program: &str,
+    timeout: Duration,
+) -> Result<Ran, StageError> {
+    let start = Instant::now();
+    let mut child = cmd.spawn().map_err(|e| {
+        StageError::new(format!(
+            "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
+        ))
+    })?;
+    let pgid = child.id() as i32;
+    if let Ok(mut g) = RUNNING.lock() {
+        g.push(pgid);
+    }
+    let out = child
+        .stdout
+        .take()
+        .map(|o| std::thread::spawn(move || drain(o)));
+    let err = child
+        .stderr
+        .take()
+        .map(|e| std::thread::spawn(move || drain(e)));
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break Some(s),
+            Ok(None) if start.elapsed() >= timeout => {
+                // SAFETY: kill(2) on the process group created for this child.
+                unsafe {
+                    libc::kill(-pgid, libc::SIGKILL);
+                }
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => {
+                if let Ok(mut g) = RUNNING.lock() {
+                    g.retain(|x| *x != pgid);
+                }
+                return Err(StageError::new(format!("waiting for `{program}`: {e}")));
+            }
+        }
+    };
+    if let Ok(mut g) = RUNNING.lock() {
+        g.retain(|x| *x != pgid);
+    }
+    Ok(Ran {
+        status,
+        stdout: out.and_then(|h| h.join().ok()).unwrap_or_default(),
+        stderr: err.and_then(|h| h.join().ok()).unwrap_or_default(),
+    })
+}
+
+/// Reads each declared output from `outputs/`; any other file there fails the stage.
+fn collect_outputs(
+    ctx: &mut StageContext<'_>,
+    p: &CommandParams,
+    root: &Path,
+    program: &str,
+    ran: &Ran,
+) -> Result<(), StageError> {
+    let declared: Vec<&String> = p.outputs.values().collect();
+    let extra: Vec<String> = files_under(&root.join("outputs"))
+        .into_iter()
+        .filter(|f| !declared.contains(&f))
+        .collect();
+    if !extra.is_empty() {
+        return Err(StageError::new(format!(
+            "`{program}` wrote undeclared output{} under outputs/: {} (declared: {}); declare {} under `outputs:` or write elsewhere",
+            if extra.len() > 1 { "s" } else { "" },
+            extra.join(", "),
+            declared
+                .iter()
+                .map(|d| d.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            if extra.len() > 1 { "them" } else { "it" }
+        )));
+    }
+    for (name, file) in &p.outputs {
+        let path = root.join("outputs").join(file);
+        let bytes = std::fs::read(&path).map_err(|_| {
+            StageError::new(format!(
+                "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
+                ran.tail()
+            ))
+        })?;
+        ctx.output(name, bytes)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
