@@ -4,6 +4,7 @@
 use crate::base::canonical::Digest;
 use crate::base::clock::unix_ms;
 use crate::base::events::EventSink;
+use crate::base::timing::Phases;
 use crate::exec::Status;
 use crate::exec::executor::{ExecutorChoice, Interrupt};
 use crate::exec::probe::hash_file_inputs;
@@ -25,7 +26,8 @@ use crate::store::locks::{read_lock, write_lock};
 use crate::store::workspace::Workspace;
 use crate::store::wslock::lock_workspace;
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Debug, Clone, Default)]
@@ -109,7 +111,7 @@ pub fn run(
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunReport, EngineError> {
     let t0 = Instant::now();
-    let mut phases = crate::base::timing::Phases::start();
+    let mut phases = Phases::start();
     let started_unix_ms = unix_ms();
     let targets = plan
         .resolve_targets(&opts.targets)
@@ -129,84 +131,18 @@ pub fn run(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     phases.mark("hash file inputs");
     let read_through = opts.remote.clone().map(ReadThrough::new);
-    let mut exec = execute_with_retry(
+    let session = Session {
         plan,
-        &store,
-        &files,
-        &stages,
-        &force,
+        store: &store,
+        files: &files,
+        stages: &stages,
         opts,
-        read_through.as_ref(),
-        0,
-        sink,
-        notice,
-    );
-    // A cached output whose results/ copy is gone is read only to publish it, after the
-    // run: check those objects now, so that a corrupt one (quarantined by the check) is
-    // recomputed in this run rather than failing the publish.
-    phases.mark("execute");
-    let corrupt = if exec.interrupted {
-        Vec::new()
-    } else {
-        corrupt_to_publish(ws, plan, &exec, &store)
+        read_through: read_through.as_ref(),
     };
-    if !corrupt.is_empty() {
-        notice(&format!(
-            "{} was corrupt in the store (moved to {}); recomputing",
-            corrupt.join(", "),
-            ws.store_dir.join("corrupt").display()
-        ));
-        let first_seq = exec.events.len() as u64;
-        let mut again = execute_with_retry(
-            plan,
-            &store,
-            &files,
-            &stages,
-            &[],
-            opts,
-            read_through.as_ref(),
-            first_seq,
-            sink,
-            notice,
-        );
-        let mut events = std::mem::take(&mut exec.events);
-        events.append(&mut again.events);
-        again.events = events;
-        let mut notes = std::mem::take(&mut exec.notes);
-        notes.append(&mut again.notes);
-        again.notes = notes;
-        exec = again;
-    }
-
+    let (exec, corrupt) = session.execute_to_publish(ws, &force, sink, notice, &mut phases);
     phases.mark("check published");
-    // The old lock only supplies the blocks of stages this run did not complete; when it
-    // completed them all (every no-op rerun), it is not even parsed.
-    let incomplete = exec.results.iter().any(|r| r.record.is_none());
-    let old_lock = if incomplete {
-        read_lock(ws, notice)
-    } else {
-        None
-    };
-    phases.mark("read lock");
-    let lock = build_lock(plan, &exec, old_lock.as_ref(), &store)?;
-    phases.mark("build lock");
-    let remote_report = match (&opts.remote, &read_through) {
-        (Some(remote), Some(rt)) => {
-            let pushed = opts
-                .push
-                .then(|| write_through(plan, &exec, &lock, &store, remote));
-            if let Some(p) = &pushed {
-                for line in write_through_notices(p) {
-                    notice(&line);
-                }
-            }
-            Some(RemoteRunReport {
-                read: rt.report(),
-                pushed,
-            })
-        }
-        _ => None,
-    };
+    let lock = new_lock(ws, plan, &exec, &store, notice, &mut phases)?;
+    let remote_report = session.remote_report(&exec, &lock, notice);
     let lock_changed = write_lock(&ws.lock_file, &lock)?;
     phases.mark("write lock");
     let published = publish(ws, plan, &exec, &store)?;
@@ -215,65 +151,21 @@ pub fn run(
     let ok = failures.is_empty() && skipped == 0;
     let metrics = plan_metrics(plan, &exec, |st| st.group.is_none());
     if let Some(name) = &ws.experiment {
-        let state = run_state(ok, plan, &lock, &targets);
-        let meta = ExperimentMeta {
-            name: name.clone(),
-            pipeline: ws.pipeline_file_name(),
-            overrides: plan.overrides.clone(),
-            targets: opts.targets.clone(),
-            sweep: None,
-            point: None,
-            state,
-        };
-        crate::record::experiment::write(ws, &meta, &metrics)?;
+        write_experiment(ws, name, plan, opts, ok, &lock, &targets, &metrics)?;
     }
-    let duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
-    let record = RunRecord {
-        tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
-        pipeline_file: plan.file.clone(),
-        pipeline_yaml: plan.text.clone(),
-        overrides: plan.overrides.clone(),
-        targets: opts.targets.clone(),
-        forced: opts.force.clone(),
-        jobs: opts.jobs.max(1),
-        ok,
-        started_unix_ms,
-        duration_ms,
-        events: exec.events.iter().map(RecordEvent::from).collect(),
-        instances: record_instances(plan, &exec, &store),
-        stage_metrics: metrics.clone(),
-    };
+    let timing = (started_unix_ms, t0.elapsed().as_secs_f64() * 1000.0);
+    let record = run_record(plan, opts, &exec, &store, ok, timing, metrics.clone());
     phases.mark("build record");
     let record_json = save_record(&store, &ws.record_file, &record)?;
     phases.mark("save record");
     let report_file = summary_file(ws, plan, &exec, ok);
-    let noop_run = ws.experiment.is_none()
-        && force.is_empty()
-        && matches!(opts.executor, ExecutorChoice::Local)
-        && opts.remote.is_none()
-        && ok
-        && !exec.interrupted
-        && exec.notes.is_empty()
+    let noop = ok
         && corrupt.is_empty()
         && !lock_changed
         && published.is_empty()
-        && exec.count(|s| *s == Status::Executed) == 0;
-    if let (Some(req), true) = (opts.noop, noop_run)
-        && let Err(e) = crate::record::noop::save_run(
-            &crate::record::noop::Seen {
-                ws,
-                plan,
-                results: &exec.results,
-                files: &files,
-                store: &store,
-            },
-            req,
-            &record_json,
-            report_file.as_deref(),
-        )
-    {
-        // Only the next rerun's speed depends on it.
-        notice(&format!("could not write the no-op record: {e}"));
+        && is_noop(ws, &force, opts, &exec);
+    if let (Some(req), true) = (opts.noop, noop) {
+        session.save_noop(ws, &exec, req, &record_json, report_file.as_deref(), notice);
     }
     phases.mark("save no-op record");
     store.save_stat_cache()?;
@@ -293,10 +185,245 @@ pub fn run(
         metrics,
         instances: record.instances,
         events: record.events,
-        duration_ms,
+        duration_ms: timing.1,
         remote: remote_report,
         report_file,
     })
+}
+
+/// What one run (or sweep run) executes against: the plan and the stages of it the run
+/// needs, the store, the file inputs' digests, the options and the remote read through.
+pub(super) struct Session<'a> {
+    pub plan: &'a Plan<'a>,
+    pub store: &'a Store,
+    pub files: &'a HashMap<PathBuf, Digest>,
+    pub stages: &'a [usize],
+    pub opts: &'a RunOptions,
+    pub read_through: Option<&'a ReadThrough>,
+}
+
+impl Session<'_> {
+    /// Executes the stages; if a corrupt input object was found on read (and quarantined),
+    /// one more pass finds it missing, recomputes its producer and then the stages that
+    /// failed on it. Events are numbered from `first_seq`; the notes are also `notice`d.
+    pub(super) fn execute(
+        &self,
+        force: &[usize],
+        first_seq: u64,
+        sink: &mut dyn EventSink,
+        notice: &mut dyn FnMut(&str),
+    ) -> Execution {
+        let schedule = Schedule {
+            stages: self.stages,
+            force,
+            jobs: self.opts.jobs.max(1),
+            first_seq,
+            executor: &self.opts.executor,
+            interrupt: &self.opts.interrupt,
+            read_through: self.read_through,
+        };
+        let mut exec = execute(self.plan, self.store, self.files, &schedule, sink);
+        if exec.corrupt_inputs > 0 && !exec.interrupted {
+            notice(&format!(
+                "{} stage(s) found a corrupt input object; recomputing it",
+                exec.corrupt_inputs
+            ));
+            let next_seq = first_seq + exec.events.len() as u64;
+            let again = Schedule {
+                force: &[],
+                first_seq: next_seq,
+                ..schedule
+            };
+            let second = execute(self.plan, self.store, self.files, &again, sink);
+            exec = concat(exec, second);
+        }
+        if let Some(rt) = self.read_through {
+            exec.notes.append(&mut rt.take_notes());
+        }
+        for n in &exec.notes {
+            notice(n);
+        }
+        exec
+    }
+
+    /// [`Session::execute`], then a check of the cached outputs a publish would read: a
+    /// cached output whose results/ copy is gone is read only to publish it, after the run,
+    /// so a corrupt one (quarantined by the check) is recomputed in this run rather than
+    /// failing the publish. Returns the execution and the corrupt outputs found.
+    fn execute_to_publish(
+        &self,
+        ws: &Workspace,
+        force: &[usize],
+        sink: &mut dyn EventSink,
+        notice: &mut dyn FnMut(&str),
+        phases: &mut Phases,
+    ) -> (Execution, Vec<String>) {
+        let exec = self.execute(force, 0, sink, notice);
+        phases.mark("execute");
+        let corrupt = if exec.interrupted {
+            Vec::new()
+        } else {
+            corrupt_to_publish(ws, self.plan, &exec, self.store)
+        };
+        if corrupt.is_empty() {
+            return (exec, corrupt);
+        }
+        notice(&format!(
+            "{} was corrupt in the store (moved to {}); recomputing",
+            corrupt.join(", "),
+            ws.store_dir.join("corrupt").display()
+        ));
+        let first_seq = exec.events.len() as u64;
+        let again = self.execute(&[], first_seq, sink, notice);
+        (concat(exec, again), corrupt)
+    }
+
+    /// What the remote did: the read-through and, with `--push`, the write-through of what
+    /// this run computed (whose shortfalls are `notice`d).
+    fn remote_report(
+        &self,
+        exec: &Execution,
+        lock: &Lock,
+        notice: &mut dyn FnMut(&str),
+    ) -> Option<RemoteRunReport> {
+        let (Some(remote), Some(rt)) = (&self.opts.remote, self.read_through) else {
+            return None;
+        };
+        let pushed = self
+            .opts
+            .push
+            .then(|| write_through(self.plan, exec, lock, self.store, remote));
+        if let Some(p) = &pushed {
+            for line in write_through_notices(p) {
+                notice(&line);
+            }
+        }
+        Some(RemoteRunReport {
+            read: rt.report(),
+            pushed,
+        })
+    }
+
+    /// Writes the no-op record of a run that changed nothing (only the next rerun's speed
+    /// depends on it, so a failure is a notice).
+    fn save_noop(
+        &self,
+        ws: &Workspace,
+        exec: &Execution,
+        req: crate::record::noop::Request,
+        record_json: &[u8],
+        report_file: Option<&std::path::Path>,
+        notice: &mut dyn FnMut(&str),
+    ) {
+        let seen = crate::record::noop::Seen {
+            ws,
+            plan: self.plan,
+            results: &exec.results,
+            files: self.files,
+            store: self.store,
+        };
+        if let Err(e) = crate::record::noop::save_run(&seen, req, record_json, report_file) {
+            notice(&format!("could not write the no-op record: {e}"));
+        }
+    }
+}
+
+/// Two executions of one run, one after the other: the second's results, both's events and
+/// notes in order.
+fn concat(mut first: Execution, mut second: Execution) -> Execution {
+    let mut events = std::mem::take(&mut first.events);
+    events.append(&mut second.events);
+    second.events = events;
+    let mut notes = std::mem::take(&mut first.notes);
+    notes.append(&mut second.notes);
+    second.notes = notes;
+    second
+}
+
+/// The lock this run leaves. The old lock only supplies the blocks of stages this run did
+/// not complete; when it completed them all (every no-op rerun), it is not even parsed.
+fn new_lock(
+    ws: &Workspace,
+    plan: &Plan,
+    exec: &Execution,
+    store: &Store,
+    notice: &mut dyn FnMut(&str),
+    phases: &mut Phases,
+) -> Result<Lock, EngineError> {
+    let incomplete = exec.results.iter().any(|r| r.record.is_none());
+    let old_lock = if incomplete {
+        read_lock(ws, notice)
+    } else {
+        None
+    };
+    phases.mark("read lock");
+    let lock = build_lock(plan, exec, old_lock.as_ref(), store)?;
+    phases.mark("build lock");
+    Ok(lock)
+}
+
+/// An experiment's `experiment.yaml` and `metrics.json` after its run.
+#[allow(clippy::too_many_arguments)]
+fn write_experiment(
+    ws: &Workspace,
+    name: &str,
+    plan: &Plan,
+    opts: &RunOptions,
+    ok: bool,
+    lock: &Lock,
+    targets: &[usize],
+    metrics: &StageMetrics,
+) -> Result<(), EngineError> {
+    let meta = ExperimentMeta {
+        name: name.to_string(),
+        pipeline: ws.pipeline_file_name(),
+        overrides: plan.overrides.clone(),
+        targets: opts.targets.clone(),
+        sweep: None,
+        point: None,
+        state: run_state(ok, plan, lock, targets),
+    };
+    crate::record::experiment::write(ws, &meta, metrics)
+}
+
+/// The run record; `timing` is the start (ms since the epoch) and the duration (ms).
+fn run_record(
+    plan: &Plan,
+    opts: &RunOptions,
+    exec: &Execution,
+    store: &Store,
+    ok: bool,
+    timing: (u64, f64),
+    stage_metrics: StageMetrics,
+) -> RunRecord {
+    RunRecord {
+        tool: format!("pipeline-engine {}", env!("CARGO_PKG_VERSION")),
+        pipeline_file: plan.file.clone(),
+        pipeline_yaml: plan.text.clone(),
+        overrides: plan.overrides.clone(),
+        targets: opts.targets.clone(),
+        forced: opts.force.clone(),
+        jobs: opts.jobs.max(1),
+        ok,
+        started_unix_ms: timing.0,
+        duration_ms: timing.1,
+        events: exec.events.iter().map(RecordEvent::from).collect(),
+        instances: record_instances(plan, exec, store),
+        stage_metrics,
+    }
+}
+
+/// Whether a clean run that wrote nothing may stand for the next identical request: the
+/// baseline, nothing forced, executed locally without a remote, not interrupted, nothing
+/// to say and nothing executed.
+fn is_noop(ws: &Workspace, force: &[usize], opts: &RunOptions, exec: &Execution) -> bool {
+    ws.experiment.is_none()
+        && force.is_empty()
+        && matches!(opts.executor, ExecutorChoice::Local)
+        && opts.remote.is_none()
+        && !exec.interrupted
+        && exec.notes.is_empty()
+        && exec.count(|s| *s == Status::Executed) == 0
 }
 
 /// The file to read first after a run: the published Markdown output of the pipeline's last
@@ -339,59 +466,6 @@ fn summary_file(
         .then(|| ws.result_path(&st.name, file))
         .flatten()
         .filter(|p| p.is_file())
-}
-
-/// Executes `stages`; if a corrupt input object was found on read (and quarantined), one
-/// more pass finds it missing, recomputes its producer and then the stages that failed on it.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn execute_with_retry(
-    plan: &Plan,
-    store: &Store,
-    files: &std::collections::HashMap<std::path::PathBuf, Digest>,
-    stages: &[usize],
-    force: &[usize],
-    opts: &RunOptions,
-    read_through: Option<&ReadThrough>,
-    first_seq: u64,
-    sink: &mut dyn EventSink,
-    notice: &mut dyn FnMut(&str),
-) -> Execution {
-    let schedule = Schedule {
-        stages,
-        force,
-        jobs: opts.jobs.max(1),
-        first_seq,
-        executor: &opts.executor,
-        interrupt: &opts.interrupt,
-        read_through,
-    };
-    let mut exec = execute(plan, store, files, &schedule, sink);
-    if exec.corrupt_inputs > 0 && !exec.interrupted {
-        notice(&format!(
-            "{} stage(s) found a corrupt input object; recomputing it",
-            exec.corrupt_inputs
-        ));
-        let mut first = exec.notes.clone();
-        let mut events = std::mem::take(&mut exec.events);
-        let next_seq = first_seq + events.len() as u64;
-        let again = Schedule {
-            force: &[],
-            first_seq: next_seq,
-            ..schedule
-        };
-        exec = execute(plan, store, files, &again, sink);
-        first.append(&mut exec.notes);
-        exec.notes = first;
-        events.append(&mut exec.events);
-        exec.events = events;
-    }
-    if let Some(rt) = read_through {
-        exec.notes.append(&mut rt.take_notes());
-    }
-    for n in &exec.notes {
-        notice(n);
-    }
-    exec
 }
 
 /// The failed instances among those `keep` selects (by plan index), and how many were

@@ -7,12 +7,14 @@ use crate::kind::published;
 use crate::plan::{Plan, Source};
 use crate::store::Store;
 use crate::store::error::EngineError;
-use crate::store::lock::{InstanceRecord, LockStage};
-use crate::store::locks::old_records;
+use crate::store::key::cache_key;
+use crate::store::lock::{InstanceRecord, Lock, LockStage};
+use crate::store::locks::{old_records, read_lock};
 use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
 
 /// What a run would do with one instance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -195,8 +197,8 @@ pub fn status(
     status_with(ws, plan, targets, force, None)
 }
 
-/// [`status`]; with `noop` (the request as [`crate::record::noop::request`] made it), a report
-/// that finds everything up to date is recorded for [`crate::ops::noop::replay_status`].
+/// [`status`]; with `noop` (the request as [`crate::record::noop::request`] made it), a
+/// report that finds everything up to date is recorded for [`crate::ops::noop::replay_status`].
 pub fn status_with(
     ws: &Workspace,
     plan: &Plan,
@@ -211,162 +213,32 @@ pub fn status_with(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     // An experiment that has not run yet is compared with the baseline: what it would
     // compute differently from the pipeline as written.
-    let lock = crate::store::locks::read_lock(ws, &mut |_| {})
+    let lock = read_lock(ws, &mut |_| {})
         .or_else(|| {
             ws.experiment
                 .as_ref()
-                .and_then(|_| crate::store::locks::read_lock(&ws.for_baseline(), &mut |_| {}))
+                .and_then(|_| read_lock(&ws.for_baseline(), &mut |_| {}))
         })
         .map(|l| l.expand(&store).0);
-    let mut results = vec![InstanceResult::not_in_run(); plan.instances.len()];
+    let mut survey = Survey {
+        ws,
+        plan,
+        store: &store,
+        files: &files,
+        lock: lock.as_ref(),
+        force: &force,
+        results: vec![InstanceResult::not_in_run(); plan.instances.len()],
+    };
     let mut report = StatusReport {
         up_to_date: true,
         stages: Vec::new(),
     };
     for &s in &stages {
-        let st = &plan.stages[s];
-        let (old_entry, olds) = old_records(lock.as_ref(), &st.name, &store);
-        let mut counts: BTreeMap<String, usize> = BTreeMap::new();
-        let mut reasons: Vec<Reason> = Vec::new();
-        let mut add_reason =
-            |text: String, label: &str| match reasons.iter_mut().find(|r| r.text == text) {
-                Some(r) => r.count += 1,
-                None => reasons.push(Reason {
-                    text,
-                    count: 1,
-                    first: label.to_string(),
-                }),
-            };
-        let mut worst = Action::UpToDate;
-        for i in st.instances.clone() {
-            let inst = &plan.instances[i];
-            let old = olds.get(&inst.label);
-            let action = match input_digests(plan, i, &files, &results) {
-                None => {
-                    let waits: Vec<String> = st
-                        .deps
-                        .iter()
-                        .filter(|&&d| {
-                            plan.stages[d]
-                                .instances
-                                .clone()
-                                .any(|u| results[u].record.is_none())
-                        })
-                        .map(|&d| format!("`{}`", plan.stages[d].name))
-                        .collect();
-                    add_reason(
-                        format!(
-                            "waits for {} (will be recomputed; early cutoff may spare this)",
-                            waits.join(", ")
-                        ),
-                        &inst.label,
-                    );
-                    Action::Pending
-                }
-                Some(inputs) => {
-                    let key = crate::store::key::cache_key(
-                        st.kind.name(),
-                        st.kind.version(),
-                        st.kind.code(),
-                        &inst.params,
-                        inst.seed,
-                        &inputs,
-                    );
-                    let in_lock = old.is_some_and(|o| o.key == key);
-                    if force.contains(&s) {
-                        add_reason("forced (--force)".into(), &inst.label);
-                        Action::Run
-                    } else {
-                        match probe_cache(plan, i, &key, &store, false) {
-                            CacheProbe::Hit(entry) => {
-                                results[i].record = Some(InstanceRecord {
-                                    label: inst.label.clone(),
-                                    key,
-                                    seed: inst.seed,
-                                    params: inst.params.clone(),
-                                    inputs: inputs.clone(),
-                                    outputs: entry.outputs,
-                                });
-                                if in_lock {
-                                    Action::UpToDate
-                                } else {
-                                    let why = diff_reasons(
-                                        plan,
-                                        i,
-                                        old_entry.as_ref(),
-                                        old,
-                                        Some(&inputs),
-                                    );
-                                    let text = if old_entry.is_none() {
-                                        "result already in the run cache; the lock does not record it yet".to_string()
-                                    } else if why.is_empty() {
-                                        "result in the run cache differs from the lock's; a run restores it".to_string()
-                                    } else {
-                                        format!(
-                                            "restored from the run cache, no execution ({})",
-                                            why.join("; ")
-                                        )
-                                    };
-                                    add_reason(text, &inst.label);
-                                    Action::Restore
-                                }
-                            }
-                            CacheProbe::Damaged(what) => {
-                                add_reason(what, &inst.label);
-                                Action::Run
-                            }
-                            CacheProbe::Miss => {
-                                let mut why =
-                                    diff_reasons(plan, i, old_entry.as_ref(), old, Some(&inputs));
-                                if why.is_empty() {
-                                    why.push("no cached result for this key in the store".into());
-                                }
-                                add_reason(why.join("; "), &inst.label);
-                                Action::Run
-                            }
-                        }
-                    }
-                }
-            };
-            *counts.entry(action.as_str().to_string()).or_default() += 1;
-            if rank(&action) > rank(&worst) {
-                worst = action;
-            }
-        }
-        // Published copies that a run would rewrite.
-        if !st.is_matrix()
-            && let Some(rec) = &results[st.instances.start].record
-        {
-            for (o, d) in published(st.kind.outputs(), &rec.outputs) {
-                if let Some(path) = ws.result_path(&st.name, o.file)
-                    && store.hash_file(&path).ok() != Some(d)
-                {
-                    reasons.push(Reason {
-                        text: format!(
-                            "results/{}/{} is missing or differs; a run rewrites it",
-                            st.name, o.file
-                        ),
-                        count: 1,
-                        first: st.name.clone(),
-                    });
-                    if worst == Action::UpToDate {
-                        worst = Action::Restore;
-                    }
-                }
-            }
-        }
-        if worst != Action::UpToDate {
+        let st = survey.stage(s);
+        if st.action != Action::UpToDate {
             report.up_to_date = false;
         }
-        report.stages.push(StageStatus {
-            stage: st.name.clone(),
-            group: st.group.clone(),
-            kind: st.kind.name().to_string(),
-            instances: st.instances.len(),
-            action: worst,
-            counts,
-            reasons,
-        });
+        report.stages.push(st);
     }
     if let Some(req) = noop
         && report.up_to_date
@@ -377,7 +249,7 @@ pub fn status_with(
         let seen = crate::record::noop::Seen {
             ws,
             plan,
-            results: &results,
+            results: &survey.results,
             files: &files,
             store: &store,
         };
@@ -385,6 +257,184 @@ pub fn status_with(
     }
     let _ = store.save_stat_cache();
     Ok(report)
+}
+
+/// What a status looks at, and what it found so far: a record for every instance found in
+/// the run cache (its outputs feed the keys downstream).
+struct Survey<'a> {
+    ws: &'a Workspace,
+    plan: &'a Plan<'a>,
+    store: &'a Store,
+    files: &'a HashMap<PathBuf, Digest>,
+    /// The lock compared with (expanded).
+    lock: Option<&'a Lock>,
+    force: &'a [usize],
+    results: Vec<InstanceResult>,
+}
+
+/// A stage's distinct reasons, each counted once per instance it applies to.
+#[derive(Default)]
+struct Reasons(Vec<Reason>);
+
+impl Reasons {
+    fn add(&mut self, text: String, label: &str) {
+        match self.0.iter_mut().find(|r| r.text == text) {
+            Some(r) => r.count += 1,
+            None => self.0.push(Reason {
+                text,
+                count: 1,
+                first: label.to_string(),
+            }),
+        }
+    }
+}
+
+impl Survey<'_> {
+    /// What a run would do with stage `s`: each instance's action and why, and the
+    /// published copies it would rewrite.
+    fn stage(&mut self, s: usize) -> StageStatus {
+        let plan = self.plan;
+        let st = &plan.stages[s];
+        let (old_entry, olds) = old_records(self.lock, &st.name, self.store);
+        let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+        let mut reasons = Reasons::default();
+        let mut worst = Action::UpToDate;
+        for i in st.instances.clone() {
+            let old = olds.get(&plan.instances[i].label);
+            let action = self.instance(s, i, old_entry.as_ref(), old, &mut reasons);
+            *counts.entry(action.as_str().to_string()).or_default() += 1;
+            if rank(&action) > rank(&worst) {
+                worst = action;
+            }
+        }
+        if self.rewrites_published(s, &mut reasons) && worst == Action::UpToDate {
+            worst = Action::Restore;
+        }
+        StageStatus {
+            stage: st.name.clone(),
+            group: st.group.clone(),
+            kind: st.kind.name().to_string(),
+            instances: st.instances.len(),
+            action: worst,
+            counts,
+            reasons: reasons.0,
+        }
+    }
+
+    /// What a run would do with instance `i` of stage `s`, the reason added to `reasons`.
+    fn instance(
+        &mut self,
+        s: usize,
+        i: usize,
+        old_entry: Option<&LockStage>,
+        old: Option<&InstanceRecord>,
+        reasons: &mut Reasons,
+    ) -> Action {
+        let plan = self.plan;
+        let (st, inst) = (&plan.stages[s], &plan.instances[i]);
+        let Some(inputs) = input_digests(plan, i, self.files, &self.results) else {
+            let waits: Vec<String> = st
+                .deps
+                .iter()
+                .filter(|&&d| {
+                    plan.stages[d]
+                        .instances
+                        .clone()
+                        .any(|u| self.results[u].record.is_none())
+                })
+                .map(|&d| format!("`{}`", plan.stages[d].name))
+                .collect();
+            reasons.add(
+                format!(
+                    "waits for {} (will be recomputed; early cutoff may spare this)",
+                    waits.join(", ")
+                ),
+                &inst.label,
+            );
+            return Action::Pending;
+        };
+        let key = cache_key(
+            st.kind.name(),
+            st.kind.version(),
+            st.kind.code(),
+            &inst.params,
+            inst.seed,
+            &inputs,
+        );
+        if self.force.contains(&s) {
+            reasons.add("forced (--force)".into(), &inst.label);
+            return Action::Run;
+        }
+        match probe_cache(plan, i, &key, self.store, false) {
+            CacheProbe::Hit(entry) => {
+                self.results[i].record = Some(InstanceRecord {
+                    label: inst.label.clone(),
+                    key,
+                    seed: inst.seed,
+                    params: inst.params.clone(),
+                    inputs: inputs.clone(),
+                    outputs: entry.outputs,
+                });
+                if old.is_some_and(|o| o.key == key) {
+                    return Action::UpToDate;
+                }
+                let why = diff_reasons(plan, i, old_entry, old, Some(&inputs));
+                let text = if old_entry.is_none() {
+                    "result already in the run cache; the lock does not record it yet".to_string()
+                } else if why.is_empty() {
+                    "result in the run cache differs from the lock's; a run restores it".to_string()
+                } else {
+                    format!(
+                        "restored from the run cache, no execution ({})",
+                        why.join("; ")
+                    )
+                };
+                reasons.add(text, &inst.label);
+                Action::Restore
+            }
+            CacheProbe::Damaged(what) => {
+                reasons.add(what, &inst.label);
+                Action::Run
+            }
+            CacheProbe::Miss => {
+                let mut why = diff_reasons(plan, i, old_entry, old, Some(&inputs));
+                if why.is_empty() {
+                    why.push("no cached result for this key in the store".into());
+                }
+                reasons.add(why.join("; "), &inst.label);
+                Action::Run
+            }
+        }
+    }
+
+    /// Whether a run would rewrite a published copy of plain stage `s` (each named in
+    /// `reasons`).
+    fn rewrites_published(&self, s: usize, reasons: &mut Reasons) -> bool {
+        let st = &self.plan.stages[s];
+        if st.is_matrix() {
+            return false;
+        }
+        let Some(rec) = &self.results[st.instances.start].record else {
+            return false;
+        };
+        let mut any = false;
+        for (o, d) in published(st.kind.outputs(), &rec.outputs) {
+            if let Some(path) = self.ws.result_path(&st.name, o.file)
+                && self.store.hash_file(&path).ok() != Some(d)
+            {
+                reasons.0.push(Reason {
+                    text: format!(
+                        "results/{}/{} is missing or differs; a run rewrites it",
+                        st.name, o.file
+                    ),
+                    count: 1,
+                    first: st.name.clone(),
+                });
+                any = true;
+            }
+        }
+        any
+    }
 }
 
 fn rank(a: &Action) -> u8 {

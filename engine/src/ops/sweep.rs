@@ -2,13 +2,14 @@
 //! one event stream, each member written as an experiment (`experiments/SWEEP/MEMBER/`) and
 //! the sweep's summary as `experiments/SWEEP/sweep.json`.
 
-use super::run::{Failure, RunOptions, execute_with_retry, failures};
+use super::run::{Failure, RunOptions, Session, failures};
 use crate::base::atomic::write_beside;
 use crate::base::events::EventSink;
 use crate::exec::Status;
 use crate::exec::probe::hash_file_inputs;
 use crate::exec::runner::Execution;
 use crate::plan::Plan;
+use crate::plan::sweep::{Member, Sweep};
 use crate::record::experiment::{ExperimentMeta, RunState};
 use crate::record::lock::lock_stage;
 use crate::record::metrics::StageMetrics;
@@ -16,7 +17,7 @@ use crate::record::publish::publish_stage;
 use crate::remote::read_through::ReadThrough;
 use crate::store::Store;
 use crate::store::error::EngineError;
-use crate::store::lock::{InstanceRecord, Lock};
+use crate::store::lock::{InstanceRecord, Lock, LockStage};
 use crate::store::locks::write_lock;
 use crate::store::workspace::Workspace;
 use crate::store::wslock::lock_workspace;
@@ -94,139 +95,31 @@ pub fn run_sweep(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     // A remote is read through; what the sweep computed is pushed with `pipeline push --exp`.
     let read_through = opts.remote.clone().map(ReadThrough::new);
-    let exec = execute_with_retry(
+    let session = Session {
         plan,
-        &store,
-        &files,
-        &stages,
-        &force,
+        store: &store,
+        files: &files,
+        stages: &stages,
         opts,
-        read_through.as_ref(),
-        0,
-        sink,
-        notice,
-    );
-
+        read_through: read_through.as_ref(),
+    };
+    let exec = session.execute(&force, 0, sink, notice);
+    let written = Written {
+        ws,
+        plan,
+        sweep: sw,
+        exec: &exec,
+        store: &store,
+        publish: publish_members,
+    };
     let mut members = Vec::new();
     let mut summary = Vec::new();
     for m in &sw.members {
-        let name = sw.experiment_name(m);
-        let mws = ws.for_experiment(&name).ok_or_else(|| {
-            EngineError::Usage(format!(
-                "sweep member `{name}` is not a valid experiment name"
-            ))
-        })?;
-        let mut overrides = plan.overrides.clone();
-        overrides.extend(m.overrides.iter().cloned());
-        // The member's stages in plan order, under their names in the file.
-        let mut own: Vec<(String, usize)> = m.stages.iter().map(|(n, &i)| (n.clone(), i)).collect();
-        own.sort_by_key(|(_, i)| *i);
-        let mut lock_stages = Vec::new();
-        let mut metrics = StageMetrics::new();
-        let mut complete = true;
-        let mut failed = false;
-        for (local, si) in &own {
-            let st = &plan.stages[*si];
-            let records: Option<Vec<InstanceRecord>> = st
-                .instances
-                .clone()
-                .map(|i| {
-                    exec.results[i].record.clone().map(|mut r| {
-                        r.label = r.label[st.prefix.len()..].to_string();
-                        r
-                    })
-                })
-                .collect();
-            failed |= st.instances.clone().any(|i| {
-                matches!(
-                    exec.results[i].status,
-                    Status::Failed(_) | Status::Skipped(_)
-                )
-            });
-            match records {
-                Some(records) => {
-                    let block = lock_stage(st, local, records, &store)?;
-                    lock_stages.push((local.clone(), block));
-                    let rs: Vec<&BTreeMap<String, f64>> = st
-                        .instances
-                        .clone()
-                        .map(|i| &exec.results[i].metrics)
-                        .collect();
-                    metrics.insert(
-                        local.clone(),
-                        crate::record::metrics::summarise(&rs, st.is_matrix()),
-                    );
-                }
-                None => complete = false,
-            }
-        }
-        let seed = member_seed(plan.seed, &overrides);
-        let lock = Lock {
-            file: plan.file.clone(),
-            seed,
-            overrides: overrides.clone(),
-            stages: lock_stages,
-        };
-        write_lock(&mws.lock_file, &lock)?;
-        if publish_members {
-            publish_member(&mws, plan, &own, &exec, &store)?;
-        }
-        let state = if failed {
-            RunState::Failed
-        } else if complete {
-            RunState::Done
-        } else {
-            RunState::Partial
-        };
-        let meta = ExperimentMeta {
-            name: name.clone(),
-            pipeline: ws.pipeline_file_name(),
-            overrides: overrides.clone(),
-            targets: sw.targets(std::iter::empty()),
-            sweep: Some(sw.name.clone()),
-            point: Some(m.point.iter().cloned().collect()),
-            state,
-        };
-        crate::record::experiment::write(ws, &meta, &metrics)?;
-        // No run record per member: a sweep's members share most of their instances, and
-        // the member locks and sweep.json are its record. (`pipeline run --exp SWEEP/MEMBER`
-        // runs one member alone, with a run record that `pipeline archive --exp` can pack.)
-        let _ = std::fs::remove_file(&mws.record_file);
-        let flat = crate::record::metrics::flatten(&metrics);
-        let chosen: BTreeMap<String, f64> = if sw.metrics.is_empty() {
-            flat.clone()
-        } else {
-            sw.metrics
-                .iter()
-                .filter_map(|k| flat.get(k).map(|v| (k.clone(), *v)))
-                .collect()
-        };
-        members.push(SweepMemberReport {
-            name: name.clone(),
-            state,
-            metrics: chosen.clone(),
-        });
-        summary.push(SweepSummaryMember {
-            name,
-            point: m.point.iter().cloned().collect(),
-            state,
-            metrics: chosen,
-        });
+        let (member, entry) = written.member(m)?;
+        members.push(member);
+        summary.push(entry);
     }
-    let sweep_summary = SweepSummary {
-        sweep: sw.name.clone(),
-        pipeline: ws.pipeline_file_name(),
-        grid: sw.grid.clone(),
-        metrics: sw.metrics.clone(),
-        members: summary,
-    };
-    let dir = ws
-        .experiment_dir(&sw.name)
-        .ok_or_else(|| EngineError::Usage(format!("`{}` is not an experiment name", sw.name)))?;
-    let mut json = serde_json::to_vec_pretty(&sweep_summary)
-        .map_err(|e| EngineError::Failed(format!("sweep summary: {e}")))?;
-    json.push(b'\n');
-    write_beside(&dir.join(crate::record::experiment::SWEEP_FILE), &json)?;
+    written.summary(summary)?;
     store.save_stat_cache()?;
     let (failures, skipped) = failures(plan, &exec, |_| true);
     Ok(SweepReport {
@@ -241,6 +134,171 @@ pub fn run_sweep(
         notes: exec.notes.clone(),
         duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
     })
+}
+
+/// What writing a sweep's members after its execution reads.
+struct Written<'a> {
+    ws: &'a Workspace,
+    plan: &'a Plan<'a>,
+    sweep: &'a Sweep,
+    exec: &'a Execution,
+    store: &'a Store,
+    /// Publish each member's results too.
+    publish: bool,
+}
+
+/// What one member's stages left: its lock blocks and metrics (under the stages' names in
+/// the file), whether every stage completed and whether one failed.
+struct MemberResult {
+    lock_stages: Vec<(String, LockStage)>,
+    metrics: StageMetrics,
+    complete: bool,
+    failed: bool,
+}
+
+impl Written<'_> {
+    /// Writes member `m` as an experiment (lock, `experiment.yaml`, `metrics.json`, results
+    /// if asked); returns its line of the report and of the summary.
+    fn member(&self, m: &Member) -> Result<(SweepMemberReport, SweepSummaryMember), EngineError> {
+        let (ws, plan, sw) = (self.ws, self.plan, self.sweep);
+        let name = sw.experiment_name(m);
+        let mws = ws.for_experiment(&name).ok_or_else(|| {
+            EngineError::Usage(format!(
+                "sweep member `{name}` is not a valid experiment name"
+            ))
+        })?;
+        let mut overrides = plan.overrides.clone();
+        overrides.extend(m.overrides.iter().cloned());
+        // The member's stages in plan order, under their names in the file.
+        let mut own: Vec<(String, usize)> = m.stages.iter().map(|(n, &i)| (n.clone(), i)).collect();
+        own.sort_by_key(|(_, i)| *i);
+        let r = self.member_result(&own)?;
+        let lock = Lock {
+            file: plan.file.clone(),
+            seed: member_seed(plan.seed, &overrides),
+            overrides: overrides.clone(),
+            stages: r.lock_stages,
+        };
+        write_lock(&mws.lock_file, &lock)?;
+        if self.publish {
+            publish_member(&mws, plan, &own, self.exec, self.store)?;
+        }
+        let state = if r.failed {
+            RunState::Failed
+        } else if r.complete {
+            RunState::Done
+        } else {
+            RunState::Partial
+        };
+        let meta = ExperimentMeta {
+            name: name.clone(),
+            pipeline: ws.pipeline_file_name(),
+            overrides,
+            targets: sw.targets(std::iter::empty()),
+            sweep: Some(sw.name.clone()),
+            point: Some(m.point.iter().cloned().collect()),
+            state,
+        };
+        crate::record::experiment::write(ws, &meta, &r.metrics)?;
+        // No run record per member: a sweep's members share most of their instances, and
+        // the member locks and sweep.json are its record. (`pipeline run --exp SWEEP/MEMBER`
+        // runs one member alone, with a run record that `pipeline archive --exp` can pack.)
+        let _ = std::fs::remove_file(&mws.record_file);
+        let chosen = self.chosen_metrics(&r.metrics);
+        let report = SweepMemberReport {
+            name: name.clone(),
+            state,
+            metrics: chosen.clone(),
+        };
+        let entry = SweepSummaryMember {
+            name,
+            point: m.point.iter().cloned().collect(),
+            state,
+            metrics: chosen,
+        };
+        Ok((report, entry))
+    }
+
+    /// The lock blocks and metrics of a member's stages (`own`: name in the file → plan
+    /// index), as far as they completed.
+    fn member_result(&self, own: &[(String, usize)]) -> Result<MemberResult, EngineError> {
+        let exec = self.exec;
+        let mut r = MemberResult {
+            lock_stages: Vec::new(),
+            metrics: StageMetrics::new(),
+            complete: true,
+            failed: false,
+        };
+        for (local, si) in own {
+            let st = &self.plan.stages[*si];
+            let records: Option<Vec<InstanceRecord>> = st
+                .instances
+                .clone()
+                .map(|i| {
+                    exec.results[i].record.clone().map(|mut rec| {
+                        rec.label = rec.label[st.prefix.len()..].to_string();
+                        rec
+                    })
+                })
+                .collect();
+            r.failed |= st.instances.clone().any(|i| {
+                matches!(
+                    exec.results[i].status,
+                    Status::Failed(_) | Status::Skipped(_)
+                )
+            });
+            let Some(records) = records else {
+                r.complete = false;
+                continue;
+            };
+            let block = lock_stage(st, local, records, self.store)?;
+            r.lock_stages.push((local.clone(), block));
+            let rs: Vec<&BTreeMap<String, f64>> = st
+                .instances
+                .clone()
+                .map(|i| &exec.results[i].metrics)
+                .collect();
+            r.metrics.insert(
+                local.clone(),
+                crate::record::metrics::summarise(&rs, st.is_matrix()),
+            );
+        }
+        Ok(r)
+    }
+
+    /// The sweep's declared metrics (`STAGE.METRIC`) a member has; all of them when the
+    /// sweep names none.
+    fn chosen_metrics(&self, metrics: &StageMetrics) -> BTreeMap<String, f64> {
+        let flat = crate::record::metrics::flatten(metrics);
+        if self.sweep.metrics.is_empty() {
+            return flat;
+        }
+        self.sweep
+            .metrics
+            .iter()
+            .filter_map(|k| flat.get(k).map(|v| (k.clone(), *v)))
+            .collect()
+    }
+
+    /// `experiments/SWEEP/sweep.json`.
+    fn summary(&self, members: Vec<SweepSummaryMember>) -> Result<(), EngineError> {
+        let sw = self.sweep;
+        let sweep_summary = SweepSummary {
+            sweep: sw.name.clone(),
+            pipeline: self.ws.pipeline_file_name(),
+            grid: sw.grid.clone(),
+            metrics: sw.metrics.clone(),
+            members,
+        };
+        let dir = self.ws.experiment_dir(&sw.name).ok_or_else(|| {
+            EngineError::Usage(format!("`{}` is not an experiment name", sw.name))
+        })?;
+        let mut json = serde_json::to_vec_pretty(&sweep_summary)
+            .map_err(|e| EngineError::Failed(format!("sweep summary: {e}")))?;
+        json.push(b'\n');
+        write_beside(&dir.join(crate::record::experiment::SWEEP_FILE), &json)?;
+        Ok(())
+    }
 }
 
 /// A member's pipeline seed: the last `seed=` override, else the pipeline's.
