@@ -2,11 +2,11 @@
 //! (or a matrix item's: `STAGE[k=v,...].OUTPUT`).
 
 use crate::base::canonical::Digest;
-use crate::kind::METRICS_OUTPUT;
-use crate::plan::Plan;
+use crate::kind::{METRICS_OUTPUT, OutputSpec};
+use crate::plan::{Plan, PlanStage};
 use crate::store::Store;
 use crate::store::error::EngineError;
-use crate::store::lock::ItemsRecord;
+use crate::store::lock::{ItemsRecord, LockStage};
 use crate::store::workspace::Workspace;
 use std::path::PathBuf;
 
@@ -28,41 +28,7 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
         .resolve_targets(&[stage_part.to_string()])
         .map_err(EngineError::Usage)?[0];
     let st = &plan.stages[si];
-    let outputs = st.kind.outputs();
-    let output = match output {
-        Some(o) => outputs.iter().find(|x| x.name == o).ok_or_else(|| {
-            let valid: Vec<_> = outputs.iter().map(|x| format!("`{}`", x.name)).collect();
-            EngineError::Usage(format!(
-                "stage `{}` has no output `{o}` (its outputs: {})",
-                st.name,
-                valid.join(", ")
-            ))
-        })?,
-        // The engine's `metrics` output does not count: `show STAGE` of a one-output kind
-        // prints that output.
-        None if outputs
-            .iter()
-            .filter(|o| o.name != METRICS_OUTPUT.name)
-            .count()
-            == 1 =>
-        {
-            outputs
-                .iter()
-                .find(|o| o.name != METRICS_OUTPUT.name)
-                .expect("counted")
-        }
-        None => {
-            let valid: Vec<_> = outputs
-                .iter()
-                .map(|x| format!("{}.{}", st.name, x.name))
-                .collect();
-            return Err(EngineError::Usage(format!(
-                "stage `{}` has several outputs; pick one: {}",
-                st.name,
-                valid.join(", ")
-            )));
-        }
-    };
+    let output = chosen_output(st, output)?;
     let store = Store::open(&ws.store_dir);
     let lock = crate::store::locks::read_lock(ws, &mut |_| {})
         .ok_or_else(|| {
@@ -80,44 +46,7 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
         ))
     })?;
     let (instance, digest) = if entry.is_matrix() {
-        let Some(item) = item else {
-            let examples: Vec<_> = plan.instances[st.instances.clone()]
-                .iter()
-                .take(3)
-                .map(|i| format!("'{}.{}'", i.label, output.name))
-                .collect();
-            return Err(EngineError::Usage(format!(
-                "`{}` is a matrix stage with {} instances; name one, e.g. {}",
-                st.name,
-                st.instances.len(),
-                examples.join(", ")
-            )));
-        };
-        let label = format!("{}{item}", st.name);
-        let items_digest = entry
-            .items
-            .ok_or_else(|| EngineError::Failed("lock entry has no items".into()))?;
-        let items: ItemsRecord =
-            serde_json::from_slice(&store.get(&items_digest)?).map_err(|e| {
-                EngineError::Failed(format!("items object of `{}` unreadable: {e}", st.name))
-            })?;
-        let rec = items
-            .items
-            .iter()
-            .find(|r| r.label == label)
-            .ok_or_else(|| {
-                let examples: Vec<_> = items
-                    .items
-                    .iter()
-                    .take(3)
-                    .map(|r| format!("'{}'", r.label))
-                    .collect();
-                EngineError::Usage(format!(
-                    "no instance `{label}` in the lock (instances look like {})",
-                    examples.join(", ")
-                ))
-            })?;
-        (label, rec.outputs.get(output.name).copied())
+        matrix_item(plan, st, entry, item, output, &store)?
     } else {
         (st.name.clone(), entry.outputs.get(output.name).copied())
     };
@@ -134,6 +63,87 @@ pub fn find(ws: &Workspace, plan: &Plan, selector: &str) -> Result<ShowTarget, E
         file: output.file.to_string(),
         digest,
     })
+}
+
+/// The output a selector names; without one, the stage's only output (the engine's
+/// `metrics` output does not count: `show STAGE` of a one-output kind prints that output).
+fn chosen_output(st: &PlanStage, output: Option<&str>) -> Result<&'static OutputSpec, EngineError> {
+    let outputs = st.kind.outputs();
+    if let Some(o) = output {
+        return outputs.iter().find(|x| x.name == o).ok_or_else(|| {
+            let valid: Vec<_> = outputs.iter().map(|x| format!("`{}`", x.name)).collect();
+            EngineError::Usage(format!(
+                "stage `{}` has no output `{o}` (its outputs: {})",
+                st.name,
+                valid.join(", ")
+            ))
+        });
+    }
+    let mut own = outputs.iter().filter(|o| o.name != METRICS_OUTPUT.name);
+    match (own.next(), own.next()) {
+        (Some(only), None) => Ok(only),
+        _ => {
+            let valid: Vec<_> = outputs
+                .iter()
+                .map(|x| format!("{}.{}", st.name, x.name))
+                .collect();
+            Err(EngineError::Usage(format!(
+                "stage `{}` has several outputs; pick one: {}",
+                st.name,
+                valid.join(", ")
+            )))
+        }
+    }
+}
+
+/// The label and recorded output digest of the matrix item `item` (`[k=v,...]`) of `st`,
+/// from the stage's items object.
+fn matrix_item(
+    plan: &Plan,
+    st: &PlanStage,
+    entry: &LockStage,
+    item: Option<&str>,
+    output: &OutputSpec,
+    store: &Store,
+) -> Result<(String, Option<Digest>), EngineError> {
+    let Some(item) = item else {
+        let examples: Vec<_> = plan.instances[st.instances.clone()]
+            .iter()
+            .take(3)
+            .map(|i| format!("'{}.{}'", i.label, output.name))
+            .collect();
+        return Err(EngineError::Usage(format!(
+            "`{}` is a matrix stage with {} instances; name one, e.g. {}",
+            st.name,
+            st.instances.len(),
+            examples.join(", ")
+        )));
+    };
+    let label = format!("{}{item}", st.name);
+    let items_digest = entry
+        .items
+        .ok_or_else(|| EngineError::Failed("lock entry has no items".into()))?;
+    let items: ItemsRecord = serde_json::from_slice(&store.get(&items_digest)?).map_err(|e| {
+        EngineError::Failed(format!("items object of `{}` unreadable: {e}", st.name))
+    })?;
+    let rec = items
+        .items
+        .iter()
+        .find(|r| r.label == label)
+        .ok_or_else(|| {
+            let examples: Vec<_> = items
+                .items
+                .iter()
+                .take(3)
+                .map(|r| format!("'{}'", r.label))
+                .collect();
+            EngineError::Usage(format!(
+                "no instance `{label}` in the lock (instances look like {})",
+                examples.join(", ")
+            ))
+        })?;
+    let digest = rec.outputs.get(output.name).copied();
+    Ok((label, digest))
 }
 
 /// Reads the artifact (re-hashing it).

@@ -22,10 +22,10 @@ use crate::store::lock::Lock;
 use crate::store::references::{References, referenced};
 use crate::store::runs::RunEntry;
 use crate::store::workspace::Workspace;
-use crate::store::wslock::WorkspaceLock;
+use crate::store::wslock::lock_workspace;
 use crate::store::{ObjectState, Store, StoreError};
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 
 /// Progress of a transfer, called from several threads. Phases are `objects` and `entries`
@@ -196,6 +196,133 @@ impl Session<'_> {
         let c = |c: &Counts| c.present + c.transferred == c.total;
         report.complete = c(&report.objects) && c(&report.entries) && report.unavailable.is_none();
     }
+
+    /// Uploads object `d` (named `name` in messages), re-hashed on the way out (a corrupt
+    /// one is not sent); with `ask_first`, not if the remote has it.
+    fn push_object(&self, store: &Store, d: &Digest, name: &str, ask_first: bool) -> Outcome {
+        let key = RemoteKey::Object(*d);
+        if ask_first {
+            match self.remote.contains(&key) {
+                Ok(true) => return Outcome::Present,
+                Ok(false) => {}
+                Err(e) => return self.remote_failed(&key.short(), &e),
+            }
+        }
+        let bytes = match store.get(d) {
+            Ok(b) => b,
+            Err(StoreError::Corrupt { .. }) => {
+                return Outcome::Missing(format!(
+                    "{name} ({}) is corrupt in the local store (moved to artifacts/corrupt/); not sent; \
+                 `pipeline run` recomputes it",
+                    key.short()
+                ));
+            }
+            Err(e) => return Outcome::Missing(format!("{name}: {e}")),
+        };
+        match self.remote.put(&key, &bytes) {
+            Ok(()) => Outcome::Transferred(bytes.len() as u64),
+            Err(e) => self.remote_failed(&key.short(), &e),
+        }
+    }
+
+    /// Uploads the run-cache entry of key `k`; with `ask_first`, not if the remote has it.
+    fn push_entry(&self, store: &Store, k: &Digest, name: &str, ask_first: bool) -> Outcome {
+        let key = RemoteKey::Run(*k);
+        if ask_first {
+            match self.remote.contains(&key) {
+                Ok(true) => return Outcome::Present,
+                Ok(false) => {}
+                Err(e) => return self.remote_failed(&key.short(), &e),
+            }
+        }
+        let Some(entry) = store.run_entry(k) else {
+            return Outcome::Missing(format!(
+                "{name} ({}): no run-cache entry in the local store",
+                key.short()
+            ));
+        };
+        let bytes = match canonical_json(&entry) {
+            Ok(b) => b,
+            Err(e) => return Outcome::Failed(format!("{name}: {e}")),
+        };
+        match self.remote.put(&key, &bytes) {
+            Ok(()) => Outcome::Transferred(bytes.len() as u64),
+            Err(e) => self.remote_failed(&key.short(), &e),
+        }
+    }
+
+    /// Downloads object `d` unless the local store has it intact; re-hashed, a mismatch
+    /// refused.
+    fn pull_object(&self, store: &Store, d: &Digest, name: &str) -> Outcome {
+        if store.check(d, false) == ObjectState::Ok {
+            return Outcome::Present;
+        }
+        let key = RemoteKey::Object(*d);
+        match fetch_object(self.remote, store, d) {
+            Ok(Fetched::Stored(n)) => Outcome::Transferred(n),
+            Ok(Fetched::Absent) => {
+                Outcome::Missing(format!("{name} ({}): not on the remote", key.short()))
+            }
+            Ok(Fetched::Refused { actual }) => Outcome::Refused(format!(
+                "{name} ({}): the remote's bytes hash to {}",
+                key.short(),
+                &actual.hex()[..12]
+            )),
+            Err(FetchError::Remote(e)) => self.remote_failed(&key.short(), &e),
+            Err(FetchError::Store(e)) => Outcome::Failed(format!("{name}: {e}")),
+        }
+    }
+
+    /// Downloads the run-cache entry of key `k` once every output it names (`outputs`, as
+    /// the lock records them) is in the local store; an entry naming other outputs than the
+    /// lock is refused.
+    fn pull_entry(
+        &self,
+        store: &Store,
+        k: &Digest,
+        outputs: &BTreeMap<String, Digest>,
+        name: &str,
+    ) -> Outcome {
+        let key = RemoteKey::Run(*k);
+        if store.run_entry(k).is_some_and(|e| e.outputs == *outputs) {
+            return Outcome::Present;
+        }
+        if let Some(d) = outputs
+            .values()
+            .find(|d| store.check(d, false) != ObjectState::Ok)
+        {
+            return Outcome::Failed(format!(
+                "{name}: entry not pulled, its output {} is not in the local store",
+                RemoteKey::Object(*d).short()
+            ));
+        }
+        let bytes = match self.remote.get(&key) {
+            Ok(Some(b)) => b,
+            Ok(None) => {
+                return Outcome::Missing(format!("{name} ({}): not on the remote", key.short()));
+            }
+            Err(e) => return self.remote_failed(&key.short(), &e),
+        };
+        let entry = match serde_json::from_slice::<RunEntry>(&bytes) {
+            Ok(e) => e,
+            Err(e) => {
+                return Outcome::Refused(format!(
+                    "{name} ({}): not a run-cache entry ({e})",
+                    key.short()
+                ));
+            }
+        };
+        if entry.outputs != *outputs {
+            return Outcome::Refused(format!(
+                "{name} ({}): the remote's entry names other outputs than the lock",
+                key.short()
+            ));
+        }
+        match store.put_run_entry(k, &entry) {
+            Ok(()) => Outcome::Transferred(bytes.len() as u64),
+            Err(e) => Outcome::Failed(format!("{name}: {e}")),
+        }
+    }
 }
 
 fn lock_names(locks: &[(String, Lock)]) -> Vec<String> {
@@ -261,34 +388,9 @@ fn upload(
             .unwrap_or_else(|| d.hex()[..12].into())
     };
     let mut counts = Counts::default();
-    let ok = s.phase("objects", objects, &mut counts, &mut report,
-        |d| {
-            let key = RemoteKey::Object(*d);
-            if ask_first {
-                match remote.contains(&key) {
-                    Ok(true) => return Outcome::Present,
-                    Ok(false) => {}
-                    Err(e) => return s.remote_failed(&key.short(), &e),
-                }
-            }
-            let bytes = match store.get(d) {
-                Ok(b) => b,
-                Err(StoreError::Corrupt { .. }) => {
-                    return Outcome::Missing(format!(
-                        "{} ({}) is corrupt in the local store (moved to artifacts/corrupt/); not sent; \
-                     `pipeline run` recomputes it",
-                        name(d),
-                        key.short()
-                    ));
-                }
-                Err(e) => return Outcome::Missing(format!("{}: {e}", name(d))),
-            };
-            match remote.put(&key, &bytes) {
-                Ok(()) => Outcome::Transferred(bytes.len() as u64),
-                Err(e) => s.remote_failed(&key.short(), &e),
-            }
-        },
-    );
+    let ok = s.phase("objects", objects, &mut counts, &mut report, |d| {
+        s.push_object(store, d, &name(d), ask_first)
+    });
     report.objects = counts;
     let on_remote: BTreeSet<Digest> = objects
         .iter()
@@ -297,40 +399,20 @@ fn upload(
         .collect();
     let mut counts = Counts::default();
     s.phase("entries", runs, &mut counts, &mut report, |k| {
-        let key = RemoteKey::Run(*k);
-        let outputs = refs.runs.get(k);
-        if let Some(missing) = outputs
+        // An entry goes only once every output it names is on the remote.
+        let missing = refs
+            .runs
+            .get(k)
             .into_iter()
             .flat_map(|o| o.values())
-            .find(|d| !on_remote.contains(d))
-        {
-            return Outcome::Failed(format!(
+            .find(|d| !on_remote.contains(d));
+        match missing {
+            Some(d) => Outcome::Failed(format!(
                 "{}: not pushed, its output {} is not on the remote",
                 name(k),
-                RemoteKey::Object(*missing).short()
-            ));
-        }
-        if ask_first {
-            match remote.contains(&key) {
-                Ok(true) => return Outcome::Present,
-                Ok(false) => {}
-                Err(e) => return s.remote_failed(&key.short(), &e),
-            }
-        }
-        let Some(entry) = store.run_entry(k) else {
-            return Outcome::Missing(format!(
-                "{} ({}): no run-cache entry in the local store",
-                name(k),
-                key.short()
-            ));
-        };
-        let bytes = match canonical_json(&entry) {
-            Ok(b) => b,
-            Err(e) => return Outcome::Failed(format!("{}: {e}", name(k))),
-        };
-        match remote.put(&key, &bytes) {
-            Ok(()) => Outcome::Transferred(bytes.len() as u64),
-            Err(e) => s.remote_failed(&key.short(), &e),
+                RemoteKey::Object(*d).short()
+            )),
+            None => s.push_entry(store, k, &name(k), ask_first),
         }
     });
     report.entries = counts;
@@ -343,7 +425,7 @@ fn upload(
 pub fn push_computed(
     store: &Store,
     remote: &dyn RemoteCache,
-    computed: &[(Digest, String, std::collections::BTreeMap<String, Digest>)],
+    computed: &[(Digest, String, BTreeMap<String, Digest>)],
     items: &[Digest],
 ) -> TransferReport {
     let t0 = Instant::now();
@@ -388,12 +470,7 @@ pub fn pull(
     progress: &dyn Progress,
     notice: &mut dyn FnMut(&str),
 ) -> Result<TransferReport, EngineError> {
-    let _lock = WorkspaceLock::acquire(&ws.store_dir, notice).map_err(|e| {
-        EngineError::Failed(format!(
-            "cannot lock workspace {}: {e}",
-            ws.store_dir.display()
-        ))
-    })?;
+    let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
     let t0 = Instant::now();
@@ -408,37 +485,17 @@ pub fn pull(
         breaker: Breaker::default(),
         progress,
     };
-    let fetch = |d: &Digest, name: &str| -> Outcome {
-        if store.check(d, false) == ObjectState::Ok {
-            return Outcome::Present;
-        }
-        let key = RemoteKey::Object(*d);
-        match fetch_object(remote, &store, d) {
-            Ok(Fetched::Stored(n)) => Outcome::Transferred(n),
-            Ok(Fetched::Absent) => {
-                Outcome::Missing(format!("{name} ({}): not on the remote", key.short()))
-            }
-            Ok(Fetched::Refused { actual }) => Outcome::Refused(format!(
-                "{name} ({}): the remote's bytes hash to {}",
-                key.short(),
-                &actual.hex()[..12]
-            )),
-            Err(FetchError::Remote(e)) => s.remote_failed(&key.short(), &e),
-            Err(FetchError::Store(e)) => Outcome::Failed(format!("{name}: {e}")),
-        }
-    };
-
     // Items objects first: they name the matrix instances.
     let items: Vec<(Digest, String)> = locks
         .iter()
         .flat_map(|(_, l)| l.stages.iter())
         .filter_map(|(stage, st)| st.items.map(|d| (d, format!("{stage} (items)"))))
-        .collect::<std::collections::BTreeMap<_, _>>()
+        .collect::<BTreeMap<_, _>>()
         .into_iter()
         .collect();
     let mut counts = Counts::default();
     s.phase("items", &items, &mut counts, &mut report, |(d, n)| {
-        fetch(d, n)
+        s.pull_object(&store, d, n)
     });
     let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
     report.problems.extend(
@@ -453,12 +510,10 @@ pub fn pull(
         .map(|d| (*d, refs.names.get(d).cloned().unwrap_or_default()))
         .collect();
     s.phase("objects", &objects, &mut counts, &mut report, |(d, n)| {
-        fetch(d, n)
+        s.pull_object(&store, d, n)
     });
     report.objects = counts;
-
-    let runs: Vec<(&Digest, &std::collections::BTreeMap<String, Digest>)> =
-        refs.runs.iter().collect();
+    let runs: Vec<(&Digest, &BTreeMap<String, Digest>)> = refs.runs.iter().collect();
     let mut counts = Counts::default();
     s.phase(
         "entries",
@@ -467,48 +522,7 @@ pub fn pull(
         &mut report,
         |(k, outputs)| {
             let name = refs.names.get(*k).cloned().unwrap_or_default();
-            let key = RemoteKey::Run(**k);
-            if store.run_entry(k).is_some_and(|e| e.outputs == **outputs) {
-                return Outcome::Present;
-            }
-            if let Some(d) = outputs
-                .values()
-                .find(|d| store.check(d, false) != ObjectState::Ok)
-            {
-                return Outcome::Failed(format!(
-                    "{name}: entry not pulled, its output {} is not in the local store",
-                    RemoteKey::Object(*d).short()
-                ));
-            }
-            let bytes = match remote.get(&key) {
-                Ok(Some(b)) => b,
-                Ok(None) => {
-                    return Outcome::Missing(format!(
-                        "{name} ({}): not on the remote",
-                        key.short()
-                    ));
-                }
-                Err(e) => return s.remote_failed(&key.short(), &e),
-            };
-            let entry = match serde_json::from_slice::<RunEntry>(&bytes) {
-                Ok(e) => e,
-                Err(e) => {
-                    return Outcome::Refused(format!(
-                        "{name} ({}): not a run-cache entry ({e})",
-                        key.short()
-                    ));
-                }
-            };
-            if entry.outputs != **outputs {
-                return Outcome::Refused(format!(
-                    "{name} ({}): the remote's entry names other outputs than the lock",
-                    key.short()
-                ));
-            }
-            match store.put_run_entry(k, &entry) {
-                Ok(()) => Outcome::Transferred(bytes.len() as u64),
-                Err(e) => Outcome::Failed(format!("{name}: {e}")),
-            }
+            s.pull_entry(&store, k, outputs, &name)
         },
     );
     report.entries = counts;
