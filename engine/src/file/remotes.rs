@@ -101,20 +101,23 @@ impl Remotes {
     }
 }
 
+/// The `remotes:` section of a YAML text, checked (for the tests of this module and of
+/// `remote::config`).
+#[cfg(test)]
+pub(crate) fn section(yaml: &str, file: &str) -> Result<Remotes, PipelineError> {
+    #[derive(serde::Deserialize)]
+    struct W {
+        remotes: OrderedMap<String>,
+    }
+    let w: W = crate::file::parse_yaml(yaml, file).map_err(|e| {
+        PipelineError::new(file, e.pos, format!("not a remotes section: {}", e.message))
+    })?;
+    Remotes::from_section(&w.remotes, file)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::file::parse_yaml;
-    use serde::Deserialize;
-
-    fn section(yaml: &str, file: &str) -> Result<Remotes, PipelineError> {
-        #[derive(Deserialize)]
-        struct W {
-            remotes: OrderedMap<String>,
-        }
-        let w: W = parse_yaml(yaml, file).unwrap();
-        Remotes::from_section(&w.remotes, file)
-    }
 
     #[test]
     fn sections_parse_and_check() {

@@ -117,15 +117,7 @@ pub fn choose(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn section(yaml: &str, file: &str) -> Result<Remotes, PipelineError> {
-        #[derive(Deserialize)]
-        struct W {
-            remotes: OrderedMap<String>,
-        }
-        let w: W = parse_yaml(yaml, file).unwrap();
-        Remotes::from_section(&w.remotes, file)
-    }
+    use crate::file::remotes::section;
 
     #[test]
     fn the_choice_follows_flag_env_config_pipeline() {
