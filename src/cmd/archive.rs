@@ -2,8 +2,8 @@
 //! archive, and `pipeline run --from-archive FILE.mcap` re-executes an archive in a fresh
 //! workspace and compares the outputs with the archived hashes (the reviewer's check).
 //!
-//! The archive is built from the run record and the lock (`engine::record::run_bundle`), the
-//! pipeline's file inputs (`engine::inputs`) and the environment. Nothing that depends on
+//! The archive is built from the run record and the lock (`engine::record::run_record::run_bundle`), the
+//! pipeline's file inputs (`engine::plan::inputs`) and the environment. Nothing that depends on
 //! thread scheduling reaches it: events are stored in a canonical order (every `planned`
 //! event, then each instance's events in plan order), so two workspaces that run the same
 //! pipeline get the same bytes except for the environment and the durations.
@@ -14,12 +14,12 @@ use crate::progress::progress_sink;
 use archive::{
     ArtifactDifference, ArtifactEntry, EventKind, InputFile, Metric, RunArchive, RunEvent,
 };
-use engine::error::EngineError;
-use engine::lockfile::Lock;
-use engine::record::{RecordEvent, RecordInstance, RunBundle};
-use engine::run::RunOptions;
+use engine::EngineError;
+use engine::base::names::is_plain_file_name;
+use engine::ops::run::RunOptions;
+use engine::record::run_record::{RecordEvent, RecordInstance, RunBundle};
 use engine::store::Store;
-use engine::workspace::is_plain_file_name;
+use engine::store::lock::Lock;
 use engine::{Registry, Workspace};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -107,11 +107,11 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
         }
     };
     // No run yet: say so before touching the workspace (taking the lock creates artifacts/).
-    engine::record::read_record(&ws)?;
+    engine::record::run_record::read_record(&ws)?;
     // Held while reading, so that the record, the lock and the store come from one run.
-    let _lock = engine::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
+    let _lock = engine::store::wslock::WorkspaceLock::acquire(&ws.store_dir, &mut notice)
         .map_err(|e| failed(format!("cannot lock workspace {}: {e}", ws.dir.display())))?;
-    let bundle = engine::record::run_bundle(&ws)?;
+    let bundle = engine::record::run_record::run_bundle(&ws)?;
     if !g.set.is_empty() && g.set != bundle.overrides {
         return Err(usage(format!(
             "the last run used {}; `pipeline archive` records that run as it was, so --set must \
@@ -119,7 +119,7 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
             describe_overrides(&bundle.overrides)
         )));
     }
-    let run = build_archive(&ws, reg, &bundle, !a.no_artifacts)?;
+    let run = build_archive(&ws, reg, g.plan_options(), &bundle, !a.no_artifacts)?;
     let bytes = archive::write_run_archive(&run)
         .map_err(|e| failed(format!("cannot write the archive: {e}")))?;
 
@@ -130,7 +130,7 @@ fn archive_workspace(g: &Global, reg: &Registry, a: &Args) -> Result<(), CmdErro
         .join(format!("{}.mcap", ws.stem()));
     let path = a.output.clone().unwrap_or_else(|| default_path.clone());
     check_output(&ws, &run, &path, a.force, a.output.is_none())?;
-    engine::run::write_beside(&path, &bytes)?;
+    engine::base::atomic::write_beside(&path, &bytes).map_err(EngineError::from)?;
 
     let stages = run
         .events
@@ -412,6 +412,7 @@ fn stages_in_record(plan: &engine::plan::Plan, instances: &[RecordInstance]) -> 
 fn build_archive(
     ws: &Workspace,
     reg: &Registry,
+    options: engine::plan::PlanOptions,
     bundle: &RunBundle,
     with_bytes: bool,
 ) -> Result<RunArchive, CmdError> {
@@ -424,6 +425,7 @@ fn build_archive(
         &ws.dir,
         reg,
         &bundle.overrides,
+        options,
     )
     .map_err(|e| {
         usage(format!(
@@ -433,9 +435,9 @@ fn build_archive(
     let in_run = stages_in_record(&plan, &record.instances);
     // An archive is made to be shared: embed nothing from outside the workspace without
     // the same consent the run needed.
-    engine::inputs::check_confined(&plan).map_err(usage)?;
+    engine::plan::inputs::check_confined(&plan).map_err(usage)?;
     let mut inputs = Vec::new();
-    for f in engine::inputs::file_inputs(&plan, &in_run) {
+    for f in engine::plan::inputs::file_inputs(&plan, &in_run) {
         let bytes = std::fs::read(&f.path).map_err(|e| {
             usage(format!(
                 "cannot read input file `{}` ({}): {e}",
@@ -463,7 +465,7 @@ fn build_archive(
             })
             .collect();
         let store = Store::open(&ws.store_dir);
-        let locked = engine::inputs::locked_file_digests(&plan, &lock, &store, &completed);
+        let locked = engine::plan::inputs::locked_file_digests(&plan, &lock, &store, &completed);
         for i in &inputs {
             if let Some(d) = locked.get(&i.path)
                 && d.hex() != i.blake3
@@ -546,7 +548,7 @@ struct RerunSummary {
     executed: usize,
     artifacts_compared: usize,
     differences: Vec<ArtifactDifference>,
-    failures: Vec<engine::run::Failure>,
+    failures: Vec<engine::ops::run::Failure>,
     lock_matches: bool,
 }
 
@@ -642,8 +644,10 @@ fn rerun(
                 .tempdir()
                 .map_err(|e| failed(format!("cannot create a temporary directory: {e}")))?;
             // An interrupt removes it too.
-            super::executor::install_interrupt_handler(&engine::executor::Interrupt::default());
-            _registered = Some(engine::scratch::register(temp.path()));
+            super::executor::install_interrupt_handler(
+                &engine::exec::executor::Interrupt::default(),
+            );
+            _registered = Some(engine::base::scratch::register(temp.path()));
             temp.path().to_path_buf()
         }
     };
@@ -686,22 +690,23 @@ fn rerun(
     let ws = if overrides.is_empty() {
         base
     } else {
-        let name = engine::sweep::overrides_name(&overrides);
+        let name = engine::plan::sweep::overrides_name(&overrides);
         base.for_experiment(&name).ok_or_else(|| {
             usage(format!(
                 "{shown}: its overrides do not make an experiment name (`{name}`)"
             ))
         })?
     };
-    let mut plan = engine::plan::load(&ws.pipeline_file, reg, &overrides).map_err(|e| {
-        usage(format!(
-            "{shown}: the archived pipeline does not load in this version of pipeline: {e}"
-        ))
-    })?;
+    let mut plan = engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options())
+        .map_err(|e| {
+            usage(format!(
+                "{shown}: the archived pipeline does not load in this version of pipeline: {e}"
+            ))
+        })?;
     // Every file the plan reads must come from the archive, and is read from its restored
     // copy (this also covers absolute paths, which the restored pipeline file still names).
     let all: Vec<usize> = (0..plan.stages.len()).collect();
-    for f in engine::inputs::file_inputs(&plan, &all) {
+    for f in engine::plan::inputs::file_inputs(&plan, &all) {
         if !restored.contains_key(&f.text) {
             return Err(usage(format!(
                 "{shown}: the archived pipeline reads `{}`, which the archive does not hold",
@@ -709,7 +714,7 @@ fn rerun(
             )));
         }
     }
-    engine::inputs::remap_file_inputs(&mut plan, &restored);
+    engine::plan::inputs::remap_file_inputs(&mut plan, &restored);
     // Every file input now reads a restored copy below the restore directory (an absolute
     // or `../` path of the original included).
     plan.allow_paths.push(root.clone());
@@ -746,7 +751,7 @@ fn rerun(
             eprintln!("note: {m}");
         }
     };
-    let report = engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice)?;
+    let report = engine::ops::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice)?;
     drop(sink);
 
     let rerun_artifacts: Vec<ArtifactEntry> = report

@@ -1,12 +1,12 @@
 //! What `push`, `pull` and `run --remote` share: choosing and opening the remote
-//! (`engine::remote_config`), and choosing the locks whose references move.
+//! (`engine::remote::config`), and choosing the locks whose references move.
 
+use engine::EngineError;
 use engine::Workspace;
-use engine::error::EngineError;
-use engine::lockfile::Lock;
 use engine::plan::Plan;
 use engine::remote::Remote;
-use engine::remote_config::{Chosen, choose, load_config};
+use engine::remote::config::{Chosen, choose, load_config};
+use engine::store::lock::Lock;
 use std::path::PathBuf;
 
 /// The remote of this command: `--remote`, else `PIPELINE_REMOTE`, else a default declared in
@@ -36,7 +36,7 @@ fn open_url(url: &str) -> Result<Remote, String> {
     Err(format!(
         "cannot use remote {}: this pipeline was built without remote caches (cargo feature \
          `remote`, on by default); rebuild with `cargo install --path . --features remote`",
-        engine::remote::redact_url(url)
+        engine::base::url::redact_url(url)
     ))
 }
 
@@ -75,9 +75,9 @@ pub fn selected_locks(
     sel: &LockSelection,
 ) -> Result<Vec<(String, Lock)>, EngineError> {
     if sel.all {
-        let mut locks = engine::gc::workspace_locks(&ws.for_baseline())?;
+        let mut locks = engine::store::locks::workspace_locks(&ws.for_baseline())?;
         for p in &sel.lock {
-            locks.extend(engine::gc::read_locks(std::slice::from_ref(p))?);
+            locks.extend(engine::store::locks::read_locks(std::slice::from_ref(p))?);
         }
         if locks.is_empty() {
             return Err(EngineError::Usage(format!(
@@ -90,13 +90,13 @@ pub fn selected_locks(
     let mut paths: Vec<PathBuf> = Vec::new();
     for name in &sel.exp {
         let base = ws.for_baseline();
-        let members: Vec<String> = engine::experiment::list(&base)?
+        let members: Vec<String> = engine::record::experiment::list(&base)?
             .into_iter()
             .map(|e| e.meta.name)
             .filter(|n| n == name || n.starts_with(&format!("{name}/")))
             .collect();
         if members.is_empty() {
-            engine::experiment::read(&base, name)?;
+            engine::record::experiment::read(&base, name)?;
         }
         for m in members {
             if let Some(e) = base.for_experiment(&m)
@@ -124,7 +124,7 @@ pub fn selected_locks(
             )));
         }
     }
-    let mut locks = engine::gc::read_locks(&paths)?;
+    let mut locks = engine::store::locks::read_locks(&paths)?;
     // Name experiment locks by their path, so that messages tell them apart.
     for ((name, _), path) in locks.iter_mut().zip(&paths) {
         if let Ok(rel) = path.strip_prefix(&ws.dir) {

@@ -3,7 +3,7 @@
 use super::{fail, load_recorded as load, print_json};
 use crate::Global;
 use engine::Registry;
-use engine::status::Action;
+use engine::ops::status::Action;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -19,14 +19,22 @@ pub struct Args {
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // The baseline found up to date is answered from its no-op record, without planning,
-    // when every fact it rested on still holds (engine::noop).
+    // when every fact it rested on still holds (engine::record::noop).
     let noop = a
         .force
         .is_empty()
-        .then(|| super::noop_request(g, reg, engine::noop::Command::Status, &a.targets, false))
+        .then(|| {
+            super::noop_request(
+                g,
+                reg,
+                engine::record::noop::Command::Status,
+                &a.targets,
+                false,
+            )
+        })
         .flatten();
     if let Some((ws, req)) = &noop
-        && let Some(report) = engine::noop::replay_status(ws, *req)
+        && let Some(report) = engine::ops::noop::replay_status(ws, *req)
     {
         return print_report(g, &a, &report);
     }
@@ -38,7 +46,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
     // would only add to its time.
     let plan = std::mem::ManuallyDrop::new(plan);
     let req = noop.map(|(_, r)| r);
-    let report = match engine::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
+    let report = match engine::ops::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
@@ -46,13 +54,13 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 }
 
 /// Prints a status report (JSON with --json); returns the exit code.
-fn print_report(g: &Global, a: &Args, report: &engine::status::StatusReport) -> u8 {
+fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport) -> u8 {
     if g.json {
         print_json(report);
         return 0;
     }
     // A sweep's member stages are summed up in one line per sweep unless --why asks.
-    let shown: Vec<&engine::status::StageStatus> = report
+    let shown: Vec<&engine::ops::status::StageStatus> = report
         .stages
         .iter()
         .filter(|s| s.group.is_none() || (a.why && s.action != Action::UpToDate))

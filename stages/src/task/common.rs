@@ -205,7 +205,7 @@ struct DemosYaml;
 struct TensorJson;
 
 /// [`read_task`], decoded once per run for every instance whose input holds the same bytes
-/// (see `engine::memo`).
+/// (see `engine::kind::memo`).
 pub(crate) fn shared_task(ctx: &StageContext<'_>, name: &str) -> Result<Arc<Task>, StageError> {
     ctx.decoded::<TaskYaml, _>(&[name], |ctx| read_task(ctx, name))
 }
@@ -483,7 +483,7 @@ pub fn action_list(task: &Task, actions: &[usize]) -> String {
 
 /// A seed per repetition, derived from the stage's own seed (independent streams).
 pub fn repetition_seed(stage_seed: u64, index: usize) -> u64 {
-    engine::seed::derive(stage_seed, &format!("repetition {index}"))
+    engine::base::seed::derive(stage_seed, &format!("repetition {index}"))
 }
 
 /// The stage's own seed, then `derived` seeds derived from it ([`repetition_seed`]): the

@@ -1,9 +1,9 @@
 //! Shared helpers of the affordance stage tests: the example pipeline's chain of stages run
-//! in memory through `engine::testing::run_kind`, with the seeds the engine would derive
+//! in memory through `engine::kind::testing::run_kind`, with the seeds the engine would derive
 //! for the stage names of `examples/affordances.yaml`.
 
 use engine::StageKind;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::{Value, json};
 use stages::affordance::{discretize, learn, recognition, simulate};
 use std::path::PathBuf;
@@ -64,7 +64,7 @@ impl Chain {
         world: Vec<u8>,
         trials: usize,
     ) -> Chain {
-        let seed = |name: &str| engine::seed::derive(pipeline_seed, name);
+        let seed = |name: &str| engine::base::seed::derive(pipeline_seed, name);
         let sim = run(
             &simulate::SimulateTrials,
             seed("trials"),
@@ -106,7 +106,7 @@ impl Chain {
     pub fn recognition(&self, pipeline_seed: u64, params: Value) -> engine::StageOutputs {
         run(
             &recognition::Recognition,
-            engine::seed::derive(pipeline_seed, "recognition"),
+            engine::base::seed::derive(pipeline_seed, "recognition"),
             params,
             &[
                 ("network", self.network()),

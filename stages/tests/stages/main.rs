@@ -1,5 +1,5 @@
 //! The stage kinds of the `stages` crate, each run in memory through
-//! `engine::testing::run_kind` against independent truth: the affordance half (simulation,
+//! `engine::kind::testing::run_kind` against independent truth: the affordance half (simulation,
 //! discretisation, learning, recognition and its sweep, statistics over seeds, the real
 //! Baltazar trials when `BALTAZAR_DATA` names them) and the task half (extraction, Table I,
 //! Fig. 7, Fig. 9, imitation, undemonstrated states, experimentation, the report). One test

@@ -5,7 +5,7 @@
 #![allow(clippy::needless_range_loop)] // tensors are indexed [action][state][next]
 
 use crate::task_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::task::extract::{ExtractTransitions, ProjectionSummary};
 use taskmodel::{Task, TransitionTensor, project_simplex_exact, structural_support};

@@ -1,0 +1,171 @@
+//! The files a run reads: the file inputs of a plan, the digests the lock recorded for them,
+//! and re-pointing them at other copies. Run archives use this to carry a pipeline's input
+//! files along and to re-execute the archived pipeline against restored copies elsewhere.
+//!
+//! File inputs are confined to the workspace ([`check_confined`]): a pipeline file, which
+//! may come from someone else, cannot make a run read (and an archive embed) `/etc/passwd`
+//! or `~/.ssh/id_rsa` unless the pipeline declares the place under `allow_paths:` or the
+//! user passes `--allow-outside`.
+
+use super::{Plan, Source};
+use crate::base::canonical::Digest;
+use crate::store::Store;
+use crate::store::lock::Lock;
+use crate::store::locks::old_records;
+use std::collections::BTreeMap;
+use std::path::{Component, Path, PathBuf};
+
+/// `path` made absolute with `.` and `..` resolved and, as far as it exists, symlinks
+/// followed: where reading it really reads.
+pub(crate) fn real_path(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    // The longest existing ancestor, resolved, then the rest as written.
+    let mut rest = Vec::new();
+    let mut head = out.as_path();
+    while let Some(parent) = head.parent() {
+        if let Ok(real) = head.canonicalize() {
+            let mut p = real;
+            p.extend(rest.iter().rev());
+            return p;
+        }
+        rest.push(head.file_name().map(PathBuf::from).unwrap_or_default());
+        head = parent;
+    }
+    out
+}
+
+/// Refuses file inputs outside the workspace (`plan.base`), after resolving `..` and
+/// symlinks, unless they lie under an `allow_paths:` entry or `plan.options.allow_outside` is set.
+/// An input its kind declares as its program (`InputSpec::program`: the interpreter a
+/// `command` stage runs) is not data and is not checked here. The message names the stage,
+/// the input and the path, never the file's content.
+pub fn check_confined(plan: &Plan) -> Result<(), String> {
+    if plan.options.allow_outside {
+        return Ok(());
+    }
+    let base = real_path(&plan.base);
+    let allowed: Vec<PathBuf> = plan.allow_paths.iter().map(|p| real_path(p)).collect();
+    let mut checked = std::collections::BTreeSet::new();
+    for inst in &plan.instances {
+        let kind = plan.stages[inst.stage].kind;
+        let program = |name: &str| kind.inputs().iter().any(|s| s.name == name && s.program);
+        for input in inst.inputs.iter().filter(|i| !program(&i.name)) {
+            for src in &input.sources {
+                let Source::File { text, path } = src else {
+                    continue;
+                };
+                if !checked.insert(path.clone()) {
+                    continue;
+                }
+                let real = real_path(path);
+                if real.starts_with(&base) || allowed.iter().any(|a| real.starts_with(a)) {
+                    continue;
+                }
+                return Err(format!(
+                    "stage `{}` input `{}`: file `{text}` ({}) is outside the workspace {}; a \
+                     pipeline file reads only files inside its own directory unless it lists \
+                     the place under `allow_paths:` in {} or you pass --allow-outside",
+                    inst.label,
+                    input.name,
+                    real.display(),
+                    base.display(),
+                    plan.file
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One file a plan reads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileInput {
+    /// The path as the pipeline names it, after `${...}` substitution (relative to the
+    /// pipeline file's directory, or absolute).
+    pub text: String,
+    /// Where the plan reads it.
+    pub path: PathBuf,
+}
+
+/// Every file input of the given stages (indices into `plan.stages`), once per path text, in
+/// the order the plan first reads them (stage order, instance order, input order).
+pub fn file_inputs(plan: &Plan, stages: &[usize]) -> Vec<FileInput> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for &s in stages {
+        for inst in &plan.instances[plan.stages[s].instances.clone()] {
+            for src in inst.inputs.iter().flat_map(|i| &i.sources) {
+                if let Source::File { text, path } = src
+                    && seen.insert(text.clone())
+                {
+                    out.push(FileInput {
+                        text: text.clone(),
+                        path: path.clone(),
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The content digest the lock records for each file input of the given stages, where it
+/// records one: an input wired to exactly one file. Plain stages are read from their lock
+/// block, matrix stages from their items object in `store` (skipped when it is missing).
+/// Keyed by the path text; when instances disagree, the first one in plan order wins (the
+/// caller compares with the file, so any disagreement is reported anyway).
+pub fn locked_file_digests(
+    plan: &Plan,
+    lock: &Lock,
+    store: &Store,
+    stages: &[usize],
+) -> BTreeMap<String, Digest> {
+    let mut out = BTreeMap::new();
+    for &s in stages {
+        let st = &plan.stages[s];
+        let (_, records) = old_records(Some(lock), &st.name, store);
+        for inst in &plan.instances[st.instances.clone()] {
+            let Some(rec) = records.get(&inst.label) else {
+                continue;
+            };
+            for input in &inst.inputs {
+                if let [Source::File { text, .. }] = input.sources.as_slice()
+                    && let Some(d) = rec.inputs.get(&input.name)
+                {
+                    out.entry(text.clone()).or_insert(*d);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Points every file input whose path text is a key of `paths` at the mapped path instead;
+/// returns how many sources were changed. Cache keys depend on file contents, not paths, so
+/// a plan re-pointed at identical copies computes the same keys and outputs.
+pub fn remap_file_inputs(plan: &mut Plan, paths: &BTreeMap<String, PathBuf>) -> usize {
+    let mut changed = 0;
+    for inst in &mut plan.instances {
+        for src in inst.inputs.iter_mut().flat_map(|i| i.sources.iter_mut()) {
+            if let Source::File { text, path } = src
+                && let Some(p) = paths.get(text.as_str())
+            {
+                *path = p.clone();
+                changed += 1;
+            }
+        }
+    }
+    changed
+}

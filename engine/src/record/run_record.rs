@@ -1,0 +1,241 @@
+//! The run record of the latest run (`artifacts/last-run/<stem>.json`) and the bundle of
+//! everything a run archive is built from.
+//!
+//! The record may hold wall-clock times: it is provenance, never an artifact, never hashed.
+
+use crate::base::canonical::Digest;
+use crate::base::events::RunEvent;
+use crate::exec::Status;
+use crate::exec::runner::Execution;
+use crate::plan::Plan;
+use crate::store::Store;
+use crate::store::error::EngineError;
+use crate::store::workspace::Workspace;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One instance's outcome in the run record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordInstance {
+    pub stage: String,
+    pub instance: String,
+    pub kind: String,
+    /// "executed", "cached", "failed", "skipped".
+    pub status: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<Digest>,
+    /// Output name → (file name, digest, size in bytes).
+    #[serde(default)]
+    pub outputs: BTreeMap<String, RecordOutput>,
+    #[serde(default)]
+    pub metrics: BTreeMap<String, f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ms: Option<f64>,
+    /// The execution's log (a command's stdout and stderr, bounded); never an artifact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordOutput {
+    pub file: String,
+    pub digest: Digest,
+    pub size: u64,
+}
+
+/// The persisted record of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Engine version that ran.
+    pub tool: String,
+    pub pipeline_file: String,
+    /// The pipeline file's text as run.
+    pub pipeline_yaml: String,
+    pub overrides: Vec<String>,
+    pub targets: Vec<String>,
+    pub forced: Vec<String>,
+    pub jobs: usize,
+    pub ok: bool,
+    /// Wall clock (milliseconds since the Unix epoch) at the start; provenance only.
+    pub started_unix_ms: u64,
+    pub duration_ms: f64,
+    pub events: Vec<RecordEvent>,
+    pub instances: Vec<RecordInstance>,
+    /// Per stage: its metrics (a matrix stage's summarised, see [`crate::record::metrics`]).
+    #[serde(default)]
+    pub stage_metrics: crate::record::metrics::StageMetrics,
+}
+
+/// A run event as stored (the same fields as [`RunEvent`], deserializable).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordEvent {
+    pub seq: u64,
+    pub stage: String,
+    pub instance: String,
+    pub kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ms: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub metrics: BTreeMap<String, f64>,
+}
+
+impl From<&RunEvent> for RecordEvent {
+    fn from(e: &RunEvent) -> Self {
+        RecordEvent {
+            seq: e.seq,
+            stage: e.stage.clone(),
+            instance: e.instance.clone(),
+            kind: e.kind.as_str().to_string(),
+            duration_ms: e.duration_ms,
+            message: e.message.clone(),
+            metrics: e.metrics.clone(),
+        }
+    }
+}
+
+pub fn record_path(ws: &Workspace) -> std::path::PathBuf {
+    ws.record_file.clone()
+}
+
+/// Reads the latest run record of the workspace's pipeline file.
+pub fn read_record(ws: &Workspace) -> Result<RunRecord, EngineError> {
+    let path = record_path(ws);
+    let bytes = std::fs::read(&path).map_err(|e| match &ws.experiment {
+        Some(name) => EngineError::Failed(format!(
+            "no run of experiment `{name}` recorded at {} ({e}); run `pipeline run --exp {name}` (with its --set flags) first",
+            path.display()
+        )),
+        None => EngineError::Failed(format!(
+            "no run record at {} ({e}); run `pipeline run` first",
+            path.display()
+        )),
+    })?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| EngineError::Failed(format!("{}: unreadable run record: {e}", path.display())))
+}
+
+/// Writes the run record; returns its bytes.
+pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec<u8>, EngineError> {
+    let bytes =
+        serde_json::to_vec(record).map_err(|e| EngineError::Failed(format!("run record: {e}")))?;
+    store.write_atomic(path, &bytes)?;
+    Ok(bytes)
+}
+
+/// The run record's instances: every instance of the run with its outcome, outputs (file
+/// names and sizes) and metrics.
+pub fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordInstance> {
+    let mut out = Vec::new();
+    for (inst, r) in plan.instances.iter().zip(&exec.results) {
+        if r.status == Status::NotInRun {
+            continue;
+        }
+        let kind = plan.stages[inst.stage].kind;
+        let outputs = r
+            .record
+            .iter()
+            .flat_map(|rec| rec.outputs.iter())
+            .map(|(name, d)| {
+                let file = kind
+                    .outputs()
+                    .iter()
+                    .find(|o| o.name == name)
+                    .map(|o| o.file)
+                    .unwrap_or("")
+                    .to_string();
+                let size = store.object_size(d).unwrap_or(0);
+                (
+                    name.clone(),
+                    RecordOutput {
+                        file,
+                        digest: *d,
+                        size,
+                    },
+                )
+            })
+            .collect();
+        out.push(RecordInstance {
+            stage: plan.stages[inst.stage].name.clone(),
+            instance: inst.label.clone(),
+            kind: kind.name().to_string(),
+            status: r.status.as_str().to_string(),
+            message: match &r.status {
+                Status::Failed(m) | Status::Skipped(m) => Some(m.clone()),
+                _ => None,
+            },
+            seed: Some(inst.seed),
+            key: r.record.as_ref().map(|rec| rec.key),
+            outputs,
+            metrics: r.metrics.clone(),
+            duration_ms: r.duration_ms,
+            log: r.log.clone(),
+        });
+    }
+    out
+}
+
+/// One artifact of the latest run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BundleArtifact {
+    pub stage: String,
+    pub instance: String,
+    pub output: String,
+    pub file: String,
+    pub digest: Digest,
+    pub size: u64,
+}
+
+/// Everything a run archive is built from: the pipeline file as run, the overrides, the lock,
+/// the run record (events, metrics) and the artifacts (read their bytes with
+/// [`RunBundle::read_artifact`], which re-hashes them).
+pub struct RunBundle {
+    pub pipeline_file: String,
+    pub pipeline_yaml: String,
+    pub overrides: Vec<String>,
+    /// The lock's text (empty if there is none).
+    pub lock_yaml: String,
+    pub record: RunRecord,
+    pub artifacts: Vec<BundleArtifact>,
+    store: Store,
+}
+
+impl RunBundle {
+    pub fn read_artifact(&self, digest: &Digest) -> Result<Vec<u8>, EngineError> {
+        Ok(self.store.get(digest)?)
+    }
+}
+
+/// The bundle of the latest run of the workspace's pipeline file.
+pub fn run_bundle(ws: &Workspace) -> Result<RunBundle, EngineError> {
+    let record = read_record(ws)?;
+    let lock_yaml = std::fs::read_to_string(&ws.lock_file).unwrap_or_default();
+    let mut artifacts = Vec::new();
+    for i in &record.instances {
+        for (name, o) in &i.outputs {
+            artifacts.push(BundleArtifact {
+                stage: i.stage.clone(),
+                instance: i.instance.clone(),
+                output: name.clone(),
+                file: o.file.clone(),
+                digest: o.digest,
+                size: o.size,
+            });
+        }
+    }
+    Ok(RunBundle {
+        pipeline_file: record.pipeline_file.clone(),
+        pipeline_yaml: record.pipeline_yaml.clone(),
+        overrides: record.overrides.clone(),
+        lock_yaml,
+        artifacts,
+        store: Store::open(&ws.store_dir),
+        record,
+    })
+}
