@@ -20,7 +20,7 @@ recognition:
 # The paper's Fig. 6 (per-slot transition diagrams) is not available; these are the numbers
 # that exact queries of structure S1 (BDeu ESS 1) fitted to the 254 public Baltazar trials
 # give through the operator mapping of datasets/recycling/task.yaml (docs/modelling.md §4;
-# stages/tests/task_extract.rs recomputes them).
+# stages/tests/stages/task_extract.rs recomputes them).
 outcome_table:
   source: "[I] S1 (BDeu ESS 1) fitted to the 254 public Baltazar trials, through this task's operator mapping (Fig. 6 of the paper is not available)"
   rows:
