@@ -16,153 +16,56 @@ use robotworld::{
 
 type Knob = (String, fn(&mut World, usize) -> &mut f64, usize, f64);
 
+/// A knob on one field of the world: its name, where it lives, the kind index it needs and
+/// its upper bound (its lower bound is 0).
+macro_rules! knob {
+    ($($field:ident).+, $max:expr) => {{
+        fn field(w: &mut World, _: usize) -> &mut f64 {
+            &mut w.$($field).+
+        }
+        let name = stringify!($($field).+).replace(' ', "");
+        (name, field as fn(&mut World, usize) -> &mut f64, 0, $max)
+    }};
+    (kind $n:expr, $i:expr, $field:ident, $max:expr) => {{
+        fn field(w: &mut World, i: usize) -> &mut f64 {
+            &mut w.kinds[i].$field
+        }
+        let name = format!("{} {}", $n, stringify!($field));
+        (name, field as fn(&mut World, usize) -> &mut f64, $i, $max)
+    }};
+}
+
 fn knobs(world: &World) -> Vec<Knob> {
+    const INF: f64 = f64::INFINITY;
     let mut k: Vec<Knob> = vec![
-        (
-            "hand.aperture_m".into(),
-            |w, _| &mut w.hand.aperture_m,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "hand.capture_fraction".into(),
-            |w, _| &mut w.hand.capture_fraction,
-            0,
-            1.0,
-        ),
-        (
-            "hand.grip_force_n".into(),
-            |w, _| &mut w.hand.grip_force_n,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "hand.finger_speed_m_s".into(),
-            |w, _| &mut w.hand.finger_speed_m_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "grasp.lift_speed_m_s".into(),
-            |w, _| &mut w.grasp.lift_speed_m_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "grasp.position_sd_m".into(),
-            |w, _| &mut w.grasp.position_sd_m,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "grasp.slip_min_s".into(),
-            |w, _| &mut w.grasp.slip_min_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "grasp.slip_max_s".into(),
-            |w, _| &mut w.grasp.slip_max_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "hand.mass_kg".into(),
-            |w, _| &mut w.hand.mass_kg,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "hand.radius_m".into(),
-            |w, _| &mut w.hand.radius_m,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "grasp.bump_speed_fraction".into(),
-            |w, _| &mut w.grasp.bump_speed_fraction,
-            0,
-            1.0,
-        ),
-        (
-            "tap.hand_speed_m_s".into(),
-            |w, _| &mut w.tap.hand_speed_m_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "tap.follow_through_s".into(),
-            |w, _| &mut w.tap.follow_through_s,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "tap.aim_sd_m".into(),
-            |w, _| &mut w.tap.aim_sd_m,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "noise.grip_log_sd".into(),
-            |w, _| &mut w.noise.grip_log_sd,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "noise.breakaway_log_sd".into(),
-            |w, _| &mut w.noise.breakaway_log_sd,
-            0,
-            f64::INFINITY,
-        ),
-        (
-            "noise.restitution_sd".into(),
-            |w, _| &mut w.noise.restitution_sd,
-            0,
-            f64::INFINITY,
-        ),
+        knob!(hand.aperture_m, INF),
+        knob!(hand.capture_fraction, 1.0),
+        knob!(hand.grip_force_n, INF),
+        knob!(hand.finger_speed_m_s, INF),
+        knob!(grasp.lift_speed_m_s, INF),
+        knob!(grasp.position_sd_m, INF),
+        knob!(grasp.slip_min_s, INF),
+        knob!(grasp.slip_max_s, INF),
+        knob!(hand.mass_kg, INF),
+        knob!(hand.radius_m, INF),
+        knob!(grasp.bump_speed_fraction, 1.0),
+        knob!(tap.hand_speed_m_s, INF),
+        knob!(tap.follow_through_s, INF),
+        knob!(tap.aim_sd_m, INF),
+        knob!(noise.grip_log_sd, INF),
+        knob!(noise.breakaway_log_sd, INF),
+        knob!(noise.restitution_sd, INF),
     ];
-    for i in 0..world.kinds.len() {
-        let n = format!(
-            "kinds[{i}] {} {}",
-            world.kinds[i].shape.name(),
-            world.kinds[i].size.name()
-        );
-        k.push((
-            format!("{n} width_m"),
-            |w, i| &mut w.kinds[i].width_m,
-            i,
-            f64::INFINITY,
-        ));
-        k.push((
-            format!("{n} mass_kg"),
-            |w, i| &mut w.kinds[i].mass_kg,
-            i,
-            f64::INFINITY,
-        ));
-        k.push((
-            format!("{n} friction"),
-            |w, i| &mut w.kinds[i].friction,
-            i,
-            f64::INFINITY,
-        ));
-        k.push((
-            format!("{n} restitution"),
-            |w, i| &mut w.kinds[i].restitution,
-            i,
-            1.0,
-        ));
-        k.push((
-            format!("{n} grip_friction"),
-            |w, i| &mut w.kinds[i].grip_friction,
-            i,
-            f64::INFINITY,
-        ));
-        k.push((
-            format!("{n} breakaway_m_s"),
-            |w, i| &mut w.kinds[i].breakaway_m_s,
-            i,
-            f64::INFINITY,
-        ));
+    for (i, kind) in world.kinds.iter().enumerate() {
+        let n = format!("kinds[{i}] {} {}", kind.shape.name(), kind.size.name());
+        k.extend([
+            knob!(kind n, i, width_m, INF),
+            knob!(kind n, i, mass_kg, INF),
+            knob!(kind n, i, friction, INF),
+            knob!(kind n, i, restitution, 1.0),
+            knob!(kind n, i, grip_friction, INF),
+            knob!(kind n, i, breakaway_m_s, INF),
+        ]);
     }
     k
 }

@@ -197,6 +197,16 @@ struct Impact {
     restitution: f64,
 }
 
+/// One attempt of a striking motion (grasp or tap): who acts, on what kind, with which
+/// actuation factor and impact response.
+#[derive(Clone, Copy)]
+struct Attempt<'a> {
+    actor: &'a Actor,
+    kind: &'a Kind,
+    eps: f64,
+    impact: Impact,
+}
+
 /// What happened in the window, before measurement noise.
 struct Motion<H: Fn(f64) -> Vec2, O: Fn(f64) -> Vec2> {
     hand: H,
@@ -255,22 +265,27 @@ impl World {
             decel,
             restitution,
         };
+        let attempt = Attempt {
+            actor,
+            kind,
+            eps,
+            impact: object,
+        };
         let effects = match action {
-            Action::Grasp => self.grasp_motion(actor, kind, eps, &object, rng),
-            Action::Tap => self.tap_motion(actor, kind, eps, &object, rng),
+            Action::Grasp => self.grasp_motion(&attempt, rng),
+            Action::Tap => self.tap_motion(&attempt, rng),
             Action::Touch => self.touch_motion(actor, eps, rng),
         };
         self.measure(effects, rng)
     }
 
-    fn grasp_motion<R: Rng + ?Sized>(
-        &self,
-        actor: &Actor,
-        kind: &Kind,
-        eps: f64,
-        impact: &Impact,
-        rng: &mut R,
-    ) -> Effects {
+    fn grasp_motion<R: Rng + ?Sized>(&self, attempt: &Attempt, rng: &mut R) -> Effects {
+        let Attempt {
+            actor,
+            kind,
+            eps,
+            impact,
+        } = *attempt;
         let p = &self.grasp;
         let speed = actor.speed_for(Action::Grasp);
         let hand = &self.hand;
@@ -341,14 +356,13 @@ impl World {
         })
     }
 
-    fn tap_motion<R: Rng + ?Sized>(
-        &self,
-        actor: &Actor,
-        kind: &Kind,
-        eps: f64,
-        impact: &Impact,
-        rng: &mut R,
-    ) -> Effects {
+    fn tap_motion<R: Rng + ?Sized>(&self, attempt: &Attempt, rng: &mut R) -> Effects {
+        let Attempt {
+            actor,
+            kind,
+            eps,
+            impact,
+        } = *attempt;
         let p = &self.tap;
         let speed = actor.speed_for(Action::Tap);
         let hand = &self.hand;

@@ -76,36 +76,42 @@ fn default_viewpoint_errs_about_ten_percent_for_every_action() {
     }
 }
 
-#[test]
-fn slower_demonstrator_errs_more_on_grasps_step_by_step() {
+/// Asserts that `action`'s recognition error rises strictly along `values` of one knob of
+/// the demonstrator (`set` writes the value into a copy of the default viewpoint).
+fn error_rises_along(values: [f64; 4], set: fn(&mut Viewpoint, f64), action: Action, knob: &str) {
     let world = World::default_world().unwrap();
     let mut last = -1.0;
-    for speed in [1.3, 1.1, 0.9, 0.7] {
+    for value in values {
         let mut view = world.viewpoint;
-        view.demonstrator.speed = speed;
-        let e = external_errors(&world, &view, Evidence::Effects, 2, 300)[Action::Grasp.index()];
+        set(&mut view, value);
+        let e = external_errors(&world, &view, Evidence::Effects, 2, 300)[action.index()];
         assert!(
             e > last,
-            "speed {speed}: grasp error {e:.3} not above {last:.3}"
+            "{knob} {value}: {} error {e:.3} not above {last:.3}",
+            action.name()
         );
         last = e;
     }
 }
 
 #[test]
+fn slower_demonstrator_errs_more_on_grasps_step_by_step() {
+    error_rises_along(
+        [1.3, 1.1, 0.9, 0.7],
+        |view, speed| view.demonstrator.speed = speed,
+        Action::Grasp,
+        "speed",
+    );
+}
+
+#[test]
 fn shorter_demonstrator_touches_err_more() {
-    let world = World::default_world().unwrap();
-    let mut last = -1.0;
-    for hold in [1.2, 0.8, 0.5, 0.3] {
-        let mut view = world.viewpoint;
-        view.demonstrator.hold = hold;
-        let e = external_errors(&world, &view, Evidence::Effects, 2, 300)[Action::Touch.index()];
-        assert!(
-            e > last,
-            "hold {hold}: touch error {e:.3} not above {last:.3}"
-        );
-        last = e;
-    }
+    error_rises_along(
+        [1.2, 0.8, 0.5, 0.3],
+        |view, hold| view.demonstrator.hold = hold,
+        Action::Touch,
+        "hold",
+    );
 }
 
 #[test]
