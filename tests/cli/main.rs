@@ -9,6 +9,7 @@ mod common;
 mod archive_affordances;
 mod archive_cli;
 mod behaviour;
+mod book;
 mod build_once;
 mod code_identity;
 mod command;
