@@ -250,12 +250,19 @@ fn kinds_reference() -> String {
             "\n## `{}` (version {})\n\n{}\n",
             kind["name"].as_str().unwrap(),
             kind["version"],
-            kind["doc"].as_str().unwrap()
+            markdown_text(kind["doc"].as_str().unwrap())
         );
         page += &ports_table(&kind["inputs"], "input");
         page += &ports_table(&kind["outputs"], "output");
     }
     page
+}
+
+/// Text that Markdown shows as written: no table cell breaks, no HTML tags.
+fn markdown_text(text: &str) -> String {
+    text.replace('|', "\\|")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 fn ports_table(ports: &serde_json::Value, what: &str) -> String {
@@ -278,7 +285,7 @@ fn ports_table(ports: &serde_json::Value, what: &str) -> String {
             .as_str()
             .map(|f| format!("`{f}` "))
             .unwrap_or_default();
-        let doc = port["doc"].as_str().unwrap_or("").replace('|', "\\|");
+        let doc = markdown_text(port["doc"].as_str().unwrap_or(""));
         table += &format!(
             "| `{}` | {file}{} | {doc} |\n",
             port["name"].as_str().unwrap(),
