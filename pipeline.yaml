@@ -21,8 +21,8 @@ params:
   paper: datasets/paper/results.yaml
   # BIRL: confidence, discount, reward box, grid step, PolicyWalk length (docs/modelling.md §5).
   # eta is the user's confidence in the demonstrator; the paper gives no value, and 3 was
-  # CHOSEN by looking at Table I's Exp. 2 (an independent implementation on the model from
-  # the real trials suggested 5). On the model the simulated world gives here, eta 5 lets the
+  # set by looking at Table I's Exp. 2, which makes Exp. 2 CALIBRATED (the library default
+  # is 5). On the model the simulated world gives here, eta 5 lets the
   # MAP reward fit Demo2's wrong (Ball, Ball) -> GrR pair: Exp. 2 matches the paper's
   # Learned2 at 85/100 seeds with eta 5 and at 100/100 with eta 3. The report's section 4.2
   # (the Table I sweep) shows how Table I depends on eta and refine_map.
@@ -316,6 +316,49 @@ stages:
         y: params.refine_map
         aggregate: {at_least: 19}
         title: "Table I, Exp. 2: pipeline seeds (of 11) passing at >= 19/20 BIRL seeds"
+  # Table I and Fig. 7 under three readings of the operator's effect->outcome mapping
+  # (the sweep `mapping_sensitivity` below; the mapping is a value the paper does not give).
+  mapping_table1:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.mapping_sensitivity.table1.metrics
+    params:
+      sweep: mapping_sensitivity
+      points: ${experiments.mapping_sensitivity.points}
+      stage: table1
+      about: >-
+        The operator's mapping from predicted effects to slot outcomes is this project's
+        reading of the paper (datasets/recycling/task.yaml). Two other readings, declared
+        as datasets: task-displaced-stays.yaml (a small ball tapped at medium speed stays in
+        its slot) and task-ball-put-back.yaml (a ball grasped and held is put back in
+        its slot, not dropped in the wrong bin). Each member extracts its own world model from the same network and counts,
+        over 20 derived BIRL seeds, how often Exp. 1 is optimal in all 15 states and Exp. 2
+        equals the paper's Learned2.
+      columns: [exp1_seeds_passing, exp2_seeds_passing]
+      heatmap:
+        metric: exp2_seeds_passing
+        x: params.task
+        aggregate: mean
+        title: "Table I, Exp. 2: derived BIRL seeds (of 20) passing, per mapping"
+  mapping_fig7:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.mapping_sensitivity.fig7.metrics
+    params:
+      sweep: mapping_sensitivity
+      points: ${experiments.mapping_sensitivity.points}
+      stage: fig7
+      about: >-
+        Fig. 7 under the same three mappings: the learned policy's exact probability of
+        reaching the goal from (Box, ball) in each mapping's simulated world, beside the
+        best any policy reaches there (the rate's ceiling).
+      columns: [exact_success, best_success]
+      decimals: 3
+      heatmap:
+        metric: exact_success
+        x: params.task
+        aggregate: mean
+        title: "Fig. 7: P(goal from (Box, ball)) of the learned policy, per mapping"
   report:
     uses: report
     inputs:
@@ -356,6 +399,8 @@ stages:
       experimentation_loss_svg: experimentation.loss_svg
       table1_sweep: table1_sensitivity.markdown
       table1_sweep_svg: table1_sensitivity.heatmap_svg
+      mapping_table1: mapping_table1.markdown
+      mapping_fig7: mapping_fig7.markdown
 
 # Sweeps (`pipeline exp run NAME`, `pipeline exp show NAME`): every combination of the grid
 # is a member experiment, the pipeline run with those overrides, kept under
@@ -364,9 +409,20 @@ stages:
 # (`experiments.NAME.STAGE.OUTPUT`): then the members' stages it needs run with the pipeline.
 experiments:
   eta_sensitivity:
-    doc: Table I and Fig. 9 against the BIRL confidence eta, refine_map and the pipeline seed
+    doc: Table I against the BIRL confidence eta, refine_map and the pipeline seed
     grid:
       params.eta: [1, 2, 3, 4, 5, 10]
       params.refine_map: [true, false]
       seed: {range: [1, 12]}
-    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig9.worst_mean_within]
+    # Only what the members compute: Fig. 9 at every member would be 132 x 1,100 BIRL
+    # trials (about 90 times the rest of the run).
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing]
+  mapping_sensitivity:
+    doc: Table I and Fig. 7 under three readings of the operator's effect->outcome mapping
+    grid:
+      params.task:
+        - datasets/recycling/task.yaml
+        - datasets/recycling/task-displaced-stays.yaml
+        - datasets/recycling/task-ball-put-back.yaml
+    # Fig. 9 is left out: 1,100 BIRL trials per member would double the run.
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]

@@ -4,7 +4,7 @@
 # (stages/src/task/paper.rs); unknown fields are rejected.
 #
 # Tags as in docs/modelling.md: [S] stated in the paper, [I] inferred or computed from public
-# data or by an independent implementation (the computation is named), [G] chosen. Only [S]
+# data (the computation is named and in this repository), [G] chosen. Only [S]
 # entries are the paper's own numbers; the others are reference values where the paper
 # prints none.
 
@@ -50,26 +50,4 @@ fig9:
   policies_per_trial: 3
   max_error_rate: 0.15
   wrong_actions_percent: 1.0
-  # The figure's curve is not available. These points are not the paper's: an independent
-  # numpy implementation of the same reconstructed protocol (eta 5, gamma 0.9, 3,000 steps,
-  # 100 trials per rate, on the model of S1 and the real trials; its code is not part of this
-  # repository, docs/modelling.md §8) gave them; kept as a reference shape: flat near 0 up
-  # to about 15 %, then a steep rise.
-  prototype:
-    source: "[I] an independent numpy implementation of the reconstructed protocol (not the paper's data): eta 5, gamma 0.9, 3,000 steps, 100 trials per rate"
-    points:
-      - {error_rate: 0.0, wrong_actions_percent: 0.1}
-      - {error_rate: 0.05, wrong_actions_percent: 0.5}
-      - {error_rate: 0.10, wrong_actions_percent: 0.7}
-      - {error_rate: 0.15, wrong_actions_percent: 1.7}
-      - {error_rate: 0.20, wrong_actions_percent: 2.3}
-      - {error_rate: 0.25, wrong_actions_percent: 4.3}
-      - {error_rate: 0.30, wrong_actions_percent: 4.6}
-      - {error_rate: 0.40, wrong_actions_percent: 9.5}
-      - {error_rate: 0.50, wrong_actions_percent: 17.7}
-
-# Peers on the same kind of machine.
-speed:
-  source: "[I] an independent numpy PolicyWalk and the numpy Fig. 9 protocol, timed on the project's machine"
-  numpy_policy_walk_steps_per_s: 11500
-  numpy_protocol_seconds: 360
+  # The figure's curve itself is not available; only the statement above is compared.

@@ -24,6 +24,14 @@ pub const EMBEDDED: &[(&str, &str)] = &[
         include_str!("../../datasets/recycling/demos.yaml"),
     ),
     (
+        "datasets/recycling/task-displaced-stays.yaml",
+        include_str!("../../datasets/recycling/task-displaced-stays.yaml"),
+    ),
+    (
+        "datasets/recycling/task-ball-put-back.yaml",
+        include_str!("../../datasets/recycling/task-ball-put-back.yaml"),
+    ),
+    (
         "datasets/paper/results.yaml",
         include_str!("../../datasets/paper/results.yaml"),
     ),

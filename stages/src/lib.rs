@@ -15,6 +15,7 @@
 pub mod affordance;
 pub mod code;
 pub mod effects;
+pub mod interval;
 pub mod limits;
 pub mod outputs;
 pub mod pairs;

@@ -50,7 +50,8 @@ pub use report::{
     outcome_table_markdown, slot_diagrams,
 };
 pub use rollout::{
-    GoalTime, Rollout, RolloutEnd, RolloutStep, goal_state, goal_time, rollout, step_outcome,
+    GoalTime, Rollout, RolloutEnd, RolloutStep, best_goal_probability, goal_state, goal_time,
+    rollout, step_outcome,
 };
 pub use task::{
     EffectCase, Equality, EqualityKind, NetworkVocabulary, OutcomeMapping, OutcomeRule, Primitive,

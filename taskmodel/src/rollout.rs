@@ -173,3 +173,45 @@ pub fn goal_time(
         invalid: failed,
     }
 }
+
+/// The largest probability any policy (even one that changes with the step) can give of
+/// reaching the goal from `start` within `max_steps` actions in `world`: finite-horizon value
+/// iteration, `V_0 = 1` at the goal and 0 elsewhere, `V_{t+1}(x) = max_a Σ_y P[a][x][y]
+/// V_t(y)` away from the goal and the invalid state (sums in state order). The ceiling a
+/// learned policy's success rate is judged against: what bounds it is the world, not the
+/// learner.
+pub fn best_goal_probability(
+    task: &Task,
+    world: &TransitionTensor,
+    start: usize,
+    max_steps: usize,
+) -> f64 {
+    let n = world.num_states();
+    let (goal, invalid) = (goal_state(task), task.invalid_state());
+    let mut v = vec![0.0; n];
+    v[goal] = 1.0;
+    for _ in 0..max_steps {
+        let next: Vec<f64> = (0..n)
+            .map(|x| {
+                if x == goal {
+                    return 1.0;
+                }
+                if x == invalid {
+                    return 0.0;
+                }
+                (0..world.num_actions())
+                    .map(|a| {
+                        world
+                            .row(a, x)
+                            .iter()
+                            .zip(&v)
+                            .map(|(p, w)| p * w)
+                            .sum::<f64>()
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        v = next;
+    }
+    v[start]
+}

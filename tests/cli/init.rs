@@ -10,6 +10,8 @@ const FILES: &[&str] = &[
     "datasets/world.yaml",
     "datasets/recycling/task.yaml",
     "datasets/recycling/demos.yaml",
+    "datasets/recycling/task-displaced-stays.yaml",
+    "datasets/recycling/task-ball-put-back.yaml",
     "datasets/paper/results.yaml",
 ];
 

@@ -30,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{goal_state, perturb_model, true_world};
 
 use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
+use crate::interval::{mean_sd, t_interval, wilson};
 use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
 pub struct ExperimentationRun;
@@ -271,9 +272,20 @@ pub struct LevelCurve {
     pub runs: usize,
     pub scored: usize,
     pub mean_correct: Vec<f64>,
+    /// Sample standard deviation over the runs of the states correct, per episode.
+    pub sd_correct: Vec<f64>,
     /// Share of runs with every scored state correct, per episode.
     pub all_correct: Vec<f64>,
     pub mean_value_loss: Vec<f64>,
+    /// Sample standard deviation over the runs of the value loss, per episode.
+    pub sd_value_loss: Vec<f64>,
+    /// Runs whose value loss after the last episode is above / below the one before acting.
+    pub runs_loss_worse: usize,
+    pub runs_loss_better: usize,
+    /// Mean and sample standard deviation over the runs of (value loss after the last
+    /// episode − before acting): the paired change.
+    pub mean_loss_change: f64,
+    pub sd_loss_change: f64,
     pub mean_model_error: f64,
     pub mean_actions_per_episode: f64,
 }
@@ -357,25 +369,7 @@ impl Stage for Experimentation {
         }
         let mut levels: Vec<LevelCurve> = by_level
             .values()
-            .map(|rs| {
-                let n = rs.len() as f64;
-                let mean = |f: &dyn Fn(&RunResult, usize) -> f64| -> Vec<f64> {
-                    (0..=episodes)
-                        .map(|k| rs.iter().map(|r| f(r, k)).sum::<f64>() / n)
-                        .collect()
-                };
-                let total_actions: usize = rs.iter().map(|r| r.actions.iter().sum::<usize>()).sum();
-                LevelCurve {
-                    level: rs[0].level,
-                    runs: rs.len(),
-                    scored: rs[0].scored,
-                    mean_correct: mean(&|r, k| r.correct[k] as f64),
-                    all_correct: mean(&|r, k| f64::from(u8::from(r.correct[k] == r.scored))),
-                    mean_value_loss: mean(&|r, k| r.value_loss[k]),
-                    mean_model_error: rs.iter().map(|r| r.model_error).sum::<f64>() / n,
-                    mean_actions_per_episode: total_actions as f64 / (n * episodes.max(1) as f64),
-                }
-            })
+            .map(|rs| level_curve(rs, episodes))
             .collect();
         levels.sort_by(|a, b| a.level.total_cmp(&b.level));
         let summary = ExperimentationSummary {
@@ -400,6 +394,89 @@ impl Stage for Experimentation {
     }
 }
 
+/// One level's runs averaged per episode (sums in the runs' order).
+fn level_curve(rs: &[&RunResult], episodes: usize) -> LevelCurve {
+    let n = rs.len() as f64;
+    let per_episode = |f: &dyn Fn(&RunResult, usize) -> f64| -> (Vec<f64>, Vec<f64>) {
+        (0..=episodes)
+            .map(|k| {
+                let values: Vec<f64> = rs.iter().map(|r| f(r, k)).collect();
+                let (mean, sd, _) = mean_sd(&values);
+                (mean, sd)
+            })
+            .unzip()
+    };
+    let total_actions: usize = rs.iter().map(|r| r.actions.iter().sum::<usize>()).sum();
+    let (mean_correct, sd_correct) = per_episode(&|r, k| r.correct[k] as f64);
+    let (all_correct, _) = per_episode(&|r, k| f64::from(u8::from(r.correct[k] == r.scored)));
+    let (mean_value_loss, sd_value_loss) = per_episode(&|r, k| r.value_loss[k]);
+    let change = |r: &RunResult| r.value_loss[episodes] - r.value_loss[0];
+    let changes: Vec<f64> = rs.iter().map(|r| change(r)).collect();
+    let (mean_loss_change, sd_loss_change, _) = mean_sd(&changes);
+    LevelCurve {
+        level: rs[0].level,
+        runs: rs.len(),
+        scored: rs[0].scored,
+        mean_correct,
+        sd_correct,
+        all_correct,
+        mean_value_loss,
+        sd_value_loss,
+        runs_loss_worse: rs.iter().filter(|r| change(r) > 1e-12).count(),
+        runs_loss_better: rs.iter().filter(|r| change(r) < -1e-12).count(),
+        mean_loss_change,
+        sd_loss_change,
+        mean_model_error: rs.iter().map(|r| r.model_error).sum::<f64>() / n,
+        mean_actions_per_episode: total_actions as f64 / (n * episodes.max(1) as f64),
+    }
+}
+
+/// Whether acting changed the value loss, by the 95 % t interval of the runs' paired change
+/// (after the last episode − before acting): *lowered* or *raised* when the interval
+/// excludes 0, else *did not significantly change*.
+pub fn loss_verdict(l: &LevelCurve) -> &'static str {
+    match t_interval(l.mean_loss_change, l.sd_loss_change, l.runs) {
+        Some(i) if i.hi < 0.0 => "lowered",
+        Some(i) if i.lo > 0.0 => "raised",
+        _ => "did not significantly change",
+    }
+}
+
+fn dash() -> String {
+    "–".to_string()
+}
+
+/// One sentence per level: what acting did to the value loss and to the runs with every
+/// state correct, from the numbers.
+fn verdicts(s: &ExperimentationSummary) -> String {
+    let mut out = String::from("What acting did, per level (computed from the table):\n\n");
+    for l in &s.levels {
+        let last = s.episodes;
+        let all = |k: usize| (l.all_correct[k] * l.runs as f64).round() as usize;
+        out.push_str(&format!(
+            "- level {}: acting {} the value loss ({} → {}, paired change {} with 95 % t \
+             interval {}); it ended higher than it started in {}/{} runs and lower in {}/{}; \
+             runs with every state correct {}/{} → {}/{}.\n",
+            l.level,
+            loss_verdict(l),
+            format_fixed(l.mean_value_loss[0], 3),
+            format_fixed(l.mean_value_loss[last], 3),
+            format_fixed(l.mean_loss_change, 3),
+            t_interval(l.mean_loss_change, l.sd_loss_change, l.runs)
+                .map_or_else(dash, |i| i.brackets(1.0, 3)),
+            l.runs_loss_worse,
+            l.runs,
+            l.runs_loss_better,
+            l.runs,
+            all(0),
+            l.runs,
+            all(last),
+            l.runs
+        ));
+    }
+    out
+}
+
 #[derive(Clone, Copy)]
 enum Metric {
     Correct,
@@ -410,11 +487,11 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
     let scored = s.levels.first().map_or(0, |l| l.scored);
     let (title, y) = match metric {
         Metric::Correct => (
-            "Experimentation: states correct (mean over runs)",
+            "Experimentation: states correct (mean over runs, 95 % t band)",
             format!("states correct (of {scored})"),
         ),
         Metric::Loss => (
-            "Experimentation: value loss (mean over runs)",
+            "Experimentation: value loss (mean over runs, 95 % t band)",
             "value lost against the optimal policy, per state".to_string(),
         ),
     };
@@ -434,21 +511,25 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
         Marker::Cross,
     ];
     for (i, l) in s.levels.iter().enumerate() {
-        let values = match metric {
-            Metric::Correct => &l.mean_correct,
-            Metric::Loss => &l.mean_value_loss,
+        let (values, sds) = match metric {
+            Metric::Correct => (&l.mean_correct, &l.sd_correct),
+            Metric::Loss => (&l.mean_value_loss, &l.sd_value_loss),
         };
         let points = values
             .iter()
+            .zip(sds)
             .enumerate()
-            .map(|(k, &v)| Point::new(k as f64, v))
+            .map(|(k, (&v, &sd))| match t_interval(v, sd, l.runs) {
+                Some(i) => Point::with_sd(k as f64, v, i.half_width()),
+                None => Point::new(k as f64, v),
+            })
             .collect();
         c = c.with_series(
             Series::new(
                 format!("inaccuracy level {} ({} runs)", l.level, l.runs),
                 points,
             )
-            .spread(SpreadStyle::None)
+            .spread(SpreadStyle::Band)
             .marker(if values.len() > 25 {
                 Marker::None
             } else {
@@ -510,11 +591,22 @@ fn tables(
                 },
                 what.to_string(),
             ];
+            let sds = match what {
+                "states correct (mean)" => Some(&l.sd_correct),
+                "value loss (mean)" => Some(&l.sd_value_loss),
+                _ => None,
+            };
             row.extend(shown.iter().map(|&k| {
+                let ci = sds
+                    .and_then(|sd| t_interval(values[k], sd[k], l.runs))
+                    .map_or_else(String::new, |i| format!(" {}", i.brackets(1.0, digits)));
                 if what == "runs all correct" {
-                    format!("{} %", format_fixed(100.0 * values[k], digits))
+                    let all = (values[k] * l.runs as f64).round() as usize;
+                    let ci = wilson(all, l.runs)
+                        .map_or_else(String::new, |i| format!(" {}", i.brackets(100.0, 0)));
+                    format!("{} %{ci}", format_fixed(100.0 * values[k], digits))
                 } else {
-                    format_fixed(values[k], digits)
+                    format!("{}{ci}", format_fixed(values[k], digits))
                 }
             }));
             md.push_row(row)?;
@@ -545,6 +637,11 @@ fn tables(
         strength = s.prior_strength,
     );
     text.push_str(&md.to_markdown());
+    text.push_str(
+        "\nIn brackets: 95 % intervals over the runs (Student's t for the means, Wilson for \
+         the share of runs with every state correct).\n\n",
+    );
+    text.push_str(&verdicts(s));
     if let Some(l) = s.levels.last() {
         text.push_str(&format!(
             "\n{} episodes; about {} actions per episode.\n",

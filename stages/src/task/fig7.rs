@@ -17,10 +17,11 @@ use figures::{Table, format_fixed, palette};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use taskmodel::{Rollout, RolloutEnd, Task, goal_time, rollout, true_world};
+use taskmodel::{Rollout, RolloutEnd, Task, best_goal_probability, goal_time, rollout, true_world};
 
 use super::common::{shared_task, shared_tensor};
 use super::table1::Table1Summary;
+use crate::interval::wilson;
 use crate::outputs::{described_figure_outputs, joined};
 
 pub struct Fig7;
@@ -86,6 +87,9 @@ pub struct StartStats {
     /// The Markov chain's P(goal within `max_steps`) and E[actions | goal].
     pub exact_success: f64,
     pub exact_mean_steps: Option<f64>,
+    /// The largest P(goal within `max_steps`) any policy reaches from this start in the
+    /// same world (`taskmodel::best_goal_probability`): the ceiling of the success rate.
+    pub best_success: f64,
 }
 
 /// One recorded step, by name.
@@ -127,7 +131,7 @@ pub struct Fig7Summary {
 impl Stage for Fig7 {
     type Params = Fig7Params;
     const NAME: &'static str = "fig7";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const DOC: &'static str = "Fig. 7: Table I's learned policy executed in the simulated world from (Box, ball): strip, MCAP, success and steps over rollouts";
     const INPUTS: &'static [InputSpec] = &[
         super::common::TENSOR_INPUT,
@@ -236,6 +240,7 @@ impl Stage for Fig7 {
             summary.from_start.successes as f64 / summary.from_start.rollouts as f64,
         );
         ctx.metric("exact_success", summary.from_start.exact_success);
+        ctx.metric("best_success", summary.from_start.best_success);
         let strip = strip(&task, &summary)?;
         let fig = |e: figures::FigureError| StageError::new(format!("Fig. 7: {e}"));
         let svg = strip.render_svg().map_err(fig)?;
@@ -406,6 +411,7 @@ fn stats(
         mean_steps: (successes > 0).then(|| steps as f64 / successes as f64),
         exact_success: exact.success(),
         exact_mean_steps: exact.mean_steps_given_success(),
+        best_success: best_goal_probability(task, world, start, max_steps),
     }
 }
 
@@ -588,7 +594,7 @@ fn opt(v: Option<f64>, d: usize) -> String {
 fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError> {
     let f = &s.from_start;
     let rate = f.successes as f64 / f.rollouts as f64;
-    let se = (rate * (1.0 - rate) / f.rollouts as f64).sqrt();
+    let ci = wilson(f.successes, f.rollouts).map_or_else(String::new, |i| i.brackets(100.0, 1));
     let mut out = format!(
         "# Fig. 7: executing the learned policy from {start}\n\n\
          The policy is Table I's {exp} result (BIRL from {demo}, at the `table1` stage's own \
@@ -596,10 +602,12 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
          quirks (a right tap with the left slot occupied leaves the ball in place), in which \
          every action may fail. An episode ends in the goal {goal}, in {inv} (failed), or \
          after {max} actions.\n\n\
-         **From {start}: goal in {succ}/{n} rollouts ({pct} % ± {se_pct}); the Markov chain \
-         of the policy in the same world gives {exact} %. Mean actions to the goal (successful \
+         **From {start}: goal in {succ}/{n} rollouts ({pct} %, 95 % CI {ci} %); the Markov \
+         chain of the policy in the same world gives {exact} %, and the best any policy can \
+         reach there within {max} actions is {best} %. Mean actions to the goal (successful \
          rollouts): {mean}; exact {exact_mean}.** Failures: {invalid} in {inv}, {oos} out of \
-         steps. Rollout `i` uses `ChaCha8Rng::seed_from_u64(seeds[i])`, the seeds listed in \
+         steps. What bounds the rate is the world: every action may fail, and an action whose \
+         outcome is invalid ends the episode in {inv}. Rollout `i` uses `ChaCha8Rng::seed_from_u64(seeds[i])`, the seeds listed in \
          `fig7.json`; the first {rec} are in `fig7.mcap`.\n\n",
         start = s.start,
         exp = if s.experiment == "exp2" {
@@ -618,7 +626,7 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
         succ = f.successes,
         n = f.rollouts,
         pct = format_fixed(100.0 * rate, 1),
-        se_pct = format_fixed(100.0 * se, 1),
+        best = format_fixed(100.0 * f.best_success, 1),
         exact = format_fixed(100.0 * f.exact_success, 1),
         mean = opt(f.mean_steps, 2),
         exact_mean = opt(f.exact_mean_steps, 2),
@@ -663,12 +671,14 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
         "policy action",
         "goal (sampled)",
         "goal (exact)",
+        "best policy",
         "mean actions (sampled)",
         "mean actions (exact)",
     ])
     .with_align(&[
         Align::Left,
         Align::Left,
+        Align::Right,
         Align::Right,
         Align::Right,
         Align::Right,
@@ -684,6 +694,7 @@ fn markdown(s: &Fig7Summary, task: &Task) -> Result<String, figures::FigureError
                 format_fixed(100.0 * b.successes as f64 / b.rollouts.max(1) as f64, 1)
             ),
             format!("{} %", format_fixed(100.0 * b.exact_success, 1)),
+            format!("{} %", format_fixed(100.0 * b.best_success, 1)),
             opt(b.mean_steps, 2),
             opt(b.exact_mean_steps, 2),
         ])?;

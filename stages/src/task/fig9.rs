@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::common::{LearningInputs, birl_params, learn_shared};
 use super::confusion::RecognitionConfusion;
 use super::paper::{PaperResults, paper_input};
+use crate::interval::t_interval;
 use crate::outputs::joined;
 use crate::outputs::{described_figure_outputs, output_figure};
 use taskmodel::ErrorModel;
@@ -212,6 +213,11 @@ pub struct RateSummary {
     pub realised_error_rate: f64,
 }
 
+/// Half-width of the 95 % t interval of a rate's mean (0 with fewer than two trials).
+pub fn mean_half_width(r: &RateSummary) -> f64 {
+    t_interval(r.mean, r.sd, r.trials).map_or(0.0, |i| i.half_width())
+}
+
 /// Linear-interpolation quantile (type 7) of sorted data.
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
@@ -375,31 +381,18 @@ impl Stage for Fig9 {
 }
 
 fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
-    // The band is the standard error of the mean (the sd over trials is in the table; a
+    // The band is the 95 % t interval of the mean (the sd over trials is in the table; a
     // ±sd band would run below 0 %).
     let points: Vec<Point> = s
         .rates
         .iter()
-        .map(|r| {
-            Point::with_sd(
-                100.0 * r.error_rate,
-                r.mean,
-                r.sd / (r.trials as f64).sqrt(),
-            )
-        })
+        .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, mean_half_width(r)))
         .collect();
     let per_rate = s.rates.first().map_or(0, |r| r.trials);
     let top = s
         .rates
         .iter()
-        .map(|r| r.mean + r.sd / (r.trials as f64).sqrt())
-        .chain(paper.iter().flat_map(|p| {
-            p.fig9
-                .prototype
-                .points
-                .iter()
-                .map(|q| q.wrong_actions_percent)
-        }))
+        .map(|r| r.mean + mean_half_width(r))
         .fold(2.0, f64::max);
     let mut c = LineChart::new(
         "Fig. 9: wrong actions in the learned policy vs. recognition errors",
@@ -409,7 +402,7 @@ fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
     .y_range(0.0, (1.3 * top).ceil())
     .with_series(
         Series::new(
-            format!("this run: mean ± standard error, {per_rate} trials per rate"),
+            format!("this run: mean and 95 % t interval, {per_rate} trials per rate"),
             points,
         )
         .spread(SpreadStyle::Band)
@@ -426,21 +419,6 @@ fn chart(s: &Fig9Summary, paper: Option<&PaperResults>) -> LineChart {
                 100.0 * f.max_error_rate
             ),
         });
-        let proto: Vec<(f64, f64)> = f
-            .prototype
-            .points
-            .iter()
-            .map(|q| (100.0 * q.error_rate, q.wrong_actions_percent))
-            .collect();
-        c = c.with_series(
-            Series::from_xy(
-                "reference: an independent numpy run of this protocol (η 5), not the paper's data",
-                &proto,
-            )
-            .marker(Marker::Square)
-            .line(figures::LineStyle::Dashed)
-            .spread(SpreadStyle::None),
-        );
     }
     c
 }
@@ -460,10 +438,11 @@ fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, Stri
         "perfect_fraction",
         "realised_error_rate",
     ]);
-    let mut headers = vec![
+    let headers = vec![
         "error rate",
         "trials",
         "mean %",
+        "95 % CI of the mean",
         "sd %",
         "min",
         "q1",
@@ -472,9 +451,6 @@ fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, Stri
         "max",
         "perfect trials",
     ];
-    if paper.is_some() {
-        headers.push("independent numpy run, mean %");
-    }
     let mut align = vec![Align::Right; headers.len()];
     align[0] = Align::Left;
     let mut md = Table::new(headers).with_align(&align).map_err(fig)?;
@@ -493,10 +469,11 @@ fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, Stri
             r.realised_error_rate.to_string(),
         ])
         .map_err(fig)?;
-        let mut row = vec![
+        let row = vec![
             format!("{} %", format_fixed(100.0 * r.error_rate, 0)),
             r.trials.to_string(),
             format_fixed(r.mean, 2),
+            t_interval(r.mean, r.sd, r.trials).map_or_else(|| "–".into(), |i| i.brackets(1.0, 2)),
             format_fixed(r.sd, 2),
             format_fixed(r.min, 1),
             format_fixed(r.q1, 1),
@@ -505,17 +482,6 @@ fn tables(s: &Fig9Summary, paper: Option<&PaperResults>) -> Result<(String, Stri
             format_fixed(r.max, 1),
             format!("{} %", format_fixed(100.0 * r.perfect_fraction, 0)),
         ];
-        if let Some(p) = paper {
-            row.push(
-                p.fig9
-                    .prototype
-                    .points
-                    .iter()
-                    .find(|q| (q.error_rate - r.error_rate).abs() < 1e-9)
-                    .map(|q| format_fixed(q.wrong_actions_percent, 1))
-                    .unwrap_or_else(|| "–".into()),
-            );
-        }
         md.push_row(row).map_err(fig)?;
     }
     let per_rate = s.rates.first().map_or(0, |r| r.trials);

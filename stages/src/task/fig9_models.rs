@@ -4,7 +4,7 @@
 //! the other slot, where it usually does nothing. `confusion` draws the wrong primitive from
 //! the recognition stage's own external-view confusion matrix, on the same slot, which is
 //! how a recogniser that watches effects errs. This stage sets the two curves side by side:
-//! mean ± standard error per error rate, a table with both curves' numbers, and the paper's
+//! mean and 95 % t interval per error rate, a table with both curves' numbers, and the paper's
 //! statement.
 
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
@@ -12,7 +12,7 @@ use figures::{Align, Annotation, LineChart, Marker, Point, Series, SpreadStyle, 
 use figures::{LegendPosition, format_fixed};
 use serde::{Deserialize, Serialize};
 
-use super::fig9::{ErrorModelKind, RateSummary, TrialResult, summarize};
+use super::fig9::{ErrorModelKind, RateSummary, TrialResult, mean_half_width, summarize};
 use super::paper::{PaperResults, paper_input};
 use crate::outputs::{described_figure_outputs, joined, output_figure};
 
@@ -74,7 +74,7 @@ impl Stage for Fig9Models {
             OutputSpec::published(
                 "csv",
                 "fig9_models.csv",
-                "per error model and rate: trials, mean, sd, standard error, perfect trials, realised error rate",
+                "per error model and rate: trials, mean, sd, half-width of the 95 % t interval, perfect trials, realised error rate",
             ),
             OutputSpec::published(
                 "markdown",
@@ -91,7 +91,7 @@ impl Stage for Fig9Models {
             ["svg", "png"],
             ["fig9_models.svg", "fig9_models.png"],
             [
-                "both curves (mean ± standard error) with the paper's statement",
+                "both curves (mean and 95 % t interval) with the paper's statement",
                 "the same plot as PNG (1440 x 960)",
             ],
         ),
@@ -147,10 +147,6 @@ impl Stage for Fig9Models {
     }
 }
 
-fn standard_error(r: &RateSummary) -> f64 {
-    r.sd / (r.trials as f64).sqrt()
-}
-
 fn label(kind: ErrorModelKind) -> &'static str {
     match kind {
         ErrorModelKind::Uniform => "uniform: any other action",
@@ -162,10 +158,10 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
     let top = s
         .models
         .iter()
-        .flat_map(|m| m.rates.iter().map(|r| r.mean + standard_error(r)))
+        .flat_map(|m| m.rates.iter().map(|r| r.mean + mean_half_width(r)))
         .fold(2.0, f64::max);
     let mut c = LineChart::new(
-        "Fig. 9 under two error models (mean ± standard error)",
+        "Fig. 9 under two error models (mean and 95 % t interval)",
         "action recognition error rate (%)",
         "wrong actions in the learned policy (%)",
     )
@@ -175,7 +171,7 @@ fn chart(s: &Fig9ModelsSummary, paper: Option<&PaperResults>) -> LineChart {
         let points = m
             .rates
             .iter()
-            .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, standard_error(r)))
+            .map(|r| Point::with_sd(100.0 * r.error_rate, r.mean, mean_half_width(r)))
             .collect();
         let per_rate = m.rates.first().map_or(0, |r| r.trials);
         c = c.with_series(
@@ -212,7 +208,7 @@ fn tables(
         "trials",
         "mean_percent",
         "sd_percent",
-        "se_percent",
+        "ci95_half_width_percent",
         "perfect_fraction",
         "realised_error_rate",
     ]);
@@ -224,7 +220,7 @@ fn tables(
                 r.trials.to_string(),
                 r.mean.to_string(),
                 r.sd.to_string(),
-                standard_error(r).to_string(),
+                mean_half_width(r).to_string(),
                 r.perfect_fraction.to_string(),
                 r.realised_error_rate.to_string(),
             ])?;
@@ -234,7 +230,7 @@ fn tables(
     for m in &s.models {
         let n = m.error_model.name();
         let per_rate = m.rates.first().map_or(0, |r| r.trials);
-        headers.push(format!("{n}: mean % ± s.e. ({per_rate} trials)"));
+        headers.push(format!("{n}: mean % ± 95 % t ({per_rate} trials)"));
         headers.push(format!("{n}: perfect trials"));
     }
     let mut align = vec![Align::Right; headers.len()];
@@ -254,7 +250,7 @@ fn tables(
                     row.push(format!(
                         "{} ± {}",
                         format_fixed(r.mean, 2),
-                        format_fixed(standard_error(r), 2)
+                        format_fixed(mean_half_width(r), 2)
                     ));
                     row.push(format!("{} %", format_fixed(100.0 * r.perfect_fraction, 0)));
                 }

@@ -27,6 +27,7 @@ pub mod fig9;
 pub mod fig9_models;
 pub mod imitate;
 pub mod paper;
+pub mod provenance;
 pub mod report;
 pub mod table1;
 pub mod undemonstrated;

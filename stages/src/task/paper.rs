@@ -22,7 +22,6 @@ pub struct PaperResults {
     pub outcome_table: OutcomeReference,
     pub table1: Table1Reported,
     pub fig9: Fig9Reported,
-    pub speed: SpeedReported,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,29 +85,6 @@ pub struct Fig9Reported {
     pub max_error_rate: f64,
     /// ... with this percentage of wrong actions.
     pub wrong_actions_percent: f64,
-    pub prototype: Fig9Prototype,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fig9Prototype {
-    pub source: String,
-    pub points: Vec<Fig9Point>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Fig9Point {
-    pub error_rate: f64,
-    pub wrong_actions_percent: f64,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SpeedReported {
-    pub source: String,
-    pub numpy_policy_walk_steps_per_s: f64,
-    pub numpy_protocol_seconds: f64,
 }
 
 impl PaperResults {

@@ -18,15 +18,17 @@ use engine::{Digest, InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::{Align, AssetResolver, Table, format_fixed, markdown_to_html, parse_csv};
 use serde::Deserialize;
 
-use super::experimentation::ExperimentationSummary;
+use super::experimentation::{ExperimentationSummary, loss_verdict};
 use super::fig7::Fig7Summary;
-use super::fig9::{ErrorModelKind, Fig9Summary};
+use super::fig9::{ErrorModelKind, Fig9Summary, RateSummary};
 use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
 use super::paper::{PaperResults, paper_input};
+use super::provenance::{Finding, status_of};
 use super::table1::{ExperimentSummary, Table1Summary};
 use super::undemonstrated::UndemonstratedSummary;
 use crate::affordance::recognition_sweep::SensitivitySummary;
+use crate::interval::{count_with_interval, t_interval, wilson};
 
 pub struct Report;
 
@@ -146,6 +148,14 @@ impl Stage for Report {
             "Table I over eta, refine_map and pipeline seed (the sweep's Markdown)",
         ),
         input("table1_sweep_svg", "the sweep's heat map (SVG)"),
+        input(
+            "mapping_table1",
+            "Table I under other readings of the effect→outcome mapping (a sweep's Markdown)",
+        ),
+        input(
+            "mapping_fig7",
+            "Fig. 7 under other readings of the effect→outcome mapping (a sweep's Markdown)",
+        ),
         input(
             "undemonstrated",
             "states left out of the demonstration (undemonstrated.markdown)",
@@ -431,8 +441,31 @@ fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
     }
 }
 
+/// One action's external-view recognition error: the rate, and the counts it comes from.
+struct ActionError {
+    action: String,
+    error: f64,
+    errors: usize,
+    n: usize,
+}
+
+impl ActionError {
+    /// "grasp 13.7 % [12.5, 15.0]": the rate with its Wilson 95 % interval.
+    fn cell(&self) -> String {
+        match wilson(self.errors, self.n) {
+            Some(i) => format!(
+                "{} {} {}",
+                self.action,
+                pct(self.error),
+                i.brackets(100.0, 1)
+            ),
+            None => format!("{} {}", self.action, pct(self.error)),
+        }
+    }
+}
+
 /// External-view error per action from the recognition errors CSV, for one evidence kind.
-fn external_errors(csv: &str, evidence: &str) -> Result<Vec<(String, f64)>, StageError> {
+fn external_errors(csv: &str, evidence: &str) -> Result<Vec<ActionError>, StageError> {
     let rows =
         parse_csv(csv).map_err(|e| StageError::new(format!("input `recognition_errors`: {e}")))?;
     let Some(header) = rows.first() else {
@@ -449,6 +482,20 @@ fn external_errors(csv: &str, evidence: &str) -> Result<Vec<(String, f64)>, Stag
         col("action")?,
         col("error")?,
     );
+    let (n, count) = (col("n")?, col("errors")?);
+    let number = |r: &[String], k: usize| -> Result<f64, StageError> {
+        r.get(k)
+            .map(String::as_str)
+            .unwrap_or("")
+            .parse::<f64>()
+            .map_err(|x| {
+                StageError::new(format!(
+                    "input `recognition_errors`: {} `{}`: {x}",
+                    header[k],
+                    r.get(k).map(String::as_str).unwrap_or("")
+                ))
+            })
+    };
     rows[1..]
         .iter()
         .filter(|r| {
@@ -456,13 +503,12 @@ fn external_errors(csv: &str, evidence: &str) -> Result<Vec<(String, f64)>, Stag
                 && r.get(e).map(String::as_str) == Some(evidence)
         })
         .map(|r| {
-            let v: f64 = r[err].parse().map_err(|x| {
-                StageError::new(format!(
-                    "input `recognition_errors`: error `{}`: {x}",
-                    r[err]
-                ))
-            })?;
-            Ok((r[a].clone(), v))
+            Ok(ActionError {
+                action: r[a].clone(),
+                error: number(r, err)?,
+                errors: number(r, count)? as usize,
+                n: number(r, n)? as usize,
+            })
         })
         .collect()
 }
@@ -747,7 +793,7 @@ fn recognition_row(
             let per = |ev: &str| -> Result<String, StageError> {
                 Ok(external_errors(csv, ev)?
                     .iter()
-                    .map(|(a, e)| format!("{a} {}", pct(*e)))
+                    .map(ActionError::cell)
                     .collect::<Vec<_>>()
                     .join(", "))
             };
@@ -797,34 +843,33 @@ fn recognition_target(
         !errors.is_empty()
             && errors
                 .iter()
-                .all(|(_, e)| *e >= lo - 1e-12 && *e <= hi + 1e-12),
+                .all(|e| e.error >= lo - 1e-12 && e.error <= hi + 1e-12),
     ))
 }
 
-/// The recognition row's status: what was calibrated, and how the errors move around it.
+/// The recognition row's status: what was calibrated (by [`status_of`]), and how the errors
+/// move around it.
 fn calibrated_status(sensitivity: Option<&SensitivitySummary>) -> String {
-    let mut calibrated = "**calibrated**: the viewpoint's noise terms and the demonstrator's \
-                          speed (`datasets/world.yaml`) were set by a search aiming at 12.5 %"
-        .to_string();
+    let mut note = String::new();
     if let Some(s) = sensitivity {
         if let (Some(lo), Some(hi)) = (error_span(s, "noise", 0.75), error_span(s, "noise", 1.25)) {
-            calibrated.push_str(&format!(
-                "; with the noise ×0.75 the errors are {lo}, ×1.25 {hi}"
+            note.push_str(&format!(
+                "with the noise ×0.75 the errors are {lo}, ×1.25 {hi}"
             ));
         }
         if let (Some(slow), Some(fast)) = (
             action_error(s, "speed", 0.75, "grasp"),
             action_error(s, "speed", 1.25, "grasp"),
         ) {
-            calibrated.push_str(&format!(
+            note.push_str(&format!(
                 "; a demonstrator 25 % slower / faster makes grasps err {} / {}",
                 pct(slow),
                 pct(fast)
             ));
         }
-        calibrated.push_str(" (section 2.1)");
+        note.push_str(" (section 2.1)");
     }
-    calibrated
+    status_of(Finding::Recognition, &[]).cell(note.trim_start_matches("; "))
 }
 
 /// World model: the operator mapping is chosen.
@@ -846,10 +891,10 @@ fn world_model_row(h: &mut Headline<'_>) -> Result<(), StageError> {
             .to_string(),
         ours,
         Target::none(),
-        "**chosen**: the operator's mapping from predicted effects to slot outcomes \
-         (`datasets/recycling/task.yaml`) is this project's reading of the paper; the \
-         simulated trials were calibrated to the real trials' statistics"
-            .to_string(),
+        status_of(Finding::WorldModel, &[]).cell(
+            "the simulated trials were calibrated to the real trials' statistics; Table I \
+             and Fig. 7 under two other readings: section 4.4",
+        ),
     )
 }
 
@@ -865,20 +910,19 @@ fn table1_rows(h: &mut Headline<'_>, table1: Option<&Table1Summary>) -> Result<(
         );
     };
     let sweep = "section 4.2";
-    let exp1_status = format!(
-        "**reproduced** at η = {} (its dependence on η and refine_map: {sweep})",
+    let exp1_status = status_of(Finding::Exp1, &[]).cell(&format!(
+        "at η = {} (its dependence on η and refine_map: {sweep})",
         t.settings.eta
-    );
-    let exp2_status = format!(
-        "**chosen**: η = {} (the paper gives none) and {} were chosen by looking \
-         at Exp. 2; how Exp. 2 depends on them is in {sweep}",
+    ));
+    let exp2_status = status_of(Finding::Exp2, &[]).cell(&format!(
+        "this run uses η = {}{}; how Exp. 2 depends on them is in {sweep}",
         t.settings.eta,
         if t.settings.refine_map {
-            "the refined MAP (refine_map)"
+            " with refine_map"
         } else {
-            "the best visited sample as MAP"
+            " without refine_map"
         }
-    );
+    ));
     let paper = h.paper;
     table1_row(
         h,
@@ -920,8 +964,10 @@ fn table1_row(
             .map(|s| format!("{s}/{} states", e.own.scored))
             .unwrap_or_else(dash),
         format!(
-            "{}/{} states at the stage seed; all states at {}/{} derived seeds",
-            e.own.matching, e.own.scored, e.seeds_passing, e.seeds
+            "{}/{} states at the stage seed; all states at {} derived seeds",
+            e.own.matching,
+            e.own.scored,
+            count_with_interval(e.seeds_passing, e.seeds)
         ),
         target,
         status,
@@ -942,12 +988,13 @@ fn undemonstrated_row(h: &mut Headline<'_>, u: &UndemonstratedSummary) -> Result
     let mut ours = String::new();
     if let Some(r) = paper_state {
         ours.push_str(&format!(
-            "(E, Ball) left out: optimal at {}/{} seeds; ",
-            r.seeds_optimal, r.seeds
+            "(E, Ball) left out: optimal at {} seeds; ",
+            count_with_interval(r.seeds_optimal, r.seeds)
         ));
     }
     ours.push_str(&format!(
-        "two-object states left out one at a time: optimal at {ok2}/{n2} seed runs"
+        "two-object states left out one at a time: optimal at {} seed runs",
+        count_with_interval(ok2, n2)
     ));
     if let Some(w) = worst {
         ours.push_str(&format!(
@@ -988,53 +1035,103 @@ fn undemonstrated_row(h: &mut Headline<'_>, u: &UndemonstratedSummary) -> Result
     )
 }
 
-/// Fig. 7: the learned policy executed.
+/// Fig. 7: the learned policy executed; judged against the best any policy reaches in the
+/// same world (the rate's ceiling), so that the target can fail.
 fn fig7_row(h: &mut Headline<'_>, f: &Fig7Summary) -> Result<(), StageError> {
     let s = &f.from_start;
+    let ci = wilson(s.successes, s.rollouts);
+    let optimal = (s.exact_success - s.best_success).abs() < 1e-9;
     h.row(
         format!("Fig. 7: the learned policy executed from {}", f.start),
         "one successful execution on the robot (photographs); no rate".to_string(),
         format!(
-            "goal in {}/{} rollouts in the simulated world (exact {}), {} actions on \
-             average when it succeeds",
-            s.successes,
-            s.rollouts,
+            "goal in {} rollouts in the simulated world (exact {}); the best any policy \
+             reaches there: {}; the other {} end in INV ({}) or out of steps ({}); {} \
+             actions on average when it succeeds",
+            count_with_interval(s.successes, s.rollouts),
             pct(s.exact_success),
+            pct(s.best_success),
+            s.rollouts - s.successes,
+            s.invalid,
+            s.out_of_steps,
             s.mean_steps.map_or(dash(), |m| format_fixed(m, 2))
         ),
-        Target::new("the goal reached in at least one rollout", s.successes > 0),
-        "**reproduced** (the execution, section 5); the success rate is beyond the paper"
-            .to_string(),
+        Target::new(
+            "the best achievable rate in this world within the 95 % CI of the rollouts' rate",
+            ci.is_some_and(|i| i.contains(s.best_success)),
+        ),
+        format!(
+            "**reproduced** (the execution, section 5); the rate is bounded by the simulated \
+             world, not the learner: {}",
+            if optimal {
+                "the learned policy reaches the best rate any policy can"
+            } else {
+                "the learned policy falls short of the best rate"
+            }
+        ),
     )
 }
 
-/// Fig. 9: wrong actions at low error rates, the confusion error model beside.
+/// "1.13 % [0.75, 1.51] at 15 %" for every rate up to `max_rate`: the mean with its t
+/// interval over the trials.
+fn fig9_means(rates: &[RateSummary], max_rate: f64) -> String {
+    rates
+        .iter()
+        .filter(|r| r.error_rate <= max_rate + 1e-12)
+        .map(|r| {
+            let ci = t_interval(r.mean, r.sd, r.trials)
+                .map_or_else(String::new, |i| format!(" {}", i.brackets(1.0, 2)));
+            format!(
+                "{} %{ci} at {} %",
+                format_fixed(r.mean, 2),
+                format_fixed(100.0 * r.error_rate, 0)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Fig. 9: wrong actions at low error rates, judged under both error models: *reproduced*
+/// only when both meet the target, else the error model is a chosen value.
 fn fig9_row(
     h: &mut Headline<'_>,
     f: &Fig9Summary,
     models: Option<&Fig9ModelsSummary>,
 ) -> Result<(), StageError> {
-    let within: Vec<String> = f
-        .rates
-        .iter()
-        .filter(|r| r.error_rate <= f.target_max_rate + 1e-12)
-        .map(|r| {
-            format!(
-                "{} % at {} %",
-                format_fixed(r.mean, 2),
-                format_fixed(100.0 * r.error_rate, 0)
-            )
-        })
-        .collect();
-    let mut status = "**reproduced** under the uniform error model".to_string();
-    if let Some(m) = models.and_then(|m| m.model(ErrorModelKind::Confusion)) {
-        status.push_str(&format!(
-            "; the error model is **chosen** (the paper gives none): with errors drawn \
-             from the recogniser's own confusions the mean reaches {} % at ≤ {} % \
-             (section 6.1)",
-            format_fixed(m.worst_mean_within, 2),
-            format_fixed(100.0 * f.target_max_rate, 0)
+    let target_pct = f.target_percent;
+    let within = |worst: f64| worst <= target_pct + 1e-12;
+    let uniform_met = f.target_met && within(f.worst_mean_within);
+    let confusion = models.and_then(|m| m.model(ErrorModelKind::Confusion));
+    let mut ours = format!(
+        "uniform errors: mean {} ({} trials)",
+        fig9_means(&f.rates, f.target_max_rate),
+        f.trials
+    );
+    let mut also_chosen = Vec::new();
+    let mut judged = format!(
+        "uniform errors: {}",
+        if uniform_met { "met" } else { "missed" }
+    );
+    if let Some(m) = confusion {
+        ours.push_str(&format!(
+            "; the recogniser's own confusions: mean {} ({} trials)",
+            fig9_means(&m.rates, f.target_max_rate),
+            m.trials
         ));
+        let met = within(m.worst_mean_within);
+        judged.push_str(&format!(
+            "; confusion errors: {}, worst mean {} %",
+            if met { "met" } else { "missed" },
+            format_fixed(m.worst_mean_within, 2)
+        ));
+        if !met {
+            also_chosen.push(format!(
+                "the error model (the paper gives none): uniform errors meet the target, \
+                 errors drawn from the recogniser's own confusions reach {} % at ≤ {} %",
+                format_fixed(m.worst_mean_within, 2),
+                format_fixed(100.0 * f.target_max_rate, 0)
+            ));
+        }
     }
     h.row(
         format!(
@@ -1049,16 +1146,16 @@ fn fig9_row(
                 )
             })
             .unwrap_or_else(dash),
-        format!("mean {} ({} trials)", within.join(", "), f.trials),
+        ours,
         Target::new(
             format!(
-                "mean ≤ {} % at every rate ≤ {} %",
+                "mean ≤ {} % at every rate ≤ {} % ({judged})",
                 f.target_percent,
                 format_fixed(100.0 * f.target_max_rate, 0)
             ),
-            f.target_met && f.worst_mean_within <= f.target_percent + 1e-12,
+            uniform_met,
         ),
-        status,
+        status_of(Finding::Fig9, &also_chosen).cell("section 6.1; means with 95 % t intervals"),
     )
 }
 
@@ -1068,40 +1165,62 @@ fn imitate_row(h: &mut Headline<'_>, m: &ImitateSummary) -> Result<(), StageErro
         "End to end: policy learned from demonstrations recognised by the network".to_string(),
         "not reported (the paper's demonstrations were given as pairs)".to_string(),
         format!(
-            "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {}/{} derived seeds",
-            m.correct, m.scored, m.pairs, m.recognition_errors, m.seeds_all_correct, m.seeds
+            "optimal in {}/{} states from {} pairs with {} recognition errors; all states at {} derived seeds",
+            m.correct,
+            m.scored,
+            m.pairs,
+            m.recognition_errors,
+            count_with_interval(m.seeds_all_correct, m.seeds)
         ),
         Target::none(),
         "beyond the paper".to_string(),
     )
 }
 
-/// Experimentation: states correct and value loss before and after acting, per level.
+/// "14.45 [14.22, 14.68]": a mean over the runs with its t interval.
+fn mean_ci(mean: f64, sd: f64, runs: usize, digits: usize) -> String {
+    match t_interval(mean, sd, runs) {
+        Some(i) => format!("{} {}", format_fixed(mean, digits), i.brackets(1.0, digits)),
+        None => format_fixed(mean, digits),
+    }
+}
+
+/// Experimentation: states correct and value loss before and after acting, per level, with
+/// intervals, and what acting did (from the intervals, `experimentation::loss_verdict`).
 fn experimentation_row(h: &mut Headline<'_>, e: &ExperimentationSummary) -> Result<(), StageError> {
+    let last = e.episodes;
     let parts: Vec<String> = e
         .levels
         .iter()
         .map(|l| {
-            let last = e.episodes;
+            let all = |k: usize| (l.all_correct[k] * l.runs as f64).round() as usize;
             format!(
-                "level {}: states correct {} → {}, value loss {} → {}",
+                "level {}: states correct {} → {}, value loss {} → {} (acting {} it; higher at \
+                 the end in {}/{} runs), every state correct in {} → {} runs",
                 l.level,
-                format_fixed(l.mean_correct[0], 2),
-                format_fixed(l.mean_correct[last], 2),
-                format_fixed(l.mean_value_loss[0], 3),
-                format_fixed(l.mean_value_loss[last], 3)
+                mean_ci(l.mean_correct[0], l.sd_correct[0], l.runs, 2),
+                mean_ci(l.mean_correct[last], l.sd_correct[last], l.runs, 2),
+                mean_ci(l.mean_value_loss[0], l.sd_value_loss[0], l.runs, 3),
+                mean_ci(l.mean_value_loss[last], l.sd_value_loss[last], l.runs, 3),
+                loss_verdict(l),
+                l.runs_loss_worse,
+                l.runs,
+                count_with_interval(all(0), l.runs),
+                count_with_interval(all(last), l.runs)
             )
         })
         .collect();
     h.row(
         format!(
-            "Experimentation: a policy learned on an inaccurate model improved by acting ({} episodes)",
+            "Experimentation: a policy learned on an inaccurate model, then acting ({} episodes)",
             e.episodes
         ),
         "suggested (Sec. III), not tested".to_string(),
         parts.join("; "),
         Target::none(),
-        "beyond the paper (section 8)".to_string(),
+        "beyond the paper (section 8); a count model of the transitions, not the paper's \
+         mechanism (the affordance network updated and the model extracted again)"
+            .to_string(),
     )
 }
 
@@ -1145,10 +1264,14 @@ fn summary_section(
         "Status: **reproduced** = computed by the pipeline and in agreement with the paper; \
          **calibrated** = a parameter was set so that the result lands on the paper's \
          figure (which one is said); **chosen** = the result depends on a value the paper \
-         does not give (which one, and where its sensitivity is shown). The **target** \
+         does not give (which one, and where its sensitivity is shown). The statuses are \
+         applied by code from what was set and on what (`stages/src/task/provenance.rs`); \
+         Fig. 9 is *reproduced* only when both error models meet its target. The **target** \
          column is what the row is judged against and whether this run meets it; a missed \
          target makes the row **not reproduced**, whatever its status would otherwise be. \
-         The modelling decisions behind every row are in `docs/modelling.md`.\n\n",
+         Rates carry Wilson 95 % intervals and means Student's t 95 % intervals \
+         (`stages/src/interval.rs`). The modelling decisions behind every row are in \
+         `docs/modelling.md`.\n\n",
     );
     let table = Table::new(["result", "paper", "this run", "target", "status"])
         .with_align(&[Align::Left; 5])
@@ -1232,9 +1355,10 @@ fn second_half_sections(
     out.push_str("### 4.2 Table I over η, refine_map and pipeline seed\n\n");
     out.push_str(
         "η (the confidence in the demonstrator) and refine_map are not given by the paper; \
-         η = 3 was chosen by looking at Exp. 2. Their effect on Table I is computed by the \
-         Table I sweep (η × refine_map × pipeline seed) and shown here when it is \
-         connected.\n\n",
+         η = 3 and refine_map were set by looking at Exp. 2, so Exp. 2 is *calibrated*. \
+         Their effect on Table I is computed by the Table I sweep (η × refine_map × \
+         pipeline seed) and shown here when it is connected; counts of pipeline seeds carry \
+         Wilson 95 % intervals (e.g. 10 of 11 seeds: 62–98 %).\n\n",
     );
     figure(
         out,
@@ -1245,6 +1369,14 @@ fn second_half_sections(
     section(out, ctx, "table1_sweep", 3)?;
     out.push_str("### 4.3 Undemonstrated states\n\n");
     section(out, ctx, "undemonstrated", 3)?;
+    out.push_str("### 4.4 Table I and Fig. 7 under other readings of the mapping\n\n");
+    out.push_str(
+        "The operator's mapping from predicted effects to slot outcomes is a value the \
+         paper does not give; the sweep `mapping_sensitivity` runs Table I and Fig. 7 under \
+         two other readings, declared as datasets beside `datasets/recycling/task.yaml`.\n\n",
+    );
+    section(out, ctx, "mapping_table1", 3)?;
+    section(out, ctx, "mapping_fig7", 3)?;
 
     out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
     figure(

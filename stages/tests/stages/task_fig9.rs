@@ -308,12 +308,13 @@ fn fig9_models_puts_both_curves_side_by_side() {
     let s: Fig9ModelsSummary = serde_json::from_slice(&out.outputs["summary"]).unwrap();
     let u = s.model(ErrorModelKind::Uniform).unwrap();
     let c = s.model(ErrorModelKind::Confusion).unwrap();
-    // 0 and 20 % -> mean 10; 20 and 40 % -> mean 30; sd sqrt(200) both, s.e. 10.
+    // 0 and 20 % -> mean 10; 20 and 40 % -> mean 30; sd sqrt(200) both, s.e. 10, and the
+    // 95 % t interval's half-width t(1) · s.e. = 12.706 · 10 (Student's table).
     assert!((u.rates[0].mean - 10.0).abs() < 1e-12 && (c.rates[0].mean - 30.0).abs() < 1e-12);
     assert!((u.worst_mean_within - 10.0).abs() < 1e-12);
     let md = std::str::from_utf8(&out.outputs["markdown"]).unwrap();
     assert!(
-        md.contains("10.00 ± 10.00") && md.contains("30.00 ± 10.00"),
+        md.contains("10.00 ± 127.06") && md.contains("30.00 ± 127.06"),
         "{md}"
     );
     let svg = std::str::from_utf8(&out.outputs["svg"]).unwrap();

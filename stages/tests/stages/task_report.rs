@@ -227,6 +227,14 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
             b("# Table I sweep\n\nExp. 2 passes at eta 3 with refine_map.\n"),
         ),
         ("table1_sweep_svg", b(&SVG.replace("net", "sweep"))),
+        (
+            "mapping_table1",
+            b("# Table I per mapping\n\nExp. 2 passes under every mapping.\n"),
+        ),
+        (
+            "mapping_fig7",
+            b("# Fig. 7 per mapping\n\nThe goal in 0.455 of the rollouts.\n"),
+        ),
         ("undemonstrated", vec![un["markdown"].clone()]),
         ("undemonstrated_summary", vec![un["summary"].clone()]),
         ("fig7", vec![f7["markdown"].clone()]),
@@ -245,7 +253,7 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     ]
 }
 
-const SECTIONS: [&str; 14] = [
+const SECTIONS: [&str; 15] = [
     "## Summary: the paper beside this run",
     "## 1. Affordance network",
     "## 2. Action recognition",
@@ -254,6 +262,7 @@ const SECTIONS: [&str; 14] = [
     "## 4. Table I",
     "### 4.2 Table I over η, refine_map and pipeline seed",
     "### 4.3 Undemonstrated states",
+    "### 4.4 Table I and Fig. 7 under other readings of the mapping",
     "## 5. Fig. 7: the learned policy executed",
     "## 6. Fig. 9: sensitivity to recognition errors",
     "### 6.1 Fig. 9 under both error models",
@@ -287,7 +296,8 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
         assert!(md.contains(needle), "missing `{needle}`");
     }
     assert!(
-        md.contains("grasp 12.0 %, tap 11.0 %"),
+        // 12 of 100 with its Wilson interval: 0.0700–0.1981 (computed by hand).
+        md.contains("grasp 12.0 % [7.0, 19.8], tap 11.0 %"),
         "recognition errors from the CSV"
     );
     // The upstream titles are dropped under the report's own section headings (no
@@ -344,8 +354,9 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     for needle in [
         "**calibrated**: the viewpoint's noise terms",
         "with the noise ×0.75 the errors are 3.5–7.0 %, ×1.25 10.0–20.0 %",
-        "**chosen**: η = 5",
-        "**reproduced** under the uniform error model",
+        "**calibrated**: η (the paper gives none), set by looking at Exp. 2; refine_map",
+        "this run uses η = 5",
+        "uniform errors: mean ",
         "beyond the paper (section 8)",
         "(E, Ball) left out",
     ] {
@@ -426,6 +437,13 @@ fn summary_row<'a>(md: &'a str, starts: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no summary row `{starts}`"))
 }
 
+/// The report on `inputs`, and its summary row starting with `starts`.
+fn report_row(inputs: &[(&'static str, Vec<Vec<u8>>)], starts: &str) -> String {
+    let out = run_kind(&Report, 1, &json!({}), inputs).unwrap().outputs;
+    let md = String::from_utf8(out["markdown"].clone()).unwrap();
+    summary_row(&md, starts).to_string()
+}
+
 #[test]
 fn a_summary_row_flags_a_missed_target() {
     let base = all_inputs();
@@ -468,6 +486,50 @@ fn a_summary_row_flags_a_missed_target() {
         row.contains("✗ **missed**") && row.contains("**not reproduced**"),
         "{row}"
     );
+
+    // Fig. 9 meets its target under uniform errors: reproduced only while the confusion
+    // model meets it too, else the error model is a chosen value.
+    let fig9_met = |worst_confusion: f64| {
+        let inputs = edited(base.clone(), "fig9_summary", |v| {
+            v["target_met"] = json!(true);
+            v["worst_mean_within"] = json!(0.5);
+        });
+        let inputs = edited(inputs, "fig9_models_summary", |v| {
+            for m in v["models"].as_array_mut().unwrap() {
+                if m["error_model"] == json!("confusion") {
+                    m["worst_mean_within"] = json!(worst_confusion);
+                }
+            }
+        });
+        report_row(&inputs, "Fig. 9")
+    };
+    let both = fig9_met(1.0);
+    assert!(both.contains("| **reproduced**"), "{both}");
+    assert!(both.contains("confusion errors: met"), "{both}");
+    let one = fig9_met(2.5);
+    assert!(
+        one.contains("| **chosen**: the error model") && one.contains("reach 2.50 %"),
+        "{one}"
+    );
+    assert!(
+        one.contains("✓ met") && !one.contains("not reproduced"),
+        "{one}"
+    );
+
+    // Fig. 7 is judged against the best rate any policy reaches: a ceiling outside the
+    // rollouts' interval misses it.
+    let fig7_with_best = |best: f64| {
+        let inputs = edited(base.clone(), "fig7_summary", |v| {
+            v["from_start"]["rollouts"] = json!(1000);
+            v["from_start"]["successes"] = json!(456);
+            v["from_start"]["best_success"] = json!(best);
+        });
+        report_row(&inputs, "Fig. 7")
+    };
+    let row = fig7_with_best(0.6);
+    assert!(row.contains("✗ **missed**"), "{row}");
+    assert!(row.contains("456/1000 (95 % CI 43–49 %)"), "{row}");
+    assert!(fig7_with_best(0.47).contains("✓ met"));
 
     // An arc at Color misses Fig. 4's target.
     let mut inputs = base;

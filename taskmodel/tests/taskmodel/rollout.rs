@@ -113,3 +113,28 @@ fn the_quirk_makes_a_right_tap_with_the_left_occupied_useless() {
     assert_eq!(r.end, RolloutEnd::OutOfSteps);
     assert!(r.steps.iter().all(|s| s.outcome == Some(SlotOutcome::Same)));
 }
+
+#[test]
+fn the_best_policy_bounds_every_policy_and_is_reached_by_the_greedy_one() {
+    let (task, world, policy) = setup();
+    let start = task.parse_state("(Box, ball)").unwrap();
+    let best = best_goal_probability(&task, &world, start, 400);
+    // On the hand-made table the best first action on the Box is GrL (.51 removed of .76
+    // that move), then TpR on the small ball (.48 of .95): the Demo1 policy is optimal, so
+    // the ceiling is the same closed form as its own success.
+    let closed = (0.51 / 0.76) * (0.48 / 0.95);
+    assert!((best - closed).abs() < 1e-9, "{best} vs {closed}");
+    // No policy exceeds it: every fixed first action from the start, then Demo1's.
+    for a in 0..task.actions().len() {
+        let mut p = policy.clone();
+        p[start] = a;
+        let s = goal_time(&task, &world, &p, start, 400).success();
+        assert!(s <= best + 1e-12, "action {a}: {s} > {best}");
+    }
+    // With one action allowed nothing two objects away can be done.
+    assert_eq!(best_goal_probability(&task, &world, start, 1), 0.0);
+    assert_eq!(
+        best_goal_probability(&task, &world, goal_state(&task), 0),
+        1.0
+    );
+}
