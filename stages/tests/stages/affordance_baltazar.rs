@@ -87,8 +87,7 @@ fn constrained_mcmc_on_real_data_leaves_color_isolated() {
     let summary = String::from_utf8(out(&o, "summary")).unwrap();
     println!("{summary}");
     assert_eq!(o.metrics["color_isolated"], 1.0);
-    // An independent numpy implementation's most frequent constrained sample reached
-    // -1313.3; S1 has -1322.1.
+    // The structure search must beat S1 (-1322.1, computed by `bayesnet`'s BDeu score).
     assert!(o.metrics["log_marginal_likelihood"] > -1322.1);
 }
 
