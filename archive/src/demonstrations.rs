@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ArchiveError, RecordKind};
 use crate::format::{
     DEMONSTRATIONS_FORMAT, FORMAT_METADATA, check_format, decode_json, expect_channels,
-    format_marker, require_complete_summary, single_metadata,
+    format_marker, require_our_layout, single_metadata,
 };
 use crate::jsonnum::{NUM_SCHEMA, Num};
 use crate::scan::{MessageRec, scan};
@@ -302,7 +302,7 @@ fn bad(m: &MessageRec<'_>, topic: &str, reason: String) -> ArchiveError {
 pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError> {
     let s = scan(bytes)?;
     check_format(&s, DEMONSTRATIONS_FORMAT, "demonstrations file")?;
-    require_complete_summary(&s)?;
+    require_our_layout(&s)?;
     let topics = expect_channels(&s, &CHANNELS, "demonstrations file")?;
     let info = single_metadata(&s, INFO_METADATA)?.metadata.clone();
     let mut reader = StepReader::default();

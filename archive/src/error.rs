@@ -103,11 +103,11 @@ pub enum ArchiveError {
         computed: u32,
     },
 
-    /// A chunk is compressed; this pure-Rust reader reads only uncompressed chunks.
+    /// A chunk is compressed with something other than the specification's zstd and lz4.
     #[error(
         "unsupported MCAP file: {record} at byte offset {offset} is compressed with \
-         '{compression}'; this reader reads only uncompressed chunks (compression \"\"), which \
-         is what `pipeline` writes. Rewrite the file without compression to read it here"
+         '{compression}'; this reader reads uncompressed, zstd and lz4 chunks (the compressions \
+         the MCAP specification names). Rewrite the file with one of them to read it here"
     )]
     UnsupportedCompression {
         record: RecordKind,

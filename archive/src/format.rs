@@ -1,6 +1,6 @@
 //! What our two file formats share on the reading side: the format marker that tells a run
 //! archive from a demonstrations file from someone else's MCAP file, the demand for a complete
-//! summary, and decoding a JSON message with an error that names its record and offset.
+//! summary and nothing more, and decoding a JSON message with an error that names its record and offset.
 
 use std::collections::BTreeMap;
 
@@ -93,8 +93,19 @@ pub(crate) fn check_format(
     Ok(())
 }
 
-/// Our writer always emits a full summary; a file of ours without one was damaged or edited.
-pub(crate) fn require_complete_summary(s: &ScannedMcap<'_>) -> Result<(), ArchiveError> {
+/// What our writer always writes and nothing else: no records of opcodes reserved for later
+/// MCAP versions (which the scanner skips in other files) and a full summary; a file of ours
+/// without one was damaged or edited.
+pub(crate) fn require_our_layout(s: &ScannedMcap<'_>) -> Result<(), ArchiveError> {
+    if let Some(&(kind, offset)) = s.unknown_records.first() {
+        return Err(ArchiveError::Corrupt {
+            record: kind,
+            offset,
+            reason: "reserved opcode that no MCAP writer of this version emits (a damaged \
+                     byte?); a pipeline file has none"
+                .into(),
+        });
+    }
     let missing = |what: String| ArchiveError::Corrupt {
         record: RecordKind::FOOTER,
         offset: s.footer_offset,
@@ -187,7 +198,7 @@ pub(crate) fn decode_json<T: DeserializeOwned>(
     m: &MessageRec<'_>,
     topic: &str,
 ) -> Result<T, ArchiveError> {
-    serde_json::from_slice(m.data).map_err(|e| ArchiveError::Content {
+    serde_json::from_slice(&m.data).map_err(|e| ArchiveError::Content {
         what: format!("JSON message on '{topic}'"),
         record: RecordKind::MESSAGE,
         offset: m.offset,

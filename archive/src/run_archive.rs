@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ArchiveError, RecordKind};
 use crate::format::{
     RUN_ARCHIVE_FORMAT, check_format, decode_json, expect_channels, format_marker,
-    require_complete_summary, single_metadata,
+    require_our_layout, single_metadata,
 };
 use crate::jsonnum::{NUM_SCHEMA, Num};
 use crate::scan::{AttachmentRec, MessageRec, ScannedMcap, scan};
@@ -438,7 +438,7 @@ fn check_hash(a: &AttachmentRec<'_>, recorded: &str) -> HashCheck {
 pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
     let s = scan(bytes)?;
     check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
-    require_complete_summary(&s)?;
+    require_our_layout(&s)?;
     let topics = expect_channels(&s, &CHANNELS, "run archive")?;
     let mut archive = RunArchive::default();
     let manifest = read_messages(&s, &topics, &mut archive)?;

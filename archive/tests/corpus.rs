@@ -263,14 +263,17 @@ fn cases() -> Vec<Case> {
             "Metadata record (opcode 0x0C) at byte offset {m}: field 'name' needs"
         )),
     );
-    // An opcode no writer emits.
+    // An opcode the specification reserves for its later versions: the scanner skips the
+    // record, as the specification asks of readers, so the data-section CRC notices (a file
+    // whose CRCs agree is refused by our readers: python_corpus.rs).
     let mut b = base.clone();
     b[m] = 0x33;
     case(
         "reserved_opcode.mcap",
         b,
         all(format!(
-            "reserved record (opcode 0x33) at byte offset {m}: reserved opcode"
+            "DataEnd record (opcode 0x0F) at byte offset {}: CRC-32 of the data section",
+            o.summary_start - 13
         )),
     );
     // Our content without a summary section (valid MCAP, but not as we write it).
@@ -419,14 +422,22 @@ fn python_written_foreign_files_are_refused_clearly() {
             "{e}"
         );
     }
-    let zstd = std::fs::read(dir.join("zstd_python.mcap")).unwrap();
-    for reader in ["run", "inspect", "demos"] {
-        let e = read_with(reader, &zstd).unwrap_err().to_string();
-        assert!(
-            e.contains("Chunk record (opcode 0x06) at byte offset")
-                && e.contains("compressed with 'zstd'"),
-            "{e}"
-        );
+    // Compressed, without attachments or metadata, or ROS 2: read, and just as foreign.
+    for name in [
+        "zstd_python.mcap",
+        "bare_python.mcap",
+        "bare_zstd_python.mcap",
+        "bare_lz4_python.mcap",
+        "ros2_python.mcap",
+    ] {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        for reader in ["run", "inspect", "demos"] {
+            let e = read_with(reader, &bytes).unwrap_err().to_string();
+            assert!(
+                e.contains("without the 'pipeline.format' Metadata record"),
+                "{name}: {reader}: {e}"
+            );
+        }
     }
 }
 

@@ -309,3 +309,33 @@ pub fn same_demos(a: &Demonstrations, b: &Demonstrations) -> bool {
                 && x.transition == y.transition
         })
 }
+
+/// The Python that imports every module in `modules`. Tests that call this are `#[ignore]`d
+/// (`cargo test ... -- --ignored` runs them), so a Python without them is a failure that says
+/// what to install, never a silent pass.
+pub fn python_with(modules: &[&str]) -> String {
+    let imports = modules
+        .iter()
+        .map(|m| format!("import {m}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let mut why = Vec::new();
+    for exe in ["python3", "python"] {
+        match std::process::Command::new(exe)
+            .args(["-c", &imports])
+            .output()
+        {
+            Ok(o) if o.status.success() => return exe.to_string(),
+            Ok(o) => why.push(format!(
+                "{exe}: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            )),
+            Err(e) => why.push(format!("cannot run {exe}: {e}")),
+        }
+    }
+    panic!(
+        "this test needs Python with {modules:?} (`python3 -m pip install mcap \
+         mcap-ros2-support jsonschema`): {}",
+        why.join("; ")
+    )
+}

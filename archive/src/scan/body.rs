@@ -1,0 +1,210 @@
+//! The scanner's bounds-checked building blocks: a cursor over one record's fields whose
+//! every error names the record kind, its offset and the field; reading one record's opcode
+//! and length; checking a CRC-32 as MCAP defines it (zero means none was computed).
+
+use std::collections::BTreeMap;
+
+use super::RECORD_PREFIX;
+use crate::error::{ArchiveError, RecordKind};
+
+/// A bounds-checked cursor over one record's body; every error names the record and offset.
+pub(super) struct Body<'a> {
+    data: &'a [u8],
+    pub(super) pos: usize,
+    kind: RecordKind,
+    /// Absolute offset of the record (its opcode byte).
+    offset: u64,
+}
+
+impl<'a> Body<'a> {
+    pub(super) fn new(data: &'a [u8], kind: RecordKind, offset: u64) -> Self {
+        Body {
+            data,
+            pos: 0,
+            kind,
+            offset,
+        }
+    }
+
+    pub(super) fn corrupt(&self, reason: impl Into<String>) -> ArchiveError {
+        ArchiveError::Corrupt {
+            record: self.kind,
+            offset: self.offset,
+            reason: reason.into(),
+        }
+    }
+
+    pub(super) fn take(&mut self, n: u64, field: &str) -> Result<&'a [u8], ArchiveError> {
+        let remaining = (self.data.len() - self.pos) as u64;
+        if n > remaining {
+            return Err(self.corrupt(format!(
+                "field '{field}' needs {n} bytes at position {} of the record body, but the \
+                 body has only {remaining} left (wrong length field?)",
+                self.pos
+            )));
+        }
+        // n <= remaining <= usize::MAX, so the cast is lossless.
+        let start = self.pos;
+        self.pos += n as usize;
+        Ok(&self.data[start..self.pos])
+    }
+
+    pub(super) fn u8(&mut self, field: &str) -> Result<u8, ArchiveError> {
+        Ok(self.take(1, field)?[0])
+    }
+
+    pub(super) fn u16(&mut self, field: &str) -> Result<u16, ArchiveError> {
+        let b = self.take(2, field)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+
+    pub(super) fn u32(&mut self, field: &str) -> Result<u32, ArchiveError> {
+        let b = self.take(4, field)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    pub(super) fn u64(&mut self, field: &str) -> Result<u64, ArchiveError> {
+        let b = self.take(8, field)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Ok(u64::from_le_bytes(a))
+    }
+
+    pub(super) fn string(&mut self, field: &str) -> Result<String, ArchiveError> {
+        let len = self.u32(field)?;
+        let bytes = self.take(u64::from(len), field)?;
+        String::from_utf8(bytes.to_vec())
+            .map_err(|e| self.corrupt(format!("field '{field}' is not valid UTF-8 ({e})")))
+    }
+
+    pub(super) fn bytes_u32(&mut self, field: &str) -> Result<&'a [u8], ArchiveError> {
+        let len = self.u32(field)?;
+        self.take(u64::from(len), field)
+    }
+
+    pub(super) fn bytes_u64(&mut self, field: &str) -> Result<&'a [u8], ArchiveError> {
+        let len = self.u64(field)?;
+        self.take(len, field)
+    }
+
+    pub(super) fn rest(&mut self) -> &'a [u8] {
+        let start = self.pos;
+        self.pos = self.data.len();
+        &self.data[start..]
+    }
+
+    pub(super) fn string_map(
+        &mut self,
+        field: &str,
+    ) -> Result<BTreeMap<String, String>, ArchiveError> {
+        let map_bytes = self.bytes_u32(field)?;
+        let mut inner = Body::new(map_bytes, self.kind, self.offset);
+        let mut map = BTreeMap::new();
+        while inner.pos < inner.data.len() {
+            let k = inner.string(&format!("{field} key"))?;
+            let v = inner.string(&format!("{field} value"))?;
+            if map.contains_key(&k) {
+                return Err(self.corrupt(format!("field '{field}' repeats the key '{k}'")));
+            }
+            map.insert(k, v);
+        }
+        Ok(map)
+    }
+
+    pub(super) fn u16_u64_map(&mut self, field: &str) -> Result<BTreeMap<u16, u64>, ArchiveError> {
+        let map_bytes = self.bytes_u32(field)?;
+        let mut inner = Body::new(map_bytes, self.kind, self.offset);
+        let mut map = BTreeMap::new();
+        while inner.pos < inner.data.len() {
+            let k = inner.u16(&format!("{field} key"))?;
+            let v = inner.u64(&format!("{field} value"))?;
+            if map.insert(k, v).is_some() {
+                return Err(self.corrupt(format!("field '{field}' repeats the key {k}")));
+            }
+        }
+        Ok(map)
+    }
+}
+
+/// Reads the opcode and length of the record at `offset` and returns (kind, body, end).
+pub(super) fn record_at(
+    bytes: &[u8],
+    offset: u64,
+) -> Result<(RecordKind, &[u8], u64), ArchiveError> {
+    let file_len = bytes.len() as u64;
+    let available = file_len.saturating_sub(offset);
+    if available < RECORD_PREFIX {
+        let what = match bytes.get(offset as usize) {
+            Some(op) => RecordKind(*op).to_string(),
+            None => "record".to_string(),
+        };
+        return Err(ArchiveError::Truncated {
+            record: format!("{what} opcode and length"),
+            offset,
+            needed: RECORD_PREFIX,
+            available,
+        });
+    }
+    let start = offset as usize;
+    let kind = RecordKind(bytes[start]);
+    let mut len_bytes = [0u8; 8];
+    len_bytes.copy_from_slice(&bytes[start + 1..start + 9]);
+    let len = u64::from_le_bytes(len_bytes);
+    let needed = RECORD_PREFIX.saturating_add(len);
+    if needed > available {
+        return Err(ArchiveError::Truncated {
+            record: kind.to_string(),
+            offset,
+            needed,
+            available,
+        });
+    }
+    let end = offset + needed;
+    Ok((kind, &bytes[start + 9..end as usize], end))
+}
+
+pub(super) fn check_crc(
+    kind: RecordKind,
+    offset: u64,
+    covered: &'static str,
+    stored: u32,
+    data: &[&[u8]],
+) -> Result<(), ArchiveError> {
+    if stored == 0 {
+        // The specification: zero means "no CRC was computed".
+        return Ok(());
+    }
+    let mut h = crc32fast::Hasher::new();
+    for d in data {
+        h.update(d);
+    }
+    let computed = h.finalize();
+    if computed != stored {
+        return Err(ArchiveError::Crc {
+            record: kind,
+            offset,
+            covered,
+            stored,
+            computed,
+        });
+    }
+    Ok(())
+}
+
+pub(super) fn hex_preview(b: &[u8]) -> String {
+    if b.is_empty() {
+        return "empty".into();
+    }
+    b.iter()
+        .map(|x| format!("{x:02X}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+pub(super) fn corrupt(kind: RecordKind, offset: u64, reason: impl Into<String>) -> ArchiveError {
+    ArchiveError::Corrupt {
+        record: kind,
+        offset,
+        reason: reason.into(),
+    }
+}
