@@ -147,6 +147,11 @@ pub enum ArchiveError {
         actual: String,
     },
 
+    /// A ROS 2 bag that cannot be read as asked: `place` names the file, topic or message
+    /// (`message 3 on '/effects' (log time ...) in demo_0.mcap`).
+    #[error("{place}: {reason}")]
+    Bag { place: String, reason: String },
+
     /// The plain data handed to a writer cannot be written as asked.
     #[error("cannot write {what}: {reason}")]
     InvalidInput { what: String, reason: String },

@@ -19,6 +19,7 @@
 //! record kind and byte offset; no input makes it panic. `archive/README.md` documents the
 //! formats.
 
+mod bag;
 mod compare;
 mod demo_text;
 mod demonstrations;
@@ -27,10 +28,12 @@ mod format;
 mod inspect;
 mod jsonnum;
 mod restore;
+pub mod ros2;
 mod run_archive;
 pub mod scan;
 mod writer;
 
+pub use bag::{BAG_METADATA, BagFile, BagMessage, BagTopic, read_bag, summarize_bag};
 pub use compare::{ArtifactDifference, compare_artifacts};
 pub use demo_text::{load_demonstrations, parse_demonstrations_csv, parse_demonstrations_yaml};
 pub use demonstrations::{
