@@ -15,6 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::path::Path::new(&out);
     let network = br#"{"nodes":["Action","Shape"]}"#.to_vec();
     let run = RunArchive {
+        started_unix_ms: 1_766_000_000_000,
         pipeline_yaml: "seed: 7\n".into(),
         overrides: vec![("params.eta".into(), "5".into())],
         lock_yaml: "bn: 1f2e\n".into(),

@@ -16,8 +16,15 @@ pub const FORMAT_METADATA: &str = "pipeline.format";
 pub const RUN_ARCHIVE_FORMAT: &str = "pipeline-run-archive";
 /// `format` value of a demonstrations file.
 pub const DEMONSTRATIONS_FORMAT: &str = "pipeline-demonstrations";
-/// The format version this crate writes and reads.
-pub const FORMAT_VERSION: &str = "1";
+/// The format version this crate writes. Version 2 put log times on a real time base
+/// (the [`TIMELINE_METADATA`] record) and added Foxglove channels; version 1 files (log time
+/// = step index or event sequence number) are still read.
+pub const FORMAT_VERSION: &str = "2";
+/// The versions this crate reads.
+const READABLE_VERSIONS: [&str; 2] = ["1", "2"];
+/// Name of the Metadata record with a version-2 file's time base: `start_ns` (the log time
+/// of the first step or event) and, for recordings, `step_ns` (one step's duration).
+pub const TIMELINE_METADATA: &str = "pipeline.timeline";
 
 pub(crate) fn format_marker(format: &str) -> BTreeMap<String, String> {
     BTreeMap::from([
@@ -26,12 +33,13 @@ pub(crate) fn format_marker(format: &str) -> BTreeMap<String, String> {
     ])
 }
 
-/// Checks that `scanned` is a file of `format` (`expected` is its human name).
+/// Checks that `scanned` is a file of `format` (`expected` is its human name) in a version
+/// this crate reads; returns the version (1 or 2).
 pub(crate) fn check_format(
     scanned: &ScannedMcap<'_>,
     format: &str,
     expected: &'static str,
-) -> Result<(), ArchiveError> {
+) -> Result<u32, ArchiveError> {
     let markers: Vec<&MetadataRec> = scanned
         .metadata
         .iter()
@@ -85,12 +93,44 @@ pub(crate) fn check_format(
         .get("version")
         .map(String::as_str)
         .unwrap_or("");
-    if version != FORMAT_VERSION {
+    if !READABLE_VERSIONS.contains(&version) {
         return Err(foreign(format!(
-            "format version '{version}' is not the version this reader understands ('{FORMAT_VERSION}')"
+            "format version '{version}' is not a version this reader understands ({})",
+            READABLE_VERSIONS.join(", ")
         )));
     }
-    Ok(())
+    Ok(if version == "1" { 1 } else { 2 })
+}
+
+/// A file's time base: (log time of the first step or event, nanoseconds per step). Version
+/// 1 files have none: their log times are the step indexes (0, 1 per step).
+pub(crate) fn timeline(
+    s: &ScannedMcap<'_>,
+    version: u32,
+    keys: &[&str],
+) -> Result<BTreeMap<String, u64>, ArchiveError> {
+    if version == 1 {
+        return Ok(BTreeMap::from([
+            ("start_ns".to_string(), 0),
+            ("step_ns".to_string(), 1),
+        ]));
+    }
+    let m = single_metadata(s, TIMELINE_METADATA)?;
+    let mut out = BTreeMap::new();
+    for key in keys {
+        let value = m
+            .metadata
+            .get(*key)
+            .and_then(|v| v.parse::<u64>().ok())
+            .ok_or_else(|| ArchiveError::Content {
+                what: format!("metadata '{TIMELINE_METADATA}'"),
+                record: RecordKind::METADATA,
+                offset: m.offset,
+                reason: format!("'{key}' is missing or not a whole number of nanoseconds"),
+            })?;
+        out.insert((*key).to_string(), value);
+    }
+    Ok(out)
 }
 
 /// What our writer always writes and nothing else: no records of opcodes reserved for later

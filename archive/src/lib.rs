@@ -25,6 +25,7 @@ mod demo_text;
 mod demonstrations;
 mod error;
 mod format;
+pub mod foxglove;
 mod inspect;
 mod jsonnum;
 mod restore;
@@ -37,18 +38,21 @@ pub use bag::{BAG_METADATA, BagFile, BagMessage, BagTopic, read_bag, summarize_b
 pub use compare::{ArtifactDifference, compare_artifacts};
 pub use demo_text::{load_demonstrations, parse_demonstrations_csv, parse_demonstrations_yaml};
 pub use demonstrations::{
-    DemoStep, Demonstrations, EFFECTS_TOPIC, INFO_METADATA, PerceivedEffects, RECOGNITION_TOPIC,
-    Recognition, STATE_TOPIC, TRANSITION_TOPIC, TRUE_ACTION_TOPIC, Transition, read_demonstrations,
-    write_demonstrations,
+    DEMO_LOG_TOPIC, DemoStep, Demonstrations, EFFECTS_TOPIC, INFO_METADATA, PerceivedEffects,
+    RECOGNITION_TOPIC, Recognition, RecordingView, SCENE_TOPIC, STATE_TOPIC, STRIP_TOPIC, TF_TOPIC,
+    TRANSITION_TOPIC, TRUE_ACTION_TOPIC, Transition, read_demonstrations, write_demonstrations,
+    write_recording,
 };
 pub use error::{ArchiveError, RecordKind};
-pub use format::{DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT};
+pub use format::{
+    DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT, TIMELINE_METADATA,
+};
 pub use inspect::{ArtifactCheck, InputCheck, InspectReport, RunFileCheck, StageSummary, inspect};
 pub use restore::{ABSOLUTE_DIR, RestoreLayout, UP_DIR, WORKSPACE_DIR, restore_layout};
 pub use run_archive::{
     ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
     HashCheck, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT, METRICS_TOPIC, Metric,
-    OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RunArchive, RunEvent, ScanCounts, read_run_archive,
-    write_run_archive,
+    OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive, RunEvent, ScanCounts,
+    event_times, read_run_archive, write_run_archive,
 };
 pub use writer::{CHUNK_SIZE, LIBRARY};

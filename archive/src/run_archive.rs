@@ -1,14 +1,16 @@
 //! Run archives: one MCAP file that holds everything a reviewer needs to inspect and re-run a
 //! pipeline run (pipeline file, overrides, lock, environment, events, metrics, artifacts).
 //!
-//! Layout (format `pipeline-run-archive`, version 1; `archive/README.md` documents it in full):
-//! JSON-schema channels `/run/events` (one message per run event, log time = the event's
-//! sequence number), `/run/metrics` and `/run/artifacts` (the artifact manifest; log time = the
-//! last event's sequence number); attachments `run/pipeline.yaml`, `run/pipeline.lock` and one
+//! Layout (format `pipeline-run-archive`, version 2; `archive/README.md` documents it in full):
+//! JSON-schema channels `/run/events` (one message per run event, logged on the run's
+//! timeline, see [`event_times`]), `/run/log` (the same events as `foxglove.Log` lines, level
+//! by outcome, for Foxglove's Log panel), `/run/metrics` and `/run/artifacts` (the artifact
+//! manifest; logged at the last event's time); attachments `run/pipeline.yaml`, `run/pipeline.lock` and one
 //! `artifacts/<stage>[<instance>]/<output>/<file>` per artifact whose bytes are kept, and one
 //! `inputs/<path>` per file the pipeline read (always with its bytes); Metadata
-//! records `pipeline.format`, `pipeline.environment`, `pipeline.overrides` and
-//! `pipeline.attachment_hashes` (attachment name -> blake3 hex of its bytes).
+//! records `pipeline.format`, `pipeline.timeline` (the run's start), `pipeline.environment`,
+//! `pipeline.overrides` and `pipeline.attachment_hashes` (attachment name -> blake3 hex of its
+//! bytes).
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -16,15 +18,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{ArchiveError, RecordKind};
 use crate::format::{
-    RUN_ARCHIVE_FORMAT, check_format, decode_json, expect_channels, format_marker,
-    require_our_layout, single_metadata,
+    RUN_ARCHIVE_FORMAT, TIMELINE_METADATA, check_format, decode_json, expect_channels,
+    format_marker, require_our_layout, single_metadata, timeline,
 };
+use crate::foxglove::{self, Log, LogLevel, Time};
 use crate::jsonnum::{NUM_SCHEMA, Num};
 use crate::scan::{AttachmentRec, MessageRec, ScannedMcap, scan};
 use crate::writer::{JsonMcapWriter, media_type_for};
 
 /// Topic of the run events.
 pub const EVENTS_TOPIC: &str = "/run/events";
+/// Topic of the run events as `foxglove.Log` lines.
+pub const RUN_LOG_TOPIC: &str = "/run/log";
 /// Topic of the metrics.
 pub const METRICS_TOPIC: &str = "/run/metrics";
 /// Topic of the artifact manifest.
@@ -44,13 +49,15 @@ const EVENT_SCHEMA_NAME: &str = "pipeline.RunEvent";
 const METRIC_SCHEMA_NAME: &str = "pipeline.Metric";
 const ARTIFACT_SCHEMA_NAME: &str = "pipeline.Artifact";
 
-const CHANNELS: [(&str, &str); 3] = [
+/// The channels of a run archive; version 1 archives have the first three.
+const CHANNELS: [(&str, &str); 4] = [
     (EVENTS_TOPIC, EVENT_SCHEMA_NAME),
     (METRICS_TOPIC, METRIC_SCHEMA_NAME),
     (ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME),
+    (RUN_LOG_TOPIC, "foxglove.Log"),
 ];
 
-const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run; log time = seq","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed","skipped"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
+const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run, logged on the run's timeline: the run's start, then each instance's events one after the other, a finished or failed event its duration after the previous event","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed","skipped"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
 
 fn metric_schema() -> String {
     format!(
@@ -63,6 +70,10 @@ const ARTIFACT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-
 /// Everything archived about one run, as plain data.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RunArchive {
+    /// When the run started (Unix time, milliseconds, as the run record has it): the
+    /// archive's timeline starts there.
+    #[serde(default)]
+    pub started_unix_ms: u64,
     /// The pipeline file as run.
     pub pipeline_yaml: String,
     /// `--set key=value` overrides, in the order given.
@@ -99,7 +110,7 @@ pub enum EventKind {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunEvent {
-    /// Logical time: the event's sequence number in the run (used as the MCAP log time).
+    /// The event's sequence number in the run (strictly increasing).
     pub seq: u64,
     pub stage: String,
     /// Matrix point of a matrix stage (e.g. `error_rate=0.1,trial=3`), `None` otherwise.
@@ -224,6 +235,15 @@ fn override_key(i: usize, part: &str) -> String {
 }
 
 fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
+    if a.started_unix_ms.checked_mul(1_000_000).is_none() {
+        return Err(invalid(
+            "the run's start",
+            format!(
+                "{} ms is past what MCAP's 64-bit nanosecond times hold",
+                a.started_unix_ms
+            ),
+        ));
+    }
     for w in a.events.windows(2) {
         if w[1].seq <= w[0].seq {
             return Err(invalid(
@@ -294,6 +314,58 @@ fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
     Ok(())
 }
 
+/// The log time of each event: a serial replay of the run from its start, each instance's
+/// events after the previous ones, a finished or failed event its duration after the event
+/// before it (every other event adds no time). Parallel instances therefore follow one
+/// another, and the timeline is as long as the run's stage time; it depends on the archive's
+/// content alone, so identical archives get identical times.
+pub fn event_times(start_ns: u64, events: &[RunEvent]) -> Vec<u64> {
+    let mut cursor = start_ns;
+    events
+        .iter()
+        .map(|e| {
+            if matches!(e.kind, EventKind::Finished | EventKind::Failed) {
+                let ns = e.duration_ms.unwrap_or(0).saturating_mul(1_000_000);
+                cursor = cursor.saturating_add(ns);
+            }
+            cursor
+        })
+        .collect()
+}
+
+/// An event as a `foxglove.Log` line: named by stage and instance, its level by outcome.
+fn event_log(e: &RunEvent, time: u64) -> Log {
+    let level = match e.kind {
+        EventKind::Planned | EventKind::Started => LogLevel::Debug,
+        EventKind::Cached | EventKind::Finished => LogLevel::Info,
+        EventKind::Skipped => LogLevel::Warning,
+        EventKind::Failed => LogLevel::Error,
+    };
+    let kind = serde_json::to_value(e.kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
+    let mut message = match e.duration_ms {
+        Some(ms) => format!("{kind} in {ms} ms"),
+        None => kind,
+    };
+    if let Some(m) = &e.message {
+        message.push_str(": ");
+        message.push_str(m);
+    }
+    Log {
+        timestamp: Time::from_ns(time),
+        level: level as u8,
+        message,
+        name: match &e.instance {
+            Some(i) => format!("{}[{i}]", e.stage),
+            None => e.stage.clone(),
+        },
+        file: String::new(),
+        line: 0,
+    }
+}
+
 /// Writes a run archive. Identical input gives identical bytes.
 pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
     check_for_writing(a)?;
@@ -301,11 +373,15 @@ pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
     let events = w.add_channel(EVENTS_TOPIC, EVENT_SCHEMA_NAME, EVENT_SCHEMA)?;
     let metrics = w.add_channel(METRICS_TOPIC, METRIC_SCHEMA_NAME, &metric_schema())?;
     let artifacts = w.add_channel(ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME, ARTIFACT_SCHEMA)?;
-    for (i, e) in a.events.iter().enumerate() {
-        w.write_json(events, i as u64, e.seq, e)?;
+    let log = w.add_channel(RUN_LOG_TOPIC, "foxglove.Log", foxglove::LOG_SCHEMA)?;
+    let start_ns = a.started_unix_ms.saturating_mul(1_000_000);
+    let times = event_times(start_ns, &a.events);
+    for (i, (e, &t)) in a.events.iter().zip(&times).enumerate() {
+        w.write_json(events, i as u64, t, e)?;
+        w.write_json(log, i as u64, t, &event_log(e, t))?;
     }
     // Metrics and the manifest describe the run's end: they take the last event's time.
-    let end_time = a.events.last().map(|e| e.seq).unwrap_or(0);
+    let end_time = times.last().copied().unwrap_or(start_ns);
     for (i, m) in a.metrics.iter().enumerate() {
         let wire = MetricWire {
             stage: m.stage.clone(),
@@ -363,6 +439,10 @@ pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
     w.metadata(
         crate::format::FORMAT_METADATA,
         format_marker(RUN_ARCHIVE_FORMAT),
+    )?;
+    w.metadata(
+        TIMELINE_METADATA,
+        BTreeMap::from([("start_ns".to_string(), start_ns.to_string())]),
     )?;
     w.metadata(ENVIRONMENT_METADATA, a.environment.clone())?;
     let mut overrides = BTreeMap::new();
@@ -437,11 +517,19 @@ fn check_hash(a: &AttachmentRec<'_>, recorded: &str) -> HashCheck {
 
 pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
     let s = scan(bytes)?;
-    check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
+    let version = check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
     require_our_layout(&s)?;
-    let topics = expect_channels(&s, &CHANNELS, "run archive")?;
+    let channels: &[(&str, &str)] = if version == 1 {
+        &CHANNELS[..3]
+    } else {
+        &CHANNELS
+    };
+    let topics = expect_channels(&s, channels, "run archive")?;
     let mut archive = RunArchive::default();
-    let manifest = read_messages(&s, &topics, &mut archive)?;
+    let (manifest, event_messages) = read_messages(&s, &topics, &mut archive)?;
+    let start_ns = timeline(&s, version, &["start_ns"])?["start_ns"];
+    check_event_times(version, start_ns, &archive.events, &event_messages)?;
+    archive.started_unix_ms = start_ns / 1_000_000;
     let env = single_metadata(&s, ENVIRONMENT_METADATA)?;
     archive.environment = env.metadata.clone();
     let ov = single_metadata(&s, OVERRIDES_METADATA)?;
@@ -473,14 +561,46 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
     })
 }
 
+/// Each event message's log time is its place on the run's timeline ([`event_times`]; in a
+/// version 1 archive, its seq).
+fn check_event_times(
+    version: u32,
+    start_ns: u64,
+    events: &[RunEvent],
+    messages: &[(u64, u64)],
+) -> Result<(), ArchiveError> {
+    let expected = if version == 1 {
+        events.iter().map(|e| e.seq).collect()
+    } else {
+        event_times(start_ns, events)
+    };
+    for ((e, &(log_time, offset)), want) in events.iter().zip(messages).zip(expected) {
+        if log_time != want {
+            return Err(content(
+                format!("message on '{EVENTS_TOPIC}'"),
+                RecordKind::MESSAGE,
+                offset,
+                format!(
+                    "event seq {} is logged at {log_time}, but the run's timeline puts it at {want}",
+                    e.seq
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads the events and metrics into `archive`; returns the artifact manifest entries with
-/// their message offsets, checked later against the attachments.
+/// their message offsets, checked later against the attachments, and each event message's
+/// (log time, offset).
+#[allow(clippy::type_complexity)]
 fn read_messages(
     s: &ScannedMcap<'_>,
     topics: &BTreeMap<u16, usize>,
     archive: &mut RunArchive,
-) -> Result<Vec<(ArtifactWire, u64)>, ArchiveError> {
+) -> Result<(Vec<(ArtifactWire, u64)>, Vec<(u64, u64)>), ArchiveError> {
     let mut manifest = Vec::new();
+    let mut event_messages = Vec::new();
     for m in &s.messages {
         let Some(&pos) = topics.get(&m.channel_id) else {
             continue; // unreachable: scan() checked every message's channel exists
@@ -490,6 +610,7 @@ fn read_messages(
             0 => {
                 let e = read_event(m, topic, archive.events.last())?;
                 archive.events.push(e);
+                event_messages.push((m.log_time, m.offset));
             }
             1 => {
                 let w: MetricWire = decode_json(m, topic)?;
@@ -500,16 +621,18 @@ fn read_messages(
                     value: w.value.0,
                 });
             }
-            _ => {
+            2 => {
                 let w: ArtifactWire = decode_json(m, topic)?;
                 manifest.push((w, m.offset));
             }
+            // `/run/log`: the events again, for Foxglove.
+            _ => {}
         }
     }
-    Ok(manifest)
+    Ok((manifest, event_messages))
 }
 
-/// One event message: its seq is its log time and follows the previous event's.
+/// One event message: its seq follows the previous event's.
 fn read_event(
     m: &MessageRec<'_>,
     topic: &str,
@@ -524,12 +647,6 @@ fn read_event(
             reason,
         )
     };
-    if e.seq != m.log_time {
-        return Err(bad(format!(
-            "event seq {} differs from the log time {}",
-            e.seq, m.log_time
-        )));
-    }
     if let Some(prev) = prev
         && e.seq <= prev.seq
     {

@@ -209,12 +209,19 @@ fn cases() -> Vec<Case> {
     let mut b = base.clone();
     b[o.groups[&0x0B] + 9] += 1;
     fix_summary_crc(&mut b, &o);
+    let messages = mcap::Summary::read(&base)
+        .unwrap()
+        .unwrap()
+        .stats
+        .unwrap()
+        .message_count;
     case(
         "wrong_message_count.mcap",
         b,
         all(format!(
-            "Statistics record (opcode 0x0B) at byte offset {}: message_count is 17 but the file holds 16",
-            o.groups[&0x0B]
+            "Statistics record (opcode 0x0B) at byte offset {}: message_count is {} but the file holds {messages}",
+            o.groups[&0x0B],
+            messages + 1
         )),
     );
     // An attachment index with the wrong data size (CRC recomputed).

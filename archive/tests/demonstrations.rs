@@ -20,22 +20,31 @@ fn mcap_round_trip_and_determinism() {
 }
 
 #[test]
-fn the_mcap_crate_sees_five_channels_sharing_each_steps_log_time() {
+fn the_mcap_crate_sees_each_steps_channels_one_second_apart() {
     let bytes = write_demonstrations(&sample_demonstrations()).unwrap();
     let mut by_time = std::collections::BTreeMap::<u64, Vec<String>>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         assert_eq!(m.channel.schema.as_ref().unwrap().encoding, "jsonschema");
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        assert_eq!(v["index"].as_u64(), Some(m.log_time));
+        if m.channel.topic != "/demo/log" {
+            assert_eq!(
+                v["index"].as_u64().map(|i| i * 1_000_000_000),
+                Some(m.log_time)
+            );
+        }
         by_time
             .entry(m.log_time)
             .or_default()
             .push(m.channel.topic.clone());
     }
-    assert_eq!(by_time.len(), 4);
-    assert_eq!(by_time[&0].len(), 5);
-    assert_eq!(by_time[&2], vec!["/demo/state", "/demo/true_action"]);
+    let seconds: Vec<u64> = by_time.keys().copied().collect();
+    assert_eq!(seconds, [0, 1_000_000_000, 2_000_000_000, 3_000_000_000]);
+    assert_eq!(by_time[&0].len(), 6);
+    assert_eq!(
+        by_time[&2_000_000_000],
+        vec!["/demo/state", "/demo/true_action", "/demo/log"]
+    );
 }
 
 #[test]

@@ -44,6 +44,7 @@ fn event_kind() -> impl Strategy<Value = EventKind> {
 
 prop_compose! {
     fn run_archive()(
+        started_unix_ms in 0u64..4_000_000_000_000,
         pipeline_yaml in text(),
         overrides in prop::collection::vec((text(), text()), 0..4),
         lock_yaml in text(),
@@ -74,7 +75,7 @@ prop_compose! {
         }).collect();
         // Distinct, non-empty paths (the map's keys, prefixed) keep attachment names unique.
         let inputs = inputs.into_iter().map(|(path, bytes)| InputFile::new(format!("d/{path}"), bytes)).collect();
-        RunArchive { pipeline_yaml, overrides, lock_yaml, environment, events, metrics, artifacts, inputs }
+        RunArchive { started_unix_ms, pipeline_yaml, overrides, lock_yaml, environment, events, metrics, artifacts, inputs }
     }
 }
 

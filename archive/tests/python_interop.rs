@@ -96,10 +96,31 @@ fn python_mcap_reads_a_run_archive() {
         .filter(|m| m["topic"] == "/run/events")
         .collect();
     assert_eq!(events.len(), a.events.len());
-    for (m, e) in events.iter().zip(&a.events) {
-        assert_eq!(m["log_time"].as_u64(), Some(e.seq));
+    let times = archive::event_times(a.started_unix_ms * 1_000_000, &a.events);
+    for ((m, e), t) in events.iter().zip(&a.events).zip(&times) {
+        assert_eq!(m["log_time"].as_u64(), Some(*t));
         assert_eq!(m["data"]["stage"], e.stage.as_str());
         assert_eq!(m["schema"], "pipeline.RunEvent");
+    }
+    // The same events as Foxglove log lines, at the same times, the failure as an error.
+    let log: Vec<_> = msgs.iter().filter(|m| m["topic"] == "/run/log").collect();
+    assert_eq!(log.len(), a.events.len());
+    for ((m, e), t) in log.iter().zip(&a.events).zip(&times) {
+        assert_eq!(m["log_time"].as_u64(), Some(*t));
+        assert_eq!(m["schema"], "foxglove.Log");
+        use archive::EventKind::*;
+        // foxglove.LogLevel: DEBUG 1, INFO 2, WARNING 3, ERROR 4.
+        let level = match e.kind {
+            Planned | Started => 1,
+            Cached | Finished => 2,
+            Skipped => 3,
+            Failed => 4,
+        };
+        assert_eq!(m["data"]["level"].as_u64(), Some(level), "{e:?}");
+        assert_eq!(
+            m["data"]["timestamp"]["sec"].as_u64(),
+            Some(t / 1_000_000_000)
+        );
     }
     let metrics: Vec<_> = msgs
         .iter()
@@ -131,9 +152,10 @@ fn python_mcap_reads_a_run_archive() {
         v["metadata"]["pipeline.format"]["format"],
         "pipeline-run-archive"
     );
-    assert_eq!(v["stats"]["messages"].as_u64(), Some(16));
+    let messages = 2 * a.events.len() + a.metrics.len() + a.artifacts.len();
+    assert_eq!(v["stats"]["messages"].as_u64(), Some(messages as u64));
     assert_eq!(v["stats"]["attachments"].as_u64(), Some(7));
-    assert_eq!(v["stats"]["metadata"].as_u64(), Some(4));
+    assert_eq!(v["stats"]["metadata"].as_u64(), Some(5));
     for kind in [
         "Header",
         "Schema",
@@ -180,7 +202,7 @@ fn python_mcap_reads_a_demonstrations_file() {
         rec[0]["data"]["posterior"][0]["probability"].as_f64(),
         Some(0.97)
     );
-    assert_eq!(rec[2]["log_time"].as_u64(), Some(3));
+    assert_eq!(rec[2]["log_time"].as_u64(), Some(3_000_000_000));
     let tr: Vec<_> = msgs
         .iter()
         .filter(|m| m["topic"] == "/demo/transition")
@@ -190,7 +212,7 @@ fn python_mcap_reads_a_demonstrations_file() {
         v["metadata"]["pipeline.demonstrations"]["task"],
         "recycling"
     );
-    assert_eq!(v["stats"]["channels"].as_u64(), Some(5));
+    assert_eq!(v["stats"]["channels"].as_u64(), Some(6));
 }
 
 /// Every message validates against its channel's JSON Schema (checked with Python's
@@ -222,11 +244,22 @@ fn every_message_validates_against_its_json_schema() {
     }
     let mut a = sample_archive();
     a.metrics[0].value = f64::NEG_INFINITY;
+    let d = sample_demonstrations();
+    let view = archive::RecordingView {
+        scene: Some(sample_scene_layout()),
+        strip_png: Some(b"\x89PNG not really".to_vec()),
+        ..Default::default()
+    };
     let files = [
-        (write_run_archive(&a).unwrap(), 16),
         (
-            write_demonstrations(&sample_demonstrations()).unwrap(),
-            3 * 5 + 2,
+            write_run_archive(&a).unwrap(),
+            2 * a.events.len() + a.metrics.len() + a.artifacts.len(),
+        ),
+        (write_demonstrations(&d).unwrap(), 3 * 5 + 2 + d.steps.len()),
+        // Every Foxglove channel: log, scene and one transform per slot, the strip.
+        (
+            archive::write_recording(&d, &view).unwrap(),
+            3 * 5 + 2 + 2 * d.steps.len() + 2 + 1,
         ),
     ];
     for (bytes, expected) in files {

@@ -521,6 +521,7 @@ fn build_archive(
         });
     }
     Ok(RunArchive {
+        started_unix_ms: record.started_unix_ms,
         pipeline_yaml: bundle.pipeline_yaml.clone(),
         overrides: bundle.overrides.iter().map(|o| split_override(o)).collect(),
         lock_yaml: bundle.lock_yaml.clone(),

@@ -55,6 +55,7 @@ fn event(
 pub fn sample_archive() -> RunArchive {
     use EventKind::*;
     RunArchive {
+        started_unix_ms: 1_766_000_000_000,
         pipeline_yaml: "seed: 7\nstages:\n  bn:\n    uses: bn_fit\n".into(),
         overrides: vec![
             ("bn.ess".into(), "1".into()),
@@ -208,6 +209,40 @@ pub fn sample_demonstrations() -> Demonstrations {
             },
             step(3, "(b, B)", "TpL", "(E, B)", "tap", 0.05),
         ],
+    }
+}
+
+/// A scene layout for [`sample_demonstrations`]: two slots, every state it visits, with
+/// box-like names as cubes and ball-like names as spheres (capital = large).
+pub fn sample_scene_layout() -> archive::foxglove::SceneLayout {
+    use archive::foxglove::{ObjectShape, SceneObject};
+    let object = |name: &str| -> Option<SceneObject> {
+        let shape = if name.eq_ignore_ascii_case("box") || name == "b" {
+            ObjectShape::Cube
+        } else {
+            ObjectShape::Sphere
+        };
+        (name != "E").then(|| SceneObject {
+            name: name.to_string(),
+            shape,
+            size: if name.starts_with(char::is_uppercase) {
+                0.2
+            } else {
+                0.08
+            },
+            color: [0.2, 0.4, 0.8, 1.0],
+        })
+    };
+    let states = ["(Box, ball)", "(E, ball)", "(Ball, E)", "(b, B)"]
+        .into_iter()
+        .map(|st| {
+            let inner = st.trim_matches(|c| c == '(' || c == ')');
+            (st.to_string(), inner.split(", ").map(object).collect())
+        })
+        .collect();
+    archive::foxglove::SceneLayout {
+        slots: vec!["Left".into(), "Right".into()],
+        states,
     }
 }
 

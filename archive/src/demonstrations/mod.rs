@@ -1,14 +1,25 @@
-//! Recorded demonstrations as MCAP (format `pipeline-demonstrations`, version 1).
+//! Recorded demonstrations as MCAP (format `pipeline-demonstrations`, version 2).
 //!
 //! One demonstration step is spread over up to five JSON-schema channels that share the step's
-//! index as log time, so that a viewer can plot each aspect on its own:
+//! log time (step index × the recording's step duration, 1 s by default), so that a viewer
+//! can plot each aspect on its own:
 //! `/demo/state` (episode, step, state), `/demo/true_action` (what the demonstrator really
 //! did), `/demo/effects` (object features, continuous and discretized perceived effects),
 //! `/demo/recognition` (the action the robot recognised and its posterior) and
 //! `/demo/transition` (the world's state transition). State and true action are required for
 //! every step; the others are optional (a user's own recordings may have only state and
 //! action). The Metadata record `pipeline.demonstrations` holds free-form information
-//! (task, demonstrator, seed, ...).
+//! (task, demonstrator, seed, ...), and `pipeline.timeline` the step duration.
+//!
+//! For Foxglove, a recording also carries `/demo/log` (`foxglove.Log`, one line per step),
+//! and when the writer is given them `/demo/scene` and `/demo/tf` (`foxglove.SceneUpdate`,
+//! `foxglove.FrameTransform`: the slots, objects and action in 3D) and `/demo/strip`
+//! (`foxglove.CompressedImage`, an episode strip). They are views of the steps, written by
+//! `write.rs` and skipped by the reader.
+
+mod write;
+
+pub use write::{RecordingView, write_demonstrations, write_recording};
 
 use std::collections::BTreeMap;
 
@@ -16,33 +27,46 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{ArchiveError, RecordKind};
 use crate::format::{
-    DEMONSTRATIONS_FORMAT, FORMAT_METADATA, check_format, decode_json, expect_channels,
-    format_marker, require_our_layout, single_metadata,
+    DEMONSTRATIONS_FORMAT, check_format, decode_json, expect_channels, require_our_layout,
+    single_metadata, timeline,
 };
+use crate::foxglove;
 use crate::jsonnum::{NUM_SCHEMA, Num};
 use crate::scan::{MessageRec, scan};
-use crate::writer::JsonMcapWriter;
 
 pub const STATE_TOPIC: &str = "/demo/state";
 pub const TRUE_ACTION_TOPIC: &str = "/demo/true_action";
 pub const EFFECTS_TOPIC: &str = "/demo/effects";
 pub const RECOGNITION_TOPIC: &str = "/demo/recognition";
 pub const TRANSITION_TOPIC: &str = "/demo/transition";
+/// The Foxglove views of the steps.
+pub const SCENE_TOPIC: &str = "/demo/scene";
+pub const TF_TOPIC: &str = "/demo/tf";
+pub const DEMO_LOG_TOPIC: &str = "/demo/log";
+pub const STRIP_TOPIC: &str = "/demo/strip";
 /// Metadata record with the set's free-form information.
 pub const INFO_METADATA: &str = "pipeline.demonstrations";
 
-const CHANNELS: [(&str, &str); 5] = [
+/// The channels a recording may have: the five the steps are read from, then the Foxglove
+/// views.
+const CHANNELS: [(&str, &str); 9] = [
     (STATE_TOPIC, "pipeline.demo.State"),
     (TRUE_ACTION_TOPIC, "pipeline.demo.TrueAction"),
     (EFFECTS_TOPIC, "pipeline.demo.Effects"),
     (RECOGNITION_TOPIC, "pipeline.demo.Recognition"),
     (TRANSITION_TOPIC, "pipeline.demo.Transition"),
+    (SCENE_TOPIC, "foxglove.SceneUpdate"),
+    (TF_TOPIC, "foxglove.FrameTransform"),
+    (DEMO_LOG_TOPIC, "foxglove.Log"),
+    (STRIP_TOPIC, "foxglove.CompressedImage"),
 ];
+/// Positions in [`CHANNELS`] of the channels the steps are read from.
+const STEP_CHANNELS: usize = 5;
 
 const HEAD: &str = r#""$schema":"https://json-schema.org/draft/2020-12/schema","type":"object","additionalProperties":false"#;
 
-fn schemas() -> [String; 5] {
-    let index = r#""index":{"type":"integer","minimum":0,"description":"step number in the file; equals the log time"}"#;
+fn schemas() -> [String; 9] {
+    let index = r#""index":{"type":"integer","minimum":0,"description":"step number in the file; the log time is index times the recording's step duration"}"#;
     [
         format!(
             r#"{{{HEAD},"title":"pipeline.demo.State","description":"The world state before the step","properties":{{{index},"episode":{{"type":"integer","minimum":0}},"step":{{"type":"integer","minimum":0}},"state":{{"type":"string"}}}},"required":["index","episode","step","state"]}}"#
@@ -59,6 +83,10 @@ fn schemas() -> [String; 5] {
         format!(
             r#"{{{HEAD},"title":"pipeline.demo.Transition","description":"The world's state transition caused by the step","properties":{{{index},"state":{{"type":"string"}},"action":{{"type":"string"}},"next_state":{{"type":"string"}},"outcome":{{"type":["string","null"]}}}},"required":["index","state","action","next_state","outcome"]}}"#
         ),
+        foxglove::SCENE_UPDATE_SCHEMA.to_string(),
+        foxglove::FRAME_TRANSFORM_SCHEMA.to_string(),
+        foxglove::LOG_SCHEMA.to_string(),
+        foxglove::COMPRESSED_IMAGE_SCHEMA.to_string(),
     ]
 }
 
@@ -166,129 +194,6 @@ struct TransitionWire {
     outcome: Option<String>,
 }
 
-/// Writes a demonstrations file. Identical input gives identical bytes.
-pub fn write_demonstrations(d: &Demonstrations) -> Result<Vec<u8>, ArchiveError> {
-    if d.steps.len() as u64 > u64::from(u32::MAX) {
-        return Err(ArchiveError::InvalidInput {
-            what: "demonstrations".into(),
-            reason: format!("more than {} steps", u32::MAX),
-        });
-    }
-    let mut w = JsonMcapWriter::new()?;
-    let sc = schemas();
-    let mut ids = [0u16; 5];
-    for (i, (topic, name)) in CHANNELS.iter().enumerate() {
-        ids[i] = w.add_channel(topic, name, &sc[i])?;
-    }
-    let mut seq = [0u64; 5];
-    let mut put = |w: &mut JsonMcapWriter, c: usize, t: u64, v: &dyn erased::Json| {
-        let r = v.write(w, ids[c], seq[c], t);
-        seq[c] += 1;
-        r
-    };
-    for (i, s) in d.steps.iter().enumerate() {
-        let index = i as u64;
-        put(
-            &mut w,
-            0,
-            index,
-            &StateWire {
-                index,
-                episode: s.episode,
-                step: s.step,
-                state: s.state.clone(),
-            },
-        )?;
-        put(
-            &mut w,
-            1,
-            index,
-            &ActionWire {
-                index,
-                action: s.action.clone(),
-            },
-        )?;
-        if let Some(e) = &s.effects {
-            put(
-                &mut w,
-                2,
-                index,
-                &EffectsWire {
-                    index,
-                    object: e.object.clone(),
-                    continuous: e
-                        .continuous
-                        .iter()
-                        .map(|(k, v)| (k.clone(), Num(*v)))
-                        .collect(),
-                    discrete: e.discrete.clone(),
-                },
-            )?;
-        }
-        if let Some(r) = &s.recognition {
-            put(
-                &mut w,
-                3,
-                index,
-                &RecognitionWire {
-                    index,
-                    action: r.action.clone(),
-                    posterior: r
-                        .posterior
-                        .iter()
-                        .map(|(a, p)| PosteriorEntry {
-                            action: a.clone(),
-                            probability: Num(*p),
-                        })
-                        .collect(),
-                },
-            )?;
-        }
-        if let Some(t) = &s.transition {
-            put(
-                &mut w,
-                4,
-                index,
-                &TransitionWire {
-                    index,
-                    state: s.state.clone(),
-                    action: s.action.clone(),
-                    next_state: t.next_state.clone(),
-                    outcome: t.outcome.clone(),
-                },
-            )?;
-        }
-    }
-    w.metadata(FORMAT_METADATA, format_marker(DEMONSTRATIONS_FORMAT))?;
-    w.metadata(INFO_METADATA, d.info.clone())?;
-    w.finish()
-}
-
-/// Object-safe serialisation, so that one closure can write any wire type.
-mod erased {
-    use super::{ArchiveError, JsonMcapWriter};
-    pub trait Json {
-        fn write(
-            &self,
-            w: &mut JsonMcapWriter,
-            ch: u16,
-            seq: u64,
-            t: u64,
-        ) -> Result<(), ArchiveError>;
-    }
-    impl<T: serde::Serialize> Json for T {
-        fn write(
-            &self,
-            w: &mut JsonMcapWriter,
-            ch: u16,
-            seq: u64,
-            t: u64,
-        ) -> Result<(), ArchiveError> {
-            w.write_json(ch, seq, t, self)
-        }
-    }
-}
-
 fn bad(m: &MessageRec<'_>, topic: &str, reason: String) -> ArchiveError {
     ArchiveError::Content {
         what: format!("message on '{topic}'"),
@@ -301,16 +206,27 @@ fn bad(m: &MessageRec<'_>, topic: &str, reason: String) -> ArchiveError {
 /// Reads a demonstrations file written by [`write_demonstrations`].
 pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError> {
     let s = scan(bytes)?;
-    check_format(&s, DEMONSTRATIONS_FORMAT, "demonstrations file")?;
+    let version = check_format(&s, DEMONSTRATIONS_FORMAT, "demonstrations file")?;
     require_our_layout(&s)?;
-    let topics = expect_channels(&s, &CHANNELS, "demonstrations file")?;
+    let channels: &[(&str, &str)] = if version == 1 {
+        &CHANNELS[..STEP_CHANNELS]
+    } else {
+        &CHANNELS
+    };
+    let topics = expect_channels(&s, channels, "demonstrations file")?;
     let info = single_metadata(&s, INFO_METADATA)?.metadata.clone();
-    let mut reader = StepReader::default();
+    let step_ns = timeline(&s, version, &["step_ns"])?["step_ns"];
+    let mut reader = StepReader {
+        step_ns,
+        ..StepReader::default()
+    };
     for m in &s.messages {
-        let Some(&pos) = topics.get(&m.channel_id) else {
-            continue; // unreachable: scan() checked every message's channel exists
-        };
-        reader.read(m, pos)?;
+        match topics.get(&m.channel_id) {
+            Some(&pos) if pos < STEP_CHANNELS => reader.read(m, pos)?,
+            // The Foxglove views, derived from the steps. (scan() checked that every
+            // message's channel exists.)
+            _ => {}
+        }
     }
     let steps = reader.finish(s.footer_offset)?;
     Ok(Demonstrations { info, steps })
@@ -319,6 +235,8 @@ pub fn read_demonstrations(bytes: &[u8]) -> Result<Demonstrations, ArchiveError>
 /// The steps read so far, by index; a step is opened by its state message.
 #[derive(Default)]
 struct StepReader {
+    /// Nanoseconds per step: a step's messages have log time index × step_ns.
+    step_ns: u64,
     steps: Vec<DemoStep>,
     has_action: Vec<bool>,
     /// Per step with a transition: its (state, action) as the transition message gives
@@ -327,8 +245,8 @@ struct StepReader {
 }
 
 impl StepReader {
-    /// Every message's index must equal its log time; non-state messages (`pos` > 0) must
-    /// refer to a step already opened by its state message.
+    /// Every message's log time must be its index times the step duration; non-state
+    /// messages (`pos` > 0) must refer to a step already opened by its state message.
     fn check_index(
         &self,
         m: &MessageRec<'_>,
@@ -336,11 +254,14 @@ impl StepReader {
         pos: usize,
         index: u64,
     ) -> Result<usize, ArchiveError> {
-        if index != m.log_time {
+        if index.checked_mul(self.step_ns) != Some(m.log_time) {
             return Err(bad(
                 m,
                 topic,
-                format!("index {index} differs from the log time {}", m.log_time),
+                format!(
+                    "index {index} at log time {}, where {index} steps of {} ns lead",
+                    m.log_time, self.step_ns
+                ),
             ));
         }
         if pos == 0 {
