@@ -12,41 +12,29 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{ActionSets, ColumnKind, DemoTable, Task};
 
 use super::common::{
-    BirlSettings, Learned, action_list, check_gamma, default_delta, default_eta, default_gamma,
-    default_rmax, default_steps, default_tie_tol, learn_all, mdp_of, repetition_seed, shared_demos,
-    shared_task, shared_tensor,
+    BirlSettings, Learned, LearningInputs, action_list, action_names, birl_params, default_tie_tol,
+    learn_all, own_and_derived_seeds, ties_with_greedy,
 };
+use crate::outputs::{output_tables, table_outputs};
 
 pub struct Table1;
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Table1Params {
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default = "default_gamma")]
-    pub gamma: f64,
-    #[serde(default = "default_rmax")]
-    pub rmax: f64,
-    #[serde(default = "default_delta")]
-    pub delta: f64,
-    #[serde(default = "default_steps")]
-    pub steps: usize,
-    /// Refine the MAP reward by coordinate ascent (irl's `refine_map`).
-    #[serde(default)]
-    pub refine_map: bool,
-    /// Derived seeds over which the criteria are counted.
-    #[serde(default = "default_seeds")]
-    pub seeds: usize,
-    /// Actions within this of the best Q-value are listed as ties.
-    #[serde(default = "default_tie_tol")]
-    pub tie_tol: f64,
-    /// Demonstration column of Exp. 1 (its learned column is the paper's result).
-    #[serde(default = "default_exp1")]
-    pub exp1: String,
-    /// Demonstration column of Exp. 2.
-    #[serde(default = "default_exp2")]
-    pub exp2: String,
+birl_params! {
+    pub struct Table1Params {
+        ..BirlSettings,
+        /// Derived seeds over which the criteria are counted.
+        #[serde(default = "default_seeds")]
+        pub seeds: usize,
+        /// Actions within this of the best Q-value are listed as ties.
+        #[serde(default = "default_tie_tol")]
+        pub tie_tol: f64,
+        /// Demonstration column of Exp. 1 (its learned column is the paper's result).
+        #[serde(default = "default_exp1")]
+        pub exp1: String,
+        /// Demonstration column of Exp. 2.
+        #[serde(default = "default_exp2")]
+        pub exp2: String,
+    }
 }
 
 fn default_seeds() -> usize {
@@ -171,6 +159,22 @@ impl Experiment<'_> {
             .collect())
     }
 
+    /// States where the paper's column (`sets`) meets the criterion. The column lists one
+    /// action per state (ties as sets in Learned1's (Ball, Ball)): it matches where any
+    /// listed action does.
+    fn paper_matching(&self, sets: &ActionSets) -> usize {
+        sets.sets
+            .iter()
+            .enumerate()
+            .filter(|(x, set)| {
+                set.as_ref().is_some_and(|set| {
+                    set.iter()
+                        .any(|&a| self.criterion.holds(self.truth, *x, a) == Some(true))
+                })
+            })
+            .count()
+    }
+
     fn score(&self, seed: u64, l: Learned) -> ExperimentRun {
         let names = |a: usize| self.task.actions()[a].name.clone();
         let (mut matching, mut scored, mut optimal) = (0, 0, 0);
@@ -187,12 +191,8 @@ impl Experiment<'_> {
         }
         ExperimentRun {
             seed,
-            policy: l.policy.iter().map(|&a| names(a)).collect(),
-            ties: l
-                .ties
-                .iter()
-                .map(|t| t.iter().map(|&a| names(a)).collect())
-                .collect(),
+            policy: action_names(self.task, &l.policy),
+            ties: l.ties.iter().map(|t| action_names(self.task, t)).collect(),
             matching,
             scored,
             optimal,
@@ -210,162 +210,139 @@ impl Stage for Table1 {
     const NAME: &'static str = "table1";
     const VERSION: u32 = 1;
     const DOC: &'static str = "Table I: Exp. 1 (Demo1) and Exp. 2 (Demo2) by BIRL, the paper's columns beside ours, criteria counted over derived seeds";
-    const INPUTS: &'static [InputSpec] = &[
-        super::common::TENSOR_INPUT,
-        super::common::TASK_INPUT,
-        InputSpec::one(
-            "demos",
-            "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
-        ),
-    ];
-    const OUTPUTS: &'static [OutputSpec] = &[
-        OutputSpec::published(
-            "markdown",
+    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
+        "Table I's demonstrations and the paper's learned columns (datasets/recycling/demos.yaml)",
+    );
+    const OUTPUTS: &'static [OutputSpec] = &table_outputs(
+        (
             "table1.md",
             "Table I with the paper's columns beside ours, match counts and seed counts",
         ),
-        OutputSpec::published(
-            "csv",
+        (
             "table1.csv",
             "one row per state: demonstrations, the paper's and our learned actions and ties",
         ),
-        OutputSpec::published(
-            "summary",
+        (
             "table1.json",
             "settings, both experiments at the stage's seed and the per-seed counts",
         ),
-    ];
+    );
 
     fn validate(&self, p: &Table1Params) -> Vec<ParamError> {
-        let mut e = Vec::new();
-        crate::limits::birl(
-            &mut e,
-            &BirlSettings {
-                eta: p.eta,
-                gamma: p.gamma,
-                rmax: p.rmax,
-                delta: p.delta,
-                steps: p.steps,
-                refine_map: p.refine_map,
-            },
-            2 * p.seeds as u64,
-            Some("seeds"),
-        );
-        e
+        p.birl().validate(2 * p.seeds as u64, Some("seeds"))
     }
 
     fn run(&self, p: Table1Params, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        check_gamma(p.gamma)?;
-        let task = shared_task(ctx, "task")?;
-        let demos = shared_demos(ctx, "demos", "task")?;
-        let tensor = shared_tensor(ctx, "tensor", "task")?;
-        let mdp = mdp_of(&tensor, p.gamma)?;
-        let settings = BirlSettings {
-            eta: p.eta,
-            gamma: p.gamma,
-            rmax: p.rmax,
-            delta: p.delta,
-            steps: p.steps,
-            refine_map: p.refine_map,
+        let settings = p.birl();
+        let inputs = LearningInputs::read(ctx, &settings)?;
+        let mdp = inputs.mdp(&settings)?;
+        let setup = Setup {
+            inputs: &inputs,
+            mdp: &mdp,
+            truth: inputs.demos.optimal_sets(),
+            settings,
+            tie_tol: p.tie_tol,
+            seeds: own_and_derived_seeds(ctx.seed(), p.seeds),
         };
-        let truth = demos.optimal_sets();
-        let demo_err = |e: taskmodel::DemoError| StageError::new(format!("demos: {e}"));
-        let mut summaries = Vec::new();
-        for (k, column) in [&p.exp1, &p.exp2].into_iter().enumerate() {
-            let paper_column = learned_column(&demos, column);
-            // Exp. 1 is judged by optimality, Exp. 2 by the paper's learned column.
-            let criterion = match (k, &paper_column) {
-                (1, Some(c)) => Criterion::Equals(demos.action_sets(c).map_err(demo_err)?),
-                _ => Criterion::InSet,
-            };
-            let criterion_text = match (&criterion, &paper_column) {
-                (Criterion::Equals(_), Some(c)) => {
-                    format!("equal to the paper's {c} in every state")
-                }
-                _ => format!(
-                    "greedy action in the {} set in every state",
-                    demos.columns[demos.ground_truth].name
-                ),
-            };
-            let exp = Experiment {
-                task: &task,
-                mdp: &mdp,
-                truth: &truth,
-                pairs: demos.pairs(column).map_err(demo_err)?,
-                criterion,
-                settings,
-                tie_tol: p.tie_tol,
-            };
-            // The stage's own seed, then the derived ones.
-            let seeds: Vec<u64> = std::iter::once(ctx.seed())
-                .chain((0..p.seeds).map(|i| repetition_seed(ctx.seed(), i)))
-                .collect();
-            let mut runs = exp.run(ctx, &seeds)?.into_iter();
-            let own = runs.next().expect("the own seed is run");
-            let paper_matching = match &paper_column {
-                Some(c) => {
-                    let sets = demos.action_sets(c).map_err(demo_err)?;
-                    // The paper's column lists one action per state (ties as sets in
-                    // Learned1's (Ball, Ball)): it matches where any listed action does.
-                    let mut m = 0;
-                    for (x, set) in sets.sets.iter().enumerate() {
-                        if let Some(set) = set
-                            && set
-                                .iter()
-                                .any(|&a| exp.criterion.holds(&truth, x, a) == Some(true))
-                        {
-                            m += 1;
-                        }
-                    }
-                    Some(m)
-                }
-                None => None,
-            };
-            let mut matching_per_seed = Vec::with_capacity(p.seeds);
-            let mut failures = Vec::new();
-            for run in runs {
-                matching_per_seed.push(run.matching);
-                if !run.passes {
-                    failures.push(SeedFailure {
-                        seed: run.seed,
-                        states: run.failing,
-                    });
-                }
-            }
-            let seeds_passing = matching_per_seed
-                .iter()
-                .filter(|&&m| m == own.scored)
-                .count();
-            summaries.push(ExperimentSummary {
-                demonstration: column.clone(),
-                paper_column,
-                criterion: criterion_text,
-                pairs: exp.pairs.len(),
-                own,
-                paper_matching,
-                seeds: p.seeds,
-                seeds_passing,
-                matching_per_seed,
-                failures,
-            });
-        }
-        let exp2 = summaries.pop().expect("two experiments");
-        let exp1 = summaries.pop().expect("two experiments");
+        let exp1 = setup.experiment(ctx, &p.exp1, false)?;
+        let exp2 = setup.experiment(ctx, &p.exp2, true)?;
         ctx.metric("exp1_seeds_passing", exp1.seeds_passing as f64);
         ctx.metric("exp2_seeds_passing", exp2.seeds_passing as f64);
         ctx.metric("exp1_matching", exp1.own.matching as f64);
         ctx.metric("exp2_matching", exp2.own.matching as f64);
         let summary = Table1Summary {
-            task: task.name().to_string(),
+            task: inputs.task.name().to_string(),
             settings,
             tie_tol: p.tie_tol,
             exp1,
             exp2,
         };
-        let (md, csv) = render(&task, &demos, &summary)?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output("csv", csv.into_bytes())?;
-        ctx.output_json("summary", &summary)
+        let (md, csv) = render(&inputs.task, &inputs.demos, &summary)?;
+        output_tables(ctx, md, csv, &summary)
+    }
+}
+
+/// What both experiments share: the inputs, the model's MDP, the settings and the seeds.
+struct Setup<'a> {
+    inputs: &'a LearningInputs,
+    mdp: &'a irl::Mdp,
+    truth: ActionSets,
+    settings: BirlSettings,
+    tie_tol: f64,
+    /// The stage's own seed, then the derived ones.
+    seeds: Vec<u64>,
+}
+
+fn demo_error(e: taskmodel::DemoError) -> StageError {
+    StageError::new(format!("demos: {e}"))
+}
+
+impl Setup<'_> {
+    /// The experiment learning from the demonstration `column`, judged by optimality, or
+    /// with `by_paper` (Exp. 2) by the paper's learned column when the table has one.
+    fn experiment(
+        &self,
+        ctx: &StageContext<'_>,
+        column: &str,
+        by_paper: bool,
+    ) -> Result<ExperimentSummary, StageError> {
+        let demos = &self.inputs.demos;
+        let paper_column = learned_column(demos, column);
+        let (criterion, criterion_text) = match (by_paper, &paper_column) {
+            (true, Some(c)) => (
+                Criterion::Equals(demos.action_sets(c).map_err(demo_error)?),
+                format!("equal to the paper's {c} in every state"),
+            ),
+            _ => (
+                Criterion::InSet,
+                format!(
+                    "greedy action in the {} set in every state",
+                    demos.columns[demos.ground_truth].name
+                ),
+            ),
+        };
+        let exp = Experiment {
+            task: &self.inputs.task,
+            mdp: self.mdp,
+            truth: &self.truth,
+            pairs: demos.pairs(column).map_err(demo_error)?,
+            criterion,
+            settings: self.settings,
+            tie_tol: self.tie_tol,
+        };
+        let mut runs = exp.run(ctx, &self.seeds)?.into_iter();
+        let own = runs.next().expect("the own seed is run");
+        let paper_matching = match &paper_column {
+            Some(c) => Some(exp.paper_matching(&demos.action_sets(c).map_err(demo_error)?)),
+            None => None,
+        };
+        let mut matching_per_seed = Vec::with_capacity(self.seeds.len() - 1);
+        let mut failures = Vec::new();
+        for run in runs {
+            matching_per_seed.push(run.matching);
+            if !run.passes {
+                failures.push(SeedFailure {
+                    seed: run.seed,
+                    states: run.failing,
+                });
+            }
+        }
+        let seeds_passing = matching_per_seed
+            .iter()
+            .filter(|&&m| m == own.scored)
+            .count();
+        Ok(ExperimentSummary {
+            demonstration: column.to_string(),
+            paper_column,
+            criterion: criterion_text,
+            pairs: exp.pairs.len(),
+            own,
+            paper_matching,
+            seeds: matching_per_seed.len(),
+            seeds_passing,
+            matching_per_seed,
+            failures,
+        })
     }
 }
 
@@ -378,20 +355,13 @@ fn cell(task: &Task, demos: &DemoTable, column: &str, state: usize) -> String {
         .unwrap_or_else(|| "not demonstrated".into())
 }
 
-/// "**TcL**, TcR": the tie set with the scored greedy action in bold.
+/// Our learned cell at `state`: the tie set, the scored greedy action in bold.
 fn ours(run: &ExperimentRun, state: usize) -> String {
-    let greedy = &run.policy[state];
-    run.ties[state]
-        .iter()
-        .map(|a| {
-            if a == greedy {
-                format!("**{a}**")
-            } else {
-                a.clone()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
+    ties_with_greedy(&run.ties[state], &run.policy[state])
+}
+
+fn table_error(e: figures::FigureError) -> StageError {
+    StageError::new(format!("Table I: {e}"))
 }
 
 fn render(
@@ -399,7 +369,41 @@ fn render(
     demos: &DemoTable,
     s: &Table1Summary,
 ) -> Result<(String, String), StageError> {
-    let fig = |e: figures::FigureError| StageError::new(format!("Table I: {e}"));
+    let (e1, e2) = (&s.exp1, &s.exp2);
+    let (md, csv) = state_tables(task, demos, s)?;
+    let st = &s.settings;
+    let mut text = format!(
+        "# Table I: learning the recycling task from demonstrations\n\n\
+         BIRL (PolicyWalk, MAP reward) on the extracted model: eta {}, gamma {}, rewards in \
+         [-{r}, {r}] on a grid of {}, {} steps, seed {}. Ours: the learned greedy action in \
+         **bold** (the one scored) among the actions whose Q-value is within {} of the best.\n\n",
+        st.eta,
+        st.gamma,
+        st.delta,
+        st.steps,
+        e1.own.seed,
+        s.tie_tol,
+        r = st.rmax,
+    );
+    text.push_str(&md.to_markdown());
+    text.push('\n');
+    text.push_str(&counts_table(s)?.to_markdown());
+    text.push_str(&format!(
+        "\nSeeds passing: derived seeds (of {}) at which the criterion holds in every state \
+         (target ≥ 19/20). Exp. 2's learned policy is also optimal (in the {} set) in {}/{} \
+         states.\n",
+        e1.seeds, demos.columns[demos.ground_truth].name, e2.own.optimal, e2.own.scored
+    ));
+    Ok((text, csv))
+}
+
+/// Table I proper, a row per state of the table: both demonstrations, the paper's learned
+/// columns and ours, whether ours passes; as Markdown and as CSV.
+fn state_tables(
+    task: &Task,
+    demos: &DemoTable,
+    s: &Table1Summary,
+) -> Result<(Table, String), StageError> {
     let (e1, e2) = (&s.exp1, &s.exp2);
     let col = |c: &Option<String>| c.clone().unwrap_or_else(|| "–".into());
     let headers = vec![
@@ -415,7 +419,7 @@ fn render(
     ];
     let mut md = Table::new(headers)
         .with_align(&[Align::Left; 9])
-        .map_err(fig)?;
+        .map_err(table_error)?;
     let mut csv = Table::new([
         "state",
         e1.demonstration.as_str(),
@@ -435,29 +439,25 @@ fn render(
         .as_ref()
         .and_then(|c| demos.action_sets(c).ok());
     let mark = |b: bool| if b { "✓" } else { "✗" };
+    let paper = |e: &ExperimentSummary, x: usize| {
+        e.paper_column
+            .as_ref()
+            .map(|c| cell(task, demos, c, x))
+            .unwrap_or_default()
+    };
     for row in &demos.rows {
         let x = row.state;
-        let a1 = task
-            .action_index(&e1.own.policy[x])
-            .expect("own action name");
-        let a2 = task
-            .action_index(&e2.own.policy[x])
-            .expect("own action name");
+        let action = |e: &ExperimentSummary| {
+            task.action_index(&e.own.policy[x])
+                .expect("own action name")
+        };
+        let (a1, a2) = (action(e1), action(e2));
         let ok1 = truth.contains(x, a1);
         let ok2 = match &learned2 {
             Some(l) => l.sets[x].as_ref() == Some(&vec![a2]),
             None => truth.contains(x, a2),
         };
-        let p1 = e1
-            .paper_column
-            .as_ref()
-            .map(|c| cell(task, demos, c, x))
-            .unwrap_or_default();
-        let p2 = e2
-            .paper_column
-            .as_ref()
-            .map(|c| cell(task, demos, c, x))
-            .unwrap_or_default();
+        let (p1, p2) = (paper(e1, x), paper(e2, x));
         md.push_row([
             row.state_name.clone(),
             cell(task, demos, &e1.demonstration, x),
@@ -469,7 +469,7 @@ fn render(
             ours(&e2.own, x),
             mark(ok2).to_string(),
         ])
-        .map_err(fig)?;
+        .map_err(table_error)?;
         csv.push_row([
             row.state_name.clone(),
             cell(task, demos, &e1.demonstration, x),
@@ -483,24 +483,13 @@ fn render(
             e2.own.ties[x].join(" "),
             ok2.to_string(),
         ])
-        .map_err(fig)?;
+        .map_err(table_error)?;
     }
-    let st = &s.settings;
-    let mut text = format!(
-        "# Table I: learning the recycling task from demonstrations\n\n\
-         BIRL (PolicyWalk, MAP reward) on the extracted model: eta {}, gamma {}, rewards in \
-         [-{r}, {r}] on a grid of {}, {} steps, seed {}. Ours: the learned greedy action in \
-         **bold** (the one scored) among the actions whose Q-value is within {} of the best.\n\n",
-        st.eta,
-        st.gamma,
-        st.delta,
-        st.steps,
-        e1.own.seed,
-        s.tie_tol,
-        r = st.rmax,
-    );
-    text.push_str(&md.to_markdown());
-    text.push('\n');
+    Ok((md, csv.to_csv()))
+}
+
+/// Per experiment: pairs, criterion, states matching (ours and the paper's), seeds passing.
+fn counts_table(s: &Table1Summary) -> Result<Table, StageError> {
     let mut counts = Table::new([
         "experiment",
         "pairs",
@@ -517,8 +506,8 @@ fn render(
         Align::Right,
         Align::Right,
     ])
-    .map_err(fig)?;
-    for (name, e) in [("Exp. 1", e1), ("Exp. 2", e2)] {
+    .map_err(table_error)?;
+    for (name, e) in [("Exp. 1", &s.exp1), ("Exp. 2", &s.exp2)] {
         counts
             .push_row([
                 format!("{name} ({})", e.demonstration),
@@ -530,14 +519,7 @@ fn render(
                     .unwrap_or_else(|| "–".into()),
                 format!("{}/{}", e.seeds_passing, e.seeds),
             ])
-            .map_err(fig)?;
+            .map_err(table_error)?;
     }
-    text.push_str(&counts.to_markdown());
-    text.push_str(&format!(
-        "\nSeeds passing: derived seeds (of {}) at which the criterion holds in every state \
-         (target ≥ 19/20). Exp. 2's learned policy is also optimal (in the {} set) in {}/{} \
-         states.\n",
-        e1.seeds, demos.columns[demos.ground_truth].name, e2.own.optimal, e2.own.scored
-    ));
-    Ok((text, csv.to_csv()))
+    Ok(counts)
 }
