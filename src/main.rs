@@ -14,7 +14,7 @@ use std::process::ExitCode;
 /// Every stage kind this binary knows.
 fn registry() -> Registry {
     let mut reg = Registry::new();
-    engine::builtin::register(&mut reg);
+    engine::kinds::register(&mut reg);
     stages::register(&mut reg);
     reg
 }
@@ -70,6 +70,15 @@ pub struct Global {
 }
 
 impl Global {
+    /// What every plan this command builds may accept (`--allow-large`, `--allow-outside`):
+    /// passed down to the engine, which keeps no global of its own.
+    pub fn plan_options(&self) -> engine::plan::PlanOptions {
+        engine::plan::PlanOptions {
+            allow_large: self.allow_large,
+            allow_outside: self.allow_outside,
+        }
+    }
+
     /// The pipeline file: `-f FILE`, else the nearest `pipeline.yaml` from the current
     /// directory upwards (like git finds its repository), else `./pipeline.yaml` (whose
     /// absence is then reported by the command).
@@ -143,8 +152,6 @@ fn default_sigpipe() {
 fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
-    engine::limits::set_allow_large(cli.global.allow_large);
-    engine::inputs::set_allow_outside_default(cli.global.allow_outside);
     let reg = registry();
     let code = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),
@@ -167,11 +174,11 @@ fn main() -> ExitCode {
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
         Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
-    if engine::scratch::interrupted() {
+    if engine::base::scratch::interrupted() {
         // The command finished while the interrupt handler was cleaning up (a killed
         // `command` stage ends its instance at once): wait for the cleanup, end as
         // interrupted.
-        engine::scratch::remove_all();
+        engine::base::scratch::remove_all();
         return ExitCode::from(130);
     }
     ExitCode::from(code)

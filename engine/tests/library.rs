@@ -1,15 +1,15 @@
 //! The engine as a library: run a pipeline in a temp workspace, then read back what the run
 //! archive is built from; and the status reasons for a kind whose version was bumped.
 
-use engine::events::{CollectSink, EventKind};
-use engine::run::{RunOptions, run};
+use engine::base::events::{CollectSink, EventKind};
+use engine::ops::run::{RunOptions, run};
 use engine::{InputSpec, OutputSpec, Registry, Stage, StageContext, StageError, Workspace};
 
 const PIPELINE: &str = "version: 1\nseed: 11\nparams:\n  n: 4\nstages:\n  v:\n    uses: random_vector\n    params: {n: \"${params.n}\"}\n  m:\n    uses: random_vector\n    matrix: {k: [1, 2, 3]}\n    params: {n: 2, scale: \"${matrix.k}\"}\n  all:\n    uses: combine\n    params: {op: concat}\n    inputs: {parts: [v.vector, m.vector]}\n";
 
 fn registry() -> Registry {
     let mut r = Registry::new();
-    engine::builtin::register(&mut r);
+    engine::kinds::register(&mut r);
     r
 }
 
@@ -21,7 +21,13 @@ fn a_run_leaves_everything_an_archive_needs() {
     let ws = Workspace::for_pipeline_file(&file);
     let reg = registry();
     let overrides = vec!["params.n=5".to_string()];
-    let plan = engine::plan::load(&file, &reg, &overrides).unwrap();
+    let plan = engine::plan::load(
+        &file,
+        &reg,
+        &overrides,
+        engine::plan::PlanOptions::default(),
+    )
+    .unwrap();
     let mut sink = CollectSink::default();
     let report = run(
         &ws,
@@ -54,7 +60,7 @@ fn a_run_leaves_everything_an_archive_needs() {
             .all(|e| e.duration_ms.is_some())
     );
 
-    let bundle = engine::record::run_bundle(&ws).unwrap();
+    let bundle = engine::record::run_record::run_bundle(&ws).unwrap();
     assert_eq!(bundle.pipeline_yaml, PIPELINE);
     assert_eq!(bundle.overrides, overrides);
     assert_eq!(
@@ -127,7 +133,7 @@ fn status_names_a_bumped_kind_version() {
     let ws = Workspace::for_pipeline_file(&file);
     let mut v1 = Registry::new();
     v1.register_stage(Versioned::<1>);
-    let plan = engine::plan::load(&file, &v1, &[]).unwrap();
+    let plan = engine::plan::load(&file, &v1, &[], engine::plan::PlanOptions::default()).unwrap();
     run(
         &ws,
         &plan,
@@ -141,9 +147,9 @@ fn status_names_a_bumped_kind_version() {
     .unwrap();
     let mut v2 = Registry::new();
     v2.register_stage(Versioned::<2>);
-    let plan = engine::plan::load(&file, &v2, &[]).unwrap();
-    let st = engine::status::status(&ws, &plan, &[], &[]).unwrap();
-    assert_eq!(st.stages[0].action, engine::status::Action::Run);
+    let plan = engine::plan::load(&file, &v2, &[], engine::plan::PlanOptions::default()).unwrap();
+    let st = engine::ops::status::status(&ws, &plan, &[], &[]).unwrap();
+    assert_eq!(st.stages[0].action, engine::ops::status::Action::Run);
     assert_eq!(
         st.stages[0].reasons[0].text,
         "kind `versioned` version bumped 1 → 2"

@@ -14,13 +14,13 @@ use super::metrics::format_value;
 use super::{default_jobs, fail, pipeline_file, print_json, write_stdout};
 use crate::Global;
 use crate::progress::progress_sink;
-use engine::error::EngineError;
-use engine::experiment::{Experiment, RunState};
-use engine::lockfile::{Lock, is_group};
-use engine::metrics::StageMetrics;
-use engine::plan::{Plan, PlanScope};
-use engine::run::RunOptions;
+use engine::EngineError;
+use engine::ops::run::RunOptions;
+use engine::plan::{Plan, PlanOptions, PlanScope};
+use engine::record::experiment::{Experiment, RunState};
+use engine::record::metrics::StageMetrics;
 use engine::store::Store;
+use engine::store::lock::{Lock, is_group};
 use engine::{Registry, Workspace};
 use serde::Serialize;
 use serde_json::Value;
@@ -168,8 +168,9 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
         reg,
         &[],
         PlanScope::Sweep(a.sweep.clone()),
+        g.plan_options(),
     )?;
-    let interrupt = engine::executor::Interrupt::default();
+    let interrupt = engine::exec::executor::Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(EngineError::Usage)?;
     let remote = if a.no_remote {
         None
@@ -194,7 +195,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> Result<u8, EngineError> {
             eprintln!("note: {m}");
         }
     };
-    let report = engine::run::run_sweep(
+    let report = engine::ops::sweep::run_sweep(
         &ws,
         &plan,
         &a.sweep,
@@ -269,7 +270,7 @@ fn override_map(overrides: &[String]) -> BTreeMap<String, Value> {
             let (k, v) = o.split_once('=')?;
             Some((
                 k.trim().to_string(),
-                engine::pipeline_file::parse_override_value(v)
+                engine::file::parse_override_value(v)
                     .unwrap_or_else(|_| serde_json::Value::String(v.to_string())),
             ))
         })
@@ -280,9 +281,10 @@ fn override_map(overrides: &[String]) -> BTreeMap<String, Value> {
 fn baseline_row(
     ws: &Workspace,
     reg: &Registry,
+    options: PlanOptions,
     store: &Store,
 ) -> Result<(Row, StageMetrics), EngineError> {
-    let Some(lock) = engine::run::read_lock(ws, &mut |_| {}) else {
+    let Some(lock) = engine::store::locks::read_lock(ws, &mut |_| {}) else {
         return Ok((
             Row {
                 name: "baseline".into(),
@@ -294,14 +296,14 @@ fn baseline_row(
             StageMetrics::new(),
         ));
     };
-    let plan = engine::plan::load(&ws.pipeline_file, reg, &[])?;
-    let stale = !engine::verify::lock_matches(&plan, &lock, store)?.is_empty();
+    let plan = engine::plan::load(&ws.pipeline_file, reg, &[], options)?;
+    let stale = !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty();
     let complete = plan
         .stages
         .iter()
         .filter(|s| s.group.is_none())
         .all(|s| lock.stage(&s.name).is_some());
-    let (metrics, _) = engine::metrics::from_lock(&lock, store, &ws.results_dir);
+    let (metrics, _) = engine::record::metrics::from_lock(&lock, store, &ws.results_dir);
     Ok((
         Row {
             name: "baseline".into(),
@@ -326,13 +328,14 @@ fn baseline_row(
 fn experiment_state(
     ws: &Workspace,
     reg: &Registry,
+    options: PlanOptions,
     store: &Store,
     e: &Experiment,
 ) -> Result<String, EngineError> {
     let Some(ews) = ws.for_experiment(&e.meta.name) else {
         return Ok("invalid".into());
     };
-    let Some(lock) = engine::run::read_lock(&ews, &mut |_| {}) else {
+    let Some(lock) = engine::store::locks::read_lock(&ews, &mut |_| {}) else {
         return Ok("partial".into());
     };
     let scope = if e.meta.targets.is_empty() {
@@ -340,12 +343,13 @@ fn experiment_state(
     } else {
         PlanScope::Targets(e.meta.targets.clone())
     };
-    let plan = match engine::plan::load_scope(&ws.pipeline_file, reg, &e.meta.overrides, scope) {
-        Ok(p) => p,
-        // Overrides the pipeline file no longer accepts: certainly stale.
-        Err(_) => return Ok("stale".into()),
-    };
-    if !engine::verify::lock_matches(&plan, &lock, store)?.is_empty() {
+    let plan =
+        match engine::plan::load_scope(&ws.pipeline_file, reg, &e.meta.overrides, scope, options) {
+            Ok(p) => p,
+            // Overrides the pipeline file no longer accepts: certainly stale.
+            Err(_) => return Ok("stale".into()),
+        };
+    if !engine::ops::verify::lock_matches(&plan, &lock, store)?.is_empty() {
         return Ok("stale".into());
     }
     Ok(e.meta.state.as_str().into())
@@ -353,7 +357,7 @@ fn experiment_state(
 
 /// The experiments named (sweeps expand to their members); all when `names` is empty.
 fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineError> {
-    let all = engine::experiment::list(ws)?;
+    let all = engine::record::experiment::list(ws)?;
     if names.is_empty() {
         return Ok(all);
     }
@@ -367,7 +371,7 @@ fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineErr
             .filter(|e| e.meta.name == *n || e.meta.name.starts_with(&format!("{n}/")))
             .collect();
         if hits.is_empty() {
-            engine::experiment::read(ws, n)?;
+            engine::record::experiment::read(ws, n)?;
         }
         for h in hits {
             if !out.iter().any(|e: &Experiment| e.meta.name == h.meta.name) {
@@ -378,10 +382,19 @@ fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, EngineErr
     Ok(out)
 }
 
-fn declared_metrics(ws: &Workspace, reg: &Registry, names: &[String]) -> Vec<String> {
-    let Ok(plan) =
-        engine::plan::load_scope(&ws.pipeline_file, reg, &[], PlanScope::Targets(Vec::new()))
-    else {
+fn declared_metrics(
+    ws: &Workspace,
+    reg: &Registry,
+    options: PlanOptions,
+    names: &[String],
+) -> Vec<String> {
+    let Ok(plan) = engine::plan::load_scope(
+        &ws.pipeline_file,
+        reg,
+        &[],
+        PlanScope::Targets(Vec::new()),
+        options,
+    ) else {
         return Vec::new();
     };
     let mut out: Vec<String> = Vec::new();
@@ -412,13 +425,13 @@ fn rows(
     let exps = select(&ws, names)?;
     let mut chosen: Vec<String> = metric_names.to_vec();
     if chosen.is_empty() {
-        chosen = declared_metrics(&ws, reg, names);
+        chosen = declared_metrics(&ws, reg, g.plan_options(), names);
     }
     let mut out = Vec::new();
     let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
     if want_baseline {
-        let (mut row, metrics) = baseline_row(&ws, reg, &store)?;
-        let flat = engine::metrics::flatten(&metrics);
+        let (mut row, metrics) = baseline_row(&ws, reg, g.plan_options(), &store)?;
+        let flat = engine::record::metrics::flatten(&metrics);
         row.metrics = chosen
             .iter()
             .map(|m| (m.clone(), flat.get(m).copied()))
@@ -426,10 +439,10 @@ fn rows(
         out.push(row);
     }
     for e in &exps {
-        let flat = engine::metrics::flatten(&e.metrics);
+        let flat = engine::record::metrics::flatten(&e.metrics);
         out.push(Row {
             name: e.meta.name.clone(),
-            state: experiment_state(&ws, reg, &store, e)?,
+            state: experiment_state(&ws, reg, g.plan_options(), &store, e)?,
             sweep: e.meta.sweep.clone(),
             params: override_map(&e.meta.overrides),
             metrics: chosen
@@ -546,13 +559,13 @@ struct Side {
 fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
     let store = Store::open(&ws.store_dir);
     if name == "baseline" {
-        let lock = engine::run::read_lock(ws, &mut |_| {}).ok_or_else(|| {
+        let lock = engine::store::locks::read_lock(ws, &mut |_| {}).ok_or_else(|| {
             EngineError::Failed(format!(
                 "no {}; run `pipeline run` first",
                 ws.lock_file.display()
             ))
         })?;
-        let (metrics, _) = engine::metrics::from_lock(&lock, &store, &ws.results_dir);
+        let (metrics, _) = engine::record::metrics::from_lock(&lock, &store, &ws.results_dir);
         return Ok(Side {
             name: name.into(),
             overrides: Vec::new(),
@@ -561,11 +574,11 @@ fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
             targets: Vec::new(),
         });
     }
-    let e = engine::experiment::read(ws, name)?;
+    let e = engine::record::experiment::read(ws, name)?;
     let ews = ws
         .for_experiment(name)
         .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?;
-    let lock = engine::run::read_lock(&ews, &mut |_| {}).ok_or_else(|| {
+    let lock = engine::store::locks::read_lock(&ews, &mut |_| {}).ok_or_else(|| {
         EngineError::Failed(format!(
             "experiment `{name}` has no lock ({}); run it again",
             ews.lock_file.display()
@@ -632,9 +645,8 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     // A key one side does not override has the value the file writes.
     let text = std::fs::read_to_string(&ws.pipeline_file)
         .map_err(|e| EngineError::Failed(format!("{}: {e}", ws.pipeline_file.display())))?;
-    let raw: engine::pipeline_file::RawPipeline =
-        engine::pipeline_file::parse_yaml(&text, &ws.pipeline_file_name())?;
-    let written = |k: &str| engine::sweep::written_value(&raw, k);
+    let raw: engine::file::RawPipeline = engine::file::parse_yaml(&text, &ws.pipeline_file_name())?;
+    let written = |k: &str| engine::plan::sweep::written_value(&raw, k);
     let keys: BTreeSet<&String> = ma.keys().chain(mb.keys()).collect();
     let overrides: Vec<ParamChange> = keys
         .into_iter()
@@ -657,6 +669,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
             reg,
             &s.overrides,
             scope,
+            g.plan_options(),
         )?)
     };
     let (pa, pb) = (plan_of(&sa)?, plan_of(&sb)?);
@@ -675,7 +688,7 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
             changes.push(format!("{} → {} instances", ia.len(), ib.len()));
         }
         if let (Some(x), Some(y)) = (ia.first(), ib.first()) {
-            engine::status::param_diff("", &x.params, &y.params, &mut changes);
+            engine::ops::status::param_diff("", &x.params, &y.params, &mut changes);
             if x.seed != y.seed && !st.is_matrix() {
                 changes.push(format!("seed {} → {}", x.seed, y.seed));
             }
@@ -689,8 +702,8 @@ fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> Result<u8, EngineError> {
     }
     // Metrics, by STAGE.METRIC.
     let (fa, fb) = (
-        engine::metrics::flatten(&sa.metrics),
-        engine::metrics::flatten(&sb.metrics),
+        engine::record::metrics::flatten(&sa.metrics),
+        engine::record::metrics::flatten(&sb.metrics),
     );
     let keys: BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
     let metrics: Vec<MetricChange> = keys
@@ -846,7 +859,7 @@ fn rm(g: &Global, a: RmArgs) -> Result<u8, EngineError> {
                 "the baseline is the pipeline file as written; it cannot be removed (`pipeline exp promote NAME` replaces it)".into(),
             ));
         }
-        removed.extend(engine::experiment::remove(&ws, n)?);
+        removed.extend(engine::record::experiment::remove(&ws, n)?);
     }
     if g.json {
         print_json(&serde_json::json!({"removed": removed}));
@@ -906,7 +919,7 @@ fn plot_overlay(
             ws.for_experiment(name)
                 .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?
         };
-        let Some(lock) = engine::run::read_lock(&view, &mut |_| {}) else {
+        let Some(lock) = engine::store::locks::read_lock(&view, &mut |_| {}) else {
             continue;
         };
         let Some(block) = lock.stage(stage) else {
@@ -920,7 +933,7 @@ fn plot_overlay(
                 "stage `{stage}` is not a matrix stage; --by needs one of its matrix axes"
             )));
         }
-        let Some(items) = engine::metrics::instance_metrics(block, &store) else {
+        let Some(items) = engine::record::metrics::instance_metrics(block, &store) else {
             eprintln!(
                 "note: {name}: the per-instance metrics of `{stage}` are not in the store (run it again); left out"
             );
@@ -978,7 +991,7 @@ fn plot_overlay(
         (dir.join(format!("{stem}.csv")), csv.into_bytes()),
     ];
     for (p, b) in &files {
-        engine::run::write_beside(p, b)?;
+        engine::base::atomic::write_beside(p, b)?;
     }
     report_files(
         g,
@@ -1021,8 +1034,13 @@ fn plot_heatmap(
             "name one sweep for a heat map (`pipeline exp plot SWEEP --metric STAGE.METRIC`), or give --by AXIS to overlay a matrix stage's metric across experiments".into(),
         ));
     };
-    let plan =
-        engine::plan::load_scope(&ws.pipeline_file, reg, &[], PlanScope::Targets(Vec::new()))?;
+    let plan = engine::plan::load_scope(
+        &ws.pipeline_file,
+        reg,
+        &[],
+        PlanScope::Targets(Vec::new()),
+        g.plan_options(),
+    )?;
     let sweep = plan
         .sweeps
         .iter()
@@ -1049,10 +1067,12 @@ fn plot_heatmap(
     let mut found = 0;
     for m in &sweep.members {
         let name = sweep.experiment_name(m);
-        let e = engine::experiment::read(ws, &name).ok();
-        let value = e
-            .as_ref()
-            .and_then(|e| engine::metrics::flatten(&e.metrics).get(&a.metric).copied());
+        let e = engine::record::experiment::read(ws, &name).ok();
+        let value = e.as_ref().and_then(|e| {
+            engine::record::metrics::flatten(&e.metrics)
+                .get(&a.metric)
+                .copied()
+        });
         found += usize::from(value.is_some());
         values.push(stages::sweep::MemberValue {
             point: m.point.iter().cloned().collect(),
@@ -1092,7 +1112,7 @@ fn plot_heatmap(
         (dir.join(format!("{stem}.md")), md.clone().into_bytes()),
     ];
     for (p, b) in &files {
-        engine::run::write_beside(p, b)?;
+        engine::base::atomic::write_beside(p, b)?;
     }
     if !g.json && !g.quiet {
         let _ = write_stdout(&md);
@@ -1109,7 +1129,7 @@ fn plot_heatmap(
 fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> Result<u8, EngineError> {
     no_overrides(g, "promote")?;
     let ws = base_workspace(g)?;
-    let e = engine::experiment::read(&ws, &a.name)?;
+    let e = engine::record::experiment::read(&ws, &a.name)?;
     if !e.meta.targets.is_empty() || e.meta.state != RunState::Done {
         return Err(EngineError::Usage(format!(
             "experiment `{}` is {} (targets: {}); promote needs a complete run of the whole pipeline: `pipeline run --exp {}`",
@@ -1123,7 +1143,7 @@ fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> Result<u8, EngineError
             a.name
         )));
     }
-    let report = engine::promote::promote(&ws, reg, &e.meta)?;
+    let report = engine::ops::promote::promote(&ws, reg, &e.meta, g.plan_options())?;
     if g.json {
         print_json(&report);
     } else if !g.quiet {

@@ -5,8 +5,8 @@
 
 use super::{fail, print_json, view};
 use crate::Global;
+use engine::EngineError;
 use engine::Registry;
-use engine::error::EngineError;
 use engine::store::Store;
 
 #[derive(clap::Args)]
@@ -20,7 +20,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         Ok(x) => x,
         Err(code) => return code,
     };
-    let Some(lock) = engine::run::read_lock(&ws, &mut |m| eprintln!("note: {m}")) else {
+    let Some(lock) = engine::store::locks::read_lock(&ws, &mut |m| eprintln!("note: {m}")) else {
         return fail(&EngineError::Failed(format!(
             "no {}; run `pipeline run{}` first",
             ws.lock_file.display(),
@@ -33,7 +33,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     for s in &a.stages {
         if lock.stage(s).is_none() {
             let names: Vec<&str> = lock.plain_stages().map(|(n, _)| n.as_str()).collect();
-            let hint = engine::registry::nearest(s, names.iter().copied())
+            let hint = engine::base::names::nearest(s, names.iter().copied())
                 .map(|c| format!(" (did you mean `{c}`?)"))
                 .unwrap_or_default();
             return fail(&EngineError::Usage(format!(
@@ -43,7 +43,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         }
     }
     let store = Store::open(&ws.store_dir);
-    let (mut metrics, missing) = engine::metrics::from_lock(&lock, &store, &ws.results_dir);
+    let (mut metrics, missing) = engine::record::metrics::from_lock(&lock, &store, &ws.results_dir);
     if !a.stages.is_empty() {
         metrics.retain(|s, _| a.stages.contains(s));
     }
@@ -51,12 +51,12 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         print_json(&serde_json::json!({
             "experiment": ws.experiment,
             "metrics": metrics,
-            "flat": engine::metrics::flatten(&metrics),
+            "flat": engine::record::metrics::flatten(&metrics),
             "unavailable": missing.stages,
         }));
         return 0;
     }
-    let flat = engine::metrics::flatten(&metrics);
+    let flat = engine::record::metrics::flatten(&metrics);
     let width = flat.keys().map(|k| k.chars().count()).max().unwrap_or(0);
     let mut out = String::new();
     for (k, v) in &flat {

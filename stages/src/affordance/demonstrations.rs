@@ -223,7 +223,7 @@ impl Stage for RecordDemonstrations {
         )?;
 
         let seed = ctx.seed();
-        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::seed::derive(seed, name));
+        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, name));
         let mut streams = Streams {
             demonstrator: stream("demonstrator"),
             world: stream("world"),

@@ -205,7 +205,7 @@ impl Stage for Fig7 {
         let start = start_state(&task, &p.start)?;
         let stage_seed = ctx.seed();
         let seeds: Vec<u64> = (0..p.rollouts)
-            .map(|i| engine::seed::derive(stage_seed, &format!("rollout {i}")))
+            .map(|i| engine::base::seed::derive(stage_seed, &format!("rollout {i}")))
             .collect();
         let runs = execution.rollouts(start, &seeds);
         let shown: Vec<ShownRollout> = runs
@@ -349,7 +349,10 @@ impl Execution<'_> {
                 let label = task.state_name(x);
                 let seeds: Vec<u64> = (0..rollouts)
                     .map(|i| {
-                        engine::seed::derive(stage_seed, &format!("start {label} rollout {i}"))
+                        engine::base::seed::derive(
+                            stage_seed,
+                            &format!("start {label} rollout {i}"),
+                        )
                     })
                     .collect();
                 self.stats(x, &self.rollouts(x, &seeds))

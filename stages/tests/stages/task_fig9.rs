@@ -5,7 +5,7 @@
 //! over the model of S1 fitted to the Baltazar counts.
 
 use crate::task_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::task::confusion::RecognitionConfusion;
 use stages::task::fig9::{ErrorModelKind, Fig9, Fig9Summary, Fig9Trial, TrialResult, summarize};
@@ -145,7 +145,7 @@ fn fig9_target_holds_on_a_reduced_matrix() {
         let mut trials = Vec::new();
         for rate in [0.0, 0.05, 0.10, 0.15] {
             for t in 0..40 {
-                let seed = engine::seed::derive(2007, &format!("fig9 {rate} {t}"));
+                let seed = engine::base::seed::derive(2007, &format!("fig9 {rate} {t}"));
                 trials.push(trial(
                     &tensor,
                     json!({"error_rate": rate, "trial": t, "eta": eta, "refine_map": true}),

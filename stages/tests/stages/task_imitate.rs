@@ -2,7 +2,7 @@
 //! counts and the table it reports re-checked against the pairs and the Demo1 sets.
 
 use crate::task_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::pairs::{NamedPair, StateActionPairs};
 use stages::task::imitate::{Imitate, ImitateSummary};

@@ -3,7 +3,7 @@
 //! some inputs missing it says which.
 
 use crate::task_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use serde_json::json;
 use stages::affordance::recognition_sweep::{
     EvidenceErrors, RecognitionPoint, RecognitionSensitivity,

@@ -4,7 +4,7 @@
 
 use crate::task_common::*;
 use engine::DecodeCache;
-use engine::testing::{run_kind, run_kind_with_cache};
+use engine::kind::testing::{run_kind, run_kind_with_cache};
 use serde_json::json;
 use stages::task::table1::{Table1, Table1Summary};
 

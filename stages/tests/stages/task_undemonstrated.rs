@@ -4,7 +4,7 @@
 //! the learned action at the stage seed is what BIRL on the reduced demonstration gives.
 
 use crate::task_common::*;
-use engine::testing::run_kind;
+use engine::kind::testing::run_kind;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
