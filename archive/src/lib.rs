@@ -20,6 +20,7 @@
 //! formats.
 
 mod bag;
+mod bag_rows;
 mod compare;
 mod demo_text;
 mod demonstrations;
@@ -35,6 +36,7 @@ pub mod scan;
 mod writer;
 
 pub use bag::{BAG_METADATA, BagFile, BagMessage, BagTopic, read_bag, summarize_bag};
+pub use bag_rows::{BagCell, BagColumn, read_bag_rows};
 pub use compare::{ArtifactDifference, compare_artifacts};
 pub use demo_text::{load_demonstrations, parse_demonstrations_csv, parse_demonstrations_yaml};
 pub use demonstrations::{

@@ -24,6 +24,7 @@ use robotworld::{ClusterModel, Perception, Viewpoint, World};
 use serde::Deserialize;
 use taskmodel::{ActionSets, DemoTable, SlotOutcome, Task};
 
+use super::bag::{BAG_INPUT, DemoBagMapping, bag_demonstrations, check_keys, one_source};
 use super::common::{EFFECTS, OBJECT_FEATURES, read_clusters, read_network, read_world};
 use super::infer::{Affordances, RecognitionEvidence, argmax};
 use super::recognition::{EffectStates, object_states};
@@ -631,6 +632,10 @@ pub struct ImportDemoParams {
     /// Evidence when recognising (default effects_and_object).
     #[serde(default = "default_evidence")]
     pub evidence: RecognitionEvidence,
+    /// With the `bag` input: which topic and field is the state, the action, each object
+    /// feature and each effect.
+    #[serde(default)]
+    pub ros2: Option<DemoBagMapping>,
 }
 
 /// The stage kind.
@@ -640,13 +645,14 @@ impl Stage for ImportDemonstrations {
     type Params = ImportDemoParams;
     const NAME: &'static str = "import_demonstrations";
     const VERSION: u32 = 1;
-    const DOC: &'static str =
-        "a user's recorded demonstrations (MCAP, YAML or CSV) as recognised state-action pairs";
+    const DOC: &'static str = "a user's recorded demonstrations (MCAP, YAML, CSV or a ROS 2 bag) as \
+                               recognised state-action pairs";
     const INPUTS: &'static [InputSpec] = &[
-        InputSpec::one(
+        InputSpec::optional(
             "demonstrations",
             "demonstrations: MCAP from record_demonstrations, or archive's YAML/CSV forms",
         ),
+        BAG_INPUT,
         TASK_INPUT,
         InputSpec::optional(
             "network",
@@ -659,9 +665,28 @@ impl Stage for ImportDemonstrations {
     ];
     const OUTPUTS: &'static [OutputSpec] = &[PAIRS_OUTPUT];
 
+    fn validate(&self, p: &ImportDemoParams) -> Vec<ParamError> {
+        p.ros2.as_ref().map_or_else(Vec::new, |m| {
+            check_keys("ros2", &m.object, &m.effects, false)
+        })
+    }
+
     fn run(&self, p: ImportDemoParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let task = read_task(ctx, "task")?;
-        let (source, demos) = load_demonstrations(ctx, p.format)?;
+        let (source, demos) = match (ctx.has_input("bag"), &p.ros2) {
+            (true, Some(map)) if !ctx.has_input("demonstrations") => {
+                (ctx.describe_input("bag"), bag_demonstrations(ctx, map)?)
+            }
+            (false, None) if ctx.has_input("demonstrations") => load_demonstrations(ctx, p.format)?,
+            (bag, mapped) => {
+                return Err(StageError::new(one_source(
+                    bag,
+                    mapped.is_some(),
+                    "`demonstrations` (MCAP, YAML or CSV)",
+                    "the state, the action (and any object feature and effect)",
+                )));
+            }
+        };
         let net = if ctx.has_input("network") {
             Some(read_network(ctx, "network")?)
         } else {

@@ -15,6 +15,7 @@
 //! | `record_demonstrations` | a simulated demonstrator performs a task policy; MCAP + recognised pairs |
 //! | `import_demonstrations` | a user's demonstrations (MCAP, YAML, CSV) as recognised pairs |
 
+pub mod bag;
 pub(crate) mod common;
 pub mod demonstrations;
 pub mod discretize;

@@ -9,6 +9,7 @@
 mod affordance_common;
 mod task_common;
 
+mod affordance_bag;
 mod affordance_baltazar;
 mod affordance_recognition_sweep;
 mod affordance_stages;
