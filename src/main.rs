@@ -126,8 +126,10 @@ enum Command {
     Learn(cmd::learn::Args),
     /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
     Archive(cmd::archive::Args),
-    /// Summarise a run archive and check every attachment against its recorded hash.
+    /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
     Inspect(cmd::inspect::Args),
+    /// Export demonstrations and rollouts as a ROS 2 bag (`--ros2 OUT.mcap`).
+    Export(cmd::export_ros2::Args),
     /// Experiments and sweeps: run, list, show, diff, plot, remove, promote.
     #[command(subcommand)]
     Exp(cmd::exp::Command),
@@ -170,6 +172,7 @@ fn main() -> ExitCode {
         Command::Learn(a) => cmd::learn::main(&cli.global, &reg, a),
         Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
         Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
+        Command::Export(a) => cmd::export_ros2::main(&cli.global, &reg, a),
         Command::Exp(c) => cmd::exp::main(&cli.global, &reg, c),
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
         Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),

@@ -87,7 +87,7 @@ struct TopicMetadata {
 
 /// The bag's MCAP files in the order `metadata.yaml` lists them (every listed file must be
 /// given, and nothing else), or the one file given; with the message counts it declares.
-fn bag_files<'a>(
+pub(crate) fn bag_files<'a>(
     files: &[BagFile<'a>],
 ) -> Result<(Vec<BagFile<'a>>, BTreeMap<String, u64>), ArchiveError> {
     let meta: Vec<&BagFile> = files

@@ -33,6 +33,7 @@ mod restore;
 pub mod ros2;
 mod run_archive;
 pub mod scan;
+mod summary;
 mod writer;
 
 pub use bag::{BAG_METADATA, BagFile, BagMessage, BagTopic, read_bag, summarize_bag};
@@ -56,5 +57,8 @@ pub use run_archive::{
     HashCheck, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT, METRICS_TOPIC, Metric,
     OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive, RunEvent, ScanCounts,
     event_times, read_run_archive, write_run_archive,
+};
+pub use summary::{
+    ChannelSummary, McapKind, McapSummary, MessageDetail, is_bag_metadata, summarize_mcap,
 };
 pub use writer::{CHUNK_SIZE, LIBRARY};

@@ -1,43 +1,112 @@
-//! `pipeline inspect FILE.mcap [--json]`: summarises a run archive (stages, counts, hashes,
-//! input files, metrics, environment, overrides) and checks every attachment against its
-//! recorded hash. Exit 0 when all match, 1 when any does not, 2 when the file is not a
-//! readable run archive (the error names the record and its byte offset).
+//! `pipeline inspect FILE [--detail] [--json]`: summarises any MCAP file or ROS 2 bag.
+//!
+//! A run archive gets its full report (stages, counts, hashes, input files, metrics,
+//! environment, overrides) with every attachment checked against its recorded hash: exit 0
+//! when all match, 1 when any does not. Anything else (the project's demonstrations and
+//! Fig. 7 recordings, a ROS 2 bag as one `.mcap` or as its directory with `metadata.yaml`,
+//! someone else's MCAP) gets `archive::summarize_mcap`'s summary: kind, profile, writer,
+//! compression, channels with topics, schemas, encodings, message counts and log-time
+//! ranges; `--detail` adds every message, decoded. Exit 2 when the file is not readable (the
+//! error names the record and its byte offset, or the topic and message).
 
 use super::print_json;
 use crate::Global;
 use engine::Registry;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The run archive (written by `pipeline archive`).
-    #[arg(value_name = "FILE.mcap")]
+    /// A run archive (from `pipeline archive`), any other MCAP file, or a rosbag2 directory.
+    #[arg(value_name = "FILE.mcap|BAG_DIR")]
     pub file: PathBuf,
+    /// Also list every message (decoded: JSON as written, CDR with its ros2msg schema).
+    #[arg(long)]
+    pub detail: bool,
+}
+
+/// A file or a bag directory as `(name, bytes)`: the directory's `metadata.yaml` and its
+/// `.mcap` files, in name order (the metadata says which belong to the bag).
+pub fn read_mcap_or_bag(path: &Path) -> Result<Vec<(String, Vec<u8>)>, String> {
+    let shown = path.display();
+    if !path.is_dir() {
+        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
+        return Ok(vec![(shown.to_string(), bytes)]);
+    }
+    let mut names: Vec<PathBuf> = std::fs::read_dir(path)
+        .map_err(|e| format!("cannot read directory {shown}: {e}"))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "mcap")
+                || archive::is_bag_metadata(&p.to_string_lossy())
+        })
+        .collect();
+    names.sort();
+    if names.is_empty() {
+        return Err(format!(
+            "{shown} is a directory without {} or .mcap files",
+            archive::BAG_METADATA
+        ));
+    }
+    names
+        .into_iter()
+        .map(|p| {
+            let bytes =
+                std::fs::read(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            let name = p
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into());
+            Ok((name, bytes))
+        })
+        .collect()
 }
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     let shown = a.file.display().to_string();
-    let bytes = match std::fs::read(&a.file) {
-        Ok(b) => b,
+    let files = match read_mcap_or_bag(&a.file) {
+        Ok(f) => f,
         Err(e) => {
-            eprintln!("error: cannot read {shown}: {e}");
+            eprintln!("error: {e}");
             return 2;
         }
     };
-    let report = match archive::inspect(&bytes) {
-        Ok(r) => r,
+    if let [(_, bytes)] = files.as_slice() {
+        match archive::inspect(bytes) {
+            Ok(report) => return run_archive(g, &shown, &report),
+            Err(archive::ArchiveError::Foreign { .. }) => {}
+            Err(e) => {
+                eprintln!("error: {shown}: {e}");
+                return 2;
+            }
+        }
+    }
+    let bag: Vec<archive::BagFile> = files
+        .iter()
+        .map(|(name, bytes)| archive::BagFile { name, bytes })
+        .collect();
+    match archive::summarize_mcap(&bag, a.detail) {
+        Ok(summary) => {
+            show(g, &summary);
+            0
+        }
         Err(e) => {
             eprintln!("error: {shown}: {e}");
-            return 2;
+            2
         }
-    };
+    }
+}
+
+fn show<T: serde::Serialize + std::fmt::Display>(g: &Global, v: &T) {
     if g.json {
-        print_json(&report);
+        print_json(v);
     } else {
         // A closed pipe (`pipeline inspect x.mcap | head`) is not an error worth a panic.
         use std::io::Write;
-        let _ = writeln!(std::io::stdout().lock(), "{report}");
+        let _ = writeln!(std::io::stdout().lock(), "{v}");
     }
+}
+
+fn run_archive(g: &Global, shown: &str, report: &archive::InspectReport) -> u8 {
+    show(g, report);
     let bad = report.mismatched_attachments();
     if bad.is_empty() {
         0

@@ -7,6 +7,7 @@ pub mod birl;
 pub mod dag;
 pub mod executor;
 pub mod exp;
+pub mod export_ros2;
 pub mod gc;
 pub mod init;
 pub mod inspect;
