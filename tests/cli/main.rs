@@ -23,6 +23,7 @@ mod limits;
 mod noop;
 mod remote_http;
 mod remote_s3;
+mod ros2;
 mod safety;
 mod science_cli;
 mod slurm;
