@@ -17,7 +17,10 @@
 pub const KIND_CRATES: &[(&str, &[&str])] = &[
     ("simulate_trials", &["robotworld", "bayesnet", "figures"]),
     ("discretize", &["robotworld", "bayesnet", "figures"]),
-    ("import_trials", &["bayesnet", "robotworld", "figures"]),
+    (
+        "import_trials",
+        &["bayesnet", "robotworld", "figures", "archive"],
+    ),
     ("learn_affordances", &["bayesnet", "robotworld", "figures"]),
     ("update_affordances", &["bayesnet", "robotworld", "figures"]),
     ("recognition", &["bayesnet", "robotworld", "figures"]),

@@ -18,6 +18,7 @@ pub mod effects;
 pub mod limits;
 pub mod outputs;
 pub mod pairs;
+pub mod recording;
 pub mod sweep;
 pub mod task;
 

@@ -248,7 +248,7 @@ impl Stage for RecordDemonstrations {
             info: record_info(&p, &task, seed),
             steps: steps.iter().map(|s| s.record.clone()).collect(),
         };
-        let mcap = archive::write_demonstrations(&demonstrations)
+        let mcap = crate::recording::write_task_recording(&task, &demonstrations)
             .map_err(|e| StageError::new(format!("writing the demonstrations MCAP: {e}")))?;
         let pairs = StateActionPairs {
             task: task.name().to_string(),

@@ -577,7 +577,7 @@ fn mcap(
             });
         }
     }
-    archive::write_demonstrations(&Demonstrations { info, steps })
+    crate::recording::write_task_recording(task, &Demonstrations { info, steps })
         .map_err(|e| StageError::new(format!("writing the rollouts MCAP: {e}")))
 }
 
