@@ -19,6 +19,7 @@ pub mod interval;
 pub mod limits;
 pub mod outputs;
 pub mod pairs;
+pub mod recording;
 pub mod sweep;
 pub mod task;
 

@@ -207,10 +207,12 @@ fn scheduled() -> Ws {
     ws
 }
 
-/// The archive with the fields that may differ between workspaces blanked out.
+/// The archive with the fields that may differ between workspaces blanked out: the
+/// environment, the durations and the run's start (the time base of the Foxglove timeline).
 fn without_environment_and_durations(bytes: &[u8]) -> Vec<u8> {
     let mut a = archive::read_run_archive(bytes).unwrap();
     a.environment.clear();
+    a.started_unix_ms = 0;
     for e in &mut a.events {
         e.duration_ms = None;
     }

@@ -8,16 +8,11 @@
 //! --test archive corpus::`; the Python-written files come from `tests/corpus/make_python_files.py`.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
 use crate::common::*;
 use archive::{
     inspect, read_demonstrations, read_run_archive, write_demonstrations, write_run_archive,
 };
-
-fn corpus_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/corpus"))
-}
 
 fn u64_at(b: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(b[at..at + 8].try_into().unwrap())
@@ -207,12 +202,19 @@ fn cases() -> Vec<Case> {
     let mut b = base.clone();
     b[o.groups[&0x0B] + 9] += 1;
     fix_summary_crc(&mut b, &o);
+    let messages = mcap::Summary::read(&base)
+        .unwrap()
+        .unwrap()
+        .stats
+        .unwrap()
+        .message_count;
     case(
         "wrong_message_count.mcap",
         b,
         all(format!(
-            "Statistics record (opcode 0x0B) at byte offset {}: message_count is 17 but the file holds 16",
-            o.groups[&0x0B]
+            "Statistics record (opcode 0x0B) at byte offset {}: message_count is {} but the file holds {messages}",
+            o.groups[&0x0B],
+            messages + 1
         )),
     );
     // An attachment index with the wrong data size (CRC recomputed).
@@ -261,14 +263,17 @@ fn cases() -> Vec<Case> {
             "Metadata record (opcode 0x0C) at byte offset {m}: field 'name' needs"
         )),
     );
-    // An opcode no writer emits.
+    // An opcode the specification reserves for its later versions: the scanner skips the
+    // record, as the specification asks of readers, so the data-section CRC notices (a file
+    // whose CRCs agree is refused by our readers: python_corpus.rs).
     let mut b = base.clone();
     b[m] = 0x33;
     case(
         "reserved_opcode.mcap",
         b,
         all(format!(
-            "reserved record (opcode 0x33) at byte offset {m}: reserved opcode"
+            "DataEnd record (opcode 0x0F) at byte offset {}: CRC-32 of the data section",
+            o.summary_start - 13
         )),
     );
     // Our content without a summary section (valid MCAP, but not as we write it).
@@ -417,14 +422,22 @@ fn python_written_foreign_files_are_refused_clearly() {
             "{e}"
         );
     }
-    let zstd = std::fs::read(dir.join("zstd_python.mcap")).unwrap();
-    for reader in ["run", "inspect", "demos"] {
-        let e = read_with(reader, &zstd).unwrap_err().to_string();
-        assert!(
-            e.contains("Chunk record (opcode 0x06) at byte offset")
-                && e.contains("compressed with 'zstd'"),
-            "{e}"
-        );
+    // Compressed, without attachments or metadata, or ROS 2: read, and just as foreign.
+    for name in [
+        "zstd_python.mcap",
+        "bare_python.mcap",
+        "bare_zstd_python.mcap",
+        "bare_lz4_python.mcap",
+        "ros2_python.mcap",
+    ] {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        for reader in ["run", "inspect", "demos"] {
+            let e = read_with(reader, &bytes).unwrap_err().to_string();
+            assert!(
+                e.contains("without the 'pipeline.format' Metadata record"),
+                "{name}: {reader}: {e}"
+            );
+        }
     }
 }
 

@@ -34,11 +34,21 @@ fn empty_archive_round_trips() {
 }
 
 /// The `mcap` crate's own reader (an independent implementation) sees the JSON-schema
-/// channels, the messages with logical timestamps, the attachments and the metadata.
+/// channels, the messages on the run's timeline, the attachments and the metadata.
 #[test]
 fn the_mcap_crate_reads_our_archive() {
     let a = sample_archive();
     let bytes = write_run_archive(&a).unwrap();
+    // The timeline, restated: the run's start, and each finished or failed event its
+    // duration after the event before it.
+    let mut at = a.started_unix_ms * 1_000_000;
+    let mut times = std::collections::VecDeque::new();
+    for e in &a.events {
+        if e.kind == archive::EventKind::Finished || e.kind == archive::EventKind::Failed {
+            at += e.duration_ms.unwrap_or(0) * 1_000_000;
+        }
+        times.push_back(at);
+    }
     let mut events = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -48,7 +58,7 @@ fn the_mcap_crate_reads_our_archive() {
         let _: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         if m.channel.topic == "/run/events" {
-            assert_eq!(v["seq"].as_u64(), Some(m.log_time));
+            assert_eq!(times.pop_front(), Some(m.log_time), "{v}");
             events.push(v);
         }
     }
@@ -56,9 +66,14 @@ fn the_mcap_crate_reads_our_archive() {
     assert_eq!(events[7]["kind"], "failed");
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let stats = summary.stats.unwrap();
-    // 9 events, 3 metrics, 4 manifest entries; the pipeline file, the lock, 3 artifacts with
-    // bytes and 2 input files.
-    assert_eq!(stats.message_count, (9 + 3 + 4) as u64);
+    // 9 events (and their 9 log lines), 3 metrics, 4 manifest entries; the pipeline file,
+    // the lock, 3 artifacts with bytes and 2 input files.
+    assert_eq!(stats.message_count, (2 * 9 + 3 + 4) as u64);
+    let last = a.started_unix_ms * 1_000_000
+        + a.events.iter().filter_map(|e| e.duration_ms).sum::<u64>() * 1_000_000;
+    assert!(
+        stats.message_end_time <= last && stats.message_start_time == a.started_unix_ms * 1_000_000
+    );
     assert_eq!(stats.attachment_count, 2 + 3 + 2);
     assert_eq!(summary.attachment_indexes.len(), 7);
     let names: Vec<String> = summary
