@@ -6,7 +6,7 @@
 //! store, and records what it did in `pipeline.lock`.
 //!
 //! The phase map: the folders below, in the order data flows through a run. A module imports
-//! only from its own folder and the folders declared before it (`tests/layering.rs` reads
+//! only from its own folder and the folders declared before it (`tests/engine/layering.rs` reads
 //! this list and checks every `crate::` path against it).
 
 /// Foundations: digests, canonical JSON, seeds, parallel maps, timing, limits, events, names.
