@@ -1,9 +1,12 @@
 //! `pipeline`: the command line of the reproducible pipeline. Parses flags, builds the
-//! registry of stage kinds, dispatches to one module per subcommand and maps errors to exit
-//! codes (0 ok; 1 a stage failed or verification found a difference; 2 bad usage or a bad
-//! pipeline file).
+//! registry of stage kinds, dispatches to one module per subcommand (each calls the
+//! operations below it and renders their reports) and maps the result to an exit code in one
+//! place, `error::exit_code` (0 ok; 1 a stage failed or verification found a difference; 2
+//! bad usage or a bad pipeline file; 130 interrupted).
 
+mod bench;
 mod cmd;
+mod error;
 mod progress;
 
 use clap::{Parser, Subcommand};
@@ -115,6 +118,8 @@ enum Command {
     /// List the stage kinds with their inputs and outputs.
     Kinds(cmd::kinds::Args),
     /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
+    /// A developer's tool: not listed in --help.
+    #[command(hide = true)]
     BenchEngine(cmd::bench::Args),
     /// Write the paper's pipeline.yaml and its datasets into a directory (default: here).
     Init(cmd::init::Args),
@@ -134,7 +139,8 @@ enum Command {
     /// The metrics of the baseline (or of --exp NAME), as STAGE.METRIC.
     Metrics(cmd::metrics::Args),
     /// Run the instances of one SLURM job against the shared store (what the batch scripts
-    /// of `run --executor slurm` call).
+    /// of `run --executor slurm` call). Not for people: not listed in --help.
+    #[command(hide = true)]
     Worker(cmd::worker::Args),
 }
 
@@ -153,7 +159,7 @@ fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
     let reg = registry();
-    let code = match cli.command {
+    let result = match cli.command {
         Command::Run(a) => cmd::run::main(&cli.global, &reg, a),
         Command::Status(a) => cmd::status::main(&cli.global, &reg, a),
         Command::Dag(a) => cmd::dag::main(&cli.global, &reg, a),
@@ -174,6 +180,7 @@ fn main() -> ExitCode {
         Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
         Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
     };
+    let code = error::exit_code(result);
     if engine::base::scratch::interrupted() {
         // The command finished while the interrupt handler was cleaning up (a killed
         // `command` stage ends its instance at once): wait for the cleanup, end as

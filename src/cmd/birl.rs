@@ -4,6 +4,7 @@
 //! CSV. The file formats are documented in `irl/README.md` and the top-level README.
 
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::io::Write;
 use std::path::PathBuf;
@@ -22,14 +23,9 @@ pub struct Args {
     pub samples: Option<PathBuf>,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    let (problem, demos) = match irl::io::load_files(&a.mdp, &a.demos) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+    let (problem, demos) =
+        irl::io::load_files(&a.mdp, &a.demos).map_err(|e| CliError::usage(e.to_string()))?;
     // Bounded before the chain starts: it shows no progress, and `--samples` keeps every step.
     let steps = problem.config.steps as u64;
     let n_states = problem.mdp.n_states() as f64;
@@ -43,42 +39,38 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         } else {
             String::new()
         };
-        eprintln!(
-            "error: {}: `steps` = {} is over the limit of {} (roughly {} of sampling on the recycling model's scale{samples}); {}",
+        return Err(CliError::usage(format!(
+            "{}: `steps` = {} is over the limit of {} (roughly {} of sampling on the recycling model's scale{samples}); {}",
             a.mdp.display(),
             engine::base::limits::grouped(steps),
             engine::base::limits::grouped(limit),
             engine::base::limits::duration(steps as f64 * stages::limits::SECS_PER_PROPOSAL),
             engine::base::limits::LIFT_HINT
-        );
-        return 2;
+        )));
     }
-    let (report, samples) = match irl::io::run_with_samples(&problem, &demos, a.samples.is_some()) {
-        Ok(r) => r,
-        Err(e @ irl::BirlError::NonFinite { .. }) => {
-            eprintln!("error: {}: {e}", a.mdp.display());
-            return 1;
-        }
-        Err(e) => {
-            eprintln!("error: {}: {e}", a.mdp.display());
-            return 2;
-        }
-    };
+    let (report, samples) = irl::io::run_with_samples(&problem, &demos, a.samples.is_some())
+        .map_err(|e| {
+            let message = format!("{}: {e}", a.mdp.display());
+            match e {
+                // The chain met a non-finite value: a failure of the computation, not of
+                // the input.
+                irl::BirlError::NonFinite { .. } => CliError::Failed(message),
+                _ => CliError::Usage(message),
+            }
+        })?;
     if let Some(path) = &a.samples {
         let Some(samples) = samples else {
-            eprintln!(
-                "error: --samples {}: the chain has no proposal past burn-in ({} steps, burn-in {}); nothing written",
+            return Err(CliError::usage(format!(
+                "--samples {}: the chain has no proposal past burn-in ({} steps, burn-in {}); nothing written",
                 path.display(),
                 report.steps,
                 report.burn_in
-            );
-            return 2;
+            )));
         };
         let csv = irl::io::samples_csv(&samples, report.burn_in, report.state_names.as_deref());
-        if let Err(e) = super::init::write_atomic(path, &csv) {
-            eprintln!("error: --samples {}: cannot write: {e}", path.display());
-            return 2;
-        }
+        super::init::write_atomic(path, &csv).map_err(|e| {
+            CliError::usage(format!("--samples {}: cannot write: {e}", path.display()))
+        })?;
     }
     let text = if g.json {
         report.to_json()
@@ -87,11 +79,9 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     };
     // A closed stdout (e.g. `| head`) is not an error of the computation.
     match std::io::stdout().write_all(text.as_bytes()) {
-        Ok(()) => 0,
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
-        Err(e) => {
-            eprintln!("error: writing the report: {e}");
-            1
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(CliError::failed(format!("writing the report: {e}")))
         }
+        _ => Ok(Outcome::Success),
     }
 }

@@ -2,6 +2,7 @@
 
 use super::{load, print_json};
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::Registry;
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -17,15 +18,12 @@ pub struct Args {
     pub format: Format,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let (_ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (_ws, plan) = load(g, reg)?;
     match if g.json { Format::Json } else { a.format } {
         Format::Text => print!("{}", engine::ops::dag::text(&plan)),
         Format::Dot => print!("{}", engine::ops::dag::dot(&plan)),
         Format::Json => print_json(&engine::ops::dag::json(&plan)),
     }
-    0
+    Ok(Outcome::Success)
 }

@@ -1,7 +1,8 @@
 //! `pipeline gc [--dry-run]`.
 
-use super::{fail, print_json};
+use super::{note_sink, print_json};
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::{Registry, Workspace};
 
 #[derive(clap::Args)]
@@ -11,18 +12,9 @@ pub struct Args {
     pub dry_run: bool,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let ws = Workspace::for_pipeline_file(&g.pipeline_file());
-    let quiet = g.quiet;
-    let mut notice = |m: &str| {
-        if !quiet {
-            eprintln!("note: {m}");
-        }
-    };
-    let r = match engine::ops::gc::gc(&ws, a.dry_run, &mut notice) {
-        Ok(r) => r,
-        Err(e) => return fail(&e),
-    };
+    let r = engine::ops::gc::gc(&ws, a.dry_run, &mut note_sink(g))?;
     if g.json {
         print_json(&r);
     } else if !g.quiet {
@@ -41,5 +33,5 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
             }
         );
     }
-    0
+    Ok(Outcome::Success)
 }

@@ -4,6 +4,7 @@
 //! without `--force`, and a file that already has the embedded content is left untouched.
 
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::{Path, PathBuf};
 
@@ -39,29 +40,26 @@ pub struct Args {
     pub force: bool,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let conflicts: Vec<&str> = EMBEDDED
         .iter()
         .filter(|(rel, text)| differs(&a.dir.join(rel), text))
         .map(|(rel, _)| *rel)
         .collect();
     if !conflicts.is_empty() && !a.force {
-        eprintln!(
-            "error: {} already has {} with other content; nothing written (use --force to overwrite)",
+        return Err(CliError::usage(format!(
+            "{} already has {} with other content; nothing written (use --force to overwrite)",
             a.dir.display(),
             conflicts.join(", ")
-        );
-        return 2;
+        )));
     }
     for (rel, text) in EMBEDDED {
         let path = a.dir.join(rel);
         if !differs(&path, text) && path.exists() {
             continue;
         }
-        if let Err(e) = write_atomic(&path, text) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return 2;
-        }
+        write_atomic(&path, text)
+            .map_err(|e| CliError::usage(format!("cannot write {}: {e}", path.display())))?;
         if !g.quiet {
             eprintln!("wrote {}", path.display());
         }
@@ -74,7 +72,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         };
         eprintln!("next: {cd}pipeline run   (then read results/report/report.md)");
     }
-    0
+    Ok(Outcome::Success)
 }
 
 /// Whether `path` exists with content other than `text`.

@@ -5,6 +5,7 @@
 
 use super::print_json;
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::PathBuf;
 
@@ -15,22 +16,11 @@ pub struct Args {
     pub file: PathBuf,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let shown = a.file.display().to_string();
-    let bytes = match std::fs::read(&a.file) {
-        Ok(b) => b,
-        Err(e) => {
-            eprintln!("error: cannot read {shown}: {e}");
-            return 2;
-        }
-    };
-    let report = match archive::inspect(&bytes) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {shown}: {e}");
-            return 2;
-        }
-    };
+    let bytes =
+        std::fs::read(&a.file).map_err(|e| CliError::usage(format!("cannot read {shown}: {e}")))?;
+    let report = archive::inspect(&bytes).map_err(|e| CliError::usage(format!("{shown}: {e}")))?;
     if g.json {
         print_json(&report);
     } else {
@@ -40,16 +30,14 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
     }
     let bad = report.mismatched_attachments();
     if bad.is_empty() {
-        0
-    } else {
-        eprintln!(
-            "error: {shown}: {} attachment{} do{} not match {} recorded hash: {}",
-            bad.len(),
-            if bad.len() == 1 { "" } else { "s" },
-            if bad.len() == 1 { "es" } else { "" },
-            if bad.len() == 1 { "its" } else { "their" },
-            bad.join(", ")
-        );
-        1
+        return Ok(Outcome::Success);
     }
+    Err(CliError::failed(format!(
+        "{shown}: {} attachment{} do{} not match {} recorded hash: {}",
+        bad.len(),
+        if bad.len() == 1 { "" } else { "s" },
+        if bad.len() == 1 { "es" } else { "" },
+        if bad.len() == 1 { "its" } else { "their" },
+        bad.join(", ")
+    )))
 }

@@ -1,12 +1,13 @@
 //! `pipeline kinds`: the stage kinds this binary knows, with their inputs and outputs.
 
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::Registry;
 
 #[derive(clap::Args)]
 pub struct Args {}
 
-pub fn main(g: &Global, reg: &Registry, _a: Args) -> u8 {
+pub fn main(g: &Global, reg: &Registry, _a: Args) -> CmdResult {
     if g.json {
         let kinds: Vec<_> = reg
             .kinds()
@@ -19,7 +20,7 @@ pub fn main(g: &Global, reg: &Registry, _a: Args) -> u8 {
             })
             .collect();
         super::print_json(&kinds);
-        return 0;
+        return Ok(Outcome::Success);
     }
     for k in reg.kinds() {
         println!("{} (v{}): {}", k.name(), k.version(), k.doc());
@@ -48,5 +49,5 @@ pub fn main(g: &Global, reg: &Registry, _a: Args) -> u8 {
             );
         }
     }
-    0
+    Ok(Outcome::Success)
 }

@@ -8,7 +8,7 @@
 //! column, sorted.
 
 use crate::Global;
-use anyhow::{Context, Result, bail};
+use crate::error::{CliError, CmdResult, Outcome};
 use bayesnet::{
     Dataset, HillClimbConfig, McmcConfig, Network, Prior, ReadOptions, Score, hill_climb, mcmc,
 };
@@ -75,14 +75,21 @@ pub struct Args {
     pub force: bool,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    match run(g, &a) {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            2
-        }
+/// Every error of `learn` is one of its input (the data, the flags, the output path): exit 2.
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+    run(g, &a)?;
+    Ok(Outcome::Success)
+}
+
+/// `CONTEXT: ERROR: ITS SOURCE: ...`, the whole chain of causes after what was being done.
+fn context(what: impl std::fmt::Display, e: &dyn std::error::Error) -> CliError {
+    let mut message = format!("{what}: {e}");
+    let mut source = e.source();
+    while let Some(s) = source {
+        message.push_str(&format!(": {s}"));
+        source = s.source();
     }
+    CliError::Usage(message)
 }
 
 /// What was learned, as printed (and, with --json, as JSON).
@@ -98,18 +105,18 @@ struct Summary {
     output: String,
 }
 
-fn run(g: &Global, a: &Args) -> Result<()> {
+fn run(g: &Global, a: &Args) -> Result<(), CliError> {
     if a.output.exists() && !a.force {
-        bail!(
+        return Err(CliError::usage(format!(
             "-o {}: the file exists; give --force to replace it, or another path",
             a.output.display()
-        );
+        )));
     }
     if a.output.is_dir() {
-        bail!(
+        return Err(CliError::usage(format!(
             "-o {}: is a directory; give a file path",
             a.output.display()
-        );
+        )));
     }
     let score = match a.score {
         ScoreArg::Bdeu => Score::Bdeu { ess: a.ess },
@@ -118,14 +125,14 @@ fn run(g: &Global, a: &Args) -> Result<()> {
     };
     score
         .validate()
-        .with_context(|| format!("--ess {}", a.ess))?;
+        .map_err(|e| context(format!("--ess {}", a.ess), &e))?;
     let data = Dataset::from_path(&a.data, &ReadOptions::default())
-        .with_context(|| format!("--data {}", a.data.display()))?;
+        .map_err(|e| context(format!("--data {}", a.data.display()), &e))?;
     if data.n_rows() == 0 {
-        bail!(
+        return Err(CliError::usage(format!(
             "--data {}: no observations after the header; learning needs at least one row",
             a.data.display()
-        );
+        )));
     }
     let (dag, score_value) = match a.method {
         Method::Hc | Method::Tabu => {
@@ -138,12 +145,14 @@ fn run(g: &Global, a: &Args) -> Result<()> {
                 ..HillClimbConfig::default()
             };
             let r = hill_climb(&data, &config)
-                .with_context(|| format!("structure search on {}", a.data.display()))?;
+                .map_err(|e| context(format!("structure search on {}", a.data.display()), &e))?;
             (r.dag, r.score)
         }
         Method::Mcmc => {
             if a.steps == 0 {
-                bail!("--steps 0: the chain needs at least one step");
+                return Err(CliError::usage(
+                    "--steps 0: the chain needs at least one step",
+                ));
             }
             let config = McmcConfig {
                 score,
@@ -154,7 +163,7 @@ fn run(g: &Global, a: &Args) -> Result<()> {
             };
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
             let r = mcmc(&data, &config, &mut rng)
-                .with_context(|| format!("structure MCMC on {}", a.data.display()))?;
+                .map_err(|e| context(format!("structure MCMC on {}", a.data.display()), &e))?;
             (r.map_dag, r.map_score)
         }
     };
@@ -165,13 +174,15 @@ fn run(g: &Global, a: &Args) -> Result<()> {
             1.0
         },
     };
-    let net = Network::fit(&dag, &data, prior).context("fitting the parameters")?;
+    let net =
+        Network::fit(&dag, &data, prior).map_err(|e| context("fitting the parameters", &e))?;
     let name = a
         .data
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or("learned");
-    let bif = bayesnet::bif::write_bif(&net, &bif_name(name)).context("writing BIF")?;
+    let bif =
+        bayesnet::bif::write_bif(&net, &bif_name(name)).map_err(|e| context("writing BIF", &e))?;
     write_new(&a.output, &bif, a.force)?;
     let summary = Summary {
         data: a.data.display().to_string(),
@@ -231,12 +242,12 @@ fn bif_name(stem: &str) -> String {
 
 /// Writes atomically (temp file beside it, then rename; mode from the umask), refusing to
 /// replace an existing file unless `force`.
-fn write_new(path: &Path, text: &str, force: bool) -> Result<()> {
+fn write_new(path: &Path, text: &str, force: bool) -> Result<(), CliError> {
     if !force && path.exists() {
-        bail!(
+        return Err(CliError::usage(format!(
             "-o {}: the file exists; give --force to replace it",
             path.display()
-        );
+        )));
     }
-    super::init::write_atomic(path, text).with_context(|| format!("-o {}", path.display()))
+    super::init::write_atomic(path, text).map_err(|e| context(format!("-o {}", path.display()), &e))
 }

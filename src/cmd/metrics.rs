@@ -3,8 +3,9 @@
 //! `.n`). Read from the store, or from the published `results/<stage>/metrics.json` copies
 //! on a fresh clone.
 
-use super::{fail, print_json, view};
+use super::{print_json, view};
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::EngineError;
 use engine::Registry;
 use engine::store::Store;
@@ -15,20 +16,18 @@ pub struct Args {
     pub stages: Vec<String>,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
-    let (ws, _, _) = match view(g) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+    let (ws, _, _) = view(g)?;
     let Some(lock) = engine::store::locks::read_lock(&ws, &mut |m| eprintln!("note: {m}")) else {
-        return fail(&EngineError::Failed(format!(
+        return Err(EngineError::Failed(format!(
             "no {}; run `pipeline run{}` first",
             ws.lock_file.display(),
             ws.experiment
                 .as_ref()
                 .map(|e| format!(" --exp {e}"))
                 .unwrap_or_default()
-        )));
+        ))
+        .into());
     };
     for s in &a.stages {
         if lock.stage(s).is_none() {
@@ -36,10 +35,11 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
             let hint = engine::base::names::nearest(s, names.iter().copied())
                 .map(|c| format!(" (did you mean `{c}`?)"))
                 .unwrap_or_default();
-            return fail(&EngineError::Usage(format!(
+            return Err(EngineError::Usage(format!(
                 "no stage `{s}` in {}{hint}",
                 ws.lock_file.display()
-            )));
+            ))
+            .into());
         }
     }
     let store = Store::open(&ws.store_dir);
@@ -54,7 +54,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
             "flat": engine::record::metrics::flatten(&metrics),
             "unavailable": missing.stages,
         }));
-        return 0;
+        return Ok(Outcome::Success);
     }
     let flat = engine::record::metrics::flatten(&metrics);
     let width = flat.keys().map(|k| k.chars().count()).max().unwrap_or(0);
@@ -63,7 +63,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
         out.push_str(&format!("{k:width$}  {}\n", format_value(*v)));
     }
     if super::write_stdout(&out).is_err() {
-        return 0;
+        return Ok(Outcome::Success);
     }
     if !missing.stages.is_empty() && !g.quiet {
         eprintln!(
@@ -71,7 +71,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
             missing.stages.join(", ")
         );
     }
-    0
+    Ok(Outcome::Success)
 }
 
 /// A metric for people: integers as integers, others with up to 6 significant decimals.

@@ -1,5 +1,5 @@
 //! One module per subcommand; each exposes `Args` (clap) and `main(global, registry, args)
-//! -> exit code`.
+//! -> CmdResult` (see `crate::error` for the exit codes).
 
 pub mod archive;
 pub mod bench;
@@ -24,28 +24,31 @@ pub mod verify;
 pub mod worker;
 
 use crate::Global;
+use crate::error::CliError;
 use engine::EngineError;
 use engine::plan::{Plan, PlanScope};
 use engine::record::experiment::ExperimentMeta;
 use engine::{Registry, Workspace};
 
-/// Prints an error for people and returns its exit code.
-pub fn fail(e: &EngineError) -> u8 {
-    eprintln!("error: {e}");
-    e.exit_code() as u8
+/// Human notices (`note: ...` on stderr) unless `--quiet`.
+pub fn note_sink(g: &Global) -> impl FnMut(&str) + use<> {
+    let quiet = g.quiet;
+    move |m: &str| {
+        if !quiet {
+            eprintln!("note: {m}");
+        }
+    }
 }
 
-/// The pipeline file named by the global flags, or exit code 2 with a message saying how to
-/// get one.
-pub fn pipeline_file(g: &Global) -> Result<std::path::PathBuf, u8> {
+/// The pipeline file named by the global flags, or a usage error saying how to get one.
+pub fn pipeline_file(g: &Global) -> Result<std::path::PathBuf, CliError> {
     let file = g.pipeline_file();
     if g.file.is_none() && !file.exists() {
-        eprintln!(
-            "error: no pipeline.yaml in {} or any parent directory; `pipeline init` writes the \
+        return Err(CliError::usage(format!(
+            "no pipeline.yaml in {} or any parent directory; `pipeline init` writes the \
              paper's pipeline and its datasets here, `-f FILE` names another pipeline file",
             file.parent().unwrap_or(std::path::Path::new(".")).display()
-        );
-        return Err(2);
+        )));
     }
     Ok(file)
 }
@@ -53,7 +56,7 @@ pub fn pipeline_file(g: &Global) -> Result<std::path::PathBuf, u8> {
 /// The workspace view the global flags select and the overrides to plan with: the baseline
 /// (no `--set`, no `--exp`), or an experiment (`--exp NAME`, or a name made from `--set`).
 /// With `--exp NAME` and no `--set`, an existing experiment's recorded overrides.
-pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta>), u8> {
+pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta>), CliError> {
     let base = Workspace::for_pipeline_file(&pipeline_file(g)?);
     let name = match (&g.exp, g.set.is_empty()) {
         (None, true) => return Ok((base, Vec::new(), None)),
@@ -61,11 +64,10 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
         (Some(n), _) => n.clone(),
     };
     let Some(ws) = base.for_experiment(&name) else {
-        eprintln!(
-            "error: `{name}` is not an experiment name: use letters, digits and ._=,+~- (at \
+        return Err(CliError::usage(format!(
+            "`{name}` is not an experiment name: use letters, digits and ._=,+~- (at \
              most 100 characters, `SWEEP/MEMBER` for a sweep member), not `baseline`"
-        );
-        return Err(2);
+        )));
     };
     let meta = engine::record::experiment::read(&base, &name)
         .ok()
@@ -82,59 +84,38 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
 
 /// Loads the pipeline file named by the global flags, with the overrides of the selected
 /// view (see [`view`]): the whole pipeline.
-pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
+pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), CliError> {
     let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, _) = view(g)?;
     phases.mark("workspace");
-    match engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options()) {
-        Ok(plan) => {
-            phases.mark("plan");
-            Ok((ws, plan))
-        }
-        Err(e) => Err(fail(&EngineError::Pipeline(e))),
-    }
+    let plan = engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options())
+        .map_err(EngineError::Pipeline)?;
+    phases.mark("plan");
+    Ok((ws, plan))
 }
 
-/// The baseline's workspace and the no-op record request of `command` (see
-/// `engine::record::noop`), when the global flags select the baseline and its pipeline file exists;
-/// silent otherwise (planning then says what is wrong).
-pub fn noop_request(
-    g: &Global,
-    reg: &Registry,
-    command: engine::record::noop::Command,
-    targets: &[String],
-    no_remote: bool,
-) -> Option<(Workspace, engine::record::noop::Request)> {
-    if !g.set.is_empty() || g.exp.is_some() {
-        return None;
-    }
-    let file = g.pipeline_file();
-    if !file.is_file() {
-        return None;
-    }
-    let ws = Workspace::for_pipeline_file(&file);
-    let req =
-        engine::record::noop::request(reg, &ws, command, targets, no_remote, g.plan_options())?;
-    Some((ws, req))
-}
-
-/// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
-/// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
-pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let mut phases = engine::base::timing::Phases::start();
+/// The workspace view the global flags select (see [`view`]), its overrides and the part of
+/// the pipeline file its lock holds: an experiment that was run for some stages only (a
+/// sweep member, or `pipeline run STAGE --exp NAME`) is planned for those stages.
+pub fn recorded_view(g: &Global) -> Result<(Workspace, Vec<String>, PlanScope), CliError> {
     let (ws, overrides, meta) = view(g)?;
-    phases.mark("workspace");
     let scope = match meta {
         Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
         _ => PlanScope::All,
     };
-    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope, g.plan_options()) {
-        Ok(plan) => {
-            phases.mark("plan");
-            Ok((ws, plan))
-        }
-        Err(e) => Err(fail(&EngineError::Pipeline(e))),
-    }
+    Ok((ws, overrides, scope))
+}
+
+/// Like [`load`], but planned for the stages the view's lock holds (see [`recorded_view`]).
+pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), CliError> {
+    let mut phases = engine::base::timing::Phases::start();
+    let (ws, overrides, scope) = recorded_view(g)?;
+    phases.mark("workspace");
+    let plan =
+        engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope, g.plan_options())
+            .map_err(EngineError::Pipeline)?;
+    phases.mark("plan");
+    Ok((ws, plan))
 }
 
 /// Prints a serializable value as pretty JSON on stdout.
@@ -146,11 +127,17 @@ pub fn print_json<T: serde::Serialize>(v: &T) {
 }
 
 /// Writes text to stdout (locked, flushed).
-pub fn write_stdout(text: &str) -> std::io::Result<()> {
+pub fn write_stdout(text: &str) -> Result<(), CliError> {
+    write_stdout_bytes(text.as_bytes())
+}
+
+/// Writes bytes to stdout (locked, flushed).
+pub fn write_stdout_bytes(bytes: &[u8]) -> Result<(), CliError> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
-    out.write_all(text.as_bytes())?;
-    out.flush()
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(CliError::Stdout)
 }
 
 /// Default worker count: the machine's parallelism.

@@ -2,53 +2,31 @@
 //! locks refer to into the local store, re-hashing every object and refusing a mismatch, so
 //! that the next `pipeline run` executes nothing (`engine::ops::transfer`).
 
+use super::note_sink;
 use super::push::finish;
-use super::remotes::{LockSelection, required, selected_locks};
-use super::{fail, load};
+pub use super::remotes::TransferArgs as Args;
+use super::remotes::transfer_sides;
 use crate::Global;
+use crate::error::CmdResult;
 use crate::progress::transfer_progress;
 use engine::Registry;
 
-#[derive(clap::Args)]
-pub struct Args {
-    /// The remote: a URL (http(s)://, s3://, gs://, az://, file://) or a name declared under
-    /// `remotes:` [default: PIPELINE_REMOTE, else the declared default].
-    #[arg(long, value_name = "URL|NAME")]
-    pub remote: Option<String>,
-    #[command(flatten)]
-    pub locks: LockSelection,
-}
-
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
-    let remote = match required(&ws, &plan, a.remote.as_deref()) {
-        Ok(r) => r,
-        Err(e) => return fail(&e),
-    };
-    let locks = match selected_locks(&ws, &a.locks) {
-        Ok(l) => l,
-        Err(e) => return fail(&e),
-    };
-    let quiet = g.quiet;
-    let mut notice = |m: &str| {
-        if !quiet {
-            eprintln!("note: {m}");
-        }
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, remote, locks) = transfer_sides(g, reg, &a)?;
     let progress = transfer_progress(g, "pull");
-    let report = match engine::ops::transfer::pull(
+    let report = engine::ops::transfer::pull(
         &ws,
         remote.cache(),
         &locks,
         progress.as_ref(),
-        &mut notice,
-    ) {
-        Ok(r) => r,
-        Err(e) => return fail(&e),
-    };
+        &mut note_sink(g),
+    )?;
     drop(progress);
-    finish(g, &report, "pulled from", "downloaded", "pipeline pull")
+    Ok(finish(
+        g,
+        &report,
+        "pulled from",
+        "downloaded",
+        "pipeline pull",
+    ))
 }

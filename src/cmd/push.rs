@@ -1,50 +1,30 @@
 //! `pipeline push [--remote R] [--all|--exp NAME|--lock FILE]`: uploads every object and
 //! run-cache entry the selected locks refer to and the remote lacks (`engine::ops::transfer`).
 
-use super::remotes::{LockSelection, required, selected_locks};
-use super::{fail, load, print_json};
+pub use super::remotes::TransferArgs as Args;
+use super::remotes::transfer_sides;
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use crate::progress::{human_bytes, transfer_progress};
 use engine::Registry;
 use engine::ops::transfer::TransferReport;
 use engine::store::Store;
 
-#[derive(clap::Args)]
-pub struct Args {
-    /// The remote: a URL (http(s)://, s3://, gs://, az://, file://) or a name declared under
-    /// `remotes:` [default: PIPELINE_REMOTE, else the declared default].
-    #[arg(long, value_name = "URL|NAME")]
-    pub remote: Option<String>,
-    #[command(flatten)]
-    pub locks: LockSelection,
-}
-
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
-    let remote = match required(&ws, &plan, a.remote.as_deref()) {
-        Ok(r) => r,
-        Err(e) => return fail(&e),
-    };
-    let locks = match selected_locks(&ws, &a.locks) {
-        Ok(l) => l,
-        Err(e) => return fail(&e),
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, remote, locks) = transfer_sides(g, reg, &a)?;
     let store = Store::open(&ws.store_dir);
     let progress = transfer_progress(g, "push");
     let report = engine::ops::transfer::push(&store, remote.cache(), &locks, progress.as_ref());
     drop(progress);
-    finish(g, &report, "pushed to", "uploaded", "pipeline push")
+    Ok(finish(g, &report, "pushed to", "uploaded", "pipeline push"))
 }
 
-/// Prints a transfer report (or its JSON) and returns the exit code: 0 when everything the
-/// locks refer to is on the receiving side and nothing was refused, 1 otherwise. Errors go to
-/// stderr with or without --json.
-pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &str) -> u8 {
+/// Prints a transfer report (or its JSON): success when everything the locks refer to is on
+/// the receiving side and nothing was refused, failure otherwise. Errors go to stderr with or
+/// without --json.
+pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &str) -> Outcome {
     if g.json {
-        print_json(r);
+        super::print_json(r);
     } else {
         for p in &r.problems {
             eprintln!("problem: {p}");
@@ -81,11 +61,7 @@ pub fn finish(g: &Global, r: &TransferReport, verb: &str, moved: &str, again: &s
         }
         None => {}
     }
-    if r.complete && r.refused.is_empty() {
-        0
-    } else {
-        1
-    }
+    Outcome::of(r.complete && r.refused.is_empty())
 }
 
 fn others(c: &engine::ops::transfer::Counts) -> String {

@@ -5,8 +5,9 @@
 //! one JSON line each (`{"target", "states", "probabilities", "log_evidence"}`), in the
 //! file's order; the file is a JSON array of `{"target": "VAR", "evidence": {"VAR": "state"}}`.
 
-use super::{fail, load};
+use super::load;
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::Path;
 
@@ -32,108 +33,74 @@ pub struct Args {
     pub batch: Option<std::path::PathBuf>,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let net = match load_network(g, reg, &a.network) {
-        Ok(n) => n,
-        Err(code) => return code,
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let net = load_network(g, reg, &a.network)?;
     if let Some(batch) = &a.batch {
         return run_batch(&net, &a.network, batch);
     }
     let target = a.target.as_deref().unwrap_or_default();
-    match bayesnet::query_report_from_text(&net, target, &a.evidence) {
-        Ok(report) if g.json => {
-            println!("{}", report.to_json());
-            0
-        }
-        Ok(report) => {
-            print!("{}", report.to_text());
-            0
-        }
-        Err(e) => {
-            eprintln!("error: {}: {e}", a.network);
-            2
-        }
+    let report = bayesnet::query_report_from_text(&net, target, &a.evidence)
+        .map_err(|e| CliError::usage(format!("{}: {e}", a.network)))?;
+    if g.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_text());
     }
+    Ok(Outcome::Success)
 }
 
 /// Answers every query of the batch file, one JSON line each, on stdout.
-fn run_batch(net: &bayesnet::Network, network: &str, batch: &Path) -> u8 {
+fn run_batch(net: &bayesnet::Network, network: &str, batch: &Path) -> CmdResult {
     use std::io::Write;
-    let text = match std::fs::read_to_string(batch) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: --batch {}: {e}", batch.display());
-            return 2;
-        }
-    };
-    let queries = match bayesnet::parse_batch(net, &text, &batch.display().to_string()) {
-        Ok(q) => q,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
+    let text = std::fs::read_to_string(batch)
+        .map_err(|e| CliError::usage(format!("--batch {}: {e}", batch.display())))?;
+    let queries = bayesnet::parse_batch(net, &text, &batch.display().to_string())
+        .map_err(|e| CliError::usage(e.to_string()))?;
     let engine = bayesnet::PrunedInference::new(net);
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for (i, q) in queries.iter().enumerate() {
-        match bayesnet::report_pruned(&engine, q.target, &q.evidence) {
-            Ok(r) => {
-                if writeln!(out, "{}", r.to_json()).is_err() {
-                    return 1;
-                }
-            }
-            Err(e) => {
-                let _ = out.flush();
-                eprintln!("error: {}: query {i} on {network}: {e}", batch.display());
-                return 2;
-            }
-        }
+        let r = bayesnet::report_pruned(&engine, q.target, &q.evidence).map_err(|e| {
+            let _ = out.flush();
+            CliError::usage(format!("{}: query {i} on {network}: {e}", batch.display()))
+        })?;
+        writeln!(out, "{}", r.to_json()).map_err(CliError::Stdout)?;
     }
-    if out.flush().is_err() {
-        return 1;
-    }
-    0
+    out.flush().map_err(CliError::Stdout)?;
+    Ok(Outcome::Success)
 }
 
 /// Reads the network from a file, or from the artifact the lock records for `STAGE.OUTPUT`.
-fn load_network(g: &Global, reg: &Registry, source: &str) -> Result<bayesnet::Network, u8> {
+fn load_network(g: &Global, reg: &Registry, source: &str) -> Result<bayesnet::Network, CliError> {
     let path = Path::new(source);
     if path.is_file() {
-        return bayesnet::Network::from_path(path).map_err(|e| {
-            eprintln!("error: {source}: {e}");
-            2
-        });
+        return bayesnet::Network::from_path(path)
+            .map_err(|e| CliError::usage(format!("{source}: {e}")));
     }
     if path.is_dir() {
-        eprintln!(
-            "error: --network {source}: is a directory, not a network file (give a .bif or .json file, or a pipeline artifact STAGE.OUTPUT such as affordances.network)"
-        );
-        return Err(2);
+        return Err(CliError::usage(format!(
+            "--network {source}: is a directory, not a network file (give a .bif or .json file, or a pipeline artifact STAGE.OUTPUT such as affordances.network)"
+        )));
     }
     let looks_like_artifact = !source.contains('/') && source.contains('.');
     if !looks_like_artifact {
-        eprintln!(
-            "error: --network {source}: no such file (give a .bif or .json file, or a pipeline \
+        return Err(CliError::usage(format!(
+            "--network {source}: no such file (give a .bif or .json file, or a pipeline \
              artifact STAGE.OUTPUT such as affordances.network)"
-        );
-        return Err(2);
+        )));
     }
     let (ws, plan) = load(g, reg)?;
-    let target = engine::ops::show::find(&ws, &plan, source).map_err(|e| fail(&e))?;
-    let bytes = engine::ops::show::read(&ws, &target).map_err(|e| fail(&e))?;
+    let target = engine::ops::show::find(&ws, &plan, source)?;
+    let bytes = engine::ops::show::read(&ws, &target)?;
     let text = String::from_utf8(bytes).map_err(|_| {
-        eprintln!("error: {source}: the artifact is not text, so not a network");
-        2
+        CliError::usage(format!(
+            "{source}: the artifact is not text, so not a network"
+        ))
     })?;
     let parsed = if target.file.ends_with(".bif") {
         bayesnet::Network::from_bif(&text)
     } else {
         bayesnet::Network::from_json(&text)
     };
-    parsed.map_err(|e| {
-        eprintln!("error: {source} ({}): {e}", target.file);
-        2
-    })
+    parsed.map_err(|e| CliError::usage(format!("{source} ({}): {e}", target.file)))
 }

@@ -1,38 +1,24 @@
-//! What `push`, `pull` and `run --remote` share: choosing and opening the remote
-//! (`engine::remote::config`), and choosing the locks whose references move.
+//! What `push`, `pull`, `run --remote` and `exp run --remote` share: opening a remote with
+//! the `remote` crate (the engine's `RemoteRequest` chooses which), the flags of a transfer
+//! and the locks whose references move.
 
-use engine::EngineError;
-use engine::Workspace;
-use engine::plan::Plan;
+use crate::Global;
+use crate::error::CliError;
 use engine::remote::Remote;
-use engine::remote::config::{Chosen, choose, load_config};
+use engine::remote::config::{RemoteRequest, open_chosen};
 use engine::store::lock::Lock;
+use engine::{EngineError, Registry, Workspace};
 use std::path::PathBuf;
 
-/// The remote of this command: `--remote`, else `PIPELINE_REMOTE`, else a default declared in
-/// `.pipeline/config.yaml` or the pipeline file. `None` when there is none.
-pub fn chosen(
-    ws: &Workspace,
-    plan: &Plan,
-    flag: Option<&str>,
-) -> Result<Option<Chosen>, EngineError> {
-    let config = load_config(&ws.dir)?;
-    let env = std::env::var("PIPELINE_REMOTE").ok();
-    choose(flag, env.as_deref(), config.as_ref(), &plan.remotes).map_err(EngineError::Usage)
-}
-
-/// Opens the chosen remote (nothing is contacted yet).
-pub fn open(c: &Chosen) -> Result<Remote, EngineError> {
-    open_url(&c.url).map_err(|e| EngineError::Usage(format!("{e} (from {})", c.from)))
-}
-
+/// Opens a remote by URL with the caches of the `remote` crate (nothing is contacted yet).
 #[cfg(feature = "remote")]
-fn open_url(url: &str) -> Result<Remote, String> {
+pub fn open_url(url: &str) -> Result<Remote, String> {
     ::remote::open(url).map_err(|e| e.to_string())
 }
 
+/// Without the `remote` feature, no remote opens: the message says how to get them.
 #[cfg(not(feature = "remote"))]
-fn open_url(url: &str) -> Result<Remote, String> {
+pub fn open_url(url: &str) -> Result<Remote, String> {
     Err(format!(
         "cannot use remote {}: this pipeline was built without remote caches (cargo feature \
          `remote`, on by default); rebuild with `cargo install --path . --features remote`",
@@ -40,16 +26,37 @@ fn open_url(url: &str) -> Result<Remote, String> {
     ))
 }
 
-/// The remote a transfer needs; none chosen is a usage error that says how to name one.
-pub fn required(ws: &Workspace, plan: &Plan, flag: Option<&str>) -> Result<Remote, EngineError> {
-    match chosen(ws, plan, flag)? {
-        Some(c) => open(&c),
-        None => Err(EngineError::Usage(
-            "no remote: name one with --remote URL|NAME or PIPELINE_REMOTE, or declare a \
-             default under `remotes:` in the pipeline file or .pipeline/config.yaml"
-                .into(),
-        )),
-    }
+/// The flags of `push` and `pull`.
+#[derive(clap::Args)]
+pub struct TransferArgs {
+    /// The remote: a URL (http(s)://, s3://, gs://, az://, file://) or a name declared under
+    /// `remotes:` [default: PIPELINE_REMOTE, else the declared default].
+    #[arg(long, value_name = "URL|NAME")]
+    pub remote: Option<String>,
+    #[command(flatten)]
+    pub locks: LockSelection,
+}
+
+/// What a transfer moves between: the workspace, the remote (one is required) and the
+/// selected locks.
+pub fn transfer_sides(
+    g: &Global,
+    reg: &Registry,
+    a: &TransferArgs,
+) -> Result<(Workspace, Remote, Vec<(String, Lock)>), CliError> {
+    let (ws, plan) = super::load(g, reg)?;
+    let chosen = RemoteRequest::from_env(a.remote.clone()).chosen(&ws.dir, &plan.remotes)?;
+    let remote = match chosen {
+        Some(c) => open_chosen(&c, &open_url)?,
+        None => {
+            return Err(CliError::usage(
+                "no remote: name one with --remote URL|NAME or PIPELINE_REMOTE, or declare a \
+                 default under `remotes:` in the pipeline file or .pipeline/config.yaml",
+            ));
+        }
+    };
+    let locks = selected_locks(&ws, &a.locks)?;
+    Ok((ws, remote, locks))
 }
 
 /// Which locks a transfer covers.

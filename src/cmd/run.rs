@@ -2,13 +2,14 @@
 //! [--push]]`, and `pipeline run --from-archive FILE.mcap [--keep DIR]` (in `cmd::archive`).
 
 use super::executor::ExecutorArgs;
-use super::{default_jobs, fail, load, print_json, remotes};
+use super::{default_jobs, note_sink, print_json, remotes};
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use crate::progress::{human_bytes, progress_sink};
-use engine::EngineError;
 use engine::Registry;
 use engine::exec::executor::Interrupt;
-use engine::ops::run::RunOptions;
+use engine::ops::run::{RunOptions, RunRequest};
+use engine::remote::config::RemoteRequest;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -42,100 +43,56 @@ pub struct Args {
     pub push: bool,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     if let Some(file) = &a.from_archive {
         return super::archive::run_from_archive(g, reg, file, a.jobs, a.keep.as_deref());
     }
     let interrupt = Interrupt::default();
-    let executor = match a.executor.choice(&interrupt) {
-        Ok(e) => e,
-        Err(m) => return fail(&EngineError::Usage(m)),
+    let executor = a.executor.choice(&interrupt).map_err(CliError::Usage)?;
+    let (ws, overrides, _) = super::view(g)?;
+    let request = RunRequest {
+        overrides,
+        plan: g.plan_options(),
+        remote: if a.no_remote {
+            RemoteRequest::Off
+        } else {
+            RemoteRequest::from_env(a.remote)
+        },
+        options: RunOptions {
+            targets: a.targets,
+            force: a.force,
+            jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
+            executor,
+            interrupt,
+            push: a.push,
+            ..Default::default()
+        },
     };
-    let jobs = a.jobs.unwrap_or_else(default_jobs).max(1);
+    let overrides = request.overrides.clone();
     let mut sink = progress_sink(g);
-    let quiet = g.quiet;
-    let mut notice = |m: &str| {
-        if !quiet {
-            eprintln!("note: {m}");
-        }
-    };
-    // A rerun of the baseline with nothing to do is replayed from its no-op record, without
-    // planning, when every fact it rested on still holds (engine::record::noop).
-    let no_remote =
-        a.no_remote || (a.remote.is_none() && std::env::var_os("PIPELINE_REMOTE").is_none());
-    let noop = (a.force.is_empty()
-        && !a.push
-        && no_remote
-        && matches!(executor, engine::exec::executor::ExecutorChoice::Local))
-    .then(|| {
-        super::noop_request(
-            g,
-            reg,
-            engine::record::noop::Command::Run,
-            &a.targets,
-            a.no_remote,
-        )
-    })
-    .flatten();
-    if let Some((ws, req)) = &noop
-        && let Some(result) = engine::ops::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
-    {
-        drop(sink);
-        return match result {
-            Ok(report) => print_report(g, ws, &report, &[]),
-            Err(e) => fail(&e),
-        };
-    }
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
-    // The process ends after this command: freeing a plan (and the report below) of
-    // thousands of instances would only add to its time.
-    let plan = std::mem::ManuallyDrop::new(plan);
-    let remote = if a.no_remote {
-        None
-    } else {
-        match remotes::chosen(&ws, &plan, a.remote.as_deref())
-            .and_then(|c| c.as_ref().map(remotes::open).transpose())
-        {
-            Ok(r) => r,
-            Err(e) => return fail(&e),
-        }
-    };
-    if a.push && remote.is_none() {
-        return fail(&EngineError::Usage(
-            "--push needs a remote: --remote URL|NAME, PIPELINE_REMOTE, or a default under \
-             `remotes:`"
-                .into(),
-        ));
-    }
-    let opts = RunOptions {
-        targets: a.targets,
-        force: a.force,
-        jobs,
-        executor,
-        interrupt,
-        remote,
-        push: a.push,
-        noop: noop.map(|(_, req)| req),
-    };
-    let report = match engine::ops::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
-        Ok(r) => std::mem::ManuallyDrop::new(r),
-        Err(e) => return fail(&e),
-    };
+    let outcome = engine::ops::run::run_pipeline(
+        &ws,
+        reg,
+        request,
+        &remotes::open_url,
+        sink.as_mut(),
+        &mut note_sink(g),
+    )?;
+    // The process ends after this command: freeing a plan (and the report) of thousands of
+    // instances would only add to its time.
+    let outcome = std::mem::ManuallyDrop::new(outcome);
     drop(sink);
-    print_report(g, &ws, &report, &plan.overrides)
+    Ok(print_report(g, &ws, &outcome.report, &overrides))
 }
 
 /// Prints what a run did (its JSON with --json, else a summary line, the experiment it
-/// wrote and its failures); returns the exit code.
+/// wrote and its failures); returns how it ended.
 fn print_report(
     g: &Global,
     ws: &engine::store::workspace::Workspace,
     report: &engine::ops::run::RunReport,
     overrides: &[String],
-) -> u8 {
+) -> Outcome {
     if g.json {
         print_json(report);
     } else if !g.quiet {
@@ -216,9 +173,9 @@ fn print_report(
             "interrupted: {} instance(s) not run; `pipeline run` resumes from what finished",
             report.skipped
         );
-        return 130;
+        return Outcome::Interrupted;
     }
-    if report.ok { 0 } else { 1 }
+    Outcome::of(report.ok)
 }
 
 /// One line per failure, except that a run of failures of one stage with the same message

@@ -1,9 +1,10 @@
 //! `pipeline show STAGE[.OUTPUT] [--path]`: print an artifact recorded in the lock.
 
-use super::{fail, load_recorded as load};
+use super::{load_recorded as load, write_stdout_bytes};
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::Registry;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -14,19 +15,10 @@ pub struct Args {
     pub path: bool,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
-    let t = match engine::ops::show::find(&ws, &plan, &a.selector) {
-        Ok(t) => t,
-        Err(e) => return fail(&e),
-    };
-    let bytes = match engine::ops::show::read(&ws, &t) {
-        Ok(b) => b,
-        Err(e) => return fail(&e),
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, plan) = load(g, reg)?;
+    let t = engine::ops::show::find(&ws, &plan, &a.selector)?;
+    let bytes = engine::ops::show::read(&ws, &t)?;
     // Not text: invalid UTF-8, or a NUL byte (valid UTF-8, but no text file has one).
     let binary = bytes.contains(&0) || std::str::from_utf8(&bytes).is_err();
     if a.path || (binary && std::io::stdout().is_terminal()) {
@@ -39,11 +31,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
                 bytes.len()
             );
         }
-        return 0;
+        return Ok(Outcome::Success);
     }
-    let mut out = std::io::stdout().lock();
-    if out.write_all(&bytes).and_then(|_| out.flush()).is_err() {
-        return 1;
-    }
-    0
+    write_stdout_bytes(&bytes)?;
+    Ok(Outcome::Success)
 }

@@ -1,9 +1,10 @@
 //! `pipeline status [STAGE...] [--why]`: what a run would do, without executing.
 
-use super::{fail, load_recorded as load, print_json};
+use super::{print_json, recorded_view};
 use crate::Global;
+use crate::error::{CmdResult, Outcome};
 use engine::Registry;
-use engine::ops::status::Action;
+use engine::ops::status::{Action, StatusRequest};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -17,47 +18,27 @@ pub struct Args {
     pub force: Vec<String>,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    // The baseline found up to date is answered from its no-op record, without planning,
-    // when every fact it rested on still holds (engine::record::noop).
-    let noop = a
-        .force
-        .is_empty()
-        .then(|| {
-            super::noop_request(
-                g,
-                reg,
-                engine::record::noop::Command::Status,
-                &a.targets,
-                false,
-            )
-        })
-        .flatten();
-    if let Some((ws, req)) = &noop
-        && let Some(report) = engine::ops::noop::replay_status(ws, *req)
-    {
-        return print_report(g, &a, &report);
-    }
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, overrides, scope) = recorded_view(g)?;
+    let request = StatusRequest {
+        overrides,
+        scope,
+        targets: a.targets.clone(),
+        force: a.force.clone(),
+        plan: g.plan_options(),
     };
+    let outcome = engine::ops::status::status_pipeline(&ws, reg, request)?;
     // The process ends after this command: freeing a plan of thousands of instances
     // would only add to its time.
-    let plan = std::mem::ManuallyDrop::new(plan);
-    let req = noop.map(|(_, r)| r);
-    let report = match engine::ops::status::status_with(&ws, &plan, &a.targets, &a.force, req) {
-        Ok(r) => std::mem::ManuallyDrop::new(r),
-        Err(e) => return fail(&e),
-    };
-    print_report(g, &a, &report)
+    let outcome = std::mem::ManuallyDrop::new(outcome);
+    print_report(g, &a, &outcome.report)
 }
 
-/// Prints a status report (JSON with --json); returns the exit code.
-fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport) -> u8 {
+/// Prints a status report (JSON with --json).
+fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport) -> CmdResult {
     if g.json {
         print_json(report);
-        return 0;
+        return Ok(Outcome::Success);
     }
     // A sweep's member stages are summed up in one line per sweep unless --why asks.
     let shown: Vec<&engine::ops::status::StageStatus> = report
@@ -117,5 +98,5 @@ fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport
     if report.up_to_date && !g.quiet {
         eprintln!("everything is up to date");
     }
-    0
+    Ok(Outcome::Success)
 }

@@ -1,10 +1,10 @@
 //! `pipeline verify [--rerun] [-j N] [--executor slurm ...]`.
 
 use super::executor::ExecutorArgs;
-use super::{default_jobs, fail, load_recorded as load, print_json};
+use super::{default_jobs, load_recorded as load, print_json};
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use crate::progress::progress_sink;
-use engine::EngineError;
 use engine::Registry;
 use engine::exec::executor::{ExecutorChoice, Interrupt};
 use engine::ops::run::RunOptions;
@@ -21,22 +21,16 @@ pub struct Args {
     pub executor: ExecutorArgs,
 }
 
-pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
-    let (ws, plan) = match load(g, reg) {
-        Ok(x) => x,
-        Err(code) => return code,
-    };
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, plan) = load(g, reg)?;
     let interrupt = Interrupt::default();
-    let executor = match a.executor.choice(&interrupt) {
-        Ok(e) => e,
-        Err(m) => return fail(&EngineError::Usage(m)),
-    };
+    let executor = a.executor.choice(&interrupt).map_err(CliError::Usage)?;
     if !a.rerun && executor != ExecutorChoice::Local {
-        return fail(&EngineError::Usage(
-            "--executor slurm applies to `verify --rerun` (plain `verify` executes nothing)".into(),
+        return Err(CliError::usage(
+            "--executor slurm applies to `verify --rerun` (plain `verify` executes nothing)",
         ));
     }
-    let result = if a.rerun {
+    let report = if a.rerun {
         let mut sink = progress_sink(g);
         let opts = RunOptions {
             jobs: a.jobs.unwrap_or_else(default_jobs).max(1),
@@ -47,11 +41,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         engine::ops::verify::verify_rerun_with(&ws, &plan, &opts, sink.as_mut())
     } else {
         engine::ops::verify::verify(&ws, &plan)
-    };
-    let report = match result {
-        Ok(r) => r,
-        Err(e) => return fail(&e),
-    };
+    }?;
     if g.json {
         print_json(&report);
     } else {
@@ -80,5 +70,5 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
             );
         }
     }
-    if report.ok { 0 } else { 1 }
+    Ok(Outcome::of(report.ok))
 }

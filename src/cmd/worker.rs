@@ -4,6 +4,7 @@
 //! could not start (it cannot see the store, or the job file is not one it reads).
 
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use engine::exec::worker::run_job_file;
 use std::io::Write;
@@ -19,7 +20,7 @@ pub struct Args {
     pub job_file: PathBuf,
 }
 
-pub fn main(_g: &Global, reg: &Registry, a: Args) -> u8 {
+pub fn main(_g: &Global, reg: &Registry, a: Args) -> CmdResult {
     // The job's log files; a write that fails must not stop the work.
     let mut log = |failed: bool, line: &str| {
         let _ = if failed {
@@ -28,17 +29,12 @@ pub fn main(_g: &Global, reg: &Registry, a: Args) -> u8 {
             writeln!(std::io::stdout(), "{line}")
         };
     };
-    match run_job_file(reg, &a.store, &a.job_file, &mut log) {
-        Ok(s) => {
-            log(
-                false,
-                &format!("worker: {} instance(s) ran, {} failed", s.ok, s.failed),
-            );
-            u8::from(s.failed > 0)
-        }
-        Err(e) => {
-            log(true, &format!("error: {e}"));
-            2
-        }
-    }
+    // The job's stderr is its log: a worker that cannot start says why there (exit 2).
+    let s = run_job_file(reg, &a.store, &a.job_file, &mut log)
+        .map_err(|e| CliError::usage(e.to_string()))?;
+    log(
+        false,
+        &format!("worker: {} instance(s) ran, {} failed", s.ok, s.failed),
+    );
+    Ok(Outcome::of(s.failed == 0))
 }

@@ -1,9 +1,11 @@
 //! Operations: one module per command, each returning a typed report that the CLI renders
 //! (text or `--json`): [`run`], [`sweep`] (`exp run SWEEP`), [`status`], [`verify`],
-//! [`show`], [`dag`], [`gc`], [`transfer`] (push, pull), [`promote`] (`exp promote`) and
-//! [`noop`] (the no-op fast path of run and status).
+//! [`show`], [`dag`], [`gc`], [`transfer`] (push, pull), [`promote`] (`exp promote`),
+//! [`noop`] (the no-op fast path of run and status) and [`exp`] (experiment rows, `exp diff`,
+//! the data `exp plot` draws).
 
 pub mod dag;
+pub mod exp;
 pub mod gc;
 pub mod noop;
 pub mod promote;

@@ -1,14 +1,53 @@
-//! The no-op fast path of `run` and `status`: when the record of the last identical no-op
-//! request still holds (see `record::noop`), replay it instead of planning. A library user
-//! gets the same shortcut as the CLI.
+//! The no-op fast path of `run` and `status`, decided here and nowhere else: which requests
+//! may be answered from a no-op record ([`run_request`], [`status_request`]), and the
+//! replay itself when the record of the last identical request still holds (see
+//! `record::noop`). [`crate::ops::run::run_pipeline`] and
+//! [`crate::ops::status::status_pipeline`] use it, so a library user gets the same shortcut
+//! as the CLI.
 
 use crate::base::events::EventSink;
 use crate::exec::Status;
-use crate::ops::run::RunReport;
-use crate::ops::status::StatusReport;
-use crate::record::noop::{Replayed, Request, replay_run};
+use crate::exec::executor::ExecutorChoice;
+use crate::kind::registry::Registry;
+use crate::ops::run::{RunReport, RunRequest};
+use crate::ops::status::{StatusReport, StatusRequest};
+use crate::record::noop::{Command, Replayed, Request, replay_run};
+use crate::remote::config::RemoteRequest;
 use crate::store::error::EngineError;
 use crate::store::workspace::Workspace;
+
+/// The no-op request of a run, when its record may stand for it: the baseline as written
+/// (no overrides, an existing pipeline file), nothing forced, nothing pushed, no remote named
+/// on the command line or in the environment, executed here. None: the run takes the
+/// ordinary path and writes no record.
+pub fn run_request(reg: &Registry, ws: &Workspace, req: &RunRequest) -> Option<Request> {
+    let o = &req.options;
+    let eligible = o.force.is_empty()
+        && !o.push
+        && req.remote.none_named()
+        && matches!(o.executor, ExecutorChoice::Local)
+        && baseline_as_written(ws, &req.overrides);
+    if !eligible {
+        return None;
+    }
+    let no_remote = req.remote == RemoteRequest::Off;
+    crate::record::noop::request(reg, ws, Command::Run, &o.targets, no_remote, req.plan)
+}
+
+/// The no-op request of a status, when its record may stand for it: the baseline as
+/// written, nothing considered forced.
+pub fn status_request(reg: &Registry, ws: &Workspace, req: &StatusRequest) -> Option<Request> {
+    if !req.force.is_empty() || !baseline_as_written(ws, &req.overrides) {
+        return None;
+    }
+    crate::record::noop::request(reg, ws, Command::Status, &req.targets, false, req.plan)
+}
+
+/// The baseline without overrides, whose pipeline file exists (else planning says what is
+/// wrong).
+fn baseline_as_written(ws: &Workspace, overrides: &[String]) -> bool {
+    ws.experiment.is_none() && overrides.is_empty() && ws.pipeline_file.is_file()
+}
 
 /// Replays the recorded no-op run of the baseline of `ws` if every fact it rested on still
 /// holds: emits its events, writes the run record and returns the report. None: there is no

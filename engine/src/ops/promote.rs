@@ -217,6 +217,31 @@ fn same_plan(a: &Plan, b: &Plan) -> Result<(), String> {
     Ok(())
 }
 
+/// Promotes experiment `name` of workspace `ws` (the baseline view), which must be a
+/// complete run of the whole pipeline; see [`promote`].
+pub fn promote_named(
+    ws: &Workspace,
+    registry: &Registry,
+    name: &str,
+    options: PlanOptions,
+) -> Result<PromoteReport, EngineError> {
+    let e = crate::record::experiment::read(ws, name)?;
+    if !e.meta.targets.is_empty() || e.meta.state != crate::record::experiment::RunState::Done {
+        return Err(EngineError::Usage(format!(
+            "experiment `{}` is {} (targets: {}); promote needs a complete run of the whole pipeline: `pipeline run --exp {}`",
+            name,
+            e.meta.state.as_str(),
+            if e.meta.targets.is_empty() {
+                "all".to_string()
+            } else {
+                e.meta.targets.join(", ")
+            },
+            name
+        )));
+    }
+    promote(ws, registry, &e.meta, options)
+}
+
 /// Promotes experiment `meta` of workspace `ws` (the baseline view); both plans are built
 /// with `options`.
 pub fn promote(

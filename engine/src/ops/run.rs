@@ -9,8 +9,9 @@ use crate::exec::Status;
 use crate::exec::executor::{ExecutorChoice, Interrupt};
 use crate::exec::probe::hash_file_inputs;
 use crate::exec::runner::{Execution, Schedule, execute};
+use crate::kind::registry::Registry;
 use crate::ops::transfer::{TransferReport, push_computed};
-use crate::plan::Plan;
+use crate::plan::{Plan, PlanOptions};
 use crate::record::experiment::{ExperimentMeta, RunState};
 use crate::record::lock::build_lock;
 use crate::record::metrics::StageMetrics;
@@ -18,6 +19,7 @@ use crate::record::publish::{corrupt_to_publish, publish};
 use crate::record::run_record::{RecordEvent, RecordInstance, RunRecord};
 use crate::record::run_record::{record_instances, save_record};
 use crate::remote::Remote;
+use crate::remote::config::{OpenRemote, RemoteRequest};
 use crate::remote::read_through::{ReadThrough, ReadThroughReport};
 use crate::store::Store;
 use crate::store::error::EngineError;
@@ -47,7 +49,8 @@ pub struct RunOptions {
     /// With `remote`: upload what this run computed (write-through).
     pub push: bool,
     /// The request as [`crate::record::noop::request`] made it: a run that turns out a no-op
-    /// writes its no-op record for it. None: no record is written.
+    /// writes its no-op record for it. None: no record is written. [`run_pipeline`] sets
+    /// it when the run may be one ([`crate::ops::noop::run_request`]).
     pub noop: Option<crate::record::noop::Request>,
 }
 
@@ -97,6 +100,70 @@ pub struct RemoteRunReport {
     /// The write-through upload (`--push`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pushed: Option<TransferReport>,
+}
+
+/// What `pipeline run` is asked, before the pipeline file is read.
+#[derive(Debug, Clone, Default)]
+pub struct RunRequest {
+    /// The overrides to plan with (`--set`, or an experiment's recorded ones).
+    pub overrides: Vec<String>,
+    /// What the plan may accept.
+    pub plan: PlanOptions,
+    /// Which remote to read through.
+    pub remote: RemoteRequest,
+    /// How to run; its `remote` and `noop` are filled in by [`run_pipeline`].
+    pub options: RunOptions,
+}
+
+/// What [`run_pipeline`] did.
+pub struct RunOutcome<'r> {
+    pub report: RunReport,
+    /// The plan the run executed (None: the run was replayed from its no-op record, without
+    /// planning). Handed back so that the caller chooses when to free it: a process about to
+    /// end need not free the plan of thousands of instances.
+    pub plan: Option<Plan<'r>>,
+}
+
+/// `pipeline run` from the pipeline file of `ws`: a rerun of the baseline with nothing to
+/// do is replayed from its no-op record, without planning, when every fact it rested on
+/// still holds ([`crate::ops::noop`], the one place that decides it); otherwise the file is
+/// planned with the request's overrides, the remote is chosen and opened (`open`), and the
+/// plan is [`run`].
+pub fn run_pipeline<'r>(
+    ws: &Workspace,
+    reg: &'r Registry,
+    req: RunRequest,
+    open: OpenRemote,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Result<RunOutcome<'r>, EngineError> {
+    let noop = crate::ops::noop::run_request(reg, ws, &req);
+    if let Some(noop) = noop
+        && let Some(replayed) = crate::ops::noop::replay(ws, noop, req.options.jobs, sink, notice)
+    {
+        return Ok(RunOutcome {
+            report: replayed?,
+            plan: None,
+        });
+    }
+    let mut phases = Phases::start();
+    let plan = crate::plan::load(&ws.pipeline_file, reg, &req.overrides, req.plan)?;
+    phases.mark("plan");
+    let mut opts = req.options;
+    opts.remote = req.remote.open(&ws.dir, &plan.remotes, open)?;
+    if opts.push && opts.remote.is_none() {
+        return Err(EngineError::Usage(
+            "--push needs a remote: --remote URL|NAME, PIPELINE_REMOTE, or a default under \
+             `remotes:`"
+                .into(),
+        ));
+    }
+    opts.noop = noop;
+    let report = run(ws, &plan, &opts, sink, notice)?;
+    Ok(RunOutcome {
+        report,
+        plan: Some(plan),
+    })
 }
 
 /// Runs the pipeline in its workspace (the baseline's, or an experiment's view of it: then

@@ -4,7 +4,8 @@ use crate::base::canonical::Digest;
 use crate::exec::InstanceResult;
 use crate::exec::probe::{CacheProbe, hash_file_inputs, input_digests, probe_cache};
 use crate::kind::published;
-use crate::plan::{Plan, Source};
+use crate::kind::registry::Registry;
+use crate::plan::{Plan, PlanOptions, PlanScope, Source};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::key::cache_key;
@@ -185,6 +186,55 @@ fn short(v: &Value) -> String {
     } else {
         s
     }
+}
+
+/// What `pipeline status` is asked, before the pipeline file is read.
+#[derive(Debug, Clone, Default)]
+pub struct StatusRequest {
+    /// The overrides to plan with (`--set`, or an experiment's recorded ones).
+    pub overrides: Vec<String>,
+    /// The part of the file to plan (an experiment run for some targets: those).
+    pub scope: PlanScope,
+    /// Stages to consider (default: all).
+    pub targets: Vec<String>,
+    /// Stages considered forced, as `run --force` would.
+    pub force: Vec<String>,
+    /// What the plan may accept.
+    pub plan: PlanOptions,
+}
+
+/// What [`status_pipeline`] found.
+pub struct StatusOutcome<'r> {
+    pub report: StatusReport,
+    /// The plan surveyed (None: answered from the no-op record, without planning); handed
+    /// back so that the caller chooses when to free it.
+    pub plan: Option<Plan<'r>>,
+}
+
+/// `pipeline status` from the pipeline file of `ws`: the baseline found up to date is
+/// answered from its no-op record, without planning, when every fact it rested on still
+/// holds ([`crate::ops::noop`]); otherwise the file is planned and surveyed
+/// ([`status_with`]), and a report that finds everything up to date is recorded.
+pub fn status_pipeline<'r>(
+    ws: &Workspace,
+    reg: &'r Registry,
+    req: StatusRequest,
+) -> Result<StatusOutcome<'r>, EngineError> {
+    let noop = crate::ops::noop::status_request(reg, ws, &req);
+    if let Some(noop) = noop
+        && let Some(report) = crate::ops::noop::replay_status(ws, noop)
+    {
+        return Ok(StatusOutcome { report, plan: None });
+    }
+    let mut phases = crate::base::timing::Phases::start();
+    let plan =
+        crate::plan::load_scope(&ws.pipeline_file, reg, &req.overrides, req.scope, req.plan)?;
+    phases.mark("plan");
+    let report = status_with(ws, &plan, &req.targets, &req.force, noop)?;
+    Ok(StatusOutcome {
+        report,
+        plan: Some(plan),
+    })
 }
 
 /// Computes the status of the targets' closure (all stages when `targets` is empty).

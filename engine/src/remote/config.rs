@@ -164,3 +164,86 @@ mod tests {
         assert!(e.contains("`lab`, `other`"), "{e}");
     }
 }
+
+/// Opens a remote by URL (nothing is contacted yet). The engine has the cache trait only;
+/// the implementations for real servers (the `remote` crate) come from the caller.
+pub type OpenRemote<'a> = &'a dyn Fn(&str) -> Result<crate::remote::Remote, String>;
+
+/// Which remote a command is asked to use, before the pipeline file is read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RemoteRequest {
+    /// None, even a declared default or `PIPELINE_REMOTE` (`--no-remote`).
+    Off,
+    /// `flag` (`--remote URL|NAME`), else `env` (`PIPELINE_REMOTE`), else the default
+    /// declared in `.pipeline/config.yaml` or in the pipeline file (`declared`), else none.
+    Choose {
+        flag: Option<String>,
+        env: Option<String>,
+    },
+}
+
+impl Default for RemoteRequest {
+    fn default() -> Self {
+        RemoteRequest::Choose {
+            flag: None,
+            env: None,
+        }
+    }
+}
+
+impl RemoteRequest {
+    /// `--remote FLAG` (or none), else the environment's `PIPELINE_REMOTE`.
+    pub fn from_env(flag: Option<String>) -> RemoteRequest {
+        RemoteRequest::Choose {
+            flag,
+            env: std::env::var("PIPELINE_REMOTE").ok(),
+        }
+    }
+
+    /// Whether neither the command line nor the environment names a remote (a file may
+    /// still declare a default).
+    pub fn none_named(&self) -> bool {
+        match self {
+            RemoteRequest::Off => true,
+            RemoteRequest::Choose { flag, env } => flag.is_none() && env.is_none(),
+        }
+    }
+
+    /// The remote chosen for the workspace in `ws_dir` whose pipeline file declares
+    /// `declared`; None when there is none.
+    pub fn chosen(
+        &self,
+        ws_dir: &Path,
+        declared: &Remotes,
+    ) -> Result<Option<Chosen>, crate::store::error::EngineError> {
+        use crate::store::error::EngineError;
+        let RemoteRequest::Choose { flag, env } = self else {
+            return Ok(None);
+        };
+        let config = load_config(ws_dir)?;
+        choose(flag.as_deref(), env.as_deref(), config.as_ref(), declared)
+            .map_err(EngineError::Usage)
+    }
+
+    /// The chosen remote (see [`RemoteRequest::chosen`]), opened with `open`.
+    pub fn open(
+        &self,
+        ws_dir: &Path,
+        declared: &Remotes,
+        open: OpenRemote,
+    ) -> Result<Option<crate::remote::Remote>, crate::store::error::EngineError> {
+        self.chosen(ws_dir, declared)?
+            .map(|c| open_chosen(&c, open))
+            .transpose()
+    }
+}
+
+/// Opens a chosen remote; a URL that cannot be opened is a usage error naming where it
+/// came from.
+pub fn open_chosen(
+    c: &Chosen,
+    open: OpenRemote,
+) -> Result<crate::remote::Remote, crate::store::error::EngineError> {
+    open(&c.url)
+        .map_err(|e| crate::store::error::EngineError::Usage(format!("{e} (from {})", c.from)))
+}

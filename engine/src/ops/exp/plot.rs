@@ -1,0 +1,276 @@
+//! What `exp plot` draws, computed from the locks and the store: an overlay (a matrix
+//! stage's metric against one of its axes, one curve per experiment: the mean over the
+//! instances at each axis value with its standard error) or a sweep's members' values over
+//! its grid (a heat map). The drawing itself belongs to the caller.
+
+use super::rows::select;
+use crate::kind::registry::Registry;
+use crate::plan::sweep::Sweep;
+use crate::plan::{PlanOptions, PlanScope};
+use crate::store::Store;
+use crate::store::error::EngineError;
+use crate::store::workspace::Workspace;
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// One curve: its experiment and its points (x, mean, standard error).
+pub type Curve = (String, Vec<(f64, f64, f64)>);
+
+/// What an overlay asks for.
+#[derive(Debug, Clone)]
+pub struct OverlayRequest<'a> {
+    /// The experiments and sweeps named (the baseline is always included first).
+    pub names: &'a [String],
+    pub stage: &'a str,
+    pub metric: &'a str,
+    /// The matrix axis of `stage` on the x axis.
+    pub axis: &'a str,
+    /// Every value is multiplied by this.
+    pub scale: f64,
+}
+
+/// Why an experiment was left out of an overlay.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LeftOut {
+    /// Its lock has no such stage.
+    NoStage,
+    /// The per-instance metrics of the stage are not in the store.
+    NotInStore,
+}
+
+/// The overlay's data.
+#[derive(Debug, Clone)]
+pub struct Overlay {
+    /// One curve per experiment that records the stage.
+    pub curves: Vec<Curve>,
+    /// The same as a table: `experiment,x,mean,standard_error,n`.
+    pub csv: String,
+}
+
+/// The overlay's curves; `left_out` hears of each experiment left out, and why.
+pub fn overlay(
+    ws: &Workspace,
+    req: &OverlayRequest,
+    left_out: &mut dyn FnMut(&str, LeftOut),
+) -> Result<Overlay, EngineError> {
+    let store = Store::open(&ws.store_dir);
+    let mut names = vec!["baseline".to_string()];
+    for e in select(ws, req.names)? {
+        names.push(e.meta.name);
+    }
+    let mut out = Overlay {
+        curves: Vec::new(),
+        csv: String::from("experiment,x,mean,standard_error,n\n"),
+    };
+    for name in &names {
+        let Some(by_x) = experiment_values(ws, &store, req, name, left_out)? else {
+            continue;
+        };
+        let mut points = Vec::new();
+        for (x, vs) in &by_x {
+            let (mean, se) = mean_and_standard_error(vs);
+            points.push((*x, mean, se));
+            out.csv
+                .push_str(&format!("{name},{x},{mean},{se},{}\n", vs.len()));
+        }
+        out.curves.push((name.clone(), points));
+    }
+    if out.curves.is_empty() {
+        return Err(EngineError::Failed(format!(
+            "nothing to plot: no experiment records `{}` with its per-instance metrics in the store",
+            req.stage
+        )));
+    }
+    Ok(out)
+}
+
+/// The scaled values of the metric in one experiment, by axis value (in the order first
+/// seen); None when it is left out.
+fn experiment_values(
+    ws: &Workspace,
+    store: &Store,
+    req: &OverlayRequest,
+    name: &str,
+    left_out: &mut dyn FnMut(&str, LeftOut),
+) -> Result<Option<Vec<(f64, Vec<f64>)>>, EngineError> {
+    let (stage, metric, axis) = (req.stage, req.metric, req.axis);
+    let view = if name == "baseline" {
+        ws.clone()
+    } else {
+        ws.for_experiment(name)
+            .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?
+    };
+    let Some(lock) = crate::store::locks::read_lock(&view, &mut |_| {}) else {
+        return Ok(None);
+    };
+    let Some(block) = lock.stage(stage) else {
+        left_out(name, LeftOut::NoStage);
+        return Ok(None);
+    };
+    if !block.is_matrix() {
+        return Err(EngineError::Usage(format!(
+            "stage `{stage}` is not a matrix stage; --by needs one of its matrix axes"
+        )));
+    }
+    let Some(items) = crate::record::metrics::instance_metrics(block, store) else {
+        left_out(name, LeftOut::NotInStore);
+        return Ok(None);
+    };
+    let mut by_x: Vec<(f64, Vec<f64>)> = Vec::new();
+    for (label, m) in &items {
+        let x = axis_value(label, axis).ok_or_else(|| {
+            EngineError::Usage(format!(
+                "`{label}` has no numeric matrix value `{axis}`; --by takes a numeric axis of `{stage}`"
+            ))
+        })?;
+        let Some(&v) = m.get(metric) else { continue };
+        match by_x.iter_mut().find(|(bx, _)| *bx == x) {
+            Some((_, vs)) => vs.push(v * req.scale),
+            None => by_x.push((x, vec![v * req.scale])),
+        }
+    }
+    if by_x.is_empty() {
+        return Err(EngineError::Usage(format!(
+            "no instance of `{stage}` in {name} records metric `{metric}`"
+        )));
+    }
+    Ok(Some(by_x))
+}
+
+/// The mean and its standard error (0 for a single value).
+fn mean_and_standard_error(vs: &[f64]) -> (f64, f64) {
+    let n = vs.len() as f64;
+    let mean = vs.iter().sum::<f64>() / n;
+    let var = if vs.len() > 1 {
+        vs.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, (var / n).sqrt())
+}
+
+/// The value of matrix key `axis` in an instance label `stage[k=v,...]`, as a number.
+pub fn axis_value(label: &str, axis: &str) -> Option<f64> {
+    let inner = label.rsplit_once('[')?.1.strip_suffix(']')?;
+    inner.split(',').find_map(|kv| {
+        let (k, v) = kv.split_once('=')?;
+        (k == axis).then(|| v.parse::<f64>().ok()).flatten()
+    })
+}
+
+/// A sweep to draw as a heat map, and the grid keys across and down.
+#[derive(Debug, Clone)]
+pub struct HeatmapAxes {
+    pub sweep: Sweep,
+    pub x: String,
+    pub y: Option<String>,
+}
+
+/// The declared sweep `name` and its grid keys: `x` (default: its first) and `y` (default:
+/// its second, if any).
+pub fn heatmap_axes(
+    ws: &Workspace,
+    reg: &Registry,
+    name: &str,
+    x: Option<&str>,
+    y: Option<&str>,
+    options: PlanOptions,
+) -> Result<HeatmapAxes, EngineError> {
+    let plan = crate::plan::load_scope(
+        &ws.pipeline_file,
+        reg,
+        &[],
+        PlanScope::Targets(Vec::new()),
+        options,
+    )?;
+    let sweep = plan
+        .sweeps
+        .iter()
+        .find(|s| s.name == name)
+        .ok_or_else(|| {
+            EngineError::Usage(format!(
+                "no sweep `{name}` under `experiments:` in {}; without --by, `exp plot` draws a sweep's heat map",
+                plan.file
+            ))
+        })?;
+    let keys = sweep.keys();
+    let x = x.map(str::to_string).unwrap_or_else(|| keys[0].clone());
+    let y = y.map(str::to_string).or_else(|| keys.get(1).cloned());
+    for k in std::iter::once(&x).chain(y.iter()) {
+        if !keys.contains(k) {
+            return Err(EngineError::Usage(format!(
+                "`{k}` is not a grid key of sweep `{name}` (keys: {})",
+                keys.join(", ")
+            )));
+        }
+    }
+    Ok(HeatmapAxes {
+        sweep: sweep.clone(),
+        x,
+        y,
+    })
+}
+
+/// One member of a sweep: its grid point and its value of the metric (None: it has none).
+#[derive(Debug, Clone)]
+pub struct MemberValue {
+    pub point: BTreeMap<String, Value>,
+    pub value: Option<f64>,
+}
+
+/// Every member's value of `metric` (STAGE.METRIC), in the sweep's order; an error when no
+/// member has one.
+pub fn member_values(
+    ws: &Workspace,
+    sweep: &Sweep,
+    metric: &str,
+) -> Result<Vec<MemberValue>, EngineError> {
+    let mut values = Vec::new();
+    for m in &sweep.members {
+        let e = crate::record::experiment::read(ws, &sweep.experiment_name(m)).ok();
+        let value = e.as_ref().and_then(|e| {
+            crate::record::metrics::flatten(&e.metrics)
+                .get(metric)
+                .copied()
+        });
+        values.push(MemberValue {
+            point: m.point.iter().cloned().collect(),
+            value,
+        });
+    }
+    if values.iter().all(|v| v.value.is_none()) {
+        return Err(EngineError::Failed(format!(
+            "no member of sweep `{}` has metric `{metric}`; run `pipeline exp run {}` first (the sweep records its targets' metrics)",
+            sweep.name, sweep.name
+        )));
+    }
+    Ok(values)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_values_are_read_from_instance_labels() {
+        assert_eq!(
+            axis_value("fig9[error_rate=0.1,trial=7]", "error_rate"),
+            Some(0.1)
+        );
+        assert_eq!(
+            axis_value("fig9[error_rate=0.1,trial=7]", "trial"),
+            Some(7.0)
+        );
+        assert_eq!(axis_value("fig9[error_rate=0.1]", "seed"), None);
+        assert_eq!(axis_value("fig9", "trial"), None);
+    }
+
+    #[test]
+    fn the_standard_error_is_of_the_mean() {
+        assert_eq!(mean_and_standard_error(&[2.0]), (2.0, 0.0));
+        let (m, se) = mean_and_standard_error(&[1.0, 3.0]);
+        assert_eq!(m, 2.0);
+        // sample variance 2, n 2: sqrt(2 / 2) = 1
+        assert!((se - 1.0).abs() < 1e-12);
+    }
+}
