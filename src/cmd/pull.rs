@@ -5,14 +5,14 @@
 use super::note_sink;
 use super::push::finish;
 pub use super::remotes::TransferArgs as Args;
-use super::remotes::transfer_sides;
+use super::remotes::{TransferSides, transfer_sides};
 use crate::Global;
 use crate::error::CmdResult;
 use crate::progress::transfer_progress;
 use engine::Registry;
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
-    let (ws, remote, locks) = transfer_sides(g, reg, &a)?;
+    let TransferSides { ws, remote, locks } = transfer_sides(g, reg, &a)?;
     let progress = transfer_progress(g, "pull");
     let report = engine::ops::transfer::pull(
         &ws,

@@ -2,7 +2,7 @@
 //! run-cache entry the selected locks refer to and the remote lacks (`engine::ops::transfer`).
 
 pub use super::remotes::TransferArgs as Args;
-use super::remotes::transfer_sides;
+use super::remotes::{TransferSides, transfer_sides};
 use crate::Global;
 use crate::error::{CmdResult, Outcome};
 use crate::progress::{human_bytes, transfer_progress};
@@ -11,7 +11,7 @@ use engine::ops::transfer::TransferReport;
 use engine::store::Store;
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
-    let (ws, remote, locks) = transfer_sides(g, reg, &a)?;
+    let TransferSides { ws, remote, locks } = transfer_sides(g, reg, &a)?;
     let store = Store::open(&ws.store_dir);
     let progress = transfer_progress(g, "push");
     let report = engine::ops::transfer::push(&store, remote.cache(), &locks, progress.as_ref());

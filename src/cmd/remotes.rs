@@ -37,13 +37,21 @@ pub struct TransferArgs {
     pub locks: LockSelection,
 }
 
-/// What a transfer moves between: the workspace, the remote (one is required) and the
-/// selected locks.
+/// What a transfer moves between.
+pub struct TransferSides {
+    pub ws: Workspace,
+    /// The remote (a transfer requires one).
+    pub remote: Remote,
+    /// The selected locks, by name.
+    pub locks: Vec<(String, Lock)>,
+}
+
+/// The workspace, the remote and the selected locks of a transfer.
 pub fn transfer_sides(
     g: &Global,
     reg: &Registry,
     a: &TransferArgs,
-) -> Result<(Workspace, Remote, Vec<(String, Lock)>), CliError> {
+) -> Result<TransferSides, CliError> {
     let (ws, plan) = super::load(g, reg)?;
     let chosen = RemoteRequest::from_env(a.remote.clone()).chosen(&ws.dir, &plan.remotes)?;
     let remote = match chosen {
@@ -56,7 +64,7 @@ pub fn transfer_sides(
         }
     };
     let locks = selected_locks(&ws, &a.locks)?;
-    Ok((ws, remote, locks))
+    Ok(TransferSides { ws, remote, locks })
 }
 
 /// Which locks a transfer covers.

@@ -17,6 +17,7 @@ mod examples_affordance;
 mod experiments;
 mod faults;
 mod first_hour;
+mod hidden;
 mod init;
 mod learn_cli;
 mod limits;

@@ -239,11 +239,11 @@ pub struct JobInfo {
     pub exit_code: Option<String>,
 }
 
-/// The jobs among `ids` that the controller still knows (`squeue`, which keeps finished jobs
-/// for MinJobAge, 300 s by default). Jobs it has forgotten are absent from the map.
-pub fn squeue(ids: &[String]) -> Result<BTreeMap<String, JobInfo>, SlurmError> {
+/// `squeue -h -t all -j IDS -o FORMAT`: its lines for the jobs among `ids` that the
+/// controller still knows (empty when it knows none of them).
+fn squeue_lines(ids: &[String], format: &str) -> Result<String, SlurmError> {
     if ids.is_empty() {
-        return Ok(BTreeMap::new());
+        return Ok(String::new());
     }
     let args = vec![
         "-h".to_string(),
@@ -252,43 +252,29 @@ pub fn squeue(ids: &[String]) -> Result<BTreeMap<String, JobInfo>, SlurmError> {
         "-j".into(),
         ids.join(","),
         "-o".into(),
-        "%i|%T|%N".into(),
+        format.into(),
     ];
     let out = run("squeue", &args, QUICK)?;
     if !out.ok {
         // Every id forgotten: squeue refuses the list ("Invalid job id specified").
         if out.stderr.contains("Invalid job id") {
-            return Ok(BTreeMap::new());
+            return Ok(String::new());
         }
         return Err(failed("squeue", &out));
     }
-    Ok(parse_job_lines(&out.stdout, false))
+    Ok(out.stdout)
+}
+
+/// The jobs among `ids` that the controller still knows (`squeue`, which keeps finished jobs
+/// for MinJobAge, 300 s by default). Jobs it has forgotten are absent from the map.
+pub fn squeue(ids: &[String]) -> Result<BTreeMap<String, JobInfo>, SlurmError> {
+    Ok(parse_job_lines(&squeue_lines(ids, "%i|%T|%N")?, false))
 }
 
 /// The state and working directory of the jobs among `ids` that the controller knows (for
 /// telling our own jobs from others that reuse an id after the controller lost its state).
 pub fn squeue_workdirs(ids: &[String]) -> Result<BTreeMap<String, (JobState, String)>, SlurmError> {
-    if ids.is_empty() {
-        return Ok(BTreeMap::new());
-    }
-    let args = vec![
-        "-h".to_string(),
-        "-t".into(),
-        "all".into(),
-        "-j".into(),
-        ids.join(","),
-        "-o".into(),
-        "%i|%T|%Z".into(),
-    ];
-    let out = run("squeue", &args, QUICK)?;
-    if !out.ok {
-        if out.stderr.contains("Invalid job id") {
-            return Ok(BTreeMap::new());
-        }
-        return Err(failed("squeue", &out));
-    }
-    Ok(out
-        .stdout
+    Ok(squeue_lines(ids, "%i|%T|%Z")?
         .lines()
         .filter_map(|l| {
             let mut f = l.trim().splitn(3, '|');

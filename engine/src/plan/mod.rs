@@ -337,20 +337,25 @@ mod plan_tests {
         r
     }
 
+    /// The plan of `text` in `/ws` with `overrides`, or its error.
+    pub(super) fn planned(text: &str, overrides: &[&str]) -> Result<Plan<'static>, PipelineError> {
+        let reg: &'static Registry = Box::leak(Box::new(registry()));
+        let overrides: Vec<String> = overrides.iter().map(|o| o.to_string()).collect();
+        plan_from_text(
+            text,
+            "p.yaml",
+            Path::new("/ws"),
+            reg,
+            &overrides,
+            PlanOptions::default(),
+        )
+    }
+
     const TEXT: &str = "version: 1\nseed: 2007\nparams:\n  n: 3\nstages:\n  sum:\n    uses: combine\n    params: {op: sum}\n    inputs: {parts: sweep.vector}\n  sweep:\n    uses: random_vector\n    matrix:\n      s: [1, 2]\n      t: {range: [0, 3]}\n    params: {n: \"${params.n}\", scale: \"${matrix.s}\"}\n  fixed:\n    uses: random_vector\n    seed: 42\n    params: {n: 1}\n";
 
     #[test]
     fn instances_seeds_and_order() {
-        let reg = registry();
-        let plan = plan_from_text(
-            TEXT,
-            "p.yaml",
-            Path::new("/ws"),
-            &reg,
-            &[],
-            PlanOptions::default(),
-        )
-        .unwrap();
+        let plan = planned(TEXT, &[]).unwrap();
         // sweep comes before sum although declared after it; fixed keeps its declaration slot.
         let names: Vec<&str> = plan.stages.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["sweep", "sum", "fixed"]);
@@ -372,16 +377,7 @@ mod plan_tests {
 
     #[test]
     fn overrides_reach_every_reference() {
-        let reg = registry();
-        let plan = plan_from_text(
-            TEXT,
-            "p.yaml",
-            Path::new("/ws"),
-            &reg,
-            &["params.n=5".into(), "fixed.n=2".into(), "seed=1".into()],
-            PlanOptions::default(),
-        )
-        .unwrap();
+        let plan = planned(TEXT, &["params.n=5", "fixed.n=2", "seed=1"]).unwrap();
         assert!(plan.instances[..6].iter().all(|i| i.params["n"] == 5));
         assert_eq!(plan.instances[7].params["n"], 2);
         assert_eq!(
@@ -392,16 +388,7 @@ mod plan_tests {
 
     #[test]
     fn closure_follows_dependencies() {
-        let reg = registry();
-        let plan = plan_from_text(
-            TEXT,
-            "p.yaml",
-            Path::new("/ws"),
-            &reg,
-            &[],
-            PlanOptions::default(),
-        )
-        .unwrap();
+        let plan = planned(TEXT, &[]).unwrap();
         assert_eq!(plan.closure(&[1]), vec![0, 1]);
         assert_eq!(plan.closure(&[2]), vec![2]);
         assert_eq!(plan.closure(&[]), vec![0, 1, 2]);
@@ -410,22 +397,12 @@ mod plan_tests {
 
 #[cfg(test)]
 mod override_tests {
-    use super::*;
+    use super::plan_tests::planned;
 
     #[test]
     fn nested_overrides_reach_inside_mappings() {
-        let mut reg = Registry::new();
-        crate::kinds::register(&mut reg);
         let text = "version: 1\nseed: 1\nparams:\n  opts: {a: {b: 1}}\nstages:\n  s:\n    uses: sleep\n    params: {ms: 0, tag: {x: 1, y: [1, 2]}}\n  t:\n    uses: sleep\n    params: {ms: 0, tag: \"${params.opts}\"}\n";
-        let plan = plan_from_text(
-            text,
-            "p.yaml",
-            Path::new("/"),
-            &reg,
-            &["s.tag.x=5".into(), "params.opts.a.b=2".into()],
-            PlanOptions::default(),
-        )
-        .unwrap();
+        let plan = planned(text, &["s.tag.x=5", "params.opts.a.b=2"]).unwrap();
         assert_eq!(
             plan.instances[0].params["tag"],
             serde_json::json!({"x": 5, "y": [1, 2]})
@@ -434,41 +411,14 @@ mod override_tests {
             plan.instances[1].params["tag"],
             serde_json::json!({"a": {"b": 2}})
         );
-        let e = plan_from_text(
-            text,
-            "p.yaml",
-            Path::new("/"),
-            &reg,
-            &["s.tag.z.w=5".into()],
-            PlanOptions::default(),
-        )
-        .err()
-        .unwrap();
+        let e = planned(text, &["s.tag.z.w=5"]).err().unwrap();
         assert!(
             e.message.contains("no key `z` here (keys: `x`, `y`)"),
             "{e}"
         );
-        let e = plan_from_text(
-            text,
-            "p.yaml",
-            Path::new("/"),
-            &reg,
-            &["t.tag.a=5".into()],
-            PlanOptions::default(),
-        )
-        .err()
-        .unwrap();
+        let e = planned(text, &["t.tag.a=5"]).err().unwrap();
         assert!(e.message.contains("reference"), "{e}");
-        let e = plan_from_text(
-            text,
-            "p.yaml",
-            Path::new("/"),
-            &reg,
-            &["s.ms.x=5".into()],
-            PlanOptions::default(),
-        )
-        .err()
-        .unwrap();
+        let e = planned(text, &["s.ms.x=5"]).err().unwrap();
         assert!(e.message.contains("not a mapping"), "{e}");
     }
 }

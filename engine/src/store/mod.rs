@@ -307,8 +307,14 @@ impl Store {
 
     /// Every object digest in the store.
     pub fn list_objects(&self) -> Vec<(Digest, PathBuf, u64)> {
+        self.list_sharded("objects", "")
+    }
+
+    /// Every file `FOLDER/PREFIX/REST{suffix}` whose `PREFIX` + `REST` is a digest (the
+    /// store's two-level layout), with its path and size, in digest order.
+    pub(crate) fn list_sharded(&self, folder: &str, suffix: &str) -> Vec<(Digest, PathBuf, u64)> {
         let mut out = Vec::new();
-        let dir = self.root.join("objects");
+        let dir = self.root.join(folder);
         for sub in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
             let prefix = sub.file_name().to_string_lossy().into_owned();
             for f in std::fs::read_dir(sub.path())
@@ -317,7 +323,9 @@ impl Store {
                 .flatten()
             {
                 let name = f.file_name().to_string_lossy().into_owned();
-                if let Some(d) = Digest::parse(&format!("{prefix}{name}")) {
+                if let Some(stem) = name.strip_suffix(suffix)
+                    && let Some(d) = Digest::parse(&format!("{prefix}{stem}"))
+                {
                     let size = f.metadata().map(|m| m.len()).unwrap_or(0);
                     out.push((d, f.path(), size));
                 }

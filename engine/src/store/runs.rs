@@ -49,26 +49,7 @@ impl Store {
 
     /// Every run-cache key in the store.
     pub fn list_runs(&self) -> Vec<(Digest, PathBuf, u64)> {
-        let mut out = Vec::new();
-        let dir = self.root.join("runs");
-        for sub in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let prefix = sub.file_name().to_string_lossy().into_owned();
-            for f in std::fs::read_dir(sub.path())
-                .into_iter()
-                .flatten()
-                .flatten()
-            {
-                let name = f.file_name().to_string_lossy().into_owned();
-                if let Some(stem) = name.strip_suffix(".json")
-                    && let Some(d) = Digest::parse(&format!("{prefix}{stem}"))
-                {
-                    let size = f.metadata().map(|m| m.len()).unwrap_or(0);
-                    out.push((d, f.path(), size));
-                }
-            }
-        }
-        out.sort();
-        out
+        self.list_sharded("runs", ".json")
     }
 }
 

@@ -155,3 +155,51 @@ fn status_names_a_bumped_kind_version() {
         "kind `versioned` version bumped 1 → 2"
     );
 }
+
+/// Opens no remote: these runs name none.
+fn no_remote(url: &str) -> Result<engine::remote::Remote, String> {
+    Err(format!("no remote in this test ({url})"))
+}
+
+#[test]
+fn the_run_operation_replays_a_no_op_rerun_for_a_library_user_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pipeline.yaml");
+    std::fs::write(&file, PIPELINE).unwrap();
+    let ws = Workspace::for_pipeline_file(&file);
+    let reg = registry();
+    let request = || engine::ops::run::RunRequest {
+        options: RunOptions {
+            jobs: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let go = |req| {
+        engine::ops::run::run_pipeline(
+            &ws,
+            &reg,
+            req,
+            &no_remote,
+            &mut engine::base::events::NullSink,
+            &mut |_| {},
+        )
+        .unwrap()
+    };
+    let first = go(request());
+    assert!(first.plan.is_some() && first.report.executed == 5);
+    // A file younger than two seconds is not trusted by its stat identity: no record yet.
+    std::thread::sleep(std::time::Duration::from_millis(2100));
+    let planned = go(request());
+    assert!(planned.plan.is_some(), "a planned no-op writes the record");
+    assert_eq!((planned.report.executed, planned.report.cached), (0, 5));
+    let replayed = go(request());
+    assert!(replayed.plan.is_none(), "replayed without planning");
+    assert_eq!((replayed.report.executed, replayed.report.cached), (0, 5));
+    // A forced stage, or an override, is never answered from the record.
+    let mut forced = request();
+    forced.options.force = vec!["v".into()];
+    let forced = go(forced);
+    assert!(forced.plan.is_some());
+    assert_eq!(forced.report.executed, 1);
+}

@@ -84,15 +84,18 @@ pub fn overlay(
     Ok(out)
 }
 
-/// The scaled values of the metric in one experiment, by axis value (in the order first
-/// seen); None when it is left out.
+/// An experiment's scaled values of the metric, by axis value (in the order first seen).
+type ByAxisValue = Vec<(f64, Vec<f64>)>;
+
+/// The scaled values of the metric in one experiment, by axis value; None when it is left
+/// out.
 fn experiment_values(
     ws: &Workspace,
     store: &Store,
     req: &OverlayRequest,
     name: &str,
     left_out: &mut dyn FnMut(&str, LeftOut),
-) -> Result<Option<Vec<(f64, Vec<f64>)>>, EngineError> {
+) -> Result<Option<ByAxisValue>, EngineError> {
     let (stage, metric, axis) = (req.stage, req.metric, req.axis);
     let view = if name == "baseline" {
         ws.clone()
@@ -116,7 +119,7 @@ fn experiment_values(
         left_out(name, LeftOut::NotInStore);
         return Ok(None);
     };
-    let mut by_x: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut by_x: ByAxisValue = Vec::new();
     for (label, m) in &items {
         let x = axis_value(label, axis).ok_or_else(|| {
             EngineError::Usage(format!(
