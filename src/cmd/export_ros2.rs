@@ -5,6 +5,7 @@
 //! recording does not read or the output exists (without `--force`).
 
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::PathBuf;
 
@@ -55,20 +56,13 @@ fn export(a: &Args) -> Result<usize, String> {
     Ok(read.iter().map(|(_, d)| d.steps.len()).sum())
 }
 
-pub fn main(_g: &Global, _reg: &Registry, a: Args) -> u8 {
-    match export(&a) {
-        Ok(steps) => {
-            eprintln!(
-                "wrote {} ({} recording{}, {steps} steps)",
-                a.ros2.display(),
-                a.recordings.len(),
-                if a.recordings.len() == 1 { "" } else { "s" }
-            );
-            0
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            2
-        }
-    }
+pub fn main(_g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+    let steps = export(&a).map_err(CliError::usage)?;
+    eprintln!(
+        "wrote {} ({} recording{}, {steps} steps)",
+        a.ros2.display(),
+        a.recordings.len(),
+        if a.recordings.len() == 1 { "" } else { "s" }
+    );
+    Ok(Outcome::Success)
 }

@@ -11,6 +11,7 @@
 
 use super::print_json;
 use crate::Global;
+use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::{Path, PathBuf};
 
@@ -60,39 +61,24 @@ pub fn read_mcap_or_bag(path: &Path) -> Result<Vec<(String, Vec<u8>)>, String> {
         .collect()
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> u8 {
+pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let shown = a.file.display().to_string();
-    let files = match read_mcap_or_bag(&a.file) {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 2;
-        }
-    };
+    let files = read_mcap_or_bag(&a.file).map_err(CliError::usage)?;
     if let [(_, bytes)] = files.as_slice() {
         match archive::inspect(bytes) {
             Ok(report) => return run_archive(g, &shown, &report),
             Err(archive::ArchiveError::Foreign { .. }) => {}
-            Err(e) => {
-                eprintln!("error: {shown}: {e}");
-                return 2;
-            }
+            Err(e) => return Err(CliError::usage(format!("{shown}: {e}"))),
         }
     }
     let bag: Vec<archive::BagFile> = files
         .iter()
         .map(|(name, bytes)| archive::BagFile { name, bytes })
         .collect();
-    match archive::summarize_mcap(&bag, a.detail) {
-        Ok(summary) => {
-            show(g, &summary);
-            0
-        }
-        Err(e) => {
-            eprintln!("error: {shown}: {e}");
-            2
-        }
-    }
+    let summary = archive::summarize_mcap(&bag, a.detail)
+        .map_err(|e| CliError::usage(format!("{shown}: {e}")))?;
+    show(g, &summary);
+    Ok(Outcome::Success)
 }
 
 fn show<T: serde::Serialize + std::fmt::Display>(g: &Global, v: &T) {
@@ -105,20 +91,18 @@ fn show<T: serde::Serialize + std::fmt::Display>(g: &Global, v: &T) {
     }
 }
 
-fn run_archive(g: &Global, shown: &str, report: &archive::InspectReport) -> u8 {
+fn run_archive(g: &Global, shown: &str, report: &archive::InspectReport) -> CmdResult {
     show(g, report);
     let bad = report.mismatched_attachments();
     if bad.is_empty() {
-        0
-    } else {
-        eprintln!(
-            "error: {shown}: {} attachment{} do{} not match {} recorded hash: {}",
-            bad.len(),
-            if bad.len() == 1 { "" } else { "s" },
-            if bad.len() == 1 { "es" } else { "" },
-            if bad.len() == 1 { "its" } else { "their" },
-            bad.join(", ")
-        );
-        1
+        return Ok(Outcome::Success);
     }
+    Err(CliError::failed(format!(
+        "{shown}: {} attachment{} do{} not match {} recorded hash: {}",
+        bad.len(),
+        if bad.len() == 1 { "" } else { "s" },
+        if bad.len() == 1 { "es" } else { "" },
+        if bad.len() == 1 { "its" } else { "their" },
+        bad.join(", ")
+    )))
 }

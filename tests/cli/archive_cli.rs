@@ -704,9 +704,11 @@ fn the_python_mcap_reader_opens_an_archive_made_by_the_cli() {
     assert_eq!(v["library"], "pipeline-archive/1");
     assert_eq!(v["topics"]["/run/events"], 36);
     assert_eq!(v["topics"]["/run/artifacts"], 24);
+    // Every event is also a `foxglove.Log` line on /run/log, for Foxglove's Log panel.
+    assert_eq!(v["topics"]["/run/log"], 36);
     assert_eq!(
         v["messages"],
-        36 + 24 + v["topics"]["/run/metrics"].as_u64().unwrap()
+        36 + 36 + 24 + v["topics"]["/run/metrics"].as_u64().unwrap()
     );
     assert_eq!(
         v["attachments"]["inputs/data/offset.json"],
