@@ -1,0 +1,169 @@
+//! [`PolicyCache`]: everything the sampler knows about one policy, valid for any reward.
+//!
+//! `M = (I - gamma P_pi)^-1` and the sensitivities `G[i][x][a] = gamma (P_a M)[x][i]` (how
+//! much Q(x, a) moves, beyond the common r(x) term, when r_i moves by 1), built by LU or
+//! derived from a neighbouring policy's cache by a low-rank (Woodbury) update, and kept
+//! exactly 0 outside the MDP's reachability [`Pattern`] so loops may skip those entries.
+//! The relative sensitivities `G[i][x][a] - G[i][x][pi x]` of a coordinate, which a
+//! proposal along it needs, are filled on first use.
+
+use super::numeric::add_scaled;
+use super::pattern::Pattern;
+use crate::mdp::{Mdp, MdpError};
+
+/// Everything that depends on the policy alone.
+pub(super) struct PolicyCache {
+    pub pi: Vec<usize>,
+    /// `(I - gamma P_pi)^-1`, row-major, 0 where the pattern says y cannot reach i.
+    pub minv: Vec<f64>,
+    /// `[i][x][a]`, rows padded to `mp` lanes with zeros: `gamma * (P_a M)[x][i]`; rows x
+    /// outside `pattern.rows(i)` are 0.
+    pub g: Vec<f64>,
+    /// For coordinate i, the rows `pattern.rows(i)` in order, each `G[i][x][a] - G[i][x][pi x]`
+    /// (padded with zeros), at `pattern.rows_offset(i) * mp`; valid when
+    /// `relative_stamp[i] == id`.
+    relative: Vec<f64>,
+    relative_stamp: Vec<u64>,
+    /// Unique among all contents this chain's caches ever held (never 0).
+    pub id: u64,
+    /// Low-rank updates since the last rebuild by LU.
+    pub low_rank_updates: usize,
+    n: usize,
+    m: usize,
+    mp: usize,
+}
+
+impl PolicyCache {
+    pub fn new(n: usize, m: usize, mp: usize, pattern_rows: usize) -> Self {
+        Self {
+            pi: vec![0; n],
+            minv: vec![0.0; n * n],
+            g: vec![0.0; n * n * mp],
+            relative: vec![0.0; pattern_rows * mp],
+            relative_stamp: vec![0; n],
+            id: 0,
+            low_rank_updates: 0,
+            n,
+            m,
+            mp,
+        }
+    }
+
+    /// Approximate size of one cache in bytes.
+    pub fn bytes(n: usize, mp: usize, pattern_rows: usize) -> usize {
+        8 * (n * n + n * n * mp + pattern_rows * mp + 3 * n)
+    }
+
+    /// Row x of `G[i]` (`mp` lanes).
+    #[inline(always)]
+    pub fn g_row(&self, i: usize, x: usize) -> &[f64] {
+        let start = (i * self.n + x) * self.mp;
+        &self.g[start..start + self.mp]
+    }
+
+    /// M and G for `self.pi`, by LU, masked to the pattern (entries that are 0 in exact
+    /// arithmetic become exactly 0).
+    pub fn build(&mut self, mdp: &Mdp, pattern: &Pattern, id: u64) -> Result<(), MdpError> {
+        let (n, m, mp) = (self.n, self.m, self.mp);
+        let inverse = mdp
+            .policy_system(&self.pi)
+            .lu()
+            .try_inverse()
+            .ok_or(MdpError::Singular)?;
+        for y in 0..n {
+            for i in 0..n {
+                self.minv[y * n + i] = if pattern.reaches(y, i) {
+                    inverse[(y, i)]
+                } else {
+                    0.0
+                };
+            }
+        }
+        let gamma = mdp.gamma();
+        let mut acc = vec![0.0; n];
+        for a in 0..m {
+            for x in 0..n {
+                acc.fill(0.0);
+                for (y, &p) in mdp.row(a, x).iter().enumerate() {
+                    if p != 0.0 {
+                        let my = &self.minv[y * n..(y + 1) * n];
+                        for (acc, &mv) in acc.iter_mut().zip(my) {
+                            *acc += p * mv;
+                        }
+                    }
+                }
+                for (i, &v) in acc.iter().enumerate() {
+                    self.g[(i * n + x) * mp + a] = gamma * v;
+                }
+            }
+        }
+        self.id = id;
+        self.low_rank_updates = 0;
+        Ok(())
+    }
+
+    /// Fills `self` with the cache of `pi_new`, which differs from `from.pi` in the states
+    /// `switched`, after a successful low-rank evaluation left `Wt = K^-1 W` in columns 1..
+    /// of `lr_rhs` (rows of stride n + 1, masked to the pattern):
+    /// `M' = M + U Wt` with `U = M E`, and `G'[i] = G[i] + sum_l Wt[l][i] G[x_l]`. Only
+    /// entries inside the pattern change; each receives its terms in the order of l.
+    /// Out of place, so `from` stays valid for `from.pi`.
+    pub fn derive(
+        &mut self,
+        from: &PolicyCache,
+        switched: &[usize],
+        pi_new: &[usize],
+        lr_rhs: &[f64],
+        pattern: &Pattern,
+        id: u64,
+    ) {
+        let (n, mp) = (self.n, self.mp);
+        let stride = n + 1;
+        self.minv.copy_from_slice(&from.minv);
+        self.g.copy_from_slice(&from.g);
+        for (l, &x_l) in switched.iter().enumerate() {
+            let wt = &lr_rhs[l * stride + 1..(l + 1) * stride];
+            pattern.for_each_reaching(x_l, |y| {
+                let u = from.minv[y * n + x_l];
+                for (d, &w) in self.minv[y * n..(y + 1) * n].iter_mut().zip(wt) {
+                    *d += u * w;
+                }
+            });
+            let rows = pattern.rows(x_l);
+            for (i, &c) in wt.iter().enumerate() {
+                if c == 0.0 {
+                    continue;
+                }
+                for &x in rows {
+                    let src = (x_l * n + x) * mp;
+                    let dst = (i * n + x) * mp;
+                    add_scaled(&mut self.g[dst..dst + mp], c, &from.g[src..src + mp]);
+                }
+            }
+        }
+        self.pi.copy_from_slice(pi_new);
+        self.id = id;
+        self.low_rank_updates = from.low_rank_updates + 1;
+    }
+
+    /// The relative sensitivities of coordinate i (see `relative`), computed if stale. The
+    /// same subtraction as writing `G[i][x][a] - G[i][x][pi x]` where it is used.
+    #[inline(always)]
+    pub fn relative(&mut self, i: usize, pattern: &Pattern) -> &[f64] {
+        let (n, m, mp) = (self.n, self.m, self.mp);
+        let rows = pattern.rows(i);
+        let start = pattern.rows_offset(i) * mp;
+        let block = start..start + rows.len() * mp;
+        if self.relative_stamp[i] != self.id {
+            for (out, &x) in self.relative[block.clone()].chunks_exact_mut(mp).zip(rows) {
+                let row = &self.g[(i * n + x) * mp..(i * n + x + 1) * mp];
+                let base = row[self.pi[x]];
+                for (o, &g) in out[..m].iter_mut().zip(&row[..m]) {
+                    *o = g - base;
+                }
+            }
+            self.relative_stamp[i] = self.id;
+        }
+        &self.relative[block]
+    }
+}

@@ -1,0 +1,614 @@
+//! The fast PolicyWalk sampler behind [`super::policy_walk`].
+//!
+//! For the current policy pi it caches `M = (I - gamma P_pi)^-1` and, for every reward
+//! coordinate i, the sensitivities `G[i][x][a] = gamma (P_a M)[x][i]` (module `cache`).
+//! Under a fixed policy Q is linear in r, so a proposal along coordinate i moves
+//! `Q(x, a) - Q(x, pi x)` by `d (G[i][x][a] - G[i][x][pi x])`, and only in the rows x from
+//! which i can be reached (module `pattern`: about 4 of 17 on the recycling MDP, all of
+//! them on a dense MDP). A step therefore costs:
+//!
+//! * the update of those rows and the test whether pi is still optimal there;
+//! * if it is (the common case), the softmax normalisers of the demonstrated states among
+//!   those rows (one vectorized `exp` per action) and one logarithm for the likelihood
+//!   change; every other state's terms are unchanged;
+//! * if some action beats pi (module `switches`): policy iteration that evaluates each
+//!   candidate by the Woodbury identity against the cached M while few states switch, and
+//!   on acceptance a rank-k update of M and G confined to the rows that reach a switched
+//!   state; more than [`MAX_SWITCHES`] states fall back to LU.
+//!
+//! The chain keeps the caches of the last few policies: it often crosses a policy boundary
+//! and comes back, and then finds its cache ready (low-rank updates are written out of
+//! place, so the old policy's cache stays intact). M and G are rebuilt from scratch every
+//! [`REBUILD_EVERY`] low-rank updates, and the tracked values every [`REFRESH_EVERY`]
+//! accepted moves, so rounding drift stays negligible however long the chain runs.
+
+mod cache;
+mod numeric;
+mod pattern;
+mod switches;
+
+use super::likelihood::DemoCounts;
+use super::result::ChainStats;
+use super::settings::{BirlConfig, BirlError, Grid};
+use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_start};
+use crate::fastexp::exp_in_place;
+use crate::mdp::{Mdp, MdpError, improvement_tol};
+use cache::PolicyCache;
+use numeric::{LogOfProduct, axpy_above, dot, padded, scaled};
+use pattern::{NO_DEMO, Pattern};
+use rand::Rng;
+
+/// Accepted moves between recomputations of `rel`, `z`, `ct` and the log-likelihood.
+const REFRESH_EVERY: usize = 1024;
+/// Low-rank policy updates between rebuilds of M and G by LU.
+const REBUILD_EVERY: usize = 128;
+/// Policies differing from the cached one in more states than this are solved by LU.
+const MAX_SWITCHES: usize = 8;
+/// Memory the caches of recent policies may use (each holds M and G).
+const RECENT_CACHE_BYTES: usize = 4 << 20;
+/// At most this many recent policies are kept.
+const MAX_RECENT: usize = 8;
+
+/// The demonstration restricted to its states: `states[j]`, `n[j]` pairs there, and the
+/// `[j][a]` counts (rows padded like the action values).
+struct DemoTable {
+    states: Vec<usize>,
+    /// `index[x]`: the j with `states[j] == x`.
+    index: Vec<Option<usize>>,
+    n: Vec<u32>,
+    c: Vec<f64>,
+}
+
+/// An evaluated proposal (see [`Chain::evaluate`]); the changed rows wait in the scratch
+/// buffers.
+enum Pending {
+    /// The policy stays: the proposal's rows are in `cand`.
+    SamePolicy { i: usize, k_new: i32, delta_ll: f64 },
+    /// The policy changes to `pi_new` (all values in `rel_new`); `low_rank` says whether M
+    /// and G can be updated rather than rebuilt.
+    NewPolicy {
+        i: usize,
+        k_new: i32,
+        low_rank: bool,
+        delta_ll: f64,
+    },
+}
+
+/// Everything the sampler knows about the chain's current reward and policy.
+pub(crate) struct Chain<'m> {
+    mdp: &'m Mdp,
+    n: usize,
+    m: usize,
+    /// Row length of action values: `m` padded to whole SIMD vectors.
+    mp: usize,
+    eta: f64,
+    grid: Grid,
+    /// An action must beat the policy's by more than this to count as better.
+    tol: f64,
+    demo: DemoTable,
+    pattern: Pattern,
+
+    /// Current grid point, reward and (optimal) policy.
+    k: Vec<i32>,
+    r: Vec<f64>,
+    /// The current policy's cache (`cur.pi` is the chain's optimal policy) and those of
+    /// recently left policies, most recent first.
+    cur: PolicyCache,
+    recent: Vec<PolicyCache>,
+    max_recent: usize,
+    next_id: u64,
+
+    /// `[x][a]` (padded with zeros): `Q(x, a) - Q(x, pi x)` for the current reward.
+    rel: Vec<f64>,
+    /// `[j]`: `sum_a exp(eta rel(x_j, a))`, the softmax normaliser of demonstrated state j.
+    z: Vec<f64>,
+    /// `[j]`: `eta sum_a c(j, a) rel(x_j, a)`, its count term.
+    ct: Vec<f64>,
+    /// `sum_j ct[j] - n_j ln z[j]`.
+    ll: f64,
+
+    // Scratch space for proposals, kept to avoid allocating per step.
+    /// The proposal's rows (`pattern.rows(i)` in order) under the proposed reward.
+    cand: Vec<f64>,
+    /// `rel` with the proposal's rows replaced: what policy iteration starts from.
+    base: Vec<f64>,
+    /// Relative values under the new policy, when it changes.
+    rel_new: Vec<f64>,
+    r_new: Vec<f64>,
+    pi_new: Vec<usize>,
+    switched: Vec<usize>,
+    /// Bitset of the rows where `rel_new` may differ from `rel`.
+    affected: Vec<u64>,
+    /// The demonstrated states (j) whose terms a pending proposal changes, their rows of
+    /// `eta * rel` (then their exponentials) in `expbuf`, and their new terms.
+    changed: Vec<usize>,
+    expbuf: Vec<f64>,
+    z_new: Vec<f64>,
+    ct_new: Vec<f64>,
+    /// Low-rank (Woodbury) evaluation of `pi_new`, which differs from pi in the states
+    /// `switched` (at most [`MAX_SWITCHES`]): rows `W_l = gamma (P_new(x_l) - P_old(x_l))^T M`,
+    /// the small system `K = I - W E`, and its solution `[s | Wt] = K^-1 [W r_new | W]`.
+    lr_w: Vec<f64>,
+    lr_k: Vec<f64>,
+    lr_rhs: Vec<f64>,
+
+    accepted_since_refresh: usize,
+    stats: ChainStats,
+}
+
+impl<'m> Chain<'m> {
+    /// Random grid start, policy iteration from scratch, cache for that policy.
+    pub fn start<R: Rng + ?Sized>(
+        mdp: &'m Mdp,
+        counts: &DemoCounts,
+        eta: f64,
+        grid: Grid,
+        rng: &mut R,
+    ) -> Result<Self, BirlError> {
+        let k = random_start(mdp.n_states(), grid, rng);
+        Self::at(mdp, counts, eta, grid, k)
+    }
+
+    /// A chain positioned at grid point `k`.
+    pub fn at(
+        mdp: &'m Mdp,
+        counts: &DemoCounts,
+        eta: f64,
+        grid: Grid,
+        k: Vec<i32>,
+    ) -> Result<Self, BirlError> {
+        let (n, m) = (mdp.n_states(), mdp.n_actions());
+        let mp = padded(m);
+        let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
+        let pi = mdp.policy_iteration(&r, None)?.policy;
+        let demo = demo_table(counts, n, m, mp);
+        let pattern = Pattern::new(n, m, |a, x| mdp.row(a, x), &demo.index);
+        let d = demo.states.len();
+        let rows = pattern.total_rows();
+        // The largest reward magnitude on the grid fixes the value scale for the tolerance.
+        let tol = improvement_tol(mdp.gamma(), &[grid.value(grid.k_max)]);
+        let mut chain = Self {
+            mdp,
+            n,
+            m,
+            mp,
+            eta,
+            grid,
+            tol,
+            k,
+            r: r.clone(),
+            cur: PolicyCache::new(n, m, mp, rows),
+            recent: Vec::new(),
+            max_recent: (RECENT_CACHE_BYTES / PolicyCache::bytes(n, mp, rows)).clamp(1, MAX_RECENT),
+            next_id: 1,
+            rel: vec![0.0; n * mp],
+            z: vec![0.0; d],
+            ct: vec![0.0; d],
+            ll: 0.0,
+            cand: vec![0.0; n * mp],
+            base: vec![0.0; n * mp],
+            rel_new: vec![0.0; n * mp],
+            r_new: r,
+            pi_new: pi.clone(),
+            switched: Vec::with_capacity(n),
+            affected: vec![0; pattern.words()],
+            changed: Vec::with_capacity(d),
+            expbuf: vec![0.0; d * mp],
+            z_new: vec![0.0; d],
+            ct_new: vec![0.0; d],
+            lr_w: vec![0.0; MAX_SWITCHES * n],
+            lr_k: vec![0.0; MAX_SWITCHES * MAX_SWITCHES],
+            lr_rhs: vec![0.0; MAX_SWITCHES * (n + 1)],
+            accepted_since_refresh: 0,
+            stats: ChainStats::default(),
+            demo,
+            pattern,
+        };
+        chain.cur.pi.copy_from_slice(&pi);
+        chain.cur.build(mdp, &chain.pattern, 1)?;
+        chain.refresh_q();
+        Ok(chain)
+    }
+
+    /// Runs `config.steps` proposals, tracking the MAP and, on request, samples and sums.
+    ///
+    /// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
+    /// (wider SIMD for the row updates). Only element-wise IEEE operations are vectorized
+    /// and nothing is contracted into FMAs, so both versions give identical bits.
+    pub fn run<R: Rng + ?Sized>(
+        &mut self,
+        config: &BirlConfig,
+        rng: &mut R,
+    ) -> Result<ChainOutcome, BirlError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.run_avx2(config, rng) };
+        }
+        self.run_portable(config, rng)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2<R: Rng + ?Sized>(
+        &mut self,
+        config: &BirlConfig,
+        rng: &mut R,
+    ) -> Result<ChainOutcome, BirlError> {
+        self.run_portable(config, rng)
+    }
+
+    #[inline(always)]
+    fn run_portable<R: Rng + ?Sized>(
+        &mut self,
+        config: &BirlConfig,
+        rng: &mut R,
+    ) -> Result<ChainOutcome, BirlError> {
+        let mut recorder = Recorder::new(config, self.grid, &self.k, self.ll);
+        for step in 0..config.steps {
+            let moved = self.step(rng)?;
+            recorder.record(step, &self.k, self.ll, moved);
+        }
+        Ok(recorder.finish(self.stats))
+    }
+
+    /// One proposal; returns whether it was accepted.
+    #[inline(always)]
+    fn step<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Result<bool, BirlError> {
+        self.stats.proposals += 1;
+        let (i, dir) = propose(self.n, rng);
+        if (self.k[i] + dir).abs() > self.grid.k_max {
+            self.stats.out_of_box += 1;
+            return Ok(false);
+        }
+        let (pending, delta_ll) = self.evaluate(i, dir)?;
+        if !accept(delta_ll, rng) {
+            return Ok(false);
+        }
+        self.commit(pending)?;
+        self.stats.accepted += 1;
+        Ok(true)
+    }
+
+    /// Coordinate ascent on the likelihood over grid neighbours: sweeps coordinates in order,
+    /// moving each up by delta while that improves, then down while that improves, until a
+    /// sweep changes nothing. Deterministic; the likelihood rises at every move, so it terminates.
+    pub fn climb(&mut self) -> Result<(), BirlError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.climb_avx2() };
+        }
+        self.climb_portable()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn climb_avx2(&mut self) -> Result<(), BirlError> {
+        self.climb_portable()
+    }
+
+    #[inline(always)]
+    fn climb_portable(&mut self) -> Result<(), BirlError> {
+        loop {
+            let mut improved = false;
+            for i in 0..self.n {
+                for dir in [1, -1] {
+                    // Keep going while it pays (a line search along the coordinate).
+                    while (self.k[i] + dir).abs() <= self.grid.k_max {
+                        let (pending, delta_ll) = self.evaluate(i, dir)?;
+                        if delta_ll <= MAP_TIE * (1.0 + self.ll.abs()) {
+                            break;
+                        }
+                        self.commit(pending)?;
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                return Ok(());
+            }
+        }
+    }
+
+    /// The chain's current grid point.
+    pub fn position(&self) -> &[i32] {
+        &self.k
+    }
+
+    /// Evaluates moving coordinate `i` by `dir` grid steps (inside the box): returns the
+    /// log-likelihood change and what [`Self::commit`] needs, with the candidate's data left
+    /// in the scratch buffers (so commit must follow before the next evaluation).
+    #[inline(always)]
+    fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
+        let k_new = self.k[i] + dir;
+        let d = f64::from(dir) * self.grid.delta;
+        let mp = self.mp;
+        let relative = self.cur.relative(i, &self.pattern);
+        let mut improvable = false;
+        for ((cand, g), &x) in self
+            .cand
+            .chunks_exact_mut(mp)
+            .zip(relative.chunks_exact(mp))
+            .zip(self.pattern.rows(i))
+        {
+            improvable |= axpy_above(cand, &self.rel[x * mp..(x + 1) * mp], d, g, self.tol);
+        }
+        if improvable {
+            self.evaluate_new_policy(i, k_new)
+        } else {
+            Ok(self.evaluate_same_policy(i, k_new))
+        }
+    }
+
+    /// The policy stays optimal: only the demonstrated states among the proposal's rows
+    /// change their terms.
+    #[inline(always)]
+    fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
+        let mp = self.mp;
+        self.changed.clear();
+        for (cand, &j) in self.cand.chunks_exact(mp).zip(self.pattern.rows_demo(i)) {
+            if j != NO_DEMO {
+                let r = self.changed.len();
+                scaled(&mut self.expbuf[r * mp..(r + 1) * mp], self.eta, cand);
+                self.changed.push(j as usize);
+            }
+        }
+        let delta_ll = self.likelihood_change();
+        (Pending::SamePolicy { i, k_new, delta_ll }, delta_ll)
+    }
+
+    /// Fills `ct_new` and `z_new` for the `changed` states from their rows of `eta * rel`
+    /// in `expbuf` (replaced by their exponentials).
+    #[inline(always)]
+    fn demo_terms(&mut self) {
+        let (m, mp) = (self.m, self.mp);
+        let rows = self.changed.len();
+        for (r, &j) in self.changed.iter().enumerate() {
+            let e = &self.expbuf[r * mp..(r + 1) * mp];
+            self.ct_new[r] = dot(&self.demo.c[j * mp..(j + 1) * mp], e);
+        }
+        exp_in_place(&mut self.expbuf[..rows * mp]);
+        for (z, e) in self
+            .z_new
+            .iter_mut()
+            .zip(self.expbuf.chunks_exact(mp))
+            .take(rows)
+        {
+            let mut sum = 0.0;
+            for &w in &e[..m] {
+                sum += w;
+            }
+            *z = sum;
+        }
+    }
+
+    /// The log-likelihood change if the `changed` states take their new terms:
+    /// `sum (ct_new - ct) - ln prod (z_new / z)^n_j`.
+    #[inline(always)]
+    fn likelihood_change(&mut self) -> f64 {
+        self.demo_terms();
+        let mut log_ratio = LogOfProduct::default();
+        let mut count = 0.0;
+        for (r, &j) in self.changed.iter().enumerate() {
+            log_ratio.push(self.z_new[r] / self.z[j], self.demo.n[j]);
+            count += self.ct_new[r] - self.ct[j];
+        }
+        count - log_ratio.finish()
+    }
+
+    /// Moves the chain to the evaluated proposal.
+    #[inline(always)]
+    fn commit(&mut self, pending: Pending) -> Result<(), BirlError> {
+        match pending {
+            Pending::SamePolicy { i, k_new, delta_ll } => {
+                let mp = self.mp;
+                for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
+                    self.rel[x * mp..(x + 1) * mp].copy_from_slice(cand);
+                }
+                self.take_demo_terms();
+                self.ll += delta_ll;
+                self.k[i] = k_new;
+                self.r[i] = self.grid.value(k_new);
+                self.accepted_since_refresh += 1;
+                if self.accepted_since_refresh >= REFRESH_EVERY {
+                    self.refresh_q();
+                }
+            }
+            Pending::NewPolicy {
+                i,
+                k_new,
+                low_rank,
+                delta_ll,
+            } => {
+                self.k[i] = k_new;
+                std::mem::swap(&mut self.r, &mut self.r_new);
+                std::mem::swap(&mut self.rel, &mut self.rel_new);
+                self.take_demo_terms();
+                self.ll += delta_ll;
+                if self.pi_new != self.cur.pi {
+                    self.stats.policy_changes += 1;
+                    self.switch_cache(low_rank)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The `changed` states take their new terms.
+    #[inline(always)]
+    fn take_demo_terms(&mut self) {
+        for (r, &j) in self.changed.iter().enumerate() {
+            self.z[j] = self.z_new[r];
+            self.ct[j] = self.ct_new[r];
+        }
+    }
+
+    /// Makes `pi_new` the current policy: its cache from the recent ones if it is there,
+    /// else derived from the current cache by the pending low-rank update (written into the
+    /// least recently used buffer) or rebuilt by LU.
+    #[inline(always)]
+    fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
+        if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
+            let entry = self.recent.remove(j);
+            let old = std::mem::replace(&mut self.cur, entry);
+            self.recent.insert(0, old);
+            return Ok(());
+        }
+        let (n, m, mp) = (self.n, self.m, self.mp);
+        let rows = self.pattern.total_rows();
+        let mut dest = if self.recent.len() >= self.max_recent {
+            self.recent.pop()
+        } else {
+            None
+        }
+        .unwrap_or_else(|| PolicyCache::new(n, m, mp, rows));
+        self.next_id += 1;
+        let rebuild = !low_rank || self.cur.low_rank_updates + 1 >= REBUILD_EVERY;
+        if rebuild {
+            dest.pi.copy_from_slice(&self.pi_new);
+            dest.build(self.mdp, &self.pattern, self.next_id)?;
+        } else {
+            dest.derive(
+                &self.cur,
+                &self.switched,
+                &self.pi_new,
+                &self.lr_rhs,
+                &self.pattern,
+                self.next_id,
+            );
+        }
+        let old = std::mem::replace(&mut self.cur, dest);
+        self.recent.insert(0, old);
+        if rebuild {
+            self.refresh_q();
+        }
+        Ok(())
+    }
+
+    /// Recomputes `rel`, `z`, `ct` and the log-likelihood from `M` and `r`.
+    fn refresh_q(&mut self) {
+        let (n, m, mp) = (self.n, self.m, self.mp);
+        let v: Vec<f64> = (0..n)
+            .map(|y| {
+                self.cur.minv[y * n..(y + 1) * n]
+                    .iter()
+                    .zip(&self.r)
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect();
+        let q = self.mdp.q_from_values_unchecked(&self.r, &v);
+        for x in 0..n {
+            let row = q.row(x);
+            let base = row[self.cur.pi[x]];
+            for (rel, q) in self.rel[x * mp..x * mp + m].iter_mut().zip(row) {
+                *rel = q - base;
+            }
+        }
+        self.changed.clear();
+        for (j, &x) in self.demo.states.iter().enumerate() {
+            scaled(
+                &mut self.expbuf[j * mp..(j + 1) * mp],
+                self.eta,
+                &self.rel[x * mp..(x + 1) * mp],
+            );
+            self.changed.push(j);
+        }
+        self.demo_terms();
+        self.take_demo_terms();
+        let mut log_z = LogOfProduct::default();
+        let mut count = 0.0;
+        for (j, (&z, &ct)) in self.z.iter().zip(&self.ct).enumerate() {
+            log_z.push(z, self.demo.n[j]);
+            count += ct;
+        }
+        self.ll = count - log_z.finish();
+        self.accepted_since_refresh = 0;
+    }
+}
+
+/// The demonstration's states, pair counts and padded count rows.
+fn demo_table(counts: &DemoCounts, n: usize, m: usize, mp: usize) -> DemoTable {
+    let states = counts.demonstrated_states();
+    let mut index = vec![None; n];
+    for (j, &x) in states.iter().enumerate() {
+        index[x] = Some(j);
+    }
+    let mut c = vec![0.0; states.len() * mp];
+    for (row, &x) in c.chunks_exact_mut(mp).zip(&states) {
+        for (a, c) in row[..m].iter_mut().enumerate() {
+            *c = f64::from(counts.count(x, a));
+        }
+    }
+    DemoTable {
+        index,
+        n: states.iter().map(|&x| counts.state_count(x)).collect(),
+        c,
+        states,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Chain;
+    use crate::birl::likelihood::DemoCounts;
+    use crate::birl::settings::BirlConfig;
+    use crate::mdp::Mdp;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The AVX2 build of the sampler loop (used when the CPU has it) and the portable build
+    /// must give identical bits: same visits, same tracked log-likelihood, same caches.
+    #[test]
+    fn portable_and_dispatched_loops_agree_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (n, m) = (9, 4);
+        let p: Vec<Vec<Vec<f64>>> = (0..m)
+            .map(|_| {
+                (0..n)
+                    .map(|_| {
+                        let row: Vec<f64> = (0..n).map(|_| rng.random::<f64>()).collect();
+                        let sum: f64 = row.iter().sum();
+                        row.into_iter().map(|v| v / sum).collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let mdp = Mdp::new(0.9, p).unwrap();
+        let demos: Vec<(usize, usize)> = (0..30).map(|i| (i % n, (i * 7) % m)).collect();
+        let counts = DemoCounts::new(&mdp, &demos).unwrap();
+        let config = BirlConfig {
+            steps: 5000,
+            keep_samples: true,
+            ..BirlConfig::default()
+        };
+        let grid = config.validate().unwrap();
+        let run = |portable: bool| {
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            let mut chain = Chain::start(&mdp, &counts, config.eta, grid, &mut rng).unwrap();
+            let outcome = if portable {
+                chain.run_portable(&config, &mut rng).unwrap()
+            } else {
+                chain.run(&config, &mut rng).unwrap()
+            };
+            (
+                outcome.map_k,
+                outcome.samples,
+                chain.ll.to_bits(),
+                chain.cur.g.clone(),
+            )
+        };
+        let (a, b) = (run(true), run(false));
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1);
+        assert_eq!(a.2, b.2);
+        assert!(
+            a.3.iter()
+                .zip(&b.3)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+    }
+}

@@ -1,0 +1,208 @@
+//! Small numerical pieces of the sampler: padded rows of action values, the logarithm of a
+//! product of powers, exact integer powers and a small dense solver.
+//!
+//! Rows of per-action values are padded to a multiple of [`LANES`] with zeros so that every
+//! row operation is whole SIMD vectors (the sampler touches a few scattered rows per step,
+//! and a 6-long loop would otherwise run scalar). Only element-wise IEEE operations are
+//! used, never contracted into FMAs, so the SSE2 and AVX2 builds give the same bits.
+
+/// Doubles per SIMD vector the row layout is padded to.
+pub(super) const LANES: usize = 4;
+
+/// The padded length of a row of `m` action values.
+pub(super) fn padded(m: usize) -> usize {
+    m.div_ceil(LANES) * LANES
+}
+
+/// `out = a + d * b`, element-wise; returns whether any element exceeds `tol`.
+#[inline(always)]
+pub(super) fn axpy_above(out: &mut [f64], a: &[f64], d: f64, b: &[f64], tol: f64) -> bool {
+    let mut above = false;
+    for ((o, a), b) in out
+        .chunks_exact_mut(LANES)
+        .zip(a.chunks_exact(LANES))
+        .zip(b.chunks_exact(LANES))
+    {
+        for l in 0..LANES {
+            o[l] = a[l] + d * b[l];
+            // An OR of comparisons (not a running max) keeps the loop free of a serial
+            // dependency.
+            above |= o[l] > tol;
+        }
+    }
+    above
+}
+
+/// `out += c * b`, element-wise.
+#[inline(always)]
+pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {
+    for (o, b) in out.chunks_exact_mut(LANES).zip(b.chunks_exact(LANES)) {
+        for l in 0..LANES {
+            o[l] += c * b[l];
+        }
+    }
+}
+
+/// `out = c * a`, element-wise.
+#[inline(always)]
+pub(super) fn scaled(out: &mut [f64], c: f64, a: &[f64]) {
+    for (o, a) in out.chunks_exact_mut(LANES).zip(a.chunks_exact(LANES)) {
+        for l in 0..LANES {
+            o[l] = c * a[l];
+        }
+    }
+}
+
+/// `sum_a c[a] * e[a]` in index order.
+#[inline(always)]
+pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for (c, e) in c.iter().zip(e) {
+        s += c * e;
+    }
+    s
+}
+
+/// `ln prod base_j^{n_j}` with one logarithm for the whole product unless it would leave a
+/// safe range, in which case the partial product is folded into a running sum of logs.
+#[derive(Default)]
+pub(super) struct LogOfProduct {
+    logs: f64,
+    product: Option<f64>,
+}
+
+impl LogOfProduct {
+    #[inline(always)]
+    pub fn push(&mut self, base: f64, power: u32) {
+        // Bases here lie in [1/|A|, |A|]; a large power could overflow on its own.
+        if power > 32 {
+            self.logs += f64::from(power) * libm::log(base);
+            return;
+        }
+        let p = self.product.unwrap_or(1.0) * pow_u32(base, power);
+        if (1e-150..1e150).contains(&p) {
+            self.product = Some(p);
+        } else {
+            self.logs += libm::log(p);
+            self.product = None;
+        }
+    }
+
+    #[inline(always)]
+    pub fn finish(self) -> f64 {
+        self.logs + self.product.map_or(0.0, libm::log)
+    }
+}
+
+/// `base^n` by repeated squaring (deterministic, unlike `powi`, whose precision may vary
+/// between platforms).
+#[inline(always)]
+pub(super) fn pow_u32(base: f64, mut n: u32) -> f64 {
+    if n == 1 {
+        return base;
+    }
+    let mut result = 1.0;
+    let mut b = base;
+    while n > 0 {
+        if n & 1 == 1 {
+            result *= b;
+        }
+        b *= b;
+        n >>= 1;
+    }
+    result
+}
+
+/// Solves `A X = B` in place (A is k x k, B is k x `stride`, both row-major) by Gaussian
+/// elimination with partial pivoting; X replaces B. Returns false if A is singular.
+pub(super) fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize) -> bool {
+    for col in 0..k {
+        let pivot = (col..k)
+            .max_by(|&p, &q| a[p * k + col].abs().total_cmp(&a[q * k + col].abs()))
+            .unwrap_or(col);
+        let p = a[pivot * k + col];
+        if !(p.abs() > 1e-300 && p.is_finite()) {
+            return false;
+        }
+        if pivot != col {
+            for c in 0..k {
+                a.swap(pivot * k + c, col * k + c);
+            }
+            for c in 0..stride {
+                b.swap(pivot * stride + c, col * stride + c);
+            }
+        }
+        for row in col + 1..k {
+            let f = a[row * k + col] / p;
+            if f != 0.0 {
+                for c in col..k {
+                    a[row * k + c] -= f * a[col * k + c];
+                }
+                for c in 0..stride {
+                    b[row * stride + c] -= f * b[col * stride + c];
+                }
+            }
+        }
+    }
+    for col in (0..k).rev() {
+        for later in col + 1..k {
+            let f = a[col * k + later];
+            for c in 0..stride {
+                b[col * stride + c] -= f * b[later * stride + c];
+            }
+        }
+        let d = a[col * k + col];
+        for c in 0..stride {
+            b[col * stride + c] /= d;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_solver_with_pivoting() {
+        // [[0, 2], [1, 1]] X = [[2, 4], [3, 5]]  =>  X = [[2, 3], [1, 2]]
+        let mut a = vec![0.0, 2.0, 1.0, 1.0];
+        let mut b = vec![2.0, 4.0, 3.0, 5.0];
+        assert!(solve_small(2, &mut a, &mut b, 2));
+        assert_eq!(b, vec![2.0, 3.0, 1.0, 2.0]);
+        let mut singular = vec![1.0, 2.0, 2.0, 4.0];
+        assert!(!solve_small(2, &mut singular, &mut [1.0, 1.0], 1));
+    }
+
+    #[test]
+    fn pow_by_squaring() {
+        assert_eq!(pow_u32(2.0, 0), 1.0);
+        assert_eq!(pow_u32(2.0, 10), 1024.0);
+        assert_eq!(pow_u32(0.5, 3), 0.125);
+    }
+
+    #[test]
+    fn log_of_product_survives_overflow() {
+        let mut l = LogOfProduct::default();
+        for _ in 0..100 {
+            l.push(1e10, 3);
+        }
+        let expected = 3000.0 * 10f64.ln();
+        assert!((l.finish() - expected).abs() < 1e-9 * expected);
+    }
+
+    #[test]
+    fn padded_row_operations() {
+        assert_eq!((padded(1), padded(4), padded(6), padded(9)), (4, 4, 8, 12));
+        let (a, b) = ([1.0, 2.0, 3.0, 0.0], [1.0, -1.0, 0.5, 0.0]);
+        let mut out = [0.0; 4];
+        assert!(axpy_above(&mut out, &a, 2.0, &b, 3.5));
+        assert_eq!(out, [3.0, 0.0, 4.0, 0.0]);
+        assert!(!axpy_above(&mut out, &a, 2.0, &b, 4.0));
+        add_scaled(&mut out, -1.0, &b);
+        assert_eq!(out, [2.0, 1.0, 3.5, 0.0]);
+        scaled(&mut out, 2.0, &a);
+        assert_eq!(out, [2.0, 4.0, 6.0, 0.0]);
+        assert_eq!(dot(&a, &b), 1.0 - 2.0 + 1.5);
+    }
+}

@@ -1,0 +1,228 @@
+//! The rare expensive step: some action beats the policy under the proposed reward, so
+//! policy iteration finds the new optimal policy. While few states switch, each candidate
+//! is evaluated by the Woodbury identity against the cached M (the needed rows of
+//! `gamma (P_new - P_old) M` are differences of G entries), touching only the rows that
+//! reach a switched state; otherwise warm-started policy iteration by LU.
+
+use super::numeric::{scaled, solve_small};
+use super::pattern::for_each_bit;
+use super::{Chain, MAX_SWITCHES, Pending};
+use crate::birl::settings::BirlError;
+
+/// Policy-iteration rounds tried with low-rank evaluations before falling back to LU.
+const MAX_LOW_RANK_ROUNDS: usize = 8;
+
+impl Chain<'_> {
+    /// Some action beats the policy under the proposed reward (the proposal's rows are in
+    /// `cand`): find the new optimal policy and the likelihood change under it.
+    #[inline(always)]
+    pub(super) fn evaluate_new_policy(
+        &mut self,
+        i: usize,
+        k_new: i32,
+    ) -> Result<(Pending, f64), BirlError> {
+        self.stats.policy_solves += 1;
+        let (n, m, mp) = (self.n, self.m, self.mp);
+        self.r_new.copy_from_slice(&self.r);
+        self.r_new[i] = self.grid.value(k_new);
+        self.base.copy_from_slice(&self.rel);
+        for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
+            self.base[x * mp..(x + 1) * mp].copy_from_slice(cand);
+        }
+        self.pi_new.copy_from_slice(&self.cur.pi);
+        // Only the proposal's rows moved, so only they can have a better action.
+        self.switched.clear();
+        for &x in self.pattern.rows(i) {
+            if improve_row(
+                &self.base[x * mp..x * mp + m],
+                &mut self.pi_new[x],
+                self.tol,
+            ) {
+                self.switched.push(x);
+            }
+        }
+        self.affected.copy_from_slice(self.pattern.row_bits(i));
+        let low_rank = self.evaluate_switches();
+        if !low_rank {
+            let sol = self.mdp.policy_iteration(&self.r_new, Some(&self.pi_new))?;
+            self.pi_new.copy_from_slice(&sol.policy);
+            for x in 0..n {
+                let row = sol.q.row(x);
+                let base = row[self.pi_new[x]];
+                for (rel, q) in self.rel_new[x * mp..x * mp + m].iter_mut().zip(row) {
+                    *rel = q - base;
+                }
+            }
+            self.affected.fill(0);
+            for x in 0..n {
+                self.affected[x / 64] |= 1 << (x % 64);
+            }
+        }
+        self.changed.clear();
+        for (j, &x) in self.demo.states.iter().enumerate() {
+            if self.affected[x / 64] & (1 << (x % 64)) != 0 {
+                let r = self.changed.len();
+                scaled(
+                    &mut self.expbuf[r * mp..(r + 1) * mp],
+                    self.eta,
+                    &self.rel_new[x * mp..(x + 1) * mp],
+                );
+                self.changed.push(j);
+            }
+        }
+        let delta_ll = self.likelihood_change();
+        Ok((
+            Pending::NewPolicy {
+                i,
+                k_new,
+                low_rank,
+                delta_ll,
+            },
+            delta_ll,
+        ))
+    }
+
+    /// Policy iteration from `pi_new` (pi improved once; `switched` lists where they differ)
+    /// under `r_new`, evaluating each policy by the Woodbury identity against the cached M:
+    /// `V_new = V + M E K^-1 W r_new` with `W = gamma D^T M` (D the changed rows of P) and
+    /// `K = I - W E`, hence `Q_new(x, a) = Q(x, a) + sum_l s_l G[x_l][x][a]` with
+    /// `s = K^-1 W r_new`; `G[x_l][x]` is non-zero only in the rows x that reach x_l.
+    /// Leaves the optimal policy's relative Q-values in `rel_new` (`affected` marking the
+    /// rows that may differ from `rel`) and returns true, or returns false when too many
+    /// states switch (the caller then uses LU).
+    #[inline(always)]
+    fn evaluate_switches(&mut self) -> bool {
+        self.rel_new.copy_from_slice(&self.base);
+        for _ in 0..MAX_LOW_RANK_ROUNDS {
+            let k = self.switched.len();
+            if k == 0 || k > MAX_SWITCHES || !self.solve_switches() {
+                return false;
+            }
+            for &x in &self.switched {
+                self.affected[x / 64] |= 1 << (x % 64);
+                for (a, &b) in self.affected.iter_mut().zip(self.pattern.row_bits(x)) {
+                    *a |= b;
+                }
+            }
+            if !self.low_rank_values() {
+                self.mask_coefficients();
+                return true;
+            }
+            // Another round of policy improvement, still measured against the cached pi.
+            let (m, mp) = (self.m, self.mp);
+            self.switched.clear();
+            let (rel_new, pi_new, cur_pi) = (&self.rel_new, &mut self.pi_new, &self.cur.pi);
+            let (switched, tol) = (&mut self.switched, self.tol);
+            for_each_bit(&self.affected, |x| {
+                let row = &rel_new[x * mp..x * mp + m];
+                let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if best > row[pi_new[x]] + tol {
+                    pi_new[x] = row.iter().position(|&v| v == best).unwrap_or(pi_new[x]);
+                }
+                if pi_new[x] != cur_pi[x] {
+                    switched.push(x);
+                }
+            });
+        }
+        false
+    }
+
+    /// Fills the small system for the states `switched` and solves it: `lr_rhs` then holds
+    /// `[s | Wt]` per switched state. Returns false if the system is singular.
+    #[inline(always)]
+    fn solve_switches(&mut self) -> bool {
+        let n = self.n;
+        let k = self.switched.len();
+        let stride = n + 1;
+        for (l, &x) in self.switched.iter().enumerate() {
+            // gamma W_l = gamma (P_new(x) - P_old(x))^T M is a difference of two entries
+            // of G per coordinate: no O(|S|^2) product needed.
+            let w = &mut self.lr_w[l * n..(l + 1) * n];
+            let (new, old) = (self.pi_new[x], self.cur.pi[x]);
+            for (i, w) in w.iter_mut().enumerate() {
+                let row = self.cur.g_row(i, x);
+                *w = row[new] - row[old];
+            }
+            for (l2, &x2) in self.switched.iter().enumerate() {
+                let identity = if l == l2 { 1.0 } else { 0.0 };
+                self.lr_k[l * k + l2] = identity - w[x2];
+            }
+            let rhs = &mut self.lr_rhs[l * stride..(l + 1) * stride];
+            rhs[0] = w.iter().zip(&self.r_new).map(|(a, b)| a * b).sum();
+            rhs[1..].copy_from_slice(w);
+        }
+        solve_small(
+            k,
+            &mut self.lr_k[..k * k],
+            &mut self.lr_rhs[..k * stride],
+            stride,
+        )
+    }
+
+    /// `rel_new` on the affected rows for the policy `pi_new`, from `base` and the solved
+    /// low-rank system; returns whether some action still beats it.
+    #[inline(always)]
+    fn low_rank_values(&mut self) -> bool {
+        let (m, mp, stride) = (self.m, self.mp, self.n + 1);
+        let tol = self.tol;
+        let mut improvable = false;
+        let (rel_new, base, pi_new) = (&mut self.rel_new, &self.base, &self.pi_new);
+        let (switched, pattern, cur, lr_rhs) =
+            (&self.switched, &self.pattern, &self.cur, &self.lr_rhs);
+        for_each_bit(&self.affected, |y| {
+            let b = pi_new[y];
+            let out = &mut rel_new[y * mp..y * mp + m];
+            let cand = &base[y * mp..y * mp + m];
+            for (o, &c) in out.iter_mut().zip(cand) {
+                *o = c - cand[b];
+            }
+            for (l, &x) in switched.iter().enumerate() {
+                // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
+                if pattern.has_row(x, y) {
+                    let s = lr_rhs[l * stride];
+                    let gy = &cur.g_row(x, y)[..m];
+                    let gb = gy[b];
+                    for (o, &g) in out.iter_mut().zip(gy) {
+                        *o += s * (g - gb);
+                    }
+                }
+            }
+            for &v in out.iter() {
+                improvable |= v > tol;
+            }
+        });
+        improvable
+    }
+
+    /// Sets the coefficients `Wt[l][i]` that are 0 in exact arithmetic (x_l cannot reach i)
+    /// to exactly 0, so the cache derived from them keeps its pattern.
+    fn mask_coefficients(&mut self) {
+        let stride = self.n + 1;
+        for (l, &x) in self.switched.iter().enumerate() {
+            let wt = &mut self.lr_rhs[l * stride + 1..(l + 1) * stride];
+            for (i, w) in wt.iter_mut().enumerate() {
+                if !self.pattern.has_row(i, x) {
+                    *w = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// Policy improvement of one row of values relative to the current action: the first index
+/// of the maximum (strict comparisons) replaces `current` if it is better by more than
+/// `tol`. Returns whether it switched.
+#[inline(always)]
+fn improve_row(row: &[f64], current: &mut usize, tol: f64) -> bool {
+    let mut best = 0;
+    for a in 1..row.len() {
+        if row[a] > row[best] {
+            best = a;
+        }
+    }
+    if row[best] > row[*current] + tol {
+        *current = best;
+        return true;
+    }
+    false
+}
