@@ -24,9 +24,9 @@ pub mod verify;
 pub mod worker;
 
 use crate::Global;
-use engine::error::EngineError;
-use engine::experiment::ExperimentMeta;
+use engine::EngineError;
 use engine::plan::{Plan, PlanScope};
+use engine::record::experiment::ExperimentMeta;
 use engine::{Registry, Workspace};
 
 /// Prints an error for people and returns its exit code.
@@ -57,7 +57,7 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
     let base = Workspace::for_pipeline_file(&pipeline_file(g)?);
     let name = match (&g.exp, g.set.is_empty()) {
         (None, true) => return Ok((base, Vec::new(), None)),
-        (None, false) => engine::sweep::overrides_name(&g.set),
+        (None, false) => engine::plan::sweep::overrides_name(&g.set),
         (Some(n), _) => n.clone(),
     };
     let Some(ws) = base.for_experiment(&name) else {
@@ -67,7 +67,9 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
         );
         return Err(2);
     };
-    let meta = engine::experiment::read(&base, &name).ok().map(|e| e.meta);
+    let meta = engine::record::experiment::read(&base, &name)
+        .ok()
+        .map(|e| e.meta);
     let overrides = if !g.set.is_empty() {
         g.set.clone()
     } else {
@@ -81,10 +83,10 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
 /// Loads the pipeline file named by the global flags, with the overrides of the selected
 /// view (see [`view`]): the whole pipeline.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let mut phases = engine::timing::Phases::start();
+    let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, _) = view(g)?;
     phases.mark("workspace");
-    match engine::plan::load(&ws.pipeline_file, reg, &overrides) {
+    match engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options()) {
         Ok(plan) => {
             phases.mark("plan");
             Ok((ws, plan))
@@ -94,15 +96,15 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
 }
 
 /// The baseline's workspace and the no-op record request of `command` (see
-/// `engine::noop`), when the global flags select the baseline and its pipeline file exists;
+/// `engine::record::noop`), when the global flags select the baseline and its pipeline file exists;
 /// silent otherwise (planning then says what is wrong).
 pub fn noop_request(
     g: &Global,
     reg: &Registry,
-    command: engine::noop::Command,
+    command: engine::record::noop::Command,
     targets: &[String],
     no_remote: bool,
-) -> Option<(Workspace, engine::noop::Request)> {
+) -> Option<(Workspace, engine::record::noop::Request)> {
     if !g.set.is_empty() || g.exp.is_some() {
         return None;
     }
@@ -111,21 +113,22 @@ pub fn noop_request(
         return None;
     }
     let ws = Workspace::for_pipeline_file(&file);
-    let req = engine::noop::request(reg, &ws, command, targets, no_remote)?;
+    let req =
+        engine::record::noop::request(reg, &ws, command, targets, no_remote, g.plan_options())?;
     Some((ws, req))
 }
 
 /// Like [`load`], but an experiment that was run for some stages only (a sweep member, or
 /// `pipeline run STAGE --exp NAME`) is planned for those stages, as its lock holds them.
 pub fn load_recorded<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), u8> {
-    let mut phases = engine::timing::Phases::start();
+    let mut phases = engine::base::timing::Phases::start();
     let (ws, overrides, meta) = view(g)?;
     phases.mark("workspace");
     let scope = match meta {
         Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
         _ => PlanScope::All,
     };
-    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope) {
+    match engine::plan::load_scope(&ws.pipeline_file, reg, &overrides, scope, g.plan_options()) {
         Ok(plan) => {
             phases.mark("plan");
             Ok((ws, plan))

@@ -5,10 +5,10 @@ use super::executor::ExecutorArgs;
 use super::{default_jobs, fail, load, print_json, remotes};
 use crate::Global;
 use crate::progress::{human_bytes, progress_sink};
+use engine::EngineError;
 use engine::Registry;
-use engine::error::EngineError;
-use engine::executor::Interrupt;
-use engine::run::RunOptions;
+use engine::exec::executor::Interrupt;
+use engine::ops::run::RunOptions;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -60,17 +60,25 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         }
     };
     // A rerun of the baseline with nothing to do is replayed from its no-op record, without
-    // planning, when every fact it rested on still holds (engine::noop).
+    // planning, when every fact it rested on still holds (engine::record::noop).
     let no_remote =
         a.no_remote || (a.remote.is_none() && std::env::var_os("PIPELINE_REMOTE").is_none());
     let noop = (a.force.is_empty()
         && !a.push
         && no_remote
-        && matches!(executor, engine::executor::ExecutorChoice::Local))
-    .then(|| super::noop_request(g, reg, engine::noop::Command::Run, &a.targets, a.no_remote))
+        && matches!(executor, engine::exec::executor::ExecutorChoice::Local))
+    .then(|| {
+        super::noop_request(
+            g,
+            reg,
+            engine::record::noop::Command::Run,
+            &a.targets,
+            a.no_remote,
+        )
+    })
     .flatten();
     if let Some((ws, req)) = &noop
-        && let Some(result) = engine::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
+        && let Some(result) = engine::ops::noop::replay(ws, *req, jobs, sink.as_mut(), &mut notice)
     {
         drop(sink);
         return match result {
@@ -112,7 +120,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
         push: a.push,
         noop: noop.map(|(_, req)| req),
     };
-    let report = match engine::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
+    let report = match engine::ops::run::run(&ws, &plan, &opts, sink.as_mut(), &mut notice) {
         Ok(r) => std::mem::ManuallyDrop::new(r),
         Err(e) => return fail(&e),
     };
@@ -124,8 +132,8 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> u8 {
 /// wrote and its failures); returns the exit code.
 fn print_report(
     g: &Global,
-    ws: &engine::workspace::Workspace,
-    report: &engine::run::RunReport,
+    ws: &engine::store::workspace::Workspace,
+    report: &engine::ops::run::RunReport,
     overrides: &[String],
 ) -> u8 {
     if g.json {
@@ -215,7 +223,7 @@ fn print_report(
 
 /// One line per failure, except that a run of failures of one stage with the same message
 /// (the instances of one cluster job that hit its time limit) is shown once and counted.
-fn print_failures(failures: &[engine::run::Failure]) {
+fn print_failures(failures: &[engine::ops::run::Failure]) {
     let stage = |label: &str| label.split('[').next().unwrap_or(label).to_string();
     let mut i = 0;
     while i < failures.len() {
