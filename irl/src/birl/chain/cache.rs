@@ -2,10 +2,13 @@
 //!
 //! `M = (I - gamma P_pi)^-1` and the sensitivities `G[i][x][a] = gamma (P_a M)[x][i]` (how
 //! much Q(x, a) moves, beyond the common r(x) term, when r_i moves by 1), built by LU or
-//! derived from a neighbouring policy's cache by a low-rank (Woodbury) update, and kept
-//! exactly 0 outside the MDP's reachability [`Pattern`] so loops may skip those entries.
-//! The relative sensitivities `G[i][x][a] - G[i][x][pi x]` of a coordinate, which a
-//! proposal along it needs, are filled on first use.
+//! derived from a neighbouring policy's cache by a low-rank (Woodbury) update. Entries
+//! outside the MDP's reachability [`Pattern`] are 0 in exact arithmetic: M keeps them
+//! exactly 0, and G does not store them at all (only the rows `pattern.rows(i)` of each
+//! coordinate, about a quarter of all on the recycling MDP), so a low-rank update copies
+//! and touches only what can be non-zero. The relative sensitivities
+//! `G[i][x][a] - G[i][x][pi x]` of a coordinate, which a proposal along it needs, are
+//! filled on first use.
 
 use super::numeric::add_scaled;
 use super::pattern::Pattern;
@@ -16,14 +19,17 @@ pub(super) struct PolicyCache {
     pub pi: Vec<usize>,
     /// `(I - gamma P_pi)^-1`, row-major, 0 where the pattern says y cannot reach i.
     pub minv: Vec<f64>,
-    /// `[i][x][a]`, rows padded to `mp` lanes with zeros: `gamma * (P_a M)[x][i]`; rows x
-    /// outside `pattern.rows(i)` are 0.
+    /// `gamma * (P_a M)[x][i]` for the rows x of `pattern.rows(i)`, coordinate after
+    /// coordinate (row (i, x) at `pattern.slot(i, x) * mp`), padded to `mp` lanes with zeros;
+    /// the rows outside the pattern are 0 and not stored.
     pub g: Vec<f64>,
     /// For coordinate i, the rows `pattern.rows(i)` in order, each `G[i][x][a] - G[i][x][pi x]`
     /// (padded with zeros), at `pattern.rows_offset(i) * mp`; valid when
     /// `relative_stamp[i] == id`.
     relative: Vec<f64>,
     relative_stamp: Vec<u64>,
+    /// One row of `mp` zeros: [`Self::g_row`] of a row outside the pattern.
+    zeros: Vec<f64>,
     /// Unique among all contents this chain's caches ever held (never 0).
     pub id: u64,
     /// Low-rank updates since the last rebuild by LU.
@@ -38,9 +44,10 @@ impl PolicyCache {
         Self {
             pi: vec![0; n],
             minv: vec![0.0; n * n],
-            g: vec![0.0; n * n * mp],
+            g: vec![0.0; pattern_rows * mp],
             relative: vec![0.0; pattern_rows * mp],
             relative_stamp: vec![0; n],
+            zeros: vec![0.0; mp],
             id: 0,
             low_rank_updates: 0,
             n,
@@ -51,14 +58,16 @@ impl PolicyCache {
 
     /// Approximate size of one cache in bytes.
     pub fn bytes(n: usize, mp: usize, pattern_rows: usize) -> usize {
-        8 * (n * n + n * n * mp + pattern_rows * mp + 3 * n)
+        8 * (n * n + 2 * pattern_rows * mp + 3 * n)
     }
 
-    /// Row x of `G[i]` (`mp` lanes).
+    /// Row x of `G[i]` (`mp` lanes; zeros outside the pattern).
     #[inline(always)]
-    pub fn g_row(&self, i: usize, x: usize) -> &[f64] {
-        let start = (i * self.n + x) * self.mp;
-        &self.g[start..start + self.mp]
+    pub fn g_row(&self, i: usize, x: usize, pattern: &Pattern) -> &[f64] {
+        match pattern.slot(i, x) {
+            Some(s) => &self.g[s * self.mp..(s + 1) * self.mp],
+            None => &self.zeros,
+        }
     }
 
     /// M and G for `self.pi`, by LU, masked to the pattern (entries that are 0 in exact
@@ -92,8 +101,11 @@ impl PolicyCache {
                         }
                     }
                 }
+                // Outside the pattern acc is exactly 0 (M is masked), so nothing is lost.
                 for (i, &v) in acc.iter().enumerate() {
-                    self.g[(i * n + x) * mp + a] = gamma * v;
+                    if let Some(s) = pattern.slot(i, x) {
+                        self.g[s * mp + a] = gamma * v;
+                    }
                 }
             }
         }
@@ -129,15 +141,21 @@ impl PolicyCache {
                     *d += u * w;
                 }
             });
-            let rows = pattern.rows(x_l);
+            let (rows, first) = (pattern.rows(x_l), pattern.rows_offset(x_l));
             for (i, &c) in wt.iter().enumerate() {
                 if c == 0.0 {
                     continue;
                 }
-                for &x in rows {
-                    let src = (x_l * n + x) * mp;
-                    let dst = (i * n + x) * mp;
-                    add_scaled(&mut self.g[dst..dst + mp], c, &from.g[src..src + mp]);
+                for (src, &x) in (first..).zip(rows) {
+                    // x reaches x_l and x_l reaches i (c != 0), so x reaches i: the slot
+                    // always exists.
+                    if let Some(dst) = pattern.slot(i, x) {
+                        add_scaled(
+                            &mut self.g[dst * mp..(dst + 1) * mp],
+                            c,
+                            &from.g[src * mp..(src + 1) * mp],
+                        );
+                    }
                 }
             }
         }
@@ -150,13 +168,16 @@ impl PolicyCache {
     /// same subtraction as writing `G[i][x][a] - G[i][x][pi x]` where it is used.
     #[inline(always)]
     pub fn relative(&mut self, i: usize, pattern: &Pattern) -> &[f64] {
-        let (n, m, mp) = (self.n, self.m, self.mp);
+        let (m, mp) = (self.m, self.mp);
         let rows = pattern.rows(i);
         let start = pattern.rows_offset(i) * mp;
         let block = start..start + rows.len() * mp;
         if self.relative_stamp[i] != self.id {
-            for (out, &x) in self.relative[block.clone()].chunks_exact_mut(mp).zip(rows) {
-                let row = &self.g[(i * n + x) * mp..(i * n + x + 1) * mp];
+            for ((out, row), &x) in self.relative[block.clone()]
+                .chunks_exact_mut(mp)
+                .zip(self.g[block.clone()].chunks_exact(mp))
+                .zip(rows)
+            {
                 let base = row[self.pi[x]];
                 for (o, &g) in out[..m].iter_mut().zip(&row[..m]) {
                     *o = g - base;

@@ -29,7 +29,13 @@ pub(super) struct Pattern {
     row_bits: Vec<u64>,
     /// `reach_bits[x]`: the states reachable from x in one or more steps.
     reach_bits: Vec<u64>,
+    /// `slot[i * n + x]`: the position of x in the whole `rows_x` (coordinate i's range),
+    /// or [`NO_SLOT`] if x is not among `rows(i)`.
+    slot: Vec<u32>,
 }
+
+/// Sentinel in `Pattern::slot` for a row outside the pattern.
+const NO_SLOT: u32 = u32::MAX;
 
 impl Pattern {
     /// The pattern of the MDP whose transition rows `row(a, x)` are given; `demo_index[x]`
@@ -66,11 +72,13 @@ impl Pattern {
         let mut row_start = Vec::with_capacity(n + 1);
         let (mut rows_x, mut rows_demo) = (Vec::new(), Vec::new());
         let mut row_bits = vec![0u64; n * words];
+        let mut slot = vec![NO_SLOT; n * n];
         row_start.push(0);
         for i in 0..n {
             let (iw, ib) = (i / 64, 1u64 << (i % 64));
             for x in 0..n {
                 if reach[x * words + iw] & ib != 0 {
+                    slot[i * n + x] = rows_x.len() as u32;
                     rows_x.push(x);
                     rows_demo.push(demo_index[x].map_or(NO_DEMO, |j| j as u32));
                     row_bits[i * words + x / 64] |= 1 << (x % 64);
@@ -86,6 +94,7 @@ impl Pattern {
             rows_demo,
             row_bits,
             reach_bits: reach,
+            slot,
         }
     }
 
@@ -123,6 +132,14 @@ impl Pattern {
     /// Whether `G[i][x]` may be non-zero (x reaches i in one or more steps).
     pub fn has_row(&self, i: usize, x: usize) -> bool {
         self.row_bits[i * self.words + x / 64] & (1 << (x % 64)) != 0
+    }
+
+    /// The position of row x of coordinate i in the compact layout (all coordinates' rows in
+    /// the order of [`Self::rows`]), if `G[i][x]` may be non-zero.
+    #[inline(always)]
+    pub fn slot(&self, i: usize, x: usize) -> Option<usize> {
+        let s = self.slot[i * self.n + x];
+        (s != NO_SLOT).then_some(s as usize)
     }
 
     /// Whether `M[y][i]` may be non-zero (y reaches i in zero or more steps).
@@ -180,6 +197,11 @@ mod tests {
         p.for_each_reaching(2, |y| reaching.push(y));
         assert_eq!(reaching, vec![0, 1, 2]);
         assert_eq!(p.total_rows(), 5);
+        assert_eq!(
+            (p.slot(1, 0), p.slot(2, 1), p.slot(3, 3)),
+            (Some(0), Some(2), Some(4))
+        );
+        assert_eq!((p.slot(0, 0), p.slot(1, 1)), (None, None));
     }
 
     #[test]

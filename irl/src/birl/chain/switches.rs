@@ -140,7 +140,7 @@ impl Chain<'_> {
             let w = &mut self.lr_w[l * n..(l + 1) * n];
             let (new, old) = (self.pi_new[x], self.cur.pi[x]);
             for (i, w) in w.iter_mut().enumerate() {
-                let row = self.cur.g_row(i, x);
+                let row = self.cur.g_row(i, x, &self.pattern);
                 *w = row[new] - row[old];
             }
             for (l2, &x2) in self.switched.iter().enumerate() {
@@ -180,7 +180,7 @@ impl Chain<'_> {
                 // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
                 if pattern.has_row(x, y) {
                     let s = lr_rhs[l * stride];
-                    let gy = &cur.g_row(x, y)[..m];
+                    let gy = &cur.g_row(x, y, pattern)[..m];
                     let gb = gy[b];
                     for (o, &g) in out.iter_mut().zip(gy) {
                         *o += s * (g - gb);
