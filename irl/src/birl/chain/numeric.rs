@@ -4,7 +4,9 @@
 //! Rows of per-action values are padded to a multiple of [`LANES`] with zeros so that every
 //! row operation is whole SIMD vectors (the sampler touches a few scattered rows per step,
 //! and a 6-long loop would otherwise run scalar). Only element-wise IEEE operations are
-//! used, never contracted into FMAs, so the SSE2 and AVX2 builds give the same bits.
+//! used, never contracted into FMAs, so the SSE2 and AVX2 builds give the same bits. The
+//! row helpers copy each chunk into a local array first: on slices (which LLVM cannot prove
+//! disjoint once inlined) the loops compiled to scalar code.
 
 /// Doubles per SIMD vector the row layout is padded to.
 pub(super) const LANES: usize = 4;
@@ -17,39 +19,59 @@ pub(super) fn padded(m: usize) -> usize {
 /// `out = a + d * b`, element-wise; returns whether any element exceeds `tol`.
 #[inline(always)]
 pub(super) fn axpy_above(out: &mut [f64], a: &[f64], d: f64, b: &[f64], tol: f64) -> bool {
-    let mut above = false;
+    // Whole arrays of LANES (not slices) let LLVM keep each row in vector registers; the
+    // comparisons are counted as 0/1 lanes so the test stays vector code too.
+    let mut above = [0u64; LANES];
     for ((o, a), b) in out
-        .chunks_exact_mut(LANES)
-        .zip(a.chunks_exact(LANES))
-        .zip(b.chunks_exact(LANES))
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(a.as_chunks::<LANES>().0)
+        .zip(b.as_chunks::<LANES>().0)
     {
+        let (a, b) = (*a, *b);
+        let mut v = [0.0; LANES];
         for l in 0..LANES {
-            o[l] = a[l] + d * b[l];
-            // An OR of comparisons (not a running max) keeps the loop free of a serial
-            // dependency.
-            above |= o[l] > tol;
+            v[l] = a[l] + d * b[l];
+            above[l] |= u64::from(v[l] > tol);
         }
+        *o = v;
     }
-    above
+    above.iter().any(|&x| x != 0)
 }
 
 /// `out += c * b`, element-wise.
 #[inline(always)]
 pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {
-    for (o, b) in out.chunks_exact_mut(LANES).zip(b.chunks_exact(LANES)) {
+    for (o, b) in out
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(b.as_chunks::<LANES>().0)
+    {
+        let (mut v, b) = (*o, *b);
         for l in 0..LANES {
-            o[l] += c * b[l];
+            v[l] += c * b[l];
         }
+        *o = v;
     }
 }
 
 /// `out = c * a`, element-wise.
 #[inline(always)]
 pub(super) fn scaled(out: &mut [f64], c: f64, a: &[f64]) {
-    for (o, a) in out.chunks_exact_mut(LANES).zip(a.chunks_exact(LANES)) {
+    for (o, a) in out
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(a.as_chunks::<LANES>().0)
+    {
+        let a = *a;
+        let mut v = [0.0; LANES];
         for l in 0..LANES {
-            o[l] = c * a[l];
+            v[l] = c * a[l];
         }
+        *o = v;
     }
 }
 
