@@ -119,10 +119,23 @@ impl LogOfProduct {
 /// `base^n` by repeated squaring (deterministic, unlike `powi`, whose precision may vary
 /// between platforms).
 #[inline(always)]
-pub(super) fn pow_u32(base: f64, mut n: u32) -> f64 {
-    if n == 1 {
-        return base;
+pub(super) fn pow_u32(base: f64, n: u32) -> f64 {
+    if n >= 64 {
+        return pow_loop(base, n);
     }
+    // The same products in the same order as the loop below, with the unused bits
+    // multiplying by exactly 1.0: a fixed trip count, so no mispredicted loop exit (the
+    // powers vary from state to state).
+    let (mut result, mut b) = (1.0, base);
+    for bit in 0..6 {
+        let factor = if (n >> bit) & 1 == 1 { b } else { 1.0 };
+        result *= factor;
+        b *= b;
+    }
+    result
+}
+
+fn pow_loop(base: f64, mut n: u32) -> f64 {
     let mut result = 1.0;
     let mut b = base;
     while n > 0 {
@@ -201,6 +214,11 @@ mod tests {
         assert_eq!(pow_u32(2.0, 0), 1.0);
         assert_eq!(pow_u32(2.0, 10), 1024.0);
         assert_eq!(pow_u32(0.5, 3), 0.125);
+        for n in [1, 5, 31, 32, 63, 64, 65, 200] {
+            for base in [0.3, 1.7, 6.0, 1e-3] {
+                assert_eq!(pow_u32(base, n).to_bits(), pow_loop(base, n).to_bits());
+            }
+        }
     }
 
     #[test]

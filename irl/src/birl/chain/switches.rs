@@ -201,9 +201,7 @@ impl Chain<'_> {
         for (l, &x) in self.switched.iter().enumerate() {
             let wt = &mut self.lr_rhs[l * stride + 1..(l + 1) * stride];
             for (i, w) in wt.iter_mut().enumerate() {
-                if !self.pattern.has_row(i, x) {
-                    *w = 0.0;
-                }
+                *w = if self.pattern.has_row(i, x) { *w } else { 0.0 };
             }
         }
     }
@@ -216,9 +214,7 @@ impl Chain<'_> {
 fn improve_row(row: &[f64], current: &mut usize, tol: f64) -> bool {
     let mut best = 0;
     for a in 1..row.len() {
-        if row[a] > row[best] {
-            best = a;
-        }
+        best = if row[a] > row[best] { a } else { best };
     }
     if row[best] > row[*current] + tol {
         *current = best;
