@@ -29,6 +29,12 @@ pub struct McmcConfig {
     pub init: Option<Vec<(String, String)>>,
     /// How many of the most frequently sampled graphs to report in `top_dags`.
     pub top_dags: usize,
+    /// Keep the score of every `thin`-th iteration in [`McmcResult::score_trace`]
+    /// (8 bytes each). Off by default: everything else the chain reports is streamed
+    /// (edge counts and graph frequencies are credited when the graph changes), so
+    /// without the trace the memory does not grow with the number of steps, only with
+    /// the number of distinct graphs sampled.
+    pub trace: bool,
 }
 
 impl Default for McmcConfig {
@@ -43,6 +49,7 @@ impl Default for McmcConfig {
             constraints: Constraints::default(),
             init: None,
             top_dags: 10,
+            trace: false,
         }
     }
 }
@@ -62,7 +69,8 @@ pub struct McmcResult {
     pub most_frequent_count: u64,
     /// `edge_posterior[i][j]`: fraction of samples containing arc `i -> j`.
     pub edge_posterior: Vec<Vec<f64>>,
-    /// Score of the current graph after every `thin`-th iteration, burn-in included.
+    /// Score of the current graph after every `thin`-th iteration, burn-in included;
+    /// empty unless [`McmcConfig::trace`] is set.
     pub score_trace: Vec<f64>,
     /// Accepted moves over proposals.
     pub acceptance_rate: f64,
@@ -117,14 +125,18 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     let mut chain = Chain::start(cache, &c, init, n)?;
     let mut tally = Tally::new(n);
     let total_iterations = config.burn_in + config.steps;
-    let mut score_trace = Vec::with_capacity(total_iterations / config.thin);
+    let mut score_trace = Vec::with_capacity(if config.trace {
+        total_iterations / config.thin
+    } else {
+        0
+    });
     let mut proposals: u64 = 0;
     for t in 0..total_iterations {
         proposals += 1;
         if chain.neighbours > 0 {
             chain.step(cache, &mut tally, rng)?;
         }
-        if (t + 1).is_multiple_of(config.thin) {
+        if config.trace && (t + 1).is_multiple_of(config.thin) {
             score_trace.push(chain.current);
         }
         if t >= config.burn_in && (t - config.burn_in + 1).is_multiple_of(config.thin) {

@@ -117,6 +117,7 @@ fn three_variables_match_the_exact_posterior_over_all_25_dags() {
         thin: 1,
         score,
         top_dags: 25,
+        trace: true,
         ..McmcConfig::default()
     };
     let r = mcmc(&d, &config, &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
@@ -174,6 +175,7 @@ fn constraints_and_arc_prior_give_the_restricted_posterior() {
         constraints,
         init: None,
         top_dags: 25,
+        trace: false,
     };
     let r = mcmc(&d, &config, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
     assert_eq!(r.samples, 40_000);
@@ -215,6 +217,7 @@ fn runs_are_deterministic_given_the_seed() {
         steps: 3_000,
         burn_in: 200,
         thin: 2,
+        trace: true,
         ..McmcConfig::default()
     };
     let a = mcmc(&d, &config, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
@@ -222,6 +225,25 @@ fn runs_are_deterministic_given_the_seed() {
     let c = mcmc(&d, &config, &mut ChaCha8Rng::seed_from_u64(6)).unwrap();
     assert_eq!(a, b);
     assert_ne!(a.score_trace, c.score_trace);
+    assert_eq!(a.score_trace.len(), 3_200 / 2);
+    // Without the trace the same chain reports the same everything else.
+    let untraced = mcmc(
+        &d,
+        &McmcConfig {
+            trace: false,
+            ..config.clone()
+        },
+        &mut ChaCha8Rng::seed_from_u64(5),
+    )
+    .unwrap();
+    assert!(untraced.score_trace.is_empty());
+    assert_eq!(
+        bayesnet::McmcResult {
+            score_trace: a.score_trace.clone(),
+            ..untraced
+        },
+        a
+    );
     assert_eq!(
         serde_json::to_string(&a).unwrap(),
         serde_json::to_string(&b).unwrap()
