@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use rand::RngExt;
 
-use crate::bits::{BitRows, FxHashMap};
+use crate::bits::{BitRows, FxHashMap, ones};
 use crate::dag::Dag;
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
@@ -145,7 +145,7 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     }
     tally.flush(&chain.state);
     let samples = tally.samples;
-    let (edge_posterior, distinct_dags, ranked) = tally.finish();
+    let (edge_posterior, distinct_dags, ranked) = tally.finish(config.top_dags.max(1))?;
     let (most_frequent_count, _, most_frequent_dag) =
         ranked.first().cloned().expect("at least one sample");
     let top_dags = ranked
@@ -297,11 +297,14 @@ fn total(family: &[f64]) -> f64 {
 
 /// The samples taken so far. Samples are credited lazily: `pending` samples of the current
 /// graph are added to the edge counts and the frequency table when the graph changes.
+/// The table keys each sampled graph by its parent bit matrix alone (n words for n <= 64
+/// variables); only the few graphs reported are turned back into [`Dag`]s at the end, so
+/// the memory grows with the number of distinct graphs, not with the number of steps.
 struct Tally {
     n: usize,
     edge_counts: Vec<u64>,
-    /// Per sampled graph: (count, index of its first sample, the graph).
-    freq: FxHashMap<Box<[u64]>, (u64, u64, Dag)>,
+    /// Per sampled graph (its parent bit matrix): (count, index of its first sample).
+    freq: FxHashMap<Box<[u64]>, (u64, u64)>,
     pending: u64,
     first_pending_sample: u64,
     samples: u64,
@@ -340,15 +343,15 @@ impl Tally {
         let entry = self
             .freq
             .entry(state.fingerprint().to_vec().into_boxed_slice())
-            .or_insert_with(|| (0, first, state.to_dag()));
+            .or_insert((0, first));
         entry.0 += pending;
         self.pending = 0;
     }
 
-    /// Edge posteriors, the number of distinct graphs, and the graphs ranked by count,
-    /// then earliest first sample, as (count, first sample, graph).
+    /// Edge posteriors, the number of distinct graphs, and the `top` graphs ranked by
+    /// count, then earliest first sample, as (count, first sample, graph).
     #[allow(clippy::type_complexity)]
-    fn finish(self) -> (Vec<Vec<f64>>, usize, Vec<(u64, u64, Dag)>) {
+    fn finish(self, top: usize) -> Result<(Vec<Vec<f64>>, usize, Vec<(u64, u64, Dag)>)> {
         let (n, samples) = (self.n, self.samples);
         let edge_posterior = (0..n)
             .map(|i| {
@@ -358,10 +361,32 @@ impl Tally {
             })
             .collect();
         let distinct_dags = self.freq.len();
-        let mut ranked: Vec<(u64, u64, Dag)> = self.freq.into_values().collect();
-        ranked.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        (edge_posterior, distinct_dags, ranked)
+        let mut ranked: Vec<(u64, u64, Box<[u64]>)> = self
+            .freq
+            .into_iter()
+            .map(|(bits, (count, first))| (count, first, bits))
+            .collect();
+        // First samples are distinct, so this order is total and the result deterministic.
+        ranked.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        let ranked = ranked
+            .into_iter()
+            .take(top)
+            .map(|(count, first, bits)| Ok((count, first, dag_from_parent_bits(n, &bits)?)))
+            .collect::<Result<_>>()?;
+        Ok((edge_posterior, distinct_dags, ranked))
     }
+}
+
+/// The graph whose parent bit matrix (row j: the parents of j, as in
+/// [`SearchState::fingerprint`]) is `bits`.
+fn dag_from_parent_bits(n: usize, bits: &[u64]) -> Result<Dag> {
+    let words = bits.len() / n.max(1);
+    Dag::from_parents(
+        bits.chunks_exact(words.max(1))
+            .take(n)
+            .map(|row| ones(row).collect())
+            .collect(),
+    )
 }
 
 /// A uniformly random legal move (there is at least one).
