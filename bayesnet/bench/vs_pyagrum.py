@@ -4,7 +4,7 @@ on the 24 bnlearn networks that pgmpy 0.1.26 ships, timed in one run.
 
 Usage (from the repository root, after `cargo build --release`):
 
-    python3 bayesnet/bench/vs_pyagrum.py [--queries 20] [--seed 1] [--cache DIR] [NETWORK ...]
+    python3 bayesnet/bench/vs_pyagrum.py [--queries 20] [--seed 1] [--runs 1] [--cache DIR] [NETWORK ...]
 
 Installs pyagrum with pip if it is missing. Downloads the pgmpy 0.1.26 wheel
 (`pip download pgmpy==0.1.26 --no-deps`) into the cache directory (default
@@ -28,7 +28,10 @@ answer it in one fresh process each:
   favour); `load` is `loadBN` plus building the engine.
 
 CPU time (user + sys, load and queries) is reported beside wall time: on a
-shared machine it is the steadier of the two.
+shared machine it is the steadier of the two. With `--runs N` the two engines
+run alternately N times per network (ours, pyAgrum, ours, pyAgrum, ...) and
+every column is the median of the N runs, so a drift of the machine's speed
+hits both alike.
 
 Answers are compared: max |difference| of the posteriors and of
 `log P(evidence)`; the script exits non-zero if a posterior differs by more
@@ -298,10 +301,18 @@ def run_pyagrum(bif, qfile, tmp):
     return r["answers"], wall, r["load"], r["query"], r["cpu_load"], r["cpu_query"], None
 
 
+def median(values):
+    """The median of an iterable of numbers (mean of the middle two for an even count)."""
+    v = sorted(values)
+    return (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--queries", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--runs", type=int, default=1,
+                    help="alternating runs of the two engines per network (medians reported)")
     ap.add_argument("--cache", default=os.path.join(
         os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "pipeline-bench"))
     ap.add_argument("--binary", default="target/release/pipeline")
@@ -309,7 +320,8 @@ def main():
     a = ap.parse_args()
     ensure_pyagrum()
     bif_dir = fetch_bifs(a.cache)
-    print(f"{a.queries} queries per network (seed {a.seed}); times in seconds; "
+    print(f"{a.queries} queries per network (seed {a.seed}), medians of {max(a.runs, 1)} "
+          f"alternating run(s); load average {os.getloadavg()[0]:.1f}; times in seconds; "
           "total = load + queries (ours: whole process; pyAgrum: in-process, without "
           "interpreter start and import)")
     header = (f"{'network':<11} {'ours total':>10} {'ours load':>9} {'ours q':>8} "
@@ -328,9 +340,16 @@ def main():
             qfile = os.path.join(tmp, "queries.json")
             with open(qfile, "w") as f:
                 json.dump(queries, f)
-            ours, o_total, o_load, o_cpu, o_cpu_load, o_err = run_ours(a.binary, bif, qfile, tmp)
-            theirs, p_wall, p_load, p_query, p_cpu_load, p_cpu_query, p_err = run_pyagrum(
-                exact, qfile, tmp)
+            ours_runs, theirs_runs = [], []
+            for _ in range(max(a.runs, 1)):
+                ours_runs.append(run_ours(a.binary, bif, qfile, tmp))
+                theirs_runs.append(run_pyagrum(exact, qfile, tmp))
+        ours, o_err = ours_runs[0][0], next((r[5] for r in ours_runs if r[5]), None)
+        theirs, p_err = theirs_runs[0][0], next((r[6] for r in theirs_runs if r[6]), None)
+        if not (o_err or p_err):
+            o_total, o_load, o_cpu, o_cpu_load = (median(r[i] for r in ours_runs) for i in range(1, 5))
+            p_wall, p_load, p_query, p_cpu_load, p_cpu_query = (
+                median(r[i] for r in theirs_runs) for i in range(1, 6))
         if o_err or p_err:
             print(f"{name:<11} ours: {o_err or 'ok'} | pyAgrum: {p_err or 'ok'}")
             ok = ok and not o_err
