@@ -16,10 +16,15 @@ equivalent differences are forgiven). Times are wall-clock seconds, best of --re
 for the pipeline the whole process (reading the CSV, the search, fitting, writing BIF); for
 pyAgrum the learner built from the CSV plus learnDAG.
 
+One sample of rows says little about a search (the greedy searches' SHD moves by a factor of
+two from one sample to the next), so everything runs on --samples independent samples
+(sampler seeds seed, seed + 1, ...) and the table gives, per search and tool, the mean and
+the range (min-max) of each column over the samples (seconds: median and range).
+
 Usage (from the repository root, after `cargo build --release`):
 
     pip install pyagrum
-    python3 bayesnet/bench/structure_vs_pyagrum.py [--rows 5000] [--seed 2] [--repeat 3]
+    python3 bayesnet/bench/structure_vs_pyagrum.py [--rows 5000] [--seed 2] [--samples 5] [--repeat 3]
 """
 
 import argparse
@@ -88,6 +93,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rows", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=5,
+                    help="independent samples of rows (seeds seed, seed + 1, ...)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--pipeline", default=os.path.join(ROOT, "target", "release", "pipeline"))
     a = ap.parse_args()
@@ -97,14 +104,15 @@ def main():
     truth = gum.loadBN(os.path.join(ROOT, "bayesnet", "fixtures", "alarm.bif"))
     true_arcs = arcs_of(truth)
     tmp = tempfile.mkdtemp(prefix="structure_bench_")
-    csv = os.path.join(tmp, "alarm.csv")
-    gum.initRandom(a.seed)
-    gum.generateSample(truth, a.rows, csv, False)
+    # (search, tool) -> one (seconds, arcs, DAG SHD, CPDAG SHD) per sample, in first-seen order.
+    results = {}
 
-    rows = []
+    def record(label, tool, secs, arcs):
+        results.setdefault((label, tool), []).append(
+            (secs, len(arcs), dag_shd(true_arcs, arcs), cpdag_shd(truth, bn_from_arcs(truth, arcs))))
 
-    def pipeline(label, method, extra):
-        out = os.path.join(tmp, f"{label}.bif")
+    def pipeline(csv, label, method, extra):
+        out = os.path.join(tmp, "learned.bif")
 
         def run():
             subprocess.run(
@@ -113,12 +121,9 @@ def main():
                 check=True, stdout=subprocess.DEVNULL,
             )
         secs, _ = best_of(a.repeat, run)
-        learned = gum.loadBN(out)
-        arcs = arcs_of(learned)
-        rows.append((label, "pipeline", secs, len(arcs), dag_shd(true_arcs, arcs),
-                     cpdag_shd(truth, bn_from_arcs(truth, arcs))))
+        record(label, "pipeline", secs, arcs_of(gum.loadBN(out)))
 
-    def pyagrum(label, configure):
+    def pyagrum(csv, label, configure):
         def run():
             learner = gum.BNLearner(csv, truth)
             learner.useScoreBDeu()
@@ -127,22 +132,42 @@ def main():
             return learner, learner.learnDAG()
         secs, (learner, dag) = best_of(a.repeat, run)
         arcs = {(learner.nameFromId(x), learner.nameFromId(y)) for x, y in dag.arcs()}
-        rows.append((label, f"pyAgrum {gum.__version__}", secs, len(arcs),
-                     dag_shd(true_arcs, arcs), cpdag_shd(truth, bn_from_arcs(truth, arcs))))
+        record(label, f"pyAgrum {gum.__version__}", secs, arcs)
 
-    pipeline("greedy hill climbing", "hc", [])
-    pyagrum("greedy hill climbing", lambda l: l.useGreedyHillClimbing())
-    pipeline("tabu search (10, 10)", "tabu", [])
-    pyagrum("tabu search (10, 10)", lambda l: l.useLocalSearchWithTabuList(10, 10))
-    pipeline("tabu + 50 kick rounds (library default)", "tabu", ["--kicks", "50"])
+    seeds = list(range(a.seed, a.seed + max(a.samples, 1)))
+    for seed in seeds:
+        csv = os.path.join(tmp, f"alarm-{seed}.csv")
+        gum.initRandom(seed)
+        gum.generateSample(truth, a.rows, csv, False)
+        pipeline(csv, "greedy hill climbing", "hc", [])
+        pyagrum(csv, "greedy hill climbing", lambda l: l.useGreedyHillClimbing())
+        pipeline(csv, "tabu search (10, 10)", "tabu", [])
+        pyagrum(csv, "tabu search (10, 10)", lambda l: l.useLocalSearchWithTabuList(10, 10))
+        pipeline(csv, "tabu + 50 kick rounds (library default)", "tabu", ["--kicks", "50"])
 
-    print(f"ALARM ({truth.size()} variables, {len(true_arcs)} arcs), {a.rows} rows sampled "
-          f"by pyAgrum (seed {a.seed}), score BDeu ESS 1; wall seconds, best of {a.repeat}")
+    def mean_range(values, digits):
+        return f"{sum(values) / len(values):.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})"
+
+    def median_range(values):
+        v = sorted(values)
+        mid = (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2
+        return f"{mid:.2f} ({v[0]:.2f}-{v[-1]:.2f})"
+
+    print(f"ALARM ({truth.size()} variables, {len(true_arcs)} arcs), {len(seeds)} samples of "
+          f"{a.rows} rows drawn by pyAgrum (seeds {seeds[0]}-{seeds[-1]}), score BDeu ESS 1; "
+          f"wall seconds, best of {a.repeat} per sample; load average {os.getloadavg()[0]:.1f}")
     print()
-    print("| search | tool | seconds | arcs | DAG SHD | CPDAG SHD |")
+    print("| search | tool | seconds: median (range) | arcs: mean (range) "
+          "| DAG SHD: mean (range) | CPDAG SHD: mean (range) |")
     print("|---|---|---:|---:|---:|---:|")
-    for label, tool, secs, n, d, c in rows:
-        print(f"| {label} | {tool} | {secs:.2f} | {n} | {d} | {c} |")
+    for (label, tool), runs in results.items():
+        secs, n, d, c = zip(*runs)
+        print(f"| {label} | {tool} | {median_range(secs)} | {mean_range(n, 1)} "
+              f"| {mean_range(d, 1)} | {mean_range(c, 1)} |")
+    print()
+    print("per sample (DAG SHD / CPDAG SHD): " + "; ".join(
+        f"{label} ({tool}): " + ", ".join(f"{r[2]}/{r[3]}" for r in runs)
+        for (label, tool), runs in results.items()))
 
 
 if __name__ == "__main__":
