@@ -219,16 +219,20 @@ fn dag_formats() {
     assert_eq!(j["stages"][1]["instances"], 8);
 }
 
+/// Where the store keeps `artifact` (`pipeline show --path`).
+fn stored_path(ws: &Ws, artifact: &str) -> String {
+    ws.ok(&["show", "--path", artifact])
+        .stdout
+        .trim()
+        .to_string()
+}
+
 #[test]
 fn a_corrupt_object_is_detected_reported_and_recomputed() {
     let ws = basic();
     ws.ok(&["run"]);
     let lock = ws.read("pipeline.lock");
-    let target = ws
-        .ok(&["show", "--path", "base.vector"])
-        .stdout
-        .trim()
-        .to_string();
+    let target = stored_path(&ws, "base.vector");
     std::fs::write(&target, b"[0,0,0]\n").unwrap();
     let v = ws.expect(&["verify"], 1);
     assert!(
@@ -253,11 +257,7 @@ fn a_corrupt_object_read_as_input_is_never_used() {
     ws.ok(&["run"]);
     let before = ws.read("results/total/combined.json");
     // Corrupt one sweep item while keeping size and mtime, so only a re-hash can tell.
-    let path = ws
-        .ok(&["show", "--path", "sweep[trial=2,scale=10].vector"])
-        .stdout
-        .trim()
-        .to_string();
+    let path = stored_path(&ws, "sweep[trial=2,scale=10].vector");
     let meta = std::fs::metadata(&path).unwrap();
     let mut bytes = std::fs::read(&path).unwrap();
     bytes[1] = if bytes[1] == b'1' { b'2' } else { b'1' };

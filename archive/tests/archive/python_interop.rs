@@ -42,12 +42,14 @@ print(json.dumps({"library": header.library, "profile": header.profile, "message
                             "channels": st.channel_count}}))
 "#;
 
-fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
+/// Runs the Python `script` on `bytes` written to a file; returns its stdout, failing the
+/// test with its stderr when it fails.
+fn python_on(python: &str, script: &str, bytes: &[u8]) -> String {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("file.mcap");
     std::fs::write(&path, bytes).unwrap();
     let out = Command::new(python)
-        .args(["-c", PY])
+        .args(["-c", script])
         .arg(&path)
         .output()
         .unwrap();
@@ -56,7 +58,11 @@ fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
         "python failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap()
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn python_read(python: &str, bytes: &[u8]) -> serde_json::Value {
+    serde_json::from_str(&python_on(python, PY, bytes)).unwrap()
 }
 
 #[test]
@@ -238,22 +244,7 @@ fn every_message_validates_against_its_json_schema() {
         ),
     ];
     for (bytes, expected) in files {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("file.mcap");
-        std::fs::write(&path, bytes).unwrap();
-        let out = Command::new(py)
-            .args(["-c", PY_VALIDATE])
-            .arg(&path)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "validation failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert_eq!(
-            String::from_utf8_lossy(&out.stdout).trim(),
-            expected.to_string()
-        );
+        let out = python_on(py, PY_VALIDATE, &bytes);
+        assert_eq!(out.trim(), expected.to_string());
     }
 }

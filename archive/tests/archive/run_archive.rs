@@ -129,6 +129,39 @@ fn hash_only_artifacts_keep_their_hash_and_no_bytes() {
     assert!(bytes.len() < write_run_archive(&sample_archive()).unwrap().len());
 }
 
+/// Replaces the byte `at` past `needle` in attachment `index` by `byte` and recomputes every
+/// CRC, so that only the blake3 hash can notice; returns the attachment's offset.
+fn tamper(bytes: &mut [u8], l: &Layout, index: usize, needle: &[u8], at: usize, byte: u8) -> usize {
+    let (off, len) = l.attachments[index];
+    let pos = off
+        + bytes[off..off + len]
+            .windows(needle.len())
+            .position(|w| w == needle)
+            .unwrap();
+    bytes[pos + at] = byte;
+    fix_attachment_and_data_crc(bytes, off, len, l.data_end);
+    off
+}
+
+/// Asserts that reading `bytes` fails with a hash mismatch of attachment `name` at `offset`.
+fn expect_hash_mismatch(bytes: &[u8], name: &str, offset: usize, recorded: &str, actual: &str) {
+    match read_run_archive(bytes) {
+        Err(ArchiveError::HashMismatch {
+            name: n,
+            offset: o,
+            recorded: r,
+            actual: a,
+            ..
+        }) => {
+            assert_eq!(n, name);
+            assert_eq!(o as usize, offset);
+            assert_eq!(r, recorded);
+            assert_eq!(a, actual);
+        }
+        other => panic!("expected a hash mismatch, got {other:?}"),
+    }
+}
+
 /// An attachment whose bytes were replaced (with every CRC recomputed, so only the blake3
 /// hash can notice) is refused by read and flagged by inspect.
 #[test]
@@ -137,30 +170,14 @@ fn a_replaced_attachment_fails_its_hash_check() {
     let mut bytes = write_run_archive(&a).unwrap();
     let l = layout(&bytes);
     // Attachments: pipeline.yaml, pipeline.lock, then the kept artifacts in order.
-    let (off, len) = l.attachments[2];
-    let needle = br#"{"nodes":8}"#;
-    let pos = off
-        + bytes[off..off + len]
-            .windows(needle.len())
-            .position(|w| w == needle)
-            .unwrap();
-    bytes[pos + 9] = b'9';
-    fix_attachment_and_data_crc(&mut bytes, off, len, l.data_end);
-    match read_run_archive(&bytes) {
-        Err(ArchiveError::HashMismatch {
-            name,
-            offset,
-            recorded,
-            actual,
-            ..
-        }) => {
-            assert_eq!(name, "artifacts/bn/network/network.json");
-            assert_eq!(offset as usize, off);
-            assert_eq!(recorded, a.artifacts[0].blake3);
-            assert_eq!(actual, blake3_hex(br#"{"nodes":9}"#));
-        }
-        other => panic!("expected a hash mismatch, got {other:?}"),
-    }
+    let off = tamper(&mut bytes, &l, 2, br#"{"nodes":8}"#, 9, b'9');
+    expect_hash_mismatch(
+        &bytes,
+        "artifacts/bn/network/network.json",
+        off,
+        &a.artifacts[0].blake3,
+        &blake3_hex(br#"{"nodes":9}"#),
+    );
     let r = inspect(&bytes).unwrap();
     assert!(!r.all_verified());
     assert_eq!(r.mismatches().len(), 1);
@@ -176,30 +193,14 @@ fn a_replaced_input_file_fails_its_hash_check() {
     let mut bytes = write_run_archive(&a).unwrap();
     let l = layout(&bytes);
     // Attachments: pipeline.yaml, pipeline.lock, 3 kept artifacts, then the inputs.
-    let (off, len) = l.attachments[5];
-    let needle = b"objects: 3";
-    let pos = off
-        + bytes[off..off + len]
-            .windows(needle.len())
-            .position(|w| w == needle)
-            .unwrap();
-    bytes[pos + 9] = b'4';
-    fix_attachment_and_data_crc(&mut bytes, off, len, l.data_end);
-    match read_run_archive(&bytes) {
-        Err(ArchiveError::HashMismatch {
-            name,
-            offset,
-            recorded,
-            actual,
-            ..
-        }) => {
-            assert_eq!(name, "inputs/datasets/world.yaml");
-            assert_eq!(offset as usize, off);
-            assert_eq!(recorded, a.inputs[0].blake3);
-            assert_eq!(actual, blake3_hex(b"objects: 4\n"));
-        }
-        other => panic!("expected a hash mismatch, got {other:?}"),
-    }
+    let off = tamper(&mut bytes, &l, 5, b"objects: 3", 9, b'4');
+    expect_hash_mismatch(
+        &bytes,
+        "inputs/datasets/world.yaml",
+        off,
+        &a.inputs[0].blake3,
+        &blake3_hex(b"objects: 4\n"),
+    );
     let r = inspect(&bytes).unwrap();
     assert!(!r.all_verified());
     assert!(r.mismatches().is_empty(), "no artifact is affected");

@@ -61,29 +61,18 @@ fn exact_edge_posterior(
     log_prior: impl Fn(&Dag) -> f64,
 ) -> (Vec<Vec<f64>>, Dag) {
     let n = data.n_vars();
-    let dags: Vec<Dag> = crate::common::all_dags(n)
-        .into_iter()
-        .filter(|d| allowed(d))
-        .collect();
-    let logs: Vec<f64> = dags
-        .iter()
-        .map(|d| score.log_marginal_likelihood(d, data).unwrap() + log_prior(d))
-        .collect();
-    let max = logs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let w: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
-    let z: f64 = w.iter().sum();
+    let posterior = exact_dag_posterior(data, score, allowed, log_prior);
     let mut post = vec![vec![0.0; n]; n];
-    for (d, wi) in dags.iter().zip(&w) {
+    for (d, p) in &posterior {
         for (i, j) in d.arcs() {
-            post[i][j] += wi / z;
+            post[i][j] += p;
         }
     }
-    let best = dags[logs
+    let best = posterior
         .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap()
-        .0]
+        .0
         .clone();
     (post, best)
 }

@@ -131,25 +131,18 @@ pub fn demo2() -> Vec<(usize, usize)> {
     ]
 }
 
-/// Table I, Learned2 (the paper's learned policy for Demo2), per non-goal state.
+/// Table I, Learned2 (the paper's learned policy for Demo2), per non-goal state: Demo2 with
+/// its wrong pair corrected (TcL at (Ball, Ball), not GrR) and the undemonstrated state
+/// completed (TcR at (E, Ball)).
 pub fn learned2() -> Vec<(usize, usize)> {
-    vec![
-        (state(E, BIG), TCR),
-        (state(E, BOX), GRR),
-        (state(E, SMALL), TPR),
-        (state(BIG, E), TCL),
-        (state(BIG, BIG), TCL),
-        (state(BIG, BOX), TCL),
-        (state(BIG, SMALL), TCL),
-        (state(BOX, E), GRL),
-        (state(BOX, BIG), GRL),
-        (state(BOX, BOX), GRL),
-        (state(BOX, SMALL), GRL),
-        (state(SMALL, E), TPL),
-        (state(SMALL, BIG), TPL),
-        (state(SMALL, BOX), TPL),
-        (state(SMALL, SMALL), TPL),
-    ]
+    let mut pairs = demo2();
+    for pair in &mut pairs {
+        if pair.0 == state(BIG, BIG) {
+            pair.1 = TCL;
+        }
+    }
+    pairs.insert(0, (state(E, BIG), TCR));
+    pairs
 }
 
 /// A random MDP with dense rows (independent uniforms, normalised).
@@ -188,4 +181,18 @@ pub fn random_demos<R: rand::Rng + ?Sized>(
             )
         })
         .collect()
+}
+
+/// A proptest configuration of `debug` cases in a debug build and `release` in a release
+/// build, with no failure persistence (the suites run from any directory).
+pub fn proptest_cases(debug: u32, release: u32) -> proptest::test_runner::Config {
+    proptest::test_runner::Config {
+        cases: if cfg!(debug_assertions) {
+            debug
+        } else {
+            release
+        },
+        failure_persistence: None,
+        ..proptest::test_runner::Config::default()
+    }
 }

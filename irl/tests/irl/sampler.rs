@@ -181,11 +181,7 @@ fn w_result(mdp: &Mdp, demos: &[(usize, usize)], seed: u64, refine_map: bool) ->
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: if cfg!(debug_assertions) { 48 } else { 256 },
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(proptest_cases(48, 256))]
     #[test]
     fn fast_sampler_follows_reference_on_random_mdps(
         n_states in 1usize..7,

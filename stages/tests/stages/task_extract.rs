@@ -141,21 +141,26 @@ fn qp_projection_equals_the_exact_simplex_projection_where_no_equality_applies()
     assert!((qp.p[g.0][g.1][e] - qp.p[t.0][t.1][e]).abs() < 1e-7);
 }
 
-#[test]
-fn conflicting_or_unknown_equalities_are_errors_naming_them() {
-    let params = json!({"equalities": [{"name": "left-right mirror",
-        "mirror": {"Left": "Right", "Right": "Left"}}]});
-    let err = run_kind(
+/// The error of extracting S1's transitions for the recycling task with `params`.
+fn extraction_error(params: &serde_json::Value) -> String {
+    run_kind(
         &ExtractTransitions,
         1,
-        &params,
+        params,
         &[
             ("network", vec![s1_network_json()]),
             ("task", vec![TASK_YAML.as_bytes().to_vec()]),
         ],
     )
     .unwrap_err()
-    .to_string();
+    .to_string()
+}
+
+#[test]
+fn conflicting_or_unknown_equalities_are_errors_naming_them() {
+    let params = json!({"equalities": [{"name": "left-right mirror",
+        "mirror": {"Left": "Right", "Right": "Left"}}]});
+    let err = extraction_error(&params);
     assert!(
         err.contains("declared twice") && err.contains("param `equalities`"),
         "{err}"
@@ -167,17 +172,7 @@ fn conflicting_or_unknown_equalities_are_errors_naming_them() {
         {"name": "grasp removes as often as it fails", "entries": [
             {"action": "GrL", "from": "(Box, E)", "to": "(E, E)"},
             {"action": "GrL", "from": "(Box, E)", "to": "(Box, E)"}]}]});
-    let err = run_kind(
-        &ExtractTransitions,
-        1,
-        &params,
-        &[
-            ("network", vec![s1_network_json()]),
-            ("task", vec![TASK_YAML.as_bytes().to_vec()]),
-        ],
-    )
-    .unwrap_err()
-    .to_string();
+    let err = extraction_error(&params);
     assert!(
         err.contains("touch like grasp") && err.contains("grasp removes as often"),
         "{err}"

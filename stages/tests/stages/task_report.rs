@@ -21,6 +21,18 @@ use stages::task::undemonstrated::Undemonstrated;
 const SVG: &str =
     "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"><text>net</text></svg>\n";
 
+/// The outputs of a learning stage `kind` (seed, params) on the model `tensor` and Demo1.
+fn learned(
+    kind: &dyn engine::StageKind,
+    seed: u64,
+    params: &serde_json::Value,
+    tensor: &[u8],
+) -> std::collections::BTreeMap<String, Vec<u8>> {
+    run_kind(kind, seed, params, &learning_inputs(tensor))
+        .unwrap()
+        .outputs
+}
+
 /// Every input the report takes, produced by the task stages on the S1 model (short
 /// chains) and, for the affordance half, small stand-ins.
 fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
@@ -37,25 +49,16 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     .unwrap()
     .outputs;
     let tensor = ex["tensor"].clone();
-    let t1 = run_kind(
-        &Table1,
-        2,
-        &json!({"steps": 300, "seeds": 1}),
-        &learning_inputs(&tensor),
-    )
-    .unwrap()
-    .outputs;
+    let t1 = learned(&Table1, 2, &json!({"steps": 300, "seeds": 1}), &tensor);
     let trials: Vec<Vec<u8>> = [0.0, 0.1]
         .iter()
         .map(|&r| {
-            run_kind(
+            learned(
                 &Fig9Trial,
                 3,
                 &json!({"error_rate": r, "trial": 0, "steps": 300}),
-                &learning_inputs(&tensor),
-            )
-            .unwrap()
-            .outputs["result"]
+                &tensor,
+            )["result"]
                 .clone()
         })
         .collect();
@@ -112,25 +115,21 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     )
     .unwrap()
     .outputs;
-    let un = run_kind(
+    let un = learned(
         &Undemonstrated,
         7,
         &json!({"steps": 300, "seeds": 1}),
-        &learning_inputs(&tensor),
-    )
-    .unwrap()
-    .outputs;
+        &tensor,
+    );
     let runs: Vec<Vec<u8>> = [0.0, 1.0]
         .iter()
         .map(|&level| {
-            run_kind(
+            learned(
                 &ExperimentationRun,
                 8,
                 &json!({"level": level, "repetition": 0, "episodes": 3, "steps": 300}),
-                &learning_inputs(&tensor),
-            )
-            .unwrap()
-            .outputs["result"]
+                &tensor,
+            )["result"]
                 .clone()
         })
         .collect();
