@@ -174,11 +174,14 @@ fn an_edit_of_irl_reruns_exactly_the_stages_that_run_birl() {
             moved.insert(stage.clone());
         }
     }
+    // The baseline's BIRL stages, and every sweep with a BIRL member (its items digest covers
+    // its members' keys): `eta_sensitivity/…/table1` moves `experiments.eta_sensitivity`.
     let top: BTreeSet<String> = expected
         .iter()
-        .filter(|s| !s.contains('/'))
-        .cloned()
-        .chain(["experiments.eta_sensitivity".to_string()])
+        .map(|s| match s.split_once('/') {
+            Some((sweep, _)) => format!("experiments.{sweep}"),
+            None => s.clone(),
+        })
         .collect();
     assert_eq!(moved, top);
     for f in files.iter().filter(|f| f.starts_with("results/")) {
