@@ -68,6 +68,46 @@ fn log_marginal_likelihoods_of_s1_and_s2() {
     assert!((l0 - -1827.4).abs() < 0.05, "empty: {l0}");
 }
 
+/// `reference/bdeu.py` computes the same three scores from the formula, in plain Python,
+/// sharing no code with the crate: they must agree to rounding.
+#[test]
+#[ignore = "needs the Baltazar trials (BALTAZAR_DATA=DIR holding affdata.tsv) and python3; run with --ignored"]
+fn bdeu_scores_equal_the_python_reference() {
+    let Some(d) = load() else {
+        return;
+    };
+    let Some(python) = testsupport::prerequisite::python3_with(&[]) else {
+        return;
+    };
+    let dir = baltazar_dir().unwrap();
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference/bdeu.py");
+    let out = std::process::Command::new(python)
+        .arg(script)
+        .args([dir.join("affdata.tsv"), dir.join("variables.tsv")])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let reference: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let bdeu1 = Score::Bdeu { ess: 1.0 };
+    let structures = [
+        ("S1", affordance::structure_s1(d.variables()).unwrap()),
+        ("S2", affordance::structure_s2(d.variables()).unwrap()),
+        ("empty", Dag::empty(8)),
+    ];
+    for (name, dag) in structures {
+        let ours = bdeu1.log_marginal_likelihood(&dag, &d).unwrap();
+        let theirs = reference[name].as_f64().unwrap();
+        assert!(
+            (ours - theirs).abs() <= 1e-9 * theirs.abs(),
+            "{name}: crate {ours}, reference/bdeu.py {theirs}"
+        );
+    }
+}
+
 #[test]
 #[ignore = "needs the Baltazar trials: BALTAZAR_DATA=DIR holding affdata.tsv; run with --ignored"]
 fn constrained_mcmc_leaves_color_isolated() {
@@ -105,14 +145,14 @@ fn constrained_mcmc_leaves_color_isolated() {
         );
         assert!(r.edge_posterior[v][color] == 0.0, "Color is a root");
     }
-    // docs/modelling.md §1: Action is a parent of HandVel and Contact (posterior 1.0
-    // in an independent numpy implementation). Other arcs, e.g. Shape -> ObjHandVel, shift between
-    // Markov-equivalent orientations and depend on the run.
+    // docs/modelling.md §1: Action is a parent of HandVel and Contact (in S1 and S2 alike).
+    // Other arcs, e.g. Shape -> ObjHandVel, shift between Markov-equivalent orientations and
+    // depend on the run.
     let p = |a: &str, b: &str| r.edge_posterior[d.var_index(a).unwrap()][d.var_index(b).unwrap()];
     assert!(p("Action", "HandVel") > 0.95);
     assert!(p("Action", "Contact") > 0.95);
-    // An independent numpy implementation's most frequent constrained sample reached
-    // -1313.3; S1 has -1322.1.
+    // Regression bounds from long runs of this sampler: the MAP reaches -1313.35 or better,
+    // and the most frequent graph beats S1 (-1322.1, checked against reference/bdeu.py above).
     let bdeu1 = Score::Bdeu { ess: 1.0 };
     let mf = bdeu1
         .log_marginal_likelihood(&r.most_frequent_dag, &d)

@@ -9,5 +9,6 @@ mod common;
 mod explore;
 mod io_files;
 mod mdp_solvers;
+mod reference;
 mod sampler;
 mod table1;

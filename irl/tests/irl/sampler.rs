@@ -229,7 +229,7 @@ fn same_seed_same_result_and_mean_matches_samples() {
 }
 
 /// A 3-state, 2-action MDP; rewards on {-1, -0.5, 0, 0.5, 1}^3 (125 points).
-fn tiny_mdp() -> Mdp {
+pub(crate) fn tiny_mdp() -> Mdp {
     Mdp::new(
         0.8,
         vec![
@@ -250,7 +250,12 @@ fn tiny_mdp() -> Mdp {
 
 /// The exact posterior over the grid: Q* by value iteration (not the sampler's policy
 /// iteration), softmax likelihood written out here, normalised over every grid point.
-fn exact_posterior(mdp: &Mdp, demos: &[(usize, usize)], eta: f64, values: &[f64]) -> Vec<f64> {
+pub(crate) fn exact_posterior(
+    mdp: &Mdp,
+    demos: &[(usize, usize)],
+    eta: f64,
+    values: &[f64],
+) -> Vec<f64> {
     let n = mdp.n_states();
     let points = values.len().pow(n as u32);
     let mut log_post = Vec::with_capacity(points);
@@ -273,7 +278,7 @@ fn exact_posterior(mdp: &Mdp, demos: &[(usize, usize)], eta: f64, values: &[f64]
 }
 
 /// Index of a grid reward in the enumeration order of [`exact_posterior`].
-fn grid_index(r: &[f64], values: &[f64]) -> usize {
+pub(crate) fn grid_index(r: &[f64], values: &[f64]) -> usize {
     r.iter()
         .enumerate()
         .map(|(x, v)| {
@@ -298,7 +303,7 @@ fn visit_frequencies(result: &irl::BirlResult, values: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-fn total_variation(p: &[f64], q: &[f64]) -> f64 {
+pub(crate) fn total_variation(p: &[f64], q: &[f64]) -> f64 {
     0.5 * p.iter().zip(q).map(|(a, b)| (a - b).abs()).sum::<f64>()
 }
 
