@@ -359,6 +359,49 @@ stages:
         x: params.task
         aggregate: mean
         title: "Fig. 7: P(goal from (Box, ball)) of the learned policy, per mapping"
+  # Table I and Fig. 7 against the BIRL settings the paper does not give: the discount
+  # gamma, the reward grid's step delta and the chain length (the sweep `birl_sensitivity`).
+  birl_table1:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.birl_sensitivity.table1.metrics
+    params:
+      sweep: birl_sensitivity
+      points: ${experiments.birl_sensitivity.points}
+      stage: table1
+      about: >-
+        The paper gives no discount, reward grid or chain length; this pipeline uses
+        gamma = 0.9, delta = 0.1 and 3,000 proposals (chosen, docs/modelling.md section 5).
+        Each member runs Table I with one combination of the three on the same world model
+        and counts, over 20 derived BIRL seeds, how often Exp. 1 is optimal in all 15 states
+        and Exp. 2 equals the paper's Learned2.
+      columns: [exp1_seeds_passing, exp2_seeds_passing]
+      heatmap:
+        metric: exp2_seeds_passing
+        x: params.gamma
+        y: params.steps
+        aggregate: mean
+        title: "Table I, Exp. 2: derived BIRL seeds (of 20) passing, mean over delta"
+  birl_fig7:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.birl_sensitivity.fig7.metrics
+    params:
+      sweep: birl_sensitivity
+      points: ${experiments.birl_sensitivity.points}
+      stage: fig7
+      about: >-
+        Fig. 7 under the same combinations: the exact probability that the learned policy
+        (Table I's Exp. 1, seed of the stage) reaches the goal from (Box, ball), beside the
+        best any policy reaches in that world.
+      columns: [exact_success, best_success]
+      decimals: 3
+      heatmap:
+        metric: exact_success
+        x: params.gamma
+        y: params.steps
+        aggregate: mean
+        title: "Fig. 7: P(goal from (Box, ball)) of the learned policy, mean over delta"
   report:
     uses: report
     inputs:
@@ -401,6 +444,8 @@ stages:
       table1_sweep_svg: table1_sensitivity.heatmap_svg
       mapping_table1: mapping_table1.markdown
       mapping_fig7: mapping_fig7.markdown
+      birl_table1: birl_table1.markdown
+      birl_fig7: birl_fig7.markdown
 
 # Sweeps (`pipeline exp run NAME`, `pipeline exp show NAME`): every combination of the grid
 # is a member experiment, the pipeline run with those overrides, kept under
@@ -425,4 +470,12 @@ experiments:
         - datasets/recycling/task-displaced-stays.yaml
         - datasets/recycling/task-ball-put-back.yaml
     # Fig. 9 is left out: 1,100 BIRL trials per member would double the run.
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]
+  birl_sensitivity:
+    doc: Table I and Fig. 7 against the discount, the reward grid step and the chain length
+    grid:
+      params.gamma: [0.5, 0.9, 0.99]
+      params.delta: [0.05, 0.1, 0.5]
+      params.steps: [300, 3000]
+    # Fig. 9 is left out: 1,100 BIRL trials per member would be 18 times Fig. 9's cost.
     metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]

@@ -157,6 +157,14 @@ impl Stage for Report {
             "Fig. 7 under other readings of the effect→outcome mapping (a sweep's Markdown)",
         ),
         input(
+            "birl_table1",
+            "Table I against the discount, the reward grid step and the chain length (a sweep's Markdown)",
+        ),
+        input(
+            "birl_fig7",
+            "Fig. 7 against the discount, the reward grid step and the chain length (a sweep's Markdown)",
+        ),
+        input(
             "undemonstrated",
             "states left out of the demonstration (undemonstrated.markdown)",
         ),
@@ -1377,6 +1385,15 @@ fn second_half_sections(
     );
     section(out, ctx, "mapping_table1", 3)?;
     section(out, ctx, "mapping_fig7", 3)?;
+    out.push_str("### 4.5 Table I and Fig. 7 against γ, δ and the chain length\n\n");
+    out.push_str(
+        "The discount γ = 0.9, the reward grid step δ = 0.1 and the chain length of 3,000 \
+         proposals are not given by the paper (*chosen*); the sweep `birl_sensitivity` runs \
+         Table I and Fig. 7 at every combination of γ ∈ {0.5, 0.9, 0.99}, δ ∈ {0.05, 0.1, \
+         0.5} and 300 or 3,000 proposals on the same world model.\n\n",
+    );
+    section(out, ctx, "birl_table1", 3)?;
+    section(out, ctx, "birl_fig7", 3)?;
 
     out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
     figure(
