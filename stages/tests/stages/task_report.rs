@@ -234,6 +234,14 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
             "mapping_fig7",
             b("# Fig. 7 per mapping\n\nThe goal in 0.455 of the rollouts.\n"),
         ),
+        (
+            "birl_table1",
+            b("# Table I per BIRL setting\n\nExp. 2 fails at gamma 0.5.\n"),
+        ),
+        (
+            "birl_fig7",
+            b("# Fig. 7 per BIRL setting\n\nThe goal in 0.455 at gamma 0.9.\n"),
+        ),
         ("undemonstrated", vec![un["markdown"].clone()]),
         ("undemonstrated_summary", vec![un["summary"].clone()]),
         ("fig7", vec![f7["markdown"].clone()]),
@@ -252,7 +260,7 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     ]
 }
 
-const SECTIONS: [&str; 15] = [
+const SECTIONS: [&str; 16] = [
     "## Summary: the paper beside this run",
     "## 1. Affordance network",
     "## 2. Action recognition",
@@ -262,6 +270,7 @@ const SECTIONS: [&str; 15] = [
     "### 4.2 Table I over η, refine_map and pipeline seed",
     "### 4.3 Undemonstrated states",
     "### 4.4 Table I and Fig. 7 under other readings of the mapping",
+    "### 4.5 Table I and Fig. 7 against γ, δ and the chain length",
     "## 5. Fig. 7: the learned policy executed",
     "## 6. Fig. 9: sensitivity to recognition errors",
     "### 6.1 Fig. 9 under both error models",
