@@ -1,4 +1,4 @@
-"""Reads the Fig. 9 table the paper pipeline publishes (results/fig9/fig9.csv) and writes a
+"""Reads a Fig. 9 table (the `fig9` stage's output `csv`, fig9.csv) and writes a
 short Markdown check of the paper's statement: about 1 % wrong actions at recognition error
 rates up to 15 %. Standard library only; run by the `command` stage in examples/command.yaml.
 

@@ -86,7 +86,11 @@ fn context(what: impl std::fmt::Display, e: &dyn std::error::Error) -> CliError 
     let mut message = format!("{what}: {e}");
     let mut source = e.source();
     while let Some(s) = source {
-        message.push_str(&format!(": {s}"));
+        // An error that prints its cause already (`file: No such file ...`) is not repeated.
+        let text = s.to_string();
+        if !message.contains(&text) {
+            message.push_str(&format!(": {text}"));
+        }
         source = s.source();
     }
     CliError::Usage(message)

@@ -67,7 +67,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     }
     if !missing.stages.is_empty() && !g.quiet {
         eprintln!(
-            "note: no metrics available for {} (their objects are not in the store; `pipeline run` restores them)",
+            "note: no metrics available for {} (their objects are not in this store: nothing computed them here yet; `pipeline run` computes them, or restores them from a remote with --remote)",
             missing.stages.join(", ")
         );
     }

@@ -83,11 +83,34 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
     Ok((ws, overrides, meta))
 }
 
+/// For the commands that read an experiment (status, verify, show, ...): `--exp NAME` of an
+/// experiment that was never run is a mistake (a typo, most often), not an empty view.
+fn existing(g: &Global, ws: &Workspace, meta: Option<&ExperimentMeta>) -> Result<(), CliError> {
+    let (Some(name), true, None) = (&g.exp, g.set.is_empty(), meta) else {
+        return Ok(());
+    };
+    if ws.lock_file.exists() {
+        return Ok(());
+    }
+    let base = ws.for_baseline();
+    let names: Vec<String> = engine::record::experiment::list(&base)
+        .map(|l| l.into_iter().map(|e| e.meta.name).collect())
+        .unwrap_or_default();
+    let hint = engine::base::names::nearest(name, names.iter().map(String::as_str))
+        .map(|c| format!(" (did you mean `{c}`?)"))
+        .unwrap_or_default();
+    Err(CliError::usage(format!(
+        "no experiment `{name}`{hint}; `pipeline exp list` lists them, and `pipeline run --exp \
+         {name} --set KEY=VALUE` runs a new one"
+    )))
+}
+
 /// Loads the pipeline file named by the global flags, with the overrides of the selected
 /// view (see [`view`]): the whole pipeline.
 pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), CliError> {
     let mut phases = engine::base::timing::Phases::start();
-    let (ws, overrides, _) = view(g)?;
+    let (ws, overrides, meta) = view(g)?;
+    existing(g, &ws, meta.as_ref())?;
     phases.mark("workspace");
     let plan = engine::plan::load(&ws.pipeline_file, reg, &overrides, g.plan_options())
         .map_err(EngineError::Pipeline)?;
@@ -100,6 +123,7 @@ pub fn load<'r>(g: &Global, reg: &'r Registry) -> Result<(Workspace, Plan<'r>), 
 /// sweep member, or `pipeline run STAGE --exp NAME`) is planned for those stages.
 pub fn recorded_view(g: &Global) -> Result<(Workspace, Vec<String>, PlanScope), CliError> {
     let (ws, overrides, meta) = view(g)?;
+    existing(g, &ws, meta.as_ref())?;
     let scope = match meta {
         Some(m) if !m.targets.is_empty() => PlanScope::Targets(m.targets),
         _ => PlanScope::All,

@@ -90,6 +90,15 @@ fn load_network(g: &Global, reg: &Registry, source: &str) -> Result<bayesnet::Ne
         )));
     }
     let (ws, plan) = load(g, reg)?;
+    let stage = source.split(['.', '[']).next().unwrap_or(source);
+    if plan.stage_index(stage).is_none() {
+        // `nope.bif` reads as STAGE.OUTPUT too, but a missing file is the likelier mistake.
+        return Err(CliError::usage(format!(
+            "--network {source}: no such file, and no stage `{stage}` for a pipeline \
+             artifact STAGE.OUTPUT (give a .bif or .json file, or an artifact such as \
+             affordances.network)"
+        )));
+    }
     let target = engine::ops::show::find(&ws, &plan, source)?;
     let bytes = engine::ops::show::read(&ws, &target)?;
     let text = String::from_utf8(bytes).map_err(|_| {

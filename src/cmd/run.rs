@@ -125,7 +125,17 @@ fn print_report(
             );
         }
         line += &format!(" in {:.0} ms", report.duration_ms);
-        let rel = |p: &std::path::Path| p.strip_prefix(&ws.dir).unwrap_or(p).display().to_string();
+        // Paths as the user can open them: from the current directory (`-f examples/x.yaml`
+        // publishes into examples/results/), else from the workspace.
+        let cwd = std::env::current_dir().ok();
+        let rel = |p: &std::path::Path| {
+            cwd.as_deref()
+                .and_then(|c| p.strip_prefix(c).ok())
+                .or_else(|| p.strip_prefix(&ws.dir).ok())
+                .unwrap_or(p)
+                .display()
+                .to_string()
+        };
         if let Some(p) = report.remote.as_ref().and_then(|r| r.pushed.as_ref()) {
             line += &format!(
                 "; pushed {} objects and {} run-cache entries ({})",

@@ -266,6 +266,7 @@ pub fn overlay(
     curves: &[Curve],
 ) -> Result<(Vec<u8>, Vec<u8>), String> {
     let mut chart = figures::LineChart::new(title, x_label, y_label);
+    chart.legend = emptiest_corner(curves);
     let palette = figures::palette();
     for (i, (name, pts)) in curves.iter().enumerate() {
         let points = pts
@@ -281,6 +282,45 @@ pub fn overlay(
         .render_png(chart.size.0, chart.size.1)
         .map_err(|e| e.to_string())?;
     Ok((svg.into_bytes(), png))
+}
+
+/// The corner of the plot the legend covers least data in: the quarter of the data's range
+/// (points with their error bars) holding the fewest points, upper right first on a tie.
+fn emptiest_corner(curves: &[Curve]) -> figures::LegendPosition {
+    use figures::LegendPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+    let pts: Vec<(f64, f64, f64)> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let range = |f: &dyn Fn(&(f64, f64, f64)) -> (f64, f64)| {
+        pts.iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+                (lo.min(a), hi.max(b))
+            })
+    };
+    let (x0, x1) = range(&|&(x, _, _)| (x, x));
+    let (y0, y1) = range(&|&(_, y, se)| (y - se.abs(), y + se.abs()));
+    let (xm, ym) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let count = |right: bool, upper: bool| {
+        pts.iter()
+            .filter(|&&(x, y, se)| {
+                let in_x = if right { x >= xm } else { x <= xm };
+                let in_y = if upper {
+                    y + se.abs() >= ym
+                } else {
+                    y - se.abs() <= ym
+                };
+                in_x && in_y
+            })
+            .count()
+    };
+    [
+        (UpperRight, count(true, true)),
+        (UpperLeft, count(false, true)),
+        (LowerRight, count(true, false)),
+        (LowerLeft, count(false, false)),
+    ]
+    .into_iter()
+    .min_by_key(|&(_, n)| n)
+    .map_or(UpperRight, |(c, _)| c)
 }
 
 /// The `sweep_summary` kind: a sweep's members' metrics → a table of every member, a table

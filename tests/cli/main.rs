@@ -26,6 +26,7 @@ mod noop;
 mod remote_http;
 mod remote_s3;
 mod ros2;
+mod rough_edges;
 mod safety;
 mod science_cli;
 mod slurm;

@@ -24,13 +24,38 @@ pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
     // would make every result private).
     let mut tmp = tempfile::Builder::new()
-        .prefix(".pipeline-tmp-")
+        .prefix(TEMP_PREFIX)
         .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
         .tempfile_in(dir)
         .map_err(io)?;
     tmp.write_all(bytes).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
+}
+
+/// The prefix of [`write_beside`]'s temp files.
+pub const TEMP_PREFIX: &str = ".pipeline-tmp-";
+
+/// Every temp file of [`write_beside`] below `dir` (recursively, in path order): what a
+/// write killed before its rename leaves behind. Symlinks are not followed.
+pub fn stray_temp_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let Ok(t) = e.file_type() else { continue };
+            if t.is_dir() {
+                todo.push(e.path());
+            } else if e.file_name().to_string_lossy().starts_with(TEMP_PREFIX) {
+                out.push(e.path());
+            }
+        }
+    }
+    out.sort();
+    out
 }
 
 #[cfg(test)]

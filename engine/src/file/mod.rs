@@ -242,8 +242,48 @@ pub fn parse_yaml<T: serde::de::DeserializeOwned>(
                 message = stripped.to_string();
             }
         }
+        let (pos, message) = plain_yaml_error(text, pos, message);
         PipelineError::new(file, pos, message)
     })
+}
+
+/// The YAML library's messages a user meets most, in the project's words: a tab in the
+/// indentation (which the library may notice only at the end of the line before, in its
+/// terms) at the tab itself; a duplicate key without the library's configuration hint.
+fn plain_yaml_error(text: &str, pos: Option<Pos>, message: String) -> (Option<Pos>, String) {
+    if message.contains("tabs ") || message.contains("a tab") {
+        let from = pos.map_or(1, |p| p.line as usize);
+        let tab = text
+            .lines()
+            .enumerate()
+            .skip(from - 1)
+            .take(2)
+            .find_map(|(i, l)| {
+                let indent = &l[..l.len() - l.trim_start().len()];
+                indent.find('\t').map(|c| (i + 1, c + 1))
+            });
+        if let Some((line, col)) = tab {
+            let at = Pos {
+                line: line as u32,
+                col: col as u32,
+            };
+            return (
+                Some(at),
+                "a tab in the indentation; YAML indents with spaces only".to_string(),
+            );
+        }
+    }
+    if let Some(rest) = message.strip_prefix("duplicate mapping key: ") {
+        let key = rest
+            .split(", set DuplicateKeyPolicy")
+            .next()
+            .unwrap_or(rest);
+        return (
+            pos,
+            format!("duplicate key `{key}`: a mapping names each key once"),
+        );
+    }
+    (pos, message)
 }
 
 /// Parses one `--set` value as a YAML scalar or flow value (`3`, `0.5`, `[1, 2]`, `abc`).

@@ -2,12 +2,13 @@
 //! (text or `--json`): [`run`], [`sweep`] (`exp run SWEEP`), [`status`], [`verify`],
 //! [`show`], [`dag`], [`gc`], [`transfer`] (push, pull), [`promote`] (`exp promote`),
 //! [`noop`] (the no-op fast path of run and status) and [`exp`] (experiment rows, `exp diff`,
-//! the data `exp plot` draws).
+//! the data `exp plot` draws); [`pending`] settles what an interrupted promote or write left.
 
 pub mod dag;
 pub mod exp;
 pub mod gc;
 pub mod noop;
+pub mod pending;
 pub mod promote;
 pub mod run;
 pub mod show;

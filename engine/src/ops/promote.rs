@@ -4,7 +4,10 @@
 //! overridden value (comments, order and layout stay as they are); then the rewritten file,
 //! planned without overrides, must give exactly the experiment's plan (every instance's
 //! label, params, seed and inputs), or nothing is written. Only then are `results/`, the lock
-//! and the pipeline file replaced (the lock is the experiment's, which describes that plan).
+//! and the pipeline file replaced (the lock is the experiment's, which describes that plan),
+//! under the workspace lock and between a marker's write and its removal, so that an
+//! interrupted promote is finished or rolled back by the next command
+//! ([`crate::ops::pending`]).
 //!
 //! An override that cannot be written exactly is refused with the reason: a key inside a
 //! mapping param (`affordances.mcmc.steps`), a param that the file does not write (it was
@@ -14,6 +17,7 @@ use crate::base::atomic::write_beside;
 use crate::base::pos::Pos;
 use crate::file::{PipelineError, RawPipeline, parse_override_value, parse_yaml};
 use crate::kind::registry::Registry;
+use crate::ops::pending;
 use crate::plan::{Plan, PlanOptions, plan_from_text};
 use crate::record::experiment::ExperimentMeta;
 use crate::record::publish::publish_stage;
@@ -22,6 +26,7 @@ use crate::store::error::EngineError;
 use crate::store::lock::{Lock, is_group};
 use crate::store::locks::read_lock;
 use crate::store::workspace::Workspace;
+use crate::store::wslock::lock_workspace;
 use serde::Serialize;
 use std::path::Path;
 
@@ -218,8 +223,23 @@ fn same_plan(a: &Plan, b: &Plan) -> Result<(), String> {
 }
 
 /// Promotes experiment `name` of workspace `ws` (the baseline view), which must be a
-/// complete run of the whole pipeline; see [`promote`].
+/// complete run of the whole pipeline; see [`promote`]. Holds the workspace lock, so that no
+/// run rewrites the lock or `results/` under it, and settles an earlier interrupted
+/// promote first ([`crate::ops::pending`]).
 pub fn promote_named(
+    ws: &Workspace,
+    registry: &Registry,
+    name: &str,
+    options: PlanOptions,
+    notice: &mut dyn FnMut(&str),
+) -> Result<PromoteReport, EngineError> {
+    let _lock = lock_workspace(ws, notice)?;
+    pending::settle_locked(ws, registry, options, notice)?;
+    promote_unlocked(ws, registry, name, options)
+}
+
+/// [`promote_named`] for a caller that holds the workspace lock.
+pub(crate) fn promote_unlocked(
     ws: &Workspace,
     registry: &Registry,
     name: &str,
@@ -295,6 +315,16 @@ pub fn promote(
             blocks.push((st, b.clone()));
         }
     }
+    // From here on several files change: the marker makes an interruption visible to the
+    // next command (an earlier marker of this promote keeps the state before it began).
+    let marker = pending::PromoteMarker {
+        experiment: meta.name.clone(),
+        pipeline_text: text.clone(),
+        lock_text: std::fs::read_to_string(&ws.lock_file).ok(),
+    };
+    if pending::interrupted_promote(ws).as_deref() != Some(meta.name.as_str()) {
+        pending::write_marker(ws, &marker)?;
+    }
     let mut published = Vec::new();
     for (st, b) in &blocks {
         published.extend(publish_stage(
@@ -320,6 +350,7 @@ pub fn promote(
     if new_text != text {
         write_beside(&ws.pipeline_file, new_text.as_bytes())?;
     }
+    pending::clear_marker(ws)?;
     Ok(PromoteReport {
         edits: edits
             .iter()

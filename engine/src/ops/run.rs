@@ -137,6 +137,7 @@ pub fn run_pipeline<'r>(
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunOutcome<'r>, EngineError> {
+    crate::ops::pending::settle(ws, reg, req.plan, notice)?;
     let noop = crate::ops::noop::run_request(reg, ws, &req);
     if let Some(noop) = noop
         && let Some(replayed) = crate::ops::noop::replay(ws, noop, req.options.jobs, sink, notice)
@@ -166,6 +167,21 @@ pub fn run_pipeline<'r>(
     })
 }
 
+/// Refuses to run a plan whose pipeline file changed between planning and taking the
+/// workspace lock (an `exp promote` that held the lock rewrote it): the run would write a
+/// lock and `results/` for the file as it was.
+fn unchanged_while_waiting(ws: &Workspace, plan: &Plan) -> Result<(), EngineError> {
+    match std::fs::read_to_string(&ws.pipeline_file) {
+        Ok(now) if now != plan.text && ws.pipeline_file_name() == plan.file => {
+            Err(EngineError::Failed(format!(
+                "{} changed while this run waited for the workspace lock (another command                  rewrote it, e.g. `pipeline exp promote`); nothing was run: run again to run                  the file as it is now",
+                plan.file
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Runs the pipeline in its workspace (the baseline's, or an experiment's view of it: then
 /// the lock, results and run record are the experiment's, and `experiment.yaml` and
 /// `metrics.json` are written too). `notice` receives human notices (waiting for the
@@ -192,6 +208,7 @@ pub fn run(
     }
 
     let _lock = lock_workspace(ws, notice)?;
+    unchanged_while_waiting(ws, plan)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
     phases.mark("open");

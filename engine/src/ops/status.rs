@@ -130,7 +130,7 @@ pub fn diff_reasons(
     }
     if let Some(inputs) = inputs {
         for input in &i.inputs {
-            let src = plan.sources_text(&input.sources);
+            let src = brief_sources(plan, &input.sources);
             match (old.inputs.get(&input.name), inputs.get(&input.name)) {
                 (Some(x), Some(y)) if x != y => match input.sources.as_slice() {
                     [Source::File { .. }] => out.push(format!("input `{src}` changed")),
@@ -147,6 +147,21 @@ pub fn diff_reasons(
         }
     }
     out
+}
+
+/// The sources of an input for a reason line: all of them when few, else a count and the
+/// first few (a `many` input reading a sweep has one source per member: 132 for the η sweep).
+fn brief_sources(plan: &Plan, sources: &[Source]) -> String {
+    const SHOWN: usize = 3;
+    if sources.len() <= SHOWN + 1 {
+        return plan.sources_text(sources);
+    }
+    format!(
+        "{} sources: {}, … and {} more",
+        sources.len(),
+        plan.sources_text(&sources[..SHOWN]),
+        sources.len() - SHOWN
+    )
 }
 
 /// Differences between two param trees, named by dotted path (`mcmc.steps`).

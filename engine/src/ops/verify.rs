@@ -388,6 +388,7 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
             check_results(ws, st, r, &store, &mut problems);
         }
     }
+    interrupted(ws, &mut problems);
     let _ = store.save_stat_cache();
     Ok(VerifyReport {
         ok: problems.is_empty(),
@@ -397,6 +398,32 @@ pub fn verify(ws: &Workspace, plan: &Plan) -> Result<VerifyReport, EngineError> 
         objects_checked: objects,
         problems,
     })
+}
+
+/// What an interrupted command left ([`crate::ops::pending`]): a promote's marker, temp
+/// files under `results/`. The next `pipeline run` settles both.
+fn interrupted(ws: &Workspace, problems: &mut Vec<Problem>) {
+    if let Some(name) = crate::ops::pending::interrupted_promote(ws) {
+        problems.push(problem(
+            "exp promote",
+            None,
+            None,
+            format!(
+                "`exp promote {name}` was interrupted; the next `pipeline run` (or `exp promote`, `exp rm`) finishes it or rolls it back"
+            ),
+        ));
+    }
+    for p in crate::ops::pending::stray_results(ws) {
+        let shown = p.strip_prefix(&ws.dir).unwrap_or(&p).display().to_string();
+        problems.push(problem(
+            "results",
+            None,
+            None,
+            format!(
+                "stray temp file {shown}, left by an interrupted write; the next `pipeline run` removes it"
+            ),
+        ));
+    }
 }
 
 /// A matrix stage's output digests as its items (the records) give them.

@@ -731,6 +731,8 @@ impl<'r, 'a> Resolver<'r, 'a> {
             ));
         };
         let source = if text.contains('/') {
+            super::published::check_not_published(self.base, &text, self.raw, self.registry)
+                .map_err(|e| self.err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key)))?;
             Source::File {
                 path: self.base.join(&text),
                 text,

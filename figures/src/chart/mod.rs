@@ -35,6 +35,9 @@ pub enum LegendPosition {
     /// Upper right corner (the default).
     #[default]
     UpperRight,
+    /// Right edge, halfway up (free where curves fall from the upper left to the lower
+    /// right, and where an annotation is labelled at the top).
+    MiddleRight,
     /// Lower left corner.
     LowerLeft,
     /// Lower right corner.
@@ -48,6 +51,7 @@ impl LegendPosition {
         match self {
             LegendPosition::UpperLeft => Some(SeriesLabelPosition::UpperLeft),
             LegendPosition::UpperRight => Some(SeriesLabelPosition::UpperRight),
+            LegendPosition::MiddleRight => Some(SeriesLabelPosition::MiddleRight),
             LegendPosition::LowerLeft => Some(SeriesLabelPosition::LowerLeft),
             LegendPosition::LowerRight => Some(SeriesLabelPosition::LowerRight),
             LegendPosition::Hidden => None,

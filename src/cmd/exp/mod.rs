@@ -136,7 +136,7 @@ pub fn main(g: &Global, reg: &Registry, c: Command) -> CmdResult {
         Command::Show(a) => table::show(g, reg, a),
         Command::Diff(a) => table::diff(g, reg, a),
         Command::Plot(a) => plot::plot(g, reg, a),
-        Command::Rm(a) => rm(g, a),
+        Command::Rm(a) => rm(g, reg, a),
         Command::Promote(a) => promote(g, reg, a),
     }
 }
@@ -244,7 +244,7 @@ fn rel(ws: &Workspace, p: &Path) -> String {
     p.strip_prefix(&ws.dir).unwrap_or(p).display().to_string()
 }
 
-fn rm(g: &Global, a: RmArgs) -> CmdResult {
+fn rm(g: &Global, reg: &Registry, a: RmArgs) -> CmdResult {
     no_overrides(g, "rm")?;
     if a.names.is_empty() {
         return Err(CliError::usage(
@@ -252,15 +252,13 @@ fn rm(g: &Global, a: RmArgs) -> CmdResult {
         ));
     }
     let ws = base_workspace(g)?;
-    let mut removed = Vec::new();
-    for n in &a.names {
-        if n == "baseline" {
-            return Err(CliError::usage(
-                "the baseline is the pipeline file as written; it cannot be removed (`pipeline exp promote NAME` replaces it)",
-            ));
-        }
-        removed.extend(engine::record::experiment::remove(&ws, n)?);
+    if a.names.iter().any(|n| n == "baseline") {
+        return Err(CliError::usage(
+            "the baseline is the pipeline file as written; it cannot be removed (`pipeline exp promote NAME` replaces it)",
+        ));
     }
+    let removed =
+        engine::ops::exp::remove(&ws, reg, &a.names, g.plan_options(), &mut note_sink(g))?;
     if g.json {
         print_json(&serde_json::json!({"removed": removed}));
     } else if !g.quiet {
@@ -276,7 +274,13 @@ fn rm(g: &Global, a: RmArgs) -> CmdResult {
 fn promote(g: &Global, reg: &Registry, a: PromoteArgs) -> CmdResult {
     no_overrides(g, "promote")?;
     let ws = base_workspace(g)?;
-    let report = engine::ops::promote::promote_named(&ws, reg, &a.name, g.plan_options())?;
+    let report = engine::ops::promote::promote_named(
+        &ws,
+        reg,
+        &a.name,
+        g.plan_options(),
+        &mut note_sink(g),
+    )?;
     if g.json {
         print_json(&report);
     } else if !g.quiet {

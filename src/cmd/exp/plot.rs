@@ -127,7 +127,11 @@ fn plot_heatmap(g: &Global, reg: &Registry, ws: &Workspace, a: &PlotArgs) -> Cmd
         .output
         .clone()
         .unwrap_or_else(|| ws.experiments_dir().join(sweep_name));
-    let stem = format!("heatmap-{}", a.metric);
+    // One file set per aggregate, so that `--aggregate max` does not overwrite the mean's.
+    let stem = match a.aggregate.as_str() {
+        "mean" => format!("heatmap-{}", a.metric),
+        other => format!("heatmap-{}-{}", a.metric, other.replace([':', '/'], "-")),
+    };
     let drawing = |e: String| CliError::failed(format!("heat map: {e}"));
     let svg = heat.render_svg().map_err(|e| drawing(e.to_string()))?;
     let png = heat

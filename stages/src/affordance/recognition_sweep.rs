@@ -384,11 +384,12 @@ fn chart(s: &SensitivitySummary, p: &SensitivityParams, axis: &str, x_label: &st
     )
     .x_range(lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
     .y_range(0.0, (110.0 * top).ceil().max(20.0));
-    // Errors grow with noise (left is free) and fall with speed (right is free).
+    // Errors grow with noise (the upper left is free) and fall with speed (the right is
+    // free below the calibrated default's label, which sits at the top).
     c.legend = if axis == "noise" {
         LegendPosition::UpperLeft
     } else {
-        LegendPosition::UpperRight
+        LegendPosition::MiddleRight
     };
     let actions = rows.first().map(|r| r.actions.clone()).unwrap_or_default();
     let markers = [

@@ -500,9 +500,6 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
         Metric::Correct => LegendPosition::LowerRight,
         Metric::Loss => LegendPosition::UpperRight,
     };
-    if let (Metric::Correct, Some(l)) = (metric, s.levels.first()) {
-        c = c.y_range(0.0, l.scored as f64 + 0.5);
-    }
     let markers = [
         Marker::Circle,
         Marker::Square,
@@ -510,6 +507,7 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
         Marker::Diamond,
         Marker::Cross,
     ];
+    let mut lowest = f64::INFINITY;
     for (i, l) in s.levels.iter().enumerate() {
         let (values, sds) = match metric {
             Metric::Correct => (&l.mean_correct, &l.sd_correct),
@@ -523,7 +521,11 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
                 Some(i) => Point::with_sd(k as f64, v, i.half_width()),
                 None => Point::new(k as f64, v),
             })
-            .collect();
+            .collect::<Vec<Point>>();
+        lowest = points
+            .iter()
+            .map(|p| p.y - p.sd.unwrap_or(0.0))
+            .fold(lowest, f64::min);
         c = c.with_series(
             Series::new(
                 format!("inaccuracy level {} ({} runs)", l.level, l.runs),
@@ -536,6 +538,13 @@ fn chart(s: &ExperimentationSummary, metric: Metric) -> LineChart {
                 markers[i % markers.len()]
             }),
         );
+    }
+    if let (Metric::Correct, Some(l)) = (metric, s.levels.first()) {
+        // Fitted to the curves and their bands (whole states), with a third of the height
+        // free below them for the legend in the lower right.
+        let top = l.scored as f64 + 0.5;
+        let low = lowest.min(top - 1.0).floor();
+        c = c.y_range((low - (top - low) / 2.0).max(0.0).floor(), top);
     }
     c
 }

@@ -17,8 +17,9 @@ use std::collections::BTreeMap;
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     pub name: String,
-    /// done, partial, failed, stale (the lock no longer matches the pipeline file), or
-    /// missing (the baseline without a lock).
+    /// done, partial, failed, stale (the lock no longer matches the pipeline file),
+    /// missing (the baseline without a lock), or not run here (the baseline's lock is
+    /// complete but this store holds none of its outputs: a fresh clone or `pipeline init`).
     pub state: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sweep: Option<String>,
@@ -106,8 +107,14 @@ fn baseline_row(
         .filter(|s| s.group.is_none())
         .all(|s| lock.stage(&s.name).is_some());
     let (metrics, _) = crate::record::metrics::from_lock(&lock, store, &ws.results_dir);
+    let computed_here = lock
+        .plain_stages()
+        .flat_map(|(_, b)| b.outputs.values())
+        .any(|d| store.contains(d));
     let state = if stale {
         "stale"
+    } else if complete && !computed_here {
+        "not run here"
     } else if complete {
         "done"
     } else {
