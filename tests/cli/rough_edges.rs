@@ -89,7 +89,8 @@ fn another_pipelines_published_result_is_refused_with_the_way_out() {
 /// A nap whose length is a shared param, and a published result after it.
 const NAP: &str = r#"version: 1
 seed: 3
-params: {ms: 2500}
+params:
+  ms: 2500
 stages:
   nap:
     uses: sleep
@@ -136,7 +137,7 @@ fn exp_promote_waits_for_a_running_baseline_instead_of_being_overwritten() {
         String::from_utf8_lossy(&run.stderr)
     );
     // The promote came last: the file, its lock and results/ all say ms = 0.
-    assert!(w.read("pipeline.yaml").contains("params: {ms: 0}"));
+    assert!(w.read("pipeline.yaml").contains("  ms: 0\n"));
     w.ok(&["verify"]);
     let r = w.ok(&["--json", "run"]).json();
     assert_eq!(r["executed"], 0, "{r}");
@@ -168,7 +169,7 @@ fn a_run_planned_before_a_promote_took_the_lock_refuses_to_write_the_old_file() 
             "{queued_err}"
         );
     }
-    assert!(w.read("pipeline.yaml").contains("params: {ms: 0}"));
+    assert!(w.read("pipeline.yaml").contains("  ms: 0\n"));
     w.ok(&["verify"]);
 }
 
@@ -189,7 +190,7 @@ fn exp_rm_waits_for_a_run_of_the_experiment_instead_of_being_undone() {
 
 /// Many published files, so that a promote takes long enough to be killed in the middle.
 fn wide() -> String {
-    let mut p = String::from("version: 1\nseed: 3\nparams: {n: 2}\nstages:\n");
+    let mut p = String::from("version: 1\nseed: 3\nparams:\n  n: 2\nstages:\n");
     for i in 0..40 {
         p += &format!(
             "  v{i}:\n    uses: random_vector\n    params: {{n: \"${{params.n}}\", scale: {}}}\n  c{i}:\n    uses: combine\n    params: {{op: concat}}\n    inputs: {{parts: v{i}.vector}}\n",
@@ -227,7 +228,7 @@ fn a_promote_killed_at_any_moment_is_finished_by_the_next_run() {
         // Finished (or never begun: then the baseline is untouched and the promote can run).
         if w.read("pipeline.lock") != want_lock {
             assert!(
-                w.read("pipeline.yaml").contains("params: {n: 2}"),
+                w.read("pipeline.yaml").contains("  n: 2\n"),
                 "{delay_us} us"
             );
             w.ok(&["exp", "promote", "n=3"]);
@@ -336,7 +337,7 @@ experiments:
     let longest = out.lines().map(str::len).max().unwrap_or(0);
     assert!(longest < 200, "a line of {longest} characters:\n{out}");
     assert!(
-        out.contains("20 sources: ") && out.contains("… and 17 more"),
+        out.contains("waits for 20 stages: ") && out.contains("… and 17 more"),
         "{out}"
     );
 }
@@ -350,8 +351,7 @@ fn a_run_of_another_directorys_pipeline_file_prints_paths_from_here() {
     );
     let e = w.ok(&["-f", "examples/other.yaml", "run"]).stderr;
     assert!(
-        e.contains("wrote examples/results/total/combined.json")
-            && e.contains("examples/other.lock updated"),
+        e.contains("under examples/results/") && e.contains("examples/other.lock updated"),
         "{e}"
     );
     assert!(w.file("examples/results/total/combined.json").is_file());

@@ -409,11 +409,18 @@ impl Survey<'_> {
                 })
                 .map(|&d| format!("`{}`", plan.stages[d].name))
                 .collect();
-            reasons.add(
+            let waits = if waits.len() > 4 {
                 format!(
-                    "waits for {} (will be recomputed; early cutoff may spare this)",
-                    waits.join(", ")
-                ),
+                    "{} stages: {}, … and {} more",
+                    waits.len(),
+                    waits[..3].join(", "),
+                    waits.len() - 3
+                )
+            } else {
+                waits.join(", ")
+            };
+            reasons.add(
+                format!("waits for {waits} (will be recomputed; early cutoff may spare this)"),
                 &inst.label,
             );
             return Action::Pending;

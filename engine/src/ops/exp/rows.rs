@@ -111,10 +111,11 @@ fn baseline_row(
         .plain_stages()
         .flat_map(|(_, b)| b.outputs.values())
         .any(|d| store.contains(d));
-    let state = if stale {
-        "stale"
-    } else if complete && !computed_here {
+    // Before `stale`: without its objects the lock cannot be checked in full either.
+    let state = if complete && !computed_here {
         "not run here"
+    } else if stale {
+        "stale"
     } else if complete {
         "done"
     } else {
