@@ -284,12 +284,15 @@ pub fn overlay(
     Ok((svg.into_bytes(), png))
 }
 
+/// A point of a [`Curve`]: x, y and its standard error.
+type CurvePoint = (f64, f64, f64);
+
 /// The corner of the plot the legend covers least data in: the quarter of the data's range
 /// (points with their error bars) holding the fewest points, upper right first on a tie.
 fn emptiest_corner(curves: &[Curve]) -> figures::LegendPosition {
     use figures::LegendPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
-    let pts: Vec<(f64, f64, f64)> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
-    let range = |f: &dyn Fn(&(f64, f64, f64)) -> (f64, f64)| {
+    let pts: Vec<CurvePoint> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let range = |f: &dyn Fn(&CurvePoint) -> (f64, f64)| {
         pts.iter()
             .map(f)
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
