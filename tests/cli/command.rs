@@ -248,7 +248,8 @@ fn matrix_command_stages_and_a_nondeterministic_command_named_by_verify() {
     assert_eq!(first["output"], "t", "{v}");
 }
 
-/// The example in the repository: a Python script over the paper's published Fig. 9 table.
+/// The example in the repository: a Python script over the Fig. 9 table of the stages the
+/// example declares (10 trials per error rate), read as `fig9.csv`, the `fig9` stage's output.
 #[test]
 #[ignore = "needs python3; run with --ignored"]
 fn the_example_script_stage_checks_the_published_fig9() {
@@ -260,7 +261,10 @@ fn the_example_script_stage_checks_the_published_fig9() {
     for rel in [
         "examples/command.yaml",
         "examples/scripts/fig9_check.py",
-        "results/fig9/fig9.csv",
+        "datasets/world.yaml",
+        "datasets/recycling/task.yaml",
+        "datasets/recycling/demos.yaml",
+        "datasets/paper/results.yaml",
     ] {
         let to = dir.path().join(rel);
         std::fs::create_dir_all(to.parent().unwrap()).unwrap();
@@ -278,7 +282,7 @@ fn the_example_script_stage_checks_the_published_fig9() {
     let md = std::fs::read_to_string(dir.path().join("examples/results/fig9_check/fig9_check.md"))
         .unwrap();
     assert!(
-        md.contains("| 0.15 | 100 |") && md.contains("within 2 %"),
+        md.contains("| 0.15 | 10 |") && md.contains("<= 0.15: 2.67 %; above 2 %."),
         "{md}"
     );
     assert!(String::from_utf8_lossy(&run(&["run"]).stderr).contains("0 executed"));
