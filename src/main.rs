@@ -7,11 +7,13 @@
 mod bench;
 mod cmd;
 mod error;
+mod global;
 mod progress;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use engine::Registry;
-use std::path::PathBuf;
+pub use global::Global;
+use global::{Executes, Nothing, Plans, Reads, Selects, Sizes, With};
 use std::process::ExitCode;
 
 /// Every stage kind this binary knows.
@@ -22,99 +24,50 @@ fn registry() -> Registry {
     reg
 }
 
+/// The clap definition of the whole command line (for completions and manual pages).
+pub fn cli_command() -> clap::Command {
+    Cli::command()
+}
+
 #[derive(Parser)]
 #[command(
     name = "pipeline",
-    version,
+    version = env!("PIPELINE_VERSION_SHORT"),
+    long_version = concat!(
+        env!("CARGO_PKG_VERSION"),
+        "\ncommit: ",
+        env!("PIPELINE_COMMIT_TEXT"),
+        "\nfeatures: ",
+        env!("PIPELINE_FEATURES_TEXT")
+    ),
     about = "Declarative, content-addressed, seeded pipeline runner",
     propagate_version = true
 )]
 struct Cli {
     #[command(flatten)]
-    global: Global,
+    global: global::TopLevel,
     #[command(subcommand)]
     command: Command,
-}
-
-/// Flags every subcommand accepts.
-#[derive(clap::Args, Clone, Debug)]
-pub struct Global {
-    /// The pipeline file; its directory is the workspace [default: pipeline.yaml here or in
-    /// the nearest parent directory that has one].
-    #[arg(short = 'f', long = "file", global = true)]
-    pub file: Option<PathBuf>,
-    /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE, STAGE.matrix.AXIS=VALUES or
-    /// seed=N (VALUE is YAML). A run with overrides is an experiment: it writes under
-    /// experiments/NAME/, never pipeline.lock or results/.
-    #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Work on experiment NAME (its lock and results under experiments/NAME/; with --set, the
-    /// overrides it runs with; without, the ones it recorded) [default with --set: a name
-    /// made from the overrides, e.g. eta=5].
-    #[arg(long = "exp", global = true, value_name = "NAME")]
-    pub exp: Option<String>,
-    /// Machine-readable output on stdout, as JSON, for run, status, verify, dag, gc, push,
-    /// pull, kinds, query, birl, learn, archive, inspect, metrics and every exp subcommand; show, export,
-    /// init, bench-engine and worker ignore it.
-    #[arg(long, global = true)]
-    pub json: bool,
-    /// No progress or notices (errors still go to stderr).
-    #[arg(short, long, global = true)]
-    pub quiet: bool,
-    /// Accept sizes over the limits (trials, MCMC steps, clusters, matrix instances, BIRL
-    /// steps, network tables...); without it, a size over a limit is refused at plan time
-    /// with the estimated cost (README, Limits).
-    #[arg(long = "allow-large", global = true)]
-    pub allow_large: bool,
-    /// Let file inputs name files outside the workspace (the pipeline file's directory and
-    /// the places its `allow_paths:` lists); `archive` then embeds them.
-    #[arg(long, global = true)]
-    pub allow_outside: bool,
-}
-
-impl Global {
-    /// What every plan this command builds may accept (`--allow-large`, `--allow-outside`):
-    /// passed down to the engine, which keeps no global of its own.
-    pub fn plan_options(&self) -> engine::plan::PlanOptions {
-        engine::plan::PlanOptions {
-            allow_large: self.allow_large,
-            allow_outside: self.allow_outside,
-        }
-    }
-
-    /// The pipeline file: `-f FILE`, else the nearest `pipeline.yaml` from the current
-    /// directory upwards (like git finds its repository), else `./pipeline.yaml` (whose
-    /// absence is then reported by the command).
-    pub fn pipeline_file(&self) -> PathBuf {
-        if let Some(f) = &self.file {
-            return f.clone();
-        }
-        let here = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
-        here.ancestors()
-            .map(|d| d.join("pipeline.yaml"))
-            .find(|p| p.is_file())
-            .unwrap_or_else(|| here.join("pipeline.yaml"))
-    }
 }
 
 #[derive(Subcommand)]
 enum Command {
     /// Run the targets (default: all stages) and whatever they need.
-    Run(cmd::run::Args),
+    Run(With<cmd::run::Args, Executes>),
     /// What would run, and (with --why) the exact reason.
-    Status(cmd::status::Args),
+    Status(With<cmd::status::Args, Executes>),
     /// Print the stage graph.
-    Dag(cmd::dag::Args),
+    Dag(With<cmd::dag::Args, Reads>),
     /// Check the store and results/ against the lock (--rerun: recompute and compare).
-    Verify(cmd::verify::Args),
+    Verify(With<cmd::verify::Args, Executes>),
     /// Print an artifact (STAGE[.OUTPUT], or STAGE[k=v,...].OUTPUT for a matrix item).
-    Show(cmd::show::Args),
+    Show(With<cmd::show::Args, Reads>),
     /// Remove store objects that no lock refers to.
     Gc(cmd::gc::Args),
     /// Upload what the lock refers to and a remote cache lacks (resumable).
-    Push(cmd::push::Args),
+    Push(With<cmd::push::Args, Plans>),
     /// Download what the lock refers to from a remote cache into the local store.
-    Pull(cmd::pull::Args),
+    Pull(With<cmd::pull::Args, Plans>),
     /// List the stage kinds with their inputs and outputs.
     Kinds(cmd::kinds::Args),
     /// Measure the engine's overhead on generated pipelines (prints a table beside the peers').
@@ -124,13 +77,13 @@ enum Command {
     /// Write the paper's pipeline.yaml and its datasets into a directory (default: here).
     Init(cmd::init::Args),
     /// Exact inference on a Bayesian network: posterior of a variable given evidence.
-    Query(cmd::query::Args),
+    Query(With<cmd::query::Args, Reads>),
     /// Bayesian inverse reinforcement learning on a finite MDP given as JSON files.
-    Birl(cmd::birl::Args),
+    Birl(With<cmd::birl::Args, Sizes>),
     /// Learn a Bayesian network (structure and parameters) from a CSV file; write BIF.
     Learn(cmd::learn::Args),
     /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
-    Archive(cmd::archive::Args),
+    Archive(With<cmd::archive::Args, Reads>),
     /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
     Inspect(cmd::inspect::Args),
     /// Export demonstrations and rollouts as a ROS 2 bag (`--ros2 OUT.mcap`).
@@ -139,11 +92,78 @@ enum Command {
     #[command(subcommand)]
     Exp(cmd::exp::Command),
     /// The metrics of the baseline (or of --exp NAME), as STAGE.METRIC.
-    Metrics(cmd::metrics::Args),
+    Metrics(With<cmd::metrics::Args, Selects>),
+    /// Print the JSON Schema of the pipeline file (kinds and their params included), for
+    /// editors.
+    Schema(cmd::schema::Args),
+    /// Print the shell completion script for SHELL.
+    Completions(cmd::shell::CompletionsArgs),
+    /// Print the manual page of pipeline or of one command (roff), or write them all (--dir).
+    Man(cmd::shell::ManArgs),
     /// Run the instances of one SLURM job against the shared store (what the batch scripts
     /// of `run --executor slurm` call). Not for people: not listed in --help.
     #[command(hide = true)]
     Worker(cmd::worker::Args),
+}
+
+impl Command {
+    /// The command's name and the scoped global options it offers.
+    fn scope(&self) -> (&'static str, &dyn global::Applies) {
+        match self {
+            Command::Run(a) => ("run", &a.scope),
+            Command::Status(a) => ("status", &a.scope),
+            Command::Dag(a) => ("dag", &a.scope),
+            Command::Verify(a) => ("verify", &a.scope),
+            Command::Show(a) => ("show", &a.scope),
+            Command::Push(a) => ("push", &a.scope),
+            Command::Pull(a) => ("pull", &a.scope),
+            Command::Query(a) => ("query", &a.scope),
+            Command::Birl(a) => ("birl", &a.scope),
+            Command::Archive(a) => ("archive", &a.scope),
+            Command::Metrics(a) => ("metrics", &a.scope),
+            Command::Exp(c) => c.scope(),
+            Command::Gc(_) => ("gc", &Nothing {}),
+            Command::Kinds(_) => ("kinds", &Nothing {}),
+            Command::BenchEngine(_) => ("bench-engine", &Nothing {}),
+            Command::Init(_) => ("init", &Nothing {}),
+            Command::Learn(_) => ("learn", &Nothing {}),
+            Command::Inspect(_) => ("inspect", &Nothing {}),
+            Command::Export(_) => ("export", &Nothing {}),
+            Command::Schema(_) => ("schema", &Nothing {}),
+            Command::Completions(_) => ("completions", &Nothing {}),
+            Command::Man(_) => ("man", &Nothing {}),
+            Command::Worker(_) => ("worker", &Nothing {}),
+        }
+    }
+}
+
+/// Runs the command with the global options merged for it.
+fn dispatch(g: &Global, reg: &Registry, command: Command) -> error::CmdResult {
+    match command {
+        Command::Run(a) => cmd::run::main(g, reg, a.args),
+        Command::Status(a) => cmd::status::main(g, reg, a.args),
+        Command::Dag(a) => cmd::dag::main(g, reg, a.args),
+        Command::Verify(a) => cmd::verify::main(g, reg, a.args),
+        Command::Show(a) => cmd::show::main(g, reg, a.args),
+        Command::Gc(a) => cmd::gc::main(g, reg, a),
+        Command::Push(a) => cmd::push::main(g, reg, a.args),
+        Command::Pull(a) => cmd::pull::main(g, reg, a.args),
+        Command::Kinds(a) => cmd::kinds::main(g, reg, a),
+        Command::BenchEngine(a) => cmd::bench::main(g, reg, a),
+        Command::Init(a) => cmd::init::main(g, reg, a),
+        Command::Query(a) => cmd::query::main(g, reg, a.args),
+        Command::Birl(a) => cmd::birl::main(g, reg, a.args),
+        Command::Learn(a) => cmd::learn::main(g, reg, a),
+        Command::Archive(a) => cmd::archive::main(g, reg, a.args),
+        Command::Inspect(a) => cmd::inspect::main(g, reg, a),
+        Command::Export(a) => cmd::export_ros2::main(g, reg, a),
+        Command::Exp(c) => cmd::exp::main(g, reg, c),
+        Command::Metrics(a) => cmd::metrics::main(g, reg, a.args),
+        Command::Schema(a) => cmd::schema::main(g, reg, a),
+        Command::Completions(a) => cmd::shell::completions(g, reg, a),
+        Command::Man(a) => cmd::shell::man(g, reg, a),
+        Command::Worker(a) => cmd::worker::main(g, reg, a),
+    }
 }
 
 /// Restores the default action of SIGPIPE (Rust ignores it, which turns a closed stdout pipe,
@@ -161,28 +181,11 @@ fn main() -> ExitCode {
     default_sigpipe();
     let cli = Cli::parse();
     let reg = registry();
-    let result = match cli.command {
-        Command::Run(a) => cmd::run::main(&cli.global, &reg, a),
-        Command::Status(a) => cmd::status::main(&cli.global, &reg, a),
-        Command::Dag(a) => cmd::dag::main(&cli.global, &reg, a),
-        Command::Verify(a) => cmd::verify::main(&cli.global, &reg, a),
-        Command::Show(a) => cmd::show::main(&cli.global, &reg, a),
-        Command::Gc(a) => cmd::gc::main(&cli.global, &reg, a),
-        Command::Push(a) => cmd::push::main(&cli.global, &reg, a),
-        Command::Pull(a) => cmd::pull::main(&cli.global, &reg, a),
-        Command::Kinds(a) => cmd::kinds::main(&cli.global, &reg, a),
-        Command::BenchEngine(a) => cmd::bench::main(&cli.global, &reg, a),
-        Command::Init(a) => cmd::init::main(&cli.global, &reg, a),
-        Command::Query(a) => cmd::query::main(&cli.global, &reg, a),
-        Command::Birl(a) => cmd::birl::main(&cli.global, &reg, a),
-        Command::Learn(a) => cmd::learn::main(&cli.global, &reg, a),
-        Command::Archive(a) => cmd::archive::main(&cli.global, &reg, a),
-        Command::Inspect(a) => cmd::inspect::main(&cli.global, &reg, a),
-        Command::Export(a) => cmd::export_ros2::main(&cli.global, &reg, a),
-        Command::Exp(c) => cmd::exp::main(&cli.global, &reg, c),
-        Command::Metrics(a) => cmd::metrics::main(&cli.global, &reg, a),
-        Command::Worker(a) => cmd::worker::main(&cli.global, &reg, a),
+    let global = {
+        let (name, scope) = cli.command.scope();
+        cli.global.global(name, scope)
     };
+    let result = global.and_then(|g| dispatch(&g, &reg, cli.command));
     let code = error::exit_code(result);
     if engine::base::scratch::interrupted() {
         // The command finished while the interrupt handler was cleaning up (a killed

@@ -1,7 +1,8 @@
 //! `pipeline init [DIR] [--force]`: writes the paper's pipeline (`pipeline.yaml`) and the
 //! datasets it reads into DIR, from copies embedded in the binary, so that `pipeline run`
 //! reproduces the paper anywhere — no checkout needed. Existing files are never overwritten
-//! without `--force`, and a file that already has the embedded content is left untouched.
+//! without `--force`, and a file that already has the embedded content is left untouched. It
+//! also writes (or completes) the workspace's `.gitignore` (see `cmd::init_gitignore`).
 
 use crate::Global;
 use crate::error::{CliError, CmdResult, Outcome};
@@ -71,6 +72,18 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
         if !g.quiet {
             eprintln!("wrote {}", path.display());
         }
+    }
+    let ignore = super::init_gitignore::write(&a.dir).map_err(|e| {
+        CliError::usage(format!(
+            "cannot write {}: {e}",
+            a.dir.join(".gitignore").display()
+        ))
+    })?;
+    if ignore && !g.quiet {
+        eprintln!(
+            "wrote {} (the store and experiments stay out of git)",
+            a.dir.join(".gitignore").display()
+        );
     }
     if !g.quiet {
         let cd = if a.dir == Path::new(".") {

@@ -1,4 +1,4 @@
-//! `pipeline run [STAGE...] [-j N] [--force STAGE] [--executor slurm ...] [--remote R
+//! `pipeline run [STAGE...] [-j N] [--force STAGE] [-n] [--executor slurm ...] [--remote R
 //! [--push]]`, and `pipeline run --from-archive FILE.mcap [--keep DIR]` (in `cmd::archive`).
 
 use super::executor::ExecutorArgs;
@@ -9,6 +9,8 @@ use crate::progress::{human_bytes, progress_sink};
 use engine::Registry;
 use engine::exec::executor::Interrupt;
 use engine::ops::run::{RunOptions, RunRequest};
+use engine::ops::status::StatusRequest;
+use engine::plan::PlanScope;
 use engine::remote::config::RemoteRequest;
 
 #[derive(clap::Args)]
@@ -21,6 +23,10 @@ pub struct Args {
     /// Execute this stage even if its result is cached (repeatable).
     #[arg(long, value_name = "STAGE")]
     pub force: Vec<String>,
+    /// Print what this run would execute and why (as `status --why` does, for these targets,
+    /// --set, --exp and --force), then stop: nothing is executed or written.
+    #[arg(short = 'n', long, conflicts_with_all = ["from_archive", "push"])]
+    pub dry_run: bool,
     /// Re-execute the pipeline archived in FILE.mcap in a fresh temporary workspace and
     /// compare its outputs with the archived hashes (exit 1 on any difference).
     #[arg(long, value_name = "FILE.mcap", conflicts_with_all = ["targets", "force"])]
@@ -46,6 +52,9 @@ pub struct Args {
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     if let Some(file) = &a.from_archive {
         return super::archive::run_from_archive(g, reg, file, a.jobs, a.keep.as_deref());
+    }
+    if a.dry_run {
+        return dry_run(g, reg, a);
     }
     let interrupt = Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(CliError::Usage)?;
@@ -83,6 +92,38 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     let outcome = std::mem::ManuallyDrop::new(outcome);
     drop(sink);
     Ok(print_report(g, &ws, &outcome.report, &overrides))
+}
+
+/// `run -n`: the status of the stages this run would consider, planned as the run would plan
+/// them (the whole file, the view's overrides), with the reasons; the executor and remote
+/// flags are accepted and change nothing (a result the remote has is shown as one to run).
+fn dry_run(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let (ws, overrides, _) = super::view(g)?;
+    let request = StatusRequest {
+        overrides,
+        scope: PlanScope::All,
+        targets: a.targets,
+        force: a.force,
+        plan: g.plan_options(),
+    };
+    let outcome = engine::ops::status::status_pipeline(&ws, reg, request)?;
+    // As in `run`: the process ends after this command, freeing the plan would only cost.
+    let outcome = std::mem::ManuallyDrop::new(outcome);
+    super::status::print_report(g, true, &outcome.report)?;
+    if !g.json && !g.quiet {
+        let rel = |p: &std::path::Path| p.strip_prefix(&ws.dir).unwrap_or(p).display().to_string();
+        let wrote = match &ws.experiment {
+            Some(name) => format!(
+                "experiment `{name}` in {}/",
+                ws.lock_file.parent().map(rel).unwrap_or_default()
+            ),
+            None => format!("{} and {}/", rel(&ws.lock_file), rel(&ws.results_dir)),
+        };
+        eprintln!(
+            "dry run: nothing executed or written (the run would update {wrote}; a result a remote cache holds would be fetched instead)"
+        );
+    }
+    Ok(Outcome::Success)
 }
 
 /// Prints what a run did (its JSON with --json, else a summary line, the experiment it

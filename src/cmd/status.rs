@@ -31,11 +31,16 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     // The process ends after this command: freeing a plan of thousands of instances
     // would only add to its time.
     let outcome = std::mem::ManuallyDrop::new(outcome);
-    print_report(g, &a, &outcome.report)
+    print_report(g, a.why, &outcome.report)
 }
 
-/// Prints a status report (JSON with --json).
-fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport) -> CmdResult {
+/// Prints a status report (JSON with --json), with the reasons when `why` (also `run -n`'s
+/// output).
+pub(super) fn print_report(
+    g: &Global,
+    why: bool,
+    report: &engine::ops::status::StatusReport,
+) -> CmdResult {
     if g.json {
         print_json(report);
         return Ok(Outcome::Success);
@@ -44,7 +49,7 @@ fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport
     let shown: Vec<&engine::ops::status::StageStatus> = report
         .stages
         .iter()
-        .filter(|s| s.group.is_none() || (a.why && s.action != Action::UpToDate))
+        .filter(|s| s.group.is_none() || (why && s.action != Action::UpToDate))
         .collect();
     let mut groups: Vec<(String, usize, std::collections::BTreeMap<&str, usize>)> = Vec::new();
     for s in report.stages.iter().filter(|s| s.group.is_some()) {
@@ -71,7 +76,7 @@ fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport
             String::new()
         };
         println!("{:width$}  {}{counts}", s.stage, s.action.as_str());
-        if a.why && s.action != Action::UpToDate {
+        if why && s.action != Action::UpToDate {
             for r in s.reasons.iter().take(6) {
                 if s.instances > 1 {
                     println!(

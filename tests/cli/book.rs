@@ -1,7 +1,7 @@
 //! The README and the book under `docs/` kept true: every local link resolves and every book
 //! page is in `SUMMARY.md` (mdBook refuses nothing of that by itself); the README's headline
 //! table is the report's summary table; the generated reference pages (the CLI's help, the
-//! stage kinds) are what the binary prints today; and the tutorial's `sh` blocks run, in
+//! stage kinds, the pipeline file's JSON Schema) are what the binary prints today; and the tutorial's `sh` blocks run, in
 //! order, in one shell, on a fresh workspace.
 //!
 //! A stale generated page fails with the command that rewrites it:
@@ -230,6 +230,20 @@ fn the_cli_reference_page_is_what_the_binary_prints() {
     let rel = "docs/reference/cli.md";
     if fs::read_to_string(root().join(rel)).ok().as_deref() != Some(fresh.as_str()) {
         bless_or_fail(rel, &fresh, "the CLI reference is stale");
+    }
+}
+
+#[test]
+fn the_published_schema_is_what_the_binary_prints() {
+    let out = Command::new(pipeline().path())
+        .arg("schema")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "pipeline schema failed");
+    let fresh = String::from_utf8(out.stdout).unwrap();
+    let rel = "docs/reference/pipeline.schema.json";
+    if fs::read_to_string(root().join(rel)).ok().as_deref() != Some(fresh.as_str()) {
+        bless_or_fail(rel, &fresh, "the published JSON Schema is stale");
     }
 }
 

@@ -11,6 +11,7 @@ mod archive_cli;
 mod behaviour;
 mod book;
 mod build_once;
+mod cli_habits;
 mod code_identity;
 mod command;
 mod errors;

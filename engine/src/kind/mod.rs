@@ -8,6 +8,7 @@
 
 pub mod context;
 pub mod memo;
+pub mod params_schema;
 pub mod planning;
 pub mod registry;
 pub mod testing;
@@ -236,6 +237,11 @@ pub trait StageKind: Send + Sync + 'static {
     fn planning(&self) -> Option<&dyn PlanHook> {
         None
     }
+    /// The JSON Schema of the params (see [`params_schema`]), for `pipeline schema`: None,
+    /// the default, for a kind whose params no type describes.
+    fn params_schema(&self) -> Option<serde_json::Value> {
+        None
+    }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError>;
 }
 
@@ -286,6 +292,9 @@ impl<S: Stage> StageKind for S {
             Ok(p) => Stage::validate(self, &p),
             Err(e) => vec![e],
         }
+    }
+    fn params_schema(&self) -> Option<serde_json::Value> {
+        Some(params_schema::params_schema::<S::Params>())
     }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let params = decode_params::<S::Params>(ctx.params())

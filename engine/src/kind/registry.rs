@@ -127,6 +127,9 @@ impl StageKind for WithMetrics {
     fn planning(&self) -> Option<&dyn PlanHook> {
         self.inner.planning()
     }
+    fn params_schema(&self) -> Option<serde_json::Value> {
+        self.inner.params_schema()
+    }
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         self.inner.run(ctx)
     }

@@ -1,7 +1,8 @@
 //! Operations: one module per command, each returning a typed report that the CLI renders
 //! (text or `--json`): [`run`], [`sweep`] (`exp run SWEEP`), [`status`], [`verify`],
 //! [`show`], [`dag`], [`gc`], [`transfer`] (push, pull), [`promote`] (`exp promote`),
-//! [`noop`] (the no-op fast path of run and status) and [`exp`] (experiment rows, `exp diff`,
+//! [`noop`] (the no-op fast path of run and status), [`schema`] (the pipeline file's JSON
+//! Schema) and [`exp`] (experiment rows, `exp diff`,
 //! the data `exp plot` draws).
 
 pub mod dag;
@@ -10,6 +11,7 @@ pub mod gc;
 pub mod noop;
 pub mod promote;
 pub mod run;
+pub mod schema;
 pub mod show;
 pub mod status;
 pub mod sweep;

@@ -20,6 +20,7 @@ mod table;
 use super::{default_jobs, note_sink, pipeline_file, print_json};
 use crate::Global;
 use crate::error::{CliError, CmdResult, Outcome};
+use crate::global::{Applies, Nothing, Plans, Sweeps, With};
 use crate::progress::progress_sink;
 use engine::ops::run::RunOptions;
 use engine::plan::PlanScope;
@@ -31,21 +32,36 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Subcommand)]
 pub enum Command {
     /// Run every member of a sweep declared under `experiments:` in the pipeline file.
-    Run(RunArgs),
+    Run(With<RunArgs, Sweeps>),
     /// List the experiments (the baseline first).
-    List,
+    List(Plans),
     /// One row per experiment: state, overrides, chosen metrics.
-    Show(ShowArgs),
+    Show(With<ShowArgs, Plans>),
     /// Compare two experiments (either may be `baseline`): params, metrics, artifacts.
-    Diff(DiffArgs),
+    Diff(With<DiffArgs, Plans>),
     /// Plot across experiments: a matrix stage's metric against an axis (--by), or a sweep's
     /// metric as a heat map over two grid keys.
-    Plot(PlotArgs),
+    Plot(With<PlotArgs, Plans>),
     /// Remove an experiment (a sweep: every member).
     Rm(RmArgs),
     /// Make an experiment the baseline: its overrides written into the pipeline file, its
     /// lock and results replacing the baseline's.
-    Promote(PromoteArgs),
+    Promote(With<PromoteArgs, Plans>),
+}
+
+impl Command {
+    /// The subcommand's name and the scoped global options it offers (see `crate::global`).
+    pub fn scope(&self) -> (&'static str, &dyn Applies) {
+        match self {
+            Command::Run(a) => ("exp run", &a.scope),
+            Command::List(p) => ("exp list", p),
+            Command::Show(a) => ("exp show", &a.scope),
+            Command::Diff(a) => ("exp diff", &a.scope),
+            Command::Plot(a) => ("exp plot", &a.scope),
+            Command::Rm(_) => ("exp rm", &Nothing {}),
+            Command::Promote(a) => ("exp promote", &a.scope),
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -131,13 +147,13 @@ pub struct PromoteArgs {
 
 pub fn main(g: &Global, reg: &Registry, c: Command) -> CmdResult {
     match c {
-        Command::Run(a) => run(g, reg, a),
-        Command::List => table::list(g, reg),
-        Command::Show(a) => table::show(g, reg, a),
-        Command::Diff(a) => table::diff(g, reg, a),
-        Command::Plot(a) => plot::plot(g, reg, a),
+        Command::Run(a) => run(g, reg, a.args),
+        Command::List(_) => table::list(g, reg),
+        Command::Show(a) => table::show(g, reg, a.args),
+        Command::Diff(a) => table::diff(g, reg, a.args),
+        Command::Plot(a) => plot::plot(g, reg, a.args),
         Command::Rm(a) => rm(g, a),
-        Command::Promote(a) => promote(g, reg, a),
+        Command::Promote(a) => promote(g, reg, a.args),
     }
 }
 
