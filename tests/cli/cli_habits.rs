@@ -82,7 +82,7 @@ fn completions_for_every_shell_name_the_commands_and_bash_parses_its_script() {
         let out = pipeline()
             .expect(dir.path(), &["completions", shell], 0)
             .stdout;
-        for word in ["pipeline", "status", "--dry-run", "completions"] {
+        for word in ["pipeline", "status", "dry-run", "completions"] {
             assert!(out.contains(word), "{shell} completion lacks {word}");
         }
     }
@@ -183,11 +183,11 @@ fn version_names_the_commit_and_the_features() {
     }
 }
 
-/// `pipeline ARGS --help`.
+/// `pipeline ARGS -h` (the short form: one line per option).
 fn help(args: &[&str]) -> String {
     let dir = tempfile::tempdir().unwrap();
     let mut all = args.to_vec();
-    all.push("--help");
+    all.push("-h");
     pipeline().expect(dir.path(), &all, 0).stdout
 }
 
@@ -219,7 +219,9 @@ fn global_options_have_their_heading_and_only_where_they_apply() {
         );
     }
     assert!(
-        !section(&run, "Options:").join("\n").contains("--set"),
+        !section(&run, "Options:")
+            .iter()
+            .any(|l| l.trim_start().starts_with("--set")),
         "{run}"
     );
     let show = help(&["show"]);
