@@ -56,8 +56,9 @@ pub struct TopLevel {
     /// the nearest parent directory that has one].
     #[arg(short = 'f', long = "file", global = true, help_heading = HEADING)]
     pub file: Option<PathBuf>,
-    /// Machine-readable output on stdout, as JSON (every command that reports something;
-    /// show, export, init, schema, completions and man print their own formats).
+    /// Machine-readable output on stdout, as JSON, for run, status, verify, dag, gc, push,
+    /// pull, kinds, query, birl, learn, archive, inspect, metrics and every exp subcommand;
+    /// show, export, init, schema, completions, man, bench-engine and worker ignore it.
     #[arg(long, global = true, help_heading = HEADING)]
     pub json: bool,
     /// No progress or notices (errors still go to stderr).
