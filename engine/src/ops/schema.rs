@@ -10,7 +10,7 @@
 //! stage and of a kind's params, unknown kinds, inputs a kind does not declare, values of the
 //! wrong type.
 
-use crate::StageKind;
+use crate::kind::StageKind;
 use crate::kind::params_schema::{SUBSTITUTION, substitution_schema};
 use crate::kind::registry::Registry;
 use serde_json::{Value, json};
