@@ -51,6 +51,7 @@ impl ExecutorArgs {
             time: self.time.clone(),
             mem: self.mem.clone(),
             chunk: self.chunk.map(|c| c as usize),
+            ..Resources::default()
         };
         if self.executor == Kind::Local {
             let given = [

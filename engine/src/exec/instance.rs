@@ -13,7 +13,8 @@ use crate::base::canonical::Digest;
 use crate::kind::StageKind;
 use crate::kind::context::{InputData, StageContext, StageOutputs};
 use crate::kind::memo::DecodeCache;
-use crate::plan::Plan;
+use crate::plan::{Plan, Source};
+use crate::store::key::cache_key;
 use crate::store::runs::RunEntry;
 use crate::store::{Store, StoreError};
 use serde::{Deserialize, Serialize};
@@ -48,6 +49,11 @@ pub struct InputItems {
     /// A file name per item (see [`InputData::names`]).
     #[serde(default)]
     pub names: Vec<String>,
+    /// How the items make the input's digest in the cache key, one entry per source in
+    /// order: `None`, one item whose digest is the source's (a file, a plain stage's output);
+    /// `Some(n)`, n items whose list digest is the source's (a matrix stage's outputs). With
+    /// it a worker recomputes the key from the spec ([`InstanceSpec::recomputed_key`]).
+    pub shape: Vec<Option<usize>>,
 }
 
 /// One item of an input.
@@ -96,6 +102,16 @@ impl InstanceSpec {
                 name: input.name.clone(),
                 source: plan.sources_text(&input.sources),
                 names: plan.item_names(&input.sources),
+                shape: input
+                    .sources
+                    .iter()
+                    .map(|src| match src {
+                        Source::Stage { stage, .. } if plan.stages[*stage].is_matrix() => {
+                            Some(plan.stages[*stage].instances.len())
+                        }
+                        _ => None,
+                    })
+                    .collect(),
                 items: job
                     .objects
                     .get(&input.name)
@@ -121,6 +137,66 @@ impl InstanceSpec {
             params: inst.params.clone(),
             key: job.key,
             inputs,
+        }
+    }
+}
+
+impl InstanceSpec {
+    /// The cache key this spec describes, computed as the coordinator computes it (kind,
+    /// version, `kind`'s code, params, seed, and each input's digest from its items and
+    /// [`InputItems::shape`]). A worker runs an instance only if this equals [`Self::key`]:
+    /// a job file edited while it waited could otherwise store another computation's result
+    /// under the original key.
+    pub fn recomputed_key(&self, kind: &dyn StageKind) -> Result<Digest, String> {
+        let mut inputs = BTreeMap::new();
+        for input in &self.inputs {
+            let digests: Vec<Digest> = input.items.iter().map(Item::digest).collect();
+            let mut rest = digests.as_slice();
+            let mut per_source = Vec::with_capacity(input.shape.len());
+            for group in &input.shape {
+                let n = group.unwrap_or(1);
+                if rest.len() < n {
+                    return Err(format!(
+                        "input `{}` has fewer items than its sources",
+                        input.name
+                    ));
+                }
+                let (these, after) = rest.split_at(n);
+                rest = after;
+                per_source.push(match group {
+                    None => these[0],
+                    Some(_) => Digest::of_list(these),
+                });
+            }
+            if !rest.is_empty() {
+                return Err(format!(
+                    "input `{}` has more items than its sources",
+                    input.name
+                ));
+            }
+            // One source: its digest; a list of sources: the digest over theirs.
+            let d = match per_source.as_slice() {
+                [one] => *one,
+                many => Digest::of_list(many),
+            };
+            inputs.insert(input.name.clone(), d);
+        }
+        Ok(cache_key(
+            kind.name(),
+            kind.version(),
+            kind.code(),
+            &self.params,
+            self.seed,
+            &inputs,
+        ))
+    }
+}
+
+impl Item {
+    /// The digest the run recorded for this item.
+    pub fn digest(&self) -> Digest {
+        match self {
+            Item::Object { digest } | Item::File { digest, .. } => *digest,
         }
     }
 }
@@ -284,6 +360,7 @@ mod tests {
                 source: "base.vector".into(),
                 items: vec![Item::Object { digest: offset }],
                 names: Vec::new(),
+                shape: vec![None],
             }],
         );
         let back: InstanceSpec = serde_json::from_slice(&serde_json::to_vec(&s).unwrap()).unwrap();
@@ -323,6 +400,7 @@ mod tests {
                     digest: Digest::of(b"[1, 3]"),
                 }],
                 names: Vec::new(),
+                shape: vec![None],
             }],
         );
         let e = run_instance(&RandomVector, &s, &store).unwrap_err();
@@ -333,6 +411,51 @@ mod tests {
                 .contains("version 1, the instance needs `random_vector`"),
             "{e:?}"
         );
+    }
+
+    #[test]
+    fn the_key_is_recomputed_from_the_spec_and_any_edit_changes_it() {
+        let (a, b, c) = (Digest::of(b"a"), Digest::of(b"b"), Digest::of(b"c"));
+        let object = |digest| Item::Object { digest };
+        let mut s = spec(
+            "random_vector",
+            serde_json::json!({"n": 2}),
+            vec![InputItems {
+                name: "offset".into(),
+                source: "m.vector, base.vector".into(),
+                items: vec![object(a), object(b), object(c)],
+                names: Vec::new(),
+                // A matrix stage of two instances, then a plain stage.
+                shape: vec![Some(2), None],
+            }],
+        );
+        let inputs: BTreeMap<String, Digest> = [(
+            "offset".to_string(),
+            Digest::of_list(&[Digest::of_list(&[a, b]), c]),
+        )]
+        .into();
+        let expected = cache_key(
+            "random_vector",
+            1,
+            RandomVector.code(),
+            &serde_json::json!({"n": 2}),
+            7,
+            &inputs,
+        );
+        assert_eq!(s.recomputed_key(&RandomVector).unwrap(), expected);
+        s.params = serde_json::json!({"n": 3});
+        assert_ne!(s.recomputed_key(&RandomVector).unwrap(), expected);
+        s.params = serde_json::json!({"n": 2});
+        s.seed = 8;
+        assert_ne!(s.recomputed_key(&RandomVector).unwrap(), expected);
+        s.seed = 7;
+        s.inputs[0].items.swap(0, 2);
+        assert_ne!(s.recomputed_key(&RandomVector).unwrap(), expected);
+        s.inputs[0].shape = vec![Some(2)];
+        let e = s.recomputed_key(&RandomVector).unwrap_err();
+        assert!(e.contains("more items than its sources"), "{e}");
+        s.inputs[0].shape = vec![Some(4)];
+        assert!(s.recomputed_key(&RandomVector).is_err());
     }
 
     #[test]
@@ -349,6 +472,7 @@ mod tests {
                 source: "a.vector".into(),
                 items: vec![Item::Object { digest: d }],
                 names: Vec::new(),
+                shape: vec![None],
             }],
         );
         let e = run_instance(&RandomVector, &s, &store).unwrap_err();

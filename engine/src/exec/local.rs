@@ -1,13 +1,20 @@
 //! The local executor: `-j N` worker threads of this process, fed through a channel in the
 //! order the coordinator submits (instance order), each running [`run_instance_with`] with
 //! one [`DecodeCache`] per run.
+//!
+//! `-j N` is also N CPU slots: an instance of a stage with `resources: {cpus: C}` holds C of
+//! them while it runs, so a 2-CPU stage takes two. Slots are granted strictly in the order
+//! instances leave the queue ([`Slots`]), so a wide instance is never starved by narrow ones
+//! behind it. A stage that asks for more CPUs than `-j` gives is refused before the run
+//! starts ([`check_cpus`]).
 
 use super::executor::{ExecContext, Executor, Job, Update};
 use super::instance::{InstanceSpec, run_instance_with};
 use crate::kind::memo::DecodeCache;
+use crate::plan::Plan;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// How long [`Executor::wait`] blocks before returning empty-handed.
@@ -32,20 +39,37 @@ impl LocalExecutor {
         let job_rx = Arc::new(Mutex::new(job_rx));
         let (msg_tx, msg_rx) = mpsc::channel::<Update>();
         let cancelled = Arc::new(AtomicBool::new(false));
+        let threads = threads.max(1);
+        let slots = Arc::new(Slots::new(threads));
         // Decoded inputs shared by this run's instances (kinds opt in, see crate::kind::memo).
         let decode_cache = Arc::new(DecodeCache::new());
-        for _ in 0..threads.max(1) {
+        for _ in 0..threads {
+            let slots = Arc::clone(&slots);
             let decode_cache = Arc::clone(&decode_cache);
             let job_rx = Arc::clone(&job_rx);
             let msg_tx = msg_tx.clone();
             let cancelled = Arc::clone(&cancelled);
             scope.spawn(move || {
                 loop {
-                    let job = {
+                    // The ticket is drawn with the job, so slots go in queue order.
+                    let (job, ticket) = {
                         let rx = job_rx.lock().unwrap_or_else(|p| p.into_inner());
-                        rx.recv()
+                        match rx.recv() {
+                            Ok(job) => (job, slots.ticket()),
+                            Err(_) => break,
+                        }
                     };
-                    let Ok(job) = job else { break };
+                    let inst = &ctx.plan.instances[job.inst];
+                    let cpus = if cancelled.load(Ordering::SeqCst) {
+                        0
+                    } else {
+                        ctx.plan.stages[inst.stage]
+                            .resources
+                            .cpus_or_one()
+                            .min(threads)
+                    };
+                    slots.acquire(ticket, cpus);
+                    let _held = SlotGuard(&slots, cpus);
                     if cancelled.load(Ordering::SeqCst) {
                         continue;
                     }
@@ -53,7 +77,6 @@ impl LocalExecutor {
                         break;
                     }
                     let start = Instant::now();
-                    let inst = &ctx.plan.instances[job.inst];
                     let kind = ctx.plan.stages[inst.stage].kind;
                     let spec = InstanceSpec::of_job(ctx.plan, ctx.files, &job);
                     let r = run_instance_with(kind, &spec, ctx.store, Some(&decode_cache)).map_err(
@@ -77,6 +100,84 @@ impl LocalExecutor {
             cancelled,
         }
     }
+}
+
+/// The `-j` CPU slots, granted in ticket order (a ticket is drawn as a job leaves the queue).
+struct Slots {
+    state: Mutex<SlotState>,
+    changed: Condvar,
+}
+
+struct SlotState {
+    free: usize,
+    next_ticket: u64,
+    /// The ticket whose turn it is.
+    serving: u64,
+}
+
+impl Slots {
+    fn new(total: usize) -> Slots {
+        Slots {
+            state: Mutex::new(SlotState {
+                free: total,
+                next_ticket: 0,
+                serving: 0,
+            }),
+            changed: Condvar::new(),
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, SlotState> {
+        self.state.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn ticket(&self) -> u64 {
+        let mut s = self.lock();
+        s.next_ticket += 1;
+        s.next_ticket - 1
+    }
+
+    /// Waits for `ticket`'s turn and `n` free slots (at most the total), and takes them.
+    fn acquire(&self, ticket: u64, n: usize) {
+        let mut s = self.lock();
+        while s.serving != ticket || s.free < n {
+            s = self.changed.wait(s).unwrap_or_else(|p| p.into_inner());
+        }
+        s.free -= n;
+        s.serving += 1;
+        self.changed.notify_all();
+    }
+
+    fn release(&self, n: usize) {
+        self.lock().free += n;
+        self.changed.notify_all();
+    }
+}
+
+/// Gives a thread's slots back when its instance ends, however it ends.
+struct SlotGuard<'s>(&'s Slots, usize);
+
+impl Drop for SlotGuard<'_> {
+    fn drop(&mut self) {
+        self.0.release(self.1);
+    }
+}
+
+/// A stage of `stages` whose `resources: {cpus}` exceeds the `jobs` slots of a local run:
+/// its name, its CPUs, as a message (such a stage could never start).
+pub fn check_cpus(plan: &Plan, stages: &[usize], jobs: usize) -> Result<(), String> {
+    for &s in stages {
+        let st = &plan.stages[s];
+        let cpus = st.resources.cpus_or_one();
+        if cpus > jobs.max(1) {
+            return Err(format!(
+                "stage `{}` asks for {cpus} CPUs (`resources: {{cpus: {cpus}}}`), more than -j {} gives a local run; run with -j {cpus} or more, or lower `cpus:`",
+                st.name,
+                jobs.max(1)
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl Executor for LocalExecutor {

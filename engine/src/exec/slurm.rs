@@ -34,8 +34,14 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-/// How often job states are asked of the controller.
-const STATE_POLL: Duration = Duration::from_millis(1000);
+/// How often job states are asked of the controller: first after `STATE_POLL_MIN`, then
+/// twice as long after each poll that saw no job start or end, up to `STATE_POLL_MAX`
+/// (HPC controllers are shared; a run of many long jobs asks about once a minute).
+/// `PIPELINE_SLURM_POLL=MIN[,MAX]` (seconds) changes both, e.g. for tests.
+const STATE_POLL_MIN: Duration = Duration::from_secs(2);
+const STATE_POLL_MAX: Duration = Duration::from_secs(60);
+/// The variable that sets the polling interval's bounds.
+pub const POLL_ENV: &str = "PIPELINE_SLURM_POLL";
 /// How often the store is looked at for results.
 const RESULT_POLL: Duration = Duration::from_millis(50);
 /// The longest [`Executor::wait`] blocks.
@@ -89,6 +95,8 @@ struct Chunk {
     /// Position of the first item within its stage, for the job name.
     first: usize,
     resources: Resources,
+    /// How many times these items were resubmitted after OUT_OF_MEMORY or TIMEOUT.
+    attempt: u32,
     items: Vec<ChunkItem>,
 }
 
@@ -140,6 +148,9 @@ pub struct SlurmExecutor<'a> {
     /// Updates produced outside `wait` (refused submissions).
     pending_updates: Vec<Update>,
     last_state_poll: Option<Instant>,
+    /// The polling interval now, and its bounds (see [`STATE_POLL_MIN`]).
+    poll_every: Duration,
+    poll_bounds: (Duration, Duration),
     state_failures: usize,
     notes: Vec<String>,
     /// Directories of jobs whose every instance succeeded, removed when the executor is.
@@ -150,7 +161,19 @@ impl<'a> SlurmExecutor<'a> {
     /// Nothing touches the cluster until something is submitted (a run whose every instance
     /// is cached needs no cluster).
     pub fn new(ctx: ExecContext<'a>, opts: SlurmOptions, interrupt: &Interrupt) -> Self {
+        let mut notes = Vec::new();
+        let poll_bounds = match std::env::var(POLL_ENV) {
+            Err(_) => (STATE_POLL_MIN, STATE_POLL_MAX),
+            Ok(text) => parse_poll_bounds(&text).unwrap_or_else(|| {
+                notes.push(format!(
+                    "{POLL_ENV}=`{text}` is not MIN[,MAX] in seconds (0.1 to 600); polling SLURM every 2 to 60 s"
+                ));
+                (STATE_POLL_MIN, STATE_POLL_MAX)
+            }),
+        };
         SlurmExecutor {
+            poll_every: poll_bounds.0,
+            poll_bounds,
             dir: ctx.store.root().join("slurm"),
             ctx,
             opts,
@@ -162,7 +185,7 @@ impl<'a> SlurmExecutor<'a> {
             pending_updates: Vec::new(),
             last_state_poll: None,
             state_failures: 0,
-            notes: Vec::new(),
+            notes,
             finished_dirs: Vec::new(),
         }
     }
@@ -222,57 +245,13 @@ impl<'a> SlurmExecutor<'a> {
         });
         std::fs::create_dir_all(&self.dir)
             .map_err(|e| format!("cannot create {}: {e}", self.dir.display()))?;
-        self.cancel_leftovers();
+        let notes = cancel_orphans(&self.dir);
+        self.notes.extend(notes);
         Ok(Setup {
             exe,
             partitions,
             max_jobs: max_jobs.max(1),
         })
-    }
-
-    /// Cancels the jobs an earlier coordinator left in the queue (it was killed before it
-    /// could), and removes earlier runs' job directories.
-    fn cancel_leftovers(&mut self) {
-        let ids: Vec<String> = std::fs::read_to_string(self.ledger())
-            .unwrap_or_default()
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && l.bytes().all(|b| b.is_ascii_digit()))
-            .map(String::from)
-            .collect();
-        if !ids.is_empty()
-            && let Ok(known) = slurm_cli::squeue_workdirs(&ids)
-        {
-            // Ours: still queued or running, in a job directory of this store (an id may have
-            // been reused by someone else's job if the controller lost its state).
-            let alive: Vec<String> = known
-                .into_iter()
-                .filter(|(_, (state, dir))| {
-                    !state.is_finished() && Path::new(dir).starts_with(&self.dir)
-                })
-                .map(|(id, _)| id)
-                .collect();
-            if !alive.is_empty() {
-                match slurm_cli::scancel(&alive) {
-                    Ok(()) => self.notes.push(format!(
-                        "cancelled {} SLURM job(s) left running by an earlier run that stopped abruptly ({}); what they finished is reused",
-                        alive.len(),
-                        alive.join(", ")
-                    )),
-                    Err(e) => self.notes.push(format!(
-                        "could not cancel SLURM job(s) {} left by an earlier run: {e}",
-                        alive.join(", ")
-                    )),
-                }
-                wait_until_ended(&alive, Duration::from_secs(30));
-            }
-        }
-        let _ = std::fs::remove_file(self.ledger());
-        for e in std::fs::read_dir(&self.dir).into_iter().flatten().flatten() {
-            if e.path().is_dir() {
-                let _ = std::fs::remove_dir_all(e.path());
-            }
-        }
     }
 
     fn fail_chunk(&mut self, chunk: Chunk, message: &str) {
@@ -323,6 +302,7 @@ impl<'a> SlurmExecutor<'a> {
                         any_failed: false,
                     });
                     self.write_ledger();
+                    self.poll_every = self.poll_bounds.0;
                 }
                 Err(e) => self.fail_chunk(chunk, &format!("cannot submit to SLURM: {e}")),
             }
@@ -427,8 +407,17 @@ impl<'a> SlurmExecutor<'a> {
             format!("--chdir={}", dir.display()),
             "--nodes=1".into(),
             "--ntasks=1".into(),
-            "--cpus-per-task=1".into(),
+            format!("--cpus-per-task={}", r.cpus_or_one()),
         ];
+        if let Some(g) = r.gpus.filter(|&g| g > 0) {
+            args.push(format!("--gres=gpu:{g}"));
+        }
+        if let Some(q) = &r.qos {
+            args.push(format!("--qos={q}"));
+        }
+        if let Some(c) = &r.constraint {
+            args.push(format!("--constraint={c}"));
+        }
         if let Some(p) = &r.partition {
             args.push(format!("--partition={p}"));
         }
@@ -441,6 +430,8 @@ impl<'a> SlurmExecutor<'a> {
         if let Some(m) = &r.mem {
             args.push(format!("--mem={m}"));
         }
+        // Checked against sbatch's options when the plan was built (file::resources).
+        args.extend(r.extra.iter().cloned());
         let id = slurm_cli::sbatch(&args, &script_path).map_err(|e| e.to_string())?;
         Ok((id, dir))
     }
@@ -511,6 +502,14 @@ impl<'a> SlurmExecutor<'a> {
                 }
             }
         }
+    }
+
+    /// How many of our jobs are known to run and to have ended, and how many there are (a
+    /// poll that changes none of these backs off).
+    fn job_states(&self) -> (usize, usize, usize) {
+        let running = self.jobs.iter().filter(|j| j.running).count();
+        let ended = self.jobs.iter().filter(|j| j.ended.is_some()).count();
+        (running, ended, self.jobs.len())
     }
 
     /// Asks SLURM how our jobs are doing; notes starts and ends.
@@ -614,8 +613,24 @@ impl<'a> SlurmExecutor<'a> {
                 i += 1;
                 continue;
             }
-            let job = self.jobs.remove(i);
+            let mut job = self.jobs.remove(i);
             changed = true;
+            if !all_done && let Some(again) = retry_chunk(&mut job) {
+                self.notes.push(format!(
+                    "SLURM job {} ended {}; resubmitted its {} unfinished instance(s) of `{}` with {} (retry {} of {})",
+                    job.id,
+                    job.ended.as_ref().map(|(i, _)| i.state.name()).unwrap_or("?"),
+                    again.items.len(),
+                    again.stage,
+                    describe_limits(&again.resources),
+                    again.attempt,
+                    again.resources.retries.map(|r| r.count).unwrap_or(0),
+                ));
+                // The next poll should come soon: a new job is queued.
+                self.poll_every = self.poll_bounds.0;
+                self.queue.push_front(again);
+                continue;
+            }
             if !all_done {
                 let message = job_error(&job);
                 for item in &job.chunk.items[job.next..] {
@@ -673,6 +688,7 @@ impl Executor for SlurmExecutor<'_> {
                 own: items.len(),
                 first,
                 resources: resources.clone(),
+                attempt: 0,
                 items: std::mem::replace(&mut items, rest)
                     .into_iter()
                     .map(|(_, i)| i)
@@ -690,10 +706,16 @@ impl Executor for SlurmExecutor<'_> {
             self.scan(&mut out);
             if self
                 .last_state_poll
-                .is_none_or(|t| t.elapsed() >= STATE_POLL)
+                .is_none_or(|t| t.elapsed() >= self.poll_every)
             {
                 self.last_state_poll = Some(Instant::now());
+                let before = self.job_states();
                 self.poll_states(&mut out);
+                self.poll_every = if self.job_states() == before {
+                    (self.poll_every * 2).min(self.poll_bounds.1)
+                } else {
+                    self.poll_bounds.0
+                };
                 // Results that landed just before the job ended.
                 self.scan(&mut out);
             }
@@ -776,6 +798,133 @@ impl Drop for SlurmExecutor<'_> {
             let _ = std::fs::remove_dir_all(dir);
         }
     }
+}
+
+/// Cancels the jobs an earlier coordinator left in the queue (it was killed before it could)
+/// and cleans up after it: the ledger under `slurm_dir` (`<store>/slurm`) and earlier runs'
+/// job directories. Every run calls this, whatever its executor; with no ledger it asks
+/// nothing of SLURM. When the controller cannot be asked, the ledger stays for the next run.
+/// Returns notes for people.
+pub fn cancel_orphans(slurm_dir: &Path) -> Vec<String> {
+    let mut notes = Vec::new();
+    let ledger = slurm_dir.join("jobs");
+    let ids: Vec<String> = std::fs::read_to_string(&ledger)
+        .unwrap_or_default()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && l.bytes().all(|b| b.is_ascii_digit()))
+        .map(String::from)
+        .collect();
+    if !ids.is_empty() {
+        match slurm_cli::squeue_workdirs(&ids) {
+            Ok(known) => {
+                // Ours: still queued or running, in a job directory of this store (an id may
+                // have been reused by someone else's job if the controller lost its state).
+                let alive: Vec<String> = known
+                    .into_iter()
+                    .filter(|(_, (state, dir))| {
+                        !state.is_finished() && Path::new(dir).starts_with(slurm_dir)
+                    })
+                    .map(|(id, _)| id)
+                    .collect();
+                if !alive.is_empty() {
+                    match slurm_cli::scancel(&alive) {
+                        Ok(()) => notes.push(format!(
+                            "cancelled {} SLURM job(s) left running by an earlier run that stopped abruptly ({}); what they finished is reused",
+                            alive.len(),
+                            alive.join(", ")
+                        )),
+                        Err(e) => {
+                            notes.push(format!(
+                                "could not cancel SLURM job(s) {} left by an earlier run: {e}",
+                                alive.join(", ")
+                            ));
+                            return notes;
+                        }
+                    }
+                    wait_until_ended(&alive, Duration::from_secs(30));
+                }
+            }
+            Err(e) => {
+                notes.push(format!(
+                    "an earlier run that stopped abruptly left SLURM job(s) {} ({}), and SLURM cannot be asked about them: {e}; the next run tries again",
+                    ids.join(", "),
+                    ledger.display()
+                ));
+                return notes;
+            }
+        }
+    }
+    let _ = std::fs::remove_file(&ledger);
+    for e in std::fs::read_dir(slurm_dir).into_iter().flatten().flatten() {
+        if e.path().is_dir() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+    notes
+}
+
+/// `MIN[,MAX]` seconds, each from 0.1 to 600 (MAX defaults to MIN's 30-fold, at most 600).
+fn parse_poll_bounds(text: &str) -> Option<(Duration, Duration)> {
+    let secs = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| (0.1..=600.0).contains(x))
+            .map(Duration::from_secs_f64)
+    };
+    let (min, max) = match text.split_once(',') {
+        Some((a, b)) => (secs(a)?, secs(b)?),
+        None => {
+            let min = secs(text)?;
+            (min, (min * 30).min(Duration::from_secs(600)))
+        }
+    };
+    (min <= max).then_some((min, max))
+}
+
+/// The chunk of `job`'s unfinished items to submit again, with more memory (OUT_OF_MEMORY)
+/// or time (TIMEOUT), if its `retries:` allow one more and the limit to raise was set.
+fn retry_chunk(job: &mut ActiveJob) -> Option<Chunk> {
+    let (info, _) = job.ended.as_ref()?;
+    let retries = job.chunk.resources.retries?;
+    if job.chunk.attempt >= retries.count {
+        return None;
+    }
+    let mut resources = job.chunk.resources.clone();
+    match info.state.name() {
+        "OUT_OF_MEMORY" => {
+            let mem = resources.mem.as_deref()?;
+            resources.mem = Some(crate::file::resources::scale_mem(mem, retries.mem_factor));
+        }
+        "TIMEOUT" => {
+            let time = resources.time.as_deref()?;
+            resources.time = Some(crate::file::resources::scale_time(
+                time,
+                retries.time_factor,
+            ));
+        }
+        _ => return None,
+    }
+    let items = job.chunk.items.split_off(job.next);
+    Some(Chunk {
+        stage: job.chunk.stage.clone(),
+        joined: job.chunk.joined,
+        own: job.chunk.own.saturating_sub(job.next).max(1),
+        first: job.chunk.first + job.next,
+        resources,
+        attempt: job.chunk.attempt + 1,
+        items,
+    })
+}
+
+/// "--mem=200M --time=10", for notes.
+fn describe_limits(r: &Resources) -> String {
+    let parts: Vec<String> = [("mem", &r.mem), ("time", &r.time)]
+        .iter()
+        .filter_map(|(k, v)| v.as_ref().map(|v| format!("--{k}={v}")))
+        .collect();
+    parts.join(" ")
 }
 
 /// Polls until none of `ids` is queued or running any more (or `limit` passes); true if so.

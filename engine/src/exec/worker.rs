@@ -7,6 +7,12 @@
 //! by reading the run-cache entry under the instance's key; an instance that fails leaves a
 //! small [`FailureRecord`] beside the job file instead, and never a partial artifact. A worker
 //! that cannot see the store refuses with a message naming the path it looked for.
+//!
+//! The job file is not trusted to say what it computes: before running an instance the worker
+//! recomputes its cache key from the spec (kind, this binary's code, params, seed, input
+//! digests) and refuses the instance if it differs from the key the file names, so a job
+//! file edited while the job waited in the queue cannot store a result under the key of
+//! another computation.
 
 use super::instance::{Failure, InstanceSpec, run_instance_with};
 use crate::base::canonical::{Digest, canonical_json};
@@ -17,8 +23,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Version of the job-file format; a worker refuses others.
-pub const JOB_FILE_FORMAT: u32 = 1;
+/// Version of the job-file format; a worker refuses others (2: inputs carry their shape, so
+/// the worker recomputes each key).
+pub const JOB_FILE_FORMAT: u32 = 2;
 
 /// The work of one batch job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -119,7 +126,10 @@ pub fn run_job_file(
     for spec in &job.instances {
         let t0 = Instant::now();
         let result = match registry.get(&spec.kind) {
-            Some(kind) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
+            Some(kind) => match checked_key(kind, spec, job_file) {
+                Ok(()) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
+                Err(f) => Err(f),
+            },
             None => Err(Failure {
                 message: format!(
                     "this pipeline binary has no stage kind `{}` (run every node with the same build of pipeline)",
@@ -164,6 +174,31 @@ pub fn run_job_file(
     Ok(summary)
 }
 
+/// Refuses `spec` unless its key is the one its contents give.
+fn checked_key(
+    kind: &dyn crate::kind::StageKind,
+    spec: &InstanceSpec,
+    job_file: &Path,
+) -> Result<(), Failure> {
+    let refuse = |why: String| Failure {
+        message: format!(
+            "refused: {why}; the job file {} was changed after it was submitted (run again to recompute it)",
+            job_file.display()
+        ),
+        corrupt_input: false,
+    };
+    let key = spec.recomputed_key(kind).map_err(refuse)?;
+    if key != spec.key {
+        return Err(refuse(format!(
+            "instance {} names key {} but its kind, params, seed and inputs give {}",
+            spec.label,
+            &spec.key.hex()[..12],
+            &key.hex()[..12]
+        )));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,8 +209,9 @@ mod tests {
         r
     }
 
+    /// A spec whose key is the one its contents give (an arbitrary one for an unknown kind).
     fn spec(kind: &str, params: serde_json::Value, label: &str) -> InstanceSpec {
-        InstanceSpec {
+        let mut s = InstanceSpec {
             kind: kind.into(),
             version: 1,
             label: label.into(),
@@ -183,7 +219,38 @@ mod tests {
             params,
             key: Digest::of(label.as_bytes()),
             inputs: vec![],
+        };
+        if let Some(k) = registry().get(kind) {
+            s.key = s.recomputed_key(k).unwrap();
         }
+        s
+    }
+
+    #[test]
+    fn an_edited_job_file_is_refused_and_stores_nothing_under_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let store_dir = dir.path().join("artifacts");
+        let job_dir = store_dir.join("slurm/j1");
+        std::fs::create_dir_all(&job_dir).unwrap();
+        let mut edited = spec("random_vector", serde_json::json!({"n": 2}), "s");
+        edited.params = serde_json::json!({"n": 3});
+        let job = JobFile {
+            format: JOB_FILE_FORMAT,
+            stage: "s".into(),
+            instances: vec![edited.clone()],
+        };
+        let file = job_dir.join("jobs.json");
+        std::fs::write(&file, serde_json::to_vec(&job).unwrap()).unwrap();
+        let s = run_job_file(&registry(), &store_dir, &file, &mut |_, _| {}).unwrap();
+        assert_eq!(s, WorkerSummary { ok: 0, failed: 1 });
+        assert!(Store::open(&store_dir).run_entry(&edited.key).is_none());
+        let rec: FailureRecord =
+            serde_json::from_slice(&std::fs::read(failure_path(&job_dir, &edited.key)).unwrap())
+                .unwrap();
+        assert!(
+            rec.message.contains("was changed after it was submitted"),
+            "{rec:?}"
+        );
     }
 
     #[test]

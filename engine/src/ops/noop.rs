@@ -18,7 +18,8 @@ use crate::store::workspace::Workspace;
 
 /// The no-op request of a run, when its record may stand for it: the baseline as written
 /// (no overrides, an existing pipeline file), nothing forced, nothing pushed, no remote named
-/// on the command line or in the environment, executed here. None: the run takes the
+/// on the command line or in the environment, executed here, and no SLURM ledger left by a
+/// killed coordinator (the ordinary path cancels its jobs). None: the run takes the
 /// ordinary path and writes no record.
 pub fn run_request(reg: &Registry, ws: &Workspace, req: &RunRequest) -> Option<Request> {
     let o = &req.options;
@@ -26,7 +27,8 @@ pub fn run_request(reg: &Registry, ws: &Workspace, req: &RunRequest) -> Option<R
         && !o.push
         && req.remote.none_named()
         && matches!(o.executor, ExecutorChoice::Local)
-        && baseline_as_written(ws, &req.overrides);
+        && baseline_as_written(ws, &req.overrides)
+        && !ws.store_dir.join("slurm").join("jobs").exists();
     if !eligible {
         return None;
     }

@@ -194,6 +194,7 @@ pub fn run(
     let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
+    before_execution(plan, &stages, opts, &store, notice)?;
     phases.mark("open");
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     phases.mark("hash file inputs");
@@ -256,6 +257,26 @@ pub fn run(
         remote: remote_report,
         report_file,
     })
+}
+
+/// What every run and sweep does once it holds the workspace lock, before hashing inputs: a
+/// local run refuses a stage that asks for more CPUs than `-j` gives (exit 2, nothing
+/// written), and SLURM jobs that a killed coordinator left behind are cancelled, whatever
+/// the executor (see [`crate::exec::slurm::cancel_orphans`]).
+pub(super) fn before_execution(
+    plan: &Plan,
+    stages: &[usize],
+    opts: &RunOptions,
+    store: &Store,
+    notice: &mut dyn FnMut(&str),
+) -> Result<(), EngineError> {
+    if opts.executor == ExecutorChoice::Local {
+        crate::exec::local::check_cpus(plan, stages, opts.jobs).map_err(EngineError::Usage)?;
+    }
+    for note in crate::exec::slurm::cancel_orphans(&store.root().join("slurm")) {
+        notice(&note);
+    }
+    Ok(())
 }
 
 /// What one run (or sweep run) executes against: the plan and the stages of it the run

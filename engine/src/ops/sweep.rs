@@ -92,6 +92,7 @@ pub fn run_sweep(
     let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
+    super::run::before_execution(plan, &stages, opts, &store, notice)?;
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     // A remote is read through; what the sweep computed is pushed with `pipeline push --exp`.
     let read_through = opts.remote.clone().map(ReadThrough::new);
