@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use testsupport::prerequisite::{missing, on_ci};
 
 /// Runs a command with a time limit; None if it cannot start or does not finish.
-fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
+pub(crate) fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
     let mut child = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -38,7 +38,7 @@ fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
 /// (`cargo test --release --test cli slurm:: -- --ignored` runs them); without a cluster
 /// they fail under `CI=true`, saying how to start one, and are reported and skipped
 /// elsewhere (`testsupport::prerequisite`).
-fn cluster() -> bool {
+pub(crate) fn cluster() -> bool {
     let answered = run_for(Command::new("sinfo").arg("-h"), Duration::from_secs(20))
         .is_some_and(|o| o.status.success() && !o.stdout.is_empty());
     answered
@@ -48,14 +48,14 @@ fn cluster() -> bool {
         .is_some()
 }
 
-fn slurm_text(program: &str, args: &[&str]) -> String {
+pub(crate) fn slurm_text(program: &str, args: &[&str]) -> String {
     let o = run_for(Command::new(program).args(args), Duration::from_secs(30))
         .unwrap_or_else(|| panic!("{program} {args:?} did not answer"));
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 /// Our jobs of `stage` that SLURM still lists as queued or running.
-fn queued(stage: &str) -> Vec<String> {
+pub(crate) fn queued(stage: &str) -> Vec<String> {
     slurm_text("squeue", &["-h", "-o", "%i|%j|%T"])
         .lines()
         .filter(|l| l.contains(&format!("|pipeline:{stage}:")))
@@ -102,7 +102,7 @@ fn assert_store_consistent(ws: &Ws) {
 }
 
 /// How many run-cache entries the store holds (one per finished instance).
-fn run_entries(ws: &Ws) -> usize {
+pub(crate) fn run_entries(ws: &Ws) -> usize {
     std::fs::read_dir(ws.file("artifacts/runs"))
         .into_iter()
         .flatten()
@@ -112,7 +112,7 @@ fn run_entries(ws: &Ws) -> usize {
 }
 
 /// The distinct SLURM job ids that ran instances of `stage`, from a run's `--json` events.
-fn job_ids(report: &serde_json::Value, stage: &str) -> Vec<String> {
+pub(crate) fn job_ids(report: &serde_json::Value, stage: &str) -> Vec<String> {
     let mut ids: Vec<String> = report["events"]
         .as_array()
         .unwrap()
@@ -174,8 +174,8 @@ fn resources_are_checked_with_their_position_and_never_change_the_lock() {
             ":18:24: stage `sweep` resources: chunk: expected a positive integer",
         ),
         (
-            "resources: {cpus: 2}",
-            ":18:17: stage `sweep` resources: unknown resource `cpus` (valid: partition, account, time, mem, chunk)",
+            "resources: {cpu: 2}",
+            ":18:17: stage `sweep` resources: unknown resource `cpu` (valid: partition, account, time, mem, chunk, cpus, gpus, qos, constraint, extra, retries)",
         ),
     ] {
         with.write(

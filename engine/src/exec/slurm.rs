@@ -389,49 +389,18 @@ impl<'a> SlurmExecutor<'a> {
         store
             .write_atomic(&script_path, script.as_bytes())
             .map_err(|e| e.to_string())?;
-        let r = &chunk.resources;
-        let mut args = vec![
-            format!(
-                "--job-name=pipeline:{}:{}-{}{}",
-                chunk.stage,
-                chunk.first,
-                last,
-                if chunk.joined > 0 {
-                    format!("+{}", chunk.joined)
-                } else {
-                    String::new()
-                }
-            ),
-            format!("--output={}", dir.join("slurm-%j.out").display()),
-            format!("--error={}", dir.join("slurm-%j.err").display()),
-            format!("--chdir={}", dir.display()),
-            "--nodes=1".into(),
-            "--ntasks=1".into(),
-            format!("--cpus-per-task={}", r.cpus_or_one()),
-        ];
-        if let Some(g) = r.gpus.filter(|&g| g > 0) {
-            args.push(format!("--gres=gpu:{g}"));
-        }
-        if let Some(q) = &r.qos {
-            args.push(format!("--qos={q}"));
-        }
-        if let Some(c) = &r.constraint {
-            args.push(format!("--constraint={c}"));
-        }
-        if let Some(p) = &r.partition {
-            args.push(format!("--partition={p}"));
-        }
-        if let Some(a) = &r.account {
-            args.push(format!("--account={a}"));
-        }
-        if let Some(t) = &r.time {
-            args.push(format!("--time={t}"));
-        }
-        if let Some(m) = &r.mem {
-            args.push(format!("--mem={m}"));
-        }
-        // Checked against sbatch's options when the plan was built (file::resources).
-        args.extend(r.extra.iter().cloned());
+        let mut args = vec![format!(
+            "--job-name=pipeline:{}:{}-{}{}",
+            chunk.stage,
+            chunk.first,
+            last,
+            if chunk.joined > 0 {
+                format!("+{}", chunk.joined)
+            } else {
+                String::new()
+            }
+        )];
+        args.extend(sbatch_options(&dir, &chunk.resources));
         let id = slurm_cli::sbatch(&args, &script_path).map_err(|e| e.to_string())?;
         Ok((id, dir))
     }
@@ -864,6 +833,37 @@ pub fn cancel_orphans(slurm_dir: &Path) -> Vec<String> {
     notes
 }
 
+/// The sbatch options of a job whose files are in `dir`, from its resources.
+fn sbatch_options(dir: &Path, r: &Resources) -> Vec<String> {
+    let mut args = vec![
+        format!("--output={}", dir.join("slurm-%j.out").display()),
+        format!("--error={}", dir.join("slurm-%j.err").display()),
+        format!("--chdir={}", dir.display()),
+        "--nodes=1".into(),
+        "--ntasks=1".into(),
+        format!("--cpus-per-task={}", r.cpus_or_one()),
+    ];
+    let named = [
+        ("partition", &r.partition),
+        ("account", &r.account),
+        ("time", &r.time),
+        ("mem", &r.mem),
+        ("qos", &r.qos),
+        ("constraint", &r.constraint),
+    ];
+    for (flag, value) in named {
+        if let Some(v) = value {
+            args.push(format!("--{flag}={v}"));
+        }
+    }
+    if let Some(g) = r.gpus.filter(|&g| g > 0) {
+        args.push(format!("--gres=gpu:{g}"));
+    }
+    // Checked against sbatch's options when the plan was built (file::resources).
+    args.extend(r.extra.iter().cloned());
+    args
+}
+
 /// `MIN[,MAX]` seconds, each from 0.1 to 600 (MAX defaults to MIN's 30-fold, at most 600).
 fn parse_poll_bounds(text: &str) -> Option<(Duration, Duration)> {
     let secs = |s: &str| {
@@ -1061,6 +1061,54 @@ mod tests {
         let t = tail_of(&p);
         assert!(t.starts_with("...") && t.len() <= 1504, "{}", t.len());
         assert_eq!(tail_of(&dir.path().join("none")), "");
+    }
+
+    #[test]
+    fn resources_become_sbatch_options() {
+        let mut r = Resources::default();
+        let plain = sbatch_options(Path::new("/s/j"), &r);
+        assert!(
+            plain.contains(&"--cpus-per-task=1".to_string()),
+            "{plain:?}"
+        );
+        assert!(!plain.iter().any(|a| a.starts_with("--gres")), "{plain:?}");
+        for (k, v) in [
+            ("cpus", serde_json::json!(4)),
+            ("gpus", serde_json::json!(2)),
+            ("qos", serde_json::json!("high")),
+            ("constraint", serde_json::json!("avx2&ib")),
+            ("mem", serde_json::json!("1G")),
+            ("extra", serde_json::json!(["--exclusive"])),
+        ] {
+            r.set(k, &v).unwrap();
+        }
+        let args = sbatch_options(Path::new("/s/j"), &r);
+        for want in [
+            "--cpus-per-task=4",
+            "--gres=gpu:2",
+            "--qos=high",
+            "--constraint=avx2&ib",
+            "--mem=1G",
+            "--exclusive",
+            "--chdir=/s/j",
+        ] {
+            assert!(args.contains(&want.to_string()), "{want}: {args:?}");
+        }
+    }
+
+    #[test]
+    fn polling_bounds() {
+        assert_eq!(
+            parse_poll_bounds("0.2,1"),
+            Some((Duration::from_millis(200), Duration::from_secs(1)))
+        );
+        assert_eq!(
+            parse_poll_bounds("2"),
+            Some((Duration::from_secs(2), Duration::from_secs(60)))
+        );
+        for bad in ["", "0", "5,1", "x", "1,700"] {
+            assert_eq!(parse_poll_bounds(bad), None, "{bad}");
+        }
     }
 
     #[test]

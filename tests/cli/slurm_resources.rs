@@ -1,0 +1,269 @@
+//! Resources and job-file safety on the real binary: `cpus` counted against `-j` (and refused
+//! above it), `extra:` sbatch options checked, an edited job file refused by the worker; on
+//! the single-node cluster (`ci/slurm-up.sh`, `#[ignore]`d like `slurm.rs`): `sacct` shows
+//! the CPUs a stage asked for, a job killed OUT_OF_MEMORY is resubmitted with more memory,
+//! a job file edited while it is held in the queue is refused, and a local run cancels the
+//! jobs of a killed SLURM coordinator and cleans its ledger.
+
+use crate::common::{pipeline, workspace};
+use crate::slurm::{cluster, job_ids, queued, slurm_text};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// Two sleeps of a matrix; `cpus` per instance.
+fn naps(cpus: usize) -> String {
+    format!(
+        "version: 1\nseed: 1\nstages:\n  nap:\n    uses: sleep\n    matrix: {{i: [0, 1]}}\n    params: {{ms: 300, tag: \"${{matrix.i}}\"}}\n    resources: {{cpus: {cpus}}}\n"
+    )
+}
+
+/// The run's events of `stage` as "started"/"finished" in the order they happened.
+fn event_order(report: &serde_json::Value, stage: &str) -> Vec<String> {
+    report["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["stage"] == stage)
+        .filter_map(|e| e["kind"].as_str())
+        .filter(|k| *k == "started" || *k == "finished")
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn a_two_cpu_stage_takes_two_slots_of_j_and_more_than_j_is_refused() {
+    // With one slot each, -j 2 runs both naps at once; with two each, one after the other.
+    let ws = workspace(&naps(1));
+    let r = ws.ok(&["--json", "run", "-j", "2"]).json();
+    assert_eq!(event_order(&r, "nap")[..2], ["started", "started"], "{r}");
+    let ws = workspace(&naps(2));
+    let r = ws.ok(&["--json", "run", "-j", "2"]).json();
+    assert_eq!(
+        event_order(&r, "nap"),
+        ["started", "finished", "started", "finished"],
+        "{r}"
+    );
+    let ws = workspace(&naps(3));
+    let r = ws.expect(&["run", "-j", "2"], 2);
+    assert!(
+        r.stderr
+            .contains("stage `nap` asks for 3 CPUs (`resources: {cpus: 3}`), more than -j 2"),
+        "{}",
+        r.stderr
+    );
+    assert!(!ws.file("pipeline.lock").exists(), "nothing written");
+    assert!(!ws.file("results").exists(), "nothing published");
+    ws.ok(&["-q", "run", "-j", "3"]);
+}
+
+#[test]
+fn extra_sbatch_options_are_checked_when_the_plan_is_built() {
+    let with = |extra: &str| {
+        naps(1).replace(
+            "resources: {cpus: 1}",
+            &format!("resources: {{cpus: 1, extra: {extra}}}"),
+        )
+    };
+    let ws = workspace(&with("[\"--frobnicate=3\"]"));
+    let r = ws.expect(&["status"], 2);
+    assert!(
+        r.stderr
+            .contains("stage `nap` resources: extra: unknown sbatch option `--frobnicate`"),
+        "{}",
+        r.stderr
+    );
+    ws.write("pipeline.yaml", &with("[\"--output=/tmp/x\"]"));
+    let r = ws.expect(&["run"], 2);
+    assert!(r.stderr.contains("set by the executor"), "{}", r.stderr);
+    ws.write("pipeline.yaml", &with("[\"--exclusive\", \"--nice=5\"]"));
+    ws.ok(&["status"]);
+}
+
+#[test]
+fn a_worker_refuses_a_job_file_whose_spec_does_not_give_its_key() {
+    // A job file as the coordinator writes it, whose params were edited afterwards: the key
+    // still names the original computation.
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("artifacts");
+    let job_dir = store.join("slurm/j");
+    std::fs::create_dir_all(&job_dir).unwrap();
+    let key = "ab".repeat(32);
+    let job = serde_json::json!({
+        "format": 2,
+        "stage": "v",
+        "instances": [{
+            "kind": "random_vector", "version": 1, "label": "v", "seed": 1,
+            "params": {"n": 3}, "key": key, "inputs": []
+        }]
+    });
+    let file = job_dir.join("jobs.json");
+    std::fs::write(&file, serde_json::to_vec(&job).unwrap()).unwrap();
+    let args = [
+        "worker",
+        "--store",
+        store.to_str().unwrap(),
+        file.to_str().unwrap(),
+    ];
+    let r = pipeline().expect(dir.path(), &args, 1);
+    assert!(
+        r.stderr.contains("was changed after it was submitted"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        !store.join("runs").join(&key[..2]).exists(),
+        "no run-cache entry under the key"
+    );
+    let failure = std::fs::read_to_string(job_dir.join(format!("failed/{key}.json"))).unwrap();
+    assert!(failure.contains("names key abababababab"), "{failure}");
+}
+
+// --- on the cluster -------------------------------------------------------------------------
+
+/// A fast-polling SLURM run (the default back-off starts at 2 s).
+fn slurm_args<'a>(rest: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec!["--json", "run", "--executor", "slurm"];
+    v.extend_from_slice(rest);
+    v
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
+fn sacct_shows_the_cpus_a_stage_asked_for() {
+    if !cluster() {
+        return;
+    }
+    let ws = workspace(&naps(2).replace("[0, 1]", "[0]"));
+    let r = ws
+        .cmd(&slurm_args(&[]))
+        .env("PIPELINE_SLURM_POLL", "0.2,1")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let ids = job_ids(&report, "nap");
+    assert_eq!(ids.len(), 1, "{report}");
+    let cpus = slurm_text(
+        "sacct",
+        &["-n", "-P", "-X", "-j", &ids[0], "-o", "AllocCPUS"],
+    );
+    assert_eq!(cpus.trim(), "2", "sacct of job {}", ids[0]);
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster and python3 (bash ci/slurm-up.sh); run with --ignored"]
+fn a_job_over_its_memory_is_resubmitted_with_more() {
+    if !cluster() {
+        return;
+    }
+    // Holds 300 MB for 4 s (the cluster samples memory every second and kills over --mem).
+    let text = "version: 1\nseed: 1\nstages:\n  big:\n    uses: command\n    run: python3 -c \"import time; b = bytearray(300 << 20); b[::4096] = b'x' * len(b[::4096]); time.sleep(4); open('outputs/o.txt', 'w').write('ok')\"\n    outputs: {o: o.txt}\n    resources: {mem: 100M, retries: {count: 2, mem_factor: 4}}\n";
+    let ws = workspace(text);
+    let r = ws
+        .cmd(&slurm_args(&[]))
+        .env("PIPELINE_SLURM_POLL", "0.2,1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(err.contains("ended OUT_OF_MEMORY; resubmitted its 1 unfinished instance(s) of `big` with --mem=400M (retry 1 of 2)"), "{err}");
+    let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let ids = job_ids(&report, "big");
+    assert_eq!(ids.len(), 2, "two jobs ran it: {report}");
+    let acct = slurm_text(
+        "sacct",
+        &[
+            "-n",
+            "-P",
+            "-X",
+            "-j",
+            &ids.join(","),
+            "-o",
+            "JobID,State,ReqMem",
+        ],
+    );
+    assert!(acct.contains("|OUT_OF_MEMORY|100M"), "{acct}");
+    assert!(acct.contains("|COMPLETED|400M"), "{acct}");
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
+fn a_job_file_edited_while_held_in_the_queue_is_refused() {
+    if !cluster() {
+        return;
+    }
+    let text = "version: 1\nseed: 1\nstages:\n  held:\n    uses: random_vector\n    params: {n: 2}\n    resources: {extra: [\"--hold\"]}\n";
+    let ws = workspace(text);
+    let child = ws
+        .cmd(&slurm_args(&[]))
+        .env("PIPELINE_SLURM_POLL", "0.2,1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let job_file = loop {
+        let found = std::fs::read_dir(ws.file("artifacts/slurm"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path().join("jobs.json"))
+            .find(|p| p.is_file());
+        if let Some(f) = found
+            && !queued("held").is_empty()
+        {
+            break f;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "no held job");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(&job_file).unwrap();
+    assert!(text.contains("\"n\":2"), "{text}");
+    std::fs::write(&job_file, text.replace("\"n\":2", "\"n\":3")).unwrap();
+    let id = queued("held")[0].split('|').next().unwrap().to_string();
+    slurm_text("scontrol", &["release", &id]);
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("was changed after it was submitted"), "{err}");
+    assert!(!ws.file("pipeline.lock").exists() || !ws.read("pipeline.lock").contains("held"));
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
+fn a_local_run_cancels_the_jobs_of_a_killed_coordinator_and_cleans_its_ledger() {
+    if !cluster() {
+        return;
+    }
+    let text = "version: 1\nseed: 1\nstages:\n  quick:\n    uses: random_vector\n    params: {n: 2}\n  orphan:\n    uses: sleep\n    params: {ms: 120000}\n";
+    let ws = workspace(text);
+    let mut child = ws
+        .cmd(&["-q", "run", "--executor", "slurm", "orphan"])
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while queued("orphan").is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no job queued");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL: the coordinator cancels nothing
+    child.wait().unwrap();
+    assert!(
+        ws.file("artifacts/slurm/jobs").is_file(),
+        "the ledger stays"
+    );
+    assert!(!queued("orphan").is_empty(), "the job outlives it");
+    // A local run of another stage: it cancels the orphan all the same.
+    let r = ws.ok(&["run", "-j", "2", "quick"]);
+    assert!(
+        r.stderr
+            .contains("left running by an earlier run that stopped abruptly"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(queued("orphan"), Vec::<String>::new());
+    assert!(
+        !ws.file("artifacts/slurm/jobs").exists(),
+        "the ledger is cleaned"
+    );
+}
