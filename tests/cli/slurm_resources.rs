@@ -166,7 +166,7 @@ fn a_job_over_its_memory_is_resubmitted_with_more() {
         .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
-    assert!(err.contains("ended OUT_OF_MEMORY; resubmitted its 1 unfinished instance(s) of `big` with --mem=400M (retry 1 of 2)"), "{err}");
+    assert!(err.contains("was killed at its memory limit; resubmitted its 1 unfinished instance(s) of `big` with --mem=400M (retry 1 of 2)"), "{err}");
     let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     let ids = job_ids(&report, "big");
     assert_eq!(ids.len(), 2, "two jobs ran it: {report}");
@@ -182,7 +182,11 @@ fn a_job_over_its_memory_is_resubmitted_with_more() {
             "JobID,State,ReqMem",
         ],
     );
-    assert!(acct.contains("|OUT_OF_MEMORY|100M"), "{acct}");
+    // Killed by slurmstepd's memory polling: FAILED (or OUT_OF_MEMORY under cgroups).
+    assert!(
+        acct.lines().any(|l| l.ends_with("|100M") && !l.contains("COMPLETED")),
+        "{acct}"
+    );
     assert!(acct.contains("|COMPLETED|400M"), "{acct}");
 }
 

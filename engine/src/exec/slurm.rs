@@ -586,9 +586,13 @@ impl<'a> SlurmExecutor<'a> {
             changed = true;
             if !all_done && let Some(again) = retry_chunk(&mut job) {
                 self.notes.push(format!(
-                    "SLURM job {} ended {}; resubmitted its {} unfinished instance(s) of `{}` with {} (retry {} of {})",
+                    "SLURM job {} was killed at its {} limit; resubmitted its {} unfinished instance(s) of `{}` with {} (retry {} of {})",
                     job.id,
-                    job.ended.as_ref().map(|(i, _)| i.state.name()).unwrap_or("?"),
+                    if again.resources.time == job.chunk.resources.time {
+                        "memory"
+                    } else {
+                        "time"
+                    },
                     again.items.len(),
                     again.stage,
                     describe_limits(&again.resources),
@@ -892,7 +896,14 @@ fn retry_chunk(job: &mut ActiveJob) -> Option<Chunk> {
         return None;
     }
     let mut resources = job.chunk.resources.clone();
-    match info.state.name() {
+    // SLURM's own OOM state comes from cgroups; a node that enforces `--mem` by polling
+    // (`JobAcctGatherParams=OverMemoryKill`) ends the job FAILED or CANCELLED and says why in
+    // its stderr.
+    let state = match info.state.name() {
+        "FAILED" | "CANCELLED" if killed_for_memory(job) => "OUT_OF_MEMORY",
+        other => other,
+    };
+    match state {
         "OUT_OF_MEMORY" => {
             let mem = resources.mem.as_deref()?;
             resources.mem = Some(crate::file::resources::scale_mem(mem, retries.mem_factor));
@@ -916,6 +927,13 @@ fn retry_chunk(job: &mut ActiveJob) -> Option<Chunk> {
         attempt: job.chunk.attempt + 1,
         items,
     })
+}
+
+/// Whether `job`'s stderr says slurmstepd killed it for exceeding its memory limit.
+fn killed_for_memory(job: &ActiveJob) -> bool {
+    tail_of(&job.dir.join(format!("slurm-{}.err", job.id)))
+        .to_ascii_lowercase()
+        .contains("exceeded job memory limit")
 }
 
 /// "--mem=200M --time=10", for notes.
