@@ -184,7 +184,8 @@ fn a_job_over_its_memory_is_resubmitted_with_more() {
     );
     // Killed by slurmstepd's memory polling: FAILED (or OUT_OF_MEMORY under cgroups).
     assert!(
-        acct.lines().any(|l| l.ends_with("|100M") && !l.contains("COMPLETED")),
+        acct.lines()
+            .any(|l| l.ends_with("|100M") && !l.contains("COMPLETED")),
         "{acct}"
     );
     assert!(acct.contains("|COMPLETED|400M"), "{acct}");
