@@ -31,3 +31,4 @@ mod rough_edges;
 mod safety;
 mod science_cli;
 mod slurm;
+mod slurm_resources;
