@@ -1,0 +1,84 @@
+//! A `command` instance's params as the run reads them ([`CommandParams`]), its timeout
+//! ([`parse_timeout`]) and the digest that stands in the lock for an `env:` value
+//! ([`env_digest`]).
+
+use crate::base::canonical::Digest;
+use serde::Deserialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// The params a `command` instance runs with (after the plan has added `run`, `shell`,
+/// `outputs` and the digests of `env`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct CommandParams {
+    pub run: String,
+    #[serde(default)]
+    pub shell: bool,
+    /// Output name → file name under `outputs/`.
+    pub outputs: BTreeMap<String, String>,
+    /// Seconds, or a duration like `90s`, `5m`, `1h` (default 10 minutes).
+    #[serde(default)]
+    pub timeout: Option<Value>,
+    /// Variable name → digest of its value when planned (null: unset).
+    #[serde(default)]
+    pub env: BTreeMap<String, Option<String>>,
+    /// Anything else, for `{params.NAME}`.
+    #[serde(flatten)]
+    pub rest: BTreeMap<String, Value>,
+}
+
+/// Parses a timeout: a number of seconds, or `N`, `Ns`, `Nm`, `Nh`.
+pub fn parse_timeout(v: &Value) -> Result<Duration, String> {
+    let secs = match v {
+        Value::Number(n) => n.as_f64().unwrap_or(-1.0),
+        Value::String(s) => {
+            let s = s.trim();
+            let (num, mul) = if let Some(x) = s.strip_suffix("ms") {
+                (x, 0.001)
+            } else if let Some(x) = s.strip_suffix('s') {
+                (x, 1.0)
+            } else if let Some(x) = s.strip_suffix('m') {
+                (x, 60.0)
+            } else if let Some(x) = s.strip_suffix('h') {
+                (x, 3600.0)
+            } else {
+                (s, 1.0)
+            };
+            num.trim().parse::<f64>().map(|n| n * mul).unwrap_or(-1.0)
+        }
+        _ => -1.0,
+    };
+    if !(secs > 0.0 && secs.is_finite()) {
+        return Err(format!(
+            "timeout {v}: expected seconds or a duration like 90s, 5m, 1h"
+        ));
+    }
+    Ok(Duration::from_secs_f64(secs))
+}
+
+/// The digest recorded for an environment variable's value.
+pub fn env_digest(value: &str) -> String {
+    Digest::of(value.as_bytes()).hex()[..16].to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn timeouts() {
+        assert_eq!(parse_timeout(&json!(60)).unwrap(), Duration::from_secs(60));
+        assert_eq!(
+            parse_timeout(&json!("90s")).unwrap(),
+            Duration::from_secs(90)
+        );
+        assert_eq!(
+            parse_timeout(&json!("2m")).unwrap(),
+            Duration::from_secs(120)
+        );
+        assert!(parse_timeout(&json!("soon")).is_err());
+        assert!(parse_timeout(&json!(0)).is_err());
+    }
+}

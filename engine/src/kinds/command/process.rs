@@ -1,0 +1,187 @@
+//! The child process of a `command` stage: its environment ([`command`]), started in a
+//! process group of its own and waited for with a timeout ([`run_child`]), its stdout and
+//! stderr drained on threads and kept as tails ([`Ran`]); every running group is killed on
+//! Ctrl-C ([`kill_running`]).
+
+use super::{CommandParams, FIXED_PATH, env_digest};
+use crate::kind::context::{StageContext, StageError};
+use std::io::Read;
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// How much of stdout and stderr is kept.
+const LOG_TAIL: usize = 16 * 1024;
+
+/// Process groups of running commands, killed on Ctrl-C (see [`kill_running`]).
+static RUNNING: Mutex<Vec<i32>> = Mutex::new(Vec::new());
+
+/// Kills the process group of every command still running (called from the CLI's
+/// interrupt handler, so that no child outlives an interrupted run).
+pub fn kill_running() {
+    let groups = RUNNING.lock().map(|g| g.clone()).unwrap_or_default();
+    for pgid in groups {
+        // SAFETY: kill(2) on a process group we created; failure (already gone) is harmless.
+        unsafe {
+            libc::kill(-pgid, libc::SIGKILL);
+        }
+    }
+}
+
+/// The child process: in `root`, an empty environment but for the fixed `PATH`, `HOME`,
+/// `PIPELINE_SEED` and the variables under `env:` (each still holding the value planned),
+/// its own process group.
+pub(super) fn command(
+    ctx: &StageContext<'_>,
+    p: &CommandParams,
+    root: &Path,
+    program: &str,
+    args: &[String],
+) -> Result<std::process::Command, StageError> {
+    let mut cmd = std::process::Command::new(program);
+    cmd.args(args)
+        .current_dir(root)
+        .env_clear()
+        .env("PATH", FIXED_PATH)
+        .env("HOME", root)
+        .env("PIPELINE_SEED", ctx.seed().to_string())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    for (name, want) in &p.env {
+        let now = std::env::var(name).ok();
+        if now.as_deref().map(env_digest) != *want {
+            return Err(StageError::new(format!(
+                "environment variable `{name}` changed since the plan was made; run again"
+            )));
+        }
+        if let Some(v) = now {
+            cmd.env(name, v);
+        }
+    }
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    Ok(cmd)
+}
+
+/// How a child ended: its status (None: killed at its timeout) and the tails of its output.
+pub(super) struct Ran {
+    pub status: Option<std::process::ExitStatus>,
+    pub stdout: Vec<u8>,
+    pub stderr: Vec<u8>,
+}
+
+impl Ran {
+    /// `stderr ends: ...` (its last lines), for messages.
+    pub fn tail(&self) -> String {
+        let t = tail_text(&self.stderr, 12);
+        if t.trim().is_empty() {
+            String::from("(stderr empty)")
+        } else {
+            format!("stderr ends:\n{t}")
+        }
+    }
+
+    /// An error unless the child exited with status 0.
+    pub fn check(&self, program: &str, timeout: Duration) -> Result<(), StageError> {
+        let Some(status) = self.status else {
+            return Err(StageError::new(format!(
+                "`{program}` ran past its timeout of {:.0} s and was killed; {}",
+                timeout.as_secs_f64(),
+                self.tail()
+            )));
+        };
+        if status.success() {
+            return Ok(());
+        }
+        use std::os::unix::process::ExitStatusExt;
+        let how = match (status.code(), status.signal()) {
+            (Some(c), _) => format!("exited with status {c}"),
+            (None, Some(s)) => format!("was killed by signal {s}"),
+            _ => "failed".to_string(),
+        };
+        Err(StageError::new(format!(
+            "`{program}` {how}; {}",
+            self.tail()
+        )))
+    }
+}
+
+/// Starts the child and waits for it, killing its process group at `timeout` (and on
+/// Ctrl-C, through [`RUNNING`]); its stdout and stderr are drained on threads of their own.
+pub(super) fn run_child(
+    mut cmd: std::process::Command,
+    program: &str,
+    timeout: Duration,
+) -> Result<Ran, StageError> {
+    let start = Instant::now();
+    let mut child = cmd.spawn().map_err(|e| {
+        StageError::new(format!(
+            "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
+        ))
+    })?;
+    let pgid = child.id() as i32;
+    if let Ok(mut g) = RUNNING.lock() {
+        g.push(pgid);
+    }
+    let out = child
+        .stdout
+        .take()
+        .map(|o| std::thread::spawn(move || drain(o)));
+    let err = child
+        .stderr
+        .take()
+        .map(|e| std::thread::spawn(move || drain(e)));
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break Some(s),
+            Ok(None) if start.elapsed() >= timeout => {
+                // SAFETY: kill(2) on the process group created for this child.
+                unsafe {
+                    libc::kill(-pgid, libc::SIGKILL);
+                }
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => {
+                if let Ok(mut g) = RUNNING.lock() {
+                    g.retain(|x| *x != pgid);
+                }
+                return Err(StageError::new(format!("waiting for `{program}`: {e}")));
+            }
+        }
+    };
+    if let Ok(mut g) = RUNNING.lock() {
+        g.retain(|x| *x != pgid);
+    }
+    Ok(Ran {
+        status,
+        stdout: out.and_then(|h| h.join().ok()).unwrap_or_default(),
+        stderr: err.and_then(|h| h.join().ok()).unwrap_or_default(),
+    })
+}
+
+/// Reads a pipe to its end, keeping the last [`LOG_TAIL`] bytes.
+fn drain(mut r: impl Read) -> Vec<u8> {
+    let mut tail: Vec<u8> = Vec::new();
+    let mut buf = [0u8; 8192];
+    while let Ok(n) = r.read(&mut buf) {
+        if n == 0 {
+            break;
+        }
+        tail.extend_from_slice(&buf[..n]);
+        if tail.len() > 2 * LOG_TAIL {
+            tail.drain(..tail.len() - LOG_TAIL);
+        }
+    }
+    if tail.len() > LOG_TAIL {
+        tail.drain(..tail.len() - LOG_TAIL);
+    }
+    tail
+}
+
+fn tail_text(b: &[u8], lines: usize) -> String {
+    let s = String::from_utf8_lossy(b);
+    let v: Vec<&str> = s.lines().collect();
+    v[v.len().saturating_sub(lines)..].join("\n")
+}

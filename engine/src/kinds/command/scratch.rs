@@ -1,0 +1,77 @@
+//! The scratch directory a `command` stage runs in: its declared inputs written read-only
+//! where the placeholders say ([`place_inputs`]) and an empty `outputs/` ([`output_paths`]).
+
+use super::CommandParams;
+use crate::kind::InputSpec;
+use crate::kind::context::{StageContext, StageError};
+use std::collections::BTreeMap;
+use std::path::{Component, Path};
+
+/// Writes each declared input's items into the scratch directory `root`, read-only,
+/// where the placeholders say: a file input at its path as written (a relative path
+/// inside the workspace), anything else under `inputs/NAME/`. Returns each input's
+/// paths, relative to `root`.
+pub(super) fn place_inputs(
+    specs: &[InputSpec],
+    ctx: &StageContext<'_>,
+    root: &Path,
+) -> Result<BTreeMap<String, Vec<String>>, StageError> {
+    let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for spec in specs.iter().filter(|s| !s.program) {
+        let source = ctx.input_source(spec.name).unwrap_or("").to_string();
+        let names = ctx.input_names(spec.name);
+        let items = ctx.inputs(spec.name)?;
+        let mut paths = Vec::new();
+        for (i, bytes) in items.iter().enumerate() {
+            let rel = if items.len() == 1 && source.contains('/') && inside(&source) {
+                source.clone()
+            } else {
+                let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
+                if items.len() == 1 {
+                    format!("inputs/{}/{file}", spec.name)
+                } else {
+                    format!("inputs/{}/{i:04}-{file}", spec.name)
+                }
+            };
+            write_read_only(&root.join(&rel), bytes)?;
+            paths.push(rel);
+        }
+        inputs.insert(spec.name.to_string(), paths);
+    }
+    Ok(inputs)
+}
+
+/// `outputs/` made in the scratch directory, and each output's path under it.
+pub(super) fn output_paths(
+    p: &CommandParams,
+    root: &Path,
+) -> Result<BTreeMap<String, String>, StageError> {
+    std::fs::create_dir_all(root.join("outputs"))
+        .map_err(|e| StageError::new(format!("scratch outputs/: {e}")))?;
+    Ok(p.outputs
+        .iter()
+        .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
+        .collect())
+}
+
+/// Whether `p` is a relative path that stays inside its directory.
+fn inside(p: &str) -> bool {
+    let path = Path::new(p);
+    !p.is_empty()
+        && path.is_relative()
+        && path
+            .components()
+            .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+}
+
+fn write_read_only(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
+    use std::os::unix::fs::PermissionsExt;
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d)
+            .map_err(|e| StageError::new(format!("scratch {}: {e}", d.display())))?;
+    }
+    std::fs::write(path, bytes)
+        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))?;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o444))
+        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))
+}
