@@ -295,7 +295,7 @@ fn the_example_script_stage_checks_the_published_fig9() {
 }
 
 /// Pids of processes whose command line is exactly `argv`.
-fn pids_running(argv: &[&str]) -> Vec<i32> {
+pub(crate) fn pids_running(argv: &[&str]) -> Vec<i32> {
     let want: Vec<u8> = argv
         .iter()
         .flat_map(|a| [a.as_bytes(), b"\0"].concat())

@@ -13,6 +13,7 @@ mod book;
 mod build_once;
 mod code_identity;
 mod command;
+mod command_safety;
 mod errors;
 mod examples_affordance;
 mod experiments;

@@ -1,10 +1,11 @@
 //! Foundations every later phase builds on: content digests and canonical JSON, seeds,
 //! parallel maps, timing, scratch directories, size limits, run events, names, URLs,
-//! positions, atomic writes and the wall clock. Nothing here imports another part of the
+//! positions, atomic writes, the wall clock and waiting for a child process. Nothing here imports another part of the
 //! engine.
 
 pub mod atomic;
 pub mod canonical;
+pub mod child;
 pub mod clock;
 pub mod events;
 pub mod limits;

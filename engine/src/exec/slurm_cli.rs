@@ -2,8 +2,8 @@
 //! `sacct`, `scancel`), run through `std::process` with a time limit, and the parsing of
 //! what they print. There is no scheduler here: SLURM decides where and when jobs run.
 
+use crate::base::child::{Supervision, supervise};
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -30,7 +30,8 @@ struct Output {
     stderr: String,
 }
 
-/// Runs `program args` with a time limit, reading both pipes while it runs.
+/// Runs `program args` with a time limit, reading both pipes while it runs (waiting for it
+/// blocks: no polling, see [`crate::base::child`]).
 fn run(program: &str, args: &[String], limit: Duration) -> Result<Output, SlurmError> {
     let mut child = Command::new(program)
         .args(args)
@@ -42,58 +43,25 @@ fn run(program: &str, args: &[String], limit: Duration) -> Result<Output, SlurmE
             command: program.to_string(),
             reason: e.to_string(),
         })?;
-    let read = |pipe: Option<Box<dyn Read + Send>>| {
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            if let Some(mut p) = pipe {
-                let mut bytes = Vec::new();
-                let _ = p.read_to_end(&mut bytes);
-                s = String::from_utf8_lossy(&bytes).into_owned();
-            }
-            s
-        })
+    let how = Supervision {
+        deadline: Instant::now() + limit,
+        keep_tail: None,
+        kill_group: false,
     };
-    let out = read(
-        child
-            .stdout
-            .take()
-            .map(|p| Box::new(p) as Box<dyn Read + Send>),
-    );
-    let err = read(
-        child
-            .stderr
-            .take()
-            .map(|p| Box::new(p) as Box<dyn Read + Send>),
-    );
-    let start = Instant::now();
-    let mut pause = Duration::from_millis(1);
-    let status = loop {
-        match child.try_wait() {
-            Ok(Some(status)) => break status,
-            Ok(None) if start.elapsed() < limit => {
-                std::thread::sleep(pause);
-                pause = (pause * 2).min(Duration::from_millis(20));
-            }
-            Ok(None) => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(SlurmError::Timeout {
-                    command: program.to_string(),
-                    seconds: limit.as_secs(),
-                });
-            }
-            Err(e) => {
-                return Err(SlurmError::Failed {
-                    command: program.to_string(),
-                    message: e.to_string(),
-                });
-            }
-        }
+    let f = supervise(&mut child, how).map_err(|e| SlurmError::Failed {
+        command: program.to_string(),
+        message: e.to_string(),
+    })?;
+    let Some(status) = f.status.filter(|_| !f.pipes_held) else {
+        return Err(SlurmError::Timeout {
+            command: program.to_string(),
+            seconds: limit.as_secs(),
+        });
     };
     Ok(Output {
         ok: status.success(),
-        stdout: out.join().unwrap_or_default(),
-        stderr: err.join().unwrap_or_default(),
+        stdout: String::from_utf8_lossy(&f.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&f.stderr).into_owned(),
     })
 }
 

@@ -5,10 +5,13 @@
 //! File inputs are confined to the workspace ([`check_confined`]): a pipeline file, which
 //! may come from someone else, cannot make a run read (and an archive embed) `/etc/passwd`
 //! or `~/.ssh/id_rsa` unless the pipeline declares the place under `allow_paths:` or the
-//! user passes `--allow-outside`.
+//! user passes `--allow-outside`. A `command` stage's program is confined the same way, or
+//! must be a system program, which an archive never embeds.
 
 use super::{Plan, Source};
 use crate::base::canonical::Digest;
+use crate::kinds::command::FIXED_PATH;
+use crate::kinds::command::planning::is_system_program;
 use crate::store::Store;
 use crate::store::lock::Lock;
 use crate::store::locks::old_records;
@@ -49,8 +52,9 @@ pub(crate) fn real_path(path: &Path) -> PathBuf {
 /// Refuses file inputs outside the workspace (`plan.base`), after resolving `..` and
 /// symlinks, unless they lie under an `allow_paths:` entry or `plan.options.allow_outside` is set.
 /// An input its kind declares as its program (`InputSpec::program`: the interpreter a
-/// `command` stage runs) is not data and is not checked here. The message names the stage,
-/// the input and the path, never the file's content.
+/// `command` stage runs) is checked too, and may also be a system program (one named in a
+/// directory of the command kind's fixed `PATH`, see [`is_system_program`]). The message
+/// names the stage, the input and the path, never the file's content.
 pub fn check_confined(plan: &Plan) -> Result<(), String> {
     if plan.options.allow_outside {
         return Ok(());
@@ -60,18 +64,30 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
     let mut checked = std::collections::BTreeSet::new();
     for inst in &plan.instances {
         let kind = plan.stages[inst.stage].kind;
-        let program = |name: &str| kind.inputs().iter().any(|s| s.name == name && s.program);
-        for input in inst.inputs.iter().filter(|i| !program(&i.name)) {
+        for input in &inst.inputs {
+            let program = is_program(kind, &input.name);
             for src in &input.sources {
                 let Source::File { text, path } = src else {
                     continue;
                 };
-                if !checked.insert(path.clone()) {
+                if !checked.insert(path.clone()) || (program && is_system_program(path)) {
                     continue;
                 }
                 let real = real_path(path);
                 if real.starts_with(&base) || allowed.iter().any(|a| real.starts_with(a)) {
                     continue;
+                }
+                if program {
+                    return Err(format!(
+                        "stage `{}`: the program `{text}` ({}) is outside the workspace {} and \
+                         not in a system directory of PATH ({FIXED_PATH}); a pipeline file runs \
+                         only programs from those places unless it lists the place under \
+                         `allow_paths:` in {} or you pass --allow-outside",
+                        inst.label,
+                        real.display(),
+                        base.display(),
+                        plan.file
+                    ));
                 }
                 return Err(format!(
                     "stage `{}` input `{}`: file `{text}` ({}) is outside the workspace {}; a \
@@ -99,15 +115,28 @@ pub struct FileInput {
     pub path: PathBuf,
 }
 
+/// Whether input `name` of `kind` is the program it runs.
+fn is_program(kind: &dyn crate::kind::StageKind, name: &str) -> bool {
+    kind.inputs().iter().any(|s| s.name == name && s.program)
+}
+
 /// Every file input of the given stages (indices into `plan.stages`), once per path text, in
-/// the order the plan first reads them (stage order, instance order, input order).
+/// the order the plan first reads them (stage order, instance order, input order). A system
+/// program ([`is_system_program`]) is not among them: it belongs to the machine, and a run
+/// archive neither carries it nor restores it.
 pub fn file_inputs(plan: &Plan, stages: &[usize]) -> Vec<FileInput> {
     let mut seen = std::collections::BTreeSet::new();
     let mut out = Vec::new();
     for &s in stages {
+        let kind = plan.stages[s].kind;
         for inst in &plan.instances[plan.stages[s].instances.clone()] {
-            for src in inst.inputs.iter().flat_map(|i| &i.sources) {
+            let sources = inst
+                .inputs
+                .iter()
+                .flat_map(|i| i.sources.iter().map(move |src| (i, src)));
+            for (input, src) in sources {
                 if let Source::File { text, path } = src
+                    && !(is_program(kind, &input.name) && is_system_program(path))
                     && seen.insert(text.clone())
                 {
                     out.push(FileInput {

@@ -1,10 +1,24 @@
 //! Collecting a `command` stage's outputs from `outputs/` ([`collect_outputs`]): each declared
 //! file read, any other file there an error naming it.
+//!
+//! Nothing under `outputs/` is followed or trusted: a symlink (to `/etc/passwd`, `/dev/zero`
+//! or `/`), a FIFO or a device is refused by name without being opened through; the walk of
+//! `outputs/` is bounded in entries and by the stage's deadline, and an output is read only
+//! up to [`MAX_OUTPUT_BYTES`].
 
 use super::CommandParams;
 use super::process::Ran;
 use crate::kind::context::{StageContext, StageError};
+use std::io::Read;
+use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
 use std::path::Path;
+use std::time::Instant;
+
+/// The largest output a `command` stage may write (outputs are held in memory).
+pub const MAX_OUTPUT_BYTES: u64 = 4 << 30;
+
+/// How many entries under `outputs/` are looked at before the stage fails.
+const MAX_ENTRIES: usize = 10_000;
 
 /// Reads each declared output from `outputs/`; any other file there fails the stage.
 pub(super) fn collect_outputs(
@@ -13,9 +27,10 @@ pub(super) fn collect_outputs(
     root: &Path,
     program: &str,
     ran: &Ran,
+    deadline: Instant,
 ) -> Result<(), StageError> {
     let declared: Vec<&String> = p.outputs.values().collect();
-    let extra: Vec<String> = files_under(&root.join("outputs"))
+    let extra: Vec<String> = files_under(&root.join("outputs"), program, deadline)?
         .into_iter()
         .filter(|f| !declared.contains(&f))
         .collect();
@@ -34,31 +49,127 @@ pub(super) fn collect_outputs(
     }
     for (name, file) in &p.outputs {
         let path = root.join("outputs").join(file);
-        let bytes = std::fs::read(&path).map_err(|_| {
-            StageError::new(format!(
-                "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
-                ran.tail()
-            ))
+        let bytes = read_output(&path, deadline).map_err(|why| {
+            StageError::new(match why {
+                Unreadable::Missing => format!(
+                    "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
+                    ran.tail()
+                ),
+                Unreadable::Refused(what) => format!(
+                    "`{program}`'s output `{name}` (outputs/{file}) {what}; outputs must be regular files"
+                ),
+            })
         })?;
         ctx.output(name, bytes)?;
     }
     Ok(())
 }
 
-/// Every file under `dir`, as paths relative to it.
-fn files_under(dir: &Path) -> Vec<String> {
+/// Why an output could not be read.
+enum Unreadable {
+    Missing,
+    Refused(String),
+}
+
+/// What a directory entry is, in words (for the non-regular ones).
+fn kind_of(t: std::fs::FileType) -> &'static str {
+    if t.is_symlink() {
+        "is a symbolic link (not followed)"
+    } else if t.is_fifo() {
+        "is a FIFO"
+    } else if t.is_socket() {
+        "is a socket"
+    } else if t.is_block_device() || t.is_char_device() {
+        "is a device"
+    } else if t.is_dir() {
+        "is a directory"
+    } else {
+        "is not a regular file"
+    }
+}
+
+/// Reads a regular file without following a symlink or blocking on a FIFO, up to
+/// [`MAX_OUTPUT_BYTES`] and the deadline.
+fn read_output(path: &Path, deadline: Instant) -> Result<Vec<u8>, Unreadable> {
+    let meta = std::fs::symlink_metadata(path).map_err(|_| Unreadable::Missing)?;
+    if !meta.file_type().is_file() {
+        return Err(Unreadable::Refused(kind_of(meta.file_type()).into()));
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| Unreadable::Refused(format!("cannot be opened ({e})")))?;
+    // What was opened, not what the name pointed to a moment ago.
+    let meta = f
+        .metadata()
+        .map_err(|e| Unreadable::Refused(format!("cannot be read ({e})")))?;
+    if !meta.file_type().is_file() {
+        return Err(Unreadable::Refused(kind_of(meta.file_type()).into()));
+    }
+    if meta.len() > MAX_OUTPUT_BYTES {
+        return Err(Unreadable::Refused(format!(
+            "is {} bytes, over the limit of {MAX_OUTPUT_BYTES}",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    let mut chunk = vec![0u8; 1 << 20];
+    loop {
+        if Instant::now() >= deadline {
+            return Err(Unreadable::Refused(
+                "was still being read at the stage's timeout".into(),
+            ));
+        }
+        match f.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => bytes.extend_from_slice(&chunk[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(Unreadable::Refused(format!("cannot be read ({e})"))),
+        }
+        if bytes.len() as u64 > MAX_OUTPUT_BYTES {
+            return Err(Unreadable::Refused(format!(
+                "grew over the limit of {MAX_OUTPUT_BYTES} bytes"
+            )));
+        }
+    }
+    Ok(bytes)
+}
+
+/// Every regular file under `dir`, as paths relative to it; a symlink, FIFO, socket or
+/// device anywhere under it fails the stage (nothing is followed), and so do more than
+/// [`MAX_ENTRIES`] entries or a walk still going at the deadline.
+fn files_under(dir: &Path, program: &str, deadline: Instant) -> Result<Vec<String>, StageError> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
+    let mut seen = 0usize;
     while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+        let entries = std::fs::read_dir(&d)
+            .map_err(|e| StageError::new(format!("reading {}: {e}", d.display())))?;
+        for e in entries.flatten() {
+            seen += 1;
+            if seen > MAX_ENTRIES || Instant::now() >= deadline {
+                return Err(StageError::new(format!(
+                    "`{program}` left more under outputs/ than can be checked ({MAX_ENTRIES} entries, or past the stage's timeout)"
+                )));
+            }
             let p = e.path();
-            if p.is_dir() {
+            let rel = p.strip_prefix(dir).unwrap_or(&p).display().to_string();
+            let t = e
+                .file_type()
+                .map_err(|err| StageError::new(format!("outputs/{rel}: {err}")))?;
+            if t.is_dir() {
                 stack.push(p);
-            } else if let Ok(r) = p.strip_prefix(dir) {
-                out.push(r.display().to_string());
+            } else if t.is_file() {
+                out.push(rel);
+            } else {
+                return Err(StageError::new(format!(
+                    "`{program}` left outputs/{rel}, which {}; outputs must be regular files",
+                    kind_of(t)
+                )));
             }
         }
     }
     out.sort();
-    out
+    Ok(out)
 }

@@ -20,8 +20,8 @@
 //! the workspace) or under `inputs/NAME/`, a stage's output under `inputs/NAME/FILE`. Outputs
 //! are read from `outputs/FILE`; a missing one, or any other file under `outputs/`, fails the
 //! stage naming it. The command line is split into arguments before substitution, so a value
-//! cannot inject arguments or shell syntax; `shell: true` runs it with `sh -c`, each
-//! substituted value single-quoted. Placeholders: `{inputs.NAME}` (several items give several
+//! cannot inject arguments or shell syntax; `shell: true` runs it with `sh -c`, each value
+//! passed as a positional parameter (`"$1"`; a placeholder inside `'…'` is refused). Placeholders: `{inputs.NAME}` (several items give several
 //! arguments), `{outputs.NAME}`, `{params.NAME}`, `{seed}`; `{{` and `}}` are braces. The
 //! environment is empty but for `PATH` (fixed), `HOME` (the scratch directory),
 //! `PIPELINE_SEED` (the derived seed) and the variables listed under `env:`. stdout and
@@ -45,7 +45,7 @@ use crate::kind::{InputSpec, OutputSpec, ParamError, StageKind};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use words::{Bindings, split_words};
 
 /// The kind name.
@@ -181,6 +181,8 @@ impl StageKind for CommandKind {
             Some(t) => parse_timeout(t).map_err(StageError::new)?,
             None => Duration::from_secs(600),
         };
+        // One deadline for the child, the drain of its pipes and the collection of outputs.
+        let deadline = Instant::now() + timeout;
         let scratch = tempfile::Builder::new()
             .prefix("pipeline-command-")
             .tempdir()
@@ -194,15 +196,18 @@ impl StageKind for CommandKind {
             seed: ctx.seed(),
         };
         let (program, args) = if p.shell {
-            let script = b.shell_script(&p.run).map_err(StageError::new)?;
-            ("sh".to_string(), vec!["-c".to_string(), script])
+            // sh -c SCRIPT sh VALUE...: `$0` is `sh`, the values are `$1`, `$2`, ...
+            let (script, values) = b.shell_script(&p.run).map_err(StageError::new)?;
+            let mut args = vec!["-c".to_string(), script, "sh".to_string()];
+            args.extend(values);
+            ("sh".to_string(), args)
         } else {
             let mut argv = b.argv(&p.run).map_err(StageError::new)?;
             let program = argv.remove(0);
             (program, argv)
         };
         let cmd = process::command(ctx, &p, root, &program, &args)?;
-        let ran = process::run_child(cmd, &program, timeout)?;
+        let ran = process::run_child(cmd, &program, deadline)?;
         ctx.log(format!(
             "$ {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
             std::iter::once(program.as_str())
@@ -213,6 +218,6 @@ impl StageKind for CommandKind {
             String::from_utf8_lossy(&ran.stderr)
         ));
         ran.check(&program, timeout)?;
-        collect::collect_outputs(ctx, &p, root, &program, &ran)
+        collect::collect_outputs(ctx, &p, root, &program, &ran, deadline)
     }
 }

@@ -28,6 +28,10 @@ pub struct CommandParams {
     pub rest: BTreeMap<String, Value>,
 }
 
+/// The longest timeout: a year is more than any stage needs, and `Instant + timeout` must not
+/// overflow (1e20 s would panic).
+pub const MAX_TIMEOUT: Duration = Duration::from_secs(365 * 86_400);
+
 /// Parses a timeout: a number of seconds, or `N`, `Ns`, `Nm`, `Nh`.
 pub fn parse_timeout(v: &Value) -> Result<Duration, String> {
     let secs = match v {
@@ -54,7 +58,13 @@ pub fn parse_timeout(v: &Value) -> Result<Duration, String> {
             "timeout {v}: expected seconds or a duration like 90s, 5m, 1h"
         ));
     }
-    Ok(Duration::from_secs_f64(secs))
+    match Duration::try_from_secs_f64(secs) {
+        Ok(d) if d <= MAX_TIMEOUT => Ok(d),
+        _ => Err(format!(
+            "timeout {v}: at most {} days",
+            MAX_TIMEOUT.as_secs() / 86_400
+        )),
+    }
 }
 
 /// The digest recorded for an environment variable's value.
@@ -80,5 +90,10 @@ mod tests {
         );
         assert!(parse_timeout(&json!("soon")).is_err());
         assert!(parse_timeout(&json!(0)).is_err());
+        // Too large for a Duration (or for any deadline): an error, not a panic.
+        for huge in [json!(1e20), json!("1e300h"), json!(f64::MAX)] {
+            let e = parse_timeout(&huge).unwrap_err();
+            assert!(e.contains("at most 365 days"), "{e}");
+        }
     }
 }

@@ -105,6 +105,17 @@ impl PlanHook for CommandPlanning {
             }
         }
         let (run, run_pos) = decl.run.unwrap_or(("", decl.uses_pos));
+        if let Some(start) = run.find("${") {
+            // Pasted as text, a value (from `--set`, say) would be command-line syntax:
+            // arguments, or with `shell: true`, code.
+            let reference = run[start..].split('}').next().unwrap_or("${");
+            return Err(DeclError::new(
+                run_pos,
+                format!(
+                    "stage `{name}` run: `{reference}}}` would paste a value into the command line as text; bind it under `params:` (`v: \"{reference}}}\"`) and write `{{params.v}}`, which reaches the program as one argument"
+                ),
+            ));
+        }
         let text = substitute(&Value::String(run.to_string()))
             .map_err(|e| DeclError::new(run_pos, format!("stage `{name}` run: {e}")))?;
         params.insert("run".into(), text);
@@ -200,6 +211,8 @@ pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, S
         ));
     }
     if first.contains('/') {
+        // Confined like any file input (`plan::inputs::check_confined`): inside the
+        // workspace, under `allow_paths:`, or in one of the system directories of PATH.
         let p = base.join(&first);
         return if p.is_file() {
             Ok(p)
@@ -216,4 +229,38 @@ pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, S
     Err(format!(
         "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
     ))
+}
+
+/// Whether `path` is a program in one of the system directories of [`FIXED_PATH`] (named by
+/// its path in that directory, without `.` or `..`): such a program may be run from
+/// anywhere, and is never carried in a run archive (it belongs to the machine, not to the
+/// pipeline).
+pub fn is_system_program(path: &Path) -> bool {
+    use std::path::Component;
+    if !path.is_absolute()
+        || path
+            .components()
+            .any(|c| matches!(c, Component::ParentDir | Component::CurDir))
+    {
+        return false;
+    }
+    path.parent()
+        .is_some_and(|dir| FIXED_PATH.split(':').any(|d| Path::new(d) == dir))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn system_programs_are_named_in_a_path_directory() {
+        assert!(is_system_program(Path::new("/usr/bin/python3")));
+        assert!(is_system_program(Path::new("/bin/sh")));
+        assert!(!is_system_program(Path::new(
+            "/usr/bin/../../root/.ssh/id_rsa"
+        )));
+        assert!(!is_system_program(Path::new("/home/u/.ssh/id_rsa")));
+        assert!(!is_system_program(Path::new("/usr/bin/sub/tool")));
+        assert!(!is_system_program(Path::new("usr/bin/python3")));
+    }
 }

@@ -1,11 +1,11 @@
 //! The child process of a `command` stage: its environment ([`command`]), started in a
-//! process group of its own and waited for with a timeout ([`run_child`]), its stdout and
-//! stderr drained on threads and kept as tails ([`Ran`]); every running group is killed on
-//! Ctrl-C ([`kill_running`]).
+//! process group of its own and waited for until the stage's deadline ([`run_child`], through
+//! [`crate::base::child`]: no polling), its stdout and stderr kept as tails ([`Ran`]); the
+//! group is killed when the child exits, at the deadline, and on Ctrl-C ([`kill_running`]).
 
 use super::{CommandParams, FIXED_PATH, env_digest};
+use crate::base::child::{Supervision, supervise};
 use crate::kind::context::{StageContext, StageError};
-use std::io::Read;
 use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -68,6 +68,8 @@ pub(super) struct Ran {
     pub status: Option<std::process::ExitStatus>,
     pub stdout: Vec<u8>,
     pub stderr: Vec<u8>,
+    /// It exited, but a process that left its group held stdout or stderr to the deadline.
+    pub pipes_held: bool,
 }
 
 impl Ran {
@@ -90,6 +92,12 @@ impl Ran {
                 self.tail()
             )));
         };
+        if self.pipes_held {
+            return Err(StageError::new(format!(
+                "`{program}` exited, but a process it started outside its process group still held its stdout or stderr at the timeout of {:.0} s",
+                timeout.as_secs_f64()
+            )));
+        }
         if status.success() {
             return Ok(());
         }
@@ -106,14 +114,14 @@ impl Ran {
     }
 }
 
-/// Starts the child and waits for it, killing its process group at `timeout` (and on
-/// Ctrl-C, through [`RUNNING`]); its stdout and stderr are drained on threads of their own.
+/// Starts the child and waits for it (blocking, no polling) until `deadline`, reading its
+/// stdout and stderr as they fill; its process group is killed when it exits, at the
+/// deadline and on Ctrl-C (through [`RUNNING`]), so no process it started outlives it.
 pub(super) fn run_child(
     mut cmd: std::process::Command,
     program: &str,
-    timeout: Duration,
+    deadline: Instant,
 ) -> Result<Ran, StageError> {
-    let start = Instant::now();
     let mut child = cmd.spawn().map_err(|e| {
         StageError::new(format!(
             "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
@@ -123,61 +131,22 @@ pub(super) fn run_child(
     if let Ok(mut g) = RUNNING.lock() {
         g.push(pgid);
     }
-    let out = child
-        .stdout
-        .take()
-        .map(|o| std::thread::spawn(move || drain(o)));
-    let err = child
-        .stderr
-        .take()
-        .map(|e| std::thread::spawn(move || drain(e)));
-    let status = loop {
-        match child.try_wait() {
-            Ok(Some(s)) => break Some(s),
-            Ok(None) if start.elapsed() >= timeout => {
-                // SAFETY: kill(2) on the process group created for this child.
-                unsafe {
-                    libc::kill(-pgid, libc::SIGKILL);
-                }
-                let _ = child.wait();
-                break None;
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => {
-                if let Ok(mut g) = RUNNING.lock() {
-                    g.retain(|x| *x != pgid);
-                }
-                return Err(StageError::new(format!("waiting for `{program}`: {e}")));
-            }
-        }
+    let how = Supervision {
+        deadline,
+        keep_tail: Some(LOG_TAIL),
+        kill_group: true,
     };
+    let finished = supervise(&mut child, how);
     if let Ok(mut g) = RUNNING.lock() {
         g.retain(|x| *x != pgid);
     }
+    let f = finished.map_err(|e| StageError::new(format!("waiting for `{program}`: {e}")))?;
     Ok(Ran {
-        status,
-        stdout: out.and_then(|h| h.join().ok()).unwrap_or_default(),
-        stderr: err.and_then(|h| h.join().ok()).unwrap_or_default(),
+        status: f.status,
+        stdout: f.stdout,
+        stderr: f.stderr,
+        pipes_held: f.pipes_held,
     })
-}
-
-/// Reads a pipe to its end, keeping the last [`LOG_TAIL`] bytes.
-fn drain(mut r: impl Read) -> Vec<u8> {
-    let mut tail: Vec<u8> = Vec::new();
-    let mut buf = [0u8; 8192];
-    while let Ok(n) = r.read(&mut buf) {
-        if n == 0 {
-            break;
-        }
-        tail.extend_from_slice(&buf[..n]);
-        if tail.len() > 2 * LOG_TAIL {
-            tail.drain(..tail.len() - LOG_TAIL);
-        }
-    }
-    if tail.len() > LOG_TAIL {
-        tail.drain(..tail.len() - LOG_TAIL);
-    }
-    tail
 }
 
 fn tail_text(b: &[u8], lines: usize) -> String {

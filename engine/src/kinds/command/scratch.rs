@@ -1,5 +1,6 @@
 //! The scratch directory a `command` stage runs in: its declared inputs written read-only
-//! where the placeholders say ([`place_inputs`]) and an empty `outputs/` ([`output_paths`]).
+//! where the placeholders say ([`place_inputs`]; never under `outputs/`) and an empty
+//! `outputs/` ([`output_paths`]).
 
 use super::CommandParams;
 use crate::kind::InputSpec;
@@ -23,7 +24,7 @@ pub(super) fn place_inputs(
         let items = ctx.inputs(spec.name)?;
         let mut paths = Vec::new();
         for (i, bytes) in items.iter().enumerate() {
-            let rel = if items.len() == 1 && source.contains('/') && inside(&source) {
+            let rel = if items.len() == 1 && source.contains('/') && placeable(&source) {
                 source.clone()
             } else {
                 let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
@@ -52,6 +53,16 @@ pub(super) fn output_paths(
         .iter()
         .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
         .collect())
+}
+
+/// Whether a file input may sit at its path as written: a relative path inside the scratch
+/// directory and not under `outputs/` (where it would be taken for the stage's output).
+fn placeable(p: &str) -> bool {
+    inside(p)
+        && Path::new(p)
+            .components()
+            .find(|c| matches!(c, Component::Normal(_)))
+            .is_some_and(|c| !matches!(c.as_os_str().to_str(), Some("outputs")))
 }
 
 /// Whether `p` is a relative path that stays inside its directory.

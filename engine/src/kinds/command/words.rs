@@ -1,6 +1,7 @@
 //! The command line of a `command` stage: split into words like a shell would, without one,
 //! and its placeholders (`{inputs.NAME}`, `{outputs.NAME}`, `{params.NAME}`, `{seed}`) filled
-//! after splitting, so that a value cannot inject arguments or shell syntax.
+//! after splitting, so that a value cannot inject arguments or shell syntax; with
+//! `shell: true`, values reach the script as positional parameters (`"$1"`), never as text.
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -210,25 +211,76 @@ impl Bindings {
         Ok(out)
     }
 
-    /// The script for `sh -c`: the template with each value single-quoted.
-    pub fn shell_script(&self, template: &str) -> Result<String, String> {
-        let mut out = String::new();
+    /// The script for `sh -c` and its positional parameters: each placeholder becomes a
+    /// reference to a parameter (`"${1}"` outside quotes, `${1}` inside `"…"`), so a value
+    /// is never read as shell syntax wherever the placeholder sits. A placeholder inside
+    /// `'…'` is refused: the shell would not expand it there.
+    pub fn shell_script(&self, template: &str) -> Result<(String, Vec<String>), String> {
+        let mut script = String::new();
+        let mut values: Vec<String> = Vec::new();
+        let mut quote = Quote::None;
         for p in pieces(template)? {
             match p {
-                Piece::Text(t) => out.push_str(&t),
+                Piece::Text(t) => {
+                    quote = quote.after(&t);
+                    script.push_str(&t);
+                }
                 Piece::Hole(h) => {
-                    let quoted: Vec<String> =
-                        self.lookup(&h)?.iter().map(|v| sh_quote(v)).collect();
-                    out.push_str(&quoted.join(" "));
+                    if quote == Quote::Single {
+                        return Err(format!(
+                            "`{{{h}}}` is inside '…' in a `shell: true` command, where the shell would not expand it; write it outside the quotes or inside \"…\""
+                        ));
+                    }
+                    let refs: Vec<String> = self
+                        .lookup(&h)?
+                        .into_iter()
+                        .map(|v| {
+                            values.push(v);
+                            let n = values.len();
+                            if quote == Quote::Double {
+                                format!("${{{n}}}")
+                            } else {
+                                format!("\"${{{n}}}\"")
+                            }
+                        })
+                        .collect();
+                    script.push_str(&refs.join(" "));
                 }
             }
         }
-        Ok(out)
+        Ok((script, values))
     }
 }
 
-fn sh_quote(v: &str) -> String {
-    format!("'{}'", v.replace('\'', "'\\''"))
+/// Where a shell script's text stands: outside quotes, inside `'…'` or inside `"…"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Quote {
+    None,
+    Single,
+    Double,
+}
+
+impl Quote {
+    /// The state after reading `text` (backslash escapes outside `'…'` skip a character).
+    /// Only which quotes a placeholder sits in depends on this; a misreading (say, quotes
+    /// inside `$(…)`) can change word splitting, never make a value run as code.
+    fn after(self, text: &str) -> Quote {
+        let mut q = self;
+        let mut chars = text.chars();
+        while let Some(c) = chars.next() {
+            q = match (q, c) {
+                (Quote::None | Quote::Double, '\\') => {
+                    chars.next();
+                    q
+                }
+                (Quote::None, '\'') => Quote::Single,
+                (Quote::None, '"') => Quote::Double,
+                (Quote::Single, '\'') | (Quote::Double, '"') => Quote::None,
+                _ => q,
+            };
+        }
+        q
+    }
 }
 
 #[cfg(test)]
@@ -271,8 +323,20 @@ mod tests {
         assert_eq!(
             b.shell_script("echo {params.title} > {outputs.plot}")
                 .unwrap(),
-            "echo 'x; rm -rf /' > 'outputs/p.png'"
+            (
+                r#"echo "${1}" > "${2}""#.to_string(),
+                vec!["x; rm -rf /".to_string(), "outputs/p.png".to_string()]
+            )
         );
+        // Inside "…" the reference needs no quotes of its own; several items, several refs.
+        assert_eq!(
+            b.shell_script(r#"echo "n={params.n} {inputs.csv}" \' {seed}"#)
+                .unwrap()
+                .0,
+            r#"echo "n=${1} ${2} ${3}" \' "${4}""#
+        );
+        let e = b.shell_script("echo 'x {params.n}'").unwrap_err();
+        assert!(e.contains("inside '…'"), "{e}");
         let e = b.argv("x {inputs.nope}").unwrap_err();
         assert!(e.contains("inputs: {inputs.csv}"), "{e}");
         assert!(b.argv("x {other}").is_err());
