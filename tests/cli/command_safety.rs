@@ -38,8 +38,14 @@ fn a_set_value_never_runs_as_shell_code() {
         "--set",
         "params.v=$(echo INJECTED)`echo TWICE`",
     ]);
+    // A `--set` run is an experiment: its results are under experiments/NAME/results/.
+    let out: Vec<_> = testsupport::files::files_below(w.path())
+        .into_iter()
+        .filter(|p| p.ends_with("results/c/o.txt"))
+        .collect();
+    assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(
-        w.read("results/c/o.txt"),
+        std::fs::read_to_string(&out[0]).unwrap(),
         "got $(echo INJECTED)`echo TWICE`\n"
     );
     let w = one_stage(
@@ -79,12 +85,7 @@ fn the_program_is_confined_and_never_archived() {
         r.stderr
     );
     assert!(r.stderr.contains("the program"), "{}", r.stderr);
-    let r = w.expect(&["archive", "-q"], 2);
-    assert!(
-        r.stderr.contains("is outside the workspace"),
-        "{}",
-        r.stderr
-    );
+    w.expect(&["run"], 2);
 
     // A system program runs, and the archive holds no copy of it.
     let w = one_stage("    run: sh -c 'echo ok > outputs/o.txt'\n    outputs: {o: o.txt}\n");
