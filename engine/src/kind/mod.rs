@@ -9,6 +9,7 @@
 pub mod context;
 pub mod memo;
 pub mod planning;
+pub mod program;
 pub mod registry;
 pub mod testing;
 

@@ -10,8 +10,7 @@
 
 use super::{Plan, Source};
 use crate::base::canonical::Digest;
-use crate::kinds::command::FIXED_PATH;
-use crate::kinds::command::planning::is_system_program;
+use crate::kind::program::{SYSTEM_PATH, is_system_program};
 use crate::store::Store;
 use crate::store::lock::Lock;
 use crate::store::locks::old_records;
@@ -80,7 +79,7 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
                 if program {
                     return Err(format!(
                         "stage `{}`: the program `{text}` ({}) is outside the workspace {} and \
-                         not in a system directory of PATH ({FIXED_PATH}); a pipeline file runs \
+                         not in a system directory of PATH ({SYSTEM_PATH}); a pipeline file runs \
                          only programs from those places unless it lists the place under \
                          `allow_paths:` in {} or you pass --allow-outside",
                         inst.label,

@@ -52,7 +52,7 @@ use words::{Bindings, split_words};
 pub const NAME: &str = "command";
 
 /// The `PATH` a command sees, and where its program is looked up.
-pub const FIXED_PATH: &str = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin";
+pub const FIXED_PATH: &str = crate::kind::program::SYSTEM_PATH;
 
 /// The implicit input holding the program's bytes (so that a new interpreter reruns).
 pub const PROGRAM_INPUT: &str = "program";

@@ -230,37 +230,3 @@ pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, S
         "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
     ))
 }
-
-/// Whether `path` is a program in one of the system directories of [`FIXED_PATH`] (named by
-/// its path in that directory, without `.` or `..`): such a program may be run from
-/// anywhere, and is never carried in a run archive (it belongs to the machine, not to the
-/// pipeline).
-pub fn is_system_program(path: &Path) -> bool {
-    use std::path::Component;
-    if !path.is_absolute()
-        || path
-            .components()
-            .any(|c| matches!(c, Component::ParentDir | Component::CurDir))
-    {
-        return false;
-    }
-    path.parent()
-        .is_some_and(|dir| FIXED_PATH.split(':').any(|d| Path::new(d) == dir))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn system_programs_are_named_in_a_path_directory() {
-        assert!(is_system_program(Path::new("/usr/bin/python3")));
-        assert!(is_system_program(Path::new("/bin/sh")));
-        assert!(!is_system_program(Path::new(
-            "/usr/bin/../../root/.ssh/id_rsa"
-        )));
-        assert!(!is_system_program(Path::new("/home/u/.ssh/id_rsa")));
-        assert!(!is_system_program(Path::new("/usr/bin/sub/tool")));
-        assert!(!is_system_program(Path::new("usr/bin/python3")));
-    }
-}
