@@ -14,6 +14,7 @@ mod build_once;
 mod cli_habits;
 mod code_identity;
 mod command;
+mod command_safety;
 mod errors;
 mod examples_affordance;
 mod experiments;

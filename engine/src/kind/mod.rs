@@ -10,6 +10,7 @@ pub mod context;
 pub mod memo;
 pub mod params_schema;
 pub mod planning;
+pub mod program;
 pub mod registry;
 pub mod testing;
 

@@ -105,6 +105,17 @@ impl PlanHook for CommandPlanning {
             }
         }
         let (run, run_pos) = decl.run.unwrap_or(("", decl.uses_pos));
+        if let Some(start) = run.find("${") {
+            // Pasted as text, a value (from `--set`, say) would be command-line syntax:
+            // arguments, or with `shell: true`, code.
+            let reference = run[start..].split('}').next().unwrap_or("${");
+            return Err(DeclError::new(
+                run_pos,
+                format!(
+                    "stage `{name}` run: `{reference}}}` would paste a value into the command line as text; bind it under `params:` (`v: \"{reference}}}\"`) and write `{{params.v}}`, which reaches the program as one argument"
+                ),
+            ));
+        }
         let text = substitute(&Value::String(run.to_string()))
             .map_err(|e| DeclError::new(run_pos, format!("stage `{name}` run: {e}")))?;
         params.insert("run".into(), text);
@@ -200,6 +211,8 @@ pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, S
         ));
     }
     if first.contains('/') {
+        // Confined like any file input (`plan::inputs::check_confined`): inside the
+        // workspace, under `allow_paths:`, or in one of the system directories of PATH.
         let p = base.join(&first);
         return if p.is_file() {
             Ok(p)
