@@ -3,7 +3,7 @@
 # kind runs it in a scratch directory holding only the declared inputs; the script and the
 # interpreter are part of the cache key, so editing the script reruns the stage.
 #
-#   pipeline run -f examples/command.yaml       # results: examples/results/fig9_check/
+#   pipeline run -f examples/command.yaml       # results: examples/command.results/fig9_check/
 version: 1
 seed: 1
 # Inputs outside this file's directory are read only from the places listed here.

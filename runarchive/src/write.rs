@@ -239,6 +239,12 @@ fn input_files(
     engine::plan::inputs::check_confined(plan).map_err(usage)?;
     let mut inputs = Vec::new();
     for f in engine::plan::inputs::file_inputs(plan, &in_run) {
+        if engine::store::tree::is_tree_path(&f.path) {
+            return Err(usage(format!(
+                "input `{}` is a directory or glob; run archives carry input files only (push the results to a remote instead)",
+                f.text
+            )));
+        }
         let bytes = std::fs::read(&f.path).map_err(|e| {
             usage(format!(
                 "cannot read input file `{}` ({}): {e}",

@@ -1,6 +1,7 @@
-//! `pipeline init [DIR] [--force]`: writes the paper's pipeline (`pipeline.yaml`) and the
-//! datasets it reads into DIR, from copies embedded in the binary, so that `pipeline run`
-//! reproduces the paper anywhere — no checkout needed. Existing files are never overwritten
+//! `pipeline init [DIR] [--force] [--template paper|python]`: writes the paper's pipeline
+//! (`pipeline.yaml`) and the datasets it reads into DIR, from copies embedded in the binary,
+//! so that `pipeline run` reproduces the paper anywhere — no checkout needed; or, with
+//! `--template python`, a small Python lab project ([`super::init_python`]). Existing files are never overwritten
 //! without `--force`, and a file that already has the embedded content is left untouched.
 
 use crate::Global;
@@ -46,10 +47,27 @@ pub struct Args {
     /// Overwrite files that exist with other content.
     #[arg(long)]
     pub force: bool,
+    /// What to write: the paper's pipeline, or a small Python project (a venv-backed
+    /// training stage on a data directory, a model directory, metrics and a sweep).
+    #[arg(long, value_enum, default_value_t = Template::Paper)]
+    pub template: Template,
+}
+
+/// The projects `init` can write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Template {
+    /// The paper's pipeline and its datasets.
+    Paper,
+    /// A small Python lab project (see docs/guide/lab.md).
+    Python,
 }
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
-    let conflicts: Vec<&str> = EMBEDDED
+    let files = match a.template {
+        Template::Paper => EMBEDDED,
+        Template::Python => super::init_python::FILES,
+    };
+    let conflicts: Vec<&str> = files
         .iter()
         .filter(|(rel, text)| differs(&a.dir.join(rel), text))
         .map(|(rel, _)| *rel)
@@ -61,7 +79,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
             conflicts.join(", ")
         )));
     }
-    for (rel, text) in EMBEDDED {
+    for (rel, text) in files {
         let path = a.dir.join(rel);
         if !differs(&path, text) && path.exists() {
             continue;
@@ -78,7 +96,11 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
         } else {
             format!("cd {} && ", a.dir.display())
         };
-        eprintln!("next: {cd}pipeline run   (then read results/report/report.md)");
+        if a.template == Template::Python {
+            eprintln!("{}", super::init_python::next_steps(&cd));
+        } else {
+            eprintln!("next: {cd}pipeline run   (then read results/report/report.md)");
+        }
     }
     Ok(Outcome::Success)
 }

@@ -10,6 +10,7 @@ pub mod exp;
 pub mod export_ros2;
 pub mod gc;
 pub mod init;
+pub mod init_python;
 pub mod inspect;
 pub mod kinds;
 pub mod learn;

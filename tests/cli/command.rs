@@ -275,8 +275,11 @@ fn the_example_script_stage_checks_the_published_fig9() {
     };
     let o = run(&["run"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let md = std::fs::read_to_string(dir.path().join("examples/results/fig9_check/fig9_check.md"))
-        .unwrap();
+    let md = std::fs::read_to_string(
+        dir.path()
+            .join("examples/command.results/fig9_check/fig9_check.md"),
+    )
+    .unwrap();
     assert!(
         md.contains("| 0.15 | 100 |") && md.contains("within 2 %"),
         "{md}"

@@ -57,17 +57,17 @@ fn the_example_pipeline_runs_and_is_deterministic() {
         read(&ex_b, "affordances.lock")
     );
     for rel in [
-        "results/trials/trials.csv",
-        "results/discretize/trials.tsv",
-        "results/affordances/network.json",
-        "results/affordances/network.svg",
-        "results/affordances/uses.md",
-        "results/recognition/errors.csv",
-        "results/recognition/errors.png",
-        "results/demonstrations/demonstrations.mcap",
-        "results/demonstrations/pairs.json",
-        "results/imported/pairs.json",
-        "results/updated/network.json",
+        "affordances.results/trials/trials.csv",
+        "affordances.results/discretize/trials.tsv",
+        "affordances.results/affordances/network.json",
+        "affordances.results/affordances/network.svg",
+        "affordances.results/affordances/uses.md",
+        "affordances.results/recognition/errors.csv",
+        "affordances.results/recognition/errors.png",
+        "affordances.results/demonstrations/demonstrations.mcap",
+        "affordances.results/demonstrations/pairs.json",
+        "affordances.results/imported/pairs.json",
+        "affordances.results/updated/network.json",
     ] {
         assert_eq!(
             read(&ex_a, rel),
@@ -77,14 +77,15 @@ fn the_example_pipeline_runs_and_is_deterministic() {
     }
     // Imported pairs equal the recorded ones (the MCAP round trip inside the pipeline).
     assert_eq!(
-        read(&ex_a, "results/imported/pairs.json"),
-        read(&ex_a, "results/demonstrations/pairs.json")
+        read(&ex_a, "affordances.results/imported/pairs.json"),
+        read(&ex_a, "affordances.results/demonstrations/pairs.json")
     );
     // A second run executes nothing.
     let again = pipeline(&bin, &fa, &[]);
     assert!(again.contains("0 executed"), "{again}");
     // The default run's external-view errors are in the paper's band.
-    let errors = String::from_utf8(read(&ex_a, "results/recognition/errors.csv")).unwrap();
+    let errors =
+        String::from_utf8(read(&ex_a, "affordances.results/recognition/errors.csv")).unwrap();
     for line in errors.lines().filter(|l| l.starts_with("external_view,")) {
         let f: Vec<&str> = line.split(',').collect();
         let e: f64 = f[5].parse().unwrap();

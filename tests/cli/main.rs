@@ -20,6 +20,7 @@ mod faults;
 mod first_hour;
 mod hidden;
 mod init;
+mod lab;
 mod learn_cli;
 mod limits;
 mod noop;

@@ -14,4 +14,5 @@ pub mod pos;
 pub mod scratch;
 pub mod seed;
 pub mod timing;
+pub mod tree;
 pub mod url;

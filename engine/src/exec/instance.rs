@@ -197,7 +197,7 @@ fn load_inputs(spec: &InstanceSpec, store: &Store) -> Result<BTreeMap<String, In
 fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, Failure> {
     match item {
         Item::File { path, text, digest } => {
-            let bytes = std::fs::read(path).map_err(|e| {
+            let bytes = crate::store::tree::read_input(path).map_err(|e| {
                 Failure::new(format!(
                     "input `{}`: cannot read `{text}` ({}): {e}",
                     input.name,

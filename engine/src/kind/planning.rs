@@ -108,6 +108,17 @@ pub trait PlanHook: Send + Sync {
         substitute: &Substitute,
         params: &mut Map<String, Value>,
     ) -> Result<(), DeclError>;
+    /// Adds to `params`, after [`PlanHook::instance_params`], what the declaration
+    /// contributes from the files beside the pipeline (relative paths resolved against
+    /// `base`), e.g. the digest of a Python environment's installed packages.
+    fn params_from_files(
+        &self,
+        _decl: &StageDecl,
+        _params: &mut Map<String, Value>,
+        _base: &Path,
+    ) -> Result<(), DeclError> {
+        Ok(())
+    }
     /// Files an instance reads beyond its declared inputs, as (input name, path): hashed into
     /// its key like any input. `params` are the instance's resolved params; relative paths
     /// are resolved against `base`.

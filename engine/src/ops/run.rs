@@ -191,6 +191,7 @@ pub fn run(
         crate::record::experiment::check_reuse(ws, name, &plan.overrides)?;
     }
 
+    ws.check_results_owner().map_err(EngineError::Usage)?;
     let _lock = lock_workspace(ws, notice)?;
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();

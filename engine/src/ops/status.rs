@@ -72,6 +72,37 @@ pub struct StatusReport {
     pub stages: Vec<StageStatus>,
 }
 
+/// For each directory or glob input that changed since the previous record, the files that
+/// differ (`+` added, `-` removed), when the previous tree is still in the store.
+fn tree_changes(
+    plan: &Plan,
+    inst: usize,
+    old: Option<&InstanceRecord>,
+    inputs: &BTreeMap<String, Digest>,
+    store: &Store,
+) -> Vec<String> {
+    let Some(old) = old else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for input in &plan.instances[inst].inputs {
+        let [Source::File { text, path }] = input.sources.as_slice() else {
+            continue;
+        };
+        let (Some(then), Some(now)) = (old.inputs.get(&input.name), inputs.get(&input.name)) else {
+            continue;
+        };
+        if then == now || !crate::store::tree::is_tree_path(path) {
+            continue;
+        }
+        let files = store.changed_in_tree(then, path);
+        if !files.is_empty() {
+            out.push(format!("in `{text}`: {}", files.join(", ")));
+        }
+    }
+    out
+}
+
 /// Why the current instance differs from its previous record.
 pub fn diff_reasons(
     plan: &Plan,
@@ -428,7 +459,8 @@ impl Survey<'_> {
                 if old.is_some_and(|o| o.key == key) {
                     return Action::UpToDate;
                 }
-                let why = diff_reasons(plan, i, old_entry, old, Some(&inputs));
+                let mut why = diff_reasons(plan, i, old_entry, old, Some(&inputs));
+                why.extend(tree_changes(plan, i, old, &inputs, self.store));
                 let text = if old_entry.is_none() {
                     "result already in the run cache; the lock does not record it yet".to_string()
                 } else if why.is_empty() {
@@ -448,6 +480,7 @@ impl Survey<'_> {
             }
             CacheProbe::Miss => {
                 let mut why = diff_reasons(plan, i, old_entry, old, Some(&inputs));
+                why.extend(tree_changes(plan, i, old, &inputs, self.store));
                 if why.is_empty() {
                     why.push("no cached result for this key in the store".into());
                 }

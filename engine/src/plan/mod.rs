@@ -7,6 +7,7 @@ pub mod inputs;
 pub mod matrix;
 pub mod order;
 pub mod overrides;
+mod reading;
 mod resolve;
 pub mod substitute;
 pub mod sweep;

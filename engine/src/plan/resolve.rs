@@ -7,6 +7,7 @@
 //! ([`SweepRef`]), which the build fills once the sweep's members are in the plan.
 
 use super::matrix::{Axes, expand_matrix, instance_label, matrix_values};
+use super::reading::{Reading, reading};
 use super::substitute::{Scope, substitute};
 use super::sweep::{self, SweepValues};
 use super::{Instance, PlanInput, PlanOptions, Source, StageBuild, SweepRef};
@@ -403,7 +404,10 @@ impl<'r, 'a> Resolver<'r, 'a> {
         texts.len() != 1
             || texts.iter().any(
                 |t| match substitute(&Value::String(t.to_string()), &scope) {
-                    Ok(Value::String(text)) if !text.contains('/') => {
+                    Ok(Value::String(text))
+                        if reading(&text, self.base, |s, o| stage_output(stages, s, o))
+                            != Ok(Reading::File) =>
+                    {
                         text.starts_with("experiments.")
                             || text.split_once('.').is_some_and(|(from, _)| {
                                 stages
@@ -512,6 +516,8 @@ impl<'r, 'a> Resolver<'r, 'a> {
         }
         if let Some(hook) = d.kind.planning() {
             hook.instance_params(&d.decl, &|v| substitute(v, scope), &mut params)
+                .map_err(|e| self.decl_err(e))?;
+            hook.params_from_files(&d.decl, &mut params, self.base)
                 .map_err(|e| self.decl_err(e))?;
         }
         let params = Value::Object(params);
@@ -730,7 +736,11 @@ impl<'r, 'a> Resolver<'r, 'a> {
                 ),
             ));
         };
-        let source = if text.contains('/') {
+        let read = reading(&text, self.base, |stage, output| {
+            stage_output(stages, stage, output)
+        })
+        .map_err(|m| self.err(i.pos, format!("stage `{name}` input `{}`: {m}", i.key)))?;
+        let source = if read == Reading::File {
             Source::File {
                 path: self.base.join(&text),
                 text,
@@ -976,6 +986,17 @@ fn raw_deps(st: &RawStage, shared: &BTreeMap<&str, &Value>, values: &SweepValues
         }
     }
     out
+}
+
+/// Whether a stage named `stage` exists (`Some`) and declares `output` (`Some(true)`), for
+/// [`reading`] an input's text.
+fn stage_output(stages: &Stages, stage: &str, output: &str) -> Option<bool> {
+    let i = stages.names.iter().position(|n| *n == stage)?;
+    Some(
+        stages.drafts[i]
+            .as_ref()
+            .is_some_and(|d| d.kind.outputs().iter().any(|o| o.name == output)),
+    )
 }
 
 /// A stage's declaration as its kind's planning hook sees it.

@@ -196,11 +196,15 @@ struct StatusNoop<R> {
 }
 
 /// Whether a plan may be replayed at all: one with a stage whose planning reads the
-/// environment (a `command` stage) may not.
+/// environment (a `command` stage) may not, nor one reading a directory or glob (a file
+/// changed inside a directory leaves the directory's stat identity as it was).
 fn replayable(plan: &Plan) -> bool {
     plan.stages
         .iter()
         .all(|s| !s.kind.planning().is_some_and(|h| h.reads_environment()))
+        && crate::plan::inputs::file_inputs(plan, &(0..plan.stages.len()).collect::<Vec<_>>())
+            .iter()
+            .all(|f| !crate::store::tree::is_tree_path(&f.path))
 }
 
 impl Facts {

@@ -107,7 +107,14 @@ pub fn publish_stage(
                     continue;
                 }
                 let bytes = store.get(&d)?;
-                write_beside(&want.path, &bytes)?;
+                if crate::base::tree::is_tree(&bytes) {
+                    // A directory output (`NAME/`) is published as the directory.
+                    store
+                        .unpack_tree(&bytes, &want.path)
+                        .map_err(|m| EngineError::Failed(format!("publishing {m}")))?;
+                } else {
+                    write_beside(&want.path, &bytes)?;
+                }
                 written.push(format!("results/{stage}/{}", want.file));
             }
         }

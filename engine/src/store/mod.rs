@@ -22,6 +22,7 @@ pub mod locks;
 pub mod references;
 pub mod runs;
 pub mod statcache;
+pub mod tree;
 pub mod workspace;
 pub mod wslock;
 
@@ -257,8 +258,11 @@ impl Store {
     }
 
     /// The content digest of a file outside the store (an input file or a published result),
-    /// through the stat cache.
+    /// through the stat cache; a directory or glob is hashed as a tree ([`tree`]).
     pub fn hash_file(&self, path: &Path) -> Result<Digest, std::io::Error> {
+        if tree::is_tree_path(path) {
+            return self.hash_tree(path);
+        }
         let m = std::fs::metadata(path)?;
         if !m.is_file() {
             return Err(std::io::Error::other("not a regular file"));

@@ -29,6 +29,20 @@ pub struct Workspace {
     pub experiment: Option<String>,
 }
 
+/// The extensions a pipeline file is read with.
+const PIPELINE_EXTENSIONS: [&str; 3] = ["yaml", "yml", "json"];
+
+/// Where a pipeline file publishes: `results/` for `pipeline.yaml` (the baseline), and
+/// `<stem>.results/` for any other file, beside its `<stem>.lock` and `<stem>.experiments/`,
+/// so that running a second pipeline file never rewrites the baseline's results.
+pub fn results_dir_name(stem: &str) -> String {
+    if stem == "pipeline" {
+        "results".to_string()
+    } else {
+        format!("{stem}.results")
+    }
+}
+
 impl Workspace {
     /// The workspace of `pipeline_file` (which need not exist yet).
     pub fn for_pipeline_file(pipeline_file: &Path) -> Workspace {
@@ -50,7 +64,7 @@ impl Workspace {
         Workspace {
             lock_file: dir.join(format!("{stem}.lock")),
             store_dir: dir.join("artifacts"),
-            results_dir: dir.join("results"),
+            results_dir: dir.join(results_dir_name(stem)),
             record_file: dir
                 .join("artifacts")
                 .join("last-run")
@@ -110,6 +124,24 @@ impl Workspace {
             .unwrap_or_default()
     }
 
+    /// Refuses a pipeline file that would share its lock and results with another pipeline
+    /// file beside it (`other.yaml` and `other.yml`, `pipeline.yaml` and `pipeline.json`):
+    /// each pipeline file writes only its own `<stem>.lock` and results directory.
+    pub fn check_results_owner(&self) -> Result<(), String> {
+        let stem = self.stem();
+        let me = self.pipeline_file_name();
+        for ext in PIPELINE_EXTENSIONS {
+            let other = format!("{stem}.{ext}");
+            if other != me && self.dir.join(&other).is_file() {
+                let results = results_dir_name(&stem);
+                return Err(format!(
+                    "{me} and {other} would both write {stem}.lock and {results}/; rename one of them (each pipeline file publishes into a directory named after it)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The stem of the pipeline file ("pipeline" for pipeline.yaml).
     pub fn stem(&self) -> String {
         self.pipeline_file
@@ -118,8 +150,10 @@ impl Workspace {
             .unwrap_or_default()
     }
 
-    /// `results/<stage>/<file>`, or None if either part could escape the results directory.
+    /// `<results>/<stage>/<file>`, or None if either part could escape the results directory.
+    /// A directory output's `NAME/` is the directory `results/<stage>/NAME`.
     pub fn result_path(&self, stage: &str, file: &str) -> Option<PathBuf> {
+        let file = file.strip_suffix('/').unwrap_or(file);
         (is_identifier(stage) && is_plain_file_name(file))
             .then(|| self.results_dir.join(stage).join(file))
     }
@@ -161,8 +195,25 @@ mod tests {
         assert_eq!(ws.store_dir, Path::new("/tmp/x/artifacts"));
         assert_eq!(
             ws.result_path("fig9", "table.md").unwrap(),
-            Path::new("/tmp/x/results/fig9/table.md")
+            Path::new("/tmp/x/other.results/fig9/table.md")
         );
         assert!(ws.result_path("..", "x").is_none());
+        let base = Workspace::for_pipeline_file(Path::new("/tmp/x/pipeline.yaml"));
+        assert_eq!(
+            base.result_path("fig9", "model/").unwrap(),
+            Path::new("/tmp/x/results/fig9/model")
+        );
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["other.yaml", "other.yml", "third.yaml"] {
+            std::fs::write(dir.path().join(f), "version: 1\n").unwrap();
+        }
+        let other = Workspace::for_pipeline_file(&dir.path().join("other.yaml"));
+        let e = other.check_results_owner().unwrap_err();
+        assert!(
+            e.contains("other.yml") && e.contains("other.results/"),
+            "{e}"
+        );
+        let third = Workspace::for_pipeline_file(&dir.path().join("third.yaml"));
+        assert!(third.check_results_owner().is_ok());
     }
 }

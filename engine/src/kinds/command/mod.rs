@@ -29,7 +29,10 @@
 //! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
 //! its own process group, which is killed on timeout and on Ctrl-C.
 
+pub mod env;
+pub mod metrics;
 pub mod planning;
+pub mod tree;
 pub mod words;
 
 use crate::base::canonical::Digest;
@@ -72,6 +75,17 @@ pub struct CommandParams {
     /// Variable name → digest of its value when planned (null: unset).
     #[serde(default)]
     pub env: BTreeMap<String, Option<String>>,
+    /// The output whose JSON object of numbers becomes the stage's metrics
+    /// ([`metrics`]).
+    #[serde(default)]
+    pub metrics: Option<String>,
+    /// The Python environment the command runs in, with the digest of its installed
+    /// distributions when planned ([`env`]).
+    #[serde(default)]
+    pub venv: Option<env::VenvParam>,
+    /// Variables passed through as they are; their values never enter the key ([`env`]).
+    #[serde(default)]
+    pub pass_env: Vec<String>,
     /// Anything else, for `{params.NAME}`.
     #[serde(flatten)]
     pub rest: BTreeMap<String, Value>,
@@ -174,6 +188,13 @@ impl CommandKind {
             InputSpec::optional(
                 PROGRAM_INPUT,
                 "the program run (resolved on the fixed PATH), hashed so a new interpreter reruns",
+            )
+            .as_program(),
+        );
+        ins.push(
+            InputSpec::optional(
+                env::VENV_INPUT,
+                "the interpreter of `venv:` (its bin/python), hashed so a new interpreter reruns",
             )
             .as_program(),
         );
@@ -298,14 +319,16 @@ impl StageKind for CommandKind {
         }
         split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
         for (n, f) in &p.outputs {
-            if !crate::base::names::is_plain_file_name(f) {
+            if !crate::base::names::is_plain_file_name(tree::file_of(f)) {
                 return Err(ParamError::new(
                     format!("outputs.{n}"),
-                    format!("`{f}` must be a plain file name (no `/`, `..`)"),
+                    format!(
+                        "`{f}` must be a plain file name (no `/`, `..`), or `NAME/` for a directory"
+                    ),
                 ));
             }
         }
-        Ok(())
+        env::check_params(&p)
     }
 
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -347,7 +370,8 @@ impl StageKind for CommandKind {
             String::from_utf8_lossy(&ran.stderr)
         ));
         ran.check(&program, timeout)?;
-        collect_outputs(ctx, &p, root, &program, &ran)
+        collect_outputs(ctx, &p, root, &program, &ran)?;
+        record_metrics(ctx, &p, root)
     }
 }
 
@@ -368,17 +392,28 @@ impl CommandKind {
             let items = ctx.inputs(spec.name)?;
             let mut paths = Vec::new();
             for (i, bytes) in items.iter().enumerate() {
-                let rel = if items.len() == 1 && source.contains('/') && inside(&source) {
-                    source.clone()
+                let is_tree = crate::base::tree::is_tree(bytes);
+                let at = if is_tree {
+                    tree::tree_source_path(&source)
                 } else {
-                    let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
-                    if items.len() == 1 {
-                        format!("inputs/{}/{file}", spec.name)
-                    } else {
-                        format!("inputs/{}/{i:04}-{file}", spec.name)
-                    }
+                    source.clone()
                 };
-                write_read_only(&root.join(&rel), bytes)?;
+                let rel =
+                    if items.len() == 1 && at.contains('/') && inside(at.trim_end_matches('/')) {
+                        at
+                    } else {
+                        let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
+                        if items.len() == 1 {
+                            format!("inputs/{}/{file}", spec.name)
+                        } else {
+                            format!("inputs/{}/{i:04}-{file}", spec.name)
+                        }
+                    };
+                if is_tree {
+                    tree::place_tree(bytes, &root.join(&rel))?;
+                } else {
+                    write_read_only(&root.join(&rel), bytes)?;
+                }
                 paths.push(rel);
             }
             inputs.insert(spec.name.to_string(), paths);
@@ -428,6 +463,7 @@ fn command(
             cmd.env(name, v);
         }
     }
+    env::apply(ctx, p, &mut cmd)?;
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     Ok(cmd)
 }
@@ -530,6 +566,24 @@ fn run_child(
     })
 }
 
+/// Records the numbers of the output named by `metrics:` as the stage's metrics.
+fn record_metrics(
+    ctx: &mut StageContext<'_>,
+    p: &CommandParams,
+    root: &Path,
+) -> Result<(), StageError> {
+    let Some(name) = &p.metrics else {
+        return Ok(());
+    };
+    let file = p.outputs.get(name).map(String::as_str).unwrap_or_default();
+    let bytes = std::fs::read(root.join("outputs").join(file))
+        .map_err(|e| StageError::new(format!("metrics file outputs/{file}: {e}")))?;
+    for (k, v) in metrics::parse_metrics(file, &bytes).map_err(StageError::new)? {
+        ctx.metric(&k, v);
+    }
+    Ok(())
+}
+
 /// Reads each declared output from `outputs/`; any other file there fails the stage.
 fn collect_outputs(
     ctx: &mut StageContext<'_>,
@@ -541,7 +595,7 @@ fn collect_outputs(
     let declared: Vec<&String> = p.outputs.values().collect();
     let extra: Vec<String> = files_under(&root.join("outputs"))
         .into_iter()
-        .filter(|f| !declared.contains(&f))
+        .filter(|f| !tree::is_declared(f, &declared))
         .collect();
     if !extra.is_empty() {
         return Err(StageError::new(format!(
@@ -557,8 +611,8 @@ fn collect_outputs(
         )));
     }
     for (name, file) in &p.outputs {
-        let path = root.join("outputs").join(file);
-        let bytes = std::fs::read(&path).map_err(|_| {
+        let path = root.join("outputs").join(tree::file_of(file));
+        let bytes = tree::read_output(&path, file)?.ok_or_else(|| {
             StageError::new(format!(
                 "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
                 ran.tail()

@@ -5,8 +5,9 @@
 //! input (a new interpreter reruns the stage). Planning reads the environment, so a plan
 //! with a `command` stage is never replayed from a no-op record.
 
+use super::env::{self, ENGINE_VARS, VENV_INPUT};
 use super::words::split_words;
-use super::{CommandKind, FIXED_PATH, PROGRAM_INPUT, env_digest};
+use super::{CommandKind, FIXED_PATH, PROGRAM_INPUT, env_digest, tree};
 use crate::base::names::{is_identifier, is_plain_file_name};
 use crate::kind::METRICS_OUTPUT;
 use crate::kind::StageKind;
@@ -51,22 +52,22 @@ impl PlanHook for CommandPlanning {
                     ),
                 ));
             }
-            if !is_plain_file_name(e.value) || e.value == METRICS_OUTPUT.file {
+            if !is_plain_file_name(tree::file_of(e.value)) || e.value == METRICS_OUTPUT.file {
                 return Err(DeclError::new(
                     e.pos,
                     format!(
-                        "stage `{name}` output `{}`: `{}` must be a plain file name (no `/`, `..`), not metrics.json",
+                        "stage `{name}` output `{}`: `{}` must be a plain file name (no `/`, `..`) or `NAME/` for a directory, not metrics.json",
                         e.key, e.value
                     ),
                 ));
             }
         }
         for i in &decl.inputs {
-            if !is_identifier(i.key) || i.key == PROGRAM_INPUT {
+            if !is_identifier(i.key) || i.key == PROGRAM_INPUT || i.key == VENV_INPUT {
                 return Err(DeclError::new(
                     i.key_pos,
                     format!(
-                        "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{PROGRAM_INPUT}` (the program is an input of its own)",
+                        "stage `{name}`: input name `{}` must match [a-z][a-z0-9_]* and not be `{PROGRAM_INPUT}` or `{VENV_INPUT}` (the program and the venv's interpreter are inputs of their own)",
                         i.key
                     ),
                 ));
@@ -131,7 +132,20 @@ impl PlanHook for CommandPlanning {
         Ok(())
     }
 
-    /// The program itself: a new interpreter or tool reruns the stage.
+    /// `venv:` (a path) replaced by its path and the digest of its packages.
+    fn params_from_files(
+        &self,
+        decl: &StageDecl,
+        params: &mut Map<String, Value>,
+        base: &Path,
+    ) -> Result<(), DeclError> {
+        let pos = decl.param("venv").map(|e| e.pos).unwrap_or(decl.pos);
+        env::plan_venv(params, base)
+            .map_err(|m| DeclError::new(pos, format!("stage `{}`: {m}", decl.name)))
+    }
+
+    /// The program itself (looked up in the venv's `bin/` first), and the venv's
+    /// interpreter: a new interpreter or tool reruns the stage.
     fn implicit_inputs(
         &self,
         decl: &StageDecl,
@@ -140,13 +154,21 @@ impl PlanHook for CommandPlanning {
     ) -> Result<Vec<(String, PathBuf)>, DeclError> {
         let run = params["run"].as_str().unwrap_or_default();
         let shell = params["shell"].as_bool().unwrap_or(false);
-        let program = resolve_program(run, shell, base).map_err(|m| {
+        let at = |m: String| {
             DeclError::new(
                 decl.run.map(|(_, pos)| pos).unwrap_or(decl.pos),
                 format!("stage `{}`: {m}", decl.name),
             )
-        })?;
-        Ok(vec![(PROGRAM_INPUT.to_string(), program)])
+        };
+        let venv = env::implicit_input(params, base).map_err(at)?;
+        let first: Vec<PathBuf> = venv
+            .iter()
+            .filter_map(|(_, python)| python.parent().map(Path::to_path_buf))
+            .collect();
+        let program = resolve_program_in(run, shell, base, &first).map_err(at)?;
+        let mut out = vec![(PROGRAM_INPUT.to_string(), program)];
+        out.extend(venv);
+        Ok(out)
     }
 
     fn reads_environment(&self) -> bool {
@@ -172,7 +194,7 @@ fn env_digests(stage: &str, env: &Value) -> Result<Value, String> {
                 "stage `{stage}` param `env`: `{v}` is not a variable name"
             ));
         };
-        if matches!(var, "PATH" | "HOME" | "PIPELINE_SEED") {
+        if ENGINE_VARS.contains(&var) {
             return Err(format!(
                 "stage `{stage}` param `env`: `{var}` is set by the engine"
             ));
@@ -189,31 +211,45 @@ fn env_digests(stage: &str, env: &Value) -> Result<Value, String> {
 /// The program of a command line (its first word, or `sh` with `shell: true`) as found on
 /// [`FIXED_PATH`] (a word with a `/` is taken as a path relative to `base`).
 pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, String> {
-    let first = if shell {
+    resolve_program_in(run, shell, base, &[])
+}
+
+/// [`resolve_program`], looking in the directories `first` before [`FIXED_PATH`].
+pub fn resolve_program_in(
+    run: &str,
+    shell: bool,
+    base: &Path,
+    first: &[PathBuf],
+) -> Result<PathBuf, String> {
+    let program = if shell {
         "sh".to_string()
     } else {
         split_words(run)?.remove(0)
     };
-    if first.contains('{') {
+    if program.contains('{') {
         return Err(format!(
-            "the program `{first}` cannot be a placeholder: name it, and pass the script as an input"
+            "the program `{program}` cannot be a placeholder: name it, and pass the script as an input"
         ));
     }
-    if first.contains('/') {
-        let p = base.join(&first);
+    if program.contains('/') {
+        let p = base.join(&program);
         return if p.is_file() {
             Ok(p)
         } else {
-            Err(format!("program `{first}` not found ({})", p.display()))
+            Err(format!("program `{program}` not found ({})", p.display()))
         };
     }
-    for dir in FIXED_PATH.split(':') {
-        let p = Path::new(dir).join(&first);
+    let dirs = first
+        .iter()
+        .cloned()
+        .chain(FIXED_PATH.split(':').map(PathBuf::from));
+    for dir in dirs {
+        let p = dir.join(&program);
         if p.is_file() {
             return Ok(p);
         }
     }
     Err(format!(
-        "program `{first}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
+        "program `{program}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
     ))
 }
