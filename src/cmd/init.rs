@@ -47,8 +47,8 @@ pub struct Args {
     /// Overwrite files that exist with other content.
     #[arg(long)]
     pub force: bool,
-    /// What to write: the paper's pipeline, or a small Python project (a venv-backed
-    /// training stage on a data directory, a model directory, metrics and a sweep).
+    /// What to write: `paper` (the paper's pipeline) or `python` (a small Python project: a
+    /// venv-backed training stage on a data directory, a model directory, metrics, a sweep).
     #[arg(long, value_enum, default_value_t = Template::Paper)]
     pub template: Template,
 }
@@ -56,9 +56,10 @@ pub struct Args {
 /// The projects `init` can write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Template {
-    /// The paper's pipeline and its datasets.
+    // The paper's pipeline and its datasets (plain comments: doc comments would switch
+    // `--help` to its long layout).
     Paper,
-    /// A small Python lab project (see docs/guide/lab.md).
+    // A small Python lab project (see docs/guide/lab.md).
     Python,
 }
 

@@ -155,6 +155,7 @@ fn bad_metrics_symlinked_inputs_and_fake_venvs_are_refused_with_nothing_written(
     // A metrics file holding a string: the stage fails naming the file and the key.
     let w = workspace(
         r#"version: 1
+seed: 1
 stages:
   s:
     uses: command
@@ -217,7 +218,7 @@ fn pass_env_reaches_the_command_without_entering_the_key() {
     };
     let first = run(&["--json", "run"], None);
     assert!(log(&first).contains("thread count unset"), "{first}");
-    let again = run(&["--json", "run", "--force"], Some("3"));
+    let again = run(&["--json", "run", "--force", "train"], Some("3"));
     assert!(log(&again).contains("thread count 3"), "{again}");
     assert_eq!(
         again["instances"][0]["key"], first["instances"][0]["key"],
@@ -228,6 +229,7 @@ fn pass_env_reaches_the_command_without_entering_the_key() {
 }
 
 const VENV_LAB: &str = r#"version: 1
+seed: 1
 stages:
   fit:
     uses: command
@@ -288,7 +290,14 @@ fn a_venv_runs_the_stage_and_a_package_added_reruns_exactly_its_stages() {
     assert!(why.contains("venv"), "{why}");
     let r = w.ok(&["--json", "run"]).json();
     assert_eq!(r["executed"], 1, "{r}");
-    assert_eq!(r["instances"][0]["label"], "fit", "{r}");
+    let ran: Vec<&str> = r["instances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|i| i["status"] == "executed")
+        .filter_map(|i| i["stage"].as_str())
+        .collect();
+    assert_eq!(ran, ["fit"], "only the stage naming the venv reruns: {r}");
     // Upgrading it reruns again; the files outside the venv are untouched.
     std::fs::write(
         dist.join("METADATA"),
@@ -385,4 +394,23 @@ fn the_python_template_runs_end_to_end_with_its_sweep() {
         }
     }
     bin.expect(&project, &["verify", "--rerun"], 0);
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster (bash ci/slurm-up.sh); run with --ignored"]
+fn directory_inputs_and_outputs_go_through_slurm_with_the_same_lock() {
+    if !crate::slurm::cluster() {
+        return;
+    }
+    let local = lab();
+    local.ok(&["run"]);
+    let w = lab();
+    let r = w.ok(&["--json", "run", "--executor", "slurm"]).json();
+    assert_eq!(r["executed"], 2, "{r}");
+    assert_eq!(w.read("pipeline.lock"), local.read("pipeline.lock"));
+    assert_eq!(
+        w.read("results/train/model/weights/w.txt"),
+        "lr=0.5 rows=3\n"
+    );
+    w.ok(&["verify", "--rerun", "--executor", "slurm"]);
 }

@@ -38,7 +38,7 @@ fn run_for(cmd: &mut Command, limit: Duration) -> Option<std::process::Output> {
 /// (`cargo test --release --test cli slurm:: -- --ignored` runs them); without a cluster
 /// they fail under `CI=true`, saying how to start one, and are reported and skipped
 /// elsewhere (`testsupport::prerequisite`).
-fn cluster() -> bool {
+pub(crate) fn cluster() -> bool {
     let answered = run_for(Command::new("sinfo").arg("-h"), Duration::from_secs(20))
         .is_some_and(|o| o.status.success() && !o.stdout.is_empty());
     answered

@@ -119,6 +119,16 @@ pub fn run_job_file(
     for spec in &job.instances {
         let t0 = Instant::now();
         let result = match registry.get(&spec.kind) {
+            // A `command` stage's kind is made from its declaration, which the spec carries.
+            Some(_) if spec.kind == crate::kinds::command::NAME => {
+                let inputs: Vec<(String, usize)> = spec
+                    .inputs
+                    .iter()
+                    .map(|i| (i.name.clone(), i.items.len()))
+                    .collect();
+                let kind = crate::kinds::command::remote_kind::for_instance(&spec.params, &inputs);
+                run_instance_with(kind, spec, &store, Some(&decode_cache))
+            }
             Some(kind) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
             None => Err(Failure {
                 message: format!(

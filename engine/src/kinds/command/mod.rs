@@ -17,7 +17,8 @@
 //!
 //! A run happens in a fresh scratch directory that holds only the declared inputs, as
 //! read-only copies: a file input at its path as written (when it is a relative path inside
-//! the workspace) or under `inputs/NAME/`, a stage's output under `inputs/NAME/FILE`. Outputs
+//! the workspace; also a plain name such as `train.py`) or under `inputs/NAME/`, a stage's
+//! output under `inputs/NAME/FILE`. Outputs
 //! are read from `outputs/FILE`; a missing one, or any other file under `outputs/`, fails the
 //! stage naming it. The command line is split into arguments before substitution, so a value
 //! cannot inject arguments or shell syntax; `shell: true` runs it with `sh -c`, each
@@ -28,10 +29,16 @@
 //! stderr are kept (their last 16 KiB) in the run record, and their tail is shown when the
 //! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
 //! its own process group, which is killed on timeout and on Ctrl-C.
+//!
+//! Beyond that: `params: {metrics: OUTPUT}` makes an output's JSON numbers the stage's
+//! metrics ([`metrics`]); an output declared `NAME/` is a directory and a directory or glob
+//! input is unpacked as one ([`tree`]); `venv: PATH` runs in a Python environment whose
+//! packages enter the key, and `pass_env: [VAR]` passes variables outside it ([`env`]).
 
 pub mod env;
 pub mod metrics;
 pub mod planning;
+pub mod remote_kind;
 pub mod tree;
 pub mod words;
 
@@ -398,8 +405,12 @@ impl CommandKind {
                 } else {
                     source.clone()
                 };
+                // A file input keeps its path as written: with a `/`, or a plain name (a file
+                // input's item is named after the file, a stage output's after its declared
+                // file, never `STAGE.OUTPUT`).
+                let file_like = at.contains('/') || names.get(i) == Some(&at);
                 let rel =
-                    if items.len() == 1 && at.contains('/') && inside(at.trim_end_matches('/')) {
+                    if items.len() == 1 && file_like && inside(at.trim_end_matches('/')) {
                         at
                     } else {
                         let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
