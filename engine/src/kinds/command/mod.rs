@@ -409,17 +409,16 @@ impl CommandKind {
                 // input's item is named after the file, a stage output's after its declared
                 // file, never `STAGE.OUTPUT`).
                 let file_like = at.contains('/') || names.get(i) == Some(&at);
-                let rel =
-                    if items.len() == 1 && file_like && inside(at.trim_end_matches('/')) {
-                        at
+                let rel = if items.len() == 1 && file_like && inside(at.trim_end_matches('/')) {
+                    at
+                } else {
+                    let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
+                    if items.len() == 1 {
+                        format!("inputs/{}/{file}", spec.name)
                     } else {
-                        let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
-                        if items.len() == 1 {
-                            format!("inputs/{}/{file}", spec.name)
-                        } else {
-                            format!("inputs/{}/{i:04}-{file}", spec.name)
-                        }
-                    };
+                        format!("inputs/{}/{i:04}-{file}", spec.name)
+                    }
+                };
                 if is_tree {
                     tree::place_tree(bytes, &root.join(&rel))?;
                 } else {
