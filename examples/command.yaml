@@ -3,7 +3,7 @@
 # inputs; the script and the interpreter are part of the cache key, so editing the script
 # reruns the stage.
 #
-#   pipeline run -f examples/command.yaml       # results: examples/results/fig9_check/
+#   pipeline run -f examples/command.yaml       # results: examples/command.results/fig9_check/
 #
 # The script reads the table as the output of the stage that computes it, `fig9.csv`
 # (STAGE.OUTPUT: stage `fig9`, output `csv`), never as the published copy

@@ -11,6 +11,7 @@ pub mod export_ros2;
 pub mod gc;
 pub mod init;
 pub mod init_gitignore;
+pub mod init_python;
 pub mod inspect;
 pub mod kinds;
 pub mod learn;

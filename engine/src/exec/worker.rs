@@ -126,10 +126,25 @@ pub fn run_job_file(
     for spec in &job.instances {
         let t0 = Instant::now();
         let result = match registry.get(&spec.kind) {
-            Some(kind) => match checked_key(kind, spec, job_file) {
-                Ok(()) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
-                Err(f) => Err(f),
-            },
+            Some(kind) => {
+                // A kind whose stages declare their own inputs and outputs (`command`) is
+                // rebuilt from the instance's spec, as the planner built it from the file.
+                let kind = match kind.planning() {
+                    Some(hook) => {
+                        let inputs: Vec<(String, usize)> = spec
+                            .inputs
+                            .iter()
+                            .map(|i| (i.name.clone(), i.items.len()))
+                            .collect();
+                        hook.kind_for_instance(&spec.params, &inputs)
+                    }
+                    None => kind,
+                };
+                match checked_key(kind, spec, job_file) {
+                    Ok(()) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
+                    Err(f) => Err(f),
+                }
+            }
             None => Err(Failure {
                 message: format!(
                     "this pipeline binary has no stage kind `{}` (run every node with the same build of pipeline)",

@@ -108,6 +108,17 @@ pub trait PlanHook: Send + Sync {
         substitute: &Substitute,
         params: &mut Map<String, Value>,
     ) -> Result<(), DeclError>;
+    /// Adds to `params`, after [`PlanHook::instance_params`], what the declaration
+    /// contributes from the files beside the pipeline (relative paths resolved against
+    /// `base`), e.g. the digest of a Python environment's installed packages.
+    fn params_from_files(
+        &self,
+        _decl: &StageDecl,
+        _params: &mut Map<String, Value>,
+        _base: &Path,
+    ) -> Result<(), DeclError> {
+        Ok(())
+    }
     /// Files an instance reads beyond its declared inputs, as (input name, path): hashed into
     /// its key like any input. `params` are the instance's resolved params; relative paths
     /// are resolved against `base`.
@@ -122,4 +133,12 @@ pub trait PlanHook: Send + Sync {
     fn reads_environment(&self) -> bool {
         false
     }
+    /// The kind that runs one instance away from its pipeline file (a cluster worker reads
+    /// only the job file): rebuilt from the instance's params and its inputs as (name, number
+    /// of items), as [`PlanHook::kind_for_stage`] built it from the declaration.
+    fn kind_for_instance(
+        &self,
+        params: &Value,
+        inputs: &[(String, usize)],
+    ) -> &'static dyn StageKind;
 }

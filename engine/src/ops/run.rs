@@ -207,6 +207,7 @@ pub fn run(
         crate::record::experiment::check_reuse(ws, name, &plan.overrides)?;
     }
 
+    ws.check_results_owner().map_err(EngineError::Usage)?;
     let _lock = lock_workspace(ws, notice)?;
     unchanged_while_waiting(ws, plan)?;
     let store = Store::open(&ws.store_dir);

@@ -8,6 +8,7 @@ pub mod matrix;
 pub mod order;
 pub mod overrides;
 mod published;
+mod reading;
 mod resolve;
 pub mod substitute;
 pub mod sweep;

@@ -32,7 +32,7 @@ pub(super) fn collect_outputs(
     let declared: Vec<&String> = p.outputs.values().collect();
     let extra: Vec<String> = files_under(&root.join("outputs"), program, deadline)?
         .into_iter()
-        .filter(|f| !declared.contains(&f))
+        .filter(|f| !super::tree::is_declared(f, &declared))
         .collect();
     if !extra.is_empty() {
         return Err(StageError::new(format!(
@@ -48,6 +48,19 @@ pub(super) fn collect_outputs(
         )));
     }
     for (name, file) in &p.outputs {
+        if super::tree::is_dir(file) {
+            // A directory output, packed as one tree artifact (its own checks refuse links
+            // and special files inside it).
+            let path = root.join("outputs").join(super::tree::file_of(file));
+            let bytes = super::tree::read_output(&path, file)?.ok_or_else(|| {
+                StageError::new(format!(
+                    "`{program}` did not write declared output `{name}` (outputs/{file}); {}",
+                    ran.tail()
+                ))
+            })?;
+            ctx.output(name, bytes)?;
+            continue;
+        }
         let path = root.join("outputs").join(file);
         let bytes = read_output(&path, deadline).map_err(|why| {
             StageError::new(match why {

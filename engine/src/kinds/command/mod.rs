@@ -17,7 +17,8 @@
 //!
 //! A run happens in a fresh scratch directory that holds only the declared inputs, as
 //! read-only copies: a file input at its path as written (when it is a relative path inside
-//! the workspace) or under `inputs/NAME/`, a stage's output under `inputs/NAME/FILE`. Outputs
+//! the workspace; also a plain name such as `train.py`) or under `inputs/NAME/`, a stage's
+//! output under `inputs/NAME/FILE`. Outputs
 //! are read from `outputs/FILE`; a missing one, or any other file under `outputs/`, fails the
 //! stage naming it. The command line is split into arguments before substitution, so a value
 //! cannot inject arguments or shell syntax; `shell: true` runs it with `sh -c`, each value
@@ -28,12 +29,21 @@
 //! stderr are kept (their last 16 KiB) in the run record, and their tail is shown when the
 //! command exits non-zero, is killed by a signal or runs past `timeout`; the child runs in
 //! its own process group, which is killed on timeout and on Ctrl-C.
+//!
+//! Beyond that: `params: {metrics: OUTPUT}` makes an output's JSON numbers the stage's
+//! metrics ([`metrics`]); an output declared `NAME/` is a directory and a directory or glob
+//! input is unpacked as one ([`tree`]); `venv: PATH` runs in a Python environment whose
+//! packages enter the key, and `pass_env: [VAR]` passes variables outside it ([`env`]).
 
 mod collect;
+pub mod env;
+pub mod metrics;
 mod params;
 pub mod planning;
 mod process;
+pub mod remote_kind;
 mod scratch;
+pub mod tree;
 pub mod words;
 
 pub use params::{CommandParams, env_digest, parse_timeout};
@@ -108,6 +118,13 @@ impl CommandKind {
             )
             .as_program(),
         );
+        ins.push(
+            InputSpec::optional(
+                env::VENV_INPUT,
+                "the interpreter of `venv:` (its bin/python), hashed so a new interpreter reruns",
+            )
+            .as_program(),
+        );
         let mut outs: Vec<OutputSpec> = outputs
             .iter()
             .map(|(n, f)| {
@@ -164,14 +181,16 @@ impl StageKind for CommandKind {
         }
         split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
         for (n, f) in &p.outputs {
-            if !crate::base::names::is_plain_file_name(f) {
+            if !crate::base::names::is_plain_file_name(tree::file_of(f)) {
                 return Err(ParamError::new(
                     format!("outputs.{n}"),
-                    format!("`{f}` must be a plain file name (no `/`, `..`)"),
+                    format!(
+                        "`{f}` must be a plain file name (no `/`, `..`), or `NAME/` for a directory"
+                    ),
                 ));
             }
         }
-        Ok(())
+        env::check_params(&p)
     }
 
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -218,6 +237,25 @@ impl StageKind for CommandKind {
             String::from_utf8_lossy(&ran.stderr)
         ));
         ran.check(&program, timeout)?;
-        collect::collect_outputs(ctx, &p, root, &program, &ran, deadline)
+        collect::collect_outputs(ctx, &p, root, &program, &ran, deadline)?;
+        record_metrics(ctx, &p, root)
     }
+}
+
+/// Records the numbers of the output named by `metrics:` as the stage's metrics.
+fn record_metrics(
+    ctx: &mut StageContext<'_>,
+    p: &CommandParams,
+    root: &std::path::Path,
+) -> Result<(), StageError> {
+    let Some(name) = &p.metrics else {
+        return Ok(());
+    };
+    let file = p.outputs.get(name).map(String::as_str).unwrap_or_default();
+    let bytes = std::fs::read(root.join("outputs").join(file))
+        .map_err(|e| StageError::new(format!("metrics file outputs/{file}: {e}")))?;
+    for (k, v) in metrics::parse_metrics(file, &bytes).map_err(StageError::new)? {
+        ctx.metric(&k, v);
+    }
+    Ok(())
 }

@@ -23,6 +23,18 @@ pub struct CommandParams {
     /// Variable name → digest of its value when planned (null: unset).
     #[serde(default)]
     pub env: BTreeMap<String, Option<String>>,
+    /// The output whose JSON object of numbers becomes the stage's metrics
+    /// ([`super::metrics`]).
+    #[serde(default)]
+    pub metrics: Option<String>,
+    /// The Python environment the command runs in, with the digest of its installed
+    /// distributions when planned ([`super::env`]).
+    #[serde(default)]
+    pub venv: Option<super::env::VenvParam>,
+    /// Variables passed through as they are; their values never enter the key
+    /// ([`super::env`]).
+    #[serde(default)]
+    pub pass_env: Vec<String>,
     /// Anything else, for `{params.NAME}`.
     #[serde(flatten)]
     pub rest: BTreeMap<String, Value>,

@@ -59,6 +59,7 @@ pub(super) fn command(
             cmd.env(name, v);
         }
     }
+    super::env::apply(ctx, p, &mut cmd)?;
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     Ok(cmd)
 }

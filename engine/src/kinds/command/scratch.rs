@@ -24,8 +24,18 @@ pub(super) fn place_inputs(
         let items = ctx.inputs(spec.name)?;
         let mut paths = Vec::new();
         for (i, bytes) in items.iter().enumerate() {
-            let rel = if items.len() == 1 && source.contains('/') && placeable(&source) {
+            let is_tree = crate::base::tree::is_tree(bytes);
+            let at = if is_tree {
+                super::tree::tree_source_path(&source)
+            } else {
                 source.clone()
+            };
+            // A file input keeps its path as written: with a `/`, or a plain name (a file
+            // input's item is named after the file, a stage output's after its declared
+            // file, never `STAGE.OUTPUT`).
+            let file_like = at.contains('/') || names.get(i) == Some(&at);
+            let rel = if items.len() == 1 && file_like && placeable(at.trim_end_matches('/')) {
+                at
             } else {
                 let file = names.get(i).cloned().unwrap_or_else(|| format!("item{i}"));
                 if items.len() == 1 {
@@ -34,7 +44,11 @@ pub(super) fn place_inputs(
                     format!("inputs/{}/{i:04}-{file}", spec.name)
                 }
             };
-            write_read_only(&root.join(&rel), bytes)?;
+            if is_tree {
+                super::tree::place_tree(bytes, &root.join(&rel))?;
+            } else {
+                write_read_only(&root.join(&rel), bytes)?;
+            }
             paths.push(rel);
         }
         inputs.insert(spec.name.to_string(), paths);
