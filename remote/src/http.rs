@@ -7,13 +7,17 @@
 //! 405 on a `PUT` (a server that serves files but accepts no uploads) mean we may not:
 //! [`RemoteError::Forbidden`]. Connection failures and 5xx/408/429 answers are retried with
 //! exponential backoff; a request that times out is not (a stalled server would only stall
-//! again), it fails at once as [`RemoteError::Unreachable`].
+//! again), it fails at once as [`RemoteError::Unreachable`]. Every request has a deadline;
+//! a body is streamed into the caller's sink under a size cap and a minimum rate
+//! ([`crate::bounded`]), so a server that drips or floods is given up in seconds.
 
+use crate::bounded::{Bounds, Download};
 use crate::runtime::runtime;
 use crate::{OpenError, Settings, scrub, unreachable};
-use engine::base::url::redact_url;
+use engine::base::url::{redact_url, unparsable_url};
 use engine::remote::{RemoteCache, RemoteError, RemoteKey};
 use reqwest::{Method, StatusCode};
+use std::io::Write;
 
 /// How requests authenticate.
 #[derive(Clone)]
@@ -46,7 +50,11 @@ impl HttpCache {
             url: shown.clone(),
             message,
         };
-        let mut u = url::Url::parse(url).map_err(|e| invalid(format!("not a URL: {e}")))?;
+        let mut u = url::Url::parse(url).map_err(|e| OpenError::Invalid {
+            // Where the parser stopped is unknown: nothing past the scheme is echoed.
+            url: unparsable_url(url),
+            message: format!("not a URL: {e}"),
+        })?;
         if u.host_str().is_none_or(str::is_empty) {
             return Err(invalid("no host".into()));
         }
@@ -94,73 +102,32 @@ impl HttpCache {
         format!("{}/{}", self.base, key.path())
     }
 
-    /// Sends one request with retries; the status and (for a 2xx `GET`) the body.
+    /// Sends one request with retries, within the deadline; the status and, for a 2xx
+    /// `GET` with a `sink`, how many bytes of the body were streamed into it (bounded, see
+    /// [`Download`]).
     fn send(
         &self,
         method: Method,
         key: &RemoteKey,
         body: Option<&[u8]>,
-    ) -> Result<(StatusCode, Vec<u8>), RemoteError> {
+        sink: Option<&mut dyn Write>,
+    ) -> Result<(StatusCode, u64), RemoteError> {
         let rt = runtime().map_err(RemoteError::Other)?;
-        let url = self.url_of(key);
         let what = format!(
             "{method} {}/{}",
             self.shown.trim_end_matches('/'),
             key.short()
         );
+        let bounds = Bounds::of(&self.settings, matches!(key, RemoteKey::Object(_)));
+        let dl = Download::new(bounds, &what);
+        let attempts = self.attempts(&method, key, body, sink, &what);
         rt.block_on(async {
-            let mut attempt = 0;
-            loop {
-                let mut rb = self.client.request(method.clone(), &url);
-                rb = match &self.auth {
-                    Auth::None => rb,
-                    Auth::Basic(u, p) => rb.basic_auth(u, p.as_ref()),
-                    Auth::Bearer(t) => rb.bearer_auth(t),
-                };
-                if let Some(b) = body {
-                    rb = rb.body(b.to_vec());
-                }
-                let retry = attempt < self.settings.retries;
-                let failure = match rb.send().await {
-                    Ok(resp) => {
-                        let status = resp.status();
-                        let transient = status.is_server_error()
-                            || status == StatusCode::REQUEST_TIMEOUT
-                            || status == StatusCode::TOO_MANY_REQUESTS;
-                        if transient && retry {
-                            tokio::time::sleep(self.settings.backoff_before(attempt)).await;
-                            attempt += 1;
-                            continue;
-                        }
-                        if !(status.is_success() && method == Method::GET) {
-                            return Ok((status, Vec::new()));
-                        }
-                        match resp.bytes().await {
-                            Ok(b) => return Ok((status, b.to_vec())),
-                            Err(e) => e,
-                        }
-                    }
-                    Err(e) => e,
-                };
-                // A timeout is not retried: a stalled server would only stall again.
-                if failure.is_timeout() {
-                    return Err(unreachable(
-                        &what,
-                        format!("no answer within {:?}", self.settings.timeout),
-                    ));
-                }
-                if !retry {
-                    return Err(unreachable(&what, failure_text(&failure)));
-                }
-                tokio::time::sleep(self.settings.backoff_before(attempt)).await;
-                attempt += 1;
-            }
+            tokio::time::timeout(self.settings.deadline, attempts)
+                .await
+                .unwrap_or_else(|_| Err(dl.past_deadline()))
         })
         .and_then(|(status, bytes)| {
-            if status.is_server_error()
-                || status == StatusCode::REQUEST_TIMEOUT
-                || status == StatusCode::TOO_MANY_REQUESTS
-            {
+            if is_transient(status) {
                 return Err(RemoteError::Unreachable(format!(
                     "{what}: answered {} (after {} retries)",
                     status_text(status),
@@ -170,6 +137,105 @@ impl HttpCache {
             Ok((status, bytes))
         })
     }
+
+    /// The attempts of one request: retried on connection failures and transient answers,
+    /// not on a timeout (a stalled server would only stall again) nor once part of a body
+    /// has reached the sink.
+    async fn attempts(
+        &self,
+        method: &Method,
+        key: &RemoteKey,
+        body: Option<&[u8]>,
+        mut sink: Option<&mut dyn Write>,
+        what: &str,
+    ) -> Result<(StatusCode, u64), RemoteError> {
+        let url = self.url_of(key);
+        let bounds = Bounds::of(&self.settings, matches!(key, RemoteKey::Object(_)));
+        let mut attempt = 0;
+        loop {
+            let mut rb = self.client.request(method.clone(), &url);
+            rb = match &self.auth {
+                Auth::None => rb,
+                Auth::Basic(u, p) => rb.basic_auth(u, p.as_ref()),
+                Auth::Bearer(t) => rb.bearer_auth(t),
+            };
+            if let Some(b) = body {
+                rb = rb.body(b.to_vec());
+            }
+            let retry = attempt < self.settings.retries;
+            let failure = match rb.send().await {
+                Ok(resp) => {
+                    let status = resp.status();
+                    if is_transient(status) && retry {
+                        tokio::time::sleep(self.settings.backoff_before(attempt)).await;
+                        attempt += 1;
+                        continue;
+                    }
+                    let Some(sink) = sink
+                        .as_deref_mut()
+                        .filter(|_| status.is_success() && *method == Method::GET)
+                    else {
+                        return Ok((status, 0));
+                    };
+                    let mut dl = Download::new(bounds, what);
+                    match stream_body(resp, &mut dl, sink).await {
+                        Ok(()) => return Ok((status, dl.bytes)),
+                        Err(BodyError::Bounds(e)) => return Err(e),
+                        Err(BodyError::Http(e)) if dl.bytes > 0 => {
+                            return Err(unreachable(what, failure_text(&e)));
+                        }
+                        Err(BodyError::Http(e)) => e,
+                    }
+                }
+                Err(e) => e,
+            };
+            if failure.is_timeout() {
+                return Err(unreachable(
+                    what,
+                    format!("no answer within {:?}", self.settings.timeout),
+                ));
+            }
+            if !retry {
+                return Err(unreachable(what, failure_text(&failure)));
+            }
+            tokio::time::sleep(self.settings.backoff_before(attempt)).await;
+            attempt += 1;
+        }
+    }
+}
+
+/// Why streaming a body stopped.
+enum BodyError {
+    /// It broke the bounds (too large, too slow, or the sink failed).
+    Bounds(RemoteError),
+    Http(reqwest::Error),
+}
+
+/// Streams `resp`'s body into `sink` chunk by chunk, within `dl`'s bounds: an announced
+/// length over the cap is refused before a byte is read, and a wait for the next chunk never
+/// outlasts the moment the minimum rate would fail.
+async fn stream_body(
+    mut resp: reqwest::Response,
+    dl: &mut Download<'_>,
+    sink: &mut dyn Write,
+) -> Result<(), BodyError> {
+    dl.announce(resp.content_length())
+        .map_err(BodyError::Bounds)?;
+    loop {
+        match tokio::time::timeout(dl.patience(), resp.chunk()).await {
+            Err(_) => dl.check_rate().map_err(BodyError::Bounds)?,
+            Ok(Ok(Some(c))) => dl.chunk(sink, &c).map_err(BodyError::Bounds)?,
+            Ok(Ok(None)) => return Ok(()),
+            Ok(Err(e)) => return Err(BodyError::Http(e)),
+        }
+    }
+}
+
+/// A 5xx, 408 or 429 answer: the server may answer better on a retry.
+fn is_transient(status: StatusCode) -> bool {
+    status.is_server_error()
+        || status == StatusCode::REQUEST_TIMEOUT
+        || status == StatusCode::TOO_MANY_REQUESTS
 }
 
 /// What went wrong, and its causes (reqwest's own text is just "error sending request for
@@ -235,9 +301,14 @@ impl RemoteCache for HttpCache {
     }
 
     fn get(&self, key: &RemoteKey) -> Result<Option<Vec<u8>>, RemoteError> {
-        let (status, bytes) = self.send(Method::GET, key, None)?;
+        let mut bytes = Vec::new();
+        Ok(self.get_into(key, &mut bytes)?.map(|_| bytes))
+    }
+
+    fn get_into(&self, key: &RemoteKey, sink: &mut dyn Write) -> Result<Option<u64>, RemoteError> {
+        let (status, n) = self.send(Method::GET, key, None, Some(sink))?;
         match status {
-            s if s.is_success() => Ok(Some(bytes)),
+            s if s.is_success() => Ok(Some(n)),
             StatusCode::NOT_FOUND => Ok(None),
             s @ (StatusCode::UNAUTHORIZED | StatusCode::FORBIDDEN) => Err(self.refused("GET", s)),
             s => Err(self.unexpected("GET", key, s)),
@@ -245,7 +316,7 @@ impl RemoteCache for HttpCache {
     }
 
     fn contains(&self, key: &RemoteKey) -> Result<bool, RemoteError> {
-        let (status, _) = self.send(Method::HEAD, key, None)?;
+        let (status, _) = self.send(Method::HEAD, key, None, None)?;
         match status {
             s if s.is_success() => Ok(true),
             StatusCode::NOT_FOUND => Ok(false),
@@ -255,7 +326,7 @@ impl RemoteCache for HttpCache {
     }
 
     fn put(&self, key: &RemoteKey, bytes: &[u8]) -> Result<(), RemoteError> {
-        let (status, _) = self.send(Method::PUT, key, Some(bytes))?;
+        let (status, _) = self.send(Method::PUT, key, Some(bytes), None)?;
         match status {
             s if s.is_success() => Ok(()),
             s @ (StatusCode::UNAUTHORIZED

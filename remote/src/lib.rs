@@ -12,10 +12,13 @@
 //! URL given on the command line or in `PIPELINE_REMOTE`). They are never printed: every
 //! URL in a message is redacted ([`engine::base::url::redact_url`]).
 //!
-//! Every request has a connect and a read timeout and is retried a bounded number of times
-//! with exponential backoff ([`Settings`]); then it fails as
-//! [`RemoteError::Unreachable`], and the engine gives the remote up for the command.
+//! Every request has a connect and a read timeout, a deadline and (for a download) a minimum
+//! rate, and is retried a bounded number of times with exponential backoff ([`Settings`]);
+//! then it fails as [`RemoteError::Unreachable`], and the engine gives the remote up for the
+//! command. Downloads are streamed into the caller's sink with a size cap, never held whole
+//! (`bounded`).
 
+mod bounded;
 pub mod http;
 pub mod objects;
 mod runtime;
@@ -37,14 +40,23 @@ pub enum OpenError {
     Invalid { url: String, message: String },
 }
 
-/// Timeouts, retries and parallelism for remote requests. From the environment:
+/// Timeouts, bounds, retries and parallelism for remote requests. From the environment:
 /// `PIPELINE_REMOTE_TIMEOUT` (seconds; connect and read timeout, default 10),
-/// `PIPELINE_REMOTE_RETRIES` (default 2) and `PIPELINE_REMOTE_JOBS` (requests in flight,
-/// default 32).
+/// `PIPELINE_REMOTE_DEADLINE` (seconds one request may take at most, default 600),
+/// `PIPELINE_REMOTE_MIN_RATE` (bytes per second a download must average once the timeout
+/// has passed, default 10240), `PIPELINE_REMOTE_MAX_OBJECT` (bytes; the largest object
+/// accepted, default 8 GiB), `PIPELINE_REMOTE_RETRIES` (default 2) and
+/// `PIPELINE_REMOTE_JOBS` (requests in flight, default 32).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
     /// Connect timeout, and the longest wait for the next bytes of an answer.
     pub timeout: Duration,
+    /// The longest one request (with its download) may take.
+    pub deadline: Duration,
+    /// The least average rate of a download past its first `timeout`, in bytes per second.
+    pub min_rate: u64,
+    /// The largest object accepted, in bytes (run-cache entries: at most 1 MiB).
+    pub max_object: u64,
     /// Retries of a request that failed to connect or got a 5xx/429 answer.
     pub retries: u32,
     /// First backoff; doubled on each retry.
@@ -57,6 +69,9 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             timeout: Duration::from_secs(10),
+            deadline: Duration::from_secs(600),
+            min_rate: 10 * 1024,
+            max_object: 8 << 30,
             retries: 2,
             backoff: Duration::from_millis(100),
             parallelism: 32,
@@ -70,16 +85,28 @@ impl Settings {
     pub fn from_env() -> Result<Settings, String> {
         let mut s = Settings::default();
         let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
-        if let Some(v) = var("PIPELINE_REMOTE_TIMEOUT") {
-            let secs: f64 = v
-                .trim()
+        let seconds = |name: &str, v: &str| {
+            v.trim()
                 .parse()
                 .ok()
-                .filter(|x: &f64| x.is_finite() && *x > 0.0)
-                .ok_or_else(|| {
-                    format!("PIPELINE_REMOTE_TIMEOUT=`{v}`: expected a positive number of seconds")
-                })?;
-            s.timeout = Duration::from_secs_f64(secs);
+                .and_then(|x: f64| (x > 0.0).then(|| Duration::try_from_secs_f64(x).ok())?)
+                .ok_or_else(|| format!("{name}=`{v}`: expected a positive number of seconds"))
+        };
+        if let Some(v) = var("PIPELINE_REMOTE_TIMEOUT") {
+            s.timeout = seconds("PIPELINE_REMOTE_TIMEOUT", &v)?;
+        }
+        if let Some(v) = var("PIPELINE_REMOTE_DEADLINE") {
+            s.deadline = seconds("PIPELINE_REMOTE_DEADLINE", &v)?;
+        }
+        if let Some(v) = var("PIPELINE_REMOTE_MIN_RATE") {
+            s.min_rate = v.trim().parse().map_err(|_| {
+                format!("PIPELINE_REMOTE_MIN_RATE=`{v}`: expected bytes per second (0 for none)")
+            })?;
+        }
+        if let Some(v) = var("PIPELINE_REMOTE_MAX_OBJECT") {
+            s.max_object = v.trim().parse().ok().filter(|n| *n > 0).ok_or_else(|| {
+                format!("PIPELINE_REMOTE_MAX_OBJECT=`{v}`: expected a number of bytes")
+            })?;
         }
         if let Some(v) = var("PIPELINE_REMOTE_RETRIES") {
             s.retries = v

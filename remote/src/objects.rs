@@ -10,9 +10,10 @@
 //! denied or unauthenticated (→ [`RemoteError::Forbidden`]), a transport failure anywhere in
 //! the error's causes (→ [`RemoteError::Unreachable`]), anything else.
 
+use crate::bounded::{Bounds, Download};
 use crate::runtime::runtime;
 use crate::{OpenError, Settings, scrub};
-use engine::base::url::redact_url;
+use engine::base::url::{redact_url, unparsable_url};
 use engine::remote::{RemoteCache, RemoteError, RemoteKey};
 use object_store::path::Path as StorePath;
 use object_store::prefix::PrefixStore;
@@ -34,7 +35,11 @@ impl ObjectCache {
             url: shown.clone(),
             message: scrub(&message),
         };
-        let parsed = url::Url::parse(url).map_err(|e| invalid(format!("not a URL: {e}")))?;
+        let parsed = url::Url::parse(url).map_err(|e| OpenError::Invalid {
+            // Where the parser stopped is unknown: nothing past the scheme is echoed.
+            url: unparsable_url(url),
+            message: format!("not a URL: {e}"),
+        })?;
         if parsed.query().is_some() || parsed.password().is_some() {
             return Err(invalid(
                 "credentials and options come from the environment (AWS_*, GOOGLE_*, AZURE_*), \
@@ -52,8 +57,9 @@ impl ObjectCache {
             retry_timeout: settings.timeout * (settings.retries + 1) * 2,
         };
         let timeout = format!("{}ms", settings.timeout.as_millis());
-        // The request timeout bounds a whole transfer: generous, the connect timeout is short.
-        let total = format!("{}ms", settings.timeout.as_millis() * 6);
+        // The request timeout bounds a whole transfer: the deadline (downloads are also held
+        // to the minimum rate and the size cap, see `get_into`).
+        let total = format!("{}ms", settings.deadline.as_millis());
         let scheme = parsed.scheme().to_ascii_lowercase();
         let prefix = parsed.path().trim_matches('/').to_string();
         let store: Arc<dyn ObjectStore> = match scheme.as_str() {
@@ -175,17 +181,49 @@ impl RemoteCache for ObjectCache {
     }
 
     fn get(&self, key: &RemoteKey) -> Result<Option<Vec<u8>>, RemoteError> {
+        let mut bytes = Vec::new();
+        Ok(self.get_into(key, &mut bytes)?.map(|_| bytes))
+    }
+
+    /// Streams the object into `sink` within the bounds of [`Download`]: the size the store
+    /// reports is checked first, then every chunk; the deadline covers the whole request.
+    fn get_into(
+        &self,
+        key: &RemoteKey,
+        sink: &mut dyn std::io::Write,
+    ) -> Result<Option<u64>, RemoteError> {
         let rt = runtime().map_err(RemoteError::Other)?;
         let path = StorePath::from(key.path());
-        let r = rt.block_on(async {
-            let got = self.store.get(&path).await?;
-            got.bytes().await
-        });
-        match r {
-            Ok(b) => Ok(Some(b.to_vec())),
-            Err(object_store::Error::NotFound { .. }) => Ok(None),
-            Err(e) => Err(self.classify("GET", key, e)),
-        }
+        let what = format!("GET {}/{}", self.shown.trim_end_matches('/'), key.short());
+        let bounds = Bounds::of(&self.settings, matches!(key, RemoteKey::Object(_)));
+        let mut dl = Download::new(bounds, &what);
+        let stream = async {
+            let got = match self.store.get(&path).await {
+                Ok(g) => g,
+                Err(object_store::Error::NotFound { .. }) => return Ok(None),
+                Err(e) => return Err(self.classify("GET", key, e)),
+            };
+            dl.announce(Some(got.meta.size))?;
+            let mut chunks = got.into_stream();
+            loop {
+                let next = std::future::poll_fn(|cx| chunks.as_mut().poll_next(cx));
+                match tokio::time::timeout(dl.patience(), next).await {
+                    Err(_) => dl.check_rate()?,
+                    Ok(Some(Ok(c))) => dl.chunk(sink, &c)?,
+                    Ok(Some(Err(e))) => return Err(self.classify("GET", key, e)),
+                    Ok(None) => return Ok(Some(dl.bytes)),
+                }
+            }
+        };
+        let deadline = self.settings.deadline;
+        rt.block_on(async {
+            match tokio::time::timeout(deadline, stream).await {
+                Ok(r) => r,
+                Err(_) => Err(RemoteError::Unreachable(format!(
+                    "{what}: not finished within {deadline:?} (PIPELINE_REMOTE_DEADLINE); given up"
+                ))),
+            }
+        })
     }
 
     fn contains(&self, key: &RemoteKey) -> Result<bool, RemoteError> {

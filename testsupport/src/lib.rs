@@ -8,12 +8,14 @@
 //!   Python with packages, any program): missing, it fails the test under `CI=true` and is
 //!   reported and skipped elsewhere. The tests that need one are also `#[ignore]`d with a
 //!   reason, so the README's test command lists them as ignored.
-//! - [`servers`]: nginx with WebDAV and moto's S3 server for the remote-cache tests.
+//! - [`servers`]: nginx with WebDAV and moto's S3 server for the remote-cache tests;
+//!   [`hostile`]: a std-only HTTP remote that drips, floods or serves forged entries.
 //!
 //! A dev-dependency only (`publish = false`): no library or binary of the workspace uses it.
 
 mod binary;
 pub mod files;
+pub mod hostile;
 pub mod prerequisite;
 pub mod servers;
 mod workspace;

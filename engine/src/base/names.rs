@@ -10,6 +10,27 @@ pub fn is_identifier(s: &str) -> bool {
         && chars.all(|c| matches!(c, 'a'..='z' | '0'..='9' | '_'))
 }
 
+/// Whether `s` can name a metric: `.`-separated parts of `[A-Za-z0-9_-]`, at most 200
+/// characters (`steps`, `fig9.worst_mean_within`; a matrix stage's summaries add `.mean`).
+/// Metric names reach the run record, `exp show` and archives, so nothing that could break a
+/// line or a table enters.
+pub fn is_metric_name(s: &str) -> bool {
+    s.len() <= 200
+        && s.split('.').all(|p| {
+            !p.is_empty()
+                && p.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        })
+}
+
+/// Whether `s` can name a block of a lock: a stage name, or a sweep group
+/// `experiments.NAME` (see [`is_experiment_name`]).
+pub fn is_lock_block_name(s: &str) -> bool {
+    is_identifier(s)
+        || s.strip_prefix("experiments.")
+            .is_some_and(|n| is_experiment_name(n) && !n.contains('/'))
+}
+
 /// Whether `s` is a plain file name that cannot leave its directory.
 pub fn is_plain_file_name(s: &str) -> bool {
     !s.is_empty()
@@ -87,6 +108,28 @@ mod tests {
         assert!(is_identifier("a"));
         for bad in ["", "9a", "A", "a-b", "a.b", "_a", "a b", "é"] {
             assert!(!is_identifier(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn metric_and_lock_block_names() {
+        for good in ["steps", "fig9.worst_mean_within", "exp1-a.n", "A_b"] {
+            assert!(is_metric_name(good), "{good}");
+        }
+        for bad in ["", "a..b", ".a", "a.", "a b", "a\nb", "a:b", "é"] {
+            assert!(!is_metric_name(bad), "{bad}");
+        }
+        assert!(is_lock_block_name("fig9_trial"));
+        assert!(is_lock_block_name("experiments.eta_sensitivity"));
+        for bad in [
+            "",
+            "experiments.",
+            "a\nb",
+            "experiments.a b",
+            "table1:",
+            "experiments.a/b",
+        ] {
+            assert!(!is_lock_block_name(bad), "{bad}");
         }
     }
 

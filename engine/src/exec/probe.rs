@@ -9,6 +9,7 @@ use crate::plan::{Plan, Source};
 use crate::remote::entry_fits;
 use crate::remote::read_through::ReadThrough;
 use crate::store::key::cache_key;
+use crate::store::locked::{LockedResults, Verdict};
 use crate::store::runs::RunEntry;
 use crate::store::{ObjectState, Store};
 use std::collections::{BTreeMap, HashMap};
@@ -113,12 +114,17 @@ pub enum CacheProbe {
     Damaged(String),
 }
 
+/// Looks `key` up in the local run cache. An entry must fit the kind, and (with `locked`)
+/// agree with what the lock records for the key: an entry the lock contradicts is
+/// [`CacheProbe::Damaged`] (the run says so and computes; a remote may still offer the
+/// lock's result).
 pub fn probe_cache(
     plan: &Plan,
     inst: usize,
     key: &Digest,
     store: &Store,
     full_check: bool,
+    locked: Option<&LockedResults>,
 ) -> CacheProbe {
     let kind = plan.stages[plan.instances[inst].stage].kind;
     let Some(entry) = store.run_entry(key) else {
@@ -126,6 +132,12 @@ pub fn probe_cache(
     };
     if !entry_fits(kind, &entry) {
         return CacheProbe::Miss;
+    }
+    if let Err(why) = entry.check_names() {
+        return CacheProbe::Damaged(refused_entry(key, &why));
+    }
+    if let Some(Verdict::Disagrees(why)) = locked.map(|l| l.verdict(key, &entry)) {
+        return CacheProbe::Damaged(refused_entry(key, &why));
     }
     for (name, d) in &entry.outputs {
         match store.check(d, full_check) {
@@ -144,7 +156,20 @@ pub fn probe_cache(
             }
         }
     }
+    if locked.is_some_and(|l| l.verdict(key, &entry) == Verdict::Agrees)
+        && let Err(why) = entry.check_metrics(store)
+    {
+        return CacheProbe::Damaged(refused_entry(key, &why));
+    }
     CacheProbe::Hit(entry)
+}
+
+/// The text of a refused local entry: which key, and why.
+fn refused_entry(key: &Digest, why: &str) -> String {
+    format!(
+        "run-cache entry {} refused ({why}); the lock wins",
+        &key.hex()[..12]
+    )
 }
 
 /// Input digests, cache key and cache probe (None when forced) of every instance of stage
@@ -162,8 +187,9 @@ pub(super) fn probe_stage(
     forced: bool,
     threads: usize,
     read_through: Option<&ReadThrough>,
+    locked: Option<&LockedResults>,
 ) -> Vec<Probe> {
-    let mut probes = probe_stage_locally(plan, s, store, files, results, forced, threads);
+    let mut probes = probe_stage_locally(plan, s, store, files, results, forced, threads, locked);
     // Local misses (and damaged entries) are looked up on the remote, all of the stage's at
     // once, in parallel; what comes back verified is a hit like a local one.
     if let Some(rt) = read_through {
@@ -177,7 +203,7 @@ pub(super) fn probe_stage(
             })
             .collect();
         let first = plan.stages[s].instances.start;
-        for ((i, _), found) in misses.iter().zip(rt.lookup(plan, store, &misses)) {
+        for ((i, _), found) in misses.iter().zip(rt.lookup(plan, store, &misses, locked)) {
             if let (Some(entry), Some((_, _, probe))) = (found, &mut probes[i - first]) {
                 *probe = Some(CacheProbe::Hit(entry));
             }
@@ -186,6 +212,7 @@ pub(super) fn probe_stage(
     probes
 }
 
+#[allow(clippy::too_many_arguments)]
 fn probe_stage_locally(
     plan: &Plan,
     s: usize,
@@ -194,6 +221,7 @@ fn probe_stage_locally(
     results: &[InstanceResult],
     forced: bool,
     threads: usize,
+    locked: Option<&LockedResults>,
 ) -> Vec<Probe> {
     let st = &plan.stages[s];
     let one = |i: usize| -> Probe {
@@ -207,7 +235,7 @@ fn probe_stage_locally(
             inst.seed,
             &inputs,
         );
-        let probe = (!forced).then(|| probe_cache(plan, i, &key, store, false));
+        let probe = (!forced).then(|| probe_cache(plan, i, &key, store, false, locked));
         Some((inputs, key, probe))
     };
     let ids: Vec<usize> = st.instances.clone().collect();

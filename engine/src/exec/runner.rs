@@ -18,6 +18,7 @@ use crate::plan::{Plan, Source};
 use crate::remote::read_through::ReadThrough;
 use crate::store::Store;
 use crate::store::lock::InstanceRecord;
+use crate::store::locked::LockedResults;
 use crate::store::runs::RunEntry;
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::path::PathBuf;
@@ -99,6 +100,9 @@ pub struct Schedule<'a> {
     pub interrupt: &'a Interrupt,
     /// Look local cache misses up on a remote before executing them (`run --remote`).
     pub read_through: Option<&'a ReadThrough>,
+    /// What the lock records per key: a cache entry (local or remote) that contradicts it
+    /// is refused and the instance computed.
+    pub locked: Option<&'a LockedResults>,
 }
 
 /// Runs the instances of `stages` (a dependency-closed set) with `jobs` workers; instances of
@@ -292,6 +296,7 @@ impl<'p, 's> Walk<'p, 's> {
                 forced,
                 self.workers(),
                 self.schedule.read_through,
+                self.schedule.locked,
             ),
             Some(_) => Vec::new(),
         }

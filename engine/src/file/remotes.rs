@@ -59,7 +59,8 @@ impl Remotes {
                 return Err(err(format!(
                     "remote `{}`: `{}` is not a URL (e.g. https://host/path, s3://bucket/prefix, \
                      file:///dir)",
-                    e.key, e.value
+                    e.key,
+                    redact_url(&e.value)
                 )));
             }
             r.entries.push((e.key.clone(), e.value.clone()));

@@ -24,6 +24,7 @@ use crate::remote::read_through::{ReadThrough, ReadThroughReport};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::lock::Lock;
+use crate::store::locked::LockedResults;
 use crate::store::locks::{read_lock, write_lock};
 use crate::store::workspace::Workspace;
 use crate::store::wslock::lock_workspace;
@@ -198,6 +199,7 @@ pub fn run(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     phases.mark("hash file inputs");
     let read_through = opts.remote.clone().map(ReadThrough::new);
+    let locked = locked_results(ws, &store, opts.remote.as_ref(), notice);
     let session = Session {
         plan,
         store: &store,
@@ -205,6 +207,7 @@ pub fn run(
         stages: &stages,
         opts,
         read_through: read_through.as_ref(),
+        locked: locked.as_ref(),
     };
     let (exec, corrupt) = session.execute_to_publish(ws, &force, sink, notice, &mut phases);
     phases.mark("check published");
@@ -267,6 +270,8 @@ pub(super) struct Session<'a> {
     pub stages: &'a [usize],
     pub opts: &'a RunOptions,
     pub read_through: Option<&'a ReadThrough>,
+    /// What the workspace's lock records per key (see [`locked_results`]).
+    pub locked: Option<&'a LockedResults>,
 }
 
 impl Session<'_> {
@@ -288,6 +293,7 @@ impl Session<'_> {
             executor: &self.opts.executor,
             interrupt: &self.opts.interrupt,
             read_through: self.read_through,
+            locked: self.locked,
         };
         let mut exec = execute(self.plan, self.store, self.files, &schedule, sink);
         if exec.corrupt_inputs > 0 && !exec.interrupted {
@@ -393,6 +399,39 @@ impl Session<'_> {
             notice(&format!("could not write the no-op record: {e}"));
         }
     }
+}
+
+/// What the workspace's lock records per cache key, the lock that cache entries must agree
+/// with (the lock wins, a cache proposes). Items and group objects missing locally (a fresh
+/// clone) are fetched from the remote, re-hashed like any object; keys whose objects stay
+/// unreadable are unknown (noticed once). None without a readable lock.
+pub(super) fn locked_results(
+    ws: &Workspace,
+    store: &Store,
+    remote: Option<&crate::remote::Remote>,
+    notice: &mut dyn FnMut(&str),
+) -> Option<LockedResults> {
+    let lock = crate::store::locks::read_lock(ws, &mut |_| {})?;
+    let file = ws
+        .lock_file
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let locked = LockedResults::new(&file, &lock, &mut |d| {
+        if let (Err(_), Some(r)) = (store.get(d), remote) {
+            let _ = crate::remote::fetch_object(r.cache(), store, d);
+        }
+        store.get(d).map_err(|e| e.to_string())
+    });
+    if !locked.unresolved.is_empty() {
+        notice(&format!(
+            "{} of {file}'s items objects cannot be read ({}); cache entries for the keys they \
+             name are accepted unchecked",
+            locked.unresolved.len(),
+            locked.unresolved[0]
+        ));
+    }
+    Some(locked)
 }
 
 /// Two executions of one run, one after the other: the second's results, both's events and

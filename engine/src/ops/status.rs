@@ -415,7 +415,7 @@ impl Survey<'_> {
             reasons.add("forced (--force)".into(), &inst.label);
             return Action::Run;
         }
-        match probe_cache(plan, i, &key, self.store, false) {
+        match probe_cache(plan, i, &key, self.store, false, None) {
             CacheProbe::Hit(entry) => {
                 self.results[i].record = Some(InstanceRecord {
                     label: inst.label.clone(),

@@ -95,6 +95,7 @@ pub fn run_sweep(
     let files = hash_file_inputs(plan, &store, &stages).map_err(EngineError::Input)?;
     // A remote is read through; what the sweep computed is pushed with `pipeline push --exp`.
     let read_through = opts.remote.clone().map(ReadThrough::new);
+    let locked = super::run::locked_results(ws, &store, opts.remote.as_ref(), notice);
     let session = Session {
         plan,
         store: &store,
@@ -102,6 +103,7 @@ pub fn run_sweep(
         stages: &stages,
         opts,
         read_through: read_through.as_ref(),
+        locked: locked.as_ref(),
     };
     let exec = session.execute(&force, 0, sink, notice);
     let written = Written {

@@ -546,8 +546,9 @@ pub fn verify_rerun_with(
         first_seq: 0,
         executor: &opts.executor,
         interrupt: &opts.interrupt,
-        // Recomputing is the point: nothing is read from a remote.
+        // Recomputing is the point: nothing is read from a remote, the store is empty.
         read_through: None,
+        locked: None,
     };
     let exec = execute(plan, &fresh, &files, &schedule, sink);
     if exec.interrupted {

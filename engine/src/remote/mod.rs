@@ -64,6 +64,9 @@ pub enum RemoteError {
     /// Anything else (an unexpected status, a malformed answer).
     #[error("{0}")]
     Other(String),
+    /// The answer is larger than the remote's size cap: refused before it was all read.
+    #[error("{0}")]
+    TooLarge(String),
 }
 
 /// A shared cache in the Bazel HTTP remote-cache layout. Calls block; they may be made from
@@ -73,6 +76,22 @@ pub trait RemoteCache: Send + Sync {
     fn url(&self) -> &str;
     /// The entry's bytes, or `None` when the remote does not have it.
     fn get(&self, key: &RemoteKey) -> Result<Option<Vec<u8>>, RemoteError>;
+    /// Writes the entry's bytes into `sink` as they arrive (never held whole), and returns
+    /// how many there were, or `None` when the remote does not have it. An answer over the
+    /// remote's size cap fails as [`RemoteError::TooLarge`] part-way; what was written by
+    /// then is the caller's to discard. The default goes through [`RemoteCache::get`].
+    fn get_into(
+        &self,
+        key: &RemoteKey,
+        sink: &mut dyn std::io::Write,
+    ) -> Result<Option<u64>, RemoteError> {
+        let Some(bytes) = self.get(key)? else {
+            return Ok(None);
+        };
+        sink.write_all(&bytes)
+            .map_err(|e| RemoteError::Other(format!("{}: {e}", key.short())))?;
+        Ok(Some(bytes.len() as u64))
+    }
     /// Whether the remote has the entry (an HTTP `HEAD`), without transferring it.
     fn contains(&self, key: &RemoteKey) -> Result<bool, RemoteError>;
     /// Stores the entry; an entry that lands is complete (the servers write atomically).
@@ -122,7 +141,7 @@ impl Breaker {
     pub fn record(&self, e: &RemoteError) -> bool {
         let trip = match e {
             RemoteError::Unreachable(_) | RemoteError::Forbidden(_) => true,
-            RemoteError::Other(_) => {
+            RemoteError::Other(_) | RemoteError::TooLarge(_) => {
                 self.others.fetch_add(1, Ordering::Relaxed) + 1 >= MAX_OTHER_ERRORS
             }
         };
@@ -161,21 +180,25 @@ pub enum FetchError {
     Store(#[from] StoreError),
 }
 
-/// Downloads object `d`, re-hashes it and stores it locally only if it matches.
+/// Downloads object `d`, streamed into the hasher and a temp file of the local store, and
+/// stores it only if it hashes to `d` (else the temp file is removed): memory stays flat
+/// whatever the remote sends, within the remote's size cap.
 pub fn fetch_object(
     remote: &dyn RemoteCache,
     store: &Store,
     d: &Digest,
 ) -> Result<Fetched, FetchError> {
-    let Some(bytes) = remote.get(&RemoteKey::Object(*d))? else {
+    let mut writer = store.object_writer()?;
+    if remote
+        .get_into(&RemoteKey::Object(*d), &mut writer)?
+        .is_none()
+    {
         return Ok(Fetched::Absent);
-    };
-    let actual = Digest::of(&bytes);
-    if actual != *d {
-        return Ok(Fetched::Refused { actual });
     }
-    store.put(&bytes)?;
-    Ok(Fetched::Stored(bytes.len() as u64))
+    match writer.finish(d)? {
+        Ok(n) => Ok(Fetched::Stored(n)),
+        Err(actual) => Ok(Fetched::Refused { actual }),
+    }
 }
 
 /// Whether a run-cache entry is one that `kind` (at its version) could have written: the

@@ -9,6 +9,7 @@ use super::{
 use crate::base::canonical::Digest;
 use crate::base::par::parallel_map;
 use crate::plan::Plan;
+use crate::store::locked::{LockedResults, Verdict};
 use crate::store::runs::RunEntry;
 use crate::store::{ObjectState, Store};
 use std::sync::Mutex;
@@ -30,6 +31,9 @@ pub struct ReadThroughReport {
     pub refused: Vec<String>,
     /// Why the remote was given up, if it was.
     pub unavailable: Option<String>,
+    /// Instances restored from this remote for keys the lock did not record (so nothing
+    /// vouched for them but the remote), in plan order.
+    pub unlocked: Vec<String>,
     /// Time spent in remote lookups (wall clock, summed over stages).
     pub lookup_ms: f64,
 }
@@ -45,6 +49,8 @@ pub struct ReadThrough {
     lookup_us: AtomicU64,
     refused: Mutex<Vec<String>>,
     notes: Mutex<Vec<String>>,
+    /// Instances restored from remote entries for keys the lock does not record.
+    unlocked: Mutex<Vec<String>>,
 }
 
 impl std::fmt::Debug for ReadThrough {
@@ -65,6 +71,7 @@ impl ReadThrough {
             lookup_us: AtomicU64::new(0),
             refused: Mutex::new(Vec::new()),
             notes: Mutex::new(Vec::new()),
+            unlocked: Mutex::new(Vec::new()),
         }
     }
 
@@ -97,6 +104,7 @@ impl ReadThrough {
         plan: &Plan,
         store: &Store,
         wanted: &[(usize, Digest)],
+        locked: Option<&LockedResults>,
     ) -> Vec<Option<RunEntry>> {
         if wanted.is_empty() || self.breaker.is_down() {
             return wanted.iter().map(|_| None).collect();
@@ -104,7 +112,7 @@ impl ReadThrough {
         let t0 = Instant::now();
         self.looked_up.fetch_add(wanted.len(), Ordering::Relaxed);
         let found = parallel_map(wanted, self.remote.cache().parallelism(), |(i, key)| {
-            self.lookup_one(plan, store, *i, key)
+            self.lookup_one(plan, store, *i, key, locked)
         });
         self.lookup_us
             .fetch_add(t0.elapsed().as_micros() as u64, Ordering::Relaxed);
@@ -117,6 +125,7 @@ impl ReadThrough {
         store: &Store,
         inst: usize,
         key: &Digest,
+        locked: Option<&LockedResults>,
     ) -> Option<RunEntry> {
         if self.breaker.is_down() {
             return None;
@@ -152,6 +161,41 @@ impl ReadThrough {
                 return None;
             }
         };
+        // The lock wins: for a key it records, only its outputs are accepted (checked
+        // before anything is fetched).
+        let verdict = locked.map_or(Verdict::Unknown, |l| l.verdict(key, &entry));
+        if let Err(why) = entry.check_names().and_then(|()| match &verdict {
+            Verdict::Disagrees(why) => Err(why.clone()),
+            _ => Ok(()),
+        }) {
+            self.refuse(format!("{} for {label}: {why}; computing it", rk.short()));
+            return None;
+        }
+        if !self.fetch_outputs(store, &entry, label, &rk) {
+            return None;
+        }
+        if let Err(why) = entry.check_metrics(store) {
+            self.refuse(format!("{} for {label}: {why}; computing it", rk.short()));
+            return None;
+        }
+        if let Err(e) = store.put_run_entry(key, &entry) {
+            self.note(format!("{label}: storing a fetched run-cache entry: {e}"));
+            return None;
+        }
+        if verdict == Verdict::Unknown {
+            self.unlocked
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .push(label.clone());
+        }
+        self.hits.fetch_add(1, Ordering::Relaxed);
+        Some(entry)
+    }
+
+    /// Fetches the entry's outputs the local store lacks, re-hashed; false (noted) when one
+    /// is missing on the remote, refused or fails.
+    fn fetch_outputs(&self, store: &Store, entry: &RunEntry, label: &str, rk: &RemoteKey) -> bool {
+        let remote = self.remote.cache();
         for (name, d) in &entry.outputs {
             if store.check(d, false) == ObjectState::Ok {
                 continue;
@@ -167,7 +211,7 @@ impl ReadThrough {
                         rk.short(),
                         RemoteKey::Object(*d).short()
                     ));
-                    return None;
+                    return false;
                 }
                 Ok(Fetched::Refused { actual }) => {
                     self.refuse(format!(
@@ -175,24 +219,19 @@ impl ReadThrough {
                         RemoteKey::Object(*d).short(),
                         &actual.hex()[..12]
                     ));
-                    return None;
+                    return false;
                 }
                 Err(FetchError::Remote(e)) => {
                     self.failed(&e);
-                    return None;
+                    return false;
                 }
                 Err(FetchError::Store(e)) => {
                     self.note(format!("{label}: storing a fetched output: {e}"));
-                    return None;
+                    return false;
                 }
             }
         }
-        if let Err(e) = store.put_run_entry(key, &entry) {
-            self.note(format!("{label}: storing a fetched run-cache entry: {e}"));
-            return None;
-        }
-        self.hits.fetch_add(1, Ordering::Relaxed);
-        Some(entry)
+        true
     }
 
     /// Notes gathered so far (refusals, the remote given up), emptied.
@@ -213,6 +252,15 @@ impl ReadThrough {
                 .unwrap_or_else(|p| p.into_inner())
                 .clone(),
             unavailable: self.breaker.reason().map(|e| e.to_string()),
+            unlocked: {
+                let mut u = self
+                    .unlocked
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .clone();
+                u.sort();
+                u
+            },
             lookup_ms: self.lookup_us.load(Ordering::Relaxed) as f64 / 1000.0,
         }
     }

@@ -12,6 +12,7 @@
 //! blocks. [`Lock::expand`] puts those blocks back in for the commands that need them.
 
 use crate::base::canonical::{Digest, canonical_json};
+use crate::base::names::{is_identifier, is_lock_block_name};
 use crate::file::{OrderedMap, PipelineError, parse_yaml};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -226,6 +227,31 @@ impl Lock {
         })
     }
 
+    /// Whether every name the lock's text would hold raw is one the engine writes: block
+    /// names [`is_lock_block_name`], input and output names identifiers. Everything else in
+    /// the text is a JSON value. A name that is none of these (a newline from a forged
+    /// run-cache entry would split the file) is an error naming it, escaped: the writer
+    /// refuses, it never escapes silently.
+    pub fn check_names(&self) -> Result<(), String> {
+        for (name, st) in &self.stages {
+            if !is_lock_block_name(name) {
+                return Err(format!("stage name {name:?} is not a stage name"));
+            }
+            let bad = st
+                .inputs
+                .keys()
+                .map(|k| ("input", k))
+                .chain(st.outputs.keys().map(|k| ("output", k)))
+                .find(|(_, k)| !is_identifier(k));
+            if let Some((what, k)) = bad {
+                return Err(format!(
+                    "stage `{name}`: {what} name {k:?} is not an identifier"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The lock's text: stable order, one block per stage, JSON flow values.
     pub fn render(&self) -> String {
         let json = |v: &Value| serde_json::to_string(v).unwrap_or_else(|_| "null".into());
@@ -344,6 +370,21 @@ mod tests {
         assert_eq!(Lock::parse(&text, "pipeline.lock").unwrap(), lock);
         // Short: a matrix stage of 1100 instances takes a handful of lines.
         assert!(text.lines().count() < 30, "{text}");
+    }
+
+    #[test]
+    fn names_that_would_break_the_text_are_refused() {
+        assert_eq!(sample().check_names(), Ok(()));
+        let mut lock = sample();
+        lock.stages[0]
+            .1
+            .outputs
+            .insert("table\nreport:".into(), d("x"));
+        let e = lock.check_names().unwrap_err();
+        assert!(e.contains("`learn`") && e.contains("\\n"), "{e}");
+        let mut lock = sample();
+        lock.stages[1].0 = "fig9 trial".into();
+        assert!(lock.check_names().is_err());
     }
 
     #[test]

@@ -29,6 +29,8 @@ pub fn read_lock(ws: &Workspace, notice: &mut dyn FnMut(&str)) -> Option<Lock> {
 
 /// Writes the lock if its text changed; returns whether it did.
 pub fn write_lock(path: &Path, lock: &Lock) -> Result<bool, EngineError> {
+    lock.check_names()
+        .map_err(|e| EngineError::Failed(format!("{}: not written: {e}", path.display())))?;
     let text = lock.render();
     let changed = std::fs::read_to_string(path).ok().as_deref() != Some(text.as_str());
     if changed {

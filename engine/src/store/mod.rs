@@ -18,6 +18,7 @@
 pub mod error;
 pub mod key;
 pub mod lock;
+pub mod locked;
 pub mod locks;
 pub mod references;
 pub mod runs;
@@ -63,6 +64,57 @@ pub enum ObjectState {
     Missing,
     /// The object was re-hashed, did not match, and was quarantined.
     Corrupt,
+}
+
+/// An object being written piece by piece ([`Store::object_writer`]). Dropped without
+/// [`ObjectWriter::finish`], or finished with the wrong bytes, it leaves nothing behind.
+pub struct ObjectWriter<'a> {
+    store: &'a Store,
+    file: std::io::BufWriter<tempfile::NamedTempFile>,
+    hasher: blake3::Hasher,
+    len: u64,
+}
+
+impl Write for ObjectWriter<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        self.len += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl ObjectWriter<'_> {
+    /// Stores what was written as object `expected` if it hashes to it, returning its
+    /// length; else removes it and returns the digest it has.
+    pub fn finish(self, expected: &Digest) -> Result<Result<u64, Digest>, StoreError> {
+        let actual = Digest(*self.hasher.finalize().as_bytes());
+        if actual != *expected {
+            return Ok(Err(actual));
+        }
+        let tmp = self.file.into_inner().map_err(|e| StoreError::Io {
+            path: self.store.root.join("tmp"),
+            source: e.into_error(),
+        })?;
+        let path = self.store.object_path(expected);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io_err(parent))?;
+        }
+        tmp.persist(&path).map_err(|e| StoreError::Io {
+            path: path.clone(),
+            source: e.error,
+        })?;
+        self.store.remember_size(expected, self.len);
+        if let Ok(m) = std::fs::metadata(&path) {
+            self.store
+                .stat_cache()
+                .remember(&path, &m, *expected, false);
+        }
+        Ok(Ok(self.len))
+    }
 }
 
 /// The store of one workspace (or a temporary one for `verify --rerun`).
@@ -146,6 +198,24 @@ impl Store {
             self.stat_cache().remember(&path, &m, d, false);
         }
         Ok(d)
+    }
+
+    /// A writer for an object whose bytes arrive in pieces (a download): they are hashed
+    /// and written to a temp file in the store's tmp/ as they come, and become an object
+    /// only through [`ObjectWriter::finish`], if they hash to what was expected.
+    pub fn object_writer(&self) -> Result<ObjectWriter<'_>, StoreError> {
+        let tmp_dir = self.root.join("tmp");
+        std::fs::create_dir_all(&tmp_dir).map_err(io_err(&tmp_dir))?;
+        let tmp = tempfile::Builder::new()
+            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+            .tempfile_in(&tmp_dir)
+            .map_err(io_err(&tmp_dir))?;
+        Ok(ObjectWriter {
+            store: self,
+            file: std::io::BufWriter::new(tmp),
+            hasher: blake3::Hasher::new(),
+            len: 0,
+        })
     }
 
     /// Reads an object and re-hashes it; a corrupt object is quarantined and reported.

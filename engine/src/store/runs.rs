@@ -5,6 +5,8 @@
 
 use super::{Store, StoreError};
 use crate::base::canonical::{Digest, canonical_json};
+use crate::base::names::{is_identifier, is_metric_name};
+use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -19,6 +21,52 @@ pub struct RunEntry {
     pub outputs: BTreeMap<String, Digest>,
     #[serde(default)]
     pub metrics: BTreeMap<String, f64>,
+}
+
+impl RunEntry {
+    /// Whether every name the entry would bring into a lock, `results/` or a record is one
+    /// the engine could have written: output names are identifiers, metric names
+    /// [`is_metric_name`]s. An entry from a remote, another machine's cache or a crafted
+    /// file is checked before anything of it is used; the error names the offender (escaped).
+    pub fn check_names(&self) -> Result<(), String> {
+        if let Some(o) = self.outputs.keys().find(|o| !is_identifier(o)) {
+            return Err(format!("output name {o:?} is not an identifier"));
+        }
+        if let Some(m) = self.metrics.keys().find(|m| !is_metric_name(m)) {
+            return Err(format!("metric name {m:?} is not a metric name"));
+        }
+        Ok(())
+    }
+
+    /// Whether the entry's metrics are those its `metrics` output holds (the object must be
+    /// in `store`): the metrics map is a copy for speed, and a copy that disagrees with the
+    /// object it copies was forged. An entry without a `metrics` output records none.
+    pub fn check_metrics(&self, store: &Store) -> Result<(), String> {
+        let Some(d) = self.outputs.get(METRICS_OUTPUT.name) else {
+            return match self.metrics.is_empty() {
+                true => Ok(()),
+                false => Err("it records metrics but has no `metrics` output".into()),
+            };
+        };
+        let held: BTreeMap<String, f64> = if *d == Digest::of(EMPTY_METRICS) {
+            BTreeMap::new()
+        } else {
+            let bytes = store
+                .get(d)
+                .map_err(|e| format!("its `metrics` output cannot be read: {e}"))?;
+            serde_json::from_slice(&bytes)
+                .map_err(|e| format!("its `metrics` output is not a metrics object: {e}"))?
+        };
+        let same = held.len() == self.metrics.len()
+            && held
+                .iter()
+                .zip(&self.metrics)
+                .all(|((k1, v1), (k2, v2))| k1 == k2 && v1.to_bits() == v2.to_bits());
+        match same {
+            true => Ok(()),
+            false => Err("its metrics differ from those its `metrics` output holds".into()),
+        }
+    }
 }
 
 impl Store {
@@ -73,5 +121,27 @@ mod tests {
         store.put_run_entry(&key, &e).unwrap();
         assert_eq!(store.run_entry(&key), Some(e));
         assert_eq!(store.list_runs().len(), 1);
+    }
+
+    #[test]
+    fn names_and_metrics_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let metrics = store.put(b"{\"m\":0.5}").unwrap();
+        let mut e = RunEntry {
+            kind: "k".into(),
+            version: 1,
+            label: "s".into(),
+            outputs: [("metrics".to_string(), metrics)].into(),
+            metrics: [("m".to_string(), 0.5)].into(),
+        };
+        assert_eq!(e.check_names(), Ok(()));
+        assert_eq!(e.check_metrics(&store), Ok(()));
+        e.metrics.insert("m".into(), 0.75);
+        assert!(e.check_metrics(&store).unwrap_err().contains("differ"));
+        e.metrics.insert("m\nx".into(), 0.5);
+        assert!(e.check_names().unwrap_err().contains("\\n"));
+        e.outputs.insert("a\nb".into(), metrics);
+        assert!(e.check_names().unwrap_err().contains("output name"));
     }
 }
