@@ -5,6 +5,7 @@
 //! failing the whole read, so that a reviewer sees every bad attachment at once; structural
 //! damage (bad CRC, truncation, foreign file) is still an error.
 
+use crate::stage_kinds::{StageKindInfo, stage_kinds};
 use std::collections::BTreeMap;
 use std::fmt;
 
@@ -72,6 +73,8 @@ pub struct InspectReport {
     pub overrides: Vec<(String, String)>,
     /// Stages in order of their first event.
     pub stages: Vec<StageSummary>,
+    /// Each stage's kind and, for `command` stages, what it runs.
+    pub kinds: Vec<StageKindInfo>,
     pub run_files: Vec<RunFileCheck>,
     /// The pipeline's file inputs, in the order it first reads them.
     pub inputs: Vec<InputCheck>,
@@ -217,12 +220,44 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
         environment: a.environment.clone(),
         overrides: a.overrides.clone(),
         stages,
+        kinds: stage_kinds(&a.lock_yaml, &a.pipeline_yaml, &a.inputs),
         run_files,
         inputs,
         artifacts,
         metrics: a.metrics.clone(),
         events: a.events.len() as u64,
     })
+}
+
+/// The `kinds:` section: every stage's kind, and what each `command` stage runs (a
+/// reviewer's check before `run --from-archive --allow-commands`).
+fn write_kinds(f: &mut fmt::Formatter<'_>, kinds: &[StageKindInfo]) -> fmt::Result {
+    if kinds.is_empty() {
+        return Ok(());
+    }
+    writeln!(f, "kinds:")?;
+    for k in kinds {
+        writeln!(f, "  {}: {}", k.stage, k.kind)?;
+        if let Some(c) = &k.command {
+            let how = if c.shell { "sh -c " } else { "" };
+            writeln!(f, "    runs: {how}{:?}", c.run)?;
+            if let Some(p) = &c.program {
+                writeln!(f, "    program: {p}")?;
+            }
+            if !c.env.is_empty() {
+                writeln!(f, "    env: {}", c.env.join(", "))?;
+            }
+        }
+    }
+    let commands = kinds.iter().filter(|k| k.command.is_some()).count();
+    if commands > 0 {
+        writeln!(
+            f,
+            "  {commands} command stage(s) run programs with your rights: `run --from-archive` \
+             refuses them unless --allow-commands"
+        )?;
+    }
+    Ok(())
 }
 
 fn check_word(c: &HashCheck) -> String {
@@ -269,6 +304,7 @@ impl fmt::Display for InspectReport {
             }
             writeln!(f)?;
         }
+        write_kinds(f, &self.kinds)?;
         writeln!(f, "run files:")?;
         for r in &self.run_files {
             writeln!(f, "  {}  {}  {}", r.name, r.blake3, check_word(&r.check))?;

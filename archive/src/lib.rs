@@ -33,6 +33,7 @@ mod restore;
 pub mod ros2;
 mod run_archive;
 pub mod scan;
+mod stage_kinds;
 mod summary;
 mod writer;
 
@@ -58,6 +59,7 @@ pub use run_archive::{
     OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive, RunEvent, ScanCounts,
     event_times, read_run_archive, write_run_archive,
 };
+pub use stage_kinds::{COMMAND_KIND, CommandLine, StageKindInfo, stage_kinds};
 pub use summary::{
     ChannelSummary, McapKind, McapSummary, MessageDetail, is_bag_metadata, summarize_mcap,
 };

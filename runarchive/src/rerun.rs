@@ -25,6 +25,9 @@ pub struct RerunOptions {
     pub keep: Option<PathBuf>,
     /// What the restored pipeline's plan may accept.
     pub plan: PlanOptions,
+    /// Run the archive's `command` stages (each printed before the run); without it an
+    /// archive that has any is refused: an archive is data until its reader says otherwise.
+    pub allow_commands: bool,
 }
 
 /// What a re-execution found. Its JSON is what `pipeline run --from-archive --json` prints.
@@ -87,6 +90,7 @@ pub fn rerun(
     let plan = plan(
         &ws, reg, &overrides, opts.plan, &restored, &root.path, &shown,
     )?;
+    check_commands(&plan, opts.allow_commands, &shown, notice)?;
     let run_opts = RunOptions {
         targets: targets(&run, &plan, &shown)?,
         force: Vec::new(),
@@ -104,6 +108,58 @@ pub fn rerun(
         opts.keep.is_some(),
         overrides,
     ))
+}
+
+/// Refuses a plan with `command` stages unless `allow`; with it, says what each will run
+/// (command line, program, environment names) before anything does.
+fn check_commands(
+    plan: &Plan,
+    allow: bool,
+    shown: &str,
+    notice: &mut dyn FnMut(&str),
+) -> Result<(), RunArchiveError> {
+    let commands: Vec<_> = plan
+        .stages
+        .iter()
+        .filter(|st| st.kind.name() == archive::COMMAND_KIND)
+        .collect();
+    if commands.is_empty() {
+        return Ok(());
+    }
+    let names: Vec<&str> = commands.iter().map(|st| st.name.as_str()).collect();
+    if !allow {
+        return Err(usage(format!(
+            "{shown}: the archive has command stage(s) {}, which would run programs with your \
+             rights; check what they run (`pipeline inspect {shown}`), then pass \
+             --allow-commands to run them",
+            names.join(", ")
+        )));
+    }
+    for st in commands {
+        for inst in &plan.instances[st.instances.clone()] {
+            let p = &inst.params;
+            let shell = if p["shell"].as_bool() == Some(true) {
+                "sh -c "
+            } else {
+                ""
+            };
+            let env: Vec<&str> = p["env"]
+                .as_object()
+                .map(|m| m.keys().map(String::as_str).collect())
+                .unwrap_or_default();
+            notice(&format!(
+                "{} runs: {shell}{:?}{}",
+                inst.label,
+                p["run"].as_str().unwrap_or_default(),
+                if env.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (env: {})", env.join(", "))
+                }
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The archive, read and checked.

@@ -70,6 +70,7 @@ pub fn run_from_archive(
     file: &Path,
     jobs: Option<usize>,
     keep: Option<&Path>,
+    allow_commands: bool,
 ) -> CmdResult {
     if !g.set.is_empty() {
         return Err(CliError::usage(
@@ -90,6 +91,7 @@ pub fn run_from_archive(
         jobs: jobs.unwrap_or_else(default_jobs).max(1),
         keep: keep.map(Path::to_path_buf),
         plan: g.plan_options(),
+        allow_commands,
     };
     let mut sink = progress_sink(g);
     let report = runarchive::rerun(reg, file, &opts, sink.as_mut(), &mut note_sink(g))?;

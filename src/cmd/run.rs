@@ -28,6 +28,10 @@ pub struct Args {
     /// With --from-archive: restore into DIR (new or empty) and keep it.
     #[arg(long, value_name = "DIR", requires = "from_archive")]
     pub keep: Option<std::path::PathBuf>,
+    /// With --from-archive: run the archive's `command` stages (printed before they run);
+    /// without it an archive that has any is refused (`pipeline inspect` shows them).
+    #[arg(long, requires = "from_archive")]
+    pub allow_commands: bool,
     #[command(flatten)]
     pub executor: ExecutorArgs,
     /// Read through a remote cache: a result missing locally is fetched (and verified) from
@@ -45,7 +49,14 @@ pub struct Args {
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     if let Some(file) = &a.from_archive {
-        return super::archive::run_from_archive(g, reg, file, a.jobs, a.keep.as_deref());
+        return super::archive::run_from_archive(
+            g,
+            reg,
+            file,
+            a.jobs,
+            a.keep.as_deref(),
+            a.allow_commands,
+        );
     }
     let interrupt = Interrupt::default();
     let executor = a.executor.choice(&interrupt).map_err(CliError::Usage)?;

@@ -95,6 +95,19 @@ fn print_report(g: &Global, a: &Args, report: &engine::ops::status::StatusReport
         let parts: Vec<String> = counts.iter().map(|(k, c)| format!("{c} {k}")).collect();
         println!("{name:width$}  {n} member stages: {}", parts.join(", "));
     }
+    for (remote, labels) in &report.from_remotes {
+        let shown: Vec<&str> = labels.iter().take(5).map(String::as_str).collect();
+        let more = labels.len().saturating_sub(shown.len());
+        println!(
+            "from remote {remote}, unchecked by the lock: {}{}",
+            shown.join(", "),
+            if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            }
+        );
+    }
     if report.up_to_date && !g.quiet {
         eprintln!("everything is up to date");
     }

@@ -29,3 +29,4 @@ mod ros2;
 mod safety;
 mod science_cli;
 mod slurm;
+mod trust_remote;

@@ -10,6 +10,7 @@ pub mod gc;
 pub mod noop;
 pub mod promote;
 pub mod run;
+pub mod secrets;
 pub mod show;
 pub mod status;
 pub mod sweep;

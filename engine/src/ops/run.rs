@@ -188,6 +188,9 @@ pub fn run(
         .resolve_targets(&opts.force)
         .map_err(EngineError::Usage)?;
     let stages = plan.closure(&targets);
+    for w in crate::ops::secrets::secret_env_warnings(plan, &stages) {
+        notice(&w);
+    }
     if let Some(name) = &ws.experiment {
         crate::record::experiment::check_reuse(ws, name, &plan.overrides)?;
     }
@@ -224,7 +227,15 @@ pub fn run(
         write_experiment(ws, name, plan, opts, ok, &lock, &targets, &metrics)?;
     }
     let timing = (started_unix_ms, t0.elapsed().as_secs_f64() * 1000.0);
-    let record = run_record(plan, opts, &exec, &store, ok, timing, metrics.clone());
+    let mut record = run_record(plan, opts, &exec, &store, ok, timing, metrics.clone());
+    if let Some(r) = remote_report
+        .as_ref()
+        .filter(|r| !r.read.unlocked.is_empty())
+    {
+        record
+            .from_remotes
+            .insert(r.read.url.clone(), r.read.unlocked.clone());
+    }
     phases.mark("build record");
     let record_json = save_record(&store, &ws.record_file, &record)?;
     phases.mark("save record");
@@ -515,6 +526,7 @@ fn run_record(
         duration_ms: timing.1,
         events: exec.events.iter().map(RecordEvent::from).collect(),
         instances: record_instances(plan, exec, store),
+        from_remotes: BTreeMap::new(),
         stage_metrics,
     }
 }

@@ -70,6 +70,10 @@ pub struct Reason {
 pub struct StatusReport {
     pub up_to_date: bool,
     pub stages: Vec<StageStatus>,
+    /// From the last run's record: remote → instances restored from it for keys the lock
+    /// did not record (see [`crate::record::run_record::RunRecord::from_remotes`]).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub from_remotes: std::collections::BTreeMap<String, Vec<String>>,
 }
 
 /// Why the current instance differs from its previous record.
@@ -282,6 +286,7 @@ pub fn status_with(
     let mut report = StatusReport {
         up_to_date: true,
         stages: Vec::new(),
+        from_remotes: crate::record::run_record::from_remotes(&ws.record_file),
     };
     for &s in &stages {
         let st = survey.stage(s);

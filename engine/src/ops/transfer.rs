@@ -268,6 +268,9 @@ impl Session<'_> {
                 key.short(),
                 &actual.hex()[..12]
             )),
+            Err(FetchError::Remote(RemoteError::TooLarge(why))) => {
+                Outcome::Refused(format!("{name}: {why}"))
+            }
             Err(FetchError::Remote(e)) => self.remote_failed(&key.short(), &e),
             Err(FetchError::Store(e)) => Outcome::Failed(format!("{name}: {e}")),
         }
@@ -317,6 +320,13 @@ impl Session<'_> {
                 "{name} ({}): the remote's entry names other outputs than the lock",
                 key.short()
             ));
+        }
+        // Its outputs are the lock's and in the store: its names and metrics must be theirs.
+        if let Err(why) = entry
+            .check_names()
+            .and_then(|()| entry.check_metrics(store))
+        {
+            return Outcome::Refused(format!("{name} ({}): {why}", key.short()));
         }
         match store.put_run_entry(k, &entry) {
             Ok(()) => Outcome::Transferred(bytes.len() as u64),

@@ -69,6 +69,24 @@ pub struct RunRecord {
     /// Per stage: its metrics (a matrix stage's summarised, see [`crate::record::metrics`]).
     #[serde(default)]
     pub stage_metrics: crate::record::metrics::StageMetrics,
+    /// Remote (redacted URL) → the instances restored from it for keys the lock did not
+    /// record: results nothing but that remote vouched for (`verify --rerun` recomputes).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub from_remotes: BTreeMap<String, Vec<String>>,
+}
+
+/// The [`RunRecord::from_remotes`] of the run record at `path` (empty when there is none).
+pub fn from_remotes(path: &std::path::Path) -> BTreeMap<String, Vec<String>> {
+    #[derive(Deserialize)]
+    struct Only {
+        #[serde(default)]
+        from_remotes: BTreeMap<String, Vec<String>>,
+    }
+    std::fs::read(path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Only>(&b).ok())
+        .map(|o| o.from_remotes)
+        .unwrap_or_default()
 }
 
 /// A run event as stored (the same fields as [`RunEvent`], deserializable).

@@ -221,6 +221,10 @@ impl ReadThrough {
                     ));
                     return false;
                 }
+                Err(FetchError::Remote(RemoteError::TooLarge(why))) => {
+                    self.refuse(format!("{label}.{name}: {why}; computing it"));
+                    return false;
+                }
                 Err(FetchError::Remote(e)) => {
                     self.failed(&e);
                     return false;
