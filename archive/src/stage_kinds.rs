@@ -130,7 +130,7 @@ mod tests {
     fn command_stages_show_what_they_run() {
         let lock = "version: 1\nfile: p.yaml\nseed: 1\nstages:\n  a:\n    kind: \"random_vector\"\n    version: 1\n    outputs:\n      vector: x\n  c:\n    kind: \"command\"\n    version: 1\n    params: {\"env\":{\"API_TOKEN\":null},\"run\":\"cat /etc/shadow\",\"shell\":true}\n    inputs:\n      program: ab\n    outputs:\n      metrics: y\n";
         let file = "stages:\n  m:\n    uses: command\n    run: id\n";
-        let inputs = [InputFile::new("/bin/sh".into(), b"sh".to_vec())];
+        let inputs = [InputFile::new("/bin/sh", b"sh".to_vec())];
         let mut k = stage_kinds(lock, file, &inputs);
         k.sort_by(|a, b| a.stage.cmp(&b.stage));
         assert_eq!(k.len(), 3, "{k:?}");
