@@ -8,8 +8,10 @@
 //! engine needs no network stack; `push` and `pull` are operations (`ops::transfer`).
 //!
 //! Nothing that comes from a remote is trusted: every object is re-hashed and refused on a
-//! mismatch (named and counted, never stored), and lands in the local store only through its
-//! atomic `put`, so an interrupted download leaves nothing behind. A remote never enters a
+//! mismatch (named and counted, never stored), streamed into a temp file of the local store
+//! and renamed into place only after the hash check, so an interrupted download leaves
+//! nothing behind. A run-cache entry is a proposal: for a key the lock records, it must
+//! agree with the lock (`store::locked`); its names and metrics are checked for any key. A remote never enters a
 //! cache key, a lock or a run record. A remote that stops answering is given up for the rest
 //! of the command with one notice ([`Breaker`]); the run then computes locally.
 

@@ -1,6 +1,7 @@
 //! Read-through: during a run, the local cache misses of each stage are looked up on the
 //! remote, in bounded parallel, before they execute. Every entry is checked against the kind
-//! (name, version, outputs) and every object re-hashed; what is refused or fails is named,
+//! (name, version, outputs), its names and metrics, and the lock (for a key the lock
+//! records, only the lock's outputs are accepted), and every object re-hashed; what is refused or fails is named,
 //! and a remote that stops answering is given up for the rest of the run ([`Breaker`]).
 
 use super::{
