@@ -34,3 +34,4 @@ mod safety;
 mod science_cli;
 mod slurm;
 mod slurm_resources;
+mod trust_remote;

@@ -13,6 +13,7 @@ pub mod pending;
 pub mod promote;
 pub mod run;
 pub mod schema;
+pub mod secrets;
 pub mod show;
 pub mod status;
 pub mod sweep;
