@@ -71,11 +71,11 @@ impl ExecutorArgs {
             return Ok(ExecutorChoice::Local);
         }
         install_interrupt_handler(interrupt);
-        Ok(ExecutorChoice::Slurm(SlurmOptions {
+        Ok(ExecutorChoice::Slurm(Box::new(SlurmOptions {
             defaults,
             max_jobs: self.max_jobs.map(|n| n as usize),
             worker_exe: None,
-        }))
+        })))
     }
 }
 

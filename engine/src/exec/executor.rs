@@ -87,7 +87,7 @@ pub enum ExecutorChoice {
     #[default]
     Local,
     /// Batch jobs on a SLURM cluster that shares the workspace's filesystem.
-    Slurm(SlurmOptions),
+    Slurm(Box<SlurmOptions>),
 }
 
 /// `--executor slurm` settings.

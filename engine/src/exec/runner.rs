@@ -128,7 +128,7 @@ pub fn execute(
         let mut exec: Box<dyn Executor + '_> = match schedule.executor {
             ExecutorChoice::Local => Box::new(LocalExecutor::start(scope, workers, ctx)),
             ExecutorChoice::Slurm(o) => {
-                Box::new(SlurmExecutor::new(ctx, o.clone(), schedule.interrupt))
+                Box::new(SlurmExecutor::new(ctx, (**o).clone(), schedule.interrupt))
             }
         };
         walk.drive(exec.as_mut());
