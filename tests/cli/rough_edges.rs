@@ -351,10 +351,10 @@ fn a_run_of_another_directorys_pipeline_file_prints_paths_from_here() {
     );
     let e = w.ok(&["-f", "examples/other.yaml", "run"]).stderr;
     assert!(
-        e.contains("under examples/results/") && e.contains("examples/other.lock updated"),
+        e.contains("under examples/other.results/") && e.contains("examples/other.lock updated"),
         "{e}"
     );
-    assert!(w.file("examples/results/total/combined.json").is_file());
+    assert!(w.file("examples/other.results/total/combined.json").is_file());
 }
 
 #[test]
