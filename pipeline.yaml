@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=pipeline.schema.json
 # The whole paper: Lopes, Melo & Montesano, "Affordance-based imitation learning in robots",
 # IROS 2007, as one reproducible pipeline. `pipeline run` (no arguments) runs it and writes
 # results/report/report.md and report.html; `pipeline verify --rerun` recomputes everything

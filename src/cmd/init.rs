@@ -64,7 +64,7 @@ pub enum Template {
     Python,
 }
 
-pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     let files = match a.template {
         Template::Paper => EMBEDDED,
         Template::Python => super::init_python::FILES,
@@ -92,6 +92,7 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
             eprintln!("wrote {}", path.display());
         }
     }
+    write_schema(g, reg, &a.dir)?;
     let ignore = super::init_gitignore::write(&a.dir).map_err(|e| {
         CliError::usage(format!(
             "cannot write {}: {e}",
@@ -117,6 +118,25 @@ pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
         }
     }
     Ok(Outcome::Success)
+}
+
+/// `pipeline.schema.json` beside the pipeline file, which its first line names for editors:
+/// written by every `init` (this binary's kinds), left alone when already the same.
+fn write_schema(g: &Global, reg: &Registry, dir: &Path) -> Result<(), CliError> {
+    let path = dir.join(engine::ops::schema::PUBLISHED_AT);
+    let text = super::schema::schema_text(reg)?;
+    if std::fs::read(&path).ok().as_deref() == Some(text.as_bytes()) {
+        return Ok(());
+    }
+    write_atomic(&path, &text)
+        .map_err(|e| CliError::usage(format!("cannot write {}: {e}", path.display())))?;
+    if !g.quiet {
+        eprintln!(
+            "wrote {} (the pipeline file's schema, for editors)",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 /// Whether `path` exists with content other than `text`.

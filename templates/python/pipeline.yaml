@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=pipeline.schema.json
 # A small lab project: a Python training step on a data directory, with metrics and a sweep.
 # Walk-through: the book's "Your own Python stages" page (docs/guide/lab.md).
 #

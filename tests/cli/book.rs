@@ -241,7 +241,7 @@ fn the_published_schema_is_what_the_binary_prints() {
         .unwrap();
     assert!(out.status.success(), "pipeline schema failed");
     let fresh = String::from_utf8(out.stdout).unwrap();
-    let rel = "docs/reference/pipeline.schema.json";
+    let rel = "pipeline.schema.json";
     if fs::read_to_string(root().join(rel)).ok().as_deref() != Some(fresh.as_str()) {
         bless_or_fail(rel, &fresh, "the published JSON Schema is stale");
     }
@@ -372,6 +372,6 @@ fn the_getting_started_tutorial_runs_as_written() {
     let ws = dir.path().join("paper");
     assert!(ws.join("results/report/report.md").exists());
     assert!(ws.join("experiments/eta=5/pipeline.lock").exists());
-    let squares = fs::read_to_string(ws.join("results/squares/squares.json")).unwrap();
+    let squares = fs::read_to_string(ws.join("lab.results/squares/squares.json")).unwrap();
     assert!(squares.contains("\"sum_of_squares\": 285"), "{squares}");
 }

@@ -354,7 +354,10 @@ fn a_run_of_another_directorys_pipeline_file_prints_paths_from_here() {
         e.contains("under examples/other.results/") && e.contains("examples/other.lock updated"),
         "{e}"
     );
-    assert!(w.file("examples/other.results/total/combined.json").is_file());
+    assert!(
+        w.file("examples/other.results/total/combined.json")
+            .is_file()
+    );
 }
 
 #[test]

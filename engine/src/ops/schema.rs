@@ -15,8 +15,9 @@ use crate::kind::params_schema::{SUBSTITUTION, substitution_schema};
 use crate::kind::registry::Registry;
 use serde_json::{Value, json};
 
-/// Where the book publishes the schema (the modeline's target in a checkout).
-pub const PUBLISHED_AT: &str = "docs/reference/pipeline.schema.json";
+/// Where the schema sits beside a pipeline file (the repository's, and every one `init`
+/// writes), named by the file's first line for editors.
+pub const PUBLISHED_AT: &str = "pipeline.schema.json";
 
 /// The schema of a pipeline file for the kinds of `reg`.
 pub fn pipeline_schema(reg: &Registry) -> Value {

@@ -76,6 +76,9 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
                 if real.starts_with(&base) || allowed.iter().any(|a| real.starts_with(a)) {
                     continue;
                 }
+                if program && linked_executable(path, &base, &allowed, &real) {
+                    continue;
+                }
                 if program {
                     return Err(format!(
                         "stage `{}`: the program `{text}` ({}) is outside the workspace {} and \
@@ -102,6 +105,23 @@ pub fn check_confined(plan: &Plan) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// Whether a program named inside the workspace (or an allowed place) is a symbolic link to
+/// an executable file elsewhere: the interpreter of a Python virtual environment
+/// (`.venv/bin/python` links to the base interpreter) is one. Its link lies where the user put
+/// it, and what it links to is only run, never read as data: a link to a file that is not
+/// executable (a key, a document) is still refused.
+fn linked_executable(path: &Path, base: &Path, allowed: &[PathBuf], real: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    let Some(dir) = path.parent() else {
+        return false;
+    };
+    let link_dir = real_path(dir);
+    let inside = link_dir.starts_with(base) || allowed.iter().any(|a| link_dir.starts_with(a));
+    let executable =
+        std::fs::metadata(real).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0);
+    inside && executable && std::fs::symlink_metadata(path).is_ok_and(|m| m.is_symlink())
 }
 
 /// One file a plan reads.
