@@ -165,9 +165,9 @@ fn a_job_over_its_memory_is_resubmitted_with_more() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
-    // The retried job then fails on a separate defect: a SLURM worker runs the registry's
-    // generic `command` kind, which declares no outputs (`kind `command` has no output `o``),
-    // so only the resubmission with more memory is checked here.
+    // What this test checks is the resubmission with more memory; that command stages then
+    // complete on SLURM workers is lab::directory_inputs_and_outputs_go_through_slurm's
+    // check (the worker rebuilds a command stage's kind from its spec).
     assert!(err.contains("was killed at its memory limit; resubmitted its 1 unfinished instance(s) of `big` with --mem=400M (retry 1 of 2)"), "{err}");
     let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     let ids = job_ids(&report, "big");
