@@ -81,7 +81,31 @@ install_if_changed() {
   return 0
 }
 
+# Two stand-in GPUs, so that `resources: {gpus: N}` (sbatch --gres=gpu:N) is scheduled, counted
+# and handed to the job (CUDA_VISIBLE_DEVICES) as on a GPU node. SLURM's gres plugin needs one
+# device file per GPU; character devices with the NVIDIA major number (195) stand in for them
+# (nothing opens them). A container without CAP_MKNOD gets a cluster without GPUs, and the GPU
+# test says so.
+GPUS=0
+for i in 0 1; do
+  [ -c /dev/pipeline-gpu$i ] || mknod /dev/pipeline-gpu$i c 195 $i 2>/dev/null || true
+done
+[ -c /dev/pipeline-gpu0 ] && [ -c /dev/pipeline-gpu1 ] && GPUS=2
+if [ "$GPUS" -gt 0 ]; then
+  GRES_NODE=" Gres=gpu:$GPUS"
+  GRES_TYPES=$'GresTypes=gpu\nAccountingStorageTRES=gres/gpu'
+else
+  GRES_NODE=""
+  GRES_TYPES="# No GPUs: mknod is not allowed here."
+fi
+
 changed_conf=0
+if [ "$GPUS" -gt 0 ]; then
+  install_if_changed /etc/slurm/gres.conf <<EOF && changed_conf=1
+# Written by ci/slurm-up.sh: stand-in GPUs (see the comment there).
+NodeName=$HOST Name=gpu File=/dev/pipeline-gpu[0-1]
+EOF
+fi
 install_if_changed /etc/slurm/slurm.conf <<EOF && changed_conf=1
 # Written by ci/slurm-up.sh: a single-node cluster for pipeline's SLURM tests.
 ClusterName=pipeline
@@ -117,7 +141,8 @@ ReturnToService=2
 SlurmdTimeout=60
 MpiDefault=none
 MailProg=/bin/true
-NodeName=$HOST CPUs=$CPUS RealMemory=$NODE_MEM State=UNKNOWN
+$GRES_TYPES
+NodeName=$HOST CPUs=$CPUS RealMemory=$NODE_MEM$GRES_NODE State=UNKNOWN
 PartitionName=debug Nodes=$HOST Default=YES MaxTime=INFINITE State=UP
 EOF
 
@@ -212,4 +237,4 @@ fi
 # Smoke test: a job runs and accounting records it.
 out=$(timeout 60 srun -N1 -n1 -t 1 echo slurm-ok 2>&1) || die "srun failed: $out"
 [ "$out" = slurm-ok ] || die "srun printed: $out"
-log "cluster up: node $HOST ($CPUS CPUs, $NODE_MEM MB), partition debug; $(sinfo -V)"
+log "cluster up: node $HOST ($CPUS CPUs, $NODE_MEM MB, $GPUS GPUs), partition debug; $(sinfo -V)"

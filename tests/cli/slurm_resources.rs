@@ -2,8 +2,10 @@
 //! above it), `extra:` sbatch options checked, an edited job file refused by the worker; on
 //! the single-node cluster (`ci/slurm-up.sh`, `#[ignore]`d like `slurm.rs`): `sacct` shows
 //! the CPUs a stage asked for, a job killed OUT_OF_MEMORY is resubmitted with more memory,
-//! a job file edited while it is held in the queue is refused, and a local run cancels the
-//! jobs of a killed SLURM coordinator and cleans its ledger.
+//! a job file edited while it is held in the queue is refused, a local run cancels the
+//! jobs of a killed SLURM coordinator and cleans its ledger, and one-GPU jobs each get a GPU
+//! of their own (the cluster's two stand-in GPUs) while more GPUs than the node has is a
+//! clear submission error.
 
 use crate::common::{pipeline, workspace};
 use crate::slurm::{cluster, job_ids, queued, slurm_text};
@@ -120,6 +122,30 @@ fn a_worker_refuses_a_job_file_whose_spec_does_not_give_its_key() {
 
 // --- on the cluster -------------------------------------------------------------------------
 
+/// `sacct`'s `JobID|FIELD` lines for `ids`, once every job has a value for FIELD: the
+/// accounting daemon records a finished job's allocation a moment after the job ends, so a
+/// query right after the run may still see it empty (waits at most 30 s).
+fn accounted(ids: &[String], field: &str) -> String {
+    let format = format!("JobID,{field}");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let text = slurm_text(
+            "sacct",
+            &["-n", "-P", "-X", "-j", &ids.join(","), "-o", &format],
+        );
+        let filled = ids.iter().all(|id| {
+            text.lines().any(|l| {
+                l.strip_prefix(&format!("{id}|"))
+                    .is_some_and(|v| !matches!(v.trim(), "" | "0"))
+            })
+        });
+        if filled || Instant::now() > deadline {
+            return text;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+}
+
 /// A fast-polling SLURM run (the default back-off starts at 2 s).
 fn slurm_args<'a>(rest: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec!["--json", "run", "--executor", "slurm"];
@@ -143,11 +169,13 @@ fn sacct_shows_the_cpus_a_stage_asked_for() {
     let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     let ids = job_ids(&report, "nap");
     assert_eq!(ids.len(), 1, "{report}");
-    let cpus = slurm_text(
-        "sacct",
-        &["-n", "-P", "-X", "-j", &ids[0], "-o", "AllocCPUS"],
+    let cpus = accounted(&ids, "AllocCPUS");
+    assert_eq!(
+        cpus.trim(),
+        format!("{}|2", ids[0]),
+        "sacct of job {}",
+        ids[0]
     );
-    assert_eq!(cpus.trim(), "2", "sacct of job {}", ids[0]);
 }
 
 #[test]
@@ -273,4 +301,77 @@ fn a_local_run_cancels_the_jobs_of_a_killed_coordinator_and_cleans_its_ledger() 
         !ws.file("artifacts/slurm/jobs").exists(),
         "the ledger is cleaned"
     );
+}
+
+/// Whether the cluster offers GPUs (`ci/slurm-up.sh` gives its node two stand-in GPUs where
+/// the container allows `mknod`).
+fn gpus_on_the_cluster() -> bool {
+    let gres = slurm_text("sinfo", &["-h", "-o", "%G"]);
+    gres.contains("gpu:")
+        || testsupport::prerequisite::missing::<()>(format!(
+            "the SLURM node offers no GPUs (sinfo %G: {:?}; ci/slurm-up.sh gives it two \
+             stand-in GPUs where mknod is allowed)",
+            gres.trim()
+        ))
+        .is_some()
+}
+
+#[test]
+#[ignore = "needs a SLURM cluster with GPUs (bash ci/slurm-up.sh); run with --ignored"]
+fn a_gpu_stage_gets_its_own_gpu_and_more_than_the_node_has_is_a_clear_error() {
+    if !cluster() || !gpus_on_the_cluster() {
+        return;
+    }
+    // Two instances, one GPU each, at once: each job sees one device, and not the same one.
+    let text = "version: 1\nseed: 1\nstages:\n  train:\n    uses: command\n    matrix: {i: [0, 1]}\n    run: sh -c 'sleep 1; echo \"$CUDA_VISIBLE_DEVICES\" > {outputs.gpu}'\n    outputs: {gpu: gpu.txt}\n    params: {tag: \"${matrix.i}\", pass_env: [CUDA_VISIBLE_DEVICES]}\n    resources: {cpus: 1, gpus: 1}\n";
+    let ws = workspace(text);
+    let r = ws
+        .cmd(&slurm_args(&["-j", "2"]))
+        .env("PIPELINE_SLURM_POLL", "0.2,1")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let ids = job_ids(&report, "train");
+    assert!(!ids.is_empty(), "{report}");
+    let acct = accounted(&ids, "AllocTRES");
+    for id in &ids {
+        let line = acct.lines().find(|l| l.starts_with(&format!("{id}|")));
+        assert!(
+            line.is_some_and(|l| l.contains("gres/gpu=")),
+            "sacct of job {id} shows no GPU: {acct}"
+        );
+    }
+    let mut seen: Vec<String> = (0..2)
+        .map(|i| {
+            ws.ok(&["show", &format!("train[i={i}].gpu")])
+                .stdout
+                .trim()
+                .to_string()
+        })
+        .collect();
+    seen.sort();
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    for d in &seen {
+        assert!(
+            d == "0" || d == "1",
+            "CUDA_VISIBLE_DEVICES was {d:?}: {seen:?}"
+        );
+    }
+    if ids.len() == 2 {
+        // Two jobs ran at once on the 2-GPU node: each was given a GPU of its own.
+        assert_ne!(seen[0], seen[1], "{seen:?}");
+    }
+
+    // Three GPUs on a node that has two: refused at submission, with SLURM's reason.
+    let ws = workspace(&text.replace("gpus: 1", "gpus: 3"));
+    let r = ws
+        .cmd(&slurm_args(&[]))
+        .env("PIPELINE_SLURM_POLL", "0.2,1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("--gres=gpu:3"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }

@@ -401,7 +401,15 @@ impl<'a> SlurmExecutor<'a> {
             }
         )];
         args.extend(sbatch_options(&dir, &chunk.resources));
-        let id = slurm_cli::sbatch(&args, &script_path).map_err(|e| e.to_string())?;
+        let id = slurm_cli::sbatch(&args, &script_path).map_err(|e| {
+            // Nothing was queued: the job directory would only be litter.
+            let _ = std::fs::remove_dir_all(&dir);
+            format!(
+                "{e} (the job asked for {}; `sinfo -o \"%P %c %m %G\"` lists what each \
+                 partition's nodes offer: CPUs, memory, GPUs)",
+                resource_options(&chunk.resources).join(" ")
+            )
+        })?;
         Ok((id, dir))
     }
 
@@ -845,8 +853,14 @@ fn sbatch_options(dir: &Path, r: &Resources) -> Vec<String> {
         format!("--chdir={}", dir.display()),
         "--nodes=1".into(),
         "--ntasks=1".into(),
-        format!("--cpus-per-task={}", r.cpus_or_one()),
     ];
+    args.extend(resource_options(r));
+    args
+}
+
+/// The sbatch options that ask for resources (what a refused submission names).
+fn resource_options(r: &Resources) -> Vec<String> {
+    let mut args = vec![format!("--cpus-per-task={}", r.cpus_or_one())];
     let named = [
         ("partition", &r.partition),
         ("account", &r.account),
