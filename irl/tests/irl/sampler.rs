@@ -66,6 +66,18 @@ fn fast_sampler_follows_reference_on_recycling_demos() {
     assert_same_walk(&mdp, &demo2(), &refined, 3);
 }
 
+/// The fixture of the speed bench (recycling MDP, Demo1 and Demo2): the fast sampler's chain
+/// is the reference sampler's, state by state, on several seeds.
+#[test]
+fn fast_sampler_follows_reference_on_several_seeds() {
+    let steps = if cfg!(debug_assertions) { 500 } else { 3000 };
+    let mdp = recycling_mdp(0.9);
+    for seed in [4, 5, 13, 21, 2007] {
+        assert_same_walk(&mdp, &demo1(), &config(steps), seed);
+        assert_same_walk(&mdp, &demo2(), &config(steps), seed + 1);
+    }
+}
+
 /// A long chain on the benchmark shape (dense random 17 x 6 MDP): policy changes in
 /// about a quarter of the steps, so this exercises hundreds of low-rank cache updates and
 /// periodic rebuilds; the fast sampler must still follow the reference exactly.

@@ -34,7 +34,7 @@ use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_star
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
-use numeric::{LogOfProduct, axpy_above, dot, padded, scaled};
+use numeric::{LogOfProduct, axpy_above, dot, masked_sum, padded, pow_bits, scaled};
 use pattern::{NO_DEMO, Pattern};
 use rand::Rng;
 
@@ -57,6 +57,12 @@ struct DemoTable {
     index: Vec<Option<usize>>,
     n: Vec<u32>,
     c: Vec<f64>,
+    /// Bit length of the largest `n[j]`: the trip count of [`pow_bits`].
+    n_bits: u32,
+    /// Whether a product of likelihood ratios over any set of demonstrated states stays
+    /// inside the range where [`LogOfProduct`] keeps it unfolded (see
+    /// [`Chain::likelihood_change`]), so one logarithm of the plain product gives its bits.
+    plain_product: bool,
 }
 
 /// An evaluated proposal (see [`Chain::evaluate`]); the changed rows wait in the scratch
@@ -87,6 +93,8 @@ pub(crate) struct Chain<'m> {
     tol: f64,
     demo: DemoTable,
     pattern: Pattern,
+    /// `mp` lanes: 1.0 on the `m` real ones, 0.0 on the padding.
+    lane_mask: Vec<f64>,
 
     /// Current grid point, reward and (optimal) policy.
     k: Vec<i32>,
@@ -203,6 +211,7 @@ impl<'m> Chain<'m> {
             stats: ChainStats::default(),
             demo,
             pattern,
+            lane_mask: (0..mp).map(|a| if a < m { 1.0 } else { 0.0 }).collect(),
         };
         chain.cur.pi.copy_from_slice(&pi);
         chain.cur.build(mdp, &chain.pattern, 1)?;
@@ -364,7 +373,7 @@ impl<'m> Chain<'m> {
     /// in `expbuf` (replaced by their exponentials).
     #[inline(always)]
     fn demo_terms(&mut self) {
-        let (m, mp) = (self.m, self.mp);
+        let mp = self.mp;
         let rows = self.changed.len();
         for (r, &j) in self.changed.iter().enumerate() {
             let e = &self.expbuf[r * mp..(r + 1) * mp];
@@ -377,11 +386,7 @@ impl<'m> Chain<'m> {
             .zip(self.expbuf.chunks_exact(mp))
             .take(rows)
         {
-            let mut sum = 0.0;
-            for &w in &e[..m] {
-                sum += w;
-            }
-            *z = sum;
+            *z = masked_sum(e, &self.lane_mask);
         }
     }
 
@@ -390,8 +395,18 @@ impl<'m> Chain<'m> {
     #[inline(always)]
     fn likelihood_change(&mut self) -> f64 {
         self.demo_terms();
-        let mut log_ratio = LogOfProduct::default();
         let mut count = 0.0;
+        if self.demo.plain_product {
+            // Every partial product stays in LogOfProduct's range: the same products, the
+            // same single logarithm, without its per-factor range tests.
+            let (bits, mut product) = (self.demo.n_bits, 1.0);
+            for (r, &j) in self.changed.iter().enumerate() {
+                product *= pow_bits(self.z_new[r] / self.z[j], self.demo.n[j], bits);
+                count += self.ct_new[r] - self.ct[j];
+            }
+            return count - libm::log(product);
+        }
+        let mut log_ratio = LogOfProduct::default();
         for (r, &j) in self.changed.iter().enumerate() {
             log_ratio.push(self.z_new[r] / self.z[j], self.demo.n[j]);
             count += self.ct_new[r] - self.ct[j];
@@ -543,11 +558,21 @@ fn demo_table(counts: &DemoCounts, n: usize, m: usize, mp: usize) -> DemoTable {
             *c = f64::from(counts.count(x, a));
         }
     }
+    let n: Vec<u32> = states.iter().map(|&x| counts.state_count(x)).collect();
+    let largest = n.iter().copied().max().unwrap_or(0);
+    // A ratio of softmax normalisers lies in [1 / (m + 1), m + 1] (each normaliser is at
+    // least the policy action's exp(0) = 1 and at most m times e^(eta tol)), so a product of
+    // ratio^n_j over demonstrated states stays within (m + 1)^(pairs) of 1; LogOfProduct
+    // folds a partial product only outside [1e-150, 1e150] and powers above 32.
+    let pairs: u32 = n.iter().sum();
+    let plain_product = largest <= 32 && f64::from(pairs) * ((m + 1) as f64).log10() < 140.0;
     DemoTable {
         index,
-        n: states.iter().map(|&x| counts.state_count(x)).collect(),
+        n,
         c,
         states,
+        n_bits: 32 - largest.leading_zeros(),
+        plain_product,
     }
 }
 

@@ -75,14 +75,31 @@ pub(super) fn scaled(out: &mut [f64], c: f64, a: &[f64]) {
     }
 }
 
-/// `sum_a c[a] * e[a]` in index order.
+/// `sum_a c[a] * e[a]` over whole padded rows, in a fixed order: one partial sum per SIMD
+/// lane, then `(lane 0 + lane 2) + (lane 1 + lane 3)` (a scalar loop in index order is a chain
+/// of dependent additions, the longest latency of a step).
 #[inline(always)]
 pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for (c, e) in c.iter().zip(e) {
-        s += c * e;
+    let mut acc = [0.0; LANES];
+    for (c, e) in c
+        .as_chunks::<LANES>()
+        .0
+        .iter()
+        .zip(e.as_chunks::<LANES>().0)
+    {
+        let (c, e) = (*c, *e);
+        for l in 0..LANES {
+            acc[l] += c[l] * e[l];
+        }
     }
-    s
+    (acc[0] + acc[2]) + (acc[1] + acc[3])
+}
+
+/// `sum_a mask[a] * e[a]` (mask 1 on a row's real lanes, 0 on its padding), in the order
+/// of [`dot`].
+#[inline(always)]
+pub(super) fn masked_sum(e: &[f64], mask: &[f64]) -> f64 {
+    dot(mask, e)
 }
 
 /// `ln prod base_j^{n_j}` with one logarithm for the whole product unless it would leave a
@@ -123,11 +140,17 @@ pub(super) fn pow_u32(base: f64, n: u32) -> f64 {
     if n >= 64 {
         return pow_loop(base, n);
     }
-    // The same products in the same order as the loop below, with the unused bits
-    // multiplying by exactly 1.0: a fixed trip count, so no mispredicted loop exit (the
-    // powers vary from state to state).
+    pow_bits(base, n, 6)
+}
+
+/// `base^n` for `n < 2^bits`: the same products in the same order as [`pow_loop`], with the
+/// unused bits multiplying by exactly 1.0. A trip count fixed per chain (the bit length of
+/// its largest count), so no mispredicted loop exit while the powers vary from state to
+/// state.
+#[inline(always)]
+pub(super) fn pow_bits(base: f64, n: u32, bits: u32) -> f64 {
     let (mut result, mut b) = (1.0, base);
-    for bit in 0..6 {
+    for bit in 0..bits {
         let factor = if (n >> bit) & 1 == 1 { b } else { 1.0 };
         result *= factor;
         b *= b;
@@ -151,6 +174,18 @@ fn pow_loop(base: f64, mut n: u32) -> f64 {
 /// Solves `A X = B` in place (A is k x k, B is k x `stride`, both row-major) by Gaussian
 /// elimination with partial pivoting; X replaces B. Returns false if A is singular.
 pub(super) fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize) -> bool {
+    if k == 1 {
+        // One switched state, the common case: the elimination below reduces to this
+        // division (same test, same quotients).
+        let p = a[0];
+        if !(p.abs() > 1e-300 && p.is_finite()) {
+            return false;
+        }
+        for v in &mut b[..stride] {
+            *v /= p;
+        }
+        return true;
+    }
     for col in 0..k {
         let pivot = (col..k)
             .max_by(|&p, &q| a[p * k + col].abs().total_cmp(&a[q * k + col].abs()))
@@ -207,6 +242,11 @@ mod tests {
         assert_eq!(b, vec![2.0, 3.0, 1.0, 2.0]);
         let mut singular = vec![1.0, 2.0, 2.0, 4.0];
         assert!(!solve_small(2, &mut singular, &mut [1.0, 1.0], 1));
+        // 1 x 1: 4 x = [2, -6, 1]
+        let mut b = vec![2.0, -6.0, 1.0];
+        assert!(solve_small(1, &mut [4.0], &mut b, 3));
+        assert_eq!(b, vec![0.5, -1.5, 0.25]);
+        assert!(!solve_small(1, &mut [0.0], &mut [1.0], 1));
     }
 
     #[test]
@@ -217,6 +257,13 @@ mod tests {
         for n in [1, 5, 31, 32, 63, 64, 65, 200] {
             for base in [0.3, 1.7, 6.0, 1e-3] {
                 assert_eq!(pow_u32(base, n).to_bits(), pow_loop(base, n).to_bits());
+                let bits = 32 - n.leading_zeros();
+                if n < 64 {
+                    assert_eq!(
+                        pow_bits(base, n, bits).to_bits(),
+                        pow_loop(base, n).to_bits()
+                    );
+                }
             }
         }
     }
@@ -244,5 +291,8 @@ mod tests {
         scaled(&mut out, 2.0, &a);
         assert_eq!(out, [2.0, 4.0, 6.0, 0.0]);
         assert_eq!(dot(&a, &b), 1.0 - 2.0 + 1.5);
+        let e = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 1.0, 1.0];
+        let mask = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
+        assert_eq!(masked_sum(&e, &mask), 63.0);
     }
 }
