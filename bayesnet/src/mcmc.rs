@@ -122,8 +122,62 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     let n = variables.len();
     let c = Resolved::new(variables, &config.constraints, &config.prior)?;
     let init = c.initial_dag(variables, config.init.as_deref())?;
-    let mut chain = Chain::start(cache, &c, init, n)?;
     let mut tally = Tally::new(n);
+    let run = run_chain(cache, &c, init, config, &mut tally, rng)?;
+    let samples = tally.samples;
+    let (edge_posterior, distinct_dags, ranked) = tally.finish(config.top_dags.max(1))?;
+    let (most_frequent_count, _, most_frequent_dag) =
+        ranked.first().cloned().expect("at least one sample");
+    let top_dags = ranked
+        .into_iter()
+        .take(config.top_dags)
+        .map(|(c, _, d)| (d, c))
+        .collect();
+    let chain = run.chain;
+    Ok(McmcResult {
+        variables: variables.iter().map(|v| v.name.clone()).collect(),
+        map_dag: chain.map_dag,
+        map_score: chain.map_score,
+        most_frequent_dag,
+        most_frequent_count,
+        edge_posterior,
+        score_trace: run.score_trace,
+        acceptance_rate: chain.accepted as f64 / run.proposals as f64,
+        proposals: run.proposals,
+        accepted: chain.accepted,
+        samples,
+        distinct_dags,
+        top_dags,
+    })
+}
+
+/// Where a chain's samples go: every sample is announced with the graph it is of, and a
+/// graph about to change is announced first (so a sink may credit samples lazily).
+trait SampleSink {
+    /// One more sample of `state`, the chain's current graph.
+    fn sample(&mut self, state: &SearchState);
+    /// `state` is about to change (an accepted move).
+    fn leaving(&mut self, state: &SearchState);
+}
+
+/// A finished chain, before its samples are summarised.
+struct ChainRun<'c> {
+    chain: Chain<'c>,
+    proposals: u64,
+    score_trace: Vec<f64>,
+}
+
+/// Runs the chain of [`mcmc_with_cache`] from `init`, handing its samples to `sink`.
+fn run_chain<'c, R: rand::Rng + ?Sized>(
+    cache: &mut FamilyScoreCache<'_>,
+    c: &'c Resolved,
+    init: Dag,
+    config: &McmcConfig,
+    sink: &mut impl SampleSink,
+    rng: &mut R,
+) -> Result<ChainRun<'c>> {
+    let n = init.n();
+    let mut chain = Chain::start(cache, c, init, n)?;
     let total_iterations = config.burn_in + config.steps;
     let mut score_trace = Vec::with_capacity(if config.trace {
         total_iterations / config.thin
@@ -134,39 +188,20 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     for t in 0..total_iterations {
         proposals += 1;
         if chain.neighbours > 0 {
-            chain.step(cache, &mut tally, rng)?;
+            chain.step(cache, sink, rng)?;
         }
         if config.trace && (t + 1).is_multiple_of(config.thin) {
             score_trace.push(chain.current);
         }
         if t >= config.burn_in && (t - config.burn_in + 1).is_multiple_of(config.thin) {
-            tally.sample();
+            sink.sample(&chain.state);
         }
     }
-    tally.flush(&chain.state);
-    let samples = tally.samples;
-    let (edge_posterior, distinct_dags, ranked) = tally.finish(config.top_dags.max(1))?;
-    let (most_frequent_count, _, most_frequent_dag) =
-        ranked.first().cloned().expect("at least one sample");
-    let top_dags = ranked
-        .into_iter()
-        .take(config.top_dags)
-        .map(|(c, _, d)| (d, c))
-        .collect();
-    Ok(McmcResult {
-        variables: variables.iter().map(|v| v.name.clone()).collect(),
-        map_dag: chain.map_dag,
-        map_score: chain.map_score,
-        most_frequent_dag,
-        most_frequent_count,
-        edge_posterior,
-        score_trace,
-        acceptance_rate: chain.accepted as f64 / proposals as f64,
+    sink.leaving(&chain.state);
+    Ok(ChainRun {
+        chain,
         proposals,
-        accepted: chain.accepted,
-        samples,
-        distinct_dags,
-        top_dags,
+        score_trace,
     })
 }
 
@@ -218,12 +253,12 @@ impl<'c> Chain<'c> {
         })
     }
 
-    /// One Metropolis-Hastings step: propose, score, accept or undo. Samples of the old
-    /// graph are credited to `tally` before an accepted move changes it.
+    /// One Metropolis-Hastings step: propose, score, accept or undo. `sink` hears of the
+    /// old graph before an accepted move changes it.
     fn step<R: rand::Rng + ?Sized>(
         &mut self,
         cache: &mut FamilyScoreCache<'_>,
-        tally: &mut Tally,
+        sink: &mut impl SampleSink,
         rng: &mut R,
     ) -> Result<()> {
         let mv = propose(&self.state, self.c, self.neighbours, self.slots, rng);
@@ -240,7 +275,7 @@ impl<'c> Chain<'c> {
         }
         // Credit the samples of the old graph before it changes.
         self.state.undo(mv, &self.saved_desc);
-        tally.flush(&self.state);
+        sink.leaving(&self.state);
         self.state.apply(mv);
         self.accepted += 1;
         self.neighbours = new_neighbours;
@@ -322,15 +357,6 @@ impl Tally {
         }
     }
 
-    /// One more sample of the current graph.
-    fn sample(&mut self) {
-        if self.pending == 0 {
-            self.first_pending_sample = self.samples;
-        }
-        self.pending += 1;
-        self.samples += 1;
-    }
-
     /// Credits the pending samples to `state`, the graph they were taken of.
     fn flush(&mut self, state: &SearchState) {
         if self.pending == 0 {
@@ -377,6 +403,21 @@ impl Tally {
     }
 }
 
+impl SampleSink for Tally {
+    /// One more sample of the current graph, credited when it changes.
+    fn sample(&mut self, _state: &SearchState) {
+        if self.pending == 0 {
+            self.first_pending_sample = self.samples;
+        }
+        self.pending += 1;
+        self.samples += 1;
+    }
+
+    fn leaving(&mut self, state: &SearchState) {
+        self.flush(state);
+    }
+}
+
 /// The graph whose parent bit matrix (row j: the parents of j, as in
 /// [`SearchState::fingerprint`]) is `bits`.
 fn dag_from_parent_bits(n: usize, bits: &[u64]) -> Result<Dag> {
@@ -419,4 +460,112 @@ fn propose<R: rand::Rng + ?Sized>(
         }
     }
     unreachable!("count_neighbours and legal agree")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::Variable;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use std::collections::BTreeMap;
+
+    /// Keeps the whole chain: the parent bit matrix of every sample.
+    #[derive(Default)]
+    struct KeptChain {
+        graphs: Vec<Vec<u64>>,
+    }
+
+    impl SampleSink for KeptChain {
+        fn sample(&mut self, state: &SearchState) {
+            self.graphs.push(state.fingerprint().to_vec());
+        }
+        fn leaving(&mut self, _state: &SearchState) {}
+    }
+
+    /// Five binary variables, each a noisy copy of the one before (so the chain wanders
+    /// over many graphs).
+    fn noisy_chain_data(rows: usize) -> Dataset {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let variables: Vec<Variable> = (0..5)
+            .map(|v| Variable::new(format!("v{v}"), ["a", "b"]))
+            .collect();
+        let rows: Vec<Vec<usize>> = (0..rows)
+            .map(|_| {
+                let mut row = vec![rng.random_range(0..2usize)];
+                for v in 1..5 {
+                    let copy = rng.random::<f64>() < 0.7;
+                    row.push(if copy {
+                        row[v - 1]
+                    } else {
+                        rng.random_range(0..2)
+                    });
+                }
+                row
+            })
+            .collect();
+        Dataset::from_rows(variables, &rows).unwrap()
+    }
+
+    /// The streamed statistics (edge counts, graph frequencies credited when the graph
+    /// changes) equal those counted over the kept chain, sample by sample.
+    #[test]
+    fn streamed_statistics_equal_the_kept_chain() {
+        let data = noisy_chain_data(60);
+        let config = McmcConfig {
+            steps: 20_000,
+            burn_in: 300,
+            thin: 3,
+            top_dags: 1_000,
+            ..McmcConfig::default()
+        };
+        let run = |sink: &mut dyn FnMut(&mut FamilyScoreCache, &Resolved, Dag)| {
+            let mut cache = FamilyScoreCache::new(&data, config.score).unwrap();
+            let c = Resolved::new(data.variables(), &config.constraints, &config.prior).unwrap();
+            let init = c.initial_dag(data.variables(), None).unwrap();
+            sink(&mut cache, &c, init);
+        };
+        let mut tally = Tally::new(5);
+        run(&mut |cache, c, init| {
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            run_chain(cache, c, init, &config, &mut tally, &mut rng).unwrap();
+        });
+        let mut kept = KeptChain::default();
+        let mut accepted = 0;
+        run(&mut |cache, c, init| {
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            accepted = run_chain(cache, c, init, &config, &mut kept, &mut rng)
+                .unwrap()
+                .chain
+                .accepted;
+        });
+        assert_eq!(kept.graphs.len() as u64, 20_000 / 3);
+        assert!(accepted > 1_000, "the chain moves: {accepted} accepted");
+        // Counted over the kept chain.
+        let mut edges = [0u64; 25];
+        let mut freq: BTreeMap<&[u64], (u64, usize)> = BTreeMap::new();
+        for (t, g) in kept.graphs.iter().enumerate() {
+            let dag = dag_from_parent_bits(5, g).unwrap();
+            for (i, j) in dag.arcs() {
+                edges[i * 5 + j] += 1;
+            }
+            freq.entry(g).or_insert((0, t)).0 += 1;
+        }
+        let mut ranked: Vec<(u64, u64, Dag)> = freq
+            .iter()
+            .map(|(g, &(count, first))| (count, first as u64, dag_from_parent_bits(5, g).unwrap()))
+            .collect();
+        ranked.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        ranked.truncate(1_000);
+        let samples = kept.graphs.len() as f64;
+        let posterior: Vec<Vec<f64>> = (0..5)
+            .map(|i| (0..5).map(|j| edges[i * 5 + j] as f64 / samples).collect())
+            .collect();
+        assert_eq!(tally.samples, kept.graphs.len() as u64);
+        let (streamed_posterior, distinct, streamed_ranked) = tally.finish(1_000).unwrap();
+        assert!(distinct > 10, "{distinct} distinct graphs");
+        assert_eq!(distinct, freq.len());
+        assert_eq!(streamed_posterior, posterior);
+        assert_eq!(streamed_ranked, ranked);
+    }
 }
