@@ -1,6 +1,8 @@
-//! The shapes `pipeline bench-engine` measures, written for each tool: a pipeline file, a
-//! Makefile, a Snakefile and a dvc.yaml of the same stages, the same late readers of one
-//! param.
+//! The shapes `pipeline bench-engine` measures, written for each tool: a pipeline file of
+//! `command` stages, a Makefile, a Snakefile and a dvc.yaml of the same stages, each stage
+//! running the same shell command in every tool (`echo NAME > NAME.done`, the late readers
+//! `echo NAME K > NAME.done` with K the late param), so that the tools are compared like
+//! with like: one `sh -c` per executed stage, one small output file.
 
 /// A shape to measure: named stages, each after some others; `late` stages also read the
 /// late param.
@@ -46,40 +48,76 @@ pub fn fan_out(n: usize) -> Shape {
     }
 }
 
+/// Whether a shape is a fan-out (written as one matrix stage in the pipeline file).
+pub fn is_fan_out(shape: &Shape) -> bool {
+    shape.stages.iter().any(|s| s.0 == "agg")
+}
+
+/// The stages a forced run names (`--force STAGE` each): every stage of the pipeline file.
+pub fn pipeline_stage_names(shape: &Shape) -> Vec<String> {
+    if is_fan_out(shape) {
+        ["prep", "sweep", "agg"].map(String::from).to_vec()
+    } else {
+        shape.stages.iter().map(|s| s.0.clone()).collect()
+    }
+}
+
+/// One `command` stage running `echo WORDS > {outputs.done}` through `sh -c`, after `after`.
+fn command_stage(name: &str, words: &str, params: &str, after: Option<&str>) -> String {
+    let mut s = format!(
+        "  {name}:\n    uses: command\n    shell: true\n    run: echo {words} > {{outputs.done}}\n    outputs: {{done: {name}.done}}\n"
+    );
+    if !params.is_empty() {
+        s += &format!("    params:\n      {params}\n");
+    }
+    if let Some(a) = after {
+        s += &format!("    inputs: {{after: {a}.done}}\n");
+    }
+    s
+}
+
 /// The pipeline file of a shape: a fan-out is one matrix stage, as a user would write it.
 pub fn pipeline_yaml(shape: &Shape) -> String {
-    let fan = shape.stages.len() - 2;
     let mut p = String::from("version: 1\nseed: 1\nparams:\n  late_k: 1\nstages:\n");
-    if shape.stages.iter().any(|s| s.0 == "agg") {
-        p += &format!(
-            "  prep:\n    uses: sleep\n    params: {{ms: 0, tag: prep}}\n  sweep:\n    uses: sleep\n    matrix: {{trial: {{range: [0, {fan}]}}}}\n    params: {{ms: 0, tag: \"${{matrix.trial}}\"}}\n    inputs: {{after: prep.done}}\n  agg:\n    uses: sleep\n    params: {{ms: 0, tag: \"${{params.late_k}}\"}}\n    inputs: {{after: sweep.done}}\n"
+    let late = "late_k: ${params.late_k}";
+    if is_fan_out(shape) {
+        let fan = shape.stages.len() - 2;
+        p += &command_stage("prep", "prep", "", None);
+        p += &command_stage(
+            "sweep",
+            "sweep_{params.trial}",
+            "trial: ${matrix.trial}",
+            Some("prep"),
         );
+        p += &format!("    matrix: {{trial: {{range: [0, {fan}]}}}}\n");
+        p += &command_stage("agg", "agg {params.late_k}", late, Some("sweep"));
         return p;
     }
-    for (name, after, late) in &shape.stages {
-        let tag = if *late {
-            "\"${params.late_k}\"".to_string()
+    for (name, after, is_late) in &shape.stages {
+        let (words, params) = if *is_late {
+            (format!("{name} {{params.late_k}}"), late)
         } else {
-            name.clone()
+            (name.clone(), "")
         };
-        p += &format!("  {name}:\n    uses: sleep\n    params: {{ms: 0, tag: {tag}}}\n");
-        if let Some(a) = after.first() {
-            p += &format!("    inputs: {{after: {a}.done}}\n");
-        }
+        p += &command_stage(name, &words, params, after.first().map(String::as_str));
     }
     p
 }
 
-/// A Makefile of a shape: each stage touches NAME.done; late stages depend on late_k.txt.
+/// A Makefile of a shape: each stage writes NAME.done; late stages depend on late_k.txt and
+/// read it (`$(file <late_k.txt)`, no extra process).
 pub fn makefile(shape: &Shape) -> String {
     let ends: Vec<String> = ends(shape).iter().map(|n| format!("{n}.done")).collect();
-    let mut m = format!("all: {}\n", ends.join(" "));
+    let mut m = format!("LATE_K := $(file <late_k.txt)\nall: {}\n", ends.join(" "));
     for (name, after, late) in &shape.stages {
         let mut deps: Vec<String> = after.iter().map(|a| format!("{a}.done")).collect();
-        if *late {
+        let words = if *late {
             deps.push("late_k.txt".into());
-        }
-        m += &format!("{name}.done: {}\n\t@touch $@\n", deps.join(" "));
+            format!("{name} $(LATE_K)")
+        } else {
+            name.clone()
+        };
+        m += &format!("{name}.done: {}\n\t@echo {words} > $@\n", deps.join(" "));
     }
     m
 }
@@ -104,18 +142,25 @@ pub fn snakefile(shape: &Shape) -> String {
         s += &format!("    output: \"{name}.done\"\n");
         if *late {
             s += "    params: k=config[\"late_k\"]\n";
+            s += &format!("    shell: \"echo {name} {{params.k}} > {{output}}\"\n\n");
+        } else {
+            s += &format!("    shell: \"echo {name} > {{output}}\"\n\n");
         }
-        s += "    shell: \"touch {output}\"\n\n";
     }
     s
 }
 
-/// A dvc.yaml of a shape: late stages declare the param `late_k` of params.yaml. Each stage
-/// writes its own name, so that outputs differ.
+/// A dvc.yaml of a shape: late stages declare the param `late_k` of params.yaml and read it
+/// through DVC's templating (`${late_k}`).
 pub fn dvc_yaml(shape: &Shape) -> String {
     let mut d = String::from("stages:\n");
     for (name, after, late) in &shape.stages {
-        d += &format!("  {name}:\n    cmd: echo {name} > {name}.done\n");
+        let words = if *late {
+            format!("{name} ${{late_k}}")
+        } else {
+            name.clone()
+        };
+        d += &format!("  {name}:\n    cmd: echo {words} > {name}.done\n");
         if !after.is_empty() {
             d += "    deps:\n";
             for a in after {
@@ -144,6 +189,44 @@ pub fn ends(shape: &Shape) -> Vec<&str> {
 mod tests {
     use super::*;
 
+    /// The shell command each tool's file gives `stage`, with the tool's own spelling of
+    /// the output and the late param replaced by one spelling.
+    fn commands(text: &str, prefix: &str) -> Vec<String> {
+        text.lines()
+            .filter_map(|l| l.trim_start().strip_prefix(prefix))
+            .map(|c| {
+                c.trim_matches('"')
+                    .replace("{outputs.done}", "OUT")
+                    .replace("{output}", "OUT")
+                    .replace("$@", "OUT")
+                    .replace("{params.late_k}", "K")
+                    .replace("{params.k}", "K")
+                    .replace("$(LATE_K)", "K")
+                    .replace("${late_k}", "K")
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_tool_runs_the_same_shell_command_for_each_stage_of_the_six() {
+        let shape = six_stages();
+        let mut expected: Vec<String> = shape
+            .stages
+            .iter()
+            .map(|(n, _, late)| format!("echo {n}{} > OUT", if *late { " K" } else { "" }))
+            .collect();
+        let ours = commands(&pipeline_yaml(&shape), "run: ");
+        assert_eq!(ours, expected);
+        assert_eq!(commands(&makefile(&shape), "@"), expected);
+        assert_eq!(commands(&snakefile(&shape), "shell: "), expected);
+        // DVC names its output itself.
+        for e in &mut expected {
+            let name = e.split(' ').nth(1).unwrap().to_string();
+            *e = e.replace("OUT", &format!("{name}.done"));
+        }
+        assert_eq!(commands(&dvc_yaml(&shape), "cmd: "), expected);
+    }
+
     #[test]
     fn every_shape_has_the_same_stages_and_late_readers_in_each_tool() {
         for shape in [six_stages(), fan_out(5)] {
@@ -169,5 +252,8 @@ mod tests {
         }
         assert_eq!(ends(&six_stages()), vec!["model_b", "eval"]);
         assert_eq!(ends(&fan_out(3)), vec!["agg"]);
+        let fan = pipeline_yaml(&fan_out(3));
+        assert!(fan.contains("matrix: {trial: {range: [0, 3]}}"), "{fan}");
+        assert_eq!(fan.matches("uses: command").count(), 3);
     }
 }

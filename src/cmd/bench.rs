@@ -1,138 +1,125 @@
 //! `pipeline bench-engine`: measures the engine's overhead on generated pipelines of trivial
-//! stages in temp dirs, and the same shapes in the peers that are installed here: GNU make
-//! (an mtime-only floor), Snakemake and DVC. Every figure is measured in this run; a peer
-//! that is not on PATH is reported as "not installed", never given a number.
+//! `command` stages in temp dirs, and the same shapes, running the same shell commands, in
+//! the peers that are installed here: GNU make (an mtime-only floor), Snakemake and DVC,
+//! interleaved run by run. Every figure is measured in this run; a peer that is not on PATH
+//! is reported as "not installed", never given a number.
 //!
-//! Every figure is the wall time of a whole process (start-up included). The machine may be
-//! shared and noisy: read ranges, not single numbers. The measuring is `crate::bench`; this
-//! module parses the flags and prints the tables.
+//! Every figure is a whole process (start-up included). The machine may be shared and
+//! noisy: read ratios and CPU times, not single wall times. `--write-docs FILE` also
+//! rewrites the bench's section of the speed page. The measuring is `crate::bench`, the
+//! tables `crate::bench::report`; this module parses the flags and prints.
 
 use crate::Global;
-use crate::bench::shapes::{Shape, fan_out, six_stages};
-use crate::bench::{FORCE, NOOP, Peer, Rows, bench_peer, bench_pipeline, median, summary};
+use crate::bench::report::{Header, PEER_NOTES, replace_section, shape_table, utc_minutes};
+use crate::bench::shapes::{fan_out, six_stages};
+use crate::bench::{Peer, Runs, Tool, bench_shape};
 use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
+use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Repetitions per scenario (pipeline).
+    /// Repetitions per scenario (pipeline and make).
     #[arg(long, default_value_t = 7)]
     pub runs: usize,
-    /// Repetitions per scenario for the peers (Snakemake and DVC take seconds per run).
+    /// Repetitions per scenario for Snakemake and DVC (they take seconds per run).
     #[arg(long, default_value_t = 3)]
     pub peer_runs: usize,
-    /// Matrix size of the large sweep (pipeline only).
+    /// Matrix size of the large sweep (pipeline and make; 0: not measured).
     #[arg(long, default_value_t = 1200)]
     pub sweep: usize,
     /// Peers to measure beside pipeline (those not installed are reported as such).
     #[arg(long, value_delimiter = ',', default_value = "make,snakemake,dvc")]
     pub peers: Vec<Peer>,
+    /// Also replace the bench's section of this Markdown file (between its
+    /// `<!-- bench-engine: begin ... -->` and `<!-- bench-engine: end -->` lines) with the
+    /// tables, e.g. docs/speed.md.
+    #[arg(long, value_name = "FILE")]
+    pub write_docs: Option<PathBuf>,
+}
+
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split(' ').next().map(str::to_string))
+        .unwrap_or_else(|| "unknown".into())
 }
 
 pub fn main(_g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let exe = std::env::current_exe()
         .map_err(|e| CliError::failed(format!("cannot find the pipeline binary: {e}")))?;
-    let runs = a.runs.max(1);
-    let peer_runs = a.peer_runs.max(1);
-    let mut peers: Vec<(Peer, Option<String>)> = Vec::new();
-    for p in &a.peers {
-        if !peers.iter().any(|(q, _)| q == p) {
-            peers.push((*p, p.version()));
+    let runs = Runs {
+        fast: a.runs.max(1),
+        slow: a.peer_runs.max(1),
+    };
+    // Refuse a bad target before minutes of measuring.
+    let page = match &a.write_docs {
+        Some(f) => {
+            let text = std::fs::read_to_string(f)
+                .map_err(|e| CliError::failed(format!("cannot read {}: {e}", f.display())))?;
+            replace_section(&text, "")
+                .map_err(|e| CliError::failed(format!("{}: {e}", f.display())))?;
+            Some((f, text))
         }
-    }
-    print_header(runs, peer_runs, &peers);
-    let shapes = [
-        (six_stages(), true),
-        (fan_out(198), true),
-        (fan_out(a.sweep), false),
-    ];
-    for (shape, with_peers) in &shapes {
-        let (rows, per_stage) = bench_pipeline(&exe, shape, runs).map_err(CliError::Failed)?;
-        let mut columns: Vec<(String, Option<Rows>)> = Vec::new();
-        if *with_peers {
-            for (p, v) in &peers {
-                let measured = match v {
-                    None => None,
-                    Some(_) => Some(
-                        bench_peer(*p, shape, peer_runs)
-                            .map_err(|e| CliError::failed(format!("{}: {e}", p.title())))?,
-                    ),
-                };
-                columns.push((p.title().to_string(), measured));
+        None => None,
+    };
+    let mut tools = vec![Tool::Pipeline(exe)];
+    let (mut installed, mut missing, mut lines) = (Vec::new(), Vec::new(), Vec::new());
+    for p in &a.peers {
+        if installed.contains(p) || missing.contains(&p.title()) {
+            continue;
+        }
+        match p.version() {
+            Some(v) => {
+                lines.push(format!("{}: {v}", p.title()));
+                installed.push(*p);
+                tools.push(Tool::Peer(*p));
+            }
+            None => {
+                lines.push(format!(
+                    "{}: not installed (`{}` is not on PATH)",
+                    p.title(),
+                    p.program()
+                ));
+                missing.push(p.title());
             }
         }
-        print_shape(shape, &rows, per_stage, &columns);
     }
-    println!(
-        "make is an mtime-only floor: its status is `make -q`, and reverting a param rebuilds. \
-         Snakemake: `--cores 1`, status `--dry-run`, the param through `--config`. DVC: \
-         `init --no-scm`, `repro -q`, status `status -q`, the param in params.yaml."
-    );
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let load_before = load();
+    let mut shapes = vec![six_stages(), fan_out(198)];
+    if a.sweep > 0 {
+        shapes.push(fan_out(a.sweep));
+    }
+    let mut tables = String::new();
+    for shape in &shapes {
+        let subjects = bench_shape(&tools, shape, runs).map_err(CliError::Failed)?;
+        let t = shape_table(shape, &subjects, &missing);
+        println!("{t}");
+        tables += &t;
+        tables += "\n";
+    }
+    let header = Header {
+        started: utc_minutes(started),
+        load_before,
+        load_after: load(),
+        runs,
+        command: std::iter::once("pipeline".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
+        peers: lines,
+    };
+    println!("{}\n{PEER_NOTES}", header.render());
+    if let Some((f, text)) = page {
+        let section = format!("{}\n{tables}{PEER_NOTES}", header.render());
+        let new = replace_section(&text, &section).map_err(CliError::Failed)?;
+        engine::base::atomic::write_beside(f, new.as_bytes())
+            .map_err(|e| CliError::failed(e.to_string()))?;
+        println!("wrote the bench-engine section of {}", f.display());
+    }
     Ok(Outcome::Success)
-}
-
-/// What is measured, on what load, and which peers are installed.
-fn print_header(runs: usize, peer_runs: usize, peers: &[(Peer, Option<String>)]) {
-    println!(
-        "pipeline bench-engine: wall ms per process, median (min–max) of {runs} runs for pipeline \
-         and {peer_runs} for the peers, all measured now on this machine (load {}); trivial stages\n",
-        std::fs::read_to_string("/proc/loadavg")
-            .ok()
-            .and_then(|l| l.split(' ').next().map(str::to_string))
-            .unwrap_or_else(|| "unknown".into())
-    );
-    for (p, v) in peers {
-        match v {
-            Some(v) => println!("- {}: {v}", p.title()),
-            None => println!(
-                "- {}: not installed (`{}` is not on PATH)",
-                p.title(),
-                p.program()
-            ),
-        }
-    }
-    println!();
-}
-
-/// One shape's table (a column per peer) and its per-stage overheads.
-fn print_shape(shape: &Shape, rows: &Rows, per_stage: f64, columns: &[(String, Option<Rows>)]) {
-    println!("## {}\n", shape.title);
-    let mut head = String::from("| scenario | pipeline (ms) |");
-    let mut rule = String::from("|---|---|");
-    for (t, _) in columns {
-        head += &format!(" {t} (ms) |");
-        rule += "---|";
-    }
-    println!("{head}\n{rule}");
-    for (scenario, ms) in rows {
-        let mut line = format!("| {scenario} | {} |", summary(ms));
-        for (_, col) in columns {
-            let cell = match col {
-                None => "not installed".to_string(),
-                Some(r) => r
-                    .iter()
-                    .find(|x| x.0 == *scenario)
-                    .map(|x| summary(&x.1))
-                    .unwrap_or_else(|| "–".into()),
-            };
-            line += &format!(" {cell} |");
-        }
-        println!("{line}");
-    }
-    println!(
-        "\noverhead per executed trivial stage (forced -j1 run minus the planned no-op, per stage): pipeline {:.3} ms{}\n",
-        per_stage,
-        columns
-            .iter()
-            .filter_map(|(t, c)| {
-                let r = c.as_ref()?;
-                let f = median(&r.iter().find(|x| x.0 == FORCE)?.1);
-                let n = median(&r.iter().find(|x| x.0 == NOOP)?.1);
-                Some(format!(
-                    "; {t} {:.3} ms",
-                    (f - n) / shape.stages.len() as f64
-                ))
-            })
-            .collect::<String>()
-    );
 }

@@ -301,9 +301,10 @@ fn status_is_replayed_only_while_everything_is_up_to_date() {
 }
 
 #[test]
-fn a_command_stage_never_writes_a_record() {
-    // Its program is resolved on PATH and hashed at plan time: a plan that reads the
-    // machine is never skipped.
+fn a_command_stage_is_replayed_until_a_variable_it_reads_changes() {
+    // Its program is resolved on PATH at plan time and the variables under `env:` enter its
+    // key: the record holds both as facts (the program file's stat identity, the earlier
+    // PATH directories still without it, the variables' values).
     let ws = workspace(
         r#"version: 1
 seed: 1
@@ -313,17 +314,31 @@ stages:
     run: cp {inputs.src} {outputs.out}
     inputs: {src: data/in.txt}
     outputs: {out: out.txt}
+    params: {env: [NOOP_TEST_VAR]}
 "#,
     );
     ws.write("data/in.txt", "hello\n");
-    ws.ok(&["run"]);
+    let with_var = |args: &[&str], value: &str| {
+        let r = Run::of(
+            ws.cmd(args)
+                .env("PIPELINE_TIMINGS", "1")
+                .env("NOOP_TEST_VAR", value),
+        )
+        .expect_code(0, format_args!("pipeline {args:?}"));
+        (r.stderr.contains("timing: no-op: check facts"), r)
+    };
+    with_var(&["run"], "a");
     backdate(&ws);
-    let (_, replayed) = timed(&ws, &["run"], 0);
-    assert!(!replayed);
-    let (r, replayed) = timed(&ws, &["--json", "run"], 0);
-    assert!(!replayed);
+    let (replayed, _) = with_var(&["run"], "a");
+    assert!(!replayed, "the first no-op rerun plans in full");
+    assert!(ws.file("artifacts/noop/pipeline.run.json").is_file());
+    let (replayed, r) = with_var(&["--json", "run"], "a");
+    assert!(replayed, "{}", r.stderr);
     assert_eq!(r.json()["executed"], 0);
-    assert!(!ws.file("artifacts/noop/pipeline.run.json").exists());
+    // Another value of the variable: planned, and the stage runs again.
+    let (replayed, r) = with_var(&["--json", "run"], "b");
+    assert!(!replayed, "{}", r.stderr);
+    assert_eq!(r.json()["executed"], 1);
 }
 
 #[test]

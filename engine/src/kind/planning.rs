@@ -12,6 +12,39 @@ use crate::base::pos::Pos;
 use serde_json::{Map, Value};
 use std::path::{Path, PathBuf};
 
+/// A fact about the environment that planning an instance rested on
+/// ([`PlanHook::environment_facts`]).
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+pub enum EnvFact {
+    /// No file at this path: a directory searched for a program before the one it was
+    /// found in (a file appearing there would be run instead).
+    NoFile(PathBuf),
+    /// A variable whose value (its digest; None: unset) entered the plan.
+    Var {
+        name: String,
+        value: Option<crate::base::canonical::Digest>,
+    },
+}
+
+impl EnvFact {
+    /// The variable `name` as it is now.
+    pub fn var(name: &str) -> EnvFact {
+        use std::os::unix::ffi::OsStrExt;
+        EnvFact::Var {
+            name: name.to_string(),
+            value: std::env::var_os(name).map(|v| crate::base::canonical::Digest::of(v.as_bytes())),
+        }
+    }
+
+    /// Whether the fact holds now.
+    pub fn holds(&self) -> bool {
+        match self {
+            EnvFact::NoFile(p) => !p.is_file(),
+            EnvFact::Var { name, .. } => EnvFact::var(name) == *self,
+        }
+    }
+}
+
 /// One `key: value` entry of a stage's declaration, with where key and value were written.
 #[derive(Debug, Clone, Copy)]
 pub struct DeclEntry<'a, V> {
@@ -129,9 +162,20 @@ pub trait PlanHook: Send + Sync {
         base: &Path,
     ) -> Result<Vec<(String, PathBuf)>, DeclError>;
     /// Whether planning a stage of this kind reads the environment (the `PATH`, variables),
-    /// so that no no-op record may stand for a plan that has one.
+    /// so that no no-op record may stand for a plan that has one, unless the kind says
+    /// what it read ([`PlanHook::environment_facts`]).
     fn reads_environment(&self) -> bool {
         false
+    }
+    /// What planning an instance with `params` read from the environment, as facts a no-op
+    /// record re-checks before it replays ([`EnvFact`]); None when that cannot be said in
+    /// such facts, and then no record stands for the plan. The files it found are implicit
+    /// inputs ([`PlanHook::implicit_inputs`]), whose stat identities the record checks
+    /// anyway. The default: nothing, unless the kind [reads the
+    /// environment](PlanHook::reads_environment).
+    fn environment_facts(&self, params: &Value, base: &Path) -> Option<Vec<EnvFact>> {
+        let _ = (params, base);
+        (!self.reads_environment()).then(Vec::new)
     }
     /// The kind that runs one instance away from its pipeline file (a cluster worker reads
     /// only the job file): rebuilt from the instance's params and its inputs as (name, number

@@ -31,15 +31,21 @@
 //! Replaying reads neither the stat cache nor any content but the pipeline file's, the
 //! lock's and the record's.
 //!
+//! - what planning read from the environment ([`crate::kind::planning::PlanHook::environment_facts`]): a `command`
+//!   stage's program, found on the fixed `PATH` (the directories searched before its own
+//!   must still lack it; the program itself is an input file), and the variables listed
+//!   under `env:` (their values' digests).
+//!
 //! Anything else takes the ordinary path, which writes a fresh record if it ends as a no-op:
-//! an experiment, `--force`, a remote, a cluster executor, and a plan that reads the
-//! environment (a `command` stage resolves its program on `PATH` and hashes the variables
-//! listed under `env:`), for which no record is written at all. A fact that no longer holds
+//! an experiment, `--force`, a remote, a cluster executor, and a plan whose environment a
+//! kind cannot state as facts (a `command` stage with a `venv:`, whose packages are read
+//! from its directories), for which no record is written at all. A fact that no longer holds
 //! costs only the check; the record never decides what is computed, only that nothing is.
 
 use crate::base::canonical::Digest;
 use crate::base::events::{EventKind, EventSink, RunEvent};
 use crate::exec::InstanceResult;
+use crate::kind::planning::EnvFact;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
@@ -56,7 +62,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Bumped whenever what a record holds, or how it is checked, changes.
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 
 /// The command a record replays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -156,6 +162,8 @@ struct Facts {
     /// had verified it at.
     objects: Vec<(Digest, StatKey)>,
     results: Vec<ResultFact>,
+    /// What planning read from the environment (see [`crate::kind::planning::PlanHook::environment_facts`]).
+    environment: Vec<EnvFact>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -195,16 +203,27 @@ struct StatusNoop<R> {
     report: R,
 }
 
-/// Whether a plan may be replayed at all: one with a stage whose planning reads the
-/// environment (a `command` stage) may not, nor one reading a directory or glob (a file
+/// Whether a plan may be replayed at all: not one reading a directory or glob (a file
 /// changed inside a directory leaves the directory's stat identity as it was).
 fn replayable(plan: &Plan) -> bool {
-    plan.stages
+    crate::plan::inputs::file_inputs(plan, &(0..plan.stages.len()).collect::<Vec<_>>())
         .iter()
-        .all(|s| !s.kind.planning().is_some_and(|h| h.reads_environment()))
-        && crate::plan::inputs::file_inputs(plan, &(0..plan.stages.len()).collect::<Vec<_>>())
-            .iter()
-            .all(|f| !crate::store::tree::is_tree_path(&f.path))
+        .all(|f| !crate::store::tree::is_tree_path(&f.path))
+}
+
+/// What planning read from the environment, over every instance (sorted, each fact once);
+/// None when a stage's kind cannot say it in facts (a `command` stage with a `venv:`), or
+/// when a fact no longer holds.
+fn environment(plan: &Plan) -> Option<Vec<EnvFact>> {
+    let mut facts = Vec::new();
+    for inst in &plan.instances {
+        if let Some(hook) = plan.stages[inst.stage].kind.planning() {
+            facts.extend(hook.environment_facts(&inst.params, &plan.base)?);
+        }
+    }
+    facts.sort();
+    facts.dedup();
+    facts.iter().all(EnvFact::holds).then_some(facts)
 }
 
 impl Facts {
@@ -223,6 +242,9 @@ impl Facts {
         if !replayable(plan) {
             return Ok(None);
         }
+        let Some(environment) = environment(plan) else {
+            return Ok(None);
+        };
         let mut file_facts = Vec::with_capacity(files.len());
         for path in files.keys() {
             let Some(stat) = StatKey::of_path(path).filter(|s| !s.is_racy()) else {
@@ -285,6 +307,7 @@ impl Facts {
             entries,
             objects: object_facts,
             results: wanted,
+            environment,
         }))
     }
 
@@ -321,7 +344,12 @@ impl Facts {
                 |dir, (d, st)| dir.stat(&Store::object_rel(d)) == Some(*st),
             )
         };
-        lock_ok && files_ok() && results_ok() && entries_ok() && objects_ok()
+        lock_ok
+            && files_ok()
+            && results_ok()
+            && self.environment.iter().all(EnvFact::holds)
+            && entries_ok()
+            && objects_ok()
     }
 }
 

@@ -17,6 +17,9 @@ use std::time::Instant;
 /// The largest output a `command` stage may write (outputs are held in memory).
 pub const MAX_OUTPUT_BYTES: u64 = 4 << 30;
 
+/// How much of an output is read between two looks at the deadline.
+const READ_CHUNK: u64 = 1 << 20;
+
 /// How many entries under `outputs/` are looked at before the stage fails.
 const MAX_ENTRIES: usize = 10_000;
 
@@ -126,17 +129,19 @@ fn read_output(path: &Path, deadline: Instant) -> Result<Vec<u8>, Unreadable> {
             meta.len()
         )));
     }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    let mut chunk = vec![0u8; 1 << 20];
+    // Read straight into the vector, a chunk at a time so the deadline is checked between
+    // chunks: no zeroed buffer to fill and copy (for the small outputs of most stages, its
+    // pages were most of the cost of reading).
+    let mut bytes = Vec::with_capacity(meta.len() as usize + 1);
     loop {
         if Instant::now() >= deadline {
             return Err(Unreadable::Refused(
                 "was still being read at the stage's timeout".into(),
             ));
         }
-        match f.read(&mut chunk) {
+        match (&mut f).take(READ_CHUNK).read_to_end(&mut bytes) {
             Ok(0) => break,
-            Ok(n) => bytes.extend_from_slice(&chunk[..n]),
+            Ok(_) => {}
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) => return Err(Unreadable::Refused(format!("cannot be read ({e})"))),
         }

@@ -11,7 +11,7 @@ use super::{CommandKind, FIXED_PATH, PROGRAM_INPUT, env_digest, tree};
 use crate::base::names::{is_identifier, is_plain_file_name};
 use crate::kind::METRICS_OUTPUT;
 use crate::kind::StageKind;
-use crate::kind::planning::{DeclError, PlanHook, StageDecl, Substitute};
+use crate::kind::planning::{DeclError, EnvFact, PlanHook, StageDecl, Substitute};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -192,6 +192,33 @@ impl PlanHook for CommandPlanning {
     fn reads_environment(&self) -> bool {
         true
     }
+
+    /// The directories of the fixed `PATH` searched before the program's (none may gain
+    /// it) and the variables under `env:`; a `venv:` is not said in facts (its packages are
+    /// read from its directories), so a plan with one gets no no-op record.
+    fn environment_facts(&self, params: &Value, base: &Path) -> Option<Vec<EnvFact>> {
+        if params.get("venv").is_some_and(|v| !v.is_null()) {
+            return None;
+        }
+        let run = params["run"].as_str()?;
+        let shell = params["shell"].as_bool().unwrap_or(false);
+        let name = program_word(run, shell).ok()?;
+        let program = resolve_program_in(run, shell, base, &[]).ok()?;
+        let mut facts = Vec::new();
+        if !name.contains('/') {
+            for dir in FIXED_PATH.split(':') {
+                let p = Path::new(dir).join(&name);
+                if p == program {
+                    break;
+                }
+                facts.push(EnvFact::NoFile(p));
+            }
+        }
+        if let Some(Value::Object(env)) = params.get("env") {
+            facts.extend(env.keys().map(|n| EnvFact::var(n)));
+        }
+        Some(facts)
+    }
 }
 
 /// The `env:` param (a list of variable names) as name → digest of the value now (null:
@@ -232,6 +259,15 @@ pub fn resolve_program(run: &str, shell: bool, base: &Path) -> Result<PathBuf, S
     resolve_program_in(run, shell, base, &[])
 }
 
+/// The program of a command line as written: its first word, or `sh` with `shell: true`.
+fn program_word(run: &str, shell: bool) -> Result<String, String> {
+    Ok(if shell {
+        "sh".to_string()
+    } else {
+        split_words(run)?.remove(0)
+    })
+}
+
 /// [`resolve_program`], looking in the directories `first` before [`FIXED_PATH`].
 pub fn resolve_program_in(
     run: &str,
@@ -239,11 +275,7 @@ pub fn resolve_program_in(
     base: &Path,
     first: &[PathBuf],
 ) -> Result<PathBuf, String> {
-    let program = if shell {
-        "sh".to_string()
-    } else {
-        split_words(run)?.remove(0)
-    };
+    let program = program_word(run, shell)?;
     if program.contains('{') {
         return Err(format!(
             "the program `{program}` cannot be a placeholder: name it, and pass the script as an input"
@@ -272,4 +304,37 @@ pub fn resolve_program_in(
     Err(format!(
         "program `{program}` not found on PATH ({FIXED_PATH}); install it or name it by its path"
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_environment_facts_are_the_path_before_the_program_and_the_variables() {
+        let params = serde_json::json!({"run": "sh -c true", "env": {"SOME_VAR": null}});
+        let facts = CommandPlanning
+            .environment_facts(&params, Path::new("/"))
+            .unwrap();
+        let found = resolve_program("sh", false, Path::new("/")).unwrap();
+        let before: Vec<EnvFact> = FIXED_PATH
+            .split(':')
+            .map(|d| Path::new(d).join("sh"))
+            .take_while(|p| *p != found)
+            .map(EnvFact::NoFile)
+            .collect();
+        assert_eq!(facts[..before.len()], before[..]);
+        assert_eq!(facts[before.len()..], [EnvFact::var("SOME_VAR")]);
+        assert!(facts.iter().all(EnvFact::holds));
+        // A file where the search would now find first: the fact fails.
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("sh"), "").unwrap();
+        assert!(!EnvFact::NoFile(dir.path().join("sh")).holds());
+        let venv =
+            serde_json::json!({"run": "python3 x.py", "venv": {"path": ".venv", "packages": "d"}});
+        assert_eq!(
+            CommandPlanning.environment_facts(&venv, Path::new("/")),
+            None
+        );
+    }
 }

@@ -38,7 +38,9 @@ pub(super) fn command(
     program: &str,
     args: &[String],
 ) -> Result<std::process::Command, StageError> {
-    let mut cmd = std::process::Command::new(program);
+    let mut cmd = std::process::Command::new(planned_program(ctx, program));
+    // `$0` / argv[0] stays the name as written.
+    std::os::unix::process::CommandExt::arg0(&mut cmd, program);
     cmd.args(args)
         .current_dir(root)
         .env_clear()
@@ -62,6 +64,36 @@ pub(super) fn command(
     super::env::apply(ctx, p, &mut cmd)?;
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     Ok(cmd)
+}
+
+/// The file a bare program name (`sh`, `python3`) runs: the one the plan found on the
+/// child's `PATH` and hashed as the [`PROGRAM_INPUT`](super::PROGRAM_INPUT) input. Naming it
+/// by its path runs the same file the child's own `PATH` search would, without that search
+/// (an `execve` per directory before it), and lets the standard library start the child with
+/// `posix_spawn` (a vfork) instead of `fork`: with a `PATH` of its own and a bare name, it
+/// must fork to search. A name with a `/` is left as written (it is relative to the scratch
+/// directory, which holds the stage's copy of the script).
+fn planned_program<'a>(ctx: &'a StageContext<'_>, program: &'a str) -> &'a str {
+    if program.contains('/') {
+        return program;
+    }
+    match ctx.input_source(super::PROGRAM_INPUT) {
+        Some(planned)
+            if Path::new(planned).is_absolute()
+                && Path::new(planned).file_name() == Some(std::ffi::OsStr::new(program))
+                && is_executable(Path::new(planned)) =>
+        {
+            planned
+        }
+        _ => program,
+    }
+}
+
+/// Whether `path` is a file with an execute bit (one the `PATH` search would run; it
+/// passes over one without).
+fn is_executable(path: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
 /// How a child ended: its status (None: killed at its timeout) and the tails of its output.
