@@ -247,14 +247,21 @@ impl Subject {
         Ok(match scenario {
             Scenario::First => a(&["-q", "run", "-j", "1"]),
             Scenario::NoopPlanned | Scenario::StatusPlanned => {
-                // Without the no-op records: the first rerun after any change, which plans.
-                let records = self.dir.path().join("artifacts").join("noop");
-                let _ = std::fs::remove_dir_all(&records);
-                a(if scenario == Scenario::NoopPlanned {
-                    &["-q", "run"]
+                // Without its no-op record (the other command's is kept): the first rerun
+                // after any change, which plans.
+                let command = if scenario == Scenario::NoopPlanned {
+                    "run"
                 } else {
-                    &["-q", "status"]
-                })
+                    "status"
+                };
+                let record = self
+                    .dir
+                    .path()
+                    .join("artifacts")
+                    .join("noop")
+                    .join(format!("pipeline.{command}.json"));
+                let _ = std::fs::remove_file(&record);
+                a(&["-q", command])
             }
             Scenario::Noop => a(&["-q", "run"]),
             Scenario::Status => a(&["-q", "status"]),
@@ -328,7 +335,8 @@ pub struct Runs {
 }
 
 /// Every tool on `shape`, interleaved: the first runs one after the other, then each round
-/// runs each scenario in every tool in turn, then the forced runs (at most 3) likewise.
+/// (after a pause of 2.1 s) runs each scenario in every tool in turn, then the forced runs
+/// (at most 3) likewise.
 pub fn bench_shape(tools: &[Tool], shape: &Shape, runs: Runs) -> Result<Vec<Subject>, String> {
     let mut subjects = tools
         .iter()
@@ -341,10 +349,11 @@ pub fn bench_shape(tools: &[Tool], shape: &Shape, runs: Runs) -> Result<Vec<Subj
     for s in &mut subjects {
         s.step(Scenario::First, 0)?;
     }
-    // A result younger than two seconds is not trusted by its stat identity, so a no-op
-    // rerun right after the first run would not write its no-op record.
-    std::thread::sleep(std::time::Duration::from_millis(2100));
     for r in 0..runs.fast {
+        // A result younger than two seconds is not trusted by its stat identity, so a no-op
+        // rerun right after the first run, or after the last round's param change and
+        // revert (which publish results), would not write its no-op record.
+        std::thread::sleep(std::time::Duration::from_millis(2100));
         for scenario in ROUND {
             for s in subjects.iter_mut().filter(|s| in_round(s, r)) {
                 s.step(scenario, r)?;
