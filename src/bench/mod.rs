@@ -286,6 +286,9 @@ impl Subject {
     }
 }
 
+/// A tool's arguments and the exit codes that are not failures.
+type Invocation = (Vec<String>, &'static [i32]);
+
 /// A peer's arguments for `scenario` (None: it has no such form) and the exit codes that
 /// are not failures; the param change and its revert rewrite the peer's param file first.
 fn peer_args(
@@ -293,7 +296,7 @@ fn peer_args(
     d: &Path,
     scenario: Scenario,
     k: usize,
-) -> Result<Option<(Vec<String>, &'static [i32])>, String> {
+) -> Result<Option<Invocation>, String> {
     use Scenario::*;
     if matches!(scenario, NoopPlanned | StatusPlanned) {
         return Ok(None);
