@@ -403,6 +403,146 @@ stages:
         y: params.steps
         aggregate: mean
         title: "Fig. 7: P(goal from (Box, ball)) of the learned policy, mean over delta"
+  # Fig. 9 under the three mappings and against gamma, delta and the chain length: the sweeps'
+  # members run Fig. 9 with fewer trials (see the sweeps' `set` below).
+  mapping_fig9:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.mapping_sensitivity.fig9.metrics
+    params:
+      sweep: mapping_sensitivity
+      points: ${experiments.mapping_sensitivity.points}
+      stage: fig9
+      about: >-
+        Fig. 9 (uniform recognition errors) under the same three mappings: the worst mean
+        percentage of wrong actions at the error rates 0, 5, 10 and 15 %, 20 trials per rate
+        (the main Fig. 9 has 100; 20 keep the sweep's 240 trials at a fifth of it). The
+        target is 2 %.
+      columns: [worst_mean_within]
+      heatmap:
+        metric: worst_mean_within
+        x: params.task
+        aggregate: mean
+        title: "Fig. 9: worst mean % wrong at rates <= 15 %, per mapping"
+  birl_fig9:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.birl_sensitivity.fig9.metrics
+    params:
+      sweep: birl_sensitivity
+      points: ${experiments.birl_sensitivity.points}
+      stage: fig9
+      about: >-
+        Fig. 9 (uniform recognition errors) under the same combinations: the worst mean
+        percentage of wrong actions at the error rates 10 and 15 % (where the default run's
+        means are largest; at 0 and 5 % they are 0.00), 20 trials per rate, so 40 trials
+        per member and 720 in all (the main Fig. 9 has 1,100). The target is 2 %.
+      columns: [worst_mean_within]
+      heatmap:
+        metric: worst_mean_within
+        x: params.gamma
+        y: params.steps
+        aggregate: max
+        title: "Fig. 9: worst mean % wrong at 10-15 %, max over delta"
+  # ------------------------------------------------- robustness over robots (beyond the paper)
+  # The recognition band and Fig. 9's target at 20 pipeline seeds: each seed is another
+  # simulated robot (its own trials, network, recognition and model); the sweep `robots`.
+  robots:
+    uses: robustness
+    inputs:
+      metrics:
+        - experiments.robots.recognition.metrics
+        - experiments.robots.fig9.metrics
+    params:
+      sweep: robots
+      points: ${experiments.robots.points}
+      key: seed
+      about: >-
+        Seed 2007 is one simulated robot. Each member of the sweep `robots` reruns the
+        pipeline at another pipeline seed (1 to 20): its own 254 trials, network, external-view
+        recognition (3,000 demonstrations per action) and world model, and Fig. 9 under
+        uniform errors at the rates 0, 5, 10 and 15 % with 20 trials per rate (the main
+        Fig. 9 has 100; 20 keep the sweep's 1,600 trials near the main Fig. 9's cost).
+      criteria:
+        - label: "recognition: every action's external-view error in 10-15 % (effects and object)"
+          metrics: [external_view.effects_and_object.grasp, external_view.effects_and_object.tap, external_view.effects_and_object.touch]
+          at_least: 0.10
+          at_most: 0.15
+        - label: "recognition: the same from the effects alone"
+          metrics: [external_view.effects.grasp, external_view.effects.tap, external_view.effects.touch]
+          at_least: 0.10
+          at_most: 0.15
+        - label: "Fig. 9: mean wrong actions <= 2 % at every rate <= 15 % (uniform errors)"
+          metrics: [worst_mean_within]
+          at_most: 2
+  # --------------------------------------------------------------- limits (beyond the paper)
+  # Several states left out at once, on the extracted model and on a model with no knowledge
+  # of the objects (the ablation of the affordances).
+  held_out:
+    uses: held_out
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      sizes: [0, 1, 2, 3, 5]
+      subsets: 15
+      seeds: 3
+  # The shipped three-slot task (datasets/three-slots/): its world model from the same
+  # network, Table I and Fig. 9 on it.
+  transitions_3:
+    uses: extract_transitions
+    inputs:
+      network: affordances.network
+      task: datasets/three-slots/task.yaml
+    params:
+      projection: qp
+  table1_3:
+    uses: table1
+    inputs:
+      tensor: transitions_3.tensor
+      task: datasets/three-slots/task.yaml
+      demos: datasets/three-slots/demos.yaml
+    params:
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+      seeds: ${params.seeds}
+  fig9_trial_3:
+    uses: fig9_trial
+    matrix:
+      error_rate: [0.0, 0.05, 0.1, 0.15]
+      trial: {range: [0, 10]}
+    inputs:
+      tensor: transitions_3.tensor
+      task: datasets/three-slots/task.yaml
+      demos: datasets/three-slots/demos.yaml
+    params:
+      error_rate: ${matrix.error_rate}
+      trial: ${matrix.trial}
+      policies: 3                  # 3 policies x 63 states = 189 pairs
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  fig9_3:
+    uses: fig9
+    inputs:
+      trials: fig9_trial_3.result
+    params:
+      target_percent: 2
+      target_max_rate: 0.15
   report:
     uses: report
     inputs:
@@ -447,6 +587,15 @@ stages:
       mapping_fig7: mapping_fig7.markdown
       birl_table1: birl_table1.markdown
       birl_fig7: birl_fig7.markdown
+      mapping_fig9: mapping_fig9.markdown
+      birl_fig9: birl_fig9.markdown
+      robots: robots.markdown
+      robots_summary: robots.summary
+      held_out: held_out.markdown
+      three_slots_table1: table1_3.markdown
+      three_slots_table1_summary: table1_3.summary
+      three_slots_fig9: fig9_3.markdown
+      three_slots_fig9_summary: fig9_3.summary
 
 # Sweeps (`pipeline exp run NAME`, `pipeline exp show NAME`): every combination of the grid
 # is a member experiment, the pipeline run with those overrides, kept under
@@ -470,13 +619,35 @@ experiments:
         - datasets/recycling/task.yaml
         - datasets/recycling/task-displaced-stays.yaml
         - datasets/recycling/task-ball-put-back.yaml
-    # Fig. 9 is left out: 1,100 BIRL trials per member would double the run.
-    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]
+    # Fig. 9 with 20 trials per rate <= 15 % (1,100 per member would double the run).
+    set:
+      fig9_trial.matrix.error_rate: [0.0, 0.05, 0.1, 0.15]
+      fig9_trial.matrix.trial: {range: [0, 20]}
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success, fig9.worst_mean_within]
   birl_sensitivity:
     doc: Table I and Fig. 7 against the discount, the reward grid step and the chain length
     grid:
       params.gamma: [0.5, 0.9, 0.99]
       params.delta: [0.05, 0.1, 0.5]
       params.steps: [300, 3000]
-    # Fig. 9 is left out: 1,100 BIRL trials per member would be 18 times Fig. 9's cost.
-    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]
+    # Fig. 9 at the rates 10 and 15 % with 20 trials each (1,100 per member would be 18
+    # times Fig. 9's cost).
+    set:
+      fig9_trial.matrix.error_rate: [0.1, 0.15]
+      fig9_trial.matrix.trial: {range: [0, 20]}
+    metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success, fig9.worst_mean_within]
+  robots:
+    doc: the recognition band and Fig. 9's target at 20 pipeline seeds (20 simulated robots)
+    grid:
+      seed: {range: [1, 21]}
+    set:
+      fig9_trial.matrix.error_rate: [0.0, 0.05, 0.1, 0.15]
+      fig9_trial.matrix.trial: {range: [0, 20]}
+    metrics:
+      - recognition.external_view.effects_and_object.grasp
+      - recognition.external_view.effects_and_object.tap
+      - recognition.external_view.effects_and_object.touch
+      - recognition.external_view.effects.grasp
+      - recognition.external_view.effects.tap
+      - recognition.external_view.effects.touch
+      - fig9.worst_mean_within

@@ -35,6 +35,14 @@ pub const EMBEDDED: &[(&str, &str)] = &[
         include_str!("../../datasets/recycling/task-ball-put-back.yaml"),
     ),
     (
+        "datasets/three-slots/task.yaml",
+        include_str!("../../datasets/three-slots/task.yaml"),
+    ),
+    (
+        "datasets/three-slots/demos.yaml",
+        include_str!("../../datasets/three-slots/demos.yaml"),
+    ),
+    (
         "datasets/paper/results.yaml",
         include_str!("../../datasets/paper/results.yaml"),
     ),

@@ -44,11 +44,13 @@ pub const KIND_CRATES: &[(&str, &[&str])] = &[
     ("fig9_models", &["figures"]),
     ("imitate", &["irl", "taskmodel", "figures"]),
     ("undemonstrated", &["irl", "taskmodel", "figures"]),
+    ("held_out", &["irl", "taskmodel", "figures"]),
     ("experimentation_run", &["irl", "taskmodel", "figures"]),
     ("experimentation", &["figures"]),
     ("fig7", &["taskmodel", "figures", "archive"]),
     ("report", &["figures"]),
     ("sweep_summary", &["figures"]),
+    ("robustness", &["figures"]),
 ];
 
 include!(concat!(env!("OUT_DIR"), "/code_digests.rs"));

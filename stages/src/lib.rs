@@ -11,6 +11,8 @@
 //!   JSON summary; a drawing as SVG and PNG), each as its spec and its writer.
 //! * [`sweep`]: summaries of a sweep's members (tables and heat maps over grid keys), for the
 //!   report and `pipeline exp plot`.
+//! * [`robustness`]: a sweep's members counted against criteria on their metrics, with
+//!   intervals (the headline's robustness over pipeline seeds).
 
 pub mod affordance;
 pub mod code;
@@ -20,6 +22,7 @@ pub mod limits;
 pub mod outputs;
 pub mod pairs;
 pub mod recording;
+pub mod robustness;
 pub mod sweep;
 pub mod task;
 
@@ -31,7 +34,7 @@ pub fn register(reg: &mut Registry) {
     use affordance::{demonstrations, discretize, import, learn, recognition};
     use affordance::{recognition_sweep, simulate, update};
     use task::{experimentation, extract, fig7, fig9, fig9_models, imitate};
-    use task::{report, table1, undemonstrated};
+    use task::{held_out, report, table1, undemonstrated};
     // The first half: trials, the affordance network, recognition, demonstrations.
     reg.register_stage(simulate::SimulateTrials);
     reg.register_stage(discretize::Discretize);
@@ -52,10 +55,12 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(fig9_models::Fig9Models);
     reg.register_stage(imitate::Imitate);
     reg.register_stage(undemonstrated::Undemonstrated);
+    reg.register_stage(held_out::HeldOut);
     reg.register_stage(experimentation::ExperimentationRun);
     reg.register_stage(experimentation::Experimentation);
     reg.register_stage(report::Report);
     reg.register_stage(sweep::SweepSummary);
+    reg.register_stage(robustness::Robustness);
     // Every kind's code digest (build.rs): a change of the code a kind runs changes its keys.
     for name in reg.names() {
         if let Some(code) = code::of(name) {

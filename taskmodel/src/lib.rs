@@ -20,6 +20,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod ablation;
 pub mod demos;
 pub mod extract;
 pub mod outcome;
@@ -31,6 +32,7 @@ pub mod task;
 pub mod tensor;
 pub mod world;
 
+pub use ablation::{uniform_outcome_model, uniform_outcome_table};
 pub use demos::{
     ActionSets, ColumnKind, DemoColumn, DemoError, DemoRow, DemoTable, ErrorModel, NoisyPair,
     PolicyScore,

@@ -14,6 +14,8 @@ const FILES: &[&str] = &[
     "datasets/recycling/demos.yaml",
     "datasets/recycling/task-displaced-stays.yaml",
     "datasets/recycling/task-ball-put-back.yaml",
+    "datasets/three-slots/task.yaml",
+    "datasets/three-slots/demos.yaml",
     "datasets/paper/results.yaml",
 ];
 

@@ -11,6 +11,7 @@
 //! | `fig9_models` | Fig. 9 under the uniform and the confusion error model, one plot and one table |
 //! | `imitate` | the end-to-end experiment: pairs recognised from the simulated demonstrator → BIRL → policy |
 //! | `undemonstrated` | each demonstrated state left out in turn: what is learned there, optimal or not, over seeds |
+//! | `held_out` | several states left out at once, on the extracted model and on one with no knowledge of the objects |
 //! | `experimentation_run` | BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning |
 //! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
@@ -25,9 +26,11 @@ pub mod extract;
 pub mod fig7;
 pub mod fig9;
 pub mod fig9_models;
+pub mod held_out;
 pub mod imitate;
 pub mod paper;
 pub mod provenance;
 pub mod report;
+mod report_limits;
 pub mod table1;
 pub mod undemonstrated;

@@ -3,7 +3,9 @@
 //! its sensitivity to the calibrated viewpoint, the extracted world model (outcome table and
 //! Fig. 6), Table I (and, when connected, its sweep over η, refine_map and pipeline seed),
 //! the undemonstrated states, Fig. 7, Fig. 9 under both error models, the end-to-end
-//! experiment and experimentation; a headline table with the paper's numbers beside ours
+//! experiment and experimentation, robustness over 20 simulated robots and the limits
+//! (`report_limits`: a three-slot task, several states left out, the affordances ablated);
+//! a headline table with the paper's numbers beside ours
 //! (`datasets/paper/results.yaml`) and, per row, whether the result is *reproduced*
 //! (computed, matches the paper), *calibrated* (a parameter was set to land on the paper's
 //! figure) or *chosen* (a value the paper does not give, with its sensitivity); and the
@@ -165,6 +167,39 @@ impl Stage for Report {
             "Fig. 7 against the discount, the reward grid step and the chain length (a sweep's Markdown)",
         ),
         input(
+            "mapping_fig9",
+            "Fig. 9 under other readings of the effect→outcome mapping (a sweep's Markdown)",
+        ),
+        input(
+            "birl_fig9",
+            "Fig. 9 against the discount, the reward grid step and the chain length (a sweep's Markdown)",
+        ),
+        input(
+            "robots",
+            "recognition and Fig. 9 over pipeline seeds (robustness.markdown)",
+        ),
+        input("robots_summary", "the same as JSON (robustness.summary)"),
+        input(
+            "held_out",
+            "several states left out, with and without the affordances (held_out.markdown)",
+        ),
+        input(
+            "three_slots_table1",
+            "Table I on the three-slot task (table1.markdown)",
+        ),
+        input(
+            "three_slots_table1_summary",
+            "the same as JSON (table1.summary)",
+        ),
+        input(
+            "three_slots_fig9",
+            "Fig. 9 on the three-slot task (fig9.markdown)",
+        ),
+        input(
+            "three_slots_fig9_summary",
+            "the same as JSON (fig9.summary)",
+        ),
+        input(
             "undemonstrated",
             "states left out of the demonstration (undemonstrated.markdown)",
         ),
@@ -264,7 +299,7 @@ fn text<'a>(ctx: &'a StageContext<'_>, name: &str) -> Result<Option<&'a str>, St
     }
 }
 
-fn json<T: serde::de::DeserializeOwned>(
+pub(super) fn json<T: serde::de::DeserializeOwned>(
     ctx: &StageContext<'_>,
     name: &str,
 ) -> Result<Option<T>, StageError> {
@@ -349,7 +384,7 @@ pub fn section_body(md: &str, level: usize) -> String {
 
 /// A connected input's Markdown as the body of the section at heading `level` (its title
 /// dropped, see [`section_body`]).
-fn section(
+pub(super) fn section(
     out: &mut String,
     ctx: &StageContext<'_>,
     name: &str,
@@ -575,8 +610,8 @@ fn action_error(s: &SensitivitySummary, axis: &str, scale: f64, action: &str) ->
 
 /// The headline table: one row per result, the paper's figure, ours, and what kind of
 /// agreement it is.
-struct Headline<'a> {
-    ctx: &'a StageContext<'a>,
+pub(super) struct Headline<'a> {
+    pub(super) ctx: &'a StageContext<'a>,
     paper: Option<&'a PaperResults>,
     table: Table,
 }
@@ -585,7 +620,7 @@ impl Headline<'_> {
     /// One row: result, the paper's figure, ours, the row's target with whether this run
     /// meets it, and the status. A missed target overrides the status: the row then says
     /// **not reproduced** before what the status would otherwise be.
-    fn row(
+    pub(super) fn row(
         &mut self,
         result: String,
         paper: String,
@@ -612,7 +647,7 @@ pub struct Target {
 }
 
 impl Target {
-    fn none() -> Self {
+    pub(super) fn none() -> Self {
         Target {
             what: String::new(),
             met: None,
@@ -750,6 +785,7 @@ fn headline(h: &mut Headline<'_>) -> Result<(), StageError> {
     if let Some(f) = &s.fig9 {
         fig9_row(h, f, s.fig9_models.as_ref())?;
     }
+    super::report_limits::robots_row(h)?;
     if let Some(m) = &s.imitate {
         imitate_row(h, m)?;
     }
@@ -1385,6 +1421,7 @@ fn second_half_sections(
     );
     section(out, ctx, "mapping_table1", 3)?;
     section(out, ctx, "mapping_fig7", 3)?;
+    section(out, ctx, "mapping_fig9", 3)?;
     out.push_str("### 4.5 Table I and Fig. 7 against γ, δ and the chain length\n\n");
     out.push_str(
         "The discount γ = 0.9, the reward grid step δ = 0.1 and the chain length of 3,000 \
@@ -1394,6 +1431,7 @@ fn second_half_sections(
     );
     section(out, ctx, "birl_table1", 3)?;
     section(out, ctx, "birl_fig7", 3)?;
+    section(out, ctx, "birl_fig9", 3)?;
 
     out.push_str("## 5. Fig. 7: the learned policy executed\n\n");
     figure(
@@ -1434,7 +1472,8 @@ fn second_half_sections(
         "Experimentation: value loss against episodes",
     );
     section(out, ctx, "experimentation", 2)?;
-    Ok(())
+    super::report_limits::robustness_section(out, ctx)?;
+    super::report_limits::limits_section(out, ctx)
 }
 
 /// Provenance: the BLAKE3 of every input the report shows.

@@ -5,6 +5,7 @@
 
 mod common;
 
+mod ablation;
 mod coherence;
 mod demos;
 mod noisy_demos;
