@@ -492,7 +492,7 @@ stages:
       steps: ${params.steps}
       refine_map: ${params.refine_map}
       sizes: [0, 1, 2, 3, 5]
-      subsets: 15
+      subsets: 8                   # per size (every one of 15 when k = 1 would be 15)
       seeds: 3
   # The shipped three-slot task (datasets/three-slots/): its world model from the same
   # network, Table I and Fig. 9 on it.
@@ -516,7 +516,7 @@ stages:
       delta: ${params.delta}
       steps: ${params.steps}
       refine_map: ${params.refine_map}
-      seeds: ${params.seeds}
+      seeds: 10                    # 20 on two slots; a 65-state model costs 10 times more
   fig9_trial_3:
     uses: fig9_trial
     matrix:
@@ -643,6 +643,7 @@ experiments:
     set:
       fig9_trial.matrix.error_rate: [0.0, 0.05, 0.1, 0.15]
       fig9_trial.matrix.trial: {range: [0, 20]}
+      recognition.leave_one_out: false   # the own view is not judged here
     metrics:
       - recognition.external_view.effects_and_object.grasp
       - recognition.external_view.effects_and_object.tap

@@ -408,5 +408,11 @@ fn render(s: &HeldOutSummary) -> Result<(String, String), figures::FigureError> 
         },
     );
     text.push_str(&md.to_markdown());
+    text.push_str(
+        "\nOn the model without affordances the three primitives acting on a slot have the \
+         same transition rows, hence the same Q-values: the greedy action there is the first \
+         listed (a touch), optimal only where a touch is, in demonstrated states as in \
+         left-out ones.\n",
+    );
     Ok((text, csv))
 }
