@@ -187,8 +187,11 @@ fn share(k: usize, n: usize) -> f64 {
 
 /// The subsets of `states` of size `k`: all of them when there are at most `limit`, in
 /// lexicographic order; else `limit` distinct ones drawn from `seed` (each sorted), in the
-/// order drawn.
+/// order drawn. None when `k` exceeds the states.
 pub fn subsets_of(states: &[usize], k: usize, limit: usize, seed: u64) -> Vec<Vec<usize>> {
+    if k > states.len() {
+        return Vec::new();
+    }
     if count_at_most(states.len(), k, limit) {
         let mut all = Vec::new();
         combinations(states, k, &mut Vec::new(), &mut all);

@@ -54,7 +54,7 @@ pub(super) fn robustness_section(
     out: &mut String,
     ctx: &StageContext<'_>,
 ) -> Result<(), StageError> {
-    out.push_str("## 9. Robustness over robots: 20 pipeline seeds (beyond the paper)\n\n");
+    out.push_str("## 9. Robustness over robots: other pipeline seeds (beyond the paper)\n\n");
     section(out, ctx, "robots", 2)
 }
 

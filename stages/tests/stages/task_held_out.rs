@@ -21,6 +21,7 @@ fn subsets_are_all_of_them_or_distinct_draws() {
     assert_eq!(all[0], vec![3, 5]);
     assert_eq!(all[9], vec![9, 12]);
     assert_eq!(subsets_of(&states, 0, 1, 7), vec![Vec::<usize>::new()]);
+    assert!(subsets_of(&states, 6, 1, 7).is_empty());
     let drawn = subsets_of(&states, 2, 4, 7);
     assert_eq!(drawn.len(), 4);
     for (i, s) in drawn.iter().enumerate() {

@@ -8,11 +8,13 @@ use serde_json::json;
 use stages::affordance::recognition_sweep::{
     EvidenceErrors, RecognitionPoint, RecognitionSensitivity,
 };
+use stages::robustness::Robustness;
 use stages::task::experimentation::{Experimentation, ExperimentationRun};
 use stages::task::extract::ExtractTransitions;
 use stages::task::fig7::Fig7;
 use stages::task::fig9::{Fig9, Fig9Trial};
 use stages::task::fig9_models::Fig9Models;
+use stages::task::held_out::HeldOut;
 use stages::task::imitate::Imitate;
 use stages::task::report::{Report, demote_headings};
 use stages::task::table1::Table1;
@@ -136,6 +138,24 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     let ex8 = run_kind(&Experimentation, 9, &json!({}), &[("runs", runs)])
         .unwrap()
         .outputs;
+    let held = learned(
+        &HeldOut,
+        11,
+        &json!({"steps": 300, "sizes": [1], "subsets": 2, "seeds": 1}),
+        &tensor,
+    );
+    let robots = run_kind(
+        &Robustness,
+        12,
+        &json!({"sweep": "robots", "points": [{"seed": 1}, {"seed": 2}], "key": "seed",
+                "criteria": [{"label": "Fig. 9 target", "metrics": ["w"], "at_most": 2}]}),
+        &[(
+            "metrics",
+            vec![br#"{"w": 1.5}"#.to_vec(), br#"{"w": 2.5}"#.to_vec()],
+        )],
+    )
+    .unwrap()
+    .outputs;
     let point = |noise: f64, speed: f64, e: f64| {
         serde_json::to_vec(&RecognitionPoint {
             noise_scale: noise,
@@ -242,6 +262,22 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
             "birl_fig7",
             b("# Fig. 7 per BIRL setting\n\nThe goal in 0.455 at gamma 0.9.\n"),
         ),
+        (
+            "mapping_fig9",
+            b("# Fig. 9 per mapping\n\nWorst mean 1.2 %.\n"),
+        ),
+        (
+            "birl_fig9",
+            b("# Fig. 9 per BIRL setting\n\nWorst mean 1.4 %.\n"),
+        ),
+        ("robots", vec![robots["markdown"].clone()]),
+        ("robots_summary", vec![robots["summary"].clone()]),
+        ("held_out", vec![held["markdown"].clone()]),
+        // Stand-ins for the three-slot task's Table I and Fig. 9: the same kinds' outputs.
+        ("three_slots_table1", vec![t1["markdown"].clone()]),
+        ("three_slots_table1_summary", vec![t1["summary"].clone()]),
+        ("three_slots_fig9", vec![f9["markdown"].clone()]),
+        ("three_slots_fig9_summary", vec![f9["summary"].clone()]),
         ("undemonstrated", vec![un["markdown"].clone()]),
         ("undemonstrated_summary", vec![un["summary"].clone()]),
         ("fig7", vec![f7["markdown"].clone()]),
@@ -260,7 +296,7 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     ]
 }
 
-const SECTIONS: [&str; 16] = [
+const SECTIONS: [&str; 20] = [
     "## Summary: the paper beside this run",
     "## 1. Affordance network",
     "## 2. Action recognition",
@@ -276,6 +312,10 @@ const SECTIONS: [&str; 16] = [
     "### 6.1 Fig. 9 under both error models",
     "## 7. End to end: imitation from recognised demonstrations",
     "## 8. Experimentation: improving a policy by acting (beyond the paper)",
+    "## 9. Robustness over robots: other pipeline seeds (beyond the paper)",
+    "## 10. Limits",
+    "### 10.1 A three-slot task",
+    "### 10.2 Several states left out, and the affordances ablated",
     "## Artifacts shown",
 ];
 
@@ -367,6 +407,12 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
         "uniform errors: mean ",
         "beyond the paper (section 8)",
         "(E, Ball) left out",
+        // Robustness over robots in the headline: 1 of 2 members meets the target.
+        "Robustness over robots: recognition and Fig. 9 at 2 pipeline seeds",
+        "Fig. 9 target: 1/2 (95 % CI 9–91 %) seeds (missed at seed 2)",
+        // The limits: the three-slot summary sentences and the ablation's table.
+        "Table I on three slots: Exp. 1",
+        "no affordances (uniform)",
     ] {
         assert!(md.contains(needle), "missing `{needle}`");
     }
