@@ -118,7 +118,7 @@ pub fn merge_members(
     items: &[BTreeMap<String, f64>],
     members: usize,
 ) -> Result<Vec<BTreeMap<String, f64>>, StageError> {
-    if members == 0 || items.len() % members != 0 {
+    if members == 0 || !items.len().is_multiple_of(members) {
         return Err(StageError::new(format!(
             "input `metrics` has {} items, not a multiple of the sweep's {members} members; wire a list of experiments.SWEEP.STAGE.metrics",
             items.len()
