@@ -147,6 +147,10 @@ pub enum ArchiveError {
         actual: String,
     },
 
+    /// The file could not be read (or changed while it was read).
+    #[error("cannot read {path}: {reason}")]
+    Io { path: String, reason: String },
+
     /// A ROS 2 bag that cannot be read as asked: `place` names the file, topic or message
     /// (`message 3 on '/effects' (log time ...) in demo_0.mcap`).
     #[error("{place}: {reason}")]

@@ -12,7 +12,7 @@ use std::fmt;
 use serde::Serialize;
 
 use crate::error::ArchiveError;
-use crate::run_archive::{EventKind, HashCheck, Metric, ScanCounts, decode};
+use crate::run_archive::{Decoded, EventKind, HashCheck, Metric, ScanCounts, decode_bytes};
 
 /// Summary of one stage over all its instances.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -29,6 +29,12 @@ pub struct StageSummary {
     pub skipped: u64,
     /// Sum of the durations of its finished and failed events.
     pub total_duration_ms: u64,
+    /// Sum of the durations its cached events record: how long computing those results
+    /// took, when they were computed (0 when the run cache did not record it).
+    pub computed_ms: u64,
+    /// Its artifacts (outputs of all its instances) and their total size in bytes.
+    pub outputs: u64,
+    pub output_bytes: u64,
     /// Messages of its failed events.
     pub failures: Vec<String>,
 }
@@ -131,8 +137,13 @@ impl InspectReport {
 }
 
 /// Summarises a run archive and checks every attachment against its recorded hash.
+/// (`RunArchiveFile::inspect` does the same for an archive read from its file.)
 pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
-    let d = decode(bytes)?;
+    Ok(report(&decode_bytes(bytes)?))
+}
+
+/// The report of a decoded archive.
+pub(crate) fn report(d: &Decoded) -> InspectReport {
     let a = &d.archive;
     let mut stages: Vec<StageSummary> = Vec::new();
     let mut index: BTreeMap<&str, usize> = BTreeMap::new();
@@ -149,6 +160,9 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
                 failed: 0,
                 skipped: 0,
                 total_duration_ms: 0,
+                computed_ms: 0,
+                outputs: 0,
+                output_bytes: 0,
                 failures: Vec::new(),
             });
             stages.len() - 1
@@ -169,16 +183,25 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
             }
             EventKind::Skipped => s.skipped += 1,
         }
-        if matches!(e.kind, EventKind::Finished | EventKind::Failed) {
-            s.total_duration_ms = s
-                .total_duration_ms
-                .saturating_add(e.duration_ms.unwrap_or(0));
+        let ms = e.duration_ms.unwrap_or(0);
+        match e.kind {
+            EventKind::Finished | EventKind::Failed => {
+                s.total_duration_ms = s.total_duration_ms.saturating_add(ms);
+            }
+            EventKind::Cached => s.computed_ms = s.computed_ms.saturating_add(ms),
+            _ => {}
         }
     }
     for s in &mut stages {
         s.instances = instances
             .get(s.stage.as_str())
             .map_or(0, |v| v.len() as u64);
+    }
+    for e in &a.artifacts {
+        if let Some(&i) = index.get(e.stage.as_str()) {
+            stages[i].outputs += 1;
+            stages[i].output_bytes = stages[i].output_bytes.saturating_add(e.size);
+        }
     }
     let artifacts = a
         .artifacts
@@ -207,14 +230,15 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
         .inputs
         .iter()
         .zip(&d.input_checks)
-        .map(|(i, (check, _))| InputCheck {
+        .zip(&d.input_spans)
+        .map(|((i, (check, _)), span)| InputCheck {
             path: i.path.clone(),
-            size: i.bytes.len() as u64,
+            size: span.len,
             blake3: i.blake3.clone(),
             check: check.clone(),
         })
         .collect();
-    Ok(InspectReport {
+    InspectReport {
         library: d.library.clone(),
         counts: d.scanned_summary.clone(),
         environment: a.environment.clone(),
@@ -226,17 +250,26 @@ pub fn inspect(bytes: &[u8]) -> Result<InspectReport, ArchiveError> {
         artifacts,
         metrics: a.metrics.clone(),
         events: a.events.len() as u64,
-    })
+    }
 }
 
-/// The `kinds:` section: every stage's kind, and what each `command` stage runs (a
-/// reviewer's check before `run --from-archive --allow-commands`).
-fn write_kinds(f: &mut fmt::Formatter<'_>, kinds: &[StageKindInfo]) -> fmt::Result {
-    if kinds.is_empty() {
+/// The `kinds:` section: every stage's kind (only `command` stages' with `commands_only`),
+/// and what each `command` stage runs (a reviewer's check before `run --from-archive
+/// --allow-commands`).
+pub(crate) fn write_kinds(
+    f: &mut fmt::Formatter<'_>,
+    kinds: &[StageKindInfo],
+    commands_only: bool,
+) -> fmt::Result {
+    let shown: Vec<&StageKindInfo> = kinds
+        .iter()
+        .filter(|k| !commands_only || k.command.is_some())
+        .collect();
+    if shown.is_empty() {
         return Ok(());
     }
     writeln!(f, "kinds:")?;
-    for k in kinds {
+    for k in shown {
         writeln!(f, "  {}: {}", k.stage, k.kind)?;
         if let Some(c) = &k.command {
             let how = if c.shell { "sh -c " } else { "" };
@@ -304,7 +337,7 @@ impl fmt::Display for InspectReport {
             }
             writeln!(f)?;
         }
-        write_kinds(f, &self.kinds)?;
+        write_kinds(f, &self.kinds, false)?;
         writeln!(f, "run files:")?;
         for r in &self.run_files {
             writeln!(f, "  {}  {}  {}", r.name, r.blake3, check_word(&r.check))?;

@@ -11,6 +11,9 @@
 //!   posterior, and the state transition; plus YAML and CSV forms that users write themselves
 //!   ([`parse_demonstrations_yaml`], [`parse_demonstrations_csv`], [`load_demonstrations`]).
 //!
+//! [`RunArchiveFile`] reads a run archive from its file without holding it (an attachment's
+//! bytes are read when asked for).
+//!
 //! [`restore_layout`] maps an archive's input paths to paths inside one restore directory,
 //! for re-executing an archived run elsewhere.
 //!
@@ -28,10 +31,12 @@ mod error;
 mod format;
 pub mod foxglove;
 mod inspect;
+mod inspect_summary;
 mod jsonnum;
 mod restore;
 pub mod ros2;
 mod run_archive;
+mod run_archive_file;
 pub mod scan;
 mod stage_kinds;
 mod summary;
@@ -52,6 +57,7 @@ pub use format::{
     DEMONSTRATIONS_FORMAT, FORMAT_METADATA, FORMAT_VERSION, RUN_ARCHIVE_FORMAT, TIMELINE_METADATA,
 };
 pub use inspect::{ArtifactCheck, InputCheck, InspectReport, RunFileCheck, StageSummary, inspect};
+pub use inspect_summary::{Summary, human_bytes, human_ms, stage_state};
 pub use restore::{ABSOLUTE_DIR, RestoreLayout, UP_DIR, WORKSPACE_DIR, restore_layout};
 pub use run_archive::{
     ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
@@ -59,6 +65,7 @@ pub use run_archive::{
     OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive, RunEvent, ScanCounts,
     event_times, read_run_archive, write_run_archive,
 };
+pub use run_archive_file::RunArchiveFile;
 pub use stage_kinds::{COMMAND_KIND, CommandLine, StageKindInfo, stage_kinds};
 pub use summary::{
     ChannelSummary, McapKind, McapSummary, MessageDetail, is_bag_metadata, summarize_mcap,

@@ -57,7 +57,7 @@ const CHANNELS: [(&str, &str); 4] = [
     (RUN_LOG_TOPIC, "foxglove.Log"),
 ];
 
-const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run, logged on the run's timeline: the run's start, then each instance's events one after the other, a finished or failed event its duration after the previous event","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed","skipped"]},"duration_ms":{"type":["integer","null"],"minimum":0},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
+const EVENT_SCHEMA: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"pipeline.RunEvent","description":"One event of a pipeline run, logged on the run's timeline: the run's start, then each instance's events one after the other, a finished or failed event its duration after the previous event","type":"object","properties":{"seq":{"type":"integer","minimum":0},"stage":{"type":"string"},"instance":{"type":["string","null"],"description":"matrix point of a matrix stage, null otherwise"},"kind":{"enum":["planned","cached","started","finished","failed","skipped"]},"duration_ms":{"type":["integer","null"],"minimum":0,"description":"finished or failed: how long the execution took; cached: how long the execution that computed the cached result took, when the run cache recorded it"},"message":{"type":["string","null"]}},"required":["seq","stage","instance","kind","duration_ms","message"],"additionalProperties":false}"#;
 
 fn metric_schema() -> String {
     format!(
@@ -116,7 +116,9 @@ pub struct RunEvent {
     /// Matrix point of a matrix stage (e.g. `error_rate=0.1,trial=3`), `None` otherwise.
     pub instance: Option<String>,
     pub kind: EventKind,
-    /// Wall-clock duration, for finished/failed events.
+    /// Wall-clock duration, for finished/failed events; for a cached event, the duration of
+    /// the execution that computed the cached result (when the run cache recorded it), which
+    /// the run's timeline ([`event_times`]) does not count.
     pub duration_ms: Option<u64>,
     /// Free text, e.g. the error of a failed stage.
     pub message: Option<String>,
@@ -346,6 +348,7 @@ fn event_log(e: &RunEvent, time: u64) -> Log {
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
     let mut message = match e.duration_ms {
+        Some(ms) if e.kind == EventKind::Cached => format!("{kind}, computed in {ms} ms"),
         Some(ms) => format!("{kind} in {ms} ms"),
         None => kind,
     };
@@ -467,9 +470,43 @@ pub enum HashCheck {
     Mismatch { actual: String },
 }
 
-/// A decoded archive plus the per-attachment hash checks (shared by read and inspect).
+/// Where an attachment's bytes lie in the archive file, and what they hashed to when the scan
+/// read them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Span {
+    /// Offset of the Attachment record, for messages.
+    pub record: u64,
+    pub offset: u64,
+    pub len: u64,
+    pub blake3: blake3::Hash,
+}
+
+impl Span {
+    pub(crate) fn of(a: &AttachmentRec<'_>) -> Span {
+        Span {
+            record: a.offset,
+            offset: a.data_offset,
+            len: a.data_len,
+            blake3: a.blake3,
+        }
+    }
+
+    /// The bytes of an archive held in memory.
+    pub(crate) fn slice<'b>(&self, bytes: &'b [u8]) -> &'b [u8] {
+        // The scan of these very bytes found the span inside them.
+        &bytes[self.offset as usize..(self.offset + self.len) as usize]
+    }
+}
+
+/// A decoded archive plus the per-attachment hash checks (shared by read and inspect). The
+/// archive's input files and artifacts come without their bytes: the spans say where they are.
 pub(crate) struct Decoded {
     pub archive: RunArchive,
+    /// Per input file (same order as `archive.inputs`): where its bytes are.
+    pub input_spans: Vec<Span>,
+    /// Per artifact (same order as `archive.artifacts`): where its bytes are (None: only the
+    /// hash was archived).
+    pub artifact_spans: Vec<Option<Span>>,
     /// Per artifact (same order as `archive.artifacts`): check and attachment offset.
     pub artifact_checks: Vec<(HashCheck, Option<u64>)>,
     /// Checks of the pipeline file and the lock.
@@ -507,7 +544,7 @@ fn content(
 }
 
 fn check_hash(a: &AttachmentRec<'_>, recorded: &str) -> HashCheck {
-    let actual = blake3_hex(a.data);
+    let actual = a.blake3.to_hex().to_string();
     if actual == recorded {
         HashCheck::Verified
     } else {
@@ -515,24 +552,35 @@ fn check_hash(a: &AttachmentRec<'_>, recorded: &str) -> HashCheck {
     }
 }
 
-pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
+/// Decodes an archive held in memory.
+pub(crate) fn decode_bytes(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
     let s = scan(bytes)?;
-    let version = check_format(&s, RUN_ARCHIVE_FORMAT, "run archive")?;
-    require_our_layout(&s)?;
+    // A scan in memory borrows every attachment's data.
+    decode(&s, &mut |a| Ok(a.data.unwrap_or_default().to_vec()))
+}
+
+/// Decodes a scanned archive; `run_file` gives the bytes of the pipeline file's and the lock's
+/// attachments (the only ones decoded here).
+pub(crate) fn decode(
+    s: &ScannedMcap<'_>,
+    run_file: &mut dyn FnMut(&AttachmentRec<'_>) -> Result<Vec<u8>, ArchiveError>,
+) -> Result<Decoded, ArchiveError> {
+    let version = check_format(s, RUN_ARCHIVE_FORMAT, "run archive")?;
+    require_our_layout(s)?;
     let channels: &[(&str, &str)] = if version == 1 {
         &CHANNELS[..3]
     } else {
         &CHANNELS
     };
-    let topics = expect_channels(&s, channels, "run archive")?;
+    let topics = expect_channels(s, channels, "run archive")?;
     let mut archive = RunArchive::default();
-    let (manifest, event_messages) = read_messages(&s, &topics, &mut archive)?;
-    let start_ns = timeline(&s, version, &["start_ns"])?["start_ns"];
+    let (manifest, event_messages) = read_messages(s, &topics, &mut archive)?;
+    let start_ns = timeline(s, version, &["start_ns"])?["start_ns"];
     check_event_times(version, start_ns, &archive.events, &event_messages)?;
     archive.started_unix_ms = start_ns / 1_000_000;
-    let env = single_metadata(&s, ENVIRONMENT_METADATA)?;
+    let env = single_metadata(s, ENVIRONMENT_METADATA)?;
     archive.environment = env.metadata.clone();
-    let ov = single_metadata(&s, OVERRIDES_METADATA)?;
+    let ov = single_metadata(s, OVERRIDES_METADATA)?;
     archive.overrides = decode_overrides(&ov.metadata).map_err(|r| {
         content(
             format!("metadata '{OVERRIDES_METADATA}'"),
@@ -541,22 +589,26 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Decoded, ArchiveError> {
             r,
         )
     })?;
-    let d = Attachments::index(&s)?;
-    let run_file_checks = d.run_files(&mut archive)?;
+    let d = Attachments::index(s)?;
+    let run_file_checks = d.run_files(&mut archive, run_file)?;
     let mut artifact_checks = Vec::new();
+    let mut artifact_spans = Vec::new();
     let mut used = BTreeSet::new();
     for (w, offset) in manifest {
-        let (entry, check) = d.manifest_entry(w, offset, &mut used)?;
+        let (entry, check, span) = d.manifest_entry(w, offset, &mut used)?;
         archive.artifacts.push(entry);
         artifact_checks.push(check);
+        artifact_spans.push(span);
     }
-    let input_checks = d.inputs(&used, &mut archive)?;
+    let (input_checks, input_spans) = d.inputs(&used, &mut archive)?;
     Ok(Decoded {
         archive,
+        input_spans,
+        artifact_spans,
         artifact_checks,
         run_file_checks,
         input_checks,
-        scanned_summary: counts(&s),
+        scanned_summary: counts(s),
         library: s.header.library.clone(),
     })
 }
@@ -714,10 +766,12 @@ impl<'s, 'b> Attachments<'s, 'b> {
         Ok(Attachments { s, hashes, by_name })
     }
 
-    /// The pipeline file and the lock, as text into `archive`, with their hash checks.
+    /// The pipeline file and the lock, as text into `archive` (their bytes from `bytes`), with
+    /// their hash checks.
     fn run_files(
         &self,
         archive: &mut RunArchive,
+        bytes: &mut dyn FnMut(&AttachmentRec<'_>) -> Result<Vec<u8>, ArchiveError>,
     ) -> Result<Vec<(String, HashCheck, u64, String)>, ArchiveError> {
         let mut checks = Vec::new();
         for (name, slot) in [
@@ -731,7 +785,7 @@ impl<'s, 'b> Attachments<'s, 'b> {
                     reason: format!("no attachment named '{name}' in the file"),
                 });
             };
-            *slot = String::from_utf8(a.data.to_vec()).map_err(|e| {
+            *slot = String::from_utf8(bytes(a)?).map_err(|e| {
                 content(
                     format!("attachment '{name}'"),
                     RecordKind::ATTACHMENT,
@@ -750,14 +804,16 @@ impl<'s, 'b> Attachments<'s, 'b> {
         Ok(checks)
     }
 
-    /// One artifact manifest entry (at message `offset`) with its hash check and the offset
-    /// of its attachment; `used` collects the attachments entries refer to.
+    /// One artifact manifest entry (at message `offset`, its bytes left in the file) with its
+    /// hash check, the offset of its attachment and where its bytes are; `used` collects the
+    /// attachments entries refer to.
+    #[allow(clippy::type_complexity)]
     fn manifest_entry(
         &self,
         w: ArtifactWire,
         offset: u64,
         used: &mut BTreeSet<String>,
-    ) -> Result<(ArtifactEntry, (HashCheck, Option<u64>)), ArchiveError> {
+    ) -> Result<(ArtifactEntry, (HashCheck, Option<u64>), Option<Span>), ArchiveError> {
         let label = format!("artifact manifest entry for '{}'", w.file_name);
         let bad = |reason: String| content(label.clone(), RecordKind::MESSAGE, offset, reason);
         if !is_blake3_hex(&w.blake3) {
@@ -766,7 +822,7 @@ impl<'s, 'b> Attachments<'s, 'b> {
                 w.blake3
             )));
         }
-        let mut entry = ArtifactEntry {
+        let entry = ArtifactEntry {
             stage: w.stage,
             instance: w.instance,
             output: w.output,
@@ -776,7 +832,7 @@ impl<'s, 'b> Attachments<'s, 'b> {
             bytes: None,
         };
         let Some(name) = &w.attachment else {
-            return Ok((entry, (HashCheck::HashOnly, None)));
+            return Ok((entry, (HashCheck::HashOnly, None), None));
         };
         if *name != entry.attachment_name() {
             return Err(bad(format!(
@@ -795,28 +851,27 @@ impl<'s, 'b> Attachments<'s, 'b> {
             )));
         }
         let recorded = &self.hashes[name.as_str()];
-        if *recorded != entry.blake3 || a.data.len() as u64 != entry.size {
+        if *recorded != entry.blake3 || a.data_len != entry.size {
             return Err(bad(format!(
                 "it records blake3 {} and {} bytes, but '{HASHES_METADATA}' records {} and the attachment has {} bytes",
-                entry.blake3,
-                entry.size,
-                recorded,
-                a.data.len()
+                entry.blake3, entry.size, recorded, a.data_len
             )));
         }
-        entry.bytes = Some(a.data.to_vec());
         let check = (check_hash(a, &entry.blake3), Some(a.offset));
-        Ok((entry, check))
+        Ok((entry, check, Some(Span::of(a))))
     }
 
-    /// The input files into `archive`, with their hash checks; every other attachment must
-    /// be a run file or `used` by a manifest entry.
+    /// The input files into `archive` (their bytes left in the file), with their hash checks
+    /// and where their bytes are; every other attachment must be a run file or `used` by a
+    /// manifest entry.
+    #[allow(clippy::type_complexity)]
     fn inputs(
         &self,
         used: &BTreeSet<String>,
         archive: &mut RunArchive,
-    ) -> Result<Vec<(HashCheck, u64)>, ArchiveError> {
+    ) -> Result<(Vec<(HashCheck, u64)>, Vec<Span>), ArchiveError> {
         let mut checks = Vec::new();
+        let mut spans = Vec::new();
         for a in &self.s.attachments {
             let bad = |reason: &str| {
                 content(
@@ -832,10 +887,11 @@ impl<'s, 'b> Attachments<'s, 'b> {
                 }
                 let recorded = self.hashes[a.name.as_str()].clone();
                 checks.push((check_hash(a, &recorded), a.offset));
+                spans.push(Span::of(a));
                 archive.inputs.push(InputFile {
                     path: path.to_string(),
                     blake3: recorded,
-                    bytes: a.data.to_vec(),
+                    bytes: Vec::new(),
                 });
                 continue;
             }
@@ -844,7 +900,7 @@ impl<'s, 'b> Attachments<'s, 'b> {
                 return Err(bad("no artifact manifest entry refers to it"));
             }
         }
-        Ok(checks)
+        Ok((checks, spans))
     }
 }
 
@@ -887,8 +943,22 @@ fn decode_overrides(map: &BTreeMap<String, String>) -> Result<Vec<(String, Strin
 }
 
 /// Reads a run archive and checks every attachment against its recorded blake3 hash.
+/// (`RunArchiveFile` reads one from its file, without holding it.)
 pub fn read_run_archive(bytes: &[u8]) -> Result<RunArchive, ArchiveError> {
-    let d = decode(bytes)?;
+    let mut d = decode_bytes(bytes)?;
+    first_mismatch(&d)?;
+    for (i, span) in d.archive.inputs.iter_mut().zip(&d.input_spans) {
+        i.bytes = span.slice(bytes).to_vec();
+    }
+    for (e, span) in d.archive.artifacts.iter_mut().zip(&d.artifact_spans) {
+        e.bytes = span.map(|s| s.slice(bytes).to_vec());
+    }
+    Ok(d.archive)
+}
+
+/// The first attachment (run file, input, artifact) whose bytes do not match its recorded
+/// hash, as an error.
+pub(crate) fn first_mismatch(d: &Decoded) -> Result<(), ArchiveError> {
     for (name, check, offset, recorded) in &d.run_file_checks {
         if let HashCheck::Mismatch { actual } = check {
             return Err(ArchiveError::HashMismatch {
@@ -922,5 +992,5 @@ pub fn read_run_archive(bytes: &[u8]) -> Result<RunArchive, ArchiveError> {
             });
         }
     }
-    Ok(d.archive)
+    Ok(())
 }

@@ -37,10 +37,12 @@ fn event_kind(e: &RecordEvent) -> Result<EventKind, RunArchiveError> {
 /// The run's events in canonical order: every `planned` event first, then each instance's
 /// other events, instances in plan order (`order`: label → position), each instance's
 /// events in the order they happened. Sequence numbers are renumbered from 0. Durations are
-/// rounded to whole milliseconds.
+/// rounded to whole milliseconds; a `cached` event gets the duration of the execution that
+/// computed the result, from `computed` (label → ms), when known.
 pub fn canonical_events(
     events: &[RecordEvent],
     order: &BTreeMap<&str, usize>,
+    computed: &BTreeMap<String, f64>,
 ) -> Result<Vec<RunEvent>, RunArchiveError> {
     let mut keyed = Vec::with_capacity(events.len());
     for e in events {
@@ -61,7 +63,11 @@ pub fn canonical_events(
             stage: e.stage.clone(),
             instance: split_label(&e.stage, &e.instance),
             kind,
-            duration_ms: e.duration_ms.map(|d| d.max(0.0).round() as u64),
+            duration_ms: match kind {
+                EventKind::Cached => computed.get(&e.instance).copied(),
+                _ => e.duration_ms,
+            }
+            .map(|d| d.max(0.0).round() as u64),
             message: e.message.clone(),
         })
         .collect())

@@ -4,7 +4,7 @@
 
 use crate::error::{RunArchiveError, failed, usage};
 use crate::events::split_label;
-use archive::{ArtifactDifference, ArtifactEntry, RestoreLayout, RunArchive};
+use archive::{ArtifactDifference, ArtifactEntry, RestoreLayout, RunArchive, RunArchiveFile};
 use engine::base::events::EventSink;
 use engine::base::names::is_plain_file_name;
 use engine::ops::run::{Failure, RunOptions, RunReport};
@@ -77,10 +77,11 @@ pub fn rerun(
     notice: &mut dyn FnMut(&str),
 ) -> Result<RerunReport, RunArchiveError> {
     let shown = file.display().to_string();
-    let run = read(file, &shown)?;
-    let layout = layout(&run, &shown)?;
+    let opened = read(file, &shown)?;
+    let run = opened.archive();
+    let layout = layout(run, &shown)?;
     let root = RestoreRoot::new(opts.keep.as_deref())?;
-    let restored = restore_files(&root.path, &layout, &run)?;
+    let restored = restore_files(&root.path, &layout, &opened)?;
     let overrides: Vec<String> = run
         .overrides
         .iter()
@@ -92,7 +93,7 @@ pub fn rerun(
     )?;
     check_commands(&plan, opts.allow_commands, &shown, notice)?;
     let run_opts = RunOptions {
-        targets: targets(&run, &plan, &shown)?,
+        targets: targets(run, &plan, &shown)?,
         force: Vec::new(),
         jobs: opts.jobs.max(1),
         // Re-executing is the point of --from-archive: nothing is read from a remote.
@@ -100,7 +101,7 @@ pub fn rerun(
     };
     let report = engine::ops::run::run(&ws, &plan, &run_opts, sink, notice)?;
     Ok(compare(
-        &run,
+        run,
         &report,
         &ws,
         &root.path,
@@ -162,17 +163,19 @@ fn check_commands(
     Ok(())
 }
 
-/// The archive, read and checked.
-fn read(file: &Path, shown: &str) -> Result<RunArchive, RunArchiveError> {
-    let bytes = std::fs::read(file).map_err(|e| usage(format!("cannot read {shown}: {e}")))?;
-    let run = archive::read_run_archive(&bytes).map_err(|e| match e {
-        archive::ArchiveError::HashMismatch { .. } => failed(format!(
-            "{shown}: {e}; the archive is damaged (`pipeline inspect {shown}` lists every bad \
-             attachment)"
-        )),
+/// The archive, opened and checked; its input files stay in the file until restored.
+fn read(file: &Path, shown: &str) -> Result<RunArchiveFile, RunArchiveError> {
+    let run = RunArchiveFile::open(file).map_err(|e| match e {
+        archive::ArchiveError::Io { .. } => usage(e.to_string()),
         other => usage(format!("{shown}: {other}")),
     })?;
-    if run.pipeline_yaml.is_empty() {
+    run.check_hashes().map_err(|e| {
+        failed(format!(
+            "{shown}: {e}; the archive is damaged (`pipeline inspect {shown}` lists every bad \
+             attachment)"
+        ))
+    })?;
+    if run.archive().pipeline_yaml.is_empty() {
         return Err(usage(format!(
             "{shown}: the archive holds no pipeline file"
         )));
@@ -265,22 +268,26 @@ fn write_new(root: &Path, rel: &Path, data: &[u8]) -> Result<(), RunArchiveError
     f.write_all(data).map_err(io)
 }
 
-/// Restores the pipeline file and the input files; returns each input's text (as the
-/// pipeline names it) → its restored copy.
+/// Restores the pipeline file and the input files (read from the archive one at a time);
+/// returns each input's text (as the pipeline names it) → its restored copy.
 fn restore_files(
     root: &Path,
     layout: &RestoreLayout,
-    run: &RunArchive,
+    opened: &RunArchiveFile,
 ) -> Result<BTreeMap<String, PathBuf>, RunArchiveError> {
+    let run = opened.archive();
     let ws_dir = root.join(&layout.workspace);
     std::fs::create_dir_all(&ws_dir)
         .map_err(|e| failed(format!("restoring {}: {e}", ws_dir.display())))?;
     write_new(root, &layout.pipeline_file, run.pipeline_yaml.as_bytes())?;
     let mut restored = BTreeMap::new();
-    for (input, (text, rel)) in run.inputs.iter().zip(&layout.files) {
+    for (i, (text, rel)) in layout.files.iter().enumerate() {
         let abs = root.join(rel);
         if !abs.exists() {
-            write_new(root, rel, &input.bytes)?;
+            let bytes = opened
+                .input_bytes(i)
+                .map_err(|e| failed(format!("restoring {}: {e}", abs.display())))?;
+            write_new(root, rel, &bytes)?;
         }
         restored.insert(text.clone(), abs);
     }

@@ -202,7 +202,11 @@ fn build_archive(
         .enumerate()
         .map(|(n, i)| (i.label.as_str(), n))
         .collect();
-    let events = canonical_events(&bundle.record.events, &order)?;
+    let events = canonical_events(
+        &bundle.record.events,
+        &order,
+        &computed_durations(ws, bundle),
+    )?;
     let mut metrics = Vec::new();
     for i in &bundle.record.instances {
         for (name, value) in &i.metrics {
@@ -225,6 +229,23 @@ fn build_archive(
         artifacts: artifacts(bundle, opts.with_bytes)?,
         inputs,
     })
+}
+
+/// How long each instance the run found in the run cache took when it was computed, as its
+/// run-cache entry records it (label → ms): a fully cached run's archive still says what
+/// each stage costs (entries written before the cache kept durations have none).
+fn computed_durations(ws: &Workspace, bundle: &RunBundle) -> BTreeMap<String, f64> {
+    let store = Store::open(&ws.store_dir);
+    bundle
+        .record
+        .instances
+        .iter()
+        .filter(|i| i.status == "cached")
+        .filter_map(|i| {
+            let ms = store.run_entry(i.key.as_ref()?)?.computed_ms?;
+            Some((i.instance.clone(), ms))
+        })
+        .collect()
 }
 
 /// The file inputs of the run's stages, read now, and checked against what the run read.

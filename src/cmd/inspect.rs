@@ -1,8 +1,9 @@
-//! `pipeline inspect FILE [--detail] [--json]`: summarises any MCAP file or ROS 2 bag.
+//! `pipeline inspect FILE [--full] [--detail] [--json]`: summarises any MCAP file or ROS 2 bag.
 //!
-//! A run archive gets its full report (stages, counts, hashes, input files, metrics,
-//! environment, overrides) with every attachment checked against its recorded hash: exit 0
-//! when all match, 1 when any does not. Anything else (the project's demonstrations and
+//! A run archive is read from its file without holding it, every attachment checked against
+//! its recorded hash (exit 0 when all match, 1 when any does not), and summarised one line
+//! per stage (kind, what happened, how long it took, outputs); `--full` lists everything
+//! (hashes, input files, artifacts, metrics, environment), `--json` gives the whole report. Anything else (the project's demonstrations and
 //! Fig. 7 recordings, a ROS 2 bag as one `.mcap` or as its directory with `metadata.yaml`,
 //! someone else's MCAP) gets `archive::summarize_mcap`'s summary: kind, profile, writer,
 //! compression, channels with topics, schemas, encodings, message counts and log-time
@@ -23,6 +24,10 @@ pub struct Args {
     /// Also list every message (decoded: JSON as written, CDR with its ros2msg schema).
     #[arg(long)]
     pub detail: bool,
+    /// For a run archive: list the environment and every input file, artifact and metric
+    /// with its hash, not one line per stage.
+    #[arg(long)]
+    pub full: bool,
 }
 
 /// A file or a bag directory as `(name, bytes)`: the directory's `metadata.yaml` and its
@@ -63,10 +68,22 @@ pub fn read_mcap_or_bag(path: &Path) -> Result<Vec<(String, Vec<u8>)>, String> {
 
 pub fn main(g: &Global, _reg: &Registry, a: Args) -> CmdResult {
     let shown = a.file.display().to_string();
+    // A run archive is read from its file without holding it (issue 29.22); anything else
+    // is read into memory for its summary.
+    if !a.file.is_dir() {
+        match archive::RunArchiveFile::open(&a.file) {
+            Ok(run) => return run_archive(g, &shown, &run.inspect(), a.full),
+            Err(archive::ArchiveError::Foreign { .. }) => {}
+            Err(e @ archive::ArchiveError::Io { .. }) => {
+                return Err(CliError::usage(e.to_string()));
+            }
+            Err(e) => return Err(CliError::usage(format!("{shown}: {e}"))),
+        }
+    }
     let files = read_mcap_or_bag(&a.file).map_err(CliError::usage)?;
     if let [(_, bytes)] = files.as_slice() {
         match archive::inspect(bytes) {
-            Ok(report) => return run_archive(g, &shown, &report),
+            Ok(report) => return run_archive(g, &shown, &report, a.full),
             Err(archive::ArchiveError::Foreign { .. }) => {}
             Err(e) => return Err(CliError::usage(format!("{shown}: {e}"))),
         }
@@ -85,14 +102,22 @@ fn show<T: serde::Serialize + std::fmt::Display>(g: &Global, v: &T) {
     if g.json {
         print_json(v);
     } else {
-        // A closed pipe (`pipeline inspect x.mcap | head`) is not an error worth a panic.
-        use std::io::Write;
-        let _ = writeln!(std::io::stdout().lock(), "{v}");
+        show_text(v);
     }
 }
 
-fn run_archive(g: &Global, shown: &str, report: &archive::InspectReport) -> CmdResult {
-    show(g, report);
+fn show_text(v: &dyn std::fmt::Display) {
+    // A closed pipe (`pipeline inspect x.mcap | head`) is not an error worth a panic.
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{v}");
+}
+
+fn run_archive(g: &Global, shown: &str, report: &archive::InspectReport, full: bool) -> CmdResult {
+    if full || g.json {
+        show(g, report);
+    } else {
+        show_text(&report.summary());
+    }
     let bad = report.mismatched_attachments();
     if bad.is_empty() {
         return Ok(Outcome::Success);

@@ -154,7 +154,7 @@ fn an_archive_holds_every_stage_artifact_input_and_override_of_the_run() {
         .collect();
     assert_eq!(got_metrics, want_metrics);
 
-    let text = ws.ok(&["inspect", mcap]).stdout;
+    let text = ws.ok(&["inspect", "--full", mcap]).stdout;
     for needle in [
         "stages (5; 36 events):",
         "sweep: 8 instance(s), 8 finished",
@@ -307,7 +307,7 @@ fn an_archive_restores_and_verifies_in_another_directory() {
     let other = tempfile::tempdir().unwrap();
     std::fs::copy(&out, other.path().join("run.mcap")).unwrap();
     std::fs::remove_dir_all(root.path()).unwrap();
-    let (code, stdout, err) = pipeline(other.path(), &["inspect", "run.mcap"]);
+    let (code, stdout, err) = pipeline(other.path(), &["inspect", "--full", "run.mcap"]);
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("../outside/offset.json"), "{stdout}");
     assert!(stdout.contains(&format!("--set {set}")), "{stdout}");
@@ -393,7 +393,7 @@ fn tamper(bytes: &[u8], attachment: &str, fix_crcs: bool) -> Vec<u8> {
         .iter()
         .find(|a| a.name == attachment)
         .unwrap_or_else(|| panic!("no attachment {attachment}"));
-    let data_at = a.data.as_ptr() as usize - bytes.as_ptr() as usize;
+    let data_at = a.data_offset as usize;
     let (offset, len) = (a.offset as usize, a.length as usize);
     let data_end = s.summary.start as usize - 13; // the DataEnd record
     let mut b = bytes.to_vec();
@@ -508,7 +508,7 @@ fn hash_only_archives_inspect_and_re_execute() {
     }
     // The input file is kept with its bytes all the same.
     assert_eq!(hashes["inputs"][0]["check"]["status"], "verified");
-    let text = ws.ok(&["inspect", "hashes.mcap"]).stdout;
+    let text = ws.ok(&["inspect", "--full", "hashes.mcap"]).stdout;
     assert!(text.contains("hash only"), "{text}");
 
     let other = tempfile::tempdir().unwrap();
@@ -648,7 +648,7 @@ fn a_failed_run_is_archived_and_its_re_run_reports_the_failure() {
         "{}",
         r.stderr
     );
-    let text = ws.ok(&["inspect", "pipeline.mcap"]).stdout;
+    let text = ws.ok(&["inspect", "--full", "pipeline.mcap"]).stdout;
     assert!(
         text.contains("broken: 1 instance(s), 0 finished, 0 cached, 1 failed"),
         "{text}"

@@ -8,6 +8,7 @@
 //!   Python with packages, any program): missing, it fails the test under `CI=true` and is
 //!   reported and skipped elsewhere. The tests that need one are also `#[ignore]`d with a
 //!   reason, so the README's test command lists them as ignored.
+//! - [`memory`]: a program's peak resident set size, to bound what a command holds.
 //! - [`servers`]: nginx with WebDAV and moto's S3 server for the remote-cache tests;
 //!   [`hostile`]: a std-only HTTP remote that drips, floods or serves forged entries.
 //!
@@ -16,6 +17,7 @@
 mod binary;
 pub mod files;
 pub mod hostile;
+pub mod memory;
 pub mod prerequisite;
 pub mod servers;
 mod workspace;

@@ -37,11 +37,14 @@ impl<'a> Body<'a> {
     pub(super) fn take(&mut self, n: u64, field: &str) -> Result<&'a [u8], ArchiveError> {
         let remaining = (self.data.len() - self.pos) as u64;
         if n > remaining {
-            return Err(self.corrupt(format!(
-                "field '{field}' needs {n} bytes at position {} of the record body, but the \
-                 body has only {remaining} left (wrong length field?)",
-                self.pos
-            )));
+            return Err(short_field(
+                self.kind,
+                self.offset,
+                field,
+                n,
+                self.pos as u64,
+                remaining,
+            ));
         }
         // n <= remaining <= usize::MAX, so the cast is lossless.
         let start = self.pos;
@@ -126,15 +129,36 @@ impl<'a> Body<'a> {
     }
 }
 
-/// Reads the opcode and length of the record at `offset` and returns (kind, body, end).
-pub(super) fn record_at(
-    bytes: &[u8],
+/// The error of a field that needs `n` bytes at position `pos` of a record body that has only
+/// `remaining` left.
+pub(super) fn short_field(
+    kind: RecordKind,
     offset: u64,
-) -> Result<(RecordKind, &[u8], u64), ArchiveError> {
-    let file_len = bytes.len() as u64;
-    let available = file_len.saturating_sub(offset);
-    if available < RECORD_PREFIX {
-        let what = match bytes.get(offset as usize) {
+    field: &str,
+    n: u64,
+    pos: u64,
+    remaining: u64,
+) -> ArchiveError {
+    corrupt(
+        kind,
+        offset,
+        format!(
+            "field '{field}' needs {n} bytes at position {pos} of the record body, but the \
+             body has only {remaining} left (wrong length field?)"
+        ),
+    )
+}
+
+/// The opcode and length of a record at `offset` from `head` (the file's bytes from there,
+/// up to 9), with `available` bytes left in the file; returns (kind, body length, end). A
+/// record that reaches past the end of the file is a truncation.
+pub(super) fn prefix_at(
+    head: &[u8],
+    offset: u64,
+    available: u64,
+) -> Result<(RecordKind, u64, u64), ArchiveError> {
+    if available < RECORD_PREFIX || head.len() < RECORD_PREFIX as usize {
+        let what = match head.first() {
             Some(op) => RecordKind(*op).to_string(),
             None => "record".to_string(),
         };
@@ -145,10 +169,9 @@ pub(super) fn record_at(
             available,
         });
     }
-    let start = offset as usize;
-    let kind = RecordKind(bytes[start]);
+    let kind = RecordKind(head[0]);
     let mut len_bytes = [0u8; 8];
-    len_bytes.copy_from_slice(&bytes[start + 1..start + 9]);
+    len_bytes.copy_from_slice(&head[1..9]);
     let len = u64::from_le_bytes(len_bytes);
     let needed = RECORD_PREFIX.saturating_add(len);
     if needed > available {
@@ -159,8 +182,26 @@ pub(super) fn record_at(
             available,
         });
     }
-    let end = offset + needed;
-    Ok((kind, &bytes[start + 9..end as usize], end))
+    Ok((kind, len, offset + needed))
+}
+
+/// Reads the opcode and length of the record at `offset` and returns (kind, body, end).
+pub(super) fn record_at(
+    bytes: &[u8],
+    offset: u64,
+) -> Result<(RecordKind, &[u8], u64), ArchiveError> {
+    let available = (bytes.len() as u64).saturating_sub(offset);
+    let start = bytes
+        .len()
+        .min(usize::try_from(offset).unwrap_or(usize::MAX));
+    let head = &bytes[start..bytes.len().min(start + RECORD_PREFIX as usize)];
+    let (kind, _, end) = prefix_at(head, offset, available)?;
+    // end <= bytes.len(): the casts are lossless.
+    Ok((
+        kind,
+        &bytes[start + RECORD_PREFIX as usize..end as usize],
+        end,
+    ))
 }
 
 pub(super) fn check_crc(
@@ -178,8 +219,18 @@ pub(super) fn check_crc(
     for d in data {
         h.update(d);
     }
-    let computed = h.finalize();
-    if computed != stored {
+    check_crc_value(kind, offset, covered, stored, h.finalize())
+}
+
+/// [`check_crc`] of a CRC computed as the bytes went by.
+pub(super) fn check_crc_value(
+    kind: RecordKind,
+    offset: u64,
+    covered: &'static str,
+    stored: u32,
+    computed: u32,
+) -> Result<(), ArchiveError> {
+    if stored != 0 && computed != stored {
         return Err(ArchiveError::Crc {
             record: kind,
             offset,

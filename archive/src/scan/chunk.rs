@@ -61,11 +61,12 @@ impl<'a> ChunkHead<'a> {
 }
 
 impl<'a> Scanner<'a> {
-    pub(super) fn chunk(
+    pub(super) fn chunk<'b>(
         &mut self,
-        body: &'a [u8],
+        body: &'b [u8],
         offset: u64,
         end: u64,
+        keep: Keep<'a, 'b>,
     ) -> Result<(), ArchiveError> {
         let kind = RecordKind::CHUNK;
         let head = ChunkHead::read(body, offset)?;
@@ -113,7 +114,7 @@ impl<'a> Scanner<'a> {
         });
         self.chunk_messages.push(BTreeMap::new());
         match &decompressed {
-            None => self.chunk_records(c, head.records, Some(head.records_start), Cow::Borrowed)?,
+            None => self.chunk_records(c, head.records, Some(head.records_start), keep)?,
             Some(data) => self.chunk_records(c, data, None, |d| Cow::Owned(d.to_vec()))?,
         }
         self.open_chunk = Some(c);

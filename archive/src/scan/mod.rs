@@ -22,13 +22,16 @@
 mod body;
 mod chunk;
 mod records;
+mod source;
 mod summary;
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use crate::error::{ArchiveError, RecordKind};
-use body::{Body, check_crc, corrupt, hex_preview, record_at};
+use body::{Body, check_crc_value, corrupt, hex_preview, record_at};
+use records::Keep;
+use source::{FileSource, Source, prefix_bytes};
 use summary::{PendingIndexes, statistics};
 
 pub use chunk::{MAX_CHUNK_UNCOMPRESSED, MAX_FILE_UNCOMPRESSED};
@@ -93,7 +96,14 @@ pub struct AttachmentRec<'a> {
     pub create_time: u64,
     pub name: String,
     pub media_type: String,
-    pub data: &'a [u8],
+    /// Absolute offset of the data in the file, and its length.
+    pub data_offset: u64,
+    pub data_len: u64,
+    /// blake3 of the data, computed as the scan read it.
+    pub blake3: blake3::Hash,
+    /// The data, borrowed from the file when it was scanned in memory; `None` when it was
+    /// read from a file ([`scan_file`]), which keeps only where the data lies.
+    pub data: Option<&'a [u8]>,
 }
 
 /// A Metadata record.
@@ -181,7 +191,11 @@ enum Section {
 }
 
 struct Scanner<'a> {
-    bytes: &'a [u8],
+    src: Source<'a>,
+    /// CRC-32 of the section read so far: from the file start in the data section (checked at
+    /// the DataEnd record), from the DataEnd record's end in the summary section (checked at
+    /// the Footer).
+    section_crc: crc32fast::Hasher,
     out: ScannedMcap<'a>,
     /// Per chunk: message positions relative to the chunk's records, for MessageIndex checks.
     chunk_messages: Vec<BTreeMap<u64, usize>>,
@@ -193,10 +207,22 @@ struct Scanner<'a> {
 
 /// Scans and checks a whole MCAP file held in memory.
 pub fn scan(bytes: &[u8]) -> Result<ScannedMcap<'_>, ArchiveError> {
-    let file_len = bytes.len() as u64;
-    if file_len < 8 || &bytes[..8] != MAGIC {
-        let n = bytes.len().min(8);
-        if n < 8 && bytes[..n] == MAGIC[..n] {
+    scan_source(Source::Memory(bytes))
+}
+
+/// Scans and checks the MCAP file `file` (named `name` in errors), read front to back: as
+/// [`scan`] checks, holding about one record at a time and never an attachment's data
+/// (each [`AttachmentRec`] says where its data lies and what it hashes to).
+pub fn scan_file(file: std::fs::File, name: &str) -> Result<ScannedMcap<'static>, ArchiveError> {
+    scan_source(Source::File(FileSource::new(file, name)?))
+}
+
+fn scan_source(mut src: Source<'_>) -> Result<ScannedMcap<'_>, ArchiveError> {
+    let file_len = src.len();
+    let magic = src.up_to(0, 8)?;
+    if file_len < 8 || &magic[..] != MAGIC {
+        let n = magic.len();
+        if n < 8 && magic[..] == MAGIC[..n] {
             return Err(ArchiveError::Truncated {
                 record: "leading magic".into(),
                 offset: 0,
@@ -207,11 +233,14 @@ pub fn scan(bytes: &[u8]) -> Result<ScannedMcap<'_>, ArchiveError> {
         return Err(ArchiveError::BadMagic {
             what: "the leading magic",
             offset: 0,
-            found: hex_preview(&bytes[..n]),
+            found: hex_preview(&magic),
         });
     }
+    let mut section_crc = crc32fast::Hasher::new();
+    section_crc.update(&magic);
     let mut s = Scanner {
-        bytes,
+        src,
+        section_crc,
         out: ScannedMcap {
             file_len,
             header: HeaderRec {
@@ -266,7 +295,8 @@ fn define_once<R>(
 /// One record of the file: its opcode, body and where it starts and ends.
 struct Record<'a> {
     kind: RecordKind,
-    body: &'a [u8],
+    /// Borrowed from a file in memory, copied from one read from disk.
+    body: Cow<'a, [u8]>,
     offset: u64,
     end: u64,
 }
@@ -351,7 +381,7 @@ impl<'a> Scanner<'a> {
         };
         loop {
             let offset = pos;
-            let (kind, body, end) = record_at(self.bytes, offset)?;
+            let (kind, len, end) = self.src.record_prefix(offset)?;
             pos = end;
             if kind.0 != RecordKind::MESSAGE_INDEX.0 {
                 self.open_chunk = None;
@@ -359,17 +389,29 @@ impl<'a> Scanner<'a> {
             if kind == RecordKind::HEADER {
                 return Err(corrupt(kind, offset, "a second Header record"));
             }
+            if kind == RecordKind::ATTACHMENT && pass.section == Section::Data {
+                if let Source::File(src) = &mut self.src {
+                    self.section_crc.update(&prefix_bytes(kind, len));
+                    let rec =
+                        records::attachment_streamed(src, &mut self.section_crc, offset, len)?;
+                    self.out.attachments.push(rec);
+                    continue;
+                }
+            }
+            let body = self.src.bytes(offset + RECORD_PREFIX, len)?;
+            // The DataEnd record's CRC covers what comes before it; the Footer's, the summary
+            // section and the Footer's own first fields (see `footer`).
+            if kind != RecordKind::DATA_END && kind != RecordKind::FOOTER {
+                self.section_crc.update(&prefix_bytes(kind, len));
+                self.section_crc.update(&body);
+            }
             let record = Record {
                 kind,
                 body,
                 offset,
                 end,
             };
-            let step = match pass.section {
-                Section::Data => self.data_record(&mut pass, &record)?,
-                Section::Summary => self.summary_record(&mut pass, &record)?,
-            };
-            match step {
+            match self.section_record(&mut pass, &record)? {
                 Step::Next => {}
                 Step::Footer => break,
                 Step::Other => other_record(&mut pass, &mut self.out.unknown_records, &record)?,
@@ -392,7 +434,7 @@ impl<'a> Scanner<'a> {
 
     /// The Header record, which must come first; returns the offset after it.
     fn header(&mut self) -> Result<u64, ArchiveError> {
-        let (kind, body, pos) = record_at(self.bytes, HEADER_OFFSET)?;
+        let (kind, len, pos) = self.src.record_prefix(HEADER_OFFSET)?;
         if kind != RecordKind::HEADER {
             return Err(ArchiveError::Corrupt {
                 record: kind,
@@ -400,7 +442,10 @@ impl<'a> Scanner<'a> {
                 reason: "the first record must be a Header record".into(),
             });
         }
-        let mut b = Body::new(body, kind, HEADER_OFFSET);
+        let body = self.src.bytes(HEADER_OFFSET + RECORD_PREFIX, len)?;
+        self.section_crc.update(&prefix_bytes(kind, len));
+        self.section_crc.update(&body);
+        let mut b = Body::new(&body, kind, HEADER_OFFSET);
         self.out.header = HeaderRec {
             profile: b.string("profile")?,
             library: b.string("library")?,
@@ -408,26 +453,59 @@ impl<'a> Scanner<'a> {
         Ok(pos)
     }
 
-    /// A record of the data section, up to and including the DataEnd record.
-    fn data_record(&mut self, pass: &mut Pass<'a>, r: &Record<'a>) -> Result<Step, ArchiveError> {
-        let (body, offset, end) = (r.body, r.offset, r.end);
+    /// A record of the section the scan is in, its body with the [`Keep`] that fits where
+    /// it came from: borrowed from a file in memory, copied from one read from disk.
+    fn section_record(
+        &mut self,
+        pass: &mut Pass<'a>,
+        r: &Record<'a>,
+    ) -> Result<Step, ArchiveError> {
+        match &r.body {
+            Cow::Borrowed(body) => self.section_body(pass, r, *body, Cow::Borrowed),
+            Cow::Owned(body) => self.section_body(pass, r, body, owned),
+        }
+    }
+
+    fn section_body<'b>(
+        &mut self,
+        pass: &mut Pass<'a>,
+        r: &Record<'_>,
+        body: &'b [u8],
+        keep: Keep<'a, 'b>,
+    ) -> Result<Step, ArchiveError> {
+        match pass.section {
+            Section::Data => self.data_record(pass, r, body, keep),
+            Section::Summary => self.summary_record(pass, r, body, keep),
+        }
+    }
+
+    /// A record of the data section, up to and including the DataEnd record; `keep` keeps
+    /// parts of its `body`.
+    fn data_record<'b>(
+        &mut self,
+        pass: &mut Pass<'a>,
+        r: &Record<'_>,
+        body: &'b [u8],
+        keep: Keep<'a, 'b>,
+    ) -> Result<Step, ArchiveError> {
+        let (offset, end) = (r.offset, r.end);
         match r.kind {
-            RecordKind::SCHEMA => self.schema(body, offset, None, Cow::Borrowed)?,
+            RecordKind::SCHEMA => self.schema(body, offset, None, keep)?,
             RecordKind::CHANNEL => self.channel(body, offset, None)?,
-            RecordKind::MESSAGE => self.message(body, offset, None, Cow::Borrowed)?,
-            RecordKind::CHUNK => self.chunk(body, offset, end)?,
+            RecordKind::MESSAGE => self.message(body, offset, None, keep)?,
+            RecordKind::CHUNK => self.chunk(body, offset, end, keep)?,
             RecordKind::MESSAGE_INDEX => self.message_index(body, offset)?,
-            RecordKind::ATTACHMENT => self.attachment(body, offset, end)?,
+            RecordKind::ATTACHMENT => self.attachment(body, offset, end, keep)?,
             RecordKind::METADATA => self.metadata_rec(body, offset, end)?,
             RecordKind::DATA_END => {
                 let mut b = Body::new(body, r.kind, offset);
                 let crc = b.u32("data_section_crc")?;
-                check_crc(
+                check_crc_value(
                     r.kind,
                     offset,
                     "the data section (file start to this record)",
                     crc,
-                    &[&self.bytes[..offset as usize]],
+                    std::mem::take(&mut self.section_crc).finalize(),
                 )?;
                 pass.section = Section::Summary;
                 pass.data_end_seen_at = end;
@@ -437,13 +515,16 @@ impl<'a> Scanner<'a> {
         Ok(Step::Next)
     }
 
-    /// A record of the summary section, up to and including the Footer record.
-    fn summary_record(
+    /// A record of the summary section, up to and including the Footer record; `keep` keeps
+    /// parts of its `body`.
+    fn summary_record<'b>(
         &mut self,
         pass: &mut Pass<'a>,
-        r: &Record<'a>,
+        r: &Record<'_>,
+        body: &'b [u8],
+        keep: Keep<'a, 'b>,
     ) -> Result<Step, ArchiveError> {
-        let (kind, body, offset, end) = (r.kind, r.body, r.offset, r.end);
+        let (kind, offset, end) = (r.kind, r.offset, r.end);
         let offsets_started = !pass.summary_offsets.is_empty();
         if offsets_started && kind != RecordKind::SUMMARY_OFFSET && kind != RecordKind::FOOTER {
             return Err(corrupt(
@@ -455,7 +536,7 @@ impl<'a> Scanner<'a> {
         }
         match kind {
             RecordKind::SCHEMA => {
-                self.schema(body, offset, Some(&mut pass.summary_records), Cow::Borrowed)?;
+                self.schema(body, offset, Some(&mut pass.summary_records), keep)?;
                 self.out.summary.repeated_schemas += 1;
             }
             RecordKind::CHANNEL => {
@@ -470,15 +551,15 @@ impl<'a> Scanner<'a> {
                 pass.summary_records.push((kind, offset, end));
             }
             RecordKind::CHUNK_INDEX => {
-                pass.pending_indexes.chunk.push((body, offset));
+                pass.pending_indexes.chunk.push((keep(body), offset));
                 pass.summary_records.push((kind, offset, end));
             }
             RecordKind::ATTACHMENT_INDEX => {
-                pass.pending_indexes.attachment.push((body, offset));
+                pass.pending_indexes.attachment.push((keep(body), offset));
                 pass.summary_records.push((kind, offset, end));
             }
             RecordKind::METADATA_INDEX => {
-                pass.pending_indexes.metadata.push((body, offset));
+                pass.pending_indexes.metadata.push((keep(body), offset));
                 pass.summary_records.push((kind, offset, end));
             }
             RecordKind::SUMMARY_OFFSET => {
@@ -498,36 +579,42 @@ impl<'a> Scanner<'a> {
     }
 
     /// Closing magic right after the footer (at `pos`), and nothing after it.
-    fn closing_magic(&self, pos: u64) -> Result<(), ArchiveError> {
-        let rest = &self.bytes[pos as usize..];
-        if rest.len() < 8 && rest == &MAGIC[..rest.len()] {
+    fn closing_magic(&mut self, pos: u64) -> Result<(), ArchiveError> {
+        let rest_len = self.src.len().saturating_sub(pos);
+        let rest = self.src.up_to(pos, 8)?;
+        if rest.len() < 8 && rest[..] == MAGIC[..rest.len()] {
             return Err(ArchiveError::Truncated {
                 record: "closing magic".into(),
                 offset: pos,
                 needed: 8,
-                available: rest.len() as u64,
+                available: rest_len,
             });
         }
-        if rest.len() < 8 || &rest[..8] != MAGIC {
+        if rest.len() < 8 || rest[..] != MAGIC[..] {
             return Err(ArchiveError::BadMagic {
                 what: "the closing magic after the Footer record",
                 offset: pos,
-                found: hex_preview(&rest[..rest.len().min(8)]),
+                found: hex_preview(&rest),
             });
         }
-        if rest.len() > 8 {
+        if rest_len > 8 {
             return Err(ArchiveError::Corrupt {
                 record: RecordKind::FOOTER,
                 offset: self.out.footer_offset,
                 reason: format!(
                     "{} unexpected bytes follow the closing magic at offset {}",
-                    rest.len() - 8,
+                    rest_len - 8,
                     pos + 8
                 ),
             });
         }
         Ok(())
     }
+}
+
+/// A [`Keep`] that copies: for bodies read from a file, which the scan does not keep.
+fn owned<'a>(d: &[u8]) -> Cow<'a, [u8]> {
+    Cow::Owned(d.to_vec())
 }
 
 fn is_known(k: RecordKind) -> bool {

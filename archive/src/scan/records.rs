@@ -5,12 +5,16 @@
 
 use std::borrow::Cow;
 
-use super::body::check_crc;
+use super::body::{check_crc, check_crc_value};
+use super::source::{FileSource, Streamed};
 use super::{
     AttachmentRec, Body, ChannelRec, MessageRec, MetadataRec, RECORD_PREFIX, Scanner, SchemaRec,
     corrupt, define_once,
 };
 use crate::error::{ArchiveError, RecordKind};
+
+/// What an Attachment record's CRC covers.
+const ATTACHMENT_COVERED: &str = "the attachment's fields and data";
 
 /// How a record's bytes are kept: borrowed from the file (`Cow::Borrowed`), or copied out of
 /// a decompressed chunk, which the scan does not keep.
@@ -155,11 +159,12 @@ impl<'a> Scanner<'a> {
         Ok(())
     }
 
-    pub(super) fn attachment(
+    pub(super) fn attachment<'b>(
         &mut self,
-        body: &'a [u8],
+        body: &'b [u8],
         offset: u64,
         end: u64,
+        keep: Keep<'a, 'b>,
     ) -> Result<(), ArchiveError> {
         let kind = RecordKind::ATTACHMENT;
         let mut b = Body::new(body, kind, offset);
@@ -173,10 +178,11 @@ impl<'a> Scanner<'a> {
         check_crc(
             kind,
             offset,
-            "the attachment's fields and data",
+            ATTACHMENT_COVERED,
             crc,
             &[&body[..covered_end]],
         )?;
+        let data_start = covered_end - data.len();
         self.out.attachments.push(AttachmentRec {
             offset,
             length: end - offset,
@@ -184,14 +190,21 @@ impl<'a> Scanner<'a> {
             create_time,
             name,
             media_type,
-            data,
+            data_offset: offset + RECORD_PREFIX + data_start as u64,
+            data_len: data.len() as u64,
+            blake3: blake3::hash(data),
+            data: match keep(data) {
+                Cow::Borrowed(d) => Some(d),
+                // Not the file's own bytes: read them from the file when needed.
+                Cow::Owned(_) => None,
+            },
         });
         Ok(())
     }
 
     pub(super) fn metadata_rec(
         &mut self,
-        body: &'a [u8],
+        body: &[u8],
         offset: u64,
         end: u64,
     ) -> Result<(), ArchiveError> {
@@ -206,4 +219,41 @@ impl<'a> Scanner<'a> {
         });
         Ok(())
     }
+}
+
+/// An Attachment record of a file read front to back (at `offset`, its body `len` bytes):
+/// its fields read one by one, its data streamed through the record's CRC, the data
+/// section's CRC (`section`) and blake3, never held.
+pub(super) fn attachment_streamed(
+    src: &mut FileSource,
+    section: &mut crc32fast::Hasher,
+    offset: u64,
+    len: u64,
+) -> Result<AttachmentRec<'static>, ArchiveError> {
+    let kind = RecordKind::ATTACHMENT;
+    let mut b = Streamed::new(src, section, kind, offset, len)?;
+    let log_time = b.u64("log_time")?;
+    let create_time = b.u64("create_time")?;
+    let name = b.string("name")?;
+    let media_type = b.string("media_type")?;
+    // The data starts after its 8-byte length.
+    let data_start = b.pos + 8;
+    let blake3 = b.hashed_bytes_u64("data")?;
+    let data_len = b.pos - data_start;
+    let computed = b.end_covered();
+    let crc = b.u32("crc")?;
+    b.skip_rest()?;
+    check_crc_value(kind, offset, ATTACHMENT_COVERED, crc, computed)?;
+    Ok(AttachmentRec {
+        offset,
+        length: RECORD_PREFIX + len,
+        log_time,
+        create_time,
+        name,
+        media_type,
+        data_offset: offset + RECORD_PREFIX + data_start,
+        data_len,
+        blake3,
+        data: None,
+    })
 }

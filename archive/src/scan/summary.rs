@@ -8,16 +8,18 @@
 //! describe an empty group (the reference writers emit one for every index kind, also when
 //! the file has no attachments or metadata), and records must be grouped by opcode.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
-use super::body::check_crc;
-use super::{Body, RECORD_PREFIX, Scanner, StatisticsRec, corrupt};
+use super::body::check_crc_value;
+use super::source::prefix_bytes;
+use super::{Body, Scanner, StatisticsRec, corrupt};
 use crate::error::{ArchiveError, RecordKind};
 
 impl<'a> Scanner<'a> {
     pub(super) fn footer(
         &mut self,
-        body: &'a [u8],
+        body: &[u8],
         offset: u64,
         summary_start_actual: u64,
         summary_offsets: &[(u64, u8, u64, u64)],
@@ -52,14 +54,17 @@ impl<'a> Scanner<'a> {
                 ),
             ));
         }
-        // The summary CRC covers the summary section and the footer up to its CRC field.
-        let covered_end = offset as usize + RECORD_PREFIX as usize + crc_field_end;
-        check_crc(
+        // The summary CRC covers the summary section (read so far, from the DataEnd record's
+        // end) and the footer up to its CRC field.
+        let mut crc = std::mem::take(&mut self.section_crc);
+        crc.update(&prefix_bytes(kind, body.len() as u64));
+        crc.update(&body[..crc_field_end]);
+        check_crc_value(
             kind,
             offset,
             "the summary section and the footer's first fields",
             summary_crc,
-            &[&self.bytes[summary_start_actual as usize..covered_end]],
+            crc.finalize(),
         )?;
         self.out.summary.start = expected_start;
         self.out.summary.summary_offsets = summary_offsets.len();
@@ -68,16 +73,16 @@ impl<'a> Scanner<'a> {
 
     /// The summary section's index records against the records they index.
     pub(super) fn check_indexes(&mut self, p: &PendingIndexes<'a>) -> Result<(), ArchiveError> {
-        for &(body, offset) in &p.chunk {
-            self.check_chunk_index(body, offset)?;
+        for (body, offset) in &p.chunk {
+            self.check_chunk_index(body, *offset)?;
             self.out.summary.chunk_indexes += 1;
         }
-        for &(body, offset) in &p.attachment {
-            self.check_attachment_index(body, offset)?;
+        for (body, offset) in &p.attachment {
+            self.check_attachment_index(body, *offset)?;
             self.out.summary.attachment_indexes += 1;
         }
-        for &(body, offset) in &p.metadata {
-            self.check_metadata_index(body, offset)?;
+        for (body, offset) in &p.metadata {
+            self.check_metadata_index(body, *offset)?;
             self.out.summary.metadata_indexes += 1;
         }
         Ok(())
@@ -172,7 +177,7 @@ impl<'a> Scanner<'a> {
         if a.length != length
             || a.log_time != log_time
             || a.create_time != create_time
-            || a.data.len() as u64 != data_size
+            || a.data_len != data_size
             || a.name != name
             || a.media_type != media_type
         {
@@ -181,10 +186,7 @@ impl<'a> Scanner<'a> {
                 offset,
                 format!(
                     "disagrees with the Attachment record at offset {at}: index says '{name}' ({media_type}), {data_size} data bytes, record length {length}; the record is '{}' ({}), {} data bytes, length {}",
-                    a.name,
-                    a.media_type,
-                    a.data.len(),
-                    a.length
+                    a.name, a.media_type, a.data_len, a.length
                 ),
             ));
         }
@@ -339,9 +341,9 @@ impl<'a> Scanner<'a> {
 
 #[derive(Default)]
 pub(super) struct PendingIndexes<'a> {
-    pub(super) chunk: Vec<(&'a [u8], u64)>,
-    pub(super) attachment: Vec<(&'a [u8], u64)>,
-    pub(super) metadata: Vec<(&'a [u8], u64)>,
+    pub(super) chunk: Vec<(Cow<'a, [u8]>, u64)>,
+    pub(super) attachment: Vec<(Cow<'a, [u8]>, u64)>,
+    pub(super) metadata: Vec<(Cow<'a, [u8]>, u64)>,
 }
 
 pub(super) fn statistics(body: &[u8], offset: u64) -> Result<StatisticsRec, ArchiveError> {

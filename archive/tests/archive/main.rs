@@ -13,6 +13,7 @@ mod corpus;
 mod damage;
 mod demonstrations;
 mod foxglove;
+mod from_file;
 mod proptests;
 mod python_corpus;
 mod python_interop;

@@ -227,6 +227,7 @@ pub fn run_instance_with(
             spec.version
         )));
     }
+    let start = std::time::Instant::now();
     let data = load_inputs(spec, store)?;
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
     if let Some(cache) = decode_cache {
@@ -246,7 +247,8 @@ pub fn run_instance_with(
         }
     }
     let produced = ctx.finish().map_err(|e| Failure::new(e.to_string()))?;
-    store_outputs(kind, spec, store, produced)
+    let computed_ms = start.elapsed().as_secs_f64() * 1000.0;
+    store_outputs(kind, spec, store, produced, computed_ms)
 }
 
 /// Every input's items, read and checked: a file must still hash to the digest the run
@@ -299,12 +301,13 @@ fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, 
 }
 
 /// Stores the outputs, then the run-cache entry that names them (in that order: an entry
-/// only ever names complete objects).
+/// only ever names complete objects) and records how long computing them took.
 fn store_outputs(
     kind: &dyn StageKind,
     spec: &InstanceSpec,
     store: &Store,
     produced: StageOutputs,
+    computed_ms: f64,
 ) -> Result<Produced, Failure> {
     let mut outputs = BTreeMap::new();
     for (name, bytes) in &produced.outputs {
@@ -319,6 +322,7 @@ fn store_outputs(
         label: spec.label.clone(),
         outputs: outputs.clone(),
         metrics: produced.metrics.clone(),
+        computed_ms: Some(computed_ms),
     };
     store
         .put_run_entry(&spec.key, &entry)

@@ -138,10 +138,38 @@ fn value_span(line: &str, start: usize) -> Option<usize> {
         b'|' | b'>' | b'&' | b'*' | b'!' => None,
         _ => {
             let rest = &line[start..];
-            let end = rest.find(" #").unwrap_or(rest.len());
+            let mut end = rest.find(" #").unwrap_or(rest.len());
+            // Inside `{…}` or `[…]` (`params: {ms: 2500}`), a plain scalar ends at the
+            // first `,`, `]` or `}`, which YAML does not allow in it there.
+            if in_flow(&line[..start]) {
+                end = rest[..end].find([',', ']', '}']).unwrap_or(end);
+            }
             Some(start + rest[..end].trim_end().len())
         }
     }
+}
+
+/// Whether the end of `before` (a line up to a value) stands inside a flow collection
+/// opened on that line: more `{`/`[` than `}`/`]` outside quotes.
+fn in_flow(before: &str) -> bool {
+    let mut depth = 0i32;
+    let mut quote: Option<char> = None;
+    let mut escaped = false;
+    for c in before.chars() {
+        match quote {
+            Some('"') if escaped => escaped = false,
+            Some('"') if c == '\\' => escaped = true,
+            Some(q) if c == q => quote = None,
+            Some(_) => {}
+            None => match c {
+                '"' | '\'' => quote = Some(c),
+                '{' | '[' => depth += 1,
+                '}' | ']' => depth -= 1,
+                _ => {}
+            },
+        }
+    }
+    depth > 0
 }
 
 fn edits(text: &str, raw: &RawPipeline, overrides: &[String]) -> Result<Vec<Edit>, String> {
@@ -375,6 +403,11 @@ mod tests {
         assert_eq!(value_span("  s: \"a # b\" # c", 5), Some(12));
         assert_eq!(value_span("  x: [1,", 5), None);
         assert_eq!(value_span("  x: |", 5), None);
+        // Inside a flow mapping or sequence, a plain scalar stops at `,`, `}` or `]`.
+        assert_eq!(value_span("    params: {ms: 2500}", 17), Some(21));
+        assert_eq!(value_span("    params: {ms: 25, n: 4} # c", 17), Some(19));
+        assert_eq!(value_span("    params: {s: \"{\", ms: 7}", 25), Some(26));
+        assert_eq!(value_span("  x: a,b # c", 5), Some(8));
     }
 
     #[test]

@@ -204,8 +204,9 @@ pub fn run(
         .resolve_targets(&opts.force)
         .map_err(EngineError::Usage)?;
     let stages = plan.closure(&targets);
-    for w in crate::ops::secrets::secret_env_warnings(plan, &stages) {
-        notice(&w);
+    let warnings = crate::ops::secrets::secret_env_warnings(plan, &stages);
+    for w in &warnings {
+        notice(w);
     }
     if let Some(name) = &ws.experiment {
         crate::record::experiment::check_reuse(ws, name, &plan.overrides)?;
@@ -259,10 +260,13 @@ pub fn run(
     let record_json = save_record(&store, &ws.record_file, &record)?;
     phases.mark("save record");
     let report_file = summary_file(ws, plan, &exec, ok);
+    // A run that warned (an `env:` name that looks like a secret) is not replayed from a
+    // no-op record, which would say nothing: the next run plans and warns again.
     let noop = ok
         && corrupt.is_empty()
         && !lock_changed
         && published.is_empty()
+        && warnings.is_empty()
         && is_noop(ws, &force, opts, &exec);
     if let (Some(req), true) = (opts.noop, noop) {
         session.save_noop(ws, &exec, req, &record_json, report_file.as_deref(), notice);

@@ -10,6 +10,7 @@ use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::key::cache_key;
 use crate::store::lock::{InstanceRecord, Lock, LockStage};
+use crate::store::locked::LockedResults;
 use crate::store::locks::{old_records, read_lock};
 use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
@@ -320,12 +321,16 @@ pub fn status_with(
                 .and_then(|_| read_lock(&ws.for_baseline(), &mut |_| {}))
         })
         .map(|l| l.expand(&store).0);
+    // The check `run` makes of every local run-cache entry: one the lock contradicts is
+    // refused there and the stage computed, so it is not "up to date" here either.
+    let locked = crate::ops::run::locked_results(ws, &store, None, &mut |_| {});
     let mut survey = Survey {
         ws,
         plan,
         store: &store,
         files: &files,
         lock: lock.as_ref(),
+        locked: locked.as_ref(),
         force: &force,
         results: vec![InstanceResult::not_in_run(); plan.instances.len()],
     };
@@ -369,6 +374,8 @@ struct Survey<'a> {
     files: &'a HashMap<PathBuf, Digest>,
     /// The lock compared with (expanded).
     lock: Option<&'a Lock>,
+    /// What the workspace's own lock records per key, which run-cache entries must agree with.
+    locked: Option<&'a LockedResults>,
     force: &'a [usize],
     results: Vec<InstanceResult>,
 }
@@ -473,7 +480,7 @@ impl Survey<'_> {
             reasons.add("forced (--force)".into(), &inst.label);
             return Action::Run;
         }
-        match probe_cache(plan, i, &key, self.store, false, None) {
+        match probe_cache(plan, i, &key, self.store, false, self.locked) {
             CacheProbe::Hit(entry) => {
                 self.results[i].record = Some(InstanceRecord {
                     label: inst.label.clone(),

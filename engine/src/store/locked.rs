@@ -117,6 +117,7 @@ mod tests {
             label: "s".into(),
             outputs: outputs.iter().map(|(n, d)| (n.to_string(), *d)).collect(),
             metrics: BTreeMap::new(),
+            computed_ms: None,
         }
     }
 

@@ -21,6 +21,12 @@ pub struct RunEntry {
     pub outputs: BTreeMap<String, Digest>,
     #[serde(default)]
     pub metrics: BTreeMap<String, f64>,
+    /// How long the execution that produced the entry took (loading its inputs, running,
+    /// collecting its outputs), in milliseconds: what a later run that restores the entry
+    /// reports as "computed in". Wall-clock time, so it never enters a key, the lock or an
+    /// artifact, and no check compares it (entries from older versions lack it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub computed_ms: Option<f64>,
 }
 
 impl RunEntry {
@@ -117,6 +123,7 @@ mod tests {
             label: "s".into(),
             outputs: [("o".to_string(), Digest::of(b"x"))].into(),
             metrics: [("m".to_string(), 0.5)].into(),
+            computed_ms: Some(12.5),
         };
         store.put_run_entry(&key, &e).unwrap();
         assert_eq!(store.run_entry(&key), Some(e));
@@ -134,6 +141,7 @@ mod tests {
             label: "s".into(),
             outputs: [("metrics".to_string(), metrics)].into(),
             metrics: [("m".to_string(), 0.5)].into(),
+            computed_ms: Some(12.5),
         };
         assert_eq!(e.check_names(), Ok(()));
         assert_eq!(e.check_metrics(&store), Ok(()));
