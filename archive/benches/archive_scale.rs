@@ -76,7 +76,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let file = RunArchiveFile::open(&path)?;
     let from_file = file.inspect();
     let open = t.elapsed();
-    assert_eq!(from_file, report);
+    assert_eq!(format!("{from_file:?}"), format!("{report:?}"));
     println!(
         "{n} instances: {} bytes; write {:.1} ms, read {:.1} ms, inspect {:.1} ms, \
          inspect from the file {:.1} ms",

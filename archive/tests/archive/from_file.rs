@@ -73,7 +73,11 @@ fn a_run_archive_file_reports_and_returns_what_its_bytes_do() {
     let bytes = write_run_archive(&a).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let file = RunArchiveFile::open(&written(dir.path(), &bytes)).unwrap();
-    assert_eq!(file.inspect(), inspect(&bytes).unwrap());
+    // Debug text: the sample's NaN metric is not equal to itself.
+    assert_eq!(
+        format!("{:?}", file.inspect()),
+        format!("{:?}", inspect(&bytes).unwrap())
+    );
     file.check_hashes().unwrap();
     let read = read_run_archive(&bytes).unwrap();
     let held = file.archive();
@@ -100,7 +104,10 @@ fn a_replaced_attachment_is_reported_and_a_file_changed_after_opening_refused() 
     let replaced = std::fs::read(corpus_dir().join("replaced_attachment.mcap")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let file = RunArchiveFile::open(&written(dir.path(), &replaced)).unwrap();
-    assert_eq!(file.inspect(), inspect(&replaced).unwrap());
+    assert_eq!(
+        format!("{:?}", file.inspect()),
+        format!("{:?}", inspect(&replaced).unwrap())
+    );
     let want = read_run_archive(&replaced).unwrap_err().to_string();
     assert_eq!(file.check_hashes().unwrap_err().to_string(), want);
 
