@@ -10,6 +10,8 @@ use std::process::{Command, Stdio};
 
 /// Runs `cmd` to its end and returns what it gave and its peak resident set size in bytes
 /// (Linux reports `ru_maxrss` in KiB).
+// The child is reaped by `wait4` below, which clippy does not see.
+#[allow(clippy::zombie_processes)]
 pub fn run_with_peak_rss(cmd: &mut Command) -> (Run, u64) {
     let mut child = cmd
         .stdout(Stdio::piped())
