@@ -389,14 +389,14 @@ impl<'a> Scanner<'a> {
             if kind == RecordKind::HEADER {
                 return Err(corrupt(kind, offset, "a second Header record"));
             }
-            if kind == RecordKind::ATTACHMENT && pass.section == Section::Data {
-                if let Source::File(src) = &mut self.src {
-                    self.section_crc.update(&prefix_bytes(kind, len));
-                    let rec =
-                        records::attachment_streamed(src, &mut self.section_crc, offset, len)?;
-                    self.out.attachments.push(rec);
-                    continue;
-                }
+            if kind == RecordKind::ATTACHMENT
+                && pass.section == Section::Data
+                && let Source::File(src) = &mut self.src
+            {
+                self.section_crc.update(&prefix_bytes(kind, len));
+                let rec = records::attachment_streamed(src, &mut self.section_crc, offset, len)?;
+                self.out.attachments.push(rec);
+                continue;
             }
             let body = self.src.bytes(offset + RECORD_PREFIX, len)?;
             // The DataEnd record's CRC covers what comes before it; the Footer's, the summary
@@ -461,7 +461,7 @@ impl<'a> Scanner<'a> {
         r: &Record<'a>,
     ) -> Result<Step, ArchiveError> {
         match &r.body {
-            Cow::Borrowed(body) => self.section_body(pass, r, *body, Cow::Borrowed),
+            Cow::Borrowed(body) => self.section_body(pass, r, body, Cow::Borrowed),
             Cow::Owned(body) => self.section_body(pass, r, body, owned),
         }
     }
