@@ -91,6 +91,9 @@ enum Command {
     /// Experiments and sweeps: run, list, show, diff, plot, remove, promote.
     #[command(subcommand)]
     Exp(cmd::exp::Command),
+    /// A read-only browser view of the workspace: the stage graph (live while a run goes),
+    /// each stage's outputs, the experiments side by side, the report.
+    Ui(With<cmd::ui::Args, Plans>),
     /// The metrics of the baseline (or of --exp NAME), as STAGE.METRIC.
     Metrics(With<cmd::metrics::Args, Selects>),
     /// Print the JSON Schema of the pipeline file (kinds and their params included), for
@@ -121,6 +124,7 @@ impl Command {
             Command::Birl(a) => ("birl", &a.scope),
             Command::Archive(a) => ("archive", &a.scope),
             Command::Metrics(a) => ("metrics", &a.scope),
+            Command::Ui(a) => ("ui", &a.scope),
             Command::Exp(c) => c.scope(),
             Command::Gc(_) => ("gc", &Nothing {}),
             Command::Kinds(_) => ("kinds", &Nothing {}),
@@ -159,6 +163,7 @@ fn dispatch(g: &Global, reg: &Registry, command: Command) -> error::CmdResult {
         Command::Export(a) => cmd::export_ros2::main(g, reg, a),
         Command::Exp(c) => cmd::exp::main(g, reg, c),
         Command::Metrics(a) => cmd::metrics::main(g, reg, a.args),
+        Command::Ui(a) => cmd::ui::main(g, reg, a.args),
         Command::Schema(a) => cmd::schema::main(g, reg, a),
         Command::Completions(a) => cmd::shell::completions(g, reg, a),
         Command::Man(a) => cmd::shell::man(g, reg, a),

@@ -5,6 +5,7 @@ pub mod archive;
 pub mod bench;
 pub mod birl;
 pub mod dag;
+pub mod events;
 pub mod executor;
 pub mod exp;
 pub mod export_ros2;
@@ -25,6 +26,7 @@ pub mod schema;
 pub mod shell;
 pub mod show;
 pub mod status;
+pub mod ui;
 pub mod verify;
 pub mod worker;
 

@@ -51,6 +51,8 @@ pub struct Args {
     /// Also upload what this run computes to the remote (write-through).
     #[arg(long)]
     pub push: bool,
+    #[command(flatten)]
+    pub events: super::events::EventsArgs,
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
@@ -90,13 +92,22 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
     };
     let overrides = request.overrides.clone();
     let mut sink = progress_sink(g);
-    let outcome = engine::ops::run::run_pipeline(
-        &ws,
-        reg,
-        request,
-        &remotes::open_url,
+    let log = a.events.open(&ws, "run")?;
+    let outcome = super::events::with_log(
+        g,
+        log,
         sink.as_mut(),
-        &mut note_sink(g),
+        |sink| {
+            engine::ops::run::run_pipeline(
+                &ws,
+                reg,
+                request,
+                &remotes::open_url,
+                sink,
+                &mut note_sink(g),
+            )
+        },
+        |o| (o.report.ok, o.report.interrupted),
     )?;
     // The process ends after this command: freeing a plan (and the report) of thousands of
     // instances would only add to its time.

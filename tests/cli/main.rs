@@ -35,3 +35,4 @@ mod science_cli;
 mod slurm;
 mod slurm_resources;
 mod trust_remote;
+mod ui;

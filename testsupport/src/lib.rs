@@ -10,6 +10,8 @@
 //!   reason, so the README's test command lists them as ignored.
 //! - [`servers`]: nginx with WebDAV and moto's S3 server for the remote-cache tests;
 //!   [`hostile`]: a std-only HTTP remote that drips, floods or serves forged entries.
+//! - [`ui`]: `pipeline ui` started on a free port, asked over HTTP, its event stream read;
+//!   [`webdriver`]: a headless Chromium driven over WebDriver for the browser tests.
 //!
 //! A dev-dependency only (`publish = false`): no library or binary of the workspace uses it.
 
@@ -18,6 +20,8 @@ pub mod files;
 pub mod hostile;
 pub mod prerequisite;
 pub mod servers;
+pub mod ui;
+pub mod webdriver;
 mod workspace;
 
 pub use binary::{Binary, Run};

@@ -86,6 +86,8 @@ pub struct RunArgs {
     /// Use no remote, even a declared default or PIPELINE_REMOTE.
     #[arg(long, conflicts_with = "remote")]
     pub no_remote: bool,
+    #[command(flatten)]
+    pub events: super::events::EventsArgs,
 }
 
 #[derive(clap::Args)]
@@ -202,14 +204,23 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> CmdResult {
         noop: None,
     };
     let mut sink = progress_sink(g);
-    let report = engine::ops::sweep::run_sweep(
-        &ws,
-        &plan,
-        &a.sweep,
-        &opts,
-        a.publish,
+    let log = a.events.open(&ws, &format!("exp run {}", a.sweep))?;
+    let report = super::events::with_log(
+        g,
+        log,
         sink.as_mut(),
-        &mut note_sink(g),
+        |sink| {
+            engine::ops::sweep::run_sweep(
+                &ws,
+                &plan,
+                &a.sweep,
+                &opts,
+                a.publish,
+                sink,
+                &mut note_sink(g),
+            )
+        },
+        |r| (r.ok, false),
     )?;
     drop(sink);
     if g.json {

@@ -1,0 +1,309 @@
+//! The live event stream of a run: every [`RunEvent`] appended as one JSON line, flushed per
+//! line, to `artifacts/events/RUN.jsonl` (and to `run --events FILE`) while the run goes, so
+//! that another process (`pipeline ui`) can follow it. The first line says who runs (run id,
+//! pid, command, experiment), the last that the run ended; a log without its end whose pid no
+//! longer lives belongs to a run that was killed.
+//!
+//! Lines carry wall-clock times (`unix_ms`): the stream is provenance, like the run record,
+//! and nothing of it reaches an artifact, a key or the lock.
+
+use crate::base::clock::unix_ms;
+use crate::base::events::{EventSink, RunEvent};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+/// The folder of the store that holds the event logs of recent runs.
+pub const EVENTS_DIR: &str = "events";
+
+/// How many logs [`EventLog::open`] keeps in the store (older ones are removed).
+const KEEP_LOGS: usize = 50;
+
+/// One line of an event log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogLine {
+    /// The run's id: its start time in ms and its pid (`1766534400000-4242`).
+    pub run: String,
+    pub pid: u32,
+    pub unix_ms: u64,
+    /// `run_started`, an [`crate::base::events::EventKind`] name, or `run_ended`.
+    pub kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seq: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ms: Option<f64>,
+    /// Why it failed or was skipped (the event's message).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub metrics: BTreeMap<String, f64>,
+    /// `run_started`: the command (`run`, `exp run SWEEP`) and the experiment written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub experiment: Option<String>,
+    /// `run_ended`: whether every instance succeeded, and whether Ctrl-C stopped it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ok: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<bool>,
+}
+
+impl LogLine {
+    fn new(run: &str, kind: &str) -> LogLine {
+        LogLine {
+            run: run.to_string(),
+            pid: std::process::id(),
+            unix_ms: unix_ms(),
+            kind: kind.to_string(),
+            seq: None,
+            stage: None,
+            instance: None,
+            duration_ms: None,
+            reason: None,
+            metrics: BTreeMap::new(),
+            command: None,
+            experiment: None,
+            ok: None,
+            interrupted: None,
+        }
+    }
+}
+
+/// An [`EventSink`] that appends each event to the run's log files as it arrives.
+pub struct EventLog {
+    run: String,
+    files: Vec<(PathBuf, File)>,
+    /// The first write that failed (reported once, by [`EventLog::finish`]); the run goes on.
+    failed: Option<String>,
+}
+
+impl EventLog {
+    /// Starts the logs of a run of `command` (writing `experiment`, None: the baseline): one
+    /// in `store_dir/events/`, and `extra` (`--events FILE`, created or truncated) if given.
+    /// An unwritable `extra` is an error; an unwritable store log is skipped with a note.
+    pub fn open(
+        store_dir: &Path,
+        extra: Option<&Path>,
+        command: &str,
+        experiment: Option<&str>,
+    ) -> Result<EventLog, String> {
+        let run = format!("{}-{}", unix_ms(), std::process::id());
+        let mut log = EventLog {
+            run,
+            files: Vec::new(),
+            failed: None,
+        };
+        if let Some(path) = extra {
+            let f = File::create(path).map_err(|e| format!("--events {}: {e}", path.display()))?;
+            log.files.push((path.to_path_buf(), f));
+        }
+        let dir = store_dir.join(EVENTS_DIR);
+        let own = dir.join(format!("{}.jsonl", log.run));
+        match std::fs::create_dir_all(&dir).and_then(|_| File::create(&own)) {
+            Ok(f) => log.files.push((own, f)),
+            Err(e) => log.failed = Some(format!("{}: {e}", own.display())),
+        }
+        prune(&dir, KEEP_LOGS);
+        let mut first = LogLine::new(&log.run, "run_started");
+        first.command = Some(command.to_string());
+        first.experiment = experiment.map(str::to_string);
+        log.write(&first);
+        Ok(log)
+    }
+
+    /// The run's id.
+    pub fn run_id(&self) -> &str {
+        &self.run
+    }
+
+    /// Appends one line to every file, flushed (an unbuffered `File`: one write per line).
+    fn write(&mut self, line: &LogLine) {
+        let Ok(mut text) = serde_json::to_string(line) else {
+            return;
+        };
+        text.push('\n');
+        for (path, f) in &mut self.files {
+            if let Err(e) = f.write_all(text.as_bytes())
+                && self.failed.is_none()
+            {
+                self.failed = Some(format!("{}: {e}", path.display()));
+            }
+        }
+    }
+
+    /// Writes the end line; returns the first write error, if any, for a notice.
+    pub fn finish(mut self, ok: bool, interrupted: bool) -> Option<String> {
+        let mut last = LogLine::new(&self.run, "run_ended");
+        last.ok = Some(ok);
+        last.interrupted = Some(interrupted);
+        self.write(&last);
+        self.failed.take()
+    }
+}
+
+impl EventSink for EventLog {
+    fn event(&mut self, e: &RunEvent) {
+        let mut line = LogLine::new(&self.run, e.kind.as_str());
+        line.seq = Some(e.seq);
+        line.stage = Some(e.stage.clone());
+        line.instance = Some(e.instance.clone());
+        line.duration_ms = e.duration_ms;
+        line.reason = e.message.clone();
+        line.metrics = e.metrics.clone();
+        self.write(&line);
+    }
+}
+
+/// Removes all but the newest `keep` logs of `dir` (names start with the start time, so
+/// their order is their age).
+fn prune(dir: &Path, keep: usize) {
+    let mut logs = list_logs(dir);
+    if logs.len() > keep {
+        let old = logs.len() - keep;
+        for p in logs.drain(..old) {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// The event logs in `dir`, oldest first.
+pub fn list_logs(dir: &Path) -> Vec<PathBuf> {
+    let mut logs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jsonl"))
+        .collect();
+    logs.sort_by_key(|p| sort_key(p));
+    logs
+}
+
+/// A log's start time and pid from its name (`MS-PID.jsonl`), for ordering.
+fn sort_key(p: &Path) -> (u64, u64, PathBuf) {
+    let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+    let mut parts = stem.splitn(2, '-').map(|s| s.parse::<u64>().unwrap_or(0));
+    (
+        parts.next().unwrap_or(0),
+        parts.next().unwrap_or(0),
+        p.to_path_buf(),
+    )
+}
+
+/// The lines of a log that parse (a line being written when it is read is left out).
+pub fn read_log(path: &Path) -> Vec<LogLine> {
+    let Ok(f) = File::open(path) else {
+        return Vec::new();
+    };
+    std::io::BufReader::new(f)
+        .lines()
+        .map_while(Result::ok)
+        .filter_map(|l| serde_json::from_str(&l).ok())
+        .collect()
+}
+
+/// How a logged run stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunLiveness {
+    /// No end line yet and its process lives.
+    Running,
+    /// Ended with every instance done.
+    Succeeded,
+    /// Ended with failures.
+    Failed,
+    /// Ended by Ctrl-C.
+    Interrupted,
+    /// No end line and its process is gone: killed or crashed.
+    Crashed,
+}
+
+/// How the run whose log is `lines` stands (see [`RunLiveness`]).
+pub fn liveness(lines: &[LogLine]) -> RunLiveness {
+    match lines.iter().rev().find(|l| l.kind == "run_ended") {
+        Some(end) if end.interrupted == Some(true) => RunLiveness::Interrupted,
+        Some(end) if end.ok == Some(true) => RunLiveness::Succeeded,
+        Some(_) => RunLiveness::Failed,
+        None if lines.first().is_some_and(|l| pid_lives(l.pid)) => RunLiveness::Running,
+        None => RunLiveness::Crashed,
+    }
+}
+
+/// Whether process `pid` exists (signal 0 checks without sending anything).
+pub fn pid_lives(pid: u32) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: kill with signal 0 sends nothing; it only asks whether the process exists.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::base::events::EventKind;
+
+    fn event(seq: u64, kind: EventKind) -> RunEvent {
+        RunEvent {
+            seq,
+            stage: "a".into(),
+            instance: "a".into(),
+            kind,
+            duration_ms: None,
+            message: None,
+            metrics: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn a_log_holds_start_events_and_end_in_order_in_both_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let extra = dir.path().join("extra.jsonl");
+        let mut log = EventLog::open(dir.path(), Some(&extra), "run", None).unwrap();
+        log.event(&event(0, EventKind::Planned));
+        let own = list_logs(&dir.path().join(EVENTS_DIR));
+        assert_eq!(own.len(), 1);
+        // Written as it goes: the second process sees the event before the run ends.
+        let now = read_log(&own[0]);
+        assert_eq!(now.len(), 2);
+        assert_eq!(liveness(&now), RunLiveness::Running);
+        assert_eq!(log.finish(true, false), None);
+        for p in [&own[0], &extra] {
+            let lines = read_log(p);
+            let kinds: Vec<&str> = lines.iter().map(|l| l.kind.as_str()).collect();
+            assert_eq!(kinds, ["run_started", "planned", "run_ended"]);
+            assert_eq!(lines[1].pid, std::process::id());
+            assert_eq!(liveness(&lines), RunLiveness::Succeeded);
+        }
+    }
+
+    #[test]
+    fn a_log_without_its_end_whose_process_is_gone_is_a_crash() {
+        let mut line = LogLine::new("1-1", "run_started");
+        // Beyond the largest pid Linux hands out (4194304).
+        line.pid = 999_999_999;
+        assert_eq!(liveness(&[line]), RunLiveness::Crashed);
+    }
+
+    #[test]
+    fn only_the_newest_logs_are_kept_oldest_first_by_start_time() {
+        let dir = tempfile::tempdir().unwrap();
+        for ms in [5, 30, 100, 7] {
+            std::fs::write(dir.path().join(format!("{ms}-1.jsonl")), "").unwrap();
+        }
+        prune(dir.path(), 2);
+        let names: Vec<String> = list_logs(dir.path())
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["30-1.jsonl", "100-1.jsonl"]);
+    }
+}

@@ -1,0 +1,333 @@
+//! `pipeline ui` and the run event stream: every page answers over real HTTP, paths that
+//! leave the workspace are refused in every spelling, the event stream delivers a run's
+//! events while it goes, a killed run shows as stopped, `--static` writes the same pages,
+//! and no page names another host. The browser tests (headless Chromium over WebDriver) are
+//! ignored without `chromium` and `chromium-driver`; `.ci/run` installs them.
+
+use crate::common::{BASIC, basic, paper, workspace};
+use std::time::Duration;
+use testsupport::ui::UiServer;
+use testsupport::webdriver::Browser;
+
+/// BASIC and a `command` stage that takes a second, for a run to watch while it goes.
+fn with_slow_stage() -> testsupport::Ws {
+    let ws = workspace(&format!(
+        "{BASIC}  slow:\n    uses: command\n    run: sh -c 'sleep 1; printf \"%s\" \"$0\" > outputs/o.txt' {{params.v}}\n    params: {{v: 1}}\n    outputs: {{o: o.txt}}\n"
+    ));
+    ws.write("data/offset.json", "[1, 2, 3]\n");
+    ws
+}
+
+/// Whether `html` names any host (a URL with a scheme, or a scheme-relative one).
+fn names_a_host(html: &str) -> bool {
+    ["http://", "https://", "src=\"//", "href=\"//", "url(//"]
+        .iter()
+        .any(|p| html.contains(p))
+}
+
+#[test]
+fn every_page_answers_and_names_no_other_host() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    let ui = UiServer::start(&ws, &[]);
+    for path in [
+        "/",
+        "/experiments",
+        "/experiments/plot?metric=base.sum",
+        "/experiments/diff?a=baseline&b=baseline",
+        "/report",
+        "/stages/base",
+        "/stages/sweep",
+        "/stages/report",
+        "/ui.js",
+        "/files/results/base/vector.json",
+    ] {
+        let (status, body) = ui.get(path);
+        assert_eq!(status, 200, "{path}: {body}");
+        assert!(!names_a_host(&body), "{path} names another host");
+    }
+    let (_, graph) = ui.get("/");
+    for stage in ["base", "sweep", "total", "count", "report"] {
+        assert!(graph.contains(&format!("id=\"node-{stage}\"")), "{stage}");
+    }
+    assert!(graph.contains("state-up-to-date"), "after a run: {graph}");
+    let (_, sweep) = ui.get("/stages/sweep");
+    assert!(sweep.contains("8 items"), "a matrix stage lists its items");
+    assert_eq!(ui.get("/stages/nosuch").0, 404);
+}
+
+#[test]
+fn paths_that_leave_the_workspace_are_refused_in_every_spelling() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    ws.write("secret.txt", "not published");
+    let ui = UiServer::start(&ws, &[]);
+    for path in [
+        "/stages/../../etc/passwd",
+        "/stages/%2e%2e/%2e%2e/etc/passwd",
+        "/stages/%2E%2E%2F%2E%2E%2Fetc%2Fpasswd",
+        "/files/../../../etc/passwd",
+        "/files/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+        "/files/%252e%252e/%252e%252e/etc/passwd",
+        "/files/..%5c..%5c..%5cetc%5cpasswd",
+        "/files/results\\..\\..\\etc\\passwd",
+        "/files//etc/passwd",
+        "/files/%2Fetc%2Fpasswd",
+        "/files/results/%2e%2e/secret.txt",
+        "/files/secret.txt",
+        "/files/artifacts/last-run/pipeline.json",
+    ] {
+        let (status, body) = ui.get(path);
+        assert!(
+            status == 403 || status == 404 || status == 400,
+            "{path}: {status} {body}"
+        );
+        assert!(
+            !body.contains("root:") && !body.contains("not published"),
+            "{path}"
+        );
+    }
+    assert_eq!(ui.get("/files/results/base/vector.json").0, 200);
+    let (status, _) = testsupport::servers::http(ui.port, "POST", "/", b"x");
+    assert_eq!(status, 405, "the view is read-only");
+}
+
+#[test]
+fn the_event_stream_delivers_a_runs_events_while_it_goes() {
+    let ws = with_slow_stage();
+    let ui = UiServer::start(&ws, &[]);
+    let copy = ws.file("events-copy.jsonl");
+    let mut run = None;
+    let mut live_while_running = false;
+    let lines = ui.events(
+        Duration::from_secs(60),
+        || {
+            run = Some(
+                ws.cmd(&["run", "-j", "2", "--events", copy.to_str().unwrap()])
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::null())
+                    .spawn()
+                    .unwrap(),
+            )
+        },
+        |lines| {
+            let started = lines
+                .iter()
+                .any(|l| l.contains("\"kind\":\"started\"") && l.contains("\"stage\":\"slow\""));
+            if started && !live_while_running {
+                // The slow stage has started and the run has not ended: the stream is live.
+                live_while_running = !lines.iter().any(|l| l.contains("run_ended"));
+            }
+            lines.iter().any(|l| l.contains("run_ended"))
+        },
+    );
+    let status = run.unwrap().wait().unwrap();
+    assert!(status.success());
+    assert!(live_while_running, "{lines:#?}");
+    let kinds: Vec<String> = lines
+        .iter()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            assert!(v["pid"].as_u64().is_some() && v["run"].is_string(), "{l}");
+            v["kind"].as_str().unwrap().to_string()
+        })
+        .collect();
+    assert_eq!(kinds.first().map(String::as_str), Some("run_started"));
+    assert_eq!(kinds.last().map(String::as_str), Some("run_ended"));
+    assert!(lines.last().unwrap().contains("\"ok\":true"));
+    // 5 + 8 + 1 instances, each planned and then finished.
+    assert_eq!(kinds.iter().filter(|k| *k == "planned").count(), 14);
+    assert_eq!(kinds.iter().filter(|k| *k == "finished").count(), 14);
+    // `--events FILE` holds the same lines as the store's log the stream was read from.
+    let copied: Vec<String> = ws
+        .read("events-copy.jsonl")
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(copied, lines);
+    // The page after the run: every stage up to date, the run finished.
+    let (_, graph) = ui.get("/");
+    assert!(
+        graph.contains("finished: <span id=\"run-progress\">14/14</span>")
+            || graph.contains("14/14"),
+        "{graph}"
+    );
+    assert!(!graph.contains("state-stale"), "{graph}");
+}
+
+#[test]
+fn a_run_whose_process_died_shows_as_stopped() {
+    let ws = basic();
+    // A log as a killed run leaves it: started, no end, its pid gone.
+    let dead = 999_999_999u32;
+    ws.write(
+        "artifacts/events/1-999999999.jsonl",
+        &format!(
+            "{{\"run\":\"1-{dead}\",\"pid\":{dead},\"unix_ms\":1,\"kind\":\"run_started\",\"command\":\"run\"}}\n\
+             {{\"run\":\"1-{dead}\",\"pid\":{dead},\"unix_ms\":2,\"kind\":\"planned\",\"seq\":0,\"stage\":\"base\",\"instance\":\"base\"}}\n\
+             {{\"run\":\"1-{dead}\",\"pid\":{dead},\"unix_ms\":3,\"kind\":\"started\",\"seq\":1,\"stage\":\"base\",\"instance\":\"base\"}}\n"
+        ),
+    );
+    let ui = UiServer::start(&ws, &[]);
+    let (status, graph) = ui.get("/");
+    assert_eq!(status, 200);
+    assert!(graph.contains("stopped (its process is gone)"), "{graph}");
+    assert!(
+        graph.contains("class=\"node state-stopped\" id=\"node-base\""),
+        "{graph}"
+    );
+    // A workspace that never ran shows what a run would do.
+    let fresh = basic();
+    let ui = UiServer::start(&fresh, &[]);
+    let (_, graph) = ui.get("/");
+    assert!(graph.contains("No run yet"), "{graph}");
+    assert!(
+        graph.contains("class=\"node state-stale\" id=\"node-base\""),
+        "{graph}"
+    );
+}
+
+#[test]
+fn static_writes_the_same_pages_as_files() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    let out = ws.file("site");
+    ws.ok(&["ui", "--static", out.to_str().unwrap()]);
+    for rel in [
+        "index.html",
+        "experiments.html",
+        "report.html",
+        "stages/base.html",
+        "stages/sweep.html",
+        "ui.js",
+        "files/results/base/vector.json",
+    ] {
+        let p = out.join(rel);
+        assert!(p.is_file(), "{rel}");
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(!names_a_host(&text), "{rel} names another host");
+        // Relative links only: the site is opened from files.
+        assert!(
+            !text.contains("href=\"/") && !text.contains("src=\"/"),
+            "{rel}"
+        );
+    }
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(index.contains("href=\"stages/base.html\""), "{index}");
+    let stage = std::fs::read_to_string(out.join("stages/base.html")).unwrap();
+    assert!(
+        stage.contains("../files/results/base/vector.json"),
+        "{stage}"
+    );
+    assert!(!out.join("index.html.tmp").exists());
+}
+
+/// In a real headless Chromium: the graph shows every stage and follows a run (stale →
+/// running → up to date) that another process starts; the experiments table lists the
+/// baseline and a `--set` experiment, sorts by a metric and diffs the two; the paper's
+/// `/stages/fig9` shows its CSV as a table and its SVG; no request leaves 127.0.0.1; a
+/// screenshot of each page is written and has a plausible size.
+#[test]
+#[ignore = "needs chromium and chromium-driver: apt-get install chromium chromium-driver"]
+fn in_chromium_the_pages_show_and_follow_the_workspace() {
+    let Some(browser) = Browser::start() else {
+        return;
+    };
+    let shots = tempfile::tempdir().unwrap();
+    let shot = |name: &str| {
+        let path = shots.path().join(format!("{name}.png"));
+        let size = browser.screenshot(&path);
+        assert!(size > 5_000, "{name}: a {size}-byte screenshot is blank");
+    };
+    let ws = with_slow_stage();
+    ws.ok(&["run", "-j", "2", "--set", "params.n=5"]);
+    let ui = UiServer::start(&ws, &[]);
+    browser.goto(&ui.url("/"));
+    for stage in ["base", "sweep", "total", "count", "report", "slow"] {
+        assert_eq!(browser.count(&format!("#node-{stage}")), 1, "{stage}");
+    }
+    let state = |stage: &str| {
+        format!("return document.getElementById('node-{stage}').getAttribute('class')")
+    };
+    assert_eq!(browser.script(&state("slow")), "node state-stale");
+    shot("graph-stale");
+    let mut run = ws
+        .cmd(&["run", "-j", "2"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let is = |stage: &str, s: &str| {
+        format!(
+            "return document.getElementById('node-{stage}').getAttribute('class') === 'node state-{s}'"
+        )
+    };
+    browser.wait_until(
+        &is("slow", "running"),
+        Duration::from_secs(30),
+        "slow running",
+    );
+    shot("graph-running");
+    browser.wait_until(
+        &is("slow", "up-to-date"),
+        Duration::from_secs(30),
+        "slow up to date",
+    );
+    assert!(run.wait().unwrap().success());
+    shot("graph-done");
+
+    browser.goto(&ui.url("/experiments"));
+    let rows = browser.script(
+        "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => r.children[1].textContent)",
+    );
+    assert_eq!(rows, serde_json::json!(["baseline", "n=5"]));
+    // Sort by a metric: click its header twice (descending), the larger value first (n=5
+    // counts 5 items, the baseline 3).
+    let col = browser.script(
+        "return Array.from(document.querySelectorAll('#experiments thead th')).findIndex(h => h.textContent.startsWith('count.items'))",
+    );
+    let col = col.as_i64().expect("a column index");
+    assert!(col >= 0, "no count.items metric column");
+    let sel = format!("#experiments thead th:nth-child({})", col + 1);
+    browser.click(&sel);
+    browser.click(&sel);
+    let values = browser.script(&format!(
+        "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => Number(r.children[{col}].textContent))"
+    ));
+    let v: Vec<f64> = serde_json::from_value(values).unwrap();
+    assert_eq!(v, [5.0, 3.0], "sorted descending");
+    shot("experiments");
+    browser.click("input.pick[value='baseline']");
+    browser.click("input.pick[value='n=5']");
+    browser.click("#diff-go");
+    browser.wait_until(
+        "return document.querySelector('#diff-overrides') !== null",
+        Duration::from_secs(20),
+        "the diff page",
+    );
+    let diff = browser.text("#diff-overrides").unwrap();
+    assert!(diff.contains("n") && diff.contains('5'), "{diff}");
+    shot("diff");
+    let hosts = browser.script(
+        "return performance.getEntriesByType('resource').map(e => e.name).concat([location.href]).filter(u => !u.startsWith('http://127.0.0.1:'))",
+    );
+    assert_eq!(hosts, serde_json::json!([]), "requests to other hosts");
+
+    let paper = paper();
+    paper.ok(&["run", "-j", "2", "fig9"]);
+    let ui = UiServer::start(&paper, &[]);
+    browser.goto(&ui.url("/stages/fig9"));
+    assert!(
+        browser.count("table#csv tbody tr") > 0,
+        "fig9's CSV as a table"
+    );
+    let svg_loaded = "return Array.from(document.images).some(i => i.src.endsWith('.svg') && i.complete && i.naturalWidth > 0)";
+    browser.wait_until(svg_loaded, Duration::from_secs(10), "fig9's SVG");
+    shot("fig9");
+    browser.goto(&ui.url("/report"));
+    shot("report");
+    let kept = std::env::var("UI_SCREENSHOTS").ok();
+    if let Some(dir) = kept {
+        testsupport::files::copy_tree(shots.path(), std::path::Path::new(&dir), &[]);
+    }
+}
