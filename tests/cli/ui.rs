@@ -40,7 +40,7 @@ fn every_page_answers_and_names_no_other_host() {
         "/stages/sweep",
         "/stages/report",
         "/ui.js",
-        "/files/results/base/vector.json",
+        "/files/results/count/combined.json",
     ] {
         let (status, body) = ui.get(path);
         assert_eq!(status, 200, "{path}: {body}");
@@ -87,7 +87,7 @@ fn paths_that_leave_the_workspace_are_refused_in_every_spelling() {
             "{path}"
         );
     }
-    assert_eq!(ui.get("/files/results/base/vector.json").0, 200);
+    assert_eq!(ui.get("/files/results/count/combined.json").0, 200);
     let (status, _) = testsupport::servers::http(ui.port, "POST", "/", b"x");
     assert_eq!(status, 405, "the view is read-only");
 }
@@ -135,9 +135,9 @@ fn the_event_stream_delivers_a_runs_events_while_it_goes() {
     assert_eq!(kinds.first().map(String::as_str), Some("run_started"));
     assert_eq!(kinds.last().map(String::as_str), Some("run_ended"));
     assert!(lines.last().unwrap().contains("\"ok\":true"));
-    // 5 + 8 + 1 instances, each planned and then finished.
-    assert_eq!(kinds.iter().filter(|k| *k == "planned").count(), 14);
-    assert_eq!(kinds.iter().filter(|k| *k == "finished").count(), 14);
+    // 4 plain stages, 8 items and the slow stage, each planned and then finished.
+    assert_eq!(kinds.iter().filter(|k| *k == "planned").count(), 13);
+    assert_eq!(kinds.iter().filter(|k| *k == "finished").count(), 13);
     // `--events FILE` holds the same lines as the store's log the stream was read from.
     let copied: Vec<String> = ws
         .read("events-copy.jsonl")
@@ -148,11 +148,10 @@ fn the_event_stream_delivers_a_runs_events_while_it_goes() {
     // The page after the run: every stage up to date, the run finished.
     let (_, graph) = ui.get("/");
     assert!(
-        graph.contains("finished: <span id=\"run-progress\">14/14</span>")
-            || graph.contains("14/14"),
+        graph.contains("finished</span>: <span id=\"run-progress\">13/13</span>"),
         "{graph}"
     );
-    assert!(!graph.contains("state-stale"), "{graph}");
+    assert!(!graph.contains("class=\"node state-stale\""), "{graph}");
 }
 
 #[test]
@@ -200,7 +199,7 @@ fn static_writes_the_same_pages_as_files() {
         "stages/base.html",
         "stages/sweep.html",
         "ui.js",
-        "files/results/base/vector.json",
+        "files/results/count/combined.json",
     ] {
         let p = out.join(rel);
         assert!(p.is_file(), "{rel}");
@@ -214,9 +213,9 @@ fn static_writes_the_same_pages_as_files() {
     }
     let index = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(index.contains("href=\"stages/base.html\""), "{index}");
-    let stage = std::fs::read_to_string(out.join("stages/base.html")).unwrap();
+    let stage = std::fs::read_to_string(out.join("stages/count.html")).unwrap();
     assert!(
-        stage.contains("../files/results/base/vector.json"),
+        stage.contains("../files/results/count/combined.json"),
         "{stage}"
     );
     assert!(!out.join("index.html.tmp").exists());
@@ -240,7 +239,7 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
         assert!(size > 5_000, "{name}: a {size}-byte screenshot is blank");
     };
     let ws = with_slow_stage();
-    ws.ok(&["run", "-j", "2", "--set", "params.n=5"]);
+    ws.ok(&["run", "-j", "2", "--set", "seed=11"]);
     let ui = UiServer::start(&ws, &[]);
     browser.goto(&ui.url("/"));
     for stage in ["base", "sweep", "total", "count", "report", "slow"] {
@@ -280,14 +279,14 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     let rows = browser.script(
         "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => r.children[1].textContent)",
     );
-    assert_eq!(rows, serde_json::json!(["baseline", "n=5"]));
-    // Sort by a metric: click its header twice (descending), the larger value first (n=5
-    // counts 5 items, the baseline 3).
+    assert_eq!(rows, serde_json::json!(["baseline", "seed=11"]));
+    // Sort by a metric: click its header twice (descending), the larger value first (another
+    // seed draws another vector: the sums differ).
     let col = browser.script(
-        "return Array.from(document.querySelectorAll('#experiments thead th')).findIndex(h => h.textContent.startsWith('count.items'))",
+        "return Array.from(document.querySelectorAll('#experiments thead th')).findIndex(h => h.textContent.startsWith('base.sum'))",
     );
     let col = col.as_i64().expect("a column index");
-    assert!(col >= 0, "no count.items metric column");
+    assert!(col >= 0, "no base.sum metric column");
     let sel = format!("#experiments thead th:nth-child({})", col + 1);
     browser.click(&sel);
     browser.click(&sel);
@@ -295,10 +294,16 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
         "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => Number(r.children[{col}].textContent))"
     ));
     let v: Vec<f64> = serde_json::from_value(values).unwrap();
-    assert_eq!(v, [5.0, 3.0], "sorted descending");
+    assert!(v.len() == 2 && v[0] > v[1], "sorted descending: {v:?}");
+    browser.click(&sel);
+    let again: Vec<f64> = serde_json::from_value(browser.script(&format!(
+        "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => Number(r.children[{col}].textContent))"
+    )))
+    .unwrap();
+    assert_eq!(again, [v[1], v[0]], "a third click sorts ascending");
     shot("experiments");
     browser.click("input.pick[value='baseline']");
-    browser.click("input.pick[value='n=5']");
+    browser.click("input.pick[value='seed=11']");
     browser.click("#diff-go");
     browser.wait_until(
         "return document.querySelector('#diff-overrides') !== null",
@@ -306,7 +311,7 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
         "the diff page",
     );
     let diff = browser.text("#diff-overrides").unwrap();
-    assert!(diff.contains("n") && diff.contains('5'), "{diff}");
+    assert!(diff.contains("seed") && diff.contains("11"), "{diff}");
     shot("diff");
     let hosts = browser.script(
         "return performance.getEntriesByType('resource').map(e => e.name).concat([location.href]).filter(u => !u.startsWith('http://127.0.0.1:'))",
