@@ -11,6 +11,8 @@
 //! - [`memory`]: a program's peak resident set size, to bound what a command holds.
 //! - [`servers`]: nginx with WebDAV and moto's S3 server for the remote-cache tests;
 //!   [`hostile`]: a std-only HTTP remote that drips, floods or serves forged entries.
+//! - [`ui`]: `pipeline ui` started on a free port, asked over HTTP, its event stream read;
+//!   [`webdriver`]: a headless Chromium driven over WebDriver for the browser tests.
 //!
 //! A dev-dependency only (`publish = false`): no library or binary of the workspace uses it.
 
@@ -20,6 +22,8 @@ pub mod hostile;
 pub mod memory;
 pub mod prerequisite;
 pub mod servers;
+pub mod ui;
+pub mod webdriver;
 mod workspace;
 
 pub use binary::{Binary, Run};
