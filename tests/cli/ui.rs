@@ -250,28 +250,34 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     };
     assert_eq!(browser.script(&state("slow")), "node state-stale");
     shot("graph-stale");
+    // Every class the slow stage's node takes, in order: the run may pass through `running`
+    // faster than a WebDriver poll under load, so the page itself keeps the history.
+    browser.script(
+        "window.__states = []; const n = document.getElementById('node-slow'); \
+         new MutationObserver(() => window.__states.push(n.getAttribute('class'))) \
+         .observe(n, {attributes: true, attributeFilter: ['class']}); return true",
+    );
     let mut run = ws
         .cmd(&["run", "-j", "2"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let is = |stage: &str, s: &str| {
-        format!(
-            "return document.getElementById('node-{stage}').getAttribute('class') === 'node state-{s}'"
-        )
-    };
     browser.wait_until(
-        &is("slow", "running"),
+        "return window.__states.includes('node state-running')",
         Duration::from_secs(30),
         "slow running",
     );
     shot("graph-running");
     browser.wait_until(
-        &is("slow", "up-to-date"),
+        "return window.__states.includes('node state-up-to-date')",
         Duration::from_secs(30),
         "slow up to date",
     );
+    let states = browser.script("return window.__states");
+    let states: Vec<String> = serde_json::from_value(states).unwrap();
+    let at = |s: &str| states.iter().position(|x| x == &format!("node state-{s}"));
+    assert!(at("running") < at("up-to-date"), "{states:?}");
     assert!(run.wait().unwrap().success());
     shot("graph-done");
 
