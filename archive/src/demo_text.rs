@@ -147,69 +147,6 @@ pub fn parse_demonstrations_yaml(
     })
 }
 
-/// Splits one CSV line into fields (RFC 4180 quoting; a quoted field cannot span lines).
-fn split_csv_line(line: &str) -> Result<Vec<String>, (usize, String)> {
-    let mut fields = Vec::new();
-    let mut field = String::new();
-    let mut chars = line.char_indices().peekable();
-    let mut at_field_start = true;
-    let mut in_quotes = false;
-    let mut quote_col = 0;
-    while let Some((i, c)) = chars.next() {
-        if in_quotes {
-            if c == '"' {
-                if matches!(chars.peek(), Some((_, '"'))) {
-                    chars.next();
-                    field.push('"');
-                } else {
-                    in_quotes = false;
-                    match chars.peek() {
-                        None | Some((_, ',')) => {}
-                        Some((j, _)) => {
-                            return Err((
-                                *j + 1,
-                                "a closing quote must be followed by a comma or the end of the line"
-                                    .into(),
-                            ));
-                        }
-                    }
-                }
-            } else {
-                field.push(c);
-            }
-            continue;
-        }
-        match c {
-            ',' => {
-                fields.push(std::mem::take(&mut field));
-                at_field_start = true;
-                continue;
-            }
-            '"' if at_field_start => {
-                in_quotes = true;
-                quote_col = i + 1;
-            }
-            '"' => {
-                return Err((
-                    i + 1,
-                    "a quote inside an unquoted field (quote the whole field and double the quote)"
-                        .into(),
-                ));
-            }
-            _ => field.push(c),
-        }
-        at_field_start = false;
-    }
-    if in_quotes {
-        return Err((
-            quote_col,
-            "this quoted field is not closed on its line".into(),
-        ));
-    }
-    fields.push(field);
-    Ok(fields)
-}
-
 enum Column {
     Episode,
     Step,
@@ -234,22 +171,18 @@ pub fn parse_demonstrations_csv(
     let mut header_line = 0;
     let mut counter = StepCounter(BTreeMap::new());
     let mut steps = Vec::new();
-    for (i, raw) in text.split('\n').enumerate() {
+    let options = tabular::Options {
+        comments: true,
+        ..tabular::Options::data(b',')
+    };
+    let records = tabular::records(text, &options)
+        .map_err(|e| text_error(source_name, e.line, Some(e.column), e.message))?;
+    for record in records {
         let at = CsvLine {
             source: source_name,
-            line_no: i + 1,
+            line_no: record.line as usize,
         };
-        let line = raw.strip_suffix('\r').unwrap_or(raw);
-        let line = if at.line_no == 1 {
-            line.strip_prefix('\u{feff}').unwrap_or(line)
-        } else {
-            line
-        };
-        if line.trim().is_empty() || line.trim_start().starts_with('#') {
-            continue;
-        }
-        let fields = split_csv_line(line)
-            .map_err(|(c, m)| text_error(source_name, at.line_no as u64, Some(c as u64), m))?;
+        let fields = record.fields;
         let Some(cols) = &columns else {
             columns = Some(at.header(&fields)?);
             header_line = at.line_no;

@@ -195,16 +195,6 @@ fn numbered_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
         .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
 }
 
-/// Trims a field and removes one pair of surrounding double quotes.
-fn clean_field(field: &str) -> &str {
-    let f = field.trim();
-    if f.len() >= 2 && f.starts_with('"') && f.ends_with('"') {
-        f[1..f.len() - 1].trim()
-    } else {
-        f
-    }
-}
-
 /// Parses state declarations: one variable a line, the name followed by its
 /// states in index order, separated by tabs (or, if a line has no tab, by
 /// whitespace). Blank lines and lines starting with `#` are skipped.
@@ -291,14 +281,13 @@ impl<'t, 'o> Columns<'t, 'o> {
     }
 
     fn from_header(
-        header: &'t str,
-        delim: char,
+        header: &'t [String],
         header_line: usize,
         options: &'o ReadOptions,
         origin: &'o str,
     ) -> Result<Self> {
         let err = |message: String| parse_error(origin, header_line, message);
-        let names: Vec<&str> = header.split(delim).map(clean_field).collect();
+        let names: Vec<&str> = header.iter().map(String::as_str).collect();
         let mut seen: HashMap<&str, usize> = HashMap::new();
         for (i, name) in names.iter().enumerate() {
             if name.is_empty() {
@@ -349,7 +338,7 @@ impl<'t, 'o> Columns<'t, 'o> {
     }
 
     /// One data line's fields into `values`.
-    fn read_row(&self, line_no: usize, fields: &[&str], values: &mut ColumnValues) -> Result<()> {
+    fn read_row(&self, line_no: usize, fields: &[String], values: &mut ColumnValues) -> Result<()> {
         let names = &self.names;
         if fields.len() != names.len() {
             return Err(self.err(
@@ -372,7 +361,7 @@ impl<'t, 'o> Columns<'t, 'o> {
             ));
         }
         for (k, &col) in self.kept.iter().enumerate() {
-            let value = fields[col];
+            let value = fields[col].as_str();
             if value.is_empty() {
                 return Err(self.err(
                     line_no,
@@ -513,9 +502,10 @@ impl Dataset {
         Dataset::from_columns(variables, columns)
     }
 
-    /// Reads delimited text with a header line. Errors name the line (1-based,
-    /// counting the header as line 1). Blank lines are skipped; fields are
-    /// trimmed and may be wrapped in double quotes (without embedded delimiters).
+    /// Reads delimited text with a header line (split by the `tabular` crate: quoted
+    /// fields may hold the delimiter, CRLF line ends and a byte-order mark are read).
+    /// Errors name the line (1-based, counting the header as line 1) and the column.
+    /// Blank lines are skipped; fields are trimmed.
     pub fn from_delimited(text: &str, options: &ReadOptions) -> Result<Self> {
         Self::parse_delimited(text, options, "data")
     }
@@ -531,27 +521,34 @@ impl Dataset {
     }
 
     fn parse_delimited(text: &str, options: &ReadOptions, origin: &str) -> Result<Self> {
-        // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first name.
+        // A byte-order mark (spreadsheets write one) is not part of the first name.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let mut lines = numbered_lines(text).filter(|(_, l)| !l.trim().is_empty());
-        let Some((header_line, header)) = lines.next() else {
+        let first = numbered_lines(text).find(|(_, l)| !l.trim().is_empty());
+        let delim = options.delimiter.resolve(first.map_or("", |(_, l)| l));
+        let records =
+            tabular::records(text, &tabular::Options::data(delim as u8)).map_err(|e| {
+                parse_error(
+                    origin,
+                    e.line as usize,
+                    format!("character {}: {}", e.column, e.message),
+                )
+            })?;
+        let mut records = records.into_iter();
+        let Some(header) = records.next() else {
             return Err(parse_error(
                 origin,
                 1,
                 "the input is empty; expected a header line naming the columns".into(),
             ));
         };
-        let delim = options.delimiter.resolve(header);
-        let cols = Columns::from_header(header, delim, header_line, options, origin)?;
+        let header_line = header.line as usize;
+        let cols = Columns::from_header(&header.fields, header_line, options, origin)?;
         let mut values = ColumnValues {
             interned: vec![HashMap::new(); cols.kept.len()],
             raw: vec![Vec::new(); cols.kept.len()],
         };
-        let mut fields: Vec<&str> = Vec::with_capacity(cols.names.len());
-        for (line_no, line) in lines {
-            fields.clear();
-            fields.extend(line.split(delim).map(clean_field));
-            cols.read_row(line_no, &fields, &mut values)?;
+        for record in records {
+            cols.read_row(record.line as usize, &record.fields, &mut values)?;
         }
         let (variables, columns) = cols.finish(values)?;
         // A column with no rows and no declaration has no states: say so clearly.

@@ -208,115 +208,23 @@ fn pad(cell: &str, width: usize, align: Align) -> String {
 }
 
 fn csv_field(field: &str) -> String {
-    let needs_quotes =
-        field.contains([',', '"', '\r', '\n']) || field.starts_with(' ') || field.ends_with(' ');
-    if needs_quotes {
-        format!("\"{}\"", field.replace('"', "\"\""))
-    } else {
-        field.to_string()
-    }
+    tabular::quote_field(field, ',')
 }
 
-/// Parses RFC 4180 CSV into records of fields. Accepts CRLF or LF record ends and a missing
-/// final line break; quoted fields may hold commas, doubled quotes and line breaks. An
-/// unterminated quote or text after a closing quote is an error naming the line.
+/// Parses RFC 4180 CSV into records of fields (with the `tabular` crate, the workspace's
+/// one CSV reader). Accepts CRLF or LF record ends, a byte-order mark and a missing final
+/// line break; quoted fields may hold commas, doubled quotes and line breaks; an empty line
+/// is a record of one empty field (a one-column table's empty cell). A broken quote is an
+/// error naming the line and column.
 pub fn parse_csv(text: &str) -> Result<Vec<Vec<String>>, FigureError> {
-    let mut records = Vec::new();
-    let mut record = Vec::new();
-    let mut field = String::new();
-    let mut chars = text.chars().peekable();
-    let mut line = 1usize;
-    let mut in_record = false;
-    while let Some(ch) = chars.next() {
-        in_record = true;
-        match ch {
-            '"' if field.is_empty() => {
-                let start_line = line;
-                loop {
-                    match chars.next() {
-                        Some('"') if chars.peek() == Some(&'"') => {
-                            chars.next();
-                            field.push('"');
-                        }
-                        Some('"') => break,
-                        Some(c) => {
-                            if c == '\n' {
-                                line += 1;
-                            }
-                            field.push(c);
-                        }
-                        None => {
-                            return Err(FigureError::InvalidTable {
-                                reason: format!(
-                                    "CSV line {start_line}: quoted field is never closed; close it with '\"'"
-                                ),
-                            });
-                        }
-                    }
-                }
-                match chars.peek() {
-                    None | Some(',') | Some('\n') | Some('\r') => {}
-                    Some(c) => {
-                        return Err(FigureError::InvalidTable {
-                            reason: format!(
-                                "CSV line {line}: '{c}' after a closing quote; a quoted field must end at ',' or the line end"
-                            ),
-                        });
-                    }
-                }
-                // Mark the field as quoted-and-done even if it was "" (empty).
-                record.push(std::mem::take(&mut field));
-                match chars.next() {
-                    Some(',') => {
-                        if chars.peek().is_none() {
-                            record.push(String::new());
-                        }
-                        continue;
-                    }
-                    Some('\r') => {
-                        if chars.peek() == Some(&'\n') {
-                            chars.next();
-                        }
-                    }
-                    Some('\n') | None => {}
-                    Some(_) => unreachable!("checked by the peek above"),
-                }
-                line += 1;
-                records.push(std::mem::take(&mut record));
-                in_record = false;
-            }
-            ',' => {
-                record.push(std::mem::take(&mut field));
-                if chars.peek().is_none() {
-                    record.push(String::new());
-                }
-            }
-            '\r' | '\n' => {
-                if ch == '\r' && chars.peek() == Some(&'\n') {
-                    chars.next();
-                }
-                record.push(std::mem::take(&mut field));
-                records.push(std::mem::take(&mut record));
-                line += 1;
-                in_record = false;
-            }
-            '"' => {
-                return Err(FigureError::InvalidTable {
-                    reason: format!(
-                        "CSV line {line}: '\"' inside an unquoted field; quote the whole field and double the quote"
-                    ),
-                });
-            }
-            c => field.push(c),
-        }
-    }
-    if in_record {
-        if !field.is_empty() || record.is_empty() {
-            record.push(field);
-        }
-        records.push(record);
-    }
-    Ok(records)
+    let options = tabular::Options {
+        empty_lines_are_records: true,
+        ..tabular::Options::CSV
+    };
+    let records = tabular::records(text, &options).map_err(|e| FigureError::InvalidTable {
+        reason: format!("CSV {e}"),
+    })?;
+    Ok(records.into_iter().map(|r| r.fields).collect())
 }
 
 #[cfg(test)]

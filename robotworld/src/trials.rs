@@ -47,6 +47,8 @@ pub enum TrialsError {
     },
     #[error("trial CSV is empty; expected the header `{CSV_HEADER}`")]
     Empty,
+    #[error("trial CSV, {0}")]
+    Quoting(#[from] tabular::QuoteError),
 }
 
 /// Draws an index with probability proportional to `weights` (fixed summation order).
@@ -172,26 +174,20 @@ fn names(all: impl Iterator<Item = &'static str>) -> String {
     all.collect::<Vec<_>>().join(", ")
 }
 
-/// Reads trials written by [`trials_to_csv`] (a trailing `\r` on a line is tolerated).
+/// Reads trials written by [`trials_to_csv`], or by a spreadsheet or pandas from them
+/// (quoted fields, CRLF line ends, a byte-order mark: see the `tabular` crate).
 pub fn trials_from_csv(text: &str) -> Result<Vec<Trial>, TrialsError> {
-    // A UTF-8 byte-order mark (spreadsheets write one) is not part of the header.
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut lines = text.lines().enumerate();
-    let (_, header) = lines.next().ok_or(TrialsError::Empty)?;
-    let header = header.trim_end_matches('\r');
-    if header != CSV_HEADER {
+    let mut records = tabular::records(text, &tabular::Options::data(b','))?.into_iter();
+    let header = records.next().ok_or(TrialsError::Empty)?;
+    if header.fields.join(",") != CSV_HEADER {
         return Err(TrialsError::Header {
-            found: header.to_string(),
+            found: header.fields.join(","),
         });
     }
     let mut out = Vec::new();
-    for (i, line) in lines {
-        let line_no = i + 1;
-        let line = line.trim_end_matches('\r');
-        if line.trim().is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    for record in records {
+        let line_no = record.line as usize;
+        let fields = &record.fields;
         if fields.len() != 8 {
             return Err(TrialsError::FieldCount {
                 line: line_no,
@@ -204,24 +200,29 @@ pub fn trials_from_csv(text: &str) -> Result<Vec<Trial>, TrialsError> {
             value: value.to_string(),
             expected,
         };
-        let action = Action::from_name(fields[0]).ok_or_else(|| {
+        let action = Action::from_name(&fields[0]).ok_or_else(|| {
             bad(
                 "Action",
-                fields[0],
+                &fields[0],
                 names(Action::ALL.iter().map(|a| a.name())),
             )
         })?;
-        let colour = Colour::from_name(fields[1]).ok_or_else(|| {
+        let colour = Colour::from_name(&fields[1]).ok_or_else(|| {
             bad(
                 "Color",
-                fields[1],
+                &fields[1],
                 names(Colour::ALL.iter().map(|c| c.name())),
             )
         })?;
-        let shape = Shape::from_name(fields[2])
-            .ok_or_else(|| bad("Shape", fields[2], "circle, box".into()))?;
-        let size = Size::from_name(fields[3])
-            .ok_or_else(|| bad("Size", fields[3], names(Size::ALL.iter().map(|s| s.name()))))?;
+        let shape = Shape::from_name(&fields[2])
+            .ok_or_else(|| bad("Shape", &fields[2], "circle, box".into()))?;
+        let size = Size::from_name(&fields[3]).ok_or_else(|| {
+            bad(
+                "Size",
+                &fields[3],
+                names(Size::ALL.iter().map(|s| s.name())),
+            )
+        })?;
         let mut effects = Effects {
             obj_vel: 0.0,
             obj_hand_vel: 0.0,
@@ -229,7 +230,7 @@ pub fn trials_from_csv(text: &str) -> Result<Vec<Trial>, TrialsError> {
             contact: 0.0,
         };
         for (j, p) in Perception::ALL.into_iter().enumerate() {
-            let raw = fields[4 + j];
+            let raw = &fields[4 + j];
             let v: f64 = raw
                 .parse()
                 .ok()

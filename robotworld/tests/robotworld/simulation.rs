@@ -197,6 +197,45 @@ fn discretized_structure_matches_the_real_data() {
 }
 
 #[test]
+fn trials_a_spreadsheet_or_pandas_rewrote_read_the_same() {
+    let w = world();
+    let trials = simulate_trials(&w, 20, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+    let csv = trials_to_csv(&trials);
+    // Every field quoted, CRLF line ends and a byte-order mark: the same trials.
+    let quoted: String = std::iter::once("\u{feff}")
+        .map(str::to_string)
+        .chain(csv.lines().map(|l| {
+            let fields: Vec<String> = l.split(',').map(|f| format!("\"{f}\"")).collect();
+            fields.join(",") + "\r\n"
+        }))
+        .collect();
+    assert_eq!(trials_from_csv(&quoted).unwrap(), trials);
+    // A quoted field holding a comma is one field: a bad value, named by line and column.
+    let comma = quoted.replacen("\"grasp\"", "\"grasp, twice\"", 1);
+    let line = comma
+        .lines()
+        .position(|l| l.contains("grasp, twice"))
+        .unwrap()
+        + 1;
+    let err = trials_from_csv(&comma).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!(
+            "line {line}, column Action: `grasp, twice` is not valid"
+        )),
+        "{err}"
+    );
+    // A broken quote is named by line and character.
+    let open = quoted.replacen("\"grasp\"", "\"grasp", 1);
+    let err = trials_from_csv(&open).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!(
+            "trial CSV, line {line}, column 9: text after a closing quote"
+        )),
+        "the next quote closed it: {err}"
+    );
+}
+
+#[test]
 fn csv_round_trip_is_exact_and_errors_name_line_and_column() {
     let w = world();
     let trials = simulate_trials(&w, 60, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
