@@ -5,6 +5,7 @@
 
 use super::InstanceResult;
 use crate::base::canonical::Digest;
+use crate::plan::origin::Origin;
 use crate::plan::{Plan, Source};
 use crate::remote::entry_fits;
 use crate::remote::read_through::ReadThrough;
@@ -35,12 +36,21 @@ pub fn hash_file_inputs(
                     && !out.contains_key(path)
                 {
                     let d = store.hash_file(path).map_err(|e| {
-                        format!(
-                            "stage `{}` input `{}`: cannot read file `{text}` ({}): {e}",
-                            inst.label,
-                            input.name,
-                            path.display()
-                        )
+                        let what = format!("cannot read file `{text}` ({}): {e}", path.display());
+                        let reader = format!("stage `{}` input `{}`", inst.label, input.name);
+                        match crate::plan::origin::file_input(plan, s, &input.name) {
+                            Some(Origin {
+                                pos,
+                                param: Some(name),
+                            }) => format!(
+                                "{}:{}:{}: params.{name}: {what}; {reader} reads it",
+                                plan.file, pos.line, pos.col
+                            ),
+                            Some(Origin { pos, param: None }) => {
+                                format!("{}:{}:{}: {reader}: {what}", plan.file, pos.line, pos.col)
+                            }
+                            None => format!("{reader}: {what}"),
+                        }
                     })?;
                     out.insert(path.clone(), d);
                 }

@@ -71,6 +71,9 @@ impl StageDecl<'_> {
 pub struct DeclError {
     pub pos: Pos,
     pub message: String,
+    /// Text inside the value at `pos` to point at instead (the planner, which has the file,
+    /// finds it): the parser positions a scalar only as a whole.
+    pub point_at: Option<String>,
 }
 
 impl DeclError {
@@ -78,6 +81,16 @@ impl DeclError {
         DeclError {
             pos,
             message: message.into(),
+            point_at: None,
+        }
+    }
+
+    /// The error at the first `text` inside the value at `pos` (e.g. one placeholder of a
+    /// command line), or at `pos` if it cannot be found there.
+    pub fn inside(pos: Pos, text: impl Into<String>, message: impl Into<String>) -> Self {
+        DeclError {
+            point_at: Some(text.into()),
+            ..DeclError::new(pos, message)
         }
     }
 }

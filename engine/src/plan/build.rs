@@ -121,6 +121,7 @@ impl<'r> Builder<'r, '_> {
         Resolver {
             raw,
             file: self.file,
+            text: self.text,
             base: self.base,
             registry: self.registry,
             added,

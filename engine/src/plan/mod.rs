@@ -6,6 +6,7 @@ mod build;
 pub mod inputs;
 pub mod matrix;
 pub mod order;
+pub mod origin;
 pub mod overrides;
 mod published;
 mod reading;

@@ -38,7 +38,12 @@ fn apply(raw: &mut RawPipeline, o: &str, added: &mut Vec<(String, String)>) -> R
             raw.seed.value = value;
             Ok(())
         }
-        ["params", name, rest @ ..] => set_shared(raw, name, rest, value),
+        ["params", name, rest @ ..] => {
+            set_shared(raw, name, rest, value)?;
+            // `params` is no stage's name: the pair marks a shared param set by `--set`.
+            added.push(("params".to_string(), name.to_string()));
+            Ok(())
+        }
         [stage, param, rest @ ..] => {
             let stages: Vec<String> = raw.stages.keys().map(str::to_string).collect();
             let Some(st) = raw.stages.0.iter_mut().find(|e| e.key == *stage) else {

@@ -13,7 +13,7 @@ use super::sweep::{self, SweepValues};
 use super::{Instance, PlanInput, PlanOptions, Source, StageBuild, SweepRef};
 use crate::base::limits::{self, BYTES_PER_INSTANCE, LIFT_HINT, MAX_STAGE_INSTANCES, grouped};
 use crate::base::names::{did_you_mean, is_identifier};
-use crate::base::pos::Pos;
+use crate::base::pos::{Pos, find_after};
 use crate::base::seed;
 use crate::file::resources::{self, Resources};
 use crate::file::{Entry, InputValue, OrderedMap, PipelineError, RawPipeline, RawStage};
@@ -35,10 +35,13 @@ pub(super) const UNRESOLVED: usize = usize::MAX;
 pub(super) struct Resolver<'r, 'a> {
     pub raw: &'a RawPipeline,
     pub file: &'a str,
+    /// The pipeline file's text, to point inside a value ([`DeclError::point_at`]).
+    pub text: &'a str,
     /// The directory relative file inputs are resolved against.
     pub base: &'a Path,
     pub registry: &'r Registry,
-    /// The (stage, param) pairs `--set` wrote, so that a problem with one says so.
+    /// The (stage, param) pairs `--set` wrote, so that a problem with one says so (a shared
+    /// param as (`params`, NAME)).
     pub added: &'a [(String, String)],
     /// The pipeline seed (after overrides).
     pub seed: u64,
@@ -103,7 +106,11 @@ impl<'r, 'a> Resolver<'r, 'a> {
     }
 
     fn decl_err(&self, e: DeclError) -> PipelineError {
-        PipelineError::new(self.file, Some(e.pos), e.message)
+        let pos = e
+            .point_at
+            .and_then(|t| find_after(self.text, e.pos, &t))
+            .unwrap_or(e.pos);
+        PipelineError::new(self.file, Some(pos), e.message)
     }
 
     /// Resolves the stages of the file (all, or the closure of `keep`), in declaration
@@ -536,9 +543,10 @@ impl<'r, 'a> Resolver<'r, 'a> {
         Ok(params)
     }
 
-    /// Where a param problem points (the param as written, else the stage) and, when the
-    /// param came from `--set`, a hint saying so.
-    fn param_pos(&self, name: &str, st: &RawStage, e: &ParamError) -> (Pos, &'static str) {
+    /// Where a param problem points (the param as written, else the stage; a param written
+    /// as just `${params.NAME}` points at where the shared param is set) and a hint saying
+    /// where the value came from (`--set`, or the shared param).
+    fn param_pos(&self, name: &str, st: &RawStage, e: &ParamError) -> (Pos, String) {
         let written = if e.path.is_empty() || e.path == "." {
             None
         } else {
@@ -546,10 +554,37 @@ impl<'r, 'a> Resolver<'r, 'a> {
         };
         let via_set =
             written.is_some_and(|p| self.added.contains(&(name.to_string(), p.key.clone())));
-        let pos = written
-            .map(|p| p.pos)
-            .unwrap_or(entry_pos(&self.raw.stages, name));
-        (pos, if via_set { " (set by --set)" } else { "" })
+        if via_set {
+            let pos = written.map_or(entry_pos(&self.raw.stages, name), |p| p.pos);
+            return (pos, " (set by --set)".into());
+        }
+        let shared = written.and_then(|p| {
+            let reference = p.value.as_str()?.trim();
+            let shared = reference.strip_prefix("${params.")?.strip_suffix('}')?;
+            self.raw.params.get(shared).map(|s| (s, reference))
+        });
+        let set_shared = |key: &str| {
+            self.added
+                .contains(&("params".to_string(), key.to_string()))
+        };
+        match (shared, written) {
+            (Some((s, reference)), Some(p)) if set_shared(&s.key) => (
+                p.pos,
+                format!(
+                    " (the value of shared param `{}` set by --set, which the stage reads as `{reference}`)",
+                    s.key
+                ),
+            ),
+            (Some((s, reference)), _) => (
+                s.pos,
+                format!(
+                    " (the value of shared param `{}`, set here, which the stage reads as `{reference}`)",
+                    s.key
+                ),
+            ),
+            (None, Some(p)) => (p.pos, String::new()),
+            (None, None) => (entry_pos(&self.raw.stages, name), String::new()),
+        }
     }
 
     /// The kind's range and size checks of an instance's params, gathered into `problems`

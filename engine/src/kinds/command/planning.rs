@@ -6,9 +6,11 @@
 //! with a `command` stage is never replayed from a no-op record.
 
 use super::env::{self, ENGINE_VARS, VENV_INPUT};
-use super::words::split_words;
+use super::params::CommandParams;
+use super::words::{Bindings, split_words};
 use super::{CommandKind, FIXED_PATH, PROGRAM_INPUT, env_digest, tree};
 use crate::base::names::{is_identifier, is_plain_file_name};
+use crate::base::pos::Pos;
 use crate::kind::METRICS_OUTPUT;
 use crate::kind::StageKind;
 use crate::kind::planning::{DeclError, PlanHook, StageDecl, Substitute};
@@ -147,7 +149,7 @@ impl PlanHook for CommandPlanning {
                 env_digests(name, &env).map_err(|m| DeclError::new(pos, m))?,
             );
         }
-        Ok(())
+        check_placeholders(decl, params, run_pos)
     }
 
     /// `venv:` (a path) replaced by its path and the digest of its packages.
@@ -192,6 +194,44 @@ impl PlanHook for CommandPlanning {
     fn reads_environment(&self) -> bool {
         true
     }
+}
+
+/// Checks the placeholders of `run:` against the stage's declared inputs and outputs and its
+/// params, so that a mistyped name is an error at plan time pointing at the placeholder,
+/// not a failure once the stage runs. Params the kind cannot read are left to its
+/// `check_params`.
+fn check_placeholders(
+    decl: &StageDecl,
+    params: &Map<String, Value>,
+    run_pos: Pos,
+) -> Result<(), DeclError> {
+    // `venv:` is still the path as written here (its digest is added from the files later).
+    let mut written = params.clone();
+    written.remove("venv");
+    let Ok(p) = serde_json::from_value::<CommandParams>(Value::Object(written)) else {
+        return Ok(());
+    };
+    let bindings = Bindings {
+        inputs: decl
+            .inputs
+            .iter()
+            .map(|i| (i.key.to_string(), vec![i.key.to_string()]))
+            .collect(),
+        outputs: decl
+            .outputs
+            .iter()
+            .map(|o| (o.key.to_string(), o.value.to_string()))
+            .collect(),
+        params: p.rest,
+        seed: 0,
+    };
+    bindings.check(&p.run, p.shell).map_err(|(hole, m)| {
+        let message = format!("stage `{}` run: {m}", decl.name);
+        match hole {
+            Some(h) => DeclError::inside(run_pos, h, message),
+            None => DeclError::new(run_pos, message),
+        }
+    })
 }
 
 /// The `env:` param (a list of variable names) as name → digest of the value now (null:

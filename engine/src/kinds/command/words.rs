@@ -149,43 +149,67 @@ impl Bindings {
             return Ok(vec![self.seed.to_string()]);
         }
         let (ns, name) = hole.split_once('.').unwrap_or((hole, ""));
-        let names = |m: Vec<&String>| {
-            m.iter()
-                .map(|k| format!("{{{ns}.{k}}}"))
-                .collect::<Vec<_>>()
-                .join(", ")
+        let unknown = |names: Vec<&String>| {
+            let valid = if names.is_empty() {
+                format!("this stage has no {ns}")
+            } else {
+                let listed: Vec<String> = names.iter().map(|k| format!("{{{ns}.{k}}}")).collect();
+                format!("{ns}: {}", listed.join(", "))
+            };
+            format!("unknown placeholder `{{{hole}}}` ({valid})")
         };
         match ns {
-            "inputs" => self.inputs.get(name).cloned().ok_or_else(|| {
-                format!(
-                    "unknown placeholder `{{{hole}}}` (inputs: {})",
-                    names(self.inputs.keys().collect())
-                )
-            }),
+            "inputs" => self
+                .inputs
+                .get(name)
+                .cloned()
+                .ok_or_else(|| unknown(self.inputs.keys().collect())),
             "outputs" => self
                 .outputs
                 .get(name)
                 .map(|p| vec![p.clone()])
-                .ok_or_else(|| {
-                    format!(
-                        "unknown placeholder `{{{hole}}}` (outputs: {})",
-                        names(self.outputs.keys().collect())
-                    )
-                }),
+                .ok_or_else(|| unknown(self.outputs.keys().collect())),
             "params" => self
                 .params
                 .get(name)
-                .ok_or_else(|| {
-                    format!(
-                        "unknown placeholder `{{{hole}}}` (params: {})",
-                        names(self.params.keys().collect())
-                    )
-                })
+                .ok_or_else(|| unknown(self.params.keys().collect()))
                 .and_then(|v| scalar(v).map(|s| vec![s])),
             _ => Err(format!(
-                "unknown placeholder `{{{hole}}}`; write {{inputs.NAME}}, {{outputs.NAME}}, {{params.NAME}} or {{seed}}"
+                "unknown placeholder `{{{hole}}}`; this stage's placeholders are {}",
+                self.valid_placeholders()
             )),
         }
+    }
+
+    /// Every placeholder these bindings fill, for a message.
+    fn valid_placeholders(&self) -> String {
+        let inputs = self.inputs.keys().map(|k| format!("{{inputs.{k}}}"));
+        let outputs = self.outputs.keys().map(|k| format!("{{outputs.{k}}}"));
+        let params = self.params.keys().map(|k| format!("{{params.{k}}}"));
+        inputs
+            .chain(outputs)
+            .chain(params)
+            .chain(["{seed}".to_string()])
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Checks a command line against these bindings before anything runs: every
+    /// placeholder names an input, output or param (a scalar) of the stage, and the line
+    /// splits (or, with `shell`, quotes its placeholders) as it will when run. The error
+    /// carries the offending placeholder as written inside the braces, when one is at fault.
+    pub fn check(&self, template: &str, shell: bool) -> Result<(), (Option<String>, String)> {
+        for piece in pieces(template).unwrap_or_default() {
+            if let Piece::Hole(h) = piece {
+                self.lookup(&h).map_err(|m| (Some(h), m))?;
+            }
+        }
+        let filled = if shell {
+            self.shell_script(template).map(drop)
+        } else {
+            self.argv(template).map(drop)
+        };
+        filled.map_err(|m| (None, m))
     }
 
     /// The argument vector of a shell-free command: each word of the template with its
