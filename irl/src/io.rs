@@ -29,6 +29,13 @@ pub enum InputError {
     },
     #[error("{file}: {message}")]
     Json { file: String, message: String },
+    #[error("{file}:{line}:{column}: unknown field `{field}`; the accepted fields are {}", ACCEPTED_FIELDS.join(", "))]
+    UnknownField {
+        file: String,
+        line: usize,
+        column: usize,
+        field: String,
+    },
     #[error("{file}: {field}: {message}")]
     Field {
         file: String,
@@ -72,6 +79,65 @@ struct MdpFile {
     refine_map: bool,
     states: Option<Vec<String>>,
     actions: Option<Vec<String>>,
+}
+
+/// Every field an MDP file may have, as a message lists them (the tensor under either
+/// spelling); kept beside [`MdpFile`], whose fields these are.
+pub const ACCEPTED_FIELDS: [&str; 12] = [
+    "p",
+    "P",
+    "burn_in",
+    "gamma",
+    "eta",
+    "rmax",
+    "delta",
+    "steps",
+    "seed",
+    "refine_map",
+    "states",
+    "actions",
+];
+
+/// The first key of the MDP file's top-level object that is no field of [`MdpFile`], with
+/// its line and column (serde's own message would list `p` but not `P`, and the value it
+/// reads has lost the position). Text that is not a JSON object passes: the parse says why.
+fn unknown_field(file: &str, text: &str) -> Result<(), InputError> {
+    use serde::de::{Deserializer as _, Error as _, IgnoredAny, MapAccess, Visitor};
+    use std::cell::RefCell;
+    /// Reads the keys; the first unknown one is kept in the cell (serde_json's error then
+    /// says where it stopped).
+    struct Keys<'c>(&'c RefCell<Option<String>>);
+    impl<'de> Visitor<'de> for Keys<'_> {
+        type Value = ();
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a JSON object")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+            while let Some(key) = map.next_key::<String>()? {
+                if !ACCEPTED_FIELDS.contains(&key.as_str()) {
+                    *self.0.borrow_mut() = Some(key);
+                    return Err(A::Error::custom("unknown field"));
+                }
+                map.next_value::<IgnoredAny>()?;
+            }
+            Ok(())
+        }
+    }
+    let unknown = RefCell::new(None);
+    let Err(e) = serde_json::Deserializer::from_str(text).deserialize_map(Keys(&unknown)) else {
+        return Ok(());
+    };
+    let Some(field) = unknown.into_inner() else {
+        return Ok(());
+    };
+    // serde_json stands at the key's closing quote; point at its opening one.
+    let column = e.column().saturating_sub(field.chars().count() + 1).max(1);
+    Err(InputError::UnknownField {
+        file: file.to_string(),
+        line: e.line(),
+        column,
+        field,
+    })
 }
 
 /// Discount used when the MDP file gives none (docs/modelling.md, BIRL settings).
@@ -170,6 +236,7 @@ pub fn parse_mdp(file: &str, text: &str) -> Result<BirlProblem, InputError> {
             )));
         }
     };
+    unknown_field(file, text)?;
     let raw: MdpFile = serde_json::from_value(value).map_err(|e| json_error(e.to_string()))?;
     if !(0.0..1.0).contains(&raw.gamma) {
         return Err(InputError::Field {
@@ -523,8 +590,9 @@ mod tests {
                 "m.json: gamma: expected a number in [0, 1), got 1.5",
             ),
             (
-                r#"{"p": [[[1]]], "gama": 0.5}"#,
-                "m.json: unknown field `gama`",
+                "{\"p\": [[[1]]],\n  \"gama\": 0.5}",
+                "m.json:2:3: unknown field `gama`; the accepted fields are p, P, burn_in, gamma, \
+                 eta, rmax, delta, steps, seed, refine_map, states, actions",
             ),
             (
                 r#"{"p": [[[1]]], "eta": -1}"#,

@@ -4,6 +4,7 @@
 //! sweep is [`crate::ops::sweep`], promoting an experiment [`crate::ops::promote`].
 
 pub mod diff;
+pub mod members;
 pub mod plot;
 pub mod rows;
 

@@ -221,31 +221,50 @@ pub struct MemberValue {
     pub value: Option<f64>,
 }
 
-/// Every member's value of `metric` (STAGE.METRIC), in the sweep's order; an error when no
-/// member has one.
+/// Every member's value of `metric` (STAGE.METRIC), in the sweep's order, from its record
+/// or else from the baseline's run (as `exp show SWEEP` reads them, see [`super::members`]).
+/// No member with any metrics is an error saying how to compute them; members with metrics
+/// but not this one, an error naming the metrics they record.
 pub fn member_values(
     ws: &Workspace,
     sweep: &Sweep,
     metric: &str,
 ) -> Result<Vec<MemberValue>, EngineError> {
+    let store = Store::open(&ws.store_dir);
+    let from_baseline = super::members::in_baseline(ws, &store, std::slice::from_ref(sweep));
+    let mut seen = Vec::new();
     let mut values = Vec::new();
     for m in &sweep.members {
-        let e = crate::record::experiment::read(ws, &sweep.experiment_name(m)).ok();
-        let value = e.as_ref().and_then(|e| {
-            crate::record::metrics::flatten(&e.metrics)
-                .get(metric)
-                .copied()
-        });
+        let name = sweep.experiment_name(m);
+        let metrics = crate::record::experiment::read(ws, &name)
+            .ok()
+            .map(|e| e.metrics)
+            .filter(|ms| !ms.is_empty())
+            .or_else(|| from_baseline.get(&name).cloned())
+            .unwrap_or_default();
+        let value = crate::record::metrics::flatten(&metrics)
+            .get(metric)
+            .copied();
+        seen.push(metrics);
         values.push(MemberValue {
             point: m.point.iter().cloned().collect(),
             value,
         });
     }
     if values.iter().all(|v| v.value.is_none()) {
-        return Err(EngineError::Failed(format!(
-            "no member of sweep `{}` has metric `{metric}`; run `pipeline exp run {}` first (the sweep records its targets' metrics)",
-            sweep.name, sweep.name
-        )));
+        let known = super::members::known_metrics(&seen);
+        return Err(if known.is_empty() {
+            EngineError::Failed(format!(
+                "no member of sweep `{}` has been computed; run `pipeline exp run {}` (or `pipeline run`, when a stage reads the sweep)",
+                sweep.name, sweep.name
+            ))
+        } else {
+            EngineError::Usage(super::members::unknown_metric(
+                metric,
+                &format!("no member of sweep `{}`", sweep.name),
+                &known,
+            ))
+        });
     }
     Ok(values)
 }

@@ -1,8 +1,9 @@
 //! One row per experiment (the baseline first): its state, its overrides and the chosen
 //! metrics (`exp list`, `exp show`).
 
-use super::override_map;
+use super::{members, override_map};
 use crate::kind::registry::Registry;
+use crate::plan::sweep::Sweep;
 use crate::plan::{PlanOptions, PlanScope};
 use crate::record::experiment::Experiment;
 use crate::record::metrics::StageMetrics;
@@ -19,7 +20,8 @@ pub struct Row {
     pub name: String,
     /// done, partial, failed, stale (the lock no longer matches the pipeline file),
     /// missing (the baseline without a lock), or not run here (the baseline's lock is
-    /// complete but this store holds none of its outputs: a fresh clone or `pipeline init`).
+    /// complete but this store holds none of its outputs: a fresh clone or `pipeline init`),
+    /// or in baseline (a sweep member without a record that the baseline's run computed).
     pub state: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sweep: Option<String>,
@@ -40,7 +42,9 @@ pub struct Rows {
 
 /// The rows of the experiments named (sweeps expand to their members; `baseline` is the
 /// baseline), all when `names` is empty, with the metrics `metric_names` (default: those the
-/// sweeps declare).
+/// sweeps declare). A named sweep's members that have no record but that the baseline's
+/// run computed (a stage reads the sweep) are rows too, in state [`members::IN_BASELINE`].
+/// A metric asked for that no row records is an error naming those recorded.
 pub fn rows(
     ws: &Workspace,
     reg: &Registry,
@@ -49,37 +53,102 @@ pub fn rows(
     options: PlanOptions,
 ) -> Result<Rows, EngineError> {
     let store = Store::open(&ws.store_dir);
-    let exps = select(ws, names)?;
+    let sweeps = declared_sweeps(ws, reg, options);
+    let from_baseline = members::in_baseline(ws, &store, &sweeps);
+    // Members only the baseline computed are shown when a sweep (or member) is named: a
+    // plain `exp list` stays a list of the experiments run.
+    let wanted = |n: &str| {
+        names
+            .iter()
+            .any(|w| w == n || n.starts_with(&format!("{w}/")))
+    };
+    // Names that only the baseline's members answer are not looked up as records.
+    let on_disk = crate::record::experiment::list(ws)?;
+    let answers = |n: &str, m: &str| m == n || m.starts_with(&format!("{n}/"));
+    let recorded: Vec<String> = names
+        .iter()
+        .filter(|n| {
+            !from_baseline.keys().any(|m| answers(n, m))
+                || on_disk.iter().any(|e| answers(n, &e.meta.name))
+        })
+        .cloned()
+        .collect();
+    let exps = if names.is_empty() || !recorded.is_empty() {
+        select(ws, &recorded)?
+    } else {
+        Vec::new()
+    };
     let mut chosen: Vec<String> = metric_names.to_vec();
     if chosen.is_empty() {
-        chosen = declared_metrics(ws, reg, options, names);
+        chosen = declared_metrics(&sweeps, names);
     }
-    let pick = |flat: &BTreeMap<String, f64>| -> BTreeMap<String, Option<f64>> {
-        chosen
-            .iter()
-            .map(|m| (m.clone(), flat.get(m).copied()))
-            .collect()
-    };
-    let mut out = Vec::new();
+    let mut found: Vec<(Row, StageMetrics)> = Vec::new();
     let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
     if want_baseline {
-        let (mut row, metrics) = baseline_row(ws, reg, options, &store)?;
-        row.metrics = pick(&crate::record::metrics::flatten(&metrics));
-        out.push(row);
+        found.push(baseline_row(ws, reg, options, &store)?);
     }
     for e in &exps {
-        out.push(Row {
+        let row = Row {
             name: e.meta.name.clone(),
             state: experiment_state(ws, reg, options, &store, e)?,
             sweep: e.meta.sweep.clone(),
             params: override_map(&e.meta.overrides),
-            metrics: pick(&crate::record::metrics::flatten(&e.metrics)),
-        });
+            metrics: BTreeMap::new(),
+        };
+        found.push((row, e.metrics.clone()));
     }
+    for s in &sweeps {
+        for m in &s.members {
+            let name = s.experiment_name(m);
+            let Some(metrics) = from_baseline.get(&name) else {
+                continue;
+            };
+            if !wanted(&name) || exps.iter().any(|e| e.meta.name == name) {
+                continue;
+            }
+            let row = Row {
+                name,
+                state: members::IN_BASELINE.into(),
+                sweep: Some(s.name.clone()),
+                params: override_map(&m.overrides),
+                metrics: BTreeMap::new(),
+            };
+            found.push((row, metrics.clone()));
+        }
+    }
+    check_metrics(metric_names, &found)?;
+    let rows = found
+        .into_iter()
+        .map(|(mut row, metrics)| {
+            let flat = crate::record::metrics::flatten(&metrics);
+            row.metrics = chosen
+                .iter()
+                .map(|m| (m.clone(), flat.get(m).copied()))
+                .collect();
+            row
+        })
+        .collect();
     Ok(Rows {
-        rows: out,
+        rows,
         metrics: chosen,
     })
+}
+
+/// A metric asked for that no row shown records is an error listing those they record
+/// (when they record any: rows without metrics cannot tell a typo from a stage not run).
+fn check_metrics(asked: &[String], found: &[(Row, StageMetrics)]) -> Result<(), EngineError> {
+    let known = members::known_metrics(found.iter().map(|(_, m)| m));
+    if known.is_empty() {
+        return Ok(());
+    }
+    match asked.iter().find(|m| !known.contains(m)) {
+        Some(m) => Err(EngineError::Usage(members::unknown_metric(
+            m,
+            "no experiment shown",
+            &known,
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// The baseline's row (without its metric columns) and metrics.
@@ -184,24 +253,23 @@ pub fn select(ws: &Workspace, names: &[String]) -> Result<Vec<Experiment>, Engin
     Ok(out)
 }
 
-/// The metrics the sweeps named (all when `names` is empty) declare, in order, once each.
-fn declared_metrics(
-    ws: &Workspace,
-    reg: &Registry,
-    options: PlanOptions,
-    names: &[String],
-) -> Vec<String> {
-    let Ok(plan) = crate::plan::load_scope(
+/// The sweeps declared in the pipeline file (none when it cannot be planned).
+pub fn declared_sweeps(ws: &Workspace, reg: &Registry, options: PlanOptions) -> Vec<Sweep> {
+    crate::plan::load_scope(
         &ws.pipeline_file,
         reg,
         &[],
         PlanScope::Targets(Vec::new()),
         options,
-    ) else {
-        return Vec::new();
-    };
+    )
+    .map(|plan| plan.sweeps)
+    .unwrap_or_default()
+}
+
+/// The metrics the sweeps named (all when `names` is empty) declare, in order, once each.
+fn declared_metrics(sweeps: &[Sweep], names: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
-    for s in &plan.sweeps {
+    for s in sweeps {
         if names.is_empty()
             || names
                 .iter()
