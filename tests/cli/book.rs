@@ -2,7 +2,8 @@
 //! page is in `SUMMARY.md` (mdBook refuses nothing of that by itself); the README's headline
 //! table is the report's summary table; the generated reference pages (the CLI's help, the
 //! stage kinds, the pipeline file's JSON Schema) are what the binary prints today; and the tutorial's `sh` blocks run, in
-//! order, in one shell, on a fresh workspace.
+//! order, in one shell, on a fresh workspace, after which the experiments page's `exp diff`
+//! sample is what the binary prints for the tutorial's experiment.
 //!
 //! A stale generated page fails with the command that rewrites it:
 //! `PIPELINE_BLESS=1 cargo test --release --test cli book::`.
@@ -374,4 +375,57 @@ fn the_getting_started_tutorial_runs_as_written() {
     assert!(ws.join("experiments/eta=5/pipeline.lock").exists());
     let squares = fs::read_to_string(ws.join("lab.results/squares/squares.json")).unwrap();
     assert!(squares.contains("\"sum_of_squares\": 285"), "{squares}");
+    // The experiments page shows what `exp diff` prints for the tutorial's experiment.
+    let diff = Command::new(pipeline().path())
+        .args(["exp", "diff", "baseline", "eta=5"])
+        .current_dir(&ws)
+        .output()
+        .unwrap();
+    assert!(
+        diff.status.success(),
+        "{}",
+        String::from_utf8_lossy(&diff.stderr)
+    );
+    let rel = "docs/guide/experiments.md";
+    let page = fs::read_to_string(root().join(rel)).unwrap();
+    let fresh = with_diff_sample(&page, &String::from_utf8(diff.stdout).unwrap());
+    if fresh != page {
+        bless_or_fail(
+            rel,
+            &fresh,
+            "the `exp diff baseline eta=5` sample is not what the binary prints",
+        );
+    }
+}
+
+/// The experiments page with the block after its `exp diff baseline eta=5` heading line
+/// replaced by `diff`.
+fn with_diff_sample(page: &str, diff: &str) -> String {
+    let intro = "`exp diff baseline eta=5` on the paper pipeline:\n\n```\n";
+    let start = page.find(intro).expect("the page lost its exp diff sample") + intro.len();
+    let end = start
+        + page[start..]
+            .find("```\n")
+            .expect("the sample's block is not closed");
+    format!("{}{diff}{}", &page[..start], &page[end..])
+}
+
+#[test]
+fn the_documented_binary_size_is_the_built_one() {
+    // "The binary is N MB (B bytes on DATE)": the bytes are a measurement of one day; the
+    // binary may grow or shrink a little with every change, not by a fifth unnoticed.
+    let page = fs::read_to_string(root().join("docs/contributing.md")).unwrap();
+    let text = page.split_whitespace().collect::<Vec<_>>().join(" ");
+    let bytes: f64 = text
+        .split_once("The binary is ")
+        .and_then(|(_, rest)| rest.split_once(" MB ("))
+        .and_then(|(_, rest)| rest.split_once(" bytes"))
+        .map(|(n, _)| n.replace(',', ""))
+        .and_then(|n| n.parse().ok())
+        .expect("docs/contributing.md says `The binary is N MB (B bytes on DATE)`");
+    let built = fs::metadata(pipeline().path()).unwrap().len() as f64;
+    assert!(
+        (built / bytes - 1.0).abs() < 0.2,
+        "docs/contributing.md says {bytes} bytes, the built binary has {built}: measure it again"
+    );
 }

@@ -5,8 +5,8 @@ use crate::common::{Ws, workspace};
 use std::path::Path;
 
 /// A small pipeline with a shared param, a matrix stage, a stage reading a sweep, and the
-/// sweep itself.
-const EXP: &str = r#"version: 1
+/// sweep itself (also `second_hour`'s).
+pub(crate) const EXP: &str = r#"version: 1
 seed: 7
 params:
   n: 3

@@ -32,6 +32,7 @@ mod ros2;
 mod rough_edges;
 mod safety;
 mod science_cli;
+mod second_hour;
 mod slurm;
 mod slurm_resources;
 mod trust_remote;

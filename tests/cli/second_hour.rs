@@ -1,0 +1,211 @@
+//! The rest of issue 28's second hour, each on the real binary: a mistyped placeholder is
+//! caught at plan time (8); a mistyped metric is named with the valid ones (9); the sweep
+//! members a baseline run computed are seen by `exp show` and `exp plot` alike (11); a
+//! shared param's mistakes point at where it is set (16); `birl`'s unknown field (18); and
+//! standard CSV (quoted fields, CRLF, a BOM) read by `learn` (issue 23, item 7).
+
+use crate::common::workspace;
+
+/// A `command` stage whose `run:` names an input that is not declared (`tabel`).
+const TYPO: &str = r#"version: 1
+seed: 3
+params: {n: 2}
+stages:
+  base:
+    uses: random_vector
+    params: {n: "${params.n}"}
+  copy:
+    uses: command
+    run: cp {inputs.tabel} {outputs.copy}
+    inputs: {table: base.vector}
+    outputs: {copy: copy.json}
+"#;
+
+#[test]
+fn an_unknown_placeholder_is_an_error_at_plan_time_where_it_is_written() {
+    let w = workspace(TYPO);
+    for args in [&["run"][..], &["status"]] {
+        let e = w.expect(args, 2).stderr;
+        // Line 10, `    run: cp {inputs.tabel}`: the placeholder's name is at column 14.
+        assert!(
+            e.contains("pipeline.yaml:10:14: stage `copy` run: unknown placeholder `{inputs.tabel}` (inputs: {inputs.table})"),
+            "{args:?}: {e}"
+        );
+    }
+    assert!(!w.file("results").exists(), "nothing ran");
+    // Outputs and params are checked the same way, with shell: true too.
+    let outputs = TYPO
+        .replace(
+            "{inputs.tabel} {outputs.copy}",
+            "{inputs.table} {outputs.cpy}",
+        )
+        .replace("    run:", "    shell: true\n    run:");
+    w.write("pipeline.yaml", &outputs);
+    let e = w.expect(&["run"], 2).stderr;
+    assert!(
+        e.contains("pipeline.yaml:11:29:") && e.contains("(outputs: {outputs.copy})"),
+        "{e}"
+    );
+    let params = TYPO.replace("{inputs.tabel}", "{params.m} {inputs.table}");
+    w.write("pipeline.yaml", &params);
+    let e = w.expect(&["run"], 2).stderr;
+    assert!(
+        e.contains("pipeline.yaml:10:14:") && e.contains("this stage has no params"),
+        "{e}"
+    );
+    let namespace = TYPO.replace("{inputs.tabel}", "{input.table}");
+    w.write("pipeline.yaml", &namespace);
+    let e = w.expect(&["run"], 2).stderr;
+    assert!(
+        e.contains("placeholders are {inputs.table}, {outputs.copy}, {seed}"),
+        "{e}"
+    );
+    // Written right, it runs.
+    w.write("pipeline.yaml", &TYPO.replace("tabel", "table"));
+    w.ok(&["run"]);
+}
+
+#[test]
+fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metrics() {
+    let w = workspace(crate::experiments::EXP);
+    // Before anything ran, nothing is computed: the way to compute it is named.
+    let e = w
+        .expect(&["exp", "plot", "grid", "--metric", "base.sum"], 1)
+        .stderr;
+    assert!(e.contains("pipeline exp run grid"), "{e}");
+    w.ok(&["run"]);
+    // The baseline computed the members `summary` reads: both commands see all six.
+    let show = w.ok(&["--json", "exp", "show", "grid"]).json();
+    let rows = show["experiments"].as_array().unwrap();
+    assert_eq!(rows.len(), 6, "{show}");
+    assert!(
+        rows.iter()
+            .all(|r| r["state"] == "in baseline" && r["metrics"]["base.sum"].is_f64()),
+        "{show}"
+    );
+    assert_eq!(rows[0]["params"]["params.scale"], 1);
+    let p = w.ok(&["exp", "plot", "grid", "--metric", "base.sum"]);
+    assert!(
+        p.stdout.contains("(6 of 6 members have it)"),
+        "{}",
+        p.stdout
+    );
+    // A mistyped metric: exit 2, the recorded metrics named, no advice to run the sweep.
+    for args in [
+        &["exp", "plot", "grid", "--metric", "base.summ"][..],
+        &["exp", "show", "grid", "--metric", "base.summ"],
+    ] {
+        let e = w.expect(args, 2).stderr;
+        assert!(
+            e.contains("--metric base.summ") && e.contains("(did you mean `base.sum`?)"),
+            "{args:?}: {e}"
+        );
+        assert!(
+            e.contains("; the metrics recorded: ") && e.matches("base.sum").count() >= 2,
+            "the metrics recorded are listed: {e}"
+        );
+        assert!(!e.contains("exp run"), "{args:?}: {e}");
+    }
+    // A plain list stays a list of the experiments run.
+    let list = w.ok(&["--json", "exp", "list"]).json();
+    assert_eq!(list["experiments"].as_array().unwrap().len(), 1, "{list}");
+}
+
+#[test]
+fn a_shared_params_mistakes_point_at_where_it_is_set() {
+    let w = workspace(
+        r#"version: 1
+seed: 3
+params:
+  data: missing/file.csv
+  n: three
+stages:
+  copy:
+    uses: command
+    run: cp {inputs.table} {outputs.copy}
+    inputs: {table: "${params.data}"}
+    outputs: {copy: copy.csv}
+  v:
+    uses: random_vector
+    params: {n: "${params.n}"}
+"#,
+    );
+    let e = w.expect(&["run"], 2).stderr;
+    assert!(
+        e.contains("pipeline.yaml:5:6:")
+            && e.contains("param `n`")
+            && e.contains("the value of shared param `n`, set here"),
+        "{e}"
+    );
+    let text = w.read("pipeline.yaml").replace("n: three", "n: 3");
+    w.write("pipeline.yaml", &text);
+    let e = w.expect(&["run"], 2).stderr;
+    assert!(
+        e.contains("pipeline.yaml:4:9: params.data: cannot read file `missing/file.csv`")
+            && e.contains("stage `copy` input `table` reads it"),
+        "{e}"
+    );
+    // Set by --set, the value is not blamed on the file's line.
+    let e = w
+        .expect(
+            &["run", "--set", "params.n=three", "--set", "params.data=x/y"],
+            2,
+        )
+        .stderr;
+    assert!(e.contains("set by --set") && !e.contains(":5:6:"), "{e}");
+}
+
+#[test]
+fn birls_unknown_field_lists_every_accepted_field_with_its_position() {
+    let w = workspace("version: 1\nseed: 1\nstages: {}\n");
+    w.write("m.json", "{\"P\": [[[1]]],\n  \"gama\": 0.5}\n");
+    w.write("d.json", "[[0, 0]]\n");
+    let e = w
+        .expect(&["birl", "--mdp", "m.json", "--demos", "d.json"], 2)
+        .stderr;
+    assert!(
+        e.contains(
+            "m.json:2:3: unknown field `gama`; the accepted fields are p, P, burn_in, gamma, eta, rmax, delta, steps, seed, refine_map, states, actions"
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn learn_reads_the_csv_pandas_and_spreadsheets_write() {
+    let w = workspace("version: 1\nseed: 1\nstages: {}\n");
+    // A BOM, CRLF line ends, every field quoted (pandas' QUOTE_ALL, many spreadsheets).
+    let mut text = String::from("\u{feff}\"Colour\",\"Shape\"\r\n");
+    for i in 0..40 {
+        let colour = if i % 2 == 0 { "red" } else { "green" };
+        let shape = if i % 3 == 0 { "box" } else { "ball" };
+        text.push_str(&format!("\"{colour}\",\"{shape}\"\r\n"));
+    }
+    w.write("pandas.csv", &text);
+    let r = w.ok(&["learn", "--data", "pandas.csv", "-o", "o.bif"]);
+    assert!(r.stdout.contains("wrote o.bif"), "{}", r.stdout);
+    let bif = w.read("o.bif");
+    assert!(
+        bif.contains("variable Colour {") && bif.contains("{ ball, box }"),
+        "names without the BOM and quotes, states whole: {bif}"
+    );
+    // A quoted state holding a comma is one field (BIF then cannot write it, and says so),
+    // not a row with one field too many.
+    w.write("comma.csv", "A,B\nx,\"u, v\"\ny,w\n");
+    let e = w
+        .expect(&["learn", "--data", "comma.csv", "-o", "o2.bif"], 2)
+        .stderr;
+    assert!(
+        e.contains("'u, v'") && e.contains("cannot be written to BIF") && !e.contains("fields"),
+        "{e}"
+    );
+    // A bad quote is named by file, line and column.
+    w.write("bad.csv", "A,B\r\nx,u\r\ny,v\"w\r\n");
+    let e = w
+        .expect(&["learn", "--data", "bad.csv", "-o", "o3.bif"], 2)
+        .stderr;
+    assert!(
+        e.contains("bad.csv, line 3: character 4: a quote inside an unquoted field"),
+        "{e}"
+    );
+}
