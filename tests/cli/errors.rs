@@ -154,9 +154,11 @@ fn unreadable_input_file_is_named() {
     let ws = basic();
     std::fs::remove_file(ws.file("data/offset.json")).unwrap();
     let r = ws.expect(&["run"], 2);
+    // The path is the shared param `offset_file`: the error points at where it is set.
     assert!(
-        r.stderr
-            .contains("stage `base` input `offset`: cannot read file `data/offset.json`"),
+        r.stderr.contains(
+            "pipeline.yaml:5:16: params.offset_file: cannot read file `data/offset.json`"
+        ) && r.stderr.contains("stage `base` input `offset` reads it"),
         "{}",
         r.stderr
     );

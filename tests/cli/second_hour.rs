@@ -108,7 +108,11 @@ fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metr
     }
     // A plain list stays a list of the experiments run.
     let list = w.ok(&["--json", "exp", "list"]).json();
-    assert_eq!(list["experiments"].as_array().unwrap().len(), 1, "{list}");
+    assert_eq!(
+        list.as_array().unwrap().len(),
+        1,
+        "the baseline only: {list}"
+    );
 }
 
 #[test]
