@@ -51,7 +51,8 @@ fn a_set_value_never_runs_as_shell_code() {
     let w = one_stage(
         "    shell: true\n    run: \"echo '{params.v}' > {outputs.o}\"\n    outputs: {o: o.txt}\n    params: {v: x}\n",
     );
-    let r = w.expect(&["run"], 1);
+    // Refused when planned (exit 2, nothing runs), not when the stage runs.
+    let r = w.expect(&["run"], 2);
     assert!(r.stderr.contains("inside '…'"), "{}", r.stderr);
     let w = one_stage(
         "    shell: true\n    run: \"echo ${params.v} > {outputs.o}\"\n    outputs: {o: o.txt}\n",
