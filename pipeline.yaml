@@ -200,6 +200,11 @@ stages:
       level: ${matrix.level}
       repetition: ${matrix.repetition}
       episodes: 200
+      # Written out (the defaults) so that the sweep `experimentation_sensitivity` varies
+      # them and its member at these values is this stage.
+      epsilon: 0.1
+      prior_strength: 5
+      max_steps: 10
       eta: ${params.eta}
       gamma: ${params.gamma}
       rmax: ${params.rmax}
@@ -210,6 +215,36 @@ stages:
     uses: experimentation
     inputs:
       runs: experimentation_run.result
+  # The same through the affordance network (the paper's mechanism): the robot's network
+  # misperceived a fraction (the level) of its trials; acting adds perceived trials to its
+  # counts, the task model is extracted again and the policy replanned after every episode.
+  experimentation_network_run:
+    uses: experimentation_network_run
+    matrix:
+      level: [0.0, 0.25, 0.5, 1.0]
+      repetition: {range: [0, 20]}
+    inputs:
+      tensor: transitions.tensor
+      task: ${params.task}
+      demos: ${params.demos}
+      network: affordances.network
+      trials: discretize.trials
+    params:
+      level: ${matrix.level}
+      repetition: ${matrix.repetition}
+      episodes: 200
+      extract_every: 1
+      eta: ${params.eta}
+      gamma: ${params.gamma}
+      rmax: ${params.rmax}
+      delta: ${params.delta}
+      steps: ${params.steps}
+      refine_map: ${params.refine_map}
+  experimentation_compare:
+    uses: experimentation_compare
+    inputs:
+      counts: experimentation_run.result
+      network: experimentation_network_run.result
   # Fig. 7: Table I's Exp. 1 policy executed in the simulated world from (Box, ball).
   fig7:
     uses: fig7
@@ -403,6 +438,31 @@ stages:
         y: params.steps
         aggregate: mean
         title: "Fig. 7: P(goal from (Box, ball)) of the learned policy, mean over delta"
+  # The count model's experimentation against its settings the paper does not give (the
+  # sweep `experimentation_sensitivity` below).
+  experimentation_sweep:
+    uses: sweep_summary
+    inputs:
+      metrics: experiments.experimentation_sensitivity.experimentation.metrics
+    params:
+      sweep: experimentation_sensitivity
+      points: ${experiments.experimentation_sensitivity.points}
+      stage: experimentation
+      about: >-
+        The count model's exploration rate epsilon (0.1), prior strength (5 pseudo-observations
+        per state and action) and episode length (at most 10 actions) are this project's
+        choices. Each member runs the 80 experimentation runs (4 levels x 20) with one
+        combination and records, per level (l0 = level 0, l100 = level 1), the mean paired
+        change in value loss after 200 episodes (negative: acting helped) and, at level 1, the
+        value loss after acting and the share of runs with every state correct.
+      columns: [l0_loss_change, l50_loss_change, l100_loss_change, l100_loss_after, l100_all_correct_after]
+      decimals: 3
+      heatmap:
+        metric: l100_loss_change
+        x: experimentation_run.epsilon
+        y: experimentation_run.prior_strength
+        aggregate: mean
+        title: "Experimentation at level 1: change in value loss by acting, mean over episode length"
   report:
     uses: report
     inputs:
@@ -441,6 +501,10 @@ stages:
       experimentation_summary: experimentation.summary
       experimentation_correct_svg: experimentation.correct_svg
       experimentation_loss_svg: experimentation.loss_svg
+      experimentation_compare: experimentation_compare.markdown
+      experimentation_compare_loss_svg: experimentation_compare.loss_svg
+      experimentation_compare_correct_svg: experimentation_compare.correct_svg
+      experimentation_sweep: experimentation_sweep.markdown
       table1_sweep: table1_sensitivity.markdown
       table1_sweep_svg: table1_sensitivity.heatmap_svg
       mapping_table1: mapping_table1.markdown
@@ -480,3 +544,16 @@ experiments:
       params.steps: [300, 3000]
     # Fig. 9 is left out: 1,100 BIRL trials per member would be 18 times Fig. 9's cost.
     metrics: [table1.exp1_seeds_passing, table1.exp2_seeds_passing, fig7.exact_success, fig7.best_success]
+  experimentation_sensitivity:
+    doc: The count model's experimentation against epsilon, prior strength and episode length
+    grid:
+      experimentation_run.epsilon: [0.05, 0.1, 0.3]
+      experimentation_run.prior_strength: [1, 5, 25]
+      experimentation_run.max_steps: [5, 10, 20]
+    # 26 new members x 80 runs of the count model (about 0.6 s of CPU per 80 runs).
+    metrics:
+      - experimentation.l0_loss_change
+      - experimentation.l50_loss_change
+      - experimentation.l100_loss_change
+      - experimentation.l100_loss_after
+      - experimentation.l100_all_correct_after

@@ -21,6 +21,7 @@ pub mod dag;
 pub mod dataset;
 pub mod dot;
 pub mod error;
+mod experience;
 pub mod hillclimb;
 pub mod jtree;
 pub mod mcmc;

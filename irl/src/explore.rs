@@ -28,6 +28,31 @@ pub enum ExploreError {
     },
     #[error(transparent)]
     Mdp(#[from] MdpError),
+    /// The learner could not take an observation in or give its model.
+    #[error("experimentation: the model learner: {0}")]
+    Learner(String),
+}
+
+/// What the robot learns its model with: it is told every transition it sees and, after
+/// each episode, gives the model to replan on.
+pub trait ModelLearner {
+    /// One observed transition `x --a--> y`.
+    fn observe(&mut self, x: usize, a: usize, y: usize) -> Result<(), ExploreError>;
+    /// The model after episode `episode` (counted from 1), or None to keep the policy
+    /// (nothing the learner knows changed, or it re-estimates less often).
+    fn model_after(&mut self, episode: usize) -> Result<Option<Mdp>, ExploreError>;
+}
+
+impl ModelLearner for CountModel {
+    fn observe(&mut self, x: usize, a: usize, y: usize) -> Result<(), ExploreError> {
+        CountModel::observe(self, x, a, y);
+        Ok(())
+    }
+
+    /// The posterior-mean model after every episode.
+    fn model_after(&mut self, _episode: usize) -> Result<Option<Mdp>, ExploreError> {
+        Ok(Some(self.estimate()?))
+    }
 }
 
 fn setting(field: &'static str, value: impl ToString, expected: impl Into<String>) -> ExploreError {
@@ -134,6 +159,66 @@ pub fn experiment<R: Rng + ?Sized>(
     config: &ExperimentConfig,
     rng: &mut R,
 ) -> Result<ExperimentLog, ExploreError> {
+    check_shape(world, initial, terminal, starts, config)?;
+    let mut model = CountModel::new(initial.clone(), config.prior_strength)?;
+    experiment_with(
+        world, initial, &mut model, reward, terminal, starts, config, rng,
+    )
+}
+
+/// The experimentation loop with any model learner: `initial` gives the first policy,
+/// `learner` is told every transition and gives the model after each episode (the loop of
+/// [`experiment`], which uses a [`CountModel`]; `config.prior_strength` is the count
+/// model's and is not read here). Draws from `rng` exactly as [`experiment`] does.
+#[allow(clippy::too_many_arguments)]
+pub fn experiment_with<R: Rng + ?Sized, L: ModelLearner + ?Sized>(
+    world: &Mdp,
+    initial: &Mdp,
+    learner: &mut L,
+    reward: &[f64],
+    terminal: &[bool],
+    starts: &[usize],
+    config: &ExperimentConfig,
+    rng: &mut R,
+) -> Result<ExperimentLog, ExploreError> {
+    check_shape(world, initial, terminal, starts, config)?;
+    let m = world.n_actions();
+    let mut policy = initial.policy_iteration(reward, None)?.policy;
+    let mut log = ExperimentLog {
+        policies: vec![policy.clone()],
+        steps: Vec::with_capacity(config.episodes),
+    };
+    for episode in 1..=config.episodes {
+        let mut x = starts[rng.random_range(0..starts.len())];
+        let mut taken = 0;
+        while !terminal[x] && taken < config.max_steps {
+            let a = if rng.random::<f64>() < config.epsilon {
+                rng.random_range(0..m)
+            } else {
+                policy[x]
+            };
+            let y = sample(world.row(a, x), x, rng);
+            learner.observe(x, a, y)?;
+            x = y;
+            taken += 1;
+        }
+        if let Some(model) = learner.model_after(episode)? {
+            policy = model.policy_iteration(reward, Some(&policy))?.policy;
+        }
+        log.policies.push(policy.clone());
+        log.steps.push(taken);
+    }
+    Ok(log)
+}
+
+/// The settings and shapes both loops need.
+fn check_shape(
+    world: &Mdp,
+    initial: &Mdp,
+    terminal: &[bool],
+    starts: &[usize],
+    config: &ExperimentConfig,
+) -> Result<(), ExploreError> {
     let (n, m) = (world.n_states(), world.n_actions());
     if initial.n_states() != n || initial.n_actions() != m {
         return Err(setting(
@@ -166,34 +251,7 @@ pub fn experiment<R: Rng + ?Sized>(
             "expected a probability in [0, 1]",
         ));
     }
-    let mut model = CountModel::new(initial.clone(), config.prior_strength)?;
-    let mut policy = initial.policy_iteration(reward, None)?.policy;
-    let mut log = ExperimentLog {
-        policies: vec![policy.clone()],
-        steps: Vec::with_capacity(config.episodes),
-    };
-    for _ in 0..config.episodes {
-        let mut x = starts[rng.random_range(0..starts.len())];
-        let mut taken = 0;
-        while !terminal[x] && taken < config.max_steps {
-            let a = if rng.random::<f64>() < config.epsilon {
-                rng.random_range(0..m)
-            } else {
-                policy[x]
-            };
-            let y = sample(world.row(a, x), x, rng);
-            model.observe(x, a, y);
-            x = y;
-            taken += 1;
-        }
-        policy = model
-            .estimate()?
-            .policy_iteration(reward, Some(&policy))?
-            .policy;
-        log.policies.push(policy.clone());
-        log.steps.push(taken);
-    }
-    Ok(log)
+    Ok(())
 }
 
 /// Inverse-CDF draw of one successor (one uniform number).

@@ -16,6 +16,7 @@ pub use birl::{
     log_likelihood_of_q, policy_walk, walk,
 };
 pub use explore::{
-    CountModel, ExperimentConfig, ExperimentLog, ExploreError, experiment, value_loss,
+    CountModel, ExperimentConfig, ExperimentLog, ExploreError, ModelLearner, experiment,
+    experiment_with, value_loss,
 };
 pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution, check_gamma};

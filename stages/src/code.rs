@@ -46,6 +46,11 @@ pub const KIND_CRATES: &[(&str, &[&str])] = &[
     ("undemonstrated", &["irl", "taskmodel", "figures"]),
     ("experimentation_run", &["irl", "taskmodel", "figures"]),
     ("experimentation", &["figures"]),
+    (
+        "experimentation_network_run",
+        &["irl", "taskmodel", "bayesnet", "figures"],
+    ),
+    ("experimentation_compare", &["figures"]),
     ("fig7", &["taskmodel", "figures", "archive"]),
     ("report", &["figures"]),
     ("sweep_summary", &["figures"]),

@@ -30,7 +30,10 @@ use engine::Registry;
 pub fn register(reg: &mut Registry) {
     use affordance::{demonstrations, discretize, import, learn, recognition};
     use affordance::{recognition_sweep, simulate, update};
-    use task::{experimentation, extract, fig7, fig9, fig9_models, imitate};
+    use task::{
+        experimentation, experimentation_compare, experimentation_network, extract, fig7, fig9,
+        fig9_models, imitate,
+    };
     use task::{report, table1, undemonstrated};
     // The first half: trials, the affordance network, recognition, demonstrations.
     reg.register_stage(simulate::SimulateTrials);
@@ -54,6 +57,8 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(undemonstrated::Undemonstrated);
     reg.register_stage(experimentation::ExperimentationRun);
     reg.register_stage(experimentation::Experimentation);
+    reg.register_stage(experimentation_network::ExperimentationNetworkRun);
+    reg.register_stage(experimentation_compare::ExperimentationCompare);
     reg.register_stage(report::Report);
     reg.register_stage(sweep::SweepSummary);
     // Every kind's code digest (build.rs): a change of the code a kind runs changes its keys.

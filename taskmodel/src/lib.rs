@@ -25,6 +25,7 @@ pub mod extract;
 pub mod outcome;
 pub mod perturb;
 pub mod projection;
+pub mod relearn;
 pub mod report;
 pub mod rollout;
 pub mod task;
@@ -44,6 +45,10 @@ pub use outcome::{OutcomeDist, SlotOutcome};
 pub use perturb::perturb_model;
 pub use projection::{
     EqualityGroup, ProjectionError, normalize_rows, project_rows_qp, project_simplex_exact,
+};
+pub use relearn::{
+    EffectLearner, LearningEffectModel, RelearnConfig, RelearnError, RelearnStats, Trial,
+    TrialSource,
 };
 pub use report::{
     DiagramEdge, DiagramNode, DiagramNodeKind, SlotDiagram, outcome_table_csv,

@@ -14,13 +14,15 @@ use std::process::Command;
 use testsupport::Binary;
 
 /// The kinds that call BIRL, written down from the code (stages/src/task): Table I, a Fig. 9
-/// trial, imitation, the undemonstrated-states study and one experimentation run.
+/// trial, imitation, the undemonstrated-states study and one experimentation run of either
+/// kind (count model or through the network).
 const BIRL_KINDS: &[&str] = &[
     "table1",
     "fig9_trial",
     "imitate",
     "undemonstrated",
     "experimentation_run",
+    "experimentation_network_run",
 ];
 
 fn git_files(root: &Path) -> Vec<String> {

@@ -9,6 +9,7 @@ mod baltazar;
 mod bif;
 mod dag;
 mod dataset;
+mod experience;
 mod hillclimb;
 mod inference;
 mod mcmc;

@@ -3,7 +3,9 @@
 //! is corrected by acting, until the policy is optimal in the true world (checked by value
 //! iteration there); and with random actions the estimate converges to the world.
 
-use irl::{CountModel, ExperimentConfig, Mdp, experiment, value_loss};
+use irl::{
+    CountModel, ExperimentConfig, Mdp, ModelLearner, experiment, experiment_with, value_loss,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -169,4 +171,88 @@ fn bad_settings_are_named() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("`terminal` = 2 flags"), "{e}");
+}
+
+/// A learner that records what it is told and gives the world's model after every third
+/// episode only.
+struct Recorder {
+    seen: Vec<(usize, usize, usize)>,
+    episodes: Vec<usize>,
+    world: Mdp,
+}
+
+impl ModelLearner for Recorder {
+    fn observe(&mut self, x: usize, a: usize, y: usize) -> Result<(), irl::ExploreError> {
+        self.seen.push((x, a, y));
+        Ok(())
+    }
+
+    fn model_after(&mut self, episode: usize) -> Result<Option<Mdp>, irl::ExploreError> {
+        self.episodes.push(episode);
+        Ok((episode % 3 == 0).then(|| self.world.clone()))
+    }
+}
+
+#[test]
+fn the_loop_with_any_learner_is_the_count_models_loop_when_given_one() {
+    let world = chain(0.9, 0.5);
+    let wrong = chain(0.1, 0.5);
+    let config = ExperimentConfig {
+        episodes: 40,
+        max_steps: 5,
+        epsilon: 0.3,
+        prior_strength: 2.0,
+    };
+    let terminal = [false, true, true];
+    let plain = experiment(
+        &world,
+        &wrong,
+        &REWARD,
+        &terminal,
+        &[0],
+        &config,
+        &mut ChaCha8Rng::seed_from_u64(5),
+    )
+    .unwrap();
+    let mut counts = CountModel::new(wrong.clone(), 2.0).unwrap();
+    let with = experiment_with(
+        &world,
+        &wrong,
+        &mut counts,
+        &REWARD,
+        &terminal,
+        &[0],
+        &config,
+        &mut ChaCha8Rng::seed_from_u64(5),
+    )
+    .unwrap();
+    assert_eq!(plain, with);
+
+    // A learner that gives a model every third episode: the policy changes only then, and it
+    // is told every step (one per episode here: the start state is left in one action).
+    let mut rec = Recorder {
+        seen: Vec::new(),
+        episodes: Vec::new(),
+        world: world.clone(),
+    };
+    let log = experiment_with(
+        &world,
+        &wrong,
+        &mut rec,
+        &REWARD,
+        &terminal,
+        &[0],
+        &config,
+        &mut ChaCha8Rng::seed_from_u64(5),
+    )
+    .unwrap();
+    assert_eq!(rec.episodes, (1..=40).collect::<Vec<_>>());
+    assert_eq!(rec.seen.len(), log.steps.iter().sum::<usize>());
+    assert!(rec.seen.iter().all(|&(x, _, y)| x == 0 && y != 0));
+    assert_eq!(
+        log.policies[1][0], 1,
+        "no model after episode 1: the wrong policy stays"
+    );
+    assert_eq!(log.policies[2][0], 1);
+    assert_eq!(log.policies[3][0], 0, "the world's model after episode 3");
 }

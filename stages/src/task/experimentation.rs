@@ -23,13 +23,13 @@ use std::collections::BTreeMap;
 use engine::{InputSpec, OutputSpec, Stage, StageContext, StageError};
 use figures::format_fixed;
 use figures::{Align, LegendPosition, LineChart, Marker, Point, Series, SpreadStyle, Table};
-use irl::{ExperimentConfig, Mdp};
+use irl::{CountModel, ExperimentConfig, Mdp, ModelLearner};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use taskmodel::{goal_state, perturb_model, true_world};
+use taskmodel::{TransitionTensor, goal_state, perturb_model, true_world};
 
-use super::common::{LearningInputs, birl_params, learn_shared, mdp_of};
+use super::common::{BirlSettings, LearningInputs, birl_params, learn_shared, mdp_of};
 use crate::interval::{mean_sd, t_interval, wilson};
 use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
@@ -127,92 +127,152 @@ impl Stage for ExperimentationRun {
 
     fn run(&self, p: RunParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let settings = p.birl();
-        let LearningInputs {
-            task,
-            demos,
-            tensor: model,
-        } = LearningInputs::read(ctx, &settings)?;
-        let pairs = demos
-            .pairs(&p.demonstration)
-            .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
-        let truth = demos.optimal_sets();
-        let scored: Vec<usize> = (0..task.num_states())
-            .filter(|&x| truth.sets[x].is_some())
-            .collect();
+        let inputs = LearningInputs::read(ctx, &settings)?;
         let seed = ctx.seed();
-        let stream = |name: &str| ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, name));
-        let robot_model = perturb_model(&task, &model, p.level, &mut stream("perturbation"))
-            .map_err(|e| StageError::new(format!("param `level`: {e}")))?;
-        let world_tensor = true_world(&task, &model).map_err(|e| StageError::new(e.to_string()))?;
-        let robot = mdp_of(&robot_model, p.gamma)?;
-        let world = mdp_of(&world_tensor, p.gamma)?;
-        let learned = learn_shared(ctx, &robot, &pairs, &settings, 0.0, &mut stream("birl"))?;
-        let reward = learned.reward;
-        let mut terminal = vec![false; task.num_states()];
-        terminal[goal_state(&task)] = true;
-        terminal[task.invalid_state()] = true;
-        let config = ExperimentConfig {
+        let robot_model = perturb_model(
+            &inputs.task,
+            &inputs.tensor,
+            p.level,
+            &mut stream(seed, "perturbation"),
+        )
+        .map_err(|e| StageError::new(format!("param `level`: {e}")))?;
+        let acting = Acting {
+            level: p.level,
+            repetition: p.repetition,
             episodes: p.episodes,
             max_steps: p.max_steps,
             epsilon: p.epsilon,
             prior_strength: p.prior_strength,
+            demonstration: &p.demonstration,
+            settings,
         };
-        let log = irl::experiment(
-            &world,
-            &robot,
-            &reward,
-            &terminal,
-            &scored,
-            &config,
-            &mut stream("acting"),
-        )
-        .map_err(|e| StageError::new(format!("param: {e}")))?;
-        let scores = Scorer::new(&world, &reward, &scored)?;
-        let mut correct = Vec::with_capacity(log.policies.len());
-        let mut value_loss = Vec::with_capacity(log.policies.len());
-        let mut cache: BTreeMap<Vec<usize>, f64> = BTreeMap::new();
-        for policy in &log.policies {
-            correct.push(
-                scored
-                    .iter()
-                    .filter(|&&x| truth.contains(x, policy[x]))
-                    .count(),
-            );
-            let loss = match cache.get(policy) {
-                Some(&l) => l,
-                None => {
-                    let l = scores.loss(policy)?;
-                    cache.insert(policy.clone(), l);
-                    l
-                }
-            };
-            value_loss.push(loss);
-        }
-        let model_error = robot_model
-            .p
-            .iter()
-            .flatten()
-            .flatten()
-            .zip(world_tensor.p.iter().flatten().flatten())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        let result = RunResult {
-            level: p.level,
-            repetition: p.repetition,
-            scored: scored.len(),
-            correct,
-            value_loss,
-            actions: log.steps,
-            model_error,
-            demonstration: p.demonstration.clone(),
-            max_steps: p.max_steps,
-            epsilon: p.epsilon,
-            prior_strength: p.prior_strength,
-        };
+        let (result, _) = act_and_score(ctx, &inputs, &acting, robot_model, |robot| {
+            CountModel::new(robot.clone(), p.prior_strength)
+                .map_err(|e| StageError::new(format!("param: {e}")))
+        })?;
         ctx.metric("correct_before", result.correct[0] as f64);
         ctx.metric("correct_after", *result.correct.last().unwrap_or(&0) as f64);
         ctx.output_json("result", &result)
     }
+}
+
+/// A named random stream of the instance's seed.
+pub(super) fn stream(seed: u64, name: &str) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(engine::base::seed::derive(seed, name))
+}
+
+/// The settings of one run's acting, whatever the robot learns its model with.
+pub(super) struct Acting<'p> {
+    pub level: f64,
+    pub repetition: usize,
+    pub episodes: usize,
+    pub max_steps: usize,
+    pub epsilon: f64,
+    /// The count model's (recorded in the result; 0 for a learner that has none).
+    pub prior_strength: f64,
+    pub demonstration: &'p str,
+    pub settings: BirlSettings,
+}
+
+/// What both variants share once the robot's initial model is known: BIRL from the
+/// demonstration on that model, acting in the true world (the task's quirks on the extracted
+/// model) with `learner` (made from the robot's initial MDP) and replanning, and the scores
+/// after every episode. Returns the result and the learner after acting.
+pub(super) fn act_and_score<L: ModelLearner>(
+    ctx: &mut StageContext<'_>,
+    inputs: &LearningInputs,
+    acting: &Acting<'_>,
+    robot_model: TransitionTensor,
+    learner: impl FnOnce(&Mdp) -> Result<L, StageError>,
+) -> Result<(RunResult, L), StageError> {
+    let task = &inputs.task;
+    let pairs = inputs
+        .demos
+        .pairs(acting.demonstration)
+        .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
+    let truth = inputs.demos.optimal_sets();
+    let scored: Vec<usize> = (0..task.num_states())
+        .filter(|&x| truth.sets[x].is_some())
+        .collect();
+    let seed = ctx.seed();
+    let world_tensor =
+        true_world(task, &inputs.tensor).map_err(|e| StageError::new(e.to_string()))?;
+    let gamma = acting.settings.gamma;
+    let robot = mdp_of(&robot_model, gamma)?;
+    let world = mdp_of(&world_tensor, gamma)?;
+    let learned = learn_shared(
+        ctx,
+        &robot,
+        &pairs,
+        &acting.settings,
+        0.0,
+        &mut stream(seed, "birl"),
+    )?;
+    let reward = learned.reward;
+    let mut terminal = vec![false; task.num_states()];
+    terminal[goal_state(task)] = true;
+    terminal[task.invalid_state()] = true;
+    let config = ExperimentConfig {
+        episodes: acting.episodes,
+        max_steps: acting.max_steps,
+        epsilon: acting.epsilon,
+        prior_strength: acting.prior_strength,
+    };
+    let mut model = learner(&robot)?;
+    let log = irl::experiment_with(
+        &world,
+        &robot,
+        &mut model,
+        &reward,
+        &terminal,
+        &scored,
+        &config,
+        &mut stream(seed, "acting"),
+    )
+    .map_err(|e| StageError::new(format!("param: {e}")))?;
+    let scores = Scorer::new(&world, &reward, &scored)?;
+    let mut correct = Vec::with_capacity(log.policies.len());
+    let mut value_loss = Vec::with_capacity(log.policies.len());
+    let mut cache: BTreeMap<Vec<usize>, f64> = BTreeMap::new();
+    for policy in &log.policies {
+        correct.push(
+            scored
+                .iter()
+                .filter(|&&x| truth.contains(x, policy[x]))
+                .count(),
+        );
+        let loss = match cache.get(policy) {
+            Some(&l) => l,
+            None => {
+                let l = scores.loss(policy)?;
+                cache.insert(policy.clone(), l);
+                l
+            }
+        };
+        value_loss.push(loss);
+    }
+    let model_error = robot_model
+        .p
+        .iter()
+        .flatten()
+        .flatten()
+        .zip(world_tensor.p.iter().flatten().flatten())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let result = RunResult {
+        level: acting.level,
+        repetition: acting.repetition,
+        scored: scored.len(),
+        correct,
+        value_loss,
+        actions: log.steps,
+        model_error,
+        demonstration: acting.demonstration.to_string(),
+        max_steps: acting.max_steps,
+        epsilon: acting.epsilon,
+        prior_strength: acting.prior_strength,
+    };
+    Ok((result, model))
 }
 
 /// The optimal values of the true world for the learned reward, computed once.
@@ -380,6 +440,13 @@ impl Stage for Experimentation {
             prior_strength: first.prior_strength,
             levels,
         };
+        // Per level (named by its percentage): what sweeps over the settings tabulate.
+        for l in &summary.levels {
+            let at = format!("l{}", (l.level * 100.0).round() as i64);
+            ctx.metric(&format!("{at}_loss_change"), l.mean_loss_change);
+            ctx.metric(&format!("{at}_loss_after"), l.mean_value_loss[episodes]);
+            ctx.metric(&format!("{at}_all_correct_after"), l.all_correct[episodes]);
+        }
         let fig = |e: figures::FigureError| StageError::new(format!("experimentation: {e}"));
         let (md, csv) = tables(&summary, &p.table_episodes).map_err(fig)?;
         output_tables(ctx, md, csv, &summary)?;
@@ -395,7 +462,7 @@ impl Stage for Experimentation {
 }
 
 /// One level's runs averaged per episode (sums in the runs' order).
-fn level_curve(rs: &[&RunResult], episodes: usize) -> LevelCurve {
+pub(super) fn level_curve(rs: &[&RunResult], episodes: usize) -> LevelCurve {
     let n = rs.len() as f64;
     let per_episode = |f: &dyn Fn(&RunResult, usize) -> f64| -> (Vec<f64>, Vec<f64>) {
         (0..=episodes)

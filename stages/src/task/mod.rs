@@ -13,6 +13,8 @@
 //! | `undemonstrated` | each demonstrated state left out in turn: what is learned there, optimal or not, over seeds |
 //! | `experimentation_run` | BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning |
 //! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
+//! | `experimentation_network_run` | the same through the affordance network: perceived trials added to its counts, the task model extracted again |
+//! | `experimentation_compare` | both kinds of runs → before/after acting per level, count model beside network, with intervals |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
 //! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to docs/modelling.md §5 in
@@ -21,6 +23,8 @@
 pub mod common;
 pub mod confusion;
 pub mod experimentation;
+pub mod experimentation_compare;
+pub mod experimentation_network;
 pub mod extract;
 pub mod fig7;
 pub mod fig9;
@@ -29,5 +33,6 @@ pub mod imitate;
 pub mod paper;
 pub mod provenance;
 pub mod report;
+mod report_experimentation;
 pub mod table1;
 pub mod undemonstrated;

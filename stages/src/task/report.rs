@@ -25,6 +25,9 @@ use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
 use super::paper::{PaperResults, paper_input};
 use super::provenance::{Finding, status_of};
+use super::report_experimentation::{
+    COMPARE_FIGURES, COMPARE_INPUTS, experimentation_more_sections,
+};
 use super::table1::{ExperimentSummary, Table1Summary};
 use super::undemonstrated::UndemonstratedSummary;
 use crate::affordance::recognition_sweep::SensitivitySummary;
@@ -44,13 +47,13 @@ fn default_title() -> String {
     "Affordance-based imitation learning in robots: reproduction report".into()
 }
 
-const fn input(name: &'static str, doc: &'static str) -> InputSpec {
+pub(super) const fn input(name: &'static str, doc: &'static str) -> InputSpec {
     InputSpec::optional(name, doc)
 }
 
 /// The figures the report shows, as (input, output file name) pairs; the report's output
 /// of each figure is named like its input.
-const FIGURES: [(&str, &str); 11] = [
+const FIGURES: [(&str, &str); 13] = [
     ("network_svg", "network.svg"),
     ("recognition_svg", "recognition.svg"),
     ("recognition_noise_svg", "recognition_noise.svg"),
@@ -62,6 +65,8 @@ const FIGURES: [(&str, &str); 11] = [
     ("fig9_models_svg", "fig9_models.svg"),
     ("experimentation_correct_svg", "experimentation_correct.svg"),
     ("experimentation_loss_svg", "experimentation_loss.svg"),
+    COMPARE_FIGURES[0],
+    COMPARE_FIGURES[1],
 ];
 
 const fn figure_output(name: &'static str, file: &'static str) -> OutputSpec {
@@ -203,6 +208,10 @@ impl Stage for Report {
             "experimentation_loss_svg",
             "value loss against episodes (experimentation.loss_svg)",
         ),
+        COMPARE_INPUTS[0],
+        COMPARE_INPUTS[1],
+        COMPARE_INPUTS[2],
+        COMPARE_INPUTS[3],
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
         OutputSpec::published(
@@ -226,6 +235,8 @@ impl Stage for Report {
         figure_output("fig9_models_svg", "fig9_models.svg"),
         figure_output("experimentation_correct_svg", "experimentation_correct.svg"),
         figure_output("experimentation_loss_svg", "experimentation_loss.svg"),
+        figure_output(COMPARE_FIGURES[0].0, COMPARE_FIGURES[0].1),
+        figure_output(COMPARE_FIGURES[1].0, COMPARE_FIGURES[1].1),
     ];
 
     fn run(&self, p: ReportParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -349,7 +360,7 @@ pub fn section_body(md: &str, level: usize) -> String {
 
 /// A connected input's Markdown as the body of the section at heading `level` (its title
 /// dropped, see [`section_body`]).
-fn section(
+pub(super) fn section(
     out: &mut String,
     ctx: &StageContext<'_>,
     name: &str,
@@ -436,7 +447,7 @@ fn projection_table(json: &str) -> Result<String, StageError> {
     Ok(t.to_markdown())
 }
 
-fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
+pub(super) fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
     let file = FIGURES
         .iter()
         .find(|(i, _)| *i == input)
@@ -1434,6 +1445,7 @@ fn second_half_sections(
         "Experimentation: value loss against episodes",
     );
     section(out, ctx, "experimentation", 2)?;
+    experimentation_more_sections(out, ctx)?;
     Ok(())
 }
 

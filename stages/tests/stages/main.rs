@@ -15,6 +15,7 @@ mod affordance_recognition_sweep;
 mod affordance_stages;
 mod affordance_statistics;
 mod task_experimentation;
+mod task_experimentation_network;
 mod task_extract;
 mod task_fig7;
 mod task_fig9;

@@ -11,6 +11,7 @@ mod noisy_demos;
 mod perturb;
 mod projection;
 mod recycling;
+mod relearn;
 mod rollout;
 mod task_errors;
 mod three_slots;
