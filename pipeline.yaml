@@ -233,7 +233,7 @@ stages:
       level: ${matrix.level}
       repetition: ${matrix.repetition}
       episodes: 200
-      extract_every: 1
+      extract_every: 5             # 80 runs: 3.9 s of CPU; extracting after every episode, 16 s
       eta: ${params.eta}
       gamma: ${params.gamma}
       rmax: ${params.rmax}

@@ -263,6 +263,17 @@ fn tables(s: &CompareSummary) -> Result<(String, String), figures::FigureError> 
          paired change after − before, Wilson for the runs with every state correct).\n\n",
     );
     text.push_str(&verdicts(s));
+    text.push_str(
+        "\nWhy the two differ (from how each learns, not from these numbers): the network \
+         pools every trial of one primitive on one kind of object, whatever the state, and \
+         its prior is the trials it was learned from (a share of them misperceived), while \
+         the count model keeps one row per state and action worth a few pseudo-observations. \
+         So a handful of unlucky transitions can swing a count-model row, and with it the \
+         policy, but not the network, which is also corrected only as fast as its perceived \
+         trials outweigh the misperceived ones; and the network, which knows no state, \
+         cannot learn the true world's quirk (an outcome that depends on the other slot), \
+         which a count-model row can.\n",
+    );
     Ok((text, csv.to_csv()))
 }
 

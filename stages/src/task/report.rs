@@ -1237,8 +1237,9 @@ fn experimentation_row(h: &mut Headline<'_>, e: &ExperimentationSummary) -> Resu
         "suggested (Sec. III), not tested".to_string(),
         parts.join("; "),
         Target::none(),
-        "beyond the paper (section 8); a count model of the transitions, not the paper's \
-         mechanism (the affordance network updated and the model extracted again)"
+        "beyond the paper (section 8); a count model of the transitions; through the \
+         affordance network (the paper's mechanism: perceived trials added to its counts, the \
+         model extracted again) beside it in section 8.1"
             .to_string(),
     )
 }
