@@ -14,7 +14,7 @@ use rand::{Rng, RngExt};
 
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::network::Network;
+use crate::network::{Network, draw_state};
 
 impl Network {
     /// One full assignment (a state index per variable) drawn from `P(· | evidence)`, where
@@ -62,21 +62,7 @@ impl Network {
             let probs = self
                 .cpt_row(j, self.config_index(j, &row))
                 .expect("a full assignment indexes a CPT row");
-            let u: f64 = rng.random();
-            let mut acc = 0.0;
-            let mut state = probs.len() - 1;
-            for (k, &p) in probs.iter().enumerate() {
-                acc += p;
-                if u < acc {
-                    state = k;
-                    break;
-                }
-            }
-            // Rounding can leave `acc` just below 1: never pick a zero-probability state.
-            while probs[state] == 0.0 && state > 0 {
-                state -= 1;
-            }
-            row[j] = state;
+            row[j] = draw_state(probs, rng);
         }
         Ok(row)
     }

@@ -342,21 +342,7 @@ impl Network {
             for &j in &order {
                 let r = self.variables[j].cardinality();
                 let probs = self.cpts[j].row(self.config_index(j, &row), r);
-                let u: f64 = rng.random();
-                let mut acc = 0.0;
-                let mut state = r - 1;
-                for (k, &p) in probs.iter().enumerate() {
-                    acc += p;
-                    if u < acc {
-                        state = k;
-                        break;
-                    }
-                }
-                // Rounding can leave `acc` just below 1: never pick a zero-probability state.
-                while probs[state] == 0.0 && state > 0 {
-                    state -= 1;
-                }
-                row[j] = state;
+                row[j] = draw_state(probs, rng);
             }
             for (col, &s) in columns.iter_mut().zip(&row) {
                 col.push(s as u8);
@@ -645,4 +631,23 @@ impl TryFrom<NetworkFile> for Network {
         }
         Ok(net)
     }
+}
+
+/// One state drawn from a CPT row by inverse CDF (one uniform number).
+pub(crate) fn draw_state<R: rand::Rng + ?Sized>(probs: &[f64], rng: &mut R) -> usize {
+    let u: f64 = rng.random();
+    let mut acc = 0.0;
+    let mut state = probs.len() - 1;
+    for (k, &p) in probs.iter().enumerate() {
+        acc += p;
+        if u < acc {
+            state = k;
+            break;
+        }
+    }
+    // Rounding can leave `acc` just below 1: never pick a zero-probability state.
+    while probs[state] == 0.0 && state > 0 {
+        state -= 1;
+    }
+    state
 }

@@ -257,10 +257,26 @@ fn all_inputs() -> Vec<(&'static str, Vec<Vec<u8>>)> {
             vec![ex8["correct_svg"].clone()],
         ),
         ("experimentation_loss_svg", vec![ex8["loss_svg"].clone()]),
+        (
+            "experimentation_compare",
+            b("# Through the network\n\nActing lowered the value loss at level 1.\n"),
+        ),
+        (
+            "experimentation_compare_loss_svg",
+            b(&SVG.replace("net", "compare loss")),
+        ),
+        (
+            "experimentation_compare_correct_svg",
+            b(&SVG.replace("net", "compare correct")),
+        ),
+        (
+            "experimentation_sweep",
+            b("# Experimentation sweep\n\nAt epsilon 0.3 acting helps most.\n"),
+        ),
     ]
 }
 
-const SECTIONS: [&str; 16] = [
+const SECTIONS: [&str; 18] = [
     "## Summary: the paper beside this run",
     "## 1. Affordance network",
     "## 2. Action recognition",
@@ -276,6 +292,8 @@ const SECTIONS: [&str; 16] = [
     "### 6.1 Fig. 9 under both error models",
     "## 7. End to end: imitation from recognised demonstrations",
     "## 8. Experimentation: improving a policy by acting (beyond the paper)",
+    "### 8.1 Through the affordance network",
+    "### 8.2 The count model against ε, prior strength and episode length",
     "## Artifacts shown",
 ];
 
@@ -296,6 +314,8 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
     }
     // The paper's figures beside ours.
     for needle in [
+        "Acting lowered the value loss at level 1.",
+        "At epsilon 0.3 acting helps most.",
         "10–15 % for every action",
         "≈ 1 %",
         "15/15 states",
@@ -383,6 +403,8 @@ fn the_full_report_has_every_section_paper_number_and_hash() {
         "fig9_models.svg",
         "experimentation_correct.svg",
         "experimentation_loss.svg",
+        "experimentation_compare_loss.svg",
+        "experimentation_compare_correct.svg",
     ];
     for f in figures {
         assert!(md.contains(&format!("]({f})")), "{f} not shown");

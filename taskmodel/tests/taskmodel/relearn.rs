@@ -194,7 +194,7 @@ fn steps_on_no_object_give_no_trial_and_impossible_steps_are_refused() {
     let mut learner = EffectLearner::new(
         &task,
         Counts::default(),
-        replay(vec![("slow", "long")]),
+        replay(vec![("slow", "short")]),
         CONFIG,
     );
     // Grasping the empty left slot of (E, E).
@@ -205,7 +205,8 @@ fn steps_on_no_object_give_no_trial_and_impossible_steps_are_refused() {
     // (Box, E) cannot become (Box, Box).
     let e = learner.observe(BOX_EMPTY, GRL, 10, &mut rng).unwrap_err();
     assert!(matches!(e, RelearnError::NoOutcome { .. }), "{e}");
-    // A source that never shows `removed` for a Box: the observation is counted unperceived.
+    // A source that shows only (slow, short), `same` for a grasped Box, never `removed`: the
+    // observation is counted unperceived.
     learner
         .observe(BOX_EMPTY, GRL, EMPTY_EMPTY, &mut rng)
         .unwrap();
