@@ -36,7 +36,7 @@ pub(super) const COMPARE_INPUTS: [InputSpec; 4] = [
     ),
     input(
         "experimentation_sweep",
-        "the count model against ε, prior strength and episode length (experimentation_sensitivity.markdown)",
+        "the count model against ε, prior strength and episode length (experimentation_sweep.markdown, over the sweep experimentation_sensitivity)",
     ),
 ];
 
