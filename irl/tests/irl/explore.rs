@@ -189,7 +189,7 @@ impl ModelLearner for Recorder {
 
     fn model_after(&mut self, episode: usize) -> Result<Option<Mdp>, irl::ExploreError> {
         self.episodes.push(episode);
-        Ok((episode % 3 == 0).then(|| self.world.clone()))
+        Ok(episode.is_multiple_of(3).then(|| self.world.clone()))
     }
 }
 
