@@ -47,6 +47,11 @@ pub const KIND_CRATES: &[(&str, &[&str])] = &[
     ("held_out", &["irl", "taskmodel", "figures"]),
     ("experimentation_run", &["irl", "taskmodel", "figures"]),
     ("experimentation", &["figures"]),
+    (
+        "experimentation_network_run",
+        &["irl", "taskmodel", "bayesnet", "figures"],
+    ),
+    ("experimentation_compare", &["figures"]),
     ("fig7", &["taskmodel", "figures", "archive"]),
     ("report", &["figures"]),
     ("sweep_summary", &["figures"]),

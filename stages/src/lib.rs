@@ -33,7 +33,10 @@ use engine::Registry;
 pub fn register(reg: &mut Registry) {
     use affordance::{demonstrations, discretize, import, learn, recognition};
     use affordance::{recognition_sweep, simulate, update};
-    use task::{experimentation, extract, fig7, fig9, fig9_models, imitate};
+    use task::{
+        experimentation, experimentation_compare, experimentation_network, extract, fig7, fig9,
+        fig9_models, imitate,
+    };
     use task::{held_out, report, table1, undemonstrated};
     // The first half: trials, the affordance network, recognition, demonstrations.
     reg.register_stage(simulate::SimulateTrials);
@@ -58,6 +61,8 @@ pub fn register(reg: &mut Registry) {
     reg.register_stage(held_out::HeldOut);
     reg.register_stage(experimentation::ExperimentationRun);
     reg.register_stage(experimentation::Experimentation);
+    reg.register_stage(experimentation_network::ExperimentationNetworkRun);
+    reg.register_stage(experimentation_compare::ExperimentationCompare);
     reg.register_stage(report::Report);
     reg.register_stage(sweep::SweepSummary);
     reg.register_stage(robustness::Robustness);

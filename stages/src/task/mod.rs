@@ -14,6 +14,8 @@
 //! | `held_out` | several states left out at once, on the extracted model and on one with no knowledge of the objects |
 //! | `experimentation_run` | BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning |
 //! | `experimentation` | those runs → states correct and value loss against episodes, per inaccuracy level |
+//! | `experimentation_network_run` | the same through the affordance network: perceived trials added to its counts, the task model extracted again |
+//! | `experimentation_compare` | both kinds of runs → before/after acting per level, count model beside network, with intervals |
 //! | `report` | every result and figure in one Markdown and one self-contained HTML report, with hashes |
 //!
 //! The BIRL settings (`eta`, `gamma`, `rmax`, `delta`, `steps`) default to docs/modelling.md §5 in
@@ -22,6 +24,8 @@
 pub mod common;
 pub mod confusion;
 pub mod experimentation;
+pub mod experimentation_compare;
+pub mod experimentation_network;
 pub mod extract;
 pub mod fig7;
 pub mod fig9;
@@ -32,5 +36,6 @@ pub mod paper;
 pub mod provenance;
 pub mod report;
 mod report_limits;
+mod report_experimentation;
 pub mod table1;
 pub mod undemonstrated;

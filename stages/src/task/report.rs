@@ -27,6 +27,9 @@ use super::fig9_models::Fig9ModelsSummary;
 use super::imitate::ImitateSummary;
 use super::paper::{PaperResults, paper_input};
 use super::provenance::{Finding, status_of};
+use super::report_experimentation::{
+    COMPARE_FIGURES, COMPARE_INPUTS, experimentation_more_sections,
+};
 use super::table1::{ExperimentSummary, Table1Summary};
 use super::undemonstrated::UndemonstratedSummary;
 use crate::affordance::recognition_sweep::SensitivitySummary;
@@ -46,13 +49,13 @@ fn default_title() -> String {
     "Affordance-based imitation learning in robots: reproduction report".into()
 }
 
-const fn input(name: &'static str, doc: &'static str) -> InputSpec {
+pub(super) const fn input(name: &'static str, doc: &'static str) -> InputSpec {
     InputSpec::optional(name, doc)
 }
 
 /// The figures the report shows, as (input, output file name) pairs; the report's output
 /// of each figure is named like its input.
-const FIGURES: [(&str, &str); 11] = [
+const FIGURES: [(&str, &str); 13] = [
     ("network_svg", "network.svg"),
     ("recognition_svg", "recognition.svg"),
     ("recognition_noise_svg", "recognition_noise.svg"),
@@ -64,6 +67,8 @@ const FIGURES: [(&str, &str); 11] = [
     ("fig9_models_svg", "fig9_models.svg"),
     ("experimentation_correct_svg", "experimentation_correct.svg"),
     ("experimentation_loss_svg", "experimentation_loss.svg"),
+    COMPARE_FIGURES[0],
+    COMPARE_FIGURES[1],
 ];
 
 const fn figure_output(name: &'static str, file: &'static str) -> OutputSpec {
@@ -238,6 +243,10 @@ impl Stage for Report {
             "experimentation_loss_svg",
             "value loss against episodes (experimentation.loss_svg)",
         ),
+        COMPARE_INPUTS[0],
+        COMPARE_INPUTS[1],
+        COMPARE_INPUTS[2],
+        COMPARE_INPUTS[3],
     ];
     const OUTPUTS: &'static [OutputSpec] = &[
         OutputSpec::published(
@@ -261,6 +270,8 @@ impl Stage for Report {
         figure_output("fig9_models_svg", "fig9_models.svg"),
         figure_output("experimentation_correct_svg", "experimentation_correct.svg"),
         figure_output("experimentation_loss_svg", "experimentation_loss.svg"),
+        figure_output(COMPARE_FIGURES[0].0, COMPARE_FIGURES[0].1),
+        figure_output(COMPARE_FIGURES[1].0, COMPARE_FIGURES[1].1),
     ];
 
     fn run(&self, p: ReportParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -471,7 +482,7 @@ fn projection_table(json: &str) -> Result<String, StageError> {
     Ok(t.to_markdown())
 }
 
-fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
+pub(super) fn figure(out: &mut String, ctx: &StageContext<'_>, input: &str, alt: &str) {
     let file = FIGURES
         .iter()
         .find(|(i, _)| *i == input)
@@ -1262,8 +1273,9 @@ fn experimentation_row(h: &mut Headline<'_>, e: &ExperimentationSummary) -> Resu
         "suggested (Sec. III), not tested".to_string(),
         parts.join("; "),
         Target::none(),
-        "beyond the paper (section 8); a count model of the transitions, not the paper's \
-         mechanism (the affordance network updated and the model extracted again)"
+        "beyond the paper (section 8); a count model of the transitions; through the \
+         affordance network (the paper's mechanism: perceived trials added to its counts, the \
+         model extracted again) beside it in section 8.1"
             .to_string(),
     )
 }
@@ -1472,6 +1484,7 @@ fn second_half_sections(
         "Experimentation: value loss against episodes",
     );
     section(out, ctx, "experimentation", 2)?;
+    experimentation_more_sections(out, ctx)?;
     super::report_limits::robustness_section(out, ctx)?;
     super::report_limits::limits_section(out, ctx)
 }
