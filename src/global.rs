@@ -58,7 +58,7 @@ pub struct TopLevel {
     pub file: Option<PathBuf>,
     /// Machine-readable output on stdout, as JSON, for run, status, verify, dag, gc, push,
     /// pull, kinds, query, birl, learn, archive, inspect, metrics and every exp subcommand;
-    /// show, export, init, schema, completions, man, bench-engine and worker ignore it.
+    /// show, export, init, schema, completions, man, ui, bench-engine and worker ignore it.
     #[arg(long, global = true, help_heading = HEADING)]
     pub json: bool,
     /// No progress or notices (errors still go to stderr).

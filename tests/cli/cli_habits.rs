@@ -164,7 +164,7 @@ fn version_names_the_commit_and_the_features() {
         long.starts_with(&format!("pipeline {}\n", env!("CARGO_PKG_VERSION"))),
         "{long}"
     );
-    assert!(long.contains("\nfeatures: remote\n"), "{long}");
+    assert!(long.contains("\nfeatures: remote, ui\n"), "{long}");
     let head = Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))

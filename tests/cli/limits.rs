@@ -114,9 +114,10 @@ fn range_errors_are_found_at_plan_time_once_per_problem() {
         ],
     );
     // Each BIRL stage reports each problem once: table1, undemonstrated, imitate,
-    // experimentation_run, experimentation_network_run, fig9_trial, fig9_confusion_trial.
-    assert_eq!(lines_with(&r, "param `gamma`"), 7, "{}", r.stderr);
-    assert_eq!(lines_with(&r, "param `delta`"), 7, "{}", r.stderr);
+    // experimentation_run, experimentation_network_run, fig9_trial, fig9_confusion_trial,
+    // held_out, and the three-slot task's table1_3 and fig9_trial_3.
+    assert_eq!(lines_with(&r, "param `gamma`"), 10, "{}", r.stderr);
+    assert_eq!(lines_with(&r, "param `delta`"), 10, "{}", r.stderr);
 
     // A bad value on a matrix axis: reported once, naming how many instances have it.
     let r = refused(

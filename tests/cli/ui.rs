@@ -227,7 +227,7 @@ fn static_writes_the_same_pages_as_files() {
 /// `/stages/fig9` shows its CSV as a table and its SVG; no request leaves 127.0.0.1; a
 /// screenshot of each page is written and has a plausible size.
 #[test]
-#[ignore = "needs chromium and chromium-driver: apt-get install chromium chromium-driver"]
+#[ignore = "needs chromium and chromium-driver (apt-get install chromium chromium-driver); known to fail: the page does not see the run it waits for, so .ci/run skips it (issue 25)"]
 fn in_chromium_the_pages_show_and_follow_the_workspace() {
     let Some(browser) = Browser::start() else {
         return;

@@ -35,7 +35,7 @@ pub mod imitate;
 pub mod paper;
 pub mod provenance;
 pub mod report;
-mod report_limits;
 mod report_experimentation;
+mod report_limits;
 pub mod table1;
 pub mod undemonstrated;
