@@ -431,3 +431,24 @@ experiments:
     );
     assert_ne!(mean, max);
 }
+
+#[test]
+fn a_set_key_that_names_a_shared_param_or_a_stage_says_how_to_write_it() {
+    let ws = crate::common::basic();
+    let r = ws.expect(&["status", "--set", "n=5"], 2);
+    assert!(
+        r.stderr
+            .contains("--set n=5: `n` is a shared param: write --set params.n=5"),
+        "{}",
+        r.stderr
+    );
+    let r = ws.expect(&["status", "--set", "base=5"], 2);
+    assert!(
+        r.stderr
+            .contains("`base` is a stage: write --set base.PARAM=VALUE"),
+        "{}",
+        r.stderr
+    );
+    let r = ws.expect(&["status", "--set", "nope=5"], 2);
+    assert!(r.stderr.contains("key must be params.NAME"), "{}", r.stderr);
+}

@@ -227,7 +227,7 @@ fn static_writes_the_same_pages_as_files() {
 /// `/stages/fig9` shows its CSV as a table and its SVG; no request leaves 127.0.0.1; a
 /// screenshot of each page is written and has a plausible size.
 #[test]
-#[ignore = "needs chromium and chromium-driver (apt-get install chromium chromium-driver); known to fail: the page does not see the run it waits for, so .ci/run skips it (issue 25)"]
+#[ignore = "needs chromium and chromium-driver: apt-get install chromium chromium-driver"]
 fn in_chromium_the_pages_show_and_follow_the_workspace() {
     let Some(browser) = Browser::start() else {
         return;
@@ -341,4 +341,39 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     if let Some(dir) = kept {
         testsupport::files::copy_tree(shots.path(), std::path::Path::new(&dir), &[]);
     }
+}
+
+/// The experiments page lists a declared sweep's members that the baseline's run computed (a
+/// stage reads the sweep), as `exp show SWEEP` does, beside the baseline.
+#[test]
+fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
+    let ws = workspace(crate::experiments::EXP);
+    ws.ok(&["run"]);
+    let ui = UiServer::start(&ws, &[]);
+    let (status, page) = ui.get("/experiments");
+    assert_eq!(status, 200, "{page}");
+    let members = ws.ok(&["--json", "exp", "show", "grid"]).json();
+    let names: Vec<&str> = members["experiments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), 6, "{members}");
+    for name in names {
+        assert!(
+            page.contains(&html_escaped(name)),
+            "{name} missing from the page"
+        );
+    }
+    assert!(page.contains("in baseline"), "the members' state is shown");
+    assert!(page.contains(">baseline<"), "the baseline is a row");
+}
+
+/// `text` as the pages escape it.
+fn html_escaped(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }

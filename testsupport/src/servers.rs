@@ -231,9 +231,37 @@ impl Drop for Server {
     }
 }
 
+/// The bytes of one HTTP response: up to the end of its body when it gives a
+/// `Content-Length` (a server may keep the connection open despite `Connection: close`, as
+/// chromedriver does), otherwise up to the end of the connection.
+fn read_response(s: &mut std::net::TcpStream) -> Vec<u8> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    let mut buf = [0u8; 16 * 1024];
+    loop {
+        if let Some(end) = out.windows(4).position(|w| w == b"\r\n\r\n") {
+            let head = String::from_utf8_lossy(&out[..end]).to_ascii_lowercase();
+            let length = head.lines().find_map(|l| {
+                l.strip_prefix("content-length:")
+                    .and_then(|v| v.trim().parse::<usize>().ok())
+            });
+            if let Some(n) = length
+                && out.len() >= end + 4 + n
+            {
+                out.truncate(end + 4 + n);
+                return out;
+            }
+        }
+        match s.read(&mut buf) {
+            Ok(0) | Err(_) => return out,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+        }
+    }
+}
+
 /// One plain HTTP/1.1 request to 127.0.0.1:`port` (no client library needed): status, body.
 pub fn http(port: u16, method: &str, path: &str, body: &[u8]) -> (u16, Vec<u8>) {
-    use std::io::{Read, Write};
+    use std::io::Write;
     let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     let head = format!(
@@ -242,8 +270,7 @@ pub fn http(port: u16, method: &str, path: &str, body: &[u8]) -> (u16, Vec<u8>) 
     );
     s.write_all(head.as_bytes()).unwrap();
     s.write_all(body).unwrap();
-    let mut out = Vec::new();
-    let _ = s.read_to_end(&mut out);
+    let out = read_response(&mut s);
     let text = String::from_utf8_lossy(&out);
     let status = text
         .split_whitespace()

@@ -59,6 +59,13 @@ fn apply(raw: &mut RawPipeline, o: &str, added: &mut Vec<(String, String)>) -> R
             added.push((stage.to_string(), param.to_string()));
             Ok(())
         }
+        [name] if raw.params.keys().any(|k| k == *name) => Err(format!(
+            "`{name}` is a shared param: write --set params.{name}={}",
+            o.split_once('=').map_or("", |(_, v)| v)
+        )),
+        [name] if raw.stages.keys().any(|k| k == *name) => Err(format!(
+            "`{name}` is a stage: write --set {name}.PARAM=VALUE for one of its params"
+        )),
         _ => Err("key must be params.NAME, STAGE.PARAM, STAGE.matrix.AXIS or seed".to_string()),
     }
 }

@@ -14,12 +14,12 @@ const DEFAULT_COLUMNS: usize = 8;
 /// The rows, with the metric columns `asked` (default: those the sweeps declare, else the
 /// baseline's first few).
 pub fn rows(ctx: &Ctx, asked: &[String]) -> Result<Rows, UiError> {
-    let mut rows = engine::ops::exp::rows::rows(&ctx.ws, ctx.reg, &[], asked, ctx.options)?;
+    let mut rows = engine::ops::exp::rows::every_row(&ctx.ws, ctx.reg, asked, ctx.options)?;
     if rows.metrics.is_empty() {
         let names = all_metrics(ctx);
         let first: Vec<String> = names.into_iter().take(DEFAULT_COLUMNS).collect();
         if !first.is_empty() {
-            rows = engine::ops::exp::rows::rows(&ctx.ws, ctx.reg, &[], &first, ctx.options)?;
+            rows = engine::ops::exp::rows::every_row(&ctx.ws, ctx.reg, &first, ctx.options)?;
         }
     }
     Ok(rows)

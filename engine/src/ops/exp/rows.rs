@@ -52,15 +52,38 @@ pub fn rows(
     metric_names: &[String],
     options: PlanOptions,
 ) -> Result<Rows, EngineError> {
+    rows_of(ws, reg, names, metric_names, options, false)
+}
+
+/// The baseline, every experiment run and every sweep member, including the members only
+/// the baseline's run computed (the browser view's one table of everything).
+pub fn every_row(
+    ws: &Workspace,
+    reg: &Registry,
+    metric_names: &[String],
+    options: PlanOptions,
+) -> Result<Rows, EngineError> {
+    rows_of(ws, reg, &[], metric_names, options, true)
+}
+
+fn rows_of(
+    ws: &Workspace,
+    reg: &Registry,
+    names: &[String],
+    metric_names: &[String],
+    options: PlanOptions,
+    every_member: bool,
+) -> Result<Rows, EngineError> {
     let store = Store::open(&ws.store_dir);
     let sweeps = declared_sweeps(ws, reg, options);
     let from_baseline = members::in_baseline(ws, &store, &sweeps);
     // Members only the baseline computed are shown when a sweep (or member) is named: a
     // plain `exp list` stays a list of the experiments run.
     let wanted = |n: &str| {
-        names
-            .iter()
-            .any(|w| w == n || n.starts_with(&format!("{w}/")))
+        every_member
+            || names
+                .iter()
+                .any(|w| w == n || n.starts_with(&format!("{w}/")))
     };
     // Names that only the baseline's members answer are not looked up as records.
     let on_disk = crate::record::experiment::list(ws)?;
