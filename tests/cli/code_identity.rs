@@ -14,8 +14,8 @@ use std::process::Command;
 use testsupport::Binary;
 
 /// The kinds that call BIRL, written down from the code (stages/src/task): Table I, a Fig. 9
-/// trial, imitation, the undemonstrated-states study and one experimentation run of either
-/// kind (count model or through the network).
+/// trial, imitation, the undemonstrated-states study, the several-states-left-out study and one
+/// experimentation run of either kind (count model or through the network).
 const BIRL_KINDS: &[&str] = &[
     "table1",
     "fig9_trial",
@@ -23,6 +23,7 @@ const BIRL_KINDS: &[&str] = &[
     "undemonstrated",
     "experimentation_run",
     "experimentation_network_run",
+    "held_out",
 ];
 
 fn git_files(root: &Path) -> Vec<String> {

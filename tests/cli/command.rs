@@ -185,7 +185,8 @@ fn failures_name_the_cause_and_leave_no_artifact() {
     let w = workspace(&pipeline(
         "  c:\n    uses: command\n    run: echo {params.nope}\n    outputs: {o: o.txt}\n",
     ));
-    let r = w.expect(&["run"], 1);
+    // Found when the plan is built (exit 2), before anything runs.
+    let r = w.expect(&["run"], 2);
     assert!(
         r.stderr.contains("unknown placeholder `{params.nope}`"),
         "{}",

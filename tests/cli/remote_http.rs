@@ -66,6 +66,24 @@ fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
+/// How many run-cache entries the workspace's store holds.
+pub(crate) fn run_entries(ws: &testsupport::Ws) -> u64 {
+    fn count(dir: &std::path::Path) -> u64 {
+        std::fs::read_dir(dir).map_or(0, |d| {
+            d.flatten()
+                .map(|e| {
+                    if e.path().is_dir() {
+                        count(&e.path())
+                    } else {
+                        1
+                    }
+                })
+                .sum()
+        })
+    }
+    count(&ws.file("artifacts/runs"))
+}
+
 #[test]
 #[ignore = "needs nginx with WebDAV (bash ci/remote-servers.sh install); run with --ignored"]
 fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes() {
@@ -81,17 +99,24 @@ fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes()
         "the paper's pipeline, with its sweep's members: {instances}"
     );
 
+    // Instances whose keys are equal (a sweep member's stage that is the baseline's) share
+    // one run-cache entry: the entries are the store's, fewer than the instances.
+    let entries = run_entries(&a);
+    assert!(
+        entries > 1114 && entries <= instances,
+        "{entries} of {instances}"
+    );
     let p = server
         .expect(&a, &["--json", "push", "--remote", &url], 0)
         .json();
     assert_eq!(p["complete"], true, "{p}");
-    assert_eq!(n(&p["entries"]["total"]), instances);
+    assert_eq!(n(&p["entries"]["total"]), entries);
     assert_eq!(p["entries"]["transferred"], p["entries"]["total"]);
     assert_eq!(p["objects"]["transferred"], p["objects"]["total"]);
     assert!(p["refused"].as_array().unwrap().is_empty());
-    let (objects, entries) = check_remote_consistent(&server.data());
+    let (objects, remote_entries) = check_remote_consistent(&server.data());
     assert_eq!(objects as u64, n(&p["objects"]["total"]));
-    assert_eq!(entries as u64, instances);
+    assert_eq!(remote_entries as u64, entries);
     eprintln!(
         "push of the paper: {} objects, {} entries, {} bytes, {:.2} s",
         p["objects"]["total"], p["entries"]["total"], p["bytes"], p["seconds"]
@@ -113,7 +138,7 @@ fn the_paper_pushed_from_one_clone_is_pulled_into_another_and_nothing_executes()
         .json();
     assert_eq!(pulled["complete"], true, "{pulled}");
     assert_eq!(pulled["objects"]["transferred"], p["objects"]["total"]);
-    assert_eq!(n(&pulled["entries"]["transferred"]), instances);
+    assert_eq!(n(&pulled["entries"]["transferred"]), entries);
     assert_eq!(pulled["bytes"], p["bytes"]);
     eprintln!(
         "pull of the paper: {} objects, {} entries, {} bytes, {:.2} s",

@@ -28,7 +28,12 @@ fn the_paper_round_trips_through_an_s3_compatible_server() {
         .expect(&a, &["--json", "push", "--remote", &url], 0)
         .json();
     assert_eq!(p["complete"], true, "{p}");
-    assert_eq!(n(&p["entries"]["transferred"]), instances);
+    // Instances with equal keys share one entry (see remote_http).
+    assert_eq!(
+        n(&p["entries"]["transferred"]),
+        crate::remote_http::run_entries(&a)
+    );
+    assert!(crate::remote_http::run_entries(&a) <= instances);
     assert_eq!(p["objects"]["transferred"], p["objects"]["total"]);
     eprintln!(
         "push of the paper to S3: {} objects, {} entries, {} bytes, {:.2} s",

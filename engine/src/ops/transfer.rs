@@ -504,10 +504,26 @@ pub fn pull(
         .into_iter()
         .collect();
     let mut counts = Counts::default();
-    s.phase("items", &items, &mut counts, &mut report, |(d, n)| {
-        s.pull_object(&store, d, n)
-    });
-    let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
+    // In rounds: a sweep group's object names the items objects of its members' matrix
+    // stages, which can be read only once the group's object is here.
+    let mut round = items;
+    let mut asked: BTreeSet<Digest> = BTreeSet::new();
+    let refs = loop {
+        s.phase("items", &round, &mut counts, &mut report, |(d, n)| {
+            s.pull_object(&store, d, n)
+        });
+        asked.extend(round.iter().map(|(d, _)| *d));
+        let refs = referenced(locks, &mut |d| store.get(d).map_err(|e| e.to_string()));
+        round = refs
+            .items
+            .iter()
+            .filter(|d| !asked.contains(d))
+            .map(|d| (*d, refs.names.get(d).cloned().unwrap_or_default()))
+            .collect();
+        if round.is_empty() {
+            break refs;
+        }
+    };
     report.problems.extend(
         refs.unresolved
             .iter()
