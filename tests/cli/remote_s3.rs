@@ -95,7 +95,10 @@ fn the_paper_round_trips_through_an_s3_compatible_server() {
         .json();
     let rt = &r["remote"];
     assert_eq!(n(&r["executed"]), 1, "{rt}");
-    assert_eq!(n(&rt["hits"]), instances - 1, "{rt}");
+    // One lookup per run-cache entry (instances with equal keys share one), one refused.
+    let entries = crate::remote_http::run_entries(&a);
+    assert_eq!(n(&rt["looked_up"]), entries, "{rt}");
+    assert_eq!(n(&rt["hits"]), entries - 1, "{rt}");
     let refused = rt["refused"][0].as_str().unwrap();
     assert!(
         refused.contains("fig9_trial[error_rate=0.1,trial=7].result"),
