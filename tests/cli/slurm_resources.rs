@@ -323,7 +323,15 @@ fn a_gpu_stage_gets_its_own_gpu_and_more_than_the_node_has_is_a_clear_error() {
         return;
     }
     // Two instances, one GPU each, at once: each job sees one device, and not the same one.
-    let text = "version: 1\nseed: 1\nstages:\n  train:\n    uses: command\n    matrix: {i: [0, 1]}\n    run: sh -c 'sleep 1; echo \"$CUDA_VISIBLE_DEVICES\" > {outputs.gpu}'\n    outputs: {gpu: gpu.txt}\n    params: {tag: \"${matrix.i}\", pass_env: [CUDA_VISIBLE_DEVICES]}\n    resources: {cpus: 1, gpus: 1}\n";
+    // The jobs meet in a shared directory before they answer (each waits up to 120 s for the
+    // other), so that they are known to have held their GPUs at the same time: on a loaded
+    // machine SLURM may otherwise start the second only after the first released GPU 0.
+    let meet = tempfile::tempdir().unwrap();
+    let meet_dir = meet.path().display().to_string();
+    let text = format!(
+        "version: 1\nseed: 1\nstages:\n  train:\n    uses: command\n    matrix: {{i: [0, 1]}}\n    run: sh -c 'touch {meet_dir}/{{params.tag}}; n=0; while [ $(ls {meet_dir} | wc -l) -lt 2 ] && [ $n -lt 1200 ]; do sleep 0.1; n=$((n+1)); done; echo \"$CUDA_VISIBLE_DEVICES $(ls {meet_dir} | wc -l)\" > {{outputs.gpu}}'\n    outputs: {{gpu: gpu.txt}}\n    params: {{tag: \"${{matrix.i}}\", pass_env: [CUDA_VISIBLE_DEVICES]}}\n    resources: {{cpus: 1, gpus: 1}}\n"
+    );
+    let text = text.as_str();
     let ws = workspace(text);
     let r = ws
         .cmd(&slurm_args(&["-j", "2"]))
@@ -342,7 +350,7 @@ fn a_gpu_stage_gets_its_own_gpu_and_more_than_the_node_has_is_a_clear_error() {
             "sacct of job {id} shows no GPU: {acct}"
         );
     }
-    let mut seen: Vec<String> = (0..2)
+    let answers: Vec<String> = (0..2)
         .map(|i| {
             ws.ok(&["show", &format!("train[i={i}].gpu")])
                 .stdout
@@ -350,18 +358,24 @@ fn a_gpu_stage_gets_its_own_gpu_and_more_than_the_node_has_is_a_clear_error() {
                 .to_string()
         })
         .collect();
-    seen.sort();
-    assert_eq!(seen.len(), 2, "{seen:?}");
-    for d in &seen {
-        assert!(
-            d == "0" || d == "1",
-            "CUDA_VISIBLE_DEVICES was {d:?}: {seen:?}"
+    // Each answer is "DEVICE JOBS-MET"; both jobs must have met (2), else they did not overlap.
+    let mut seen: Vec<&str> = Vec::new();
+    for a in &answers {
+        let (device, met) = a.split_once(' ').unwrap_or((a, ""));
+        assert_eq!(
+            met, "2",
+            "the two GPU jobs did not run at once: {answers:?}"
         );
+        assert!(
+            device == "0" || device == "1",
+            "CUDA_VISIBLE_DEVICES was {device:?}: {answers:?}"
+        );
+        seen.push(device);
     }
-    if ids.len() == 2 {
-        // Two jobs ran at once on the 2-GPU node: each was given a GPU of its own.
-        assert_ne!(seen[0], seen[1], "{seen:?}");
-    }
+    assert_ne!(
+        seen[0], seen[1],
+        "two jobs at once shared a GPU: {answers:?}"
+    );
 
     // Three GPUs on a node that has two: refused at submission, with SLURM's reason.
     let ws = workspace(&text.replace("gpus: 1", "gpus: 3"));
