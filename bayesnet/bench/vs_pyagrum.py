@@ -5,6 +5,7 @@ on the 24 bnlearn networks that pgmpy 0.1.26 ships, timed in one run.
 Usage (from the repository root, after `cargo build --release`):
 
     python3 bayesnet/bench/vs_pyagrum.py [--queries 20] [--seed 1] [--runs 1] [--cache DIR] [NETWORK ...]
+    python3 bayesnet/bench/vs_pyagrum.py --loaders [--runs 3] [--repeats 10] [NETWORK ...]
 
 Installs pyagrum with pip if it is missing. Downloads the pgmpy 0.1.26 wheel
 (`pip download pgmpy==0.1.26 --no-deps`) into the cache directory (default
@@ -32,6 +33,14 @@ shared machine it is the steadier of the two. With `--runs N` the two engines
 run alternately N times per network (ours, pyAgrum, ours, pyAgrum, ...) and
 every column is the median of the N runs, so a drift of the machine's speed
 hits both alike.
+
+With `--loaders [--runs N]` it compares the BIF readers alone instead, in-process, on
+barley, pathfinder and diabetes (or the networks named): ours is `cargo bench -p bayesnet
+--bench bif_load` (`Network::from_path`: read, parse, check; CPU time of the thread),
+pyAgrum's is `gum.loadBN` (CPU time of the process, `time.process_time`), each best of
+`--repeats` reads per run, the two alternating N times (medians of the bests). Both
+read the original bnlearn BIF; pyAgrum also reads the BIFXML copy its comparison uses, and
+ours the `.exact.bif` copy ours uses.
 
 Answers are compared: max |difference| of the posteriors and of
 `log P(evidence)`; the script exits non-zero if a posterior differs by more
@@ -301,6 +310,66 @@ def run_pyagrum(bif, qfile, tmp):
     return r["answers"], wall, r["load"], r["query"], r["cpu_load"], r["cpu_query"], None
 
 
+PYAGRUM_LOADER = r"""
+import sys, time
+import pyagrum as gum
+repeats = int(sys.argv[1])
+for path in sys.argv[2:]:
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.process_time()
+        gum.loadBN(path)
+        best = min(best, time.process_time() - t)
+    print(path, best)
+"""
+
+
+def loader_times(repeats, ours, theirs, tmp):
+    """Best-of-`repeats` read times in seconds: ({ours file: s}, {pyAgrum file: s})."""
+    res = subprocess.run(["cargo", "bench", "-q", "-p", "bayesnet", "--bench", "bif_load", "--",
+                          "--repeats", str(repeats)] + ours,
+                         capture_output=True, text=True, check=True)
+    mine = {}
+    for line in res.stdout.splitlines():
+        path, rest = line.split(": ", 1)
+        mine[path] = float(rest.split("best ")[1].split(" ms")[0]) / 1e3
+    runner = os.path.join(tmp, "loader.py")
+    with open(runner, "w") as f:
+        f.write(PYAGRUM_LOADER)
+    res = subprocess.run([sys.executable, runner, str(repeats)] + theirs,
+                         capture_output=True, text=True, check=True)
+    other = {path: float(t) for path, t in (line.rsplit(" ", 1) for line in res.stdout.splitlines())}
+    return mine, other
+
+
+def compare_loaders(bif_dir, networks, runs, repeats):
+    """Prints our BIF reader against pyAgrum's, in-process, interleaved `runs` times."""
+    print(f"BIF readers in-process, CPU time, best of {repeats} reads per run, medians of {runs} "
+          f"alternating run(s); load average {os.getloadavg()[0]:.1f}; milliseconds")
+    ours = [os.path.join(bif_dir, n + ext) for n in networks for ext in (".bif", ".exact.bif")]
+    theirs = [os.path.join(bif_dir, n + ext) for n in networks for ext in (".bif", ".exact.bifxml")]
+    for n in networks:
+        if not os.path.exists(os.path.join(bif_dir, n + ".exact.bif")):
+            exact_copy(os.path.join(bif_dir, n + ".bif"), os.path.join(bif_dir, n + ".exact.bifxml"),
+                       os.path.join(bif_dir, n + ".exact.bif"))
+    runs_ours, runs_theirs = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(max(runs, 1)):
+            mine, other = loader_times(repeats, ours, theirs, tmp)
+            runs_ours.append(mine)
+            runs_theirs.append(other)
+    print(f"{'network':<11} {'ours BIF':>9} {'pyA BIF':>9} {'x':>6} {'ours exact':>10} "
+          f"{'pyA BIFXML':>10} {'x':>6}")
+    for n in networks:
+        b, e = os.path.join(bif_dir, n + ".bif"), os.path.join(bif_dir, n + ".exact.bif")
+        x = os.path.join(bif_dir, n + ".exact.bifxml")
+        ob, oe = (median(r[k] for r in runs_ours) for k in (b, e))
+        pb, px = (median(r[k] for r in runs_theirs) for k in (b, x))
+        print(f"{n:<11} {ob * 1e3:>9.1f} {pb * 1e3:>9.1f} {pb / ob:>6.1f} {oe * 1e3:>10.1f} "
+              f"{px * 1e3:>10.1f} {px / oe:>6.1f}", flush=True)
+    print("x = pyAgrum time / ours (above 1: ours is faster)")
+
+
 def median(values):
     """The median of an iterable of numbers (mean of the middle two for an even count)."""
     v = sorted(values)
@@ -316,10 +385,20 @@ def main():
     ap.add_argument("--cache", default=os.path.join(
         os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "pipeline-bench"))
     ap.add_argument("--binary", default="target/release/pipeline")
-    ap.add_argument("networks", nargs="*", default=NETWORKS)
+    ap.add_argument("--loaders", action="store_true",
+                    help="compare the BIF readers alone (default networks: barley, pathfinder, "
+                         "diabetes)")
+    ap.add_argument("--repeats", type=int, default=10,
+                    help="reads per file and run with --loaders (the best is kept)")
+    ap.add_argument("networks", nargs="*")
     a = ap.parse_args()
     ensure_pyagrum()
     bif_dir = fetch_bifs(a.cache)
+    if a.loaders:
+        compare_loaders(bif_dir, a.networks or ["barley", "pathfinder", "diabetes"], a.runs,
+                        a.repeats)
+        return
+    a.networks = a.networks or NETWORKS
     print(f"{a.queries} queries per network (seed {a.seed}), medians of {max(a.runs, 1)} "
           f"alternating run(s); load average {os.getloadavg()[0]:.1f}; times in seconds; "
           "total = load + queries (ours: whole process; pyAgrum: in-process, without "

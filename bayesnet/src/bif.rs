@@ -16,113 +16,225 @@ use crate::network::{Cpt, Network, ROW_SUM_TOLERANCE, describe_config};
 enum Tok<'a> {
     Word(&'a str),
     Punct(char),
+    /// The end of the input.
+    End,
 }
 
 fn is_punct(c: char) -> bool {
     matches!(c, '{' | '}' | '(' | ')' | '[' | ']' | ',' | ';' | '|')
 }
 
-fn tokenize<'a>(text: &'a str, origin: &str) -> Result<Vec<(Tok<'a>, usize)>> {
-    let mut out = Vec::with_capacity(text.len() / 8);
-    let mut line = 1;
-    let mut chars = text.char_indices().peekable();
-    // Consumes the rest of the current word (up to whitespace or punctuation) and returns
-    // the byte index where it ends.
-    let word_end = |chars: &mut std::iter::Peekable<std::str::CharIndices<'a>>| {
-        while let Some(&(_, d)) = chars.peek() {
-            if d.is_whitespace() || is_punct(d) {
-                break;
-            }
-            chars.next();
-        }
-        chars.peek().map_or(text.len(), |&(j, _)| j)
-    };
-    while let Some(&(i, c)) = chars.peek() {
-        if c == '\n' {
-            line += 1;
-            chars.next();
-        } else if c.is_whitespace() {
-            chars.next();
-        } else if c == '/' {
-            chars.next();
-            match chars.peek().map(|&(_, d)| d) {
-                Some('/') => {
-                    while let Some(&(_, d)) = chars.peek() {
-                        if d == '\n' {
-                            break;
-                        }
-                        chars.next();
-                    }
-                }
-                Some('*') => {
-                    let start = line;
-                    chars.next();
-                    let mut prev = ' ';
-                    loop {
-                        match chars.next().map(|(_, d)| d) {
-                            Some('\n') => {
-                                line += 1;
-                                prev = '\n';
-                            }
-                            Some('/') if prev == '*' => break,
-                            Some(d) => prev = d,
-                            None => {
-                                return Err(Error::Parse {
-                                    origin: origin.into(),
-                                    line: start,
-                                    message: "unterminated /* comment".into(),
-                                });
-                            }
-                        }
-                    }
-                }
-                _ => {
-                    // A lone '/' is part of a word (state names like "Asy/Patch").
-                    let end = word_end(&mut chars);
-                    out.push((Tok::Word(&text[i..end]), line));
-                }
-            }
-        } else if is_punct(c) {
-            out.push((Tok::Punct(c), line));
-            chars.next();
-        } else {
-            let end = word_end(&mut chars);
-            out.push((Tok::Word(&text[i..end]), line));
-        }
-    }
-    Ok(out)
+/// What a byte is to the lexer: part of a word, whitespace, punctuation, or the first
+/// byte of a non-ASCII character (which may be Unicode whitespace).
+#[derive(Clone, Copy, PartialEq)]
+enum Class {
+    Word,
+    Space,
+    Punct,
+    NonAscii,
 }
 
-struct Parser<'a> {
-    toks: Vec<(Tok<'a>, usize)>,
+/// The class of every byte, looked up once per byte.
+static CLASSES: [Class; 256] = {
+    let mut t = [Class::Word; 256];
+    let mut b = 0;
+    while b < 256 {
+        t[b] = match b as u8 {
+            // char::is_whitespace for ASCII: tab, newline, vertical tab, form feed, CR, space.
+            b'\t'..=b'\r' | b' ' => Class::Space,
+            b'{' | b'}' | b'(' | b')' | b'[' | b']' | b',' | b';' | b'|' => Class::Punct,
+            0x80..=0xff => Class::NonAscii,
+            _ => Class::Word,
+        };
+        b += 1;
+    }
+    t
+};
+
+/// A token with where it starts: its line (1-based) and byte offset.
+#[derive(Clone, Copy, Debug)]
+struct Spanned<'a> {
+    tok: Tok<'a>,
+    line: usize,
+    start: usize,
+}
+
+/// Reads tokens one at a time straight from the bytes of the input: whitespace and
+/// comments skipped, newlines counted, words returned as slices of the input.
+struct Lexer<'a> {
+    text: &'a str,
     pos: usize,
+    line: usize,
+    /// Where the last token ended and its line (the end of the input is reported there).
+    last_end: usize,
+    last_line: usize,
+    origin: &'a str,
+}
+
+impl<'a> Lexer<'a> {
+    fn new(text: &'a str, origin: &'a str) -> Self {
+        Lexer {
+            text,
+            pos: 0,
+            line: 1,
+            last_end: 0,
+            last_line: 1,
+            origin,
+        }
+    }
+
+    /// The Unicode character starting at byte `i` (a non-ASCII lead byte).
+    fn char_at(&self, i: usize) -> char {
+        self.text[i..].chars().next().unwrap_or(' ')
+    }
+
+    /// The next token, after any whitespace and comments.
+    fn next_token(&mut self) -> Result<Spanned<'a>> {
+        let bytes = self.text.as_bytes();
+        while self.pos < bytes.len() {
+            let b = bytes[self.pos];
+            match CLASSES[b as usize] {
+                Class::Space => {
+                    self.line += usize::from(b == b'\n');
+                    self.pos += 1;
+                }
+                Class::NonAscii if self.char_at(self.pos).is_whitespace() => {
+                    self.pos += self.char_at(self.pos).len_utf8();
+                }
+                Class::Punct => {
+                    self.pos += 1;
+                    return Ok(self.token(Tok::Punct(char::from(b)), self.pos - 1));
+                }
+                _ if b == b'/' && bytes.get(self.pos + 1) == Some(&b'/') => {
+                    self.pos += bytes[self.pos..]
+                        .iter()
+                        .position(|&c| c == b'\n')
+                        .unwrap_or(bytes.len() - self.pos);
+                }
+                _ if b == b'/' && bytes.get(self.pos + 1) == Some(&b'*') => {
+                    self.skip_block_comment()?;
+                }
+                // A lone '/' is part of a word (state names like "Asy/Patch").
+                _ => {
+                    let start = self.pos;
+                    let first = if b < 0x80 {
+                        1
+                    } else {
+                        self.char_at(start).len_utf8()
+                    };
+                    self.pos = self.word_end(start + first);
+                    return Ok(self.token(Tok::Word(&self.text[start..self.pos]), start));
+                }
+            }
+        }
+        Ok(Spanned {
+            tok: Tok::End,
+            line: self.last_line,
+            start: self.last_end,
+        })
+    }
+
+    /// A token that started at byte `start` and ends at the current position.
+    fn token(&mut self, tok: Tok<'a>, start: usize) -> Spanned<'a> {
+        self.last_end = self.pos;
+        self.last_line = self.line;
+        Spanned {
+            tok,
+            line: self.line,
+            start,
+        }
+    }
+
+    /// The byte index where the word continuing at `i` ends (whitespace, punctuation or
+    /// the end of the input).
+    fn word_end(&self, mut i: usize) -> usize {
+        let bytes = self.text.as_bytes();
+        while i < bytes.len() {
+            match CLASSES[bytes[i] as usize] {
+                Class::Word => i += 1,
+                Class::NonAscii => {
+                    let c = self.char_at(i);
+                    if c.is_whitespace() {
+                        break;
+                    }
+                    i += c.len_utf8();
+                }
+                Class::Space | Class::Punct => break,
+            }
+        }
+        i
+    }
+
+    /// Skips a `/* ... */` comment that starts at the current position.
+    fn skip_block_comment(&mut self) -> Result<()> {
+        let body = self.pos + 2;
+        let Some(len) = self.text[body..].find("*/") else {
+            return Err(Error::Parse {
+                origin: self.origin.into(),
+                line: self.line,
+                column: Some(column_of(self.text, self.pos)),
+                message: "unterminated /* comment".into(),
+            });
+        };
+        let end = body + len + 2;
+        self.line += self.text.as_bytes()[self.pos..end]
+            .iter()
+            .filter(|&&c| c == b'\n')
+            .count();
+        self.pos = end;
+        Ok(())
+    }
+}
+
+/// The 1-based column (in characters) of byte `offset` of `text`.
+fn column_of(text: &str, offset: usize) -> usize {
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    text[line_start..offset].chars().count() + 1
+}
+
+/// A recursive-descent parser over the lexer, one token of look-ahead.
+struct Parser<'a> {
+    lexer: Lexer<'a>,
+    cur: Spanned<'a>,
     origin: &'a str,
 }
 
 impl<'a> Parser<'a> {
-    fn line(&self) -> usize {
-        self.toks
-            .get(self.pos)
-            .or(self.toks.last())
-            .map_or(1, |t| t.1)
+    fn new(text: &'a str, origin: &'a str) -> Result<Self> {
+        let mut lexer = Lexer::new(text, origin);
+        let cur = lexer.next_token()?;
+        Ok(Parser { lexer, cur, origin })
     }
 
+    fn line(&self) -> usize {
+        self.cur.line
+    }
+
+    /// An error at the current token, naming its line and column.
     fn err<T>(&self, message: impl Into<String>) -> Result<T> {
         Err(Error::Parse {
             origin: self.origin.into(),
-            line: self.line(),
+            line: self.cur.line,
+            column: Some(column_of(self.lexer.text, self.cur.start)),
             message: message.into(),
         })
     }
 
-    fn peek(&self) -> Option<&Tok<'a>> {
-        self.toks.get(self.pos).map(|t| &t.0)
+    fn peek(&self) -> Tok<'a> {
+        self.cur.tok
     }
 
-    fn next(&mut self) -> Option<Tok<'a>> {
-        let t = self.toks.get(self.pos).map(|t| t.0);
-        self.pos += 1;
-        t
+    /// Moves to the next token.
+    fn advance(&mut self) -> Result<()> {
+        self.cur = self.lexer.next_token()?;
+        Ok(())
+    }
+
+    /// The current token; moves past it.
+    fn next(&mut self) -> Result<Tok<'a>> {
+        let t = self.cur.tok;
+        self.advance()?;
+        Ok(t)
     }
 
     fn word(&mut self, what: &str) -> Result<String> {
@@ -130,39 +242,36 @@ impl<'a> Parser<'a> {
     }
 
     fn word_str(&mut self, what: &str) -> Result<&'a str> {
-        match self.peek().copied() {
-            Some(Tok::Word(w)) => {
-                self.pos += 1;
+        match self.peek() {
+            Tok::Word(w) => {
+                self.advance()?;
                 Ok(w)
             }
-            Some(Tok::Punct(p)) => self.err(format!("expected {what}, found '{p}'")),
-            None => self.err(format!("expected {what}, found the end of the input")),
+            Tok::Punct(p) => self.err(format!("expected {what}, found '{p}'")),
+            Tok::End => self.err(format!("expected {what}, found the end of the input")),
         }
     }
 
     fn punct(&mut self, c: char) -> Result<()> {
         match self.peek() {
-            Some(Tok::Punct(p)) if *p == c => {
-                self.pos += 1;
-                Ok(())
-            }
-            Some(Tok::Punct(p)) => self.err(format!("expected '{c}', found '{p}'")),
-            Some(Tok::Word(w)) => self.err(format!("expected '{c}', found '{w}'")),
-            None => self.err(format!("expected '{c}', found the end of the input")),
+            Tok::Punct(p) if p == c => self.advance(),
+            Tok::Punct(p) => self.err(format!("expected '{c}', found '{p}'")),
+            Tok::Word(w) => self.err(format!("expected '{c}', found '{w}'")),
+            Tok::End => self.err(format!("expected '{c}', found the end of the input")),
         }
     }
 
     fn is_punct(&self, c: char) -> bool {
-        matches!(self.peek(), Some(Tok::Punct(p)) if *p == c)
+        self.peek() == Tok::Punct(c)
     }
 
     /// Skips tokens up to and including the next ';'.
     fn skip_statement(&mut self) -> Result<()> {
         loop {
-            match self.next() {
-                Some(Tok::Punct(';')) => return Ok(()),
-                Some(_) => {}
-                None => return self.err("expected ';' before the end of the input"),
+            match self.next()? {
+                Tok::Punct(';') => return Ok(()),
+                Tok::End => return self.err("expected ';' before the end of the input"),
+                _ => {}
             }
         }
     }
@@ -172,78 +281,90 @@ impl<'a> Parser<'a> {
         self.punct('{')?;
         let mut depth = 1;
         while depth > 0 {
-            match self.next() {
-                Some(Tok::Punct('{')) => depth += 1,
-                Some(Tok::Punct('}')) => depth -= 1,
-                Some(_) => {}
-                None => return self.err("unclosed '{' block"),
+            match self.next()? {
+                Tok::Punct('{') => depth += 1,
+                Tok::Punct('}') => depth -= 1,
+                Tok::End => return self.err("unclosed '{' block"),
+                _ => {}
             }
         }
         Ok(())
     }
 
-    /// Numbers up to the next ';' (comma- or space-separated).
-    fn numbers(&mut self) -> Result<Vec<f64>> {
-        let mut out = Vec::new();
+    /// Numbers up to the next ';' (comma- or space-separated), appended to `out`.
+    fn numbers_into(&mut self, out: &mut Vec<f64>) -> Result<()> {
         loop {
             match self.peek() {
-                Some(Tok::Punct(';')) => {
-                    self.pos += 1;
-                    return Ok(out);
-                }
-                Some(Tok::Punct(',')) => self.pos += 1,
-                Some(Tok::Word(w)) => {
+                Tok::Punct(';') => return self.advance(),
+                Tok::Punct(',') => self.advance()?,
+                Tok::Word(w) => {
                     let Ok(v) = w.parse::<f64>() else {
                         return self.err(format!("'{w}' is not a number"));
                     };
                     out.push(v);
-                    self.pos += 1;
+                    self.advance()?;
                 }
-                Some(Tok::Punct(p)) => return self.err(format!("expected a number, found '{p}'")),
-                None => return self.err("expected ';' after the numbers"),
+                Tok::Punct(p) => return self.err(format!("expected a number, found '{p}'")),
+                Tok::End => return self.err("expected ';' after the numbers"),
             }
         }
     }
+
+    /// Numbers up to the next ';'.
+    fn numbers(&mut self) -> Result<Vec<f64>> {
+        let mut out = Vec::new();
+        self.numbers_into(&mut out)?;
+        Ok(out)
+    }
+}
+
+/// Where one labelled row of a probability block ends in the block's flat `states` and
+/// `values` (it starts where the row before it ends), and the line it stood on.
+struct RowSpan {
+    states_end: usize,
+    values_end: usize,
+    line: usize,
 }
 
 struct ProbBlock<'a> {
     line: usize,
     child: String,
     parents: Vec<String>,
-    /// Labelled rows: (parent states, values, line).
-    rows: Vec<(Vec<&'a str>, Vec<f64>, usize)>,
+    /// Labelled rows, their parent states and values stored end to end (one allocation
+    /// per block, not two per row).
+    rows: Vec<RowSpan>,
+    states: Vec<&'a str>,
+    values: Vec<f64>,
     table: Option<(Vec<f64>, usize)>,
     default: Option<(Vec<f64>, usize)>,
 }
 
 /// Parses BIF text; `origin` names the input in error messages.
 pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
-    let mut p = Parser {
-        toks: tokenize(text, origin)?,
-        pos: 0,
-        origin,
-    };
+    let mut p = Parser::new(text, origin)?;
     let mut variables: Vec<(Variable, usize)> = Vec::new();
     let mut blocks: Vec<ProbBlock> = Vec::new();
-    while let Some(tok) = p.peek().copied() {
+    loop {
         let line = p.line();
-        match tok {
+        match p.peek() {
+            Tok::End => break,
             Tok::Word("network") => {
-                p.pos += 1;
+                p.advance()?;
                 while !p.is_punct('{') {
-                    if p.next().is_none() {
+                    if p.next()? == Tok::End {
                         return p.err("expected '{' after 'network'");
                     }
                 }
                 p.skip_block()?;
             }
             Tok::Word("variable") => {
-                p.pos += 1;
+                p.advance()?;
                 let variable = p.variable_block(line)?;
                 if let Some((_, prev)) = variables.iter().find(|(v, _)| v.name == variable.name) {
                     return Err(Error::Parse {
                         origin: origin.into(),
                         line,
+                        column: None,
                         message: format!(
                             "variable '{}' is declared twice (first on line {prev})",
                             variable.name
@@ -253,7 +374,7 @@ pub fn parse_bif(text: &str, origin: &str) -> Result<Network> {
                 variables.push((variable, line));
             }
             Tok::Word("probability") => {
-                p.pos += 1;
+                p.advance()?;
                 blocks.push(p.probability_block(line)?);
             }
             Tok::Word(w) => {
@@ -271,14 +392,20 @@ impl<'a> Parser<'a> {
     /// Words up to the `close` punctuation (not consumed), commas between them skipped.
     fn words_until(&mut self, close: char, what: &str) -> Result<Vec<&'a str>> {
         let mut out = Vec::new();
+        self.words_into(close, what, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Parser::words_until`], appending to `out`.
+    fn words_into(&mut self, close: char, what: &str, out: &mut Vec<&'a str>) -> Result<()> {
         while !self.is_punct(close) {
             if self.is_punct(',') {
-                self.pos += 1;
+                self.advance()?;
                 continue;
             }
             out.push(self.word_str(what)?);
         }
-        Ok(out)
+        Ok(())
     }
 
     /// `name { type discrete [ n ] { states }; property ...; }` after the `variable`
@@ -304,6 +431,7 @@ impl<'a> Parser<'a> {
             return Err(Error::Parse {
                 origin: self.origin.into(),
                 line,
+                column: None,
                 message: format!("variable '{name}' has no 'type discrete' line"),
             });
         };
@@ -347,7 +475,7 @@ impl<'a> Parser<'a> {
         self.punct('(')?;
         let child = self.word("the variable name")?;
         if self.is_punct('|') {
-            self.pos += 1;
+            self.advance()?;
         }
         let parents = self.words_until(')', "a parent name")?;
         self.punct(')')?;
@@ -357,17 +485,23 @@ impl<'a> Parser<'a> {
             child,
             parents: parents.into_iter().map(str::to_string).collect(),
             rows: Vec::new(),
+            states: Vec::new(),
+            values: Vec::new(),
             table: None,
             default: None,
         };
         while !self.is_punct('}') {
             let row_line = self.line();
             if self.is_punct('(') {
-                self.pos += 1;
-                let states = self.words_until(')', "a parent state")?;
+                self.advance()?;
+                self.words_into(')', "a parent state", &mut block.states)?;
                 self.punct(')')?;
-                let values = self.numbers()?;
-                block.rows.push((states, values, row_line));
+                self.numbers_into(&mut block.values)?;
+                block.rows.push(RowSpan {
+                    states_end: block.states.len(),
+                    values_end: block.values.len(),
+                    line: row_line,
+                });
                 continue;
             }
             let key = self.word("'(', 'table', 'default' or 'property'")?;
@@ -451,6 +585,7 @@ impl Builder<'_> {
         Error::Parse {
             origin: self.origin.into(),
             line,
+            column: None,
             message,
         }
     }
@@ -601,7 +736,12 @@ impl Builder<'_> {
         r: usize,
     ) -> Result<()> {
         let mut seen_rows = vec![0usize; cells.row_line.len()];
-        for (states, row, line) in &b.rows {
+        let (mut states_start, mut values_start) = (0, 0);
+        for span in &b.rows {
+            let states = &b.states[states_start..span.states_end];
+            let row = &b.values[values_start..span.values_end];
+            let line = &span.line;
+            (states_start, values_start) = (span.states_end, span.values_end);
             let cfg = self.row_config(b, parents, states, *line)?;
             if seen_rows[cfg] != 0 {
                 return Err(self.perr(

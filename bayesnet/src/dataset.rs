@@ -218,6 +218,7 @@ pub fn parse_state_declarations(text: &str, origin: &str) -> Result<Vec<Variable
         let err = |message: String| Error::Parse {
             origin: origin.to_string(),
             line: line_no,
+            column: None,
             message,
         };
         let name = fields[0];
@@ -254,6 +255,7 @@ fn parse_error(origin: &str, line: usize, message: String) -> Error {
     Error::Parse {
         origin: origin.to_string(),
         line,
+        column: None,
         message,
     }
 }

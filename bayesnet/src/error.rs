@@ -8,11 +8,14 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A text input (delimited data, state declarations, BIF, evidence) could not
-    /// be parsed. `origin` names the file or input, `line` is 1-based.
-    #[error("{origin}, line {line}: {message}")]
+    /// be parsed. `origin` names the file or input, `line` is 1-based; `column` (1-based,
+    /// in characters) where the error is at one token, none where it is about a whole line
+    /// or block.
+    #[error("{origin}, line {line}{}: {message}", column_suffix(*.column))]
     Parse {
         origin: String,
         line: usize,
+        column: Option<usize>,
         message: String,
     },
 
@@ -102,4 +105,9 @@ pub(crate) fn join_names<S: AsRef<str>>(names: &[S]) -> String {
         out.push_str(name.as_ref());
     }
     out
+}
+
+/// ", column N" for a parse error at one token, nothing otherwise.
+fn column_suffix(column: Option<usize>) -> String {
+    column.map_or_else(String::new, |c| format!(", column {c}"))
 }

@@ -122,10 +122,10 @@ pub fn mcmc_with_cache<R: rand::Rng + ?Sized>(
     let n = variables.len();
     let c = Resolved::new(variables, &config.constraints, &config.prior)?;
     let init = c.initial_dag(variables, config.init.as_deref())?;
-    let mut tally = Tally::new(n);
+    let mut tally = Tally::new(n, config.top_dags);
     let run = run_chain(cache, &c, init, config, &mut tally, rng)?;
     let samples = tally.samples;
-    let (edge_posterior, distinct_dags, ranked) = tally.finish(config.top_dags.max(1))?;
+    let (edge_posterior, distinct_dags, ranked) = tally.finish()?;
     let (most_frequent_count, _, most_frequent_dag) =
         ranked.first().cloned().expect("at least one sample");
     let top_dags = ranked
@@ -332,25 +332,71 @@ fn total(family: &[f64]) -> f64 {
 
 /// The samples taken so far. Samples are credited lazily: `pending` samples of the current
 /// graph are added to the edge counts and the frequency table when the graph changes.
-/// The table keys each sampled graph by its parent bit matrix alone (n words for n <= 64
-/// variables); only the few graphs reported are turned back into [`Dag`]s at the end, so
-/// the memory grows with the number of distinct graphs, not with the number of steps.
+///
+/// The frequency table keys each sampled graph by a 128-bit BLAKE3 digest of its parent bit
+/// matrix, 32 bytes per distinct graph with its count and first sample (the whole matrix of
+/// an ALARM graph is 296 bytes). The graphs that will be reported need their matrices, and
+/// those are kept exactly: `top` holds, at every moment, the `top` best graphs so far
+/// (count, then earliest first sample) with their matrices. Counts only grow and a flush
+/// raises one graph's count, so only that graph can enter `top`, and it does so while it is
+/// the chain's current graph, whose matrix is at hand; a graph that ends in the final `top`
+/// was in it after its last flush. The memory therefore grows with the number of distinct
+/// graphs at 32 bytes each (exact up to a BLAKE3 collision among them, odds about
+/// `distinct² / 2^129`), plus `top` matrices, not with the number of steps.
 struct Tally {
     n: usize,
     edge_counts: Vec<u64>,
-    /// Per sampled graph (its parent bit matrix): (count, index of its first sample).
-    freq: FxHashMap<Box<[u64]>, (u64, u64)>,
+    /// Per sampled graph (digest of its parent bit matrix): (count, index of its first sample).
+    freq: FxHashMap<u128, (u64, u64)>,
+    /// The `top_len` best graphs so far, best first.
+    top: Vec<Ranked>,
+    top_len: usize,
     pending: u64,
     first_pending_sample: u64,
     samples: u64,
 }
 
+/// A graph among the best so far: its count, first sample, digest and parent bit matrix.
+struct Ranked {
+    count: u64,
+    first: u64,
+    digest: u128,
+    bits: Box<[u64]>,
+}
+
+impl Ranked {
+    /// Sorts best first: the higher count, then the earlier first sample (first samples
+    /// are distinct, so this order is total).
+    fn order(count: u64, first: u64) -> (std::cmp::Reverse<u64>, u64) {
+        (std::cmp::Reverse(count), first)
+    }
+
+    fn key(&self) -> (std::cmp::Reverse<u64>, u64) {
+        Self::order(self.count, self.first)
+    }
+}
+
+/// The 128-bit digest a graph is counted under: BLAKE3 of its parent bit matrix.
+fn digest(bits: &[u64]) -> u128 {
+    let mut hasher = blake3::Hasher::new();
+    for w in bits {
+        hasher.update(&w.to_le_bytes());
+    }
+    let hash = hasher.finalize();
+    let mut first = [0u8; 16];
+    first.copy_from_slice(&hash.as_bytes()[..16]);
+    u128::from_le_bytes(first)
+}
+
 impl Tally {
-    fn new(n: usize) -> Self {
+    /// A tally that will report the `top_len` (at least 1) most sampled graphs.
+    fn new(n: usize, top_len: usize) -> Self {
         Tally {
             n,
             edge_counts: vec![0u64; n * n],
             freq: FxHashMap::default(),
+            top: Vec::new(),
+            top_len: top_len.max(1),
             pending: 0,
             first_pending_sample: 0,
             samples: 0,
@@ -365,19 +411,61 @@ impl Tally {
         let (n, pending) = (self.n, self.pending);
         let edge_counts = &mut self.edge_counts;
         state.for_each_arc(|i, j| edge_counts[i * n + j] += pending);
+        let bits = state.fingerprint();
+        let digest = digest(bits);
         let first = self.first_pending_sample;
-        let entry = self
-            .freq
-            .entry(state.fingerprint().to_vec().into_boxed_slice())
-            .or_insert((0, first));
+        let entry = self.freq.entry(digest).or_insert((0, first));
+        let old = entry.0;
         entry.0 += pending;
+        let (count, first) = *entry;
         self.pending = 0;
+        self.rank(digest, old, count, first, bits);
     }
 
-    /// Edge posteriors, the number of distinct graphs, and the `top` graphs ranked by
+    /// Keeps `top` the best graphs after the graph `digest` went from `old` to `count`
+    /// samples (`old` 0: a new graph).
+    fn rank(&mut self, digest: u128, old: u64, count: u64, first: u64, bits: &[u64]) {
+        let top = &mut self.top;
+        // With fewer than `top_len` graphs seen, every graph is in `top`; otherwise a
+        // graph is in it exactly when its old rank is not below the last entry's.
+        let was_in = old > 0
+            && (top.len() < self.top_len
+                || top
+                    .last()
+                    .is_some_and(|w| Ranked::order(old, first) <= w.key()));
+        let at = if was_in {
+            let at = top
+                .binary_search_by(|r| r.key().cmp(&Ranked::order(old, first)))
+                .expect("a graph in top is found by its old rank");
+            debug_assert_eq!(top[at].digest, digest);
+            top[at].count = count;
+            at
+        } else {
+            if top.len() == self.top_len
+                && top
+                    .last()
+                    .is_some_and(|w| Ranked::order(count, first) > w.key())
+            {
+                return;
+            }
+            top.push(Ranked {
+                count,
+                first,
+                digest,
+                bits: bits.into(),
+            });
+            top.len() - 1
+        };
+        // Move the raised entry up to its place, then drop whatever fell off the end.
+        let place = top[..at].partition_point(|r| r.key() < Ranked::order(count, first));
+        top[place..=at].rotate_right(1);
+        top.truncate(self.top_len);
+    }
+
+    /// Edge posteriors, the number of distinct graphs, and the `top_len` graphs ranked by
     /// count, then earliest first sample, as (count, first sample, graph).
     #[allow(clippy::type_complexity)]
-    fn finish(self, top: usize) -> Result<(Vec<Vec<f64>>, usize, Vec<(u64, u64, Dag)>)> {
+    fn finish(self) -> Result<(Vec<Vec<f64>>, usize, Vec<(u64, u64, Dag)>)> {
         let (n, samples) = (self.n, self.samples);
         let edge_posterior = (0..n)
             .map(|i| {
@@ -387,17 +475,10 @@ impl Tally {
             })
             .collect();
         let distinct_dags = self.freq.len();
-        let mut ranked: Vec<(u64, u64, Box<[u64]>)> = self
-            .freq
+        let ranked = self
+            .top
             .into_iter()
-            .map(|(bits, (count, first))| (count, first, bits))
-            .collect();
-        // First samples are distinct, so this order is total and the result deterministic.
-        ranked.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        let ranked = ranked
-            .into_iter()
-            .take(top)
-            .map(|(count, first, bits)| Ok((count, first, dag_from_parent_bits(n, &bits)?)))
+            .map(|r| Ok((r.count, r.first, dag_from_parent_bits(n, &r.bits)?)))
             .collect::<Result<_>>()?;
         Ok((edge_posterior, distinct_dags, ranked))
     }
@@ -525,10 +606,16 @@ mod tests {
             let init = c.initial_dag(data.variables(), None).unwrap();
             sink(&mut cache, &c, init);
         };
-        let mut tally = Tally::new(5);
+        let mut tally = Tally::new(5, 1_000);
         run(&mut |cache, c, init| {
             let mut rng = ChaCha8Rng::seed_from_u64(8);
             run_chain(cache, c, init, &config, &mut tally, &mut rng).unwrap();
+        });
+        // The same chain reporting only its 4 best graphs (so `top` drops graphs on the way).
+        let mut short = Tally::new(5, 4);
+        run(&mut |cache, c, init| {
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            run_chain(cache, c, init, &config, &mut short, &mut rng).unwrap();
         });
         let mut kept = KeptChain::default();
         let mut accepted = 0;
@@ -562,10 +649,14 @@ mod tests {
             .map(|i| (0..5).map(|j| edges[i * 5 + j] as f64 / samples).collect())
             .collect();
         assert_eq!(tally.samples, kept.graphs.len() as u64);
-        let (streamed_posterior, distinct, streamed_ranked) = tally.finish(1_000).unwrap();
+        let (streamed_posterior, distinct, streamed_ranked) = tally.finish().unwrap();
         assert!(distinct > 10, "{distinct} distinct graphs");
         assert_eq!(distinct, freq.len());
         assert_eq!(streamed_posterior, posterior);
         assert_eq!(streamed_ranked, ranked);
+        let (short_posterior, short_distinct, short_ranked) = short.finish().unwrap();
+        assert_eq!(short_posterior, posterior);
+        assert_eq!(short_distinct, freq.len());
+        assert_eq!(short_ranked, ranked[..4]);
     }
 }

@@ -218,7 +218,7 @@ fn bif_errors_name_the_line() {
         ),
         (
             "probability ( B | A ) {\n (x) 0.5, 0.5;\n (y) 0.5, abc;\n}\n",
-            "'abc' is not a number",
+            "line 6, column 11: 'abc' is not a number",
         ),
         (
             "probability ( B | A ) {\n (x) 0.5, 0.5;\n (y) 0.7, 0.5;\n}\n",
@@ -234,7 +234,11 @@ fn bif_errors_name_the_line() {
             "declares [ 3 ]",
         ),
         ("probability ( B | A ) {\n (x) 0.5, 0.5;\n", "line 5"),
-        ("/* open", "unterminated"),
+        ("/* open", "line 4, column 1: unterminated"),
+        (
+            "// a comment\n/* and\n another */ cheese",
+            "line 6, column 13: unexpected 'cheese'",
+        ),
         ("cheese", "unexpected 'cheese'"),
     ];
     for (tail, needle) in cases {
@@ -250,6 +254,29 @@ fn bif_errors_name_the_line() {
             .unwrap_err()
             .to_string()
             .contains("cycle")
+    );
+}
+
+/// Names may hold any non-ASCII character but Unicode whitespace, which separates tokens as
+/// ASCII whitespace does; columns count characters, not bytes; '/' inside a name is no comment.
+#[test]
+fn non_ascii_names_whitespace_and_columns() {
+    let text = "variable Größe {\u{a0}type discrete [ 2 ] { klein, groß };\u{2003}}\n\
+        variable Asy/Patch { type discrete [ 2 ] { a/b, c//d }; }\n\
+        probability ( Größe ) { table 0.25, 0.75; }\n\
+        probability ( Asy/Patch | Größe ) { (groß) 0.5, 0.5; (klein) 0.1, 0.9; }\n";
+    let net = Network::from_bif(text).unwrap();
+    let size = net.var_index("Größe").unwrap();
+    assert_eq!(net.variables()[size].states, ["klein", "groß"]);
+    let patch = net.var_index("Asy/Patch").unwrap();
+    assert_eq!(net.variables()[patch].states, ["a/b", "c//d"]);
+    assert_eq!(net.cpt_row(patch, 1).unwrap(), &[0.5, 0.5]);
+    assert_eq!(net.cpt_row(patch, 0).unwrap(), &[0.1, 0.9]);
+    let bad = text.replace("(groß) 0.5", "(groß) x0.5");
+    let msg = Network::from_bif(&bad).unwrap_err().to_string();
+    assert!(
+        msg.contains("line 4, column 44: 'x0.5' is not a number"),
+        "{msg}"
     );
 }
 
