@@ -25,7 +25,6 @@ pub use reference::reference_policy_walk;
 pub use result::{BirlResult, ChainStats, Samples};
 pub use settings::{BirlConfig, BirlError};
 
-use chain::Chain;
 use rand::Rng;
 use steps::{ChainOutcome, finish};
 
@@ -60,8 +59,7 @@ pub fn walk<R: Rng + ?Sized>(
 ) -> Result<Walk, BirlError> {
     let grid = config.validate()?;
     let counts = DemoCounts::new(mdp, demos)?;
-    let mut chain = Chain::start(mdp, &counts, config.eta, grid, rng)?;
-    let outcome = chain.run(config, rng)?;
+    let outcome = chain::run_chain(mdp, &counts, config, grid, rng)?;
     Ok(Walk {
         config: config.clone(),
         outcome,
@@ -102,9 +100,8 @@ impl Walk {
         } = self;
         let counts = DemoCounts::new(mdp, demos)?;
         if refine_map {
-            let mut climber = Chain::at(mdp, &counts, config.eta, outcome.grid, outcome.map_k)?;
-            climber.climb()?;
-            outcome.map_k = climber.position().to_vec();
+            outcome.map_k =
+                chain::climb_from(mdp, &counts, config.eta, outcome.grid, outcome.map_k)?;
         }
         finish(mdp, &counts, &config, outcome)
     }

@@ -10,7 +10,7 @@
 //! `G[i][x][a] - G[i][x][pi x]` of a coordinate, which a proposal along it needs, are
 //! filled on first use.
 
-use super::numeric::add_scaled;
+use super::numeric::{add_scaled, dims};
 use super::pattern::Pattern;
 use crate::mdp::{Mdp, MdpError};
 
@@ -63,9 +63,10 @@ impl PolicyCache {
 
     /// Row x of `G[i]` (`mp` lanes; zeros outside the pattern).
     #[inline(always)]
-    pub fn g_row(&self, i: usize, x: usize, pattern: &Pattern) -> &[f64] {
+    pub fn g_row<const M: usize>(&self, i: usize, x: usize, pattern: &Pattern) -> &[f64] {
+        let mp = dims::<M>(self.m, self.mp).1;
         match pattern.slot(i, x) {
-            Some(s) => &self.g[s * self.mp..(s + 1) * self.mp],
+            Some(s) => &self.g[s * mp..(s + 1) * mp],
             None => &self.zeros,
         }
     }
@@ -120,7 +121,7 @@ impl PolicyCache {
     /// `M' = M + U Wt` with `U = M E`, and `G'[i] = G[i] + sum_l Wt[l][i] G[x_l]`. Only
     /// entries inside the pattern change; each receives its terms in the order of l.
     /// Out of place, so `from` stays valid for `from.pi`.
-    pub fn derive(
+    pub fn derive<const M: usize>(
         &mut self,
         from: &PolicyCache,
         switched: &[usize],
@@ -129,7 +130,7 @@ impl PolicyCache {
         pattern: &Pattern,
         id: u64,
     ) {
-        let (n, mp) = (self.n, self.mp);
+        let (n, mp) = (self.n, dims::<M>(self.m, self.mp).1);
         let stride = n + 1;
         self.minv.copy_from_slice(&from.minv);
         self.g.copy_from_slice(&from.g);
@@ -167,8 +168,8 @@ impl PolicyCache {
     /// The relative sensitivities of coordinate i (see `relative`), computed if stale. The
     /// same subtraction as writing `G[i][x][a] - G[i][x][pi x]` where it is used.
     #[inline(always)]
-    pub fn relative(&mut self, i: usize, pattern: &Pattern) -> &[f64] {
-        let (m, mp) = (self.m, self.mp);
+    pub fn relative<const M: usize>(&mut self, i: usize, pattern: &Pattern) -> &[f64] {
+        let (m, mp) = dims::<M>(self.m, self.mp);
         let rows = pattern.rows(i);
         let start = pattern.rows_offset(i) * mp;
         let block = start..start + rows.len() * mp;

@@ -34,9 +34,47 @@ use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_star
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
-use numeric::{LogOfProduct, axpy_above, dot, masked_sum, padded, pow_bits, scaled};
+use numeric::{LogOfProduct, axpy_above, dims, dot, masked_sum, padded, pow_bits, scaled};
 use pattern::{NO_DEMO, Pattern};
 use rand::Rng;
+
+/// Action counts the sampler is compiled for separately (row loops with fixed trip counts);
+/// other counts run the generic build (`Chain<0>`), which gives the same bits.
+const SPECIALISED: usize = 6;
+
+/// Runs a PolicyWalk chain from a random start (see [`Chain::start`] and [`Chain::run`]),
+/// with the sampler specialised for the MDP's action count where there is such a build.
+pub(crate) fn run_chain<R: Rng + ?Sized>(
+    mdp: &Mdp,
+    counts: &DemoCounts,
+    config: &BirlConfig,
+    grid: Grid,
+    rng: &mut R,
+) -> Result<ChainOutcome, BirlError> {
+    if mdp.n_actions() == SPECIALISED {
+        return Chain::<SPECIALISED>::start(mdp, counts, config.eta, grid, rng)?.run(config, rng);
+    }
+    Chain::<0>::start(mdp, counts, config.eta, grid, rng)?.run(config, rng)
+}
+
+/// The grid point that coordinate ascent reaches from `k` (see [`Chain::climb`]), with the
+/// sampler specialised like [`run_chain`].
+pub(crate) fn climb_from(
+    mdp: &Mdp,
+    counts: &DemoCounts,
+    eta: f64,
+    grid: Grid,
+    k: Vec<i32>,
+) -> Result<Vec<i32>, BirlError> {
+    if mdp.n_actions() == SPECIALISED {
+        let mut climber = Chain::<SPECIALISED>::at(mdp, counts, eta, grid, k)?;
+        climber.climb()?;
+        return Ok(climber.position().to_vec());
+    }
+    let mut climber = Chain::<0>::at(mdp, counts, eta, grid, k)?;
+    climber.climb()?;
+    Ok(climber.position().to_vec())
+}
 
 /// Accepted moves between recomputations of `rel`, `z`, `ct` and the log-likelihood.
 const REFRESH_EVERY: usize = 1024;
@@ -81,7 +119,7 @@ enum Pending {
 }
 
 /// Everything the sampler knows about the chain's current reward and policy.
-pub(crate) struct Chain<'m> {
+pub(crate) struct Chain<'m, const M: usize> {
     mdp: &'m Mdp,
     n: usize,
     m: usize,
@@ -144,7 +182,7 @@ pub(crate) struct Chain<'m> {
     stats: ChainStats,
 }
 
-impl<'m> Chain<'m> {
+impl<'m, const M: usize> Chain<'m, M> {
     /// Random grid start, policy iteration from scratch, cache for that policy.
     pub fn start<R: Rng + ?Sized>(
         mdp: &'m Mdp,
@@ -166,6 +204,10 @@ impl<'m> Chain<'m> {
         k: Vec<i32>,
     ) -> Result<Self, BirlError> {
         let (n, m) = (mdp.n_states(), mdp.n_actions());
+        assert!(
+            M == 0 || M == m,
+            "a chain specialised for {M} actions, MDP with {m}"
+        );
         let mp = padded(m);
         let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
         let pi = mdp.policy_iteration(&r, None)?.policy;
@@ -322,6 +364,18 @@ impl<'m> Chain<'m> {
         }
     }
 
+    /// The action count and padded row length (see [`dims`]).
+    #[inline(always)]
+    fn dims(&self) -> (usize, usize) {
+        dims::<M>(self.m, self.mp)
+    }
+
+    /// The padded row length of action values.
+    #[inline(always)]
+    fn mp(&self) -> usize {
+        self.dims().1
+    }
+
     /// The chain's current grid point.
     pub fn position(&self) -> &[i32] {
         &self.k
@@ -334,8 +388,8 @@ impl<'m> Chain<'m> {
     fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
-        let mp = self.mp;
-        let relative = self.cur.relative(i, &self.pattern);
+        let mp = self.mp();
+        let relative = self.cur.relative::<M>(i, &self.pattern);
         let mut improvable = false;
         for ((cand, g), &x) in self
             .cand
@@ -356,7 +410,7 @@ impl<'m> Chain<'m> {
     /// change their terms.
     #[inline(always)]
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
-        let mp = self.mp;
+        let mp = self.mp();
         self.changed.clear();
         for (cand, &j) in self.cand.chunks_exact(mp).zip(self.pattern.rows_demo(i)) {
             if j != NO_DEMO {
@@ -373,7 +427,7 @@ impl<'m> Chain<'m> {
     /// in `expbuf` (replaced by their exponentials).
     #[inline(always)]
     fn demo_terms(&mut self) {
-        let mp = self.mp;
+        let mp = self.mp();
         let rows = self.changed.len();
         for (r, &j) in self.changed.iter().enumerate() {
             let e = &self.expbuf[r * mp..(r + 1) * mp];
@@ -419,7 +473,7 @@ impl<'m> Chain<'m> {
     fn commit(&mut self, pending: Pending) -> Result<(), BirlError> {
         match pending {
             Pending::SamePolicy { i, k_new, delta_ll } => {
-                let mp = self.mp;
+                let mp = self.mp();
                 for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
                     self.rel[x * mp..(x + 1) * mp].copy_from_slice(cand);
                 }
@@ -472,7 +526,7 @@ impl<'m> Chain<'m> {
             self.recent.insert(0, old);
             return Ok(());
         }
-        let (n, m, mp) = (self.n, self.m, self.mp);
+        let (n, (m, mp)) = (self.n, self.dims());
         let rows = self.pattern.total_rows();
         let mut dest = if self.recent.len() >= self.max_recent {
             self.recent.pop()
@@ -486,7 +540,7 @@ impl<'m> Chain<'m> {
             dest.pi.copy_from_slice(&self.pi_new);
             dest.build(self.mdp, &self.pattern, self.next_id)?;
         } else {
-            dest.derive(
+            dest.derive::<M>(
                 &self.cur,
                 &self.switched,
                 &self.pi_new,
@@ -505,7 +559,7 @@ impl<'m> Chain<'m> {
 
     /// Recomputes `rel`, `z`, `ct` and the log-likelihood from `M` and `r`.
     fn refresh_q(&mut self) {
-        let (n, m, mp) = (self.n, self.m, self.mp);
+        let (n, (m, mp)) = (self.n, self.dims());
         let v: Vec<f64> = (0..n)
             .map(|y| {
                 self.cur.minv[y * n..(y + 1) * n]
@@ -578,19 +632,19 @@ fn demo_table(counts: &DemoCounts, n: usize, m: usize, mp: usize) -> DemoTable {
 
 #[cfg(test)]
 mod tests {
-    use super::Chain;
+    use super::{Chain, SPECIALISED};
     use crate::birl::likelihood::DemoCounts;
     use crate::birl::settings::BirlConfig;
     use crate::mdp::Mdp;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The AVX2 build of the sampler loop (used when the CPU has it) and the portable build
-    /// must give identical bits: same visits, same tracked log-likelihood, same caches.
-    #[test]
-    fn portable_and_dispatched_loops_agree_bit_for_bit() {
+    /// What a chain's bits are compared by: visits, samples, tracked log-likelihood, caches.
+    type Bits = (Vec<i32>, Option<crate::birl::Samples>, u64, Vec<u64>);
+
+    /// A dense random MDP with `m` actions and a demonstration of 30 pairs.
+    fn problem(n: usize, m: usize) -> (Mdp, DemoCounts) {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let (n, m) = (9, 4);
         let p: Vec<Vec<Vec<f64>>> = (0..m)
             .map(|_| {
                 (0..n)
@@ -605,35 +659,48 @@ mod tests {
         let mdp = Mdp::new(0.9, p).unwrap();
         let demos: Vec<(usize, usize)> = (0..30).map(|i| (i % n, (i * 7) % m)).collect();
         let counts = DemoCounts::new(&mdp, &demos).unwrap();
+        (mdp, counts)
+    }
+
+    /// A 5,000-step chain of the build `Chain<M>`, its loop portable or dispatched.
+    fn run<const M: usize>(mdp: &Mdp, counts: &DemoCounts, portable: bool) -> Bits {
         let config = BirlConfig {
             steps: 5000,
             keep_samples: true,
             ..BirlConfig::default()
         };
         let grid = config.validate().unwrap();
-        let run = |portable: bool| {
-            let mut rng = ChaCha8Rng::seed_from_u64(11);
-            let mut chain = Chain::start(&mdp, &counts, config.eta, grid, &mut rng).unwrap();
-            let outcome = if portable {
-                chain.run_portable(&config, &mut rng).unwrap()
-            } else {
-                chain.run(&config, &mut rng).unwrap()
-            };
-            (
-                outcome.map_k,
-                outcome.samples,
-                chain.ll.to_bits(),
-                chain.cur.g.clone(),
-            )
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut chain = Chain::<M>::start(mdp, counts, config.eta, grid, &mut rng).unwrap();
+        let outcome = if portable {
+            chain.run_portable(&config, &mut rng).unwrap()
+        } else {
+            chain.run(&config, &mut rng).unwrap()
         };
-        let (a, b) = (run(true), run(false));
-        assert_eq!(a.0, b.0);
-        assert_eq!(a.1, b.1);
-        assert_eq!(a.2, b.2);
-        assert!(
-            a.3.iter()
-                .zip(&b.3)
-                .all(|(x, y)| x.to_bits() == y.to_bits())
+        let g = chain.cur.g.iter().map(|v| v.to_bits()).collect();
+        (outcome.map_k, outcome.samples, chain.ll.to_bits(), g)
+    }
+
+    /// The AVX2 build of the sampler loop (used when the CPU has it) and the portable build
+    /// must give identical bits: same visits, same tracked log-likelihood, same caches.
+    #[test]
+    fn portable_and_dispatched_loops_agree_bit_for_bit() {
+        let (mdp, counts) = problem(9, 4);
+        assert_eq!(
+            run::<0>(&mdp, &counts, true),
+            run::<0>(&mdp, &counts, false)
         );
+    }
+
+    /// The build specialised for the action count and the generic one give identical bits,
+    /// with either loop.
+    #[test]
+    fn specialised_and_generic_builds_agree_bit_for_bit() {
+        let (mdp, counts) = problem(9, SPECIALISED);
+        let generic = run::<0>(&mdp, &counts, true);
+        assert!(generic.1.as_ref().is_some_and(|s| s.len() == 5000));
+        assert_eq!(generic, run::<0>(&mdp, &counts, false));
+        assert_eq!(generic, run::<SPECIALISED>(&mdp, &counts, true));
+        assert_eq!(generic, run::<SPECIALISED>(&mdp, &counts, false));
     }
 }

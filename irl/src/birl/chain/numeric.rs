@@ -12,8 +12,16 @@
 pub(super) const LANES: usize = 4;
 
 /// The padded length of a row of `m` action values.
-pub(super) fn padded(m: usize) -> usize {
+pub(super) const fn padded(m: usize) -> usize {
     m.div_ceil(LANES) * LANES
+}
+
+/// The action count and padded row length of a sampler specialised for `M` actions (`M`
+/// and its padding, known at compile time, so row loops have fixed trip counts), or, for
+/// `M == 0`, the runtime values `m` and `mp`.
+#[inline(always)]
+pub(super) const fn dims<const M: usize>(m: usize, mp: usize) -> (usize, usize) {
+    if M == 0 { (m, mp) } else { (M, padded(M)) }
 }
 
 /// `out = a + d * b`, element-wise; returns whether any element exceeds `tol`.

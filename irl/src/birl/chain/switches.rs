@@ -12,7 +12,7 @@ use crate::birl::settings::BirlError;
 /// Policy-iteration rounds tried with low-rank evaluations before falling back to LU.
 const MAX_LOW_RANK_ROUNDS: usize = 8;
 
-impl Chain<'_> {
+impl<const M: usize> Chain<'_, M> {
     /// Some action beats the policy under the proposed reward (the proposal's rows are in
     /// `cand`): find the new optimal policy and the likelihood change under it.
     #[inline(always)]
@@ -22,7 +22,7 @@ impl Chain<'_> {
         k_new: i32,
     ) -> Result<(Pending, f64), BirlError> {
         self.stats.policy_solves += 1;
-        let (n, m, mp) = (self.n, self.m, self.mp);
+        let (n, (m, mp)) = (self.n, self.dims());
         self.r_new.copy_from_slice(&self.r);
         self.r_new[i] = self.grid.value(k_new);
         self.base.copy_from_slice(&self.rel);
@@ -109,7 +109,7 @@ impl Chain<'_> {
                 return true;
             }
             // Another round of policy improvement, still measured against the cached pi.
-            let (m, mp) = (self.m, self.mp);
+            let (m, mp) = self.dims();
             self.switched.clear();
             let (rel_new, pi_new, cur_pi) = (&self.rel_new, &mut self.pi_new, &self.cur.pi);
             let (switched, tol) = (&mut self.switched, self.tol);
@@ -140,7 +140,7 @@ impl Chain<'_> {
             let w = &mut self.lr_w[l * n..(l + 1) * n];
             let (new, old) = (self.pi_new[x], self.cur.pi[x]);
             for (i, w) in w.iter_mut().enumerate() {
-                let row = self.cur.g_row(i, x, &self.pattern);
+                let row = self.cur.g_row::<M>(i, x, &self.pattern);
                 *w = row[new] - row[old];
             }
             for (l2, &x2) in self.switched.iter().enumerate() {
@@ -163,7 +163,7 @@ impl Chain<'_> {
     /// low-rank system; returns whether some action still beats it.
     #[inline(always)]
     fn low_rank_values(&mut self) -> bool {
-        let (m, mp, stride) = (self.m, self.mp, self.n + 1);
+        let ((m, mp), stride) = (self.dims(), self.n + 1);
         let tol = self.tol;
         let mut improvable = false;
         let (rel_new, base, pi_new) = (&mut self.rel_new, &self.base, &self.pi_new);
@@ -180,7 +180,7 @@ impl Chain<'_> {
                 // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
                 if pattern.has_row(x, y) {
                     let s = lr_rhs[l * stride];
-                    let gy = &cur.g_row(x, y, pattern)[..m];
+                    let gy = &cur.g_row::<M>(x, y, pattern)[..m];
                     let gb = gy[b];
                     for (o, &g) in out.iter_mut().zip(gy) {
                         *o += s * (g - gb);
