@@ -48,29 +48,19 @@ fn kernel_loop(values: &mut [f64]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn kernel_loop_avx2(values: &mut [f64]) {
-    kernel_loop(values);
-}
-
 /// Replaces every element `x` of `values` by `e^x`.
+///
+/// Inlined and compiled with the caller's target features: the sampler loop, which is
+/// built for AVX2 where the CPU has it, gets 4-wide vectors without a call and a run-time
+/// dispatch per use. Element-wise IEEE operations only, so every build gives the same bits.
 #[inline(always)]
 pub(crate) fn exp_in_place(values: &mut [f64]) {
-    // A branch-free range check (vectorizes), then the kernel over the whole slice.
     let mut in_range = true;
     for v in values.iter() {
         in_range &= v.abs() <= FAST_EXP_LIMIT;
     }
     if !in_range {
         exp_with_fallback(values);
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
-        // `target_feature(enable = "avx2")` function.
-        unsafe { kernel_loop_avx2(values) };
         return;
     }
     kernel_loop(values);
@@ -111,6 +101,22 @@ mod tests {
         ]);
         let mut values = args.clone();
         exp_in_place(&mut values);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            fn exp_avx2(values: &mut [f64]) {
+                exp_in_place(values);
+            }
+            let mut wide = args.clone();
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { exp_avx2(&mut wide) };
+            assert!(
+                values
+                    .iter()
+                    .zip(&wide)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
         let mut scalar = args.clone();
         kernel_loop(&mut scalar);
         for ((&x, &v), &s) in args.iter().zip(&values).zip(&scalar) {

@@ -104,32 +104,38 @@ impl Pattern {
     }
 
     /// The offset of coordinate i's rows in a compact per-coordinate layout.
+    #[inline(always)]
     pub fn rows_offset(&self, i: usize) -> usize {
         self.row_start[i]
     }
 
     /// Total number of (coordinate, row) pairs in the pattern.
+    #[inline(always)]
     pub fn total_rows(&self) -> usize {
         self.rows_x.len()
     }
 
     /// The states from which i is reachable in one or more steps, ascending: the rows
     /// where `G[i]` may be non-zero.
+    #[inline(always)]
     pub fn rows(&self, i: usize) -> &[usize] {
         &self.rows_x[self.row_start[i]..self.row_start[i + 1]]
     }
 
     /// For each of [`Self::rows`]`(i)`: its demonstrated-state index, or [`NO_DEMO`].
+    #[inline(always)]
     pub fn rows_demo(&self, i: usize) -> &[u32] {
         &self.rows_demo[self.row_start[i]..self.row_start[i + 1]]
     }
 
     /// [`Self::rows`]`(i)` as a bitset.
+    #[inline(always)]
     pub fn row_bits(&self, i: usize) -> &[u64] {
         &self.row_bits[i * self.words..(i + 1) * self.words]
     }
 
     /// Whether `G[i][x]` may be non-zero (x reaches i in one or more steps).
+    #[inline(always)]
     pub fn has_row(&self, i: usize, x: usize) -> bool {
         self.row_bits[i * self.words + x / 64] & (1 << (x % 64)) != 0
     }
@@ -143,12 +149,14 @@ impl Pattern {
     }
 
     /// Whether `M[y][i]` may be non-zero (y reaches i in zero or more steps).
+    #[inline(always)]
     pub fn reaches(&self, y: usize, i: usize) -> bool {
         y == i || self.reach_bits[y * self.words + i / 64] & (1 << (i % 64)) != 0
     }
 
     /// Calls `f` for every state y with `M[y][x]` possibly non-zero (y reaches x in zero or
     /// more steps), ascending.
+    #[inline(always)]
     pub fn for_each_reaching(&self, x: usize, mut f: impl FnMut(usize)) {
         for y in 0..self.n {
             if self.reaches(y, x) {
