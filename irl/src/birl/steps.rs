@@ -125,6 +125,7 @@ impl Recorder {
     }
 
     /// Called after proposal `step` with the chain's (possibly unchanged) position.
+    #[inline(always)]
     pub fn record(&mut self, step: usize, k: &[i32], ll: f64, moved: bool) {
         // Rewards that differ by a constant have exactly the same likelihood, so near-ties are
         // common: a later visit must beat the best by more than rounding error to replace it.
