@@ -6,9 +6,10 @@
 //! outside the MDP's reachability [`Pattern`] are 0 in exact arithmetic: M keeps them
 //! exactly 0, and G does not store them at all (only the rows `pattern.rows(i)` of each
 //! coordinate, about a quarter of all on the recycling MDP), so a low-rank update copies
-//! and touches only what can be non-zero. The relative sensitivities
-//! `G[i][x][a] - G[i][x][pi x]` of a coordinate, which a proposal along it needs, are
-//! filled on first use.
+//! and touches only what can be non-zero. A proposal along coordinate i needs the relative
+//! sensitivities `G[i][x][a] - G[i][x][pi x]`; it forms them from G's rows as it goes
+//! (`numeric::axpy_relative_above`), which is cheaper than keeping a second copy that every
+//! policy change would invalidate.
 
 use super::numeric::{add_scaled, dims};
 use super::pattern::Pattern;
@@ -23,11 +24,6 @@ pub(super) struct PolicyCache {
     /// coordinate (row (i, x) at `pattern.slot(i, x) * mp`), padded to `mp` lanes with zeros;
     /// the rows outside the pattern are 0 and not stored.
     pub g: Vec<f64>,
-    /// For coordinate i, the rows `pattern.rows(i)` in order, each `G[i][x][a] - G[i][x][pi x]`
-    /// (padded with zeros), at `pattern.rows_offset(i) * mp`; valid when
-    /// `relative_stamp[i] == id`.
-    relative: Vec<f64>,
-    relative_stamp: Vec<u64>,
     /// One row of `mp` zeros: [`Self::g_row`] of a row outside the pattern.
     zeros: Vec<f64>,
     /// Unique among all contents this chain's caches ever held (never 0).
@@ -45,8 +41,6 @@ impl PolicyCache {
             pi: vec![0; n],
             minv: vec![0.0; n * n],
             g: vec![0.0; pattern_rows * mp],
-            relative: vec![0.0; pattern_rows * mp],
-            relative_stamp: vec![0; n],
             zeros: vec![0.0; mp],
             id: 0,
             low_rank_updates: 0,
@@ -56,7 +50,9 @@ impl PolicyCache {
         }
     }
 
-    /// Approximate size of one cache in bytes.
+    /// Approximate size of one cache in bytes, as the number of recent caches kept was
+    /// fixed with (it still counts the relative sensitivities the cache no longer stores:
+    /// fewer kept caches would change which policies are derived afresh, and so the bits).
     pub fn bytes(n: usize, mp: usize, pattern_rows: usize) -> usize {
         8 * (n * n + 2 * pattern_rows * mp + 3 * n)
     }
@@ -163,29 +159,5 @@ impl PolicyCache {
         self.pi.copy_from_slice(pi_new);
         self.id = id;
         self.low_rank_updates = from.low_rank_updates + 1;
-    }
-
-    /// The relative sensitivities of coordinate i (see `relative`), computed if stale. The
-    /// same subtraction as writing `G[i][x][a] - G[i][x][pi x]` where it is used.
-    #[inline(always)]
-    pub fn relative<const M: usize>(&mut self, i: usize, pattern: &Pattern) -> &[f64] {
-        let (m, mp) = dims::<M>(self.m, self.mp);
-        let rows = pattern.rows(i);
-        let start = pattern.rows_offset(i) * mp;
-        let block = start..start + rows.len() * mp;
-        if self.relative_stamp[i] != self.id {
-            for ((out, row), &x) in self.relative[block.clone()]
-                .chunks_exact_mut(mp)
-                .zip(self.g[block.clone()].chunks_exact(mp))
-                .zip(rows)
-            {
-                let base = row[self.pi[x]];
-                for (o, &g) in out[..m].iter_mut().zip(&row[..m]) {
-                    *o = g - base;
-                }
-            }
-            self.relative_stamp[i] = self.id;
-        }
-        &self.relative[block]
     }
 }

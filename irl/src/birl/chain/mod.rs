@@ -34,7 +34,7 @@ use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_star
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
-use numeric::{LogOfProduct, axpy_above, dims, dot, masked_sum, padded, pow_bits, scaled};
+use numeric::{LogOfProduct, axpy_relative_above, dims, dot, masked_sum, padded, pow_bits, scaled};
 use pattern::{NO_DEMO, Pattern};
 use rand::Rng;
 
@@ -388,16 +388,19 @@ impl<'m, const M: usize> Chain<'m, M> {
     fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
-        let mp = self.mp();
-        let relative = self.cur.relative::<M>(i, &self.pattern);
+        let (m, mp) = self.dims();
+        let rows = self.pattern.rows(i);
+        let start = self.pattern.rows_offset(i) * mp;
+        let g_rows = &self.cur.g[start..start + rows.len() * mp];
         let mut improvable = false;
         for ((cand, g), &x) in self
             .cand
             .chunks_exact_mut(mp)
-            .zip(relative.chunks_exact(mp))
-            .zip(self.pattern.rows(i))
+            .zip(g_rows.chunks_exact(mp))
+            .zip(rows)
         {
-            improvable |= axpy_above(cand, &self.rel[x * mp..(x + 1) * mp], d, g, self.tol);
+            let (rel, g_pi) = (&self.rel[x * mp..(x + 1) * mp], g[self.cur.pi[x]]);
+            improvable |= axpy_relative_above(cand, rel, d, g, g_pi, m, self.tol);
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)

@@ -24,23 +24,35 @@ pub(super) const fn dims<const M: usize>(m: usize, mp: usize) -> (usize, usize) 
     if M == 0 { (m, mp) } else { (M, padded(M)) }
 }
 
-/// `out = a + d * b`, element-wise; returns whether any element exceeds `tol`.
+/// `out = a + d * b`, element-wise, with `b = g - g_pi` on the first `m` lanes and 0 on the
+/// padding (a proposal's row update from the row of G and the policy action's entry, so the
+/// relative sensitivities need no cache of their own); returns whether any element exceeds
+/// `tol`. Whole arrays of LANES (not slices) keep each row in vector registers; the
+/// comparisons are counted as 0/1 lanes so the test stays vector code too.
 #[inline(always)]
-pub(super) fn axpy_above(out: &mut [f64], a: &[f64], d: f64, b: &[f64], tol: f64) -> bool {
-    // Whole arrays of LANES (not slices) let LLVM keep each row in vector registers; the
-    // comparisons are counted as 0/1 lanes so the test stays vector code too.
+pub(super) fn axpy_relative_above(
+    out: &mut [f64],
+    a: &[f64],
+    d: f64,
+    g: &[f64],
+    g_pi: f64,
+    m: usize,
+    tol: f64,
+) -> bool {
     let mut above = [0u64; LANES];
-    for ((o, a), b) in out
+    for (c, ((o, a), g)) in out
         .as_chunks_mut::<LANES>()
         .0
         .iter_mut()
         .zip(a.as_chunks::<LANES>().0)
-        .zip(b.as_chunks::<LANES>().0)
+        .zip(g.as_chunks::<LANES>().0)
+        .enumerate()
     {
-        let (a, b) = (*a, *b);
+        let (a, g) = (*a, *g);
         let mut v = [0.0; LANES];
         for l in 0..LANES {
-            v[l] = a[l] + d * b[l];
+            let b = if c * LANES + l < m { g[l] - g_pi } else { 0.0 };
+            v[l] = a[l] + d * b;
             above[l] |= u64::from(v[l] > tol);
         }
         *o = v;
@@ -290,10 +302,12 @@ mod tests {
     fn padded_row_operations() {
         assert_eq!((padded(1), padded(4), padded(6), padded(9)), (4, 4, 8, 12));
         let (a, b) = ([1.0, 2.0, 3.0, 0.0], [1.0, -1.0, 0.5, 0.0]);
+        // G row with the policy action's entry 0.5 and a padding lane the update must ignore.
+        let g = [1.5, -0.5, 1.0, 9.0];
         let mut out = [0.0; 4];
-        assert!(axpy_above(&mut out, &a, 2.0, &b, 3.5));
+        assert!(axpy_relative_above(&mut out, &a, 2.0, &g, 0.5, 3, 3.5));
         assert_eq!(out, [3.0, 0.0, 4.0, 0.0]);
-        assert!(!axpy_above(&mut out, &a, 2.0, &b, 4.0));
+        assert!(!axpy_relative_above(&mut out, &a, 2.0, &g, 0.5, 3, 4.0));
         add_scaled(&mut out, -1.0, &b);
         assert_eq!(out, [2.0, 1.0, 3.5, 0.0]);
         scaled(&mut out, 2.0, &a);
