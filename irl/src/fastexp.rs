@@ -5,8 +5,13 @@
 //! is the same fdlibm algorithm `libm::exp` uses (Cody-Waite reduction by ln 2, the degree-5
 //! Remez rational form) written without branches, so loops over slices compile to SIMD code.
 //! It uses only IEEE-754 `+ - * /` and bit operations and Rust never contracts them into
-//! FMAs, so results are identical on every platform and for the SSE2 and AVX2 code paths;
-//! the tests check it against `libm::exp` bit for bit. Arguments with |x| beyond
+//! FMAs, so results are identical on every platform and for the SSE2 and AVX2 code paths.
+//! It equals `libm::exp` bit for bit except in two narrow bands where fdlibm branches on the
+//! top 32 bits of `x` and this kernel does not: |x| above 0.5 ln 2 whose high word is still
+//! 0x3fd62e42 (fdlibm reduces with k = 0 there, this kernel with k = ±1) and |x| ≤ 2^-28
+//! (fdlibm returns 1 + x); there the two differ by at most one unit in the last place. The
+//! tests check both: bit equality outside the bands, one ulp inside. The sampler always uses
+//! this kernel, so its results are the same on every platform all the same. Arguments with |x| beyond
 //! [`FAST_EXP_LIMIT`] (where 2^k would leave the normal range) go to `libm::exp` itself.
 
 /// Largest |x| the branch-free kernel handles.
@@ -123,6 +128,32 @@ mod tests {
             assert_eq!(v.to_bits(), libm::exp(x).to_bits(), "exp({x})");
             assert_eq!(v.to_bits(), s.to_bits(), "SIMD and scalar differ at {x}");
         }
+    }
+
+    /// Inside fdlibm's two branch bands the kernel may differ from `libm::exp`, by at most
+    /// one ulp (and outside them it does not: `equals_libm_bit_for_bit`).
+    #[test]
+    fn in_fdlibm_branch_bands_differs_by_at_most_one_ulp() {
+        let half_ln2 = (0.5 * std::f64::consts::LN_2).to_bits();
+        let band_top = 0x3FD6_2E42_FFFF_FFFF_u64;
+        let tiny = 2f64.powi(-28).to_bits();
+        let mut args = Vec::new();
+        for i in 0..20_000u64 {
+            let above = half_ln2 + i * ((band_top - half_ln2) / 20_000);
+            args.extend([f64::from_bits(above), -f64::from_bits(above)]);
+            let small = tiny - i * (tiny / 20_001);
+            args.extend([f64::from_bits(small), -f64::from_bits(small)]);
+        }
+        let mut values = args.clone();
+        exp_in_place(&mut values);
+        let mut differ = 0;
+        for (&x, &v) in args.iter().zip(&values) {
+            let ulps = v.to_bits().abs_diff(libm::exp(x).to_bits());
+            assert!(ulps <= 1, "exp({x}) is {ulps} ulps from libm");
+            differ += usize::from(ulps == 1);
+        }
+        // The bands are real (the docs above say so): some arguments do differ.
+        assert!(differ > 0);
     }
 
     #[test]
