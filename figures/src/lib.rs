@@ -36,7 +36,9 @@ pub use graph::layered::{LayeredLayout, PlacedNode, RoutedEdge};
 pub use graph::panels::TransitionPanels;
 pub use graph::transition::{StateLayout, StatePlacement};
 pub use graph::{DagView, Edge, GraphDrawing, Node, TransitionView};
-pub use report::{Asset, AssetResolver, heading_ids, markdown_to_html, slug, unresolved_images};
+pub use report::{
+    Asset, AssetResolver, escape_html, heading_ids, markdown_to_html, slug, unresolved_images,
+};
 pub use strip::{EpisodeStrip, Glyph, GlyphShape, StripFrame, StripRow, StripStep};
 pub use style::{FONT_FAMILY, Rgb, palette};
 pub use table::{Align, Table, format_fixed, parse_csv};

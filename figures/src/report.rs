@@ -125,7 +125,9 @@ blockquote{margin:1em 0;padding:.2em 1em;border-left:4px solid #ccc;color:#444}
 .missing-asset{display:inline-block;color:#8a1c1c;background:#fdecec;border:1px solid #e3a3a3;padding:.2em .5em;border-radius:3px}
 ";
 
-fn escape_html(s: &str) -> String {
+/// Escapes text for HTML content and attribute values (`&`, `<`, `>`, `"`, `'`): the
+/// report's and the browser view's (`ui`) one escaping.
+pub fn escape_html(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

@@ -32,11 +32,7 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
 
 #[cfg(feature = "ui")]
 fn run(g: &Global, reg: &Registry, ws: engine::Workspace, a: Args) -> CmdResult {
-    let ctx = ::ui::Ctx {
-        ws,
-        reg,
-        options: g.plan_options(),
-    };
+    let ctx = ::ui::Ctx::new(ws, reg, g.plan_options());
     if let Some(dir) = &a.static_dir {
         let report = ::ui::write_static(&ctx, dir).map_err(ui_error)?;
         if g.json {

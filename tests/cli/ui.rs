@@ -190,6 +190,7 @@ fn a_run_whose_process_died_shows_as_stopped() {
 fn static_writes_the_same_pages_as_files() {
     let ws = basic();
     ws.ok(&["run", "-j", "2"]);
+    ws.ok(&["run", "-j", "2", "--set", "seed=11"]);
     let out = ws.file("site");
     ws.ok(&["ui", "--static", out.to_str().unwrap()]);
     for rel in [
@@ -198,6 +199,7 @@ fn static_writes_the_same_pages_as_files() {
         "report.html",
         "stages/base.html",
         "stages/sweep.html",
+        "diff/seed~3d11.html",
         "ui.js",
         "files/results/count/combined.json",
     ] {
@@ -219,11 +221,38 @@ fn static_writes_the_same_pages_as_files() {
         "{stage}"
     );
     assert!(!out.join("index.html.tmp").exists());
+    // Without scripts: the experiment's diff against the baseline, written ahead, shows
+    // the changed param and a metric it changed.
+    let diff = std::fs::read_to_string(out.join("diff/seed~3d11.html")).unwrap();
+    assert!(
+        diff.contains("<tr><td>seed</td><td>(not set)</td><td>11</td></tr>"),
+        "{diff}"
+    );
+    let metrics = &diff[diff.find("id=\"diff-metrics\"").unwrap()..];
+    assert!(metrics.contains("<td>base.sum</td>"), "{diff}");
+    let exps = std::fs::read_to_string(out.join("experiments.html")).unwrap();
+    assert!(exps.contains("href=\"diff/seed~3d11.html\""), "{exps}");
+    // With scripts: every row's overrides and metrics, for the script to diff any two.
+    let data = exps
+        .split_once("<script type=\"application/json\" id=\"experiments-data\">")
+        .and_then(|(_, rest)| rest.split_once("</script>"))
+        .map(|(json, _)| json)
+        .expect("the embedded rows");
+    let rows: serde_json::Value = serde_json::from_str(data).unwrap();
+    let seed = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "seed=11")
+        .expect("the experiment's row");
+    assert_eq!(seed["params"]["seed"], 11);
+    assert!(seed["metrics"]["base.sum"].is_number(), "{seed}");
 }
 
 /// In a real headless Chromium: the graph shows every stage and follows a run (stale →
 /// running → up to date) that another process starts; the experiments table lists the
-/// baseline and a `--set` experiment, sorts by a metric and diffs the two; the paper's
+/// baseline and a `--set` experiment, sorts by a metric, diffs the two and plots a metric
+/// picked in its form (one bar per experiment); the paper's
 /// `/stages/fig9` shows its CSV as a table and its SVG; no request leaves 127.0.0.1; a
 /// screenshot of each page is written and has a plausible size.
 #[test]
@@ -238,9 +267,71 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
         let size = browser.screenshot(&path);
         assert!(size > 5_000, "{name}: a {size}-byte screenshot is blank");
     };
+    let shot: &dyn Fn(&str) = &shot;
     let ws = with_slow_stage();
     ws.ok(&["run", "-j", "2", "--set", "seed=11"]);
     let ui = UiServer::start(&ws, &[]);
+    graph_follows_a_run(&browser, &ws, &ui, shot);
+    experiments_sort_filter_and_diff(&browser, &ui, shot);
+    every_stage_shows_its_outputs(&browser, &ui);
+    a_picked_metric_is_plotted(&browser, &ui, shot);
+    no_request_left_127_0_0_1(&browser);
+
+    // The static site: the script diffs two experiments from the rows the page embeds.
+    let site = ws.file("site");
+    ws.ok(&["ui", "--static", site.to_str().unwrap()]);
+    browser.goto(&format!(
+        "file://{}",
+        site.join("experiments.html").display()
+    ));
+    browser.click("input.pick[value='baseline']");
+    browser.click("input.pick[value='seed=11']");
+    browser.click("#diff-go");
+    let diff = browser
+        .text("#diff-result #diff-overrides")
+        .unwrap_or_default();
+    assert!(diff.contains("seed") && diff.contains("11"), "{diff}");
+    let metrics = browser
+        .text("#diff-result #diff-metrics")
+        .unwrap_or_default();
+    assert!(metrics.contains("base.sum"), "{metrics}");
+    shot("static-diff");
+
+    let paper = paper();
+    paper.ok(&["run", "-j", "2", "fig9"]);
+    let ui = UiServer::start(&paper, &[]);
+    browser.goto(&ui.url("/stages/fig9"));
+    assert!(
+        browser.count("table#csv tbody tr") > 0,
+        "fig9's CSV as a table"
+    );
+    let svg_loaded = "return Array.from(document.images).some(i => i.src.endsWith('.svg') && i.complete && i.naturalWidth > 0)";
+    browser.wait_until(svg_loaded, Duration::from_secs(10), "fig9's SVG");
+    shot("fig9");
+    browser.goto(&ui.url("/report"));
+    shot("report");
+    let kept = std::env::var("UI_SCREENSHOTS").ok();
+    if let Some(dir) = kept {
+        testsupport::files::copy_tree(shots.path(), std::path::Path::new(&dir), &[]);
+    }
+}
+
+/// The page in `browser` and everything it loaded came from 127.0.0.1.
+fn no_request_left_127_0_0_1(browser: &Browser) {
+    let hosts = browser.script(
+        "return performance.getEntriesByType('resource').map(e => e.name).concat([location.href]).filter(u => !u.startsWith('http://127.0.0.1:'))",
+    );
+    assert_eq!(hosts, serde_json::json!([]), "requests to other hosts");
+}
+
+/// The graph shows every stage, and the slow stage turns from stale to running to up to date
+/// while a run that another process started goes on.
+fn graph_follows_a_run(
+    browser: &Browser,
+    ws: &testsupport::Ws,
+    ui: &UiServer,
+    shot: &dyn Fn(&str),
+) {
     browser.goto(&ui.url("/"));
     for stage in ["base", "sweep", "total", "count", "report", "slow"] {
         assert_eq!(browser.count(&format!("#node-{stage}")), 1, "{stage}");
@@ -280,7 +371,12 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     assert!(at("running") < at("up-to-date"), "{states:?}");
     assert!(run.wait().unwrap().success());
     shot("graph-done");
+    no_request_left_127_0_0_1(browser);
+}
 
+/// The experiments table lists the baseline and the `--set` experiment, sorts by a metric,
+/// filters, and diffs the two picked.
+fn experiments_sort_filter_and_diff(browser: &Browser, ui: &UiServer, shot: &dyn Fn(&str)) {
     browser.goto(&ui.url("/experiments"));
     let rows = browser.script(
         "return Array.from(document.querySelectorAll('#experiments tbody tr')).map(r => r.children[1].textContent)",
@@ -307,6 +403,17 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     )))
     .unwrap();
     assert_eq!(again, [v[1], v[0]], "a third click sorts ascending");
+    // The filter box shows only the rows with its text.
+    let shown = "return Array.from(document.querySelectorAll('#experiments tbody tr')).filter(r => !r.hidden).map(r => r.children[1].textContent)";
+    browser.script(
+        "const f = document.querySelector('input.filter[data-table=experiments]'); \
+         f.value = 'seed'; f.dispatchEvent(new Event('input')); return true",
+    );
+    assert_eq!(browser.script(shown), serde_json::json!(["seed=11"]));
+    browser.script(
+        "const f = document.querySelector('input.filter[data-table=experiments]'); \
+         f.value = ''; f.dispatchEvent(new Event('input')); return true",
+    );
     shot("experiments");
     browser.click("input.pick[value='baseline']");
     browser.click("input.pick[value='seed=11']");
@@ -319,28 +426,54 @@ fn in_chromium_the_pages_show_and_follow_the_workspace() {
     let diff = browser.text("#diff-overrides").unwrap();
     assert!(diff.contains("seed") && diff.contains("11"), "{diff}");
     shot("diff");
-    let hosts = browser.script(
-        "return performance.getEntriesByType('resource').map(e => e.name).concat([location.href]).filter(u => !u.startsWith('http://127.0.0.1:'))",
-    );
-    assert_eq!(hosts, serde_json::json!([]), "requests to other hosts");
+    no_request_left_127_0_0_1(browser);
+}
 
-    let paper = paper();
-    paper.ok(&["run", "-j", "2", "fig9"]);
-    let ui = UiServer::start(&paper, &[]);
-    browser.goto(&ui.url("/stages/fig9"));
-    assert!(
-        browser.count("table#csv tbody tr") > 0,
-        "fig9's CSV as a table"
-    );
-    let svg_loaded = "return Array.from(document.images).some(i => i.src.endsWith('.svg') && i.complete && i.naturalWidth > 0)";
-    browser.wait_until(svg_loaded, Duration::from_secs(10), "fig9's SVG");
-    shot("fig9");
-    browser.goto(&ui.url("/report"));
-    shot("report");
-    let kept = std::env::var("UI_SCREENSHOTS").ok();
-    if let Some(dir) = kept {
-        testsupport::files::copy_tree(shots.path(), std::path::Path::new(&dir), &[]);
+/// Every stage's page shows each output the run published: nothing is left unshown.
+fn every_stage_shows_its_outputs(browser: &Browser, ui: &UiServer) {
+    for stage in ["base", "sweep", "total", "count", "report", "slow"] {
+        browser.goto(&ui.url(&format!("/stages/{stage}")));
+        assert_eq!(
+            browser.text("h1").as_deref(),
+            Some(format!("Stage {stage}").as_str())
+        );
+        let missing = browser.script(
+            "return Array.from(document.querySelectorAll('main p')).some(p => p.textContent.startsWith('Not published yet'))",
+        );
+        assert_eq!(
+            missing,
+            serde_json::json!(false),
+            "{stage}: an output not shown"
+        );
+        no_request_left_127_0_0_1(browser);
     }
+}
+
+/// A metric picked in the plot form is drawn as one bar per experiment, each labelled.
+fn a_picked_metric_is_plotted(browser: &Browser, ui: &UiServer, shot: &dyn Fn(&str)) {
+    browser.goto(&ui.url("/experiments"));
+    browser.script("document.getElementById('plot-metric').value = 'base.sum'; return true");
+    browser.click("#plot-go");
+    browser.wait_until(
+        "return document.querySelector('svg#plot') !== null",
+        Duration::from_secs(20),
+        "the plot page",
+    );
+    assert_eq!(browser.count("svg#plot rect.bar"), 2, "one bar per member");
+    let labels = browser.script(
+        "return Array.from(document.querySelectorAll('svg#plot text.bar-label')).map(t => t.textContent)",
+    );
+    assert_eq!(labels, serde_json::json!(["baseline", "seed=11"]));
+    let widths: Vec<f64> = serde_json::from_value(browser.script(
+        "return Array.from(document.querySelectorAll('svg#plot rect.bar')).map(r => r.getBBox().width)",
+    ))
+    .unwrap();
+    assert!(
+        widths.iter().all(|w| *w > 0.0) && widths[0] != widths[1],
+        "the bars are drawn to their (different) sums: {widths:?}"
+    );
+    shot("plot");
+    no_request_left_127_0_0_1(browser);
 }
 
 /// The experiments page lists a declared sweep's members that the baseline's run computed (a
@@ -368,6 +501,18 @@ fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
     }
     assert!(page.contains("in baseline"), "the members' state is shown");
     assert!(page.contains(">baseline<"), "the baseline is a row");
+    // The graph draws the sweep, with an edge to the stage that reads its members, and no
+    // member stage as a node of its own.
+    let (_, graph) = ui.get("/");
+    assert!(
+        graph.contains("class=\"node sweep state-up-to-date\" id=\"sweep-grid\""),
+        "{graph}"
+    );
+    assert!(
+        graph.contains("data-from=\"experiments.grid\" data-to=\"summary\""),
+        "{graph}"
+    );
+    assert!(!graph.contains("id=\"node-grid/"), "{graph}");
 }
 
 /// `text` as the pages escape it.
@@ -376,4 +521,125 @@ fn html_escaped(text: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+/// One raw request of `method` `path`: the status, the head's headers (lower-cased names)
+/// and every byte the server sent after the head (it closes the connection after it).
+fn raw(port: u16, method: &str, path: &str) -> (u16, Vec<(String, String)>, Vec<u8>) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(s, "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n").unwrap();
+    let mut out = Vec::new();
+    let _ = s.read_to_end(&mut out);
+    let end = out
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("a response head");
+    let head = String::from_utf8_lossy(&out[..end]).into_owned();
+    let mut lines = head.lines();
+    let status = lines
+        .next()
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let headers = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    (status, headers, out[end + 4..].to_vec())
+}
+
+#[test]
+fn a_head_request_gets_the_get_head_and_no_body() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    let ui = UiServer::start(&ws, &[]);
+    for path in [
+        "/",
+        "/experiments",
+        "/report",
+        "/stages/base",
+        "/ui.js",
+        "/files/results/count/combined.json",
+        "/stages/nosuch",
+        "/files/../../etc/passwd",
+    ] {
+        let (get_status, get_headers, get_body) = raw(ui.port, "GET", path);
+        let (status, headers, body) = raw(ui.port, "HEAD", path);
+        assert_eq!(status, get_status, "{path}");
+        assert!(
+            body.is_empty(),
+            "{path}: HEAD sent {} body bytes",
+            body.len()
+        );
+        assert!(!get_body.is_empty(), "{path}: GET sent no body");
+        assert_eq!(headers, get_headers, "{path}: the same head");
+        let length = headers.iter().find(|(k, _)| k == "content-length");
+        assert_eq!(
+            length.map(|(_, v)| v.clone()),
+            Some(get_body.len().to_string()),
+            "{path}: the GET body's length"
+        );
+    }
+    // The event stream's head, and no stream.
+    let (status, headers, body) = raw(ui.port, "HEAD", "/events");
+    assert_eq!(status, 200);
+    assert!(headers.contains(&("content-type".into(), "text/event-stream".into())));
+    assert!(body.is_empty(), "{}", String::from_utf8_lossy(&body));
+}
+
+/// `/report` is the report the run published with the view's navigation bar put first in
+/// its body; the published file is left as it was.
+#[test]
+fn the_report_page_has_the_navigation_bar_and_the_report_file_does_not() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    // A report as the report kind writes one: a whole document with its own style (the
+    // paper's takes its whole pipeline to make).
+    let file = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><style>body{max-width:50em}</style></head>\n<body>\n<h1 id=\"r\">Report</h1>\n</body></html>\n";
+    ws.write("results/report/report.html", file);
+    let ui = UiServer::start(&ws, &[]);
+    let (status, page) = ui.get("/report");
+    assert_eq!(status, 200);
+    let nav = page.find("<nav class=\"site\">").expect("a navigation bar");
+    assert!(page[..nav].contains("<body"), "the bar is inside the body");
+    for link in ["href=\"/\"", "href=\"/experiments\"", "href=\"/report\""] {
+        assert!(page[nav..].contains(link), "{link}");
+    }
+    // Take the bar (and its style) out again: what is left is the file, byte for byte.
+    let start = page[..nav].rfind("<style>").unwrap();
+    let end = nav + page[nav..].find("</nav>").unwrap() + "</nav>".len();
+    assert_eq!(format!("{}{}", &page[..start], &page[end..]), file);
+    assert!(!file.contains("<nav class=\"site\">"));
+}
+
+/// Another address than loopback needs `--bind` and is warned about; the URL printed is the
+/// address listened on.
+#[test]
+fn binding_another_address_prints_a_warning() {
+    use std::io::{BufRead, BufReader};
+    let ws = basic();
+    let mut child = ws
+        .cmd(&["ui", "--bind", "0.0.0.0", "--port", "0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut url = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut url)
+        .unwrap();
+    let mut warning = String::new();
+    BufReader::new(child.stderr.take().unwrap())
+        .read_line(&mut warning)
+        .unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(url.starts_with("http://0.0.0.0:"), "{url}");
+    assert!(
+        warning.starts_with("warning: listening on 0.0.0.0")
+            && warning.contains("can read this workspace's results"),
+        "{warning}"
+    );
 }

@@ -66,15 +66,65 @@ function makePicks() {
   });
 }
 
-// The graph follows the runs: each event recolours its stage.
+// A static site has no server to diff two experiments: the page embeds every row's
+// overrides and metrics, and the diff of the two picked is drawn here (the same tables as a
+// served diff page: what differs, the second minus the first).
+function staticDiff() {
+  const form = document.getElementById("diff-form");
+  const data = document.getElementById("experiments-data");
+  if (!form || !("static" in form.dataset) || !data) return;
+  const rows = JSON.parse(data.textContent);
+  const byName = {};
+  rows.forEach((r) => { byName[r.name] = r; });
+  form.hidden = false;
+  const cell = (tr, text) => { const td = document.createElement("td"); td.textContent = text; tr.appendChild(td); };
+  const tableOf = (id, heads, lines) => {
+    const t = document.createElement("table");
+    t.id = id;
+    const hr = t.createTHead().insertRow();
+    heads.forEach((h) => { const th = document.createElement("th"); th.textContent = h; hr.appendChild(th); });
+    const body = t.createTBody();
+    lines.forEach((l) => { const tr = body.insertRow(); l.forEach((c) => cell(tr, c)); });
+    return t;
+  };
+  const num = (v) => (v === null || v === undefined ? "" : String(Number(v.toFixed(6))));
+  form.addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    const a = byName[document.getElementById("diff-a").value];
+    const b = byName[document.getElementById("diff-b").value];
+    const out = document.getElementById("diff-result");
+    if (!a || !b || !out) return;
+    const shown = (v) => (v === undefined ? "(not set)" : JSON.stringify(v));
+    const keys = Array.from(new Set(Object.keys(a.params).concat(Object.keys(b.params)))).sort();
+    const overrides = keys
+      .filter((k) => JSON.stringify(a.params[k]) !== JSON.stringify(b.params[k]))
+      .map((k) => [k, shown(a.params[k]), shown(b.params[k])]);
+    const names = Array.from(new Set(Object.keys(a.metrics).concat(Object.keys(b.metrics)))).sort();
+    const value = (r, m) => (r.metrics[m] === undefined ? null : r.metrics[m]);
+    const metrics = names
+      .filter((m) => value(a, m) !== value(b, m))
+      .map((m) => {
+        const x = value(a, m), y = value(b, m);
+        return [m, num(x), num(y), x !== null && y !== null ? num(y - x) : ""];
+      });
+    out.replaceChildren(
+      tableOf("diff-overrides", ["param", a.name, b.name], overrides),
+      tableOf("diff-metrics", ["metric", a.name, b.name, "delta"], metrics),
+    );
+  });
+}
+
+// The graph follows the runs: each event recolours its stage, or the sweep whose member it
+// is (`SWEEP/MEMBER/STAGE`: one node, `sweep-SWEEP`, stands for all of them).
 function followRuns() {
   const counts = {};
   let planned = 0, done = 0;
-  const setState = (stage, state) => {
-    const node = document.getElementById("node-" + stage);
-    if (node) node.setAttribute("class", "node state-" + state);
+  const setState = (key, state) => {
+    const sweep = key.startsWith("sweep:");
+    const node = document.getElementById(sweep ? "sweep-" + key.slice(6) : "node-" + key);
+    if (node) node.setAttribute("class", (sweep ? "node sweep" : "node") + " state-" + state);
     document.querySelectorAll("[data-state-of]").forEach((s) => {
-      if (s.dataset.stateOf === stage) {
+      if (s.dataset.stateOf === key) {
         s.textContent = state;
         s.className = "state state-" + state;
       }
@@ -110,17 +160,18 @@ function followRuns() {
       return;
     }
     if (!e.stage) return;
-    const c = counts[e.stage] || (counts[e.stage] = { planned: 0, done: 0, running: 0, failed: 0 });
+    const key = e.stage.includes("/") ? "sweep:" + e.stage.split("/")[0] : e.stage;
+    const c = counts[key] || (counts[key] = { planned: 0, done: 0, running: 0, failed: 0 });
     switch (e.kind) {
-      case "planned": c.planned++; planned++; setState(e.stage, "queued"); break;
-      case "started": c.running++; setState(e.stage, "running"); break;
-      case "failed": c.failed++; c.done++; done++; setState(e.stage, "failed"); break;
-      case "skipped": c.done++; done++; if (!c.failed) setState(e.stage, "stopped"); break;
+      case "planned": c.planned++; planned++; setState(key, "queued"); break;
+      case "started": c.running++; setState(key, "running"); break;
+      case "failed": c.failed++; c.done++; done++; setState(key, "failed"); break;
+      case "skipped": c.done++; done++; if (!c.failed) setState(key, "stopped"); break;
       default: // finished, cached
         if (e.kind === "finished") c.running--;
         c.done++; done++;
         if (c.failed) break;
-        setState(e.stage, c.done >= c.planned ? "up-to-date" : c.running > 0 ? "running" : "queued");
+        setState(key, c.done >= c.planned ? "up-to-date" : c.running > 0 ? "running" : "queued");
     }
     text("run-progress", done + "/" + planned);
   };
@@ -129,6 +180,7 @@ function followRuns() {
 document.querySelectorAll("table.sortable").forEach(makeSortable);
 document.querySelectorAll("input.filter").forEach(makeFilter);
 makePicks();
+staticDiff();
 if (document.body.dataset.page === "graph" && "live" in document.body.dataset && window.EventSource) {
   followRuns();
 }

@@ -1,4 +1,4 @@
-//! HTML building blocks: escaping, the page frame (navigation, the embedded stylesheet, the
+//! HTML building blocks: escaping (the figures crate's), the page frame (navigation, the embedded stylesheet, the
 //! one script), tables, and links that work both served and as static files.
 
 use std::fmt::Write;
@@ -8,21 +8,9 @@ pub const CSS: &str = include_str!("../assets/ui.css");
 /// The one script (sorting, filtering, live updates, picking experiments), served as `ui.js`.
 pub const JS: &str = include_str!("../assets/ui.js");
 
-/// Escapes text for HTML content and attribute values.
-pub fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
+/// Escapes text for HTML content and attribute values: the report's escaping
+/// (`figures::escape_html`), so that the view and the report it shows agree.
+pub use figures::escape_html as esc;
 
 /// How pages link to each other: served (absolute paths) or as files written by `--static`
 /// (relative paths with `.html`, from a page `depth` folders below the root).
@@ -71,10 +59,13 @@ impl Site {
     }
 }
 
-/// A whole page: `title`, the navigation, `body`. `page` names it for the script
-/// (`data-page`).
-pub fn page(site: Site, page: &str, title: &str, body: &str) -> String {
-    let nav = [
+/// The navigation bar's style: the pages' stylesheet starts with it, and the report (whose
+/// own stylesheet knows nothing of the bar) gets it with the bar.
+pub const NAV_CSS: &str = include_str!("../assets/nav.css");
+
+/// The navigation bar every page starts with.
+pub fn nav(site: Site) -> String {
+    let links = [
         ("", "Graph"),
         ("experiments", "Experiments"),
         ("report", "Report"),
@@ -83,18 +74,39 @@ pub fn page(site: Site, page: &str, title: &str, body: &str) -> String {
     .map(|(p, name)| format!("<a href=\"{}\">{name}</a>", site.page(p)))
     .collect::<Vec<_>>()
     .join(" ");
+    format!("<nav class=\"site\">{links}</nav>")
+}
+
+/// A whole page: `title`, the navigation, `body`. `page` names it for the script
+/// (`data-page`).
+pub fn page(site: Site, page: &str, title: &str, body: &str) -> String {
     let live = if site.is_static() { "" } else { " data-live" };
     format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
          <meta name=\"viewport\" content=\"width=device-width\">\
-         <title>{} · pipeline</title><style>{CSS}</style></head>\
-         <body data-page=\"{}\"{live}><nav>{nav}</nav><main>\n<h1>{}</h1>\n{body}\n</main>\
+         <title>{} · pipeline</title><style>{NAV_CSS}{CSS}</style></head>\
+         <body data-page=\"{}\"{live}>{}<main>\n<h1>{}</h1>\n{body}\n</main>\
          <script src=\"{}\"></script></body></html>\n",
         esc(title),
         esc(page),
+        nav(site),
         esc(title),
         site.asset("ui.js"),
     )
+}
+
+/// A whole HTML document someone else wrote (the report) with the navigation bar put first
+/// in its body; the document is otherwise as it was.
+pub fn with_nav(site: Site, document: &str) -> String {
+    let bar = format!("<style>{NAV_CSS}</style>{}", nav(site));
+    let lower = document.to_ascii_lowercase();
+    let at = lower
+        .find("<body")
+        .and_then(|b| lower[b..].find('>').map(|e| b + e + 1));
+    match at {
+        Some(i) => format!("{}{bar}{}", &document[..i], &document[i..]),
+        None => format!("{bar}{document}"),
+    }
 }
 
 /// A table with a header row; cells are HTML already. `id` and the `sortable` class let the
@@ -140,6 +152,16 @@ mod tests {
             "files/results/a%20b.csv"
         );
         assert_eq!(number(0.5), "0.5");
+        let doc = "<html><head></head><BODY class=\"x\"><h1>R</h1></BODY></html>";
+        let wrapped = with_nav(Site::Served, doc);
+        assert!(
+            wrapped.starts_with("<html><head></head><BODY class=\"x\"><style>"),
+            "{wrapped}"
+        );
+        assert!(
+            wrapped.ends_with("</nav><h1>R</h1></BODY></html>"),
+            "{wrapped}"
+        );
         assert_eq!(number(2.0), "2");
     }
 }

@@ -1,5 +1,6 @@
-//! Just enough HTTP/1.1 for a read-only view: a GET request line and its headers in, one
-//! response (or an event stream) out, the connection closed after it.
+//! Just enough HTTP/1.1 for a read-only view: a GET or HEAD request line and its headers in,
+//! one response (or an event stream) out, the connection closed after it. A HEAD answer is
+//! the GET answer's head without its body.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -91,7 +92,17 @@ impl Response {
     }
 
     /// Writes the response; the connection closes after it.
-    pub fn write_to(&self, mut w: impl Write) -> std::io::Result<()> {
+    pub fn write_to(&self, w: impl Write) -> std::io::Result<()> {
+        self.write(w, true)
+    }
+
+    /// Writes the answer to `method`: a HEAD request gets the same head (its
+    /// Content-Length the body's) and no body.
+    pub fn write_for(&self, method: &str, w: impl Write) -> std::io::Result<()> {
+        self.write(w, method != "HEAD")
+    }
+
+    fn write(&self, mut w: impl Write, with_body: bool) -> std::io::Result<()> {
         write!(
             w,
             "HTTP/1.1 {} {}\r\nContent-Type: {}\r\nContent-Length: {}\r\n{}Connection: close\r\n\r\n",
@@ -101,7 +112,9 @@ impl Response {
             self.body.len(),
             SECURITY_HEADERS,
         )?;
-        w.write_all(&self.body)?;
+        if with_body {
+            w.write_all(&self.body)?;
+        }
         w.flush()
     }
 }
@@ -109,11 +122,23 @@ impl Response {
 /// What every answer says: nothing may be loaded from another origin, and nothing embeds it.
 pub const SECURITY_HEADERS: &str = "Content-Security-Policy: default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; frame-ancestors 'none'\r\nX-Content-Type-Options: nosniff\r\nCache-Control: no-store\r\n";
 
+/// The head of a server-sent event stream.
+const EVENT_STREAM_HEAD: &str = "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\n";
+
 /// Starts a server-sent event stream on `w`.
 pub fn start_event_stream(mut w: impl Write) -> std::io::Result<()> {
     write!(
         w,
-        "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\n{SECURITY_HEADERS}Connection: close\r\n\r\n: pipeline ui events\n\n"
+        "{EVENT_STREAM_HEAD}{SECURITY_HEADERS}Connection: close\r\n\r\n: pipeline ui events\n\n"
+    )?;
+    w.flush()
+}
+
+/// What a HEAD request of the event stream gets: its head, no events.
+pub fn event_stream_head(mut w: impl Write) -> std::io::Result<()> {
+    write!(
+        w,
+        "{EVENT_STREAM_HEAD}{SECURITY_HEADERS}Connection: close\r\n\r\n"
     )?;
     w.flush()
 }
@@ -132,6 +157,20 @@ fn reason(status: u16) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_head_answer_is_the_get_head_without_the_body() {
+        let r = Response::html("<p>hello</p>".into());
+        let (mut get, mut head) = (Vec::new(), Vec::new());
+        r.write_for("GET", &mut get).unwrap();
+        r.write_for("HEAD", &mut head).unwrap();
+        let get = String::from_utf8(get).unwrap();
+        let head = String::from_utf8(head).unwrap();
+        assert!(get.ends_with("\r\n\r\n<p>hello</p>"), "{get}");
+        assert!(head.ends_with("\r\n\r\n"), "{head}");
+        assert_eq!(get.strip_suffix("<p>hello</p>"), Some(head.as_str()));
+        assert!(head.contains("Content-Length: 12\r\n"), "{head}");
+    }
 
     #[test]
     fn a_query_decodes_plus_and_percent() {

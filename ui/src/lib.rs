@@ -14,6 +14,7 @@ pub mod live;
 pub mod pages;
 pub mod paths;
 pub mod server;
+pub mod snapshot;
 pub mod state;
 pub mod static_site;
 

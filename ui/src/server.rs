@@ -1,9 +1,9 @@
 //! The server: a blocking listener with a thread per connection (at most
-//! [`MAX_CONNECTIONS`] at once), each answering one GET and closing, or holding an event
-//! stream open. Read-only: nothing a request says writes anything.
+//! [`MAX_CONNECTIONS`] at once), each answering one GET or HEAD and closing, or holding an
+//! event stream open. Read-only: nothing a request says writes anything.
 
 use crate::html::{JS, Site};
-use crate::http::{Request, Response, read_request, start_event_stream};
+use crate::http::{Request, Response, event_stream_head, read_request, start_event_stream};
 use crate::pages;
 use crate::paths::{PathRefusal, percent_decode, resolve_under, safe_segments};
 use crate::state::{Ctx, UiError};
@@ -45,7 +45,11 @@ fn connection(ctx: &Ctx, stream: TcpStream) {
         }
         return;
     }
-    let _ = respond(ctx, &req).write_to(&stream);
+    if req.path == "/events" && req.method == "HEAD" {
+        let _ = event_stream_head(&stream);
+        return;
+    }
+    let _ = respond(ctx, &req).write_for(&req.method, &stream);
 }
 
 /// The answer to a request other than the event stream.

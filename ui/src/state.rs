@@ -1,20 +1,25 @@
-//! What the pages show of a workspace: the plan and `status --why` of its stages, and what
-//! the newest run's event log says (live while it goes).
+//! What the pages show of a workspace: the plan and `status --why` of its stages (kept
+//! between requests, [`crate::snapshot`]), and what the newest run's event log says (live
+//! while it goes).
 
+use crate::snapshot::{FileId, Kept, Snapshot, StampedCache, file_id};
 use engine::Registry;
-use engine::ops::status::StatusReport;
-use engine::plan::{Plan, PlanOptions};
+use engine::plan::PlanOptions;
 use engine::record::event_log::{LogLine, RunLiveness, list_logs, liveness, read_log};
 use engine::store::workspace::Workspace;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 
-/// What every page is rendered from: the workspace (the baseline's view), the kinds, and
-/// the plan options of the command line.
+/// What every page is rendered from: the workspace (the baseline's view), the kinds, the
+/// plan options of the command line, and what is kept between requests (the plan and status
+/// while nothing they read changed, the newest run's summary while its log did not grow).
 pub struct Ctx<'r> {
     pub ws: Workspace,
     pub reg: &'r Registry,
     pub options: PlanOptions,
+    snapshots: StampedCache<Snapshot<'r>>,
+    newest_run: Mutex<Option<(PathBuf, Option<FileId>, Arc<RunSummary>)>>,
 }
 
 /// Why a page could not be rendered.
@@ -29,21 +34,34 @@ pub enum UiError {
 }
 
 impl<'r> Ctx<'r> {
-    /// The baseline's plan.
-    pub fn plan(&self) -> Result<Plan<'r>, UiError> {
-        Ok(engine::plan::load(
-            &self.ws.pipeline_file,
-            self.reg,
-            &[],
-            self.options,
-        )?)
+    pub fn new(ws: Workspace, reg: &'r Registry, options: PlanOptions) -> Ctx<'r> {
+        Ctx {
+            ws,
+            reg,
+            options,
+            snapshots: StampedCache::default(),
+            newest_run: Mutex::new(None),
+        }
     }
 
-    /// The plan and what a run would do with each stage, and why.
-    pub fn status(&self) -> Result<(Plan<'r>, StatusReport), UiError> {
-        let plan = self.plan()?;
-        let report = engine::ops::status::status(&self.ws, &plan, &[], &[])?;
-        Ok((plan, report))
+    /// The baseline's plan and what a run would do with each stage, and why: planned again
+    /// only when something they read changed (see [`crate::snapshot`]).
+    pub fn snapshot(&self) -> Result<Arc<Kept<Snapshot<'r>>>, UiError> {
+        let own = [
+            self.ws.pipeline_file.clone(),
+            self.ws.lock_file.clone(),
+            self.ws.record_file.clone(),
+        ];
+        let newest = self
+            .latest_run_with_log()
+            .map(|(log, run)| (log, run.liveness == RunLiveness::Running));
+        self.snapshots.get(&own, newest, || {
+            let plan = engine::plan::load(&self.ws.pipeline_file, self.reg, &[], self.options)?;
+            let status = engine::ops::status::status(&self.ws, &plan, &[], &[])?;
+            let snapshot = Snapshot { plan, status };
+            let inputs = snapshot.inputs();
+            Ok((snapshot, inputs))
+        })
     }
 
     /// The folder of the run event logs.
@@ -54,9 +72,26 @@ impl<'r> Ctx<'r> {
     }
 
     /// The newest run's log, summarised.
-    pub fn latest_run(&self) -> Option<RunSummary> {
+    pub fn latest_run(&self) -> Option<Arc<RunSummary>> {
+        self.latest_run_with_log().map(|(_, run)| run)
+    }
+
+    /// The newest run's log and its summary, read again only when the log changed.
+    fn latest_run_with_log(&self) -> Option<(PathBuf, Arc<RunSummary>)> {
         let path = list_logs(&self.events_dir()).pop()?;
-        Some(RunSummary::of(&read_log(&path)))
+        let id = file_id(&path);
+        let mut kept = self.newest_run.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((p, i, run)) = kept.as_ref()
+            && *p == path
+            && *i == id
+            && run.liveness != RunLiveness::Running
+        {
+            return Some((path, Arc::clone(run)));
+        }
+        // A log that goes on is read again each time (its run's process may have died).
+        let run = Arc::new(RunSummary::of(&read_log(&path)));
+        *kept = Some((path.clone(), id, Arc::clone(&run)));
+        Some((path, run))
     }
 }
 

@@ -1,7 +1,8 @@
 //! `pipeline ui --static DIR`: the same pages written as files (links relative, no server),
 //! with the published results they show copied under `files/`. Every file is written
-//! atomically; a page a static site cannot answer (a diff of two chosen experiments) is
-//! left out and the experiments page says so.
+//! atomically. What a server would answer on demand is written ahead or left to the script:
+//! each metric's plot, each experiment's diff against the baseline (`diff/NAME.html`), and
+//! the experiments' overrides and metrics embedded for the script to diff any two.
 
 use crate::html::{JS, Site};
 use crate::pages;
@@ -40,26 +41,41 @@ pub fn write_static(ctx: &Ctx, dir: &Path) -> Result<StaticReport, UiError> {
         true,
     )?;
     let rows = pages::experiments::rows(ctx, &[])?;
+    // Every metric the baseline recorded, for the diffs (the table shows the chosen ones).
+    let every = pages::experiments::all_metrics(ctx);
+    let all = if every.is_empty() {
+        rows.clone()
+    } else {
+        pages::experiments::rows(ctx, &every)?
+    };
     put(
         "experiments.html",
-        pages::experiments::render(ctx, top, &[])?.as_bytes(),
+        pages::experiments::render_rows(top, &rows, Some(&all)).as_bytes(),
         true,
     )?;
     for m in &rows.metrics {
         let name = format!("{}.html", pages::experiments::static_plot_page(m));
         put(
             &name,
-            pages::experiments::render_plot(ctx, top, m)?.as_bytes(),
+            pages::experiments::plot_of(top, &rows, m).as_bytes(),
             true,
         )?;
+    }
+    if let Some(baseline) = all.rows.iter().find(|r| r.name == "baseline") {
+        let down = Site::Static { depth: 1 };
+        for r in all.rows.iter().filter(|r| r.name != "baseline") {
+            let name = format!("{}.html", pages::compare::static_diff_page(&r.name));
+            let html = pages::compare::render_row_diff(down, baseline, r);
+            put(&name, html.as_bytes(), true)?;
+        }
     }
     put(
         "report.html",
         pages::report::render(ctx, top)?.as_bytes(),
         true,
     )?;
-    let plan = ctx.plan()?;
-    for st in plan.stages.iter().filter(|s| s.group.is_none()) {
+    let snap = ctx.snapshot()?;
+    for st in snap.plan.stages.iter().filter(|s| s.group.is_none()) {
         if let Some(html) = pages::stage::render(ctx, top, &st.name)? {
             put(&format!("stages/{}.html", st.name), html.as_bytes(), true)?;
         }

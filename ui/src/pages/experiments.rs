@@ -3,6 +3,7 @@
 //! compared (`/experiments/diff?a=&b=`, what `exp diff` reports) and one metric across them
 //! (`/experiments/plot?metric=`, drawn as bars).
 
+use super::compare;
 use crate::html::{Site, esc, number, page, table};
 use crate::state::{Ctx, UiError};
 use engine::ops::exp::rows::{Row, Rows};
@@ -38,19 +39,28 @@ pub fn all_metrics(ctx: &Ctx) -> Vec<String> {
 
 /// The experiments page.
 pub fn render(ctx: &Ctx, site: Site, asked: &[String]) -> Result<String, UiError> {
-    let rows = rows(ctx, asked)?;
+    Ok(render_rows(site, &rows(ctx, asked)?, None))
+}
+
+/// The experiments page of `rows`; a static site's also carries `compare` (every row with
+/// every metric, for the script's diff and the links to each one's diff page).
+pub fn render_rows(site: Site, rows: &Rows, compare: Option<&Rows>) -> String {
     let mut headers: Vec<String> = ["pick", "experiment", "sweep", "state", "overrides"]
         .map(String::from)
         .to_vec();
     headers.extend(rows.metrics.iter().map(|m| esc(m)));
-    let cells: Vec<Vec<String>> = rows.rows.iter().map(|r| row_cells(r, &rows)).collect();
+    let cells: Vec<Vec<String>> = rows.rows.iter().map(|r| row_cells(r, rows)).collect();
     let mut body = String::from(
         "<p><input class=\"filter\" data-table=\"experiments\" placeholder=\"filter rows\" hidden> \
          Click a column's header to sort by it.</p>\n",
     );
     body.push_str(&table("experiments", &headers, &cells));
-    body.push_str(&forms(site, &rows));
-    Ok(page(site, "experiments", "Experiments", &body))
+    body.push_str(&forms(site, rows));
+    if let Some(all) = compare {
+        body.push_str(&compare::static_compare_section(site, all));
+        body.push_str(&compare::embedded_rows(all));
+    }
+    page(site, "experiments", "Experiments", &body)
 }
 
 /// One row's cells.
@@ -93,7 +103,7 @@ fn forms(site: Site, rows: &Rows) -> String {
                 esc(m)
             );
         }
-        s.push_str("</ul><p>Diffs of two experiments need the server: <code>pipeline ui</code> or <code>pipeline exp diff A B</code>.</p>");
+        s.push_str("</ul>");
         return s;
     }
     let options: String = rows
@@ -111,7 +121,7 @@ fn forms(site: Site, rows: &Rows) -> String {
          <select name=\"a\" id=\"diff-a\">{options}</select> \
          <select name=\"b\" id=\"diff-b\">{options}</select> <button id=\"diff-go\">diff</button></form>\
          <h2>Plot one metric</h2><form id=\"plot-form\" action=\"/experiments/plot\" method=\"get\">\
-         <select name=\"metric\" id=\"plot-metric\">{metrics}</select> <button>plot</button></form>\n"
+         <select name=\"metric\" id=\"plot-metric\">{metrics}</select> <button id=\"plot-go\">plot</button></form>\n"
     )
 }
 
@@ -183,7 +193,11 @@ pub fn render_diff(ctx: &Ctx, site: Site, a: &str, b: &str) -> Result<String, Ui
 
 /// One metric across the experiments, as bars (grouped by sweep: the rows' order) and a table.
 pub fn render_plot(ctx: &Ctx, site: Site, metric: &str) -> Result<String, UiError> {
-    let rows = rows(ctx, &[metric.to_string()])?;
+    Ok(plot_of(site, &rows(ctx, &[metric.to_string()])?, metric))
+}
+
+/// The plot page of `metric` (one of the columns of `rows`).
+pub fn plot_of(site: Site, rows: &Rows, metric: &str) -> String {
     let values: Vec<(String, Option<f64>)> = rows
         .rows
         .iter()
@@ -199,7 +213,7 @@ pub fn render_plot(ctx: &Ctx, site: Site, metric: &str) -> Result<String, UiErro
         &["experiment".into(), esc(metric)],
         &cells,
     ));
-    Ok(page(site, "plot", metric, &body))
+    page(site, "plot", metric, &body)
 }
 
 /// A horizontal bar per experiment, scaled to the largest magnitude.

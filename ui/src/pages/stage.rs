@@ -25,12 +25,12 @@ pub fn render(ctx: &Ctx, site: Site, name: &str) -> Result<Option<String>, UiErr
         Site::Static { .. } => Site::Static { depth: 1 },
         served => served,
     };
-    let plan = ctx.plan()?;
+    let snap = ctx.snapshot()?;
+    let (plan, status) = (&snap.plan, &snap.status);
     let Some(si) = plan.stage_index(name) else {
         return Ok(None);
     };
     let st = &plan.stages[si];
-    let status = engine::ops::status::status(&ctx.ws, &plan, &[name.to_string()], &[])?;
     let record = engine::record::run_record::read_record(&ctx.ws).ok();
     let recorded: Vec<&RecordInstance> = record
         .iter()
@@ -50,8 +50,8 @@ pub fn render(ctx: &Ctx, site: Site, name: &str) -> Result<Option<String>, UiErr
         }
     }
     body.push_str(".</p>\n");
-    body.push_str(&params_and_inputs(&plan, si));
-    body.push_str(&outputs(ctx, site, &plan, si));
+    body.push_str(&params_and_inputs(plan, si));
+    body.push_str(&outputs(ctx, site, plan, si));
     body.push_str(&recorded_section(&recorded, st.is_matrix()));
     let title = format!("Stage {}", st.name);
     Ok(Some(page(site, "stage", &title, &body)))
@@ -217,4 +217,48 @@ fn recorded_section(recorded: &[&RecordInstance], matrix: bool) -> String {
         let _ = write!(s, "<h3>Log</h3><pre>{}</pre>", esc(&tail.join("\n")));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_kind_of_file_is_shown_by_its_type() {
+        let dir = tempfile::tempdir().unwrap();
+        let put = |name: &str, bytes: &[u8]| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            show_file(Site::Served, &p, &format!("results/s/{name}"))
+        };
+        let csv = put("t.csv", b"a,b\n1,<2>\n");
+        assert!(
+            csv.contains("<table id=\"csv\"") && csv.contains("<td>&lt;2&gt;</td>"),
+            "{csv}"
+        );
+        for img in ["f.svg", "f.png"] {
+            let html = put(img, b"x");
+            assert!(
+                html.contains(&format!("<img src=\"/files/results/s/{img}\"")),
+                "{html}"
+            );
+        }
+        let md = put("n.md", b"# Title\n\n*x*\n");
+        assert!(
+            md.contains("<div class=\"markdown\">") && md.contains("<em>x</em>"),
+            "{md}"
+        );
+        let text = put("l.txt", b"a < b");
+        assert!(text.contains("<pre>a &lt; b</pre>"), "{text}");
+        let binary = put("b.bin", &[0, 1, 2]);
+        assert!(
+            binary.starts_with("<p><a href=\"/files/results/s/b.bin\" download>"),
+            "{binary}"
+        );
+        let big = put("big.csv", &vec![b'a'; INLINE_LIMIT as usize + 1]);
+        assert!(
+            big.starts_with("<p><a ") && !big.contains("<table"),
+            "large: a download only"
+        );
+    }
 }
