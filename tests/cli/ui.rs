@@ -643,3 +643,22 @@ fn binding_another_address_prints_a_warning() {
         "{warning}"
     );
 }
+
+/// The graph page keeps its plan between requests, and plans again when what it read
+/// changed: a run ended (lock and record rewritten), the pipeline file edited.
+#[test]
+fn the_graph_follows_runs_and_edits_across_reloads() {
+    let ws = basic();
+    let ui = UiServer::start(&ws, &[]);
+    let node = |state: &str| format!("class=\"node state-{state}\" id=\"node-base\"");
+    let (_, before) = ui.get("/");
+    assert!(before.contains(&node("stale")), "{before}");
+    assert_eq!(ui.get("/").1, before, "nothing changed: the same page");
+    ws.ok(&["run", "-j", "2"]);
+    let (_, after) = ui.get("/");
+    assert!(after.contains(&node("up-to-date")), "{after}");
+    let edited = ws.read("pipeline.yaml").replace("scale: 2}", "scale: 3}");
+    ws.write("pipeline.yaml", &edited);
+    let (_, graph) = ui.get("/");
+    assert!(graph.contains(&node("stale")), "{graph}");
+}

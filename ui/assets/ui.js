@@ -101,15 +101,18 @@ function staticDiff() {
       .map((k) => [k, shown(a.params[k]), shown(b.params[k])]);
     const names = Array.from(new Set(Object.keys(a.metrics).concat(Object.keys(b.metrics)))).sort();
     const value = (r, m) => (r.metrics[m] === undefined ? null : r.metrics[m]);
-    const metrics = names
+    // A metric only one of them recorded is counted, not listed (as on the diff pages).
+    const both = names.filter((m) => value(a, m) !== null && value(b, m) !== null);
+    const onlyOne = names.filter((m) => (value(a, m) === null) !== (value(b, m) === null)).length;
+    const metrics = both
       .filter((m) => value(a, m) !== value(b, m))
-      .map((m) => {
-        const x = value(a, m), y = value(b, m);
-        return [m, num(x), num(y), x !== null && y !== null ? num(y - x) : ""];
-      });
+      .map((m) => [m, num(value(a, m)), num(value(b, m)), num(value(b, m) - value(a, m))]);
+    const note = document.createElement("p");
+    note.textContent = onlyOne > 0 ? onlyOne + " metrics are recorded by only one of them." : "";
     out.replaceChildren(
       tableOf("diff-overrides", ["param", a.name, b.name], overrides),
       tableOf("diff-metrics", ["metric", a.name, b.name, "delta"], metrics),
+      note,
     );
   });
 }

@@ -19,8 +19,11 @@ pub struct Ctx<'r> {
     pub reg: &'r Registry,
     pub options: PlanOptions,
     snapshots: StampedCache<Snapshot<'r>>,
-    newest_run: Mutex<Option<(PathBuf, Option<FileId>, Arc<RunSummary>)>>,
+    newest_run: Mutex<Option<ReadLog>>,
 }
+
+/// A run event log as last read: its path, its stat identity then, and its summary.
+type ReadLog = (PathBuf, Option<FileId>, Arc<RunSummary>);
 
 /// Why a page could not be rendered.
 #[derive(Debug, thiserror::Error)]

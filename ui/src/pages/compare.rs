@@ -79,14 +79,17 @@ pub fn render_row_diff(site: Site, a: &Row, b: &Row) -> String {
         .collect();
     let names: BTreeSet<&String> = a.metrics.keys().chain(b.metrics.keys()).collect();
     let value = |r: &Row, m: &String| r.metrics.get(m).copied().flatten();
+    // A metric only one of them recorded (a sweep member records those its sweep names)
+    // is counted, not listed.
+    let only_one = names
+        .iter()
+        .filter(|m| value(a, m).is_some() != value(b, m).is_some())
+        .count();
     let metrics: Vec<Vec<String>> = names
         .into_iter()
-        .filter(|m| value(a, m) != value(b, m))
-        .map(|m| {
-            let (x, y) = (value(a, m), value(b, m));
-            let delta = x.zip(y).map(|(x, y)| number(y - x)).unwrap_or_default();
-            let opt = |v: Option<f64>| v.map(number).unwrap_or_default();
-            vec![esc(m), opt(x), opt(y), delta]
+        .filter_map(|m| match (value(a, m), value(b, m)) {
+            (Some(x), Some(y)) if x != y => Some(vec![esc(m), number(x), number(y), number(y - x)]),
+            _ => None,
         })
         .collect();
     let mut body = String::from("<h2>Overrides</h2>");
@@ -101,6 +104,12 @@ pub fn render_row_diff(site: Site, a: &Row, b: &Row) -> String {
         &["metric".into(), esc(&a.name), esc(&b.name), "delta".into()],
         &metrics,
     ));
+    if only_one > 0 {
+        let _ = write!(
+            body,
+            "<p id=\"diff-only-one\">{only_one} metrics are recorded by only one of them.</p>"
+        );
+    }
     body.push_str(
         "<p>Written by <code>pipeline ui --static</code>: the overrides and metrics the runs \
          recorded. <code>pipeline exp diff</code> also compares stage params and outputs.</p>",
@@ -130,7 +139,7 @@ mod tests {
 
     #[test]
     fn a_row_diff_shows_the_changed_param_and_metric_only() {
-        let a = row("baseline", &[], &[("s.x", 1.0), ("s.y", 2.0)]);
+        let a = row("baseline", &[], &[("s.x", 1.0), ("s.y", 2.0), ("s.z", 3.0)]);
         let b = row(
             "seed=11",
             &[("seed", 11.into())],

@@ -101,6 +101,9 @@ fn outputs(ctx: &Ctx, site: Site, plan: &Plan, si: usize) -> String {
                 .to_string_lossy()
                 .into_owned();
             s.push_str(&show_file(site, &path, &rel));
+        } else if o.name == engine::METRICS_OUTPUT.name {
+            // Published only by a stage that records metrics.
+            s.push_str("<p>No <code>metrics.json</code>: a stage that records no metrics publishes none.</p>");
         } else {
             s.push_str("<p>Not published yet: run the pipeline.</p>");
         }
