@@ -92,7 +92,7 @@ impl Stamp {
 }
 
 /// Every entry under `dir`, directories included, sorted (links not followed).
-fn entries_under(dir: &Path) -> Vec<PathBuf> {
+pub(crate) fn entries_under(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut todo = vec![dir.to_path_buf()];
     while let Some(d) = todo.pop() {
