@@ -11,7 +11,7 @@
 //! 0x3fd62e42 (fdlibm reduces with k = 0 there, this kernel with k = ±1) and |x| ≤ 2^-28
 //! (fdlibm returns 1 + x); there the two differ by at most one unit in the last place. The
 //! tests check both: bit equality outside the bands, one ulp inside. The sampler always uses
-//! this kernel, so its results are the same on every platform all the same. Arguments with |x| beyond
+//! this kernel, so its results are the same on every platform. Arguments with |x| beyond
 //! [`FAST_EXP_LIMIT`] (where 2^k would leave the normal range) go to `libm::exp` itself.
 
 /// Largest |x| the branch-free kernel handles.

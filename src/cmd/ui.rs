@@ -2,7 +2,9 @@
 //! workspace (the `ui` crate): served on 127.0.0.1 until Ctrl-C, or written as files.
 
 use crate::Global;
-use crate::error::{CliError, CmdResult, Outcome};
+#[cfg(feature = "ui")]
+use crate::error::Outcome;
+use crate::error::{CliError, CmdResult};
 use engine::Registry;
 use std::net::IpAddr;
 use std::path::PathBuf;
