@@ -1,11 +1,63 @@
-//! The scanner's bounds-checked building blocks: a cursor over one record's fields whose
-//! every error names the record kind, its offset and the field; reading one record's opcode
-//! and length; checking a CRC-32 as MCAP defines it (zero means none was computed).
+//! The scanner's bounds-checked building blocks: the field reader ([`Fields`]) that a record
+//! body read from memory ([`Body`]) and one read from a file (`source::Streamed`) share, every
+//! error naming the record kind, its offset and the field; reading one record's opcode and
+//! length; checking a CRC-32 as MCAP defines it (zero means none was computed).
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use super::RECORD_PREFIX;
 use crate::error::{ArchiveError, RecordKind};
+
+/// The fields MCAP record bodies are made of (little-endian integers, strings with a u32
+/// length), read the same way whether the body lies in memory or streams from a file: the
+/// two differ only in how they take the next bytes.
+pub(super) trait Fields {
+    /// The next `n` bytes of the body; fewer left is an error naming `field`.
+    fn next_bytes(&mut self, n: u64, field: &str) -> Result<Cow<'_, [u8]>, ArchiveError>;
+
+    /// The record kind and the record's offset, which every error names.
+    fn record(&self) -> (RecordKind, u64);
+
+    /// The next `N` bytes as an array.
+    fn array<const N: usize>(&mut self, field: &str) -> Result<[u8; N], ArchiveError> {
+        let b = self.next_bytes(N as u64, field)?;
+        let mut a = [0u8; N];
+        // `next_bytes` returned exactly N bytes.
+        a.copy_from_slice(&b);
+        Ok(a)
+    }
+
+    fn u8(&mut self, field: &str) -> Result<u8, ArchiveError> {
+        Ok(self.array::<1>(field)?[0])
+    }
+
+    fn u16(&mut self, field: &str) -> Result<u16, ArchiveError> {
+        self.array(field).map(u16::from_le_bytes)
+    }
+
+    fn u32(&mut self, field: &str) -> Result<u32, ArchiveError> {
+        self.array(field).map(u32::from_le_bytes)
+    }
+
+    fn u64(&mut self, field: &str) -> Result<u64, ArchiveError> {
+        self.array(field).map(u64::from_le_bytes)
+    }
+
+    /// A u32 length and that many bytes of UTF-8.
+    fn string(&mut self, field: &str) -> Result<String, ArchiveError> {
+        let len = self.u32(field)?;
+        let bytes = self.next_bytes(u64::from(len), field)?.into_owned();
+        String::from_utf8(bytes).map_err(|e| {
+            let (kind, offset) = self.record();
+            corrupt(
+                kind,
+                offset,
+                format!("field '{field}' is not valid UTF-8 ({e})"),
+            )
+        })
+    }
+}
 
 /// A bounds-checked cursor over one record's body; every error names the record and offset.
 pub(super) struct Body<'a> {
@@ -14,6 +66,16 @@ pub(super) struct Body<'a> {
     kind: RecordKind,
     /// Absolute offset of the record (its opcode byte).
     offset: u64,
+}
+
+impl Fields for Body<'_> {
+    fn next_bytes(&mut self, n: u64, field: &str) -> Result<Cow<'_, [u8]>, ArchiveError> {
+        self.take(n, field).map(Cow::Borrowed)
+    }
+
+    fn record(&self) -> (RecordKind, u64) {
+        (self.kind, self.offset)
+    }
 }
 
 impl<'a> Body<'a> {
@@ -50,34 +112,6 @@ impl<'a> Body<'a> {
         let start = self.pos;
         self.pos += n as usize;
         Ok(&self.data[start..self.pos])
-    }
-
-    pub(super) fn u8(&mut self, field: &str) -> Result<u8, ArchiveError> {
-        Ok(self.take(1, field)?[0])
-    }
-
-    pub(super) fn u16(&mut self, field: &str) -> Result<u16, ArchiveError> {
-        let b = self.take(2, field)?;
-        Ok(u16::from_le_bytes([b[0], b[1]]))
-    }
-
-    pub(super) fn u32(&mut self, field: &str) -> Result<u32, ArchiveError> {
-        let b = self.take(4, field)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
-
-    pub(super) fn u64(&mut self, field: &str) -> Result<u64, ArchiveError> {
-        let b = self.take(8, field)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(b);
-        Ok(u64::from_le_bytes(a))
-    }
-
-    pub(super) fn string(&mut self, field: &str) -> Result<String, ArchiveError> {
-        let len = self.u32(field)?;
-        let bytes = self.take(u64::from(len), field)?;
-        String::from_utf8(bytes.to_vec())
-            .map_err(|e| self.corrupt(format!("field '{field}' is not valid UTF-8 ({e})")))
     }
 
     pub(super) fn bytes_u32(&mut self, field: &str) -> Result<&'a [u8], ArchiveError> {

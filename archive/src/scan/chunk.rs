@@ -13,7 +13,7 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::io::Read;
 
-use super::body::check_crc;
+use super::body::{Fields, check_crc};
 use super::records::Keep;
 use super::{Body, ChunkRec, RECORD_PREFIX, Scanner, corrupt, record_at};
 use crate::error::{ArchiveError, RecordKind};

@@ -29,7 +29,7 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use crate::error::{ArchiveError, RecordKind};
-use body::{Body, check_crc_value, corrupt, hex_preview, record_at};
+use body::{Body, Fields, check_crc_value, corrupt, hex_preview, record_at};
 use records::Keep;
 use source::{FileSource, Source, prefix_bytes};
 use summary::{PendingIndexes, statistics};

@@ -5,7 +5,7 @@
 
 use std::borrow::Cow;
 
-use super::body::{check_crc, check_crc_value};
+use super::body::{Fields, check_crc, check_crc_value};
 use super::source::{FileSource, Streamed};
 use super::{
     AttachmentRec, Body, ChannelRec, MessageRec, MetadataRec, RECORD_PREFIX, Scanner, SchemaRec,

@@ -13,7 +13,7 @@ use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 
 use super::RECORD_PREFIX;
-use super::body::{prefix_at, short_field};
+use super::body::{Fields, prefix_at, short_field};
 use crate::error::{ArchiveError, RecordKind};
 
 /// How many bytes of an attachment's data pass through the hashes at a time.
@@ -147,6 +147,16 @@ pub(super) struct Streamed<'s> {
     len: u64,
 }
 
+impl Fields for Streamed<'_> {
+    fn next_bytes(&mut self, n: u64, field: &str) -> Result<Cow<'_, [u8]>, ArchiveError> {
+        self.take(n, field).map(Cow::Owned)
+    }
+
+    fn record(&self) -> (RecordKind, u64) {
+        (self.kind, self.offset)
+    }
+}
+
 impl<'s> Streamed<'s> {
     /// The body of the record at `offset` whose body is `len` bytes long.
     pub(super) fn new(
@@ -207,28 +217,6 @@ impl<'s> Streamed<'s> {
         let mut out = Vec::new();
         self.pass(n, field, &mut |p| out.extend_from_slice(p))?;
         Ok(out)
-    }
-
-    pub(super) fn u32(&mut self, field: &str) -> Result<u32, ArchiveError> {
-        let b = self.take(4, field)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
-
-    pub(super) fn u64(&mut self, field: &str) -> Result<u64, ArchiveError> {
-        let b = self.take(8, field)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(&b);
-        Ok(u64::from_le_bytes(a))
-    }
-
-    pub(super) fn string(&mut self, field: &str) -> Result<String, ArchiveError> {
-        let len = self.u32(field)?;
-        let bytes = self.take(u64::from(len), field)?;
-        String::from_utf8(bytes).map_err(|e| ArchiveError::Corrupt {
-            record: self.kind,
-            offset: self.offset,
-            reason: format!("field '{field}' is not valid UTF-8 ({e})"),
-        })
     }
 
     /// A u64 length and that many bytes, streamed through blake3: returns their hash.

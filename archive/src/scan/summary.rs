@@ -11,7 +11,7 @@
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 
-use super::body::check_crc_value;
+use super::body::{Fields, check_crc_value};
 use super::source::prefix_bytes;
 use super::{Body, Scanner, StatisticsRec, corrupt};
 use crate::error::{ArchiveError, RecordKind};
