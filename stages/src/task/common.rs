@@ -34,6 +34,17 @@ pub(crate) fn default_steps() -> usize {
 pub(crate) fn default_tie_tol() -> f64 {
     DEFAULT_TIE_TOL
 }
+/// The demonstration a stage learns from unless told (Demo1, the error-free one).
+pub(crate) fn default_demonstration() -> String {
+    "Demo1".into()
+}
+
+/// The inputs of the stages that learn from one demonstration of the table and score what
+/// they learn against its optimal sets (`experimentation_run`, `undemonstrated`,
+/// `held_out`).
+pub(crate) const DEMONSTRATION_INPUTS: [InputSpec; 3] = LearningInputs::specs(
+    "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
+);
 
 /// The BIRL settings of docs/modelling.md §5, as every learning stage records them in its outputs.
 /// The params a user writes for them are declared once, by [`birl_params!`].
@@ -180,6 +191,16 @@ impl LearningInputs {
     /// The MDP the learner plans in: the model with the settings' discount.
     pub(crate) fn mdp(&self, settings: &BirlSettings) -> Result<Mdp, StageError> {
         mdp_of(&self.tensor, settings.gamma)
+    }
+
+    /// The (state, action) pairs of the demonstration named by the param `demonstration`.
+    pub(crate) fn demonstration_pairs(
+        &self,
+        demonstration: &str,
+    ) -> Result<Vec<(usize, usize)>, StageError> {
+        self.demos
+            .pairs(demonstration)
+            .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))
     }
 }
 

@@ -29,7 +29,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{TransitionTensor, goal_state, perturb_model, true_world};
 
-use super::common::{BirlSettings, LearningInputs, birl_params, learn_shared, mdp_of};
+use super::common::{
+    BirlSettings, DEMONSTRATION_INPUTS, LearningInputs, birl_params, default_demonstration,
+    learn_shared, mdp_of,
+};
 use crate::interval::{mean_sd, t_interval, wilson};
 use crate::outputs::{figure_outputs, joined, output_figure, output_tables, table_outputs};
 
@@ -55,26 +58,24 @@ birl_params! {
         #[serde(default = "default_strength")]
         pub prior_strength: f64,
         /// The demonstration the reward is learned from (default Demo1).
-        #[serde(default = "default_column")]
+        #[serde(default = "default_demonstration")]
         pub demonstration: String,
         ..BirlSettings,
     }
 }
 
-fn default_episodes() -> usize {
+// The defaults `experimentation_network_run` shares.
+pub(super) fn default_episodes() -> usize {
     200
 }
-fn default_max_steps() -> usize {
+pub(super) fn default_max_steps() -> usize {
     10
 }
-fn default_epsilon() -> f64 {
+pub(super) fn default_epsilon() -> f64 {
     0.1
 }
 fn default_strength() -> f64 {
     5.0
-}
-fn default_column() -> String {
-    "Demo1".into()
 }
 
 /// One run: the scores after every episode (index 0: the BIRL policy, before acting).
@@ -105,9 +106,7 @@ impl Stage for ExperimentationRun {
     const NAME: &'static str = "experimentation_run";
     const VERSION: u32 = 1;
     const DOC: &'static str = "one run of experimentation: BIRL on a deliberately inaccurate model, then acting in the simulated world and replanning";
-    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
-        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-    );
+    const INPUTS: &'static [InputSpec] = &DEMONSTRATION_INPUTS;
     const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished(
         "result",
         "run.json",
@@ -186,10 +185,7 @@ pub(super) fn act_and_score<L: ModelLearner>(
     learner: impl FnOnce(&Mdp) -> Result<L, StageError>,
 ) -> Result<(RunResult, L), StageError> {
     let task = &inputs.task;
-    let pairs = inputs
-        .demos
-        .pairs(acting.demonstration)
-        .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
+    let pairs = inputs.demonstration_pairs(acting.demonstration)?;
     let truth = inputs.demos.optimal_sets();
     let scored: Vec<usize> = (0..task.num_states())
         .filter(|&x| truth.sets[x].is_some())

@@ -24,8 +24,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskmodel::{EffectLearner, Projection, RelearnConfig, RelearnStats};
 
-use super::common::{LearningInputs, birl_params, mdp_of, read_network};
-use super::experimentation::{Acting, RunResult, act_and_score, stream};
+use super::common::{LearningInputs, birl_params, default_demonstration, mdp_of, read_network};
+use super::experimentation::{
+    Acting, RunResult, act_and_score, default_episodes, default_epsilon, default_max_steps, stream,
+};
 use crate::affordance::common::read_trials;
 use crate::effects::{LearningNetwork, NetworkTrials};
 
@@ -56,21 +58,12 @@ birl_params! {
         #[serde(default = "default_projection")]
         pub projection: Projection,
         /// The demonstration the reward is learned from (default Demo1).
-        #[serde(default = "default_column")]
+        #[serde(default = "default_demonstration")]
         pub demonstration: String,
         ..BirlSettings,
     }
 }
 
-fn default_episodes() -> usize {
-    200
-}
-fn default_max_steps() -> usize {
-    10
-}
-fn default_epsilon() -> f64 {
-    0.1
-}
 fn one() -> usize {
     1
 }
@@ -79,9 +72,6 @@ fn default_draws() -> usize {
 }
 fn default_projection() -> Projection {
     Projection::Qp
-}
-fn default_column() -> String {
-    "Demo1".into()
 }
 
 /// One run: the count model's scores plus what the network learned.

@@ -20,8 +20,8 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{ActionSets, Task, uniform_outcome_model};
 
 use super::common::{
-    BirlSettings, LearningInputs, birl_params, default_tie_tol, learn_all, mdp_of,
-    own_and_derived_seeds,
+    BirlSettings, DEMONSTRATION_INPUTS, LearningInputs, birl_params, default_demonstration,
+    default_tie_tol, learn_all, mdp_of, own_and_derived_seeds,
 };
 use crate::interval::{count_with_interval, wilson};
 use crate::outputs::{output_tables, table_outputs};
@@ -44,7 +44,7 @@ birl_params! {
         #[serde(default = "default_tie_tol")]
         pub tie_tol: f64,
         /// The demonstration states are left out of (default Demo1, the error-free one).
-        #[serde(default = "default_column")]
+        #[serde(default = "default_demonstration")]
         pub demonstration: String,
     }
 }
@@ -57,9 +57,6 @@ fn default_subsets() -> usize {
 }
 fn default_seeds() -> usize {
     3
-}
-fn default_column() -> String {
-    "Demo1".into()
 }
 
 /// The two transition models the stage learns on.
@@ -103,9 +100,7 @@ impl Stage for HeldOut {
     const NAME: &'static str = "held_out";
     const VERSION: u32 = 1;
     const DOC: &'static str = "several demonstrated states left out at once, learned on the extracted model and on a model with no knowledge of the objects: how often the left-out and the other states are optimal";
-    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
-        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-    );
+    const INPUTS: &'static [InputSpec] = &DEMONSTRATION_INPUTS;
     const OUTPUTS: &'static [OutputSpec] = &table_outputs(
         (
             "held_out.md",
@@ -123,10 +118,7 @@ impl Stage for HeldOut {
     fn run(&self, p: HeldOutParams, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
         let settings = p.birl();
         let inputs = LearningInputs::read(ctx, &settings)?;
-        let pairs = inputs
-            .demos
-            .pairs(&p.demonstration)
-            .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
+        let pairs = inputs.demonstration_pairs(&p.demonstration)?;
         let truth = inputs.demos.optimal_sets();
         let mut states: Vec<usize> = pairs.iter().map(|&(x, _)| x).collect();
         states.sort_unstable();

@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use taskmodel::{ActionSets, SlotOutcome, Task, TransitionTensor, successor};
 
 use super::common::{
-    BirlSettings, Learned, LearningInputs, action_names, birl_params, default_tie_tol, learn_all,
-    own_and_derived_seeds,
+    BirlSettings, DEMONSTRATION_INPUTS, Learned, LearningInputs, action_names, birl_params,
+    default_demonstration, default_tie_tol, learn_all, own_and_derived_seeds,
 };
 use crate::outputs::{output_tables, table_outputs};
 
@@ -32,16 +32,13 @@ birl_params! {
         #[serde(default = "default_tie_tol")]
         pub tie_tol: f64,
         /// The demonstration states are left out of (default Demo1, the error-free one).
-        #[serde(default = "default_column")]
+        #[serde(default = "default_demonstration")]
         pub demonstration: String,
     }
 }
 
 fn default_seeds() -> usize {
     10
-}
-fn default_column() -> String {
-    "Demo1".into()
 }
 
 /// What the model says the learned action does in the left-out state.
@@ -89,9 +86,7 @@ impl Stage for Undemonstrated {
     const NAME: &'static str = "undemonstrated";
     const VERSION: u32 = 1;
     const DOC: &'static str = "each demonstrated state left out of the demonstration in turn: what BIRL learns there, whether it is optimal, over seeds";
-    const INPUTS: &'static [InputSpec] = &LearningInputs::specs(
-        "demonstration table (datasets/recycling/demos.yaml): the demonstration and the optimal sets",
-    );
+    const INPUTS: &'static [InputSpec] = &DEMONSTRATION_INPUTS;
     const OUTPUTS: &'static [OutputSpec] = &table_outputs(
         (
             "undemonstrated.md",
@@ -112,10 +107,7 @@ impl Stage for Undemonstrated {
         let settings = p.birl();
         let inputs = LearningInputs::read(ctx, &settings)?;
         let mdp = inputs.mdp(&settings)?;
-        let pairs = inputs
-            .demos
-            .pairs(&p.demonstration)
-            .map_err(|e| StageError::new(format!("param `demonstration`: {e}")))?;
+        let pairs = inputs.demonstration_pairs(&p.demonstration)?;
         let truth = inputs.demos.optimal_sets();
         let seeds = own_and_derived_seeds(ctx.seed(), p.seeds);
         let mut states: Vec<usize> = pairs.iter().map(|&(x, _)| x).collect();
