@@ -3,7 +3,8 @@
 //! Two file formats, both standard MCAP that the Python `mcap` reader and Foxglove open
 //! (JSON-schema channels with JSON messages, full summary section, uncompressed chunks):
 //!
-//! * run archives ([`write_run_archive`], [`read_run_archive`], [`inspect`]): the pipeline
+//! * run archives ([`write_run_archive`], [`read_run_archive`], [`inspect`]; into a file
+//!   with [`write_run_archive_to`], the attachments' bytes read as it goes): the pipeline
 //!   file as run, overrides, lock, environment, run events, metrics, every file input as an
 //!   attachment, and every artifact as an attachment (or only its hash);
 //! * demonstrations ([`write_demonstrations`], [`read_demonstrations`]): per step the state,
@@ -60,10 +61,10 @@ pub use inspect::{ArtifactCheck, InputCheck, InspectReport, RunFileCheck, StageS
 pub use inspect_summary::{Summary, human_bytes, human_ms, stage_state};
 pub use restore::{ABSOLUTE_DIR, RestoreLayout, UP_DIR, WORKSPACE_DIR, restore_layout};
 pub use run_archive::{
-    ARTIFACTS_TOPIC, ArtifactEntry, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind, HASHES_METADATA,
-    HashCheck, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT, METRICS_TOPIC, Metric,
-    OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive, RunEvent, ScanCounts,
-    event_times, read_run_archive, write_run_archive,
+    ARTIFACTS_TOPIC, ArtifactEntry, AttachmentBytes, ENVIRONMENT_METADATA, EVENTS_TOPIC, EventKind,
+    HASHES_METADATA, HashCheck, HeldBytes, INPUT_ATTACHMENT_PREFIX, InputFile, LOCK_ATTACHMENT,
+    METRICS_TOPIC, Metric, OVERRIDES_METADATA, PIPELINE_ATTACHMENT, RUN_LOG_TOPIC, RunArchive,
+    RunEvent, ScanCounts, event_times, read_run_archive, write_run_archive, write_run_archive_to,
 };
 pub use run_archive_file::RunArchiveFile;
 pub use stage_kinds::{COMMAND_KIND, CommandLine, StageKindInfo, stage_kinds};

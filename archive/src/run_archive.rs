@@ -12,7 +12,9 @@
 //! `pipeline.overrides` and `pipeline.attachment_hashes` (attachment name -> blake3 hex of its
 //! bytes).
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::{Cursor, Seek, Write};
 
 use serde::{Deserialize, Serialize};
 
@@ -266,21 +268,6 @@ fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
                 format!("blake3 '{}' is not 64 lowercase hex digits", e.blake3),
             ));
         }
-        if let Some(bytes) = &e.bytes {
-            if bytes.len() as u64 != e.size {
-                return Err(invalid(
-                    what(),
-                    format!("size is {} but the bytes are {} long", e.size, bytes.len()),
-                ));
-            }
-            let actual = blake3_hex(bytes);
-            if actual != e.blake3 {
-                return Err(invalid(
-                    what(),
-                    format!("blake3 is {} but the bytes hash to {actual}", e.blake3),
-                ));
-            }
-        }
         if !names.insert(e.attachment_name()) {
             return Err(invalid(
                 what(),
@@ -297,13 +284,6 @@ fn check_for_writing(a: &RunArchive) -> Result<(), ArchiveError> {
             return Err(invalid(
                 what(),
                 "the path must be non-empty and free of NUL bytes",
-            ));
-        }
-        let actual = blake3_hex(&i.bytes);
-        if actual != i.blake3 {
-            return Err(invalid(
-                what(),
-                format!("blake3 is {} but the bytes hash to {actual}", i.blake3),
             ));
         }
         if !paths.insert(i.path.as_str()) {
@@ -369,15 +349,102 @@ fn event_log(e: &RunEvent, time: u64) -> Log {
     }
 }
 
-/// Writes a run archive. Identical input gives identical bytes.
+/// Where the writer takes the bytes of an archive's artifacts and input files: the archive's
+/// own `bytes` fields ([`HeldBytes`]), or read one at a time as the writer reaches them, so
+/// that an archive written into a file holds one attachment at a time (`pipeline archive`).
+/// The writer checks what it is given against the archive's sizes and hashes.
+pub trait AttachmentBytes {
+    /// Whether the artifact `e` (the `index`-th) is archived with its bytes, not only its hash.
+    fn has_artifact_bytes(&self, index: usize, e: &ArtifactEntry) -> bool;
+    /// The bytes of the artifact `e` (the `index`-th, one that has them).
+    fn artifact_bytes<'e>(
+        &mut self,
+        index: usize,
+        e: &'e ArtifactEntry,
+    ) -> Result<Cow<'e, [u8]>, ArchiveError>;
+    /// The bytes of the input file `i` (the `index`-th).
+    fn input_bytes<'e>(
+        &mut self,
+        index: usize,
+        i: &'e InputFile,
+    ) -> Result<Cow<'e, [u8]>, ArchiveError>;
+}
+
+/// The bytes the archive holds: an artifact's `bytes` (`None`: its hash only), an input
+/// file's `bytes`.
+pub struct HeldBytes;
+
+impl AttachmentBytes for HeldBytes {
+    fn has_artifact_bytes(&self, _: usize, e: &ArtifactEntry) -> bool {
+        e.bytes.is_some()
+    }
+
+    fn artifact_bytes<'e>(
+        &mut self,
+        _: usize,
+        e: &'e ArtifactEntry,
+    ) -> Result<Cow<'e, [u8]>, ArchiveError> {
+        Ok(Cow::Borrowed(e.bytes.as_deref().unwrap_or_default()))
+    }
+
+    fn input_bytes<'e>(
+        &mut self,
+        _: usize,
+        i: &'e InputFile,
+    ) -> Result<Cow<'e, [u8]>, ArchiveError> {
+        Ok(Cow::Borrowed(&i.bytes))
+    }
+}
+
+/// Writes a run archive into memory. Identical input gives identical bytes.
 pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
+    let out = write_run_archive_to(a, &mut HeldBytes, Cursor::new(Vec::new()))?;
+    Ok(out.into_inner())
+}
+
+/// Writes a run archive into `out`, taking the attachments' bytes from `bytes`; returns
+/// `out`. The bytes are those [`write_run_archive`] gives for the same archive and bytes.
+pub fn write_run_archive_to<W: Write + Seek>(
+    a: &RunArchive,
+    bytes: &mut dyn AttachmentBytes,
+    out: W,
+) -> Result<W, ArchiveError> {
     check_for_writing(a)?;
-    let mut w = JsonMcapWriter::new()?;
+    let mut w = JsonMcapWriter::into_output(out)?;
+    let start_ns = a.started_unix_ms.saturating_mul(1_000_000);
+    let end_time = write_messages(&mut w, a, &*bytes, start_ns)?;
+    let hashes = write_attachments(&mut w, a, bytes, end_time)?;
+    w.metadata(
+        crate::format::FORMAT_METADATA,
+        format_marker(RUN_ARCHIVE_FORMAT),
+    )?;
+    w.metadata(
+        TIMELINE_METADATA,
+        BTreeMap::from([("start_ns".to_string(), start_ns.to_string())]),
+    )?;
+    w.metadata(ENVIRONMENT_METADATA, a.environment.clone())?;
+    let mut overrides = BTreeMap::new();
+    for (i, (k, v)) in a.overrides.iter().enumerate() {
+        overrides.insert(override_key(i, "key"), k.clone());
+        overrides.insert(override_key(i, "value"), v.clone());
+    }
+    w.metadata(OVERRIDES_METADATA, overrides)?;
+    w.metadata(HASHES_METADATA, hashes)?;
+    w.finish_output()
+}
+
+/// The channels and their messages (events, log lines, metrics, the artifact manifest);
+/// returns the time of the run's end, which metrics, manifest and attachments take.
+fn write_messages<W: Write + Seek>(
+    w: &mut JsonMcapWriter<W>,
+    a: &RunArchive,
+    bytes: &dyn AttachmentBytes,
+    start_ns: u64,
+) -> Result<u64, ArchiveError> {
     let events = w.add_channel(EVENTS_TOPIC, EVENT_SCHEMA_NAME, EVENT_SCHEMA)?;
     let metrics = w.add_channel(METRICS_TOPIC, METRIC_SCHEMA_NAME, &metric_schema())?;
     let artifacts = w.add_channel(ARTIFACTS_TOPIC, ARTIFACT_SCHEMA_NAME, ARTIFACT_SCHEMA)?;
     let log = w.add_channel(RUN_LOG_TOPIC, "foxglove.Log", foxglove::LOG_SCHEMA)?;
-    let start_ns = a.started_unix_ms.saturating_mul(1_000_000);
     let times = event_times(start_ns, &a.events);
     for (i, (e, &t)) in a.events.iter().zip(&times).enumerate() {
         w.write_json(events, i as u64, t, e)?;
@@ -402,60 +469,70 @@ pub fn write_run_archive(a: &RunArchive) -> Result<Vec<u8>, ArchiveError> {
             file_name: e.file_name.clone(),
             blake3: e.blake3.clone(),
             size: e.size,
-            attachment: e.bytes.as_ref().map(|_| e.attachment_name()),
+            attachment: bytes.has_artifact_bytes(i, e).then(|| e.attachment_name()),
         };
         w.write_json(artifacts, i as u64, end_time, &wire)?;
     }
+    Ok(end_time)
+}
+
+/// The attachments (pipeline file, lock, artifacts with bytes, input files), each checked
+/// against its recorded size and hash; returns the attachment hashes (name → blake3 hex).
+fn write_attachments<W: Write + Seek>(
+    w: &mut JsonMcapWriter<W>,
+    a: &RunArchive,
+    bytes: &mut dyn AttachmentBytes,
+    end_time: u64,
+) -> Result<BTreeMap<String, String>, ArchiveError> {
     let mut hashes = BTreeMap::new();
-    w.attach(
-        PIPELINE_ATTACHMENT,
-        "application/yaml",
-        end_time,
-        a.pipeline_yaml.as_bytes(),
-    )?;
-    hashes.insert(
-        PIPELINE_ATTACHMENT.to_string(),
-        blake3_hex(a.pipeline_yaml.as_bytes()),
-    );
-    w.attach(
-        LOCK_ATTACHMENT,
-        "application/yaml",
-        end_time,
-        a.lock_yaml.as_bytes(),
-    )?;
-    hashes.insert(
-        LOCK_ATTACHMENT.to_string(),
-        blake3_hex(a.lock_yaml.as_bytes()),
-    );
-    for e in &a.artifacts {
-        if let Some(bytes) = &e.bytes {
-            let name = e.attachment_name();
-            w.attach(&name, media_type_for(&e.file_name), end_time, bytes)?;
-            hashes.insert(name, e.blake3.clone());
-        }
+    for (name, text) in [
+        (PIPELINE_ATTACHMENT, &a.pipeline_yaml),
+        (LOCK_ATTACHMENT, &a.lock_yaml),
+    ] {
+        w.attach(name, "application/yaml", end_time, text.as_bytes())?;
+        hashes.insert(name.to_string(), blake3_hex(text.as_bytes()));
     }
-    for i in &a.inputs {
+    for (i, e) in a.artifacts.iter().enumerate() {
+        if !bytes.has_artifact_bytes(i, e) {
+            continue;
+        }
+        let data = bytes.artifact_bytes(i, e)?;
+        let what = || format!("artifact '{}'", e.attachment_name());
+        if data.len() as u64 != e.size {
+            return Err(invalid(
+                what(),
+                format!("size is {} but the bytes are {} long", e.size, data.len()),
+            ));
+        }
+        check_bytes_hash(what, &e.blake3, &data)?;
+        let name = e.attachment_name();
+        w.attach(&name, media_type_for(&e.file_name), end_time, &data)?;
+        hashes.insert(name, e.blake3.clone());
+    }
+    for (n, i) in a.inputs.iter().enumerate() {
+        let data = bytes.input_bytes(n, i)?;
+        check_bytes_hash(|| format!("input file '{}'", i.path), &i.blake3, &data)?;
         let name = i.attachment_name();
-        w.attach(&name, media_type_for(&i.path), end_time, &i.bytes)?;
+        w.attach(&name, media_type_for(&i.path), end_time, &data)?;
         hashes.insert(name, i.blake3.clone());
     }
-    w.metadata(
-        crate::format::FORMAT_METADATA,
-        format_marker(RUN_ARCHIVE_FORMAT),
-    )?;
-    w.metadata(
-        TIMELINE_METADATA,
-        BTreeMap::from([("start_ns".to_string(), start_ns.to_string())]),
-    )?;
-    w.metadata(ENVIRONMENT_METADATA, a.environment.clone())?;
-    let mut overrides = BTreeMap::new();
-    for (i, (k, v)) in a.overrides.iter().enumerate() {
-        overrides.insert(override_key(i, "key"), k.clone());
-        overrides.insert(override_key(i, "value"), v.clone());
+    Ok(hashes)
+}
+
+/// The bytes must hash to the blake3 recorded for them.
+fn check_bytes_hash(
+    what: impl Fn() -> String,
+    recorded: &str,
+    data: &[u8],
+) -> Result<(), ArchiveError> {
+    let actual = blake3_hex(data);
+    if actual != recorded {
+        return Err(invalid(
+            what(),
+            format!("blake3 is {recorded} but the bytes hash to {actual}"),
+        ));
     }
-    w.metadata(OVERRIDES_METADATA, overrides)?;
-    w.metadata(HASHES_METADATA, hashes)?;
-    w.finish()
+    Ok(())
 }
 
 /// Result of checking one attachment against its recorded hash.

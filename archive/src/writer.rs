@@ -3,10 +3,11 @@
 //! Every option that could change the bytes is pinned here: no compression (pure Rust, and no
 //! compressor version can change the output), a fixed library string (not the `mcap` crate's
 //! version), a fixed chunk size, all summary parts on, and logical timestamps chosen by the
-//! caller. The same input therefore always gives the same file.
+//! caller. The same input therefore always gives the same file, whether it is written into
+//! memory or straight into a file (the bytes do not depend on where they go).
 
 use std::collections::BTreeMap;
-use std::io::Cursor;
+use std::io::{Cursor, Seek, Write};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions};
@@ -25,12 +26,26 @@ pub const CHUNK_SIZE: u64 = 256 * 1024;
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 pub const MESSAGE_ENCODING: &str = "json";
 
-pub(crate) struct JsonMcapWriter {
-    w: mcap::Writer<Cursor<Vec<u8>>>,
+/// An MCAP writer with the pinned options, into memory (the default) or any seekable output.
+pub(crate) struct JsonMcapWriter<W: Write + Seek = Cursor<Vec<u8>>> {
+    w: mcap::Writer<W>,
 }
 
 impl JsonMcapWriter {
+    /// A writer into memory.
     pub fn new() -> Result<Self, ArchiveError> {
+        JsonMcapWriter::into_output(Cursor::new(Vec::new()))
+    }
+
+    /// The file's bytes.
+    pub fn finish(self) -> Result<Vec<u8>, ArchiveError> {
+        Ok(self.finish_output()?.into_inner())
+    }
+}
+
+impl<W: Write + Seek> JsonMcapWriter<W> {
+    /// A writer into `out`, from its current position.
+    pub fn into_output(out: W) -> Result<Self, ArchiveError> {
         let options = WriteOptions::new()
             .compression(None)
             .profile("")
@@ -50,7 +65,7 @@ impl JsonMcapWriter {
             .calculate_summary_section_crc(true)
             .calculate_attachment_crcs(true);
         Ok(JsonMcapWriter {
-            w: options.create(Cursor::new(Vec::new()))?,
+            w: options.create(out)?,
         })
     }
 
@@ -123,9 +138,10 @@ impl JsonMcapWriter {
         Ok(())
     }
 
-    pub fn finish(mut self) -> Result<Vec<u8>, ArchiveError> {
+    /// Writes the summary and the footer; returns the output.
+    pub fn finish_output(mut self) -> Result<W, ArchiveError> {
         self.w.finish()?;
-        Ok(self.w.into_inner().into_inner())
+        Ok(self.w.into_inner())
     }
 }
 

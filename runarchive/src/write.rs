@@ -5,6 +5,10 @@
 //! (`engine::plan::inputs`) and the environment. Nothing that depends on thread scheduling
 //! reaches it (see [`crate::events`]), so two workspaces that run the same pipeline get the
 //! same bytes except for the environment and the durations.
+//!
+//! The archive is written straight into a temp file beside its path, then renamed: the
+//! artifacts' and input files' bytes are read one at a time as the writer reaches them
+//! ([`WorkspaceBytes`]), so memory stays about the largest attachment, not the archive.
 
 use crate::error::{RunArchiveError, failed, usage};
 use crate::events::{canonical_events, split_label};
@@ -16,7 +20,9 @@ use engine::store::Store;
 use engine::store::lock::Lock;
 use engine::{Registry, Workspace};
 use serde::Serialize;
+use std::borrow::Cow;
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufWriter, Seek, SeekFrom};
 use std::path::PathBuf;
 
 /// What to archive and how.
@@ -74,12 +80,16 @@ pub fn archive_workspace(
             describe_overrides(&bundle.overrides)
         )));
     }
-    let run = build_archive(ws, reg, opts, &bundle)?;
-    let bytes = archive::write_run_archive(&run)
-        .map_err(|e| failed(format!("cannot write the archive: {e}")))?;
+    let (run, input_paths) = build_archive(ws, reg, opts, &bundle)?;
     let path = opts.output.clone().unwrap_or_else(|| default_path(ws));
     check_output(ws, &run, &path, opts.force, opts.output.is_none())?;
-    engine::base::atomic::write_beside(&path, &bytes).map_err(engine::EngineError::from)?;
+    let mut source = WorkspaceBytes {
+        bundle: &bundle,
+        with_bytes: opts.with_bytes,
+        input_paths,
+        failure: None,
+    };
+    let (size, blake3) = write_file(&path, &run, &mut source)?;
     if !bundle.record.ok {
         notice(
             "the archived run did not complete (a stage failed or was skipped); \
@@ -88,8 +98,8 @@ pub fn archive_workspace(
     }
     Ok(ArchiveSummary {
         path: path.display().to_string(),
-        bytes: bytes.len() as u64,
-        blake3: blake3::hash(&bytes).to_hex().to_string(),
+        bytes: size,
+        blake3,
         stages: run
             .events
             .iter()
@@ -98,7 +108,11 @@ pub fn archive_workspace(
             .len(),
         events: run.events.len(),
         artifacts: run.artifacts.len(),
-        artifacts_with_bytes: run.artifacts.iter().filter(|e| e.bytes.is_some()).count(),
+        artifacts_with_bytes: if opts.with_bytes {
+            run.artifacts.len()
+        } else {
+            0
+        },
         inputs: run.inputs.len(),
         run_ok: bundle.record.ok,
     })
@@ -174,12 +188,14 @@ fn stages_in_record(plan: &Plan, instances: &[RecordInstance]) -> Vec<usize> {
         .collect()
 }
 
+/// The archive without the bytes of its artifacts and input files, and the input files'
+/// paths (in the archive's order), which [`WorkspaceBytes`] reads them from.
 fn build_archive(
     ws: &Workspace,
     reg: &Registry,
     opts: &ArchiveOptions,
     bundle: &RunBundle,
-) -> Result<RunArchive, RunArchiveError> {
+) -> Result<(RunArchive, Vec<PathBuf>), RunArchiveError> {
     // The pipeline as it was run, resolved in this workspace: its file inputs are the files
     // the run read.
     let plan = engine::plan::plan_from_text(
@@ -195,7 +211,7 @@ fn build_archive(
             "the pipeline file as last run no longer loads: {e}"
         ))
     })?;
-    let inputs = input_files(ws, &plan, bundle)?;
+    let (inputs, input_paths) = input_files(ws, &plan, bundle)?;
     let order: BTreeMap<&str, usize> = plan
         .instances
         .iter()
@@ -218,7 +234,7 @@ fn build_archive(
             });
         }
     }
-    Ok(RunArchive {
+    let run = RunArchive {
         started_unix_ms: bundle.record.started_unix_ms,
         pipeline_yaml: bundle.pipeline_yaml.clone(),
         overrides: bundle.overrides.iter().map(|o| split_override(o)).collect(),
@@ -226,9 +242,10 @@ fn build_archive(
         environment: environment(ws, bundle, opts),
         events,
         metrics,
-        artifacts: artifacts(bundle, opts.with_bytes)?,
+        artifacts: artifacts(bundle),
         inputs,
-    })
+    };
+    Ok((run, input_paths))
 }
 
 /// How long each instance the run found in the run cache took when it was computed, as its
@@ -248,17 +265,19 @@ fn computed_durations(ws: &Workspace, bundle: &RunBundle) -> BTreeMap<String, f6
         .collect()
 }
 
-/// The file inputs of the run's stages, read now, and checked against what the run read.
+/// The file inputs of the run's stages, hashed now (their bytes are not kept) and checked
+/// against what the run read, with the paths they were read from.
 fn input_files(
     ws: &Workspace,
     plan: &Plan,
     bundle: &RunBundle,
-) -> Result<Vec<InputFile>, RunArchiveError> {
+) -> Result<(Vec<InputFile>, Vec<PathBuf>), RunArchiveError> {
     let in_run = stages_in_record(plan, &bundle.record.instances);
     // An archive is made to be shared: embed nothing from outside the workspace without
     // the same consent the run needed.
     engine::plan::inputs::check_confined(plan).map_err(usage)?;
     let mut inputs = Vec::new();
+    let mut paths = Vec::new();
     for f in engine::plan::inputs::file_inputs(plan, &in_run) {
         if engine::store::tree::is_tree_path(&f.path) {
             return Err(usage(format!(
@@ -273,10 +292,13 @@ fn input_files(
                 f.path.display()
             ))
         })?;
-        inputs.push(InputFile::new(f.text, bytes));
+        let mut input = InputFile::new(f.text, bytes);
+        input.bytes = Vec::new();
+        inputs.push(input);
+        paths.push(f.path);
     }
     check_inputs_unchanged(ws, plan, bundle, &in_run, &inputs)?;
-    Ok(inputs)
+    Ok((inputs, paths))
 }
 
 /// The files must still hold what the run read: compared with the digests in the lock, for
@@ -324,30 +346,119 @@ fn check_inputs_unchanged(
     Ok(())
 }
 
-/// The run's artifacts, with their bytes from the store when `with_bytes`.
-fn artifacts(bundle: &RunBundle, with_bytes: bool) -> Result<Vec<ArtifactEntry>, RunArchiveError> {
-    let mut artifacts = Vec::new();
-    for b in &bundle.artifacts {
-        let bytes = if with_bytes {
-            Some(bundle.read_artifact(&b.digest).map_err(|e| {
-                failed(format!(
-                    "artifact {}.{} ({}) cannot be read from the store: {e}; run `pipeline run` \
-                     to restore it, or archive with --no-artifacts",
-                    b.instance, b.output, b.file
-                ))
-            })?)
-        } else {
-            None
-        };
-        artifacts.push(ArtifactEntry {
+/// The run's artifacts, without their bytes ([`WorkspaceBytes`] reads them from the store).
+fn artifacts(bundle: &RunBundle) -> Vec<ArtifactEntry> {
+    bundle
+        .artifacts
+        .iter()
+        .map(|b| ArtifactEntry {
             stage: b.stage.clone(),
             instance: split_label(&b.stage, &b.instance),
             output: b.output.clone(),
             file_name: b.file.clone(),
             blake3: b.digest.hex(),
-            size: bytes.as_ref().map_or(b.size, |v| v.len() as u64),
-            bytes,
-        });
+            size: b.size,
+            bytes: None,
+        })
+        .collect()
+}
+
+/// Writes the archive into a temp file beside `path`, then renames it there; returns the
+/// file's size and blake3 (hex).
+fn write_file(
+    path: &std::path::Path,
+    run: &RunArchive,
+    source: &mut WorkspaceBytes<'_>,
+) -> Result<(u64, String), RunArchiveError> {
+    let engine_error = |e| RunArchiveError::from(engine::EngineError::from(e));
+    let mut file = engine::base::atomic::Beside::create(path).map_err(engine_error)?;
+    let written = archive::write_run_archive_to(run, source, BufWriter::new(file.file()));
+    if let Some(e) = source.failure.take() {
+        return Err(e);
     }
-    Ok(artifacts)
+    let out = written.map_err(|e| failed(format!("cannot write the archive: {e}")))?;
+    let flushed = out.into_inner().map(|_| ()).map_err(|e| e.into_error());
+    flushed.map_err(|e| engine_error(file.error(e)))?;
+    let hashed = (|| {
+        let f = file.file();
+        f.seek(SeekFrom::Start(0))?;
+        let mut h = blake3::Hasher::new();
+        let size = std::io::copy(f, &mut h)?;
+        Ok((size, h.finalize().to_hex().to_string()))
+    })();
+    let (size, blake3) = hashed.map_err(|e| engine_error(file.error(e)))?;
+    file.persist().map_err(engine_error)?;
+    Ok((size, blake3))
+}
+
+/// The bytes of an archive's attachments as the writer reaches them: artifacts from the
+/// store (all of them, or none with `--no-artifacts`), input files from the workspace, read
+/// again (the writer checks them against the hashes taken when the archive was built).
+struct WorkspaceBytes<'b> {
+    bundle: &'b RunBundle,
+    with_bytes: bool,
+    /// Per input file of the archive (same order): where it is read from.
+    input_paths: Vec<PathBuf>,
+    /// Why a read failed, said as the command says it (the writer gets a bare error).
+    failure: Option<RunArchiveError>,
+}
+
+impl WorkspaceBytes<'_> {
+    /// Keeps `e` to report and gives the writer an error that stops it.
+    fn fail(&mut self, e: RunArchiveError) -> archive::ArchiveError {
+        let stopped = archive::ArchiveError::InvalidInput {
+            what: "attachment".into(),
+            reason: e.to_string(),
+        };
+        self.failure = Some(e);
+        stopped
+    }
+}
+
+impl archive::AttachmentBytes for WorkspaceBytes<'_> {
+    fn has_artifact_bytes(&self, _: usize, _: &ArtifactEntry) -> bool {
+        self.with_bytes
+    }
+
+    fn artifact_bytes<'e>(
+        &mut self,
+        index: usize,
+        _: &'e ArtifactEntry,
+    ) -> Result<Cow<'e, [u8]>, archive::ArchiveError> {
+        let b = &self.bundle.artifacts[index];
+        match self.bundle.read_artifact(&b.digest) {
+            Ok(bytes) => Ok(Cow::Owned(bytes)),
+            Err(e) => Err(self.fail(failed(format!(
+                "artifact {}.{} ({}) cannot be read from the store: {e}; run `pipeline run` \
+                 to restore it, or archive with --no-artifacts",
+                b.instance, b.output, b.file
+            )))),
+        }
+    }
+
+    fn input_bytes<'e>(
+        &mut self,
+        index: usize,
+        i: &'e InputFile,
+    ) -> Result<Cow<'e, [u8]>, archive::ArchiveError> {
+        let path = &self.input_paths[index];
+        let bytes = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) => {
+                let e = usage(format!(
+                    "cannot read input file `{}` ({}): {e}",
+                    i.path,
+                    path.display()
+                ));
+                return Err(self.fail(e));
+            }
+        };
+        if blake3::hash(&bytes).to_hex().as_str() != i.blake3 {
+            return Err(self.fail(failed(format!(
+                "input file `{}` changed while it was archived; archive again",
+                i.path
+            ))));
+        }
+        Ok(Cow::Owned(bytes))
+    }
 }

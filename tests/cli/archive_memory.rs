@@ -1,9 +1,10 @@
-//! Reading a run archive holds about one attachment, not the archive (issue 29.22): `inspect`
+//! Reading and writing a run archive hold about one attachment, not the archive (issue 29.22): `inspect`
 //! and `run --from-archive` read the file front to back and hash attachments as they stream
 //! by, where they used to read the whole file and then copy every attachment out of it
-//! (twice the archive's size). The archive here holds 26 artifacts of about 3.7 MiB each, made by
-//! the real binary; each command's peak resident set size must stay under half the archive,
-//! which reading it whole cannot.
+//! (twice the archive's size); `archive` writes it into its file as it goes, where it used to
+//! build it whole in memory first. The archive here holds 26 artifacts of about 3.7 MiB each,
+//! made by the real binary; each command's peak resident set size must stay under half the
+//! archive, which holding it whole cannot.
 
 use crate::common::{Ws, workspace};
 use testsupport::memory::run_with_peak_rss;
@@ -14,13 +15,25 @@ const BIG: &str = "version: 1\nseed: 3\nstages:\n  blob:\n    uses: random_vecto
 const MIB: u64 = 1 << 20;
 
 /// A workspace that ran BIG and archived it (with the artifacts' bytes) as `big.mcap`;
-/// returns it and the archive's size.
+/// returns it and the archive's size. Writing the archive holds far less than it too: it
+/// streams into its file, one attachment at a time, and the file is what the in-memory
+/// writer makes of the same archive.
 fn archived() -> (Ws, u64) {
     let ws = workspace(BIG);
     ws.ok(&["run", "-q", "-j", "2"]);
-    ws.ok(&["archive", "-q", "-o", "big.mcap"]);
-    let size = std::fs::metadata(ws.file("big.mcap")).unwrap().len();
+    let (r, peak) = run_with_peak_rss(&mut ws.cmd(&["archive", "-q", "-o", "big.mcap"]));
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let bytes = std::fs::read(ws.file("big.mcap")).unwrap();
+    let size = bytes.len() as u64;
     assert!(size > 80 * MIB, "the archive is only {size} bytes");
+    assert!(
+        peak < size / 2,
+        "archive of a {} MiB archive peaked at {} MiB of memory",
+        size / MIB,
+        peak / MIB
+    );
+    let again = archive::write_run_archive(&archive::read_run_archive(&bytes).unwrap()).unwrap();
+    assert!(again == bytes, "the in-memory writer makes other bytes");
     (ws, size)
 }
 

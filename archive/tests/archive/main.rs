@@ -20,3 +20,4 @@ mod python_interop;
 mod restore;
 mod ros2;
 mod run_archive;
+mod to_file;

@@ -41,7 +41,7 @@ fn event_kind() -> impl Strategy<Value = EventKind> {
 }
 
 prop_compose! {
-    fn run_archive()(
+    pub(crate) fn run_archive()(
         started_unix_ms in 0u64..4_000_000_000_000,
         pipeline_yaml in text(),
         overrides in prop::collection::vec((text(), text()), 0..4),

@@ -1,6 +1,7 @@
 //! Atomic writes of workspace files (`results/`, locks, experiment files): the bytes go to a
 //! temp file in the same directory, which is then renamed over the target, so a reader (or a
-//! kill at any moment) sees the old file or the new one, never a part.
+//! kill at any moment) sees the old file or the new one, never a part. [`Beside`] does the
+//! same for a file written in pieces.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -15,22 +16,63 @@ pub struct WriteError {
 
 /// Writes `bytes` to `path` through a temp file in the same directory and a rename.
 pub fn write_beside(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let io = |source: std::io::Error| WriteError {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
-    // would make every result private).
-    let mut tmp = tempfile::Builder::new()
-        .prefix(TEMP_PREFIX)
-        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    let mut file = Beside::create(path)?;
+    file.file().write_all(bytes).map_err(|e| file.error(e))?;
+    file.persist()
+}
+
+/// A file written in pieces beside its target (a temp file in the same directory, as
+/// [`write_beside`] writes), renamed over the target by [`Beside::persist`]; dropped before
+/// that, it is removed. For outputs too large to hold in memory first (`pipeline archive`).
+pub struct Beside {
+    tmp: tempfile::NamedTempFile,
+    path: PathBuf,
+}
+
+impl Beside {
+    /// The temp file for `path` (its directory created if need be).
+    pub fn create(path: &Path) -> Result<Beside, WriteError> {
+        let io = |source: std::io::Error| WriteError {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = path.parent().unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(io)?;
+        // 0666 filtered by the umask, as any other program's new file (tempfile's default 0600
+        // would make every result private).
+        let tmp = tempfile::Builder::new()
+            .prefix(TEMP_PREFIX)
+            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+            .tempfile_in(dir)
+            .map_err(io)?;
+        Ok(Beside {
+            tmp,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The temp file, to write (and seek in).
+    pub fn file(&mut self) -> &mut std::fs::File {
+        self.tmp.as_file_mut()
+    }
+
+    /// An I/O error of writing the temp file, named by the target.
+    pub fn error(&self, source: std::io::Error) -> WriteError {
+        WriteError {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Renames the temp file over the target.
+    pub fn persist(self) -> Result<(), WriteError> {
+        let Beside { tmp, path } = self;
+        tmp.persist(&path).map_err(|e| WriteError {
+            path,
+            source: e.error,
+        })?;
+        Ok(())
+    }
 }
 
 /// The prefix of [`write_beside`]'s temp files.
