@@ -16,15 +16,13 @@ const MIB: u64 = 1 << 20;
 
 /// A workspace that ran BIG and archived it (with the artifacts' bytes) as `big.mcap`;
 /// returns it and the archive's size. Writing the archive holds far less than it too: it
-/// streams into its file, one attachment at a time, and the file is what the in-memory
-/// writer makes of the same archive.
+/// streams into its file, one attachment at a time.
 fn archived() -> (Ws, u64) {
     let ws = workspace(BIG);
     ws.ok(&["run", "-q", "-j", "2"]);
     let (r, peak) = run_with_peak_rss(&mut ws.cmd(&["archive", "-q", "-o", "big.mcap"]));
     assert_eq!(r.code, 0, "{}", r.stderr);
-    let bytes = std::fs::read(ws.file("big.mcap")).unwrap();
-    let size = bytes.len() as u64;
+    let size = std::fs::metadata(ws.file("big.mcap")).unwrap().len();
     assert!(size > 80 * MIB, "the archive is only {size} bytes");
     assert!(
         peak < size / 2,
@@ -32,9 +30,16 @@ fn archived() -> (Ws, u64) {
         size / MIB,
         peak / MIB
     );
+    (ws, size)
+}
+
+/// The streamed file is what the in-memory writer makes of the archive it holds. Run last:
+/// it holds the archive three times in this process, whose memory a child started after it
+/// would count as its own (Linux keeps the peak RSS of a fork across exec).
+fn the_in_memory_writer_agrees(ws: &Ws) {
+    let bytes = std::fs::read(ws.file("big.mcap")).unwrap();
     let again = archive::write_run_archive(&archive::read_run_archive(&bytes).unwrap()).unwrap();
     assert!(again == bytes, "the in-memory writer makes other bytes");
-    (ws, size)
 }
 
 #[test]
@@ -72,4 +77,5 @@ fn inspect_and_run_from_archive_hold_far_less_than_the_archive() {
         size / MIB,
         peak / MIB
     );
+    the_in_memory_writer_agrees(&ws);
 }
