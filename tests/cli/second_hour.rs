@@ -1,6 +1,7 @@
 //! The rest of issue 28's second hour, each on the real binary: a mistyped placeholder is
 //! caught at plan time (8); a mistyped metric is named with the valid ones (9); the sweep
-//! members a baseline run computed are seen by `exp show` and `exp plot` alike (11); a
+//! members a baseline run computed are seen by `exp show` (named or plain, with their
+//! sweep) and `exp plot` alike (11); a
 //! shared param's mistakes point at where it is set (16); `birl`'s unknown field (18); and
 //! standard CSV (quoted fields, CRLF, a BOM) read by `learn` (issue 23, item 7).
 
@@ -113,6 +114,47 @@ fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metr
         1,
         "the baseline only: {list}"
     );
+    // A plain show is everything, as the browser view lists it: the baseline, then the six
+    // members with their sweep, in the table as in --json.
+    let all = w.ok(&["--json", "exp", "show"]).json();
+    let rows = all["experiments"].as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names.len(), 7, "{all}");
+    assert_eq!(names[0], "baseline");
+    assert!(rows[0].get("sweep").is_none(), "{all}");
+    for r in &rows[1..] {
+        assert!(r["name"].as_str().unwrap().starts_with("grid/"), "{r}");
+        assert_eq!(r["state"], "in baseline", "{r}");
+        assert_eq!(r["sweep"], "grid", "{r}");
+    }
+    assert_eq!(
+        all["metrics"],
+        serde_json::json!(["base.sum", "total.items"])
+    );
+    let text = w.ok(&["exp", "show"]).stdout;
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 8, "a header and seven rows: {text}");
+    let columns: Vec<&str> = lines[0].split_whitespace().collect();
+    assert_eq!(
+        columns,
+        [
+            "experiment",
+            "state",
+            "sweep",
+            "overrides",
+            "base.sum",
+            "total.items"
+        ],
+        "{text}"
+    );
+    for (line, row) in lines[1..].iter().zip(rows) {
+        let name = row["name"].as_str().unwrap();
+        assert!(line.starts_with(name), "{line} / {name}");
+        let sweep = row["sweep"].as_str().unwrap_or("–");
+        assert!(line.contains(&format!("  {sweep}  ")), "{line}");
+    }
+    let baseline: Vec<&str> = lines[1].split_whitespace().collect();
+    assert_eq!(&baseline[..3], ["baseline", "done", "–"], "{text}");
 }
 
 #[test]

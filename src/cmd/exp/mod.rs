@@ -92,7 +92,8 @@ pub struct RunArgs {
 
 #[derive(clap::Args)]
 pub struct ShowArgs {
-    /// Experiments or sweeps to show (default: all).
+    /// Experiments or sweeps to show (default: all, the sweep members only the baseline's run
+    /// computed included).
     pub names: Vec<String>,
     /// Metric columns, as STAGE.METRIC (default: the metrics the sweeps declare).
     #[arg(long = "metric", value_name = "STAGE.METRIC")]

@@ -26,7 +26,13 @@ pub fn list(g: &Global, reg: &Registry) -> CmdResult {
 pub fn show(g: &Global, reg: &Registry, a: ShowArgs) -> CmdResult {
     no_overrides(g, "show")?;
     let ws = base_workspace(g)?;
-    let rows = engine::ops::exp::rows::rows(&ws, reg, &a.names, &a.metrics, g.plan_options())?;
+    // Without names: everything, the sweep members only the baseline's run computed too
+    // (as the browser view's experiments page lists them).
+    let rows = if a.names.is_empty() {
+        engine::ops::exp::rows::every_row(&ws, reg, &a.metrics, g.plan_options())?
+    } else {
+        engine::ops::exp::rows::rows(&ws, reg, &a.names, &a.metrics, g.plan_options())?
+    };
     if g.json {
         print_json(&serde_json::json!({"metrics": rows.metrics, "experiments": rows.rows}));
     } else {
@@ -35,31 +41,33 @@ pub fn show(g: &Global, reg: &Registry, a: ShowArgs) -> CmdResult {
     Ok(Outcome::Success)
 }
 
-/// The rows as a table: experiment, state, overrides, then one right-aligned column per
-/// metric.
+/// The rows as a table: experiment, state, the sweep (when a row is a sweep member),
+/// overrides, then one right-aligned column per metric.
 fn table(rows: &[Row], metrics: &[String]) -> String {
+    let with_sweep = rows.iter().any(|r| r.sweep.is_some());
     let mut table: Vec<Vec<String>> = Vec::new();
-    let mut header = vec![
-        "experiment".to_string(),
-        "state".to_string(),
-        "overrides".to_string(),
-    ];
+    let mut header = vec!["experiment".to_string(), "state".to_string()];
+    if with_sweep {
+        header.push("sweep".to_string());
+    }
+    header.push("overrides".to_string());
+    let first_metric = header.len();
     header.extend(metrics.iter().cloned());
     table.push(header);
     for r in rows {
-        let mut line = vec![
-            r.name.clone(),
-            r.state.clone(),
-            if r.params.is_empty() {
-                "–".to_string()
-            } else {
-                r.params
-                    .iter()
-                    .map(|(k, v)| format!("{k}={}", short_value(v)))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            },
-        ];
+        let mut line = vec![r.name.clone(), r.state.clone()];
+        if with_sweep {
+            line.push(r.sweep.clone().unwrap_or_else(|| "–".to_string()));
+        }
+        line.push(if r.params.is_empty() {
+            "–".to_string()
+        } else {
+            r.params
+                .iter()
+                .map(|(k, v)| format!("{k}={}", short_value(v)))
+                .collect::<Vec<_>>()
+                .join(" ")
+        });
         for m in metrics {
             line.push(
                 r.metrics
@@ -88,7 +96,7 @@ fn table(rows: &[Row], metrics: &[String]) -> String {
             .zip(&widths)
             .enumerate()
             .map(|(i, (c, w))| {
-                if i >= 3 {
+                if i >= first_metric {
                     format!("{c:>w$}")
                 } else {
                     format!("{c:w$}")
