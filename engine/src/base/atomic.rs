@@ -119,4 +119,26 @@ mod tests {
         let e = write_beside(&dir.path().join("sub/x.txt/y"), b"z").unwrap_err();
         assert!(e.to_string().starts_with("writing "), "{e}");
     }
+
+    #[test]
+    fn a_file_written_in_pieces_appears_whole_on_persist_and_not_at_all_when_dropped() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.mcap");
+        write_beside(&path, b"old").unwrap();
+        let mut f = Beside::create(&path).unwrap();
+        f.file().write_all(b"ne").unwrap();
+        f.file().write_all(b"w").unwrap();
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            b"old",
+            "not before the rename"
+        );
+        f.persist().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        let mut dropped = Beside::create(&path).unwrap();
+        dropped.file().write_all(b"part").unwrap();
+        drop(dropped);
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        assert!(stray_temp_files(dir.path()).is_empty());
+    }
 }
