@@ -228,7 +228,7 @@ pub fn run_instance_with(
         )));
     }
     let start = std::time::Instant::now();
-    let data = load_inputs(spec, store)?;
+    let data = load_inputs(kind, spec, store)?;
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
     if let Some(cache) = decode_cache {
         ctx = ctx.with_decode_cache(cache);
@@ -252,13 +252,31 @@ pub fn run_instance_with(
 }
 
 /// Every input's items, read and checked: a file must still hash to the digest the run
-/// recorded, an object is re-hashed by the store (a corrupt one is flagged).
-fn load_inputs(spec: &InstanceSpec, store: &Store) -> Result<BTreeMap<String, InputData>, Failure> {
+/// recorded, an object is re-hashed by the store (a corrupt one is flagged). The program a
+/// kind runs ([`crate::kind::InputSpec::program`]) is only checked, through the stat cache
+/// (re-hashed when its stat identity changed), and handed over empty: the kind runs it by
+/// its path and never reads its bytes, so every instance need not read and copy the same
+/// interpreter.
+fn load_inputs(
+    kind: &dyn StageKind,
+    spec: &InstanceSpec,
+    store: &Store,
+) -> Result<BTreeMap<String, InputData>, Failure> {
     let mut data: BTreeMap<String, InputData> = BTreeMap::new();
     for input in &spec.inputs {
+        let program = kind
+            .inputs()
+            .iter()
+            .any(|s| s.name == input.name && s.program);
         let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(input.items.len());
         for item in &input.items {
-            items.push(Arc::from(load_item(input, item, store)?));
+            items.push(match item {
+                Item::File { path, text, digest } if program => {
+                    check_program(input, path, text, digest, store)?;
+                    Arc::from(&[][..])
+                }
+                _ => Arc::from(load_item(input, item, store)?),
+            });
         }
         data.insert(
             input.name.clone(),
@@ -270,6 +288,31 @@ fn load_inputs(spec: &InstanceSpec, store: &Store) -> Result<BTreeMap<String, In
         );
     }
     Ok(data)
+}
+
+/// A program input still has the digest the run recorded (its stat identity as the stat
+/// cache knew it, or its bytes hashed again).
+fn check_program(
+    input: &InputItems,
+    path: &std::path::Path,
+    text: &str,
+    digest: &Digest,
+    store: &Store,
+) -> Result<(), Failure> {
+    let d = store.hash_file(path).map_err(|e| {
+        Failure::new(format!(
+            "input `{}`: cannot read `{text}` ({}): {e}",
+            input.name,
+            path.display()
+        ))
+    })?;
+    if d != *digest {
+        return Err(Failure::new(format!(
+            "input `{}`: file `{text}` changed during the run; run again",
+            input.name
+        )));
+    }
+    Ok(())
 }
 
 fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, Failure> {

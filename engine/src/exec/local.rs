@@ -7,6 +7,10 @@
 //! instances leave the queue ([`Slots`]), so a wide instance is never starved by narrow ones
 //! behind it. A stage that asks for more CPUs than `-j` gives is refused before the run
 //! starts ([`check_cpus`]).
+//!
+//! At `-j 1` there are no worker threads: [`InlineExecutor`] runs each instance on the
+//! coordinator's own thread, in the same order, so a stage costs no handoff to a worker and
+//! back (two thread wake-ups, each of which waits for a core on a loaded machine).
 
 use super::executor::{ExecContext, Executor, Job, Update};
 use super::instance::{InstanceSpec, run_instance_with};
@@ -76,19 +80,7 @@ impl LocalExecutor {
                     if msg_tx.send(Update::Started(job.inst, None)).is_err() {
                         break;
                     }
-                    let start = Instant::now();
-                    let kind = ctx.plan.stages[inst.stage].kind;
-                    let spec = InstanceSpec::of_job(ctx.plan, ctx.files, &job);
-                    let r = run_instance_with(kind, &spec, ctx.store, Some(&decode_cache)).map_err(
-                        |f| {
-                            if f.corrupt_input {
-                                ctx.corrupt.fetch_add(1, Ordering::Relaxed);
-                            }
-                            f.message
-                        },
-                    );
-                    let ms = start.elapsed().as_secs_f64() * 1000.0;
-                    if msg_tx.send(Update::Done(job.inst, r, ms)).is_err() {
+                    if msg_tx.send(run_job(&ctx, &job, &decode_cache)).is_err() {
                         break;
                     }
                 }
@@ -99,6 +91,69 @@ impl LocalExecutor {
             updates: msg_rx,
             cancelled,
         }
+    }
+}
+
+/// Runs one job here and now: its `Done` update (the result, or a message for people, and
+/// its wall-clock milliseconds); an instance that found a corrupt input is counted.
+fn run_job(ctx: &ExecContext<'_>, job: &Job, decode_cache: &DecodeCache) -> Update {
+    let start = Instant::now();
+    let kind = ctx.plan.stages[ctx.plan.instances[job.inst].stage].kind;
+    let spec = InstanceSpec::of_job(ctx.plan, ctx.files, job);
+    let r = run_instance_with(kind, &spec, ctx.store, Some(decode_cache)).map_err(|f| {
+        if f.corrupt_input {
+            ctx.corrupt.fetch_add(1, Ordering::Relaxed);
+        }
+        f.message
+    });
+    Update::Done(job.inst, r, start.elapsed().as_secs_f64() * 1000.0)
+}
+
+/// The executor of a `-j 1` local run: instances run on the coordinator's thread, one per
+/// [`Executor::wait`], in the order submitted. Each is reported started by one `wait` and
+/// run by the next, so the coordinator emits its `started` event (and looks for an
+/// interrupt) before it runs, as it would with a worker thread.
+pub struct InlineExecutor<'a> {
+    ctx: ExecContext<'a>,
+    queue: std::collections::VecDeque<Job>,
+    /// Reported started, to run at the next `wait`.
+    started: Option<Job>,
+    decode_cache: DecodeCache,
+}
+
+impl<'a> InlineExecutor<'a> {
+    pub fn new(ctx: ExecContext<'a>) -> InlineExecutor<'a> {
+        InlineExecutor {
+            ctx,
+            queue: std::collections::VecDeque::new(),
+            started: None,
+            decode_cache: DecodeCache::new(),
+        }
+    }
+}
+
+impl Executor for InlineExecutor<'_> {
+    fn submit(&mut self, jobs: Vec<Job>) {
+        self.queue.extend(jobs);
+    }
+
+    fn wait(&mut self) -> Vec<Update> {
+        if let Some(job) = self.started.take() {
+            return vec![run_job(&self.ctx, &job, &self.decode_cache)];
+        }
+        let Some(job) = self.queue.pop_front() else {
+            return Vec::new();
+        };
+        let inst = job.inst;
+        self.started = Some(job);
+        vec![Update::Started(inst, None)]
+    }
+
+    fn cancel(&mut self) -> Vec<Update> {
+        // Nothing runs between waits: what is queued or only reported started never runs.
+        self.queue.clear();
+        self.started = None;
+        Vec::new()
     }
 }
 

@@ -1,5 +1,6 @@
 //! The scheduler: executes the out-of-date instances of a plan through an executor (N worker
-//! threads, or SLURM jobs: see [`crate::exec::executor`]) and reuses cached results for the rest.
+//! threads, the coordinating thread itself at `-j 1`, or SLURM jobs: see
+//! [`crate::exec::executor`]) and reuses cached results for the rest.
 //!
 //! The coordinating thread walks stages in topological order as their dependencies finish,
 //! computes each instance's cache key from its input digests (so an upstream output that
@@ -8,7 +9,7 @@
 //! `-j`, the executor or timing; events are emitted as things happen.
 
 use super::executor::{ExecContext, Executor, ExecutorChoice, Interrupt, ItemRef, Job, Update};
-use super::local::LocalExecutor;
+use super::local::{InlineExecutor, LocalExecutor};
 use super::probe::{CacheProbe, probe_stage};
 use super::slurm::SlurmExecutor;
 use super::{InstanceResult, Status};
@@ -126,6 +127,7 @@ pub fn execute(
     let workers = walk.workers();
     std::thread::scope(|scope| {
         let mut exec: Box<dyn Executor + '_> = match schedule.executor {
+            ExecutorChoice::Local if workers == 1 => Box::new(InlineExecutor::new(ctx)),
             ExecutorChoice::Local => Box::new(LocalExecutor::start(scope, workers, ctx)),
             ExecutorChoice::Slurm(o) => {
                 Box::new(SlurmExecutor::new(ctx, (**o).clone(), schedule.interrupt))

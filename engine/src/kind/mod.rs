@@ -32,7 +32,9 @@ pub struct InputSpec {
     pub optional: bool,
     /// The input is the program a kind runs, not data it reads: hashed into the cache key
     /// like data (a new interpreter reruns the stage) but never listed among the stage's
-    /// data files nor confined like them.
+    /// data files nor confined like them. A run checks it against its digest (through the
+    /// stat cache) and hands the kind an empty item: the kind runs it by its path
+    /// ([`crate::kind::context::StageContext::input_source`]) and never reads its bytes.
     pub program: bool,
     pub doc: &'static str,
 }

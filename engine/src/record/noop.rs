@@ -268,7 +268,9 @@ impl Facts {
         }
         objects.sort();
         objects.dedup();
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get().min(8))
+            .min((keys.len() + objects.len()) / FACTS_PER_THREAD + 1);
         let Some(runs) = StatDir::open(&store.root().join("runs")) else {
             return Ok(None);
         };
@@ -312,7 +314,7 @@ impl Facts {
     }
 
     /// Whether every fact still holds; the bulk (entries, objects) is checked on up to
-    /// `threads` threads.
+    /// `threads` threads ([`Facts::threads_for`]: one unless there are thousands).
     fn hold(&self, ws: &Workspace, store: &Store, threads: usize) -> bool {
         let lock_ok = std::fs::read(&ws.lock_file).is_ok_and(|b| Digest::of(&b) == self.lock);
         let files_ok = || {
@@ -327,7 +329,7 @@ impl Facts {
                 None => !r.path.exists(),
             })
         };
-        let threads = threads.clamp(1, 8);
+        let threads = self.threads_for(threads);
         let entries_ok = || {
             all_hold_under(
                 &store.root().join("runs"),
@@ -352,6 +354,19 @@ impl Facts {
             && objects_ok()
     }
 }
+
+impl Facts {
+    /// How many threads checking the entries and objects is worth: one per
+    /// [`FACTS_PER_THREAD`] (a check is one `fstatat`, a few microseconds; a thread start
+    /// costs tens, and on a loaded machine waits for a core), at most `threads` and 8.
+    fn threads_for(&self, threads: usize) -> usize {
+        let bulk = self.entries.len() + self.objects.len();
+        threads.clamp(1, 8).min(bulk / FACTS_PER_THREAD + 1)
+    }
+}
+
+/// Entries and objects one thread checks before a second one pays for its start.
+const FACTS_PER_THREAD: usize = 4096;
 
 /// `f` of every item on up to `threads` threads, in item order; None if any is None.
 fn each<T: Sync, R: Send>(
@@ -479,12 +494,22 @@ pub fn replay_run(
     };
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
-    // The run record is decoded on a second thread while the facts are checked.
-    let (holds, decoded) = std::thread::scope(|scope| {
-        let decoding = scope.spawn(|| decode_record(&bytes[split + 1..], &text));
+    // A large run's record is decoded on a second thread while the facts are checked; a
+    // small one's takes less than the thread would cost to start.
+    let record_json = &bytes[split + 1..];
+    let (holds, decoded) = if saved.facts.threads_for(jobs.max(2)) > 1 {
+        std::thread::scope(|scope| {
+            let decoding = scope.spawn(|| decode_record(record_json, &text));
+            let holds = saved.facts.hold(ws, &store, jobs);
+            (holds, decoding.join().ok().flatten())
+        })
+    } else {
         let holds = saved.facts.hold(ws, &store, jobs);
-        (holds, decoding.join().ok().flatten())
-    });
+        (
+            holds,
+            holds.then(|| decode_record(record_json, &text)).flatten(),
+        )
+    };
     if !holds {
         return None;
     }

@@ -165,16 +165,38 @@ impl Store {
     /// Writes `bytes` to `path` atomically (temp file in the store's tmp/, then rename).
     pub fn write_atomic(&self, path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
         let tmp_dir = self.root.join("tmp");
-        std::fs::create_dir_all(&tmp_dir).map_err(io_err(&tmp_dir))?;
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(io_err(parent))?;
+        // The directories are made only when missing (a write into existing ones, the usual
+        // case, costs no mkdir and stat of each).
+        let temp = || {
+            // 0666 filtered by the umask (tempfile's default 0600 would hide a shared store).
+            tempfile::Builder::new()
+                .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+                .tempfile_in(&tmp_dir)
+        };
+        let mut tmp = match temp() {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                std::fs::create_dir_all(&tmp_dir).map_err(io_err(&tmp_dir))?;
+                temp()
+            }
+            r => r,
         }
-        // 0666 filtered by the umask (tempfile's default 0600 would hide a shared store).
-        let mut tmp = tempfile::Builder::new()
-            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
-            .tempfile_in(&tmp_dir)
-            .map_err(io_err(&tmp_dir))?;
+        .map_err(io_err(&tmp_dir))?;
         tmp.write_all(bytes).map_err(io_err(tmp.path()))?;
+        let tmp = match tmp.persist(path) {
+            Err(e) if e.error.kind() == std::io::ErrorKind::NotFound => {
+                if let Some(parent) = path.parent() {
+                    std::fs::create_dir_all(parent).map_err(io_err(parent))?;
+                }
+                e.file
+            }
+            Err(e) => {
+                return Err(StoreError::Io {
+                    path: path.to_path_buf(),
+                    source: e.error,
+                });
+            }
+            Ok(_) => return Ok(()),
+        };
         tmp.persist(path).map_err(|e| StoreError::Io {
             path: path.to_path_buf(),
             source: e.error,

@@ -89,14 +89,30 @@ fn inside(p: &str) -> bool {
             .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
+/// Writes `bytes` to `path` read-only: a new file is made with mode 0444 (so no chmod
+/// follows), and its directories only when missing.
 fn write_read_only(path: &Path, bytes: &[u8]) -> Result<(), StageError> {
-    use std::os::unix::fs::PermissionsExt;
-    if let Some(d) = path.parent() {
-        std::fs::create_dir_all(d)
-            .map_err(|e| StageError::new(format!("scratch {}: {e}", d.display())))?;
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    let err = |e: std::io::Error| StageError::new(format!("scratch {}: {e}", path.display()));
+    let create = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .mode(0o444)
+            .open(path)
+    };
+    let mut file = match create() {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if let Some(d) = path.parent() {
+                std::fs::create_dir_all(d)
+                    .map_err(|e| StageError::new(format!("scratch {}: {e}", d.display())))?;
+            }
+            create()
+        }
+        r => r,
     }
-    std::fs::write(path, bytes)
-        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))?;
-    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o444))
-        .map_err(|e| StageError::new(format!("scratch {}: {e}", path.display())))
+    .map_err(err)?;
+    file.write_all(bytes).map_err(err)
 }
