@@ -19,6 +19,20 @@ fn git(args: &[&str]) -> Option<String> {
     (out.status.success() && !text.is_empty()).then_some(text)
 }
 
+/// On Linux with GNU tools, links the binary as a position-dependent executable
+/// (`-no-pie`): a PIE of this size starts by applying some 34,000 relative relocations,
+/// which write about 140 pages of `.data.rel.ro` and the GOT and read 800 KB of relocation
+/// records, a third of the page faults of a `pipeline --version`. Linked at a fixed address,
+/// those tables are final in the file. (Only the final link changes: the crates are compiled
+/// as before.)
+fn link_position_dependent() {
+    let linux = std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux");
+    let gnu = std::env::var("CARGO_CFG_TARGET_ENV").as_deref() == Ok("gnu");
+    if linux && gnu {
+        println!("cargo:rustc-link-arg-bins=-no-pie");
+    }
+}
+
 /// Rebuild when HEAD moves: HEAD itself (a checkout of another branch), the branch ref it
 /// names and packed-refs (a commit on the branch, a `git gc`).
 fn rerun_when_head_moves() {
@@ -47,6 +61,7 @@ fn is_checkout() -> bool {
 
 fn main() {
     rerun_when_head_moves();
+    link_position_dependent();
     // (commit, date): the builder's PIPELINE_COMMIT (no date), else this checkout's HEAD.
     let (commit, date) = match std::env::var("PIPELINE_COMMIT") {
         Ok(c) if !c.trim().is_empty() => (Some(c.trim().to_string()), None),
