@@ -203,3 +203,44 @@ fn the_run_operation_replays_a_no_op_rerun_for_a_library_user_too() {
     assert!(forced.plan.is_some());
     assert_eq!(forced.report.executed, 1);
 }
+
+#[test]
+fn at_one_job_instances_run_one_after_another_in_instance_order_with_the_lock_of_two() {
+    // The same pipeline at -j 1 (run inline, no worker thread) and -j 2 (worker threads).
+    let run_at = |jobs: usize| {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("pipeline.yaml");
+        std::fs::write(&file, PIPELINE).unwrap();
+        let ws = Workspace::for_pipeline_file(&file);
+        let reg = registry();
+        let plan =
+            engine::plan::load(&file, &reg, &[], engine::plan::PlanOptions::default()).unwrap();
+        let mut sink = CollectSink::default();
+        let options = RunOptions {
+            jobs,
+            ..Default::default()
+        };
+        let report = run(&ws, &plan, &options, &mut sink, &mut |_| {}).unwrap();
+        assert!(report.ok && report.executed == 5, "-j {jobs}");
+        let lock = std::fs::read_to_string(&ws.lock_file).unwrap();
+        (sink.0, lock)
+    };
+    let (one, lock_one) = run_at(1);
+    let (_, lock_two) = run_at(2);
+    assert_eq!(lock_one, lock_two, "the lock does not depend on -j");
+    // At -j 1 every instance starts only after the one before it finished, and in
+    // instance order: planned ×5, then started/finished pairs of v, m ×3, all.
+    let ran: Vec<(EventKind, String)> = one
+        .iter()
+        .filter(|e| e.kind != EventKind::Planned)
+        .map(|e| (e.kind, e.instance.clone()))
+        .collect();
+    assert_eq!(ran.len(), 10, "{ran:?}");
+    for pair in ran.chunks(2) {
+        assert_eq!(pair[0].0, EventKind::Started, "{ran:?}");
+        assert_eq!(pair[1].0, EventKind::Finished, "{ran:?}");
+        assert_eq!(pair[0].1, pair[1].1, "{ran:?}");
+    }
+    assert_eq!(ran[0].1, "v");
+    assert_eq!(ran[8].1, "all");
+}
