@@ -66,6 +66,13 @@ pub struct RunEvent {
 /// Receives the events of a run, in order, on the thread that coordinates the run.
 pub trait EventSink: Send {
     fn event(&mut self, e: &RunEvent);
+    /// Several events at once (a replayed no-op run's, all known before the first is
+    /// emitted); a sink that writes may write them together. By default, one by one.
+    fn events(&mut self, es: &[RunEvent]) {
+        for e in es {
+            self.event(e);
+        }
+    }
 }
 
 /// Discards events (`--quiet`).
@@ -89,6 +96,10 @@ impl EventSink for Tee<'_, '_> {
     fn event(&mut self, e: &RunEvent) {
         self.0.event(e);
         self.1.event(e);
+    }
+    fn events(&mut self, es: &[RunEvent]) {
+        self.0.events(es);
+        self.1.events(es);
     }
 }
 

@@ -129,6 +129,11 @@ impl EventLog {
             return;
         };
         text.push('\n');
+        self.write_text(&text);
+    }
+
+    /// Appends whole lines to every file; the first failure is kept for [`EventLog::finish`].
+    fn write_text(&mut self, text: &str) {
         for (path, f) in &mut self.files {
             if let Err(e) = f.write_all(text.as_bytes())
                 && self.failed.is_none()
@@ -148,8 +153,9 @@ impl EventLog {
     }
 }
 
-impl EventSink for EventLog {
-    fn event(&mut self, e: &RunEvent) {
+impl EventLog {
+    /// The line of one event.
+    fn line_of(&self, e: &RunEvent) -> LogLine {
         let mut line = LogLine::new(&self.run, e.kind.as_str());
         line.seq = Some(e.seq);
         line.stage = Some(e.stage.clone());
@@ -157,7 +163,27 @@ impl EventSink for EventLog {
         line.duration_ms = e.duration_ms;
         line.reason = e.message.clone();
         line.metrics = e.metrics.clone();
+        line
+    }
+}
+
+impl EventSink for EventLog {
+    fn event(&mut self, e: &RunEvent) {
+        let line = self.line_of(e);
         self.write(&line);
+    }
+
+    /// Every line in one write per file (a replayed no-op of 200 instances: one write, not
+    /// 400).
+    fn events(&mut self, es: &[RunEvent]) {
+        let mut text = String::new();
+        for e in es {
+            if let Ok(line) = serde_json::to_string(&self.line_of(e)) {
+                text.push_str(&line);
+                text.push('\n');
+            }
+        }
+        self.write_text(&text);
     }
 }
 

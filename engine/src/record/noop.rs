@@ -515,9 +515,7 @@ pub fn replay_run(
     }
     let (mut record, events) = decoded?;
     phases.mark("no-op: check facts");
-    for e in &events {
-        sink.event(e);
-    }
+    sink.events(&events);
     record.jobs = jobs.max(1);
     record.started_unix_ms = started_unix_ms;
     record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
