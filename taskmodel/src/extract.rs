@@ -373,12 +373,13 @@ pub fn equality_groups(task: &Task, allowed: &[Vec<Vec<bool>>]) -> Vec<EqualityG
                     slot_map,
                     action_map,
                 } => {
+                    // Each state's image once: the pairs below visit every (a, x, y).
+                    let mirror: Vec<usize> =
+                        (0..n).map(|x| mirror_state(task, x, slot_map)).collect();
                     let mut sets = Vec::new();
                     for (a, &ma) in action_map.iter().enumerate() {
-                        for x in 0..n {
-                            let mx = mirror_state(task, x, slot_map);
-                            for y in 0..n {
-                                let my = mirror_state(task, y, slot_map);
+                        for (x, &mx) in mirror.iter().enumerate() {
+                            for (y, &my) in mirror.iter().enumerate() {
                                 let (here, there) = ((a * n + x, y), (ma * n + mx, my));
                                 if here < there && (allowed[a][x][y] || allowed[ma][mx][my]) {
                                     sets.push(vec![here, there]);
