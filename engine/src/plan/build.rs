@@ -6,6 +6,7 @@
 
 use super::order::topo_order;
 use super::overrides::apply_overrides;
+use super::published::Unpublished;
 use super::resolve::{Resolver, UNRESOLVED};
 use super::sweep::{self, Member, Signatures, Sweep, SweepValues};
 use super::{Instance, Plan, PlanOptions, PlanScope, PlanStage, Source, StageBuild, SweepRef};
@@ -29,6 +30,8 @@ pub(super) struct Builder<'r, 'a> {
     /// `--set` overrides, in order.
     pub overrides: &'a [String],
     pub options: PlanOptions,
+    /// File inputs found to name no published copy, shared by every resolver of the build.
+    pub unpublished: Unpublished,
 }
 
 /// The pipeline file as read, with the overrides applied.
@@ -128,6 +131,7 @@ impl<'r> Builder<'r, '_> {
             seed,
             values,
             options: self.options,
+            unpublished: &self.unpublished,
         }
     }
 

@@ -299,6 +299,7 @@ fn builder<'r, 'a>(
         registry,
         overrides,
         options,
+        unpublished: Default::default(),
     }
 }
 

@@ -12,7 +12,39 @@
 use super::inputs::real_path;
 use crate::file::RawPipeline;
 use crate::kind::registry::Registry;
+use std::collections::BTreeSet;
 use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+
+/// The file input texts one plan has already found to name no published copy, shared by
+/// the resolvers of the baseline and of every sweep member. The answer depends only on the
+/// workspace and the file system (not on overrides), and [`check_not_published`] resolves
+/// every component of both paths (a `readlink` each) and looks for a pipeline in each
+/// ancestor: once per text instead of once per instance and input (6,876 instances).
+/// Refusals are not kept: their message names the member's own stages.
+#[derive(Default)]
+pub(super) struct Unpublished(Mutex<BTreeSet<String>>);
+
+impl Unpublished {
+    /// [`check_not_published`], remembered for the texts that pass.
+    pub(super) fn check(
+        &self,
+        base: &Path,
+        text: &str,
+        raw: &RawPipeline,
+        registry: &Registry,
+    ) -> Result<(), String> {
+        let known = |set: &BTreeSet<String>| set.contains(text);
+        if self.0.lock().is_ok_and(|set| known(&set)) {
+            return Ok(());
+        }
+        check_not_published(base, text, raw, registry)?;
+        if let Ok(mut set) = self.0.lock() {
+            set.insert(text.to_string());
+        }
+        Ok(())
+    }
+}
 
 /// Where a published copy lives: the workspace directory holding it, and the path below it.
 struct Published {
@@ -26,7 +58,7 @@ struct Published {
 /// Refuses a file input that lies under a published directory (see the module doc): the
 /// error names the input as written and, where the file is one of this pipeline's own
 /// published outputs, the `STAGE.OUTPUT` to write instead.
-pub(super) fn check_not_published(
+fn check_not_published(
     base: &Path,
     text: &str,
     raw: &RawPipeline,
@@ -148,5 +180,26 @@ mod tests {
             relative_dir(&real_path(&base.join("sub")), &p.workspace),
             ".."
         );
+    }
+
+    #[test]
+    fn remembered_checks_pass_what_passes_and_refuse_every_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path();
+        std::fs::create_dir_all(base.join("results/fig9")).unwrap();
+        std::fs::create_dir_all(base.join("data")).unwrap();
+        let raw = crate::file::parse_yaml("version: 1\nstages: {}\n", "pipeline.yaml").unwrap();
+        let registry = Registry::new();
+        let checks = Unpublished::default();
+        for _ in 0..2 {
+            assert_eq!(checks.check(base, "data/x.csv", &raw, &registry), Ok(()));
+            let err = checks
+                .check(base, "results/fig9/fig9.csv", &raw, &registry)
+                .unwrap_err();
+            assert!(err.contains("published copy under `results/`"), "{err}");
+        }
+        // Only the text that passed is remembered.
+        let set = checks.0.lock().unwrap();
+        assert_eq!(set.iter().collect::<Vec<_>>(), ["data/x.csv"]);
     }
 }

@@ -7,6 +7,7 @@
 //! ([`SweepRef`]), which the build fills once the sweep's members are in the plan.
 
 use super::matrix::{Axes, expand_matrix, instance_label, matrix_values};
+use super::published::Unpublished;
 use super::reading::{Reading, reading};
 use super::substitute::{Scope, substitute};
 use super::sweep::{self, SweepValues};
@@ -48,6 +49,8 @@ pub(super) struct Resolver<'r, 'a> {
     /// `${experiments.NAME.FIELD}` values.
     pub values: &'a SweepValues,
     pub options: PlanOptions,
+    /// File inputs already checked against the published places (shared by the plan).
+    pub unpublished: &'a Unpublished,
 }
 
 /// One stage after the first pass: its kind, declaration, matrix and resources.
@@ -776,7 +779,8 @@ impl<'r, 'a> Resolver<'r, 'a> {
         })
         .map_err(|m| self.err(i.pos, format!("stage `{name}` input `{}`: {m}", i.key)))?;
         let source = if read == Reading::File {
-            super::published::check_not_published(self.base, &text, self.raw, self.registry)
+            self.unpublished
+                .check(self.base, &text, self.raw, self.registry)
                 .map_err(|e| self.err(i.pos, format!("stage `{name}` input `{}`: {e}", i.key)))?;
             Source::File {
                 path: self.base.join(&text),
