@@ -200,60 +200,119 @@ impl Stage for Fig7 {
                 )));
             }
         };
-        let execution = Execution {
-            task: &task,
-            world: &world,
-            policy: policy_indices(ctx, &task, &run.policy)?,
-            max_steps: p.max_steps,
-        };
+        let policy = policy_indices(ctx, &task, &run.policy)?;
         let start = start_state(&task, &p.start)?;
         let stage_seed = ctx.seed();
-        let seeds: Vec<u64> = (0..p.rollouts)
-            .map(|i| engine::base::seed::derive(stage_seed, &format!("rollout {i}")))
-            .collect();
-        let runs = execution.rollouts(start, &seeds);
-        let shown: Vec<ShownRollout> = runs
-            .iter()
-            .zip(&seeds)
-            .take(p.shown.max(1))
-            .enumerate()
-            .map(|(i, (r, &seed))| ShownRollout {
-                index: i,
-                seed,
-                end: end_name(r.end).to_string(),
-                steps: named_steps(&task, r),
-            })
-            .collect();
-        let summary = Fig7Summary {
-            experiment: p.experiment.clone(),
-            policy: run.policy.clone(),
-            start: p.start.clone(),
-            max_steps: p.max_steps,
-            from_start: execution.stats(start, &runs),
-            seeds: seeds.clone(),
-            recorded: p.recorded.min(p.rollouts),
-            shown,
-            by_start: execution.by_start(stage_seed, p.rollouts_per_state),
-        };
+        // Sweep members that differ only in BIRL settings mostly learn the same policy: their
+        // rollouts, strip and records are then the same bytes, computed once per run.
+        let key = drawn_key(ctx, &p, &run.policy, stage_seed)?;
+        let drawn = ctx.memo::<DrawnMemo, Drawn>(&key, || {
+            let execution = Execution {
+                task: &task,
+                world: &world,
+                policy,
+                max_steps: p.max_steps,
+            };
+            draw(&execution, &p, &run.policy, start, stage_seed)
+        })?;
+        let summary = &drawn.summary;
         ctx.metric(
             "success_rate",
             summary.from_start.successes as f64 / summary.from_start.rollouts as f64,
         );
         ctx.metric("exact_success", summary.from_start.exact_success);
         ctx.metric("best_success", summary.from_start.best_success);
-        let strip = strip(&task, &summary)?;
-        let fig = |e: figures::FigureError| StageError::new(format!("Fig. 7: {e}"));
-        let svg = strip.render_svg().map_err(fig)?;
-        let (w, h) = natural(&svg);
-        let png = strip.render_png(2 * w, 2 * h).map_err(fig)?;
-        let mcap = mcap(&task, &summary, &runs, &seeds, p.recorded, stage_seed)?;
-        let md = markdown(&summary, &task).map_err(fig)?;
-        ctx.output("svg", svg.into_bytes())?;
-        ctx.output("png", png)?;
-        ctx.output("markdown", md.into_bytes())?;
-        ctx.output_json("summary", &summary)?;
-        ctx.output("mcap", mcap)
+        ctx.output("svg", drawn.svg.clone())?;
+        ctx.output("png", drawn.png.clone())?;
+        ctx.output("markdown", drawn.markdown.clone())?;
+        ctx.output_json("summary", summary)?;
+        ctx.output("mcap", drawn.mcap.clone())
     }
+}
+
+/// Marker type naming fig7's drawings in the run's memo.
+struct DrawnMemo;
+
+/// Everything `fig7` writes, as computed from the policy (not from the rest of `table1`).
+struct Drawn {
+    summary: Fig7Summary,
+    svg: Vec<u8>,
+    png: Vec<u8>,
+    markdown: Vec<u8>,
+    mcap: Vec<u8>,
+}
+
+/// What [`draw`] depends on, as bytes: the task's and the model's input bytes, the executed
+/// policy, every param and the stage's seed.
+fn drawn_key(
+    ctx: &StageContext<'_>,
+    p: &Fig7Params,
+    policy: &[String],
+    stage_seed: u64,
+) -> Result<Vec<u8>, StageError> {
+    let mut key = b"stages::fig7\0".to_vec();
+    for name in ["task", "tensor"] {
+        for item in ctx.inputs(name)? {
+            key.extend_from_slice(&(item.len() as u64).to_le_bytes());
+            key.extend_from_slice(item);
+        }
+    }
+    // Debug writes every f64 so that it reads back to the same bits, and every field.
+    key.extend_from_slice(format!("{p:?}\0{policy:?}\0").as_bytes());
+    key.extend_from_slice(&stage_seed.to_le_bytes());
+    Ok(key)
+}
+
+/// The rollouts of `execution` from `start` and what `fig7` draws and records of them.
+fn draw(
+    execution: &Execution<'_>,
+    p: &Fig7Params,
+    policy: &[String],
+    start: usize,
+    stage_seed: u64,
+) -> Result<Drawn, StageError> {
+    let task = execution.task;
+    let seeds: Vec<u64> = (0..p.rollouts)
+        .map(|i| engine::base::seed::derive(stage_seed, &format!("rollout {i}")))
+        .collect();
+    let runs = execution.rollouts(start, &seeds);
+    let shown: Vec<ShownRollout> = runs
+        .iter()
+        .zip(&seeds)
+        .take(p.shown.max(1))
+        .enumerate()
+        .map(|(i, (r, &seed))| ShownRollout {
+            index: i,
+            seed,
+            end: end_name(r.end).to_string(),
+            steps: named_steps(task, r),
+        })
+        .collect();
+    let summary = Fig7Summary {
+        experiment: p.experiment.clone(),
+        policy: policy.to_vec(),
+        start: p.start.clone(),
+        max_steps: p.max_steps,
+        from_start: execution.stats(start, &runs),
+        seeds: seeds.clone(),
+        recorded: p.recorded.min(p.rollouts),
+        shown,
+        by_start: execution.by_start(stage_seed, p.rollouts_per_state),
+    };
+    let strip = strip(task, &summary)?;
+    let fig = |e: figures::FigureError| StageError::new(format!("Fig. 7: {e}"));
+    let svg = strip.render_svg().map_err(fig)?;
+    let (w, h) = natural(&svg);
+    let png = strip.render_png(2 * w, 2 * h).map_err(fig)?;
+    let mcap = mcap(task, &summary, &runs, &seeds, p.recorded, stage_seed)?;
+    let markdown = markdown(&summary, task).map_err(fig)?;
+    Ok(Drawn {
+        summary,
+        svg: svg.into_bytes(),
+        png,
+        markdown: markdown.into_bytes(),
+        mcap,
+    })
 }
 
 /// The policy of `table1`'s summary (action names) as the task's action indices, one per

@@ -5,7 +5,8 @@
 //! are named.
 
 use crate::task_common::*;
-use engine::kind::testing::run_kind;
+use engine::DecodeCache;
+use engine::kind::testing::{run_kind, run_kind_with_cache};
 use serde_json::json;
 use stages::task::fig7::{Fig7, Fig7Summary};
 use stages::task::table1::{Table1, Table1Summary};
@@ -151,4 +152,61 @@ fn bad_params_are_named() {
     assert!(e.contains("expected exp1 or exp2"), "{e}");
     let e = fig7(&tensor, b"{}", json!({})).unwrap_err().to_string();
     assert!(e.contains("input `table1`"), "{e}");
+}
+
+/// Instances whose `table1` summaries differ but name the same policy (sweep members over
+/// the BIRL settings) share the rollouts and drawings through the run's memo, and each
+/// writes what it writes alone; another seed or another policy is computed anew.
+#[test]
+fn the_same_policy_is_drawn_once_per_run_and_as_when_alone() {
+    let tensor = s1_tensor_json();
+    let table = table1(&tensor);
+    // The same greedy policy under another reward, as another eta or delta may give.
+    let mut other: serde_json::Value = serde_json::from_slice(&table).unwrap();
+    for r in other["exp1"]["own"]["reward"].as_array_mut().unwrap() {
+        *r = json!(r.as_f64().unwrap() * 2.0);
+    }
+    let other = serde_json::to_vec(&other).unwrap();
+    assert_ne!(other, table);
+    let params = json!({"rollouts": 40, "rollouts_per_state": 5});
+    let inputs = |t: &[u8]| {
+        vec![
+            ("tensor", vec![tensor.clone()]),
+            ("task", vec![TASK_YAML.as_bytes().to_vec()]),
+            ("table1", vec![t.to_vec()]),
+        ]
+    };
+    let cache = DecodeCache::new();
+    let shared = |t: &[u8], seed: u64| {
+        run_kind_with_cache(&Fig7, seed, &params, &inputs(t), &cache).unwrap()
+    };
+    let first = shared(&table, 11);
+    let entries = cache.len();
+    let second = shared(&other, 11);
+    assert_eq!(
+        cache.len(),
+        entries,
+        "the second instance computed nothing new"
+    );
+    assert_eq!(
+        first.outputs,
+        fig7(&tensor, &table, params.clone()).unwrap().outputs
+    );
+    assert_eq!(
+        second.outputs,
+        fig7(&tensor, &other, params.clone()).unwrap().outputs
+    );
+    assert_eq!(first.outputs, second.outputs);
+    let reseeded = shared(&table, 12);
+    assert_eq!(cache.len(), entries + 1, "another seed draws anew");
+    assert_ne!(reseeded.outputs["summary"], first.outputs["summary"]);
+    // Other params (Exp. 2's policy) are drawn anew as well.
+    let exp2 = json!({"rollouts": 40, "rollouts_per_state": 5, "experiment": "exp2"});
+    let before = cache.len();
+    let exp2_out = run_kind_with_cache(&Fig7, 11, &exp2, &inputs(&table), &cache).unwrap();
+    assert_eq!(cache.len(), before + 1);
+    assert_eq!(
+        exp2_out.outputs,
+        fig7(&tensor, &table, exp2.clone()).unwrap().outputs
+    );
 }
