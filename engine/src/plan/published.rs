@@ -188,7 +188,8 @@ mod tests {
         let base = dir.path();
         std::fs::create_dir_all(base.join("results/fig9")).unwrap();
         std::fs::create_dir_all(base.join("data")).unwrap();
-        let raw = crate::file::parse_yaml("version: 1\nstages: {}\n", "pipeline.yaml").unwrap();
+        let raw =
+            crate::file::parse_yaml("version: 1\nseed: 1\nstages: {}\n", "pipeline.yaml").unwrap();
         let registry = Registry::new();
         let checks = Unpublished::default();
         for _ in 0..2 {
