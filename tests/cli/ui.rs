@@ -662,3 +662,30 @@ fn the_graph_follows_runs_and_edits_across_reloads() {
     let (_, graph) = ui.get("/");
     assert!(graph.contains(&node("stale")), "{graph}");
 }
+
+/// The experiments page keeps its rows between requests, and makes them again when what it
+/// read changed: an experiment run after the first request is a row of the next one, and
+/// its diff against the baseline answers.
+#[test]
+fn an_experiment_run_after_a_request_appears_on_the_next() {
+    let ws = basic();
+    ws.ok(&["run", "-j", "2"]);
+    // Files written within two seconds of a request are not trusted to keep a stamp: wait,
+    // so that the first rows are kept and only the stamp can tell the next request.
+    std::thread::sleep(Duration::from_millis(2100));
+    let ui = UiServer::start(&ws, &[]);
+    let (status, before) = ui.get("/experiments");
+    assert_eq!(status, 200, "{before}");
+    assert!(before.contains(">baseline<"), "{before}");
+    assert!(!before.contains("n=5"), "no experiment yet: {before}");
+    assert_eq!(ui.get("/experiments").1, before, "nothing changed");
+    ws.ok(&["run", "--set", "params.n=5"]);
+    let (_, after) = ui.get("/experiments");
+    assert!(
+        after.contains("<td>n=5</td>"),
+        "the new experiment: {after}"
+    );
+    let (status, diff) = ui.get("/experiments/diff?a=baseline&b=n%3D5");
+    assert_eq!(status, 200, "{diff}");
+    assert!(diff.contains("<td>params.n</td>"), "{diff}");
+}

@@ -23,6 +23,7 @@
 use crate::state::UiError;
 use engine::ops::status::StatusReport;
 use engine::plan::Plan;
+use std::collections::BTreeMap;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -116,12 +117,17 @@ pub struct Snapshot<'r> {
 impl<'r> Snapshot<'r> {
     /// The file inputs of the plan: what its stamp watches besides the workspace's files.
     pub fn inputs(&self) -> Vec<PathBuf> {
-        let every: Vec<usize> = (0..self.plan.stages.len()).collect();
-        engine::plan::inputs::file_inputs(&self.plan, &every)
-            .into_iter()
-            .map(|f| f.path)
-            .collect()
+        plan_inputs(&self.plan)
     }
+}
+
+/// The file inputs of every stage of `plan`.
+pub fn plan_inputs(plan: &Plan) -> Vec<PathBuf> {
+    let every: Vec<usize> = (0..plan.stages.len()).collect();
+    engine::plan::inputs::file_inputs(plan, &every)
+        .into_iter()
+        .map(|f| f.path)
+        .collect()
 }
 
 /// A value with the stamp of what it was made from.
@@ -184,6 +190,46 @@ impl<T> StampedCache<T> {
         });
         *slot = Some(Arc::clone(&fresh));
         Ok(fresh)
+    }
+}
+
+/// How many keys a [`StampedMap`] keeps before it forgets them all (each a page's query:
+/// the metric columns asked for, a pair diffed), so that a client naming ever new ones
+/// cannot grow the server's memory without bound.
+const MAX_KEYS: usize = 64;
+
+/// One [`StampedCache`] per key: the same page asked with other parameters (the experiments
+/// with other metric columns, another pair to diff) keeps a value of its own.
+pub struct StampedMap<K, T> {
+    caches: Mutex<BTreeMap<K, Arc<StampedCache<T>>>>,
+}
+
+impl<K, T> Default for StampedMap<K, T> {
+    fn default() -> Self {
+        StampedMap {
+            caches: Mutex::new(BTreeMap::new()),
+        }
+    }
+}
+
+impl<K: Ord, T> StampedMap<K, T> {
+    /// The value of `key` for the current state (see [`StampedCache::get`]). Requests for
+    /// distinct keys make their values at the same time; for one key, once.
+    pub fn get(
+        &self,
+        key: K,
+        own_files: &[PathBuf],
+        newest_run: Option<(PathBuf, bool)>,
+        make: impl FnOnce() -> Result<(T, Vec<PathBuf>), UiError>,
+    ) -> Result<Arc<Kept<T>>, UiError> {
+        let cache = {
+            let mut caches = self.caches.lock().unwrap_or_else(|e| e.into_inner());
+            if caches.len() >= MAX_KEYS && !caches.contains_key(&key) {
+                caches.clear();
+            }
+            Arc::clone(caches.entry(key).or_default())
+        };
+        cache.get(own_files, newest_run, make)
     }
 }
 
@@ -281,5 +327,42 @@ mod tests {
         std::fs::write(&own, "b").unwrap();
         assert_eq!(get(None), 5, "the pipeline file changed");
         assert_eq!(get(None), 6, "modified just now: not trusted yet");
+    }
+
+    #[test]
+    fn a_map_keeps_a_value_per_key_and_forgets_them_past_its_bound() {
+        let dir = tempfile::tempdir().unwrap();
+        let own = dir.path().join("pipeline.yaml");
+        std::fs::write(&own, "a").unwrap();
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(100);
+        std::fs::File::options()
+            .write(true)
+            .open(&own)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        let map: StampedMap<usize, usize> = StampedMap::default();
+        let made = std::cell::Cell::new(0);
+        let get = |key: usize| {
+            let kept = map
+                .get(key, std::slice::from_ref(&own), None, || {
+                    made.set(made.get() + 1);
+                    Ok((key * 10, vec![]))
+                })
+                .unwrap();
+            **kept
+        };
+        assert_eq!((get(1), get(2)), (10, 20));
+        assert_eq!((get(1), get(2), made.get()), (10, 20, 2), "both kept");
+        for key in 3..=MAX_KEYS + 1 {
+            get(key);
+        }
+        let before = made.get();
+        get(1);
+        assert_eq!(
+            made.get(),
+            before + 1,
+            "past the bound the map forgot key 1"
+        );
     }
 }

@@ -1,9 +1,12 @@
-//! What the pages show of a workspace: the plan and `status --why` of its stages (kept
-//! between requests, [`crate::snapshot`]), and what the newest run's event log says (live
-//! while it goes).
+//! What the pages show of a workspace: the plan and `status --why` of its stages, the rows of
+//! every experiment and the diffs of two (each kept between requests while nothing it read
+//! changed, [`crate::snapshot`]), and what the newest run's event log says (live while it
+//! goes).
 
-use crate::snapshot::{FileId, Kept, Snapshot, StampedCache, file_id};
+use crate::snapshot::{FileId, Kept, Snapshot, StampedCache, StampedMap, file_id, plan_inputs};
 use engine::Registry;
+use engine::ops::exp::diff::DiffReport;
+use engine::ops::exp::rows::Rows;
 use engine::plan::PlanOptions;
 use engine::record::event_log::{LogLine, RunLiveness, list_logs, liveness, read_log};
 use engine::store::workspace::Workspace;
@@ -12,13 +15,16 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 /// What every page is rendered from: the workspace (the baseline's view), the kinds, the
-/// plan options of the command line, and what is kept between requests (the plan and status
-/// while nothing they read changed, the newest run's summary while its log did not grow).
+/// plan options of the command line, and what is kept between requests (the plan and status,
+/// the experiments' rows per metric columns asked and their diffs per pair, while nothing
+/// they read changed; the newest run's summary while its log did not grow).
 pub struct Ctx<'r> {
     pub ws: Workspace,
     pub reg: &'r Registry,
     pub options: PlanOptions,
     snapshots: StampedCache<Snapshot<'r>>,
+    rows: StampedMap<Vec<String>, Rows>,
+    diffs: StampedMap<(String, String), DiffReport>,
     newest_run: Mutex<Option<ReadLog>>,
 }
 
@@ -43,6 +49,8 @@ impl<'r> Ctx<'r> {
             reg,
             options,
             snapshots: StampedCache::default(),
+            rows: StampedMap::default(),
+            diffs: StampedMap::default(),
             newest_run: Mutex::new(None),
         }
     }
@@ -55,16 +63,70 @@ impl<'r> Ctx<'r> {
             self.ws.lock_file.clone(),
             self.ws.record_file.clone(),
         ];
-        let newest = self
-            .latest_run_with_log()
-            .map(|(log, run)| (log, run.liveness == RunLiveness::Running));
-        self.snapshots.get(&own, newest, || {
+        self.snapshots.get(&own, self.newest_run_state(), || {
             let plan = engine::plan::load(&self.ws.pipeline_file, self.reg, &[], self.options)?;
             let status = engine::ops::status::status(&self.ws, &plan, &[], &[])?;
             let snapshot = Snapshot { plan, status };
             let inputs = snapshot.inputs();
             Ok((snapshot, inputs))
         })
+    }
+
+    /// The rows of the experiments with the metric columns `asked` (made by `make`): made
+    /// again only when something the experiments' commands read changed (see
+    /// [`Self::experiment_files`]).
+    pub fn experiment_rows(
+        &self,
+        asked: &[String],
+        make: impl FnOnce() -> Result<Rows, UiError>,
+    ) -> Result<Arc<Kept<Rows>>, UiError> {
+        let own = self.experiment_files();
+        self.rows
+            .get(asked.to_vec(), &own, self.newest_run_state(), || {
+                let rows = make()?;
+                Ok((rows, self.baseline_inputs()))
+            })
+    }
+
+    /// `exp diff A B`, kept as [`Self::experiment_rows`] is.
+    pub fn experiment_diff(&self, a: &str, b: &str) -> Result<Arc<Kept<DiffReport>>, UiError> {
+        let own = self.experiment_files();
+        let key = (a.to_string(), b.to_string());
+        self.diffs.get(key, &own, self.newest_run_state(), || {
+            let d = engine::ops::exp::diff::diff(&self.ws, self.reg, a, b, false, self.options)?;
+            Ok((d, self.baseline_inputs()))
+        })
+    }
+
+    /// What the experiments' rows and diffs read besides the plan's file inputs: the
+    /// pipeline file, the baseline's lock and published results, the experiments' directory
+    /// (walked: each one's record, lock, metrics and results, a new one's entry) and the
+    /// run records (`last-run/`, the baseline's and every experiment's). The store's objects
+    /// are not watched: what a digest names never changes, and a run that adds objects
+    /// rewrites a lock.
+    fn experiment_files(&self) -> Vec<PathBuf> {
+        vec![
+            self.ws.pipeline_file.clone(),
+            self.ws.lock_file.clone(),
+            self.ws.results_dir.clone(),
+            self.ws.experiments_dir(),
+            self.ws.store_dir.join("last-run"),
+        ]
+    }
+
+    /// The file inputs of the baseline's plan (none when it cannot be planned: then the
+    /// pipeline file is what will change). An experiment's overrides that name other files
+    /// are not followed.
+    fn baseline_inputs(&self) -> Vec<PathBuf> {
+        engine::plan::load(&self.ws.pipeline_file, self.reg, &[], self.options)
+            .map(|plan| plan_inputs(&plan))
+            .unwrap_or_default()
+    }
+
+    /// The newest run's log and whether it still goes (part of every stamp).
+    fn newest_run_state(&self) -> Option<(PathBuf, bool)> {
+        self.latest_run_with_log()
+            .map(|(log, run)| (log, run.liveness == RunLiveness::Running))
     }
 
     /// The folder of the run event logs.

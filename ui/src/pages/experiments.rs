@@ -13,8 +13,14 @@ use std::fmt::Write;
 const DEFAULT_COLUMNS: usize = 8;
 
 /// The rows, with the metric columns `asked` (default: those the sweeps declare, else the
-/// baseline's first few).
+/// baseline's first few), kept between requests while nothing they read changed.
 pub fn rows(ctx: &Ctx, asked: &[String]) -> Result<Rows, UiError> {
+    let kept = ctx.experiment_rows(asked, || make_rows(ctx, asked))?;
+    Ok(Rows::clone(&kept))
+}
+
+/// The rows, made from the workspace (what [`rows`] keeps).
+fn make_rows(ctx: &Ctx, asked: &[String]) -> Result<Rows, UiError> {
     let mut rows = engine::ops::exp::rows::every_row(&ctx.ws, ctx.reg, asked, ctx.options)?;
     if rows.metrics.is_empty() {
         let names = all_metrics(ctx);
@@ -142,7 +148,7 @@ pub fn static_plot_page(m: &str) -> String {
 
 /// `exp diff A B` as a page.
 pub fn render_diff(ctx: &Ctx, site: Site, a: &str, b: &str) -> Result<String, UiError> {
-    let d = engine::ops::exp::diff::diff(&ctx.ws, ctx.reg, a, b, false, ctx.options)?;
+    let d = ctx.experiment_diff(a, b)?;
     let json = |v: &Option<serde_json::Value>| {
         v.as_ref()
             .map(|v| esc(&v.to_string()))
