@@ -677,15 +677,15 @@ fn an_experiment_run_after_a_request_appears_on_the_next() {
     let (status, before) = ui.get("/experiments");
     assert_eq!(status, 200, "{before}");
     assert!(before.contains(">baseline<"), "{before}");
-    assert!(!before.contains("n=5"), "no experiment yet: {before}");
+    assert!(!before.contains("scale=3"), "no experiment yet: {before}");
     assert_eq!(ui.get("/experiments").1, before, "nothing changed");
-    ws.ok(&["run", "--set", "params.n=5"]);
+    ws.ok(&["run", "--set", "base.scale=3"]);
     let (_, after) = ui.get("/experiments");
     assert!(
-        after.contains("<td>n=5</td>"),
+        after.contains("<td>base.scale=3</td>"),
         "the new experiment: {after}"
     );
-    let (status, diff) = ui.get("/experiments/diff?a=baseline&b=n%3D5");
+    let (status, diff) = ui.get("/experiments/diff?a=baseline&b=base.scale%3D3");
     assert_eq!(status, 200, "{diff}");
-    assert!(diff.contains("<td>params.n</td>"), "{diff}");
+    assert!(diff.contains("<td>base.scale</td>"), "{diff}");
 }

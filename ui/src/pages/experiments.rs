@@ -198,7 +198,13 @@ pub fn render_diff(ctx: &Ctx, site: Site, a: &str, b: &str) -> Result<String, Ui
 }
 
 /// One metric across the experiments, as bars (grouped by sweep: the rows' order) and a table.
+/// A metric of the page's own columns (what its plot form offers) is read from the page's
+/// rows, kept already; another one makes rows of its own.
 pub fn render_plot(ctx: &Ctx, site: Site, metric: &str) -> Result<String, UiError> {
+    let shown = rows(ctx, &[])?;
+    if shown.metrics.iter().any(|m| m == metric) {
+        return Ok(plot_of(site, &shown, metric));
+    }
     Ok(plot_of(site, &rows(ctx, &[metric.to_string()])?, metric))
 }
 
