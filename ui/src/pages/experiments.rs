@@ -13,8 +13,14 @@ use std::fmt::Write;
 const DEFAULT_COLUMNS: usize = 8;
 
 /// The rows, with the metric columns `asked` (default: those the sweeps declare, else the
-/// baseline's first few).
+/// baseline's first few), kept between requests while nothing they read changed.
 pub fn rows(ctx: &Ctx, asked: &[String]) -> Result<Rows, UiError> {
+    let kept = ctx.experiment_rows(asked, || make_rows(ctx, asked))?;
+    Ok(Rows::clone(&kept))
+}
+
+/// The rows, made from the workspace (what [`rows`] keeps).
+fn make_rows(ctx: &Ctx, asked: &[String]) -> Result<Rows, UiError> {
     let mut rows = engine::ops::exp::rows::every_row(&ctx.ws, ctx.reg, asked, ctx.options)?;
     if rows.metrics.is_empty() {
         let names = all_metrics(ctx);
@@ -142,7 +148,7 @@ pub fn static_plot_page(m: &str) -> String {
 
 /// `exp diff A B` as a page.
 pub fn render_diff(ctx: &Ctx, site: Site, a: &str, b: &str) -> Result<String, UiError> {
-    let d = engine::ops::exp::diff::diff(&ctx.ws, ctx.reg, a, b, false, ctx.options)?;
+    let d = ctx.experiment_diff(a, b)?;
     let json = |v: &Option<serde_json::Value>| {
         v.as_ref()
             .map(|v| esc(&v.to_string()))
@@ -192,7 +198,13 @@ pub fn render_diff(ctx: &Ctx, site: Site, a: &str, b: &str) -> Result<String, Ui
 }
 
 /// One metric across the experiments, as bars (grouped by sweep: the rows' order) and a table.
+/// A metric of the page's own columns (what its plot form offers) is read from the page's
+/// rows, kept already; another one makes rows of its own.
 pub fn render_plot(ctx: &Ctx, site: Site, metric: &str) -> Result<String, UiError> {
+    let shown = rows(ctx, &[])?;
+    if shown.metrics.iter().any(|m| m == metric) {
+        return Ok(plot_of(site, &shown, metric));
+    }
     Ok(plot_of(site, &rows(ctx, &[metric.to_string()])?, metric))
 }
 
