@@ -131,6 +131,15 @@ fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metr
         all["metrics"],
         serde_json::json!(["base.sum", "total.items"])
     );
+    // A member listed `in baseline` has no directory of its own: diff says so, not that it
+    // does not exist.
+    let member = names[1];
+    let e = w.expect(&["exp", "diff", "baseline", member], 2).stderr;
+    assert!(
+        e.contains(&format!("no experiment `{member}`"))
+            && e.contains("only the baseline run computed"),
+        "{e}"
+    );
     let text = w.ok(&["exp", "show"]).stdout;
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 8, "a header and seven rows: {text}");

@@ -493,12 +493,20 @@ fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
         .map(|r| r["name"].as_str().unwrap())
         .collect();
     assert_eq!(names.len(), 6, "{members}");
-    for name in names {
+    for name in &names {
         assert!(
             page.contains(&html_escaped(name)),
             "{name} missing from the page"
         );
     }
+    // A diff with such a member is the request's error (404, the reason), not the server's.
+    let encoded = names[0]
+        .replace('/', "%2F")
+        .replace('=', "%3D")
+        .replace(',', "%2C");
+    let (status, diff) = ui.get(&format!("/experiments/diff?a=baseline&b={encoded}"));
+    assert_eq!(status, 404, "{diff}");
+    assert!(diff.contains("only the baseline run computed"), "{diff}");
     assert!(page.contains("in baseline"), "the members' state is shown");
     assert!(page.contains(">baseline<"), "the baseline is a row");
     // The graph draws the sweep, with an edge to the stage that reads its members, and no

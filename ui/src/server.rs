@@ -104,6 +104,8 @@ pub fn respond(ctx: &Ctx, req: &Request) -> Response {
     match result {
         Ok(Some(html)) => Response::html(html),
         Ok(None) => Response::error(404, "no such page"),
+        // A name the request gave that the workspace does not have is the client's error.
+        Err(UiError::Engine(engine::EngineError::Usage(msg))) => Response::error(404, &msg),
         Err(e) => Response::error(500, &e.to_string()),
     }
 }
