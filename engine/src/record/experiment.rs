@@ -136,7 +136,9 @@ pub fn read(ws: &Workspace, name: &str) -> Result<Experiment, EngineError> {
         // directory of its own: say so rather than that it does not exist.
         let member_note = if name.contains('/') && hint.is_empty() {
             " (a sweep member that only the baseline run computed, marked `in baseline` by \
-             `exp show`, has no experiment directory of its own to read or compare)"
+             `exp show`, has no experiment directory of its own to read or compare: `exp show` \
+             gives its metrics, and `pipeline run --set` with its overrides makes it an \
+             experiment)"
         } else {
             ""
         };
