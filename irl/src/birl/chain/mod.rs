@@ -34,7 +34,10 @@ use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_star
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
-use numeric::{LogOfProduct, axpy_relative_above, dims, dot, masked_sum, padded, pow_bits, scaled};
+use numeric::{
+    LANES, LogOfProduct, axpy_relative_above, dims, dot_compact, lane_sum_compact, padded,
+    pow_bits, scaled_compact,
+};
 use pattern::{NO_DEMO, Pattern};
 use rand::Rng;
 
@@ -88,7 +91,7 @@ const RECENT_CACHE_BYTES: usize = 4 << 20;
 const MAX_RECENT: usize = 8;
 
 /// The demonstration restricted to its states: `states[j]`, `n[j]` pairs there, and the
-/// `[j][a]` counts (rows padded like the action values).
+/// `[j][a]` counts (compact rows of `m`, like the exponentials' buffer).
 struct DemoTable {
     states: Vec<usize>,
     /// `index[x]`: the j with `states[j] == x`.
@@ -131,8 +134,6 @@ pub(crate) struct Chain<'m, const M: usize> {
     tol: f64,
     demo: DemoTable,
     pattern: Pattern,
-    /// `mp` lanes: 1.0 on the `m` real ones, 0.0 on the padding.
-    lane_mask: Vec<f64>,
 
     /// Current grid point, reward and (optimal) policy.
     k: Vec<i32>,
@@ -166,7 +167,9 @@ pub(crate) struct Chain<'m, const M: usize> {
     /// Bitset of the rows where `rel_new` may differ from `rel`.
     affected: Vec<u64>,
     /// The demonstrated states (j) whose terms a pending proposal changes, their rows of
-    /// `eta * rel` (then their exponentials) in `expbuf`, and their new terms.
+    /// `eta * rel` (then their exponentials) in `expbuf`, and their new terms. `expbuf` holds
+    /// only the real lanes (compact rows of `m`, the last padded to whole SIMD vectors with
+    /// zeros), so `exp` runs on a quarter fewer lanes than the padded rows have.
     changed: Vec<usize>,
     expbuf: Vec<f64>,
     z_new: Vec<f64>,
@@ -211,7 +214,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         let mp = padded(m);
         let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
         let pi = mdp.policy_iteration(&r, None)?.policy;
-        let demo = demo_table(counts, n, m, mp);
+        let demo = demo_table(counts, n, m);
         let pattern = Pattern::new(n, m, |a, x| mdp.row(a, x), &demo.index);
         let d = demo.states.len();
         let rows = pattern.total_rows();
@@ -243,7 +246,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             switched: Vec::with_capacity(n),
             affected: vec![0; pattern.words()],
             changed: Vec::with_capacity(d),
-            expbuf: vec![0.0; d * mp],
+            expbuf: vec![0.0; d * m + LANES],
             z_new: vec![0.0; d],
             ct_new: vec![0.0; d],
             lr_w: vec![0.0; MAX_SWITCHES * n],
@@ -253,7 +256,6 @@ impl<'m, const M: usize> Chain<'m, M> {
             stats: ChainStats::default(),
             demo,
             pattern,
-            lane_mask: (0..mp).map(|a| if a < m { 1.0 } else { 0.0 }).collect(),
         };
         chain.cur.pi.copy_from_slice(&pi);
         chain.cur.build(mdp, &chain.pattern, 1)?;
@@ -413,12 +415,12 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// change their terms.
     #[inline(always)]
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
-        let mp = self.mp();
+        let (m, mp) = self.dims();
         self.changed.clear();
         for (cand, &j) in self.cand.chunks_exact(mp).zip(self.pattern.rows_demo(i)) {
             if j != NO_DEMO {
                 let r = self.changed.len();
-                scaled(&mut self.expbuf[r * mp..(r + 1) * mp], self.eta, cand);
+                scaled_compact(&mut self.expbuf[r * m..(r + 1) * m], self.eta, cand);
                 self.changed.push(j as usize);
             }
         }
@@ -427,23 +429,27 @@ impl<'m, const M: usize> Chain<'m, M> {
     }
 
     /// Fills `ct_new` and `z_new` for the `changed` states from their rows of `eta * rel`
-    /// in `expbuf` (replaced by their exponentials).
+    /// in `expbuf` (replaced by their exponentials), with the bits of the padded rows' lane
+    /// sums (`numeric::dot_compact`).
     #[inline(always)]
     fn demo_terms(&mut self) {
-        let mp = self.mp();
+        let m = self.dims().0;
         let rows = self.changed.len();
         for (r, &j) in self.changed.iter().enumerate() {
-            let e = &self.expbuf[r * mp..(r + 1) * mp];
-            self.ct_new[r] = dot(&self.demo.c[j * mp..(j + 1) * mp], e);
+            let e = &self.expbuf[r * m..(r + 1) * m];
+            self.ct_new[r] = dot_compact(&self.demo.c[j * m..(j + 1) * m], e);
         }
-        exp_in_place(&mut self.expbuf[..rows * mp]);
+        // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
+        let lanes = (rows * m).next_multiple_of(LANES);
+        self.expbuf[rows * m..lanes].fill(0.0);
+        exp_in_place(&mut self.expbuf[..lanes]);
         for (z, e) in self
             .z_new
             .iter_mut()
-            .zip(self.expbuf.chunks_exact(mp))
+            .zip(self.expbuf.chunks_exact(m))
             .take(rows)
         {
-            *z = masked_sum(e, &self.lane_mask);
+            *z = lane_sum_compact(e);
         }
     }
 
@@ -582,8 +588,8 @@ impl<'m, const M: usize> Chain<'m, M> {
         }
         self.changed.clear();
         for (j, &x) in self.demo.states.iter().enumerate() {
-            scaled(
-                &mut self.expbuf[j * mp..(j + 1) * mp],
+            scaled_compact(
+                &mut self.expbuf[j * m..(j + 1) * m],
                 self.eta,
                 &self.rel[x * mp..(x + 1) * mp],
             );
@@ -603,15 +609,15 @@ impl<'m, const M: usize> Chain<'m, M> {
 }
 
 /// The demonstration's states, pair counts and padded count rows.
-fn demo_table(counts: &DemoCounts, n: usize, m: usize, mp: usize) -> DemoTable {
+fn demo_table(counts: &DemoCounts, n: usize, m: usize) -> DemoTable {
     let states = counts.demonstrated_states();
     let mut index = vec![None; n];
     for (j, &x) in states.iter().enumerate() {
         index[x] = Some(j);
     }
-    let mut c = vec![0.0; states.len() * mp];
-    for (row, &x) in c.chunks_exact_mut(mp).zip(&states) {
-        for (a, c) in row[..m].iter_mut().enumerate() {
+    let mut c = vec![0.0; states.len() * m];
+    for (row, &x) in c.chunks_exact_mut(m).zip(&states) {
+        for (a, c) in row.iter_mut().enumerate() {
             *c = f64::from(counts.count(x, a));
         }
     }

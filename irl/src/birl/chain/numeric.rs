@@ -77,28 +77,21 @@ pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {
     }
 }
 
-/// `out = c * a`, element-wise.
+/// `out = c * a` on the first `out.len()` elements of `a` (a padded row's real lanes into a
+/// compact row).
 #[inline(always)]
-pub(super) fn scaled(out: &mut [f64], c: f64, a: &[f64]) {
-    for (o, a) in out
-        .as_chunks_mut::<LANES>()
-        .0
-        .iter_mut()
-        .zip(a.as_chunks::<LANES>().0)
-    {
-        let a = *a;
-        let mut v = [0.0; LANES];
-        for l in 0..LANES {
-            v[l] = c * a[l];
-        }
-        *o = v;
+pub(super) fn scaled_compact(out: &mut [f64], c: f64, a: &[f64]) {
+    for (o, &a) in out.iter_mut().zip(a) {
+        *o = c * a;
     }
 }
 
 /// `sum_a c[a] * e[a]` over whole padded rows, in a fixed order: one partial sum per SIMD
 /// lane, then `(lane 0 + lane 2) + (lane 1 + lane 3)` (a scalar loop in index order is a chain
-/// of dependent additions, the longest latency of a step).
-#[inline(always)]
+/// of dependent additions, the longest latency of a step). The order the sampler's sums
+/// were defined by on padded rows; it now sums compact rows ([`dot_compact`]) with the same
+/// bits, which the tests check against this.
+#[cfg(test)]
 pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
     let mut acc = [0.0; LANES];
     for (c, e) in c
@@ -115,11 +108,32 @@ pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
 
-/// `sum_a mask[a] * e[a]` (mask 1 on a row's real lanes, 0 on its padding), in the order
-/// of [`dot`].
+/// [`dot`] of two padded rows given by their real lanes alone (compact rows of `m`
+/// values), with the same bits: lane `a` goes to partial sum `a % LANES` in index order, from
+/// 0.0, then `(lane 0 + lane 2) + (lane 1 + lane 3)`. The padded rows' extra terms are
+/// `0 * 0`, a signed zero, which leaves a partial sum unchanged (a partial sum that starts at
+/// +0.0 is never -0.0 under round-to-nearest, and `s + ±0 = s` for every other `s`), so
+/// skipping them changes no bit.
 #[inline(always)]
-pub(super) fn masked_sum(e: &[f64], mask: &[f64]) -> f64 {
-    dot(mask, e)
+pub(super) fn dot_compact(c: &[f64], e: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    for (a, (&c, &e)) in c.iter().zip(e).enumerate() {
+        acc[a % LANES] += c * e;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3])
+}
+
+/// `sum_a e[a]` over a compact row of exponentials with the bits of [`dot`] of the padded
+/// row against the lane mask (1 on the real lanes, 0 on the padding): `1 * e = e` exactly,
+/// and the padding's terms `0 * exp(0) = +0` leave the partial sums unchanged (see
+/// [`dot_compact`]; exponentials are never -0.0).
+#[inline(always)]
+pub(super) fn lane_sum_compact(e: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    for (a, &e) in e.iter().enumerate() {
+        acc[a % LANES] += e;
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
 
 /// `ln prod base_j^{n_j}` with one logarithm for the whole product unless it would leave a
@@ -310,11 +324,37 @@ mod tests {
         assert!(!axpy_relative_above(&mut out, &a, 2.0, &g, 0.5, 3, 4.0));
         add_scaled(&mut out, -1.0, &b);
         assert_eq!(out, [2.0, 1.0, 3.5, 0.0]);
-        scaled(&mut out, 2.0, &a);
-        assert_eq!(out, [2.0, 4.0, 6.0, 0.0]);
+        let mut compact = [0.0; 3];
+        scaled_compact(&mut compact, 2.0, &a);
+        assert_eq!(compact, [2.0, 4.0, 6.0]);
         assert_eq!(dot(&a, &b), 1.0 - 2.0 + 1.5);
-        let e = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 1.0, 1.0];
-        let mask = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
-        assert_eq!(masked_sum(&e, &mask), 63.0);
+    }
+
+    /// The compact sums give the padded ones' bits, for every real-lane count and on values
+    /// whose sums depend on the order of the additions.
+    #[test]
+    fn compact_sums_equal_padded_sums_bit_for_bit() {
+        let values: [f64; 11] = [
+            1e16, 1.0, -1e16, 3.0, 0.1, -0.0, 2.5, 7e-17, 1.0, -1.0, 1e-300,
+        ];
+        for m in 1..=values.len() {
+            let mp = padded(m);
+            let (mut c, mut e, mut mask) = (vec![0.0; mp], vec![0.0; mp], vec![0.0; mp]);
+            let mut exps = vec![1.0; mp];
+            for a in 0..m {
+                c[a] = values[(a * 7) % values.len()];
+                e[a] = values[a];
+                mask[a] = 1.0;
+                exps[a] = values[a].abs();
+            }
+            let (ce, ee) = (&c[..m], &e[..m]);
+            assert_eq!(
+                dot_compact(ce, ee).to_bits(),
+                dot(&c, &e).to_bits(),
+                "m = {m}"
+            );
+            let sum = lane_sum_compact(&exps[..m]);
+            assert_eq!(sum.to_bits(), dot(&mask, &exps).to_bits(), "m = {m}");
+        }
     }
 }

@@ -4,7 +4,7 @@
 //! `gamma (P_new - P_old) M` are differences of G entries), touching only the rows that
 //! reach a switched state; otherwise warm-started policy iteration by LU.
 
-use super::numeric::{scaled, solve_small};
+use super::numeric::{scaled_compact, solve_small};
 use super::pattern::for_each_bit;
 use super::{Chain, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
@@ -62,8 +62,8 @@ impl<const M: usize> Chain<'_, M> {
         for (j, &x) in self.demo.states.iter().enumerate() {
             if self.affected[x / 64] & (1 << (x % 64)) != 0 {
                 let r = self.changed.len();
-                scaled(
-                    &mut self.expbuf[r * mp..(r + 1) * mp],
+                scaled_compact(
+                    &mut self.expbuf[r * m..(r + 1) * m],
                     self.eta,
                     &self.rel_new[x * mp..(x + 1) * mp],
                 );
