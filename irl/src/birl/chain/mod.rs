@@ -38,7 +38,7 @@ use numeric::{
     LANES, LogOfProduct, axpy_relative_above, dims, dot_compact, lane_sum_compact, padded,
     pow_bits, scaled_compact,
 };
-use pattern::{NO_DEMO, Pattern};
+use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
 
 /// Action counts the sampler is compiled for separately (row loops with fixed trip counts);
@@ -155,11 +155,12 @@ pub(crate) struct Chain<'m, const M: usize> {
     ll: f64,
 
     // Scratch space for proposals, kept to avoid allocating per step.
-    /// The proposal's rows (`pattern.rows(i)` in order) under the proposed reward.
+    /// The proposal's rows (`pattern.rows(i)` in order) under the proposed reward: with
+    /// `rel` on the other rows, what policy iteration starts from.
     cand: Vec<f64>,
-    /// `rel` with the proposal's rows replaced: what policy iteration starts from.
-    base: Vec<f64>,
-    /// Relative values under the new policy, when it changes.
+    /// Relative values under the new policy, when it changes: valid on the rows `affected`
+    /// marks (the others equal `rel`'s and are not written), so a policy solve copies no
+    /// whole `rel` and its commit copies only those rows.
     rel_new: Vec<f64>,
     r_new: Vec<f64>,
     pi_new: Vec<usize>,
@@ -239,7 +240,6 @@ impl<'m, const M: usize> Chain<'m, M> {
             ct: vec![0.0; d],
             ll: 0.0,
             cand: vec![0.0; n * mp],
-            base: vec![0.0; n * mp],
             rel_new: vec![0.0; n * mp],
             r_new: r,
             pi_new: pi.clone(),
@@ -503,7 +503,10 @@ impl<'m, const M: usize> Chain<'m, M> {
             } => {
                 self.k[i] = k_new;
                 std::mem::swap(&mut self.r, &mut self.r_new);
-                std::mem::swap(&mut self.rel, &mut self.rel_new);
+                let (mp, rel, rel_new) = (self.mp(), &mut self.rel, &self.rel_new);
+                for_each_bit(&self.affected, |x| {
+                    rel[x * mp..(x + 1) * mp].copy_from_slice(&rel_new[x * mp..(x + 1) * mp]);
+                });
                 self.take_demo_terms();
                 self.ll += delta_ll;
                 if self.pi_new != self.cur.pi {

@@ -25,24 +25,16 @@ impl<const M: usize> Chain<'_, M> {
         let (n, (m, mp)) = (self.n, self.dims());
         self.r_new.copy_from_slice(&self.r);
         self.r_new[i] = self.grid.value(k_new);
-        self.base.copy_from_slice(&self.rel);
-        for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
-            self.base[x * mp..(x + 1) * mp].copy_from_slice(cand);
-        }
         self.pi_new.copy_from_slice(&self.cur.pi);
         // Only the proposal's rows moved, so only they can have a better action.
         self.switched.clear();
-        for &x in self.pattern.rows(i) {
-            if improve_row(
-                &self.base[x * mp..x * mp + m],
-                &mut self.pi_new[x],
-                self.tol,
-            ) {
+        for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
+            if improve_row(&cand[..m], &mut self.pi_new[x], self.tol) {
                 self.switched.push(x);
             }
         }
         self.affected.copy_from_slice(self.pattern.row_bits(i));
-        let low_rank = self.evaluate_switches();
+        let low_rank = self.evaluate_switches(i);
         if !low_rank {
             let sol = self.mdp.policy_iteration(&self.r_new, Some(&self.pi_new))?;
             self.pi_new.copy_from_slice(&sol.policy);
@@ -87,12 +79,11 @@ impl<const M: usize> Chain<'_, M> {
     /// `V_new = V + M E K^-1 W r_new` with `W = gamma D^T M` (D the changed rows of P) and
     /// `K = I - W E`, hence `Q_new(x, a) = Q(x, a) + sum_l s_l G[x_l][x][a]` with
     /// `s = K^-1 W r_new`; `G[x_l][x]` is non-zero only in the rows x that reach x_l.
-    /// Leaves the optimal policy's relative Q-values in `rel_new` (`affected` marking the
-    /// rows that may differ from `rel`) and returns true, or returns false when too many
-    /// states switch (the caller then uses LU).
+    /// Leaves the optimal policy's relative Q-values in `rel_new` on the rows `affected`
+    /// marks (every other row equals `rel`'s and is not written) and returns true, or
+    /// returns false when too many states switch (the caller then uses LU).
     #[inline(always)]
-    fn evaluate_switches(&mut self) -> bool {
-        self.rel_new.copy_from_slice(&self.base);
+    fn evaluate_switches(&mut self, i: usize) -> bool {
         for _ in 0..MAX_LOW_RANK_ROUNDS {
             let k = self.switched.len();
             if k == 0 || k > MAX_SWITCHES || !self.solve_switches() {
@@ -104,7 +95,7 @@ impl<const M: usize> Chain<'_, M> {
                     *a |= b;
                 }
             }
-            if !self.low_rank_values() {
+            if !self.low_rank_values(i) {
                 self.mask_coefficients();
                 return true;
             }
@@ -159,20 +150,27 @@ impl<const M: usize> Chain<'_, M> {
         )
     }
 
-    /// `rel_new` on the affected rows for the policy `pi_new`, from `base` and the solved
+    /// `rel_new` on the affected rows for the policy `pi_new`, from the proposal's values
+    /// (its rows in `cand` after a move along coordinate `i`, `rel` elsewhere) and the solved
     /// low-rank system; returns whether some action still beats it.
     #[inline(always)]
-    fn low_rank_values(&mut self) -> bool {
+    fn low_rank_values(&mut self, i: usize) -> bool {
         let ((m, mp), stride) = (self.dims(), self.n + 1);
         let tol = self.tol;
         let mut improvable = false;
-        let (rel_new, base, pi_new) = (&mut self.rel_new, &self.base, &self.pi_new);
+        let (rel_new, rel, moved, pi_new) =
+            (&mut self.rel_new, &self.rel, &self.cand, &self.pi_new);
         let (switched, pattern, cur, lr_rhs) =
             (&self.switched, &self.pattern, &self.cur, &self.lr_rhs);
+        let first = pattern.rows_offset(i);
         for_each_bit(&self.affected, |y| {
             let b = pi_new[y];
             let out = &mut rel_new[y * mp..y * mp + m];
-            let cand = &base[y * mp..y * mp + m];
+            // The proposal's row if it moved y (its position among `rows(i)`), else rel's.
+            let cand = match pattern.slot(i, y) {
+                Some(s) => &moved[(s - first) * mp..(s - first) * mp + m],
+                None => &rel[y * mp..y * mp + m],
+            };
             for (o, &c) in out.iter_mut().zip(cand) {
                 *o = c - cand[b];
             }
