@@ -8,6 +8,7 @@ pub mod birl;
 pub mod explore;
 mod fastexp;
 pub mod io;
+mod lu;
 pub mod mdp;
 
 pub use birl::reference::{self, reference_policy_walk};
@@ -19,4 +20,7 @@ pub use explore::{
     CountModel, ExperimentConfig, ExperimentLog, ExploreError, ModelLearner, experiment,
     experiment_with, value_loss,
 };
-pub use mdp::{GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, QValues, ValueSolution, check_gamma};
+pub use mdp::{
+    GREEDY_TIE_TOL, Mdp, MdpError, PolicySolution, PolicyWorkspace, QValues, ValueSolution,
+    check_gamma,
+};

@@ -1,12 +1,15 @@
 //! Finite Markov decision processes with state-only rewards: validated construction,
-//! exact policy evaluation (LU), value iteration, policy iteration and Q-values.
+//! exact policy evaluation (LU), value iteration, policy iteration and Q-values, and a
+//! [`PolicyWorkspace`] that lets a caller re-solve many models without allocating.
 //!
 //! Conventions follow the paper (Lopes, Melo, Montesano 2007, Sec. III):
 //! `Q_r(x, a) = r(x) + gamma * sum_y P_a(x, y) V_r(y)`, with `V_r` the Bellman optimum.
 //! The transition tensor is indexed `[action][state][next state]`.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use thiserror::Error;
+
+use crate::lu::Lu;
 
 /// How far a row of `P[a]` may sum away from 1.
 pub const ROW_SUM_TOL: f64 = 1e-9;
@@ -127,6 +130,24 @@ pub struct PolicySolution {
     pub iterations: usize,
 }
 
+/// The buffers of [`Mdp::policy_iteration_in`], reused from one solve to the next (any
+/// model, any size): the policy system's LU, the values and the Q-values of the last
+/// evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct PolicyWorkspace {
+    lu: Lu,
+    values: Vec<f64>,
+    /// Row-major `[state][action]`.
+    q: Vec<f64>,
+}
+
+impl PolicyWorkspace {
+    /// The exact value of the policy the last successful solve returned.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+}
+
 /// Policy iteration stops after this many evaluations (it converges in far fewer; this only
 /// guards against a non-terminating loop on pathological input).
 const MAX_POLICY_ITERATIONS: usize = 10_000;
@@ -199,21 +220,7 @@ impl Mdp {
         for action in 0..n_actions {
             for state in 0..n_states {
                 let start = (action * n_states + state) * n_states;
-                let row = &p[start..start + n_states];
-                for (next, &value) in row.iter().enumerate() {
-                    if !value.is_finite() || value < 0.0 {
-                        return Err(MdpError::Entry {
-                            action,
-                            state,
-                            next,
-                            value,
-                        });
-                    }
-                }
-                let sum: f64 = row.iter().sum();
-                if (sum - 1.0).abs() > ROW_SUM_TOL {
-                    return Err(MdpError::RowSum { action, state, sum });
-                }
+                check_row(action, state, &p[start..start + n_states])?;
             }
         }
         Ok(Self {
@@ -222,6 +229,28 @@ impl Mdp {
             gamma,
             p,
         })
+    }
+
+    /// Replaces the distribution over next states after `action` in `state` by `row`
+    /// (checked as [`Mdp::from_flat`] checks a row; on an error the MDP is unchanged).
+    pub(crate) fn set_row(
+        &mut self,
+        action: usize,
+        state: usize,
+        row: &[f64],
+    ) -> Result<(), MdpError> {
+        if row.len() != self.n_states {
+            return Err(MdpError::RowLength {
+                action,
+                state,
+                found: row.len(),
+                expected: self.n_states,
+            });
+        }
+        check_row(action, state, row)?;
+        let start = (action * self.n_states + state) * self.n_states;
+        self.p[start..start + self.n_states].copy_from_slice(row);
+        Ok(())
     }
 
     pub fn n_states(&self) -> usize {
@@ -314,13 +343,36 @@ impl Mdp {
     }
 
     fn policy_values_unchecked(&self, policy: &[usize], r: &[f64]) -> Result<Vec<f64>, MdpError> {
-        let system = self.policy_system(policy);
-        let rhs = DVector::from_column_slice(r);
-        let v = system.lu().solve(&rhs).ok_or(MdpError::Singular)?;
-        if v.iter().any(|x| !x.is_finite()) {
+        let mut values = Vec::with_capacity(self.n_states);
+        self.evaluate_into(policy, r, &mut Lu::default(), &mut values)?;
+        Ok(values)
+    }
+
+    /// Solves `(I - gamma P_pi) V = r` into `values` with `lu`'s buffer: the matrix is
+    /// [`Mdp::policy_system`]'s, entry by entry, and the LU is nalgebra's, operation by
+    /// operation (see `lu`), so V is the same bits as `policy_system(policy).lu().solve(r)`.
+    fn evaluate_into(
+        &self,
+        policy: &[usize],
+        r: &[f64],
+        lu: &mut Lu,
+        values: &mut Vec<f64>,
+    ) -> Result<(), MdpError> {
+        let n = self.n_states;
+        let system = lu.matrix_mut(n);
+        for (x, &a) in policy.iter().enumerate() {
+            for (y, &p) in self.row(a, x).iter().enumerate() {
+                let identity = if x == y { 1.0 } else { 0.0 };
+                system[x + y * n] = identity - self.gamma * p;
+            }
+        }
+        lu.factor();
+        values.clear();
+        values.extend_from_slice(r);
+        if !lu.solve(values) || values.iter().any(|x| !x.is_finite()) {
             return Err(MdpError::Singular);
         }
-        Ok(v.as_slice().to_vec())
+        Ok(())
     }
 
     /// `Q(x, a) = r(x) + gamma * sum_y P_a(x, y) v(y)` for any value vector `v`.
@@ -331,18 +383,25 @@ impl Mdp {
     }
 
     pub(crate) fn q_from_values_unchecked(&self, r: &[f64], v: &[f64]) -> QValues {
+        let mut values = Vec::with_capacity(self.n_states * self.n_actions);
+        self.q_into(r, v, &mut values);
+        QValues {
+            n_states: self.n_states,
+            n_actions: self.n_actions,
+            values,
+        }
+    }
+
+    /// `Q(x, a)` for every (state, action) into `q`, row-major.
+    fn q_into(&self, r: &[f64], v: &[f64], q: &mut Vec<f64>) {
         let (n, m) = (self.n_states, self.n_actions);
-        let mut values = vec![0.0; n * m];
+        q.clear();
+        q.resize(n * m, 0.0);
         for x in 0..n {
             for a in 0..m {
                 let expected: f64 = self.row(a, x).iter().zip(v).map(|(p, v)| p * v).sum();
-                values[x * m + a] = r[x] + self.gamma * expected;
+                q[x * m + a] = r[x] + self.gamma * expected;
             }
-        }
-        QValues {
-            n_states: n,
-            n_actions: m,
-            values,
         }
     }
 
@@ -400,25 +459,44 @@ impl Mdp {
         r: &[f64],
         init: Option<&[usize]>,
     ) -> Result<PolicySolution, MdpError> {
-        self.check_reward(r)?;
         let mut policy = match init {
-            Some(init) => {
-                self.check_policy(init)?;
-                init.to_vec()
-            }
+            Some(init) => init.to_vec(),
             None => vec![0; self.n_states],
         };
+        let mut workspace = PolicyWorkspace::default();
+        let iterations = self.policy_iteration_in(r, &mut policy, &mut workspace)?;
+        Ok(PolicySolution {
+            policy,
+            values: workspace.values,
+            q: QValues {
+                n_states: self.n_states,
+                n_actions: self.n_actions,
+                values: workspace.q,
+            },
+            iterations,
+        })
+    }
+
+    /// [`Mdp::policy_iteration`] from `policy` (the warm start), in place: `policy` becomes
+    /// the optimal one, its values are left in `workspace` ([`PolicyWorkspace::values`]),
+    /// and nothing is allocated once the workspace has grown to this MDP's size. Returns
+    /// the number of policy evaluations. The same operations in the same order as
+    /// [`Mdp::policy_iteration`] (which calls it), so the same bits.
+    pub fn policy_iteration_in(
+        &self,
+        r: &[f64],
+        policy: &mut [usize],
+        workspace: &mut PolicyWorkspace,
+    ) -> Result<usize, MdpError> {
+        self.check_reward(r)?;
+        self.check_policy(policy)?;
         let tol = improvement_tol(self.gamma, r);
+        let PolicyWorkspace { lu, values, q } = workspace;
         for iteration in 1..=MAX_POLICY_ITERATIONS {
-            let values = self.policy_values_unchecked(&policy, r)?;
-            let q = self.q_from_values_unchecked(r, &values);
-            if !q.improve_policy(&mut policy, tol) {
-                return Ok(PolicySolution {
-                    policy,
-                    values,
-                    q,
-                    iterations: iteration,
-                });
+            self.evaluate_into(policy, r, lu, values)?;
+            self.q_into(r, values, q);
+            if !improve_policy(q, self.n_actions, policy, tol) {
+                return Ok(iteration);
             }
         }
         Err(MdpError::NoConvergence {
@@ -431,6 +509,26 @@ impl Mdp {
     pub fn q_values(&self, r: &[f64]) -> Result<QValues, MdpError> {
         Ok(self.policy_iteration(r, None)?.q)
     }
+}
+
+/// Row `P[action][state]` is a distribution: finite entries >= 0 summing to 1 within
+/// [`ROW_SUM_TOL`].
+fn check_row(action: usize, state: usize, row: &[f64]) -> Result<(), MdpError> {
+    for (next, &value) in row.iter().enumerate() {
+        if !value.is_finite() || value < 0.0 {
+            return Err(MdpError::Entry {
+                action,
+                state,
+                next,
+                value,
+            });
+        }
+    }
+    let sum: f64 = row.iter().sum();
+    if (sum - 1.0).abs() > ROW_SUM_TOL {
+        return Err(MdpError::RowSum { action, state, sum });
+    }
+    Ok(())
 }
 
 /// The margin by which an action must beat the current one for policy improvement to switch:
@@ -511,21 +609,21 @@ impl QValues {
     fn scale(&self) -> f64 {
         self.values.iter().fold(0.0f64, |m, v| m.max(v.abs()))
     }
+}
 
-    /// Policy-improvement step: switch a state to its best action (lowest index among the best)
-    /// only if that beats the current action by more than `tol`. Returns whether anything changed.
-    pub(crate) fn improve_policy(&self, policy: &mut [usize], tol: f64) -> bool {
-        let mut changed = false;
-        for (x, current) in policy.iter_mut().enumerate() {
-            let row = self.row(x);
-            let best = self.max(x);
-            if best > row[*current] + tol {
-                *current = row.iter().position(|&q| q == best).unwrap_or(*current);
-                changed = true;
-            }
+/// Policy-improvement step on row-major Q-values with `m` actions: switch a state to its
+/// best action (lowest index among the best) only if that beats the current action by more
+/// than `tol`. Returns whether anything changed.
+fn improve_policy(q: &[f64], m: usize, policy: &mut [usize], tol: f64) -> bool {
+    let mut changed = false;
+    for (row, current) in q.chunks_exact(m).zip(policy.iter_mut()) {
+        let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if best > row[*current] + tol {
+            *current = row.iter().position(|&q| q == best).unwrap_or(*current);
+            changed = true;
         }
-        changed
     }
+    changed
 }
 
 #[cfg(test)]

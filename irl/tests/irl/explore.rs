@@ -187,9 +187,9 @@ impl ModelLearner for Recorder {
         Ok(())
     }
 
-    fn model_after(&mut self, episode: usize) -> Result<Option<Mdp>, irl::ExploreError> {
+    fn model_after(&mut self, episode: usize) -> Result<Option<&Mdp>, irl::ExploreError> {
         self.episodes.push(episode);
-        Ok(episode.is_multiple_of(3).then(|| self.world.clone()))
+        Ok(episode.is_multiple_of(3).then_some(&self.world))
     }
 }
 

@@ -180,6 +180,7 @@ impl Stage for ExperimentationNetworkRun {
             learner,
             rng: stream(seed, "perception"),
             gamma: p.gamma,
+            model: None,
         };
         let (run, relearning) =
             act_and_score(ctx, &inputs, &acting, first.tensor, |_| Ok(relearning))?;
@@ -208,6 +209,8 @@ struct Relearning<'t, 'n> {
     /// The perception stream (which trial agrees with the seen outcome).
     rng: ChaCha8Rng,
     gamma: f64,
+    /// The last model extracted (the loop replans on it by reference).
+    model: Option<Mdp>,
 }
 
 impl ModelLearner for Relearning<'_, '_> {
@@ -217,14 +220,16 @@ impl ModelLearner for Relearning<'_, '_> {
             .map_err(|e| ExploreError::Learner(e.to_string()))
     }
 
-    fn model_after(&mut self, episode: usize) -> Result<Option<Mdp>, ExploreError> {
+    fn model_after(&mut self, episode: usize) -> Result<Option<&Mdp>, ExploreError> {
         let extracted = self
             .learner
             .refresh(episode)
             .map_err(|e| ExploreError::Learner(e.to_string()))?;
-        extracted
-            .map(|ex| mdp_of(&ex.tensor, self.gamma))
-            .transpose()
-            .map_err(|e| ExploreError::Learner(e.to_string()))
+        let Some(ex) = extracted else {
+            return Ok(None);
+        };
+        let model =
+            mdp_of(&ex.tensor, self.gamma).map_err(|e| ExploreError::Learner(e.to_string()))?;
+        Ok(Some(self.model.insert(model)))
     }
 }
