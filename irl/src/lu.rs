@@ -8,7 +8,8 @@
 //! factors and solutions are the same bits: the pivot is the first row of largest |entry|
 //! in the column, a column without a non-zero entry is skipped, the multipliers are scaled
 //! by the reciprocal of the pivot (not divided by it), and every update is
-//! `y = (-c · x) · 1 + 1 · y`, written here as `-c · x + y` (multiplying by one is exact).
+//! `y = (-c · x) · 1 + 1 · y`, written here as `y += -c · x` (multiplying by one is exact
+//! and IEEE addition is commutative).
 //! The test module checks bit-equality against nalgebra on random systems.
 
 /// `A = P⁻¹ L U` of a square matrix, factored in place (L below the diagonal with a unit
@@ -60,7 +61,7 @@ impl Lu {
                 }
                 let f = -column[i];
                 for (y, &l) in column[i + 1..].iter_mut().zip(multipliers) {
-                    *y = f * l + *y;
+                    *y += f * l;
                 }
             }
         }
@@ -79,7 +80,7 @@ impl Lu {
             let coeff = b[i];
             let column = &a[i * n + i + 1..(i + 1) * n];
             for (y, &l) in b[i + 1..].iter_mut().zip(column) {
-                *y = -coeff * l + *y;
+                *y += -coeff * l;
             }
         }
         for i in (0..n).rev() {
@@ -91,7 +92,7 @@ impl Lu {
             b[i] = coeff;
             let column = &a[i * n..i * n + i];
             for (y, &u) in b[..i].iter_mut().zip(column) {
-                *y = -coeff * u + *y;
+                *y += -coeff * u;
             }
         }
         true
