@@ -1,7 +1,8 @@
 //! The rest of issue 28's second hour, each on the real binary: a mistyped placeholder is
 //! caught at plan time (8); a mistyped metric is named with the valid ones (9); the sweep
 //! members a baseline run computed are seen by `exp show` (named or plain, with their
-//! sweep) and `exp plot` alike (11); a
+//! sweep) and `exp plot` alike (11), and compared by `exp diff` with the baseline, each
+//! other and experiments; a
 //! shared param's mistakes point at where it is set (16); `birl`'s unknown field (18); and
 //! standard CSV (quoted fields, CRLF, a BOM) read by `learn` (issue 23, item 7).
 
@@ -131,15 +132,6 @@ fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metr
         all["metrics"],
         serde_json::json!(["base.sum", "total.items"])
     );
-    // A member listed `in baseline` has no directory of its own: diff says so, not that it
-    // does not exist.
-    let member = names[1];
-    let e = w.expect(&["exp", "diff", "baseline", member], 2).stderr;
-    assert!(
-        e.contains(&format!("no experiment `{member}`"))
-            && e.contains("only the baseline run computed"),
-        "{e}"
-    );
     let text = w.ok(&["exp", "show"]).stdout;
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 8, "a header and seven rows: {text}");
@@ -164,6 +156,135 @@ fn sweep_members_of_a_baseline_run_are_shown_and_plotted_and_typos_name_the_metr
     }
     let baseline: Vec<&str> = lines[1].split_whitespace().collect();
     assert_eq!(&baseline[..3], ["baseline", "done", "–"], "{text}");
+}
+
+/// [`crate::experiments::EXP`] with a second sweep that no stage reads (so `pipeline run`
+/// computes none of its members).
+fn with_unread_sweep() -> String {
+    format!(
+        "{}  unread:\n    grid: {{params.n: [2, 4]}}\n    metrics: [base.sum]\n",
+        crate::experiments::EXP
+    )
+}
+
+/// The metric `name` of a `exp diff --json` report: its value on each side.
+fn diffed(report: &serde_json::Value, name: &str) -> Option<(Option<f64>, Option<f64>)> {
+    report["metrics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["metric"] == name)
+        .map(|m| (m["a"].as_f64(), m["b"].as_f64()))
+}
+
+#[test]
+fn exp_diff_compares_sweep_members_the_baseline_computed() {
+    let w = workspace(&with_unread_sweep());
+    let (one, two) = ("grid/scale=1,seed=1", "grid/scale=2,seed=1");
+    // Before the baseline ran, a member is declared but not computed: how to compute it.
+    let e = w.expect(&["exp", "diff", one, two], 2).stderr;
+    assert!(
+        e.contains(&format!("sweep member `{one}` is not computed yet"))
+            && e.contains("so `pipeline run` computes it"),
+        "{e}"
+    );
+    w.ok(&["run"]);
+    let show = w.ok(&["--json", "exp", "show", "grid"]).json();
+    let sum_of = |name: &str| {
+        show["experiments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .map(|r| r["metrics"]["base.sum"].as_f64().unwrap())
+            .unwrap()
+    };
+    // A member against the baseline: its point's overrides (the seed; scale 1 is what the
+    // file writes), its metric as `exp show` reads it, its stage's params and output.
+    let d = w.ok(&["--json", "exp", "diff", "baseline", one]).json();
+    assert_eq!(
+        (d["a"].as_str(), d["b"].as_str()),
+        (Some("baseline"), Some(one))
+    );
+    assert_eq!(
+        d["overrides"],
+        serde_json::json!([{"key": "seed", "a": 7, "b": 1}]),
+        "{d}"
+    );
+    let (base, member) = diffed(&d, "base.sum").expect("base.sum differs");
+    assert_eq!(member, Some(sum_of(one)), "{d}");
+    assert_ne!(base, member);
+    assert_eq!(d["artifacts"]["first"][0], "base", "{d}");
+    // Its stage `base` draws with the seed the member's pipeline seed derives.
+    assert_eq!(d["params"].as_array().unwrap().len(), 1, "{d}");
+    assert_eq!(d["params"][0]["stage"], "base", "{d}");
+    assert!(
+        d["params"][0]["changes"][0]
+            .as_str()
+            .is_some_and(|c| c.starts_with("seed ")),
+        "{d}"
+    );
+    let text = w.ok(&["exp", "diff", "baseline", one]).stdout;
+    assert!(text.starts_with(&format!("baseline → {one}\n")), "{text}");
+    assert!(text.contains("  seed: 7 → 1\n"), "{text}");
+    assert!(text.contains("  base.sum  "), "{text}");
+    // Member against member: the same seed draws the same uniforms, the scale doubles them.
+    let d = w.ok(&["--json", "exp", "diff", one, two]).json();
+    assert_eq!(
+        d["overrides"],
+        serde_json::json!([{"key": "params.scale", "a": 1, "b": 2}]),
+        "{d}"
+    );
+    let (a, b) = diffed(&d, "base.sum").expect("base.sum differs");
+    let (a, b) = (a.unwrap(), b.unwrap());
+    assert!((b - 2.0 * a).abs() < 1e-9, "{a} {b}");
+    assert_eq!((a, b), (sum_of(one), sum_of(two)));
+    assert!(
+        d["artifacts"]["only_a"].as_array().unwrap().is_empty(),
+        "{d}"
+    );
+    // A member against the experiment of the same overrides: the same base, computed once.
+    w.ok(&["run", "--set", "params.scale=2", "--set", "seed=1"]);
+    let d = w
+        .ok(&["--json", "exp", "diff", "--all", two, "scale=2,seed=1"])
+        .json();
+    assert_eq!(d["overrides"], serde_json::json!([]), "{d}");
+    assert_eq!(
+        diffed(&d, "base.sum"),
+        Some((Some(sum_of(two)), Some(sum_of(two))))
+    );
+    let artifacts = &d["artifacts"];
+    assert!(
+        artifacts["stages"].as_array().unwrap().is_empty()
+            && artifacts["only_b"].to_string().contains("total"),
+        "{d}"
+    );
+    let text = w.ok(&["exp", "diff", "scale=2,seed=1", two]).stdout;
+    assert!(text.contains("overrides:\n  (the same)\n"), "{text}");
+    // Names the workspace does not have: the closest one named; and a member of a sweep no
+    // stage reads, which only `exp run` computes.
+    let e = w
+        .expect(&["exp", "diff", "baseline", "grid/scale=3,seed=1"], 2)
+        .stderr;
+    assert!(
+        e.contains("no experiment `grid/scale=3,seed=1`")
+            && e.contains("(did you mean `grid/scale=1,seed=1`?)")
+            && !e.contains("not computed"),
+        "{e}"
+    );
+    let e = w.expect(&["--json", "exp", "diff", "nope", one], 2).stderr;
+    assert!(e.contains("no experiment `nope`"), "{e}");
+    let e = w
+        .expect(&["exp", "diff", "baseline", "unread/n=2"], 2)
+        .stderr;
+    assert!(
+        e.contains("sweep member `unread/n=2` is not computed yet")
+            && e.contains("`pipeline exp run unread` does"),
+        "{e}"
+    );
+    w.ok(&["exp", "run", "unread"]);
+    let d = w.ok(&["--json", "exp", "diff", "unread/n=2", one]).json();
+    assert!(d["overrides"].to_string().contains("params.n"), "{d}");
 }
 
 #[test]

@@ -477,7 +477,8 @@ fn a_picked_metric_is_plotted(browser: &Browser, ui: &UiServer, shot: &dyn Fn(&s
 }
 
 /// The experiments page lists a declared sweep's members that the baseline's run computed (a
-/// stage reads the sweep), as `exp show SWEEP` does, beside the baseline.
+/// stage reads the sweep), as `exp show SWEEP` does, beside the baseline; its diff page
+/// compares such a member as `exp diff` does.
 #[test]
 fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
     let ws = workspace(crate::experiments::EXP);
@@ -499,14 +500,49 @@ fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
             "{name} missing from the page"
         );
     }
-    // A diff with such a member is the request's error (404, the reason), not the server's.
-    let encoded = names[0]
-        .replace('/', "%2F")
-        .replace('=', "%3D")
-        .replace(',', "%2C");
-    let (status, diff) = ui.get(&format!("/experiments/diff?a=baseline&b={encoded}"));
+    // Such a member is compared as `exp diff` compares it: its point's override (the seed)
+    // and its metric, as `exp show` reads it.
+    let encoded = |name: &str| {
+        name.replace('/', "%2F")
+            .replace('=', "%3D")
+            .replace(',', "%2C")
+    };
+    let (status, diff) = ui.get(&format!(
+        "/experiments/diff?a=baseline&b={}",
+        encoded(names[0])
+    ));
+    assert_eq!(status, 200, "{diff}");
+    let sum = members["experiments"][0]["metrics"]["base.sum"]
+        .as_f64()
+        .unwrap();
+    let report = ws
+        .ok(&["--json", "exp", "diff", "baseline", names[0]])
+        .json();
+    assert_eq!(report["overrides"][0]["key"], "seed", "{report}");
+    for shown in [
+        html_escaped(names[0]),
+        "<td>seed</td>".to_string(),
+        "<td>base.sum</td>".to_string(),
+    ] {
+        assert!(diff.contains(&shown), "{shown} missing from {diff}");
+    }
+    let base_sum = report["metrics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["metric"] == "base.sum")
+        .unwrap();
+    assert_eq!(base_sum["b"].as_f64(), Some(sum), "{report}");
+    // A member the file does not declare is the request's error (404, the reason).
+    let (status, diff) = ui.get(&format!(
+        "/experiments/diff?a=baseline&b={}",
+        encoded("grid/scale=9,seed=1")
+    ));
     assert_eq!(status, 404, "{diff}");
-    assert!(diff.contains("only the baseline run computed"), "{diff}");
+    assert!(
+        diff.contains("no experiment `grid/scale=9,seed=1`"),
+        "{diff}"
+    );
     assert!(page.contains("in baseline"), "the members' state is shown");
     assert!(page.contains(">baseline<"), "the baseline is a row");
     // The graph draws the sweep, with an edge to the stage that reads its members, and no

@@ -93,7 +93,8 @@ impl<'r> Ctx<'r> {
         let own = self.experiment_files();
         let key = (a.to_string(), b.to_string());
         self.diffs.get(key, &own, self.newest_run_state(), || {
-            let d = engine::ops::exp::diff::diff(&self.ws, self.reg, a, b, false, self.options)?;
+            let d = engine::ops::exp::diff::diff(&self.ws, self.reg, a, b, false, self.options)
+                .map_err(engine::EngineError::from)?;
             Ok((d, self.baseline_inputs()))
         })
     }

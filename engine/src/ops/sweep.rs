@@ -305,7 +305,7 @@ impl Written<'_> {
 }
 
 /// A member's pipeline seed: the last `seed=` override, else the pipeline's.
-fn member_seed(seed: u64, overrides: &[String]) -> u64 {
+pub(crate) fn member_seed(seed: u64, overrides: &[String]) -> u64 {
     overrides
         .iter()
         .rev()

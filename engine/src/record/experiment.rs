@@ -132,18 +132,8 @@ pub fn read(ws: &Workspace, name: &str) -> Result<Experiment, EngineError> {
         let hint = crate::base::names::nearest(name, names.iter().map(String::as_str))
             .map(|c| format!(" (did you mean `{c}`?)"))
             .unwrap_or_default();
-        // A sweep member the baseline run computed is listed by `exp show` but has no
-        // directory of its own: say so rather than that it does not exist.
-        let member_note = if name.contains('/') && hint.is_empty() {
-            " (a sweep member that only the baseline run computed, marked `in baseline` by \
-             `exp show`, has no experiment directory of its own to read or compare: `exp show` \
-             gives its metrics, and `pipeline run --set` with its overrides makes it an \
-             experiment)"
-        } else {
-            ""
-        };
         return Err(EngineError::Usage(format!(
-            "no experiment `{name}` in {}{hint}{member_note}; `pipeline exp list` lists them",
+            "no experiment `{name}` in {}{hint}; `pipeline exp list` lists them",
             ws.experiments_dir().display()
         )));
     }

@@ -4,8 +4,9 @@
 //!   `experiments:`, in one plan (shared store and upstream work, one progress display);
 //! - `exp list`, `exp show [NAME|SWEEP ...] [--metric M]`: one row per experiment, the
 //!   baseline first: state, overrides, chosen metrics;
-//! - `exp diff A B` (either may be `baseline`): overrides, resolved params, metrics with
-//!   deltas, and the artifacts that differ;
+//! - `exp diff A B` (either may be `baseline` or a sweep member the baseline's run
+//!   computed): overrides, resolved params, metrics with deltas, and the artifacts that
+//!   differ;
 //! - `exp plot`: a matrix stage's metric against one of its axes, one curve per experiment,
 //!   or a sweep's metric as a heat map over two grid keys (SVG, PNG and a table);
 //! - `exp rm NAME`, `exp promote NAME`.
@@ -37,7 +38,8 @@ pub enum Command {
     List(Plans),
     /// One row per experiment: state, overrides, chosen metrics.
     Show(With<ShowArgs, Plans>),
-    /// Compare two experiments (either may be `baseline`): params, metrics, artifacts.
+    /// Compare two experiments (either may be `baseline`, or a sweep member `SWEEP/MEMBER`
+    /// that only the baseline's run computed): params, metrics, artifacts.
     Diff(With<DiffArgs, Plans>),
     /// Plot across experiments: a matrix stage's metric against an axis (--by), or a sweep's
     /// metric as a heat map over two grid keys.
@@ -102,7 +104,9 @@ pub struct ShowArgs {
 
 #[derive(clap::Args)]
 pub struct DiffArgs {
+    /// An experiment, `baseline`, or a sweep member (`SWEEP/MEMBER`, as `exp show` names it).
     pub a: String,
+    /// The one to compare it with (the deltas are from A to B).
     pub b: String,
     /// List every metric, not only those that differ.
     #[arg(long)]

@@ -120,7 +120,8 @@ fn short_value(v: &Value) -> String {
 pub fn diff(g: &Global, reg: &Registry, a: DiffArgs) -> CmdResult {
     no_overrides(g, "diff")?;
     let ws = base_workspace(g)?;
-    let report = engine::ops::exp::diff::diff(&ws, reg, &a.a, &a.b, a.all, g.plan_options())?;
+    let report = engine::ops::exp::diff::diff(&ws, reg, &a.a, &a.b, a.all, g.plan_options())
+        .map_err(engine::EngineError::from)?;
     if g.json {
         print_json(&report);
         return Ok(Outcome::Success);

@@ -1,12 +1,13 @@
-//! `exp diff A B`: two experiments (either may be the baseline) compared: the overrides, the
+//! `exp diff A B`: two experiments compared (either may be the baseline or a sweep member
+//! that only the baseline's run computed, see [`super::named`]): the overrides, the
 //! resolved params of the stages both plan, the metrics with their deltas, and the stages
 //! whose recorded artifacts differ.
 
+use super::named::{ExpError, Side, Sides};
 use super::override_map;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions, PlanScope};
 use crate::record::metrics::StageMetrics;
-use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::lock::{Lock, is_group};
 use crate::store::workspace::Workspace;
@@ -62,17 +63,9 @@ pub struct DiffReport {
     pub artifacts: ArtifactDiff,
 }
 
-/// An experiment (or the baseline) loaded for comparison.
-struct Side {
-    name: String,
-    overrides: Vec<String>,
-    lock: Lock,
-    metrics: StageMetrics,
-    targets: Vec<String>,
-}
-
-/// Compares experiments `a` and `b` (either may be `baseline`); `all`: every metric, not
-/// only those that differ.
+/// Compares `a` and `b`: each the baseline, an experiment run, or a member of a declared
+/// sweep that only the baseline's run computed (see [`super::named`]); `all`: every
+/// metric, not only those that differ.
 pub fn diff(
     ws: &Workspace,
     reg: &Registry,
@@ -80,9 +73,10 @@ pub fn diff(
     b: &str,
     all: bool,
     options: PlanOptions,
-) -> Result<DiffReport, EngineError> {
-    let sa = side(ws, a)?;
-    let sb = side(ws, b)?;
+) -> Result<DiffReport, ExpError> {
+    let mut sides = Sides::new(ws, reg, options);
+    let sa = sides.side(a)?;
+    let sb = sides.side(b)?;
     let overrides = override_changes(ws, &sa, &sb)?;
     let (pa, pb) = (
         side_plan(ws, reg, &sa, options)?,
@@ -95,43 +89,6 @@ pub fn diff(
         params: param_changes(&pa, &pb),
         metrics: metric_changes(&sa.metrics, &sb.metrics, all),
         artifacts: artifact_diff(&sa.lock, &sb.lock),
-    })
-}
-
-fn side(ws: &Workspace, name: &str) -> Result<Side, EngineError> {
-    let store = Store::open(&ws.store_dir);
-    if name == "baseline" {
-        let lock = crate::store::locks::read_lock(ws, &mut |_| {}).ok_or_else(|| {
-            EngineError::Failed(format!(
-                "no {}; run `pipeline run` first",
-                ws.lock_file.display()
-            ))
-        })?;
-        let (metrics, _) = crate::record::metrics::from_lock(&lock, &store, &ws.results_dir);
-        return Ok(Side {
-            name: name.into(),
-            overrides: Vec::new(),
-            lock,
-            metrics,
-            targets: Vec::new(),
-        });
-    }
-    let e = crate::record::experiment::read(ws, name)?;
-    let ews = ws
-        .for_experiment(name)
-        .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?;
-    let lock = crate::store::locks::read_lock(&ews, &mut |_| {}).ok_or_else(|| {
-        EngineError::Failed(format!(
-            "experiment `{name}` has no lock ({}); run it again",
-            ews.lock_file.display()
-        ))
-    })?;
-    Ok(Side {
-        name: name.into(),
-        overrides: e.meta.overrides,
-        lock,
-        metrics: e.metrics,
-        targets: e.meta.targets,
     })
 }
 

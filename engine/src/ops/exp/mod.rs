@@ -1,12 +1,17 @@
 //! `pipeline exp ...` below the command line: the rows of `exp list` / `exp show`
-//! ([`rows`]), the comparison of `exp diff` ([`diff`]) and the data that `exp plot` draws
-//! ([`plot`]), each as a typed report, and removing experiments ([`remove`]). Running a
-//! sweep is [`crate::ops::sweep`], promoting an experiment [`crate::ops::promote`].
+//! ([`rows`]), the comparison of `exp diff` ([`diff`], of the sides [`named`] loads: the
+//! baseline, experiments run, sweep members the baseline computed) and the data that `exp
+//! plot` draws ([`plot`]), each as a typed report, and removing experiments ([`remove`]).
+//! Running a sweep is [`crate::ops::sweep`], promoting an experiment
+//! [`crate::ops::promote`].
 
 pub mod diff;
 pub mod members;
+pub mod named;
 pub mod plot;
 pub mod rows;
+
+pub use named::ExpError;
 
 use crate::kind::registry::Registry;
 use crate::plan::PlanOptions;
