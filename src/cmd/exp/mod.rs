@@ -38,8 +38,8 @@ pub enum Command {
     List(Plans),
     /// One row per experiment: state, overrides, chosen metrics.
     Show(With<ShowArgs, Plans>),
-    /// Compare two experiments (either may be `baseline`, or a sweep member `SWEEP/MEMBER`
-    /// that only the baseline's run computed): params, metrics, artifacts.
+    /// Compare two experiments (either may be `baseline` or a sweep member): params, metrics,
+    /// artifacts.
     Diff(With<DiffArgs, Plans>),
     /// Plot across experiments: a matrix stage's metric against an axis (--by), or a sweep's
     /// metric as a heat map over two grid keys.
