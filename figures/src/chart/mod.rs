@@ -99,6 +99,13 @@ pub(crate) fn svg_of<P: Paint>(p: &P) -> Result<String, FigureError> {
 }
 
 pub(crate) fn png_of<P: Paint>(p: &P, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
+    let buf = rgb_of(p, width, height)?;
+    raster::encode_rgb(&p.figure_name(), &buf, width, height)
+}
+
+/// The figure painted into a packed 8-bit RGB buffer of `width`×`height` pixels on white:
+/// the pixels [`png_of`] encodes.
+pub(crate) fn rgb_of<P: Paint>(p: &P, width: u32, height: u32) -> Result<Vec<u8>, FigureError> {
     ensure_fonts()?;
     p.validate()?;
     let name = p.figure_name();
@@ -109,7 +116,7 @@ pub(crate) fn png_of<P: Paint>(p: &P, width: u32, height: u32) -> Result<Vec<u8>
         p.paint(&root, scale)?;
         root.present().map_err(draw_err(&name))?;
     }
-    raster::encode_rgb(&name, &buf, width, height)
+    Ok(buf)
 }
 
 /// A font of `px` natural pixels in the embedded family, scaled.
@@ -383,5 +390,32 @@ impl<DB: DrawingBackend> Drawable<DB> for ErrorBarElement {
             backend.draw_line((xb - half, yb), (xb + half, yb), &style)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::raster::tests::decode;
+    use crate::{BarChart, BarGroup, LineChart, Point, Series};
+
+    /// What a chart's PNG decodes to is exactly the buffer plotters painted, at the natural
+    /// size and scaled up (the encoding loses nothing, whatever its settings).
+    #[test]
+    fn a_charts_png_decodes_to_the_painted_pixels() {
+        let points = (0..40)
+            .map(|i| Point::with_sd(i as f64, (i as f64 * 0.3).sin(), 0.1))
+            .collect();
+        let line = LineChart::new("round trip", "x", "y").with_series(Series::new("s", points));
+        let bars = BarChart::new("bars", "x", "y", vec!["a".into(), "b".into()])
+            .with_group(BarGroup::new("v", vec![1.0, 2.5]).with_errors(vec![0.2, 0.4]));
+        for (w, h) in [line.natural_size(), (1080, 720)] {
+            let (dw, dh, px) = decode(&png_of(&line, w, h).unwrap());
+            assert_eq!((dw, dh), (w, h));
+            assert!(px == rgb_of(&line, w, h).unwrap(), "line chart {w}x{h}");
+        }
+        let (w, h) = bars.natural_size();
+        let (_, _, px) = decode(&png_of(&bars, w, h).unwrap());
+        assert!(px == rgb_of(&bars, w, h).unwrap(), "bar chart");
     }
 }
