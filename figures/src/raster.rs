@@ -5,11 +5,11 @@
 //! The settings are chosen for encoding time: the paper's run encodes about 320 Mpx of PNG,
 //! and zlib-style deflate at the default level (miniz_oxide) took about 14 % of its CPU.
 //! `Compression::Fast` is the `fdeflate` compressor, made for filtered image rows; on the
-//! paper's own figures it encodes about 11× faster than the default level with the Sub
-//! filter, at about twice the bytes. The Paeth filter, for every row, is the fast filter that
+//! paper's own figures it encodes 11–14× faster than the default level with the Sub
+//! filter, at about twice the bytes (docs/speed.md; the `png_encodings` example measures it). The Paeth filter, for every row, is the fast filter that
 //! compresses these figures best (plots are mostly flat white with anti-aliased lines and
 //! text: Paeth predicts both flat areas and vertical edges; Sub left about 1.5× its bytes, Up
-//! 1.4×, and the per-row adaptive choice saves 6 % more for 1.6× the time). Any PNG decoder
+//! 1.4×, and the per-row adaptive choice saves 6 % more for 1.6–1.8× the time). Any PNG decoder
 //! reads the result; the pixels are exactly the buffer's (tested below and in
 //! `chart`).
 
