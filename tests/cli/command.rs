@@ -362,3 +362,58 @@ fn ctrl_c_kills_the_command_and_every_process_it_started() {
     assert!(left.is_empty(), "processes outlived the run: {left:?}");
     assert!(!w.file("results/slow").exists());
 }
+
+/// Stages reuse their worker's scratch directory, emptied between them: what one stage
+/// leaves there (files, directories, a read-only file, a symlink to a directory outside,
+/// which is removed and not followed) is never seen by the next, at `-j 1` (instances run
+/// inline, one after the other) and at `-j 2`; the run leaves no scratch directory behind.
+#[test]
+fn a_stage_never_sees_what_the_stage_before_it_left_in_the_scratch_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let outside = tempfile::tempdir().unwrap();
+    std::fs::write(outside.path().join("sentinel"), "s").unwrap();
+    let yaml = pipeline(&format!(
+        r#"  prep:
+    uses: command
+    run: sh -c 'echo p > outputs/p.txt; touch prep_junk'
+    outputs: {{p: p.txt}}
+  each:
+    uses: command
+    matrix: {{k: [1, 2, 3, 4, 5]}}
+    shell: true
+    run: "l=$(find . | sort); echo \"$l\" > {{outputs.list}}; touch junk_{{params.k}}; chmod 444 junk_{{params.k}}; mkdir -p .cache/d{{params.k}} inputs/more; echo x > .cache/d{{params.k}}/f; echo y > inputs/more/f; echo z > inputs/after/extra; ln -s {} escape_{{params.k}}"
+    inputs: {{after: prep.p, data: data/in.txt}}
+    outputs: {{list: list.txt}}
+    params: {{k: "${{matrix.k}}"}}
+"#,
+        outside.path().display()
+    ));
+    let bin = crate::common::pipeline()
+        .with_env("PIPELINE_TEST_KINDS", "1")
+        .with_env("TMPDIR", &tmp.path().display().to_string());
+    let w = Ws::new(&bin, &yaml);
+    w.write("data/in.txt", "in\n");
+    let clean = "\
+.
+./data
+./data/in.txt
+./inputs
+./inputs/after
+./inputs/after/p.txt
+./outputs
+";
+    for jobs in ["1", "2"] {
+        w.ok(&["run", "-j", jobs, "--force", "prep", "--force", "each"]);
+        for k in 1..=5 {
+            let listed = w.ok(&["show", &format!("each[k={k}].list")]).stdout;
+            assert_eq!(listed, clean, "-j {jobs}, k={k}");
+        }
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .filter(|n| n.to_string_lossy().starts_with("pipeline-command-"))
+            .collect();
+        assert!(left.is_empty(), "-j {jobs}: {left:?}");
+    }
+    assert!(outside.path().join("sentinel").exists());
+}

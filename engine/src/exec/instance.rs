@@ -10,6 +10,7 @@
 
 use super::executor::{ItemRef, Job, Produced};
 use crate::base::canonical::Digest;
+use crate::base::scratch::ScratchPool;
 use crate::kind::StageKind;
 use crate::kind::context::{InputData, StageContext, StageOutputs};
 use crate::kind::memo::DecodeCache;
@@ -207,15 +208,24 @@ pub fn run_instance(
     spec: &InstanceSpec,
     store: &Store,
 ) -> Result<Produced, Failure> {
-    run_instance_with(kind, spec, store, None)
+    run_instance_with(kind, spec, store, Shared::default())
 }
 
-/// [`run_instance`] with the run's cache of decoded inputs (see [`crate::kind::memo`]).
+/// What an executor lends the instances it runs: the run's cache of decoded inputs (see
+/// [`crate::kind::memo`]) and the scratch directories of its worker (see
+/// [`crate::base::scratch`]). Without them each instance decodes and makes its own.
+#[derive(Clone, Copy, Default)]
+pub struct Shared<'a> {
+    pub decode_cache: Option<&'a DecodeCache>,
+    pub scratch: Option<&'a ScratchPool>,
+}
+
+/// [`run_instance`] with what the executor shares between instances.
 pub fn run_instance_with(
     kind: &dyn StageKind,
     spec: &InstanceSpec,
     store: &Store,
-    decode_cache: Option<&DecodeCache>,
+    shared: Shared<'_>,
 ) -> Result<Produced, Failure> {
     if kind.name() != spec.kind || kind.version() != spec.version {
         return Err(Failure::new(format!(
@@ -230,8 +240,11 @@ pub fn run_instance_with(
     let start = std::time::Instant::now();
     let data = load_inputs(kind, spec, store)?;
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
-    if let Some(cache) = decode_cache {
+    if let Some(cache) = shared.decode_cache {
         ctx = ctx.with_decode_cache(cache);
+    }
+    if let Some(pool) = shared.scratch {
+        ctx = ctx.with_scratch_pool(pool);
     }
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.run(&mut ctx)));
     match r {

@@ -13,7 +13,8 @@
 //! back (two thread wake-ups, each of which waits for a core on a loaded machine).
 
 use super::executor::{ExecContext, Executor, Job, Update};
-use super::instance::{InstanceSpec, run_instance_with};
+use super::instance::{InstanceSpec, Shared, run_instance_with};
+use crate::base::scratch::ScratchPool;
 use crate::kind::memo::DecodeCache;
 use crate::plan::Plan;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -54,6 +55,12 @@ impl LocalExecutor {
             let msg_tx = msg_tx.clone();
             let cancelled = Arc::clone(&cancelled);
             scope.spawn(move || {
+                // This worker's scratch directory, emptied between its instances.
+                let scratch = ScratchPool::new();
+                let shared = Shared {
+                    decode_cache: Some(&*decode_cache),
+                    scratch: Some(&scratch),
+                };
                 loop {
                     // The ticket is drawn with the job, so slots go in queue order.
                     let (job, ticket) = {
@@ -80,7 +87,7 @@ impl LocalExecutor {
                     if msg_tx.send(Update::Started(job.inst, None)).is_err() {
                         break;
                     }
-                    if msg_tx.send(run_job(&ctx, &job, &decode_cache)).is_err() {
+                    if msg_tx.send(run_job(&ctx, &job, shared)).is_err() {
                         break;
                     }
                 }
@@ -96,11 +103,11 @@ impl LocalExecutor {
 
 /// Runs one job here and now: its `Done` update (the result, or a message for people, and
 /// its wall-clock milliseconds); an instance that found a corrupt input is counted.
-fn run_job(ctx: &ExecContext<'_>, job: &Job, decode_cache: &DecodeCache) -> Update {
+fn run_job(ctx: &ExecContext<'_>, job: &Job, shared: Shared<'_>) -> Update {
     let start = Instant::now();
     let kind = ctx.plan.stages[ctx.plan.instances[job.inst].stage].kind;
     let spec = InstanceSpec::of_job(ctx.plan, ctx.files, job);
-    let r = run_instance_with(kind, &spec, ctx.store, Some(decode_cache)).map_err(|f| {
+    let r = run_instance_with(kind, &spec, ctx.store, shared).map_err(|f| {
         if f.corrupt_input {
             ctx.corrupt.fetch_add(1, Ordering::Relaxed);
         }
@@ -119,6 +126,8 @@ pub struct InlineExecutor<'a> {
     /// Reported started, to run at the next `wait`.
     started: Option<Job>,
     decode_cache: DecodeCache,
+    /// The scratch directory of the instances run here, emptied between them.
+    scratch: ScratchPool,
 }
 
 impl<'a> InlineExecutor<'a> {
@@ -128,6 +137,7 @@ impl<'a> InlineExecutor<'a> {
             queue: std::collections::VecDeque::new(),
             started: None,
             decode_cache: DecodeCache::new(),
+            scratch: ScratchPool::new(),
         }
     }
 }
@@ -139,7 +149,11 @@ impl Executor for InlineExecutor<'_> {
 
     fn wait(&mut self) -> Vec<Update> {
         if let Some(job) = self.started.take() {
-            return vec![run_job(&self.ctx, &job, &self.decode_cache)];
+            let shared = Shared {
+                decode_cache: Some(&self.decode_cache),
+                scratch: Some(&self.scratch),
+            };
+            return vec![run_job(&self.ctx, &job, shared)];
         }
         let Some(job) = self.queue.pop_front() else {
             return Vec::new();

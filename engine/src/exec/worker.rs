@@ -14,7 +14,7 @@
 //! file edited while the job waited in the queue cannot store a result under the key of
 //! another computation.
 
-use super::instance::{Failure, InstanceSpec, run_instance_with};
+use super::instance::{Failure, InstanceSpec, Shared, run_instance_with};
 use crate::base::canonical::{Digest, canonical_json};
 use crate::kind::memo::DecodeCache;
 use crate::kind::registry::Registry;
@@ -123,6 +123,11 @@ pub fn run_job_file(
     let store = Store::open(store_dir);
     let mut summary = WorkerSummary::default();
     let decode_cache = DecodeCache::new();
+    let scratch = crate::base::scratch::ScratchPool::new();
+    let shared = Shared {
+        decode_cache: Some(&decode_cache),
+        scratch: Some(&scratch),
+    };
     for spec in &job.instances {
         let t0 = Instant::now();
         let result = match registry.get(&spec.kind) {
@@ -141,7 +146,7 @@ pub fn run_job_file(
                     None => kind,
                 };
                 match checked_key(kind, spec, job_file) {
-                    Ok(()) => run_instance_with(kind, spec, &store, Some(&decode_cache)),
+                    Ok(()) => run_instance_with(kind, spec, &store, shared),
                     Err(f) => Err(f),
                 }
             }

@@ -6,6 +6,7 @@
 
 use crate::base::canonical::Digest;
 use crate::base::canonical::canonical_json;
+use crate::base::scratch::{ScratchLease, ScratchPool};
 use crate::kind::memo::DecodeCache;
 use crate::kind::{METRICS_OUTPUT, OutputSpec, ParamError, StageKind};
 use rand::SeedableRng;
@@ -94,6 +95,7 @@ pub struct StageContext<'a> {
     metrics: BTreeMap<String, f64>,
     log: Option<String>,
     decode_cache: Option<&'a DecodeCache>,
+    scratch_pool: Option<&'a ScratchPool>,
 }
 
 impl<'a> StageContext<'a> {
@@ -116,6 +118,7 @@ impl<'a> StageContext<'a> {
             metrics: BTreeMap::new(),
             log: None,
             decode_cache: None,
+            scratch_pool: None,
         }
     }
 
@@ -124,6 +127,26 @@ impl<'a> StageContext<'a> {
     pub fn with_decode_cache(mut self, cache: &'a DecodeCache) -> Self {
         self.decode_cache = Some(cache);
         self
+    }
+
+    /// Lets [`Self::scratch_dir`] reuse the run's scratch directories (the executors pass
+    /// one pool per worker; without one, every call makes a new directory).
+    pub fn with_scratch_pool(mut self, pool: &'a ScratchPool) -> Self {
+        self.scratch_pool = Some(pool);
+        self
+    }
+
+    /// A scratch directory for this stage alone, holding nothing but the empty directories
+    /// `dirs`: one of the run's, emptied, or a new one (see [`crate::base::scratch`]).
+    pub fn scratch_dir(
+        &self,
+        prefix: &str,
+        dirs: &[std::path::PathBuf],
+    ) -> std::io::Result<ScratchLease<'a>> {
+        match self.scratch_pool {
+            Some(pool) => pool.take(prefix, dirs),
+            None => crate::base::scratch::take_unpooled(prefix, dirs),
+        }
     }
 
     /// `decode(self)`, memoised per run: an instance whose inputs `inputs` hold the same

@@ -15,7 +15,8 @@
 //! implicit file input (`program`), and replaces the names listed under `env:` by digests of
 //! their values (the values never reach the lock).
 //!
-//! A run happens in a fresh scratch directory that holds only the declared inputs, as
+//! A run happens in a scratch directory that holds only the declared inputs (a fresh one, or
+//! the worker's, emptied: see [`crate::base::scratch`]), as
 //! read-only copies: a file input at its path as written (when it is a relative path inside
 //! the workspace; also a plain name such as `train.py`) or under `inputs/NAME/`, a stage's
 //! output under `inputs/NAME/FILE`. Outputs
@@ -202,15 +203,14 @@ impl StageKind for CommandKind {
         };
         // One deadline for the child, the drain of its pipes and the collection of outputs.
         let deadline = Instant::now() + timeout;
-        let scratch = tempfile::Builder::new()
-            .prefix("pipeline-command-")
-            .tempdir()
+        let placed = scratch::place_inputs(self.inputs, ctx)?;
+        let lease = ctx
+            .scratch_dir("pipeline-command-", &scratch::scratch_dirs(&placed))
             .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
-        let _registered = crate::base::scratch::register(scratch.path());
-        let root = scratch.path();
+        let root = lease.path();
         let b = Bindings {
-            inputs: scratch::place_inputs(self.inputs, ctx, root)?,
-            outputs: scratch::output_paths(&p, root)?,
+            inputs: scratch::write_inputs(placed, root)?,
+            outputs: scratch::output_paths(&p),
             params: p.rest.clone(),
             seed: ctx.seed(),
         };

@@ -1,31 +1,39 @@
 //! The scratch directory a `command` stage runs in: its declared inputs written read-only
-//! where the placeholders say ([`place_inputs`]; never under `outputs/`) and an empty
-//! `outputs/` ([`output_paths`]).
+//! where the placeholders say ([`place_inputs`], [`write_inputs`]; never under `outputs/`)
+//! and an empty `outputs/` ([`output_paths`]). The directory itself is lent by the run
+//! ([`StageContext::scratch_dir`]), made with the directories [`scratch_dirs`] lists.
 
 use super::CommandParams;
 use crate::kind::InputSpec;
 use crate::kind::context::{StageContext, StageError};
 use std::collections::BTreeMap;
-use std::path::{Component, Path};
+use std::path::{Component, Path, PathBuf};
 
-/// Writes each declared input's items into the scratch directory `root`, read-only,
-/// where the placeholders say: a file input at its path as written (a relative path
-/// inside the workspace), anything else under `inputs/NAME/`. Returns each input's
-/// paths, relative to `root`.
-pub(super) fn place_inputs(
+/// Where one input item goes in the scratch directory.
+pub(super) struct Placement<'c> {
+    /// Its path relative to the scratch directory.
+    pub rel: String,
+    bytes: &'c [u8],
+    /// A directory or glob input, unpacked as a directory at `rel`.
+    tree: bool,
+}
+
+/// Where each declared input's items go: a file input at its path as written (a relative
+/// path inside the workspace), anything else under `inputs/NAME/`. Returns each input's
+/// placements, by input name.
+pub(super) fn place_inputs<'c>(
     specs: &[InputSpec],
-    ctx: &StageContext<'_>,
-    root: &Path,
-) -> Result<BTreeMap<String, Vec<String>>, StageError> {
-    let mut inputs: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    ctx: &'c StageContext<'_>,
+) -> Result<BTreeMap<String, Vec<Placement<'c>>>, StageError> {
+    let mut inputs = BTreeMap::new();
     for spec in specs.iter().filter(|s| !s.program) {
         let source = ctx.input_source(spec.name).unwrap_or("").to_string();
         let names = ctx.input_names(spec.name);
         let items = ctx.inputs(spec.name)?;
-        let mut paths = Vec::new();
+        let mut placed = Vec::new();
         for (i, bytes) in items.iter().enumerate() {
-            let is_tree = crate::base::tree::is_tree(bytes);
-            let at = if is_tree {
+            let tree = crate::base::tree::is_tree(bytes);
+            let at = if tree {
                 super::tree::tree_source_path(&source)
             } else {
                 source.clone()
@@ -44,29 +52,62 @@ pub(super) fn place_inputs(
                     format!("inputs/{}/{i:04}-{file}", spec.name)
                 }
             };
-            if is_tree {
-                super::tree::place_tree(bytes, &root.join(&rel))?;
-            } else {
-                write_read_only(&root.join(&rel), bytes)?;
-            }
-            paths.push(rel);
+            placed.push(Placement {
+                rel,
+                bytes: &bytes[..],
+                tree,
+            });
         }
-        inputs.insert(spec.name.to_string(), paths);
+        inputs.insert(spec.name.to_string(), placed);
     }
     Ok(inputs)
 }
 
-/// `outputs/` made in the scratch directory, and each output's path under it.
-pub(super) fn output_paths(
-    p: &CommandParams,
+/// The directories a stage's scratch directory starts with: `outputs/` and the directory
+/// of every input file (so writing the inputs makes none).
+pub(super) fn scratch_dirs(inputs: &BTreeMap<String, Vec<Placement<'_>>>) -> Vec<PathBuf> {
+    let mut dirs = vec![PathBuf::from("outputs")];
+    for p in inputs.values().flatten().filter(|p| !p.tree) {
+        if let Some(d) = Path::new(&p.rel).parent()
+            && !d.as_os_str().is_empty()
+        {
+            dirs.push(d.to_path_buf());
+        }
+    }
+    dirs.sort();
+    dirs.dedup();
+    dirs
+}
+
+/// Writes the placed inputs into the scratch directory `root`, read-only; returns each
+/// input's paths, relative to `root`.
+pub(super) fn write_inputs(
+    inputs: BTreeMap<String, Vec<Placement<'_>>>,
     root: &Path,
-) -> Result<BTreeMap<String, String>, StageError> {
-    std::fs::create_dir_all(root.join("outputs"))
-        .map_err(|e| StageError::new(format!("scratch outputs/: {e}")))?;
-    Ok(p.outputs
+) -> Result<BTreeMap<String, Vec<String>>, StageError> {
+    let mut paths = BTreeMap::new();
+    for (name, placed) in inputs {
+        let mut rels = Vec::with_capacity(placed.len());
+        for p in placed {
+            if p.tree {
+                super::tree::place_tree(p.bytes, &root.join(&p.rel))?;
+            } else {
+                write_read_only(&root.join(&p.rel), p.bytes)?;
+            }
+            rels.push(p.rel);
+        }
+        paths.insert(name, rels);
+    }
+    Ok(paths)
+}
+
+/// Each output's path under `outputs/` (which the scratch directory starts with, see
+/// [`scratch_dirs`]).
+pub(super) fn output_paths(p: &CommandParams) -> BTreeMap<String, String> {
+    p.outputs
         .iter()
         .map(|(n, f)| (n.clone(), format!("outputs/{f}")))
-        .collect())
+        .collect()
 }
 
 /// Whether a file input may sit at its path as written: a relative path inside the scratch
