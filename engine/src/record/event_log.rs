@@ -56,10 +56,10 @@ pub struct LogLine {
 }
 
 impl LogLine {
-    fn new(run: &str, kind: &str) -> LogLine {
+    fn new(run: &str, pid: u32, kind: &str) -> LogLine {
         LogLine {
             run: run.to_string(),
-            pid: std::process::id(),
+            pid,
             unix_ms: unix_ms(),
             kind: kind.to_string(),
             seq: None,
@@ -79,6 +79,9 @@ impl LogLine {
 /// An [`EventSink`] that appends each event to the run's log files as it arrives.
 pub struct EventLog {
     run: String,
+    /// This process's id, asked once (each `getpid` is a system call; a replayed no-op of
+    /// 200 stages writes 400 lines).
+    pid: u32,
     files: Vec<(PathBuf, File)>,
     /// The first write that failed (reported once, by [`EventLog::finish`]); the run goes on.
     failed: Option<String>,
@@ -94,9 +97,11 @@ impl EventLog {
         command: &str,
         experiment: Option<&str>,
     ) -> Result<EventLog, String> {
-        let run = format!("{}-{}", unix_ms(), std::process::id());
+        let pid = std::process::id();
+        let run = format!("{}-{pid}", unix_ms());
         let mut log = EventLog {
             run,
+            pid,
             files: Vec::new(),
             failed: None,
         };
@@ -111,7 +116,7 @@ impl EventLog {
             Err(e) => log.failed = Some(format!("{}: {e}", own.display())),
         }
         prune(&dir, KEEP_LOGS);
-        let mut first = LogLine::new(&log.run, "run_started");
+        let mut first = LogLine::new(&log.run, log.pid, "run_started");
         first.command = Some(command.to_string());
         first.experiment = experiment.map(str::to_string);
         log.write(&first);
@@ -145,7 +150,7 @@ impl EventLog {
 
     /// Writes the end line; returns the first write error, if any, for a notice.
     pub fn finish(mut self, ok: bool, interrupted: bool) -> Option<String> {
-        let mut last = LogLine::new(&self.run, "run_ended");
+        let mut last = LogLine::new(&self.run, self.pid, "run_ended");
         last.ok = Some(ok);
         last.interrupted = Some(interrupted);
         self.write(&last);
@@ -156,7 +161,7 @@ impl EventLog {
 impl EventLog {
     /// The line of one event.
     fn line_of(&self, e: &RunEvent) -> LogLine {
-        let mut line = LogLine::new(&self.run, e.kind.as_str());
+        let mut line = LogLine::new(&self.run, self.pid, e.kind.as_str());
         line.seq = Some(e.seq);
         line.stage = Some(e.stage.clone());
         line.instance = Some(e.instance.clone());
@@ -313,7 +318,7 @@ mod tests {
 
     #[test]
     fn a_log_without_its_end_whose_process_is_gone_is_a_crash() {
-        let mut line = LogLine::new("1-1", "run_started");
+        let mut line = LogLine::new("1-1", 1, "run_started");
         // Beyond the largest pid Linux hands out (4194304).
         line.pid = 999_999_999;
         assert_eq!(liveness(&[line]), RunLiveness::Crashed);

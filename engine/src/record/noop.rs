@@ -49,7 +49,7 @@ use crate::kind::planning::EnvFact;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
-use crate::record::run_record::{RunRecord, save_record};
+use crate::record::run_record::{RunRecord, save_record, with_run_fields};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::statcache::{StatDir, StatKey};
@@ -519,7 +519,15 @@ pub fn replay_run(
     record.jobs = jobs.max(1);
     record.started_unix_ms = started_unix_ms;
     record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
-    if let Err(e) = save_record(&store, &ws.record_file, &record) {
+    // The stored record with this run's fields spliced in: the same bytes as serializing
+    // the decoded record again, for a fraction of the work.
+    let written = match with_run_fields(record_json, &record) {
+        Some(bytes) => store
+            .write_atomic(&ws.record_file, &bytes)
+            .map_err(EngineError::from),
+        None => save_record(&store, &ws.record_file, &record).map(drop),
+    };
+    if let Err(e) = written {
         return Some(Err(e));
     }
     phases.mark("no-op: save run record");

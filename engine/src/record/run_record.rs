@@ -147,6 +147,43 @@ pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec
     Ok(bytes)
 }
 
+/// The bytes [`save_record`] writes for `record`, made from `json`, the same record
+/// serialized with other values of its run fields (`jobs`, `ok`, `started_unix_ms`,
+/// `duration_ms`), by splicing those in instead of serializing the rest again (a replayed
+/// no-op rewrites a record of every instance and event with only these changed). They are
+/// serialized, in that order, between `forced` and `events`, and the first `"jobs":` in the
+/// text is theirs: what comes before is strings and lists of strings, in which a `"` is
+/// always escaped. None if `json` does not have that shape.
+pub fn with_run_fields(json: &[u8], record: &RunRecord) -> Option<Vec<u8>> {
+    #[derive(Serialize)]
+    struct RunFields {
+        jobs: usize,
+        ok: bool,
+        started_unix_ms: u64,
+        duration_ms: f64,
+    }
+    let find = |from: usize, what: &[u8]| {
+        json.get(from..)?
+            .windows(what.len())
+            .position(|w| w == what)
+            .map(|i| from + i)
+    };
+    let start = find(0, br#""jobs":"#)?;
+    let end = find(start, br#","events":"#)?;
+    let fields = serde_json::to_vec(&RunFields {
+        jobs: record.jobs,
+        ok: record.ok,
+        started_unix_ms: record.started_unix_ms,
+        duration_ms: record.duration_ms,
+    })
+    .ok()?;
+    let mut out = Vec::with_capacity(json.len() + 16);
+    out.extend_from_slice(&json[..start]);
+    out.extend_from_slice(&fields[1..fields.len() - 1]);
+    out.extend_from_slice(&json[end..]);
+    Some(out)
+}
+
 /// The run record's instances: every instance of the run with its outcome, outputs (file
 /// names and sizes) and metrics.
 pub fn record_instances(plan: &Plan, exec: &Execution, store: &Store) -> Vec<RecordInstance> {
@@ -256,4 +293,62 @@ pub fn run_bundle(ws: &Workspace) -> Result<RunBundle, EngineError> {
         store: Store::open(&ws.store_dir),
         record,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splicing_the_run_fields_gives_the_bytes_of_serializing_the_record_again() {
+        let instance = RecordInstance {
+            stage: "s".into(),
+            instance: "s[k=1]".into(),
+            kind: "command".into(),
+            status: "cached".into(),
+            message: Some(r#"a "jobs": 3, "events": [] inside"#.into()),
+            seed: Some(7),
+            key: Some(Digest::of(b"k")),
+            outputs: BTreeMap::new(),
+            // A metric named like a run field, after the run fields.
+            metrics: [("jobs".to_string(), 2.0)].into(),
+            duration_ms: Some(1.5),
+            log: None,
+        };
+        let mut record = RunRecord {
+            tool: "pipeline 1".into(),
+            pipeline_file: "pipeline.yaml".into(),
+            pipeline_yaml: "stages:\n  s: {\"jobs\": 1}\n".into(),
+            overrides: vec![r#""jobs":9"#.into()],
+            targets: vec![r#"x","events":"#.into()],
+            forced: Vec::new(),
+            jobs: 2,
+            ok: true,
+            started_unix_ms: 1_700_000_000_000,
+            duration_ms: 12.25,
+            events: vec![RecordEvent {
+                seq: 0,
+                stage: "s".into(),
+                instance: "s[k=1]".into(),
+                kind: "cached".into(),
+                duration_ms: None,
+                message: None,
+                metrics: BTreeMap::new(),
+            }],
+            instances: vec![instance],
+            stage_metrics: Default::default(),
+            from_remotes: BTreeMap::new(),
+        };
+        let stored = serde_json::to_vec(&record).unwrap();
+        record.jobs = 1;
+        record.ok = false;
+        record.started_unix_ms = 1_800_000_000_123;
+        record.duration_ms = 0.875;
+        let spliced = with_run_fields(&stored, &record).unwrap();
+        assert_eq!(
+            String::from_utf8(spliced).unwrap(),
+            String::from_utf8(serde_json::to_vec(&record).unwrap()).unwrap()
+        );
+        assert!(with_run_fields(b"{\"tool\":\"x\"}", &record).is_none());
+    }
 }
