@@ -6,7 +6,11 @@
 //!
 //! It builds the workspace twice in `target/tmp/code-identity` (minutes the first time,
 //! incremental after), so it is ignored in the README's test command and run by `.ci/run`
-//! with `--ignored`.
+//! with `--ignored`. The registry crates are not what it tests: their builds are taken from
+//! this build's target directory (hard links of their compiled files, copies of their
+//! fingerprints and build-script outputs; cargo names them alike wherever the workspace
+//! lives), so the copy compiles only the workspace's own crates, all of them, from its own
+//! sources, and without debug info (line tables change no code digest and no result).
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -58,17 +62,122 @@ fn sync(from: &Path, to: &Path, files: &[String]) {
     }
 }
 
+/// The workspace's own packages: those of `Cargo.lock` (the copy's, equal to this one's)
+/// without a source.
+fn own_packages(ws: &Path) -> BTreeSet<String> {
+    let lock = std::fs::read_to_string(ws.join("Cargo.lock")).unwrap();
+    lock.split("[[package]]")
+        .skip(1)
+        .filter(|block| !block.contains("\nsource = "))
+        .map(|block| {
+            let name = block.lines().find_map(|l| l.strip_prefix("name = \""));
+            name.and_then(|l| l.strip_suffix('"'))
+                .expect("a package has a name")
+                .to_string()
+        })
+        .collect()
+}
+
+/// The crate an entry of `deps/`, `build/` or `.fingerprint/` belongs to: its name up to the
+/// `-<hash>` cargo appends, `lib` dropped for library files (`libserde-1a2b.rlib` → `serde`,
+/// `serde-1a2b.d` → `serde`), both spellings returned.
+fn entry_crate(file: &str) -> [String; 2] {
+    let stem = file.split('.').next().unwrap_or(file);
+    let name = stem
+        .rsplit_once('-')
+        .map_or(stem, |(n, _)| n)
+        .replace('-', "_");
+    let bare = name.strip_prefix("lib").unwrap_or(&name).to_string();
+    [name, bare]
+}
+
+/// `from` into `to` with the modification times kept (cargo's freshness checks compare them).
+fn copy_keeping_mtimes(from: &Path, to: &Path) {
+    if from.is_dir() {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap().flatten() {
+            copy_keeping_mtimes(&e.path(), &to.join(e.file_name()));
+        }
+    } else {
+        std::fs::copy(from, to).unwrap();
+        let mtime = std::fs::metadata(from).unwrap().modified().unwrap();
+        let f = std::fs::File::options().write(true).open(to).unwrap();
+        f.set_modified(mtime).unwrap();
+    }
+}
+
+/// Seeds the copy's `release/` with this build's dependencies (`ours`: this test binary's
+/// `target/release`): every entry of `deps/`, `build/` and `.fingerprint/` but those of the
+/// workspace's own crates and those already there. Files in `deps/` are hard-linked (rustc
+/// replaces an output by renaming a new file over it, so neither side can change the
+/// other's); fingerprints and build-script directories are copied (cargo writes those in
+/// place). The names cargo gives the dependencies' files do not depend on where the
+/// workspace lives, so the copy's cargo finds them fresh; a library named otherwise than its
+/// package (rustls-webpki's `webpki`) is why entries are chosen by what they are not.
+fn seed_dependency_builds(ours: &Path, ws: &Path, release: &Path) {
+    let own: BTreeSet<String> = own_packages(ws)
+        .into_iter()
+        .map(|n| n.replace('-', "_"))
+        .collect();
+    for dir in ["deps", "build", ".fingerprint"] {
+        std::fs::create_dir_all(release.join(dir)).unwrap();
+        for e in std::fs::read_dir(ours.join(dir))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let to = release.join(dir).join(&name);
+            if entry_crate(&name).iter().any(|n| own.contains(n)) || to.symlink_metadata().is_ok() {
+                continue;
+            }
+            if dir != "deps" || std::fs::hard_link(e.path(), &to).is_err() {
+                copy_keeping_mtimes(&e.path(), &to);
+            }
+        }
+    }
+}
+
+/// Whether `name` is one of the variables cargo sets for this test process (`OUT_DIR`,
+/// `CARGO_MANIFEST_DIR`, `CARGO_PKG_*`, ...) that no shell running `cargo build` has. Build
+/// scripts may rebuild when one of them changes (ring's names `OUT_DIR` and
+/// `CARGO_MANIFEST_DIR` in `rerun-if-env-changed`), and cargo compares the values in its own
+/// environment, so the copy's cargo runs without them.
+fn is_test_env(name: &std::ffi::OsStr) -> bool {
+    let name = name.to_string_lossy();
+    name == "OUT_DIR"
+        || name == "CARGO_PRIMARY_PACKAGE"
+        || name == "CARGO_TARGET_TMPDIR"
+        || [
+            "CARGO_PKG_",
+            "CARGO_MANIFEST_",
+            "CARGO_CRATE_",
+            "CARGO_BIN_",
+        ]
+        .iter()
+        .any(|p| name.starts_with(p))
+}
+
+/// Builds the copy's binary in `target` (its own crates without debug info), returning it.
+/// With the default features, as `cargo build --release` and the test build resolve them
+/// (`build_once.rs`), so every registry crate resolves as in the seeded builds; without them,
+/// serde, clap, nalgebra and what uses them resolve other features and compile again.
 fn build(ws: &Path, target: &Path) -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let st = Command::new(cargo)
-        .args([
-            "build",
-            "--release",
-            "--locked",
-            "--no-default-features",
-            "--bin",
-            "pipeline",
-        ])
+    let own = own_packages(ws);
+    let no_debug = own.iter().flat_map(|p| {
+        [
+            "--config".to_string(),
+            format!("profile.release.package.{p}.debug=false"),
+        ]
+    });
+    let mut cmd = Command::new(cargo);
+    for (name, _) in std::env::vars_os().filter(|(k, _)| is_test_env(k)) {
+        cmd.env_remove(name);
+    }
+    let st = cmd
+        .args(["build", "--release", "--locked", "--bin", "pipeline"])
+        .args(no_debug)
         .current_dir(ws)
         .env("CARGO_TARGET_DIR", target)
         .status()
@@ -97,6 +206,8 @@ fn an_edit_of_irl_reruns_exactly_the_stages_that_run_birl() {
     let committed = std::fs::read_to_string(root.join("pipeline.lock")).unwrap();
 
     // The copy, built elsewhere, reproduces the committed lock: code digests included.
+    let ours = Path::new(env!("CARGO_BIN_EXE_pipeline")).parent().unwrap();
+    seed_dependency_builds(ours, &ws, &target.join("release"));
     let bin = build(&ws, &target);
     pipeline(&bin, &ws, &["run", "-j", "2", "-q"]);
     let before = std::fs::read_to_string(ws.join("pipeline.lock")).unwrap();
