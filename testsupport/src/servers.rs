@@ -101,7 +101,10 @@ impl Server {
             .arg(mode)
             .arg(self.dir.path())
             .arg(port.to_string())
-            .env("PIPELINE_SERVER_TTL", "900")
+            // Long enough for the longest test that holds one (the paper's S3 round trip took
+            // over 15 minutes on a loaded machine, where a 900 s limit stopped moto mid-test);
+            // the server still stops by itself if the test dies without dropping it.
+            .env("PIPELINE_SERVER_TTL", "3600")
             .stdin(Stdio::null())
             .stdout(log.try_clone().map_err(|e| e.to_string())?)
             .stderr(log);
