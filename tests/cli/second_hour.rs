@@ -2,7 +2,7 @@
 //! caught at plan time (8); a mistyped metric is named with the valid ones (9); the sweep
 //! members a baseline run computed are seen by `exp show` (named or plain, with their
 //! sweep) and `exp plot` alike (11), and compared by `exp diff` with the baseline, each
-//! other and experiments; a
+//! other and experiments, all three reading a stage a member shares with the baseline; a
 //! shared param's mistakes point at where it is set (16); `birl`'s unknown field (18); and
 //! standard CSV (quoted fields, CRLF, a BOM) read by `learn` (issue 23, item 7).
 
@@ -285,6 +285,102 @@ fn exp_diff_compares_sweep_members_the_baseline_computed() {
     w.ok(&["exp", "run", "unread"]);
     let d = w.ok(&["--json", "exp", "diff", "unread/n=2", one]).json();
     assert!(d["overrides"].to_string().contains("params.n"), "{d}");
+}
+
+/// [`crate::experiments::EXP`] where the sweep's stage `base` adds the vector of a stage
+/// `fixed` (its own seed, no param the grid sets): every member shares `fixed` with the
+/// baseline, and the member at the baseline's own point (scale 1, seed 7) shares `base` too,
+/// so it has no block of its own.
+pub(crate) fn with_shared_stage() -> String {
+    crate::experiments::EXP
+        .replace(
+            "    params: {n: \"${params.n}\", scale: \"${params.scale}\"}\n",
+            "    params: {n: \"${params.n}\", scale: \"${params.scale}\"}\n    inputs: {offset: fixed.vector}\n  fixed:\n    uses: random_vector\n    seed: 5\n    params: {n: \"${params.n}\"}\n",
+        )
+        .replace("seed: [1, 2, 3]", "seed: [7, 8]")
+        .replace(
+            "metrics: [base.sum, total.items]",
+            "metrics: [base.sum, fixed.sum, total.items]",
+        )
+}
+
+/// `metric` of row `name` in an `exp show --json` report.
+fn shown(report: &serde_json::Value, name: &str, metric: &str) -> Option<f64> {
+    report["experiments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == name)
+        .and_then(|r| r["metrics"][metric].as_f64())
+}
+
+#[test]
+fn a_stage_a_member_shares_with_the_baseline_is_read_by_show_plot_and_diff_alike() {
+    let w = workspace(&with_shared_stage());
+    assert!(
+        w.read("pipeline.yaml").contains("seed: 5"),
+        "the edit applied"
+    );
+    w.ok(&["run"]);
+    let all = w.ok(&["--json", "exp", "show"]).json();
+    let names: Vec<&str> = all["experiments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["name"].as_str().unwrap())
+        .collect();
+    // The member at the baseline's point is listed too, though every block it reads is the
+    // baseline's.
+    let (same, other) = ("grid/scale=1,seed=7", "grid/scale=2,seed=8");
+    assert_eq!(
+        names,
+        [
+            "baseline",
+            same,
+            "grid/scale=1,seed=8",
+            "grid/scale=2,seed=7",
+            other
+        ],
+        "{all}"
+    );
+    let fixed = shown(&all, "baseline", "fixed.sum").expect("the baseline's fixed.sum");
+    for name in &names[1..] {
+        assert_eq!(shown(&all, name, "fixed.sum"), Some(fixed), "{name}: {all}");
+        assert!(shown(&all, name, "base.sum").is_some(), "{name}: {all}");
+    }
+    assert_eq!(
+        shown(&all, same, "base.sum"),
+        shown(&all, "baseline", "base.sum")
+    );
+    assert_ne!(
+        shown(&all, other, "base.sum"),
+        shown(&all, "baseline", "base.sum")
+    );
+    // `exp show SWEEP` reads the same values.
+    let sweep = w.ok(&["--json", "exp", "show", "grid"]).json();
+    assert_eq!(sweep["experiments"].as_array().unwrap().len(), 4, "{sweep}");
+    assert_eq!(shown(&sweep, other, "fixed.sum"), Some(fixed), "{sweep}");
+    // `exp diff` of a member reads the metrics `exp show` shows, the shared one included.
+    for (a, b) in [("baseline", other), (same, other)] {
+        let d = w.ok(&["--json", "exp", "diff", "--all", a, b]).json();
+        assert_eq!(
+            diffed(&d, "fixed.sum"),
+            Some((Some(fixed), Some(fixed))),
+            "{a} {b}: {d}"
+        );
+        assert_eq!(
+            diffed(&d, "base.sum"),
+            Some((shown(&all, a, "base.sum"), shown(&all, b, "base.sum"))),
+            "{a} {b}: {d}"
+        );
+    }
+    // `exp plot` draws every member's value of the shared stage.
+    let p = w.ok(&["exp", "plot", "grid", "--metric", "fixed.sum"]);
+    assert!(
+        p.stdout.contains("(4 of 4 members have it)"),
+        "{}",
+        p.stdout
+    );
 }
 
 #[test]

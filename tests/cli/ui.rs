@@ -559,6 +559,51 @@ fn the_experiments_page_lists_the_sweep_members_a_run_computed() {
     assert!(!graph.contains("id=\"node-grid/"), "{graph}");
 }
 
+/// A stage a sweep member shares with the baseline is in the member's row of the
+/// experiments page, with the value `exp show` (and `exp diff`) reads for it.
+#[test]
+fn the_experiments_page_shows_the_metrics_of_a_stage_a_member_shares() {
+    let ws = workspace(&crate::second_hour::with_shared_stage());
+    ws.ok(&["run"]);
+    let shown = ws.ok(&["--json", "exp", "show", "grid"]).json();
+    let ui = UiServer::start(&ws, &[]);
+    let (status, page) = ui.get("/experiments");
+    assert_eq!(status, 200, "{page}");
+    let cells = |line: &str| -> Vec<String> {
+        line.split("<td>")
+            .skip(1)
+            .map(|c| c.split("</td>").next().unwrap_or("").to_string())
+            .collect()
+    };
+    let header = page
+        .lines()
+        .find(|l| l.contains("<th>fixed.sum</th>"))
+        .expect("a fixed.sum column");
+    let heads: Vec<&str> = header
+        .split("<th>")
+        .skip(1)
+        .map(|h| h.split("</th>").next().unwrap_or(""))
+        .collect();
+    let column = heads.iter().position(|h| *h == "fixed.sum").unwrap();
+    let rows = shown["experiments"].as_array().unwrap();
+    assert_eq!(rows.len(), 4, "{shown}");
+    for r in rows {
+        let name = html_escaped(r["name"].as_str().unwrap());
+        let fixed = r["metrics"]["fixed.sum"].as_f64().expect("fixed.sum shown");
+        let line = page
+            .lines()
+            .find(|l| l.contains(&format!("<td>{name}</td>")))
+            .unwrap_or_else(|| panic!("{name} has no row: {page}"));
+        let cell: f64 = cells(line)[column]
+            .parse()
+            .unwrap_or_else(|e| panic!("{name}: {e}: {line}"));
+        assert!(
+            (cell - fixed).abs() < 1e-6,
+            "{name}: {cell} against {fixed}"
+        );
+    }
+}
+
 /// `text` as the pages escape it.
 fn html_escaped(text: &str) -> String {
     text.replace('&', "&amp;")

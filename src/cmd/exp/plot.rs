@@ -110,7 +110,7 @@ fn plot_heatmap(g: &Global, reg: &Registry, ws: &Workspace, a: &PlotArgs) -> Cmd
     )?;
     let agg = stages::sweep::Aggregate::parse(&a.aggregate).map_err(CliError::Usage)?;
     let values: Vec<stages::sweep::MemberValue> =
-        engine::ops::exp::plot::member_values(ws, &axes.sweep, &a.metric)?
+        engine::ops::exp::plot::member_values(ws, &axes, &a.metric)?
             .into_iter()
             .map(|m| stages::sweep::MemberValue {
                 point: m.point,

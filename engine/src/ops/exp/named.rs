@@ -188,7 +188,8 @@ fn find_member<'p>(sweeps: &'p [Sweep], name: &str) -> Option<(&'p Sweep, &'p Me
 
 /// A member without a record: each of its stages' block in the baseline's lock (its own,
 /// `SWEEP/MEMBER/STAGE` in the sweep's group, or the baseline's stage it shares), renamed to
-/// the stage's name in the file, with its metrics; not computed when a block is missing.
+/// the stage's name in the file, with its metrics (read as `exp show` reads them, see
+/// [`super::members`]); not computed when a block is missing.
 fn member_side(
     ws: &Workspace,
     store: &Store,
@@ -196,32 +197,24 @@ fn member_side(
     sweep: &Sweep,
     member: &Member,
 ) -> Result<Side, ExpError> {
-    let name = sweep.experiment_name(member);
+    let located = super::members::blocks_of(plan, sweep, member);
     let not_computed = || ExpError::NotComputed {
-        name: name.clone(),
+        name: located.name.clone(),
         sweep: sweep.name.clone(),
-        read_by_baseline: !member.stages.is_empty(),
+        read_by_baseline: !located.blocks.is_empty(),
     };
-    if member.stages.is_empty() {
+    if located.blocks.is_empty() {
         return Err(not_computed());
     }
     let baseline = crate::store::locks::read_lock(ws, &mut |_| {}).ok_or_else(not_computed)?;
     let (expanded, _) = baseline.expand(store);
-    let mut own: Vec<(&String, usize)> = member.stages.iter().map(|(n, &i)| (n, i)).collect();
-    own.sort_by_key(|&(_, i)| i);
-    let mut stages = Vec::with_capacity(own.len());
-    let mut metrics = StageMetrics::new();
-    for (local, i) in own {
-        let in_lock = &plan.stages[i].name;
-        let block = expanded.stage(in_lock).ok_or_else(not_computed)?;
-        // A published copy is read only if it hashes to the block's digest.
-        if let Some(m) =
-            crate::record::metrics::stage_metrics(in_lock, block, store, &ws.results_dir)
-        {
-            metrics.insert(local.clone(), m);
-        }
-        stages.push((local.clone(), block.clone()));
-    }
+    let found =
+        super::members::find_blocks(&located, |n| expanded.stage(n)).ok_or_else(not_computed)?;
+    let metrics = super::members::metrics_of(ws, store, &found);
+    let stages = found
+        .iter()
+        .map(|&(local, _, block)| (local.to_string(), block.clone()))
+        .collect();
     let overrides = member.overrides.clone();
     Ok(Side {
         lock: Lock {
@@ -230,7 +223,7 @@ fn member_side(
             overrides: overrides.clone(),
             stages,
         },
-        name,
+        name: located.name,
         overrides,
         metrics,
         targets: member.stages.keys().cloned().collect(),

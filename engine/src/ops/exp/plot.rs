@@ -3,10 +3,11 @@
 //! instances at each axis value with its standard error) or a sweep's members' values over
 //! its grid (a heat map). The drawing itself belongs to the caller.
 
+use super::members::MemberBlocks;
 use super::rows::select;
 use crate::kind::registry::Registry;
+use crate::plan::PlanOptions;
 use crate::plan::sweep::Sweep;
-use crate::plan::{PlanOptions, PlanScope};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::workspace::Workspace;
@@ -167,10 +168,13 @@ pub struct HeatmapAxes {
     pub sweep: Sweep,
     pub x: String,
     pub y: Option<String>,
+    /// Where the baseline's run computed each member's stages (in member order).
+    pub members: Vec<MemberBlocks>,
 }
 
 /// The declared sweep `name` and its grid keys: `x` (default: its first) and `y` (default:
-/// its second, if any).
+/// its second, if any), from the baseline's plan (planned once: it also says where the
+/// baseline's run computed the members).
 pub fn heatmap_axes(
     ws: &Workspace,
     reg: &Registry,
@@ -179,13 +183,7 @@ pub fn heatmap_axes(
     y: Option<&str>,
     options: PlanOptions,
 ) -> Result<HeatmapAxes, EngineError> {
-    let plan = crate::plan::load_scope(
-        &ws.pipeline_file,
-        reg,
-        &[],
-        PlanScope::Targets(Vec::new()),
-        options,
-    )?;
+    let plan = crate::plan::load(&ws.pipeline_file, reg, &[], options)?;
     let sweep = plan
         .sweeps
         .iter()
@@ -211,6 +209,7 @@ pub fn heatmap_axes(
         sweep: sweep.clone(),
         x,
         y,
+        members: super::members::planned(&plan, |s| s.name == name),
     })
 }
 
@@ -221,17 +220,18 @@ pub struct MemberValue {
     pub value: Option<f64>,
 }
 
-/// Every member's value of `metric` (STAGE.METRIC), in the sweep's order, from its record
-/// or else from the baseline's run (as `exp show SWEEP` reads them, see [`super::members`]).
-/// No member with any metrics is an error saying how to compute them; members with metrics
-/// but not this one, an error naming the metrics they record.
+/// Every member's value of `metric` (STAGE.METRIC) of the sweep of `axes`, in the sweep's
+/// order, from its record or else from the baseline's run (as `exp show SWEEP` reads them,
+/// see [`super::members`]). No member with any metrics is an error saying how to compute
+/// them; members with metrics but not this one, an error naming the metrics they record.
 pub fn member_values(
     ws: &Workspace,
-    sweep: &Sweep,
+    axes: &HeatmapAxes,
     metric: &str,
 ) -> Result<Vec<MemberValue>, EngineError> {
+    let sweep = &axes.sweep;
     let store = Store::open(&ws.store_dir);
-    let from_baseline = super::members::in_baseline(ws, &store, std::slice::from_ref(sweep));
+    let from_baseline = super::members::in_baseline(ws, &store, &axes.members);
     let mut seen = Vec::new();
     let mut values = Vec::new();
     for m in &sweep.members {

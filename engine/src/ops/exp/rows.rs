@@ -2,9 +2,10 @@
 //! metrics (`exp list`, `exp show`).
 
 use super::{members, override_map};
+use crate::file::PipelineError;
 use crate::kind::registry::Registry;
 use crate::plan::sweep::Sweep;
-use crate::plan::{PlanOptions, PlanScope};
+use crate::plan::{Plan, PlanOptions, PlanScope};
 use crate::record::experiment::Experiment;
 use crate::record::metrics::StageMetrics;
 use crate::store::Store;
@@ -75,8 +76,26 @@ fn rows_of(
     every_member: bool,
 ) -> Result<Rows, EngineError> {
     let store = Store::open(&ws.store_dir);
-    let sweeps = declared_sweeps(ws, reg, options);
-    let from_baseline = members::in_baseline(ws, &store, &sweeps);
+    let on_disk = crate::record::experiment::list(ws)?;
+    let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
+    // The baseline's plan, planned once: the baseline's state, and where the members it
+    // computed have their stages in its lock. Needed unless every name is an experiment run.
+    let plan = (want_baseline
+        || every_member
+        || names
+            .iter()
+            .any(|n| !on_disk.iter().any(|e| e.meta.name == *n)))
+    .then(|| crate::plan::load(&ws.pipeline_file, reg, &[], options));
+    let (sweeps, from_baseline) = match &plan {
+        Some(Ok(plan)) => {
+            let located = members::planned(plan, |_| true);
+            (
+                plan.sweeps.clone(),
+                members::in_baseline(ws, &store, &located),
+            )
+        }
+        _ => (declared_sweeps(ws, reg, options), BTreeMap::new()),
+    };
     // Members only the baseline computed are shown when a sweep (or member) is named: a
     // plain `exp list` stays a list of the experiments run.
     let wanted = |n: &str| {
@@ -86,7 +105,6 @@ fn rows_of(
                 .any(|w| w == n || n.starts_with(&format!("{w}/")))
     };
     // Names that only the baseline's members answer are not looked up as records.
-    let on_disk = crate::record::experiment::list(ws)?;
     let answers = |n: &str, m: &str| m == n || m.starts_with(&format!("{n}/"));
     let recorded: Vec<String> = names
         .iter()
@@ -106,9 +124,8 @@ fn rows_of(
         chosen = declared_metrics(&sweeps, names);
     }
     let mut found: Vec<(Row, StageMetrics)> = Vec::new();
-    let want_baseline = names.is_empty() || names.iter().any(|n| n == "baseline");
-    if want_baseline {
-        found.push(baseline_row(ws, reg, options, &store)?);
+    if let (true, Some(plan)) = (want_baseline, &plan) {
+        found.push(baseline_row(ws, plan, &store)?);
     }
     for e in &exps {
         let row = Row {
@@ -174,11 +191,11 @@ fn check_metrics(asked: &[String], found: &[(Row, StageMetrics)]) -> Result<(), 
     }
 }
 
-/// The baseline's row (without its metric columns) and metrics.
+/// The baseline's row (without its metric columns) and metrics; `plan` is the baseline's
+/// (an error in the file only matters when there is a lock to check against it).
 fn baseline_row(
     ws: &Workspace,
-    reg: &Registry,
-    options: PlanOptions,
+    plan: &Result<Plan, PipelineError>,
     store: &Store,
 ) -> Result<(Row, StageMetrics), EngineError> {
     let row = |state: &str| Row {
@@ -191,8 +208,8 @@ fn baseline_row(
     let Some(lock) = crate::store::locks::read_lock(ws, &mut |_| {}) else {
         return Ok((row("missing"), StageMetrics::new()));
     };
-    let plan = crate::plan::load(&ws.pipeline_file, reg, &[], options)?;
-    let stale = !crate::ops::verify::lock_matches(&plan, &lock, store)?.is_empty();
+    let plan = plan.as_ref().map_err(|e| e.clone())?;
+    let stale = !crate::ops::verify::lock_matches(plan, &lock, store)?.is_empty();
     let complete = plan
         .stages
         .iter()
