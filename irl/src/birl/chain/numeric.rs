@@ -60,6 +60,58 @@ pub(super) fn axpy_relative_above(
     above.iter().any(|&x| x != 0)
 }
 
+/// `out = a - a[b]` on every lane of a padded row (the padding lanes receive `-a[b]`; the
+/// caller clears them), in whole arrays of LANES like [`axpy_relative_above`].
+#[inline(always)]
+pub(super) fn relative_to(out: &mut [f64], a: &[f64], b: usize) {
+    let ab = a[b];
+    for (o, a) in out
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(a.as_chunks::<LANES>().0)
+    {
+        let a = *a;
+        let mut v = [0.0; LANES];
+        for l in 0..LANES {
+            v[l] = a[l] - ab;
+        }
+        *o = v;
+    }
+}
+
+/// `out += s * (g - g[b])` on every lane of a padded row (the padding too; see
+/// [`relative_to`]).
+#[inline(always)]
+pub(super) fn add_scaled_relative(out: &mut [f64], s: f64, g: &[f64], b: usize) {
+    let gb = g[b];
+    for (o, g) in out
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(g.as_chunks::<LANES>().0)
+    {
+        let (mut v, g) = (*o, *g);
+        for l in 0..LANES {
+            v[l] += s * (g[l] - gb);
+        }
+        *o = v;
+    }
+}
+
+/// Whether any element of a padded row exceeds `tol`, the comparisons counted as 0/1 lanes
+/// (vector code, no branch per element).
+#[inline(always)]
+pub(super) fn any_above(row: &[f64], tol: f64) -> bool {
+    let mut above = [0u64; LANES];
+    for v in row.as_chunks::<LANES>().0 {
+        for l in 0..LANES {
+            above[l] |= u64::from(v[l] > tol);
+        }
+    }
+    above.iter().any(|&x| x != 0)
+}
+
 /// `out += c * b`, element-wise.
 #[inline(always)]
 pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {

@@ -4,7 +4,7 @@
 //! `gamma (P_new - P_old) M` are differences of G entries), touching only the rows that
 //! reach a switched state; otherwise warm-started policy iteration by LU.
 
-use super::numeric::{scaled_compact, solve_small};
+use super::numeric::{add_scaled_relative, any_above, relative_to, scaled_compact, solve_small};
 use super::pattern::for_each_bit;
 use super::{Chain, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
@@ -163,32 +163,34 @@ impl<const M: usize> Chain<'_, M> {
         let (switched, pattern, cur, lr_rhs) =
             (&self.switched, &self.pattern, &self.cur, &self.lr_rhs);
         let first = pattern.rows_offset(i);
-        for_each_bit(&self.affected, |y| {
-            let b = pi_new[y];
-            let out = &mut rel_new[y * mp..y * mp + m];
-            // The proposal's row if it moved y (its position among `rows(i)`), else rel's.
-            let cand = match pattern.slot(i, y) {
-                Some(s) => &moved[(s - first) * mp..(s - first) * mp + m],
-                None => &rel[y * mp..y * mp + m],
-            };
-            for (o, &c) in out.iter_mut().zip(cand) {
-                *o = c - cand[b];
-            }
-            for (l, &x) in switched.iter().enumerate() {
-                // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
-                if pattern.has_row(x, y) {
-                    let s = lr_rhs[l * stride];
-                    let gy = &cur.g_row::<M>(x, y, pattern)[..m];
-                    let gb = gy[b];
-                    for (o, &g) in out.iter_mut().zip(gy) {
-                        *o += s * (g - gb);
+        // A loop over the bits rather than `for_each_bit`: the closure was compiled out of
+        // line, without the AVX2 of the sampler loop it is called from.
+        for (w, &word) in self.affected.iter().enumerate() {
+            let mut rest = word;
+            while rest != 0 {
+                let y = w * 64 + rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let b = pi_new[y];
+                let out = &mut rel_new[y * mp..(y + 1) * mp];
+                // The proposal's row if it moved y (its position among `rows(i)`), else rel's.
+                let cand = match pattern.slot(i, y) {
+                    Some(s) => &moved[(s - first) * mp..(s - first + 1) * mp],
+                    None => &rel[y * mp..(y + 1) * mp],
+                };
+                relative_to(out, cand, b);
+                for (l, &x) in switched.iter().enumerate() {
+                    // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
+                    if pattern.has_row(x, y) {
+                        let s = lr_rhs[l * stride];
+                        add_scaled_relative(out, s, cur.g_row::<M>(x, y, pattern), b);
                     }
                 }
+                // The real lanes as before, element by element; the padding back to 0 (which
+                // is never above the positive tol).
+                out[m..].fill(0.0);
+                improvable |= any_above(out, tol);
             }
-            for &v in out.iter() {
-                improvable |= v > tol;
-            }
-        });
+        }
         improvable
     }
 
