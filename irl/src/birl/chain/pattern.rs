@@ -148,6 +148,13 @@ impl Pattern {
         (s != NO_SLOT).then_some(s as usize)
     }
 
+    /// The states x reaches in one or more steps, as a bitset: bit i is
+    /// [`Self::has_row`]`(i, x)`.
+    #[inline(always)]
+    pub fn reached_from(&self, x: usize) -> &[u64] {
+        &self.reach_bits[x * self.words..(x + 1) * self.words]
+    }
+
     /// Whether `M[y][i]` may be non-zero (y reaches i in zero or more steps).
     #[inline(always)]
     pub fn reaches(&self, y: usize, i: usize) -> bool {
@@ -166,6 +173,46 @@ impl Pattern {
     }
 }
 
+/// The set bits of `bits`, ascending (like [`for_each_bit`], as an iterator, so a loop body
+/// stays in the function that runs it instead of becoming a closure the compiler may put out
+/// of line).
+#[inline(always)]
+pub(super) fn set_bits(bits: &[u64]) -> SetBits<'_> {
+    SetBits {
+        words: bits,
+        next: 0,
+        base: 0,
+        rest: 0,
+    }
+}
+
+/// The iterator of [`set_bits`].
+pub(super) struct SetBits<'b> {
+    words: &'b [u64],
+    /// Index of the next word to start.
+    next: usize,
+    /// Bit index of the first bit of the current word.
+    base: usize,
+    /// The bits of the current word not yet returned.
+    rest: u64,
+}
+
+impl Iterator for SetBits<'_> {
+    type Item = usize;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        while self.rest == 0 {
+            self.rest = *self.words.get(self.next)?;
+            self.base = 64 * self.next;
+            self.next += 1;
+        }
+        let b = self.rest.trailing_zeros() as usize;
+        self.rest &= self.rest - 1;
+        Some(self.base + b)
+    }
+}
+
 /// Calls `f` for every set bit of `bits`, ascending.
 #[inline(always)]
 pub(super) fn for_each_bit(bits: &[u64], mut f: impl FnMut(usize)) {
@@ -181,7 +228,7 @@ pub(super) fn for_each_bit(bits: &[u64], mut f: impl FnMut(usize)) {
 
 #[cfg(test)]
 mod tests {
-    use super::{NO_DEMO, Pattern, for_each_bit};
+    use super::{NO_DEMO, Pattern, for_each_bit, set_bits};
 
     /// A chain 0 -> 1 -> 2 with 2 absorbing, and 3 isolated with a self-loop.
     #[test]
@@ -217,5 +264,8 @@ mod tests {
         let mut seen = Vec::new();
         for_each_bit(&[0b1010, 1 << 63, 1], |b| seen.push(b));
         assert_eq!(seen, vec![1, 3, 127, 128]);
+        let iterated: Vec<usize> = set_bits(&[0b1010, 0, 1 << 63, 1]).collect();
+        assert_eq!(iterated, vec![1, 3, 191, 192]);
+        assert_eq!(set_bits(&[0, 0]).count(), 0);
     }
 }

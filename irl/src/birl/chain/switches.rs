@@ -5,7 +5,7 @@
 //! reach a switched state; otherwise warm-started policy iteration by LU.
 
 use super::numeric::{add_scaled_relative, any_above, relative_to, scaled_compact, solve_small};
-use super::pattern::for_each_bit;
+use super::pattern::{for_each_bit, set_bits};
 use super::{Chain, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
 
@@ -163,45 +163,45 @@ impl<const M: usize> Chain<'_, M> {
         let (switched, pattern, cur, lr_rhs) =
             (&self.switched, &self.pattern, &self.cur, &self.lr_rhs);
         let first = pattern.rows_offset(i);
-        // A loop over the bits rather than `for_each_bit`: the closure was compiled out of
-        // line, without the AVX2 of the sampler loop it is called from.
-        for (w, &word) in self.affected.iter().enumerate() {
-            let mut rest = word;
-            while rest != 0 {
-                let y = w * 64 + rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                let b = pi_new[y];
-                let out = &mut rel_new[y * mp..(y + 1) * mp];
-                // The proposal's row if it moved y (its position among `rows(i)`), else rel's.
-                let cand = match pattern.slot(i, y) {
-                    Some(s) => &moved[(s - first) * mp..(s - first + 1) * mp],
-                    None => &rel[y * mp..(y + 1) * mp],
-                };
-                relative_to(out, cand, b);
-                for (l, &x) in switched.iter().enumerate() {
-                    // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
-                    if pattern.has_row(x, y) {
-                        let s = lr_rhs[l * stride];
-                        add_scaled_relative(out, s, cur.g_row::<M>(x, y, pattern), b);
-                    }
+        // An iterator rather than `for_each_bit`: its closure was compiled out of line,
+        // without the AVX2 of the sampler loop it is called from.
+        for y in set_bits(&self.affected) {
+            let b = pi_new[y];
+            let out = &mut rel_new[y * mp..(y + 1) * mp];
+            // The proposal's row if it moved y (its position among `rows(i)`), else rel's.
+            let cand = match pattern.slot(i, y) {
+                Some(s) => &moved[(s - first) * mp..(s - first + 1) * mp],
+                None => &rel[y * mp..(y + 1) * mp],
+            };
+            relative_to(out, cand, b);
+            for (l, &x) in switched.iter().enumerate() {
+                // G[x_l][y] is 0 unless y reaches x_l: adding s * 0 would change nothing.
+                if pattern.has_row(x, y) {
+                    let s = lr_rhs[l * stride];
+                    add_scaled_relative(out, s, cur.g_row::<M>(x, y, pattern), b);
                 }
-                // The real lanes as before, element by element; the padding back to 0 (which
-                // is never above the positive tol).
-                out[m..].fill(0.0);
-                improvable |= any_above(out, tol);
             }
+            // The real lanes as before, element by element; the padding back to 0 (which
+            // is never above the positive tol).
+            out[m..].fill(0.0);
+            improvable |= any_above(out, tol);
         }
         improvable
     }
 
     /// Sets the coefficients `Wt[l][i]` that are 0 in exact arithmetic (x_l cannot reach i)
     /// to exactly 0, so the cache derived from them keeps its pattern.
+    #[inline(always)]
     fn mask_coefficients(&mut self) {
         let stride = self.n + 1;
         for (l, &x) in self.switched.iter().enumerate() {
             let wt = &mut self.lr_rhs[l * stride + 1..(l + 1) * stride];
-            for (i, w) in wt.iter_mut().enumerate() {
-                *w = if self.pattern.has_row(i, x) { *w } else { 0.0 };
+            // Bit i of the word for i's block of 64: `has_row(i, x)`, read along x's row of
+            // the reachability bits rather than one word of another row per i.
+            for (block, &bits) in wt.chunks_mut(64).zip(self.pattern.reached_from(x)) {
+                for (b, w) in block.iter_mut().enumerate() {
+                    *w = if (bits >> b) & 1 != 0 { *w } else { 0.0 };
+                }
             }
         }
     }
