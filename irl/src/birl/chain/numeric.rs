@@ -259,6 +259,7 @@ fn pow_loop(base: f64, mut n: u32) -> f64 {
 
 /// Solves `A X = B` in place (A is k x k, B is k x `stride`, both row-major) by Gaussian
 /// elimination with partial pivoting; X replaces B. Returns false if A is singular.
+#[inline(always)]
 pub(super) fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize) -> bool {
     if k == 1 {
         // One switched state, the common case: the elimination below reduces to this
