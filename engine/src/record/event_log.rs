@@ -134,13 +134,13 @@ impl EventLog {
             return;
         };
         text.push('\n');
-        self.write_text(&text);
+        self.write_bytes(text.as_bytes());
     }
 
     /// Appends whole lines to every file; the first failure is kept for [`EventLog::finish`].
-    fn write_text(&mut self, text: &str) {
+    fn write_bytes(&mut self, text: &[u8]) {
         for (path, f) in &mut self.files {
-            if let Err(e) = f.write_all(text.as_bytes())
+            if let Err(e) = f.write_all(text)
                 && self.failed.is_none()
             {
                 self.failed = Some(format!("{}: {e}", path.display()));
@@ -158,37 +158,60 @@ impl EventLog {
     }
 }
 
+/// The [`LogLine`] of one event, borrowing the event's text: the same fields in the same
+/// order, so the same bytes, without copying each event's names and metrics first (a
+/// replayed no-op of 200 instances writes 400 lines).
+#[derive(Serialize)]
+struct EventLine<'a> {
+    run: &'a str,
+    pid: u32,
+    unix_ms: u64,
+    kind: &'a str,
+    seq: u64,
+    stage: &'a str,
+    instance: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    duration_ms: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<&'a str>,
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    metrics: &'a BTreeMap<String, f64>,
+}
+
 impl EventLog {
-    /// The line of one event.
-    fn line_of(&self, e: &RunEvent) -> LogLine {
-        let mut line = LogLine::new(&self.run, self.pid, e.kind.as_str());
-        line.seq = Some(e.seq);
-        line.stage = Some(e.stage.clone());
-        line.instance = Some(e.instance.clone());
-        line.duration_ms = e.duration_ms;
-        line.reason = e.message.clone();
-        line.metrics = e.metrics.clone();
-        line
+    /// Appends the line of each of `es`, stamped `unix_ms`, to `text`.
+    fn push_lines(&self, text: &mut Vec<u8>, unix_ms: u64, es: &[RunEvent]) {
+        for e in es {
+            let line = EventLine {
+                run: &self.run,
+                pid: self.pid,
+                unix_ms,
+                kind: e.kind.as_str(),
+                seq: e.seq,
+                stage: &e.stage,
+                instance: &e.instance,
+                duration_ms: e.duration_ms,
+                reason: e.message.as_deref(),
+                metrics: &e.metrics,
+            };
+            if serde_json::to_writer(&mut *text, &line).is_ok() {
+                text.push(b'\n');
+            }
+        }
     }
 }
 
 impl EventSink for EventLog {
     fn event(&mut self, e: &RunEvent) {
-        let line = self.line_of(e);
-        self.write(&line);
+        self.events(std::slice::from_ref(e));
     }
 
     /// Every line in one write per file (a replayed no-op of 200 instances: one write, not
-    /// 400).
+    /// 400), stamped with the one moment they are written.
     fn events(&mut self, es: &[RunEvent]) {
-        let mut text = String::new();
-        for e in es {
-            if let Ok(line) = serde_json::to_string(&self.line_of(e)) {
-                text.push_str(&line);
-                text.push('\n');
-            }
-        }
-        self.write_text(&text);
+        let mut text = Vec::with_capacity(160 * es.len());
+        self.push_lines(&mut text, unix_ms(), es);
+        self.write_bytes(&text);
     }
 }
 
@@ -291,6 +314,32 @@ mod tests {
             duration_ms: None,
             message: None,
             metrics: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn an_event_line_is_the_bytes_of_its_log_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = EventLog::open(dir.path(), None, "run", None).unwrap();
+        let mut full = event(7, EventKind::Failed);
+        full.stage = "s \"q\"".into();
+        full.instance = "s[k=1]".into();
+        full.duration_ms = Some(1.5);
+        full.message = Some("exit 1\nline".into());
+        full.metrics = BTreeMap::from([("m".to_string(), 0.25), ("a".to_string(), -3.0)]);
+        for e in [event(0, EventKind::Planned), full] {
+            let mut text = Vec::new();
+            log.push_lines(&mut text, 1234, std::slice::from_ref(&e));
+            let mut line = LogLine::new(&log.run, log.pid, e.kind.as_str());
+            line.unix_ms = 1234;
+            line.seq = Some(e.seq);
+            line.stage = Some(e.stage.clone());
+            line.instance = Some(e.instance.clone());
+            line.duration_ms = e.duration_ms;
+            line.reason = e.message.clone();
+            line.metrics = e.metrics.clone();
+            let want = serde_json::to_string(&line).unwrap() + "\n";
+            assert_eq!(String::from_utf8(text).unwrap(), want);
         }
     }
 

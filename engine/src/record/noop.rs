@@ -61,8 +61,8 @@ use std::os::unix::ffi::OsStrExt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Bumped whenever what a record holds, or how it is checked, changes.
-const FORMAT: u32 = 2;
+/// Bumped whenever what a record holds, how it is laid out, or how it is checked changes.
+const FORMAT: u32 = 3;
 
 /// The command a record replays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -151,29 +151,38 @@ pub fn record_path(ws: &Workspace, command: Command) -> PathBuf {
 }
 
 /// What a no-op conclusion rested on (see the module doc).
-#[derive(Debug, Serialize, Deserialize)]
+///
+/// A record is its head (one JSON line, these facts but the bulk, and what the command
+/// replays) and the bulk after it: the run-cache entries, then the objects, each 72 bytes
+/// (the digest's 32, [`StatKey::to_bytes`]' 40), read back by slicing instead of parsing
+/// hundreds of hex digests and numbers. A run's record ends with its run record's JSON.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 struct Facts {
     /// The digest of the lock file's bytes.
     lock: Digest,
     files: Vec<FileFact>,
-    /// Run-cache entries by key.
+    /// Run-cache entries by key (in the bulk).
+    #[serde(skip)]
     entries: Vec<(Digest, StatKey)>,
     /// Every object the command checked, read or stored, with the stat identity the store
-    /// had verified it at.
+    /// had verified it at (in the bulk).
+    #[serde(skip)]
     objects: Vec<(Digest, StatKey)>,
+    /// How many entries and objects the bulk holds.
+    bulk: (usize, usize),
     results: Vec<ResultFact>,
     /// What planning read from the environment (see [`crate::kind::planning::PlanHook::environment_facts`]).
     environment: Vec<EnvFact>,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 struct FileFact {
     path: PathBuf,
     real: PathBuf,
     stat: StatKey,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 struct ResultFact {
     path: PathBuf,
     /// The stat identity at which the stat cache knew the file to hold its output; None: the
@@ -181,9 +190,8 @@ struct ResultFact {
     stat: Option<StatKey>,
 }
 
-/// The first line of a run's no-op record; the second is the run record of the no-op run
-/// (replayed with its own start time, duration and `-j`), on its own line so that it is
-/// parsed while the facts are checked.
+/// The head of a run's no-op record; after the bulk comes the run record of the no-op run
+/// (replayed with its own start time, duration and `-j`).
 #[derive(Debug, Serialize, Deserialize)]
 struct RunNoop {
     format: u32,
@@ -193,8 +201,8 @@ struct RunNoop {
     report_file: Option<PathBuf>,
 }
 
-/// A status's no-op record: the facts, and the report to replay (the status operation's
-/// report type; this module only stores it).
+/// The head of a status's no-op record: the facts, and the report to replay (the status
+/// operation's report type; this module only stores it).
 #[derive(Debug, Serialize, Deserialize)]
 struct StatusNoop<R> {
     format: u32,
@@ -224,6 +232,51 @@ fn environment(plan: &Plan) -> Option<Vec<EnvFact>> {
     facts.sort();
     facts.dedup();
     facts.iter().all(EnvFact::holds).then_some(facts)
+}
+
+/// The length of one entry or object in a record's bulk.
+const BULK_FACT: usize = 32 + StatKey::BYTES;
+
+/// A record's bytes: `head` as one JSON line (serde_json writes no raw newline), the bulk of
+/// `facts`, then `tail`.
+fn encode<H: Serialize>(head: &H, facts: &Facts, tail: &[u8]) -> serde_json::Result<Vec<u8>> {
+    let mut bytes = serde_json::to_vec(head)?;
+    bytes.push(b'\n');
+    bytes.reserve(BULK_FACT * (facts.entries.len() + facts.objects.len()) + tail.len());
+    for (d, st) in facts.entries.iter().chain(&facts.objects) {
+        bytes.extend_from_slice(&d.0);
+        bytes.extend_from_slice(&st.to_bytes());
+    }
+    bytes.extend_from_slice(tail);
+    Ok(bytes)
+}
+
+/// The head of a record [`encode`] wrote, with its facts' bulk read back into them
+/// (`facts`: where the head keeps them), and what follows the bulk. None if the record does
+/// not parse or is cut short.
+fn decode<H: DeserializeOwned>(
+    bytes: &[u8],
+    facts: impl FnOnce(&mut H) -> &mut Facts,
+) -> Option<(H, &[u8])> {
+    let split = bytes.iter().position(|&b| b == b'\n')?;
+    let mut head: H = serde_json::from_slice(&bytes[..split]).ok()?;
+    let f = facts(&mut head);
+    let (entries, objects) = f.bulk;
+    let len = entries.checked_add(objects)?.checked_mul(BULK_FACT)?;
+    let rest = &bytes[split + 1..];
+    if rest.len() < len {
+        return None;
+    }
+    let mut bulk = rest[..len].chunks_exact(BULK_FACT).map(|c| {
+        let mut d = [0u8; 32];
+        d.copy_from_slice(&c[..32]);
+        let mut st = [0u8; StatKey::BYTES];
+        st.copy_from_slice(&c[32..]);
+        (Digest(d), StatKey::from_bytes(&st))
+    });
+    f.entries = bulk.by_ref().take(entries).collect();
+    f.objects = bulk.collect();
+    Some((head, &rest[len..]))
 }
 
 impl Facts {
@@ -275,7 +328,7 @@ impl Facts {
             return Ok(None);
         };
         let Some(entries) = each(&keys, threads, |k| {
-            runs.stat(&Store::run_rel(k)).map(|st| (*k, st))
+            runs.stat_fanned(k, ".json").map(|st| (*k, st))
         }) else {
             return Ok(None);
         };
@@ -306,6 +359,7 @@ impl Facts {
         Ok(Some(Facts {
             lock: Digest::of(&lock),
             files: file_facts,
+            bulk: (entries.len(), object_facts.len()),
             entries,
             objects: object_facts,
             results: wanted,
@@ -335,7 +389,7 @@ impl Facts {
                 &store.root().join("runs"),
                 &self.entries,
                 threads,
-                |dir, (k, st)| dir.stat(&Store::run_rel(k)) == Some(*st),
+                |dir, (k, st)| dir.stat_fanned(k, ".json") == Some(*st),
             )
         };
         let objects_ok = || {
@@ -343,7 +397,7 @@ impl Facts {
                 &store.root().join("objects"),
                 &self.objects,
                 threads,
-                |dir, (d, st)| dir.stat(&Store::object_rel(d)) == Some(*st),
+                |dir, (d, st)| dir.stat_fanned(d, "") == Some(*st),
             )
         };
         lock_ok
@@ -419,11 +473,7 @@ pub(crate) fn save_run(
             facts,
             report_file: report_file.map(PathBuf::from),
         };
-        // serde_json writes no raw newline, so the two documents split at the first one.
-        let mut bytes = serde_json::to_vec(&head)?;
-        bytes.push(b'\n');
-        bytes.extend_from_slice(record_json);
-        Ok(bytes)
+        encode(&head, &head.facts, record_json)
     })
 }
 
@@ -436,12 +486,13 @@ pub(crate) fn save_status<R: Serialize>(
 ) -> Result<(), EngineError> {
     debug_assert_eq!(req.command, Command::Status);
     save(seen, req, |facts, identity| {
-        serde_json::to_vec(&StatusNoop {
+        let head = StatusNoop {
             format: FORMAT,
             identity,
             facts,
             report,
-        })
+        };
+        encode(&head, &head.facts, &[])
     })
 }
 
@@ -482,21 +533,21 @@ pub fn replay_run(
     let started_unix_ms = crate::base::clock::unix_ms();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
     let bytes = std::fs::read(record_path(ws, Command::Run)).ok()?;
-    let split = bytes.iter().position(|&b| b == b'\n')?;
-    let saved: RunNoop = serde_json::from_slice(&bytes[..split]).ok()?;
+    phases.mark("no-op: read files");
+    let (saved, record_json) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
     if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
         return None;
     }
-    phases.mark("no-op: read facts");
+    phases.mark("no-op: decode facts");
     let _lock = match crate::store::wslock::lock_workspace(ws, notice) {
         Ok(l) => l,
         Err(e) => return Some(Err(e)),
     };
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
+    phases.mark("no-op: lock");
     // A large run's record is decoded on a second thread while the facts are checked; a
     // small one's takes less than the thread would cost to start.
-    let record_json = &bytes[split + 1..];
     let (holds, decoded) = if saved.facts.threads_for(jobs.max(2)) > 1 {
         std::thread::scope(|scope| {
             let decoding = scope.spawn(|| decode_record(record_json, &text));
@@ -514,8 +565,10 @@ pub fn replay_run(
         return None;
     }
     let (mut record, events) = decoded?;
+    // Printed only when every fact held (the no-op tests tell a replay by it).
     phases.mark("no-op: check facts");
     sink.events(&events);
+    phases.mark("no-op: emit events");
     record.jobs = jobs.max(1);
     record.started_unix_ms = started_unix_ms;
     record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
@@ -568,7 +621,10 @@ pub fn replay_status<R: DeserializeOwned>(ws: &Workspace, req: Request) -> Optio
     let mut phases = crate::base::timing::Phases::start();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
     let bytes = std::fs::read(record_path(ws, Command::Status)).ok()?;
-    let saved: StatusNoop<R> = serde_json::from_slice(&bytes).ok()?;
+    let (saved, rest) = decode(&bytes, |h: &mut StatusNoop<R>| &mut h.facts)?;
+    if !rest.is_empty() {
+        return None;
+    }
     if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
         return None;
     }
@@ -580,4 +636,70 @@ pub fn replay_status<R: DeserializeOwned>(ws: &Workspace, req: Request) -> Optio
     }
     phases.mark("no-op: check facts");
     Some(saved.report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stat(n: u8) -> StatKey {
+        // Bytes that are a newline and a quote among others: the bulk is sliced, not split.
+        StatKey::from_bytes(&[
+            n, b'\n', b'"', 0, 0, 0, 0, 0, 9, 9, 9, 9, 9, 9, 9, 9, 1, 2, 3, 4, 5, 6, 7, 8, b'\n',
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        ])
+    }
+
+    fn facts() -> Facts {
+        let entries = vec![(Digest::of(b"e1"), stat(1)), (Digest::of(b"e2"), stat(2))];
+        let objects = vec![(Digest([b'\n'; 32]), stat(3))];
+        Facts {
+            lock: Digest::of(b"lock"),
+            files: vec![FileFact {
+                path: "/usr/bin/sh".into(),
+                real: "/usr/bin/dash".into(),
+                stat: stat(4),
+            }],
+            bulk: (entries.len(), objects.len()),
+            entries,
+            objects,
+            results: vec![ResultFact {
+                path: "results/a/x.txt".into(),
+                stat: None,
+            }],
+            environment: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_record_reads_back_its_facts_bulk_and_what_follows() {
+        let head = RunNoop {
+            format: FORMAT,
+            identity: Digest::of(b"id"),
+            facts: facts(),
+            report_file: Some("results/r.md".into()),
+        };
+        let tail = b"{\"a\":1}\n{\"b\":2}";
+        let bytes = encode(&head, &head.facts, tail).unwrap();
+        let (back, rest) = decode(&bytes, |h: &mut RunNoop| &mut h.facts).unwrap();
+        assert_eq!(back.facts, facts());
+        assert_eq!(back.identity, head.identity);
+        assert_eq!(back.report_file, head.report_file);
+        assert_eq!(rest, tail);
+        // 72 bytes a fact, after one JSON line.
+        let line = bytes.iter().position(|&b| b == b'\n').unwrap() + 1;
+        assert_eq!(bytes.len(), line + 3 * 72 + tail.len());
+        // Cut inside the bulk: not a record.
+        let cut = &bytes[..line + 100];
+        assert!(decode(cut, |h: &mut RunNoop| &mut h.facts).is_none());
+        let status = StatusNoop {
+            format: FORMAT,
+            identity: Digest::of(b"id"),
+            facts: facts(),
+            report: 7u32,
+        };
+        let bytes = encode(&status, &status.facts, &[]).unwrap();
+        let (back, rest) = decode(&bytes, |h: &mut StatusNoop<u32>| &mut h.facts).unwrap();
+        assert_eq!((back.facts, back.report, rest.len()), (facts(), 7, 0));
+    }
 }

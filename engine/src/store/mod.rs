@@ -148,6 +148,7 @@ impl Store {
     }
 
     /// [`Store::object_path`] relative to `objects/`.
+    #[cfg(test)]
     pub(crate) fn object_rel(d: &Digest) -> String {
         let mut hex = d.hex();
         hex.insert(2, '/');
@@ -493,6 +494,16 @@ mod tests {
         assert_eq!(at, StatKey::of_path(&store.object_path(&d)));
         assert_eq!(at, store.verified_stat(&d), "put verified it");
         assert_eq!(objects.stat("no/such-file"), None);
+        assert_eq!(objects.stat_fanned(&d, ""), at);
+        assert_eq!(objects.stat_fanned(&d, ".json"), None);
+        let runs = dir.path().join("runs");
+        let entry = runs.join(Store::run_rel(&d));
+        std::fs::create_dir_all(entry.parent().unwrap()).unwrap();
+        std::fs::write(&entry, b"{}").unwrap();
+        let runs = StatDir::open(&runs).unwrap();
+        assert!(runs.stat_fanned(&d, ".json").is_some());
+        assert_eq!(runs.stat_fanned(&d, ".json"), StatKey::of_path(&entry));
+        assert_eq!(runs.stat_fanned(&d, "x".repeat(40).as_str()), None);
         // Stored as an array, and read back the same.
         let json = serde_json::to_string(&at.unwrap()).unwrap();
         assert!(json.starts_with('[') && json.ends_with(']'), "{json}");

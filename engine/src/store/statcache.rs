@@ -48,9 +48,32 @@ impl StatDir {
     }
 
     /// The stat identity of `dir/rel` (following symlinks), as [`StatKey::of_path`] gives it.
+    #[cfg(test)]
     pub(crate) fn stat(&self, rel: &str) -> Option<StatKey> {
+        self.stat_c(&std::ffi::CString::new(rel).ok()?)
+    }
+
+    /// The stat identity of `dir/ab/cdef…SUFFIX`, the store's fanned-out path of `d` (an
+    /// object's with `""`, a run-cache entry's with `".json"`), following symlinks; the
+    /// path is built on the stack: a no-op replay checks one per entry and per object, and
+    /// their strings were most of its allocations.
+    pub(crate) fn stat_fanned(&self, d: &Digest, suffix: &str) -> Option<StatKey> {
+        let hex = blake3::Hash::from_bytes(d.0).to_hex();
+        let hex = hex.as_bytes();
+        let mut buf = [0u8; 96];
+        let len = hex.len() + 1 + suffix.len();
+        if len >= buf.len() || suffix.as_bytes().contains(&0) {
+            return None;
+        }
+        buf[..2].copy_from_slice(&hex[..2]);
+        buf[2] = b'/';
+        buf[3..hex.len() + 1].copy_from_slice(&hex[2..]);
+        buf[hex.len() + 1..len].copy_from_slice(suffix.as_bytes());
+        self.stat_c(std::ffi::CStr::from_bytes_until_nul(&buf).ok()?)
+    }
+
+    fn stat_c(&self, rel: &std::ffi::CStr) -> Option<StatKey> {
         use std::os::fd::AsRawFd;
-        let rel = std::ffi::CString::new(rel).ok()?;
         let mut st = std::mem::MaybeUninit::<libc::stat>::uninit();
         // SAFETY: the descriptor is open for the life of `self`, `rel` is NUL-terminated,
         // and fstatat writes a whole `stat` into `st` when it returns 0.
@@ -83,6 +106,37 @@ impl StatKey {
             .map(|d| d.as_nanos() as i128)
             .unwrap_or(0);
         now - self.mtime_ns < RACY_NS
+    }
+
+    /// The length of [`StatKey::to_bytes`].
+    pub(crate) const BYTES: usize = 40;
+
+    /// The identity as 40 bytes (dev, ino, size, mtime_ns; little-endian), for records that
+    /// hold hundreds of them and read them back without parsing.
+    pub(crate) fn to_bytes(self) -> [u8; StatKey::BYTES] {
+        let mut b = [0u8; StatKey::BYTES];
+        b[..8].copy_from_slice(&self.dev.to_le_bytes());
+        b[8..16].copy_from_slice(&self.ino.to_le_bytes());
+        b[16..24].copy_from_slice(&self.size.to_le_bytes());
+        b[24..].copy_from_slice(&self.mtime_ns.to_le_bytes());
+        b
+    }
+
+    /// The identity [`StatKey::to_bytes`] wrote.
+    pub(crate) fn from_bytes(b: &[u8; StatKey::BYTES]) -> StatKey {
+        let u = |i: usize| {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(&b[i..i + 8]);
+            u64::from_le_bytes(a)
+        };
+        let mut mtime = [0u8; 16];
+        mtime.copy_from_slice(&b[24..]);
+        StatKey {
+            dev: u(0),
+            ino: u(8),
+            size: u(16),
+            mtime_ns: i128::from_le_bytes(mtime),
+        }
     }
 
     pub(super) fn of(m: &std::fs::Metadata) -> StatKey {
