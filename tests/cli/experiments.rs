@@ -291,6 +291,89 @@ fn matrix_metrics_overlay_across_experiments() {
     assert!(r.stderr.contains("not a matrix stage"), "{}", r.stderr);
 }
 
+/// [`EXP`] where the sweep's reading stage needs the matrix stage `sweep` (through `total`),
+/// so the baseline's run computes every member's `sweep` instances.
+fn members_with_a_matrix_stage() -> String {
+    EXP.replace(
+        "inputs: {metrics: experiments.grid.base.metrics}",
+        "inputs: {metrics: experiments.grid.total.metrics}",
+    )
+    .replace(
+        "      stage: base\n      columns: [sum]\n      heatmap: {metric: sum, x: params.scale, y: seed}\n",
+        "      stage: total\n      columns: [items]\n      heatmap: {metric: items, x: params.scale, y: seed}\n",
+    )
+}
+
+#[test]
+fn an_overlay_of_a_sweep_draws_the_members_the_baseline_computed_as_their_records() {
+    let w = workspace(&members_with_a_matrix_stage());
+    assert!(
+        w.read("pipeline.yaml").contains("stage: total"),
+        "the edit applied"
+    );
+    w.ok(&["run"]);
+    let args = [
+        "--json",
+        "exp",
+        "plot",
+        "grid",
+        "--metric",
+        "sweep.sum",
+        "--by",
+        "scale",
+    ];
+    let r = w.ok(&args).json();
+    // The baseline and the six members, none of them run as an experiment.
+    assert_eq!(r["series"], 7, "{r}");
+    let csv_path = "experiments/plots/sweep.sum-by-scale.csv";
+    let in_baseline = w.read(csv_path);
+    let curves: std::collections::BTreeSet<&str> = in_baseline
+        .lines()
+        .skip(1)
+        .map(|l| {
+            // A member's name holds a comma, so it is quoted.
+            match l.strip_prefix('"') {
+                Some(rest) => rest.split('"').next().unwrap(),
+                None => l.split(',').next().unwrap(),
+            }
+        })
+        .collect();
+    assert_eq!(curves.len(), 7, "{in_baseline}");
+    assert!(curves.contains("grid/scale=2,seed=3"), "{in_baseline}");
+    // Each member's curve is what its own experiment run gives.
+    w.ok(&["exp", "run", "grid"]);
+    w.ok(&args);
+    assert_eq!(w.read(csv_path), in_baseline);
+    // A member named alone is drawn too; a name that is nothing is an error.
+    w.ok(&["exp", "rm", "grid"]);
+    let r = w
+        .ok(&[
+            "--json",
+            "exp",
+            "plot",
+            "grid/scale=1,seed=2",
+            "--metric",
+            "sweep.sum",
+            "--by",
+            "scale",
+        ])
+        .json();
+    assert_eq!(r["series"], 2, "{r}");
+    let e = w.expect(
+        &[
+            "exp",
+            "plot",
+            "gird",
+            "--metric",
+            "sweep.sum",
+            "--by",
+            "scale",
+        ],
+        2,
+    );
+    assert!(e.stderr.contains("no experiment `gird`"), "{}", e.stderr);
+}
+
 #[test]
 fn metrics_are_listed_per_stage_and_summarised_for_matrix_stages() {
     let w = ws();

@@ -21,7 +21,7 @@ pub fn plot(g: &Global, reg: &Registry, a: PlotArgs) -> CmdResult {
         ))
     })?;
     match &a.by {
-        Some(axis) => plot_overlay(g, &ws, &a, stage, metric, axis),
+        Some(axis) => plot_overlay(g, reg, &ws, &a, stage, metric, axis),
         None => plot_heatmap(g, reg, &ws, &a),
     }
 }
@@ -30,6 +30,7 @@ pub fn plot(g: &Global, reg: &Registry, a: PlotArgs) -> CmdResult {
 /// axis, with its standard error.
 fn plot_overlay(
     g: &Global,
+    reg: &Registry,
     ws: &Workspace,
     a: &PlotArgs,
     stage: &str,
@@ -44,13 +45,19 @@ fn plot_overlay(
         scale: a.scale,
     };
     let quiet = g.quiet;
-    let data = engine::ops::exp::plot::overlay(ws, &req, &mut |name, why| match why {
+    let left_out = &mut |name: &str, why| match why {
         LeftOut::NoStage if !quiet => eprintln!("note: {name} has no stage `{stage}`; left out"),
-        LeftOut::NoStage => {}
+        LeftOut::NotComputed if !quiet => {
+            eprintln!(
+                "note: {name} is not computed yet (`pipeline exp run` runs a sweep's members); left out"
+            )
+        }
+        LeftOut::NoStage | LeftOut::NotComputed => {}
         LeftOut::NotInStore => eprintln!(
             "note: {name}: the per-instance metrics of `{stage}` are not in the store (run it again); left out"
         ),
-    })?;
+    };
+    let data = engine::ops::exp::plot::overlay(ws, reg, &req, g.plan_options(), left_out)?;
     let title = format!("{stage}.{metric} against {axis}");
     let y_label = if a.scale == 1.0 {
         format!("{metric} (mean ± s.e.)")

@@ -120,18 +120,41 @@ impl<'a, 'r> Sides<'a, 'r> {
         if recorded || dir.is_none() {
             return Ok(self.recorded(name)?);
         }
-        // The baseline's plan (every stage, and the sweep members that stages reading
-        // sweeps need), planned once.
-        let plan = match self.baseline_plan.take() {
-            Some(plan) => plan,
-            None => crate::plan::load(&self.ws.pipeline_file, self.reg, &[], self.options)?,
-        };
+        let plan = self.take_plan()?;
         let side = match find_member(&plan.sweeps, name) {
             Some((sweep, member)) => member_side(self.ws, &self.store, &plan, sweep, member),
             None => Err(unknown(self.ws, &plan, name)?),
         };
         self.baseline_plan = Some(plan);
         side
+    }
+
+    /// The experiment names of the members of the declared sweep `name`, in the sweep's
+    /// order; None when no sweep of the pipeline file has that name.
+    pub fn sweep_members(&mut self, name: &str) -> Result<Option<Vec<String>>, EngineError> {
+        let plan = self.take_plan()?;
+        let members = plan.sweeps.iter().find(|s| s.name == name).map(|s| {
+            s.members
+                .iter()
+                .map(|m| s.experiment_name(m))
+                .collect::<Vec<_>>()
+        });
+        self.baseline_plan = Some(plan);
+        Ok(members)
+    }
+
+    /// The baseline's plan (every stage, and the sweep members that stages reading sweeps
+    /// need), planned once; the caller puts it back.
+    fn take_plan(&mut self) -> Result<Plan<'r>, EngineError> {
+        match self.baseline_plan.take() {
+            Some(plan) => Ok(plan),
+            None => Ok(crate::plan::load(
+                &self.ws.pipeline_file,
+                self.reg,
+                &[],
+                self.options,
+            )?),
+        }
     }
 
     /// The baseline: its lock and the metrics it records.

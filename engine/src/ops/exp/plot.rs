@@ -4,12 +4,13 @@
 //! its grid (a heat map). The drawing itself belongs to the caller.
 
 use super::members::MemberBlocks;
-use super::rows::select;
+use super::named::{ExpError, Sides};
 use crate::kind::registry::Registry;
 use crate::plan::PlanOptions;
 use crate::plan::sweep::Sweep;
 use crate::store::Store;
 use crate::store::error::EngineError;
+use crate::store::lock::Lock;
 use crate::store::workspace::Workspace;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -37,6 +38,8 @@ pub enum LeftOut {
     NoStage,
     /// The per-instance metrics of the stage are not in the store.
     NotInStore,
+    /// A member of a sweep named that neither `exp run` nor the baseline's run computed.
+    NotComputed,
 }
 
 /// The overlay's data.
@@ -48,31 +51,51 @@ pub struct Overlay {
     pub csv: String,
 }
 
-/// The overlay's curves; `left_out` hears of each experiment left out, and why.
+/// Where a curve's lock is read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Origin {
+    Baseline,
+    /// An experiment run (its record under `experiments/`).
+    Recorded,
+    /// A member of a sweep named, without a record: the baseline's run may have computed it.
+    SweepMember,
+    /// A name that is neither the baseline nor an experiment run: a sweep member, or an error
+    /// saying what it is not.
+    Named,
+}
+
+/// The overlay's curves; `left_out` hears of each experiment left out, and why. A sweep
+/// named stands for its members: each one's record, else its stages in the baseline's lock
+/// (as `exp show SWEEP` reads them).
 pub fn overlay(
     ws: &Workspace,
+    reg: &Registry,
     req: &OverlayRequest,
+    options: PlanOptions,
     left_out: &mut dyn FnMut(&str, LeftOut),
 ) -> Result<Overlay, EngineError> {
     let store = Store::open(&ws.store_dir);
-    let mut names = vec!["baseline".to_string()];
-    for e in select(ws, req.names)? {
-        names.push(e.meta.name);
-    }
+    let mut sides = Sides::new(ws, reg, options);
     let mut out = Overlay {
         curves: Vec::new(),
         csv: String::from("experiment,x,mean,standard_error,n\n"),
     };
-    for name in &names {
-        let Some(by_x) = experiment_values(ws, &store, req, name, left_out)? else {
+    for (name, origin) in curve_names(ws, &mut sides, req.names)? {
+        let Some(lock) = curve_lock(ws, &mut sides, &name, origin, left_out)? else {
+            continue;
+        };
+        let Some(by_x) = experiment_values(&store, req, &name, &lock, left_out)? else {
             continue;
         };
         let mut points = Vec::new();
         for (x, vs) in &by_x {
             let (mean, se) = mean_and_standard_error(vs);
             points.push((*x, mean, se));
-            out.csv
-                .push_str(&format!("{name},{x},{mean},{se},{}\n", vs.len()));
+            out.csv.push_str(&format!(
+                "{},{x},{mean},{se},{}\n",
+                csv_field(&name),
+                vs.len()
+            ));
         }
         out.curves.push((name.clone(), points));
     }
@@ -85,28 +108,98 @@ pub fn overlay(
     Ok(out)
 }
 
+/// The curves' names, once each: the baseline; then for each name its experiments run (a
+/// sweep's recorded members) and, for a declared sweep, its members in the sweep's order.
+/// The baseline is planned only when a name is not an experiment run.
+fn curve_names(
+    ws: &Workspace,
+    sides: &mut Sides,
+    names: &[String],
+) -> Result<Vec<(String, Origin)>, EngineError> {
+    let recorded: Vec<String> = crate::record::experiment::list(ws)?
+        .into_iter()
+        .map(|e| e.meta.name)
+        .collect();
+    let mut out = vec![("baseline".to_string(), Origin::Baseline)];
+    let push = |out: &mut Vec<(String, Origin)>, n: &str, origin| {
+        if !out.iter().any(|(m, _)| m == n) {
+            out.push((n.to_string(), origin));
+        }
+    };
+    let names: Vec<&String> = if names.is_empty() {
+        recorded.iter().collect()
+    } else {
+        names.iter().collect()
+    };
+    for n in names {
+        if n == "baseline" {
+            continue;
+        }
+        let prefix = format!("{n}/");
+        let hits: Vec<&String> = recorded
+            .iter()
+            .filter(|e| *e == n || e.starts_with(&prefix))
+            .collect();
+        for h in &hits {
+            push(&mut out, h, Origin::Recorded);
+        }
+        if hits.iter().any(|h| *h == n) {
+            continue;
+        }
+        match sides.sweep_members(n)? {
+            Some(members) => {
+                for m in members {
+                    push(&mut out, &m, Origin::SweepMember);
+                }
+            }
+            None if hits.is_empty() => push(&mut out, n, Origin::Named),
+            None => {}
+        }
+    }
+    Ok(out)
+}
+
+/// The lock a curve reads; None when it is left out (no lock yet, or a sweep's member not
+/// computed).
+fn curve_lock(
+    ws: &Workspace,
+    sides: &mut Sides,
+    name: &str,
+    origin: Origin,
+    left_out: &mut dyn FnMut(&str, LeftOut),
+) -> Result<Option<Lock>, EngineError> {
+    match origin {
+        Origin::Baseline => Ok(crate::store::locks::read_lock(ws, &mut |_| {})),
+        Origin::Recorded => {
+            let view = ws
+                .for_experiment(name)
+                .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?;
+            Ok(crate::store::locks::read_lock(&view, &mut |_| {}))
+        }
+        Origin::SweepMember | Origin::Named => match sides.side(name) {
+            Ok(side) => Ok(Some(side.lock)),
+            Err(ExpError::NotComputed { .. }) if origin == Origin::SweepMember => {
+                left_out(name, LeftOut::NotComputed);
+                Ok(None)
+            }
+            Err(e) => Err(e.into()),
+        },
+    }
+}
+
 /// An experiment's scaled values of the metric, by axis value (in the order first seen).
 type ByAxisValue = Vec<(f64, Vec<f64>)>;
 
-/// The scaled values of the metric in one experiment, by axis value; None when it is left
-/// out.
+/// The scaled values of the metric in one experiment's lock, by axis value; None when it is
+/// left out.
 fn experiment_values(
-    ws: &Workspace,
     store: &Store,
     req: &OverlayRequest,
     name: &str,
+    lock: &Lock,
     left_out: &mut dyn FnMut(&str, LeftOut),
 ) -> Result<Option<ByAxisValue>, EngineError> {
     let (stage, metric, axis) = (req.stage, req.metric, req.axis);
-    let view = if name == "baseline" {
-        ws.clone()
-    } else {
-        ws.for_experiment(name)
-            .ok_or_else(|| EngineError::Usage(format!("`{name}` is not an experiment name")))?
-    };
-    let Some(lock) = crate::store::locks::read_lock(&view, &mut |_| {}) else {
-        return Ok(None);
-    };
     let Some(block) = lock.stage(stage) else {
         left_out(name, LeftOut::NoStage);
         return Ok(None);
@@ -139,6 +232,16 @@ fn experiment_values(
         )));
     }
     Ok(Some(by_x))
+}
+
+/// `field` as one CSV field (RFC 4180): quoted, with its quotes doubled, when it holds a
+/// comma, a quote or a line break, as a sweep member's name (`grid/scale=1,seed=2`) does.
+fn csv_field(field: &str) -> std::borrow::Cow<'_, str> {
+    if field.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", field.replace('"', "\"\"")).into()
+    } else {
+        field.into()
+    }
 }
 
 /// The mean and its standard error (0 for a single value).
@@ -285,6 +388,13 @@ mod tests {
         );
         assert_eq!(axis_value("fig9[error_rate=0.1]", "seed"), None);
         assert_eq!(axis_value("fig9", "trial"), None);
+    }
+
+    #[test]
+    fn a_member_name_is_one_csv_field() {
+        assert_eq!(csv_field("eta=5"), "eta=5");
+        assert_eq!(csv_field("grid/scale=1,seed=2"), "\"grid/scale=1,seed=2\"");
+        assert_eq!(csv_field("a\"b"), "\"a\"\"b\"");
     }
 
     #[test]
