@@ -143,7 +143,7 @@ fn curve_names(
         for h in &hits {
             push(&mut out, h, Origin::Recorded);
         }
-        if hits.iter().any(|h| *h == n) {
+        if hits.contains(&n) {
             continue;
         }
         match sides.sweep_members(n)? {
