@@ -35,8 +35,8 @@ use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
 use numeric::{
-    LANES, LogOfProduct, axpy_relative_above, dims, dot_compact, lane_sum_compact, padded,
-    pow_bits, scaled_compact,
+    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, dot_compact, lane_sum_compact,
+    padded, pow_bits, row, row_mut, scaled_compact,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -257,6 +257,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             demo,
             pattern,
         };
+        chain.check_layout();
         chain.cur.pi.copy_from_slice(&pi);
         chain.cur.build(mdp, &chain.pattern, 1)?;
         chain.refresh_q();
@@ -391,18 +392,22 @@ impl<'m, const M: usize> Chain<'m, M> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let (m, mp) = self.dims();
-        let rows = self.pattern.rows(i);
-        let start = self.pattern.rows_offset(i) * mp;
-        let g_rows = &self.cur.g[start..start + rows.len() * mp];
+        // SAFETY: `i` indexed `self.k` above, so i < n.
+        let (first, rows, _) = unsafe { self.pattern.coordinate(i) };
+        let (cand, g, rel, pi) = (&mut self.cand, &self.cur.g, &self.rel, &self.cur.pi);
         let mut improvable = false;
-        for ((cand, g), &x) in self
-            .cand
-            .chunks_exact_mut(mp)
-            .zip(g_rows.chunks_exact(mp))
-            .zip(rows)
-        {
-            let (rel, g_pi) = (&self.rel[x * mp..(x + 1) * mp], g[self.cur.pi[x]]);
-            improvable |= axpy_relative_above(cand, rel, d, g, g_pi, m, self.tol);
+        for (r, &x) in rows.iter().enumerate() {
+            // SAFETY: `check_layout`: x < n (`rel`, `pi` and `cand` hold n rows, and r is
+            // below the n rows of a coordinate) and slot first + r < total rows (`g`'s).
+            let (cand, g, rel, pi_x) = unsafe {
+                (
+                    row_mut(cand, r, mp),
+                    row(g, first + r, mp),
+                    row(rel, x, mp),
+                    at(pi, x),
+                )
+            };
+            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, self.tol);
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)
@@ -417,10 +422,17 @@ impl<'m, const M: usize> Chain<'m, M> {
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
         let (m, mp) = self.dims();
         self.changed.clear();
-        for (cand, &j) in self.cand.chunks_exact(mp).zip(self.pattern.rows_demo(i)) {
+        // SAFETY: `evaluate` checked i < n.
+        let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
+        for (r, &j) in rows_demo.iter().enumerate() {
             if j != NO_DEMO {
-                let r = self.changed.len();
-                scaled_compact(&mut self.expbuf[r * m..(r + 1) * m], self.eta, cand);
+                let c = self.changed.len();
+                // SAFETY: `check_layout`: r < n (`cand`'s rows) and c < d, since each
+                // demonstrated state appears at most once among a coordinate's rows
+                // (`expbuf` holds d rows of m and more).
+                let (out, cand) =
+                    unsafe { (row_mut(&mut self.expbuf, c, m), row(&self.cand, r, mp)) };
+                scaled_compact(out, self.eta, cand);
                 self.changed.push(j as usize);
             }
         }
@@ -436,20 +448,22 @@ impl<'m, const M: usize> Chain<'m, M> {
         let m = self.dims().0;
         let rows = self.changed.len();
         for (r, &j) in self.changed.iter().enumerate() {
-            let e = &self.expbuf[r * m..(r + 1) * m];
-            self.ct_new[r] = dot_compact(&self.demo.c[j * m..(j + 1) * m], e);
+            // SAFETY: `check_layout`: r < d and j < d (`changed` holds distinct
+            // demonstrated states), and `expbuf`, `demo.c` and `ct_new` hold d rows.
+            unsafe {
+                let (c, e) = (row(&self.demo.c, j, m), row(&self.expbuf, r, m));
+                *at_mut(&mut self.ct_new, r) = dot_compact(c, e);
+            }
         }
         // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
         let lanes = (rows * m).next_multiple_of(LANES);
-        self.expbuf[rows * m..lanes].fill(0.0);
-        exp_in_place(&mut self.expbuf[..lanes]);
-        for (z, e) in self
-            .z_new
-            .iter_mut()
-            .zip(self.expbuf.chunks_exact(m))
-            .take(rows)
-        {
-            *z = lane_sum_compact(e);
+        // SAFETY: rows <= d and `expbuf` holds d * m + LANES values.
+        let padded = unsafe { self.expbuf.get_unchecked_mut(..lanes) };
+        padded[rows * m..].fill(0.0);
+        exp_in_place(padded);
+        for r in 0..rows {
+            // SAFETY: as above, r < rows <= d.
+            unsafe { *at_mut(&mut self.z_new, r) = lane_sum_compact(row(&self.expbuf, r, m)) };
         }
     }
 
@@ -464,8 +478,12 @@ impl<'m, const M: usize> Chain<'m, M> {
             // same single logarithm, without its per-factor range tests.
             let (bits, mut product) = (self.demo.n_bits, 1.0);
             for (r, &j) in self.changed.iter().enumerate() {
-                product *= pow_bits(self.z_new[r] / self.z[j], self.demo.n[j], bits);
-                count += self.ct_new[r] - self.ct[j];
+                // SAFETY: r < d and j < d (see `demo_terms`); all four hold d values.
+                unsafe {
+                    let ratio = at(&self.z_new, r) / at(&self.z, j);
+                    product *= pow_bits(ratio, at(&self.demo.n, j), bits);
+                    count += at(&self.ct_new, r) - at(&self.ct, j);
+                }
             }
             return count - libm::log(product);
         }
@@ -483,8 +501,13 @@ impl<'m, const M: usize> Chain<'m, M> {
         match pending {
             Pending::SamePolicy { i, k_new, delta_ll } => {
                 let mp = self.mp();
-                for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
-                    self.rel[x * mp..(x + 1) * mp].copy_from_slice(cand);
+                // SAFETY: `evaluate` checked i < n.
+                let (_, rows, _) = unsafe { self.pattern.coordinate(i) };
+                for (r, &x) in rows.iter().enumerate() {
+                    // SAFETY: r < n and x < n (see `evaluate`).
+                    unsafe {
+                        row_mut(&mut self.rel, x, mp).copy_from_slice(row(&self.cand, r, mp))
+                    };
                 }
                 self.take_demo_terms();
                 self.ll += delta_ll;
@@ -522,8 +545,11 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn take_demo_terms(&mut self) {
         for (r, &j) in self.changed.iter().enumerate() {
-            self.z[j] = self.z_new[r];
-            self.ct[j] = self.ct_new[r];
+            // SAFETY: r < d and j < d (see `demo_terms`).
+            unsafe {
+                *at_mut(&mut self.z, j) = at(&self.z_new, r);
+                *at_mut(&mut self.ct, j) = at(&self.ct_new, r);
+            }
         }
     }
 
@@ -567,6 +593,38 @@ impl<'m, const M: usize> Chain<'m, M> {
             self.refresh_q();
         }
         Ok(())
+    }
+
+    /// Asserts what the hot path's unchecked accesses (`numeric::row`, `numeric::at`) rely
+    /// on: every state and slot the pattern names lies inside the buffers, which keep their
+    /// lengths for the chain's life (every policy cache is made by `PolicyCache::new` with
+    /// the same sizes), and each coordinate's rows name a demonstrated state at most once.
+    fn check_layout(&self) {
+        let (n, (m, mp), d) = (self.n, self.dims(), self.demo.states.len());
+        let rows = self.pattern.total_rows();
+        for i in 0..n {
+            let (first, xs, js) = (
+                self.pattern.rows_offset(i),
+                self.pattern.rows(i),
+                self.pattern.rows_demo(i),
+            );
+            assert!(first + xs.len() <= rows && xs.len() <= n && js.len() == xs.len());
+            assert!(xs.iter().all(|&x| x < n) && xs.windows(2).all(|w| w[0] < w[1]));
+            let mut seen = vec![false; d];
+            for &j in js.iter().filter(|&&j| j != NO_DEMO) {
+                assert!((j as usize) < d && !std::mem::replace(&mut seen[j as usize], true));
+            }
+        }
+        assert!(m <= mp && self.cur.g.len() == rows * mp && self.cur.pi.len() == n);
+        assert!(self.rel.len() == n * mp && self.cand.len() == n * mp);
+        assert!(self.expbuf.len() >= d * m + LANES && self.demo.c.len() == d * m);
+        let lens = [
+            self.z.len(),
+            self.ct.len(),
+            self.z_new.len(),
+            self.ct_new.len(),
+        ];
+        assert!(lens.iter().all(|&l| l == d) && self.demo.n.len() == d);
     }
 
     /// Recomputes `rel`, `z`, `ct` and the log-likelihood from `M` and `r`.

@@ -24,6 +24,58 @@ pub(super) const fn dims<const M: usize>(m: usize, mp: usize) -> (usize, usize) 
     if M == 0 { (m, mp) } else { (M, padded(M)) }
 }
 
+/// Row `r` (`len` values) of a buffer of rows, without a bounds test: the sampler's hot
+/// loops index rows by states and slots read from the pattern, which LLVM cannot bound, so
+/// every checked access cost a compare and a branch (about 200 instructions a step). The
+/// chain checks once, at construction, that every index it reads from the pattern lies
+/// inside the buffers (`Chain::check_layout`), and its buffers never change length.
+///
+/// # Safety
+///
+/// `(r + 1) * len <= buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn row(buf: &[f64], r: usize, len: usize) -> &[f64] {
+    debug_assert!((r + 1) * len <= buf.len());
+    // SAFETY: the caller guarantees that the range lies inside `buf`.
+    unsafe { buf.get_unchecked(r * len..(r + 1) * len) }
+}
+
+/// [`row`], mutable.
+///
+/// # Safety
+///
+/// `(r + 1) * len <= buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn row_mut(buf: &mut [f64], r: usize, len: usize) -> &mut [f64] {
+    debug_assert!((r + 1) * len <= buf.len());
+    // SAFETY: the caller guarantees that the range lies inside `buf`.
+    unsafe { buf.get_unchecked_mut(r * len..(r + 1) * len) }
+}
+
+/// `buf[i]` without a bounds test (see [`row`]).
+///
+/// # Safety
+///
+/// `i < buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn at<T: Copy>(buf: &[T], i: usize) -> T {
+    debug_assert!(i < buf.len());
+    // SAFETY: the caller guarantees that `i` is inside `buf`.
+    unsafe { *buf.get_unchecked(i) }
+}
+
+/// `&mut buf[i]` without a bounds test (see [`row`]).
+///
+/// # Safety
+///
+/// `i < buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn at_mut<T>(buf: &mut [T], i: usize) -> &mut T {
+    debug_assert!(i < buf.len());
+    // SAFETY: the caller guarantees that `i` is inside `buf`.
+    unsafe { buf.get_unchecked_mut(i) }
+}
+
 /// `out = a + d * b`, element-wise, with `b = g - g_pi` on the first `m` lanes and 0 on the
 /// padding (a proposal's row update from the row of G and the policy action's entry, so the
 /// relative sensitivities need no cache of their own); returns whether any element exceeds

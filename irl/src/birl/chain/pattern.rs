@@ -128,6 +128,30 @@ impl Pattern {
         &self.rows_demo[self.row_start[i]..self.row_start[i + 1]]
     }
 
+    /// [`Self::rows_offset`], [`Self::rows`] and [`Self::rows_demo`] of coordinate i,
+    /// without bounds tests (the sampler's hot path reads them at every step).
+    ///
+    /// # Safety
+    ///
+    /// `i < n`.
+    #[inline(always)]
+    pub unsafe fn coordinate(&self, i: usize) -> (usize, &[usize], &[u32]) {
+        debug_assert!(i < self.n);
+        // SAFETY: `row_start` has n + 1 ascending entries, the last `rows_x.len()` (which
+        // `rows_demo` shares), as `new` builds them, and the caller guarantees i < n.
+        unsafe {
+            let (first, end) = (
+                *self.row_start.get_unchecked(i),
+                *self.row_start.get_unchecked(i + 1),
+            );
+            (
+                first,
+                self.rows_x.get_unchecked(first..end),
+                self.rows_demo.get_unchecked(first..end),
+            )
+        }
+    }
+
     /// [`Self::rows`]`(i)` as a bitset.
     #[inline(always)]
     pub fn row_bits(&self, i: usize) -> &[u64] {
