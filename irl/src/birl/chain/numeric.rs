@@ -185,7 +185,20 @@ pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {
 /// compact row).
 #[inline(always)]
 pub(super) fn scaled_compact(out: &mut [f64], c: f64, a: &[f64]) {
-    for (o, &a) in out.iter_mut().zip(a) {
+    // Whole arrays of LANES, then the rest: element-wise loops over the slices compiled to
+    // scalar code.
+    let a = &a[..out.len()];
+    let (out_chunks, out_rest) = out.as_chunks_mut::<LANES>();
+    let (a_chunks, a_rest) = a.as_chunks::<LANES>();
+    for (o, a) in out_chunks.iter_mut().zip(a_chunks) {
+        let a = *a;
+        let mut v = [0.0; LANES];
+        for l in 0..LANES {
+            v[l] = c * a[l];
+        }
+        *o = v;
+    }
+    for (o, &a) in out_rest.iter_mut().zip(a_rest) {
         *o = c * a;
     }
 }
@@ -220,9 +233,20 @@ pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
 /// skipping them changes no bit.
 #[inline(always)]
 pub(super) fn dot_compact(c: &[f64], e: &[f64]) -> f64 {
+    // Lane a % LANES in index order, as whole arrays of LANES and then the rest (so the
+    // loop is vector code, with the same additions in the same order).
     let mut acc = [0.0; LANES];
-    for (a, (&c, &e)) in c.iter().zip(e).enumerate() {
-        acc[a % LANES] += c * e;
+    let e = &e[..c.len()];
+    let (c_chunks, c_rest) = c.as_chunks::<LANES>();
+    let (e_chunks, e_rest) = e.as_chunks::<LANES>();
+    for (c, e) in c_chunks.iter().zip(e_chunks) {
+        let (c, e) = (*c, *e);
+        for l in 0..LANES {
+            acc[l] += c[l] * e[l];
+        }
+    }
+    for (l, (&c, &e)) in c_rest.iter().zip(e_rest).enumerate() {
+        acc[l] += c * e;
     }
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
@@ -233,9 +257,17 @@ pub(super) fn dot_compact(c: &[f64], e: &[f64]) -> f64 {
 /// [`dot_compact`]; exponentials are never -0.0).
 #[inline(always)]
 pub(super) fn lane_sum_compact(e: &[f64]) -> f64 {
+    // As in `dot_compact`: lane a % LANES in index order, whole arrays first.
     let mut acc = [0.0; LANES];
-    for (a, &e) in e.iter().enumerate() {
-        acc[a % LANES] += e;
+    let (chunks, rest) = e.as_chunks::<LANES>();
+    for e in chunks {
+        let e = *e;
+        for l in 0..LANES {
+            acc[l] += e[l];
+        }
+    }
+    for (l, &e) in rest.iter().enumerate() {
+        acc[l] += e;
     }
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
