@@ -130,9 +130,12 @@ impl<const M: usize> Chain<'_, M> {
             // of G per coordinate: no O(|S|^2) product needed.
             let w = &mut self.lr_w[l * n..(l + 1) * n];
             let (new, old) = (self.pi_new[x], self.cur.pi[x]);
-            for (i, w) in w.iter_mut().enumerate() {
+            // Row x of G[i] is stored only for the i that x reaches; elsewhere it is zeros,
+            // whose difference is +0.0, as the fill writes.
+            w.fill(0.0);
+            for i in set_bits(self.pattern.reached_from(x)) {
                 let row = self.cur.g_row::<M>(i, x, &self.pattern);
-                *w = row[new] - row[old];
+                w[i] = row[new] - row[old];
             }
             for (l2, &x2) in self.switched.iter().enumerate() {
                 let identity = if l == l2 { 1.0 } else { 0.0 };
