@@ -139,9 +139,14 @@ pub(crate) struct Chain<'m, const M: usize> {
     k: Vec<i32>,
     r: Vec<f64>,
     /// The current policy's cache (`cur.pi` is the chain's optimal policy) and those of
-    /// recently left policies, most recent first.
-    cur: PolicyCache,
-    recent: Vec<PolicyCache>,
+    /// recently left policies, most recent first. Boxed, so that moving a cache between the
+    /// two moves a pointer, not the struct (a call of `memcpy` per move).
+    cur: Box<PolicyCache>,
+    #[allow(
+        clippy::vec_box,
+        reason = "a Box moves as a pointer; the caches rotate through this list"
+    )]
+    recent: Vec<Box<PolicyCache>>,
     max_recent: usize,
     next_id: u64,
 
@@ -231,7 +236,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             tol,
             k,
             r: r.clone(),
-            cur: PolicyCache::new(n, m, mp, rows),
+            cur: Box::new(PolicyCache::new(n, m, mp, rows)),
             recent: Vec::new(),
             max_recent: (RECENT_CACHE_BYTES / PolicyCache::bytes(n, mp, rows)).clamp(1, MAX_RECENT),
             next_id: 1,
@@ -559,9 +564,9 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
         if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
-            let entry = self.recent.remove(j);
-            let old = std::mem::replace(&mut self.cur, entry);
-            self.recent.insert(0, old);
+            // The current cache takes entry j's place, which then moves to the front.
+            std::mem::swap(&mut self.cur, &mut self.recent[j]);
+            self.recent[..=j].rotate_right(1);
             return Ok(());
         }
         let (n, (m, mp)) = (self.n, self.dims());
@@ -571,7 +576,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         } else {
             None
         }
-        .unwrap_or_else(|| PolicyCache::new(n, m, mp, rows));
+        .unwrap_or_else(|| Box::new(PolicyCache::new(n, m, mp, rows)));
         self.next_id += 1;
         let rebuild = !low_rank || self.cur.low_rank_updates + 1 >= REBUILD_EVERY;
         if rebuild {
