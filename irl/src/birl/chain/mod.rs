@@ -36,7 +36,7 @@ use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
 use numeric::{
     LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, dot_compact, lane_sum_compact,
-    padded, pow_bits, row, row_mut, scaled_compact,
+    padded, pow_bits_lanes, row, row_mut, scaled_compact,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -481,13 +481,21 @@ impl<'m, const M: usize> Chain<'m, M> {
         if self.demo.plain_product {
             // Every partial product stays in LogOfProduct's range: the same products, the
             // same single logarithm, without its per-factor range tests.
+            // The powers LANES states at a time (vector code), multiplied in in order.
             let (bits, mut product) = (self.demo.n_bits, 1.0);
-            for (r, &j) in self.changed.iter().enumerate() {
-                // SAFETY: r < d and j < d (see `demo_terms`); all four hold d values.
-                unsafe {
-                    let ratio = at(&self.z_new, r) / at(&self.z, j);
-                    product *= pow_bits(ratio, at(&self.demo.n, j), bits);
-                    count += at(&self.ct_new, r) - at(&self.ct, j);
+            for (first, js) in (0..).step_by(LANES).zip(self.changed.chunks(LANES)) {
+                let (mut ratio, mut n) = ([1.0; LANES], [0; LANES]);
+                for (l, &j) in js.iter().enumerate() {
+                    let r = first + l;
+                    // SAFETY: r < d and j < d (see `demo_terms`); all five hold d values.
+                    unsafe {
+                        ratio[l] = at(&self.z_new, r) / at(&self.z, j);
+                        n[l] = u64::from(at(&self.demo.n, j));
+                        count += at(&self.ct_new, r) - at(&self.ct, j);
+                    }
+                }
+                for &power in &pow_bits_lanes(ratio, n, bits)[..js.len()] {
+                    product *= power;
                 }
             }
             return count - libm::log(product);

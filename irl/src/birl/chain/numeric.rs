@@ -328,6 +328,23 @@ pub(super) fn pow_bits(base: f64, n: u32, bits: u32) -> f64 {
     result
 }
 
+/// [`pow_bits`] of LANES bases at once (lane l: `base[l]^n[l]`, the same products in the
+/// same order), as vector code: the likelihood ratio of each changed demonstrated state is
+/// raised to its pair count, and one row at a time the bit tests and selects were most of
+/// the power's instructions.
+#[inline(always)]
+pub(super) fn pow_bits_lanes(base: [f64; LANES], n: [u64; LANES], bits: u32) -> [f64; LANES] {
+    let (mut result, mut b) = ([1.0; LANES], base);
+    for bit in 0..bits {
+        for l in 0..LANES {
+            let factor = if (n[l] >> bit) & 1 == 1 { b[l] } else { 1.0 };
+            result[l] *= factor;
+            b[l] *= b[l];
+        }
+    }
+    result
+}
+
 fn pow_loop(base: f64, mut n: u32) -> f64 {
     let mut result = 1.0;
     let mut b = base;
@@ -433,6 +450,13 @@ mod tests {
                     assert_eq!(
                         pow_bits(base, n, bits).to_bits(),
                         pow_loop(base, n).to_bits()
+                    );
+                    // Lane 1 of four: the others hold other bases and counts.
+                    let lanes = pow_bits_lanes([1.1, base, 0.7, 3.0], [3, n.into(), 0, 7], 7);
+                    assert_eq!(lanes[1].to_bits(), pow_loop(base, n).to_bits());
+                    assert_eq!(
+                        lanes.map(f64::to_bits)[2..],
+                        [1f64.to_bits(), 2187f64.to_bits()]
                     );
                 }
             }
