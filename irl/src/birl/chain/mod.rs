@@ -397,7 +397,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let (m, mp) = self.dims();
-        // SAFETY: `i` indexed `self.k` above, so i < n.
+        // SAFETY: i < n: `step` draws it by `propose(n)`, `climb` runs it over 0..n.
         let (first, rows, _) = unsafe { self.pattern.coordinate(i) };
         let (cand, g, rel, pi) = (&mut self.cand, &self.cur.g, &self.rel, &self.cur.pi);
         let mut improvable = false;
@@ -427,7 +427,7 @@ impl<'m, const M: usize> Chain<'m, M> {
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
         let (m, mp) = self.dims();
         self.changed.clear();
-        // SAFETY: `evaluate` checked i < n.
+        // SAFETY: i < n, as in `evaluate`.
         let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
         for (r, &j) in rows_demo.iter().enumerate() {
             if j != NO_DEMO {
@@ -514,7 +514,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         match pending {
             Pending::SamePolicy { i, k_new, delta_ll } => {
                 let mp = self.mp();
-                // SAFETY: `evaluate` checked i < n.
+                // SAFETY: i < n, as in `evaluate`.
                 let (_, rows, _) = unsafe { self.pattern.coordinate(i) };
                 for (r, &x) in rows.iter().enumerate() {
                     // SAFETY: r < n and x < n (see `evaluate`).
@@ -629,6 +629,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             }
         }
         assert!(m <= mp && self.cur.g.len() == rows * mp && self.cur.pi.len() == n);
+        assert!(self.k.len() == n && self.r.len() == n);
         assert!(self.rel.len() == n * mp && self.cand.len() == n * mp);
         assert!(self.expbuf.len() >= d * m + LANES && self.demo.c.len() == d * m);
         let lens = [
