@@ -35,8 +35,8 @@ use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
 use numeric::{
-    LANES, LogOfProduct, axpy_relative_above, dims, dot_compact, lane_sum_compact, padded,
-    pow_bits, scaled_compact,
+    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, dot_compact, lane_sum_compact,
+    padded, pow_bits_lanes, row, row_mut, scaled_compact,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -139,9 +139,14 @@ pub(crate) struct Chain<'m, const M: usize> {
     k: Vec<i32>,
     r: Vec<f64>,
     /// The current policy's cache (`cur.pi` is the chain's optimal policy) and those of
-    /// recently left policies, most recent first.
-    cur: PolicyCache,
-    recent: Vec<PolicyCache>,
+    /// recently left policies, most recent first. Boxed, so that moving a cache between the
+    /// two moves a pointer, not the struct (a call of `memcpy` per move).
+    cur: Box<PolicyCache>,
+    #[allow(
+        clippy::vec_box,
+        reason = "a Box moves as a pointer; the caches rotate through this list"
+    )]
+    recent: Vec<Box<PolicyCache>>,
     max_recent: usize,
     next_id: u64,
 
@@ -231,7 +236,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             tol,
             k,
             r: r.clone(),
-            cur: PolicyCache::new(n, m, mp, rows),
+            cur: Box::new(PolicyCache::new(n, m, mp, rows)),
             recent: Vec::new(),
             max_recent: (RECENT_CACHE_BYTES / PolicyCache::bytes(n, mp, rows)).clamp(1, MAX_RECENT),
             next_id: 1,
@@ -257,6 +262,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             demo,
             pattern,
         };
+        chain.check_layout();
         chain.cur.pi.copy_from_slice(&pi);
         chain.cur.build(mdp, &chain.pattern, 1)?;
         chain.refresh_q();
@@ -391,18 +397,22 @@ impl<'m, const M: usize> Chain<'m, M> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let (m, mp) = self.dims();
-        let rows = self.pattern.rows(i);
-        let start = self.pattern.rows_offset(i) * mp;
-        let g_rows = &self.cur.g[start..start + rows.len() * mp];
+        // SAFETY: i < n: `step` draws it by `propose(n)`, `climb` runs it over 0..n.
+        let (first, rows, _) = unsafe { self.pattern.coordinate(i) };
+        let (cand, g, rel, pi) = (&mut self.cand, &self.cur.g, &self.rel, &self.cur.pi);
         let mut improvable = false;
-        for ((cand, g), &x) in self
-            .cand
-            .chunks_exact_mut(mp)
-            .zip(g_rows.chunks_exact(mp))
-            .zip(rows)
-        {
-            let (rel, g_pi) = (&self.rel[x * mp..(x + 1) * mp], g[self.cur.pi[x]]);
-            improvable |= axpy_relative_above(cand, rel, d, g, g_pi, m, self.tol);
+        for (r, &x) in rows.iter().enumerate() {
+            // SAFETY: `check_layout`: x < n (`rel`, `pi` and `cand` hold n rows, and r is
+            // below the n rows of a coordinate) and slot first + r < total rows (`g`'s).
+            let (cand, g, rel, pi_x) = unsafe {
+                (
+                    row_mut(cand, r, mp),
+                    row(g, first + r, mp),
+                    row(rel, x, mp),
+                    at(pi, x),
+                )
+            };
+            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, self.tol);
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)
@@ -417,10 +427,17 @@ impl<'m, const M: usize> Chain<'m, M> {
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
         let (m, mp) = self.dims();
         self.changed.clear();
-        for (cand, &j) in self.cand.chunks_exact(mp).zip(self.pattern.rows_demo(i)) {
+        // SAFETY: i < n, as in `evaluate`.
+        let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
+        for (r, &j) in rows_demo.iter().enumerate() {
             if j != NO_DEMO {
-                let r = self.changed.len();
-                scaled_compact(&mut self.expbuf[r * m..(r + 1) * m], self.eta, cand);
+                let c = self.changed.len();
+                // SAFETY: `check_layout`: r < n (`cand`'s rows) and c < d, since each
+                // demonstrated state appears at most once among a coordinate's rows
+                // (`expbuf` holds d rows of m and more).
+                let (out, cand) =
+                    unsafe { (row_mut(&mut self.expbuf, c, m), row(&self.cand, r, mp)) };
+                scaled_compact(out, self.eta, cand);
                 self.changed.push(j as usize);
             }
         }
@@ -436,20 +453,22 @@ impl<'m, const M: usize> Chain<'m, M> {
         let m = self.dims().0;
         let rows = self.changed.len();
         for (r, &j) in self.changed.iter().enumerate() {
-            let e = &self.expbuf[r * m..(r + 1) * m];
-            self.ct_new[r] = dot_compact(&self.demo.c[j * m..(j + 1) * m], e);
+            // SAFETY: `check_layout`: r < d and j < d (`changed` holds distinct
+            // demonstrated states), and `expbuf`, `demo.c` and `ct_new` hold d rows.
+            unsafe {
+                let (c, e) = (row(&self.demo.c, j, m), row(&self.expbuf, r, m));
+                *at_mut(&mut self.ct_new, r) = dot_compact(c, e);
+            }
         }
         // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
         let lanes = (rows * m).next_multiple_of(LANES);
-        self.expbuf[rows * m..lanes].fill(0.0);
-        exp_in_place(&mut self.expbuf[..lanes]);
-        for (z, e) in self
-            .z_new
-            .iter_mut()
-            .zip(self.expbuf.chunks_exact(m))
-            .take(rows)
-        {
-            *z = lane_sum_compact(e);
+        // SAFETY: rows <= d and `expbuf` holds d * m + LANES values.
+        let padded = unsafe { self.expbuf.get_unchecked_mut(..lanes) };
+        padded[rows * m..].fill(0.0);
+        exp_in_place(padded);
+        for r in 0..rows {
+            // SAFETY: as above, r < rows <= d.
+            unsafe { *at_mut(&mut self.z_new, r) = lane_sum_compact(row(&self.expbuf, r, m)) };
         }
     }
 
@@ -462,10 +481,22 @@ impl<'m, const M: usize> Chain<'m, M> {
         if self.demo.plain_product {
             // Every partial product stays in LogOfProduct's range: the same products, the
             // same single logarithm, without its per-factor range tests.
+            // The powers LANES states at a time (vector code), multiplied in in order.
             let (bits, mut product) = (self.demo.n_bits, 1.0);
-            for (r, &j) in self.changed.iter().enumerate() {
-                product *= pow_bits(self.z_new[r] / self.z[j], self.demo.n[j], bits);
-                count += self.ct_new[r] - self.ct[j];
+            for (first, js) in (0..).step_by(LANES).zip(self.changed.chunks(LANES)) {
+                let (mut ratio, mut n) = ([1.0; LANES], [0; LANES]);
+                for (l, &j) in js.iter().enumerate() {
+                    let r = first + l;
+                    // SAFETY: r < d and j < d (see `demo_terms`); all five hold d values.
+                    unsafe {
+                        ratio[l] = at(&self.z_new, r) / at(&self.z, j);
+                        n[l] = u64::from(at(&self.demo.n, j));
+                        count += at(&self.ct_new, r) - at(&self.ct, j);
+                    }
+                }
+                for &power in &pow_bits_lanes(ratio, n, bits)[..js.len()] {
+                    product *= power;
+                }
             }
             return count - libm::log(product);
         }
@@ -483,8 +514,13 @@ impl<'m, const M: usize> Chain<'m, M> {
         match pending {
             Pending::SamePolicy { i, k_new, delta_ll } => {
                 let mp = self.mp();
-                for (cand, &x) in self.cand.chunks_exact(mp).zip(self.pattern.rows(i)) {
-                    self.rel[x * mp..(x + 1) * mp].copy_from_slice(cand);
+                // SAFETY: i < n, as in `evaluate`.
+                let (_, rows, _) = unsafe { self.pattern.coordinate(i) };
+                for (r, &x) in rows.iter().enumerate() {
+                    // SAFETY: r < n and x < n (see `evaluate`).
+                    unsafe {
+                        row_mut(&mut self.rel, x, mp).copy_from_slice(row(&self.cand, r, mp))
+                    };
                 }
                 self.take_demo_terms();
                 self.ll += delta_ll;
@@ -522,8 +558,11 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn take_demo_terms(&mut self) {
         for (r, &j) in self.changed.iter().enumerate() {
-            self.z[j] = self.z_new[r];
-            self.ct[j] = self.ct_new[r];
+            // SAFETY: r < d and j < d (see `demo_terms`).
+            unsafe {
+                *at_mut(&mut self.z, j) = at(&self.z_new, r);
+                *at_mut(&mut self.ct, j) = at(&self.ct_new, r);
+            }
         }
     }
 
@@ -533,9 +572,9 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
         if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
-            let entry = self.recent.remove(j);
-            let old = std::mem::replace(&mut self.cur, entry);
-            self.recent.insert(0, old);
+            // The current cache takes entry j's place, which then moves to the front.
+            std::mem::swap(&mut self.cur, &mut self.recent[j]);
+            self.recent[..=j].rotate_right(1);
             return Ok(());
         }
         let (n, (m, mp)) = (self.n, self.dims());
@@ -545,7 +584,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         } else {
             None
         }
-        .unwrap_or_else(|| PolicyCache::new(n, m, mp, rows));
+        .unwrap_or_else(|| Box::new(PolicyCache::new(n, m, mp, rows)));
         self.next_id += 1;
         let rebuild = !low_rank || self.cur.low_rank_updates + 1 >= REBUILD_EVERY;
         if rebuild {
@@ -567,6 +606,39 @@ impl<'m, const M: usize> Chain<'m, M> {
             self.refresh_q();
         }
         Ok(())
+    }
+
+    /// Asserts what the hot path's unchecked accesses (`numeric::row`, `numeric::at`) rely
+    /// on: every state and slot the pattern names lies inside the buffers, which keep their
+    /// lengths for the chain's life (every policy cache is made by `PolicyCache::new` with
+    /// the same sizes), and each coordinate's rows name a demonstrated state at most once.
+    fn check_layout(&self) {
+        let (n, (m, mp), d) = (self.n, self.dims(), self.demo.states.len());
+        let rows = self.pattern.total_rows();
+        for i in 0..n {
+            let (first, xs, js) = (
+                self.pattern.rows_offset(i),
+                self.pattern.rows(i),
+                self.pattern.rows_demo(i),
+            );
+            assert!(first + xs.len() <= rows && xs.len() <= n && js.len() == xs.len());
+            assert!(xs.iter().all(|&x| x < n) && xs.windows(2).all(|w| w[0] < w[1]));
+            let mut seen = vec![false; d];
+            for &j in js.iter().filter(|&&j| j != NO_DEMO) {
+                assert!((j as usize) < d && !std::mem::replace(&mut seen[j as usize], true));
+            }
+        }
+        assert!(m <= mp && self.cur.g.len() == rows * mp && self.cur.pi.len() == n);
+        assert!(self.k.len() == n && self.r.len() == n);
+        assert!(self.rel.len() == n * mp && self.cand.len() == n * mp);
+        assert!(self.expbuf.len() >= d * m + LANES && self.demo.c.len() == d * m);
+        let lens = [
+            self.z.len(),
+            self.ct.len(),
+            self.z_new.len(),
+            self.ct_new.len(),
+        ];
+        assert!(lens.iter().all(|&l| l == d) && self.demo.n.len() == d);
     }
 
     /// Recomputes `rel`, `z`, `ct` and the log-likelihood from `M` and `r`.

@@ -24,6 +24,58 @@ pub(super) const fn dims<const M: usize>(m: usize, mp: usize) -> (usize, usize) 
     if M == 0 { (m, mp) } else { (M, padded(M)) }
 }
 
+/// Row `r` (`len` values) of a buffer of rows, without a bounds test: the sampler's hot
+/// loops index rows by states and slots read from the pattern, which LLVM cannot bound, so
+/// every checked access cost a compare and a branch (about 200 instructions a step). The
+/// chain checks once, at construction, that every index it reads from the pattern lies
+/// inside the buffers (`Chain::check_layout`), and its buffers never change length.
+///
+/// # Safety
+///
+/// `(r + 1) * len <= buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn row(buf: &[f64], r: usize, len: usize) -> &[f64] {
+    debug_assert!((r + 1) * len <= buf.len());
+    // SAFETY: the caller guarantees that the range lies inside `buf`.
+    unsafe { buf.get_unchecked(r * len..(r + 1) * len) }
+}
+
+/// [`row`], mutable.
+///
+/// # Safety
+///
+/// `(r + 1) * len <= buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn row_mut(buf: &mut [f64], r: usize, len: usize) -> &mut [f64] {
+    debug_assert!((r + 1) * len <= buf.len());
+    // SAFETY: the caller guarantees that the range lies inside `buf`.
+    unsafe { buf.get_unchecked_mut(r * len..(r + 1) * len) }
+}
+
+/// `buf[i]` without a bounds test (see [`row`]).
+///
+/// # Safety
+///
+/// `i < buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn at<T: Copy>(buf: &[T], i: usize) -> T {
+    debug_assert!(i < buf.len());
+    // SAFETY: the caller guarantees that `i` is inside `buf`.
+    unsafe { *buf.get_unchecked(i) }
+}
+
+/// `&mut buf[i]` without a bounds test (see [`row`]).
+///
+/// # Safety
+///
+/// `i < buf.len()`.
+#[inline(always)]
+pub(super) unsafe fn at_mut<T>(buf: &mut [T], i: usize) -> &mut T {
+    debug_assert!(i < buf.len());
+    // SAFETY: the caller guarantees that `i` is inside `buf`.
+    unsafe { buf.get_unchecked_mut(i) }
+}
+
 /// `out = a + d * b`, element-wise, with `b = g - g_pi` on the first `m` lanes and 0 on the
 /// padding (a proposal's row update from the row of G and the policy action's entry, so the
 /// relative sensitivities need no cache of their own); returns whether any element exceeds
@@ -133,7 +185,20 @@ pub(super) fn add_scaled(out: &mut [f64], c: f64, b: &[f64]) {
 /// compact row).
 #[inline(always)]
 pub(super) fn scaled_compact(out: &mut [f64], c: f64, a: &[f64]) {
-    for (o, &a) in out.iter_mut().zip(a) {
+    // Whole arrays of LANES, then the rest: element-wise loops over the slices compiled to
+    // scalar code.
+    let a = &a[..out.len()];
+    let (out_chunks, out_rest) = out.as_chunks_mut::<LANES>();
+    let (a_chunks, a_rest) = a.as_chunks::<LANES>();
+    for (o, a) in out_chunks.iter_mut().zip(a_chunks) {
+        let a = *a;
+        let mut v = [0.0; LANES];
+        for l in 0..LANES {
+            v[l] = c * a[l];
+        }
+        *o = v;
+    }
+    for (o, &a) in out_rest.iter_mut().zip(a_rest) {
         *o = c * a;
     }
 }
@@ -168,9 +233,20 @@ pub(super) fn dot(c: &[f64], e: &[f64]) -> f64 {
 /// skipping them changes no bit.
 #[inline(always)]
 pub(super) fn dot_compact(c: &[f64], e: &[f64]) -> f64 {
+    // Lane a % LANES in index order, as whole arrays of LANES and then the rest (so the
+    // loop is vector code, with the same additions in the same order).
     let mut acc = [0.0; LANES];
-    for (a, (&c, &e)) in c.iter().zip(e).enumerate() {
-        acc[a % LANES] += c * e;
+    let e = &e[..c.len()];
+    let (c_chunks, c_rest) = c.as_chunks::<LANES>();
+    let (e_chunks, e_rest) = e.as_chunks::<LANES>();
+    for (c, e) in c_chunks.iter().zip(e_chunks) {
+        let (c, e) = (*c, *e);
+        for l in 0..LANES {
+            acc[l] += c[l] * e[l];
+        }
+    }
+    for (l, (&c, &e)) in c_rest.iter().zip(e_rest).enumerate() {
+        acc[l] += c * e;
     }
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
@@ -181,9 +257,17 @@ pub(super) fn dot_compact(c: &[f64], e: &[f64]) -> f64 {
 /// [`dot_compact`]; exponentials are never -0.0).
 #[inline(always)]
 pub(super) fn lane_sum_compact(e: &[f64]) -> f64 {
+    // As in `dot_compact`: lane a % LANES in index order, whole arrays first.
     let mut acc = [0.0; LANES];
-    for (a, &e) in e.iter().enumerate() {
-        acc[a % LANES] += e;
+    let (chunks, rest) = e.as_chunks::<LANES>();
+    for e in chunks {
+        let e = *e;
+        for l in 0..LANES {
+            acc[l] += e[l];
+        }
+    }
+    for (l, &e) in rest.iter().enumerate() {
+        acc[l] += e;
     }
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
@@ -240,6 +324,23 @@ pub(super) fn pow_bits(base: f64, n: u32, bits: u32) -> f64 {
         let factor = if (n >> bit) & 1 == 1 { b } else { 1.0 };
         result *= factor;
         b *= b;
+    }
+    result
+}
+
+/// [`pow_bits`] of LANES bases at once (lane l: `base[l]^n[l]`, the same products in the
+/// same order), as vector code: the likelihood ratio of each changed demonstrated state is
+/// raised to its pair count, and one row at a time the bit tests and selects were most of
+/// the power's instructions.
+#[inline(always)]
+pub(super) fn pow_bits_lanes(base: [f64; LANES], n: [u64; LANES], bits: u32) -> [f64; LANES] {
+    let (mut result, mut b) = ([1.0; LANES], base);
+    for bit in 0..bits {
+        for l in 0..LANES {
+            let factor = if (n[l] >> bit) & 1 == 1 { b[l] } else { 1.0 };
+            result[l] *= factor;
+            b[l] *= b[l];
+        }
     }
     result
 }
@@ -349,6 +450,13 @@ mod tests {
                     assert_eq!(
                         pow_bits(base, n, bits).to_bits(),
                         pow_loop(base, n).to_bits()
+                    );
+                    // Lane 1 of four: the others hold other bases and counts.
+                    let lanes = pow_bits_lanes([1.1, base, 0.7, 3.0], [3, n.into(), 0, 7], 7);
+                    assert_eq!(lanes[1].to_bits(), pow_loop(base, n).to_bits());
+                    assert_eq!(
+                        lanes.map(f64::to_bits)[2..],
+                        [1f64.to_bits(), 2187f64.to_bits()]
                     );
                 }
             }
