@@ -68,10 +68,20 @@ fn a_replayed_rerun_reports_and_records_what_the_planned_one_did() {
     assert!(!replayed);
     let planned_record: serde_json::Value =
         serde_json::from_str(&ws.read("artifacts/last-run/pipeline.json")).unwrap();
+    assert_eq!(
+        planned_record,
+        last_run(&ws),
+        "a full record reads as itself"
+    );
     let (again, replayed) = timed(&ws, &["--json", "run", "-j", "1"], 0);
     assert!(replayed, "{}", again.stderr);
-    let replayed_record: serde_json::Value =
-        serde_json::from_str(&ws.read("artifacts/last-run/pipeline.json")).unwrap();
+    // Written as this run's fields and the no-op record it replayed, read back in full.
+    let written = ws.read("artifacts/last-run/pipeline.json");
+    assert!(
+        written.starts_with(r#"{"replay_of":"#) && written.len() < 200,
+        "{written}"
+    );
+    let replayed_record = last_run(&ws);
     assert_eq!(
         without(again.json(), &["duration_ms"]),
         without(planned.json(), &["duration_ms"]),
@@ -94,6 +104,34 @@ fn a_replayed_rerun_reports_and_records_what_the_planned_one_did() {
             .map(|l| l.split(" in ").next().unwrap().to_string())
     };
     assert_eq!(line(&a.stderr), line(&planned_stderr(&ws)));
+}
+
+/// The latest run record of the baseline, as the engine reads it (a replayed run's is
+/// expanded from the no-op record it replayed).
+fn last_run(ws: &Ws) -> serde_json::Value {
+    let w = engine::store::workspace::Workspace::for_pipeline_file(&ws.file("pipeline.yaml"));
+    let record = engine::record::run_record::read_record(&w).unwrap();
+    serde_json::to_value(&record).unwrap()
+}
+
+#[test]
+fn a_replayed_runs_record_names_what_is_missing_once_its_no_op_record_is_rewritten() {
+    let ws = recorded();
+    let (_, replayed) = timed(&ws, &["run"], 0);
+    assert!(replayed);
+    let w = engine::store::workspace::Workspace::for_pipeline_file(&ws.file("pipeline.yaml"));
+    assert!(engine::record::run_record::read_record(&w).is_ok());
+    // The no-op record rewritten (as a later planned no-op would): a new file.
+    let noop = ws.file("artifacts/noop/pipeline.run.json");
+    let bytes = std::fs::read(&noop).unwrap();
+    std::fs::remove_file(&noop).unwrap();
+    std::fs::write(&noop, &bytes).unwrap();
+    let e = engine::record::run_record::read_record(&w).unwrap_err();
+    assert!(e.to_string().contains("is gone or was rewritten"), "{e}");
+    // The next run replays the rewritten record (its facts still hold) and writes a record
+    // of its own, which reads.
+    ws.ok(&["run"]);
+    assert!(engine::record::run_record::read_record(&w).is_ok());
 }
 
 /// The summary of a planned no-op rerun (the record removed first).

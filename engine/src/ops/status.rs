@@ -337,7 +337,7 @@ pub fn status_with(
     let mut report = StatusReport {
         up_to_date: true,
         stages: Vec::new(),
-        from_remotes: crate::record::run_record::from_remotes(&ws.record_file),
+        from_remotes: crate::record::run_record::from_remotes(ws),
     };
     for &s in &stages {
         let st = survey.stage(s);

@@ -111,7 +111,14 @@ impl EventLog {
         }
         let dir = store_dir.join(EVENTS_DIR);
         let own = dir.join(format!("{}.jsonl", log.run));
-        match std::fs::create_dir_all(&dir).and_then(|_| File::create(&own)) {
+        // The folder is made only when missing (the usual run finds it: no mkdir and stat).
+        let created = match File::create(&own) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                std::fs::create_dir_all(&dir).and_then(|_| File::create(&own))
+            }
+            r => r,
+        };
+        match created {
             Ok(f) => log.files.push((own, f)),
             Err(e) => log.failed = Some(format!("{}: {e}", own.display())),
         }
@@ -236,7 +243,8 @@ pub fn list_logs(dir: &Path) -> Vec<PathBuf> {
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "jsonl"))
         .collect();
-    logs.sort_by_key(|p| sort_key(p));
+    // Each name parsed once, not once per comparison (a run lists the 50 kept logs).
+    logs.sort_by_cached_key(|p| sort_key(p));
     logs
 }
 

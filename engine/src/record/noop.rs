@@ -49,7 +49,7 @@ use crate::kind::planning::EnvFact;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
-use crate::record::run_record::{RunRecord, save_record, with_run_fields};
+use crate::record::run_record::{ReplayedRecord, RunRecord, save_record, splices};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::statcache::{StatDir, StatKey};
@@ -532,7 +532,7 @@ pub fn replay_run(
     let mut phases = crate::base::timing::Phases::start();
     let started_unix_ms = crate::base::clock::unix_ms();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
-    let bytes = std::fs::read(record_path(ws, Command::Run)).ok()?;
+    let (record_stat, bytes) = read_with_stat(&record_path(ws, Command::Run))?;
     phases.mark("no-op: read files");
     let (saved, record_json) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
     if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
@@ -572,13 +572,21 @@ pub fn replay_run(
     record.jobs = jobs.max(1);
     record.started_unix_ms = started_unix_ms;
     record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
-    // The stored record with this run's fields spliced in: the same bytes as serializing
-    // the decoded record again, for a fraction of the work.
-    let written = match with_run_fields(record_json, &record) {
-        Some(bytes) => store
+    // This run's fields and the identity of the no-op record whose run record they are
+    // read into (`run_record::read_record`): the bytes of the stored record with these
+    // fields spliced in, without writing 120 KB (200 instances) that every replay repeats.
+    let replayed = ReplayedRecord {
+        replay_of: record_stat,
+        jobs: record.jobs,
+        ok: record.ok,
+        started_unix_ms: record.started_unix_ms,
+        duration_ms: record.duration_ms,
+    };
+    let written = match serde_json::to_vec(&replayed) {
+        Ok(bytes) if splices(record_json) => store
             .write_atomic(&ws.record_file, &bytes)
             .map_err(EngineError::from),
-        None => save_record(&store, &ws.record_file, &record).map(drop),
+        _ => save_record(&store, &ws.record_file, &record).map(drop),
     };
     if let Err(e) = written {
         return Some(Err(e));
@@ -588,6 +596,24 @@ pub fn replay_run(
         record,
         report_file: saved.report_file,
     }))
+}
+
+/// A file's stat identity (of the file opened) and its bytes.
+fn read_with_stat(path: &Path) -> Option<(StatKey, Vec<u8>)> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).ok()?;
+    let stat = StatKey::of_file(&f)?;
+    let mut bytes = Vec::new();
+    f.read_to_end(&mut bytes).ok()?;
+    Some((stat, bytes))
+}
+
+/// The run record (its JSON) that the run's no-op record of `ws` replays, and that record
+/// file's stat identity; None if there is none of this format.
+pub(crate) fn recorded_run(ws: &Workspace) -> Option<(StatKey, Vec<u8>)> {
+    let (stat, bytes) = read_with_stat(&record_path(ws, Command::Run))?;
+    let (saved, json) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
+    (saved.format == FORMAT).then(|| (stat, json.to_vec()))
 }
 
 /// The run record of a run's no-op record, and its events as the sink takes them; None if
@@ -630,7 +656,13 @@ pub fn replay_status<R: DeserializeOwned>(ws: &Workspace, req: Request) -> Optio
     }
     phases.mark("no-op: read facts");
     let store = Store::open(&ws.store_dir);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // The CPUs are asked (the cgroup's quota files read) only when the facts are many
+    // enough for a second thread.
+    let threads = if saved.facts.threads_for(usize::MAX) > 1 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        1
+    };
     if !saved.facts.hold(ws, &store, threads) {
         return None;
     }

@@ -2,6 +2,11 @@
 //! everything a run archive is built from.
 //!
 //! The record may hold wall-clock times: it is provenance, never an artifact, never hashed.
+//!
+//! A run replayed from its no-op record (`record::noop`) writes only its own fields and the
+//! identity of the no-op record it replayed ([`ReplayedRecord`]); [`read_record`] reads that
+//! back as the full record (the no-op record's run record with those fields), the same
+//! record as a planned no-op's with this run's `-j`, start time and duration.
 
 use crate::base::canonical::Digest;
 use crate::base::events::RunEvent;
@@ -10,6 +15,7 @@ use crate::exec::runner::Execution;
 use crate::plan::Plan;
 use crate::store::Store;
 use crate::store::error::EngineError;
+use crate::store::statcache::StatKey;
 use crate::store::workspace::Workspace;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -75,18 +81,70 @@ pub struct RunRecord {
     pub from_remotes: BTreeMap<String, Vec<String>>,
 }
 
-/// The [`RunRecord::from_remotes`] of the run record at `path` (empty when there is none).
-pub fn from_remotes(path: &std::path::Path) -> BTreeMap<String, Vec<String>> {
+/// The [`RunRecord::from_remotes`] of the latest run record of `ws` (empty when there is
+/// none).
+pub fn from_remotes(ws: &Workspace) -> BTreeMap<String, Vec<String>> {
     #[derive(Deserialize)]
     struct Only {
         #[serde(default)]
         from_remotes: BTreeMap<String, Vec<String>>,
     }
-    std::fs::read(path)
+    std::fs::read(&ws.record_file)
         .ok()
+        .and_then(|b| expanded(ws, b).ok())
         .and_then(|b| serde_json::from_slice::<Only>(&b).ok())
         .map(|o| o.from_remotes)
         .unwrap_or_default()
+}
+
+/// The run record of a run replayed from its no-op record, as written: the no-op record it
+/// replayed (by the stat identity of its file, which every rewrite, a rename, changes) and
+/// this run's own fields. Read back ([`read_record`]) it is the no-op record's run record
+/// with these fields spliced in ([`with_run_fields`]): what the replay would have written in
+/// full, 120 KB for 200 instances, of which only these fields differ from run to run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct ReplayedRecord {
+    /// The stat identity of the run's no-op record file when it was replayed.
+    pub replay_of: StatKey,
+    pub jobs: usize,
+    pub ok: bool,
+    pub started_unix_ms: u64,
+    pub duration_ms: f64,
+}
+
+/// How a [`ReplayedRecord`]'s text starts (a full record starts with `{"tool":`).
+const REPLAYED_START: &[u8] = br#"{"replay_of":"#;
+
+/// The bytes of a full run record from `bytes`, the run record file of `ws` as read: itself,
+/// or, for a [`ReplayedRecord`], the record of the replayed run with this run's fields.
+fn expanded(ws: &Workspace, bytes: Vec<u8>) -> Result<Vec<u8>, EngineError> {
+    if !bytes.starts_with(REPLAYED_START) {
+        return Ok(bytes);
+    }
+    let gone = || {
+        EngineError::Failed(format!(
+            "{}: the record of a replayed run, whose no-op record {} is gone or was rewritten since; run `pipeline run` again",
+            ws.record_file.display(),
+            crate::record::noop::record_path(ws, crate::record::noop::Command::Run).display()
+        ))
+    };
+    let stub: ReplayedRecord = serde_json::from_slice(&bytes).map_err(|e| {
+        EngineError::Failed(format!(
+            "{}: unreadable run record: {e}",
+            ws.record_file.display()
+        ))
+    })?;
+    let (stat, json) = crate::record::noop::recorded_run(ws).ok_or_else(gone)?;
+    if stat != stub.replay_of {
+        return Err(gone());
+    }
+    let fields = RunFields {
+        jobs: stub.jobs,
+        ok: stub.ok,
+        started_unix_ms: stub.started_unix_ms,
+        duration_ms: stub.duration_ms,
+    };
+    splice(&json, &fields).ok_or_else(gone)
 }
 
 /// A run event as stored (the same fields as [`RunEvent`], deserializable).
@@ -135,6 +193,7 @@ pub fn read_record(ws: &Workspace) -> Result<RunRecord, EngineError> {
             path.display()
         )),
     })?;
+    let bytes = expanded(ws, bytes)?;
     serde_json::from_slice(&bytes)
         .map_err(|e| EngineError::Failed(format!("{}: unreadable run record: {e}", path.display())))
 }
@@ -155,13 +214,33 @@ pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec
 /// text is theirs: what comes before is strings and lists of strings, in which a `"` is
 /// always escaped. None if `json` does not have that shape.
 pub fn with_run_fields(json: &[u8], record: &RunRecord) -> Option<Vec<u8>> {
-    #[derive(Serialize)]
-    struct RunFields {
-        jobs: usize,
-        ok: bool,
-        started_unix_ms: u64,
-        duration_ms: f64,
-    }
+    let fields = RunFields {
+        jobs: record.jobs,
+        ok: record.ok,
+        started_unix_ms: record.started_unix_ms,
+        duration_ms: record.duration_ms,
+    };
+    splice(json, &fields)
+}
+
+/// The fields of a run record that differ between a no-op run and its replays, in the
+/// order a [`RunRecord`] serializes them.
+#[derive(Serialize)]
+struct RunFields {
+    jobs: usize,
+    ok: bool,
+    started_unix_ms: u64,
+    duration_ms: f64,
+}
+
+/// Whether [`with_run_fields`] can splice new run fields into `json` (a replay that
+/// writes a [`ReplayedRecord`] relies on it being read back).
+pub(crate) fn splices(json: &[u8]) -> bool {
+    run_fields_span(json).is_some()
+}
+
+/// Where the run fields are in `json`, a serialized [`RunRecord`] (see [`with_run_fields`]).
+fn run_fields_span(json: &[u8]) -> Option<(usize, usize)> {
     let find = |from: usize, what: &[u8]| {
         json.get(from..)?
             .windows(what.len())
@@ -170,13 +249,13 @@ pub fn with_run_fields(json: &[u8], record: &RunRecord) -> Option<Vec<u8>> {
     };
     let start = find(0, br#""jobs":"#)?;
     let end = find(start, br#","events":"#)?;
-    let fields = serde_json::to_vec(&RunFields {
-        jobs: record.jobs,
-        ok: record.ok,
-        started_unix_ms: record.started_unix_ms,
-        duration_ms: record.duration_ms,
-    })
-    .ok()?;
+    Some((start, end))
+}
+
+/// [`with_run_fields`] of `fields`.
+fn splice(json: &[u8], fields: &RunFields) -> Option<Vec<u8>> {
+    let (start, end) = run_fields_span(json)?;
+    let fields = serde_json::to_vec(fields).ok()?;
     let mut out = Vec::with_capacity(json.len() + 16);
     out.extend_from_slice(&json[..start]);
     out.extend_from_slice(&fields[1..fields.len() - 1]);

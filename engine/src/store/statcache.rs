@@ -98,6 +98,11 @@ impl StatKey {
         std::fs::metadata(path).ok().map(|m| StatKey::of(&m))
     }
 
+    /// The stat identity of the open file `f` (of the very file read from it).
+    pub(crate) fn of_file(f: &std::fs::File) -> Option<StatKey> {
+        f.metadata().ok().map(|m| StatKey::of(&m))
+    }
+
     /// Whether a file of this identity may still change within its mtime tick (see
     /// [`RACY_NS`]): what is remembered of it by stat alone could be wrong.
     pub(crate) fn is_racy(&self) -> bool {
