@@ -257,11 +257,11 @@ fn targets_experiments_and_forced_stages_are_not_replayed_from_the_baseline() {
     let (r, replayed) = timed(&ws, &["--json", "run", "--force", "base"], 0);
     assert!(!replayed);
     assert_eq!(r.json()["executed"], 1);
-    // The forced execution rewrote the stage's run-cache entry: a fact of the record.
-    let (_, replayed) = timed(&ws, &["run"], 0);
-    assert!(!replayed);
-    let (_, replayed) = timed(&ws, &["run"], 0);
+    // The forced execution reproduced the stage's result, so it left the stage's run-cache
+    // entry (a fact of the record) as it was: the record still holds, and says the same.
+    let (r, replayed) = timed(&ws, &["--json", "run"], 0);
     assert!(replayed);
+    assert_eq!(r.json()["executed"], 0);
 }
 
 #[test]

@@ -357,7 +357,12 @@ fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, 
 }
 
 /// Stores the outputs, then the run-cache entry that names them (in that order: an entry
-/// only ever names complete objects) and records how long computing them took.
+/// only ever names complete objects) and records how long computing them took. An entry
+/// the store already holds with the same result (a forced rerun that reproduced it) is left
+/// as it is, with the time of the execution that first produced it: replacing it would say
+/// nothing new, and on ext4 a file renamed over another costs the writeback of the new one
+/// and the freeing of the old (in a forced 200-stage run, more than the rest of the store's
+/// writes together).
 fn store_outputs(
     kind: &dyn StageKind,
     spec: &InstanceSpec,
@@ -380,14 +385,34 @@ fn store_outputs(
         metrics: produced.metrics.clone(),
         computed_ms: Some(computed_ms),
     };
-    store
-        .put_run_entry(&spec.key, &entry)
-        .map_err(|e| Failure::new(format!("writing run-cache entry: {e}")))?;
+    if !store
+        .run_entry(&spec.key)
+        .is_some_and(|held| same_result(&held, &entry))
+    {
+        store
+            .put_run_entry(&spec.key, &entry)
+            .map_err(|e| Failure::new(format!("writing run-cache entry: {e}")))?;
+    }
     Ok(Produced {
         outputs,
         metrics: produced.metrics,
         log: produced.log,
     })
+}
+
+/// Whether two run-cache entries record the same result: the same kind, version, label,
+/// outputs and metrics (bit for bit), whatever their times.
+fn same_result(held: &RunEntry, new: &RunEntry) -> bool {
+    held.kind == new.kind
+        && held.version == new.version
+        && held.label == new.label
+        && held.outputs == new.outputs
+        && held.metrics.len() == new.metrics.len()
+        && held
+            .metrics
+            .iter()
+            .zip(&new.metrics)
+            .all(|((k1, v1), (k2, v2))| k1 == k2 && v1.to_bits() == v2.to_bits())
 }
 
 #[cfg(test)]
@@ -516,6 +541,45 @@ mod tests {
         assert!(e.contains("more items than its sources"), "{e}");
         s.inputs[0].shape = vec![Some(4)];
         assert!(s.recomputed_key(&RandomVector).is_err());
+    }
+
+    #[test]
+    fn an_entry_holding_the_same_result_is_not_written_again() {
+        use std::os::unix::fs::MetadataExt;
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let s = spec("random_vector", serde_json::json!({"n": 2}), vec![]);
+        let first = run_instance(&RandomVector, &s, &store).unwrap();
+        let path = store.run_path(&s.key);
+        let (bytes, inode) = (
+            std::fs::read(&path).unwrap(),
+            std::fs::metadata(&path).unwrap().ino(),
+        );
+        // A rerun reproduces the result: the entry stays the file it was, its time included.
+        assert_eq!(run_instance(&RandomVector, &s, &store).unwrap(), first);
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+        assert_eq!(std::fs::metadata(&path).unwrap().ino(), inode);
+        // An entry that says anything else is replaced by what the execution produced.
+        let held = store.run_entry(&s.key).unwrap();
+        let other = |f: &dyn Fn(&mut RunEntry)| {
+            let mut e = held.clone();
+            f(&mut e);
+            store.put_run_entry(&s.key, &e).unwrap();
+            run_instance(&RandomVector, &s, &store).unwrap();
+            let now = store.run_entry(&s.key).unwrap();
+            assert!(same_result(&now, &held), "{now:?}");
+            assert_ne!(now.computed_ms, Some(-1.0));
+        };
+        other(&|e| (e.label, e.computed_ms) = ("other".into(), Some(-1.0)));
+        other(&|e| (e.version, e.computed_ms) = (2, Some(-1.0)));
+        other(&|e| {
+            e.metrics.insert("m".into(), -0.0);
+            e.computed_ms = Some(-1.0);
+        });
+        other(&|e| {
+            e.outputs.insert("vector".into(), Digest::of(b"x"));
+            e.computed_ms = Some(-1.0);
+        });
     }
 
     #[test]

@@ -68,8 +68,24 @@ impl<'s> Emitter<'s> {
         message: Option<String>,
         metrics: BTreeMap<String, f64>,
     ) {
+        self.push(plan, inst, kind, duration_ms, message, metrics);
+        if let Some(e) = self.events.last() {
+            self.sink.event(e);
+        }
+    }
+
+    /// The next event, numbered and kept, but not yet given to the sink.
+    fn push(
+        &mut self,
+        plan: &Plan,
+        inst: usize,
+        kind: EventKind,
+        duration_ms: Option<f64>,
+        message: Option<String>,
+        metrics: BTreeMap<String, f64>,
+    ) {
         let i = &plan.instances[inst];
-        let e = RunEvent {
+        self.events.push(RunEvent {
             seq: self.first_seq + self.events.len() as u64,
             stage: plan.stages[i.stage].name.clone(),
             instance: i.label.clone(),
@@ -77,9 +93,17 @@ impl<'s> Emitter<'s> {
             duration_ms,
             message,
             metrics,
-        };
-        self.sink.event(&e);
-        self.events.push(e);
+        });
+    }
+
+    /// An event without details for each of `insts`, given to the sink together (the event
+    /// log writes them in one write, not one per instance).
+    fn emit_all(&mut self, plan: &Plan, insts: impl Iterator<Item = usize>, kind: EventKind) {
+        let first = self.events.len();
+        for i in insts {
+            self.push(plan, i, kind, None, None, BTreeMap::new());
+        }
+        self.sink.events(&self.events[first..]);
     }
 }
 
@@ -241,11 +265,13 @@ impl<'p, 's> Walk<'p, 's> {
 
     /// Every instance of the run is planned before anything starts.
     fn emit_planned(&mut self) {
-        for &s in self.schedule.stages {
-            for i in self.plan.stages[s].instances.clone() {
-                self.emit(i, EventKind::Planned, None, None, BTreeMap::new());
-            }
-        }
+        let plan = self.plan;
+        let insts = self
+            .schedule
+            .stages
+            .iter()
+            .flat_map(|&s| plan.stages[s].instances.clone());
+        self.emitter.emit_all(plan, insts, EventKind::Planned);
     }
 
     /// Starts ready stages and takes in what the executor reports until nothing runs (or,
