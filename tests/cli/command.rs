@@ -365,8 +365,9 @@ fn ctrl_c_kills_the_command_and_every_process_it_started() {
 
 /// Stages reuse their worker's scratch directory, emptied between them: what one stage
 /// leaves there (files, directories, a read-only file, a symlink to a directory outside,
-/// which is removed and not followed) is never seen by the next, at `-j 1` (instances run
-/// inline, one after the other) and at `-j 2`; the run leaves no scratch directory behind.
+/// which is removed and not followed, an input it rewrote) is never seen by the next, at
+/// `-j 1` (instances run inline, one after the other) and at `-j 2`, while an input left
+/// intact may be kept; the run leaves no scratch directory behind.
 #[test]
 fn a_stage_never_sees_what_the_stage_before_it_left_in_the_scratch_directory() {
     let tmp = tempfile::tempdir().unwrap();
@@ -381,7 +382,7 @@ fn a_stage_never_sees_what_the_stage_before_it_left_in_the_scratch_directory() {
     uses: command
     matrix: {{k: [1, 2, 3, 4, 5]}}
     shell: true
-    run: "l=$(find . | sort); echo \"$l\" > {{outputs.list}}; touch junk_{{params.k}}; chmod 444 junk_{{params.k}}; mkdir -p .cache/d{{params.k}} inputs/more; echo x > .cache/d{{params.k}}/f; echo y > inputs/more/f; echo z > inputs/after/extra; ln -s {} escape_{{params.k}}"
+    run: "l=$(find . | sort); c=$(cat data/in.txt inputs/after/p.txt); echo \"$l\" > {{outputs.list}}; echo \"$c\" >> {{outputs.list}}; touch junk_{{params.k}}; chmod 444 junk_{{params.k}}; mkdir -p .cache/d{{params.k}} inputs/more; echo x > .cache/d{{params.k}}/f; echo y > inputs/more/f; echo z > inputs/after/extra; ln -s {} escape_{{params.k}}; chmod u+w data/in.txt; echo t > data/in.txt; chmod 444 data/in.txt"
     inputs: {{after: prep.p, data: data/in.txt}}
     outputs: {{list: list.txt}}
     params: {{k: "${{matrix.k}}"}}
@@ -401,6 +402,8 @@ fn a_stage_never_sees_what_the_stage_before_it_left_in_the_scratch_directory() {
 ./inputs/after
 ./inputs/after/p.txt
 ./outputs
+in
+p
 ";
     for jobs in ["1", "2"] {
         w.ok(&["run", "-j", jobs, "--force", "prep", "--force", "each"]);

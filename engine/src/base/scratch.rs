@@ -8,7 +8,9 @@
 //! once per worker (or once for the instances run inline) and emptied between stages instead
 //! of being created and removed for each (on ext4 a `mkdir` and `rmdir` pair per directory
 //! cost more than the unlinks of the files in it). What a stage sees is what a fresh
-//! directory would hold: nothing but the empty directories it asked for ([`ScratchPool::take`]).
+//! directory would hold: nothing but the empty directories it asked for ([`ScratchPool::take`]),
+//! and the read-only input files it asked for, which are kept from the stage before only
+//! when they are still exactly what a fresh copy would be ([`ScratchPool::take_holding`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -81,13 +83,23 @@ struct Pooled {
 pub struct ScratchLease<'p> {
     pool: Option<&'p ScratchPool>,
     dir: Option<Pooled>,
+    /// The wanted files (see [`ScratchPool::take_holding`]) already in place, by path.
+    held: std::collections::BTreeSet<PathBuf>,
 }
 
 impl ScratchLease<'_> {
     pub fn path(&self) -> &Path {
         self.dir.as_ref().map_or(Path::new(""), |d| d.dir.path())
     }
+
+    /// Whether the wanted file at `rel` is already there, read-only, with its bytes.
+    pub fn holds(&self, rel: &Path) -> bool {
+        self.held.contains(rel)
+    }
 }
+
+/// A read-only file a stage wants in its scratch directory: its path there and its bytes.
+pub type Wanted<'b> = (&'b Path, &'b [u8]);
 
 impl Drop for ScratchLease<'_> {
     fn drop(&mut self) {
@@ -109,17 +121,30 @@ impl ScratchPool {
     /// parent before its children is not required): one of the pool's, emptied, or a new
     /// one named `PREFIX…` in the temp directory.
     pub fn take(&self, prefix: &str, dirs: &[PathBuf]) -> std::io::Result<ScratchLease<'_>> {
+        self.take_holding(prefix, dirs, &[])
+    }
+
+    /// [`ScratchPool::take`], keeping what the stage before left of the read-only files
+    /// `files` the stage wants: a file at a wanted path is kept only if it is still a
+    /// regular file of mode 0444 with one link and this user's, holding exactly the wanted bytes (read back
+    /// and compared), so the stage finds what a fresh copy would hold; the lease says which
+    /// ([`ScratchLease::holds`]) and the caller writes the others. The stages of a matrix
+    /// read the same upstream output: each is then read, not unlinked and made again.
+    pub fn take_holding(
+        &self,
+        prefix: &str,
+        dirs: &[PathBuf],
+        files: &[Wanted<'_>],
+    ) -> std::io::Result<ScratchLease<'_>> {
         let reused = self.free.lock().unwrap_or_else(|p| p.into_inner()).pop();
-        let dir = match reused {
-            Some(d) => match emptied(d, dirs) {
-                Some(d) => d,
-                None => fresh(prefix, dirs)?,
-            },
-            None => fresh(prefix, dirs)?,
+        let (dir, held) = match reused.and_then(|d| emptied(d, dirs, files)) {
+            Some(kept) => kept,
+            None => (fresh(prefix, dirs)?, Default::default()),
         };
         Ok(ScratchLease {
             pool: Some(self),
             dir: Some(dir),
+            held,
         })
     }
 }
@@ -129,6 +154,7 @@ pub fn take_unpooled(prefix: &str, dirs: &[PathBuf]) -> std::io::Result<ScratchL
     Ok(ScratchLease {
         pool: None,
         dir: Some(fresh(prefix, dirs)?),
+        held: Default::default(),
     })
 }
 
@@ -154,51 +180,112 @@ fn identity_of(path: &Path) -> Option<(u64, u64)> {
     m.is_dir().then(|| (m.dev(), m.ino()))
 }
 
-/// `d` emptied but for the empty directories `dirs`, or None when that failed (something in
+/// `d` emptied but for the empty directories `dirs` and the wanted `files` found intact (see
+/// [`ScratchPool::take_holding`]; returned by path), or None when that failed (something in
 /// it could not be removed, or it is no longer the directory the pool made): such a
 /// directory is dropped (removed as far as it can be) and never lent again.
-fn emptied(d: Pooled, dirs: &[PathBuf]) -> Option<Pooled> {
+fn emptied(
+    d: Pooled,
+    dirs: &[PathBuf],
+    files: &[Wanted<'_>],
+) -> Option<(Pooled, BTreeSet<PathBuf>)> {
     if identity_of(d.dir.path()) != Some(d.identity) {
         // Not ours any more: leave whatever is at the path alone.
         let _ = d.dir.keep();
         return None;
     }
-    let mut keep: std::collections::BTreeSet<PathBuf> = std::collections::BTreeSet::new();
+    let mut keep = Keep::default();
     for dir in dirs {
         // Every ancestor of a kept directory is kept too.
         for a in dir.ancestors().filter(|a| !a.as_os_str().is_empty()) {
-            keep.insert(a.to_path_buf());
+            keep.dirs.insert(a.to_path_buf());
         }
     }
-    let mut found = std::collections::BTreeSet::new();
+    keep.files = files.iter().map(|(rel, _)| rel.to_path_buf()).collect();
+    let mut found = Found::default();
     empty_keeping(d.dir.path(), Path::new(""), &keep, &mut found).ok()?;
     // In path order, so a parent is made before its children.
-    for missing in keep.difference(&found) {
+    for missing in keep.dirs.difference(&found.dirs) {
         std::fs::create_dir(d.dir.path().join(missing)).ok()?;
     }
-    Some(d)
+    // Only now, with every other entry gone (a second link inside included), is a file
+    // judged; one that is not intact goes too.
+    let mut held = BTreeSet::new();
+    for (rel, bytes) in files {
+        if found.files.contains(*rel) {
+            let path = d.dir.path().join(rel);
+            if intact(&path, bytes) {
+                held.insert(rel.to_path_buf());
+            } else {
+                std::fs::remove_file(&path).ok()?;
+            }
+        }
+    }
+    Some((d, held))
+}
+
+use std::collections::BTreeSet;
+
+/// What emptying a scratch directory keeps: directories, and regular files to be judged.
+#[derive(Default)]
+struct Keep {
+    dirs: BTreeSet<PathBuf>,
+    files: BTreeSet<PathBuf>,
+}
+
+/// What emptying found of what it keeps.
+#[derive(Default)]
+struct Found {
+    dirs: BTreeSet<PathBuf>,
+    files: BTreeSet<PathBuf>,
+}
+
+/// Whether `path` is (not through a symlink) a regular file of mode 0444 with one link,
+/// owned by this process's user, holding exactly `bytes`.
+fn intact(path: &Path, bytes: &[u8]) -> bool {
+    use std::io::Read;
+    use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+    let Ok(mut f) = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path)
+    else {
+        return false;
+    };
+    let Ok(m) = f.metadata() else {
+        return false;
+    };
+    // SAFETY: geteuid(2) cannot fail.
+    let me = unsafe { libc::geteuid() };
+    if !m.is_file() || m.mode() & 0o7777 != 0o444 || m.nlink() != 1 || m.uid() != me {
+        return false;
+    }
+    if m.len() != bytes.len() as u64 {
+        return false;
+    }
+    let mut held = Vec::with_capacity(bytes.len() + 1);
+    f.read_to_end(&mut held).is_ok() && held == bytes
 }
 
 /// Removes everything under `dir` (at `rel` inside the scratch directory) except the
-/// directories in `keep`, which are emptied the same way and recorded in `found`. Entries
-/// are judged by their own type (`d_type`, no `stat`): a symlink is removed, never followed.
-fn empty_keeping(
-    dir: &Path,
-    rel: &Path,
-    keep: &std::collections::BTreeSet<PathBuf>,
-    found: &mut std::collections::BTreeSet<PathBuf>,
-) -> std::io::Result<()> {
+/// directories in `keep`, which are emptied the same way, and its regular files, both
+/// recorded in `found`. Entries are judged by their own type (`d_type`, no `stat`): a
+/// symlink is removed, never followed.
+fn empty_keeping(dir: &Path, rel: &Path, keep: &Keep, found: &mut Found) -> std::io::Result<()> {
     for entry in std::fs::read_dir(dir)? {
         let entry = entry?;
         let path = entry.path();
         let child = rel.join(entry.file_name());
-        if entry.file_type()?.is_dir() {
-            if keep.contains(&child) {
+        let t = entry.file_type()?;
+        if t.is_dir() {
+            if keep.dirs.contains(&child) {
                 empty_keeping(&path, &child, keep, found)?;
-                found.insert(child);
+                found.dirs.insert(child);
             } else {
                 std::fs::remove_dir_all(&path)?;
             }
+        } else if t.is_file() && keep.files.contains(&child) {
+            found.files.insert(child);
         } else {
             std::fs::remove_file(&path)?;
         }
@@ -209,6 +296,14 @@ fn empty_keeping(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Held by every test that makes registered directories: [`remove_all`] (tested below)
+    /// removes every registered directory of the process, another test's included.
+    static SERIAL: Mutex<()> = Mutex::new(());
+
+    fn serial() -> std::sync::MutexGuard<'static, ()> {
+        SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+    }
 
     fn listing(root: &Path) -> Vec<String> {
         let mut v: Vec<String> = walk(root, root);
@@ -233,6 +328,7 @@ mod tests {
 
     #[test]
     fn a_reused_directory_holds_nothing_of_the_stage_before() {
+        let _serial = serial();
         let pool = ScratchPool::new();
         let dirs = |v: &[&str]| v.iter().map(PathBuf::from).collect::<Vec<_>>();
         let first = pool
@@ -276,7 +372,64 @@ mod tests {
     }
 
     #[test]
+    fn a_wanted_file_is_kept_only_if_intact() {
+        let _serial = serial();
+        use std::os::unix::fs::PermissionsExt;
+        let pool = ScratchPool::new();
+        let dirs = vec![PathBuf::from("outputs"), PathBuf::from("in")];
+        let names = [
+            "in/same",
+            "in/edited",
+            "in/writable",
+            "in/linked",
+            "in/link",
+            "gone",
+        ];
+        let first = pool.take("pool-test-", &dirs).unwrap();
+        let root = first.path().to_path_buf();
+        let outside = tempfile::tempdir().unwrap();
+        for n in &names[..4] {
+            std::fs::write(root.join(n), b"abc").unwrap();
+        }
+        std::fs::write(root.join("in/edited"), b"abd").unwrap();
+        std::fs::write(outside.path().join("t"), b"abc").unwrap();
+        std::os::unix::fs::symlink(outside.path().join("t"), root.join("in/link")).unwrap();
+        for n in ["in/same", "in/edited", "in/linked"] {
+            let ro = std::fs::Permissions::from_mode(0o444);
+            std::fs::set_permissions(root.join(n), ro).unwrap();
+        }
+        std::fs::hard_link(root.join("in/linked"), outside.path().join("second")).unwrap();
+        drop(first);
+        let wanted: Vec<Wanted<'_>> = names.iter().map(|n| (Path::new(*n), &b"abc"[..])).collect();
+        let second = pool.take_holding("pool-test-", &dirs, &wanted).unwrap();
+        assert_eq!(second.path(), root);
+        let held: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| second.holds(Path::new(n)))
+            .collect();
+        assert_eq!(held, ["in/same"]);
+        // What is not held is gone, for the stage to write; the symlink's target is untouched.
+        assert_eq!(listing(&root), ["in/", "in/same", "outputs/"]);
+        assert_eq!(std::fs::read(outside.path().join("t")).unwrap(), b"abc");
+        assert_eq!(std::fs::read(root.join("in/same")).unwrap(), b"abc");
+        drop(second);
+        // A fresh directory holds nothing.
+        let (a, b) = (
+            pool.take("pool-test-", &dirs).unwrap(),
+            pool.take_holding("pool-test-", &dirs, &wanted).unwrap(),
+        );
+        assert!(
+            !b.holds(Path::new("in/same")),
+            "{:?} {:?}",
+            a.path(),
+            b.path()
+        );
+    }
+
+    #[test]
     fn a_directory_replaced_by_a_symlink_is_left_alone_and_not_reused() {
+        let _serial = serial();
         let pool = ScratchPool::new();
         let lease = pool.take("pool-test-", &[]).unwrap();
         let root = lease.path().to_path_buf();
@@ -299,6 +452,7 @@ mod tests {
 
     #[test]
     fn registered_directories_are_removed_and_dropped_ones_are_not() {
+        let _serial = serial();
         let kept = tempfile::tempdir().unwrap();
         let gone = tempfile::tempdir().unwrap();
         std::fs::write(gone.path().join("object"), b"x").unwrap();

@@ -143,8 +143,20 @@ impl<'a> StageContext<'a> {
         prefix: &str,
         dirs: &[std::path::PathBuf],
     ) -> std::io::Result<ScratchLease<'a>> {
+        self.scratch_dir_holding(prefix, dirs, &[])
+    }
+
+    /// [`Self::scratch_dir`], keeping the read-only `files` the stage wants where the
+    /// stage before left them intact ([`ScratchLease::holds`] says which; see
+    /// [`ScratchPool::take_holding`]).
+    pub fn scratch_dir_holding(
+        &self,
+        prefix: &str,
+        dirs: &[std::path::PathBuf],
+        files: &[crate::base::scratch::Wanted<'_>],
+    ) -> std::io::Result<ScratchLease<'a>> {
         match self.scratch_pool {
-            Some(pool) => pool.take(prefix, dirs),
+            Some(pool) => pool.take_holding(prefix, dirs, files),
             None => crate::base::scratch::take_unpooled(prefix, dirs),
         }
     }

@@ -16,7 +16,8 @@
 //! their values (the values never reach the lock).
 //!
 //! A run happens in a scratch directory that holds only the declared inputs (a fresh one, or
-//! the worker's, emptied: see [`crate::base::scratch`]), as
+//! the worker's, emptied but for input files the stage before left intact: see
+//! [`crate::base::scratch`]), as
 //! read-only copies: a file input at its path as written (when it is a relative path inside
 //! the workspace; also a plain name such as `train.py`) or under `inputs/NAME/`, a stage's
 //! output under `inputs/NAME/FILE`. Outputs
@@ -205,11 +206,15 @@ impl StageKind for CommandKind {
         let deadline = Instant::now() + timeout;
         let placed = scratch::place_inputs(self.inputs, ctx)?;
         let lease = ctx
-            .scratch_dir("pipeline-command-", &scratch::scratch_dirs(&placed))
+            .scratch_dir_holding(
+                "pipeline-command-",
+                &scratch::scratch_dirs(&placed),
+                &scratch::wanted_files(&placed),
+            )
             .map_err(|e| StageError::new(format!("cannot create a scratch directory: {e}")))?;
         let root = lease.path();
         let b = Bindings {
-            inputs: scratch::write_inputs(placed, root)?,
+            inputs: scratch::write_inputs(placed, &lease)?,
             outputs: scratch::output_paths(&p),
             params: p.rest.clone(),
             seed: ctx.seed(),

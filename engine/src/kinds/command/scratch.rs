@@ -4,6 +4,7 @@
 //! ([`StageContext::scratch_dir`]), made with the directories [`scratch_dirs`] lists.
 
 use super::CommandParams;
+use crate::base::scratch::{ScratchLease, Wanted};
 use crate::kind::InputSpec;
 use crate::kind::context::{StageContext, StageError};
 use std::collections::BTreeMap;
@@ -79,19 +80,33 @@ pub(super) fn scratch_dirs(inputs: &BTreeMap<String, Vec<Placement<'_>>>) -> Vec
     dirs
 }
 
-/// Writes the placed inputs into the scratch directory `root`, read-only; returns each
-/// input's paths, relative to `root`.
+/// The input files written as read-only copies (not the unpacked trees): their paths and
+/// bytes, which a reused scratch directory may still hold intact.
+pub(super) fn wanted_files<'p>(
+    inputs: &'p BTreeMap<String, Vec<Placement<'_>>>,
+) -> Vec<Wanted<'p>> {
+    inputs
+        .values()
+        .flatten()
+        .filter(|p| !p.tree)
+        .map(|p| (Path::new(&p.rel), p.bytes))
+        .collect()
+}
+
+/// Writes the placed inputs into the scratch directory of `lease`, read-only (but for the
+/// files it already holds intact); returns each input's paths, relative to it.
 pub(super) fn write_inputs(
     inputs: BTreeMap<String, Vec<Placement<'_>>>,
-    root: &Path,
+    lease: &ScratchLease<'_>,
 ) -> Result<BTreeMap<String, Vec<String>>, StageError> {
+    let root = lease.path();
     let mut paths = BTreeMap::new();
     for (name, placed) in inputs {
         let mut rels = Vec::with_capacity(placed.len());
         for p in placed {
             if p.tree {
                 super::tree::place_tree(p.bytes, &root.join(&p.rel))?;
-            } else {
+            } else if !lease.holds(Path::new(&p.rel)) {
                 write_read_only(&root.join(&p.rel), p.bytes)?;
             }
             rels.push(p.rel);
