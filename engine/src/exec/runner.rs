@@ -68,32 +68,28 @@ impl<'s> Emitter<'s> {
         message: Option<String>,
         metrics: BTreeMap<String, f64>,
     ) {
-        self.push(plan, inst, kind, duration_ms, message, metrics);
-        if let Some(e) = self.events.last() {
-            self.sink.event(e);
-        }
+        let e = RunEvent {
+            duration_ms,
+            message,
+            metrics,
+            ..self.next(plan, inst, kind)
+        };
+        self.sink.event(&e);
+        self.events.push(e);
     }
 
-    /// The next event, numbered and kept, but not yet given to the sink.
-    fn push(
-        &mut self,
-        plan: &Plan,
-        inst: usize,
-        kind: EventKind,
-        duration_ms: Option<f64>,
-        message: Option<String>,
-        metrics: BTreeMap<String, f64>,
-    ) {
+    /// The next event of `inst`, numbered, without details.
+    fn next(&self, plan: &Plan, inst: usize, kind: EventKind) -> RunEvent {
         let i = &plan.instances[inst];
-        self.events.push(RunEvent {
+        RunEvent {
             seq: self.first_seq + self.events.len() as u64,
             stage: plan.stages[i.stage].name.clone(),
             instance: i.label.clone(),
             kind,
-            duration_ms,
-            message,
-            metrics,
-        });
+            duration_ms: None,
+            message: None,
+            metrics: BTreeMap::new(),
+        }
     }
 
     /// An event without details for each of `insts`, given to the sink together (the event
@@ -101,7 +97,8 @@ impl<'s> Emitter<'s> {
     fn emit_all(&mut self, plan: &Plan, insts: impl Iterator<Item = usize>, kind: EventKind) {
         let first = self.events.len();
         for i in insts {
-            self.push(plan, i, kind, None, None, BTreeMap::new());
+            let e = self.next(plan, i, kind);
+            self.events.push(e);
         }
         self.sink.events(&self.events[first..]);
     }
