@@ -412,32 +412,72 @@ pub fn project(
     raw: &TransitionTensor,
     method: Projection,
 ) -> Result<(TransitionTensor, ProjectionReport), ExtractError> {
-    let n = task.num_states();
-    let na = task.actions().len();
-    let flat: Vec<Vec<f64>> = raw.p.iter().flatten().cloned().collect();
-    let allowed = structural_support(task);
-    let allowed_flat: Vec<Vec<bool>> = allowed.iter().flatten().cloned().collect();
-    let groups = equality_groups(task, &allowed);
-    let row_name = |r: usize| (task.actions()[r / n].name.clone(), task.state_name(r % n));
-    let projected = match method {
-        Projection::Normalize => projection::normalize_rows(&flat).map_err(|e| match e {
-            ProjectionError::ZeroRow { row, sum } => {
-                let (action, state) = row_name(row);
-                ExtractError::ZeroRow { action, state, sum }
-            }
-            ProjectionError::NegativeEntry { row, col, value } => {
-                let (action, from) = row_name(row);
-                ExtractError::NegativeEntry {
-                    action,
-                    from,
-                    to: task.state_name(col),
-                    value,
+    Projector::new(task).project(raw, method)
+}
+
+/// What [`project`] derives from the task alone (its structural zeros, its declared
+/// equalities as groups, the QP's structure), built once for every raw estimate of the
+/// task: a learner that extracts again while acting projects through one. Each projection
+/// is the same bits as [`project`]'s.
+pub struct Projector<'t> {
+    task: &'t Task,
+    groups: Vec<EqualityGroup>,
+    qp: projection::RowQp,
+}
+
+impl<'t> Projector<'t> {
+    pub fn new(task: &'t Task) -> Self {
+        let allowed = structural_support(task);
+        let allowed_flat: Vec<Vec<bool>> = allowed.iter().flatten().cloned().collect();
+        let groups = equality_groups(task, &allowed);
+        let qp = projection::RowQp::new(allowed_flat, groups.clone());
+        Projector { task, groups, qp }
+    }
+
+    /// [`project`] of `raw` on this projector's task.
+    pub fn project(
+        &self,
+        raw: &TransitionTensor,
+        method: Projection,
+    ) -> Result<(TransitionTensor, ProjectionReport), ExtractError> {
+        let projected = self.projected_rows(raw, method)?;
+        Ok(report_projection(
+            self.task,
+            raw,
+            projected,
+            &self.groups,
+            method,
+        ))
+    }
+
+    /// The raw estimate's rows (row `a * n + x`) made row-stochastic.
+    fn projected_rows(
+        &self,
+        raw: &TransitionTensor,
+        method: Projection,
+    ) -> Result<Vec<Vec<f64>>, ExtractError> {
+        let task = self.task;
+        let n = task.num_states();
+        let flat: Vec<Vec<f64>> = raw.p.iter().flatten().cloned().collect();
+        let row_name = |r: usize| (task.actions()[r / n].name.clone(), task.state_name(r % n));
+        Ok(match method {
+            Projection::Normalize => projection::normalize_rows(&flat).map_err(|e| match e {
+                ProjectionError::ZeroRow { row, sum } => {
+                    let (action, state) = row_name(row);
+                    ExtractError::ZeroRow { action, state, sum }
                 }
-            }
-            other => ExtractError::Solver(other.to_string()),
-        })?,
-        Projection::Qp => {
-            projection::project_rows_qp(&flat, &allowed_flat, &groups).map_err(|e| match e {
+                ProjectionError::NegativeEntry { row, col, value } => {
+                    let (action, from) = row_name(row);
+                    ExtractError::NegativeEntry {
+                        action,
+                        from,
+                        to: task.state_name(col),
+                        value,
+                    }
+                }
+                other => ExtractError::Solver(other.to_string()),
+            })?,
+            Projection::Qp => self.qp.project(&flat).map_err(|e| match e {
                 ProjectionError::Infeasible { groups, empty_row } => ExtractError::Infeasible {
                     constraints: groups.iter().map(|&g| describe_equality(task, g)).collect(),
                     empty_row: empty_row.map(|r| {
@@ -446,9 +486,21 @@ pub fn project(
                     }),
                 },
                 other => ExtractError::Solver(other.to_string()),
-            })?
-        }
-    };
+            })?,
+        })
+    }
+}
+
+/// The projected tensor and how far the projection moved the raw estimate.
+fn report_projection(
+    task: &Task,
+    raw: &TransitionTensor,
+    projected: Vec<Vec<f64>>,
+    groups: &[EqualityGroup],
+    method: Projection,
+) -> (TransitionTensor, ProjectionReport) {
+    let n = task.num_states();
+    let na = task.actions().len();
     let mut tensor = TransitionTensor::zeros(task.state_names(), task.action_names());
     for a in 0..na {
         for x in 0..n {
@@ -480,7 +532,7 @@ pub fn project(
         }
     }
     let mut violation: f64 = 0.0;
-    for g in &groups {
+    for g in groups {
         for set in &g.sets {
             let values: Vec<f64> = set.iter().map(|&(r, c)| projected[r][c]).collect();
             let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -498,7 +550,7 @@ pub fn project(
         equalities: task.equalities().iter().map(|e| e.name.clone()).collect(),
         max_equality_violation: violation,
     };
-    Ok((tensor, report))
+    (tensor, report)
 }
 
 /// Queries the effect model, builds the raw tensor and projects it.
@@ -507,9 +559,19 @@ pub fn extract(
     model: &dyn EffectModel,
     projection: Projection,
 ) -> Result<Extracted, ExtractError> {
+    extract_with(&Projector::new(task), model, projection)
+}
+
+/// [`extract`] through a projector built for the task (the same result).
+pub fn extract_with(
+    projector: &Projector<'_>,
+    model: &dyn EffectModel,
+    projection: Projection,
+) -> Result<Extracted, ExtractError> {
+    let task = projector.task;
     let outcomes = slot_outcomes(task, model)?;
     let raw = raw_tensor(task, &outcomes);
-    let (tensor, report) = project(task, &raw, projection)?;
+    let (tensor, report) = projector.project(&raw, projection)?;
     Ok(Extracted {
         tensor,
         raw,

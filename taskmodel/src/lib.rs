@@ -40,13 +40,13 @@ pub use demos::{
 };
 pub use extract::{
     EffectModel, ExtractError, Extracted, NamedEntry, OutcomeEntry, OutcomeSource, OutcomeTable,
-    Projection, ProjectionReport, equality_groups, extract, project, raw_tensor, slot_outcomes,
-    structural_support, successor, tensor_from_probabilities,
+    Projection, ProjectionReport, Projector, equality_groups, extract, extract_with, project,
+    raw_tensor, slot_outcomes, structural_support, successor, tensor_from_probabilities,
 };
 pub use outcome::{OutcomeDist, SlotOutcome};
 pub use perturb::perturb_model;
 pub use projection::{
-    EqualityGroup, ProjectionError, normalize_rows, project_rows_qp, project_simplex_exact,
+    EqualityGroup, ProjectionError, RowQp, normalize_rows, project_rows_qp, project_simplex_exact,
 };
 pub use relearn::{
     EffectLearner, LearningEffectModel, RelearnConfig, RelearnError, RelearnStats, Trial,

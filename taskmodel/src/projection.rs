@@ -106,13 +106,23 @@ pub fn project_simplex_exact(p: &[f64], allowed: &[bool]) -> Option<Vec<f64>> {
 
 /// The QP after tying equal entries into shared variables ("classes") and dropping entries
 /// fixed at zero: minimise sum_k weight_k z_k^2 - 2 linear_k z_k subject to the row sums.
-struct Reduced {
+/// Everything but `linear` depends on the structure alone (the allowed entries and the
+/// groups), so [`RowQp`] builds it once for every raw estimate of the same structure.
+struct Structure {
     /// Per entry, its class, or `None` when it is fixed at zero.
     class_of: Vec<Vec<Option<usize>>>,
     weight: Vec<f64>,
-    linear: Vec<f64>,
     /// Distinct row-sum constraints: (class, multiplicity) pairs, each summing to 1.
     constraints: Vec<Vec<(usize, f64)>>,
+    /// Per class, the (constraint, multiplicity) pairs it appears in.
+    incidence: Vec<Vec<(usize, f64)>>,
+    clarabel: ClarabelForm,
+}
+
+/// The reduced problem of one raw estimate: the structure and the linear terms.
+struct Reduced<'s> {
+    structure: &'s Structure,
+    linear: Vec<f64>,
 }
 
 fn find_root(parent: &mut [usize], mut i: usize) -> usize {
@@ -133,15 +143,11 @@ fn union(parent: &mut [usize], a: usize, b: usize) {
     }
 }
 
-/// Builds the reduced problem, or returns a row left without any free entry.
-fn reduce(
-    raw: &[Vec<f64>],
-    allowed: &[Vec<bool>],
-    groups: &[&EqualityGroup],
-) -> Result<Reduced, usize> {
-    let cols = raw.first().map_or(0, |r| r.len());
+/// Builds the reduced problem's structure, or returns a row left without any free entry.
+fn structure(allowed: &[Vec<bool>], groups: &[&EqualityGroup]) -> Result<Structure, usize> {
+    let cols = allowed.first().map_or(0, |r| r.len());
     let node = |r: usize, c: usize| 1 + r * cols + c; // node 0 = "fixed at zero"
-    let mut parent: Vec<usize> = (0..1 + raw.len() * cols).collect();
+    let mut parent: Vec<usize> = (0..1 + allowed.len() * cols).collect();
     for (r, row) in allowed.iter().enumerate() {
         for (c, &ok) in row.iter().enumerate() {
             if !ok {
@@ -158,11 +164,10 @@ fn reduce(
     }
     let zero_root = find_root(&mut parent, 0);
     let mut class_of_root: BTreeMap<usize, usize> = BTreeMap::new();
-    let mut class_of = vec![vec![None; cols]; raw.len()];
+    let mut class_of = vec![vec![None; cols]; allowed.len()];
     let mut weight = Vec::new();
-    let mut linear = Vec::new();
-    for r in 0..raw.len() {
-        for c in 0..cols {
+    for (r, classes) in class_of.iter_mut().enumerate() {
+        for (c, class) in classes.iter_mut().enumerate() {
             let root = find_root(&mut parent, node(r, c));
             if root == zero_root {
                 continue;
@@ -171,14 +176,12 @@ fn reduce(
             let k = *class_of_root.entry(root).or_insert(next);
             if k == weight.len() {
                 weight.push(0.0);
-                linear.push(0.0);
             }
             weight[k] += 1.0;
-            linear[k] += raw[r][c];
-            class_of[r][c] = Some(k);
+            *class = Some(k);
         }
     }
-    let mut constraints = Vec::new();
+    let mut constraints: Vec<Vec<(usize, f64)>> = Vec::new();
     let mut seen = BTreeSet::new();
     for (r, row) in class_of.iter().enumerate() {
         let mut counts: BTreeMap<usize, u32> = BTreeMap::new();
@@ -193,12 +196,38 @@ fn reduce(
             constraints.push(key.into_iter().map(|(k, m)| (k, f64::from(m))).collect());
         }
     }
-    Ok(Reduced {
+    let mut incidence: Vec<Vec<(usize, f64)>> = vec![Vec::new(); weight.len()];
+    for (i, row) in constraints.iter().enumerate() {
+        for &(k, a) in row {
+            incidence[k].push((i, a));
+        }
+    }
+    let clarabel = ClarabelForm::new(&weight, &constraints);
+    Ok(Structure {
         class_of,
         weight,
-        linear,
         constraints,
+        incidence,
+        clarabel,
     })
+}
+
+impl Structure {
+    /// The linear terms of `raw`: per class, the sum of its entries in row-major order.
+    fn reduce(&self, raw: &[Vec<f64>]) -> Reduced<'_> {
+        let mut linear = vec![0.0; self.weight.len()];
+        for (row, classes) in raw.iter().zip(&self.class_of) {
+            for (&v, class) in row.iter().zip(classes) {
+                if let Some(k) = class {
+                    linear[*k] += v;
+                }
+            }
+        }
+        Reduced {
+            structure: self,
+            linear,
+        }
+    }
 }
 
 enum QpOutcome {
@@ -206,29 +235,45 @@ enum QpOutcome {
     Infeasible,
 }
 
-fn solve_reduced(red: &Reduced) -> Result<QpOutcome, ProjectionError> {
-    let n = red.weight.len();
-    let diag: Vec<usize> = (0..n).collect();
-    let p = CscMatrix::new_from_triplets(n, n, diag.clone(), diag.clone(), red.weight.clone());
-    let q: Vec<f64> = red.linear.iter().map(|v| -v).collect();
-    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (i, row) in red.constraints.iter().enumerate() {
-        for &(k, m) in row {
-            ai.push(i);
-            aj.push(k);
-            av.push(m);
+/// The QP's matrices and cones in Clarabel's form, which depend on the structure alone.
+struct ClarabelForm {
+    p: CscMatrix<f64>,
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl ClarabelForm {
+    fn new(weight: &[f64], constraints: &[Vec<(usize, f64)>]) -> Self {
+        let n = weight.len();
+        let diag: Vec<usize> = (0..n).collect();
+        let p = CscMatrix::new_from_triplets(n, n, diag.clone(), diag, weight.to_vec());
+        let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (i, row) in constraints.iter().enumerate() {
+            for &(k, m) in row {
+                ai.push(i);
+                aj.push(k);
+                av.push(m);
+            }
+            b.push(1.0);
         }
-        b.push(1.0);
+        let m_eq = constraints.len();
+        for k in 0..n {
+            ai.push(m_eq + k);
+            aj.push(k);
+            av.push(-1.0);
+            b.push(0.0);
+        }
+        let a = CscMatrix::new_from_triplets(m_eq + n, n, ai, aj, av);
+        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(m_eq), NonnegativeConeT(n)];
+        ClarabelForm { p, a, b, cones }
     }
-    let m_eq = red.constraints.len();
-    for k in 0..n {
-        ai.push(m_eq + k);
-        aj.push(k);
-        av.push(-1.0);
-        b.push(0.0);
-    }
-    let a = CscMatrix::new_from_triplets(m_eq + n, n, ai, aj, av);
-    let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(m_eq), NonnegativeConeT(n)];
+}
+
+fn solve_reduced(red: &Reduced) -> Result<QpOutcome, ProjectionError> {
+    let s = red.structure;
+    let q: Vec<f64> = red.linear.iter().map(|v| -v).collect();
+    let m_eq = s.constraints.len();
     let settings = DefaultSettingsBuilder::<f64>::default()
         .verbose(false)
         .max_threads(1)
@@ -239,11 +284,11 @@ fn solve_reduced(red: &Reduced) -> Result<QpOutcome, ProjectionError> {
         .map_err(|e| ProjectionError::Solver {
             status: format!("invalid settings: {e}"),
         })?;
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
-        ProjectionError::Solver {
+    let form = &s.clarabel;
+    let mut solver = DefaultSolver::new(&form.p, &q, &form.a, &form.b, &form.cones, settings)
+        .map_err(|e| ProjectionError::Solver {
             status: format!("setup failed: {e:?}"),
-        }
-    })?;
+        })?;
     solver.solve();
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {
@@ -273,29 +318,24 @@ const POLISH_ACTIVE: f64 = 1e-7;
 /// equality-constrained least-squares problem on the other classes exactly, and keeps the
 /// result only if it satisfies the optimality conditions (then it is the exact optimum).
 fn polish(red: &Reduced, active: &[bool]) -> Option<Vec<f64>> {
-    let n = red.weight.len();
+    let s = red.structure;
+    let n = s.weight.len();
     let free: Vec<bool> = active.iter().map(|a| !a).collect();
-    let m = red.constraints.len();
-    // M = A_F W^-1 A_F^T and r = A_F W^-1 l - 1, so that nu = 2 M^-1 r.
-    let mut incidence: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    for (i, row) in red.constraints.iter().enumerate() {
-        for &(k, a) in row {
-            incidence[k].push((i, a));
-        }
-    }
-    let mut mat = vec![vec![0.0; m]; m];
+    let m = s.constraints.len();
+    // M = A_F W^-1 A_F^T and r = A_F W^-1 l - 1, so that nu = 2 M^-1 r; M row-major.
+    let mut mat = vec![0.0; m * m];
     let mut rhs = vec![-1.0; m];
     for k in (0..n).filter(|&k| free[k]) {
-        for &(i, a) in &incidence[k] {
-            rhs[i] += a * red.linear[k] / red.weight[k];
-            for &(j, b) in &incidence[k] {
-                mat[i][j] += a * b / red.weight[k];
+        for &(i, a) in &s.incidence[k] {
+            rhs[i] += a * red.linear[k] / s.weight[k];
+            for &(j, b) in &s.incidence[k] {
+                mat[i * m + j] += a * b / s.weight[k];
             }
         }
     }
     let nu: Vec<f64> = solve_psd(mat, rhs)?.into_iter().map(|v| 2.0 * v).collect();
     let mut at_nu = vec![0.0; n];
-    for (i, row) in red.constraints.iter().enumerate() {
+    for (i, row) in s.constraints.iter().enumerate() {
         for &(k, a) in row {
             at_nu[k] += a * nu[i];
         }
@@ -303,7 +343,7 @@ fn polish(red: &Reduced, active: &[bool]) -> Option<Vec<f64>> {
     let mut out = vec![0.0; n];
     for k in 0..n {
         if free[k] {
-            let v = (2.0 * red.linear[k] - at_nu[k]) / (2.0 * red.weight[k]);
+            let v = (2.0 * red.linear[k] - at_nu[k]) / (2.0 * s.weight[k]);
             if v < -1e-12 {
                 return None;
             }
@@ -313,7 +353,7 @@ fn polish(red: &Reduced, active: &[bool]) -> Option<Vec<f64>> {
             return None;
         }
     }
-    for row in &red.constraints {
+    for row in &s.constraints {
         let s: f64 = row.iter().map(|&(k, a)| a * out[k]).sum();
         if (s - 1.0).abs() > 1e-10 {
             return None;
@@ -322,20 +362,24 @@ fn polish(red: &Reduced, active: &[bool]) -> Option<Vec<f64>> {
     Some(out)
 }
 
-/// Solves M x = r for a symmetric positive semidefinite M by Gaussian elimination that skips
-/// (near-)zero pivots, setting those unknowns to 0; `None` if the system is inconsistent.
-fn solve_psd(mut mat: Vec<Vec<f64>>, mut rhs: Vec<f64>) -> Option<Vec<f64>> {
+/// Solves M x = r for a symmetric positive semidefinite M (row-major, `r.len()` square) by
+/// Gaussian elimination that skips (near-)zero pivots, setting those unknowns to 0; `None`
+/// if the system is inconsistent.
+fn solve_psd(mut mat: Vec<f64>, mut rhs: Vec<f64>) -> Option<Vec<f64>> {
     let m = rhs.len();
-    let scale = (0..m).map(|i| mat[i][i].abs()).fold(0.0, f64::max).max(1.0);
+    let scale = (0..m)
+        .map(|i| mat[i * m + i].abs())
+        .fold(0.0, f64::max)
+        .max(1.0);
     let mut pivot_ok = vec![false; m];
     for c in 0..m {
-        if mat[c][c].abs() <= 1e-12 * scale {
+        if mat[c * m + c].abs() <= 1e-12 * scale {
             continue;
         }
         pivot_ok[c] = true;
-        let (upper, lower) = mat.split_at_mut(c + 1);
-        let pivot = &upper[c];
-        for (offset, row) in lower.iter_mut().enumerate() {
+        let (upper, lower) = mat.split_at_mut((c + 1) * m);
+        let pivot = &upper[c * m..];
+        for (offset, row) in lower.chunks_exact_mut(m).enumerate() {
             let f = row[c] / pivot[c];
             if f != 0.0 {
                 for (v, p) in row[c..].iter_mut().zip(&pivot[c..]) {
@@ -356,9 +400,9 @@ fn solve_psd(mut mat: Vec<Vec<f64>>, mut rhs: Vec<f64>) -> Option<Vec<f64>> {
         }
         let mut v = rhs[c];
         for k in (c + 1)..m {
-            v -= mat[c][k] * x[k];
+            v -= mat[c * m + k] * x[k];
         }
-        x[c] = v / mat[c][c];
+        x[c] = v / mat[c * m + c];
     }
     Some(x)
 }
@@ -413,18 +457,74 @@ pub fn project_rows_qp(
 ) -> Result<Vec<Vec<f64>>, ProjectionError> {
     check_shape(raw, allowed, groups)?;
     let all: Vec<&EqualityGroup> = groups.iter().collect();
-    let solution = match reduce(raw, allowed, &all) {
-        Ok(red) => match solve_reduced(&red)? {
-            QpOutcome::Solved(z) => Some((red, z)),
-            QpOutcome::Infeasible => None,
-        },
+    project_checked(raw, allowed, groups, structure(allowed, &all).as_ref())
+}
+
+/// [`project_rows_qp`] for many raw estimates of one structure (the same allowed entries
+/// and groups): what depends on the structure alone (the classes of tied entries, the
+/// row-sum constraints, the QP's matrices) is built once. Every projection is the same
+/// bits as [`project_rows_qp`]'s, and fails the same way.
+pub struct RowQp {
+    allowed: Vec<Vec<bool>>,
+    groups: Vec<EqualityGroup>,
+    /// None when the groups do not fit the allowed entries' shape (every raw estimate of
+    /// that shape then fails [`check_shape`]).
+    structure: Option<Result<Structure, usize>>,
+}
+
+impl RowQp {
+    pub fn new(allowed: Vec<Vec<bool>>, groups: Vec<EqualityGroup>) -> Self {
+        let cols = allowed.first().map_or(0, |r| r.len());
+        let fits = allowed.iter().all(|r| r.len() == cols)
+            && groups
+                .iter()
+                .flat_map(|g| g.sets.iter().flatten())
+                .all(|&(r, c)| r < allowed.len() && c < cols);
+        let structure = fits.then(|| {
+            let all: Vec<&EqualityGroup> = groups.iter().collect();
+            structure(&allowed, &all)
+        });
+        RowQp {
+            allowed,
+            groups,
+            structure,
+        }
+    }
+
+    /// [`project_rows_qp`]`(raw, allowed, groups)` with this structure's allowed entries and
+    /// groups.
+    pub fn project(&self, raw: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, ProjectionError> {
+        check_shape(raw, &self.allowed, &self.groups)?;
+        match &self.structure {
+            Some(s) => project_checked(raw, &self.allowed, &self.groups, s.as_ref()),
+            // Not reached: a raw estimate that passes check_shape fits the groups.
+            None => project_rows_qp(raw, &self.allowed, &self.groups),
+        }
+    }
+}
+
+/// The projection of a raw estimate that passed [`check_shape`], on its structure.
+fn project_checked(
+    raw: &[Vec<f64>],
+    allowed: &[Vec<bool>],
+    groups: &[EqualityGroup],
+    structure: Result<&Structure, &usize>,
+) -> Result<Vec<Vec<f64>>, ProjectionError> {
+    let solution = match structure {
+        Ok(s) => {
+            let red = s.reduce(raw);
+            match solve_reduced(&red)? {
+                QpOutcome::Solved(z) => Some((s, z)),
+                QpOutcome::Infeasible => None,
+            }
+        }
         Err(_) => None,
     };
-    let Some((red, z)) = solution else {
+    let Some((s, z)) = solution else {
         return Err(minimal_conflict(raw, allowed, groups)?);
     };
     let mut out = Vec::with_capacity(raw.len());
-    for (r, classes) in red.class_of.iter().enumerate() {
+    for (r, classes) in s.class_of.iter().enumerate() {
         let mut row: Vec<f64> = classes
             .iter()
             .map(|k| match k {
@@ -452,9 +552,12 @@ fn minimal_conflict(
 ) -> Result<ProjectionError, ProjectionError> {
     let feasible = |keep: &[usize]| -> Result<bool, ProjectionError> {
         let subset: Vec<&EqualityGroup> = keep.iter().map(|&g| &groups[g]).collect();
-        match reduce(raw, allowed, &subset) {
+        match structure(allowed, &subset) {
             Err(_) => Ok(false),
-            Ok(red) => Ok(matches!(solve_reduced(&red)?, QpOutcome::Solved(_))),
+            Ok(s) => Ok(matches!(
+                solve_reduced(&s.reduce(raw))?,
+                QpOutcome::Solved(_)
+            )),
         }
     };
     let mut keep: Vec<usize> = (0..groups.len()).collect();
@@ -465,7 +568,7 @@ fn minimal_conflict(
         }
     }
     let subset: Vec<&EqualityGroup> = keep.iter().map(|&g| &groups[g]).collect();
-    let empty_row = reduce(raw, allowed, &subset).err();
+    let empty_row = structure(allowed, &subset).err();
     Ok(ProjectionError::Infeasible {
         groups: keep,
         empty_row,

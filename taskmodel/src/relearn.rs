@@ -20,7 +20,9 @@
 use rand::Rng;
 use thiserror::Error;
 
-use crate::extract::{EffectModel, ExtractError, Extracted, Projection, extract, successor};
+use crate::extract::{
+    EffectModel, ExtractError, Extracted, Projection, Projector, extract_with, successor,
+};
 use crate::outcome::SlotOutcome;
 use crate::task::{OutcomeMapping, Task};
 
@@ -94,6 +96,8 @@ pub struct RelearnStats {
 /// The robot's effect model, the world's trials, and the trials not yet added.
 pub struct EffectLearner<'t, M, S> {
     task: &'t Task,
+    /// The task's projection structure, built once for every extraction.
+    projector: Projector<'t>,
     model: M,
     source: S,
     config: RelearnConfig,
@@ -105,6 +109,7 @@ impl<'t, M: LearningEffectModel, S: TrialSource> EffectLearner<'t, M, S> {
     pub fn new(task: &'t Task, model: M, source: S, config: RelearnConfig) -> Self {
         EffectLearner {
             task,
+            projector: Projector::new(task),
             model,
             source,
             config,
@@ -115,7 +120,7 @@ impl<'t, M: LearningEffectModel, S: TrialSource> EffectLearner<'t, M, S> {
 
     /// The first extraction, before any trial is added.
     pub fn extract(&self) -> Result<Extracted, ExtractError> {
-        extract(self.task, &self.model, self.config.projection)
+        extract_with(&self.projector, &self.model, self.config.projection)
     }
 
     pub fn model(&self) -> &M {

@@ -48,6 +48,30 @@ proptest! {
         }
     }
 
+    /// One structure reused for several raw estimates gives every projection the bits (or
+    /// the error) of a projection built afresh.
+    #[test]
+    fn a_reused_structure_projects_as_a_fresh_one((raw, allowed) in matrix(), tie in any::<bool>()) {
+        let cols = raw[0].len();
+        let groups: Vec<EqualityGroup> = if tie && raw.len() >= 2 {
+            vec![EqualityGroup { name: "tie".into(), sets: (0..cols).map(|c| vec![(0, c), (1, c)]).collect() }]
+        } else {
+            Vec::new()
+        };
+        let reused = RowQp::new(allowed.clone(), groups.clone());
+        let bits = |p: Result<Vec<Vec<f64>>, ProjectionError>| {
+            p.map(|rows| rows.iter().flatten().map(|v| v.to_bits()).collect::<Vec<u64>>())
+        };
+        for k in 0..4 {
+            let shifted: Vec<Vec<f64>> = raw
+                .iter()
+                .enumerate()
+                .map(|(r, row)| row.iter().enumerate().map(|(c, v)| v * (1.0 + 0.3 * k as f64) - 0.1 * ((r + c + k) % 3) as f64).collect())
+                .collect();
+            prop_assert_eq!(bits(reused.project(&shifted)), bits(project_rows_qp(&shifted, &allowed, &groups)));
+        }
+    }
+
     /// Tying two rows entry by entry makes the optimum the projection of their average.
     #[test]
     fn tied_rows_project_their_average((raw, allowed) in matrix()) {
