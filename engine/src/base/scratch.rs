@@ -12,6 +12,7 @@
 //! and the read-only input files it asked for, which are kept from the stage before only
 //! when they are still exactly what a fresh copy would be ([`ScratchPool::take_holding`]).
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -84,7 +85,7 @@ pub struct ScratchLease<'p> {
     pool: Option<&'p ScratchPool>,
     dir: Option<Pooled>,
     /// The wanted files (see [`ScratchPool::take_holding`]) already in place, by path.
-    held: std::collections::BTreeSet<PathBuf>,
+    held: BTreeSet<PathBuf>,
 }
 
 impl ScratchLease<'_> {
@@ -223,8 +224,6 @@ fn emptied(
     }
     Some((d, held))
 }
-
-use std::collections::BTreeSet;
 
 /// What emptying a scratch directory keeps: directories, and regular files to be judged.
 #[derive(Default)]
