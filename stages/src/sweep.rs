@@ -255,8 +255,9 @@ impl Grid2 {
     }
 }
 
-/// One curve of an overlay: a name and (x, mean, standard error) points.
-pub type Curve = (String, Vec<(f64, f64, f64)>);
+/// One curve of an overlay: a name and (x, mean, standard error, how many values the mean
+/// is of) points.
+pub type Curve = (String, Vec<(f64, f64, f64, usize)>);
 
 /// An overlay of curves from several experiments on one axis, as SVG and PNG bytes.
 pub fn overlay(
@@ -271,7 +272,7 @@ pub fn overlay(
     for (i, (name, pts)) in curves.iter().enumerate() {
         let points = pts
             .iter()
-            .map(|&(x, y, se)| figures::Point::with_sd(x, y, se))
+            .map(|&(x, y, se, _)| figures::Point::with_sd(x, y, se))
             .collect();
         chart = chart.with_series(
             figures::Series::new(name.clone(), points).color(palette[i % palette.len()]),
@@ -284,14 +285,36 @@ pub fn overlay(
     Ok((svg.into_bytes(), png))
 }
 
-/// A point of a [`Curve`]: x, y and its standard error.
+/// The curves of an overlay as a table, `experiment,x,mean,standard_error,n` (a sweep
+/// member's name, which holds a comma, is quoted).
+pub fn overlay_csv(curves: &[Curve]) -> Result<String, String> {
+    let mut table = Table::new(["experiment", "x", "mean", "standard_error", "n"]);
+    for (name, points) in curves {
+        for &(x, mean, se, n) in points {
+            let row = [
+                name.clone(),
+                x.to_string(),
+                mean.to_string(),
+                se.to_string(),
+                n.to_string(),
+            ];
+            table.push_row(row).map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(table.to_csv())
+}
+
+/// A point of a [`Curve`] as drawn: x, y and its standard error.
 type CurvePoint = (f64, f64, f64);
 
 /// The corner of the plot the legend covers least data in: the quarter of the data's range
 /// (points with their error bars) holding the fewest points, upper right first on a tie.
 fn emptiest_corner(curves: &[Curve]) -> figures::LegendPosition {
     use figures::LegendPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
-    let pts: Vec<CurvePoint> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let pts: Vec<CurvePoint> = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|&(x, y, se, _)| (x, y, se)))
+        .collect();
     let range = |f: &dyn Fn(&CurvePoint) -> (f64, f64)| {
         pts.iter()
             .map(f)
@@ -590,6 +613,24 @@ mod tests {
             .into(),
             value: Some(v),
         }
+    }
+
+    #[test]
+    fn an_overlay_table_has_a_row_per_point_and_quotes_member_names() {
+        let curves: Vec<Curve> = vec![
+            (
+                "baseline".into(),
+                vec![(0.1, 2.5, 0.0, 1), (0.2, -1.0, 0.25, 4)],
+            ),
+            ("grid/scale=1,seed=2".into(), vec![(0.1, 3.0, 0.5, 2)]),
+        ];
+        assert_eq!(
+            overlay_csv(&curves).unwrap(),
+            "experiment,x,mean,standard_error,n\n\
+             baseline,0.1,2.5,0,1\n\
+             baseline,0.2,-1,0.25,4\n\
+             \"grid/scale=1,seed=2\",0.1,3,0.5,2\n"
+        );
     }
 
     #[test]

@@ -71,10 +71,12 @@ fn plot_overlay(
     let stem = format!("{stage}.{metric}-by-{axis}");
     let (svg, png) = stages::sweep::overlay(&title, axis, &y_label, &data.curves)
         .map_err(|e| CliError::failed(format!("plot: {e}")))?;
+    let csv = stages::sweep::overlay_csv(&data.curves)
+        .map_err(|e| CliError::failed(format!("plot: {e}")))?;
     let files = [
         (dir.join(format!("{stem}.svg")), svg),
         (dir.join(format!("{stem}.png")), png),
-        (dir.join(format!("{stem}.csv")), data.csv.into_bytes()),
+        (dir.join(format!("{stem}.csv")), csv.into_bytes()),
     ];
     let written = write_files(&files)?;
     report_files(g, ws, &written, data.curves.len());

@@ -15,8 +15,9 @@ use crate::store::workspace::Workspace;
 use serde_json::Value;
 use std::collections::BTreeMap;
 
-/// One curve: its experiment and its points (x, mean, standard error).
-pub type Curve = (String, Vec<(f64, f64, f64)>);
+/// One curve: its experiment and its points (x, mean, standard error, how many values the
+/// mean is of).
+pub type Curve = (String, Vec<(f64, f64, f64, usize)>);
 
 /// What an overlay asks for.
 #[derive(Debug, Clone)]
@@ -47,8 +48,6 @@ pub enum LeftOut {
 pub struct Overlay {
     /// One curve per experiment that records the stage.
     pub curves: Vec<Curve>,
-    /// The same as a table: `experiment,x,mean,standard_error,n`.
-    pub csv: String,
 }
 
 /// Where a curve's lock is read from.
@@ -76,10 +75,7 @@ pub fn overlay(
 ) -> Result<Overlay, EngineError> {
     let store = Store::open(&ws.store_dir);
     let mut sides = Sides::new(ws, reg, options);
-    let mut out = Overlay {
-        curves: Vec::new(),
-        csv: String::from("experiment,x,mean,standard_error,n\n"),
-    };
+    let mut out = Overlay { curves: Vec::new() };
     for (name, origin) in curve_names(ws, &mut sides, req.names)? {
         let Some(lock) = curve_lock(ws, &mut sides, &name, origin, left_out)? else {
             continue;
@@ -90,14 +86,9 @@ pub fn overlay(
         let mut points = Vec::new();
         for (x, vs) in &by_x {
             let (mean, se) = mean_and_standard_error(vs);
-            points.push((*x, mean, se));
-            out.csv.push_str(&format!(
-                "{},{x},{mean},{se},{}\n",
-                csv_field(&name),
-                vs.len()
-            ));
+            points.push((*x, mean, se, vs.len()));
         }
-        out.curves.push((name.clone(), points));
+        out.curves.push((name, points));
     }
     if out.curves.is_empty() {
         return Err(EngineError::Failed(format!(
@@ -232,16 +223,6 @@ fn experiment_values(
         )));
     }
     Ok(Some(by_x))
-}
-
-/// `field` as one CSV field (RFC 4180): quoted, with its quotes doubled, when it holds a
-/// comma, a quote or a line break, as a sweep member's name (`grid/scale=1,seed=2`) does.
-fn csv_field(field: &str) -> std::borrow::Cow<'_, str> {
-    if field.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", field.replace('"', "\"\"")).into()
-    } else {
-        field.into()
-    }
 }
 
 /// The mean and its standard error (0 for a single value).
@@ -388,13 +369,6 @@ mod tests {
         );
         assert_eq!(axis_value("fig9[error_rate=0.1]", "seed"), None);
         assert_eq!(axis_value("fig9", "trial"), None);
-    }
-
-    #[test]
-    fn a_member_name_is_one_csv_field() {
-        assert_eq!(csv_field("eta=5"), "eta=5");
-        assert_eq!(csv_field("grid/scale=1,seed=2"), "\"grid/scale=1,seed=2\"");
-        assert_eq!(csv_field("a\"b"), "\"a\"\"b\"");
     }
 
     #[test]
