@@ -35,8 +35,8 @@ use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
 use numeric::{
-    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, dot_compact, lane_sum_compact,
-    padded, pow_bits_lanes, row, row_mut, scaled_compact,
+    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, lane_sum_compact, padded,
+    pow_bits_lanes, row, row_mut, scaled_compact_dot,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -399,7 +399,15 @@ impl<'m, const M: usize> Chain<'m, M> {
         let (m, mp) = self.dims();
         // SAFETY: i < n: `step` draws it by `propose(n)`, `climb` runs it over 0..n.
         let (first, rows, _) = unsafe { self.pattern.coordinate(i) };
-        let (cand, g, rel, pi) = (&mut self.cand, &self.cur.g, &self.rel, &self.cur.pi);
+        // Slices and the tolerance in locals: through the `Vec`s, every store into `cand`
+        // reloaded the buffers' pointers (the store may alias the chain's fields).
+        let (cand, g, rel, pi) = (
+            &mut self.cand[..],
+            &self.cur.g[..],
+            &self.rel[..],
+            &self.cur.pi[..],
+        );
+        let tol = self.tol;
         let mut improvable = false;
         for (r, &x) in rows.iter().enumerate() {
             // SAFETY: `check_layout`: x < n (`rel`, `pi` and `cand` hold n rows, and r is
@@ -412,7 +420,7 @@ impl<'m, const M: usize> Chain<'m, M> {
                     at(pi, x),
                 )
             };
-            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, self.tol);
+            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, tol);
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)
@@ -426,45 +434,73 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
         let (m, mp) = self.dims();
-        self.changed.clear();
         // SAFETY: i < n, as in `evaluate`.
         let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
+        // The staged states are counted in a local and written through the buffer's
+        // pointer: `Vec::push` stored the length and reloaded the chain's buffers after
+        // every row (its store may alias them).
+        let (eta, changed) = (self.eta, self.changed.as_mut_ptr());
+        let (expbuf, ct_new) = (&mut self.expbuf[..], &mut self.ct_new[..]);
+        let (cand, counts) = (&self.cand[..], &self.demo.c[..]);
+        let mut c = 0;
         for (r, &j) in rows_demo.iter().enumerate() {
             if j != NO_DEMO {
-                let c = self.changed.len();
-                // SAFETY: `check_layout`: r < n (`cand`'s rows) and c < d, since each
-                // demonstrated state appears at most once among a coordinate's rows
-                // (`expbuf` holds d rows of m and more).
-                let (out, cand) =
-                    unsafe { (row_mut(&mut self.expbuf, c, m), row(&self.cand, r, mp)) };
-                scaled_compact(out, self.eta, cand);
-                self.changed.push(j as usize);
+                let j = j as usize;
+                // SAFETY: `check_layout`: r < n (`cand`'s rows), j < d, and c < d since
+                // each demonstrated state appears at most once among a coordinate's rows
+                // (`expbuf` holds d rows of m and more, `demo.c` and `ct_new` d rows, and
+                // `changed` has capacity d).
+                unsafe {
+                    let (out, cand) = (row_mut(expbuf, c, m), row(cand, r, mp));
+                    *at_mut(ct_new, c) = scaled_compact_dot(out, eta, cand, row(counts, j, m));
+                    changed.add(c).write(j);
+                }
+                c += 1;
             }
         }
+        // SAFETY: the first c entries were written above, and c <= d <= capacity.
+        unsafe { self.changed.set_len(c) };
         let delta_ll = self.likelihood_change();
         (Pending::SamePolicy { i, k_new, delta_ll }, delta_ll)
     }
 
-    /// Fills `ct_new` and `z_new` for the `changed` states from their rows of `eta * rel`
-    /// in `expbuf` (replaced by their exponentials), with the bits of the padded rows' lane
-    /// sums (`numeric::dot_compact`).
+    /// Stages demonstrated state j as the next of the `changed` states: its row of
+    /// `eta * rel` (the first m lanes of the padded row `rel_row`) into `expbuf`, and its new
+    /// count term into `ct_new`.
+    #[inline(always)]
+    fn stage_demo(&mut self, j: usize, rel_row: &[f64]) {
+        let m = self.dims().0;
+        let c = self.changed.len();
+        let (out, counts) = (
+            &mut self.expbuf[c * m..(c + 1) * m],
+            &self.demo.c[j * m..(j + 1) * m],
+        );
+        self.ct_new[c] = scaled_compact_dot(out, self.eta, rel_row, counts);
+        self.changed.push(j);
+    }
+
+    /// Fills `z_new` for the `changed` states from their rows of `eta * rel` in `expbuf`
+    /// (replaced by their exponentials), with the bits of the padded rows' lane sums
+    /// (`numeric::lane_sum_compact`); their count terms are in `ct_new` already.
     #[inline(always)]
     fn demo_terms(&mut self) {
         let m = self.dims().0;
         let rows = self.changed.len();
-        for (r, &j) in self.changed.iter().enumerate() {
-            // SAFETY: `check_layout`: r < d and j < d (`changed` holds distinct
-            // demonstrated states), and `expbuf`, `demo.c` and `ct_new` hold d rows.
-            unsafe {
-                let (c, e) = (row(&self.demo.c, j, m), row(&self.expbuf, r, m));
-                *at_mut(&mut self.ct_new, r) = dot_compact(c, e);
-            }
-        }
         // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
+        // One store of LANES zeros covers them (a `fill` of the exact range was a call of
+        // `memset`).
         let lanes = (rows * m).next_multiple_of(LANES);
         // SAFETY: rows <= d and `expbuf` holds d * m + LANES values.
+        unsafe {
+            let tail = self
+                .expbuf
+                .as_mut_ptr()
+                .add(rows * m)
+                .cast::<[f64; LANES]>();
+            tail.write_unaligned([0.0; LANES]);
+        }
+        // SAFETY: as above.
         let padded = unsafe { self.expbuf.get_unchecked_mut(..lanes) };
-        padded[rows * m..].fill(0.0);
         exp_in_place(padded);
         for r in 0..rows {
             // SAFETY: as above, r < rows <= d.
@@ -632,6 +668,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         assert!(self.k.len() == n && self.r.len() == n);
         assert!(self.rel.len() == n * mp && self.cand.len() == n * mp);
         assert!(self.expbuf.len() >= d * m + LANES && self.demo.c.len() == d * m);
+        assert!(self.changed.capacity() >= d);
         let lens = [
             self.z.len(),
             self.ct.len(),
@@ -662,13 +699,11 @@ impl<'m, const M: usize> Chain<'m, M> {
             }
         }
         self.changed.clear();
-        for (j, &x) in self.demo.states.iter().enumerate() {
-            scaled_compact(
-                &mut self.expbuf[j * m..(j + 1) * m],
-                self.eta,
-                &self.rel[x * mp..(x + 1) * mp],
-            );
-            self.changed.push(j);
+        for j in 0..self.demo.states.len() {
+            let x = self.demo.states[j];
+            let rel = std::mem::take(&mut self.rel);
+            self.stage_demo(j, &rel[x * mp..(x + 1) * mp]);
+            self.rel = rel;
         }
         self.demo_terms();
         self.take_demo_terms();

@@ -203,6 +203,15 @@ pub(super) fn scaled_compact(out: &mut [f64], c: f64, a: &[f64]) {
     }
 }
 
+/// [`scaled_compact`] of `a` into `out`, then [`dot_compact`] of `c` with the result: a
+/// demonstrated state's row of `eta * rel` and its count term `sum_a c[a] eta rel[a]`, in
+/// one pass while the row is in registers (the same operations as the two in sequence).
+#[inline(always)]
+pub(super) fn scaled_compact_dot(out: &mut [f64], eta: f64, a: &[f64], c: &[f64]) -> f64 {
+    scaled_compact(out, eta, a);
+    dot_compact(c, out)
+}
+
 /// `sum_a c[a] * e[a]` over whole padded rows, in a fixed order: one partial sum per SIMD
 /// lane, then `(lane 0 + lane 2) + (lane 1 + lane 3)` (a scalar loop in index order is a chain
 /// of dependent additions, the longest latency of a step). The order the sampler's sums

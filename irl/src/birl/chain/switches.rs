@@ -4,7 +4,7 @@
 //! `gamma (P_new - P_old) M` are differences of G entries), touching only the rows that
 //! reach a switched state; otherwise warm-started policy iteration by LU.
 
-use super::numeric::{add_scaled_relative, any_above, relative_to, scaled_compact, solve_small};
+use super::numeric::{add_scaled_relative, any_above, relative_to, solve_small};
 use super::pattern::{for_each_bit, set_bits};
 use super::{Chain, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
@@ -51,17 +51,14 @@ impl<const M: usize> Chain<'_, M> {
             }
         }
         self.changed.clear();
-        for (j, &x) in self.demo.states.iter().enumerate() {
+        let rel_new = std::mem::take(&mut self.rel_new);
+        for j in 0..self.demo.states.len() {
+            let x = self.demo.states[j];
             if self.affected[x / 64] & (1 << (x % 64)) != 0 {
-                let r = self.changed.len();
-                scaled_compact(
-                    &mut self.expbuf[r * m..(r + 1) * m],
-                    self.eta,
-                    &self.rel_new[x * mp..(x + 1) * mp],
-                );
-                self.changed.push(j);
+                self.stage_demo(j, &rel_new[x * mp..(x + 1) * mp]);
             }
         }
+        self.rel_new = rel_new;
         let delta_ll = self.likelihood_change();
         Ok((
             Pending::NewPolicy {
