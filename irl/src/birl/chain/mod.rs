@@ -22,6 +22,8 @@
 //! [`REBUILD_EVERY`] low-rank updates, and the tracked values every [`REFRESH_EVERY`]
 //! accepted moves, so rounding drift stays negligible however long the chain runs.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod cache;
 mod numeric;
 mod pattern;
@@ -189,6 +191,9 @@ pub(crate) struct Chain<'m, const M: usize> {
 
     accepted_since_refresh: usize,
     stats: ChainStats,
+    /// Whether the loop running now is the AVX2 build (set by `run_avx2` and `climb_avx2`
+    /// for their duration), so that the 6-action build may use the kernels of `avx2`.
+    avx2: bool,
 }
 
 impl<'m, const M: usize> Chain<'m, M> {
@@ -259,6 +264,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             lr_rhs: vec![0.0; MAX_SWITCHES * (n + 1)],
             accepted_since_refresh: 0,
             stats: ChainStats::default(),
+            avx2: false,
             demo,
             pattern,
         };
@@ -295,7 +301,10 @@ impl<'m, const M: usize> Chain<'m, M> {
         config: &BirlConfig,
         rng: &mut R,
     ) -> Result<ChainOutcome, BirlError> {
-        self.run_portable(config, rng)
+        self.avx2 = true;
+        let outcome = self.run_portable(config, rng);
+        self.avx2 = false;
+        outcome
     }
 
     #[inline(always)]
@@ -346,7 +355,10 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn climb_avx2(&mut self) -> Result<(), BirlError> {
-        self.climb_portable()
+        self.avx2 = true;
+        let climbed = self.climb_portable();
+        self.avx2 = false;
+        climbed
     }
 
     #[inline(always)]
@@ -479,11 +491,14 @@ impl<'m, const M: usize> Chain<'m, M> {
         self.changed.push(j);
     }
 
-    /// Fills `z_new` for the `changed` states from their rows of `eta * rel` in `expbuf`
-    /// (replaced by their exponentials), with the bits of the padded rows' lane sums
-    /// (`numeric::lane_sum_compact`); their count terms are in `ct_new` already.
+    /// Fills `z_new` for the `changed` states from their rows of `eta * rel` in `expbuf`,
+    /// with the bits of the padded rows' lane sums (`numeric::lane_sum_compact`); their
+    /// count terms are in `ct_new` already. `avx2`: whether the caller is the AVX2 loop (the
+    /// field `avx2`); then the 6-action build sums the exponentials in registers
+    /// (`avx2::exp_lane_sums`), else `expbuf`'s rows are replaced by their exponentials and
+    /// summed from there.
     #[inline(always)]
-    fn demo_terms(&mut self) {
+    fn demo_terms(&mut self, avx2: bool) {
         let m = self.dims().0;
         let rows = self.changed.len();
         // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
@@ -499,10 +514,21 @@ impl<'m, const M: usize> Chain<'m, M> {
                 .cast::<[f64; LANES]>();
             tail.write_unaligned([0.0; LANES]);
         }
-        // SAFETY: as above.
-        let padded = unsafe { self.expbuf.get_unchecked_mut(..lanes) };
+        let mut first = 0;
+        #[cfg(target_arch = "x86_64")]
+        if M == avx2::ACTIONS && avx2 {
+            // SAFETY: `avx2` is true only while `run_avx2` or `climb_avx2` runs, which
+            // `run` and `climb` call only on CPUs with AVX2.
+            first = unsafe { avx2::exp_lane_sums(&self.expbuf, rows, &mut self.z_new) };
+            if first == rows {
+                return;
+            }
+        }
+        // Whole vectors from row `first` on (the AVX2 kernel stops at an even row).
+        // SAFETY: as above; first * m <= rows * m <= lanes.
+        let padded = unsafe { self.expbuf.get_unchecked_mut(first * m..lanes) };
         exp_in_place(padded);
-        for r in 0..rows {
+        for r in first..rows {
             // SAFETY: as above, r < rows <= d.
             unsafe { *at_mut(&mut self.z_new, r) = lane_sum_compact(row(&self.expbuf, r, m)) };
         }
@@ -512,7 +538,7 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// `sum (ct_new - ct) - ln prod (z_new / z)^n_j`.
     #[inline(always)]
     fn likelihood_change(&mut self) -> f64 {
-        self.demo_terms();
+        self.demo_terms(self.avx2);
         let mut count = 0.0;
         if self.demo.plain_product {
             // Every partial product stays in LogOfProduct's range: the same products, the
@@ -705,7 +731,8 @@ impl<'m, const M: usize> Chain<'m, M> {
             self.stage_demo(j, &rel[x * mp..(x + 1) * mp]);
             self.rel = rel;
         }
-        self.demo_terms();
+        // Out of line, not compiled with AVX2: the portable code.
+        self.demo_terms(false);
         self.take_demo_terms();
         let mut log_z = LogOfProduct::default();
         let mut count = 0.0;
