@@ -212,13 +212,72 @@ impl<const M: usize> Chain<'_, M> {
 /// `tol`. Returns whether it switched.
 #[inline(always)]
 fn improve_row(row: &[f64], current: &mut usize, tol: f64) -> bool {
-    let mut best = 0;
-    for a in 1..row.len() {
-        best = if row[a] > row[best] { a } else { best };
-    }
+    let best = first_argmax(row);
     if row[best] > row[*current] + tol {
         *current = best;
         return true;
     }
     false
+}
+
+/// The first index of the maximum under strict comparisons, what
+/// `best = if row[a] > row[best] { a } else { best }` over `a` in order finds, without a
+/// branch per entry for rows of at most 64 (the comparisons of Q-values are unpredictable,
+/// and the branches were the policy path's most mispredicted): the running maximum by the
+/// same comparisons (a `max` instruction), so it ends as that entry's value, and then the
+/// first index holding a value equal to it, from a mask of equal entries. No earlier entry
+/// equals it (the maximum only rose past them by a strict comparison, and `+0 > -0` is
+/// false), so that index is the loop's. A NaN maximum (no entry equals it) takes the loop.
+#[inline(always)]
+fn first_argmax(row: &[f64]) -> usize {
+    if row.len() <= 64 {
+        let mut max = row[0];
+        for &v in &row[1..] {
+            max = if v > max { v } else { max };
+        }
+        let mut equal = 0u64;
+        for (a, &v) in row.iter().enumerate() {
+            equal |= u64::from(v == max) << a;
+        }
+        if equal != 0 {
+            return equal.trailing_zeros() as usize;
+        }
+    }
+    let mut best = 0;
+    for a in 1..row.len() {
+        best = if row[a] > row[best] { a } else { best };
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_argmax;
+
+    /// The loop `first_argmax` replaces.
+    fn sequential(row: &[f64]) -> usize {
+        let mut best = 0;
+        for a in 1..row.len() {
+            best = if row[a] > row[best] { a } else { best };
+        }
+        best
+    }
+
+    /// Ties, signed zeros, NaN anywhere and rows longer than the mask: the same index.
+    #[test]
+    fn first_argmax_is_the_sequential_loops_index() {
+        let values = [0.0, -0.0, 1.0, -1.0, 1.0, f64::NAN, 3.5, 3.5, -2.0, 0.0];
+        for len in 1..=values.len() {
+            for shift in 0..values.len() {
+                let row: Vec<f64> = (0..len)
+                    .map(|a| values[(a * 3 + shift) % values.len()])
+                    .collect();
+                assert_eq!(first_argmax(&row), sequential(&row), "{row:?}");
+            }
+        }
+        let long: Vec<f64> = (0..70).map(|a| f64::from((a * 37) % 11)).collect();
+        assert_eq!(first_argmax(&long), sequential(&long));
+        let nan_first = [f64::NAN, 1.0, 2.0];
+        assert_eq!(first_argmax(&nan_first), 0);
+    }
 }
