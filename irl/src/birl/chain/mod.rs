@@ -98,6 +98,8 @@ struct DemoTable {
     states: Vec<usize>,
     /// `index[x]`: the j with `states[j] == x`.
     index: Vec<Option<usize>>,
+    /// The demonstrated states as a bitset over the states (64 a word).
+    bits: Vec<u64>,
     n: Vec<u32>,
     c: Vec<f64>,
     /// Bit length of the largest `n[j]`: the trip count of [`pow_bits`].
@@ -749,8 +751,10 @@ impl<'m, const M: usize> Chain<'m, M> {
 fn demo_table(counts: &DemoCounts, n: usize, m: usize) -> DemoTable {
     let states = counts.demonstrated_states();
     let mut index = vec![None; n];
+    let mut bits = vec![0u64; n.div_ceil(64)];
     for (j, &x) in states.iter().enumerate() {
         index[x] = Some(j);
+        bits[x / 64] |= 1 << (x % 64);
     }
     let mut c = vec![0.0; states.len() * m];
     for (row, &x) in c.chunks_exact_mut(m).zip(&states) {
@@ -768,6 +772,7 @@ fn demo_table(counts: &DemoCounts, n: usize, m: usize) -> DemoTable {
     let plain_product = largest <= 32 && f64::from(pairs) * ((m + 1) as f64).log10() < 140.0;
     DemoTable {
         index,
+        bits,
         n,
         c,
         states,

@@ -50,12 +50,19 @@ impl<const M: usize> Chain<'_, M> {
                 self.affected[x / 64] |= 1 << (x % 64);
             }
         }
+        // The affected demonstrated states in ascending order (the order of j), from the
+        // set bits of `affected & demo.bits`: a test per demonstrated state was a
+        // mispredicted branch about every other policy solve.
         self.changed.clear();
         let rel_new = std::mem::take(&mut self.rel_new);
-        for j in 0..self.demo.states.len() {
-            let x = self.demo.states[j];
-            if self.affected[x / 64] & (1 << (x % 64)) != 0 {
-                self.stage_demo(j, &rel_new[x * mp..(x + 1) * mp]);
+        for w in 0..self.affected.len() {
+            let mut bits = self.affected[w] & self.demo.bits[w];
+            while bits != 0 {
+                let x = 64 * w + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if let Some(j) = self.demo.index[x] {
+                    self.stage_demo(j, &rel_new[x * mp..(x + 1) * mp]);
+                }
             }
         }
         self.rel_new = rel_new;
