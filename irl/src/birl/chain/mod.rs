@@ -609,7 +609,7 @@ impl<'m, const M: usize> Chain<'m, M> {
                 });
                 self.take_demo_terms();
                 self.ll += delta_ll;
-                if self.pi_new != self.cur.pi {
+                if !same_policy(&self.pi_new, &self.cur.pi) {
                     self.stats.policy_changes += 1;
                     self.switch_cache(low_rank)?;
                 }
@@ -635,7 +635,8 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// least recently used buffer) or rebuilt by LU.
     #[inline(always)]
     fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
-        if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
+        let pi_new = &self.pi_new;
+        if let Some(j) = self.recent.iter().position(|c| same_policy(&c.pi, pi_new)) {
             // The current cache takes entry j's place, which then moves to the front.
             std::mem::swap(&mut self.cur, &mut self.recent[j]);
             self.recent[..=j].rotate_right(1);
@@ -745,6 +746,14 @@ impl<'m, const M: usize> Chain<'m, M> {
         self.ll = count - log_z.finish();
         self.accepted_since_refresh = 0;
     }
+}
+
+/// `a == b` for two policies, without a call of `memcmp` and its branches: the XOR of the
+/// actions OR-ed together, in vector code (policy comparisons follow every policy change,
+/// one per recent cache searched).
+#[inline(always)]
+fn same_policy(a: &[usize], b: &[usize]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0, |acc, (&x, &y)| acc | (x ^ y)) == 0
 }
 
 /// The demonstration's states, pair counts and padded count rows.
