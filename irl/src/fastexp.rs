@@ -17,23 +17,30 @@
 /// Largest |x| the branch-free kernel handles.
 pub(crate) const FAST_EXP_LIMIT: f64 = 700.0;
 
-/// `e^x` for |x| <= [`FAST_EXP_LIMIT`] (fdlibm `e_exp.c`, without the special cases).
-#[inline(always)]
+/// The kernel's constants (fdlibm `e_exp.c`'s, digit for digit), shared with the sampler's
+/// AVX2 copy of the kernel (`birl::chain::avx2`).
 #[allow(
     clippy::excessive_precision,
     reason = "fdlibm's constants, digit for digit"
 )]
+pub(crate) mod fdlibm {
+    pub const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    pub const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    pub const P1: f64 = 1.666_666_666_666_660_190_37e-1;
+    pub const P2: f64 = -2.777_777_777_701_559_338_42e-3;
+    pub const P3: f64 = 6.613_756_321_437_934_361_17e-5;
+    pub const P4: f64 = -1.653_390_220_546_525_153_90e-6;
+    pub const P5: f64 = 4.138_136_797_057_238_460_39e-8;
+    /// Adding 1.5 * 2^52 rounds to the nearest integer and leaves it in the low mantissa
+    /// bits.
+    pub const SHIFT: f64 = 6_755_399_441_055_744.0;
+}
+
+/// `e^x` for |x| <= [`FAST_EXP_LIMIT`] (fdlibm `e_exp.c`, without the special cases).
+#[inline(always)]
 fn exp_kernel(x: f64) -> f64 {
+    use fdlibm::{LN2_HI, LN2_LO, P1, P2, P3, P4, P5, SHIFT};
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-    const P1: f64 = 1.666_666_666_666_660_190_37e-1;
-    const P2: f64 = -2.777_777_777_701_559_338_42e-3;
-    const P3: f64 = 6.613_756_321_437_934_361_17e-5;
-    const P4: f64 = -1.653_390_220_546_525_153_90e-6;
-    const P5: f64 = 4.138_136_797_057_238_460_39e-8;
-    // Adding 1.5 * 2^52 rounds to the nearest integer and leaves it in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
     let t = x * LOG2_E + SHIFT;
     let k_float = t - SHIFT;
     let k_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());

@@ -27,21 +27,10 @@ pub(super) const ACTIONS: usize = 6;
 /// `fastexp::exp_kernel` on four lanes, operation for operation (fdlibm's reduction by
 /// ln 2 and its rational form; for |x| <= [`FAST_EXP_LIMIT`]).
 #[inline(always)]
-#[allow(
-    clippy::excessive_precision,
-    reason = "fdlibm's constants, digit for digit, as in fastexp"
-)]
 unsafe fn exp4(x: __m256d) -> __m256d {
+    use crate::fastexp::fdlibm::{LN2_HI, LN2_LO, P1, P2, P3, P4, P5, SHIFT};
     // SAFETY: the caller's (AVX2, which the intrinsics need).
     unsafe {
-        const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-        const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-        const P1: f64 = 1.666_666_666_666_660_190_37e-1;
-        const P2: f64 = -2.777_777_777_701_559_338_42e-3;
-        const P3: f64 = 6.613_756_321_437_934_361_17e-5;
-        const P4: f64 = -1.653_390_220_546_525_153_90e-6;
-        const P5: f64 = 4.138_136_797_057_238_460_39e-8;
-        const SHIFT: f64 = 6_755_399_441_055_744.0;
         let splat = _mm256_set1_pd;
         // t = x * LOG2_E + SHIFT; k = t - SHIFT (as a double and, from t's bits, an integer).
         let t = _mm256_add_pd(
