@@ -22,6 +22,8 @@
 //! [`REBUILD_EVERY`] low-rank updates, and the tracked values every [`REFRESH_EVERY`]
 //! accepted moves, so rounding drift stays negligible however long the chain runs.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod cache;
 mod numeric;
 mod pattern;
@@ -35,8 +37,8 @@ use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
 use cache::PolicyCache;
 use numeric::{
-    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, dot_compact, lane_sum_compact,
-    padded, pow_bits_lanes, row, row_mut, scaled_compact,
+    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, lane_sum_compact, padded,
+    pow_bits_lanes, row, row_mut, scaled_compact_dot,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -96,6 +98,8 @@ struct DemoTable {
     states: Vec<usize>,
     /// `index[x]`: the j with `states[j] == x`.
     index: Vec<Option<usize>>,
+    /// The demonstrated states as a bitset over the states (64 a word).
+    bits: Vec<u64>,
     n: Vec<u32>,
     c: Vec<f64>,
     /// Bit length of the largest `n[j]`: the trip count of [`pow_bits`].
@@ -189,6 +193,9 @@ pub(crate) struct Chain<'m, const M: usize> {
 
     accepted_since_refresh: usize,
     stats: ChainStats,
+    /// Whether the loop running now is the AVX2 build (set by `run_avx2` and `climb_avx2`
+    /// for their duration), so that the 6-action build may use the kernels of `avx2`.
+    avx2: bool,
 }
 
 impl<'m, const M: usize> Chain<'m, M> {
@@ -259,6 +266,7 @@ impl<'m, const M: usize> Chain<'m, M> {
             lr_rhs: vec![0.0; MAX_SWITCHES * (n + 1)],
             accepted_since_refresh: 0,
             stats: ChainStats::default(),
+            avx2: false,
             demo,
             pattern,
         };
@@ -295,7 +303,10 @@ impl<'m, const M: usize> Chain<'m, M> {
         config: &BirlConfig,
         rng: &mut R,
     ) -> Result<ChainOutcome, BirlError> {
-        self.run_portable(config, rng)
+        self.avx2 = true;
+        let outcome = self.run_portable(config, rng);
+        self.avx2 = false;
+        outcome
     }
 
     #[inline(always)]
@@ -346,7 +357,10 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn climb_avx2(&mut self) -> Result<(), BirlError> {
-        self.climb_portable()
+        self.avx2 = true;
+        let climbed = self.climb_portable();
+        self.avx2 = false;
+        climbed
     }
 
     #[inline(always)]
@@ -399,7 +413,15 @@ impl<'m, const M: usize> Chain<'m, M> {
         let (m, mp) = self.dims();
         // SAFETY: i < n: `step` draws it by `propose(n)`, `climb` runs it over 0..n.
         let (first, rows, _) = unsafe { self.pattern.coordinate(i) };
-        let (cand, g, rel, pi) = (&mut self.cand, &self.cur.g, &self.rel, &self.cur.pi);
+        // Slices and the tolerance in locals: through the `Vec`s, every store into `cand`
+        // reloaded the buffers' pointers (the store may alias the chain's fields).
+        let (cand, g, rel, pi) = (
+            &mut self.cand[..],
+            &self.cur.g[..],
+            &self.rel[..],
+            &self.cur.pi[..],
+        );
+        let tol = self.tol;
         let mut improvable = false;
         for (r, &x) in rows.iter().enumerate() {
             // SAFETY: `check_layout`: x < n (`rel`, `pi` and `cand` hold n rows, and r is
@@ -412,7 +434,7 @@ impl<'m, const M: usize> Chain<'m, M> {
                     at(pi, x),
                 )
             };
-            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, self.tol);
+            improvable |= axpy_relative_above(cand, rel, d, g, g[pi_x], m, tol);
         }
         if improvable {
             self.evaluate_new_policy(i, k_new)
@@ -426,47 +448,89 @@ impl<'m, const M: usize> Chain<'m, M> {
     #[inline(always)]
     fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
         let (m, mp) = self.dims();
-        self.changed.clear();
         // SAFETY: i < n, as in `evaluate`.
         let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
+        // The staged states are counted in a local and written through the buffer's
+        // pointer: `Vec::push` stored the length and reloaded the chain's buffers after
+        // every row (its store may alias them).
+        let (eta, changed) = (self.eta, self.changed.as_mut_ptr());
+        let (expbuf, ct_new) = (&mut self.expbuf[..], &mut self.ct_new[..]);
+        let (cand, counts) = (&self.cand[..], &self.demo.c[..]);
+        let mut c = 0;
         for (r, &j) in rows_demo.iter().enumerate() {
             if j != NO_DEMO {
-                let c = self.changed.len();
-                // SAFETY: `check_layout`: r < n (`cand`'s rows) and c < d, since each
-                // demonstrated state appears at most once among a coordinate's rows
-                // (`expbuf` holds d rows of m and more).
-                let (out, cand) =
-                    unsafe { (row_mut(&mut self.expbuf, c, m), row(&self.cand, r, mp)) };
-                scaled_compact(out, self.eta, cand);
-                self.changed.push(j as usize);
+                let j = j as usize;
+                // SAFETY: `check_layout`: r < n (`cand`'s rows), j < d, and c < d since
+                // each demonstrated state appears at most once among a coordinate's rows
+                // (`expbuf` holds d rows of m and more, `demo.c` and `ct_new` d rows, and
+                // `changed` has capacity d).
+                unsafe {
+                    let (out, cand) = (row_mut(expbuf, c, m), row(cand, r, mp));
+                    *at_mut(ct_new, c) = scaled_compact_dot(out, eta, cand, row(counts, j, m));
+                    changed.add(c).write(j);
+                }
+                c += 1;
             }
         }
+        // SAFETY: the first c entries were written above, and c <= d <= capacity.
+        unsafe { self.changed.set_len(c) };
         let delta_ll = self.likelihood_change();
         (Pending::SamePolicy { i, k_new, delta_ll }, delta_ll)
     }
 
-    /// Fills `ct_new` and `z_new` for the `changed` states from their rows of `eta * rel`
-    /// in `expbuf` (replaced by their exponentials), with the bits of the padded rows' lane
-    /// sums (`numeric::dot_compact`).
+    /// Stages demonstrated state j as the next of the `changed` states: its row of
+    /// `eta * rel` (the first m lanes of the padded row `rel_row`) into `expbuf`, and its new
+    /// count term into `ct_new`.
     #[inline(always)]
-    fn demo_terms(&mut self) {
+    fn stage_demo(&mut self, j: usize, rel_row: &[f64]) {
+        let m = self.dims().0;
+        let c = self.changed.len();
+        let (out, counts) = (
+            &mut self.expbuf[c * m..(c + 1) * m],
+            &self.demo.c[j * m..(j + 1) * m],
+        );
+        self.ct_new[c] = scaled_compact_dot(out, self.eta, rel_row, counts);
+        self.changed.push(j);
+    }
+
+    /// Fills `z_new` for the `changed` states from their rows of `eta * rel` in `expbuf`,
+    /// with the bits of the padded rows' lane sums (`numeric::lane_sum_compact`); their
+    /// count terms are in `ct_new` already. `avx2`: whether the caller is the AVX2 loop (the
+    /// field `avx2`); then the 6-action build sums the exponentials in registers
+    /// (`avx2::exp_lane_sums`), else `expbuf`'s rows are replaced by their exponentials and
+    /// summed from there.
+    #[inline(always)]
+    fn demo_terms(&mut self, avx2: bool) {
         let m = self.dims().0;
         let rows = self.changed.len();
-        for (r, &j) in self.changed.iter().enumerate() {
-            // SAFETY: `check_layout`: r < d and j < d (`changed` holds distinct
-            // demonstrated states), and `expbuf`, `demo.c` and `ct_new` hold d rows.
-            unsafe {
-                let (c, e) = (row(&self.demo.c, j, m), row(&self.expbuf, r, m));
-                *at_mut(&mut self.ct_new, r) = dot_compact(c, e);
-            }
-        }
         // Whole SIMD vectors: the padding lanes hold zeros, whose exponentials are unused.
+        // One store of LANES zeros covers them (a `fill` of the exact range was a call of
+        // `memset`).
         let lanes = (rows * m).next_multiple_of(LANES);
         // SAFETY: rows <= d and `expbuf` holds d * m + LANES values.
-        let padded = unsafe { self.expbuf.get_unchecked_mut(..lanes) };
-        padded[rows * m..].fill(0.0);
+        unsafe {
+            let tail = self
+                .expbuf
+                .as_mut_ptr()
+                .add(rows * m)
+                .cast::<[f64; LANES]>();
+            tail.write_unaligned([0.0; LANES]);
+        }
+        let mut first = 0;
+        #[cfg(target_arch = "x86_64")]
+        if M == avx2::ACTIONS && avx2 {
+            // SAFETY: `avx2` is true only while `run_avx2` or `climb_avx2` runs, which
+            // `run` and `climb` call only on CPUs with AVX2.
+            first = unsafe { avx2::exp_lane_sums(&self.expbuf, rows, &mut self.z_new) };
+            if first == rows {
+                return;
+            }
+        }
+        // Whole vectors from row `first` on (the AVX2 kernel stops at an even row).
+        // SAFETY: as above; first * m <= rows * m <= lanes.
+        let padded = unsafe { self.expbuf.get_unchecked_mut(first * m..lanes) };
         exp_in_place(padded);
-        for r in 0..rows {
+        for r in first..rows {
             // SAFETY: as above, r < rows <= d.
             unsafe { *at_mut(&mut self.z_new, r) = lane_sum_compact(row(&self.expbuf, r, m)) };
         }
@@ -476,7 +540,7 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// `sum (ct_new - ct) - ln prod (z_new / z)^n_j`.
     #[inline(always)]
     fn likelihood_change(&mut self) -> f64 {
-        self.demo_terms();
+        self.demo_terms(self.avx2);
         let mut count = 0.0;
         if self.demo.plain_product {
             // Every partial product stays in LogOfProduct's range: the same products, the
@@ -545,7 +609,7 @@ impl<'m, const M: usize> Chain<'m, M> {
                 });
                 self.take_demo_terms();
                 self.ll += delta_ll;
-                if self.pi_new != self.cur.pi {
+                if !same_policy(&self.pi_new, &self.cur.pi) {
                     self.stats.policy_changes += 1;
                     self.switch_cache(low_rank)?;
                 }
@@ -571,7 +635,8 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// least recently used buffer) or rebuilt by LU.
     #[inline(always)]
     fn switch_cache(&mut self, low_rank: bool) -> Result<(), MdpError> {
-        if let Some(j) = self.recent.iter().position(|c| c.pi == self.pi_new) {
+        let pi_new = &self.pi_new;
+        if let Some(j) = self.recent.iter().position(|c| same_policy(&c.pi, pi_new)) {
             // The current cache takes entry j's place, which then moves to the front.
             std::mem::swap(&mut self.cur, &mut self.recent[j]);
             self.recent[..=j].rotate_right(1);
@@ -632,6 +697,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         assert!(self.k.len() == n && self.r.len() == n);
         assert!(self.rel.len() == n * mp && self.cand.len() == n * mp);
         assert!(self.expbuf.len() >= d * m + LANES && self.demo.c.len() == d * m);
+        assert!(self.changed.capacity() >= d);
         let lens = [
             self.z.len(),
             self.ct.len(),
@@ -662,15 +728,14 @@ impl<'m, const M: usize> Chain<'m, M> {
             }
         }
         self.changed.clear();
-        for (j, &x) in self.demo.states.iter().enumerate() {
-            scaled_compact(
-                &mut self.expbuf[j * m..(j + 1) * m],
-                self.eta,
-                &self.rel[x * mp..(x + 1) * mp],
-            );
-            self.changed.push(j);
+        for j in 0..self.demo.states.len() {
+            let x = self.demo.states[j];
+            let rel = std::mem::take(&mut self.rel);
+            self.stage_demo(j, &rel[x * mp..(x + 1) * mp]);
+            self.rel = rel;
         }
-        self.demo_terms();
+        // Out of line, not compiled with AVX2: the portable code.
+        self.demo_terms(false);
         self.take_demo_terms();
         let mut log_z = LogOfProduct::default();
         let mut count = 0.0;
@@ -683,12 +748,22 @@ impl<'m, const M: usize> Chain<'m, M> {
     }
 }
 
+/// `a == b` for two policies, without a call of `memcmp` and its branches: the XOR of the
+/// actions OR-ed together, in vector code (policy comparisons follow every policy change,
+/// one per recent cache searched).
+#[inline(always)]
+fn same_policy(a: &[usize], b: &[usize]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0, |acc, (&x, &y)| acc | (x ^ y)) == 0
+}
+
 /// The demonstration's states, pair counts and padded count rows.
 fn demo_table(counts: &DemoCounts, n: usize, m: usize) -> DemoTable {
     let states = counts.demonstrated_states();
     let mut index = vec![None; n];
+    let mut bits = vec![0u64; n.div_ceil(64)];
     for (j, &x) in states.iter().enumerate() {
         index[x] = Some(j);
+        bits[x / 64] |= 1 << (x % 64);
     }
     let mut c = vec![0.0; states.len() * m];
     for (row, &x) in c.chunks_exact_mut(m).zip(&states) {
@@ -706,6 +781,7 @@ fn demo_table(counts: &DemoCounts, n: usize, m: usize) -> DemoTable {
     let plain_product = largest <= 32 && f64::from(pairs) * ((m + 1) as f64).log10() < 140.0;
     DemoTable {
         index,
+        bits,
         n,
         c,
         states,

@@ -4,7 +4,7 @@
 //! `gamma (P_new - P_old) M` are differences of G entries), touching only the rows that
 //! reach a switched state; otherwise warm-started policy iteration by LU.
 
-use super::numeric::{add_scaled_relative, any_above, relative_to, scaled_compact, solve_small};
+use super::numeric::{add_scaled_relative, any_above, relative_to, solve_small};
 use super::pattern::{for_each_bit, set_bits};
 use super::{Chain, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
@@ -50,18 +50,22 @@ impl<const M: usize> Chain<'_, M> {
                 self.affected[x / 64] |= 1 << (x % 64);
             }
         }
+        // The affected demonstrated states in ascending order (the order of j), from the
+        // set bits of `affected & demo.bits`: a test per demonstrated state was a
+        // mispredicted branch about every other policy solve.
         self.changed.clear();
-        for (j, &x) in self.demo.states.iter().enumerate() {
-            if self.affected[x / 64] & (1 << (x % 64)) != 0 {
-                let r = self.changed.len();
-                scaled_compact(
-                    &mut self.expbuf[r * m..(r + 1) * m],
-                    self.eta,
-                    &self.rel_new[x * mp..(x + 1) * mp],
-                );
-                self.changed.push(j);
+        let rel_new = std::mem::take(&mut self.rel_new);
+        for w in 0..self.affected.len() {
+            let mut bits = self.affected[w] & self.demo.bits[w];
+            while bits != 0 {
+                let x = 64 * w + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if let Some(j) = self.demo.index[x] {
+                    self.stage_demo(j, &rel_new[x * mp..(x + 1) * mp]);
+                }
             }
         }
+        self.rel_new = rel_new;
         let delta_ll = self.likelihood_change();
         Ok((
             Pending::NewPolicy {
@@ -215,13 +219,72 @@ impl<const M: usize> Chain<'_, M> {
 /// `tol`. Returns whether it switched.
 #[inline(always)]
 fn improve_row(row: &[f64], current: &mut usize, tol: f64) -> bool {
-    let mut best = 0;
-    for a in 1..row.len() {
-        best = if row[a] > row[best] { a } else { best };
-    }
+    let best = first_argmax(row);
     if row[best] > row[*current] + tol {
         *current = best;
         return true;
     }
     false
+}
+
+/// The first index of the maximum under strict comparisons, what
+/// `best = if row[a] > row[best] { a } else { best }` over `a` in order finds, without a
+/// branch per entry for rows of at most 64 (the comparisons of Q-values are unpredictable,
+/// and the branches were the policy path's most mispredicted): the running maximum by the
+/// same comparisons (a `max` instruction), so it ends as that entry's value, and then the
+/// first index holding a value equal to it, from a mask of equal entries. No earlier entry
+/// equals it (the maximum only rose past them by a strict comparison, and `+0 > -0` is
+/// false), so that index is the loop's. A NaN maximum (no entry equals it) takes the loop.
+#[inline(always)]
+fn first_argmax(row: &[f64]) -> usize {
+    if row.len() <= 64 {
+        let mut max = row[0];
+        for &v in &row[1..] {
+            max = if v > max { v } else { max };
+        }
+        let mut equal = 0u64;
+        for (a, &v) in row.iter().enumerate() {
+            equal |= u64::from(v == max) << a;
+        }
+        if equal != 0 {
+            return equal.trailing_zeros() as usize;
+        }
+    }
+    let mut best = 0;
+    for a in 1..row.len() {
+        best = if row[a] > row[best] { a } else { best };
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_argmax;
+
+    /// The loop `first_argmax` replaces.
+    fn sequential(row: &[f64]) -> usize {
+        let mut best = 0;
+        for a in 1..row.len() {
+            best = if row[a] > row[best] { a } else { best };
+        }
+        best
+    }
+
+    /// Ties, signed zeros, NaN anywhere and rows longer than the mask: the same index.
+    #[test]
+    fn first_argmax_is_the_sequential_loops_index() {
+        let values = [0.0, -0.0, 1.0, -1.0, 1.0, f64::NAN, 3.5, 3.5, -2.0, 0.0];
+        for len in 1..=values.len() {
+            for shift in 0..values.len() {
+                let row: Vec<f64> = (0..len)
+                    .map(|a| values[(a * 3 + shift) % values.len()])
+                    .collect();
+                assert_eq!(first_argmax(&row), sequential(&row), "{row:?}");
+            }
+        }
+        let long: Vec<f64> = (0..70).map(|a| f64::from((a * 37) % 11)).collect();
+        assert_eq!(first_argmax(&long), sequential(&long));
+        let nan_first = [f64::NAN, 1.0, 2.0];
+        assert_eq!(first_argmax(&nan_first), 0);
+    }
 }
