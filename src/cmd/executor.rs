@@ -43,8 +43,23 @@ pub struct ExecutorArgs {
 
 impl ExecutorArgs {
     /// The executor the flags choose, or a usage error (SLURM flags without `--executor
-    /// slurm`). A SLURM run gets its Ctrl-C handler here.
+    /// slurm`), with the Ctrl-C handler installed.
     pub fn choice(&self, interrupt: &Interrupt) -> Result<ExecutorChoice, String> {
+        let choice = self.chosen()?;
+        install_interrupt_handler(interrupt);
+        Ok(choice)
+    }
+
+    /// [`ExecutorArgs::choice`], with the Ctrl-C handler installed only when the run
+    /// plans ([`Interrupt::arm`]): a replayed no-op starts no handler thread.
+    pub fn choice_armed(&self, interrupt: &Interrupt) -> Result<ExecutorChoice, String> {
+        let choice = self.chosen()?;
+        interrupt.on_arm(install_interrupt_handler);
+        Ok(choice)
+    }
+
+    /// The executor the flags choose, or a usage error.
+    fn chosen(&self) -> Result<ExecutorChoice, String> {
         let defaults = Resources {
             partition: self.partition.clone(),
             account: self.account.clone(),
@@ -67,10 +82,8 @@ impl ExecutorArgs {
                     "{flag} applies to SLURM jobs; add --executor slurm (the local executor takes -j)"
                 ));
             }
-            install_interrupt_handler(interrupt);
             return Ok(ExecutorChoice::Local);
         }
-        install_interrupt_handler(interrupt);
         Ok(ExecutorChoice::Slurm(Box::new(SlurmOptions {
             defaults,
             max_jobs: self.max_jobs.map(|n| n as usize),

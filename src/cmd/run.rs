@@ -70,7 +70,10 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
         return dry_run(g, reg, a);
     }
     let interrupt = Interrupt::default();
-    let executor = a.executor.choice(&interrupt).map_err(CliError::Usage)?;
+    let executor = a
+        .executor
+        .choice_armed(&interrupt)
+        .map_err(CliError::Usage)?;
     let (ws, overrides, _) = super::view(g)?;
     let request = RunRequest {
         overrides,
@@ -87,6 +90,9 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
             executor,
             interrupt,
             push: a.push,
+            // The summary line needs only the counts (a replayed no-op then decodes no run
+            // record); --json prints every instance and event.
+            summary_only: !g.json,
             ..Default::default()
         },
     };

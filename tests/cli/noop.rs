@@ -106,6 +106,61 @@ fn a_replayed_rerun_reports_and_records_what_the_planned_one_did() {
     assert_eq!(line(&a.stderr), line(&planned_stderr(&ws)));
 }
 
+/// The event lines of the newest event log (and of `--events FILE`, which must be the
+/// same), without the fields that differ from run to run (`run`, `pid`, `unix_ms`).
+fn newest_log_events(ws: &Ws, extra: &str) -> Vec<serde_json::Value> {
+    let logs = engine::record::event_log::list_logs(&ws.file("artifacts/events"));
+    let newest = logs.last().expect("an event log");
+    let text = std::fs::read_to_string(newest).unwrap();
+    assert_eq!(text, ws.read(extra), "--events FILE is the store's log");
+    text.lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            without(v, &["run", "pid", "unix_ms"])
+        })
+        .collect()
+}
+
+#[test]
+fn a_quiet_replay_logs_every_event_and_records_the_run_without_decoding_the_record() {
+    // Quiet, without --json, nothing but the event log takes the events: the replay writes
+    // them from the lines its record keeps and reads no run record.
+    let ws = basic();
+    ws.ok(&["run"]);
+    backdate(&ws);
+    let (_, replayed) = timed(&ws, &["-q", "run", "--events", "planned.jsonl"], 0);
+    assert!(!replayed);
+    let planned = newest_log_events(&ws, "planned.jsonl");
+    let planned_record = last_run(&ws);
+    let (r, replayed) = timed(
+        &ws,
+        &["-q", "run", "-j", "1", "--events", "replayed.jsonl"],
+        0,
+    );
+    assert!(replayed, "{}", r.stderr);
+    let events = newest_log_events(&ws, "replayed.jsonl");
+    assert_eq!(events, planned, "the same lines, run_started to run_ended");
+    assert_eq!(
+        events.len(),
+        2 + 2 * 12,
+        "planned and cached, for 12 instances"
+    );
+    let record = last_run(&ws);
+    assert_eq!(record["jobs"], 1);
+    assert_eq!(
+        without(record, &["duration_ms", "started_unix_ms", "jobs"]),
+        without(planned_record, &["duration_ms", "started_unix_ms", "jobs"]),
+    );
+    // Not quiet: the summary line counts the cached instances as before.
+    let (text, replayed) = timed(&ws, &["run"], 0);
+    assert!(replayed);
+    assert!(
+        text.stderr.contains("12 instances: 0 executed, 12 cached"),
+        "{}",
+        text.stderr
+    );
+}
+
 /// The latest run record of the baseline, as the engine reads it (a replayed run's is
 /// expanded from the no-op record it replayed).
 fn last_run(ws: &Ws) -> serde_json::Value {

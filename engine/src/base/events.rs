@@ -73,12 +73,39 @@ pub trait EventSink: Send {
             self.event(e);
         }
     }
+    /// Whether this sink takes a replayed run's events from their log lines alone
+    /// ([`Replay::log_tails`], see [`EventSink::replay`]). When every sink does, a replay
+    /// need not decode the events from its record.
+    fn replays_from_log(&self) -> bool {
+        false
+    }
+    /// The events of a run replayed from its no-op record. By default they are taken as
+    /// [`EventSink::events`]; a sink that says [`EventSink::replays_from_log`] reads only
+    /// the log tails (the events are then left empty unless another sink needs them).
+    fn replay(&mut self, r: &Replay) {
+        self.events(r.events);
+    }
+}
+
+/// The events of a run replayed from its no-op record, in the two forms the record keeps.
+pub struct Replay<'a> {
+    /// How many events the run had.
+    pub count: usize,
+    /// The events; empty when every sink [`EventSink::replays_from_log`].
+    pub events: &'a [RunEvent],
+    /// Each event's line of the event log after its run fields, one a line (written by
+    /// `record::event_log::log_tails`).
+    pub log_tails: &'a [u8],
 }
 
 /// Discards events (`--quiet`).
 pub struct NullSink;
 impl EventSink for NullSink {
     fn event(&mut self, _: &RunEvent) {}
+    fn replays_from_log(&self) -> bool {
+        true
+    }
+    fn replay(&mut self, _: &Replay) {}
 }
 
 /// Collects events in memory.
@@ -100,6 +127,13 @@ impl EventSink for Tee<'_, '_> {
     fn events(&mut self, es: &[RunEvent]) {
         self.0.events(es);
         self.1.events(es);
+    }
+    fn replays_from_log(&self) -> bool {
+        self.0.replays_from_log() && self.1.replays_from_log()
+    }
+    fn replay(&mut self, r: &Replay) {
+        self.0.replay(r);
+        self.1.replay(r);
     }
 }
 

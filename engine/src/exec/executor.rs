@@ -118,9 +118,44 @@ pub struct Interrupt(Arc<InterruptState>);
 struct InterruptState {
     requested: AtomicBool,
     deferring: AtomicUsize,
+    /// What [`Interrupt::arm`] runs, once.
+    on_arm: OnArm,
+}
+
+/// The hook [`Interrupt::on_arm`] sets.
+#[derive(Default)]
+struct OnArm(std::sync::Mutex<Option<ArmHook>>);
+
+/// What to do, once, when a run arms its interrupt.
+type ArmHook = Box<dyn FnOnce(&Interrupt) + Send>;
+
+impl std::fmt::Debug for OnArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("OnArm")
+    }
 }
 
 impl Interrupt {
+    /// Sets what to do when a run is about to plan and execute ([`Interrupt::arm`]): the
+    /// CLI installs its Ctrl-C handler then, so that a run replayed from its no-op record,
+    /// which writes only atomically and never plans, starts no handler thread.
+    pub fn on_arm(&self, f: impl FnOnce(&Interrupt) + Send + 'static) {
+        *self.0.on_arm.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(Box::new(f));
+    }
+    /// Runs the hook [`Interrupt::on_arm`] set, if it has not run yet.
+    pub fn arm(&self) {
+        let f = self
+            .0
+            .on_arm
+            .0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
+        if let Some(f) = f {
+            f(self);
+        }
+    }
+
     pub fn request(&self) {
         self.0.requested.store(true, Ordering::SeqCst);
     }

@@ -6,7 +6,6 @@
 //! as the CLI.
 
 use crate::base::events::EventSink;
-use crate::exec::Status;
 use crate::exec::executor::ExecutorChoice;
 use crate::kind::registry::Registry;
 use crate::ops::run::{RunReport, RunRequest};
@@ -52,31 +51,34 @@ fn baseline_as_written(ws: &Workspace, overrides: &[String]) -> bool {
 }
 
 /// Replays the recorded no-op run of the baseline of `ws` if every fact it rested on still
-/// holds: emits its events, writes the run record and returns the report. None: there is no
-/// record for this request, or something changed; the caller runs the ordinary way.
+/// holds: emits its events, writes the run record and returns the report (with its
+/// instances, events and metrics unless `summary_only`). None: there is no record for this
+/// request, or something changed; the caller runs the ordinary way.
 pub fn replay(
     ws: &Workspace,
     req: Request,
     jobs: usize,
+    summary_only: bool,
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Option<Result<RunReport, EngineError>> {
-    Some(replay_run(ws, req, jobs, sink, notice)?.map(report))
+    Some(replay_run(ws, req, jobs, !summary_only, sink, notice)?.map(report))
 }
 
 /// The report of a replayed no-op run: everything cached, nothing written.
 fn report(replayed: Replayed) -> RunReport {
     let Replayed {
         record,
+        ok,
+        cached,
+        duration_ms,
         report_file,
     } = replayed;
-    let cached = record
-        .instances
-        .iter()
-        .filter(|i| i.status == Status::Cached.as_str())
-        .count();
+    let (metrics, instances, events) = record
+        .map(|r| (r.stage_metrics, r.instances, r.events))
+        .unwrap_or_default();
     RunReport {
-        ok: true,
+        ok,
         experiment: None,
         executed: 0,
         cached,
@@ -87,10 +89,10 @@ fn report(replayed: Replayed) -> RunReport {
         lock_changed: false,
         interrupted: false,
         published: Vec::new(),
-        metrics: record.stage_metrics,
-        instances: record.instances,
-        events: record.events,
-        duration_ms: record.duration_ms,
+        metrics,
+        instances,
+        events,
+        duration_ms,
         remote: None,
         report_file,
     }

@@ -53,6 +53,10 @@ pub struct RunOptions {
     /// writes its no-op record for it. None: no record is written. [`run_pipeline`] sets
     /// it when the run may be one ([`crate::ops::noop::run_request`]).
     pub noop: Option<crate::record::noop::Request>,
+    /// The report need not list instances, events and metrics (the CLI's summary line): a
+    /// run replayed from its no-op record then leaves them empty and decodes no run record
+    /// (a planned run fills them anyway).
+    pub summary_only: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -141,13 +145,22 @@ pub fn run_pipeline<'r>(
     crate::ops::pending::settle(ws, reg, req.plan, notice)?;
     let noop = crate::ops::noop::run_request(reg, ws, &req);
     if let Some(noop) = noop
-        && let Some(replayed) = crate::ops::noop::replay(ws, noop, req.options.jobs, sink, notice)
+        && let Some(replayed) = crate::ops::noop::replay(
+            ws,
+            noop,
+            req.options.jobs,
+            req.options.summary_only,
+            sink,
+            notice,
+        )
     {
         return Ok(RunOutcome {
             report: replayed?,
             plan: None,
         });
     }
+    // Not replayed: from here on a signal must stop the run in an orderly way.
+    req.options.interrupt.arm();
     let mut phases = Phases::start();
     let plan = crate::plan::load(&ws.pipeline_file, reg, &req.overrides, req.plan)?;
     phases.mark("plan");
@@ -269,7 +282,8 @@ pub fn run(
         && warnings.is_empty()
         && is_noop(ws, &force, opts, &exec);
     if let (Some(req), true) = (opts.noop, noop) {
-        session.save_noop(ws, &exec, req, &record_json, report_file.as_deref(), notice);
+        let saved = (&record, record_json.as_slice(), report_file.as_deref());
+        session.save_noop(ws, &exec, req, saved, notice);
     }
     phases.mark("save no-op record");
     store.save_stat_cache()?;
@@ -438,8 +452,7 @@ impl Session<'_> {
         ws: &Workspace,
         exec: &Execution,
         req: crate::record::noop::Request,
-        record_json: &[u8],
-        report_file: Option<&std::path::Path>,
+        (record, record_json, report_file): (&RunRecord, &[u8], Option<&std::path::Path>),
         notice: &mut dyn FnMut(&str),
     ) {
         let seen = crate::record::noop::Seen {
@@ -449,7 +462,8 @@ impl Session<'_> {
             files: self.files,
             store: self.store,
         };
-        if let Err(e) = crate::record::noop::save_run(&seen, req, record_json, report_file) {
+        if let Err(e) = crate::record::noop::save_run(&seen, req, record, record_json, report_file)
+        {
             notice(&format!("could not write the no-op record: {e}"));
         }
     }

@@ -8,7 +8,7 @@
 //! and nothing of it reaches an artifact, a key or the lock.
 
 use crate::base::clock::unix_ms;
-use crate::base::events::{EventSink, RunEvent};
+use crate::base::events::{EventSink, Replay, RunEvent};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -165,14 +165,13 @@ impl EventLog {
     }
 }
 
-/// The [`LogLine`] of one event, borrowing the event's text: the same fields in the same
-/// order, so the same bytes, without copying each event's names and metrics first (a
-/// replayed no-op of 200 instances writes 400 lines).
+/// The [`LogLine`] of one event after its run fields (`run`, `pid`, `unix_ms`), borrowing
+/// the event's text: the same fields in the same order, so the same bytes, without copying
+/// each event's names and metrics first. A line is `{"run":…,"pid":…,"unix_ms":…,` ([`EventLog::prefix`])
+/// followed by this serialized without its opening brace; a no-op record keeps these tails
+/// ([`log_tails`]), so that a replayed run writes its lines without serializing them again.
 #[derive(Serialize)]
-struct EventLine<'a> {
-    run: &'a str,
-    pid: u32,
-    unix_ms: u64,
+struct EventTail<'a> {
     kind: &'a str,
     seq: u64,
     stage: &'a str,
@@ -185,14 +184,67 @@ struct EventLine<'a> {
     metrics: &'a BTreeMap<String, f64>,
 }
 
+impl EventTail<'_> {
+    /// Appends this tail, without its opening brace, and a newline to `text`.
+    fn push(&self, text: &mut Vec<u8>) {
+        let start = text.len();
+        if serde_json::to_writer(&mut *text, self).is_ok() {
+            text.remove(start);
+            text.push(b'\n');
+        } else {
+            text.truncate(start);
+        }
+    }
+}
+
+/// The log lines of `events` after their run fields, one a line (see [`EventTail`]): what a
+/// no-op record keeps for [`EventLog`] to write when the run is replayed.
+pub fn log_tails(events: &[crate::record::run_record::RecordEvent]) -> Vec<u8> {
+    let mut text = Vec::with_capacity(100 * events.len());
+    for e in events {
+        EventTail {
+            kind: &e.kind,
+            seq: e.seq,
+            stage: &e.stage,
+            instance: &e.instance,
+            duration_ms: e.duration_ms,
+            reason: e.message.as_deref(),
+            metrics: &e.metrics,
+        }
+        .push(&mut text);
+    }
+    text
+}
+
+/// The run fields every line of a log starts with.
+#[derive(Serialize)]
+struct LinePrefix<'a> {
+    run: &'a str,
+    pid: u32,
+    unix_ms: u64,
+}
+
 impl EventLog {
+    /// `{"run":…,"pid":…,"unix_ms":…,`: how each event line stamped `unix_ms` starts.
+    fn prefix(&self, unix_ms: u64) -> Vec<u8> {
+        let mut text = serde_json::to_vec(&LinePrefix {
+            run: &self.run,
+            pid: self.pid,
+            unix_ms,
+        })
+        .unwrap_or_default();
+        // `{…}` → `{…,`: the tail continues the object.
+        text.pop();
+        text.push(b',');
+        text
+    }
+
     /// Appends the line of each of `es`, stamped `unix_ms`, to `text`.
     fn push_lines(&self, text: &mut Vec<u8>, unix_ms: u64, es: &[RunEvent]) {
+        let prefix = self.prefix(unix_ms);
         for e in es {
-            let line = EventLine {
-                run: &self.run,
-                pid: self.pid,
-                unix_ms,
+            text.extend_from_slice(&prefix);
+            EventTail {
                 kind: e.kind.as_str(),
                 seq: e.seq,
                 stage: &e.stage,
@@ -200,10 +252,17 @@ impl EventLog {
                 duration_ms: e.duration_ms,
                 reason: e.message.as_deref(),
                 metrics: &e.metrics,
-            };
-            if serde_json::to_writer(&mut *text, &line).is_ok() {
-                text.push(b'\n');
             }
+            .push(text);
+        }
+    }
+
+    /// Appends the lines whose tails are `tails` (see [`log_tails`]), stamped `unix_ms`.
+    fn push_tails(&self, text: &mut Vec<u8>, unix_ms: u64, tails: &[u8]) {
+        let prefix = self.prefix(unix_ms);
+        for tail in tails.split_inclusive(|&b| b == b'\n') {
+            text.extend_from_slice(&prefix);
+            text.extend_from_slice(tail);
         }
     }
 }
@@ -218,6 +277,17 @@ impl EventSink for EventLog {
     fn events(&mut self, es: &[RunEvent]) {
         let mut text = Vec::with_capacity(160 * es.len());
         self.push_lines(&mut text, unix_ms(), es);
+        self.write_bytes(&text);
+    }
+
+    fn replays_from_log(&self) -> bool {
+        true
+    }
+
+    /// The replayed run's lines from the tails its no-op record keeps, in one write.
+    fn replay(&mut self, r: &Replay) {
+        let mut text = Vec::with_capacity(r.log_tails.len() + 64 * r.count);
+        self.push_tails(&mut text, unix_ms(), r.log_tails);
         self.write_bytes(&text);
     }
 }
@@ -348,6 +418,11 @@ mod tests {
             line.metrics = e.metrics.clone();
             let want = serde_json::to_string(&line).unwrap() + "\n";
             assert_eq!(String::from_utf8(text).unwrap(), want);
+            // As a no-op record keeps it and a replay writes it: the same line.
+            let tails = log_tails(&[crate::record::run_record::RecordEvent::from(&e)]);
+            let mut replayed = Vec::new();
+            log.push_tails(&mut replayed, 1234, &tails);
+            assert_eq!(String::from_utf8(replayed).unwrap(), want);
         }
     }
 

@@ -49,7 +49,7 @@ use crate::kind::planning::EnvFact;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
-use crate::record::run_record::{ReplayedRecord, RunRecord, save_record, splices};
+use crate::record::run_record::{ReplayedRecord, RunRecord, splices};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::statcache::{StatDir, StatKey};
@@ -62,7 +62,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Bumped whenever what a record holds, how it is laid out, or how it is checked changes.
-const FORMAT: u32 = 3;
+const FORMAT: u32 = 4;
 
 /// The command a record replays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -190,8 +190,11 @@ struct ResultFact {
     stat: Option<StatKey>,
 }
 
-/// The head of a run's no-op record; after the bulk comes the run record of the no-op run
-/// (replayed with its own start time, duration and `-j`).
+/// The head of a run's no-op record; after the bulk come the event log's lines of the run's
+/// events after their run fields (`log_len` bytes, see `event_log::log_tails`), then the run
+/// record of the no-op run (replayed with its own start time, duration and `-j`). A replay
+/// reads the head, the bulk and the log lines; the run record only when someone needs its
+/// instances and events (`--json`, a sink that is not the event log).
 #[derive(Debug, Serialize, Deserialize)]
 struct RunNoop {
     format: u32,
@@ -199,6 +202,13 @@ struct RunNoop {
     facts: Facts,
     /// The run's file to read first (one of `facts.results`).
     report_file: Option<PathBuf>,
+    /// The run record's `ok`, and how many of its instances were cached: the report's
+    /// summary without the record.
+    ok: bool,
+    cached: usize,
+    /// How many events the run had, and the length of their log lines.
+    events: usize,
+    log_len: usize,
 }
 
 /// The head of a status's no-op record: the facts, and the report to replay (the status
@@ -238,17 +248,34 @@ fn environment(plan: &Plan) -> Option<Vec<EnvFact>> {
 const BULK_FACT: usize = 32 + StatKey::BYTES;
 
 /// A record's bytes: `head` as one JSON line (serde_json writes no raw newline), the bulk of
-/// `facts`, then `tail`.
-fn encode<H: Serialize>(head: &H, facts: &Facts, tail: &[u8]) -> serde_json::Result<Vec<u8>> {
+/// `facts`, then the parts of `tail`.
+fn encode<H: Serialize>(head: &H, facts: &Facts, tail: &[&[u8]]) -> serde_json::Result<Vec<u8>> {
     let mut bytes = serde_json::to_vec(head)?;
     bytes.push(b'\n');
-    bytes.reserve(BULK_FACT * (facts.entries.len() + facts.objects.len()) + tail.len());
+    let tail_len: usize = tail.iter().map(|t| t.len()).sum();
+    bytes.reserve(BULK_FACT * (facts.entries.len() + facts.objects.len()) + tail_len);
     for (d, st) in facts.entries.iter().chain(&facts.objects) {
         bytes.extend_from_slice(&d.0);
         bytes.extend_from_slice(&st.to_bytes());
     }
-    bytes.extend_from_slice(tail);
+    for t in tail {
+        bytes.extend_from_slice(t);
+    }
     Ok(bytes)
+}
+
+/// The head line of a record [`encode`] wrote and where the bulk starts; None if it does not
+/// parse or its line is not all in `bytes`.
+fn decode_head<H: DeserializeOwned>(bytes: &[u8]) -> Option<(H, usize)> {
+    let split = bytes.iter().position(|&b| b == b'\n')?;
+    let head: H = serde_json::from_slice(&bytes[..split]).ok()?;
+    Some((head, split + 1))
+}
+
+/// The length of the bulk of `facts` as its head states it.
+fn bulk_len(facts: &Facts) -> Option<usize> {
+    let (entries, objects) = facts.bulk;
+    entries.checked_add(objects)?.checked_mul(BULK_FACT)
 }
 
 /// The head of a record [`encode`] wrote, with its facts' bulk read back into them
@@ -258,12 +285,17 @@ fn decode<H: DeserializeOwned>(
     bytes: &[u8],
     facts: impl FnOnce(&mut H) -> &mut Facts,
 ) -> Option<(H, &[u8])> {
-    let split = bytes.iter().position(|&b| b == b'\n')?;
-    let mut head: H = serde_json::from_slice(&bytes[..split]).ok()?;
-    let f = facts(&mut head);
-    let (entries, objects) = f.bulk;
-    let len = entries.checked_add(objects)?.checked_mul(BULK_FACT)?;
-    let rest = &bytes[split + 1..];
+    let (mut head, start) = decode_head::<H>(bytes)?;
+    let rest = read_bulk(facts(&mut head), &bytes[start..])?;
+    Some((head, rest))
+}
+
+/// Reads the bulk at the start of `bytes` into `f` (whose head states its counts); returns
+/// what follows it. None if `bytes` is cut short.
+fn read_bulk<'b>(f: &mut Facts, bytes: &'b [u8]) -> Option<&'b [u8]> {
+    let (entries, _) = f.bulk;
+    let len = bulk_len(f)?;
+    let rest = bytes;
     if rest.len() < len {
         return None;
     }
@@ -276,7 +308,7 @@ fn decode<H: DeserializeOwned>(
     });
     f.entries = bulk.by_ref().take(entries).collect();
     f.objects = bulk.collect();
-    Some((head, &rest[len..]))
+    Some(&rest[len..])
 }
 
 impl Facts {
@@ -462,18 +494,33 @@ pub(crate) struct Seen<'a> {
 pub(crate) fn save_run(
     seen: &Seen,
     req: Request,
+    record: &RunRecord,
     record_json: &[u8],
     report_file: Option<&Path>,
 ) -> Result<(), EngineError> {
     debug_assert_eq!(req.command, Command::Run);
+    // A replay writes only its own fields, which reading splices into this record: one
+    // that would not take them is not recorded (the next run plans).
+    if !splices(record_json) {
+        return Ok(());
+    }
+    let log = crate::record::event_log::log_tails(&record.events);
     save(seen, req, |facts, identity| {
         let head = RunNoop {
             format: FORMAT,
             identity,
             facts,
             report_file: report_file.map(PathBuf::from),
+            ok: record.ok,
+            cached: record
+                .instances
+                .iter()
+                .filter(|i| i.status == crate::exec::Status::Cached.as_str())
+                .count(),
+            events: record.events.len(),
+            log_len: log.len(),
         };
-        encode(&head, &head.facts, record_json)
+        encode(&head, &head.facts, &[&log, record_json])
     })
 }
 
@@ -511,20 +558,32 @@ fn save(
     Ok(())
 }
 
-/// What replaying a no-op run gives back: its run record (events, instances, metrics, with
-/// this run's start time, duration and `-j`) and the file it pointed people to.
+/// What replaying a no-op run gives back: its summary (how many instances were cached,
+/// whether it succeeded, this run's duration), its run record when asked for (events,
+/// instances, metrics, with this run's start time, duration and `-j`) and the file it
+/// pointed people to.
 pub struct Replayed {
-    pub record: RunRecord,
+    /// None unless the replay was asked for the full record.
+    pub record: Option<RunRecord>,
+    pub ok: bool,
+    pub cached: usize,
+    pub duration_ms: f64,
     pub report_file: Option<PathBuf>,
 }
 
 /// Replays the recorded no-op run of the baseline of `ws` if every fact it rested on still
-/// holds: emits its events, writes the run record and returns it. None: there is no record
-/// for this request, or something changed; the caller runs the ordinary way.
+/// holds: emits its events, writes the run record and returns what it did (with the full
+/// record when `full`). None: there is no record for this request, or something changed;
+/// the caller runs the ordinary way.
+///
+/// The run record in the no-op record is decoded only when `full` or when a sink needs the
+/// events themselves ([`EventSink::replays_from_log`]); else the event log is written from
+/// the lines the record keeps, and the record's bytes after them are not even read.
 pub fn replay_run(
     ws: &Workspace,
     req: Request,
     jobs: usize,
+    full: bool,
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Option<Result<Replayed, EngineError>> {
@@ -532,13 +591,11 @@ pub fn replay_run(
     let mut phases = crate::base::timing::Phases::start();
     let started_unix_ms = crate::base::clock::unix_ms();
     let text = std::fs::read(&ws.pipeline_file).ok()?;
-    let (record_stat, bytes) = read_with_stat(&record_path(ws, Command::Run))?;
-    phases.mark("no-op: read files");
-    let (saved, record_json) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
-    if (saved.format, saved.identity) != (FORMAT, identity(req, &text)) {
+    let head = RunHead::read(&record_path(ws, Command::Run))?;
+    if (head.saved.format, head.saved.identity) != (FORMAT, identity(req, &text)) {
         return None;
     }
-    phases.mark("no-op: decode facts");
+    phases.mark("no-op: read facts");
     let _lock = match crate::store::wslock::lock_workspace(ws, notice) {
         Ok(l) => l,
         Err(e) => return Some(Err(e)),
@@ -546,56 +603,128 @@ pub fn replay_run(
     let store = Store::open(&ws.store_dir);
     store.clear_tmp();
     phases.mark("no-op: lock");
+    let decode = full || !sink.replays_from_log();
+    let facts = &head.saved.facts;
     // A large run's record is decoded on a second thread while the facts are checked; a
     // small one's takes less than the thread would cost to start.
-    let (holds, decoded) = if saved.facts.threads_for(jobs.max(2)) > 1 {
+    let (holds, decoded) = if decode && facts.threads_for(jobs.max(2)) > 1 {
         std::thread::scope(|scope| {
-            let decoding = scope.spawn(|| decode_record(record_json, &text));
-            let holds = saved.facts.hold(ws, &store, jobs);
+            let decoding = scope.spawn(|| head.run_record(&text));
+            let holds = facts.hold(ws, &store, jobs);
             (holds, decoding.join().ok().flatten())
         })
     } else {
-        let holds = saved.facts.hold(ws, &store, jobs);
-        (
-            holds,
-            holds.then(|| decode_record(record_json, &text)).flatten(),
-        )
+        let holds = facts.hold(ws, &store, jobs);
+        let decoded = (holds && decode).then(|| head.run_record(&text));
+        (holds, decoded.flatten())
     };
-    if !holds {
+    if !holds || (decode && decoded.is_none()) {
         return None;
     }
-    let (mut record, events) = decoded?;
     // Printed only when every fact held (the no-op tests tell a replay by it).
     phases.mark("no-op: check facts");
-    sink.events(&events);
+    let (mut record, events) = decoded.unzip();
+    sink.replay(&crate::base::events::Replay {
+        count: head.saved.events,
+        events: events.as_deref().unwrap_or(&[]),
+        log_tails: &head.log,
+    });
     phases.mark("no-op: emit events");
-    record.jobs = jobs.max(1);
-    record.started_unix_ms = started_unix_ms;
-    record.duration_ms = t0.elapsed().as_secs_f64() * 1000.0;
     // This run's fields and the identity of the no-op record whose run record they are
     // read into (`run_record::read_record`): the bytes of the stored record with these
     // fields spliced in, without writing 120 KB (200 instances) that every replay repeats.
     let replayed = ReplayedRecord {
-        replay_of: record_stat,
-        jobs: record.jobs,
-        ok: record.ok,
-        started_unix_ms: record.started_unix_ms,
-        duration_ms: record.duration_ms,
+        replay_of: head.stat,
+        jobs: jobs.max(1),
+        ok: head.saved.ok,
+        started_unix_ms,
+        duration_ms: t0.elapsed().as_secs_f64() * 1000.0,
     };
-    let written = match serde_json::to_vec(&replayed) {
-        Ok(bytes) if splices(record_json) => store
-            .write_atomic(&ws.record_file, &bytes)
-            .map_err(EngineError::from),
-        _ => save_record(&store, &ws.record_file, &record).map(drop),
-    };
+    if let Some(r) = &mut record {
+        r.jobs = replayed.jobs;
+        r.started_unix_ms = replayed.started_unix_ms;
+        r.duration_ms = replayed.duration_ms;
+    }
+    let written = serde_json::to_vec(&replayed)
+        .map_err(|e| EngineError::Failed(format!("run record: {e}")))
+        .and_then(|bytes| Ok(store.write_atomic(&ws.record_file, &bytes)?));
     if let Err(e) = written {
         return Some(Err(e));
     }
     phases.mark("no-op: save run record");
     Some(Ok(Replayed {
         record,
-        report_file: saved.report_file,
+        ok: replayed.ok,
+        cached: head.saved.cached,
+        duration_ms: replayed.duration_ms,
+        report_file: head.saved.report_file,
     }))
+}
+
+/// How much of a record a replay reads first: the head, and for most pipelines the bulk
+/// and the log lines, in one read.
+const FIRST_READ: usize = 64 * 1024;
+
+/// A run's no-op record as a replay reads it: up to the end of the log lines.
+struct RunHead {
+    /// The stat identity of the record file (of the file opened).
+    stat: StatKey,
+    file: std::fs::File,
+    saved: RunNoop,
+    /// The event log's lines after their run fields.
+    log: Vec<u8>,
+    /// Where the run record's JSON starts in the file.
+    json_at: usize,
+}
+
+impl RunHead {
+    /// The head, bulk and log lines of the run's no-op record at `path`; None if there is
+    /// none, or it does not parse or is cut short.
+    fn read(path: &Path) -> Option<RunHead> {
+        use std::os::unix::fs::FileExt;
+        let file = std::fs::File::open(path).ok()?;
+        let stat = StatKey::of_file(&file)?;
+        let size = usize::try_from(stat.size()).ok()?;
+        let mut bytes = vec![0u8; size.min(FIRST_READ)];
+        file.read_exact_at(&mut bytes, 0).ok()?;
+        if !bytes.contains(&b'\n') && bytes.len() < size {
+            let have = bytes.len();
+            bytes.resize(size, 0);
+            file.read_exact_at(&mut bytes[have..], have as u64).ok()?;
+        }
+        let (mut saved, start) = decode_head::<RunNoop>(&bytes)?;
+        let log_at = start.checked_add(bulk_len(&saved.facts)?)?;
+        let json_at = log_at.checked_add(saved.log_len)?;
+        if json_at > size {
+            return None;
+        }
+        if json_at > bytes.len() {
+            let have = bytes.len();
+            bytes.resize(json_at, 0);
+            file.read_exact_at(&mut bytes[have..], have as u64).ok()?;
+        }
+        read_bulk(&mut saved.facts, &bytes[start..log_at])?;
+        let log = bytes[log_at..json_at].to_vec();
+        Some(RunHead {
+            stat,
+            file,
+            saved,
+            log,
+            json_at,
+        })
+    }
+
+    /// The run record after the log lines, and its events as the sink takes them; None if
+    /// it cannot be read or does not parse, or is not of the pipeline file `text`.
+    fn run_record(&self, text: &[u8]) -> Option<(RunRecord, Vec<RunEvent>)> {
+        use std::os::unix::fs::FileExt;
+        let size = usize::try_from(self.stat.size()).ok()?;
+        let mut json = vec![0u8; size.checked_sub(self.json_at)?];
+        self.file
+            .read_exact_at(&mut json, self.json_at as u64)
+            .ok()?;
+        decode_record(&json, text)
+    }
 }
 
 /// A file's stat identity (of the file opened) and its bytes.
@@ -612,7 +741,8 @@ fn read_with_stat(path: &Path) -> Option<(StatKey, Vec<u8>)> {
 /// file's stat identity; None if there is none of this format.
 pub(crate) fn recorded_run(ws: &Workspace) -> Option<(StatKey, Vec<u8>)> {
     let (stat, bytes) = read_with_stat(&record_path(ws, Command::Run))?;
-    let (saved, json) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
+    let (saved, rest) = decode(&bytes, |h: &mut RunNoop| &mut h.facts)?;
+    let json = rest.get(saved.log_len..)?;
     (saved.format == FORMAT).then(|| (stat, json.to_vec()))
 }
 
@@ -710,9 +840,13 @@ mod tests {
             identity: Digest::of(b"id"),
             facts: facts(),
             report_file: Some("results/r.md".into()),
+            ok: true,
+            cached: 2,
+            events: 0,
+            log_len: 0,
         };
         let tail = b"{\"a\":1}\n{\"b\":2}";
-        let bytes = encode(&head, &head.facts, tail).unwrap();
+        let bytes = encode(&head, &head.facts, &[tail]).unwrap();
         let (back, rest) = decode(&bytes, |h: &mut RunNoop| &mut h.facts).unwrap();
         assert_eq!(back.facts, facts());
         assert_eq!(back.identity, head.identity);

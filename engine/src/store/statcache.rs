@@ -103,6 +103,11 @@ impl StatKey {
         f.metadata().ok().map(|m| StatKey::of(&m))
     }
 
+    /// The file's size in bytes.
+    pub(crate) fn size(&self) -> u64 {
+        self.size
+    }
+
     /// Whether a file of this identity may still change within its mtime tick (see
     /// [`RACY_NS`]): what is remembered of it by stat alone could be wrong.
     pub(crate) fn is_racy(&self) -> bool {

@@ -207,6 +207,7 @@ fn run(g: &Global, reg: &Registry, a: RunArgs) -> CmdResult {
         remote,
         push: false,
         noop: None,
+        summary_only: false,
     };
     let mut sink = progress_sink(g);
     let log = a.events.open(&ws, &format!("exp run {}", a.sweep))?;
