@@ -462,8 +462,13 @@ impl Session<'_> {
             files: self.files,
             store: self.store,
         };
-        if let Err(e) = crate::record::noop::save_run(&seen, req, record, record_json, report_file)
-        {
+        if let Err(e) = crate::record::noop::save_run(
+            &seen,
+            req,
+            (record, &exec.events),
+            record_json,
+            report_file,
+        ) {
             notice(&format!("could not write the no-op record: {e}"));
         }
     }

@@ -197,13 +197,10 @@ impl EventTail<'_> {
     }
 }
 
-/// The log lines of `events` after their run fields, one a line (see [`EventTail`]): what a
-/// no-op record keeps for [`EventLog`] to write when the run is replayed.
-pub fn log_tails(events: &[crate::record::run_record::RecordEvent]) -> Vec<u8> {
-    let mut text = Vec::with_capacity(100 * events.len());
-    for e in events {
+impl<'a> EventTail<'a> {
+    fn of(e: &'a RunEvent) -> EventTail<'a> {
         EventTail {
-            kind: &e.kind,
+            kind: e.kind.as_str(),
             seq: e.seq,
             stage: &e.stage,
             instance: &e.instance,
@@ -211,7 +208,15 @@ pub fn log_tails(events: &[crate::record::run_record::RecordEvent]) -> Vec<u8> {
             reason: e.message.as_deref(),
             metrics: &e.metrics,
         }
-        .push(&mut text);
+    }
+}
+
+/// The log lines of `events` after their run fields, one a line (see [`EventTail`]): what a
+/// no-op record keeps for [`EventLog`] to write when the run is replayed.
+pub fn log_tails(events: &[RunEvent]) -> Vec<u8> {
+    let mut text = Vec::with_capacity(100 * events.len());
+    for e in events {
+        EventTail::of(e).push(&mut text);
     }
     text
 }
@@ -244,16 +249,7 @@ impl EventLog {
         let prefix = self.prefix(unix_ms);
         for e in es {
             text.extend_from_slice(&prefix);
-            EventTail {
-                kind: e.kind.as_str(),
-                seq: e.seq,
-                stage: &e.stage,
-                instance: &e.instance,
-                duration_ms: e.duration_ms,
-                reason: e.message.as_deref(),
-                metrics: &e.metrics,
-            }
-            .push(text);
+            EventTail::of(e).push(text);
         }
     }
 
@@ -419,7 +415,7 @@ mod tests {
             let want = serde_json::to_string(&line).unwrap() + "\n";
             assert_eq!(String::from_utf8(text).unwrap(), want);
             // As a no-op record keeps it and a replay writes it: the same line.
-            let tails = log_tails(&[crate::record::run_record::RecordEvent::from(&e)]);
+            let tails = log_tails(std::slice::from_ref(&e));
             let mut replayed = Vec::new();
             log.push_tails(&mut replayed, 1234, &tails);
             assert_eq!(String::from_utf8(replayed).unwrap(), want);

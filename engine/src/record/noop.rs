@@ -49,7 +49,7 @@ use crate::kind::planning::EnvFact;
 use crate::kind::registry::Registry;
 use crate::plan::{Plan, PlanOptions};
 use crate::record::publish::{WantedResult, publishing, wanted_results};
-use crate::record::run_record::{ReplayedRecord, RunRecord, splices};
+use crate::record::run_record::{ReplayedRecord, RunRecord, splices, write_replayed};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::statcache::{StatDir, StatKey};
@@ -494,7 +494,7 @@ pub(crate) struct Seen<'a> {
 pub(crate) fn save_run(
     seen: &Seen,
     req: Request,
-    record: &RunRecord,
+    (record, events): (&RunRecord, &[RunEvent]),
     record_json: &[u8],
     report_file: Option<&Path>,
 ) -> Result<(), EngineError> {
@@ -504,7 +504,7 @@ pub(crate) fn save_run(
     if !splices(record_json) {
         return Ok(());
     }
-    let log = crate::record::event_log::log_tails(&record.events);
+    let log = crate::record::event_log::log_tails(events);
     save(seen, req, |facts, identity| {
         let head = RunNoop {
             format: FORMAT,
@@ -647,7 +647,7 @@ pub fn replay_run(
     }
     let written = serde_json::to_vec(&replayed)
         .map_err(|e| EngineError::Failed(format!("run record: {e}")))
-        .and_then(|bytes| Ok(store.write_atomic(&ws.record_file, &bytes)?));
+        .and_then(|bytes| write_replayed(&store, &ws.record_file, &bytes));
     if let Err(e) = written {
         return Some(Err(e));
     }

@@ -206,6 +206,63 @@ pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec
     Ok(bytes)
 }
 
+/// Writes a replayed run's record, `bytes`, over the record at `path`: written beside it in
+/// the store's `tmp/` and exchanged with it (`renameat2(RENAME_EXCHANGE)`, as atomic for a
+/// reader as a rename), then the old one, now at the temp path, removed. A rename over an
+/// existing file makes ext4 start writing the new file back at once (its `auto_da_alloc`
+/// rule for files replaced without fsync), about 0.1 ms of the replay's CPU; the exchange
+/// does not. Where the exchange is not available (another file system or libc, no record
+/// yet) it is the store's atomic write.
+pub(crate) fn write_replayed(store: &Store, path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if exchange_into(store, path, bytes) {
+        return Ok(());
+    }
+    store.write_atomic(path, bytes)?;
+    Ok(())
+}
+
+/// [`write_replayed`] by exchange; false if it could not be done (nothing changed at `path`).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn exchange_into(store: &Store, path: &Path, bytes: &[u8]) -> bool {
+    use std::io::Write;
+    use std::os::unix::ffi::OsStrExt;
+    // The workspace lock is held: no other run writes this name; a stale one (a process of
+    // the same id killed here) is removed with the rest of `tmp/` when a run starts.
+    let tmp = store
+        .root()
+        .join("tmp")
+        .join(format!(".replayed-{}", std::process::id()));
+    let Ok(mut f) = std::fs::File::options()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+    else {
+        return false;
+    };
+    let (Ok(from), Ok(to)) = (
+        std::ffi::CString::new(tmp.as_os_str().as_bytes()),
+        std::ffi::CString::new(path.as_os_str().as_bytes()),
+    ) else {
+        let _ = std::fs::remove_file(&tmp);
+        return false;
+    };
+    // SAFETY: both paths are NUL-terminated C strings that outlive the call.
+    let exchanged = f.write_all(bytes).is_ok()
+        && unsafe {
+            libc::renameat2(
+                libc::AT_FDCWD,
+                from.as_ptr(),
+                libc::AT_FDCWD,
+                to.as_ptr(),
+                libc::RENAME_EXCHANGE,
+            )
+        } == 0;
+    // After the exchange `tmp` holds the old record; before it, the unused new one.
+    let _ = std::fs::remove_file(&tmp);
+    exchanged
+}
+
 /// The bytes [`save_record`] writes for `record`, made from `json`, the same record
 /// serialized with other values of its run fields (`jobs`, `ok`, `started_unix_ms`,
 /// `duration_ms`), by splicing those in instead of serializing the rest again (a replayed
@@ -429,5 +486,26 @@ mod tests {
             String::from_utf8(serde_json::to_vec(&record).unwrap()).unwrap()
         );
         assert!(with_run_fields(b"{\"tool\":\"x\"}", &record).is_none());
+    }
+    #[test]
+    fn a_replayed_record_replaces_the_one_there_and_leaves_no_temp_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("artifacts"));
+        let path = dir.path().join("artifacts/last-run/p.json");
+        // No record yet (nothing to exchange with): the store's atomic write.
+        write_replayed(&store, &path, b"one").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"one");
+        let reader = std::fs::File::open(&path).unwrap();
+        write_replayed(&store, &path, b"two, longer").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"two, longer");
+        // A new file: whoever had the old one open still reads it whole.
+        let mut old = String::new();
+        std::io::Read::read_to_string(&mut &reader, &mut old).unwrap();
+        assert_eq!(old, "one");
+        let tmp: Vec<_> = std::fs::read_dir(store.root().join("tmp"))
+            .unwrap()
+            .flatten()
+            .collect();
+        assert!(tmp.is_empty(), "{tmp:?}");
     }
 }
