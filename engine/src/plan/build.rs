@@ -218,6 +218,10 @@ impl<'r> Builder<'r, '_> {
         sweeps: &mut [Sweep],
         needed: &Needed,
     ) -> Result<(), PipelineError> {
+        if needed.is_empty() {
+            // No member to merge: the signatures would only be compared with each other.
+            return Ok(());
+        }
         let mut sigs = Signatures::default();
         for i in 0..built.builds.len() {
             if !built.refs.iter().any(|r| r.build == i) {

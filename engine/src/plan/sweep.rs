@@ -637,10 +637,13 @@ impl Signatures {
                 })
                 .collect(),
         };
-        let mut h = blake3::Hasher::new();
-        // Writing to a hasher cannot fail; a serialization error would only weaken sharing.
-        let _ = serde_json::to_writer(&mut h, &sig);
-        Digest(*h.finalize().as_bytes())
+        // Serialized whole, then hashed in one update (the hasher's cost is per call, and
+        // the serializer writes a few bytes at a time). A serialization error (a path that
+        // is not UTF-8) leaves the bytes written so far, hashed as before: it would only
+        // weaken sharing.
+        let mut bytes = Vec::with_capacity(256 * sig.instances.len().max(1));
+        let _ = serde_json::to_writer(&mut bytes, &sig);
+        Digest::of(&bytes)
     }
 
     /// Remembers stage `i` of `builds` (a stage of the pipeline itself).
