@@ -5,6 +5,7 @@
 
 use crate::base::canonical::{Digest, canonical_json};
 use serde_json::Value;
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 
 /// The cache key of an instance: BLAKE3 over canonical JSON of the kind, its version, the
@@ -19,44 +20,101 @@ pub fn cache_key(
     inputs: &BTreeMap<String, Digest>,
 ) -> Digest {
     // The canonical JSON of {"scheme", "kind", "version", "code", "params", "seed",
-    // "inputs"} (keys sorted, compact, a final newline), streamed into the hash: no copy of
-    // the parameters, no intermediate tree. `cache_key_reference` builds the same bytes
-    // the slow way, and a test holds the two equal.
-    struct Hash(blake3::Hasher);
-    impl std::io::Write for Hash {
-        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-            self.0.update(b);
-            Ok(b.len())
+    // "inputs"} (keys sorted, compact, a final newline). The document opens with the code,
+    // the same for every instance of a kind: the hasher's state after `{"code":{..},` is
+    // kept per code list and cloned, so an instance hashes only the rest, written into one
+    // buffer and hashed in one update (the hasher's cost is per call, the serializer's
+    // writes are a few bytes each). `cache_key_reference` builds the same bytes the slow
+    // way, and a test holds the two equal.
+    let mut h = code_prefix(code);
+    let streamed = KEY_TAIL.with(|buf| {
+        let mut buf = buf.borrow_mut();
+        buf.clear();
+        write_tail(&mut buf, kind, version, params, seed, inputs)?;
+        h.update(&buf);
+        if buf.capacity() > MAX_KEPT_TAIL {
+            // A huge params value once need not keep its buffer for the rest of the process.
+            *buf = Vec::new();
         }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
-    let code: BTreeMap<&str, &str> = code.iter().copied().collect();
-    let mut h = Hash(blake3::Hasher::new());
-    let mut write = || -> Result<(), serde_json::Error> {
-        use std::io::Write;
-        h.write_all(b"{\"code\":").map_err(serde_json::Error::io)?;
-        serde_json::to_writer(&mut h, &code)?;
-        h.write_all(b",\"inputs\":")
-            .map_err(serde_json::Error::io)?;
-        serde_json::to_writer(&mut h, inputs)?;
-        h.write_all(b",\"kind\":").map_err(serde_json::Error::io)?;
-        serde_json::to_writer(&mut h, kind)?;
-        h.write_all(b",\"params\":")
-            .map_err(serde_json::Error::io)?;
-        serde_json::to_writer(&mut h, params)?;
-        writeln!(
-            h,
-            ",\"scheme\":\"pipeline cache key v2\",\"seed\":{seed},\"version\":{version}}}"
-        )
-        .map_err(serde_json::Error::io)
-    };
-    match write() {
-        Ok(()) => Digest(*h.0.finalize().as_bytes()),
+        Ok::<(), serde_json::Error>(())
+    });
+    match streamed {
+        Ok(()) => Digest(*h.finalize().as_bytes()),
         // Serializing a JSON value and string maps cannot fail; stay correct if it ever does.
-        Err(_) => cache_key_reference(kind, version, &code, params, seed, inputs),
+        Err(_) => {
+            let code: BTreeMap<&str, &str> = code.iter().copied().collect();
+            cache_key_reference(kind, version, &code, params, seed, inputs)
+        }
     }
+}
+
+thread_local! {
+    /// The bytes of a key's document after its code, reused from key to key.
+    static KEY_TAIL: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
+    /// The hasher after `{"code":{..},` for the code lists seen on this thread (one per kind;
+    /// compared by content, so a list is never mistaken for another that lived at its address).
+    static CODE_PREFIXES: RefCell<Vec<CodePrefix>> = const { RefCell::new(Vec::new()) };
+}
+
+/// A code list as (component, digest) pairs, and the hasher after `{"code":{..},` for it.
+type CodePrefix = (Vec<(String, String)>, blake3::Hasher);
+
+/// The largest key-document buffer a thread keeps between keys.
+const MAX_KEPT_TAIL: usize = 1 << 20;
+
+/// How many code lists a thread keeps the hasher state of (the kinds a plan uses are fewer).
+const MAX_CODE_PREFIXES: usize = 64;
+
+/// A hasher that has hashed `{"code":CODE,` of the key document (CODE as sorted, compact JSON).
+fn code_prefix(code: &[(&str, &str)]) -> blake3::Hasher {
+    CODE_PREFIXES.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        let same = |seen: &[(String, String)]| {
+            seen.len() == code.len() && seen.iter().zip(code).all(|(a, b)| a.0 == b.0 && a.1 == b.1)
+        };
+        if let Some((_, h)) = cache.iter().find(|(seen, _)| same(seen)) {
+            return h.clone();
+        }
+        let sorted: BTreeMap<&str, &str> = code.iter().copied().collect();
+        let mut bytes = b"{\"code\":".to_vec();
+        // A map of strings always serializes.
+        let _ = serde_json::to_writer(&mut bytes, &sorted);
+        bytes.push(b',');
+        let mut h = blake3::Hasher::new();
+        h.update(&bytes);
+        if cache.len() >= MAX_CODE_PREFIXES {
+            cache.clear();
+        }
+        let owned = code
+            .iter()
+            .map(|(c, d)| (c.to_string(), d.to_string()))
+            .collect();
+        cache.push((owned, h.clone()));
+        h
+    })
+}
+
+/// The key document after `{"code":{..},`: inputs, kind, params, scheme, seed, version.
+fn write_tail(
+    buf: &mut Vec<u8>,
+    kind: &str,
+    version: u32,
+    params: &Value,
+    seed: u64,
+    inputs: &BTreeMap<String, Digest>,
+) -> Result<(), serde_json::Error> {
+    use std::io::Write;
+    buf.extend_from_slice(b"\"inputs\":");
+    serde_json::to_writer(&mut *buf, inputs)?;
+    buf.extend_from_slice(b",\"kind\":");
+    serde_json::to_writer(&mut *buf, kind)?;
+    buf.extend_from_slice(b",\"params\":");
+    serde_json::to_writer(&mut *buf, params)?;
+    writeln!(
+        buf,
+        ",\"scheme\":\"pipeline cache key v2\",\"seed\":{seed},\"version\":{version}}}"
+    )
+    .map_err(serde_json::Error::io)
 }
 
 /// [`cache_key`] built through a `serde_json::Value` tree and [`canonical_json`]: the
