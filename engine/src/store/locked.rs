@@ -13,7 +13,7 @@
 
 use super::Store;
 use super::lock::Lock;
-use super::references::referenced;
+use super::references::locked_runs;
 use super::runs::RunEntry;
 use crate::base::canonical::Digest;
 use std::collections::BTreeMap;
@@ -48,11 +48,11 @@ impl LockedResults {
         lock: &Lock,
         object: &mut dyn FnMut(&Digest) -> Result<Vec<u8>, String>,
     ) -> LockedResults {
-        let refs = referenced(&[(file.to_string(), lock.clone())], object);
+        let (runs, unresolved) = locked_runs(file, lock, object);
         LockedResults {
             file: file.to_string(),
-            runs: refs.runs,
-            unresolved: refs.unresolved,
+            runs,
+            unresolved,
         }
     }
 
