@@ -24,8 +24,19 @@ impl Digest {
     pub fn of(bytes: &[u8]) -> Digest {
         Digest(*blake3::hash(bytes).as_bytes())
     }
+    /// The 64 lowercase hex digits.
     pub fn hex(&self) -> String {
-        blake3::Hash::from_bytes(self.0).to_hex().to_string()
+        let mut out = String::with_capacity(64);
+        self.push_hex(&mut out);
+        out
+    }
+    /// Appends the 64 lowercase hex digits to `out` (a path built in one string).
+    pub fn push_hex(&self, out: &mut String) {
+        const DIGITS: &[u8; 16] = b"0123456789abcdef";
+        for b in self.0 {
+            out.push(DIGITS[usize::from(b >> 4)] as char);
+            out.push(DIGITS[usize::from(b & 15)] as char);
+        }
     }
     /// Parses 64 hex digits.
     pub fn parse(s: &str) -> Option<Digest> {
@@ -83,6 +94,19 @@ impl<'de> serde::Deserialize<'de> for Digest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hex_is_blake3s_lowercase_hex() {
+        for d in [
+            Digest([0; 32]),
+            Digest([255; 32]),
+            Digest::of(b"x"),
+            Digest::of(b""),
+        ] {
+            assert_eq!(d.hex(), blake3::Hash::from_bytes(d.0).to_hex().as_str());
+            assert_eq!(Digest::parse(&d.hex()), Some(d));
+        }
+    }
     use std::collections::HashMap;
 
     #[test]

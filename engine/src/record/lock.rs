@@ -8,7 +8,8 @@ use crate::plan::{Plan, PlanStage};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::key::code_record;
-use crate::store::lock::{GroupRecord, InstanceRecord, ItemsRecord, Lock, LockStage};
+use crate::store::lock::{GroupRecord, InstanceRecord, Lock, LockStage, items_bytes};
+use std::borrow::Borrow;
 use std::collections::BTreeMap;
 
 /// The new lock: fresh blocks for stages completed in this run, the old blocks for stages
@@ -26,10 +27,10 @@ pub fn build_lock(
     type Group = (String, Vec<(String, LockStage)>, bool);
     let mut groups: Vec<Group> = Vec::new();
     for st in &plan.stages {
-        let records: Option<Vec<_>> = st
+        let records: Option<Vec<&InstanceRecord>> = st
             .instances
             .clone()
-            .map(|i| exec.results[i].record.clone())
+            .map(|i| exec.results[i].record.as_ref())
             .collect();
         let fresh = records.is_some();
         let entry = match records {
@@ -84,29 +85,30 @@ pub fn build_lock(
 
 /// The lock block of a stage whose every instance has a record; `name` is the name it is
 /// recorded under (a sweep member's stage in its own lock: its name in the file).
-pub fn lock_stage(
+pub fn lock_stage<R: Borrow<InstanceRecord>>(
     st: &PlanStage,
     name: &str,
-    mut records: Vec<InstanceRecord>,
+    records: Vec<R>,
     store: &Store,
 ) -> Result<LockStage, EngineError> {
     let kind = st.kind.name().to_string();
     let version = st.kind.version();
     if !st.is_matrix() {
-        let r = records.remove(0);
+        let r: &InstanceRecord = records[0].borrow();
         return Ok(LockStage {
             kind,
             version,
             code: code_record(st.kind.code()),
             seed: Some(r.seed),
-            params: Some(r.params),
-            inputs: r.inputs,
+            params: Some(r.params.clone()),
+            inputs: r.inputs.clone(),
             key: Some(r.key),
             count: None,
             items: None,
-            outputs: r.outputs,
+            outputs: r.outputs.clone(),
         });
     }
+    let records: Vec<&InstanceRecord> = records.iter().map(Borrow::borrow).collect();
     let outputs: BTreeMap<String, Digest> = st
         .kind
         .outputs()
@@ -119,14 +121,8 @@ pub fn lock_stage(
             (o.name.to_string(), Digest::of_list(&ds))
         })
         .collect();
-    let items = ItemsRecord {
-        stage: name.to_string(),
-        kind: kind.clone(),
-        version,
-        items: records,
-    };
-    let count = items.items.len();
-    let items_digest = store.put(&items.to_bytes())?;
+    let count = records.len();
+    let items_digest = store.put(&items_bytes(name, &kind, version, &records))?;
     Ok(LockStage {
         kind,
         version,

@@ -56,10 +56,33 @@ impl ItemsRecord {
     /// more than everything else on a no-op run of a large sweep); a test checks that they
     /// equal `canonical_json`.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = serde_json::to_vec(self).unwrap_or_default();
-        out.push(b'\n');
-        out
+        let items: Vec<&InstanceRecord> = self.items.iter().collect();
+        items_bytes(&self.stage, &self.kind, self.version, &items)
     }
+}
+
+/// [`ItemsRecord::to_bytes`] of the record of these fields, from borrowed instance records
+/// (a run's lock need not copy every instance's params to write its items objects).
+pub fn items_bytes(stage: &str, kind: &str, version: u32, items: &[&InstanceRecord]) -> Vec<u8> {
+    // The fields of `ItemsRecord`, in its (alphabetical) order.
+    #[derive(Serialize)]
+    struct Borrowed<'a> {
+        items: &'a [&'a InstanceRecord],
+        kind: &'a str,
+        stage: &'a str,
+        version: u32,
+    }
+    let record = Borrowed {
+        items,
+        kind,
+        stage,
+        version,
+    };
+    let mut out = Vec::with_capacity(512 * items.len() + 64);
+    // Serializing maps of strings and JSON values cannot fail.
+    let _ = serde_json::to_writer(&mut out, &record);
+    out.push(b'\n');
+    out
 }
 
 /// One stage block of the lock.

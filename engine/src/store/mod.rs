@@ -143,8 +143,27 @@ impl Store {
     }
 
     pub fn object_path(&self, d: &Digest) -> PathBuf {
-        let hex = d.hex();
-        self.root.join("objects").join(&hex[..2]).join(&hex[2..])
+        self.sharded_path("objects", d, "")
+    }
+
+    /// `ROOT/DIR/ab/cdef…SUFFIX` for digest `d` (`ab` its first two hex digits), built in
+    /// one string (a run checks thousands of these).
+    pub(crate) fn sharded_path(&self, dir: &str, d: &Digest, suffix: &str) -> PathBuf {
+        let root = self.root.as_os_str();
+        let mut hex = String::with_capacity(64);
+        d.push_hex(&mut hex);
+        let mut p = std::ffi::OsString::with_capacity(root.len() + dir.len() + 68 + suffix.len());
+        p.push(root);
+        if !root.is_empty() && !root.as_encoded_bytes().ends_with(b"/") {
+            p.push("/");
+        }
+        p.push(dir);
+        p.push("/");
+        p.push(&hex[..2]);
+        p.push("/");
+        p.push(&hex[2..]);
+        p.push(suffix);
+        PathBuf::from(p)
     }
 
     /// [`Store::object_path`] relative to `objects/`.
@@ -443,6 +462,23 @@ impl Store {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sharded_paths_are_the_joined_paths() {
+        for root in ["", "/", "/a/store", "rel/store/", "x"] {
+            let store = Store::open(Path::new(root));
+            for d in [Digest([0; 32]), Digest::of(b"one"), Digest([255; 32])] {
+                let hex = d.hex();
+                let objects = Path::new(root)
+                    .join("objects")
+                    .join(&hex[..2])
+                    .join(&hex[2..]);
+                assert_eq!(store.object_path(&d), objects);
+                let runs = Path::new(root).join("runs").join(Store::run_rel(&d));
+                assert_eq!(store.run_path(&d), runs);
+            }
+        }
+    }
     use statcache::StatDir;
 
     #[test]

@@ -78,10 +78,11 @@ impl RunEntry {
 impl Store {
     /// Where the run-cache entry of `key` lives (whether or not it exists).
     pub fn run_path(&self, key: &Digest) -> PathBuf {
-        self.root.join("runs").join(Store::run_rel(key))
+        self.sharded_path("runs", key, ".json")
     }
 
     /// [`Store::run_path`] relative to `runs/`.
+    #[cfg(test)]
     pub(crate) fn run_rel(key: &Digest) -> String {
         let hex = key.hex();
         format!("{}/{}.json", &hex[..2], &hex[2..])
