@@ -7,6 +7,7 @@
 use super::order::topo_order;
 use super::overrides::apply_overrides;
 use super::published::Unpublished;
+use super::reading::Present;
 use super::resolve::{Resolver, UNRESOLVED};
 use super::sweep::{self, Member, Signatures, Sweep, SweepValues};
 use super::{Instance, Plan, PlanOptions, PlanScope, PlanStage, Source, StageBuild, SweepRef};
@@ -32,6 +33,8 @@ pub(super) struct Builder<'r, 'a> {
     pub options: PlanOptions,
     /// File inputs found to name no published copy, shared by every resolver of the build.
     pub unpublished: Unpublished,
+    /// Which input texts name an existing file, shared likewise.
+    pub present: Present,
 }
 
 /// The pipeline file as read, with the overrides applied.
@@ -132,6 +135,7 @@ impl<'r> Builder<'r, '_> {
             values,
             options: self.options,
             unpublished: &self.unpublished,
+            present: &self.present,
         }
     }
 

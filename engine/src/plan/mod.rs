@@ -300,6 +300,7 @@ fn builder<'r, 'a>(
         overrides,
         options,
         unpublished: Default::default(),
+        present: Default::default(),
     }
 }
 

@@ -7,7 +7,9 @@
 //! stage's output nor an existing file is read as a stage reference, so that a mistyped
 //! stage name still gets the "no stage `x`, did you mean" message.
 
+use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Mutex;
 
 /// Which reading of an input text the plan takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -18,12 +20,33 @@ pub(crate) enum Reading {
     Stage,
 }
 
+/// Whether a file of each input text exists beside the pipeline file, looked at once per
+/// text in a plan (every instance of a 1,000-way matrix reads the same texts), shared by
+/// the baseline's and every sweep member's resolver.
+#[derive(Default)]
+pub(super) struct Present(Mutex<BTreeMap<String, bool>>);
+
+impl Present {
+    /// Whether `base/text` exists (as itself: a symlink is not followed).
+    fn exists(&self, base: &Path, text: &str) -> bool {
+        if let Some(known) = self.0.lock().ok().and_then(|m| m.get(text).copied()) {
+            return known;
+        }
+        let found = std::fs::symlink_metadata(base.join(text)).is_ok();
+        if let Ok(mut m) = self.0.lock() {
+            m.insert(text.to_string(), found);
+        }
+        found
+    }
+}
+
 /// Reads `text` (see the module doc). `output_of(stage, output)` says whether a stage named
 /// `stage` exists (`Some`) and whether it declares `output` (`Some(true)`); `base` is the
-/// directory relative paths are read from.
+/// directory relative paths are read from, and `present` what this plan found there.
 pub(crate) fn reading(
     text: &str,
     base: &Path,
+    present: &Present,
     output_of: impl Fn(&str, &str) -> Option<bool>,
 ) -> Result<Reading, String> {
     if text.contains('/') {
@@ -35,7 +58,7 @@ pub(crate) fn reading(
     let names_output = text
         .split_once('.')
         .is_some_and(|(stage, output)| output_of(stage, output) == Some(true));
-    let file_exists = !text.is_empty() && std::fs::symlink_metadata(base.join(text)).is_ok();
+    let file_exists = !text.is_empty() && present.exists(base, text);
     match (names_output, file_exists) {
         (true, true) => {
             let (stage, output) = text.split_once('.').unwrap_or((text, ""));
@@ -66,6 +89,8 @@ mod tests {
     fn plain_names_are_files_unless_a_stage_has_that_output() {
         let dir = tempfile::tempdir().unwrap();
         let base = dir.path();
+        let seen = Present::default();
+        let reading = |t: &str, base: &Path, o| reading(t, base, &seen, o);
         std::fs::write(base.join("b.txt"), "x").unwrap();
         std::fs::write(base.join("a.csv"), "x").unwrap();
         std::fs::write(base.join("a.txt"), "x").unwrap();
@@ -76,7 +101,13 @@ mod tests {
         assert!(both.contains("stage `a`'s output `txt`"), "{both}");
         assert!(both.contains("./a.txt"), "{both}");
         std::fs::remove_file(base.join("a.txt")).unwrap();
-        assert_eq!(reading("a.txt", base, outputs), Ok(Reading::Stage));
+        // A plan looks once: the file it found stays found for the rest of that plan.
+        assert!(reading("a.txt", base, outputs).is_err());
+        let fresh = Present::default();
+        assert_eq!(
+            super::reading("a.txt", base, &fresh, outputs),
+            Ok(Reading::Stage)
+        );
         // A typo stays a stage reference, so its error can suggest the stage.
         assert_eq!(reading("aa.vector", base, outputs), Ok(Reading::Stage));
         assert_eq!(reading("data", base, outputs), Ok(Reading::File));

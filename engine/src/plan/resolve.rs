@@ -8,7 +8,7 @@
 
 use super::matrix::{Axes, expand_matrix, instance_label, matrix_values};
 use super::published::Unpublished;
-use super::reading::{Reading, reading};
+use super::reading::{Present, Reading, reading};
 use super::substitute::{Scope, substitute};
 use super::sweep::{self, SweepValues};
 use super::{Instance, PlanInput, PlanOptions, Source, StageBuild, SweepRef};
@@ -51,6 +51,8 @@ pub(super) struct Resolver<'r, 'a> {
     pub options: PlanOptions,
     /// File inputs already checked against the published places (shared by the plan).
     pub unpublished: &'a Unpublished,
+    /// Which input texts name an existing file (shared by the plan).
+    pub present: &'a Present,
 }
 
 /// One stage after the first pass: its kind, declaration, matrix and resources.
@@ -415,8 +417,9 @@ impl<'r, 'a> Resolver<'r, 'a> {
             || texts.iter().any(
                 |t| match substitute(&Value::String(t.to_string()), &scope) {
                     Ok(Value::String(text))
-                        if reading(&text, self.base, |s, o| stage_output(stages, s, o))
-                            != Ok(Reading::File) =>
+                        if reading(&text, self.base, self.present, |s, o| {
+                            stage_output(stages, s, o)
+                        }) != Ok(Reading::File) =>
                     {
                         text.starts_with("experiments.")
                             || text.split_once('.').is_some_and(|(from, _)| {
@@ -774,7 +777,7 @@ impl<'r, 'a> Resolver<'r, 'a> {
                 ),
             ));
         };
-        let read = reading(&text, self.base, |stage, output| {
+        let read = reading(&text, self.base, self.present, |stage, output| {
             stage_output(stages, stage, output)
         })
         .map_err(|m| self.err(i.pos, format!("stage `{name}` input `{}`: {m}", i.key)))?;
