@@ -9,6 +9,7 @@
 //! writes nothing of the instance's own.
 
 use super::executor::{ItemRef, Job, Produced};
+use super::objects::VerifiedObjects;
 use crate::base::canonical::Digest;
 use crate::base::scratch::ScratchPool;
 use crate::kind::StageKind;
@@ -212,12 +213,14 @@ pub fn run_instance(
 }
 
 /// What an executor lends the instances it runs: the run's cache of decoded inputs (see
-/// [`crate::kind::memo`]) and the scratch directories of its worker (see
-/// [`crate::base::scratch`]). Without them each instance decodes and makes its own.
+/// [`crate::kind::memo`]), the scratch directories of its worker (see
+/// [`crate::base::scratch`]) and the input objects the run has read and verified (see
+/// [`super::objects`]). Without them each instance decodes, makes and reads its own.
 #[derive(Clone, Copy, Default)]
 pub struct Shared<'a> {
     pub decode_cache: Option<&'a DecodeCache>,
     pub scratch: Option<&'a ScratchPool>,
+    pub objects: Option<&'a VerifiedObjects>,
 }
 
 /// [`run_instance`] with what the executor shares between instances.
@@ -238,7 +241,7 @@ pub fn run_instance_with(
         )));
     }
     let start = std::time::Instant::now();
-    let data = load_inputs(kind, spec, store)?;
+    let data = load_inputs(kind, spec, store, shared.objects)?;
     let mut ctx = StageContext::new(kind, &spec.label, spec.seed, &spec.params, &data);
     if let Some(cache) = shared.decode_cache {
         ctx = ctx.with_decode_cache(cache);
@@ -269,11 +272,12 @@ pub fn run_instance_with(
 /// kind runs ([`crate::kind::InputSpec::program`]) is only checked, through the stat cache
 /// (re-hashed when its stat identity changed), and handed over empty: the kind runs it by
 /// its path and never reads its bytes, so every instance need not read and copy the same
-/// interpreter.
+/// interpreter. An object this run has already read and verified comes from `objects`.
 fn load_inputs(
     kind: &dyn StageKind,
     spec: &InstanceSpec,
     store: &Store,
+    objects: Option<&VerifiedObjects>,
 ) -> Result<BTreeMap<String, InputData>, Failure> {
     let mut data: BTreeMap<String, InputData> = BTreeMap::new();
     for input in &spec.inputs {
@@ -288,6 +292,7 @@ fn load_inputs(
                     check_program(input, path, text, digest, store)?;
                     Arc::from(&[][..])
                 }
+                Item::Object { digest } => load_object(input, digest, store, objects)?,
                 _ => Arc::from(load_item(input, item, store)?),
             });
         }
@@ -326,6 +331,25 @@ fn check_program(
         )));
     }
     Ok(())
+}
+
+/// An object's bytes: the ones this run already verified (`objects`), or read from the store
+/// and re-hashed (and then kept for the instances after).
+fn load_object(
+    input: &InputItems,
+    digest: &Digest,
+    store: &Store,
+    objects: Option<&VerifiedObjects>,
+) -> Result<Arc<[u8]>, Failure> {
+    if let Some(bytes) = objects.and_then(|o| o.get(digest)) {
+        return Ok(bytes);
+    }
+    let item = Item::Object { digest: *digest };
+    let bytes: Arc<[u8]> = Arc::from(load_item(input, &item, store)?);
+    if let Some(o) = objects {
+        o.keep_verified(*digest, &bytes);
+    }
+    Ok(bytes)
 }
 
 fn load_item(input: &InputItems, item: &Item, store: &Store) -> Result<Vec<u8>, Failure> {
@@ -600,6 +624,49 @@ mod tests {
             }],
         );
         let e = run_instance(&RandomVector, &s, &store).unwrap_err();
+        assert!(e.corrupt_input, "{e:?}");
+    }
+
+    #[test]
+    fn a_run_keeps_only_objects_it_verified() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let with_input = |d: Digest| {
+            spec(
+                "random_vector",
+                serde_json::json!({"n": 1}),
+                vec![InputItems {
+                    name: "offset".into(),
+                    source: "a.vector".into(),
+                    items: vec![Item::Object { digest: d }],
+                    names: Vec::new(),
+                    shape: vec![None],
+                }],
+            )
+        };
+        let objects = VerifiedObjects::new();
+        let shared = Shared {
+            objects: Some(&objects),
+            ..Shared::default()
+        };
+        // A corrupt object is not kept: every instance that reads it fails (the first finds
+        // it corrupt and quarantines it, the next finds it missing).
+        let bad = store.put(b"[1.0]\n").unwrap();
+        std::fs::write(store.object_path(&bad), b"[9.0]\n").unwrap();
+        let e = run_instance_with(&RandomVector, &with_input(bad), &store, shared).unwrap_err();
+        assert!(e.corrupt_input, "{e:?}");
+        assert!(objects.get(&bad).is_none());
+        assert!(run_instance_with(&RandomVector, &with_input(bad), &store, shared).is_err());
+        // A verified object is kept, and what the next instance gets is its digest's bytes
+        // (not what is at its path now).
+        let good = store.put(b"[2.0]\n").unwrap();
+        let first = run_instance_with(&RandomVector, &with_input(good), &store, shared).unwrap();
+        assert_eq!(objects.get(&good).as_deref(), Some(&b"[2.0]\n"[..]));
+        std::fs::write(store.object_path(&good), b"[7.0]\n").unwrap();
+        let again = run_instance_with(&RandomVector, &with_input(good), &store, shared).unwrap();
+        assert_eq!(again, first);
+        // Without the run's cache the object is read again, and found corrupt.
+        let e = run_instance(&RandomVector, &with_input(good), &store).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
     }
 }

@@ -14,6 +14,7 @@
 
 use super::executor::{ExecContext, Executor, Job, Update};
 use super::instance::{InstanceSpec, Shared, run_instance_with};
+use super::objects::VerifiedObjects;
 use crate::base::scratch::ScratchPool;
 use crate::kind::memo::DecodeCache;
 use crate::plan::Plan;
@@ -48,9 +49,12 @@ impl LocalExecutor {
         let slots = Arc::new(Slots::new(threads));
         // Decoded inputs shared by this run's instances (kinds opt in, see crate::kind::memo).
         let decode_cache = Arc::new(DecodeCache::new());
+        // Input objects read and verified once per run (see super::objects).
+        let objects = Arc::new(VerifiedObjects::new());
         for _ in 0..threads {
             let slots = Arc::clone(&slots);
             let decode_cache = Arc::clone(&decode_cache);
+            let objects = Arc::clone(&objects);
             let job_rx = Arc::clone(&job_rx);
             let msg_tx = msg_tx.clone();
             let cancelled = Arc::clone(&cancelled);
@@ -60,6 +64,7 @@ impl LocalExecutor {
                 let shared = Shared {
                     decode_cache: Some(&*decode_cache),
                     scratch: Some(&scratch),
+                    objects: Some(&*objects),
                 };
                 loop {
                     // The ticket is drawn with the job, so slots go in queue order.
@@ -128,6 +133,7 @@ pub struct InlineExecutor<'a> {
     decode_cache: DecodeCache,
     /// The scratch directory of the instances run here, emptied between them.
     scratch: ScratchPool,
+    objects: VerifiedObjects,
 }
 
 impl<'a> InlineExecutor<'a> {
@@ -138,6 +144,7 @@ impl<'a> InlineExecutor<'a> {
             started: None,
             decode_cache: DecodeCache::new(),
             scratch: ScratchPool::new(),
+            objects: VerifiedObjects::new(),
         }
     }
 }
@@ -152,6 +159,7 @@ impl Executor for InlineExecutor<'_> {
             let shared = Shared {
                 decode_cache: Some(&self.decode_cache),
                 scratch: Some(&self.scratch),
+                objects: Some(&self.objects),
             };
             return vec![run_job(&self.ctx, &job, shared)];
         }

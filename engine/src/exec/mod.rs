@@ -1,11 +1,12 @@
 //! Execution: the runner walks the plan's stages as their dependencies finish, keys and
 //! probes each instance ([`probe`]) and hands what must run to an executor ([`executor`]):
 //! threads of this process ([`local`]) or SLURM jobs ([`slurm`], [`worker`]), all ending in
-//! [`instance::run_instance`].
+//! [`instance::run_instance`] (which reads an input object once per run: [`objects`]).
 
 pub mod executor;
 pub mod instance;
 pub mod local;
+pub mod objects;
 pub mod probe;
 pub mod runner;
 pub mod slurm;

@@ -124,9 +124,11 @@ pub fn run_job_file(
     let mut summary = WorkerSummary::default();
     let decode_cache = DecodeCache::new();
     let scratch = crate::base::scratch::ScratchPool::new();
+    let objects = super::objects::VerifiedObjects::new();
     let shared = Shared {
         decode_cache: Some(&decode_cache),
         scratch: Some(&scratch),
+        objects: Some(&objects),
     };
     for spec in &job.instances {
         let t0 = Instant::now();
