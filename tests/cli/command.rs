@@ -195,6 +195,29 @@ fn failures_name_the_cause_and_leave_no_artifact() {
 }
 
 #[test]
+fn every_command_reads_an_empty_stdin() {
+    // Each child's stdin is a duplicate of one /dev/null: open, readable and empty, for the
+    // first child and the ones after.
+    let w = workspace(&pipeline(
+        r#"  each:
+    uses: command
+    matrix: {k: [1, 2, 3]}
+    shell: true
+    run: "cat > {outputs.o}; echo {params.k} >> {outputs.o}"
+    outputs: {o: o.txt}
+    params: {k: "${matrix.k}", timeout: 30s}
+"#,
+    ));
+    w.ok(&["run", "-j", "1"]);
+    for k in 1..=3 {
+        assert_eq!(
+            w.ok(&["show", &format!("each[k={k}].o")]).stdout,
+            format!("{k}\n")
+        );
+    }
+}
+
+#[test]
 fn values_cannot_inject_arguments_and_shell_is_opt_in() {
     let w = workspace(&pipeline(
         r#"  safe:

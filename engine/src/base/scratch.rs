@@ -240,7 +240,9 @@ struct Found {
 }
 
 /// Whether `path` is (not through a symlink) a regular file of mode 0444 with one link,
-/// owned by this process's user, holding exactly `bytes`.
+/// owned by this process's user, holding exactly `bytes`: one `fstat` of what was opened
+/// and one read of one byte more than `bytes` (a regular file's read comes up short only at
+/// its end), then one more only when that read filled the buffer.
 fn intact(path: &Path, bytes: &[u8]) -> bool {
     use std::io::Read;
     use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
@@ -254,16 +256,34 @@ fn intact(path: &Path, bytes: &[u8]) -> bool {
     let Ok(m) = f.metadata() else {
         return false;
     };
-    // SAFETY: geteuid(2) cannot fail.
-    let me = unsafe { libc::geteuid() };
-    if !m.is_file() || m.mode() & 0o7777 != 0o444 || m.nlink() != 1 || m.uid() != me {
+    if !m.is_file() || m.mode() & 0o7777 != 0o444 || m.nlink() != 1 || m.uid() != euid() {
         return false;
     }
     if m.len() != bytes.len() as u64 {
         return false;
     }
-    let mut held = Vec::with_capacity(bytes.len() + 1);
-    f.read_to_end(&mut held).is_ok() && held == bytes
+    let mut held = vec![0u8; bytes.len() + 1];
+    let mut filled = 0;
+    while filled < held.len() {
+        match f.read(&mut held[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) => return false,
+        }
+        if filled < held.len() {
+            // Short: the end of the file (or of what it held when read).
+            break;
+        }
+    }
+    filled == bytes.len() && held[..filled] == *bytes
+}
+
+/// This process's effective user id (asked once: it does not change while a run goes on).
+fn euid() -> u32 {
+    static EUID: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    // SAFETY: geteuid(2) cannot fail.
+    *EUID.get_or_init(|| unsafe { libc::geteuid() })
 }
 
 /// Removes everything under `dir` (at `rel` inside the scratch directory) except the

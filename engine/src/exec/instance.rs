@@ -317,6 +317,11 @@ fn check_program(
     digest: &Digest,
     store: &Store,
 ) -> Result<(), Failure> {
+    // One stat when the stat cache knows the file as it is (hash_file asks twice: whether
+    // it is a directory, then its identity).
+    if store.known_stat(path, digest).is_some() {
+        return Ok(());
+    }
     let d = store.hash_file(path).map_err(|e| {
         Failure::new(format!(
             "input `{}`: cannot read `{text}` ({}): {e}",
@@ -625,6 +630,28 @@ mod tests {
         );
         let e = run_instance(&RandomVector, &s, &store).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
+    }
+
+    #[test]
+    fn a_program_changed_since_it_was_hashed_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("store"));
+        let program = dir.path().join("tool");
+        std::fs::write(&program, b"#!/bin/sh\necho one\n").unwrap();
+        let digest = store.hash_file(&program).unwrap();
+        let input = InputItems {
+            name: "program".into(),
+            source: "tool".into(),
+            items: Vec::new(),
+            names: Vec::new(),
+            shape: vec![None],
+        };
+        assert!(check_program(&input, &program, "tool", &digest, &store).is_ok());
+        // Asked again with the file as it is: known, or hashed again, and the same.
+        assert!(check_program(&input, &program, "tool", &digest, &store).is_ok());
+        std::fs::write(&program, b"#!/bin/sh\necho two, longer\n").unwrap();
+        let e = check_program(&input, &program, "tool", &digest, &store).unwrap_err();
+        assert!(e.message.contains("changed during the run"), "{e:?}");
     }
 
     #[test]

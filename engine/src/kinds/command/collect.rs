@@ -133,6 +133,18 @@ fn read_output(path: &Path, deadline: Instant) -> Result<Vec<u8>, Unreadable> {
     // chunks: no zeroed buffer to fill and copy (for the small outputs of most stages, its
     // pages were most of the cost of reading).
     let mut bytes = Vec::with_capacity(meta.len() as usize + 1);
+    if meta.len() < READ_CHUNK {
+        // A file smaller than a chunk, in one read of one byte more than its stat said:
+        // short at exactly that size, it is the whole file; anything else (it grew or
+        // shrank meanwhile) is read on below until a read finds its end.
+        bytes.resize(meta.len() as usize + 1, 0);
+        let n = read_full(&mut f, &mut bytes)
+            .map_err(|e| Unreadable::Refused(format!("cannot be read ({e})")))?;
+        bytes.truncate(n);
+        if n as u64 == meta.len() {
+            return Ok(bytes);
+        }
+    }
     loop {
         if Instant::now() >= deadline {
             return Err(Unreadable::Refused(
@@ -152,6 +164,26 @@ fn read_output(path: &Path, deadline: Instant) -> Result<Vec<u8>, Unreadable> {
         }
     }
     Ok(bytes)
+}
+
+/// Reads into `buf` until it is full or a read comes up short (a regular file's end);
+/// returns how much was read.
+fn read_full(f: &mut std::fs::File, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match f.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => {
+                filled += n;
+                if filled < buf.len() {
+                    break;
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
 }
 
 /// Every regular file under `dir`, as paths relative to it; a symlink, FIFO, socket or
@@ -190,4 +222,33 @@ fn files_under(dir: &Path, program: &str, deadline: Instant) -> Result<Vec<Strin
     }
     out.sort();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_output_is_read_whole_at_every_size_around_the_one_read_shortcut() {
+        let dir = tempfile::tempdir().unwrap();
+        let deadline = Instant::now() + std::time::Duration::from_secs(60);
+        let chunk = READ_CHUNK as usize;
+        for len in [0, 1, 9, chunk - 1, chunk, chunk + 1, 2 * chunk + 3] {
+            let bytes: Vec<u8> = (0..len).map(|i| (i % 251) as u8).collect();
+            let path = dir.path().join(format!("out{len}"));
+            std::fs::write(&path, &bytes).unwrap();
+            let read = read_output(&path, deadline).unwrap_or_else(|_| panic!("{len}"));
+            assert!(read == bytes, "{len} bytes read as {}", read.len());
+        }
+        // A symlink is refused, not followed; a missing file is missing.
+        std::os::unix::fs::symlink(dir.path().join("out9"), dir.path().join("link")).unwrap();
+        assert!(matches!(
+            read_output(&dir.path().join("link"), deadline),
+            Err(Unreadable::Refused(_))
+        ));
+        assert!(matches!(
+            read_output(&dir.path().join("none"), deadline),
+            Err(Unreadable::Missing)
+        ));
+    }
 }

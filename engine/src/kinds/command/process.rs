@@ -47,7 +47,7 @@ pub(super) fn command(
         .env("PATH", FIXED_PATH)
         .env("HOME", root)
         .env("PIPELINE_SEED", ctx.seed().to_string())
-        .stdin(std::process::Stdio::null())
+        .stdin(dev_null())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
     for (name, want) in &p.env {
@@ -64,6 +64,18 @@ pub(super) fn command(
     super::env::apply(ctx, p, &mut cmd)?;
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     Ok(cmd)
+}
+
+/// The child's stdin: a duplicate of one `/dev/null` opened once per process (a `dup`, where
+/// `Stdio::null()` opens the path for every child). Opening it can fail only where
+/// `/dev/null` is missing, and then each child gets `Stdio::null()`'s own attempt.
+fn dev_null() -> std::process::Stdio {
+    static DEV_NULL: std::sync::OnceLock<Option<std::fs::File>> = std::sync::OnceLock::new();
+    DEV_NULL
+        .get_or_init(|| std::fs::File::open("/dev/null").ok())
+        .as_ref()
+        .and_then(|f| f.try_clone().ok())
+        .map_or_else(std::process::Stdio::null, std::process::Stdio::from)
 }
 
 /// The file a bare program name (`sh`, `python3`) runs: the one the plan found on the
