@@ -196,8 +196,7 @@ impl StageKind for CommandKind {
     }
 
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
-        let p: CommandParams = crate::kind::decode_params(ctx.params())
-            .map_err(|e| StageError::new(format!("bad params: {e}")))?;
+        let p = run_params(ctx.params())?;
         let timeout = match &p.timeout {
             Some(t) => parse_timeout(t).map_err(StageError::new)?,
             None => Duration::from_secs(600),
@@ -247,6 +246,16 @@ impl StageKind for CommandKind {
     }
 }
 
+/// The params an instance runs with. The plan checked them ([`StageKind::check_params`]), so
+/// they are decoded directly; only when that fails are they decoded again with the path of
+/// the offending field, for the message.
+fn run_params(params: &Value) -> Result<CommandParams, StageError> {
+    use serde::Deserialize;
+    CommandParams::deserialize(params).or_else(|_| {
+        crate::kind::decode_params(params).map_err(|e| StageError::new(format!("bad params: {e}")))
+    })
+}
+
 /// Records the numbers of the output named by `metrics:` as the stage's metrics.
 fn record_metrics(
     ctx: &mut StageContext<'_>,
@@ -263,4 +272,26 @@ fn record_metrics(
         ctx.metric(&k, v);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_params;
+    use serde_json::json;
+
+    #[test]
+    fn params_decode_directly_and_a_bad_one_is_named_by_its_field() {
+        let p = run_params(&json!({"run": "echo {params.k}", "outputs": {"o": "o.txt"}, "k": 2}))
+            .unwrap();
+        assert_eq!(
+            (p.run.as_str(), p.outputs["o"].as_str(), &p.rest["k"]),
+            ("echo {params.k}", "o.txt", &json!(2))
+        );
+        let e = run_params(&json!({"run": "x", "outputs": {"o": 3}})).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.starts_with("bad params: ") && m.contains("outputs"),
+            "{m}"
+        );
+    }
 }
