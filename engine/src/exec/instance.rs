@@ -611,13 +611,9 @@ mod tests {
         });
     }
 
-    #[test]
-    fn a_corrupt_input_is_flagged() {
-        let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(dir.path());
-        let d = store.put(b"[1.0]\n").unwrap();
-        std::fs::write(store.object_path(&d), b"[9.0]\n").unwrap();
-        let s = spec(
+    /// A one-number random vector offset by the object `d`.
+    fn offset_by(d: Digest) -> InstanceSpec {
+        spec(
             "random_vector",
             serde_json::json!({"n": 1}),
             vec![InputItems {
@@ -627,8 +623,16 @@ mod tests {
                 names: Vec::new(),
                 shape: vec![None],
             }],
-        );
-        let e = run_instance(&RandomVector, &s, &store).unwrap_err();
+        )
+    }
+
+    #[test]
+    fn a_corrupt_input_is_flagged() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let d = store.put(b"[1.0]\n").unwrap();
+        std::fs::write(store.object_path(&d), b"[9.0]\n").unwrap();
+        let e = run_instance(&RandomVector, &offset_by(d), &store).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
     }
 
@@ -658,19 +662,6 @@ mod tests {
     fn a_run_keeps_only_objects_it_verified() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path());
-        let with_input = |d: Digest| {
-            spec(
-                "random_vector",
-                serde_json::json!({"n": 1}),
-                vec![InputItems {
-                    name: "offset".into(),
-                    source: "a.vector".into(),
-                    items: vec![Item::Object { digest: d }],
-                    names: Vec::new(),
-                    shape: vec![None],
-                }],
-            )
-        };
         let objects = VerifiedObjects::new();
         let shared = Shared {
             objects: Some(&objects),
@@ -680,20 +671,20 @@ mod tests {
         // it corrupt and quarantines it, the next finds it missing).
         let bad = store.put(b"[1.0]\n").unwrap();
         std::fs::write(store.object_path(&bad), b"[9.0]\n").unwrap();
-        let e = run_instance_with(&RandomVector, &with_input(bad), &store, shared).unwrap_err();
+        let e = run_instance_with(&RandomVector, &offset_by(bad), &store, shared).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
         assert!(objects.get(&bad).is_none());
-        assert!(run_instance_with(&RandomVector, &with_input(bad), &store, shared).is_err());
+        assert!(run_instance_with(&RandomVector, &offset_by(bad), &store, shared).is_err());
         // A verified object is kept, and what the next instance gets is its digest's bytes
         // (not what is at its path now).
         let good = store.put(b"[2.0]\n").unwrap();
-        let first = run_instance_with(&RandomVector, &with_input(good), &store, shared).unwrap();
+        let first = run_instance_with(&RandomVector, &offset_by(good), &store, shared).unwrap();
         assert_eq!(objects.get(&good).as_deref(), Some(&b"[2.0]\n"[..]));
         std::fs::write(store.object_path(&good), b"[7.0]\n").unwrap();
-        let again = run_instance_with(&RandomVector, &with_input(good), &store, shared).unwrap();
+        let again = run_instance_with(&RandomVector, &offset_by(good), &store, shared).unwrap();
         assert_eq!(again, first);
         // Without the run's cache the object is read again, and found corrupt.
-        let e = run_instance(&RandomVector, &with_input(good), &store).unwrap_err();
+        let e = run_instance(&RandomVector, &offset_by(good), &store).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
     }
 }
