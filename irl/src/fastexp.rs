@@ -38,7 +38,7 @@ pub(crate) mod fdlibm {
 
 /// `e^x` for |x| <= [`FAST_EXP_LIMIT`] (fdlibm `e_exp.c`, without the special cases).
 #[inline(always)]
-fn exp_kernel(x: f64) -> f64 {
+pub(crate) fn exp_kernel(x: f64) -> f64 {
     use fdlibm::{LN2_HI, LN2_LO, P1, P2, P3, P4, P5, SHIFT};
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
     let t = x * LOG2_E + SHIFT;

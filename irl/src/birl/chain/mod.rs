@@ -23,6 +23,7 @@
 //! accepted moves, so rounding drift stays negligible however long the chain runs.
 
 #[cfg(target_arch = "x86_64")]
+mod accept;
 mod avx2;
 mod cache;
 mod numeric;
@@ -32,9 +33,10 @@ mod switches;
 use super::likelihood::DemoCounts;
 use super::result::ChainStats;
 use super::settings::{BirlConfig, BirlError, Grid};
-use super::steps::{ChainOutcome, MAP_TIE, Recorder, accept, propose, random_start};
+use super::steps::{ChainOutcome, MAP_TIE, Recorder, propose, random_start};
 use crate::fastexp::exp_in_place;
 use crate::mdp::{Mdp, MdpError, improvement_tol};
+use accept::{Change, accept_change};
 use cache::PolicyCache;
 use numeric::{
     LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, lane_sum_compact, padded,
@@ -332,8 +334,8 @@ impl<'m, const M: usize> Chain<'m, M> {
             self.stats.out_of_box += 1;
             return Ok(false);
         }
-        let (pending, delta_ll) = self.evaluate(i, dir)?;
-        if !accept(delta_ll, rng) {
+        let (pending, change) = self.evaluate(i, dir)?;
+        if !accept_change(change, rng) {
             return Ok(false);
         }
         self.commit(pending)?;
@@ -371,8 +373,8 @@ impl<'m, const M: usize> Chain<'m, M> {
                 for dir in [1, -1] {
                     // Keep going while it pays (a line search along the coordinate).
                     while (self.k[i] + dir).abs() <= self.grid.k_max {
-                        let (pending, delta_ll) = self.evaluate(i, dir)?;
-                        if delta_ll <= MAP_TIE * (1.0 + self.ll.abs()) {
+                        let (pending, change) = self.evaluate(i, dir)?;
+                        if change.delta <= MAP_TIE * (1.0 + self.ll.abs()) {
                             break;
                         }
                         self.commit(pending)?;
@@ -404,10 +406,10 @@ impl<'m, const M: usize> Chain<'m, M> {
     }
 
     /// Evaluates moving coordinate `i` by `dir` grid steps (inside the box): returns the
-    /// log-likelihood change and what [`Self::commit`] needs, with the candidate's data left
+    /// log-likelihood change (with its parts, for [`accept_change`]) and what [`Self::commit`] needs, with the candidate's data left
     /// in the scratch buffers (so commit must follow before the next evaluation).
     #[inline(always)]
-    fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, f64), BirlError> {
+    fn evaluate(&mut self, i: usize, dir: i32) -> Result<(Pending, Change), BirlError> {
         let k_new = self.k[i] + dir;
         let d = f64::from(dir) * self.grid.delta;
         let (m, mp) = self.dims();
@@ -446,7 +448,7 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// The policy stays optimal: only the demonstrated states among the proposal's rows
     /// change their terms.
     #[inline(always)]
-    fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, f64) {
+    fn evaluate_same_policy(&mut self, i: usize, k_new: i32) -> (Pending, Change) {
         let (m, mp) = self.dims();
         // SAFETY: i < n, as in `evaluate`.
         let (_, _, rows_demo) = unsafe { self.pattern.coordinate(i) };
@@ -474,8 +476,9 @@ impl<'m, const M: usize> Chain<'m, M> {
         }
         // SAFETY: the first c entries were written above, and c <= d <= capacity.
         unsafe { self.changed.set_len(c) };
-        let delta_ll = self.likelihood_change();
-        (Pending::SamePolicy { i, k_new, delta_ll }, delta_ll)
+        let change = self.likelihood_change();
+        let delta_ll = change.delta;
+        (Pending::SamePolicy { i, k_new, delta_ll }, change)
     }
 
     /// Stages demonstrated state j as the next of the `changed` states: its row of
@@ -537,9 +540,10 @@ impl<'m, const M: usize> Chain<'m, M> {
     }
 
     /// The log-likelihood change if the `changed` states take their new terms:
-    /// `sum (ct_new - ct) - ln prod (z_new / z)^n_j`.
+    /// `sum (ct_new - ct) - ln prod (z_new / z)^n_j`, with its two parts (the product NaN
+    /// where it is not formed as one plain product).
     #[inline(always)]
-    fn likelihood_change(&mut self) -> f64 {
+    fn likelihood_change(&mut self) -> Change {
         self.demo_terms(self.avx2);
         let mut count = 0.0;
         if self.demo.plain_product {
@@ -562,14 +566,22 @@ impl<'m, const M: usize> Chain<'m, M> {
                     product *= power;
                 }
             }
-            return count - libm::log(product);
+            return Change {
+                delta: count - libm::log(product),
+                count,
+                product,
+            };
         }
         let mut log_ratio = LogOfProduct::default();
         for (r, &j) in self.changed.iter().enumerate() {
             log_ratio.push(self.z_new[r] / self.z[j], self.demo.n[j]);
             count += self.ct_new[r] - self.ct[j];
         }
-        count - log_ratio.finish()
+        Change {
+            delta: count - log_ratio.finish(),
+            count,
+            product: f64::NAN,
+        }
     }
 
     /// Moves the chain to the evaluated proposal.

@@ -6,7 +6,7 @@
 
 use super::numeric::{add_scaled_relative, any_above, relative_to, solve_small};
 use super::pattern::{for_each_bit, set_bits};
-use super::{Chain, MAX_SWITCHES, Pending};
+use super::{Chain, Change, MAX_SWITCHES, Pending};
 use crate::birl::settings::BirlError;
 
 /// Policy-iteration rounds tried with low-rank evaluations before falling back to LU.
@@ -20,7 +20,7 @@ impl<const M: usize> Chain<'_, M> {
         &mut self,
         i: usize,
         k_new: i32,
-    ) -> Result<(Pending, f64), BirlError> {
+    ) -> Result<(Pending, Change), BirlError> {
         self.stats.policy_solves += 1;
         let (n, (m, mp)) = (self.n, self.dims());
         self.r_new.copy_from_slice(&self.r);
@@ -66,15 +66,15 @@ impl<const M: usize> Chain<'_, M> {
             }
         }
         self.rel_new = rel_new;
-        let delta_ll = self.likelihood_change();
+        let change = self.likelihood_change();
         Ok((
             Pending::NewPolicy {
                 i,
                 k_new,
                 low_rank,
-                delta_ll,
+                delta_ll: change.delta,
             },
-            delta_ll,
+            change,
         ))
     }
 
