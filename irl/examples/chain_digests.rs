@@ -2,7 +2,8 @@
 //! for the sampler's bit-identity checks: `cargo run --release -p irl --example
 //! chain_digests`. 200,000-step chains, three seeds, with and without the MAP refinement, on
 //! the recycling MDP with Demo1 and Demo2, the two dense random 17x6 scenarios of the
-//! PolicyWalk bench and a 9x4 MDP (the generic build).
+//! PolicyWalk bench and a 9x4 MDP (the generic build), at the default eta; and the recycling
+//! MDP with both demonstrations at the paper sweep's eta 1, 3 and 10.
 
 #[path = "../tests/irl/common.rs"]
 mod common;
@@ -43,7 +44,13 @@ fn main() {
         ("dense random", &dense, random_demos),
         ("generic 9x4", &small, small_demos),
     ];
-    for (name, mdp, demos) in &scenarios {
+    let default_eta = BirlConfig::default().eta;
+    let runs = scenarios.iter().map(|s| (s, default_eta)).chain(
+        [1.0, 3.0, 10.0]
+            .into_iter()
+            .flat_map(|eta| scenarios[..2].iter().map(move |s| (s, eta))),
+    );
+    for ((name, mdp, demos), eta) in runs {
         for refine_map in [false, true] {
             for seed in 0..3 {
                 let config = BirlConfig {
@@ -52,12 +59,13 @@ fn main() {
                     keep_samples: true,
                     posterior_mean: true,
                     refine_map,
+                    eta,
                     ..BirlConfig::default()
                 };
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let result = policy_walk(mdp, demos, &config, &mut rng).expect("valid input");
                 println!(
-                    "{name} refine={refine_map} seed={seed}: {:016x} accepted {}",
+                    "{name} eta={eta} refine={refine_map} seed={seed}: {:016x} accepted {}",
                     digest(&format!("{result:?}")),
                     result.stats.accepted
                 );
