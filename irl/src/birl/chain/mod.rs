@@ -39,8 +39,8 @@ use crate::mdp::{Mdp, MdpError, improvement_tol};
 use accept::{Change, accept_change};
 use cache::PolicyCache;
 use numeric::{
-    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, lane_sum_compact, padded,
-    pow_bits_lanes, row, row_mut, scaled_compact_dot,
+    LANES, LogOfProduct, at, at_mut, axpy_relative_above, dims, lane_sum_compact, log_inline,
+    padded, pow_bits_lanes, row, row_mut, scaled_compact_dot,
 };
 use pattern::{NO_DEMO, Pattern, for_each_bit};
 use rand::Rng;
@@ -567,7 +567,7 @@ impl<'m, const M: usize> Chain<'m, M> {
                 }
             }
             return Change {
-                delta: count - libm::log(product),
+                delta: count - log_inline(product),
                 count,
                 product,
             };

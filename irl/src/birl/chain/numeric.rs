@@ -281,6 +281,54 @@ pub(super) fn lane_sum_compact(e: &[f64]) -> f64 {
     (acc[0] + acc[2]) + (acc[1] + acc[3])
 }
 
+/// `libm::log(x)` with the same bits, inlined: for positive normal finite `x` the operations of
+/// libm's `log` (fdlibm `e_log.c`: x = 2^k (1 + f) with 1 + f in [sqrt(2)/2, sqrt(2)], then
+/// the degree-14 rational form), in the same order, without its tests for zero, negative,
+/// subnormal, infinite and NaN arguments (those go to `libm::log` itself) and without the
+/// call: libm's `log` is compiled out of line without the sampler loop's AVX2, and its
+/// special-case tests ran on every step. Rust never contracts the multiplies and adds into
+/// FMAs, so the bits are libm's; a unit test checks them over the whole exponent range.
+#[inline(always)]
+pub(super) fn log_inline(x: f64) -> f64 {
+    #[allow(
+        clippy::excessive_precision,
+        reason = "fdlibm's constants, digit for digit"
+    )]
+    mod fdlibm {
+        pub const LN2_HI: f64 = 6.93147180369123816490e-01;
+        pub const LN2_LO: f64 = 1.90821492927058770002e-10;
+        pub const LG1: f64 = 6.666666666666735130e-01;
+        pub const LG2: f64 = 3.999999999940941908e-01;
+        pub const LG3: f64 = 2.857142874366239149e-01;
+        pub const LG4: f64 = 2.222219843214978396e-01;
+        pub const LG5: f64 = 1.818357216161805012e-01;
+        pub const LG6: f64 = 1.531383769920937332e-01;
+        pub const LG7: f64 = 1.479819860511658591e-01;
+    }
+    use fdlibm::*;
+    let ui = x.to_bits();
+    let hx = (ui >> 32) as u32;
+    // Positive normal finite: the high word in [0x00100000, 0x7ff00000).
+    if !(0x0010_0000..0x7ff0_0000).contains(&hx) {
+        return libm::log(x);
+    }
+    // libm returns 0 for x == 1 by a test; the operations below give +0.0 there too.
+    let hx = hx + (0x3ff0_0000 - 0x3fe6_a09e);
+    let k = ((hx >> 20) as i32) - 0x3ff;
+    let hx = (hx & 0x000f_ffff) + 0x3fe6_a09e;
+    let x = f64::from_bits((u64::from(hx) << 32) | (ui & 0xffff_ffff));
+    let f = x - 1.0;
+    let hfsq = 0.5 * f * f;
+    let s = f / (2.0 + f);
+    let z = s * s;
+    let w = z * z;
+    let t1 = w * (LG2 + w * (LG4 + w * LG6));
+    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
+    let r = t2 + t1;
+    let dk = f64::from(k);
+    s * (hfsq + r) + dk * LN2_LO - hfsq + f + dk * LN2_HI
+}
+
 /// `ln prod base_j^{n_j}` with one logarithm for the whole product unless it would leave a
 /// safe range, in which case the partial product is folded into a running sum of logs.
 #[derive(Default)]
@@ -429,6 +477,51 @@ pub(super) fn solve_small(k: usize, a: &mut [f64], b: &mut [f64], stride: usize)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_inline_equals_libm_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(30);
+        let check = |x: f64| {
+            let (got, want) = (log_inline(x), libm::log(x));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "x {x:e}: {got:e} against {want:e}"
+            );
+        };
+        // Every bit pattern's neighbourhood class: random doubles of every exponent and
+        // sign, values near 1 and near the reduction's boundary sqrt(2)/2 (times powers of
+        // two), exact powers of two, and the special values.
+        for _ in 0..2_000_000 {
+            check(f64::from_bits(rng.random::<u64>()));
+            check(1.0 + rng.random_range(-1e-3..1e-3));
+            check(rng.random_range(0.0..4.0));
+        }
+        for e in -1074..=1023 {
+            let p = 2f64.powi(e);
+            check(p);
+            for d in -64i64..=64 {
+                let near_one = f64::from_bits((1.0f64.to_bits() as i64 + d) as u64);
+                let near_boundary =
+                    f64::from_bits((std::f64::consts::FRAC_1_SQRT_2.to_bits() as i64 + d) as u64);
+                check(near_one * p);
+                check(near_boundary * p);
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            5e-324,
+        ] {
+            check(x);
+        }
+    }
 
     #[test]
     fn small_solver_with_pivoting() {
