@@ -22,8 +22,8 @@
 //! [`REBUILD_EVERY`] low-rank updates, and the tracked values every [`REFRESH_EVERY`]
 //! accepted moves, so rounding drift stays negligible however long the chain runs.
 
-#[cfg(target_arch = "x86_64")]
 mod accept;
+#[cfg(target_arch = "x86_64")]
 mod avx2;
 mod cache;
 mod numeric;
