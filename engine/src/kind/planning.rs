@@ -10,6 +10,7 @@
 use super::StageKind;
 use crate::base::pos::Pos;
 use serde_json::{Map, Value};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A fact about the environment that planning an instance rested on
@@ -135,8 +136,17 @@ pub type Substitute<'s> = dyn Fn(&Value) -> Result<Value, String> + 's;
 /// The planning needs of a kind whose stages declare more than params (see the module doc).
 /// The planner calls, per stage: [`PlanHook::check`]; once every stage's matrix is known,
 /// [`PlanHook::kind_for_stage`]; and per instance [`PlanHook::instance_params`] and, after
-/// the declared inputs are wired, [`PlanHook::implicit_inputs`].
+/// the declared inputs are wired, [`PlanHook::implicit_inputs`]. It calls them on the hook
+/// [`PlanHook::begin_plan`] made for the plan, if the kind made one.
 pub trait PlanHook: Send + Sync {
+    /// A hook for one plan, which may remember what it looked up (a program found on
+    /// `PATH`) for the rest of that plan: the planner asks for it when a plan starts
+    /// ([`PlanHooks`]) and drops it with the plan, so that the next plan of the same process
+    /// (`pipeline ui`, a sweep) looks again. None, the default: this hook, which remembers
+    /// nothing.
+    fn begin_plan(&self) -> Option<Box<dyn PlanHook>> {
+        None
+    }
     /// The stage fields beside `uses:` this kind reads (of `run`, `shell`, `outputs`); a
     /// stage of another kind that writes one of them is an error naming this kind.
     fn fields(&self) -> &'static [&'static str];
@@ -198,4 +208,27 @@ pub trait PlanHook: Send + Sync {
         params: &Value,
         inputs: &[(String, usize)],
     ) -> &'static dyn StageKind;
+}
+
+/// The hooks of one plan ([`PlanHook::begin_plan`]) by kind name, made when the plan starts
+/// ([`Registry::begin_plan`](super::registry::Registry::begin_plan)) and kept by it: what
+/// they remember holds for that plan only.
+#[derive(Default)]
+pub struct PlanHooks {
+    by_kind: BTreeMap<&'static str, Box<dyn PlanHook>>,
+}
+
+impl PlanHooks {
+    /// Uses `hook` for the kinds named `kind` (the registered kind and the kinds its hook
+    /// makes per stage, which share its name and its planning).
+    pub fn insert(&mut self, kind: &'static str, hook: Box<dyn PlanHook>) {
+        self.by_kind.insert(kind, hook);
+    }
+
+    /// The planning hook of `kind` for this plan: the one made at its start, else the
+    /// kind's own ([`StageKind::planning`]); None for a kind without one.
+    pub fn of<'a>(&'a self, kind: &'a dyn StageKind) -> Option<&'a dyn PlanHook> {
+        let own = kind.planning()?;
+        Some(self.by_kind.get(kind.name()).map_or(own, |h| &**h))
+    }
 }

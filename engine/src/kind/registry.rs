@@ -2,7 +2,7 @@
 
 use crate::base::names::{is_identifier, is_plain_file_name, nearest};
 use crate::kind::context::{StageContext, StageError};
-use crate::kind::planning::PlanHook;
+use crate::kind::planning::{PlanHook, PlanHooks};
 use crate::kind::{InputSpec, METRICS_OUTPUT, OutputSpec, ParamError, Stage, StageKind};
 use std::collections::BTreeMap;
 
@@ -83,6 +83,18 @@ impl Registry {
     /// All kinds, sorted by name.
     pub fn kinds(&self) -> impl Iterator<Item = &dyn StageKind> {
         self.kinds.values().map(|k| k as &dyn StageKind)
+    }
+
+    /// The planning hooks of a plan that starts now ([`PlanHook::begin_plan`]), for the
+    /// planner to use and drop with the plan.
+    pub fn begin_plan(&self) -> PlanHooks {
+        let mut hooks = PlanHooks::default();
+        for (name, kind) in &self.kinds {
+            if let Some(hook) = kind.planning().and_then(|h| h.begin_plan()) {
+                hooks.insert(name, hook);
+            }
+        }
+        hooks
     }
 
     /// The registered name closest to `name`, if it is close enough to be a likely typo.

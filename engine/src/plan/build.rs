@@ -17,9 +17,11 @@ use crate::base::timing::Phases;
 use crate::file::allow_paths::allow_paths;
 use crate::file::remotes::Remotes;
 use crate::file::{PipelineError, RawPipeline, parse_yaml};
+use crate::kind::planning::PlanHooks;
 use crate::kind::registry::Registry;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// One build: the request every pass reads.
 pub(super) struct Builder<'r, 'a> {
@@ -35,6 +37,8 @@ pub(super) struct Builder<'r, 'a> {
     pub unpublished: Unpublished,
     /// Which input texts name an existing file, shared likewise.
     pub present: Present,
+    /// The kinds' planning hooks for this plan, shared likewise and kept by the plan.
+    pub hooks: Arc<PlanHooks>,
 }
 
 /// The pipeline file as read, with the overrides applied.
@@ -91,6 +95,7 @@ impl<'r> Builder<'r, '_> {
             base: self.base.to_path_buf(),
             allow_paths: read.allow_paths,
             options: self.options,
+            hooks: Arc::clone(&self.hooks),
         })
     }
 
@@ -136,6 +141,7 @@ impl<'r> Builder<'r, '_> {
             options: self.options,
             unpublished: &self.unpublished,
             present: &self.present,
+            hooks: &self.hooks,
         }
     }
 

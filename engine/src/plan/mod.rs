@@ -20,10 +20,12 @@ use crate::file::PipelineError;
 use crate::file::remotes::Remotes;
 use crate::file::resources::Resources;
 use crate::kind::StageKind;
+use crate::kind::planning::PlanHooks;
 use crate::kind::registry::Registry;
 use serde_json::Value;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use sweep::Sweep;
 
 /// A fully resolved pipeline.
@@ -50,6 +52,9 @@ pub struct Plan<'r> {
     pub allow_paths: Vec<PathBuf>,
     /// What the caller allowed the plan to accept (`--allow-large`, `--allow-outside`).
     pub options: PlanOptions,
+    /// The kinds' planning hooks for this plan ([`PlanHooks`]): what they found (a program
+    /// on `PATH`) is what the plan rests on, and the no-op record asks them again.
+    pub hooks: Arc<PlanHooks>,
 }
 
 /// What the person running a command allows a plan to accept beyond what the pipeline file
@@ -301,6 +306,7 @@ fn builder<'r, 'a>(
         options,
         unpublished: Default::default(),
         present: Default::default(),
+        hooks: Arc::new(registry.begin_plan()),
     }
 }
 
@@ -425,5 +431,41 @@ mod override_tests {
         assert!(e.message.contains("reference"), "{e}");
         let e = planned(text, &["s.ms.x=5"]).err().unwrap();
         assert!(e.message.contains("not a mapping"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod hook_tests {
+    use super::*;
+
+    /// Plans of one process (as `pipeline ui` makes them) each look for the program again: a
+    /// hook remembers what it found for its own plan only.
+    #[test]
+    fn each_plan_of_a_process_looks_for_its_programs_again() {
+        let mut registry = Registry::new();
+        crate::kinds::register(&mut registry);
+        let ws = tempfile::tempdir().unwrap();
+        let text = "version: 1\nseed: 1\nstages:\n  s:\n    uses: command\n    run: ./tool.sh {params.i} {outputs.o}\n    params: {i: \"${matrix.i}\"}\n    matrix: {i: {range: [0, 3]}}\n    outputs: {o: o.txt}\n";
+        let plan = || {
+            plan_from_text(
+                text,
+                "p.yaml",
+                ws.path(),
+                &registry,
+                &[],
+                PlanOptions::default(),
+            )
+        };
+        let e = plan().err().unwrap();
+        assert!(e.message.contains("program `./tool.sh` not found"), "{e}");
+        std::fs::write(ws.path().join("tool.sh"), "").unwrap();
+        let p = plan().unwrap();
+        assert_eq!(p.instances.len(), 3);
+        for inst in &p.instances {
+            let program = inst.inputs.iter().find(|i| i.name == "program").unwrap();
+            assert!(
+                matches!(&program.sources[..], [Source::File { path, .. }] if *path == ws.path().join("./tool.sh"))
+            );
+        }
     }
 }

@@ -18,7 +18,7 @@ use crate::base::pos::{Pos, find_after};
 use crate::base::seed;
 use crate::file::resources::{self, Resources};
 use crate::file::{Entry, InputValue, OrderedMap, PipelineError, RawPipeline, RawStage};
-use crate::kind::planning::{DeclEntry, DeclError, StageDecl};
+use crate::kind::planning::{DeclEntry, DeclError, PlanHooks, StageDecl};
 use crate::kind::registry::Registry;
 use crate::kind::{InputSpec, ParamError, StageKind};
 use serde_json::Value;
@@ -53,6 +53,8 @@ pub(super) struct Resolver<'r, 'a> {
     pub unpublished: &'a Unpublished,
     /// Which input texts name an existing file (shared by the plan).
     pub present: &'a Present,
+    /// The kinds' planning hooks for this plan (shared by the plan).
+    pub hooks: &'a PlanHooks,
 }
 
 /// One stage after the first pass: its kind, declaration, matrix and resources.
@@ -386,7 +388,7 @@ impl<'r, 'a> Resolver<'r, 'a> {
             let Some(d) = &stages.drafts[di] else {
                 continue;
             };
-            let Some(hook) = d.kind.planning() else {
+            let Some(hook) = self.hooks.of(d.kind) else {
                 continue;
             };
             let many: Vec<(String, bool)> = d
@@ -527,7 +529,7 @@ impl<'r, 'a> Resolver<'r, 'a> {
                 .map_err(|e| self.err(p.pos, format!("stage `{name}` param `{}`: {e}", p.key)))?;
             params.insert(p.key.clone(), v);
         }
-        if let Some(hook) = d.kind.planning() {
+        if let Some(hook) = self.hooks.of(d.kind) {
             hook.instance_params(&d.decl, &|v| substitute(v, scope), &mut params)
                 .map_err(|e| self.decl_err(e))?;
             hook.params_from_files(&d.decl, &mut params, self.base)
@@ -702,7 +704,7 @@ impl<'r, 'a> Resolver<'r, 'a> {
                 ));
             }
         }
-        if let Some(hook) = d.kind.planning() {
+        if let Some(hook) = self.hooks.of(d.kind) {
             let implicit = hook
                 .implicit_inputs(&d.decl, params, self.base)
                 .map_err(|e| self.decl_err(e))?;

@@ -234,9 +234,16 @@ fn replayable(plan: &Plan) -> bool {
 /// when a fact no longer holds.
 fn environment(plan: &Plan) -> Option<Vec<EnvFact>> {
     let mut facts = Vec::new();
+    // The instances of a matrix stage mostly say the same facts: each batch is added once
+    // after it (the sort and dedup below would drop the copies anyway).
+    let mut last: Option<Vec<EnvFact>> = None;
     for inst in &plan.instances {
-        if let Some(hook) = plan.stages[inst.stage].kind.planning() {
-            facts.extend(hook.environment_facts(&inst.params, &plan.base)?);
+        if let Some(hook) = plan.hooks.of(plan.stages[inst.stage].kind) {
+            let these = hook.environment_facts(&inst.params, &plan.base)?;
+            if last.as_ref() != Some(&these) {
+                facts.extend_from_slice(&these);
+                last = Some(these);
+            }
         }
     }
     facts.sort();

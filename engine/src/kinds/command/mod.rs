@@ -174,7 +174,7 @@ impl StageKind for CommandKind {
         crate::kinds::code::COMMAND
     }
     fn planning(&self) -> Option<&dyn PlanHook> {
-        Some(&planning::CommandPlanning)
+        Some(&planning::KIND_PLANNING)
     }
     fn check_params(&self, params: &Value) -> Result<(), ParamError> {
         let p: CommandParams = crate::kind::decode_params(params)?;
