@@ -5,10 +5,18 @@
 //! Used by `command` stages and the SLURM client commands: a stage's end costs no sleep, and
 //! a child that keeps its pipes open (a background process holding stdout) or never exits
 //! cannot hold the caller past the deadline.
+//!
+//! A caller that makes the pipes itself ([`pipes`], [`supervise_holding`]) keeps their write
+//! ends open until the child has exited, so that the child's exit wakes the wait once: with
+//! only the child holding them, the pipes hang up as the exiting child closes its files, a
+//! moment before the exit descriptor becomes readable, and the caller would wake for the
+//! hang-up, find the child not yet exited and sleep again (two wake-ups a child instead of
+//! one).
 
+use std::fs::File;
 use std::io::Read;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
-use std::process::{Child, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Instant;
 
 /// What to do while waiting.
@@ -66,6 +74,31 @@ fn exit_notifier(pid: i32) -> std::io::Result<OwnedFd> {
     Ok(read)
 }
 
+/// The read ends of a child's stdout and stderr pipes, made by [`pipes`].
+pub struct Pipes {
+    out: File,
+    err: File,
+}
+
+/// A stdout and a stderr pipe for a child: the read ends, and the write ends as the
+/// [`Stdio`] to give the child's [`Command`] (which owns them until it is dropped: see
+/// [`supervise_holding`]). Both ends are close-on-exec, so no other child inherits them.
+pub fn pipes() -> std::io::Result<(Pipes, Stdio, Stdio)> {
+    let (out, out_write) = pipe()?;
+    let (err, err_write) = pipe()?;
+    Ok((Pipes { out, err }, out_write.into(), err_write.into()))
+}
+
+fn pipe() -> std::io::Result<(File, OwnedFd)> {
+    let mut ends = [0 as RawFd; 2];
+    // SAFETY: pipe2(2) fills two descriptors.
+    if unsafe { libc::pipe2(ends.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: both were just created and are owned by nobody else.
+    unsafe { Ok((File::from_raw_fd(ends[0]), OwnedFd::from_raw_fd(ends[1]))) }
+}
+
 /// One pipe being read: its descriptor and what has been kept of it.
 struct Pipe<R> {
     reader: Option<R>,
@@ -117,14 +150,39 @@ fn kill(pid: i32, group: bool) {
 /// Waits for `child` (spawned with piped stdout and stderr) to exit and for its pipes to
 /// close, reading both as they fill, until `how.deadline`.
 pub fn supervise(child: &mut Child, how: Supervision) -> std::io::Result<Finished> {
+    let out = child.stdout.take().map(|r| File::from(OwnedFd::from(r)));
+    let err = child.stderr.take().map(|r| File::from(OwnedFd::from(r)));
+    supervise_pipes(child, out, err, None, how)
+}
+
+/// [`supervise`] for a child whose stdout and stderr are the write ends of `pipes` (see
+/// [`pipes`]), held by `command`, the [`Command`] that spawned it: it is dropped, closing
+/// them, once the child has exited and been reaped, and the pipes are read on until every
+/// other holder (a process the child started) has closed them too, or the deadline.
+pub fn supervise_holding(
+    child: &mut Child,
+    pipes: Pipes,
+    command: Command,
+    how: Supervision,
+) -> std::io::Result<Finished> {
+    supervise_pipes(child, Some(pipes.out), Some(pipes.err), Some(command), how)
+}
+
+fn supervise_pipes(
+    child: &mut Child,
+    out: Option<File>,
+    err: Option<File>,
+    mut holder: Option<Command>,
+    how: Supervision,
+) -> std::io::Result<Finished> {
     let pid = child.id() as i32;
     let exited = exit_notifier(pid)?;
     let mut out = Pipe {
-        reader: child.stdout.take(),
+        reader: out,
         kept: Vec::new(),
     };
     let mut err = Pipe {
-        reader: child.stderr.take(),
+        reader: err,
         kept: Vec::new(),
     };
     let mut status: Option<ExitStatus> = None;
@@ -169,6 +227,9 @@ pub fn supervise(child: &mut Child, how: Supervision) -> std::io::Result<Finishe
                 kill(pid, true);
             }
             status = Some(child.wait()?);
+            // The write ends the caller held: from now on a hang-up means every process
+            // holding them is gone.
+            drop(holder.take());
         }
     }
     let mut pipes_held = false;
@@ -245,6 +306,59 @@ mod tests {
             "{:?}",
             start.elapsed()
         );
+    }
+
+    /// `script` in its own group, its stdout and stderr the write ends of [`pipes`], held by
+    /// its command, supervised with [`supervise_holding`] keeping `tail` bytes.
+    fn run_holding(script: &str, secs: u64, tail: Option<usize>) -> Finished {
+        let (pipes, out, err) = pipes().unwrap();
+        let mut c = Command::new("sh");
+        c.args(["-c", script])
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err);
+        std::os::unix::process::CommandExt::process_group(&mut c, 0);
+        let mut child = c.spawn().unwrap();
+        let how = Supervision {
+            keep_tail: tail,
+            ..how(secs)
+        };
+        supervise_holding(&mut child, pipes, c, how).unwrap()
+    }
+
+    #[test]
+    fn held_pipes_end_with_the_child_and_lose_nothing() {
+        let start = Instant::now();
+        // More than a pipe holds (64 KiB): the child blocks until it is read, so the wait
+        // must read while the write ends are held.
+        let f = run_holding(
+            "head -c 300000 /dev/zero | tr '\\0' a; echo e >&2; exit 4",
+            30,
+            None,
+        );
+        assert_eq!(f.status.unwrap().code(), Some(4));
+        assert!(f.stdout.len() == 300_000 && f.stdout.iter().all(|b| *b == b'a'));
+        assert_eq!(f.stderr, b"e\n");
+        // A child that closes both early and runs on is waited for to its exit, not its
+        // hang-up; a background process in its group is killed with it.
+        let f = run_holding("echo x; exec >&- 2>&-; sleep 1", 30, Some(8));
+        assert_eq!(
+            (f.status.unwrap().code(), &f.stdout[..]),
+            (Some(0), &b"x\n"[..])
+        );
+        let f = run_holding("sleep 30 & echo done", 20, Some(8));
+        assert!(f.status.unwrap().success() && !f.pipes_held && f.stdout == b"done\n");
+        assert!(
+            start.elapsed() < Duration::from_secs(15),
+            "{:?}",
+            start.elapsed()
+        );
+        // A process that left the group and holds stdout keeps the pipes open to the deadline.
+        let f = run_holding("setsid sleep 5 & sleep 0.5; echo held", 2, Some(8));
+        assert!(f.status.unwrap().success() && f.pipes_held && f.stdout == b"held\n");
+        // The deadline kills a child that runs on.
+        let f = run_holding("sleep 30", 1, Some(8));
+        assert!(f.status.is_none());
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! group is killed when the child exits, at the deadline, and on Ctrl-C ([`kill_running`]).
 
 use super::{CommandParams, FIXED_PATH, env_digest};
-use crate::base::child::{Supervision, supervise};
+use crate::base::child::{Supervision, pipes, supervise_holding};
 use crate::kind::context::{StageContext, StageError};
 use std::path::Path;
 use std::sync::Mutex;
@@ -30,7 +30,7 @@ pub fn kill_running() {
 
 /// The child process: in `root`, an empty environment but for the fixed `PATH`, `HOME`,
 /// `PIPELINE_SEED` and the variables under `env:` (each still holding the value planned),
-/// its own process group.
+/// its own process group. Its stdout and stderr are set by [`run_child`].
 pub(super) fn command(
     ctx: &StageContext<'_>,
     p: &CommandParams,
@@ -47,9 +47,7 @@ pub(super) fn command(
         .env("PATH", FIXED_PATH)
         .env("HOME", root)
         .env("PIPELINE_SEED", ctx.seed().to_string())
-        .stdin(dev_null())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
+        .stdin(dev_null());
     for (name, want) in &p.env {
         let now = std::env::var(name).ok();
         if now.as_deref().map(env_digest) != *want {
@@ -162,16 +160,21 @@ impl Ran {
 /// Starts the child and waits for it (blocking, no polling) until `deadline`, reading its
 /// stdout and stderr as they fill; its process group is killed when it exits, at the
 /// deadline and on Ctrl-C (through [`RUNNING`]), so no process it started outlives it.
+/// The pipes are made here and their write ends held by `cmd` until the child has exited
+/// (see [`crate::base::child::supervise_holding`]): its exit wakes the wait once.
 pub(super) fn run_child(
     mut cmd: std::process::Command,
     program: &str,
     deadline: Instant,
 ) -> Result<Ran, StageError> {
-    let mut child = cmd.spawn().map_err(|e| {
+    let cannot_start = |e: std::io::Error| {
         StageError::new(format!(
             "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
         ))
-    })?;
+    };
+    let (pipes, stdout, stderr) = pipes().map_err(cannot_start)?;
+    cmd.stdout(stdout).stderr(stderr);
+    let mut child = cmd.spawn().map_err(cannot_start)?;
     let pgid = child.id() as i32;
     if let Ok(mut g) = RUNNING.lock() {
         g.push(pgid);
@@ -181,7 +184,7 @@ pub(super) fn run_child(
         keep_tail: Some(LOG_TAIL),
         kill_group: true,
     };
-    let finished = supervise(&mut child, how);
+    let finished = supervise_holding(&mut child, pipes, cmd, how);
     if let Ok(mut g) = RUNNING.lock() {
         g.retain(|x| *x != pgid);
     }
