@@ -15,7 +15,12 @@ use std::path::PathBuf;
 /// The help heading of every global option.
 pub const HEADING: &str = "Global options";
 
-/// `--set` and `--exp`: which view of the workspace a command works on.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(
+    doc,
+    doc = "`--set` and `--exp`: which view of the workspace a command works on."
+)]
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct ViewArgs {
     /// Override a value: STAGE.PARAM=VALUE, params.NAME=VALUE, STAGE.matrix.AXIS=VALUES or
@@ -30,7 +35,9 @@ pub struct ViewArgs {
     pub exp: Option<String>,
 }
 
-/// `--allow-large`.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(doc, doc = "`--allow-large`.")]
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct LargeArgs {
     /// Accept sizes over the limits (trials, MCMC steps, clusters, matrix instances, BIRL
@@ -40,7 +47,9 @@ pub struct LargeArgs {
     pub allow_large: bool,
 }
 
-/// `--allow-outside`.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(doc, doc = "`--allow-outside`.")]
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct OutsideArgs {
     /// Let file inputs name files outside the workspace (the pipeline file's directory and
@@ -89,7 +98,10 @@ pub trait Applies {
 /// its [`Applies`].
 macro_rules! scope {
     ($(#[$doc:meta])* $name:ident { $($field:ident: $ty:ty),* }) => {
-        $(#[$doc])*
+        // The doc for rustdoc only: clap would take it as the `about` of a subcommand whose
+        // arguments are this type, and with deferred subcommands (src/main.rs) it would
+        // replace the command's own.
+        $(#[cfg_attr(doc, $doc)])*
         #[derive(clap::Args, Clone, Debug, Default)]
         pub struct $name {
             $(#[command(flatten)] pub $field: $ty,)*
@@ -131,7 +143,11 @@ scope!(
     Nothing {}
 );
 
-/// A subcommand's own arguments and the scoped global options it offers.
+// The doc for rustdoc only, as the scopes' above.
+#[cfg_attr(
+    doc,
+    doc = "A subcommand's own arguments and the scoped global options it offers."
+)]
 #[derive(clap::Args, Clone, Debug)]
 pub struct With<A: clap::Args, S: clap::Args + Applies> {
     #[command(flatten)]

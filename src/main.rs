@@ -50,7 +50,10 @@ struct Cli {
     command: Command,
 }
 
+// Each subcommand's arguments are built only when it is the one parsed (`defer`): a run
+// does not construct the other commands' hundreds of `Arg`s.
 #[derive(Subcommand)]
+#[command(defer = true)]
 enum Command {
     /// Run the targets (default: all stages) and whatever they need.
     Run(With<cmd::run::Args, Executes>),
@@ -84,8 +87,8 @@ enum Command {
     Learn(cmd::learn::Args),
     /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
     Archive(With<cmd::archive::Args, Reads>),
-    /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
-    Inspect(cmd::inspect::Args),
+    #[command(flatten)]
+    Eager(Eager),
     /// Export demonstrations and rollouts as a ROS 2 bag (`--ros2 OUT.mcap`).
     Export(cmd::export_ros2::Args),
     /// Experiments and sweeps: run, list, show, diff, plot, remove, promote.
@@ -107,6 +110,16 @@ enum Command {
     /// of `run --executor slurm` call). Not for people: not listed in --help.
     #[command(hide = true)]
     Worker(cmd::worker::Args),
+}
+
+// The subcommands whose arguments are built with the command line's: `inspect`'s positional
+// `file` must exist before the global `--file` is propagated (which skips a command that has
+// an argument of its id), else a deferred `inspect` would have both. Flattened in place, so
+// the commands are listed in the same order.
+#[derive(Subcommand)]
+enum Eager {
+    /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
+    Inspect(cmd::inspect::Args),
 }
 
 impl Command {
@@ -131,7 +144,7 @@ impl Command {
             Command::BenchEngine(_) => ("bench-engine", &Nothing {}),
             Command::Init(_) => ("init", &Nothing {}),
             Command::Learn(_) => ("learn", &Nothing {}),
-            Command::Inspect(_) => ("inspect", &Nothing {}),
+            Command::Eager(Eager::Inspect(_)) => ("inspect", &Nothing {}),
             Command::Export(_) => ("export", &Nothing {}),
             Command::Schema(_) => ("schema", &Nothing {}),
             Command::Completions(_) => ("completions", &Nothing {}),
@@ -159,7 +172,7 @@ fn dispatch(g: &Global, reg: &Registry, command: Command) -> error::CmdResult {
         Command::Birl(a) => cmd::birl::main(g, reg, a.args),
         Command::Learn(a) => cmd::learn::main(g, reg, a),
         Command::Archive(a) => cmd::archive::main(g, reg, a.args),
-        Command::Inspect(a) => cmd::inspect::main(g, reg, a),
+        Command::Eager(Eager::Inspect(a)) => cmd::inspect::main(g, reg, a),
         Command::Export(a) => cmd::export_ros2::main(g, reg, a),
         Command::Exp(c) => cmd::exp::main(g, reg, c),
         Command::Metrics(a) => cmd::metrics::main(g, reg, a.args),

@@ -12,7 +12,9 @@ pub enum Kind {
     Slurm,
 }
 
-/// Where instances execute.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(doc, doc = "Where instances execute.")]
 #[derive(clap::Args, Clone, Debug)]
 pub struct ExecutorArgs {
     /// Where instances execute: `local` (threads here, see -j) or `slurm` (sbatch jobs that

@@ -26,7 +26,9 @@ pub fn open_url(url: &str) -> Result<Remote, String> {
     ))
 }
 
-/// The flags of `push` and `pull`.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(doc, doc = "The flags of `push` and `pull`.")]
 #[derive(clap::Args)]
 pub struct TransferArgs {
     /// The remote: a URL (http(s)://, s3://, gs://, az://, file://) or a name declared under
@@ -67,7 +69,9 @@ pub fn transfer_sides(
     Ok(TransferSides { ws, remote, locks })
 }
 
-/// Which locks a transfer covers.
+// The doc for rustdoc only: clap takes a flattened type's doc as the command's
+// `about`, which with deferred subcommands (src/main.rs) would replace the command's.
+#[cfg_attr(doc, doc = "Which locks a transfer covers.")]
 #[derive(clap::Args, Debug, Default)]
 pub struct LockSelection {
     /// Every lock of the workspace: `*.lock` beside the pipeline file and

@@ -30,7 +30,9 @@ use engine::remote::config::RemoteRequest;
 use engine::{Registry, Workspace};
 use std::path::{Path, PathBuf};
 
+// Arguments built only for the subcommand parsed (`defer`, as the top-level commands).
 #[derive(clap::Subcommand)]
+#[command(defer = true)]
 pub enum Command {
     /// Run every member of a sweep declared under `experiments:` in the pipeline file.
     Run(With<RunArgs, Sweeps>),
