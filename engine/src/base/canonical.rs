@@ -38,6 +38,17 @@ impl Digest {
             out.push(DIGITS[usize::from(b & 15)] as char);
         }
     }
+    /// The 64 lowercase hex digits as bytes, on the stack (a path built without allocating:
+    /// blake3's own `to_hex` takes about five times the instructions).
+    pub fn hex_bytes(&self) -> [u8; 64] {
+        const DIGITS: &[u8; 16] = b"0123456789abcdef";
+        let mut out = [0u8; 64];
+        for (pair, b) in out.chunks_exact_mut(2).zip(self.0) {
+            pair[0] = DIGITS[usize::from(b >> 4)];
+            pair[1] = DIGITS[usize::from(b & 15)];
+        }
+        out
+    }
     /// Parses 64 hex digits.
     pub fn parse(s: &str) -> Option<Digest> {
         blake3::Hash::from_hex(s)
@@ -104,6 +115,10 @@ mod tests {
             Digest::of(b""),
         ] {
             assert_eq!(d.hex(), blake3::Hash::from_bytes(d.0).to_hex().as_str());
+            assert_eq!(
+                &d.hex_bytes()[..],
+                blake3::Hash::from_bytes(d.0).to_hex().as_bytes()
+            );
             assert_eq!(Digest::parse(&d.hex()), Some(d));
         }
     }

@@ -43,7 +43,8 @@ impl Registry {
                 .any(|o| o.name == METRICS_OUTPUT.name || o.file == METRICS_OUTPUT.file),
             "kind `{name}` declares an output named `metrics` (or file `metrics.json`): the engine writes that one"
         );
-        let mut outputs = kind.outputs().to_vec();
+        let mut outputs = Vec::with_capacity(kind.outputs().len() + 1);
+        outputs.extend_from_slice(kind.outputs());
         outputs.push(METRICS_OUTPUT);
         // Leaked once per registered kind (a registry lives as long as the process).
         let outputs: &'static [OutputSpec] = Box::leak(outputs.into_boxed_slice());

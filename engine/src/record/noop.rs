@@ -104,36 +104,100 @@ pub fn request(
     }
     let exe = std::env::current_exe().ok()?;
     let exe_stat = serde_json::to_vec(&StatKey::of_path(&exe)?).ok()?;
-    let mut h = blake3::Hasher::new_derive_key("pipeline no-op request v1");
-    let mut field = |b: &[u8]| {
-        h.update(&(b.len() as u64).to_le_bytes());
-        h.update(b);
-    };
-    field(command.as_str().as_bytes());
-    field(exe.as_os_str().as_bytes());
-    field(&exe_stat);
-    for k in reg.kinds() {
-        field(k.name().as_bytes());
-        field(&k.version().to_le_bytes());
-        for (component, digest) in k.code() {
-            field(component.as_bytes());
-            field(digest.as_bytes());
-        }
-    }
-    field(ws.pipeline_file.as_os_str().as_bytes());
-    field(&(targets.len() as u64).to_le_bytes());
-    for t in targets {
-        field(t.as_bytes());
-    }
-    field(&[
+    let flags = [
         no_remote as u8,
         options.allow_large as u8,
         options.allow_outside as u8,
-    ]);
+    ];
+    let fields = RequestFields {
+        command,
+        exe: exe.as_os_str().as_bytes(),
+        exe_stat: &exe_stat,
+        pipeline_file: ws.pipeline_file.as_os_str().as_bytes(),
+        targets,
+        flags,
+    };
     Some(Request {
         command,
-        digest: Digest(*h.finalize().as_bytes()),
+        digest: fields.digest(reg),
     })
+}
+
+/// What a request's digest is made of, besides the registry.
+struct RequestFields<'a> {
+    command: Command,
+    /// The binary's path and its stat identity (as JSON).
+    exe: &'a [u8],
+    exe_stat: &'a [u8],
+    pipeline_file: &'a [u8],
+    targets: &'a [String],
+    /// `--no-remote`, `--allow-large`, `--allow-outside`.
+    flags: [u8; 3],
+}
+
+impl RequestFields<'_> {
+    /// The length of the framed fields [`RequestFields::digest`] hashes (a walk of static
+    /// slices: the buffer is sized once, never copied to grow).
+    fn len(&self, reg: &Registry) -> usize {
+        let frame = |n: usize| 8 + n;
+        let kinds: usize = reg
+            .kinds()
+            .map(|k| {
+                let code: usize = k
+                    .code()
+                    .iter()
+                    .map(|(c, d)| frame(c.len()) + frame(d.len()))
+                    .sum();
+                frame(k.name().len()) + frame(4) + code
+            })
+            .sum();
+        let targets: usize = self.targets.iter().map(|t| frame(t.len())).sum();
+        frame(self.command.as_str().len())
+            + frame(self.exe.len())
+            + frame(self.exe_stat.len())
+            + kinds
+            + frame(self.pipeline_file.len())
+            + frame(8)
+            + targets
+            + frame(self.flags.len())
+    }
+
+    /// Every field framed by its length, in one buffer hashed in one update: the same digest
+    /// as an update per piece (BLAKE3 hashes a stream; the test holds it to that form),
+    /// without the hasher's cost per call for a thousand short pieces (the registry's code
+    /// digests).
+    fn digest(&self, reg: &Registry) -> Digest {
+        let mut h = blake3::Hasher::new_derive_key("pipeline no-op request v1");
+        h.update(&self.framed(reg));
+        Digest(*h.finalize().as_bytes())
+    }
+
+    /// The fields, each after its length (8 bytes, little-endian).
+    fn framed(&self, reg: &Registry) -> Vec<u8> {
+        let mut buf = Vec::with_capacity(self.len(reg));
+        let mut field = |b: &[u8]| {
+            buf.extend_from_slice(&(b.len() as u64).to_le_bytes());
+            buf.extend_from_slice(b);
+        };
+        field(self.command.as_str().as_bytes());
+        field(self.exe);
+        field(self.exe_stat);
+        for k in reg.kinds() {
+            field(k.name().as_bytes());
+            field(&k.version().to_le_bytes());
+            for (component, digest) in k.code() {
+                field(component.as_bytes());
+                field(digest.as_bytes());
+            }
+        }
+        field(self.pipeline_file);
+        field(&(self.targets.len() as u64).to_le_bytes());
+        for t in self.targets {
+            field(t.as_bytes());
+        }
+        field(&self.flags);
+        buf
+    }
 }
 
 fn identity(req: Request, pipeline_text: &[u8]) -> Digest {
@@ -295,11 +359,8 @@ fn decode<H: DeserializeOwned>(
 fn read_bulk<'b>(f: &mut Facts, bytes: &'b [u8]) -> Option<&'b [u8]> {
     let (entries, _) = f.bulk;
     let len = bulk_len(f)?;
-    let rest = bytes;
-    if rest.len() < len {
-        return None;
-    }
-    let mut bulk = rest[..len].chunks_exact(BULK_FACT).map(|c| {
+    let (bulk, rest) = bytes.split_at_checked(len)?;
+    let mut bulk = bulk.chunks_exact(BULK_FACT).map(|c| {
         let mut d = [0u8; 32];
         d.copy_from_slice(&c[..32]);
         let mut st = [0u8; StatKey::BYTES];
@@ -308,7 +369,7 @@ fn read_bulk<'b>(f: &mut Facts, bytes: &'b [u8]) -> Option<&'b [u8]> {
     });
     f.entries = bulk.by_ref().take(entries).collect();
     f.objects = bulk.collect();
-    Some(&rest[len..])
+    Some(rest)
 }
 
 impl Facts {
@@ -831,6 +892,68 @@ mod tests {
             }],
             environment: Vec::new(),
         }
+    }
+
+    /// The request digest as records of this format were keyed before it was hashed from
+    /// one buffer: one hasher update per length and per piece.
+    fn digest_piece_by_piece(f: &RequestFields, reg: &Registry) -> Digest {
+        let mut h = blake3::Hasher::new_derive_key("pipeline no-op request v1");
+        let mut field = |b: &[u8]| {
+            h.update(&(b.len() as u64).to_le_bytes());
+            h.update(b);
+        };
+        field(f.command.as_str().as_bytes());
+        field(f.exe);
+        field(f.exe_stat);
+        for k in reg.kinds() {
+            field(k.name().as_bytes());
+            field(&k.version().to_le_bytes());
+            for (component, digest) in k.code() {
+                field(component.as_bytes());
+                field(digest.as_bytes());
+            }
+        }
+        field(f.pipeline_file);
+        field(&(f.targets.len() as u64).to_le_bytes());
+        for t in f.targets {
+            field(t.as_bytes());
+        }
+        field(&f.flags);
+        Digest(*h.finalize().as_bytes())
+    }
+
+    #[test]
+    fn the_request_digest_is_the_one_records_of_this_format_were_keyed_by() {
+        let mut reg = Registry::new();
+        crate::kinds::register(&mut reg);
+        assert!(reg.kinds().count() > 1);
+        let targets = ["a".to_string(), "b[k=1]".to_string()];
+        let mut seen = Vec::new();
+        for (command, targets, flags) in [
+            (Command::Run, &targets[..], [0, 0, 0]),
+            (Command::Status, &targets[..], [0, 0, 0]),
+            (Command::Run, &targets[..1], [1, 0, 1]),
+            (Command::Run, &[][..], [0, 1, 0]),
+        ] {
+            let f = RequestFields {
+                command,
+                exe: b"/usr/local/bin/pipeline",
+                exe_stat: br#"{"dev":1,"ino":2}"#,
+                pipeline_file: b"/w/pipeline.yaml",
+                targets,
+                flags,
+            };
+            assert_eq!(f.digest(&reg), digest_piece_by_piece(&f, &reg));
+            let framed = f.framed(&reg);
+            assert_eq!(
+                (framed.len(), framed.capacity()),
+                (f.len(&reg), f.len(&reg))
+            );
+            seen.push(f.digest(&reg));
+        }
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), 4, "each request has its own digest");
     }
 
     #[test]

@@ -58,8 +58,7 @@ impl StatDir {
     /// path is built on the stack: a no-op replay checks one per entry and per object, and
     /// their strings were most of its allocations.
     pub(crate) fn stat_fanned(&self, d: &Digest, suffix: &str) -> Option<StatKey> {
-        let hex = blake3::Hash::from_bytes(d.0).to_hex();
-        let hex = hex.as_bytes();
+        let hex = d.hex_bytes();
         let mut buf = [0u8; 96];
         let len = hex.len() + 1 + suffix.len();
         if len >= buf.len() || suffix.as_bytes().contains(&0) {
