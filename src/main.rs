@@ -3,6 +3,15 @@
 //! operations below it and renders their reports) and maps the result to an exit code in one
 //! place, `error::exit_code` (0 ok; 1 a stage failed or verification found a difference; 2
 //! bad usage or a bad pipeline file; 130 interrupted).
+//!
+//! The process starts at the C `main` below, not through std's runtime (`#![no_main]`): that
+//! runtime's start reads `/proc/self/maps` to place a guard page for the main thread's stack
+//! (about 0.2 M instructions and 12 system calls, most of a replayed status's fixed cost
+//! beside the loader), for a message on a stack overflow that is otherwise a plain SIGSEGV.
+//! What else it did is done here: closed standard descriptors reopened on `/dev/null`, a
+//! panic ending the process with code 101, stdout flushed at the end. Arguments still come
+//! from std (glibc hands them to its `.init_array` hook).
+#![no_main]
 
 mod bench;
 mod cmd;
@@ -14,7 +23,6 @@ use clap::{CommandFactory, Parser, Subcommand};
 use engine::Registry;
 pub use global::Global;
 use global::{Executes, Nothing, Plans, Reads, Selects, Sizes, With};
-use std::process::ExitCode;
 
 /// Every stage kind this binary knows.
 fn registry() -> Registry {
@@ -195,7 +203,43 @@ fn default_sigpipe() {
     }
 }
 
-fn main() -> ExitCode {
+/// Reopens any of the standard descriptors 0–2 that is closed on `/dev/null` (std's runtime
+/// did the same): else the first file the command opens would take its number, and a
+/// `println!` would write into it.
+fn sanitize_standard_fds() {
+    let mut fds = [0, 1, 2].map(|fd| libc::pollfd {
+        fd,
+        events: 0,
+        revents: 0,
+    });
+    // SAFETY: `fds` is a valid array of three pollfd for the call's duration; opening
+    // /dev/null takes the lowest free descriptor, which is the closed one.
+    unsafe {
+        if libc::poll(fds.as_mut_ptr(), 3, 0) == -1 {
+            return;
+        }
+        for p in fds {
+            if p.revents & libc::POLLNVAL != 0
+                && libc::open(c"/dev/null".as_ptr(), libc::O_RDWR) == -1
+            {
+                libc::abort();
+            }
+        }
+    }
+}
+
+/// The entry point (see the module doc): the command's exit code, 101 after a panic (whose
+/// message the panic hook has printed), as std's runtime gives.
+#[unsafe(no_mangle)]
+extern "C" fn main(_argc: libc::c_int, _argv: *const *const libc::c_char) -> libc::c_int {
+    sanitize_standard_fds();
+    let code = std::panic::catch_unwind(run).unwrap_or(101);
+    // What std's runtime does when `main` returns (`process::exit` does it too).
+    let _ = std::io::Write::flush(&mut std::io::stdout());
+    libc::c_int::from(code)
+}
+
+fn run() -> u8 {
     default_sigpipe();
     let cli = Cli::parse();
     let reg = registry();
@@ -210,7 +254,7 @@ fn main() -> ExitCode {
         // `command` stage ends its instance at once): wait for the cleanup, end as
         // interrupted.
         engine::base::scratch::remove_all();
-        return ExitCode::from(130);
+        return 130;
     }
-    ExitCode::from(code)
+    code
 }
