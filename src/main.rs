@@ -3,6 +3,15 @@
 //! operations below it and renders their reports) and maps the result to an exit code in one
 //! place, `error::exit_code` (0 ok; 1 a stage failed or verification found a difference; 2
 //! bad usage or a bad pipeline file; 130 interrupted).
+//!
+//! The process starts at the C `main` below, not through std's runtime (`#![no_main]`): that
+//! runtime's start reads `/proc/self/maps` to place a guard page for the main thread's stack
+//! (about 0.2 M instructions and 12 system calls, most of a replayed status's fixed cost
+//! beside the loader), for a message on a stack overflow that is otherwise a plain SIGSEGV.
+//! What else it did is done here: closed standard descriptors reopened on `/dev/null`, a
+//! panic ending the process with code 101, stdout flushed at the end. Arguments still come
+//! from std (glibc hands them to its `.init_array` hook).
+#![no_main]
 
 mod bench;
 mod cmd;
@@ -14,7 +23,6 @@ use clap::{CommandFactory, Parser, Subcommand};
 use engine::Registry;
 pub use global::Global;
 use global::{Executes, Nothing, Plans, Reads, Selects, Sizes, With};
-use std::process::ExitCode;
 
 /// Every stage kind this binary knows.
 fn registry() -> Registry {
@@ -50,7 +58,10 @@ struct Cli {
     command: Command,
 }
 
+// Each subcommand's arguments are built only when it is the one parsed (`defer`): a run
+// does not construct the other commands' hundreds of `Arg`s.
 #[derive(Subcommand)]
+#[command(defer = true)]
 enum Command {
     /// Run the targets (default: all stages) and whatever they need.
     Run(With<cmd::run::Args, Executes>),
@@ -84,8 +95,8 @@ enum Command {
     Learn(cmd::learn::Args),
     /// Write the latest run as one MCAP run archive (pipeline, lock, inputs, events, artifacts).
     Archive(With<cmd::archive::Args, Reads>),
-    /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
-    Inspect(cmd::inspect::Args),
+    #[command(flatten)]
+    Eager(Eager),
     /// Export demonstrations and rollouts as a ROS 2 bag (`--ros2 OUT.mcap`).
     Export(cmd::export_ros2::Args),
     /// Experiments and sweeps: run, list, show, diff, plot, remove, promote.
@@ -107,6 +118,16 @@ enum Command {
     /// of `run --executor slurm` call). Not for people: not listed in --help.
     #[command(hide = true)]
     Worker(cmd::worker::Args),
+}
+
+// The subcommands whose arguments are built with the command line's: `inspect`'s positional
+// `file` must exist before the global `--file` is propagated (which skips a command that has
+// an argument of its id), else a deferred `inspect` would have both. Flattened in place, so
+// the commands are listed in the same order.
+#[derive(Subcommand)]
+enum Eager {
+    /// Summarise any MCAP file or ROS 2 bag (a run archive: check every attachment's hash).
+    Inspect(cmd::inspect::Args),
 }
 
 impl Command {
@@ -131,7 +152,7 @@ impl Command {
             Command::BenchEngine(_) => ("bench-engine", &Nothing {}),
             Command::Init(_) => ("init", &Nothing {}),
             Command::Learn(_) => ("learn", &Nothing {}),
-            Command::Inspect(_) => ("inspect", &Nothing {}),
+            Command::Eager(Eager::Inspect(_)) => ("inspect", &Nothing {}),
             Command::Export(_) => ("export", &Nothing {}),
             Command::Schema(_) => ("schema", &Nothing {}),
             Command::Completions(_) => ("completions", &Nothing {}),
@@ -159,7 +180,7 @@ fn dispatch(g: &Global, reg: &Registry, command: Command) -> error::CmdResult {
         Command::Birl(a) => cmd::birl::main(g, reg, a.args),
         Command::Learn(a) => cmd::learn::main(g, reg, a),
         Command::Archive(a) => cmd::archive::main(g, reg, a.args),
-        Command::Inspect(a) => cmd::inspect::main(g, reg, a),
+        Command::Eager(Eager::Inspect(a)) => cmd::inspect::main(g, reg, a),
         Command::Export(a) => cmd::export_ros2::main(g, reg, a),
         Command::Exp(c) => cmd::exp::main(g, reg, c),
         Command::Metrics(a) => cmd::metrics::main(g, reg, a.args),
@@ -182,7 +203,43 @@ fn default_sigpipe() {
     }
 }
 
-fn main() -> ExitCode {
+/// Reopens any of the standard descriptors 0–2 that is closed on `/dev/null` (std's runtime
+/// did the same): else the first file the command opens would take its number, and a
+/// `println!` would write into it.
+fn sanitize_standard_fds() {
+    let mut fds = [0, 1, 2].map(|fd| libc::pollfd {
+        fd,
+        events: 0,
+        revents: 0,
+    });
+    // SAFETY: `fds` is a valid array of three pollfd for the call's duration; opening
+    // /dev/null takes the lowest free descriptor, which is the closed one.
+    unsafe {
+        if libc::poll(fds.as_mut_ptr(), 3, 0) == -1 {
+            return;
+        }
+        for p in fds {
+            if p.revents & libc::POLLNVAL != 0
+                && libc::open(c"/dev/null".as_ptr(), libc::O_RDWR) == -1
+            {
+                libc::abort();
+            }
+        }
+    }
+}
+
+/// The entry point (see the module doc): the command's exit code, 101 after a panic (whose
+/// message the panic hook has printed), as std's runtime gives.
+#[unsafe(no_mangle)]
+extern "C" fn main(_argc: libc::c_int, _argv: *const *const libc::c_char) -> libc::c_int {
+    sanitize_standard_fds();
+    let code = std::panic::catch_unwind(run).unwrap_or(101);
+    // What std's runtime does when `main` returns (`process::exit` does it too).
+    let _ = std::io::Write::flush(&mut std::io::stdout());
+    libc::c_int::from(code)
+}
+
+fn run() -> u8 {
     default_sigpipe();
     let cli = Cli::parse();
     let reg = registry();
@@ -197,7 +254,7 @@ fn main() -> ExitCode {
         // `command` stage ends its instance at once): wait for the cleanup, end as
         // interrupted.
         engine::base::scratch::remove_all();
-        return ExitCode::from(130);
+        return 130;
     }
-    ExitCode::from(code)
+    code
 }
