@@ -10,8 +10,9 @@
 //! beside the loader), for a message on a stack overflow that is otherwise a plain SIGSEGV.
 //! What else it did is done here: closed standard descriptors reopened on `/dev/null`, a
 //! panic ending the process with code 101, stdout flushed at the end. Arguments still come
-//! from std (glibc hands them to its `.init_array` hook).
-#![no_main]
+//! from std (glibc hands them to its `.init_array` hook). The unit tests' binary keeps the
+//! test harness's own `main`.
+#![cfg_attr(not(test), no_main)]
 
 mod bench;
 mod cmd;
@@ -203,6 +204,7 @@ fn default_sigpipe() {
     }
 }
 
+#[cfg_attr(test, allow(dead_code, reason = "the test harness has its own main"))]
 /// Reopens any of the standard descriptors 0–2 that is closed on `/dev/null` (std's runtime
 /// did the same): else the first file the command opens would take its number, and a
 /// `println!` would write into it.
@@ -230,6 +232,7 @@ fn sanitize_standard_fds() {
 
 /// The entry point (see the module doc): the command's exit code, 101 after a panic (whose
 /// message the panic hook has printed), as std's runtime gives.
+#[cfg(not(test))]
 #[unsafe(no_mangle)]
 extern "C" fn main(_argc: libc::c_int, _argv: *const *const libc::c_char) -> libc::c_int {
     sanitize_standard_fds();
@@ -239,6 +242,7 @@ extern "C" fn main(_argc: libc::c_int, _argv: *const *const libc::c_char) -> lib
     libc::c_int::from(code)
 }
 
+#[cfg_attr(test, allow(dead_code, reason = "the test harness has its own main"))]
 fn run() -> u8 {
     default_sigpipe();
     let cli = Cli::parse();
