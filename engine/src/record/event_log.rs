@@ -256,9 +256,16 @@ impl EventLog {
     /// Appends the lines whose tails are `tails` (see [`log_tails`]), stamped `unix_ms`.
     fn push_tails(&self, text: &mut Vec<u8>, unix_ms: u64, tails: &[u8]) {
         let prefix = self.prefix(unix_ms);
-        for tail in tails.split_inclusive(|&b| b == b'\n') {
+        // The newlines found by `memchr`'s vectorized search, not a byte-by-byte split: the
+        // tails of a replayed no-op of 200 instances are 50 KB (0.2 M instructions split).
+        // A last tail without its newline is still a line, as `split_inclusive` gave it.
+        let unended = !tails.is_empty() && tails.last() != Some(&b'\n');
+        let ends = memchr::memchr_iter(b'\n', tails).map(|i| i + 1);
+        let mut start = 0;
+        for end in ends.chain(unended.then_some(tails.len())) {
             text.extend_from_slice(&prefix);
-            text.extend_from_slice(tail);
+            text.extend_from_slice(&tails[start..end]);
+            start = end;
         }
     }
 }
@@ -289,15 +296,33 @@ impl EventSink for EventLog {
 }
 
 /// Removes all but the newest `keep` logs of `dir` (names start with the start time, so
-/// their order is their age).
+/// their order is their age). One listing, each name's key parsed once, no path per log
+/// kept and only the oldest picked out, not every log sorted: with 50 logs kept, every run
+/// removes one, and the two listings and the sort of all cost a replayed no-op 0.25 M
+/// instructions of its 1.9 M.
 fn prune(dir: &Path, keep: usize) {
-    let mut logs = list_logs(dir);
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut logs: Vec<((u64, u64), std::ffi::OsString)> = entries
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| is_log(Path::new(n)))
+        .map(|n| (name_key(Path::new(&n)), n))
+        .collect();
     if logs.len() > keep {
+        // The oldest `old` by (start, pid, name), the order `list_logs` gives.
         let old = logs.len() - keep;
-        for p in logs.drain(..old) {
-            let _ = std::fs::remove_file(p);
+        logs.select_nth_unstable(old - 1);
+        for (_, name) in &logs[..old] {
+            let _ = std::fs::remove_file(dir.join(name));
         }
     }
+}
+
+/// Whether a file of the events folder is a log.
+fn is_log(p: &Path) -> bool {
+    p.extension().is_some_and(|x| x == "jsonl")
 }
 
 /// The event logs in `dir`, oldest first.
@@ -307,22 +332,18 @@ pub fn list_logs(dir: &Path) -> Vec<PathBuf> {
         .flatten()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "jsonl"))
+        .filter(|p| is_log(p))
         .collect();
     // Each name parsed once, not once per comparison (a run lists the 50 kept logs).
-    logs.sort_by_cached_key(|p| sort_key(p));
+    logs.sort_by_cached_key(|p| (name_key(p), p.clone()));
     logs
 }
 
 /// A log's start time and pid from its name (`MS-PID.jsonl`), for ordering.
-fn sort_key(p: &Path) -> (u64, u64, PathBuf) {
+fn name_key(p: &Path) -> (u64, u64) {
     let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
     let mut parts = stem.splitn(2, '-').map(|s| s.parse::<u64>().unwrap_or(0));
-    (
-        parts.next().unwrap_or(0),
-        parts.next().unwrap_or(0),
-        p.to_path_buf(),
-    )
+    (parts.next().unwrap_or(0), parts.next().unwrap_or(0))
 }
 
 /// The lines of a log that parse (a line being written when it is read is left out).
@@ -423,6 +444,30 @@ mod tests {
     }
 
     #[test]
+    fn replayed_tails_are_the_lines_of_their_events_each_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = EventLog::open(dir.path(), None, "run", None).unwrap();
+        let es: Vec<RunEvent> = (0..5).map(|i| event(i, EventKind::Cached)).collect();
+        let mut want = Vec::new();
+        log.push_lines(&mut want, 99, &es);
+        let mut replayed = Vec::new();
+        log.push_tails(&mut replayed, 99, &log_tails(&es));
+        assert_eq!(
+            String::from_utf8(replayed).unwrap(),
+            String::from_utf8(want).unwrap()
+        );
+        // A last tail cut of its newline is still one line; no tails, no lines.
+        let mut cut = Vec::new();
+        log.push_tails(&mut cut, 99, b"\"a\":1}\n\"b\":2}");
+        let prefix = String::from_utf8(log.prefix(99)).unwrap();
+        let cut = String::from_utf8(cut).unwrap();
+        assert_eq!(cut, format!("{prefix}\"a\":1}}\n{prefix}\"b\":2}}"));
+        let mut none = Vec::new();
+        log.push_tails(&mut none, 99, b"");
+        assert!(none.is_empty());
+    }
+
+    #[test]
     fn a_log_holds_start_events_and_end_in_order_in_both_files() {
         let dir = tempfile::tempdir().unwrap();
         let extra = dir.path().join("extra.jsonl");
@@ -464,5 +509,21 @@ mod tests {
             .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
             .collect();
         assert_eq!(names, ["30-1.jsonl", "100-1.jsonl"]);
+    }
+
+    #[test]
+    fn pruning_keeps_the_newest_by_start_then_pid_and_leaves_other_files() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["5-2", "5-1", "9-1", "3-7", "5-10", "12-1"] {
+            std::fs::write(dir.path().join(format!("{name}.jsonl")), "").unwrap();
+        }
+        std::fs::write(dir.path().join("0-1.txt"), "").unwrap();
+        prune(dir.path(), 3);
+        let names: Vec<String> = list_logs(dir.path())
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["5-10.jsonl", "9-1.jsonl", "12-1.jsonl"]);
+        assert!(dir.path().join("0-1.txt").exists());
     }
 }

@@ -753,8 +753,7 @@ impl RunHead {
         let file = std::fs::File::open(path).ok()?;
         let stat = StatKey::of_file(&file)?;
         let size = usize::try_from(stat.size()).ok()?;
-        let mut bytes = vec![0u8; size.min(FIRST_READ)];
-        file.read_exact_at(&mut bytes, 0).ok()?;
+        let mut bytes = read_start(&file, size.min(FIRST_READ))?;
         if !bytes.contains(&b'\n') && bytes.len() < size {
             let have = bytes.len();
             bytes.resize(size, 0);
@@ -793,6 +792,36 @@ impl RunHead {
             .ok()?;
         decode_record(&json, text)
     }
+}
+
+/// The first `n` bytes of `file`, read into a vector's spare room rather than a zeroed one
+/// (64 KB zeroed cost a replayed no-op 65 k instructions of its 1.7 M) and in one `pread`,
+/// where `read_to_end` would take four reads growing from 8 KB; None if the file is shorter.
+fn read_start(file: &std::fs::File, n: usize) -> Option<Vec<u8>> {
+    use std::os::fd::AsRawFd;
+    let mut bytes: Vec<u8> = Vec::with_capacity(n);
+    while bytes.len() < n {
+        let have = bytes.len();
+        // SAFETY: `pread` writes at most `n - have` bytes into the spare room after the `have`
+        // bytes read, which the vector owns (its capacity is `n`); only the bytes it reports
+        // written are counted into the length.
+        let got = unsafe {
+            libc::pread(
+                file.as_raw_fd(),
+                bytes.as_mut_ptr().add(have).cast(),
+                n - have,
+                have as libc::off_t,
+            )
+        };
+        match got {
+            0 => return None,
+            // SAFETY: the `g` bytes after `have` were just written by `pread` (`g <= n - have`).
+            g if g > 0 => unsafe { bytes.set_len(have + g as usize) },
+            _ if std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted => {}
+            _ => return None,
+        }
+    }
+    Some(bytes)
 }
 
 /// A file's stat identity (of the file opened) and its bytes.
