@@ -295,3 +295,130 @@ mod tests {
         );
     }
 }
+
+/// Today's message for each kind of wrong param, pinned before the check got its direct
+/// decoder (and the same after): path, then message.
+#[cfg(test)]
+mod check_messages {
+    use super::CommandKind;
+    use crate::kind::StageKind;
+    use serde_json::{Value, json};
+
+    fn check(p: &Value) -> String {
+        let k = CommandKind {
+            inputs: &[],
+            outputs: &[],
+        };
+        match k.check_params(p) {
+            Ok(()) => "ok".into(),
+            Err(e) => format!("{} | {} | {}", e.path, e.message, e.over_limit),
+        }
+    }
+
+    pub(super) fn cases() -> Vec<Value> {
+        let base = json!({"run": "echo {params.k}", "outputs": {"o": "o.txt"}});
+        let with = |k: &str, v: Value| {
+            let mut p = base.clone();
+            p[k] = v;
+            p
+        };
+        vec![
+            json!(3),
+            json!(null),
+            json!([]),
+            json!({"outputs": {}}),
+            json!({"run": "x"}),
+            with("run", json!(3)),
+            with("run", json!(null)),
+            with("shell", json!("yes")),
+            with("shell", json!(null)),
+            with("shell", json!(true)),
+            with("outputs", json!(["a"])),
+            with("outputs", json!({"o": 3})),
+            with("outputs", json!({"o": "../x"})),
+            with("outputs", json!({"a": "ok.txt", "b": "a/b"})),
+            with("outputs", json!({"d": "dir/"})),
+            with("timeout", json!("soon")),
+            with("timeout", json!(0)),
+            with("timeout", json!(1e20)),
+            with("timeout", json!([1])),
+            with("timeout", json!(null)),
+            with("timeout", json!("90s")),
+            with("env", json!(["A"])),
+            with("env", json!({"A": 3})),
+            with("env", json!({"A": null, "B": "0123456789abcdef"})),
+            with("env", json!(null)),
+            with("metrics", json!(3)),
+            with("metrics", json!("nope")),
+            with("metrics", json!("o")),
+            with("metrics", json!(null)),
+            with("venv", json!("env")),
+            with("venv", json!({"path": "env"})),
+            with("venv", json!({"path": 1, "packages": "x"})),
+            with("venv", json!({"path": "env", "packages": "x"})),
+            with("venv", json!(["env", "x"])),
+            with("venv", json!(null)),
+            with("pass_env", json!("A")),
+            with("pass_env", json!([3])),
+            with("pass_env", json!(["1A"])),
+            with("pass_env", json!(["PATH"])),
+            with("pass_env", json!(["CUDA_VISIBLE_DEVICES"])),
+            with("pass_env", json!(null)),
+            with("run", json!("echo 'unterminated")),
+            with("run", json!("echo \\")),
+            with("k", json!([1, {"x": null}])),
+        ]
+    }
+
+    #[test]
+    fn each_wrong_param_keeps_its_message() {
+        let want = [
+            ". | invalid type: integer `3`, expected struct CommandParams | false",
+            ". | invalid type: null, expected struct CommandParams | false",
+            ". | invalid type: sequence, expected struct CommandParams | false",
+            ". | missing field `run` | false",
+            ". | missing field `outputs` | false",
+            "run | invalid type: integer `3`, expected a string | false",
+            "run | invalid type: null, expected a string | false",
+            "shell | invalid type: string \"yes\", expected a boolean | false",
+            "shell | invalid type: null, expected a boolean | false",
+            "ok",
+            "outputs | invalid type: sequence, expected a map | false",
+            "outputs.o | invalid type: integer `3`, expected a string | false",
+            "outputs.o | `../x` must be a plain file name (no `/`, `..`), or `NAME/` for a directory | false",
+            "outputs.b | `a/b` must be a plain file name (no `/`, `..`), or `NAME/` for a directory | false",
+            "ok",
+            "timeout | timeout \"soon\": expected seconds or a duration like 90s, 5m, 1h | false",
+            "timeout | timeout 0: expected seconds or a duration like 90s, 5m, 1h | false",
+            "timeout | timeout 1e+20: at most 365 days | false",
+            "timeout | timeout [1]: expected seconds or a duration like 90s, 5m, 1h | false",
+            "ok",
+            "ok",
+            "env | invalid type: sequence, expected a map | false",
+            "env.A | invalid type: integer `3`, expected a string | false",
+            "ok",
+            "env | invalid type: null, expected a map | false",
+            "metrics | invalid type: integer `3`, expected a string | false",
+            "metrics | `nope` is not one of the stage's outputs (o); name the output the program writes its metrics to | false",
+            "ok",
+            "ok",
+            "venv | invalid type: string \"env\", expected struct VenvParam | false",
+            "venv | missing field `packages` | false",
+            "venv.path | invalid type: integer `1`, expected a string | false",
+            "ok",
+            "ok",
+            "ok",
+            "pass_env | invalid type: string \"A\", expected a sequence | false",
+            "pass_env[0] | invalid type: integer `3`, expected a string | false",
+            "pass_env | `1A` is not a variable name | false",
+            "pass_env | `PATH` is set by the engine | false",
+            "ok",
+            "pass_env | invalid type: null, expected a sequence | false",
+            "run | unterminated ' in `echo 'unterminated` | false",
+            "run | `echo \\` ends with a backslash | false",
+            "ok",
+        ];
+        let got: Vec<String> = cases().iter().map(check).collect();
+        assert_eq!(got, want);
+    }
+}
