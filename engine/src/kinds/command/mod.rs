@@ -177,22 +177,11 @@ impl StageKind for CommandKind {
         Some(&planning::KIND_PLANNING)
     }
     fn check_params(&self, params: &Value) -> Result<(), ParamError> {
-        let p: CommandParams = crate::kind::decode_params(params)?;
-        if let Some(t) = &p.timeout {
-            parse_timeout(t).map_err(|m| ParamError::new("timeout", m))?;
+        // The common case, read in place; anything else is decoded for its message.
+        if params::plainly_valid(params) {
+            return Ok(());
         }
-        split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
-        for (n, f) in &p.outputs {
-            if !crate::base::names::is_plain_file_name(tree::file_of(f)) {
-                return Err(ParamError::new(
-                    format!("outputs.{n}"),
-                    format!(
-                        "`{f}` must be a plain file name (no `/`, `..`), or `NAME/` for a directory"
-                    ),
-                ));
-            }
-        }
-        env::check_params(&p)
+        check_decoded(params)
     }
 
     fn run(&self, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
@@ -244,6 +233,28 @@ impl StageKind for CommandKind {
         collect::collect_outputs(ctx, &p, root, &program, &ran, deadline)?;
         record_metrics(ctx, &p, root)
     }
+}
+
+/// The check through the decoder, which names the offending field (`outputs.o`,
+/// `pass_env[0]`) in its message: for params [`params::plainly_valid`] did not accept.
+fn check_decoded(params: &Value) -> Result<(), ParamError> {
+    let p: CommandParams = crate::kind::decode_params(params)?;
+
+    if let Some(t) = &p.timeout {
+        parse_timeout(t).map_err(|m| ParamError::new("timeout", m))?;
+    }
+    split_words(&p.run).map_err(|m| ParamError::new("run", m))?;
+    for (n, f) in &p.outputs {
+        if !crate::base::names::is_plain_file_name(tree::file_of(f)) {
+            return Err(ParamError::new(
+                format!("outputs.{n}"),
+                format!(
+                    "`{f}` must be a plain file name (no `/`, `..`), or `NAME/` for a directory"
+                ),
+            ));
+        }
+    }
+    env::check_params(&p)
 }
 
 /// The params an instance runs with. The plan checked them ([`StageKind::check_params`]), so
@@ -368,6 +379,20 @@ mod check_messages {
             with("run", json!("echo \\")),
             with("k", json!([1, {"x": null}])),
         ]
+    }
+
+    /// The direct reading accepts only what the decoder accepts, and the params a plan
+    /// writes (the valid cases here but for the unusual shapes) without the decoder.
+    #[test]
+    fn plainly_valid_params_are_valid() {
+        let mut plain = 0;
+        for c in cases() {
+            if super::params::plainly_valid(&c) {
+                plain += 1;
+                assert!(super::check_decoded(&c).is_ok(), "{c}");
+            }
+        }
+        assert_eq!(plain, 8);
     }
 
     #[test]

@@ -40,6 +40,59 @@ pub struct CommandParams {
     pub rest: BTreeMap<String, Value>,
 }
 
+/// Whether `params` are plainly valid: each field the check reads is of the one shape the plan
+/// writes (`run` a string, `outputs` an object of strings, `pass_env` an array of strings, and
+/// so on) and passes the same checks as [`CommandParams`] would. This reads the JSON in place;
+/// decoding into [`CommandParams`] through `serde_path_to_error`, with the flattened map of
+/// the other params, cost about ten times as much per instance. `false` says only "not
+/// plainly": anything unusual (a `null` where a default applies, `venv` as an array) is left
+/// to the decoder, which accepts it or names the field, so the messages are the decoder's.
+pub fn plainly_valid(params: &Value) -> bool {
+    let Some(m) = params.as_object() else {
+        return false;
+    };
+    let is_str = |v: &Value| v.is_string();
+    let str_map = |v: &Value, nulls: bool| {
+        v.as_object()
+            .is_some_and(|o| o.values().all(|x| x.is_string() || (nulls && x.is_null())))
+    };
+    let (Some(Value::String(run)), Some(Value::Object(outputs))) = (m.get("run"), m.get("outputs"))
+    else {
+        return false;
+    };
+    let fields_ok = m.get("shell").is_none_or(Value::is_boolean)
+        && outputs.values().all(is_str)
+        && m.get("timeout").is_none_or(|t| parse_timeout(t).is_ok())
+        && m.get("env").is_none_or(|e| str_map(e, true))
+        && m.get("venv").is_none_or(|v| {
+            v.as_object().is_some_and(|o| {
+                o.get("path").is_some_and(is_str) && o.get("packages").is_some_and(is_str)
+            })
+        });
+    if !fields_ok || !super::words::splits(run) {
+        return false;
+    }
+    let outputs_ok = outputs.values().all(|f| {
+        f.as_str()
+            .is_some_and(|f| crate::base::names::is_plain_file_name(super::tree::file_of(f)))
+    });
+    let pass_env_ok = m.get("pass_env").is_none_or(|p| {
+        p.as_array().is_some_and(|a| {
+            a.iter().all(|v| {
+                v.as_str().is_some_and(|v| {
+                    super::env::is_variable_name(v) && !super::env::ENGINE_VARS.contains(&v)
+                })
+            })
+        })
+    });
+    let metrics_ok = match m.get("metrics") {
+        None => true,
+        Some(Value::String(name)) => outputs.contains_key(name),
+        Some(_) => false,
+    };
+    outputs_ok && pass_env_ok && metrics_ok
+}
+
 /// The longest timeout: a year is more than any stage needs, and `Instant + timeout` must not
 /// overflow (1e20 s would panic).
 pub const MAX_TIMEOUT: Duration = Duration::from_secs(365 * 86_400);

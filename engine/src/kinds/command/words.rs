@@ -12,6 +12,32 @@ use std::collections::BTreeMap;
 pub fn split_words(line: &str) -> Result<Vec<String>, String> {
     let mut out = Vec::new();
     let mut cur = String::new();
+    lex(line, |t| match t {
+        Lexed::Char(c) => cur.push(c),
+        Lexed::End => out.push(std::mem::take(&mut cur)),
+    })?;
+    if out.is_empty() {
+        return Err("`run` is empty".into());
+    }
+    Ok(out)
+}
+
+/// Whether [`split_words`] accepts `line`, without building its words (the plan's check of
+/// every instance: the words are built again when the command runs).
+pub fn splits(line: &str) -> bool {
+    let mut words = 0usize;
+    lex(line, |t| words += usize::from(t == Lexed::End)).is_ok() && words > 0
+}
+
+/// What [`lex`] reads: a character of the current word, or the end of a word.
+#[derive(PartialEq)]
+enum Lexed {
+    Char(char),
+    End,
+}
+
+/// The shell-like reading of [`split_words`], one character or word end at a time.
+fn lex(line: &str, mut emit: impl FnMut(Lexed)) -> Result<(), String> {
     let mut in_word = false;
     let mut chars = line.chars().peekable();
     while let Some(c) = chars.next() {
@@ -21,7 +47,7 @@ pub fn split_words(line: &str) -> Result<Vec<String>, String> {
                 loop {
                     match chars.next() {
                         Some('\'') => break,
-                        Some(x) => cur.push(x),
+                        Some(x) => emit(Lexed::Char(x)),
                         None => return Err(format!("unterminated ' in `{line}`")),
                     }
                 }
@@ -32,14 +58,14 @@ pub fn split_words(line: &str) -> Result<Vec<String>, String> {
                     match chars.next() {
                         Some('"') => break,
                         Some('\\') => match chars.next() {
-                            Some(x @ ('"' | '\\')) => cur.push(x),
+                            Some(x @ ('"' | '\\')) => emit(Lexed::Char(x)),
                             Some(x) => {
-                                cur.push('\\');
-                                cur.push(x);
+                                emit(Lexed::Char('\\'));
+                                emit(Lexed::Char(x));
                             }
                             None => return Err(format!("unterminated \" in `{line}`")),
                         },
-                        Some(x) => cur.push(x),
+                        Some(x) => emit(Lexed::Char(x)),
                         None => return Err(format!("unterminated \" in `{line}`")),
                     }
                 }
@@ -47,29 +73,26 @@ pub fn split_words(line: &str) -> Result<Vec<String>, String> {
             '\\' => {
                 in_word = true;
                 match chars.next() {
-                    Some(x) => cur.push(x),
+                    Some(x) => emit(Lexed::Char(x)),
                     None => return Err(format!("`{line}` ends with a backslash")),
                 }
             }
             c if c.is_whitespace() => {
                 if in_word {
-                    out.push(std::mem::take(&mut cur));
+                    emit(Lexed::End);
                     in_word = false;
                 }
             }
             c => {
                 in_word = true;
-                cur.push(c);
+                emit(Lexed::Char(c));
             }
         }
     }
     if in_word {
-        out.push(cur);
+        emit(Lexed::End);
     }
-    if out.is_empty() {
-        return Err("`run` is empty".into());
-    }
-    Ok(out)
+    Ok(())
 }
 
 /// One piece of a word: text, or a placeholder (`inputs.csv`, `outputs.plot`, `params.x`,
@@ -311,6 +334,32 @@ impl Quote {
 mod tests {
     use super::*;
     use serde_json::json;
+
+    /// The plan's check without the words says yes exactly when the split succeeds.
+    #[test]
+    fn splits_agrees_with_split_words() {
+        let lines = [
+            "",
+            "   ",
+            "''",
+            "\"\"",
+            "a",
+            " a  b ",
+            "echo 'x y' \"z \\\" w\" q\\ r",
+            "echo 'open",
+            "echo \"open",
+            "echo \"open\\",
+            "echo \\",
+            "a\tb\nc",
+            "echo {outputs.o} > {outputs.o}",
+        ];
+        let mut ok = 0;
+        for l in lines {
+            assert_eq!(splits(l), split_words(l).is_ok(), "{l:?}");
+            ok += usize::from(splits(l));
+        }
+        assert_eq!(ok, 7);
+    }
 
     #[test]
     fn words_split_like_a_shell_without_one() {
