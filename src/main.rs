@@ -17,6 +17,7 @@
 mod bench;
 mod cmd;
 mod error;
+mod fast_args;
 mod global;
 mod progress;
 
@@ -245,7 +246,10 @@ extern "C" fn main(_argc: libc::c_int, _argv: *const *const libc::c_char) -> lib
 #[cfg_attr(test, allow(dead_code, reason = "the test harness has its own main"))]
 fn run() -> u8 {
     default_sigpipe();
-    let cli = Cli::parse();
+    // The few vectors of a replayed status or no-op are parsed without clap; every other
+    // one, help and errors by clap as before (`fast_args`).
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let cli = fast_args::parse(&args).unwrap_or_else(|| Cli::parse_from(args));
     let reg = registry();
     let global = {
         let (name, scope) = cli.command.scope();

@@ -13,7 +13,7 @@ use engine::ops::status::StatusRequest;
 use engine::plan::PlanScope;
 use engine::remote::config::RemoteRequest;
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Debug)]
 pub struct Args {
     /// Stages to build (default: all).
     pub targets: Vec<String>,

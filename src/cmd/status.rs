@@ -6,7 +6,7 @@ use crate::error::{CmdResult, Outcome};
 use engine::Registry;
 use engine::ops::status::{Action, StatusRequest};
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Debug)]
 pub struct Args {
     /// Stages to consider (default: all).
     pub targets: Vec<String>,
