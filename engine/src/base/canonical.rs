@@ -20,6 +20,19 @@ pub fn canonical_json<T: Serialize + ?Sized>(v: &T) -> Result<Vec<u8>, serde_jso
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Digest(pub [u8; 32]);
 
+/// The two lowercase hex digits of each byte (one load a byte, where a digit table takes two
+/// shifts and two loads).
+pub(crate) const HEX_PAIRS: [[u8; 2]; 256] = {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut t = [[0u8; 2]; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = [DIGITS[i >> 4], DIGITS[i & 15]];
+        i += 1;
+    }
+    t
+};
+
 impl Digest {
     pub fn of(bytes: &[u8]) -> Digest {
         Digest(*blake3::hash(bytes).as_bytes())
@@ -41,11 +54,9 @@ impl Digest {
     /// The 64 lowercase hex digits as bytes, on the stack (a path built without allocating:
     /// blake3's own `to_hex` takes about five times the instructions).
     pub fn hex_bytes(&self) -> [u8; 64] {
-        const DIGITS: &[u8; 16] = b"0123456789abcdef";
         let mut out = [0u8; 64];
         for (pair, b) in out.chunks_exact_mut(2).zip(self.0) {
-            pair[0] = DIGITS[usize::from(b >> 4)];
-            pair[1] = DIGITS[usize::from(b & 15)];
+            pair.copy_from_slice(&HEX_PAIRS[usize::from(b)]);
         }
         out
     }

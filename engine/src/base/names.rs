@@ -37,7 +37,14 @@ pub fn is_plain_file_name(s: &str) -> bool {
         && s != "."
         && s != ".."
         && !s.contains(['/', '\\', '\0'])
-        && Path::new(s).components().count() == 1
+        && (cfg!(unix) || plain_components(s))
+}
+
+/// Whether `s` is one normal path component (on Unix, a name without `/` other than `.` and
+/// `..` always is: only another platform's prefixes need the walk; a stage kind's outputs are
+/// checked at every start, so the walk is skipped where it cannot say no).
+fn plain_components(s: &str) -> bool {
+    Path::new(s).components().count() == 1
         && matches!(Path::new(s).components().next(), Some(Component::Normal(_)))
 }
 
@@ -101,6 +108,26 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn plain_file_names_without_the_component_walk_are_the_walks() {
+        let parts = [
+            "", ".", "..", "a", "b.txt", "/", "\\", "\0", " ", "C:", "~", "é", "-",
+        ];
+        for a in parts {
+            for b in parts {
+                for c in parts {
+                    let s = format!("{a}{b}{c}");
+                    let walk = !s.is_empty()
+                        && s != "."
+                        && s != ".."
+                        && !s.contains(['/', '\\', '\0'])
+                        && plain_components(&s);
+                    assert_eq!(is_plain_file_name(&s), walk, "{s:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn identifiers() {
