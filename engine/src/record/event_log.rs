@@ -261,6 +261,10 @@ impl EventLog {
         // A last tail without its newline is still a line, as `split_inclusive` gave it.
         let unended = !tails.is_empty() && tails.last() != Some(&b'\n');
         let ends = memchr::memchr_iter(b'\n', tails).map(|i| i + 1);
+        // Room for every line at once (the caller's guess of a line per instance is short
+        // for a run's two lines an instance, and regrowing copies the text).
+        let lines = ends.clone().count() + usize::from(unended);
+        text.reserve(tails.len() + lines * prefix.len());
         let mut start = 0;
         for end in ends.chain(unended.then_some(tails.len())) {
             text.extend_from_slice(&prefix);
@@ -306,9 +310,10 @@ fn prune(dir: &Path, keep: usize) {
     };
     let mut logs: Vec<((u64, u64), std::ffi::OsString)> = entries
         .flatten()
-        .map(|e| e.file_name())
-        .filter(|n| is_log(Path::new(n)))
-        .map(|n| (name_key(Path::new(&n)), n))
+        .filter_map(|e| {
+            let n = e.file_name();
+            Some((log_name_key(&n)?, n))
+        })
         .collect();
     if logs.len() > keep {
         // The oldest `old` by (start, pid, name), the order `list_logs` gives.
@@ -318,6 +323,18 @@ fn prune(dir: &Path, keep: usize) {
             let _ = std::fs::remove_file(dir.join(name));
         }
     }
+}
+
+/// [`name_key`] of a file name of the events folder if [`is_log`] says it is a log, read from
+/// the name's bytes (the same answers, without `Path`'s component parsing, twice per log, of
+/// every run's pruning).
+fn log_name_key(name: &std::ffi::OsStr) -> Option<(u64, u64)> {
+    let b = name.as_encoded_bytes();
+    // `Path::extension`: after the last dot, unless nothing precedes that dot.
+    let stem = b.strip_suffix(b".jsonl").filter(|s| !s.is_empty())?;
+    let stem = std::str::from_utf8(stem).unwrap_or("");
+    let mut parts = stem.splitn(2, '-').map(|s| s.parse::<u64>().unwrap_or(0));
+    Some((parts.next().unwrap_or(0), parts.next().unwrap_or(0)))
 }
 
 /// Whether a file of the events folder is a log.
@@ -440,6 +457,36 @@ mod tests {
             let mut replayed = Vec::new();
             log.push_tails(&mut replayed, 1234, &tails);
             assert_eq!(String::from_utf8(replayed).unwrap(), want);
+        }
+    }
+
+    #[test]
+    fn a_log_names_key_from_its_bytes_is_the_paths() {
+        let parts = [
+            "",
+            ".",
+            "-",
+            "1",
+            "17",
+            "x",
+            "jsonl",
+            ".jsonl",
+            ".json",
+            "é",
+            "99999999999999999999",
+        ];
+        for a in parts {
+            for b in parts {
+                for c in parts {
+                    let name = format!("{a}{b}{c}");
+                    if name.is_empty() || name == "." || name == ".." {
+                        continue;
+                    }
+                    let p = Path::new(&name);
+                    let want = is_log(p).then(|| name_key(p));
+                    assert_eq!(log_name_key(std::ffi::OsStr::new(&name)), want, "{name:?}");
+                }
+            }
         }
     }
 
