@@ -737,12 +737,14 @@ impl Builder<'_> {
     ) -> Result<()> {
         let mut seen_rows = vec![0usize; cells.row_line.len()];
         let (mut states_start, mut values_start) = (0, 0);
+        let mut next_cfg = 0;
         for span in &b.rows {
             let states = &b.states[states_start..span.states_end];
             let row = &b.values[values_start..span.values_end];
             let line = &span.line;
             (states_start, values_start) = (span.states_end, span.values_end);
-            let cfg = self.row_config(b, parents, states, *line)?;
+            let cfg = self.row_config(b, parents, states, *line, next_cfg)?;
+            next_cfg = cfg + 1;
             if seen_rows[cfg] != 0 {
                 return Err(self.perr(
                     *line,
@@ -773,13 +775,16 @@ impl Builder<'_> {
         Ok(())
     }
 
-    /// The parent configuration a labelled row names (last parent fastest).
+    /// The parent configuration a labelled row names (last parent fastest). Rows usually
+    /// come in that order, so each parent's state in configuration `hint` (the one after
+    /// the previous row's) is compared first, before the linear search of its states.
     fn row_config(
         &self,
         b: &ProbBlock<'_>,
         parents: &[usize],
         states: &[&str],
         line: usize,
+        hint: usize,
     ) -> Result<usize> {
         if states.len() != parents.len() {
             return Err(self.perr(
@@ -793,8 +798,19 @@ impl Builder<'_> {
             ));
         }
         let mut cfg = 0;
+        // Configurations per state of the parent at hand (all of them before the first).
+        let mut stride: usize = parents
+            .iter()
+            .map(|&p| self.vars[p].cardinality())
+            .product();
         for (&pv, s) in parents.iter().zip(states) {
             let v = &self.vars[pv];
+            stride /= v.cardinality().max(1);
+            let guess = (hint / stride.max(1)) % v.cardinality().max(1);
+            if v.states.get(guess).is_some_and(|g| g == s) {
+                cfg = cfg * v.cardinality() + guess;
+                continue;
+            }
             let si = v.state_index(s).ok_or_else(|| {
                 self.perr(
                     line,

@@ -196,6 +196,53 @@ fn hand_written_dialect_features() {
 }
 
 #[test]
+fn labelled_rows_in_any_order_give_the_same_table() {
+    // The reader tries the configuration after the previous row's first; rows out of that
+    // order, skipped or repeated must still land where their states say.
+    let head = "variable A { type discrete [ 2 ] { a0, a1 }; }\n\
+        variable B { type discrete [ 3 ] { b0, b1, b2 }; }\n\
+        variable C { type discrete [ 2 ] { c0, c1 }; }\n\
+        probability ( A ) { table 0.5, 0.5; }\n\
+        probability ( B ) { table 0.2, 0.3, 0.5; }\n";
+    let rows = [
+        ("a0, b0", "0.1, 0.9"),
+        ("a0, b1", "0.2, 0.8"),
+        ("a0, b2", "0.3, 0.7"),
+        ("a1, b0", "0.4, 0.6"),
+        ("a1, b1", "0.5, 0.5"),
+        ("a1, b2", "0.6, 0.4"),
+    ];
+    let block = |order: &[usize]| {
+        let body: String = order
+            .iter()
+            .map(|&i| format!("({}) {};", rows[i].0, rows[i].1))
+            .collect();
+        format!("{head}probability ( C | A, B ) {{ {body} }}\n")
+    };
+    let expected = [0.1, 0.9, 0.2, 0.8, 0.3, 0.7, 0.4, 0.6, 0.5, 0.5, 0.6, 0.4];
+    for order in [
+        [0, 1, 2, 3, 4, 5],
+        [5, 4, 3, 2, 1, 0],
+        [1, 0, 3, 2, 5, 4],
+        [0, 2, 4, 1, 3, 5],
+    ] {
+        let net = Network::from_bif(&block(&order)).unwrap();
+        assert_eq!(net.cpt(2).values(), &expected, "rows in order {order:?}");
+    }
+    let err = Network::from_bif(&block(&[0, 1, 1, 2, 3, 4, 5]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("is given twice"), "{err}");
+    let err = Network::from_bif(&block(&[0, 1, 3, 4, 5]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("no values for the parent configuration") && err.contains("B=b2"),
+        "{err}"
+    );
+}
+
+#[test]
 fn bif_errors_name_the_line() {
     let head = "variable A { type discrete [ 2 ] { x, y }; }\nvariable B { type discrete [ 2 ] { x, y }; }\nprobability ( A ) { table 0.5, 0.5; }\n";
     let cases: &[(&str, &str)] = &[
