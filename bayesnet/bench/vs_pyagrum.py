@@ -17,9 +17,11 @@ target and 0-3 random evidence variables whose states come from one forward
 sample of the network (so the evidence has non-zero probability). Both engines
 answer it in one fresh process each:
 
-- ours: `pipeline query --network NET.bif --batch Q.json` (wall time of the
-  whole process: start, BIF parse, all queries, JSON output); `load` is the
-  same command with an empty batch, and `query = total - load`;
+- ours: `pipeline query --network NET.bif --batch Q.json`, timed twice: the
+  whole process as spawned from Python (`proc`: spawn, start-up, BIF parse, all
+  queries, JSON output, exit), and in-process (`in`: from reading the BIF to
+  the last answer written, which `PIPELINE_TIMINGS=1` makes the command print
+  on stderr, the like of pyAgrum's timing);
 - pyAgrum: `gum.loadBN` on a BIFXML copy of the network (see `exact_copy`:
   pyAgrum's BIF reader rounds probabilities to single precision), then one `LazyPropagation` reused for all queries,
   each query setting its evidence and its single target (so pyAgrum prunes
@@ -29,7 +31,8 @@ answer it in one fresh process each:
   favour); `load` is `loadBN` plus building the engine.
 
 CPU time (user + sys, load and queries) is reported beside wall time: on a
-shared machine it is the steadier of the two. With `--runs N` the two engines
+shared machine it is the steadier of the two. The footer gives the cost of
+spawning `true` the same way, the floor under every `proc` column. With `--runs N` the two engines
 run alternately N times per network (ours, pyAgrum, ours, pyAgrum, ...) and
 every column is the median of the N runs, so a drift of the machine's speed
 hits both alike.
@@ -271,29 +274,47 @@ def make_queries(bif, n_queries, seed):
     return queries
 
 
-def timed(cmd, out_path):
+def timed(cmd, out_path, env=None):
     """Runs cmd with stdout to out_path; returns (exit code, wall s, CPU s of the child)."""
     with open(out_path, "w") as out, open(out_path + ".err", "w") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
     return os.waitstatus_to_exitcode(status), wall, usage.ru_utime + usage.ru_stime
 
 
+def in_process(err_text):
+    """(load wall, load CPU, answers wall, answers CPU) in seconds from the
+    `timing: query load|answers W ms wall, C ms cpu` lines of PIPELINE_TIMINGS=1."""
+    found = {}
+    for line in err_text.splitlines():
+        parts = line.split()
+        if line.startswith("timing: query ") and len(parts) == 9:
+            found[parts[2]] = (float(parts[3]) / 1e3, float(parts[6]) / 1e3)
+    if set(found) != {"load", "answers"}:
+        return None
+    return found["load"] + found["answers"]
+
+
 def run_ours(binary, bif, qfile, tmp):
-    """Returns (answers, wall, load wall, cpu, load cpu, error)."""
+    """Returns (answers, wall, load wall, cpu, load cpu, error, in-process times)."""
     empty = os.path.join(tmp, "empty.json")
     with open(empty, "w") as f:
         f.write("[]")
     out = os.path.join(tmp, "ours.jsonl")
+    env = dict(os.environ, PIPELINE_TIMINGS="1")
     code, load, cpu_load = timed([binary, "query", "--network", bif, "--batch", empty], out)
-    code, total, cpu = timed([binary, "query", "--network", bif, "--batch", qfile], out)
+    code, total, cpu = timed([binary, "query", "--network", bif, "--batch", qfile], out, env)
+    err = open(out + ".err").read()
     if code != 0:
-        return None, total, load, cpu, cpu_load, open(out + ".err").read().strip()
+        return None, total, load, cpu, cpu_load, err.strip(), None
+    inside = in_process(err)
+    if inside is None:
+        return None, total, load, cpu, cpu_load, "no `timing: query` lines on stderr", None
     with open(out) as f:
         answers = [json.loads(line) for line in f]
-    return answers, total, load, cpu, cpu_load, None
+    return answers, total, load, cpu, cpu_load, None, inside
 
 
 def run_pyagrum(bif, qfile, tmp):
@@ -400,12 +421,15 @@ def main():
         return
     a.networks = a.networks or NETWORKS
     print(f"{a.queries} queries per network (seed {a.seed}), medians of {max(a.runs, 1)} "
-          f"alternating run(s); load average {os.getloadavg()[0]:.1f}; times in seconds; "
-          "total = load + queries (ours: whole process; pyAgrum: in-process, without "
-          "interpreter start and import)")
-    header = (f"{'network':<11} {'ours total':>10} {'ours load':>9} {'ours q':>8} "
-              f"{'pyA total':>9} {'pyA load':>8} {'pyA q':>8} {'total x':>8} {'query x':>8} "
-              f"{'ours CPU':>8} {'pyA CPU':>8} {'CPU x':>7} {'max|dp|':>8} {'max|dlogPe|':>11}")
+          f"alternating run(s); load average {os.getloadavg()[0]:.1f}; milliseconds. "
+          "pyAgrum: in-process, from loadBN to the last answer (interpreter start and import "
+          "not counted). Ours twice: the whole `pipeline query --batch` process (proc: spawn, "
+          "start-up, load, queries, exit), and in-process (in: from reading the BIF to the "
+          "last answer written, PIPELINE_TIMINGS=1)")
+    header = (f"{'network':<11} {'pyA wall':>9} {'proc wall':>9} {'x':>6} {'in wall':>8} "
+              f"{'x':>7} {'pyA CPU':>8} {'proc CPU':>8} {'x':>6} {'in CPU':>8} {'x':>7} "
+              f"{'pyA load':>8} {'in load':>8} {'pyA q':>8} {'in q':>8} "
+              f"{'max|dp|':>8} {'max|dlogPe|':>11}")
     print(header)
     ok = True
     for name in a.networks:
@@ -425,14 +449,19 @@ def main():
                 theirs_runs.append(run_pyagrum(exact, qfile, tmp))
         ours, o_err = ours_runs[0][0], next((r[5] for r in ours_runs if r[5]), None)
         theirs, p_err = theirs_runs[0][0], next((r[6] for r in theirs_runs if r[6]), None)
-        if not (o_err or p_err):
-            o_total, o_load, o_cpu, o_cpu_load = (median(r[i] for r in ours_runs) for i in range(1, 5))
-            p_wall, p_load, p_query, p_cpu_load, p_cpu_query = (
-                median(r[i] for r in theirs_runs) for i in range(1, 6))
         if o_err or p_err:
             print(f"{name:<11} ours: {o_err or 'ok'} | pyAgrum: {p_err or 'ok'}")
             ok = ok and not o_err
             continue
+        o_total, o_cpu = (median(r[i] for r in ours_runs) for i in (1, 3))
+        i_load, i_cpu_load, i_ans, i_cpu_ans = (median(r[6][i] for r in ours_runs)
+                                                for i in range(4))
+        # Medians of the sums, not sums of the medians.
+        i_total = median(r[6][0] + r[6][2] for r in ours_runs)
+        i_cpu = median(r[6][1] + r[6][3] for r in ours_runs)
+        p_total = median(r[2] + r[3] for r in theirs_runs)
+        p_cpu = median(r[4] + r[5] for r in theirs_runs)
+        p_load, p_query = (median(r[i] for r in theirs_runs) for i in (2, 3))
         dp = dl = 0.0
         for q, x, y in zip(queries, ours, theirs):
             assert x["target"] == y["target"] == q["target"]
@@ -440,19 +469,21 @@ def main():
             for s, p in zip(x["states"], x["probabilities"]):
                 dp = max(dp, abs(p - y["probabilities"][order[s]]))
             dl = max(dl, abs(x["log_evidence"] - y["log_evidence"]))
-        # total - load is below timer noise on the small networks.
-        o_query = o_total - o_load
-        p_total = p_load + p_query
-        q_ratio = f"{p_query / o_query:>8.1f}" if o_query > 0.005 else f"{'(noise)':>8}"
-        print(f"{name:<11} {o_total:>10.3f} {o_load:>9.3f} {max(o_query, 0):>8.3f} {p_total:>9.3f} "
-              f"{p_load:>8.3f} {p_query:>8.3f} {p_total / o_total:>8.1f} "
-              f"{q_ratio} {o_cpu:>8.3f} {p_cpu_load + p_cpu_query:>8.3f} "
-              f"{(p_cpu_load + p_cpu_query) / max(o_cpu, 1e-3):>7.1f} {dp:>8.1e} {dl:>11.1e}",
-              flush=True)
+        ms = lambda t: f"{t * 1e3:.3f}" if t < 0.1 else f"{t * 1e3:.1f}"
+        x = lambda theirs_t, ours_t: f"{theirs_t / max(ours_t, 1e-6):.1f}"
+        print(f"{name:<11} {ms(p_total):>9} {ms(o_total):>9} {x(p_total, o_total):>6} "
+              f"{ms(i_total):>8} {x(p_total, i_total):>7} {ms(p_cpu):>8} {ms(o_cpu):>8} "
+              f"{x(p_cpu, o_cpu):>6} {ms(i_cpu):>8} {x(p_cpu, i_cpu):>7} "
+              f"{ms(p_load):>8} {ms(i_load):>8} {ms(p_query):>8} {ms(i_ans):>8} "
+              f"{dp:>8.1e} {dl:>11.1e}", flush=True)
         if dp > 1e-12 or dl > 1e-9:
             ok = False
-    print("ratio x = pyAgrum time / our time (above 1: we are faster); CPU = user + sys "
-          "seconds of load and all queries (ours: the whole process, at least 1 ms)")
+    with tempfile.TemporaryDirectory() as tmp:
+        spawn = [timed(["true"], os.path.join(tmp, "true.out")) for _ in range(21)]
+    print("x = pyAgrum time / our time (above 1: we are faster); CPU = user + sys of load "
+          "and all queries; the proc columns include spawning a process from Python, which "
+          f"for `true` takes {median(r[1] for r in spawn) * 1e3:.2f} ms wall and "
+          f"{median(r[2] for r in spawn) * 1e3:.2f} ms CPU here (medians of 21)")
     sys.exit(0 if ok else 1)
 
 

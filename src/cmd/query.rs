@@ -34,9 +34,17 @@ pub struct Args {
 }
 
 pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
+    let start = Stamp::now();
     let net = load_network(g, reg, &a.network)?;
     if let Some(batch) = &a.batch {
-        return run_batch(&net, &a.network, batch);
+        let loaded = Stamp::now();
+        let outcome = run_batch(&net, &a.network, batch)?;
+        if engine::base::timing::enabled() {
+            // For bench/vs_pyagrum.py: the process's own time, without start-up and exit.
+            eprintln!("timing: query load {}", loaded.since(&start));
+            eprintln!("timing: query answers {}", Stamp::now().since(&loaded));
+        }
+        return Ok(outcome);
     }
     let target = a.target.as_deref().unwrap_or_default();
     let report = bayesnet::query_report_from_text(&net, target, &a.evidence)
@@ -47,6 +55,40 @@ pub fn main(g: &Global, reg: &Registry, a: Args) -> CmdResult {
         print!("{}", report.to_text());
     }
     Ok(Outcome::Success)
+}
+
+/// Wall clock and CPU time of the process (user + system, `CLOCK_PROCESS_CPUTIME_ID`).
+struct Stamp {
+    wall: std::time::Instant,
+    cpu: f64,
+}
+
+impl Stamp {
+    fn now() -> Self {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime(2) fills the struct it is given.
+        let cpu = if unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) } == 0 {
+            t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+        } else {
+            f64::NAN
+        };
+        Stamp {
+            wall: std::time::Instant::now(),
+            cpu,
+        }
+    }
+
+    /// `W ms wall, C ms cpu` since `earlier`.
+    fn since(&self, earlier: &Stamp) -> String {
+        format!(
+            "{:.3} ms wall, {:.3} ms cpu",
+            (self.wall - earlier.wall).as_secs_f64() * 1e3,
+            (self.cpu - earlier.cpu) * 1e3
+        )
+    }
 }
 
 /// Answers every query of the batch file, one JSON line each, on stdout.

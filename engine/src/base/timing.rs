@@ -5,7 +5,8 @@
 use std::sync::OnceLock;
 use std::time::Instant;
 
-fn enabled() -> bool {
+/// Whether `PIPELINE_TIMINGS` asks for timings (set and not `0`).
+pub fn enabled() -> bool {
     static ON: OnceLock<bool> = OnceLock::new();
     *ON.get_or_init(|| std::env::var_os("PIPELINE_TIMINGS").is_some_and(|v| v != "0"))
 }
