@@ -76,9 +76,7 @@ pub fn view(g: &Global) -> Result<(Workspace, Vec<String>, Option<ExperimentMeta
              most 100 characters, `SWEEP/MEMBER` for a sweep member), not `baseline`"
         )));
     };
-    let meta = engine::record::experiment::read(&base, &name)
-        .ok()
-        .map(|e| e.meta);
+    let meta = engine::record::experiment::read_if_any(&base, &name).map(|e| e.meta);
     let overrides = if !g.set.is_empty() {
         g.set.clone()
     } else {

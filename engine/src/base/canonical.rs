@@ -26,17 +26,20 @@ impl Digest {
     }
     /// The 64 lowercase hex digits.
     pub fn hex(&self) -> String {
-        let mut out = String::with_capacity(64);
-        self.push_hex(&mut out);
-        out
+        let bytes = self.hex_bytes().to_vec();
+        // SAFETY: `hex_bytes` gives ASCII hex digits only.
+        unsafe { String::from_utf8_unchecked(bytes) }
     }
     /// Appends the 64 lowercase hex digits to `out` (a path built in one string).
     pub fn push_hex(&self, out: &mut String) {
-        const DIGITS: &[u8; 16] = b"0123456789abcdef";
-        for b in self.0 {
-            out.push(DIGITS[usize::from(b >> 4)] as char);
-            out.push(DIGITS[usize::from(b & 15)] as char);
-        }
+        out.push_str(self.hex_str(&mut [0; 64]));
+    }
+    /// The 64 lowercase hex digits in `buf`, as text (a digest serialized or shown without
+    /// allocating).
+    pub fn hex_str<'b>(&self, buf: &'b mut [u8; 64]) -> &'b str {
+        *buf = self.hex_bytes();
+        // SAFETY: `hex_bytes` gives ASCII hex digits only.
+        unsafe { std::str::from_utf8_unchecked(&buf[..]) }
     }
     /// The 64 lowercase hex digits as bytes, on the stack (a path built without allocating:
     /// blake3's own `to_hex` takes about five times the instructions).
@@ -49,11 +52,39 @@ impl Digest {
         }
         out
     }
-    /// Parses 64 hex digits.
+    /// Parses 64 hex digits (either case, as blake3's `from_hex`: a test holds the two
+    /// equal), by a table (records and caches hold thousands of digests; `from_hex` takes
+    /// about four times the instructions).
     pub fn parse(s: &str) -> Option<Digest> {
-        blake3::Hash::from_hex(s)
-            .ok()
-            .map(|h| Digest(*h.as_bytes()))
+        /// A byte's value as a hex digit, 0xff if it is none.
+        const VALUES: [u8; 256] = {
+            let mut t = [0xffu8; 256];
+            let mut i = 0;
+            while i < 10 {
+                t[b'0' as usize + i] = i as u8;
+                i += 1;
+            }
+            let mut i = 0;
+            while i < 6 {
+                t[b'a' as usize + i] = 10 + i as u8;
+                t[b'A' as usize + i] = 10 + i as u8;
+                i += 1;
+            }
+            t
+        };
+        let b = s.as_bytes();
+        if b.len() != 64 {
+            return None;
+        }
+        let mut out = [0u8; 32];
+        let mut bad = 0u8;
+        for (o, pair) in out.iter_mut().zip(b.chunks_exact(2)) {
+            let (hi, lo) = (VALUES[usize::from(pair[0])], VALUES[usize::from(pair[1])]);
+            bad |= hi | lo;
+            *o = (hi << 4) | (lo & 15);
+        }
+        // Every valid value is below 16; 0xff marks a byte that is not a digit.
+        (bad < 16).then_some(Digest(out))
     }
     /// Digest over an ordered list of digests (a matrix stage's items).
     pub fn of_list<'a>(items: impl IntoIterator<Item = &'a Digest>) -> Digest {
@@ -67,7 +98,7 @@ impl Digest {
 
 impl fmt::Display for Digest {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.hex())
+        f.write_str(self.hex_str(&mut [0; 64]))
     }
 }
 
@@ -79,7 +110,7 @@ impl fmt::Debug for Digest {
 
 impl Serialize for Digest {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&self.hex())
+        s.serialize_str(self.hex_str(&mut [0; 64]))
     }
 }
 
@@ -105,6 +136,36 @@ impl<'de> serde::Deserialize<'de> for Digest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parse_accepts_what_blake3s_from_hex_accepts() {
+        let reference = |s: &str| {
+            blake3::Hash::from_hex(s)
+                .ok()
+                .map(|h| Digest(*h.as_bytes()))
+        };
+        let good = Digest::of(b"x").hex();
+        let mut cases = vec![
+            good.clone(),
+            good.to_uppercase(),
+            String::new(),
+            good[..63].to_string(),
+            format!("{good}0"),
+            "0".repeat(64),
+            "F".repeat(64),
+            "f".repeat(64),
+        ];
+        for at in [0, 1, 31, 62, 63] {
+            for c in (0u8..=127).map(char::from).chain(['é', '\u{ff}']) {
+                let mut s: Vec<char> = good.chars().collect();
+                s[at] = c;
+                cases.push(s.into_iter().collect());
+            }
+        }
+        for s in &cases {
+            assert_eq!(Digest::parse(s), reference(s), "{s:?}");
+        }
+    }
 
     #[test]
     fn hex_is_blake3s_lowercase_hex() {

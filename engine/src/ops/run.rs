@@ -127,6 +127,22 @@ pub struct RunOutcome<'r> {
     /// planning). Handed back so that the caller chooses when to free it: a process about to
     /// end need not free the plan of thousands of instances.
     pub plan: Option<Plan<'r>>,
+    /// What the run built and no longer needs (None: replayed), handed back for the same
+    /// reason as the plan.
+    pub spent: Option<Spent>,
+}
+
+/// What a planned run built and no longer needs once its report is made: every instance's
+/// result and lock record, the new lock, what the old lock recorded per key, the file
+/// inputs' digests and the store's caches. Dropping it frees them; a process about to end
+/// need not (for 200 instances that is about a twentieth of a late param's instructions).
+pub struct Spent {
+    _exec: Execution,
+    _lock: Lock,
+    _locked: Option<LockedResults>,
+    _files: HashMap<PathBuf, Digest>,
+    _store: Store,
+    _record: RunRecord,
 }
 
 /// `pipeline run` from the pipeline file of `ws`: a rerun of the baseline with nothing to
@@ -157,6 +173,7 @@ pub fn run_pipeline<'r>(
         return Ok(RunOutcome {
             report: replayed?,
             plan: None,
+            spent: None,
         });
     }
     // Not replayed: from here on a signal must stop the run in an orderly way.
@@ -174,10 +191,11 @@ pub fn run_pipeline<'r>(
         ));
     }
     opts.noop = noop;
-    let report = run(ws, &plan, &opts, sink, notice)?;
+    let (report, spent) = run_keeping(ws, &plan, &opts, sink, notice)?;
     Ok(RunOutcome {
         report,
         plan: Some(plan),
+        spent: Some(spent),
     })
 }
 
@@ -207,6 +225,17 @@ pub fn run(
     sink: &mut dyn EventSink,
     notice: &mut dyn FnMut(&str),
 ) -> Result<RunReport, EngineError> {
+    run_keeping(ws, plan, opts, sink, notice).map(|(report, _)| report)
+}
+
+/// [`run`], handing back what it built besides the report (see [`Spent`]).
+fn run_keeping(
+    ws: &Workspace,
+    plan: &Plan,
+    opts: &RunOptions,
+    sink: &mut dyn EventSink,
+    notice: &mut dyn FnMut(&str),
+) -> Result<(RunReport, Spent), EngineError> {
     let t0 = Instant::now();
     let mut phases = Phases::start();
     let started_unix_ms = unix_ms();
@@ -288,7 +317,9 @@ pub fn run(
     phases.mark("save no-op record");
     store.save_stat_cache()?;
     phases.mark("save stat cache");
-    Ok(RunReport {
+    let instances = std::mem::take(&mut record.instances);
+    let events = std::mem::take(&mut record.events);
+    let report = RunReport {
         ok,
         experiment: ws.experiment.clone(),
         executed: exec.count(|s| *s == Status::Executed),
@@ -301,12 +332,23 @@ pub fn run(
         interrupted: exec.interrupted,
         published,
         metrics,
-        instances: record.instances,
-        events: record.events,
+        instances,
+        events,
         duration_ms: timing.1,
         remote: remote_report,
         report_file,
-    })
+    };
+    // The workspace lock is released here, as before; the rest is the caller's to free.
+    drop(_lock);
+    let spent = Spent {
+        _exec: exec,
+        _lock: lock,
+        _locked: locked,
+        _files: files,
+        _store: store,
+        _record: record,
+    };
+    Ok((report, spent))
 }
 
 /// What every run and sweep does once it holds the workspace lock, before hashing inputs: a

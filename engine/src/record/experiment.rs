@@ -144,6 +144,21 @@ pub fn read(ws: &Workspace, name: &str) -> Result<Experiment, EngineError> {
     })
 }
 
+/// Experiment `name` of the workspace if it is there and readable: what `read(..).ok()`
+/// gives, without listing every experiment for the hint a missing one's error would carry
+/// (a `--set` of a new value is a new experiment, and the list grows with every one kept).
+pub fn read_if_any(ws: &Workspace, name: &str) -> Option<Experiment> {
+    let dir = ws.experiment_dir(name)?;
+    if !dir.join(META_FILE).is_file() {
+        return None;
+    }
+    Some(Experiment {
+        meta: read_meta(&dir).ok()?,
+        metrics: read_metrics(&dir),
+        dir,
+    })
+}
+
 /// Every experiment of the workspace's pipeline file, sorted by name (sweep members under
 /// their sweep). Unreadable entries are errors naming the file.
 pub fn list(ws: &Workspace) -> Result<Vec<Experiment>, EngineError> {
@@ -251,4 +266,65 @@ pub fn remove(ws: &Workspace, name: &str) -> Result<Vec<String>, EngineError> {
         }
     }
     Ok(removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn read_if_any_is_read_ok() {
+        let dir = tempfile::tempdir().unwrap();
+        let ws = Workspace::for_pipeline_file(&dir.path().join("pipeline.yaml"));
+        let meta = |name: &str| ExperimentMeta {
+            name: name.into(),
+            pipeline: "pipeline.yaml".into(),
+            overrides: vec![format!("params.k={name}")],
+            targets: Vec::new(),
+            sweep: None,
+            point: None,
+            state: RunState::Done,
+        };
+        let metrics: StageMetrics = serde_json::from_str(r#"{"agg": {"loss": 0.5}}"#).unwrap();
+        for name in ["k=1", "k=2", "sweep/k=3"] {
+            write(&ws, &meta(name), &metrics).unwrap();
+        }
+        // One whose file does not parse, one with a file but no metrics.
+        let broken = ws.experiment_dir("broken").unwrap();
+        std::fs::create_dir_all(&broken).unwrap();
+        std::fs::write(broken.join(META_FILE), "name: [unclosed\n").unwrap();
+        write(&ws, &meta("bare"), &metrics).unwrap();
+        std::fs::remove_file(ws.experiment_dir("bare").unwrap().join(METRICS_FILE)).unwrap();
+        let json = |e: Option<Experiment>| {
+            e.map(|e| {
+                (
+                    serde_json::to_string(&e).unwrap(),
+                    serde_json::to_string(&e.metrics).unwrap(),
+                    e.dir,
+                )
+            })
+        };
+        for name in [
+            "k=1",
+            "k=2",
+            "sweep/k=3",
+            "k=4",
+            "k=",
+            "broken",
+            "bare",
+            "sweep",
+            "",
+            "baseline",
+            "../x",
+            "a b",
+        ] {
+            let fast = json(read_if_any(&ws, name));
+            assert_eq!(fast, json(read(&ws, name).ok()), "{name:?}");
+            assert_eq!(
+                fast.is_some(),
+                ["k=1", "k=2", "sweep/k=3", "bare"].contains(&name),
+                "{name:?}"
+            );
+        }
+    }
 }

@@ -150,8 +150,8 @@ impl Store {
     /// one string (a run checks thousands of these).
     pub(crate) fn sharded_path(&self, dir: &str, d: &Digest, suffix: &str) -> PathBuf {
         let root = self.root.as_os_str();
-        let mut hex = String::with_capacity(64);
-        d.push_hex(&mut hex);
+        let mut buf = [0; 64];
+        let hex = d.hex_str(&mut buf);
         let mut p = std::ffi::OsString::with_capacity(root.len() + dir.len() + 68 + suffix.len());
         p.push(root);
         if !root.is_empty() && !root.as_encoded_bytes().ends_with(b"/") {

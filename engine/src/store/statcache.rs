@@ -175,7 +175,7 @@ impl StatCache {
         let Ok(text) = std::fs::read_to_string(path) else {
             return StatCache::default();
         };
-        let mut entries = BTreeMap::new();
+        let mut parsed = Vec::with_capacity(text.len() / 160 + 1);
         for line in text.lines() {
             let mut it = line.splitn(6, ' ');
             let (Some(h), Some(dev), Some(ino), Some(size), Some(mt), Some(p)) = (
@@ -188,16 +188,22 @@ impl StatCache {
             ) else {
                 continue;
             };
+            // An mtime in nanoseconds fits an i64 until 2262: parsed as one, it is the same
+            // value the i128 parse gives (which takes anything else, as before).
+            let mtime_ns = mt
+                .parse::<i64>()
+                .map(i128::from)
+                .or_else(|_| mt.parse::<i128>());
             let (Some(d), Ok(dev), Ok(ino), Ok(size), Ok(mtime_ns)) = (
                 Digest::parse(h),
                 dev.parse(),
                 ino.parse(),
                 size.parse(),
-                mt.parse(),
+                mtime_ns,
             ) else {
                 continue;
             };
-            entries.insert(
+            parsed.push((
                 OsString::from(p),
                 (
                     StatKey {
@@ -208,27 +214,38 @@ impl StatCache {
                     },
                     d,
                 ),
-            );
+            ));
         }
+        // The file is written in path order: built from the sorted list in one pass, not
+        // one insert (and its comparisons of long paths) a line. A path given twice keeps
+        // its last line, as inserting line by line did (the sort is stable).
         StatCache {
-            entries,
+            entries: parsed.into_iter().collect(),
             dirty: false,
         }
     }
 
     pub(super) fn render(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(self.entries.len() * 180);
+        let mut num = itoa::Buffer::new();
         for (p, (k, d)) in &self.entries {
-            let _ = writeln!(
-                out,
-                "{} {} {} {} {} {}",
-                d,
-                k.dev,
-                k.ino,
-                k.size,
-                k.mtime_ns,
-                p.display()
-            );
+            // "{digest} {dev} {ino} {size} {mtime_ns} {path}\n", without `fmt`.
+            out.extend_from_slice(&d.hex_bytes());
+            for n in [k.dev, k.ino, k.size] {
+                out.push(b' ');
+                out.extend_from_slice(num.format(n).as_bytes());
+            }
+            out.push(b' ');
+            out.extend_from_slice(num.format(k.mtime_ns).as_bytes());
+            out.push(b' ');
+            match p.to_str() {
+                Some(text) => out.extend_from_slice(text.as_bytes()),
+                // What `display` writes (invalid UTF-8 replaced), as before.
+                None => {
+                    let _ = write!(out, "{}", p.display());
+                }
+            }
+            out.push(b'\n');
         }
         out
     }
@@ -263,5 +280,98 @@ impl StatCache {
         if self.entries.remove(path.as_os_str()).is_some() {
             self.dirty = true;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::ffi::OsStringExt;
+
+    /// The stat cache's lines as they were written with `fmt` before.
+    fn render_reference(c: &StatCache) -> Vec<u8> {
+        let mut out = Vec::new();
+        for (p, (k, d)) in &c.entries {
+            let _ = writeln!(
+                out,
+                "{} {} {} {} {} {}",
+                d,
+                k.dev,
+                k.ino,
+                k.size,
+                k.mtime_ns,
+                p.display()
+            );
+        }
+        out
+    }
+
+    fn key(dev: u64, ino: u64, size: u64, mtime_ns: i128) -> StatKey {
+        StatKey {
+            dev,
+            ino,
+            size,
+            mtime_ns,
+        }
+    }
+
+    #[test]
+    fn render_is_the_formatted_lines_and_load_reads_them_back() {
+        let mut c = StatCache::default();
+        let entries = [
+            (OsString::from("/a/objects/00/ff"), key(0, 0, 0, 0)),
+            (OsString::from("/a b/é/x y"), key(u64::MAX, 1, 2, -5)),
+            (OsString::from("/t/i64-max"), key(3, 4, 5, i64::MAX as i128)),
+            (
+                OsString::from("/t/past-i64"),
+                key(3, 4, 5, i64::MAX as i128 + 1),
+            ),
+            (OsString::from("/t/i128-min"), key(9, 8, 7, i128::MIN)),
+            (OsString::from("/t/i128-max"), key(9, 8, 7, i128::MAX)),
+            (
+                OsString::from_vec(b"/bad/\xff\xfe/name".to_vec()),
+                key(1, 2, 3, 4),
+            ),
+        ];
+        for (i, (p, k)) in entries.iter().enumerate() {
+            c.entries.insert(p.clone(), (*k, Digest::of(&[i as u8])));
+        }
+        let bytes = c.render();
+        assert_eq!(bytes, render_reference(&c));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("statcache");
+        std::fs::write(&path, &bytes).unwrap();
+        let back = StatCache::load(&path);
+        // Every UTF-8 path comes back as it was (the other was written with U+FFFD).
+        for (p, v) in &c.entries {
+            if p.to_str().is_some() {
+                assert_eq!(back.entries.get(p), Some(v), "{p:?}");
+            }
+        }
+        assert_eq!(back.entries.len(), c.entries.len());
+    }
+
+    #[test]
+    fn load_keeps_the_last_line_of_a_path_and_skips_bad_lines() {
+        let d1 = Digest::of(b"1");
+        let d2 = Digest::of(b"2");
+        let text = format!(
+            "{d1} 1 2 3 4 /p\n{d2} 5 6 7 8 /p\nnot a line\n{d1} x 2 3 4 /q\n{d1} 1 2 3 +4 /r\n\
+             {d2} 1 2 3 -04 /s\r\n{d1} 1 2 3 99999999999999999999 /a path/with spaces\n"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("statcache");
+        std::fs::write(&path, text).unwrap();
+        let c = StatCache::load(&path);
+        let get = |p: &str| c.entries.get(std::ffi::OsStr::new(p)).copied();
+        assert_eq!(get("/p"), Some((key(5, 6, 7, 8), d2)));
+        assert_eq!(get("/q"), None);
+        assert_eq!(get("/r"), Some((key(1, 2, 3, 4), d1)));
+        assert_eq!(get("/s"), Some((key(1, 2, 3, -4), d2)));
+        assert_eq!(
+            get("/a path/with spaces"),
+            Some((key(1, 2, 3, 99_999_999_999_999_999_999), d1))
+        );
+        assert_eq!(c.entries.len(), 4);
     }
 }
