@@ -135,7 +135,7 @@ pub struct RunOutcome<'r> {
 /// What a planned run built and no longer needs once its report is made: every instance's
 /// result and lock record, the new lock, what the old lock recorded per key, the file
 /// inputs' digests and the store's caches. Dropping it frees them; a process about to end
-/// need not (for 200 instances that is about a twentieth of a late param's instructions).
+/// need not (for 200 instances, about 4 % of a late param's instructions).
 pub struct Spent {
     _exec: Execution,
     _lock: Lock,
