@@ -105,20 +105,36 @@ struct Pipe<R> {
     kept: Vec<u8>,
 }
 
+/// The most one read of a pipe takes.
+const READ_SIZE: usize = 16 * 1024;
+
 impl<R: Read + AsRawFd> Pipe<R> {
     fn fd(&self) -> RawFd {
         self.reader.as_ref().map_or(-1, |r| r.as_raw_fd())
     }
     /// Reads what is there (poll said it is readable); at end of file the pipe is closed.
     fn read_some(&mut self, keep_tail: Option<usize>) {
-        let mut buf = [0u8; 16 * 1024];
         let Some(r) = self.reader.as_mut() else {
             return;
         };
-        match r.read(&mut buf) {
+        // Read into a buffer left uninitialised, not a zeroed one: most reads are the end
+        // of file of a command that printed nothing, and zeroing 16 KiB for each was a tenth
+        // of a forced run's instructions. (Not into the spare room of `kept`: reserving it
+        // would give every instance's empty log 16 KiB that stays with it.)
+        let mut buf = [std::mem::MaybeUninit::<u8>::uninit(); READ_SIZE];
+        // SAFETY: read(2) writes at most `READ_SIZE` bytes into `buf`, which holds that many.
+        let got = unsafe { libc::read(r.as_raw_fd(), buf.as_mut_ptr().cast(), READ_SIZE) };
+        let got = if got < 0 {
+            Err(std::io::Error::last_os_error())
+        } else {
+            Ok(got as usize)
+        };
+        match got {
             Ok(0) => self.reader = None,
             Ok(n) => {
-                self.kept.extend_from_slice(&buf[..n]);
+                // SAFETY: read(2) wrote the first `n` bytes of `buf` (n <= READ_SIZE).
+                let read = unsafe { std::slice::from_raw_parts(buf.as_ptr().cast::<u8>(), n) };
+                self.kept.extend_from_slice(read);
                 if let Some(tail) = keep_tail
                     && self.kept.len() > 2 * tail
                 {

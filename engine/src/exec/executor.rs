@@ -64,6 +64,12 @@ pub trait Executor {
     /// Stops whatever was submitted and has not finished. Returns the instances that
     /// finished in the meantime (their results are kept); the others never report.
     fn cancel(&mut self) -> Vec<Update>;
+    /// Whether the next [`Executor::wait`] returns at once without running anything (it only
+    /// reports the next instance started): the caller may then hold what it has to say until
+    /// after it. By default, no.
+    fn next_wait_is_instant(&self) -> bool {
+        false
+    }
     /// Things people should know (jobs cancelled, jobs left by an earlier run), drained.
     fn take_notes(&mut self) -> Vec<String> {
         Vec::new()

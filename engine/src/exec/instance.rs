@@ -221,6 +221,10 @@ pub struct Shared<'a> {
     pub decode_cache: Option<&'a DecodeCache>,
     pub scratch: Option<&'a ScratchPool>,
     pub objects: Option<&'a VerifiedObjects>,
+    /// A stage of the run reads this instance's outputs: once stored, their bytes (which
+    /// the store hashed to their digests as it took them) join `objects`, so the readers do
+    /// not read each back from the store and hash it again.
+    pub keep_outputs: bool,
 }
 
 /// [`run_instance`] with what the executor shares between instances.
@@ -264,7 +268,8 @@ pub fn run_instance_with(
     }
     let produced = ctx.finish().map_err(|e| Failure::new(e.to_string()))?;
     let computed_ms = start.elapsed().as_secs_f64() * 1000.0;
-    store_outputs(kind, spec, store, produced, computed_ms)
+    let objects = shared.objects.filter(|_| shared.keep_outputs);
+    store_outputs(kind, spec, store, produced, computed_ms, objects)
 }
 
 /// Every input's items, read and checked: a file must still hash to the digest the run
@@ -398,12 +403,20 @@ fn store_outputs(
     store: &Store,
     produced: StageOutputs,
     computed_ms: f64,
+    keep: Option<&VerifiedObjects>,
 ) -> Result<Produced, Failure> {
     let mut outputs = BTreeMap::new();
     for (name, bytes) in &produced.outputs {
         let d = store
             .put(bytes)
             .map_err(|e| Failure::new(format!("storing output `{name}`: {e}")))?;
+        // `put` hashed these very bytes to `d` and left the object in the store: they are
+        // what a verified read of it gives.
+        if let Some(objects) = keep
+            && bytes.len() <= super::objects::MAX_OBJECT_BYTES
+        {
+            objects.keep_verified(d, &std::sync::Arc::from(bytes.as_slice()));
+        }
         outputs.insert(name.clone(), d);
     }
     let entry = RunEntry {
@@ -686,5 +699,42 @@ mod tests {
         // Without the run's cache the object is read again, and found corrupt.
         let e = run_instance(&RandomVector, &offset_by(good), &store).unwrap_err();
         assert!(e.corrupt_input, "{e:?}");
+    }
+
+    #[test]
+    fn outputs_kept_for_their_readers_are_the_stored_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path());
+        let offset = store.put(b"[1.0]\n").unwrap();
+        // Not asked to keep them: the outputs stay out of the run's objects.
+        let objects = VerifiedObjects::new();
+        let plain = Shared {
+            objects: Some(&objects),
+            ..Shared::default()
+        };
+        let p = run_instance_with(&RandomVector, &offset_by(offset), &store, plain).unwrap();
+        let out = p.outputs["vector"];
+        assert!(objects.get(&out).is_none());
+        // Asked to: what is kept is what the store holds for the digest.
+        let keeping = Shared {
+            keep_outputs: true,
+            ..plain
+        };
+        let again = run_instance_with(&RandomVector, &offset_by(offset), &store, keeping).unwrap();
+        assert_eq!(again.outputs, p.outputs);
+        let stored = store.get(&out).unwrap();
+        assert_eq!(Digest::of(&stored), out);
+        assert_eq!(objects.get(&out).as_deref(), Some(&stored[..]));
+        // A reader of the output is given those bytes, not read back from the store (a
+        // damaged copy there is not what it gets; without the run's objects it fails).
+        let reader = run_instance_with(&RandomVector, &offset_by(out), &store, keeping).unwrap();
+        std::fs::write(store.object_path(&out), b"[5.0]\n").unwrap();
+        let after = run_instance_with(&RandomVector, &offset_by(out), &store, keeping).unwrap();
+        assert_eq!(after, reader);
+        assert!(
+            run_instance(&RandomVector, &offset_by(out), &store)
+                .unwrap_err()
+                .corrupt_input
+        );
     }
 }

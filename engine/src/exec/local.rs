@@ -65,6 +65,7 @@ impl LocalExecutor {
                     decode_cache: Some(&*decode_cache),
                     scratch: Some(&scratch),
                     objects: Some(&*objects),
+                    keep_outputs: false,
                 };
                 loop {
                     // The ticket is drawn with the job, so slots go in queue order.
@@ -112,6 +113,11 @@ fn run_job(ctx: &ExecContext<'_>, job: &Job, shared: Shared<'_>) -> Update {
     let start = Instant::now();
     let kind = ctx.plan.stages[ctx.plan.instances[job.inst].stage].kind;
     let spec = InstanceSpec::of_job(ctx.plan, ctx.files, job);
+    let stage = ctx.plan.instances[job.inst].stage;
+    let shared = Shared {
+        keep_outputs: ctx.plan.stages.iter().any(|st| st.deps.contains(&stage)),
+        ..shared
+    };
     let r = run_instance_with(kind, &spec, ctx.store, shared).map_err(|f| {
         if f.corrupt_input {
             ctx.corrupt.fetch_add(1, Ordering::Relaxed);
@@ -160,6 +166,7 @@ impl Executor for InlineExecutor<'_> {
                 decode_cache: Some(&self.decode_cache),
                 scratch: Some(&self.scratch),
                 objects: Some(&self.objects),
+                keep_outputs: false,
             };
             return vec![run_job(&self.ctx, &job, shared)];
         }
@@ -169,6 +176,11 @@ impl Executor for InlineExecutor<'_> {
         let inst = job.inst;
         self.started = Some(job);
         vec![Update::Started(inst, None)]
+    }
+
+    fn next_wait_is_instant(&self) -> bool {
+        // With nothing started, a wait only takes the next job off the queue.
+        self.started.is_none()
     }
 
     fn cancel(&mut self) -> Vec<Update> {

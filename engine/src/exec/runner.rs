@@ -49,6 +49,12 @@ struct Emitter<'s> {
     sink: &'s mut dyn EventSink,
     first_seq: u64,
     events: Vec<RunEvent>,
+    /// While the walk drives the executor: the first event not yet given to the sink. Events
+    /// are given to it together ([`Emitter::flush`]) before anything can take time (a wait
+    /// that may run or block, a stage's probe, the end of the walk), in the same order, so
+    /// the event log writes an instance's `finished` line and the next one's `started` line
+    /// in one write, not two.
+    held: Option<usize>,
 }
 
 impl<'s> Emitter<'s> {
@@ -57,6 +63,7 @@ impl<'s> Emitter<'s> {
             sink,
             first_seq,
             events: Vec::new(),
+            held: None,
         }
     }
     fn emit(
@@ -74,8 +81,33 @@ impl<'s> Emitter<'s> {
             metrics,
             ..self.next(plan, inst, kind)
         };
-        self.sink.event(&e);
+        if self.held.is_none() {
+            self.sink.event(&e);
+        }
         self.events.push(e);
+    }
+
+    /// From now on events are kept for [`Emitter::flush`] instead of given to the sink one
+    /// by one.
+    fn hold(&mut self) {
+        self.flush();
+        self.held = Some(self.events.len());
+    }
+
+    /// Gives the sink every event held since the last flush, together, and keeps holding.
+    fn flush(&mut self) {
+        if let Some(first) = self.held
+            && first < self.events.len()
+        {
+            self.sink.events(&self.events[first..]);
+            self.held = Some(self.events.len());
+        }
+    }
+
+    /// Flushes and stops holding.
+    fn release(&mut self) {
+        self.flush();
+        self.held = None;
     }
 
     /// The next event of `inst`, numbered, without details.
@@ -100,7 +132,9 @@ impl<'s> Emitter<'s> {
             let e = self.next(plan, i, kind);
             self.events.push(e);
         }
-        self.sink.events(&self.events[first..]);
+        if self.held.is_none() {
+            self.sink.events(&self.events[first..]);
+        }
     }
 }
 
@@ -274,10 +308,14 @@ impl<'p, 's> Walk<'p, 's> {
     /// Starts ready stages and takes in what the executor reports until nothing runs (or,
     /// interrupted, until what was out is cancelled).
     fn drive(&mut self, exec: &mut dyn Executor) {
+        self.emitter.hold();
         loop {
             while !self.interrupted
                 && let Some(s) = self.ready.pop_first()
             {
+                // A stage's probe can take a while (hashing its inputs): what happened
+                // before it is given to the sink first.
+                self.emitter.flush();
                 self.start_stage(s, exec);
             }
             if self.running == 0 {
@@ -289,15 +327,23 @@ impl<'p, 's> Walk<'p, 's> {
                 }
                 if self.schedule.interrupt.is_requested() {
                     // Cancel what is out; keep what finished meanwhile; then stop.
+                    self.emitter.flush();
                     self.interrupted = true;
                     self.updates.extend(exec.cancel());
                 } else {
+                    // Before a wait that may run an instance or block, the sink has every
+                    // event so far; one that only reports the next instance started
+                    // returns at once, and that event goes out with the ones before.
+                    if !exec.next_wait_is_instant() {
+                        self.emitter.flush();
+                    }
                     self.updates.extend(exec.wait());
                 }
                 continue;
             };
             self.on_update(update);
         }
+        self.emitter.release();
     }
 
     /// A stage whose dependencies are complete: each instance is skipped (a dependency

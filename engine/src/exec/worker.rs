@@ -129,6 +129,7 @@ pub fn run_job_file(
         decode_cache: Some(&decode_cache),
         scratch: Some(&scratch),
         objects: Some(&objects),
+        keep_outputs: false,
     };
     for spec in &job.instances {
         let t0 = Instant::now();

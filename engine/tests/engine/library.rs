@@ -244,3 +244,109 @@ fn at_one_job_instances_run_one_after_another_in_instance_order_with_the_lock_of
     assert_eq!(ran[0].1, "v");
     assert_eq!(ran[8].1, "all");
 }
+
+/// What the sink of `events_reach_the_sink_together_and_before_each_instance_runs` has
+/// been given: started and finished events so far.
+static SEEN: std::sync::Mutex<(usize, usize)> = std::sync::Mutex::new((0, 0));
+
+/// Checks, as it runs, that its own `started` event already reached the sink.
+struct Watched;
+impl Stage for Watched {
+    type Params = serde_json::Value;
+    const NAME: &'static str = "watched";
+    const VERSION: u32 = 1;
+    const DOC: &'static str = "test";
+    const INPUTS: &'static [InputSpec] = &[];
+    const OUTPUTS: &'static [OutputSpec] = &[OutputSpec::unpublished("x", "x.json", "")];
+    fn run(&self, p: serde_json::Value, ctx: &mut StageContext<'_>) -> Result<(), StageError> {
+        let (started, finished) = *SEEN.lock().unwrap();
+        if started != finished + 1 {
+            return Err(StageError::new(format!(
+                "ran with {started} started and {finished} finished events given to the sink"
+            )));
+        }
+        ctx.output_json("x", &p)
+    }
+}
+
+/// Records each call it gets as one batch.
+#[derive(Default)]
+struct Batches(Vec<Vec<(EventKind, String)>>);
+impl engine::base::events::EventSink for Batches {
+    fn event(&mut self, e: &engine::base::events::RunEvent) {
+        self.events(std::slice::from_ref(e));
+    }
+    fn events(&mut self, es: &[engine::base::events::RunEvent]) {
+        let mut seen = SEEN.lock().unwrap();
+        for e in es {
+            match e.kind {
+                EventKind::Started => seen.0 += 1,
+                EventKind::Finished => seen.1 += 1,
+                _ => {}
+            }
+        }
+        self.0
+            .push(es.iter().map(|e| (e.kind, e.instance.clone())).collect());
+    }
+}
+
+#[test]
+fn events_reach_the_sink_together_and_before_each_instance_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pipeline.yaml");
+    std::fs::write(
+        &file,
+        "version: 1\nseed: 1\nstages:\n  w:\n    uses: watched\n    matrix: {k: [1, 2, 3]}\n    params: {k: \"${matrix.k}\"}\n",
+    )
+    .unwrap();
+    let ws = Workspace::for_pipeline_file(&file);
+    let mut reg = Registry::new();
+    reg.register_stage(Watched);
+    let plan = engine::plan::load(&file, &reg, &[], engine::plan::PlanOptions::default()).unwrap();
+    let mut sink = Batches::default();
+    let report = run(
+        &ws,
+        &plan,
+        &RunOptions {
+            jobs: 1,
+            ..Default::default()
+        },
+        &mut sink,
+        &mut |_| {},
+    )
+    .unwrap();
+    // Each instance found its own `started` event given to the sink before it ran.
+    assert!(report.ok, "{:?}", report.instances);
+    assert_eq!(report.executed, 3);
+    // The sink got every event once, in order, and an instance's `finished` event together
+    // with the next one's `started` (at `-j 1` nothing runs between them): one write of the
+    // event log, not two.
+    let flat: Vec<(String, String)> = sink
+        .0
+        .iter()
+        .flatten()
+        .map(|(k, i)| (k.as_str().to_string(), i.clone()))
+        .collect();
+    let expected: Vec<(String, String)> = report
+        .events
+        .iter()
+        .map(|e| (e.kind.clone(), e.instance.clone()))
+        .collect();
+    assert_eq!(flat, expected);
+    let after_planned: Vec<Vec<EventKind>> = sink
+        .0
+        .iter()
+        .map(|b| b.iter().map(|(k, _)| *k).collect::<Vec<_>>())
+        .filter(|b| !b.contains(&EventKind::Planned))
+        .collect();
+    use EventKind::{Finished, Started};
+    assert_eq!(
+        after_planned,
+        vec![
+            vec![Started],
+            vec![Finished, Started],
+            vec![Finished, Started],
+            vec![Finished]
+        ]
+    );
+}
