@@ -161,6 +161,23 @@ pub fn samples(rows: &Rows, scenario: Scenario) -> &[Sample] {
         .unwrap_or_default()
 }
 
+/// The tools measured on a shape, and those left out with why. The large sweep is
+/// pipeline's and make's only: Snakemake and DVC take minutes per run of 200 stages, and
+/// hours at 1,202.
+pub fn tools_at_size(
+    tools: &[Tool],
+    large: bool,
+) -> (Vec<Tool>, Vec<(&'static str, &'static str)>) {
+    let kept = |t: &&Tool| !large || matches!(t, Tool::Pipeline(_) | Tool::Peer(Peer::Make));
+    let measured = tools.iter().filter(kept).cloned().collect();
+    let left = tools.iter().filter(|t| !kept(t));
+    (
+        measured,
+        left.map(|t| (t.title(), "not measured at this size"))
+            .collect(),
+    )
+}
+
 /// A tool measured: `pipeline` (this binary) or a peer.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Tool {
@@ -406,6 +423,28 @@ pub fn per_stage(s: &Subject, stages: usize) -> Option<(f64, f64)> {
 mod tests {
     use super::shapes::*;
     use super::*;
+
+    #[test]
+    fn the_large_sweep_measures_pipeline_and_make_only() {
+        let all = vec![
+            Tool::Pipeline(PathBuf::from("/bin/pipeline")),
+            Tool::Peer(Peer::Make),
+            Tool::Peer(Peer::Snakemake),
+            Tool::Peer(Peer::Dvc),
+        ];
+        let (small, none) = tools_at_size(&all, false);
+        assert_eq!(small, all);
+        assert!(none.is_empty());
+        let (large, left) = tools_at_size(&all, true);
+        assert_eq!(large, all[..2].to_vec());
+        assert_eq!(
+            left,
+            [
+                ("Snakemake", "not measured at this size"),
+                ("DVC", "not measured at this size")
+            ]
+        );
+    }
 
     #[test]
     fn the_make_project_is_up_to_date_after_one_run_and_stale_after_a_param_change() {

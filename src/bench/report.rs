@@ -56,8 +56,9 @@ fn peer_has(scenario: Scenario) -> bool {
 }
 
 /// One shape's table (pipeline, then per peer its cell and its ratio) and the per-stage
-/// overheads. `missing` names the peers asked for but not installed.
-pub fn shape_table(shape: &Shape, subjects: &[Subject], missing: &[&str]) -> String {
+/// overheads. `absent` names the peers asked for but not measured here, each with why (not
+/// installed, or not run at this size).
+pub fn shape_table(shape: &Shape, subjects: &[Subject], absent: &[(&str, &str)]) -> String {
     let ours = &subjects[0];
     let peers = &subjects[1..];
     let mut out = format!(
@@ -69,7 +70,7 @@ pub fn shape_table(shape: &Shape, subjects: &[Subject], missing: &[&str]) -> Str
         out += &format!(" {} | {} ÷ pipeline |", p.tool.title(), p.tool.title());
         rule += "---|---|";
     }
-    for m in missing {
+    for (m, _) in absent {
         out += &format!(" {m} |");
         rule += "---|";
     }
@@ -88,8 +89,8 @@ pub fn shape_table(shape: &Shape, subjects: &[Subject], missing: &[&str]) -> Str
                 out += " – | – |";
             }
         }
-        for _ in missing {
-            out += " not installed |";
+        for (_, why) in absent {
+            out += &format!(" {why} |");
         }
         out += "\n";
     }

@@ -12,7 +12,7 @@
 use crate::Global;
 use crate::bench::report::{Header, PEER_NOTES, replace_section, shape_table, utc_minutes};
 use crate::bench::shapes::{fan_out, six_stages};
-use crate::bench::{Peer, Runs, Tool, bench_shape};
+use crate::bench::{Peer, Runs, Tool, bench_shape, tools_at_size};
 use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::PathBuf;
@@ -95,9 +95,11 @@ pub fn main(_g: &Global, _reg: &Registry, a: Args) -> CmdResult {
         shapes.push(fan_out(a.sweep));
     }
     let mut tables = String::new();
-    for shape in &shapes {
-        let subjects = bench_shape(&tools, shape, runs).map_err(CliError::Failed)?;
-        let t = shape_table(shape, &subjects, &missing);
+    for (i, shape) in shapes.iter().enumerate() {
+        let (measured, mut absent) = tools_at_size(&tools, i == 2);
+        absent.extend(missing.iter().map(|m| (*m, "not installed")));
+        let subjects = bench_shape(&measured, shape, runs).map_err(CliError::Failed)?;
+        let t = shape_table(shape, &subjects, &absent);
         println!("{t}");
         tables += &t;
         tables += "\n";
