@@ -22,7 +22,7 @@ pub struct Digest(pub [u8; 32]);
 
 /// The two lowercase hex digits of each byte (one load a byte, where a digit table takes two
 /// shifts and two loads).
-pub(crate) const HEX_PAIRS: [[u8; 2]; 256] = {
+const HEX_PAIRS: [[u8; 2]; 256] = {
     const DIGITS: &[u8; 16] = b"0123456789abcdef";
     let mut t = [[0u8; 2]; 256];
     let mut i = 0;
@@ -39,9 +39,7 @@ impl Digest {
     }
     /// The 64 lowercase hex digits.
     pub fn hex(&self) -> String {
-        let bytes = self.hex_bytes().to_vec();
-        // SAFETY: `hex_bytes` gives ASCII hex digits only.
-        unsafe { String::from_utf8_unchecked(bytes) }
+        self.hex_str(&mut [0; 64]).to_owned()
     }
     /// Appends the 64 lowercase hex digits to `out` (a path built in one string).
     pub fn push_hex(&self, out: &mut String) {

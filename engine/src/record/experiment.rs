@@ -137,6 +137,11 @@ pub fn read(ws: &Workspace, name: &str) -> Result<Experiment, EngineError> {
             ws.experiments_dir().display()
         )));
     }
+    read_found(dir)
+}
+
+/// The experiment whose folder `dir` holds its file.
+fn read_found(dir: PathBuf) -> Result<Experiment, EngineError> {
     Ok(Experiment {
         meta: read_meta(&dir)?,
         metrics: read_metrics(&dir),
@@ -152,11 +157,7 @@ pub fn read_if_any(ws: &Workspace, name: &str) -> Option<Experiment> {
     if !dir.join(META_FILE).is_file() {
         return None;
     }
-    Some(Experiment {
-        meta: read_meta(&dir).ok()?,
-        metrics: read_metrics(&dir),
-        dir,
-    })
+    read_found(dir).ok()
 }
 
 /// Every experiment of the workspace's pipeline file, sorted by name (sweep members under

@@ -58,17 +58,15 @@ impl StatDir {
     /// path is built on the stack: a no-op replay checks one per entry and per object, and
     /// their strings were most of its allocations.
     pub(crate) fn stat_fanned(&self, d: &Digest, suffix: &str) -> Option<StatKey> {
-        use crate::base::canonical::HEX_PAIRS;
         let mut buf = [0u8; 96];
         let len = 64 + 1 + suffix.len();
         if len >= buf.len() || suffix.as_bytes().contains(&0) {
             return None;
         }
-        buf[..2].copy_from_slice(&HEX_PAIRS[usize::from(d.0[0])]);
+        let hex = d.hex_bytes();
+        buf[..2].copy_from_slice(&hex[..2]);
         buf[2] = b'/';
-        for (pair, b) in buf[3..65].chunks_exact_mut(2).zip(&d.0[1..]) {
-            pair.copy_from_slice(&HEX_PAIRS[usize::from(*b)]);
-        }
+        buf[3..65].copy_from_slice(&hex[2..]);
         buf[65..len].copy_from_slice(suffix.as_bytes());
         // SAFETY: `buf[..len]` is hex digits, `/` and `suffix`, which holds no NUL (checked
         // above), and `buf[len]` is 0: one NUL, at the end.
