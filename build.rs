@@ -36,6 +36,16 @@ fn link_position_dependent() {
         // comes from does not change (libc defines none of `libgcc_s`'s; the few math
         // functions both export are glibc's same code).
         println!("cargo:rustc-link-lib=dylib=c");
+        // The unwinder linked in from GCC's static `libgcc_eh.a` (what `-static-libgcc`
+        // does for C; rustc names `-lgcc_s` itself, so the flag would not apply): named
+        // before std's libraries, it defines the `_Unwind_*` functions std calls, and
+        // `--as-needed` then drops `libgcc_s.so.1`, the only thing the binary took from it.
+        // Loading that library cost every command an open, four maps and its relocations,
+        // and its constructor (`__cpu_indicator_init`) a dozen `cpuid` instructions, each a
+        // trap to the hypervisor on a virtual machine (about 6 µs here): 0.15 ms of CPU of
+        // every process. Panics unwind, are caught and end with code 101 as before (the
+        // unwinder is the same code, linked statically).
+        println!("cargo:rustc-link-lib=static:-bundle=gcc_eh");
     }
 }
 

@@ -256,11 +256,21 @@ impl EventLog {
     /// Appends the lines whose tails are `tails` (see [`log_tails`]), stamped `unix_ms`.
     fn push_tails(&self, text: &mut Vec<u8>, unix_ms: u64, tails: &[u8]) {
         let prefix = self.prefix(unix_ms);
-        // The newlines found by `memchr`'s vectorized search, not a byte-by-byte split: the
-        // tails of a replayed no-op of 200 instances are 50 KB (0.2 M instructions split).
-        // A last tail without its newline is still a line, as `split_inclusive` gave it.
+        // The newlines found by a vectorized search, not a byte-by-byte split: the tails of
+        // a replayed no-op of 200 instances are 50 KB (0.2 M instructions split). A last
+        // tail without its newline is still a line, as `split_inclusive` gave it.
         let unended = !tails.is_empty() && tails.last() != Some(&b'\n');
-        let ends = memchr::memchr_iter(b'\n', tails).map(|i| i + 1);
+        // `memchr`'s SSE2 searcher, which x86-64 always has, named directly:
+        // `memchr::memchr_iter` would first ask the CPU for AVX2 (std's feature detection,
+        // a dozen `cpuid` instructions, each a trap to the hypervisor on a virtual machine:
+        // about 40 µs of a replayed no-op, more than AVX2 saves over SSE2 on 50 KB).
+        // Elsewhere the crate's portable word-at-a-time search, which detects nothing.
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        // SAFETY: the code is compiled for SSE2 (the cfg above), so the CPU running it has it.
+        let finder = unsafe { memchr::arch::x86_64::sse2::memchr::One::new_unchecked(b'\n') };
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+        let finder = memchr::arch::all::memchr::One::new(b'\n');
+        let ends = finder.iter(tails).map(|i| i + 1);
         // Room for every line at once (the caller's guess of a line per instance is short
         // for a run's two lines an instance, and regrowing copies the text).
         let lines = ends.clone().count() + usize::from(unended);
