@@ -12,7 +12,7 @@ use crate::base::events::{EventSink, Replay, RunEvent};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufRead, Write};
+use std::io::{BufRead, IoSlice, Write};
 use std::path::{Path, PathBuf};
 
 /// The folder of the store that holds the event logs of recent runs.
@@ -252,36 +252,58 @@ impl EventLog {
             EventTail::of(e).push(text);
         }
     }
+}
 
-    /// Appends the lines whose tails are `tails` (see [`log_tails`]), stamped `unix_ms`.
-    fn push_tails(&self, text: &mut Vec<u8>, unix_ms: u64, tails: &[u8]) {
-        let prefix = self.prefix(unix_ms);
-        // The newlines found by a vectorized search, not a byte-by-byte split: the tails of
-        // a replayed no-op of 200 instances are 50 KB (0.2 M instructions split). A last
-        // tail without its newline is still a line, as `split_inclusive` gave it.
-        let unended = !tails.is_empty() && tails.last() != Some(&b'\n');
-        // `memchr`'s SSE2 searcher, which x86-64 always has, named directly:
-        // `memchr::memchr_iter` would first ask the CPU for AVX2 (std's feature detection,
-        // a dozen `cpuid` instructions, each a trap to the hypervisor on a virtual machine:
-        // about 40 µs of a replayed no-op, more than AVX2 saves over SSE2 on 50 KB).
-        // Elsewhere the crate's portable word-at-a-time search, which detects nothing.
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-        // SAFETY: the code is compiled for SSE2 (the cfg above), so the CPU running it has it.
-        let finder = unsafe { memchr::arch::x86_64::sse2::memchr::One::new_unchecked(b'\n') };
-        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-        let finder = memchr::arch::all::memchr::One::new(b'\n');
-        let ends = finder.iter(tails).map(|i| i + 1);
-        // Room for every line at once (the caller's guess of a line per instance is short
-        // for a run's two lines an instance, and regrowing copies the text).
-        let lines = ends.clone().count() + usize::from(unended);
-        text.reserve(tails.len() + lines * prefix.len());
-        let mut start = 0;
-        for end in ends.chain(unended.then_some(tails.len())) {
-            text.extend_from_slice(&prefix);
-            text.extend_from_slice(&tails[start..end]);
-            start = end;
+/// The lines whose tails are `tails` (see [`log_tails`]), each the run fields `prefix`
+/// ([`EventLog::prefix`]) then its tail: as the slices of one vectored write, in order,
+/// instead of copied into one buffer (55 KB for a replayed no-op of 200 instances, whose
+/// fresh pages each cost a page fault).
+fn tail_slices<'a>(prefix: &'a [u8], tails: &'a [u8]) -> Vec<IoSlice<'a>> {
+    // The newlines found by a vectorized search, not a byte-by-byte split: the tails of
+    // a replayed no-op of 200 instances are 50 KB (0.2 M instructions split). A last
+    // tail without its newline is still a line, as `split_inclusive` gave it.
+    let unended = !tails.is_empty() && tails.last() != Some(&b'\n');
+    // `memchr`'s SSE2 searcher, which x86-64 always has, named directly:
+    // `memchr::memchr_iter` would first ask the CPU for AVX2 (std's feature detection,
+    // a dozen `cpuid` instructions, each a trap to the hypervisor on a virtual machine:
+    // about 40 µs of a replayed no-op, more than AVX2 saves over SSE2 on 50 KB).
+    // Elsewhere the crate's portable word-at-a-time search, which detects nothing.
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    // SAFETY: the code is compiled for SSE2 (the cfg above), so the CPU running it has it.
+    let finder = unsafe { memchr::arch::x86_64::sse2::memchr::One::new_unchecked(b'\n') };
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    let finder = memchr::arch::all::memchr::One::new(b'\n');
+    let ends = finder.iter(tails).map(|i| i + 1);
+    let lines = ends.clone().count() + usize::from(unended);
+    let mut slices = Vec::with_capacity(2 * lines);
+    let mut start = 0;
+    for end in ends.chain(unended.then_some(tails.len())) {
+        slices.push(IoSlice::new(prefix));
+        slices.push(IoSlice::new(&tails[start..end]));
+        start = end;
+    }
+    slices
+}
+
+/// The most slices one `writev` takes (Linux's `UIO_MAXIOV`); more fail with `EINVAL`.
+const MAX_SLICES: usize = 1024;
+
+/// Writes every byte of `slices` to `f`: a `writev` per [`MAX_SLICES`] (an even number, so
+/// each call writes whole lines of [`tail_slices`]), resumed where a short write stopped.
+fn write_all_slices(f: &mut File, slices: &[IoSlice]) -> std::io::Result<()> {
+    for chunk in slices.chunks(MAX_SLICES) {
+        let mut owned = chunk.to_vec();
+        let mut rest = &mut owned[..];
+        while !rest.is_empty() {
+            match f.write_vectored(rest) {
+                Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+                Ok(n) => IoSlice::advance_slices(&mut rest, n),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
         }
     }
+    Ok(())
 }
 
 impl EventSink for EventLog {
@@ -301,11 +323,18 @@ impl EventSink for EventLog {
         true
     }
 
-    /// The replayed run's lines from the tails its no-op record keeps, in one write.
+    /// The replayed run's lines from the tails its no-op record keeps, in one vectored
+    /// write per file (one per [`MAX_SLICES`] slices).
     fn replay(&mut self, r: &Replay) {
-        let mut text = Vec::with_capacity(r.log_tails.len() + 64 * r.count);
-        self.push_tails(&mut text, unix_ms(), r.log_tails);
-        self.write_bytes(&text);
+        let prefix = self.prefix(unix_ms());
+        let lines = tail_slices(&prefix, r.log_tails);
+        for (path, f) in &mut self.files {
+            if let Err(e) = write_all_slices(f, &lines)
+                && self.failed.is_none()
+            {
+                self.failed = Some(format!("{}: {e}", path.display()));
+            }
+        }
     }
 }
 
@@ -313,24 +342,98 @@ impl EventSink for EventLog {
 /// their order is their age). One listing, each name's key parsed once, no path per log
 /// kept and only the oldest picked out, not every log sorted: with 50 logs kept, every run
 /// removes one, and the two listings and the sort of all cost a replayed no-op 0.25 M
-/// instructions of its 1.9 M.
+/// instructions of its 1.9 M. The listing is libc's `readdir` into one buffer of names
+/// ([`LogNames`]), not std's `read_dir`, which allocates and frees two names for every
+/// entry (83 k instructions of a replayed no-op for 53 entries, about 20 k this way).
 fn prune(dir: &Path, keep: usize) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
+    let Some(mut names) = LogNames::list(dir) else {
         return;
     };
-    let mut logs: Vec<((u64, u64), std::ffi::OsString)> = entries
-        .flatten()
-        .filter_map(|e| {
-            let n = e.file_name();
-            Some((log_name_key(&n)?, n))
-        })
-        .collect();
-    if logs.len() > keep {
+    if names.logs.len() > keep {
         // The oldest `old` by (start, pid, name), the order `list_logs` gives.
-        let old = logs.len() - keep;
-        logs.select_nth_unstable(old - 1);
-        for (_, name) in &logs[..old] {
-            let _ = std::fs::remove_file(dir.join(name));
+        let old = names.logs.len() - keep;
+        let text = &names.text;
+        names.logs.select_nth_unstable_by(old - 1, |a, b| {
+            (a.0, &text[a.1.clone()]).cmp(&(b.0, &text[b.1.clone()]))
+        });
+        for (_, name) in &names.logs[..old] {
+            names.dir.unlink(&names.text[name.clone()]);
+        }
+    }
+}
+
+/// The logs of a folder as [`prune`] reads them: each log's [`name_key`] and where its name
+/// is in `text`, and the folder still open (to remove by name, without a path each).
+struct LogNames {
+    dir: Dir,
+    text: Vec<u8>,
+    logs: Vec<((u64, u64), std::ops::Range<usize>)>,
+}
+
+impl LogNames {
+    /// None if `dir` cannot be opened (then nothing is pruned, as before).
+    fn list(dir: &Path) -> Option<LogNames> {
+        use std::os::unix::ffi::OsStrExt;
+        let mut dir = Dir::open(dir)?;
+        let mut text = Vec::with_capacity(32 * (KEEP_LOGS + 4));
+        let mut logs = Vec::with_capacity(KEEP_LOGS + 4);
+        while let Some(name) = dir.next_name() {
+            if let Some(key) = log_name_key(std::ffi::OsStr::from_bytes(name)) {
+                let start = text.len();
+                text.extend_from_slice(name);
+                logs.push((key, start..text.len()));
+            }
+        }
+        Some(LogNames { dir, text, logs })
+    }
+}
+
+/// A folder open for listing (libc's `DIR`), closed when dropped.
+struct Dir(std::ptr::NonNull<libc::DIR>);
+
+impl Dir {
+    fn open(path: &Path) -> Option<Dir> {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+        // SAFETY: `c` is a NUL-terminated path; a null result is an error, checked.
+        std::ptr::NonNull::new(unsafe { libc::opendir(c.as_ptr()) }).map(Dir)
+    }
+
+    /// The next entry's name but `.` and `..` (valid until the next call); None at the end
+    /// of the listing or on an error (as std's `read_dir().flatten()` stops or skips).
+    fn next_name(&mut self) -> Option<&[u8]> {
+        loop {
+            // SAFETY: the stream is open (owned by `self`); a null result ends the listing.
+            let ent = unsafe { libc::readdir(self.0.as_ptr()) };
+            if ent.is_null() {
+                return None;
+            }
+            // SAFETY: `d_name` of an entry readdir returned is NUL-terminated, and stays
+            // valid until the next readdir of this stream, which needs `&mut self`.
+            let name = unsafe { std::ffi::CStr::from_ptr((*ent).d_name.as_ptr()) }.to_bytes();
+            if name != b"." && name != b".." {
+                return Some(name);
+            }
+        }
+    }
+
+    /// Removes the file `name` of this folder; a failure is ignored (as pruning did).
+    fn unlink(&self, name: &[u8]) {
+        let Ok(c) = std::ffi::CString::new(name) else {
+            return;
+        };
+        // SAFETY: the stream is open, its descriptor valid; `c` is NUL-terminated.
+        unsafe {
+            libc::unlinkat(libc::dirfd(self.0.as_ptr()), c.as_ptr(), 0);
+        }
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        // SAFETY: opened by `Dir::open`, closed once, here.
+        unsafe {
+            libc::closedir(self.0.as_ptr());
         }
     }
 }
@@ -465,7 +568,7 @@ mod tests {
             // As a no-op record keeps it and a replay writes it: the same line.
             let tails = log_tails(std::slice::from_ref(&e));
             let mut replayed = Vec::new();
-            log.push_tails(&mut replayed, 1234, &tails);
+            push_tails(&log, &mut replayed, 1234, &tails);
             assert_eq!(String::from_utf8(replayed).unwrap(), want);
         }
     }
@@ -500,6 +603,44 @@ mod tests {
         }
     }
 
+    /// The bytes a replay writes for `tails` stamped `unix_ms`: its slices, joined.
+    fn push_tails(log: &EventLog, text: &mut Vec<u8>, unix_ms: u64, tails: &[u8]) {
+        let prefix = log.prefix(unix_ms);
+        for s in tail_slices(&prefix, tails) {
+            text.extend_from_slice(&s);
+        }
+    }
+
+    #[test]
+    fn a_replay_writes_every_line_whole_to_both_files_past_one_writevs_slices() {
+        // 700 events are 1,400 slices: two `writev` calls of whole lines.
+        let dir = tempfile::tempdir().unwrap();
+        let extra = dir.path().join("extra.jsonl");
+        let mut log = EventLog::open(dir.path(), Some(&extra), "run", None).unwrap();
+        let es: Vec<RunEvent> = (0..700).map(|i| event(i, EventKind::Cached)).collect();
+        let tails = log_tails(&es);
+        log.replay(&Replay {
+            count: es.len(),
+            events: &[],
+            log_tails: &tails,
+        });
+        let own = list_logs(&dir.path().join(EVENTS_DIR));
+        // Each event's line as written live, stamped with the moment the replay wrote.
+        let unix_ms = read_log(&own[0])[1].unix_ms;
+        let mut want = Vec::new();
+        log.push_lines(&mut want, unix_ms, &es);
+        let want = String::from_utf8(want).unwrap();
+        assert_eq!(log.finish(true, false), None);
+        for p in [&own[0], &extra] {
+            let text = std::fs::read_to_string(p).unwrap();
+            let lines: Vec<&str> = text.lines().collect();
+            assert_eq!(lines.len(), 702, "{}", p.display());
+            assert_eq!(read_log(p).len(), 702, "{}", p.display());
+            // Between the start and end lines, the events' lines, whole and in order.
+            assert_eq!(lines[1..701].join("\n") + "\n", want, "{}", p.display());
+        }
+    }
+
     #[test]
     fn replayed_tails_are_the_lines_of_their_events_each_whole() {
         let dir = tempfile::tempdir().unwrap();
@@ -508,19 +649,19 @@ mod tests {
         let mut want = Vec::new();
         log.push_lines(&mut want, 99, &es);
         let mut replayed = Vec::new();
-        log.push_tails(&mut replayed, 99, &log_tails(&es));
+        push_tails(&log, &mut replayed, 99, &log_tails(&es));
         assert_eq!(
             String::from_utf8(replayed).unwrap(),
             String::from_utf8(want).unwrap()
         );
         // A last tail cut of its newline is still one line; no tails, no lines.
         let mut cut = Vec::new();
-        log.push_tails(&mut cut, 99, b"\"a\":1}\n\"b\":2}");
+        push_tails(&log, &mut cut, 99, b"\"a\":1}\n\"b\":2}");
         let prefix = String::from_utf8(log.prefix(99)).unwrap();
         let cut = String::from_utf8(cut).unwrap();
         assert_eq!(cut, format!("{prefix}\"a\":1}}\n{prefix}\"b\":2}}"));
         let mut none = Vec::new();
-        log.push_tails(&mut none, 99, b"");
+        push_tails(&log, &mut none, 99, b"");
         assert!(none.is_empty());
     }
 

@@ -695,7 +695,7 @@ pub fn replay_run(
     sink.replay(&crate::base::events::Replay {
         count: head.saved.events,
         events: events.as_deref().unwrap_or(&[]),
-        log_tails: &head.log,
+        log_tails: &head.bytes[head.log.clone()],
     });
     phases.mark("no-op: emit events");
     // This run's fields and the identity of the no-op record whose run record they are
@@ -739,8 +739,11 @@ struct RunHead {
     stat: StatKey,
     file: std::fs::File,
     saved: RunNoop,
-    /// The event log's lines after their run fields.
-    log: Vec<u8>,
+    /// The record's bytes up to the end of the log lines (at least).
+    bytes: Vec<u8>,
+    /// Where in `bytes` the event log's lines after their run fields are (kept in place:
+    /// a copy was 55 KB for 200 instances, on fresh pages).
+    log: std::ops::Range<usize>,
     /// Where the run record's JSON starts in the file.
     json_at: usize,
 }
@@ -749,15 +752,12 @@ impl RunHead {
     /// The head, bulk and log lines of the run's no-op record at `path`; None if there is
     /// none, or it does not parse or is cut short.
     fn read(path: &Path) -> Option<RunHead> {
-        use std::os::unix::fs::FileExt;
         let file = std::fs::File::open(path).ok()?;
         let stat = StatKey::of_file(&file)?;
         let size = usize::try_from(stat.size()).ok()?;
         let mut bytes = read_start(&file, size.min(FIRST_READ))?;
         if !bytes.contains(&b'\n') && bytes.len() < size {
-            let have = bytes.len();
-            bytes.resize(size, 0);
-            file.read_exact_at(&mut bytes[have..], have as u64).ok()?;
+            read_on(&file, &mut bytes, size)?;
         }
         let (mut saved, start) = decode_head::<RunNoop>(&bytes)?;
         let log_at = start.checked_add(bulk_len(&saved.facts)?)?;
@@ -766,17 +766,15 @@ impl RunHead {
             return None;
         }
         if json_at > bytes.len() {
-            let have = bytes.len();
-            bytes.resize(json_at, 0);
-            file.read_exact_at(&mut bytes[have..], have as u64).ok()?;
+            read_on(&file, &mut bytes, json_at)?;
         }
         read_bulk(&mut saved.facts, &bytes[start..log_at])?;
-        let log = bytes[log_at..json_at].to_vec();
         Some(RunHead {
             stat,
             file,
             saved,
-            log,
+            bytes,
+            log: log_at..json_at,
             json_at,
         })
     }
@@ -798,12 +796,21 @@ impl RunHead {
 /// (64 KB zeroed cost a replayed no-op 65 k instructions of its 1.7 M) and in one `pread`,
 /// where `read_to_end` would take four reads growing from 8 KB; None if the file is shorter.
 fn read_start(file: &std::fs::File, n: usize) -> Option<Vec<u8>> {
+    let mut bytes: Vec<u8> = Vec::new();
+    read_on(file, &mut bytes, n)?;
+    Some(bytes)
+}
+
+/// Reads on from where `bytes` ends (its length is the offset in `file`) until it holds the
+/// first `n` bytes, into its spare room (grown once, not zeroed); None if the file is
+/// shorter.
+fn read_on(file: &std::fs::File, bytes: &mut Vec<u8>, n: usize) -> Option<()> {
     use std::os::fd::AsRawFd;
-    let mut bytes: Vec<u8> = Vec::with_capacity(n);
+    bytes.reserve_exact(n.saturating_sub(bytes.len()));
     while bytes.len() < n {
         let have = bytes.len();
         // SAFETY: `pread` writes at most `n - have` bytes into the spare room after the `have`
-        // bytes read, which the vector owns (its capacity is `n`); only the bytes it reports
+        // bytes read, which the vector owns (its capacity is at least `n`); only the bytes it reports
         // written are counted into the length.
         let got = unsafe {
             libc::pread(
@@ -821,7 +828,7 @@ fn read_start(file: &std::fs::File, n: usize) -> Option<Vec<u8>> {
             _ => return None,
         }
     }
-    Some(bytes)
+    Some(())
 }
 
 /// A file's stat identity (of the file opened) and its bytes.
