@@ -733,6 +733,12 @@ pub fn replay_run(
 /// and the log lines, in one read.
 const FIRST_READ: usize = 64 * 1024;
 
+/// The room the first read is given: enough for what follows it to be read on in place for
+/// most pipelines (up to about 300 instances), without moving the first 64 KB into a larger
+/// buffer (a copy onto fresh pages, each a page fault), and under malloc's threshold for a
+/// mapping of its own (which a `munmap` would free again).
+const FIRST_ROOM: usize = 120 * 1024;
+
 /// A run's no-op record as a replay reads it: up to the end of the log lines.
 struct RunHead {
     /// The stat identity of the record file (of the file opened).
@@ -755,7 +761,8 @@ impl RunHead {
         let file = std::fs::File::open(path).ok()?;
         let stat = StatKey::of_file(&file)?;
         let size = usize::try_from(stat.size()).ok()?;
-        let mut bytes = read_start(&file, size.min(FIRST_READ))?;
+        let mut bytes = Vec::with_capacity(size.min(FIRST_ROOM));
+        read_on(&file, &mut bytes, size.min(FIRST_READ))?;
         if !bytes.contains(&b'\n') && bytes.len() < size {
             read_on(&file, &mut bytes, size)?;
         }
@@ -792,18 +799,11 @@ impl RunHead {
     }
 }
 
-/// The first `n` bytes of `file`, read into a vector's spare room rather than a zeroed one
-/// (64 KB zeroed cost a replayed no-op 65 k instructions of its 1.7 M) and in one `pread`,
-/// where `read_to_end` would take four reads growing from 8 KB; None if the file is shorter.
-fn read_start(file: &std::fs::File, n: usize) -> Option<Vec<u8>> {
-    let mut bytes: Vec<u8> = Vec::new();
-    read_on(file, &mut bytes, n)?;
-    Some(bytes)
-}
-
 /// Reads on from where `bytes` ends (its length is the offset in `file`) until it holds the
-/// first `n` bytes, into its spare room (grown once, not zeroed); None if the file is
-/// shorter.
+/// first `n` bytes, into its spare room rather than zeroed room (64 KB zeroed cost a
+/// replayed no-op 65 k instructions of its 1.7 M), grown at most once and in one `pread` when
+/// the file gives it, where `read_to_end` would take four reads growing from 8 KB; None if
+/// the file is shorter.
 fn read_on(file: &std::fs::File, bytes: &mut Vec<u8>, n: usize) -> Option<()> {
     use std::os::fd::AsRawFd;
     bytes.reserve_exact(n.saturating_sub(bytes.len()));

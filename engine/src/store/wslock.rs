@@ -23,14 +23,24 @@ impl WorkspaceLock {
         store_dir: &Path,
         on_wait: &mut dyn FnMut(&str),
     ) -> std::io::Result<WorkspaceLock> {
-        std::fs::create_dir_all(store_dir)?;
         let path = store_dir.join("lock");
-        let mut file = File::options()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)?;
+        let open = || {
+            File::options()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+        };
+        // The folder is made only when missing (the usual command finds it: no `mkdir` that
+        // fails and `stat` after it).
+        let mut file = match open() {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                std::fs::create_dir_all(store_dir)?;
+                open()?
+            }
+            r => r?,
+        };
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
@@ -87,4 +97,31 @@ pub fn lock_workspace(
             ws.store_dir.display()
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lock_makes_a_missing_store_folder_says_who_holds_it_and_empties_on_release() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = dir.path().join("ws").join("artifacts");
+        let lock = WorkspaceLock::acquire(&store, &mut |_| panic!("nobody holds it")).unwrap();
+        let text = std::fs::read_to_string(store.join("lock")).unwrap();
+        assert!(
+            text.starts_with(&format!("pid {} (", std::process::id())),
+            "{text:?}"
+        );
+        drop(lock);
+        assert_eq!(std::fs::read_to_string(store.join("lock")).unwrap(), "");
+        // Again, the folder there: the same.
+        let lock = WorkspaceLock::acquire(&store, &mut |_| panic!("nobody holds it")).unwrap();
+        assert!(
+            std::fs::read_to_string(store.join("lock"))
+                .unwrap()
+                .starts_with("pid ")
+        );
+        drop(lock);
+    }
 }
