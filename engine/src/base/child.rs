@@ -112,8 +112,15 @@ impl<R: Read + AsRawFd> Pipe<R> {
     fn fd(&self) -> RawFd {
         self.reader.as_ref().map_or(-1, |r| r.as_raw_fd())
     }
-    /// Reads what is there (poll said it is readable); at end of file the pipe is closed.
-    fn read_some(&mut self, keep_tail: Option<usize>) {
+    /// Reads what is there (poll reported `revents` for it); at end of file the pipe is
+    /// closed. A hang-up with nothing to read (`POLLHUP` without `POLLIN`: every write end
+    /// closed, the pipe empty) is the end of file without the `read` that would return 0:
+    /// most commands print nothing, so that read was two system calls a stage.
+    fn read_some(&mut self, revents: libc::c_short, keep_tail: Option<usize>) {
+        if revents & libc::POLLHUP != 0 && revents & libc::POLLIN == 0 {
+            self.reader = None;
+            return;
+        }
         let Some(r) = self.reader.as_mut() else {
             return;
         };
@@ -233,10 +240,10 @@ fn supervise_pipes(
             return Err(e);
         }
         if fds[0].revents != 0 {
-            out.read_some(how.keep_tail);
+            out.read_some(fds[0].revents, how.keep_tail);
         }
         if fds[1].revents != 0 {
-            err.read_some(how.keep_tail);
+            err.read_some(fds[1].revents, how.keep_tail);
         }
         if fds[2].revents != 0 {
             if how.kill_group {
@@ -375,6 +382,36 @@ mod tests {
         // The deadline kills a child that runs on.
         let f = run_holding("sleep 30", 1, Some(8));
         assert!(f.status.is_none());
+    }
+
+    #[test]
+    fn a_hang_up_alone_is_the_end_of_file_and_one_with_data_is_read() {
+        use std::io::Write;
+        let (r, w) = pipe().unwrap();
+        let mut w = File::from(w);
+        w.write_all(b"left").unwrap();
+        drop(w);
+        // Both reported: what is left is read, then the next read finds the end.
+        let mut p = Pipe {
+            reader: Some(r),
+            kept: Vec::new(),
+        };
+        p.read_some(libc::POLLIN | libc::POLLHUP, None);
+        assert_eq!((p.reader.is_some(), &p.kept[..]), (true, &b"left"[..]));
+        p.read_some(libc::POLLHUP, None);
+        assert!(p.reader.is_none());
+        // A hang-up alone closes the pipe without reading it (had it read, it would have
+        // kept the bytes the pipe still held).
+        let (r, w) = pipe().unwrap();
+        let mut w = File::from(w);
+        w.write_all(b"unread").unwrap();
+        drop(w);
+        let mut p = Pipe {
+            reader: Some(r),
+            kept: Vec::new(),
+        };
+        p.read_some(libc::POLLHUP, None);
+        assert!(p.reader.is_none() && p.kept.is_empty());
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::base::names::{is_identifier, is_metric_name};
 use crate::kind::{EMPTY_METRICS, METRICS_OUTPUT};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A run-cache entry: what one execution of a cache key produced.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -90,7 +90,7 @@ impl Store {
 
     /// The run-cache entry for `key`; an unreadable or unparsable entry counts as absent.
     pub fn run_entry(&self, key: &Digest) -> Option<RunEntry> {
-        let bytes = std::fs::read(self.run_path(key)).ok()?;
+        let bytes = read_small(&self.run_path(key)).ok()?;
         serde_json::from_slice(&bytes).ok()
     }
 
@@ -108,9 +108,61 @@ impl Store {
     }
 }
 
+/// How much [`read_small`] asks for at first: a run-cache entry is a few hundred bytes.
+const SMALL_READ: usize = 4096;
+
+/// The bytes of the file at `path`, read without asking its size first: an open, one read
+/// of [`SMALL_READ`] bytes and a close for a file that fits (where `std::fs::read` adds a
+/// `statx` and a second read that returns 0). A read that comes up short is taken as the
+/// end of the file, as it is for a regular file on a local file system; a file that fills
+/// the buffer is read on to the end. An entry read short elsewhere fails to parse, which is
+/// a missing entry (the instance runs and the entry is written again), never a wrong one.
+fn read_small(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)?;
+    let mut bytes = vec![0u8; SMALL_READ];
+    let mut filled = 0;
+    loop {
+        match f.read(&mut bytes[filled..]) {
+            Ok(0) => break,
+            Ok(n) => {
+                filled += n;
+                if filled < bytes.len() {
+                    break;
+                }
+                bytes.resize(bytes.len() * 2, 0);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    bytes.truncate(filled);
+    Ok(bytes)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn small_reads_give_the_whole_file() {
+        let dir = tempfile::tempdir().unwrap();
+        for len in [
+            0,
+            1,
+            255,
+            SMALL_READ - 1,
+            SMALL_READ,
+            SMALL_READ + 1,
+            3 * SMALL_READ + 7,
+        ] {
+            let bytes: Vec<u8> = (0..len).map(|i| (i * 7 % 251) as u8).collect();
+            let path = dir.path().join(format!("f{len}"));
+            std::fs::write(&path, &bytes).unwrap();
+            assert_eq!(read_small(&path).unwrap(), bytes, "{len} bytes");
+        }
+        assert!(read_small(&dir.path().join("missing")).is_err());
+    }
 
     #[test]
     fn run_entries_round_trip() {
