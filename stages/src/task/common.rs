@@ -6,11 +6,11 @@
 
 use bayesnet::Network;
 use engine::{InputSpec, ParamError, StageContext, StageError};
-use irl::{BirlConfig, Mdp, Walk, policy_walk, walk};
+use irl::{BirlConfig, BirlResult, Mdp, Walk, policy_walk, walk};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use taskmodel::{DemoTable, Task, TransitionTensor};
 
 /// Actions whose Q-value is within this of the best count as tied (docs/modelling.md §5, ties).
@@ -322,7 +322,7 @@ pub fn learn<R: Rng + ?Sized>(
 ) -> Result<Learned, StageError> {
     check_tie_tol(tie_tol)?;
     let result = policy_walk(mdp, pairs, &settings.config(), rng).map_err(birl_error)?;
-    Ok(Learned::from_result(result, tie_tol))
+    Ok(Learned::from_result(&result, tie_tol))
 }
 
 /// Marker type naming the PolicyWalk chains in the run's memo.
@@ -332,6 +332,12 @@ struct WalkMemo;
 struct SharedWalk {
     walk: Walk,
     word_pos: u128,
+    /// The walk's result without and with the MAP refinement (`[refine_map as usize]`),
+    /// kept by the first instance that asks: the result is a pure function of the walk, the
+    /// MDP and the pairs (all in the memo key) and `refine_map`, and instances that share a
+    /// chain often want the same one (the 27 members of `experimentation_sensitivity` ask
+    /// for each of their 80 chains' refined result; `imitate` and `table1` share chains).
+    results: [OnceLock<BirlResult>; 2],
 }
 
 impl SharedWalk {
@@ -345,6 +351,7 @@ impl SharedWalk {
         Ok(SharedWalk {
             walk,
             word_pos: stream.get_word_pos(),
+            results: Default::default(),
         })
     }
 
@@ -356,10 +363,19 @@ impl SharedWalk {
         config: &BirlConfig,
         tie_tol: f64,
     ) -> Result<Learned, StageError> {
-        let result = self
-            .walk
-            .result(mdp, pairs, config.refine_map)
-            .map_err(birl_error)?;
+        let cell = &self.results[usize::from(config.refine_map)];
+        let result = match cell.get() {
+            Some(result) => result,
+            None => {
+                // Two instances computing it at once compute the same value; the first
+                // stored is kept. Errors are not kept (the next caller gets the same one).
+                let result = self
+                    .walk
+                    .result(mdp, pairs, config.refine_map)
+                    .map_err(birl_error)?;
+                cell.get_or_init(|| result)
+            }
+        };
         Ok(Learned::from_result(result, tie_tol))
     }
 }
@@ -368,8 +384,10 @@ impl SharedWalk {
 /// ([`StageContext::memo`]): instances that run the same chain (the same MDP, pairs,
 /// settings but `refine_map`, and position in the same random stream) run it once. The MAP
 /// refinement is a climb that draws no random number, so the members of a sweep over
-/// `refine_map` pay for each chain once. `rng` ends where the chain left it either way, and
-/// the result equals [`learn`]'s bit for bit.
+/// `refine_map` pay for each chain once; the chain's result under each `refine_map` (the
+/// climb and the MAP reward's Q-values) is kept with it, so instances that ask for the same
+/// one compute it once. `rng` ends where the chain left it either way, and the result
+/// equals [`learn`]'s bit for bit.
 pub fn learn_shared(
     ctx: &StageContext<'_>,
     mdp: &Mdp,
@@ -468,11 +486,11 @@ fn birl_error(e: irl::BirlError) -> StageError {
 }
 
 impl Learned {
-    fn from_result(result: irl::BirlResult, tie_tol: f64) -> Self {
+    fn from_result(result: &BirlResult, tie_tol: f64) -> Self {
         Learned {
-            policy: result.map_policy,
+            policy: result.map_policy.clone(),
             ties: result.map_q.optimal_action_sets(tie_tol),
-            reward: result.map_reward,
+            reward: result.map_reward.clone(),
             log_likelihood: result.map_log_likelihood,
             acceptance_rate: result.acceptance_rate,
         }
