@@ -31,6 +31,7 @@ impl Lu {
     }
 
     /// Factors the matrix written through [`Lu::matrix_mut`] in place.
+    #[inline(always)]
     pub(crate) fn factor(&mut self) {
         let n = self.n;
         let a = &mut self.a[..n * n];
@@ -69,6 +70,7 @@ impl Lu {
 
     /// Solves `A x = b` in place (`b` becomes x); false if U has a zero on its diagonal
     /// (then `b` holds garbage).
+    #[inline(always)]
     pub(crate) fn solve(&self, b: &mut [f64]) -> bool {
         let n = self.n;
         let a = &self.a[..n * n];
@@ -100,6 +102,7 @@ impl Lu {
 }
 
 /// Index of the first entry of largest |value| (nalgebra's `icamax`: a NaN never wins).
+#[inline(always)]
 fn first_largest_magnitude(column: &[f64]) -> usize {
     let mut best = column[0].abs();
     let mut at = 0;

@@ -351,6 +351,7 @@ impl Mdp {
     /// Solves `(I - gamma P_pi) V = r` into `values` with `lu`'s buffer: the matrix is
     /// [`Mdp::policy_system`]'s, entry by entry, and the LU is nalgebra's, operation by
     /// operation (see `lu`), so V is the same bits as `policy_system(policy).lu().solve(r)`.
+    #[inline(always)]
     fn evaluate_into(
         &self,
         policy: &[usize],
@@ -393,6 +394,7 @@ impl Mdp {
     }
 
     /// `Q(x, a)` for every (state, action) into `q`, row-major.
+    #[inline(always)]
     fn q_into(&self, r: &[f64], v: &[f64], q: &mut Vec<f64>) {
         let (n, m) = (self.n_states, self.n_actions);
         q.clear();
@@ -482,7 +484,39 @@ impl Mdp {
     /// and nothing is allocated once the workspace has grown to this MDP's size. Returns
     /// the number of policy evaluations. The same operations in the same order as
     /// [`Mdp::policy_iteration`] (which calls it), so the same bits.
+    ///
+    /// On x86-64 CPUs with AVX2 the loop is compiled a second time with AVX2 enabled (the
+    /// LU's column updates, the system's fill and the solves in wider vectors). Only
+    /// element-wise IEEE operations are vectorized (the sums of `q_into` stay scalar, in
+    /// order) and nothing is contracted into FMAs, so both builds give the same bits.
     pub fn policy_iteration_in(
+        &self,
+        r: &[f64],
+        policy: &mut [usize],
+        workspace: &mut PolicyWorkspace,
+    ) -> Result<usize, MdpError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.policy_iteration_in_avx2(r, policy, workspace) };
+        }
+        self.policy_iteration_in_portable(r, policy, workspace)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn policy_iteration_in_avx2(
+        &self,
+        r: &[f64],
+        policy: &mut [usize],
+        workspace: &mut PolicyWorkspace,
+    ) -> Result<usize, MdpError> {
+        self.policy_iteration_in_portable(r, policy, workspace)
+    }
+
+    #[inline(always)]
+    fn policy_iteration_in_portable(
         &self,
         r: &[f64],
         policy: &mut [usize],
@@ -614,6 +648,7 @@ impl QValues {
 /// Policy-improvement step on row-major Q-values with `m` actions: switch a state to its
 /// best action (lowest index among the best) only if that beats the current action by more
 /// than `tol`. Returns whether anything changed.
+#[inline(always)]
 fn improve_policy(q: &[f64], m: usize, policy: &mut [usize], tol: f64) -> bool {
     let mut changed = false;
     for (row, current) in q.chunks_exact(m).zip(policy.iter_mut()) {
@@ -629,6 +664,56 @@ fn improve_policy(q: &[f64], m: usize, policy: &mut [usize], tol: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX2 build of policy iteration (what `policy_iteration_in` runs on a CPU with
+    /// AVX2) and the portable build give the same policies, values, Q-values and
+    /// iteration counts, bit for bit, on random MDPs (dense and sparse rows, warm and cold
+    /// starts, discounts up to 0.99).
+    #[test]
+    fn policy_iteration_builds_agree_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(32);
+        for case in 0..400 {
+            let (n, m) = (1 + case % 23, 1 + case % 7);
+            let sparse = case % 2 == 0;
+            let p: Vec<Vec<Vec<f64>>> = (0..m)
+                .map(|_| {
+                    (0..n)
+                        .map(|x| {
+                            let mut row: Vec<f64> = (0..n)
+                                .map(|_| {
+                                    if sparse && rng.random::<f64>() < 0.7 {
+                                        0.0
+                                    } else {
+                                        rng.random::<f64>()
+                                    }
+                                })
+                                .collect();
+                            row[x] += 1e-3;
+                            let sum: f64 = row.iter().sum();
+                            row.into_iter().map(|v| v / sum).collect()
+                        })
+                        .collect()
+                })
+                .collect();
+            let gamma = [0.0, 0.5, 0.9, 0.99][case % 4];
+            let mdp = Mdp::new(gamma, p).unwrap();
+            let r: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let start: Vec<usize> = (0..n).map(|_| rng.random_range(0..m)).collect();
+            let solve = |portable: bool| {
+                let (mut policy, mut ws) = (start.clone(), PolicyWorkspace::default());
+                let iterations = if portable {
+                    mdp.policy_iteration_in_portable(&r, &mut policy, &mut ws)
+                } else {
+                    mdp.policy_iteration_in(&r, &mut policy, &mut ws)
+                }
+                .unwrap();
+                let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                (iterations, policy, bits(&ws.values), bits(&ws.q))
+            };
+            assert_eq!(solve(true), solve(false), "case {case}");
+        }
+    }
 
     #[test]
     fn rejects_bad_rows_naming_action_and_state() {
