@@ -69,7 +69,27 @@ impl PolicyCache {
 
     /// M and G for `self.pi`, by LU, masked to the pattern (entries that are 0 in exact
     /// arithmetic become exactly 0).
+    ///
+    /// On x86-64 CPUs with AVX2 compiled a second time with AVX2 enabled, like the sampler
+    /// loop (G's row sums `acc += p M[y]` are element-wise, so the same bits).
     pub fn build(&mut self, mdp: &Mdp, pattern: &Pattern, id: u64) -> Result<(), MdpError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of a
+            // `target_feature(enable = "avx2")` function.
+            return unsafe { self.build_avx2(mdp, pattern, id) };
+        }
+        self.build_portable(mdp, pattern, id)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn build_avx2(&mut self, mdp: &Mdp, pattern: &Pattern, id: u64) -> Result<(), MdpError> {
+        self.build_portable(mdp, pattern, id)
+    }
+
+    #[inline(always)]
+    fn build_portable(&mut self, mdp: &Mdp, pattern: &Pattern, id: u64) -> Result<(), MdpError> {
         let (n, m, mp) = (self.n, self.m, self.mp);
         let inverse = mdp
             .policy_system(&self.pi)
@@ -159,5 +179,59 @@ impl PolicyCache {
         self.pi.copy_from_slice(pi_new);
         self.id = id;
         self.low_rank_updates = from.low_rank_updates + 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::numeric::padded;
+    use super::{Pattern, PolicyCache};
+    use crate::mdp::Mdp;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The dispatched build (AVX2 where the CPU has it) and the portable one give the same
+    /// M and G, bit for bit, on random MDPs with sparse and dense rows.
+    #[test]
+    fn dispatched_and_portable_builds_agree_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(32);
+        for case in 0..200 {
+            let (n, m) = (1 + case % 19, 1 + case % 7);
+            let p: Vec<Vec<Vec<f64>>> = (0..m)
+                .map(|_| {
+                    (0..n)
+                        .map(|x| {
+                            let mut row: Vec<f64> = (0..n)
+                                .map(|_| {
+                                    if case % 2 == 0 && rng.random::<f64>() < 0.8 {
+                                        0.0
+                                    } else {
+                                        rng.random::<f64>()
+                                    }
+                                })
+                                .collect();
+                            row[x] += 1e-3;
+                            let sum: f64 = row.iter().sum();
+                            row.into_iter().map(|v| v / sum).collect()
+                        })
+                        .collect()
+                })
+                .collect();
+            let mdp = Mdp::new([0.5, 0.9, 0.99][case % 3], p).unwrap();
+            let pattern = Pattern::new(n, m, |a, x| mdp.row(a, x), &vec![None; n]);
+            let pi: Vec<usize> = (0..n).map(|_| rng.random_range(0..m)).collect();
+            let build = |portable: bool| {
+                let mut cache = PolicyCache::new(n, m, padded(m), pattern.total_rows());
+                cache.pi.copy_from_slice(&pi);
+                if portable {
+                    cache.build_portable(&mdp, &pattern, 1).unwrap();
+                } else {
+                    cache.build(&mdp, &pattern, 1).unwrap();
+                }
+                let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                (bits(&cache.minv), bits(&cache.g))
+            };
+            assert_eq!(build(true), build(false), "case {case}");
+        }
     }
 }
