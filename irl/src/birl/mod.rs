@@ -59,10 +59,11 @@ pub fn walk<R: Rng + ?Sized>(
 ) -> Result<Walk, BirlError> {
     let grid = config.validate()?;
     let counts = DemoCounts::new(mdp, demos)?;
-    let outcome = chain::run_chain(mdp, &counts, config, grid, rng)?;
+    let (outcome, layout) = chain::run_chain(mdp, &counts, config, grid, rng)?;
     Ok(Walk {
         config: config.clone(),
         outcome,
+        layout,
     })
 }
 
@@ -72,6 +73,9 @@ pub fn walk<R: Rng + ?Sized>(
 pub struct Walk {
     config: BirlConfig,
     outcome: ChainOutcome,
+    /// The chain's demonstration table and reachability pattern, which the MAP
+    /// refinement's climb reuses (they depend on the MDP and the demonstration alone).
+    layout: chain::Layout,
 }
 
 impl Walk {
@@ -97,11 +101,12 @@ impl Walk {
         let Walk {
             config,
             mut outcome,
+            layout,
         } = self;
         let counts = DemoCounts::new(mdp, demos)?;
         if refine_map {
             outcome.map_k =
-                chain::climb_from(mdp, &counts, config.eta, outcome.grid, outcome.map_k)?;
+                chain::climb_from(mdp, layout, config.eta, outcome.grid, outcome.map_k)?;
         }
         finish(mdp, &counts, &config, outcome)
     }

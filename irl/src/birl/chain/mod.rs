@@ -50,35 +50,42 @@ use rand::Rng;
 const SPECIALISED: usize = 6;
 
 /// Runs a PolicyWalk chain from a random start (see [`Chain::start`] and [`Chain::run`]),
-/// with the sampler specialised for the MDP's action count where there is such a build.
+/// with the sampler specialised for the MDP's action count where there is such a build;
+/// returns what it visited and its [`Layout`].
 pub(crate) fn run_chain<R: Rng + ?Sized>(
     mdp: &Mdp,
     counts: &DemoCounts,
     config: &BirlConfig,
     grid: Grid,
     rng: &mut R,
-) -> Result<ChainOutcome, BirlError> {
+) -> Result<(ChainOutcome, Layout), BirlError> {
+    let layout = Layout::new(mdp, counts);
     if mdp.n_actions() == SPECIALISED {
-        return Chain::<SPECIALISED>::start(mdp, counts, config.eta, grid, rng)?.run(config, rng);
+        let mut chain = Chain::<SPECIALISED>::start(mdp, layout, config.eta, grid, rng)?;
+        let outcome = chain.run(config, rng)?;
+        return Ok((outcome, chain.into_layout()));
     }
-    Chain::<0>::start(mdp, counts, config.eta, grid, rng)?.run(config, rng)
+    let mut chain = Chain::<0>::start(mdp, layout, config.eta, grid, rng)?;
+    let outcome = chain.run(config, rng)?;
+    Ok((outcome, chain.into_layout()))
 }
 
 /// The grid point that coordinate ascent reaches from `k` (see [`Chain::climb`]), with the
-/// sampler specialised like [`run_chain`].
+/// sampler specialised like [`run_chain`]; `layout` is [`Layout::new`] of `mdp` and the
+/// demonstration.
 pub(crate) fn climb_from(
     mdp: &Mdp,
-    counts: &DemoCounts,
+    layout: Layout,
     eta: f64,
     grid: Grid,
     k: Vec<i32>,
 ) -> Result<Vec<i32>, BirlError> {
     if mdp.n_actions() == SPECIALISED {
-        let mut climber = Chain::<SPECIALISED>::at(mdp, counts, eta, grid, k)?;
+        let mut climber = Chain::<SPECIALISED>::at(mdp, layout, eta, grid, k)?;
         climber.climb()?;
         return Ok(climber.position().to_vec());
     }
-    let mut climber = Chain::<0>::at(mdp, counts, eta, grid, k)?;
+    let mut climber = Chain::<0>::at(mdp, layout, eta, grid, k)?;
     climber.climb()?;
     Ok(climber.position().to_vec())
 }
@@ -94,8 +101,28 @@ const RECENT_CACHE_BYTES: usize = 4 << 20;
 /// At most this many recent policies are kept.
 const MAX_RECENT: usize = 8;
 
+/// What a chain derives from the MDP and the demonstration alone, before it knows a reward:
+/// the demonstration's table and the reachability pattern. A walk keeps its chain's, so
+/// that the MAP refinement's climb (on the same MDP and demonstration) need not derive them
+/// again.
+#[derive(Debug, Clone)]
+pub(crate) struct Layout {
+    demo: DemoTable,
+    pattern: Pattern,
+}
+
+impl Layout {
+    pub(crate) fn new(mdp: &Mdp, counts: &DemoCounts) -> Self {
+        let (n, m) = (mdp.n_states(), mdp.n_actions());
+        let demo = demo_table(counts, n, m);
+        let pattern = Pattern::new(n, m, |a, x| mdp.row(a, x), &demo.index);
+        Layout { demo, pattern }
+    }
+}
+
 /// The demonstration restricted to its states: `states[j]`, `n[j]` pairs there, and the
 /// `[j][a]` counts (compact rows of `m`, like the exponentials' buffer).
+#[derive(Debug, Clone)]
 struct DemoTable {
     states: Vec<usize>,
     /// `index[x]`: the j with `states[j] == x`.
@@ -204,19 +231,20 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// Random grid start, policy iteration from scratch, cache for that policy.
     pub fn start<R: Rng + ?Sized>(
         mdp: &'m Mdp,
-        counts: &DemoCounts,
+        layout: Layout,
         eta: f64,
         grid: Grid,
         rng: &mut R,
     ) -> Result<Self, BirlError> {
         let k = random_start(mdp.n_states(), grid, rng);
-        Self::at(mdp, counts, eta, grid, k)
+        Self::at(mdp, layout, eta, grid, k)
     }
 
-    /// A chain positioned at grid point `k`.
+    /// A chain positioned at grid point `k`; `layout` is [`Layout::new`] of `mdp` and the
+    /// demonstration.
     pub fn at(
         mdp: &'m Mdp,
-        counts: &DemoCounts,
+        layout: Layout,
         eta: f64,
         grid: Grid,
         k: Vec<i32>,
@@ -229,8 +257,7 @@ impl<'m, const M: usize> Chain<'m, M> {
         let mp = padded(m);
         let r: Vec<f64> = k.iter().map(|&k| grid.value(k)).collect();
         let pi = mdp.policy_iteration(&r, None)?.policy;
-        let demo = demo_table(counts, n, m);
-        let pattern = Pattern::new(n, m, |a, x| mdp.row(a, x), &demo.index);
+        let Layout { demo, pattern } = layout;
         let d = demo.states.len();
         let rows = pattern.total_rows();
         // The largest reward magnitude on the grid fixes the value scale for the tolerance.
@@ -403,6 +430,14 @@ impl<'m, const M: usize> Chain<'m, M> {
     /// The chain's current grid point.
     pub fn position(&self) -> &[i32] {
         &self.k
+    }
+
+    /// The chain's [`Layout`], for another chain on the same MDP and demonstration.
+    pub fn into_layout(self) -> Layout {
+        Layout {
+            demo: self.demo,
+            pattern: self.pattern,
+        }
     }
 
     /// Evaluates moving coordinate `i` by `dir` grid steps (inside the box): returns the
@@ -843,7 +878,8 @@ mod tests {
         };
         let grid = config.validate().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let mut chain = Chain::<M>::start(mdp, counts, config.eta, grid, &mut rng).unwrap();
+        let layout = super::Layout::new(mdp, counts);
+        let mut chain = Chain::<M>::start(mdp, layout, config.eta, grid, &mut rng).unwrap();
         let outcome = if portable {
             chain.run_portable(&config, &mut rng).unwrap()
         } else {

@@ -16,6 +16,7 @@
 pub(super) const NO_DEMO: u32 = u32::MAX;
 
 /// Reachability sets, as ascending lists and as bitsets.
+#[derive(Debug, Clone)]
 pub(super) struct Pattern {
     n: usize,
     words: usize,
