@@ -291,15 +291,20 @@ fn load_inputs(
             .iter()
             .any(|s| s.name == input.name && s.program);
         let mut items: Vec<Arc<[u8]>> = Vec::with_capacity(input.items.len());
+        // The digest of each item's bytes as handed over: a loaded item's is the one it was
+        // checked against, a program's (handed over empty) that of no bytes.
+        let mut digests: Vec<Digest> = Vec::with_capacity(input.items.len());
         for item in &input.items {
-            items.push(match item {
+            let (bytes, digest) = match item {
                 Item::File { path, text, digest } if program => {
                     check_program(input, path, text, digest, store)?;
-                    Arc::from(&[][..])
+                    (Arc::from(&[][..]), Digest::of(&[]))
                 }
-                Item::Object { digest } => load_object(input, digest, store, objects)?,
-                _ => Arc::from(load_item(input, item, store)?),
-            });
+                Item::Object { digest } => (load_object(input, digest, store, objects)?, *digest),
+                Item::File { digest, .. } => (Arc::from(load_item(input, item, store)?), *digest),
+            };
+            items.push(bytes);
+            digests.push(digest);
         }
         data.insert(
             input.name.clone(),
@@ -307,6 +312,7 @@ fn load_inputs(
                 source: input.source.clone(),
                 items,
                 names: input.names.clone(),
+                digests,
             },
         );
     }

@@ -82,6 +82,10 @@ pub struct InputData {
     /// A file name for each item (the upstream output's declared file, or the input file's
     /// base name), for kinds that hand inputs to programs as files; may be empty.
     pub names: Vec<String>,
+    /// `Digest::of` each item's bytes, when the one who built this knows them (the engine
+    /// does: every item it loads is checked against its digest); may be empty, then
+    /// [`StageContext::decoded`] hashes the items itself.
+    pub digests: Vec<Digest>,
 }
 
 /// The context handed to [`StageKind::run`].
@@ -177,12 +181,20 @@ impl<'a> StageContext<'a> {
         let mut digests = Vec::with_capacity(inputs.len());
         for name in inputs {
             let items = self.inputs(name)?;
+            // The items' digests as the engine verified them, rather than hashing the bytes
+            // again for every instance (the same digests either way).
+            let known = self
+                .inputs
+                .get(*name)
+                .map(|data| &data.digests[..])
+                .filter(|known| known.len() == items.len());
             // One digest per input over its item count and items, so that items cannot
             // move between inputs unnoticed.
             let mut h = blake3::Hasher::new();
             h.update(&(items.len() as u64).to_le_bytes());
-            for item in items {
-                h.update(&Digest::of(item).0);
+            for (k, item) in items.iter().enumerate() {
+                let digest = known.map_or_else(|| Digest::of(item), |known| known[k]);
+                h.update(&digest.0);
             }
             digests.push(Digest(*h.finalize().as_bytes()));
         }
@@ -503,6 +515,58 @@ mod tests {
         fn run(&self, _: serde_json::Value, _: &mut StageContext<'_>) -> Result<(), StageError> {
             Ok(())
         }
+    }
+
+    /// A kind with one `many` input `x`, for the decoded-input tests.
+    struct OneInput;
+    impl crate::kind::Stage for OneInput {
+        type Params = serde_json::Value;
+        const NAME: &'static str = "one_input";
+        const VERSION: u32 = 1;
+        const DOC: &'static str = "";
+        const INPUTS: &'static [crate::kind::InputSpec] = &[crate::kind::InputSpec::many("x", "")];
+        const OUTPUTS: &'static [OutputSpec] = &[];
+        fn run(&self, _: serde_json::Value, _: &mut StageContext<'_>) -> Result<(), StageError> {
+            Ok(())
+        }
+    }
+
+    /// `decoded` keys a decoding by the same digests whether the items' digests come with
+    /// the input (as the engine hands them over) or are hashed from the bytes: a context of
+    /// either kind finds what the other decoded, and other bytes are decoded afresh.
+    #[test]
+    fn decoded_keys_by_the_items_digests_known_or_hashed() {
+        struct Lengths;
+        let cache = DecodeCache::new();
+        let calls = AtomicUsize::new(0);
+        let decode_with = |items: &[&[u8]], known: bool| {
+            let data = InputData {
+                source: "test.x".into(),
+                items: items.iter().map(|b| Arc::from(*b)).collect(),
+                names: Vec::new(),
+                digests: if known {
+                    items.iter().map(|b| Digest::of(b)).collect()
+                } else {
+                    Vec::new()
+                },
+            };
+            let (kind, params) = (OneInput, serde_json::json!({}));
+            let inputs = BTreeMap::from([("x".to_string(), data)]);
+            let ctx =
+                StageContext::new(&kind, "test", 0, &params, &inputs).with_decode_cache(&cache);
+            let v = ctx.decoded::<Lengths, _>(&["x"], |ctx| {
+                calls.fetch_add(1, Ordering::SeqCst);
+                Ok(ctx.inputs("x")?.iter().map(|b| b.len()).sum::<usize>())
+            });
+            *v.unwrap()
+        };
+        assert_eq!(decode_with(&[b"ab", b"cde"], false), 5);
+        assert_eq!(decode_with(&[b"ab", b"cde"], true), 5);
+        assert_eq!(calls.load(Ordering::SeqCst), 1);
+        assert_eq!(decode_with(&[b"ab", b"cdef"], true), 6);
+        assert_eq!(decode_with(&[b"ab", b"cdef"], false), 6);
+        assert_eq!(decode_with(&[b"abcde"], true), 5);
+        assert_eq!(calls.load(Ordering::SeqCst), 3);
     }
 
     fn keys(n: usize) -> Vec<Vec<u8>> {

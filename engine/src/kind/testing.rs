@@ -50,6 +50,7 @@ fn run_kind_in(
                     source: format!("test.{name}"),
                     items,
                     names: Vec::new(),
+                    digests: Vec::new(),
                 },
             )
         })
