@@ -26,6 +26,7 @@ pub use result::{BirlResult, ChainStats, Samples};
 pub use settings::{BirlConfig, BirlError};
 
 use rand::Rng;
+use std::sync::{Mutex, PoisonError};
 use steps::{ChainOutcome, finish};
 
 use crate::mdp::Mdp;
@@ -63,19 +64,36 @@ pub fn walk<R: Rng + ?Sized>(
     Ok(Walk {
         config: config.clone(),
         outcome,
-        layout,
+        layout: Mutex::new(Some(layout)),
     })
 }
 
 /// A finished PolicyWalk chain (see [`walk`]): what it visited, without the MDP and the
 /// demonstration it ran on (the caller passes those again).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Walk {
     config: BirlConfig,
     outcome: ChainOutcome,
-    /// The chain's demonstration table and reachability pattern, which the MAP
-    /// refinement's climb reuses (they depend on the MDP and the demonstration alone).
-    layout: chain::Layout,
+    /// The chain's demonstration table and reachability pattern, which the first MAP
+    /// refinement's climb takes over (they depend on the MDP and the demonstration alone;
+    /// a later climb derives them again, to the same values). Taken rather than kept, so
+    /// that a walk held for the rest of a run does not hold them too.
+    layout: Mutex<Option<chain::Layout>>,
+}
+
+impl Clone for Walk {
+    fn clone(&self) -> Self {
+        Walk {
+            config: self.config.clone(),
+            outcome: self.outcome.clone(),
+            layout: Mutex::new(
+                self.layout
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .clone(),
+            ),
+        }
+    }
 }
 
 impl Walk {
@@ -88,7 +106,20 @@ impl Walk {
         demos: &[(usize, usize)],
         refine_map: bool,
     ) -> Result<BirlResult, BirlError> {
-        self.clone().into_result(mdp, demos, refine_map)
+        let layout = if refine_map {
+            self.layout
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take()
+        } else {
+            None
+        };
+        Walk {
+            config: self.config.clone(),
+            outcome: self.outcome.clone(),
+            layout: Mutex::new(layout),
+        }
+        .into_result(mdp, demos, refine_map)
     }
 
     /// [`Self::result`] without copying the walk (its samples can be large).
@@ -105,6 +136,10 @@ impl Walk {
         } = self;
         let counts = DemoCounts::new(mdp, demos)?;
         if refine_map {
+            let layout = layout
+                .into_inner()
+                .unwrap_or_else(PoisonError::into_inner)
+                .unwrap_or_else(|| chain::Layout::new(mdp, &counts));
             outcome.map_k =
                 chain::climb_from(mdp, layout, config.eta, outcome.grid, outcome.map_k)?;
         }
