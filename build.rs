@@ -1,12 +1,16 @@
 //! Build script of the `pipeline` binary: puts the commit it was built from and the enabled
 //! features into `--version` (env `PIPELINE_VERSION_SHORT`, `PIPELINE_COMMIT_TEXT`,
-//! `PIPELINE_FEATURES_TEXT`, read by `src/main.rs`). The
+//! `PIPELINE_FEATURES_TEXT`, read by `src/main.rs`), and links the binary as `link/mod.rs`
+//! explains (`PIPELINE_LINK_TEXT`). The
 //! commit comes from `git` when the source is a checkout; a tarball or a copy without `.git`
 //! (or without git installed) says `commit unknown`, and `PIPELINE_COMMIT` set by whoever
 //! builds wins over both. A commit with uncommitted edits is not marked: the build script only
 //! reruns when HEAD moves, so a "dirty" flag would go stale.
 
 use std::process::Command;
+
+#[path = "link/mod.rs"]
+mod link;
 
 /// `git ARGS` in the package directory, its trimmed stdout when it succeeds.
 fn git(args: &[&str]) -> Option<String> {
@@ -17,36 +21,6 @@ fn git(args: &[&str]) -> Option<String> {
         .ok()?;
     let text = String::from_utf8(out.stdout).ok()?.trim().to_string();
     (out.status.success() && !text.is_empty()).then_some(text)
-}
-
-/// On Linux with GNU tools, links the binary as a position-dependent executable
-/// (`-no-pie`): a PIE of this size starts by applying some 34,000 relative relocations,
-/// which write about 140 pages of `.data.rel.ro` and the GOT and read 800 KB of relocation
-/// records, a third of the page faults of a `pipeline --version`. Linked at a fixed address,
-/// those tables are final in the file. (Only the final link changes: the crates are compiled
-/// as before.)
-fn link_position_dependent() {
-    let linux = std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux");
-    let gnu = std::env::var("CARGO_CFG_TARGET_ENV").as_deref() == Ok("gnu");
-    if linux && gnu {
-        println!("cargo:rustc-link-arg-bins=-no-pie");
-        // `libc` named first among the libraries (before std's `-lgcc_s … -lm … -lc`), so
-        // that the loader finds most of the binary's 173 symbols in the first library it
-        // searches: about 25 k of its 0.30 M instructions at start. Which library a symbol
-        // comes from does not change (libc defines none of `libgcc_s`'s; the few math
-        // functions both export are glibc's same code).
-        println!("cargo:rustc-link-lib=dylib=c");
-        // The unwinder linked in from GCC's static `libgcc_eh.a` (what `-static-libgcc`
-        // does for C; rustc names `-lgcc_s` itself, so the flag would not apply): named
-        // before std's libraries, it defines the `_Unwind_*` functions std calls, and
-        // `--as-needed` then drops `libgcc_s.so.1`, the only thing the binary took from it.
-        // Loading that library cost every command an open, four maps and its relocations,
-        // and its constructor (`__cpu_indicator_init`) a dozen `cpuid` instructions, each a
-        // trap to the hypervisor on a virtual machine (about 6 µs here): 0.15 ms of CPU of
-        // every process. Panics unwind, are caught and end with code 101 as before (the
-        // unwinder is the same code, linked statically).
-        println!("cargo:rustc-link-lib=static:-bundle=gcc_eh");
-    }
 }
 
 /// Rebuild when HEAD moves: HEAD itself (a checkout of another branch), the branch ref it
@@ -77,7 +51,7 @@ fn is_checkout() -> bool {
 
 fn main() {
     rerun_when_head_moves();
-    link_position_dependent();
+    let link_text = link::configure();
     // (commit, date): the builder's PIPELINE_COMMIT (no date), else this checkout's HEAD.
     let (commit, date) = match std::env::var("PIPELINE_COMMIT") {
         Ok(c) if !c.trim().is_empty() => (Some(c.trim().to_string()), None),
@@ -113,4 +87,5 @@ fn main() {
     println!("cargo:rustc-env=PIPELINE_VERSION_SHORT={short}");
     println!("cargo:rustc-env=PIPELINE_COMMIT_TEXT={commit_text}");
     println!("cargo:rustc-env=PIPELINE_FEATURES_TEXT={features_text}");
+    println!("cargo:rustc-env=PIPELINE_LINK_TEXT={link_text}");
 }

@@ -48,7 +48,9 @@ pub fn cli_command() -> clap::Command {
         "\ncommit: ",
         env!("PIPELINE_COMMIT_TEXT"),
         "\nfeatures: ",
-        env!("PIPELINE_FEATURES_TEXT")
+        env!("PIPELINE_FEATURES_TEXT"),
+        "\nlink: ",
+        env!("PIPELINE_LINK_TEXT")
     ),
     about = "Declarative, content-addressed, seeded pipeline runner",
     propagate_version = true
