@@ -103,7 +103,10 @@ fn link_static() -> bool {
             }
         }
         let list: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
-        let text = format!("/* written by build.rs (link/mod.rs) */\nGROUP ( {} )\n", list.join(" "));
+        let text = format!(
+            "/* written by build.rs (link/mod.rs) */\nGROUP ( {} )\n",
+            list.join(" ")
+        );
         scripts.push((format!("lib{name}.so"), text));
     }
     if std::fs::create_dir_all(&dir).is_err() {
@@ -125,7 +128,10 @@ fn link_static() -> bool {
 /// prints the bare name when it does not.
 fn archive_path(name: &str) -> Option<PathBuf> {
     let file = format!("lib{name}.a");
-    let out = Command::new("cc").arg(format!("-print-file-name={file}")).output().ok()?;
+    let out = Command::new("cc")
+        .arg(format!("-print-file-name={file}"))
+        .output()
+        .ok()?;
     let text = String::from_utf8(out.stdout).ok()?;
     let path = Path::new(text.trim());
     (out.status.success() && path.is_absolute() && path.is_file()).then(|| path.to_path_buf())
@@ -135,12 +141,17 @@ fn archive_path(name: &str) -> Option<PathBuf> {
 /// the default on x86-64 Linux since Rust 1.90); false when it does not or the file is
 /// missing.
 fn order_startup_code() -> bool {
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("link").join("startup-symbols.txt");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("link")
+        .join("startup-symbols.txt");
     println!("cargo:rerun-if-changed={}", file.display());
     if !file.is_file() || !rustc_links_with_lld() {
         return false;
     }
-    println!("cargo:rustc-link-arg-bins=-Wl,--symbol-ordering-file={}", file.display());
+    println!(
+        "cargo:rustc-link-arg-bins=-Wl,--symbol-ordering-file={}",
+        file.display()
+    );
     // Names the file lists that this build does not have are expected (the file is made
     // from one build); the test `link_order` says when too many are.
     println!("cargo:rustc-link-arg-bins=-Wl,--no-warn-symbol-ordering");
@@ -157,7 +168,9 @@ fn rustc_links_with_lld() -> bool {
     let Some(release) = text.lines().find_map(|l| l.strip_prefix("release: ")) else {
         return false;
     };
-    let mut nums = release.split(['.', '-']).map(|n| n.parse::<u32>().unwrap_or(0));
+    let mut nums = release
+        .split(['.', '-'])
+        .map(|n| n.parse::<u32>().unwrap_or(0));
     let (major, minor) = (nums.next().unwrap_or(0), nums.next().unwrap_or(0));
     (major, minor) >= (1, 90)
 }

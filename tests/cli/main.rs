@@ -27,6 +27,7 @@ mod inspect_summary;
 mod lab;
 mod learn_cli;
 mod limits;
+mod link;
 mod lock_warn_promote;
 mod noop;
 mod remote_http;
