@@ -24,34 +24,6 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def stage(name, words, params, after):
-    s = (f"  {name}:\n    uses: command\n    shell: true\n    run: echo {words} > {{outputs.done}}\n"
-         f"    outputs: {{done: {name}.done}}\n")
-    if params:
-        s += f"    params:\n      {params}\n"
-    if after:
-        s += f"    inputs: {{after: {after}.done}}\n"
-    return s
-
-
-def shape_yaml(n):
-    """The bench's pipeline file of n stages (src/bench/shapes.rs)."""
-    p = "version: 1\nseed: 1\nparams:\n  late_k: 1\nstages:\n"
-    late = "late_k: ${params.late_k}"
-    if n != 6:
-        p += stage("prep", "prep", "", None)
-        p += stage("sweep", "sweep_{params.trial}", "trial: ${matrix.trial}", "prep")
-        p += f"    matrix: {{trial: {{range: [0, {n - 2}]}}}}\n"
-        p += stage("agg", "agg {params.late_k}", late, "sweep")
-        return p
-    chain = [("prep", None, False), ("clean", "prep", False), ("feat", "clean", False),
-             ("model_a", "feat", False), ("model_b", "feat", True), ("eval", "model_a", True)]
-    for name, after, late_param in chain:
-        words, params = (f"{name} {{params.late_k}}", late) if late_param else (name, "")
-        p += stage(name, words, params, after)
-    return p
-
-
 def run(binary, cwd, args):
     subprocess.run([binary] + args, cwd=cwd, check=True, stdout=subprocess.DEVNULL)
 
@@ -99,13 +71,8 @@ def main():
         sys.exit("order-symbols: valgrind is needed (apt-get install valgrind)")
     tmp = tempfile.mkdtemp(prefix="order-symbols-")
     try:
-        ws = {}
-        for n in (6, 200):
-            d = os.path.join(tmp, f"s{n}")
-            os.makedirs(d)
-            with open(os.path.join(d, "pipeline.yaml"), "w") as f:
-                f.write(shape_yaml(n))
-            ws[n] = d
+        run(binary, tmp, ["bench-engine", "--write-shapes", os.path.join(tmp, "shapes")])
+        ws = {n: os.path.join(tmp, "shapes", str(n), "pipeline") for n in (6, 200)}
         paper = os.path.join(tmp, "paper")
         os.makedirs(paper)
         archive = subprocess.run(["git", "-C", ROOT, "archive", "HEAD"], check=True,

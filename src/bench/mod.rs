@@ -209,27 +209,34 @@ pub struct Subject {
     pub rows: Rows,
 }
 
+/// Writes the files of `tool`'s project for `shape` into `d` (made if missing), and
+/// initialises DVC's repository.
+pub fn write_project(d: &Path, tool: &Tool, shape: &Shape) -> Result<(), String> {
+    std::fs::create_dir_all(d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
+    match tool {
+        Tool::Pipeline(_) => write(d, "pipeline.yaml", &pipeline_yaml(shape))?,
+        Tool::Peer(Peer::Make) => {
+            write(d, "Makefile", &makefile(shape))?;
+            write(d, "late_k.txt", "1\n")?;
+        }
+        Tool::Peer(Peer::Snakemake) => {
+            write(d, "Snakefile", &snakefile(shape))?;
+            write(d, "config.yaml", "late_k: 1\n")?;
+        }
+        Tool::Peer(Peer::Dvc) => {
+            write(d, "dvc.yaml", &dvc_yaml(shape))?;
+            write(d, "params.yaml", "late_k: 1\n")?;
+            time(tool.program(), d, &["init", "--no-scm", "-q"], &[])?;
+        }
+    }
+    Ok(())
+}
+
 impl Subject {
     /// Writes the tool's files for `shape` (and initialises DVC's repository).
     pub fn new(tool: Tool, shape: &Shape) -> Result<Subject, String> {
         let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
-        let d = dir.path();
-        match &tool {
-            Tool::Pipeline(_) => write(d, "pipeline.yaml", &pipeline_yaml(shape))?,
-            Tool::Peer(Peer::Make) => {
-                write(d, "Makefile", &makefile(shape))?;
-                write(d, "late_k.txt", "1\n")?;
-            }
-            Tool::Peer(Peer::Snakemake) => {
-                write(d, "Snakefile", &snakefile(shape))?;
-                write(d, "config.yaml", "late_k: 1\n")?;
-            }
-            Tool::Peer(Peer::Dvc) => {
-                write(d, "dvc.yaml", &dvc_yaml(shape))?;
-                write(d, "params.yaml", "late_k: 1\n")?;
-                time(tool.program(), d, &["init", "--no-scm", "-q"], &[])?;
-            }
-        }
+        write_project(dir.path(), &tool, shape)?;
         Ok(Subject {
             tool,
             dir,

@@ -12,7 +12,7 @@
 use crate::Global;
 use crate::bench::report::{Header, PEER_NOTES, replace_section, shape_table, utc_minutes};
 use crate::bench::shapes::{fan_out, six_stages};
-use crate::bench::{Peer, Runs, Tool, bench_shape, tools_at_size};
+use crate::bench::{Peer, Runs, Tool, bench_shape, tools_at_size, write_project};
 use crate::error::{CliError, CmdResult, Outcome};
 use engine::Registry;
 use std::path::PathBuf;
@@ -36,6 +36,31 @@ pub struct Args {
     /// tables, e.g. docs/speed.md.
     #[arg(long, value_name = "FILE")]
     pub write_docs: Option<PathBuf>,
+    /// Only write the 6- and 200-stage shapes into DIR (`DIR/6/pipeline`, `DIR/6/make`,
+    /// `DIR/200/…`: the pipeline file, and the Makefile with its `late_k.txt`) and stop:
+    /// workspaces to time by hand, e.g. with `examples/bench-cpu.py`.
+    #[arg(long, value_name = "DIR", conflicts_with = "write_docs")]
+    pub write_shapes: Option<PathBuf>,
+}
+
+/// `--write-shapes DIR`: the measured shapes' pipeline and make projects, nothing timed.
+fn write_shapes(dir: &std::path::Path) -> CmdResult {
+    for (name, shape) in [("6", six_stages()), ("200", fan_out(198))] {
+        write_project(
+            &dir.join(name).join("pipeline"),
+            &Tool::Pipeline(PathBuf::new()),
+            &shape,
+        )
+        .map_err(CliError::Failed)?;
+        write_project(
+            &dir.join(name).join("make"),
+            &Tool::Peer(Peer::Make),
+            &shape,
+        )
+        .map_err(CliError::Failed)?;
+    }
+    println!("wrote the 6- and 200-stage shapes under {}", dir.display());
+    Ok(Outcome::Success)
 }
 
 fn load() -> String {
@@ -46,6 +71,9 @@ fn load() -> String {
 }
 
 pub fn main(_g: &Global, _reg: &Registry, a: Args) -> CmdResult {
+    if let Some(dir) = &a.write_shapes {
+        return write_shapes(dir);
+    }
     let exe = std::env::current_exe()
         .map_err(|e| CliError::failed(format!("cannot find the pipeline binary: {e}")))?;
     let runs = Runs {

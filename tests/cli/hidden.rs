@@ -52,3 +52,47 @@ fn the_hidden_commands_still_run() {
         .stderr;
     assert!(err.contains("does not exist here"), "{err}");
 }
+
+#[test]
+fn bench_engine_writes_its_shapes_for_timing_by_hand_and_both_projects_make_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let shapes = dir.path().join("shapes");
+    pipeline().expect(
+        dir.path(),
+        &["bench-engine", "--write-shapes", shapes.to_str().unwrap()],
+        0,
+    );
+    for (n, stages) in [("6", 6), ("200", 2)] {
+        let ws = shapes.join(n).join("pipeline");
+        pipeline().expect(&ws, &["run", "-q", "-j", "2"], 0);
+        let make = shapes.join(n).join("make");
+        let made = std::process::Command::new("make")
+            .args(["-r", "-s", "-j", "2"])
+            .current_dir(&make)
+            .status();
+        let Ok(made) = made else {
+            // make is CI's and most machines'; without it only the pipeline side is checked.
+            assert!(!testsupport::prerequisite::on_ci(), "make is not installed");
+            continue;
+        };
+        assert!(made.success());
+        let mut done = 0;
+        for e in std::fs::read_dir(&make).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some(stage) = name.strip_suffix(".done") else {
+                continue;
+            };
+            // The fan-out's members are one matrix stage, `sweep`, whose outputs stay in the
+            // store (a matrix stage is not published).
+            if stage.starts_with("sweep_") {
+                continue;
+            }
+            let published = ws.join(format!("results/{stage}/{name}"));
+            let ours = std::fs::read(&published)
+                .unwrap_or_else(|e| panic!("{}: {e}", published.display()));
+            assert_eq!(ours, std::fs::read(e.path()).unwrap(), "{name}");
+            done += 1;
+        }
+        assert_eq!(done, stages, "shape {n}");
+    }
+}
