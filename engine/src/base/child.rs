@@ -16,7 +16,7 @@
 use std::fs::File;
 use std::io::Read;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ExitStatus, Stdio};
 use std::time::Instant;
 
 /// What to do while waiting.
@@ -41,6 +41,31 @@ pub struct Finished {
     /// It exited, but a process outside its group still held a pipe open at the deadline
     /// (what it wrote after that is lost).
     pub pipes_held: bool,
+}
+
+/// A child the supervision waits for: std's [`Child`], or one [`crate::base::spawn`] started.
+pub trait Reapable {
+    fn pid(&self) -> i32;
+    /// Waits for the exit and reaps the child.
+    fn reap(&mut self) -> std::io::Result<ExitStatus>;
+}
+
+impl Reapable for Child {
+    fn pid(&self) -> i32 {
+        self.id() as i32
+    }
+    fn reap(&mut self) -> std::io::Result<ExitStatus> {
+        self.wait()
+    }
+}
+
+impl Reapable for crate::base::spawn::Spawned {
+    fn pid(&self) -> i32 {
+        self.id() as i32
+    }
+    fn reap(&mut self) -> std::io::Result<ExitStatus> {
+        self.wait()
+    }
 }
 
 /// A descriptor that becomes readable when `pid` exits (it stays a zombie until reaped).
@@ -81,12 +106,19 @@ pub struct Pipes {
 }
 
 /// A stdout and a stderr pipe for a child: the read ends, and the write ends as the
-/// [`Stdio`] to give the child's [`Command`] (which owns them until it is dropped: see
+/// [`Stdio`] to give the child's [`std::process::Command`] (which owns them until it is dropped: see
 /// [`supervise_holding`]). Both ends are close-on-exec, so no other child inherits them.
 pub fn pipes() -> std::io::Result<(Pipes, Stdio, Stdio)> {
+    let (p, out_write, err_write) = pipe_fds()?;
+    Ok((p, out_write.into(), err_write.into()))
+}
+
+/// [`pipes`] with the write ends as descriptors (for [`crate::base::spawn::ChildSpec`]),
+/// to be held until the child has exited.
+pub fn pipe_fds() -> std::io::Result<(Pipes, OwnedFd, OwnedFd)> {
     let (out, out_write) = pipe()?;
     let (err, err_write) = pipe()?;
-    Ok((Pipes { out, err }, out_write.into(), err_write.into()))
+    Ok((Pipes { out, err }, out_write, err_write))
 }
 
 fn pipe() -> std::io::Result<(File, OwnedFd)> {
@@ -175,30 +207,31 @@ fn kill(pid: i32, group: bool) {
 pub fn supervise(child: &mut Child, how: Supervision) -> std::io::Result<Finished> {
     let out = child.stdout.take().map(|r| File::from(OwnedFd::from(r)));
     let err = child.stderr.take().map(|r| File::from(OwnedFd::from(r)));
-    supervise_pipes(child, out, err, None, how)
+    supervise_pipes(child, out, err, None::<()>, how)
 }
 
 /// [`supervise`] for a child whose stdout and stderr are the write ends of `pipes` (see
-/// [`pipes`]), held by `command`, the [`Command`] that spawned it: it is dropped, closing
-/// them, once the child has exited and been reaped, and the pipes are read on until every
-/// other holder (a process the child started) has closed them too, or the deadline.
-pub fn supervise_holding(
-    child: &mut Child,
+/// [`pipes`]), held by `holder` (the [`std::process::Command`] that spawned it, or the write ends
+/// themselves): it is dropped, closing them, once the child has exited and been reaped, and
+/// the pipes are read on until every other holder (a process the child started) has closed
+/// them too, or the deadline.
+pub fn supervise_holding<C: Reapable, H>(
+    child: &mut C,
     pipes: Pipes,
-    command: Command,
+    holder: H,
     how: Supervision,
 ) -> std::io::Result<Finished> {
-    supervise_pipes(child, Some(pipes.out), Some(pipes.err), Some(command), how)
+    supervise_pipes(child, Some(pipes.out), Some(pipes.err), Some(holder), how)
 }
 
-fn supervise_pipes(
-    child: &mut Child,
+fn supervise_pipes<C: Reapable, H>(
+    child: &mut C,
     out: Option<File>,
     err: Option<File>,
-    mut holder: Option<Command>,
+    mut holder: Option<H>,
     how: Supervision,
 ) -> std::io::Result<Finished> {
-    let pid = child.id() as i32;
+    let pid = child.pid();
     let exited = exit_notifier(pid)?;
     let mut out = Pipe {
         reader: out,
@@ -249,7 +282,7 @@ fn supervise_pipes(
             if how.kill_group {
                 kill(pid, true);
             }
-            status = Some(child.wait()?);
+            status = Some(child.reap()?);
             // The write ends the caller held: from now on a hang-up means every process
             // holding them is gone.
             drop(holder.take());
@@ -259,7 +292,7 @@ fn supervise_pipes(
     if timed_out {
         if status.is_none() {
             kill(pid, how.kill_group);
-            child.wait()?;
+            child.reap()?;
         } else {
             pipes_held = true;
         }

@@ -1,6 +1,6 @@
 //! Foundations every later phase builds on: content digests and canonical JSON, seeds,
 //! parallel maps, timing, scratch directories, size limits, run events, names, URLs,
-//! positions, atomic writes, the wall clock and waiting for a child process. Nothing here imports another part of the
+//! positions, atomic writes, the wall clock, starting a child process and waiting for it. Nothing here imports another part of the
 //! engine.
 
 pub mod atomic;
@@ -14,6 +14,7 @@ pub mod par;
 pub mod pos;
 pub mod scratch;
 pub mod seed;
+pub mod spawn;
 pub mod timing;
 pub mod tree;
 pub mod url;

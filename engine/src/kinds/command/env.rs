@@ -198,7 +198,7 @@ pub fn venv_vars(interpreter: &Path, fixed: &str) -> Option<(String, PathBuf)> {
 pub fn apply(
     ctx: &crate::kind::context::StageContext<'_>,
     p: &CommandParams,
-    cmd: &mut std::process::Command,
+    cmd: &mut crate::base::spawn::ChildSpec,
 ) -> Result<(), crate::kind::context::StageError> {
     use crate::kind::context::StageError;
     if let Some(v) = &p.venv {
@@ -217,7 +217,7 @@ pub fn apply(
                 v.path
             )));
         }
-        cmd.env("PATH", path).env("VIRTUAL_ENV", dir);
+        cmd.env("PATH", path).env("VIRTUAL_ENV", &dir);
     }
     for name in &p.pass_env {
         if let Ok(value) = std::env::var(name) {

@@ -4,7 +4,8 @@
 //! group is killed when the child exits, at the deadline, and on Ctrl-C ([`kill_running`]).
 
 use super::{CommandParams, FIXED_PATH, env_digest};
-use crate::base::child::{Supervision, pipes, supervise_holding};
+use crate::base::child::{Supervision, pipe_fds, supervise_holding};
+use crate::base::spawn::ChildSpec;
 use crate::kind::context::{StageContext, StageError};
 use std::path::Path;
 use std::sync::Mutex;
@@ -30,24 +31,22 @@ pub fn kill_running() {
 
 /// The child process: in `root`, an empty environment but for the fixed `PATH`, `HOME`,
 /// `PIPELINE_SEED` and the variables under `env:` (each still holding the value planned),
-/// its own process group. Its stdout and stderr are set by [`run_child`].
+/// its own process group. Its descriptors are set by [`run_child`].
 pub(super) fn command(
     ctx: &StageContext<'_>,
     p: &CommandParams,
     root: &Path,
     program: &str,
     args: &[String],
-) -> Result<std::process::Command, StageError> {
-    let mut cmd = std::process::Command::new(planned_program(ctx, program));
+) -> Result<ChildSpec, StageError> {
+    let mut cmd = ChildSpec::new(planned_program(ctx, program));
     // `$0` / argv[0] stays the name as written.
-    std::os::unix::process::CommandExt::arg0(&mut cmd, program);
-    cmd.args(args)
+    cmd.arg0(program)
+        .args(args)
         .current_dir(root)
-        .env_clear()
         .env("PATH", FIXED_PATH)
         .env("HOME", root)
-        .env("PIPELINE_SEED", ctx.seed().to_string())
-        .stdin(dev_null());
+        .env("PIPELINE_SEED", ctx.seed().to_string());
     for (name, want) in &p.env {
         let now = std::env::var(name).ok();
         if now.as_deref().map(env_digest) != *want {
@@ -60,28 +59,27 @@ pub(super) fn command(
         }
     }
     super::env::apply(ctx, p, &mut cmd)?;
-    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    cmd.own_process_group();
     Ok(cmd)
 }
 
-/// The child's stdin: a duplicate of one `/dev/null` opened once per process (a `dup`, where
-/// `Stdio::null()` opens the path for every child). Opening it can fail only where
-/// `/dev/null` is missing, and then each child gets `Stdio::null()`'s own attempt.
-fn dev_null() -> std::process::Stdio {
+/// The child's stdin: `/dev/null`, opened once per process and given to every child.
+fn dev_null() -> std::io::Result<std::os::fd::RawFd> {
+    use std::os::fd::AsRawFd;
     static DEV_NULL: std::sync::OnceLock<Option<std::fs::File>> = std::sync::OnceLock::new();
     DEV_NULL
         .get_or_init(|| std::fs::File::open("/dev/null").ok())
         .as_ref()
-        .and_then(|f| f.try_clone().ok())
-        .map_or_else(std::process::Stdio::null, std::process::Stdio::from)
+        .map(|f| f.as_raw_fd())
+        .ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::NotFound, "/dev/null cannot be opened")
+        })
 }
 
 /// The file a bare program name (`sh`, `python3`) runs: the one the plan found on the
 /// child's `PATH` and hashed as the [`PROGRAM_INPUT`](super::PROGRAM_INPUT) input. Naming it
 /// by its path runs the same file the child's own `PATH` search would, without that search
-/// (an `execve` per directory before it), and lets the standard library start the child with
-/// `posix_spawn` (a vfork) instead of `fork`: with a `PATH` of its own and a bare name, it
-/// must fork to search. A name with a `/` is left as written (it is relative to the scratch
+/// (a `stat` per directory before it). A name with a `/` is left as written (it is relative to the scratch
 /// directory, which holds the stage's copy of the script).
 fn planned_program<'a>(ctx: &'a StageContext<'_>, program: &'a str) -> &'a str {
     if program.contains('/') {
@@ -160,10 +158,10 @@ impl Ran {
 /// Starts the child and waits for it (blocking, no polling) until `deadline`, reading its
 /// stdout and stderr as they fill; its process group is killed when it exits, at the
 /// deadline and on Ctrl-C (through [`RUNNING`]), so no process it started outlives it.
-/// The pipes are made here and their write ends held by `cmd` until the child has exited
-/// (see [`crate::base::child::supervise_holding`]): its exit wakes the wait once.
+/// The pipes are made here and their write ends held until the child has exited (see
+/// [`crate::base::child::supervise_holding`]): its exit wakes the wait once.
 pub(super) fn run_child(
-    mut cmd: std::process::Command,
+    cmd: ChildSpec,
     program: &str,
     deadline: Instant,
 ) -> Result<Ran, StageError> {
@@ -172,9 +170,12 @@ pub(super) fn run_child(
             "cannot start `{program}`: {e} (PATH is {FIXED_PATH})"
         ))
     };
-    let (pipes, stdout, stderr) = pipes().map_err(cannot_start)?;
-    cmd.stdout(stdout).stderr(stderr);
-    let mut child = cmd.spawn().map_err(cannot_start)?;
+    use std::os::fd::AsRawFd;
+    let (pipes, stdout, stderr) = pipe_fds().map_err(cannot_start)?;
+    let stdin = dev_null().map_err(cannot_start)?;
+    let mut child = cmd
+        .spawn(stdin, stdout.as_raw_fd(), stderr.as_raw_fd())
+        .map_err(cannot_start)?;
     let pgid = child.id() as i32;
     if let Ok(mut g) = RUNNING.lock() {
         g.push(pgid);
@@ -184,7 +185,7 @@ pub(super) fn run_child(
         keep_tail: Some(LOG_TAIL),
         kill_group: true,
     };
-    let finished = supervise_holding(&mut child, pipes, cmd, how);
+    let finished = supervise_holding(&mut child, pipes, (stdout, stderr), how);
     if let Ok(mut g) = RUNNING.lock() {
         g.retain(|x| *x != pgid);
     }
