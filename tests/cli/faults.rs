@@ -79,11 +79,13 @@ fn two_concurrent_runs_corrupt_nothing_and_the_second_says_who_it_waits_for() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Start the second run once the first holds the workspace lock (it writes its PID there).
+    // Start the second run once the first holds the workspace lock (it writes its PID there,
+    // over the text of the last holder, which the file keeps).
+    let me = format!("pid {} (", a.id());
     let t0 = std::time::Instant::now();
     while !std::fs::read_to_string(ws.file("artifacts/lock"))
         .unwrap_or_default()
-        .contains("pid")
+        .starts_with(&me)
         && t0.elapsed() < Duration::from_secs(30)
     {
         std::thread::sleep(Duration::from_millis(2));

@@ -112,10 +112,12 @@ fn holding_the_lock(w: &crate::common::Ws, args: &[&str]) -> std::process::Child
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    // The lock file keeps the last holder's text after it is gone: wait for this child's.
+    let me = format!("pid {} (", child.id());
     let t0 = std::time::Instant::now();
     while !std::fs::read_to_string(w.file("artifacts/lock"))
         .unwrap_or_default()
-        .contains("pid")
+        .starts_with(&me)
     {
         assert!(t0.elapsed().as_secs() < 30, "the run never took the lock");
         std::thread::sleep(std::time::Duration::from_millis(5));

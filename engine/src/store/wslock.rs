@@ -4,11 +4,21 @@
 //! when the holder dies however it dies, so a stale lock can never block anyone: there is no
 //! `--unlock` ritual. The holder writes its PID and command line into the file so that a
 //! second run can say who it is waiting for.
+//!
+//! The text is written over the old one in place, with one `pwrite` at offset 0, padded with
+//! spaces to the file's length when it is shorter, and the file is never truncated: an
+//! `ftruncate` is a journalled change of the inode on ext4, and taking and releasing the
+//! lock with one at each end cost 21 µs of CPU against 5 µs for the open, `flock`, `pwrite`
+//! and unlock alone (a C loop on this machine's ext4). So the file keeps the last holder's
+//! text after it is gone: the text says who holds the lock only while `flock` says someone
+//! does, which is the only time it is read ([`WorkspaceLock::acquire`], waiting). Readers
+//! trim the padding.
 
 use super::error::EngineError;
 use super::workspace::Workspace;
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::Read;
+use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 /// Held until dropped.
@@ -60,7 +70,7 @@ impl WorkspaceLock {
             }
             Err(std::fs::TryLockError::Error(e)) => return Err(e),
         }
-        // We hold it: record who we are (the previous holder's text may be stale).
+        // We hold it: record who we are over the previous holder's text.
         // Others print this; a `--remote https://user:pw@...` must not reach them.
         let args: Vec<String> = std::env::args()
             .map(|a| {
@@ -71,17 +81,38 @@ impl WorkspaceLock {
                 }
             })
             .collect();
-        let me = format!("pid {} ({})\n", std::process::id(), args.join(" "));
-        file.set_len(0)?;
-        file.seek(SeekFrom::Start(0))?;
-        file.write_all(me.as_bytes())?;
+        let me = format!("pid {} ({})", std::process::id(), args.join(" "));
+        let mut old_len = file.metadata()?.len();
+        if old_len > MAX_PADDED {
+            // Not a text this lock wrote: start again rather than pad that much.
+            file.set_len(0)?;
+            old_len = 0;
+        }
+        file.write_all_at(&holder_text(&me, old_len), 0)?;
         Ok(WorkspaceLock { file })
     }
 }
 
+/// The longest lock file padded over rather than truncated (a holder's text is a command line).
+const MAX_PADDED: u64 = 64 * 1024;
+
+/// The bytes written at offset 0 of a lock file `old_len` bytes long: `me` and a newline,
+/// padded with spaces before the newline to `old_len` when shorter, so that no tail of a
+/// longer old text is left after it.
+fn holder_text(me: &str, old_len: u64) -> Vec<u8> {
+    let len = usize::try_from(old_len)
+        .unwrap_or(usize::MAX)
+        .max(me.len() + 1);
+    let mut text = Vec::with_capacity(len);
+    text.extend_from_slice(me.as_bytes());
+    text.resize(len - 1, b' ');
+    text.push(b'\n');
+    text
+}
+
 impl Drop for WorkspaceLock {
     fn drop(&mut self) {
-        let _ = self.file.set_len(0);
+        // No truncation (see the module doc): the text stays, the lock goes.
         let _ = self.file.unlock();
     }
 }
@@ -104,7 +135,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_lock_makes_a_missing_store_folder_says_who_holds_it_and_empties_on_release() {
+    fn the_lock_makes_a_missing_store_folder_and_says_who_holds_it() {
         let dir = tempfile::tempdir().unwrap();
         let store = dir.path().join("ws").join("artifacts");
         let lock = WorkspaceLock::acquire(&store, &mut |_| panic!("nobody holds it")).unwrap();
@@ -114,7 +145,6 @@ mod tests {
             "{text:?}"
         );
         drop(lock);
-        assert_eq!(std::fs::read_to_string(store.join("lock")).unwrap(), "");
         // Again, the folder there: the same.
         let lock = WorkspaceLock::acquire(&store, &mut |_| panic!("nobody holds it")).unwrap();
         assert!(
@@ -123,5 +153,51 @@ mod tests {
                 .starts_with("pid ")
         );
         drop(lock);
+    }
+
+    #[test]
+    fn the_holders_text_is_written_over_a_longer_old_one_without_truncating_and_a_waiter_names_it()
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let store = dir.path().join("artifacts");
+        std::fs::create_dir_all(&store).unwrap();
+        let path = store.join("lock");
+        let stale = format!("pid 4242424 ({})\n", "an old command line ".repeat(20));
+        std::fs::write(&path, &stale).unwrap();
+        let me = format!("pid {} (", std::process::id());
+        let lock = WorkspaceLock::acquire(&store, &mut |_| panic!("nobody holds it")).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        // The same length (never truncated), this holder's text only (no old tail), one line.
+        assert_eq!(text.len(), stale.len(), "{text:?}");
+        let held = text.trim();
+        assert!(held.starts_with(&me) && held.ends_with(')'), "{text:?}");
+        assert!(!text.contains("4242424") && !text.contains("old command"));
+        assert_eq!(text.matches('\n').count(), 1);
+        assert!(text.ends_with('\n'));
+        // A second taker (its own open file, so `flock` makes it wait) names this holder.
+        let (tx, rx) = std::sync::mpsc::channel();
+        let waiter = {
+            let store = store.clone();
+            std::thread::spawn(move || {
+                WorkspaceLock::acquire(&store, &mut |msg| tx.send(msg.to_string()).unwrap())
+                    .map(drop)
+            })
+        };
+        let said = rx.recv_timeout(std::time::Duration::from_secs(30)).unwrap();
+        assert!(
+            said.contains(&format!("is locked by {held}; waiting")),
+            "{said}"
+        );
+        drop(lock);
+        waiter.join().unwrap().unwrap();
+        // Released, the file keeps the last holder's text (readers go by `flock`).
+        assert_eq!(std::fs::read_to_string(&path).unwrap().trim(), held);
+    }
+
+    #[test]
+    fn the_holders_text_is_padded_to_the_old_length_and_grows_past_it() {
+        assert_eq!(holder_text("pid 1 (x)", 0), b"pid 1 (x)\n");
+        assert_eq!(holder_text("pid 1 (x)", 4), b"pid 1 (x)\n");
+        assert_eq!(holder_text("pid 1 (x)", 13), b"pid 1 (x)   \n");
     }
 }
