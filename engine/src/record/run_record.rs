@@ -206,13 +206,14 @@ pub fn save_record(store: &Store, path: &Path, record: &RunRecord) -> Result<Vec
     Ok(bytes)
 }
 
-/// Writes a replayed run's record, `bytes`, over the record at `path`: written beside it in
-/// the store's `tmp/` and exchanged with it (`renameat2(RENAME_EXCHANGE)`, as atomic for a
-/// reader as a rename), then the old one, now at the temp path, removed. A rename over an
-/// existing file makes ext4 start writing the new file back at once (its `auto_da_alloc`
-/// rule for files replaced without fsync), about 0.1 ms of the replay's CPU; the exchange
-/// does not. Where the exchange is not available (another file system or libc, no record
-/// yet) it is the store's atomic write.
+/// Writes a replayed run's record, `bytes`, over the record at `path`: written into the
+/// store's spare record file ([`SPARE`]) and exchanged with it
+/// (`renameat2(RENAME_EXCHANGE)`, as atomic for a reader as a rename), so the old record
+/// becomes the spare the next replay writes into. A rename over an existing file makes ext4
+/// start writing the new file back at once (its `auto_da_alloc` rule for files replaced
+/// without fsync), about 0.1 ms of the replay's CPU; the exchange does not. Where the
+/// exchange is not available (another file system or libc, no record yet) it is the store's
+/// atomic write.
 pub(crate) fn write_replayed(store: &Store, path: &Path, bytes: &[u8]) -> Result<(), EngineError> {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     if exchange_into(store, path, bytes) {
@@ -222,33 +223,73 @@ pub(crate) fn write_replayed(store: &Store, path: &Path, bytes: &[u8]) -> Result
     Ok(())
 }
 
+/// The spare run record file, under the store's `last-run/`: the record a replay exchanged
+/// out, kept (instead of unlinked) for the next replay to write its record into. One for the
+/// store (the baseline's, every experiment's and every pipeline file's replays take turns
+/// under the workspace lock). Its name is hidden and no reader lists `last-run/` for
+/// records (each reads its own `<stem>.json`); the UI's watch of the folder sees it change
+/// with the record itself. Not under `tmp/`, which each run empties.
+pub const SPARE: &str = ".replayed-spare";
+
+/// A spare more than this many times longer than the record to write is cut to its length
+/// (once: the first replay after a planned run finds the planned run's full record there,
+/// 4.7 KB for 6 instances, 120 KB for 200, against a replayed record's 130 bytes).
+const SPARE_SLACK: u64 = 4;
+
+/// The bytes written at offset 0 of a spare `len` bytes long: `bytes`, padded with spaces
+/// (JSON whitespace, which every reader's `serde_json` skips after the value) to `len` when
+/// shorter, so that no tail of a longer old record is left after them.
+fn padded(bytes: &[u8], len: u64) -> std::borrow::Cow<'_, [u8]> {
+    match usize::try_from(len) {
+        Ok(len) if len > bytes.len() => {
+            let mut v = Vec::with_capacity(len);
+            v.extend_from_slice(bytes);
+            v.resize(len, b' ');
+            std::borrow::Cow::Owned(v)
+        }
+        _ => std::borrow::Cow::Borrowed(bytes),
+    }
+}
+
 /// [`write_replayed`] by exchange; false if it could not be done (nothing changed at `path`).
+///
+/// The spare is opened for writing without `O_CREAT` or `O_TRUNC` (created only when
+/// missing) and written with one `pwrite`: on this machine's ext4, a temp file's create,
+/// write, exchange and unlink cost 35–40 µs of CPU, a kept file's open, `pwrite` and
+/// exchange 13 µs, and `O_TRUNC` on it 90 µs (its blocks freed), hence the padding.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn exchange_into(store: &Store, path: &Path, bytes: &[u8]) -> bool {
-    use std::io::Write;
     use std::os::unix::ffi::OsStrExt;
-    // The workspace lock is held: no other run writes this name; a stale one (a process of
-    // the same id killed here) is removed with the rest of `tmp/` when a run starts.
-    let tmp = store
-        .root()
-        .join("tmp")
-        .join(format!(".replayed-{}", std::process::id()));
-    let Ok(mut f) = std::fs::File::options()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-    else {
+    use std::os::unix::fs::FileExt;
+    // The workspace lock is held: no other run writes the spare.
+    let spare = store.root().join("last-run").join(SPARE);
+    let f = match std::fs::File::options().write(true).open(&spare) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::File::options()
+            .write(true)
+            .create(true)
+            .open(&spare),
+        r => r,
+    };
+    let Ok(f) = f else {
         return false;
     };
+    let Ok(mut len) = f.metadata().map(|m| m.len()) else {
+        return false;
+    };
+    if len > SPARE_SLACK.saturating_mul(bytes.len() as u64) {
+        if f.set_len(bytes.len() as u64).is_err() {
+            return false;
+        }
+        len = bytes.len() as u64;
+    }
     let (Ok(from), Ok(to)) = (
-        std::ffi::CString::new(tmp.as_os_str().as_bytes()),
+        std::ffi::CString::new(spare.as_os_str().as_bytes()),
         std::ffi::CString::new(path.as_os_str().as_bytes()),
     ) else {
-        let _ = std::fs::remove_file(&tmp);
         return false;
     };
     // SAFETY: both paths are NUL-terminated C strings that outlive the call.
-    let exchanged = f.write_all(bytes).is_ok()
+    f.write_all_at(&padded(bytes, len), 0).is_ok()
         && unsafe {
             libc::renameat2(
                 libc::AT_FDCWD,
@@ -257,10 +298,7 @@ fn exchange_into(store: &Store, path: &Path, bytes: &[u8]) -> bool {
                 to.as_ptr(),
                 libc::RENAME_EXCHANGE,
             )
-        } == 0;
-    // After the exchange `tmp` holds the old record; before it, the unused new one.
-    let _ = std::fs::remove_file(&tmp);
-    exchanged
+        } == 0
 }
 
 /// The bytes [`save_record`] writes for `record`, made from `json`, the same record
@@ -503,9 +541,59 @@ mod tests {
         std::io::Read::read_to_string(&mut &reader, &mut old).unwrap();
         assert_eq!(old, "one");
         let tmp: Vec<_> = std::fs::read_dir(store.root().join("tmp"))
+            .map(|d| d.flatten().collect())
+            .unwrap_or_default();
+        assert!(tmp.is_empty(), "{tmp:?}");
+    }
+
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn a_replay_writes_into_the_record_the_last_one_exchanged_out_padded_and_cut_when_far_longer() {
+        use std::os::unix::fs::MetadataExt;
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("artifacts"));
+        let path = dir.path().join("artifacts/last-run/p.json");
+        let spare = dir.path().join("artifacts/last-run").join(SPARE);
+        let ino = |p: &Path| std::fs::metadata(p).unwrap().ino();
+        // A planned run's full record, then replays of records of varying length.
+        let full = format!("{{\"tool\":\"x\",\"pad\":\"{}\"}}", "y".repeat(1000));
+        store.write_atomic(&path, full.as_bytes()).unwrap();
+        let planned = ino(&path);
+        let first = br#"{"replay_of":[1,2],"jobs":1,"duration_ms":0.25}"#;
+        write_replayed(&store, &path, first).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), first);
+        // The planned record was exchanged out and kept at the spare's name, whole.
+        assert_eq!(ino(&spare), planned);
+        assert_eq!(std::fs::read_to_string(&spare).unwrap(), full);
+        // The next replay writes into it: cut to its record's length (it was > 4× longer).
+        let second = br#"{"replay_of":[1,2],"jobs":1,"duration_ms":0.125}"#;
+        write_replayed(&store, &path, second).unwrap();
+        assert_eq!(ino(&path), planned, "the spare, not a new file");
+        assert_eq!(std::fs::read(&path).unwrap(), second);
+        // A shorter record than the spare holds: padded with spaces to the spare's length,
+        // and it reads as the same JSON.
+        let third = br#"{"replay_of":[1,2],"jobs":2}"#;
+        let was = std::fs::metadata(&spare).unwrap().len();
+        write_replayed(&store, &path, third).unwrap();
+        let text = std::fs::read(&path).unwrap();
+        assert_eq!(text.len() as u64, was);
+        assert_eq!(&text[..third.len()], third);
+        assert!(text[third.len()..].iter().all(|&b| b == b' '));
+        let parsed: serde_json::Value = serde_json::from_slice(&text).unwrap();
+        assert_eq!(
+            parsed,
+            serde_json::from_slice::<serde_json::Value>(third).unwrap()
+        );
+        // Two files in `last-run/`, whatever the number of replays.
+        for _ in 0..5 {
+            write_replayed(&store, &path, second).unwrap();
+        }
+        let mut names: Vec<_> = std::fs::read_dir(dir.path().join("artifacts/last-run"))
             .unwrap()
             .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
             .collect();
-        assert!(tmp.is_empty(), "{tmp:?}");
+        names.sort();
+        assert_eq!(names, [SPARE, "p.json"]);
     }
 }
