@@ -216,16 +216,25 @@ fn a_promote_killed_at_any_moment_is_finished_by_the_next_run() {
         std::thread::sleep(std::time::Duration::from_micros(delay_us));
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
-        // A stray temp file as a write killed before its rename leaves it.
+        // A stray temp file as a publish killed before its rename leaves it, with the mark
+        // the publish made before its first write.
         w.write("results/c0/.pipeline-tmp-killed", "part");
+        w.write("artifacts/publishing", "results\n");
         let v = w.run(&["--json", "verify"]).json();
         let text = v.to_string();
         assert!(
             text.contains("stray temp file results/c0/.pipeline-tmp-killed"),
             "{text}"
         );
-        w.ok(&["run"]);
+        let r = w.ok(&["run"]);
+        assert!(
+            r.stderr
+                .contains("removed 1 temp file(s) an interrupted write left under results/"),
+            "{}",
+            r.stderr
+        );
         assert!(!w.file("results/c0/.pipeline-tmp-killed").exists());
+        assert!(!w.file("artifacts/publishing").exists());
         w.ok(&["verify"]);
         // Finished (or never begun: then the baseline is untouched and the promote can run).
         if w.read("pipeline.lock") != want_lock {
@@ -453,4 +462,32 @@ fn a_set_key_that_names_a_shared_param_or_a_stage_says_how_to_write_it() {
     );
     let r = ws.expect(&["status", "--set", "nope=5"], 2);
     assert!(r.stderr.contains("key must be params.NAME"), "{}", r.stderr);
+}
+
+#[test]
+fn a_temp_file_under_results_without_a_publishing_mark_is_reported_and_left_to_its_maker() {
+    let w = workspace(
+        "version: 1\nseed: 3\nstages:\n  v:\n    uses: random_vector\n    params: {n: 2}\n",
+    );
+    w.ok(&["run"]);
+    // Not a publish's (no mark): the run does not look for it, `verify` finds it.
+    w.write("results/v/.pipeline-tmp-mine", "part");
+    let r = w.ok(&["run"]);
+    assert!(!r.stderr.contains("temp file"), "{}", r.stderr);
+    assert!(w.file("results/v/.pipeline-tmp-mine").exists());
+    let v = w.run(&["--json", "verify"]).json().to_string();
+    assert!(
+        v.contains(
+            "stray temp file results/v/.pipeline-tmp-mine, left by an interrupted write; remove it"
+        ),
+        "{v}"
+    );
+    // With the mark a killed publish leaves, the next run removes it.
+    w.write("artifacts/publishing", "results\n");
+    let v = w.run(&["--json", "verify"]).json().to_string();
+    assert!(v.contains("the next `pipeline run` removes it"), "{v}");
+    let r = w.ok(&["run"]);
+    assert!(r.stderr.contains("removed 1 temp file(s)"), "{}", r.stderr);
+    assert!(!w.file("results/v/.pipeline-tmp-mine").exists());
+    w.ok(&["verify"]);
 }

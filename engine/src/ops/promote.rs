@@ -20,7 +20,7 @@ use crate::kind::registry::Registry;
 use crate::ops::pending;
 use crate::plan::{Plan, PlanOptions, plan_from_text};
 use crate::record::experiment::ExperimentMeta;
-use crate::record::publish::publish_stage;
+use crate::record::publish::{Publishing, publish_stage};
 use crate::store::Store;
 use crate::store::error::EngineError;
 use crate::store::lock::{Lock, is_group};
@@ -354,6 +354,7 @@ pub fn promote(
         pending::write_marker(ws, &marker)?;
     }
     let mut published = Vec::new();
+    let mut marked = Publishing::new(ws);
     for (st, b) in &blocks {
         published.extend(publish_stage(
             ws,
@@ -361,8 +362,10 @@ pub fn promote(
             st.kind.outputs(),
             &b.outputs,
             &store,
+            &mut marked,
         )?);
     }
+    marked.done()?;
     let new_lock = Lock {
         file: file.clone(),
         seed: got.seed,

@@ -13,7 +13,7 @@ use crate::plan::sweep::{Member, Sweep};
 use crate::record::experiment::{ExperimentMeta, RunState};
 use crate::record::lock::lock_stage;
 use crate::record::metrics::StageMetrics;
-use crate::record::publish::publish_stage;
+use crate::record::publish::{Publishing, publish_stage};
 use crate::remote::read_through::ReadThrough;
 use crate::store::Store;
 use crate::store::error::EngineError;
@@ -323,6 +323,7 @@ fn publish_member(
     store: &Store,
 ) -> Result<Vec<String>, EngineError> {
     let mut written = Vec::new();
+    let mut marked = Publishing::new(mws);
     for (local, si) in own {
         let st = &plan.stages[*si];
         if st.is_matrix() {
@@ -337,7 +338,9 @@ fn publish_member(
             st.kind.outputs(),
             &rec.outputs,
             store,
+            &mut marked,
         )?);
     }
+    marked.done()?;
     Ok(written)
 }

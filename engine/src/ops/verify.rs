@@ -413,15 +413,22 @@ fn interrupted(ws: &Workspace, problems: &mut Vec<Problem>) {
             ),
         ));
     }
+    // The next run looks for them only where a command that writes under results left its
+    // mark (see `ops::pending`); one found without (a file named inside results/ by hand,
+    // `archive -o results/...`) is for whoever put it there.
+    let settled = crate::ops::pending::may_have_strays(ws);
     for p in crate::ops::pending::stray_results(ws) {
         let shown = p.strip_prefix(&ws.dir).unwrap_or(&p).display().to_string();
+        let then = if settled {
+            "the next `pipeline run` removes it"
+        } else {
+            "remove it"
+        };
         problems.push(problem(
             "results",
             None,
             None,
-            format!(
-                "stray temp file {shown}, left by an interrupted write; the next `pipeline run` removes it"
-            ),
+            format!("stray temp file {shown}, left by an interrupted write; {then}"),
         ));
     }
 }
