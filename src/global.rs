@@ -230,13 +230,21 @@ impl Global {
     /// directory upwards (like git finds its repository), else `./pipeline.yaml` (whose
     /// absence is then reported by the command).
     pub fn pipeline_file(&self) -> PathBuf {
+        self.located_pipeline_file().0
+    }
+
+    /// [`Self::pipeline_file`], and whether it was found there as a file by the search
+    /// upwards (false for `-f FILE`, which is not looked at here, and for the fallback), so
+    /// that the caller need not `stat` it again.
+    pub fn located_pipeline_file(&self) -> (PathBuf, bool) {
         if let Some(f) = &self.file {
-            return f.clone();
+            return (f.clone(), false);
         }
         let here = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
         here.ancestors()
             .map(|d| d.join("pipeline.yaml"))
             .find(|p| p.is_file())
-            .unwrap_or_else(|| here.join("pipeline.yaml"))
+            .map(|p| (p, true))
+            .unwrap_or_else(|| (here.join("pipeline.yaml"), false))
     }
 }

@@ -49,8 +49,8 @@ pub fn note_sink(g: &Global) -> impl FnMut(&str) + use<> {
 
 /// The pipeline file named by the global flags, or a usage error saying how to get one.
 pub fn pipeline_file(g: &Global) -> Result<std::path::PathBuf, CliError> {
-    let file = g.pipeline_file();
-    if g.file.is_none() && !file.exists() {
+    let (file, found) = g.located_pipeline_file();
+    if g.file.is_none() && !found && !file.exists() {
         return Err(CliError::usage(format!(
             "no pipeline.yaml in {} or any parent directory; `pipeline init` writes the \
              paper's pipeline and its datasets here, `-f FILE` names another pipeline file",
