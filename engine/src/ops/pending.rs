@@ -288,9 +288,8 @@ mod tests {
         let (ws, stray, exp_stray) = with_strays(dir.path());
         // An experiment's publish marked, then killed (dropped without `done`).
         let exp = ws.for_experiment("e").unwrap();
-        let mut marked = Publishing::new(&exp);
-        marked.before_write().unwrap();
-        drop(marked);
+        // (`Publishing` has no `Drop`: a killed publish never reaches `done`.)
+        Publishing::new(&exp).before_write().unwrap();
         assert_eq!(
             std::fs::read_to_string(publishing_mark(&ws.store_dir)).unwrap(),
             "experiments/e/results\n"

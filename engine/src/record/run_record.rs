@@ -267,6 +267,7 @@ fn exchange_into(store: &Store, path: &Path, bytes: &[u8]) -> bool {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::File::options()
             .write(true)
             .create(true)
+            .truncate(false)
             .open(&spare),
         r => r,
     };
