@@ -225,8 +225,8 @@ pub(crate) fn write_replayed(store: &Store, path: &Path, bytes: &[u8]) -> Result
 
 /// The spare run record file, under the store's `last-run/`: the record a replay exchanged
 /// out, kept (instead of unlinked) for the next replay to write its record into. One for the
-/// store (the baseline's, every experiment's and every pipeline file's replays take turns
-/// under the workspace lock). Its name is hidden and no reader lists `last-run/` for
+/// store (only a baseline's run is replayed; the replays of every pipeline file beside it
+/// take turns under the workspace lock). Its name is hidden and no reader lists `last-run/` for
 /// records (each reads its own `<stem>.json`); the UI's watch of the folder sees it change
 /// with the record itself. Not under `tmp/`, which each run empties.
 pub const SPARE: &str = ".replayed-spare";
