@@ -97,10 +97,7 @@ impl ChildSpec {
                 return Ok(candidate.into_os_string());
             }
         }
-        Err(std::io::Error::new(
-            std::io::ErrorKind::NotFound,
-            "No such file or directory (os error 2)",
-        ))
+        Err(std::io::Error::from_raw_os_error(libc::ENOENT))
     }
 
     /// Starts the child with `stdin`, `stdout` and `stderr` as its descriptors 0, 1 and 2
@@ -145,7 +142,9 @@ impl ChildSpec {
     }
 }
 
-fn is_executable_file(path: &Path) -> bool {
+/// Whether `path` is a file with an execute bit (one a `PATH` search would run; it passes
+/// over one without).
+pub fn is_executable_file(path: &Path) -> bool {
     use std::os::unix::fs::PermissionsExt;
     std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }

@@ -89,19 +89,12 @@ fn planned_program<'a>(ctx: &'a StageContext<'_>, program: &'a str) -> &'a str {
         Some(planned)
             if Path::new(planned).is_absolute()
                 && Path::new(planned).file_name() == Some(std::ffi::OsStr::new(program))
-                && is_executable(Path::new(planned)) =>
+                && crate::base::spawn::is_executable_file(Path::new(planned)) =>
         {
             planned
         }
         _ => program,
     }
-}
-
-/// Whether `path` is a file with an execute bit (one the `PATH` search would run; it
-/// passes over one without).
-fn is_executable(path: &Path) -> bool {
-    use std::os::unix::fs::PermissionsExt;
-    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
 /// How a child ended: its status (None: killed at its timeout) and the tails of its output.
